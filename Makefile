@@ -1,0 +1,48 @@
+# valvectl — every target works from a fresh clone: the venv is built on demand.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+PY := $(VENV)/bin/python
+VALVECTL := $(VENV)/bin/valvectl
+STAMP := $(VENV)/.installed
+# numba's on-disk cache of compiled kernels (second runs start in < 1 s)
+export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
+export MPLBACKEND := Agg
+
+.PHONY: install test test-all lint bench figures clean help sample-data
+
+help:
+	@echo "make figures   set up and rebuild every paper figure from sample_data/ (incremental)"
+	@echo "make test      set up and run the fast test suite"
+	@echo "make test-all  include the slow tests"
+	@echo "make lint      ruff"
+	@echo "make bench     benchmarks -> BENCHMARKS.md"
+	@echo "make install   create .venv with valvectl installed (editable, test extras)"
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --quiet --upgrade pip
+	$(VENV)/bin/pip install --quiet -e '.[test]'
+	@touch $@
+
+test: $(STAMP)
+	$(PY) -m pytest -q || [ $$? -eq 5 ]  # 5 = no tests collected
+
+test-all: $(STAMP)
+	$(PY) -m pytest -q -m "slow or not slow"
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+bench: $(STAMP)
+	$(VALVECTL) bench --out build/bench --markdown BENCHMARKS.md
+
+sample-data: $(STAMP)
+	$(VALVECTL) synth all --out sample_data --seed 0
+
+clean:
+	rm -rf build figures
+
+include pipelines/figures.mk

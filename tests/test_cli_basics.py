@@ -1,0 +1,83 @@
+"""The CLI shell: help, version, error conventions (exit codes, no traceback)."""
+
+import h5py
+import numpy as np
+
+from valvectl.config import load_cone
+from valvectl.errors import ConfigError
+from valvectl.io.h5 import h5_output, open_h5, put
+from valvectl.provenance import Provenance
+
+
+def test_help_lists_commands(run_cli):
+    code, out, err = run_cli("--help")
+    assert code == 0
+    assert "synth" in out
+
+
+def test_version(run_cli):
+    code, out, _ = run_cli("--version")
+    assert code == 0 and out.startswith("valvectl ")
+
+
+def test_unknown_option_is_usage_error(run_cli):
+    code, _, err = run_cli("--no-such-flag")
+    assert code == 2
+    assert "Traceback" not in err
+
+
+def test_cone_unknown_key_names_file_and_key(tmp_path):
+    p = tmp_path / "cone.toml"
+    p.write_text("[geometry]\nr_o_mm=6.65\nr_b_mm=12.7\nalpha_deg=20\nlength_mm=27\n"
+                 "thickness_mm=0.3\ncolour='red'\n[material]\nE_Pa=267000.0\n")
+    try:
+        load_cone(p)
+    except ConfigError as exc:
+        msg = exc.format()
+        assert str(p) in msg and "geometry.colour" in msg
+        assert exc.exit_code == 2
+    else:  # pragma: no cover
+        raise AssertionError("unknown key accepted")
+
+
+def test_cone_wrong_type_rejected(tmp_path):
+    p = tmp_path / "cone.toml"
+    p.write_text("[geometry]\nr_o_mm='big'\nr_b_mm=12.7\nalpha_deg=20\nlength_mm=27\n"
+                 "thickness_mm=0.3\n[material]\nE_Pa=267000.0\n")
+    try:
+        load_cone(p)
+    except ConfigError as exc:
+        assert "geometry.r_o_mm" in exc.format()
+    else:  # pragma: no cover
+        raise AssertionError("string radius accepted")
+
+
+def test_h5_output_is_atomic_and_has_provenance(tmp_path):
+    out = tmp_path / "o.h5"
+    out.write_bytes(b"old")
+    prov = Provenance.build({"a": 1}, [])
+    try:
+        with h5_output(out, prov) as f:
+            put(f, "x/y", np.arange(3), units="1")
+            raise RuntimeError("boom")
+    except RuntimeError:
+        pass
+    assert out.read_bytes() == b"old"  # untouched on failure
+    assert list(tmp_path.iterdir()) == [out]  # no temp file left
+    with h5_output(out, prov) as f:
+        put(f, "x/y", np.arange(3), units="1")
+    with h5py.File(out) as f:
+        assert f["x/y"].attrs["units"] == "1"
+        for k in ("valvectl_version", "command", "created_utc", "inputs", "config"):
+            assert k in f.attrs
+
+
+def test_open_h5_foreign_file_clear_error(tmp_path):
+    p = tmp_path / "not.h5"
+    p.write_text("hello")
+    try:
+        open_h5(p)
+    except Exception as exc:
+        assert "not a readable HDF5" in str(exc)
+    else:  # pragma: no cover
+        raise AssertionError

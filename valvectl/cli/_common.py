@@ -1,0 +1,128 @@
+"""Shared CLI plumbing: global flags, messages, JSON output, progress bars,
+and parsing helpers for list/range options.
+
+Conventions (contract):
+- human output (tables, progress, messages) goes to stderr;
+- ``--json`` prints exactly one JSON object on stdout;
+- progress bars only when stderr is a terminal and ``--quiet`` is not given.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+
+import numpy as np
+import typer
+
+from valvectl.errors import ConfigError
+from valvectl.provenance import to_json
+
+
+@dataclass
+class State:
+    quiet: bool = False
+    debug: bool = False
+
+
+STATE = State()
+
+# Sub-application for ``valvectl synth ...``; subsystems register their generators.
+synth_app = typer.Typer(
+    help="Generate synthetic data with exact ground truth (seeded): sensor logs, videos.",
+    no_args_is_help=True,
+)
+
+
+def _console():
+    from rich.console import Console
+
+    return Console(stderr=True, highlight=False, soft_wrap=True)
+
+
+def info(msg: str) -> None:
+    """A human message on stderr (silent with --quiet)."""
+    if not STATE.quiet:
+        _console().print(msg)
+
+
+def warn(msg: str) -> None:
+    """A warning on stderr (shown even with --quiet)."""
+    _console().print(f"[yellow]warning:[/yellow] {msg}")
+
+
+def emit_json(obj) -> None:
+    """Print one JSON object on stdout (nothing else goes to stdout)."""
+    sys.stdout.write(to_json(obj, indent=None) + "\n")
+    sys.stdout.flush()
+
+
+def progress_enabled() -> bool:
+    return not STATE.quiet and sys.stderr.isatty()
+
+
+@contextlib.contextmanager
+def progress(total: float, description: str) -> Iterator[Callable[[float], None]]:
+    """Context manager yielding ``advance(n)``; a rich bar on a terminal, else no-op."""
+    if not progress_enabled():
+        yield lambda n=1: None
+        return
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), TimeRemainingColumn(),
+                  console=_console(), transient=True) as bar:
+        task = bar.add_task(description, total=total)
+        yield lambda n=1: bar.advance(task, n)
+
+
+def parse_float_list(text: str, *, option: str) -> np.ndarray:
+    """``"0.3,0.31"`` or ``"START:STOP:N"`` (N points, endpoints included)."""
+    text = text.strip()
+    try:
+        if ":" in text:
+            parts = text.split(":")
+            if len(parts) != 3:
+                raise ValueError
+            a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
+            if n < 1:
+                raise ValueError
+            vals = np.linspace(a, b, n)
+        else:
+            vals = np.array([float(x) for x in text.split(",") if x.strip()], dtype=float)
+    except ValueError:
+        raise ConfigError(
+            f"option {option} = {text!r}: expected a comma list (0.3,0.31) or START:STOP:N"
+        ) from None
+    if vals.size == 0 or not np.all(np.isfinite(vals)):
+        raise ConfigError(f"option {option} = {text!r}: expected finite numbers")
+    return vals
+
+
+def parse_slice(
+    text: str | None, *, option: str = "--frames"
+) -> tuple[int | None, int | None, int]:
+    """``A:B[:STEP]`` with A, B optional (python slice semantics, STEP >= 1)."""
+    if text is None:
+        return None, None, 1
+    parts = text.split(":")
+    if len(parts) not in (2, 3):
+        raise ConfigError(f"option {option} = {text!r}: expected A:B or A:B:STEP")
+    try:
+        a = int(parts[0]) if parts[0].strip() else None
+        b = int(parts[1]) if parts[1].strip() else None
+        step = int(parts[2]) if len(parts) == 3 and parts[2].strip() else 1
+    except ValueError:
+        raise ConfigError(f"option {option} = {text!r}: expected integers A:B[:STEP]") from None
+    if step < 1:
+        raise ConfigError(f"option {option} = {text!r}: STEP must be >= 1")
+    return a, b, step

@@ -1,0 +1,115 @@
+"""HDF5 output and input with the contract's conventions.
+
+- every dataset carries a ``units`` attribute (``"1"`` for dimensionless);
+- the root carries the provenance attributes (:mod:`valvectl.provenance`);
+- files are written atomically (:func:`valvectl.io.atomic.atomic_path`).
+
+Example
+-------
+>>> with h5_output("out.h5", prov) as f:          # doctest: +SKIP
+...     put(f, "sim/U0", u0, units="1")
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from valvectl.errors import DataError
+from valvectl.io.atomic import atomic_path
+from valvectl.provenance import Provenance, to_json
+
+
+@contextlib.contextmanager
+def h5_output(path: str | os.PathLike, provenance: Provenance) -> Iterator[h5py.File]:
+    """Open a new HDF5 file for writing, atomically moved to ``path`` on success."""
+    with atomic_path(path) as tmp:
+        with h5py.File(tmp, "w") as f:
+            for k, v in provenance.attrs().items():
+                f.attrs[k] = v
+            yield f
+
+
+def put(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,
+        compress: bool = False, **attrs: Any) -> h5py.Dataset:
+    """Create dataset ``name`` with a mandatory ``units`` attribute."""
+    kw: dict[str, Any] = {}
+    arr = np.asarray(data) if not isinstance(data, np.ndarray) else data
+    if compress and arr.size > 1024:
+        kw = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
+    ds = f.create_dataset(name, data=arr, **kw)
+    ds.attrs["units"] = units
+    set_attrs(ds, attrs)
+    return ds
+
+
+def put_table(f: h5py.File | h5py.Group, name: str, columns: Mapping[str, Sequence],
+              *, units: Mapping[str, str] | None = None) -> h5py.Dataset:
+    """Write a compound (table) dataset; strings are stored as UTF-8 vlen."""
+    names = list(columns)
+    n = len(columns[names[0]]) if names else 0
+    dtypes = []
+    for c in names:
+        col = columns[c]
+        sample = np.asarray(col) if n else np.asarray([], dtype=float)
+        if sample.dtype.kind in "OUS" or (n and isinstance(col[0], str)):
+            dtypes.append((c, h5py.string_dtype("utf-8")))
+        else:
+            dtypes.append((c, sample.dtype))
+    arr = np.empty(n, dtype=dtypes)
+    for c in names:
+        arr[c] = columns[c]
+    ds = f.create_dataset(name, data=arr, maxshape=(None,))
+    ds.attrs["units"] = to_json(units or {c: "1" for c in names})
+    ds.attrs["columns"] = to_json(names)
+    return ds
+
+
+def set_attrs(obj: h5py.HLObject, attrs: Mapping[str, Any]) -> None:
+    for k, v in attrs.items():
+        if v is None:
+            continue
+        if isinstance(v, Mapping | list | tuple) and not (
+            isinstance(v, list | tuple) and v and all(isinstance(x, int | float) for x in v)
+        ):
+            obj.attrs[k] = to_json(v)
+        else:
+            obj.attrs[k] = v
+
+
+def open_h5(path: str | os.PathLike, *, require: Sequence[str] = (),
+            what: str = "valvectl output") -> h5py.File:
+    """Open an HDF5 input read-only, with clear errors for missing/corrupt/foreign files."""
+    p = Path(path)
+    if not p.exists():
+        raise DataError("file not found", path=p)
+    if p.is_dir():
+        raise DataError("is a folder, expected an HDF5 file", path=p)
+    try:
+        f = h5py.File(p, "r")
+    except OSError as exc:
+        raise DataError(f"not a readable HDF5 file ({exc.__class__.__name__})", path=p) from None
+    missing = [r for r in require if r not in f]
+    if missing:
+        f.close()
+        raise DataError(f"not a {what}: missing {', '.join('/' + m for m in missing)}", path=p)
+    return f
+
+
+def read_json_attr(obj: h5py.HLObject, key: str, default: Any = None) -> Any:
+    if key not in obj.attrs:
+        return default
+    v = obj.attrs[key]
+    if isinstance(v, bytes):
+        v = v.decode()
+    try:
+        return json.loads(v)
+    except (TypeError, ValueError):
+        return v
