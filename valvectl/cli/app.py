@@ -48,7 +48,8 @@ def _register() -> None:
     # imported inside the commands so `valvectl --help` stays fast).
     import importlib
 
-    for mod in ("sim_cmds", "sensor_cmds", "video_cmds", "bench_cmds", "figures_cmds"):
+    for mod in ("sim_cmds", "fit_cmds", "sensor_cmds", "video_cmds", "analyze_cmds",
+                "bench_cmds", "figures_cmds", "scale_cmds"):
         try:
             m = importlib.import_module(f"valvectl.cli.{mod}")
         except ModuleNotFoundError as exc:

@@ -1,0 +1,1 @@
+"""High-speed video: frame sources (readers) and orifice segmentation."""

@@ -1,0 +1,161 @@
+"""The frame-source interface shared by all readers and by the segmentation.
+
+A frame source is lazy and sequential: frames are decoded only when iterated,
+only those asked for (``start:stop:step`` over 0-based file positions).
+Frames come out as 2-D grey arrays (``uint8`` or ``uint16``), rows top-down as
+the camera saw them, values exactly as stored (after unpacking, no rescaling).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from valvectl.errors import DataError
+
+
+@dataclass
+class FrameSource:
+    """Base class; readers override :meth:`_iter` (and may override the rest).
+
+    Attributes
+    ----------
+    path : str
+    format : str            e.g. ``"cine"``, ``"tiff"``, ``"folder"``, ``"avi"``, ``"array"``
+    width, height : int     pixels
+    bit_depth : int         significant bits per pixel (e.g. 12 for a 12-bit Phantom)
+    dtype : numpy dtype     ``uint8`` or ``uint16``
+    fps_nominal : float     frames per second from the header (NaN if unknown)
+    first_frame_number : int   number of the first stored frame (negative: pre-trigger)
+    """
+
+    path: str
+    format: str
+    width: int
+    height: int
+    bit_depth: int
+    dtype: np.dtype
+    fps_nominal: float
+    first_frame_number: int = 0
+    _n_frames: int | None = field(default=None, repr=False)
+
+    # -- metadata -----------------------------------------------------------------
+    @property
+    def n_frames(self) -> int:
+        """Number of frames (readers whose container count is unreliable count by decoding)."""
+        if self._n_frames is None:
+            self._n_frames = sum(1 for _ in self._iter(0, None, 1))
+        return self._n_frames
+
+    def timestamps(self) -> np.ndarray:
+        """Per-frame times (s) for all frames; 0 at frame number 0 (the trigger)
+        where the file knows it, else at the first frame. Default: from ``fps_nominal``."""
+        fps = self.fps_nominal if np.isfinite(self.fps_nominal) and self.fps_nominal > 0 else 1.0
+        return self.frame_numbers() / fps
+
+    @property
+    def fps_measured(self) -> float:
+        t = self.timestamps()
+        if t.size >= 2:
+            dt = np.median(np.diff(t))
+            if dt > 0:
+                return float(1.0 / dt)
+        return float(self.fps_nominal)
+
+    def frame_numbers(self) -> np.ndarray:
+        return self.first_frame_number + np.arange(self.n_frames)
+
+    # -- frames -------------------------------------------------------------------
+    def iter_frames(self, start: int | None = None, stop: int | None = None,
+                    step: int = 1) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield ``(position, frame)`` for positions ``start:stop:step`` (0-based)."""
+        if step < 1:
+            raise ValueError("step must be >= 1")
+        start = 0 if start is None else start
+        if start < 0 or (stop is not None and stop < 0):
+            n = self.n_frames
+            start = start + n if start < 0 else start
+            stop = stop + n if (stop is not None and stop < 0) else stop
+        yield from self._iter(max(start, 0), stop, step)
+
+    def _iter(self, start: int, stop: int | None, step: int) -> Iterator[tuple[int, np.ndarray]]:
+        raise NotImplementedError
+
+    def info(self) -> dict:
+        """The contract's ``video-info --json`` record."""
+        return {
+            "n_frames": int(self.n_frames),
+            "width": int(self.width),
+            "height": int(self.height),
+            "bit_depth": int(self.bit_depth),
+            "fps_nominal": float(self.fps_nominal),
+            "fps_measured": float(self.fps_measured),
+            "first_frame_number": int(self.first_frame_number),
+            "format": self.format,
+        }
+
+    def close(self) -> None:
+        pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+class ArraySource(FrameSource):
+    """Frames held in memory (tests, synthetic scenes)."""
+
+    def __init__(self, frames: np.ndarray, *, fps: float = 1000.0, first_frame_number: int = 0,
+                 bit_depth: int | None = None, path: str = "<array>"):
+        frames = np.asarray(frames)
+        if frames.ndim != 3:
+            raise ValueError("frames must be (n, height, width)")
+        self._frames = frames
+        super().__init__(path=path, format="array", width=frames.shape[2],
+                         height=frames.shape[1],
+                         bit_depth=bit_depth or frames.dtype.itemsize * 8,
+                         dtype=frames.dtype, fps_nominal=float(fps),
+                         first_frame_number=first_frame_number, _n_frames=frames.shape[0])
+
+    def _iter(self, start, stop, step):
+        stop = self._frames.shape[0] if stop is None else min(stop, self._frames.shape[0])
+        for i in range(start, stop, step):
+            yield i, self._frames[i]
+
+
+# Readers register here: suffix -> factory(path) ; folders are handled separately.
+_READERS: dict[str, object] = {}
+_FOLDER_READER: list = []
+
+
+def register_reader(suffixes: tuple[str, ...], factory) -> None:
+    for s in suffixes:
+        _READERS[s.lower()] = factory
+
+
+def register_folder_reader(factory) -> None:
+    _FOLDER_READER[:] = [factory]
+
+
+def open_source(path: str | Path) -> FrameSource:
+    """Open any supported video: AVI/MP4/MKV, TIFF stack, image folder, Phantom .cine."""
+    from valvectl.video.sources import _load_readers  # noqa: F401  (registers readers)
+
+    p = Path(path)
+    if not p.exists():
+        raise DataError("video not found", path=p)
+    if p.is_dir():
+        if not _FOLDER_READER:
+            raise DataError("image-folder reader not available", path=p)
+        return _FOLDER_READER[0](p)
+    factory = _READERS.get(p.suffix.lower())
+    if factory is None:
+        raise DataError(
+            f"unsupported video format '{p.suffix}' (supported: "
+            f"{', '.join(sorted(_READERS)) or 'none'}, or a folder of images)", path=p)
+    return factory(p)
