@@ -70,8 +70,14 @@ class FrameSource:
 
     # -- frames -------------------------------------------------------------------
     def iter_frames(self, start: int | None = None, stop: int | None = None,
-                    step: int = 1) -> Iterator[tuple[int, np.ndarray]]:
-        """Yield ``(position, frame)`` for positions ``start:stop:step`` (0-based)."""
+                    step: int = 1, *, roi: tuple[int, int, int, int] | None = None
+                    ) -> Iterator[tuple[int, np.ndarray]]:
+        """Yield ``(position, frame)`` for positions ``start:stop:step`` (0-based).
+
+        ``roi=(x, y, w, h)`` (pixels, top-left origin, rows top-down) yields only that
+        region of each frame, as a C-contiguous array; readers that can decode only the
+        region do so (``.cine``, memory-mapped TIFF). The region is clipped to the frame.
+        """
         if step < 1:
             raise ValueError("step must be >= 1")
         start = 0 if start is None else start
@@ -79,10 +85,42 @@ class FrameSource:
             n = self.n_frames
             start = start + n if start < 0 else start
             stop = stop + n if (stop is not None and stop < 0) else stop
-        yield from self._iter(max(start, 0), stop, step)
+        if roi is None:
+            yield from self._iter(max(start, 0), stop, step)
+        else:
+            yield from self._iter_roi(max(start, 0), stop, step, self._clip_roi(roi))
 
     def _iter(self, start: int, stop: int | None, step: int) -> Iterator[tuple[int, np.ndarray]]:
         raise NotImplementedError
+
+    def _clip_roi(self, roi) -> tuple[int, int, int, int]:
+        x, y, w, h = (int(v) for v in roi)
+        x0, y0 = max(x, 0), max(y, 0)
+        x1, y1 = min(x + w, self.width), min(y + h, self.height)
+        if x1 <= x0 or y1 <= y0:
+            raise ValueError(f"roi {roi} does not overlap the {self.width}x{self.height} frame")
+        return x0, y0, x1 - x0, y1 - y0
+
+    def _iter_roi(self, start: int, stop: int | None, step: int,
+                  roi: tuple[int, int, int, int]) -> Iterator[tuple[int, np.ndarray]]:
+        """Default: decode whole frames and crop (readers override to decode less)."""
+        x, y, w, h = roi
+        for i, frame in self._iter(start, stop, step):
+            yield i, np.ascontiguousarray(frame[y:y + h, x:x + w])
+
+    def read(self, position: int) -> np.ndarray:
+        """One frame by 0-based position (negative counts from the end).
+
+        Random access where the format has an index (``.cine``, TIFF, image folders);
+        for video containers this decodes sequentially up to ``position``.
+        """
+        n = self.n_frames
+        i = position + n if position < 0 else position
+        if not 0 <= i < n:
+            raise IndexError(f"frame position {position} out of range (0..{n - 1})")
+        for _, frame in self._iter(i, i + 1, 1):
+            return frame
+        raise IndexError(f"frame position {position} could not be decoded")
 
     def info(self) -> dict:
         """The contract's ``video-info --json`` record."""
