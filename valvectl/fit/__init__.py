@@ -1,0 +1,1 @@
+"""Fits: Fréchet waiting times (frechet), contraction coefficient, ..."""
