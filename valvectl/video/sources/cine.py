@@ -99,14 +99,15 @@ class CineSource(FrameSource):
 
     def __init__(self, path: str | os.PathLike):
         p = Path(path)
-        self._fh = None
         self._mm = None
         try:
-            self._fh = open(p, "rb")  # noqa: SIM115 - kept open for the memory map
-            size = os.fstat(self._fh.fileno()).st_size
-            if size < HEADER_SIZE:
-                raise DataError(f"not a Phantom .cine file (only {size} bytes)", path=p)
-            self._mm = mmap.mmap(self._fh.fileno(), 0, access=mmap.ACCESS_READ)
+            # the map keeps its own descriptor: no open file object to leak if a caller
+            # forgets close()
+            with open(p, "rb") as fh:
+                size = os.fstat(fh.fileno()).st_size
+                if size < HEADER_SIZE:
+                    raise DataError(f"not a Phantom .cine file (only {size} bytes)", path=p)
+                self._mm = mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ)
             self._buf = np.frombuffer(self._mm, dtype=np.uint8)
             self._parse(p, size)
         except DataError:
@@ -142,14 +143,14 @@ class CineSource(FrameSource):
             raise DataError(f"corrupt .cine image header: {width}x{height} pixels", path=p)
 
         setup = self._read_setup(off_setup, size)
-        cfa = setup.get("CFA", 0)
+        cfa = int(setup.get("CFA", 0))
         if compression == 1:
             raise DataError("JPEG-compressed .cine (Compression = 1) is not supported; "
                             "save the cine uncompressed from PCC", path=p)
         if bit_count in (24, 48):
             kind = "rgb"  # interpolated colour: converted to grey on decode
-        elif cfa not in (0, None) and (compression == 2 or setup.get("bEnableColor", 0)):
-            raise DataError(f"colour raw .cine (sensor CFA pattern {cfa}, uninterpolated "
+        elif cfa & 0xFF:  # low byte: the sensor's colour filter pattern (0 = grey)
+            raise DataError(f"colour raw .cine (sensor CFA pattern {cfa & 0xFF}, uninterpolated "
                             "Bayer mosaic) is not supported: demosaicing would change the "
                             "values; save a grey or interpolated colour cine from PCC", path=p)
         elif bit_count in (8, 16) or bi_comp in (BI_PACKED_10, BI_PACKED_12):
@@ -243,7 +244,7 @@ class CineSource(FrameSource):
             "header_version": int(version), "compression": int(compression),
             "bi_bit_count": int(bit_count), "bi_compression": int(bi_comp),
             "bi_height": int(height), "packed_bits": int(packed),
-            "rows_bottom_up": bool(self._bottom_up), "cfa": int(cfa or 0),
+            "rows_bottom_up": bool(self._bottom_up), "cfa": cfa,
             "colour_converted_to_grey": kind == "rgb",
             "setup_length": int(setup.get("Length", 0)),
             "software_version": setup.get("SoftwareVersion"),
@@ -368,9 +369,6 @@ class CineSource(FrameSource):
             except BufferError:  # frames still reference the map; the GC closes it
                 pass
             self._mm = None
-        if self._fh is not None:
-            self._fh.close()
-            self._fh = None
 
 
 register_reader((".cine", ".cin"), CineSource)
