@@ -1,0 +1,313 @@
+"""The whole ``ingest`` computation on bytes: parse -> clock -> calibrate -> sync -> t0.
+
+:func:`ingest_logs` takes ``[(name, bytes), ...]`` and a :class:`Rig` and returns an
+:class:`IngestResult`; it never touches files (the CLI reads them with
+:mod:`valvectl.io.logs` and writes the HDF5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from valvectl.errors import DataError
+from valvectl.sensors.calibrate import calibrate
+from valvectl.sensors.clock import place_segments, repair_clock
+from valvectl.sensors.parse import LogFormatError, parse_log
+from valvectl.sensors.rig import Rig
+from valvectl.sensors.sync import align
+
+
+@dataclass
+class IngestResult:
+    t: np.ndarray                 # s, strictly increasing
+    p: np.ndarray                 # Pa
+    Q: np.ndarray                 # mL/s
+    clipped_p: np.ndarray
+    clipped_Q: np.ndarray
+    segment: np.ndarray           # segment number per sample
+    source_file: np.ndarray       # index into files, per sample (the grid stream's file)
+    source_line: np.ndarray       # line number per sample (grid stream)
+    rejected: dict[str, list] = field(default_factory=dict)  # file, line_number, text, reason
+    files: list[str] = field(default_factory=list)
+    segments: list[dict] = field(default_factory=list)
+    trigger_times: np.ndarray | None = None
+    zero_p: float = 0.0
+    zero_Q: float = 0.0
+    n_lines: int = 0
+    wraps: int = 0
+    gaps: list = field(default_factory=list)
+    sync: str = "single stream"
+
+    @property
+    def clipped(self) -> np.ndarray:
+        return self.clipped_p | self.clipped_Q
+
+    @property
+    def n_rejected(self) -> int:
+        return len(self.rejected["line_number"])
+
+    def summary(self) -> str:
+        reasons: dict[str, int] = {}
+        for r in self.rejected["reason"]:
+            reasons[r] = reasons.get(r, 0) + 1
+        top = ", ".join(f"{v} {k}" for k, v in sorted(reasons.items(), key=lambda x: -x[1]))
+        nseg = len(self.segments)
+        segtxt = "1 segment" if nseg == 1 else (
+            f"{nseg} segments ({', '.join(b['kind'] for b in self.segments[1:])})")
+        trig = "" if self.trigger_times is None else f", {len(self.trigger_times)} trigger edge(s)"
+        dur = self.t[-1] - self.t[0] if self.t.size else 0.0
+        return (f"{self.t.size} samples kept over {dur:.3f} s from {self.n_lines} lines in "
+                f"{len(self.files)} file(s); {self.n_rejected} rejected"
+                f"{' (' + top + ')' if top else ''}; {segtxt}, {self.wraps} clock wrap(s); "
+                f"{int(self.clipped.sum())} clipped{trig}")
+
+
+@dataclass
+class _Stream:
+    files: list[int]
+    cols: list[str]
+    values: np.ndarray
+    file_idx: np.ndarray
+    line: np.ndarray
+    spans: np.ndarray
+
+    def take(self, sel: np.ndarray) -> _Stream:
+        return _Stream(self.files, self.cols, self.values[sel], self.file_idx[sel],
+                       self.line[sel], self.spans[sel])
+
+
+def _parse_all(files: list[tuple[str, bytes]], rig: Rig, rej: dict[str, list]):
+    sep = rig.log.sep
+    tcol = rig.log.time_column
+    pc, qc = rig.channels.pressure.column, rig.channels.flow.column
+    trig = rig.trigger.column if rig.trigger is not None else None
+    parsed = []
+    total = 0
+    for name, buf in files:
+        if len(buf) == 0:
+            raise DataError("empty file, expected a text log", path=name)
+        head = buf[:65536]
+        nontext = sum(1 for b in head if (b < 32 and b not in (9, 10, 13)) or b > 126)
+        if nontext > 0.3 * len(head) or (b"\x00" in head and b"\n" not in head):
+            raise DataError("binary data, expected a text log (CSV lines)", path=name)
+        if rig.log.columns is not None:
+            expected = list(rig.log.columns)
+        else:
+            # a file needs the time column and at least one channel
+            expected = [tcol]
+        try:
+            pl = parse_log(buf, sep=sep, expected=expected,
+                           columns=list(rig.log.columns) if rig.log.columns else None)
+        except LogFormatError as exc:
+            want = ", ".join(rig.columns_needed())
+            raise DataError(f"{exc} (rig {rig.source or '?'} expects {want})",
+                            path=name) from None
+        has = {c for c in (pc, qc, trig) if c is not None and c in pl.columns}
+        if pc not in has and qc not in has:
+            raise DataError(
+                f"header {','.join(pl.columns)} has neither the pressure column {pc!r} nor "
+                f"the flow column {qc!r} named in the rig", path=name)
+        total += pl.n_lines
+        for ln, tx, rs in zip(pl.rejected.line_number, pl.rejected.text, pl.rejected.reason,
+                              strict=True):
+            rej["file"].append(name)
+            rej["line_number"].append(ln)
+            rej["text"].append(tx)
+            rej["reason"].append(rs)
+        parsed.append(pl)
+    return parsed, total
+
+
+def _check_range(st: _Stream, names: list[str], rig: Rig, files, rej) -> _Stream:
+    """Reject rows whose ADC counts are outside 0..full scale or not integers."""
+    bad = np.zeros(st.values.shape[0], dtype=bool)
+    why = np.empty(st.values.shape[0], dtype=object)
+    for name, ch in (("pressure", rig.channels.pressure), ("flow", rig.channels.flow)):
+        if ch.column in names:
+            v = st.values[:, names.index(ch.column)]
+            b = (v < 0) | (v > ch.full_scale) | (v != np.round(v))
+            why[b & ~bad] = f"{name} count outside 0..{ch.full_scale}"
+            bad |= b
+    tv = st.values[:, names.index(rig.log.time_column)]
+    b = tv < 0
+    if rig.log.time_wrap is not None:
+        b |= tv >= rig.log.time_wrap
+    why[b & ~bad] = "time outside the clock range"
+    bad |= b
+    for i in np.flatnonzero(bad):
+        _rej_row(rej, files, st, i, why[i])
+    return st.take(~bad)
+
+
+def _rej_row(rej, files, st: _Stream, i: int, reason: str) -> None:
+    from valvectl.sensors.parse import MAX_TEXT
+
+    name, buf = files[int(st.file_idx[i])]
+    a, b = st.spans[i]
+    txt = buf[a:b].decode("utf-8", errors="backslashreplace")[:MAX_TEXT]
+    rej["file"].append(name)
+    rej["line_number"].append(int(st.line[i]))
+    rej["text"].append(txt)
+    rej["reason"].append(reason)
+
+
+def ingest_logs(files: list[tuple[str, bytes]], rig: Rig) -> IngestResult:
+    """Parse, repair, calibrate and align one recording given as one or more logs."""
+    rej: dict[str, list] = {"file": [], "line_number": [], "text": [], "reason": []}
+    parsed, total = _parse_all(files, rig, rej)
+    tcol = rig.log.time_column
+    pc, qc = rig.channels.pressure.column, rig.channels.flow.column
+    trig = rig.trigger.column if rig.trigger is not None else None
+    # group files into streams by the channels they carry
+    kinds = []
+    for pl in parsed:
+        k = ("p" if pc in pl.columns else "") + ("q" if qc in pl.columns else "")
+        kinds.append(k)
+    groups: dict[str, list[int]] = {}
+    for fi, k in enumerate(kinds):
+        groups.setdefault(k, []).append(fi)
+    if "pq" in groups and ("p" in groups or "q" in groups):
+        raise DataError("some logs carry both pressure and flow, others only one; "
+                        "give either combined logs or separate pressure and flow logs",
+                        path=files[groups.get("p", groups.get("q"))[0]][0])
+    if "pq" not in groups and not ("p" in groups and "q" in groups):
+        missing = "flow" if "p" in groups else "pressure"
+        col = qc if missing == "flow" else pc
+        raise DataError(f"no log has the {missing} column {col!r} named in the rig",
+                        path=files[0][0])
+    names_all = [tcol, pc, qc] + ([trig] if trig else [])
+
+    def stream(idx: list[int]) -> _Stream:
+        cols = [c for c in names_all if all(c in parsed[i].columns for i in idx)]
+        if trig and trig not in cols and any(trig in parsed[i].columns for i in idx):
+            cols.append(trig)
+        vals, fidx, lines, spans = [], [], [], []
+        for i in idx:
+            pl = parsed[i]
+            v = np.full((pl.values.shape[0], len(cols)), np.nan)
+            for j, c in enumerate(cols):
+                if c in pl.columns:
+                    v[:, j] = pl.column(c)
+            vals.append(v)
+            fidx.append(np.full(pl.values.shape[0], i))
+            lines.append(pl.line_number)
+            spans.append(pl.spans)
+        return _Stream(idx, cols, np.concatenate(vals), np.concatenate(fidx),
+                       np.concatenate(lines), np.concatenate(spans))
+
+    def clock(st: _Stream):
+        st = _check_range(st, st.cols, rig, files, rej)
+        if st.values.shape[0] == 0:
+            raise DataError("no well-formed data line", path=files[st.files[0]][0])
+        others = st.values[:, 1:]
+        cr = repair_clock(st.values[:, 0], tick_s=rig.log.seconds_per_tick,
+                          wrap=rig.log.time_wrap, values=others, file_index=st.file_idx)
+        for row, reason in cr.reject_rows:
+            _rej_row(rej, files, st, row, reason)
+        st2 = st.take(cr.keep)
+        for b in cr.boundaries:
+            b["file"] = files[int(st.file_idx[b["first_row"]])][0]
+            b["line_number"] = int(st.line[b["first_row"]])
+        return st2, cr
+
+    if "pq" in groups:
+        st, cr = clock(stream(groups["pq"]))
+        t, _ = place_segments(cr.segment, cr.t_raw_s, cr.median_step_s)
+        cp = st.values[:, st.cols.index(pc)]
+        cq = st.values[:, st.cols.index(qc)]
+        p, clip_p, zp = calibrate(cp, t, rig.channels.pressure, "pressure")
+        Q, clip_q, zq = calibrate(cq, t, rig.channels.flow, "flow")
+        seg = cr.segment
+        trig_t = None
+        if trig and trig in st.cols:
+            trig_t = (t, st.values[:, st.cols.index(trig)])
+        grid, segs, wraps, gaps, sync = st, cr.boundaries, len(cr.wraps), cr.gaps, \
+            "single stream"
+    else:
+        sp, crp = clock(stream(groups["p"]))
+        sq, crq = clock(stream(groups["q"]))
+        nsp, nsq = int(crp.segment.max()) + 1, int(crq.segment.max()) + 1
+        if nsp != nsq:
+            raise DataError(f"pressure logs have {nsp} clock segment(s), flow logs {nsq}: "
+                            "cannot align them on one clock", path=files[sq.files[0]][0])
+        # calibrate each stream on its own time axis (baseline window)
+        tp_axis, _ = place_segments(crp.segment, crp.t_raw_s, crp.median_step_s)
+        tq_axis, _ = place_segments(crq.segment, crq.t_raw_s, crq.median_step_s)
+        p_all, clip_p_all, zp = calibrate(sp.values[:, sp.cols.index(pc)], tp_axis,
+                                          rig.channels.pressure, "pressure")
+        q_all, clip_q_all, zq = calibrate(sq.values[:, sq.cols.index(qc)], tq_axis,
+                                          rig.channels.flow, "flow")
+        if sp.values.shape[0] >= sq.values.shape[0]:
+            inside, Q, clip_q = align(crp.segment, crp.t_raw_s, crq.segment, crq.t_raw_s,
+                                      q_all, clip_q_all)
+            grid, cr, p, clip_p = sp, crp, p_all, clip_p_all
+            sync = "flow interpolated onto pressure samples"
+        else:
+            inside, p, clip_p = align(crq.segment, crq.t_raw_s, crp.segment, crp.t_raw_s,
+                                      p_all, clip_p_all)
+            grid, cr, Q, clip_q = sq, crq, q_all, clip_q_all
+            sync = "pressure interpolated onto flow samples"
+        for i in np.flatnonzero(~inside):
+            _rej_row(rej, files, grid, i, "outside the other channel's time span")
+        sel = inside
+        if not sel.any():
+            raise DataError("pressure and flow logs do not overlap in time",
+                            path=files[grid.files[0]][0])
+        seg = cr.segment[sel]
+        traw = cr.t_raw_s[sel]
+        t, offsets = place_segments(seg, traw, cr.median_step_s)
+        p, Q, clip_p, clip_q = p[sel], Q[sel], clip_p[sel], clip_q[sel]
+        grid = grid.take(sel)
+        trig_t = None
+        if trig:
+            for s_, c_ in ((sp, crp), (sq, crq)):
+                if trig in s_.cols:
+                    # trigger times on the grid's time axis via the segment offsets
+                    tt = c_.t_raw_s + offsets[np.minimum(c_.segment, offsets.size - 1)]
+                    trig_t = (tt, s_.values[:, s_.cols.index(trig)])
+                    break
+        segs = cr.boundaries
+        wraps = len(crp.wraps) + len(crq.wraps)
+        gaps = cr.gaps
+
+    trigger_times = None
+    if rig.trigger is not None:
+        if trig_t is None:
+            raise DataError(f"no log has the trigger column {trig!r} named in the rig",
+                            path=files[0][0])
+        tt, level = trig_t
+        thr = rig.trigger.threshold
+        if thr is None:
+            lo, hi = np.nanmin(level), np.nanmax(level)
+            thr = 0.5 * (lo + hi) if hi > lo else np.inf
+        high = level > thr
+        edges = np.flatnonzero(~high[:-1] & high[1:]) + 1
+        trigger_times = tt[edges]
+    t0 = trigger_times[0] if trigger_times is not None and trigger_times.size else t[0]
+    t = t - t0
+    if trigger_times is not None:
+        trigger_times = trigger_times - t0
+    # sort rejected by file then line number
+    order = sorted(range(len(rej["line_number"])),
+                   key=lambda i: (rej["file"][i], rej["line_number"][i]))
+    rej = {k: [v[i] for i in order] for k, v in rej.items()}
+    seg_info = []
+    for b in segs:
+        k = b["segment"]
+        sel = np.flatnonzero(seg == k)
+        if sel.size == 0:
+            continue
+        seg_info.append({"segment": k, "kind": b["kind"], "file": b["file"],
+                         "first_line": b["line_number"], "first_index": int(sel[0]),
+                         "n": int(sel.size), "t_start": float(t[sel[0]]),
+                         "t_end": float(t[sel[-1]]), "raw_first": b["raw_first"]})
+    if not np.all(np.diff(t) > 0):  # pragma: no cover - guaranteed by clock repair
+        raise DataError("internal: time is not strictly increasing after repair")
+    return IngestResult(t=t, p=p, Q=Q, clipped_p=clip_p, clipped_Q=clip_q, segment=seg,
+                        source_file=grid.file_idx, source_line=grid.line, rejected=rej,
+                        files=[f for f, _ in files], segments=seg_info,
+                        trigger_times=trigger_times, zero_p=zp, zero_Q=zq,
+                        n_lines=sum(pl.n_lines for pl in parsed), wraps=wraps, gaps=gaps,
+                        sync=sync)
