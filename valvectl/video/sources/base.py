@@ -50,14 +50,28 @@ class FrameSource:
             self._n_frames = sum(1 for _ in self._iter(0, None, 1))
         return self._n_frames
 
+    @property
+    def n_frames_if_known(self) -> int | None:
+        """The frame count if known without decoding (None for a video container not yet
+        read to its end)."""
+        return self._n_frames
+
     def timestamps(self) -> np.ndarray:
         """Per-frame times (s) for all frames; 0 at frame number 0 (the trigger)
         where the file knows it, else at the first frame. Default: from ``fps_nominal``."""
         fps = self.fps_nominal if np.isfinite(self.fps_nominal) and self.fps_nominal > 0 else 1.0
         return self.frame_numbers() / fps
 
+    #: True when :meth:`timestamps` comes from per-frame times stored in the file
+    #: (else it is ``frame_numbers() / fps_nominal`` and ``fps_measured`` = nominal).
+    has_timestamps = False
+
     @property
     def fps_measured(self) -> float:
+        """Frames per second from the per-frame timestamps (1 / median interval) where
+        the file has them, else ``fps_nominal`` (the contract's ``video-info`` field)."""
+        if not self.has_timestamps:
+            return float(self.fps_nominal)
         t = self.timestamps()
         if t.size >= 2:
             dt = np.median(np.diff(t))

@@ -234,6 +234,7 @@ class CineSource(FrameSource):
         tags = self._read_tags(off_setup + setup.get("Length", 0), off_offsets, count,
                                first_no - first_movie)
         self._time64 = tags.get("time")
+        self.has_timestamps = self._time64 is not None
         self._exposure = tags.get("exposure")
         super().__init__(path=str(p), format="cine", width=int(width), height=int(h),
                          bit_depth=int(bit_depth),

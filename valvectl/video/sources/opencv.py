@@ -1,0 +1,183 @@
+"""AVI / MP4 / MKV / MOV through OpenCV (FFmpeg backend).
+
+- Frames are decoded strictly sequentially; the container's frame count and seeking are
+  not trusted: ``n_frames`` is counted by ``grab()``-ing through the file once (cached),
+  ``--frames A:B:STEP`` skips unwanted frames with ``grab()`` (decodes, no conversion).
+- Grey, cheaply: for planar YUV / grey streams the decoder's luma plane is taken directly
+  (``CAP_PROP_CONVERT_RGB`` off: no YUV->BGR->grey round trip, ~3x faster). Limited-range
+  ("TV", 16..235) luma is mapped to full range with a lookup table so the values equal
+  what ``cvtColor(BGR2GRAY)`` of OpenCV's own BGR output gives (within the +-2 levels of
+  the chroma rounding in that path). The choice is checked on the first frame against the
+  BGR path; when it does not fit (packed RGB codecs, odd formats) the reader falls back
+  to BGR decoding and one ``cvtColor`` per frame.
+- Time: ``frame_number / fps`` from the container's rate (no per-frame timestamps).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from valvectl.errors import DataError
+from valvectl.video.sources.base import FrameSource, register_reader
+
+_LIMITED_LUT = np.clip(np.round((np.arange(256) - 16) * 255.0 / 219.0), 0, 255).astype(np.uint8)
+
+
+@contextlib.contextmanager
+def _quiet_opencv():
+    """Silence OpenCV's own log lines (not Python warnings) while probing."""
+    import cv2
+
+    try:
+        old = cv2.utils.logging.getLogLevel()
+        cv2.utils.logging.setLogLevel(cv2.utils.logging.LOG_LEVEL_ERROR)
+    except AttributeError:  # pragma: no cover - very old OpenCV
+        yield
+        return
+    try:
+        yield
+    finally:
+        cv2.utils.logging.setLogLevel(old)
+
+
+def _grey(frame: np.ndarray) -> np.ndarray:
+    import cv2
+
+    if frame.ndim == 2:
+        return frame
+    if frame.shape[2] == 4:
+        return cv2.cvtColor(frame, cv2.COLOR_BGRA2GRAY)
+    if frame.shape[2] == 3:
+        return cv2.cvtColor(frame, cv2.COLOR_BGR2GRAY)
+    return np.ascontiguousarray(frame[..., 0])
+
+
+class OpenCVSource(FrameSource):
+    """Frames of a video container decoded by OpenCV, as grey ``uint8`` (or ``uint16``)."""
+
+    def __init__(self, path: str | os.PathLike):
+        import cv2
+
+        p = Path(path)
+        self._cv2 = cv2
+        with _quiet_opencv():
+            cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
+            try:
+                if not cap.isOpened():
+                    raise DataError("cannot open as a video (OpenCV/FFmpeg could not read "
+                                    "the container or codec)", path=p)
+                fps = float(cap.get(cv2.CAP_PROP_FPS) or float("nan"))
+                container_count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+                ok, bgr = cap.read()
+            finally:
+                cap.release()
+            if not ok or bgr is None:
+                raise DataError("the video has no decodable frames", path=p)
+            grey_ref = _grey(bgr)
+            self._mode, self._lut = "bgr", None
+            raw = self._probe_raw(p)
+            if raw is not None:
+                if raw.dtype == np.uint16 and raw.shape == grey_ref.shape:
+                    self._mode = "raw"
+                elif raw.dtype == np.uint8 and raw.shape == grey_ref.shape:
+                    ref = grey_ref.astype(np.int16)
+                    for lut in (None, _LIMITED_LUT):
+                        y = raw if lut is None else lut[raw]
+                        # <= 2 levels: the BGR path's chroma rounding; both maps differ by
+                        # up to 20 levels on any frame with contrast
+                        if np.abs(y.astype(np.int16) - ref).max() <= 2:
+                            self._mode, self._lut = "raw", lut
+                            break
+            first = raw if self._mode == "raw" else grey_ref
+        if not np.isfinite(fps) or fps <= 0:
+            fps = float("nan")
+        h, w = first.shape
+        dtype = np.dtype(first.dtype)
+        super().__init__(path=str(p), format=p.suffix.lower().lstrip(".") or "video",
+                         width=int(w), height=int(h), bit_depth=dtype.itemsize * 8,
+                         dtype=dtype, fps_nominal=fps, first_frame_number=0)
+        self.meta = {"container_frame_count": container_count,
+                     "grey_from": "luma plane" if self._mode == "raw" else "BGR2GRAY",
+                     "luma_range": ("limited->full" if self._lut is not None else "full")
+                     if self._mode == "raw" else None}
+
+    def _probe_raw(self, p: Path) -> np.ndarray | None:
+        cv2 = self._cv2
+        try:
+            cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG, [cv2.CAP_PROP_CONVERT_RGB, 0])
+        except cv2.error:
+            return None
+        try:
+            if not cap.isOpened():
+                return None
+            ok, fr = cap.read()
+            if not ok or fr is None or fr.ndim != 2:
+                return None
+            return fr.copy()
+        finally:
+            cap.release()
+
+    def _open(self):
+        cv2 = self._cv2
+        if self._mode == "raw":
+            cap = cv2.VideoCapture(self.path, cv2.CAP_FFMPEG, [cv2.CAP_PROP_CONVERT_RGB, 0])
+        else:
+            cap = cv2.VideoCapture(self.path, cv2.CAP_FFMPEG)
+        if not cap.isOpened():
+            raise DataError("cannot reopen the video", path=self.path)
+        return cap
+
+    @property
+    def n_frames(self) -> int:
+        if self._n_frames is None:
+            with _quiet_opencv():
+                cap = self._open()
+                n = 0
+                try:
+                    while cap.grab():
+                        n += 1
+                finally:
+                    cap.release()
+            self._n_frames = n
+        return self._n_frames
+
+    def _iter(self, start: int, stop: int | None, step: int) -> Iterator[tuple[int, np.ndarray]]:
+        if stop is not None and stop <= start:
+            return
+        lut = self._lut
+        with _quiet_opencv():
+            cap = self._open()
+        try:
+            i, raw = 0, self._mode == "raw"
+            while stop is None or i < stop:
+                if i < start or (i - start) % step:  # skip: decode only, no conversion
+                    if not cap.grab():
+                        break
+                else:
+                    if raw:  # OpenCV logs a note on raw retrieves until printed once
+                        with _quiet_opencv():
+                            ok, fr = cap.read()
+                    else:
+                        ok, fr = cap.read()
+                    if not ok or fr is None:
+                        break
+                    if raw:
+                        fr = lut[fr] if lut is not None else fr
+                    else:
+                        fr = _grey(fr)
+                    yield i, fr
+                i += 1
+            else:
+                return
+            if self._n_frames is None:  # ran to the end of the stream: the true count
+                self._n_frames = i
+        finally:
+            cap.release()
+
+
+register_reader((".avi", ".mp4", ".mkv", ".mov", ".m4v", ".webm"), OpenCVSource)
