@@ -258,3 +258,16 @@ def test_fit_waiting_times_ensemble_recovers_the_law():
     assert pl.a_star_lo - 0.1 < 5.6 < pl.a_star_hi + 0.1
     assert pl.p_lo - 0.1 < 1.5 < pl.p_hi + 0.1
     np.testing.assert_allclose(res.mode_shift, res.column("mode") - s_true * 0.9)
+
+
+def test_ks_distance_small_for_frechet_data_large_for_shifted_data():
+    rng = np.random.default_rng(21)
+    n = 4000
+    t, t_max = _sample(n, rng, 0.2)
+    good = fit_frechet(t, t_max=t_max, ci="wald")
+    # KS with known parameters: P(sqrt(n) D > 1.63) = 1%; estimating them only lowers D
+    assert good.ks < 1.63 / math.sqrt(n)
+    # a law with a dead time (t = 5 + Fréchet), as simulated waiting times near U0* are
+    shifted = 5.0 + invweibull(c=1.5, scale=5.0).rvs(size=n, random_state=rng)
+    bad = fit_frechet(shifted, ci="wald")
+    assert bad.ks > 3 / math.sqrt(n)  # measured 4/sqrt(n); Fréchet data stay below 1.6

@@ -156,13 +156,14 @@ def _fmt(x, spec=".4g"):
 
 def _table(res, t_units: str) -> str:
     head = (f"{'U0':>8} {'distance':>9} {'n':>6} {'n_cens':>6}  {'a [lo, hi]':<24} "
-            f"{'s [lo, hi] (' + t_units + ')':<28} {'mode':>8} {'t_laminar':>9}")
+            f"{'s [lo, hi] (' + t_units + ')':<28} {'mode':>8} {'t_laminar':>9} {'KS':>6}")
     lines = [head]
     for i, f in enumerate(res.fits):
         a = f"{_fmt(f.a)} [{_fmt(f.a_lo)}, {_fmt(f.a_hi)}]"
         s = f"{_fmt(f.s)} [{_fmt(f.s_lo)}, {_fmt(f.s_hi)}]"
         line = (f"{res.U0[i]:>8.5g} {res.distance[i]:>9.4g} {f.n:>6d} {f.n_censored:>6d}  "
-                f"{a:<24} {s:<28} {_fmt(f.mode):>8} {_fmt(res.t_laminar[i]):>9}")
+                f"{a:<24} {s:<28} {_fmt(f.mode):>8} {_fmt(res.t_laminar[i]):>9} "
+                f"{_fmt(f.ks, '.3f'):>6}")
         if f.reason:
             line += f"  ({f.reason})"
         lines.append(line)
@@ -195,6 +196,9 @@ def fit_wait(
     ci: str = typer.Option("profile", "--ci", help="Interval method: profile (profile "
                            "likelihood) or wald (observed information on log a, log s)."),
     level: float = typer.Option(0.95, "--level", help="Confidence level of the intervals."),
+    distance_range: str | None = typer.Option(
+        None, "--distance-range", help="DMIN:DMAX: use only these (U0-U0*)/U0* for the "
+        "a*/p power law (every U0 is still fitted). Default: all U0 above U0*."),
 ) -> None:
     """Fréchet fit of waiting times with right-censored runs (see --help text above)."""
     import numpy as np
@@ -207,6 +211,17 @@ def fit_wait(
         raise ConfigError(f"option --level = {level}: expected a number in (0, 1)")
     if u0_star is not None and not (math.isfinite(u0_star) and u0_star > 0):
         raise ConfigError(f"option --u0-star = {u0_star}: expected a number > 0")
+    d_range = None
+    if distance_range is not None:
+        try:
+            lo_s, hi_s = distance_range.split(":")
+            d_range = (float(lo_s) if lo_s.strip() else -math.inf,
+                       float(hi_s) if hi_s.strip() else math.inf)
+        except ValueError:
+            raise ConfigError(f"option --distance-range = {distance_range!r}: expected "
+                              "DMIN:DMAX (either may be empty)") from None
+        if not d_range[0] < d_range[1]:
+            raise ConfigError(f"option --distance-range = {distance_range!r}: DMIN >= DMAX")
     U0, tw, t_max, attrs, tl, t_units = _read_sim(sim)
 
     if u0_star is not None:
@@ -228,7 +243,8 @@ def fit_wait(
     with progress(U0.size, "fitting Fréchet per U0") as advance:
         res = fit_waiting_times(U0, tw, t_max=t_max if t_max is not None else np.inf,
                                 U0_star=u_star, t_laminar=tl, level=level, ci=ci,
-                                min_observed=min_observed, progress=advance)
+                                min_observed=min_observed, d_range=d_range,
+                                progress=advance)
     res.extras.update(U0_star_source=u_src, t_laminar_source=tl_src)
 
     from rich.markup import escape
@@ -250,7 +266,7 @@ def fit_wait(
 
         config = {"command": "fit-wait", "sim": str(sim), "u0_star": u_star,
                   "u0_star_source": u_src, "min_observed": min_observed, "ci": ci,
-                  "level": level}
+                  "level": level, "distance_range": d_range}
         with h5_output(out, Provenance.build(config, [sim])) as f:
             g = f.create_group("fit")
             put(g, "U0", res.U0, units="1")
@@ -262,6 +278,8 @@ def fit_wait(
                 put(g, k, res.column(k), units="1")
             for k in ("s", "s_lo", "s_hi", "mode", "mode_lo", "mode_hi"):
                 put(g, k, res.column(k), units=t_units)
+            put(g, "ks", res.column("ks"), units="1",
+                description="Kolmogorov distance, empirical vs fitted CDF below t_max")
             put(g, "t_laminar", res.t_laminar, units=t_units, source=tl_src)
             put(g, "mode_shift", res.mode_shift, units=t_units,
                 description="mode - t_laminar")
@@ -278,7 +296,7 @@ def fit_wait(
         for i, fit in enumerate(res.fits):
             d = {"U0": float(res.U0[i]), "distance": float(res.distance[i])}
             for k in ("a", "a_lo", "a_hi", "s", "s_lo", "s_hi", "mode", "mode_lo",
-                      "mode_hi"):
+                      "mode_hi", "ks"):
                 d[k] = _num(getattr(fit, k))
             d.update(n=fit.n, n_censored=fit.n_censored, t_laminar=_num(res.t_laminar[i]),
                      reason=fit.reason or None)

@@ -164,6 +164,11 @@ class FrechetFit:
     ``ci_method`` ("profile": profile likelihood; "wald": observed information on
     (log a, log s)). ``mode_lo..mode_hi`` is always the delta method on log(mode).
     ``cov_log`` is the inverse observed information of (log a, log s).
+    ``ks`` is the Kolmogorov distance between the empirical CDF (all ``n`` runs, so it
+    stops at ``1 - n_censored/n``) and the fitted CDF below the censoring time: a
+    descriptive goodness of fit (no p-value: the parameters are estimated from the same
+    data; for comparison, sampling noise alone gives ~0.5-1 / sqrt(n)). NaN when the
+    censoring times differ between runs.
     """
 
     a: float
@@ -183,6 +188,7 @@ class FrechetFit:
     reason: str = ""
     cov_log: tuple[tuple[float, float], tuple[float, float]] = (
         (math.nan, math.nan), (math.nan, math.nan))
+    ks: float = math.nan
 
     @property
     def ok(self) -> bool:
@@ -194,7 +200,7 @@ class FrechetFit:
 
     def as_dict(self) -> dict:
         keys = ("a", "a_lo", "a_hi", "s", "s_lo", "s_hi", "mode", "mode_lo", "mode_hi",
-                "n", "n_censored", "loglik", "reason")
+                "n", "n_censored", "loglik", "ks", "reason")
         return {k: getattr(self, k) for k in keys}
 
 
@@ -373,11 +379,18 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
     dg_da = (1.0 / (1.0 + a) - (la - math.log1p(a))) / a**2
     J = np.array([a * dg_da, 1.0])
     se_lm = math.sqrt(max(float(J @ cov @ J), 0.0))
+    ks = math.nan
+    if n_cens == 0 or np.ptp(t_cens) == 0:
+        srt = np.sort(obs)
+        F = np.exp(-np.exp(-a * (np.log(srt) - ls)))
+        i = np.arange(1, srt.size + 1)
+        ks = float(max(np.max(i / n - F), np.max(F - (i - 1) / n)))
     return FrechetFit(
         a=a, s=math.exp(ls), a_lo=a_lo, a_hi=a_hi, s_lo=s_lo, s_hi=s_hi,
         mode=math.exp(lm), mode_lo=math.exp(lm - z * se_lm), mode_hi=math.exp(lm + z * se_lm),
         n=int(n), n_censored=int(n_cens), loglik=ll_hat, ci_method=ci, level=level,
         cov_log=((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
+        ks=ks,
     )
 
 
@@ -451,7 +464,8 @@ def _wls_linear(x, y, w):
     return coef, cov, chi2
 
 
-def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95) -> PowerLawFit:
+def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
+                         d_range: tuple[float, float] | None = None) -> PowerLawFit:
     """Fit ``a = a* + K d^p`` to per-U0 shapes.
 
     Parameters
@@ -462,6 +476,8 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95) -> PowerLaw
         Fitted Fréchet shapes.
     sigma : array_like (m,)
         Their standard errors (e.g. interval width / (2 * 1.96)); weights are 1/sigma^2.
+    d_range : (d_min, d_max), optional
+        Use only ``d_min <= d <= d_max`` (besides ``d > 0``).
     """
     from scipy.optimize import curve_fit
     from scipy.stats import norm
@@ -470,6 +486,8 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95) -> PowerLaw
     a = np.asarray(a, float)
     sig = np.asarray(sigma, float)
     keep = np.isfinite(d) & np.isfinite(a) & np.isfinite(sig) & (sig > 0) & (d > 0)
+    if d_range is not None:
+        keep &= (d >= d_range[0]) & (d <= d_range[1])
     d, a, sig = d[keep], a[keep], sig[keep]
     m = d.size
     nan = math.nan
@@ -545,6 +563,7 @@ class WaitFitResult:
 
 def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
                       level: float = 0.95, ci: str = "profile", min_observed: int = 10,
+                      d_range: tuple[float, float] | None = None,
                       progress=None) -> WaitFitResult:
     """Fréchet fit per U0 and the plateau power law across U0.
 
@@ -560,6 +579,8 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
         Deterministic threshold; ``distance = (U0 - U0_star)/U0_star``.
     t_laminar : array_like (nU,), optional
         Noise-free waiting times (``inf`` if none); NaN when unknown.
+    d_range : (d_min, d_max), optional
+        Distance range used for the power law (all U0 are still fitted).
     progress : callable(int), optional
         Called with 1 after each U0 (for a progress bar).
     """
@@ -580,7 +601,7 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
 
     z = float(norm.ppf(0.5 + level / 2))
     sig = np.array([(f.a_hi - f.a_lo) / (2 * z) for f in fits])
-    pl = fit_plateau_powerlaw(dist, a, sig, level=level)
+    pl = fit_plateau_powerlaw(dist, a, sig, level=level, d_range=d_range)
     tl = (np.full(U0.size, np.nan) if t_laminar is None
           else np.asarray(t_laminar, dtype=float).ravel())
     if tl.size != U0.size:
