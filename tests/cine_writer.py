@@ -51,13 +51,14 @@ def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp
 
     frames : (n, h, w) uint8/uint16, rows top-down.
     bits : container bits (8 or 16); ``packed`` = 10 or 12 stores packed pixels instead.
-    times : per-frame absolute times (s since 1970) for the time block; default
-        ``trigger_time + frame_number / frame_rate``. ``time_tag`` None writes no block.
+    times : per-frame times (s) relative to ``trigger_time`` (s since 1970), stored exactly
+        as ``TIME64(trigger) + round(t * 2**32)``; default ``frame_number / frame_rate``.
+        ``time_tag`` None writes no time block.
     """
     frames = np.asarray(frames)
     n, h, w = frames.shape
     if times is None:
-        times = trigger_time + (first_image_no + np.arange(n)) / frame_rate
+        times = (first_image_no + np.arange(n)) / frame_rate
     if packed:
         bi_comp = {10: 256, 12: 1024}[packed] if bi_compression is None else bi_compression
         bit_count = 16
@@ -82,7 +83,8 @@ def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp
 
     blocks = []  # (type, payload); the Reserved word is 1 while more blocks follow
     if time_tag is not None:
-        blocks.append((time_tag, np.array([time64(t) for t in times], dtype="<u8").tobytes()))
+        t64 = [time64(trigger_time) + int(round(t * 2**32)) for t in times]
+        blocks.append((time_tag, np.array(t64, dtype="<u8").tobytes()))
     if exposure is not None:
         blocks.append((1003, np.full(n, int(exposure * 2**32), dtype="<u4").tobytes()))
     tags = b"".join(struct.pack("<IHH", 8 + len(data), typ, int(k < len(blocks) - 1)) + data

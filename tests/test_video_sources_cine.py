@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cine_writer import pack_10bit, pack_12bit, time64, write_cine
+from cine_writer import pack_10bit, pack_12bit, write_cine
 
 from valvectl.errors import DataError
 from valvectl.video.sources import open_source
@@ -120,14 +120,13 @@ def test_timestamps_from_time_block_not_nominal_rate(tmp_path):
     rng = np.random.default_rng(1)
     trigger = 1.6e9 + 0.25
     # true rate 9000/s with jitter; header says 90000 (decimation)
-    times = trigger + (first + np.arange(n)) / 9000.0 + rng.uniform(-2e-6, 2e-6, n)
+    times = (first + np.arange(n)) / 9000.0 + rng.uniform(-2e-6, 2e-6, n)
     p = write_cine(tmp_path / "t.cine", _frames(n, 8, 8, 4095), first_image_no=first,
                    frame_rate=90000, times=times, trigger_time=trigger)
     with open_source(p) as src:
         t = src.timestamps()
-        # exact to the writer's 32.32 rounding of each time (2**-32 s each, two values)
-        expected = np.array([(time64(x) - time64(trigger)) / 2**32 for x in times])
-        np.testing.assert_allclose(t, expected, rtol=0, atol=1e-12)
+        # exact up to the writer's rounding to 32.32 fixed point (2**-32 s = 2.3e-10 s)
+        np.testing.assert_allclose(t, times, rtol=0, atol=2.4e-10)
         assert src.first_frame_number == -5
         np.testing.assert_array_equal(src.frame_numbers(), np.arange(-5, 7))
         assert abs(t[5]) < 3e-6  # frame number 0 is at the trigger (jitter <= 2 us)
@@ -137,13 +136,12 @@ def test_timestamps_from_time_block_not_nominal_rate(tmp_path):
 
 
 def test_old_time_block_1001(tmp_path):
-    times = 1.6e9 + np.arange(4) / 500.0  # float64 epoch times: ~2.4e-7 s resolution
     p = write_cine(tmp_path / "o.cine", _frames(4, 8, 8, 255, dtype=np.uint8), bits=8,
-                   time_tag=1001, times=times, trigger_time=1.6e9, frame_rate=1000)
+                   time_tag=1001, times=np.arange(4) / 500.0, frame_rate=1000)
     with open_source(p) as src:
         assert src.meta["timestamps_from"] == 1001
-        np.testing.assert_allclose(src.timestamps(), np.arange(4) / 500.0, atol=5e-7)
-        assert src.fps_measured == pytest.approx(500.0, rel=1e-3)
+        np.testing.assert_allclose(src.timestamps(), np.arange(4) / 500.0, atol=2.4e-10)
+        assert src.fps_measured == pytest.approx(500.0, rel=1e-6)
 
 
 def test_no_time_block_uses_nominal_rate(tmp_path):
