@@ -13,7 +13,7 @@ from pathlib import Path
 import typer
 
 from valvectl.cli._common import emit_json, info, synth_app, warn
-from valvectl.errors import ConfigError
+from valvectl.errors import ConfigError, DataError
 
 _INGEST_HELP = (
     "Read Arduino serial logs (CSV text) and write calibrated, synchronised sensor data: "
@@ -170,6 +170,258 @@ def synth_logs(
     write_text_atomic(out / "SHA256SUMS", "\n".join(lines) + "\n")
 
 
+# --------------------------------------------------------------------------- fit-c
+_FITC_HELP = (
+    "Split the p-Q record into branches (forward, impinging, everted, coaptation and its "
+    "sub-branches) and fit Eq. 1, Q = sqrt(2) C S sqrt(|p|/rho), per branch with a 95% "
+    "block-jackknife interval (C S for coaptation), the buckling point (p*, Q*), p_break, "
+    "the Seide pressure p_s, the Gorlin EOA, and p_bar, Q_bar for Fig. 3c.\n\n"
+    "Example: valvectl fit-c build/rigid_sensors.h5 --cone configs/cone_rigid.toml --json"
+)
+
+
+def _read_sensors(path: Path):
+    import numpy as np
+
+    from valvectl.io.h5 import open_h5
+
+    f = open_h5(path, require=["sensors/t", "sensors/p", "sensors/Q"],
+                what="valvectl ingest output")
+    with f:
+        t = np.asarray(f["sensors/t"][()], float)
+        p = np.asarray(f["sensors/p"][()], float)
+        Q = np.asarray(f["sensors/Q"][()], float)
+        clip = (np.asarray(f["sensors/clipped"][()], bool) if "sensors/clipped" in f
+                else np.zeros(t.size, bool))
+    if not (t.ndim == p.ndim == Q.ndim == 1 and t.size == p.size == Q.size == clip.size):
+        raise DataError("/sensors/t, p, Q, clipped must be 1-D and of equal length",
+                        path=path)
+    if t.size < 3:
+        raise DataError(f"only {t.size} samples in /sensors", path=path)
+    return t, p, Q, clip
+
+
+def _num(x):
+    if x is None:
+        return None
+    x = float(x)
+    return None if math.isnan(x) else x
+
+
+def fit_c(
+    sensors: Path = typer.Argument(..., help="Output of `valvectl ingest`."),
+    cone: Path = typer.Option(..., "--cone", help="Cone TOML (geometry, material, fluid)."),
+    out: Path = typer.Option(None, "--out", help="Write branches, fits and p_bar, Q_bar."),
+    json_out: bool = typer.Option(False, "--json", help="Print results as one JSON object."),
+    exact: bool = typer.Option(False, "--exact-form",
+                               help="SI's exact form with the (r_o/r_b)^4 term."),
+    seide_form: str = typer.Option("annulus", "--seide-form",
+                                   help="written | annulus | annulus_nu0 (docs/sensors.md)."),
+    area_mm2: float = typer.Option(None, "--area-mm2",
+                                   help="Orifice area S for C [pi r_o^2 of the cone]."),
+    window_s: float = typer.Option(0.1, "--window-s", help="Jump-detection window, s."),
+    jump_log: float = typer.Option(0.25, "--jump-log",
+                                   help="Jump threshold on log conductance (0.25 = 28%)."),
+    p_floor: float = typer.Option(2.0, "--p-floor", help="|p| below this is rest, Pa."),
+    q_floor: float = typer.Option(0.3, "--q-floor", help="|Q| below this is rest, mL/s."),
+    n_blocks: int = typer.Option(20, "--n-blocks", help="Jackknife blocks per branch."),
+) -> None:
+    import numpy as np
+
+    from valvectl.config import load_cone
+    from valvectl.fit.contraction import fit_branch, rescale
+    from valvectl.fit.seide import SEIDE_FORMS, seide_from_cone
+    from valvectl.sensors.branches import segment_branches
+
+    if seide_form not in SEIDE_FORMS:
+        raise ConfigError(f"option --seide-form = {seide_form!r}: expected one of "
+                          f"{', '.join(SEIDE_FORMS)}")
+    for name, v in (("--window-s", window_s), ("--jump-log", jump_log)):
+        if not v > 0:
+            raise ConfigError(f"option {name} = {v}: expected > 0")
+    if n_blocks < 3:
+        raise ConfigError(f"option --n-blocks = {n_blocks}: expected >= 3")
+    cn = load_cone(cone)
+    t, p, Q, clip = _read_sensors(sensors)
+    g = cn.geometry
+    S = area_mm2 if area_mm2 is not None else math.pi * g.r_o_mm**2
+    if not S > 0:
+        raise ConfigError(f"option --area-mm2 = {area_mm2}: expected > 0")
+    rho = cn.fluid.rho_kg_m3
+    br = segment_branches(t, p, Q, valid=~clip, rigid=g.rigid, p_floor=p_floor,
+                          q_floor=q_floor, window_s=window_s, jump_log=jump_log)
+    fits = {}
+    for name in br.names:
+        if name == "transition":
+            continue
+        m = br.mask(name)
+        if m.sum() < 10:
+            if m.any():
+                warn(f"branch {name}: only {int(m.sum())} samples, not fitted")
+            continue
+        fits[name] = fit_branch(t[m], p[m], Q[m], S_mm2=S, rho_kg_m3=rho, name=name,
+                                exact=exact, r_b_mm=g.r_b_mm, n_blocks=n_blocks)
+    if not fits:
+        raise DataError("no p-Q branch with enough samples (|p| > p_floor, |Q| > q_floor)",
+                        path=sensors)
+    variants = {f: seide_from_cone(cn, f) for f in SEIDE_FORMS}
+    p_s = None if g.rigid else variants[seide_form]
+    cs = np.full(t.size, np.nan)
+    for name, fb in fits.items():
+        cs[br.mask(name)] = fb.CS_mm2
+    res = {
+        "branches": {n: {"C": fb.C, "C_lo": fb.C_lo, "C_hi": fb.C_hi, "n": fb.n,
+                         "CS_mm2": fb.CS_mm2, "CS_lo_mm2": fb.CS_lo_mm2,
+                         "CS_hi_mm2": fb.CS_hi_mm2, "EOA_cm2": _num(fb.EOA_cm2),
+                         "EOA_window_s": [fb.t_start, fb.t_end],
+                         "C_is_apparent": n.startswith("coaptation"),
+                         "p_range_Pa": [fb.p_min, fb.p_max]}
+                     for n, fb in fits.items()},
+        "p_star": _num(br.p_star), "Q_star": _num(br.Q_star), "t_star": _num(br.t_star),
+        "p_spike": _num(br.p_spike), "p_break": _num(br.p_break),
+        "Q_break": _num(br.Q_break), "t_break": _num(br.t_break),
+        "p_s": p_s, "p_s_form": seide_form, "p_s_variants": None if g.rigid else variants,
+        "S_mm2": S, "exact_form": exact,
+        "jumps": [{k: (_num(v) if isinstance(v, float) else v) for k, v in j.items()}
+                  for j in br.jumps],
+    }
+    if p_s is not None and br.p_star is not None and "impinging" in fits:
+        pb, qb = rescale(np.array([br.p_star]), np.array([br.Q_star]), p_s=p_s,
+                         CS_mm2=fits["impinging"].CS_mm2, rho_kg_m3=rho)
+        res["p_star_bar"], res["Q_star_bar"] = float(pb[0]), float(qb[0])
+    if out is not None:
+        from valvectl.io.h5 import h5_output, put, put_table, set_attrs
+        from valvectl.provenance import Provenance
+
+        cfg = {"cone": cn, "exact_form": exact, "seide_form": seide_form, "S_mm2": S,
+               "window_s": window_s, "jump_log": jump_log, "p_floor": p_floor,
+               "q_floor": q_floor, "n_blocks": n_blocks}
+        with h5_output(out, Provenance.build(cfg, [sensors, cone])) as f:
+            gq = f.create_group("pq")
+            put(gq, "t", t, units="s", compress=True)
+            put(gq, "p", p, units="Pa", compress=True)
+            put(gq, "Q", Q, units="mL/s", compress=True)
+            put(gq, "branch", br.label.astype(np.int16), units="1", compress=True,
+                description="index into attribute branch_names; -1 = rest/clipped")
+            if p_s is not None:
+                pbar, qbar = rescale(p, Q, p_s=p_s, CS_mm2=cs, rho_kg_m3=rho)
+                put(gq, "p_bar", pbar, units="1", compress=True)
+                put(gq, "Q_bar", qbar, units="1", compress=True,
+                    description="Q sqrt(rho/p_s)/(sqrt(2) C S) with each branch's C S")
+            names = list(fits)
+            put_table(gq, "fits", {
+                "branch": np.asarray(names, dtype=object),
+                **{k: np.asarray([getattr(fits[n], k) for n in names], dtype=float)
+                   for k in ("C", "C_lo", "C_hi", "CS_mm2", "CS_lo_mm2", "CS_hi_mm2",
+                             "EOA_cm2", "t_start", "t_end")},
+                "n": np.asarray([fits[n].n for n in names], dtype=np.int64)},
+                units={"branch": "1", "C": "1", "C_lo": "1", "C_hi": "1",
+                       "CS_mm2": "mm^2", "CS_lo_mm2": "mm^2", "CS_hi_mm2": "mm^2",
+                       "EOA_cm2": "cm^2", "t_start": "s", "t_end": "s", "n": "1"})
+            js = br.jumps
+            put_table(gq, "jumps", {
+                "t": np.asarray([j["t"] for j in js], dtype=float),
+                "from": np.asarray([j["from"] for j in js], dtype=object),
+                "to": np.asarray([j["to"] for j in js], dtype=object),
+                **{k: np.asarray([j[k] for j in js], dtype=float)
+                   for k in ("p_before", "Q_before", "p_after", "Q_after", "p_spike")}},
+                units={"t": "s", "from": "1", "to": "1", "p_before": "Pa",
+                       "Q_before": "mL/s", "p_after": "Pa", "Q_after": "mL/s",
+                       "p_spike": "Pa"})
+            set_attrs(gq, {"branch_names": br.names, "p_star_Pa": br.p_star,
+                           "Q_star_mL_s": br.Q_star, "t_star_s": br.t_star,
+                           "p_break_Pa": br.p_break, "p_s_Pa": p_s,
+                           "p_s_form": seide_form, "S_mm2": S, "exact_form": exact,
+                           "results": res})
+    if json_out:
+        emit_json(res)
+    else:
+        import sys
+
+        w = sys.stderr.write
+        w(f"{'branch':<14}{'n':>7}{'C':>9}{'95% interval':>20}{'C S mm^2':>11}"
+          f"{'EOA cm^2':>10}\n")
+        for n, fb in fits.items():
+            w(f"{n:<14}{fb.n:>7}{fb.C:>9.4f}   [{fb.C_lo:.4f}, {fb.C_hi:.4f}]"
+              f"{fb.CS_mm2:>11.2f}{fb.EOA_cm2:>10.3f}\n")
+        if br.p_star is not None:
+            w(f"buckling at t = {br.t_star:.3f} s: p* = {br.p_star:.1f} Pa, "
+              f"Q* = {br.Q_star:.2f} mL/s (spike {br.p_spike:.1f} Pa)\n")
+        if br.p_break is not None:
+            w(f"breakdown at t = {br.t_break:.3f} s: p_break = {br.p_break:.1f} Pa\n")
+        if p_s is not None:
+            w(f"Seide p_s = {p_s:.1f} Pa ({seide_form}; written {variants['written']:.0f}, "
+              f"annulus_nu0 {variants['annulus_nu0']:.0f})\n")
+
+
+# --------------------------------------------------------------------------- noise
+_NOISE_HELP = (
+    "Flow-noise RMS (relative to the mean) and correlation time in a steady window, and "
+    "with --cone the simulator's units (U0 = u0/(omega L), u0 = Q/(pi r_b^2), tau_c in "
+    "omega t), so that `simulate --sigma --tau-c` can be driven by measured noise.\n\n"
+    "Example: valvectl noise build/rigid_sensors.h5 --window 5:9 --cone "
+    "configs/cone_alpha20.toml --json"
+)
+
+
+def noise(
+    sensors: Path = typer.Argument(..., help="Output of `valvectl ingest`."),
+    window: str = typer.Option(..., "--window", help="A:B, seconds on /sensors/t."),
+    cone: Path = typer.Option(None, "--cone", help="Cone TOML for dimensionless units."),
+    json_out: bool = typer.Option(False, "--json"),
+    no_detrend: bool = typer.Option(False, "--no-detrend",
+                                    help="Keep a linear trend in the fluctuations."),
+) -> None:
+    from valvectl.sensors.noise import dimensionless, flow_noise
+
+    parts = window.split(":")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        a, b = float(parts[0]), float(parts[1])
+        if not (math.isfinite(a) and math.isfinite(b) and b > a):
+            raise ValueError
+    except ValueError:
+        raise ConfigError(f"option --window = {window!r}: expected A:B seconds with B > A"
+                          ) from None
+    cn = None
+    if cone is not None:
+        from valvectl.config import load_cone
+
+        cn = load_cone(cone)
+    t, p, Q, clip = _read_sensors(sensors)
+    sel = (t >= a) & (t <= b)
+    if sel.sum() < 10:
+        raise DataError(f"window {a}:{b} s holds {int(sel.sum())} samples (record spans "
+                        f"{t[0]:.3f}..{t[-1]:.3f} s); need at least 10", path=sensors)
+    if (sel & clip).any():
+        warn(f"{int((sel & clip).sum())} clipped samples in the window left out")
+        sel &= ~clip
+    st = flow_noise(t[sel], Q[sel], detrend=not no_detrend)
+    st["window"] = [a, b]
+    st["p_mean"] = float(p[sel].mean())
+    if cn is not None:
+        from valvectl.fit.seide import omega_from_cone
+
+        st.update(dimensionless(st, omega=omega_from_cone(cn), r_b_mm=cn.geometry.r_b_mm,
+                                length_mm=cn.geometry.length_mm))
+    st = {k: (_num(v) if isinstance(v, float) else v) for k, v in st.items()}
+    if json_out:
+        emit_json(st)
+    else:
+        import sys
+
+        msg = (f"window {a}:{b} s, {st['n']} samples: Q = {st['Q_mean']:.3f} mL/s, "
+               f"RMS {st['Q_std']:.3f} mL/s (sigma_rel {st['sigma_rel']:.4f}), "
+               f"tau_c {st['tau_c_s']:.4f} s (1/e: {st['tau_1e_s']})")
+        if cn is not None:
+            msg += (f"; U0 = {st['U0']:.4f}, tau_c = {st['tau_c']:.4f} (omega "
+                    f"{st['omega']:.3f} /s)")
+        sys.stderr.write(msg + "\n")
+
+
 def register(app: typer.Typer) -> None:
     app.command("ingest", help=_INGEST_HELP)(ingest)
+    app.command("fit-c", help=_FITC_HELP)(fit_c)
+    app.command("noise", help=_NOISE_HELP)(noise)
     synth_app.command("logs", help=_SYNTH_HELP)(synth_logs)

@@ -133,7 +133,7 @@ def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
         # impinging K shrinks gently with load (orifice contracts before buckling)
         K_imp0 = K_of(C_imp, S0)
         # buckling when the noise-free p reaches p*: P* = p* + R K(p*) sqrt(p*)
-        shrink = 0.12
+        shrink = 0.05
         K_star = K_imp0 * (1 - shrink)
         P_star = p_star_true + R * K_star * math.sqrt(p_star_true)
         t_b = t_f + 1.0 + P_star / P_end * (T - t_f - 1.0)

@@ -1,0 +1,145 @@
+"""Contraction coefficient C per p-Q branch (paper Eq. 1, SI exact form) and EOA.
+
+Model (Eq. 1): ``Q = sqrt(2) C S sqrt(|p| / rho)``, S = orifice area. With
+``x = sqrt(2) S sqrt(|p|/rho)`` (mL/s) this is a line through the origin, ``Q = C x``;
+C is its least-squares slope ``sum(x Q) / sum(x^2)`` (the flow carries the noise; the
+sqrt of a noisy p is unbiased to O(sigma_p^2 / p^2), negligible above a few Pa).
+
+Interval: log samples are strongly autocorrelated (flow noise has a correlation time
+of many samples), so ordinary regression errors are far too small. We use the
+delete-one-block jackknife over ``n_blocks`` contiguous blocks in time (default 20):
+each block is a stretch of the ramp, the spread of the leave-one-out slopes measures
+the real scatter including slow fluctuations and model misfit, and the interval is
+``C +- t_{0.975, B-1} * se_jack``.
+
+Exact form (SI): ``Q = sqrt(2) pi C r_o^2 / sqrt(1 - C^2 (r_o/r_b)^4) sqrt(p/rho)``;
+with ``k`` the Eq.-1 slope for S = pi r_o^2 this gives ``C = k / sqrt(1 + k^2 a)``,
+``a = (r_o / r_b)^4``, a monotonic map applied to the estimate and both interval ends.
+
+Coaptation branches: the orifice is not seen, so the fitted quantity is the product
+``C S`` (mm^2); ``C`` is then reported as the apparent ``C S / S_rest``.
+
+EOA (Gorlin form, ISO 5840 style): ``EOA [cm^2] = Q_rms / (51.6 sqrt(dp))`` with Q in
+mL/s and dp in mmHg. Window: all samples of the branch (its t_start .. t_end);
+``Q_rms = sqrt(mean(Q^2))`` and ``dp = mean(|p|)`` over that window. 51.6 =
+sqrt(2 x 133.32 Pa / 1000 kg m^-3) in cm/s per sqrt(mmHg), so for a steady
+square-root branch the EOA equals Eq. 1's ``C S`` (the mean of Q^2 is K^2 mean |p|):
+the two numbers must agree, a built-in check.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+MMHG_PA = 133.322387415
+
+
+@dataclass
+class BranchFit:
+    name: str
+    n: int
+    C: float
+    C_lo: float
+    C_hi: float
+    CS_mm2: float
+    CS_lo_mm2: float
+    CS_hi_mm2: float
+    EOA_cm2: float
+    t_start: float
+    t_end: float
+    p_min: float
+    p_max: float
+    exact_form: bool = False
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _slope(x: np.ndarray, y: np.ndarray) -> float:
+    return float(np.dot(x, y) / np.dot(x, x))
+
+
+def jackknife_slope(x: np.ndarray, y: np.ndarray, n_blocks: int = 20
+                    ) -> tuple[float, float, int]:
+    """Slope through the origin and its block-jackknife standard error.
+
+    Returns (slope, se, number of blocks used).
+    """
+    k = _slope(x, y)
+    n = x.size
+    B = int(min(n_blocks, n // 5))
+    if B < 3:
+        r = y - k * x
+        dof = max(n - 1, 1)
+        se = math.sqrt(float(np.dot(r, r)) / dof / float(np.dot(x, x)))
+        return k, se, 0
+    edges = np.linspace(0, n, B + 1).astype(int)
+    sxy = np.add.reduceat(x * y, edges[:-1])
+    sxx = np.add.reduceat(x * x, edges[:-1])
+    Sxy, Sxx = sxy.sum(), sxx.sum()
+    loo = (Sxy - sxy) / (Sxx - sxx)
+    se = math.sqrt((B - 1) / B * float(np.sum((loo - loo.mean()) ** 2)))
+    return k, se, B
+
+
+def fit_branch(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, S_mm2: float,
+               rho_kg_m3: float = 1000.0, name: str = "", exact: bool = False,
+               r_b_mm: float | None = None, n_blocks: int = 20,
+               level: float = 0.95) -> BranchFit:
+    """Fit C (and C S) on one branch.
+
+    Parameters
+    ----------
+    t, p, Q : ndarray, shape (n,)
+        Samples of the branch in time order: s, Pa, mL/s (sign of Q follows p).
+    S_mm2 : float
+        Orifice area used for C (the cone's rest area pi r_o^2 unless known).
+    exact : bool
+        Use the SI's exact form (needs ``r_b_mm``).
+    """
+    from scipy import stats
+
+    p = np.asarray(p, float)
+    Q = np.asarray(Q, float)
+    n = p.size
+    if n < 3:
+        raise ValueError(f"branch {name!r} has {n} samples; need at least 3")
+    x = math.sqrt(2.0) * S_mm2 * 1e-6 * np.sqrt(np.abs(p) / rho_kg_m3) * 1e6 * np.sign(Q)
+    k, se, B = jackknife_slope(x, Q, n_blocks)
+    dof = (B - 1) if B else max(n - 1, 1)
+    h = float(stats.t.ppf(0.5 + level / 2, dof)) * se
+    lo, hi = k - h, k + h
+    if exact:
+        if r_b_mm is None:
+            raise ValueError("exact form needs r_b_mm")
+        a = (math.sqrt(S_mm2 / math.pi) / r_b_mm) ** 4
+
+        def tr(v):
+            return v / math.sqrt(1.0 + v * v * a)
+
+        C, C_lo, C_hi = tr(k), tr(lo), tr(hi)
+    else:
+        C, C_lo, C_hi = k, lo, hi
+    q_rms = float(np.sqrt(np.mean(Q**2)))
+    dp_mmHg = float(np.mean(np.abs(p))) / MMHG_PA
+    eoa = q_rms / (51.6 * math.sqrt(dp_mmHg)) if dp_mmHg > 0 else float("nan")
+    t = np.asarray(t, float)
+    return BranchFit(name=name, n=int(n), C=C, C_lo=C_lo, C_hi=C_hi,
+                     CS_mm2=k * S_mm2, CS_lo_mm2=lo * S_mm2, CS_hi_mm2=hi * S_mm2,
+                     EOA_cm2=eoa, t_start=float(t[0]), t_end=float(t[-1]),
+                     p_min=float(np.min(p)), p_max=float(np.max(p)), exact_form=exact)
+
+
+def rescale(p: np.ndarray, Q: np.ndarray, *, p_s: float, CS_mm2: np.ndarray | float,
+            rho_kg_m3: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
+    """Fig. 3c: ``p_bar = p / p_s``, ``Q_bar = Q sqrt(rho/p_s) / (sqrt(2) C S)``.
+
+    ``CS_mm2`` may be per sample (each branch's fitted C S).
+    """
+    pbar = np.asarray(p) / p_s
+    CS_m2 = np.asarray(CS_mm2) * 1e-6
+    Qbar = np.asarray(Q) * 1e-6 * math.sqrt(rho_kg_m3 / p_s) / (math.sqrt(2.0) * CS_m2)
+    return pbar, Qbar
