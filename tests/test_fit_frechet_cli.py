@@ -97,8 +97,29 @@ def test_u0_star_from_attribute_and_missing_t_laminar(run_cli, tmp_path):
     assert code == 0, stderr
     res = json.loads(stdout)
     assert res["U0_star"] == U_STAR and res["U0_star_source"] == "/sim attribute U0_star"
-    if res["per_u0"][0]["t_laminar"] is None:  # the simulator may or may not offer it
+    # not in the file: computed by the simulator's laminar_wait if it offers one
+    tl = [row["t_laminar"] for row in res["per_u0"]]
+    if "laminar_wait" in res["t_laminar_source"]:
+        assert all(t == "inf" or t > 0 for t in tl)
+    else:
         assert "missing" in res["t_laminar_source"] and "t_laminar" in stderr
+        assert all(t is None for t in tl)
+
+
+def test_u0_star_unknown_is_a_usage_error(run_cli, tmp_path):
+    import importlib.util
+
+    sim = tmp_path / "w.h5"
+    write_sim(sim, n_runs=100)
+    with h5py.File(sim, "a") as f:  # no parameters: the threshold cannot be computed
+        for k in ("abar", "zeta", "lambda"):
+            del f["sim"].attrs[k]
+    code, stdout, stderr = run_cli("fit-wait", sim)
+    assert code == 2 and "--u0-star" in stderr and stdout == ""
+    if importlib.util.find_spec("valvectl.sim.threshold") is None:
+        write_sim(sim, n_runs=100)  # with parameters but no threshold function
+        code, _, stderr = run_cli("fit-wait", sim)
+        assert code == 2 and "--u0-star" in stderr
 
 
 def test_all_censored_row_is_reported_not_fatal(run_cli, tmp_path):

@@ -103,49 +103,71 @@ def _sim_params(attrs: dict) -> dict:
     return out
 
 
+def _params(attrs: dict):
+    vals = _sim_params(attrs)
+    if len(vals) < 3:
+        return None
+    from valvectl.sim import Params
+
+    return Params(abar=vals["abar"], zeta=vals["zeta"], lam=vals["lambda"])
+
+
 def _u0_star_from_simulator(attrs: dict):
-    """U0* from ``valvectl.sim.threshold`` if the simulator offers it, else None."""
-    params = _sim_params(attrs)
-    if len(params) < 3:
+    """U0* from the simulator's threshold function if it offers one, else None.
+
+    Looks (lazily) for ``valvectl.sim.threshold.u0_star`` / ``threshold_u0`` /
+    ``find_u0_star`` / ``u0_threshold`` taking a ``Params``.
+    """
+    try:
+        params = _params(attrs)
+    except (ImportError, ValueError) as exc:
+        return None, f"cannot build the simulator parameters ({exc})"
+    if params is None:
         return None, "the simulation file lacks abar/zeta/lambda"
     try:
-        from valvectl.sim import threshold as thr
+        import importlib
+
+        thr = importlib.import_module("valvectl.sim.threshold")
     except ImportError:
         return None, "valvectl.sim.threshold is not available"
-    fn = getattr(thr, "u0_star", None)
-    if fn is None:
-        return None, "valvectl.sim.threshold has no u0_star()"
-    try:
-        val = float(fn(abar=params["abar"], zeta=params["zeta"], lam=params["lambda"]))
-    except Exception as exc:  # noqa: BLE001 - report, do not crash
-        return None, f"valvectl.sim.threshold.u0_star failed: {exc}"
-    return val, "valvectl.sim.threshold.u0_star"
+    for name in ("u0_star", "threshold_u0", "find_u0_star", "u0_threshold"):
+        fn = getattr(thr, name, None)
+        if callable(fn):
+            try:
+                val = fn(params)
+                val = float(getattr(val, "U0_star", val))
+            except Exception as exc:  # noqa: BLE001 - report, do not crash
+                return None, f"valvectl.sim.threshold.{name} failed: {exc}"
+            return val, f"valvectl.sim.threshold.{name}"
+    return None, "valvectl.sim.threshold offers no U0* function"
 
 
 def _t_laminar_from_simulator(U0, attrs: dict):
-    """Noise-free waiting times from ``valvectl.sim`` if it offers them, else None."""
-    params = _sim_params(attrs)
-    if len(params) < 3:
-        return None, "missing (the simulation file lacks abar/zeta/lambda)"
+    """Noise-free waiting times from ``valvectl.sim.laminar_wait`` (same t_max, dt, x_div
+    and method as the ensemble), else None with the reason."""
     try:
-        from valvectl.sim import threshold as thr
-    except ImportError:
-        return None, "missing (not in the file; valvectl.sim.threshold not available)"
-    fn = getattr(thr, "t_laminar", None)
-    if fn is None:
-        return None, "missing (not in the file; valvectl.sim offers no t_laminar())"
-    kw = {}
-    for k in ("t_max", "x_div", "dt"):
+        params = _params(attrs)
+        from valvectl.sim import laminar_wait
+    except (ImportError, ValueError) as exc:
+        return None, f"missing (not in the file; simulator unavailable: {exc})"
+    if params is None:
+        return None, "missing (not in the file, which also lacks abar/zeta/lambda)"
+    if "t_max" not in attrs:
+        return None, "missing (not in the file, which also lacks t_max)"
+    kw = {"t_max": float(attrs["t_max"])}
+    for k in ("dt", "x_div"):
         if k in attrs:
             kw[k] = float(attrs[k])
+    if isinstance(attrs.get("method"), str | bytes):
+        m = attrs["method"]
+        kw["method"] = m.decode() if isinstance(m, bytes) else m
     try:
         import numpy as np
 
-        tl = np.asarray(fn(U0, abar=params["abar"], zeta=params["zeta"],
-                           lam=params["lambda"], **kw), dtype=float)
+        tl = np.asarray(laminar_wait(U0, params, **kw), dtype=float)
     except Exception as exc:  # noqa: BLE001
-        return None, f"missing (valvectl.sim.threshold.t_laminar failed: {exc})"
-    return tl, "computed with valvectl.sim.threshold.t_laminar"
+        return None, f"missing (valvectl.sim.laminar_wait failed: {exc})"
+    return tl, "computed with valvectl.sim.laminar_wait"
 
 
 def _fmt(x, spec=".4g"):
