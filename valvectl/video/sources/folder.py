@@ -13,7 +13,10 @@ from __future__ import annotations
 
 import os
 import re
+from collections import deque
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
+from itertools import islice
 from pathlib import Path
 
 import numpy as np
@@ -91,10 +94,27 @@ class FolderSource(FrameSource):
         return [f.name for f in self._files]
 
     def _iter(self, start: int, stop: int | None, step: int) -> Iterator[tuple[int, np.ndarray]]:
+        """In order; the next few files are decoded ahead in threads (``cv2.imread``
+        releases the GIL: PNG decoding overlaps with the caller's work)."""
         n = self.n_frames
         stop = n if stop is None else min(stop, n)
-        for i in range(start, stop, step):
-            yield i, self._load(i)
+        todo = iter(range(start, stop, step))
+        workers = min(4, os.cpu_count() or 1)
+        if workers < 2 or len(range(start, stop, step)) < 3:
+            for i in todo:
+                yield i, self._load(i)
+            return
+        ex = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="valvectl-imread")
+        try:
+            window = deque((i, ex.submit(self._load, i)) for i in islice(todo, 2 * workers))
+            while window:
+                i, fut = window.popleft()
+                nxt = next(todo, None)
+                if nxt is not None:
+                    window.append((nxt, ex.submit(self._load, nxt)))
+                yield i, fut.result()
+        finally:
+            ex.shutdown(wait=True, cancel_futures=True)
 
     def read(self, position: int) -> np.ndarray:
         n = self.n_frames

@@ -86,13 +86,15 @@ class OpenCVSource(FrameSource):
                     self._mode = "raw"
                 elif raw.dtype == np.uint8 and raw.shape == grey_ref.shape:
                     ref = grey_ref.astype(np.int16)
-                    for lut in (None, _LIMITED_LUT):
-                        y = raw if lut is None else lut[raw]
-                        # <= 2 levels: the BGR path's chroma rounding; both maps differ by
-                        # up to 20 levels on any frame with contrast
-                        if np.abs(y.astype(np.int16) - ref).max() <= 2:
-                            self._mode, self._lut = "raw", lut
-                            break
+                    fits = []
+                    for lut in (None, _LIMITED_LUT):  # full range, or TV range 16..235
+                        err = np.abs((raw if lut is None else lut[raw]).astype(np.int16) - ref)
+                        fits.append((float(err.mean()), int(err.max()), lut))
+                    mean_err, max_err, lut = min(fits, key=lambda f: f[0])
+                    # <= 2 levels: the BGR path's own chroma rounding; the two maps differ
+                    # by up to ~20 levels, so the better fit identifies the range
+                    if max_err <= 2:
+                        self._mode, self._lut = "raw", lut
             first = raw if self._mode == "raw" else grey_ref
         if not np.isfinite(fps) or fps <= 0:
             fps = float("nan")
@@ -149,7 +151,7 @@ class OpenCVSource(FrameSource):
     def _iter(self, start: int, stop: int | None, step: int) -> Iterator[tuple[int, np.ndarray]]:
         if stop is not None and stop <= start:
             return
-        lut = self._lut
+        lut, cv2 = self._lut, self._cv2
         with _quiet_opencv():
             cap = self._open()
         try:
@@ -167,7 +169,7 @@ class OpenCVSource(FrameSource):
                     if not ok or fr is None:
                         break
                     if raw:
-                        fr = lut[fr] if lut is not None else fr
+                        fr = cv2.LUT(fr, lut) if lut is not None else fr
                     else:
                         fr = _grey(fr)
                     yield i, fr
