@@ -214,9 +214,21 @@ def test_corrupt_cine_is_data_error(tmp_path):
     _expect_error(empty, "not a Phantom .cine")
 
 
-def test_colour_raw_cine_refused(tmp_path):
-    p = _good(tmp_path, cfa=3, compression=2)
-    _expect_error(p, "CFA", "not supported")
+@pytest.mark.parametrize("phase", [0, 1])
+@pytest.mark.parametrize("height", [6, 7])
+def test_colour_raw_cine_decoded_to_grey(tmp_path, phase, height):
+    """A raw Bayer mosaic (CFA != 0) comes out as grey (R + 2G + B) / 4 at every pixel,
+    borders included, whatever the pattern's phase and the row count's parity."""
+    R, G, B = 2000, 1000, 400
+    tile = np.array([[G, B], [R, G]]) if phase == 0 else np.array([[R, G], [G, B]])
+    mosaic = np.tile(tile, (4, 5))[:height, :10].astype(np.uint16)
+    p = write_cine(tmp_path / "c.cine", np.stack([mosaic] * 2), bits=16, real_bpp=12,
+                   cfa=3, compression=2)
+    with open_source(p) as src:
+        assert src.meta["colour_converted_to_grey"] and src.meta["cfa"] == 3
+        for _, fr in src.iter_frames():
+            assert fr.shape == (height, 10) and fr.dtype == np.uint16
+            np.testing.assert_array_equal(fr, (R + 2 * G + B) // 4)
 
 
 def test_jpeg_cine_refused(tmp_path):

@@ -149,10 +149,10 @@ class CineSource(FrameSource):
                             "save the cine uncompressed from PCC", path=p)
         if bit_count in (24, 48):
             kind = "rgb"  # interpolated colour: converted to grey on decode
-        elif cfa & 0xFF:  # low byte: the sensor's colour filter pattern (0 = grey)
-            raise DataError(f"colour raw .cine (sensor CFA pattern {cfa & 0xFF}, uninterpolated "
-                            "Bayer mosaic) is not supported: demosaicing would change the "
-                            "values; save a grey or interpolated colour cine from PCC", path=p)
+        elif cfa & 0xFF and (bit_count in (8, 16) or bi_comp in (BI_PACKED_10, BI_PACKED_12)):
+            # low byte: the sensor's colour filter pattern (0 = grey sensor); a raw Bayer
+            # mosaic, converted to grey on decode (see _finish)
+            kind = "cfa"
         elif bit_count in (8, 16) or bi_comp in (BI_PACKED_10, BI_PACKED_12):
             kind = "grey"
         else:
@@ -246,7 +246,7 @@ class CineSource(FrameSource):
             "bi_bit_count": int(bit_count), "bi_compression": int(bi_comp),
             "bi_height": int(height), "packed_bits": int(packed),
             "rows_bottom_up": bool(self._bottom_up), "cfa": cfa,
-            "colour_converted_to_grey": kind == "rgb",
+            "colour_converted_to_grey": kind in ("rgb", "cfa"),
             "setup_length": int(setup.get("Length", 0)),
             "software_version": setup.get("SoftwareVersion"),
             "flip_v": setup.get("bFlipV"), "flip_h": setup.get("bFlipH"),
@@ -332,6 +332,16 @@ class CineSource(FrameSource):
         return rows
 
     def _finish(self, a: np.ndarray) -> np.ndarray:
+        if self._kind == "cfa":
+            # raw Bayer mosaic -> grey without knowing the pattern's phase: the separable
+            # [1 2 1]/4 x [1 2 1]/4 kernel weighs every 3x3 neighbourhood as
+            # (R + 2G + B) / 4 whatever colour sits at its centre; reflect-101 borders keep
+            # the 2x2 period, so edges get the same weights
+            import cv2
+
+            k = np.array([0.25, 0.5, 0.25])
+            return cv2.sepFilter2D(np.ascontiguousarray(a), -1, k, k,
+                                   borderType=cv2.BORDER_REFLECT_101)
         if self._channels == 3:  # interpolated colour, stored BGR -> grey (luma)
             import cv2
 
@@ -346,7 +356,7 @@ class CineSource(FrameSource):
 
     def _iter_roi(self, start, stop, step, roi):
         x, y, w, h = roi
-        if self._packed or self._channels == 3:
+        if self._packed or self._channels == 3 or self._kind == "cfa":
             yield from super()._iter_roi(start, stop, step, roi)
             return
         n = self.n_frames
