@@ -183,3 +183,17 @@ def test_missing_file_and_bad_options(run_cli, tmp_path):
     assert code == 2 and "--ci" in stderr
     code, _, stderr = run_cli("fit-wait", sim, "--u0-star", "-1")
     assert code == 2 and "--u0-star" in stderr
+
+
+def test_u0_star_from_the_simulators_threshold(run_cli, tmp_path):
+    thr = pytest.importorskip("valvectl.sim.threshold")
+    from valvectl.sim import Params
+
+    sim = tmp_path / "w.h5"
+    write_sim(sim, n_runs=100)
+    code, stdout, stderr = run_cli("fit-wait", sim, "--json", "--ci", "wald")
+    assert code == 0, stderr
+    res = json.loads(stdout)
+    expect = thr.u0_star(Params(abar=0.67, zeta=0.28, lam=0.311), x_div=1.0)
+    assert res["U0_star"] == pytest.approx(expect, rel=1e-12)
+    assert "threshold" in res["U0_star_source"]

@@ -134,7 +134,11 @@ def _u0_star_from_simulator(attrs: dict):
         fn = getattr(thr, name, None)
         if callable(fn):
             try:
-                val = fn(params)
+                kw = {"x_div": float(attrs["x_div"])} if "x_div" in attrs else {}
+                try:
+                    val = fn(params, **kw)
+                except TypeError:  # a variant without the x_div keyword
+                    val = fn(params)
                 val = float(getattr(val, "U0_star", val))
             except Exception as exc:  # noqa: BLE001 - report, do not crash
                 return None, f"valvectl.sim.threshold.{name} failed: {exc}"

@@ -110,8 +110,12 @@ class _Sample:
         gs = a * float(np.sum(1.0 - zo))
         if self.n_cens:
             yc = self.lc - ls
-            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                h = np.where(zc > 1e-300, zc / np.expm1(zc), 1.0)  # z/(e^z-1) -> 1 as z->0
+            # h = z/(e^z - 1): -> 1 as z -> 0, -> 0 as z -> inf (no inf/inf = NaN)
+            h = np.ones_like(zc)
+            big = zc > 700.0
+            mid = (zc > 1e-300) & ~big
+            h[mid] = zc[mid] / np.expm1(zc[mid])
+            h[big] = 0.0
             ga -= float(np.sum(yc * h))
             gs += a * float(np.sum(h))
         return ga, gs
