@@ -1,0 +1,353 @@
+"""CLI: ``simulate``, ``threshold``, ``calibrate``, ``spike-scan``, ``params``.
+
+Thin shell: parse options, call :mod:`valvectl.sim`, write HDF5 through
+:mod:`valvectl.io.h5`, print a short summary (stderr) or ``--json`` (stdout).
+Heavy imports (numba, scipy) happen inside the commands.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+
+import typer
+
+from valvectl.cli._common import emit_json, info, parse_float_list, progress
+from valvectl.errors import ConfigError
+
+_T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
+
+
+def _parse_tau(text: str, *, option: str) -> float:
+    """``"125.6"``, ``"40pi"``, ``"40*pi"``, ``"pi"`` -> float."""
+    t = text.strip().lower().replace(" ", "")
+    m = re.fullmatch(r"([0-9.eE+-]*)\*?(pi)?", t)
+    try:
+        if m and m.group(2):
+            v = (float(m.group(1)) if m.group(1) else 1.0) * math.pi
+        else:
+            v = float(t)
+    except ValueError:
+        raise ConfigError(f"option {option} = {text!r}: expected a number or e.g. 40pi") \
+            from None
+    if not (math.isfinite(v) and v > 0):
+        raise ConfigError(f"option {option} = {text!r}: expected a positive number")
+    return v
+
+
+def _params(abar: float, zeta: float, lam: float):
+    from valvectl.sim.model import Params
+
+    try:
+        return Params(abar=abar, zeta=zeta, lam=lam)
+    except ValueError as exc:
+        raise ConfigError(f"option: {exc}") from None
+
+
+def _cone(path: Path | None, seide_area: str = "as_written"):
+    if path is None:
+        return None, None
+    from valvectl.config import load_cone
+    from valvectl.sim.params import from_cone
+
+    cone = load_cone(path)
+    try:
+        return cone, from_cone(cone, seide_area=seide_area)
+    except ValueError as exc:
+        raise ConfigError(str(exc), path=path) from None
+
+
+def register(app: typer.Typer) -> None:
+    app.command("simulate")(simulate)
+    app.command("threshold")(threshold)
+    app.command("calibrate")(calibrate)
+    app.command("spike-scan")(spike_scan)
+    app.command("params")(params)
+
+
+# ----------------------------------------------------------------------- simulate
+def simulate(
+    out: Path = typer.Option(..., "--out", help="Output HDF5 (written atomically)."),
+    u0: str = typer.Option(None, "--u0", help="U0 values: comma list or START:STOP:N."),
+    u0_mm_s: str = typer.Option(None, "--u0-mm-s",
+                                help="Mean flow velocities in mm/s (needs --cone): "
+                                     "U0 = u/(omega L)."),
+    cone: Path = typer.Option(None, "--cone", help="Cone TOML (dimensional bridge)."),
+    n_runs: int = typer.Option(5000, "--n-runs", help="Runs per U0."),
+    abar: float = typer.Option(None, "--abar",
+                               help="alpha L/r_o [0.67; with --cone: the cone's]."),
+    zeta: float = typer.Option(0.28, "--zeta", help="Damping ratio."),
+    lam: float = typer.Option(0.311, "--lambda", help="Nonlinearity scale ell/r_o."),
+    noise: str = typer.Option("ou", "--noise", help="none | ou | white | spike."),
+    sigma: float = typer.Option(0.1, "--sigma", help="RMS of Xi relative to U0."),
+    tau_c: float = typer.Option(1.33, "--tau-c", help="OU correlation time (tau)."),
+    spike_amp: float = typer.Option(0.0, "--spike-amp", help="Spike Delta/U0."),
+    spike_t: float = typer.Option(None, "--spike-t", help="Spike centre (tau) [16]."),
+    spike_width: float = typer.Option(1.33, "--spike-width", help="Spike Sigma (tau)."),
+    t_max: str = typer.Option("40pi", "--t-max", help=_T_MAX_HELP),
+    dt: float = typer.Option(None, "--dt", help="Step (tau) [0.05, from the "
+                                                "work-precision benchmark]."),
+    x_div: float = typer.Option(1.0, "--x-div", help="Divergence threshold on x."),
+    seed: int = typer.Option(0, "--seed", help="Random seed."),
+    workers: int = typer.Option(None, "--workers", help="Threads [all cores]; results "
+                                                        "do not depend on it."),
+    method: str = typer.Option("rk4", "--method", help="euler | heun | rk4."),
+) -> None:
+    """Ensemble of waiting times of the paper's oscillator (Eq. 3), from rest.
+
+    Writes /sim/U0, /sim/t_wait (nU x n_runs, tau, inf = no divergence by t_max),
+    /sim/t_laminar (noise-free waiting time per U0) and all parameters as /sim attributes.
+
+    Example: valvectl simulate --u0 0.29:0.33:5 --n-runs 5000 --out build/sim.h5
+    """
+    import numpy as np
+
+    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.provenance import Provenance
+    from valvectl.sim.ensemble import DEFAULT_DT, laminar_wait, simulate_ensemble
+    from valvectl.sim.noise import DEFAULT_SPIKE_T, Noise
+
+    tmax = _parse_tau(t_max, option="--t-max")
+    dt_v = DEFAULT_DT if dt is None else dt
+    spike_t_v = DEFAULT_SPIKE_T if spike_t is None else spike_t
+    cone_obj, cp = _cone(cone)
+    if (u0 is None) == (u0_mm_s is None):
+        raise ConfigError("give exactly one of --u0 (dimensionless) or --u0-mm-s (with "
+                          "--cone)")
+    u_mm = None
+    if u0_mm_s is not None:
+        if cp is None:
+            raise ConfigError("option --u0-mm-s needs --cone CONE.toml (for omega L)")
+        u_mm = parse_float_list(u0_mm_s, option="--u0-mm-s")
+        u0_arr = u_mm / cp.velocity_scale_mm_s
+    else:
+        u0_arr = parse_float_list(u0, option="--u0")
+    abar_v = abar if abar is not None else (cp.abar if cp is not None else 0.67)
+    p = _params(abar_v, zeta, lam)
+    try:
+        nz = Noise(kind=noise, sigma=sigma, tau_c=tau_c, spike_amp=spike_amp,
+                   spike_t=spike_t_v, spike_width=spike_width)
+    except ValueError as exc:
+        raise ConfigError(f"option: {exc}") from None
+    if n_runs < 1:
+        raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"option --workers = {workers}: expected >= 1")
+    config = {"u0": u0_arr, "u0_mm_s": u_mm, "cone": None if cone is None else str(cone),
+              "n_runs": n_runs, "abar": p.abar, "zeta": p.zeta, "lambda": p.lam,
+              "noise": nz.kind, "sigma": nz.sigma, "tau_c": nz.tau_c,
+              "spike_amp": nz.spike_amp, "spike_t": nz.spike_t,
+              "spike_width": nz.spike_width, "t_max": tmax, "dt": dt_v, "x_div": x_div,
+              "seed": seed, "method": method, "workers": workers}
+    try:
+        from valvectl.sim.ensemble import validate
+
+        validate(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v, x_div=x_div, seed=seed,
+                 method=method)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    info(f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
+         f"noise={nz.kind}, t_max={tmax:.4g}")
+    with progress(u0_arr.size * n_runs, "simulate") as advance:
+        tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v, x_div=x_div,
+                               seed=seed, method=method, workers=workers, progress=advance)
+    t_lam = laminar_wait(u0_arr, p, t_max=tmax, dt=dt_v, x_div=x_div, method=method)
+    prov = Provenance.build(config, [cone] if cone is not None else [])
+    with h5_output(out, prov) as f:
+        g = f.create_group("sim")
+        put(g, "U0", u0_arr, units="1")
+        put(g, "t_wait", tw, units="1", compress=True,
+            description="first tau with x >= x_div; inf = censored at t_max")
+        put(g, "t_laminar", t_lam, units="1",
+            description="noise-free waiting time per U0 (tau; inf = none by t_max)")
+        if u_mm is not None:
+            put(g, "u0_mm_s", u_mm, units="mm/s")
+        attrs = {k: v for k, v in config.items() if k not in ("u0", "u0_mm_s", "workers")}
+        attrs["cone"] = attrs["cone"] or ""
+        if cp is not None:
+            attrs["omega_per_s"] = cp.omega_per_s
+        set_attrs(g, attrs)
+    frac = np.isfinite(tw).mean(axis=1)
+    for u, fr, tl in zip(u0_arr, frac, t_lam, strict=True):
+        med = np.median(tw[list(u0_arr).index(u)]) if fr > 0.5 else np.inf
+        info(f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
+             f"t_laminar {tl:.4g}")
+    info(f"wrote {out}")
+
+
+# ---------------------------------------------------------------------- threshold
+def threshold(
+    abar: float = typer.Option(0.67, "--abar"),
+    zeta: float = typer.Option(0.28, "--zeta"),
+    lam: float = typer.Option(0.311, "--lambda"),
+    x_div: float = typer.Option(1.0, "--x-div"),
+    tol: float = typer.Option(1e-9, "--tol", help="Bisection bracket width on U0."),
+    json_out: bool = typer.Option(False, "--json", help="Print one JSON object."),
+) -> None:
+    """Noise-free thresholds: U0_star (smallest U0 whose run from rest diverges;
+    bisection with an energy criterion) and U0_saddle_node (closed form).
+
+    Example: valvectl threshold --json
+    """
+    from valvectl.sim.threshold import u0_saddle_node, u0_star
+
+    p = _params(abar, zeta, lam)
+    if not (tol > 0 and x_div > 0):
+        raise ConfigError("options --tol and --x-div must be > 0")
+    try:
+        us = u0_star(p, tol=tol, x_div=x_div)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    sn = u0_saddle_node(p)
+    if json_out:
+        emit_json({"U0_star": us, "U0_saddle_node": sn})
+    else:
+        typer.echo(f"U0_star        = {us:.9f}")
+        typer.echo(f"U0_saddle_node = {sn:.9f}")
+
+
+# ---------------------------------------------------------------------- calibrate
+def calibrate(
+    ratio: float = typer.Option(0.18, "--ratio", help="Measured hump/final ratio (the "
+                                "SI's R; R and 1/R give the same lambda)."),
+    u0_star: float = typer.Option(0.29, "--u0-star", help="Measured threshold U0_star."),
+    abar: float = typer.Option(0.67, "--abar"),
+    lam: float = typer.Option(None, "--lambda",
+                              help="Skip step 1 and use this lambda (e.g. 0.311)."),
+    json_out: bool = typer.Option(False, "--json"),
+) -> None:
+    """The SI's calibration: lambda from the saddle-node ratio at U0_star, then zeta
+    from U0_star. The SI's own numbers do not agree (docs/model.md).
+
+    Example: valvectl calibrate --ratio 0.18 --u0-star 0.29 --abar 0.67 --json
+    """
+    from valvectl.sim.threshold import calibrate as _cal
+    from valvectl.sim.threshold import lambda_from_ratio
+
+    lam_r = None
+    try:
+        lam_r = lambda_from_ratio(ratio, u0_star, abar) if lam is None else lam
+        cal = _cal(ratio, u0_star, abar, lam=lam_r)
+        zeta, err = cal.zeta, None
+    except ValueError as exc:
+        if lam_r is None:
+            raise ConfigError(f"option: {exc}") from None
+        zeta, err, cal = None, str(exc), None
+    res = {"lambda": lam_r, "zeta": zeta, "ratio": ratio, "U0_star": u0_star,
+           "abar": abar, "x_minus": None if cal is None else cal.x_minus,
+           "x_plus": None if cal is None else cal.x_plus, "error": err}
+    if json_out:
+        emit_json(res)
+    else:
+        typer.echo(f"lambda = {lam_r:.6g}")
+        typer.echo(f"zeta   = {zeta:.6g}" if zeta is not None else f"zeta   : {err}")
+        if cal is not None:
+            typer.echo(f"x_-/x_+ at U0_star = {cal.x_minus / cal.x_plus:.4f}")
+
+
+# --------------------------------------------------------------------- spike-scan
+def spike_scan(
+    u0: str = typer.Option("0.1:0.29:20", "--u0", help="U0 values (list or A:B:N)."),
+    abar: float = typer.Option(0.67, "--abar"),
+    zeta: float = typer.Option(0.28, "--zeta"),
+    lam: float = typer.Option(0.311, "--lambda"),
+    spike_t: float = typer.Option(None, "--spike-t", help="Spike centre (tau) [16]."),
+    spike_width: float = typer.Option(1.33, "--spike-width", help="Sigma (tau)."),
+    t_max: str = typer.Option("40pi", "--t-max", help=_T_MAX_HELP),
+    dt: float = typer.Option(0.02, "--dt", help="rk4 step (tau)."),
+    x_div: float = typer.Option(1.0, "--x-div"),
+    d_max: float = typer.Option(5.0, "--d-max", help="Upper bracket of Delta/U0."),
+    tol: float = typer.Option(1e-4, "--tol", help="Bisection tolerance on Delta/U0."),
+    grid: str = typer.Option(None, "--grid", help="Also evaluate a Delta/U0 grid "
+                                                  "(list or A:B:N) for the dotted map."),
+    out: Path = typer.Option(None, "--out", help="Write /spike/... to this HDF5."),
+    json_out: bool = typer.Option(False, "--json"),
+) -> None:
+    """Critical spike amplitude Delta_c(U0)/U0 by bisection per U0 (converge below,
+    diverge above), optional (U0, Delta) grid.
+
+    Example: valvectl spike-scan --u0 0.2:0.29:10 --json
+    """
+    import numpy as np
+
+    from valvectl.sim.noise import DEFAULT_SPIKE_T
+    from valvectl.sim.spike import critical_amplitude, diverge_map
+
+    u0_arr = parse_float_list(u0, option="--u0")
+    p = _params(abar, zeta, lam)
+    tmax = _parse_tau(t_max, option="--t-max")
+    st = DEFAULT_SPIKE_T if spike_t is None else spike_t
+    if spike_width <= 0 or np.any(u0_arr < 0):
+        raise ConfigError("options: --spike-width must be > 0 and --u0 >= 0")
+    try:
+        dc = critical_amplitude(u0_arr, p, spike_t=st, spike_width=spike_width,
+                                t_max=tmax, dt=dt, x_div=x_div, d_max=d_max, tol=tol)
+        deltas = parse_float_list(grid, option="--grid") if grid else None
+        tw = None
+        if deltas is not None:
+            tw = diverge_map(u0_arr, deltas, p, spike_t=st, spike_width=spike_width,
+                             t_max=tmax, dt=dt, x_div=x_div)
+    except ValueError as exc:
+        raise ConfigError(f"option: {exc}") from None
+    config = {"u0": u0_arr, "abar": p.abar, "zeta": p.zeta, "lambda": p.lam,
+              "spike_t": st, "spike_width": spike_width, "t_max": tmax, "dt": dt,
+              "x_div": x_div, "d_max": d_max, "tol": tol,
+              "grid": None if deltas is None else deltas}
+    if out is not None:
+        from valvectl.io.h5 import h5_output, put, set_attrs
+        from valvectl.provenance import Provenance
+
+        with h5_output(out, Provenance.build(config)) as f:
+            g = f.create_group("spike")
+            put(g, "U0", u0_arr, units="1")
+            put(g, "delta_c", dc, units="1",
+                description="critical Delta/U0; 0: diverges without spike; inf: > d_max")
+            if deltas is not None:
+                put(g, "delta_grid", deltas, units="1")
+                put(g, "t_wait", tw, units="1",
+                    description="(n_delta, nU) waiting time, inf = converged")
+            set_attrs(g, {k: v for k, v in config.items() if k not in ("u0", "grid")})
+    if json_out:
+        emit_json({"U0": u0_arr, "delta_c": [float(v) if np.isfinite(v) else None
+                                             for v in dc], "tol": tol})
+    else:
+        for u, d in zip(u0_arr, dc, strict=True):
+            typer.echo(f"U0={u:.5g}  Delta_c/U0={d:.5g}")
+        if out is not None:
+            info(f"wrote {out}")
+
+
+# ------------------------------------------------------------------------- params
+def params(
+    cone: Path = typer.Argument(..., help="Cone TOML file."),
+    seide_area: str = typer.Option("as_written", "--seide-area",
+                                   help="as_written: f_s/(r_b^2 - r_o^2) as printed; "
+                                        "annulus: f_s/(pi (r_b^2 - r_o^2))."),
+    json_out: bool = typer.Option(False, "--json"),
+) -> None:
+    """Dimensional bridge of a cone: omega, abar = alpha L/r_o, the velocity scale
+    omega L (U = u/(omega L)) and the Seide pressure p_s.
+
+    Example: valvectl params configs/cone_alpha20.toml --json
+    """
+    from valvectl.sim.params import SEIDE_AREAS, seide_readings
+
+    if seide_area not in SEIDE_AREAS:
+        raise ConfigError(f"option --seide-area = {seide_area!r}: expected "
+                          f"{' | '.join(SEIDE_AREAS)}")
+    c, cp = _cone(cone, seide_area)
+    d = cp.to_dict()
+    g, m = c.geometry, c.material
+    d["seide_readings"] = seide_readings(m.E_Pa, m.nu, g.thickness_mm * 1e-3,
+                                         g.r_b_mm * 1e-3, g.r_o_mm * 1e-3,
+                                         alphas_deg=(g.alpha_deg,))
+    if json_out:
+        emit_json(d)
+    else:
+        typer.echo(f"omega        = {cp.omega_per_s:.5g} /s  (1/omega = "
+                   f"{cp.time_scale_s:.4g} s)")
+        typer.echo(f"abar         = {cp.abar:.5g}   (alpha L / r_o, alpha in rad)")
+        typer.echo(f"omega L      = {cp.velocity_scale_mm_s:.5g} mm/s  (U = u / (omega L))")
+        typer.echo(f"p_s          = {cp.p_s_Pa:.5g} Pa  ({seide_area}; f_s = "
+                   f"{cp.f_s_N:.4g} N)")

@@ -1,0 +1,253 @@
+"""Public API of the simulator: ensembles of waiting times and a few sample paths.
+
+The ensemble is split into independent *chunks* ``(U0 index, block of runs)``; an
+*executor* runs a picklable function on each chunk and yields the results in any order.
+Each trajectory's noise depends only on ``(seed, U0 index, run index)``, so the result
+is bit-identical for any chunking, executor or number of workers. A later Dask /
+checkpointing layer can plan the same chunks, run :func:`run_chunk` where it likes and
+assemble with :func:`assemble`.
+
+Example
+-------
+>>> import numpy as np
+>>> from valvectl.sim import Params, Noise, simulate_ensemble
+>>> tw = simulate_ensemble(np.array([0.29, 0.3]), 1000, Params(), Noise("ou", 0.1, 1.33),
+...                        t_max=40 * np.pi, dt=0.05)            # doctest: +SKIP
+>>> tw.shape                                                    # doctest: +SKIP
+(2, 1000)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from valvectl.sim.kernel import METHOD_CODE, METHOD_ORDER, METHODS
+from valvectl.sim.model import Params
+from valvectl.sim.noise import Noise
+from valvectl.sim.stepcheck import check_dt
+
+#: default step (tau), chosen from the work-precision measurement (docs/model.md):
+#: rk4 + OU at dt = 0.05 keeps the bias of the waiting-time statistics (mean, quantiles,
+#: divergence fraction) below the Monte Carlo error of 5000 runs.
+DEFAULT_DT = 0.05
+DEFAULT_METHOD = "rk4"
+LANES = 32
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """Runs ``r0 <= run < r1`` at U0 index ``iu``."""
+
+    iu: int
+    r0: int
+    r1: int
+
+
+@dataclass(frozen=True)
+class EnsembleJob:
+    """Everything a chunk needs (picklable; arrays as tuples)."""
+
+    u0: tuple[float, ...]
+    params: Params
+    noise: Noise
+    t_max: float
+    dt: float
+    x_div: float
+    seed: int
+    method: str
+
+    @property
+    def n_steps(self) -> int:
+        return int(math.ceil(self.t_max / self.dt - 1e-9))
+
+
+def plan_chunks(n_u0: int, n_runs: int, chunk_runs: int = 1024) -> list[Chunk]:
+    """Chunks covering ``n_u0 x n_runs``, U0-major."""
+    out = []
+    for iu in range(n_u0):
+        for r0 in range(0, n_runs, chunk_runs):
+            out.append(Chunk(iu, r0, min(n_runs, r0 + chunk_runs)))
+    return out
+
+
+def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
+    """Run one chunk: waiting times (tau, ``inf`` = censored) and steps taken."""
+    import numba
+
+    from valvectl.sim.kernel import run_chunk_lanes
+
+    n = chunk.r1 - chunk.r0
+    threads = numba.get_num_threads()
+    block = max(4 * LANES, -(-n // (2 * threads)))
+    nz = job.noise
+    return run_chunk_lanes(
+        float(job.u0[chunk.iu]), chunk.iu, chunk.r0, chunk.r1, job.seed, nz.code,
+        METHOD_CODE[job.method], nz.sigma, nz.tau_c, nz.spike_amp, nz.spike_t,
+        nz.spike_width, job.params.abar, job.params.zeta, job.params.lam, job.dt,
+        job.n_steps, job.t_max, job.x_div, LANES, block)
+
+
+Executor = Callable[[Callable, EnsembleJob, Sequence[Chunk]],
+                    Iterable[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]]
+
+
+def serial_executor(func: Callable, job: EnsembleJob, chunks: Sequence[Chunk]
+                    ) -> Iterator[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]:
+    """Run chunks one after the other in this process (the kernel itself is parallel
+    over trajectories with numba threads)."""
+    for c in chunks:
+        yield c, func(job, c)
+
+
+@contextlib.contextmanager
+def numba_threads(workers: int | None):
+    """Temporarily use ``workers`` numba threads (None: all)."""
+    import numba
+
+    old = numba.get_num_threads()
+    n = numba.config.NUMBA_NUM_THREADS if workers is None else int(workers)
+    if n < 1:
+        raise ValueError(f"workers must be >= 1 (got {workers})")
+    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    try:
+        yield
+    finally:
+        numba.set_num_threads(old)
+
+
+def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max: float,
+             dt: float, x_div: float, seed: int, method: str) -> None:
+    """Raise ``ValueError`` (with the option's name) for unusable inputs."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)} (got {method!r})")
+    if u0.ndim != 1 or u0.size == 0 or not np.all(np.isfinite(u0)):
+        raise ValueError("u0 must be a non-empty 1-D array of finite numbers")
+    if np.any(u0 < 0):
+        raise ValueError("u0 must be >= 0 (impinging flow)")
+    if int(n_runs) < 1:
+        raise ValueError(f"n_runs must be >= 1 (got {n_runs})")
+    if not (math.isfinite(t_max) and t_max > 0):
+        raise ValueError(f"t_max must be > 0 (got {t_max})")
+    if not (math.isfinite(x_div) and x_div > 0):
+        raise ValueError(f"x_div must be > 0 (got {x_div})")
+    if not 0 <= int(seed) < 2**63:
+        raise ValueError(f"seed must be in [0, 2**63) (got {seed})")
+    if t_max / dt > 5e7:
+        raise ValueError(f"t_max / dt = {t_max / dt:.3g} steps per run is too many")
+    u_max = float(np.max(u0)) * noise.u_max_factor()
+    check_dt(method, dt, params, u_max, x_div)
+
+
+def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *,
+                      t_max: float, dt: float = DEFAULT_DT, x_div: float = 1.0,
+                      seed: int = 0, method: str = DEFAULT_METHOD,
+                      workers: int | None = None, chunk_runs: int = 1024,
+                      executor: Executor | None = None,
+                      progress: Callable[[int], None] | None = None,
+                      return_steps: bool = False):
+    """Waiting times of an ensemble started from rest.
+
+    Parameters
+    ----------
+    u0 : ndarray, shape (nU,)
+        Mean flows ``U0`` (dimensionless, >= 0).
+    n_runs : int
+        Runs per ``U0``.
+    params, noise : Params, Noise
+    t_max : float
+        Duration (tau). Runs not diverged by then are censored (``inf``).
+    dt : float
+        Step (tau); refused (``ValueError``) if too large for ``method``.
+    x_div : float
+        Divergence threshold on ``x``.
+    seed : int
+    method : {"euler", "heun", "rk4"}
+    workers : int or None
+        numba threads (None: all cores). Results do not depend on it.
+    chunk_runs : int
+        Runs per chunk (progress granularity). Results do not depend on it.
+    executor : callable, optional
+        ``executor(run_chunk, job, chunks)`` yielding ``(chunk, result)``.
+    progress : callable, optional
+        Called with the number of runs finished after each chunk.
+    return_steps : bool
+        Also return the steps taken per run (benchmarks).
+
+    Returns
+    -------
+    t_wait : ndarray, shape (nU, n_runs)
+        First tau with ``x >= x_div``, located inside the step by cubic Hermite
+        interpolation; ``inf`` if the run did not diverge by ``t_max``.
+    steps : ndarray of int64, shape (nU, n_runs)
+        Only with ``return_steps``.
+    """
+    u0 = np.atleast_1d(np.asarray(u0, dtype=float))
+    validate(u0, n_runs, params, noise, t_max=t_max, dt=dt, x_div=x_div, seed=seed,
+             method=method)
+    job = EnsembleJob(tuple(float(v) for v in u0), params, noise, float(t_max), float(dt),
+                      float(x_div), int(seed), method)
+    chunks = plan_chunks(u0.size, int(n_runs), int(chunk_runs))
+    ex = executor or serial_executor
+    t_wait = np.empty((u0.size, int(n_runs)))
+    steps = np.empty((u0.size, int(n_runs)), dtype=np.int64)
+    with numba_threads(workers):
+        for c, (tw, st) in ex(run_chunk, job, chunks):
+            t_wait[c.iu, c.r0:c.r1] = tw
+            steps[c.iu, c.r0:c.r1] = st
+            if progress is not None:
+                progress(c.r1 - c.r0)
+    return (t_wait, steps) if return_steps else t_wait
+
+
+def assemble(n_u0: int, n_runs: int,
+             results: Iterable[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]) -> np.ndarray:
+    """Put chunk results (any order) into the ``(nU, n_runs)`` waiting-time array."""
+    out = np.full((n_u0, n_runs), np.nan)
+    for c, (tw, _) in results:
+        out[c.iu, c.r0:c.r1] = tw
+    return out
+
+
+def laminar_wait(u0: np.ndarray, params: Params, *, t_max: float, dt: float = DEFAULT_DT,
+                 x_div: float = 1.0, method: str = DEFAULT_METHOD) -> np.ndarray:
+    """Noise-free waiting time per ``U0`` (tau; ``inf`` if no divergence by ``t_max``)."""
+    u0 = np.atleast_1d(np.asarray(u0, dtype=float))
+    return simulate_ensemble(u0, 1, params, Noise.none(), t_max=t_max, dt=dt, x_div=x_div,
+                             method=method, chunk_runs=1)[:, 0]
+
+
+def simulate_paths(u0: float, runs: Sequence[int] | int, params: Params, noise: Noise, *,
+                   t_max: float, dt: float = DEFAULT_DT, x_div: float = 1.0, seed: int = 0,
+                   method: str = DEFAULT_METHOD, iu: int = 0) -> dict[str, np.ndarray]:
+    """x(tau), y(tau), U(tau) of a few trajectories (for plots).
+
+    ``runs`` are run indices (or a count: ``range(runs)``) of U0 index ``iu``: the same
+    noise as those runs of :func:`simulate_ensemble` with this ``u0`` at index ``iu``.
+
+    Returns
+    -------
+    dict with ``t`` (n_steps + 1,), ``x``, ``y``, ``u`` (n_paths, n_steps + 1); entries
+    after a run diverged are NaN (so a plot stops there).
+    """
+    from valvectl.sim.kernel import record_paths
+
+    runs_arr = np.arange(runs) if isinstance(runs, int) else np.asarray(runs, dtype=np.int64)
+    validate(np.array([u0], dtype=float), 1, params, noise, t_max=t_max, dt=dt, x_div=x_div,
+             seed=seed, method=method)
+    n_steps = int(math.ceil(t_max / dt - 1e-9))
+    nz = noise
+    x, y, u = record_paths(float(u0), runs_arr.astype(np.int64), int(iu), int(seed),
+                           nz.code, METHOD_CODE[method], nz.sigma, nz.tau_c, nz.spike_amp,
+                           nz.spike_t, nz.spike_width, params.abar, params.zeta,
+                           params.lam, float(dt), n_steps, float(x_div))
+    return {"t": np.arange(n_steps + 1) * dt, "x": x, "y": y, "u": u}
+
+
+__all__ = ["Chunk", "EnsembleJob", "plan_chunks", "run_chunk", "serial_executor",
+           "simulate_ensemble", "simulate_paths", "laminar_wait", "assemble",
+           "DEFAULT_DT", "DEFAULT_METHOD", "METHODS", "METHOD_ORDER"]

@@ -1,0 +1,558 @@
+"""Compiled per-trajectory integrators (numba, ``cache=True``).
+
+One loop per trajectory, early exit at divergence, ``prange`` over trajectories. The
+noise of trajectory ``(iu, run)`` comes from its own counter-based stream
+(:mod:`valvectl.sim.rng`), so results do not depend on threads or chunking.
+
+Codes (see :data:`METHODS`, :data:`valvectl.sim.noise.KINDS`): method 0 = euler, 1 = heun,
+2 = rk4; noise 0 = none, 1 = ou, 2 = white, 3 = spike.
+
+Noise sampling grid ("sub-grid"): rk4 needs ``Xi`` at ``t, t + h/2, t + h`` (sub-step
+``h/2``), euler and heun at ``t, t + h`` (sub-step ``h``). On the sub-grid the OU process
+is advanced exactly, one normal per sub-step, after one initial stationary draw. Hence
+rk4 at ``dt`` and heun/euler at ``dt/2`` see exactly the same OU path for the same seed.
+
+No floating-point ``fastmath``: it was not needed for speed (the loop is latency-bound)
+and it would let LLVM reorder sums, breaking agreement with the Python twin.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from valvectl.sim.rng import initial_normal, normal, normal_pair_fast, normal_slow, stream_key
+
+METHODS = ("euler", "heun", "rk4")
+METHOD_CODE = {m: i for i, m in enumerate(METHODS)}
+#: global order of accuracy for smooth forcing (noise none / spike)
+METHOD_ORDER = {"euler": 1, "heun": 2, "rk4": 4}
+
+_NONE, _OU, _WHITE, _SPIKE = 0, 1, 2, 3
+_EULER, _HEUN, _RK4 = 0, 1, 2
+
+
+@njit(cache=True, inline="always")
+def accel(x, y, u, two_zeta, inv_lam, abar):
+    """``y' = (U - 2 zeta) y + x^2/lambda - (1 - U^2) x + U^2 abar``."""
+    return (u - two_zeta) * y + x * x * inv_lam - (1.0 - u * u) * x + u * u * abar
+
+
+@njit(cache=True, inline="always")
+def step(method, x, y, ua, um, ub, h, two_zeta, inv_lam, abar):
+    """One step of size ``h`` with ``U`` at the start ``ua``, middle ``um``, end ``ub``."""
+    if method == _RK4:
+        k1x = y
+        k1y = accel(x, y, ua, two_zeta, inv_lam, abar)
+        x2 = x + 0.5 * h * k1x
+        y2 = y + 0.5 * h * k1y
+        k2x = y2
+        k2y = accel(x2, y2, um, two_zeta, inv_lam, abar)
+        x3 = x + 0.5 * h * k2x
+        y3 = y + 0.5 * h * k2y
+        k3x = y3
+        k3y = accel(x3, y3, um, two_zeta, inv_lam, abar)
+        x4 = x + h * k3x
+        y4 = y + h * k3y
+        k4x = y4
+        k4y = accel(x4, y4, ub, two_zeta, inv_lam, abar)
+        return (x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+                y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y))
+    if method == _HEUN:
+        k1y = accel(x, y, ua, two_zeta, inv_lam, abar)
+        xp = x + h * y
+        yp = y + h * k1y
+        k2y = accel(xp, yp, ub, two_zeta, inv_lam, abar)
+        return x + 0.5 * h * (y + yp), y + 0.5 * h * (k1y + k2y)
+    # Euler (-Maruyama): U held at its left value over the step
+    return x + h * y, y + h * accel(x, y, ua, two_zeta, inv_lam, abar)
+
+
+@njit(cache=True, inline="always")
+def hermite(s, x0, y0, x1, y1, h):
+    """Cubic Hermite interpolant of x on a step (``s`` in [0, 1], y = dx/dtau)."""
+    s2 = s * s
+    s3 = s2 * s
+    return ((2.0 * s3 - 3.0 * s2 + 1.0) * x0 + (s3 - 2.0 * s2 + s) * h * y0
+            + (-2.0 * s3 + 3.0 * s2) * x1 + (s3 - s2) * h * y1)
+
+
+@njit(cache=True)
+def locate(x0, y0, x1, y1, h, x_div):
+    """Fraction ``s`` of the step where the Hermite interpolant reaches ``x_div``.
+
+    Requires ``x0 < x_div <= x1``; bisection to 2**-50 of the step (robust even when the
+    cubic is not monotone: it returns a crossing inside the bracket).
+    """
+    if not (math.isfinite(x1) and math.isfinite(y1)):
+        return 1.0
+    lo = 0.0
+    hi = 1.0
+    for _ in range(50):
+        mid = 0.5 * (lo + hi)
+        if hermite(mid, x0, y0, x1, y1, h) >= x_div:
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
+
+@njit(cache=True, inline="always")
+def spike_value(t, amp, t0, width):
+    d = (t - t0) / width
+    return amp * math.exp(-0.5 * d * d)
+
+
+@njit(cache=True)
+def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
+               abar, zeta, lam, dt, n_steps, t_max, x_div):
+    """Waiting time of one trajectory from rest.
+
+    Parameters
+    ----------
+    u0 : float
+        Mean flow ``U0``.
+    key : uint64
+        Stream key (:func:`valvectl.sim.rng.stream_key`).
+    sd : float
+        Absolute RMS of ``Xi`` (``sigma * U0``).
+    spike_amp : float
+        Absolute spike amplitude (``Delta * U0``).
+
+    Returns
+    -------
+    t_wait : float
+        First tau with ``x >= x_div`` (located inside the step), ``inf`` if none by
+        ``t_max``.
+    steps : int
+        Steps taken (useful work, for the throughput benchmark).
+    """
+    two_zeta = 2.0 * zeta
+    inv_lam = 1.0 / lam
+    sub = 2 if method == _RK4 else 1
+    hs = dt / sub
+    a_s = math.exp(-hs / tau_c)
+    b_s = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * hs / tau_c)))
+    ctr = np.uint64(0)
+    xi = 0.0
+    random = (kind == _OU or kind == _WHITE) and sd > 0.0
+    if kind == _OU and random:
+        xi = sd * initial_normal(key)
+    x = 0.0
+    y = 0.0
+    for n in range(n_steps):
+        t0 = n * dt
+        if kind == _OU:
+            ua = u0 + xi
+            if random:
+                if sub == 2:
+                    z = normal(key, ctr)
+                    ctr += np.uint64(1)
+                    xm = a_s * xi + b_s * z
+                    z = normal(key, ctr)
+                    ctr += np.uint64(1)
+                    xi = a_s * xm + b_s * z
+                    um = u0 + xm
+                else:
+                    z = normal(key, ctr)
+                    ctr += np.uint64(1)
+                    xi = a_s * xi + b_s * z
+                    um = u0 + xi
+            else:
+                um = ua
+            ub = u0 + xi
+        elif kind == _WHITE:
+            if random:
+                z = normal(key, ctr)
+                ctr += np.uint64(1)
+                ua = u0 + sd * z
+            else:
+                ua = u0
+            um = ua
+            ub = ua
+        elif kind == _SPIKE:
+            ua = u0 + spike_value(t0, spike_amp, spike_t, spike_w)
+            um = u0 + spike_value(t0 + 0.5 * dt, spike_amp, spike_t, spike_w)
+            ub = u0 + spike_value(t0 + dt, spike_amp, spike_t, spike_w)
+        else:
+            ua = u0
+            um = u0
+            ub = u0
+        x1, y1 = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
+        if not (x1 < x_div):
+            t = t0 + dt * locate(x, y, x1, y1, dt, x_div)
+            if t > t_max:
+                return np.inf, n + 1
+            return t, n + 1
+        x = x1
+        y = y1
+    return np.inf, n_steps
+
+
+@njit(cache=True, parallel=True)
+def run_chunk(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
+              spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div):
+    """Runs ``r0 <= run < r1`` at one ``U0`` (index ``iu``), in parallel.
+
+    ``sigma`` and ``spike_amp`` are relative to ``U0`` (as on the command line).
+
+    Returns
+    -------
+    t_wait : ndarray, shape (r1 - r0,)
+    steps : ndarray of int64, shape (r1 - r0,)
+    """
+    n = r1 - r0
+    out = np.empty(n)
+    steps = np.empty(n, dtype=np.int64)
+    sd = sigma * abs(u0)
+    amp = spike_amp * u0
+    for j in prange(n):
+        key = stream_key(seed, iu, r0 + j)
+        out[j], steps[j] = trajectory(u0, key, kind, method, sd, tau_c, amp, spike_t,
+                                      spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div)
+    return out, steps
+
+
+@njit(cache=True)
+def integrate_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps):
+    """Integrate from rest with a prescribed noise path on the method's sub-grid.
+
+    Parameters
+    ----------
+    xi : ndarray, shape (sub * n_steps + 1,)
+        ``Xi`` at ``k * dt / sub``, ``sub = 2`` for rk4 and 1 otherwise.
+
+    Returns
+    -------
+    x, y : ndarray, shape (n_steps + 1,)
+        The state at the step ends (no divergence stop: used by the convergence tests).
+    """
+    two_zeta = 2.0 * zeta
+    inv_lam = 1.0 / lam
+    sub = 2 if method == _RK4 else 1
+    xs = np.empty(n_steps + 1)
+    ys = np.empty(n_steps + 1)
+    x = 0.0
+    y = 0.0
+    xs[0] = 0.0
+    ys[0] = 0.0
+    for n in range(n_steps):
+        ua = u0 + xi[sub * n]
+        ub = u0 + xi[sub * n + sub]
+        um = u0 + xi[sub * n + 1] if sub == 2 else ub
+        x, y = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
+        xs[n + 1] = x
+        ys[n + 1] = y
+    return xs, ys
+
+
+@njit(cache=True)
+def ou_path(seed, iu, run, sd, tau_c, h, n):
+    """The OU path a trajectory's stream produces on a grid of step ``h`` (n + 1 points)."""
+    key = stream_key(seed, iu, run)
+    a = math.exp(-h / tau_c)
+    b = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * h / tau_c)))
+    out = np.empty(n + 1)
+    ctr = np.uint64(0)
+    xi = sd * initial_normal(key)
+    out[0] = xi
+    for k in range(n):
+        z = normal(key, ctr)
+        ctr += np.uint64(1)
+        xi = a * xi + b * z
+        out[k + 1] = xi
+    return out
+
+
+@njit(cache=True)
+def record_paths(u0, runs, iu, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
+                 spike_w, abar, zeta, lam, dt, n_steps, x_div):
+    """x, y and U at the step ends for a few trajectories (for plots).
+
+    Uses the same noise streams as :func:`run_chunk` (trajectory ``(iu, run)``). After
+    divergence (``x >= x_div``) the remaining entries are NaN.
+
+    Returns
+    -------
+    x, y, u : ndarray, shape (len(runs), n_steps + 1)
+    """
+    m = runs.shape[0]
+    xs = np.full((m, n_steps + 1), np.nan)
+    ys = np.full((m, n_steps + 1), np.nan)
+    us = np.full((m, n_steps + 1), np.nan)
+    two_zeta = 2.0 * zeta
+    inv_lam = 1.0 / lam
+    sd = sigma * abs(u0)
+    amp = spike_amp * u0
+    sub = 2 if method == _RK4 else 1
+    hs = dt / sub
+    a_s = math.exp(-hs / tau_c)
+    b_s = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * hs / tau_c)))
+    random = (kind == _OU or kind == _WHITE) and sd > 0.0
+    for j in range(m):
+        key = stream_key(seed, iu, runs[j])
+        ctr = np.uint64(0)
+        xi = 0.0
+        if kind == _OU and random:
+            xi = sd * initial_normal(key)
+        x = 0.0
+        y = 0.0
+        xs[j, 0] = 0.0
+        ys[j, 0] = 0.0
+        for n in range(n_steps):
+            t0 = n * dt
+            if kind == _OU:
+                ua = u0 + xi
+                um = ua
+                if random:
+                    if sub == 2:
+                        z = normal(key, ctr)
+                        ctr += np.uint64(1)
+                        xm = a_s * xi + b_s * z
+                        z = normal(key, ctr)
+                        ctr += np.uint64(1)
+                        xi = a_s * xm + b_s * z
+                        um = u0 + xm
+                    else:
+                        z = normal(key, ctr)
+                        ctr += np.uint64(1)
+                        xi = a_s * xi + b_s * z
+                        um = u0 + xi
+                ub = u0 + xi
+            elif kind == _WHITE:
+                ua = u0
+                if random:
+                    z = normal(key, ctr)
+                    ctr += np.uint64(1)
+                    ua = u0 + sd * z
+                um = ua
+                ub = ua
+            elif kind == _SPIKE:
+                ua = u0 + spike_value(t0, amp, spike_t, spike_w)
+                um = u0 + spike_value(t0 + 0.5 * dt, amp, spike_t, spike_w)
+                ub = u0 + spike_value(t0 + dt, amp, spike_t, spike_w)
+            else:
+                ua = u0
+                um = u0
+                ub = u0
+            us[j, n] = ua
+            x, y = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
+            if not (x < x_div):
+                break
+            xs[j, n + 1] = x
+            ys[j, n + 1] = y
+    return xs, ys, us
+
+
+@njit(cache=True, parallel=True)
+def spike_critical(u0s, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div,
+                   d_hi, tol):
+    """Critical relative spike amplitude ``Delta_c(U0)`` by bisection, per U0 in parallel.
+
+    A run "diverges" if ``x >= x_div`` before ``t_max``. ``Delta_c`` is bracketed in
+    ``[0, d_hi]``; returns 0 where the noise-free run already diverges and ``inf`` where
+    even ``d_hi`` does not make it diverge. Bisection stops when the bracket is < ``tol``
+    (absolute, in units of Delta/U0); the midpoint is returned.
+    """
+    n = u0s.shape[0]
+    out = np.empty(n)
+    key = np.uint64(0)
+    for i in prange(n):
+        u0 = u0s[i]
+        t0, _ = trajectory(u0, key, _SPIKE, _RK4, 0.0, 1.0, 0.0, spike_t, spike_w,
+                           abar, zeta, lam, dt, n_steps, t_max, x_div)
+        if t0 < np.inf:
+            out[i] = 0.0
+            continue
+        th, _ = trajectory(u0, key, _SPIKE, _RK4, 0.0, 1.0, d_hi * u0, spike_t, spike_w,
+                           abar, zeta, lam, dt, n_steps, t_max, x_div)
+        if th == np.inf:
+            out[i] = np.inf
+            continue
+        lo = 0.0
+        hi = d_hi
+        while hi - lo > tol:
+            mid = 0.5 * (lo + hi)
+            tm, _ = trajectory(u0, key, _SPIKE, _RK4, 0.0, 1.0, mid * u0, spike_t,
+                               spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div)
+            if tm < np.inf:
+                hi = mid
+            else:
+                lo = mid
+        out[i] = 0.5 * (lo + hi)
+    return out
+
+
+@njit(cache=True)
+def _new_run(run, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l):
+    key = stream_key(seed, iu, run)
+    ctr = np.uint64(0)
+    xi = 0.0
+    if kind == _OU and random:
+        xi = sd * initial_normal(key)
+    keys[l] = key
+    ctrs[l] = ctr
+    xis[l] = xi
+    xs[l] = 0.0
+    ys[l] = 0.0
+    ns[l] = 0
+    run_of[l] = run
+
+
+@njit(cache=True)
+def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_c,
+           amp, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div):
+    """Runs ``r0 <= run < r1`` carried by ``lanes`` interleaved trajectories.
+
+    Structure of arrays, one step of all lanes at a time: (1) the noise of each lane
+    (scalar: counter-based normals), (2) the integrator step over all lanes (a branch-free
+    loop that LLVM vectorises), (3) divergence / end checks; a finished lane is refilled
+    with the next run. The arithmetic of a run is exactly that of :func:`trajectory`
+    (no fastmath, no FMA contraction), so results do not depend on the lane or block a
+    run lands in. The single-trajectory loop is latency-bound; this is ~3x faster.
+    """
+    two_zeta = 2.0 * zeta
+    inv_lam = 1.0 / lam
+    sub = 2 if method == _RK4 else 1
+    hs = dt / sub
+    a_s = math.exp(-hs / tau_c)
+    b_s = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * hs / tau_c)))
+    random = (kind == _OU or kind == _WHITE) and sd > 0.0
+    L = lanes
+    xs = np.zeros(L)
+    ys = np.zeros(L)
+    x1s = np.zeros(L)
+    y1s = np.zeros(L)
+    xis = np.zeros(L)
+    uas = np.full(L, u0)
+    ums = np.full(L, u0)
+    ubs = np.full(L, u0)
+    keys = np.zeros(L, dtype=np.uint64)
+    ctrs = np.zeros(L, dtype=np.uint64)
+    ns = np.zeros(L, dtype=np.int64)
+    run_of = np.full(L, -1, dtype=np.int64)
+    z1s = np.zeros(L)
+    z2s = np.zeros(L)
+    ok1 = np.ones(L, dtype=np.bool_)
+    ok2 = np.ones(L, dtype=np.bool_)
+    one = np.uint64(1)
+    two = np.uint64(2)
+    nxt = r0
+    active = 0
+    for l in range(L):
+        if nxt < r1:
+            _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l)
+            nxt += 1
+            active += 1
+    while active > 0:
+        # (1) noise at the start, middle and end of this step, per lane
+        if kind == _OU and random:
+            # fast path of the normals for all lanes (vectorised), then patch misses
+            if sub == 2:
+                # normals 2n, 2n + 1 = both halves of word n (ctr = 2n is even)
+                for l in range(L):
+                    z1s[l], ok1[l], z2s[l], ok2[l] = normal_pair_fast(keys[l],
+                                                                      ctrs[l] >> one)
+                for l in range(L):
+                    if not ok1[l]:
+                        z1s[l] = normal_slow(keys[l], ctrs[l])
+                    if not ok2[l]:
+                        z2s[l] = normal_slow(keys[l], ctrs[l] + one)
+            else:
+                for l in range(L):
+                    z1s[l] = normal(keys[l], ctrs[l])
+            if sub == 2:
+                for l in range(L):
+                    xi = xis[l]
+                    xm = a_s * xi + b_s * z1s[l]
+                    xn = a_s * xm + b_s * z2s[l]
+                    uas[l] = u0 + xi
+                    ums[l] = u0 + xm
+                    ubs[l] = u0 + xn
+                    xis[l] = xn
+                    ctrs[l] += two
+            else:
+                for l in range(L):
+                    xi = xis[l]
+                    xn = a_s * xi + b_s * z1s[l]
+                    uas[l] = u0 + xi
+                    ums[l] = u0 + xn
+                    ubs[l] = u0 + xn
+                    xis[l] = xn
+                    ctrs[l] += one
+        elif kind == _WHITE and random:
+            for l in range(L):
+                if run_of[l] < 0:
+                    continue
+                z = normal(keys[l], ctrs[l])
+                ctrs[l] += np.uint64(1)
+                uas[l] = u0 + sd * z
+                ums[l] = uas[l]
+                ubs[l] = uas[l]
+        elif kind == _SPIKE:
+            for l in range(L):
+                t0 = ns[l] * dt
+                uas[l] = u0 + spike_value(t0, amp, spike_t, spike_w)
+                ums[l] = u0 + spike_value(t0 + 0.5 * dt, amp, spike_t, spike_w)
+                ubs[l] = u0 + spike_value(t0 + dt, amp, spike_t, spike_w)
+        # (2) the step, all lanes (vectorised)
+        if method == _RK4:
+            for l in range(L):
+                x1s[l], y1s[l] = step(_RK4, xs[l], ys[l], uas[l], ums[l], ubs[l], dt,
+                                      two_zeta, inv_lam, abar)
+        elif method == _HEUN:
+            for l in range(L):
+                x1s[l], y1s[l] = step(_HEUN, xs[l], ys[l], uas[l], ums[l], ubs[l], dt,
+                                      two_zeta, inv_lam, abar)
+        else:
+            for l in range(L):
+                x1s[l], y1s[l] = step(_EULER, xs[l], ys[l], uas[l], ums[l], ubs[l], dt,
+                                      two_zeta, inv_lam, abar)
+        # (3) checks and refills
+        for l in range(L):
+            r = run_of[l]
+            if r < 0:
+                continue
+            n = ns[l] + 1
+            x1 = x1s[l]
+            if x1 < x_div and n < n_steps:
+                xs[l] = x1
+                ys[l] = y1s[l]
+                ns[l] = n
+                continue
+            if not (x1 < x_div):
+                t = (n - 1) * dt + dt * locate(xs[l], ys[l], x1, y1s[l], dt, x_div)
+                out[r - base] = t if t <= t_max else np.inf
+            else:
+                out[r - base] = np.inf
+            steps[r - base] = n
+            if nxt < r1:
+                _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns,
+                         run_of, l)
+                nxt += 1
+            else:
+                run_of[l] = -1
+                xs[l] = 0.0
+                ys[l] = 0.0
+                active -= 1
+
+
+@njit(cache=True, parallel=True)
+def run_chunk_lanes(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
+                    spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, lanes, block):
+    """Like :func:`run_chunk`, with ``lanes`` interleaved trajectories per block of
+    ``block`` runs; blocks run in parallel. Bit-identical to :func:`run_chunk`."""
+    n = r1 - r0
+    out = np.empty(n)
+    steps = np.empty(n, dtype=np.int64)
+    sd = sigma * abs(u0)
+    amp = spike_amp * u0
+    nb = (n + block - 1) // block
+    for b in prange(nb):
+        a = r0 + b * block
+        e = min(r1, a + block)
+        _lanes(u0, iu, a, e, out, steps, r0, lanes, seed, kind, method, sd, tau_c, amp,
+               spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div)
+    return out, steps

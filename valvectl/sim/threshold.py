@@ -1,0 +1,166 @@
+"""Deterministic thresholds: ``U0_star`` (diverges from rest), ``U0_saddle_node``, and
+the SI's calibration of ``lambda`` and ``zeta``.
+
+Criterion for "diverges from rest" (rigorous, not a time-out): for constant ``U < 2 zeta``
+the energy ``E = y^2/2 + V(x)``, ``V(x) = -(x^3/(3 lambda) - (1 - U^2) x^2/2 + U^2 abar x)``,
+decreases along trajectories (``dE/dtau = (U - 2 zeta) y^2 <= 0``). ``V`` has its barrier
+(local maximum) at the saddle ``x_+``. Once ``E < V(x_+)``, a trajectory left of the
+saddle is trapped in the well of ``x_-`` forever and one right of it runs off to
+``+inf``. So we integrate from rest (``scipy.integrate.solve_ivp``, DOP853, rtol 1e-12)
+until ``E`` crosses ``V(x_+)`` (decide by the side) or ``x`` reaches ``x_div``. Near
+``U0_star`` the run lingers by the saddle only ``~ log(1/|U0 - U0_star|)/mu_+``, so no
+arbitrary time-out decides the answer. ``U0_star`` is then found by bisection on
+``[0, U0_saddle_node]`` (beyond the saddle-node there is no well: every run diverges).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from valvectl.sim.model import Params, equilibria, saddle_node_u0
+
+
+def _potential(x: float, u: float, p: Params) -> float:
+    return -(x ** 3 / (3.0 * p.lam) - (1.0 - u * u) * x * x / 2.0 + u * u * p.abar * x)
+
+
+def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
+                       rtol: float = 1e-12, t_limit: float = 1e5) -> bool:
+    """Does the noise-free trajectory from ``x = y = 0`` at flow ``u0`` diverge?"""
+    from scipy.integrate import solve_ivp
+
+    p = params
+    if u0 >= 2.0 * p.zeta:
+        raise ValueError(f"U0 = {u0} >= 2 zeta: no damping, the energy criterion fails")
+    xm, xp = equilibria(np.array([u0]), p)
+    if not np.isfinite(xp[0]):
+        return True  # past the saddle-node: no well
+    xs = float(xp[0])
+    barrier = _potential(xs, u0, p)
+    if barrier > 0.0:
+        return False  # starts (E = 0) below the barrier, left of the saddle: trapped
+    two_zeta, a, lam = 2.0 * p.zeta, p.abar, p.lam
+
+    def f(t, s):
+        x, y = s
+        return [y, (u0 - two_zeta) * y + x * x / lam - (1.0 - u0 * u0) * x + u0 * u0 * a]
+
+    def hit(t, s):
+        return s[0] - x_div
+    hit.terminal = True
+    hit.direction = 1
+
+    def below(t, s):
+        return 0.5 * s[1] ** 2 + _potential(s[0], u0, p) - barrier
+    below.terminal = True
+    below.direction = -1
+
+    sol = solve_ivp(f, (0.0, t_limit), [0.0, 0.0], method="DOP853", rtol=rtol,
+                    atol=1e-14, events=(hit, below))
+    if sol.t_events[0].size:
+        return True
+    if sol.t_events[1].size:
+        return bool(sol.y_events[1][0][0] > xs)
+    raise RuntimeError(f"undecided at U0 = {u0} after tau = {t_limit}")
+
+
+def u0_saddle_node(params: Params) -> float:
+    """Closed form, see :func:`valvectl.sim.model.saddle_node_u0`."""
+    return saddle_node_u0(params)
+
+
+def u0_star(params: Params, *, tol: float = 1e-9, x_div: float = 1.0) -> float:
+    """Smallest ``U0`` whose noise-free trajectory from rest diverges (bisection).
+
+    Returns the midpoint of the final bracket (width < ``tol``).
+    """
+    lo, hi = 0.0, u0_saddle_node(params)
+    if hi >= 2.0 * params.zeta:
+        hi = 2.0 * params.zeta * (1.0 - 1e-12)
+        if not diverges_from_rest(hi, params, x_div=x_div):
+            raise ValueError(
+                f"no U0_star below 2 zeta = {2 * params.zeta:g} (the energy criterion "
+                "needs positive damping 2 zeta - U0)")
+    if diverges_from_rest(lo, params, x_div=x_div):
+        return 0.0
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if diverges_from_rest(mid, params, x_div=x_div):
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+# ------------------------------------------------------------------ calibration (SI)
+def lambda_from_ratio(ratio: float, u0_star_value: float, abar: float) -> float:
+    """``lambda`` such that the equilibria at ``U0_star`` have the given ratio.
+
+    The SI defines ``R = x_+/x_-`` (>= 1 by construction) yet quotes ``R = 0.18``; the two
+    readings ``x_-/x_+ = r`` and ``x_+/x_- = 1/r`` give the same ``lambda``, so the ratio
+    is used as ``rho = min(R, 1/R)``. With ``s = (1 - rho)/(1 + rho)`` the closed form is
+    ``lambda = 4 U^2 abar / ((1 - U^2)^2 (1 - s^2)) = U^2 abar (1 + rho)^2 / ((1 - U^2)^2 rho)``.
+    """
+    if not ratio > 0:
+        raise ValueError(f"ratio must be > 0 (got {ratio})")
+    rho = min(ratio, 1.0 / ratio)
+    u2 = u0_star_value ** 2
+    return u2 * abar * (1.0 + rho) ** 2 / ((1.0 - u2) ** 2 * rho)
+
+
+def zeta_from_u0_star(u0_star_value: float, abar: float, lam: float, *,
+                      tol: float = 1e-9) -> float:
+    """``zeta`` such that ``U0_star(abar, zeta, lambda)`` equals the measured value.
+
+    Equivalent to the SI's "adjust zeta to put the initial condition onto the
+    separatrix at U0 = U0_star": bisection on ``zeta`` of "diverges from rest at
+    ``U0_star``" (more damping -> converges), on ``(U0_star/2, 5]``.
+    """
+    usn = saddle_node_u0(Params(abar=abar, zeta=1.0, lam=lam))
+    if not 0 < u0_star_value < usn:
+        raise ValueError(
+            f"U0_star = {u0_star_value} must lie in (0, U0_saddle_node = {usn:.6f}) for "
+            f"lambda = {lam}")
+    lo, hi = 0.5 * u0_star_value * (1.0 + 1e-9), 5.0
+
+    def div(z):
+        return diverges_from_rest(u0_star_value, Params(abar=abar, zeta=z, lam=lam))
+
+    if not div(lo):
+        raise ValueError(
+            f"no zeta gives U0_star = {u0_star_value} with lambda = {lam:.6g}, abar = "
+            f"{abar:g}: even with vanishing net damping (zeta -> U0/2) the run from rest "
+            "stays in the well of x_- (its energy never reaches the saddle's barrier)")
+    if div(hi):
+        raise ValueError(f"U0_star = {u0_star_value}: the run diverges even at zeta = 5")
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if div(mid):
+            lo = mid
+        else:
+            hi = mid
+    return 0.5 * (lo + hi)
+
+
+@dataclass(frozen=True)
+class Calibration:
+    ratio: float
+    u0_star: float
+    abar: float
+    lam: float
+    zeta: float
+    x_minus: float
+    x_plus: float
+
+
+def calibrate(ratio: float, u0_star_value: float, abar: float, *,
+              lam: float | None = None) -> Calibration:
+    """The SI's procedure: ``lambda`` from the saddle-node ratio at ``U0_star``, then
+    ``zeta`` from ``U0_star``. Pass ``lam`` to skip the first step (e.g. the SI's 0.311).
+    """
+    lam_v = lambda_from_ratio(ratio, u0_star_value, abar) if lam is None else float(lam)
+    zeta = zeta_from_u0_star(u0_star_value, abar, lam_v)
+    xm, xp = equilibria(np.array([u0_star_value]), Params(abar=abar, zeta=zeta, lam=lam_v))
+    return Calibration(ratio, u0_star_value, abar, lam_v, zeta, float(xm[0]), float(xp[0]))
