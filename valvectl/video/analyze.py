@@ -1,0 +1,215 @@
+"""The analysis pipeline: frame source -> per-frame S(t), dS(t), status (pure, no files).
+
+The orifice and the region of interest are found once, on the reference frame; every
+frame is then cropped to the ROI and measured by :class:`~valvectl.video.segment.Segmenter`
+(a few vectorised cv2 calls). Decoding runs in a background thread (OpenCV and numpy
+release the GIL), so on two cores decoding and measuring overlap.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from collections import Counter
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from valvectl.errors import DataError
+from valvectl.video import roi as roi_mod
+from valvectl.video.area import symmetric_difference
+from valvectl.video.closure import Closure, detect_closure
+from valvectl.video.segment import (
+    STATUS_OK,
+    STATUS_UNREADABLE,
+    LevelModel,
+    Segmenter,
+    build_model,
+)
+
+STATUS_NAMES = {0: "ok", 1: "closed", 2: "unreadable"}
+
+
+@dataclass
+class AnalysisSetup:
+    """What is fixed once: ROI, polarity, level model, reference coverage."""
+
+    roi: tuple[int, int, int, int]
+    polarity: str
+    model: LevelModel
+    reference_frame: int
+    cov_ref: np.ndarray
+    s_ref_px2: float
+    centre: tuple[float, float]
+    r_eq_px: float
+
+
+@dataclass
+class VideoAnalysis:
+    frame: np.ndarray            # (n,) 0-based positions in the file
+    t: np.ndarray                # (n,) s
+    area_px2: np.ndarray         # (n,) NaN = unreadable
+    dS_px2: np.ndarray
+    status: np.ndarray           # (n,) int8: 0 ok, 1 closed, 2 unreadable
+    n_components: np.ndarray     # (n,) int16: separate openings (leak channels)
+    reasons: dict[str, int]
+    setup: AnalysisSetup
+    fps: float
+    closure: Closure = field(default_factory=Closure)
+
+    @property
+    def dS_over_S(self) -> np.ndarray:
+        return self.dS_px2 / self.setup.s_ref_px2
+
+
+def _prefetch(it: Iterator, depth: int = 64) -> Iterator:
+    """Run an iterator in a background thread."""
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    END = object()
+    err: list[BaseException] = []
+    stop = threading.Event()
+
+    def work():
+        try:
+            for item in it:
+                if stop.is_set():
+                    break
+                q.put(item)
+        except BaseException as exc:  # noqa: BLE001 - re-raised in the consumer
+            err.append(exc)
+        finally:
+            q.put(END)
+
+    th = threading.Thread(target=work, daemon=True)
+    th.start()
+    try:
+        while True:
+            item = q.get()
+            if item is END:
+                break
+            yield item
+    finally:
+        stop.set()
+        while th.is_alive():
+            try:
+                q.get_nowait()
+            except queue.Empty:
+                th.join(0.01)
+    if err:
+        raise err[0]
+
+
+def setup_from_frame(frame: np.ndarray, *, reference_frame: int, roi=None,
+                     polarity: str = "auto", band_px: int = 4) -> AnalysisSetup:
+    """Detect the orifice in the reference frame and fix ROI, polarity and levels."""
+    H, W = frame.shape
+    user_roi = None if roi is None else roi_mod.clip_roi(roi, W, H)
+    det = roi_mod.locate(frame, user_roi, polarity)
+    if det is None:
+        raise DataError(f"no orifice found in the reference frame {reference_frame} "
+                        "(give --roi X,Y,W,H around it, --polarity, or another --reference)")
+    box = user_roi or roi_mod.auto_roi(det, W, H, band_px=band_px)
+    x, y, w, h = box
+    crop = frame[y:y + h, x:x + w]
+    mask = np.ascontiguousarray(det.mask[y:y + h, x:x + w])
+    model = build_model(crop, mask, band_px=band_px, polarity=det.polarity)
+    res = Segmenter(model)(crop)
+    if res.status != STATUS_OK or not res.area > 0:
+        raise DataError(f"the reference frame {reference_frame} has no measurable orifice "
+                        f"({res.reason})")
+    return AnalysisSetup(roi=box, polarity=det.polarity, model=model,
+                         reference_frame=reference_frame, cov_ref=res.cov,
+                         s_ref_px2=res.area, centre=det.centre, r_eq_px=det.r_eq)
+
+
+def analyze(source, *, start: int | None = None, stop: int | None = None, step: int = 1,
+            roi=None, polarity: str = "auto", reference: int | None = None,
+            band_px: int = 4, closed_frac: float = 0.1,
+            on_frame: Callable[[int], None] | None = None,
+            keep: set[int] | None = None, prefetch: bool = True) -> VideoAnalysis:
+    """Measure every analysed frame of ``source`` (a :class:`FrameSource`).
+
+    Parameters
+    ----------
+    start, stop, step : frames ``start:stop:step`` (0-based positions).
+    roi : None (auto) or ``(x, y, w, h)`` px.
+    polarity : ``"auto"``, ``"bright"`` (orifice brighter than the shell) or ``"dark"``.
+    reference : position of the reference frame (default: the first analysed frame).
+    keep : positions whose (crop, coverage, mask) are kept in ``result.kept`` (overlays).
+    """
+    start = 0 if start is None else start
+    ref_pos = start if reference is None else reference
+    ref_frame = None
+    it = source.iter_frames(start, stop, step)
+    if prefetch:
+        it = _prefetch(it)
+    first = next(it, None)
+    if first is None:
+        raise DataError("no frames in the requested range", path=getattr(source, "path", None))
+    if first[0] == ref_pos:
+        ref_frame = first[1]
+    else:
+        try:
+            ref_frame = source.read(ref_pos)
+        except (IndexError, ValueError) as exc:
+            raise DataError(f"--reference {ref_pos}: {exc}") from None
+    setup = setup_from_frame(ref_frame, reference_frame=ref_pos, roi=roi, polarity=polarity,
+                             band_px=band_px)
+    seg = Segmenter(setup.model)
+    x, y, w, h = setup.roi
+    cov_ref = setup.cov_ref
+    frames, areas, dss, stats, ncs = [], [], [], [], []
+    reasons: Counter = Counter()
+    kept = {}
+
+    def frames_iter():
+        yield first
+        yield from it
+
+    for pos, fr in frames_iter():
+        try:
+            if fr.ndim != 2:
+                raise ValueError("frame is not 2-D grey")
+            r = seg(fr[y:y + h, x:x + w])
+            d = np.nan if r.cov is None else symmetric_difference(r.cov, cov_ref)
+            a, st, reason, nc = r.area, r.status, r.reason, r.n_components
+        except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
+            a, d, st, nc, reason = np.nan, np.nan, STATUS_UNREADABLE, 0, \
+                f"unreadable: {exc.__class__.__name__}"
+            r = None
+        frames.append(pos)
+        areas.append(a)
+        dss.append(d)
+        stats.append(st)
+        ncs.append(nc)
+        reasons[reason] += 1
+        if keep is not None and pos in keep and r is not None:
+            kept[pos] = (np.array(fr[y:y + h, x:x + w]), r.cov, r.mask)
+        if on_frame is not None:
+            on_frame(1)
+    frame = np.asarray(frames, np.int64)
+    t_all = np.asarray(source.timestamps(), float) if _cheap_timestamps(source) else None
+    fps = float(source.fps_nominal) if np.isfinite(source.fps_nominal) and \
+        source.fps_nominal > 0 else float("nan")
+    if t_all is not None and t_all.size > frame.max():
+        t = t_all[frame]
+        if t.size >= 2 and np.all(np.diff(t) > 0):
+            fps = float(step / np.median(np.diff(t)))
+    else:
+        fr0 = getattr(source, "first_frame_number", 0)
+        t = (frame + fr0) / (fps if np.isfinite(fps) else 1.0)
+    area = np.asarray(areas, float)
+    dS = np.asarray(dss, float)
+    res = VideoAnalysis(frame=frame, t=t, area_px2=area, dS_px2=dS,
+                        status=np.asarray(stats, np.int8), n_components=np.asarray(ncs, np.int16),
+                        reasons=dict(reasons), setup=setup, fps=fps)
+    res.closure = detect_closure(t, frame, area, dS, setup.s_ref_px2, closed_frac=closed_frac)
+    res.kept = kept  # type: ignore[attr-defined]
+    return res
+
+
+def _cheap_timestamps(source) -> bool:
+    """Timestamps without a second decoding pass (known frame count)."""
+    return getattr(source, "_n_frames", None) is not None or source.format in (
+        "cine", "tiff", "folder", "array")
