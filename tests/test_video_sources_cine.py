@@ -56,20 +56,26 @@ def test_decimated_real_cine_measures_true_rate(shared_dir):
 def test_packed_bit_order_known_values():
     # 12 bit: pixels 0xABC, 0x123 -> bytes AB C1 23 (big-endian bits, first pixel high)
     assert pack_12bit(np.array([0xABC, 0x123])) == bytes([0xAB, 0xC1, 0x23])
-    np.testing.assert_array_equal(unpack_12bit(np.frombuffer(b"\xab\xc1\x23", np.uint8)),
-                                  [0xABC, 0x123])
+    for engine in ("numpy", "numba"):
+        np.testing.assert_array_equal(
+            unpack_12bit(np.frombuffer(b"\xab\xc1\x23", np.uint8), engine), [0xABC, 0x123])
     # 10 bit: 0x3FF 0x000 0x155 0x2AA -> 1111111111 0000000000 0101010101 1010101010
     raw = bytes([0b11111111, 0b11000000, 0b00000101, 0b01010110, 0b10101010])
     assert pack_10bit(np.array([0x3FF, 0, 0x155, 0x2AA])) == raw
-    np.testing.assert_array_equal(unpack_10bit(np.frombuffer(raw, np.uint8)),
-                                  [0x3FF, 0, 0x155, 0x2AA])
+    for engine in ("numpy", "numba"):
+        np.testing.assert_array_equal(unpack_10bit(np.frombuffer(raw, np.uint8), engine),
+                                      [0x3FF, 0, 0x155, 0x2AA])
 
 
+@pytest.mark.parametrize("engine", ["numpy", "numba"])
 @pytest.mark.parametrize("packed", [10, 12])
-def test_packed_round_trip_all_values(packed):
-    v = np.arange(2**packed, dtype=np.uint16)
+def test_packed_round_trip_all_values(packed, engine):
+    """Both engines (numpy and its numba twin) give every value back."""
+    rng = np.random.default_rng(packed)
+    v = np.concatenate([np.arange(2**packed), rng.integers(0, 2**packed, 4000)])
+    v = v.astype(np.uint16)
     pack, unpack = (pack_10bit, unpack_10bit) if packed == 10 else (pack_12bit, unpack_12bit)
-    np.testing.assert_array_equal(unpack(np.frombuffer(pack(v), np.uint8)), v)
+    np.testing.assert_array_equal(unpack(np.frombuffer(pack(v), np.uint8), engine=engine), v)
 
 
 # -- written fixtures -------------------------------------------------------------------

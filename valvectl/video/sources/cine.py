@@ -69,8 +69,27 @@ SETUP_FIELDS = {
 }
 
 
-def unpack_10bit(buf: np.ndarray) -> np.ndarray:
-    """Phantom packed 10-bit (4 pixels in 5 bytes, big-endian bits) -> uint16, flat."""
+def _engine(engine: str, bits: int):
+    """The numba twin (``engine="numba"``, or ``"auto"`` when numba imports), else None."""
+    if engine == "numpy":
+        return None
+    try:
+        from valvectl.video.sources import _unpack_nb
+    except ImportError:
+        if engine == "numba":
+            raise
+        return None
+    return _unpack_nb.unpack_10bit if bits == 10 else _unpack_nb.unpack_12bit
+
+
+def unpack_10bit(buf: np.ndarray, engine: str = "auto") -> np.ndarray:
+    """Phantom packed 10-bit (4 pixels in 5 bytes, big-endian bits) -> uint16, flat.
+
+    ``engine``: ``"numpy"``, ``"numba"`` (compiled twin, same result) or ``"auto"``.
+    """
+    fn = _engine(engine, 10)
+    if fn is not None:
+        return fn(np.ascontiguousarray(buf))
     b = buf.reshape(-1, 5).astype(np.uint16)
     out = np.empty((b.shape[0], 4), dtype=np.uint16)
     out[:, 0] = (b[:, 0] << 2) | (b[:, 1] >> 6)
@@ -80,8 +99,14 @@ def unpack_10bit(buf: np.ndarray) -> np.ndarray:
     return out.reshape(-1)
 
 
-def unpack_12bit(buf: np.ndarray) -> np.ndarray:
-    """Phantom packed 12-bit (2 pixels in 3 bytes, big-endian bits) -> uint16, flat."""
+def unpack_12bit(buf: np.ndarray, engine: str = "auto") -> np.ndarray:
+    """Phantom packed 12-bit (2 pixels in 3 bytes, big-endian bits) -> uint16, flat.
+
+    ``engine``: ``"numpy"``, ``"numba"`` (compiled twin, same result) or ``"auto"``.
+    """
+    fn = _engine(engine, 12)
+    if fn is not None:
+        return fn(np.ascontiguousarray(buf))
     b = buf.reshape(-1, 3).astype(np.uint16)
     out = np.empty((b.shape[0], 2), dtype=np.uint16)
     out[:, 0] = (b[:, 0] << 4) | (b[:, 1] >> 4)
