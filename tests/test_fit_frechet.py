@@ -271,3 +271,18 @@ def test_ks_distance_small_for_frechet_data_large_for_shifted_data():
     shifted = 5.0 + invweibull(c=1.5, scale=5.0).rvs(size=n, random_state=rng)
     bad = fit_frechet(shifted, ci="wald")
     assert bad.ks > 3 / math.sqrt(n)  # measured 4/sqrt(n); Fréchet data stay below 1.6
+
+
+def test_mode_shift_log_law_recovered():
+    from valvectl.fit.frechet import fit_mode_shift_log
+
+    d = np.geomspace(0.001, 0.1, 8)
+    rng = np.random.default_rng(2)
+    sig = np.full(d.size, 0.05)
+    shift = -2.0 + 1.5 * np.log(d) + sig * rng.standard_normal(d.size)
+    fit = fit_mode_shift_log(np.r_[d, -0.01], np.r_[shift, 0.0], np.r_[sig, 0.05])
+    assert fit.n_points == d.size  # d <= 0 dropped
+    # 4.5 standard errors (interval half-width / 1.96): a false failure has p < 1e-5
+    assert abs(fit.c1 - 1.5) < 4.5 * (fit.c1_hi - fit.c1_lo) / 3.92
+    assert abs(fit.c0 + 2.0) < 4.5 * (fit.c0_hi - fit.c0_lo) / 3.92
+    assert "need >= 3" in fit_mode_shift_log(d[:2], shift[:2], sig[:2]).reason

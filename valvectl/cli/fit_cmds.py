@@ -204,6 +204,11 @@ def _table(res, t_units: str) -> str:
     if math.isfinite(pl.a_star_p15):
         lines.append(f"with p fixed to 3/2: a* = {pl.a_star_p15:.4g} "
                      f"[{pl.a_star_p15_lo:.4g}, {pl.a_star_p15_hi:.4g}]")
+    ml = res.mode_log
+    if ml is not None and not ml.reason:
+        lines.append(f"mode - t_laminar = c0 + c1 ln d: c1 = {ml.c1:.4g} [{ml.c1_lo:.4g}, "
+                     f"{ml.c1_hi:.4g}] {t_units} per e-fold, c0 = {ml.c0:.4g}, "
+                     f"chi2/dof = {ml.chi2_red:.3g} (n = {ml.n_points})")
     lines.append(f"U0* = {res.U0_star:.6g} ({res.extras.get('U0_star_source', '')}); "
                  f"intervals: {res.ci_method}, level {res.level:g}; paper: a* ~ 5.6, p = 3/2")
     return "\n".join(lines)
@@ -286,6 +291,12 @@ def fit_wait(
         "a_star_p15_hi": pl.a_star_p15_hi,
     }
 
+    ml = res.mode_log
+    mode_log = None if ml is None else {k: (_num(v) if isinstance(v, float) else v)
+                                        for k, v in ml.as_dict().items()}
+    if mode_log is not None:
+        mode_log["reason"] = mode_log["reason"] or None
+
     if out is not None:
         from valvectl.io.h5 import h5_output, put, set_attrs
         from valvectl.provenance import Provenance
@@ -314,7 +325,8 @@ def fit_wait(
                           "ci_method": ci, "level": level,
                           "mode_ci_method": "delta method on log(mode)",
                           "powerlaw_reason": pl.reason or None,
-                          "reasons": [fit.reason for fit in res.fits]})
+                          "reasons": [fit.reason for fit in res.fits],
+                          "mode_shift_log": mode_log})
         info(f"wrote {out}")
 
     if json_out:
@@ -330,7 +342,8 @@ def fit_wait(
         emit_json({"per_u0": per, **{k: _num(v) if isinstance(v, float) else v
                                      for k, v in summary.items()},
                    "U0_star": u_star, "U0_star_source": u_src, "t_laminar_source": tl_src,
-                   "ci_method": ci, "level": level, "powerlaw_reason": pl.reason or None})
+                   "ci_method": ci, "level": level, "powerlaw_reason": pl.reason or None,
+                   "mode_shift_log": mode_log})
 
 
 def register(app: typer.Typer) -> None:

@@ -19,6 +19,7 @@ Main entry points
 -----------------
 - :func:`fit_frechet` — one sample (with censoring) -> :class:`FrechetFit`.
 - :func:`fit_plateau_powerlaw` — ``a(d) = a* + K d^p`` by weighted nonlinear LS.
+- :func:`fit_mode_shift_log` — ``mode - t_laminar = c0 + c1 ln d`` (weighted LS).
 - :func:`fit_waiting_times` — a whole ``(nU, n_runs)`` ensemble -> :class:`WaitFitResult`.
 """
 
@@ -33,7 +34,9 @@ __all__ = [
     "FrechetFit",
     "PowerLawFit",
     "WaitFitResult",
+    "LogShiftFit",
     "fit_frechet",
+    "fit_mode_shift_log",
     "fit_plateau_powerlaw",
     "fit_waiting_times",
     "frechet_logpdf",
@@ -452,6 +455,8 @@ class PowerLawFit:
     a_star_p15_hi: float
     K_p15: float
     reason: str = ""
+    d_min: float = math.nan  # range of the distances actually used
+    d_max: float = math.nan
 
     def as_dict(self) -> dict:
         return dict(self.__dict__)
@@ -523,7 +528,8 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
     except (RuntimeError, ValueError) as exc:
         return PowerLawFit(*([nan] * 9), nan, m, float(c15[0]), float(c15[0] - z * se15),
                            float(c15[0] + z * se15), float(c15[1]),
-                           reason=f"power-law fit failed: {exc}")
+                           reason=f"power-law fit failed: {exc}", d_min=float(d.min()),
+                           d_max=float(d.max()))
     chi2 = float(np.sum(((a - model(d, *popt)) / sig) ** 2))
     dof = m - 3
     chi2_red = chi2 / dof if dof > 0 else nan
@@ -538,7 +544,62 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
         chi2_red=chi2_red, n_points=m,
         a_star_p15=float(c15[0]), a_star_p15_lo=float(c15[0] - z * se15),
         a_star_p15_hi=float(c15[0] + z * se15), K_p15=float(c15[1]), reason=reason,
+        d_min=float(d.min()), d_max=float(d.max()),
     )
+
+
+# --------------------------------------------------- the mode against t_laminar
+@dataclass(frozen=True)
+class LogShiftFit:
+    """``mode - t_laminar = c0 + c1 ln d`` by weighted linear least squares.
+
+    The SI says the mode "shifts logarithmically" with respect to ``t_laminar``; ``c1``
+    is the shift per e-fold of the distance (time unit of the input). Intervals as for
+    :class:`PowerLawFit` (Wald, scaled up by ``chi2_red`` when it exceeds 1).
+    """
+
+    c0: float
+    c0_lo: float
+    c0_hi: float
+    c1: float
+    c1_lo: float
+    c1_hi: float
+    chi2_red: float
+    n_points: int
+    reason: str = ""
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+def fit_mode_shift_log(distance, shift, sigma, *, level: float = 0.95,
+                       d_range: tuple[float, float] | None = None) -> LogShiftFit:
+    """Fit ``shift = c0 + c1 ln d`` on ``d > 0`` (optionally within ``d_range``).
+
+    ``sigma`` are the standard errors of the shifts (those of the modes: ``t_laminar`` is
+    deterministic).
+    """
+    from scipy.stats import norm
+
+    d = np.asarray(distance, float)
+    y = np.asarray(shift, float)
+    sig = np.asarray(sigma, float)
+    keep = np.isfinite(d) & np.isfinite(y) & np.isfinite(sig) & (sig > 0) & (d > 0)
+    if d_range is not None:
+        keep &= (d >= d_range[0]) & (d <= d_range[1])
+    m = int(keep.sum())
+    if m < 3:
+        nan = math.nan
+        return LogShiftFit(nan, nan, nan, nan, nan, nan, nan, m,
+                           reason=f"need >= 3 U0 above U0* with a mode and t_laminar, have {m}")
+    w = 1.0 / sig[keep] ** 2
+    coef, cov, chi2 = _wls_linear(np.log(d[keep]), y[keep], w)
+    chi2_red = chi2 / (m - 2)
+    se = np.sqrt(np.diag(cov) * max(1.0, chi2_red))
+    z = float(norm.ppf(0.5 + level / 2))
+    return LogShiftFit(float(coef[0]), float(coef[0] - z * se[0]), float(coef[0] + z * se[0]),
+                       float(coef[1]), float(coef[1] - z * se[1]), float(coef[1] + z * se[1]),
+                       float(chi2_red), m)
 
 
 # ------------------------------------------------------------------ whole ensemble
@@ -554,6 +615,7 @@ class WaitFitResult:
     powerlaw: PowerLawFit
     level: float
     ci_method: str
+    mode_log: LogShiftFit | None = None
     extras: dict = field(default_factory=dict)
 
     def column(self, name: str) -> np.ndarray:
@@ -610,5 +672,10 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
           else np.asarray(t_laminar, dtype=float).ravel())
     if tl.size != U0.size:
         raise ValueError(f"t_laminar has {tl.size} values for {U0.size} U0")
+    mode = np.array([f.mode for f in fits])
+    sig_m = np.array([(f.mode_hi - f.mode_lo) / (2 * z) for f in fits])
+    with np.errstate(invalid="ignore"):
+        shift = mode - tl  # inf t_laminar -> -inf, dropped by the fit
+    ml = fit_mode_shift_log(dist, shift, sig_m, level=level, d_range=d_range)
     return WaitFitResult(U0=U0, U0_star=float(U0_star), distance=dist, fits=fits,
-                         t_laminar=tl, powerlaw=pl, level=level, ci_method=ci)
+                         t_laminar=tl, powerlaw=pl, level=level, ci_method=ci, mode_log=ml)

@@ -106,18 +106,23 @@ def plot_wait_histograms(ax, t_wait, fits: Sequence | None = None, *, labels=Non
     t_wait : array (nU, n_runs)
     fits : sequence of objects with ``a`` and ``s`` (e.g. ``FrechetFit``), optional
     labels : sequence of str, optional (e.g. ``"U0 = 0.31"``)
+    t_range : (t_lo, t_hi), optional
+        Common histogram range; default per U0: its smallest time to its 99% quantile.
     """
     tw = np.asarray(t_wait, float)
     cols = _colors(tw.shape[0], cmap)
-    fin = tw[np.isfinite(tw)]
-    if fin.size == 0:
-        return ax
-    lo, hi = t_range or (float(fin.min()), float(np.quantile(fin, 0.995)))
-    edges = np.linspace(lo, hi, bins + 1)
-    tt = np.linspace(max(lo, 1e-9), hi, 400)
     for i in range(tw.shape[0]):
         row = tw[i]
-        cnt, _ = np.histogram(row[np.isfinite(row)], bins=edges)
+        fin = row[np.isfinite(row)]
+        if fin.size == 0:
+            continue
+        # per-U0 bins (the laws differ in width by an order of magnitude)
+        lo, hi = t_range or (float(fin.min()), float(np.quantile(fin, 0.99)))
+        if not hi > lo:
+            hi = lo + 1.0
+        edges = np.linspace(lo, hi, bins + 1)
+        tt = np.linspace(max(lo, 1e-9), hi, 400)
+        cnt, _ = np.histogram(fin, bins=edges)
         dens = cnt / (row.size * np.diff(edges))
         lab = None if labels is None else labels[i]
         ax.stairs(dens, edges, color=cols[i], label=lab)
@@ -146,9 +151,9 @@ def plot_shape_vs_distance(ax, distance, a, a_lo=None, a_hi=None, *, powerlaw=No
                     fmt="o", color=color, ms=4, capsize=2, label="fit (95% CI)")
     else:
         ax.plot(d[keep], a[keep], "o", color=color, ms=4, label="fit")
-    if powerlaw is not None and np.any(keep & (d > 0)):
-        dd = d[keep & (d > 0)]
-        x = np.geomspace(dd.min() / 1.5, dd.max() * 1.2, 200)
+    if powerlaw is not None and np.isfinite(powerlaw.d_min):
+        # the laws only over the distances they were fitted to
+        x = np.geomspace(powerlaw.d_min, powerlaw.d_max, 200)
         if np.isfinite(powerlaw.a_star):
             ax.plot(x, powerlaw.a_star + powerlaw.K * x**powerlaw.p, "-", color="tab:red",
                     lw=1, label=rf"$a^*+K d^{{p}}$, $a^*$={powerlaw.a_star:.2f}, "
