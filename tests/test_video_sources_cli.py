@@ -86,3 +86,27 @@ def test_extract_errors_leave_no_output(run_cli, tmp_path, cine12):
     assert code == 2
     assert not out.exists()
     assert not list(tmp_path.glob(".o.h5.*"))  # no temporary left behind
+
+
+def test_video_info_avi_and_tiff(run_cli, tmp_path):
+    import cv2
+    import tifffile
+
+    g = np.full((64, 48), 100, np.uint8)
+    p = tmp_path / "v.avi"
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 300.0, (48, 64),
+                         isColor=False)
+    for _ in range(17):
+        vw.write(g)
+    vw.release()
+    code, out, err = run_cli("video-info", p, "--json")
+    assert code == 0, err
+    rec = json.loads(out)
+    assert (rec["n_frames"], rec["width"], rec["height"]) == (17, 48, 64)
+    assert rec["format"] == "avi" and rec["fps_nominal"] == rec["fps_measured"] == 300.0
+    t = tmp_path / "s.tif"
+    tifffile.imwrite(t, np.zeros((5, 8, 8), np.uint16), photometric="minisblack")
+    code, out, err = run_cli("video-info", t, "--json")
+    rec = json.loads(out)
+    assert code == 0 and rec["n_frames"] == 5 and rec["bit_depth"] == 16
+    assert rec["fps_nominal"] is None and rec["fps_measured"] is None  # unknown, valid JSON

@@ -46,6 +46,11 @@ def video_info(
     from valvectl.video.sources import open_source
 
     with open_source(video) as src:
+        if src.n_frames_if_known is None and hasattr(src, "count_frames"):
+            # a video container: counted by decoding (the container's count is unreliable)
+            est = int(getattr(src, "meta", {}).get("container_frame_count") or 0)
+            with progress(est or None, "counting frames") as advance:
+                src.count_frames(advance)
         rec = src.info()
         meta = dict(getattr(src, "meta", {}) or {})
     rec = {k: _num(rec[k]) for k in INFO_KEYS}

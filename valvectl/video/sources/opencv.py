@@ -137,14 +137,23 @@ class OpenCVSource(FrameSource):
     @property
     def n_frames(self) -> int:
         if self._n_frames is None:
+            self.count_frames()
+        return self._n_frames
+
+    def count_frames(self, advance=None) -> int:
+        """Count the frames by ``grab()``-ing through the file (cached);
+        ``advance(k)`` is called every 256 frames (progress bars)."""
+        if self._n_frames is None:
             with _quiet_opencv():
                 cap = self._open()
-                n = 0
-                try:
-                    while cap.grab():
-                        n += 1
-                finally:
-                    cap.release()
+            n = 0
+            try:
+                while cap.grab():
+                    n += 1
+                    if advance is not None and n % 256 == 0:
+                        advance(256)
+            finally:
+                cap.release()
             self._n_frames = n
         return self._n_frames
 
