@@ -33,11 +33,20 @@ def ingest(
 ) -> None:
     import numpy as np
 
-    from valvectl.io.h5 import h5_output, put, put_table, set_attrs
+    from valvectl.io.h5 import h5_output, put_table, set_attrs
     from valvectl.io.logs import read_logs
     from valvectl.provenance import Provenance
     from valvectl.sensors.pipeline import ingest_logs
     from valvectl.sensors.rig import load_rig
+
+    def put(group, name, data, *, units, compress=True, **attrs):
+        # floats (noisy, barely compressible) uncompressed; masks and indices with lzf
+        # (gzip costs ~2 s on a one-hour 1 kHz record)
+        kw = {} if data.dtype.kind == "f" else {"compression": "lzf", "shuffle": True}
+        ds = group.create_dataset(name, data=data, **kw)
+        ds.attrs["units"] = units
+        set_attrs(ds, attrs)
+        return ds
 
     rg = load_rig(rig)
     files = read_logs(logs)

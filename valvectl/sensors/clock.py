@@ -48,9 +48,10 @@ class ClockResult:
 
 
 def _fwd(a: np.ndarray, b: np.ndarray, wrap: float | None) -> np.ndarray:
+    """Forward step b - a, modulo the wrap (inputs lie in [0, wrap))."""
     d = b - a
     if wrap is not None:
-        d = np.mod(d, wrap)
+        d = np.where(d < 0, d + wrap, d)
     return d
 
 
@@ -104,12 +105,10 @@ def repair_clock(raw: np.ndarray, *, tick_s: float, wrap: int | None,
 
     # --- isolated glitches
     if t.size >= 3:
-        prev_ok = cont(t[:-2], t[1:-1])
-        next_ok = cont(t[1:-1], t[2:])
-        skip_ok = cont(t[:-2], t[2:])
-        glitch = skip_ok & ~(prev_ok & next_ok)
-        # do not call a sample a glitch if removing it breaks a file boundary rule
-        g = np.flatnonzero(glitch) + 1
+        ok1 = (steps > 0) & (steps <= max_step)
+        # only samples whose step in or out is not a continuing one can be glitches
+        sus = np.flatnonzero(~(ok1[:-1] & ok1[1:]))  # sample sus+1
+        g = sus[cont(t[sus], t[sus + 2])] + 1
         if t.size >= 3 and not cont(t[0:1], t[1:2])[0] and cont(t[1:2], t[2:3])[0] \
                 and _fwd(t[0:1], t[1:2], wr)[0] > 0:
             g = np.concatenate(([0], g))

@@ -138,6 +138,7 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     terminated_last = nb > 0 and arr[-1] == 10
     starts = np.concatenate(([0], nl_pos + 1))
     ends = np.concatenate((nl_pos, [nb]))  # exclusive, without '\n'
+    del nl_pos
     if terminated_last:  # the empty "line" after the final newline is not a line
         starts, ends = starts[:-1], ends[:-1]
     n_lines = starts.size
@@ -145,46 +146,35 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     has_cr = (ends > starts) & (arr[np.maximum(ends - 1, 0)] == 13)
     cends = ends - has_cr
     lengths = cends - starts
-
-    sepb = ord(sep)
-    # character classes: 0 = numeric-ish, 1 = delimiter, 2 = other printable, 3 = bad
-    cls = np.full(256, 3, dtype=np.uint8)
-    cls[32:127] = 2
-    for ch in b"0123456789+-.eE ":
-        cls[ch] = 0
-    cls[9] = 2  # tab: printable text unless it is the delimiter
-    cls[sepb] = 1
-    cls[10] = 0  # newline: not inside any line content
-    c = cls[arr]
-    # carriage returns removed from line content above count as bad elsewhere
-    cum_bad = np.concatenate(([0], np.cumsum(c == 3, dtype=np.int64)))
-    cum_oth = np.concatenate(([0], np.cumsum(c == 2, dtype=np.int64)))
-    cum_sep = np.concatenate(([0], np.cumsum(c == 1, dtype=np.int64)))
-    n_bad = cum_bad[cends] - cum_bad[starts]
-    n_oth = cum_oth[cends] - cum_oth[starts]
-    n_sep = cum_sep[cends] - cum_sep[starts]
-    # whitespace-only lines are blank
-    cum_sp = np.concatenate(([0], np.cumsum((arr == 32) | (arr == 9), dtype=np.int64)))
-    n_sp = cum_sp[cends] - cum_sp[starts]
-    blank = (lengths - n_sp) == 0
+    n_sep, n_oth, n_bad = _class_counts(buf, starts, cends, ord(sep))
 
     rejected_mask = np.zeros(n_lines, dtype=bool)
     reasons: dict[int, str] = {}
 
+    def reject_idx(idx: np.ndarray, reason: str) -> None:
+        idx = np.asarray(idx, dtype=np.int64)
+        idx = idx[~rejected_mask[idx]]
+        for i in idx.tolist():
+            reasons[i] = reason
+        rejected_mask[idx] = True
+
     def reject(mask: np.ndarray, reason: str) -> None:
-        new = mask & ~rejected_mask
-        for i in np.flatnonzero(new):
-            reasons[int(i)] = reason
-        rejected_mask[new] = True
+        reject_idx(np.flatnonzero(mask & ~rejected_mask), reason)
 
     reject(n_bad > 0, REASONS[0])
+    # blank: empty, or only spaces (spaces are class 0, so check the few candidates)
+    blank = lengths == 0
+    cand = np.flatnonzero((n_sep == 0) & (n_oth == 0) & (n_bad == 0) & (lengths > 0))
+    for i in cand.tolist():
+        if not buf[starts[i]:cends[i]].strip():
+            blank[i] = True
     reject(blank, REASONS[1])
 
     # ---- header: first text line whose fields contain every expected column
     text_lines = np.flatnonzero((n_oth > 0) & ~rejected_mask)
     header_idx = -1
     cols: list[str] | None = None
-    for i in text_lines[:10000]:
+    for i in text_lines[:10000].tolist():
         names = _split_header(buf[starts[i]:cends[i]], sep)
         if all(e in names for e in expected) and len(set(names)) == len(names):
             header_idx, cols = int(i), names
@@ -201,25 +191,16 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
         cols = list(columns)
     ncol = len(cols)
     if header_idx >= 0:
-        hdr = buf[starts[header_idx]:cends[header_idx]]
-        # lines identical to the header (ignoring spaces) are repeated headers
-        for i in text_lines:
-            if i == header_idx or rejected_mask[i]:
-                continue
-            if _split_header(buf[starts[i]:cends[i]], sep) == _split_header(hdr, sep):
-                reject(np.arange(n_lines) == i, REASONS[3])
+        hdr_names = _split_header(buf[starts[header_idx]:cends[header_idx]], sep)
         reasons[header_idx] = REASONS[2]
         rejected_mask[header_idx] = True
-        before = np.arange(n_lines) < header_idx
-        reject(before & ~blank & (n_oth > 0), REASONS[4])
+        rep = [i for i in text_lines.tolist() if i != header_idx
+               and _split_header(buf[starts[i]:cends[i]], sep) == hdr_names]
+        reject_idx(np.asarray(rep, dtype=np.int64), REASONS[3])
+        before = text_lines[text_lines < header_idx]
+        reject_idx(before, REASONS[4])
     reject(n_oth > 0, REASONS[7])
     reject(n_sep != ncol - 1, REASONS[5])
-    # empty field: delimiter at either end or two delimiters with only spaces between
-    if ncol > 1:
-        cand = np.flatnonzero(~rejected_mask)
-        if cand.size:
-            empty = _empty_field(arr, starts[cand], cends[cand], sepb)
-            reject(np.isin(np.arange(n_lines), cand[empty]), REASONS[6])
 
     # ---- the unterminated last line: accepted only when it looks complete
     last = n_lines - 1
@@ -227,18 +208,19 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
 
     good = np.flatnonzero(~rejected_mask)
     if good.size:
-        values, bad_rows, nonfinite = _numeric_block(buf, arr, starts[good], ends[good], ncol,
-                                                     sep)
-        reject(np.isin(np.arange(n_lines), good[bad_rows]), REASONS[7])
-        reject(np.isin(np.arange(n_lines), good[nonfinite]), REASONS[8])
-        keep = ~(bad_rows | nonfinite)
+        values, empty, bad_rows, nonfinite = _numeric_block(
+            buf, arr, starts, cends, rejected_mask, good, ncol, sep)
+        reject_idx(good[empty], REASONS[6])
+        reject_idx(good[bad_rows & ~empty], REASONS[7])
+        reject_idx(good[nonfinite & ~empty & ~bad_rows], REASONS[8])
+        keep = ~(empty | bad_rows | nonfinite)
         values = values[keep]
         good = good[keep]
     else:
         values = np.empty((0, ncol))
     if truncated_check and good.size and good[-1] == last:
         if good.size == 1 or not _looks_complete(buf, starts, cends, good, sep):
-            reject(np.arange(n_lines) == last, REASONS[9])
+            reject_idx(np.array([last]), REASONS[9])
             values, good = values[:-1], good[:-1]
 
     rej = Rejected()
@@ -249,55 +231,89 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
                      rejected=rej, n_lines=int(n_lines), spans=spans)
 
 
-def _empty_field(arr: np.ndarray, s: np.ndarray, e: np.ndarray, sepb: int) -> np.ndarray:
-    """True for lines (given by content bounds) that have an empty field."""
-    # remove spaces from consideration: look at non-space bytes only
-    nonsp = (arr != 32) & (arr != 9) | (arr == sepb)
-    idx = np.flatnonzero(nonsp)
-    # for each line, the non-space bytes are idx[lo:hi]
-    lo = np.searchsorted(idx, s)
-    hi = np.searchsorted(idx, e)
-    is_sep = arr[idx] == sepb
-    out = np.zeros(s.size, dtype=bool)
-    ne = hi > lo
-    out |= ~ne
-    first = np.where(ne, lo, 0)
-    lastb = np.where(ne, hi - 1, 0)
-    out |= ne & (is_sep[first] | is_sep[lastb])
-    # consecutive separators among non-space bytes within a line
-    pair = is_sep[:-1] & is_sep[1:]  # pair k: idx[k], idx[k+1]
-    if pair.any():
-        cum = np.concatenate(([0], np.cumsum(pair, dtype=np.int64)))
-        # pairs k with lo <= k and k+1 < hi  -> k in [lo, hi-1)
-        cnt = cum[np.maximum(hi - 1, lo)] - cum[lo]
-        out |= cnt > 0
-    return out
+def _tables(sepb: int) -> tuple[bytes, bytes]:
+    """bytes.translate tables: character class (0 numeric-ish/space/line end, 2 other
+    printable incl. tab, 3 bad), and delimiter indicator (1 for the delimiter)."""
+    cls = bytearray([3] * 256)
+    for b in range(32, 127):
+        cls[b] = 2
+    cls[9] = 2
+    for ch in b"0123456789+-.eE ":
+        cls[ch] = 0
+    cls[10] = 0  # line ends: a line's reduction runs up to the next line's start
+    cls[13] = 0  # '\r': checked separately (bad unless it ends the line)
+    cls[sepb] = 0
+    sep = bytearray(256)
+    sep[sepb] = 1
+    return bytes(cls), bytes(sep)
 
 
-def _numeric_block(buf: bytes, arr: np.ndarray, s: np.ndarray, e: np.ndarray, ncol: int,
-                   sep: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Parse candidate lines [s, e) (e excludes the newline) in one pandas call."""
+def _class_counts(buf: bytes, starts: np.ndarray, cends: np.ndarray, sepb: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per line: number of delimiters, whether it has other text, whether bad bytes.
+
+    Character classes by ``bytes.translate`` (C speed), then one ``reduceat`` per
+    quantity over the line starts: the delimiter count (sum) and the highest class
+    (max: 3 = a byte that is not printable ASCII, 2 = text such as a header).
+    """
+    arr = np.frombuffer(buf, dtype=np.uint8)
+    t_cls, t_sep = _tables(sepb)
+    cls = np.frombuffer(buf.translate(t_cls), dtype=np.uint8)
+    sepm = np.frombuffer(buf.translate(t_sep), dtype=np.uint8)
+    n = starts.size
+    n_sep = np.zeros(n, dtype=np.int64)
+    mx = np.zeros(n, dtype=np.uint8)
+    nz = cends > starts
+    if nz.any():
+        idx = starts[nz]
+        # the last line's reduction runs to the end of the buffer: only line-end bytes
+        n_sep[nz] = np.add.reduceat(sepm, idx, dtype=np.int64)
+        mx[nz] = np.maximum.reduceat(cls, idx)
+    n_bad = (mx == 3).astype(np.int64)
+    n_oth = (mx == 2).astype(np.int64)
+    cr = np.flatnonzero(arr == 13)
+    if cr.size:
+        line_of = np.searchsorted(starts, cr, side="right") - 1
+        inside = (line_of >= 0) & (cr < cends[np.maximum(line_of, 0)])
+        n_bad[line_of[inside]] = 1
+        n_oth[line_of[inside]] = 0
+    return n_sep, n_oth, n_bad
+
+
+def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,
+                   rejected_mask: np.ndarray, good: np.ndarray, ncol: int, sep: str):
+    """Parse the candidate lines in one pandas call.
+
+    The rejected lines are blanked out in a copy of the buffer (first byte ``#``,
+    the rest spaces) and pandas is told that ``#`` starts a comment, so it returns
+    exactly one row per candidate line, in order. An empty field parses as NaN
+    (``empty``); text pandas cannot read as a number makes the column ``object``
+    and those rows are ``bad``; ``inf`` from overflow is ``nonfinite``.
+    """
     import pandas as pd
 
-    lens = e - s + 1  # include the newline (or a virtual one for the last line)
-    mask = np.zeros(arr.size + 1, dtype=np.int8)
-    # byte mask via difference array: +1 at s, -1 at e+1
-    np.add.at(mask, s, 1)
-    np.add.at(mask, np.minimum(e + 1, arr.size), -1)
-    keep = np.cumsum(mask[:-1]) > 0
-    block = arr[keep].tobytes()
-    if not block.endswith(b"\n"):
-        block += b"\n"
-    # lines total (a consistency check that every candidate becomes one row)
-    assert int(lens.sum()) == len(block), "internal: candidate block size mismatch"
-    df = pd.read_csv(io.BytesIO(block), sep=sep, header=None, names=list(range(ncol)),
-                     engine="c", dtype=None, quoting=3, skip_blank_lines=False,
-                     na_filter=True, keep_default_na=False, na_values=[""],
-                     skipinitialspace=True, float_precision="round_trip",
-                     encoding="ascii", comment=None, low_memory=False)
-    if len(df) != s.size:  # pragma: no cover - guarded by the checks above
-        raise RuntimeError(f"internal: parsed {len(df)} rows from {s.size} lines")
-    n = s.size
+    b2 = arr.copy()
+    rej = np.flatnonzero(rejected_mask)
+    if rej.size:
+        s, e = starts[rej], cends[rej]
+        ln = e - s
+        has = ln > 0
+        s, e, ln = s[has], e[has], ln[has]
+        if s.size:
+            tot = int(ln.sum())
+            base = np.repeat(s - np.concatenate(([0], np.cumsum(ln)[:-1])), ln)
+            pos = base + np.arange(tot)
+            b2[pos] = 32
+            b2[s] = 35  # '#'
+    df = pd.read_csv(io.BytesIO(b2.tobytes()), sep=sep, header=None,
+                     names=list(range(ncol)), engine="c", quoting=3, comment="#",
+                     skip_blank_lines=True, na_filter=True, keep_default_na=False,
+                     na_values=[""], skipinitialspace=True, float_precision="round_trip",
+                     encoding="ascii", low_memory=False)
+    del b2
+    n = good.size
+    if len(df) != n:  # pragma: no cover - the checks above guarantee one row per line
+        raise RuntimeError(f"internal: parsed {len(df)} rows from {n} candidate lines")
     bad = np.zeros(n, dtype=bool)
     out = np.empty((n, ncol), dtype=np.float64)
     for j in range(ncol):
@@ -305,12 +321,13 @@ def _numeric_block(buf: bytes, arr: np.ndarray, s: np.ndarray, e: np.ndarray, nc
         if col.dtype.kind in "if":
             v = col.to_numpy(dtype=np.float64)
         else:
-            v = pd.to_numeric(col.astype(str).str.strip(), errors="coerce").to_numpy(
-                dtype=np.float64)
-            bad |= np.isnan(v)
+            txt = col.astype(str).str.strip()
+            v = pd.to_numeric(txt, errors="coerce").to_numpy(dtype=np.float64)
+            bad |= np.isnan(v) & (txt != "").to_numpy() & col.notna().to_numpy()
         out[:, j] = v
-    nonfinite = ~bad & ~np.all(np.isfinite(out), axis=1)
-    return out, bad, nonfinite
+    empty = np.isnan(out).any(axis=1) & ~bad
+    nonfinite = ~empty & ~bad & ~np.all(np.isfinite(out), axis=1)
+    return out, empty, bad, nonfinite
 
 
 def _looks_complete(buf: bytes, starts, cends, good, sep: str) -> bool:

@@ -123,19 +123,23 @@ def _parse_all(files: list[tuple[str, bytes]], rig: Rig, rej: dict[str, list]):
 def _check_range(st: _Stream, names: list[str], rig: Rig, files, rej) -> _Stream:
     """Reject rows whose ADC counts are outside 0..full scale or not integers."""
     bad = np.zeros(st.values.shape[0], dtype=bool)
-    why = np.empty(st.values.shape[0], dtype=object)
+    why: dict[int, str] = {}
     for name, ch in (("pressure", rig.channels.pressure), ("flow", rig.channels.flow)):
         if ch.column in names:
             v = st.values[:, names.index(ch.column)]
             b = (v < 0) | (v > ch.full_scale) | (v != np.round(v))
-            why[b & ~bad] = f"{name} count outside 0..{ch.full_scale}"
+            for i in np.flatnonzero(b & ~bad).tolist():
+                why[i] = f"{name} value is not an ADC count 0..{ch.full_scale}"
             bad |= b
     tv = st.values[:, names.index(rig.log.time_column)]
     b = tv < 0
     if rig.log.time_wrap is not None:
         b |= tv >= rig.log.time_wrap
-    why[b & ~bad] = "time outside the clock range"
+    for i in np.flatnonzero(b & ~bad).tolist():
+        why[i] = "time outside the clock range"
     bad |= b
+    if not bad.any():
+        return st
     for i in np.flatnonzero(bad):
         _rej_row(rej, files, st, i, why[i])
     return st.take(~bad)
@@ -206,7 +210,7 @@ def ingest_logs(files: list[tuple[str, bytes]], rig: Rig) -> IngestResult:
                           wrap=rig.log.time_wrap, values=others, file_index=st.file_idx)
         for row, reason in cr.reject_rows:
             _rej_row(rej, files, st, row, reason)
-        st2 = st.take(cr.keep)
+        st2 = st if cr.keep.all() else st.take(cr.keep)
         for b in cr.boundaries:
             b["file"] = files[int(st.file_idx[b["first_row"]])][0]
             b["line_number"] = int(st.line[b["first_row"]])

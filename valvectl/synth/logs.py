@@ -383,11 +383,10 @@ def render_log(truth: Truth, rig: Rig, rng: np.random.Generator, *,
         used.update(out)
         return out
 
-    def pos_of(i: int) -> int:
-        for j, (_, ti) in enumerate(lines):
-            if ti == i:
-                return j
-        raise KeyError(i)
+    where = {ti: j for j, (_, ti) in enumerate(lines) if ti is not None}
+
+    def pos_of(i: int) -> int:  # valid until the insertions below
+        return where[i]
 
     # damage in place (lines turned invalid keep their slot)
     for i in pick(dmg.dropped_bytes):

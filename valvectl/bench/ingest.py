@@ -1,0 +1,134 @@
+"""Benchmark: ``ingest`` of a one-hour 1 kHz log (3.6 million lines) vs a plain pandas read.
+
+Run: ``python -m valvectl.bench.ingest [--out docs/bench-ingest.md] [--hours 1]``.
+Generates the log with :mod:`valvectl.synth.logs` (rigid cone, damaged, seed 0) in a
+temporary folder, then times, in the same process and run:
+
+1. ``pandas.read_csv`` of the same file (C engine, no checks: the floor any tolerant
+   reader is compared with; it does not survive the damage, so it is run with
+   ``on_bad_lines="skip"`` and mixed types coerced afterwards);
+2. :func:`valvectl.sensors.parse.parse_log` alone;
+3. the whole ``valvectl ingest`` command (parse, clock, calibration, HDF5 write),
+   in-process, best of 3.
+
+Benchmarks are not tests: this writes numbers, it asserts nothing.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+
+def _cpu() -> str:
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor() or "unknown"
+
+
+def run(hours: float = 1.0, repeats: int = 3) -> dict:
+    import numpy as np
+    import pandas as pd
+
+    from valvectl.sensors.parse import parse_log
+    from valvectl.sensors.rig import load_rig
+    from valvectl.synth.logs import render_log, scenario
+
+    root = Path(__file__).resolve().parents[2]
+    rig_path = root / "configs" / "rig.toml"
+    rig = load_rig(rig_path)
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    tr = scenario("rigid", rng, rate_hz=1000.0, duration_scale=hours * 3600.0 / 40.0)
+    data, tab = render_log(tr, rig, rng)
+    t_gen = time.perf_counter() - t0
+    res: dict = {"n_lines": data.count(b"\n") + 1, "bytes": len(data),
+                 "n_well_formed": len(tab["line_number"]), "generate_s": t_gen}
+    with tempfile.TemporaryDirectory() as d:
+        log = Path(d) / "hour.log"
+        log.write_bytes(data)
+        out = Path(d) / "hour.h5"
+        times = {"pandas_read_csv": [], "parse_log": [], "ingest_cli": []}
+        for _ in range(repeats):
+            a = time.perf_counter()
+            df = pd.read_csv(log, on_bad_lines="skip", engine="c", encoding="latin-1",
+                             low_memory=False)
+            for c in df.columns:
+                pd.to_numeric(df[c], errors="coerce")
+            times["pandas_read_csv"].append(time.perf_counter() - a)
+            a = time.perf_counter()
+            buf = log.read_bytes()
+            pl = parse_log(buf, sep=",", expected=rig.columns_needed())
+            times["parse_log"].append(time.perf_counter() - a)
+            a = time.perf_counter()
+            from valvectl.cli.app import main
+
+            try:
+                main(["-q", "ingest", str(log), "--rig", str(rig_path), "--out", str(out)])
+            except SystemExit as exc:
+                if exc.code not in (0, None):
+                    raise RuntimeError(f"ingest failed with exit code {exc.code}") from None
+            times["ingest_cli"].append(time.perf_counter() - a)
+        res["kept_by_parse_log"] = int(pl.values.shape[0])
+        res["rows_pandas"] = int(len(df))
+    res["seconds_best"] = {k: min(v) for k, v in times.items()}
+    res["seconds_all"] = times
+    res["machine"] = f"{_cpu()}, {os.cpu_count()} logical cores, {platform.platform()}"
+    res["python"] = platform.python_version()
+    res["date_utc"] = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
+    return res
+
+
+def markdown(r: dict) -> str:
+    b = r["seconds_best"]
+    return "\n".join([
+        "# Benchmark: `valvectl ingest` of a one-hour 1 kHz log",
+        "",
+        f"- date: {r['date_utc']}",
+        f"- machine: {r['machine']}, Python {r['python']}",
+        "- command: `.venv/bin/python -m valvectl.bench.ingest --out docs/bench-ingest.md`",
+        f"- input: synthetic rigid-cone log (seed 0, all damage kinds), {r['n_lines']:,} "
+        f"lines, {r['bytes'] / 1e6:.1f} MB, {r['n_well_formed']:,} well-formed data lines "
+        f"(generated in {r['generate_s']:.1f} s)",
+        "",
+        "| step | best of 3 (s) |",
+        "|---|---|",
+        f"| plain `pandas.read_csv` (C engine, bad lines skipped, no checks) "
+        f"| {b['pandas_read_csv']:.2f} |",
+        f"| `parse_log` (vectorised checks + pandas C parser) | {b['parse_log']:.2f} |",
+        f"| whole `valvectl ingest` in-process (parse, clock, calibration, HDF5) "
+        f"| {b['ingest_cli']:.2f} |",
+        "",
+        f"`parse_log` kept {r['kept_by_parse_log']:,} rows (before clock checks); "
+        f"pandas returned {r['rows_pandas']:,} rows, silently including or dropping "
+        "damaged lines without saying which.",
+        "Target (issue 3): under 10 s for the whole ingest.",
+        "",
+    ])
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--hours", type=float, default=1.0)
+    a = ap.parse_args()
+    r = run(a.hours)
+    md = markdown(r)
+    print(md)
+    if a.out is not None:
+        from valvectl.io.atomic import write_text_atomic
+
+        write_text_atomic(a.out, md)
+
+
+if __name__ == "__main__":
+    main()
