@@ -181,6 +181,7 @@ def _fmt(x, spec=".4g"):
 
 
 def _table(res, t_units: str) -> str:
+    t_units = "tau" if t_units in ("1", "") else t_units  # simulator times: tau = omega t
     head = (f"{'U0':>8} {'distance':>9} {'n':>6} {'n_cens':>6}  {'a [lo, hi]':<24} "
             f"{'s [lo, hi] (' + t_units + ')':<28} {'mode':>8} {'t_laminar':>9} {'KS':>6}")
     lines = [head]
@@ -207,7 +208,7 @@ def _table(res, t_units: str) -> str:
     ml = res.mode_log
     if ml is not None and not ml.reason:
         lines.append(f"mode - t_laminar = c0 + c1 ln d: c1 = {ml.c1:.4g} [{ml.c1_lo:.4g}, "
-                     f"{ml.c1_hi:.4g}] {t_units} per e-fold, c0 = {ml.c0:.4g}, "
+                     f"{ml.c1_hi:.4g}] per e-fold of d, c0 = {ml.c0:.4g}, "
                      f"chi2/dof = {ml.chi2_red:.3g} (n = {ml.n_points})")
     lines.append(f"U0* = {res.U0_star:.6g} ({res.extras.get('U0_star_source', '')}); "
                  f"intervals: {res.ci_method}, level {res.level:g}; paper: a* ~ 5.6, p = 3/2")
