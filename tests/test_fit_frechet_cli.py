@@ -197,3 +197,23 @@ def test_u0_star_from_the_simulators_threshold(run_cli, tmp_path):
     expect = thr.u0_star(Params(abar=0.67, zeta=0.28, lam=0.311), x_div=1.0)
     assert res["U0_star"] == pytest.approx(expect, rel=1e-12)
     assert "threshold" in res["U0_star_source"]
+
+
+def test_simulate_then_fit_wait(run_cli, tmp_path):
+    """The real producer: `simulate` output is accepted as is (skipped without it)."""
+    pytest.importorskip("valvectl.cli.sim_cmds")
+    sim = tmp_path / "w.h5"
+    code, _, stderr = run_cli("-q", "simulate", "--u0", "0.30,0.31,0.33,0.36,0.40",
+                              "--n-runs", "200", "--out", sim)
+    assert code == 0, stderr
+    code, stdout, stderr = run_cli("fit-wait", sim, "--json", "--ci", "wald")
+    assert code == 0, stderr
+    res = json.loads(stdout)
+    assert res["t_laminar_source"] == "/sim/t_laminar"
+    assert "threshold" in res["U0_star_source"]
+    rows = res["per_u0"]
+    assert [r["n"] for r in rows] == [200] * 5
+    # farther from threshold -> narrower law (larger a): robust at 200 runs per U0
+    assert rows[0]["a"] < rows[-1]["a"]
+    assert all(r["t_laminar"] not in (None, "inf") and r["mode"] < r["t_laminar"] + 1
+               for r in rows)
