@@ -308,7 +308,7 @@ def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nd
     df = pd.read_csv(io.BytesIO(b2.tobytes()), sep=sep, header=None,
                      names=list(range(ncol)), engine="c", quoting=3, comment="#",
                      skip_blank_lines=True, na_filter=True, keep_default_na=False,
-                     na_values=[""], skipinitialspace=True, float_precision="round_trip",
+                     na_values=[""], skipinitialspace=True,
                      encoding="ascii", low_memory=False)
     del b2
     n = good.size
