@@ -13,7 +13,7 @@ for a spike.
 
 Limits on ``dt * rho`` per method (measured, docs/model.md): they keep the scheme inside
 its absolute-stability region with margin and keep the per-step error of the
-divergence-time location small: rk4 1.0 (stability edge 2.8), heun 0.5 (edge 2),
+divergence-time location small: rk4 1.2 (stability edge 2.8), heun 0.5 (edge 2),
 euler 0.15 (Euler amplifies the lightly damped oscillation unless
 ``dt < 2 |Re mu| / |mu|^2`` ~ 0.26 at the defaults).
 """
@@ -24,7 +24,7 @@ import math
 
 from valvectl.sim.model import Params
 
-DT_LIMIT = {"rk4": 1.0, "heun": 0.5, "euler": 0.15}
+DT_LIMIT = {"rk4": 1.2, "heun": 0.5, "euler": 0.15}
 
 
 def spectral_bound(params: Params, u_max: float, x_div: float) -> float:
