@@ -141,6 +141,18 @@ def test_timestamps_from_time_block_not_nominal_rate(tmp_path):
         np.testing.assert_allclose(src.exposures(), 1e-4, atol=2.5e-10)  # 0.32: 2**-32 s
 
 
+def test_unset_trigger_time_extrapolates_frame_zero(tmp_path):
+    p = write_cine(tmp_path / "z.cine", _frames(6, 8, 8, 255, dtype=np.uint8), bits=8,
+                   first_image_no=-3, frame_rate=1000, times=np.arange(-3, 3) / 800.0,
+                   trigger_time=1.6e9)
+    data = bytearray(p.read_bytes())
+    data[36:44] = bytes(8)  # TriggerTime = 0 (unset)
+    p.write_bytes(bytes(data))
+    with open_source(p) as src:
+        np.testing.assert_allclose(src.timestamps(), np.arange(-3, 3) / 800.0, atol=1e-9)
+        assert "extrapolated" in src.meta["t_zero"]
+
+
 def test_old_time_block_1001(tmp_path):
     p = write_cine(tmp_path / "o.cine", _frames(4, 8, 8, 255, dtype=np.uint8), bits=8,
                    time_tag=1001, times=np.arange(4) / 500.0, frame_rate=1000)

@@ -175,7 +175,7 @@ def machine() -> str:
             f"{np.__version__}, OpenCV {cv2.__version__}, tifffile {tifffile.__version__}")
 
 
-def markdown(records: list[dict], command: str) -> str:
+def markdown(records: list[dict], command: str, load: tuple = (float("nan"),)) -> str:
     now = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     lines = [
         "# Video decoding throughput (bare readers)",
@@ -188,6 +188,9 @@ def markdown(records: list[dict], command: str) -> str:
         "",
         f"- date: {now}",
         f"- machine: {machine()}",
+        f"- load average before / after (1 min): {load[0]:.2f} / {os.getloadavg()[0]:.2f} "
+        "(other jobs on the machine make single numbers vary by up to ~2x; compare rows "
+        "of the same run)",
         f"- command: `{command}`",
         "",
         "| format | reader | frames | size | frames/s |",
@@ -209,8 +212,9 @@ def main(argv: list[str] | None = None) -> None:
     args = ap.parse_args(argv)
     command = shlex.join(["python", "-m", "valvectl.bench.video_decode",
                           *(sys.argv[1:] if argv is None else argv)])
+    load = os.getloadavg()
     records = run(args.frames, args.size, args.repeats)
-    text = markdown(records, command)
+    text = markdown(records, command, load)
     from valvectl.io.atomic import write_text_atomic
 
     if args.out:

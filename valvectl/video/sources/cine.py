@@ -329,8 +329,18 @@ class CineSource(FrameSource):
         """
         if self._time64 is None:
             return super().timestamps()
-        d = self._time64.astype(np.int64) - np.int64(self._trigger)
-        return d / 2.0**32
+        t64 = self._time64.astype(np.int64)
+        d = (t64 - np.int64(self._trigger)) / 2.0**32
+        if self._trigger == 0 or not np.all(np.abs(d) < 1e5):
+            # no usable TriggerTime (unset, or a different clock than the frame times):
+            # place frame number 0 by the measured interval instead
+            rel = (t64 - t64[0]) / 2.0**32
+            dt = float(np.median(np.diff(rel))) if rel.size > 1 else 0.0
+            if not dt > 0:
+                dt = 1.0 / self.fps_nominal if self.fps_nominal > 0 else 1.0
+            self.meta["t_zero"] = "frame number 0 extrapolated (no usable TriggerTime)"
+            return rel + self.first_frame_number * dt
+        return d
 
     def exposures(self) -> np.ndarray | None:
         """Per-frame exposure (s) from tag 1003, or None."""
