@@ -257,6 +257,41 @@ def _start(obs: np.ndarray) -> tuple[float, float]:
     return a0, float(np.mean(lt)) - _EULER_GAMMA / a0
 
 
+def _grad_log(smp: _Sample, la: float, ls: float) -> np.ndarray:
+    a = math.exp(la)
+    ga, gs = smp.score(a, ls)
+    return np.array([a * ga, gs])
+
+
+def _newton(smp: _Sample, la: float, ls: float, *, max_iter: int = 100):
+    """Damped Newton ascent in (log a, log s); returns (la, ls, converged)."""
+    ll = smp.loglik(math.exp(la), ls)
+    for _ in range(max_iter):
+        g = _grad_log(smp, la, ls)
+        H = _hessian_log(smp, la, ls)
+        try:
+            step = -np.linalg.solve(H, g)
+        except np.linalg.LinAlgError:
+            step = g
+        if not (np.all(np.isfinite(step)) and float(step @ g) > 0):
+            step = g / max(1.0, float(np.abs(g).max()))  # not ascent: gradient step
+        t = 1.0
+        for _ in range(60):
+            la_n, ls_n = la + t * step[0], ls + t * step[1]
+            if _LA_BOUNDS[0] <= la_n <= _LA_BOUNDS[1]:
+                ll_n = smp.loglik(math.exp(la_n), ls_n)
+                if ll_n >= ll - 1e-12 * abs(ll):
+                    break
+            t *= 0.5
+        else:
+            return la, ls, False
+        converged = float(np.abs(t * step).max()) < 1e-10
+        la, ls, ll = la_n, ls_n, ll_n
+        if converged:
+            return la, ls, True
+    return la, ls, False
+
+
 def _hessian_log(smp: _Sample, la: float, ls: float) -> np.ndarray:
     """Hessian of ll in (log a, log s), central differences of the analytic score."""
     def grad(v):
@@ -326,26 +361,28 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
     a0, ls0 = _start(obs)
     ls0 = smp.argmax_ls(a0, ls0)  # good scale for the start shape (cheap, 1-D)
 
-    def nll(v):
-        a = math.exp(v[0])
-        ll = smp.loglik(a, v[1])
-        ga, gs = smp.score(a, v[1])
-        if not math.isfinite(ll):
-            return 1e300, np.zeros(2)
-        return -ll / n, -np.array([a * ga, gs]) / n
+    la, ls, ok = _newton(smp, math.log(a0), ls0)
+    if not ok:  # fallback: quasi-Newton, then exact coordinate-wise polish
+        def nll(v):
+            a = math.exp(v[0])
+            ll = smp.loglik(a, v[1])
+            ga, gs = smp.score(a, v[1])
+            if not math.isfinite(ll):
+                return 1e300, np.zeros(2)
+            return -ll / n, -np.array([a * ga, gs]) / n
 
-    res = minimize(nll, np.array([math.log(a0), ls0]), jac=True, method="L-BFGS-B",
-                   bounds=[_LA_BOUNDS, (None, None)],
-                   options={"ftol": 1e-15, "gtol": 1e-10, "maxiter": 500})
-    la, ls = float(res.x[0]), float(res.x[1])
-    # Polish by coordinate-wise exact maximisation (each 1-D problem is concave).
-    for _ in range(200):
-        a_new = smp.argmax_a(ls, math.exp(la))
-        ls_new = smp.argmax_ls(a_new, ls)
-        done = abs(math.log(a_new) - la) < 1e-10 and abs(ls_new - ls) < 1e-10
-        la, ls = math.log(a_new), ls_new
-        if done:
-            break
+        res = minimize(nll, np.array([math.log(a0), ls0]), jac=True, method="L-BFGS-B",
+                       bounds=[_LA_BOUNDS, (None, None)],
+                       options={"ftol": 1e-15, "gtol": 1e-10, "maxiter": 500})
+        la, ls = float(res.x[0]), float(res.x[1])
+        # each 1-D conditional problem is concave: exact maximisation by bracketing
+        for _ in range(200):
+            a_new = smp.argmax_a(ls, math.exp(la))
+            ls_new = smp.argmax_ls(a_new, ls)
+            done = abs(math.log(a_new) - la) < 1e-10 and abs(ls_new - ls) < 1e-10
+            la, ls = math.log(a_new), ls_new
+            if done:
+                break
     a = math.exp(la)
     if not (_LA_BOUNDS[0] + 1e-6 < la < _LA_BOUNDS[1] - 1e-6):
         return _nan_fit(n, n_cens, f"shape a ran to its bound ({a:.3g})", ci, level)
