@@ -46,7 +46,7 @@ def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp
                trigger_time: float = 1.6e9, time_tag: int | None = 1002,
                exposure: float | None = 1e-4, annotation: bytes = b"",
                setup_length: int = SETUP_LENGTH, cfa: int = 0, compression: int = 0,
-               bi_compression: int | None = None) -> Path:
+               bi_compression: int | None = None, bi_bit_count: int | None = None) -> Path:
     """Write a grey ``.cine``.
 
     frames : (n, h, w) uint8/uint16, rows top-down.
@@ -68,6 +68,8 @@ def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp
         bit_count = bits
         image_size = w * h * bits // 8
 
+    if bi_bit_count is not None:  # some writers put the significant bits here
+        bit_count = bi_bit_count
     setup = bytearray(setup_length)
     struct.pack_into("<H", setup, 0, min(frame_rate, 65535))       # FrameRate16
     setup[140:142] = b"ST"

@@ -121,6 +121,21 @@ def test_written_cine_agrees_with_pims(tmp_path, kind):
     ref.close()
 
 
+@pytest.mark.parametrize("kw,vmax,packed", [
+    (dict(bits=16, real_bpp=12, bi_bit_count=12), 4095, 0),
+    (dict(bits=16, real_bpp=14, bi_bit_count=14), 16383, 0),
+    (dict(packed=10, bi_compression=0, bi_bit_count=10), 1023, 10),  # packed, told by size
+    (dict(packed=12, bi_compression=0, bi_bit_count=16), 4095, 12),
+])
+def test_container_inferred_from_image_size(tmp_path, kw, vmax, packed):
+    frames = _frames(3, 8, 12, vmax, seed=9)
+    p = write_cine(tmp_path / "b.cine", frames, **kw)
+    with open_source(p) as src:
+        assert src.meta["packed_bits"] == packed and src.dtype == np.uint16
+        for i, fr in src.iter_frames():
+            np.testing.assert_array_equal(fr, frames[i])
+
+
 def test_timestamps_from_time_block_not_nominal_rate(tmp_path):
     n, first = 12, -5
     rng = np.random.default_rng(1)

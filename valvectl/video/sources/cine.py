@@ -50,6 +50,7 @@ BITMAPINFO_SIZE = 40
 BI_RGB = 0
 BI_PACKED_10 = 256
 BI_PACKED_12 = 1024
+_GREY_BITS = (8, 10, 12, 14, 16)  # biBitCount of grey images (container or real bits)
 TAG_TIME_TOTAL = 1001
 TAG_TIME_ONLY = 1002
 TAG_EXPOSURE = 1003
@@ -174,11 +175,11 @@ class CineSource(FrameSource):
                             "save the cine uncompressed from PCC", path=p)
         if bit_count in (24, 48):
             kind = "rgb"  # interpolated colour: converted to grey on decode
-        elif cfa & 0xFF and (bit_count in (8, 16) or bi_comp in (BI_PACKED_10, BI_PACKED_12)):
+        elif cfa & 0xFF and (bit_count in _GREY_BITS or bi_comp in (BI_PACKED_10, BI_PACKED_12)):
             # low byte: the sensor's colour filter pattern (0 = grey sensor); a raw Bayer
             # mosaic, converted to grey on decode (see _finish)
             kind = "cfa"
-        elif bit_count in (8, 16) or bi_comp in (BI_PACKED_10, BI_PACKED_12):
+        elif bit_count in _GREY_BITS or bi_comp in (BI_PACKED_10, BI_PACKED_12):
             kind = "grey"
         else:
             raise DataError(f"unsupported .cine pixel format (biBitCount = {bit_count}, "
@@ -220,8 +221,12 @@ class CineSource(FrameSource):
         elif bi_comp == BI_PACKED_12 or (bi_comp == BI_RGB and image_size * 8 == npix * 12
                                          and bit_count != 8):
             packed, container = 12, 16
-        elif bi_comp == BI_RGB:
+        elif bi_comp == BI_RGB and bit_count in (8, 16):
             packed, container = 0, bit_count
+        elif bi_comp == BI_RGB and image_size >= npix:
+            # biBitCount names the significant bits (10, 12, 14): the container follows
+            # from the image size
+            packed, container = 0, 16 if image_size >= 2 * npix else 8
         else:
             raise DataError(f"unsupported .cine biCompression = {bi_comp}", path=p)
         channels = 3 if kind == "rgb" else 1
