@@ -217,3 +217,12 @@ def test_simulate_then_fit_wait(run_cli, tmp_path):
     assert rows[0]["a"] < rows[-1]["a"]
     assert all(r["t_laminar"] not in (None, "inf") and r["mode"] < r["t_laminar"] + 1
                for r in rows)
+
+
+def test_bad_u0_star_attribute_is_a_data_error(run_cli, tmp_path):
+    sim = tmp_path / "w.h5"
+    write_sim(sim, n_runs=100, u0_star_attr="abc")
+    code, stdout, stderr = run_cli("fit-wait", sim)
+    assert code == 1 and "U0_star" in stderr and "Traceback" not in stderr
+    code, _, stderr = run_cli("fit-wait", sim, "--u0-star", "0.3")  # the option overrides
+    assert code == 0, stderr

@@ -216,7 +216,8 @@ def _table(res, t_units: str) -> str:
 
 
 def fit_wait(
-    sim: Path = typer.Argument(..., help="HDF5 file written by `valvectl simulate` (/sim)."),
+    sim: Path = typer.Argument(..., metavar="SIM.h5",
+                               help="HDF5 file written by `valvectl simulate` (/sim)."),
     json_out: bool = typer.Option(False, "--json", help="Print the results as one JSON "
                                   "object on stdout."),
     out: Path | None = typer.Option(None, "--out", help="Write /fit/... to this HDF5 file."),
@@ -258,8 +259,15 @@ def fit_wait(
 
     if u0_star is not None:
         u_star, u_src = float(u0_star), "--u0-star"
-    elif "U0_star" in attrs and np.isfinite(float(attrs["U0_star"])):
-        u_star, u_src = float(attrs["U0_star"]), "/sim attribute U0_star"
+    elif "U0_star" in attrs:
+        try:
+            u_star = float(attrs["U0_star"])
+        except (TypeError, ValueError):
+            u_star = math.nan
+        if not (math.isfinite(u_star) and u_star > 0):
+            raise DataError(f"/sim attribute U0_star = {attrs['U0_star']!r} is not a "
+                            "number > 0 (give --u0-star to override)", path=sim)
+        u_src = "/sim attribute U0_star"
     else:
         u_star, why = _u0_star_from_simulator(attrs)
         if u_star is None:
