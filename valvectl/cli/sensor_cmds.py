@@ -86,7 +86,8 @@ def ingest(
                    "first_index": "1", "n": "1", "t_start": "s", "t_end": "s"})
         attrs = {"files": res.files, "n_segments": len(seg), "n_wraps": res.wraps,
                  "gaps": [[int(i), float(s)] for i, s in res.gaps],
-                 "zero_p_Pa": res.zero_p, "zero_Q_mL_s": res.zero_Q, "sync": res.sync,
+                 "zero_p_Pa": res.zero_p, "zero_Q_mL_s": res.zero_Q,
+                 "zero_p_se_Pa": res.zero_p_se, "zero_Q_se_mL_s": res.zero_Q_se, "sync": res.sync,
                  "time_zero": "camera trigger" if res.trigger_times is not None and
                  res.trigger_times.size else "first kept sample",
                  "summary": res.summary()}
@@ -202,12 +203,14 @@ def _read_sensors(path: Path):
         Q = np.asarray(f["sensors/Q"][()], float)
         clip = (np.asarray(f["sensors/clipped"][()], bool) if "sensors/clipped" in f
                 else np.zeros(t.size, bool))
+        zse = (float(f["sensors"].attrs.get("zero_p_se_Pa", 0.0)),
+               float(f["sensors"].attrs.get("zero_Q_se_mL_s", 0.0)))
     if not (t.ndim == p.ndim == Q.ndim == 1 and t.size == p.size == Q.size == clip.size):
         raise DataError("/sensors/t, p, Q, clipped must be 1-D and of equal length",
                         path=path)
     if t.size < 3:
         raise DataError(f"only {t.size} samples in /sensors", path=path)
-    return t, p, Q, clip
+    return t, p, Q, clip, zse
 
 
 def _num(x):
@@ -251,7 +254,7 @@ def fit_c(
     if n_blocks < 3:
         raise ConfigError(f"option --n-blocks = {n_blocks}: expected >= 3")
     cn = load_cone(cone)
-    t, p, Q, clip = _read_sensors(sensors)
+    t, p, Q, clip, zero_se = _read_sensors(sensors)
     g = cn.geometry
     S = area_mm2 if area_mm2 is not None else math.pi * g.r_o_mm**2
     if not S > 0:
@@ -269,7 +272,8 @@ def fit_c(
                 warn(f"branch {name}: only {int(m.sum())} samples, not fitted")
             continue
         fits[name] = fit_branch(t[m], p[m], Q[m], S_mm2=S, rho_kg_m3=rho, name=name,
-                                exact=exact, r_b_mm=g.r_b_mm, n_blocks=n_blocks)
+                                exact=exact, r_b_mm=g.r_b_mm, n_blocks=n_blocks,
+                                zero_se=zero_se)
     if not fits:
         raise DataError("no p-Q branch with enough samples (|p| > p_floor, |Q| > q_floor)",
                         path=sensors)
@@ -398,7 +402,7 @@ def noise(
         from valvectl.config import load_cone
 
         cn = load_cone(cone)
-    t, p, Q, clip = _read_sensors(sensors)
+    t, p, Q, clip, _ = _read_sensors(sensors)
     sel = (t >= a) & (t <= b)
     if sel.sum() < 10:
         raise DataError(f"window {a}:{b} s holds {int(sel.sum())} samples (record spans "

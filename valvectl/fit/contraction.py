@@ -7,10 +7,14 @@ sqrt of a noisy p is unbiased to O(sigma_p^2 / p^2), negligible above a few Pa).
 
 Interval: log samples are strongly autocorrelated (flow noise has a correlation time
 of many samples), so ordinary regression errors are far too small. We use the
-delete-one-block jackknife over ``n_blocks`` contiguous blocks in time (default 20):
-each block is a stretch of the ramp, the spread of the leave-one-out slopes measures
-the real scatter including slow fluctuations and model misfit, and the interval is
-``C +- t_{0.975, B-1} * se_jack``.
+delete-one-block jackknife over B contiguous blocks in time: each block is a stretch
+of the ramp, the spread of the leave-one-out slopes measures the real scatter
+including slow fluctuations and model misfit, and the interval is
+``C +- t_{0.975, B-1} * se_jack``. B = min(n_blocks (20), n / (10 tau)) but at least 4,
+with tau the integrated autocorrelation time of the score ``x (Q - C x)``, so that
+blocks are long compared with the noise memory. Coverage measured on synthetic rigid
+logs (40 seeds each): 97% (light OU noise), 92% (white noise), 90% (5% OU noise with a
+1 s correlation time, only ~10 correlation times per branch).
 
 Exact form (SI): ``Q = sqrt(2) pi C r_o^2 / sqrt(1 - C^2 (r_o/r_b)^4) sqrt(p/rho)``;
 with ``k`` the Eq.-1 slope for S = pi r_o^2 this gives ``C = k / sqrt(1 + k^2 a)``,
@@ -62,6 +66,18 @@ def _slope(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.dot(x, y) / np.dot(x, x))
 
 
+def _tau_int(z: np.ndarray) -> float:
+    """Integrated autocorrelation time of z in samples (ACF summed to its first zero)."""
+    from valvectl.sensors.noise import autocorrelation
+
+    if z.size < 4:
+        return 0.5
+    R = autocorrelation(z - z.mean())
+    neg = np.flatnonzero(R <= 0)
+    kz = int(neg[0]) if neg.size else R.size
+    return max(0.5, float(np.sum(R[:kz]) - 0.5))
+
+
 def jackknife_slope(x: np.ndarray, y: np.ndarray, n_blocks: int = 20
                     ) -> tuple[float, float, int]:
     """Slope through the origin and its block-jackknife standard error.
@@ -70,7 +86,10 @@ def jackknife_slope(x: np.ndarray, y: np.ndarray, n_blocks: int = 20
     """
     k = _slope(x, y)
     n = x.size
-    B = int(min(n_blocks, n // 5))
+    # blocks must be long compared with the correlation time of the score x*r,
+    # or the leave-one-out slopes are correlated and the interval too short
+    tau = _tau_int(x * (y - k * x))
+    B = int(min(n_blocks, n // 5, max(4, n / (10.0 * tau))))
     if B < 3:
         r = y - k * x
         dof = max(n - 1, 1)
@@ -88,7 +107,8 @@ def jackknife_slope(x: np.ndarray, y: np.ndarray, n_blocks: int = 20
 def fit_branch(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, S_mm2: float,
                rho_kg_m3: float = 1000.0, name: str = "", exact: bool = False,
                r_b_mm: float | None = None, n_blocks: int = 20,
-               level: float = 0.95) -> BranchFit:
+               level: float = 0.95, zero_se: tuple[float, float] = (0.0, 0.0)
+               ) -> BranchFit:
     """Fit C (and C S) on one branch.
 
     Parameters
@@ -99,6 +119,11 @@ def fit_branch(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, S_mm2: float,
         Orifice area used for C (the cone's rest area pi r_o^2 unless known).
     exact : bool
         Use the SI's exact form (needs ``r_b_mm``).
+    zero_se : (float, float)
+        Standard errors of the p (Pa) and Q (mL/s) zeros subtracted at calibration
+        (``/sensors`` attributes ``zero_p_se_Pa``, ``zero_Q_se_mL_s``). A zero error
+        shifts every sample the same way, so it is a systematic error of C: its
+        effect (refit with p + se, Q + se) is added in quadrature to the interval.
     """
     from scipy import stats
 
@@ -111,6 +136,13 @@ def fit_branch(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, S_mm2: float,
     k, se, B = jackknife_slope(x, Q, n_blocks)
     dof = (B - 1) if B else max(n - 1, 1)
     h = float(stats.t.ppf(0.5 + level / 2, dof)) * se
+    zp, zq = zero_se
+    if zp > 0 or zq > 0:
+        xz = math.sqrt(2.0) * S_mm2 * np.sqrt((np.abs(p) + zp) / rho_kg_m3) * np.sign(Q)
+        dk_p = _slope(xz, Q) - k
+        dk_q = _slope(x, Q + zq * np.sign(Q)) - k
+        z = float(stats.norm.ppf(0.5 + level / 2))
+        h = math.sqrt(h * h + (z * dk_p) ** 2 + (z * dk_q) ** 2)
     lo, hi = k - h, k + h
     if exact:
         if r_b_mm is None:

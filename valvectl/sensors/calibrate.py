@@ -43,16 +43,26 @@ def clipped(counts: np.ndarray, ch: Channel) -> np.ndarray:
 
 
 def calibrate(counts: np.ndarray, t: np.ndarray, ch: Channel, kind: str
-              ) -> tuple[np.ndarray, np.ndarray, float]:
-    """Return (values, clipped mask, zero subtracted) for one channel.
+              ) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Return (values, clipped mask, zero subtracted, standard error of that zero).
 
-    ``t`` (s) is used for the baseline window: ``t <= t[0] + baseline_s``.
+    ``t`` (s) is used for the baseline window: ``t <= t[0] + baseline_s``. The
+    standard error of a baseline zero is ``std / sqrt(n / (2 tau))`` with tau the
+    integrated autocorrelation time of the baseline samples (0 for a numeric zero);
+    ``fit-c`` propagates it into the intervals of C.
     """
     v = counts_to_value(counts, ch, kind)
     clip = clipped(counts, ch)
+    se = 0.0
     if ch.zero == "baseline":
         win = (t <= t[0] + ch.baseline_s) & ~clip
         z = float(np.mean(v[win])) if win.any() else 0.0
+        b = v[win]
+        if b.size >= 4:
+            from valvectl.fit.contraction import _tau_int
+
+            tau = _tau_int(b)
+            se = float(np.std(b, ddof=1) / np.sqrt(b.size / (2.0 * tau)))
     else:
         z = float(ch.zero) * unit_factor(ch, kind)
-    return v - z, clip, z
+    return v - z, clip, z, se

@@ -35,6 +35,8 @@ class IngestResult:
     trigger_times: np.ndarray | None = None
     zero_p: float = 0.0
     zero_Q: float = 0.0
+    zero_p_se: float = 0.0
+    zero_Q_se: float = 0.0
     n_lines: int = 0
     wraps: int = 0
     gaps: list = field(default_factory=list)
@@ -221,8 +223,8 @@ def ingest_logs(files: list[tuple[str, bytes]], rig: Rig) -> IngestResult:
         t, _ = place_segments(cr.segment, cr.t_raw_s, cr.median_step_s)
         cp = st.values[:, st.cols.index(pc)]
         cq = st.values[:, st.cols.index(qc)]
-        p, clip_p, zp = calibrate(cp, t, rig.channels.pressure, "pressure")
-        Q, clip_q, zq = calibrate(cq, t, rig.channels.flow, "flow")
+        p, clip_p, zp, zp_se = calibrate(cp, t, rig.channels.pressure, "pressure")
+        Q, clip_q, zq, zq_se = calibrate(cq, t, rig.channels.flow, "flow")
         seg = cr.segment
         trig_t = None
         if trig and trig in st.cols:
@@ -239,9 +241,9 @@ def ingest_logs(files: list[tuple[str, bytes]], rig: Rig) -> IngestResult:
         # calibrate each stream on its own time axis (baseline window)
         tp_axis, _ = place_segments(crp.segment, crp.t_raw_s, crp.median_step_s)
         tq_axis, _ = place_segments(crq.segment, crq.t_raw_s, crq.median_step_s)
-        p_all, clip_p_all, zp = calibrate(sp.values[:, sp.cols.index(pc)], tp_axis,
+        p_all, clip_p_all, zp, zp_se = calibrate(sp.values[:, sp.cols.index(pc)], tp_axis,
                                           rig.channels.pressure, "pressure")
-        q_all, clip_q_all, zq = calibrate(sq.values[:, sq.cols.index(qc)], tq_axis,
+        q_all, clip_q_all, zq, zq_se = calibrate(sq.values[:, sq.cols.index(qc)], tq_axis,
                                           rig.channels.flow, "flow")
         if sp.values.shape[0] >= sq.values.shape[0]:
             inside, Q, clip_q = align(crp.segment, crp.t_raw_s, crq.segment, crq.t_raw_s,
@@ -313,5 +315,6 @@ def ingest_logs(files: list[tuple[str, bytes]], rig: Rig) -> IngestResult:
                         source_file=grid.file_idx, source_line=grid.line, rejected=rej,
                         files=[f for f, _ in files], segments=seg_info,
                         trigger_times=trigger_times, zero_p=zp, zero_Q=zq,
+                        zero_p_se=zp_se, zero_Q_se=zq_se,
                         n_lines=sum(pl.n_lines for pl in parsed), wraps=wraps, gaps=gaps,
                         sync=sync)
