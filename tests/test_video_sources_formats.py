@@ -199,3 +199,26 @@ def test_array_source_roi_and_read():
     assert src.fps_measured == 100.0
     with pytest.raises(IndexError):
         src.read(5)
+
+
+def test_container_frame_count_is_not_trusted(tmp_path):
+    """An AVI whose headers claim 999 frames: the reader counts the 23 it decodes."""
+    import struct
+
+    p = tmp_path / "c.avi"
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 100.0, (32, 32),
+                         isColor=False)
+    for k in range(23):
+        vw.write(np.full((32, 32), 10 * k, np.uint8))
+    vw.release()
+    d = bytearray(p.read_bytes())
+    struct.pack_into("<I", d, 48, 999)  # avih.dwTotalFrames
+    i = d.find(b"strh")
+    struct.pack_into("<I", d, i + 8 + 32, 999)  # strh.dwLength
+    p.write_bytes(bytes(d))
+    with open_source(p) as src:
+        assert src.meta["container_frame_count"] == 999
+        assert src.n_frames == 23
+        assert [i for i, _ in src.iter_frames(20, None)] == [20, 21, 22]
+        # flat frames of value 10 k: MJPG keeps a flat level within 1
+        assert abs(int(src.read(22)[16, 16]) - 220) <= 1
