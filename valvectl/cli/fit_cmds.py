@@ -68,8 +68,8 @@ def _read_sim(path: Path):
                 raise DataError(f"/sim/t_laminar must be numeric with shape {dsU.shape}",
                                 path=path)
             tl = np.asarray(ds[()], dtype=float)
-    if not np.all(np.isfinite(U0)) or np.any(U0 <= 0):
-        raise DataError("/sim/U0 must be finite and > 0", path=path)
+    if not np.all(np.isfinite(U0)) or np.any(U0 < 0):
+        raise DataError("/sim/U0 must be finite and >= 0", path=path)
     if np.any(np.isnan(tw)):
         raise DataError("/sim/t_wait contains NaN (censored runs must be inf)", path=path)
     fin = np.isfinite(tw)
