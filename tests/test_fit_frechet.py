@@ -286,3 +286,20 @@ def test_mode_shift_log_law_recovered():
     assert abs(fit.c1 - 1.5) < 4.5 * (fit.c1_hi - fit.c1_lo) / 3.92
     assert abs(fit.c0 + 2.0) < 4.5 * (fit.c0_hi - fit.c0_lo) / 3.92
     assert "need >= 3" in fit_mode_shift_log(d[:2], shift[:2], sig[:2]).reason
+
+
+def test_random_small_heavily_censored_samples_never_crash():
+    # shapes 0.4..20, scales 0.05..150, n 2..300, censoring 0..99.9%: every fit either
+    # succeeds with ordered intervals or returns NaN with a reason (no exception, and no
+    # warning: pytest turns warnings into errors)
+    rng = np.random.default_rng(99)
+    for _ in range(30):
+        a, s = math.exp(rng.uniform(-1, 3)), math.exp(rng.uniform(-3, 5))
+        n, frac = int(rng.integers(2, 300)), rng.uniform(0, 0.999)
+        t, t_max = _sample(n, rng, frac, a, s)
+        for ci in ("profile", "wald"):
+            f = fit_frechet(t, t_max=t_max, ci=ci, min_observed=2)
+            if f.reason:
+                assert math.isnan(f.a)
+            else:
+                assert f.a_lo <= f.a <= f.a_hi and f.s_lo <= f.s <= f.s_hi
