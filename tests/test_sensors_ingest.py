@@ -80,7 +80,7 @@ def test_ingest_recovers_truth(run_cli, synth_dir, tmp_path, kind):
     out = tmp_path / "s.h5"
     err = _ingest(run_cli, [d / f"{kind}.log"], d / "rig.toml", out)
     assert "ingest:" in err and "rejected" in err  # the one-line summary
-    tr, n_rej, rej = _compare(out, d / f"{kind}.truth.csv")
+    tr, n_rej, rej = _compare(out, d / f"{kind}.truth.csv.gz")
     meta = json.loads((d / f"{kind}.truth.json").read_text())
     assert n_rej == meta["n_lines"] - len(tr)  # every other line is in /sensors/rejected
     assert len(rej) == n_rej
@@ -99,15 +99,15 @@ def test_ingest_other_delimiters(run_cli, synth_dir, tmp_path, rig):
     d = synth_dir / rig
     out = tmp_path / "s.h5"
     _ingest(run_cli, [d / "rigid.log"], d / "rig.toml", out)
-    _compare(out, d / "rigid.truth.csv")
+    _compare(out, d / "rigid.truth.csv.gz")
 
 
 def test_ingest_split_files_aligned_on_one_clock(run_cli, synth_dir, tmp_path):
     d = synth_dir / "rig"
     out = tmp_path / "s.h5"
     _ingest(run_cli, [d / "split_pressure.log", d / "split_flow.log"], d / "rig.toml", out)
-    tp = pd.read_csv(d / "split_pressure.truth.csv")
-    tq = pd.read_csv(d / "split_flow.truth.csv")
+    tp = pd.read_csv(d / "split_pressure.truth.csv.gz")
+    tq = pd.read_csv(d / "split_flow.truth.csv.gz")
     with h5py.File(out) as f:
         g = f["sensors"]
         t, p, Q = g["t"][:], g["p"][:], g["Q"][:]

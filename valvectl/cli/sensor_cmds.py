@@ -118,7 +118,9 @@ _SYNTH_HELP = (
     "like real serial captures: rigid cone (C=0.61 impinging, 0.74 forward), soft-cone "
     "ramp with buckling and eversion (Fig. 3a), noise-injected ramp with coaptation, "
     "secondary folds and breakdown (Fig. 3b), spike sequences (SI), split p/Q files. "
-    "Writes KIND.log, KIND.truth.csv, KIND.truth.json, rig.toml and SHA256SUMS.\n\n"
+    "Writes KIND.log, KIND.truth.csv.gz (per well-formed line: line_number, t_s, "
+    "t_since_trigger_s, segment, p_Pa, Q_mL_s, clipped), KIND.truth.json (scalars: C, "
+    "p*, Q*, p_break, ...), rig.toml and SHA256SUMS.\n\n"
     "Example: valvectl synth logs --out sample_data/logs --seed 0"
 )
 
@@ -139,6 +141,8 @@ def synth_logs(
     exact: bool = typer.Option(False, "--exact-form",
                                help="Use the SI's exact (r_o/r_b)^4 form, not Eq. 1."),
 ) -> None:
+    import gzip
+
     from valvectl.io.atomic import write_bytes_atomic, write_text_atomic
     from valvectl.provenance import sha256_file
     from valvectl.sensors.rig import load_rig
@@ -165,15 +169,17 @@ def synth_logs(
                                              exact=exact):
             write_bytes_atomic(out / f"{stem}.log", data)
             meta = tab.pop("meta")
-            write_text_atomic(out / f"{stem}.truth.csv", truth_csv(tab))
+            # gzip with mtime 0: byte-identical for the same seed (checksums)
+            write_bytes_atomic(out / f"{stem}.truth.csv.gz",
+                               gzip.compress(truth_csv(tab).encode(), mtime=0))
             write_text_atomic(out / f"{stem}.truth.json", truth_json(tr, {
                 "kind": k, "seed": seed, "rate_hz": rate, "duration_scale": duration_scale,
                 "damaged": not clean, "log": f"{stem}.log", "rig": "rig.toml",
                 "n_well_formed": len(tab["line_number"]), **meta,
-                "command": f"valvectl synth logs --out {out} --seed {seed} --kind {k} "
+                "command": f"valvectl synth logs --out DIR --seed {seed} --kind {k} "
                            f"--rate {rate:g} --duration-scale {duration_scale:g}"
                            + (" --clean" if clean else "")}))
-            written += [f"{stem}.log", f"{stem}.truth.csv", f"{stem}.truth.json"]
+            written += [f"{stem}.log", f"{stem}.truth.csv.gz", f"{stem}.truth.json"]
             info(f"{out / (stem + '.log')}: {len(data)} bytes, "
                  f"{len(tab['line_number'])} well-formed data lines")
     lines = [f"{sha256_file(out / n)}  {n}" for n in sorted(written)]
