@@ -1,0 +1,1 @@
+"""Benchmark measurements (speed against error and against baselines); not tests."""
