@@ -11,7 +11,9 @@ polygon; the analytic polygon area is kept too, as ``area_polygon_px2``).
 
 Image model (per frame, before quantisation), with ``c`` the orifice coverage:
 ``I = L(x, y) * f(t) * (shell + (orifice - shell) * c) + glare(x, y) * (1 - c)``,
-tracers multiply ``I`` by ``1 - 0.85 * tracer_coverage``, then an optical Gaussian blur,
+tracers multiply ``I`` by ``1 - 0.85 * tracer_coverage`` (bright orifice: opaque
+particles against the backlight) or lift it towards 0.98 of full scale (dark orifice:
+front-lit white particles, brighter than the shell), then an optical Gaussian blur,
 additive Gaussian sensor noise, rounding to uint8 / uint16. ``L`` is a tilted, vignetted
 backlight, ``f`` a flicker (LED) factor, ``glare`` a bright spot on the shell.
 A visible tube wall (inner diameter 25.4 mm) is drawn at ``tube_radius_px``.
@@ -208,7 +210,8 @@ def render(sc: VideoScene) -> Rendered:
     if sc.polarity == "bright":
         lev_shell, lev_orif = sc.shell_level, sc.orifice_level
     else:
-        lev_shell, lev_orif = sc.orifice_level, sc.shell_level * 0.4
+        # exposure with headroom above the lit shell (glare, bright tracers)
+        lev_shell, lev_orif = 0.82 * sc.orifice_level, sc.shell_level * 0.4
     wall = np.ones((H, W))
     if sc.tube_radius_px is not None:
         rr = np.hypot(xx - cx, yy - cy)
@@ -260,8 +263,8 @@ def render(sc: VideoScene) -> Rendered:
                 cov_t = np.clip(sc.tracer_radius_px + 0.5 - d, 0, 1)
                 if sc.polarity == "bright":
                     img[a0:a1, b0:b1] *= 1 - 0.85 * cov_t
-                else:
-                    img[a0:a1, b0:b1] += (0.9 - img[a0:a1, b0:b1]) * 0.8 * cov_t
+                else:  # front-lit white particles: brighter than the shell
+                    img[a0:a1, b0:b1] += (0.98 - img[a0:a1, b0:b1]) * 0.9 * cov_t
         if sc.blur_px > 0:
             img = cv2.GaussianBlur(img, (0, 0), sc.blur_px)
         img = img * full + rng.normal(0, sc.noise, img.shape)
@@ -276,7 +279,7 @@ def scene_dict(sc: VideoScene) -> dict:
 
 def sample_scenes(seed: int) -> dict[str, VideoScene]:
     """The scenes of ``valvectl synth video`` (names -> scenes), small enough for git."""
-    base = VideoScene(n_frames=200, width=256, height=256, centre_px=(128.4, 127.6),
+    base = VideoScene(n_frames=200, fps=1000.0, width=256, height=256, centre_px=(128.4, 127.6),
                       r0_px=50.0, tube_radius_px=115.0, seed=seed)
     scenes = {}
     for j, q in enumerate((4.0, 8.0, 12.0)):

@@ -127,7 +127,7 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
             roi=None, polarity: str = "auto", reference: int | None = None,
             band_px: int = 4, closed_frac: float = 0.1,
             on_frame: Callable[[int], None] | None = None,
-            keep: set[int] | None = None, prefetch: bool = True) -> VideoAnalysis:
+            keep_n: int = 0, prefetch: bool = True) -> VideoAnalysis:
     """Measure every analysed frame of ``source`` (a :class:`FrameSource`).
 
     Parameters
@@ -136,7 +136,8 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
     roi : None (auto) or ``(x, y, w, h)`` px.
     polarity : ``"auto"``, ``"bright"`` (orifice brighter than the shell) or ``"dark"``.
     reference : position of the reference frame (default: the first analysed frame).
-    keep : positions whose (crop, coverage, mask) are kept in ``result.kept`` (overlays).
+    keep_n : keep (crop, coverage, mask) of about ``keep_n`` evenly spaced frames in
+        ``result.kept`` (a decimating reservoir: the frame count need not be known).
     """
     start = 0 if start is None else start
     ref_pos = start if reference is None else reference
@@ -161,7 +162,8 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
     cov_ref = setup.cov_ref
     frames, areas, dss, stats, ncs = [], [], [], [], []
     reasons: Counter = Counter()
-    kept = {}
+    kept: dict = {}
+    stride, count = 1, 0
 
     def frames_iter():
         yield first
@@ -184,8 +186,12 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
         stats.append(st)
         ncs.append(nc)
         reasons[reason] += 1
-        if keep is not None and pos in keep and r is not None:
+        if keep_n and count % stride == 0 and r is not None:
             kept[pos] = (np.array(fr[y:y + h, x:x + w]), r.cov, r.mask)
+            if len(kept) > 2 * keep_n:
+                stride *= 2
+                kept = {p: v for j, (p, v) in enumerate(sorted(kept.items())) if j % 2 == 0}
+        count += 1
         if on_frame is not None:
             on_frame(1)
     frame = np.asarray(frames, np.int64)

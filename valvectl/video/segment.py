@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 
 DETECT_LEVEL = 0.3        # detection threshold on the rough coverage
-TRACER_LEVEL = -0.35      # pixels beyond the shell level by this much are tracers / specks
+TRACER_LEVEL = -0.2      # pixels beyond the shell level by this much are tracers / specks
 CLIP_LO, CLIP_HI = -0.5, 1.5
 
 ALLOWED_MARGIN_FRAC = 0.2   # the orifice may grow by this fraction of its radius (+4 px)
@@ -256,7 +256,7 @@ class Segmenter:
         self.m = model
         b = model.band_px
         self.kb = np.ones((2 * b + 1, 2 * b + 1), np.uint8)
-        self.k1 = np.ones((3, 3), np.uint8)
+        self.k1 = np.ones((3, 3), np.uint8)   # tracer halo (blur): 1 px
         self.half = 2 * b + 2
         self.h, self.w = model.shape
         self.sgn = 1.0 if model.polarity == "bright" else -1.0
@@ -273,6 +273,8 @@ class Segmenter:
         self.floor = 0.25 * model.contrast
         self._zeros = np.zeros(model.shape, np.float32)
         self._buf = np.empty(model.shape, np.float32)
+        self.prev_cov: np.ndarray | None = None   # coverage of the previous measured frame
+        self.prev_n = 0                            # and its detection-mask pixel count
 
     def gain(self, f: np.ndarray) -> float:
         return float(f.ravel()[self.m.gain_idx].mean()) / self.m.gain_ref
@@ -300,6 +302,7 @@ class Segmenter:
         mask = cv2.bitwise_and(cv2.compare(crop, buf.astype(crop.dtype), self.cmp_in),
                                self.allowed)
         if cv2.countNonZero(mask) == 0:
+            self.prev_cov = self._zeros
             return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
                                self._zeros, mask)
         np.multiply(self.t_tr, g, out=buf)
@@ -312,12 +315,18 @@ class Segmenter:
         cthr = None
         f = None
         if cv2.countNonZero(near):
-            # tracers / specks at the orifice: in-paint the rough coverage there and
-            # re-detect, so they neither punch bays into the mask nor bias the edge
+            # tracers / specks at the orifice (beyond the shell level): their pixels take
+            # the previous frame's coverage (the tracer moves, the orifice barely does
+            # between frames; spatial in-painting for the first frame), so they neither
+            # punch bays into the mask nor hide part of a thin slit
             tr_mask = cv2.dilate(near, self.k1)
             f = crop.astype(np.float32)
             cthr = (f * (1.0 / g) - m.shell_ref) * m.inv_contrast
-            cthr = cv2.inpaint(cthr, tr_mask, 3, cv2.INPAINT_TELEA)
+            if self.prev_cov is not None:
+                sel = tr_mask.view(bool)
+                cthr[sel] = self.prev_cov[sel]
+            else:
+                cthr = cv2.inpaint(cthr, tr_mask, 3, cv2.INPAINT_TELEA)
             mask = cv2.bitwise_and(cv2.compare(cthr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
             tracer = cv2.bitwise_or(tracer, tr_mask)
             filled, ncomp = fill_holes01(mask)
@@ -333,6 +342,7 @@ class Segmenter:
         n_core = cv2.countNonZero(ero)
         cov = ero.astype(np.float32)
         if pts is None:
+            self.prev_cov = cov
             return FrameResult(float(n_core), STATUS_OK, "ok", ncomp, cov, filled)
         pts = pts.reshape(-1, 2)
         flat = pts[:, 1].astype(np.intp) * self.w + pts[:, 0]
@@ -351,6 +361,8 @@ class Segmenter:
         np.clip(c, CLIP_LO, CLIP_HI, out=c)
         cov.ravel()[flat] = c
         area = float(n_core) + float(c.sum(dtype=np.float64))
+        self.prev_cov = cov
+        self.prev_n = cv2.countNonZero(mask)
         return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled)
 
 

@@ -1,0 +1,270 @@
+"""``valvectl analyze-video`` (orifice S(t), dS(t), closure) and ``valvectl synth video``.
+
+Thin shell: parse options, open the source, call :func:`valvectl.video.analyze.analyze`,
+write HDF5 (and the QA overlay PNG), print a summary.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from valvectl.cli._common import emit_json, info, parse_slice, progress, synth_app, warn
+from valvectl.errors import ConfigError, DataError
+
+_HELP = (
+    "Segment the valve orifice in every analysed frame: area S(t) (sub-pixel), dS(t) "
+    "(area of the symmetric difference with the reference frame: the paper's red + blue "
+    "regions), dS/S_ref, closure time(s), per-frame status. Output /video/frame, /video/t "
+    "(s), /video/area (mm^2, or px^2 without a scale), /video/dS, /video/dS_over_S, "
+    "/video/status; attributes reference_frame, fps, mm_per_px, roi.\n\n"
+    "Example: valvectl analyze-video run3.avi --out run3_video.h5 --mm-per-px 0.085 "
+    "--overlay run3_qa.png"
+)
+
+
+def analyze_video(
+    video: Path = typer.Argument(..., help="Video (.avi .mp4 .mkv .tif .cine) or image folder."),
+    out: Path = typer.Option(..., "--out", help="Output HDF5 file."),
+    mm_per_px: float = typer.Option(None, "--mm-per-px", help="Scale, mm per pixel."),
+    roi: str = typer.Option("auto", "--roi", help="auto, or X,Y,W,H (px) around the orifice."),
+    frames: str = typer.Option(None, "--frames", help="A:B[:STEP] (0-based positions)."),
+    polarity: str = typer.Option("auto", "--polarity",
+                                 help="auto | bright (orifice brighter than shell) | dark."),
+    overlay: Path = typer.Option(None, "--overlay", help="QA contact sheet PNG to write."),
+    reference: int = typer.Option(None, "--reference",
+                                  help="Reference frame position (default: first analysed)."),
+    tube_scale: bool = typer.Option(False, "--tube-scale",
+                                    help="Scale from the tube's inner diameter (25.4 mm)."),
+    band_px: int = typer.Option(4, "--band-px", help="Edge band half-width (px) for the "
+                                "sub-pixel coverage; >= 3 x the blur sigma."),
+    closed_frac: float = typer.Option(0.1, "--closed-frac",
+                                      help="Closed when S < this fraction of S_ref."),
+    as_json: bool = typer.Option(False, "--json", help="Print the scalar results as JSON."),
+) -> None:
+    polarity = polarity.strip().lower()
+    if polarity not in ("auto", "bright", "dark"):
+        raise ConfigError(f"option --polarity = {polarity!r}: expected auto, bright or dark")
+    if mm_per_px is not None and not mm_per_px > 0:
+        raise ConfigError(f"option --mm-per-px = {mm_per_px}: expected a positive number")
+    if mm_per_px is not None and tube_scale:
+        raise ConfigError("give either --mm-per-px or --tube-scale, not both")
+    if not 1 <= band_px <= 20:
+        raise ConfigError(f"option --band-px = {band_px}: expected 1..20")
+    if not 0 < closed_frac < 1:
+        raise ConfigError(f"option --closed-frac = {closed_frac}: expected 0 < f < 1")
+    from valvectl.video.roi import parse_roi
+
+    roi_box = parse_roi(roi)
+    a, b, step = parse_slice(frames)
+    if out.exists() and out.is_dir():
+        raise ConfigError("--out is a folder, expected an HDF5 file path", path=out)
+    if Path(video).resolve() == out.resolve():
+        raise ConfigError("--out would overwrite the input video", path=out)
+
+    from valvectl.video.analyze import analyze
+    from valvectl.video.sources import open_source
+
+    with open_source(video) as src:
+        n_known = getattr(src, "n_frames_if_known", None)
+        total = None
+        if n_known is not None:
+            total = len(range(*slice(a, b, step).indices(n_known)))
+        with progress(total, "analyze-video") as advance:
+            res = analyze(src, start=a, stop=b, step=step, roi=roi_box, polarity=polarity,
+                          reference=reference, band_px=band_px, closed_frac=closed_frac,
+                          on_frame=advance, keep_n=12 if overlay is not None else 0)
+        scale_from = "option" if mm_per_px is not None else None
+        if tube_scale:
+            from valvectl.video.roi import tube_scale_mm_per_px
+
+            ref = src.read(res.setup.reference_frame)
+            mm_per_px = tube_scale_mm_per_px(ref, res.setup.centre, 1.3 * res.setup.r_eq_px)
+            if mm_per_px is None:
+                raise DataError("--tube-scale: no tube wall found around the orifice "
+                                "(give --mm-per-px)", path=video)
+            scale_from = "tube inner diameter 25.4 mm"
+    _write(out, video, res, mm_per_px, scale_from, locals_cfg={
+        "video": str(video), "mm_per_px": mm_per_px, "roi": roi, "frames": frames,
+        "polarity": polarity, "reference": reference, "tube_scale": tube_scale,
+        "band_px": band_px, "closed_frac": closed_frac})
+    if overlay is not None:
+        from valvectl.io.images import write_png
+        from valvectl.video.overlay import overlay_sheet
+
+        write_png(overlay, overlay_sheet(res))
+    summary = _summary(res, mm_per_px)
+    if as_json:
+        emit_json(summary)
+    else:
+        u = "mm^2" if mm_per_px else "px^2"
+        info(f"{video}: {summary['n_frames']} frames, ROI {list(res.setup.roi)}, "
+             f"polarity {res.setup.polarity}, S_ref = {summary['S_ref']:.6g} {u}")
+        for k, v in sorted(res.reasons.items()):
+            info(f"  {v:6d}  {k}")
+        if summary["closure_time_s"] is not None:
+            info(f"  closure at t = {summary['closure_time_s']:.6g} s "
+                 f"(frame {summary['closure_frame']})")
+        info(f"wrote {out}")
+    if summary["n_unreadable"]:
+        warn(f"{summary['n_unreadable']} unreadable frame(s) (NaN in /video/area)")
+
+
+def _summary(res, mm_per_px):
+    import math
+
+    k2 = (mm_per_px or 1.0) ** 2
+    cl = res.closure
+    n_st = {name: int((res.status == code).sum()) for code, name in
+            ((0, "ok"), (1, "closed"), (2, "unreadable"))}
+    return {
+        "n_frames": int(res.frame.size), "S_ref": res.setup.s_ref_px2 * k2,
+        "area_units": "mm^2" if mm_per_px else "px^2", "mm_per_px": mm_per_px,
+        "reference_frame": res.setup.reference_frame, "roi": list(res.setup.roi),
+        "polarity": res.setup.polarity,
+        "closure_time_s": None if math.isnan(cl.t_close) else cl.t_close,
+        "closure_frame": None if cl.frame_close < 0 else cl.frame_close,
+        "buckling_onset_s": None if math.isnan(cl.t_onset) else cl.t_onset,
+        "n_ok": n_st["ok"], "n_closed": n_st["closed"], "n_unreadable": n_st["unreadable"],
+    }
+
+
+def _write(out, video, res, mm_per_px, scale_from, locals_cfg):
+    import numpy as np
+
+    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.provenance import Provenance, to_json
+
+    k2 = (mm_per_px or 1.0) ** 2
+    au = "mm^2" if mm_per_px else "px^2"
+    cl = res.closure
+    with h5_output(out, Provenance.build(locals_cfg, [video])) as f:
+        g = f.create_group("video")
+        put(g, "frame", res.frame, units="1")
+        put(g, "t", res.t, units="s")
+        put(g, "area", res.area_px2 * k2, units=au)
+        put(g, "dS", res.dS_px2 * k2, units=au)
+        put(g, "dS_over_S", res.dS_over_S, units="1",
+            description="dS / S_ref (S_ref: area in the reference frame)")
+        put(g, "status", res.status, units="1",
+            codes=to_json({"0": "ok", "1": "closed (area 0)", "2": "unreadable (NaN)"}))
+        put(g, "n_components", res.n_components, units="1",
+            description="separate openings (leak channels) detected")
+        put(g, "closure_t", np.asarray(cl.events_t, float), units="s")
+        put(g, "closure_frame", np.asarray(cl.events_frame, np.int64), units="1")
+        x, y, w, h = res.setup.roi
+        attrs = {
+            "reference_frame": int(res.setup.reference_frame),
+            "fps": float(res.fps),
+            "roi": [int(x), int(y), int(w), int(h)],
+            "polarity": res.setup.polarity,
+            "S_ref": float(res.setup.s_ref_px2 * k2),
+            "area_units": au,
+            "closure_time_s": float(cl.t_close),
+            "closure_frame_first": int(cl.frame_close),
+            "buckling_onset_s": float(cl.t_onset),
+            "closure_definition": (f"S < {cl.closed_frac} S_ref for >= {cl.hold} analysed "
+                                   f"frames; onset: last dS/S_ref < {cl.onset_level} before"),
+            "reasons": to_json(res.reasons),
+            "n_ok": int((res.status == 0).sum()),
+            "n_closed": int((res.status == 1).sum()),
+            "n_unreadable": int((res.status == 2).sum()),
+        }
+        if mm_per_px:
+            attrs["mm_per_px"] = float(mm_per_px)
+            attrs["scale_from"] = scale_from
+        set_attrs(g, attrs)
+
+
+_SYNTH_HELP = (
+    "Render synthetic orifice videos with exact ground truth (area and dS per frame, from "
+    "the rendered shape itself): mode-3 oscillation (amplitude grows with flow rate), "
+    "buckling and collapse into a three-armed coaptation slit, eversion, leak channels; "
+    "uneven backlight, glare, LED flicker, blur, noise, tracers; bright and dark polarity; "
+    "MJPG AVI (8-bit) and TIFF stacks. Writes NAME.avi|.tif, NAME.truth.csv, "
+    "NAME.scene.json and SHA256SUMS in DIR.\n\n"
+    "Example: valvectl synth video --out sample_data/video --seed 1"
+)
+
+
+def synth_video(
+    out: Path = typer.Option(..., "--out", help="Output folder."),
+    seed: int = typer.Option(0, "--seed", help="Random seed (everything follows from it)."),
+    kind: str = typer.Option("all", "--kind",
+                             help="all | oscillation | closure | everted | leaks"),
+    fmt: str = typer.Option("auto", "--format",
+                            help="auto (AVI for 8-bit, TIFF for 16-bit) | avi | tiff | both"),
+    n_frames: int = typer.Option(None, "--n-frames", help="Frames per video (default 200)."),
+) -> None:
+    from dataclasses import replace
+
+    from valvectl.synth.video import KINDS, sample_scenes
+
+    if kind != "all" and kind not in KINDS:
+        raise ConfigError(f"option --kind = {kind!r}: expected all or one of {', '.join(KINDS)}")
+    if fmt not in ("auto", "avi", "tiff", "both"):
+        raise ConfigError(f"option --format = {fmt!r}: expected auto, avi, tiff or both")
+    if n_frames is not None and not 2 <= n_frames <= 100000:
+        raise ConfigError(f"option --n-frames = {n_frames}: expected 2..100000")
+    scenes = sample_scenes(seed)
+    if kind != "all":
+        scenes = {k: v for k, v in scenes.items() if v.kind == kind}
+    if n_frames is not None:
+        scenes = {k: replace(v, n_frames=n_frames) for k, v in scenes.items()}
+    written = _render_scenes(out, scenes, fmt)
+    info(f"wrote {len(written)} files to {out}")
+
+
+def _render_scenes(out: Path, scenes: dict, fmt: str) -> list[Path]:
+    import hashlib
+    import json
+
+    import numpy as np
+
+    from valvectl.io.atomic import write_text_atomic
+    from valvectl.io.images import write_avi_mjpg, write_tiff_stack
+    from valvectl.synth.video import render, scene_dict
+
+    out.mkdir(parents=True, exist_ok=True)
+    written: list[Path] = []
+    with progress(len(scenes), "synth video") as advance:
+        for name, sc in scenes.items():
+            r = render(sc)
+            want = {"auto": ["avi"] if sc.bit_depth == 8 else ["tiff"], "avi": ["avi"],
+                    "tiff": ["tiff"], "both": ["avi", "tiff"]}[fmt]
+            if sc.bit_depth > 8 and "avi" in want:
+                want = [w for w in want if w != "avi"] or ["tiff"]
+            for w in want:
+                p = out / f"{name}.{'avi' if w == 'avi' else 'tif'}"
+                if w == "avi":
+                    write_avi_mjpg(p, r.frames, sc.fps)
+                else:
+                    write_tiff_stack(p, r.frames)
+                written.append(p)
+            tab = r.truth_table()
+            lines = ["frame,t_s,area_px2,dS_px2,area_polygon_px2"]
+            lines += [f"{int(i)},{t:.9g},{a:.6f},{d:.6f},{ap:.6f}" for i, t, a, d, ap in
+                      zip(tab["frame"], tab["t_s"], tab["area_px2"], tab["dS_px2"],
+                          tab["area_polygon_px2"], strict=True)]
+            p = out / f"{name}.truth.csv"
+            write_text_atomic(p, "\n".join(lines) + "\n")
+            written.append(p)
+            meta = {"scene": scene_dict(sc), "mm_per_px": sc.mm_per_px,
+                    "closure_frame": r.closure_frame, "S0_px2": float(r.area_px2[0]),
+                    "truth": "area/dS of the rendered (supersampled) shape, px^2; dS vs "
+                             "frame 0"}
+            p = out / f"{name}.scene.json"
+            write_text_atomic(p, json.dumps(meta, indent=1, sort_keys=True,
+                                            default=lambda o: None if o is np.nan else o))
+            written.append(p)
+            advance(1)
+    sums = [f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}"
+            for p in sorted(out.iterdir()) if p.is_file() and p.name != "SHA256SUMS"]
+    write_text_atomic(out / "SHA256SUMS", "\n".join(sums) + "\n")
+    return written
+
+
+def register(app: typer.Typer) -> None:
+    app.command("analyze-video", help=_HELP)(analyze_video)
+    synth_app.command("video", help=_SYNTH_HELP)(synth_video)

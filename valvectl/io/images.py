@@ -1,0 +1,62 @@
+"""Image and video writers (atomic): PNG, MJPG AVI, TIFF stacks.
+
+Only this layer touches files; the arrays come from the pure core
+(:mod:`valvectl.video.overlay`, :mod:`valvectl.synth.video`).
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+
+from valvectl.errors import DataError
+from valvectl.io.atomic import atomic_path, write_bytes_atomic
+
+AVI_MAX_FPS = 1000.0   # OpenCV's FFmpeg AVI muxer drops frames above 1000 frames/s
+
+
+def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
+    """Write an RGB (h, w, 3) or grey (h, w) uint8 image as PNG, atomically."""
+    import cv2
+
+    img = np.asarray(image)
+    if img.ndim == 3:
+        img = img[..., ::-1]  # RGB -> BGR for OpenCV
+    ok, buf = cv2.imencode(".png", np.ascontiguousarray(img))
+    if not ok:
+        raise DataError("could not encode the PNG image", path=path)
+    write_bytes_atomic(path, buf.tobytes())
+
+
+def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,
+                   quality: int = 95) -> None:
+    """Grey uint8 frames (n, h, w) -> Motion-JPEG AVI, atomically."""
+    import cv2
+
+    frames = np.asarray(frames)
+    if frames.dtype != np.uint8 or frames.ndim != 3:
+        raise ValueError("MJPG AVI needs grey uint8 frames (n, h, w)")
+    if not 0 < fps <= AVI_MAX_FPS:
+        raise ValueError(f"AVI frame rate must be in (0, {AVI_MAX_FPS:g}] frames/s")
+    n, h, w = frames.shape
+    with atomic_path(path) as tmp:
+        vw = cv2.VideoWriter(str(tmp), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*"MJPG"),
+                             float(fps), (w, h), isColor=False)
+        if not vw.isOpened():
+            raise DataError("OpenCV could not open an MJPG AVI writer", path=path)
+        try:
+            vw.set(cv2.VIDEOWRITER_PROP_QUALITY, quality)
+            for f in frames:
+                vw.write(np.ascontiguousarray(f))
+        finally:
+            vw.release()
+
+
+def write_tiff_stack(path: str | os.PathLike, frames: np.ndarray) -> None:
+    """Grey uint8/uint16 frames (n, h, w) -> multi-page TIFF, atomically."""
+    import tifffile
+
+    with atomic_path(Path(path)) as tmp:
+        tifffile.imwrite(tmp, np.asarray(frames), photometric="minisblack")

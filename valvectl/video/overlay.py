@@ -1,0 +1,89 @@
+"""QA contact sheet: frames with the measured outline and the red / blue dS regions.
+
+Pure: returns an RGB uint8 image array (written by :func:`valvectl.io.images.write_png`).
+Red = opening gained against the reference frame, blue = opening lost (the paper's
+Fig. 2a colours); the yellow line is the measured outline (coverage 0.5), the white
+dotted line the reference outline.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from valvectl.video.area import red_blue
+
+
+def _to_u8(crop: np.ndarray) -> np.ndarray:
+    a = crop.astype(np.float32)
+    lo, hi = np.percentile(a, [0.5, 99.5])
+    if hi <= lo:
+        hi = lo + 1
+    return np.clip((a - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
+
+
+def annotate(crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
+             label: str = "", scale: int = 2) -> np.ndarray:
+    """One tile: grey frame crop with red/blue dS regions, outline and a label (RGB)."""
+    import cv2
+
+    g = _to_u8(crop)
+    rgb = np.repeat(g[..., None], 3, axis=2).astype(np.float32)
+    if cov is not None:
+        red, blue = red_blue(cov, cov_ref)
+        a = 0.6
+        rgb[..., 0] = rgb[..., 0] * (1 - a * red) + 255 * a * red
+        rgb[..., 1] = rgb[..., 1] * (1 - a * (red + blue))
+        rgb[..., 2] = rgb[..., 2] * (1 - a * blue) + 255 * a * blue
+    rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+    if scale > 1:
+        rgb = cv2.resize(rgb, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
+    big = lambda c: cv2.resize(c.astype(np.float32), (rgb.shape[1], rgb.shape[0]),  # noqa: E731
+                               interpolation=cv2.INTER_LINEAR)
+    ref_m = (big(cov_ref) > 0.5).astype(np.uint8)
+    cs, _ = cv2.findContours(ref_m, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+    for c in cs:
+        pts = c[::6]
+        for p in pts:
+            cv2.circle(rgb, (int(p[0][0]), int(p[0][1])), 0, (255, 255, 255), -1)
+    if cov is not None:
+        m = (big(cov) > 0.5).astype(np.uint8)
+        cs, _ = cv2.findContours(m, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
+        cv2.drawContours(rgb, cs, -1, (255, 230, 0), 1)
+    if label:
+        cv2.putText(rgb, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3,
+                    cv2.LINE_AA)
+        cv2.putText(rgb, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1,
+                    cv2.LINE_AA)
+    return rgb
+
+
+def contact_sheet(tiles: list[np.ndarray], *, columns: int = 4, pad: int = 4) -> np.ndarray:
+    """Tile equally sized RGB images into a grid (RGB uint8)."""
+    if not tiles:
+        return np.zeros((16, 16, 3), np.uint8)
+    h, w = tiles[0].shape[:2]
+    cols = min(columns, len(tiles))
+    rows = -(-len(tiles) // cols)
+    sheet = np.full((rows * (h + pad) + pad, cols * (w + pad) + pad, 3), 40, np.uint8)
+    for k, t in enumerate(tiles):
+        r, c = divmod(k, cols)
+        y, x = pad + r * (h + pad), pad + c * (w + pad)
+        sheet[y:y + h, x:x + w] = t[:h, :w]
+    return sheet
+
+
+def overlay_sheet(result, *, columns: int = 4) -> np.ndarray:
+    """Contact sheet of the frames kept by :func:`valvectl.video.analyze.analyze`."""
+    kept = getattr(result, "kept", {}) or {}
+    s_ref = result.setup.s_ref_px2
+    index = {int(f): i for i, f in enumerate(result.frame)}
+    tiles = []
+    scale = 2 if result.setup.roi[2] < 200 else 1
+    for pos in sorted(kept):
+        crop, cov, _mask = kept[pos]
+        i = index.get(pos)
+        lab = f"#{pos}"
+        if i is not None and np.isfinite(result.area_px2[i]):
+            lab += f" S/S0={result.area_px2[i] / s_ref:.3f} dS/S0={result.dS_px2[i] / s_ref:.3f}"
+        tiles.append(annotate(crop, cov, result.setup.cov_ref, label=lab, scale=scale))
+    return contact_sheet(tiles, columns=columns)
