@@ -559,3 +559,51 @@ def run_chunk_lanes(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp,
         _lanes(u0, iu, a, e, out, steps, r0, lanes, seed, kind, method, sd, tau_c, amp,
                spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div)
     return out, steps
+
+
+@njit(cache=True)
+def wait_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps, t_max, x_div):
+    """Waiting time from rest with a prescribed noise path (coupled work-precision runs).
+
+    ``xi`` as in :func:`integrate_given_noise`; the divergence is located as in
+    :func:`trajectory`.
+    """
+    two_zeta = 2.0 * zeta
+    inv_lam = 1.0 / lam
+    sub = 2 if method == _RK4 else 1
+    x = 0.0
+    y = 0.0
+    for n in range(n_steps):
+        ua = u0 + xi[sub * n]
+        ub = u0 + xi[sub * n + sub]
+        um = u0 + xi[sub * n + 1] if sub == 2 else ub
+        x1, y1 = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
+        if not (x1 < x_div):
+            t = n * dt + dt * locate(x, y, x1, y1, dt, x_div)
+            return t if t <= t_max else np.inf
+        x = x1
+        y = y1
+    return np.inf
+
+
+@njit(cache=True, parallel=True)
+def coupled_waits(u0, seed, iu, n_paths, sd, tau_c, h_fine, n_fine, methods, strides,
+                  dts, abar, zeta, lam, t_max, x_div):
+    """Waiting times of ``n_paths`` OU paths (generated on the grid ``h_fine``) for
+    several (method, dt) pairs, each using the path subsampled by ``strides[j]``.
+
+    Returns
+    -------
+    ndarray, shape (n_paths, len(methods))
+    """
+    m = methods.shape[0]
+    out = np.empty((n_paths, m))
+    for r in prange(n_paths):
+        xi = ou_path(seed, iu, r, sd, tau_c, h_fine, n_fine)
+        for j in range(m):
+            ns = int(math.ceil(t_max / dts[j] - 1e-9))
+            sub = 2 if methods[j] == _RK4 else 1
+            ns = min(ns, (n_fine // strides[j]) // sub)
+            out[r, j] = wait_given_noise(u0, xi[::strides[j]], methods[j], abar, zeta,
+                                         lam, dts[j], ns, t_max, x_div)
+    return out
