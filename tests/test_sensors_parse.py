@@ -132,3 +132,12 @@ def test_fuzz_mutations_never_raise_and_never_lose_a_good_line(data):
     rej = set(pl.rejected.line_number)
     assert rej.isdisjoint(kept)
     assert len(rej) + len(kept) == pl.n_lines
+
+
+def test_junk_glued_to_header_trailing_delimiters_and_averaged_counts():
+    data = (b"\xff\xfe\x00t_us,p_raw,q_raw,\r\n100,2,3,\r\n200,3,4,\r\n"
+            b"\xf0t_us,p_raw,q_raw,\r\n300,4.5,5,\r\n400,5,\r\n")
+    pl = parse_log(data, sep=",", expected=COLS)
+    assert pl.columns == COLS
+    np.testing.assert_array_equal(pl.values, [[100, 2, 3], [200, 3, 4], [300, 4.5, 5]])
+    assert pl.rejected.reason == ["header", "repeated header", "wrong number of fields"]

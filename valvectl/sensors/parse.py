@@ -108,7 +108,39 @@ def _text(buf: bytes, a: int, b: int) -> str:
 
 
 def _split_header(line: bytes, sep: str) -> list[str]:
-    return [c.strip() for c in line.decode("ascii", errors="replace").split(sep)]
+    names = [c.strip() for c in line.decode("latin-1").split(sep)]
+    while names and names[-1] == "":  # trailing delimiter
+        names.pop()
+    return names
+
+
+def _header_names(line: bytes, sep: str, expected: list[str]) -> list[str] | None:
+    """Column names if ``line`` is a header naming every expected column, else None.
+
+    Junk before the header on the same line (bytes outside printable ASCII, or text
+    glued to the first name) is skipped: the header starts at the first expected name.
+    """
+    def ok(names):
+        return (names and all(e in names for e in expected)
+                and len(set(names)) == len(names))
+
+    names = _split_header(line, sep)
+    if ok(names):
+        return names
+    text = line.decode("latin-1")
+    bad = [k for k, ch in enumerate(text) if not (" " <= ch <= "~" or ch == "\t")]
+    cands = []
+    if bad:
+        cands.append(text[bad[-1] + 1:])
+    for e in expected:
+        k = text.find(e)
+        if k > 0:
+            cands.append(text[k:])
+    for c in cands:
+        nm = _split_header(c.encode("latin-1"), sep)
+        if ok(nm):
+            return nm
+    return None
 
 
 def parse_log(buf: bytes, *, sep: str, expected: list[str],
@@ -174,9 +206,12 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     text_lines = np.flatnonzero((n_oth > 0) & ~rejected_mask)
     header_idx = -1
     cols: list[str] | None = None
-    for i in text_lines[:10000].tolist():
-        names = _split_header(buf[starts[i]:cends[i]], sep)
-        if all(e in names for e in expected) and len(set(names)) == len(names):
+    # header candidates: text lines, and lines with junk bytes (the port often
+    # delivers garbage right before the header, on the same line)
+    cand_h = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank)[:10000]
+    for i in cand_h.tolist():
+        names = _header_names(buf[starts[i]:cends[i]], sep, expected)
+        if names is not None:
             header_idx, cols = int(i), names
             break
     if cols is None:
@@ -191,16 +226,26 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
         cols = list(columns)
     ncol = len(cols)
     if header_idx >= 0:
-        hdr_names = _split_header(buf[starts[header_idx]:cends[header_idx]], sep)
+        hdr_names = cols
+        reasons.pop(header_idx, None)
         reasons[header_idx] = REASONS[2]
         rejected_mask[header_idx] = True
-        rep = [i for i in text_lines.tolist() if i != header_idx
-               and _split_header(buf[starts[i]:cends[i]], sep) == hdr_names]
+        key = hdr_names[0].encode("latin-1")
+        all_text = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank)
+        rep = [i for i in all_text.tolist() if i != header_idx
+               and key in buf[starts[i]:cends[i]]
+               and _header_names(buf[starts[i]:cends[i]], sep, expected) == hdr_names]
+        for i in rep:  # a repeated header with junk before it is still a header
+            reasons.pop(i, None)
+            rejected_mask[i] = False
         reject_idx(np.asarray(rep, dtype=np.int64), REASONS[3])
         before = text_lines[text_lines < header_idx]
         reject_idx(before, REASONS[4])
     reject(n_oth > 0, REASONS[7])
-    reject(n_sep != ncol - 1, REASONS[5])
+    # a delimiter right before the line end (Serial.print(x); Serial.print(",") style
+    # firmware) is not a field
+    trailing = (lengths > 0) & (arr[np.maximum(cends - 1, 0)] == ord(sep))
+    reject((n_sep - trailing) != ncol - 1, REASONS[5])
 
     # ---- the unterminated last line: accepted only when it looks complete
     last = n_lines - 1
@@ -209,7 +254,7 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     good = np.flatnonzero(~rejected_mask)
     if good.size:
         values, empty, bad_rows, nonfinite = _numeric_block(
-            buf, arr, starts, cends, rejected_mask, good, ncol, sep)
+            buf, arr, starts, cends, rejected_mask, good, ncol, sep, trailing)
         reject_idx(good[empty], REASONS[6])
         reject_idx(good[bad_rows & ~empty], REASONS[7])
         reject_idx(good[nonfinite & ~empty & ~bad_rows], REASONS[8])
@@ -281,7 +326,8 @@ def _class_counts(buf: bytes, starts: np.ndarray, cends: np.ndarray, sepb: int
 
 
 def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,
-                   rejected_mask: np.ndarray, good: np.ndarray, ncol: int, sep: str):
+                   rejected_mask: np.ndarray, good: np.ndarray, ncol: int, sep: str,
+                   trailing: np.ndarray):
     """Parse the candidate lines in one pandas call.
 
     The rejected lines are blanked out in a copy of the buffer (first byte ``#``,
@@ -305,6 +351,9 @@ def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nd
             pos = base + np.arange(tot)
             b2[pos] = 32
             b2[s] = 35  # '#'
+    tr = good[trailing[good]]
+    if tr.size:
+        b2[cends[tr] - 1] = 32
     df = pd.read_csv(io.BytesIO(b2.tobytes()), sep=sep, header=None,
                      names=list(range(ncol)), engine="c", quoting=3, comment="#",
                      skip_blank_lines=True, na_filter=True, keep_default_na=False,

@@ -129,9 +129,9 @@ def _check_range(st: _Stream, names: list[str], rig: Rig, files, rej) -> _Stream
     for name, ch in (("pressure", rig.channels.pressure), ("flow", rig.channels.flow)):
         if ch.column in names:
             v = st.values[:, names.index(ch.column)]
-            b = (v < 0) | (v > ch.full_scale) | (v != np.round(v))
+            b = (v < 0) | (v > ch.full_scale)  # firmware may average: non-integers ok
             for i in np.flatnonzero(b & ~bad).tolist():
-                why[i] = f"{name} value is not an ADC count 0..{ch.full_scale}"
+                why[i] = f"{name} count outside 0..{ch.full_scale}"
             bad |= b
     tv = st.values[:, names.index(rig.log.time_column)]
     b = tv < 0
