@@ -45,7 +45,23 @@ def accel(x, y, u, two_zeta, inv_lam, abar):
 
 @njit(cache=True, inline="always")
 def step(method, x, y, ua, um, ub, h, two_zeta, inv_lam, abar):
-    """One step of size ``h`` with ``U`` at the start ``ua``, middle ``um``, end ``ub``."""
+    """One step of size ``h`` with ``U`` at the start ``ua``, middle ``um``, end ``ub``.
+
+    Methods and their (tested) global orders:
+
+    - ``euler`` (0): Euler(-Maruyama) on the OU-augmented system ``(x, y, Xi)``, with the
+      OU component advanced by its exact transition (the Euler-Maruyama update of Xi
+      would bias the stationary variance by a factor ``1/(1 - h/(2 tau_c))``). Order 1.
+    - ``heun`` (1): explicit trapezoidal predictor-corrector, ``U`` at both ends. Order 2.
+    - ``rk4`` (2): classical Runge-Kutta, ``U`` sampled exactly at ``t, t + h/2, t + h``.
+      Order 4.
+
+    Orders hold for smooth forcing (noise ``none`` / ``spike``). With OU noise every
+    scheme is *strong* order 1 (:data:`METHOD_ORDER_OU`): the OU path is only
+    Hoelder-1/2, so any quadrature of ``U`` from point values errs by ``O(h^1.5)`` per step
+    (mean zero). The waiting-time *statistics* converge much faster than that (see
+    docs/model.md, work-precision).
+    """
     if method == _RK4:
         k1x = y
         k1y = accel(x, y, ua, two_zeta, inv_lam, abar)
