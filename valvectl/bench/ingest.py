@@ -60,8 +60,9 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
         times = {"pandas_read_csv": [], "parse_log": [], "ingest_cli": []}
         for _ in range(repeats):
             a = time.perf_counter()
-            df = pd.read_csv(log, on_bad_lines="skip", engine="c", encoding="latin-1",
-                             low_memory=False)
+            # told where the header is (line 3, after the junk), as a user would
+            df = pd.read_csv(log, skiprows=2, on_bad_lines="skip", engine="c",
+                             encoding="latin-1", low_memory=False)
             for c in df.columns:
                 pd.to_numeric(df[c], errors="coerce")
             times["pandas_read_csv"].append(time.perf_counter() - a)
@@ -78,12 +79,24 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
                 if exc.code not in (0, None):
                     raise RuntimeError(f"ingest failed with exit code {exc.code}") from None
             times["ingest_cli"].append(time.perf_counter() - a)
+            if "pandas_clean" not in times:
+                times["pandas_clean"] = []
+            # the floor: pandas on a clean copy (header + the kept lines only)
+            clean = Path(d) / "clean.log"
+            lines = buf.split(b"\n")
+            keep_idx = (pl.line_number - 1).tolist()
+            clean.write_bytes(b"t_us,p_raw,q_raw,trig\n"
+                              + b"\n".join(lines[i] for i in keep_idx) + b"\n")
+            a = time.perf_counter()
+            pd.read_csv(clean, engine="c")
+            times["pandas_clean"].append(time.perf_counter() - a)
         res["kept_by_parse_log"] = int(pl.values.shape[0])
         res["rows_pandas"] = int(len(df))
     res["seconds_best"] = {k: min(v) for k, v in times.items()}
     res["seconds_all"] = times
     res["machine"] = f"{_cpu()}, {os.cpu_count()} logical cores, {platform.platform()}"
     res["python"] = platform.python_version()
+    res["load"] = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     res["date_utc"] = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     return res
 
@@ -102,15 +115,19 @@ def markdown(r: dict) -> str:
         "",
         "| step | best of 3 (s) |",
         "|---|---|",
-        f"| plain `pandas.read_csv` (C engine, bad lines skipped, no checks) "
+        f"| plain `pandas.read_csv` (C engine, header row given, bad lines skipped, "
+        f"mixed columns coerced; no checks, no calibration) "
         f"| {b['pandas_read_csv']:.2f} |",
+        f"| plain `pandas.read_csv` of a clean copy (kept lines only: the floor) "
+        f"| {b['pandas_clean']:.2f} |",
         f"| `parse_log` (vectorised checks + pandas C parser) | {b['parse_log']:.2f} |",
         f"| whole `valvectl ingest` in-process (parse, clock, calibration, HDF5) "
         f"| {b['ingest_cli']:.2f} |",
         "",
         f"`parse_log` kept {r['kept_by_parse_log']:,} rows (before clock checks); "
-        f"pandas returned {r['rows_pandas']:,} rows, silently including or dropping "
-        "damaged lines without saying which.",
+        f"pandas returned {r['rows_pandas']:,} rows, silently keeping damaged lines as "
+        "NaN rows or dropping them without saying which.",
+        f"Load average during the run: {r['load']}.",
         "Target (issue 3): under 10 s for the whole ingest.",
         "",
     ])

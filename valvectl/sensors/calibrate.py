@@ -3,8 +3,8 @@
 ``volts = counts / (2**adc_bits - 1) * vref``;
 ``value = (volts - offset_v) / gain / sensitivity`` in the channel's ``unit``,
 converted to Pa (pressure) or mL/s (flow); then minus ``zero`` (a number in the
-channel unit, or ``"baseline"``: the mean of the unclipped samples in the first
-``baseline_s`` seconds of the record).
+channel unit, or ``"baseline"``: the mean of the samples in the first ``baseline_s``
+seconds of the record, ``t < t_first + baseline_s``, as the contract says).
 
 A sample at 0 or at full scale (``2**adc_bits - 1``) is *clipped*: the true value
 is beyond the ADC range. It stays in the output (so no line is lost and the time
@@ -46,7 +46,7 @@ def calibrate(counts: np.ndarray, t: np.ndarray, ch: Channel, kind: str
               ) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Return (values, clipped mask, zero subtracted, standard error of that zero).
 
-    ``t`` (s) is used for the baseline window: ``t <= t[0] + baseline_s``. The
+    ``t`` (s) is used for the baseline window: ``t < t[0] + baseline_s``. The
     standard error of a baseline zero is ``std / sqrt(n / (2 tau))`` with tau the
     integrated autocorrelation time of the baseline samples (0 for a numeric zero);
     ``fit-c`` propagates it into the intervals of C.
@@ -55,7 +55,9 @@ def calibrate(counts: np.ndarray, t: np.ndarray, ch: Channel, kind: str
     clip = clipped(counts, ch)
     se = 0.0
     if ch.zero == "baseline":
-        win = (t <= t[0] + ch.baseline_s) & ~clip
+        # the contract: the mean over the first baseline_s seconds (all samples, a
+        # clipped one reads the rail value; excluding them would bias the zero more)
+        win = t < t[0] + ch.baseline_s
         z = float(np.mean(v[win])) if win.any() else 0.0
         b = v[win]
         if b.size >= 4:
