@@ -31,6 +31,7 @@ def throughput(n_runs: int = 5000, u0=(0.28, 0.29, 0.3, 0.31), dt: float = 0.05,
 
     from valvectl.bench.baselines import numpy_ensemble
     from valvectl.sim import Noise, Params, simulate_ensemble
+    from valvectl.sim.ensemble import numba_threads
     from valvectl.sim.kernel import run_chunk as scalar_chunk
 
     p, nz, tmax = Params(), Noise(), 40 * math.pi
@@ -42,6 +43,13 @@ def throughput(n_runs: int = 5000, u0=(0.28, 0.29, 0.3, 0.31), dt: float = 0.05,
         tw, st = simulate_ensemble(u0, n_runs, p, nz, t_max=tmax, dt=dt, return_steps=True)
         best = min(best, time.perf_counter() - t0)
         steps = int(st.sum())
+    # one thread, CPU time: the per-core rate, robust to other load on the machine
+    cpu1 = np.inf
+    with numba_threads(1):
+        for _ in range(repeats):
+            c0 = time.process_time()
+            simulate_ensemble(u0, n_runs, p, nz, t_max=tmax, dt=dt)
+            cpu1 = min(cpu1, time.process_time() - c0)
     n_steps = int(math.ceil(tmax / dt - 1e-9))
     scalar_chunk(0.3, 0, 0, 4, 0, 1, 2, 0.1, 1.33, 0.0, 16.0, 1.33, p.abar, p.zeta, p.lam,
                  dt, n_steps, tmax, 1.0)
@@ -66,7 +74,9 @@ def throughput(n_runs: int = 5000, u0=(0.28, 0.29, 0.3, 0.31), dt: float = 0.05,
             "kernel_steps_per_s": kern, "scalar_kernel_seconds": sbest,
             "scalar_kernel_steps_per_s": steps / sbest,
             "numpy_runs": nr, "numpy_seconds": tn, "numpy_steps_per_s": nump,
-            "ratio_vs_numpy": kern / nump, "ratio_lanes_vs_scalar": sbest / best}
+            "ratio_vs_numpy": kern / nump, "ratio_lanes_vs_scalar": sbest / best,
+            "one_thread_cpu_seconds": cpu1, "one_thread_steps_per_cpu_s": steps / cpu1,
+            "loadavg_1min": os.getloadavg()[0]}
 
 
 def end_to_end(n_runs: int = 5000, u0: str = "0.28,0.29,0.3,0.31") -> dict:

@@ -66,7 +66,7 @@ class EnsembleJob:
         return int(math.ceil(self.t_max / self.dt - 1e-9))
 
 
-def plan_chunks(n_u0: int, n_runs: int, chunk_runs: int = 1024) -> list[Chunk]:
+def plan_chunks(n_u0: int, n_runs: int, chunk_runs: int = 5000) -> list[Chunk]:
     """Chunks covering ``n_u0 x n_runs``, U0-major."""
     out = []
     for iu in range(n_u0):
@@ -83,7 +83,9 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
 
     n = chunk.r1 - chunk.r0
     threads = numba.get_num_threads()
-    block = max(4 * LANES, -(-n // (2 * threads)))
+    # big blocks keep the 32 lanes busy (a block's tail drains lanes); one block per
+    # thread and chunk is balanced since runs are i.i.d.
+    block = max(32 * LANES, -(-n // threads))
     nz = job.noise
     return run_chunk_lanes(
         float(job.u0[chunk.iu]), chunk.iu, chunk.r0, chunk.r1, job.seed, nz.code,
@@ -146,7 +148,7 @@ def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max
 def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *,
                       t_max: float, dt: float = DEFAULT_DT, x_div: float = 1.0,
                       seed: int = 0, method: str = DEFAULT_METHOD,
-                      workers: int | None = None, chunk_runs: int = 1024,
+                      workers: int | None = None, chunk_runs: int = 5000,
                       executor: Executor | None = None,
                       progress: Callable[[int], None] | None = None,
                       return_steps: bool = False):

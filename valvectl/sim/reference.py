@@ -44,7 +44,7 @@ def _unit(w: int) -> float:
 
 
 def _half(h: int) -> tuple[float, int]:
-    return 2.0 * ((float(h >> 7) + 0.5) * (1.0 / 33554432.0)) - 1.0, h & 0x7F
+    return 2.0 * ((float(h >> 8) + 0.5) * (1.0 / 16777216.0)) - 1.0, h & 0xFF
 
 
 def normal(key: int, k: int) -> float:

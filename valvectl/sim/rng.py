@@ -6,11 +6,11 @@ Weyl sequence, keyed by a hash of the triple). The value depends only on the tri
 the counter ``n`` — never on how trajectories are split among threads, processes or
 chunks — so ensembles are bit-identical on any number of workers.
 
-Normal deviates: Marsaglia-Tsang ziggurat (128 layers, Doornik's ZIGNOR variant). Normal
+Normal deviates: Marsaglia-Tsang ziggurat (256 layers; Doornik's ZIGNOR form). Normal
 number ``k`` of a stream uses 32 bits, half ``k & 1`` of word ``k >> 1`` (as in Marsaglia
-and Tsang's original 32-bit RNOR): 7 bits choose the layer, the other 25 give the
-uniform (a grid of 2**-25 of each layer's width: immaterial for these ensembles). About
-99 % of draws are accepted without any transcendental function. The rare rest (tail:
+and Tsang's original 32-bit RNOR): 8 bits choose the layer, the other 24 give the
+uniform (a grid of 2**-24 of each layer's width: immaterial for these ensembles). About
+98.6 % of draws are accepted without any transcendental function. The rare rest (tail:
 Marsaglia's method; wedges; rejections) draws from a sub-stream keyed by ``(key, k)``, so
 normal ``k`` is a pure function of ``(key, k)``: kernels compute the fast path for many
 streams at once (vectorised) and patch the rare misses.
@@ -32,15 +32,15 @@ _S30 = np.uint64(30)
 _S27 = np.uint64(27)
 _S31 = np.uint64(31)
 _S11 = np.uint64(11)
-_MASK7 = np.uint64(0x7F)
+_MASK_LAYER = np.uint64(0xFF)
 _K_U0 = np.uint64(0xD1B54A32D192ED03)
 _K_RUN = np.uint64(0x8CB92BA72F3D8DD7)
 _INV53 = 1.0 / 9007199254740992.0  # 2**-53
 
-# --- ziggurat tables (ZIGNOR, C = 128) --------------------------------------------
-ZIG_C = 128
-ZIG_R = 3.442619855899
-ZIG_V = 9.91256303526217e-3
+# --- ziggurat tables (C = 256 layers, Marsaglia & Tsang 2000's r and v) -------------
+ZIG_C = 256
+ZIG_R = 3.6541528853610088
+ZIG_V = 4.92867323399e-3
 
 
 def _zig_tables() -> tuple[np.ndarray, np.ndarray]:
@@ -87,9 +87,9 @@ def word(key, ctr):
 _K_SUB = np.uint64(0xA0761D6478BD642F)
 _K_INIT = np.uint64(0xE7037ED1A0B428DB)
 _S32 = np.uint64(32)
-_S7 = np.uint64(7)
+_S8 = np.uint64(8)
 _MASK32 = np.uint64(0xFFFFFFFF)
-_INV25 = 1.0 / 33554432.0  # 2**-25
+_INV24 = 1.0 / 16777216.0  # 2**-24
 
 
 @njit(cache=True, inline="always")
@@ -100,10 +100,10 @@ def _unit(w):
 
 @njit(cache=True, inline="always")
 def _zig_half(h):
-    """Ziggurat fast path from 32 random bits ``h``: bits 0-6 pick the layer, bits 7-31
-    (25 bits, disjoint from the index as in Doornik's ZIGNOR) give the signed uniform."""
-    u = 2.0 * ((np.float64(h >> _S7) + 0.5) * _INV25) - 1.0
-    i = np.int64(h & _MASK7)
+    """Ziggurat fast path from 32 random bits ``h``: bits 0-7 pick the layer, bits 8-31
+    (24 bits, disjoint from the index as in Doornik's ZIGNOR) give the signed uniform."""
+    u = 2.0 * ((np.float64(h >> _S8) + 0.5) * _INV24) - 1.0
+    i = np.int64(h & _MASK_LAYER)
     return u, i
 
 
@@ -111,7 +111,7 @@ def _zig_half(h):
 def normal_pair_fast(key, m):
     """Fast path for normals ``2m`` and ``2m + 1`` (low / high half of word ``m``).
 
-    Returns ``(z0, ok0, z1, ok1)``; where ``ok`` is False (~1.2 % each) use
+    Returns ``(z0, ok0, z1, ok1)``; where ``ok`` is False (~1.4 % each) use
     :func:`normal_slow`. Branch-free, so loops over many streams vectorise.
     """
     w = word(key, m)
