@@ -161,3 +161,20 @@ def test_divergence_is_located_inside_the_step():
 
     t = laminar_wait(np.array([0.31]), P, t_max=TMAX, dt=0.1)[0]
     assert abs(t - t_fine) < 0.01 * 0.1  # < 1 % of a step (rk4 + Hermite: O(dt^4))
+
+
+def test_sample_paths_follow_the_ensemble_runs():
+    from valvectl.sim import simulate_paths
+
+    u0 = np.array([0.27, 0.29])
+    tw = simulate_ensemble(u0, 5, P, Noise(), t_max=TMAX, dt=0.05, seed=2)
+    paths = simulate_paths(0.29, 5, P, Noise(), t_max=TMAX, dt=0.05, seed=2, iu=1)
+    for r in range(5):
+        x = paths["x"][r]
+        last = np.flatnonzero(np.isfinite(x))[-1]
+        if np.isfinite(tw[1, r]):
+            # diverges within the step after the last recorded point
+            assert paths["t"][last] <= tw[1, r] <= paths["t"][last] + 0.05
+            assert x[last] < 1.0
+        else:
+            assert last == x.size - 1
