@@ -266,6 +266,10 @@ class Segmenter:
         self.t_det = (model.shell_ref + DETECT_LEVEL * con).astype(np.float32)
         self.t_tr = (model.shell_ref + TRACER_LEVEL * con).astype(np.float32)
         self.allowed = (model.allowed > 0).astype(np.uint8)
+        self.gain_mask = np.zeros(model.shape, np.uint8)
+        self.gain_mask.ravel()[model.gain_idx] = 1
+        self._dtype = None
+        self._ramp = np.arange(256, dtype=np.float32)
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
         self.shell_flat = model.shell_ref.ravel()
@@ -277,7 +281,7 @@ class Segmenter:
         self.prev_n = 0                            # and its detection-mask pixel count
 
     def gain(self, f: np.ndarray) -> float:
-        return float(f.ravel()[self.m.gain_idx].mean()) / self.m.gain_ref
+        return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
 
     def _unreadable(self, why: str) -> FrameResult:
         return FrameResult(np.nan, STATUS_UNREADABLE, f"unreadable: {why}", 0, None, None)
@@ -289,26 +293,29 @@ class Segmenter:
         crop = np.ascontiguousarray(frame_roi)
         if crop.dtype not in (np.uint8, np.uint16):
             crop = np.clip(np.nan_to_num(crop), 0, 65535).astype(np.uint16)
+        if crop.dtype != self._dtype:
+            vmax = float(np.iinfo(crop.dtype).max)
+            self.t_det_i = np.clip(np.rint(self.t_det), 0, vmax).astype(crop.dtype)
+            self.t_tr_i = np.clip(np.rint(self.t_tr), 0, vmax).astype(crop.dtype)
+            self._dtype = crop.dtype
         g = self.gain(crop)
         if not np.isfinite(g) or g < 0.2 or g > 5.0:
             return self._unreadable("exposure far from the reference (blank frame?)")
         lo, hi, _, _ = cv2.minMaxLoc(crop)
         if hi - lo < 0.2 * m.contrast * g:
             return self._unreadable("featureless frame")
-        buf = self._buf
-        vmax = 255.0 if crop.dtype == np.uint8 else 65535.0
-        np.multiply(self.t_det, g, out=buf)
-        np.clip(buf, 0.0, vmax, out=buf)
-        mask = cv2.bitwise_and(cv2.compare(crop, buf.astype(crop.dtype), self.cmp_in),
-                               self.allowed)
+        # flicker-normalised frame (rounded to the stored integer type: the detection
+        # masks do not need sub-level precision) against the fixed level maps
+        if crop.dtype == np.uint8:
+            fn = cv2.LUT(crop, np.clip(np.rint(self._ramp * (1.0 / g)), 0, 255).astype(np.uint8))
+        else:
+            fn = cv2.multiply(crop, 1.0 / g, dtype=-1)
+        mask = cv2.bitwise_and(cv2.compare(fn, self.t_det_i, self.cmp_in), self.allowed)
         if cv2.countNonZero(mask) == 0:
             self.prev_cov = self._zeros
             return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
                                self._zeros, mask)
-        np.multiply(self.t_tr, g, out=buf)
-        np.clip(buf, 0.0, vmax, out=buf)
-        tracer = cv2.bitwise_and(cv2.compare(crop, buf.astype(crop.dtype), self.cmp_out),
-                                 self.one)
+        tracer = cv2.bitwise_and(cv2.compare(fn, self.t_tr_i, self.cmp_out), self.one)
         filled, ncomp = fill_holes01(mask)
         dil = cv2.dilate(filled, self.kb)
         near = cv2.bitwise_and(tracer, dil)
