@@ -10,6 +10,13 @@ Branches
                   below the impinging conductance).
 ``transition``    samples inside a jump (the spike in p and the drop); not fitted.
 
+Detection uses the samples above ``p_floor``/``q_floor`` *and* above the level
+where the window median of g has noise below ``jump_log / 4`` given each sensor's
+sample-to-sample noise (robust, from the median absolute difference);
+samples between the two floors take the branch of their nearest detection sample. A
+jump counts only when the branch pieces on both sides last at least ``min_piece_s``
+(0.5 s); otherwise the weakest such jump is dropped, repeatedly.
+
 Method
 ------
 On every branch Q = K sqrt(|p|) (Eq. 1), so the log-conductance
@@ -31,6 +38,7 @@ A rigid cone (``rigid=True``) has only forward and impinging branches.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -79,7 +87,8 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
                      valid: np.ndarray | None = None, rigid: bool = False,
                      p_floor: float = 2.0, q_floor: float = 0.3,
                      window_s: float = 0.1, min_window: int = 5, jump_log: float = 0.25,
-                     merge_s: float = 0.5, pre_s: float = 0.2) -> Branches:
+                     merge_s: float = 0.5, pre_s: float = 0.2,
+                     min_piece_s: float = 0.5) -> Branches:
     """Label every sample with its branch (see the module docstring).
 
     Parameters
@@ -98,12 +107,30 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
     label = np.full(n, -1, dtype=np.int64)
     fwd = valid & (Q < -q_floor) & (p < -p_floor)
     label[fwd] = 0
-    pos = np.flatnonzero(valid & (Q > q_floor) & (p > p_floor))
+    # for jump detection, also stay above 5x the sample-to-sample noise of each sensor
+    # (g = log(Q / sqrt p) is too noisy near zero flow); these samples are still fitted
+    v = np.flatnonzero(valid)
+    if v.size > 10:
+        sq = 1.4826 * float(np.median(np.abs(np.diff(Q[v])))) / math.sqrt(2.0)
+        sp = 1.4826 * float(np.median(np.abs(np.diff(p[v])))) / math.sqrt(2.0)
+    else:
+        sq = sp = 0.0
+    pos_all = np.flatnonzero(valid & (Q > q_floor) & (p > p_floor))
+    if pos_all.size > 1:
+        dt0 = float(np.median(np.diff(t[pos_all])))
+        w0 = max(min_window, int(round(window_s / dt0)))
+    else:
+        w0 = min_window
+    # the window median of g has noise ~1.25 sigma_g sqrt(2 / w); keep it below
+    # jump_log / 4 (sigma_g = sigma_Q / Q + sigma_p / (2 p))
+    k = 1.25 * math.sqrt(2.0 / w0) / (jump_log / 4.0)
+    pos = np.flatnonzero(valid & (Q > max(q_floor, k * sq))
+                         & (p > max(p_floor, 0.5 * k * sp)))
     br = Branches(label=label, names=names)
-    if pos.size == 0:
+    if pos_all.size == 0:
         return br
     if rigid or pos.size < 4 * min_window:
-        label[pos] = 1
+        label[pos_all] = 1
         return br
     dt = float(np.median(np.diff(t[pos]))) if pos.size > 1 else 1.0
     w = max(min_window, int(round(window_s / dt)))
@@ -119,14 +146,29 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
             groups[-1].append(int(k))
         else:
             groups.append([int(k)])
-    # branch pieces between transitions (indices into pos)
-    cuts = [(max(gr[0] - w + 1, 0), min(gr[-1] + w, pos.size - 1)) for gr in groups]
-    pieces = []
-    start = 0
-    for a, b in cuts:
-        pieces.append((start, a))  # [start, a)
-        start = b + 1
-    pieces.append((start, pos.size))
+    # branch pieces between transitions (indices into pos); a jump must separate two
+    # pieces lasting at least min_piece_s, else it is noise (drop the weakest first)
+    def layout(groups):
+        cuts = [(max(gr[0] - w + 1, 0), min(gr[-1] + w, pos.size - 1)) for gr in groups]
+        pieces = []
+        start = 0
+        for a, b in cuts:
+            pieces.append((start, a))  # [start, a)
+            start = b + 1
+        pieces.append((start, pos.size))
+        return cuts, pieces
+
+    def dur(a, b):
+        return t[pos[b - 1]] - t[pos[a]] if b > a else 0.0
+
+    while True:
+        cuts, pieces = layout(groups)
+        bad = [k for k in range(len(groups))
+               if dur(*pieces[k]) < min_piece_s or dur(*pieces[k + 1]) < min_piece_s]
+        if not bad:
+            break
+        weakest = min(bad, key=lambda k: float(np.max(np.abs(D[groups[k]]))))
+        groups.pop(weakest)
     levels = [float(np.median(g[a:b])) if b > a else np.nan for a, b in pieces]
     cur = "impinging"
     lab_piece = ["impinging"]
@@ -151,8 +193,10 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
         gi = groups[j - 1]
         a, b = cuts[j - 1]
         prev_piece = pieces[j - 1]
-        pre = pos[prev_piece[0]:prev_piece[1]]
-        pre = pre[t[pre] >= t[pos[a]] - pre_s] if pre.size else pre
+        # the last pre_s seconds up to the first step (the detection margin before
+        # it still belongs to the old branch)
+        pre = pos[prev_piece[0]:gi[0] + 1]
+        pre = pre[t[pre] >= t[pos[gi[0]]] - pre_s] if pre.size else pre
         trans = pos[a:b + 1]
         jump = {"t": float(t[pos[gi[0]]]), "t_end": float(t[pos[gi[-1]]]),
                 "from": lab_piece[-1], "to": name,
@@ -160,8 +204,8 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
                 "Q_before": float(np.median(Q[pre])) if pre.size else float("nan"),
                 "p_spike": float(np.max(p[trans])),
                 "conductance_ratio": float(np.exp(step))}
-        post = pos[pieces[j][0]:pieces[j][1]]
-        post = post[t[post] <= t[pos[b]] + pre_s] if post.size else post
+        post = pos[gi[-1] + 1:pieces[j][1]]
+        post = post[t[post] <= t[pos[gi[-1] + 1]] + pre_s] if post.size else post
         jump["p_after"] = float(np.median(p[post])) if post.size else float("nan")
         jump["Q_after"] = float(np.median(Q[post])) if post.size else float("nan")
         br.jumps.append(jump)
@@ -182,5 +226,13 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
         label[pos[a:b]] = names.index(name)
     for a, b in cuts:
         label[pos[a:b + 1]] = names.index("transition")
+    # samples below the noise floors (but above p_floor, q_floor) join the branch of
+    # the nearest detection sample in time, unless that is a transition
+    extra = np.setdiff1d(pos_all, pos, assume_unique=True)
+    if extra.size:
+        k = np.clip(np.searchsorted(t[pos], t[extra]), 0, pos.size - 1)
+        km = np.clip(k - 1, 0, pos.size - 1)
+        near = np.where(np.abs(t[pos[km]] - t[extra]) < np.abs(t[pos[k]] - t[extra]), km, k)
+        label[extra] = label[pos[near]]
     # samples in a transition's time span that were below the floors stay -1
     return br
