@@ -246,3 +246,58 @@ def test_random_bytes_never_traceback(tmp_path):
             continue
         assert np.all(np.diff(res.t) > 0)
         assert res.t.size + res.n_rejected >= 1
+
+
+CONTRACT_RIG = '''[log]
+time_column = "t_us"        # column holding the sample clock
+time_unit = "us"            # us | ms | s
+time_wrap = 4294967296      # counter modulus (omit when the clock does not wrap)
+delimiter = ","
+
+[channels.pressure]         # -> /sensors/p, Pa
+column = "p_raw"
+adc_bits = 12               # counts run 0 .. 2**adc_bits - 1
+vref = 3.3                  # volts at full scale
+gain = 10.0                 # amplifier gain, V/V
+sensitivity = 0.0015        # transducer output before the amplifier, V per Pa
+zero = "baseline"           # subtract the mean over the first baseline_s seconds, or a number (Pa)
+baseline_s = 1.0
+
+[channels.flow]             # -> /sensors/Q, mL/s (signed)
+column = "q_raw"
+adc_bits = 12
+vref = 3.3
+gain = 1.0
+sensitivity = 0.02          # V per (mL/s)
+offset_v = 1.65             # volts at zero flow (bidirectional meter), subtracted before scaling
+zero = 0.0
+
+[trigger]                   # optional: camera trigger TTL recorded by the Arduino
+column = "trig"             # rising edge = camera frame 0
+'''
+
+
+def test_contract_rig_example_and_calibration_formula(run_cli, tmp_path):
+    """The contract's rig text verbatim; values follow its calibration formula exactly."""
+    rig = _rig(tmp_path, CONTRACT_RIG)
+    n = 3000
+    t_us = 4_294_000_000 + 1000 * np.arange(n)  # wraps after ~1 s
+    t_us %= 2**32
+    pc = np.where(np.arange(n) < 1000, 100, 100 + np.arange(n) % 900)
+    qc = 1500 + np.arange(n) % 1000
+    trig = (np.arange(n) >= 1500).astype(int)
+    body = "\n".join(f"{a},{b},{c},{d}" for a, b, c, d in zip(t_us, pc, qc, trig, strict=True))
+    log = _log(tmp_path, ("t_us,p_raw,q_raw,trig\r\n" + body.replace("\n", "\r\n")).encode())
+    out = tmp_path / "o.h5"
+    rc, _, err = run_cli("ingest", log, "--rig", rig, "--out", out)
+    assert rc == 0, err
+    with h5py.File(out) as f:
+        g = f["sensors"]
+        t, p, Q = g["t"][:], g["p"][:], g["Q"][:]
+        assert list(g.attrs["trigger_times"]) == [0.0]
+        assert g.attrs["n_wraps"] == 1
+    p_raw = pc / 4095 * 3.3 / 10.0 / 0.0015
+    zero = p_raw[:1000].mean()  # first 1 s: t < t_first + 1 s
+    np.testing.assert_allclose(p, p_raw - zero, atol=1e-9)
+    np.testing.assert_allclose(Q, (qc / 4095 * 3.3 - 1.65) / 1.0 / 0.02, atol=1e-9)
+    np.testing.assert_allclose(t, (np.arange(n) - 1500) * 1e-3, atol=1e-9)

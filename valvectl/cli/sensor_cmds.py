@@ -12,7 +12,7 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, synth_app, warn
+from valvectl.cli._common import emit_json, info, progress, synth_app, warn
 from valvectl.errors import ConfigError, DataError
 
 _INGEST_HELP = (
@@ -49,8 +49,10 @@ def ingest(
         return ds
 
     rg = load_rig(rig)
-    files = read_logs(logs)
-    res = ingest_logs(files, rg)
+    with progress(5, "ingest") as advance:
+        files = read_logs(logs)
+        advance(1)
+        res = ingest_logs(files, rg, progress=advance)
     prov = Provenance.build({"rig": rg.to_dict()}, [*logs, rig])
     with h5_output(out, prov) as f:
         g = f.create_group("sensors")
@@ -156,11 +158,23 @@ def synth_logs(
         raise ConfigError(f"option --rate = {rate}: expected a positive number (Hz)")
     if not duration_scale > 0:
         raise ConfigError(f"option --duration-scale = {duration_scale}: expected > 0")
-    rig_path = rig or _DEFAULT_RIG
-    rg = load_rig(rig_path)
+    if rig is not None:
+        rg = load_rig(rig)
+        rig_text = Path(rig).read_text()
+    elif _DEFAULT_RIG.is_file():  # a source checkout: configs/rig.toml
+        rg = load_rig(_DEFAULT_RIG)
+        rig_text = _DEFAULT_RIG.read_text()
+    else:  # an installed package: the same rig, embedded
+        import tomllib
+
+        from valvectl.sensors.rig import rig_from_mapping
+        from valvectl.synth.logs import DEFAULT_RIG_TOML
+
+        rig_text = DEFAULT_RIG_TOML
+        rg = rig_from_mapping(tomllib.loads(rig_text), path="(built-in rig)")
     out.mkdir(parents=True, exist_ok=True)
     written = []
-    write_text_atomic(out / "rig.toml", Path(rig_path).read_text())
+    write_text_atomic(out / "rig.toml", rig_text)
     written.append("rig.toml")
     for k in kinds:
         for stem, data, tab, tr in make_kind(k, rg, seed, rate_hz=rate,

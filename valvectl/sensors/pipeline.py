@@ -159,10 +159,16 @@ def _rej_row(rej, files, st: _Stream, i: int, reason: str) -> None:
     rej["reason"].append(reason)
 
 
-def ingest_logs(files: list[tuple[str, bytes]], rig: Rig) -> IngestResult:
-    """Parse, repair, calibrate and align one recording given as one or more logs."""
+def ingest_logs(files: list[tuple[str, bytes]], rig: Rig, *, progress=None) -> IngestResult:
+    """Parse, repair, calibrate and align one recording given as one or more logs.
+
+    ``progress(n)``, if given, is called after each of the stages (parse, clock and
+    calibration, trigger) with the number of stages done since the last call.
+    """
+    tick = progress or (lambda n=1: None)
     rej: dict[str, list] = {"file": [], "line_number": [], "text": [], "reason": []}
     parsed, total = _parse_all(files, rig, rej)
+    tick(1)
     tcol = rig.log.time_column
     pc, qc = rig.channels.pressure.column, rig.channels.flow.column
     trig = rig.trigger.column if rig.trigger is not None else None
@@ -278,6 +284,7 @@ def ingest_logs(files: list[tuple[str, bytes]], rig: Rig) -> IngestResult:
         wraps = len(crp.wraps) + len(crq.wraps)
         gaps = cr.gaps
 
+    tick(1)
     trigger_times = None
     if rig.trigger is not None:
         if trig_t is None:
@@ -309,6 +316,7 @@ def ingest_logs(files: list[tuple[str, bytes]], rig: Rig) -> IngestResult:
                          "first_line": b["line_number"], "first_index": int(sel[0]),
                          "n": int(sel.size), "t_start": float(t[sel[0]]),
                          "t_end": float(t[sel[-1]]), "raw_first": b["raw_first"]})
+    tick(1)
     if not np.all(np.diff(t) > 0):  # pragma: no cover - guaranteed by clock repair
         raise DataError("internal: time is not strictly increasing after repair")
     return IngestResult(t=t, p=p, Q=Q, clipped_p=clip_p, clipped_Q=clip_q, segment=seg,
