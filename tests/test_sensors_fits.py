@@ -192,3 +192,35 @@ def test_fit_errors(run_cli, sensors, tmp_path):
     assert code == 2 and "--window" in err
     code, _, err = run_cli("noise", h5, "--window", "1000:1001")
     assert code == 1 and "samples" in err
+
+
+def test_spike_runs_recover_sequences(run_cli, tmp_path):
+    """SI spike figure b: base flows, spike times/amplitudes and the collapsing spike."""
+    from valvectl.cli.app import main
+    from valvectl.sensors.spikes import spike_runs
+
+    for args in (["synth", "logs", "--out", str(tmp_path), "--seed", "2", "--kind",
+                  "spikes"],
+                 ["ingest", str(tmp_path / "spikes.log"), "--rig",
+                  str(tmp_path / "rig.toml"), "--out", str(tmp_path / "s.h5")]):
+        try:
+            main(["-q", *args])
+        except SystemExit as exc:
+            assert exc.code in (0, None)
+    truth = json.loads((tmp_path / "spikes.truth.json").read_text())
+    with h5py.File(tmp_path / "s.h5") as f:
+        g = f["sensors"]
+        runs = spike_runs(g["t"][:], g["Q"][:], g["segment"][:], valid=~g["clipped"][:])
+    assert len(runs) == len(truth["info"]["runs"])
+    for r, tr in zip(runs, truth["info"]["runs"], strict=True):
+        assert r["Q0"] == pytest.approx(tr["Q0_mL_s"], rel=0.03)  # 2% flow noise
+        assert len(r["spike_rel_amplitudes"]) == len(tr["spike_rel_amplitudes"])
+        # peaks carry 2% OU flow noise (~0.015 after the 0.1 s smoothing) and the
+        # smoothing lowers a 0.5 s Gaussian by 2%: 0.035 absolute
+        np.testing.assert_allclose(r["spike_rel_amplitudes"], tr["spike_rel_amplitudes"],
+                                   atol=0.035)
+        assert r["collapsed"] == tr["collapsed"]
+        # spike spacing is 6 s in the truth; the peak of the smallest spike (0.5 mL/s on
+        # 2% flow noise) moves by a few tenths of a second
+        np.testing.assert_allclose(np.diff(r["spike_times"]), np.diff(tr["spike_times"]),
+                                   atol=0.5)
