@@ -37,7 +37,7 @@ def analyze_video(
                                   help="Reference frame position (default: first analysed)."),
     tube_scale: bool = typer.Option(False, "--tube-scale",
                                     help="Scale from the tube's inner diameter (25.4 mm)."),
-    band_px: int = typer.Option(4, "--band-px", help="Edge band half-width (px) for the "
+    band_px: int = typer.Option(3, "--band-px", help="Edge band half-width (px) for the "
                                 "sub-pixel coverage; >= 3 x the blur sigma."),
     closed_frac: float = typer.Option(0.1, "--closed-frac",
                                       help="Closed when S < this fraction of S_ref."),
@@ -240,7 +240,7 @@ def _render_scenes(out: Path, scenes: dict, fmt: str) -> list[Path]:
                 if w == "avi":
                     write_avi_mjpg(p, r.frames, sc.fps)
                 else:
-                    write_tiff_stack(p, r.frames)
+                    write_tiff_stack(p, r.frames, compress=True)
                 written.append(p)
             tab = r.truth_table()
             lines = ["frame,t_s,area_px2,dS_px2,area_polygon_px2"]

@@ -54,9 +54,12 @@ def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,
             vw.release()
 
 
-def write_tiff_stack(path: str | os.PathLike, frames: np.ndarray) -> None:
-    """Grey uint8/uint16 frames (n, h, w) -> multi-page TIFF, atomically."""
+def write_tiff_stack(path: str | os.PathLike, frames: np.ndarray, *,
+                     compress: bool = False) -> None:
+    """Grey uint8/uint16 frames (n, h, w) -> multi-page TIFF (zlib if ``compress``),
+    atomically."""
     import tifffile
 
+    kw = {"compression": "zlib"} if compress else {}
     with atomic_path(Path(path)) as tmp:
-        tifffile.imwrite(tmp, np.asarray(frames), photometric="minisblack")
+        tifffile.imwrite(tmp, np.asarray(frames), photometric="minisblack", **kw)

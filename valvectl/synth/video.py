@@ -278,16 +278,20 @@ def scene_dict(sc: VideoScene) -> dict:
 
 
 def sample_scenes(seed: int) -> dict[str, VideoScene]:
-    """The scenes of ``valvectl synth video`` (names -> scenes), small enough for git."""
+    """The scenes of ``valvectl synth video`` (names -> scenes), small enough for git
+    (sample_data/video: ~3 MB in all)."""
     base = VideoScene(n_frames=200, fps=1000.0, width=256, height=256, centre_px=(128.4, 127.6),
                       r0_px=50.0, tube_radius_px=115.0, seed=seed)
     scenes = {}
     for j, q in enumerate((4.0, 8.0, 12.0)):
         scenes[f"oscillation_q{int(q):02d}"] = replace(base, kind="oscillation", flow_mL_s=q,
-                                                       seed=seed + j)
+                                                       n_frames=120, seed=seed + j)
     scenes["closure_bright"] = replace(base, kind="closure", flow_mL_s=12.0, seed=seed + 10)
-    scenes["closure_dark"] = replace(base, kind="closure", polarity="dark", bit_depth=16,
-                                     noise=200.0, flow_mL_s=12.0, seed=seed + 11)
-    scenes["everted"] = replace(base, kind="everted", seed=seed + 12)
+    scenes["closure_dark"] = replace(base, kind="closure", polarity="dark", bit_depth=12,
+                                     noise=12.0, flow_mL_s=12.0, seed=seed + 11,
+                                     width=128, height=128, centre_px=(64.3, 63.8),
+                                     r0_px=30.0, tube_radius_px=60.0, n_frames=60,
+                                     slit_width_px=3.0)
+    scenes["everted"] = replace(base, kind="everted", n_frames=150, seed=seed + 12)
     scenes["leaks"] = replace(base, kind="leaks", seed=seed + 13, slit_width_px=4.0)
     return scenes

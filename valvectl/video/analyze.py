@@ -101,7 +101,7 @@ def _prefetch(it: Iterator, depth: int = 64) -> Iterator:
 
 
 def setup_from_frame(frame: np.ndarray, *, reference_frame: int, roi=None,
-                     polarity: str = "auto", band_px: int = 4) -> AnalysisSetup:
+                     polarity: str = "auto", band_px: int = 3) -> AnalysisSetup:
     """Detect the orifice in the reference frame and fix ROI, polarity and levels."""
     H, W = frame.shape
     user_roi = None if roi is None else roi_mod.clip_roi(roi, W, H)
@@ -125,7 +125,7 @@ def setup_from_frame(frame: np.ndarray, *, reference_frame: int, roi=None,
 
 def analyze(source, *, start: int | None = None, stop: int | None = None, step: int = 1,
             roi=None, polarity: str = "auto", reference: int | None = None,
-            band_px: int = 4, closed_frac: float = 0.1,
+            band_px: int = 3, closed_frac: float = 0.1,
             on_frame: Callable[[int], None] | None = None,
             keep_n: int = 0, prefetch: bool = True) -> VideoAnalysis:
     """Measure every analysed frame of ``source`` (a :class:`FrameSource`).

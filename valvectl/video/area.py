@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-DS_SMOOTH_PX = 1.5
+DS_SMOOTH_PX = 2.5
 
 
 def coverage_area(cov: np.ndarray) -> float:
@@ -31,7 +31,7 @@ def symmetric_difference(cov: np.ndarray, cov_ref: np.ndarray, *,
 
     d = cv2.subtract(cov, cov_ref, dtype=cv2.CV_32F)
     if smooth_px > 0:
-        k = 2 * int(np.ceil(2.5 * smooth_px)) + 1
+        k = 2 * int(np.ceil(2.0 * smooth_px)) + 1
         d = cv2.GaussianBlur(d, (k, k), smooth_px, borderType=cv2.BORDER_CONSTANT)
     return float(cv2.norm(d, cv2.NORM_L1))
 

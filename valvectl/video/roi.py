@@ -37,14 +37,14 @@ def clip_roi(roi, width: int, height: int) -> tuple[int, int, int, int]:
     return x0, y0, x1 - x0, y1 - y0
 
 
-def auto_roi(det: Detection, width: int, height: int, *, band_px: int = 4
+def auto_roi(det: Detection, width: int, height: int, *, band_px: int = 3
              ) -> tuple[int, int, int, int]:
     """Bounding box of the detected orifice, grown by the margin in which it may grow
     (oscillation, eversion), the edge band and the shell-level box."""
     from valvectl.video.segment import ALLOWED_MARGIN_FRAC
 
     ys, xs = np.nonzero(det.mask)
-    m = int(np.ceil(ALLOWED_MARGIN_FRAC * det.r_eq)) + 4 + 3 * band_px + 4
+    m = int(np.ceil(ALLOWED_MARGIN_FRAC * det.r_eq)) + 4 + 2 * band_px + 4
     x0, x1 = xs.min() - m, xs.max() + 1 + m
     y0, y1 = ys.min() - m, ys.max() + 1 + m
     return clip_roi((x0, y0, x1 - x0, y1 - y0), width, height)

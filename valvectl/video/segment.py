@@ -188,7 +188,7 @@ class LevelModel:
         return self.shell_ref.shape
 
 
-def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 4,
+def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3,
                 polarity: str) -> LevelModel:
     """Level maps from the reference frame crop and its (filled) orifice mask."""
     cv2 = _cv2()
@@ -247,7 +247,9 @@ class Segmenter:
     The fast path works on 0/1 uint8 masks with cv2 (morphology, contours, box
     filters) and evaluates the linear coverage only on the band pixels; the local shell
     level at a band pixel is the mean of the shell pixels (outside the band, not tracers)
-    in a ``(4b+5)²`` box around it (two unnormalised box filters).
+    in a ``(2b+5)²`` box around it (two unnormalised box filters; small, so that
+    gradients and glare beside the edge bias it little: only pixels with c near 0 need
+    an accurate shell level, dc/dA = -(1 - c) / (O - A)).
     """
 
     def __init__(self, model: LevelModel):
@@ -257,7 +259,7 @@ class Segmenter:
         b = model.band_px
         self.kb = np.ones((2 * b + 1, 2 * b + 1), np.uint8)
         self.k1 = np.ones((3, 3), np.uint8)   # tracer halo (blur): 1 px
-        self.half = 2 * b + 2
+        self.half = b + 2
         self.h, self.w = model.shape
         self.sgn = 1.0 if model.polarity == "bright" else -1.0
         self.cmp_in = cv2.CMP_GT if self.sgn > 0 else cv2.CMP_LT
