@@ -79,7 +79,7 @@ def throughput(n_runs: int = 5000, u0=(0.28, 0.29, 0.3, 0.31), dt: float = 0.05,
             "loadavg_1min": os.getloadavg()[0]}
 
 
-def end_to_end(n_runs: int = 5000, u0: str = "0.28,0.29,0.3,0.31") -> dict:
+def end_to_end(n_runs: int = 5000, u0: str = "0.27,0.28,0.29,0.3,0.31,0.32,0.33,0.34") -> dict:
     """Whole-process ``valvectl simulate`` wall time (warm cache) vs the NumPy ensemble
     in a fresh process, same workload."""
     with tempfile.TemporaryDirectory() as d:

@@ -23,7 +23,14 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from valvectl.sim.rng import initial_normal, normal, normal_pair_fast, normal_slow, stream_key
+from valvectl.sim.rng import (
+    GAMMA,
+    initial_normal,
+    normal,
+    normal_pair_fast_weyl,
+    normal_slow,
+    stream_key,
+)
 
 METHODS = ("euler", "heun", "rk4")
 METHOD_CODE = {m: i for i, m in enumerate(METHODS)}
@@ -405,8 +412,10 @@ def spike_critical(u0s, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x
 
 
 @njit(cache=True)
-def _new_run(run, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l):
+def _new_run(run, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l,
+             weyls):
     key = stream_key(seed, iu, run)
+    weyls[l] = key + GAMMA  # Weyl state of word 0
     ctr = np.uint64(0)
     xi = 0.0
     if kind == _OU and random:
@@ -450,6 +459,7 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
     ubs = np.full(L, u0)
     keys = np.zeros(L, dtype=np.uint64)
     ctrs = np.zeros(L, dtype=np.uint64)
+    weyls = np.zeros(L, dtype=np.uint64)
     ns = np.zeros(L, dtype=np.int64)
     run_of = np.full(L, -1, dtype=np.int64)
     z1s = np.zeros(L)
@@ -462,7 +472,8 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
     active = 0
     for l in range(L):
         if nxt < r1:
-            _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l)
+            _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l,
+                     weyls)
             nxt += 1
             active += 1
     while active > 0:
@@ -472,13 +483,18 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
             if sub == 2:
                 # normals 2n, 2n + 1 = both halves of word n (ctr = 2n is even)
                 for l in range(L):
-                    z1s[l], ok1[l], z2s[l], ok2[l] = normal_pair_fast(keys[l],
-                                                                      ctrs[l] >> one)
+                    z1s[l], ok1[l], z2s[l], ok2[l] = normal_pair_fast_weyl(weyls[l])
+                    weyls[l] += GAMMA
+                nbad = 0
                 for l in range(L):
-                    if not ok1[l]:
-                        z1s[l] = normal_slow(keys[l], ctrs[l])
-                    if not ok2[l]:
-                        z2s[l] = normal_slow(keys[l], ctrs[l] + one)
+                    nbad += (not ok1[l]) + (not ok2[l])
+                if nbad > 0:
+                    for l in range(L):
+                        if not (ok1[l] and ok2[l]):
+                            if not ok1[l]:
+                                z1s[l] = normal_slow(keys[l], ctrs[l])
+                            if not ok2[l]:
+                                z2s[l] = normal_slow(keys[l], ctrs[l] + one)
             else:
                 for l in range(L):
                     z1s[l] = normal(keys[l], ctrs[l])
@@ -549,7 +565,7 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
             steps[r - base] = n
             if nxt < r1:
                 _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns,
-                         run_of, l)
+                         run_of, l, weyls)
                 nxt += 1
             else:
                 run_of[l] = -1

@@ -121,6 +121,17 @@ def normal_pair_fast(key, m):
             u1 * ZIG_X[i1], abs(u1) < ZIG_RATIO[i1])
 
 
+@njit(cache=True, inline="always")
+def normal_pair_fast_weyl(weyl):
+    """:func:`normal_pair_fast` from the Weyl state ``weyl = key + (m + 1) * GAMMA``
+    (lets a loop advance ``weyl += GAMMA`` instead of multiplying; same numbers)."""
+    w = mix64(weyl)
+    u0, i0 = _zig_half(w & _MASK32)
+    u1, i1 = _zig_half(w >> _S32)
+    return (u0 * ZIG_X[i0], abs(u0) < ZIG_RATIO[i0],
+            u1 * ZIG_X[i1], abs(u1) < ZIG_RATIO[i1])
+
+
 @njit(cache=True)
 def normal_slow(key, k):
     """Full ziggurat for normal number ``k`` (tail / wedge / rejection). Extra uniforms
