@@ -219,6 +219,22 @@ def ingest_logs(files: list[tuple[str, bytes]], rig: Rig, *, progress=None) -> I
         for row, reason in cr.reject_rows:
             _rej_row(rej, files, st, row, reason)
         st2 = st if cr.keep.all() else st.take(cr.keep)
+        # a sample clock advances by roughly equal steps; random numbers do not
+        if cr.segment.size > 20:
+            same = cr.segment[1:] == cr.segment[:-1]
+            d = np.diff(cr.t_raw_s)[same]
+            if d.size > 20:
+                med = float(np.median(d))
+                irregular = float(np.mean((d <= 0) | (d > 10 * med) | (d < 0.1 * med)))
+                n_seg = int(cr.segment.max()) + 1
+                # a wrap every 2**32 us and a few resets: backward steps are rare
+                n_back = len(cr.wraps) + n_seg - 1
+                if irregular > 0.25 or n_back > max(5, cr.segment.size // 100):
+                    raise DataError(
+                        f"column {rig.log.time_column!r} does not look like a sample clock "
+                        f"({irregular:.0%} of steps irregular, {n_back} backward steps in "
+                        f"{cr.segment.size} samples)",
+                        path=files[st.files[0]][0])
         for b in cr.boundaries:
             b["file"] = files[int(st.file_idx[b["first_row"]])][0]
             b["line_number"] = int(st.line[b["first_row"]])
