@@ -123,7 +123,7 @@ _SYNTH_HELP = (
     "Writes KIND.log, KIND.truth.csv.gz (per well-formed line: line_number, t_s, "
     "t_since_trigger_s, segment, p_Pa, Q_mL_s, clipped), KIND.truth.json (scalars: C, "
     "p*, Q*, p_break, ...), rig.toml and SHA256SUMS.\n\n"
-    "Example: valvectl synth logs --out sample_data/logs --seed 0"
+    "Example: valvectl synth logs --out sample_data/logs --seed 0 --rate 25"
 )
 
 _DEFAULT_RIG = Path(__file__).resolve().parents[2] / "configs" / "rig.toml"
@@ -135,7 +135,7 @@ def synth_logs(
     kind: list[str] = typer.Option(None, "--kind", help="Scenario(s) (repeatable); "
                                    "default: all of rigid, soft_ramp, noisy_ramp, spikes, "
                                    "split."),
-    rig: Path = typer.Option(None, "--rig", help="Rig TOML [configs/rig.toml]."),
+    rig: Path = typer.Option(None, "--rig", help="Rig TOML (default: configs/rig.toml)."),
     rate: float = typer.Option(50.0, "--rate", help="Sample rate, Hz."),
     duration_scale: float = typer.Option(1.0, "--duration-scale",
                                          help="Scale every scenario's duration."),
@@ -250,7 +250,7 @@ def fit_c(
     seide_form: str = typer.Option("annulus", "--seide-form",
                                    help="written | annulus | annulus_nu0 (docs/sensors.md)."),
     area_mm2: float = typer.Option(None, "--area-mm2",
-                                   help="Orifice area S for C [pi r_o^2 of the cone]."),
+                                   help="Orifice area S for C (default: pi r_o^2 of the cone)."),
     window_s: float = typer.Option(0.1, "--window-s", help="Jump-detection window, s."),
     jump_log: float = typer.Option(0.25, "--jump-log",
                                    help="Jump threshold on log conductance (0.25 = 28%)."),
