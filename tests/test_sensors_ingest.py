@@ -301,3 +301,36 @@ def test_contract_rig_example_and_calibration_formula(run_cli, tmp_path):
     np.testing.assert_allclose(p, p_raw - zero, atol=1e-9)
     np.testing.assert_allclose(Q, (qc / 4095 * 3.3 - 1.65) / 1.0 / 0.02, atol=1e-9)
     np.testing.assert_allclose(t, (np.arange(n) - 1500) * 1e-3, atol=1e-9)
+
+
+def test_fuzz_ingest_keeps_every_truth_line(tmp_path_factory):
+    """Random junk inserted into a damaged synthetic log: no exception but DataError,
+    and every well-formed line of the truth is still kept (hypothesis, small)."""
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+
+    from valvectl.sensors.pipeline import ingest_logs
+    from valvectl.sensors.rig import load_rig
+    from valvectl.synth.logs import make_kind
+
+    rig = load_rig(RIG)
+    (_, data, tab, _), = make_kind("rigid", rig, 5, rate_hz=20.0, duration_scale=0.5)
+    lines = data.split(b"\r\n")
+    truth_lines = set(tab["line_number"])
+    junk = st.binary(max_size=30).map(lambda b: b.replace(b"\n", b"").replace(b"\r", b""))
+
+    @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @given(ins=st.lists(st.tuples(st.integers(3, len(lines)), junk), max_size=6))
+    def check(ins):
+        out = [(ln, i + 1) for i, ln in enumerate(lines)]
+        for pos, j in sorted(ins, reverse=True):
+            out.insert(pos, (j, None))
+        buf = b"\r\n".join(x for x, _ in out)
+        res = ingest_logs([("f.log", buf)], rig)
+        new_of_old = {old: k + 1 for k, (_, old) in enumerate(out) if old is not None}
+        kept = set(res.source_line.tolist())
+        missing = [o for o in truth_lines if new_of_old[o] not in kept]
+        assert not missing
+        assert np.all(np.diff(res.t) > 0)
+
+    check()
