@@ -18,7 +18,7 @@ import numpy as np
 
 from valvectl.errors import DataError
 from valvectl.video import roi as roi_mod
-from valvectl.video.area import symmetric_difference
+from valvectl.video.area import DS_SMOOTH_PX, symmetric_difference, union_box
 from valvectl.video.closure import Closure, detect_closure
 from valvectl.video.segment import (
     STATUS_OK,
@@ -43,6 +43,7 @@ class AnalysisSetup:
     s_ref_px2: float
     centre: tuple[float, float]
     r_eq_px: float
+    ref_bbox: tuple[int, int, int, int] | None = None
 
 
 @dataclass
@@ -120,7 +121,8 @@ def setup_from_frame(frame: np.ndarray, *, reference_frame: int, roi=None,
                         f"({res.reason})")
     return AnalysisSetup(roi=box, polarity=det.polarity, model=model,
                          reference_frame=reference_frame, cov_ref=res.cov,
-                         s_ref_px2=res.area, centre=det.centre, r_eq_px=det.r_eq)
+                         s_ref_px2=res.area, centre=det.centre, r_eq_px=det.r_eq,
+                         ref_bbox=res.bbox)
 
 
 def analyze(source, *, start: int | None = None, stop: int | None = None, step: int = 1,
@@ -160,6 +162,8 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
     seg = Segmenter(setup.model)
     x, y, w, h = setup.roi
     cov_ref = setup.cov_ref
+    ref_box = setup.ref_bbox
+    pad = 2 * int(np.ceil(2.0 * DS_SMOOTH_PX)) + 1
     frames, areas, dss, stats, ncs = [], [], [], [], []
     reasons: Counter = Counter()
     kept: dict = {}
@@ -174,7 +178,11 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
             if fr.ndim != 2:
                 raise ValueError("frame is not 2-D grey")
             r = seg(fr[y:y + h, x:x + w])
-            d = np.nan if r.cov is None else symmetric_difference(r.cov, cov_ref)
+            if r.cov is None:
+                d = np.nan
+            else:
+                box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
+                d = symmetric_difference(r.cov, cov_ref, bbox=box) if box[2] else 0.0
             a, st, reason, nc = r.area, r.status, r.reason, r.n_components
         except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
             a, d, st, nc, reason = np.nan, np.nan, STATUS_UNREADABLE, 0, \

@@ -17,7 +17,7 @@ def coverage_area(cov: np.ndarray) -> float:
 
 
 def symmetric_difference(cov: np.ndarray, cov_ref: np.ndarray, *,
-                         smooth_px: float = DS_SMOOTH_PX) -> float:
+                         smooth_px: float = DS_SMOOTH_PX, bbox=None) -> float:
     """dS = area of (this orifice XOR reference orifice), sub-pixel (px²).
 
     ``dS = sum |K * (c - c_ref)|`` with ``K`` a small Gaussian (``smooth_px``; 0 = none).
@@ -26,14 +26,33 @@ def symmetric_difference(cov: np.ndarray, cov_ref: np.ndarray, *,
     (the red or the blue regions), so it changes dS only where the two outlines cross,
     but it divides the sensor noise of the edge pixels by ~2 sqrt(pi) smooth_px, and so
     the positive bias that ``|noise|`` would add along every unmoved edge.
+
+    ``bbox = (x, y, w, h)``: a box outside which both maps are 0 (then only it is
+    computed; exact, the blur's zero border is the true outside).
     """
     import cv2
+
+    if bbox is not None:
+        x, y, w, h = bbox
+        cov, cov_ref = cov[y:y + h, x:x + w], cov_ref[y:y + h, x:x + w]
 
     d = cv2.subtract(cov, cov_ref, dtype=cv2.CV_32F)
     if smooth_px > 0:
         k = 2 * int(np.ceil(2.0 * smooth_px)) + 1
         d = cv2.GaussianBlur(d, (k, k), smooth_px, borderType=cv2.BORDER_CONSTANT)
     return float(cv2.norm(d, cv2.NORM_L1))
+
+
+def union_box(a, b, shape, pad: int) -> tuple[int, int, int, int]:
+    """Union of two (x, y, w, h) boxes (empty: w = 0), grown by ``pad``, clipped."""
+    boxes = [q for q in (a, b) if q is not None and q[2] > 0 and q[3] > 0]
+    if not boxes:
+        return (0, 0, 0, 0)
+    x0 = max(min(q[0] for q in boxes) - pad, 0)
+    y0 = max(min(q[1] for q in boxes) - pad, 0)
+    x1 = min(max(q[0] + q[2] for q in boxes) + pad, shape[1])
+    y1 = min(max(q[1] + q[3] for q in boxes) + pad, shape[0])
+    return (x0, y0, x1 - x0, y1 - y0)
 
 
 def red_blue(cov: np.ndarray, cov_ref: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -239,6 +239,7 @@ class FrameResult:
     n_components: int
     cov: np.ndarray | None    # float32 coverage map (ROI) or None if unreadable
     mask: np.ndarray | None   # uint8 filled detection mask
+    bbox: tuple[int, int, int, int] | None = None   # (x, y, w, h) holding all cov != 0
 
 
 class Segmenter:
@@ -280,7 +281,6 @@ class Segmenter:
         self._zeros = np.zeros(model.shape, np.float32)
         self._buf = np.empty(model.shape, np.float32)
         self.prev_cov: np.ndarray | None = None   # coverage of the previous measured frame
-        self.prev_n = 0                            # and its detection-mask pixel count
 
     def gain(self, f: np.ndarray) -> float:
         return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
@@ -316,7 +316,7 @@ class Segmenter:
         if cv2.countNonZero(mask) == 0:
             self.prev_cov = self._zeros
             return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
-                               self._zeros, mask)
+                               self._zeros, mask, (0, 0, 0, 0))
         tracer = cv2.bitwise_and(cv2.compare(fn, self.t_tr_i, self.cmp_out), self.one)
         filled, ncomp = fill_holes01(mask)
         dil = cv2.dilate(filled, self.kb)
@@ -352,12 +352,16 @@ class Segmenter:
         cov = ero.astype(np.float32)
         if pts is None:
             self.prev_cov = cov
-            return FrameResult(float(n_core), STATUS_OK, "ok", ncomp, cov, filled)
+            return FrameResult(float(n_core), STATUS_OK, "ok", ncomp, cov, filled,
+                               cv2.boundingRect(dil))
         pts = pts.reshape(-1, 2)
         flat = pts[:, 1].astype(np.intp) * self.w + pts[:, 0]
         s1 = s1.ravel()[flat]
         s2 = s2.ravel()[flat]
-        A = np.where(s2 >= 2.0, s1 / np.maximum(s2, 1.0), self.shell_flat[flat] * g)
+        A = s1 / np.maximum(s2, 1.0)
+        few = s2 < 2.0
+        if few.any():
+            A[few] = self.shell_flat[flat[few]] * g
         D = self.orif_flat[flat] * g - A
         if self.sgn > 0:
             np.maximum(D, self.floor * g, out=D)
@@ -371,8 +375,7 @@ class Segmenter:
         cov.ravel()[flat] = c
         area = float(n_core) + float(c.sum(dtype=np.float64))
         self.prev_cov = cov
-        self.prev_n = cv2.countNonZero(mask)
-        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled)
+        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, cv2.boundingRect(dil))
 
 
 def fill_holes01(mask: np.ndarray) -> tuple[np.ndarray, int]:
