@@ -185,8 +185,10 @@ def threshold(
     tol: float = typer.Option(1e-9, "--tol", help="Bisection bracket width on U0."),
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    """Noise-free thresholds: U0_star (smallest U0 whose run from rest diverges;
-    bisection with an energy criterion) and U0_saddle_node (closed form).
+    """Noise-free thresholds U0_star and U0_saddle_node.
+
+    U0_star: smallest U0 whose run from rest diverges (bisection to --tol with an exact
+    energy criterion); U0_saddle_node: where x+ and x- meet (closed form).
 
     Example: valvectl threshold --json
     """
@@ -217,8 +219,10 @@ def calibrate(
                               help="Skip step 1 and use this lambda (e.g. 0.311)."),
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
-    """The SI's calibration: lambda from the saddle-node ratio at U0_star, then zeta
-    from U0_star. The SI's own numbers do not agree (docs/model.md).
+    """The SI's calibration of lambda and zeta from a ratio R and U0_star.
+
+    lambda from the saddle-node ratio at U0_star, then zeta from U0_star. The SI's own
+    numbers do not agree (docs/model.md).
 
     Example: valvectl calibrate --ratio 0.18 --u0-star 0.29 --abar 0.67 --json
     """
@@ -264,8 +268,9 @@ def spike_scan(
     out: Path = typer.Option(None, "--out", help="Write /spike/... to this HDF5."),
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
-    """Critical spike amplitude Delta_c(U0)/U0 by bisection per U0 (converge below,
-    diverge above), optional (U0, Delta) grid.
+    """Critical spike amplitude Delta_c(U0)/U0 (bisection per U0).
+
+    Converge below, diverge above; optional (U0, Delta) grid for the dotted map.
 
     Example: valvectl spike-scan --u0 0.2:0.29:10 --json
     """
@@ -326,8 +331,9 @@ def params(
                                         "annulus: f_s/(pi (r_b^2 - r_o^2))."),
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
-    """Dimensional bridge of a cone: omega, abar = alpha L/r_o, the velocity scale
-    omega L (U = u/(omega L)) and the Seide pressure p_s.
+    """Dimensional bridge of a cone: omega, abar, omega L and the Seide pressure.
+
+    abar = alpha L/r_o, U = u/(omega L), p_s = f_s / area (--seide-area).
 
     Example: valvectl params configs/cone_alpha20.toml --json
     """
