@@ -151,7 +151,8 @@ def simulate(
          f"noise={nz.kind}, t_max={tmax:.4g}")
     with progress(u0_arr.size * n_runs, "simulate") as advance:
         tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v, x_div=x_div,
-                               seed=seed, method=method, workers=workers, progress=advance)
+                               seed=seed, method=method, workers=workers, progress=advance,
+                               chunk_runs=2500)
     t_lam = laminar_wait(u0_arr, p, t_max=tmax, dt=dt_v, x_div=x_div, method=method)
     prov = Provenance.build(config, [cone] if cone is not None else [])
     with h5_output(out, prov) as f:
@@ -169,8 +170,8 @@ def simulate(
             attrs["omega_per_s"] = cp.omega_per_s
         set_attrs(g, attrs)
     frac = np.isfinite(tw).mean(axis=1)
-    for u, fr, tl in zip(u0_arr, frac, t_lam, strict=True):
-        med = np.median(tw[list(u0_arr).index(u)]) if fr > 0.5 else np.inf
+    for i, (u, fr, tl) in enumerate(zip(u0_arr, frac, t_lam, strict=True)):
+        med = np.median(tw[i]) if fr > 0.5 else np.inf
         info(f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
              f"t_laminar {tl:.4g}")
     info(f"wrote {out}")

@@ -85,7 +85,7 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
     threads = numba.get_num_threads()
     # big blocks keep the 32 lanes busy (a block's tail drains lanes); one block per
     # thread and chunk is balanced since runs are i.i.d.
-    block = max(32 * LANES, -(-n // threads))
+    block = max(4 * LANES, -(-n // threads))
     nz = job.noise
     return run_chunk_lanes(
         float(job.u0[chunk.iu]), chunk.iu, chunk.r0, chunk.r1, job.seed, nz.code,
