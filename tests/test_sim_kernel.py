@@ -178,3 +178,19 @@ def test_sample_paths_follow_the_ensemble_runs():
             assert x[last] < 1.0
         else:
             assert last == x.size - 1
+
+
+@pytest.mark.slow
+def test_default_dt_statistics_match_a_fine_dt_ensemble():
+    # independent ensembles (different seeds), 5000 runs: the default dt must be
+    # indistinguishable from dt = 0.005 (two-sample KS at the 0.1 % level)
+    from scipy.stats import ks_2samp
+
+    from valvectl.sim import DEFAULT_DT
+
+    u0 = np.array([0.285, 0.29, 0.3, 0.31])
+    a = simulate_ensemble(u0, 5000, P, Noise(), t_max=TMAX, dt=DEFAULT_DT, seed=1)
+    b = simulate_ensemble(u0, 5000, P, Noise(), t_max=TMAX, dt=0.005, seed=2)
+    for i in range(u0.size):
+        big = 1e6  # censored runs compared as one large value
+        assert ks_2samp(np.minimum(a[i], big), np.minimum(b[i], big)).pvalue > 1e-3
