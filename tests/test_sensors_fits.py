@@ -113,7 +113,8 @@ def test_soft_ramp_buckling_and_eversion(run_cli, sensors, tmp_path):
     ev = r["branches"]["everted"]
     assert ev["CS_mm2"] == pytest.approx(0.74 * info["S_everted_mm2"], rel=0.01)
     assert abs(r["branches"]["forward"]["C"] - 0.74) < 0.01
-    assert r["p_s"] == pytest.approx(241.7, abs=0.5)
+    assert r["p_s"] == pytest.approx(759.2, abs=0.5)  # default: as the paper writes it
+    assert r["p_s_variants"]["annulus"] == pytest.approx(241.7, abs=0.5)
     with h5py.File(out) as f:
         g = f["pq"]
         assert g["p_bar"].attrs["units"] == "1" and g["Q_bar"].attrs["units"] == "1"
@@ -138,7 +139,8 @@ def test_noisy_ramp_coaptation_subbranches_breakdown(run_cli, sensors):
         assert b["CS_lo_mm2"] <= cs * 1.005 and b["CS_hi_mm2"] >= cs * 0.995
     assert r["p_break"] == pytest.approx(info["p_break"], rel=0.03)
     assert r["p_star"] == pytest.approx(info["p_star"], rel=0.15)  # inside the noise burst
-    assert r["p_star_bar"] < 0.3  # early buckling: an order below the steady (1, 1)
+    # early buckling: an order of magnitude below the steady transition
+    assert r["p_star_bar"] < 0.1
     kinds = [(j["from"], j["to"]) for j in r["jumps"]]
     assert kinds == [("impinging", "coaptation"), ("coaptation", "coaptation_2"),
                      ("coaptation_2", "coaptation_3"), ("coaptation_3", "everted")]
@@ -149,7 +151,8 @@ def test_seide_readings_and_omega():
     from valvectl.fit.seide import omega_from_cone, seide_from_cone
 
     c = load_cone(CONE)
-    assert seide_from_cone(c, "written") == pytest.approx(759.2, abs=0.5)
+    assert seide_from_cone(c, "as_written") == pytest.approx(759.2, abs=0.5)
+    assert seide_from_cone(c, "written") == seide_from_cone(c, "as_written")
     assert seide_from_cone(c, "annulus") == pytest.approx(241.7, abs=0.5)
     assert seide_from_cone(c, "annulus_nu0") == pytest.approx(209.3, abs=0.5)
     assert omega_from_cone(c) == pytest.approx(2.66, abs=0.01)  # the SI's value

@@ -247,8 +247,9 @@ def fit_c(
     json_out: bool = typer.Option(False, "--json", help="Print results as one JSON object."),
     exact: bool = typer.Option(False, "--exact-form",
                                help="SI's exact form with the (r_o/r_b)^4 term."),
-    seide_form: str = typer.Option("annulus", "--seide-form",
-                                   help="written | annulus | annulus_nu0 (docs/sensors.md)."),
+    seide_form: str = typer.Option("as_written", "--seide-form",
+                                   help="as_written (759 Pa for the alpha=20 cone) | "
+                                   "annulus (242) | annulus_nu0 (209); docs/sensors.md."),
     area_mm2: float = typer.Option(None, "--area-mm2",
                                    help="Orifice area S for C (default: pi r_o^2 of the cone)."),
     window_s: float = typer.Option(0.1, "--window-s", help="Jump-detection window, s."),
@@ -265,6 +266,7 @@ def fit_c(
     from valvectl.fit.seide import SEIDE_FORMS, seide_from_cone
     from valvectl.sensors.branches import segment_branches
 
+    seide_form = {"written": "as_written"}.get(seide_form, seide_form)
     if seide_form not in SEIDE_FORMS:
         raise ConfigError(f"option --seide-form = {seide_form!r}: expected one of "
                           f"{', '.join(SEIDE_FORMS)}")
@@ -383,7 +385,8 @@ def fit_c(
         if br.p_break is not None:
             w(f"breakdown at t = {br.t_break:.3f} s: p_break = {br.p_break:.1f} Pa\n")
         if p_s is not None:
-            w(f"Seide p_s = {p_s:.1f} Pa ({seide_form}; written {variants['written']:.0f}, "
+            w(f"Seide p_s = {p_s:.1f} Pa ({seide_form}; as_written "
+              f"{variants['as_written']:.0f}, annulus {variants['annulus']:.0f}, "
               f"annulus_nu0 {variants['annulus_nu0']:.0f})\n")
 
 

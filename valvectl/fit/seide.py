@@ -12,15 +12,16 @@ omega = 2.66 /s) the readings give:
 =====================  ==========================================  ========
 form                   denominator, bending modulus                p_s (Pa)
 =====================  ==========================================  ========
-``written``            r_b^2 - r_o^2, B with (1 - nu^2), nu = 0.5  759
+``as_written``         r_b^2 - r_o^2, B with (1 - nu^2), nu = 0.5  759
 ``annulus``            pi (r_b^2 - r_o^2), B with (1 - nu^2)       242
 ``annulus_nu0``        pi (r_b^2 - r_o^2), B = E e^3 / 12          209
 =====================  ==========================================  ========
 
 Only the annulus readings (a force over the annular area between base and orifice)
-come near 204 Pa; the literal formula is 3.7x larger. We default to ``annulus``
-(the formula as written plus the pi of an area, keeping the plate bending modulus);
-``annulus_nu0`` is closest to 204 Pa; all three are reported by ``fit-c``.
+come near 204 Pa; the literal formula is 3.7x larger. The default is ``as_written``
+(the issue asks for p_s "as the paper writes it", and :mod:`valvectl.sim.params`, the
+one implementation of the formula, defaults to it too); ``annulus_nu0`` is the closest
+to 204 Pa; ``fit-c`` reports all three. ``written`` is accepted for ``as_written``.
 
 Oscillator frequency (SI Eq. for omega)::
 
@@ -33,31 +34,36 @@ from __future__ import annotations
 
 import math
 
-SEIDE_FORMS = ("written", "annulus", "annulus_nu0")
+from valvectl.sim import params as _params
+
+SEIDE_FORMS = ("as_written", "annulus", "annulus_nu0")
+_ALIASES = {"written": "as_written"}
 
 
 def seide_force(*, E_Pa: float, thickness_m: float, nu: float, alpha_deg: float,
                 poisson: bool = True) -> float:
-    """f_s = 4 pi sqrt(Y B) cos^2(alpha) in N (Y = E e in N/m, B in N m)."""
-    Y = E_Pa * thickness_m
-    B = E_Pa * thickness_m**3 / (12.0 * ((1.0 - nu * nu) if poisson else 1.0))
-    return 4.0 * math.pi * math.sqrt(Y * B) * math.cos(math.radians(alpha_deg)) ** 2
+    """f_s = 4 pi sqrt(Y B) cos^2(alpha) in N (Y = E e, B = E e^3 / (12 (1 - nu^2)));
+    ``poisson=False`` drops the (1 - nu^2) factor."""
+    return _params.seide_force(E_Pa, nu if poisson else 0.0, thickness_m,
+                               math.radians(alpha_deg))
 
 
 def seide_pressure(*, E_Pa: float, thickness_m: float, nu: float, alpha_deg: float,
-                   r_b_m: float, r_o_m: float, form: str = "annulus") -> float:
-    """Seide buckling pressure p_s in Pa (see the module docstring for ``form``)."""
+                   r_b_m: float, r_o_m: float, form: str = "as_written") -> float:
+    """Seide buckling pressure p_s in Pa (see the module docstring for ``form``).
+
+    ``as_written`` and ``annulus`` are :func:`valvectl.sim.params.seide_pressure`;
+    ``annulus_nu0`` is the annulus reading with nu = 0 in B.
+    """
+    form = _ALIASES.get(form, form)
     if form not in SEIDE_FORMS:
         raise ValueError(f"form must be one of {SEIDE_FORMS}, got {form!r}")
-    f = seide_force(E_Pa=E_Pa, thickness_m=thickness_m, nu=nu, alpha_deg=alpha_deg,
-                    poisson=form != "annulus_nu0")
-    area = r_b_m**2 - r_o_m**2
-    if form != "written":
-        area *= math.pi
-    return f / area
+    area = "as_written" if form == "as_written" else "annulus"
+    return _params.seide_pressure(E_Pa, 0.0 if form == "annulus_nu0" else nu, thickness_m,
+                                  math.radians(alpha_deg), r_b_m, r_o_m, area=area)
 
 
-def seide_from_cone(cone, form: str = "annulus") -> float:
+def seide_from_cone(cone, form: str = "as_written") -> float:
     g, m = cone.geometry, cone.material
     return seide_pressure(E_Pa=m.E_Pa, thickness_m=g.thickness_mm * 1e-3, nu=m.nu,
                           alpha_deg=g.alpha_deg, r_b_m=g.r_b_mm * 1e-3,
@@ -66,9 +72,8 @@ def seide_from_cone(cone, form: str = "annulus") -> float:
 
 def omega_rad_s(*, E_Pa: float, rho_kg_m3: float, thickness_m: float, mode_n: int,
                 r_o_m: float, length_m: float) -> float:
-    """SI Eq. for omega (1/s)."""
-    return (math.sqrt(E_Pa / rho_kg_m3) * thickness_m**1.5 * mode_n**2
-            / (r_o_m**2 * math.sqrt(length_m)) / (2.0 * math.pi) ** 2)
+    """SI Eq. for omega (1/s): :func:`valvectl.sim.params.omega`."""
+    return _params.omega(E_Pa, rho_kg_m3, thickness_m, mode_n, r_o_m, length_m)
 
 
 def omega_from_cone(cone) -> float:
