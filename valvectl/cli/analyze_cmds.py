@@ -39,6 +39,8 @@ def analyze_video(
                                     help="Scale from the tube's inner diameter (25.4 mm)."),
     band_px: int = typer.Option(3, "--band-px", help="Edge band half-width (px) for the "
                                 "sub-pixel coverage; >= 3 x the blur sigma."),
+    fps: float = typer.Option(None, "--fps", help="Frame rate to use when the file has "
+                              "none (TIFF stacks, image folders) or a wrong one."),
     closed_frac: float = typer.Option(0.1, "--closed-frac",
                                       help="Closed when S < this fraction of S_ref."),
     as_json: bool = typer.Option(False, "--json", help="Print the scalar results as JSON."),
@@ -52,6 +54,8 @@ def analyze_video(
         raise ConfigError("give either --mm-per-px or --tube-scale, not both")
     if not 1 <= band_px <= 20:
         raise ConfigError(f"option --band-px = {band_px}: expected 1..20")
+    if fps is not None and not fps > 0:
+        raise ConfigError(f"option --fps = {fps}: expected a positive number")
     if not 0 < closed_frac < 1:
         raise ConfigError(f"option --closed-frac = {closed_frac}: expected 0 < f < 1")
     from valvectl.video.roi import parse_roi
@@ -62,6 +66,8 @@ def analyze_video(
         raise ConfigError("--out is a folder, expected an HDF5 file path", path=out)
     if Path(video).resolve() == out.resolve():
         raise ConfigError("--out would overwrite the input video", path=out)
+
+    import numpy as np
 
     from valvectl.video.analyze import analyze
     from valvectl.video.sources import open_source
@@ -74,7 +80,11 @@ def analyze_video(
         with progress(total, "analyze-video") as advance:
             res = analyze(src, start=a, stop=b, step=step, roi=roi_box, polarity=polarity,
                           reference=reference, band_px=band_px, closed_frac=closed_frac,
-                          on_frame=advance, keep_n=12 if overlay is not None else 0)
+                          on_frame=advance, keep_n=12 if overlay is not None else 0,
+                          fps=fps)
+        if not np.isfinite(res.fps):
+            warn(f"{video}: no frame rate in the file: /video/t counts frames (1 frame = "
+                 "1 s); give --fps")
         scale_from = "option" if mm_per_px is not None else None
         if tube_scale:
             from valvectl.video.roi import tube_scale_mm_per_px
@@ -88,7 +98,7 @@ def analyze_video(
     _write(out, video, res, mm_per_px, scale_from, locals_cfg={
         "video": str(video), "mm_per_px": mm_per_px, "roi": roi, "frames": frames,
         "polarity": polarity, "reference": reference, "tube_scale": tube_scale,
-        "band_px": band_px, "closed_frac": closed_frac})
+        "band_px": band_px, "closed_frac": closed_frac, "fps": fps})
     if overlay is not None:
         from valvectl.io.images import write_png
         from valvectl.video.overlay import overlay_sheet

@@ -129,7 +129,8 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
             roi=None, polarity: str = "auto", reference: int | None = None,
             band_px: int = 3, closed_frac: float = 0.1,
             on_frame: Callable[[int], None] | None = None,
-            keep_n: int = 0, prefetch: bool = True) -> VideoAnalysis:
+            keep_n: int = 0, prefetch: bool = True, fps: float | None = None
+            ) -> VideoAnalysis:
     """Measure every analysed frame of ``source`` (a :class:`FrameSource`).
 
     Parameters
@@ -138,6 +139,7 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
     roi : None (auto) or ``(x, y, w, h)`` px.
     polarity : ``"auto"``, ``"bright"`` (orifice brighter than the shell) or ``"dark"``.
     reference : position of the reference frame (default: the first analysed frame).
+    fps : frames per second to use instead of the file's timestamps / rate.
     keep_n : keep (crop, coverage, mask) of about ``keep_n`` evenly spaced frames in
         ``result.kept`` (a decimating reservoir: the frame count need not be known).
     """
@@ -160,6 +162,19 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
     setup = setup_from_frame(ref_frame, reference_frame=ref_pos, roi=roi, polarity=polarity,
                              band_px=band_px)
     seg = Segmenter(setup.model)
+    x, y, w, h = setup.roi
+    import cv2
+
+    n_threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)   # small crops: OpenCV's worker threads cost more than they give
+    try:
+        return _run(source, it, first, seg, setup, keep_n, on_frame, step, fps,
+                    closed_frac)
+    finally:
+        cv2.setNumThreads(n_threads)
+
+
+def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac):
     x, y, w, h = setup.roi
     cov_ref = setup.cov_ref
     ref_box = setup.ref_bbox
@@ -203,13 +218,22 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
         if on_frame is not None:
             on_frame(1)
     frame = np.asarray(frames, np.int64)
-    t_all = np.asarray(source.timestamps(), float) if _cheap_timestamps(source) else None
+    fps_user = fps
+    t_all = None
+    if fps_user is None and _cheap_timestamps(source):
+        t_all = np.asarray(source.timestamps(), float)
     fps = float(source.fps_nominal) if np.isfinite(source.fps_nominal) and \
         source.fps_nominal > 0 else float("nan")
-    if t_all is not None and t_all.size > frame.max():
+    if fps_user is not None:
+        fps = float(fps_user)
+    from valvectl.video.sources.base import FrameSource
+
+    own_times = type(source).timestamps is not FrameSource.timestamps
+    if t_all is not None and t_all.size > frame.max() and (own_times or np.isfinite(fps)):
         t = t_all[frame]
-        if t.size >= 2 and np.all(np.diff(t) > 0):
-            fps = float(step / np.median(np.diff(t)))
+        dt = np.diff(t_all)
+        if dt.size and np.median(dt) > 0:
+            fps = float(1.0 / np.median(dt))
     else:
         fr0 = getattr(source, "first_frame_number", 0)
         t = (frame + fr0) / (fps if np.isfinite(fps) else 1.0)
