@@ -124,6 +124,8 @@ def simulate(
     else:
         u0_arr = parse_float_list(u0, option="--u0")
     abar_v = abar if abar is not None else (cp.abar if cp is not None else 0.67)
+    if abar is None and cp is not None:
+        info(f"abar = {cp.abar:.5g} from the cone (alpha L / r_o); override with --abar")
     p = _params(abar_v, zeta, lam)
     try:
         nz = Noise(kind=noise, sigma=sigma, tau_c=tau_c, spike_amp=spike_amp,
