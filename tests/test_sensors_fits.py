@@ -227,3 +227,22 @@ def test_spike_runs_recover_sequences(run_cli, tmp_path):
         # 2% flow noise) moves by a few tenths of a second
         np.testing.assert_allclose(np.diff(r["spike_times"]), np.diff(tr["spike_times"]),
                                    atol=0.5)
+
+
+def test_sample_data_checksums_and_buckling_point(run_cli, tmp_path):
+    """The committed sample logs (25 Hz) match their checksums and their truth."""
+    import hashlib
+
+    d = ROOT / "sample_data" / "logs"
+    for line in (d / "SHA256SUMS").read_text().splitlines():
+        digest, name = line.split()
+        assert hashlib.sha256((d / name).read_bytes()).hexdigest() == digest, name
+    out = tmp_path / "soft.h5"
+    code, _, err = run_cli("ingest", d / "soft_ramp.log", "--rig", d / "rig.toml",
+                           "--out", out)
+    assert code == 0, err
+    info = json.loads((d / "soft_ramp.truth.json").read_text())["info"]
+    r = _fitc(run_cli, out, CONE)
+    # 25 Hz: the 0.2 s windows hold 5 samples; 3% covers a one-sample shift on the ramp
+    assert r["p_star"] == pytest.approx(info["p_star"], rel=0.03)
+    assert r["Q_star"] == pytest.approx(info["Q_star"], rel=0.03)

@@ -195,8 +195,13 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
         prev_piece = pieces[j - 1]
         # the last pre_s seconds up to the first step (the detection margin before
         # it still belongs to the old branch)
-        pre = pos[prev_piece[0]:gi[0] + 1]
-        pre = pre[t[pre] >= t[pos[gi[0]]] - pre_s] if pre.size else pre
+        # ... but not the samples that already left the old branch's level (the spike
+        # in p: g drops before the main step is detected, at a low sample rate)
+        idx = np.arange(prev_piece[0], gi[0] + 1)
+        lev = levels[j - 1] if np.isfinite(levels[j - 1]) else imp_level
+        idx = idx[np.abs(g[idx] - lev) < jump_log / 2]
+        pre = pos[idx]
+        pre = pre[t[pre] >= t[pre[-1]] - pre_s] if pre.size else pre
         trans = pos[a:b + 1]
         jump = {"t": float(t[pos[gi[0]]]), "t_end": float(t[pos[gi[-1]]]),
                 "from": lab_piece[-1], "to": name,
@@ -204,8 +209,11 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
                 "Q_before": float(np.median(Q[pre])) if pre.size else float("nan"),
                 "p_spike": float(np.max(p[trans])),
                 "conductance_ratio": float(np.exp(step))}
-        post = pos[gi[-1] + 1:pieces[j][1]]
-        post = post[t[post] <= t[pos[gi[-1] + 1]] + pre_s] if post.size else post
+        idx = np.arange(gi[-1] + 1, pieces[j][1])
+        if np.isfinite(levels[j]):
+            idx = idx[np.abs(g[idx] - levels[j]) < jump_log / 2]
+        post = pos[idx]
+        post = post[t[post] <= t[post[0]] + pre_s] if post.size else post
         jump["p_after"] = float(np.median(p[post])) if post.size else float("nan")
         jump["Q_after"] = float(np.median(Q[post])) if post.size else float("nan")
         br.jumps.append(jump)
