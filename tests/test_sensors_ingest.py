@@ -319,7 +319,8 @@ def test_fuzz_ingest_keeps_every_truth_line(tmp_path_factory):
     truth_lines = set(tab["line_number"])
     junk = st.binary(max_size=30).map(lambda b: b.replace(b"\n", b"").replace(b"\r", b""))
 
-    @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    @settings(max_examples=25, deadline=None, derandomize=True,
+              suppress_health_check=[HealthCheck.too_slow])
     @given(ins=st.lists(st.tuples(st.integers(3, len(lines)), junk), max_size=6))
     def check(ins):
         out = [(ln, i + 1) for i, ln in enumerate(lines)]

@@ -97,7 +97,8 @@ junk_line = st.binary(min_size=0, max_size=40).map(
     lambda b: b.replace(b"\n", b"").replace(b"\r", b""))
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=60, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(data=st.data())
 def test_fuzz_mutations_never_raise_and_never_lose_a_good_line(data):
     lines, rows = _clean(40)
