@@ -395,7 +395,7 @@ _NOISE_HELP = (
     "Flow-noise RMS (relative to the mean) and correlation time in a steady window, and "
     "with --cone the simulator's units (U0 = u0/(omega L), u0 = Q/(pi r_b^2), tau_c in "
     "omega t), so that `simulate --sigma --tau-c` can be driven by measured noise.\n\n"
-    "Example: valvectl noise build/rigid_sensors.h5 --window 5:9 --cone "
+    "Example: valvectl noise build/spikes.h5 --window 1.6:2.9 --cone "
     "configs/cone_alpha20.toml --json"
 )
 
