@@ -134,6 +134,10 @@ def rig_from_mapping(data: Any, *, path: str | os.PathLike | None = None) -> Rig
         if req not in data:
             raise ConfigError(f"missing required table [{req}]", path=path)
     trig_raw = data.pop("trigger", None)
+    lg = data["log"]
+    if isinstance(lg, dict) and "time_unit" in lg and lg["time_unit"] not in TIME_UNITS:
+        raise ConfigError(f"unknown unit {lg['time_unit']!r} for key 'log.time_unit' "
+                          f"(allowed: {', '.join(TIME_UNITS)})", path=path)
     log = from_mapping(LogFormat, data["log"], path=path, section="log")
     channels = from_mapping(Channels, data["channels"], path=path, section="channels")
     for name, table, default in (("pressure", PRESSURE_UNITS, "Pa"),
