@@ -37,6 +37,7 @@ DETECT_LEVEL = 0.3        # detection threshold on the rough coverage
 TRACER_LEVEL = -0.2      # pixels beyond the shell level by this much are tracers / specks
 CLIP_LO, CLIP_HI = -0.5, 1.5
 
+A_REFRESH_FRAMES = 8       # the local shell-level map is recomputed at least this often
 ALLOWED_MARGIN_FRAC = 0.2   # the orifice may grow by this fraction of its radius (+4 px)
 
 STATUS_OK, STATUS_CLOSED, STATUS_UNREADABLE = 0, 1, 2
@@ -272,6 +273,8 @@ class Segmenter:
         self.gain_mask = np.zeros(model.shape, np.uint8)
         self.gain_mask.ravel()[model.gain_idx] = 1
         self._dtype = None
+        self._a_map: np.ndarray | None = None      # cached local shell level / gain
+        self._a_age, self._a_n = 0, 0
         self._ramp = np.arange(256, dtype=np.float32)
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
@@ -341,11 +344,23 @@ class Segmenter:
             filled, ncomp = fill_holes01(mask)
             dil = cv2.dilate(filled, self.kb)
         ero = cv2.erode(filled, self.kb)
-        shellw = cv2.subtract(self.one, cv2.bitwise_or(dil, tracer))
-        fw = cv2.multiply(crop, shellw, dtype=cv2.CV_32F)
-        s1 = cv2.boxFilter(fw, -1, self.box, normalize=False, borderType=cv2.BORDER_CONSTANT)
-        s2 = cv2.boxFilter(shellw, cv2.CV_32F, self.box, normalize=False,
-                           borderType=cv2.BORDER_CONSTANT)
+        n_fill = cv2.countNonZero(filled)
+        if (self._a_map is None or self._a_age >= A_REFRESH_FRAMES or cthr is not None
+                or abs(n_fill - self._a_n) > 0.02 * self._a_n + 10):
+            # local shell level map (per unit gain), refreshed when the orifice changed,
+            # when tracers are at the orifice, or every A_REFRESH_FRAMES frames; NaN
+            # where no shell pixel is near
+            shellw = cv2.subtract(self.one, cv2.bitwise_or(dil, tracer))
+            fw = cv2.multiply(crop, shellw, dtype=cv2.CV_32F, scale=1.0 / g)
+            s1 = cv2.boxFilter(fw, -1, self.box, normalize=False,
+                               borderType=cv2.BORDER_CONSTANT)
+            s2 = cv2.boxFilter(shellw, cv2.CV_32F, self.box, normalize=False,
+                               borderType=cv2.BORDER_CONSTANT)
+            a_map = s1 / np.maximum(s2, 1.0)
+            a_map[s2 < 2.0] = np.nan
+            self._a_map, self._a_age, self._a_n = a_map.ravel(), 0, n_fill
+        else:
+            self._a_age += 1
         band = cv2.subtract(dil, ero)
         pts = cv2.findNonZero(band)
         n_core = cv2.countNonZero(ero)
@@ -356,12 +371,11 @@ class Segmenter:
                                cv2.boundingRect(dil))
         pts = pts.reshape(-1, 2)
         flat = pts[:, 1].astype(np.intp) * self.w + pts[:, 0]
-        s1 = s1.ravel()[flat]
-        s2 = s2.ravel()[flat]
-        A = s1 / np.maximum(s2, 1.0)
-        few = s2 < 2.0
+        A = self._a_map[flat]
+        few = np.isnan(A)
         if few.any():
-            A[few] = self.shell_flat[flat[few]] * g
+            A[few] = self.shell_flat[flat[few]]
+        A *= g
         D = self.orif_flat[flat] * g - A
         if self.sgn > 0:
             np.maximum(D, self.floor * g, out=D)
