@@ -1,9 +1,27 @@
-# Figure pipeline: every expensive step writes one HDF5 under build/, every
-# figure script only plots. Make's dependencies decide what reruns.
+# Paper figures: every expensive step writes one HDF5 under build/SCENE/STEP.h5 (scene:
+# configs/scenes/SCENE.toml), every figure only plots (figures/NAME.png). The rules come
+# from `valvectl figures makefile` (scenes + step table + figure registry, one source)
+# and are regenerated only when a scene or those tables change.
+#   make figures      all fifteen PNGs and REPRODUCTION.md (incremental)
+#   make fig4c        one figure and only what it needs (aliases: `valvectl figures list`)
 BUILD := build
 FIG := figures
+SCENES := $(wildcard configs/scenes/*.toml)
+FIG_RULES := $(BUILD)/figures.mk
+FIG_TABLES := valvectl/figures/registry.py valvectl/figures/steps/__init__.py \
+              valvectl/figures/makefile.py valvectl/figures/scenes.py \
+              valvectl/report/reproduction.py
 
+$(FIG_RULES): $(SCENES) $(FIG_TABLES) | $(STAMP)
+	@mkdir -p $(BUILD)
+	$(VALVECTL) -q figures makefile --build $(BUILD) --figures $(FIG) --out $@
+
+# only goals that need the figure graph load it (make clean/test/help stay light)
+_NOFIG_GOALS := clean help install lint test test-all bench sample-data
+ifneq ($(filter-out $(_NOFIG_GOALS),$(MAKECMDGOALS)),)
+-include $(FIG_RULES)
+endif
+
+# after the include: FIG_PNGS comes from the generated rules
 .PHONY: figures
-figures: $(STAMP)
-	@mkdir -p $(BUILD) $(FIG)
-	@echo "figures: (pipeline grows as the issues land)"
+figures: $(FIG_PNGS) REPRODUCTION.md

@@ -1,0 +1,366 @@
+"""Scene files (``configs/scenes/*.toml``): each figure's parameters as data.
+
+A scene is one experiment or one model set-up (cone, rig, logs, flows, noise, seeds,
+counts). Its steps (``valvectl figures step SCENE.toml STEP``) each write one HDF5 under
+the build folder; figures only plot those files. A user reproduces a figure with their
+own cone or log by editing the scene file, not code.
+
+The ``kind`` key selects the schema; the rest is parsed into frozen dataclasses by
+:func:`valvectl.config.from_mapping` (unknown keys / wrong types -> ``ConfigError`` with
+the file and the dotted key, exit 2). Relative paths in a scene are relative to the
+repository root: the nearest folder above the scene file holding ``pyproject.toml``
+(else the scene's own folder), so steps run from any working directory.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import os
+from pathlib import Path
+from typing import Literal
+
+from valvectl.config import from_mapping, load_toml
+from valvectl.errors import ConfigError
+
+TWO_PI = 2.0 * math.pi
+
+
+def repo_root(scene_path: str | os.PathLike) -> Path:
+    """Folder relative scene paths are anchored at (see module docstring)."""
+    p = Path(scene_path).resolve().parent
+    for q in (p, *p.parents):
+        if (q / "pyproject.toml").is_file():
+            return q
+    return p
+
+
+# ------------------------------------------------------------------ shared tables
+@dataclasses.dataclass(frozen=True)
+class Model:
+    """The oscillator's dimensionless parameters (SI defaults)."""
+
+    abar: float = 0.67     # alpha L / r_o
+    zeta: float = 0.28     # damping ratio
+    lam: float = 0.311     # lambda = ell / r_o
+    x_div: float = 1.0     # divergence threshold on x
+
+    def _validate(self) -> None:
+        if self.lam <= 0 or self.abar < 0 or self.zeta < 0 or self.x_div <= 0:
+            raise ValueError("need lam > 0, abar >= 0, zeta >= 0, x_div > 0")
+
+    def params(self):
+        from valvectl.sim.model import Params
+
+        return Params(abar=self.abar, zeta=self.zeta, lam=self.lam)
+
+
+@dataclasses.dataclass(frozen=True)
+class NoiseSpec:
+    """Ornstein-Uhlenbeck flow noise: RMS ``sigma`` relative to U0, correlation ``tau_c``."""
+
+    sigma: float = 0.1
+    tau_c: float = 1.33
+
+    def _validate(self) -> None:
+        if self.sigma < 0 or self.tau_c <= 0:
+            raise ValueError("need sigma >= 0 and tau_c > 0")
+
+
+def _positive(obj, *names) -> None:
+    for k in names:
+        if not getattr(obj, k) > 0:
+            raise ValueError(f"{k} must be > 0 (got {getattr(obj, k)})")
+
+
+# ------------------------------------------------------------------ kinds
+@dataclasses.dataclass(frozen=True)
+class SaddleNode:
+    u0_max: float = 0.4
+    n: int = 401
+
+
+@dataclasses.dataclass(frozen=True)
+class Phase:
+    """Phase portraits: panel a at ``u0_below``, panel b at U0*."""
+
+    u0_below: float = 0.25
+    x_range: tuple[float, ...] = (-0.25, 0.45)
+    y_range: tuple[float, ...] = (-0.35, 0.35)
+    grid: int = 161
+    t_max: float = 200.0
+
+    def _validate(self) -> None:
+        if len(self.x_range) != 2 or len(self.y_range) != 2:
+            raise ValueError("x_range and y_range need two numbers [lo, hi]")
+        if not 11 <= self.grid <= 801:
+            raise ValueError(f"grid must be in 11..801 (got {self.grid})")
+
+
+@dataclasses.dataclass(frozen=True)
+class Calibration:
+    """The SI's calibration inputs: hump/final ratio R and the measured U0*."""
+
+    ratio: float = 0.18
+    u0_star: float = 0.29
+
+
+@dataclasses.dataclass(frozen=True)
+class ModelScene:
+    """Noise-free structure: thresholds, x+-(U0), phase portraits, calibration."""
+
+    kind: Literal["model"]
+    title: str = ""
+    cone: str = ""        # optional: its omega, abar and Seide pressure for the report
+    model: Model = dataclasses.field(default_factory=Model)
+    saddle_node: SaddleNode = dataclasses.field(default_factory=SaddleNode)
+    phase: Phase = dataclasses.field(default_factory=Phase)
+    calibration: Calibration = dataclasses.field(default_factory=Calibration)
+
+
+@dataclasses.dataclass(frozen=True)
+class Laminar:
+    """Dense noise-free waiting-time curve (Fig. 4c, cyan dashed)."""
+
+    d_min: float = 1e-3
+    d_max: float = 2.0
+    n: int = 60
+
+
+@dataclasses.dataclass(frozen=True)
+class WaitsScene:
+    """Ensemble of waiting times at distances ``d = (U0 - U0*)/U0*`` (Fig. 4c, SI Fréchet)."""
+
+    kind: Literal["waits"]
+    distances: tuple[float, ...]
+    title: str = ""
+    model: Model = dataclasses.field(default_factory=Model)
+    noise: NoiseSpec = dataclasses.field(default_factory=NoiseSpec)
+    n_runs: int = 5000
+    seed: int = 0
+    periods: float = 20.0          # t_max = 2 pi periods (tau)
+    dt: float = 0.05
+    fit_d_max: float = 0.11        # distances used for the a* + K d^p law
+    laminar: Laminar = dataclasses.field(default_factory=Laminar)
+
+    def _validate(self) -> None:
+        _positive(self, "n_runs", "periods", "dt", "fit_d_max")
+        if not self.distances or min(self.distances) <= -1:
+            raise ValueError("distances must be a non-empty list of numbers > -1")
+
+    @property
+    def t_max(self) -> float:
+        return TWO_PI * self.periods
+
+
+@dataclasses.dataclass(frozen=True)
+class PathsScene:
+    """A few trajectories x(tau) per U0 and noise level (Fig. 4b, SI x-tau)."""
+
+    kind: Literal["paths"]
+    u0: tuple[float, ...]
+    sigmas: tuple[float, ...] = (0.1,)
+    title: str = ""
+    model: Model = dataclasses.field(default_factory=Model)
+    tau_c: float = 1.33
+    repeats: int = 1
+    seed: int = 0
+    periods: float = 20.0
+    dt: float = 0.05
+
+    def _validate(self) -> None:
+        _positive(self, "repeats", "periods", "dt", "tau_c")
+        if not self.u0 or not self.sigmas:
+            raise ValueError("u0 and sigmas must be non-empty lists")
+
+    @property
+    def t_max(self) -> float:
+        return TWO_PI * self.periods
+
+
+@dataclasses.dataclass(frozen=True)
+class Spike:
+    t: float = 16.0        # centre, tau (SI: t = 6 s x omega 2.66 /s)
+    width: float = 1.33    # Sigma, tau (0.5 s x omega)
+
+
+@dataclasses.dataclass(frozen=True)
+class Response:
+    """Single-spike responses x(tau) (SI spike figure a)."""
+
+    u0: tuple[float, ...] = (0.26, 0.27, 0.28, 0.29)
+    delta: float = 0.3
+
+
+@dataclasses.dataclass(frozen=True)
+class SpikeModelScene:
+    """Critical spike amplitude boundary and the (U0, Delta) map (Fig. 5, SI spikes a)."""
+
+    kind: Literal["spike_model"]
+    u0_over_star: tuple[float, ...]
+    delta_grid: tuple[float, ...]
+    title: str = ""
+    model: Model = dataclasses.field(default_factory=Model)
+    spike: Spike = dataclasses.field(default_factory=Spike)
+    periods: float = 20.0
+    dt: float = 0.02
+    response: Response = dataclasses.field(default_factory=Response)
+
+    @property
+    def t_max(self) -> float:
+        return TWO_PI * self.periods
+
+
+@dataclasses.dataclass(frozen=True)
+class SpikeLogScene:
+    """Measured spike sequences (a log with one run per board reset) (Fig. 5, SI spikes b)."""
+
+    kind: Literal["spike_log"]
+    logs: tuple[str, ...]
+    rig: str
+    cone: str
+    title: str = ""
+    model: Model = dataclasses.field(default_factory=Model)
+    spike_sigma_s: float = 0.5      # Gaussian width of the injected spikes
+    min_rise: float = 0.04          # a spike: amplitude > min_rise x Q0
+    collapse_drop: float = 0.5      # collapsed: Q after the last spike < (1-drop) Q0
+
+
+@dataclasses.dataclass(frozen=True)
+class PQScene:
+    """A p-Q record: logs, rig, cone, fit options (Fig. 3a-c, SI Fig. C)."""
+
+    kind: Literal["pq"]
+    logs: tuple[str, ...]
+    rig: str
+    cone: str
+    title: str = ""
+    seide_form: Literal["written", "annulus", "annulus_nu0"] = "annulus"
+    exact_form: bool = False
+
+
+@dataclasses.dataclass(frozen=True)
+class VideoRun:
+    """One video: a file (``video``, e.g. in sample_data/video) or a synthetic one
+    rendered by the ``videos`` step (``synth`` = oscillation | closure | everted | leaks)."""
+
+    name: str
+    flow_mL_s: float
+    video: str = ""
+    synth: Literal["", "oscillation", "closure", "everted", "leaks"] = ""
+    seed: int = 0
+    label: str = ""
+
+    def _validate(self) -> None:
+        if bool(self.video) == bool(self.synth):
+            raise ValueError("give exactly one of video (a file) or synth (a kind)")
+        if not self.name.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"name {self.name!r}: letters, digits, _ and - only")
+
+
+@dataclasses.dataclass(frozen=True)
+class Still:
+    """A frame shown with its measured contour (Fig. 2)."""
+
+    run: str
+    frame: int
+    label: str = ""
+
+
+@dataclasses.dataclass(frozen=True)
+class Render:
+    """Parameters of the synthetic videos (valvectl.synth.video.VideoScene)."""
+
+    n_frames: int = 200
+    fps: float = 1000.0
+    size_px: int = 256
+    r0_px: float = 50.0
+    tube_radius_px: float = 115.0
+    supersample: int = 4
+    polarity: Literal["bright", "dark"] = "bright"
+
+    def _validate(self) -> None:
+        _positive(self, "n_frames", "fps", "size_px", "r0_px", "supersample")
+
+
+@dataclasses.dataclass(frozen=True)
+class VideoSetScene:
+    """High-speed videos at several flow rates, segmented (Fig. 1c/f, Fig. 2, Fig. 4a).
+    ``runs`` and ``stills`` are arrays of tables (``[[runs]]``)."""
+
+    kind: Literal["video_set"]
+    runs: tuple[dict, ...]
+    title: str = ""
+    cone: str = ""
+    tube_scale: bool = True          # mm per px from the tube's inner diameter
+    closed_frac: float = 0.1
+    render: Render = dataclasses.field(default_factory=Render)
+    stills: tuple[dict, ...] = ()
+
+    def _validate(self) -> None:
+        if not self.runs:
+            raise ValueError("runs must list at least one run")
+
+    def video_runs(self, path=None) -> list[VideoRun]:
+        out = [from_mapping(VideoRun, r, path=path, section=f"runs[{i}]")
+               for i, r in enumerate(self.runs)]
+        names = [r.name for r in out]
+        if len(set(names)) != len(names):
+            raise ConfigError("runs: names must be unique", path=path)
+        return out
+
+    def still_list(self, path=None) -> list[Still]:
+        out = [from_mapping(Still, r, path=path, section=f"stills[{i}]")
+               for i, r in enumerate(self.stills)]
+        names = {r.name for r in self.video_runs(path)}
+        for i, st in enumerate(out):
+            if st.run not in names:
+                raise ConfigError(f"key 'stills[{i}].run' = {st.run!r}: not a run name",
+                                  path=path)
+        return out
+
+
+KINDS = {"model": ModelScene, "waits": WaitsScene, "paths": PathsScene,
+         "spike_model": SpikeModelScene, "spike_log": SpikeLogScene, "pq": PQScene,
+         "video_set": VideoSetScene}
+
+Scene = (ModelScene | WaitsScene | PathsScene | SpikeModelScene | SpikeLogScene | PQScene
+         | VideoSetScene)
+
+
+def scene_from_mapping(data, *, path: str | os.PathLike | None = None) -> Scene:
+    """Validate a parsed scene table (``kind`` selects the schema)."""
+    if not isinstance(data, dict):
+        raise ConfigError("a scene must be a table", path=path)
+    kind = data.get("kind")
+    if kind not in KINDS:
+        raise ConfigError(f"key 'kind' = {kind!r}: expected one of {', '.join(KINDS)}",
+                          path=path)
+    scene = from_mapping(KINDS[kind], data, path=path)
+    if isinstance(scene, VideoSetScene):
+        scene.still_list(path)  # validate the run and still tables now
+    return scene
+
+
+def load_scene(path: str | os.PathLike) -> Scene:
+    """Load and validate ``configs/scenes/NAME.toml``."""
+    return scene_from_mapping(load_toml(path), path=path)
+
+
+def scene_files(scene) -> list[str]:
+    """Input files a scene names (logs, rig, cone), as written (repo-relative)."""
+    out: list[str] = []
+    out.extend(getattr(scene, "logs", ()) or ())
+    if isinstance(scene, VideoSetScene):
+        out.extend(r.video for r in scene.video_runs() if r.video)
+    for k in ("rig", "cone"):
+        v = getattr(scene, k, "")
+        if v:
+            out.append(v)
+    return out
+
+
+def resolve(scene_path: str | os.PathLike, rel: str) -> Path:
+    """A path named in a scene, anchored at the repository root."""
+    p = Path(rel)
+    return p if p.is_absolute() else repo_root(scene_path) / p

@@ -1,0 +1,53 @@
+"""Helpers shared by the steps: provenance, running another valvectl command in-process."""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import os
+from collections.abc import Iterator, Sequence
+from pathlib import Path
+
+from valvectl.provenance import Provenance, sha256_file, to_json
+
+
+def scene_config(scene, ctx, step: str) -> dict:
+    return {"scene": dataclasses.asdict(scene), "scene_file": str(ctx.scene_path),
+            "step": step}
+
+
+def provenance(scene, ctx, step: str, inputs: Sequence[str | os.PathLike] = ()) -> Provenance:
+    """Provenance with the resolved scene as config and the scene file among the inputs."""
+    return Provenance.build(scene_config(scene, ctx, step), [ctx.scene_path, *inputs])
+
+
+def run_cli(args: Sequence[str]) -> None:
+    """Run another ``valvectl`` command in this process (errors propagate as raised)."""
+    from valvectl.cli._common import STATE
+    from valvectl.cli.app import app
+
+    argv = (["--quiet"] if STATE.quiet else []) + [str(a) for a in args]
+    app(args=argv, prog_name="valvectl", standalone_mode=False)
+
+
+@contextlib.contextmanager
+def wrapped_output(scene, ctx, step: str) -> Iterator[Path]:
+    """Yield a temporary path for another command's ``--out``; on success add the scene's
+    provenance (root attributes ``scene``, ``scene_file``, ``scene_sha256``, ``step``)
+    and move it atomically onto ``ctx.out``."""
+    import h5py
+
+    from valvectl.io.atomic import atomic_path
+
+    with atomic_path(ctx.out) as tmp:
+        tmp.unlink()  # the command creates it (itself atomically)
+        yield tmp
+        with h5py.File(tmp, "r+") as f:
+            f.attrs["scene"] = to_json(dataclasses.asdict(scene))
+            f.attrs["scene_file"] = str(ctx.scene_path)
+            f.attrs["scene_sha256"] = sha256_file(ctx.scene_path)
+            f.attrs["step"] = step
+
+
+def fmt_list(values) -> str:
+    return ",".join(repr(float(v)) for v in values)

@@ -1,0 +1,1 @@
+"""Reproduction report (REPRODUCTION.md) from the build artifacts."""
