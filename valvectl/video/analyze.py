@@ -12,7 +12,7 @@ import queue
 import threading
 from collections import Counter
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -193,6 +193,9 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
             if fr.ndim != 2:
                 raise ValueError("frame is not 2-D grey")
             r = seg(fr[y:y + h, x:x + w])
+            if pos == setup.reference_frame:   # measured once: S_ref, dS = 0 exactly
+                r = replace(r, area=setup.s_ref_px2, cov=cov_ref, status=STATUS_OK,
+                            reason="ok")
             if r.cov is None:
                 d = np.nan
             else:
