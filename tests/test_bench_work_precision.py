@@ -129,8 +129,9 @@ def test_ks_distance_matches_scipy_and_counts_censored_runs():
 def test_bench_cli_writes_json_and_png(run_cli, tmp_path, monkeypatch):
     monkeypatch.setattr(wpm.WPConfig, "quick", classmethod(lambda cls: _tiny_cfg(
         n_paths=100, sweeps={"rk4": (0.1, 0.05), "heun": (0.05,), "euler": (0.025,)})))
+    md = tmp_path / "BENCHMARKS.md"
     code, out, err = run_cli("bench", "--quick", "--only", "work_precision", "--out",
-                             tmp_path / "b", "--json")
+                             tmp_path / "b", "--json", "--markdown", md)
     assert code == 0, err
     summary = json.loads(out)
     assert "work_precision" in summary
@@ -138,6 +139,22 @@ def test_bench_cli_writes_json_and_png(run_cli, tmp_path, monkeypatch):
     assert set(obj) == {"runs", "metric"} and len(obj["runs"]) == 4
     png = (tmp_path / "b" / "work_precision.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    text = md.read_text()
+    for needle in ("## Work-precision", "- date: ", "- command: `valvectl", "- machine: ",
+                   "**Verdict.**", "](docs/img/bench-work-precision.png)", "not measured"):
+        assert needle in text, needle
+    img = tmp_path / "docs" / "img" / "bench-work-precision.png"
+    assert img.read_bytes() == png and len(png) < 200_000
+
+
+def test_ceiling_follows_the_stated_formula():
+    from valvectl.bench.throughput import FLOPS_PER_RK4_STEP, INT_OPS_PER_RK4_STEP, ceiling
+
+    c = ceiling({"model": "x", "cores": 2, "ghz": 2.0, "simd": "avx2", "fma": True})
+    # 2 cores x 2 GHz x 4 lanes x 2 ports / ops per step
+    assert c["steps_per_s"] == pytest.approx(32e9 / (FLOPS_PER_RK4_STEP + INT_OPS_PER_RK4_STEP))
+    assert c["steps_per_s_flops_only"] == pytest.approx(32e9 / FLOPS_PER_RK4_STEP)
+    assert "no FMA" in c["assumptions"]
 
 
 def test_bench_cli_rejects_an_unknown_section(run_cli, tmp_path):

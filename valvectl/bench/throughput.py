@@ -178,7 +178,8 @@ def run(*, quick: bool = False, u0=(0.28, 0.29, 0.3, 0.31), dt: float | None = N
     n_np = 500 if quick else 2000
     n_py = 2 if quick else 10
     n_ivp = 1 if quick else 6
-    repeats = repeats or (2 if quick else 3)
+    # best of 5 (full): on a shared machine a single pass can be 2x slow
+    repeats = repeats or (2 if quick else 5)
     n_steps = int(math.ceil(t_max / dt - 1e-9))
     rows = []
 

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, warn
+from valvectl.cli._common import STATE, emit_json, info, warn
 from valvectl.errors import ConfigError
 
 SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video")
@@ -33,13 +33,19 @@ def _write_json(path: Path, obj) -> None:
 
 
 def _other(name: str, fn):
-    """Run another subsystem's benchmark: ``(markdown, None)`` or ``(None, reason)``."""
+    """Run another subsystem's benchmark: ``(markdown, None)`` or ``(None, reason)``.
+
+    Some of them run ``valvectl`` commands in-process (changing the global ``--quiet``
+    state): it is restored afterwards."""
+    saved = (STATE.quiet, STATE.debug)
     try:
         return fn(), None
     except ImportError as exc:
         return None, f"module not available: {exc}"
     except Exception as exc:  # noqa: BLE001 - a broken foreign benchmark must not stop ours
         return None, f"{name} failed: {exc.__class__.__name__}: {exc}"
+    finally:
+        STATE.quiet, STATE.debug = saved
 
 
 def _sim_extra() -> str:
