@@ -11,12 +11,15 @@ from valvectl.sim.rng import normals
 
 
 def test_normals_match_the_python_twin_including_the_slow_path():
-    # 20000 draws contain ~240 tail/wedge cases (1.2 %): both engines must agree exactly
+    # 100000 draws contain ~430 wedge/tail cases (0.43 %) and ~5 beyond the tail start
+    # R = 4.04: both engines must agree exactly
+    from valvectl.sim.rng import ZIG_R
+
     key = ref.stream_key(3, 1, 4)
-    z_ref = np.array([ref.normal(key, k) for k in range(20000)])
-    z = normals(3, 1, 4, 20000)
+    z_ref = np.array([ref.normal(key, k) for k in range(100000)])
+    z = normals(3, 1, 4, 100000)
     assert np.array_equal(z, z_ref)
-    assert np.any(np.abs(z) > 3.442619855899)  # the tail branch was exercised
+    assert np.any(np.abs(z) > ZIG_R)  # the tail branch was exercised
 
 
 def test_normals_have_the_standard_normal_moments():

@@ -44,7 +44,7 @@ def _unit(w: int) -> float:
 
 
 def _half(h: int) -> tuple[float, int]:
-    return 2.0 * ((float(h >> 8) + 0.5) * (1.0 / 16777216.0)) - 1.0, h & 0xFF
+    return 2.0 * ((float(h >> 10) + 0.5) * (1.0 / 4194304.0)) - 1.0, h & 0x3FF
 
 
 def normal(key: int, k: int) -> float:

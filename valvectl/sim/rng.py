@@ -6,16 +6,20 @@ Weyl sequence, keyed by a hash of the triple). The value depends only on the tri
 the counter ``n`` — never on how trajectories are split among threads, processes or
 chunks — so ensembles are bit-identical on any number of workers.
 
-Normal deviates: Marsaglia-Tsang ziggurat (256 layers; Doornik's ZIGNOR form). Normal
+Normal deviates: Marsaglia-Tsang ziggurat (1024 layers; Doornik's ZIGNOR form). Normal
 number ``k`` of a stream uses 32 bits, half ``k & 1`` of word ``k >> 1`` (as in Marsaglia
-and Tsang's original 32-bit RNOR): 8 bits choose the layer, the other 24 give the
-uniform (a grid of 2**-24 of each layer's width: immaterial for these ensembles). About
-98.6 % of draws are accepted without any transcendental function. The rare rest (tail:
+and Tsang's original 32-bit RNOR): 10 bits choose the layer, the other 22 give the
+uniform (a grid of 2**-22 of each layer's width: immaterial for these ensembles). About
+99.6 % of draws are accepted without any transcendental function (1024 rather than 128
+or 256 layers: the rare slow path cost ~25 % of the OU step at 256). The rare rest (tail:
 Marsaglia's method; wedges; rejections) draws from a sub-stream keyed by ``(key, k)``, so
 normal ``k`` is a pure function of ``(key, k)``: kernels compute the fast path for many
 streams at once (vectorised) and patch the rare misses.
 
 ``np.random`` is not used anywhere in the kernel path.
+
+Developers: numba's cache does not notice changes here in the kernels that inline these
+functions (``kernel.py``); touch ``kernel.py`` or clear ``NUMBA_CACHE_DIR`` after edits.
 """
 
 from __future__ import annotations
@@ -32,15 +36,17 @@ _S30 = np.uint64(30)
 _S27 = np.uint64(27)
 _S31 = np.uint64(31)
 _S11 = np.uint64(11)
-_MASK_LAYER = np.uint64(0xFF)
+_MASK_LAYER = np.uint64(0x3FF)
 _K_U0 = np.uint64(0xD1B54A32D192ED03)
 _K_RUN = np.uint64(0x8CB92BA72F3D8DD7)
 _INV53 = 1.0 / 9007199254740992.0  # 2**-53
 
-# --- ziggurat tables (C = 256 layers, Marsaglia & Tsang 2000's r and v) -------------
-ZIG_C = 256
-ZIG_R = 3.6541528853610088
-ZIG_V = 4.92867323399e-3
+# --- ziggurat tables (C = 1024 layers) -----------------------------------------------
+# R (start of the tail) and V (area of every layer) solve the equal-area recursion so that
+# the top layer ends at x = 0 (brentq, reproduces Marsaglia & Tsang's 128/256 constants).
+ZIG_C = 1024
+ZIG_R = 4.038849846109504
+ZIG_V = 0.0012263246463530893
 
 
 def _zig_tables() -> tuple[np.ndarray, np.ndarray]:
@@ -87,9 +93,9 @@ def word(key, ctr):
 _K_SUB = np.uint64(0xA0761D6478BD642F)
 _K_INIT = np.uint64(0xE7037ED1A0B428DB)
 _S32 = np.uint64(32)
-_S8 = np.uint64(8)
+_S10 = np.uint64(10)
 _MASK32 = np.uint64(0xFFFFFFFF)
-_INV24 = 1.0 / 16777216.0  # 2**-24
+_INV22 = 1.0 / 4194304.0  # 2**-22
 
 
 @njit(cache=True, inline="always")
@@ -100,9 +106,9 @@ def _unit(w):
 
 @njit(cache=True, inline="always")
 def _zig_half(h):
-    """Ziggurat fast path from 32 random bits ``h``: bits 0-7 pick the layer, bits 8-31
-    (24 bits, disjoint from the index as in Doornik's ZIGNOR) give the signed uniform."""
-    u = 2.0 * ((np.float64(h >> _S8) + 0.5) * _INV24) - 1.0
+    """Ziggurat fast path from 32 random bits ``h``: bits 0-9 pick the layer, bits 10-31
+    (22 bits, disjoint from the index as in Doornik's ZIGNOR) give the signed uniform."""
+    u = 2.0 * ((np.float64(h >> _S10) + 0.5) * _INV22) - 1.0
     i = np.int64(h & _MASK_LAYER)
     return u, i
 
@@ -111,7 +117,7 @@ def _zig_half(h):
 def normal_pair_fast(key, m):
     """Fast path for normals ``2m`` and ``2m + 1`` (low / high half of word ``m``).
 
-    Returns ``(z0, ok0, z1, ok1)``; where ``ok`` is False (~1.4 % each) use
+    Returns ``(z0, ok0, z1, ok1)``; where ``ok`` is False (~0.4 % each) use
     :func:`normal_slow`. Branch-free, so loops over many streams vectorise.
     """
     w = word(key, m)
