@@ -22,6 +22,11 @@ ifneq ($(filter-out $(_NOFIG_GOALS),$(MAKECMDGOALS)),)
 -include $(FIG_RULES)
 endif
 
-# after the include: FIG_PNGS comes from the generated rules
-.PHONY: figures
-figures: $(FIG_PNGS) REPRODUCTION.md
+# `make figures` runs the graph with one job per core (steps are mostly single-threaded
+# imports + short computations); FIG_JOBS=1 for a serial build. FIG_PNGS comes from the
+# generated rules, so figures-build is defined after the include.
+FIG_JOBS ?= $(shell nproc 2>/dev/null || echo 2)
+.PHONY: figures figures-build
+figures: $(FIG_RULES) | $(STAMP)
+	@$(MAKE) --no-print-directory -j$(FIG_JOBS) -Otarget figures-build
+figures-build: $(FIG_PNGS) REPRODUCTION.md

@@ -1,0 +1,68 @@
+"""The registry covers exactly the paper's fifteen figures; the generated Make rules
+depend on each step's own code only."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from valvectl.figures.makefile import alias, rules, scene_steps
+from valvectl.figures.registry import FIGURES
+
+ROOT = Path(__file__).resolve().parents[1]
+
+PAPER = {"fig1cf_orifice_time", "fig2_buckling_frames", "fig3a_pq_steady", "fig3b_pq_noise",
+         "fig3c_pq_rescaled", "fig4a_dS_video", "fig4b_x_model", "fig4c_waiting_times",
+         "fig5_spike_phase", "figS_C_rigid", "figS_saddle_node", "figS_phase_portrait",
+         "figS_xt_noise", "figS_frechet", "figS_spikes"}
+
+
+def test_registry_is_exactly_the_fifteen_figures():
+    assert set(FIGURES) == PAPER
+    assert len(FIGURES) == 15
+
+
+def test_every_needed_artifact_has_a_producing_scene_step():
+    have = {(name, s.name) for _, name, _, specs in
+            scene_steps(str(ROOT / "configs" / "scenes")) for s in specs}
+    for f in FIGURES.values():
+        for need in f.needs:
+            assert need in have, f"{f.name} needs {need}"
+
+
+def _rules():
+    import os
+
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        return rules()
+    finally:
+        os.chdir(cwd)
+
+
+def _rule(text, target):
+    m = re.search(rf"^{re.escape(target)}: (.*)$", text, re.M)
+    assert m, target
+    return m.group(1)
+
+
+def test_make_rules_have_a_target_and_alias_per_figure():
+    text = _rules()
+    for name in PAPER:
+        _rule(text, f"figures/{name}.png")
+        assert re.search(rf"^{name}( {alias(name)})?: figures/{name}.png$", text, re.M)
+    assert alias("fig4c_waiting_times") == "fig4c"
+
+
+def test_step_rules_depend_on_their_own_code_and_figures_on_plotting_only():
+    text = _rules()
+    sim = _rule(text, "build/waits/sim.h5")
+    assert "valvectl/sim/*.py" in sim and "plotting" not in sim and "sensors" not in sim
+    ing = _rule(text, "build/pq_soft/sensors.h5")
+    assert "sample_data/logs/soft_ramp.log" in ing and "valvectl/sim" not in ing
+    fit = _rule(text, "build/waits/fit.h5")
+    assert "build/waits/sim.h5" in fit and "valvectl/fit/frechet.py" in fit
+    png = _rule(text, "figures/fig4c_waiting_times.png")
+    assert "build/waits/sim.h5" in png and "valvectl/plotting/*.py" in png
+    assert "valvectl/sim" not in png

@@ -1,0 +1,82 @@
+"""Scene files: every committed scene validates; bad keys name the file and the key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from valvectl.errors import ConfigError
+from valvectl.figures.scenes import load_scene, repo_root, resolve, scene_files
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENES = sorted((ROOT / "configs" / "scenes").glob("*.toml"))
+
+
+def test_there_are_scenes():
+    assert len(SCENES) >= 10
+
+
+@pytest.mark.parametrize("path", SCENES, ids=lambda p: p.stem)
+def test_committed_scene_loads_and_its_input_files_exist(path):
+    sc = load_scene(path)
+    for f in scene_files(sc):
+        assert resolve(path, f).is_file(), f"{path.name}: {f} missing"
+
+
+def _write(tmp_path, text, name="s.toml"):
+    p = tmp_path / name
+    p.write_text(text)
+    return p
+
+
+@pytest.mark.parametrize("text, key", [
+    ('kind = "waits"\ndistances = [0.1]\nn_run = 5\n', "n_run"),
+    ('kind = "waits"\ndistances = [0.1]\n[model]\nlambda = 0.3\n', "model.lambda"),
+    ('kind = "pq"\nlogs = ["a"]\nrig = "r"\ncone = "c"\nseide = "x"\n', "seide"),
+    ('kind = "video_set"\n[[runs]]\nname = "a"\nvideo = "v.avi"\nflow_mL_s = 1.0\n'
+     'fps = 3\n', "runs[0].fps"),
+])
+def test_unknown_key_is_a_config_error_naming_file_and_key(tmp_path, text, key):
+    p = _write(tmp_path, text)
+    with pytest.raises(ConfigError) as ei:
+        load_scene(p)
+    msg = ei.value.format()
+    assert str(p) in msg
+    assert f"'{key}'" in msg
+
+
+def test_wrong_type_and_unknown_kind_are_config_errors(tmp_path):
+    with pytest.raises(ConfigError, match="n_runs"):
+        load_scene(_write(tmp_path, 'kind = "waits"\ndistances = [0.1]\nn_runs = "many"\n'))
+    with pytest.raises(ConfigError, match="kind"):
+        load_scene(_write(tmp_path, 'kind = "movie"\n'))
+    with pytest.raises(ConfigError, match="exactly one of video"):
+        load_scene(_write(tmp_path, 'kind = "video_set"\n[[runs]]\nname = "a"\n'
+                                    'flow_mL_s = 1.0\n'))
+
+
+def test_scene_objects_are_frozen():
+    sc = load_scene(ROOT / "configs" / "scenes" / "waits.toml")
+    with pytest.raises(AttributeError):
+        sc.n_runs = 3  # type: ignore[misc]
+
+
+def test_relative_paths_are_anchored_at_the_repository_root():
+    p = ROOT / "configs" / "scenes" / "pq_rigid.toml"
+    assert repo_root(p) == ROOT
+    assert resolve(p, "sample_data/logs/rigid.log") == ROOT / "sample_data/logs/rigid.log"
+
+
+def test_step_with_a_bad_scene_exits_2_and_writes_nothing(tmp_path, run_cli):
+    p = _write(tmp_path, 'kind = "model"\ncolour = "red"\n')
+    code, out, err = run_cli("figures", "step", p, "equilibria", "--build", tmp_path / "b")
+    assert code == 2
+    assert "colour" in err and str(p) in err
+    assert not (tmp_path / "b").exists()
+
+
+def test_unknown_step_is_a_config_error(tmp_path, run_cli):
+    code, _, err = run_cli("figures", "step", ROOT / "configs/scenes/model.toml", "nope",
+                           "--build", tmp_path)
+    assert code == 2 and "equilibria" in err
