@@ -93,7 +93,7 @@ class Figure:
 
 
 def _label(ax, text):
-    ax.text(-0.02, 1.02, text, transform=ax.transAxes, ha="right", va="bottom",
+    ax.text(-0.1, 1.02, text, transform=ax.transAxes, ha="right", va="bottom",
             fontweight="bold")
 
 
@@ -222,8 +222,12 @@ def _pq_figure(fig, art, scene, marker):
         ax.axvline(res["p_break"], color="#00acc1", lw=0.8, ls=":")
         ax.annotate(r"$p_{break}$", (res["p_break"], 0.5 * ax.get_ylim()[1]),
                     fontsize="small", ha="right", color="#00838f")
-    ax.legend(fontsize="x-small", frameon=False, loc="upper left")
-    _label(top, "")
+    from matplotlib.lines import Line2D
+
+    h, lab = ax.get_legend_handles_labels()
+    h.append(Line2D([], [], ls="--", color="k", lw=1))
+    lab.append("Eq. 1, fitted C S")
+    ax.legend(h, lab, fontsize="x-small", frameon=False, loc="upper left", markerscale=0.8)
 
 
 def draw_fig3a(fig, art):
@@ -238,8 +242,11 @@ def draw_fig3c(fig, art):
     from valvectl.plotting.pq import plot_rescaled
 
     ax = fig.subplots()
+    lo, hi = 0.0, 1.0
     for scene, mk in (("pq_soft", "o"), ("pq_noisy", "*")):
         d, names, _, _, a = _pq(art, scene)
+        ok = (d["branch"] >= 0) & np.isfinite(d["p_bar"])
+        lo, hi = min(lo, float(d["p_bar"][ok].min())), max(hi, float(d["p_bar"][ok].max()))
         res = a.get("results") or {}
         pts = []
         if res.get("p_star_bar") is not None:
@@ -257,6 +264,8 @@ def draw_fig3c(fig, art):
           Line2D([], [], ls="", marker="*", mfc="none", mec="#d32f2f", ms=9,
                  label="buckling, noise")]
     ax.legend(handles=h, fontsize="x-small", frameon=False, loc="upper left")
+    ax.set_xlim(lo - 0.1, hi + 0.1)
+    ax.set_ylim(-np.sqrt(max(-lo, 0.0)) - 0.2, np.sqrt(hi) + 0.2)
     ax.axhline(0, color="0.8", lw=0.5)
     ax.axvline(0, color="0.8", lw=0.5)
 
@@ -322,25 +331,24 @@ def draw_fig5(fig, art):
     ax = fig.subplots()
     a = art.attrs("spike_model", "scan", "spike")
     us = a["U0_star"]
-    u0 = art.get("spike_model", "scan", "spike/U0")
-    grid = art.get("spike_model", "scan", "spike/delta_grid")
-    tw = art.get("spike_model", "scan", "spike/t_wait")
-    dc = art.get("spike_model", "scan", "spike/delta_c")
+    g = lambda k: art.get("spike_model", "scan", f"spike/{k}")  # noqa: E731
     runs = art.table("spikes_measured", "spikes", "measured/runs")
+    sp = art.table("spikes_measured", "spikes", "measured/spikes")
     us_m = art.attrs("spikes_measured", "spikes", "measured")["U0_star"]
     col = runs["collapsed"].astype(bool)
     ratio = runs["U0"] / us_m
     meas = {"u0_ratio": ratio[col], "delta_over_u0_star": runs["delta_last"][col] * ratio[col],
             "label": "measured: last spike (collapse)"}
-    plot_spike_phase(ax, u0 / us, grid, tw, boundary=(u0 / us, dc), measured=meas)
-    sp = art.table("spikes_measured", "spikes", "measured/spikes")
-    for k in np.flatnonzero(~col):
-        m = sp["segment"] == runs["segment"][k]
-        if m.any():
-            ax.plot([ratio[k]], [sp["delta"][m].max() * ratio[k]], "s", mfc="none", mec="k",
-                    ms=6, label="measured: largest spike, no collapse")
-    ax.legend(fontsize="x-small", frameon=False, loc="upper left")
-    ax.set_xlim(0, 1.05)
+    big = [sp["delta"][sp["segment"] == s].max() if (sp["segment"] == s).any() else np.nan
+           for s in runs["segment"][~col]]
+    unm = {"u0_ratio": ratio[~col], "delta_over_u0_star": np.asarray(big) * ratio[~col],
+           "label": "measured: largest spike, no collapse"}
+    plot_spike_phase(ax, g("map_u0_over_star"), g("map_delta_over_u0_star"), g("map_t_wait"),
+                     boundary=(g("U0") / us, g("delta_c")), measured=meas, unmeasured=unm)
+    fig.legend(*ax.get_legend_handles_labels(), fontsize="x-small", frameon=False,
+               loc="outside lower center", ncol=2)
+    ax.set_title(rf"one Gaussian spike (width {a['spike_width']:g}, at $\tau$ = "
+                 f"{a['spike_t']:g}); $U_0^*$ = {us:.4f}", fontsize="x-small")
 
 
 def draw_figS_saddle_node(fig, art):
@@ -467,9 +475,10 @@ def draw_figS_spikes(fig, art):
                              art.get("spike_model", "response", "response/x"), u0,
                              spike_t=a["spike_t"])
     _colorbar(fig, sm, ax1, r"$U_0$")
-    ax1.set_title(rf"one spike $\Delta$ = {a['delta']:g} $U_0$ at $\tau$ = "
-                  f"{a['spike_t']:g}: diverges from $U_0$ = {a['U0_star_spike']:.3f} "
-                  f"(no spike: {a['U0_star']:.3f})", fontsize="x-small")
+    ax1.set_title(rf"spike $\Delta$ = {a['delta']:g} $U_0$ at $\tau$ = {a['spike_t']:g}: "
+                  rf"diverges for $U_0 \geq$ {a['U0_star_spike']:.3f} (no spike: "
+                  f"{a['U0_star']:.3f})", fontsize="x-small")
+    ax1.set_xlim(0, min(60.0, ax1.get_xlim()[1]))
     _label(ax1, "a")
     t = art.get("spikes_measured", "sensors", "sensors/t")
     Q = art.get("spikes_measured", "sensors", "sensors/Q")
@@ -515,7 +524,7 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
            (ONE_COL, 2.8), draw_fig4c),
     Figure("fig5_spike_phase", "Converging/diverging map in U0-Delta, bisected boundary, "
            "measured spikes.", (("spike_model", "scan"), ("spikes_measured", "spikes")),
-           (ONE_COL, 3.0), draw_fig5),
+           (ONE_COL, 3.5), draw_fig5),
     Figure("figS_C_rigid", "Rigid-cone p-Q, linear and log, fitted C.",
            (("pq_rigid", "fit"),), (TWO_COL, 2.8), draw_figS_C_rigid),
     Figure("figS_saddle_node", "Equilibria x+- vs U0.", (("model", "equilibria"),),

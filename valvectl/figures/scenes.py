@@ -194,7 +194,8 @@ class Response:
 
 @dataclasses.dataclass(frozen=True)
 class SpikeModelScene:
-    """Critical spike amplitude boundary and the (U0, Delta) map (Fig. 5, SI spikes a)."""
+    """Critical spike amplitude boundary and the (U0, Delta) map (Fig. 5, SI spikes a).
+    ``delta_grid`` is Delta/U0* (the paper's axis)."""
 
     kind: Literal["spike_model"]
     u0_over_star: tuple[float, ...]

@@ -117,38 +117,40 @@ def plot_phase_portrait(ax, xs, ys, basin, separatrices, *, rest_x=None, rest_y=
     return ax
 
 
-def plot_spike_phase(ax, u0_ratio, delta_rel_grid, t_wait_grid, *, boundary=None,
-                     measured=None):
+def plot_spike_phase(ax, u0_ratio, delta_grid, t_wait_grid, *, boundary=None,
+                     measured=None, unmeasured=None):
     """Fig. 5: terminal state after one spike in the (U0/U0*, Delta/U0*) plane.
 
     Parameters
     ----------
-    u0_ratio : (nU,) U0/U0*.
-    delta_rel_grid : (nD,) Delta/U0 of the map.
-    t_wait_grid : (nD, nU) waiting time, inf = converged.
-    boundary : (u0_ratio, delta_c_over_u0) arrays, the bisected critical amplitude.
-    measured : dict with ``u0_ratio``, ``delta_over_u0_star`` (and optional ``label``).
+    u0_ratio : (nU,) U0/U0* (map columns).
+    delta_grid : (nD,) Delta/U0* (map rows).
+    t_wait_grid : (nD, nU) waiting time after the spike, inf = converged.
+    boundary : (u0_ratio, delta_c_over_u0) arrays, the bisected critical amplitude
+        relative to U0 (drawn as Delta_c/U0* = delta_c U0/U0*).
+    measured : dict with ``u0_ratio``, ``delta_over_u0_star`` (and optional ``label``):
+        filled black squares (last spike, the cone collapsed).
+    unmeasured : same keys: open squares (largest spike, no collapse: a lower bound).
     """
     r = np.asarray(u0_ratio, float)
-    d = np.asarray(delta_rel_grid, float)
+    d = np.asarray(delta_grid, float)
     tw = np.asarray(t_wait_grid, float)
     R, D = np.meshgrid(r, d)
-    y = D * R  # Delta/U0* = (Delta/U0) (U0/U0*)
     div = np.isfinite(tw)
-    ax.plot(R[~div], y[~div], "o", ms=3, color="tab:blue", label="converges")
-    ax.plot(R[div], y[div], "o", ms=3, color="tab:red", label="diverges")
+    ax.plot(R[~div], D[~div], "o", ms=3, color="tab:blue", label="converges (model)")
+    ax.plot(R[div], D[div], "o", ms=3, color="tab:red", label="diverges (model)")
     if boundary is not None:
         br, bd = (np.asarray(v, float) for v in boundary)
         ok = np.isfinite(bd) & (bd > 0)
         ax.plot(br[ok], bd[ok] * br[ok], "-", color="k", lw=1.2,
                 label=r"boundary $\Delta_c$ (bisection)")
-    if measured is not None:
-        ax.plot(measured["u0_ratio"], measured["delta_over_u0_star"], "s", color="k",
-                ms=6, mfc="k", label=measured.get("label", "measured (last spike)"))
+    for dct, kw in ((measured, {"mfc": "k"}), (unmeasured, {"mfc": "none"})):
+        if dct is not None and len(dct["u0_ratio"]):
+            ax.plot(dct["u0_ratio"], dct["delta_over_u0_star"], "s", color="k", ms=6,
+                    label=dct.get("label"), **kw)
     ax.set_xlabel(r"$U_0/U_0^*$")
     ax.set_ylabel(r"$\Delta/U_0^*$")
-    ax.set_ylim(0, None)
-    ax.legend(fontsize="small", frameon=True, loc="upper right")
+    ax.set_ylim(0, float(d.max()) * 1.04)
     return ax
 
 

@@ -18,19 +18,37 @@ def _u0_star(scene) -> float:
 
 
 def scan(scene, ctx) -> None:
-    """``valvectl spike-scan`` over ``U0 = (U0/U0*) U0*`` with the Delta/U0 grid."""
+    """``valvectl spike-scan`` (bisected ``Delta_c/U0``) over ``U0 = (U0/U0*) U0*``, plus
+    the terminal-state map on the rectangular grid ``Delta/U0* x U0/U0*`` of the paper's
+    Fig. 5 (``/spike/map_*``; each cell one noise-free run with that spike)."""
     import h5py
 
+    from valvectl.io.h5 import put
+    from valvectl.sim.spike import diverge_map
+
     m, sp = scene.model, scene.spike
+    p = m.params()
     us = _u0_star(scene)
-    u0 = us * np.asarray(scene.u0_over_star, float)
+    ratio = np.asarray(scene.u0_over_star, float)
+    u0 = us * ratio
+    grid = np.asarray(scene.delta_grid, float)      # Delta / U0*
+    tw = np.empty((grid.size, u0.size))
+    for j, (u, r) in enumerate(zip(u0, ratio, strict=True)):
+        tw[:, j] = diverge_map(np.array([u]), grid / r, p, spike_t=sp.t,
+                               spike_width=sp.width, t_max=scene.t_max, dt=scene.dt,
+                               x_div=m.x_div)[:, 0]
     with wrapped_output(scene, ctx, "scan") as tmp:
         run_cli(["spike-scan", "--u0", fmt_list(u0), "--abar", m.abar, "--zeta", m.zeta,
                  "--lambda", m.lam, "--x-div", m.x_div, "--spike-t", sp.t,
                  "--spike-width", sp.width, "--t-max", repr(scene.t_max), "--dt", scene.dt,
-                 "--grid", fmt_list(scene.delta_grid), "--out", tmp])
+                 "--out", tmp])
         with h5py.File(tmp, "r+") as f:
-            f["spike"].attrs["U0_star"] = us
+            g = f["spike"]
+            g.attrs["U0_star"] = us
+            put(g, "map_u0_over_star", ratio, units="1")
+            put(g, "map_delta_over_u0_star", grid, units="1")
+            put(g, "map_t_wait", tw, units="1",
+                description="(n_delta, nU) waiting time after the spike; inf = converged")
 
 
 def response(scene, ctx) -> None:
