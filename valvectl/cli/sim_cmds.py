@@ -103,8 +103,6 @@ def simulate(
     """
     import numpy as np
 
-    from valvectl.io.h5 import h5_output, put, set_attrs
-    from valvectl.provenance import Provenance
     from valvectl.sim.ensemble import DEFAULT_DT, laminar_wait, simulate_ensemble
     from valvectl.sim.noise import DEFAULT_SPIKE_T, Noise
 
@@ -156,6 +154,10 @@ def simulate(
                                seed=seed, method=method, workers=workers, progress=advance,
                                chunk_runs=2500)
     t_lam = laminar_wait(u0_arr, p, t_max=tmax, dt=dt_v, x_div=x_div, method=method)
+    # h5py & co. only now: the computation starts as early as possible
+    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.provenance import Provenance
+
     prov = Provenance.build(config, [cone] if cone is not None else [])
     with h5_output(out, prov) as f:
         g = f.create_group("sim")
