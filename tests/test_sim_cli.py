@@ -73,10 +73,13 @@ def test_simulate_with_dimensional_velocities(run_cli, tmp_path):
     (("--u0", "0.3", "--t-max", "-1"), "--t-max"),
     (("--u0", "0.3", "--method", "rk45"), "method"),
     (("--u0", "0.3", "--lambda", "0"), "lambda"),
+    (("--u0", "0.3", "--out", "/nonexistent-dir/x.h5"), "--out"),
 ])
 def test_simulate_errors_exit_2_without_output(run_cli, tmp_path, args, msg):
     out = tmp_path / "bad.h5"
-    code, stdout, stderr = run_cli("simulate", *args, "--out", out)
+    if "--out" not in args:
+        args = (*args, "--out", out)
+    code, stdout, stderr = run_cli("simulate", *args)
     assert code == 2
     assert msg in stderr and "Traceback" not in stderr
     assert not out.exists()

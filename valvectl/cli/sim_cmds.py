@@ -107,6 +107,9 @@ def simulate(
     from valvectl.sim.noise import DEFAULT_SPIKE_T, Noise
 
     tmax = _parse_tau(t_max, option="--t-max")
+    if out.is_dir() or not out.resolve().parent.is_dir():
+        raise ConfigError("option --out: expected a file path in an existing folder",
+                          path=out)
     dt_v = DEFAULT_DT if dt is None else dt
     spike_t_v = DEFAULT_SPIKE_T if spike_t is None else spike_t
     cone_obj, cp = _cone(cone)
