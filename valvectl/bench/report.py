@@ -100,6 +100,7 @@ def section_work_precision(wp: dict, png: str | None) -> list[str]:
                   "measured): " + ", ".join(f"{x['method']} dt={x['dt']:g}"
                                             for x in wp["refused"]) + "."]
     lines += ["", f"**Verdict.** {verdict_text(wp['verdict'])}", ""]
+    lines += _default_note(wp)
     if "slopes" in wp:
         lines += ["Strong-error slopes (least squares of log RMS x against log dt; OU "
                   "noise makes every scheme strong order 1): "
@@ -107,6 +108,25 @@ def section_work_precision(wp: dict, png: str | None) -> list[str]:
     if png:
         lines += [f"![work-precision]({png})", ""]
     return lines
+
+
+def _default_note(wp: dict) -> list[str]:
+    """Why the default dt is what it is: the step check's limits here and at the corner."""
+    try:
+        from valvectl.sim import Params
+        from valvectl.sim.ensemble import DEFAULT_DT, DEFAULT_METHOD
+        from valvectl.sim.stepcheck import max_dt
+    except ImportError:
+        return []
+    cfg = wp["config"]
+    here = max_dt(DEFAULT_METHOD, Params(), max(cfg["u0"]) * (1 + 3 * cfg["sigma"]),
+                  cfg["x_div"])
+    corner = max_dt(DEFAULT_METHOD, Params(), 3.0 * (1 + 3 * 1.0), cfg["x_div"])
+    return [f"Context: the simulator's step check accepts {DEFAULT_METHOD} up to dt = "
+            f"{here:.3g} for this workload but only up to {corner:.3g} at the contract's "
+            f"corner (U0 = 3, sigma = 1); the default dt = {DEFAULT_DT:g} is accepted "
+            "everywhere in that range. Where a larger dt is accepted and the table shows "
+            "it below the floor, it would be as good for these statistics and cheaper.", ""]
 
 
 def section_throughput(tp: dict) -> list[str]:

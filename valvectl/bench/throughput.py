@@ -175,9 +175,10 @@ def run(*, quick: bool = False, u0=(0.28, 0.29, 0.3, 0.31), dt: float | None = N
     p, nz = Params(), Noise("ou", sigma, tau_c)
     u0 = np.asarray(u0, dtype=float)
     n_main = 2000 if quick else 10000
-    n_np = 500 if quick else 2000
-    n_py = 2 if quick else 10
+    n_np = 200 if quick else 2000
+    n_py = 1 if quick else 10
     n_ivp = 1 if quick else 6
+    ivp_u0 = u0[-2:] if quick else u0  # solve_ivp: ~1 s per run
     # best of 5 (full): on a shared machine a single pass can be 2x slow
     repeats = repeats or (2 if quick else 5)
     n_steps = int(math.ceil(t_max / dt - 1e-9))
@@ -193,19 +194,20 @@ def run(*, quick: bool = False, u0=(0.28, 0.29, 0.3, 0.31), dt: float | None = N
     rows.append({"name": "simulate_ensemble (numba, lanes, all threads)",
                  "runs": u0.size * n_main, "useful_steps": steps, "seconds": best})
 
-    args = (nz.code, 2, sigma, tau_c, 0.0, 16.0, 1.33, p.abar, p.zeta, p.lam, dt, n_steps,
-            t_max, 1.0)
-    scalar_chunk(0.3, 0, 0, 4, 0, *args)
-    best, steps = math.inf, 0
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        st = 0
-        for iu, u in enumerate(u0):
-            st += int(scalar_chunk(float(u), iu, 0, n_main, 0, *args)[1].sum())
-        best = min(best, time.perf_counter() - t0)
-        steps = st
-    rows.append({"name": "numba one-trajectory kernel (run_chunk, all threads)",
-                 "runs": u0.size * n_main, "useful_steps": steps, "seconds": best})
+    if not quick:  # (its compilation alone would take ~8 s of a cold --quick run)
+        args = (nz.code, 2, sigma, tau_c, 0.0, 16.0, 1.33, p.abar, p.zeta, p.lam, dt,
+                n_steps, t_max, 1.0)
+        scalar_chunk(0.3, 0, 0, 4, 0, *args)
+        best, steps = math.inf, 0
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            st = 0
+            for iu, u in enumerate(u0):
+                st += int(scalar_chunk(float(u), iu, 0, n_main, 0, *args)[1].sum())
+            best = min(best, time.perf_counter() - t0)
+            steps = st
+        rows.append({"name": "numba one-trajectory kernel (run_chunk, all threads)",
+                     "runs": u0.size * n_main, "useful_steps": steps, "seconds": best})
 
     t0 = time.perf_counter()
     st = 0
@@ -224,11 +226,11 @@ def run(*, quick: bool = False, u0=(0.28, 0.29, 0.3, 0.31), dt: float | None = N
 
     t0 = time.perf_counter()
     st = 0
-    for iu, u in enumerate(u0):
+    for iu, u in enumerate(ivp_u0):
         st += solve_ivp_waits(float(u), n_ivp, dt=dt, t_max=t_max, sigma=sigma,
                               tau_c=tau_c, seed=iu)[1]
     rows.append({"name": "scipy solve_ivp RK45 per trajectory (rtol 1e-6)",
-                 "runs": u0.size * n_ivp, "useful_steps": st,
+                 "runs": len(ivp_u0) * n_ivp, "useful_steps": st,
                  "seconds": time.perf_counter() - t0})
 
     for r in rows:
