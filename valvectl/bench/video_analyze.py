@@ -132,6 +132,14 @@ scene with gradient, glare, flicker, noise and tracers).
 {rows}
 **Ratio analyze-video (whole process) / bare decoding (in-process): {rec['ratio']:.2f}**
 (requirement: <= 2). Against the bare loop as a whole process: {rec['ratio_process']:.2f}.
+
+Where the time goes (measured separately, CPU time per frame on this machine): the
+valvectl OpenCV reader ~0.43 ms (luma plane, no BGR round trip), the measurement
+~0.55-0.65 ms (a dozen cv2 calls on a ~176x175 crop plus band arithmetic on ~2-3k
+pixels), process start-up + imports ~0.5 s, reference setup ~0.07 s, input sha256
+~0.05 s. Decoding runs in a background thread, so on two *free* cores the wall time
+approaches max(reader, measurement) per frame; on a loaded machine the two threads share
+what is left and the ratio rises.
 """
 
 
