@@ -89,3 +89,16 @@ def test_tube_scale_from_inner_diameter():
     assert abs(rad - 131.3) < 0.3
     no_tube = render(replace(sc, tube_radius_px=None))
     assert tube_radius_px(no_tube.frames[0], sc.centre_px, 1.3 * sc.r0_px) is None
+
+
+def test_reader_failing_mid_stream_keeps_what_was_measured(closing):
+    class Broken(ArraySource):
+        def _iter(self, start, stop, step):
+            for i, f in super()._iter(start, stop, step):
+                if i == 7:
+                    raise OSError("truncated file")
+                yield i, f
+
+    res = analyze(Broken(closing.frames))
+    assert res.frame.size == 7 and res.decoding_stopped == "truncated file"
+    assert any(k.startswith("decoding stopped") for k in res.reasons)

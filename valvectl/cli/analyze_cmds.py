@@ -82,6 +82,9 @@ def analyze_video(
                           reference=reference, band_px=band_px, closed_frac=closed_frac,
                           on_frame=advance, keep_n=12 if overlay is not None else 0,
                           fps=fps)
+        if getattr(res, "decoding_stopped", None):
+            warn(f"{video}: decoding stopped after {res.frame.size} frames "
+                 f"({res.decoding_stopped}); results cover those frames")
         if not np.isfinite(res.fps):
             warn(f"{video}: no frame rate in the file: /video/t counts frames (1 frame = "
                  "1 s); give --fps")

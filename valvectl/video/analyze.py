@@ -186,8 +186,16 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
 
     def frames_iter():
         yield first
-        yield from it
+        try:
+            yield from it
+        except (DataError, OSError, ValueError, RuntimeError) as exc:
+            # the reader failed mid-stream (truncated / corrupt file): keep what was
+            # measured, say why the rest is missing
+            reasons[f"decoding stopped after frame {frames[-1] if frames else '-'}: "
+                    f"{exc.__class__.__name__}: {exc}"] += 0
+            stopped.append(str(exc))
 
+    stopped: list[str] = []
     for pos, fr in frames_iter():
         try:
             if fr.ndim != 2:
@@ -247,6 +255,7 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
                         reasons=dict(reasons), setup=setup, fps=fps)
     res.closure = detect_closure(t, frame, area, dS, setup.s_ref_px2, closed_frac=closed_frac)
     res.kept = kept  # type: ignore[attr-defined]
+    res.decoding_stopped = stopped[0] if stopped else None  # type: ignore[attr-defined]
     return res
 
 
