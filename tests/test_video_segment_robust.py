@@ -102,3 +102,22 @@ def test_reader_failing_mid_stream_keeps_what_was_measured(closing):
     res = analyze(Broken(closing.frames))
     assert res.frame.size == 7 and res.decoding_stopped == "truncated file"
     assert any(k.startswith("decoding stopped") for k in res.reasons)
+
+
+def test_particle_looking_like_the_opening_beside_it_is_not_counted():
+    """A dark particle (orifice-dark) sitting on the shell next to a dark orifice is a
+    separate component that never overlapped the orifice: dropped, not a leak channel."""
+    import cv2
+
+    sc = replace(SCENE, kind="oscillation", polarity="dark", n_frames=40, n_tracers=0,
+                 seed=202)
+    r = render(sc)
+    fr = r.frames.copy()
+    cx, cy = sc.centre_px
+    for i in range(10, 40):
+        cv2.circle(fr[i], (int(cx + 70), int(cy)), 2, int(fr[i][int(cy), int(cx)]), -1)
+    res = analyze(ArraySource(fr))
+    assert res.n_components.max() == 1
+    rel = (res.area_px2 - r.area_px2) / r.area_px2
+    # the particle (~13 px², 0.1% of S0) would otherwise be added to every frame
+    assert np.abs(rel).max() < 0.001

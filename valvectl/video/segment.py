@@ -275,6 +275,7 @@ class Segmenter:
         self._dtype = None
         self._a_map: np.ndarray | None = None      # cached local shell level / gain
         self._a_age, self._a_n = 0, 0
+        self.prev_dil: np.ndarray | None = None    # dilated orifice of the previous frame
         self._ramp = np.arange(256, dtype=np.float32)
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
@@ -287,6 +288,18 @@ class Segmenter:
 
     def gain(self, f: np.ndarray) -> float:
         return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
+
+    def _drop_newcomers(self, filled: np.ndarray, ncomp: int) -> tuple[np.ndarray, int]:
+        """Separate openings must overlap the previous frame's (dilated) orifice: leak
+        channels pinch off the orifice, a particle that looks like the opening appears
+        from nowhere and is dropped."""
+        cv2 = self.cv2
+        n, lab = cv2.connectedComponents(filled, connectivity=8)
+        keep = np.unique(lab[self.prev_dil > 0])
+        keep = keep[keep > 0]
+        if keep.size == n - 1 or keep.size == 0:
+            return filled, ncomp
+        return np.isin(lab, keep).astype(np.uint8), int(keep.size)
 
     def _unreadable(self, why: str) -> FrameResult:
         return FrameResult(np.nan, STATUS_UNREADABLE, f"unreadable: {why}", 0, None, None)
@@ -318,10 +331,13 @@ class Segmenter:
         mask = cv2.bitwise_and(cv2.compare(fn, self.t_det_i, self.cmp_in), self.allowed)
         if cv2.countNonZero(mask) == 0:
             self.prev_cov = self._zeros
+            self.prev_dil = None
             return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
                                self._zeros, mask, (0, 0, 0, 0))
         tracer = cv2.bitwise_and(cv2.compare(fn, self.t_tr_i, self.cmp_out), self.one)
         filled, ncomp = fill_holes01(mask)
+        if ncomp > 1 and self.prev_dil is not None:
+            filled, ncomp = self._drop_newcomers(filled, ncomp)
         dil = cv2.dilate(filled, self.kb)
         near = cv2.bitwise_and(tracer, dil)
         cthr = None
@@ -342,8 +358,11 @@ class Segmenter:
             mask = cv2.bitwise_and(cv2.compare(cthr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
             tracer = cv2.bitwise_or(tracer, tr_mask)
             filled, ncomp = fill_holes01(mask)
+            if ncomp > 1 and self.prev_dil is not None:
+                filled, ncomp = self._drop_newcomers(filled, ncomp)
             dil = cv2.dilate(filled, self.kb)
         ero = cv2.erode(filled, self.kb)
+        self.prev_dil = dil
         n_fill = cv2.countNonZero(filled)
         if (self._a_map is None or self._a_age >= A_REFRESH_FRAMES or cthr is not None
                 or abs(n_fill - self._a_n) > 0.02 * self._a_n + 10):
