@@ -24,19 +24,13 @@ def scan(scene, ctx) -> None:
     import h5py
 
     from valvectl.io.h5 import put
-    from valvectl.sim.spike import diverge_map
 
     m, sp = scene.model, scene.spike
-    p = m.params()
     us = _u0_star(scene)
     ratio = np.asarray(scene.u0_over_star, float)
     u0 = us * ratio
     grid = np.asarray(scene.delta_grid, float)      # Delta / U0*
-    tw = np.empty((grid.size, u0.size))
-    for j, (u, r) in enumerate(zip(u0, ratio, strict=True)):
-        tw[:, j] = diverge_map(np.array([u]), grid / r, p, spike_t=sp.t,
-                               spike_width=sp.width, t_max=scene.t_max, dt=scene.dt,
-                               x_div=m.x_div)[:, 0]
+    tw = spike_map(u0, grid * us, scene)
     with wrapped_output(scene, ctx, "scan") as tmp:
         run_cli(["spike-scan", "--u0", fmt_list(u0), "--abar", m.abar, "--zeta", m.zeta,
                  "--lambda", m.lam, "--x-div", m.x_div, "--spike-t", sp.t,
@@ -49,6 +43,35 @@ def scan(scene, ctx) -> None:
             put(g, "map_delta_over_u0_star", grid, units="1")
             put(g, "map_t_wait", tw, units="1",
                 description="(n_delta, nU) waiting time after the spike; inf = converged")
+
+
+def spike_map(u0: np.ndarray, delta_abs: np.ndarray, scene) -> np.ndarray:
+    """Waiting time (tau, inf = converged) after one spike of absolute amplitude
+    ``Delta`` on each ``U0``: shape (len(delta_abs), len(u0)).
+
+    Same integrator as ``spike-scan`` (rk4 at the scene's dt, the spike evaluated at the
+    stage times), through the simulator's prescribed-noise kernel: one compiled call per
+    cell instead of an ensemble set-up per cell.
+    """
+    import math
+
+    from valvectl.sim.kernel import METHOD_CODE, wait_given_noise
+    from valvectl.sim.stepcheck import check_dt
+
+    m, sp = scene.model, scene.spike
+    p = m.params()
+    check_dt("rk4", scene.dt, p, float(np.max(u0) + np.max(delta_abs)), m.x_div)
+    n_steps = int(math.ceil(scene.t_max / scene.dt - 1e-9))
+    tt = np.arange(2 * n_steps + 1) * (scene.dt / 2)       # rk4 sub-grid
+    g = np.exp(-(tt - sp.t) ** 2 / (2 * sp.width ** 2))
+    out = np.empty((len(delta_abs), len(u0)))
+    for i, d in enumerate(delta_abs):
+        xi = d * g
+        for j, u in enumerate(u0):
+            out[i, j] = wait_given_noise(float(u), xi, METHOD_CODE["rk4"], p.abar, p.zeta,
+                                         p.lam, float(scene.dt), n_steps, float(scene.t_max),
+                                         float(m.x_div))
+    return out
 
 
 def response(scene, ctx) -> None:
