@@ -62,3 +62,13 @@ def test_accepted_coarse_steps_still_give_accurate_noise_free_times():
     a = laminar_wait(u0, P, t_max=TMAX, dt=0.2)
     b = laminar_wait(u0, P, t_max=TMAX, dt=0.002)
     np.testing.assert_allclose(a, b, rtol=0, atol=0.025 * 0.2)
+
+
+def test_dt_beyond_half_the_ou_correlation_time_is_refused():
+    # the schemes sample Xi at t, t + dt/2, t + dt: with dt >> tau_c the integrated noise
+    # is inflated ~dt/(4 tau_c), so such steps are refused (limit dt <= tau_c/2)
+    with pytest.raises(ValueError, match=r"tau_c = 0.001.*dt must be <= 0.0005"):
+        simulate_ensemble(np.array([0.28]), 4, P, Noise("ou", 0.3, 1e-3), t_max=TMAX)
+    simulate_ensemble(np.array([0.28]), 4, P, Noise("ou", 0.3, 0.1), t_max=TMAX, dt=0.05)
+    # no noise amplitude, no constraint
+    simulate_ensemble(np.array([0.28]), 4, P, Noise("ou", 0.0, 1e-3), t_max=TMAX)

@@ -25,6 +25,11 @@ import math
 from valvectl.sim.model import Params
 
 DT_LIMIT = {"rk4": 1.2, "heun": 0.5, "euler": 0.15}
+#: OU noise: dt <= OU_LIMIT * tau_c. The schemes see the OU path only at t, t + dt/2,
+#: t + dt; their quadrature of Xi over a step biases its integrated variance by ~0.06
+#: (rk4), 0.17 (heun), 0.33 (euler) times dt/tau_c, and when dt >> tau_c the sampled
+#: values are nearly independent and the integrated noise is inflated ~dt/(4 tau_c).
+OU_LIMIT = 0.5
 
 
 def spectral_bound(params: Params, u_max: float, x_div: float) -> float:
@@ -38,15 +43,26 @@ def spectral_bound(params: Params, u_max: float, x_div: float) -> float:
     return rho
 
 
-def max_dt(method: str, params: Params, u_max: float, x_div: float) -> float:
-    """Largest accepted step for ``method``."""
-    return DT_LIMIT[method] / spectral_bound(params, u_max, x_div)
+def max_dt(method: str, params: Params, u_max: float, x_div: float, *,
+           tau_c: float | None = None) -> float:
+    """Largest accepted step for ``method`` (with ``tau_c``: also ``<= OU_LIMIT tau_c``)."""
+    lim = DT_LIMIT[method] / spectral_bound(params, u_max, x_div)
+    return lim if tau_c is None else min(lim, OU_LIMIT * tau_c)
 
 
-def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float) -> None:
-    """Raise ``ValueError`` with an explanation if ``dt`` is too large for ``method``."""
+def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float, *,
+             tau_c: float | None = None) -> None:
+    """Raise ``ValueError`` with an explanation if ``dt`` is too large for ``method``.
+
+    ``tau_c``: the OU correlation time when the noise is OU (None otherwise).
+    """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive number (got {dt})")
+    if tau_c is not None and dt > OU_LIMIT * tau_c:
+        raise ValueError(
+            f"dt = {dt:g} is too large for OU noise with tau_c = {tau_c:g}: the scheme "
+            f"samples the noise only at the step's ends/middle, so dt must be <= "
+            f"{OU_LIMIT * tau_c:.3g} (dt <= {OU_LIMIT} tau_c); use a smaller --dt")
     lim = max_dt(method, params, u_max, x_div)
     if dt > lim:
         raise ValueError(
