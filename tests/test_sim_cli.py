@@ -74,6 +74,8 @@ def test_simulate_with_dimensional_velocities(run_cli, tmp_path):
     (("--u0", "0.3", "--method", "rk45"), "method"),
     (("--u0", "0.3", "--lambda", "0"), "lambda"),
     (("--u0", "0.3", "--out", "/nonexistent-dir/x.h5"), "--out"),
+    (("--u0", "0.3", "--dt", "0"), "dt must be a positive"),
+    (("--u0", "0.3", "--dt", "1e-9"), "too many"),
 ])
 def test_simulate_errors_exit_2_without_output(run_cli, tmp_path, args, msg):
     out = tmp_path / "bad.h5"

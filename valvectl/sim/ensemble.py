@@ -139,6 +139,8 @@ def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max
         raise ValueError(f"x_div must be > 0 (got {x_div})")
     if not 0 <= int(seed) < 2**63:
         raise ValueError(f"seed must be in [0, 2**63) (got {seed})")
+    if not (math.isfinite(dt) and dt > 0):
+        raise ValueError(f"dt must be a positive number (got {dt})")
     if t_max / dt > 5e7:
         raise ValueError(f"t_max / dt = {t_max / dt:.3g} steps per run is too many")
     u_max = float(np.max(u0)) * noise.u_max_factor()
