@@ -13,27 +13,29 @@ import numpy as np
 from valvectl.video.area import red_blue
 
 
-def _to_u8(crop: np.ndarray) -> np.ndarray:
+def _to_u8(crop: np.ndarray, levels: tuple[float, float] | None = None) -> np.ndarray:
     a = crop.astype(np.float32)
-    lo, hi = np.percentile(a, [0.5, 99.5])
+    lo, hi = levels if levels is not None else np.percentile(a, [0.5, 99.5])
     if hi <= lo:
         hi = lo + 1
     return np.clip((a - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
 
 
 def annotate(crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
-             label: str = "", scale: int = 2) -> np.ndarray:
-    """One tile: grey frame crop with red/blue dS regions, outline and a label (RGB)."""
+             label: str = "", scale: int = 2,
+             levels: tuple[float, float] | None = None) -> np.ndarray:
+    """One tile: grey frame crop with red/blue dS regions, outline and a label (RGB).
+    ``levels``: grey range mapped to 0..255 (default: this crop's 0.5-99.5 percentiles)."""
     import cv2
 
-    g = _to_u8(crop)
+    g = _to_u8(crop, levels)
     rgb = np.repeat(g[..., None], 3, axis=2).astype(np.float32)
     if cov is not None:
         red, blue = red_blue(cov, cov_ref)
         a = 0.6
-        rgb[..., 0] = rgb[..., 0] * (1 - a * red) + 255 * a * red
-        rgb[..., 1] = rgb[..., 1] * (1 - a * (red + blue))
-        rgb[..., 2] = rgb[..., 2] * (1 - a * blue) + 255 * a * blue
+        for w, colour in ((red, (230.0, 30.0, 30.0)), (blue, (30.0, 60.0, 235.0))):
+            wa = (a * np.clip(w, 0, 1))[..., None]
+            rgb = rgb * (1 - wa) + np.asarray(colour, np.float32) * wa
     rgb = np.clip(rgb, 0, 255).astype(np.uint8)
     if scale > 1:
         rgb = cv2.resize(rgb, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
@@ -50,10 +52,10 @@ def annotate(crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
         cs, _ = cv2.findContours(m, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
         cv2.drawContours(rgb, cs, -1, (255, 230, 0), 1)
     if label:
-        cv2.putText(rgb, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (0, 0, 0), 3,
-                    cv2.LINE_AA)
-        cv2.putText(rgb, label, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1,
-                    cv2.LINE_AA)
+        (tw, th), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)
+        cv2.rectangle(rgb, (0, 0), (tw + 8, th + 8), (0, 0, 0), -1)
+        cv2.putText(rgb, label, (4, th + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
+                    (255, 255, 255), 1, cv2.LINE_AA)
     return rgb
 
 
@@ -79,11 +81,16 @@ def overlay_sheet(result, *, columns: int = 4) -> np.ndarray:
     index = {int(f): i for i, f in enumerate(result.frame)}
     tiles = []
     scale = 2 if result.setup.roi[2] < 200 else 1
+    levels = None
+    if kept:   # one grey stretch for the whole sheet (from the first kept frame)
+        first = kept[min(kept)][0].astype(np.float32)
+        levels = tuple(np.percentile(first, [0.5, 99.5]))
     for pos in sorted(kept):
         crop, cov, _mask = kept[pos]
         i = index.get(pos)
         lab = f"#{pos}"
         if i is not None and np.isfinite(result.area_px2[i]):
             lab += f" S/S0={result.area_px2[i] / s_ref:.3f} dS/S0={result.dS_px2[i] / s_ref:.3f}"
-        tiles.append(annotate(crop, cov, result.setup.cov_ref, label=lab, scale=scale))
+        tiles.append(annotate(crop, cov, result.setup.cov_ref, label=lab, scale=scale,
+                              levels=levels))
     return contact_sheet(tiles, columns=columns)
