@@ -161,3 +161,16 @@ def test_bench_cli_rejects_an_unknown_section(run_cli, tmp_path):
     code, _, err = run_cli("bench", "--only", "nope", "--out", tmp_path / "b")
     assert code == 2 and "--only" in err
     assert not (tmp_path / "b").exists()
+
+
+@pytest.mark.parametrize("default_dt", [0.05, 0.04, 0.03])
+def test_the_default_dt_is_always_measured(default_dt):
+    # the sweep is built around the simulator's default, so a changed DEFAULT_DT stays
+    # marked in work_precision.json (and the fine noise grid still nests every dt)
+    cfg = wpm.WPConfig(u0=(0.3,), n_paths=8, t_max=12.0).resolved(default_dt)
+    assert default_dt in cfg.sweeps["rk4"]
+    assert cfg.dt_ref == pytest.approx(default_dt / 16)
+    pairs, _ = wpm.accepted_pairs(cfg)
+    assert ("rk4", default_dt) in pairs
+    res = wpm.measure_errors(cfg, pairs)["pairs"]
+    assert all(math.isfinite(v["strong_x"]) for v in res.values())

@@ -38,22 +38,34 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
 METHODS = ("rk4", "heun", "euler")
 
 
-def _default_sweeps() -> dict[str, tuple[float, ...]]:
-    return {"rk4": (0.4, 0.2, 0.1, 0.05, 0.025, 0.0125),
-            "heun": (0.1, 0.05, 0.025, 0.0125, 0.00625),
-            "euler": (0.05, 0.025, 0.0125, 0.00625)}
+#: dt sweeps as multiples of the default dt (dyadic, so that every dt / sub is a multiple
+#: of the fine noise step dt_ref / 2 = default / 32): with the default 0.05, rk4 0.4 ..
+#: 0.0125, heun 0.1 .. 0.00625, euler 0.05 .. 0.00625 and the reference rk4 at 0.003125
+SWEEP_FACTORS = {"rk4": (8, 4, 2, 1, 0.5, 0.25), "heun": (2, 1, 0.5, 0.25, 0.125),
+                 "euler": (1, 0.5, 0.25, 0.125)}
+REF_FACTOR = 1 / 16
+
+
+def sweeps_around(dt: float) -> dict[str, tuple[float, ...]]:
+    """The dt sweep of each method around the default step ``dt``."""
+    return {m: tuple(f * dt for f in fs) for m, fs in SWEEP_FACTORS.items()}
 
 
 @dataclass(frozen=True)
 class WPConfig:
-    """Workload of the work-precision benchmark (dimensionless, tau units)."""
+    """Workload of the work-precision benchmark (dimensionless, tau units).
+
+    ``sweeps`` and ``dt_ref`` default to :func:`sweeps_around` the simulator's default dt
+    and ``default dt / 16`` (so the default is always measured, whatever it is).
+    ``t_strong`` is snapped to a multiple of the largest dt of the sweep.
+    """
 
     u0: tuple[float, ...] = (0.29, 0.3, 0.31)
     sigma: float = 0.1
@@ -61,13 +73,26 @@ class WPConfig:
     t_max: float = 40 * math.pi
     x_div: float = 1.0
     n_paths: int = 4000
-    dt_ref: float = 0.003125
+    dt_ref: float | None = None
     t_strong: float = 10.0
-    sweeps: dict[str, tuple[float, ...]] = field(default_factory=_default_sweeps)
+    sweeps: dict[str, tuple[float, ...]] | None = None
     timing_runs: int = 4000
     timing_repeats: int = 3
     n_ensemble: int = 5000
     seed: int = 2026
+
+    def resolved(self, default_dt: float | None = None) -> WPConfig:
+        """This config with ``sweeps`` / ``dt_ref`` / ``t_strong`` made concrete."""
+        from dataclasses import replace
+
+        from valvectl.sim.ensemble import DEFAULT_DT
+
+        d = float(DEFAULT_DT if default_dt is None else default_dt)
+        sweeps = self.sweeps if self.sweeps is not None else sweeps_around(d)
+        dt_ref = self.dt_ref if self.dt_ref is not None else d * REF_FACTOR
+        dt_max = max(max(v) for v in sweeps.values() if v)
+        t_s = max(1, round(self.t_strong / dt_max)) * dt_max
+        return replace(self, sweeps=sweeps, dt_ref=dt_ref, t_strong=t_s)
 
     @classmethod
     def quick(cls) -> WPConfig:
@@ -123,6 +148,7 @@ def accepted_pairs(cfg: WPConfig, methods=METHODS) -> tuple[list[tuple[str, floa
     from valvectl.sim.stepcheck import max_dt
 
     p = Params()
+    cfg = cfg.resolved()
     u_max = max(cfg.u0) * (1 + 3 * cfg.sigma)
     ok, refused = [], []
     for m in methods:
@@ -144,6 +170,7 @@ def measure_errors(cfg: WPConfig, pairs: list[tuple[str, float]]) -> dict:
     from valvectl.sim.kernel import METHOD_CODE
 
     p = Params()
+    cfg = cfg.resolved()
     meths = ["rk4"] + [m for m, _ in pairs]
     dts = [cfg.dt_ref] + [dt for _, dt in pairs]
     h_fine, n_fine, strides = fine_grid(dts, meths, cfg.dt_ref, cfg.t_max)
@@ -151,7 +178,7 @@ def measure_errors(cfg: WPConfig, pairs: list[tuple[str, float]]) -> dict:
     n_steps = np.array([int(math.ceil(cfg.t_max / dt - 1e-9)) for dt in dts], dtype=np.int64)
     k_strong = np.array([int(round(cfg.t_strong / dt)) for dt in dts], dtype=np.int64)
     for dt, k in zip(dts, k_strong, strict=True):
-        if abs(k * dt - cfg.t_strong) > 1e-9:
+        if abs(k * dt - cfg.t_strong) > 1e-9 * max(1.0, cfg.t_strong):
             raise ValueError(f"t_strong = {cfg.t_strong} is not a multiple of dt = {dt}")
     keys = ("error", "mean_rel_err", "strong_x", "strong_t")
     res = {pr: dict.fromkeys(keys, 0.0) for pr in pairs}
@@ -243,12 +270,10 @@ def run(cfg: WPConfig | None = None, *, default_method: str | None = None,
     """
     from valvectl.sim.ensemble import DEFAULT_DT, DEFAULT_METHOD
 
-    cfg = cfg or WPConfig()
     dm = default_method or DEFAULT_METHOD
     dd = float(DEFAULT_DT if default_dt is None else default_dt)
-    pairs, refused = accepted_pairs(cfg)
-    if (dm, dd) not in pairs and dd in cfg.sweeps.get(dm, ()):
-        pass  # the default itself refused: reported by the verdict below
+    cfg = (cfg or WPConfig()).resolved(dd)
+    pairs, refused = accepted_pairs(cfg)  # a refused default: "not measured" in the verdict
     t0 = time.perf_counter()
     err = measure_errors(cfg, pairs)
     t_err = time.perf_counter() - t0
