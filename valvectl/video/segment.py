@@ -276,7 +276,7 @@ class Segmenter:
         self._a_map: np.ndarray | None = None      # cached local shell level / gain
         self._a_age, self._a_n = 0, 0
         self.prev_dil: np.ndarray | None = None    # dilated orifice of the previous frame
-        self._ramp = np.arange(256, dtype=np.float32)
+        self._ramp8 = np.arange(256, dtype=np.uint8).reshape(1, 256)
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
         self.shell_flat = model.shell_ref.ravel()
@@ -325,7 +325,7 @@ class Segmenter:
         # flicker-normalised frame (rounded to the stored integer type: the detection
         # masks do not need sub-level precision) against the fixed level maps
         if crop.dtype == np.uint8:
-            fn = cv2.LUT(crop, np.clip(np.rint(self._ramp * (1.0 / g)), 0, 255).astype(np.uint8))
+            fn = cv2.LUT(crop, cv2.convertScaleAbs(self._ramp8, alpha=1.0 / g))
         else:
             fn = cv2.multiply(crop, 1.0 / g, dtype=-1)
         mask = cv2.bitwise_and(cv2.compare(fn, self.t_det_i, self.cmp_in), self.allowed)
