@@ -81,3 +81,16 @@ def test_open_h5_foreign_file_clear_error(tmp_path):
         assert "not a readable HDF5" in str(exc)
     else:  # pragma: no cover
         raise AssertionError
+
+
+def test_atomic_output_has_umask_permissions(tmp_path):
+    import os
+
+    from valvectl.io.atomic import write_text_atomic
+
+    old = os.umask(0o022)
+    try:
+        write_text_atomic(tmp_path / "a.txt", "x")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
