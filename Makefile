@@ -39,8 +39,10 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(VALVECTL) bench --out build/bench --markdown BENCHMARKS.md
 
+# sample_data/ is small and regenerated from seeds (byte-identical; see SHA256SUMS there)
 sample-data: $(STAMP)
-	$(VALVECTL) synth all --out sample_data --seed 0
+	$(VALVECTL) synth logs --out sample_data/logs --seed 0 --rate 25
+	$(VALVECTL) synth video --out sample_data/video --seed 1
 
 clean:
 	rm -rf build figures
