@@ -17,6 +17,12 @@ from valvectl.cli._common import emit_json, info, parse_float_list, progress
 from valvectl.errors import ConfigError
 
 _T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
+_WORKERS_HELP = ("Local worker threads [all cores]; with --scheduler local: LocalCluster "
+                 "worker processes. Results do not depend on it.")
+_SCHEDULER_HELP = ("Run the chunks on Dask: a scheduler address (tcp://host:8786), or "
+                   "'local' (a LocalCluster here); default $DASK_SCHEDULER_ADDRESS, else "
+                   "local threads ('none' forces them). Needs valvectl[dask]. Results do "
+                   "not depend on it.")
 
 
 def _parse_tau(text: str, *, option: str) -> float:
@@ -90,8 +96,14 @@ def simulate(
                                                 "work-precision benchmark]."),
     x_div: float = typer.Option(1.0, "--x-div", help="Divergence threshold on x."),
     seed: int = typer.Option(0, "--seed", help="Random seed."),
-    workers: int = typer.Option(None, "--workers", help="Threads [all cores]; results "
-                                                        "do not depend on it."),
+    workers: int = typer.Option(None, "--workers", help=_WORKERS_HELP),
+    scheduler: str = typer.Option(None, "--scheduler", help=_SCHEDULER_HELP),
+    chunk_runs: int = typer.Option(2500, "--chunk-runs", help="Runs per chunk (the unit "
+                                   "of work, progress and checkpoints); results do not "
+                                   "depend on it."),
+    checkpoint: bool = typer.Option(True, "--checkpoint/--no-checkpoint",
+                                    help="Keep finished chunks in OUT.partial/ so a "
+                                         "rerun after an interruption resumes."),
     method: str = typer.Option("rk4", "--method", help="euler | heun | rk4."),
 ) -> None:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3), from rest.
@@ -137,6 +149,11 @@ def simulate(
         raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
     if workers is not None and workers < 1:
         raise ConfigError(f"option --workers = {workers}: expected >= 1")
+    if chunk_runs < 1:
+        raise ConfigError(f"option --chunk-runs = {chunk_runs}: expected >= 1")
+    from valvectl.scale.executors import resolve_scheduler
+
+    sched = resolve_scheduler(scheduler)
     config = {"u0": u0_arr, "u0_mm_s": u_mm, "cone": None if cone is None else str(cone),
               "n_runs": n_runs, "abar": p.abar, "zeta": p.zeta, "lambda": p.lam,
               "noise": nz.kind, "sigma": nz.sigma, "tau_c": nz.tau_c,
@@ -150,12 +167,28 @@ def simulate(
                  method=method)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
-    info(f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
-         f"noise={nz.kind}, t_max={tmax:.4g}")
-    with progress(u0_arr.size * n_runs, "simulate") as advance:
-        tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v, x_div=x_div,
-                               seed=seed, method=method, workers=workers, progress=advance,
-                               chunk_runs=2500)
+    from valvectl.scale.checkpoint import checkpointed, maybe_checkpoint
+    from valvectl.scale.executors import open_executor
+
+    key_cfg = {k: v for k, v in config.items() if k != "workers"}
+    key_cfg["chunk_runs"] = chunk_runs
+    n_chunks = u0_arr.size * -(-n_runs // chunk_runs)
+    with maybe_checkpoint(out, "simulate", key_cfg, checkpoint) as ckpt, \
+            open_executor(workers=workers, scheduler=sched) as (ex, where):
+        info(f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
+             f"noise={nz.kind}, t_max={tmax:.4g}; {n_chunks} chunk(s) on {where}")
+        if ckpt is not None:
+            if ckpt.discarded:
+                info(f"checkpoint {ckpt.dir}: other parameters; removed, starting fresh")
+            if ckpt.finished():
+                info(f"checkpoint {ckpt.dir}: resuming")
+            ex = checkpointed(ex, ckpt)
+        with progress(u0_arr.size * n_runs, "simulate") as advance:
+            tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v, x_div=x_div,
+                                   seed=seed, method=method, workers=workers,
+                                   progress=advance, chunk_runs=chunk_runs, executor=ex)
+        if ckpt is not None and ckpt.reused:
+            info(f"resumed: reused {ckpt.reused} of {n_chunks} chunks from the checkpoint")
     t_lam = laminar_wait(u0_arr, p, t_max=tmax, dt=dt_v, x_div=x_div, method=method)
     # h5py & co. only now: the computation starts as early as possible
     from valvectl.io.h5 import h5_output, put, set_attrs
@@ -176,6 +209,8 @@ def simulate(
         if cp is not None:
             attrs["omega_per_s"] = cp.omega_per_s
         set_attrs(g, attrs)
+    if ckpt is not None:
+        ckpt.remove()
     frac = np.isfinite(tw).mean(axis=1)
     for i, (u, fr, tl) in enumerate(zip(u0_arr, frac, t_lam, strict=True)):
         med = np.median(tw[i]) if fr > 0.5 else np.inf

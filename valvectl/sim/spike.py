@@ -10,6 +10,7 @@ map for the paper's dotted figure.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -60,3 +61,46 @@ def diverge_map(u0: np.ndarray, deltas: np.ndarray, params: Params, *,
         out[i] = simulate_ensemble(u0, 1, params, nz, t_max=t_max, dt=dt, x_div=x_div,
                                    method="rk4", chunk_runs=1)[:, 0]
     return out
+
+
+# ------------------------------------------------------------- chunked (scale-out)
+@dataclass(frozen=True)
+class SpikeScanJob:
+    """Everything a block of a spike scan needs (picklable; arrays as tuples)."""
+
+    u0: tuple[float, ...]
+    params: Params
+    spike_t: float
+    spike_width: float
+    t_max: float
+    dt: float
+    x_div: float
+    d_max: float
+    tol: float
+    deltas: tuple[float, ...] | None = None
+
+
+def plan_u0_blocks(n_u0: int, block: int):
+    """``Chunk(0, i0, i1)`` blocks of U0 *indices* ``i0 <= i < i1`` covering ``n_u0``."""
+    from valvectl.sim.ensemble import Chunk
+
+    block = max(1, int(block))
+    return [Chunk(0, i, min(n_u0, i + block)) for i in range(0, n_u0, block)]
+
+
+def run_spike_block(job: SpikeScanJob, chunk) -> tuple[np.ndarray, ...]:
+    """``(delta_c,)`` or ``(delta_c, t_wait)`` for U0 indices ``chunk.r0 .. chunk.r1 - 1``.
+
+    Every U0 is computed independently (the spike is deterministic: no random stream),
+    so any blocking gives the same numbers as one call on all U0.
+    """
+    u0 = np.asarray(job.u0[chunk.r0:chunk.r1], dtype=float)
+    dc = critical_amplitude(u0, job.params, spike_t=job.spike_t,
+                            spike_width=job.spike_width, t_max=job.t_max, dt=job.dt,
+                            x_div=job.x_div, d_max=job.d_max, tol=job.tol)
+    if job.deltas is None:
+        return (dc,)
+    tw = diverge_map(u0, np.asarray(job.deltas, dtype=float), job.params,
+                     spike_t=job.spike_t, spike_width=job.spike_width, t_max=job.t_max,
+                     dt=job.dt, x_div=job.x_div)
+    return dc, tw

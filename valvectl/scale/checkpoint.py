@@ -1,0 +1,178 @@
+"""Checkpoints of finished chunks, so an interrupted sweep resumes where it stopped.
+
+Layout: a sidecar folder ``OUT.h5.partial/`` beside the output, holding
+
+- ``KEY.json``: ``{"valvectl_checkpoint": 1, "key": sha256, "command": ..., "config": ...}``;
+- one ``chunk-IU-R0-R1.npz`` per finished chunk (the chunk's result arrays), each
+  written atomically (temporary file + rename), so a kill at any moment leaves only
+  complete chunk files.
+
+The key is the sha256 of the command name, the resolved configuration (every option
+that changes a number; not ``--workers`` or ``--scheduler``) and the valvectl version.
+A rerun with the same key reuses the finished chunks; a different key (any changed
+parameter, or a new version) *removes* the old checkpoint and starts fresh. The folder
+is removed once the final output has been written. Chunk files are read with
+``allow_pickle=False`` (plain arrays only). A folder at that path that is not a
+valvectl checkpoint is never touched (``ConfigError``).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import json
+import os
+import re
+import shutil
+from collections.abc import Callable, Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from valvectl import __version__
+from valvectl.errors import ConfigError
+from valvectl.io.atomic import atomic_path, write_text_atomic
+from valvectl.provenance import to_json
+
+_MAGIC = "valvectl_checkpoint"
+_CHUNK_RE = re.compile(r"chunk-\d+-\d+-\d+\.npz")
+
+
+def config_key(command: str, config: Mapping[str, Any]) -> str:
+    """sha256 hex of ``command``, the resolved ``config`` (JSON, sorted keys) and the
+    valvectl version."""
+    payload = to_json({"command": command, "config": dict(config), "version": __version__})
+    return hashlib.sha256(payload.encode()).hexdigest()
+
+
+def checkpoint_dir(out: str | os.PathLike) -> Path:
+    out = Path(out)
+    return out.with_name(out.name + ".partial")
+
+
+class ChunkCheckpoint:
+    """Finished chunks of one output, keyed by :func:`config_key`.
+
+    Parameters
+    ----------
+    out : path
+        The final output file; the checkpoint is ``OUT.partial/`` beside it.
+    command : str
+        Command name (part of the key).
+    config : mapping
+        Resolved configuration (part of the key; stored for humans in ``KEY.json``).
+    """
+
+    def __init__(self, out: str | os.PathLike, command: str, config: Mapping[str, Any]):
+        self.dir = checkpoint_dir(out)
+        self.key = config_key(command, config)
+        self._meta = {_MAGIC: 1, "key": self.key, "command": command,
+                      "version": __version__, "config": json.loads(to_json(dict(config)))}
+        self.reused = 0      # chunks taken from the checkpoint
+        self.saved = 0       # chunks written by this run
+        self.discarded = False  # an old checkpoint with another key was removed
+
+    # -- folder -----------------------------------------------------------------
+    def _is_ours(self) -> tuple[bool, str | None]:
+        """(folder is a valvectl checkpoint, its key)."""
+        kf = self.dir / "KEY.json"
+        try:
+            meta = json.loads(kf.read_text(encoding="utf-8"))
+            if isinstance(meta, dict) and meta.get(_MAGIC) == 1:
+                return True, str(meta.get("key"))
+        except (OSError, ValueError, UnicodeDecodeError):
+            pass
+        # a folder killed before KEY.json was renamed in holds at most temporaries
+        names = os.listdir(self.dir)
+        return all(n.startswith(".") and ".tmp" in n for n in names), None
+
+    def open(self) -> ChunkCheckpoint:
+        """Create the folder, or keep it (same key) or clear it (other key)."""
+        if self.dir.exists() and not self.dir.is_dir():
+            raise ConfigError("checkpoint path exists and is not a folder; remove it",
+                              path=self.dir)
+        if self.dir.is_dir():
+            ours, key = self._is_ours()
+            if not ours:
+                raise ConfigError("folder exists but is not a valvectl checkpoint; "
+                                  "remove or rename it", path=self.dir)
+            if key == self.key:
+                return self
+            self.remove()
+            self.discarded = key is not None
+        self.dir.mkdir()
+        write_text_atomic(self.dir / "KEY.json", json.dumps(self._meta, indent=1))
+        return self
+
+    def remove(self) -> None:
+        """Delete the checkpoint folder (only if it is one of ours)."""
+        if not self.dir.is_dir():
+            return
+        ours, _ = self._is_ours()
+        if not ours:
+            raise ConfigError("folder is not a valvectl checkpoint; not removing it",
+                              path=self.dir)
+        shutil.rmtree(self.dir)
+
+    # -- chunks -----------------------------------------------------------------
+    def _file(self, chunk) -> Path:
+        return self.dir / f"chunk-{int(chunk.iu)}-{int(chunk.r0)}-{int(chunk.r1)}.npz"
+
+    def finished(self) -> int:
+        """Number of chunk files present."""
+        if not self.dir.is_dir():
+            return 0
+        return sum(1 for n in os.listdir(self.dir) if _CHUNK_RE.fullmatch(n))
+
+    def load(self, chunk) -> tuple[np.ndarray, ...] | None:
+        """The saved result of ``chunk`` (tuple of arrays), or None (absent/unreadable)."""
+        p = self._file(chunk)
+        if not p.is_file():
+            return None
+        try:
+            with np.load(p, allow_pickle=False) as z:
+                n = int(z["n"])
+                arrays = tuple(np.array(z[f"a{i}"]) for i in range(n))
+        except (OSError, ValueError, KeyError, EOFError):
+            return None  # cannot happen with atomic writes; recompute to be safe
+        return arrays
+
+    def save(self, chunk, result: Sequence[np.ndarray] | np.ndarray) -> None:
+        """Write ``chunk``'s result atomically."""
+        arrays = result if isinstance(result, tuple | list) else (result,)
+        data = {f"a{i}": np.asarray(a) for i, a in enumerate(arrays)}
+        with atomic_path(self._file(chunk)) as tmp, open(tmp, "wb") as fh:
+            np.savez(fh, n=np.int64(len(arrays)), **data)
+        self.saved += 1
+
+
+def checkpointed(executor: Callable, ckpt: ChunkCheckpoint, *,
+                 unpack_single: bool = False) -> Callable:
+    """Wrap an executor: chunks found in ``ckpt`` are yielded from it (counted in
+    ``ckpt.reused``), the others run on ``executor`` and are saved as they finish."""
+
+    def run(func: Callable, job: Any, chunks: Sequence) -> Iterator:
+        todo = []
+        for c in chunks:
+            r = ckpt.load(c)
+            if r is None:
+                todo.append(c)
+                continue
+            ckpt.reused += 1
+            yield c, (r[0] if unpack_single and len(r) == 1 else r)
+        for c, r in executor(func, job, todo):
+            ckpt.save(c, r)
+            yield c, r
+
+    return run
+
+
+@contextlib.contextmanager
+def maybe_checkpoint(out: str | os.PathLike | None, command: str, config: Mapping[str, Any],
+                     enabled: bool = True) -> Iterator[ChunkCheckpoint | None]:
+    """``ChunkCheckpoint(...).open()`` or None (no output path / disabled)."""
+    if out is None or not enabled:
+        yield None
+        return
+    yield ChunkCheckpoint(out, command, config).open()
