@@ -156,7 +156,8 @@ def _rows_pq(b: _Build) -> list[Row]:
         r.ours_text = (f"({_f(sres['p_star_bar'])}, {_f(sres['Q_star_bar'])}); p* = "
                        f"{_f(sres['p_star'])} Pa, Q* = {_f(sres['Q_star'])} mL/s")
         dev = max(abs(sres["p_star_bar"] - 1), abs(sres["Q_star_bar"] - 1))
-        r.verdict = (f"{'matches' if dev <= 0.3 else 'differs'} (max |x̄ − 1| = {_f(dev, 2)})")
+        r.verdict = (f"{'matches' if dev <= 0.3 else 'differs'} (max |x̄ − 1| = {dev:.3f}; "
+                     "within 0.3 counts)")
         if abs(sres["p_star"] - sres["p_spike"]) < 0.02 * sres["p_spike"]:
             r.note += (" **Suspect:** fit-c's p* is within 2 % of the transition's pressure "
                        f"spike (p_spike = {_f(sres['p_spike'])} Pa): it marks the spike, not "
@@ -172,6 +173,10 @@ def _rows_pq(b: _Build) -> list[Row]:
             artifacts=["build/pq_soft/fit.h5", "build/pq_noisy/fit.h5"])
     if sres and nres and nres.get("p_star_bar") and sres.get("p_star_bar"):
         r.ours = sres["p_star_bar"] / nres["p_star_bar"]
+        # the paper's claim is an order of magnitude ("almost ten times"): judged on a
+        # log scale, within a factor 3 of 10
+        r.verdict = (f"{'matches' if 10 / 3 <= r.ours <= 30 else 'differs'} (factor "
+                     f"{_f(r.ours, 2)} vs ≈ 10; within ×3 counts)")
         r.ours_text = (f"{_f(r.ours)} (noise: p̄* = {_f(nres['p_star_bar'])}, Q̄* = "
                        f"{_f(nres['Q_star_bar'])}; p_break = {_f(nres.get('p_break'))} Pa)")
     rows.append(r)
@@ -388,7 +393,8 @@ def render(rows: list[Row], *, facts: dict | None = None) -> str:
         lines += [f"## {title}", "", "| quantity | paper | ours | status | how |",
                   "|---|---|---|---|---|"]
         for r in sec:
-            tol = "" if r.rel_tol is None else f" (tol {100 * r.rel_tol:.0f} %)"
+            tol = ("" if r.rel_tol is None or r.verdict or r.ours is None
+                   else f" (tol {100 * r.rel_tol:.0f} %)")
             lines.append(f"| {_md(r.quantity)} | {_md(r.paper)} | {_md(r.ours_text)} | "
                          f"{r.status}{tol} | `{_md(r.command)}` |")
         lines += [""]

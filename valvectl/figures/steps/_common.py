@@ -23,11 +23,18 @@ def provenance(scene, ctx, step: str, inputs: Sequence[str | os.PathLike] = ()) 
 
 def run_cli(args: Sequence[str]) -> None:
     """Run another ``valvectl`` command in this process (errors propagate as raised)."""
+    import contextlib
+    import io
+
     from valvectl.cli._common import STATE
     from valvectl.cli.app import app
 
     argv = (["--quiet"] if STATE.quiet else []) + [str(a) for a in args]
-    app(args=argv, prog_name="valvectl", standalone_mode=False)
+    # --quiet: the command's stdout (tables, --json-free summaries) is not needed here
+    quiet = contextlib.redirect_stdout(io.StringIO()) if STATE.quiet else \
+        contextlib.nullcontext()
+    with quiet:
+        app(args=argv, prog_name="valvectl", standalone_mode=False)
 
 
 @contextlib.contextmanager
