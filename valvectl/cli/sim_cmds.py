@@ -19,10 +19,10 @@ from valvectl.errors import ConfigError
 _T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
 _WORKERS_HELP = ("Local worker threads [all cores]; with --scheduler local: LocalCluster "
                  "worker processes. Results do not depend on it.")
-_SCHEDULER_HELP = ("Run the chunks on Dask: a scheduler address (tcp://host:8786), or "
-                   "'local' (a LocalCluster here); default $DASK_SCHEDULER_ADDRESS, else "
-                   "local threads ('none' forces them). Needs valvectl[dask]. Results do "
-                   "not depend on it.")
+_SCHEDULER_HELP = ("Run the chunks on Dask: a scheduler address (tcp://host:8786), "
+                   "'local' (a LocalCluster of processes here) or 'local-threads'; default "
+                   "$DASK_SCHEDULER_ADDRESS, else local threads ('none' forces them). Needs "
+                   "valvectl[dask]. Results do not depend on it.")
 
 
 def _parse_tau(text: str, *, option: str) -> float:
@@ -173,8 +173,8 @@ def simulate(
     key_cfg = {k: v for k, v in config.items() if k != "workers"}
     key_cfg["chunk_runs"] = chunk_runs
     n_chunks = u0_arr.size * -(-n_runs // chunk_runs)
-    with maybe_checkpoint(out, "simulate", key_cfg, checkpoint) as ckpt, \
-            open_executor(workers=workers, scheduler=sched) as (ex, where):
+    with open_executor(workers=workers, scheduler=sched) as (ex, where), \
+            maybe_checkpoint(out, "simulate", key_cfg, checkpoint) as ckpt:
         info(f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
              f"noise={nz.kind}, t_max={tmax:.4g}; {n_chunks} chunk(s) on {where}")
         if ckpt is not None:
@@ -309,6 +309,13 @@ def spike_scan(
     grid: str = typer.Option(None, "--grid", help="Also evaluate a Delta/U0 grid "
                                                   "(list or A:B:N) for the dotted map."),
     out: Path = typer.Option(None, "--out", help="Write /spike/... to this HDF5."),
+    workers: int = typer.Option(None, "--workers", help=_WORKERS_HELP),
+    scheduler: str = typer.Option(None, "--scheduler", help=_SCHEDULER_HELP),
+    chunk_u0: int = typer.Option(8, "--chunk-u0", help="U0 values per piece of work "
+                                 "(parallel inside a piece); results do not depend on it."),
+    checkpoint: bool = typer.Option(True, "--checkpoint/--no-checkpoint",
+                                    help="With --out: keep finished pieces in OUT.partial/ "
+                                         "so a rerun resumes."),
     json_out: bool = typer.Option(False, "--json"),
 ) -> None:
     """Critical spike amplitude Delta_c(U0)/U0 (bisection per U0).
@@ -319,8 +326,10 @@ def spike_scan(
     """
     import numpy as np
 
+    from valvectl.scale.checkpoint import checkpointed, maybe_checkpoint
+    from valvectl.scale.executors import open_executor, resolve_scheduler
     from valvectl.sim.noise import DEFAULT_SPIKE_T
-    from valvectl.sim.spike import critical_amplitude, diverge_map
+    from valvectl.sim.spike import SpikeScanJob, plan_u0_blocks, run_spike_block
 
     u0_arr = parse_float_list(u0, option="--u0")
     p = _params(abar, zeta, lam)
@@ -328,20 +337,48 @@ def spike_scan(
     st = DEFAULT_SPIKE_T if spike_t is None else spike_t
     if spike_width <= 0 or np.any(u0_arr < 0):
         raise ConfigError("options: --spike-width must be > 0 and --u0 >= 0")
-    try:
-        dc = critical_amplitude(u0_arr, p, spike_t=st, spike_width=spike_width,
-                                t_max=tmax, dt=dt, x_div=x_div, d_max=d_max, tol=tol)
-        deltas = parse_float_list(grid, option="--grid") if grid else None
-        tw = None
-        if deltas is not None:
-            tw = diverge_map(u0_arr, deltas, p, spike_t=st, spike_width=spike_width,
-                             t_max=tmax, dt=dt, x_div=x_div)
-    except ValueError as exc:
-        raise ConfigError(f"option: {exc}") from None
+    if out is not None and (out.is_dir() or not out.resolve().parent.is_dir()):
+        raise ConfigError("option --out: expected a file path in an existing folder",
+                          path=out)
+    if chunk_u0 < 1:
+        raise ConfigError(f"option --chunk-u0 = {chunk_u0}: expected >= 1")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"option --workers = {workers}: expected >= 1")
+    sched = resolve_scheduler(scheduler)
+    deltas = parse_float_list(grid, option="--grid") if grid else None
     config = {"u0": u0_arr, "abar": p.abar, "zeta": p.zeta, "lambda": p.lam,
               "spike_t": st, "spike_width": spike_width, "t_max": tmax, "dt": dt,
               "x_div": x_div, "d_max": d_max, "tol": tol,
               "grid": None if deltas is None else deltas}
+    job = SpikeScanJob(tuple(float(v) for v in u0_arr), p, float(st), float(spike_width),
+                       float(tmax), float(dt), float(x_div), float(d_max), float(tol),
+                       None if deltas is None else tuple(float(d) for d in deltas))
+    try:  # the checks critical_amplitude makes, before any pool starts
+        from valvectl.sim.stepcheck import check_dt
+
+        if not (tol > 0 and d_max > 0):
+            raise ValueError("--tol and --d-max must be > 0")
+        check_dt("rk4", dt, p, float(np.max(u0_arr)) * (1 + d_max), x_div)
+    except ValueError as exc:
+        raise ConfigError(f"option: {exc}") from None
+    blocks = plan_u0_blocks(u0_arr.size, chunk_u0)
+    dc = np.full(u0_arr.size, np.nan)
+    tw = None if deltas is None else np.full((deltas.size, u0_arr.size), np.nan)
+    with open_executor(workers=workers, scheduler=sched) as (ex, where), \
+            maybe_checkpoint(out, "spike-scan", {**config, "chunk_u0": chunk_u0},
+                             checkpoint) as ckpt:
+        info(f"spike-scan: {u0_arr.size} U0 in {len(blocks)} piece(s) on {where}")
+        if ckpt is not None:
+            ex = checkpointed(ex, ckpt)
+        with progress(u0_arr.size, "spike-scan") as advance:
+            for c, res in ex(run_spike_block, job, blocks):
+                dc[c.r0:c.r1] = res[0]
+                if tw is not None:
+                    tw[:, c.r0:c.r1] = res[1]
+                advance(c.r1 - c.r0)
+        if ckpt is not None and ckpt.reused:
+            info(f"resumed: reused {ckpt.reused} of {len(blocks)} pieces from the "
+                 "checkpoint")
     if out is not None:
         from valvectl.io.h5 import h5_output, put, set_attrs
         from valvectl.provenance import Provenance
@@ -356,6 +393,8 @@ def spike_scan(
                 put(g, "t_wait", tw, units="1",
                     description="(n_delta, nU) waiting time, inf = converged")
             set_attrs(g, {k: v for k, v in config.items() if k not in ("u0", "grid")})
+        if ckpt is not None:
+            ckpt.remove()
     if json_out:
         emit_json({"U0": u0_arr, "delta_c": [float(v) if np.isfinite(v) else None
                                              for v in dc], "tol": tol})

@@ -32,6 +32,8 @@ SCHEDULER_ENV = "DASK_SCHEDULER_ADDRESS"
 _INSTALL_HINT = "install valvectl[dask] (pip install 'valvectl[dask]')"
 
 _LOCK = threading.Lock()
+#: how long to try reaching a remote scheduler
+CONNECT_TIMEOUT = "20s"
 
 
 def cpu_count() -> int:
@@ -111,7 +113,8 @@ def process_executor(workers: int | None = None, *, nthreads: int | None = 1,
 
 def resolve_scheduler(option: str | None) -> str | None:
     """The Dask scheduler to use: ``--scheduler`` if given, else ``$DASK_SCHEDULER_ADDRESS``,
-    else None (local). ``none`` forces the local path. Raises ``ConfigError`` when a
+    else None (local). ``none`` forces the local path; ``local`` / ``local-threads`` start
+    a LocalCluster of processes / threads. Raises ``ConfigError`` when a
     scheduler is requested but Dask is not installed."""
     value = option if option is not None else os.environ.get(SCHEDULER_ENV) or None
     if value is None:
@@ -125,7 +128,9 @@ def resolve_scheduler(option: str | None) -> str | None:
     except ImportError:
         raise ConfigError(f"option {src} = {value!r}: Dask is not installed; "
                           f"{_INSTALL_HINT}") from None
-    return "local" if value.lower() == "local" else value
+    if value.lower() in ("local", "local-threads"):
+        return value.lower()
+    return value
 
 
 @contextlib.contextmanager
@@ -144,7 +149,7 @@ def dask_client(address: str, *, workers: int | None = None,
             yield client
         return
     try:
-        client = Client(address, timeout="20s")
+        client = Client(address, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
         raise ConfigError(f"option --scheduler = {address!r}: cannot connect to the Dask "
                           f"scheduler ({exc.__class__.__name__}: {exc})") from None
@@ -184,7 +189,8 @@ def open_executor(*, workers: int | None, scheduler: str | None,
     """The executor for ``--workers`` / ``--scheduler`` and a one-line description.
 
     ``scheduler``: None (local), ``"local"`` (LocalCluster of ``workers`` processes, or
-    threads with ``processes=False``) or a scheduler address. ``local``: ``"threads"``
+    threads with ``processes=False``), ``"local-threads"`` (a LocalCluster of threads in
+    this process: no start-up of worker processes) or a scheduler address. ``local``: ``"threads"``
     (one chunk at a time, numba threads inside: the simulator) or ``"processes"``
     (a pool of ``workers`` processes: one chunk each, e.g. a video file).
     """
@@ -202,6 +208,8 @@ def open_executor(*, workers: int | None, scheduler: str | None,
         n = cpu_count() if workers is None else workers
         yield local_executor(workers), f"{n} local thread(s)"
         return
+    if scheduler == "local-threads":
+        scheduler, processes = "local", False
     with dask_client(scheduler, workers=workers, processes=processes) as client:
         if scheduler == "local":
             n = len(client.scheduler_info()["workers"])

@@ -1,0 +1,198 @@
+"""Checkpoints: a killed or interrupted sweep leaves no output, the rerun resumes and gives
+exactly the numbers of an uninterrupted run; a changed parameter starts fresh."""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from valvectl.errors import ConfigError
+from valvectl.scale.checkpoint import ChunkCheckpoint, checkpoint_dir, checkpointed
+from valvectl.scale.executors import local_executor
+from valvectl.sim.ensemble import Chunk
+
+VALVECTL = [sys.executable, "-c", "from valvectl.cli.app import main; main()"]
+# ~24 chunks of ~0.05-0.1 s on 2 cores: long enough to kill after the first one
+SIM = ["simulate", "--u0", "0.2,0.26", "--n-runs", "12000", "--chunk-runs", "1000",
+       "--t-max", "80", "--seed", "5"]
+
+
+def _tw(path: Path) -> np.ndarray:
+    with h5py.File(path, "r") as f:
+        return f["sim/t_wait"][:]
+
+
+def _cli(*args, **kw) -> subprocess.CompletedProcess:
+    return subprocess.run([*VALVECTL, *map(str, args)], capture_output=True, text=True,
+                          timeout=120, **kw)
+
+
+def test_sigkill_mid_run_then_resume_equals_plain_and_dask(tmp_path, run_cli):
+    out = tmp_path / "sweep.h5"
+    part = checkpoint_dir(out)
+    proc = subprocess.Popen([*VALVECTL, "-q", *SIM, "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    t0 = time.monotonic()
+    while not (part.is_dir() and any(part.glob("chunk-*.npz"))):
+        assert proc.poll() is None, proc.stderr.read().decode()
+        assert time.monotonic() - t0 < 60, "no chunk checkpointed within 60 s"
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    proc.stderr.close()
+    assert proc.returncode == -signal.SIGKILL
+    assert not out.exists()                                  # nothing at the output path
+    assert [p.name for p in tmp_path.iterdir()] == [part.name]  # no stray temporaries
+    n_done = len(list(part.glob("chunk-*.npz")))
+    assert 1 <= n_done < 24
+
+    code, _, err = run_cli(*SIM, "--out", out)               # the same command again
+    assert code == 0, err
+    assert f"reused {n_done} of 24 chunks" in err.replace("\n", " ")
+    assert not part.exists()                                 # removed after the output
+    resumed = _tw(out)
+
+    plain = tmp_path / "plain.h5"
+    assert run_cli(*SIM, "--no-checkpoint", "--workers", "1", "--out", plain)[0] == 0
+    np.testing.assert_array_equal(resumed, _tw(plain))       # exact, not approximate
+
+    pytest.importorskip("distributed")
+    dask_out = tmp_path / "dask.h5"
+    r = _cli("-q", *SIM, "--scheduler", "local", "--workers", "2", "--out", dask_out)
+    assert r.returncode == 0, r.stderr
+    np.testing.assert_array_equal(resumed, _tw(dask_out))
+
+
+def test_ctrl_c_keeps_finished_chunks_and_resume_matches(run_cli, tmp_path, monkeypatch):
+    import valvectl.sim.ensemble as ens
+
+    args = ["simulate", "--u0", "0.28,0.3", "--n-runs", "400", "--chunk-runs", "100",
+            "--t-max", "40", "--seed", "2"]
+    out = tmp_path / "o.h5"
+    real = ens.run_chunk
+    calls = []
+
+    def interrupted(job, chunk):
+        if len(calls) == 3:
+            raise KeyboardInterrupt
+        calls.append(chunk)
+        return real(job, chunk)
+
+    monkeypatch.setattr(ens, "run_chunk", interrupted)
+    code, _, err = run_cli(*args, "--out", out)
+    assert code == 130
+    assert not out.exists()
+    assert len(list(checkpoint_dir(out).glob("chunk-*.npz"))) == 3
+    monkeypatch.setattr(ens, "run_chunk", real)
+    code, _, err = run_cli(*args, "--out", out)
+    assert code == 0 and "reused 3 of 8 chunks" in err
+    ref = tmp_path / "ref.h5"
+    assert run_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
+    np.testing.assert_array_equal(_tw(out), _tw(ref))
+
+
+def test_changed_parameter_discards_the_old_checkpoint(run_cli, tmp_path, monkeypatch):
+    import valvectl.sim.ensemble as ens
+
+    args = ["simulate", "--u0", "0.29", "--n-runs", "200", "--chunk-runs", "100",
+            "--t-max", "30"]
+    out = tmp_path / "o.h5"
+    real = ens.run_chunk
+    n = []
+
+    def once(job, chunk):
+        if n:
+            raise KeyboardInterrupt
+        n.append(1)
+        return real(job, chunk)
+
+    monkeypatch.setattr(ens, "run_chunk", once)
+    assert run_cli(*args, "--seed", "1", "--out", out)[0] == 130
+    monkeypatch.setattr(ens, "run_chunk", real)
+    code, _, err = run_cli(*args, "--seed", "2", "--out", out)  # another seed
+    assert code == 0
+    assert "removed, starting fresh" in err and "reused" not in err
+    ref = tmp_path / "ref.h5"
+    assert run_cli(*args, "--seed", "2", "--no-checkpoint", "--out", ref)[0] == 0
+    np.testing.assert_array_equal(_tw(out), _tw(ref))
+
+
+def test_foreign_folder_at_checkpoint_path_is_refused(run_cli, tmp_path):
+    out = tmp_path / "o.h5"
+    part = checkpoint_dir(out)
+    part.mkdir()
+    (part / "thesis.tex").write_text("precious")
+    code, _, err = run_cli("simulate", "--u0", "0.29", "--n-runs", "10", "--out", out)
+    assert code == 2 and "not a valvectl checkpoint" in err
+    assert (part / "thesis.tex").read_text() == "precious"
+    assert not out.exists()
+
+
+def test_checkpoint_key_and_roundtrip(tmp_path):
+    out = tmp_path / "x.h5"
+    ck = ChunkCheckpoint(out, "simulate", {"seed": 0, "u0": [0.29]}).open()
+    assert ChunkCheckpoint(out, "simulate", {"seed": 0, "u0": [0.29]}).key == ck.key
+    assert ChunkCheckpoint(out, "simulate", {"seed": 1, "u0": [0.29]}).key != ck.key
+    assert ChunkCheckpoint(out, "spike-scan", {"seed": 0, "u0": [0.29]}).key != ck.key
+    c = Chunk(0, 0, 3)
+    ck.save(c, (np.array([1.0, np.inf, 2.5]), np.array([1, 2, 3], dtype=np.int64)))
+    tw, st = ck.load(c)
+    np.testing.assert_array_equal(tw, [1.0, np.inf, 2.5])
+    assert st.dtype == np.int64
+    assert ck.load(Chunk(0, 3, 6)) is None
+    # a wrapped executor yields the saved chunk and computes only the other one
+    ran = []
+
+    def func(job, chunk):
+        ran.append(chunk)
+        return (np.zeros(chunk.r1 - chunk.r0), np.zeros(chunk.r1 - chunk.r0, np.int64))
+
+    got = dict(checkpointed(local_executor(1), ck)(func, None, [c, Chunk(0, 3, 6)]))
+    assert ran == [Chunk(0, 3, 6)] and ck.reused == 1 and ck.finished() == 2
+    np.testing.assert_array_equal(got[c][0], tw)
+    ck.remove()
+    assert not ck.dir.exists()
+
+
+def test_checkpoint_path_that_is_a_file_is_refused(tmp_path):
+    out = tmp_path / "x.h5"
+    checkpoint_dir(out).write_text("x")
+    with pytest.raises(ConfigError):
+        ChunkCheckpoint(out, "simulate", {}).open()
+
+
+def test_spike_scan_resumes(run_cli, tmp_path, monkeypatch):
+    import valvectl.sim.spike as spike
+
+    args = ["spike-scan", "--u0", "0.2:0.28:5", "--chunk-u0", "2", "--tol", "1e-3",
+            "--t-max", "40", "--grid", "0,1"]
+    out = tmp_path / "s.h5"
+    real = spike.run_spike_block
+    n = []
+
+    def once(job, chunk):
+        if n:
+            raise KeyboardInterrupt
+        n.append(1)
+        return real(job, chunk)
+
+    monkeypatch.setattr(spike, "run_spike_block", once)
+    assert run_cli(*args, "--out", out)[0] == 130
+    assert not out.exists()
+    monkeypatch.setattr(spike, "run_spike_block", real)
+    code, _, err = run_cli(*args, "--out", out)
+    assert code == 0 and "reused 1 of 3 pieces" in err
+    ref = tmp_path / "r.h5"
+    assert run_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
+    with h5py.File(out) as a, h5py.File(ref) as b:
+        for k in ("delta_c", "t_wait"):
+            np.testing.assert_array_equal(a[f"spike/{k}"][:], b[f"spike/{k}"][:])
+    assert not checkpoint_dir(out).exists()
+
