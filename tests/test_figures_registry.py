@@ -64,5 +64,6 @@ def test_step_rules_depend_on_their_own_code_and_figures_on_plotting_only():
     fit = _rule(text, "build/waits/fit.h5")
     assert "build/waits/sim.h5" in fit and "valvectl/fit/frechet.py" in fit
     png = _rule(text, "figures/fig4c_waiting_times.png")
-    assert "build/waits/sim.h5" in png and "valvectl/plotting/*.py" in png
-    assert "valvectl/sim" not in png
+    assert "build/waits/sim.h5" in png and "valvectl/plotting/frechet.py" in png
+    assert "valvectl/sim" not in png and "plotting/pq.py" not in png
+    assert "valvectl/plotting/pq.py" in _rule(text, "figures/fig3a_pq_steady.png")

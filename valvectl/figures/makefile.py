@@ -13,8 +13,9 @@ import glob
 import os
 from pathlib import Path
 
-PLOT_CODE = ("valvectl/plotting/*.py", "valvectl/figures/registry.py",
-             "valvectl/video/overlay.py", "valvectl/video/area.py")
+#: every figure also depends on the registry (its composition); each Figure lists the
+#: plotting modules it uses in ``code``
+PLOT_CODE = ("valvectl/figures/registry.py",)
 REPORT_CODE = ("valvectl/report/*.py",)
 
 
@@ -74,7 +75,7 @@ def rules(*, build: str = "build", figures: str = "figures",
         arts = " ".join(f"{build}/{s}/{t}.h5" for s, t in f.needs)
         if missing:
             lines += [f"# {f.name}: no scene provides {missing}"]
-        lines += [f"{png}: {arts} {_wild(PLOT_CODE)} | $(STAMP)",
+        lines += [f"{png}: {arts} {_wild(PLOT_CODE + tuple(f.code))} | $(STAMP)",
                   f"\t@mkdir -p {figures}",
                   f"\t$(VALVECTL) -q figures plot {f.name} --build {build} --out {figures}",
                   "", f".PHONY: {f.name} {alias(f.name)}" if alias(f.name) != f.name

@@ -23,6 +23,10 @@ from valvectl.errors import ConfigError, DataError
 
 ONE_COL = 3.4
 TWO_COL = 7.0
+_PQ = "valvectl/plotting/pq.py"
+_MODEL = "valvectl/plotting/model.py"
+_FRECHET = "valvectl/plotting/frechet.py"
+_VIDEO_PLOT = "valvectl/video/overlay.py"
 
 
 # ------------------------------------------------------------------ artifact access
@@ -90,6 +94,7 @@ class Figure:
     needs: tuple[tuple[str, str], ...]
     size_in: tuple[float, float]
     draw: Callable
+    code: tuple[str, ...] = ()   # plotting modules it uses (Make prerequisites)
 
 
 def _label(ax, text):
@@ -506,39 +511,43 @@ def draw_figS_spikes(fig, art):
 FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig1cf_orifice_time", "Orifice size vs time at several flow rates: soft cone "
            "and tethered cone.", (("video_soft", "analysis"), ("video_tethered", "analysis")),
-           (TWO_COL, 2.7), draw_fig1cf),
+           (TWO_COL, 2.7), draw_fig1cf, code=()),
     Figure("fig2_buckling_frames", "Oscillation, buckling, coaptation, eversion with the "
-           "measured contour.", (("video_frames", "analysis"),), (TWO_COL, 2.4), draw_fig2),
+           "measured contour.", (("video_frames", "analysis"),), (TWO_COL, 2.4), draw_fig2,
+           code=(_VIDEO_PLOT,)),
     Figure("fig3a_pq_steady", "p-Q under a near-steady ramp: forward, impinging, buckling "
-           "point, everted branch.", (("pq_soft", "fit"),), (ONE_COL, 3.0), draw_fig3a),
+           "point, everted branch.", (("pq_soft", "fit"),), (ONE_COL, 3.0), draw_fig3a,
+           code=(_PQ,)),
     Figure("fig3b_pq_noise", "p-Q with injected noise: early buckling, coaptation "
-           "sub-branches, p_break.", (("pq_noisy", "fit"),), (ONE_COL, 3.0), draw_fig3b),
+           "sub-branches, p_break.", (("pq_noisy", "fit"),), (ONE_COL, 3.0), draw_fig3b,
+           code=(_PQ,)),
     Figure("fig3c_pq_rescaled", "Rescaled p_bar-Q_bar, collapse on Q_bar = sqrt(p_bar).",
-           (("pq_soft", "fit"), ("pq_noisy", "fit")), (ONE_COL, 3.0), draw_fig3c),
+           (("pq_soft", "fit"), ("pq_noisy", "fit")), (ONE_COL, 3.0), draw_fig3c, code=(_PQ,)),
     Figure("fig4a_dS_video", "Measured dS/S vs t, coloured by flow rate.",
-           (("video_soft", "analysis"),), (ONE_COL, 2.6), draw_fig4a),
+           (("video_soft", "analysis"),), (ONE_COL, 2.6), draw_fig4a, code=()),
     Figure("fig4b_x_model", "x(tau) from the model, coloured by U0, t_wait marked.",
-           (("x_model", "paths"),), (ONE_COL, 2.6), draw_fig4b),
+           (("x_model", "paths"),), (ONE_COL, 2.6), draw_fig4b, code=(_MODEL,)),
     Figure("fig4c_waiting_times", "omega t_wait vs (U0-U0*)/U0*: model with noise, "
            "noise-free curve.", (("waits", "sim"), ("waits", "fit"), ("waits", "laminar")),
-           (ONE_COL, 2.8), draw_fig4c),
+           (ONE_COL, 2.8), draw_fig4c, code=(_FRECHET,)),
     Figure("fig5_spike_phase", "Converging/diverging map in U0-Delta, bisected boundary, "
            "measured spikes.", (("spike_model", "scan"), ("spikes_measured", "spikes")),
-           (ONE_COL, 3.5), draw_fig5),
+           (ONE_COL, 3.5), draw_fig5, code=(_MODEL,)),
     Figure("figS_C_rigid", "Rigid-cone p-Q, linear and log, fitted C.",
-           (("pq_rigid", "fit"),), (TWO_COL, 2.8), draw_figS_C_rigid),
+           (("pq_rigid", "fit"),), (TWO_COL, 2.8), draw_figS_C_rigid, code=(_PQ,)),
     Figure("figS_saddle_node", "Equilibria x+- vs U0.", (("model", "equilibria"),),
-           (ONE_COL, 2.6), draw_figS_saddle_node),
+           (ONE_COL, 2.6), draw_figS_saddle_node, code=(_MODEL,)),
     Figure("figS_phase_portrait", "Phase portraits below and at U0*.",
-           (("model", "phase"),), (TWO_COL, 3.2), draw_figS_phase),
+           (("model", "phase"),), (TWO_COL, 3.2), draw_figS_phase,
+           code=(_MODEL, "valvectl/sim/model.py")),
     Figure("figS_xt_noise", "x-tau at noise 0, 0.05, 0.5, ten repeats each.",
-           (("xt_noise", "paths"),), (TWO_COL, 2.5), draw_figS_xt),
+           (("xt_noise", "paths"),), (TWO_COL, 2.5), draw_figS_xt, code=(_MODEL,)),
     Figure("figS_frechet", "t_wait scatter, histograms with Frechet curves, a vs distance, "
            "mode shift.", (("waits", "sim"), ("waits", "fit")), (TWO_COL, 5.0),
-           draw_figS_frechet),
+           draw_figS_frechet, code=(_FRECHET, "valvectl/fit/frechet.py")),
     Figure("figS_spikes", "Single-spike response; measured spike sequences.",
            (("spike_model", "response"), ("spikes_measured", "sensors"),
-            ("spikes_measured", "spikes")), (TWO_COL, 2.8), draw_figS_spikes),
+            ("spikes_measured", "spikes")), (TWO_COL, 2.8), draw_figS_spikes, code=(_MODEL, _PQ)),
 ]}
 
 
