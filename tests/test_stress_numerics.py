@@ -84,7 +84,8 @@ def test_whole_box_gives_clean_numbers_or_a_refusal(pname, nname, method):
 
 
 _ZETA0_BUG = pytest.mark.xfail(strict=True, reason=(
-    "simulator bug: the step check bounds stability, not accuracy. With zeta ~ 0 at "
+    "known simulator limitation (docs/model.md, not refused yet): the step check bounds "
+    "stability, not accuracy. With zeta ~ 0 at "
     "U0 = 0.1 the run is a slowly growing oscillation (growth rate (U0 - 2 zeta)/2 = "
     "0.05 /tau, frequency ~1); euler/heun add a spurious growth of ~(omega dt)^2/2 resp. "
     "(omega dt)^4/8 per step, and accepted steps diverge one period early: euler "
@@ -160,12 +161,11 @@ def test_ou_statistics_agree_with_a_finer_step(tau_c):
     assert abs(np.isfinite(a).mean() - np.isfinite(b).mean()) < 0.1
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "simulator bug: the step check ignores tau_c. With dt >> tau_c the OU values at "
-    "t, t+h/2, t+h are nearly independent and the rk4/Simpson quadrature inflates the "
-    "integrated noise by ~dt/(4 tau_c): at U0=0.28, sigma=0.3, tau_c=1e-3 the default "
-    "dt=0.05 is accepted and diverges 40 % of runs against 6-9 % at dt <= 3e-3"))
 def test_short_correlation_time_is_refused_or_accurate_at_the_default_dt():
+    # with dt >> tau_c the OU values at t, t+h/2, t+h are nearly independent and the
+    # quadrature inflates the integrated noise ~dt/(4 tau_c): before the step check knew
+    # tau_c, U0=0.28, sigma=0.3, tau_c=1e-3 at dt=0.05 diverged in 40 % of runs against
+    # 6-9 % at dt <= 3e-3 (found by this test; now refused, dt <= tau_c/2)
     nz = Noise("ou", 0.3, 1e-3)
     u = np.array([0.28])
     try:

@@ -144,17 +144,22 @@ def robust_front(seconds: np.ndarray, error: np.ndarray, error_se: np.ndarray, *
 
 def accepted_pairs(cfg: WPConfig, methods=METHODS) -> tuple[list[tuple[str, float]], list]:
     """(method, dt) pairs the simulator accepts for this workload, and those it refuses."""
-    from valvectl.sim import Params
-    from valvectl.sim.stepcheck import max_dt
+    from valvectl.sim import Noise, Params
+    from valvectl.sim.ensemble import validate
 
     p = Params()
     cfg = cfg.resolved()
-    u_max = max(cfg.u0) * (1 + 3 * cfg.sigma)
+    nz = Noise("ou", cfg.sigma, cfg.tau_c)
     ok, refused = [], []
     for m in methods:
-        lim = max_dt(m, p, u_max, cfg.x_div)
         for dt in cfg.sweeps.get(m, ()):
-            (ok if dt <= lim else refused).append((m, float(dt)))
+            try:  # the simulator's own check, whatever it considers
+                validate(np.asarray(cfg.u0, dtype=float), 1, p, nz, t_max=cfg.t_max,
+                         dt=float(dt), x_div=cfg.x_div, seed=0, method=m)
+            except ValueError:
+                refused.append((m, float(dt)))
+            else:
+                ok.append((m, float(dt)))
     return ok, refused
 
 
