@@ -7,6 +7,11 @@ of the OU process on the coarser grid, so every method sees the same realisation
 differences between their results are discretisation error only (no Monte Carlo noise in
 the comparison). The step formulas and the divergence location are the simulator's own
 (:func:`valvectl.sim.kernel.step`, :func:`valvectl.sim.kernel.locate`).
+
+Not cached on disk (``cache=False``, ~10 s of compilation per benchmark run): numba's
+cache is invalidated only by changes to *this* file, so a cached copy would silently keep
+an old step formula or random-number generator after ``sim/kernel.py`` or ``sim/rng.py``
+change, and the benchmark would measure code that no longer exists.
 """
 
 from __future__ import annotations
@@ -19,7 +24,7 @@ from numba import njit, prange
 from valvectl.sim.kernel import locate, ou_path, step
 
 
-@njit(cache=True)
+@njit(cache=False)
 def run_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps, t_max, x_div, k_strong):
     """One run from rest with a prescribed noise path on the method's sub-grid.
 
@@ -54,7 +59,7 @@ def run_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps, t_max, x_div, 
     return np.inf, xs
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=False, parallel=True)
 def coupled_runs(u0, seed, iu, n_paths, sd, tau_c, h_fine, n_fine, methods, strides, dts,
                  n_steps, k_strong, abar, zeta, lam, t_max, x_div):
     """Waiting times and strong-time states of ``n_paths`` OU paths for several
