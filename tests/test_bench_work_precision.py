@@ -19,9 +19,8 @@ def _slope(dts, errs) -> float:
     return float(np.polyfit(np.log(dts), np.log(errs), 1)[0])
 
 
-def _strong(sigma: float, n_paths: int) -> dict[str, tuple[list, list]]:
-    # U0 = 0.25 is below U0* (0.2936): paths stay in the well, x(10) is smooth in dt
-    cfg = wpm.WPConfig(u0=(0.25,), sigma=sigma, n_paths=n_paths, t_max=12.0, sweeps=SWEEPS)
+def _strong(sigma: float, n_paths: int, u0: float) -> dict[str, tuple[list, list]]:
+    cfg = wpm.WPConfig(u0=(u0,), sigma=sigma, n_paths=n_paths, t_max=12.0, sweeps=SWEEPS)
     pairs, refused = wpm.accepted_pairs(cfg)
     assert not refused
     res = wpm.measure_errors(cfg, pairs)["pairs"]
@@ -36,18 +35,21 @@ def _strong(sigma: float, n_paths: int) -> dict[str, tuple[list, list]]:
 def test_noise_free_strong_error_falls_at_the_declared_order(method, order):
     # sigma = 0: smooth forcing, the classical orders. Measured slopes 1.04, 2.00, 4.04;
     # 0.25 allows the pre-asymptotic curvature of the largest steps.
-    dts, errs = _strong(0.0, 1)[method]
+    # U0 = 0.25 (below U0* = 0.2936): the run stays in the well, x(10) smooth in dt
+    dts, errs = _strong(0.0, 1, 0.25)[method]
     assert _slope(dts, errs) == pytest.approx(order, abs=0.25)
 
 
 @pytest.mark.parametrize("method", ["euler", "heun", "rk4"])
 def test_ou_strong_error_falls_at_order_one(method):
     # OU noise: the path is Hoelder-1/2, every scheme is strong order 1
-    # (valvectl.sim.kernel.METHOD_ORDER_OU). Measured slopes 0.96-1.02 with 64 paths;
+    # (valvectl.sim.kernel.METHOD_ORDER_OU). Measured slopes 0.96-1.04 with 64 paths;
     # 0.2 covers the Monte Carlo scatter of 64 paths.
     from valvectl.sim.kernel import METHOD_ORDER_OU
 
-    dts, errs = _strong(0.1, 64)[method]
+    # U0 = 0.2 is well below U0* even at +4 sigma of the noise: paths stay deep in the
+    # well (at U0 = 0.25 one path that nearly escapes can dominate the RMS of 64)
+    dts, errs = _strong(0.1, 64, 0.2)[method]
     assert np.all(np.diff(errs) < 0), errs  # strictly smaller at every halving
     assert _slope(dts, errs) == pytest.approx(METHOD_ORDER_OU[method], abs=0.2)
 
