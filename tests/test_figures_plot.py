@@ -81,3 +81,28 @@ def test_detect_spikes_recovers_known_spikes_and_the_collapse():
     np.testing.assert_allclose(r["amplitude"][:2], amps[:2], atol=0.015)
     assert abs(r["amplitude"][-1] - 0.24) < 0.03
     assert r["last"] == 2 and abs(r["Q0"] - q0) < 0.1
+
+
+def test_spike_map_equals_the_simulators_spike_ensemble(tmp_path):
+    """The Fig. 5 map (prescribed-noise kernel, one call per cell) gives the same waiting
+    times as ``simulate_ensemble`` with ``noise="spike"`` (the same rk4 and stage times).
+    Only rounding differs: the ensemble forms the amplitude as (Delta/U0) U0, the map uses
+    Delta directly (1 ulp, measured ~5e-16 relative), hence rtol 1e-12."""
+    from valvectl.figures.scenes import load_scene
+    from valvectl.figures.steps.spikes import spike_map
+    from valvectl.sim.spike import diverge_map
+
+    p = tmp_path / "s.toml"
+    p.write_text('kind = "spike_model"\nu0_over_star = [0.8]\ndelta_grid = [0.5]\n'
+                 'periods = 6.0\n')
+    sc = load_scene(p)
+    us = 0.2936
+    u0 = np.array([0.6, 0.8, 0.9]) * us
+    d = np.array([0.3, 0.5, 0.7]) * us
+    a = spike_map(u0, d, sc)
+    b = np.array([[diverge_map(np.array([u]), np.array([dd / u]), sc.model.params(),
+                               spike_t=sc.spike.t, spike_width=sc.spike.width,
+                               t_max=sc.t_max, dt=sc.dt, x_div=1.0)[0, 0] for u in u0]
+                  for dd in d])
+    np.testing.assert_allclose(a, b, rtol=1e-12)
+    assert np.isfinite(a).any() and not np.isfinite(a).all()
