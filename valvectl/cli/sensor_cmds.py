@@ -71,7 +71,9 @@ def ingest(
         put_table(g, "rejected", {
             "file": np.asarray(rj["file"], dtype=object),
             "line_number": np.asarray(rj["line_number"], dtype=np.int64),
-            "text": np.asarray(rj["text"], dtype=object),
+            # HDF5 strings cannot hold NUL: written as the 4 characters \x00
+            "text": np.asarray([str(x).replace("\x00", "\\x00") for x in rj["text"]],
+                               dtype=object),
             "reason": np.asarray(rj["reason"], dtype=object)},
             units={"file": "1", "line_number": "1", "text": "1", "reason": "1"})
         seg = res.segments
@@ -217,14 +219,29 @@ def _read_sensors(path: Path):
 
     f = open_h5(path, require=["sensors/t", "sensors/p", "sensors/Q"],
                 what="valvectl ingest output")
+    import h5py
+
     with f:
-        t = np.asarray(f["sensors/t"][()], float)
-        p = np.asarray(f["sensors/p"][()], float)
-        Q = np.asarray(f["sensors/Q"][()], float)
-        clip = (np.asarray(f["sensors/clipped"][()], bool) if "sensors/clipped" in f
-                else np.zeros(t.size, bool))
-        zse = (float(f["sensors"].attrs.get("zero_p_se_Pa", 0.0)),
-               float(f["sensors"].attrs.get("zero_Q_se_mL_s", 0.0)))
+        names = ["t", "p", "Q"] + (["clipped"] if "sensors/clipped" in f else [])
+        for name in names:
+            ds = f[f"sensors/{name}"]
+            if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in "fiub":
+                raise DataError(f"/sensors/{name} must be a numeric dataset", path=path)
+        try:  # a damaged file can fail only when its data are read
+            t = np.asarray(f["sensors/t"][()], float)
+            p = np.asarray(f["sensors/p"][()], float)
+            Q = np.asarray(f["sensors/Q"][()], float)
+            clip = (np.asarray(f["sensors/clipped"][()], bool) if "sensors/clipped" in f
+                    else np.zeros(t.size, bool))
+        except (OSError, ValueError, TypeError) as exc:
+            raise DataError(f"cannot read /sensors data ({exc.__class__.__name__}: {exc})",
+                            path=path) from None
+        try:
+            zse = (float(f["sensors"].attrs.get("zero_p_se_Pa", 0.0)),
+                   float(f["sensors"].attrs.get("zero_Q_se_mL_s", 0.0)))
+        except (OSError, ValueError, TypeError):
+            raise DataError("/sensors attributes zero_p_se_Pa, zero_Q_se_mL_s must be "
+                            "numbers", path=path) from None
     if not (t.ndim == p.ndim == Q.ndim == 1 and t.size == p.size == Q.size == clip.size):
         raise DataError("/sensors/t, p, Q, clipped must be 1-D and of equal length",
                         path=path)
