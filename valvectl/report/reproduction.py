@@ -125,7 +125,7 @@ def _rows_pq(b: _Build) -> list[Row]:
                 artifacts=["build/pq_rigid/fit.h5"])
         br = _branch(res, name)
         if br:
-            r.ours, r.ours_text = br["C"], _ci(br["C"], br["C_lo"], br["C_hi"])
+            r.ours, r.ours_text = br["C"], _ci(br["C"], br["C_lo"], br["C_hi"], 4)
         rows.append(r)
     soft = b.attrs("pq_soft", "fit", "pq")
     sres = (soft or {}).get("results")
@@ -139,7 +139,7 @@ def _rows_pq(b: _Build) -> list[Row]:
     bi, be = _branch(sres, "impinging"), _branch(sres, "everted")
     if bi:
         r.ours = bi["C"]
-        r.ours_text = f"{_ci(bi['C'], bi['C_lo'], bi['C_hi'])}; " + (
+        r.ours_text = f"{_ci(bi['C'], bi['C_lo'], bi['C_hi'], 4)}; " + (
             f"{_f(be['C'])} (apparent)" if be else "no everted branch")
     rows.append(r)
     # coaptation transition (Fig. 3c)
@@ -395,8 +395,9 @@ def render(rows: list[Row], *, facts: dict | None = None) -> str:
         for r in sec:
             tol = ("" if r.rel_tol is None or r.verdict or r.ours is None
                    else f" (tol {100 * r.rel_tol:.0f} %)")
+            src = f" — from {', '.join(f'`{a}`' for a in r.artifacts)}" if r.artifacts else ""
             lines.append(f"| {_md(r.quantity)} | {_md(r.paper)} | {_md(r.ours_text)} | "
-                         f"{r.status}{tol} | `{_md(r.command)}` |")
+                         f"{_md(r.status)}{tol} | `{_md(r.command)}`{src} |")
         lines += [""]
         for r in sec:
             if r.note:
