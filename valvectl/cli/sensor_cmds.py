@@ -221,27 +221,24 @@ def _read_sensors(path: Path):
                 what="valvectl ingest output")
     import h5py
 
-    with f:
-        names = ["t", "p", "Q"] + (["clipped"] if "sensors/clipped" in f else [])
-        for name in names:
-            ds = f[f"sensors/{name}"]
-            if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in "fiub":
-                raise DataError(f"/sensors/{name} must be a numeric dataset", path=path)
-        try:  # a damaged file can fail only when its data are read
+    try:  # damaged files fail in h5py with OSError/RuntimeError/KeyError at any access
+        with f:
+            names = ["t", "p", "Q"] + (["clipped"] if "sensors/clipped" in f else [])
+            for name in names:
+                ds = f[f"sensors/{name}"]
+                if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in "fiub":
+                    raise DataError(f"/sensors/{name} must be a numeric dataset", path=path)
             t = np.asarray(f["sensors/t"][()], float)
             p = np.asarray(f["sensors/p"][()], float)
             Q = np.asarray(f["sensors/Q"][()], float)
             clip = (np.asarray(f["sensors/clipped"][()], bool) if "sensors/clipped" in f
                     else np.zeros(t.size, bool))
-        except (OSError, ValueError, TypeError) as exc:
-            raise DataError(f"cannot read /sensors data ({exc.__class__.__name__}: {exc})",
-                            path=path) from None
-        try:
-            zse = (float(f["sensors"].attrs.get("zero_p_se_Pa", 0.0)),
-                   float(f["sensors"].attrs.get("zero_Q_se_mL_s", 0.0)))
-        except (OSError, ValueError, TypeError):
-            raise DataError("/sensors attributes zero_p_se_Pa, zero_Q_se_mL_s must be "
-                            "numbers", path=path) from None
+            a = f["sensors"].attrs
+            zse = (float(a.get("zero_p_se_Pa", 0.0)), float(a.get("zero_Q_se_mL_s", 0.0)))
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
+        msg = str(exc).splitlines()[0][:160] if str(exc) else ""
+        raise DataError(f"damaged or unexpected /sensors data ({exc.__class__.__name__}: "
+                        f"{msg})", path=path) from None
     if not (t.ndim == p.ndim == Q.ndim == 1 and t.size == p.size == Q.size == clip.size):
         raise DataError("/sensors/t, p, Q, clipped must be 1-D and of equal length",
                         path=path)

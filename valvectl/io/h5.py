@@ -96,7 +96,12 @@ def open_h5(path: str | os.PathLike, *, require: Sequence[str] = (),
         f = h5py.File(p, "r")
     except OSError as exc:
         raise DataError(f"not a readable HDF5 file ({exc.__class__.__name__})", path=p) from None
-    missing = [r for r in require if r not in f]
+    try:  # damaged metadata fails here (not all damage: readers must still catch)
+        missing = [r for r in require if r not in f]
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
+        f.close()
+        msg = str(exc).splitlines()[0][:160] if str(exc) else exc.__class__.__name__
+        raise DataError(f"damaged HDF5 file ({msg})", path=p) from None
     if missing:
         f.close()
         raise DataError(f"not a {what}: missing {', '.join('/' + m for m in missing)}", path=p)
