@@ -283,12 +283,11 @@ def draw_figS_C_rigid(fig, art):
     plot_c_rigid(ax1, ax2, d["p"], d["Q"], d["branch"], names, fits)
     _label(ax1, "a(i)")
     _label(ax2, "a(ii)")
-    for name, ax in (("forward", ax1), ("impinging", ax1)):
-        del name, ax
-    ax2.legend(handles=ax2.get_legend_handles_labels()[0],
-               labels=[f"{n}: {lab}" for n, lab in zip(
-                   ("forward (Q<0)", "impinging (Q>0)"), ax2.get_legend_handles_labels()[1],
-                   strict=False)], fontsize="x-small", frameon=False)
+    # plot_c_rigid draws forward then impinging: name the flow directions in panel ii
+    h, labels = ax2.get_legend_handles_labels()
+    names = [n for n in ("forward (Q < 0)", "impinging (Q > 0)")][:len(labels)]
+    ax2.legend(h, [f"{n}: {lab}" for n, lab in zip(names, labels, strict=True)],
+               fontsize="x-small", frameon=False)
 
 
 # ------------------------------------------------------------------ model figures
@@ -433,7 +432,6 @@ def draw_figS_frechet(fig, art):
     g = lambda k: art.get("waits", "fit", f"fit/{k}")  # noqa: E731
     d, a, a_lo, a_hi = g("distance"), g("a"), g("a_lo"), g("a_hi")
     tw = art.get("waits", "sim", "sim/t_wait")
-    u0 = g("U0")
     fa = art.attrs("waits", "fit", "fit")
     sim_a = art.attrs("waits", "sim", "sim")
     plot_wait_scatter(axes[0], d, tw, t_max=sim_a["t_max"])
@@ -466,7 +464,6 @@ def draw_figS_frechet(fig, art):
                     mode_hi=g("mode_hi"))
     for ax, lab in zip(axes, "abcd", strict=True):
         _label(ax, lab)
-    del u0
 
 
 def draw_figS_spikes(fig, art):
