@@ -20,7 +20,7 @@ _SIM = ("valvectl/sim/*.py",)
 _SENSORS = ("valvectl/sensors/*.py", "valvectl/io/logs.py", "valvectl/cli/sensor_cmds.py")
 _FITC = ("valvectl/fit/contraction.py", "valvectl/fit/seide.py", "valvectl/sensors/*.py",
          "valvectl/cli/sensor_cmds.py")
-_VIDEO = ("valvectl/video/*.py", "valvectl/video/sources/*.py", "valvectl/cli/analyze_cmds.py")
+_VIDEO = ("valvectl/video/*.py", "valvectl/video/sources/*.py")
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ STEPS: dict[tuple[str, str], StepSpec] = {(s.scene_kind, s.name): s for s in [
                                                  "valvectl/io/images.py"),
        doc="render the synthetic videos (build/SCENE/videos/*.avi) and their truth"),
     _s("video_set", "analysis", "video", "analyze", _VIDEO, upstream=("videos",),
-       doc="valvectl analyze-video on every run"),
+       doc="segment every run (valvectl.video.analyze, as analyze-video)"),
 ]}
 
 
