@@ -20,13 +20,23 @@ _HELP = (
     "(s), /video/area (mm^2, or px^2 without a scale), /video/dS, /video/dS_over_S, "
     "/video/status; attributes reference_frame, fps, mm_per_px, roi.\n\n"
     "Example: valvectl analyze-video run3.avi --out run3_video.h5 --mm-per-px 0.085 "
-    "--overlay run3_qa.png"
+    "--overlay run3_qa.png\n\n"
+    "Many files: valvectl analyze-video day3/*.cine --out-dir build/day3 --workers 4 "
+    "(one NAME.h5 per input, in parallel; a rerun skips finished files; "
+    "valvectl.scale.batch_video, docs/scale.md)"
 )
 
 
 def analyze_video(
-    video: Path = typer.Argument(..., help="Video (.avi .mp4 .mkv .tif .cine) or image folder."),
-    out: Path = typer.Option(..., "--out", help="Output HDF5 file."),
+    videos: list[Path] = typer.Argument(..., help="Video (.avi .mp4 .mkv .tif .cine) or "
+                                        "image folder; several with --out-dir."),
+    out: Path = typer.Option(None, "--out", help="Output HDF5 file (one VIDEO)."),
+    out_dir: Path = typer.Option(None, "--out-dir", help="Batch: one NAME.h5 per VIDEO "
+                                 "in this folder (names from the inputs, sanitised)."),
+    workers: int = typer.Option(None, "--workers", help="Batch: parallel files [one "
+                                "process per core]."),
+    scheduler: str = typer.Option(None, "--scheduler", help="Batch: Dask scheduler "
+                                  "address or 'local' (needs valvectl[dask])."),
     mm_per_px: float = typer.Option(None, "--mm-per-px", help="Scale, mm per pixel."),
     roi: str = typer.Option("auto", "--roi", help="auto, or X,Y,W,H (px) around the orifice."),
     frames: str = typer.Option(None, "--frames", help="A:B[:STEP] (0-based positions)."),
@@ -44,7 +54,19 @@ def analyze_video(
     closed_frac: float = typer.Option(0.1, "--closed-frac",
                                       help="Closed when S < this fraction of S_ref."),
     as_json: bool = typer.Option(False, "--json", help="Print the scalar results as JSON."),
-) -> None:
+) -> dict | None:
+    if out_dir is not None or len(videos) != 1:  # batch: valvectl.scale.batch_video
+        from valvectl.scale.batch_video import batch_command
+
+        return batch_command(videos, out=out, out_dir=out_dir, workers=workers,
+                             scheduler=scheduler, overlay=overlay, as_json=as_json,
+                             options=dict(mm_per_px=mm_per_px, roi=roi, frames=frames,
+                                          polarity=polarity, reference=reference,
+                                          tube_scale=tube_scale, band_px=band_px,
+                                          fps=fps, closed_frac=closed_frac))
+    video = videos[0]
+    if out is None:
+        raise ConfigError("give --out OUT.h5 (one VIDEO) or --out-dir DIR (batch)")
     polarity = polarity.strip().lower()
     if polarity not in ("auto", "bright", "dark"):
         raise ConfigError(f"option --polarity = {polarity!r}: expected auto, bright or dark")
@@ -122,6 +144,7 @@ def analyze_video(
         info(f"wrote {out}")
     if summary["n_unreadable"]:
         warn(f"{summary['n_unreadable']} unreadable frame(s) (NaN in /video/area)")
+    return summary
 
 
 def _summary(res, mm_per_px):

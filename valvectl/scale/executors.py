@@ -184,7 +184,7 @@ def dask_executor(client: Any, *, nthreads: int | None = None,
 
 @contextlib.contextmanager
 def open_executor(*, workers: int | None, scheduler: str | None,
-                  processes: bool = True, local: str = "threads"
+                  processes: bool = True, local: str = "threads", numba_chunks: bool = True
                   ) -> Iterator[tuple[Callable, str]]:
     """The executor for ``--workers`` / ``--scheduler`` and a one-line description.
 
@@ -193,6 +193,8 @@ def open_executor(*, workers: int | None, scheduler: str | None,
     this process: no start-up of worker processes) or a scheduler address. ``local``: ``"threads"``
     (one chunk at a time, numba threads inside: the simulator) or ``"processes"``
     (a pool of ``workers`` processes: one chunk each, e.g. a video file).
+    ``numba_chunks``: chunks run numba kernels (thread count managed, one chunk at a time
+    per process); False for other work (no numba import, no lock).
     """
     if workers is not None and workers < 1:
         raise ConfigError(f"option --workers = {workers}: expected >= 1")
@@ -200,9 +202,10 @@ def open_executor(*, workers: int | None, scheduler: str | None,
         if local == "processes":
             n = cpu_count() if workers is None else workers
             if n == 1:
-                yield local_executor(1), "1 local process"
+                yield local_executor(1 if numba_chunks else None), "1 local process"
                 return
-            with process_executor(n, nthreads=1, serialize=False) as ex:
+            with process_executor(n, nthreads=1 if numba_chunks else None,
+                                  serialize=False) as ex:
                 yield ex, f"{n} local processes"
             return
         n = cpu_count() if workers is None else workers
@@ -220,4 +223,6 @@ def open_executor(*, workers: int | None, scheduler: str | None,
             share = None
             n = len(client.scheduler_info()["workers"])
             desc = f"Dask scheduler {scheduler} ({n} workers now)"
-        yield dask_executor(client, nthreads=share), desc
+        if not numba_chunks:
+            share = None
+        yield dask_executor(client, nthreads=share, serialize=numba_chunks), desc
