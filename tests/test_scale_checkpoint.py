@@ -87,7 +87,7 @@ def test_ctrl_c_keeps_finished_chunks_and_resume_matches(run_cli, tmp_path, monk
 
     monkeypatch.setattr(ens, "run_chunk", interrupted)
     code, _, err = run_cli(*args, "--out", out)
-    assert code == 130
+    assert code == 130 and "3 of 8 chunks kept" in err
     assert not out.exists()
     assert len(list(checkpoint_dir(out).glob("chunk-*.npz"))) == 3
     monkeypatch.setattr(ens, "run_chunk", real)

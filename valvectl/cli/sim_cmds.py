@@ -183,10 +183,17 @@ def simulate(
             if ckpt.finished():
                 info(f"checkpoint {ckpt.dir}: resuming")
             ex = checkpointed(ex, ckpt)
-        with progress(u0_arr.size * n_runs, "simulate") as advance:
-            tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v, x_div=x_div,
-                                   seed=seed, method=method, workers=workers,
-                                   progress=advance, chunk_runs=chunk_runs, executor=ex)
+        try:
+            with progress(u0_arr.size * n_runs, "simulate") as advance:
+                tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v,
+                                       x_div=x_div, seed=seed, method=method,
+                                       workers=workers, progress=advance,
+                                       chunk_runs=chunk_runs, executor=ex)
+        except KeyboardInterrupt:
+            if ckpt is not None and ckpt.finished():
+                info(f"interrupted: {ckpt.finished()} of {n_chunks} chunks kept in "
+                     f"{ckpt.dir}; rerun the same command to resume")
+            raise
         if ckpt is not None and ckpt.reused:
             info(f"resumed: reused {ckpt.reused} of {n_chunks} chunks from the checkpoint")
     t_lam = laminar_wait(u0_arr, p, t_max=tmax, dt=dt_v, x_div=x_div, method=method)
@@ -370,12 +377,18 @@ def spike_scan(
         info(f"spike-scan: {u0_arr.size} U0 in {len(blocks)} piece(s) on {where}")
         if ckpt is not None:
             ex = checkpointed(ex, ckpt)
-        with progress(u0_arr.size, "spike-scan") as advance:
-            for c, res in ex(run_spike_block, job, blocks):
-                dc[c.r0:c.r1] = res[0]
-                if tw is not None:
-                    tw[:, c.r0:c.r1] = res[1]
-                advance(c.r1 - c.r0)
+        try:
+            with progress(u0_arr.size, "spike-scan") as advance:
+                for c, res in ex(run_spike_block, job, blocks):
+                    dc[c.r0:c.r1] = res[0]
+                    if tw is not None:
+                        tw[:, c.r0:c.r1] = res[1]
+                    advance(c.r1 - c.r0)
+        except KeyboardInterrupt:
+            if ckpt is not None and ckpt.finished():
+                info(f"interrupted: {ckpt.finished()} of {len(blocks)} pieces kept in "
+                     f"{ckpt.dir}; rerun the same command to resume")
+            raise
         if ckpt is not None and ckpt.reused:
             info(f"resumed: reused {ckpt.reused} of {len(blocks)} pieces from the "
                  "checkpoint")
