@@ -99,3 +99,17 @@ def test_batch_option_errors(run_cli, tmp_path, inputs, args, needle):
 def test_several_videos_need_out_dir(run_cli, tmp_path, inputs):
     code, _, err = run_cli("analyze-video", *inputs[:2], "--out", tmp_path / "x.h5")
     assert code == 2 and "--out-dir" in err
+
+
+def test_batch_on_dask_equals_local(run_cli, tmp_path, inputs):
+    pytest.importorskip("distributed")
+    local, dask = tmp_path / "local", tmp_path / "dask"
+    assert run_cli("analyze-video", *inputs[:2], "--out-dir", local, "--workers", "1")[0] == 0
+    code, _, err = run_cli("analyze-video", *inputs[:2], "--out-dir", dask, "--scheduler",
+                           "local-threads", "--workers", "2")
+    assert code == 0 and "2 analysed" in err, err
+    for name in ("leaks.h5", "everted.h5"):
+        a, _ = _arrays(local / name)
+        b, _ = _arrays(dask / name)
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])

@@ -18,6 +18,7 @@ import hashlib
 import json
 import os
 import re
+import threading
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -115,8 +116,13 @@ def run_one(options: dict[str, Any], item: VideoItem) -> dict[str, Any]:
         return {**res, "status": "skipped"}
     from valvectl.cli.analyze_cmds import analyze_video
 
+    # no progress bars or per-file messages from parallel workers; but never flip the
+    # global flag under the feet of the batch's own thread (threads of the client process)
+    mute = (os.getpid() != options.get("_client_pid")
+            or threading.current_thread() is threading.main_thread())
     quiet = STATE.quiet
-    STATE.quiet = True  # no interleaved progress bars from parallel workers
+    if mute:
+        STATE.quiet = True
     try:
         summary = analyze_video(
             videos=[Path(item.video)], out=Path(item.out), out_dir=None, workers=None,
@@ -129,7 +135,8 @@ def run_one(options: dict[str, Any], item: VideoItem) -> dict[str, Any]:
         return {**res, "status": "failed", "error": exc.format(),
                 "exit_code": exc.exit_code}
     finally:
-        STATE.quiet = quiet
+        if mute:
+            STATE.quiet = quiet
     return {**res, "status": "done", **(summary or {})}
 
 
@@ -142,7 +149,10 @@ def run_batch(videos: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
 
     if not videos:
         raise ConfigError("no VIDEO given")
+    if scheduler is not None:  # Dask workers have their own working folder
+        videos = [str(Path(v).resolve()) for v in videos]
     items = plan_outputs(videos, out_dir)
+    options = {**options, "_client_pid": os.getpid()}
     Path(out_dir).mkdir(parents=True, exist_ok=True)
     n = len(items) if workers is None else workers
     from valvectl.scale.executors import cpu_count
