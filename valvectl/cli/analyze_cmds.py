@@ -33,8 +33,8 @@ def analyze_video(
     out: Path = typer.Option(None, "--out", help="Output HDF5 file (one VIDEO)."),
     out_dir: Path = typer.Option(None, "--out-dir", help="Batch: one NAME.h5 per VIDEO "
                                  "in this folder (names from the inputs, sanitised)."),
-    workers: int = typer.Option(None, "--workers", help="Batch: parallel files [one "
-                                "process per core]."),
+    workers: int = typer.Option(None, "--workers", help="Batch: parallel files (default: one "
+                                "process per core)."),
     scheduler: str = typer.Option(None, "--scheduler", help="Batch: Dask scheduler "
                                   "address or 'local' (needs valvectl[dask])."),
     mm_per_px: float = typer.Option(None, "--mm-per-px", help="Scale, mm per pixel."),

@@ -17,7 +17,7 @@ from valvectl.cli._common import emit_json, info, parse_float_list, progress
 from valvectl.errors import ConfigError
 
 _T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
-_WORKERS_HELP = ("Local worker threads [all cores]; with --scheduler local: LocalCluster "
+_WORKERS_HELP = ("Local worker threads (default: all cores); with --scheduler local: LocalCluster "
                  "worker processes. Results do not depend on it.")
 _SCHEDULER_HELP = ("Run the chunks on Dask: a scheduler address (tcp://host:8786), "
                    "'local' (a LocalCluster of processes here) or 'local-threads'; default "
