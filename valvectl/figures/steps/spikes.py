@@ -35,7 +35,7 @@ def scan(scene, ctx) -> None:
         run_cli(["spike-scan", "--u0", fmt_list(u0), "--abar", m.abar, "--zeta", m.zeta,
                  "--lambda", m.lam, "--x-div", m.x_div, "--spike-t", sp.t,
                  "--spike-width", sp.width, "--t-max", repr(scene.t_max), "--dt", scene.dt,
-                 "--out", tmp])
+                 "--no-checkpoint", "--out", tmp])
         with h5py.File(tmp, "r+") as f:
             g = f["spike"]
             g.attrs["U0_star"] = us

@@ -14,7 +14,11 @@ def _u0_star(scene) -> float:
 
 
 def sim(scene, ctx) -> None:
-    """``valvectl simulate`` at ``U0 = U0* (1 + d)`` for the scene's distances."""
+    """``valvectl simulate`` at ``U0 = U0* (1 + d)`` for the scene's distances.
+
+    ``--no-checkpoint``: the output goes to a temporary name first (atomic rename with the
+    scene's provenance), so a checkpoint folder beside it could never be resumed; the
+    ensemble takes seconds."""
     import h5py
 
     m, nz = scene.model, scene.noise
@@ -25,7 +29,7 @@ def sim(scene, ctx) -> None:
                  "--abar", m.abar, "--zeta", m.zeta, "--lambda", m.lam,
                  "--noise", "ou" if nz.sigma > 0 else "none", "--sigma", nz.sigma,
                  "--tau-c", nz.tau_c, "--t-max", repr(scene.t_max), "--dt", scene.dt,
-                 "--x-div", m.x_div, "--seed", scene.seed, "--out", tmp])
+                 "--x-div", m.x_div, "--seed", scene.seed, "--no-checkpoint", "--out", tmp])
         with h5py.File(tmp, "r+") as f:
             f["sim"].attrs["U0_star"] = us   # fit-wait reads it: one U0* for both
             f["sim"].attrs["distance"] = np.asarray(scene.distances, float)
