@@ -80,3 +80,27 @@ def test_unknown_step_is_a_config_error(tmp_path, run_cli):
     code, _, err = run_cli("figures", "step", ROOT / "configs/scenes/model.toml", "nope",
                            "--build", tmp_path)
     assert code == 2 and "equilibria" in err
+
+
+def test_wrapped_step_output_carries_the_scene_provenance(tmp_path):
+    import h5py
+
+    from valvectl.figures.steps import run_step
+    from valvectl.provenance import sha256_file
+
+    scene = ROOT / "configs" / "scenes" / "pq_rigid.toml"
+    out = run_step(scene, "sensors", build=tmp_path)
+    assert out == tmp_path / "pq_rigid" / "sensors.h5"
+    assert [p.name for p in out.parent.iterdir()] == ["sensors.h5"]  # no temporaries left
+    with h5py.File(out) as f:
+        assert f.attrs["scene_sha256"] == sha256_file(scene)
+        assert f.attrs["step"] == "sensors"
+        assert "valvectl_version" in f.attrs and "inputs" in f.attrs
+        assert f["sensors/t"].attrs["units"] == "s"
+
+
+def test_list_json_names_the_fifteen_figures(run_cli):
+    import json
+
+    code, out, _ = run_cli("figures", "list", "--json")
+    assert code == 0 and len(json.loads(out)) == 15
