@@ -70,6 +70,28 @@ def test_sigkill_mid_run_then_resume_equals_plain_and_dask(tmp_path, run_cli):
     np.testing.assert_array_equal(resumed, _tw(dask_out))
 
 
+def test_real_sigint_while_the_kernel_runs(tmp_path, run_cli):
+    """Ctrl-C lands inside compiled code (numba reports it as a SystemError): still a
+    clean interrupt, exit 130, the checkpoint kept, and the rerun resumes."""
+    out = tmp_path / "sweep.h5"
+    part = checkpoint_dir(out)
+    proc = subprocess.Popen([*VALVECTL, *SIM, "--out", str(out)], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    t0 = time.monotonic()
+    while not (part.is_dir() and any(part.glob("chunk-*.npz"))):
+        assert proc.poll() is None, proc.stderr.read()
+        assert time.monotonic() - t0 < 60, "no chunk checkpointed within 60 s"
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "internal error" not in err and "chunks kept in" in err
+    assert not out.exists()
+    code, _, err = run_cli(*SIM, "--out", out)
+    assert code == 0 and "reused" in err
+
+
 def test_ctrl_c_keeps_finished_chunks_and_resume_matches(run_cli, tmp_path, monkeypatch):
     import valvectl.sim.ensemble as ens
 

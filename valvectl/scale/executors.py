@@ -49,13 +49,28 @@ def call_chunk(func: Callable, job: Any, chunk: Any, nthreads: int | None,
     """Run ``func(job, chunk)`` with ``nthreads`` numba threads (None: all), one chunk
     at a time per process when ``serialize`` (see the module docstring)."""
     lock = _LOCK if serialize else contextlib.nullcontext()
-    with lock:
+    with lock, _ctrl_c_from_compiled_code():
         if nthreads is None:
             return func(job, chunk)
         from valvectl.sim.ensemble import numba_threads
 
         with numba_threads(nthreads):
             return func(job, chunk)
+
+
+@contextlib.contextmanager
+def _ctrl_c_from_compiled_code() -> Iterator[None]:
+    """Ctrl-C while a numba kernel runs surfaces as ``SystemError(... returned a result
+    with an exception set)`` caused by the KeyboardInterrupt: give back the interrupt."""
+    try:
+        yield
+    except SystemError as exc:
+        cause = exc
+        while cause is not None:
+            if isinstance(cause, KeyboardInterrupt):
+                raise KeyboardInterrupt from None
+            cause = cause.__cause__ or cause.__context__
+        raise
 
 
 def local_executor(workers: int | None = None) -> Callable:
