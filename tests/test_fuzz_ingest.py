@@ -16,6 +16,8 @@ import tempfile
 from pathlib import Path
 
 import h5py
+import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
@@ -159,13 +161,15 @@ def _base_rig() -> dict:
 
 
 _value = st.one_of(st.integers(-2**40, 2**40), st.floats(allow_nan=True, allow_infinity=True),
-                   st.text(max_size=8), st.booleans(), st.lists(st.integers(-3, 3), max_size=3),
+                   st.text(st.characters(blacklist_categories=("Cs",)), max_size=8),
+                   st.booleans(), st.lists(st.integers(-3, 3), max_size=3),
                    st.just({}), st.sampled_from(["us", "ms", "s", "baseline", ",", ";", "tab",
                                                   "t_us", "p_raw", "q_raw", "trig", "kPa"]))
 _rig_mutation = st.one_of(
     st.tuples(st.just("set"), st.integers(0, 30), _value),
     st.tuples(st.just("delete"), st.integers(0, 30), st.none()),
-    st.tuples(st.just("add"), st.integers(0, 30), st.text(min_size=1, max_size=6)),
+    st.tuples(st.just("add"), st.integers(0, 30),
+              st.text(st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=6)),
     st.tuples(st.just("drop_section"), st.integers(0, 3), st.none()),
 )
 
@@ -211,3 +215,27 @@ def test_random_bytes_as_rig(run_cli, data):
         code, so, se = run_cli("ingest", log, "--rig", rig, "--out", out)
         _check_outcome(code, so, se, out, allowed=(2,))
         assert str(rig) in se
+
+
+_NUMERIC = [("log", "time_wrap")] + [(f"channels.{c}", k) for c in ("pressure", "flow")
+                                     for k in ("adc_bits", "vref", "gain", "sensitivity",
+                                               "offset_v", "zero", "baseline_s")]
+
+
+@pytest.mark.parametrize("section,key", _NUMERIC)
+def test_degenerate_rig_numbers(run_cli, tmp_path, section, key):
+    """Every number of the rig at 0, negative, NaN, inf and huge: a clean outcome."""
+    log = tmp_path / "a.log"
+    log.write_bytes(b"\n".join([HEADER, *GOOD_LINES]) + b"\n")
+    for value in (0, -1, float("nan"), float("inf"), 1e308, 2**70):
+        doc = _base_rig()
+        doc[section][key] = value
+        rig, out = tmp_path / "rig.toml", tmp_path / "o.h5"
+        rig.write_text(_toml(doc))
+        code, so, se = run_cli("ingest", log, "--rig", rig, "--out", out)
+        _check_outcome(code, so, se, out)
+        if code == 0:
+            with h5py.File(out) as f:  # a success must not produce garbage silently
+                g = f["sensors"]
+                assert g["t"].size == 0 or np.all(np.diff(g["t"][:]) > 0)
+            out.unlink()

@@ -18,6 +18,7 @@ Additions to the contract (all optional, defaults keep the contract's meaning):
 from __future__ import annotations
 
 import dataclasses
+import math
 import os
 from typing import Any, Literal
 
@@ -84,6 +85,19 @@ class Channel:
             raise ValueError("sensitivity must not be 0")
         if self.baseline_s <= 0:
             raise ValueError(f"baseline_s must be > 0 (got {self.baseline_s})")
+        nums = {k: getattr(self, k) for k in ("vref", "gain", "sensitivity", "offset_v",
+                                              "baseline_s")}
+        if not isinstance(self.zero, str):
+            nums["zero"] = self.zero
+        for k, v in nums.items():
+            if not math.isfinite(v):
+                raise ValueError(f"{k} must be a finite number (got {v})")
+        # the calibrated range must stay far from float overflow (1e100: no physical
+        # pressure or flow comes close, and squares in the fits stay finite)
+        span = max(abs(self.vref - self.offset_v), abs(self.offset_v))
+        if not span / self.gain / abs(self.sensitivity) < 1e100:
+            raise ValueError("vref, offset_v, gain and sensitivity give a calibrated range "
+                             "beyond 1e100: check the units")
 
     @property
     def full_scale(self) -> int:
