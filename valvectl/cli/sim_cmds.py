@@ -180,8 +180,9 @@ def simulate(
         if ckpt is not None:
             if ckpt.discarded:
                 info(f"checkpoint {ckpt.dir}: other parameters; removed, starting fresh")
-            if ckpt.finished():
-                info(f"checkpoint {ckpt.dir}: resuming")
+            if ckpt.resumed:
+                info(f"checkpoint {ckpt.dir}: resuming ({ckpt.finished()} chunk(s) "
+                     "finished)")
             ex = checkpointed(ex, ckpt)
         try:
             with progress(u0_arr.size * n_runs, "simulate") as advance:
@@ -194,7 +195,7 @@ def simulate(
                 info(f"interrupted: {ckpt.finished()} of {n_chunks} chunks kept in "
                      f"{ckpt.dir}; rerun the same command to resume")
             raise
-        if ckpt is not None and ckpt.reused:
+        if ckpt is not None and (ckpt.reused or ckpt.resumed):
             info(f"resumed: reused {ckpt.reused} of {n_chunks} chunks from the checkpoint")
     t_lam = laminar_wait(u0_arr, p, t_max=tmax, dt=dt_v, x_div=x_div, method=method)
     # h5py & co. only now: the computation starts as early as possible
@@ -389,7 +390,7 @@ def spike_scan(
                 info(f"interrupted: {ckpt.finished()} of {len(blocks)} pieces kept in "
                      f"{ckpt.dir}; rerun the same command to resume")
             raise
-        if ckpt is not None and ckpt.reused:
+        if ckpt is not None and (ckpt.reused or ckpt.resumed):
             info(f"resumed: reused {ckpt.reused} of {len(blocks)} pieces from the "
                  "checkpoint")
     if out is not None:

@@ -72,6 +72,7 @@ class ChunkCheckpoint:
         self.reused = 0      # chunks taken from the checkpoint
         self.saved = 0       # chunks written by this run
         self.discarded = False  # an old checkpoint with another key was removed
+        self.resumed = False    # a checkpoint with this key was found (maybe empty)
 
     # -- folder -----------------------------------------------------------------
     def _is_ours(self) -> tuple[bool, str | None]:
@@ -98,6 +99,7 @@ class ChunkCheckpoint:
                 raise ConfigError("folder exists but is not a valvectl checkpoint; "
                                   "remove or rename it", path=self.dir)
             if key == self.key:
+                self.resumed = True
                 return self
             self.remove()
             self.discarded = key is not None
