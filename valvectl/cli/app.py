@@ -7,6 +7,11 @@ import sys
 
 import typer
 
+try:  # Typer >= 0.22 vendors click as typer._click
+    from typer._click import exceptions as _cx
+except ImportError:  # pragma: no cover - older Typer uses click itself
+    from click import exceptions as _cx
+
 from valvectl import __version__
 from valvectl.cli._common import STATE, synth_app
 from valvectl.errors import ValvectlError
@@ -63,25 +68,51 @@ def _register() -> None:
 _register()
 
 
+def _is_interrupt(exc: BaseException) -> bool:
+    """Ctrl-C, also when it surfaces wrapped (numba kernels re-raise it as SystemError)."""
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt | typer.Abort):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def main(argv: list[str] | None = None) -> None:
-    """Console-script entry point: run the app with the contract's error behaviour."""
+    """Console-script entry point: run the app with the contract's error behaviour.
+
+    Usage errors exit 2 (click's message), :class:`ValvectlError` exits with its code and
+    a one-line message, Ctrl-C exits 130; no traceback unless ``--debug``.
+    """
     os.environ.setdefault("MPLBACKEND", "Agg")
     try:
-        app(args=argv, prog_name="valvectl")
+        code = app(args=argv, prog_name="valvectl", standalone_mode=False)
+    except typer.Exit as exc:
+        code = exc.exit_code
+    except _cx.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
     except ValvectlError as exc:
         if STATE.debug:
             raise
         sys.stderr.write(f"valvectl: error: {exc.format()}\n")
         sys.exit(exc.exit_code)
-    except KeyboardInterrupt:
-        sys.stderr.write("valvectl: interrupted (no output written)\n")
-        sys.exit(130)
-    except Exception as exc:  # noqa: BLE001 - last line of defence, no traceback
+    except BaseException as exc:  # noqa: BLE001 - last line of defence, no traceback
+        if isinstance(exc, SystemExit):
+            raise
+        if _is_interrupt(exc):
+            sys.stderr.write("valvectl: interrupted (no output written)\n")
+            sys.exit(130)
         if STATE.debug:
             raise
         sys.stderr.write(
             f"valvectl: internal error: {exc.__class__.__name__}: {exc} (rerun with --debug)\n")
         sys.exit(1)
+    code = code if isinstance(code, int) else 0
+    if code == 130:  # Typer turns Ctrl-C inside a command into exit code 130
+        sys.stderr.write("valvectl: interrupted (no output written)\n")
+    sys.exit(code)
 
 
 if __name__ == "__main__":  # pragma: no cover

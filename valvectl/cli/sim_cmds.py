@@ -256,8 +256,8 @@ def threshold(
     if json_out:
         emit_json({"U0_star": us, "U0_saddle_node": sn})
     else:
-        typer.echo(f"U0_star        = {us:.9f}")
-        typer.echo(f"U0_saddle_node = {sn:.9f}")
+        typer.echo(f"U0_star        = {us:.9f}", err=True)
+        typer.echo(f"U0_saddle_node = {sn:.9f}", err=True)
 
 
 # ---------------------------------------------------------------------- calibrate
@@ -295,10 +295,10 @@ def calibrate(
     if json_out:
         emit_json(res)
     else:
-        typer.echo(f"lambda = {lam_r:.6g}")
-        typer.echo(f"zeta   = {zeta:.6g}" if zeta is not None else f"zeta   : {err}")
+        typer.echo(f"lambda = {lam_r:.6g}", err=True)
+        typer.echo(f"zeta   = {zeta:.6g}" if zeta is not None else f"zeta   : {err}", err=True)
         if cal is not None:
-            typer.echo(f"x_-/x_+ at U0_star = {cal.x_minus / cal.x_plus:.4f}")
+            typer.echo(f"x_-/x_+ at U0_star = {cal.x_minus / cal.x_plus:.4f}", err=True)
 
 
 # --------------------------------------------------------------------- spike-scan
@@ -414,7 +414,7 @@ def spike_scan(
                                              for v in dc], "tol": tol})
     else:
         for u, d in zip(u0_arr, dc, strict=True):
-            typer.echo(f"U0={u:.5g}  Delta_c/U0={d:.5g}")
+            typer.echo(f"U0={u:.5g}  Delta_c/U0={d:.5g}", err=True)
         if out is not None:
             info(f"wrote {out}")
 
@@ -448,8 +448,9 @@ def params(
         emit_json(d)
     else:
         typer.echo(f"omega        = {cp.omega_per_s:.5g} /s  (1/omega = "
-                   f"{cp.time_scale_s:.4g} s)")
-        typer.echo(f"abar         = {cp.abar:.5g}   (alpha L / r_o, alpha in rad)")
-        typer.echo(f"omega L      = {cp.velocity_scale_mm_s:.5g} mm/s  (U = u / (omega L))")
+                   f"{cp.time_scale_s:.4g} s)", err=True)
+        typer.echo(f"abar         = {cp.abar:.5g}   (alpha L / r_o, alpha in rad)", err=True)
+        typer.echo(f"omega L      = {cp.velocity_scale_mm_s:.5g} mm/s  (U = u / (omega L))",
+                   err=True)
         typer.echo(f"p_s          = {cp.p_s_Pa:.5g} Pa  ({seide_area}; f_s = "
-                   f"{cp.f_s_N:.4g} N)")
+                   f"{cp.f_s_N:.4g} N)", err=True)
