@@ -226,3 +226,21 @@ def test_bad_u0_star_attribute_is_a_data_error(run_cli, tmp_path):
     assert code == 1 and "U0_star" in stderr and "Traceback" not in stderr
     code, _, stderr = run_cli("fit-wait", sim, "--u0-star", "0.3")  # the option overrides
     assert code == 0, stderr
+
+
+def test_damaged_hdf5_internals_become_a_data_error(tmp_path, monkeypatch, run_cli):
+    """libhdf5 errors from deep inside h5py (what byte flips in metadata produce) are
+    reported as unusable data naming the file, exit 1, never an internal error."""
+    import valvectl.cli.fit_cmds as fc
+
+    p = tmp_path / "sim.h5"
+    p.write_bytes(b"placeholder")
+
+    def boom(path):
+        raise OSError("Can't read data (wrong B-tree signature)")
+
+    monkeypatch.setattr(fc, "_read_sim_checked", boom)
+    code, out, err = run_cli("fit-wait", str(p))
+    assert code == 1
+    assert str(p) in err and "damaged or foreign HDF5" in err
+    assert "internal error" not in err and "Traceback" not in err

@@ -32,7 +32,21 @@ def _num(x):
 
 
 def _read_sim(path: Path):
-    """Validated arrays and attributes from a ``simulate`` output (DataError otherwise)."""
+    """Validated arrays and attributes from a ``simulate`` output (DataError otherwise).
+
+    Damaged HDF5 internals (libhdf5 raises OSError/RuntimeError/KeyError from deep
+    inside h5py) become a DataError naming the file, never an internal error.
+    """
+    try:
+        return _read_sim_checked(path)
+    except DataError:
+        raise
+    except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
+        raise DataError(f"damaged or foreign HDF5 file ({exc.__class__.__name__}: {exc})",
+                        path=path) from None
+
+
+def _read_sim_checked(path: Path):
     import h5py
     import numpy as np
 
