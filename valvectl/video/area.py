@@ -45,13 +45,22 @@ def symmetric_difference(cov: np.ndarray, cov_ref: np.ndarray, *,
 
 def union_box(a, b, shape, pad: int) -> tuple[int, int, int, int]:
     """Union of two (x, y, w, h) boxes (empty: w = 0), grown by ``pad``, clipped."""
-    boxes = [q for q in (a, b) if q is not None and q[2] > 0 and q[3] > 0]
-    if not boxes:
-        return (0, 0, 0, 0)
-    x0 = max(min(q[0] for q in boxes) - pad, 0)
-    y0 = max(min(q[1] for q in boxes) - pad, 0)
-    x1 = min(max(q[0] + q[2] for q in boxes) + pad, shape[1])
-    y1 = min(max(q[1] + q[3] for q in boxes) + pad, shape[0])
+    if a is None or a[2] <= 0 or a[3] <= 0:
+        a = None
+    if b is None or b[2] <= 0 or b[3] <= 0:
+        b = None
+    if a is None:
+        if b is None:
+            return (0, 0, 0, 0)
+        a = b
+    elif b is None:
+        b = a
+    ax, ay, aw, ah = a
+    bx, by, bw, bh = b
+    x0 = max(min(ax, bx) - pad, 0)
+    y0 = max(min(ay, by) - pad, 0)
+    x1 = min(max(ax + aw, bx + bw) + pad, shape[1])
+    y1 = min(max(ay + ah, by + bh) + pad, shape[0])
     return (x0, y0, x1 - x0, y1 - y0)
 
 

@@ -38,6 +38,7 @@ TRACER_LEVEL = -0.2      # pixels beyond the shell level by this much are tracer
 CLIP_LO, CLIP_HI = -0.5, 1.5
 
 A_REFRESH_FRAMES = 8       # the local shell-level map is recomputed at least this often
+A_BOX_MARGIN = 4           # px: the map is valid this far beyond the dilated orifice's box
 ALLOWED_MARGIN_FRAC = 0.2   # the orifice may grow by this fraction of its radius (+4 px)
 
 STATUS_OK, STATUS_CLOSED, STATUS_UNREADABLE = 0, 1, 2
@@ -275,8 +276,8 @@ class Segmenter:
         self._dtype = None
         self._a_map: np.ndarray | None = None      # cached local shell level / gain
         self._a_age, self._a_n = 0, 0
+        self._a_box = (0, 0, 0, 0)                 # (x0, y0, x1, y1) where _a_map is valid
         self.prev_dil: np.ndarray | None = None    # dilated orifice of the previous frame
-        self._ramp8 = np.arange(256, dtype=np.uint8).reshape(1, 256)
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
         self.shell_flat = model.shell_ref.ravel()
@@ -325,7 +326,8 @@ class Segmenter:
         # flicker-normalised frame (rounded to the stored integer type: the detection
         # masks do not need sub-level precision) against the fixed level maps
         if crop.dtype == np.uint8:
-            fn = cv2.LUT(crop, cv2.convertScaleAbs(self._ramp8, alpha=1.0 / g))
+            # = LUT of the rounded ramp (same per-pixel rounding), without the table
+            fn = cv2.convertScaleAbs(crop, alpha=1.0 / g)
         else:
             fn = cv2.multiply(crop, 1.0 / g, dtype=-1)
         mask = cv2.bitwise_and(cv2.compare(fn, self.t_det_i, self.cmp_in), self.allowed)
@@ -351,8 +353,7 @@ class Segmenter:
             f = crop.astype(np.float32)
             cthr = (f * (1.0 / g) - m.shell_ref) * m.inv_contrast
             if self.prev_cov is not None:
-                sel = tr_mask.view(bool)
-                cthr[sel] = self.prev_cov[sel]
+                cv2.copyTo(self.prev_cov, tr_mask, cthr)
             else:
                 cthr = cv2.inpaint(cthr, tr_mask, 3, cv2.INPAINT_TELEA)
             mask = cv2.bitwise_and(cv2.compare(cthr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
@@ -364,20 +365,37 @@ class Segmenter:
         ero = cv2.erode(filled, self.kb)
         self.prev_dil = dil
         n_fill = cv2.countNonZero(filled)
+        bbox = cv2.boundingRect(dil)     # holds every band pixel (and cov != 0)
+        bx, by, bw, bh = bbox
+        ax0, ay0, ax1, ay1 = self._a_box
         if (self._a_map is None or self._a_age >= A_REFRESH_FRAMES or cthr is not None
-                or abs(n_fill - self._a_n) > 0.02 * self._a_n + 10):
+                or abs(n_fill - self._a_n) > 0.02 * self._a_n + 10
+                or bx < ax0 or by < ay0 or bx + bw > ax1 or by + bh > ay1):
             # local shell level map (per unit gain), refreshed when the orifice changed,
-            # when tracers are at the orifice, or every A_REFRESH_FRAMES frames; NaN
-            # where no shell pixel is near
-            shellw = cv2.subtract(self.one, cv2.bitwise_or(dil, tracer))
-            fw = cv2.multiply(crop, shellw, dtype=cv2.CV_32F, scale=1.0 / g)
+            # when tracers are at the orifice, when the band leaves the box where the map
+            # is valid, or every A_REFRESH_FRAMES frames; the reference shell level where
+            # no shell pixel is near. Computed only on the dilated orifice's box grown by
+            # A_BOX_MARGIN (valid box) and by the filter half-width (inputs): inside the
+            # valid box the box sums are those of the whole crop
+            hw = self.half
+            vx0, vy0 = max(bx - A_BOX_MARGIN, 0), max(by - A_BOX_MARGIN, 0)
+            vx1 = min(bx + bw + A_BOX_MARGIN, self.w)
+            vy1 = min(by + bh + A_BOX_MARGIN, self.h)
+            cx0, cy0 = max(vx0 - hw, 0), max(vy0 - hw, 0)
+            cx1, cy1 = min(vx1 + hw, self.w), min(vy1 + hw, self.h)
+            sub = (slice(cy0, cy1), slice(cx0, cx1))
+            shellw = cv2.subtract(self.one[sub], cv2.bitwise_or(dil[sub], tracer[sub]))
+            fw = cv2.multiply(crop[sub], shellw, dtype=cv2.CV_32F, scale=1.0 / g)
             s1 = cv2.boxFilter(fw, -1, self.box, normalize=False,
                                borderType=cv2.BORDER_CONSTANT)
             s2 = cv2.boxFilter(shellw, cv2.CV_32F, self.box, normalize=False,
                                borderType=cv2.BORDER_CONSTANT)
-            a_map = s1 / np.maximum(s2, 1.0)
-            a_map[s2 < 2.0] = np.nan
+            a_sub = cv2.divide(s1, cv2.max(s2, 1.0))
+            np.copyto(a_sub, m.shell_ref[sub], where=s2 < 2.0)
+            a_map = m.shell_ref.copy()
+            a_map[vy0:vy1, vx0:vx1] = a_sub[vy0 - cy0:vy1 - cy0, vx0 - cx0:vx1 - cx0]
             self._a_map, self._a_age, self._a_n = a_map.ravel(), 0, n_fill
+            self._a_box = (vx0, vy0, vx1, vy1)
         else:
             self._a_age += 1
         band = cv2.subtract(dil, ero)
@@ -386,14 +404,10 @@ class Segmenter:
         cov = ero.astype(np.float32)
         if pts is None:
             self.prev_cov = cov
-            return FrameResult(float(n_core), STATUS_OK, "ok", ncomp, cov, filled,
-                               cv2.boundingRect(dil))
+            return FrameResult(float(n_core), STATUS_OK, "ok", ncomp, cov, filled, bbox)
         pts = pts.reshape(-1, 2)
-        flat = pts[:, 1].astype(np.intp) * self.w + pts[:, 0]
+        flat = pts[:, 1] * self.w + pts[:, 0]
         A = self._a_map[flat]
-        few = np.isnan(A)
-        if few.any():
-            A[few] = self.shell_flat[flat[few]]
         A *= g
         D = self.orif_flat[flat] * g - A
         if self.sgn > 0:
@@ -408,7 +422,7 @@ class Segmenter:
         cov.ravel()[flat] = c
         area = float(n_core) + float(c.sum(dtype=np.float64))
         self.prev_cov = cov
-        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, cv2.boundingRect(dil))
+        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, bbox)
 
 
 def fill_holes01(mask: np.ndarray) -> tuple[np.ndarray, int]:
