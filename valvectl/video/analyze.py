@@ -178,7 +178,9 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
     x, y, w, h = setup.roi
     cov_ref = setup.cov_ref
     ref_box = setup.ref_bbox
-    pad = 2 * int(np.ceil(2.0 * DS_SMOOTH_PX)) + 1
+    # the dS blur's half-width (its kernel is 2 ceil(2 sigma) + 1 wide): beyond it the
+    # blurred difference is exactly 0
+    pad = int(np.ceil(2.0 * DS_SMOOTH_PX))
     frames, areas, dss, stats, ncs = [], [], [], [], []
     reasons: Counter = Counter()
     kept: dict = {}

@@ -399,14 +399,14 @@ class Segmenter:
         else:
             self._a_age += 1
         band = cv2.subtract(dil, ero)
-        pts = cv2.findNonZero(band)
+        pts = cv2.findNonZero(band[by:by + bh, bx:bx + bw])   # band is inside bbox
         n_core = cv2.countNonZero(ero)
         cov = ero.astype(np.float32)
         if pts is None:
             self.prev_cov = cov
             return FrameResult(float(n_core), STATUS_OK, "ok", ncomp, cov, filled, bbox)
         pts = pts.reshape(-1, 2)
-        flat = pts[:, 1] * self.w + pts[:, 0]
+        flat = (pts[:, 1] + by) * self.w + (pts[:, 0] + bx)
         A = self._a_map[flat]
         A *= g
         D = self.orif_flat[flat] * g - A
