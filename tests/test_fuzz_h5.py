@@ -169,9 +169,6 @@ def test_figures_plot_corrupt_artifact(run_cli, tmp_path, content):
     assert not list((tmp_path / "figs").glob("*.png"))
 
 
-@pytest.mark.xfail(strict=True, reason="figures: a valid HDF5 artifact without the "
-                   "expected datasets is a KeyError (Artifacts.get), reported to the "
-                   "figures engineer; remove this mark when fixed")
 def test_figures_plot_foreign_artifact(run_cli, tmp_path):
     p = tmp_path / "x.h5"
     with h5py.File(p, "w") as f:
@@ -182,9 +179,6 @@ def test_figures_plot_foreign_artifact(run_cli, tmp_path):
     assert code == 1 and "internal error" not in se, se
 
 
-@pytest.mark.xfail(strict=True, reason="figures report: a corrupt artifact is an "
-                   "internal OSError, reported to the figures engineer; remove this mark "
-                   "when fixed")
 def test_figures_report_corrupt_artifact(run_cli, tmp_path):
     build = _build_with(tmp_path, b"junk")
     code, so, se = run_cli("figures", "report", "--build", build, "--out",

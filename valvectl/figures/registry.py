@@ -53,23 +53,24 @@ class Artifacts:
         return self._open[key]
 
     def get(self, scene: str, step: str, name: str) -> np.ndarray:
-        return self.h5(scene, step)[name][()]
+        f = self.h5(scene, step)
+        try:
+            return f[name][()]
+        except (KeyError, OSError, RuntimeError, TypeError) as exc:
+            raise DataError(f"artifact has no readable /{name.lstrip('/')} ({exc}); rebuild "
+                            f"it with `make {self.path(scene, step)}`",
+                            path=self.path(scene, step)) from None
 
     def attrs(self, scene: str, step: str, group: str = "/") -> dict:
-        a = self.h5(scene, step)[group].attrs
-        out = {}
-        for k, v in a.items():
-            if isinstance(v, bytes):
-                v = v.decode()
-            if isinstance(v, str) and v[:1] in "[{":
-                try:
-                    v = json.loads(v)
-                except ValueError:
-                    pass
-            elif isinstance(v, np.generic):
-                v = v.item()
-            out[k] = v
-        return out
+        from valvectl.io.h5 import decode_attrs
+
+        f = self.h5(scene, step)
+        try:
+            return decode_attrs(f[group].attrs)
+        except (KeyError, OSError, RuntimeError, TypeError) as exc:
+            raise DataError(f"artifact has no readable group {group} ({exc}); rebuild it "
+                            f"with `make {self.path(scene, step)}`",
+                            path=self.path(scene, step)) from None
 
     def table(self, scene: str, step: str, name: str) -> dict[str, np.ndarray]:
         arr = self.get(scene, step, name)

@@ -118,3 +118,21 @@ def read_json_attr(obj: h5py.HLObject, key: str, default: Any = None) -> Any:
         return json.loads(v)
     except (TypeError, ValueError):
         return v
+
+
+def decode_attrs(attrs) -> dict:
+    """An h5py attribute set as plain Python: bytes -> str, JSON text -> objects,
+    numpy scalars -> Python scalars."""
+    out = {}
+    for k, v in attrs.items():
+        if isinstance(v, bytes):
+            v = v.decode()
+        if isinstance(v, str) and v[:1] in "[{":
+            try:
+                v = json.loads(v)
+            except ValueError:
+                pass
+        elif isinstance(v, np.generic):
+            v = v.item()
+        out[k] = v
+    return out

@@ -9,7 +9,7 @@ timestamps, so regenerating it with the same artifacts gives the same file.
 
 from __future__ import annotations
 
-import json
+import contextlib
 import math
 import os
 from collections.abc import Callable
@@ -17,6 +17,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+
+from valvectl.errors import DataError
 
 #: artifacts the report reads (the Make rule for REPRODUCTION.md depends on them)
 NEEDS: tuple[tuple[str, str], ...] = (
@@ -63,36 +65,36 @@ class _Build:
         return self.build / scene / f"{step}.h5"
 
     def attrs(self, scene, step, group="/") -> dict | None:
-        import h5py
+        from valvectl.io.h5 import decode_attrs
 
-        p = self.path(scene, step)
-        if not p.exists():
-            return None
-        with h5py.File(p, "r") as f:
-            if group not in f:
+        with self._open(scene, step) as f:
+            if f is None or group not in f:
                 return None
-            out = {}
-            for k, v in f[group].attrs.items():
-                if isinstance(v, bytes):
-                    v = v.decode()
-                if isinstance(v, str) and v[:1] in "[{":
-                    try:
-                        v = json.loads(v)
-                    except ValueError:
-                        pass
-                elif isinstance(v, np.generic):
-                    v = v.item()
-                out[k] = v
-            return out
+            return decode_attrs(f[group].attrs)
 
     def data(self, scene, step, name):
-        import h5py
+        with self._open(scene, step) as f:
+            if f is None or name not in f:
+                return None
+            return f[name][()]
+
+    @contextlib.contextmanager
+    def _open(self, scene, step):
+        """The artifact read-only (None when absent); unreadable ones are a DataError."""
+        from valvectl.io.h5 import open_h5
 
         p = self.path(scene, step)
         if not p.exists():
-            return None
-        with h5py.File(p, "r") as f:
-            return f[name][()] if name in f else None
+            yield None
+            return
+        f = open_h5(p, what="figures build artifact")
+        try:
+            yield f
+        except (KeyError, OSError, RuntimeError, TypeError) as exc:
+            raise DataError(f"damaged build artifact ({exc}); rebuild it with `make {p}`",
+                            path=p) from None
+        finally:
+            f.close()
 
 
 def _f(x, nd=3) -> str:
