@@ -44,18 +44,11 @@ print(n)
 
 
 def bare_decode(path: Path) -> tuple[int, float]:
-    import cv2
+    """Bare OpenCV decoding of ``path``: (frames, seconds)."""
+    from valvectl.bench.video_decode import bare_opencv
 
     t0 = time.perf_counter()
-    cap = cv2.VideoCapture(str(path))
-    n = 0
-    while True:
-        ok, f = cap.read()
-        if not ok:
-            break
-        cv2.cvtColor(f, cv2.COLOR_BGR2GRAY)
-        n += 1
-    cap.release()
+    n = bare_opencv(path)
     return n, time.perf_counter() - t0
 
 

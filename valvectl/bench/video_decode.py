@@ -74,7 +74,9 @@ def _drain(path: Path, roi=None) -> int:
     return n
 
 
-def _bare_opencv(path: Path) -> int:
+def bare_opencv(path: Path) -> int:
+    """The baseline: plain OpenCV sequential decode + one grey conversion per frame;
+    returns the number of frames."""
     import cv2
 
     cap = cv2.VideoCapture(str(path))
@@ -150,7 +152,7 @@ def run(n: int = 600, size: int = 320, repeats: int = 3, work: Path | None = Non
                 records.append({**rec, "format": f"{label}, roi {roi[2]}x{roi[3]}",
                                 "seconds": sec, "fps": counted / sec})
             if path.suffix in (".avi", ".mp4", ".mkv"):
-                sec = _time(lambda p=path: _bare_opencv(p), repeats)
+                sec = _time(lambda p=path: bare_opencv(p), repeats)
                 records.append({**rec, "reader": "bare OpenCV (read + BGR2GRAY)",
                                 "seconds": sec, "fps": counted / sec})
     del cv2
