@@ -49,13 +49,7 @@ def plot_work_precision(ax, runs: Sequence[dict], *, key: str = "error",
                         label=f"default ({m}, dt={r['dt']:g})")
     if floor is not None:
         ax.axhline(floor, color="0.4", ls="--", lw=1, label=floor_label)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("run time (s)")
-    ax.set_ylabel(ylabel or key)
-    ax.grid(True, which="both", lw=0.3, alpha=0.5)
-    ax.legend(fontsize=7)
-    return ax
+    return _finish_loglog(ax, "run time (s)", ylabel or key)
 
 
 def plot_error_vs_dt(ax, runs: Sequence[dict], *, key: str = "strong_x",
@@ -75,13 +69,7 @@ def plot_error_vs_dt(ax, runs: Sequence[dict], *, key: str = "strong_x",
         for p in orders:
             ax.plot(g, ref_e * (g / hi) ** p, color="0.5", ls=":", lw=1,
                     label=f"slope {p:g}")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("dt (tau)")
-    ax.set_ylabel(ylabel or key)
-    ax.grid(True, which="both", lw=0.3, alpha=0.5)
-    ax.legend(fontsize=7)
-    return ax
+    return _finish_loglog(ax, "dt (tau)", ylabel or key)
 
 
 def work_precision_figure(result: dict):
@@ -123,6 +111,17 @@ def plot_scaling(ax, x: Sequence[float], seconds: Sequence[float], *, xlabel: st
     ax.set_yscale("log")
     ax.set_xlabel(xlabel)
     ax.set_ylabel("run time (s)")
+    ax.grid(True, which="both", lw=0.3, alpha=0.5)
+    ax.legend(fontsize=7)
+    return ax
+
+
+def _finish_loglog(ax, xlabel: str, ylabel: str):
+    """Log-log axes with labels, a light grid and a small legend."""
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
     ax.grid(True, which="both", lw=0.3, alpha=0.5)
     ax.legend(fontsize=7)
     return ax
