@@ -131,6 +131,52 @@ def spike_value(t, amp, t0, width):
     return amp * math.exp(-0.5 * d * d)
 
 
+@njit(cache=True, inline="always")
+def drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0, dt, spike_amp, spike_t,
+          spike_w):
+    """Flow ``U`` at a step's start, middle and end, advancing the noise state.
+
+    OU: exact transitions over ``dt / sub`` (rk4 samples the middle, ``sub = 2``);
+    white: one draw per step, held over the step; spike: the deterministic pulse.
+    Returns ``(ua, um, ub, xi, ctr)`` (new OU value and stream counter).
+    """
+    if kind == _OU:
+        ua = u0 + xi
+        um = ua
+        if random:
+            if sub == 2:
+                z = normal(key, ctr)
+                ctr += np.uint64(1)
+                xm = a_s * xi + b_s * z
+                z = normal(key, ctr)
+                ctr += np.uint64(1)
+                xi = a_s * xm + b_s * z
+                um = u0 + xm
+            else:
+                z = normal(key, ctr)
+                ctr += np.uint64(1)
+                xi = a_s * xi + b_s * z
+                um = u0 + xi
+        ub = u0 + xi
+    elif kind == _WHITE:
+        ua = u0
+        if random:
+            z = normal(key, ctr)
+            ctr += np.uint64(1)
+            ua = u0 + sd * z
+        um = ua
+        ub = ua
+    elif kind == _SPIKE:
+        ua = u0 + spike_value(t0, spike_amp, spike_t, spike_w)
+        um = u0 + spike_value(t0 + 0.5 * dt, spike_amp, spike_t, spike_w)
+        ub = u0 + spike_value(t0 + dt, spike_amp, spike_t, spike_w)
+    else:
+        ua = u0
+        um = u0
+        ub = u0
+    return ua, um, ub, xi, ctr
+
+
 @njit(cache=True)
 def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
                abar, zeta, lam, dt, n_steps, t_max, x_div):
@@ -170,42 +216,8 @@ def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
     y = 0.0
     for n in range(n_steps):
         t0 = n * dt
-        if kind == _OU:
-            ua = u0 + xi
-            if random:
-                if sub == 2:
-                    z = normal(key, ctr)
-                    ctr += np.uint64(1)
-                    xm = a_s * xi + b_s * z
-                    z = normal(key, ctr)
-                    ctr += np.uint64(1)
-                    xi = a_s * xm + b_s * z
-                    um = u0 + xm
-                else:
-                    z = normal(key, ctr)
-                    ctr += np.uint64(1)
-                    xi = a_s * xi + b_s * z
-                    um = u0 + xi
-            else:
-                um = ua
-            ub = u0 + xi
-        elif kind == _WHITE:
-            if random:
-                z = normal(key, ctr)
-                ctr += np.uint64(1)
-                ua = u0 + sd * z
-            else:
-                ua = u0
-            um = ua
-            ub = ua
-        elif kind == _SPIKE:
-            ua = u0 + spike_value(t0, spike_amp, spike_t, spike_w)
-            um = u0 + spike_value(t0 + 0.5 * dt, spike_amp, spike_t, spike_w)
-            ub = u0 + spike_value(t0 + dt, spike_amp, spike_t, spike_w)
-        else:
-            ua = u0
-            um = u0
-            ub = u0
+        ua, um, ub, xi, ctr = drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0, dt,
+                                    spike_amp, spike_t, spike_w)
         x1, y1 = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
         if not (x1 < x_div):
             t = t0 + dt * locate(x, y, x1, y1, dt, x_div)
@@ -329,40 +341,8 @@ def record_paths(u0, runs, iu, seed, kind, method, sigma, tau_c, spike_amp, spik
         ys[j, 0] = 0.0
         for n in range(n_steps):
             t0 = n * dt
-            if kind == _OU:
-                ua = u0 + xi
-                um = ua
-                if random:
-                    if sub == 2:
-                        z = normal(key, ctr)
-                        ctr += np.uint64(1)
-                        xm = a_s * xi + b_s * z
-                        z = normal(key, ctr)
-                        ctr += np.uint64(1)
-                        xi = a_s * xm + b_s * z
-                        um = u0 + xm
-                    else:
-                        z = normal(key, ctr)
-                        ctr += np.uint64(1)
-                        xi = a_s * xi + b_s * z
-                        um = u0 + xi
-                ub = u0 + xi
-            elif kind == _WHITE:
-                ua = u0
-                if random:
-                    z = normal(key, ctr)
-                    ctr += np.uint64(1)
-                    ua = u0 + sd * z
-                um = ua
-                ub = ua
-            elif kind == _SPIKE:
-                ua = u0 + spike_value(t0, amp, spike_t, spike_w)
-                um = u0 + spike_value(t0 + 0.5 * dt, amp, spike_t, spike_w)
-                ub = u0 + spike_value(t0 + dt, amp, spike_t, spike_w)
-            else:
-                ua = u0
-                um = u0
-                ub = u0
+            ua, um, ub, xi, ctr = drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0,
+                                        dt, amp, spike_t, spike_w)
             us[j, n] = ua
             x, y = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
             if not (x < x_div):
