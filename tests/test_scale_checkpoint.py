@@ -126,16 +126,7 @@ def test_changed_parameter_discards_the_old_checkpoint(run_cli, tmp_path, monkey
     args = ["simulate", "--u0", "0.29", "--n-runs", "200", "--chunk-runs", "100",
             "--t-max", "30"]
     out = tmp_path / "o.h5"
-    real = ens.run_chunk
-    n = []
-
-    def once(job, chunk):
-        if n:
-            raise KeyboardInterrupt
-        n.append(1)
-        return real(job, chunk)
-
-    monkeypatch.setattr(ens, "run_chunk", once)
+    real = _interrupt_after_first_chunk(monkeypatch, ens, "run_chunk")
     assert run_cli(*args, "--seed", "1", "--out", out)[0] == 130
     monkeypatch.setattr(ens, "run_chunk", real)
     code, _, err = run_cli(*args, "--seed", "2", "--out", out)  # another seed
@@ -196,16 +187,7 @@ def test_spike_scan_resumes(run_cli, tmp_path, monkeypatch):
     args = ["spike-scan", "--u0", "0.2:0.28:5", "--chunk-u0", "2", "--tol", "1e-3",
             "--t-max", "40", "--grid", "0,1"]
     out = tmp_path / "s.h5"
-    real = spike.run_spike_block
-    n = []
-
-    def once(job, chunk):
-        if n:
-            raise KeyboardInterrupt
-        n.append(1)
-        return real(job, chunk)
-
-    monkeypatch.setattr(spike, "run_spike_block", once)
+    real = _interrupt_after_first_chunk(monkeypatch, spike, "run_spike_block")
     assert run_cli(*args, "--out", out)[0] == 130
     assert not out.exists()
     monkeypatch.setattr(spike, "run_spike_block", real)
@@ -218,3 +200,18 @@ def test_spike_scan_resumes(run_cli, tmp_path, monkeypatch):
             np.testing.assert_array_equal(a[f"spike/{k}"][:], b[f"spike/{k}"][:])
     assert not checkpoint_dir(out).exists()
 
+
+def _interrupt_after_first_chunk(monkeypatch, module, name):
+    """Make ``module.name`` finish one chunk, then raise KeyboardInterrupt (a Ctrl-C
+    mid-sweep); returns the real function to restore."""
+    real = getattr(module, name)
+    calls = []
+
+    def once(job, chunk):
+        if calls:
+            raise KeyboardInterrupt
+        calls.append(1)
+        return real(job, chunk)
+
+    monkeypatch.setattr(module, name, once)
+    return real
