@@ -43,6 +43,7 @@ bench: $(STAMP)
 sample-data: $(STAMP)
 	$(VALVECTL) synth logs --out sample_data/logs --seed 0 --rate 25
 	$(VALVECTL) synth video --out sample_data/video --seed 1
+	$(VALVECTL) synth waits --out sample_data/waits --seed 2
 
 clean:
 	rm -rf build figures

@@ -301,6 +301,81 @@ def _render_scenes(out: Path, scenes: dict, fmt: str) -> list[Path]:
     return written
 
 
+_SYNTH_WAITS_HELP = (
+    "A synthetic waiting-time experiment (Fig. 4c's measured points): for two cones and a "
+    "few flow rates each, every trial's waiting time is one run of the paper's noisy "
+    "oscillator (OU noise, the waits scene's parameters) converted to seconds with the "
+    "cone's omega, rendered as a small closure video (flow starts at frame 0; the orifice "
+    "follows the run's x(t) and snaps into a coaptation slit at t_wait). Writes NAME.avi "
+    "per trial, trials.csv (truth), truth.json, README.md and SHA256SUMS in DIR; the same "
+    "seed gives identical files (valvectl.synth.waits).\n\n"
+    "Example: valvectl synth waits --out sample_data/waits --seed 2"
+)
+
+
+def synth_waits(
+    out: Path = typer.Option(..., "--out", help="Output folder."),
+    seed: int = typer.Option(2, "--seed", help="Random seed (model noise and rendering)."),
+    cone_a10: Path = typer.Option(Path("configs/cone_alpha10.toml"), "--cone-a10",
+                                  help="Cone file of the first cone (omega ~ 2.66 /s)."),
+    cone_a20: Path = typer.Option(Path("configs/cone_alpha20_fig4c.toml"), "--cone-a20",
+                                  help="Cone file of the second cone (omega ~ 6.45 /s)."),
+) -> None:
+    from valvectl.config import load_cone
+    from valvectl.io.atomic import write_text_atomic
+    from valvectl.io.images import write_avi_mjpg
+    from valvectl.sim.model import Params
+    from valvectl.sim.params import from_cone
+    from valvectl.sim.threshold import u0_star
+    from valvectl.synth.waits import (
+        DEFAULT_DISTANCES,
+        WaitsCone,
+        WaitsDesign,
+        draw,
+        readme_text,
+        render_trial,
+        trials_csv,
+        truth_json,
+    )
+
+    if not 0 <= seed < 2**40:
+        raise ConfigError(f"option --seed = {seed}: expected 0 <= seed < 2**40")
+    des = WaitsDesign()
+    cones, files = [], {}
+    for name, path in (("a10", cone_a10), ("a20", cone_a20)):
+        c = load_cone(path)
+        cp = from_cone(c)
+        cones.append(WaitsCone(name, cp.omega_per_s, cp.velocity_scale_mm_s,
+                               c.geometry.r_b_mm, c.geometry.alpha_deg,
+                               DEFAULT_DISTANCES[name]))
+        files[name] = str(path)
+    us = u0_star(Params(abar=des.abar, zeta=des.zeta, lam=des.lam), x_div=des.x_div)
+    drawn = draw(des, cones, us, seed)
+    omega = {c.name: c.omega_per_s for c in cones}
+    out.mkdir(parents=True, exist_ok=True)
+    with progress(len(drawn.trials), "synth waits") as advance:
+        for tr in drawn.trials:
+            r = render_trial(tr, drawn.paths[tr.name], des, omega[tr.cone])
+            write_avi_mjpg(out / f"{tr.name}.avi", r.frames, tr.fps)
+            advance(1)
+    write_text_atomic(out / "trials.csv", trials_csv(drawn.trials))
+    write_text_atomic(out / "truth.json", truth_json(drawn, des, cones, files, seed))
+    write_text_atomic(out / "README.md", readme_text(drawn.trials, cones, seed))
+    _write_sha256sums(out)
+    info(f"wrote {len(drawn.trials)} trials to {out}")
+
+
+def _write_sha256sums(out: Path) -> None:
+    import hashlib
+
+    from valvectl.io.atomic import write_text_atomic
+
+    sums = [f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}"
+            for p in sorted(out.iterdir()) if p.is_file() and p.name != "SHA256SUMS"]
+    write_text_atomic(out / "SHA256SUMS", "\n".join(sums) + "\n")
+
+
 def register(app: typer.Typer) -> None:
     app.command("analyze-video", help=_HELP)(analyze_video)
     synth_app.command("video", help=_SYNTH_HELP)(synth_video)
+    synth_app.command("waits", help=_SYNTH_WAITS_HELP)(synth_waits)

@@ -189,10 +189,19 @@ def _poly_area(p):
 # --------------------------------------------------------------------------- render
 def render(sc: VideoScene) -> Rendered:
     """Render the scene; returns frames and the exact per-frame ground truth."""
-    import cv2
-
     rng = np.random.default_rng(sc.seed)
     shapes, t = _shapes(sc, rng)
+    return rasterise(sc, shapes, t, rng)
+
+
+def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -> Rendered:
+    """Frames and exact truth for given per-frame polygons ``shapes`` (list of lists of
+    (m, 2) px arrays) at times ``t`` (s): the image model of the module docstring, with
+    the scene's light, glare, tube wall, flicker, tracers, blur and noise drawn from
+    ``rng`` (after the shapes). Other generators (:mod:`valvectl.synth.waits`) supply
+    their own shapes."""
+    import cv2
+
     ss, shift = sc.ss, 6
     cx, cy = sc.centre_px
     half = int(np.ceil(1.4 * sc.r0_px)) + 4
