@@ -11,8 +11,12 @@ import pytest
 
 from valvectl.bench import work_precision as wpm
 
+# euler starts at 0.025: the step check refuses 0.05 at U0 = 0.2-0.25 as inaccurate
+# (stepcheck.accuracy_error); the reference (rk4) is then 0.05/64, 4x below euler's
+# smallest step (rk4's strong error with OU noise is ~6x smaller than euler's at equal dt)
 SWEEPS = {"rk4": (0.4, 0.2, 0.1, 0.05), "heun": (0.1, 0.05, 0.025, 0.0125),
-          "euler": (0.05, 0.025, 0.0125, 0.00625)}
+          "euler": (0.025, 0.0125, 0.00625, 0.003125)}
+DT_REF = 0.05 / 64
 
 
 def _slope(dts, errs) -> float:
@@ -20,7 +24,8 @@ def _slope(dts, errs) -> float:
 
 
 def _strong(sigma: float, n_paths: int, u0: float) -> dict[str, tuple[list, list]]:
-    cfg = wpm.WPConfig(u0=(u0,), sigma=sigma, n_paths=n_paths, t_max=12.0, sweeps=SWEEPS)
+    cfg = wpm.WPConfig(u0=(u0,), sigma=sigma, n_paths=n_paths, t_max=12.0, sweeps=SWEEPS,
+                       dt_ref=DT_REF)
     pairs, refused = wpm.accepted_pairs(cfg)
     assert not refused
     res = wpm.measure_errors(cfg, pairs)["pairs"]
@@ -33,7 +38,7 @@ def _strong(sigma: float, n_paths: int, u0: float) -> dict[str, tuple[list, list
 
 @pytest.mark.parametrize(("method", "order"), [("euler", 1), ("heun", 2), ("rk4", 4)])
 def test_noise_free_strong_error_falls_at_the_declared_order(method, order):
-    # sigma = 0: smooth forcing, the classical orders. Measured slopes 1.04, 2.00, 4.04;
+    # sigma = 0: smooth forcing, the classical orders. Measured slopes 1.02, 2.00, 4.04;
     # 0.25 allows the pre-asymptotic curvature of the largest steps.
     # U0 = 0.25 (below U0* = 0.2936): the run stays in the well, x(10) smooth in dt
     dts, errs = _strong(0.0, 1, 0.25)[method]
@@ -43,7 +48,7 @@ def test_noise_free_strong_error_falls_at_the_declared_order(method, order):
 @pytest.mark.parametrize("method", ["euler", "heun", "rk4"])
 def test_ou_strong_error_falls_at_order_one(method):
     # OU noise: the path is Hoelder-1/2, every scheme is strong order 1
-    # (valvectl.sim.kernel.METHOD_ORDER_OU). Measured slopes 0.96-1.04 with 64 paths;
+    # (valvectl.sim.kernel.METHOD_ORDER_OU). Measured slopes 0.99-1.03 with 64 paths;
     # 0.2 covers the Monte Carlo scatter of 64 paths.
     from valvectl.sim.kernel import METHOD_ORDER_OU
 
@@ -57,7 +62,7 @@ def test_ou_strong_error_falls_at_order_one(method):
 def _tiny_cfg(**kw) -> wpm.WPConfig:
     base = dict(n_paths=300, timing_runs=20, timing_repeats=1,
                 sweeps={"rk4": (0.4, 0.1, 0.05, 0.0125), "heun": (0.1, 0.025),
-                        "euler": (0.05, 0.00625)})
+                        "euler": (0.025, 0.00625)})
     base.update(kw)
     return wpm.WPConfig(**base)
 
@@ -90,7 +95,7 @@ def test_result_has_the_contract_shape(tiny_result):
 
 def test_weak_error_falls_with_dt_for_every_method(tiny_result):
     # the coupled KS distance at the largest dt of each sweep exceeds the one at the
-    # smallest (measured: rk4 0.016 -> 0.005, heun 0.011 -> 0.005, euler 0.04 -> 0.01)
+    # smallest (measured: rk4 0.030 -> 0.010, heun 0.017 -> 0.010, euler 0.030 -> 0.013)
     for m in ("rk4", "heun", "euler"):
         rs = sorted((r for r in tiny_result["runs"] if r["method"] == m),
                     key=lambda r: r["dt"])
@@ -171,7 +176,8 @@ def test_the_default_dt_is_always_measured(default_dt):
     # marked in work_precision.json (and the fine noise grid still nests every dt)
     cfg = wpm.WPConfig(u0=(0.3,), n_paths=8, t_max=12.0).resolved(default_dt)
     assert default_dt in cfg.sweeps["rk4"]
-    assert cfg.dt_ref == pytest.approx(default_dt / 16)
+    assert cfg.dt_ref == pytest.approx(default_dt * wpm.REF_FACTOR)
+    assert min(min(v) for v in cfg.sweeps.values()) > cfg.dt_ref  # the reference is finer
     pairs, _ = wpm.accepted_pairs(cfg)
     assert ("rk4", default_dt) in pairs
     res = wpm.measure_errors(cfg, pairs)["pairs"]

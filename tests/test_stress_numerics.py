@@ -83,15 +83,9 @@ def test_whole_box_gives_clean_numbers_or_a_refusal(pname, nname, method):
     assert n_ok > 0
 
 
-_ZETA0_BUG = pytest.mark.xfail(strict=True, reason=(
-    "known simulator limitation (docs/model.md, not refused yet): the step check bounds "
-    "stability, not accuracy. With zeta ~ 0 at "
-    "U0 = 0.1 the run is a slowly growing oscillation (growth rate (U0 - 2 zeta)/2 = "
-    "0.05 /tau, frequency ~1); euler/heun add a spurious growth of ~(omega dt)^2/2 resp. "
-    "(omega dt)^4/8 per step, and accepted steps diverge one period early: euler "
-    "dt=0.01 gives t_wait 65.4, heun dt=0.2 gives 66.6, against 72.43 (rk4 dt/8)"))
-_ACCURACY_CASES = [pytest.param(m, pn, marks=_ZETA0_BUG) if (pn == "zeta~0" and m != "rk4")
-                   else (m, pn) for m in METHODS for pn in PARAMS]
+# (before the accuracy part of the step check, euler dt=0.01 and heun dt=0.2 were
+# accepted at zeta ~ 0, U0 = 0.1 and diverged one period early: 65.4 / 66.6 vs 72.43)
+_ACCURACY_CASES = [(m, pn) for m in METHODS for pn in PARAMS]
 
 
 @pytest.mark.parametrize(("method", "pname"), _ACCURACY_CASES)
@@ -114,6 +108,71 @@ def test_accepted_steps_agree_with_a_finer_step_without_noise(method, pname):
                 assert abs(t - ref) <= 0.03 * ref + dt, (u, dt, t, ref)
             elif math.isfinite(ref) != math.isfinite(t):
                 assert min(t, ref) > 0.95 * 40 * math.pi, (u, dt, t, ref)
+
+
+@pytest.mark.parametrize("method", ["euler", "heun"])
+def test_nearly_undamped_oscillation_accepts_only_accurate_steps(method):
+    # zeta ~ 0, U0 = 0.1: a slowly growing oscillation (0.05 /tau at frequency ~1), where
+    # a stable step can still be inaccurate. On a dense dt sweep every accepted step must
+    # reproduce the waiting time (3 % + one step, as above) and the too-large ones must be
+    # refused by the accuracy part of the check (the stability bound accepts them all up
+    # to ~0.06 / 0.2): at least one refusal of each kind of message
+    params = Params(zeta=1e-6)
+    t_max = 40 * math.pi
+    ref = laminar_wait(np.array([0.1]), params, t_max=t_max, dt=5e-4, method="rk4")[0]
+    assert 70 < ref < 75  # 72.43: it diverges, slowly
+    n_acc, n_ref_acc = 0, 0
+    for dt in np.geomspace(2.5e-4, 0.3, 16):
+        try:
+            validate(np.array([0.1]), 1, params, Noise.none(), t_max=t_max, dt=float(dt),
+                     x_div=1.0, seed=0, method=method)
+        except ValueError as exc:
+            if "spurious growth" in str(exc):
+                n_ref_acc += 1
+                assert dt <= max_dt(method, params, 0.1, 1.0)  # stable, but inaccurate
+            continue
+        n_acc += 1
+        t = laminar_wait(np.array([0.1]), params, t_max=t_max, dt=float(dt),
+                         method=method)[0]
+        assert abs(t - ref) <= 0.03 * ref + dt, (dt, t, ref)
+    assert n_acc >= 2 and n_ref_acc >= 1, (n_acc, n_ref_acc)
+
+
+@pytest.mark.parametrize(("method", "leading"), [
+    ("euler", lambda w, h: w**2 * h / 2),
+    ("heun", lambda w, h: w**4 * h**3 / 8),
+    ("rk4", lambda w, h: w**6 * h**5 / 144)])
+def test_spurious_growth_rate_matches_the_closed_form_leading_term(method, leading):
+    # zeta = U0/2: the linearised oscillation in the well is undamped (Re mu = 0), so
+    # accuracy_error / t_max is the scheme's spurious rate |ln|R(i w h)|| / h, whose
+    # leading terms are w^2 h/2, w^4 h^3/8, w^6 h^5/144 (Taylor series of the stability
+    # polynomials); the next term is O(h^2) relative, hence 1 % at w h <= 0.05
+    from valvectl.sim.stepcheck import accuracy_error, well_eigenvalue
+
+    u0 = 0.2
+    params = Params(zeta=u0 / 2)
+    mu, _ = well_eigenvalue(u0, params)
+    assert abs(mu.real) < 1e-12
+    w = mu.imag
+    for h in (0.05, 0.02, 0.01):
+        h = h / w
+        rate = accuracy_error(method, h, u0, params, t_max=100.0, x_div=1.0) / 100.0
+        assert rate == pytest.approx(leading(w, h), rel=0.01), (h, rate)
+
+
+def test_accuracy_refusal_reaches_the_cli_with_the_limit(run_cli, tmp_path):
+    out = tmp_path / "s.h5"
+    code, stdout, err = run_cli("simulate", "--u0", "0.1", "--n-runs", "2", "--zeta", "0",
+                                "--method", "euler", "--dt", "0.01", "--out", out)
+    assert code == 2 and not out.exists() and stdout == ""
+    assert "spurious growth" in err and "dt must be <=" in err and "Traceback" not in err
+    # the suggested limit is accepted
+    lim = float(err.split("dt must be <= ")[1].split(";")[0])
+    assert 1e-3 < lim < 0.01
+    code, _, err = run_cli("simulate", "--u0", "0.1", "--n-runs", "2", "--zeta", "0",
+                           "--method", "euler", "--dt", f"{lim:.3g}", "--out", out)
+    assert code == 0, err
+    assert out.exists()
 
 
 @pytest.mark.parametrize("method", METHODS)

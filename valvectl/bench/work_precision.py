@@ -46,11 +46,12 @@ METHODS = ("rk4", "heun", "euler")
 
 
 #: dt sweeps as multiples of the default dt (dyadic, so that every dt / sub is a multiple
-#: of the fine noise step dt_ref / 2 = default / 32): with the default 0.05, rk4 0.4 ..
-#: 0.0125, heun 0.1 .. 0.00625, euler 0.05 .. 0.00625 and the reference rk4 at 0.003125
+#: of the fine noise step dt_ref / 2 = default / 64): with the default 0.05, rk4 0.4 ..
+#: 0.0125, heun 0.1 .. 0.00625, euler 0.05 .. 0.003125 (0.05 is refused as inaccurate at
+#: U0 = 0.29 by the step check and shows as refused) and the reference rk4 at 0.0015625
 SWEEP_FACTORS = {"rk4": (8, 4, 2, 1, 0.5, 0.25), "heun": (2, 1, 0.5, 0.25, 0.125),
-                 "euler": (1, 0.5, 0.25, 0.125)}
-REF_FACTOR = 1 / 16
+                 "euler": (1, 0.5, 0.25, 0.125, 0.0625)}
+REF_FACTOR = 1 / 32
 
 
 def sweeps_around(dt: float) -> dict[str, tuple[float, ...]]:
@@ -63,7 +64,7 @@ class WPConfig:
     """Workload of the work-precision benchmark (dimensionless, tau units).
 
     ``sweeps`` and ``dt_ref`` default to :func:`sweeps_around` the simulator's default dt
-    and ``default dt / 16`` (so the default is always measured, whatever it is).
+    and ``default dt / 32`` (so the default is always measured, whatever it is).
     ``t_strong`` is snapped to a multiple of the largest dt of the sweep.
     """
 

@@ -145,7 +145,8 @@ def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max
         raise ValueError(f"t_max / dt = {t_max / dt:.3g} steps per run is too many")
     u_max = float(np.max(u0)) * noise.u_max_factor()
     ou = noise.kind == "ou" and noise.sigma > 0 and float(np.max(u0)) > 0
-    check_dt(method, dt, params, u_max, x_div, tau_c=noise.tau_c if ou else None)
+    check_dt(method, dt, params, u_max, x_div, tau_c=noise.tau_c if ou else None,
+             u0=u0, t_max=t_max)
 
 
 def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *,

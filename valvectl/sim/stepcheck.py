@@ -16,11 +16,33 @@ its absolute-stability region with margin and keep the per-step error of the
 divergence-time location small: rk4 1.2 (stability edge 2.8), heun 0.5 (edge 2),
 euler 0.15 (Euler amplifies the lightly damped oscillation unless
 ``dt < 2 |Re mu| / |mu|^2`` ~ 0.26 at the defaults).
+
+Stability is not accuracy: a stable euler/heun step still adds a spurious growth to the
+oscillation in the well, which matters where the physical growth or decay is slow
+(``2 zeta - U0 ~ 0``). So, for every ``U0`` that has a well (below the saddle-node; past
+it the run escapes without oscillating), :func:`accuracy_error` linearises the system
+about the well's bottom ``x_-(U0)`` (eigenvalue ``mu``, mean flow: the noise averages
+out of the slow amplitude dynamics) and takes the scheme's exact error in the growth
+rate of that linear oscillation, ``delta = |ln|R(mu dt)|/dt - Re mu|`` (``R`` the
+method's stability polynomial: euler ``1 + z``, heun ``1 + z + z^2/2``, rk4 to
+``z^4/24``; ``delta ~ |mu|^2 dt/2``, ``|mu|^4 dt^3/8``, ``|mu|^6 dt^5/144``). The
+error it accumulates over the time the run remembers it must stay below ``ACC_LIMIT``:
+``delta T <= 0.05`` with ``T = min(t_max, L/Re mu)`` for a growing oscillation (``L =
+max(1, ln(x_div/x_-))`` e-folds from the start at rest to divergence: ``delta T`` is then
+the relative error of the waiting time) and ``T = min(t_max, 1/|Re mu|)`` for a decaying
+one (its memory; ``delta T`` is the relative error of the damping). Measured: on the
+noise-free stress grid (tests/test_stress_numerics.py) accepted steps keep waiting times
+within 3 % + one step; with OU noise at the benchmark's U0 = 0.29 (decaying, noise-driven
+escape) the error of the mean waiting time is ~0.6 ``delta T``, so <= 3 %.
+rk4 is never limited by it before its stability bound at practical steps.
 """
 
 from __future__ import annotations
 
+import cmath
 import math
+
+import numpy as np
 
 from valvectl.sim.model import Params
 
@@ -30,6 +52,12 @@ DT_LIMIT = {"rk4": 1.2, "heun": 0.5, "euler": 0.15}
 #: (rk4), 0.17 (heun), 0.33 (euler) times dt/tau_c, and when dt >> tau_c the sampled
 #: values are nearly independent and the integrated noise is inflated ~dt/(4 tau_c).
 OU_LIMIT = 0.5
+#: accuracy: the scheme's error in the growth/decay rate of the linear oscillation in the
+#: well, times the run's memory of it, must stay below ACC_LIMIT (relative)
+ACC_LIMIT = 0.05
+
+_STABILITY_POLY = {"euler": (1.0, 1.0), "heun": (1.0, 1.0, 0.5),
+                   "rk4": (1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0)}
 
 
 def spectral_bound(params: Params, u_max: float, x_div: float) -> float:
@@ -43,6 +71,64 @@ def spectral_bound(params: Params, u_max: float, x_div: float) -> float:
     return rho
 
 
+def well_eigenvalue(u0: float, params: Params) -> tuple[complex, float] | None:
+    """Eigenvalue ``mu`` (growing or least-damped) of the linearisation about the well's
+    bottom ``x_-(U0)`` and ``x_-`` itself; None where there is no well (past the
+    saddle-node) or nothing moves (``U0 = 0``)."""
+    from valvectl.sim.model import equilibria
+
+    if not u0 > 0:
+        return None
+    xm = float(equilibria(np.array([u0]), params)[0][0])
+    if not math.isfinite(xm):
+        return None
+    g = u0 - 2.0 * params.zeta
+    k = 2.0 * xm / params.lam - (1.0 - u0 * u0)
+    return g / 2.0 + cmath.sqrt(g * g / 4.0 + k), xm
+
+
+def accuracy_error(method: str, dt: float, u0: float, params: Params, *, t_max: float,
+                   x_div: float) -> float:
+    """Relative amplitude error ``delta T`` the scheme's spurious growth rate
+    accumulates over the run's memory (module docstring); 0 where there is no well."""
+    w = well_eigenvalue(u0, params)
+    if w is None:
+        return 0.0
+    mu, xm = w
+    r = 0.0j
+    z = mu * dt
+    for c in reversed(_STABILITY_POLY[method]):
+        r = r * z + c
+    delta = abs(math.log(abs(r)) / dt - mu.real) if abs(r) > 0 else math.inf
+    if mu.real > 0:   # growing: the error accumulates until divergence, ~L e-folds
+        big_l = max(1.0, math.log(x_div / xm)) if xm > 0 else 1.0
+        horizon = min(t_max, big_l / mu.real)
+    elif mu.real < 0:  # decaying: the error at t weighs t exp(Re mu t), at most 1/|Re mu|
+        horizon = min(t_max, 1.0 / -mu.real)
+    else:
+        horizon = t_max
+    return delta * horizon
+
+
+def max_accurate_dt(method: str, u0: float, params: Params, *, t_max: float,
+                    x_div: float, hi: float) -> float:
+    """Largest ``dt <= hi`` with ``accuracy_error <= ACC_LIMIT`` (bisection; the error
+    grows with dt below the stability bound)."""
+    def ok(h):
+        return accuracy_error(method, h, u0, params, t_max=t_max, x_div=x_div) <= ACC_LIMIT
+
+    if ok(hi):
+        return hi
+    lo = 0.0
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if mid > 0 and ok(mid):
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
 def max_dt(method: str, params: Params, u_max: float, x_div: float, *,
            tau_c: float | None = None) -> float:
     """Largest accepted step for ``method`` (with ``tau_c``: also ``<= OU_LIMIT tau_c``)."""
@@ -50,11 +136,21 @@ def max_dt(method: str, params: Params, u_max: float, x_div: float, *,
     return lim if tau_c is None else min(lim, OU_LIMIT * tau_c)
 
 
+def _down(x: float) -> str:
+    """``x`` rounded *down* to 3 significant digits (a printed limit must be accepted)."""
+    if not (math.isfinite(x) and x > 0):
+        return f"{x:g}"
+    e = math.floor(math.log10(x)) - 2
+    return f"{math.floor(x / 10.0**e) * 10.0**e:.3g}"
+
+
 def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float, *,
-             tau_c: float | None = None) -> None:
+             tau_c: float | None = None, u0=None, t_max: float | None = None) -> None:
     """Raise ``ValueError`` with an explanation if ``dt`` is too large for ``method``.
 
     ``tau_c``: the OU correlation time when the noise is OU (None otherwise).
+    ``u0`` and ``t_max`` (both or neither): also check accuracy at every mean flow
+    ``u0`` (the spurious growth of the oscillation in the well, module docstring).
     """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive number (got {dt})")
@@ -62,12 +158,26 @@ def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float,
         raise ValueError(
             f"dt = {dt:g} is too large for OU noise with tau_c = {tau_c:g}: the scheme "
             f"samples the noise only at the step's ends/middle, so dt must be <= "
-            f"{OU_LIMIT * tau_c:.3g} (dt <= {OU_LIMIT} tau_c); use a smaller --dt")
+            f"{_down(OU_LIMIT * tau_c)} (dt <= {OU_LIMIT} tau_c); use a smaller --dt")
     lim = max_dt(method, params, u_max, x_div)
     if dt > lim:
         raise ValueError(
             f"dt = {dt:g} is too large for method {method!r} here: with |U| up to "
             f"{u_max:.3g} and x_div = {x_div:g} the fastest rate is "
-            f"{spectral_bound(params, u_max, x_div):.3g} /tau, so dt must be <= {lim:.3g} "
+            f"{spectral_bound(params, u_max, x_div):.3g} /tau, so dt must be <= {_down(lim)} "
             f"(dt * rate <= {DT_LIMIT[method]}); use a smaller --dt"
             + ("" if method == "rk4" else " or --method rk4"))
+    if u0 is None or t_max is None:
+        return
+    errs = [(accuracy_error(method, dt, float(u), params, t_max=t_max, x_div=x_div),
+             float(u)) for u in np.unique(np.asarray(u0, dtype=float))]
+    err, u_bad = max(errs)
+    if err > ACC_LIMIT:
+        acc = max_accurate_dt(method, u_bad, params, t_max=t_max, x_div=x_div, hi=dt)
+        mu, _ = well_eigenvalue(u_bad, params)
+        raise ValueError(
+            f"dt = {dt:g} is too large for method {method!r} here: at U0 = {u_bad:g} the "
+            f"oscillation in the well grows/decays at only {mu.real:+.3g} /tau and the "
+            f"scheme's spurious growth would shift that rate by {100 * err:.0f} % over the "
+            f"run's memory (limit {100 * ACC_LIMIT:.0f} %), so dt must be <= {_down(acc)}; "
+            "use a smaller --dt" + ("" if method == "rk4" else " or --method rk4"))
