@@ -313,6 +313,22 @@ def draw_fig4b(fig, art):
                  f" = {a['sigmas'][0]:g}", fontsize="small")
 
 
+def _experiment_points(art) -> tuple[list[dict], dict]:
+    """Measured waiting times per cone (waits_experiment/closure) for plot_fig4c_model."""
+    a = art.attrs("waits_experiment", "closure", "experiment")
+    g = lambda k: art.get("waits_experiment", "closure", f"experiment/{k}")  # noqa: E731
+    ci, d, tw = g("cone_index"), g("distance"), g("omega_t_wait")
+    syn = "synthetic experiment" if a.get("synthetic") else "experiment"
+    out = []
+    for j, c in enumerate(a["cones"]):
+        m = ci == j
+        lab = c["label"].replace("alpha = ", r"$\alpha$ = ").replace(" deg", r"$^\circ$")
+        out.append({"distance": d[m], "omega_t_wait": tw[m], "color": c["color"],
+                    "label": f"{syn}, {lab} ($\\omega$ = {c['omega_per_s']:.2f} /s)"})
+    return out, {"n": int(tw.size), "n_open": int(np.sum(~np.isfinite(tw))),
+                 "synthetic": bool(a.get("synthetic"))}
+
+
 def draw_fig4c(fig, art):
     from valvectl.plotting.frechet import plot_fig4c_model
 
@@ -321,13 +337,25 @@ def draw_fig4c(fig, art):
     tw = art.get("waits", "sim", "sim/t_wait")
     lam = (art.get("waits", "laminar", "laminar/distance"),
            art.get("waits", "laminar", "laminar/t_laminar"))
-    plot_fig4c_model(ax, d, tw, laminar=lam)
+    ex, info = _experiment_points(art)
+    plot_fig4c_model(ax, d, tw, laminar=lam, experiments=ex, max_points_per_u0=200)
     ax.set_xlabel(r"$(U_0-U_0^*)/U_0^*$")
     ax.set_yscale("log")
     h, lab = ax.get_legend_handles_labels()
-    lab = [{"runs": r"model, $\sqrt{\langle\Xi^2\rangle}/U_0$ = 0.1"}.get(s, s) for s in lab]
-    ax.legend(h, lab, fontsize="x-small", frameon=False, loc="upper right",
-              title="no measured waiting times in sample_data", title_fontsize="xx-small")
+    lab = [{"runs": r"model, $\sqrt{\langle\Xi^2\rangle}/U_0$ = 0.1 (5000 runs)",
+            "median": "model median"}.get(s, s) for s in lab]
+    lo, hi = ax.get_ylim()
+    ax.set_ylim(min(lo, 0.4), hi)   # room for the legend below the data
+    ax.legend(h, lab, fontsize=5.5, frameon=False, loc="lower left", handlelength=1.6,
+              borderaxespad=0.3, labelspacing=0.35)
+    if info["synthetic"]:
+        note = (f"red/salmon: synthetic experiment, {info['n']} closure videos "
+                "(sample_data/waits)")
+        if info["n_open"]:
+            k = info["n_open"]
+            note += (f"\n{k} trial{'s' if k > 1 else ''} not closed within the recording "
+                     "(not shown)")
+        ax.set_title(note, fontsize=5.5)
 
 
 def draw_fig5(fig, art):
@@ -526,7 +554,9 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig4b_x_model", "x(tau) from the model, coloured by U0, t_wait marked.",
            (("x_model", "paths"),), (ONE_COL, 2.6), draw_fig4b, code=(_MODEL,)),
     Figure("fig4c_waiting_times", "omega t_wait vs (U0-U0*)/U0*: model with noise, "
-           "noise-free curve.", (("waits", "sim"), ("waits", "fit"), ("waits", "laminar")),
+           "noise-free curve, measured points of two cones (synthetic sample_data/waits).",
+           (("waits", "sim"), ("waits", "fit"), ("waits", "laminar"),
+            ("waits_experiment", "closure")),
            (ONE_COL, 2.8), draw_fig4c, code=(_FRECHET,)),
     Figure("fig5_spike_phase", "Converging/diverging map in U0-Delta, bisected boundary, "
            "measured spikes.", (("spike_model", "scan"), ("spikes_measured", "spikes")),

@@ -321,12 +321,83 @@ class VideoSetScene:
         return out
 
 
+@dataclasses.dataclass(frozen=True)
+class ExperimentCone:
+    """A cone of the waiting-time experiment: its cone file (omega, L, r_b), plot style."""
+
+    file: str
+    label: str = ""
+    color: str = "tab:red"
+
+
+@dataclasses.dataclass(frozen=True)
+class WaitTrial:
+    """One recorded trial: flow starts at frame 0 of ``video``; ``flow_mL_s`` as set."""
+
+    name: str
+    video: str
+    cone: str
+    flow_mL_s: float
+
+    def _validate(self) -> None:
+        if not self.name.replace("_", "").replace("-", "").isalnum():
+            raise ValueError(f"name {self.name!r}: letters, digits, _ and - only")
+        if not self.flow_mL_s > 0:
+            raise ValueError(f"flow_mL_s must be > 0 (impinging flow; got {self.flow_mL_s})")
+
+
+@dataclasses.dataclass(frozen=True)
+class WaitsExperimentScene:
+    """Measured waiting times (Fig. 4c, red and salmon markers): closure videos of two
+    cones at several flows. ``cones`` is a table of tables (``[cones.NAME]``), ``trials``
+    an array of tables (``[[trials]]``). ``d = (U0 - U0*)/U0*`` with ``U0 = Q/(pi r_b^2)/
+    (omega L)`` from the trial's cone file and ``U0*`` the noise-free threshold of the
+    model of ``model_scene`` (the model the points are drawn against). ``truth``
+    (optional, a generator's ``trials.csv``) is copied beside the measurement for the
+    report; the measurement never reads it."""
+
+    kind: Literal["waits_experiment"]
+    cones: dict
+    trials: tuple[dict, ...]
+    model_scene: str
+    title: str = ""
+    truth: str = ""
+    closed_frac: float = 0.1      # closed when S < closed_frac S_ref (analyze-video)
+    synthetic: bool = False       # say so in the figure
+
+    def _validate(self) -> None:
+        if not self.trials or not self.cones:
+            raise ValueError("cones and trials must be non-empty")
+        if not 0 < self.closed_frac < 1:
+            raise ValueError(f"closed_frac must be in (0, 1) (got {self.closed_frac})")
+
+    def cone_table(self, path=None) -> dict[str, ExperimentCone]:
+        out = {}
+        for k, v in self.cones.items():
+            out[k] = from_mapping(ExperimentCone, v, path=path, section=f"cones.{k}")
+        return out
+
+    def trial_list(self, path=None) -> list[WaitTrial]:
+        out = [from_mapping(WaitTrial, r, path=path, section=f"trials[{i}]")
+               for i, r in enumerate(self.trials)]
+        names = [t.name for t in out]
+        if len(set(names)) != len(names):
+            raise ConfigError("trials: names must be unique", path=path)
+        cones = set(self.cones)
+        for i, t in enumerate(out):
+            if t.cone not in cones:
+                raise ConfigError(f"key 'trials[{i}].cone' = {t.cone!r}: not one of "
+                                  f"{', '.join(sorted(cones))} (the [cones.NAME] tables)",
+                                  path=path)
+        return out
+
+
 KINDS = {"model": ModelScene, "waits": WaitsScene, "paths": PathsScene,
          "spike_model": SpikeModelScene, "spike_log": SpikeLogScene, "pq": PQScene,
-         "video_set": VideoSetScene}
+         "video_set": VideoSetScene, "waits_experiment": WaitsExperimentScene}
 
 Scene = (ModelScene | WaitsScene | PathsScene | SpikeModelScene | SpikeLogScene | PQScene
-         | VideoSetScene)
+         | VideoSetScene | WaitsExperimentScene)
 
 
 def scene_from_mapping(data, *, path: str | os.PathLike | None = None) -> Scene:
@@ -340,6 +411,9 @@ def scene_from_mapping(data, *, path: str | os.PathLike | None = None) -> Scene:
     scene = from_mapping(KINDS[kind], data, path=path)
     if isinstance(scene, VideoSetScene):
         scene.still_list(path)  # validate the run and still tables now
+    if isinstance(scene, WaitsExperimentScene):
+        scene.cone_table(path)  # validate the cone and trial tables now
+        scene.trial_list(path)
     return scene
 
 
@@ -354,7 +428,11 @@ def scene_files(scene) -> list[str]:
     out.extend(getattr(scene, "logs", ()) or ())
     if isinstance(scene, VideoSetScene):
         out.extend(r.video for r in scene.video_runs() if r.video)
-    for k in ("rig", "cone"):
+    if isinstance(scene, WaitsExperimentScene):
+        out.append(scene.model_scene)
+        out.extend(c.file for c in scene.cone_table().values())
+        out.extend(t.video for t in scene.trial_list())
+    for k in ("rig", "cone", "truth"):
         v = getattr(scene, k, "")
         if v:
             out.append(v)

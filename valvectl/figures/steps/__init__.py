@@ -21,6 +21,10 @@ _SENSORS = ("valvectl/sensors/*.py", "valvectl/io/logs.py", "valvectl/cli/sensor
 _FITC = ("valvectl/fit/contraction.py", "valvectl/fit/seide.py", "valvectl/sensors/*.py",
          "valvectl/cli/sensor_cmds.py")
 _VIDEO = ("valvectl/video/*.py", "valvectl/video/sources/*.py")
+#: the experiment's d needs U0* (threshold) and the cone calibration (params), not the
+#: ensemble code
+_THRESHOLD = ("valvectl/sim/threshold.py", "valvectl/sim/model.py", "valvectl/sim/params.py",
+              "valvectl/config.py")
 
 
 @dataclass(frozen=True)
@@ -67,6 +71,9 @@ STEPS: dict[tuple[str, str], StepSpec] = {(s.scene_kind, s.name): s for s in [
        doc="render the synthetic videos (build/SCENE/videos/*.avi) and their truth"),
     _s("video_set", "analysis", "video", "analyze", _VIDEO, upstream=("videos",),
        doc="segment every run (valvectl.video.analyze, as analyze-video)"),
+    _s("waits_experiment", "closure", "waits_experiment", "closure",
+       _VIDEO + _THRESHOLD + ("valvectl/io/tables.py",),
+       doc="closure time of every trial video (analyze-video), omega t_wait, d from Q"),
 ]}
 
 
