@@ -1,4 +1,6 @@
-"""Simulator benchmarks: throughput vs a NumPy ensemble, cold/warm start, work-precision.
+"""Simulator benchmarks: throughput vs a NumPy ensemble, cold/warm start, end to end.
+
+(Work-precision lives in :mod:`valvectl.bench.work_precision`, ``valvectl bench``.)
 
 Run ``python -m valvectl.bench.sim [--quick] [--json OUT.json]``; results go to
 docs/bench-sim.md (by hand). Benchmarks are not tests: no assertions on timings here.
@@ -121,98 +123,13 @@ def cold_warm() -> dict:
     return res
 
 
-def work_precision(n_paths: int = 4000, u0=(0.285, 0.29, 0.3, 0.31), dt_ref: float = 0.00625,
-                   dts=(0.2, 0.1, 0.05, 0.025, 0.0125), methods=("rk4", "heun", "euler"),
-                   timing_runs: int = 2000, sigma: float = 0.1) -> list[dict]:
-    """Error of waiting-time statistics against rk4 at ``dt_ref`` on the *same* OU paths
-    (generated on the finest grid and subsampled: exact, OU is Markov), against the
-    seconds ``simulate_ensemble`` needs for ``len(u0) x timing_runs`` runs at that dt.
-
-    Error measures per (method, dt), maximised over U0:
-    ``error`` = |median t_wait - reference| / reference median (the statistic the
-    Frechet fit's mode follows); ``frac_err`` = |fraction diverged - reference|;
-    ``mean_abs_path_err`` = mean over runs of |t_wait - t_wait_ref| (pathwise, censored
-    pairs skipped); ``ks`` = sup |F_dt - F_ref| of the empirical distributions (censored
-    runs at +inf); ``q10_err``, ``q90_err`` = relative error of those quantiles;
-    ``ks_mc`` = 0.87/sqrt(5000), the typical KS distance of a 5000-run sample from its
-    law (sampling noise of the paper's ensembles); ``mc_se_median`` = Monte Carlo s.e.
-    of the median of 5000 runs (below it a bias is invisible in the paper's ensembles).
-    """
-    from valvectl.sim import Noise, Params, simulate_ensemble
-    from valvectl.sim.kernel import METHOD_CODE, coupled_waits
-    from valvectl.sim.stepcheck import max_dt
-
-    p, tmax = Params(), 40 * math.pi
-    pairs = [(m, dt) for m in methods for dt in dts
-             if dt <= max_dt(m, p, max(u0) * (1 + 3 * sigma), 1.0)]
-    h_fine = dt_ref / 2  # rk4 reference needs half steps
-    n_fine = int(math.ceil(tmax / h_fine))
-    meth = np.array([METHOD_CODE["rk4"]] + [METHOD_CODE[m] for m, _ in pairs])
-    dtv = np.array([dt_ref] + [dt for _, dt in pairs])
-    strides = np.array([1] + [int(round(dt / (2 if m == "rk4" else 1) / h_fine))
-                              for m, dt in pairs])
-    stats = {pr: {"error": 0.0, "frac_err": 0.0, "mean_abs_path_err": 0.0, "ks": 0.0,
-                  "q10_err": 0.0, "q90_err": 0.0} for pr in pairs}
-    mc = 0.0
-    for iu, u in enumerate(u0):
-        tw = coupled_waits(float(u), 0, iu, n_paths, sigma * u, 1.33, h_fine, n_fine, meth,
-                           strides, dtv, p.abar, p.zeta, p.lam, tmax, 1.0)
-        ref = tw[:, 0]
-        med_ref = np.median(ref)
-        fin = np.isfinite(ref)
-        # s.e. of a median of 5000 runs: sqrt(q(1-q)/n) / density, density from the IQR
-        q1, q3 = np.percentile(ref, [25, 75], method="inverted_cdf")
-        dens = 0.5 / max(q3 - q1, 1e-12)
-        if np.isfinite(med_ref) and np.isfinite(q3):
-            mc = max(mc, math.sqrt(0.25 / 5000) / dens / med_ref)
-        for j, pr in enumerate(pairs, start=1):
-            t = tw[:, j]
-            both = fin & np.isfinite(t)
-            s = stats[pr]
-            med = np.median(t)
-            if np.isfinite(med_ref) and np.isfinite(med):
-                s["error"] = max(s["error"], abs(med - med_ref) / med_ref)
-            s["frac_err"] = max(s["frac_err"], abs(np.isfinite(t).mean() - fin.mean()))
-            s["mean_abs_path_err"] = max(s["mean_abs_path_err"],
-                                         float(np.mean(np.abs(t[both] - ref[both]))))
-            s["ks"] = max(s["ks"], _ks(t, ref))
-            for q in (10, 90):
-                a = np.percentile(t, q, method="inverted_cdf")
-                b = np.percentile(ref, q, method="inverted_cdf")
-                if np.isfinite(b) and np.isfinite(a):
-                    s[f"q{q}_err"] = max(s[f"q{q}_err"], abs(a - b) / b)
-    runs = []
-    ua = np.asarray(u0, dtype=float)
-    for m, dt in pairs:
-        nz = Noise(sigma=sigma)
-        simulate_ensemble(ua, 4, p, nz, t_max=tmax, dt=dt, method=m)
-        t0 = time.perf_counter()
-        simulate_ensemble(ua, timing_runs, p, nz, t_max=tmax, dt=dt, method=m)
-        sec = time.perf_counter() - t0
-        runs.append({"method": m, "dt": dt, "seconds": sec, **stats[(m, dt)],
-                     "mc_se_median": mc, "ks_mc": 0.8687 / math.sqrt(5000),
-                     "n_paths": n_paths, "dt_ref": dt_ref, "sigma": sigma,
-                     "default": (m == "rk4" and dt == 0.05)})
-    return runs
-
-
-def _ks(a: np.ndarray, b: np.ndarray) -> float:
-    """Two-sample KS statistic (inf allowed: censored runs sit at +inf)."""
-    grid = np.sort(np.concatenate([a[np.isfinite(a)], b[np.isfinite(b)]]))
-    if grid.size == 0:
-        return 0.0
-    fa = np.searchsorted(np.sort(a), grid, side="right") / a.size
-    fb = np.searchsorted(np.sort(b), grid, side="right") / b.size
-    return float(np.max(np.abs(fa - fb)))
-
-
 def main(argv=None) -> None:
     import argparse
 
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
-    ap.add_argument("--only", default="throughput,end_to_end,cold_warm,work_precision")
+    ap.add_argument("--only", default="throughput,end_to_end,cold_warm")
     a = ap.parse_args(argv)
     only = a.only.split(",")
     res = {}
@@ -225,10 +142,6 @@ def main(argv=None) -> None:
     if "cold_warm" in only:
         res["cold_warm"] = cold_warm()
         print(json.dumps(res["cold_warm"], indent=1), flush=True)
-    if "work_precision" in only:
-        res["work_precision"] = work_precision(n_paths=500 if a.quick else 4000)
-        for r in res["work_precision"]:
-            print(json.dumps(r), flush=True)
     if a.json:
         with open(a.json, "w") as fh:
             json.dump(res, fh, indent=1)

@@ -596,26 +596,3 @@ def wait_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps, t_max, x_div)
         x = x1
         y = y1
     return np.inf
-
-
-@njit(cache=True, parallel=True)
-def coupled_waits(u0, seed, iu, n_paths, sd, tau_c, h_fine, n_fine, methods, strides,
-                  dts, abar, zeta, lam, t_max, x_div):
-    """Waiting times of ``n_paths`` OU paths (generated on the grid ``h_fine``) for
-    several (method, dt) pairs, each using the path subsampled by ``strides[j]``.
-
-    Returns
-    -------
-    ndarray, shape (n_paths, len(methods))
-    """
-    m = methods.shape[0]
-    out = np.empty((n_paths, m))
-    for r in prange(n_paths):
-        xi = ou_path(seed, iu, r, sd, tau_c, h_fine, n_fine)
-        for j in range(m):
-            ns = int(math.ceil(t_max / dts[j] - 1e-9))
-            sub = 2 if methods[j] == _RK4 else 1
-            ns = min(ns, (n_fine // strides[j]) // sub)
-            out[r, j] = wait_given_noise(u0, xi[::strides[j]], methods[j], abar, zeta,
-                                         lam, dts[j], ns, t_max, x_div)
-    return out
