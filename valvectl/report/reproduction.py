@@ -24,7 +24,7 @@ from valvectl.errors import DataError
 NEEDS: tuple[tuple[str, str], ...] = (
     ("pq_rigid", "fit"), ("pq_soft", "fit"), ("pq_noisy", "fit"), ("model", "equilibria"),
     ("waits", "fit"), ("spike_model", "response"), ("spike_model", "scan"),
-    ("spikes_measured", "spikes"),
+    ("spikes_measured", "spikes"), ("waits", "sim"), ("waits_experiment", "closure"),
 )
 
 
@@ -331,10 +331,102 @@ def _rows_spikes(b: _Build) -> list[Row]:
     return rows
 
 
+def model_band(d_model, t_wait, d, q=(0.05, 0.95)):
+    """The model's ``q`` quantiles of ``t_wait`` (censored runs count as +inf) at the
+    ensemble's distances, interpolated linearly in (log d, log t) to the distances ``d``
+    (clamped at the ends). Returns ``(lo, hi)`` arrays like ``d``."""
+    dm = np.asarray(d_model, float)
+    tw = np.where(np.isfinite(t_wait), t_wait, np.inf)
+    qs = np.quantile(tw, q, axis=1)               # (2, nU)
+    order = np.argsort(dm)
+    ld = np.log(dm[order])
+    x = np.log(np.clip(np.asarray(d, float), dm.min(), dm.max()))
+    out = []
+    for row in qs[:, order]:
+        out.append(np.exp(np.interp(x, ld, np.log(row))))
+    return out[0], out[1]
+
+
+def _rows_experiment(b: _Build) -> list[Row]:
+    art = ["build/waits_experiment/closure.h5", "build/waits/sim.h5"]
+    cmd = ("make build/waits_experiment/closure.h5  (analyze-video closure time of each "
+           "trial video in configs/scenes/waits_experiment.toml)")
+    r1 = Row("fig4c_collapse", "measured ω t_wait of two cones vs the model (Fig. 4c)",
+             "'collapse well' with ω, 'agreeing quantitatively with the simulation' "
+             "(α = 10°, ω = 2.66 /s; α = 20°, ω = 6.45 /s)", command=cmd, artifacts=art)
+    r2 = Row("fig4c_closure_error", "measured vs drawn closure time (synthetic videos)",
+             "— (pipeline check)", command=cmd, artifacts=art[:1])
+    a = b.attrs("waits_experiment", "closure", "experiment")
+    tw_model = b.data("waits", "sim", "sim/t_wait")
+    sim_a = b.attrs("waits", "sim", "sim") or {}
+    if not a or tw_model is None or "distance" not in sim_a:
+        return [r1, r2]
+    g = lambda k: b.data("waits_experiment", "closure", f"experiment/{k}")  # noqa: E731
+    d, tw, ci = g("distance"), g("omega_t_wait"), g("cone_index")
+    ok = np.isfinite(tw)
+    lo, hi = model_band(sim_a["distance"], tw_model, d)
+    med_lo, med_hi = model_band(sim_a["distance"], tw_model, d, q=(0.5, 0.5))
+    inside = ok & (tw >= lo) & (tw <= hi)
+    k, n = int(inside.sum()), int(ok.sum())
+    per = []
+    for j, c in enumerate(a["cones"]):
+        m = ok & (ci == j)
+        if m.any():
+            lr = float(np.median(np.log(tw[m] / med_lo[m])))
+            per.append(f"{c['label']} (ω = {_f(c['omega_per_s'])} /s): {int(m.sum())} points, "
+                       f"median measured/model-median {_f(math.exp(lr))}")
+    r1.ours = k / n if n else None
+    r1.ours_text = (f"{k}/{n} closed trials inside the model's 5–95 % band at their d "
+                    f"({_f(100 * k / n if n else float('nan'), 2)} %; "
+                    f"{int((~ok).sum())} of {ok.size} trials did not close within the "
+                    "recording); " + "; ".join(per))
+    r1.verdict = ("consistent (synthetic, by construction)" if n and k / n >= 0.75
+                  else "differs")
+    r1.note = ("The measured points are the synthetic sample_data/waits experiment "
+               "(valvectl synth waits): each trial's waiting time is one run of the same "
+               "oscillator as the model points (the waits scene's ᾱ, ζ, λ, 10 % OU noise) "
+               "for both cones, so the collapse with ω and the agreement are built in "
+               "(about 90 % of points are expected inside a 5–95 % band); what it checks is "
+               "the pipeline: closure detection in the videos, the frame rate read from the "
+               "file, U0 = Q/(π r_b²)/(ω L) from each cone file and d = (U0 − U0*)/U0* with "
+               "the model's noise-free U0*. The model band is the ensemble's 5 % and 95 % "
+               f"quantiles interpolated in (log d, log t) between its {len(sim_a['distance'])} "
+               "distances. Cone files: " + "; ".join(
+                   f"{c['file']}: α = {_f(c['alpha_deg'])}°, r_o = {_f(c['r_o_mm'])} mm, "
+                   f"ω = {_f(c['omega_per_s'])} /s, ᾱ = α L/r_o = {_f(c.get('abar'))}"
+                   for c in a["cones"])
+               + ". The paper gives no geometry for its ω = 6.45 /s cone: r_o is solved from "
+               "the SI's ω formula with the other cones' material, thickness and length. "
+               "With real cones the collapse would also need equal ᾱ, which these two cone "
+               "files do not have: the synthetic trials use the model's ᾱ for both.")
+    err = b.data("waits_experiment", "closure", "truth/t_close_error")
+    if err is not None:
+        errf = b.data("waits_experiment", "closure", "truth/t_close_error_frames")
+        ts = b.data("waits_experiment", "closure", "truth/t_wait_s")
+        dt = b.data("waits_experiment", "closure", "truth/distance")
+        e = np.isfinite(err)
+        if e.any():
+            rel = np.abs(err[e]) / ts[e]
+            r2.ours = float(np.max(np.abs(errf[e])))
+            r2.ours_text = (f"{int(e.sum())} closed trials: measured − drawn = "
+                            f"{_f(float(np.min(errf[e])), 2)} … {_f(float(np.max(errf[e])), 2)} "
+                            f"frames (max {_f(float(np.max(rel)) * 100, 2)} % of t_wait); "
+                            f"d from Q vs generator's d: max |Δd| = "
+                            f"{_f(float(np.max(np.abs(d - dt))), 2)}")
+            r2.verdict = ("within one frame" if np.all((errf[e] >= -1e-9) & (errf[e] < 1))
+                          else "differs")
+            r2.note = ("The generator draws the coaptation slit from the first frame at or "
+                       "after the drawn t_wait, so the detector (S < 0.1 S_ref for 3 frames) "
+                       "can only be late, by less than one frame interval; the frame rate "
+                       "puts ≥ 30 frames before each closure.")
+    return [r1, r2]
+
+
 _SECTIONS: list[tuple[str, Callable[[_Build], list[Row]]]] = [
     ("Pressure-flow relation (Fig. 3, SI Fig. C)", _rows_pq),
     ("Model and dimensional bridge (SI)", _rows_model),
     ("Waiting-time statistics (SI Fréchet figure)", _rows_frechet),
+    ("Measured waiting times (Fig. 4c)", _rows_experiment),
     ("Spikes (Fig. 5, SI spike figure)", _rows_spikes),
 ]
 
@@ -408,9 +500,10 @@ def render(rows: list[Row], *, facts: dict | None = None) -> str:
     lines += [
         "## Not reproduced",
         "",
-        "- Fig. 4c experimental points (ω t_wait of two real cones): the sample videos are "
-        "synthetic renders whose closure time does not depend on the flow, so no measured "
-        "waiting times exist in `sample_data/`; the figure shows the model only.",
+        "- Fig. 4c experimental points of two real cones: `sample_data/` has no measured "
+        "waiting times; the figure's red/salmon points are a seeded synthetic experiment "
+        "(`sample_data/waits`, drawn from the model itself) measured with the real video "
+        "pipeline, see the Fig. 4c rows above.",
         "- Fig. 1c (pig mitral valve): no recording; Fig. 1c/f shows the sample soft-cone "
         "videos and a rendered tethered cone.",
         "",

@@ -91,6 +91,8 @@ def closure(scene, ctx) -> None:
             "synthetic": bool(scene.synthetic), "title": scene.title,
             "cones": [{"name": k, "label": c.label, "color": c.color, "file": c.file,
                        "omega_per_s": cone_par[k][0].omega_per_s,
+                       "abar": cone_par[k][0].abar,
+                       "r_o_mm": cone_par[k][1].geometry.r_o_mm,
                        "alpha_deg": cone_par[k][1].geometry.alpha_deg,
                        "velocity_scale_mm_s": cone_par[k][0].velocity_scale_mm_s,
                        "r_b_mm": cone_par[k][1].geometry.r_b_mm}
