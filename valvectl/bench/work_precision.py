@@ -97,7 +97,7 @@ class WPConfig:
 
     @classmethod
     def quick(cls) -> WPConfig:
-        return cls(n_paths=800, timing_runs=1000, timing_repeats=2)
+        return cls(n_paths=2000, timing_runs=1000, timing_repeats=2)
 
 
 def ks_distance(a: np.ndarray, b: np.ndarray) -> float:
