@@ -177,7 +177,8 @@ def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float,
         mu, _ = well_eigenvalue(u_bad, params)
         raise ValueError(
             f"dt = {dt:g} is too large for method {method!r} here: at U0 = {u_bad:g} the "
-            f"oscillation in the well grows/decays at only {mu.real:+.3g} /tau and the "
+            f"oscillation in the well {'grows' if mu.real >= 0 else 'decays'} at only "
+            f"{abs(mu.real):.3g} /tau and the "
             f"scheme's spurious growth would shift that rate by {100 * err:.0f} % over the "
             f"run's memory (limit {100 * ACC_LIMIT:.0f} %), so dt must be <= {_down(acc)}; "
             "use a smaller --dt" + ("" if method == "rk4" else " or --method rk4"))
