@@ -23,6 +23,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
+import valvectl._numba_cache  # noqa: F401  (keyed cache folder; before any cache=True)
 from valvectl.sim.rng import (
     GAMMA,
     initial_normal,

@@ -18,8 +18,9 @@ streams at once (vectorised) and patch the rare misses.
 
 ``np.random`` is not used anywhere in the kernel path.
 
-Developers: numba's cache does not notice changes here in the kernels that inline these
-functions (``kernel.py``); touch ``kernel.py`` or clear ``NUMBA_CACHE_DIR`` after edits.
+numba's cache alone would not notice changes here in the kernels that inline these
+functions (``kernel.py``): :mod:`valvectl._numba_cache` keys the cache folder by the
+sources of both.
 """
 
 from __future__ import annotations
@@ -28,6 +29,8 @@ import math
 
 import numpy as np
 from numba import njit
+
+import valvectl._numba_cache  # noqa: F401  (keyed cache folder; before any cache=True)
 
 GAMMA = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)

@@ -9,6 +9,8 @@ from __future__ import annotations
 import numba
 import numpy as np
 
+import valvectl._numba_cache  # noqa: F401  (keyed cache folder; before any cache=True)
+
 
 @numba.njit(cache=True, nogil=True)
 def unpack_10bit(buf):  # pragma: no cover - compiled

@@ -1,0 +1,60 @@
+"""numba's on-disk cache is keyed by the sources of every compiled function, so a change
+to sim/rng.py alone (inlined into the kernels of sim/kernel.py) cannot leave stale
+kernels in use (valvectl/_numba_cache.py)."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+from valvectl import _numba_cache
+
+PKG = Path(_numba_cache.__file__).resolve().parent
+
+
+def test_every_cached_numba_module_is_a_keyed_source_and_imports_the_keying():
+    cached = {p.relative_to(PKG).as_posix() for p in PKG.rglob("*.py")
+              if re.search(r"njit\([^)]*cache\s*=\s*True", p.read_text())}
+    assert cached == set(_numba_cache.SOURCES)
+    for rel in _numba_cache.SOURCES:
+        assert "import valvectl._numba_cache" in (PKG / rel).read_text(), rel
+
+
+def test_the_key_changes_with_any_source(tmp_path, monkeypatch):
+    for rel in _numba_cache.SOURCES:
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy(PKG / rel, tmp_path / rel)
+    monkeypatch.setattr(_numba_cache, "_PKG", tmp_path)
+    k0 = _numba_cache.cache_key()
+    assert k0 == _numba_cache.cache_key()  # deterministic
+    assert k0 == Path(_numba_cache.CACHE_DIR).name.removeprefix("valvectl-")
+    seen = {k0}
+    for rel in _numba_cache.SOURCES:
+        p = tmp_path / rel
+        old = p.read_bytes()
+        p.write_bytes(old + b"\n# edited\n")
+        k = _numba_cache.cache_key()
+        assert k not in seen, rel
+        seen.add(k)
+        p.write_bytes(old)
+    assert _numba_cache.cache_key() == k0
+
+
+def test_compiled_code_lands_in_the_keyed_folder(tmp_path):
+    # a small cached function (the 10-bit unpacker) compiled in a fresh process
+    code = ("import numpy as np, numba\n"
+            "from valvectl.video.sources import _unpack_nb as u\n"
+            "print(numba.config.CACHE_DIR)\n"
+            "u.unpack_10bit(np.zeros(10, np.uint8))\n")
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                       text=True, timeout=300, check=True)
+    folder = Path(r.stdout.strip())
+    assert folder == tmp_path / f"valvectl-{_numba_cache.cache_key()}"
+    assert list(folder.rglob("*unpack_10bit*.nbi")), sorted(tmp_path.rglob("*"))
+    # nothing outside the keyed folder
+    assert [p for p in tmp_path.iterdir()] == [folder]
