@@ -318,12 +318,14 @@ def _experiment_points(art) -> tuple[list[dict], dict]:
     a = art.attrs("waits_experiment", "closure", "experiment")
     g = lambda k: art.get("waits_experiment", "closure", f"experiment/{k}")  # noqa: E731
     ci, d, tw = g("cone_index"), g("distance"), g("omega_t_wait")
+    rec = g("omega") * g("n_frames") / g("fps")  # omega x recording duration
     syn = "synthetic experiment" if a.get("synthetic") else "experiment"
     out = []
     for j, c in enumerate(a["cones"]):
         m = ci == j
         lab = c["label"].replace("alpha = ", r"$\alpha$ = ").replace(" deg", r"$^\circ$")
         out.append({"distance": d[m], "omega_t_wait": tw[m], "color": c["color"],
+                    "omega_t_record": rec[m], "censored_label": "not closed (lower bound)",
                     "label": f"{syn}, {lab} ($\\omega$ = {c['omega_per_s']:.2f} /s)"})
     return out, {"n": int(tw.size), "n_open": int(np.sum(~np.isfinite(tw))),
                  "synthetic": bool(a.get("synthetic"))}
@@ -338,12 +340,15 @@ def draw_fig4c(fig, art):
     lam = (art.get("waits", "laminar", "laminar/distance"),
            art.get("waits", "laminar", "laminar/t_laminar"))
     ex, info = _experiment_points(art)
-    plot_fig4c_model(ax, d, tw, laminar=lam, experiments=ex, max_points_per_u0=200)
+    t_max = float(art.attrs("waits", "sim", "sim")["t_max"])
+    plot_fig4c_model(ax, d, tw, laminar=lam, experiments=ex, max_points_per_u0=200,
+                     t_max=t_max)
     ax.set_xlabel(r"$(U_0-U_0^*)/U_0^*$")
     ax.set_yscale("log")
     h, lab = ax.get_legend_handles_labels()
     lab = [{"runs": r"model, $\sqrt{\langle\Xi^2\rangle}/U_0$ = 0.1 (5000 runs)",
-            "median": "model median"}.get(s, s) for s in lab]
+            "median": "model median", "censored at $t_{max}$": "model: censored at $t_{max}$"
+            }.get(s, s) for s in lab]
     lo, hi = ax.get_ylim()
     ax.set_ylim(min(lo, 0.4), hi)   # room for the legend below the data
     ax.legend(h, lab, fontsize=5.5, frameon=False, loc="lower left", handlelength=1.6,
@@ -354,7 +359,7 @@ def draw_fig4c(fig, art):
         if info["n_open"]:
             k = info["n_open"]
             note += (f"\n{k} trial{'s' if k > 1 else ''} not closed within the recording "
-                     "(not shown)")
+                     "(open triangle: a lower bound)")
         ax.set_title(note, fontsize=5.5)
 
 

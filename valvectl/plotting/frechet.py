@@ -204,7 +204,7 @@ def plot_frechet_panels(axes, result, t_wait, *, t_max=None, rng=0):
 
 
 def plot_fig4c_model(ax, distance, t_wait, *, laminar=None, experiments=None,
-                     max_points_per_u0=300, rng=0, logx=True):
+                     max_points_per_u0=300, rng=0, logx=True, t_max=None):
     """Fig. 4c: ``omega t_wait`` against ``(U0 - U0*)/U0*``.
 
     Parameters
@@ -217,10 +217,15 @@ def plot_fig4c_model(ax, distance, t_wait, *, laminar=None, experiments=None,
         The noise-free curve (cyan dashed); ``inf`` entries are skipped.
     experiments : sequence of dict, optional
         Measured points: ``{"distance": array, "omega_t_wait": array, "label": str,
-        "color": str}`` (e.g. red and salmon for the two cones of the paper).
+        "color": str}`` (e.g. red and salmon for the two cones of the paper); optional
+        ``"omega_t_record"``: omega x the recording's duration per trial, where trials
+        that never closed (``omega_t_wait`` NaN/inf) are drawn as open triangles (a
+        lower bound: right-censored, not missing).
+    t_max : float, optional
+        The model's t_max: censored model runs are drawn there as open triangles.
     """
     plot_wait_scatter(ax, distance, t_wait, max_points_per_u0=max_points_per_u0, rng=rng,
-                      logx=logx, color="tab:green")
+                      logx=logx, color="tab:green", t_max=t_max)
     if laminar is not None:
         dl, tl = (np.asarray(v, float) for v in laminar)
         ok = np.isfinite(tl) & ((dl > 0) if logx else np.isfinite(dl))
@@ -232,5 +237,13 @@ def plot_fig4c_model(ax, distance, t_wait, *, laminar=None, experiments=None,
         ok = np.isfinite(te) & ((de > 0) if logx else np.isfinite(de))
         ax.plot(de[ok], te[ok], "o", color=ex.get("color", "tab:red"), ms=5,
                 mec="k", mew=0.5, label=ex.get("label"))
+        rec = ex.get("omega_t_record")
+        if rec is not None:
+            rec = np.broadcast_to(np.asarray(rec, float), te.shape)
+            cen = ~np.isfinite(te) & np.isfinite(rec) & ((de > 0) if logx else np.isfinite(de))
+            if cen.any():
+                ax.plot(de[cen], rec[cen], "^", mfc="none", mec=ex.get("color", "tab:red"),
+                        mew=1.2, ms=6, label=ex.get("censored_label",
+                                                    "not closed in the recording"))
     ax.set_ylabel(r"$\omega t_{wait}$")
     return ax
