@@ -99,6 +99,26 @@ def test_wrapped_step_output_carries_the_scene_provenance(tmp_path):
         assert f["sensors/t"].attrs["units"] == "s"
 
 
+def test_direct_step_output_carries_the_same_scene_attributes(tmp_path):
+    # steps that write their own HDF5 (not wrapping a command) get the same root
+    # attributes as the wrapped ones (docs/figures.md)
+    import json
+
+    import h5py
+
+    from valvectl.figures.steps import run_step
+    from valvectl.provenance import sha256_file
+
+    scene = ROOT / "configs" / "scenes" / "model.toml"
+    out = run_step(scene, "phase", build=tmp_path)
+    with h5py.File(out) as f:
+        assert f.attrs["scene_sha256"] == sha256_file(scene)
+        assert f.attrs["step"] == "phase"
+        assert f.attrs["scene_file"] == str(scene)
+        assert json.loads(f.attrs["scene"])["kind"] == "model"
+        assert "valvectl_version" in f.attrs and "inputs" in f.attrs
+
+
 def test_list_json_names_the_fifteen_figures(run_cli):
     import json
 

@@ -50,10 +50,26 @@ def wrapped_output(scene, ctx, step: str) -> Iterator[Path]:
         tmp.unlink()  # the command creates it (itself atomically)
         yield tmp
         with h5py.File(tmp, "r+") as f:
-            f.attrs["scene"] = to_json(dataclasses.asdict(scene))
-            f.attrs["scene_file"] = str(ctx.scene_path)
-            f.attrs["scene_sha256"] = sha256_file(ctx.scene_path)
-            f.attrs["step"] = step
+            set_scene_attrs(f, scene, ctx, step)
+
+
+def set_scene_attrs(f, scene, ctx, step: str) -> None:
+    """Root attributes every step output carries: ``scene`` (resolved, JSON),
+    ``scene_file``, ``scene_sha256``, ``step``."""
+    f.attrs["scene"] = to_json(dataclasses.asdict(scene))
+    f.attrs["scene_file"] = str(ctx.scene_path)
+    f.attrs["scene_sha256"] = sha256_file(ctx.scene_path)
+    f.attrs["step"] = step
+
+
+@contextlib.contextmanager
+def step_output(scene, ctx, step: str, inputs: Sequence[str | os.PathLike] = ()):
+    """``h5_output`` at ``ctx.out`` with the step's provenance and scene attributes."""
+    from valvectl.io.h5 import h5_output
+
+    with h5_output(ctx.out, provenance(scene, ctx, step, inputs)) as f:
+        set_scene_attrs(f, scene, ctx, step)
+        yield f
 
 
 def fmt_list(values) -> str:

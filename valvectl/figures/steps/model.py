@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from valvectl.figures.scenes import resolve
-from valvectl.figures.steps._common import provenance
+from valvectl.figures.steps._common import step_output
 
 
 def _cone_numbers(scene, ctx) -> dict:
@@ -27,7 +27,7 @@ def _cone_numbers(scene, ctx) -> dict:
 
 
 def equilibria(scene, ctx) -> None:
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import put, set_attrs
     from valvectl.sim.model import equilibria as eq
     from valvectl.sim.threshold import (
         lambda_from_ratio,
@@ -60,7 +60,7 @@ def equilibria(scene, ctx) -> None:
         res["zeta_with_lambda_from_ratio_error"] = str(exc)
     res.update(_cone_numbers(scene, ctx))
     inputs = [resolve(ctx.scene_path, scene.cone)] if scene.cone else []
-    with h5_output(ctx.out, provenance(scene, ctx, "equilibria", inputs)) as f:
+    with step_output(scene, ctx, "equilibria", inputs) as f:
         g = f.create_group("model")
         put(g, "U0", u, units="1")
         put(g, "x_minus", xm, units="1", description="stable node/focus; NaN: none")
@@ -155,7 +155,7 @@ def separatrix(u0: float, p, *, t_back: float = 60.0, h: float = 0.01,
 
 
 def phase(scene, ctx) -> None:
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import put, set_attrs
     from valvectl.sim.ensemble import simulate_paths
     from valvectl.sim.model import classify
     from valvectl.sim.model import equilibria as eq
@@ -167,7 +167,7 @@ def phase(scene, ctx) -> None:
     us = u0_star(p, x_div=m.x_div)
     xs = np.linspace(*ph.x_range, ph.grid)
     ys = np.linspace(*ph.y_range, ph.grid)
-    with h5_output(ctx.out, provenance(scene, ctx, "phase")) as f:
+    with step_output(scene, ctx, "phase") as f:
         top = f.create_group("phase")
         put(top, "x", xs, units="1")
         put(top, "y", ys, units="1", description="dx/dtau")

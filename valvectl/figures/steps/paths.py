@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from valvectl.figures.steps._common import provenance
+from valvectl.figures.steps._common import step_output
 
 
 def paths(scene, ctx) -> None:
     """For each noise level and U0: ``repeats`` trajectories from rest, with their
     waiting times (the same noise as runs 0..repeats-1 of the ensemble over ``u0``)."""
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import put, set_attrs
     from valvectl.sim.ensemble import simulate_ensemble, simulate_paths
     from valvectl.sim.noise import Noise
     from valvectl.sim.threshold import u0_star
@@ -19,7 +19,7 @@ def paths(scene, ctx) -> None:
     p = m.params()
     u0 = np.asarray(scene.u0, float)
     us = u0_star(p, x_div=m.x_div)
-    with h5_output(ctx.out, provenance(scene, ctx, "paths")) as f:
+    with step_output(scene, ctx, "paths") as f:
         top = f.create_group("paths")
         put(top, "U0", u0, units="1")
         set_attrs(top, {"U0_star": us, "abar": m.abar, "zeta": m.zeta, "lambda": m.lam,

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from valvectl.figures.scenes import resolve
-from valvectl.figures.steps._common import fmt_list, provenance, run_cli, wrapped_output
+from valvectl.figures.steps._common import fmt_list, run_cli, step_output, wrapped_output
 
 
 def _u0_star(scene) -> float:
@@ -77,7 +77,7 @@ def spike_map(u0: np.ndarray, delta_abs: np.ndarray, scene) -> np.ndarray:
 def response(scene, ctx) -> None:
     """x(tau) after one spike of ``Delta = delta U0`` at ``spike.t`` for each U0, and the
     smallest U0 that diverges with that spike (bisection on U0)."""
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import put, set_attrs
     from valvectl.sim.ensemble import simulate_paths
     from valvectl.sim.noise import Noise
     from valvectl.sim.spike import critical_amplitude
@@ -103,7 +103,7 @@ def response(scene, ctx) -> None:
             hi = mid
         else:
             lo = mid
-    with h5_output(ctx.out, provenance(scene, ctx, "response")) as f:
+    with step_output(scene, ctx, "response") as f:
         g = f.create_group("response")
         put(g, "t", tr["t"], units="1", description="tau")
         put(g, "U0", np.asarray(r.u0, float), units="1")
@@ -191,7 +191,7 @@ def measured(scene, ctx) -> None:
     """Per run (clock segment): base flow, spikes, collapse; in the model's units
     (``U0 = Q0/(pi r_b^2)/(omega L)``, the cone's omega and L)."""
     from valvectl.config import load_cone
-    from valvectl.io.h5 import h5_output, open_h5, put_table, set_attrs
+    from valvectl.io.h5 import open_h5, put_table, set_attrs
     from valvectl.sim.params import from_cone
 
     src = ctx.require("sensors")
@@ -231,7 +231,7 @@ def measured(scene, ctx) -> None:
             spikes["segment"].append(int(s))
             spikes["t_s"].append(float(ts))
             spikes["delta"].append(float(a))
-    with h5_output(ctx.out, provenance(scene, ctx, "spikes", [src, cone_path])) as f:
+    with step_output(scene, ctx, "spikes", [src, cone_path]) as f:
         g = f.create_group("measured")
         put_table(g, "runs", {k: np.asarray(v) for k, v in runs.items()},
                   units={"segment": "1", "Q0_mL_s": "mL/s", "U0": "1", "n_spikes": "1",

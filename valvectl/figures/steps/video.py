@@ -7,7 +7,7 @@ import json
 import numpy as np
 
 from valvectl.figures.scenes import resolve
-from valvectl.figures.steps._common import provenance
+from valvectl.figures.steps._common import step_output
 
 
 def _video_dir(ctx):
@@ -17,7 +17,7 @@ def _video_dir(ctx):
 def render(scene, ctx) -> None:
     """Render the ``synth`` runs to ``build/SCENE/videos/NAME.avi`` (MJPG) and write
     their exact truth (area, dS per frame) to the step's HDF5."""
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import put, set_attrs
     from valvectl.io.images import write_avi_mjpg
     from valvectl.synth.video import VideoScene
     from valvectl.synth.video import render as render_video
@@ -26,7 +26,7 @@ def render(scene, ctx) -> None:
     c = rd.size_px / 2 + 0.4
     vdir = _video_dir(ctx)
     vdir.mkdir(parents=True, exist_ok=True)
-    with h5_output(ctx.out, provenance(scene, ctx, "videos")) as f:
+    with step_output(scene, ctx, "videos") as f:
         top = f.create_group("videos")
         for r in scene.video_runs(ctx.scene_path):
             if not r.synth:
@@ -54,7 +54,7 @@ def analyze(scene, ctx) -> None:
     """Segment every run (:func:`valvectl.video.analyze.analyze`, as ``analyze-video``):
     ``/runs/NAME/{t, area, dS, dS_over_S, status}`` and, for the scene's stills, the
     frame crop, the orifice coverage and the reference coverage."""
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import put, set_attrs
     from valvectl.video.analyze import analyze as analyze_video
     from valvectl.video.roi import tube_scale_mm_per_px
     from valvectl.video.sources import open_source
@@ -64,7 +64,7 @@ def analyze(scene, ctx) -> None:
     if any(r.synth for r in runs):
         ctx.require("videos")
     inputs = [_video_path(scene, ctx, r) for r in runs]
-    with h5_output(ctx.out, provenance(scene, ctx, "analysis", inputs)) as f:
+    with step_output(scene, ctx, "analysis", inputs) as f:
         top = f.create_group("runs")
         for r, path in zip(runs, inputs, strict=True):
             with open_source(path) as src:

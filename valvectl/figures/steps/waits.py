@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from valvectl.figures.steps._common import fmt_list, provenance, run_cli, wrapped_output
+from valvectl.figures.steps._common import fmt_list, run_cli, step_output, wrapped_output
 
 
 def _u0_star(scene) -> float:
@@ -45,7 +45,7 @@ def fit(scene, ctx) -> None:
 
 def laminar(scene, ctx) -> None:
     """Noise-free waiting time on a dense grid of distances (the cyan dashed curve)."""
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import put, set_attrs
     from valvectl.sim.ensemble import laminar_wait
 
     lam = scene.laminar
@@ -53,7 +53,7 @@ def laminar(scene, ctx) -> None:
     d = np.geomspace(lam.d_min, lam.d_max, lam.n)
     tl = laminar_wait(us * (1 + d), scene.model.params(), t_max=scene.t_max, dt=scene.dt,
                       x_div=scene.model.x_div)
-    with h5_output(ctx.out, provenance(scene, ctx, "laminar")) as f:
+    with step_output(scene, ctx, "laminar") as f:
         g = f.create_group("laminar")
         put(g, "distance", d, units="1", description="(U0 - U0*)/U0*")
         put(g, "U0", us * (1 + d), units="1")

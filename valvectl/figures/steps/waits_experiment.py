@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from valvectl.figures.steps._common import provenance
+from valvectl.figures.steps._common import step_output
 
 
 def distance_from_flow(flow_mL_s, r_b_mm: float, cone_params, u0_star: float):
@@ -29,7 +29,7 @@ def closure(scene, ctx) -> None:
     for the same trials (matched by name), for the report and the tests."""
     from valvectl.config import load_cone
     from valvectl.figures.scenes import load_scene, resolve
-    from valvectl.io.h5 import h5_output, put, put_table, set_attrs
+    from valvectl.io.h5 import put, put_table, set_attrs
     from valvectl.sim.params import from_cone
     from valvectl.sim.threshold import u0_star as threshold
     from valvectl.video.analyze import analyze
@@ -67,7 +67,7 @@ def closure(scene, ctx) -> None:
         tp = resolve(ctx.scene_path, scene.truth)
         truth = read_csv_columns(tp)
         inputs.append(tp)
-    with h5_output(ctx.out, provenance(scene, ctx, "closure", inputs)) as f:
+    with step_output(scene, ctx, "closure", inputs) as f:
         g = f.create_group("experiment")
         ci = np.array([cone_names.index(t.cone) for t in trials], np.int64)
         put(g, "cone_index", ci, units="1", description="index into attribute cones")
