@@ -64,32 +64,56 @@ class VideoAnalysis:
         return self.dS_px2 / self.setup.s_ref_px2
 
 
-def _prefetch(it: Iterator, depth: int = 64) -> Iterator:
-    """Run an iterator in a background thread."""
+def _prefetch(it: Iterator, depth: int = 8, batch: int = 16,
+              crop: list | None = None) -> Iterator:
+    """Run an iterator of ``(position, frame)`` in a background thread.
+
+    Items cross the queue in batches of ``batch``: one thread hand-off per batch, not per
+    frame (each hand-off wakes the other thread, and on a loaded machine the woken thread
+    may hold the GIL while it waits for a CPU: a per-frame queue cost ~0.2 ms/frame of
+    waiting there). ``crop = [None]`` may be set to ``((x, y, w, h), (H, W))`` by the
+    consumer at any time: from then on the thread crops each ``H x W`` frame to the box (a
+    C-contiguous copy, beside the measurement instead of in it). Yields
+    ``(position, frame, cropped)``; frames queued before, or of another size, stay whole.
+    """
     q: queue.Queue = queue.Queue(maxsize=depth)
     END = object()
     err: list[BaseException] = []
     stop = threading.Event()
+    crop = [None] if crop is None else crop
 
     def work():
+        buf, n = [], 0
         try:
             for item in it:
                 if stop.is_set():
                     break
-                q.put(item)
+                box, fr = crop[0], item[1]
+                if box is not None and fr.shape == box[1]:
+                    x, y, w, h = box[0]
+                    item = (item[0], np.ascontiguousarray(fr[y:y + h, x:x + w]), True)
+                else:
+                    item = (item[0], fr, False)
+                buf.append(item)
+                n += 1
+                if len(buf) >= batch or n == 1:  # the first frame alone: the reference
+                    q.put(buf)
+                    buf = []
         except BaseException as exc:  # noqa: BLE001 - re-raised in the consumer
             err.append(exc)
         finally:
+            if buf:
+                q.put(buf)
             q.put(END)
 
     th = threading.Thread(target=work, daemon=True)
     th.start()
     try:
         while True:
-            item = q.get()
-            if item is END:
+            items = q.get()
+            if items is END:
                 break
-            yield item
+            yield from items
     finally:
         stop.set()
         while th.is_alive():
@@ -147,8 +171,8 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
     ref_pos = start if reference is None else reference
     ref_frame = None
     it = source.iter_frames(start, stop, step)
-    if prefetch:
-        it = _prefetch(it)
+    crop: list = [None]
+    it = _prefetch(it, crop=crop) if prefetch else ((p, f, False) for p, f in it)
     first = next(it, None)
     if first is None:
         raise DataError("no frames in the requested range", path=getattr(source, "path", None))
@@ -162,7 +186,7 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
     setup = setup_from_frame(ref_frame, reference_frame=ref_pos, roi=roi, polarity=polarity,
                              band_px=band_px)
     seg = Segmenter(setup.model)
-    x, y, w, h = setup.roi
+    crop[0] = (setup.roi, ref_frame.shape)   # the reader thread crops from now on
     import cv2
 
     n_threads = cv2.getNumThreads()
@@ -198,11 +222,13 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
             stopped.append(str(exc))
 
     stopped: list[str] = []
-    for pos, fr in frames_iter():
+    for pos, fr, cropped in frames_iter():
         try:
             if fr.ndim != 2:
                 raise ValueError("frame is not 2-D grey")
-            r = seg(fr[y:y + h, x:x + w])
+            if not cropped:
+                fr = fr[y:y + h, x:x + w]
+            r = seg(fr)
             if pos == setup.reference_frame:   # measured once: S_ref, dS = 0 exactly
                 r = replace(r, area=setup.s_ref_px2, cov=cov_ref, status=STATUS_OK,
                             reason="ok")
@@ -223,7 +249,7 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
         ncs.append(nc)
         reasons[reason] += 1
         if keep_n and count % stride == 0 and r is not None:
-            kept[pos] = (np.array(fr[y:y + h, x:x + w]), r.cov, r.mask)
+            kept[pos] = (np.array(fr), r.cov, r.mask)
             if len(kept) > 2 * keep_n:
                 stride *= 2
                 kept = {p: v for j, (p, v) in enumerate(sorted(kept.items())) if j % 2 == 0}
