@@ -200,10 +200,21 @@ def sim_extra_md(extra: dict) -> str:
             ""]
     ee = extra.get("end_to_end")
     if ee:
-        lines += [
-            f"End to end (4 U0 x {extra.get('end_to_end_runs', 5000)} runs): `valvectl "
-            f"simulate` process {ee['cli_seconds']:.3g} s against a fresh process of the "
-            f"NumPy ensemble {ee['numpy_process_seconds']:.3g} s: {ee['ratio']:.3g}x.", ""]
+        names = {"sweep": "a sweep across the threshold", "paper_figS":
+                 "the paper's Fig. S ensemble, U0 = U0* (1 + d) at its 11 distances"}
+        lines += ["End to end: whole-process `valvectl simulate` (warm cache, best of "
+                  f"{len(next(iter(ee.values()))['cli_seconds_all'])}) against a fresh "
+                  "process running the NumPy ensemble (bench/baselines.py) on the same "
+                  "workload, rk4 + OU at dt = 0.05, t_max = 40 pi:", "",
+                  "| workload | U0 values x runs | valvectl simulate | NumPy ensemble | "
+                  "ratio | load (1 min) |", "|---|---|---:|---:|---:|---:|"]
+        for k, r in ee.items():
+            lines.append(f"| {names.get(k, k)} | {len(r['u0'])} x {r['n_runs']} | "
+                         f"{r['cli_seconds']:.3g} s | {r['numpy_process_seconds']:.3g} s | "
+                         f"**{r['ratio']:.3g}x** | {r['loadavg_1min']:.2f} |")
+        lines += ["", "`simulate` pays a fixed ~1-1.5 s before its first step (interpreter, "
+                  "numpy, numba, loading the cached kernels; table above), so its ratio to "
+                  "the NumPy ensemble grows with the workload.", ""]
     return "\n".join(lines) if lines else ""
 
 

@@ -53,7 +53,8 @@ def _sim_extra() -> str:
     from valvectl.bench.report import sim_extra_md
 
     return sim_extra_md({"cold_warm": simb.cold_warm(),
-                         "end_to_end": simb.end_to_end(n_runs=5000), "end_to_end_runs": 5000})
+                         "end_to_end": {k: simb.end_to_end(n_runs=5000, u0=u)
+                                        for k, u in simb.E2E_WORKLOADS.items()}})
 
 
 def _ingest() -> str:
