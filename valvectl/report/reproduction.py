@@ -189,11 +189,17 @@ def _rows_model(b: _Build) -> list[Row]:
     rows = []
     m = b.attrs("model", "equilibria", "model")
     art = ["build/model/equilibria.h5"]
-    r = Row("omega", "ω of the α = 20° cone (E = 0.267 MPa, e = 0.3 mm, L = 27 mm, n = 3)",
+    r = Row("omega", "ω of the soft cone (SI: E = 0.267 MPa, e = 0.3 mm, L = 27 mm, n = 3)",
             "≈ 2.66 /s", paper_value=2.66, rel_tol=0.01,
             command="valvectl params configs/cone_alpha20.toml --json",
             note="The SI does not state r_o; the cone file's r_o = 6.65 mm is the value that "
-                 "gives 2.66 /s (docs/model.md §6). So this checks the formula, not r_o.",
+                 "gives 2.66 /s (docs/model.md §6). So this checks the formula, not r_o. "
+                 "The SI computes ω for the cone of Fig. 4a (α = 10°); its formula does not "
+                 "involve α, so our α = 10° (configs/cone_alpha10.toml) and tethered α = 20° "
+                 "(configs/cone_alpha20.toml, Figs. 1, 3, 5) cone files, which share r_o, E, "
+                 "e and L, both give this value. Fig. 4c's α = 20° cone has ω = 6.45 /s: a "
+                 "different cone whose geometry the paper does not give "
+                 "(configs/cone_alpha20_fig4c.toml, docs/figures.md).",
             artifacts=art)
     if m and "omega_per_s" in m:
         r.ours, r.ours_text = m["omega_per_s"], f"{_f(m['omega_per_s'], 4)} /s"
