@@ -274,7 +274,8 @@ class Segmenter:
         self.gain_mask = np.zeros(model.shape, np.uint8)
         self.gain_mask.ravel()[model.gain_idx] = 1
         self._dtype = None
-        self._a_map: np.ndarray | None = None      # cached local shell level / gain
+        self._a_map: bool | None = None            # cached local shell level / gain:
+        self._a1 = self._inv_d = None               # A and 1/(O - A) on the valid box
         self._a_age, self._a_n = 0, 0
         self._a_box = (0, 0, 0, 0)                 # (x0, y0, x1, y1) where _a_map is valid
         self.prev_dil: np.ndarray | None = None    # dilated orifice of the previous frame
@@ -343,15 +344,14 @@ class Segmenter:
         dil = cv2.dilate(filled, self.kb)
         near = cv2.bitwise_and(tracer, dil)
         cthr = None
-        f = None
         if cv2.countNonZero(near):
             # tracers / specks at the orifice (beyond the shell level): their pixels take
             # the previous frame's coverage (the tracer moves, the orifice barely does
             # between frames; spatial in-painting for the first frame), so they neither
             # punch bays into the mask nor hide part of a thin slit
             tr_mask = cv2.dilate(near, self.k1)
-            f = crop.astype(np.float32)
-            cthr = (f * (1.0 / g) - m.shell_ref) * m.inv_contrast
+            cthr = cv2.addWeighted(crop, 1.0 / g, m.shell_ref, -1.0, 0.0, dtype=cv2.CV_32F)
+            cthr = cv2.multiply(cthr, m.inv_contrast, dst=cthr)
             if self.prev_cov is not None:
                 cv2.copyTo(self.prev_cov, tr_mask, cthr)
             else:
@@ -391,36 +391,39 @@ class Segmenter:
             s2 = cv2.boxFilter(shellw, cv2.CV_32F, self.box, normalize=False,
                                borderType=cv2.BORDER_CONSTANT)
             a_sub = cv2.divide(s1, cv2.max(s2, 1.0))
-            np.copyto(a_sub, m.shell_ref[sub], where=s2 < 2.0)
-            a_map = m.shell_ref.copy()
-            a_map[vy0:vy1, vx0:vx1] = a_sub[vy0 - cy0:vy1 - cy0, vx0 - cx0:vx1 - cx0]
-            self._a_map, self._a_age, self._a_n = a_map.ravel(), 0, n_fill
+            cv2.copyTo(m.shell_ref[sub], cv2.compare(s2, 2.0, cv2.CMP_LT), a_sub)
+            val = (slice(vy0, vy1), slice(vx0, vx1))
+            a1 = a_sub[vy0 - cy0:vy1 - cy0, vx0 - cx0:vx1 - cx0]
+            # per unit gain: c = (I - g A)/(g D) = (I/g - A)/D, D = O_ref - A clamped to
+            # the contrast floor; kept as A and 1/D on the valid box
+            d1 = cv2.subtract(m.orif_ref[val], a1)
+            if self.sgn > 0:
+                d1 = cv2.max(d1, self.floor, dst=d1)
+            else:
+                d1 = cv2.min(d1, -self.floor, dst=d1)
+            self._a1 = a1
+            self._inv_d = cv2.divide(1.0, d1, dst=d1)
+            self._a_map, self._a_age, self._a_n = True, 0, n_fill
             self._a_box = (vx0, vy0, vx1, vy1)
         else:
             self._a_age += 1
         band = cv2.subtract(dil, ero)
-        pts = cv2.findNonZero(band[by:by + bh, bx:bx + bw])   # band is inside bbox
-        n_core = cv2.countNonZero(ero)
         cov = ero.astype(np.float32)
-        if pts is None:
-            self.prev_cov = cov
-            return FrameResult(float(n_core), STATUS_OK, "ok", ncomp, cov, filled, bbox)
-        pts = pts.reshape(-1, 2)
-        flat = (pts[:, 1] + by) * self.w + (pts[:, 0] + bx)
-        A = self._a_map[flat]
-        A *= g
-        D = self.orif_flat[flat] * g - A
-        if self.sgn > 0:
-            np.maximum(D, self.floor * g, out=D)
-        else:
-            np.minimum(D, -self.floor * g, out=D)
-        c = (crop.ravel()[flat] - A) / D
+        # linear coverage on the band, computed densely on the dilated orifice's box
+        # (which holds every band pixel, and lies inside the valid box of the maps)
+        ax0, ay0 = self._a_box[0], self._a_box[1]
+        ib = (slice(by, by + bh), slice(bx, bx + bw))
+        iv = (slice(by - ay0, by - ay0 + bh), slice(bx - ax0, bx - ax0 + bw))
+        c = cv2.addWeighted(crop[ib], 1.0 / g, self._a1[iv], -1.0, 0.0, dtype=cv2.CV_32F)
+        c = cv2.multiply(c, self._inv_d[iv], dst=c)
         if cthr is not None:
-            sel = tr_mask.ravel()[flat] > 0
-            c[sel] = cthr.ravel()[flat[sel]]
-        np.clip(c, CLIP_LO, CLIP_HI, out=c)
-        cov.ravel()[flat] = c
-        area = float(n_core) + float(c.sum(dtype=np.float64))
+            c = cv2.copyTo(cthr[ib], tr_mask[ib], c)
+        c = cv2.min(cv2.max(c, CLIP_LO, dst=c), CLIP_HI, dst=c)
+        cov_b = cov[ib]
+        cv2.copyTo(c, band[ib], cov_b)           # in place: cov_b is a view of cov
+        # cov is 0 outside the box; numpy's sum, not cv2.sumElems: the latter's last bit
+        # depends on the array's address (runs would differ by 1e-16)
+        area = float(cov_b.sum(dtype=np.float64))
         self.prev_cov = cov
         return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, bbox)
 
