@@ -159,6 +159,74 @@ def test_video_container_frames(tmp_path, fourcc, ext, tol):
         np.testing.assert_allclose(src.timestamps()[:3], [0, 0.004, 0.008])
 
 
+def _write_video(p, frames, fourcc):
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*fourcc), 250.0,
+                         frames.shape[:0:-1], isColor=False)
+    if not vw.isOpened():
+        pytest.skip(f"OpenCV cannot write {fourcc}")
+    for fr in frames:
+        vw.write(fr)
+    vw.release()
+
+
+def _bgr_grey(p):
+    cap = cv2.VideoCapture(str(p))
+    out = []
+    while True:
+        ok, fr = cap.read()
+        if not ok:
+            break
+        out.append(cv2.cvtColor(fr, cv2.COLOR_BGR2GRAY))
+    cap.release()
+    return np.array(out)
+
+
+@pytest.mark.parametrize("fourcc,ext,jpeg", [("MJPG", ".avi", True), ("mp4v", ".mp4", False),
+                                             ("FFV1", ".mkv", False)])
+def test_mjpg_decoded_to_grey_from_packets_others_fall_back(tmp_path, fourcc, ext, jpeg):
+    # noisy content: the JPEG coefficients are far from smooth, so IDCT rounding shows
+    rng = np.random.default_rng(3)
+    g = np.clip(_smooth(n=30).astype(float) + rng.normal(0, 6, (30, 64, 80)), 0,
+                255).astype(np.uint8)
+    p = tmp_path / f"n{ext}"
+    _write_video(p, g, fourcc)
+    ref = _bgr_grey(p)
+    with open_source(p) as src:
+        assert src.meta["grey_from"].startswith("JPEG") == jpeg
+        frames = np.array([f for _, f in src.iter_frames()])
+        assert src.n_frames == len(ref) == 30
+    d = np.abs(frames.astype(int) - ref)
+    if jpeg:
+        # libjpeg's inverse DCT vs FFmpeg's: at most 1 level, on a few % of the pixels of
+        # this very noisy clip (2.2%; 0.35% on the benchmark video); never a range or
+        # colour-conversion error (those are >= ~10 levels)
+        assert d.max() <= 1 and (d > 0).mean() < 0.05
+    else:
+        assert d.max() <= 2   # the luma path (chroma rounding of the BGR path only)
+
+
+def test_mjpg_packet_libjpeg_cannot_decode_falls_back_to_ffmpeg(tmp_path, monkeypatch):
+    from valvectl.video.sources import opencv as ocv
+
+    p = tmp_path / "v.avi"
+    _write_video(p, _smooth(n=12), "MJPG")
+    with open_source(p) as src:
+        assert src._mode == "jpeg"
+        want = [f for _, f in src.iter_frames()]
+        real, calls = ocv._imdecode_grey, [0]
+
+        def flaky(pkt):   # the 6th packet does not decode
+            calls[0] += 1
+            return None if calls[0] == 6 else real(pkt)
+
+        monkeypatch.setattr(ocv, "_imdecode_grey", flaky)
+        got = list(src.iter_frames())
+    assert [i for i, _ in got] == list(range(12))
+    np.testing.assert_array_equal(np.array([f for _, f in got[:5]]), np.array(want[:5]))
+    # from the failing packet on: FFmpeg's luma, within the IDCT rounding of libjpeg's
+    assert np.abs(np.array([f for _, f in got[5:]], int) - np.array(want[5:])).max() <= 1
+
+
 def test_video_container_not_a_video(tmp_path):
     p = tmp_path / "x.avi"
     p.write_bytes(b"RIFF\x00\x00\x00\x00AVI garbage" * 10)

@@ -10,6 +10,14 @@
   the chroma rounding in that path). The choice is checked on the first frame against the
   BGR path; when it does not fit (packed RGB codecs, odd formats) the reader falls back
   to BGR decoding and one ``cvtColor`` per frame.
+- Motion-JPEG, faster still: the container's packets are taken undecoded
+  (``CAP_PROP_FORMAT = -1``) and each is decoded straight to grey by libjpeg
+  (``cv2.imdecode(..., IMREAD_GRAYSCALE)``: luma only, no chroma decoding, upsampling or
+  colour conversion; ~0.2 ms instead of ~0.3 ms per 320x320 frame here). libjpeg's
+  inverse DCT rounds differently from FFmpeg's: values differ from FFmpeg's luma / from
+  ``cvtColor(BGR2GRAY)`` by at most 1 level on a few pixels per thousand. Checked on the
+  first frame (<= 1 level from the luma path, <= 2 from the BGR path); a packet libjpeg
+  cannot decode switches the rest of the stream to FFmpeg decoding.
 - Time: ``frame_number / fps`` from the container's rate (no per-frame timestamps).
 """
 
@@ -96,6 +104,10 @@ class OpenCVSource(FrameSource):
                     if max_err <= 2:
                         self._mode, self._lut = "raw", lut
             first = raw if self._mode == "raw" else grey_ref
+            self._decode_mode = self._mode       # FFmpeg decoding: the fallback
+            jpg = self._probe_jpeg(p, first)
+            if jpg is not None:
+                self._mode, first = "jpeg", jpg
         if not np.isfinite(fps) or fps <= 0:
             fps = float("nan")
         h, w = first.shape
@@ -104,7 +116,8 @@ class OpenCVSource(FrameSource):
                          width=int(w), height=int(h), bit_depth=dtype.itemsize * 8,
                          dtype=dtype, fps_nominal=fps, first_frame_number=0)
         self.meta = {"container_frame_count": container_count,
-                     "grey_from": "luma plane" if self._mode == "raw" else "BGR2GRAY",
+                     "grey_from": {"jpeg": "JPEG luma (libjpeg, packets)",
+                                   "raw": "luma plane"}.get(self._mode, "BGR2GRAY"),
                      "luma_range": ("limited->full" if self._lut is not None else "full")
                      if self._mode == "raw" else None}
 
@@ -124,14 +137,45 @@ class OpenCVSource(FrameSource):
         finally:
             cap.release()
 
-    def _open(self):
+    def _probe_jpeg(self, p: Path, first: np.ndarray) -> np.ndarray | None:
+        """The first frame decoded from its undecoded packet by libjpeg (grey), if the
+        stream is Motion-JPEG and it agrees with FFmpeg's decoding, else None."""
         cv2 = self._cv2
-        if self._mode == "raw":
+        if first.dtype != np.uint8:
+            return None
+        cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
+        try:
+            if not cap.isOpened() or not cap.set(cv2.CAP_PROP_FORMAT, -1):
+                return None
+            ok, pkt = cap.read()
+        except cv2.error:
+            return None
+        finally:
+            cap.release()
+        if not ok or pkt is None or pkt.size < 4 or bytes(pkt.ravel()[:2]) != b"\xff\xd8":
+            return None
+        g = _imdecode_grey(pkt)
+        if g is None or g.shape != first.shape:
+            return None
+        # IDCT rounding (libjpeg vs FFmpeg): <= 1 level on the luma, + chroma rounding
+        # (<= 2) against the BGR path; a range or colour mismatch is ~10+ levels
+        err = np.abs(g.astype(np.int16) - first)
+        if int(err.max()) > (1 if self._mode == "raw" else 2) or float(err.mean()) > 0.1:
+            return None
+        return g
+
+    def _open(self, mode: str | None = None):
+        cv2 = self._cv2
+        mode = self._mode if mode is None else mode
+        if mode == "raw":
             cap = cv2.VideoCapture(self.path, cv2.CAP_FFMPEG, [cv2.CAP_PROP_CONVERT_RGB, 0])
         else:
             cap = cv2.VideoCapture(self.path, cv2.CAP_FFMPEG)
         if not cap.isOpened():
             raise DataError("cannot reopen the video", path=self.path)
+        if mode == "jpeg" and not cap.set(cv2.CAP_PROP_FORMAT, -1):
+            cap.release()
+            raise DataError("cannot reopen the video for packet reading", path=self.path)
         return cap
 
     @property
@@ -160,24 +204,35 @@ class OpenCVSource(FrameSource):
     def _iter(self, start: int, stop: int | None, step: int) -> Iterator[tuple[int, np.ndarray]]:
         if stop is not None and stop <= start:
             return
-        lut, cv2 = self._lut, self._cv2
+        lut, cv2, mode = self._lut, self._cv2, self._mode
         with _quiet_opencv():
-            cap = self._open()
+            cap = self._open(mode)
         try:
-            i, raw = 0, self._mode == "raw"
+            i = 0
             while stop is None or i < stop:
-                if i < start or (i - start) % step:  # skip: decode only, no conversion
-                    if not cap.grab():
+                if i < start or (i - start) % step:  # skip: no conversion (no decoding
+                    if not cap.grab():                # at all for packets)
                         break
                 else:
-                    if raw:  # OpenCV logs a note on raw retrieves until printed once
+                    if mode == "raw":  # OpenCV logs a note on raw retrieves until printed once
                         with _quiet_opencv():
                             ok, fr = cap.read()
                     else:
                         ok, fr = cap.read()
                     if not ok or fr is None:
                         break
-                    if raw:
+                    if mode == "jpeg":
+                        fr = _imdecode_grey(fr)
+                        if fr is None or fr.shape != (self.height, self.width):
+                            # libjpeg cannot decode this packet: FFmpeg from here on
+                            cap.release()
+                            mode = self._decode_mode
+                            with _quiet_opencv():
+                                cap = self._open(mode)
+                                if not all(cap.grab() for _ in range(i)):
+                                    break
+                            continue
+                    elif mode == "raw":
                         fr = cv2.LUT(fr, lut) if lut is not None else fr
                     else:
                         fr = _grey(fr)
@@ -189,6 +244,15 @@ class OpenCVSource(FrameSource):
                 self._n_frames = i
         finally:
             cap.release()
+
+
+def _imdecode_grey(pkt: np.ndarray) -> np.ndarray | None:
+    import cv2
+
+    try:
+        return cv2.imdecode(pkt, cv2.IMREAD_GRAYSCALE)
+    except cv2.error:
+        return None
 
 
 register_reader((".avi", ".mp4", ".mkv", ".mov", ".m4v", ".webm"), OpenCVSource)
