@@ -6,6 +6,7 @@ write HDF5 (and the QA overlay PNG), print a summary.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import typer
@@ -70,7 +71,7 @@ def analyze_video(
     polarity = polarity.strip().lower()
     if polarity not in ("auto", "bright", "dark"):
         raise ConfigError(f"option --polarity = {polarity!r}: expected auto, bright or dark")
-    if mm_per_px is not None and not mm_per_px > 0:
+    if mm_per_px is not None and not (mm_per_px > 0 and math.isfinite(mm_per_px)):
         raise ConfigError(f"option --mm-per-px = {mm_per_px}: expected a positive number")
     if mm_per_px is not None and tube_scale:
         raise ConfigError("give either --mm-per-px or --tube-scale, not both")
@@ -80,14 +81,23 @@ def analyze_video(
         raise ConfigError(f"option --fps = {fps}: expected a positive number")
     if not 0 < closed_frac < 1:
         raise ConfigError(f"option --closed-frac = {closed_frac}: expected 0 < f < 1")
+    if reference is not None and reference < 0:
+        raise ConfigError(f"option --reference = {reference}: expected a frame position "
+                          ">= 0")
     from valvectl.video.roi import parse_roi
 
     roi_box = parse_roi(roi)
     a, b, step = parse_slice(frames)
     if out.exists() and out.is_dir():
         raise ConfigError("--out is a folder, expected an HDF5 file path", path=out)
-    if Path(video).resolve() == out.resolve():
-        raise ConfigError("--out would overwrite the input video", path=out)
+    from valvectl.io.atomic import refuse_overwriting
+
+    refuse_overwriting(out, [video])
+    if overlay is not None:
+        refuse_overwriting(overlay, [video], option="--overlay")
+        refuse_overwriting(overlay, [out], option="--overlay (the --out file)")
+        if overlay.is_dir():
+            raise ConfigError("--overlay is a folder, expected a PNG file path", path=overlay)
 
     import numpy as np
 
@@ -100,10 +110,15 @@ def analyze_video(
         if n_known is not None:
             total = len(range(*slice(a, b, step).indices(n_known)))
         with progress(total, "analyze-video") as advance:
-            res = analyze(src, start=a, stop=b, step=step, roi=roi_box, polarity=polarity,
-                          reference=reference, band_px=band_px, closed_frac=closed_frac,
-                          on_frame=advance, keep_n=12 if overlay is not None else 0,
-                          fps=fps)
+            try:
+                res = analyze(src, start=a, stop=b, step=step, roi=roi_box,
+                              polarity=polarity, reference=reference, band_px=band_px,
+                              closed_frac=closed_frac, on_frame=advance,
+                              keep_n=12 if overlay is not None else 0, fps=fps)
+            except DataError as exc:
+                if exc.path is None:  # name the file
+                    exc.path = str(video)
+                raise
         if getattr(res, "decoding_stopped", None):
             warn(f"{video}: decoding stopped after {res.frame.size} frames "
                  f"({res.decoding_stopped}); results cover those frames")
@@ -120,15 +135,22 @@ def analyze_video(
                 raise DataError("--tube-scale: no tube wall found around the orifice "
                                 "(give --mm-per-px)", path=video)
             scale_from = "tube inner diameter 25.4 mm"
-    _write(out, video, res, mm_per_px, scale_from, locals_cfg={
-        "video": str(video), "mm_per_px": mm_per_px, "roi": roi, "frames": frames,
-        "polarity": polarity, "reference": reference, "tube_scale": tube_scale,
-        "band_px": band_px, "closed_frac": closed_frac, "fps": fps})
-    if overlay is not None:
-        from valvectl.io.images import write_png
+    cfg = {"video": str(video), "mm_per_px": mm_per_px, "roi": roi, "frames": frames,
+           "polarity": polarity, "reference": reference, "tube_scale": tube_scale,
+           "band_px": band_px, "closed_frac": closed_frac, "fps": fps}
+    if overlay is None:
+        _write(out, video, res, mm_per_px, scale_from, locals_cfg=cfg)
+    else:
+        # both or neither: the PNG's temporary is created (its folder checked) and filled
+        # first, the HDF5 is committed, then the PNG is renamed into place
+        from valvectl.io.atomic import atomic_path
+        from valvectl.io.images import encode_png
         from valvectl.video.overlay import overlay_sheet
 
-        write_png(overlay, overlay_sheet(res))
+        png = encode_png(overlay_sheet(res))
+        with atomic_path(overlay) as tmp_png:
+            tmp_png.write_bytes(png)
+            _write(out, video, res, mm_per_px, scale_from, locals_cfg=cfg)
     summary = _summary(res, mm_per_px)
     if as_json:
         emit_json(summary)
@@ -243,6 +265,10 @@ def synth_video(
         raise ConfigError(f"option --format = {fmt!r}: expected auto, avi, tiff or both")
     if n_frames is not None and not 2 <= n_frames <= 100000:
         raise ConfigError(f"option --n-frames = {n_frames}: expected 2..100000")
+    if not 0 <= seed < 2**32:
+        raise ConfigError(f"option --seed = {seed}: expected 0 <= seed < 2**32")
+    if out.exists() and not out.is_dir():
+        raise ConfigError("--out is a file, expected a folder", path=out)
     scenes = sample_scenes(seed)
     if kind != "all":
         scenes = {k: v for k, v in scenes.items() if v.kind == kind}

@@ -19,6 +19,8 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
+from valvectl.errors import ConfigError
+
 
 @contextlib.contextmanager
 def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterator[Path]:
@@ -28,11 +30,18 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
     and ``path`` is left untouched.
     """
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    sfx = path.suffix if suffix is None else suffix
-    remove_stale_temporaries(path, sfx)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{_HOST}-{os.getpid()}.",
-                               suffix=f".tmp{sfx}", dir=path.parent)
+    if path.is_dir():
+        raise ConfigError("is a folder, not a file: cannot write the output there",
+                          path=path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        sfx = path.suffix if suffix is None else suffix
+        remove_stale_temporaries(path, sfx)
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{_HOST}-{os.getpid()}.",
+                                   suffix=f".tmp{sfx}", dir=path.parent)
+    except OSError as exc:
+        raise ConfigError(f"cannot write the output here ({exc.strerror or exc})",
+                          path=path) from exc
     os.close(fd)
     tmp_path = Path(tmp)
     # mkstemp creates 0600; give the result the permissions a plain open() would.
@@ -81,6 +90,19 @@ def remove_stale_temporaries(path: Path, sfx: str) -> list[Path]:
             p.unlink()
             removed.append(p)
     return removed
+
+
+def refuse_overwriting(path: str | os.PathLike, inputs, *, option: str = "--out") -> None:
+    """Raise ``ConfigError`` if ``path`` is one of ``inputs`` (the same file, however
+    spelled: resolved paths, or the same inode when both exist)."""
+    out = Path(path)
+    for inp in inputs:
+        p = Path(inp)
+        same = (os.path.samefile(out, p) if out.exists() and p.exists()
+                else out.resolve() == p.resolve())
+        if same:
+            raise ConfigError(f"{option} would overwrite the input {inp}; choose another "
+                              "output path", path=path)
 
 
 def _umask() -> int:

@@ -23,13 +23,16 @@ import h5py
 import numpy as np
 
 from valvectl.errors import DataError
-from valvectl.io.atomic import atomic_path
+from valvectl.io.atomic import atomic_path, refuse_overwriting
 from valvectl.provenance import Provenance, to_json
 
 
 @contextlib.contextmanager
 def h5_output(path: str | os.PathLike, provenance: Provenance) -> Iterator[h5py.File]:
-    """Open a new HDF5 file for writing, atomically moved to ``path`` on success."""
+    """Open a new HDF5 file for writing, atomically moved to ``path`` on success.
+
+    Refused (``ConfigError``) if ``path`` is one of the provenance's inputs."""
+    refuse_overwriting(path, [i["path"] for i in provenance.inputs])
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             for k, v in provenance.attrs().items():

@@ -17,8 +17,8 @@ from valvectl.io.atomic import atomic_path, write_bytes_atomic
 AVI_MAX_FPS = 1000.0   # OpenCV's FFmpeg AVI muxer drops frames above 1000 frames/s
 
 
-def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
-    """Write an RGB (h, w, 3) or grey (h, w) uint8 image as PNG, atomically."""
+def encode_png(image: np.ndarray) -> bytes:
+    """PNG bytes of an RGB (h, w, 3) or grey (h, w) uint8 image."""
     import cv2
 
     img = np.asarray(image)
@@ -26,8 +26,13 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
         img = img[..., ::-1]  # RGB -> BGR for OpenCV
     ok, buf = cv2.imencode(".png", np.ascontiguousarray(img))
     if not ok:
-        raise DataError("could not encode the PNG image", path=path)
-    write_bytes_atomic(path, buf.tobytes())
+        raise DataError("could not encode the PNG image")
+    return buf.tobytes()
+
+
+def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
+    """Write an RGB (h, w, 3) or grey (h, w) uint8 image as PNG, atomically."""
+    write_bytes_atomic(path, encode_png(image))
 
 
 def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,

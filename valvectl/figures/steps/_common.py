@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import json
 import os
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -44,12 +45,13 @@ def wrapped_output(scene, ctx, step: str) -> Iterator[Path]:
     and move it atomically onto ``ctx.out``."""
     import h5py
 
-    from valvectl.io.atomic import atomic_path
+    from valvectl.io.atomic import atomic_path, refuse_overwriting
 
     with atomic_path(ctx.out) as tmp:
         tmp.unlink()  # the command creates it (itself atomically)
         yield tmp
         with h5py.File(tmp, "r+") as f:
+            refuse_overwriting(ctx.out, [i["path"] for i in json.loads(f.attrs["inputs"])])
             set_scene_attrs(f, scene, ctx, step)
 
 
