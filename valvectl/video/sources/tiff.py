@@ -10,6 +10,7 @@
 
 from __future__ import annotations
 
+import logging
 import os
 from collections.abc import Iterator
 from pathlib import Path
@@ -34,12 +35,18 @@ class TiffSource(FrameSource):
         import tifffile
 
         p = Path(path)
+        log = logging.getLogger("tifffile")  # its warnings on damaged files: ours instead
+        level = log.level
+        log.setLevel(logging.CRITICAL)
         try:
             self._tif = tifffile.TiffFile(p)
         except Exception as exc:  # noqa: BLE001 - tifffile raises many types on bad files
             raise DataError(f"not a readable TIFF file ({exc.__class__.__name__}: {exc})",
                             path=p) from None
+        finally:
+            log.setLevel(level)
         try:
+            self._check_complete(p)
             self._setup(p)
         except DataError:
             self.close()
@@ -48,6 +55,33 @@ class TiffSource(FrameSource):
             self.close()
             raise DataError(f"unreadable TIFF ({exc.__class__.__name__}: {exc})",
                             path=p) from None
+
+    def _check_complete(self, p: Path) -> None:
+        """A stack that declares more frames (tifffile's shape metadata, ImageJ's
+        ``images``) than it has readable pages is truncated or damaged: refuse it rather
+        than silently analysing the first page(s)."""
+        tif = self._tif
+        log = logging.getLogger("tifffile")
+        level = log.level
+        log.setLevel(logging.CRITICAL)
+        try:
+            n_pages = len(tif.pages)
+            declared = None
+            shaped = tif.shaped_metadata if tif.is_shaped else None
+            if shaped and isinstance(shaped[0], dict) and shaped[0].get("shape"):
+                shape = [int(v) for v in shaped[0]["shape"]]
+                colour = len(shape) >= 3 and shape[-1] in (3, 4)
+                lead = shape[:-3] if colour else shape[:-2]
+                declared = int(np.prod(lead)) if lead else 1
+            elif tif.imagej_metadata and tif.imagej_metadata.get("images"):
+                declared = int(tif.imagej_metadata["images"])
+        except (TypeError, ValueError, KeyError, IndexError):
+            return
+        finally:
+            log.setLevel(level)
+        if declared is not None and n_pages < declared:
+            raise DataError(f"truncated or damaged TIFF: {declared} frames declared, only "
+                            f"{n_pages} readable page(s)", path=p)
 
     def _setup(self, p: Path) -> None:
         tif = self._tif

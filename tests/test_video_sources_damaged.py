@@ -1,0 +1,45 @@
+"""Damaged recordings are refused with a message, not silently shortened: a truncated
+TIFF stack used to come back as a 1-frame video (exit 0, tifffile's log on stderr)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from valvectl.errors import DataError
+from valvectl.io.images import write_tiff_stack
+from valvectl.video.sources import open_source
+
+
+@pytest.fixture
+def stack(tmp_path) -> Path:
+    p = tmp_path / "s.tif"
+    frames = (np.arange(20 * 32 * 32, dtype=np.uint32).reshape(20, 32, 32) % 65521)
+    write_tiff_stack(p, frames.astype(np.uint16))
+    return p
+
+
+def test_complete_stack_reads_every_frame(stack):
+    with open_source(stack) as src:
+        assert src.n_frames == 20
+        assert int(src.read(19)[0, 0]) == (19 * 32 * 32) % 65521
+
+
+@pytest.mark.parametrize("keep", [0.3, 0.7])
+def test_truncated_stack_is_refused_naming_the_file(stack, tmp_path, keep, capfd):
+    data = stack.read_bytes()
+    cut = tmp_path / "cut.tif"
+    cut.write_bytes(data[: int(len(data) * keep)])
+    with pytest.raises(DataError, match="truncated or damaged TIFF: 20 frames declared") as ei:
+        open_source(cut)
+    assert ei.value.path == str(cut)
+    assert "invalid page offset" not in capfd.readouterr().err  # no tifffile log noise
+
+
+def test_truncated_stack_exits_1_in_the_cli(stack, tmp_path, run_cli):
+    cut = tmp_path / "cut.tif"
+    cut.write_bytes(stack.read_bytes()[:30000])
+    code, _, err = run_cli("video-info", cut)
+    assert code == 1 and str(cut) in err and "declared" in err
