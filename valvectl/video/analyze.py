@@ -21,6 +21,7 @@ from valvectl.video import roi as roi_mod
 from valvectl.video.area import DS_SMOOTH_PX, symmetric_difference, union_box
 from valvectl.video.closure import Closure, detect_closure
 from valvectl.video.segment import (
+    STATUS_CLOSED,
     STATUS_OK,
     STATUS_UNREADABLE,
     LevelModel,
@@ -222,6 +223,7 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
             stopped.append(str(exc))
 
     stopped: list[str] = []
+    d_closed = None
     for pos, fr, cropped in frames_iter():
         try:
             if fr.ndim != 2:
@@ -234,6 +236,11 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
                             reason="ok")
             if r.cov is None:
                 d = np.nan
+            elif r.status == STATUS_CLOSED:   # cov = 0: dS = sum |K * c_ref|, once
+                if d_closed is None:
+                    box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
+                    d_closed = symmetric_difference(r.cov, cov_ref, bbox=box)
+                d = d_closed
             else:
                 box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
                 d = symmetric_difference(r.cov, cov_ref, bbox=box) if box[2] else 0.0
