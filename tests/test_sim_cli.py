@@ -113,8 +113,8 @@ def test_calibrate_and_spike_scan_json(run_cli):
     assert code == 0, stderr
     assert json.loads(stdout)["zeta"] == pytest.approx(0.2505, abs=1e-3)
     code, stdout, stderr = run_cli("calibrate", "--json")  # the SI's R = 0.18
-    res = json.loads(stdout)
-    assert code == 0 and res["zeta"] is None and "no zeta" in res["error"]
+    # an impossible calibration: exit 1 with the reason, no JSON
+    assert code == 1 and stdout == "" and "no zeta" in stderr
     code, stdout, stderr = run_cli("spike-scan", "--u0", "0.2,0.3", "--json")
     assert code == 0, stderr
     dc = json.loads(stdout)["delta_c"]

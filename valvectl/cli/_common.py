@@ -85,9 +85,16 @@ def progress(total: float, description: str) -> Iterator[Callable[[float], None]
         yield lambda n=1: bar.advance(task, n)
 
 
+#: a START:STOP:N list longer than this is a typo, not a sweep (N float64 in memory)
+MAX_LIST_ITEMS = 1_000_000
+
+
 def parse_float_list(text: str, *, option: str) -> np.ndarray:
     """``"0.3,0.31"`` or ``"START:STOP:N"`` (N points, endpoints included)."""
     text = text.strip()
+    if not text:
+        raise ConfigError(f"option {option} is empty: expected a comma list (0.3,0.31) or "
+                          "START:STOP:N")
     try:
         if ":" in text:
             parts = text.split(":")
@@ -96,9 +103,16 @@ def parse_float_list(text: str, *, option: str) -> np.ndarray:
             a, b, n = float(parts[0]), float(parts[1]), int(parts[2])
             if n < 1:
                 raise ValueError
+            if n > MAX_LIST_ITEMS:
+                raise ConfigError(f"option {option} = {text!r}: N = {n} points; expected "
+                                  f"at most {MAX_LIST_ITEMS:,}")
             vals = np.linspace(a, b, n)
         else:
-            vals = np.array([float(x) for x in text.split(",") if x.strip()], dtype=float)
+            items = text.split(",")
+            if not all(x.strip() for x in items):
+                raise ConfigError(f"option {option} = {text!r}: empty item in the comma "
+                                  "list (expected e.g. 0.3,0.31)")
+            vals = np.array([float(x) for x in items], dtype=float)
     except ValueError:
         raise ConfigError(
             f"option {option} = {text!r}: expected a comma list (0.3,0.31) or START:STOP:N"

@@ -14,7 +14,7 @@ from pathlib import Path
 import typer
 
 from valvectl.cli._common import emit_json, info, parse_float_list, progress
-from valvectl.errors import ConfigError
+from valvectl.errors import ConfigError, DataError
 
 _T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
 _WORKERS_HELP = ("Local worker threads (default: all cores); with --scheduler local: LocalCluster "
@@ -62,6 +62,47 @@ def _cone(path: Path | None, seide_area: str = "as_written"):
         return cone, from_cone(cone, seide_area=seide_area)
     except ValueError as exc:
         raise ConfigError(str(exc), path=path) from None
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available now (Linux MemAvailable, else physical), or None."""
+    import os
+
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _gb(n: float) -> str:
+    return f"{n / 1e9:.3g} GB"
+
+
+#: the result is held in memory (and copied while written): at most this part of it
+MEMORY_FRACTION = 0.5
+
+
+def check_result_memory(n_u0: int, n_runs: int, *, available: int | None = None) -> None:
+    """ConfigError unless the (nU x n_runs) float64 result fits in MEMORY_FRACTION of
+    the available memory (the run would otherwise fill OUT.partial/ for hours and then
+    fail, or take the machine down)."""
+    need = 8 * int(n_u0) * int(n_runs)
+    avail = _available_memory() if available is None else available
+    if avail is None:
+        avail = 16 * 2**30  # unknown: assume a 16 GiB machine
+    if need > MEMORY_FRACTION * avail:
+        raise ConfigError(
+            f"option --n-runs = {n_runs} with {n_u0} U0: the result (nU x n_runs float64) "
+            f"needs {_gb(need)}, more than {MEMORY_FRACTION:g} x the {_gb(avail)} of memory "
+            f"available; at most {int(MEMORY_FRACTION * avail / (8 * n_u0)):,} runs per U0 "
+            "here (split the sweep over several outputs)")
 
 
 def register(app: typer.Typer) -> None:
@@ -147,6 +188,7 @@ def simulate(
         raise ConfigError(f"option: {exc}") from None
     if n_runs < 1:
         raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
+    check_result_memory(u0_arr.size, n_runs)
     if workers is not None and workers < 1:
         raise ConfigError(f"option --workers = {workers}: expected >= 1")
     if chunk_runs < 1:
@@ -228,6 +270,7 @@ def simulate(
 
 
 # ---------------------------------------------------------------------- threshold
+_THRESHOLD_TOL_FLOOR = 1e-14
 def threshold(
     abar: float = typer.Option(0.67, "--abar"),
     zeta: float = typer.Option(0.28, "--zeta"),
@@ -246,8 +289,12 @@ def threshold(
     from valvectl.sim.threshold import u0_saddle_node, u0_star
 
     p = _params(abar, zeta, lam)
-    if not (tol > 0 and x_div > 0):
-        raise ConfigError("options --tol and --x-div must be > 0")
+    if not (math.isfinite(x_div) and x_div > 0):
+        raise ConfigError(f"option --x-div = {x_div}: expected a positive number")
+    if not (math.isfinite(tol) and tol >= _THRESHOLD_TOL_FLOOR):
+        raise ConfigError(f"option --tol = {tol:g}: expected >= {_THRESHOLD_TOL_FLOOR:g} "
+                          "(U0_star ~ 0.3 cannot be resolved finer: float64 rounding, "
+                          "and the trajectories are integrated to rtol 1e-12)")
     try:
         us = u0_star(p, tol=tol, x_div=x_div)
     except ValueError as exc:
@@ -277,28 +324,44 @@ def calibrate(
 
     Example: valvectl calibrate --ratio 0.18 --u0-star 0.29 --abar 0.67 --json
     """
+    from valvectl.sim.model import Params, saddle_node_u0
+    from valvectl.sim.threshold import UndecidedError, lambda_from_ratio
     from valvectl.sim.threshold import calibrate as _cal
-    from valvectl.sim.threshold import lambda_from_ratio
 
-    lam_r = None
+    # bad options (exit 2): each names its option and what is expected
+    if not (math.isfinite(ratio) and ratio > 0):
+        raise ConfigError(f"option --ratio = {ratio}: expected a positive number")
+    if lam is None and ratio == 1.0:
+        raise ConfigError("option --ratio = 1: x_- = x_+ at U0_star, i.e. U0_star would "
+                          "be the saddle-node itself, where the run from rest ends on the "
+                          "saddle and no zeta is defined; expected a ratio != 1")
+    if not (math.isfinite(u0_star) and 0.0 < u0_star < 1.0):
+        raise ConfigError(f"option --u0-star = {u0_star}: expected 0 < U0_star < 1 (the "
+                          "saddle-node, above which no run converges, is below 1)")
+    if not (math.isfinite(abar) and abar > 0):
+        raise ConfigError(f"option --abar = {abar}: expected a positive number")
+    if lam is not None:
+        if not (math.isfinite(lam) and lam > 0):
+            raise ConfigError(f"option --lambda = {lam}: expected a positive number")
+        usn = saddle_node_u0(Params(abar=abar, zeta=1.0, lam=lam))
+        if not u0_star < usn:
+            raise ConfigError(
+                f"option --u0-star = {u0_star}: expected < U0_saddle_node = {usn:.6f} of "
+                f"--lambda {lam:g}, --abar {abar:g} (no well there: every run diverges)")
+    lam_r = lambda_from_ratio(ratio, u0_star, abar) if lam is None else lam
+    # an impossible calibration (exit 1): the reason, with the lambda it was tried with
     try:
-        lam_r = lambda_from_ratio(ratio, u0_star, abar) if lam is None else lam
         cal = _cal(ratio, u0_star, abar, lam=lam_r)
-        zeta, err = cal.zeta, None
-    except ValueError as exc:
-        if lam_r is None:
-            raise ConfigError(f"option: {exc}") from None
-        zeta, err, cal = None, str(exc), None
-    res = {"lambda": lam_r, "zeta": zeta, "ratio": ratio, "U0_star": u0_star,
-           "abar": abar, "x_minus": None if cal is None else cal.x_minus,
-           "x_plus": None if cal is None else cal.x_plus, "error": err}
+    except (ValueError, UndecidedError) as exc:
+        raise DataError(f"calibration impossible (lambda = {lam_r:.6g}): {exc}") from None
+    res = {"lambda": lam_r, "zeta": cal.zeta, "ratio": ratio, "U0_star": u0_star,
+           "abar": abar, "x_minus": cal.x_minus, "x_plus": cal.x_plus}
     if json_out:
         emit_json(res)
     else:
         typer.echo(f"lambda = {lam_r:.6g}", err=True)
-        typer.echo(f"zeta   = {zeta:.6g}" if zeta is not None else f"zeta   : {err}", err=True)
-        if cal is not None:
-            typer.echo(f"x_-/x_+ at U0_star = {cal.x_minus / cal.x_plus:.4f}", err=True)
+        typer.echo(f"zeta   = {cal.zeta:.6g}", err=True)
+        typer.echo(f"x_-/x_+ at U0_star = {cal.x_minus / cal.x_plus:.4f}", err=True)
 
 
 # --------------------------------------------------------------------- spike-scan
@@ -362,10 +425,10 @@ def spike_scan(
                        float(tmax), float(dt), float(x_div), float(d_max), float(tol),
                        None if deltas is None else tuple(float(d) for d in deltas))
     try:  # the checks critical_amplitude makes, before any pool starts
+        from valvectl.sim.spike import check_bisection
         from valvectl.sim.stepcheck import check_dt
 
-        if not (tol > 0 and d_max > 0):
-            raise ValueError("--tol and --d-max must be > 0")
+        check_bisection(tol, d_max, names=("--tol", "--d-max"))
         check_dt("rk4", dt, p, float(np.max(u0_arr)) * (1 + d_max), x_div)
     except ValueError as exc:
         raise ConfigError(f"option: {exc}") from None

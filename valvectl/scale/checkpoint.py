@@ -12,8 +12,10 @@ that changes a number; not ``--workers`` or ``--scheduler``) and the valvectl ve
 A rerun with the same key reuses the finished chunks; a different key (any changed
 parameter, or a new version) *removes* the old checkpoint and starts fresh. The folder
 is removed once the final output has been written. Chunk files are read with
-``allow_pickle=False`` (plain arrays only). A folder at that path that is not a
-valvectl checkpoint is never touched (``ConfigError``).
+``allow_pickle=False`` (plain arrays only); a chunk file that cannot be read (damaged
+disk, truncated by hand) is reported as a warning naming it, removed and recomputed.
+A folder at that path that is not a valvectl checkpoint is never touched
+(``ConfigError``).
 """
 
 from __future__ import annotations
@@ -64,8 +66,10 @@ class ChunkCheckpoint:
         Resolved configuration (part of the key; stored for humans in ``KEY.json``).
     """
 
-    def __init__(self, out: str | os.PathLike, command: str, config: Mapping[str, Any]):
+    def __init__(self, out: str | os.PathLike, command: str, config: Mapping[str, Any],
+                 *, warn: Callable[[str], None] | None = None):
         self.dir = checkpoint_dir(out)
+        self._warn_fn = warn
         self.key = config_key(command, config)
         self._meta = {_MAGIC: 1, "key": self.key, "command": command,
                       "version": __version__, "config": json.loads(to_json(dict(config)))}
@@ -73,6 +77,14 @@ class ChunkCheckpoint:
         self.saved = 0       # chunks written by this run
         self.discarded = False  # an old checkpoint with another key was removed
         self.resumed = False    # a checkpoint with this key was found (maybe empty)
+
+    def _warn(self, msg: str) -> None:
+        if self._warn_fn is not None:
+            self._warn_fn(msg)
+            return
+        from valvectl.cli._common import warn  # the CLI's warning line (stderr)
+
+        warn(msg)
 
     # -- folder -----------------------------------------------------------------
     def _is_ours(self) -> tuple[bool, str | None]:
@@ -133,11 +145,19 @@ class ChunkCheckpoint:
         if not p.is_file():
             return None
         try:
-            with np.load(p, allow_pickle=False) as z:
+            # our own handle: np.load(path) leaks it when the zip is damaged
+            with open(p, "rb") as fh, np.load(fh, allow_pickle=False) as z:
                 n = int(z["n"])
                 arrays = tuple(np.array(z[f"a{i}"]) for i in range(n))
-        except (OSError, ValueError, KeyError, EOFError):
-            return None  # cannot happen with atomic writes; recompute to be safe
+        except Exception as exc:  # noqa: BLE001 - any damage (BadZipFile, zlib.error, ...)
+            # atomic writes cannot leave a partial chunk, but a disk or a user can:
+            # say so, drop it and let the chunk be recomputed (never block the rerun)
+            detail = str(exc).splitlines()[0][:120] if str(exc) else ""
+            self._warn(f"{p}: unreadable checkpoint chunk ({exc.__class__.__name__}"
+                       f"{': ' + detail if detail else ''}); recomputing it")
+            with contextlib.suppress(OSError):
+                p.unlink()
+            return None
         return arrays
 
     def save(self, chunk, result: Sequence[np.ndarray] | np.ndarray) -> None:

@@ -18,6 +18,23 @@ from valvectl.sim.model import Params
 from valvectl.sim.noise import DEFAULT_SPIKE_T, DEFAULT_SPIKE_WIDTH, Noise
 from valvectl.sim.stepcheck import check_dt
 
+#: the bisection on ``[0, d_max]`` stops at ``hi - lo < tol``; below ~1e-16 d_max the
+#: midpoint stops changing (float64) and it would never end. 1e-12 d_max keeps ~4 digits
+#: of margin (and is far below the rk4 error of the trajectories anyway).
+TOL_FLOOR_REL = 1e-12
+
+
+def check_bisection(tol: float, d_max: float, *, names=("tol", "d_max")) -> None:
+    """``ValueError`` unless ``0 < d_max < inf`` and ``tol >= TOL_FLOOR_REL * d_max``."""
+    nt, nd = names
+    if not (math.isfinite(d_max) and d_max > 0):
+        raise ValueError(f"{nd} = {d_max}: expected a finite number > 0")
+    floor = TOL_FLOOR_REL * d_max
+    if not (math.isfinite(tol) and tol >= floor):
+        raise ValueError(f"{nt} = {tol:g}: expected a finite number >= {floor:g} "
+                         f"({TOL_FLOOR_REL:g} x {nd}: a bisection on [0, {nd}] cannot "
+                         "resolve Delta/U0 finer than float64 rounding)")
+
 
 def critical_amplitude(u0: np.ndarray, params: Params, *, spike_t: float = DEFAULT_SPIKE_T,
                        spike_width: float = DEFAULT_SPIKE_WIDTH, t_max: float = 40 * math.pi,
@@ -32,8 +49,7 @@ def critical_amplitude(u0: np.ndarray, params: Params, *, spike_t: float = DEFAU
     from valvectl.sim.kernel import spike_critical
 
     u0 = np.atleast_1d(np.asarray(u0, dtype=float))
-    if not (tol > 0 and d_max > 0):
-        raise ValueError("tol and d_max must be > 0")
+    check_bisection(tol, d_max)
     check_dt("rk4", dt, params, float(np.max(u0)) * (1 + d_max), x_div)
     n_steps = int(math.ceil(t_max / dt - 1e-9))
     return spike_critical(u0, float(spike_t), float(spike_width), params.abar, params.zeta,

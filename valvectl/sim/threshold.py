@@ -11,6 +11,16 @@ until ``E`` crosses ``V(x_+)`` (decide by the side) or ``x`` reaches ``x_div``. 
 ``U0_star`` the run lingers by the saddle only ``~ log(1/|U0 - U0_star|)/mu_+``, so no
 arbitrary time-out decides the answer. ``U0_star`` is then found by bisection on
 ``[0, U0_saddle_node]`` (beyond the saddle-node there is no well: every run diverges).
+
+Strong damping (``(2 zeta - U)^2/4 >= (x_+ - x)/lambda``: an overdamped well) would make
+that energy test slow: the run creeps monotonically towards ``x_-`` and ``E`` nears
+``V(x_+)`` only as ``x_+ - x_- -> 0`` (minutes of integration per run near the
+saddle-node at ``zeta >= 1``). A second rigorous test decides it at once: with
+``c = 2 zeta - U`` and ``m = c/2``, the triangle ``{x0 <= x <= x_-, 0 <= y <= m (x_- - x)}``
+is positively invariant when ``(x_+ - x0)/lambda <= c^2/4`` (on its slanted side
+``y' + m x' = (x_- - x)[(x_+ - x)/lambda - (c - m) m] <= 0``, on ``y = 0`` the force
+pushes up, on ``x = x0`` the flow moves right), and it lies left of the saddle: a run
+that enters it converges.
 """
 
 from __future__ import annotations
@@ -20,6 +30,11 @@ from dataclasses import dataclass
 import numpy as np
 
 from valvectl.sim.model import Params, equilibria, saddle_node_u0
+
+
+class UndecidedError(RuntimeError):
+    """The run from rest was neither decided to diverge nor to converge by ``t_limit``
+    (a degenerate case: the run ends on the saddle itself)."""
 
 
 def _potential(x: float, u: float, p: Params) -> float:
@@ -42,6 +57,17 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
     if barrier > 0.0:
         return False  # starts (E = 0) below the barrier, left of the saddle: trapped
     two_zeta, a, lam = 2.0 * p.zeta, p.abar, p.lam
+    xw = float(xm[0])
+    c = two_zeta - u0
+    m = 0.5 * c
+    reach = lam * c * c / 4.0  # trapped needs x_+ - x <= reach (the overdamped triangle)
+
+    def trapped(x: float, y: float) -> float:
+        """>= 0 inside the invariant triangle left of x_- (see the module doc)."""
+        return min(y, m * (xw - x) - y, xw - x, reach - (xs - x))
+
+    if trapped(0.0, 0.0) >= 0.0:
+        return False  # strongly damped: the run from rest creeps into the well of x_-
 
     def f(t, s):
         x, y = s
@@ -57,13 +83,21 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
     below.terminal = True
     below.direction = -1
 
+    def inside(t, s):
+        return trapped(s[0], s[1])
+    inside.terminal = True
+    inside.direction = 1
+
     sol = solve_ivp(f, (0.0, t_limit), [0.0, 0.0], method="DOP853", rtol=rtol,
-                    atol=1e-14, events=(hit, below))
+                    atol=1e-14, events=(hit, below, inside))
     if sol.t_events[0].size:
         return True
     if sol.t_events[1].size:
         return bool(sol.y_events[1][0][0] > xs)
-    raise RuntimeError(f"undecided at U0 = {u0} after tau = {t_limit}")
+    if sol.t_events[2].size:
+        return False
+    raise UndecidedError(f"undecided at U0 = {u0} after tau = {t_limit:g} (the run "
+                         "from rest neither diverged nor fell below the saddle's energy)")
 
 
 def u0_saddle_node(params: Params) -> float:
@@ -74,7 +108,8 @@ def u0_saddle_node(params: Params) -> float:
 def u0_star(params: Params, *, tol: float = 1e-9, x_div: float = 1.0) -> float:
     """Smallest ``U0`` whose noise-free trajectory from rest diverges (bisection).
 
-    Returns the midpoint of the final bracket (width < ``tol``).
+    Returns the midpoint of the final bracket (width < ``tol``, or the float
+    resolution of ``U0`` if ``tol`` is below it).
     """
     lo, hi = 0.0, u0_saddle_node(params)
     if hi >= 2.0 * params.zeta:
@@ -87,6 +122,8 @@ def u0_star(params: Params, *, tol: float = 1e-9, x_div: float = 1.0) -> float:
         return 0.0
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break  # the bracket is down to float resolution: tol below it
         if diverges_from_rest(mid, params, x_div=x_div):
             hi = mid
         else:
@@ -137,6 +174,8 @@ def zeta_from_u0_star(u0_star_value: float, abar: float, lam: float, *,
         raise ValueError(f"U0_star = {u0_star_value}: the run diverges even at zeta = 5")
     while hi - lo > tol:
         mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break  # float resolution
         if div(mid):
             lo = mid
         else:
