@@ -33,6 +33,8 @@ def load_toml(path: str | os.PathLike) -> dict[str, Any]:
         text = p.read_bytes().decode("utf-8")
     except UnicodeDecodeError:
         raise ConfigError("not a text (UTF-8) TOML file", path=p) from None
+    # a UTF-8 byte-order mark (Windows editors write one) is not TOML but harmless
+    text = text.removeprefix("\ufeff")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -88,6 +90,10 @@ def _describe(tp: Any) -> str:
         return " | ".join(repr(a) for a in typing.get_args(tp))
     if tp is type(None):
         return "omitted"
+    if origin in (tuple, list):  # TOML's word for [a, b, ...]
+        args = [a for a in typing.get_args(tp) if a is not Ellipsis]
+        return "an array" + (f" of {_describe(args[0])}" if args and args[0] is not Any
+                             else "")
     return getattr(tp, "__name__", str(tp))
 
 

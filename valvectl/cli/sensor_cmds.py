@@ -48,6 +48,13 @@ def ingest(
         set_attrs(ds, attrs)
         return ds
 
+    seen: dict[Path, Path] = {}
+    for lg in logs:
+        key = lg.resolve()
+        if key in seen:
+            raise ConfigError(f"the same log is given twice ({seen[key]} and {lg}): one "
+                              "recording's files are each given once, in order", path=lg)
+        seen[key] = lg
     rg = load_rig(rig)
     with progress(5, "ingest") as advance:
         files = read_logs(logs)
@@ -145,21 +152,33 @@ def synth_logs(
     exact: bool = typer.Option(False, "--exact-form",
                                help="Use the SI's exact (r_o/r_b)^4 form, not Eq. 1."),
 ) -> None:
-    import gzip
-
-    from valvectl.io.atomic import write_bytes_atomic, write_text_atomic
-    from valvectl.provenance import sha256_file
     from valvectl.sensors.rig import load_rig
-    from valvectl.synth.logs import KINDS, Damage, make_kind, truth_csv, truth_json
+    from valvectl.synth.logs import KINDS
 
     kinds = list(kind) if kind else list(KINDS)
     for k in kinds:
         if k not in KINDS:
             raise ConfigError(f"option --kind = {k!r}: expected one of {', '.join(KINDS)}")
+    if not 0 <= seed < 2**63:
+        raise ConfigError(f"option --seed = {seed}: expected 0 <= seed < 2**63")
     if not (rate > 0 and math.isfinite(rate)):
         raise ConfigError(f"option --rate = {rate}: expected a positive number (Hz)")
-    if not duration_scale > 0:
-        raise ConfigError(f"option --duration-scale = {duration_scale}: expected > 0")
+    if not (math.isfinite(duration_scale) and duration_scale >= SYNTH_MIN_SCALE):
+        raise ConfigError(f"option --duration-scale = {duration_scale}: expected a number "
+                          f">= {SYNTH_MIN_SCALE:g} (the scenarios' ramps start at 2 s and "
+                          "their events need a few seconds)")
+    if rate * duration_scale < SYNTH_MIN_RATE_SCALE:
+        raise ConfigError(f"options --rate {rate:g} x --duration-scale {duration_scale:g} "
+                          f"= {rate * duration_scale:g}: expected >= "
+                          f"{SYNTH_MIN_RATE_SCALE:g} (too few samples per scenario to place "
+                          "the damage and events)")
+    longest = rate * SYNTH_LONGEST_S * duration_scale
+    if longest > SYNTH_MAX_SAMPLES:
+        raise ConfigError(f"options --rate {rate:g} x --duration-scale {duration_scale:g}: "
+                          f"{longest:.3g} samples in the longest scenario; expected at most "
+                          f"{SYNTH_MAX_SAMPLES:,} (~1 GB of memory per million)")
+    if out.exists() and not out.is_dir():
+        raise ConfigError("option --out: exists and is not a folder", path=out)
     if rig is not None:
         rg = load_rig(rig)
         rig_text = Path(rig).read_text()
@@ -174,21 +193,61 @@ def synth_logs(
 
         rig_text = DEFAULT_RIG_TOML
         rg = rig_from_mapping(tomllib.loads(rig_text), path="(built-in rig)")
-    out.mkdir(parents=True, exist_ok=True)
+    # a failure from here on (disk full, ...) removes what this run created: folders
+    # and files that did not exist before (files it replaced cannot be restored)
+    created_dirs = [d for d in (out, *out.parents) if not d.exists()]
+    new_files: list[Path] = []
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        _synth_logs_write(out, kinds, rg, rig_text, seed, rate, duration_scale, clean,
+                          exact, new_files)
+    except BaseException:
+        for f in new_files:
+            f.unlink(missing_ok=True)
+        for d in created_dirs:
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        raise
+
+
+#: synth logs limits: the shortest duration scale and rate x scale every scenario works
+#: at (ramps start at 2 s; the damage needs a few dozen lines), and the largest log
+SYNTH_MIN_SCALE = 0.1
+SYNTH_MIN_RATE_SCALE = 0.5
+SYNTH_LONGEST_S = 110.0  # spikes (~108 s) at --duration-scale 1
+SYNTH_MAX_SAMPLES = 4_000_000  # one hour at 1 kHz fits
+
+
+def _synth_logs_write(out, kinds, rg, rig_text, seed, rate, duration_scale, clean, exact,
+                      new_files) -> None:
+    import gzip
+
+    from valvectl.io.atomic import write_bytes_atomic, write_text_atomic
+    from valvectl.provenance import sha256_file
+    from valvectl.synth.logs import Damage, make_kind, truth_csv, truth_json
+
+    def track(name: str) -> Path:
+        p = out / name
+        if not p.exists():
+            new_files.append(p)
+        return p
+
     written = []
-    write_text_atomic(out / "rig.toml", rig_text)
+    write_text_atomic(track("rig.toml"), rig_text)
     written.append("rig.toml")
     for k in kinds:
         for stem, data, tab, tr in make_kind(k, rg, seed, rate_hz=rate,
                                              duration_scale=duration_scale,
                                              damage=Damage.none() if clean else None,
                                              exact=exact):
-            write_bytes_atomic(out / f"{stem}.log", data)
+            write_bytes_atomic(track(f"{stem}.log"), data)
             meta = tab.pop("meta")
             # gzip with mtime 0: byte-identical for the same seed (checksums)
-            write_bytes_atomic(out / f"{stem}.truth.csv.gz",
+            write_bytes_atomic(track(f"{stem}.truth.csv.gz"),
                                gzip.compress(truth_csv(tab).encode(), mtime=0))
-            write_text_atomic(out / f"{stem}.truth.json", truth_json(tr, {
+            write_text_atomic(track(f"{stem}.truth.json"), truth_json(tr, {
                 "kind": k, "seed": seed, "rate_hz": rate, "duration_scale": duration_scale,
                 "damaged": not clean, "log": f"{stem}.log", "rig": "rig.toml",
                 "n_well_formed": len(tab["line_number"]), **meta,
@@ -199,7 +258,7 @@ def synth_logs(
             info(f"{out / (stem + '.log')}: {len(data)} bytes, "
                  f"{len(tab['line_number'])} well-formed data lines")
     lines = [f"{sha256_file(out / n)}  {n}" for n in sorted(written)]
-    write_text_atomic(out / "SHA256SUMS", "\n".join(lines) + "\n")
+    write_text_atomic(track("SHA256SUMS"), "\n".join(lines) + "\n")
 
 
 # --------------------------------------------------------------------------- fit-c
