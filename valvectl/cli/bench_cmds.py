@@ -115,8 +115,11 @@ def bench(
     Example: ``valvectl bench --quick --out build/bench`` (about a minute), or
     ``make bench`` = ``valvectl bench --out build/bench --markdown BENCHMARKS.md``.
     """
-    sections = SECTIONS if only is None else tuple(s.strip() for s in only.split(",") if s)
-    bad = [s for s in sections if s not in SECTIONS]
+    sections = SECTIONS if only is None else tuple(s.strip() for s in only.split(","))
+    if not any(sections):
+        raise ConfigError(f"option --only = {only!r}: no section given; expected a comma "
+                          f"list of {', '.join(SECTIONS)}")
+    bad = [s if s else "''" for s in sections if s not in SECTIONS]
     if bad:
         raise ConfigError(f"option --only: unknown section(s) {', '.join(bad)}; expected "
                           f"some of {', '.join(SECTIONS)}")

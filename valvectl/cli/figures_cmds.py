@@ -16,6 +16,7 @@ from pathlib import Path
 import typer
 
 from valvectl.cli._common import emit_json, info
+from valvectl.errors import ConfigError
 
 figures_app = typer.Typer(
     help="Reproduce the paper's figures: scenes (configs/scenes/*.toml) -> build steps "
@@ -109,6 +110,10 @@ def report(
     from valvectl.io.atomic import write_text_atomic
     from valvectl.report.reproduction import collect, facts, render
 
+    if not build.is_dir():
+        raise ConfigError("option --build: no such build folder (run `make figures` or "
+                          "`valvectl figures step ...` first, or point --build at it)",
+                          path=build)
     rows = collect(build)
     write_text_atomic(out, render(rows, facts=facts(build)))
     if json_out:

@@ -8,9 +8,10 @@ scene or its inputs change, and for nothing else (restyling a plot reruns no ste
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import os
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -126,5 +127,52 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
     ctx = StepContext(scene_path, name, build, out_p)
     fn: Callable = getattr(importlib.import_module(f"valvectl.figures.steps.{spec.module}"),
                            spec.func)
-    fn(scene, ctx)
+    # folders the output's atomic write will create (BUILD/, BUILD/SCENE/): a failed
+    # step must not leave them behind empty
+    created = [d for d in (out_p.parent, *out_p.parent.parents) if not d.exists()]
+    try:
+        with _final_paths_on_stderr(out_p):
+            fn(scene, ctx)
+    except BaseException:
+        for d in created:  # deepest first; stops at the first one still holding something
+            try:
+                d.rmdir()
+            except OSError:
+                break
+        raise
     return out_p
+
+
+class _StderrAlias:
+    """``sys.stderr`` with the hidden temporary of ``out`` (``.NAME.HOST-PID.XXXX.tmpSFX``,
+    see :mod:`valvectl.io.atomic`) written as ``out`` itself: the commands a step runs
+    in-process (``ingest ... -> OUT``) write to that temporary, the user asked for ``out``."""
+
+    def __init__(self, stream, out: Path):
+        import re
+
+        self._stream = stream
+        self._out = str(out)
+        parent = str(out.parent) + os.sep if str(out.parent) not in ("", ".") else ""
+        self._re = re.compile(
+            rf"(?:{re.escape(str(out.parent.resolve()) + os.sep)}|{re.escape(parent)})?"
+            rf"\.{re.escape(out.name)}\.[^\s/]+\.tmp{re.escape(out.suffix)}(?!\.partial)")
+
+    def write(self, text: str) -> int:
+        self._stream.write(self._re.sub(lambda _m: self._out, text))
+        return len(text)
+
+    def __getattr__(self, name: str):
+        return getattr(self._stream, name)
+
+
+@contextlib.contextmanager
+def _final_paths_on_stderr(out: Path) -> Iterator[None]:
+    import sys
+
+    saved = sys.stderr
+    sys.stderr = _StderrAlias(saved, out)
+    try:
+        yield
+    finally:
+        sys.stderr = saved
