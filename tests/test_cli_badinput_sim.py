@@ -39,6 +39,12 @@ def test_threshold_tol_below_float_resolution_is_refused(run_cli):
     assert code == 2 and "--tol" in err and stdout == "", err
 
 
+def test_threshold_numbers_out_of_float_range(run_cli):
+    code, stdout, err = run_cli("threshold", "--lambda", "1e300", "--json")
+    _no_internal_error(err)
+    assert code == 2 and "--lambda" in err and "overflow" in err and stdout == "", err
+
+
 @pytest.mark.parametrize("zeta", [1.0, 3.0, 10.0, 100.0])
 def test_threshold_strong_damping_is_fast_and_equals_the_saddle_node(run_cli, zeta):
     t0 = time.perf_counter()
@@ -148,6 +154,8 @@ def test_corrupt_checkpoint_chunk_is_reported_and_recomputed(run_cli, tmp_path,
     (["--abar", "0"], "--abar"),
     (["--lambda", "-1"], "--lambda"),
     (["--lambda", "0.311", "--u0-star", "0.31"], "--u0-star"),  # past its saddle-node
+    (["--u0-star", "1e-300"], "--u0-star"),  # lambda from the ratio underflows to 0
+    (["--lambda", "1e300"], "--abar"),  # the potential overflows float64
 ])
 def test_calibrate_bad_options_exit_2_naming_the_option(run_cli, args, option):
     code, stdout, err = run_cli("calibrate", *args)

@@ -286,7 +286,7 @@ def threshold(
 
     Example: valvectl threshold --json
     """
-    from valvectl.sim.threshold import u0_saddle_node, u0_star
+    from valvectl.sim.threshold import UndecidedError, u0_saddle_node, u0_star
 
     p = _params(abar, zeta, lam)
     if not (math.isfinite(x_div) and x_div > 0):
@@ -299,6 +299,12 @@ def threshold(
         us = u0_star(p, tol=tol, x_div=x_div)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+    except OverflowError:
+        raise ConfigError(f"options --abar {abar:g}, --zeta {zeta:g}, --lambda {lam:g}, "
+                          f"--x-div {x_div:g}: the potential overflows float64 (numbers "
+                          "out of range)") from None
+    except UndecidedError as exc:
+        raise DataError(f"U0_star undecided: {exc}") from None
     sn = u0_saddle_node(p)
     if json_out:
         emit_json({"U0_star": us, "U0_saddle_node": sn})
@@ -346,14 +352,21 @@ def calibrate(
         usn = saddle_node_u0(Params(abar=abar, zeta=1.0, lam=lam))
         if not u0_star < usn:
             raise ConfigError(
-                f"option --u0-star = {u0_star}: expected < U0_saddle_node = {usn:.6f} of "
+                f"option --u0-star = {u0_star}: expected < U0_saddle_node = {usn:.6g} of "
                 f"--lambda {lam:g}, --abar {abar:g} (no well there: every run diverges)")
     lam_r = lambda_from_ratio(ratio, u0_star, abar) if lam is None else lam
+    if not (math.isfinite(lam_r) and lam_r > 0):
+        raise ConfigError(f"options --ratio {ratio:g}, --u0-star {u0_star:g}, --abar "
+                          f"{abar:g}: lambda from the ratio = {lam_r:g}, out of float64 "
+                          "range (expected a positive finite number)")
     # an impossible calibration (exit 1): the reason, with the lambda it was tried with
     try:
         cal = _cal(ratio, u0_star, abar, lam=lam_r)
     except (ValueError, UndecidedError) as exc:
         raise DataError(f"calibration impossible (lambda = {lam_r:.6g}): {exc}") from None
+    except OverflowError:
+        raise ConfigError(f"options --abar {abar:g}, lambda {lam_r:g}: the potential "
+                          "overflows float64 (numbers out of range)") from None
     res = {"lambda": lam_r, "zeta": cal.zeta, "ratio": ratio, "U0_star": u0_star,
            "abar": abar, "x_minus": cal.x_minus, "x_plus": cal.x_plus}
     if json_out:
