@@ -126,13 +126,17 @@ scene with gradient, glare, flicker, noise and tracers).
 **Ratio analyze-video (whole process) / bare decoding (in-process): {rec['ratio']:.2f}**
 (requirement: <= 2). Against the bare loop as a whole process: {rec['ratio_process']:.2f}.
 
-Where the time goes (measured separately, CPU time per frame on this machine): the
-valvectl OpenCV reader ~0.43 ms (luma plane, no BGR round trip), the measurement
-~0.55-0.65 ms (a dozen cv2 calls on a ~176x175 crop plus band arithmetic on ~2-3k
-pixels), process start-up + imports ~0.5 s, reference setup ~0.07 s, input sha256
-~0.05 s. Decoding runs in a background thread, so on two *free* cores the wall time
-approaches max(reader, measurement) per frame; on a loaded machine the two threads share
-what is left and the ratio rises.
+Where the time goes (measured separately, CPU time per frame on this machine, 2026-12-14,
+docs/video-analysis.md "Speed"): the valvectl OpenCV reader ~0.20 ms (Motion-JPEG
+packets decoded straight to grey by libjpeg: no chroma, no colour conversion), the
+measurement ~0.35-0.45 ms in the measuring thread (~35 cv2 calls on a ~176x175 crop:
+hole filling 0.05 ms, shell-level map refresh 0.07 ms on average, dS blur 0.06 ms),
+process start-up + imports ~0.45 s (interpreter, numpy, typer: `valvectl --help` alone
+takes as long), open + reference setup + sha256 + HDF5 ~0.15 s. Decoding (and cropping
+to the ROI) runs in a background thread that hands frames over 16 at a time, so on two
+*free* cores the wall time approaches start-up + frames x measurement; when the other
+core is busy the two threads share one core and the wall time approaches the total CPU
+time.
 """
 
 
