@@ -98,12 +98,20 @@ def test_simulate_refuses_a_result_larger_than_memory(run_cli, tmp_path):
     assert not out.exists() and not checkpoint_dir(out).exists()
 
 
+def test_spike_scan_grid_larger_than_memory_is_refused(run_cli, tmp_path):
+    out = tmp_path / "s.h5"
+    code, _, err = run_cli("spike-scan", "--u0", "0.1:0.2:1000000", "--grid",
+                           "0:1:1000000", "--out", out)  # 8 TB of t_wait
+    assert code == 2 and "--grid" in err and "memory" in err, err
+    assert not out.exists() and not checkpoint_dir(out).exists()
+
+
 def test_result_memory_check_uses_the_available_memory():
     from valvectl.cli.sim_cmds import check_result_memory
     from valvectl.errors import ConfigError
 
     check_result_memory(10, 5000, available=10**9)  # 400 kB of 1 GB: fine
-    with pytest.raises(ConfigError, match="at most 6,250,000 runs"):
+    with pytest.raises(ConfigError, match="--n-runs.*at most 6,250,000 per U0"):
         check_result_memory(10, 10**8, available=10**9)  # 8 GB of 1 GB
 
 

@@ -89,7 +89,8 @@ def _gb(n: float) -> str:
 MEMORY_FRACTION = 0.5
 
 
-def check_result_memory(n_u0: int, n_runs: int, *, available: int | None = None) -> None:
+def check_result_memory(n_u0: int, n_runs: int, *, available: int | None = None,
+                        option: str = "--n-runs") -> None:
     """ConfigError unless the (nU x n_runs) float64 result fits in MEMORY_FRACTION of
     the available memory (the run would otherwise fill OUT.partial/ for hours and then
     fail, or take the machine down)."""
@@ -99,9 +100,9 @@ def check_result_memory(n_u0: int, n_runs: int, *, available: int | None = None)
         avail = 16 * 2**30  # unknown: assume a 16 GiB machine
     if need > MEMORY_FRACTION * avail:
         raise ConfigError(
-            f"option --n-runs = {n_runs} with {n_u0} U0: the result (nU x n_runs float64) "
-            f"needs {_gb(need)}, more than {MEMORY_FRACTION:g} x the {_gb(avail)} of memory "
-            f"available; at most {int(MEMORY_FRACTION * avail / (8 * n_u0)):,} runs per U0 "
+            f"option {option}: {n_runs} x {n_u0} U0: the result (float64) needs "
+            f"{_gb(need)}, more than {MEMORY_FRACTION:g} x the {_gb(avail)} of memory "
+            f"available; at most {int(MEMORY_FRACTION * avail / (8 * n_u0)):,} per U0 "
             "here (split the sweep over several outputs)")
 
 
@@ -430,6 +431,8 @@ def spike_scan(
         raise ConfigError(f"option --workers = {workers}: expected >= 1")
     sched = resolve_scheduler(scheduler)
     deltas = parse_float_list(grid, option="--grid") if grid else None
+    if deltas is not None:
+        check_result_memory(u0_arr.size, deltas.size, option="--grid")
     config = {"u0": u0_arr, "abar": p.abar, "zeta": p.zeta, "lambda": p.lam,
               "spike_t": st, "spike_width": spike_width, "t_max": tmax, "dt": dt,
               "x_div": x_div, "d_max": d_max, "tol": tol,

@@ -145,7 +145,7 @@ class ChunkCheckpoint:
         if not p.is_file():
             return None
         try:
-            # our own handle: np.load(path) leaks it when the zip is damaged
+            # our own handle: np.load on a path leaks its handle when the zip is damaged
             with open(p, "rb") as fh, np.load(fh, allow_pickle=False) as z:
                 n = int(z["n"])
                 arrays = tuple(np.array(z[f"a{i}"]) for i in range(n))
