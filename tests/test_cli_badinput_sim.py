@@ -83,6 +83,15 @@ def test_trapped_decision_agrees_with_a_long_integration():
         assert sol.y[0].max() <= xm + 1e-9
 
 
+def test_trapping_test_respects_a_low_x_div():
+    """With x_div below x_- a run creeping into the well does reach x_div: 'diverges'."""
+    p = Params(zeta=3.0)
+    u = saddle_node_u0(p) * (1 - 1e-3)
+    assert equilibria(np.array([u]), p)[0][0] > 0.1
+    assert diverges_from_rest(u, p, x_div=0.01)
+    assert not diverges_from_rest(u, p, x_div=1.0)
+
+
 def test_moderate_damping_unchanged_by_the_trapping_test():
     """Where the energy test decides (default zeta = 0.28), U0_star is what it was."""
     assert u0_star(Params(), tol=1e-9) == pytest.approx(0.2935993496, abs=2e-9)

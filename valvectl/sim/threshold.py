@@ -63,7 +63,10 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
     reach = lam * c * c / 4.0  # trapped needs x_+ - x <= reach (the overdamped triangle)
 
     def trapped(x: float, y: float) -> float:
-        """>= 0 inside the invariant triangle left of x_- (see the module doc)."""
+        """>= 0 inside the invariant triangle left of x_- (see the module doc); never
+        when x_div <= x_- (a run creeping to x_- would reach x_div: 'diverges')."""
+        if not xw < x_div:
+            return -1.0
         return min(y, m * (xw - x) - y, xw - x, reach - (xs - x))
 
     if trapped(0.0, 0.0) >= 0.0:
