@@ -227,6 +227,40 @@ def test_mjpg_packet_libjpeg_cannot_decode_falls_back_to_ffmpeg(tmp_path, monkey
     assert np.abs(np.array([f for _, f in got[5:]], int) - np.array(want[5:])).max() <= 1
 
 
+def test_mjpg_packet_read_failing_mid_stream_falls_back_to_ffmpeg(tmp_path, monkeypatch):
+    # an empty / unreadable packet before the index's end is not the end of the stream
+    from valvectl.video.sources import opencv as ocv
+
+    p = tmp_path / "v.avi"
+    _write_video(p, _smooth(n=12), "MJPG")
+    src = open_source(p)
+    want = [f for _, f in src.iter_frames()]
+    real_open = ocv.OpenCVSource._open
+
+    class Flaky:
+        def __init__(self, cap):
+            self.cap, self.n = cap, 0
+
+        def read(self):
+            self.n += 1
+            return (False, None) if self.n == 4 else self.cap.read()
+
+        def __getattr__(self, name):
+            return getattr(self.cap, name)
+
+    def flaky_open(self, mode=None):
+        cap = real_open(self, mode)
+        return Flaky(cap) if (mode or self._mode) == "jpeg" else cap
+
+    monkeypatch.setattr(ocv.OpenCVSource, "_open", flaky_open)
+    got = list(src.iter_frames())
+    assert [i for i, _ in got] == list(range(12))
+    np.testing.assert_array_equal(np.array([f for _, f in got[:3]]), np.array(want[:3]))
+    assert np.abs(np.array([f for _, f in got[3:]], int) - np.array(want[3:])).max() <= 1
+    sel = list(src.iter_frames(1, None, 4))   # skipped frames: packets only
+    assert [i for i, _ in sel] == [1, 5, 9]
+
+
 def test_video_container_not_a_video(tmp_path):
     p = tmp_path / "x.avi"
     p.write_bytes(b"RIFF\x00\x00\x00\x00AVI garbage" * 10)

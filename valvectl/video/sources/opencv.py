@@ -185,11 +185,12 @@ class OpenCVSource(FrameSource):
         return self._n_frames
 
     def count_frames(self, advance=None) -> int:
-        """Count the frames by ``grab()``-ing through the file (cached);
-        ``advance(k)`` is called every 256 frames (progress bars)."""
+        """Count the frames by ``grab()``-ing through the file with FFmpeg decoding
+        (cached; a packet that decodes to no frame is not counted); ``advance(k)`` is
+        called every 256 frames (progress bars)."""
         if self._n_frames is None:
             with _quiet_opencv():
-                cap = self._open()
+                cap = self._open(self._decode_mode)
             n = 0
             try:
                 while cap.grab():
@@ -207,34 +208,47 @@ class OpenCVSource(FrameSource):
         lut, cv2, mode = self._lut, self._cv2, self._mode
         with _quiet_opencv():
             cap = self._open(mode)
+
+        def ffmpeg_from(i):
+            """Packets -> FFmpeg decoding, positioned at frame i (None: no frame i)."""
+            cap.release()
+            with _quiet_opencv():
+                c = self._open(self._decode_mode)
+                if not all(c.grab() for _ in range(i)):
+                    c.release()
+                    return None
+            return c
+
         try:
             i = 0
+            n_index = self.meta["container_frame_count"]
             while stop is None or i < stop:
                 if i < start or (i - start) % step:  # skip: no conversion (no decoding
-                    if not cap.grab():                # at all for packets)
-                        break
+                    ok = cap.grab()                   # at all for packets)
+                    fr = True
                 else:
                     if mode == "raw":  # OpenCV logs a note on raw retrieves until printed once
                         with _quiet_opencv():
                             ok, fr = cap.read()
                     else:
                         ok, fr = cap.read()
-                    if not ok or fr is None:
-                        break
-                    if mode == "jpeg":
+                    if ok and fr is not None and mode == "jpeg":
                         fr = _imdecode_grey(fr)
-                        if fr is None or fr.shape != (self.height, self.width):
-                            # libjpeg cannot decode this packet: FFmpeg from here on
-                            cap.release()
-                            mode = self._decode_mode
-                            with _quiet_opencv():
-                                cap = self._open(mode)
-                                if not all(cap.grab() for _ in range(i)):
-                                    break
-                            continue
-                    elif mode == "raw":
+                        if fr is not None and fr.shape != (self.height, self.width):
+                            fr = None
+                if not ok or fr is None:
+                    if mode != "jpeg" or (not ok and i >= n_index):
+                        break   # the end of the stream (or a frame FFmpeg cannot decode)
+                    # a packet libjpeg cannot decode (or an empty one): FFmpeg from here on
+                    mode = self._decode_mode
+                    cap = ffmpeg_from(i)
+                    if cap is None:
+                        return
+                    continue
+                if i >= start and not (i - start) % step:
+                    if mode == "raw":
                         fr = cv2.LUT(fr, lut) if lut is not None else fr
-                    else:
+                    elif mode == "bgr":
                         fr = _grey(fr)
                     yield i, fr
                 i += 1
@@ -243,7 +257,8 @@ class OpenCVSource(FrameSource):
             if self._n_frames is None:  # ran to the end of the stream: the true count
                 self._n_frames = i
         finally:
-            cap.release()
+            if cap is not None:
+                cap.release()
 
 
 def _imdecode_grey(pkt: np.ndarray) -> np.ndarray | None:
