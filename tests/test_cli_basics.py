@@ -94,3 +94,17 @@ def test_atomic_output_has_umask_permissions(tmp_path):
     finally:
         os.umask(old)
     assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
+
+
+def test_messages_with_brackets_print_literally(run_cli, tmp_path):
+    # info/warn go through rich; a path like "a[b]" must not be read as markup
+    import shutil
+    from pathlib import Path
+
+    d = tmp_path / "run[1]"
+    d.mkdir()
+    v = d / "v[2].avi"
+    shutil.copy(Path(__file__).resolve().parents[1] / "sample_data/video/leaks.avi", v)
+    code, _, err = run_cli("analyze-video", v, "--frames", "0:3", "--out", d / "o[3].h5")
+    assert code == 0, err
+    assert f"wrote {d / 'o[3].h5'}" in err

@@ -43,14 +43,17 @@ def _console():
 
 
 def info(msg: str) -> None:
-    """A human message on stderr (silent with --quiet)."""
+    """A human message on stderr (silent with --quiet); printed literally (a path with
+    ``[...]`` in it is not rich markup)."""
     if not STATE.quiet:
-        _console().print(msg)
+        _console().print(msg, markup=False)
 
 
 def warn(msg: str) -> None:
-    """A warning on stderr (shown even with --quiet)."""
-    _console().print(f"[yellow]warning:[/yellow] {msg}")
+    """A warning on stderr (shown even with --quiet); the message is printed literally."""
+    from rich.markup import escape
+
+    _console().print(f"[yellow]warning:[/yellow] {escape(msg)}")
 
 
 def emit_json(obj) -> None:

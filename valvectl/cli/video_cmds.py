@@ -57,7 +57,7 @@ def video_info(
     if as_json:
         emit_json(rec)
         return
-    lines = [f"[bold]{video}[/bold]"]
+    lines = [str(video)]
     lines += [f"  {k:<19} {v}" for k, v in rec.items()]
     lines += [f"  {k:<19} {v}" for k, v in meta.items() if v is not None]
     info("\n".join(lines))
