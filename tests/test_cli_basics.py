@@ -101,10 +101,10 @@ def test_messages_with_brackets_print_literally(run_cli, tmp_path):
     import shutil
     from pathlib import Path
 
-    d = tmp_path / "run[1]"
+    d = tmp_path / "run[b]"
     d.mkdir()
     v = d / "v[2].avi"
     shutil.copy(Path(__file__).resolve().parents[1] / "sample_data/video/leaks.avi", v)
-    code, _, err = run_cli("analyze-video", v, "--frames", "0:3", "--out", d / "o[3].h5")
+    code, _, err = run_cli("analyze-video", v, "--frames", "0:3", "--out", d / "o[i].h5")
     assert code == 0, err
-    assert f"wrote {d / 'o[3].h5'}" in err
+    assert f"wrote {d / 'o[i].h5'}" in err
