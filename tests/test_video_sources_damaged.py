@@ -43,3 +43,20 @@ def test_truncated_stack_exits_1_in_the_cli(stack, tmp_path, run_cli):
     cut.write_bytes(stack.read_bytes()[:30000])
     code, _, err = run_cli("video-info", cut)
     assert code == 1 and str(cut) in err and "declared" in err
+
+
+def test_truncated_avi_warns_that_frames_are_missing(tmp_path, run_cli):
+    # the container declares 200 frames; a file cut in half decodes ~96: every command
+    # that reads to the end says so (it used to process the rest silently, exit 0)
+    src = Path(__file__).resolve().parents[1] / "sample_data" / "video" / "leaks.avi"
+    cut = tmp_path / "half.avi"
+    cut.write_bytes(src.read_bytes()[:300000])
+    code, _, err = run_cli("video-info", cut)
+    assert code == 0 and "of the 200 frames the container declares" in err
+    code, _, err = run_cli("analyze-video", cut, "--out", tmp_path / "a.h5")
+    assert code == 0 and "of the 200 frames the container declares" in err
+    code, _, err = run_cli("extract", cut, "--out", tmp_path / "e.h5")
+    assert code == 0 and "of the 200 frames the container declares" in err
+    # the intact file: no such warning
+    code, _, err = run_cli("video-info", src)
+    assert code == 0 and "declares" not in err

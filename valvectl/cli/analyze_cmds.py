@@ -119,6 +119,9 @@ def analyze_video(
                 if exc.path is None:  # name the file
                     exc.path = str(video)
                 raise
+        short = src.shortfall()
+        if short:
+            warn(short + "; results cover the decoded frames")
         if getattr(res, "decoding_stopped", None):
             warn(f"{video}: decoding stopped after {res.frame.size} frames "
                  f"({res.decoding_stopped}); results cover those frames")

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, parse_slice, progress
+from valvectl.cli._common import emit_json, info, parse_slice, progress, warn
 from valvectl.errors import ConfigError
 
 _INFO_HELP = (
@@ -53,6 +53,9 @@ def video_info(
                 src.count_frames(advance)
         rec = src.info()
         meta = dict(getattr(src, "meta", {}) or {})
+        short = src.shortfall()
+    if short:
+        warn(short)
     rec = {k: _num(rec[k]) for k in INFO_KEYS}
     if as_json:
         emit_json(rec)
@@ -145,6 +148,9 @@ def extract(
                     f.attrs[k] = v
             known = src.n_frames_if_known
             f.attrs["n_frames_in_file"] = -1 if known is None else int(known)
+        short = src.shortfall()
+    if short:
+        warn(short + "; extracted what was decoded")
     info(f"extract: {len(got)} frames {w}x{h} {np.dtype(dtype).name} -> {out}")
 
 

@@ -50,6 +50,17 @@ class FrameSource:
             self._n_frames = sum(1 for _ in self._iter(0, None, 1))
         return self._n_frames
 
+    def shortfall(self) -> str | None:
+        """A warning if the frames decoded (once known) are fewer than the container
+        declares: the file is likely truncated or damaged. None otherwise."""
+        declared = int((getattr(self, "meta", None) or {}).get("container_frame_count")
+                       or 0)
+        n = self._n_frames
+        if n is not None and 0 < n < declared:
+            return (f"{self.path}: decoded {n} of the {declared} frames the container "
+                    "declares (the file may be truncated or damaged)")
+        return None
+
     @property
     def n_frames_if_known(self) -> int | None:
         """The frame count if known without decoding (None for a video container not yet
