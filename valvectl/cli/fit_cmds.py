@@ -301,9 +301,7 @@ def fit_wait(
                                 progress=advance)
     res.extras.update(U0_star_source=u_src, t_laminar_source=tl_src)
 
-    from rich.markup import escape
-
-    info(escape(_table(res, t_units)))
+    info(_table(res, t_units))  # info prints literally
 
     pl = res.powerlaw
     summary = {
