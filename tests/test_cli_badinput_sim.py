@@ -214,3 +214,11 @@ def test_parse_float_list_rules():
         parse_float_list("0.3,,0.4", option="--u0")
     with pytest.raises(ConfigError, match="at most"):
         parse_float_list("0:1:100000000000", option="--u0")  # 800 GB of U0
+
+
+def test_threshold_warns_when_x_div_is_not_above_the_saddle(run_cli):
+    # x+ = 0.2096 at U0* for the paper's parameters: x_div = 0.1 counts a mere crossing
+    code, _, err = run_cli("threshold", "--x-div", "0.1")
+    assert code == 0 and "not above the saddle x+ = 0.2096" in err
+    code, _, err = run_cli("threshold")
+    assert code == 0 and "warning" not in err

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, parse_float_list, progress
+from valvectl.cli._common import emit_json, info, parse_float_list, progress, warn
 from valvectl.errors import ConfigError, DataError
 
 _T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
@@ -307,6 +307,15 @@ def threshold(
     except UndecidedError as exc:
         raise DataError(f"U0_star undecided: {exc}") from None
     sn = u0_saddle_node(p)
+    import numpy as np
+
+    from valvectl.sim.model import equilibria
+
+    x_plus = float(equilibria(np.array([us]), p)[1][0])
+    if math.isfinite(x_plus) and x_div <= x_plus:
+        warn(f"--x-div {x_div:g} is not above the saddle x+ = {x_plus:.4g} at U0_star: "
+             "'diverged' then means crossing x_div, not escaping the well, and U0_star is "
+             "the threshold of that crossing")
     if json_out:
         emit_json({"U0_star": us, "U0_saddle_node": sn})
     else:
