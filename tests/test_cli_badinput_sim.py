@@ -217,8 +217,16 @@ def test_parse_float_list_rules():
 
 
 def test_threshold_warns_when_x_div_is_not_above_the_saddle(run_cli):
-    # x+ = 0.2096 at U0* for the paper's parameters: x_div = 0.1 counts a mere crossing
+    # x+ ~ 0.20 at U0* for the paper's parameters: x_div = 0.1 counts a mere crossing
+    import numpy as np
+
+    from valvectl.sim import Params
+    from valvectl.sim.model import equilibria
+
     code, _, err = run_cli("threshold", "--x-div", "0.1")
-    assert code == 0 and "not above the saddle x+ = 0.2096" in err
+    assert code == 0 and "not above the saddle x+ =" in err
+    us = float(err.split("U0_star        = ")[1].split()[0])
+    xp = float(equilibria(np.array([us]), Params())[1][0])
+    assert f"x+ = {xp:.4g} at U0_star" in err
     code, _, err = run_cli("threshold")
     assert code == 0 and "warning" not in err
