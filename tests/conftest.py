@@ -43,3 +43,25 @@ def run_cli(tmp_path):
         return code, out.getvalue(), err.getvalue()
 
     return _run
+
+
+@pytest.fixture
+def interrupt_after(monkeypatch):
+    """``interrupt_after(module, name, n)``: make ``module.name`` (a chunk runner
+    ``f(job, chunk)``) finish ``n`` chunks, then raise KeyboardInterrupt (a Ctrl-C
+    mid-sweep); returns the real function, to restore with monkeypatch.setattr."""
+
+    def _patch(module, name: str, n: int = 1):
+        real = getattr(module, name)
+        calls = []
+
+        def limited(job, chunk):
+            if len(calls) == n:
+                raise KeyboardInterrupt
+            calls.append(chunk)
+            return real(job, chunk)
+
+        monkeypatch.setattr(module, name, limited)
+        return real
+
+    return _patch

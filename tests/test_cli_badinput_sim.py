@@ -126,22 +126,13 @@ def test_result_memory_check_uses_the_available_memory():
 
 # ---------------------------------------------------------- 2. damaged checkpoint chunk
 def test_corrupt_checkpoint_chunk_is_reported_and_recomputed(run_cli, tmp_path,
-                                                             monkeypatch):
+                                                             monkeypatch, interrupt_after):
     import valvectl.sim.ensemble as ens
 
     args = ["simulate", "--u0", "0.28,0.3", "--n-runs", "200", "--chunk-runs", "100",
             "--t-max", "30", "--seed", "3"]
     out = tmp_path / "OUT.h5"
-    real = ens.run_chunk
-    calls = []
-
-    def interrupted(job, chunk):
-        if len(calls) == 2:
-            raise KeyboardInterrupt
-        calls.append(chunk)
-        return real(job, chunk)
-
-    monkeypatch.setattr(ens, "run_chunk", interrupted)
+    real = interrupt_after(ens, "run_chunk", 2)
     assert run_cli(*args, "--out", out)[0] == 130
     monkeypatch.setattr(ens, "run_chunk", real)
     chunks = sorted(checkpoint_dir(out).glob("chunk-*.npz"))

@@ -92,22 +92,14 @@ def test_real_sigint_while_the_kernel_runs(tmp_path, run_cli):
     assert code == 0 and "reused" in err
 
 
-def test_ctrl_c_keeps_finished_chunks_and_resume_matches(run_cli, tmp_path, monkeypatch):
+def test_ctrl_c_keeps_finished_chunks_and_resume_matches(run_cli, tmp_path, monkeypatch,
+                                                         interrupt_after):
     import valvectl.sim.ensemble as ens
 
     args = ["simulate", "--u0", "0.28,0.3", "--n-runs", "400", "--chunk-runs", "100",
             "--t-max", "40", "--seed", "2"]
     out = tmp_path / "o.h5"
-    real = ens.run_chunk
-    calls = []
-
-    def interrupted(job, chunk):
-        if len(calls) == 3:
-            raise KeyboardInterrupt
-        calls.append(chunk)
-        return real(job, chunk)
-
-    monkeypatch.setattr(ens, "run_chunk", interrupted)
+    real = interrupt_after(ens, "run_chunk", 3)
     code, _, err = run_cli(*args, "--out", out)
     assert code == 130 and "3 of 8 chunks kept" in err
     assert not out.exists()
@@ -120,13 +112,14 @@ def test_ctrl_c_keeps_finished_chunks_and_resume_matches(run_cli, tmp_path, monk
     np.testing.assert_array_equal(_tw(out), _tw(ref))
 
 
-def test_changed_parameter_discards_the_old_checkpoint(run_cli, tmp_path, monkeypatch):
+def test_changed_parameter_discards_the_old_checkpoint(run_cli, tmp_path, monkeypatch,
+                                                       interrupt_after):
     import valvectl.sim.ensemble as ens
 
     args = ["simulate", "--u0", "0.29", "--n-runs", "200", "--chunk-runs", "100",
             "--t-max", "30"]
     out = tmp_path / "o.h5"
-    real = _interrupt_after_first_chunk(monkeypatch, ens, "run_chunk")
+    real = interrupt_after(ens, "run_chunk")
     assert run_cli(*args, "--seed", "1", "--out", out)[0] == 130
     monkeypatch.setattr(ens, "run_chunk", real)
     code, _, err = run_cli(*args, "--seed", "2", "--out", out)  # another seed
@@ -181,13 +174,13 @@ def test_checkpoint_path_that_is_a_file_is_refused(tmp_path):
         ChunkCheckpoint(out, "simulate", {}).open()
 
 
-def test_spike_scan_resumes(run_cli, tmp_path, monkeypatch):
+def test_spike_scan_resumes(run_cli, tmp_path, monkeypatch, interrupt_after):
     import valvectl.sim.spike as spike
 
     args = ["spike-scan", "--u0", "0.2:0.28:5", "--chunk-u0", "2", "--tol", "1e-3",
             "--t-max", "40", "--grid", "0,1"]
     out = tmp_path / "s.h5"
-    real = _interrupt_after_first_chunk(monkeypatch, spike, "run_spike_block")
+    real = interrupt_after(spike, "run_spike_block")
     assert run_cli(*args, "--out", out)[0] == 130
     assert not out.exists()
     monkeypatch.setattr(spike, "run_spike_block", real)
@@ -199,19 +192,3 @@ def test_spike_scan_resumes(run_cli, tmp_path, monkeypatch):
         for k in ("delta_c", "t_wait"):
             np.testing.assert_array_equal(a[f"spike/{k}"][:], b[f"spike/{k}"][:])
     assert not checkpoint_dir(out).exists()
-
-
-def _interrupt_after_first_chunk(monkeypatch, module, name):
-    """Make ``module.name`` finish one chunk, then raise KeyboardInterrupt (a Ctrl-C
-    mid-sweep); returns the real function to restore."""
-    real = getattr(module, name)
-    calls = []
-
-    def once(job, chunk):
-        if calls:
-            raise KeyboardInterrupt
-        calls.append(1)
-        return real(job, chunk)
-
-    monkeypatch.setattr(module, name, once)
-    return real
