@@ -88,7 +88,7 @@ def test_small_oscillation_dS_not_biased_by_noise():
 
 def test_leak_channels_add_up_and_everted_state():
     # leaks without tracers: with 8 tracers crossing the pinching channels this scene
-    # reaches ~0.55% RMS (see docs/video-analysis.md, limitations)
+    # reaches ~0.47% RMS, no margin (see docs/video-analysis.md, limitations)
     for kind, seed, ntr in (("leaks", 105, 0), ("everted", 106, 8)):
         sc = replace(HARSH, kind=kind, seed=seed, slit_width_px=4.0, n_tracers=ntr)
         r = render(sc)

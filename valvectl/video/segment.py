@@ -249,10 +249,10 @@ class Segmenter:
 
     The fast path works on 0/1 uint8 masks with cv2 (morphology, contours, box
     filters) and evaluates the linear coverage only on the band pixels; the local shell
-    level at a band pixel is the mean of the shell pixels (outside the band, not tracers)
-    in a ``(2b+5)²`` box around it (two unnormalised box filters; small, so that
-    gradients and glare beside the edge bias it little: only pixels with c near 0 need
-    an accurate shell level, dc/dA = -(1 - c) / (O - A)).
+    level at a band pixel is the mean of the shell pixels (outside the band, not tracers
+    nor their 2 px blur halo) in a ``(2b+5)²`` box around it (two unnormalised box
+    filters; small, so that gradients and glare beside the edge bias it little: only
+    pixels with c near 0 need an accurate shell level, dc/dA = -(1 - c) / (O - A)).
     """
 
     def __init__(self, model: LevelModel):
@@ -262,6 +262,11 @@ class Segmenter:
         b = model.band_px
         self.kb = np.ones((2 * b + 1, 2 * b + 1), np.uint8)
         self.k1 = np.ones((3, 3), np.uint8)   # tracer halo (blur): 1 px
+        # tracers' blur halo, excluded from the shell level: 2 px (optical blur ~1 px and
+        # JPEG smoothing spread a particle ~2 sigma beyond its TRACER_LEVEL contour; left
+        # in, the halo pulls the shell level towards the particle's and biases the
+        # coverage of every band pixel whose box holds it: +0.5-1% on a 3 px slit)
+        self.k2 = np.ones((5, 5), np.uint8)
         self.half = b + 2
         self.h, self.w = model.shape
         self.sgn = 1.0 if model.polarity == "bright" else -1.0
@@ -384,7 +389,11 @@ class Segmenter:
             cx0, cy0 = max(vx0 - hw, 0), max(vy0 - hw, 0)
             cx1, cy1 = min(vx1 + hw, self.w), min(vy1 + hw, self.h)
             sub = (slice(cy0, cy1), slice(cx0, cx1))
-            shellw = cv2.subtract(self.one[sub], cv2.bitwise_or(dil[sub], tracer[sub]))
+            # the halo dilation on the inputs' box grown by its 2 px (exact at the edges)
+            ex0, ey0 = max(cx0 - 2, 0), max(cy0 - 2, 0)
+            tr_h = cv2.dilate(tracer[ey0:min(cy1 + 2, self.h), ex0:min(cx1 + 2, self.w)],
+                              self.k2)[cy0 - ey0:cy1 - ey0, cx0 - ex0:cx1 - ex0]
+            shellw = cv2.subtract(self.one[sub], cv2.bitwise_or(dil[sub], tr_h))
             fw = cv2.multiply(crop[sub], shellw, dtype=cv2.CV_32F, scale=1.0 / g)
             s1 = cv2.boxFilter(fw, -1, self.box, normalize=False,
                                borderType=cv2.BORDER_CONSTANT)
