@@ -42,6 +42,11 @@ def test_threshold_tol_below_float_resolution_is_refused(run_cli):
 def test_threshold_numbers_out_of_float_range(run_cli):
     code, stdout, err = run_cli("threshold", "--lambda", "1e300", "--json")
     _no_internal_error(err)
+    # refused before any overflow: x_div = 1 lies inside a well whose saddle is ~1e300
+    assert code == 2 and "--lambda" in err and stdout == "", err
+    code, stdout, err = run_cli("threshold", "--lambda", "1e300", "--x-div", "1e301",
+                                "--json")
+    _no_internal_error(err)
     assert code == 2 and "--lambda" in err and "overflow" in err and stdout == "", err
 
 
@@ -207,17 +212,11 @@ def test_parse_float_list_rules():
         parse_float_list("0:1:100000000000", option="--u0")  # 800 GB of U0
 
 
-def test_threshold_warns_when_x_div_is_not_above_the_saddle(run_cli):
-    # x+ ~ 0.20 at U0* for the paper's parameters: x_div = 0.1 counts a mere crossing
-    import numpy as np
-
-    from valvectl.sim import Params
-    from valvectl.sim.model import equilibria
-
+def test_threshold_refuses_an_x_div_inside_the_well(run_cli):
+    # the threshold's exact criteria decide on which side of the saddle x+ a run ends;
+    # x_div <= lambda (>= every x+) would be crossed inside the well: refused (a review
+    # found threshold --x-div 0.05 printing 0.2787 while the kernel diverges at 0.8 U0*)
     code, _, err = run_cli("threshold", "--x-div", "0.1")
-    assert code == 0 and "not above the saddle x+ =" in err
-    us = float(err.split("U0_star        = ")[1].split()[0])
-    xp = float(equilibria(np.array([us]), Params())[1][0])
-    assert f"x+ = {xp:.4g} at U0_star" in err
-    code, _, err = run_cli("threshold")
-    assert code == 0 and "warning" not in err
+    assert code == 2 and "--x-div = 0.1" in err and "above the" in err
+    code, _, err = run_cli("threshold", "--x-div", "0.32", "--json")
+    assert code == 0, err

@@ -309,3 +309,17 @@ def test_waiting_time_converges_as_dt_halves(u, method):
     assert all(math.isfinite(x) for x in t)
     d1, d2 = abs(t[0] - t[1]), abs(t[1] - t[2])
     assert d2 <= d1 + 1e-9 or d2 < 1e-9
+
+
+@pytest.mark.parametrize(("u0", "params"), [
+    (4.0, Params(zeta=2.0)),          # second branch of equilibria (x+- < 0): escapes at once
+    (0.1, Params(abar=0.0, zeta=0.0)),  # abar = 0: the start is a fixed point, nothing moves
+])
+def test_accuracy_check_only_where_there_is_an_oscillating_well(u0, params):
+    # (a review found both refused as 'inaccurate' for euler at dt = 0.005 / 0.01)
+    from valvectl.sim.stepcheck import well_eigenvalue
+
+    assert well_eigenvalue(u0, params) is None
+    dt = 0.005 if u0 > 1 else 0.01
+    validate(np.array([u0]), 1, params, Noise.none(), t_max=40 * math.pi, dt=dt,
+             x_div=1.0, seed=0, method="euler")

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, parse_float_list, progress, warn
+from valvectl.cli._common import emit_json, info, parse_float_list, progress
 from valvectl.errors import ConfigError, DataError
 
 _T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
@@ -296,6 +296,10 @@ def threshold(
         raise ConfigError(f"option --tol = {tol:g}: expected >= {_THRESHOLD_TOL_FLOOR:g} "
                           "(U0_star ~ 0.3 cannot be resolved finer: float64 rounding, "
                           "and the trajectories are integrated to rtol 1e-12)")
+    if not x_div > lam:
+        raise ConfigError(f"option --x-div = {x_div:g}: the threshold needs x_div above the "
+                          f"saddle, i.e. > --lambda = {lam:g} (the largest x+): a lower "
+                          "x_div is crossed inside the well")
     try:
         us = u0_star(p, tol=tol, x_div=x_div)
     except ValueError as exc:
@@ -307,15 +311,6 @@ def threshold(
     except UndecidedError as exc:
         raise DataError(f"U0_star undecided: {exc}") from None
     sn = u0_saddle_node(p)
-    import numpy as np
-
-    from valvectl.sim.model import equilibria
-
-    x_plus = float(equilibria(np.array([us]), p)[1][0])
-    if math.isfinite(x_plus) and x_div <= x_plus:
-        warn(f"--x-div {x_div:g} is not above the saddle x+ = {x_plus:.4g} at U0_star: "
-             "'diverged' then means crossing x_div, not escaping the well, and U0_star is "
-             "the threshold of that crossing")
     if json_out:
         emit_json({"U0_star": us, "U0_saddle_node": sn})
     else:

@@ -318,7 +318,9 @@ def _experiment_points(art) -> tuple[list[dict], dict]:
     a = art.attrs("waits_experiment", "closure", "experiment")
     g = lambda k: art.get("waits_experiment", "closure", f"experiment/{k}")  # noqa: E731
     ci, d, tw = g("cone_index"), g("distance"), g("omega_t_wait")
-    rec = g("omega") * g("n_frames") / g("fps")  # omega x recording duration
+    # lower bound of a trial that never closed: the detector needs 3 closed frames, so a
+    # closure starting after frame n - 3 (t = (n - 3)/fps) would not have been seen
+    rec = g("omega") * (g("n_frames") - 3) / g("fps")
     syn = "synthetic experiment" if a.get("synthetic") else "experiment"
     out = []
     for j, c in enumerate(a["cones"]):

@@ -26,6 +26,8 @@ import json
 import os
 import re
 import shutil
+import zipfile
+import zlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -149,7 +151,8 @@ class ChunkCheckpoint:
             with open(p, "rb") as fh, np.load(fh, allow_pickle=False) as z:
                 n = int(z["n"])
                 arrays = tuple(np.array(z[f"a{i}"]) for i in range(n))
-        except Exception as exc:  # noqa: BLE001 - any damage (BadZipFile, zlib.error, ...)
+        except (zipfile.BadZipFile, zlib.error, ValueError, EOFError, KeyError,
+                TypeError) as exc:  # damage; OS / memory errors propagate
             # atomic writes cannot leave a partial chunk, but a disk or a user can:
             # say so, drop it and let the chunk be recomputed (never block the rerun)
             detail = str(exc).splitlines()[0][:120] if str(exc) else ""

@@ -74,13 +74,14 @@ def spectral_bound(params: Params, u_max: float, x_div: float) -> float:
 def well_eigenvalue(u0: float, params: Params) -> tuple[complex, float] | None:
     """Eigenvalue ``mu`` (growing or least-damped) of the linearisation about the well's
     bottom ``x_-(U0)`` and ``x_-`` itself; None where there is no well (past the
-    saddle-node) or nothing moves (``U0 = 0``)."""
-    from valvectl.sim.model import equilibria
+    saddle-node) or nothing moves (``U0 = 0``, or ``abar = 0``: the start is a fixed
+    point)."""
+    from valvectl.sim.model import equilibria, saddle_node_u0
 
-    if not u0 > 0:
-        return None
+    if not 0 < u0 < saddle_node_u0(params):  # past it (and on the U0 > 1 branch of
+        return None                           # equilibria, x+- < 0) the run escapes
     xm = float(equilibria(np.array([u0]), params)[0][0])
-    if not math.isfinite(xm):
+    if not (math.isfinite(xm) and xm > 0):    # abar = 0: the start is a fixed point
         return None
     g = u0 - 2.0 * params.zeta
     k = 2.0 * xm / params.lam - (1.0 - u0 * u0)

@@ -114,6 +114,13 @@ def u0_star(params: Params, *, tol: float = 1e-9, x_div: float = 1.0) -> float:
     Returns the midpoint of the final bracket (width < ``tol``, or the float
     resolution of ``U0`` if ``tol`` is below it).
     """
+    if not x_div > params.lam:
+        # the energy/barrier criteria decide on which side of the saddle x+ the run ends;
+        # x+ <= lambda for every U0 below the saddle-node, so x_div > lambda keeps
+        # "reaches x_div" and "escapes the well" the same event
+        raise ValueError(
+            f"x_div = {x_div:g} must be above the saddle for the threshold (x_div > lambda "
+            f"= {params.lam:g}, the largest x+): a lower x_div is crossed inside the well")
     lo, hi = 0.0, u0_saddle_node(params)
     if hi >= 2.0 * params.zeta:
         hi = 2.0 * params.zeta * (1.0 - 1e-12)
