@@ -58,3 +58,25 @@ def test_compiled_code_lands_in_the_keyed_folder(tmp_path):
     assert list(folder.rglob("*unpack_10bit*.nbi")), sorted(tmp_path.rglob("*"))
     # nothing outside the keyed folder
     assert [p for p in tmp_path.iterdir()] == [folder]
+
+
+def test_the_keyed_folder_survives_numba_reloading_its_config(monkeypatch):
+    # numba re-reads NUMBA_* variables at every compilation when one has changed (e.g.
+    # NUMBA_NUM_THREADS set by a worker): the keyed folder must come back, not the base
+    import numba
+    from numba.core import config
+
+    assert os.environ["NUMBA_CACHE_DIR"] == _numba_cache.CACHE_DIR
+    monkeypatch.setenv("NUMBA_NUM_THREADS", str(numba.config.NUMBA_NUM_THREADS))
+    monkeypatch.setenv("NUMBA_OPT", "3")
+    config.reload_config()
+    assert numba.config.CACHE_DIR == _numba_cache.CACHE_DIR
+
+
+def test_a_child_process_keeps_the_same_keyed_folder(tmp_path):
+    keyed = tmp_path / f"valvectl-{_numba_cache.cache_key()}"
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(keyed))  # what a child inherits
+    r = subprocess.run([sys.executable, "-c", "import valvectl._numba_cache as c; "
+                        "print(c.CACHE_DIR)"], env=env, capture_output=True, text=True,
+                       timeout=120, check=True)
+    assert Path(r.stdout.strip()) == keyed  # not keyed twice

@@ -11,13 +11,15 @@ a hash of :data:`SOURCES` (and the numba version) and ``BASE`` is ``NUMBA_CACHE_
 when set (the Makefile sets ``.numba_cache``), else ``$XDG_CACHE_HOME/valvectl/numba``
 (``~/.cache/valvectl/numba``). A changed source gives a new folder and one recompilation
 (~10-20 s); old folders are left in place (a few MB each; delete them at will). If the
-folder cannot be created, numba falls back to its own locations (unkeyed).
+folder cannot be created, numba falls back to its own locations (unkeyed: give a
+writable NUMBA_CACHE_DIR).
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 from pathlib import Path
 
 import numba
@@ -37,17 +39,25 @@ def cache_key() -> str:
     return h.hexdigest()[:16]
 
 
+_KEYED = re.compile(r"valvectl-[0-9a-f]{16}")
+
+
 def cache_base() -> Path:
     env = os.environ.get("NUMBA_CACHE_DIR")
     if env:
-        return Path(env)
+        p = Path(env)
+        # a child process inherits the keyed folder (set below): its parent is the base
+        return p.parent if _KEYED.fullmatch(p.name) else p
     xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(xdg) / "valvectl" / "numba"
 
 
 def configure() -> str:
-    """Set ``numba.config.CACHE_DIR`` to the keyed folder; return it."""
+    """Set ``numba.config.CACHE_DIR`` (and ``NUMBA_CACHE_DIR``, which numba re-reads
+    whenever a ``NUMBA_*`` variable changes, and which child processes inherit) to the
+    keyed folder; return it."""
     path = str(cache_base() / f"valvectl-{cache_key()}")
+    os.environ["NUMBA_CACHE_DIR"] = path
     numba.config.CACHE_DIR = path
     return path
 
