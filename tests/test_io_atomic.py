@@ -72,3 +72,24 @@ def test_failed_write_removes_its_temporary_and_keeps_the_old_output(tmp_path):
     except RuntimeError:
         pass
     assert out.read_text() == "old" and _temps(tmp_path, "b.txt") == []
+
+
+def test_disk_full_while_writing_is_one_clear_error_and_keeps_the_old_output(tmp_path):
+    import errno
+
+    import pytest
+
+    from valvectl.errors import DataError
+
+    out = tmp_path / "r.h5"
+    out.write_bytes(b"old result")
+    with pytest.raises(DataError, match="No space left") as ei:
+        with atomic.atomic_path(out) as tmp:
+            tmp.write_bytes(b"partial")
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    assert ei.value.path == str(out)
+    assert out.read_bytes() == b"old result" and _temps(tmp_path, "r.h5") == []
+    # other errors keep their type (a bug stays visible as one)
+    with pytest.raises(RuntimeError):
+        with atomic.atomic_path(out):
+            raise RuntimeError("bug")

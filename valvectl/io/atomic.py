@@ -12,6 +12,7 @@ are left alone: a live writer, or another machine on a shared filesystem).
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import re
 import socket
@@ -19,7 +20,7 @@ import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
-from valvectl.errors import ConfigError
+from valvectl.errors import ConfigError, DataError
 
 
 @contextlib.contextmanager
@@ -51,10 +52,19 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
         with open(tmp_path, "rb+") as fh:
             os.fsync(fh.fileno())
         os.replace(tmp_path, path)
-    except BaseException:
+    except BaseException as exc:
         with contextlib.suppress(FileNotFoundError):
             tmp_path.unlink()
+        if isinstance(exc, OSError) and exc.errno in _STORAGE_ERRNOS:
+            # the machine's storage, not the user's data: one line, the earlier output kept
+            raise DataError(f"could not write the output ({exc.strerror}); nothing was "
+                            "written and an earlier file at this path is unchanged",
+                            path=path) from exc
         raise
+
+
+#: errors of the storage itself while writing (disk full, quota, read-only, I/O)
+_STORAGE_ERRNOS = {errno.ENOSPC, errno.EDQUOT, errno.EROFS, errno.EIO, errno.EFBIG}
 
 
 _HOST = re.sub(r"[^A-Za-z0-9_]", "_", socket.gethostname())[:40] or "host"
