@@ -143,3 +143,12 @@ def parse_slice(
     if step < 1:
         raise ConfigError(f"option {option} = {text!r}: STEP must be >= 1")
     return a, b, step
+
+
+def reporter():
+    """The application layer's :class:`~valvectl.app.report.Reporter` for this CLI run:
+    messages and warnings on stderr, rich progress bars on a terminal (``--quiet``
+    silences messages and bars, never warnings)."""
+    from valvectl.app.report import Reporter
+
+    return Reporter(info=info, warn=warn, progress=progress)

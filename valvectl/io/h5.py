@@ -28,15 +28,20 @@ from valvectl.provenance import Provenance, to_json
 
 
 @contextlib.contextmanager
-def h5_output(path: str | os.PathLike, provenance: Provenance) -> Iterator[h5py.File]:
+def h5_output(path: str | os.PathLike, provenance: Provenance, *,
+              root_attrs: Mapping[str, Any] | None = None) -> Iterator[h5py.File]:
     """Open a new HDF5 file for writing, atomically moved to ``path`` on success.
 
-    Refused (``ConfigError``) if ``path`` is one of the provenance's inputs."""
+    ``root_attrs`` are written beside the provenance in the same atomic write (a figure
+    step adds its scene provenance this way). Refused (``ConfigError``) if ``path`` is
+    one of the provenance's inputs."""
     refuse_overwriting(path, [i["path"] for i in provenance.inputs])
     with atomic_path(path) as tmp:
         with h5py.File(tmp, "w") as f:
             for k, v in provenance.attrs().items():
                 f.attrs[k] = v
+            if root_attrs:
+                set_attrs(f, root_attrs)
             yield f
 
 
