@@ -14,11 +14,14 @@ Everything else is rejected with one of the reasons in :data:`REASONS`. The head
 is the first line whose fields are exactly the expected column names (or the
 rig's ``columns``, for header-less logs); later copies are ``repeated header``.
 
-Implementation: the checks are vectorised over the bytes with NumPy (line splitting,
-character classes and delimiter counts via cumulative sums); the accepted lines are
-handed in one block to pandas' C parser, and rows it cannot read as numbers are
-rejected afterwards. No Python loop runs per kept line, so a 3.6-million-line log
-parses in a few seconds (docs/bench-ingest.md).
+Implementation: the file is read in blocks of :data:`BLOCK_BYTES` (cut at line ends),
+so memory does not grow with the log's length (:func:`parse_log_file` states the
+bound). In each block the checks are vectorised over the bytes with NumPy (line
+splitting, character classes, delimiter counts from the delimiters' positions); the
+accepted lines of the block go in one call to pandas' C parser, and rows it cannot
+read as numbers are rejected afterwards. No Python loop runs per kept line
+(docs/bench-ingest.md). A line longer than :data:`MAX_LINE_BYTES` is rejected as
+``line too long`` without being held in memory.
 
 The last line of a file that has no line end is accepted only when it looks
 complete: right field count and each field at least as long as the shortest value
@@ -29,7 +32,11 @@ fails this; documented in docs/sensors.md).
 from __future__ import annotations
 
 import io
+import os
+import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import BinaryIO
 
 import numpy as np
 
@@ -44,7 +51,16 @@ REASONS = (
     "non-numeric field",
     "non-finite value",
     "truncated last line (no line end)",
+    "line too long",
 )
+
+#: bytes read per block (cut at the last line end in it)
+BLOCK_BYTES = 4 << 20
+#: a line longer than this is rejected (``line too long``) without being kept in
+#: memory; a serial log's lines are < 200 bytes
+MAX_LINE_BYTES = 1 << 20
+#: the header is looked for among the first this many text lines
+MAX_HEADER_CANDIDATES = 10000
 
 MAX_TEXT = 200  # characters of a rejected line kept in /sensors/rejected
 
@@ -144,13 +160,35 @@ def _header_names(line: bytes, sep: str, expected: list[str]) -> list[str] | Non
 
 
 def parse_log(buf: bytes, *, sep: str, expected: list[str],
-              columns: list[str] | None = None) -> ParsedLog:
-    """Parse one log.
+              columns: list[str] | None = None,
+              block_bytes: int | None = None) -> ParsedLog:
+    """Parse one log held in memory (:func:`parse_stream` on it)."""
+    return parse_stream(io.BytesIO(buf), sep=sep, expected=expected, columns=columns,
+                        block_bytes=block_bytes)
+
+
+def parse_log_file(path: str | os.PathLike, *, sep: str, expected: list[str],
+                   columns: list[str] | None = None) -> ParsedLog:
+    """Parse one log file in blocks (:func:`parse_stream`).
+
+    Memory: the result (8 bytes per value, 8 per line number and 16 per kept line's
+    byte span: 56 bytes per kept line of 4 columns, ~2.4x a typical 23-byte line) plus
+    a working set of about 12 x (:data:`BLOCK_BYTES` + :data:`MAX_LINE_BYTES`) ~ 60 MB,
+    whatever the log's length.
+    """
+    with open(path, "rb") as fh:
+        return parse_stream(fh, sep=sep, expected=expected, columns=columns)
+
+
+def parse_stream(fh: BinaryIO, *, sep: str, expected: list[str],
+                 columns: list[str] | None = None,
+                 block_bytes: int | None = None) -> ParsedLog:
+    """Parse one log from a seekable binary stream, block by block.
 
     Parameters
     ----------
-    buf : bytes
-        The whole file.
+    fh : binary file object (seekable)
+        The log; read twice: once up to its header, then line by line in blocks.
     sep : str
         One-character delimiter.
     expected : list of str
@@ -158,27 +196,175 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     columns : list of str, optional
         Column names of a header-less log (the rig's ``log.columns``). When given, a
         header line is not required (one may still appear and is then rejected).
+    block_bytes : int, optional
+        Bytes per block (default :data:`BLOCK_BYTES`; the result does not depend on it).
 
     Raises
     ------
     LogFormatError
-        No header naming the expected columns (and no ``columns``), or no data line.
+        No header naming the expected columns (and no ``columns``).
     """
-    arr = np.frombuffer(buf, dtype=np.uint8)
+    bb = int(block_bytes or BLOCK_BYTES)
+    sepb = ord(sep)
+    start = fh.tell()
+    header_idx, cols, first_text = _find_header(fh, sep, sepb, expected, bb)
+    if cols is None:
+        if columns is None:
+            found = f"; first text line: {first_text!r}" if first_text is not None else ""
+            raise LogFormatError(
+                f"no header line naming the columns {', '.join(expected)} "
+                f"(delimiter {sep!r}){found}")
+        cols = list(columns)
+    fh.seek(start)
+    st = _State(cols=cols, header_idx=header_idx, sep=sep, sepb=sepb,
+                expected=list(expected))
+    for kind, offset, data, final in _blocks(fh, bb):
+        if kind == "long":
+            st.rejected.add(st.n_lines + 1, _text(data, 0, len(data)), REASONS[10])
+            st.n_lines += 1
+            continue
+        _parse_block(st, data, offset, final)
+    ncol = len(cols)
+    values = np.concatenate(st.values) if st.values else np.empty((0, ncol))
+    good = np.concatenate(st.lines) if st.lines else np.empty(0, np.int64)
+    spans = np.concatenate(st.spans) if st.spans else np.empty((0, 2), np.int64)
+    return ParsedLog(columns=cols, values=values, line_number=good + 1,
+                     rejected=st.rejected, n_lines=st.n_lines, spans=spans)
+
+
+def _blocks(fh: BinaryIO, block_bytes: int) -> Iterator[tuple[str, int, bytes, bool]]:
+    """Blocks of whole lines: ``("lines", offset, data, final)`` (the last line of data
+    is unterminated only when ``final``), or ``("long", offset, head, False)`` for one
+    line longer than :data:`MAX_LINE_BYTES` (its first bytes), skipped to its end.
+    Offsets are from the stream position at the call."""
+    base = fh.tell()
+    offset = 0        # stream offset of carry[0]
+    carry = b""
+    while True:
+        chunk = fh.read(block_bytes)
+        if not chunk:
+            if carry:
+                yield "lines", offset, carry, True
+            return
+        data = carry + chunk if carry else chunk
+        k = data.rfind(b"\n")
+        if k >= 0:
+            yield "lines", offset, data[:k + 1], False
+            offset += k + 1
+            carry = data[k + 1:]
+        else:
+            carry = data
+        if len(carry) > MAX_LINE_BYTES:
+            head = carry[:4 * MAX_TEXT]
+            pos = offset
+            while True:  # skip to the end of the long line
+                chunk = fh.read(block_bytes)
+                if not chunk:
+                    yield "long", pos, head, False
+                    return
+                j = chunk.find(b"\n")
+                if j >= 0:
+                    offset = fh.tell() - base - len(chunk) + j + 1
+                    carry = chunk[j + 1:]
+                    yield "long", pos, head, False
+                    break
+
+
+def _lines(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """starts and ends (without the ``\\n``) of the lines of a block."""
     nb = arr.size
     nl_pos = np.flatnonzero(arr == 10)
-    terminated_last = nb > 0 and arr[-1] == 10
-    starts = np.concatenate(([0], nl_pos + 1))
-    ends = np.concatenate((nl_pos, [nb]))  # exclusive, without '\n'
-    del nl_pos
-    if terminated_last:  # the empty "line" after the final newline is not a line
+    starts = np.empty(nl_pos.size + 1, np.int64)
+    starts[0] = 0
+    starts[1:] = nl_pos + 1
+    ends = np.empty(nl_pos.size + 1, np.int64)
+    ends[:-1] = nl_pos
+    ends[-1] = nb
+    if nb > 0 and arr[-1] == 10:  # the empty "line" after the final newline
         starts, ends = starts[:-1], ends[:-1]
-    n_lines = starts.size
-    # strip one '\r' before the line end
+    return starts, ends
+
+
+def _strip_cr(arr: np.ndarray, starts: np.ndarray, ends: np.ndarray):
+    """Line ends without one ``\\r`` before the ``\\n``, and the lengths."""
     has_cr = (ends > starts) & (arr[np.maximum(ends - 1, 0)] == 13)
     cends = ends - has_cr
-    lengths = cends - starts
-    n_sep, n_oth, n_bad = _class_counts(buf, starts, cends, ord(sep))
+    return cends, cends - starts
+
+
+def _blank(buf: bytes, starts, cends, lengths, n_sep, n_oth, n_bad) -> np.ndarray:
+    """Empty, or only spaces (spaces are class 0, so check the few candidates)."""
+    blank = lengths == 0
+    cand = np.flatnonzero((n_sep == 0) & (n_oth == 0) & (n_bad == 0) & (lengths > 0))
+    for i in cand.tolist():
+        if not buf[starts[i]:cends[i]].strip():
+            blank[i] = True
+    return blank
+
+
+@dataclass
+class _State:
+    """What :func:`parse_stream` carries from one block to the next."""
+
+    cols: list[str]
+    header_idx: int          # 0-based line index of the header in the file, -1: none
+    sep: str
+    sepb: int
+    expected: list[str]
+    n_lines: int = 0         # lines before the current block
+    n_good: int = 0          # kept lines before the current block
+    rejected: Rejected = field(default_factory=Rejected)
+    values: list = field(default_factory=list)
+    lines: list = field(default_factory=list)
+    spans: list = field(default_factory=list)
+    tail: list = field(default_factory=list)   # text of the last 200 kept lines
+
+
+def _find_header(fh: BinaryIO, sep: str, sepb: int, expected: list[str],
+                 block_bytes: int) -> tuple[int, list[str] | None, str | None]:
+    """(0-based line index, names) of the header — the first of the first
+    :data:`MAX_HEADER_CANDIDATES` text lines whose fields name every expected column —
+    and the first text line (for the message when there is none: ``(-1, None, ...)``).
+    Reads only up to the header."""
+    n_before = 0
+    n_cand = 0
+    first_text = None
+    for kind, _offset, data, _final in _blocks(fh, block_bytes):
+        if kind == "long":
+            n_before += 1
+            continue
+        arr = np.frombuffer(data, dtype=np.uint8)
+        starts, ends = _lines(arr)
+        cends, lengths = _strip_cr(arr, starts, ends)
+        n_sep, n_oth, n_bad = _class_counts(data, arr, starts, cends, sepb)
+        blank = _blank(data, starts, cends, lengths, n_sep, n_oth, n_bad)
+        long = lengths > MAX_LINE_BYTES
+        if first_text is None:
+            tl = np.flatnonzero((n_oth > 0) & ~blank & ~long)
+            if tl.size:
+                first_text = _text(data, int(starts[tl[0]]), int(cends[tl[0]]))
+        cand = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank & ~long)
+        cand = cand[:MAX_HEADER_CANDIDATES - n_cand]
+        n_cand += cand.size
+        for i in cand.tolist():
+            names = _header_names(data[starts[i]:cends[i]], sep, expected)
+            if names is not None:
+                return n_before + int(i), names, first_text
+        n_before += starts.size
+        if n_cand >= MAX_HEADER_CANDIDATES:
+            break
+    return -1, None, first_text
+
+
+def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
+    """Check and parse the lines of one block; the results are appended to ``st``."""
+    sep, sepb = st.sep, st.sepb
+    arr = np.frombuffer(buf, dtype=np.uint8)
+    starts, ends = _lines(arr)
+    n_lines = starts.size
+    l0 = st.n_lines
+    cends, lengths = _strip_cr(arr, starts, ends)
+    n_sep, n_oth, n_bad = _class_counts(buf, arr, starts, cends, sepb)
 
     rejected_mask = np.zeros(n_lines, dtype=bool)
     reasons: dict[int, str] = {}
@@ -193,63 +379,40 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     def reject(mask: np.ndarray, reason: str) -> None:
         reject_idx(np.flatnonzero(mask & ~rejected_mask), reason)
 
+    long = lengths > MAX_LINE_BYTES
+    reject(long, REASONS[10])
     reject(n_bad > 0, REASONS[0])
-    # blank: empty, or only spaces (spaces are class 0, so check the few candidates)
-    blank = lengths == 0
-    cand = np.flatnonzero((n_sep == 0) & (n_oth == 0) & (n_bad == 0) & (lengths > 0))
-    for i in cand.tolist():
-        if not buf[starts[i]:cends[i]].strip():
-            blank[i] = True
+    blank = _blank(buf, starts, cends, lengths, n_sep, n_oth, n_bad)
     reject(blank, REASONS[1])
 
-    # ---- header: first text line whose fields contain every expected column
+    # ---- the header (found by _find_header), its repetitions, text before it
     text_lines = np.flatnonzero((n_oth > 0) & ~rejected_mask)
-    header_idx = -1
-    cols: list[str] | None = None
-    # header candidates: text lines, and lines with junk bytes (the port often
-    # delivers garbage right before the header, on the same line)
-    cand_h = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank)[:10000]
-    for i in cand_h.tolist():
-        names = _header_names(buf[starts[i]:cends[i]], sep, expected)
-        if names is not None:
-            header_idx, cols = int(i), names
-            break
-    if cols is None:
-        if columns is None:
-            found = ""
-            if text_lines.size:
-                first = _text(buf, int(starts[text_lines[0]]), int(cends[text_lines[0]]))
-                found = f"; first text line: {first!r}"
-            raise LogFormatError(
-                f"no header line naming the columns {', '.join(expected)} "
-                f"(delimiter {sep!r}){found}")
-        cols = list(columns)
-    ncol = len(cols)
-    if header_idx >= 0:
-        hdr_names = cols
-        reasons.pop(header_idx, None)
-        reasons[header_idx] = REASONS[2]
-        rejected_mask[header_idx] = True
-        key = hdr_names[0].encode("latin-1")
-        all_text = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank)
-        rep = [i for i in all_text.tolist() if i != header_idx
+    ncol = len(st.cols)
+    if st.header_idx >= 0:
+        h = st.header_idx - l0
+        if 0 <= h < n_lines:
+            reasons.pop(h, None)
+            reasons[h] = REASONS[2]
+            rejected_mask[h] = True
+        key = st.cols[0].encode("latin-1")
+        all_text = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank & ~long)
+        rep = [i for i in all_text.tolist() if i != h
                and key in buf[starts[i]:cends[i]]
-               and _header_names(buf[starts[i]:cends[i]], sep, expected) == hdr_names]
+               and _header_names(buf[starts[i]:cends[i]], sep, st.expected) == st.cols]
         for i in rep:  # a repeated header with junk before it is still a header
             reasons.pop(i, None)
             rejected_mask[i] = False
         reject_idx(np.asarray(rep, dtype=np.int64), REASONS[3])
-        before = text_lines[text_lines < header_idx]
-        reject_idx(before, REASONS[4])
+        reject_idx(text_lines[text_lines < h], REASONS[4])
     reject(n_oth > 0, REASONS[7])
     # a delimiter right before the line end (Serial.print(x); Serial.print(",") style
     # firmware) is not a field
-    trailing = (lengths > 0) & (arr[np.maximum(cends - 1, 0)] == ord(sep))
+    trailing = (lengths > 0) & (arr[np.maximum(cends - 1, 0)] == sepb)
     reject((n_sep - trailing) != ncol - 1, REASONS[5])
 
-    # ---- the unterminated last line: accepted only when it looks complete
+    # ---- the unterminated last line of the file: accepted only when it looks complete
     last = n_lines - 1
-    truncated_check = n_lines > 0 and not terminated_last and not rejected_mask[last]
+    truncated_check = final and n_lines > 0 and not rejected_mask[last]
 
     good = np.flatnonzero(~rejected_mask)
     if good.size:
@@ -264,16 +427,21 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     else:
         values = np.empty((0, ncol))
     if truncated_check and good.size and good[-1] == last:
-        if good.size == 1 or not _looks_complete(buf, starts, cends, good, sep):
+        prev = st.tail + [buf[starts[i]:cends[i]] for i in good[-201:-1].tolist()]
+        if st.n_good + good.size == 1 or not _looks_complete(
+                buf[starts[last]:cends[last]], prev[-200:], sep):
             reject_idx(np.array([last]), REASONS[9])
             values, good = values[:-1], good[:-1]
 
-    rej = Rejected()
     for i in sorted(reasons):
-        rej.add(i + 1, _text(buf, int(starts[i]), int(cends[i])), reasons[i])
-    spans = np.stack([starts[good], cends[good]], axis=1).astype(np.int64)
-    return ParsedLog(columns=cols, values=values, line_number=good.astype(np.int64) + 1,
-                     rejected=rej, n_lines=int(n_lines), spans=spans)
+        st.rejected.add(l0 + i + 1, _text(buf, int(starts[i]), int(cends[i])), reasons[i])
+    st.values.append(values)
+    st.lines.append(good.astype(np.int64) + l0)
+    st.spans.append(np.stack([starts[good], cends[good]], axis=1).astype(np.int64) + offset)
+    st.n_lines += int(n_lines)
+    st.n_good += int(good.size)
+    if good.size:
+        st.tail = (st.tail + [buf[starts[i]:cends[i]] for i in good[-200:].tolist()])[-200:]
 
 
 def _tables(sepb: int) -> tuple[bytes, bytes]:
@@ -293,29 +461,32 @@ def _tables(sepb: int) -> tuple[bytes, bytes]:
     return bytes(cls), bytes(sep)
 
 
-def _class_counts(buf: bytes, starts: np.ndarray, cends: np.ndarray, sepb: int
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _class_counts(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,
+                  sepb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per line: number of delimiters, whether it has other text, whether bad bytes.
 
-    Character classes by ``bytes.translate`` (C speed), then one ``reduceat`` per
-    quantity over the line starts: the delimiter count (sum) and the highest class
-    (max: 3 = a byte that is not printable ASCII, 2 = text such as a header).
+    Character classes by ``bytes.translate`` (C speed). The delimiter count from a
+    running int32 count of delimiters (a block is < 2**31 bytes); the highest class
+    (3 = a byte that is not printable ASCII, 2 = text such as a header) from the
+    positions of the few bytes that are not numeric (``flatnonzero``, then
+    ``searchsorted`` into the line starts). No per-byte int64 arrays.
     """
-    arr = np.frombuffer(buf, dtype=np.uint8)
-    t_cls, t_sep = _tables(sepb)
+    t_cls, _ = _tables(sepb)
     cls = np.frombuffer(buf.translate(t_cls), dtype=np.uint8)
-    sepm = np.frombuffer(buf.translate(t_sep), dtype=np.uint8)
     n = starts.size
-    n_sep = np.zeros(n, dtype=np.int64)
-    mx = np.zeros(n, dtype=np.uint8)
-    nz = cends > starts
-    if nz.any():
-        idx = starts[nz]
-        # the last line's reduction runs to the end of the buffer: only line-end bytes
-        n_sep[nz] = np.add.reduceat(sepm, idx, dtype=np.int64)
-        mx[nz] = np.maximum.reduceat(cls, idx)
-    n_bad = (mx == 3).astype(np.int64)
-    n_oth = (mx == 2).astype(np.int64)
+    csum = np.zeros(arr.size + 1, dtype=np.int32)  # delimiters before each byte
+    np.cumsum(arr == sepb, dtype=np.int32, out=csum[1:])
+    n_sep = (csum[cends] - csum[starts]).astype(np.int64)
+    del csum
+    odd = np.flatnonzero(cls >= 2)
+    n_bad = np.zeros(n, dtype=np.int64)
+    n_oth = np.zeros(n, dtype=np.int64)
+    if odd.size:
+        line_of = np.searchsorted(starts, odd, side="right") - 1
+        is_bad = cls[odd] == 3
+        n_bad[line_of[is_bad]] = 1
+        n_oth[line_of[~is_bad]] = 1
+        n_oth[n_bad > 0] = 0
     cr = np.flatnonzero(arr == 13)
     if cr.size:
         line_of = np.searchsorted(starts, cr, side="right") - 1
@@ -354,11 +525,14 @@ def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nd
     tr = good[trailing[good]]
     if tr.size:
         b2[cends[tr] - 1] = 32
-    df = pd.read_csv(io.BytesIO(b2.tobytes()), sep=sep, header=None,
-                     names=list(range(ncol)), engine="c", quoting=3, comment="#",
-                     skip_blank_lines=True, na_filter=True, keep_default_na=False,
-                     na_values=[""], skipinitialspace=True,
-                     encoding="ascii", low_memory=False)
+    with warnings.catch_warnings():
+        # low_memory (the default: parsed in chunks, ~40 % faster here) warns when a
+        # column is numbers in one chunk and text in another; handled below
+        warnings.simplefilter("ignore", pd.errors.DtypeWarning)
+        df = pd.read_csv(io.BytesIO(b2.tobytes()), sep=sep, header=None,
+                         names=list(range(ncol)), engine="c", quoting=3, comment="#",
+                         skip_blank_lines=True, na_filter=True, keep_default_na=False,
+                         na_values=[""], skipinitialspace=True, encoding="ascii")
     del b2
     n = good.size
     if len(df) != n:  # pragma: no cover - the checks above guarantee one row per line
@@ -379,12 +553,10 @@ def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nd
     return out, empty, bad, nonfinite
 
 
-def _looks_complete(buf: bytes, starts, cends, good, sep: str) -> bool:
+def _looks_complete(last: bytes, prev: list[bytes], sep: str) -> bool:
     """Field widths of the last good line >= the shortest in the previous 200 lines."""
-    last = good[-1]
-    prev = good[-201:-1]
-    def widths(i):
-        return [len(f.strip()) for f in buf[starts[i]:cends[i]].split(sep.encode())]
+    def widths(line):
+        return [len(f.strip()) for f in line.split(sep.encode())]
     w_last = widths(last)
-    w_prev = np.array([widths(i) for i in prev])
+    w_prev = np.array([widths(x) for x in prev])
     return bool(np.all(np.asarray(w_last) >= w_prev.min(axis=0)))
