@@ -58,6 +58,56 @@ def put(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,
     return ds
 
 
+def put_coord(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,
+              long_name: str | None = None, **attrs: Any) -> h5py.Dataset:
+    """A 1-D coordinate: a dataset made a dimension scale named ``name``, so netCDF
+    readers (xarray with h5netcdf) see a dimension ``name`` with these values."""
+    ds = put(f, name, data, units=units, long_name=long_name, **attrs)
+    ds.make_scale(name)
+    return ds
+
+
+def attach_dims(ds: h5py.Dataset, *dims: str) -> h5py.Dataset:
+    """Attach the coordinates ``dims`` (datasets of the same group made scales by
+    :func:`put_coord`) to the axes of ``ds``, in order."""
+    group = ds.parent
+    if len(dims) != ds.ndim:
+        raise ValueError(f"{ds.name}: {ds.ndim} axes, {len(dims)} dimensions given")
+    for axis, dim in enumerate(dims):
+        scale = group[dim]
+        if scale.shape != (ds.shape[axis],):
+            raise ValueError(f"{ds.name}: axis {axis} has {ds.shape[axis]} values, "
+                             f"coordinate {dim} has {scale.shape}")
+        ds.dims[axis].attach_scale(scale)
+    return ds
+
+
+def set_flags(ds: h5py.Dataset, meanings: Mapping[int, str]) -> h5py.Dataset:
+    """CF ``flag_values``/``flag_meanings`` of a status code dataset (meanings: one
+    word each, e.g. ``{0: "ok", 1: "edge_touching"}``)."""
+    values = np.array(sorted(meanings), dtype=ds.dtype)
+    ds.attrs["flag_values"] = values
+    ds.attrs["flag_meanings"] = " ".join(meanings[int(v)].replace(" ", "_") for v in values)
+    return ds
+
+
+def set_flag_masks(ds: h5py.Dataset, bits: Mapping[int, str]) -> h5py.Dataset:
+    """CF ``flag_masks``/``flag_meanings`` of a bit-field quality dataset
+    (``{1: "edge_touching", 2: "glare", ...}``; 0 means no flag set)."""
+    masks = np.array(sorted(bits), dtype=ds.dtype)
+    ds.attrs["flag_masks"] = masks
+    ds.attrs["flag_meanings"] = " ".join(bits[int(m)].replace(" ", "_") for m in masks)
+    return ds
+
+
+def set_nxdata(group: h5py.Group, signal: str, axes: Sequence[str]) -> None:
+    """NeXus NXdata attributes, so HDF5 viewers (h5web, silx) plot ``signal`` against
+    ``axes`` with one click."""
+    group.attrs["NX_class"] = "NXdata"
+    group.attrs["signal"] = signal
+    group.attrs["axes"] = np.array(list(axes), dtype=h5py.string_dtype("utf-8"))
+
+
 def put_table(f: h5py.File | h5py.Group, name: str, columns: Mapping[str, Sequence],
               *, units: Mapping[str, str] | None = None) -> h5py.Dataset:
     """Write a compound (table) dataset; strings are stored as UTF-8 vlen."""
