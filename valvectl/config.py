@@ -39,6 +39,8 @@ def load_toml(path: str | os.PathLike) -> dict[str, Any]:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"invalid TOML: {exc}", path=p) from None
+    except RecursionError:  # tables/arrays nested thousands deep: no config of ours
+        raise ConfigError("invalid TOML: nested too deep", path=p) from None
 
 
 def _type_ok(value: Any, tp: Any) -> tuple[bool, Any]:
@@ -147,6 +149,19 @@ def load(cls: type[T], path: str | os.PathLike) -> T:
 
 
 # --------------------------------------------------------------------------- cone
+#: physically meaningful ranges (a value outside is a typo or a unit error, and would
+#: under/overflow the derived omega, p_s, ... in float64): 1 nm .. 1 km, 1 mPa .. 10 TPa
+#: (diamond is ~1 TPa), 1 mg/m^3 .. 1000 t/m^3
+_LENGTH_MM = (1e-6, 1e6)
+_MODULUS_PA = (1e-3, 1e13)
+_DENSITY = (1e-6, 1e6)
+
+
+def _in_range(key: str, value: float, lo: float, hi: float) -> None:
+    if not lo <= value <= hi:
+        raise ValueError(f"{key} must be in [{lo:g}, {hi:g}] (got {value:g})")
+
+
 @dataclasses.dataclass(frozen=True)
 class Geometry:
     r_o_mm: float
@@ -159,14 +174,13 @@ class Geometry:
 
     def _validate(self) -> None:
         for k in ("r_o_mm", "r_b_mm", "length_mm", "thickness_mm"):
-            if getattr(self, k) <= 0:
-                raise ValueError(f"{k} must be > 0 (got {getattr(self, k)})")
+            _in_range(k, getattr(self, k), *_LENGTH_MM)
         if not self.r_o_mm < self.r_b_mm:
             raise ValueError(f"r_o_mm ({self.r_o_mm}) must be smaller than r_b_mm ({self.r_b_mm})")
         if not 0 < self.alpha_deg < 90:
             raise ValueError(f"alpha_deg must be in (0, 90) (got {self.alpha_deg})")
-        if self.mode_n < 1:
-            raise ValueError(f"mode_n must be >= 1 (got {self.mode_n})")
+        if not 1 <= self.mode_n <= 1000:
+            raise ValueError(f"mode_n must be in [1, 1000] (got {self.mode_n})")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -175,8 +189,7 @@ class Material:
     nu: float = 0.5
 
     def _validate(self) -> None:
-        if self.E_Pa <= 0:
-            raise ValueError(f"E_Pa must be > 0 (got {self.E_Pa})")
+        _in_range("E_Pa", self.E_Pa, *_MODULUS_PA)
         if not -1 < self.nu <= 0.5:
             raise ValueError(f"nu must be in (-1, 0.5] (got {self.nu})")
 
@@ -186,8 +199,7 @@ class Fluid:
     rho_kg_m3: float = 1000.0
 
     def _validate(self) -> None:
-        if self.rho_kg_m3 <= 0:
-            raise ValueError(f"rho_kg_m3 must be > 0 (got {self.rho_kg_m3})")
+        _in_range("rho_kg_m3", self.rho_kg_m3, *_DENSITY)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -114,9 +114,14 @@ def saddle_node_u0(params: Params) -> float:
 
     The discriminant vanishes where ``1 - U^2 = 2 U sqrt(abar/lambda)`` (the root with
     ``U < 1``), i.e. ``U^2 + 2 c U - 1 = 0`` with ``c = sqrt(abar/lambda)``:
-    ``U0_sn = sqrt(c^2 + 1) - c``. For (0.67, 0.311): 0.30832.
+    ``U0_sn = sqrt(c^2 + 1) - c``. For (0.67, 0.311): 0.30832. For large ``c`` that
+    difference cancels (``--abar 1e16`` gave 0): there the equal
+    ``1 / (sqrt(c^2 + 1) + c)`` is used (``c > 8``: the paper's c = 1.47 keeps the
+    printed form, bit for bit).
     """
     c = math.sqrt(params.abar / params.lam)
+    if c > 8.0:
+        return 1.0 / (math.hypot(c, 1.0) + c)
     return math.sqrt(c * c + 1.0) - c
 
 
