@@ -70,6 +70,10 @@ SETUP_FIELDS = {
 }
 
 
+#: image offsets validated this many at a time (bounded temporaries)
+_OFFSET_CHUNK = 1 << 20
+
+
 def _engine(engine: str, bits: int):
     """The numba twin (``engine="numba"``, or ``"auto"`` when numba imports), else None."""
     if engine == "numpy":
@@ -185,30 +189,46 @@ class CineSource(FrameSource):
             raise DataError(f"unsupported .cine pixel format (biBitCount = {bit_count}, "
                             f"biCompression = {bi_comp})", path=p)
 
+        # every image needs >= 8 bytes of annotation and >= 1 byte per pixel: a header
+        # declaring more images than the file can hold is refused before anything is
+        # allocated (a sparse 8 KB file "holding" 1e9 images)
+        min_image = 8 + width * abs(height)
+        if count * min_image > size - HEADER_SIZE:
+            raise DataError(f"corrupt .cine header: ImageCount = {count:,} images of "
+                            f"{width}x{abs(height)} pixels need at least "
+                            f"{count * min_image:,} bytes, the file has {size:,}", path=p)
         self._offsets = np.frombuffer(self._mm, dtype="<i8", count=count, offset=off_offsets)
-        offs = self._offsets.astype(np.int64)
-        if np.any(offs < HEADER_SIZE) or np.any(offs + 8 > size):
-            k = int(np.argmax((offs < HEADER_SIZE) | (offs + 8 > size)))
-            raise DataError(f"corrupt or truncated .cine: image {k} offset {int(offs[k])} is "
-                            f"outside the file ({size} bytes)", path=p)
-        idx4 = offs[:, None] + np.arange(4)
-        ann = self._buf[idx4].copy().view("<u4").ravel().astype(np.int64)
-        if np.any(ann < 8) or np.any(offs + ann > size):
-            k = int(np.argmax((ann < 8) | (offs + ann > size)))
-            raise DataError(f"corrupt or truncated .cine: image {k} has annotation size "
-                            f"{int(ann[k])}", path=p)
-        isz = self._buf[(offs + ann - 4)[:, None] + np.arange(4)].copy().view("<u4").ravel()
-        isz = isz.astype(np.int64)
-        ends = offs + ann + isz
-        if np.any(ends > size):
-            k = int(np.argmax(ends > size))
-            raise DataError(f"truncated .cine: image {k} (of {count}) ends at byte "
-                            f"{int(ends[k])}, beyond the end of the file ({size} bytes)", path=p)
-        self._data_off = offs + ann
-        image_size = int(isz[0])
-        if np.any(isz != image_size):
-            raise DataError("corrupt .cine: images have different sizes "
-                            f"({int(isz.min())}..{int(isz.max())} bytes)", path=p)
+        self._data_off = np.empty(count, dtype=np.int64)
+        image_size = None
+        for k0 in range(0, count, _OFFSET_CHUNK):  # bounded temporaries per chunk
+            offs = self._offsets[k0:k0 + _OFFSET_CHUNK].astype(np.int64)
+            bad = (offs < HEADER_SIZE) | (offs + 8 > size)
+            if np.any(bad):
+                k = int(np.argmax(bad))
+                raise DataError(f"corrupt or truncated .cine: image {k0 + k} offset "
+                                f"{int(offs[k])} is outside the file ({size} bytes)", path=p)
+            idx4 = offs[:, None] + np.arange(4)
+            ann = self._buf[idx4].copy().view("<u4").ravel().astype(np.int64)
+            bad = (ann < 8) | (offs + ann > size)
+            if np.any(bad):
+                k = int(np.argmax(bad))
+                raise DataError(f"corrupt or truncated .cine: image {k0 + k} has annotation "
+                                f"size {int(ann[k])}", path=p)
+            isz = self._buf[(offs + ann - 4)[:, None] + np.arange(4)].copy().view("<u4")
+            isz = isz.ravel().astype(np.int64)
+            ends = offs + ann + isz
+            if np.any(ends > size):
+                k = int(np.argmax(ends > size))
+                raise DataError(f"truncated .cine: image {k0 + k} (of {count}) ends at byte "
+                                f"{int(ends[k])}, beyond the end of the file ({size} bytes)",
+                                path=p)
+            self._data_off[k0:k0 + offs.size] = offs + ann
+            if image_size is None:
+                image_size = int(isz[0])
+            if np.any(isz != image_size):
+                raise DataError("corrupt .cine: images have different sizes "
+                                f"({min(int(isz.min()), image_size)}.."
+                                f"{max(int(isz.max()), image_size)} bytes)", path=p)
 
         h = abs(height)
         npix = width * h
