@@ -30,3 +30,19 @@ def test_sparse_cine_declaring_1e9_images_is_refused_quickly(tmp_path):
     _, peak = tracemalloc.get_traced_memory()
     tracemalloc.stop()
     assert peak < 50e6  # refused before any 8-32 GB offset-table temporaries
+
+
+@pytest.mark.parametrize("dtype", ["float32", "int32", "float64", "int16"])
+def test_tiff_of_an_unsupported_sample_type_says_so(tmp_path, dtype):
+    import tifffile
+
+    from valvectl.video.sources.base import open_source
+
+    p = tmp_path / f"{dtype}.tif"
+    data = (np.random.default_rng(0).random((4, 16, 16)) * 100).astype(dtype)
+    if dtype in ("float32", "int16"):
+        tifffile.imwrite(p, data, imagej=True)
+    else:
+        tifffile.imwrite(p, data, photometric="minisblack")
+    with pytest.raises(DataError, match=f"unsupported TIFF sample type {dtype}"):
+        open_source(p)

@@ -46,6 +46,7 @@ class TiffSource(FrameSource):
         finally:
             log.setLevel(level)
         try:
+            self._check_sample_type(p)  # first: an unsupported type is not "damage"
             self._check_complete(p)
             self._setup(p)
         except DataError:
@@ -55,6 +56,18 @@ class TiffSource(FrameSource):
             self.close()
             raise DataError(f"unreadable TIFF ({exc.__class__.__name__}: {exc})",
                             path=p) from None
+
+    def _check_sample_type(self, p: Path) -> None:
+        """Refuse float/signed samples by name (tifffile may describe such a stack
+        with fewer pages than its metadata declares, which read as truncation)."""
+        try:
+            dtype = np.dtype(self._tif.pages[0].dtype)
+        except (IndexError, TypeError, ValueError, AttributeError):
+            return
+        if dtype.kind != "u" or dtype.itemsize not in (1, 2):
+            raise DataError(f"unsupported TIFF sample type {dtype} (expected 8- or 16-bit "
+                            "unsigned grey; convert e.g. with numpy/tifffile to uint16)",
+                            path=p)
 
     def _check_complete(self, p: Path) -> None:
         """A stack that declares more frames (tifffile's shape metadata, ImageJ's
