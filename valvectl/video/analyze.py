@@ -59,6 +59,11 @@ class VideoAnalysis:
     setup: AnalysisSetup
     fps: float
     closure: Closure = field(default_factory=Closure)
+    #: position -> (crop, coverage, mask) of about ``keep_n`` evenly spaced frames
+    kept: dict[int, tuple[np.ndarray, np.ndarray | None, np.ndarray | None]] = field(
+        default_factory=dict, repr=False)
+    #: why decoding stopped before the end of the selection (truncated file), or None
+    decoding_stopped: str | None = None
 
     @property
     def dS_over_S(self) -> np.ndarray:
@@ -176,7 +181,7 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
     it = _prefetch(it, crop=crop) if prefetch else ((p, f, False) for p, f in it)
     first = next(it, None)
     if first is None:
-        raise DataError("no frames in the requested range", path=getattr(source, "path", None))
+        raise DataError("no frames in the requested range", path=source.path)
     if first[0] == ref_pos:
         ref_frame = first[1]
     else:
@@ -281,20 +286,17 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
         if dt.size and np.median(dt) > 0:
             fps = float(1.0 / np.median(dt))
     else:
-        fr0 = getattr(source, "first_frame_number", 0)
-        t = (frame + fr0) / (fps if np.isfinite(fps) else 1.0)
+        t = (frame + source.first_frame_number) / (fps if np.isfinite(fps) else 1.0)
     area = np.asarray(areas, float)
     dS = np.asarray(dss, float)
-    res = VideoAnalysis(frame=frame, t=t, area_px2=area, dS_px2=dS,
-                        status=np.asarray(stats, np.int8), n_components=np.asarray(ncs, np.int16),
-                        reasons=dict(reasons), setup=setup, fps=fps)
-    res.closure = detect_closure(t, frame, area, dS, setup.s_ref_px2, closed_frac=closed_frac)
-    res.kept = kept  # type: ignore[attr-defined]
-    res.decoding_stopped = stopped[0] if stopped else None  # type: ignore[attr-defined]
-    return res
+    return VideoAnalysis(
+        frame=frame, t=t, area_px2=area, dS_px2=dS, status=np.asarray(stats, np.int8),
+        n_components=np.asarray(ncs, np.int16), reasons=dict(reasons), setup=setup, fps=fps,
+        closure=detect_closure(t, frame, area, dS, setup.s_ref_px2, closed_frac=closed_frac),
+        kept=kept, decoding_stopped=stopped[0] if stopped else None)
 
 
 def _cheap_timestamps(source) -> bool:
     """Timestamps without a second decoding pass (known frame count)."""
-    return getattr(source, "_n_frames", None) is not None or source.format in (
+    return source.n_frames_if_known is not None or source.format in (
         "cine", "tiff", "folder", "array")

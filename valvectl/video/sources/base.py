@@ -30,6 +30,8 @@ class FrameSource:
     dtype : numpy dtype     ``uint8`` or ``uint16``
     fps_nominal : float     frames per second from the header (NaN if unknown)
     first_frame_number : int   number of the first stored frame (negative: pre-trigger)
+    meta : dict             format-specific extras (``video-info`` prints them), e.g.
+                            ``container_frame_count`` for video containers
     """
 
     path: str
@@ -41,6 +43,7 @@ class FrameSource:
     fps_nominal: float
     first_frame_number: int = 0
     _n_frames: int | None = field(default=None, repr=False)
+    meta: dict = field(default_factory=dict, repr=False)
 
     # -- metadata -----------------------------------------------------------------
     @property
@@ -53,8 +56,7 @@ class FrameSource:
     def shortfall(self) -> str | None:
         """A warning if the frames decoded (once known) are fewer than the container
         declares: the file is likely truncated or damaged. None otherwise."""
-        declared = int((getattr(self, "meta", None) or {}).get("container_frame_count")
-                       or 0)
+        declared = int(self.meta.get("container_frame_count") or 0)
         n = self._n_frames
         if n is not None and 0 < n < declared:
             return (f"{self.path}: decoded {n} of the {declared} frames the container "
@@ -66,6 +68,11 @@ class FrameSource:
         """The frame count if known without decoding (None for a video container not yet
         read to its end)."""
         return self._n_frames
+
+    def count_frames(self, advance=None) -> int:
+        """The frame count, counted by decoding where the container's count is unreliable
+        (video containers override this and call ``advance(k)`` as they go)."""
+        return self.n_frames
 
     def timestamps(self) -> np.ndarray:
         """Per-frame times (s) for all frames; 0 at frame number 0 (the trigger)

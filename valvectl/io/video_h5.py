@@ -1,0 +1,218 @@
+"""The two video HDF5 products: ``analyze-video``'s ``/video`` and ``extract``'s
+``/frames`` (a writer and a reader each; the layouts are the contract's, docs/video-analysis.md).
+
+Writers are atomic (:func:`valvectl.io.h5.h5_output`) and take ``root_attrs=`` for extra
+root attributes in the same write (a figure step's scene provenance).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from valvectl.provenance import Provenance
+
+#: /video/status codes
+STATUS_CODES = {"0": "ok", "1": "closed (area 0)", "2": "unreadable (NaN)"}
+
+
+# ------------------------------------------------------------------ /video (analyze-video)
+def write_video(path: str | os.PathLike, res, provenance: Provenance, *,
+                mm_per_px: float | None, scale_from: str | None,
+                root_attrs: Mapping[str, Any] | None = None,
+                overlay: str | os.PathLike | None = None,
+                overlay_png: bytes | None = None) -> None:
+    """Write a :class:`valvectl.video.analyze.VideoAnalysis` as ``/video``.
+
+    Areas are in mm^2 with ``mm_per_px`` (attribute ``mm_per_px`` and ``scale_from``),
+    else px^2. With ``overlay`` (a path) and ``overlay_png`` (its bytes) both files are
+    written or neither: the PNG's temporary is filled first, the HDF5 committed, then the
+    PNG renamed into place.
+    """
+    if overlay is None:
+        _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs)
+        return
+    from valvectl.io.atomic import atomic_path
+
+    with atomic_path(overlay) as tmp_png:
+        tmp_png.write_bytes(overlay_png or b"")
+        _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs)
+
+
+def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> None:
+    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.provenance import to_json
+
+    k2 = (mm_per_px or 1.0) ** 2
+    au = "mm^2" if mm_per_px else "px^2"
+    cl = res.closure
+    with h5_output(path, provenance, root_attrs=root_attrs) as f:
+        g = f.create_group("video")
+        put(g, "frame", res.frame, units="1")
+        put(g, "t", res.t, units="s")
+        put(g, "area", res.area_px2 * k2, units=au)
+        put(g, "dS", res.dS_px2 * k2, units=au)
+        put(g, "dS_over_S", res.dS_over_S, units="1",
+            description="dS / S_ref (S_ref: area in the reference frame)")
+        put(g, "status", res.status, units="1", codes=to_json(STATUS_CODES))
+        put(g, "n_components", res.n_components, units="1",
+            description="separate openings (leak channels) detected")
+        put(g, "closure_t", np.asarray(cl.events_t, float), units="s")
+        put(g, "closure_frame", np.asarray(cl.events_frame, np.int64), units="1")
+        x, y, w, h = res.setup.roi
+        attrs = {
+            "reference_frame": int(res.setup.reference_frame),
+            "fps": float(res.fps),
+            "roi": [int(x), int(y), int(w), int(h)],
+            "polarity": res.setup.polarity,
+            "S_ref": float(res.setup.s_ref_px2 * k2),
+            "area_units": au,
+            "closure_time_s": float(cl.t_close),
+            "closure_frame_first": int(cl.frame_close),
+            "buckling_onset_s": float(cl.t_onset),
+            "closure_definition": (f"S < {cl.closed_frac} S_ref for >= {cl.hold} analysed "
+                                   f"frames; onset: last dS/S_ref < {cl.onset_level} before"),
+            "reasons": to_json(res.reasons),
+            "n_ok": int((res.status == 0).sum()),
+            "n_closed": int((res.status == 1).sum()),
+            "n_unreadable": int((res.status == 2).sum()),
+        }
+        if mm_per_px:
+            attrs["mm_per_px"] = float(mm_per_px)
+            attrs["scale_from"] = scale_from
+        set_attrs(g, attrs)
+
+
+@dataclass(frozen=True)
+class VideoProduct:
+    """What :func:`read_video` returns: the ``/video`` arrays and attributes."""
+
+    frame: np.ndarray
+    t: np.ndarray           # s
+    area: np.ndarray        # area_units
+    dS: np.ndarray          # area_units
+    dS_over_S: np.ndarray   # 1
+    status: np.ndarray      # 0 ok, 1 closed, 2 unreadable
+    n_components: np.ndarray
+    closure_t: np.ndarray   # s
+    closure_frame: np.ndarray
+    attrs: dict = field(default_factory=dict)      # /video attributes (decoded)
+    root: dict = field(default_factory=dict)       # provenance (decoded)
+
+    @property
+    def area_units(self) -> str:
+        return str(self.attrs.get("area_units", "px^2"))
+
+
+_VIDEO_ARRAYS = ("frame", "t", "area", "dS", "dS_over_S", "status", "n_components",
+                 "closure_t", "closure_frame")
+
+
+def read_video(path: str | os.PathLike) -> VideoProduct:
+    """Read an ``analyze-video`` output (``DataError`` naming the file if it is not one)."""
+    from valvectl.errors import DataError
+    from valvectl.io.h5 import decode_attrs, open_h5
+
+    with open_h5(path, require=[f"video/{k}" for k in _VIDEO_ARRAYS[:6]],
+                 what="analyze-video output") as f:
+        try:
+            g = f["video"]
+            arrays = {k: g[k][()] if k in g else np.zeros(0) for k in _VIDEO_ARRAYS}
+            return VideoProduct(**arrays, attrs=decode_attrs(g.attrs),
+                                root=decode_attrs(f.attrs))
+        except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
+            raise DataError(f"damaged analyze-video output ({exc.__class__.__name__})",
+                            path=Path(path)) from None
+
+
+# ------------------------------------------------------------------ /frames (extract)
+@dataclass(frozen=True)
+class FrameIndex:
+    """Per-frame index of an extract, known once the frames are decoded."""
+
+    frame_number: np.ndarray    # camera frame number (negative: before the trigger)
+    t: np.ndarray               # s
+    t_source: str               # where t comes from
+    t_zero: str                 # what t = 0 is
+    attrs: dict = field(default_factory=dict)   # extra root attributes (video-info record)
+
+
+def write_frames(path: str | os.PathLike, provenance: Provenance,
+                 frames: Iterable[tuple[int, np.ndarray]], *, height: int, width: int,
+                 dtype, bit_depth: int, index: Callable[[np.ndarray], FrameIndex],
+                 root_attrs: Mapping[str, Any] | None = None, block: int = 64
+                 ) -> np.ndarray:
+    """Stream ``(position, frame)`` pairs into ``/frames`` (n, height, width), exactly as
+    given (gzip 1 + shuffle, one frame per chunk), 64 at a time.
+
+    After the last frame ``index(positions)`` gives ``/frame_number``, ``/t`` and extra
+    root attributes (it may raise, e.g. for an empty selection: nothing is written).
+    Returns the positions written.
+    """
+    from valvectl.io.h5 import h5_output, put, set_attrs
+
+    with h5_output(path, provenance, root_attrs=root_attrs) as f:
+        ds = f.create_dataset("frames", shape=(0, height, width), maxshape=(None, height, width),
+                              dtype=dtype, chunks=(1, height, width), compression="gzip",
+                              compression_opts=1, shuffle=True)
+        ds.attrs["units"] = "1"
+        ds.attrs["description"] = ("pixel values exactly as stored (after unpacking), "
+                                   "rows top-down")
+        ds.attrs["bit_depth"] = int(bit_depth)
+        got: list[int] = []
+        buf: list[np.ndarray] = []
+
+        def flush():
+            if buf:
+                k = ds.shape[0]
+                ds.resize(k + len(buf), axis=0)
+                ds[k:] = np.stack(buf)
+                buf.clear()
+
+        for i, fr in frames:
+            got.append(i)
+            buf.append(fr)
+            if len(buf) >= block:
+                flush()
+        flush()
+        idx = np.asarray(got, dtype=np.int64)
+        ix = index(idx)
+        put(f, "frame_number", ix.frame_number, units="1",
+            description="camera frame number (negative: before the trigger)")
+        put(f, "position", idx, units="1", description="0-based position in the file")
+        put(f, "t", ix.t, units="s", source=ix.t_source, zero=ix.t_zero)
+        set_attrs(f, ix.attrs)
+    return idx
+
+
+@dataclass(frozen=True)
+class FramesProduct:
+    """What :func:`read_frames` returns."""
+
+    frames: np.ndarray          # (n, height, width) uint8 / uint16
+    frame_number: np.ndarray
+    position: np.ndarray
+    t: np.ndarray               # s
+    attrs: dict = field(default_factory=dict)
+
+
+def read_frames(path: str | os.PathLike, *, select: slice = slice(None)) -> FramesProduct:
+    """Read an ``extract`` output (``select``: which of its frames, a slice)."""
+    from valvectl.errors import DataError
+    from valvectl.io.h5 import decode_attrs, open_h5
+
+    with open_h5(path, require=["frames", "frame_number", "position", "t"],
+                 what="extract output") as f:
+        try:
+            return FramesProduct(frames=f["frames"][select],
+                                 frame_number=f["frame_number"][select],
+                                 position=f["position"][select], t=f["t"][select],
+                                 attrs=decode_attrs(f.attrs))
+        except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
+            raise DataError(f"damaged extract output ({exc.__class__.__name__})",
+                            path=Path(path)) from None
