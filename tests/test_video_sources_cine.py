@@ -1,13 +1,13 @@
 """Phantom .cine reader: real files against pims, and every kind of fixture written by
-``tests/cine_writer.py`` (known frames, known timestamps)."""
+``valvectl/io/cine_writer.py`` (known frames, known timestamps)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from cine_writer import pack_10bit, pack_12bit, write_cine
 
 from valvectl.errors import DataError
+from valvectl.io.cine_writer import pack_10bit, pack_12bit, write_cine
 from valvectl.video.sources import open_source
 from valvectl.video.sources.cine import CineSource, unpack_10bit, unpack_12bit
 

@@ -7,7 +7,8 @@ import json
 import h5py
 import numpy as np
 import pytest
-from cine_writer import write_cine
+
+from valvectl.io.cine_writer import write_cine
 
 KEYS = {"n_frames", "width", "height", "bit_depth", "fps_nominal", "fps_measured",
         "first_frame_number", "format"}

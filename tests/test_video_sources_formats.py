@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 import tifffile
-from cine_writer import write_cine
 
 from valvectl.errors import DataError
+from valvectl.io.cine_writer import write_cine
 from valvectl.video.sources import ArraySource, open_source
 from valvectl.video.sources.folder import natural_key
 

@@ -10,15 +10,13 @@ loop (``cap.read()`` + ``cvtColor(BGR2GRAY)``) is timed on the same file too: th
 cache: the number measures decoding, not the disk).
 
 Run: ``python -m valvectl.bench.video_decode --out docs/bench-video.md``
-(``.cine`` clips need ``tests/cine_writer.py`` from the repository; without it those
-rows are skipped).
+(``.cine`` clips are written by :mod:`valvectl.io.cine_writer`).
 """
 
 from __future__ import annotations
 
 import argparse
 import datetime as _dt
-import importlib.util
 import json
 import os
 import platform
@@ -29,8 +27,6 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-ROOT = Path(__file__).resolve().parents[2]
 
 
 def _frames(n: int, size: int, dtype=np.uint8, seed: int = 0) -> np.ndarray:
@@ -43,16 +39,6 @@ def _frames(n: int, size: int, dtype=np.uint8, seed: int = 0) -> np.ndarray:
         noisy = base + rng.normal(0, 0.02, base.shape).astype(np.float32)
         out[k] = np.clip(noisy * vmax, 0, vmax).astype(dtype)
     return out
-
-
-def _cine_writer():
-    p = ROOT / "tests" / "cine_writer.py"
-    if not p.exists():
-        return None
-    spec = importlib.util.spec_from_file_location("_valvectl_cine_writer", p)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.write_cine
 
 
 def _time(fn, repeats: int) -> float:
@@ -99,15 +85,15 @@ def make_clips(work: Path, n: int, size: int) -> list[tuple[str, Path]]:
     g8 = _frames(n, size, np.uint8)
     g12 = _frames(n, size, np.uint16)
     clips: list[tuple[str, Path]] = []
-    write_cine = _cine_writer()
-    if write_cine is not None:
-        for label, kw, data in (("cine 8-bit", dict(bits=8), g8),
-                                ("cine 16-bit (12 real)", dict(bits=16, real_bpp=12), g12),
-                                ("cine packed 10-bit", dict(packed=10), g12 >> 2),
-                                ("cine packed 12-bit", dict(packed=12), g12)):
-            p = work / f"{label.split()[1]}_{label.split()[-1].strip(')')}.cine"
-            write_cine(p, data, **kw)
-            clips.append((label, p))
+    from valvectl.io.cine_writer import write_cine
+
+    for label, kw, data in (("cine 8-bit", dict(bits=8), g8),
+                            ("cine 16-bit (12 real)", dict(bits=16, real_bpp=12), g12),
+                            ("cine packed 10-bit", dict(packed=10), g12 >> 2),
+                            ("cine packed 12-bit", dict(packed=12), g12)):
+        p = work / f"{label.split()[1]}_{label.split()[-1].strip(')')}.cine"
+        write_cine(p, data, **kw)
+        clips.append((label, p))
     for label, name, data, kw in (("tiff 8-bit", "s8.tif", g8, {}),
                                   ("tiff 16-bit", "s16.tif", g12, {}),
                                   ("tiff 8-bit zlib", "z8.tif", g8, {"compression": "zlib"})):

@@ -1,6 +1,6 @@
-"""A small Phantom ``.cine`` writer for test fixtures, written from the public format
-description (not from our reader): CINEFILEHEADER, BITMAPINFOHEADER, SETUP (by byte
-offset), tagged blocks (1002 time-only / 1001 old time block, 1003 exposure), the image
+"""A small Phantom ``.cine`` writer (test fixtures, the decoding benchmark), written from
+the public format description (not from our reader): CINEFILEHEADER, BITMAPINFOHEADER, SETUP (by
+byte offset), tagged blocks (1002 time-only / 1001 old time block, 1003 exposure), the image
 offsets table and per-image annotations, with plain 8/16-bit or packed 10/12-bit pixels.
 
 ``frames`` are given top-down (as the camera saw them); the writer stores them bottom-up
