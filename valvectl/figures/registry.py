@@ -26,7 +26,7 @@ TWO_COL = 7.0
 _PQ = "valvectl/plotting/pq.py"
 _MODEL = "valvectl/plotting/model.py"
 _FRECHET = "valvectl/plotting/frechet.py"
-_VIDEO_PLOT = "valvectl/video/overlay.py"
+_VIDEO_PLOT = "valvectl/plotting/video.py"
 
 
 # ------------------------------------------------------------------ artifact access
@@ -121,40 +121,22 @@ def _video_runs(art, scene):
     return sorted(out, key=lambda r: r["flow_mL_s"])
 
 
-def _flow_mappable(flows):
-    import matplotlib as mpl
-
-    norm = mpl.colors.Normalize(vmin=min(flows), vmax=max(flows))
-    return mpl.cm.ScalarMappable(norm=norm, cmap=mpl.colormaps["turbo"])
-
-
-def _draw_orifice_time(ax, runs, title):
-    sm = _flow_mappable([r["flow_mL_s"] for r in runs])
-    for r in runs:
-        ax.plot(1e3 * r["t"], r["area"] / r["S_ref"], "-", lw=1.1,
-                color=sm.to_rgba(r["flow_mL_s"]), label=r.get("label") or r["name"])
-    ax.set_xlabel("t (ms)")
-    ax.set_ylabel(r"orifice area $S/S_{ref}$")
-    ax.set_ylim(-0.03, None)
-    ax.set_title(title, fontsize="medium")
-    return sm
-
-
 def draw_fig1cf(fig, art):
+    from valvectl.plotting.video import fig1cf
+
     axes = fig.subplots(1, 2)
     for ax, scene, lab, title in ((axes[0], "video_soft", "c", "soft cone (sample videos)"),
                                   (axes[1], "video_tethered", "f",
                                    "tethered cone (rendered)")):
-        runs = _video_runs(art, scene)
-        sm = _draw_orifice_time(ax, runs, title)
-        _colorbar(fig, sm, ax, "Q (mL/s)")
+        fig1cf(ax, [(r["flow_mL_s"], r["t"], r["area"], r["S_ref"])
+                    for r in _video_runs(art, scene)], title=title)
         _label(ax, lab)
     fig.text(0.5, 0.005, "synthetic videos (valvectl synth video, seeded); no pig-heart "
              "recording", ha="center", va="bottom", fontsize="x-small", color="0.4")
 
 
 def draw_fig2(fig, art):
-    from valvectl.video.overlay import annotate
+    from valvectl.plotting.video import fig2, fig2_legend
 
     f = art.h5("video_frames", "analysis")
     stills = []
@@ -171,32 +153,16 @@ def draw_fig2(fig, art):
     axes = fig.subplots(1, len(stills))
     for ax, (lab, crop, cov, cov_ref, t_s, mm) in zip(np.atleast_1d(axes), stills,
                                                       strict=True):
-        img = annotate(crop, cov, cov_ref, scale=2)
-        h, w = img.shape[:2]
-        ext = (0, w / 2 * (mm or 1), h / 2 * (mm or 1), 0)
-        ax.imshow(img, extent=ext)
-        ax.set_title(f"{lab}\nt = {1e3 * t_s:.0f} ms", fontsize="small")
-        ax.set_xlabel("x (mm)" if mm else "x (px)")
-        ax.tick_params(labelsize="x-small")
+        fig2(ax, crop, cov, cov_ref, title=f"{lab}\nt = {1e3 * t_s:.0f} ms", mm_per_px=mm)
     np.atleast_1d(axes)[0].set_ylabel("y (mm)")
-    from matplotlib.patches import Patch
-
-    fig.legend(handles=[Patch(color="red", label="opened vs reference frame"),
-                        Patch(color="blue", label="closed vs reference frame"),
-                        Patch(color="gold", label="measured contour")],
-               loc="outside lower center", ncol=3, fontsize="x-small", frameon=False)
+    fig2_legend(fig)
 
 
 def draw_fig4a(fig, art):
-    ax = fig.subplots()
-    runs = _video_runs(art, "video_soft")
-    sm = _flow_mappable([r["flow_mL_s"] for r in runs])
-    for r in runs:
-        ax.plot(1e3 * r["t"], r["dS_over_S"], "-", lw=1.0, color=sm.to_rgba(r["flow_mL_s"]))
-    ax.set_xlabel("t (ms)")
-    ax.set_ylabel(r"$\delta S/S$")
-    ax.set_ylim(0, min(1.05, 1.1 * max(np.nanmax(r["dS_over_S"]) for r in runs)))
-    _colorbar(fig, sm, ax, "Q (mL/s)")
+    from valvectl.plotting.video import fig4a
+
+    fig4a(fig.subplots(), [(r["flow_mL_s"], r["t"], r["dS_over_S"])
+                           for r in _video_runs(art, "video_soft")])
 
 
 # ------------------------------------------------------------------ p-Q figures
@@ -544,10 +510,10 @@ def draw_figS_spikes(fig, art):
 FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig1cf_orifice_time", "Orifice size vs time at several flow rates: soft cone "
            "and tethered cone.", (("video_soft", "analysis"), ("video_tethered", "analysis")),
-           (TWO_COL, 2.7), draw_fig1cf, code=()),
+           (TWO_COL, 2.7), draw_fig1cf, code=(_VIDEO_PLOT,)),
     Figure("fig2_buckling_frames", "Oscillation, buckling, coaptation, eversion with the "
            "measured contour.", (("video_frames", "analysis"),), (TWO_COL, 2.4), draw_fig2,
-           code=(_VIDEO_PLOT,)),
+           code=(_VIDEO_PLOT, "valvectl/video/overlay.py")),
     Figure("fig3a_pq_steady", "p-Q under a near-steady ramp: forward, impinging, buckling "
            "point, everted branch.", (("pq_soft", "fit"),), (ONE_COL, 3.0), draw_fig3a,
            code=(_PQ,)),
@@ -557,7 +523,7 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig3c_pq_rescaled", "Rescaled p_bar-Q_bar, collapse on Q_bar = sqrt(p_bar).",
            (("pq_soft", "fit"), ("pq_noisy", "fit")), (ONE_COL, 3.0), draw_fig3c, code=(_PQ,)),
     Figure("fig4a_dS_video", "Measured dS/S vs t, coloured by flow rate.",
-           (("video_soft", "analysis"),), (ONE_COL, 2.6), draw_fig4a, code=()),
+           (("video_soft", "analysis"),), (ONE_COL, 2.6), draw_fig4a, code=(_VIDEO_PLOT,)),
     Figure("fig4b_x_model", "x(tau) from the model, coloured by U0, t_wait marked.",
            (("x_model", "paths"),), (ONE_COL, 2.6), draw_fig4b, code=(_MODEL,)),
     Figure("fig4c_waiting_times", "omega t_wait vs (U0-U0*)/U0*: model with noise, "

@@ -3,7 +3,9 @@ with the measured outline and the red / blue dS regions), Fig. 4a (dS/S vs time 
 by flow rate).
 
 Every function takes an ``Axes`` (and arrays, e.g. what ``analyze-video --out`` writes in
-``/video``), draws, and returns the ``Axes``; no file access, no ``show()``.
+``/video`` or the figure step writes in ``/runs/NAME``), draws, and returns the ``Axes``;
+no file access, no ``show()``. :mod:`valvectl.figures.registry` composes the paper's
+figures from these.
 """
 
 from __future__ import annotations
@@ -12,81 +14,93 @@ from collections.abc import Sequence
 
 import numpy as np
 
-RED, BLUE = "#d32f2f", "#1f4fb4"
+#: colour of the flow rate (Q, mL/s) in Fig. 1c,f and 4a
+FLOW_CMAP = "turbo"
 
 
-def _norm_cmap(values, cmap):
+def flow_mappable(flows: Sequence[float], cmap: str = FLOW_CMAP):
+    """A ``ScalarMappable`` from the flow rates' range (for the curves and a colour bar)."""
     import matplotlib as mpl
 
-    v = np.asarray(values, float)
-    lo, hi = (float(v.min()), float(v.max())) if v.size else (0.0, 1.0)
-    norm = mpl.colors.Normalize(lo, hi if hi > lo else lo + 1)
-    return norm, mpl.colormaps[cmap]
+    lo, hi = (min(flows), max(flows)) if len(flows) else (0.0, 1.0)
+    return mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(vmin=lo, vmax=hi),
+                                 cmap=mpl.colormaps[cmap])
 
 
-def _colorbar(ax, norm, cmap, label):
-    import matplotlib as mpl
+def _colorbar(ax, sm, label: str = "Q (mL/s)"):
+    cb = ax.figure.colorbar(sm, ax=ax, pad=0.02, fraction=0.05)
+    cb.set_label(label)
+    return cb
 
-    sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
-    ax.figure.colorbar(sm, ax=ax, label=label)
 
+def fig1cf(ax, runs: Sequence[tuple], *, relative: bool = True, area_units: str = "mm$^2$",
+           cmap: str = FLOW_CMAP, colorbar: bool = True, title: str | None = None):
+    """Orifice size S(t) for several flow rates, t in ms.
 
-def fig1cf(ax, runs: Sequence[tuple[float, np.ndarray, np.ndarray]], *, relative: bool = True,
-           area_units: str = "mm$^2$", cmap: str = "plasma", colorbar: bool = True):
-    """Orifice size S(t) for several flow rates.
-
-    ``runs``: ``(Q_mL_s, t_s, area)`` per recording (area in ``area_units``; NaN frames
-    are gaps). ``relative``: plot S / S(t=first frame).
+    ``runs``: ``(Q_mL_s, t_s, area)`` or ``(Q_mL_s, t_s, area, S_ref)`` per recording (area
+    in ``area_units``; NaN frames are gaps). ``relative``: plot S / S_ref (without S_ref:
+    S / its first finite value).
     """
-    norm, cm = _norm_cmap([r[0] for r in runs], cmap)
-    for q, t, s in sorted(runs, key=lambda r: r[0]):
+    sm = flow_mappable([r[0] for r in runs], cmap)
+    for q, t, s, *ref in sorted(runs, key=lambda r: r[0]):
         s = np.asarray(s, float)
-        y = s / s[np.isfinite(s)][0] if relative and np.isfinite(s).any() else s
-        ax.plot(np.asarray(t) - t[0], y, color=cm(norm(q)), lw=1.2)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel("S / S$_0$" if relative else f"S ({area_units})")
+        if relative:
+            s_ref = ref[0] if ref else (s[np.isfinite(s)][0] if np.isfinite(s).any() else 1.0)
+            s = s / s_ref
+        ax.plot(1e3 * np.asarray(t), s, "-", lw=1.1, color=sm.to_rgba(q))
+    ax.set_xlabel("t (ms)")
+    ax.set_ylabel(r"orifice area $S/S_{ref}$" if relative else f"S ({area_units})")
+    if relative:
+        ax.set_ylim(-0.03, None)
+    if title:
+        ax.set_title(title, fontsize="medium")
     if colorbar and runs:
-        _colorbar(ax, norm, cm, "Q (mL/s)")
+        _colorbar(ax, sm)
     return ax
 
 
 def fig2(ax, crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
-         title: str | None = None, alpha: float = 0.55):
-    """One frame with the red (gained) / blue (lost) regions against the reference and
-    the measured outline (coverage 0.5, yellow; reference dashed white)."""
-    ax.imshow(crop, cmap="gray", interpolation="nearest")
-    h, w = crop.shape
-    if cov is not None:
-        d = np.asarray(cov, float) - cov_ref
-        rgba = np.zeros((h, w, 4))
-        red = np.clip(d, 0, 1)
-        blue = np.clip(-d, 0, 1)
-        rgba[..., 0] = np.where(red > 0, 0.83, 0.12)
-        rgba[..., 1] = np.where(red > 0, 0.18, 0.31)
-        rgba[..., 2] = np.where(red > 0, 0.18, 0.71)
-        rgba[..., 3] = alpha * np.maximum(red, blue)
-        ax.imshow(rgba, interpolation="nearest")
-        if np.nanmax(cov) > 0.5:
-            ax.contour(cov, levels=[0.5], colors=["#ffe600"], linewidths=1.0)
-    ax.contour(cov_ref, levels=[0.5], colors=["white"], linewidths=0.8, linestyles="--")
-    ax.set_xticks([])
-    ax.set_yticks([])
+         title: str | None = None, mm_per_px: float | None = None, scale: int = 2):
+    """One frame (grey crop) with the red (gained) / blue (lost) regions against the
+    reference coverage ``cov_ref``, the measured outline (coverage 0.5, yellow) and the
+    reference outline (white dots): :func:`valvectl.video.overlay.annotate`, drawn at
+    ``scale`` x, axes in mm with ``mm_per_px`` (else px)."""
+    from valvectl.video.overlay import annotate
+
+    img = annotate(crop, cov, cov_ref, scale=scale)
+    h, w = img.shape[:2]
+    k = mm_per_px or 1
+    ax.imshow(img, extent=(0, w / scale * k, h / scale * k, 0))
     if title:
-        ax.set_title(title, fontsize=8)
+        ax.set_title(title, fontsize="small")
+    ax.set_xlabel("x (mm)" if mm_per_px else "x (px)")
+    ax.tick_params(labelsize="x-small")
     return ax
 
 
-def fig4a(ax, runs: Sequence[tuple[float, np.ndarray, np.ndarray]], *, cmap: str = "viridis",
+def fig2_legend(fig):
+    """The figure-level legend of Fig. 2 (what red, blue and the contour mean)."""
+    from matplotlib.patches import Patch
+
+    return fig.legend(handles=[Patch(color="red", label="opened vs reference frame"),
+                               Patch(color="blue", label="closed vs reference frame"),
+                               Patch(color="gold", label="measured contour")],
+                      loc="outside lower center", ncol=3, fontsize="x-small", frameon=False)
+
+
+def fig4a(ax, runs: Sequence[tuple[float, np.ndarray, np.ndarray]], *, cmap: str = FLOW_CMAP,
           colorbar: bool = True):
-    """Orifice deformation dS/S vs time, one curve per flow rate (colour bar).
+    """Orifice deformation dS/S vs time (ms), one curve per flow rate (colour bar).
 
     ``runs``: ``(Q_mL_s, t_s, dS_over_S)`` per recording.
     """
-    norm, cm = _norm_cmap([r[0] for r in runs], cmap)
+    sm = flow_mappable([r[0] for r in runs], cmap)
     for q, t, y in sorted(runs, key=lambda r: r[0]):
-        ax.plot(np.asarray(t) - t[0], y, color=cm(norm(q)), lw=1.0)
-    ax.set_xlabel("t (s)")
-    ax.set_ylabel(r"$\delta S / S$")
+        ax.plot(1e3 * np.asarray(t), y, "-", lw=1.0, color=sm.to_rgba(q))
+    ax.set_xlabel("t (ms)")
+    ax.set_ylabel(r"$\delta S/S$")
+    if runs:
+        ax.set_ylim(0, min(1.05, 1.1 * max(np.nanmax(r[2]) for r in runs)))
     if colorbar and runs:
-        _colorbar(ax, norm, cm, "Q (mL/s)")
+        _colorbar(ax, sm)
     return ax

@@ -51,12 +51,13 @@ def _video_path(scene, ctx, r):
 
 
 def analyze(scene, ctx) -> None:
-    """Segment every run (:func:`valvectl.video.analyze.analyze`, as ``analyze-video``):
+    """Segment every run with the application layer, exactly as ``analyze-video``
+    (:func:`valvectl.app.video.analyze_source`; ``--tube-scale`` where the scene says so):
     ``/runs/NAME/{t, area, dS, dS_over_S, status}`` and, for the scene's stills, the
     frame crop, the orifice coverage and the reference coverage."""
+    from valvectl.app.video import AnalyzeOptions, analyze_source
+    from valvectl.errors import ConfigError
     from valvectl.io.h5 import put, set_attrs
-    from valvectl.video.analyze import analyze as analyze_video
-    from valvectl.video.roi import tube_scale_mm_per_px
     from valvectl.video.sources import open_source
 
     runs = scene.video_runs(ctx.scene_path)
@@ -64,27 +65,25 @@ def analyze(scene, ctx) -> None:
     if any(r.synth for r in runs):
         ctx.require("videos")
     inputs = [_video_path(scene, ctx, r) for r in runs]
+    opts = AnalyzeOptions(closed_frac=scene.closed_frac, tube_scale=scene.tube_scale)
     with step_output(scene, ctx, "analysis", inputs) as f:
         top = f.create_group("runs")
         for r, path in zip(runs, inputs, strict=True):
-            with open_source(path) as src:
-                res = analyze_video(src, closed_frac=scene.closed_frac)
-                mm = None
-                if scene.tube_scale:
-                    ref = src.read(res.setup.reference_frame)
-                    mm = tube_scale_mm_per_px(ref, res.setup.centre, 1.3 * res.setup.r_eq_px)
+            with open_source(path) as src:   # kept open: the stills are read from it
+                vr = analyze_source(src, opts)
+                res, mm = vr.analysis, vr.mm_per_px
                 k2 = (mm or 1.0) ** 2
-                au = "mm^2" if mm else "px^2"
                 g = top.create_group(r.name)
                 put(g, "frame", res.frame, units="1")
                 put(g, "t", res.t, units="s")
-                put(g, "area", res.area_px2 * k2, units=au)
-                put(g, "dS", res.dS_px2 * k2, units=au)
+                put(g, "area", res.area_px2 * k2, units=vr.area_units)
+                put(g, "dS", res.dS_px2 * k2, units=vr.area_units)
                 put(g, "dS_over_S", res.dS_over_S, units="1", description="dS / S_ref")
                 put(g, "status", res.status, units="1", description="0 ok, 1 closed, 2 bad")
                 cl = res.closure
                 set_attrs(g, {"flow_mL_s": r.flow_mL_s, "label": r.label or r.name,
-                              "video": str(path), "mm_per_px": mm, "area_units": au,
+                              "video": str(path), "mm_per_px": mm,
+                              "area_units": vr.area_units,
                               "S_ref": float(res.setup.s_ref_px2 * k2),
                               "closure_time_s": float(cl.t_close),
                               "buckling_onset_s": float(cl.t_onset),
@@ -92,8 +91,6 @@ def analyze(scene, ctx) -> None:
                               or "sample_data/video" in str(path)})
                 for j, st in enumerate(s for s in stills if s.run == r.name):
                     if not 0 <= st.frame <= int(res.frame.max()):
-                        from valvectl.errors import ConfigError
-
                         raise ConfigError(f"stills: frame {st.frame} of run '{r.name}' is "
                                           f"outside 0..{int(res.frame.max())}",
                                           path=ctx.scene_path)

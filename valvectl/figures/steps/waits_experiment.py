@@ -23,17 +23,16 @@ def distance_from_flow(flow_mL_s, r_b_mm: float, cone_params, u0_star: float):
 
 def closure(scene, ctx) -> None:
     """``/experiment``: per trial the measured closure time (s, the first frame with
-    S < closed_frac S_ref held for 3 frames, :func:`valvectl.video.analyze.analyze` as
+    S < closed_frac S_ref held for 3 frames, :func:`valvectl.app.video.analyze_video`, as
     ``analyze-video``'s ``/video/closure_t``), ``omega t_wait`` (flow starts at t = 0 of
     the video), ``U0`` and ``d``. With ``truth``: ``/truth`` holds the generator's values
     for the same trials (matched by name), for the report and the tests."""
+    from valvectl.app.video import analyze_video
     from valvectl.config import load_cone
     from valvectl.figures.scenes import load_scene, resolve
     from valvectl.io.h5 import put, put_table, set_attrs
     from valvectl.sim.params import from_cone
     from valvectl.sim.threshold import u0_star as threshold
-    from valvectl.video.analyze import analyze
-    from valvectl.video.sources import open_source
 
     trials = scene.trial_list(ctx.scene_path)
     cones = scene.cone_table(ctx.scene_path)
@@ -53,8 +52,7 @@ def closure(scene, ctx) -> None:
         cp, cf = cone_par[t.cone]
         u0[i], dist[i] = distance_from_flow(t.flow_mL_s, cf.geometry.r_b_mm, cp, us)
         omega[i] = cp.omega_per_s
-        with open_source(path) as src:
-            res = analyze(src, closed_frac=scene.closed_frac)
+        res = analyze_video(path, closed_frac=scene.closed_frac).analysis
         t_close[i] = res.closure.t_close     # NaN: never closed
         frame_close[i] = res.closure.frame_close if res.closure.frame_close >= 0 else np.nan
         fps[i] = res.fps
