@@ -123,8 +123,9 @@ def read_video(path: str | os.PathLike) -> VideoProduct:
         try:
             g = f["video"]
             arrays = {k: g[k][()] if k in g else np.zeros(0) for k in _VIDEO_ARRAYS}
-            return VideoProduct(**arrays, attrs=decode_attrs(g.attrs),
-                                root=decode_attrs(f.attrs))
+            attrs = {k: v.tolist() if isinstance(v, np.ndarray) else v
+                     for k, v in decode_attrs(g.attrs).items()}   # roi: a list
+            return VideoProduct(**arrays, attrs=attrs, root=decode_attrs(f.attrs))
         except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
             raise DataError(f"damaged analyze-video output ({exc.__class__.__name__})",
                             path=Path(path)) from None
