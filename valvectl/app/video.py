@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -194,31 +194,41 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
                        scale_from=scale_from)
 
 
-def analyze_video(path: PathLike, *, keep_n: int = 0, reporter: Reporter = SILENT,
-                  **options: Any) -> VideoResult:
+def _options(options: AnalyzeOptions | None, kw: Mapping[str, Any]) -> AnalyzeOptions:
+    if options is None:
+        return AnalyzeOptions(**kw)
+    if kw:
+        raise TypeError("give options=AnalyzeOptions(...) or keyword options, not both")
+    return options
+
+
+def analyze_video(path: PathLike, *, options: AnalyzeOptions | None = None, keep_n: int = 0,
+                  reporter: Reporter = SILENT, **kw: Any) -> VideoResult:
     """Segment the orifice in every analysed frame of the video at ``path``.
 
-    ``options`` are :class:`AnalyzeOptions` fields (``mm_per_px``, ``roi``, ``frames``,
-    ``polarity``, ``reference``, ``tube_scale``, ``band_px``, ``fps``, ``closed_frac``).
-    ``keep_n``: keep about that many frames for a QA sheet (``analysis.kept``).
+    Options: an :class:`AnalyzeOptions`, or its fields as keywords (``mm_per_px``,
+    ``roi``, ``frames``, ``polarity``, ``reference``, ``tube_scale``, ``band_px``,
+    ``fps``, ``closed_frac``). ``keep_n``: keep about that many frames for a QA sheet
+    (``analysis.kept``).
     """
     from valvectl.video.sources import open_source
 
-    opts = AnalyzeOptions(**options)
+    opts = _options(options, kw)
     with open_source(path) as src:
         return analyze_source(src, opts, keep_n=keep_n, reporter=reporter)
 
 
 def analyze_video_to_file(path: PathLike, out: PathLike, *, overlay: PathLike | None = None,
+                          options: AnalyzeOptions | None = None,
                           root_attrs: Mapping[str, Any] | None = None,
-                          reporter: Reporter = SILENT, **options: Any) -> VideoResult:
+                          reporter: Reporter = SILENT, **kw: Any) -> VideoResult:
     """:func:`analyze_video`, written to ``out`` (``/video``, atomic) and, with
     ``overlay``, a QA contact sheet PNG (both or neither)."""
     from valvectl.io.atomic import refuse_overwriting
     from valvectl.io.video_h5 import write_video
     from valvectl.provenance import Provenance
 
-    opts = AnalyzeOptions(**options)
+    opts = _options(options, kw)
     out = Path(out)
     if out.is_dir():
         raise ConfigError("--out is a folder, expected an HDF5 file path", path=out)
@@ -228,8 +238,8 @@ def analyze_video_to_file(path: PathLike, out: PathLike, *, overlay: PathLike | 
         refuse_overwriting(overlay, [out], option="--overlay (the --out file)")
         if Path(overlay).is_dir():
             raise ConfigError("--overlay is a folder, expected a PNG file path", path=overlay)
-    r = analyze_video(path, keep_n=12 if overlay is not None else 0, reporter=reporter,
-                      **asdict(opts))
+    r = analyze_video(path, options=opts, keep_n=12 if overlay is not None else 0,
+                      reporter=reporter)
     png = None
     if overlay is not None:
         from valvectl.io.images import encode_png
@@ -262,8 +272,8 @@ class BatchResult:
 
 def analyze_videos(videos: Sequence[PathLike], out_dir: PathLike, *,
                    workers: int | None = None, scheduler: str | None = None,
-                   resume: bool = True, reporter: Reporter = SILENT,
-                   **options: Any) -> BatchResult:
+                   resume: bool = True, options: AnalyzeOptions | None = None,
+                   reporter: Reporter = SILENT, **kw: Any) -> BatchResult:
     """Analyse many videos into ``out_dir/NAME.h5`` (one :func:`analyze_video_to_file`
     each) on local processes (``workers``) or Dask (``scheduler``); with ``resume`` an
     existing output of the same configuration and input is skipped. A file that fails
@@ -276,7 +286,7 @@ def analyze_videos(videos: Sequence[PathLike], out_dir: PathLike, *,
         raise ConfigError("--out-dir exists and is not a folder", path=out_dir)
     if workers is not None and workers < 1:
         raise ConfigError(f"option --workers = {workers}: expected >= 1")
-    opts = AnalyzeOptions(**options)
+    opts = _options(options, kw)
     if not videos:
         raise ConfigError("no VIDEO given")
     missing = [str(v) for v in videos if not Path(v).exists()]

@@ -22,9 +22,12 @@ import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from valvectl.errors import ConfigError, ValvectlError
+
+if TYPE_CHECKING:
+    from valvectl.app.video import AnalyzeOptions
 
 _UNSAFE = re.compile(r"[^A-Za-z0-9._-]+")
 _VIDEO_SUFFIXES = {".avi", ".mp4", ".mkv", ".mov", ".tif", ".tiff", ".cine"}
@@ -102,7 +105,7 @@ class BatchJob:
     """What every worker of a batch gets: the validated options and whether a finished
     output of the same job is skipped."""
 
-    options: Any          # valvectl.app.video.AnalyzeOptions
+    options: AnalyzeOptions
     resume: bool = True
 
 
@@ -111,8 +114,6 @@ def run_one(job: BatchJob, item: VideoItem) -> dict[str, Any]:
     ``{"video", "out", "status", "warnings", ...}``; status is ``done`` (with the
     summary), ``skipped`` (identical output exists) or ``failed`` (with ``error``,
     ``exit_code``). Messages stay quiet; warnings are returned for the client to show."""
-    from dataclasses import asdict
-
     from valvectl.app.report import Collecting
     from valvectl.app.video import analyze_video_to_file
     from valvectl.provenance import to_json
@@ -123,8 +124,8 @@ def run_one(job: BatchJob, item: VideoItem) -> dict[str, Any]:
         return {**res, "status": "skipped", "warnings": []}
     col = Collecting()
     try:
-        r = analyze_video_to_file(item.video, item.out, reporter=col.reporter,
-                                  **asdict(job.options))
+        r = analyze_video_to_file(item.video, item.out, options=job.options,
+                                  reporter=col.reporter)
     except ValvectlError as exc:
         return {**res, "status": "failed", "error": exc.format(),
                 "exit_code": exc.exit_code, "warnings": col.warnings}
