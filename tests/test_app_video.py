@@ -179,3 +179,30 @@ def test_batch_option_errors_before_any_output(clip, tmp_path):
     with pytest.raises(ConfigError, match="not found"):
         app.analyze_videos([tmp_path / "none.avi"], tmp_path / "o")
     assert not (tmp_path / "o").exists()
+
+
+def test_synth_waits_reproduces_the_sample_data(tmp_path, monkeypatch):
+    """The committed sample_data/waits is this function's output for seed 2, byte for
+    byte (its SHA256SUMS; truth.json records the cone files as given: run from the
+    repository with the default, relative cone paths)."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    sums = root / "sample_data" / "waits" / "SHA256SUMS"
+    if not sums.is_file():
+        pytest.skip("sample_data/waits is absent")
+    monkeypatch.chdir(root)
+    col = Collecting()
+    res = app.synth_waits(tmp_path, seed=2, reporter=col.reporter)
+    assert (tmp_path / "SHA256SUMS").read_text() == sums.read_text()
+    assert res.n_items == len(list(tmp_path.glob("*.avi"))) and not col.warnings
+
+
+def test_synth_options_name_the_option(tmp_path):
+    for kw, option in (({"kind": "x"}, "--kind"), ({"fmt": "gif"}, "--format"),
+                       ({"n_frames": 1}, "--n-frames"), ({"seed": -1}, "--seed")):
+        with pytest.raises(ConfigError, match=option):
+            app.synth_videos(tmp_path / "v", **kw)
+    with pytest.raises(ConfigError, match="--seed"):
+        app.synth_waits(tmp_path / "w", seed=-1)
+    assert not (tmp_path / "v").exists() and not (tmp_path / "w").exists()
