@@ -39,7 +39,7 @@ def analyze_video(
     workers: int = typer.Option(None, "--workers", min=1, help="Batch: parallel files "
                                 "(default: one process per core)."),
     scheduler: str = typer.Option(None, "--scheduler", help="Batch: Dask scheduler "
-                                  "address or 'local' (needs valvectl[dask])."),
+                                  "address or 'local' (needs the dask extra)."),
     mm_per_px: float = typer.Option(None, "--mm-per-px", help="Scale, mm per pixel."),
     roi: str = typer.Option("auto", "--roi", help="auto, or X,Y,W,H (px) around the orifice."),
     frames: str = typer.Option(None, "--frames", help="A:B[:STEP] (0-based positions)."),
@@ -47,12 +47,12 @@ def analyze_video(
                                       help="Orifice brighter (bright) or darker (dark) "
                                       "than the shell, or auto."),
     overlay: Path = typer.Option(None, "--overlay", help="QA contact sheet PNG to write."),
-    reference: int = typer.Option(None, "--reference",
+    reference: int = typer.Option(None, "--reference", min=0,
                                   help="Reference frame position (default: first analysed)."),
     tube_scale: bool = typer.Option(False, "--tube-scale",
                                     help="Scale from the tube's inner diameter (25.4 mm)."),
-    band_px: int = typer.Option(3, "--band-px", help="Edge band half-width (px) for the "
-                                "sub-pixel coverage, 1..20; >= 3 x the blur sigma."),
+    band_px: int = typer.Option(3, "--band-px", min=1, max=20, help="Edge band half-width "
+                                "(px) for the sub-pixel coverage; >= 3 x the blur sigma."),
     fps: float = typer.Option(None, "--fps", help="Frame rate to use when the file has "
                               "none (TIFF stacks, image folders) or a wrong one."),
     closed_frac: float = typer.Option(0.1, "--closed-frac",

@@ -27,7 +27,7 @@ so that a run fills its buffer; the analysis reads the rate from the file and ne
 sees the truth. A run that does not diverge by ``t_max`` is recorded for ``t_max`` and
 never closes (its measured time is NaN).
 
-Pure: arrays in, arrays out (the CLI writes the files).
+Pure: arrays in, arrays out (:func:`valvectl.app.video.synth_waits` writes the files).
 """
 
 from __future__ import annotations
@@ -46,7 +46,8 @@ FPS_LADDER = (1, 2, 5, 10, 12, 15, 20, 25, 30, 40, 50, 60, 80, 100, 120, 150, 20
 
 @dataclass(frozen=True)
 class WaitsCone:
-    """What the generator needs of one cone (from its cone file, see the CLI)."""
+    """What the generator needs of one cone (from its cone file, see
+    :func:`valvectl.app.video.synth_waits`)."""
 
     name: str                      # e.g. "a10" (file names, scene keys)
     omega_per_s: float

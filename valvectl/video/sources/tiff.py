@@ -31,6 +31,11 @@ def _rgb_to_grey(a: np.ndarray) -> np.ndarray:
 class TiffSource(FrameSource):
     """Frames of a (multi-page) TIFF file: one frame per page of the first series."""
 
+    #: the open file (None once closed, or when opening it failed: ``__del__`` still runs)
+    _tif = None
+    #: memory map of the pixel data (plain grey stacks), else None
+    _mm = None
+
     def __init__(self, path: str | os.PathLike):
         import tifffile
 
@@ -178,9 +183,8 @@ class TiffSource(FrameSource):
 
     def close(self) -> None:
         self._mm = None
-        tif = getattr(self, "_tif", None)
-        if tif is not None:
-            tif.close()
+        if self._tif is not None:
+            self._tif.close()
             self._tif = None
 
     def __del__(self):
