@@ -206,3 +206,16 @@ def test_synth_options_name_the_option(tmp_path):
     with pytest.raises(ConfigError, match="--seed"):
         app.synth_waits(tmp_path / "w", seed=-1)
     assert not (tmp_path / "v").exists() and not (tmp_path / "w").exists()
+
+
+def test_decoding_benchmark_writes_cine_clips_from_the_package(tmp_path):
+    """bench/video_decode needs no tests/ folder: its .cine clips come from
+    valvectl.io.cine_writer, and they decode to the frames written."""
+    from valvectl.bench.video_decode import _frames, make_clips
+    from valvectl.video.sources import open_source
+
+    clips = dict(make_clips(tmp_path, 4, 32))
+    assert {"cine 8-bit", "cine packed 12-bit"} <= set(clips)
+    with open_source(clips["cine 8-bit"]) as src:
+        got = np.stack([f for _, f in src.iter_frames()])
+    np.testing.assert_array_equal(got, _frames(4, 32, np.uint8))
