@@ -21,12 +21,15 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError, DataError
+
+if TYPE_CHECKING:
+    from valvectl.video.analyze import VideoAnalysis
 
 PathLike = str | os.PathLike
 POLARITIES = ("auto", "bright", "dark")
@@ -122,7 +125,7 @@ class VideoResult:
     """One analysed video: the core's analysis plus the scale that was used."""
 
     video: str
-    analysis: Any                 # valvectl.video.analyze.VideoAnalysis
+    analysis: VideoAnalysis
     options: AnalyzeOptions
     mm_per_px: float | None       # from the option or the tube; None: px^2
     scale_from: str | None        # "option", "tube inner diameter 25.4 mm" or None
@@ -189,7 +192,7 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
         scale_from = "tube inner diameter 25.4 mm"
     n_bad = int((res.status == 2).sum())
     if n_bad:
-        reporter.warn(f"{n_bad} unreadable frame(s) (NaN in /video/area)")
+        reporter.warn(f"{src.path}: {n_bad} unreadable frame(s) (NaN in /video/area)")
     return VideoResult(video=str(src.path), analysis=res, options=options, mm_per_px=mm,
                        scale_from=scale_from)
 
