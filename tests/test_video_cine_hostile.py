@@ -8,9 +8,9 @@ import tracemalloc
 
 import numpy as np
 import pytest
-from cine_writer import write_cine
 
 from valvectl.errors import DataError
+from valvectl.io.cine_writer import write_cine
 from valvectl.video.sources.cine import CineSource
 
 
