@@ -121,7 +121,7 @@ def test_spike_scan_grid_larger_than_memory_is_refused(run_cli, tmp_path):
 
 
 def test_result_memory_check_uses_the_available_memory():
-    from valvectl.cli.sim_cmds import check_result_memory
+    from valvectl.app.runner import check_result_memory
     from valvectl.errors import ConfigError
 
     check_result_memory(10, 5000, available=10**9)  # 400 kB of 1 GB: fine

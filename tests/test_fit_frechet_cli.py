@@ -231,7 +231,7 @@ def test_bad_u0_star_attribute_is_a_data_error(run_cli, tmp_path):
 def test_damaged_hdf5_internals_become_a_data_error(tmp_path, monkeypatch, run_cli):
     """libhdf5 errors from deep inside h5py (what byte flips in metadata produce) are
     reported as unusable data naming the file, exit 1, never an internal error."""
-    import valvectl.cli.fit_cmds as fc
+    import valvectl.io.sim_h5 as fc
 
     p = tmp_path / "sim.h5"
     p.write_bytes(b"placeholder")

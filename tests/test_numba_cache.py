@@ -25,7 +25,7 @@ def test_every_cached_numba_module_is_a_keyed_source_and_imports_the_keying():
 
 
 def test_the_key_changes_with_any_source(tmp_path, monkeypatch):
-    for rel in _numba_cache.SOURCES:
+    for rel in _numba_cache.SOURCES + _numba_cache.INLINED:
         (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
         shutil.copy(PKG / rel, tmp_path / rel)
     monkeypatch.setattr(_numba_cache, "_PKG", tmp_path)
@@ -33,7 +33,7 @@ def test_the_key_changes_with_any_source(tmp_path, monkeypatch):
     assert k0 == _numba_cache.cache_key()  # deterministic
     assert k0 == Path(_numba_cache.CACHE_DIR).name.removeprefix("valvectl-")
     seen = {k0}
-    for rel in _numba_cache.SOURCES:
+    for rel in _numba_cache.SOURCES + _numba_cache.INLINED:
         p = tmp_path / rel
         old = p.read_bytes()
         p.write_bytes(old + b"\n# edited\n")

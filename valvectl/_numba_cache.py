@@ -1,18 +1,19 @@
 """Point numba's on-disk cache at a folder keyed by the sources of our compiled code.
 
 numba keys a cached function on the timestamp of *its own* file only. The kernels in
-``sim/kernel.py`` inline the random-number functions of ``sim/rng.py``, so after a change
-to ``rng.py`` alone (an edit, a ``git pull``, an upgrade) the cache would keep serving
-kernels with the old generator: silently different numbers under a new version string.
+``sim/kernel.py`` inline the random-number functions of ``sim/rng.py`` and the model's
+right-hand side from ``sim/model.py``, so after a change to one of those alone (an edit,
+a ``git pull``, an upgrade) the cache would keep serving kernels with the old code:
+silently different numbers under a new version string.
 
 Every module that compiles with ``cache=True`` imports this module before its first
 decorator; it sets ``numba.config.CACHE_DIR`` to ``BASE/valvectl-<key>`` where ``key`` is
-a hash of :data:`SOURCES` (and the numba version) and ``BASE`` is ``NUMBA_CACHE_DIR``
-when set (the Makefile sets ``.numba_cache``), else ``$XDG_CACHE_HOME/valvectl/numba``
-(``~/.cache/valvectl/numba``). A changed source gives a new folder and one recompilation
-(~10-20 s); old folders are left in place (a few MB each; delete them at will). If the
-folder cannot be created, numba falls back to its own locations (unkeyed: give a
-writable NUMBA_CACHE_DIR).
+a hash of :data:`SOURCES` and :data:`INLINED` (and the numba version) and ``BASE`` is
+``NUMBA_CACHE_DIR`` when set (the Makefile sets ``.numba_cache``), else
+``$XDG_CACHE_HOME/valvectl/numba`` (``~/.cache/valvectl/numba``). A changed source gives a
+new folder and one recompilation (~10-20 s); old folders are left in place (a few MB
+each; delete them at will). If the folder cannot be created, numba falls back to its own
+locations (unkeyed: give a writable NUMBA_CACHE_DIR).
 """
 
 from __future__ import annotations
@@ -27,13 +28,15 @@ import numba
 #: every file whose numba functions are compiled with cache=True or inlined into them
 #: (tests/test_numba_cache.py checks that no other file in the package uses cache=True)
 SOURCES = ("sim/rng.py", "sim/kernel.py", "video/sources/_unpack_nb.py")
+#: plain-Python files whose functions the kernels jit and inline (no numba import there)
+INLINED = ("sim/model.py",)
 
 _PKG = Path(__file__).resolve().parent
 
 
 def cache_key() -> str:
     h = hashlib.sha256(numba.__version__.encode())
-    for rel in SOURCES:
+    for rel in SOURCES + INLINED:
         h.update(rel.encode())
         h.update((_PKG / rel).read_bytes())
     return h.hexdigest()[:16]

@@ -66,6 +66,8 @@ class ChunkCheckpoint:
         Command name (part of the key).
     config : mapping
         Resolved configuration (part of the key; stored for humans in ``KEY.json``).
+    warn : callable, optional
+        Called with the message about a damaged chunk (default: a ``RuntimeWarning``).
     """
 
     def __init__(self, out: str | os.PathLike, command: str, config: Mapping[str, Any],
@@ -82,11 +84,11 @@ class ChunkCheckpoint:
 
     def _warn(self, msg: str) -> None:
         if self._warn_fn is not None:
-            self._warn_fn(msg)
+            self._warn_fn(msg)  # e.g. the application layer's Reporter.warn
             return
-        from valvectl.cli._common import warn  # the CLI's warning line (stderr)
+        import warnings
 
-        warn(msg)
+        warnings.warn(msg, RuntimeWarning, stacklevel=3)
 
     # -- folder -----------------------------------------------------------------
     def _is_ours(self) -> tuple[bool, str | None]:
@@ -195,9 +197,10 @@ def checkpointed(executor: Callable, ckpt: ChunkCheckpoint, *,
 
 @contextlib.contextmanager
 def maybe_checkpoint(out: str | os.PathLike | None, command: str, config: Mapping[str, Any],
-                     enabled: bool = True) -> Iterator[ChunkCheckpoint | None]:
+                     enabled: bool = True, *, warn: Callable[[str], None] | None = None
+                     ) -> Iterator[ChunkCheckpoint | None]:
     """``ChunkCheckpoint(...).open()`` or None (no output path / disabled)."""
     if out is None or not enabled:
         yield None
         return
-    yield ChunkCheckpoint(out, command, config).open()
+    yield ChunkCheckpoint(out, command, config, warn=warn).open()

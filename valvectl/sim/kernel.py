@@ -24,6 +24,7 @@ import numpy as np
 from numba import njit, prange
 
 import valvectl._numba_cache  # noqa: F401  (keyed cache folder; before any cache=True)
+from valvectl.sim import model as _model
 from valvectl.sim.rng import (
     GAMMA,
     initial_normal,
@@ -45,10 +46,8 @@ _NONE, _OU, _WHITE, _SPIKE = 0, 1, 2, 3
 _EULER, _HEUN, _RK4 = 0, 1, 2
 
 
-@njit(cache=True, inline="always")
-def accel(x, y, u, two_zeta, inv_lam, abar):
-    """``y' = (U - 2 zeta) y + x^2/lambda - (1 - U^2) x + U^2 abar``."""
-    return (u - two_zeta) * y + x * x * inv_lam - (1.0 - u * u) * x + u * u * abar
+#: the model's right-hand side (:func:`valvectl.sim.model.accel`), inlined into every kernel
+accel = njit(cache=True, inline="always")(_model.accel)
 
 
 @njit(cache=True, inline="always")

@@ -11,8 +11,9 @@ The SI writes the first-order form (its Eq. S7) with ``(U - 2 zeta)`` *without* 
 ``y``; that is a typo (it is dimensionally a different model: a constant force instead of
 a damping term). We implement the main text's equation.
 
-Everything here is plain NumPy/closed form (no numba), used by the CLI, the threshold
-search, the calibration and the tests.
+Everything here is plain NumPy/closed form (no numba import), used by the application
+layer, the threshold search, the calibration, the phase portraits and the tests; the
+compiled kernels inline :func:`accel`.
 """
 
 from __future__ import annotations
@@ -55,22 +56,24 @@ class Params:
             raise ValueError(f"zeta must be >= 0 (got {self.zeta})")
 
 
-def rhs(x, y, u, params: Params):
-    """Right-hand side ``(x', y')`` of the first-order system (NumPy-broadcasting).
+def accel(x, y, u, two_zeta, inv_lam, abar):
+    """``y' = (U - 2 zeta) y + x^2/lambda - (1 - U^2) x + U^2 abar``: the model's
+    right-hand side (``x' = y``), the one implementation of it.
 
-    Parameters
-    ----------
-    x, y : array_like
-        Displacement ``x = h/r_o`` and velocity ``y = dx/dtau``.
-    u : array_like
-        Instantaneous flow ``U = U0 + Xi``.
+    Plain arithmetic on floats or NumPy arrays (broadcasting); the compiled kernels inline
+    it (``njit(inline="always")`` in :mod:`valvectl.sim.kernel`). Takes ``2 zeta`` and
+    ``1/lambda`` precomputed (as the kernels do once per trajectory), so every caller does
+    the same floating-point operations in the same order.
     """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    u = np.asarray(u, dtype=float)
-    ay = (u - 2.0 * params.zeta) * y + x * x / params.lam - (1.0 - u * u) * x \
-        + u * u * params.abar
-    return y, ay
+    return (u - two_zeta) * y + x * x * inv_lam - (1.0 - u * u) * x + u * u * abar
+
+
+def potential(x, u, params: Params):
+    """``V(x) = -(x^3/(3 lambda) - (1 - U^2) x^2/2 + U^2 abar x)`` at constant ``U``:
+    ``x'' = -V'(x) + (U - 2 zeta) x'``; its barrier (local maximum) is at the saddle
+    ``x_+``. Floats or NumPy arrays."""
+    p = params
+    return -(x ** 3 / (3.0 * p.lam) - (1.0 - u * u) * x * x / 2.0 + u * u * p.abar * x)
 
 
 def discriminant(u0, params: Params):

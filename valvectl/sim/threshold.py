@@ -29,16 +29,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from valvectl.sim.model import Params, equilibria, saddle_node_u0
+from valvectl.sim.model import Params, accel, equilibria, potential, saddle_node_u0
 
 
 class UndecidedError(RuntimeError):
     """The run from rest was neither decided to diverge nor to converge by ``t_limit``
     (a degenerate case: the run ends on the saddle itself)."""
-
-
-def _potential(x: float, u: float, p: Params) -> float:
-    return -(x ** 3 / (3.0 * p.lam) - (1.0 - u * u) * x * x / 2.0 + u * u * p.abar * x)
 
 
 def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
@@ -53,7 +49,7 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
     if not np.isfinite(xp[0]):
         return True  # past the saddle-node: no well
     xs = float(xp[0])
-    barrier = _potential(xs, u0, p)
+    barrier = potential(xs, u0, p)
     if barrier > 0.0:
         return False  # starts (E = 0) below the barrier, left of the saddle: trapped
     two_zeta, a, lam = 2.0 * p.zeta, p.abar, p.lam
@@ -72,9 +68,11 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
     if trapped(0.0, 0.0) >= 0.0:
         return False  # strongly damped: the run from rest creeps into the well of x_-
 
+    inv_lam = 1.0 / lam
+
     def f(t, s):
         x, y = s
-        return [y, (u0 - two_zeta) * y + x * x / lam - (1.0 - u0 * u0) * x + u0 * u0 * a]
+        return [y, accel(x, y, u0, two_zeta, inv_lam, a)]
 
     def hit(t, s):
         return s[0] - x_div
@@ -82,7 +80,7 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
     hit.direction = 1
 
     def below(t, s):
-        return 0.5 * s[1] ** 2 + _potential(s[0], u0, p) - barrier
+        return 0.5 * s[1] ** 2 + potential(s[0], u0, p) - barrier
     below.terminal = True
     below.direction = -1
 

@@ -70,17 +70,12 @@ def equilibria(scene, ctx) -> None:
 
 
 # ---------------------------------------------------------------- phase portraits
-def _accel(x, y, u, p):
-    return (u - 2.0 * p.zeta) * y + x * x / p.lam - (1.0 - u * u) * x + u * u * p.abar
-
-
 def _rk4(x, y, u, p, h):
-    k1x, k1y = y, _accel(x, y, u, p)
-    k2x, k2y = y + 0.5 * h * k1y, _accel(x + 0.5 * h * k1x, y + 0.5 * h * k1y, u, p)
-    k3x, k3y = y + 0.5 * h * k2y, _accel(x + 0.5 * h * k2x, y + 0.5 * h * k2y, u, p)
-    k4x, k4y = y + h * k3y, _accel(x + h * k3x, y + h * k3y, u, p)
-    return (x + h / 6 * (k1x + 2 * k2x + 2 * k3x + k4x),
-            y + h / 6 * (k1y + 2 * k2y + 2 * k3y + k4y))
+    """One classical rk4 step at constant ``U = u``: the simulator's own step
+    (:func:`valvectl.sim.kernel.step`, compiled, here on NumPy arrays or floats)."""
+    from valvectl.sim.kernel import METHOD_CODE, step
+
+    return step(METHOD_CODE["rk4"], x, y, u, u, u, h, 2.0 * p.zeta, 1.0 / p.lam, p.abar)
 
 
 def basin(u0: float, p, xs: np.ndarray, ys: np.ndarray, *, x_div: float, t_max: float,
@@ -93,6 +88,7 @@ def basin(u0: float, p, xs: np.ndarray, ys: np.ndarray, *, x_div: float, t_max: 
     :mod:`valvectl.sim.threshold` (valid for ``U < 2 zeta``).
     """
     from valvectl.sim.model import equilibria as eq
+    from valvectl.sim.model import potential
 
     xm, xp = eq(np.array([u0]), p)
     X, Y = np.meshgrid(xs, ys)
@@ -103,7 +99,7 @@ def basin(u0: float, p, xs: np.ndarray, ys: np.ndarray, *, x_div: float, t_max: 
     xsad = float(xp[0])
 
     def V(x):
-        return -(x ** 3 / (3 * p.lam) - (1 - u0 * u0) * x * x / 2 + u0 * u0 * p.abar * x)
+        return potential(x, u0, p)
 
     barrier = V(xsad)
     idx = np.flatnonzero(np.ones(X.size, bool))

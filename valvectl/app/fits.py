@@ -1,0 +1,155 @@
+"""The waiting-time fit family: ``fit-wait`` (Fréchet fits of simulated or measured
+waiting times, right-censored runs included; the plateau power law; the mode shift).
+
+Reads ``/sim`` through :func:`valvectl.io.sim_h5.read_sim`, writes ``/fit`` through
+:func:`valvectl.io.fit_h5.write_fit_wait`; nothing prints (``reporter``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from valvectl.app.report import SILENT, Reporter
+from valvectl.app.runner import U0Star, lookup_u0_star, sim_params
+from valvectl.errors import ConfigError
+
+CI_METHODS = ("profile", "wald")
+
+
+def _num(x):
+    """JSON-friendly float: NaN -> None (unknown); inf stays (written as "inf")."""
+    if x is None:
+        return None
+    x = float(x)
+    return None if math.isnan(x) else x
+
+
+def laminar_from_simulator(U0: np.ndarray, attrs: Mapping[str, Any]
+                           ) -> tuple[np.ndarray | None, str]:
+    """Noise-free waiting times from :func:`valvectl.sim.laminar_wait` with the file's
+    t_max, dt, x_div and method, or ``(None, reason)``."""
+    params, why = sim_params(attrs)
+    if params is None:
+        return None, f"missing (not in the file; {why})"
+    if "t_max" not in attrs:
+        return None, "missing (not in the file, which also lacks t_max)"
+    from valvectl.sim import laminar_wait
+
+    kw: dict[str, Any] = {"t_max": float(attrs["t_max"])}
+    for k in ("dt", "x_div"):
+        if k in attrs:
+            kw[k] = float(attrs[k])
+    m = attrs.get("method")
+    if isinstance(m, str | bytes):
+        kw["method"] = m.decode() if isinstance(m, bytes) else m
+    try:
+        tl = np.asarray(laminar_wait(U0, params, **kw), dtype=float)
+    except (ValueError, TypeError, OverflowError) as exc:
+        return None, f"missing (valvectl.sim.laminar_wait failed: {exc})"
+    return tl, "computed with valvectl.sim.laminar_wait"
+
+
+@dataclass
+class FitWaitResult:
+    """The fits (:class:`valvectl.fit.frechet.WaitFitResult`), the ``U0*`` used, where
+    ``t_laminar`` came from, the time unit of the input and the configuration."""
+
+    fit: Any
+    u0_star: U0Star
+    t_laminar_source: str
+    t_units: str
+    config: dict[str, Any]
+    out: Path | None = None
+
+    def summary(self) -> dict[str, Any]:
+        from valvectl.io.fit_h5 import powerlaw_summary
+
+        return powerlaw_summary(self.fit.powerlaw)
+
+    def mode_shift_log(self) -> dict[str, Any] | None:
+        ml = self.fit.mode_log
+        if ml is None:
+            return None
+        d = {k: (_num(v) if isinstance(v, float) else v) for k, v in ml.as_dict().items()}
+        d["reason"] = d["reason"] or None
+        return d
+
+    def as_json(self) -> dict[str, Any]:
+        """The ``--json`` object: ``per_u0`` rows, the power law, U0* and sources."""
+        res = self.fit
+        per = []
+        for i, f in enumerate(res.fits):
+            d = {"U0": float(res.U0[i]), "distance": float(res.distance[i])}
+            for k in ("a", "a_lo", "a_hi", "s", "s_lo", "s_hi", "mode", "mode_lo",
+                      "mode_hi", "ks"):
+                d[k] = _num(getattr(f, k))
+            d.update(n=f.n, n_censored=f.n_censored, t_laminar=_num(res.t_laminar[i]),
+                     reason=f.reason or None)
+            per.append(d)
+        return {"per_u0": per, **{k: _num(v) if isinstance(v, float) else v
+                                  for k, v in self.summary().items()},
+                "U0_star": self.u0_star.value, "U0_star_source": self.u0_star.source,
+                "t_laminar_source": self.t_laminar_source, "ci_method": res.ci_method,
+                "level": res.level, "powerlaw_reason": res.powerlaw.reason or None,
+                "mode_shift_log": self.mode_shift_log()}
+
+
+def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
+             min_observed: int = 10, ci: str = "profile", level: float = 0.95,
+             distance_range: tuple[float, float] | None = None,
+             out: str | os.PathLike | None = None,
+             root_attrs: Mapping[str, Any] | None = None,
+             reporter: Reporter = SILENT) -> FitWaitResult:
+    """Fréchet (inverse-Weibull, loc 0) maximum-likelihood fit per U0 of the waiting
+    times in ``sim`` (a ``/sim`` file), censored runs included; ``U0*`` from
+    ``u0_star``, the file's ``U0_star`` attribute or the simulator's threshold; the
+    power law over ``distance_range`` (default: every U0 above U0*)."""
+    from valvectl.fit.frechet import fit_waiting_times
+    from valvectl.io.sim_h5 import read_sim
+
+    if ci not in CI_METHODS:
+        raise ConfigError(f"option --ci = {ci!r}: expected profile or wald")
+    if not 0 < level < 1:
+        raise ConfigError(f"option --level = {level}: expected a number in (0, 1)")
+    if min_observed < 2:
+        raise ConfigError(f"option --min-observed = {min_observed}: expected >= 2")
+    if u0_star is not None and not (math.isfinite(u0_star) and u0_star > 0):
+        raise ConfigError(f"option --u0-star = {u0_star}: expected a number > 0")
+    if distance_range is not None and not distance_range[0] < distance_range[1]:
+        raise ConfigError(f"option --distance-range = {distance_range[0]:g}:"
+                          f"{distance_range[1]:g}: DMIN >= DMAX")
+    data = read_sim(sim)
+    us = lookup_u0_star(u0_star, data.attrs, path=sim)
+    tl, tl_src = data.t_laminar, "/sim/t_laminar"
+    if tl is None:
+        tl, tl_src = laminar_from_simulator(data.U0, data.attrs)
+        if tl is None:
+            reporter.warn(f"t_laminar {tl_src}: the mode shift cannot be computed")
+    t_max = data.t_max
+    with reporter.progress(data.U0.size, "fitting Fréchet per U0") as advance:
+        res = fit_waiting_times(data.U0, data.t_wait,
+                                t_max=t_max if t_max is not None else np.inf,
+                                U0_star=us.value, t_laminar=tl, level=level, ci=ci,
+                                min_observed=min_observed, d_range=distance_range,
+                                progress=advance)
+    res.extras.update(U0_star_source=us.source, t_laminar_source=tl_src)
+    config = {"command": "fit-wait", "sim": str(sim), "u0_star": us.value,
+              "u0_star_source": us.source, "min_observed": min_observed, "ci": ci,
+              "level": level, "distance_range": distance_range}
+    result = FitWaitResult(res, us, tl_src, data.t_units, config,
+                           None if out is None else Path(out))
+    if out is not None:
+        from valvectl.io.fit_h5 import write_fit_wait
+        from valvectl.provenance import Provenance
+
+        write_fit_wait(out, res, Provenance.build(config, [sim]), t_units=data.t_units,
+                       u0_star_source=us.source, t_laminar_source=tl_src,
+                       mode_shift_log=result.mode_shift_log(), root_attrs=root_attrs)
+    return result

@@ -1,0 +1,403 @@
+"""The model family: ``simulate``, ``threshold``, ``calibrate``, ``spike-scan``, ``params``.
+
+Plain functions: options in (plain values), validated here once (``ConfigError`` naming
+the option; ``DataError`` for an impossible result), a result dataclass out. Outputs are
+written through :mod:`valvectl.io.sim_h5`; sweeps run through
+:func:`valvectl.app.runner.run_chunks` (executor, checkpoint, Ctrl-C). Nothing prints:
+messages and progress go to the ``reporter``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from valvectl.app.report import SILENT, Reporter
+from valvectl.app.runner import check_out_path, check_result_memory, check_workers, run_chunks
+from valvectl.errors import ConfigError, DataError
+
+#: default duration (tau): 20 periods
+DEFAULT_T_MAX = 40 * math.pi
+#: below this --tol U0_star ~ 0.3 cannot be resolved (float64, rtol 1e-12 trajectories)
+THRESHOLD_TOL_FLOOR = 1e-14
+
+
+def model_params(abar: float, zeta: float, lam: float):
+    """:class:`valvectl.sim.model.Params`, or ConfigError naming the bad value."""
+    from valvectl.sim.model import Params
+
+    try:
+        return Params(abar=abar, zeta=zeta, lam=lam)
+    except ValueError as exc:
+        raise ConfigError(f"option: {exc}") from None
+
+
+def load_cone_params(path: str | os.PathLike, seide_area: str = "as_written"):
+    """``(Cone, ConeParams)`` of a cone TOML (ConfigError naming the file)."""
+    from valvectl.config import load_cone
+    from valvectl.sim.params import from_cone
+
+    cone = load_cone(path)
+    try:
+        return cone, from_cone(cone, seide_area=seide_area)
+    except ValueError as exc:
+        raise ConfigError(str(exc), path=path) from None
+
+
+# ----------------------------------------------------------------------- simulate
+@dataclass
+class SimulateResult:
+    """An ensemble: ``t_wait`` (nU, n_runs; tau, inf = censored), the noise-free
+    ``t_laminar`` per U0, and the resolved configuration (written as /sim attributes)."""
+
+    U0: np.ndarray
+    t_wait: np.ndarray
+    t_laminar: np.ndarray
+    config: dict[str, Any]
+    u0_mm_s: np.ndarray | None = None
+    cone: Any = None          # ConeParams with --cone
+    out: Path | None = None
+
+    @property
+    def diverged(self) -> np.ndarray:
+        """Fraction of runs that diverged by t_max, per U0."""
+        return np.isfinite(self.t_wait).mean(axis=1)
+
+    @property
+    def median(self) -> np.ndarray:
+        """Median waiting time per U0 (inf unless more than half diverged)."""
+        return np.array([np.median(t) if f > 0.5 else np.inf
+                         for t, f in zip(self.t_wait, self.diverged, strict=True)])
+
+    def sim_attrs(self) -> dict[str, Any]:
+        """The /sim group attributes: every parameter (not the arrays, not --workers)."""
+        attrs = {k: v for k, v in self.config.items() if k not in ("u0", "u0_mm_s", "workers")}
+        attrs["cone"] = attrs["cone"] or ""
+        if self.cone is not None:
+            attrs["omega_per_s"] = self.cone.omega_per_s
+        return attrs
+
+
+def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
+             cone: str | os.PathLike | None = None, n_runs: int = 5000,
+             abar: float | None = None, zeta: float = 0.28, lam: float = 0.311,
+             noise: str = "ou", sigma: float = 0.1, tau_c: float = 1.33,
+             spike_amp: float = 0.0, spike_t: float | None = None,
+             spike_width: float = 1.33, t_max: float = DEFAULT_T_MAX,
+             dt: float | None = None, x_div: float = 1.0, seed: int = 0,
+             method: str = "rk4", workers: int | None = None, scheduler: str | None = None,
+             chunk_runs: int = 2500, out: str | os.PathLike | None = None,
+             checkpoint: bool = True, sim_attrs: Mapping[str, Any] | None = None,
+             root_attrs: Mapping[str, Any] | None = None,
+             reporter: Reporter = SILENT) -> SimulateResult:
+    """Ensemble of waiting times of the paper's oscillator (Eq. 3) from rest.
+
+    ``u0`` (dimensionless) or ``u0_mm_s`` (with ``cone``: ``U0 = u/(omega L)``); ``abar``
+    defaults to the cone's, else 0.67. With ``out``: written atomically
+    (:func:`valvectl.io.sim_h5.write_sim`; ``sim_attrs`` added to /sim, ``root_attrs`` to
+    the root), finished chunks kept in ``OUT.partial/`` meanwhile when ``checkpoint``.
+    """
+    from valvectl.scale.executors import resolve_scheduler
+    from valvectl.sim.ensemble import DEFAULT_DT, laminar_wait, simulate_ensemble, validate
+    from valvectl.sim.noise import DEFAULT_SPIKE_T, Noise
+
+    if not (math.isfinite(t_max) and t_max > 0):
+        raise ConfigError(f"option --t-max = {t_max!r}: expected a positive number")
+    check_out_path(out)
+    dt_v = DEFAULT_DT if dt is None else dt
+    spike_t_v = DEFAULT_SPIKE_T if spike_t is None else spike_t
+    cp = None if cone is None else load_cone_params(cone)[1]
+    if (u0 is None) == (u0_mm_s is None):
+        raise ConfigError("give exactly one of --u0 (dimensionless) or --u0-mm-s (with "
+                          "--cone)")
+    u_mm = None
+    if u0_mm_s is not None:
+        if cp is None:
+            raise ConfigError("option --u0-mm-s needs --cone CONE.toml (for omega L)")
+        u_mm = np.asarray(u0_mm_s, dtype=float)
+        u0_arr = u_mm / cp.velocity_scale_mm_s
+    else:
+        u0_arr = np.atleast_1d(np.asarray(u0, dtype=float))
+    if abar is None and cp is not None:
+        reporter.info(f"abar = {cp.abar:.5g} from the cone (alpha L / r_o); override with "
+                      "--abar")
+    p = model_params(abar if abar is not None else (cp.abar if cp is not None else 0.67),
+                     zeta, lam)
+    try:
+        nz = Noise(kind=noise, sigma=sigma, tau_c=tau_c, spike_amp=spike_amp,
+                   spike_t=spike_t_v, spike_width=spike_width)
+    except ValueError as exc:
+        raise ConfigError(f"option: {exc}") from None
+    if n_runs < 1:
+        raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
+    check_result_memory(u0_arr.size, n_runs)
+    check_workers(workers)
+    if chunk_runs < 1:
+        raise ConfigError(f"option --chunk-runs = {chunk_runs}: expected >= 1")
+    sched = resolve_scheduler(scheduler)
+    config = {"u0": u0_arr, "u0_mm_s": u_mm, "cone": None if cone is None else str(cone),
+              "n_runs": n_runs, "abar": p.abar, "zeta": p.zeta, "lambda": p.lam,
+              "noise": nz.kind, "sigma": nz.sigma, "tau_c": nz.tau_c,
+              "spike_amp": nz.spike_amp, "spike_t": nz.spike_t,
+              "spike_width": nz.spike_width, "t_max": t_max, "dt": dt_v, "x_div": x_div,
+              "seed": seed, "method": method, "workers": workers}
+    try:
+        validate(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div, seed=seed,
+                 method=method)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    key_cfg = {k: v for k, v in config.items() if k != "workers"}
+    key_cfg["chunk_runs"] = chunk_runs
+    n_chunks = u0_arr.size * -(-n_runs // chunk_runs)
+
+    def banner(where: str) -> str:
+        return (f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
+                f"noise={nz.kind}, t_max={t_max:.4g}; {n_chunks} chunk(s) on {where}")
+
+    with run_chunks(command="simulate", config=key_cfg, n_chunks=n_chunks, unit="chunk",
+                    out=out, checkpoint=checkpoint, workers=workers, scheduler=sched,
+                    reporter=reporter, banner=banner) as sweep, \
+            reporter.progress(u0_arr.size * n_runs, "simulate") as advance:
+        tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div,
+                               seed=seed, method=method, workers=workers, progress=advance,
+                               chunk_runs=chunk_runs, executor=sweep.executor)
+    t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method)
+    res = SimulateResult(u0_arr, tw, t_lam, config, u_mm, cp,
+                         None if out is None else Path(out))
+    if out is not None:
+        from valvectl.io.sim_h5 import SimData, write_sim
+        from valvectl.provenance import Provenance
+
+        data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})}, u_mm)
+        write_sim(out, data, Provenance.build(config, [cone] if cone is not None else []),
+                  root_attrs=root_attrs)
+        sweep.done()
+    return res
+
+
+# ---------------------------------------------------------------------- threshold
+@dataclass(frozen=True)
+class ThresholdResult:
+    U0_star: float
+    U0_saddle_node: float
+
+
+def threshold(*, abar: float = 0.67, zeta: float = 0.28, lam: float = 0.311,
+              x_div: float = 1.0, tol: float = 1e-9) -> ThresholdResult:
+    """Noise-free thresholds: ``U0_star`` (smallest U0 whose run from rest diverges,
+    bisection to ``tol`` with an exact energy criterion) and ``U0_saddle_node``."""
+    from valvectl.sim.threshold import UndecidedError, u0_saddle_node, u0_star
+
+    p = model_params(abar, zeta, lam)
+    if not (math.isfinite(x_div) and x_div > 0):
+        raise ConfigError(f"option --x-div = {x_div}: expected a positive number")
+    if not (math.isfinite(tol) and tol >= THRESHOLD_TOL_FLOOR):
+        raise ConfigError(f"option --tol = {tol:g}: expected >= {THRESHOLD_TOL_FLOOR:g} "
+                          "(U0_star ~ 0.3 cannot be resolved finer: float64 rounding, "
+                          "and the trajectories are integrated to rtol 1e-12)")
+    if not x_div > lam:
+        raise ConfigError(f"option --x-div = {x_div:g}: the threshold needs x_div above the "
+                          f"saddle, i.e. > --lambda = {lam:g} (the largest x+): a lower "
+                          "x_div is crossed inside the well")
+    try:
+        us = u0_star(p, tol=tol, x_div=x_div)
+    except ValueError as exc:
+        raise ConfigError(str(exc)) from None
+    except OverflowError:
+        raise ConfigError(f"options --abar {abar:g}, --zeta {zeta:g}, --lambda {lam:g}, "
+                          f"--x-div {x_div:g}: the potential overflows float64 (numbers "
+                          "out of range)") from None
+    except UndecidedError as exc:
+        raise DataError(f"U0_star undecided: {exc}") from None
+    return ThresholdResult(us, u0_saddle_node(p))
+
+
+# ---------------------------------------------------------------------- calibrate
+@dataclass(frozen=True)
+class CalibrateResult:
+    lam: float
+    zeta: float
+    ratio: float
+    U0_star: float
+    abar: float
+    x_minus: float
+    x_plus: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {"lambda": self.lam, "zeta": self.zeta, "ratio": self.ratio,
+                "U0_star": self.U0_star, "abar": self.abar, "x_minus": self.x_minus,
+                "x_plus": self.x_plus}
+
+
+def calibrate(*, ratio: float = 0.18, u0_star: float = 0.29, abar: float = 0.67,
+              lam: float | None = None) -> CalibrateResult:
+    """The SI's calibration: lambda from the saddle-node ratio at ``u0_star`` (unless
+    ``lam`` is given), then zeta from ``u0_star``."""
+    from valvectl.sim.model import Params, saddle_node_u0
+    from valvectl.sim.threshold import UndecidedError, lambda_from_ratio
+    from valvectl.sim.threshold import calibrate as _cal
+
+    # bad options (exit 2): each names its option and what is expected
+    if not (math.isfinite(ratio) and ratio > 0):
+        raise ConfigError(f"option --ratio = {ratio}: expected a positive number")
+    if lam is None and ratio == 1.0:
+        raise ConfigError("option --ratio = 1: x_- = x_+ at U0_star, i.e. U0_star would "
+                          "be the saddle-node itself, where the run from rest ends on the "
+                          "saddle and no zeta is defined; expected a ratio != 1")
+    if not (math.isfinite(u0_star) and 0.0 < u0_star < 1.0):
+        raise ConfigError(f"option --u0-star = {u0_star}: expected 0 < U0_star < 1 (the "
+                          "saddle-node, above which no run converges, is below 1)")
+    if not (math.isfinite(abar) and abar > 0):
+        raise ConfigError(f"option --abar = {abar}: expected a positive number")
+    if lam is not None:
+        if not (math.isfinite(lam) and lam > 0):
+            raise ConfigError(f"option --lambda = {lam}: expected a positive number")
+        usn = saddle_node_u0(Params(abar=abar, zeta=1.0, lam=lam))
+        if not u0_star < usn:
+            raise ConfigError(
+                f"option --u0-star = {u0_star}: expected < U0_saddle_node = {usn:.6g} of "
+                f"--lambda {lam:g}, --abar {abar:g} (no well there: every run diverges)")
+    lam_r = lambda_from_ratio(ratio, u0_star, abar) if lam is None else lam
+    if not (math.isfinite(lam_r) and lam_r > 0):
+        raise ConfigError(f"options --ratio {ratio:g}, --u0-star {u0_star:g}, --abar "
+                          f"{abar:g}: lambda from the ratio = {lam_r:g}, out of float64 "
+                          "range (expected a positive finite number)")
+    # an impossible calibration (exit 1): the reason, with the lambda it was tried with
+    try:
+        cal = _cal(ratio, u0_star, abar, lam=lam_r)
+    except (ValueError, UndecidedError) as exc:
+        raise DataError(f"calibration impossible (lambda = {lam_r:.6g}): {exc}") from None
+    except OverflowError:
+        raise ConfigError(f"options --abar {abar:g}, lambda {lam_r:g}: the potential "
+                          "overflows float64 (numbers out of range)") from None
+    return CalibrateResult(lam_r, cal.zeta, ratio, u0_star, abar, cal.x_minus, cal.x_plus)
+
+
+# --------------------------------------------------------------------- spike-scan
+@dataclass
+class SpikeScanResult:
+    """``delta_c`` (critical Delta/U0 per U0: 0 diverges without a spike, inf above
+    d_max), the optional grid's waiting times (n_delta, nU) and the configuration."""
+
+    U0: np.ndarray
+    delta_c: np.ndarray
+    config: dict[str, Any]
+    delta_grid: np.ndarray | None = None
+    t_wait: np.ndarray | None = None
+    out: Path | None = None
+
+    def spike_attrs(self) -> dict[str, Any]:
+        return {k: v for k, v in self.config.items() if k not in ("u0", "grid")}
+
+
+@dataclass(frozen=True)
+class SpikeMap:
+    """A rectangular (Delta/U0*, U0/U0*) map of waiting times stored beside a scan."""
+
+    u0_over_star: np.ndarray
+    delta_over_u0_star: np.ndarray
+    t_wait: np.ndarray = field(repr=False)
+
+
+def spike_scan(*, u0: np.ndarray, abar: float = 0.67, zeta: float = 0.28,
+               lam: float = 0.311, spike_t: float | None = None, spike_width: float = 1.33,
+               t_max: float = DEFAULT_T_MAX, dt: float = 0.02, x_div: float = 1.0,
+               d_max: float = 5.0, tol: float = 1e-4, grid: np.ndarray | None = None,
+               out: str | os.PathLike | None = None, workers: int | None = None,
+               scheduler: str | None = None, chunk_u0: int = 8, checkpoint: bool = True,
+               spike_attrs: Mapping[str, Any] | None = None, spike_map: SpikeMap | None = None,
+               root_attrs: Mapping[str, Any] | None = None,
+               reporter: Reporter = SILENT) -> SpikeScanResult:
+    """Critical spike amplitude ``Delta_c(U0)/U0`` by bisection per U0 (converge below,
+    diverge above), optionally on a ``Delta/U0`` grid too. With ``out``: written
+    atomically (``spike_attrs``/``spike_map`` added), pieces checkpointed meanwhile."""
+    from valvectl.scale.executors import resolve_scheduler
+    from valvectl.sim import spike as sp
+    from valvectl.sim.noise import DEFAULT_SPIKE_T
+    from valvectl.sim.stepcheck import check_dt
+
+    u0_arr = np.atleast_1d(np.asarray(u0, dtype=float))
+    p = model_params(abar, zeta, lam)
+    if not (math.isfinite(t_max) and t_max > 0):
+        raise ConfigError(f"option --t-max = {t_max!r}: expected a positive number")
+    st = DEFAULT_SPIKE_T if spike_t is None else spike_t
+    if spike_width <= 0 or np.any(u0_arr < 0):
+        raise ConfigError("options: --spike-width must be > 0 and --u0 >= 0")
+    check_out_path(out)
+    if chunk_u0 < 1:
+        raise ConfigError(f"option --chunk-u0 = {chunk_u0}: expected >= 1")
+    check_workers(workers)
+    sched = resolve_scheduler(scheduler)
+    deltas = None if grid is None else np.asarray(grid, dtype=float)
+    if deltas is not None:
+        check_result_memory(u0_arr.size, deltas.size, option="--grid")
+    config = {"u0": u0_arr, "abar": p.abar, "zeta": p.zeta, "lambda": p.lam,
+              "spike_t": st, "spike_width": spike_width, "t_max": t_max, "dt": dt,
+              "x_div": x_div, "d_max": d_max, "tol": tol, "grid": deltas}
+    job = sp.SpikeScanJob(tuple(float(v) for v in u0_arr), p, float(st), float(spike_width),
+                          float(t_max), float(dt), float(x_div), float(d_max), float(tol),
+                          None if deltas is None else tuple(float(d) for d in deltas))
+    try:  # the checks critical_amplitude makes, before any pool starts
+        sp.check_bisection(tol, d_max, names=("--tol", "--d-max"))
+        check_dt("rk4", dt, p, float(np.max(u0_arr)) * (1 + d_max), x_div)
+    except ValueError as exc:
+        raise ConfigError(f"option: {exc}") from None
+    blocks = sp.plan_u0_blocks(u0_arr.size, chunk_u0)
+    dc = np.full(u0_arr.size, np.nan)
+    tw = None if deltas is None else np.full((deltas.size, u0_arr.size), np.nan)
+    with run_chunks(command="spike-scan", config={**config, "chunk_u0": chunk_u0},
+                    n_chunks=len(blocks), unit="piece", out=out, checkpoint=checkpoint,
+                    workers=workers, scheduler=sched, reporter=reporter,
+                    banner=lambda where: f"spike-scan: {u0_arr.size} U0 in {len(blocks)} "
+                                         f"piece(s) on {where}") as sweep, \
+            reporter.progress(u0_arr.size, "spike-scan") as advance:
+        for c, r in sweep.executor(sp.run_spike_block, job, blocks):
+            dc[c.r0:c.r1] = r[0]
+            if tw is not None:
+                tw[:, c.r0:c.r1] = r[1]
+            advance(c.r1 - c.r0)
+    res = SpikeScanResult(u0_arr, dc, config, deltas, tw, None if out is None else Path(out))
+    if out is not None:
+        from valvectl.io.sim_h5 import SpikeData, write_spike
+        from valvectl.provenance import Provenance
+
+        m = spike_map
+        data = SpikeData(u0_arr, dc, {**res.spike_attrs(), **(spike_attrs or {})}, deltas,
+                         tw, *((m.u0_over_star, m.delta_over_u0_star, m.t_wait)
+                               if m is not None else ()))
+        write_spike(out, data, Provenance.build(config), root_attrs=root_attrs)
+        sweep.done()
+    return res
+
+
+# ------------------------------------------------------------------------- params
+@dataclass(frozen=True)
+class ConeResult:
+    """A cone's dimensionless parameters and scales, and every Seide reading."""
+
+    params: Any                     # valvectl.sim.params.ConeParams
+    seide_readings: list[dict]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {**self.params.to_dict(), "seide_readings": self.seide_readings}
+
+
+def cone_params(cone: str | os.PathLike, *, seide_area: str = "as_written") -> ConeResult:
+    """omega, abar, omega L and the Seide pressure of a cone file (``seide_area``:
+    ``as_written`` or ``annulus``, see :mod:`valvectl.sim.params`)."""
+    from valvectl.sim.params import SEIDE_AREAS, seide_readings
+
+    if seide_area not in SEIDE_AREAS:
+        raise ConfigError(f"option --seide-area = {seide_area!r}: expected "
+                          f"{' | '.join(SEIDE_AREAS)}")
+    c, cp = load_cone_params(cone, seide_area)
+    g, m = c.geometry, c.material
+    readings = seide_readings(m.E_Pa, m.nu, g.thickness_mm * 1e-3, g.r_b_mm * 1e-3,
+                              g.r_o_mm * 1e-3, alphas_deg=(g.alpha_deg,))
+    return ConeResult(cp, readings)
