@@ -76,3 +76,10 @@ def step_output(scene, ctx, step: str, inputs: Sequence[str | os.PathLike] = ())
 
 def fmt_list(values) -> str:
     return ",".join(repr(float(v)) for v in values)
+
+
+def scene_attrs(scene, ctx, step: str) -> dict:
+    """The root attributes of :func:`set_scene_attrs` as a mapping, for an io writer's
+    ``root_attrs`` (written in the same atomic write as the product)."""
+    return {"scene": to_json(dataclasses.asdict(scene)), "scene_file": str(ctx.scene_path),
+            "scene_sha256": sha256_file(ctx.scene_path), "step": step}

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 from valvectl.figures.scenes import resolve
-from valvectl.figures.steps._common import fmt_list, run_cli, step_output, wrapped_output
+from valvectl.figures.steps._common import scene_attrs, step_output
 
 
 def _u0_star(scene) -> float:
@@ -21,9 +21,7 @@ def scan(scene, ctx) -> None:
     """``valvectl spike-scan`` (bisected ``Delta_c/U0``) over ``U0 = (U0/U0*) U0*``, plus
     the terminal-state map on the rectangular grid ``Delta/U0* x U0/U0*`` of the paper's
     Fig. 5 (``/spike/map_*``; each cell one noise-free run with that spike)."""
-    import h5py
-
-    from valvectl.io.h5 import put
+    from valvectl.app.sim import SpikeMap, spike_scan
 
     m, sp = scene.model, scene.spike
     us = _u0_star(scene)
@@ -31,18 +29,11 @@ def scan(scene, ctx) -> None:
     u0 = us * ratio
     grid = np.asarray(scene.delta_grid, float)      # Delta / U0*
     tw = spike_map(u0, grid * us, scene)
-    with wrapped_output(scene, ctx, "scan") as tmp:
-        run_cli(["spike-scan", "--u0", fmt_list(u0), "--abar", m.abar, "--zeta", m.zeta,
-                 "--lambda", m.lam, "--x-div", m.x_div, "--spike-t", sp.t,
-                 "--spike-width", sp.width, "--t-max", repr(scene.t_max), "--dt", scene.dt,
-                 "--no-checkpoint", "--out", tmp])
-        with h5py.File(tmp, "r+") as f:
-            g = f["spike"]
-            g.attrs["U0_star"] = us
-            put(g, "map_u0_over_star", ratio, units="1")
-            put(g, "map_delta_over_u0_star", grid, units="1")
-            put(g, "map_t_wait", tw, units="1",
-                description="(n_delta, nU) waiting time after the spike; inf = converged")
+    ctx.out.parent.mkdir(parents=True, exist_ok=True)  # the checkpoint goes beside it
+    spike_scan(u0=u0, abar=m.abar, zeta=m.zeta, lam=m.lam, x_div=m.x_div, spike_t=sp.t,
+               spike_width=sp.width, t_max=scene.t_max, dt=scene.dt, out=ctx.out,
+               spike_attrs={"U0_star": us}, spike_map=SpikeMap(ratio, grid, tw),
+               root_attrs=scene_attrs(scene, ctx, "scan"))
 
 
 def spike_map(u0: np.ndarray, delta_abs: np.ndarray, scene) -> np.ndarray:

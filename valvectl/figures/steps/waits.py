@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from valvectl.figures.steps._common import fmt_list, run_cli, step_output, wrapped_output
+from valvectl.figures.steps._common import scene_attrs, step_output
 
 
 def _u0_star(scene) -> float:
@@ -14,33 +14,28 @@ def _u0_star(scene) -> float:
 
 
 def sim(scene, ctx) -> None:
-    """``valvectl simulate`` at ``U0 = U0* (1 + d)`` for the scene's distances.
-
-    ``--no-checkpoint``: the output goes to a temporary name first (atomic rename with the
-    scene's provenance), so a checkpoint folder beside it could never be resumed; the
-    ensemble takes seconds."""
-    import h5py
+    """The ensemble of ``valvectl simulate`` at ``U0 = U0* (1 + d)`` for the scene's
+    distances, with ``U0_star`` and ``distance`` as /sim attributes (fit-wait reads the
+    same U0*). Finished chunks are kept beside the output until it is written."""
+    from valvectl.app.sim import simulate
 
     m, nz = scene.model, scene.noise
     us = _u0_star(scene)
-    u0 = us * (1.0 + np.asarray(scene.distances, float))
-    with wrapped_output(scene, ctx, "sim") as tmp:
-        run_cli(["simulate", "--u0", fmt_list(u0), "--n-runs", scene.n_runs,
-                 "--abar", m.abar, "--zeta", m.zeta, "--lambda", m.lam,
-                 "--noise", "ou" if nz.sigma > 0 else "none", "--sigma", nz.sigma,
-                 "--tau-c", nz.tau_c, "--t-max", repr(scene.t_max), "--dt", scene.dt,
-                 "--x-div", m.x_div, "--seed", scene.seed, "--no-checkpoint", "--out", tmp])
-        with h5py.File(tmp, "r+") as f:
-            f["sim"].attrs["U0_star"] = us   # fit-wait reads it: one U0* for both
-            f["sim"].attrs["distance"] = np.asarray(scene.distances, float)
+    d = np.asarray(scene.distances, float)
+    ctx.out.parent.mkdir(parents=True, exist_ok=True)  # the checkpoint goes beside it
+    simulate(u0=us * (1.0 + d), n_runs=scene.n_runs, abar=m.abar, zeta=m.zeta, lam=m.lam,
+             noise="ou" if nz.sigma > 0 else "none", sigma=nz.sigma, tau_c=nz.tau_c,
+             t_max=scene.t_max, dt=scene.dt, x_div=m.x_div, seed=scene.seed, out=ctx.out,
+             sim_attrs={"U0_star": us, "distance": d},
+             root_attrs=scene_attrs(scene, ctx, "sim"))
 
 
 def fit(scene, ctx) -> None:
     """``valvectl fit-wait`` on the ensemble, power law over ``0 < d <= fit_d_max``."""
-    src = ctx.require("sim")
-    with wrapped_output(scene, ctx, "fit") as tmp:
-        run_cli(["fit-wait", src, "--out", tmp, "--distance-range",
-                 f"0:{scene.fit_d_max!r}"])
+    from valvectl.app.fits import fit_wait
+
+    fit_wait(ctx.require("sim"), distance_range=(0.0, float(scene.fit_d_max)), out=ctx.out,
+             root_attrs=scene_attrs(scene, ctx, "fit"))
 
 
 def laminar(scene, ctx) -> None:
