@@ -254,3 +254,27 @@ def test_waits_steps_write_one_file_each_with_the_scene_attributes(tmp_path):
         np.testing.assert_array_equal(f["sim/U0"][()], us * (1 + np.array([0.05, 0.2])))
         assert g["fit"].attrs["U0_star"] == us
         assert json.loads(g.attrs["config"])["distance_range"] == [0.0, 0.11]
+
+
+# ------------------------------------------------------------------------------ CLI
+def test_every_option_of_the_model_commands_has_help():
+    import typer
+
+    from valvectl.cli.app import app
+
+    cmd = typer.main.get_command(app)
+    for name in ("simulate", "threshold", "calibrate", "spike-scan", "params", "fit-wait"):
+        missing = [p.name for p in cmd.commands[name].params if not getattr(p, "help", None)]
+        assert not missing, (name, missing)
+
+
+@pytest.mark.parametrize("args, option", [
+    (["simulate", "--u0", "0.3", "--noise", "pink", "--out", "o.h5"], "--noise"),
+    (["simulate", "--u0", "0.3", "--method", "rk5", "--out", "o.h5"], "--method"),
+    (["simulate", "--u0", "0.3", "--n-runs", "0", "--out", "o.h5"], "--n-runs"),
+    (["spike-scan", "--chunk-u0", "0"], "--chunk-u0"),
+    (["params", "configs/cone_alpha20.toml", "--seide-area", "disc"], "--seide-area"),
+])
+def test_choices_and_ranges_are_checked_by_the_parser(run_cli, args, option):
+    code, out, err = run_cli(*args)
+    assert code == 2 and option in err and out == "", err

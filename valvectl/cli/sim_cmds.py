@@ -105,7 +105,7 @@ def simulate(
                                 help="Mean flow velocities in mm/s (needs --cone): "
                                      "U0 = u/(omega L)."),
     cone: Path = typer.Option(None, "--cone", help="Cone TOML (dimensional bridge)."),
-    n_runs: int = typer.Option(5000, "--n-runs", help="Runs per U0."),
+    n_runs: int = typer.Option(5000, "--n-runs", min=1, help="Runs per U0."),
     abar: float = _abar(None, " [0.67; with --cone: the cone's]"),
     zeta: float = _zeta(),
     lam: float = _lam(),
@@ -122,7 +122,7 @@ def simulate(
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     workers: int = _workers(),
     scheduler: str = _scheduler(),
-    chunk_runs: int = typer.Option(2500, "--chunk-runs", help="Runs per chunk (the unit "
+    chunk_runs: int = typer.Option(2500, "--chunk-runs", min=1, help="Runs per chunk (the unit "
                                    "of work, progress and checkpoints); results do not "
                                    "depend on it."),
     checkpoint: bool = typer.Option(True, "--checkpoint/--no-checkpoint",
@@ -223,7 +223,7 @@ def spike_scan(
     out: Path = typer.Option(None, "--out", help="Write /spike/... to this HDF5."),
     workers: int = _workers(),
     scheduler: str = _scheduler(),
-    chunk_u0: int = typer.Option(8, "--chunk-u0", help="U0 values per piece of work "
+    chunk_u0: int = typer.Option(8, "--chunk-u0", min=1, help="U0 values per piece of work "
                                  "(parallel inside a piece); results do not depend on it."),
     checkpoint: bool = typer.Option(True, "--checkpoint/--no-checkpoint",
                                     help="With --out: keep finished pieces in OUT.partial/ "
