@@ -33,7 +33,7 @@ class SimData:
     t_laminar: np.ndarray | None       # (nU,) noise-free waiting time, tau
     attrs: dict[str, Any] = field(default_factory=dict)  # all parameters (t_max, ...)
     u0_mm_s: np.ndarray | None = None  # (nU,) with a cone
-    t_units: str = "1"                 # units attribute of t_wait (simulator: "1" = tau)
+    t_units: str = "1"                 # of t_wait, t_laminar ("1": tau; measured: "s")
 
     @property
     def t_max(self) -> float | None:
@@ -48,10 +48,10 @@ def write_sim(path: str | os.PathLike, sim: SimData, provenance: Provenance, *,
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group("sim")
         put(g, "U0", sim.U0, units="1")
-        put(g, "t_wait", sim.t_wait, units="1", compress=True,
+        put(g, "t_wait", sim.t_wait, units=sim.t_units, compress=True,
             description="first tau with x >= x_div; inf = censored at t_max")
         if sim.t_laminar is not None:
-            put(g, "t_laminar", sim.t_laminar, units="1",
+            put(g, "t_laminar", sim.t_laminar, units=sim.t_units,
                 description="noise-free waiting time per U0 (tau; inf = none by t_max)")
         if sim.u0_mm_s is not None:
             put(g, "u0_mm_s", sim.u0_mm_s, units="mm/s")
