@@ -278,3 +278,18 @@ def test_every_option_of_the_model_commands_has_help():
 def test_choices_and_ranges_are_checked_by_the_parser(run_cli, args, option):
     code, out, err = run_cli(*args)
     assert code == 2 and option in err and out == "", err
+
+
+def test_t_laminar_is_recomputed_from_the_files_parameters_or_explained():
+    from valvectl.app.fits import laminar_from_simulator
+    from valvectl.sim import laminar_wait
+
+    u0 = np.array([0.3, 0.32])
+    attrs = {"abar": 0.67, "zeta": 0.28, "lambda": 0.311, "t_max": 60.0, "dt": 0.05,
+             "x_div": 1.0, "method": "rk4"}
+    tl, src = laminar_from_simulator(u0, attrs)
+    np.testing.assert_array_equal(tl, laminar_wait(u0, P, t_max=60.0))
+    assert "laminar_wait" in src
+    for bad in ({**attrs, "dt": "abc"}, {**attrs, "method": "rk5"}, {"t_max": 60.0}):
+        tl, src = laminar_from_simulator(u0, bad)
+        assert tl is None and src.startswith("missing")

@@ -42,14 +42,12 @@ def laminar_from_simulator(U0: np.ndarray, attrs: Mapping[str, Any]
         return None, "missing (not in the file, which also lacks t_max)"
     from valvectl.sim import laminar_wait
 
-    kw: dict[str, Any] = {"t_max": float(attrs["t_max"])}
-    for k in ("dt", "x_div"):
-        if k in attrs:
-            kw[k] = float(attrs[k])
     m = attrs.get("method")
-    if isinstance(m, str | bytes):
-        kw["method"] = m.decode() if isinstance(m, bytes) else m
     try:
+        kw: dict[str, Any] = {k: float(attrs[k]) for k in ("t_max", "dt", "x_div")
+                              if k in attrs}
+        if isinstance(m, str | bytes):
+            kw["method"] = m.decode() if isinstance(m, bytes) else m
         tl = np.asarray(laminar_wait(U0, params, **kw), dtype=float)
     except (ValueError, TypeError, OverflowError) as exc:
         return None, f"missing (valvectl.sim.laminar_wait failed: {exc})"
