@@ -64,7 +64,7 @@ def test_missing_artifact_is_a_data_error_and_no_png(tmp_path):
 
 
 def test_detect_spikes_recovers_known_spikes_and_the_collapse():
-    from valvectl.figures.steps.spikes import detect_spikes
+    from valvectl.sensors.spikes import detect_spikes
 
     rng = np.random.default_rng(0)
     t = np.arange(0, 40, 0.04)

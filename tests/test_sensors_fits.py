@@ -148,7 +148,8 @@ def test_noisy_ramp_coaptation_subbranches_breakdown(run_cli, sensors):
 
 def test_seide_readings_and_omega():
     from valvectl.config import load_cone
-    from valvectl.fit.seide import omega_from_cone, seide_from_cone
+    from valvectl.fit.seide import seide_from_cone
+    from valvectl.sim.params import omega_from_cone
 
     c = load_cone(CONE)
     assert seide_from_cone(c, "as_written") == pytest.approx(759.2, abs=0.5)
@@ -197,10 +198,11 @@ def test_fit_errors(run_cli, sensors, tmp_path):
     assert code == 1 and "samples" in err
 
 
-def test_spike_runs_recover_sequences(run_cli, tmp_path):
-    """SI spike figure b: base flows, spike times/amplitudes and the collapsing spike."""
+def test_measured_spikes_recover_sequences(tmp_path):
+    """SI spike figure b / Fig. 5 markers (the figure step's code path): base flows,
+    spike amplitudes, spacing and the collapse of each run of a synthetic spike log."""
+    from valvectl.app.sensors import measured_spikes
     from valvectl.cli.app import main
-    from valvectl.sensors.spikes import spike_runs
 
     for args in (["synth", "logs", "--out", str(tmp_path), "--seed", "2", "--kind",
                   "spikes"],
@@ -210,23 +212,29 @@ def test_spike_runs_recover_sequences(run_cli, tmp_path):
             main(["-q", *args])
         except SystemExit as exc:
             assert exc.code in (0, None)
-    truth = json.loads((tmp_path / "spikes.truth.json").read_text())
-    with h5py.File(tmp_path / "s.h5") as f:
-        g = f["sensors"]
-        runs = spike_runs(g["t"][:], g["Q"][:], g["segment"][:], valid=~g["clipped"][:])
-    assert len(runs) == len(truth["info"]["runs"])
-    for r, tr in zip(runs, truth["info"]["runs"], strict=True):
-        assert r["Q0"] == pytest.approx(tr["Q0_mL_s"], rel=0.03)  # 2% flow noise
-        assert len(r["spike_rel_amplitudes"]) == len(tr["spike_rel_amplitudes"])
-        # peaks carry 2% OU flow noise (~0.015 after the 0.1 s smoothing) and the
-        # smoothing lowers a 0.5 s Gaussian by 2%: 0.035 absolute
-        np.testing.assert_allclose(r["spike_rel_amplitudes"], tr["spike_rel_amplitudes"],
-                                   atol=0.035)
-        assert r["collapsed"] == tr["collapsed"]
-        # spike spacing is 6 s in the truth; the peak of the smallest spike (0.5 mL/s on
-        # 2% flow noise) moves by a few tenths of a second
-        np.testing.assert_allclose(np.diff(r["spike_times"]), np.diff(tr["spike_times"]),
-                                   atol=0.5)
+    truth = json.loads((tmp_path / "spikes.truth.json").read_text())["info"]["runs"]
+    m = measured_spikes(tmp_path / "s.h5", cone=CONE)
+    assert m.runs["segment"] == [0, 1, 2] and len(truth) == 3  # one run per board reset
+    errors = []
+    for i, tr in enumerate(truth):
+        # the median of the run's flow includes the ramp and spike flanks: +1..2% (8 seeds)
+        assert m.runs["Q0_mL_s"][i] == pytest.approx(tr["Q0_mL_s"], rel=0.03)
+        sel = [j for j, s in enumerate(m.spikes["segment"]) if s == i]
+        amp = np.array([m.spikes["delta"][j] for j in sel])
+        ts = np.array([m.spikes["t_s"][j] for j in sel])
+        assert amp.size == len(tr["spike_rel_amplitudes"]) == m.runs["n_spikes"][i]
+        assert bool(m.runs["collapsed"][i]) == tr["collapsed"]
+        if tr["collapsed"]:
+            assert m.runs["delta_last"][i] == amp[-1]
+        # spacing 6 s in the truth; noise moves the matched filter's peak by < 0.3 s
+        np.testing.assert_allclose(np.diff(ts), np.diff(tr["spike_times"]), atol=0.5)
+        errors += list(amp - np.array(tr["spike_rel_amplitudes"]))
+    # amplitudes on 2% OU flow noise, read against the overestimated Q0: over 8 seeds
+    # -0.045..+0.021 (mean -0.019); a wrong width or base flow is off by > 0.1
+    assert np.max(np.abs(errors)) < 0.06
+    assert -0.04 < np.mean(errors) < 0.0
+    u0 = m.runs["Q0_mL_s"][0] * 1e-6 / (math.pi * 0.0127**2) / (m.omega_per_s * 0.027)
+    assert m.runs["U0"][0] == pytest.approx(u0, rel=1e-12)
 
 
 def test_sample_data_checksums_and_buckling_point(run_cli, tmp_path):

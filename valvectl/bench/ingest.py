@@ -8,8 +8,9 @@ temporary folder, then times, in the same process and run:
    reader is compared with; it does not survive the damage, so it is run with
    ``on_bad_lines="skip"`` and mixed types coerced afterwards);
 2. :func:`valvectl.sensors.parse.parse_log` alone;
-3. the whole ``valvectl ingest`` command (parse, clock, calibration, HDF5 write),
-   in-process, best of 3.
+3. the whole ingest as ``valvectl ingest`` runs it (:func:`valvectl.app.sensors.ingest`
+   and :func:`valvectl.io.sensors_h5.write_sensors`: parse, clock, calibration, HDF5
+   write), in-process, best of 3.
 
 Benchmarks are not tests: this writes numbers, it asserts nothing.
 """
@@ -39,13 +40,13 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
     import numpy as np
     import pandas as pd
 
+    from valvectl.app.sensors import default_rig
+    from valvectl.app.sensors import ingest as ingest_app
+    from valvectl.io.sensors_h5 import write_sensors
     from valvectl.sensors.parse import parse_log
-    from valvectl.sensors.rig import load_rig
     from valvectl.synth.logs import render_log, scenario
 
-    root = Path(__file__).resolve().parents[2]
-    rig_path = root / "configs" / "rig.toml"
-    rig = load_rig(rig_path)
+    rig, rig_text = default_rig()
     rng = np.random.default_rng(0)
     t0 = time.perf_counter()
     tr = scenario("rigid", rng, rate_hz=1000.0, duration_scale=hours * 3600.0 / 40.0)
@@ -54,10 +55,12 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
     res: dict = {"n_lines": data.count(b"\n") + 1, "bytes": len(data),
                  "n_well_formed": len(tab["line_number"]), "generate_s": t_gen}
     with tempfile.TemporaryDirectory() as d:
+        rig_path = Path(d) / "rig.toml"
+        rig_path.write_text(rig_text)
         log = Path(d) / "hour.log"
         log.write_bytes(data)
         out = Path(d) / "hour.h5"
-        times = {"pandas_read_csv": [], "parse_log": [], "ingest_cli": []}
+        times = {"pandas_read_csv": [], "parse_log": [], "ingest_whole": []}
         for _ in range(repeats):
             a = time.perf_counter()
             # told where the header is (line 3, after the junk), as a user would
@@ -71,14 +74,9 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
             pl = parse_log(buf, sep=",", expected=rig.columns_needed())
             times["parse_log"].append(time.perf_counter() - a)
             a = time.perf_counter()
-            from valvectl.cli.app import main
-
-            try:
-                main(["-q", "ingest", str(log), "--rig", str(rig_path), "--out", str(out)])
-            except SystemExit as exc:
-                if exc.code not in (0, None):
-                    raise RuntimeError(f"ingest failed with exit code {exc.code}") from None
-            times["ingest_cli"].append(time.perf_counter() - a)
+            r = ingest_app([log], rig=rig_path)
+            write_sensors(out, r.result, r.provenance())
+            times["ingest_whole"].append(time.perf_counter() - a)
             if "pandas_clean" not in times:
                 times["pandas_clean"] = []
             # the floor: pandas on a clean copy (header + the kept lines only)
@@ -122,7 +120,7 @@ def markdown(r: dict) -> str:
         f"| {b['pandas_clean']:.2f} |",
         f"| `parse_log` (vectorised checks + pandas C parser) | {b['parse_log']:.2f} |",
         f"| whole `valvectl ingest` in-process (parse, clock, calibration, HDF5) "
-        f"| {b['ingest_cli']:.2f} |",
+        f"| {b['ingest_whole']:.2f} |",
         "",
         f"`parse_log` kept {r['kept_by_parse_log']:,} rows (before clock checks); "
         f"pandas returned {r['rows_pandas']:,} rows, silently keeping damaged lines as "

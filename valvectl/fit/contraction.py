@@ -35,8 +35,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from valvectl.sensors.branches import Branches
 
 MMHG_PA = 133.322387415
 
@@ -175,3 +179,71 @@ def rescale(p: np.ndarray, Q: np.ndarray, *, p_s: float, CS_mm2: np.ndarray | fl
     CS_m2 = np.asarray(CS_mm2) * 1e-6
     Qbar = np.asarray(Q) * 1e-6 * math.sqrt(rho_kg_m3 / p_s) / (math.sqrt(2.0) * CS_m2)
     return pbar, Qbar
+
+
+#: a branch with fewer samples is not fitted (reported in ``PQFit.skipped``)
+MIN_BRANCH_SAMPLES = 10
+
+
+@dataclass
+class PQFit:
+    """Every branch of one p-Q record fitted (:func:`fit_pq`).
+
+    ``fits``: branch name -> :class:`BranchFit`, in the order of ``branches.names``
+    (``transition`` and branches with fewer than :data:`MIN_BRANCH_SAMPLES` samples left
+    out; ``skipped``: name -> sample count of the latter, those with at least one).
+    ``CS_mm2``: each sample's branch ``C S`` (NaN off the fitted branches). With a Seide
+    pressure ``p_s``: ``p_bar``, ``Q_bar`` (Fig. 3c, :func:`rescale` with each sample's
+    ``C S``) and the buckling point rescaled with the impinging branch's ``C S``.
+    """
+
+    t: np.ndarray
+    p: np.ndarray
+    Q: np.ndarray
+    branches: Branches
+    fits: dict[str, BranchFit]
+    skipped: dict[str, int]
+    S_mm2: float
+    rho_kg_m3: float
+    exact_form: bool
+    CS_mm2: np.ndarray
+    p_s: float | None = None
+    p_bar: np.ndarray | None = None
+    Q_bar: np.ndarray | None = None
+    p_star_bar: float | None = None
+    Q_star_bar: float | None = None
+
+
+def fit_pq(t: np.ndarray, p: np.ndarray, Q: np.ndarray, branches: Branches, *, S_mm2: float,
+           rho_kg_m3: float = 1000.0, exact: bool = False, r_b_mm: float | None = None,
+           n_blocks: int = 20, zero_se: tuple[float, float] = (0.0, 0.0),
+           p_s: float | None = None) -> PQFit:
+    """Fit C (:func:`fit_branch`) on every branch of ``branches``
+    (:func:`valvectl.sensors.branches.segment_branches` of the same samples) and, with
+    ``p_s``, rescale the record (see :class:`PQFit`)."""
+    fits: dict[str, BranchFit] = {}
+    skipped: dict[str, int] = {}
+    for name in branches.names:
+        if name == "transition":
+            continue
+        m = branches.mask(name)
+        n = int(m.sum())
+        if n < MIN_BRANCH_SAMPLES:
+            if n:
+                skipped[name] = n
+            continue
+        fits[name] = fit_branch(t[m], p[m], Q[m], S_mm2=S_mm2, rho_kg_m3=rho_kg_m3,
+                                name=name, exact=exact, r_b_mm=r_b_mm, n_blocks=n_blocks,
+                                zero_se=zero_se)
+    cs = np.full(t.size, np.nan)
+    for name, fb in fits.items():
+        cs[branches.mask(name)] = fb.CS_mm2
+    res = PQFit(t=t, p=p, Q=Q, branches=branches, fits=fits, skipped=skipped, S_mm2=S_mm2,
+                rho_kg_m3=rho_kg_m3, exact_form=exact, CS_mm2=cs, p_s=p_s)
+    if p_s is not None and fits:
+        res.p_bar, res.Q_bar = rescale(p, Q, p_s=p_s, CS_mm2=cs, rho_kg_m3=rho_kg_m3)
+        if branches.p_star is not None and "impinging" in fits:
+            pb, qb = rescale(np.array([branches.p_star]), np.array([branches.Q_star]),
+                             p_s=p_s, CS_mm2=fits["impinging"].CS_mm2, rho_kg_m3=rho_kg_m3)
+            res.p_star_bar, res.Q_star_bar = float(pb[0]), float(qb[0])
+    return res

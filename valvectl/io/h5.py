@@ -46,11 +46,19 @@ def h5_output(path: str | os.PathLike, provenance: Provenance, *,
 
 
 def put(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,
-        compress: bool = False, **attrs: Any) -> h5py.Dataset:
-    """Create dataset ``name`` with a mandatory ``units`` attribute."""
+        compress: bool | str = False, **attrs: Any) -> h5py.Dataset:
+    """Create dataset ``name`` with a mandatory ``units`` attribute.
+
+    ``compress``: ``True`` or ``"gzip"`` (level 4, shuffled), ``"lzf"`` (shuffled; fast:
+    the masks and indices of a long record, where gzip would cost seconds) or ``False``;
+    arrays of at most 1024 elements are stored uncompressed."""
+    if compress not in (False, True, "gzip", "lzf"):
+        raise ValueError(f"compress must be True, False, 'gzip' or 'lzf' (got {compress!r})")
     kw: dict[str, Any] = {}
     arr = np.asarray(data) if not isinstance(data, np.ndarray) else data
-    if compress and arr.size > 1024:
+    if compress == "lzf" and arr.size > 1024:
+        kw = {"compression": "lzf", "shuffle": True}
+    elif compress and arr.size > 1024:
         kw = {"compression": "gzip", "compression_opts": 4, "shuffle": True}
     ds = f.create_dataset(name, data=arr, **kw)
     ds.attrs["units"] = units

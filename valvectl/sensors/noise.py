@@ -17,7 +17,7 @@ Dimensionless units (with a cone file): ``U0 = u0 / (omega L)`` with
 ``u0* = 2 cm/s`` (SI) is the alpha = 10 deg cone's buckling flow Q = 11.5 mL/s
 (Fig. 2) divided by the tube section pi (12.7 mm)^2 = 5.07 cm^2 (2.3 cm/s); dividing by
 the orifice section instead would give 8 cm/s. omega from the SI formula
-(:func:`valvectl.fit.seide.omega_rad_s`).
+(:func:`valvectl.sim.params.omega`).
 """
 
 from __future__ import annotations

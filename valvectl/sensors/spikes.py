@@ -2,91 +2,93 @@
 
 The experiment injects, at a steady base flow, syringe spikes of growing amplitude until
 the cone collapses; each base flow is one run (in the sample data, one clock segment:
-the board is reset between runs). :func:`spike_runs` finds, per run, the base flow, the
-spikes (time, amplitude relative to the base flow ``delta / u0``) and whether the last
-spike collapsed the cone (the flow then stays below half the base flow: coaptation).
-The collapsing spike's amplitude is the minimal disturbance ``delta_m``.
+the board is reset between runs). :func:`detect_spikes` finds, in one run, the base flow
+``Q0``, the spikes (time, amplitude relative to the base flow ``Delta / U0``) and whether
+the cone collapsed (the flow falls below ``(1 - collapse_drop) Q0``); the last spike
+before the collapse gives the minimal disturbance. :func:`valvectl.app.sensors.
+measured_spikes` runs it on every run of an ``ingest`` output.
 
-Method: the flow is smoothed with a Gaussian (``smooth_s``, default 0.1 s, well below the
-0.5 s spike width); spikes are peaks with a prominence above ``min_rel`` of the base flow,
-at least ``min_sep_s`` apart and ``min_width_s`` (0.4 s) wide at half prominence
-(a Gaussian spike of sigma 0.5 s is 1.2 s wide; turbulent peaks are much narrower);
-the base flow Q0 is the median of the run's flow above half its maximum, more than 2 s
-away from every spike and before the last one; each spike's amplitude is
-``(peak - Q0) / Q0`` on the smoothed flow.
+Method: ``Q0`` is the median of the flow above half its 95th percentile; the run starts
+where the flow first reaches 0.9 ``Q0``. Each spike's amplitude is the least-squares
+amplitude of a Gaussian of the known width (a matched filter), which averages the flow
+noise over the spike instead of taking a noisy maximum; spikes are its local maxima
+above ``min_rise Q0``, at least ``min_sep_s`` apart. The spike that collapses the cone
+is cut by the collapse: its amplitude is the highest 5-sample mean flow in the
+``4 sigma`` before the collapse.
 """
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 
-def _smooth(t: np.ndarray, y: np.ndarray, sigma_s: float) -> np.ndarray:
-    from scipy.ndimage import gaussian_filter1d
+def detect_spikes(t: np.ndarray, Q: np.ndarray, *, spike_sigma_s: float = 0.5,
+                  min_rise: float = 0.04, collapse_drop: float = 0.5,
+                  min_sep_s: float = 2.0) -> dict:
+    """Gaussian spikes injected on a steady base flow, and whether the cone collapsed.
 
-    dt = float(np.median(np.diff(t))) if t.size > 1 else 1.0
-    return gaussian_filter1d(y, max(sigma_s / dt, 0.5), mode="nearest")
+    The amplitude is the least-squares amplitude of a Gaussian of the known width
+    (matched filter ``A(t) = sum (Q - Q0) g / sum g^2``), which averages the flow noise
+    over the spike instead of taking a noisy maximum.
 
-
-def spike_runs(t: np.ndarray, Q: np.ndarray, segment: np.ndarray | None = None, *,
-               r_b_mm: float = 12.7, smooth_s: float = 0.1, min_rel: float = 0.04,
-               min_sep_s: float = 2.0, min_width_s: float = 0.4,
-               valid: np.ndarray | None = None) -> list[dict]:
-    """One dict per run (segment): base flow, spikes, collapse.
+    Parameters
+    ----------
+    t, Q : ndarray (n,)
+        One run (s, mL/s), time increasing, starting from rest.
+    spike_sigma_s : float
+        Gaussian width of the injected spikes (s).
+    min_rise : float
+        A spike: a local maximum of ``A`` above ``min_rise Q0``.
+    collapse_drop : float
+        Collapsed: Q falls below ``(1 - collapse_drop) Q0`` after having reached Q0.
 
     Returns
     -------
-    list of dict with ``t`` (s since the run start), ``Q`` (mL/s), ``u_cm_s``,
-    ``Q0`` (mL/s), ``u0_m_s`` (Q0 / (pi r_b^2)), ``spike_times`` (s, record time),
-    ``spike_rel_amplitudes`` (delta / u0), ``collapsed``, ``delta_m_rel`` (amplitude of
-    the collapsing spike, or None), ``t_last_spike`` (s since the run start).
+    dict: ``Q0`` (mL/s, median of the steady samples), ``t_spike`` (s), ``amplitude``
+    (``A/Q0``, i.e. Delta/U0; for the spike cut by the collapse: the highest smoothed
+    flow before it), ``collapsed``, ``t_collapse`` (s or NaN), ``last`` (index
+    of the last spike before the collapse; -1: none).
     """
-    from scipy.signal import find_peaks
-
-    seg = np.zeros(t.size, int) if segment is None else np.asarray(segment)
-    ok = np.ones(t.size, bool) if valid is None else np.asarray(valid, bool)
-    area = math.pi * (r_b_mm * 1e-3) ** 2
-    runs = []
-    for k in np.unique(seg):
-        sel = np.flatnonzero((seg == k) & ok)
-        if sel.size < 20:
+    t, Q = np.asarray(t, float), np.asarray(Q, float)
+    q95 = float(np.quantile(Q, 0.95))
+    q0 = float(np.median(Q[Q > 0.5 * q95]))
+    up = np.flatnonzero(Q >= 0.9 * q0)
+    start = int(up[0]) if up.size else 0
+    dt = float(np.median(np.diff(t)))
+    half = max(2, int(round(3 * spike_sigma_s / dt)))
+    k = np.arange(-half, half + 1) * dt
+    g = np.exp(-k * k / (2 * spike_sigma_s ** 2))
+    sm = np.convolve(Q, np.ones(5) / 5, mode="same")
+    low = np.flatnonzero((sm < (1.0 - collapse_drop) * q0) & (np.arange(t.size) > start))
+    collapsed = bool(low.size)
+    stop = int(low[0]) if collapsed else t.size
+    a = np.full(t.size, -np.inf)
+    for i in range(start + half, stop - half):
+        a[i] = float(np.dot(Q[i - half:i + half + 1] - q0, g) / np.dot(g, g))
+    peaks: list[int] = []
+    for i in np.flatnonzero(a > min_rise * q0):
+        lo, hi = max(0, i - half), min(t.size, i + half + 1)
+        if a[i] < a[lo:hi].max():
             continue
-        tk, qk = t[sel], Q[sel]
-        qs = _smooth(tk, qk, smooth_s)
-        on = qs > 0.5 * np.max(qs)
-        if not on.any():
+        if peaks and t[i] - t[peaks[-1]] < min_sep_s:
+            if a[i] > a[peaks[-1]]:
+                peaks[-1] = int(i)
             continue
-        dt = float(np.median(np.diff(tk)))
-        q_on = float(np.median(qs[on]))
-        # syringe spikes are ~1 s wide at half height; turbulence peaks are narrow
-        pk, prop = find_peaks(qs, prominence=min_rel * q_on,
-                              distance=max(1, int(min_sep_s / dt)),
-                              width=max(1.0, min_width_s / dt))
-        # base flow: the plateau away from every candidate spike (and before a collapse)
-        away = on.copy()
-        for i in pk:
-            away &= np.abs(tk - tk[i]) > 2.0
-        if pk.size:
-            away &= tk < tk[pk[-1]]
-        Q0 = float(np.median(qs[away])) if away.any() else q_on
-        spikes_t, amps = [], []
-        for i in pk:
-            a = (qs[i] - Q0) / Q0 if Q0 > 0 else 0.0
-            if a < min_rel:
-                continue
-            spikes_t.append(float(tk[i]))
-            amps.append(float(a))
-        collapsed = False
-        if spikes_t:
-            after = tk > spikes_t[-1] + 1.5
-            collapsed = bool(after.any() and np.median(qs[after]) < 0.5 * Q0)
-        runs.append({
-            "segment": int(k), "t": tk - tk[0], "t0": float(tk[0]), "Q": qk,
-            "u_cm_s": qk * 1e-6 / area * 100.0, "Q0": Q0, "u0_m_s": Q0 * 1e-6 / area,
-            "spike_times": spikes_t, "spike_rel_amplitudes": amps, "collapsed": collapsed,
-            "delta_m_rel": amps[-1] if collapsed and amps else None,
-            "t_last_spike": (spikes_t[-1] - tk[0]) if spikes_t else None,
-            "label": f"u0 = {Q0 * 1e-6 / area * 100:.2f} cm/s"})
-    return runs
+        peaks.append(int(i))
+    amps = [a[i] / q0 for i in peaks]
+    if collapsed:
+        # the spike that collapses the cone is cut by the collapse: the matched filter
+        # would see the drop; take the highest smoothed flow before the collapse instead
+        w0 = t[stop] - 4 * spike_sigma_s
+        keep = [j for j, i in enumerate(peaks) if t[i] < w0]
+        peaks, amps = [peaks[j] for j in keep], [amps[j] for j in keep]
+        win = np.flatnonzero((t >= w0) & (np.arange(t.size) < stop))
+        if win.size:
+            i = int(win[np.argmax(sm[win])])
+            if sm[i] - q0 > min_rise * q0:
+                peaks.append(i)
+                amps.append((sm[i] - q0) / q0)
+    amp = np.asarray(amps, float)
+    return {"Q0": q0, "t_spike": t[peaks] if peaks else np.zeros(0), "amplitude": amp,
+            "collapsed": collapsed, "t_collapse": float(t[stop]) if collapsed else np.nan,
+            "last": len(peaks) - 1 if collapsed and peaks else -1}

@@ -6,11 +6,8 @@
 - ``abar = alpha L / r_o`` (alpha in radians): 10 deg, 27 mm, 6.65 mm give 0.709 (the
   SI uses 0.67, which would need alpha = 9.45 deg or r_o = 7.03 mm).
 - ``U = u / (omega L)``.
-- Seide buckling pressure ``p_s = f_s / A`` with ``f_s = 4 pi sqrt(Y B) cos^2 alpha``,
-  ``Y = E e`` (stretching), ``B = E e^3 / (12 (1 - nu^2))`` (bending). The main text writes
-  ``A = r_b^2 - r_o^2`` ("as_written"); the physical annulus is ``pi (r_b^2 - r_o^2)``
-  ("annulus"). Neither reading reproduces the quoted ~204 Pa with the paper's cone
-  (table in docs/model.md): the choice is an option, default "as_written".
+- Seide buckling pressure ``p_s``: :mod:`valvectl.fit.seide` (the one implementation;
+  its names are importable from here too). ``from_cone(cone, seide_form=...)``.
 
 All functions take SI units unless the name says otherwise; pure (no I/O).
 """
@@ -20,7 +17,17 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-SEIDE_AREAS = ("as_written", "annulus")
+from valvectl.fit.seide import (  # noqa: F401  (re-exported)
+    SEIDE_FORMS,
+    canonical_seide_form,
+    form_nu,
+    seide_force,
+    seide_pressure,
+    seide_readings,
+)
+
+#: deprecated: the forms the old ``--seide-area`` option accepted (use SEIDE_FORMS)
+SEIDE_AREAS = SEIDE_FORMS[:2]
 
 
 def omega(E_Pa: float, rho_kg_m3: float, e_m: float, n: int, r_o_m: float,
@@ -28,6 +35,13 @@ def omega(E_Pa: float, rho_kg_m3: float, e_m: float, n: int, r_o_m: float,
     """Characteristic frequency (1/s) of mode ``n`` (SI formula)."""
     return (math.sqrt(E_Pa / rho_kg_m3) * e_m ** 1.5 * n * n
             / ((2 * math.pi) ** 2 * r_o_m ** 2 * math.sqrt(L_m)))
+
+
+def omega_from_cone(cone) -> float:
+    """:func:`omega` of a :class:`valvectl.config.Cone` (1/s)."""
+    g = cone.geometry
+    return omega(cone.material.E_Pa, cone.fluid.rho_kg_m3, g.thickness_mm * 1e-3, g.mode_n,
+                 g.r_o_mm * 1e-3, g.length_mm * 1e-3)
 
 
 def r_o_for_omega(omega_s: float, E_Pa: float, rho_kg_m3: float, e_m: float, n: int,
@@ -41,30 +55,6 @@ def abar(alpha_rad: float, L_m: float, r_o_m: float) -> float:
     return alpha_rad * L_m / r_o_m
 
 
-def seide_force(E_Pa: float, nu: float, e_m: float, alpha_rad: float) -> float:
-    """``f_s = 4 pi sqrt(Y B) cos^2 alpha`` (N), ``Y = E e``, ``B = E e^3/(12(1-nu^2))``."""
-    Y = E_Pa * e_m
-    B = E_Pa * e_m ** 3 / (12.0 * (1.0 - nu * nu))
-    return 4.0 * math.pi * math.sqrt(Y * B) * math.cos(alpha_rad) ** 2
-
-
-def seide_pressure(E_Pa: float, nu: float, e_m: float, alpha_rad: float, r_b_m: float,
-                   r_o_m: float, *, area: str = "as_written") -> float:
-    """Seide buckling pressure ``p_s`` (Pa).
-
-    Parameters
-    ----------
-    area : {"as_written", "annulus"}
-        ``r_b^2 - r_o^2`` as printed in the paper, or ``pi (r_b^2 - r_o^2)``.
-    """
-    if area not in SEIDE_AREAS:
-        raise ValueError(f"area must be one of {', '.join(SEIDE_AREAS)} (got {area!r})")
-    a = r_b_m ** 2 - r_o_m ** 2
-    if area == "annulus":
-        a *= math.pi
-    return seide_force(E_Pa, nu, e_m, alpha_rad) / a
-
-
 @dataclass(frozen=True)
 class ConeParams:
     """Dimensionless parameters and scales of a cone (units in the names)."""
@@ -74,16 +64,20 @@ class ConeParams:
     velocity_scale_mm_s: float  # omega L: U = u / (omega L)
     time_scale_s: float         # 1/omega: t = tau / omega
     p_s_Pa: float
-    p_s_area: str
+    p_s_form: str               # the Seide form of p_s_Pa and f_s_N
     f_s_N: float
     alpha_rad: float
 
     def to_dict(self) -> dict:
-        return asdict(self)
+        # p_s_area: the field's name before the Seide option was one (--seide-form)
+        return {**asdict(self), "p_s_area": self.p_s_form}
 
 
-def from_cone(cone, *, seide_area: str = "as_written") -> ConeParams:
-    """Parameters of a :class:`valvectl.config.Cone`."""
+def from_cone(cone, *, seide_form: str = "as_written",
+              seide_area: str | None = None) -> ConeParams:
+    """Parameters of a :class:`valvectl.config.Cone`; ``seide_area`` is the deprecated
+    name of ``seide_form``."""
+    form = canonical_seide_form(seide_area if seide_area is not None else seide_form)
     g, m, f = cone.geometry, cone.material, cone.fluid
     e = g.thickness_mm * 1e-3
     r_o = g.r_o_mm * 1e-3
@@ -94,22 +88,11 @@ def from_cone(cone, *, seide_area: str = "as_written") -> ConeParams:
     return ConeParams(
         omega_per_s=w, abar=abar(al, L, r_o), velocity_scale_mm_s=w * L * 1e3,
         time_scale_s=1.0 / w,
-        p_s_Pa=seide_pressure(m.E_Pa, m.nu, e, al, r_b, r_o, area=seide_area),
-        p_s_area=seide_area, f_s_N=seide_force(m.E_Pa, m.nu, e, al), alpha_rad=al)
+        p_s_Pa=seide_pressure(m.E_Pa, m.nu, e, al, r_b, r_o, form=form),
+        p_s_form=form, f_s_N=seide_force(m.E_Pa, form_nu(form, m.nu), e, al),
+        alpha_rad=al)
 
 
 def u0_from_velocity(u_mm_s, cp: ConeParams):
     """Dimensionless ``U0 = u / (omega L)`` from velocities in mm/s."""
     return u_mm_s / cp.velocity_scale_mm_s
-
-
-def seide_readings(E_Pa: float, nu: float, e_m: float, r_b_m: float, r_o_m: float,
-                   alphas_deg=(10.0, 20.0)) -> list[dict]:
-    """``p_s`` for each reading (area x alpha), to document the ambiguity."""
-    out = []
-    for a in alphas_deg:
-        for area in SEIDE_AREAS:
-            out.append({"alpha_deg": a, "area": area,
-                        "p_s_Pa": seide_pressure(E_Pa, nu, e_m, math.radians(a), r_b_m,
-                                                 r_o_m, area=area)})
-    return out

@@ -41,42 +41,6 @@ import numpy as np
 from valvectl.sensors.calibrate import value_to_counts
 from valvectl.sensors.rig import Rig
 
-#: the rig of the sample data (= configs/rig.toml), for installs without the configs/
-DEFAULT_RIG_TOML = """\
-# Rig of the sample data: Arduino Due (12-bit ADC, 3.3 V), Validyne P55D differential
-# pressure transducer through an AD711 non-inverting amplifier, BV1000 turbine flow
-# meter with a bidirectional 0-3.3 V output. The contract's shape; the pressure
-# channel has an offset so that forward flow (p < 0) stays inside the ADC range:
-# p spans -88 .. +352 Pa (0.107 Pa per count), Q spans -82 .. +82 mL/s (0.040 mL/s).
-[log]
-time_column = "t_us"        # Arduino micros()
-time_unit = "us"
-time_wrap = 4294967296      # micros() wraps every 2**32 us = 71.6 min
-delimiter = ","
-
-[channels.pressure]         # -> /sensors/p, Pa
-column = "p_raw"
-adc_bits = 12
-vref = 3.3
-gain = 5.0
-sensitivity = 0.0015        # V per Pa before the amplifier
-offset_v = 0.66             # volts at zero pressure (after the amplifier)
-zero = "baseline"           # transducer drift: mean of the first baseline_s seconds
-baseline_s = 1.0
-
-[channels.flow]             # -> /sensors/Q, mL/s (signed, > 0 impinging)
-column = "q_raw"
-adc_bits = 12
-vref = 3.3
-gain = 1.0
-sensitivity = 0.02          # V per (mL/s)
-offset_v = 1.65
-zero = 0.0
-
-[trigger]                   # camera trigger TTL (digitalRead), rising edge = frame 0
-column = "trig"
-"""
-
 KINDS = ("rigid", "soft_ramp", "noisy_ramp", "spikes", "split")
 RHO = 1000.0
 WRAP = 2**32

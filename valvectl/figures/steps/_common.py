@@ -55,6 +55,13 @@ def wrapped_output(scene, ctx, step: str) -> Iterator[Path]:
             set_scene_attrs(f, scene, ctx, step)
 
 
+def scene_attrs(scene, ctx, step: str) -> dict:
+    """The root attributes of :func:`set_scene_attrs` as a mapping, for a writer's
+    ``root_attrs`` (written in the same atomic write)."""
+    return {"scene": to_json(dataclasses.asdict(scene)), "scene_file": str(ctx.scene_path),
+            "scene_sha256": sha256_file(ctx.scene_path), "step": step}
+
+
 def set_scene_attrs(f, scene, ctx, step: str) -> None:
     """Root attributes every step output carries: ``scene`` (resolved, JSON),
     ``scene_file``, ``scene_sha256``, ``step``."""

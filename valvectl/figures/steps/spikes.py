@@ -3,12 +3,17 @@ the measured spikes of a spike-sequence log (Fig. 5 black markers, SI spike figu
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from valvectl.figures.scenes import resolve
-from valvectl.figures.steps._common import fmt_list, run_cli, step_output, wrapped_output
+from valvectl.figures.steps._common import (
+    fmt_list,
+    provenance,
+    run_cli,
+    scene_attrs,
+    step_output,
+    wrapped_output,
+)
 
 
 def _u0_star(scene) -> float:
@@ -115,132 +120,16 @@ def response(scene, ctx) -> None:
 
 
 # ------------------------------------------------------------------ measured spikes
-def detect_spikes(t: np.ndarray, Q: np.ndarray, *, spike_sigma_s: float = 0.5,
-                  min_rise: float = 0.04, collapse_drop: float = 0.5,
-                  min_sep_s: float = 2.0) -> dict:
-    """Gaussian spikes injected on a steady base flow, and whether the cone collapsed.
-
-    The amplitude is the least-squares amplitude of a Gaussian of the known width
-    (matched filter ``A(t) = sum (Q - Q0) g / sum g^2``), which averages the flow noise
-    over the spike instead of taking a noisy maximum.
-
-    Parameters
-    ----------
-    t, Q : ndarray (n,)
-        One run (s, mL/s), time increasing, starting from rest.
-    spike_sigma_s : float
-        Gaussian width of the injected spikes (s).
-    min_rise : float
-        A spike: a local maximum of ``A`` above ``min_rise Q0``.
-    collapse_drop : float
-        Collapsed: Q falls below ``(1 - collapse_drop) Q0`` after having reached Q0.
-
-    Returns
-    -------
-    dict: ``Q0`` (mL/s, median of the steady samples), ``t_spike`` (s), ``amplitude``
-    (``A/Q0``, i.e. Delta/U0; for the spike cut by the collapse: the highest smoothed
-    flow before it), ``collapsed``, ``t_collapse`` (s or NaN), ``last`` (index
-    of the last spike before the collapse; -1: none).
-    """
-    t, Q = np.asarray(t, float), np.asarray(Q, float)
-    q95 = float(np.quantile(Q, 0.95))
-    q0 = float(np.median(Q[Q > 0.5 * q95]))
-    up = np.flatnonzero(Q >= 0.9 * q0)
-    start = int(up[0]) if up.size else 0
-    dt = float(np.median(np.diff(t)))
-    half = max(2, int(round(3 * spike_sigma_s / dt)))
-    k = np.arange(-half, half + 1) * dt
-    g = np.exp(-k * k / (2 * spike_sigma_s ** 2))
-    sm = np.convolve(Q, np.ones(5) / 5, mode="same")
-    low = np.flatnonzero((sm < (1.0 - collapse_drop) * q0) & (np.arange(t.size) > start))
-    collapsed = bool(low.size)
-    stop = int(low[0]) if collapsed else t.size
-    a = np.full(t.size, -np.inf)
-    for i in range(start + half, stop - half):
-        a[i] = float(np.dot(Q[i - half:i + half + 1] - q0, g) / np.dot(g, g))
-    peaks: list[int] = []
-    for i in np.flatnonzero(a > min_rise * q0):
-        lo, hi = max(0, i - half), min(t.size, i + half + 1)
-        if a[i] < a[lo:hi].max():
-            continue
-        if peaks and t[i] - t[peaks[-1]] < min_sep_s:
-            if a[i] > a[peaks[-1]]:
-                peaks[-1] = int(i)
-            continue
-        peaks.append(int(i))
-    amps = [a[i] / q0 for i in peaks]
-    if collapsed:
-        # the spike that collapses the cone is cut by the collapse: the matched filter
-        # would see the drop; take the highest smoothed flow before the collapse instead
-        w0 = t[stop] - 4 * spike_sigma_s
-        keep = [j for j, i in enumerate(peaks) if t[i] < w0]
-        peaks, amps = [peaks[j] for j in keep], [amps[j] for j in keep]
-        win = np.flatnonzero((t >= w0) & (np.arange(t.size) < stop))
-        if win.size:
-            i = int(win[np.argmax(sm[win])])
-            if sm[i] - q0 > min_rise * q0:
-                peaks.append(i)
-                amps.append((sm[i] - q0) / q0)
-    amp = np.asarray(amps, float)
-    return {"Q0": q0, "t_spike": t[peaks] if peaks else np.zeros(0), "amplitude": amp,
-            "collapsed": collapsed, "t_collapse": float(t[stop]) if collapsed else np.nan,
-            "last": len(peaks) - 1 if collapsed and peaks else -1}
-
-
 def measured(scene, ctx) -> None:
     """Per run (clock segment): base flow, spikes, collapse; in the model's units
-    (``U0 = Q0/(pi r_b^2)/(omega L)``, the cone's omega and L)."""
-    from valvectl.config import load_cone
-    from valvectl.io.h5 import open_h5, put_table, set_attrs
-    from valvectl.sim.params import from_cone
+    (:func:`valvectl.app.sensors.measured_spikes`)."""
+    from valvectl.app.sensors import measured_spikes
+    from valvectl.io.sensors_h5 import write_measured_spikes
 
     src = ctx.require("sensors")
-    with open_h5(src, require=["sensors/t", "sensors/Q", "sensors/segment"]) as f:
-        t = f["sensors/t"][()]
-        Q = f["sensors/Q"][()]
-        seg = f["sensors/segment"][()]
-        clipped = f["sensors/clipped"][()] if "sensors/clipped" in f else np.zeros(t.size, bool)
     cone_path = resolve(ctx.scene_path, scene.cone)
-    cone = load_cone(cone_path)
-    cp = from_cone(cone)
-    area_mm2 = math.pi * cone.geometry.r_b_mm ** 2
-    us = _u0_star(scene)
-    runs = {"segment": [], "Q0_mL_s": [], "U0": [], "n_spikes": [], "collapsed": [],
-            "delta_last": [], "t_last_s": [], "t_collapse_s": [], "t_start_s": [],
-            "t_end_s": []}
-    spikes = {"segment": [], "t_s": [], "delta": []}
-    for s in np.unique(seg):
-        m = (seg == s) & ~clipped.astype(bool)
-        if m.sum() < 20:
-            continue
-        r = detect_spikes(t[m], Q[m], spike_sigma_s=scene.spike_sigma_s,
-                          min_rise=scene.min_rise, collapse_drop=scene.collapse_drop)
-        u0 = r["Q0"] * 1e3 / area_mm2 / cp.velocity_scale_mm_s
-        runs["segment"].append(int(s))
-        runs["Q0_mL_s"].append(r["Q0"])
-        runs["U0"].append(u0)
-        runs["n_spikes"].append(len(r["amplitude"]))
-        runs["collapsed"].append(int(r["collapsed"]))
-        k = r["last"]
-        runs["delta_last"].append(float(r["amplitude"][k]) if k >= 0 else math.nan)
-        runs["t_last_s"].append(float(r["t_spike"][k]) if k >= 0 else math.nan)
-        runs["t_collapse_s"].append(r["t_collapse"])
-        runs["t_start_s"].append(float(t[m][0]))
-        runs["t_end_s"].append(float(t[m][-1]))
-        for ts, a in zip(r["t_spike"], r["amplitude"], strict=True):
-            spikes["segment"].append(int(s))
-            spikes["t_s"].append(float(ts))
-            spikes["delta"].append(float(a))
-    with step_output(scene, ctx, "spikes", [src, cone_path]) as f:
-        g = f.create_group("measured")
-        put_table(g, "runs", {k: np.asarray(v) for k, v in runs.items()},
-                  units={"segment": "1", "Q0_mL_s": "mL/s", "U0": "1", "n_spikes": "1",
-                         "collapsed": "1", "delta_last": "1", "t_last_s": "s",
-                         "t_collapse_s": "s", "t_start_s": "s", "t_end_s": "s"})
-        put_table(g, "spikes", {k: np.asarray(v) for k, v in spikes.items()},
-                  units={"segment": "1", "t_s": "s", "delta": "1"})
-        set_attrs(g, {"U0_star": us, "omega_per_s": cp.omega_per_s,
-                      "velocity_scale_mm_s": cp.velocity_scale_mm_s,
-                      "r_b_mm": cone.geometry.r_b_mm,
-                      "definition": "delta = peak Q / Q0 - 1 (= Delta/U0); U0 = Q0/(pi r_b^2)"
-                                    "/(omega L); delta_last: last spike before collapse"})
+    r = measured_spikes(src, cone=cone_path, spike_sigma_s=scene.spike_sigma_s,
+                        min_rise=scene.min_rise, collapse_drop=scene.collapse_drop)
+    write_measured_spikes(ctx.out, r.runs, r.spikes, r.attrs(_u0_star(scene)),
+                          provenance(scene, ctx, "spikes", [src, cone_path]),
+                          root_attrs=scene_attrs(scene, ctx, "spikes"))
