@@ -32,7 +32,7 @@ LogKind = enum.StrEnum("LogKind", {k: k for k in KINDS})
 
 def synth_logs(
     out: Path = typer.Option(..., "--out", help="Output folder."),
-    seed: int = typer.Option(0, "--seed", help="Random seed, 0 <= seed < 2**63."),
+    seed: int = typer.Option(0, "--seed", min=0, max=2**63 - 1, help="Random seed."),
     kind: list[LogKind] = typer.Option(None, "--kind", help="Scenario(s) (repeatable); "
                                        "default: all."),
     rig: Path = typer.Option(None, "--rig", help="Rig TOML (default: the sample data's "
