@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 
 _SIM = ("valvectl/sim/*.py",)
@@ -84,12 +85,14 @@ def steps_for(kind: str) -> list[StepSpec]:
 
 @dataclass(frozen=True)
 class StepContext:
-    """Where a step reads and writes."""
+    """Where a step reads and writes, and how it talks back (``reporter``: messages and
+    warnings of the application layer; silent by default)."""
 
     scene_path: Path
     scene_name: str
     build: Path
     out: Path
+    reporter: Reporter = SILENT
 
     def artifact(self, step: str) -> Path:
         """Output of another step of the same scene."""
@@ -110,7 +113,7 @@ def scene_name(scene_path: str | os.PathLike) -> str:
 
 
 def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLike = "build",
-             out: str | os.PathLike | None = None) -> Path:
+             out: str | os.PathLike | None = None, reporter: Reporter = SILENT) -> Path:
     """Run ``step`` of the scene file; returns the output path."""
     from valvectl.figures.scenes import load_scene
 
@@ -124,7 +127,7 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
     name = scene_name(scene_path)
     build = Path(build)
     out_p = Path(out) if out is not None else build / name / f"{step}.h5"
-    ctx = StepContext(scene_path, name, build, out_p)
+    ctx = StepContext(scene_path, name, build, out_p, reporter)
     fn: Callable = getattr(importlib.import_module(f"valvectl.figures.steps.{spec.module}"),
                            spec.func)
     # folders the output's atomic write will create (BUILD/, BUILD/SCENE/): a failed

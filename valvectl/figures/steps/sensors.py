@@ -12,9 +12,10 @@ def ingest(scene, ctx) -> None:
     from valvectl.io.sensors_h5 import write_sensors
 
     r = run([resolve(ctx.scene_path, x) for x in scene.logs],
-            rig=resolve(ctx.scene_path, scene.rig))
+            rig=resolve(ctx.scene_path, scene.rig), reporter=ctx.reporter)
     write_sensors(ctx.out, r.result, r.provenance(),
                   root_attrs=scene_attrs(scene, ctx, "sensors"))
+    ctx.reporter.info(f"ingest: {r.result.summary()} -> {ctx.out}")
 
 
 def fit_c(scene, ctx) -> None:
@@ -22,6 +23,6 @@ def fit_c(scene, ctx) -> None:
     from valvectl.io.sensors_h5 import write_pq
 
     r = run(ctx.require("sensors"), cone=resolve(ctx.scene_path, scene.cone),
-            seide_form=scene.seide_form, exact=scene.exact_form)
+            seide_form=scene.seide_form, exact=scene.exact_form, reporter=ctx.reporter)
     write_pq(ctx.out, r.fit, r.provenance(), p_s_form=r.seide_form, results=r.results,
              root_attrs=scene_attrs(scene, ctx, "fit"))

@@ -129,7 +129,8 @@ def measured(scene, ctx) -> None:
     src = ctx.require("sensors")
     cone_path = resolve(ctx.scene_path, scene.cone)
     r = measured_spikes(src, cone=cone_path, spike_sigma_s=scene.spike_sigma_s,
-                        min_rise=scene.min_rise, collapse_drop=scene.collapse_drop)
+                        min_rise=scene.min_rise, collapse_drop=scene.collapse_drop,
+                        reporter=ctx.reporter)
     write_measured_spikes(ctx.out, r.runs, r.spikes, r.attrs(_u0_star(scene)),
                           provenance(scene, ctx, "spikes", [src, cone_path]),
                           root_attrs=scene_attrs(scene, ctx, "spikes"))
