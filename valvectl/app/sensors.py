@@ -192,7 +192,7 @@ def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
 
 # ---------------------------------------------------------------------------- noise
 @dataclass(frozen=True)
-class Noise:
+class FlowNoise:
     """``noise`` in one window: ``stats`` is the ``noise --json`` object (NaN as None)."""
 
     stats: dict
@@ -217,7 +217,7 @@ def parse_window(text: str) -> tuple[float, float]:
 
 
 def noise(sensors: PathLike, *, window: tuple[float, float], cone: PathLike | None = None,
-          detrend: bool = True, reporter: Reporter = SILENT) -> Noise:
+          detrend: bool = True, reporter: Reporter = SILENT) -> FlowNoise:
     """Flow-noise RMS and correlation time of ``/sensors/Q`` in ``window`` (s, on
     ``/sensors/t``); with a cone file also in the simulator's units (docs/sensors.md)."""
     from valvectl.io.sensors_h5 import read_sensors
@@ -250,7 +250,7 @@ def noise(sensors: PathLike, *, window: tuple[float, float], cone: PathLike | No
         st.update(dimensionless(st, omega=omega_from_cone(cn), r_b_mm=cn.geometry.r_b_mm,
                                 length_mm=cn.geometry.length_mm))
     st = {k: (_num(v) if isinstance(v, float) else v) for k, v in st.items()}
-    return Noise(st, (a, b), n_clip, cn is not None)
+    return FlowNoise(st, (a, b), n_clip, cn is not None)
 
 
 # ------------------------------------------------------------------ measured spikes

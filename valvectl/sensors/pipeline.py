@@ -1,8 +1,9 @@
 """The whole ``ingest`` computation on bytes: parse -> clock -> calibrate -> sync -> t0.
 
 :func:`ingest_logs` takes ``[(name, bytes), ...]`` and a :class:`Rig` and returns an
-:class:`IngestResult`; it never touches files (the CLI reads them with
-:mod:`valvectl.io.logs` and writes the HDF5).
+:class:`IngestResult`; it never touches files (:func:`valvectl.app.sensors.ingest` reads
+them with :mod:`valvectl.io.logs`; :func:`valvectl.io.sensors_h5.write_sensors` writes
+the HDF5).
 """
 
 from __future__ import annotations
