@@ -19,9 +19,14 @@ from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 
 _SIM = ("valvectl/sim/*.py",)
-_SENSORS = ("valvectl/sensors/*.py", "valvectl/io/logs.py", "valvectl/cli/sensor_cmds.py")
-_FITC = ("valvectl/fit/contraction.py", "valvectl/fit/seide.py", "valvectl/sensors/*.py",
-         "valvectl/cli/sensor_cmds.py")
+#: the sensor family (valvectl.app.sensors and the modules it uses for that step)
+_SENSOR_APP = ("valvectl/app/sensors.py", "valvectl/io/sensors_h5.py", "valvectl/io/h5.py",
+               "valvectl/config.py")
+_SENSORS = ("valvectl/sensors/*.py", "valvectl/io/logs.py") + _SENSOR_APP
+_FITC = ("valvectl/fit/contraction.py", "valvectl/fit/seide.py",
+         "valvectl/sensors/*.py") + _SENSOR_APP
+_MEASURED = ("valvectl/sensors/spikes.py", "valvectl/sim/params.py",
+             "valvectl/fit/seide.py") + _SENSOR_APP
 _VIDEO = ("valvectl/video/*.py", "valvectl/video/sources/*.py")
 #: the experiment's d needs U0* (threshold) and the cone calibration (params), not the
 #: ensemble code
@@ -64,7 +69,7 @@ STEPS: dict[tuple[str, str], StepSpec] = {(s.scene_kind, s.name): s for s in [
     _s("spike_model", "response", "spikes", "response", _SIM,
        doc="single-spike responses x(tau)"),
     _s("spike_log", "sensors", "sensors", "ingest", _SENSORS, doc="valvectl ingest"),
-    _s("spike_log", "spikes", "spikes", "measured", _SIM + ("valvectl/sim/params.py",),
+    _s("spike_log", "spikes", "spikes", "measured", _SIM + _MEASURED,
        upstream=("sensors",), doc="measured spikes: base flow, amplitudes, collapse"),
     _s("pq", "sensors", "sensors", "ingest", _SENSORS, doc="valvectl ingest"),
     _s("pq", "fit", "sensors", "fit_c", _FITC, upstream=("sensors",), doc="valvectl fit-c"),
