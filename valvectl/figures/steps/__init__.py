@@ -15,12 +15,18 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 
 _SIM = ("valvectl/sim/*.py",)
-_SENSORS = ("valvectl/sensors/*.py", "valvectl/io/logs.py", "valvectl/cli/sensor_cmds.py")
-_FITC = ("valvectl/fit/contraction.py", "valvectl/fit/seide.py", "valvectl/sensors/*.py",
-         "valvectl/cli/sensor_cmds.py")
+#: the sensor family (valvectl.app.sensors and the modules it uses for that step)
+_SENSOR_APP = ("valvectl/app/sensors.py", "valvectl/io/sensors_h5.py", "valvectl/io/h5.py",
+               "valvectl/config.py")
+_SENSORS = ("valvectl/sensors/*.py", "valvectl/io/logs.py") + _SENSOR_APP
+_FITC = ("valvectl/fit/contraction.py", "valvectl/fit/seide.py",
+         "valvectl/sensors/*.py") + _SENSOR_APP
+_MEASURED = ("valvectl/sensors/spikes.py", "valvectl/sim/params.py",
+             "valvectl/fit/seide.py") + _SENSOR_APP
 _VIDEO = ("valvectl/video/*.py", "valvectl/video/sources/*.py")
 #: the experiment's d needs U0* (threshold) and the cone calibration (params), not the
 #: ensemble code
@@ -63,7 +69,7 @@ STEPS: dict[tuple[str, str], StepSpec] = {(s.scene_kind, s.name): s for s in [
     _s("spike_model", "response", "spikes", "response", _SIM,
        doc="single-spike responses x(tau)"),
     _s("spike_log", "sensors", "sensors", "ingest", _SENSORS, doc="valvectl ingest"),
-    _s("spike_log", "spikes", "spikes", "measured", _SIM + ("valvectl/sim/params.py",),
+    _s("spike_log", "spikes", "spikes", "measured", _SIM + _MEASURED,
        upstream=("sensors",), doc="measured spikes: base flow, amplitudes, collapse"),
     _s("pq", "sensors", "sensors", "ingest", _SENSORS, doc="valvectl ingest"),
     _s("pq", "fit", "sensors", "fit_c", _FITC, upstream=("sensors",), doc="valvectl fit-c"),
@@ -84,12 +90,14 @@ def steps_for(kind: str) -> list[StepSpec]:
 
 @dataclass(frozen=True)
 class StepContext:
-    """Where a step reads and writes."""
+    """Where a step reads and writes, and how it talks back (``reporter``: messages and
+    warnings of the application layer; silent by default)."""
 
     scene_path: Path
     scene_name: str
     build: Path
     out: Path
+    reporter: Reporter = SILENT
 
     def artifact(self, step: str) -> Path:
         """Output of another step of the same scene."""
@@ -110,7 +118,7 @@ def scene_name(scene_path: str | os.PathLike) -> str:
 
 
 def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLike = "build",
-             out: str | os.PathLike | None = None) -> Path:
+             out: str | os.PathLike | None = None, reporter: Reporter = SILENT) -> Path:
     """Run ``step`` of the scene file; returns the output path."""
     from valvectl.figures.scenes import load_scene
 
@@ -124,7 +132,7 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
     name = scene_name(scene_path)
     build = Path(build)
     out_p = Path(out) if out is not None else build / name / f"{step}.h5"
-    ctx = StepContext(scene_path, name, build, out_p)
+    ctx = StepContext(scene_path, name, build, out_p, reporter)
     fn: Callable = getattr(importlib.import_module(f"valvectl.figures.steps.{spec.module}"),
                            spec.func)
     # folders the output's atomic write will create (BUILD/, BUILD/SCENE/): a failed
