@@ -94,7 +94,7 @@ def test_a_line_too_long_is_rejected_with_its_number_and_not_held(monkeypatch):
 
 
 def test_memory_does_not_grow_with_the_log(tmp_path):
-    """Peak traced memory of parse_log_file beyond its result (held twice at the end:
+    """Peak traced memory of parse_stream on a file beyond its result (held twice at the end:
     the per-block pieces and their concatenation) is a working set of a few blocks,
     whatever the log's length (the whole-file parser held ~14-20x the log: 280-400 MB
     for the 20 MB log here)."""
@@ -104,7 +104,8 @@ def test_memory_does_not_grow_with_the_log(tmp_path):
         p = tmp_path / f"l{n_lines}.log"
         p.write_bytes(HEADER + b"\n" + line * n_lines)
         tracemalloc.start()
-        pl = P.parse_log_file(p, sep=",", expected=COLS)
+        with open(p, "rb") as fh:
+            pl = P.parse_stream(fh, sep=",", expected=COLS)
         _, peak = tracemalloc.get_traced_memory()
         tracemalloc.stop()
         assert pl.values.shape == (n_lines, 3)
@@ -113,6 +114,6 @@ def test_memory_does_not_grow_with_the_log(tmp_path):
 
     small = working_set(250_000)     # 5 MB log
     big = working_set(1_000_000)     # 20 MB log
-    # the bound parse_log_file's docstring states: ~12 x (block + longest line)
+    # the bound parse_stream's docstring states: ~12 x (block + longest line)
     bound = 12 * (P.BLOCK_BYTES + P.MAX_LINE_BYTES)
     assert big < bound and small < bound, (small, big, bound)

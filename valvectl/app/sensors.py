@@ -11,6 +11,7 @@ r.result, r.provenance())``, ``write_pq(out, r.fit, r.provenance(), ...)``.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 from collections.abc import Sequence
@@ -70,7 +71,7 @@ def ingest(logs: Sequence[PathLike], *, rig: PathLike,
            reporter: Reporter = SILENT) -> Ingested:
     """Parse, repair, calibrate and align the log file(s) of one recording (in order;
     or separate pressure and flow logs on one clock) with the rig file ``rig``."""
-    from valvectl.io.logs import read_logs
+    from valvectl.io.logs import open_log
     from valvectl.sensors.pipeline import ingest_logs
     from valvectl.sensors.rig import load_rig
 
@@ -85,8 +86,9 @@ def ingest(logs: Sequence[PathLike], *, rig: PathLike,
                               "recording's files are each given once, in order", path=lg)
         seen[key] = lg
     rg = load_rig(rig)
-    with reporter.progress(5, "ingest") as advance:
-        files = read_logs(list(paths))
+    with reporter.progress(5, "ingest") as advance, contextlib.ExitStack() as stack:
+        # streamed: the parser reads each log in blocks (memory independent of its size)
+        files = [(os.fspath(p), stack.enter_context(open_log(p))) for p in paths]
         advance(1)
         res = ingest_logs(files, rg, progress=advance)
     if rg.trigger is not None and (res.trigger_times is None or res.trigger_times.size == 0):

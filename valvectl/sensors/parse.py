@@ -15,7 +15,7 @@ is the first line whose fields are exactly the expected column names (or the
 rig's ``columns``, for header-less logs); later copies are ``repeated header``.
 
 Implementation: the file is read in blocks of :data:`BLOCK_BYTES` (cut at line ends),
-so memory does not grow with the log's length (:func:`parse_log_file` states the
+so memory does not grow with the log's length (:func:`parse_stream` states the
 bound). In each block the checks are vectorised over the bytes with NumPy (line
 splitting, character classes, delimiter counts from the delimiters' positions); the
 accepted lines of the block go in one call to pandas' C parser, and rows it cannot
@@ -32,7 +32,6 @@ fails this; documented in docs/sensors.md).
 from __future__ import annotations
 
 import io
-import os
 import warnings
 from collections.abc import Iterator
 from dataclasses import dataclass, field
@@ -167,23 +166,15 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
                         block_bytes=block_bytes)
 
 
-def parse_log_file(path: str | os.PathLike, *, sep: str, expected: list[str],
-                   columns: list[str] | None = None) -> ParsedLog:
-    """Parse one log file in blocks (:func:`parse_stream`).
+def parse_stream(fh: BinaryIO, *, sep: str, expected: list[str],
+                 columns: list[str] | None = None,
+                 block_bytes: int | None = None) -> ParsedLog:
+    """Parse one log from a seekable binary stream, block by block.
 
     Memory: the result (8 bytes per value, 8 per line number and 16 per kept line's
     byte span: 56 bytes per kept line of 4 columns, ~2.4x a typical 23-byte line) plus
     a working set of about 12 x (:data:`BLOCK_BYTES` + :data:`MAX_LINE_BYTES`) ~ 60 MB,
     whatever the log's length.
-    """
-    with open(path, "rb") as fh:
-        return parse_stream(fh, sep=sep, expected=expected, columns=columns)
-
-
-def parse_stream(fh: BinaryIO, *, sep: str, expected: list[str],
-                 columns: list[str] | None = None,
-                 block_bytes: int | None = None) -> ParsedLog:
-    """Parse one log from a seekable binary stream, block by block.
 
     Parameters
     ----------
@@ -336,14 +327,14 @@ def _find_header(fh: BinaryIO, sep: str, sepb: int, expected: list[str],
         arr = np.frombuffer(data, dtype=np.uint8)
         starts, ends = _lines(arr)
         cends, lengths = _strip_cr(arr, starts, ends)
-        n_sep, n_oth, n_bad = _class_counts(data, arr, starts, cends, sepb)
-        blank = _blank(data, starts, cends, lengths, n_sep, n_oth, n_bad)
+        # a text line is never blank (blank: spaces only), so no delimiter counts here
+        n_oth, n_bad = _text_classes(data, arr, starts, cends, sepb)
         long = lengths > MAX_LINE_BYTES
         if first_text is None:
-            tl = np.flatnonzero((n_oth > 0) & ~blank & ~long)
+            tl = np.flatnonzero((n_oth > 0) & ~long)
             if tl.size:
                 first_text = _text(data, int(starts[tl[0]]), int(cends[tl[0]]))
-        cand = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank & ~long)
+        cand = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~long)
         cand = cand[:MAX_HEADER_CANDIDATES - n_cand]
         n_cand += cand.size
         for i in cand.tolist():
@@ -465,19 +456,29 @@ def _class_counts(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nda
                   sepb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per line: number of delimiters, whether it has other text, whether bad bytes.
 
-    Character classes by ``bytes.translate`` (C speed). The delimiter count from a
-    running int32 count of delimiters (a block is < 2**31 bytes); the highest class
+    Character classes by ``bytes.translate`` (C speed). The delimiter count by an int32
+    ``reduceat`` over the line starts (a block is < 2**31 bytes); the highest class
     (3 = a byte that is not printable ASCII, 2 = text such as a header) from the
     positions of the few bytes that are not numeric (``flatnonzero``, then
     ``searchsorted`` into the line starts). No per-byte int64 arrays.
     """
+    n = starts.size
+    # delimiters per line: a sum from each line's start to the next (the bytes between
+    # a line's end and the next start are line ends); int32 is exact below 2**31
+    n_sep = np.zeros(n, dtype=np.int64)
+    if n:
+        n_sep[:] = np.add.reduceat((arr == sepb).view(np.int8), starts, dtype=np.int32)
+    n_oth, n_bad = _text_classes(buf, arr, starts, cends, sepb)
+    return n_sep, n_oth, n_bad
+
+
+def _text_classes(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,
+                  sepb: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per line: other text (class 2, and no class 3), bad bytes (class 3 or a ``\r``
+    inside the line)."""
     t_cls, _ = _tables(sepb)
     cls = np.frombuffer(buf.translate(t_cls), dtype=np.uint8)
     n = starts.size
-    csum = np.zeros(arr.size + 1, dtype=np.int32)  # delimiters before each byte
-    np.cumsum(arr == sepb, dtype=np.int32, out=csum[1:])
-    n_sep = (csum[cends] - csum[starts]).astype(np.int64)
-    del csum
     odd = np.flatnonzero(cls >= 2)
     n_bad = np.zeros(n, dtype=np.int64)
     n_oth = np.zeros(n, dtype=np.int64)
@@ -493,7 +494,7 @@ def _class_counts(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nda
         inside = (line_of >= 0) & (cr < cends[np.maximum(line_of, 0)])
         n_bad[line_of[inside]] = 1
         n_oth[line_of[inside]] = 0
-    return n_sep, n_oth, n_bad
+    return n_oth, n_bad
 
 
 def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,

@@ -8,14 +8,16 @@ the HDF5).
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass, field
+from typing import BinaryIO
 
 import numpy as np
 
 from valvectl.errors import DataError
 from valvectl.sensors.calibrate import calibrate
 from valvectl.sensors.clock import place_segments, repair_clock
-from valvectl.sensors.parse import LogFormatError, parse_log
+from valvectl.sensors.parse import LogFormatError, parse_stream
 from valvectl.sensors.rig import Rig
 from valvectl.sensors.sync import align
 
@@ -81,17 +83,24 @@ class _Stream:
                        self.line[sel], self.spans[sel])
 
 
-def _parse_all(files: list[tuple[str, bytes]], rig: Rig, rej: dict[str, list]):
+def _stream(src: bytes | BinaryIO) -> BinaryIO:
+    return io.BytesIO(src) if isinstance(src, bytes | bytearray | memoryview) else src
+
+
+def _parse_all(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, rej: dict[str, list]):
     sep = rig.log.sep
     tcol = rig.log.time_column
     pc, qc = rig.channels.pressure.column, rig.channels.flow.column
     trig = rig.trigger.column if rig.trigger is not None else None
     parsed = []
     total = 0
-    for name, buf in files:
-        if len(buf) == 0:
+    for name, src in files:
+        fh = _stream(src)
+        fh.seek(0)
+        head = fh.read(65536)
+        fh.seek(0)
+        if len(head) == 0:
             raise DataError("empty file, expected a text log", path=name)
-        head = buf[:65536]
         nontext = sum(1 for b in head if (b < 32 and b not in (9, 10, 13)) or b > 126)
         if nontext > 0.3 * len(head) or (b"\x00" in head and b"\n" not in head):
             raise DataError("binary data, expected a text log (CSV lines)", path=name)
@@ -101,7 +110,7 @@ def _parse_all(files: list[tuple[str, bytes]], rig: Rig, rej: dict[str, list]):
             # a file needs the time column and at least one channel
             expected = [tcol]
         try:
-            pl = parse_log(buf, sep=sep, expected=expected,
+            pl = parse_stream(fh, sep=sep, expected=expected,
                            columns=list(rig.log.columns) if rig.log.columns else None)
         except LogFormatError as exc:
             want = ", ".join(rig.columns_needed())
@@ -151,16 +160,20 @@ def _check_range(st: _Stream, names: list[str], rig: Rig, files, rej) -> _Stream
 def _rej_row(rej, files, st: _Stream, i: int, reason: str) -> None:
     from valvectl.sensors.parse import MAX_TEXT
 
-    name, buf = files[int(st.file_idx[i])]
-    a, b = st.spans[i]
-    txt = buf[a:b].decode("utf-8", errors="backslashreplace")[:MAX_TEXT]
+    name, src = files[int(st.file_idx[i])]
+    a, b = (int(v) for v in st.spans[i])
+    fh = _stream(src)
+    fh.seek(a)
+    txt = fh.read(min(b - a, 4 * MAX_TEXT)).decode("utf-8", errors="backslashreplace")
+    txt = txt[:MAX_TEXT]
     rej["file"].append(name)
     rej["line_number"].append(int(st.line[i]))
     rej["text"].append(txt)
     rej["reason"].append(reason)
 
 
-def ingest_logs(files: list[tuple[str, bytes]], rig: Rig, *, progress=None) -> IngestResult:
+def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
+                progress=None) -> IngestResult:
     """Parse, repair, calibrate and align one recording given as one or more logs.
 
     ``progress(n)``, if given, is called after each of the stages (parse, clock and
