@@ -19,9 +19,13 @@ PKG = Path(_numba_cache.__file__).resolve().parent
 def test_every_cached_numba_module_is_a_keyed_source_and_imports_the_keying():
     cached = {p.relative_to(PKG).as_posix() for p in PKG.rglob("*.py")
               if re.search(r"njit\([^)]*cache\s*=\s*True", p.read_text())}
-    assert cached == set(_numba_cache.SOURCES)
-    for rel in _numba_cache.SOURCES:
+    assert cached == set(_numba_cache.SOURCES) - set(_numba_cache.INLINED)
+    for rel in cached:
         assert "import valvectl._numba_cache" in (PKG / rel).read_text(), rel
+    # a plain-Python source compiled into a cached kernel must be imported by one
+    for rel in _numba_cache.INLINED:
+        mod = "valvectl." + rel.removesuffix(".py").replace("/", ".")
+        assert any(f"from {mod} import" in (PKG / c).read_text() for c in cached), rel
 
 
 def test_the_key_changes_with_any_source(tmp_path, monkeypatch):

@@ -26,7 +26,10 @@ import numba
 
 #: every file whose numba functions are compiled with cache=True or inlined into them
 #: (tests/test_numba_cache.py checks that no other file in the package uses cache=True)
-SOURCES = ("sim/rng.py", "sim/kernel.py", "video/sources/_unpack_nb.py")
+SOURCES = ("sim/rng.py", "sim/kernel.py", "video/sources/_unpack_nb.py", "sim/noise.py")
+#: the SOURCES that have no cache=True function of their own but plain-Python functions
+#: that a cached kernel compiles and inlines (sim/noise.py: ou_coefficients)
+INLINED = ("sim/noise.py",)
 
 _PKG = Path(__file__).resolve().parent
 

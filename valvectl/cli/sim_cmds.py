@@ -127,9 +127,14 @@ def simulate(
                                help="alpha L/r_o [0.67; with --cone: the cone's]."),
     zeta: float = typer.Option(0.28, "--zeta", help="Damping ratio."),
     lam: float = typer.Option(0.311, "--lambda", help="Nonlinearity scale ell/r_o."),
-    noise: str = typer.Option("ou", "--noise", help="none | ou | white | spike."),
-    sigma: float = typer.Option(0.1, "--sigma", help="RMS of Xi relative to U0."),
+    noise: str = typer.Option("ou", "--noise", help="none | ou | white | spike | quenched "
+                              "(one offset N(0, (sigma U0)^2) per run, held) | quenched+ou "
+                              "(that offset plus OU of RMS --sigma-ou)."),
+    sigma: float = typer.Option(0.1, "--sigma", help="RMS of Xi relative to U0 (quenched, "
+                                "quenched+ou: of the per-run offset)."),
     tau_c: float = typer.Option(1.33, "--tau-c", help="OU correlation time (tau)."),
+    sigma_ou: float = typer.Option(None, "--sigma-ou", help="quenched+ou: RMS of the OU "
+                                   "part relative to U0 (required there)."),
     spike_amp: float = typer.Option(0.0, "--spike-amp", help="Spike Delta/U0."),
     spike_t: float = typer.Option(None, "--spike-t", help="Spike centre (tau) [16]."),
     spike_width: float = typer.Option(1.33, "--spike-width", help="Spike Sigma (tau)."),
@@ -184,9 +189,16 @@ def simulate(
     p = _params(abar_v, zeta, lam)
     try:
         nz = Noise(kind=noise, sigma=sigma, tau_c=tau_c, spike_amp=spike_amp,
-                   spike_t=spike_t_v, spike_width=spike_width)
+                   spike_t=spike_t_v, spike_width=spike_width,
+                   sigma_ou=0.0 if sigma_ou is None else sigma_ou)
     except ValueError as exc:
         raise ConfigError(f"option: {exc}") from None
+    if nz.kind == "quenched+ou" and sigma_ou is None:
+        raise ConfigError("option --sigma-ou: required with --noise quenched+ou (the RMS "
+                          "of the OU part relative to U0; --sigma is the per-run offset's)")
+    if sigma_ou is not None and nz.kind != "quenched+ou":
+        raise ConfigError(f"option --sigma-ou: only used with --noise quenched+ou "
+                          f"(got --noise {nz.kind}; use --sigma)")
     if n_runs < 1:
         raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
     check_result_memory(u0_arr.size, n_runs)
@@ -203,6 +215,8 @@ def simulate(
               "spike_amp": nz.spike_amp, "spike_t": nz.spike_t,
               "spike_width": nz.spike_width, "t_max": tmax, "dt": dt_v, "x_div": x_div,
               "seed": seed, "method": method, "workers": workers}
+    if nz.kind == "quenched+ou":
+        config["sigma_ou"] = nz.sigma_ou
     try:
         from valvectl.sim.ensemble import validate
 

@@ -12,6 +12,18 @@ A run that has not diverged by its censoring time ``t_max`` is *right-censored*:
 contributes ``log S(t_max)`` to the log-likelihood instead of ``log f(t)``. Dropping
 such runs (or setting them to ``t_max``) biases ``a`` upwards and ``s`` downwards.
 
+Three likelihoods (``likelihood=``), for the runs that did not diverge by ``t_max``:
+
+- ``"censored"`` (default, the principled one for a fixed observation window): they
+  contribute ``log S(t_max)``;
+- ``"diverged"``: they are dropped and the diverged runs are fitted as a *complete*
+  Fréchet sample (what the SI apparently did; biased when runs are censored);
+- ``"truncated"``: the diverged runs are fitted by the Fréchet law *conditioned on*
+  ``t < t_max``, ``log f(t) - log F(t_max)`` each (the principled version of keeping only
+  the diverged runs: right for a population of which a fraction never diverges at all,
+  e.g. quenched noise below the threshold). On uncensored data with ``t_max = inf`` all
+  three are the same fit.
+
 Units: the fit is unit-free; ``t`` and ``t_max`` share any time unit (the simulator's
 ``tau = omega t``, or seconds for experiments) and ``s`` and the mode come out in it.
 
@@ -35,6 +47,7 @@ __all__ = [
     "PowerLawFit",
     "WaitFitResult",
     "LogShiftFit",
+    "LIKELIHOODS",
     "fit_frechet",
     "fit_mode_shift_log",
     "fit_plateau_powerlaw",
@@ -83,18 +96,29 @@ def frechet_mode(a, s):
 
 # --------------------------------------------------------------------- log-likelihood
 class _Sample:
-    """Observed times and censoring times (both > 0), as logs, for fast evaluation."""
+    """Observed times and censoring times (both > 0), as logs, for fast evaluation.
 
-    def __init__(self, t_obs: np.ndarray, t_cens: np.ndarray):
+    ``t_trunc`` (optional, one per observed time, finite): truncation times; each observed
+    time then contributes ``log f(t) - log F(T) = log f(t) + (T/s)^-a`` (the law
+    conditioned on ``t < T``).
+    """
+
+    def __init__(self, t_obs: np.ndarray, t_cens: np.ndarray,
+                 t_trunc: np.ndarray | None = None):
         self.lt = np.log(t_obs)
         self.lc = np.log(t_cens)
         self.n_obs = t_obs.size
         self.n_cens = t_cens.size
         self.sum_lt = float(self.lt.sum())
+        self.ltr = None if t_trunc is None else np.log(np.asarray(t_trunc, dtype=float))
 
     def _z(self, a, ls):
         with np.errstate(over="ignore", under="ignore"):
             return np.exp(-a * (self.lt - ls)), np.exp(-a * (self.lc - ls))
+
+    def _ztr(self, a, ls):
+        with np.errstate(over="ignore", under="ignore"):
+            return np.exp(-a * (self.ltr - ls))
 
     def loglik(self, a: float, ls: float) -> float:
         zo, zc = self._z(a, ls)
@@ -103,6 +127,8 @@ class _Sample:
         if self.n_cens:
             with np.errstate(divide="ignore", under="ignore"):
                 ll += float(np.log(-np.expm1(-zc)).sum())
+        if self.ltr is not None:
+            ll += float(self._ztr(a, ls).sum())  # - log F(T) = (T/s)^-a
         return ll if math.isfinite(ll) else -math.inf
 
     def score(self, a: float, ls: float) -> tuple[float, float]:
@@ -121,10 +147,17 @@ class _Sample:
             h[big] = 0.0
             ga -= float(np.sum(yc * h))
             gs += a * float(np.sum(h))
+        if self.ltr is not None:
+            zt = self._ztr(a, ls)
+            ga -= float(np.sum((self.ltr - ls) * zt))
+            gs += a * float(np.sum(zt))
         return ga, gs
 
     # Both 1-D conditional problems are concave (see docs/frechet.md), so their
-    # maximisers are the unique roots of monotone scores: solved by bracketing.
+    # maximisers are the unique roots of monotone scores: solved by bracketing. With
+    # truncation the problem in log s stays concave (its score's derivative is
+    # a^2 sum (z_T - z_i) < 0 since T >= t_i), that in a need not: argmax_a then
+    # maximises the likelihood itself (bounded Brent on log a).
     def argmax_ls(self, a: float, guess: float) -> float:
         from scipy.optimize import brentq
 
@@ -145,6 +178,9 @@ class _Sample:
     def argmax_a(self, ls: float, guess: float) -> float:
         from scipy.optimize import brentq
 
+        if self.ltr is not None:
+            return self._argmax_a_direct(ls, guess)
+
         def g(la):
             return self.score(math.exp(la), ls)[0]
 
@@ -159,6 +195,30 @@ class _Sample:
         if g(hi) >= 0:
             return math.exp(hi)
         return math.exp(brentq(g, lo, hi, xtol=1e-12, rtol=1e-12))
+
+    def _argmax_a_direct(self, ls: float, guess: float) -> float:
+        from scipy.optimize import minimize_scalar
+
+        def nll(la):
+            return -self.loglik(math.exp(la), ls)
+
+        lg = math.log(guess)
+        lo, hi = max(lg - 1.0, _LA_BOUNDS[0]), min(lg + 1.0, _LA_BOUNDS[1])
+        for _ in range(20):  # widen until the maximum is inside
+            r = minimize_scalar(nll, bounds=(lo, hi), method="bounded",
+                                options={"xatol": 1e-11})
+            x = float(r.x)
+            at_lo = x - lo < 1e-6 and lo > _LA_BOUNDS[0]
+            at_hi = hi - x < 1e-6 and hi < _LA_BOUNDS[1]
+            if not (at_lo or at_hi):
+                return math.exp(x)
+            lo = max(lo - 2.0, _LA_BOUNDS[0]) if at_lo else lo
+            hi = min(hi + 2.0, _LA_BOUNDS[1]) if at_hi else hi
+        return math.exp(x)
+
+
+#: the likelihoods :func:`fit_frechet` offers (module docstring)
+LIKELIHOODS = ("censored", "diverged", "truncated")
 
 
 # ------------------------------------------------------------------------------ fit
@@ -175,7 +235,10 @@ class FrechetFit:
     stops at ``1 - n_censored/n``) and the fitted CDF below the censoring time: a
     descriptive goodness of fit (no p-value: the parameters are estimated from the same
     data; for comparison, sampling noise alone gives ~0.5-1 / sqrt(n)). NaN when the
-    censoring times differ between runs.
+    censoring times differ between runs. With ``likelihood`` "diverged" / "truncated"
+    ``ks`` compares the diverged runs' empirical CDF with the fitted law (truncated:
+    conditioned on ``t < t_max``). ``n_censored`` always counts the runs that did not
+    diverge (``likelihood`` says whether they entered the fit as censored).
     """
 
     a: float
@@ -196,6 +259,7 @@ class FrechetFit:
     cov_log: tuple[tuple[float, float], tuple[float, float]] = (
         (math.nan, math.nan), (math.nan, math.nan))
     ks: float = math.nan
+    likelihood: str = "censored"
 
     @property
     def ok(self) -> bool:
@@ -207,14 +271,14 @@ class FrechetFit:
 
     def as_dict(self) -> dict:
         keys = ("a", "a_lo", "a_hi", "s", "s_lo", "s_hi", "mode", "mode_lo", "mode_hi",
-                "n", "n_censored", "loglik", "ks", "reason")
+                "n", "n_censored", "loglik", "ks", "reason", "likelihood")
         return {k: getattr(self, k) for k in keys}
 
 
-def _nan_fit(n, n_cens, reason, ci_method, level) -> FrechetFit:
+def _nan_fit(n, n_cens, reason, ci_method, level, likelihood="censored") -> FrechetFit:
     nan = math.nan
     return FrechetFit(nan, nan, nan, nan, nan, nan, nan, nan, nan, int(n), int(n_cens),
-                      nan, ci_method, level, reason)
+                      nan, ci_method, level, reason, likelihood=likelihood)
 
 
 def _split(t, censored, t_max):
@@ -244,7 +308,11 @@ def _split(t, censored, t_max):
             raise ValueError(f"observed time {obs.max():g} exceeds t_max = {float(t_max):g}")
     else:
         t_cens = np.empty(0)
-    return obs, np.ascontiguousarray(t_cens, dtype=float)
+    t_obs_max = None
+    if t_max is not None:
+        t_obs_max = np.broadcast_to(np.asarray(t_max, dtype=float), t.shape)[~censored]
+        t_obs_max = np.ascontiguousarray(t_obs_max, dtype=float)
+    return obs, np.ascontiguousarray(t_cens, dtype=float), t_obs_max
 
 
 def _start(obs: np.ndarray) -> tuple[float, float]:
@@ -309,8 +377,9 @@ def _hessian_log(smp: _Sample, la: float, ls: float) -> np.ndarray:
 
 
 def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
-                ci: str = "profile", min_observed: int = 10) -> FrechetFit:
-    """Maximum-likelihood Fréchet fit with right censoring.
+                ci: str = "profile", min_observed: int = 10,
+                likelihood: str = "censored") -> FrechetFit:
+    """Maximum-likelihood Fréchet fit with right censoring (or of the diverged runs only).
 
     Parameters
     ----------
@@ -329,6 +398,11 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
         censoring) or Wald on (log a, log s) from the observed information (faster).
     min_observed : int
         Fewer uncensored runs than this -> NaN fit with a reason.
+    likelihood : {"censored", "diverged", "truncated"}
+        How the runs that did not diverge enter (module docstring): as right-censored
+        (default); not at all, the diverged runs being a complete sample ("diverged");
+        not at all, the diverged runs following the law conditioned on ``t < t_max``
+        ("truncated"; ``t_max`` per run or common; an infinite one truncates nothing).
 
     Returns
     -------
@@ -343,21 +417,37 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
         raise ValueError(f"ci must be 'profile' or 'wald', not {ci!r}")
     if not 0 < level < 1:
         raise ValueError("level must be in (0, 1)")
-    obs, t_cens = _split(t, censored, t_max)
+    if likelihood not in LIKELIHOODS:
+        raise ValueError(f"likelihood must be one of {', '.join(LIKELIHOODS)}, not "
+                         f"{likelihood!r}")
+    lik = likelihood
+    obs, t_cens, t_obs_max = _split(t, censored, t_max)
     n_cens = t_cens.size
     n = obs.size + n_cens
     if n == 0:
-        return _nan_fit(0, 0, "no runs", ci, level)
+        return _nan_fit(0, 0, "no runs", ci, level, lik)
     if obs.size == 0:
         return _nan_fit(n, n_cens, "all runs censored (none diverged before t_max)", ci,
-                        level)
+                        level, lik)
     if obs.size < max(int(min_observed), 2):
         return _nan_fit(n, n_cens, f"only {obs.size} uncensored runs (< min_observed = "
-                        f"{max(int(min_observed), 2)})", ci, level)
+                        f"{max(int(min_observed), 2)})", ci, level, lik)
     if float(np.ptp(np.log(obs))) < 1e-12:
-        return _nan_fit(n, n_cens, "all uncensored times are identical", ci, level)
+        return _nan_fit(n, n_cens, "all uncensored times are identical", ci, level, lik)
 
-    smp = _Sample(obs, t_cens)
+    t_trunc = None
+    if lik == "censored":
+        smp = _Sample(obs, t_cens)
+    elif lik == "diverged":
+        smp = _Sample(obs, np.empty(0))
+    else:
+        if t_obs_max is not None:
+            if np.any(t_obs_max <= 0) or np.any(np.isnan(t_obs_max)):
+                raise ValueError("truncation times t_max must be > 0")
+            t_trunc = t_obs_max[np.isfinite(t_obs_max)]  # an infinite one truncates nothing
+            if t_trunc.size == 0:
+                t_trunc = None
+        smp = _Sample(obs, np.empty(0), t_trunc)
     a0, ls0 = _start(obs)
     ls0 = smp.argmax_ls(a0, ls0)  # good scale for the start shape (cheap, 1-D)
 
@@ -385,11 +475,12 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
                 break
     a = math.exp(la)
     if not (_LA_BOUNDS[0] + 1e-6 < la < _LA_BOUNDS[1] - 1e-6):
-        return _nan_fit(n, n_cens, f"shape a ran to its bound ({a:.3g})", ci, level)
+        return _nan_fit(n, n_cens, f"shape a ran to its bound ({a:.3g})", ci, level, lik)
     ll_hat = smp.loglik(a, ls)
     ga, gs = smp.score(a, ls)
     if not (math.isfinite(ll_hat) and abs(a * ga) + abs(gs) < 1e-5 * n):
-        return _nan_fit(n, n_cens, "maximum-likelihood fit did not converge", ci, level)
+        return _nan_fit(n, n_cens, "maximum-likelihood fit did not converge", ci, level,
+                        lik)
 
     H = _hessian_log(smp, la, ls)
     try:
@@ -397,7 +488,7 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
     except np.linalg.LinAlgError:
         cov = np.full((2, 2), np.nan)
     if not (np.all(np.isfinite(cov)) and cov[0, 0] > 0 and cov[1, 1] > 0):
-        return _nan_fit(n, n_cens, "singular observed information", ci, level)
+        return _nan_fit(n, n_cens, "singular observed information", ci, level, lik)
     z = float(norm.ppf(0.5 + level / 2))
     se_la, se_ls = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
 
@@ -424,17 +515,27 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
     J = np.array([a * dg_da, 1.0])
     se_lm = math.sqrt(max(float(J @ cov @ J), 0.0))
     ks = math.nan
-    if n_cens == 0 or np.ptp(t_cens) == 0:
+    if lik == "censored" and (n_cens == 0 or np.ptp(t_cens) == 0):
         srt = np.sort(obs)
         F = np.exp(-np.exp(-a * (np.log(srt) - ls)))
         i = np.arange(1, srt.size + 1)
         ks = float(max(np.max(i / n - F), np.max(F - (i - 1) / n)))
+    elif lik != "censored" and (t_trunc is None or (np.ptp(t_trunc) == 0
+                                                     and t_trunc.size == obs.size)):
+        # the diverged runs against the fitted law (truncated: conditioned on t < T)
+        srt = np.sort(obs)
+        F = np.exp(-np.exp(-a * (np.log(srt) - ls)))
+        if t_trunc is not None:
+            F = F / math.exp(-math.exp(-a * (math.log(float(t_trunc[0])) - ls)))
+        i = np.arange(1, srt.size + 1)
+        m = srt.size
+        ks = float(max(np.max(i / m - F), np.max(F - (i - 1) / m)))
     return FrechetFit(
         a=a, s=math.exp(ls), a_lo=a_lo, a_hi=a_hi, s_lo=s_lo, s_hi=s_hi,
         mode=math.exp(lm), mode_lo=math.exp(lm - z * se_lm), mode_hi=math.exp(lm + z * se_lm),
         n=int(n), n_censored=int(n_cens), loglik=ll_hat, ci_method=ci, level=level,
         cov_log=((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
-        ks=ks,
+        ks=ks, likelihood=lik,
     )
 
 
@@ -654,6 +755,7 @@ class WaitFitResult:
     ci_method: str
     mode_log: LogShiftFit | None = None
     extras: dict = field(default_factory=dict)
+    likelihood: str = "censored"
 
     def column(self, name: str) -> np.ndarray:
         return np.array([getattr(f, name) for f in self.fits], dtype=float)
@@ -667,7 +769,7 @@ class WaitFitResult:
 def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
                       level: float = 0.95, ci: str = "profile", min_observed: int = 10,
                       d_range: tuple[float, float] | None = None,
-                      progress=None) -> WaitFitResult:
+                      progress=None, likelihood: str = "censored") -> WaitFitResult:
     """Fréchet fit per U0 and the plateau power law across U0.
 
     Parameters
@@ -686,6 +788,8 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
         Distance range used for the power law (all U0 are still fitted).
     progress : callable(int), optional
         Called with 1 after each U0 (for a progress bar).
+    likelihood : {"censored", "diverged", "truncated"}
+        How runs that did not diverge enter each fit (:func:`fit_frechet`).
     """
     U0 = np.asarray(U0, dtype=float).ravel()
     tw = np.asarray(t_wait, dtype=float)
@@ -695,7 +799,7 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
     fits = []
     for i in range(U0.size):
         fits.append(fit_frechet(tw[i], t_max=tm[i], level=level, ci=ci,
-                                min_observed=min_observed))
+                                min_observed=min_observed, likelihood=likelihood))
         if progress is not None:
             progress(1)
     dist = (U0 - U0_star) / U0_star
@@ -715,4 +819,5 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
         shift = mode - tl  # inf t_laminar -> -inf, dropped by the fit
     ml = fit_mode_shift_log(dist, shift, sig_m, level=level, d_range=d_range)
     return WaitFitResult(U0=U0, U0_star=float(U0_star), distance=dist, fits=fits,
-                         t_laminar=tl, powerlaw=pl, level=level, ci_method=ci, mode_log=ml)
+                         t_laminar=tl, powerlaw=pl, level=level, ci_method=ci, mode_log=ml,
+                         likelihood=likelihood)

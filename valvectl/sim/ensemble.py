@@ -87,11 +87,12 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
     # thread and chunk is balanced since runs are i.i.d.
     block = max(4 * LANES, -(-n // threads))
     nz = job.noise
+    sigma, sigma_q = nz.kernel_amplitudes()
     return run_chunk_lanes(
         float(job.u0[chunk.iu]), chunk.iu, chunk.r0, chunk.r1, job.seed, nz.code,
-        METHOD_CODE[job.method], nz.sigma, nz.tau_c, nz.spike_amp, nz.spike_t,
+        METHOD_CODE[job.method], sigma, nz.tau_c, nz.spike_amp, nz.spike_t,
         nz.spike_width, job.params.abar, job.params.zeta, job.params.lam, job.dt,
-        job.n_steps, job.t_max, job.x_div, LANES, block)
+        job.n_steps, job.t_max, job.x_div, LANES, block, sigma_q)
 
 
 Executor = Callable[[Callable, EnsembleJob, Sequence[Chunk]],
@@ -144,9 +145,9 @@ def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max
     if t_max / dt > 5e7:
         raise ValueError(f"t_max / dt = {t_max / dt:.3g} steps per run is too many")
     u_max = float(np.max(u0)) * noise.u_max_factor()
-    ou = noise.kind == "ou" and noise.sigma > 0 and float(np.max(u0)) > 0
+    ou = noise.ou_sigma > 0 and float(np.max(u0)) > 0
     check_dt(method, dt, params, u_max, x_div, tau_c=noise.tau_c if ou else None,
-             u0=u0, t_max=t_max)
+             u0=u0, t_max=t_max, u0_spread=3.0 * noise.sigma if noise.quenched else 0.0)
 
 
 def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *,
@@ -247,13 +248,29 @@ def simulate_paths(u0: float, runs: Sequence[int] | int, params: Params, noise: 
              seed=seed, method=method)
     n_steps = int(math.ceil(t_max / dt - 1e-9))
     nz = noise
+    sigma, sigma_q = nz.kernel_amplitudes()
     x, y, u = record_paths(float(u0), runs_arr.astype(np.int64), int(iu), int(seed),
-                           nz.code, METHOD_CODE[method], nz.sigma, nz.tau_c, nz.spike_amp,
+                           nz.code, METHOD_CODE[method], sigma, nz.tau_c, nz.spike_amp,
                            nz.spike_t, nz.spike_width, params.abar, params.zeta,
-                           params.lam, float(dt), n_steps, float(x_div))
+                           params.lam, float(dt), n_steps, float(x_div), sigma_q)
     return {"t": np.arange(n_steps + 1) * dt, "x": x, "y": y, "u": u}
 
 
+def quenched_offsets(u0: float, runs: Sequence[int] | int, noise: Noise, *, seed: int = 0,
+                     iu: int = 0) -> np.ndarray:
+    """The per-run offsets ``Xi`` (absolute, same unit as ``U0``) that ``quenched`` /
+    ``quenched+ou`` noise adds to ``U0`` for runs ``runs`` of U0 index ``iu``: run ``r``
+    of :func:`simulate_ensemble` is the noise-free (``quenched``) run at ``U0 + Xi[r]``.
+    Zeros for the other kinds."""
+    from valvectl.sim.kernel import quenched_offsets as _offsets
+
+    runs_arr = np.arange(runs) if isinstance(runs, int) else np.asarray(runs, dtype=np.int64)
+    _, sigma_q = noise.kernel_amplitudes()
+    if not noise.quenched or sigma_q == 0.0:
+        return np.zeros(runs_arr.size)
+    return _offsets(int(seed), int(iu), runs_arr.astype(np.int64), sigma_q * abs(float(u0)))
+
+
 __all__ = ["Chunk", "EnsembleJob", "plan_chunks", "run_chunk", "serial_executor",
-           "simulate_ensemble", "simulate_paths", "laminar_wait", "assemble",
+           "simulate_ensemble", "simulate_paths", "laminar_wait", "assemble", "quenched_offsets",
            "DEFAULT_DT", "DEFAULT_METHOD", "METHODS", "METHOD_ORDER"]

@@ -5,7 +5,12 @@ noise of trajectory ``(iu, run)`` comes from its own counter-based stream
 (:mod:`valvectl.sim.rng`), so results do not depend on threads or chunking.
 
 Codes (see :data:`METHODS`, :data:`valvectl.sim.noise.KINDS`): method 0 = euler, 1 = heun,
-2 = rk4; noise 0 = none, 1 = ou, 2 = white, 3 = spike.
+2 = rk4; noise 0 = none, 1 = ou, 2 = white, 3 = spike, 4 = quenched, 5 = quenched+ou.
+
+Quenched noise: one offset per run, ``sd_q * quenched_normal(key)``, drawn when the run
+starts (:func:`run_start`) and added to ``U0`` for the whole run; ``quenched`` then runs
+exactly the noise-free arithmetic at that flow, ``quenched+ou`` the OU arithmetic about
+it (the OU RMS stays ``sigma * U0``).
 
 Noise sampling grid ("sub-grid"): rk4 needs ``Xi`` at ``t, t + h/2, t + h`` (sub-step
 ``h/2``), euler and heun at ``t, t + h`` (sub-step ``h``). On the sub-grid the OU process
@@ -24,12 +29,14 @@ import numpy as np
 from numba import njit, prange
 
 import valvectl._numba_cache  # noqa: F401  (keyed cache folder; before any cache=True)
+from valvectl.sim.noise import ou_coefficients as _ou_coefficients_py
 from valvectl.sim.rng import (
     GAMMA,
     initial_normal,
     normal,
     normal_pair_fast_weyl,
     normal_slow,
+    quenched_normal,
     stream_key,
 )
 
@@ -41,7 +48,36 @@ METHOD_ORDER = {"euler": 1, "heun": 2, "rk4": 4}
 #: step errs by O(h^1.5) with mean zero, so the global strong error is O(h) for all)
 METHOD_ORDER_OU = {"euler": 1, "heun": 1, "rk4": 1}
 
-_NONE, _OU, _WHITE, _SPIKE = 0, 1, 2, 3
+_NONE, _OU, _WHITE, _SPIKE, _QUENCHED, _QOU = 0, 1, 2, 3, 4, 5
+
+#: the one implementation of the exact OU transition (valvectl.sim.noise), compiled
+ou_coefficients = njit(cache=True, inline="always")(_ou_coefficients_py)
+
+
+@njit(cache=True, inline="always")
+def ou_step_coefficients(h, tau_c, sd):
+    """``(a, b)`` of the exact OU step ``Xi' = a Xi + b N`` over ``h`` for RMS ``sd``."""
+    a, b = ou_coefficients(h, tau_c)
+    return a, sd * b
+
+
+@njit(cache=True, inline="always")
+def is_random(kind, sd):
+    """Whether the time-varying part draws normals (OU or white with ``sd > 0``)."""
+    return (kind == _OU or kind == _WHITE or kind == _QOU) and sd > 0.0
+
+
+@njit(cache=True, inline="always")
+def run_start(kind, random, u0, sd, sd_q, key):
+    """A run's noise at its start: its flow ``U0 + offset`` (the quenched offset, held for
+    the whole run; ``U0`` itself for the other kinds) and the initial OU value."""
+    ur = u0
+    if (kind == _QUENCHED or kind == _QOU) and sd_q > 0.0:
+        ur = u0 + sd_q * quenched_normal(key)
+    xi = 0.0
+    if (kind == _OU or kind == _QOU) and random:
+        xi = sd * initial_normal(key)
+    return ur, xi
 _EULER, _HEUN, _RK4 = 0, 1, 2
 
 
@@ -138,10 +174,12 @@ def drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0, dt, spike_amp, 
     """Flow ``U`` at a step's start, middle and end, advancing the noise state.
 
     OU: exact transitions over ``dt / sub`` (rk4 samples the middle, ``sub = 2``);
-    white: one draw per step, held over the step; spike: the deterministic pulse.
-    Returns ``(ua, um, ub, xi, ctr)`` (new OU value and stream counter).
+    white: one draw per step, held over the step; spike: the deterministic pulse;
+    quenched: constant (``u0`` is then the run's flow with its offset, :func:`run_start`),
+    quenched+ou: OU about it. Returns ``(ua, um, ub, xi, ctr)`` (new OU value and stream
+    counter).
     """
-    if kind == _OU:
+    if kind == _OU or kind == _QOU:
         ua = u0 + xi
         um = ua
         if random:
@@ -180,7 +218,7 @@ def drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0, dt, spike_amp, 
 
 @njit(cache=True)
 def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
-               abar, zeta, lam, dt, n_steps, t_max, x_div):
+               abar, zeta, lam, dt, n_steps, t_max, x_div, sd_q=0.0):
     """Waiting time of one trajectory from rest.
 
     Parameters
@@ -193,6 +231,8 @@ def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
         Absolute RMS of ``Xi`` (``sigma * U0``).
     spike_amp : float
         Absolute spike amplitude (``Delta * U0``).
+    sd_q : float
+        Absolute RMS of the quenched offset (``quenched``, ``quenched+ou``).
 
     Returns
     -------
@@ -205,19 +245,15 @@ def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
     two_zeta = 2.0 * zeta
     inv_lam = 1.0 / lam
     sub = 2 if method == _RK4 else 1
-    hs = dt / sub
-    a_s = math.exp(-hs / tau_c)
-    b_s = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * hs / tau_c)))
+    a_s, b_s = ou_step_coefficients(dt / sub, tau_c, sd)
     ctr = np.uint64(0)
-    xi = 0.0
-    random = (kind == _OU or kind == _WHITE) and sd > 0.0
-    if kind == _OU and random:
-        xi = sd * initial_normal(key)
+    random = is_random(kind, sd)
+    ur, xi = run_start(kind, random, u0, sd, sd_q, key)
     x = 0.0
     y = 0.0
     for n in range(n_steps):
         t0 = n * dt
-        ua, um, ub, xi, ctr = drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0, dt,
+        ua, um, ub, xi, ctr = drive(kind, random, sub, ur, xi, key, ctr, a_s, b_s, sd, t0, dt,
                                     spike_amp, spike_t, spike_w)
         x1, y1 = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
         if not (x1 < x_div):
@@ -232,10 +268,11 @@ def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
 
 @njit(cache=True, parallel=True)
 def run_chunk(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
-              spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div):
+              spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, sigma_q=0.0):
     """Runs ``r0 <= run < r1`` at one ``U0`` (index ``iu``), in parallel.
 
-    ``sigma`` and ``spike_amp`` are relative to ``U0`` (as on the command line).
+    ``sigma`` (the time-varying part), ``sigma_q`` (the quenched offset) and ``spike_amp``
+    are relative to ``U0`` (as on the command line).
 
     Returns
     -------
@@ -246,11 +283,13 @@ def run_chunk(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike
     out = np.empty(n)
     steps = np.empty(n, dtype=np.int64)
     sd = sigma * abs(u0)
+    sd_q = sigma_q * abs(u0)
     amp = spike_amp * u0
     for j in prange(n):
         key = stream_key(seed, iu, r0 + j)
         out[j], steps[j] = trajectory(u0, key, kind, method, sd, tau_c, amp, spike_t,
-                                      spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div)
+                                      spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div,
+                                      sd_q)
     return out, steps
 
 
@@ -291,8 +330,7 @@ def integrate_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps):
 def ou_path(seed, iu, run, sd, tau_c, h, n):
     """The OU path a trajectory's stream produces on a grid of step ``h`` (n + 1 points)."""
     key = stream_key(seed, iu, run)
-    a = math.exp(-h / tau_c)
-    b = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * h / tau_c)))
+    a, b = ou_step_coefficients(h, tau_c, sd)
     out = np.empty(n + 1)
     ctr = np.uint64(0)
     xi = sd * initial_normal(key)
@@ -307,7 +345,7 @@ def ou_path(seed, iu, run, sd, tau_c, h, n):
 
 @njit(cache=True)
 def record_paths(u0, runs, iu, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
-                 spike_w, abar, zeta, lam, dt, n_steps, x_div):
+                 spike_w, abar, zeta, lam, dt, n_steps, x_div, sigma_q=0.0):
     """x, y and U at the step ends for a few trajectories (for plots).
 
     Uses the same noise streams as :func:`run_chunk` (trajectory ``(iu, run)``). After
@@ -324,25 +362,22 @@ def record_paths(u0, runs, iu, seed, kind, method, sigma, tau_c, spike_amp, spik
     two_zeta = 2.0 * zeta
     inv_lam = 1.0 / lam
     sd = sigma * abs(u0)
+    sd_q = sigma_q * abs(u0)
     amp = spike_amp * u0
     sub = 2 if method == _RK4 else 1
-    hs = dt / sub
-    a_s = math.exp(-hs / tau_c)
-    b_s = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * hs / tau_c)))
-    random = (kind == _OU or kind == _WHITE) and sd > 0.0
+    a_s, b_s = ou_step_coefficients(dt / sub, tau_c, sd)
+    random = is_random(kind, sd)
     for j in range(m):
         key = stream_key(seed, iu, runs[j])
         ctr = np.uint64(0)
-        xi = 0.0
-        if kind == _OU and random:
-            xi = sd * initial_normal(key)
+        ur, xi = run_start(kind, random, u0, sd, sd_q, key)
         x = 0.0
         y = 0.0
         xs[j, 0] = 0.0
         ys[j, 0] = 0.0
         for n in range(n_steps):
             t0 = n * dt
-            ua, um, ub, xi, ctr = drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0,
+            ua, um, ub, xi, ctr = drive(kind, random, sub, ur, xi, key, ctr, a_s, b_s, sd, t0,
                                         dt, amp, spike_t, spike_w)
             us[j, n] = ua
             x, y = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
@@ -394,13 +429,15 @@ def spike_critical(u0s, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x
 
 @njit(cache=True)
 def _new_run(run, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l,
-             weyls):
+             weyls, u0, sd_q, u0s, uas, ums, ubs):
     key = stream_key(seed, iu, run)
     weyls[l] = key + GAMMA  # Weyl state of word 0
     ctr = np.uint64(0)
-    xi = 0.0
-    if kind == _OU and random:
-        xi = sd * initial_normal(key)
+    ur, xi = run_start(kind, random, u0, sd, sd_q, key)
+    u0s[l] = ur  # the run's flow (U0 + its quenched offset), held for the whole run
+    uas[l] = ur
+    ums[l] = ur
+    ubs[l] = ur
     keys[l] = key
     ctrs[l] = ctr
     xis[l] = xi
@@ -412,7 +449,7 @@ def _new_run(run, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_o
 
 @njit(cache=True)
 def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_c,
-           amp, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div):
+           amp, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, sd_q):
     """Runs ``r0 <= run < r1`` carried by ``lanes`` interleaved trajectories.
 
     Structure of arrays, one step of all lanes at a time: (1) the noise of each lane
@@ -425,10 +462,9 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
     two_zeta = 2.0 * zeta
     inv_lam = 1.0 / lam
     sub = 2 if method == _RK4 else 1
-    hs = dt / sub
-    a_s = math.exp(-hs / tau_c)
-    b_s = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * hs / tau_c)))
-    random = (kind == _OU or kind == _WHITE) and sd > 0.0
+    a_s, b_s = ou_step_coefficients(dt / sub, tau_c, sd)
+    random = is_random(kind, sd)
+    ou = (kind == _OU or kind == _QOU) and random
     L = lanes
     xs = np.zeros(L)
     ys = np.zeros(L)
@@ -438,6 +474,7 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
     uas = np.full(L, u0)
     ums = np.full(L, u0)
     ubs = np.full(L, u0)
+    u0s = np.full(L, u0)  # per-lane flow: U0 plus the run's quenched offset
     keys = np.zeros(L, dtype=np.uint64)
     ctrs = np.zeros(L, dtype=np.uint64)
     weyls = np.zeros(L, dtype=np.uint64)
@@ -454,12 +491,12 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
     for l in range(L):
         if nxt < r1:
             _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l,
-                     weyls)
+                     weyls, u0, sd_q, u0s, uas, ums, ubs)
             nxt += 1
             active += 1
     while active > 0:
         # (1) noise at the start, middle and end of this step, per lane
-        if kind == _OU and random:
+        if ou:
             # fast path of the normals for all lanes (vectorised), then patch misses
             if sub == 2:
                 # normals 2n, 2n + 1 = both halves of word n (ctr = 2n is even)
@@ -484,18 +521,18 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
                     xi = xis[l]
                     xm = a_s * xi + b_s * z1s[l]
                     xn = a_s * xm + b_s * z2s[l]
-                    uas[l] = u0 + xi
-                    ums[l] = u0 + xm
-                    ubs[l] = u0 + xn
+                    uas[l] = u0s[l] + xi
+                    ums[l] = u0s[l] + xm
+                    ubs[l] = u0s[l] + xn
                     xis[l] = xn
                     ctrs[l] += two
             else:
                 for l in range(L):
                     xi = xis[l]
                     xn = a_s * xi + b_s * z1s[l]
-                    uas[l] = u0 + xi
-                    ums[l] = u0 + xn
-                    ubs[l] = u0 + xn
+                    uas[l] = u0s[l] + xi
+                    ums[l] = u0s[l] + xn
+                    ubs[l] = u0s[l] + xn
                     xis[l] = xn
                     ctrs[l] += one
         elif kind == _WHITE and random:
@@ -546,7 +583,7 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
             steps[r - base] = n
             if nxt < r1:
                 _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns,
-                         run_of, l, weyls)
+                         run_of, l, weyls, u0, sd_q, u0s, uas, ums, ubs)
                 nxt += 1
             else:
                 run_of[l] = -1
@@ -557,20 +594,22 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
 
 @njit(cache=True, parallel=True)
 def run_chunk_lanes(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
-                    spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, lanes, block):
+                    spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, lanes, block,
+                    sigma_q=0.0):
     """Like :func:`run_chunk`, with ``lanes`` interleaved trajectories per block of
     ``block`` runs; blocks run in parallel. Bit-identical to :func:`run_chunk`."""
     n = r1 - r0
     out = np.empty(n)
     steps = np.empty(n, dtype=np.int64)
     sd = sigma * abs(u0)
+    sd_q = sigma_q * abs(u0)
     amp = spike_amp * u0
     nb = (n + block - 1) // block
     for b in prange(nb):
         a = r0 + b * block
         e = min(r1, a + block)
         _lanes(u0, iu, a, e, out, steps, r0, lanes, seed, kind, method, sd, tau_c, amp,
-               spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div)
+               spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, sd_q)
     return out, steps
 
 
@@ -597,3 +636,13 @@ def wait_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps, t_max, x_div)
         x = x1
         y = y1
     return np.inf
+
+
+@njit(cache=True)
+def quenched_offsets(seed, iu, runs, sd_q):
+    """The quenched offsets ``Xi`` (absolute, RMS ``sd_q``) of runs ``runs`` at U0 index
+    ``iu``: the same numbers :func:`run_chunk` adds to ``U0`` for those runs."""
+    out = np.empty(runs.shape[0])
+    for j in range(runs.shape[0]):
+        out[j] = sd_q * quenched_normal(stream_key(seed, iu, runs[j]))
+    return out

@@ -17,6 +17,7 @@ GAMMA = 0x9E3779B97F4A7C15
 M1, M2 = 0xBF58476D1CE4E5B9, 0x94D049BB133111EB
 K_U0, K_RUN = 0xD1B54A32D192ED03, 0x8CB92BA72F3D8DD7
 K_SUB, K_INIT = 0xA0761D6478BD642F, 0xE7037ED1A0B428DB
+K_QUENCH = 0x589965CC75374CC3
 _X = [float(v) for v in ZIG_X]
 _R = [float(v) for v in ZIG_RATIO]
 METHOD_CODE = {"euler": 0, "heun": 1, "rk4": 2}
@@ -84,6 +85,10 @@ def initial_normal(key: int) -> float:
     return normal(mix64(key ^ K_INIT), 0)
 
 
+def quenched_normal(key: int) -> float:
+    return normal(mix64(key ^ K_QUENCH), 0)
+
+
 def accel(x, y, u, two_zeta, inv_lam, abar):
     return (u - two_zeta) * y + x * x * inv_lam - (1.0 - u * u) * x + u * u * abar
 
@@ -132,15 +137,24 @@ def waiting_time(u0, iu, run, params, noise, *, t_max, dt, x_div=1.0, seed=0,
     """Waiting time (tau, ``inf`` if censored) of trajectory ``(seed, iu, run)``."""
     two_zeta, inv_lam, abar = 2.0 * params.zeta, 1.0 / params.lam, params.abar
     n_steps = int(math.ceil(t_max / dt - 1e-9))
-    sd = noise.sigma * abs(u0)
+    kind = noise.kind
+    key = stream_key(seed, iu, run)
+    if kind in ("quenched", "quenched+ou"):
+        # one offset per run, held: the run is the noise-free (or OU) run at u0 + offset
+        sd_q = noise.sigma * abs(u0)
+        sd = noise.sigma_ou * abs(u0) if kind == "quenched+ou" else 0.0
+        kind = "ou" if kind == "quenched+ou" else "none"
+        if sd_q > 0.0:
+            u0 = u0 + sd_q * quenched_normal(key)
+    else:
+        sd = noise.sigma * abs(u0)
     amp = noise.spike_amp * u0
     sub = 2 if method == "rk4" else 1
     hs = dt / sub
     a_s = math.exp(-hs / noise.tau_c)
     b_s = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * hs / noise.tau_c)))
-    key = stream_key(seed, iu, run)
-    random = noise.kind in ("ou", "white") and sd > 0.0
-    xi = sd * initial_normal(key) if (noise.kind == "ou" and random) else 0.0
+    random = kind in ("ou", "white") and sd > 0.0
+    xi = sd * initial_normal(key) if (kind == "ou" and random) else 0.0
     k = 0
     x = y = 0.0
 
@@ -150,7 +164,7 @@ def waiting_time(u0, iu, run, params, noise, *, t_max, dt, x_div=1.0, seed=0,
 
     for n in range(n_steps):
         t0 = n * dt
-        if noise.kind == "ou":
+        if kind == "ou":
             ua = um = u0 + xi
             if random:
                 if sub == 2:
@@ -163,13 +177,13 @@ def waiting_time(u0, iu, run, params, noise, *, t_max, dt, x_div=1.0, seed=0,
                     k += 1
                     um = u0 + xi
             ub = u0 + xi
-        elif noise.kind == "white":
+        elif kind == "white":
             ua = u0
             if random:
                 ua = u0 + sd * normal(key, k)
                 k += 1
             um = ub = ua
-        elif noise.kind == "spike":
+        elif kind == "spike":
             ua, um, ub = u0 + spike(t0), u0 + spike(t0 + 0.5 * dt), u0 + spike(t0 + dt)
         else:
             ua = um = ub = u0

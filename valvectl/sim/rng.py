@@ -95,6 +95,7 @@ def word(key, ctr):
 
 _K_SUB = np.uint64(0xA0761D6478BD642F)
 _K_INIT = np.uint64(0xE7037ED1A0B428DB)
+_K_QUENCH = np.uint64(0x589965CC75374CC3)
 _S32 = np.uint64(32)
 _S10 = np.uint64(10)
 _MASK32 = np.uint64(0xFFFFFFFF)
@@ -197,6 +198,13 @@ def initial_normal(key):
     """The normal used for a trajectory's stationary initial noise (its own sub-stream,
     so that sub-step ``k`` of the noise path uses normal ``k`` of the main stream)."""
     return normal(mix64(key ^ _K_INIT), np.uint64(0))
+
+
+@njit(cache=True)
+def quenched_normal(key):
+    """The normal of a trajectory's quenched (per-run) offset: its own sub-stream, so
+    ``quenched+ou`` leaves the OU path (initial and sub-step normals) untouched."""
+    return normal(mix64(key ^ _K_QUENCH), np.uint64(0))
 
 
 @njit(cache=True)

@@ -35,6 +35,12 @@ noise-free stress grid (tests/test_stress_numerics.py) accepted steps keep waiti
 within 3 % + one step; with OU noise at the benchmark's U0 = 0.29 (decaying, noise-driven
 escape) the error of the mean waiting time is ~0.6 ``delta T``, so <= 3 %.
 rk4 is never limited by it before its stability bound at practical steps.
+
+Quenched noise (one offset per run, held): a run is the noise-free model at its own flow
+``U = U0 (1 + sigma N)``, so the mean-flow argument does not apply; the accuracy check then
+runs over the flows the runs have, ``U0 (1 + q)`` for ``q`` on a grid of
+``[-3 sigma, 3 sigma]`` (``u0_spread = 3 sigma``), and the stability bound uses
+``U_max = U0_max (1 + 3 sigma)`` as for OU.
 """
 
 from __future__ import annotations
@@ -145,13 +151,28 @@ def _down(x: float) -> str:
     return f"{math.floor(x / 10.0**e) * 10.0**e:.3g}"
 
 
+def accuracy_flows(u0, u0_spread: float = 0.0) -> np.ndarray:
+    """The flows the accuracy check visits: each ``u0``, and with a quenched offset of
+    relative half-width ``u0_spread`` also ``u0 (1 + q)``, ``q`` on a 25-point grid of
+    ``[-u0_spread, u0_spread]`` (negative flows dropped)."""
+    u = np.unique(np.asarray(u0, dtype=float))
+    if u0_spread > 0:
+        q = np.linspace(-u0_spread, u0_spread, 25)
+        u = np.unique(np.concatenate([u, (u[:, None] * (1.0 + q[None, :])).ravel()]))
+        u = u[u >= 0]
+    return u
+
+
 def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float, *,
-             tau_c: float | None = None, u0=None, t_max: float | None = None) -> None:
+             tau_c: float | None = None, u0=None, t_max: float | None = None,
+             u0_spread: float = 0.0) -> None:
     """Raise ``ValueError`` with an explanation if ``dt`` is too large for ``method``.
 
     ``tau_c``: the OU correlation time when the noise is OU (None otherwise).
     ``u0`` and ``t_max`` (both or neither): also check accuracy at every mean flow
     ``u0`` (the spurious growth of the oscillation in the well, module docstring).
+    ``u0_spread``: relative half-width of a quenched offset (``3 sigma``): the accuracy
+    check then covers every flow a run may have (:func:`accuracy_flows`).
     """
     if not (math.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be a positive number (got {dt})")
@@ -171,13 +192,14 @@ def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float,
     if u0 is None or t_max is None:
         return
     errs = [(accuracy_error(method, dt, float(u), params, t_max=t_max, x_div=x_div),
-             float(u)) for u in np.unique(np.asarray(u0, dtype=float))]
+             float(u)) for u in accuracy_flows(u0, u0_spread)]
     err, u_bad = max(errs)
     if err > ACC_LIMIT:
         acc = max_accurate_dt(method, u_bad, params, t_max=t_max, x_div=x_div, hi=dt)
         mu, _ = well_eigenvalue(u_bad, params)
         raise ValueError(
-            f"dt = {dt:g} is too large for method {method!r} here: at U0 = {u_bad:g} the "
+            f"dt = {dt:g} is too large for method {method!r} here: at "
+            f"{'U' if u0_spread > 0 else 'U0'} = {u_bad:g} the "
             f"oscillation in the well {'grows' if mu.real >= 0 else 'decays'} at only "
             f"{abs(mu.real):.3g} /tau and the "
             f"scheme's spurious growth would shift that rate by {100 * err:.0f} % over the "
