@@ -6,6 +6,7 @@ print a table (stderr) / JSON (stdout), optionally write ``/fit`` to HDF5.
 
 from __future__ import annotations
 
+import enum
 import math
 from pathlib import Path
 
@@ -21,6 +22,14 @@ _HELP = (
     "s (a/(1+a))^(1/a) against the noise-free waiting time t_laminar.\n\n"
     "Example: valvectl fit-wait w.h5 --json --out fits.h5"
 )
+
+
+class Likelihood(enum.StrEnum):
+    """How the runs that did not diverge by t_max enter the fit (docs/frechet.md)."""
+
+    censored = "censored"
+    diverged = "diverged"
+    truncated = "truncated"
 
 
 def _num(x):
@@ -224,6 +233,10 @@ def _table(res, t_units: str) -> str:
         lines.append(f"mode - t_laminar = c0 + c1 ln d: c1 = {ml.c1:.4g} [{ml.c1_lo:.4g}, "
                      f"{ml.c1_hi:.4g}] per e-fold of d, c0 = {ml.c0:.4g}, "
                      f"chi2/dof = {ml.chi2_red:.3g} (n = {ml.n_points})")
+    lines.append(f"likelihood: {res.likelihood} (runs not diverged by t_max: "
+                 + {"censored": "right-censored", "diverged": "dropped; the diverged runs "
+                    "fitted as a complete sample", "truncated": "dropped; the diverged "
+                    "runs fitted conditioned on t < t_max"}[res.likelihood] + ")")
     lines.append(f"U0* = {res.U0_star:.6g} ({res.extras.get('U0_star_source', '')}); "
                  f"intervals: {res.ci_method}, level {res.level:g}; paper: a* ~ 5.6, p = 3/2")
     return "\n".join(lines)
@@ -246,6 +259,13 @@ def fit_wait(
     distance_range: str | None = typer.Option(
         None, "--distance-range", help="DMIN:DMAX: use only these (U0-U0*)/U0* for the "
         "a*/p power law (every U0 is still fitted). Default: all U0 above U0*."),
+    likelihood: Likelihood = typer.Option(
+        Likelihood.censored, "--likelihood", help="How runs that did not diverge by t_max "
+        "enter: censored (right-censored, default), diverged (dropped; the diverged runs "
+        "as a complete sample, the SI's apparent choice) or truncated (dropped; the law "
+        "conditioned on t < t_max)."),
+    diverged_only: bool = typer.Option(
+        False, "--diverged-only", help="Same as --likelihood diverged."),
 ) -> None:
     """Fréchet fit of waiting times with right-censored runs (see --help text above)."""
     import numpy as np
@@ -269,6 +289,11 @@ def fit_wait(
                               "DMIN:DMAX (either may be empty)") from None
         if not d_range[0] < d_range[1]:
             raise ConfigError(f"option --distance-range = {distance_range!r}: DMIN >= DMAX")
+    lik = Likelihood(likelihood).value
+    if diverged_only:
+        if lik not in ("censored", "diverged"):
+            raise ConfigError(f"option --diverged-only contradicts --likelihood {lik}")
+        lik = "diverged"
     U0, tw, t_max, attrs, tl, t_units = _read_sim(sim)
 
     if u0_star is not None:
@@ -298,7 +323,7 @@ def fit_wait(
         res = fit_waiting_times(U0, tw, t_max=t_max if t_max is not None else np.inf,
                                 U0_star=u_star, t_laminar=tl, level=level, ci=ci,
                                 min_observed=min_observed, d_range=d_range,
-                                progress=advance)
+                                progress=advance, likelihood=lik)
     res.extras.update(U0_star_source=u_src, t_laminar_source=tl_src)
 
     info(_table(res, t_units))  # info prints literally
@@ -324,7 +349,7 @@ def fit_wait(
 
         config = {"command": "fit-wait", "sim": str(sim), "u0_star": u_star,
                   "u0_star_source": u_src, "min_observed": min_observed, "ci": ci,
-                  "level": level, "distance_range": d_range}
+                  "level": level, "distance_range": d_range, "likelihood": lik}
         with h5_output(out, Provenance.build(config, [sim])) as f:
             g = f.create_group("fit")
             put(g, "U0", res.U0, units="1")
@@ -343,7 +368,7 @@ def fit_wait(
                 description="mode - t_laminar")
             set_attrs(g, {**{k: float(v) for k, v in summary.items()},
                           "U0_star": u_star, "U0_star_source": u_src,
-                          "ci_method": ci, "level": level,
+                          "ci_method": ci, "level": level, "likelihood": lik,
                           "mode_ci_method": "delta method on log(mode)",
                           "powerlaw_reason": pl.reason or None,
                           "reasons": [fit.reason for fit in res.fits],
@@ -364,7 +389,7 @@ def fit_wait(
                                      for k, v in summary.items()},
                    "U0_star": u_star, "U0_star_source": u_src, "t_laminar_source": tl_src,
                    "ci_method": ci, "level": level, "powerlaw_reason": pl.reason or None,
-                   "mode_shift_log": mode_log})
+                   "mode_shift_log": mode_log, "likelihood": lik})
 
 
 def register(app: typer.Typer) -> None:
