@@ -453,7 +453,13 @@ def draw_figS_xt(fig, art):
     _colorbar(fig, sm[0], list(np.atleast_1d(axes)), r"$U_0$")
 
 
-def draw_figS_frechet(fig, art):
+#: the scene of the SI Fréchet figure: the quenched reading of the SI's noise (one offset
+#: per run, diverged-only fit; docs/frechet.md "Readings of the noise"). Fig. 4c keeps
+#: the OU reading ("waits").
+_FRECHET_SCENE = "waits_quenched"
+
+
+def draw_figS_frechet(fig, art, scene=_FRECHET_SCENE):
     from types import SimpleNamespace
 
     from valvectl.fit.frechet import fit_plateau_powerlaw
@@ -465,35 +471,43 @@ def draw_figS_frechet(fig, art):
     )
 
     axes = fig.subplots(2, 2).ravel()
-    g = lambda k: art.get("waits", "fit", f"fit/{k}")  # noqa: E731
+    g = lambda k: art.get(scene, "fit", f"fit/{k}")  # noqa: E731
     d, a, a_lo, a_hi = g("distance"), g("a"), g("a_lo"), g("a_hi")
-    tw = art.get("waits", "sim", "sim/t_wait")
-    fa = art.attrs("waits", "fit", "fit")
-    sim_a = art.attrs("waits", "sim", "sim")
+    tw = art.get(scene, "sim", "sim/t_wait")
+    fa = art.attrs(scene, "fit", "fit")
+    sim_a = art.attrs(scene, "sim", "sim")
     plot_wait_scatter(axes[0], d, tw, t_max=sim_a["t_max"])
     axes[0].set_yscale("log")
     axes[0].legend(fontsize="x-small", frameon=False, loc="upper right")
-    axes[0].set_title(f"{tw.shape[1]} runs per $U_0$, "
+    reading = ("one offset per run" if str(sim_a.get("noise", "ou")).startswith("quenched")
+               else "OU")
+    axes[0].set_title(f"{tw.shape[1]} runs per $U_0$, {reading}, "
                       r"$\sqrt{\langle\Xi^2\rangle}/U_0$ = "
-                      f"{sim_a['sigma']:g}", fontsize="small")
+                      f"{sim_a['sigma']:g}, $x_{{div}}$ = {sim_a.get('x_div', 1.0):g}; fit: "
+                      f"{fa.get('likelihood', 'censored')}", fontsize="x-small")
     fits = [SimpleNamespace(a=ai, s=si) for ai, si in zip(a, g("s"), strict=True)]
     sel = np.flatnonzero(np.isin(np.round(d, 6), (0.001, 0.01, 0.05, 0.2)))
     if sel.size < 2:
         sel = np.arange(min(4, d.size))
+    per_div = fa.get("likelihood", "censored") != "censored"  # fits of the diverged runs
     plot_wait_histograms(axes[1], tw[sel], [fits[i] for i in sel],
-                         labels=[f"d = {d[i]:g}" for i in sel])
+                         labels=[f"d = {d[i]:g}" for i in sel], per_diverged=per_div)
     axes[1].legend(fontsize=5, frameon=False, ncol=2)
-    axes[1].set_xlim(0, sim_a["t_max"] / 2)
+    fin = [r[np.isfinite(r)] for r in tw[sel]]
+    q99 = max((float(np.quantile(r, 0.99)) for r in fin if r.size), default=np.inf)
+    axes[1].set_xlim(0, min(sim_a["t_max"] / 2, 1.5 * q99))
+    if per_div:
+        axes[1].set_ylabel("probability density (diverged runs)")
     # the fitted law is redrawn from the per-U0 fits (milliseconds; same inputs and range
     # as fit-wait, which stores a*, p but not the distances it used)
     z = 1.959963984540054
     sig = (a_hi - a_lo) / (2 * z)
-    cfg = json.loads(art.h5("waits", "fit").attrs["config"])
+    cfg = json.loads(art.h5(scene, "fit").attrs["config"])
     rng = cfg.get("distance_range")
     pl = fit_plateau_powerlaw(d, a, sig, d_range=tuple(rng) if rng else None)
     if not math.isclose(pl.a_star, fa["a_star"], rel_tol=1e-6, abs_tol=1e-9):
         raise DataError(f"power law redrawn ({pl.a_star}) differs from fit-wait's "
-                        f"({fa['a_star']})", path=art.path("waits", "fit"))
+                        f"({fa['a_star']})", path=art.path(scene, "fit"))
     plot_shape_vs_distance(axes[2], d, a, a_lo, a_hi, powerlaw=pl)
     axes[2].legend(fontsize=5, frameon=False, loc="upper left")
     plot_mode_shift(axes[3], d, g("mode"), g("t_laminar"), mode_lo=g("mode_lo"),
@@ -578,7 +592,8 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("figS_xt_noise", "x-tau at noise 0, 0.05, 0.5, ten repeats each.",
            (("xt_noise", "paths"),), (TWO_COL, 2.5), draw_figS_xt, code=(_MODEL,)),
     Figure("figS_frechet", "t_wait scatter, histograms with Frechet curves, a vs distance, "
-           "mode shift.", (("waits", "sim"), ("waits", "fit")), (TWO_COL, 5.0),
+           "mode shift (quenched reading of the noise, diverged-only fit).",
+           ((_FRECHET_SCENE, "sim"), (_FRECHET_SCENE, "fit")), (TWO_COL, 5.0),
            draw_figS_frechet, code=(_FRECHET, "valvectl/fit/frechet.py")),
     Figure("figS_spikes", "Single-spike response; measured spike sequences.",
            (("spike_model", "response"), ("spikes_measured", "sensors"),

@@ -57,14 +57,20 @@ class Model:
 
 @dataclasses.dataclass(frozen=True)
 class NoiseSpec:
-    """Ornstein-Uhlenbeck flow noise: RMS ``sigma`` relative to U0, correlation ``tau_c``."""
+    """Flow noise: ``kind`` "ou" (Ornstein-Uhlenbeck, RMS ``sigma`` relative to U0,
+    correlation ``tau_c``), "quenched" (one offset of RMS ``sigma`` per run, held) or
+    "quenched+ou" (that offset plus OU of RMS ``sigma_ou``); see docs/frechet.md."""
 
     sigma: float = 0.1
     tau_c: float = 1.33
+    kind: Literal["ou", "quenched", "quenched+ou"] = "ou"
+    sigma_ou: float = 0.0
 
     def _validate(self) -> None:
-        if self.sigma < 0 or self.tau_c <= 0:
-            raise ValueError("need sigma >= 0 and tau_c > 0")
+        if self.sigma < 0 or self.tau_c <= 0 or self.sigma_ou < 0:
+            raise ValueError("need sigma >= 0, sigma_ou >= 0 and tau_c > 0")
+        if self.kind == "quenched+ou" and self.sigma_ou <= 0:
+            raise ValueError("kind quenched+ou needs sigma_ou > 0")
 
 
 def _positive(obj, *names) -> None:
@@ -141,6 +147,7 @@ class WaitsScene:
     periods: float = 20.0          # t_max = 2 pi periods (tau)
     dt: float = 0.05
     fit_d_max: float = 0.11        # distances used for the a* + K d^p law
+    likelihood: Literal["censored", "diverged", "truncated"] = "censored"  # fit-wait
     laminar: Laminar = dataclasses.field(default_factory=Laminar)
 
     def _validate(self) -> None:

@@ -94,7 +94,7 @@ def plot_wait_scatter(ax, distance, t_wait, *, t_max=None, max_points_per_u0=400
 
 
 def plot_wait_histograms(ax, t_wait, fits: Sequence | None = None, *, labels=None,
-                         bins=60, cmap="viridis", t_range=None):
+                         bins=60, cmap="viridis", t_range=None, per_diverged=False):
     """Panel b: histograms (steps) per U0 with the fitted Fréchet densities (curves).
 
     The histograms are normalised by the *total* number of runs, censored included, so
@@ -108,6 +108,10 @@ def plot_wait_histograms(ax, t_wait, fits: Sequence | None = None, *, labels=Non
     labels : sequence of str, optional (e.g. ``"U0 = 0.31"``)
     t_range : (t_lo, t_hi), optional
         Common histogram range; default per U0: its smallest time to its 99% quantile.
+    per_diverged : bool
+        Normalise by the number of *diverged* runs instead (for fits of the diverged runs
+        only, ``fit-wait --diverged-only`` / ``--likelihood truncated``, whose density
+        describes those runs).
     """
     tw = np.asarray(t_wait, float)
     cols = _colors(tw.shape[0], cmap)
@@ -123,7 +127,7 @@ def plot_wait_histograms(ax, t_wait, fits: Sequence | None = None, *, labels=Non
         edges = np.linspace(lo, hi, bins + 1)
         tt = np.linspace(max(lo, 1e-9), hi, 400)
         cnt, _ = np.histogram(fin, bins=edges)
-        dens = cnt / (row.size * np.diff(edges))
+        dens = cnt / ((fin.size if per_diverged else row.size) * np.diff(edges))
         lab = None if labels is None else labels[i]
         ax.stairs(dens, edges, color=cols[i], label=lab)
         if fits is not None:

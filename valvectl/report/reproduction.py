@@ -25,6 +25,7 @@ NEEDS: tuple[tuple[str, str], ...] = (
     ("pq_rigid", "fit"), ("pq_soft", "fit"), ("pq_noisy", "fit"), ("model", "equilibria"),
     ("waits", "fit"), ("spike_model", "response"), ("spike_model", "scan"),
     ("spikes_measured", "spikes"), ("waits", "sim"), ("waits_experiment", "closure"),
+    ("waits_quenched", "sim"), ("waits_quenched", "fit"),
 )
 
 
@@ -269,16 +270,67 @@ def _rows_frechet(b: _Build) -> list[Row]:
                       "/√n (sampling noise alone: < 1.6/√n), a dead time (docs/frechet.md)")
         cfg = b.attrs("waits", "fit") or {}
         rng = (cfg.get("config") or {}).get("distance_range")
-        note = (f"Censored maximum-likelihood Fréchet fits (loc 0) per U0, power law on "
+        note = (f"OU reading of the noise (time-varying, configs/scenes/waits.toml, also "
+                f"Fig. 4c's band). Censored maximum-likelihood Fréchet fits (loc 0) per U0, "
+                f"power law on "
                 f"d in {rng}: plateau a* = {_f(a['a_star'])}, exponent p = {_f(a['p'])}; "
                 f"p = 3/2 is {'inside' if a['p_lo'] <= 1.5 <= a['p_hi'] else 'outside'} the "
-                f"95 % interval{ks_txt}. No noise model or intensity tried in docs/frechet.md "
-                "reaches 5.6. The SI's printed density has exp(+(t/s)^−a), which is not "
-                "normalisable (typo).")
-    r1 = Row("a_star", "Fréchet shape plateau a*", "≈ 5.6", paper_value=5.6, rel_tol=0.15,
-             command=cmd, note=note, artifacts=art)
-    r2 = Row("p_exp", "exponent of (a − a*) ∝ d^p", "3/2", paper_value=1.5, rel_tol=0.1,
-             command=cmd, note="See the a* row.", artifacts=art)
+                f"95 % interval{ks_txt}. No OU or white-noise intensity tried in "
+                "docs/frechet.md reaches 5.6; the quenched reading (next rows) does. The "
+                "SI's printed density has exp(+(t/s)^−a), which is not normalisable (typo).")
+    r1 = Row("a_star", "Fréchet shape plateau a* (OU reading)", "≈ 5.6", paper_value=5.6,
+             rel_tol=0.15, command=cmd, note=note, artifacts=art)
+    r2 = Row("p_exp", "exponent of (a − a*) ∝ d^p (OU reading)", "3/2", paper_value=1.5,
+             rel_tol=0.1, command=cmd, note="See the a* row.", artifacts=art)
+    if a:
+        r1.ours = a["a_star"]
+        r1.ours_text = (f"{_ci(a['a_star'], a['a_star_lo'], a['a_star_hi'])}; with p = 3/2 "
+                        f"fixed: {_ci(a['a_star_p15'], a['a_star_p15_lo'], a['a_star_p15_hi'])}")
+        r2.ours = a["p"]
+        r2.ours_text = f"{_ci(a['p'], a['p_lo'], a['p_hi'])} (χ²/dof = {_f(a['chi2_red'])})"
+    return [r1, r2, *_rows_frechet_quenched(b)]
+
+
+def _rows_frechet_quenched(b: _Build) -> list[Row]:
+    """The SI Fréchet figure's reading: one flow offset per run, diverged-only fit."""
+    sc = "waits_quenched"
+    a = b.attrs(sc, "fit", "fit")
+    cmd = ("make build/waits_quenched/fit.h5  (valvectl simulate --noise quenched --sigma 0.1 "
+           "--x-div 10 --u0 U0*(1+d) --n-runs 5000 ... ; valvectl fit-wait "
+           "build/waits_quenched/sim.h5 --diverged-only --distance-range 0:0.5)")
+    art = [f"build/{sc}/sim.h5", f"build/{sc}/fit.h5"]
+    note = ""
+    if a:
+        d = b.data(sc, "fit", "fit/distance")
+        av = b.data(sc, "fit", "fit/a")
+        ks = b.data(sc, "fit", "fit/ks")
+        ncen = b.data(sc, "fit", "fit/n_censored")
+        n = b.data(sc, "fit", "fit/n")
+        near_txt = ""
+        if d is not None and av is not None:
+            near = (d > 0) & (d <= 0.02)
+            if near.any():
+                near_txt = (f"; a = {_f(float(np.nanmin(av[near])))}–"
+                            f"{_f(float(np.nanmax(av[near])))} at every d ≤ 0.02")
+                if ks is not None and ncen is not None and n is not None:
+                    near_txt += (f", KS ≤ {_f(float(np.nanmax(ks[near])), 2)}, "
+                                 f"{_f(100 * float(np.nanmax(ncen[near] / n[near])), 2)} % of "
+                                 "the runs never diverge there")
+        note = ("Quenched reading of the SI's “persistent noise” — inferred, not stated by "
+                "the paper (docs/frechet.md, “Readings of the noise”): one offset "
+                "Ξ ~ N(0, (0.1 U0)²) per run, held for the whole run, x_div = 10 "
+                "(configs/scenes/waits_quenched.toml; the SI Fréchet figure uses it); "
+                "Fréchet fits of the diverged runs only (fit-wait --diverged-only; here equal "
+                "to the truncated-likelihood fit; a censored fit of the same runs gives "
+                f"a ≈ 0.5){near_txt}. p = 3/2 is "
+                f"{'inside' if a['p_lo'] <= 1.5 <= a['p_hi'] else 'outside'} the 95 % "
+                "interval. Only the SI Fréchet numbers change with the reading; Fig. 4c's "
+                "band and the spike figures keep the OU reading / no noise.")
+    r1 = Row("a_star_quenched", "Fréchet shape plateau a* (quenched reading)", "≈ 5.6",
+             paper_value=5.6, rel_tol=0.15, command=cmd, note=note, artifacts=art)
+    r2 = Row("p_exp_quenched", "exponent of (a − a*) ∝ d^p (quenched reading)", "3/2",
+             paper_value=1.5, rel_tol=0.1, command=cmd, note="See the a* (quenched) row.",
+             artifacts=art)
     if a:
         r1.ours = a["a_star"]
         r1.ours_text = (f"{_ci(a['a_star'], a['a_star_lo'], a['a_star_hi'])}; with p = 3/2 "

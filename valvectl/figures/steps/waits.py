@@ -27,20 +27,31 @@ def sim(scene, ctx) -> None:
     with wrapped_output(scene, ctx, "sim") as tmp:
         run_cli(["simulate", "--u0", fmt_list(u0), "--n-runs", scene.n_runs,
                  "--abar", m.abar, "--zeta", m.zeta, "--lambda", m.lam,
-                 "--noise", "ou" if nz.sigma > 0 else "none", "--sigma", nz.sigma,
-                 "--tau-c", nz.tau_c, "--t-max", repr(scene.t_max), "--dt", scene.dt,
+                 *_noise_args(nz), "--t-max", repr(scene.t_max), "--dt", scene.dt,
                  "--x-div", m.x_div, "--seed", scene.seed, "--no-checkpoint", "--out", tmp])
         with h5py.File(tmp, "r+") as f:
             f["sim"].attrs["U0_star"] = us   # fit-wait reads it: one U0* for both
             f["sim"].attrs["distance"] = np.asarray(scene.distances, float)
 
 
+def _noise_args(nz) -> list:
+    """``simulate``'s noise options for the scene's [noise] table."""
+    if nz.kind == "ou":
+        out = ["--noise", "ou" if nz.sigma > 0 else "none", "--sigma", nz.sigma]
+    else:
+        out = ["--noise", nz.kind, "--sigma", nz.sigma]
+    if nz.kind == "quenched+ou":
+        out += ["--sigma-ou", nz.sigma_ou]
+    return out + ["--tau-c", nz.tau_c]
+
+
 def fit(scene, ctx) -> None:
-    """``valvectl fit-wait`` on the ensemble, power law over ``0 < d <= fit_d_max``."""
+    """``valvectl fit-wait`` on the ensemble, power law over ``0 < d <= fit_d_max``,
+    with the scene's likelihood (censored; diverged = ``--diverged-only``)."""
     src = ctx.require("sim")
     with wrapped_output(scene, ctx, "fit") as tmp:
         run_cli(["fit-wait", src, "--out", tmp, "--distance-range",
-                 f"0:{scene.fit_d_max!r}"])
+                 f"0:{scene.fit_d_max!r}", "--likelihood", scene.likelihood])
 
 
 def laminar(scene, ctx) -> None:
