@@ -220,3 +220,29 @@ def test_cli_simulate_quenched(run_cli, tmp_path):
         code, _, err = run_cli("simulate", "--u0", "0.3", "--n-runs", "10", *args,
                                "--out", bad)
         assert code == 2 and "--sigma-ou" in err and not bad.exists()
+
+
+@pytest.mark.parametrize("method", ["rk4", "heun", "euler"])
+@pytest.mark.parametrize("kind", ["quenched", "quenched+ou"])
+@pytest.mark.parametrize("sigma", [0.0, 0.3, 1.0])
+@pytest.mark.parametrize("dt", [0.01, 0.05, 0.2])
+def test_no_nan_or_refusal_over_the_whole_range(method, kind, sigma, dt):
+    # as tests/test_sim_stability.py for the other kinds: accepted steps give no NaN
+    # (flows down to U0 (1 - 3 sigma) < 0 and up to U0 (1 + 3 sigma) included)
+    u0 = np.array([0.0, 0.1, 0.29, 0.5, 1.0, 2.0, 3.0])
+    nz = Noise(kind=kind, sigma=sigma, sigma_ou=0.1 if kind == "quenched+ou" else 0.0)
+    try:
+        validate(u0, 8, P, nz, t_max=TMAX, dt=dt, x_div=1.0, seed=0, method=method)
+    except ValueError as exc:
+        assert "too large" in str(exc) and "--dt" in str(exc)
+        return
+    tw = simulate_ensemble(u0, 8, P, nz, t_max=TMAX, dt=dt, method=method)
+    assert not np.any(np.isnan(tw))
+    assert np.all((tw > 0) | (u0[:, None] == 0))
+    assert np.all(np.isinf(tw[0]))  # U0 = 0: nothing moves (the offset is relative)
+
+
+def test_default_dt_is_accepted_over_the_contract_range():
+    u0 = np.array([0.0, 0.1, 0.29, 0.5, 1.0, 2.0, 3.0])
+    for nz in (Noise("quenched", 1.0), Noise("quenched+ou", 0.5, sigma_ou=0.5)):
+        validate(u0, 8, P, nz, t_max=TMAX, dt=0.05, x_div=1.0, seed=0, method="rk4")
