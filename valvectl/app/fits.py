@@ -96,24 +96,31 @@ class FitWaitResult:
                 "U0_star": self.u0_star.value, "U0_star_source": self.u0_star.source,
                 "t_laminar_source": self.t_laminar_source, "ci_method": res.ci_method,
                 "level": res.level, "powerlaw_reason": res.powerlaw.reason or None,
-                "mode_shift_log": self.mode_shift_log()}
+                "mode_shift_log": self.mode_shift_log(), "likelihood": res.likelihood}
 
 
 def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
              min_observed: int = 10, ci: str = "profile", level: float = 0.95,
              distance_range: tuple[float, float] | None = None,
+             likelihood: str = "censored",
              out: str | os.PathLike | None = None,
              root_attrs: Mapping[str, Any] | None = None,
              reporter: Reporter = SILENT) -> FitWaitResult:
     """Fréchet (inverse-Weibull, loc 0) maximum-likelihood fit per U0 of the waiting
     times in ``sim`` (a ``/sim`` file), censored runs included; ``U0*`` from
     ``u0_star``, the file's ``U0_star`` attribute or the simulator's threshold; the
-    power law over ``distance_range`` (default: every U0 above U0*)."""
+    power law over ``distance_range`` (default: every U0 above U0*). ``likelihood``:
+    ``censored`` (runs not diverged by t_max right-censored), ``diverged`` (dropped: the
+    diverged runs as a complete sample, the SI's apparent choice) or ``truncated``
+    (dropped: the law conditioned on t < t_max); docs/frechet.md."""
     from valvectl.fit.frechet import fit_waiting_times
     from valvectl.io.sim_h5 import read_sim
 
     if ci not in CI_METHODS:
         raise ConfigError(f"option --ci = {ci!r}: expected profile or wald")
+    if likelihood not in ("censored", "diverged", "truncated"):
+        raise ConfigError(f"option --likelihood = {likelihood!r}: expected censored, "
+                          "diverged or truncated")
     if not 0 < level < 1:
         raise ConfigError(f"option --level = {level}: expected a number in (0, 1)")
     if min_observed < 2:
@@ -136,11 +143,11 @@ def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
                                 t_max=t_max if t_max is not None else np.inf,
                                 U0_star=us.value, t_laminar=tl, level=level, ci=ci,
                                 min_observed=min_observed, d_range=distance_range,
-                                progress=advance)
+                                progress=advance, likelihood=likelihood)
     res.extras.update(U0_star_source=us.source, t_laminar_source=tl_src)
     config = {"command": "fit-wait", "sim": str(sim), "u0_star": us.value,
               "u0_star_source": us.source, "min_observed": min_observed, "ci": ci,
-              "level": level, "distance_range": distance_range}
+              "level": level, "distance_range": distance_range, "likelihood": likelihood}
     result = FitWaitResult(res, us, tl_src, data.t_units, config,
                            None if out is None else Path(out))
     if out is not None:

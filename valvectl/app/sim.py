@@ -88,7 +88,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
              cone: str | os.PathLike | None = None, n_runs: int = 5000,
              abar: float | None = None, zeta: float = 0.28, lam: float = 0.311,
              noise: str = "ou", sigma: float = 0.1, tau_c: float = 1.33,
-             spike_amp: float = 0.0, spike_t: float | None = None,
+             sigma_ou: float | None = None, spike_amp: float = 0.0, spike_t: float | None = None,
              spike_width: float = 1.33, t_max: float = DEFAULT_T_MAX,
              dt: float | None = None, x_div: float = 1.0, seed: int = 0,
              method: str = "rk4", workers: int | None = None, scheduler: str | None = None,
@@ -131,9 +131,16 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
                      zeta, lam)
     try:
         nz = Noise(kind=noise, sigma=sigma, tau_c=tau_c, spike_amp=spike_amp,
-                   spike_t=spike_t_v, spike_width=spike_width)
+                   spike_t=spike_t_v, spike_width=spike_width,
+                   sigma_ou=0.0 if sigma_ou is None else sigma_ou)
     except ValueError as exc:
         raise ConfigError(f"option: {exc}") from None
+    if nz.kind == "quenched+ou" and sigma_ou is None:
+        raise ConfigError("option --sigma-ou: required with --noise quenched+ou (the RMS "
+                          "of the OU part relative to U0; --sigma is the per-run offset's)")
+    if sigma_ou is not None and nz.kind != "quenched+ou":
+        raise ConfigError(f"option --sigma-ou: only used with --noise quenched+ou "
+                          f"(got --noise {nz.kind}; use --sigma)")
     if n_runs < 1:
         raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
     check_result_memory(u0_arr.size, n_runs)
@@ -147,6 +154,8 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
               "spike_amp": nz.spike_amp, "spike_t": nz.spike_t,
               "spike_width": nz.spike_width, "t_max": t_max, "dt": dt_v, "x_div": x_div,
               "seed": seed, "method": method, "workers": workers}
+    if nz.kind == "quenched+ou":  # only there: the other kinds' checkpoint keys unchanged
+        config["sigma_ou"] = nz.sigma_ou
     try:
         validate(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div, seed=seed,
                  method=method)

@@ -29,6 +29,19 @@ class CI(enum.StrEnum):
     wald = "wald"
 
 
+class Likelihood(enum.StrEnum):
+    """How the runs that did not diverge by t_max enter the fit (docs/frechet.md)."""
+
+    censored = "censored"
+    diverged = "diverged"
+    truncated = "truncated"
+
+
+_LIK_TEXT = {"censored": "right-censored",
+             "diverged": "dropped; the diverged runs fitted as a complete sample",
+             "truncated": "dropped; the diverged runs fitted conditioned on t < t_max"}
+
+
 def _distance_range(text: str | None) -> tuple[float, float] | None:
     if text is None:
         return None
@@ -78,6 +91,8 @@ def _table(r) -> str:
         lines.append(f"mode - t_laminar = c0 + c1 ln d: c1 = {ml.c1:.4g} [{ml.c1_lo:.4g}, "
                      f"{ml.c1_hi:.4g}] per e-fold of d, c0 = {ml.c0:.4g}, "
                      f"chi2/dof = {ml.chi2_red:.3g} (n = {ml.n_points})")
+    lines.append(f"likelihood: {res.likelihood} (runs not diverged by t_max: "
+                 + _LIK_TEXT[res.likelihood] + ")")
     lines.append(f"U0* = {res.U0_star:.6g} ({r.u0_star.source}); "
                  f"intervals: {res.ci_method}, level {res.level:g}; paper: a* ~ 5.6, p = 3/2")
     return "\n".join(lines)
@@ -100,12 +115,25 @@ def fit_wait(
     distance_range: str | None = typer.Option(
         None, "--distance-range", help="DMIN:DMAX: use only these (U0-U0*)/U0* for the "
         "a*/p power law (every U0 is still fitted). Default: all U0 above U0*."),
+    likelihood: Likelihood = typer.Option(
+        Likelihood.censored, "--likelihood", help="How runs that did not diverge by t_max "
+        "enter: censored (default), diverged (dropped: the diverged runs as a complete "
+        "sample, the SI's apparent choice) or truncated (dropped: the law conditioned on "
+        "t < t_max)."),
+    diverged_only: bool = typer.Option(False, "--diverged-only",
+                                       help="Same as --likelihood diverged."),
 ) -> None:
     """Fréchet fit of waiting times with right-censored runs (see --help text above)."""
     from valvectl.app.fits import fit_wait as run
 
+    lik = likelihood.value
+    if diverged_only:
+        if lik not in ("censored", "diverged"):
+            raise ConfigError(f"option --diverged-only contradicts --likelihood {lik}")
+        lik = "diverged"
     r = run(sim, u0_star=u0_star, min_observed=min_observed, ci=ci.value, level=level,
-            distance_range=_distance_range(distance_range), out=out, reporter=reporter())
+            distance_range=_distance_range(distance_range), likelihood=lik, out=out,
+            reporter=reporter())
     info(_table(r))  # info prints literally
     if out is not None:
         info(f"wrote {out}")

@@ -22,6 +22,8 @@ class NoiseKind(enum.StrEnum):
     ou = "ou"
     white = "white"
     spike = "spike"
+    quenched = "quenched"
+    quenched_ou = "quenched+ou"
 
 
 class Method(enum.StrEnum):
@@ -109,9 +111,14 @@ def simulate(
     abar: float = _abar(None, " [0.67; with --cone: the cone's]"),
     zeta: float = _zeta(),
     lam: float = _lam(),
-    noise: NoiseKind = typer.Option(NoiseKind.ou, "--noise", help="Flow noise Xi."),
-    sigma: float = typer.Option(0.1, "--sigma", help="RMS of Xi relative to U0."),
+    noise: NoiseKind = typer.Option(NoiseKind.ou, "--noise", help="Flow noise Xi: quenched "
+                                    "= one offset N(0, (sigma U0)^2) per run, held; "
+                                    "quenched+ou = that plus OU of RMS --sigma-ou."),
+    sigma: float = typer.Option(0.1, "--sigma", help="RMS of Xi relative to U0 (quenched: "
+                                "of the per-run offset)."),
     tau_c: float = typer.Option(1.33, "--tau-c", help="OU correlation time (tau)."),
+    sigma_ou: float = typer.Option(None, "--sigma-ou", help="quenched+ou: RMS of the OU "
+                                   "part relative to U0 (required there)."),
     spike_amp: float = typer.Option(0.0, "--spike-amp", help="Spike Delta/U0."),
     spike_t: float = typer.Option(None, "--spike-t", help="Spike centre (tau) [16]."),
     spike_width: float = typer.Option(1.33, "--spike-width", help="Spike Sigma (tau)."),
@@ -143,7 +150,7 @@ def simulate(
               u0_mm_s=None if u0_mm_s is None else parse_float_list(u0_mm_s,
                                                                     option="--u0-mm-s"),
               cone=cone, n_runs=n_runs, abar=abar, zeta=zeta, lam=lam, noise=noise.value,
-              sigma=sigma, tau_c=tau_c, spike_amp=spike_amp, spike_t=spike_t,
+              sigma=sigma, tau_c=tau_c, sigma_ou=sigma_ou, spike_amp=spike_amp, spike_t=spike_t,
               spike_width=spike_width, t_max=_parse_tau(t_max, option="--t-max"), dt=dt,
               x_div=x_div, seed=seed, method=method.value, workers=workers,
               scheduler=scheduler, chunk_runs=chunk_runs, out=out, checkpoint=checkpoint,

@@ -54,6 +54,7 @@ def write_fit_wait(path: str | os.PathLike, res, provenance: Provenance, *, t_un
         set_attrs(g, {**{k: float(v) for k, v in powerlaw_summary(pl).items()},
                       "U0_star": res.U0_star, "U0_star_source": u0_star_source,
                       "ci_method": res.ci_method, "level": res.level,
+                      "likelihood": res.likelihood,
                       "mode_ci_method": "delta method on log(mode)",
                       "powerlaw_reason": pl.reason or None,
                       "reasons": [fit.reason for fit in res.fits],

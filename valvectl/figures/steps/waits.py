@@ -24,17 +24,27 @@ def sim(scene, ctx) -> None:
     d = np.asarray(scene.distances, float)
     ctx.out.parent.mkdir(parents=True, exist_ok=True)  # the checkpoint goes beside it
     simulate(u0=us * (1.0 + d), n_runs=scene.n_runs, abar=m.abar, zeta=m.zeta, lam=m.lam,
-             noise="ou" if nz.sigma > 0 else "none", sigma=nz.sigma, tau_c=nz.tau_c,
-             t_max=scene.t_max, dt=scene.dt, x_div=m.x_div, seed=scene.seed, out=ctx.out,
+             **_noise_kwargs(nz), t_max=scene.t_max, dt=scene.dt, x_div=m.x_div, seed=scene.seed, out=ctx.out,
              sim_attrs={"U0_star": us, "distance": d},
              root_attrs=scene_attrs(scene, ctx, "sim"))
 
 
+def _noise_kwargs(nz) -> dict:
+    """``simulate``'s noise arguments for the scene's [noise] table."""
+    kind = ("ou" if nz.sigma > 0 else "none") if nz.kind == "ou" else nz.kind
+    kw = {"noise": kind, "sigma": nz.sigma, "tau_c": nz.tau_c}
+    if nz.kind == "quenched+ou":
+        kw["sigma_ou"] = nz.sigma_ou
+    return kw
+
+
 def fit(scene, ctx) -> None:
-    """``valvectl fit-wait`` on the ensemble, power law over ``0 < d <= fit_d_max``."""
+    """``valvectl fit-wait`` on the ensemble, power law over ``0 < d <= fit_d_max``,
+    with the scene's likelihood (censored; diverged = ``--diverged-only``)."""
     from valvectl.app.fits import fit_wait
 
-    fit_wait(ctx.require("sim"), distance_range=(0.0, float(scene.fit_d_max)), out=ctx.out,
+    fit_wait(ctx.require("sim"), distance_range=(0.0, float(scene.fit_d_max)),
+             likelihood=scene.likelihood, out=ctx.out,
              root_attrs=scene_attrs(scene, ctx, "fit"))
 
 
