@@ -181,11 +181,12 @@ def test_cone_params_seide_readings():
     from valvectl.app.sim import cone_params
 
     a = cone_params(ROOT / "configs" / "cone_alpha20.toml")
-    b = cone_params(ROOT / "configs" / "cone_alpha20.toml", seide_area="annulus")
+    b = cone_params(ROOT / "configs" / "cone_alpha20.toml", seide_form="annulus")
     assert a.params.p_s_Pa == pytest.approx(math.pi * b.params.p_s_Pa)
-    assert {r["area"] for r in a.as_dict()["seide_readings"]} == {"as_written", "annulus"}
-    with pytest.raises(ConfigError, match="--seide-area"):
-        cone_params(ROOT / "configs" / "cone_alpha20.toml", seide_area="disc")
+    assert {r["area"] for r in a.as_dict()["seide_readings"]} == {"as_written", "annulus",
+                                                                  "annulus_nu0"}
+    with pytest.raises(ConfigError, match="--seide-form"):
+        cone_params(ROOT / "configs" / "cone_alpha20.toml", seide_form="disc")
 
 
 # ------------------------------------------------------------------------- fit-wait

@@ -10,7 +10,7 @@ import pytest
 
 from valvectl.errors import ConfigError
 from valvectl.figures.scenes import load_scene, scene_from_mapping
-from valvectl.figures.steps.waits import _noise_args
+from valvectl.figures.steps.waits import _noise_kwargs
 from valvectl.report.reproduction import collect
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -20,10 +20,10 @@ def test_the_quenched_scene_says_its_reading_and_the_ou_scene_keeps_its_own():
     q = load_scene(ROOT / "configs/scenes/waits_quenched.toml")
     assert q.noise.kind == "quenched" and q.noise.sigma == 0.1 and q.model.x_div == 10.0
     assert q.likelihood == "diverged" and q.fit_d_max == 0.5
-    assert _noise_args(q.noise)[:4] == ["--noise", "quenched", "--sigma", 0.1]
+    assert _noise_kwargs(q.noise) == {"noise": "quenched", "sigma": 0.1, "tau_c": 1.33}
     ou = load_scene(ROOT / "configs/scenes/waits.toml")
     assert ou.noise.kind == "ou" and ou.likelihood == "censored"
-    assert _noise_args(ou.noise)[:2] == ["--noise", "ou"]
+    assert _noise_kwargs(ou.noise)["noise"] == "ou"
     text = (ROOT / "configs/scenes/waits_quenched.toml").read_text()
     assert "inferred, not stated by the paper" in text
     for name in ("waits", "x_model", "xt_noise", "spike_model"):
@@ -34,7 +34,8 @@ def test_quenched_ou_scene_needs_its_second_amplitude():
     base = {"kind": "waits", "distances": [0.01, 0.1]}
     sc = scene_from_mapping({**base, "noise": {"kind": "quenched+ou", "sigma": 0.1,
                                                "sigma_ou": 0.02}})
-    assert _noise_args(sc.noise)[-4:] == ["--sigma-ou", 0.02, "--tau-c", 1.33]
+    kw = _noise_kwargs(sc.noise)
+    assert kw["sigma_ou"] == 0.02 and kw["tau_c"] == 1.33 and kw["noise"] == "quenched+ou"
     with pytest.raises(ConfigError):
         scene_from_mapping({**base, "noise": {"kind": "quenched+ou", "sigma": 0.1}})
     with pytest.raises(ConfigError):

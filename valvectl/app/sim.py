@@ -38,14 +38,14 @@ def model_params(abar: float, zeta: float, lam: float):
         raise ConfigError(f"option: {exc}") from None
 
 
-def load_cone_params(path: str | os.PathLike, seide_area: str = "as_written"):
+def load_cone_params(path: str | os.PathLike, seide_form: str = "as_written"):
     """``(Cone, ConeParams)`` of a cone TOML (ConfigError naming the file)."""
     from valvectl.config import load_cone
     from valvectl.sim.params import from_cone
 
     cone = load_cone(path)
     try:
-        return cone, from_cone(cone, seide_area=seide_area)
+        return cone, from_cone(cone, seide_form=seide_form)
     except ValueError as exc:
         raise ConfigError(str(exc), path=path) from None
 
@@ -397,15 +397,18 @@ class ConeResult:
         return {**self.params.to_dict(), "seide_readings": self.seide_readings}
 
 
-def cone_params(cone: str | os.PathLike, *, seide_area: str = "as_written") -> ConeResult:
-    """omega, abar, omega L and the Seide pressure of a cone file (``seide_area``:
-    ``as_written`` or ``annulus``, see :mod:`valvectl.sim.params`)."""
-    from valvectl.sim.params import SEIDE_AREAS, seide_readings
+def cone_params(cone: str | os.PathLike, *, seide_form: str = "as_written") -> ConeResult:
+    """omega, abar, omega L and the Seide pressure of a cone file (``seide_form``: a
+    reading of the SI's formula, :data:`valvectl.fit.seide.SEIDE_FORMS`; docs/sensors.md)."""
+    from valvectl.fit.seide import SEIDE_FORMS, canonical_seide_form
+    from valvectl.sim.params import seide_readings
 
-    if seide_area not in SEIDE_AREAS:
-        raise ConfigError(f"option --seide-area = {seide_area!r}: expected "
-                          f"{' | '.join(SEIDE_AREAS)}")
-    c, cp = load_cone_params(cone, seide_area)
+    try:
+        form = canonical_seide_form(seide_form)
+    except ValueError:
+        raise ConfigError(f"option --seide-form = {seide_form!r}: expected "
+                          f"{' | '.join(SEIDE_FORMS)}") from None
+    c, cp = load_cone_params(cone, form)
     g, m = c.geometry, c.material
     readings = seide_readings(m.E_Pa, m.nu, g.thickness_mm * 1e-3, g.r_b_mm * 1e-3,
                               g.r_o_mm * 1e-3, alphas_deg=(g.alpha_deg,))

@@ -15,6 +15,7 @@ import typer
 
 from valvectl.cli._common import emit_json, info, parse_float_list, reporter
 from valvectl.errors import ConfigError
+from valvectl.fit.seide import SeideForm
 
 
 class NoiseKind(enum.StrEnum):
@@ -30,11 +31,6 @@ class Method(enum.StrEnum):
     euler = "euler"
     heun = "heun"
     rk4 = "rk4"
-
-
-class SeideArea(enum.StrEnum):
-    as_written = "as_written"
-    annulus = "annulus"
 
 
 _T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
@@ -265,20 +261,25 @@ def spike_scan(
 
 def params(
     cone: Path = typer.Argument(..., help="Cone TOML file."),
-    seide_area: SeideArea = typer.Option(SeideArea.as_written, "--seide-area",
-                                         help="as_written: f_s/(r_b^2 - r_o^2) as printed; "
-                                              "annulus: f_s/(pi (r_b^2 - r_o^2))."),
+    seide_form: SeideForm = typer.Option(SeideForm.as_written, "--seide-form",
+                                         help="Reading of the SI's Seide formula: "
+                                              "as_written f_s/(r_b^2 - r_o^2), annulus "
+                                              "f_s/(pi (r_b^2 - r_o^2)), annulus_nu0 "
+                                              "(without 1 - nu^2); docs/sensors.md."),
+    seide_area: SeideForm = typer.Option(None, "--seide-area", hidden=True,
+                                         help="Deprecated name of --seide-form."),
     json_out: bool = _json(),
 ) -> None:
     """Dimensional bridge of a cone: omega, abar, omega L and the Seide pressure.
 
-    abar = alpha L/r_o, U = u/(omega L), p_s = f_s / area (--seide-area).
+    abar = alpha L/r_o, U = u/(omega L), p_s = f_s / area (--seide-form).
 
     Example: valvectl params configs/cone_alpha20.toml --json
     """
     from valvectl.app.sim import cone_params
 
-    r = cone_params(cone, seide_area=seide_area.value)
+    form = (seide_area or seide_form).value
+    r = cone_params(cone, seide_form=form)
     cp = r.params
     if json_out:
         emit_json(r.as_dict())
@@ -286,6 +287,6 @@ def params(
     for line in (f"omega        = {cp.omega_per_s:.5g} /s  (1/omega = {cp.time_scale_s:.4g} s)",
                  f"abar         = {cp.abar:.5g}   (alpha L / r_o, alpha in rad)",
                  f"omega L      = {cp.velocity_scale_mm_s:.5g} mm/s  (U = u / (omega L))",
-                 f"p_s          = {cp.p_s_Pa:.5g} Pa  ({seide_area.value}; f_s = "
+                 f"p_s          = {cp.p_s_Pa:.5g} Pa  ({form}; f_s = "
                  f"{cp.f_s_N:.4g} N)"):
         typer.echo(line, err=True)

@@ -206,7 +206,7 @@ def _rows_model(b: _Build) -> list[Row]:
         r.ours, r.ours_text = m["omega_per_s"], f"{_f(m['omega_per_s'], 4)} /s"
     rows.append(r)
     r = Row("p_s", "Seide buckling pressure p_s", "≈ 204 Pa", paper_value=204.0, rel_tol=0.1,
-            command="valvectl params configs/cone_alpha20.toml --seide-area annulus --json",
+            command="valvectl params configs/cone_alpha20.toml --seide-form annulus --json",
             artifacts=art + ["build/pq_soft/fit.h5"])
     if m and "p_s_annulus_Pa" in m:
         r.ours = m["p_s_annulus_Pa"]

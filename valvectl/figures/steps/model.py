@@ -18,7 +18,7 @@ def _cone_numbers(scene, ctx) -> dict:
     cone = load_cone(resolve(ctx.scene_path, scene.cone))
     out = {}
     for area in ("as_written", "annulus"):
-        cp = from_cone(cone, seide_area=area)
+        cp = from_cone(cone, seide_form=area)
         out[f"p_s_{area}_Pa"] = cp.p_s_Pa
     out.update(omega_per_s=cp.omega_per_s, abar_cone=cp.abar,
                velocity_scale_mm_s=cp.velocity_scale_mm_s,
