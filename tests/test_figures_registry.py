@@ -55,15 +55,42 @@ def test_make_rules_have_a_target_and_alias_per_figure():
     assert alias("fig4c_waiting_times") == "fig4c"
 
 
-def test_step_rules_depend_on_their_own_code_and_figures_on_plotting_only():
+def test_step_rules_depend_on_the_code_they_use_and_figures_on_plotting_only():
+    # prerequisites are source files (computed from the imports), not globs
     text = _rules()
-    sim = _rule(text, "build/waits/sim.h5")
-    assert "valvectl/sim/*.py" in sim and "plotting" not in sim and "sensors" not in sim
-    ing = _rule(text, "build/pq_soft/sensors.h5")
-    assert "sample_data/logs/soft_ramp.log" in ing and "valvectl/sim" not in ing
+    assert "*" not in text and "$(wildcard" not in text
+    lam = _rule(text, "build/waits/laminar.h5").split()
+    assert "valvectl/sim/kernel.py" in lam and "valvectl/figures/steps/waits.py" in lam
+    assert not any(p.startswith(("valvectl/plotting", "valvectl/sensors", "valvectl/video",
+                                 "valvectl/cli", "valvectl/fit")) for p in lam)
+    ing = _rule(text, "build/pq_soft/sensors.h5").split()
+    assert "sample_data/logs/soft_ramp.log" in ing
+    assert not any(p.startswith(("valvectl/sim", "valvectl/video", "valvectl/plotting"))
+                   for p in ing)
     fit = _rule(text, "build/waits/fit.h5")
-    assert "build/waits/sim.h5" in fit and "valvectl/fit/frechet.py" in fit
-    png = _rule(text, "figures/fig4c_waiting_times.png")
+    assert "build/waits/sim.h5" in fit
+    png = _rule(text, "figures/fig4c_waiting_times.png").split()
     assert "build/waits/sim.h5" in png and "valvectl/plotting/frechet.py" in png
-    assert "valvectl/sim" not in png and "plotting/pq.py" not in png
-    assert "valvectl/plotting/pq.py" in _rule(text, "figures/fig3a_pq_steady.png")
+    assert "valvectl/figures/registry.py" in png and "valvectl/io/artifacts.py" in png
+    assert not any(p.startswith("valvectl/sim") for p in png)
+    assert "valvectl/plotting/pq.py" not in png
+    assert "valvectl/plotting/pq.py" in _rule(text, "figures/fig3a_pq_steady.png").split()
+    rep = _rule(text, "REPRODUCTION.md").split()
+    assert "valvectl/report/reproduction.py" in rep and "valvectl/io/artifacts.py" in rep
+
+
+def test_rules_file_is_regenerated_when_code_it_was_computed_from_changes():
+    import os
+
+    cwd = os.getcwd()
+    os.chdir(ROOT)
+    try:
+        text = rules(rules_file="build/figures.mk")
+    finally:
+        os.chdir(cwd)
+    deps = _rule(text, "build/figures.mk").split()
+    for f in ("valvectl/figures/makefile.py", "valvectl/figures/codedeps.py",
+              "valvectl/figures/registry.py", "valvectl/figures/steps/waits.py",
+              "valvectl/sim/kernel.py", "valvectl/report/reproduction.py"):
+        assert f in deps
+    assert "build/figures.mk:" not in rules()

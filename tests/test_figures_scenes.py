@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from valvectl.errors import ConfigError
-from valvectl.figures.scenes import load_scene, repo_root, resolve, scene_files
+from valvectl.figures.scenes import load_scene, resolve, scene_files, scene_root
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENES = sorted((ROOT / "configs" / "scenes").glob("*.toml"))
@@ -62,10 +62,31 @@ def test_scene_objects_are_frozen():
         sc.n_runs = 3  # type: ignore[misc]
 
 
-def test_relative_paths_are_anchored_at_the_repository_root():
+def test_relative_paths_are_anchored_at_the_scenes_root():
+    # the committed scenes say root = "../..": the repository
     p = ROOT / "configs" / "scenes" / "pq_rigid.toml"
-    assert repo_root(p) == ROOT
+    assert scene_root(p) == ROOT
     assert resolve(p, "sample_data/logs/rigid.log") == ROOT / "sample_data/logs/rigid.log"
+    assert resolve(p, "/abs/x.log") == Path("/abs/x.log")
+
+
+def test_without_root_paths_are_relative_to_the_scene_file_and_no_checkout_is_assumed(
+        tmp_path):
+    # no pyproject.toml is looked for: a scene anywhere works the same
+    (tmp_path / "pyproject.toml").write_text("")
+    d = tmp_path / "a" / "b"
+    d.mkdir(parents=True)
+    p = _write(d, 'kind = "pq"\nlogs = ["x.log"]\nrig = "r.toml"\ncone = "c.toml"\n')
+    assert load_scene(p).root == ""
+    assert resolve(p, "x.log") == d / "x.log"
+    p.write_text('kind = "pq"\nroot = ".."\nlogs = ["x.log"]\nrig = "r"\ncone = "c"\n')
+    assert load_scene(p).root == ".."
+    assert resolve(p, "x.log") == tmp_path / "a" / "x.log"
+    p.write_text('kind = "pq"\nroot = 3\nlogs = ["x.log"]\nrig = "r"\ncone = "c"\n')
+    with pytest.raises(ConfigError, match="root"):
+        load_scene(p)
+    with pytest.raises(ConfigError, match="root"):
+        resolve(p, "x.log")
 
 
 def test_step_with_a_bad_scene_exits_2_and_writes_nothing(tmp_path, run_cli):
@@ -82,7 +103,7 @@ def test_unknown_step_is_a_config_error(tmp_path, run_cli):
     assert code == 2 and "equilibria" in err
 
 
-def test_wrapped_step_output_carries_the_scene_provenance(tmp_path):
+def test_command_step_output_carries_the_scene_provenance(tmp_path):
     import h5py
 
     from valvectl.figures.steps import run_step

@@ -13,6 +13,15 @@ except ImportError:  # pragma: no cover - older Typer uses click itself
     from click import exceptions as _cx
 
 from valvectl import __version__
+from valvectl.cli import (
+    analyze_cmds,
+    bench_cmds,
+    figures_cmds,
+    fit_cmds,
+    sensor_cmds,
+    sim_cmds,
+    video_cmds,
+)
 from valvectl.cli._common import STATE, synth_app
 from valvectl.errors import ValvectlError
 
@@ -48,24 +57,16 @@ def _global(
     STATE.debug = debug
 
 
-def _register() -> None:
-    # Each subsystem registers its commands; imports are light (heavy numerics are
-    # imported inside the commands so `valvectl --help` stays fast).
-    import importlib
+# The command modules, each with ``register(app)`` adding its commands. Imported
+# explicitly: an import error is a bug and fails loudly. Their imports are light (heavy
+# numerics are imported inside the commands, so `valvectl --help` stays fast).
+COMMAND_MODULES = (sim_cmds, fit_cmds, sensor_cmds, video_cmds, analyze_cmds, bench_cmds,
+                   figures_cmds)
 
-    for mod in ("sim_cmds", "fit_cmds", "sensor_cmds", "video_cmds", "analyze_cmds",
-                "bench_cmds", "figures_cmds", "scale_cmds"):
-        try:
-            m = importlib.import_module(f"valvectl.cli.{mod}")
-        except ModuleNotFoundError as exc:
-            if exc.name == f"valvectl.cli.{mod}":
-                continue
-            raise
-        m.register(app)
-    app.add_typer(synth_app, name="synth")
-
-
-_register()
+for _m in COMMAND_MODULES:
+    _m.register(app)
+# ``valvectl synth ...``: the one place the synth sub-app is added
+app.add_typer(synth_app, name="synth")
 
 
 def _is_interrupt(exc: BaseException) -> bool:

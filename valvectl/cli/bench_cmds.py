@@ -40,8 +40,6 @@ def _other(name: str, fn):
     saved = (STATE.quiet, STATE.debug)
     try:
         return fn(), None
-    except ImportError as exc:
-        return None, f"module not available: {exc}"
     except Exception as exc:  # noqa: BLE001 - a broken foreign benchmark must not stop ours
         return None, f"{name} failed: {exc.__class__.__name__}: {exc}"
     finally:
@@ -71,16 +69,9 @@ def _video_decode() -> str:
 
 
 def _video_analyze() -> str:
-    import importlib
+    from valvectl.bench import video_analyze as va
 
-    va = importlib.import_module("valvectl.bench.video_analyze")
-    if not (hasattr(va, "run") and hasattr(va, "markdown")):
-        raise ImportError("valvectl.bench.video_analyze has no run()/markdown()")
-    res = va.run()
-    try:
-        return va.markdown(res)
-    except TypeError:
-        return va.markdown(res, "valvectl bench (valvectl.bench.video_analyze.run())")
+    return va.markdown(va.run(), "valvectl bench (valvectl.bench.video_analyze.run())")
 
 
 def strong_slopes(runs: list[dict]) -> dict[str, float]:

@@ -123,15 +123,21 @@ def report(
 
 @figures_app.command("makefile")
 def makefile(
-    build: str = typer.Option("build", "--build"),
-    figures: str = typer.Option("figures", "--figures"),
-    scenes: str = typer.Option("configs/scenes", "--scenes"),
-    out: Path = typer.Option(None, "--out", help="Write here (atomically) instead of stdout."),
+    build: str = typer.Option("build", "--build", help="Build folder the rules write to."),
+    figures: str = typer.Option("figures", "--figures", help="Folder of the PNGs."),
+    scenes: str = typer.Option("configs/scenes", "--scenes",
+                               help="Folder of the scene files (*.toml)."),
+    out: Path = typer.Option(None, "--out", help="Write here (atomically) instead of stdout; "
+                             "the rules then also regenerate this file when code changes."),
 ) -> None:
-    """Make rules for every step and figure (included by pipelines/figures.mk)."""
+    """Make rules for every step and figure (included by pipelines/figures.mk).
+
+    Example: valvectl figures makefile --build build --figures figures --out build/figures.mk
+    """
     from valvectl.figures.makefile import rules
 
-    text = rules(build=build, figures=figures, scenes=scenes)
+    text = rules(build=build, figures=figures, scenes=scenes,
+                 rules_file=None if out is None else str(out))
     if out is None:
         typer.echo(text, nl=False)
     else:

@@ -23,69 +23,6 @@ from valvectl.errors import ConfigError, DataError
 
 ONE_COL = 3.4
 TWO_COL = 7.0
-_PQ = "valvectl/plotting/pq.py"
-_MODEL = "valvectl/plotting/model.py"
-_FRECHET = "valvectl/plotting/frechet.py"
-_VIDEO_PLOT = "valvectl/video/overlay.py"
-
-
-# ------------------------------------------------------------------ artifact access
-class Artifacts:
-    """Read-only access to ``BUILD/scene/step.h5`` files (opened on demand)."""
-
-    def __init__(self, build: str | os.PathLike):
-        self.build = Path(build)
-        self._open: dict[str, object] = {}
-
-    def path(self, scene: str, step: str) -> Path:
-        return self.build / scene / f"{step}.h5"
-
-    def h5(self, scene: str, step: str):
-        key = f"{scene}/{step}"
-        if key not in self._open:
-            from valvectl.io.h5 import open_h5
-
-            p = self.path(scene, step)
-            if not p.exists():
-                raise DataError(f"missing artifact: run `make {p}` or `valvectl figures step "
-                                f"configs/scenes/{scene}.toml {step}`", path=p)
-            self._open[key] = open_h5(p)
-        return self._open[key]
-
-    def get(self, scene: str, step: str, name: str) -> np.ndarray:
-        f = self.h5(scene, step)
-        try:
-            return f[name][()]
-        except (KeyError, OSError, RuntimeError, TypeError) as exc:
-            raise DataError(f"artifact has no readable /{name.lstrip('/')} ({exc}); rebuild "
-                            f"it with `make {self.path(scene, step)}`",
-                            path=self.path(scene, step)) from None
-
-    def attrs(self, scene: str, step: str, group: str = "/") -> dict:
-        from valvectl.io.h5 import decode_attrs
-
-        f = self.h5(scene, step)
-        try:
-            return decode_attrs(f[group].attrs)
-        except (KeyError, OSError, RuntimeError, TypeError) as exc:
-            raise DataError(f"artifact has no readable group {group} ({exc}); rebuild it "
-                            f"with `make {self.path(scene, step)}`",
-                            path=self.path(scene, step)) from None
-
-    def table(self, scene: str, step: str, name: str) -> dict[str, np.ndarray]:
-        arr = self.get(scene, step, name)
-        out = {}
-        for c in arr.dtype.names or ():
-            col = arr[c]
-            if col.dtype.kind in "OS":
-                col = np.array([x.decode() if isinstance(x, bytes) else str(x) for x in col])
-            out[c] = col
-        return out
-
-    def close(self) -> None:
-        for f in self._open.values():
-            f.close()
-        self._open.clear()
 
 
 @dataclass(frozen=True)
@@ -94,8 +31,8 @@ class Figure:
     caption: str
     needs: tuple[tuple[str, str], ...]
     size_in: tuple[float, float]
-    draw: Callable
-    code: tuple[str, ...] = ()   # plotting modules it uses (Make prerequisites)
+    draw: Callable   # draw(fig, art: valvectl.io.artifacts.Artifacts); its code is the
+    #                 figure's Make prerequisite (valvectl.figures.makefile.figure_code)
 
 
 def _label(ax, text):
@@ -544,45 +481,41 @@ def draw_figS_spikes(fig, art):
 FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig1cf_orifice_time", "Orifice size vs time at several flow rates: soft cone "
            "and tethered cone.", (("video_soft", "analysis"), ("video_tethered", "analysis")),
-           (TWO_COL, 2.7), draw_fig1cf, code=()),
+           (TWO_COL, 2.7), draw_fig1cf),
     Figure("fig2_buckling_frames", "Oscillation, buckling, coaptation, eversion with the "
-           "measured contour.", (("video_frames", "analysis"),), (TWO_COL, 2.4), draw_fig2,
-           code=(_VIDEO_PLOT,)),
+           "measured contour.", (("video_frames", "analysis"),), (TWO_COL, 2.4), draw_fig2),
     Figure("fig3a_pq_steady", "p-Q under a near-steady ramp: forward, impinging, buckling "
-           "point, everted branch.", (("pq_soft", "fit"),), (ONE_COL, 3.0), draw_fig3a,
-           code=(_PQ,)),
+           "point, everted branch.", (("pq_soft", "fit"),), (ONE_COL, 3.0), draw_fig3a),
     Figure("fig3b_pq_noise", "p-Q with injected noise: early buckling, coaptation "
-           "sub-branches, p_break.", (("pq_noisy", "fit"),), (ONE_COL, 3.0), draw_fig3b,
-           code=(_PQ,)),
+           "sub-branches, p_break.", (("pq_noisy", "fit"),), (ONE_COL, 3.0), draw_fig3b),
     Figure("fig3c_pq_rescaled", "Rescaled p_bar-Q_bar, collapse on Q_bar = sqrt(p_bar).",
-           (("pq_soft", "fit"), ("pq_noisy", "fit")), (ONE_COL, 3.0), draw_fig3c, code=(_PQ,)),
+           (("pq_soft", "fit"), ("pq_noisy", "fit")), (ONE_COL, 3.0), draw_fig3c),
     Figure("fig4a_dS_video", "Measured dS/S vs t, coloured by flow rate.",
-           (("video_soft", "analysis"),), (ONE_COL, 2.6), draw_fig4a, code=()),
+           (("video_soft", "analysis"),), (ONE_COL, 2.6), draw_fig4a),
     Figure("fig4b_x_model", "x(tau) from the model, coloured by U0, t_wait marked.",
-           (("x_model", "paths"),), (ONE_COL, 2.6), draw_fig4b, code=(_MODEL,)),
+           (("x_model", "paths"),), (ONE_COL, 2.6), draw_fig4b),
     Figure("fig4c_waiting_times", "omega t_wait vs (U0-U0*)/U0*: model with noise, "
            "noise-free curve, measured points of two cones (synthetic sample_data/waits).",
            (("waits", "sim"), ("waits", "fit"), ("waits", "laminar"),
             ("waits_experiment", "closure")),
-           (ONE_COL, 2.8), draw_fig4c, code=(_FRECHET,)),
+           (ONE_COL, 2.8), draw_fig4c),
     Figure("fig5_spike_phase", "Converging/diverging map in U0-Delta, bisected boundary, "
            "measured spikes.", (("spike_model", "scan"), ("spikes_measured", "spikes")),
-           (ONE_COL, 3.5), draw_fig5, code=(_MODEL,)),
+           (ONE_COL, 3.5), draw_fig5),
     Figure("figS_C_rigid", "Rigid-cone p-Q, linear and log, fitted C.",
-           (("pq_rigid", "fit"),), (TWO_COL, 2.8), draw_figS_C_rigid, code=(_PQ,)),
+           (("pq_rigid", "fit"),), (TWO_COL, 2.8), draw_figS_C_rigid),
     Figure("figS_saddle_node", "Equilibria x+- vs U0.", (("model", "equilibria"),),
-           (ONE_COL, 2.6), draw_figS_saddle_node, code=(_MODEL,)),
+           (ONE_COL, 2.6), draw_figS_saddle_node),
     Figure("figS_phase_portrait", "Phase portraits below and at U0*.",
-           (("model", "phase"),), (TWO_COL, 3.2), draw_figS_phase,
-           code=(_MODEL, "valvectl/sim/model.py")),
+           (("model", "phase"),), (TWO_COL, 3.2), draw_figS_phase),
     Figure("figS_xt_noise", "x-tau at noise 0, 0.05, 0.5, ten repeats each.",
-           (("xt_noise", "paths"),), (TWO_COL, 2.5), draw_figS_xt, code=(_MODEL,)),
+           (("xt_noise", "paths"),), (TWO_COL, 2.5), draw_figS_xt),
     Figure("figS_frechet", "t_wait scatter, histograms with Frechet curves, a vs distance, "
            "mode shift.", (("waits", "sim"), ("waits", "fit")), (TWO_COL, 5.0),
-           draw_figS_frechet, code=(_FRECHET, "valvectl/fit/frechet.py")),
+           draw_figS_frechet),
     Figure("figS_spikes", "Single-spike response; measured spike sequences.",
            (("spike_model", "response"), ("spikes_measured", "sensors"),
-            ("spikes_measured", "spikes")), (TWO_COL, 2.8), draw_figS_spikes, code=(_MODEL, _PQ)),
+            ("spikes_measured", "spikes")), (TWO_COL, 2.8), draw_figS_spikes),
 ]}
 
 
@@ -594,6 +527,7 @@ def plot_figure(name: str, *, build: str | os.PathLike = "build",
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
+    from valvectl.io.artifacts import Artifacts
     from valvectl.io.atomic import atomic_path
 
     if name not in FIGURES:

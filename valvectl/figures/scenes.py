@@ -7,14 +7,17 @@ own cone or log by editing the scene file, not code.
 
 The ``kind`` key selects the schema; the rest is parsed into frozen dataclasses by
 :func:`valvectl.config.from_mapping` (unknown keys / wrong types -> ``ConfigError`` with
-the file and the dotted key, exit 2). Relative paths in a scene are relative to the
-repository root: the nearest folder above the scene file holding ``pyproject.toml``
-(else the scene's own folder), so steps run from any working directory.
+the file and the dotted key, exit 2). Relative paths in a scene (logs, rig, cone,
+videos, ...) are relative to the scene's ``root`` folder: the scene file's own folder, or
+the optional key ``root`` (itself relative to the scene file's folder; the committed
+scenes in ``configs/scenes/`` say ``root = "../.."``, the repository), so steps run from
+any working directory and from an installed package alike.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 from pathlib import Path
@@ -26,13 +29,19 @@ from valvectl.errors import ConfigError
 TWO_PI = 2.0 * math.pi
 
 
-def repo_root(scene_path: str | os.PathLike) -> Path:
-    """Folder relative scene paths are anchored at (see module docstring)."""
-    p = Path(scene_path).resolve().parent
-    for q in (p, *p.parents):
-        if (q / "pyproject.toml").is_file():
-            return q
-    return p
+def scene_root(scene_path: str | os.PathLike) -> Path:
+    """Folder the scene's relative paths are anchored at (see module docstring)."""
+    p = Path(scene_path).resolve()
+    st = p.stat() if p.is_file() else None
+    return _scene_root(p, st.st_mtime_ns if st else 0, st.st_size if st else 0)
+
+
+@functools.lru_cache(maxsize=64)
+def _scene_root(p: Path, _mtime_ns: int, _size: int) -> Path:
+    root = load_toml(p).get("root", "") if p.is_file() else ""
+    if not isinstance(root, str):
+        raise ConfigError(f"key 'root' = {root!r}: expected a string (a folder)", path=p)
+    return Path(os.path.normpath(p.parent / root))
 
 
 # ------------------------------------------------------------------ shared tables
@@ -75,6 +84,14 @@ def _positive(obj, *names) -> None:
 
 # ------------------------------------------------------------------ kinds
 @dataclasses.dataclass(frozen=True)
+class _Scene:
+    """Keys every scene kind has."""
+
+    #: folder relative paths are anchored at, relative to the scene file's folder
+    root: str = dataclasses.field(default="", kw_only=True)
+
+
+@dataclasses.dataclass(frozen=True)
 class SaddleNode:
     u0_max: float = 0.4
     n: int = 401
@@ -106,7 +123,7 @@ class Calibration:
 
 
 @dataclasses.dataclass(frozen=True)
-class ModelScene:
+class ModelScene(_Scene):
     """Noise-free structure: thresholds, x+-(U0), phase portraits, calibration."""
 
     kind: Literal["model"]
@@ -128,7 +145,7 @@ class Laminar:
 
 
 @dataclasses.dataclass(frozen=True)
-class WaitsScene:
+class WaitsScene(_Scene):
     """Ensemble of waiting times at distances ``d = (U0 - U0*)/U0*`` (Fig. 4c, SI Fréchet)."""
 
     kind: Literal["waits"]
@@ -154,7 +171,7 @@ class WaitsScene:
 
 
 @dataclasses.dataclass(frozen=True)
-class PathsScene:
+class PathsScene(_Scene):
     """A few trajectories x(tau) per U0 and noise level (Fig. 4b, SI x-tau)."""
 
     kind: Literal["paths"]
@@ -193,7 +210,7 @@ class Response:
 
 
 @dataclasses.dataclass(frozen=True)
-class SpikeModelScene:
+class SpikeModelScene(_Scene):
     """Critical spike amplitude boundary and the (U0, Delta) map (Fig. 5, SI spikes a).
     ``delta_grid`` is Delta/U0* (the paper's axis)."""
 
@@ -213,7 +230,7 @@ class SpikeModelScene:
 
 
 @dataclasses.dataclass(frozen=True)
-class SpikeLogScene:
+class SpikeLogScene(_Scene):
     """Measured spike sequences (a log with one run per board reset) (Fig. 5, SI spikes b)."""
 
     kind: Literal["spike_log"]
@@ -228,7 +245,7 @@ class SpikeLogScene:
 
 
 @dataclasses.dataclass(frozen=True)
-class PQScene:
+class PQScene(_Scene):
     """A p-Q record: logs, rig, cone, fit options (Fig. 3a-c, SI Fig. C)."""
 
     kind: Literal["pq"]
@@ -285,7 +302,7 @@ class Render:
 
 
 @dataclasses.dataclass(frozen=True)
-class VideoSetScene:
+class VideoSetScene(_Scene):
     """High-speed videos at several flow rates, segmented (Fig. 1c/f, Fig. 2, Fig. 4a).
     ``runs`` and ``stills`` are arrays of tables (``[[runs]]``)."""
 
@@ -347,7 +364,7 @@ class WaitTrial:
 
 
 @dataclasses.dataclass(frozen=True)
-class WaitsExperimentScene:
+class WaitsExperimentScene(_Scene):
     """Measured waiting times (Fig. 4c, red and salmon markers): closure videos of two
     cones at several flows. ``cones`` is a table of tables (``[cones.NAME]``), ``trials``
     an array of tables (``[[trials]]``). ``d = (U0 - U0*)/U0*`` with ``U0 = Q/(pi r_b^2)/
@@ -423,7 +440,8 @@ def load_scene(path: str | os.PathLike) -> Scene:
 
 
 def scene_files(scene) -> list[str]:
-    """Input files a scene names (logs, rig, cone), as written (repo-relative)."""
+    """Input files a scene names (logs, rig, cone, ...), as written (relative to the
+    scene's root, :func:`resolve`)."""
     out: list[str] = []
     out.extend(getattr(scene, "logs", ()) or ())
     if isinstance(scene, VideoSetScene):
@@ -440,6 +458,6 @@ def scene_files(scene) -> list[str]:
 
 
 def resolve(scene_path: str | os.PathLike, rel: str) -> Path:
-    """A path named in a scene, anchored at the repository root."""
+    """A path named in a scene, anchored at the scene's root (see module docstring)."""
     p = Path(rel)
-    return p if p.is_absolute() else repo_root(scene_path) / p
+    return p if p.is_absolute() else scene_root(scene_path) / p

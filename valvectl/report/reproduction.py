@@ -9,16 +9,14 @@ timestamps, so regenerating it with the same artifacts gives the same file.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from valvectl.errors import DataError
+from valvectl.io.artifacts import Artifacts
 
 #: artifacts the report reads (the Make rule for REPRODUCTION.md depends on them)
 NEEDS: tuple[tuple[str, str], ...] = (
@@ -57,46 +55,6 @@ class Row:
                 else f"differs ({100 * rel:.0f} %)")
 
 
-class _Build:
-    def __init__(self, build):
-        self.build = Path(build)
-
-    def path(self, scene, step) -> Path:
-        return self.build / scene / f"{step}.h5"
-
-    def attrs(self, scene, step, group="/") -> dict | None:
-        from valvectl.io.h5 import decode_attrs
-
-        with self._open(scene, step) as f:
-            if f is None or group not in f:
-                return None
-            return decode_attrs(f[group].attrs)
-
-    def data(self, scene, step, name):
-        with self._open(scene, step) as f:
-            if f is None or name not in f:
-                return None
-            return f[name][()]
-
-    @contextlib.contextmanager
-    def _open(self, scene, step):
-        """The artifact read-only (None when absent); unreadable ones are a DataError."""
-        from valvectl.io.h5 import open_h5
-
-        p = self.path(scene, step)
-        if not p.exists():
-            yield None
-            return
-        f = open_h5(p, what="figures build artifact")
-        try:
-            yield f
-        except (KeyError, OSError, RuntimeError, TypeError) as exc:
-            raise DataError(f"damaged build artifact ({exc}); rebuild it with `make {p}`",
-                            path=p) from None
-        finally:
-            f.close()
-
-
 def _f(x, nd=3) -> str:
     if x is None or (isinstance(x, float) and not math.isfinite(x)):
         return "—"
@@ -111,7 +69,7 @@ def _branch(res, name):
     return (res or {}).get("branches", {}).get(name)
 
 
-def _rows_pq(b: _Build) -> list[Row]:
+def _rows_pq(b: Artifacts) -> list[Row]:
     rows = []
     rig = b.attrs("pq_rigid", "fit", "pq")
     res = (rig or {}).get("results")
@@ -185,7 +143,7 @@ def _rows_pq(b: _Build) -> list[Row]:
     return rows
 
 
-def _rows_model(b: _Build) -> list[Row]:
+def _rows_model(b: Artifacts) -> list[Row]:
     rows = []
     m = b.attrs("model", "equilibria", "model")
     art = ["build/model/equilibria.h5"]
@@ -251,16 +209,16 @@ def _rows_model(b: _Build) -> list[Row]:
     return rows
 
 
-def _rows_frechet(b: _Build) -> list[Row]:
+def _rows_frechet(b: Artifacts) -> list[Row]:
     a = b.attrs("waits", "fit", "fit")
     cmd = ("make build/waits/fit.h5  (valvectl simulate --u0 U0*(1+d) --n-runs 5000 "
            "--sigma 0.1 ... ; valvectl fit-wait build/waits/sim.h5 --distance-range 0:0.11)")
     art = ["build/waits/sim.h5", "build/waits/fit.h5"]
     note = ""
     if a:
-        ks = b.data("waits", "fit", "fit/ks")
-        n = b.data("waits", "fit", "fit/n")
-        d = b.data("waits", "fit", "fit/distance")
+        ks = b.get("waits", "fit", "fit/ks")
+        n = b.get("waits", "fit", "fit/n")
+        d = b.get("waits", "fit", "fit/distance")
         near = (d > 0) & (d <= 0.02) if d is not None else None
         ks_txt = ""
         if ks is not None and near is not None and near.any():
@@ -288,7 +246,7 @@ def _rows_frechet(b: _Build) -> list[Row]:
     return [r1, r2]
 
 
-def _rows_spikes(b: _Build) -> list[Row]:
+def _rows_spikes(b: Artifacts) -> list[Row]:
     rows = []
     r = b.attrs("spike_model", "response", "response")
     row = Row("spike_threshold", "threshold with one spike Δ = 0.3 U0 vs without",
@@ -307,14 +265,14 @@ def _rows_spikes(b: _Build) -> list[Row]:
                     f"(6 s × ω), width {_f(r['spike_width'])} (0.5 s × ω).")
     rows.append(row)
     sc = b.attrs("spike_model", "scan", "spike")
-    meas = b.data("spikes_measured", "spikes", "measured/runs")
+    meas = b.get("spikes_measured", "spikes", "measured/runs")
     row = Row("spike_measured", "measured critical spikes vs the model boundary (Fig. 5)",
               "'scatter tightly around the simulated phase boundary'",
               command="make build/spikes_measured/spikes.h5 build/spike_model/scan.h5",
               artifacts=["build/spikes_measured/spikes.h5", "build/spike_model/scan.h5"])
     if sc and meas is not None:
-        u0 = b.data("spike_model", "scan", "spike/U0")
-        dc = b.data("spike_model", "scan", "spike/delta_c")
+        u0 = b.get("spike_model", "scan", "spike/U0")
+        dc = b.get("spike_model", "scan", "spike/delta_c")
         parts = []
         ratios = []
         for rr in meas:
@@ -353,7 +311,7 @@ def model_band(d_model, t_wait, d, q=(0.05, 0.95)):
     return out[0], out[1]
 
 
-def _rows_experiment(b: _Build) -> list[Row]:
+def _rows_experiment(b: Artifacts) -> list[Row]:
     art = ["build/waits_experiment/closure.h5", "build/waits/sim.h5"]
     cmd = ("make build/waits_experiment/closure.h5  (analyze-video closure time of each "
            "trial video in configs/scenes/waits_experiment.toml)")
@@ -363,11 +321,11 @@ def _rows_experiment(b: _Build) -> list[Row]:
     r2 = Row("fig4c_closure_error", "measured vs drawn closure time (synthetic videos)",
              "— (pipeline check)", command=cmd, artifacts=art[:1])
     a = b.attrs("waits_experiment", "closure", "experiment")
-    tw_model = b.data("waits", "sim", "sim/t_wait")
+    tw_model = b.get("waits", "sim", "sim/t_wait")
     sim_a = b.attrs("waits", "sim", "sim") or {}
     if not a or tw_model is None or "distance" not in sim_a:
         return [r1, r2]
-    g = lambda k: b.data("waits_experiment", "closure", f"experiment/{k}")  # noqa: E731
+    g = lambda k: b.get("waits_experiment", "closure", f"experiment/{k}")  # noqa: E731
     d, tw, ci = g("distance"), g("omega_t_wait"), g("cone_index")
     ok = np.isfinite(tw)
     lo, hi = model_band(sim_a["distance"], tw_model, d)
@@ -405,11 +363,11 @@ def _rows_experiment(b: _Build) -> list[Row]:
                "the SI's ω formula with the other cones' material, thickness and length. "
                "With real cones the collapse would also need equal ᾱ, which these two cone "
                "files do not have: the synthetic trials use the model's ᾱ for both.")
-    err = b.data("waits_experiment", "closure", "truth/t_close_error")
+    err = b.get("waits_experiment", "closure", "truth/t_close_error")
     if err is not None:
-        errf = b.data("waits_experiment", "closure", "truth/t_close_error_frames")
-        ts = b.data("waits_experiment", "closure", "truth/t_wait_s")
-        dt = b.data("waits_experiment", "closure", "truth/distance")
+        errf = b.get("waits_experiment", "closure", "truth/t_close_error_frames")
+        ts = b.get("waits_experiment", "closure", "truth/t_wait_s")
+        dt = b.get("waits_experiment", "closure", "truth/distance")
         e = np.isfinite(err)
         if e.any():
             rel = np.abs(err[e]) / ts[e]
@@ -428,7 +386,7 @@ def _rows_experiment(b: _Build) -> list[Row]:
     return [r1, r2]
 
 
-_SECTIONS: list[tuple[str, Callable[[_Build], list[Row]]]] = [
+_SECTIONS: list[tuple[str, Callable[[Artifacts], list[Row]]]] = [
     ("Pressure-flow relation (Fig. 3, SI Fig. C)", _rows_pq),
     ("Model and dimensional bridge (SI)", _rows_model),
     ("Waiting-time statistics (SI Fréchet figure)", _rows_frechet),
@@ -439,16 +397,17 @@ _SECTIONS: list[tuple[str, Callable[[_Build], list[Row]]]] = [
 
 def collect(build: str | os.PathLike) -> list[Row]:
     """All rows, values read from the artifacts under ``build``."""
-    b = _Build(build)
     out: list[Row] = []
-    for _, fn in _SECTIONS:
-        out.extend(fn(b))
+    with Artifacts(build, missing_ok=True) as b:
+        for _, fn in _SECTIONS:
+            out.extend(fn(b))
     return out
 
 
 def facts(build: str | os.PathLike) -> dict:
     """Numbers quoted in the text sections (read from the model artifact)."""
-    m = _Build(build).attrs("model", "equilibria", "model") or {}
+    with Artifacts(build, missing_ok=True) as b:
+        m = b.attrs("model", "equilibria", "model") or {}
     out = {}
     if m:
         out["lambda_R"] = m.get("lambda_from_ratio")
@@ -488,7 +447,8 @@ def render(rows: list[Row], *, facts: dict | None = None) -> str:
         "",
     ]
     for title, fn in _SECTIONS:
-        keys = [r.key for r in fn(_Build("/nonexistent"))]
+        with Artifacts("/nonexistent", missing_ok=True) as none:
+            keys = [r.key for r in fn(none)]
         sec = [by_key[k] for k in keys if k in by_key]
         lines += [f"## {title}", "", "| quantity | paper | ours | status | how |",
                   "|---|---|---|---|---|"]

@@ -1,80 +1,76 @@
 """Build steps: ``valvectl figures step SCENE.toml STEP`` -> ``build/SCENE/STEP.h5``.
 
 Each step reads its scene (and the artifacts of the steps it lists as ``upstream``),
-computes, and writes exactly one HDF5 file atomically. ``code`` lists the source files
-of that step only (globs, repository-relative): Make reruns a step when one of them, its
-scene or its inputs change, and for nothing else (restyling a plot reruns no step).
+computes, and writes exactly one HDF5 file atomically. :meth:`StepSpec.code` is the
+source files the step function can execute (computed from its imports): Make reruns a
+step when one of them, its scene or its inputs change, and for nothing else (restyling a
+plot reruns no step).
 """
 
 from __future__ import annotations
 
-import contextlib
 import importlib
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
 from valvectl.errors import ConfigError
 
-_SIM = ("valvectl/sim/*.py",)
-_SENSORS = ("valvectl/sensors/*.py", "valvectl/io/logs.py", "valvectl/cli/sensor_cmds.py")
-_FITC = ("valvectl/fit/contraction.py", "valvectl/fit/seide.py", "valvectl/sensors/*.py",
-         "valvectl/cli/sensor_cmds.py")
-_VIDEO = ("valvectl/video/*.py", "valvectl/video/sources/*.py")
-#: the experiment's d needs U0* (threshold) and the cone calibration (params), not the
-#: ensemble code
-_THRESHOLD = ("valvectl/sim/threshold.py", "valvectl/sim/model.py", "valvectl/sim/params.py",
-              "valvectl/config.py")
-
 
 @dataclass(frozen=True)
 class StepSpec:
-    """One step kind: which scene kind it applies to and what it depends on."""
+    """One step kind: which scene kind it applies to, the function that runs it."""
 
     scene_kind: str
     name: str
     module: str          # valvectl.figures.steps.<module>
     func: str
-    code: tuple[str, ...]
     upstream: tuple[str, ...] = ()   # steps of the same scene whose output it reads
     doc: str = ""
 
+    @property
+    def module_name(self) -> str:
+        return f"{__name__}.{self.module}"
 
-def _s(kind, name, module, func, code, upstream=(), doc=""):
-    own = (f"valvectl/figures/steps/{module}.py", "valvectl/figures/steps/_common.py",
-           "valvectl/figures/scenes.py")
-    return StepSpec(kind, name, module, func, tuple(code) + own, tuple(upstream), doc)
+    def code(self) -> tuple[Path, ...]:
+        """Source files running this step can execute (its Make prerequisites): the
+        step function and :func:`run_step`, and what they use, transitively
+        (:mod:`valvectl.figures.codedeps`)."""
+        from valvectl.figures.codedeps import files, function_modules
+
+        return files(function_modules(self.module_name, self.func,
+                                      also=[(__name__, "run_step")]))
+
+
+def _s(kind, name, module, func, upstream=(), doc=""):
+    return StepSpec(kind, name, module, func, tuple(upstream), doc)
 
 
 STEPS: dict[tuple[str, str], StepSpec] = {(s.scene_kind, s.name): s for s in [
-    _s("model", "equilibria", "model", "equilibria", _SIM + ("valvectl/config.py",),
+    _s("model", "equilibria", "model", "equilibria",
        doc="U0*, the saddle-node, x+-(U0), the SI calibration, the cone's omega and p_s"),
-    _s("model", "phase", "model", "phase", _SIM,
+    _s("model", "phase", "model", "phase",
        doc="phase portraits: basin of x-, separatrix, below and at U0*"),
-    _s("waits", "sim", "waits", "sim", _SIM + ("valvectl/cli/sim_cmds.py",),
-       doc="valvectl simulate at U0 = U0* (1 + d)"),
-    _s("waits", "fit", "waits", "fit", ("valvectl/fit/frechet.py", "valvectl/cli/fit_cmds.py"),
-       upstream=("sim",), doc="valvectl fit-wait"),
-    _s("waits", "laminar", "waits", "laminar", _SIM, doc="noise-free t_wait(d), dense"),
-    _s("paths", "paths", "paths", "paths", _SIM, doc="x(tau) per U0, noise level, repeat"),
-    _s("spike_model", "scan", "spikes", "scan", _SIM + ("valvectl/cli/sim_cmds.py",),
-       doc="valvectl spike-scan: Delta_c(U0) and the (U0, Delta) map"),
-    _s("spike_model", "response", "spikes", "response", _SIM,
-       doc="single-spike responses x(tau)"),
-    _s("spike_log", "sensors", "sensors", "ingest", _SENSORS, doc="valvectl ingest"),
-    _s("spike_log", "spikes", "spikes", "measured", _SIM + ("valvectl/sim/params.py",),
-       upstream=("sensors",), doc="measured spikes: base flow, amplitudes, collapse"),
-    _s("pq", "sensors", "sensors", "ingest", _SENSORS, doc="valvectl ingest"),
-    _s("pq", "fit", "sensors", "fit_c", _FITC, upstream=("sensors",), doc="valvectl fit-c"),
-    _s("video_set", "videos", "video", "render", ("valvectl/synth/video.py",
-                                                 "valvectl/io/images.py"),
+    _s("waits", "sim", "waits", "sim", doc="ensemble of waiting times at U0 = U0* (1 + d)"),
+    _s("waits", "fit", "waits", "fit", upstream=("sim",),
+       doc="Fréchet fits per U0 and the a* + K d^p law (as fit-wait)"),
+    _s("waits", "laminar", "waits", "laminar", doc="noise-free t_wait(d), dense"),
+    _s("paths", "paths", "paths", "paths", doc="x(tau) per U0, noise level, repeat"),
+    _s("spike_model", "scan", "spikes", "scan",
+       doc="Delta_c(U0) and the (U0, Delta) map (as spike-scan)"),
+    _s("spike_model", "response", "spikes", "response", doc="single-spike responses x(tau)"),
+    _s("spike_log", "sensors", "sensors", "ingest", doc="ingest the logs (as ingest)"),
+    _s("spike_log", "spikes", "spikes", "measured", upstream=("sensors",),
+       doc="measured spikes: base flow, amplitudes, collapse"),
+    _s("pq", "sensors", "sensors", "ingest", doc="ingest the logs (as ingest)"),
+    _s("pq", "fit", "sensors", "fit_c", upstream=("sensors",), doc="p-Q fits (as fit-c)"),
+    _s("video_set", "videos", "video", "render",
        doc="render the synthetic videos (build/SCENE/videos/*.avi) and their truth"),
-    _s("video_set", "analysis", "video", "analyze", _VIDEO, upstream=("videos",),
+    _s("video_set", "analysis", "video", "analyze", upstream=("videos",),
        doc="segment every run (valvectl.video.analyze, as analyze-video)"),
     _s("waits_experiment", "closure", "waits_experiment", "closure",
-       _VIDEO + _THRESHOLD + ("valvectl/io/tables.py",),
-       doc="closure time of every trial video (analyze-video), omega t_wait, d from Q"),
+       doc="closure time of every trial video (as analyze-video), omega t_wait, d from Q"),
 ]}
 
 
@@ -125,14 +121,12 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
     build = Path(build)
     out_p = Path(out) if out is not None else build / name / f"{step}.h5"
     ctx = StepContext(scene_path, name, build, out_p)
-    fn: Callable = getattr(importlib.import_module(f"valvectl.figures.steps.{spec.module}"),
-                           spec.func)
+    fn: Callable = getattr(importlib.import_module(spec.module_name), spec.func)
     # folders the output's atomic write will create (BUILD/, BUILD/SCENE/): a failed
     # step must not leave them behind empty
     created = [d for d in (out_p.parent, *out_p.parent.parents) if not d.exists()]
     try:
-        with _final_paths_on_stderr(out_p):
-            fn(scene, ctx)
+        fn(scene, ctx)
     except BaseException:
         for d in created:  # deepest first; stops at the first one still holding something
             try:
@@ -141,38 +135,3 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
                 break
         raise
     return out_p
-
-
-class _StderrAlias:
-    """``sys.stderr`` with the hidden temporary of ``out`` (``.NAME.HOST-PID.XXXX.tmpSFX``,
-    see :mod:`valvectl.io.atomic`) written as ``out`` itself: the commands a step runs
-    in-process (``ingest ... -> OUT``) write to that temporary, the user asked for ``out``."""
-
-    def __init__(self, stream, out: Path):
-        import re
-
-        self._stream = stream
-        self._out = str(out)
-        parent = str(out.parent) + os.sep if str(out.parent) not in ("", ".") else ""
-        self._re = re.compile(
-            rf"(?:{re.escape(str(out.parent.resolve()) + os.sep)}|{re.escape(parent)})?"
-            rf"\.{re.escape(out.name)}\.[^\s/]+\.tmp{re.escape(out.suffix)}(?!\.partial)")
-
-    def write(self, text: str) -> int:
-        self._stream.write(self._re.sub(lambda _m: self._out, text))
-        return len(text)
-
-    def __getattr__(self, name: str):
-        return getattr(self._stream, name)
-
-
-@contextlib.contextmanager
-def _final_paths_on_stderr(out: Path) -> Iterator[None]:
-    import sys
-
-    saved = sys.stderr
-    sys.stderr = _StderrAlias(saved, out)
-    try:
-        yield
-    finally:
-        sys.stderr = saved
