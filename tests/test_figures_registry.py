@@ -58,7 +58,8 @@ def test_make_rules_have_a_target_and_alias_per_figure():
 def test_step_rules_depend_on_the_code_they_use_and_figures_on_plotting_only():
     # prerequisites are source files (computed from the imports), not globs
     text = _rules()
-    assert "*" not in text and "$(wildcard" not in text
+    rules_only = "\n".join(x for x in text.splitlines() if not x.startswith("#"))
+    assert "*" not in rules_only and "$(wildcard" not in rules_only
     lam = _rule(text, "build/waits/laminar.h5").split()
     assert "valvectl/sim/kernel.py" in lam and "valvectl/figures/steps/waits.py" in lam
     assert not any(p.startswith(("valvectl/plotting", "valvectl/sensors", "valvectl/video",

@@ -127,16 +127,91 @@ def _defs(module: str) -> dict[str, ast.AST]:
     return {n.name: n for n in _tree(module).body if isinstance(n, _DEF)}
 
 
+_FUNC = ast.FunctionDef | ast.AsyncFunctionDef
+
+
+def _node(module: str, item: str) -> ast.AST:
+    cls, _, meth = item.partition(".")
+    node = _defs(module)[cls]
+    if meth:
+        node = next(n for n in node.body if isinstance(n, _FUNC) and n.name == meth)
+    return node
+
+
+@functools.cache
+def _facts(module: str, item: str, only: frozenset[str] | None = None
+           ) -> tuple[frozenset[str], frozenset[tuple[str, str]], frozenset[str]]:
+    """What ``item`` of ``module`` uses: ``(modules, (module, item) pairs, attribute
+    names)``. ``item`` is ``<top>`` (the module's top-level statements, run on import;
+    of its own functions and classes only those in ``only`` when given), a function or
+    class name (a class: its decorators, bases and class-level statements, its dunder
+    methods) or ``Class.method``."""
+    if item == _TOP:
+        nodes = [n for n in _tree(module).body if not isinstance(n, _DEF)]
+    else:
+        node = _node(module, item)
+        if isinstance(node, ast.ClassDef):
+            nodes = [*node.decorator_list, *node.bases, *(k.value for k in node.keywords),
+                     *(n for n in node.body if not isinstance(n, _FUNC))]
+        else:
+            nodes = [node]
+    defs = _defs(module)
+    if only is not None:
+        defs = {k: v for k, v in defs.items() if k in only}
+    mods = _imports(nodes, module)
+    items: set[tuple[str, str]] = set()
+    attrs: set[str] = set()
+    for node in _walk(nodes):
+        if isinstance(node, ast.ImportFrom):
+            base = _import_base(node, module)
+            if module_file(base) is None:
+                continue
+            for a in node.names:
+                if a.name == "*":
+                    items.update((base, d) for d in _defs(base))
+                elif a.name in _defs(base):
+                    items.add((base, a.name))
+        elif isinstance(node, ast.Attribute):
+            attrs.add(node.attr)
+        elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+              and node.func.id in ("getattr", "hasattr") and len(node.args) > 1
+              and isinstance(node.args[1], ast.Constant)
+              and isinstance(node.args[1].value, str)):
+            attrs.add(node.args[1].value)
+        elif isinstance(node, ast.Name) and node.id in defs:
+            items.add((module, node.id))
+    if item != _TOP and isinstance(_node(module, item), ast.ClassDef):
+        items.update((module, f"{item}.{n.name}") for n in _node(module, item).body
+                     if isinstance(n, _FUNC) and n.name.startswith("__")
+                     and n.name.endswith("__"))
+    return frozenset(mods), frozenset(items), frozenset(attrs)
+
+
+@functools.cache
+def _callables(module: str) -> dict[str, tuple[str, ...]]:
+    """``name -> items`` of the module's functions, classes and methods, for lookups by
+    attribute name (``mod.f()``, ``obj.method()``)."""
+    out: dict[str, list[str]] = {}
+    for name, node in _defs(module).items():
+        out.setdefault(name, []).append(name)
+        if isinstance(node, ast.ClassDef):
+            for n in node.body:
+                if isinstance(n, _FUNC):
+                    out.setdefault(n.name, []).append(f"{name}.{n.name}")
+    return {k: tuple(v) for k, v in out.items()}
+
+
 class _Reach:
-    """Fixed point over (module, item) pairs: ``item`` is ``<top>`` (the module's
-    top-level statements, run on import), a function or class name, or ``Class.method``."""
+    """Fixed point over ``(module, item)`` pairs (see :func:`_facts`): a function or a
+    method also counts when its name is used as an attribute by code already reached (a
+    method only when its class is reached)."""
 
     def __init__(self, entry: str | None = None):
-        self.entry = entry          # its top level follows only the names it calls
+        self.entry = entry          # its top level follows only the functions it calls
         self.done: set[tuple[str, str]] = set()
         self.todo: list[tuple[str, str]] = []
         self.attrs: set[str] = set()
-        self.methods: dict[str, dict[str, tuple[str, str]]] = {}  # name -> candidates
+        self.modules: set[str] = set()
 
     def add(self, module: str, item: str = _TOP) -> None:
         if module_file(module) is None:
@@ -149,76 +224,39 @@ class _Reach:
             self.done.add((module, item))
             self.todo.append((module, item))
 
-    def _scan(self, module: str, nodes: list[ast.AST], *,
-              only: set[str] | None = None) -> None:
-        """Follow the imports, names and attributes in ``nodes`` (of the module's own
-        functions and classes, only those in ``only`` when given)."""
-        defs = _defs(module) if only is None else {k: v for k, v in _defs(module).items()
-                                                   if k in only}
-        for m in _imports(nodes, module):
-            self.add(m)
-        for node in _walk(nodes):
-            if isinstance(node, ast.ImportFrom):
-                base = _import_base(node, module)
-                for a in node.names:
-                    if a.name == "*":
-                        for d in (_defs(base) if module_file(base) else {}):
-                            self.add(base, d)
-                    elif module_file(base) is not None and a.name in _defs(base):
-                        self.add(base, a.name)
-            elif isinstance(node, ast.Attribute):
-                self.attrs.add(node.attr)
-            elif (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
-                  and node.func.id in ("getattr", "hasattr") and len(node.args) > 1
-                  and isinstance(node.args[1], ast.Constant)
-                  and isinstance(node.args[1].value, str)):
-                self.attrs.add(node.args[1].value)
-            elif isinstance(node, ast.Name) and node.id in defs:
-                self.add(module, node.id)
-
-    def _process(self, module: str, item: str) -> None:
-        defs = _defs(module)
-        if item == _TOP:
-            top = [n for n in _tree(module).body if not isinstance(n, _DEF)]
-            only = None
-            if module == self.entry:  # only its functions it calls while being imported
-                only = {n.func.id for n in _walk(top)
-                        if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
-            self._scan(module, top, only=only)
-            return
-        cls, _, meth = item.partition(".")
-        node = defs[cls]
-        if meth:
-            node = next(n for n in node.body if isinstance(n, _DEF) and n.name == meth)
-            self._scan(module, [node])
-        elif isinstance(node, ast.ClassDef):
-            body = [n for n in node.body if not isinstance(n, ast.FunctionDef
-                                                            | ast.AsyncFunctionDef)]
-            self._scan(module, [*node.decorator_list, *node.bases,
-                                *(k.value for k in node.keywords), *body])
-            for n in node.body:
-                if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef):
-                    key = (module, f"{cls}.{n.name}")
-                    if n.name.startswith("__") and n.name.endswith("__"):
-                        self.add(*key)
-                    else:
-                        self.methods.setdefault(n.name, {})[key[1] + "@" + module] = key
-        else:
-            self._scan(module, [node])
+    def _attr_items(self, module: str, names) -> None:
+        table = _callables(module)
+        for name in names:
+            for item in table.get(name, ()):
+                cls, _, meth = item.partition(".")
+                if not meth or (module, cls) in self.done:
+                    self.add(module, item)
 
     def run(self) -> set[str]:
-        while True:
-            while self.todo:
-                self._process(*self.todo.pop())
-            # functions and methods reached by attribute (``mod.f()``, ``obj.m()``)
-            for name in self.attrs:
-                for key in self.methods.get(name, {}).values():
-                    self.add(*key)
-                for m in {m for m, _ in self.done}:
-                    if name in _defs(m):
-                        self.add(m, name)
-            if not self.todo:
-                return {m for m, _ in self.done}
+        while self.todo:
+            module, item = self.todo.pop()
+            only = None
+            if item == _TOP and module == self.entry:
+                top = [n for n in _tree(module).body if not isinstance(n, _DEF)]
+                only = frozenset(n.func.id for n in _walk(top) if isinstance(n, ast.Call)
+                                 and isinstance(n.func, ast.Name))
+            mods, items, attrs = _facts(module, item, only)
+            for m in mods:
+                self.add(m)
+            for it in items:
+                self.add(*it)
+            new = attrs - self.attrs
+            self.attrs |= new
+            if module not in self.modules:     # a module just reached: all names so far
+                self.modules.add(module)
+                self._attr_items(module, self.attrs)
+            elif "." not in item and item != _TOP and isinstance(_node(module, item),
+                                                                 ast.ClassDef):
+                self._attr_items(module, self.attrs)  # a class just reached: its methods
+            if new:                             # new names: in every module reached
+                for m in self.modules:
+                    self._attr_items(m, new)
+        return {m for m, _ in self.done}
 
 
 def _import_base(node: ast.ImportFrom, module: str) -> str:
