@@ -9,13 +9,14 @@ STAMP := $(VENV)/.installed
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 export MPLBACKEND := Agg
 
-.PHONY: install test test-all lint bench figures clean help sample-data
+.PHONY: install test test-all test-packaging lint bench figures clean help sample-data
 
 help:
 	@echo "make figures   set up and rebuild every paper figure from sample_data/ (incremental)"
 	@echo "make test      set up and run the fast test suite"
 	@echo "make test-all  include the slow tests"
-	@echo "make lint      ruff"
+	@echo "make test-packaging  build the wheel, install it in a fresh venv, run the commands"
+	@echo "make lint      ruff check and ruff format --check (as CI and pre-commit)"
 	@echo "make bench     benchmarks -> BENCHMARKS.md"
 	@echo "make install   create .venv with valvectl installed (editable, test extras)"
 
@@ -33,8 +34,14 @@ test: $(STAMP)
 test-all: $(STAMP)
 	$(PY) -m pytest -q -m "slow or not slow"
 
+# the installed wheel (no checkout) runs the commands: slow (builds a wheel, compiles numba)
+test-packaging: $(STAMP)
+	$(PY) -m pytest -q -m slow tests/test_packaging.py
+
+# the same two checks as .pre-commit-config.yaml
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/ruff format --check .
 
 bench: $(STAMP)
 	$(VALVECTL) bench --out build/bench --markdown BENCHMARKS.md

@@ -53,3 +53,4 @@ def fmt_list(values) -> str:
     return ",".join(repr(float(v)) for v in values)
 
 
+
