@@ -51,6 +51,3 @@ def step_output(scene, ctx, step: str, inputs: Sequence[str | os.PathLike] = ())
 
 def fmt_list(values) -> str:
     return ",".join(repr(float(v)) for v in values)
-
-
-
