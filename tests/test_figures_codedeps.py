@@ -125,3 +125,73 @@ def test_function_level_precision_and_attribute_reached_methods():
     assert "sim/threshold.py" in _rel(files(closure(["valvectl.figures.steps.waits"])))
     with pytest.raises(ValueError, match="no function"):
         function_modules("valvectl.figures.steps.waits", "nope")
+
+
+@pytest.fixture()
+def fake_pkg(tmp_path, monkeypatch):
+    """A made-up ``valvectl`` package for the rules, with the caches reset around it."""
+    from valvectl.figures import codedeps
+
+    root = tmp_path / "valvectl"
+
+    def write(rel, text):
+        p = root / rel
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text)
+
+    def clear():
+        for f in (codedeps._all_modules, codedeps._tree, codedeps._defs, codedeps._facts,
+                  codedeps._callables):
+            f.cache_clear()
+
+    clear()
+    monkeypatch.setattr(codedeps, "_ROOT", root)
+    yield write
+    clear()
+
+
+def test_the_rules_on_a_made_up_package(fake_pkg):
+    w = fake_pkg
+    w("__init__.py", "")
+    w("core/__init__.py", "")
+    w("core/a.py", "def fa():\n    from valvectl.core import heavy\n")
+    w("core/heavy.py", "")
+    w("core/b.py", "def fb():\n    pass\n")
+    w("core/typed.py", "")
+    w("core/meth.py", "")
+    w("core/other.py", "")
+    w("plug/__init__.py", "")
+    w("plug/p1.py", "")
+    w("plug/p2.py", "")
+    w("lib.py", (
+        "from typing import TYPE_CHECKING\n"
+        "if TYPE_CHECKING:\n    from valvectl.core import typed\n"
+        "class K:\n"
+        "    def __init__(self):\n        from valvectl.core import b\n"
+        "    def used(self):\n        from . import plug\n"
+        "    def unused(self):\n        from valvectl.core import other\n"
+        "class Never:\n"
+        "    def used(self):\n        from valvectl.core import meth\n"
+        "def make():\n    return K()\n"
+        "def load(name):\n    import importlib\n"
+        "    return importlib.import_module(f'valvectl.plug.{name}')\n"))
+    w("step.py", (
+        "from valvectl.lib import make\n"
+        "TABLE = {'x': 'unrelated'}\n"
+        "def step():\n    _helper().used()\n"
+        "def _helper():\n    return make()\n"
+        "def other_step():\n    from valvectl.core.a import fa\n    fa()\n"
+        "def plugin():\n    from valvectl.lib import load\n    load('p1')\n"))
+    got = function_modules("valvectl.step", "step")
+    # the step, its helper, what they import and name; K (made) with its __init__ and the
+    # method called by attribute; parent packages
+    assert {"valvectl", "valvectl.step", "valvectl.lib", "valvectl.core", "valvectl.core.b",
+            "valvectl.plug"} <= got
+    # another step's import, a method never called, a class never made, TYPE_CHECKING
+    assert not got & {"valvectl.core.a", "valvectl.core.heavy", "valvectl.core.other",
+                      "valvectl.core.meth", "valvectl.core.typed"}
+    other = function_modules("valvectl.step", "other_step")
+    assert {"valvectl.core.a", "valvectl.core.heavy"} <= other      # transitively
+    # importlib.import_module(f"valvectl.plug.{name}"): everything under the prefix
+    assert {"valvectl.plug.p1", "valvectl.plug.p2"} <= function_modules("valvectl.step",
+                                                                         "plugin")

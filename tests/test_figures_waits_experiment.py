@@ -177,7 +177,8 @@ def test_step_datasets_and_units(step_out):
 def test_closure_step_depends_on_its_own_code_only():
     from valvectl.figures.steps import STEPS
 
-    code = STEPS[("waits_experiment", "closure")].code
-    assert "valvectl/video/*.py" in code and "valvectl/sim/threshold.py" in code
-    assert not any(c in code for c in ("valvectl/sim/*.py", "valvectl/sim/ensemble.py",
-                                       "valvectl/synth/waits.py", "valvectl/bench/*.py"))
+    pkg = ROOT / "valvectl"
+    code = {p.relative_to(pkg).as_posix() for p in STEPS[("waits_experiment", "closure")].code()}
+    assert "video/closure.py" in code and "sim/threshold.py" in code
+    assert "figures/steps/waits_experiment.py" in code
+    assert not any(c.startswith(("synth/", "bench/", "plotting/", "cli/")) for c in code)

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info
+from valvectl.cli._common import emit_json, info, reporter
 from valvectl.errors import ConfigError
 
 figures_app = typer.Typer(
@@ -60,7 +60,7 @@ def step(
     from valvectl.figures.steps import run_step
 
     t0 = time.perf_counter()
-    p = run_step(scene, name, build=build, out=out)
+    p = run_step(scene, name, build=build, out=out, reporter=reporter())
     info(f"figures step {scene.stem}/{name}: wrote {p} ({time.perf_counter() - t0:.1f} s)")
 
 

@@ -15,6 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 
 
@@ -80,12 +81,15 @@ def steps_for(kind: str) -> list[StepSpec]:
 
 @dataclass(frozen=True)
 class StepContext:
-    """Where a step reads and writes."""
+    """Where a step reads and writes, and how it talks back: ``reporter`` (a
+    :class:`valvectl.app.report.Reporter`; the CLI's for ``valvectl figures step``,
+    silent by default) is what a step hands to the application functions it calls."""
 
     scene_path: Path
     scene_name: str
     build: Path
     out: Path
+    reporter: Reporter = SILENT
 
     def artifact(self, step: str) -> Path:
         """Output of another step of the same scene."""
@@ -106,8 +110,9 @@ def scene_name(scene_path: str | os.PathLike) -> str:
 
 
 def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLike = "build",
-             out: str | os.PathLike | None = None) -> Path:
-    """Run ``step`` of the scene file; returns the output path."""
+             out: str | os.PathLike | None = None, reporter: Reporter = SILENT) -> Path:
+    """Run ``step`` of the scene file; returns the output path. ``reporter`` gets the
+    messages, warnings and progress of what the step runs."""
     from valvectl.figures.scenes import load_scene
 
     scene_path = Path(scene_path)
@@ -120,7 +125,7 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
     name = scene_name(scene_path)
     build = Path(build)
     out_p = Path(out) if out is not None else build / name / f"{step}.h5"
-    ctx = StepContext(scene_path, name, build, out_p)
+    ctx = StepContext(scene_path, name, build, out_p, reporter)
     fn: Callable = getattr(importlib.import_module(spec.module_name), spec.func)
     # folders the output's atomic write will create (BUILD/, BUILD/SCENE/): a failed
     # step must not leave them behind empty

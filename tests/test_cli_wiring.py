@@ -1,0 +1,53 @@
+"""The CLI's wiring: every command module is imported explicitly (an import error fails
+loudly instead of dropping commands); the bench section of the video analysis calls its
+``markdown`` with the one signature it has (no TypeError retry)."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+
+def test_every_command_module_is_registered():
+    import typer
+
+    from valvectl.cli.app import COMMAND_MODULES, app
+
+    names = {m.__name__.rsplit(".", 1)[1] for m in COMMAND_MODULES}
+    assert names == {"sim_cmds", "fit_cmds", "sensor_cmds", "video_cmds", "analyze_cmds",
+                     "bench_cmds", "figures_cmds"}
+    cmds = set(typer.main.get_command(app).commands)
+    assert {"simulate", "ingest", "analyze-video", "bench", "figures", "synth"} <= cmds
+
+
+def test_an_import_error_in_a_command_module_is_not_skipped():
+    # a command module that cannot be imported (here: blocked) stops the CLI loudly
+    code = ("import sys; sys.modules['valvectl.cli.video_cmds'] = None\n"
+            "import valvectl.cli.app\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode != 0
+    assert "Traceback" in r.stderr and "video_cmds" in r.stderr  # ModuleNotFoundError
+
+
+def test_bench_video_analyze_section_calls_markdown_once(monkeypatch):
+    from valvectl.bench import video_analyze as va
+    from valvectl.cli import bench_cmds
+
+    calls = []
+
+    def markdown(rec, command):
+        calls.append((rec, command))
+        return f"md {rec['frames']}"
+
+    monkeypatch.setattr(va, "run", lambda: {"frames": 7})
+    monkeypatch.setattr(va, "markdown", markdown)
+    assert bench_cmds._video_analyze() == "md 7"
+    assert len(calls) == 1 and "video_analyze" in calls[0][1]
+
+    def broken(rec, command):
+        raise TypeError("a real bug")
+
+    monkeypatch.setattr(va, "markdown", broken)
+    text, reason = bench_cmds._other("video_analyze", bench_cmds._video_analyze)
+    assert text is None and "TypeError: a real bug" in reason   # reported, not retried
