@@ -66,7 +66,7 @@ def test_every_module_a_step_loads_is_among_its_prerequisites(tmp_path, kind, st
                    f"run_step({str(scene)!r}, {step!r}, build={str(tmp_path / 'b')!r})",
                    tmp_path)
     assert (tmp_path / "b" / scene.stem / f"{step}.h5").is_file()
-    code = set(STEPS[(kind, step)].code())
+    code = set(STEPS[(kind, step)].code_files())
     assert used, "nothing loaded?"
     assert used - code == set(), "loaded but not a prerequisite"
 
@@ -95,12 +95,12 @@ def _rel(paths) -> set[str]:
 
 
 def test_prerequisites_are_the_steps_own_code_not_the_package():
-    lam = _rel(STEPS[("waits", "laminar")].code())
+    lam = _rel(STEPS[("waits", "laminar")].code_files())
     assert {"figures/steps/waits.py", "figures/steps/__init__.py", "figures/scenes.py",
             "sim/kernel.py", "io/h5.py"} <= lam
     assert not any(p.startswith(("video/", "sensors/", "fit/", "plotting/", "cli/", "bench/",
                                  "report/")) for p in lam)
-    eq = _rel(STEPS[("model", "equilibria")].code())
+    eq = _rel(STEPS[("model", "equilibria")].code_files())
     assert "figures/steps/model.py" in eq and "sim/threshold.py" in eq
     assert not any(p.startswith(("video/", "sensors/", "cli/", "plotting/")) for p in eq)
 
@@ -110,7 +110,7 @@ def test_no_step_and_no_figure_depends_on_the_cli():
     from valvectl.figures.registry import FIGURES
 
     for spec in STEPS.values():
-        assert not any(p.startswith("cli/") for p in _rel(spec.code())), spec
+        assert not any(p.startswith("cli/") for p in _rel(spec.code_files())), spec
     for f in FIGURES.values():
         assert not any(p.startswith("cli/") for p in _rel(figure_code(f))), f.name
 

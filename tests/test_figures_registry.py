@@ -95,3 +95,5 @@ def test_rules_file_is_regenerated_when_code_it_was_computed_from_changes():
               "valvectl/sim/kernel.py", "valvectl/report/reproduction.py"):
         assert f in deps
     assert "build/figures.mk:" not in rules()
+    # a removed source file does not stop make: it has an empty rule (make -MP style)
+    assert re.search(r"^valvectl/figures/codedeps.py:$", text, re.M)

@@ -178,7 +178,8 @@ def test_closure_step_depends_on_its_own_code_only():
     from valvectl.figures.steps import STEPS
 
     pkg = ROOT / "valvectl"
-    code = {p.relative_to(pkg).as_posix() for p in STEPS[("waits_experiment", "closure")].code()}
+    spec = STEPS[("waits_experiment", "closure")]
+    code = {p.relative_to(pkg).as_posix() for p in spec.code_files()}
     assert "video/closure.py" in code and "sim/threshold.py" in code
     assert "figures/steps/waits_experiment.py" in code
     assert not any(c.startswith(("synth/", "bench/", "plotting/", "cli/")) for c in code)

@@ -14,6 +14,12 @@ step reruns exactly when a module it can execute changes:
 - ``importlib.import_module("valvectl.x")`` counts; with an f-string such as
   ``f"valvectl.video.sources.{name}"`` every module under that prefix counts.
 
+Known limit: in the step's (or the registry's) own module, a top-level table is not
+followed (``FIGURES`` names every draw function; the runner picks one entry, which is the
+entry point itself): a step function must call the module's functions it uses directly,
+not through a module-level table of functions. ``tests/test_figures_codedeps.py`` runs
+steps and checks every module they load is a prerequisite.
+
 Only the package's own modules are followed (numpy, numba, ... are the environment's,
 pinned by the install). Files are found beside this package, so it works the same from a
 source checkout and from an installed wheel. (This module reads the package's own source,

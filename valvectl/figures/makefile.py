@@ -98,7 +98,7 @@ def rules(*, build: str = "build", figures: str = "figures",
             up = [f"{build}/{name}/{u}.h5" for u in s.upstream if u in names]
             if s.name == "analysis" and "videos" not in names:
                 up = []
-            code = s.code()
+            code = s.code_files()
             used.update(code)
             deps = " ".join([path, *inputs, *up, *_paths(code)])
             lines += [f"{out}: {deps} | $(STAMP)",
@@ -126,6 +126,9 @@ def rules(*, build: str = "build", figures: str = "figures",
               f"\t$(VALVECTL) -q figures report --build {build} --out {report}", ""]
     used.update(report_code())
     if rules_file is not None:
+        code = _paths(sorted(used))
         lines += ["# regenerate these rules when code they were computed from changes",
-                  f"{rules_file}: {' '.join(_paths(sorted(used)))}", ""]
+                  f"{rules_file}: {' '.join(code)}", "",
+                  "# a source file that was removed (or moved) only outdates these rules",
+                  *(f"{p}:" for p in code), ""]
     return "\n".join(lines)

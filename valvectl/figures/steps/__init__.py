@@ -1,10 +1,10 @@
 """Build steps: ``valvectl figures step SCENE.toml STEP`` -> ``build/SCENE/STEP.h5``.
 
 Each step reads its scene (and the artifacts of the steps it lists as ``upstream``),
-computes, and writes exactly one HDF5 file atomically. :meth:`StepSpec.code` is the
-source files the step function can execute (computed from its imports): Make reruns a
-step when one of them, its scene or its inputs change, and for nothing else (restyling a
-plot reruns no step).
+computes, and writes exactly one HDF5 file atomically. :meth:`StepSpec.code_files` are
+the source files the step function can execute (computed from its imports): Make reruns
+a step when one of them, its scene or its inputs change, and for nothing else
+(restyling a plot reruns no step).
 """
 
 from __future__ import annotations
@@ -34,7 +34,7 @@ class StepSpec:
     def module_name(self) -> str:
         return f"{__name__}.{self.module}"
 
-    def code(self) -> tuple[Path, ...]:
+    def code_files(self) -> tuple[Path, ...]:
         """Source files running this step can execute (its Make prerequisites): the
         step function and :func:`run_step`, and what they use, transitively
         (:mod:`valvectl.figures.codedeps`)."""
