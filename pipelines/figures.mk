@@ -1,7 +1,9 @@
 # Paper figures: every expensive step writes one HDF5 under build/SCENE/STEP.h5 (scene:
 # configs/scenes/SCENE.toml), every figure only plots (figures/NAME.png). The rules come
-# from `valvectl figures makefile` (scenes + step table + figure registry, one source)
-# and are regenerated only when a scene or those tables change.
+# from `valvectl figures makefile` (scenes + step table + figure registry, one source;
+# each step's code prerequisites computed from its imports) and are regenerated when a
+# scene, those tables or any source file they were computed from changes (the generated
+# file lists those files as its own prerequisites).
 #   make figures      all fifteen PNGs and REPRODUCTION.md (incremental)
 #   make fig4c        one figure and only what it needs (aliases: `valvectl figures list`)
 BUILD := build
