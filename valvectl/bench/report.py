@@ -112,12 +112,10 @@ def section_work_precision(wp: dict, png: str | None) -> list[str]:
 
 def _default_note(wp: dict) -> list[str]:
     """Why the default dt is what it is: the step check's limits here and at the corner."""
-    try:
-        from valvectl.sim import Params
-        from valvectl.sim.ensemble import DEFAULT_DT, DEFAULT_METHOD
-        from valvectl.sim.stepcheck import max_dt
-    except ImportError:
-        return []
+    from valvectl.sim import Params
+    from valvectl.sim.ensemble import DEFAULT_DT, DEFAULT_METHOD
+    from valvectl.sim.stepcheck import max_dt
+
     cfg = wp["config"]
     here = max_dt(DEFAULT_METHOD, Params(), max(cfg["u0"]) * (1 + 3 * cfg["sigma"]),
                   cfg["x_div"])

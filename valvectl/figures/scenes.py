@@ -76,10 +76,10 @@ class NoiseSpec:
             raise ValueError("need sigma >= 0 and tau_c > 0")
 
 
-def _positive(obj, *names) -> None:
-    for k in names:
-        if not getattr(obj, k) > 0:
-            raise ValueError(f"{k} must be > 0 (got {getattr(obj, k)})")
+def _positive(**values: float) -> None:
+    for k, v in values.items():
+        if not v > 0:
+            raise ValueError(f"{k} must be > 0 (got {v})")
 
 
 # ------------------------------------------------------------------ kinds
@@ -161,7 +161,8 @@ class WaitsScene(_Scene):
     laminar: Laminar = dataclasses.field(default_factory=Laminar)
 
     def _validate(self) -> None:
-        _positive(self, "n_runs", "periods", "dt", "fit_d_max")
+        _positive(n_runs=self.n_runs, periods=self.periods, dt=self.dt,
+                  fit_d_max=self.fit_d_max)
         if not self.distances or min(self.distances) <= -1:
             raise ValueError("distances must be a non-empty list of numbers > -1")
 
@@ -186,7 +187,7 @@ class PathsScene(_Scene):
     dt: float = 0.05
 
     def _validate(self) -> None:
-        _positive(self, "repeats", "periods", "dt", "tau_c")
+        _positive(repeats=self.repeats, periods=self.periods, dt=self.dt, tau_c=self.tau_c)
         if not self.u0 or not self.sigmas:
             raise ValueError("u0 and sigmas must be non-empty lists")
 
@@ -298,7 +299,8 @@ class Render:
     polarity: Literal["bright", "dark"] = "bright"
 
     def _validate(self) -> None:
-        _positive(self, "n_frames", "fps", "size_px", "r0_px", "supersample")
+        _positive(n_frames=self.n_frames, fps=self.fps, size_px=self.size_px,
+                  r0_px=self.r0_px, supersample=self.supersample)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -443,18 +445,20 @@ def scene_files(scene) -> list[str]:
     """Input files a scene names (logs, rig, cone, ...), as written (relative to the
     scene's root, :func:`resolve`)."""
     out: list[str] = []
-    out.extend(getattr(scene, "logs", ()) or ())
+    if isinstance(scene, SpikeLogScene | PQScene):
+        out.extend(scene.logs)
+        out.extend([scene.rig, scene.cone])
+    if isinstance(scene, ModelScene | VideoSetScene) and scene.cone:
+        out.append(scene.cone)
     if isinstance(scene, VideoSetScene):
         out.extend(r.video for r in scene.video_runs() if r.video)
     if isinstance(scene, WaitsExperimentScene):
         out.append(scene.model_scene)
         out.extend(c.file for c in scene.cone_table().values())
         out.extend(t.video for t in scene.trial_list())
-    for k in ("rig", "cone", "truth"):
-        v = getattr(scene, k, "")
-        if v:
-            out.append(v)
-    return out
+        if scene.truth:
+            out.append(scene.truth)
+    return [f for f in out if f]
 
 
 def resolve(scene_path: str | os.PathLike, rel: str) -> Path:
