@@ -1,6 +1,7 @@
 """The CLI's wiring: every command module is imported explicitly (an import error fails
-loudly instead of dropping commands); the bench section of the video analysis calls its
-``markdown`` with the one signature it has (no TypeError retry)."""
+loudly instead of dropping commands); the bench section of the video analysis
+(valvectl.app.bench) calls its ``markdown`` with the one signature it has (no TypeError
+retry)."""
 
 from __future__ import annotations
 
@@ -31,8 +32,8 @@ def test_an_import_error_in_a_command_module_is_not_skipped():
 
 
 def test_bench_video_analyze_section_calls_markdown_once(monkeypatch):
+    from valvectl.app import bench as bench_app
     from valvectl.bench import video_analyze as va
-    from valvectl.cli import bench_cmds
 
     calls = []
 
@@ -42,12 +43,12 @@ def test_bench_video_analyze_section_calls_markdown_once(monkeypatch):
 
     monkeypatch.setattr(va, "run", lambda: {"frames": 7})
     monkeypatch.setattr(va, "markdown", markdown)
-    assert bench_cmds._video_analyze() == "md 7"
+    assert bench_app._video_analyze() == "md 7"
     assert len(calls) == 1 and "video_analyze" in calls[0][1]
 
     def broken(rec, command):
         raise TypeError("a real bug")
 
     monkeypatch.setattr(va, "markdown", broken)
-    text, reason = bench_cmds._other("video_analyze", bench_cmds._video_analyze)
+    text, reason = bench_app._other("video_analyze", bench_app._video_analyze)
     assert text is None and "TypeError: a real bug" in reason   # reported, not retried
