@@ -82,7 +82,8 @@ def plot(
     names: list[str] = typer.Argument(..., help="Figure names (or 'all')."),
     build: Path = typer.Option(Path("build"), "--build", help="Build folder (artifacts)."),
     out: Path = typer.Option(Path("figures"), "--out", help="Output folder for NAME.png."),
-    dpi: int = typer.Option(200, "--dpi", help="Resolution of the PNG."),
+    dpi: int = typer.Option(200, "--dpi", min=10, max=2400,
+                            help="Resolution of the PNG (dots per inch)."),
 ) -> None:
     """Plot figures from the build artifacts (no computation): OUT/NAME.png, atomic.
 
