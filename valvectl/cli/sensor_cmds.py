@@ -12,7 +12,7 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, reporter, synth_app
+from valvectl.cli._common import emit_json, reporter
 from valvectl.fit.seide import SeideForm
 
 _INGEST_HELP = (
@@ -140,10 +140,6 @@ def noise(
 
 
 def register(app: typer.Typer) -> None:
-    from valvectl.cli import synth_cmds
-
     app.command("ingest", help=_INGEST_HELP)(ingest)
     app.command("fit-c", help=_FITC_HELP)(fit_c)
     app.command("noise", help=_NOISE_HELP)(noise)
-    # until cli/app.py calls synth_cmds.register(synth_app) itself
-    synth_cmds.register(synth_app)
