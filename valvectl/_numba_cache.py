@@ -26,7 +26,7 @@ import numba
 
 #: every file whose numba functions are compiled with cache=True or inlined into them
 #: (tests/test_numba_cache.py checks that no other file in the package uses cache=True)
-SOURCES = ("sim/rng.py", "sim/kernel.py", "video/sources/_unpack_nb.py")
+SOURCES = ("sim/rng.py", "sim/kernel.py", "video/sources/_unpack_nb.py", "sim/pulse.py")
 
 _PKG = Path(__file__).resolve().parent
 

@@ -1,0 +1,243 @@
+"""Application layer of ``pulse-scan`` (issue 15): the critical mean flow ``U0c(A, Omega)``
+of the noise-free oscillator under ``U = U0 (1 + A sin(Omega tau + phase))``.
+
+:func:`pulse_scan` validates a :class:`PulseScanConfig` (``ConfigError`` naming the
+option), splits the ``(A, Omega)`` grid into blocks of points (the unit of work, progress
+and checkpoints; every point is independent, so the numbers do not depend on the split),
+runs them on the executor of ``--workers/--scheduler`` (:mod:`valvectl.scale`) with
+optional checkpoints beside the output, and returns a :class:`PulseScanResult`.
+:func:`write_result` writes it through :mod:`valvectl.io.pulse_h5`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from valvectl.app.report import SILENT, Reporter
+from valvectl.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class PulseScanConfig:
+    """Options of ``pulse-scan`` (dimensionless, tau units).
+
+    ``dt`` None: :func:`valvectl.sim.pulse.auto_dt` (0.02, smaller where Omega needs it).
+    ``u0_max`` None: ``U0_sn / (1 - A)`` per amplitude (every run closes above it).
+    """
+
+    amp: tuple[float, ...]
+    omega: tuple[float, ...]
+    abar: float = 0.67
+    zeta: float = 0.28
+    lam: float = 0.311
+    phase: float = 0.0
+    t_max: float = 40 * math.pi
+    dt: float | None = None
+    x_div: float = 1.0
+    tol: float = 1e-6
+    n_scan: int = 48
+    u0_max: float | None = None
+    chunk_points: int = 20
+
+
+@dataclass(frozen=True)
+class PulseScanResult:
+    amp: np.ndarray          # (nA,)
+    omega: np.ndarray        # (nW,)
+    u0_c: np.ndarray         # (nA, nW); inf where no scan point closes
+    monotone: np.ndarray     # (nA, nW) bool
+    n_breaks: np.ndarray     # (nA, nW) int
+    u0_star: float
+    u0_saddle_node: float
+    dt: float
+    config: dict[str, Any] = field(default_factory=dict)
+
+    def points(self) -> list[dict[str, Any]]:
+        """The contract's ``points``: one dict per (amp, omega), amp-major."""
+        out = []
+        for i, a in enumerate(self.amp):
+            for j, w in enumerate(self.omega):
+                v = float(self.u0_c[i, j])
+                out.append({"amp": float(a), "omega": float(w),
+                            "U0_c": v if math.isfinite(v) else None,
+                            "monotone": bool(self.monotone[i, j]),
+                            "U0_c_over_U0_star": v / self.u0_star if math.isfinite(v)
+                            else None})
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        return {"points": self.points(), "U0_star": self.u0_star,
+                "U0_saddle_node": self.u0_saddle_node, "phase": self.config.get("phase"),
+                "t_max": self.config.get("t_max"), "dt": self.dt,
+                "tol": self.config.get("tol"), "n_scan": self.config.get("n_scan")}
+
+
+def _finite(name: str, v: float, *, lo: float | None = None, lo_open: bool = False):
+    if not (isinstance(v, int | float) and math.isfinite(v)):
+        raise ConfigError(f"option {name} = {v!r}: expected a finite number")
+    if lo is not None and (v <= lo if lo_open else v < lo):
+        raise ConfigError(f"option {name} = {v:g}: expected {'>' if lo_open else '>='} {lo:g}")
+
+
+def validate(cfg: PulseScanConfig):
+    """Check every option once; return ``(Params, dt, u_max per amplitude)``."""
+    from valvectl.sim import pulse
+    from valvectl.sim.model import Params
+
+    if not cfg.amp:
+        raise ConfigError("option --amp: expected at least one amplitude")
+    if not cfg.omega:
+        raise ConfigError("option --omega: expected at least one frequency")
+    for a in cfg.amp:
+        _finite("--amp", a)
+        if not 0 <= a < 1:
+            raise ConfigError(f"option --amp = {a:g}: expected 0 <= A < 1 (the flow "
+                              "U0 (1 + A sin) must stay positive)")
+    for w in cfg.omega:
+        _finite("--omega", w, lo=0.0, lo_open=True)
+    _finite("--phase", cfg.phase)
+    _finite("--t-max", cfg.t_max, lo=0.0, lo_open=True)
+    _finite("--x-div", cfg.x_div, lo=0.0, lo_open=True)
+    _finite("--tol", cfg.tol)
+    if not pulse.TOL_FLOOR <= cfg.tol < 0.5:
+        raise ConfigError(f"option --tol = {cfg.tol:g}: expected a relative tolerance in "
+                          f"[{pulse.TOL_FLOOR:g}, 0.5) (float64 cannot resolve U0 finer)")
+    if not 2 <= int(cfg.n_scan) <= 100_000:
+        raise ConfigError(f"option --scan = {cfg.n_scan}: expected 2 .. 100000 points")
+    if int(cfg.chunk_points) < 1:
+        raise ConfigError(f"option --chunk-points = {cfg.chunk_points}: expected >= 1")
+    try:
+        p = Params(abar=cfg.abar, zeta=cfg.zeta, lam=cfg.lam)
+    except ValueError as exc:
+        raise ConfigError(f"option: {exc}") from None
+    if not cfg.x_div > p.lam:
+        raise ConfigError(f"option --x-div = {cfg.x_div:g}: expected > --lambda = {p.lam:g} "
+                          "(the largest saddle x+): a lower x_div is crossed inside the well")
+    if cfg.u0_max is not None:
+        _finite("--u0-max", cfg.u0_max, lo=0.0, lo_open=True)
+        u_max = [float(cfg.u0_max)] * len(cfg.amp)
+    else:
+        u_max = [pulse.default_u_max(float(a), p) for a in cfg.amp]
+    w_max = max(cfg.omega)
+    dt = pulse.auto_dt(w_max) if cfg.dt is None else cfg.dt
+    _finite("--dt", dt, lo=0.0, lo_open=True)
+    if cfg.t_max / dt > 5e7:
+        raise ConfigError(f"options --t-max/--dt: {cfg.t_max / dt:.3g} steps per run is "
+                          "too many (limit 5e7)")
+    peak = max(u * (1 + a) for u, a in zip(u_max, cfg.amp, strict=True))
+    try:
+        pulse.check_pulse_dt("rk4", dt, p, peak, cfg.x_div, w_max)
+    except ValueError as exc:
+        raise ConfigError(f"option --dt: {exc}") from None
+    return p, float(dt), u_max
+
+
+def _key_config(cfg: PulseScanConfig, dt: float) -> dict[str, Any]:
+    return {"amp": list(cfg.amp), "omega": list(cfg.omega), "abar": cfg.abar,
+            "zeta": cfg.zeta, "lambda": cfg.lam, "phase": cfg.phase, "t_max": cfg.t_max,
+            "dt": dt, "x_div": cfg.x_div, "tol": cfg.tol, "n_scan": int(cfg.n_scan),
+            "u0_max": cfg.u0_max, "chunk_points": int(cfg.chunk_points)}
+
+
+def _scan(cfg: PulseScanConfig, *, workers: int | None, scheduler: str | None,
+          out: str | Path | None, checkpoint: bool, reporter: Reporter):
+    """The scan; ``out`` only places the checkpoint. Returns ``(result, checkpoint)``."""
+    from valvectl.scale.checkpoint import checkpointed, maybe_checkpoint
+    from valvectl.scale.executors import open_executor
+    from valvectl.sim.ensemble import Chunk
+    from valvectl.sim.model import saddle_node_u0
+    from valvectl.sim.pulse import PulseScanJob, run_pulse_block
+    from valvectl.sim.threshold import u0_star
+
+    p, dt, u_max = validate(cfg)
+    na, nw = len(cfg.amp), len(cfg.omega)
+    amps = [float(a) for a in cfg.amp for _ in cfg.omega]
+    omegas = [float(w) for _ in cfg.amp for w in cfg.omega]
+    umax_pts = [u for u in u_max for _ in cfg.omega]
+    job = PulseScanJob(tuple(amps), tuple(omegas), p, float(cfg.phase), float(cfg.t_max),
+                       dt, float(cfg.x_div), float(cfg.tol), int(cfg.n_scan),
+                       tuple(umax_pts))
+    n = na * nw
+    step = int(cfg.chunk_points)
+    blocks = [Chunk(0, i, min(n, i + step)) for i in range(0, n, step)]
+    u0c = np.full(n, np.nan)
+    mono = np.zeros(n, dtype=bool)
+    brk = np.zeros(n, dtype=np.int64)
+    key = _key_config(cfg, dt)
+    with open_executor(workers=workers, scheduler=scheduler) as (ex, where), \
+            maybe_checkpoint(out, "pulse-scan", key, checkpoint) as ckpt:
+        reporter.info(f"pulse-scan: {na} A x {nw} Omega = {n} points in {len(blocks)} "
+                      f"piece(s) on {where}; rk4 dt={dt:g}, t_max={cfg.t_max:.4g}")
+        if ckpt is not None:
+            if ckpt.discarded:
+                reporter.info(f"checkpoint {ckpt.dir}: other parameters; removed")
+            ex = checkpointed(ex, ckpt)
+        try:
+            with reporter.progress(n, "pulse-scan") as advance:
+                for c, res in ex(run_pulse_block, job, blocks):
+                    u0c[c.r0:c.r1] = res[0]
+                    mono[c.r0:c.r1] = np.asarray(res[1]).astype(bool)
+                    brk[c.r0:c.r1] = res[2]
+                    advance(c.r1 - c.r0)
+        except KeyboardInterrupt:
+            if ckpt is not None and ckpt.finished():
+                reporter.info(f"interrupted: {ckpt.finished()} of {len(blocks)} pieces kept "
+                              f"in {ckpt.dir}; rerun the same command to resume")
+            raise
+        if ckpt is not None and ckpt.reused:
+            reporter.info(f"resumed: reused {ckpt.reused} of {len(blocks)} pieces")
+    try:
+        us = u0_star(p, x_div=cfg.x_div)
+    except (ValueError, RuntimeError) as exc:  # no damping left / undecided
+        reporter.warn(f"U0_star undefined here ({exc}); U0_c/U0_star is NaN")
+        us = math.nan
+    res = PulseScanResult(np.asarray(cfg.amp, dtype=float), np.asarray(cfg.omega, dtype=float),
+                          u0c.reshape(na, nw), mono.reshape(na, nw), brk.reshape(na, nw),
+                          float(us), saddle_node_u0(p), dt, key)
+    for pt in res.points():
+        if pt["U0_c"] is None:
+            reporter.warn(f"A = {pt['amp']:g}, Omega = {pt['omega']:g}: no U0 up to the "
+                          "scan's top closes by t_max (U0_c = inf); raise --t-max or --u0-max")
+    nm = int(np.sum(~res.monotone))
+    if nm:
+        reporter.warn(f"{nm} point(s) with a non-monotone closing set (some larger U0 on "
+                      "the scan do not close): U0_c is the first crossing")
+    return res, ckpt
+
+
+def pulse_scan(cfg: PulseScanConfig, *, out: str | Path | None = None,
+               workers: int | None = None, scheduler: str | None = None,
+               checkpoint: bool = True, reporter: Reporter = SILENT) -> PulseScanResult:
+    """Scan; with ``out``: checkpoints in ``OUT.partial/`` while running (a rerun
+    resumes), then the HDF5 product (atomic) and the checkpoint removed."""
+    if out is not None:
+        out = Path(out)
+        if out.is_dir() or not out.resolve().parent.is_dir():
+            raise ConfigError("option --out: expected a file path in an existing folder",
+                              path=out)
+    res, ckpt = _scan(cfg, workers=workers, scheduler=scheduler, out=out,
+                           checkpoint=checkpoint, reporter=reporter)
+    if out is not None:
+        write_result(out, res)
+        if ckpt is not None:
+            ckpt.remove()
+        reporter.info(f"wrote {out}")
+    return res
+
+
+def write_result(out: str | Path, res: PulseScanResult) -> None:
+    from valvectl.io.pulse_h5 import write_pulse_scan
+    from valvectl.provenance import Provenance
+
+    attrs = {k: v for k, v in res.config.items() if k not in ("amp", "omega")}
+    attrs["dt"] = res.dt
+    attrs["U0_saddle_node"] = res.u0_saddle_node
+    attrs["phase_units"] = "rad"
+    write_pulse_scan(out, Provenance.build(res.config), amp=res.amp, omega=res.omega,
+                     u0_c=res.u0_c, monotone=res.monotone, n_breaks=res.n_breaks,
+                     u0_star=res.u0_star, attrs=attrs)
