@@ -241,3 +241,93 @@ def write_result(out: str | Path, res: PulseScanResult) -> None:
     write_pulse_scan(out, Provenance.build(res.config), amp=res.amp, omega=res.omega,
                      u0_c=res.u0_c, monotone=res.monotone, n_breaks=res.n_breaks,
                      u0_star=res.u0_star, attrs=attrs)
+
+
+# ------------------------------------------------------- simulate's pulsatile drive
+@dataclass(frozen=True)
+class PulseOptions:
+    """``simulate``'s ``--pulse-*`` options (None: not given)."""
+
+    amp: float | None = None
+    omega: float | None = None
+    bpm: float | None = None
+    phase: float = 0.0
+    file: Path | None = None
+    harmonics: int = 10
+
+
+@dataclass(frozen=True)
+class ResolvedPulse:
+    pulse: Any                    # valvectl.sim.pulse.Pulse
+    file_u0: float | None         # the waveform's mean flow as U0 (with --pulse-file)
+    fit_rms: float | None         # rms residual of the Fourier fit / mean flow
+    attrs: dict[str, Any]         # for /sim attributes and the provenance
+
+
+def resolve_pulse(opts: PulseOptions, *, cone_params=None, cone=None,
+                  reporter: Reporter = SILENT) -> ResolvedPulse | None:
+    """The :class:`~valvectl.sim.pulse.Pulse` of the options (None if no pulse option).
+
+    ``--pulse-amp A`` with ``--pulse-omega`` (tau units) or ``--pulse-bpm`` (needs the
+    cone: ``Omega = 2 pi bpm/60 / omega``); or ``--pulse-file`` (a CSV with columns
+    ``t_s``, ``Q_mL_s`` over one period; needs the cone: ``U = Q/(pi r_b^2)/(omega L)``,
+    ``Omega = 2 pi/(T omega)``; Fourier fit with ``--pulse-harmonics`` terms).
+    ``cone_params``: :class:`valvectl.sim.params.ConeParams`; ``cone``: the cone config.
+    """
+    from valvectl.sim.pulse import Pulse, from_waveform
+
+    o = opts
+    if o.amp is None and o.omega is None and o.bpm is None and o.file is None:
+        return None
+    _finite("--pulse-phase", o.phase)
+    if o.file is not None:
+        if o.amp is not None or o.omega is not None or o.bpm is not None:
+            raise ConfigError("option --pulse-file: the waveform replaces --pulse-amp, "
+                              "--pulse-omega and --pulse-bpm (give one or the other)")
+        if cone_params is None or cone is None:
+            raise ConfigError("option --pulse-file needs --cone CONE.toml (omega, and "
+                              "r_b for U = Q/(pi r_b^2)/(omega L))")
+        if not 1 <= int(o.harmonics) <= 1000:
+            raise ConfigError(f"option --pulse-harmonics = {o.harmonics}: expected 1..1000")
+        from valvectl.errors import DataError
+        from valvectl.io.tables import read_csv_columns
+
+        cols = read_csv_columns(o.file)
+        for c in ("t_s", "Q_mL_s"):
+            if c not in cols or cols[c].dtype.kind != "f":
+                raise DataError(f"expected a numeric column {c!r} (columns t_s, Q_mL_s: "
+                                "one period of the flow)", path=o.file)
+        area_mm2 = math.pi * cone.geometry.r_b_mm ** 2
+        q_to_u = 1e3 / area_mm2 / cone_params.velocity_scale_mm_s
+        try:
+            u0, pulse, rms = from_waveform(cols["t_s"], cols["Q_mL_s"],
+                                           omega_per_s=cone_params.omega_per_s,
+                                           q_to_u=q_to_u, n_harmonics=int(o.harmonics),
+                                           phase=float(o.phase))
+        except ValueError as exc:
+            raise DataError(str(exc), path=o.file) from None
+        reporter.info(f"pulse file {o.file}: mean U0 = {u0:.5g}, Omega = {pulse.omega:.5g} "
+                      f"/tau, {pulse.n_harmonics} harmonics (fit rms {100 * rms:.2g} % "
+                      "of the mean)")
+        attrs = {**pulse.to_attrs(), "pulse_file": str(o.file), "pulse_file_U0": u0,
+                 "pulse_fit_rms": rms}
+        return ResolvedPulse(pulse, u0, rms, attrs)
+    if o.amp is None:
+        raise ConfigError("options --pulse-omega/--pulse-bpm need --pulse-amp A")
+    _finite("--pulse-amp", o.amp, lo=0.0)
+    if (o.omega is None) == (o.bpm is None):
+        raise ConfigError("option --pulse-amp needs exactly one of --pulse-omega (tau "
+                          "units) or --pulse-bpm (with --cone)")
+    if o.bpm is not None:
+        _finite("--pulse-bpm", o.bpm, lo=0.0, lo_open=True)
+        if cone_params is None:
+            raise ConfigError("option --pulse-bpm needs --cone CONE.toml (for omega)")
+        omega = 2.0 * math.pi * o.bpm / 60.0 / cone_params.omega_per_s
+        reporter.info(f"pulse: {o.bpm:g} bpm = Omega {omega:.5g} /tau (omega = "
+                      f"{cone_params.omega_per_s:.4g} /s)")
+    else:
+        _finite("--pulse-omega", o.omega, lo=0.0, lo_open=True)
+        omega = float(o.omega)
+    pulse = Pulse.sine(float(o.amp), omega, float(o.phase))
+    attrs = {**pulse.to_attrs(), "pulse_amp": float(o.amp), "pulse_bpm": o.bpm}
+    return ResolvedPulse(pulse, None, None, attrs)

@@ -147,6 +147,21 @@ def simulate(
                                     help="Keep finished chunks in OUT.partial/ so a "
                                          "rerun after an interruption resumes."),
     method: str = typer.Option("rk4", "--method", help="euler | heun | rk4."),
+    # --- pulsatile drive (issue 15) ---
+    pulse_amp: float = typer.Option(None, "--pulse-amp", min=0.0, help="Pulsatile flow: "
+                                    "U = U0 (1 + A sin(Omega tau + phase)) + Xi; A >= 0."),
+    pulse_omega: float = typer.Option(None, "--pulse-omega", help="Pulse angular "
+                                      "frequency Omega (tau units)."),
+    pulse_bpm: float = typer.Option(None, "--pulse-bpm", help="Pulse rate in beats per "
+                                    "minute (needs --cone): Omega = 2 pi bpm/60/omega."),
+    pulse_phase: float = typer.Option(0.0, "--pulse-phase", help="Phase of the cycle at "
+                                      "tau = 0 (rad)."),
+    pulse_file: Path = typer.Option(None, "--pulse-file", help="CSV (t_s, Q_mL_s) of one "
+                                    "period of a measured inflow, repeated; needs --cone "
+                                    "(U = Q/(pi r_b^2)/(omega L)); its mean is U0 unless "
+                                    "--u0/--u0-mm-s are given (then only its shape)."),
+    pulse_harmonics: int = typer.Option(10, "--pulse-harmonics", min=1, max=1000,
+                                        help="Fourier terms fitted to --pulse-file."),
 ) -> None:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3), from rest.
 
@@ -167,6 +182,14 @@ def simulate(
     dt_v = DEFAULT_DT if dt is None else dt
     spike_t_v = DEFAULT_SPIKE_T if spike_t is None else spike_t
     cone_obj, cp = _cone(cone)
+    from valvectl.app.pulse import PulseOptions, resolve_pulse  # issue 15
+    from valvectl.cli._common import reporter
+
+    rp = resolve_pulse(PulseOptions(pulse_amp, pulse_omega, pulse_bpm, pulse_phase,
+                                    pulse_file, pulse_harmonics), cone_params=cp,
+                       cone=cone_obj, reporter=reporter())
+    if rp is not None and rp.file_u0 is not None and u0 is None and u0_mm_s is None:
+        u0 = repr(rp.file_u0)  # the waveform's mean flow
     if (u0 is None) == (u0_mm_s is None):
         raise ConfigError("give exactly one of --u0 (dimensionless) or --u0-mm-s (with "
                           "--cone)")
@@ -202,12 +225,13 @@ def simulate(
               "noise": nz.kind, "sigma": nz.sigma, "tau_c": nz.tau_c,
               "spike_amp": nz.spike_amp, "spike_t": nz.spike_t,
               "spike_width": nz.spike_width, "t_max": tmax, "dt": dt_v, "x_div": x_div,
-              "seed": seed, "method": method, "workers": workers}
+              "seed": seed, "method": method, "workers": workers,
+              **({} if rp is None else rp.attrs)}
     try:
         from valvectl.sim.ensemble import validate
 
         validate(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v, x_div=x_div, seed=seed,
-                 method=method)
+                 method=method, pulse=None if rp is None else rp.pulse)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     from valvectl.scale.checkpoint import checkpointed, maybe_checkpoint
@@ -232,7 +256,8 @@ def simulate(
                 tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=tmax, dt=dt_v,
                                        x_div=x_div, seed=seed, method=method,
                                        workers=workers, progress=advance,
-                                       chunk_runs=chunk_runs, executor=ex)
+                                       chunk_runs=chunk_runs, executor=ex,
+                                       pulse=None if rp is None else rp.pulse)
         except KeyboardInterrupt:
             if ckpt is not None and ckpt.finished():
                 info(f"interrupted: {ckpt.finished()} of {n_chunks} chunks kept in "
@@ -240,12 +265,13 @@ def simulate(
             raise
         if ckpt is not None and (ckpt.reused or ckpt.resumed):
             info(f"resumed: reused {ckpt.reused} of {n_chunks} chunks from the checkpoint")
-    t_lam = laminar_wait(u0_arr, p, t_max=tmax, dt=dt_v, x_div=x_div, method=method)
+    t_lam = laminar_wait(u0_arr, p, t_max=tmax, dt=dt_v, x_div=x_div, method=method,
+                         pulse=None if rp is None else rp.pulse)
     # h5py & co. only now: the computation starts as early as possible
     from valvectl.io.h5 import h5_output, put, set_attrs
     from valvectl.provenance import Provenance
 
-    prov = Provenance.build(config, [cone] if cone is not None else [])
+    prov = Provenance.build(config, [c for c in (cone, pulse_file) if c is not None])
     with h5_output(out, prov) as f:
         g = f.create_group("sim")
         put(g, "U0", u0_arr, units="1")
@@ -255,6 +281,12 @@ def simulate(
             description="noise-free waiting time per U0 (tau; inf = none by t_max)")
         if u_mm is not None:
             put(g, "u0_mm_s", u_mm, units="mm/s")
+        if rp is not None:  # issue 15
+            from valvectl.sim.pulse import closure_phase
+
+            put(g, "closure_phase", closure_phase(tw, rp.pulse), units="rad", compress=True,
+                description="phase theta = Omega t_wait + phase of the cycle at closure, "
+                            "in [0, 2 pi); NaN = censored")
         attrs = {k: v for k, v in config.items() if k not in ("u0", "u0_mm_s", "workers")}
         attrs["cone"] = attrs["cone"] or ""
         if cp is not None:

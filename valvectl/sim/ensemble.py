@@ -23,6 +23,7 @@ import contextlib
 import math
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -60,6 +61,8 @@ class EnsembleJob:
     x_div: float
     seed: int
     method: str
+    #: pulsatile mean flow (issue 15; :class:`valvectl.sim.pulse.Pulse`), None: steady
+    pulse: Any = None
 
     @property
     def n_steps(self) -> int:
@@ -87,6 +90,15 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
     # thread and chunk is balanced since runs are i.i.d.
     block = max(4 * LANES, -(-n // threads))
     nz = job.noise
+    if job.pulse is not None:  # issue 15: the separate pulsatile code path
+        from valvectl.sim.kernel import run_chunk_pulse
+
+        pc, ps = job.pulse.arrays()
+        return run_chunk_pulse(
+            float(job.u0[chunk.iu]), chunk.iu, chunk.r0, chunk.r1, job.seed, nz.code,
+            METHOD_CODE[job.method], nz.sigma, nz.tau_c, nz.spike_amp, nz.spike_t,
+            nz.spike_width, job.pulse.omega, job.pulse.phase, pc, ps, job.params.abar,
+            job.params.zeta, job.params.lam, job.dt, job.n_steps, job.t_max, job.x_div)
     return run_chunk_lanes(
         float(job.u0[chunk.iu]), chunk.iu, chunk.r0, chunk.r1, job.seed, nz.code,
         METHOD_CODE[job.method], nz.sigma, nz.tau_c, nz.spike_amp, nz.spike_t,
@@ -123,7 +135,7 @@ def numba_threads(workers: int | None):
 
 
 def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max: float,
-             dt: float, x_div: float, seed: int, method: str) -> None:
+             dt: float, x_div: float, seed: int, method: str, pulse: Any = None) -> None:
     """Raise ``ValueError`` (with the option's name) for unusable inputs."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)} (got {method!r})")
@@ -144,6 +156,11 @@ def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max
     if t_max / dt > 5e7:
         raise ValueError(f"t_max / dt = {t_max / dt:.3g} steps per run is too many")
     u_max = float(np.max(u0)) * noise.u_max_factor()
+    if pulse is not None:  # issue 15: the peak of the pulse on top of the noise bound
+        from valvectl.sim.pulse import check_pulse_dt
+
+        u_max += float(np.max(u0)) * (pulse.peak_factor() - 1.0)
+        check_pulse_dt(method, dt, params, u_max, x_div, pulse.top_omega())
     ou = noise.kind == "ou" and noise.sigma > 0 and float(np.max(u0)) > 0
     check_dt(method, dt, params, u_max, x_div, tau_c=noise.tau_c if ou else None,
              u0=u0, t_max=t_max)
@@ -155,7 +172,7 @@ def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise,
                       workers: int | None = None, chunk_runs: int = 5000,
                       executor: Executor | None = None,
                       progress: Callable[[int], None] | None = None,
-                      return_steps: bool = False):
+                      return_steps: bool = False, pulse: Any = None):
     """Waiting times of an ensemble started from rest.
 
     Parameters
@@ -183,6 +200,8 @@ def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise,
         Called with the number of runs finished after each chunk.
     return_steps : bool
         Also return the steps taken per run (benchmarks).
+    pulse : valvectl.sim.pulse.Pulse, optional
+        Pulsatile mean flow ``U0 (1 + P(Omega tau + phase))`` (issue 15); None: steady.
 
     Returns
     -------
@@ -194,9 +213,9 @@ def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise,
     """
     u0 = np.atleast_1d(np.asarray(u0, dtype=float))
     validate(u0, n_runs, params, noise, t_max=t_max, dt=dt, x_div=x_div, seed=seed,
-             method=method)
+             method=method, pulse=pulse)
     job = EnsembleJob(tuple(float(v) for v in u0), params, noise, float(t_max), float(dt),
-                      float(x_div), int(seed), method)
+                      float(x_div), int(seed), method, pulse)
     chunks = plan_chunks(u0.size, int(n_runs), int(chunk_runs))
     ex = executor or serial_executor
     t_wait = np.empty((u0.size, int(n_runs)))
@@ -220,11 +239,12 @@ def assemble(n_u0: int, n_runs: int,
 
 
 def laminar_wait(u0: np.ndarray, params: Params, *, t_max: float, dt: float = DEFAULT_DT,
-                 x_div: float = 1.0, method: str = DEFAULT_METHOD) -> np.ndarray:
+                 x_div: float = 1.0, method: str = DEFAULT_METHOD,
+                 pulse: Any = None) -> np.ndarray:
     """Noise-free waiting time per ``U0`` (tau; ``inf`` if no divergence by ``t_max``)."""
     u0 = np.atleast_1d(np.asarray(u0, dtype=float))
     return simulate_ensemble(u0, 1, params, Noise.none(), t_max=t_max, dt=dt, x_div=x_div,
-                             method=method, chunk_runs=1)[:, 0]
+                             method=method, chunk_runs=1, pulse=pulse)[:, 0]
 
 
 def simulate_paths(u0: float, runs: Sequence[int] | int, params: Params, noise: Noise, *,

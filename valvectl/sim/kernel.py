@@ -597,3 +597,73 @@ def wait_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps, t_max, x_div)
         x = x1
         y = y1
     return np.inf
+
+
+# ====================================================================================
+# Pulsatile drive (issue 15): a separate code path, used only when a pulse is given
+# (``EnsembleJob.pulse``); pulse-free runs never enter it, so they stay bit-identical.
+# U = U0 (1 + P(theta)) + Xi with theta = omega t + phase and P a sum of harmonics
+# (``pcos[k-1] cos(k theta) + psin[k-1] sin(k theta)``), evaluated at the stage times;
+# the noise Xi comes from :func:`drive` called with a zero mean flow.
+# ====================================================================================
+@njit(cache=True, inline="always")
+def pulse_rel(t, omega, phase, pcos, psin):
+    th = omega * t + phase
+    s = 0.0
+    for k in range(pcos.shape[0]):
+        s += pcos[k] * math.cos((k + 1) * th) + psin[k] * math.sin((k + 1) * th)
+    return s
+
+
+@njit(cache=True)
+def trajectory_pulse(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
+                     omega, phase, pcos, psin, abar, zeta, lam, dt, n_steps, t_max, x_div):
+    """:func:`trajectory` with the pulsatile mean flow (same noise stream per key)."""
+    two_zeta = 2.0 * zeta
+    inv_lam = 1.0 / lam
+    sub = 2 if method == _RK4 else 1
+    hs = dt / sub
+    a_s = math.exp(-hs / tau_c)
+    b_s = sd * math.sqrt(max(0.0, -math.expm1(-2.0 * hs / tau_c)))
+    ctr = np.uint64(0)
+    xi = 0.0
+    random = (kind == _OU or kind == _WHITE) and sd > 0.0
+    if kind == _OU and random:
+        xi = sd * initial_normal(key)
+    x = 0.0
+    y = 0.0
+    pa = u0 * (1.0 + pulse_rel(0.0, omega, phase, pcos, psin))
+    for n in range(n_steps):
+        t0 = n * dt
+        na, nm, nb, xi, ctr = drive(kind, random, sub, 0.0, xi, key, ctr, a_s, b_s, sd, t0,
+                                    dt, spike_amp, spike_t, spike_w)
+        pm = u0 * (1.0 + pulse_rel(t0 + 0.5 * dt, omega, phase, pcos, psin))
+        pb = u0 * (1.0 + pulse_rel((n + 1) * dt, omega, phase, pcos, psin))
+        x1, y1 = step(method, x, y, pa + na, pm + nm, pb + nb, dt, two_zeta, inv_lam, abar)
+        if not (x1 < x_div):
+            t = t0 + dt * locate(x, y, x1, y1, dt, x_div)
+            if t > t_max:
+                return np.inf, n + 1
+            return t, n + 1
+        x = x1
+        y = y1
+        pa = pb
+    return np.inf, n_steps
+
+
+@njit(cache=True, parallel=True)
+def run_chunk_pulse(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
+                    spike_w, omega, phase, pcos, psin, abar, zeta, lam, dt, n_steps, t_max,
+                    x_div):
+    """:func:`run_chunk` with the pulsatile drive (runs in parallel; same streams)."""
+    n = r1 - r0
+    out = np.empty(n)
+    steps = np.empty(n, dtype=np.int64)
+    sd = sigma * abs(u0)
+    amp = spike_amp * u0
+    for j in prange(n):
+        key = stream_key(seed, iu, r0 + j)
+        out[j], steps[j] = trajectory_pulse(u0, key, kind, method, sd, tau_c, amp, spike_t,
+                                            spike_w, omega, phase, pcos, psin, abar, zeta,
+                                            lam, dt, n_steps, t_max, x_div)
+    return out, steps

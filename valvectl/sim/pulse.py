@@ -175,7 +175,8 @@ def check_pulse_dt(method: str, dt: float, params: Params, u_max: float, x_div: 
     if dt > lim:
         both = min(lim, max_dt(method, params, u_max, x_div))
         raise ValueError(
-            f"dt = {dt:g} is too large for the pulsatile drive with Omega = {omega:g}: "
+            f"dt = {dt:g} is too large for the pulsatile drive with (highest) frequency "
+            f"Omega = {omega:g}: "
             f"the scheme samples the drive at the step's ends and middle, so Omega dt must "
             f"be <= {OMEGA_DT_LIMIT:g} (~{2 * math.pi / OMEGA_DT_LIMIT:.0f} steps per "
             f"period), i.e. dt <= {_down(both)}; use a smaller --dt")
@@ -279,3 +280,127 @@ def fast_kick(u0: float, amp: float, omega: float, phase: float, params: Params)
     (docs/pulsatile.md section 3)."""
     return (u0 * u0 * params.abar * (2.0 * amp * math.cos(phase)
                                      + 0.25 * amp * amp * math.sin(2.0 * phase)) / omega)
+
+
+# ------------------------------------------------ the drive of simulate (with noise)
+@dataclass(frozen=True)
+class Pulse:
+    """A periodic flow ``U(tau) = U0 (1 + P(theta)) + Xi(tau)``, ``theta = Omega tau +
+    phase``, ``P(theta) = sum_k cos_k cos(k theta) + sin_k sin(k theta)`` (k = 1..K;
+    relative to the mean flow ``U0``). The sinusoid of the contract is ``sin_1 = A``
+    (:meth:`sine`); a measured waveform gives K harmonics (:func:`from_waveform`).
+    ``theta`` is the phase of the cycle reported at closure (``/sim/closure_phase``).
+    """
+
+    omega: float
+    phase: float = 0.0
+    cos: tuple[float, ...] = ()
+    sin: tuple[float, ...] = ()
+
+    def __post_init__(self) -> None:
+        if len(self.cos) != len(self.sin):
+            raise ValueError("pulse: as many cosine as sine coefficients")
+        for v in (self.omega, self.phase, *self.cos, *self.sin):
+            if not (isinstance(v, int | float) and math.isfinite(v)):
+                raise ValueError(f"pulse: expected finite numbers (got {v!r})")
+        if not self.omega > 0:
+            raise ValueError(f"pulse omega must be > 0 (got {self.omega})")
+
+    @staticmethod
+    def sine(amp: float, omega: float, phase: float = 0.0) -> Pulse:
+        if not (math.isfinite(amp) and amp >= 0):
+            raise ValueError(f"pulse amplitude must be >= 0 (got {amp})")
+        return Pulse(float(omega), float(phase), (0.0,), (float(amp),))
+
+    @property
+    def n_harmonics(self) -> int:
+        return len(self.sin)
+
+    def peak_factor(self) -> float:
+        """Bound of ``|1 + P|`` (for the step check): ``1 + sum |cos_k| + |sin_k|``."""
+        return 1.0 + sum(abs(c) for c in self.cos) + sum(abs(s) for s in self.sin)
+
+    def top_omega(self) -> float:
+        """Highest angular frequency present (``K Omega`` for the last nonzero k)."""
+        k = max((i + 1 for i, (c, s) in enumerate(zip(self.cos, self.sin, strict=True))
+                 if c or s), default=0)
+        return k * self.omega
+
+    def relative(self, tau) -> np.ndarray:
+        """``P(theta(tau))`` (NumPy; the kernel evaluates the same sum)."""
+        th = self.omega * np.asarray(tau, dtype=float) + self.phase
+        out = np.zeros_like(th)
+        for k, (c, s) in enumerate(zip(self.cos, self.sin, strict=True), start=1):
+            out = out + c * np.cos(k * th) + s * np.sin(k * th)
+        return out
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(self.cos, dtype=float), np.asarray(self.sin, dtype=float)
+
+    def to_attrs(self) -> dict:
+        return {"pulse_omega": self.omega, "pulse_phase": self.phase,
+                "pulse_cos": list(self.cos), "pulse_sin": list(self.sin)}
+
+
+def closure_phase(t_wait: np.ndarray, pulse: Pulse) -> np.ndarray:
+    """``theta`` at closure, ``(Omega t_wait + phase) mod 2 pi`` in [0, 2 pi); NaN where
+    the run did not close (``t_wait = inf``)."""
+    t = np.asarray(t_wait, dtype=float)
+    out = np.full(t.shape, np.nan)
+    ok = np.isfinite(t)
+    out[ok] = np.mod(pulse.omega * t[ok] + pulse.phase, 2.0 * math.pi)
+    return out
+
+
+def waveform_period(t: np.ndarray, q: np.ndarray) -> tuple[float, np.ndarray, np.ndarray]:
+    """Period of one-period samples: closed (the last sample repeats the first, within
+    1e-6 of max |Q|): ``T = t_last - t_first`` and the repeat dropped; else the next
+    period starts one (median) sample after the last: ``T = span + median dt``."""
+    t = np.asarray(t, dtype=float) - float(t[0])
+    q = np.asarray(q, dtype=float)
+    if abs(q[-1] - q[0]) <= 1e-6 * float(np.max(np.abs(q))) and t.size > 3:
+        return float(t[-1]), t[:-1], q[:-1]
+    return float(t[-1] + np.median(np.diff(t))), t, q
+
+
+def from_waveform(t_s: np.ndarray, q: np.ndarray, *, omega_per_s: float,
+                  q_to_u: float, n_harmonics: int = 10, phase: float = 0.0
+                  ) -> tuple[float, Pulse, float]:
+    """Mean flow ``U0`` and the :class:`Pulse` of a measured period (least-squares
+    Fourier fit, ``n_harmonics`` capped at (samples - 1)/2).
+
+    ``t_s`` (s) strictly increasing, ``q`` the flow in any unit, ``q_to_u`` the factor
+    that turns it into ``U`` (for mL/s: ``1e3 / (pi r_b^2 [mm^2]) / (omega L [mm/s])``).
+    Returns ``(U0, pulse, rms residual of the fit relative to U0)``; ``ValueError`` for
+    unusable samples (the caller names the file).
+    """
+    t_s = np.asarray(t_s, dtype=float)
+    q = np.asarray(q, dtype=float)
+    if t_s.ndim != 1 or t_s.size < 4 or t_s.shape != q.shape:
+        raise ValueError("expected at least 4 samples of t and Q")
+    if not (np.all(np.isfinite(t_s)) and np.all(np.isfinite(q))):
+        raise ValueError("t and Q must be finite numbers")
+    if not np.all(np.diff(t_s) > 0):
+        raise ValueError("t must be strictly increasing")
+    period, t, qq = waveform_period(t_s, q)
+    k_max = max(1, min(int(n_harmonics), (t.size - 1) // 2))
+    th = 2.0 * math.pi * t / period
+    cols = [np.ones_like(th)]
+    for k in range(1, k_max + 1):
+        cols += [np.cos(k * th), np.sin(k * th)]
+    m = np.stack(cols, axis=1)
+    coef, *_ = np.linalg.lstsq(m, qq, rcond=None)
+    mean = float(coef[0])
+    if not mean > 0:
+        raise ValueError(f"the mean flow over the period is {mean:g}: expected > 0")
+    rel = coef[1:] / mean
+    # drop the top harmonics that carry nothing (< 1e-9 of the mean): they would only
+    # lower the step the drive needs (the step check uses the highest harmonic present)
+    amp_k = np.abs(rel[0::2]) + np.abs(rel[1::2])
+    keep = int(np.max(np.flatnonzero(amp_k >= 1e-9), initial=0)) + 1
+    rel = rel[:2 * keep]
+    u0 = mean * q_to_u
+    resid = float(np.sqrt(np.mean((m @ coef - qq) ** 2)) / mean)
+    omega_tau = 2.0 * math.pi / (period * omega_per_s)
+    return u0, Pulse(omega_tau, float(phase), tuple(float(v) for v in rel[0::2]),
+                     tuple(float(v) for v in rel[1::2])), resid
