@@ -18,8 +18,8 @@ PAPER = {"fig1cf_orifice_time", "fig2_buckling_frames", "fig3a_pq_steady", "fig3
 
 
 def test_registry_is_exactly_the_fifteen_figures():
-    assert set(FIGURES) == PAPER
-    assert len(FIGURES) == 15
+    assert set(FIGURES) == PAPER | {"fig6_pulsatile"}  # + the model prediction (issue 15)
+    assert len(FIGURES) == 16
 
 
 def test_every_needed_artifact_has_a_producing_scene_step():

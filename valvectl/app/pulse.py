@@ -230,7 +230,8 @@ def pulse_scan(cfg: PulseScanConfig, *, out: str | Path | None = None,
     return res
 
 
-def write_result(out: str | Path, res: PulseScanResult) -> None:
+def write_result(out: str | Path, res: PulseScanResult, *, provenance=None) -> None:
+    """Write the ``/pulse`` product (``provenance`` default: built from the config)."""
     from valvectl.io.pulse_h5 import write_pulse_scan
     from valvectl.provenance import Provenance
 
@@ -238,7 +239,8 @@ def write_result(out: str | Path, res: PulseScanResult) -> None:
     attrs["dt"] = res.dt
     attrs["U0_saddle_node"] = res.u0_saddle_node
     attrs["phase_units"] = "rad"
-    write_pulse_scan(out, Provenance.build(res.config), amp=res.amp, omega=res.omega,
+    prov = Provenance.build(res.config) if provenance is None else provenance
+    write_pulse_scan(out, prov, amp=res.amp, omega=res.omega,
                      u0_c=res.u0_c, monotone=res.monotone, n_breaks=res.n_breaks,
                      u0_star=res.u0_star, attrs=attrs)
 

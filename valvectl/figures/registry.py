@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from valvectl.errors import ConfigError, DataError
+from valvectl.figures import pulse_figure as _p6  # issue 15
 
 ONE_COL = 3.4
 TWO_COL = 7.0
@@ -583,6 +584,9 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("figS_spikes", "Single-spike response; measured spike sequences.",
            (("spike_model", "response"), ("spikes_measured", "sensors"),
             ("spikes_measured", "spikes")), (TWO_COL, 2.8), draw_figS_spikes, code=(_MODEL, _PQ)),
+    Figure("fig6_pulsatile", "Model prediction (issue 15): U0c/U0* vs pulse frequency, "
+           "bpm axis; closure phase with noise.", _p6.NEEDS, _p6.SIZE_IN, _p6.draw_fig6,
+           code=("valvectl/figures/pulse_figure.py",)),
 ]}
 
 

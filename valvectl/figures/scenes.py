@@ -392,12 +392,63 @@ class WaitsExperimentScene:
         return out
 
 
+# --- pulsatile flow (issue 15): a prediction of the model, not a figure of the paper
+@dataclasses.dataclass(frozen=True)
+class PulsePhase:
+    """Panel b: closure phase with noise at ``U0 = u0_over_c U0c(amp, Omega)`` for each
+    rate in ``bpm`` (``Omega = 2 pi bpm/60/omega`` of the scene's cone)."""
+
+    amp: float = 0.2
+    bpm: tuple[float, ...] = (70.0, 15.0)
+    u0_over_c: float = 0.98
+    n_runs: int = 4000
+    seed: int = 1
+    dt: float = 0.02
+
+    def _validate(self) -> None:
+        _positive(self, "n_runs", "dt", "u0_over_c")
+        if not 0 <= self.amp < 1 or not self.bpm or min(self.bpm) <= 0:
+            raise ValueError("need 0 <= amp < 1 and bpm > 0")
+
+
+@dataclasses.dataclass(frozen=True)
+class PulseScene:
+    """U0c(A, Omega) of the noise-free model under a pulsatile flow (``pulse-scan``) and
+    the closure phase with noise (fig6_pulsatile; docs/pulsatile.md)."""
+
+    kind: Literal["pulse"]
+    amps: tuple[float, ...]
+    cone: str                       # the bpm axis: Omega = 2 pi bpm/60/omega
+    title: str = ""
+    omega_min: float = 0.05
+    omega_max: float = 8.0
+    n_omega: int = 40
+    periods: float = 20.0           # t_max = 2 pi periods (tau)
+    tol: float = 1e-6
+    heart_bpm: tuple[float, float] = (60.0, 80.0)   # resting human heart rate (shaded)
+    model: Model = dataclasses.field(default_factory=Model)
+    noise: NoiseSpec = dataclasses.field(default_factory=NoiseSpec)
+    phase: PulsePhase = dataclasses.field(default_factory=PulsePhase)
+
+    def _validate(self) -> None:
+        _positive(self, "omega_min", "n_omega", "periods", "tol")
+        if not self.omega_max > self.omega_min:
+            raise ValueError("need omega_max > omega_min")
+        if not self.amps or not all(0 <= a < 1 for a in self.amps):
+            raise ValueError("amps must be a non-empty list in [0, 1)")
+
+    @property
+    def t_max(self) -> float:
+        return TWO_PI * self.periods
+
+
 KINDS = {"model": ModelScene, "waits": WaitsScene, "paths": PathsScene,
          "spike_model": SpikeModelScene, "spike_log": SpikeLogScene, "pq": PQScene,
-         "video_set": VideoSetScene, "waits_experiment": WaitsExperimentScene}
+         "video_set": VideoSetScene, "waits_experiment": WaitsExperimentScene,
+         "pulse": PulseScene}
 
 Scene = (ModelScene | WaitsScene | PathsScene | SpikeModelScene | SpikeLogScene | PQScene
-         | VideoSetScene | WaitsExperimentScene)
+         | VideoSetScene | WaitsExperimentScene | PulseScene)
 
 
 def scene_from_mapping(data, *, path: str | os.PathLike | None = None) -> Scene:

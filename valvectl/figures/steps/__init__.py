@@ -75,6 +75,11 @@ STEPS: dict[tuple[str, str], StepSpec] = {(s.scene_kind, s.name): s for s in [
     _s("waits_experiment", "closure", "waits_experiment", "closure",
        _VIDEO + _THRESHOLD + ("valvectl/io/tables.py",),
        doc="closure time of every trial video (analyze-video), omega t_wait, d from Q"),
+    _s("pulse", "scan", "pulse", "scan", _SIM + ("valvectl/app/pulse.py",
+                                                 "valvectl/io/pulse_h5.py"),
+       doc="pulse-scan: U0c(A, Omega) of the noise-free model (issue 15)"),
+    _s("pulse", "phase", "pulse", "phase", _SIM + ("valvectl/config.py",),
+       doc="closure phase with noise near U0c at a heart rate (issue 15)"),
 ]}
 
 
