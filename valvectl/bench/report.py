@@ -251,7 +251,8 @@ def build(results: dict, *, command: str, date: str, load: tuple[float, float],
                        ("video_decode", "Video decoding against bare OpenCV "
                                         "(valvectl/bench/video_decode.py)"),
                        ("video_analyze", "Video analysis throughput "
-                                         "(valvectl/bench/video_analyze.py)")):
+                                         "(valvectl/bench/video_analyze.py)"),
+                       ("pulse", "Pulse-scan: a 20 x 20 (A, Omega) map (valvectl/bench/pulse.py)")):
         body, reason = results.get(key, (None, "not run"))
         lines += section_other(title, body, reason)
     return "\n".join(lines).rstrip() + "\n"
