@@ -96,3 +96,12 @@ def test_non_monotone_is_warned():
                    reporter=c.reporter)
     assert not r.monotone[0, 0] and r.points()[0]["monotone"] is False
     assert any("non-monotone" in w for w in c.warnings)
+
+
+def test_short_t_max_is_warned():
+    from valvectl.app.pulse import PulseScanConfig, pulse_scan
+    from valvectl.app.report import Collecting
+
+    c = Collecting()
+    pulse_scan(PulseScanConfig(amp=(0.2,), omega=(0.02,)), reporter=c.reporter)
+    assert any("shorter than one period" in w for w in c.warnings), c.warnings

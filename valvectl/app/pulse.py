@@ -155,6 +155,11 @@ def _scan(cfg: PulseScanConfig, *, workers: int | None, scheduler: str | None,
     from valvectl.sim.threshold import u0_star
 
     p, dt, u_max = validate(cfg)
+    short = [w for w in cfg.omega if cfg.t_max < 2 * math.pi / w]
+    if short and any(a > 0 for a in cfg.amp):
+        reporter.warn(f"--t-max = {cfg.t_max:.4g} is shorter than one period of the drive "
+                      f"for Omega = {', '.join(f'{w:g}' for w in short)}: the run may end "
+                      "before the flow's first peak (raise --t-max to >= 2 pi/Omega)")
     na, nw = len(cfg.amp), len(cfg.omega)
     amps = [float(a) for a in cfg.amp for _ in cfg.omega]
     omegas = [float(w) for _ in cfg.amp for w in cfg.omega]
