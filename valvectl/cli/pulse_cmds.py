@@ -30,14 +30,15 @@ def pulse_scan(
     zeta: float = typer.Option(0.28, "--zeta", help="Damping ratio."),
     lam: float = typer.Option(0.311, "--lambda", help="Nonlinearity scale ell/r_o."),
     t_max: str = typer.Option("40pi", "--t-max", help=_T_MAX_HELP),
-    dt: float = typer.Option(None, "--dt", help="rk4 step (tau); default min(0.02, 0.5/Omega_max)."),
+    dt: float = typer.Option(None, "--dt",
+                             help="rk4 step (tau); default min(0.02, 0.5/Omega_max)."),
     x_div: float = typer.Option(1.0, "--x-div", help="Closure threshold on x."),
     tol: float = typer.Option(1e-6, "--tol", help="Relative tolerance of the bisection on U0."),
     scan: int = typer.Option(48, "--scan", min=2, max=100_000,
                              help="Scan points on (0, u0_max] before the bisection (the "
                                   "resolution at which a non-monotone closing set is seen)."),
-    u0_max: float = typer.Option(None, "--u0-max", help="Top of the scan; default U0_sn/(1 - A) ("
-                                 "every run closes above it)."),
+    u0_max: float = typer.Option(None, "--u0-max", help="Top of the scan; default "
+                                 "U0_sn/(1 - A) (every run closes above it)."),
     out: Path = typer.Option(None, "--out", help="Write /pulse/... to this HDF5 (atomic)."),
     workers: int = typer.Option(None, "--workers", min=1, help="Local worker threads "
                                 "(default: all cores); results do not depend on it."),
