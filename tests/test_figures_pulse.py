@@ -81,3 +81,8 @@ def test_steps_and_figure(scene, tmp_path):
         assert g["pulse_omega"][0] == pytest.approx(2 * math.pi * 70 / 60 / 2.66376, rel=1e-4)
     png = plot_figure("fig6_pulsatile", build=build, out=tmp_path / "fig")
     assert png.stat().st_size > 10_000
+    from valvectl.report.pulse_section import section_lines
+
+    text = "\n".join(section_lines(build))
+    assert "not a result of the paper" in text and "| 0.4 |" in text
+    assert "Not built" in "\n".join(section_lines(tmp_path / "nothing"))
