@@ -155,3 +155,38 @@ def test_cli_pulse_file(run_cli, tmp_path):
     code, _, err = run_cli("simulate", "--n-runs", "5", "--cone", cone, "--pulse-file", bad,
                            "--out", tmp_path / "b.h5")
     assert code == 1 and "strictly increasing" in err and "bad.csv" in err, err
+
+
+def test_cli_pulse_from_an_ingest_window(run_cli, tmp_path):
+    cone = tmp_path / "cone.toml"
+    cone.write_text(CONE)
+    t = np.arange(0, 10, 0.01)
+    q = 80 * (1 + 0.3 * np.sin(2 * math.pi * (t - 2.0) / 0.8))   # period 0.8 s
+    src = tmp_path / "ingest.h5"
+    with h5py.File(src, "w") as f:
+        f["sensors/t"] = t
+        f["sensors/Q"] = q
+        f["sensors/p"] = np.zeros_like(t)
+    out = tmp_path / "s.h5"
+    code, _, err = run_cli("-q", "simulate", "--u0", "0.25", "--n-runs", "20", "--cone", cone,
+                           "--noise", "none", "--dt", "0.02", "--pulse-file", src,
+                           "--pulse-window", "2.0:2.8", "--out", out)
+    assert code == 0, err
+    from valvectl.config import load_cone
+    from valvectl.sim.params import from_cone
+
+    cp = from_cone(load_cone(cone))
+    with h5py.File(out) as f:
+        g = f["sim"]
+        assert g.attrs["pulse_omega"] == pytest.approx(2 * math.pi / (0.8 * cp.omega_per_s))
+        assert np.asarray(g.attrs["pulse_sin"])[0] == pytest.approx(0.3, abs=1e-9)
+        assert abs(np.asarray(g.attrs["pulse_cos"])[0]) < 1e-9
+        assert g["U0"][0] == 0.25  # --u0 given: only the shape and period are used
+    for args, msg in ((["--pulse-file", src], "needs --pulse-window"),
+                      (["--pulse-file", src, "--pulse-window", "3:2"], "T0 < T1"),
+                      (["--pulse-file", src, "--pulse-window", "2"], "expected T0:T1"),
+                      (["--pulse-file", src, "--pulse-window", "20:21"], "only 0 finite")):
+        code, _, err = run_cli("simulate", "--u0", "0.25", "--n-runs", "5", "--cone", cone,
+                               *args, "--out", tmp_path / "x.h5")
+        assert code in (1, 2) and msg in err, (args, err)
+        assert not (tmp_path / "x.h5").exists()

@@ -261,6 +261,7 @@ class PulseOptions:
     phase: float = 0.0
     file: Path | None = None
     harmonics: int = 10
+    window: tuple[float, float] | None = None   # (t0, t1) s: one period of an ingest HDF5
 
 
 @dataclass(frozen=True)
@@ -297,27 +298,39 @@ def resolve_pulse(opts: PulseOptions, *, cone_params=None, cone=None,
         if not 1 <= int(o.harmonics) <= 1000:
             raise ConfigError(f"option --pulse-harmonics = {o.harmonics}: expected 1..1000")
         from valvectl.errors import DataError
-        from valvectl.io.tables import read_csv_columns
+        from valvectl.io.pulse_h5 import read_flow_window, read_waveform_csv
 
-        cols = read_csv_columns(o.file)
-        for c in ("t_s", "Q_mL_s"):
-            if c not in cols or cols[c].dtype.kind != "f":
-                raise DataError(f"expected a numeric column {c!r} (columns t_s, Q_mL_s: "
-                                "one period of the flow)", path=o.file)
+        period = None
+        if Path(o.file).suffix.lower() in (".h5", ".hdf5"):
+            if o.window is None:
+                raise ConfigError("option --pulse-file with an ingest HDF5 needs "
+                                  "--pulse-window T0:T1 (seconds; one period)")
+            t0, t1 = o.window
+            _finite("--pulse-window", t0)
+            _finite("--pulse-window", t1)
+            if not t1 > t0:
+                raise ConfigError(f"option --pulse-window = {t0:g}:{t1:g}: expected T0 < T1")
+            t_s, q_v = read_flow_window(o.file, t0, t1)
+            t_s, period = t_s - t0, t1 - t0
+        else:
+            if o.window is not None:
+                raise ConfigError("option --pulse-window applies to an ingest HDF5 "
+                                  "--pulse-file only (a CSV is one period)")
+            t_s, q_v = read_waveform_csv(o.file)
         area_mm2 = math.pi * cone.geometry.r_b_mm ** 2
         q_to_u = 1e3 / area_mm2 / cone_params.velocity_scale_mm_s
         try:
-            u0, pulse, rms = from_waveform(cols["t_s"], cols["Q_mL_s"],
-                                           omega_per_s=cone_params.omega_per_s,
+            u0, pulse, rms = from_waveform(t_s, q_v, omega_per_s=cone_params.omega_per_s,
                                            q_to_u=q_to_u, n_harmonics=int(o.harmonics),
-                                           phase=float(o.phase))
+                                           phase=float(o.phase), period=period)
         except ValueError as exc:
             raise DataError(str(exc), path=o.file) from None
         reporter.info(f"pulse file {o.file}: mean U0 = {u0:.5g}, Omega = {pulse.omega:.5g} "
                       f"/tau, {pulse.n_harmonics} harmonics (fit rms {100 * rms:.2g} % "
                       "of the mean)")
         attrs = {**pulse.to_attrs(), "pulse_file": str(o.file), "pulse_file_U0": u0,
-                 "pulse_fit_rms": rms}
+                 "pulse_fit_rms": rms,
+                 "pulse_window_s": None if o.window is None else list(o.window)}
         return ResolvedPulse(pulse, u0, rms, attrs)
     if o.amp is None:
         raise ConfigError("options --pulse-omega/--pulse-bpm need --pulse-amp A")

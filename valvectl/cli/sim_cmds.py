@@ -162,6 +162,8 @@ def simulate(
                                     "--u0/--u0-mm-s are given (then only its shape)."),
     pulse_harmonics: int = typer.Option(10, "--pulse-harmonics", min=1, max=1000,
                                         help="Fourier terms fitted to --pulse-file."),
+    pulse_window: str = typer.Option(None, "--pulse-window", help="T0:T1 (s): the period "
+                                     "taken from an ingest HDF5 --pulse-file (/sensors/Q)."),
 ) -> None:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3), from rest.
 
@@ -185,8 +187,17 @@ def simulate(
     from valvectl.app.pulse import PulseOptions, resolve_pulse  # issue 15
     from valvectl.cli._common import reporter
 
+    pw = None
+    if pulse_window is not None:
+        try:
+            pw = tuple(float(v) for v in pulse_window.split(":"))
+        except ValueError:
+            pw = ()
+        if len(pw) != 2:
+            raise ConfigError(f"option --pulse-window = {pulse_window!r}: expected T0:T1 "
+                              "(seconds)")
     rp = resolve_pulse(PulseOptions(pulse_amp, pulse_omega, pulse_bpm, pulse_phase,
-                                    pulse_file, pulse_harmonics), cone_params=cp,
+                                    pulse_file, pulse_harmonics, pw), cone_params=cp,
                        cone=cone_obj, reporter=reporter())
     if rp is not None and rp.file_u0 is not None and u0 is None and u0_mm_s is None:
         u0 = repr(rp.file_u0)  # the waveform's mean flow

@@ -10,6 +10,9 @@ Layout (every dataset with ``units``)::
     /pulse/U0_c_over_U0_star (nA, nW) "1"
     attrs of /pulse: U0_star, U0_saddle_node, phase (rad), t_max, dt, x_div, tol, n_scan,
     abar, zeta, lambda
+
+Also the readers of a measured pulse for ``simulate --pulse-file``: a CSV of one period
+(:func:`read_waveform_csv`) or a window of an ingest HDF5 (:func:`read_flow_window`).
 """
 
 from __future__ import annotations
@@ -73,3 +76,32 @@ def read_pulse_scan(path: str | os.PathLike) -> PulseScanFile:
         raise DataError(f"/pulse/U0_c has shape {u0c.shape}, expected "
                         f"({amp.size}, {omega.size}) (amp x omega)", path=path)
     return PulseScanFile(amp, omega, u0c, mono, attrs)
+
+
+def read_waveform_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
+    """``(t_s, Q_mL_s)`` of a CSV with those columns (``DataError`` naming the file)."""
+    from valvectl.io.tables import read_csv_columns
+
+    cols = read_csv_columns(path)
+    for c in ("t_s", "Q_mL_s"):
+        if c not in cols or cols[c].dtype.kind != "f":
+            raise DataError(f"expected a numeric column {c!r} (columns t_s, Q_mL_s: "
+                            "one period of the flow)", path=path)
+    return cols["t_s"], cols["Q_mL_s"]
+
+
+def read_flow_window(path: str | os.PathLike, t0: float, t1: float
+                     ) -> tuple[np.ndarray, np.ndarray]:
+    """``(t_s, Q_mL_s)`` of an ingest HDF5 (``/sensors/t``, ``/sensors/Q``) with
+    ``t0 <= t < t1`` (``DataError`` naming the file if unreadable or too few samples)."""
+    with open_h5(path, require=("sensors/t", "sensors/Q"), what="valvectl ingest output") as f:
+        try:
+            t = np.asarray(f["sensors/t"][...], dtype=float)
+            q = np.asarray(f["sensors/Q"][...], dtype=float)
+        except (OSError, RuntimeError, TypeError, ValueError) as exc:
+            raise DataError(f"unreadable /sensors/t or /sensors/Q ({exc})", path=path) from None
+    m = (t >= t0) & (t < t1) & np.isfinite(t) & np.isfinite(q)
+    if int(m.sum()) < 4:
+        raise DataError(f"only {int(m.sum())} finite flow samples in the window "
+                        f"[{t0:g}, {t1:g}) s (need >= 4)", path=path)
+    return t[m], q[m]

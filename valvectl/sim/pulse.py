@@ -364,13 +364,15 @@ def waveform_period(t: np.ndarray, q: np.ndarray) -> tuple[float, np.ndarray, np
 
 
 def from_waveform(t_s: np.ndarray, q: np.ndarray, *, omega_per_s: float,
-                  q_to_u: float, n_harmonics: int = 10, phase: float = 0.0
-                  ) -> tuple[float, Pulse, float]:
+                  q_to_u: float, n_harmonics: int = 10, phase: float = 0.0,
+                  period: float | None = None) -> tuple[float, Pulse, float]:
     """Mean flow ``U0`` and the :class:`Pulse` of a measured period (least-squares
     Fourier fit, ``n_harmonics`` capped at (samples - 1)/2).
 
     ``t_s`` (s) strictly increasing, ``q`` the flow in any unit, ``q_to_u`` the factor
     that turns it into ``U`` (for mL/s: ``1e3 / (pi r_b^2 [mm^2]) / (omega L [mm/s])``).
+    ``period`` (s): given (a window of a longer record; ``t_s`` then measured from the
+    window's start), else :func:`waveform_period` (``t_s`` from its first sample).
     Returns ``(U0, pulse, rms residual of the fit relative to U0)``; ``ValueError`` for
     unusable samples (the caller names the file).
     """
@@ -382,7 +384,13 @@ def from_waveform(t_s: np.ndarray, q: np.ndarray, *, omega_per_s: float,
         raise ValueError("t and Q must be finite numbers")
     if not np.all(np.diff(t_s) > 0):
         raise ValueError("t must be strictly increasing")
-    period, t, qq = waveform_period(t_s, q)
+    if period is None:
+        period, t, qq = waveform_period(t_s, q)
+    else:
+        # t_s measured from the start of the period (the window's start)
+        if not (math.isfinite(period) and t_s[0] >= 0 and t_s[-1] < period):
+            raise ValueError(f"samples must lie in [0, period = {period:g} s)")
+        t, qq = t_s, q
     k_max = max(1, min(int(n_harmonics), (t.size - 1) // 2))
     th = 2.0 * math.pi * t / period
     cols = [np.ones_like(th)]
