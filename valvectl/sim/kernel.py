@@ -611,7 +611,10 @@ def pulse_rel(t, omega, phase, pcos, psin):
     th = omega * t + phase
     s = 0.0
     for k in range(pcos.shape[0]):
-        s += pcos[k] * math.cos((k + 1) * th) + psin[k] * math.sin((k + 1) * th)
+        if pcos[k] != 0.0:  # (a sinusoid has no cosine: skip the call)
+            s += pcos[k] * math.cos((k + 1) * th)
+        if psin[k] != 0.0:
+            s += psin[k] * math.sin((k + 1) * th)
     return s
 
 
