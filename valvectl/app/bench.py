@@ -16,7 +16,7 @@ from pathlib import Path
 from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 
-SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video")
+SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video", "pulse")
 #: plots larger than this are linked from ``out``, not copied beside BENCHMARKS.md
 MAX_IMG_BYTES = 200_000
 
@@ -111,6 +111,12 @@ def _sim_extra() -> str:
                                         for k, u in simb.E2E_WORKLOADS.items()}})
 
 
+def _pulse() -> str:  # issue 15: the 20 x 20 pulse-scan map
+    from valvectl.bench.pulse import pulse_map, pulse_md
+
+    return pulse_md(pulse_map())
+
+
 def _ingest() -> str:
     from valvectl.bench import ingest as ib
 
@@ -187,7 +193,8 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
     skip = "not measured in --quick mode" if cfg.quick else None
     for key, name, fn in (("sim_extra", "sim", _sim_extra), ("ingest", "ingest", _ingest),
                           ("video_decode", "video", _video_decode),
-                          ("video_analyze", "video", _video_analyze)):
+                          ("video_analyze", "video", _video_analyze),
+                          ("pulse", "pulse", _pulse)):
         if name not in sections:
             results[key] = (None, "section not selected (--only)")
         elif skip:

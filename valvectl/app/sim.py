@@ -95,6 +95,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
              chunk_runs: int = 2500, out: str | os.PathLike | None = None,
              checkpoint: bool = True, sim_attrs: Mapping[str, Any] | None = None,
              root_attrs: Mapping[str, Any] | None = None,
+             pulse: Any = None,
              reporter: Reporter = SILENT) -> SimulateResult:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3) from rest.
 
@@ -102,6 +103,9 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
     defaults to the cone's, else 0.67. With ``out``: written atomically
     (:func:`valvectl.io.sim_h5.write_sim`; ``sim_attrs`` added to /sim, ``root_attrs`` to
     the root), finished chunks kept in ``OUT.partial/`` meanwhile when ``checkpoint``.
+    ``pulse``: a :class:`valvectl.app.pulse.PulseOptions` (issue 15: ``U = U0 (1 + P) +
+    Xi``; a ``--pulse-file`` waveform's mean is U0 when neither ``u0`` nor ``u0_mm_s``
+    is given); then ``/sim/closure_phase`` is written too.
     """
     from valvectl.scale.executors import resolve_scheduler
     from valvectl.sim.ensemble import DEFAULT_DT, laminar_wait, simulate_ensemble, validate
@@ -112,7 +116,15 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
     check_out_path(out)
     dt_v = DEFAULT_DT if dt is None else dt
     spike_t_v = DEFAULT_SPIKE_T if spike_t is None else spike_t
-    cp = None if cone is None else load_cone_params(cone)[1]
+    cone_obj, cp = (None, None) if cone is None else load_cone_params(cone)
+    rp = None
+    if pulse is not None:
+        from valvectl.app.pulse import resolve_pulse
+
+        rp = resolve_pulse(pulse, cone_params=cp, cone=cone_obj, reporter=reporter)
+        if rp is not None and rp.file_u0 is not None and u0 is None and u0_mm_s is None:
+            u0 = np.array([rp.file_u0])  # the waveform's mean flow
+    pl = None if rp is None else rp.pulse
     if (u0 is None) == (u0_mm_s is None):
         raise ConfigError("give exactly one of --u0 (dimensionless) or --u0-mm-s (with "
                           "--cone)")
@@ -156,9 +168,11 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
               "seed": seed, "method": method, "workers": workers}
     if nz.kind == "quenched+ou":  # only there: the other kinds' checkpoint keys unchanged
         config["sigma_ou"] = nz.sigma_ou
+    if rp is not None:
+        config.update(rp.attrs)
     try:
         validate(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div, seed=seed,
-                 method=method)
+                 method=method, pulse=pl)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
     key_cfg = {k: v for k, v in config.items() if k != "workers"}
@@ -175,8 +189,9 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
             reporter.progress(u0_arr.size * n_runs, "simulate") as advance:
         tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div,
                                seed=seed, method=method, workers=workers, progress=advance,
-                               chunk_runs=chunk_runs, executor=sweep.executor)
-    t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method)
+                               chunk_runs=chunk_runs, executor=sweep.executor, pulse=pl)
+    t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method,
+                         pulse=pl)
     res = SimulateResult(u0_arr, tw, t_lam, config, u_mm, cp,
                          None if out is None else Path(out))
     if out is not None:
@@ -184,8 +199,12 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
         from valvectl.provenance import Provenance
 
         data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})}, u_mm)
-        write_sim(out, data, Provenance.build(config, [cone] if cone is not None else []),
-                  root_attrs=root_attrs)
+        if pl is not None:
+            from valvectl.sim.pulse import closure_phase
+
+            data.closure_phase = closure_phase(tw, pl)
+        inputs = [c for c in (cone, None if pulse is None else pulse.file) if c is not None]
+        write_sim(out, data, Provenance.build(config, inputs), root_attrs=root_attrs)
         sweep.done()
     return res
 

@@ -18,6 +18,7 @@ from valvectl.cli import (
     bench_cmds,
     figures_cmds,
     fit_cmds,
+    pulse_cmds,
     sensor_cmds,
     sim_cmds,
     synth_cmds,
@@ -63,7 +64,7 @@ def _global(
 # explicitly: an import error is a bug and fails loudly. Their imports are light (heavy
 # numerics are imported inside the commands, so `valvectl --help` stays fast).
 COMMAND_MODULES = (sim_cmds, fit_cmds, sensor_cmds, video_cmds, analyze_cmds, bench_cmds,
-                   figures_cmds)
+                   figures_cmds, pulse_cmds)
 
 for _m in COMMAND_MODULES:
     _m.register(app)

@@ -30,7 +30,7 @@ figures_app = typer.Typer(
 def list_figures(
     json_out: bool = typer.Option(False, "--json", help="Print one JSON object."),
 ) -> None:
-    """The fifteen figures, the artifacts each needs, and the scene steps.
+    """The sixteen figures, the artifacts each needs, and the scene steps.
 
     Example: valvectl figures list
     """
@@ -116,7 +116,7 @@ def report(
                           "`valvectl figures step ...` first, or point --build at it)",
                           path=build)
     rows = collect(build)
-    write_text_atomic(out, render(rows, facts=facts(build)))
+    write_text_atomic(out, render(rows, facts=facts(build), build=build))
     if json_out:
         emit_json({r.key: r.ours for r in rows})
     info(f"figures report: wrote {out} ({len(rows)} numbers)")

@@ -88,6 +88,15 @@ def _parse_tau(text: str, *, option: str) -> float:
     return v
 
 
+def _window(text: str) -> tuple[float, float]:
+    try:
+        t0, t1 = (float(v) for v in text.split(":"))
+    except ValueError:
+        raise ConfigError(f"option --pulse-window = {text!r}: expected T0:T1 (seconds)") \
+            from None
+    return t0, t1
+
+
 def register(app: typer.Typer) -> None:
     app.command("simulate")(simulate)
     app.command("threshold")(threshold)
@@ -132,6 +141,21 @@ def simulate(
                                     help="Keep finished chunks in OUT.partial/ so a "
                                          "rerun after an interruption resumes."),
     method: Method = typer.Option(Method.rk4, "--method", help="Integrator."),
+    pulse_amp: float = typer.Option(None, "--pulse-amp", min=0.0, help="Pulsatile flow: "
+                                    "U = U0 (1 + A sin(Omega tau + phase)) + Xi; A >= 0."),
+    pulse_omega: float = typer.Option(None, "--pulse-omega",
+                                      help="Pulse angular frequency Omega (tau units)."),
+    pulse_bpm: float = typer.Option(None, "--pulse-bpm", help="Pulse rate in beats per "
+                                    "minute (needs --cone): Omega = 2 pi bpm/60/omega."),
+    pulse_phase: float = typer.Option(0.0, "--pulse-phase",
+                                      help="Phase of the cycle at tau = 0 (rad)."),
+    pulse_file: Path = typer.Option(None, "--pulse-file", help="CSV (t_s, Q_mL_s) of one "
+                                    "period of a measured inflow, repeated; needs --cone; "
+                                    "its mean is U0 unless --u0/--u0-mm-s are given."),
+    pulse_harmonics: int = typer.Option(10, "--pulse-harmonics", min=1, max=1000,
+                                        help="Fourier terms fitted to --pulse-file."),
+    pulse_window: str = typer.Option(None, "--pulse-window", help="T0:T1 (s): the period "
+                                     "taken from an ingest HDF5 --pulse-file (/sensors/Q)."),
 ) -> None:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3), from rest.
 
@@ -140,8 +164,11 @@ def simulate(
 
     Example: valvectl simulate --u0 0.29:0.33:5 --n-runs 5000 --out build/sim.h5
     """
+    from valvectl.app.pulse import PulseOptions
     from valvectl.app.sim import simulate as run
 
+    pulse = PulseOptions(pulse_amp, pulse_omega, pulse_bpm, pulse_phase, pulse_file,
+                         pulse_harmonics, None if pulse_window is None else _window(pulse_window))
     res = run(u0=None if u0 is None else parse_float_list(u0, option="--u0"),
               u0_mm_s=None if u0_mm_s is None else parse_float_list(u0_mm_s,
                                                                     option="--u0-mm-s"),
@@ -150,7 +177,7 @@ def simulate(
               spike_width=spike_width, t_max=_parse_tau(t_max, option="--t-max"), dt=dt,
               x_div=x_div, seed=seed, method=method.value, workers=workers,
               scheduler=scheduler, chunk_runs=chunk_runs, out=out, checkpoint=checkpoint,
-              reporter=reporter())
+              pulse=pulse, reporter=reporter())
     for u, fr, med, tl in zip(res.U0, res.diverged, res.median, res.t_laminar, strict=True):
         info(f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
              f"t_laminar {tl:.4g}")

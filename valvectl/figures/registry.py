@@ -1,4 +1,4 @@
-"""The fifteen reproduced figures: which build artifacts each reads, how it is composed.
+"""The sixteen figures (fifteen reproduced, fig6_pulsatile a prediction): which build artifacts each reads, how it is composed.
 
 A figure's ``draw(fig, art)`` only reads HDF5 artifacts (``art``) and calls the plotting
 functions of :mod:`valvectl.plotting` (which take an ``Axes``); no figure computes
@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from valvectl.errors import ConfigError, DataError
+from valvectl.figures import pulse_figure as _p6  # issue 15
 
 ONE_COL = 3.4
 TWO_COL = 7.0
@@ -497,6 +498,8 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("figS_spikes", "Single-spike response; measured spike sequences.",
            (("spike_model", "response"), ("spikes_measured", "sensors"),
             ("spikes_measured", "spikes")), (TWO_COL, 2.8), draw_figS_spikes),
+    Figure("fig6_pulsatile", "Model prediction (issue 15): U0c/U0* vs pulse frequency, "
+           "bpm axis; closure phase with noise.", _p6.NEEDS, _p6.SIZE_IN, _p6.draw_fig6),
 ]}
 
 

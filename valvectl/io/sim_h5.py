@@ -34,6 +34,7 @@ class SimData:
     attrs: dict[str, Any] = field(default_factory=dict)  # all parameters (t_max, ...)
     u0_mm_s: np.ndarray | None = None  # (nU,) with a cone
     t_units: str = "1"                 # of t_wait, t_laminar ("1": tau; measured: "s")
+    closure_phase: np.ndarray | None = None  # (nU, n_runs) rad, with a pulse (issue 15)
 
     @property
     def t_max(self) -> float | None:
@@ -55,6 +56,10 @@ def write_sim(path: str | os.PathLike, sim: SimData, provenance: Provenance, *,
                 description="noise-free waiting time per U0 (tau; inf = none by t_max)")
         if sim.u0_mm_s is not None:
             put(g, "u0_mm_s", sim.u0_mm_s, units="mm/s")
+        if sim.closure_phase is not None:
+            put(g, "closure_phase", sim.closure_phase, units="rad", compress=True,
+                description="phase theta = Omega t_wait + phase of the cycle at closure, "
+                            "in [0, 2 pi); NaN = censored")
         set_attrs(g, sim.attrs)
 
 

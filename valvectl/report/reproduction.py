@@ -24,6 +24,7 @@ NEEDS: tuple[tuple[str, str], ...] = (
     ("waits", "fit"), ("spike_model", "response"), ("spike_model", "scan"),
     ("spikes_measured", "spikes"), ("waits", "sim"), ("waits_experiment", "closure"),
     ("waits_quenched", "sim"), ("waits_quenched", "fit"),
+    ("pulsatile", "scan"), ("pulsatile", "phase"),   # report/pulse_section.py
 )
 
 
@@ -478,8 +479,10 @@ def _md(s: str) -> str:
     return s.replace("|", "\\|").replace("\n", " ")
 
 
-def render(rows: list[Row], *, facts: dict | None = None) -> str:
-    """The Markdown text of REPRODUCTION.md (``facts``: see :func:`facts`)."""
+def render(rows: list[Row], *, facts: dict | None = None,
+           build: str | os.PathLike | None = None) -> str:
+    """The Markdown text of REPRODUCTION.md (``facts``: see :func:`facts`; ``build``: for
+    the pulsatile section, :mod:`valvectl.report.pulse_section`)."""
     by_key = {r.key: r for r in rows}
     fx = {k: _f(v) for k, v in (facts or {}).items()}
     fx = {k: fx.get(k, "?") for k in ("lambda_R", "zeta_029", "abar_10deg", "omega_L",
@@ -495,7 +498,8 @@ def render(rows: list[Row], *, facts: dict | None = None) -> str:
         "experiments. \"matches\" means within the stated relative tolerance of the paper's "
         "value; a mismatch is reported, not tuned away.",
         "",
-        "Figures: `figures/*.png` (fifteen, see `docs/figures.md`).",
+        "Figures: `figures/*.png` (sixteen: the paper's fifteen and fig6_pulsatile, a "
+        "prediction beyond the paper; see `docs/figures.md`).",
         "",
     ]
     for title, fn in _SECTIONS:
@@ -515,6 +519,10 @@ def render(rows: list[Row], *, facts: dict | None = None) -> str:
             if r.note:
                 lines.append(f"- **{_md(r.quantity)}**: {_md(r.note)}")
         lines += [""]
+    if build is not None:
+        from valvectl.report.pulse_section import section_lines
+
+        lines += section_lines(build)
     lines += [
         "## Not reproduced",
         "",

@@ -645,3 +645,75 @@ def quenched_offsets(seed, iu, runs, sd_q):
     for j in range(runs.shape[0]):
         out[j] = sd_q * quenched_normal(stream_key(seed, iu, runs[j]))
     return out
+
+
+# ====================================================================================
+# Pulsatile drive (issue 15): a separate code path, used only when a pulse is given
+# (``EnsembleJob.pulse``); pulse-free runs never enter it, so they stay bit-identical.
+# U = U0 (1 + P(theta)) + Xi with theta = omega t + phase and P a sum of harmonics
+# (``pcos[k-1] cos(k theta) + psin[k-1] sin(k theta)``), evaluated at the stage times;
+# the noise Xi comes from :func:`drive` called with a zero mean flow.
+# ====================================================================================
+@njit(cache=True, inline="always")
+def pulse_rel(t, omega, phase, pcos, psin):
+    th = omega * t + phase
+    s = 0.0
+    for k in range(pcos.shape[0]):
+        if pcos[k] != 0.0:  # (a sinusoid has no cosine: skip the call)
+            s += pcos[k] * math.cos((k + 1) * th)
+        if psin[k] != 0.0:
+            s += psin[k] * math.sin((k + 1) * th)
+    return s
+
+
+@njit(cache=True)
+def trajectory_pulse(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
+                     omega, phase, pcos, psin, abar, zeta, lam, dt, n_steps, t_max, x_div,
+                     sd_q=0.0):
+    """:func:`trajectory` with the pulsatile mean flow (same noise stream per key; a
+    quenched offset, RMS ``sd_q``, is added to the pulsing flow like the OU part)."""
+    two_zeta = 2.0 * zeta
+    inv_lam = 1.0 / lam
+    sub = 2 if method == _RK4 else 1
+    a_s, b_s = ou_step_coefficients(dt / sub, tau_c, sd)
+    ctr = np.uint64(0)
+    random = is_random(kind, sd)
+    q, xi = run_start(kind, random, 0.0, sd, sd_q, key)  # q: the run's offset alone
+    x = 0.0
+    y = 0.0
+    pa = u0 * (1.0 + pulse_rel(0.0, omega, phase, pcos, psin))
+    for n in range(n_steps):
+        t0 = n * dt
+        na, nm, nb, xi, ctr = drive(kind, random, sub, q, xi, key, ctr, a_s, b_s, sd, t0,
+                                    dt, spike_amp, spike_t, spike_w)
+        pm = u0 * (1.0 + pulse_rel(t0 + 0.5 * dt, omega, phase, pcos, psin))
+        pb = u0 * (1.0 + pulse_rel((n + 1) * dt, omega, phase, pcos, psin))
+        x1, y1 = step(method, x, y, pa + na, pm + nm, pb + nb, dt, two_zeta, inv_lam, abar)
+        if not (x1 < x_div):
+            t = t0 + dt * locate(x, y, x1, y1, dt, x_div)
+            if t > t_max:
+                return np.inf, n + 1
+            return t, n + 1
+        x = x1
+        y = y1
+        pa = pb
+    return np.inf, n_steps
+
+
+@njit(cache=True, parallel=True)
+def run_chunk_pulse(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
+                    spike_w, omega, phase, pcos, psin, abar, zeta, lam, dt, n_steps, t_max,
+                    x_div, sigma_q=0.0):
+    """:func:`run_chunk` with the pulsatile drive (runs in parallel; same streams)."""
+    n = r1 - r0
+    out = np.empty(n)
+    steps = np.empty(n, dtype=np.int64)
+    sd = sigma * abs(u0)
+    sd_q = sigma_q * abs(u0)
+    amp = spike_amp * u0
+    for j in prange(n):
+        key = stream_key(seed, iu, r0 + j)
+        out[j], steps[j] = trajectory_pulse(u0, key, kind, method, sd, tau_c, amp, spike_t,
+                                            spike_w, omega, phase, pcos, psin, abar, zeta,
+                                            lam, dt, n_steps, t_max, x_div, sd_q)
+    return out, steps

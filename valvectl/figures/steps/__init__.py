@@ -72,6 +72,10 @@ STEPS: dict[tuple[str, str], StepSpec] = {(s.scene_kind, s.name): s for s in [
        doc="segment every run (valvectl.video.analyze, as analyze-video)"),
     _s("waits_experiment", "closure", "waits_experiment", "closure",
        doc="closure time of every trial video (as analyze-video), omega t_wait, d from Q"),
+    _s("pulse", "scan", "pulse", "scan",
+       doc="pulse-scan: U0c(A, Omega) of the noise-free model (issue 15, a prediction)"),
+    _s("pulse", "phase", "pulse", "phase",
+       doc="closure phase with noise near U0c at a heart rate (issue 15)"),
 ]}
 
 
