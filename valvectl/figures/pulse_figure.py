@@ -20,15 +20,13 @@ SIZE_IN = (7.0, 2.8)
 
 
 def draw_fig6(fig, art) -> None:
-    from valvectl.sim.model import Params, saddle_node_u0
-
     a = art.attrs(SCENE, "scan", "pulse")
     amp = art.get(SCENE, "scan", "pulse/amp")
     omega = art.get(SCENE, "scan", "pulse/omega")
     ratio = art.get(SCENE, "scan", "pulse/U0_c_over_U0_star")
     mono = art.get(SCENE, "scan", "pulse/monotone").astype(bool)
     us = float(a["U0_star"])
-    usn = saddle_node_u0(Params(abar=a["abar"], zeta=a["zeta"], lam=a["lambda"]))
+    usn = float(a["U0_saddle_node"])  # written by the scan step (no model code here)
     w_s = float(a["omega_per_s"])
     hb = np.asarray(a.get("heart_bpm", (60.0, 80.0)), float)
 

@@ -432,13 +432,13 @@ class PulsePhase:
     dt: float = 0.02
 
     def _validate(self) -> None:
-        _positive(self, "n_runs", "dt", "u0_over_c")
+        _positive(n_runs=self.n_runs, dt=self.dt, u0_over_c=self.u0_over_c)
         if not 0 <= self.amp < 1 or not self.bpm or min(self.bpm) <= 0:
             raise ValueError("need 0 <= amp < 1 and bpm > 0")
 
 
 @dataclasses.dataclass(frozen=True)
-class PulseScene:
+class PulseScene(_Scene):
     """U0c(A, Omega) of the noise-free model under a pulsatile flow (``pulse-scan``) and
     the closure phase with noise (fig6_pulsatile; docs/pulsatile.md)."""
 
@@ -457,7 +457,8 @@ class PulseScene:
     phase: PulsePhase = dataclasses.field(default_factory=PulsePhase)
 
     def _validate(self) -> None:
-        _positive(self, "omega_min", "n_omega", "periods", "tol")
+        _positive(omega_min=self.omega_min, n_omega=self.n_omega, periods=self.periods,
+                  tol=self.tol)
         if not self.omega_max > self.omega_min:
             raise ValueError("need omega_max > omega_min")
         if not self.amps or not all(0 <= a < 1 for a in self.amps):
