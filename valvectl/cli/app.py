@@ -54,7 +54,8 @@ def _register() -> None:
     import importlib
 
     for mod in ("sim_cmds", "fit_cmds", "sensor_cmds", "video_cmds", "analyze_cmds",
-                "bench_cmds", "figures_cmds", "scale_cmds"):
+                "bench_cmds", "figures_cmds", "scale_cmds",
+                "identify_cmds"):
         try:
             m = importlib.import_module(f"valvectl.cli.{mod}")
         except ModuleNotFoundError as exc:

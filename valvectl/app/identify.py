@@ -1,0 +1,288 @@
+"""``identify``: trial table + cone file -> the oscillator's parameters with intervals.
+
+Reads the trial table (:mod:`valvectl.io.trial_table`), analyses each trial's video with
+analyze-video's defaults (:func:`valvectl.video.analyze.analyze`) or reads an
+analyze-video HDF5, turns areas into ``x`` (observation model), flows into
+``q = Q/(pi r_b^2 L)`` (so ``U0 = q/omega`` exactly as ``simulate --cone`` converts flows,
+with omega fitted), and calls :func:`valvectl.fit.identify.identify` and the SI's own
+route :func:`valvectl.fit.identify.si_route`. No printing: messages go to the reporter.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from valvectl.app.report import SILENT, Reporter
+from valvectl.errors import ConfigError, DataError
+
+
+@dataclass(frozen=True)
+class IdentifyConfig:
+    observation: str = "sqrt"          # sqrt | linear
+    omega: float | None = None         # fix omega (1/s)
+    omega_from_cone: bool = False      # fix omega to the cone formula's
+    zeta: float | None = None
+    lam: float | None = None
+    abar: float | None = None
+    abar_from_geometry: bool = False   # fix abar = alpha L / r_o
+    sigma: float | None = None         # OU flow noise / U0 (None: sensors or residuals)
+    tau_c_s: float = 0.5
+    n_boot: int = 60
+    seed: int = 0
+    closed_frac: float = 0.1
+    interval_scale: float = 1.5
+
+    def validate(self) -> None:
+        from valvectl.fit.identify import OBSERVATIONS
+
+        if self.observation not in OBSERVATIONS:
+            raise ConfigError(f"option --observation = {self.observation!r}: expected "
+                              f"{' or '.join(OBSERVATIONS)}")
+        for opt, v in (("--omega", self.omega), ("--zeta", self.zeta),
+                       ("--lambda", self.lam), ("--abar", self.abar)):
+            if v is not None and not (math.isfinite(v) and v > 0):
+                raise ConfigError(f"option {opt} = {v}: expected a positive number")
+        if self.omega is not None and self.omega_from_cone:
+            raise ConfigError("options --omega and --omega-from-cone exclude each other")
+        if self.abar is not None and self.abar_from_geometry:
+            raise ConfigError("options --abar and --abar-from-geometry exclude each other")
+        if self.sigma is not None and not (math.isfinite(self.sigma) and 0 <= self.sigma < 1):
+            raise ConfigError(f"option --sigma = {self.sigma}: expected 0 <= sigma < 1")
+        if not (math.isfinite(self.tau_c_s) and self.tau_c_s > 0):
+            raise ConfigError(f"option --tau-c-s = {self.tau_c_s}: expected > 0")
+        if not 0 <= self.n_boot <= 10000:
+            raise ConfigError(f"option --bootstrap = {self.n_boot}: expected 0..10000")
+        if not 0 <= self.seed < 2**40:
+            raise ConfigError(f"option --seed = {self.seed}: expected 0 <= seed < 2**40")
+
+
+@dataclass
+class TrialInput:
+    name: str
+    video: str
+    line: int
+    Q_mL_s: float
+    t0_s: float
+    q: float                 # Q / (pi r_b^2 L), 1/s
+    t_video: np.ndarray      # s, video clock
+    x_video: np.ndarray      # observed x at every analysed frame
+    t_close_video: float     # s, video clock (NaN: open)
+    sigma_Q: float           # relative RMS of Q after t0 (sensors), NaN otherwise
+
+
+@dataclass
+class IdentifyOutcome:
+    fit: object                        # valvectl.fit.identify.IdentifyResult
+    si: object                         # valvectl.fit.identify.SIRoute
+    inputs: list[TrialInput]
+    cone: dict                         # omega_formula, abar_geometry, r_b_mm, length_mm
+    flow_scale: float                  # q = flow_scale * Q (Q in mL/s)
+    q_star_mL_s: float
+    q_star_lo: float
+    q_star_hi: float
+    timing_s: dict = field(default_factory=dict)
+    input_paths: list[str] = field(default_factory=list)
+
+    def to_json(self) -> dict:
+        f = self.fit
+        d: dict = {}
+        for k in ("omega", "zeta", "lam", "abar"):
+            d[k], d[f"{k}_lo"], d[f"{k}_hi"] = f.theta[k], f.lo[k], f.hi[k]
+            d[f"{k}_fixed"] = k in f.fixed
+        d.update({
+            "U0_star": f.u0_star, "U0_star_lo": f.u0_star_lo, "U0_star_hi": f.u0_star_hi,
+            "Q_star_mL_s": self.q_star_mL_s, "Q_star_lo": self.q_star_lo,
+            "Q_star_hi": self.q_star_hi,
+            "per_trial": [
+                {"video": i.video, "U0": tr.U0, "Q_mL_s": i.Q_mL_s, "closed": tr.closed,
+                 "t_close_s": tr.t_close_s, "t_close_model_s": tr.t_close_model_s,
+                 "x_final": tr.x_final, "x_minus_model": tr.x_minus_model,
+                 "rms": tr.rms, "misfit": tr.misfit}
+                for i, tr in zip(self.inputs, f.trials, strict=True)],
+            "observation": f.observation, "method": f.method,
+            "misfit": f.misfit, "misfit_reasons": f.misfit_reasons,
+            "bias": f.bias, "naive": f.theta_naive,
+            "sigma": f.sigma, "sigma_estimated": f.sigma_estimated, "sigma_m": f.sigma_m,
+            "tau_c_s": f.tau_c_s, "n_boot": f.n_boot, "n_boot_ok": f.n_boot_ok,
+            "omega_formula": self.cone["omega_formula"],
+            "abar_geometry": self.cone["abar_geometry"],
+            "si_route": {k: getattr(self.si, k) for k in (
+                "trial", "hump", "level", "ratio", "u0_star", "abar", "omega", "lam",
+                "zeta", "error")},
+            "timing_s": self.timing_s,
+        })
+        return _json_clean(d)
+
+
+def _json_clean(o):
+    if isinstance(o, float):
+        return o if math.isfinite(o) else None
+    if isinstance(o, np.floating):
+        return _json_clean(float(o))
+    if isinstance(o, np.integer | np.bool_):
+        return o.item()
+    if isinstance(o, dict):
+        return {k: _json_clean(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_json_clean(v) for v in o]
+    return o
+
+
+def _analyse_video(path: Path, closed_frac: float):
+    """``(t, area, dS, s_ref, t_close)`` of a video with analyze-video's defaults."""
+    from valvectl.video.analyze import analyze
+    from valvectl.video.sources import open_source
+
+    with open_source(path) as src:
+        res = analyze(src, closed_frac=closed_frac)
+    return res.t, res.area_px2, res.dS_px2, res.setup.s_ref_px2, res.closure.t_close
+
+
+def _flow_start(t: np.ndarray, q: np.ndarray) -> float:
+    """First time the flow exceeds half its final mean (the last 20 % of the record)."""
+    tail = q[t >= t[0] + 0.8 * (t[-1] - t[0])]
+    half = 0.5 * float(np.nanmean(tail))
+    above = np.flatnonzero(q > half)
+    if not half > 0 or not above.size:
+        raise DataError("no flow start found in the sensors (Q never rises)")
+    return float(t[above[0]])
+
+
+def _load_trial(row, table: Path, cfg: IdentifyConfig, flow_scale: float) -> TrialInput:
+    from valvectl.fit.identify import x_from_area, x_from_dS
+    from valvectl.io.trial_table import read_sensors_flow, read_video_h5
+
+    where = f"{table}:line {row.line}"
+    try:
+        if row.is_h5:
+            vs = read_video_h5(row.video)
+            t, area, dS, s_ref0 = vs.t, vs.area, vs.dS, vs.s_ref
+            t_close = float(vs.closure_t[0]) if vs.closure_t.size else float("nan")
+        else:
+            t, area, dS, s_ref0, t_close = _analyse_video(row.video, cfg.closed_frac)
+    except DataError as exc:
+        raise DataError(f"{where}: video {row.video}: {exc}") from None
+    except (OSError, ValueError, RuntimeError) as exc:
+        raise DataError(f"{where}: video {row.video}: cannot be read "
+                        f"({exc.__class__.__name__}: {exc})") from None
+    sig_q = float("nan")
+    t0 = row.t0_s
+    if row.sensors is not None:
+        try:
+            ts, qs = read_sensors_flow(row.sensors)
+            if t0 is None:
+                t0 = _flow_start(ts, qs)
+        except DataError as exc:
+            raise DataError(f"{where}: sensors {row.sensors}: {exc}") from None
+        after = qs[ts >= t0]
+        if after.size < 2 or not np.nanmean(after) > 0:
+            raise DataError(f"{where}: sensors {row.sensors}: no positive flow after "
+                            f"t0 = {t0:g} s")
+        Q = float(np.nanmean(after))
+        sig_q = float(np.nanstd(after) / Q)
+    else:
+        Q = float(row.q_mL_s)
+    t = np.asarray(t, float)
+    area = np.asarray(area, float)
+    if not (t.min() <= t0 < t.max()):
+        raise DataError(f"{where}: video {row.video}: t0_s = {t0:g} s is outside the "
+                        f"video ({t.min():g} .. {t.max():g} s)")
+    pre = np.isfinite(area) & (t < t0)
+    s_ref = float(np.median(area[pre])) if pre.any() else float(s_ref0)
+    if not s_ref > 0:
+        raise DataError(f"{where}: video {row.video}: no orifice area at rest")
+    if cfg.observation == "sqrt":
+        x = x_from_area(area, s_ref)
+    else:
+        x = x_from_dS(dS, s_ref)
+    return TrialInput(name=row.video.stem, video=str(row.video), line=row.line, Q_mL_s=Q,
+                      t0_s=float(t0), q=flow_scale * Q, t_video=t, x_video=x,
+                      t_close_video=float(t_close), sigma_Q=sig_q)
+
+
+def run_identify(table: str | Path, cone_path: str | Path, cfg: IdentifyConfig = IdentifyConfig(),
+                 reporter: Reporter = SILENT) -> IdentifyOutcome:
+    from valvectl.config import load_cone
+    from valvectl.fit.identify import FitOptions, TrialData, identify, si_route
+    from valvectl.io.trial_table import read_trial_table
+    from valvectl.sim.params import from_cone
+
+    cfg.validate()
+    table = Path(table)
+    rows = read_trial_table(table)
+    cone = load_cone(cone_path)
+    cp = from_cone(cone)
+    g = cone.geometry
+    flow_scale = 1e3 / (math.pi * g.r_b_mm ** 2 * g.length_mm)
+    timing: dict = {}
+    t_a = time.perf_counter()
+    inputs = []
+    with reporter.progress(len(rows), "analyse trials") as advance:
+        for row in rows:
+            inputs.append(_load_trial(row, table, cfg, flow_scale))
+            advance(1)
+    timing["analysis"] = time.perf_counter() - t_a
+    trials = []
+    for i in inputs:
+        rel = i.t_video - i.t0_s
+        keep = rel >= 0
+        tc = i.t_close_video - i.t0_s if np.isfinite(i.t_close_video) else float("nan")
+        if np.isfinite(tc) and tc < 0:
+            raise DataError(f"{table}:line {i.line}: video {i.video} closes before the flow "
+                            f"starts (closure at {i.t_close_video:g} s, t0 = {i.t0_s:g} s)")
+        trials.append(TrialData(name=i.name, t=rel[keep], x=i.x_video[keep], q=i.q,
+                                t_close=tc))
+    fixed = {}
+    if cfg.omega is not None:
+        fixed["omega"] = cfg.omega
+    elif cfg.omega_from_cone:
+        fixed["omega"] = cp.omega_per_s
+    if cfg.abar is not None:
+        fixed["abar"] = cfg.abar
+    elif cfg.abar_from_geometry:
+        fixed["abar"] = cp.abar
+    if cfg.zeta is not None:
+        fixed["zeta"] = cfg.zeta
+    if cfg.lam is not None:
+        fixed["lam"] = cfg.lam
+    sigma = cfg.sigma
+    sig_q = np.array([i.sigma_Q for i in inputs])
+    if sigma is None and np.all(np.isfinite(sig_q)):
+        sigma = float(np.mean(sig_q))
+        reporter.info(f"flow noise from the sensors: sigma = {sigma:.4f} (relative RMS of Q "
+                      "after the flow start)")
+    opts = FitOptions(observation=cfg.observation, closed_frac=cfg.closed_frac, fixed=fixed,
+                      start={"omega": cp.omega_per_s, "abar": cp.abar}, sigma=sigma,
+                      tau_c_s=cfg.tau_c_s, n_boot=cfg.n_boot, seed=cfg.seed,
+                      interval_scale=cfg.interval_scale)
+    t_f = time.perf_counter()
+    with reporter.progress(cfg.n_boot + 1, "fit + bootstrap") as advance:
+        try:
+            res = identify(trials, opts, progress=advance)
+        except ValueError as exc:
+            raise DataError(f"{table}: the fit failed: {exc}") from None
+    timing["fit"] = time.perf_counter() - t_f
+    t_s = time.perf_counter()
+    si = si_route(trials, cp.omega_per_s, cp.abar)
+    timing["si_route"] = time.perf_counter() - t_s
+    if res.sigma_estimated:
+        reporter.info(f"flow noise estimated from the residuals: sigma = {res.sigma:.4f}")
+    for r in res.misfit_reasons:
+        reporter.warn(f"misfit: {r}")
+    if si.error:
+        reporter.warn(f"SI route: {si.error}")
+    qs = res.omega_u0_star / flow_scale
+    paths = [str(table), str(cone_path)] + [i.video for i in inputs] + \
+        [str(r.sensors) for r in rows if r.sensors is not None]
+    return IdentifyOutcome(
+        fit=res, si=si, inputs=inputs,
+        cone={"omega_formula": cp.omega_per_s, "abar_geometry": cp.abar,
+              "r_b_mm": g.r_b_mm, "length_mm": g.length_mm},
+        flow_scale=flow_scale, q_star_mL_s=qs,
+        q_star_lo=res.omega_u0_star_lo / flow_scale, q_star_hi=res.omega_u0_star_hi / flow_scale,
+        timing_s=timing, input_paths=paths)

@@ -1,0 +1,685 @@
+"""Identify the oscillator (main text, Eq. 3) from measured trials: omega, zeta, lambda,
+abar and U0_star with intervals (pure: arrays in, arrays out; docs/identify.md).
+
+Data of a trial: the displacement ``x(t)`` observed at the frame times ``t`` (s, from the
+flow start ``t0``), the flow as ``q = Q / (pi r_b^2 L)`` (1/s), so that
+``U0 = q / omega`` depends on the fitted ``omega`` exactly as ``simulate --cone`` converts
+flows (``U0 = Q/(pi r_b^2)/(omega L)``), and the measured closure time (NaN: open).
+
+Observation models (``x`` from the orifice area ``S``, reference area ``S_ref`` at rest):
+
+- ``sqrt`` (default): a uniform radial contraction of the edge by ``h = r_o x`` leaves an
+  area ``S = S_ref (1 - x)^2``, so ``x = 1 - sqrt(S/S_ref)`` (exact for that shape, no
+  pixel scale needed);
+- ``linear``: the paper's ``dS ~ 2 pi r_o h`` with ``S_ref = pi r_o^2``:
+  ``x = dS / (2 S_ref)``. For the uniform contraction ``dS/S_ref = 2x - x^2``, so the
+  linear reading is ``x - x^2/2`` (2.5 % low at x = 0.05, 10 % low at x = 0.2).
+
+Closure: the analysis calls a frame closed when ``S < closed_frac S_ref``; the same level
+in ``x`` (``x_cap``: 0.684 for sqrt, 0.45 for linear at ``closed_frac = 0.1``) is where
+model and data are both clipped. The residual of a trial is ``min(x_obs, x_cap) -
+min(x_model, x_cap)`` at every frame from t0 on, so the closure time enters the fit
+continuously (every frame between the measured and the model closure costs
+``~(x_cap - x)^2``) and a closed frame is simply ``x = x_cap``.
+
+Fit (method ``"wls+bootstrap"``):
+
+1. deterministic least squares (noise-free model from rest, the compiled rk4 kernel of
+   :mod:`valvectl.sim.kernel`), parameters in log space, a few starts;
+2. flow-noise weights: ``M`` noisy OU paths per trial at the stage-1 estimate give the
+   pointwise variance of ``x`` the flow noise causes; weights ``1/sqrt(sigma_m^2 +
+   Var)``. Near ``U0_star`` the noise decides whether and when a trial closes, the
+   variance after the hump is large, and those frames stop pulling the deterministic
+   model (the bias a naive fit has); the hump itself and trials far from the threshold
+   keep their weight. Refit with these weights;
+3. parametric bootstrap: ``B`` replicate experiments simulated at the estimate with the
+   same noise (OU flow noise ``sigma``, ``tau_c``; measurement noise ``sigma_m``), the
+   same frame times and flows, each refitted as in 2 (weights kept): 95 % intervals are
+   basic bootstrap intervals in log space, ``exp(2 log th - q(log th*))``, which also
+   correct the bias the bootstrap sees; the bias ``mean(th*) - th`` is reported.
+   ``U0_star`` of each replicate comes from :func:`valvectl.sim.threshold.u0_star`.
+4. misfit: the weighted residual sum of squares ``chi2`` and each trial's ``rms`` are
+   compared with their bootstrap distributions (log scale z-score > 3: the data are not
+   what the fitted model with its noise produces).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+OBSERVATIONS = ("sqrt", "linear")
+PARAM_NAMES = ("omega", "zeta", "lam", "abar")
+DEFAULT_DT = 0.05
+
+
+# --------------------------------------------------------------------- observation
+def x_from_area(area, s_ref: float, observation: str = "sqrt"):
+    """``x`` from the orifice area ``S`` (the default observation model)."""
+    a = np.asarray(area, float)
+    if observation != "sqrt":
+        raise ValueError("x_from_area is the sqrt model; use x_from_dS for 'linear'")
+    return 1.0 - np.sqrt(np.clip(a / s_ref, 0.0, None))
+
+
+def x_from_dS(dS, s_ref: float):
+    """``x = dS / (2 S_ref)``: the paper's ``dS ~ 2 pi r_o h`` with ``S_ref = pi r_o^2``."""
+    return np.asarray(dS, float) / (2.0 * s_ref)
+
+
+def x_cap(observation: str, closed_frac: float) -> float:
+    """The ``x`` at which a frame counts as closed (``S = closed_frac S_ref``)."""
+    if observation == "sqrt":
+        return 1.0 - math.sqrt(closed_frac)
+    if observation == "linear":
+        return 0.5 * (1.0 - closed_frac)
+    raise ValueError(f"observation must be one of {', '.join(OBSERVATIONS)}")
+
+
+def observe_true_x(x_true, observation: str):
+    """What each observation model reads from a uniform contraction by ``x``."""
+    x = np.asarray(x_true, float)
+    return x if observation == "sqrt" else x - 0.5 * x * x
+
+
+# ----------------------------------------------------------------------- the data
+@dataclass(frozen=True)
+class TrialData:
+    """One trial, ready for the fit.
+
+    t : (n,) s from the flow start (>= 0); x : (n,) observed x (NaN: unreadable frame);
+    q : ``Q / (pi r_b^2 L)`` in 1/s (``U0 = q / omega``); t_close : measured closure
+    time from the flow start (s; NaN: did not close).
+    """
+
+    name: str
+    t: np.ndarray
+    x: np.ndarray
+    q: float
+    t_close: float = float("nan")
+
+    @property
+    def closed(self) -> bool:
+        return bool(np.isfinite(self.t_close))
+
+
+@dataclass(frozen=True)
+class FitOptions:
+    observation: str = "sqrt"
+    closed_frac: float = 0.1
+    fixed: dict = field(default_factory=dict)        # name -> value (not fitted)
+    start: dict = field(default_factory=dict)        # name -> initial value
+    sigma: float | None = None    # OU flow noise RMS / U0 (None: estimate from residuals)
+    tau_c_s: float = 0.5          # OU correlation time, s (main text: ~0.5 s)
+    sigma_m: float | None = None  # measurement noise of x (None: from the data)
+    n_weight_paths: int = 24
+    n_boot: int = 60
+    seed: int = 0
+    dt: float = DEFAULT_DT
+    level: float = 0.95
+    misfit_z: float = 3.0
+    boot_full: bool = False       # refit each replicate with the whole procedure (5x
+    #                               slower; gave the same widths on the synthetic design)
+    interval_scale: float = 1.5   # widen the bootstrap half-widths (log scale): the raw
+    #                               bootstrap under-covers (docs/identify.md, coverage)
+
+    @property
+    def cap(self) -> float:
+        return x_cap(self.observation, self.closed_frac)
+
+
+# ---------------------------------------------------------------------- the model
+_ZEROS: dict[int, np.ndarray] = {}
+
+
+def _zeros(n: int) -> np.ndarray:
+    z = _ZEROS.get(n)
+    if z is None:
+        z = _ZEROS[n] = np.zeros(n)
+    return z
+
+
+def _clip_path(xs: np.ndarray, cap: float) -> tuple[np.ndarray, int]:
+    """Clip ``xs`` at ``cap`` from its first crossing on (divergence -> inf/NaN too)."""
+    bad = ~(xs < cap)
+    if not bad.any():
+        return xs, -1
+    k = int(np.argmax(bad))
+    xs = xs.copy()
+    xs[k:] = cap
+    return xs, k
+
+
+def model_x(t: np.ndarray, q: float, theta, *, cap: float, dt: float = DEFAULT_DT
+            ) -> tuple[np.ndarray, float]:
+    """Noise-free ``x`` from rest at times ``t`` (s), clipped at ``cap``, and the model's
+    closure time (s; first crossing of ``cap``, linear in the step; NaN: none)."""
+    from valvectl.sim.kernel import integrate_given_noise
+
+    omega, zeta, lam, abar = (float(v) for v in theta)
+    u0 = q / omega
+    tau = omega * np.asarray(t, float)
+    n = max(1, int(math.ceil(float(np.max(tau, initial=0.0)) / dt)) + 1)
+    xs, _ = integrate_given_noise(u0, _zeros(2 * n + 1), 2, abar, zeta, lam, dt, n)
+    x_raw = xs
+    xs, k = _clip_path(xs, cap)
+    grid = np.arange(n + 1) * dt
+    t_close = float("nan")
+    if k > 0:
+        x0, x1 = float(x_raw[k - 1]), float(x_raw[k])
+        frac = (cap - x0) / (x1 - x0) if math.isfinite(x1) and x1 > x0 else 1.0
+        t_close = (grid[k - 1] + dt * frac) / omega
+    elif k == 0:
+        t_close = 0.0
+    return np.interp(tau, grid, xs), t_close
+
+
+def theta_u0_star(theta) -> float:
+    """``U0_star`` (noise-free threshold from rest) of ``(omega, zeta, lam, abar)``:
+    :func:`valvectl.sim.threshold.u0_star` (rigorous, solve_ivp; ~0.2 s)."""
+    from valvectl.sim.model import Params
+    from valvectl.sim.threshold import u0_star
+
+    _, zeta, lam, abar = theta
+    return u0_star(Params(abar=float(abar), zeta=float(zeta), lam=float(lam)), tol=1e-7)
+
+
+def fast_u0_star(theta, *, tol: float = 1e-6, dt: float = 0.02,
+                 t_end: float = 150.0) -> float:
+    """``U0_star`` for the bootstrap replicates (~100x faster than :func:`theta_u0_star`):
+    the same bisection and the same exact decision (energy below the saddle's barrier on
+    the well's side: trapped; ``x >= 1``: diverged), but each run is the compiled rk4
+    kernel (:func:`valvectl.sim.kernel.integrate_given_noise`) over a fixed ``t_end``;
+    a run still undecided at ``t_end`` (within ~1e-9 of the threshold) and ``U0 >= 2
+    zeta`` (no energy decrease) fall back to the rigorous solver. Tested against it."""
+    from valvectl.sim.kernel import integrate_given_noise
+    from valvectl.sim.model import Params, equilibria, saddle_node_u0
+    from valvectl.sim.threshold import diverges_from_rest, u0_star
+
+    _, zeta, lam, abar = (float(v) for v in theta)
+    p = Params(abar=abar, zeta=zeta, lam=lam)
+    usn = saddle_node_u0(p)
+    if usn >= 2.0 * zeta:
+        return u0_star(p, tol=tol)
+    n = int(math.ceil(t_end / dt))
+    z = _zeros(2 * n + 1)
+
+    def div(u0):
+        xm, xp = equilibria(np.array([u0]), p)
+        xs_ = float(xp[0])
+        xs, ys = integrate_given_noise(u0, z, 2, abar, zeta, lam, dt, n)
+        if not np.all(xs < 1.0):
+            return True
+        x, y = float(xs[-1]), float(ys[-1])
+        e = 0.5 * y * y - (x ** 3 / (3 * lam) - (1 - u0 * u0) * x * x / 2 + u0 * u0 * abar * x)
+        barrier = -(xs_ ** 3 / (3 * lam) - (1 - u0 * u0) * xs_ ** 2 / 2 + u0 * u0 * abar * xs_)
+        if e < barrier and x < xs_:
+            return False
+        return diverges_from_rest(u0, p)
+
+    lo, hi = 0.0, usn
+    while hi - lo > tol:
+        mid = 0.5 * (lo + hi)
+        if div(mid):
+            hi = mid
+        else:
+            lo = mid
+    return 0.5 * (lo + hi)
+
+
+# ------------------------------------------------------------------------ the fit
+def _obs_clipped(tr: TrialData, cap: float) -> np.ndarray:
+    x = np.minimum(np.asarray(tr.x, float), cap)
+    if tr.closed:
+        x = np.where(np.asarray(tr.t) >= tr.t_close, cap, x)
+    return x
+
+
+def _valid(tr: TrialData) -> np.ndarray:
+    return np.isfinite(np.asarray(tr.x, float)) & (np.asarray(tr.t) >= 0)
+
+
+class _Problem:
+    """Residuals of all trials for the free parameters (log space)."""
+
+    def __init__(self, trials, opts: FitOptions, weights=None):
+        self.trials = trials
+        self.opts = opts
+        self.cap = opts.cap
+        self.free = [p for p in PARAM_NAMES if p not in opts.fixed]
+        self.fixed = dict(opts.fixed)
+        self.masks = [_valid(tr) for tr in trials]
+        self.obs = [_obs_clipped(tr, self.cap)[m] for tr, m in zip(trials, self.masks,
+                                                                   strict=True)]
+        self.ts = [np.asarray(tr.t, float)[m] for tr, m in zip(trials, self.masks,
+                                                                strict=True)]
+        self.w = weights if weights is not None else [np.ones(o.size) for o in self.obs]
+
+    def theta(self, p):
+        vals = dict(self.fixed)
+        vals.update({k: math.exp(v) for k, v in zip(self.free, p, strict=True)})
+        return tuple(vals[k] for k in PARAM_NAMES)
+
+    def curves(self, theta):
+        return [model_x(t, tr.q, theta, cap=self.cap, dt=self.opts.dt)
+                for t, tr in zip(self.ts, self.trials, strict=True)]
+
+    def residuals(self, p, obs=None):
+        theta = self.theta(p)
+        obs = self.obs if obs is None else obs
+        out = []
+        for t, tr, o, w in zip(self.ts, self.trials, obs, self.w, strict=True):
+            m, _ = model_x(t, tr.q, theta, cap=self.cap, dt=self.opts.dt)
+            out.append(w * (o - m))
+        return np.concatenate(out)
+
+
+def _solve(prob: _Problem, p0, obs=None, *, max_nfev=200):
+    from scipy.optimize import least_squares
+
+    if not prob.free:
+        r = prob.residuals(np.zeros(0), obs)
+        return np.zeros(0), float(r @ r), True
+    lo = np.array([_LOG_BOUNDS[k][0] for k in prob.free])
+    hi = np.array([_LOG_BOUNDS[k][1] for k in prob.free])
+    p0 = np.clip(np.asarray(p0, float), lo + 1e-9, hi - 1e-9)
+    sol = least_squares(prob.residuals, p0, args=(obs,) if obs is not None else (),
+                        bounds=(lo, hi), diff_step=1e-4, x_scale=1.0, max_nfev=max_nfev,
+                        method="trf")
+    return sol.x, float(2.0 * sol.cost), bool(sol.status > 0)
+
+
+# log-space bounds (physical ranges wide enough for any cone of this family)
+_LOG_BOUNDS = {"omega": (math.log(1e-3), math.log(1e4)), "zeta": (math.log(1e-3), math.log(5.0)),
+               "lam": (math.log(1e-3), math.log(50.0)), "abar": (math.log(1e-4), math.log(50.0))}
+
+
+def measurement_noise(trials) -> float:
+    """Frame-to-frame noise of ``x``: MAD of second differences of open frames / sqrt(6)
+    (a smooth signal sampled densely contributes little to second differences)."""
+    d2 = []
+    for tr in trials:
+        x = np.asarray(tr.x, float)
+        ok = _valid(tr)
+        if tr.closed:
+            ok &= np.asarray(tr.t) < tr.t_close
+        xv = x[ok]
+        if xv.size >= 5:
+            d2.append(np.diff(xv, 2))
+    if not d2:
+        return 1e-3
+    d = np.concatenate(d2)
+    return max(1.4826 * float(np.median(np.abs(d - np.median(d)))) / math.sqrt(6.0), 1e-5)
+
+
+def noisy_paths(t: np.ndarray, q: float, theta, sigma: float, tau_c_s: float, n: int, *,
+                cap: float, seed: int, iu: int, dt: float = DEFAULT_DT) -> np.ndarray:
+    """``n`` paths of the noisy model (OU flow noise ``sigma``, correlation ``tau_c_s``)
+    from rest, sampled at ``t`` (s), clipped at ``cap``: shape ``(n, t.size)``."""
+    from valvectl.sim import Noise, Params, simulate_paths
+
+    omega, zeta, lam, abar = (float(v) for v in theta)
+    tau = omega * np.asarray(t, float)
+    t_max = max(float(np.max(tau, initial=0.0)), dt) + dt
+    noise = Noise("ou", float(sigma), max(tau_c_s * omega, 1e-6)) if sigma > 0 else \
+        Noise.none()
+    pa = simulate_paths(q / omega, n, Params(abar=abar, zeta=zeta, lam=lam), noise,
+                        t_max=t_max, dt=dt, x_div=max(1.0, cap + 1e-9), seed=int(seed),
+                        iu=int(iu))
+    out = np.empty((n, tau.size))
+    for j in range(n):
+        xs, _ = _clip_path(np.where(np.isfinite(pa["x"][j]), pa["x"][j], np.inf), cap)
+        out[j] = np.interp(tau, pa["t"], xs)
+    return out
+
+
+@dataclass
+class TrialResult:
+    name: str
+    U0: float
+    closed: bool
+    t_close_s: float              # measured (from t0), NaN if open
+    t_close_model_s: float        # the fitted noise-free model's, NaN if it stays open
+    x_final: float                # measured settled level (mean of the last 3 periods)
+    x_minus_model: float          # x_-(U0) of the fit (NaN past the saddle-node)
+    rms: float                    # RMS of x_obs - x_model (clipped, unweighted)
+    rms_z: float                  # its z-score against the bootstrap
+    misfit: bool
+
+
+@dataclass
+class IdentifyResult:
+    theta: dict                   # name -> estimate
+    lo: dict
+    hi: dict
+    bias: dict                    # bootstrap mean - estimate (what remains after weights)
+    fixed: tuple
+    u0_star: float
+    u0_star_lo: float
+    u0_star_hi: float
+    omega_u0_star: float          # omega U0_star (1/s): Q_star = this * pi r_b^2 L
+    omega_u0_star_lo: float
+    omega_u0_star_hi: float
+    trials: list[TrialResult]
+    chi2: float
+    chi2_z: float
+    misfit: bool
+    misfit_reasons: list[str]
+    sigma: float                  # flow noise used (given or estimated)
+    sigma_estimated: bool
+    sigma_m: float
+    tau_c_s: float
+    observation: str
+    cap: float
+    n_boot: int
+    n_boot_ok: int
+    method: str
+    boot: np.ndarray              # (n_ok, 5): omega, zeta, lam, abar, U0_star
+    theta_naive: dict             # the unweighted deterministic fit (stage 1)
+    curves: list[np.ndarray]      # fitted model x at each trial's frame times
+    weights: list[np.ndarray]
+
+
+def _with_obs(prob: _Problem, obs, sigma_m: float) -> _Problem:
+    """A copy of ``prob`` fitting other observations (same trials, times, flows),
+    unweighted (1/sigma_m)."""
+    import copy
+
+    pr = copy.copy(prob)
+    pr.obs = list(obs)
+    pr.w = [np.full(o.size, 1.0 / sigma_m) for o in pr.obs]
+    return pr
+
+
+def _weighted_stage(prob0: _Problem, p1, sigma: float, sigma_m: float, opts):
+    """Stage 2: flow-noise weights at the stage-1 estimate, refit; with noise, the
+    weights once more at the refined estimate and a last refit."""
+    import copy
+
+    prob = copy.copy(prob0)
+    prob.w = _weights(prob0, prob0.theta(p1), sigma, sigma_m, opts)
+    p2, _, _ = _solve(prob, p1)
+    if sigma > 0:
+        prob.w = _weights(prob, prob.theta(p2), sigma, sigma_m, opts)
+        p2, _, _ = _solve(prob, p2)
+    return prob, p2
+
+
+def _fit_multi(prob: _Problem, starts):
+    best = None
+    for p0 in starts:
+        p, chi2, _ = _solve(prob, p0)
+        if best is None or chi2 < best[1]:
+            best = (p, chi2)
+    return best
+
+
+def _start_points(prob: _Problem, opts: FitOptions):
+    base = {"omega": 3.0, "zeta": 0.28, "lam": 0.311, "abar": 0.67}
+    base.update(opts.start)
+    pts = []
+    for dz, dl in ((1.0, 1.0), (0.6, 1.5), (1.5, 0.7)):
+        v = dict(base, zeta=base["zeta"] * dz, lam=base["lam"] * dl)
+        pts.append([math.log(v[k]) for k in prob.free])
+    return pts
+
+
+def estimate_sigma(prob: _Problem, theta, sigma_m: float, *, tau_c_s: float, seed: int,
+                   sigma_ref: float = 0.03, n: int = 16) -> float:
+    """Moment estimate of the OU flow noise from the residuals of trials that neither the
+    data nor the model close (there the response of x to the noise is ~linear):
+    ``sigma^2 = sigma_ref^2 (mean r^2 - sigma_m^2) / mean Var_ref``."""
+    num = den = 0.0
+    curves = prob.curves(theta)
+    for i, (t, tr, o, (m, tcm)) in enumerate(zip(prob.ts, prob.trials, prob.obs, curves,
+                                                  strict=True)):
+        if tr.closed or np.isfinite(tcm):
+            continue
+        paths = noisy_paths(t, tr.q, theta, sigma_ref, tau_c_s, n, cap=prob.cap,
+                            seed=seed + 7919, iu=i, dt=prob.opts.dt)
+        if np.any(paths >= prob.cap):
+            continue
+        num += float(np.sum((o - m) ** 2)) - o.size * sigma_m ** 2
+        den += float(np.sum(paths.var(axis=0)))
+    if den <= 0:
+        return 0.0
+    return sigma_ref * math.sqrt(max(num, 0.0) / den)
+
+
+def _weights(prob: _Problem, theta, sigma, sigma_m, opts: FitOptions):
+    out = []
+    for i, (t, tr) in enumerate(zip(prob.ts, prob.trials, strict=True)):
+        var = np.zeros(t.size)
+        if sigma > 0:
+            paths = noisy_paths(t, tr.q, theta, sigma, opts.tau_c_s, opts.n_weight_paths,
+                                cap=prob.cap, seed=opts.seed + 104729, iu=i, dt=opts.dt)
+            var = paths.var(axis=0)
+        out.append(1.0 / np.sqrt(sigma_m ** 2 + var))
+    return out
+
+
+def _settled_level(tr: TrialData, omega: float) -> float:
+    if tr.closed:
+        return float("nan")
+    t = np.asarray(tr.t, float)
+    x = np.asarray(tr.x, float)
+    ok = _valid(tr)
+    if not ok.any():
+        return float("nan")
+    t_end = float(t[ok].max())
+    win = ok & (t >= t_end - 3 * 2 * math.pi / omega) & (t >= 0.5 * t_end)
+    return float(np.nanmean(x[win])) if win.any() else float("nan")
+
+
+def _basic_interval(v: float, sample: np.ndarray, a: float, scale: float):
+    """Basic bootstrap interval in log space, ``log v - scale (q - log v)`` at the
+    quantiles ``a`` and ``1 - a`` of ``log sample`` (``scale = 1``: the textbook
+    ``2 log v - q``)."""
+    lv = math.log(v)
+    ql, qh = np.quantile(np.log(sample), [a, 1 - a])
+    return math.exp(lv - scale * (qh - lv)), math.exp(lv - scale * (ql - lv))
+
+
+def _z(value: float, sample: np.ndarray) -> float:
+    s = np.log(np.asarray(sample, float)[np.asarray(sample) > 0])
+    if s.size < 3 or not value > 0:
+        return float("nan")
+    sd = float(s.std(ddof=1))
+    return (math.log(value) - float(s.mean())) / max(sd, 1e-12)
+
+
+def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
+             progress=None) -> IdentifyResult:
+    """Fit Eq. 3 from rest to all trials jointly (see the module docstring)."""
+    from valvectl.sim.model import Params, equilibria
+
+    if not trials:
+        raise ValueError("no trials")
+    if opts.observation not in OBSERVATIONS:
+        raise ValueError(f"observation must be one of {', '.join(OBSERVATIONS)}")
+    tick = progress or (lambda n=1: None)
+    sigma_m = measurement_noise(trials) if opts.sigma_m is None else float(opts.sigma_m)
+    # stage 1: deterministic, unweighted (weights 1/sigma_m)
+    prob0 = _Problem(trials, opts)
+    starts = _start_points(prob0, opts)
+    prob0.w = [np.full(o.size, 1.0 / sigma_m) for o in prob0.obs]
+    p1, _ = _fit_multi(prob0, starts)
+    theta1 = prob0.theta(p1)
+    sigma = opts.sigma
+    est = sigma is None
+    if est:
+        sigma = estimate_sigma(prob0, theta1, sigma_m, tau_c_s=opts.tau_c_s, seed=opts.seed)
+    # stage 2: flow-noise weights, refit (twice: the weights at the refined estimate)
+    prob, p2 = _weighted_stage(prob0, p1, sigma, sigma_m, opts)
+    theta = prob.theta(p2)
+    tick(1)
+    r = prob.residuals(p2)
+    chi2 = float(r @ r)
+    curves = prob.curves(theta)
+    rms = [float(np.sqrt(np.mean((o - m) ** 2))) if o.size else float("nan")
+           for o, (m, _) in zip(prob.obs, curves, strict=True)]
+    u0s = theta_u0_star(theta)
+
+    # stage 3: parametric bootstrap
+    B = int(opts.n_boot)
+    reps = np.full((B, len(PARAM_NAMES) + 1), np.nan)
+    chi2_b = np.full(B, np.nan)
+    rms_b = np.full((B, len(trials)), np.nan)
+    if B > 0:
+        sims = [noisy_paths(t, tr.q, theta, sigma, opts.tau_c_s, B, cap=prob.cap,
+                            seed=opts.seed + 1, iu=i, dt=opts.dt)
+                for i, (t, tr) in enumerate(zip(prob.ts, prob.trials, strict=True))]
+        rng = np.random.default_rng(opts.seed + 2)
+        for b in range(B):
+            obs_b = []
+            for s in sims:
+                xb = s[b] + rng.normal(0.0, sigma_m, s.shape[1])
+                closed_at = np.flatnonzero(s[b] >= prob.cap)
+                if closed_at.size:
+                    xb[closed_at[0]:] = prob.cap
+                obs_b.append(np.minimum(xb, prob.cap))
+            if opts.boot_full:
+                pr_b = _with_obs(prob0, obs_b, sigma_m)
+                pb1, _ = _fit_multi(pr_b, starts)
+                pr_b, pb = _weighted_stage(pr_b, pb1, sigma, sigma_m, opts)
+                rb = pr_b.residuals(pb)
+                c2, wb = float(rb @ rb), pr_b.w
+            else:
+                pb, c2, _ = _solve(prob, p2, obs_b)
+                rb = prob.residuals(pb, obs_b)
+                wb = prob.w
+            tick(1)
+            th_b = prob.theta(pb)
+            try:
+                us = fast_u0_star(th_b)
+            except (ValueError, RuntimeError):
+                us = float("nan")
+            reps[b] = (*th_b, us)
+            chi2_b[b] = c2
+            k0 = 0
+            for i, o in enumerate(obs_b):
+                w = wb[i]
+                seg = rb[k0:k0 + o.size] / w
+                rms_b[b, i] = float(np.sqrt(np.mean(seg ** 2))) if o.size else np.nan
+                k0 += o.size
+    good = np.all(np.isfinite(reps), axis=1)
+    boot = reps[good]
+    a = (1.0 - opts.level) / 2.0
+    est_all = (*theta, u0s)
+
+    def basic(j):
+        v = est_all[j]
+        if boot.shape[0] < 5 or not v > 0:
+            return float("nan"), float("nan")
+        return _basic_interval(v, boot[:, j], a, opts.interval_scale)
+
+    lo, hi, bias = {}, {}, {}
+    for j, k in enumerate(PARAM_NAMES):
+        if k in opts.fixed:
+            lo[k] = hi[k] = theta[j]
+            bias[k] = 0.0
+        else:
+            lo[k], hi[k] = basic(j)
+            bias[k] = float(boot[:, j].mean() - theta[j]) if boot.size else float("nan")
+    us_lo, us_hi = basic(4)
+    wu = boot[:, 0] * boot[:, 4] if boot.size else np.zeros(0)
+    wu_est = theta[0] * u0s
+    if wu.size >= 5:
+        wu_lo, wu_hi = _basic_interval(wu_est, wu, a, opts.interval_scale)
+    else:
+        wu_lo = wu_hi = float("nan")
+
+    # misfit
+    chi2_z = _z(chi2, chi2_b[good])
+    reasons = []
+    if np.isfinite(chi2_z) and chi2_z > opts.misfit_z:
+        reasons.append(f"chi2 = {chi2:.4g} is {chi2_z:.1f} sd (log scale) above the "
+                       "bootstrap's: the data are not what the fitted model and its noise "
+                       "produce")
+    params = Params(abar=theta[3], zeta=theta[1], lam=theta[2])
+    per = []
+    for i, (tr, (m, tcm)) in enumerate(zip(trials, curves, strict=True)):
+        u0 = tr.q / theta[0]
+        xm, _ = equilibria(np.array([u0]), params)
+        rz = _z(rms[i], rms_b[good, i])
+        bad = bool(np.isfinite(rz) and rz > opts.misfit_z)
+        if bad:
+            reasons.append(f"trial {tr.name}: rms {rms[i]:.3g} is {rz:.1f} sd above the "
+                           "bootstrap's")
+        per.append(TrialResult(
+            name=tr.name, U0=float(u0), closed=tr.closed,
+            t_close_s=float(tr.t_close), t_close_model_s=float(tcm),
+            x_final=_settled_level(tr, theta[0]), x_minus_model=float(xm[0]),
+            rms=rms[i], rms_z=rz, misfit=bad))
+    if boot.shape[0] < max(5, B // 2) and B > 0:
+        reasons.append(f"only {boot.shape[0]} of {B} bootstrap refits succeeded")
+    return IdentifyResult(
+        theta=dict(zip(PARAM_NAMES, theta, strict=True)), lo=lo, hi=hi, bias=bias,
+        fixed=tuple(k for k in PARAM_NAMES if k in opts.fixed), u0_star=u0s,
+        u0_star_lo=us_lo, u0_star_hi=us_hi, omega_u0_star=wu_est, omega_u0_star_lo=wu_lo,
+        omega_u0_star_hi=wu_hi, trials=per, chi2=chi2, chi2_z=chi2_z,
+        misfit=bool(reasons), misfit_reasons=reasons, sigma=float(sigma),
+        sigma_estimated=est, sigma_m=sigma_m, tau_c_s=opts.tau_c_s,
+        observation=opts.observation, cap=prob.cap, n_boot=B, n_boot_ok=int(boot.shape[0]),
+        method="wls+bootstrap", boot=boot,
+        theta_naive=dict(zip(PARAM_NAMES, theta1, strict=True)),
+        curves=[m for m, _ in curves], weights=prob.w)
+
+
+# ----------------------------------------------------------- the SI's own procedure
+@dataclass
+class SIRoute:
+    """The SI's calibration, automated: hump/level ratio of the trial nearest below
+    the threshold, the threshold bracketed by the open and closed trials."""
+
+    trial: str
+    hump: float          # x_+,exp: the maximum of x over the first 1.5 periods after t0
+    level: float         # x_-,exp: mean of x over the last 3 periods
+    ratio: float         # hump / level (fed to calibrate as R; min(R, 1/R) is used)
+    u0_star: float       # midpoint of the largest open and the smallest closed U0
+    abar: float
+    omega: float
+    lam: float = float("nan")
+    zeta: float = float("nan")
+    error: str = ""
+
+
+def si_route(trials: list[TrialData], omega: float, abar: float) -> SIRoute:
+    """``omega`` and ``abar`` as the SI takes them (the cone formula and geometry)."""
+    from valvectl.sim.threshold import calibrate
+
+    u0 = np.array([tr.q / omega for tr in trials])
+    closed = np.array([tr.closed for tr in trials])
+    nan = float("nan")
+    if closed.all() or not closed.any():
+        return SIRoute("", nan, nan, nan, nan, abar, omega,
+                       error="needs open and closed trials to bracket the threshold")
+    i_open = int(np.flatnonzero(~closed)[np.argmax(u0[~closed])])
+    u_closed = float(u0[closed].min())
+    u_star = 0.5 * (float(u0[i_open]) + u_closed) if u_closed > u0[i_open] else nan
+    tr = trials[i_open]
+    t = np.asarray(tr.t, float)
+    x = np.asarray(tr.x, float)
+    period = 2 * math.pi / omega
+    ok = _valid(tr)
+    early = ok & (t <= 1.5 * period)
+    hump = float(np.nanmax(x[early])) if early.any() else nan
+    level = _settled_level(tr, omega)
+    ratio = hump / level if level > 0 else nan
+    out = SIRoute(tr.name, hump, level, ratio, u_star, abar, omega)
+    if not (np.isfinite(ratio) and np.isfinite(u_star)):
+        out.error = "no hump/level ratio or no bracket of the threshold"
+        return out
+    try:
+        cal = calibrate(ratio, u_star, abar)
+        out.lam, out.zeta = cal.lam, cal.zeta
+    except ValueError as exc:
+        out.error = str(exc)
+    return out
+
+
+__all__ = ["TrialData", "FitOptions", "IdentifyResult", "TrialResult", "SIRoute",
+           "identify", "si_route", "model_x", "noisy_paths", "x_from_area", "x_from_dS",
+           "x_cap", "observe_true_x", "theta_u0_star", "fast_u0_star", "OBSERVATIONS", "PARAM_NAMES"]
