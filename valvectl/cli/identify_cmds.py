@@ -141,7 +141,7 @@ def synth_trials(
     seed: int = typer.Option(3, "--seed", min=0, max=2**40 - 1,
                              help="Random seed (model noise and rendering)."),
     preset: Preset = typer.Option(Preset.sample, "--preset",
-                                  help="sample: 6 trials x 180 frames, 96 px (git); "
+                                  help="sample: 6 trials x 120 frames, 80 px (git); "
                                   "bench: 7 trials x 500 frames, 240 px."),
     cone: Path = typer.Option(Path("configs/cone_alpha10.toml"), "--cone",
                               help="Cone file (r_b, L: flows of the trials)."),
@@ -166,7 +166,8 @@ def synth_trials(
     with progress(len(drawn.trials), "synth trials") as advance:
         for tr, x in zip(drawn.trials, drawn.x_true, strict=True):
             r = render(tr, x, design)
-            write_avi_mjpg(out / f"{tr.name}.avi", r.frames, design.fps)
+            write_avi_mjpg(out / f"{tr.name}.avi", r.frames, design.fps,
+                           quality=design.jpeg_quality)
             advance(1)
     write_text_atomic(out / "trials.csv", table_csv(drawn.trials))
     write_text_atomic(out / "truth.json", truth_json(drawn, str(cone), seed))

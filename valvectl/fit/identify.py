@@ -114,6 +114,9 @@ class FitOptions:
     sigma: float | None = None    # OU flow noise RMS / U0 (None: estimate from residuals)
     tau_c_s: float = 0.5          # OU correlation time, s (main text: ~0.5 s)
     sigma_m: float | None = None  # measurement noise of x (None: from the data)
+    sigma_m_floor: float = 0.0025  # least measurement error of x: the segmentation's
+    #                                area error budget (~0.4-0.5 % RMS, docs/video) is
+    #                                ~0.2-0.25 % in x and partly frame-to-frame correlated
     n_weight_paths: int = 24
     n_boot: int = 60
     seed: int = 0
@@ -501,6 +504,7 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
         raise ValueError(f"observation must be one of {', '.join(OBSERVATIONS)}")
     tick = progress or (lambda n=1: None)
     sigma_m = measurement_noise(trials) if opts.sigma_m is None else float(opts.sigma_m)
+    sigma_m = max(sigma_m, opts.sigma_m_floor)
     # stage 1: deterministic, unweighted (weights 1/sigma_m)
     prob0 = _Problem(trials, opts)
     starts = _start_points(prob0, opts)

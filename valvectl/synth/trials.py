@@ -49,6 +49,7 @@ class TrialsDesign:
     tube_radius_px: float = 110.0
     supersample: int = 4
     closed_frac: float = 0.1      # the analysis' closure level (S < closed_frac S_ref)
+    jpeg_quality: int = 95        # MJPG quality of the written AVI
     measure_noise_px: float = 1.5  # sensor noise, grey levels
 
     @property
@@ -59,10 +60,10 @@ class TrialsDesign:
 PRESETS = {
     # 7 trials x 500 frames, 240 x 240 (the benchmark of issue 14)
     "bench": TrialsDesign(),
-    # small enough for git (sample_data/trials): 6 trials x 180 frames, 96 x 96
-    "sample": TrialsDesign(fractions=(0.5, 0.75, 0.92, 1.08, 1.3, 1.6), fps=12.0,
-                           n_frames=180, rest_frames=6, size_px=96, r0_px=26.0,
-                           tube_radius_px=44.0),
+    # small enough for git (sample_data/trials): 6 trials x 120 frames, 80 x 80
+    "sample": TrialsDesign(fractions=(0.5, 0.75, 0.92, 1.08, 1.3, 1.6), fps=10.0,
+                           n_frames=120, rest_frames=5, size_px=80, r0_px=25.0,
+                           tube_radius_px=38.0, jpeg_quality=75),
 }
 
 
