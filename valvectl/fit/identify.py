@@ -165,7 +165,7 @@ def model_x(t: np.ndarray, q: float, theta, *, cap: float, dt: float = DEFAULT_D
     u0 = q / omega
     tau = omega * np.asarray(t, float)
     n = max(1, int(math.ceil(float(np.max(tau, initial=0.0)) / dt)) + 1)
-    xs, _ = integrate_given_noise(u0, _zeros(2 * n + 1), 2, abar, zeta, lam, dt, n)
+    xs, ys = integrate_given_noise(u0, _zeros(2 * n + 1), 2, abar, zeta, lam, dt, n)
     x_raw = xs
     xs, k = _clip_path(xs, cap)
     grid = np.arange(n + 1) * dt
@@ -176,7 +176,31 @@ def model_x(t: np.ndarray, q: float, theta, *, cap: float, dt: float = DEFAULT_D
         t_close = (grid[k - 1] + dt * frac) / omega
     elif k == 0:
         t_close = 0.0
-    return np.interp(tau, grid, xs), t_close
+    if k < 0:
+        return _hermite(tau, dt, xs, ys, cap), t_close
+    # the crossing step interpolates the unclipped end (exact crossing), after it: cap
+    xi, yi = xs.copy(), ys.copy()
+    if math.isfinite(float(x_raw[k])) and math.isfinite(float(ys[k])):
+        xi[k] = x_raw[k]
+    else:
+        yi[k] = 0.0
+    yi[k + 1:] = 0.0
+    v = _hermite(tau, dt, xi, yi, cap)
+    v[tau >= grid[k]] = cap
+    return v, t_close
+
+
+def _hermite(tau: np.ndarray, dt: float, xs: np.ndarray, ys: np.ndarray, cap: float):
+    """Cubic Hermite interpolation of the step-end states (x, x') at ``tau`` (4th order,
+    like rk4), clipped at ``cap``."""
+    j = np.clip((tau / dt).astype(np.int64), 0, xs.size - 2)
+    s = tau / dt - j
+    x0, x1, y0, y1 = xs[j], xs[j + 1], ys[j] * dt, ys[j + 1] * dt
+    s2 = s * s
+    s3 = s2 * s
+    v = (2 * s3 - 3 * s2 + 1) * x0 + (s3 - 2 * s2 + s) * y0 + (-2 * s3 + 3 * s2) * x1 \
+        + (s3 - s2) * y1
+    return np.minimum(v, cap)
 
 
 def theta_u0_star(theta) -> float:
