@@ -122,7 +122,8 @@ class FitOptions:
     seed: int = 0
     dt: float = DEFAULT_DT
     level: float = 0.95
-    misfit_z: float = 3.0
+    misfit_z: float = 3.0         # misfit: z-score of log chi2 (or a trial's rms) above
+    misfit_ratio: float = 1.3     # this and chi2 (rms^2) above this x the bootstrap median
     boot_full: bool = False       # refit each replicate with the whole procedure (5x
     #                               slower; gave the same widths on the synthetic design)
     interval_scale: float = 1.5   # widen the bootstrap half-widths (log scale): the raw
@@ -392,6 +393,7 @@ class IdentifyResult:
     trials: list[TrialResult]
     chi2: float
     chi2_z: float
+    chi2_ratio: float             # chi2 / median of the bootstrap's chi2
     misfit: bool
     misfit_reasons: list[str]
     sigma: float                  # flow noise used (given or estimated)
@@ -455,9 +457,12 @@ def _start_points(prob: _Problem, opts: FitOptions):
 
 def estimate_sigma(prob: _Problem, theta, sigma_m: float, *, tau_c_s: float, seed: int,
                    sigma_ref: float = 0.03, n: int = 16) -> float:
-    """Moment estimate of the OU flow noise from the residuals of trials that neither the
-    data nor the model close (there the response of x to the noise is ~linear):
-    ``sigma^2 = sigma_ref^2 (mean r^2 - sigma_m^2) / mean Var_ref``."""
+    """Moment estimate of the OU flow noise from the stage-1 residuals of the trials
+    that neither the data, the model nor any of ``n`` simulated paths (at
+    ``sigma_ref``) close: there the response of x to the noise is ~linear, so
+    ``sigma^2 = sigma_ref^2 (sum r^2 - N sigma_m^2) / sum Var_ref``. (Including the
+    pre-closure frames of closing trials was tried: their nonlinear response biased the
+    estimate low by up to 2x.)"""
     num = den = 0.0
     curves = prob.curves(theta)
     for i, (t, tr, o, (m, tcm)) in enumerate(zip(prob.ts, prob.trials, prob.obs, curves,
@@ -527,8 +532,8 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
     if opts.observation not in OBSERVATIONS:
         raise ValueError(f"observation must be one of {', '.join(OBSERVATIONS)}")
     tick = progress or (lambda n=1: None)
-    sigma_m = measurement_noise(trials) if opts.sigma_m is None else float(opts.sigma_m)
-    sigma_m = max(sigma_m, opts.sigma_m_floor)
+    sigma_m_raw = measurement_noise(trials) if opts.sigma_m is None else float(opts.sigma_m)
+    sigma_m = max(sigma_m_raw, opts.sigma_m_floor)
     # stage 1: deterministic, unweighted (weights 1/sigma_m)
     prob0 = _Problem(trials, opts)
     starts = _start_points(prob0, opts)
@@ -538,7 +543,10 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
     sigma = opts.sigma
     est = sigma is None
     if est:
-        sigma = estimate_sigma(prob0, theta1, sigma_m, tau_c_s=opts.tau_c_s, seed=opts.seed)
+        # the white frame-to-frame noise (not the floor) is what the residuals contain
+        # besides the flow noise's response
+        sigma = estimate_sigma(prob0, theta1, sigma_m_raw, tau_c_s=opts.tau_c_s,
+                               seed=opts.seed)
     # stage 2: flow-noise weights, refit (twice: the weights at the refined estimate)
     prob, p2 = _weighted_stage(prob0, p1, sigma, sigma_m, opts)
     theta = prob.theta(p2)
@@ -621,18 +629,20 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
 
     # misfit
     chi2_z = _z(chi2, chi2_b[good])
+    chi2_ratio = chi2 / float(np.median(chi2_b[good])) if good.any() else float("nan")
     reasons = []
-    if np.isfinite(chi2_z) and chi2_z > opts.misfit_z:
-        reasons.append(f"chi2 = {chi2:.4g} is {chi2_z:.1f} sd (log scale) above the "
-                       "bootstrap's: the data are not what the fitted model and its noise "
-                       "produce")
+    if np.isfinite(chi2_z) and chi2_z > opts.misfit_z and chi2_ratio > opts.misfit_ratio:
+        reasons.append(f"chi2 = {chi2:.4g} is {chi2_ratio:.2f} x the bootstrap's median "
+                       f"({chi2_z:.1f} sd on a log scale): the data are not what the fitted "
+                       "model and its noise produce")
     params = Params(abar=theta[3], zeta=theta[1], lam=theta[2])
     per = []
     for i, (tr, (m, tcm)) in enumerate(zip(trials, curves, strict=True)):
         u0 = tr.q / theta[0]
         xm, _ = equilibria(np.array([u0]), params)
         rz = _z(rms[i], rms_b[good, i])
-        bad = bool(np.isfinite(rz) and rz > opts.misfit_z)
+        rr = (rms[i] / float(np.median(rms_b[good, i]))) ** 2 if good.any() else np.nan
+        bad = bool(np.isfinite(rz) and rz > opts.misfit_z and rr > opts.misfit_ratio)
         if bad:
             reasons.append(f"trial {tr.name}: rms {rms[i]:.3g} is {rz:.1f} sd above the "
                            "bootstrap's")
@@ -648,6 +658,7 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
         fixed=tuple(k for k in PARAM_NAMES if k in opts.fixed), u0_star=u0s,
         u0_star_lo=us_lo, u0_star_hi=us_hi, omega_u0_star=wu_est, omega_u0_star_lo=wu_lo,
         omega_u0_star_hi=wu_hi, trials=per, chi2=chi2, chi2_z=chi2_z,
+        chi2_ratio=chi2_ratio,
         misfit=bool(reasons), misfit_reasons=reasons, sigma=float(sigma),
         sigma_estimated=est, sigma_m=sigma_m, tau_c_s=opts.tau_c_s,
         observation=opts.observation, cap=prob.cap, n_boot=B, n_boot_ok=int(boot.shape[0]),

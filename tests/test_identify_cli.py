@@ -1,0 +1,183 @@
+"""``valvectl synth trials`` + ``valvectl identify`` end to end on videos, the trial
+table's errors, the HDF5 output."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+
+from valvectl.synth.trials import PRESETS
+
+ROOT = Path(__file__).resolve().parents[1]
+CONE = "configs/cone_alpha10.toml"
+
+
+@pytest.fixture
+def repo_root():
+    return ROOT
+
+
+@pytest.fixture(scope="module")
+def trials_dir(tmp_path_factory):
+    """A small synthetic experiment (6 trials x 110 frames, 72 px), written through the
+    generator's own functions (the CLI command is tested below on the same code)."""
+    from valvectl.config import load_cone
+    from valvectl.io.atomic import write_text_atomic
+    from valvectl.io.images import write_avi_mjpg
+    from valvectl.synth.trials import draw, render, table_csv, truth_json
+
+    out = tmp_path_factory.mktemp("trials")
+    d = dataclasses.replace(PRESETS["sample"], fractions=(0.5, 0.7, 0.88, 1.1, 1.35, 1.6),
+                            n_frames=110, size_px=72, r0_px=22.0, tube_radius_px=34.0)
+    c = load_cone(ROOT / CONE)
+    drawn = draw(d, c.geometry.r_b_mm, c.geometry.length_mm, seed=11)
+    for tr, x in zip(drawn.trials, drawn.x_true, strict=True):
+        write_avi_mjpg(out / f"{tr.name}.avi", render(tr, x, d).frames, d.fps,
+                       quality=d.jpeg_quality)
+    write_text_atomic(out / "trials.csv", table_csv(drawn.trials))
+    write_text_atomic(out / "truth.json", truth_json(drawn, CONE, 11))
+    return out
+
+
+def test_identify_end_to_end_json_and_h5(trials_dir, run_cli, repo_root, tmp_path):
+    truth = json.loads((trials_dir / "truth.json").read_text())
+    out = tmp_path / "ident.h5"
+    code, stdout, stderr = run_cli("identify", trials_dir / "trials.csv", "--cone",
+                                   repo_root / CONE, "--json", "--bootstrap", "20",
+                                   "--out", out)
+    assert code == 0, stderr
+    d = json.loads(stdout)
+    for k in ("omega", "omega_lo", "omega_hi", "zeta", "zeta_lo", "zeta_hi", "lam",
+              "lam_lo", "lam_hi", "abar", "abar_lo", "abar_hi", "U0_star", "U0_star_lo",
+              "U0_star_hi", "Q_star_mL_s", "per_trial", "observation", "method"):
+        assert k in d, k
+    assert d["observation"] == "sqrt" and not d["misfit"]
+    p = truth["parameters"]
+    # 5 short trials (110 frames), 2 % flow noise: a coarse check (the accuracy
+    # requirement is tested on simulator data, tests/test_fit_identify.py)
+    assert d["omega"] == pytest.approx(p["omega"], rel=0.05)
+    assert d["U0_star"] == pytest.approx(truth["U0_star"], rel=0.08)
+    assert d["Q_star_mL_s"] == pytest.approx(truth["Q_star_mL_s"], rel=0.08)
+    fps = truth["design"]["fps"]
+    for pt, tt in zip(d["per_trial"], truth["trials"], strict=True):
+        assert pt["U0"] == pytest.approx(tt["U0"] * p["omega"] / d["omega"], rel=1e-9)
+        assert pt["closed"] == (tt["closure_frame"] >= 0)
+        if pt["closed"]:
+            # closure time from t0 within 2 frames of the frame the video closes in
+            assert abs(pt["t_close_s"] - tt["closure_frame_t_s"]) <= 2 / fps + 1e-9
+        else:
+            assert pt["t_close_s"] is None and pt["x_final"] > 0
+    with h5py.File(out) as f:
+        assert "valvectl_version" in f.attrs and "config" in f.attrs
+
+        def units(name, obj):
+            if isinstance(obj, h5py.Dataset):
+                assert "units" in obj.attrs, name
+        f.visititems(units)
+        assert f["identify/trials/000/t"].attrs["units"] == "s"
+        assert f["identify/estimate"].shape == (4,)
+    from valvectl.io.identify_h5 import read_identify
+
+    r = read_identify(out)
+    assert r["omega"] == pytest.approx(d["omega"])
+    assert len(r["trials_data"]) == 6
+
+
+def test_identify_reads_analyze_video_outputs(trials_dir, run_cli, repo_root, tmp_path):
+    # the same trials through analyze-video HDF5 files: the same parameters
+    rows = (trials_dir / "trials.csv").read_text().splitlines()
+    lines = [rows[0]]
+    for r in rows[1:3]:
+        video, q, t0 = r.split(",")
+        h5 = tmp_path / video.replace(".avi", ".h5")
+        code, _, err = run_cli("analyze-video", trials_dir / video, "--out", h5)
+        assert code == 0, err
+        lines.append(f"{h5.name},{q},{t0}")
+    for r in rows[3:]:
+        video, q, t0 = r.split(",")
+        lines.append(f"{trials_dir / video},{q},{t0}")
+    (tmp_path / "t.csv").write_text("\n".join(lines) + "\n")
+    code, so, err = run_cli("identify", tmp_path / "t.csv", "--cone", repo_root / CONE,
+                            "--json", "--bootstrap", "0")
+    assert code == 0, err
+    code2, so2, _ = run_cli("identify", trials_dir / "trials.csv", "--cone",
+                            repo_root / CONE, "--json", "--bootstrap", "0")
+    a, b = json.loads(so), json.loads(so2)
+    assert a["omega"] == pytest.approx(b["omega"], rel=1e-9)
+    assert a["abar"] == pytest.approx(b["abar"], rel=1e-9)
+
+
+def test_fixing_parameters(trials_dir, run_cli, repo_root):
+    code, so, err = run_cli("identify", trials_dir / "trials.csv", "--cone",
+                            repo_root / CONE, "--json", "--bootstrap", "0",
+                            "--abar-from-geometry", "--zeta", "0.28")
+    assert code == 0, err
+    d = json.loads(so)
+    assert d["abar_fixed"] and d["zeta_fixed"] and not d["omega_fixed"]
+    assert d["abar"] == pytest.approx(d["abar_geometry"]) and d["zeta"] == 0.28
+
+
+@pytest.mark.parametrize("table, code_expected, words", [
+    ("video,Q_mL_s,t0_s,comment\na.avi,1,0\n", 2, ["unknown column", "'comment'"]),
+    ("video,t0_s\na.avi,0\n", 2, ["Q_mL_s", "sensors"]),
+    ("video,Q_mL_s,t0_s\nmissing.avi,3,0.5\n", 1, ["line 2", "missing.avi"]),
+    ("video,Q_mL_s,t0_s\na.avi,abc,0.5\n", 1, ["line 2", "Q_mL_s", "abc"]),
+    ("video,Q_mL_s,t0_s\na.avi,3,\n", 1, ["line 2", "t0_s"]),
+    ("video,Q_mL_s,t0_s\na.avi,-3,0\n", 1, ["line 2", "> 0"]),
+    ("", 1, ["empty"]),
+])
+def test_bad_trial_tables(tmp_path, run_cli, repo_root, table, code_expected, words):
+    p = tmp_path / "t.csv"
+    p.write_text(table)
+    code, so, err = run_cli("identify", p, "--cone", repo_root / CONE, "--json")
+    assert code == code_expected, err
+    assert so == "" and "Traceback" not in err
+    assert str(p) in err
+    for w in words:
+        assert w in err, (w, err)
+
+
+def test_unreadable_video_names_row_and_file(tmp_path, run_cli, repo_root):
+    bad = tmp_path / "broken.avi"
+    bad.write_bytes(b"not a video at all" * 100)
+    p = tmp_path / "t.csv"
+    p.write_text("video,Q_mL_s,t0_s\nbroken.avi,3,0.5\n")
+    out = tmp_path / "o.h5"
+    code, so, err = run_cli("identify", p, "--cone", repo_root / CONE, "--out", out)
+    assert code == 1 and "line 2" in err and "broken.avi" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_bad_options(trials_dir, run_cli, repo_root):
+    code, _, err = run_cli("identify", trials_dir / "trials.csv", "--cone",
+                           repo_root / CONE, "--omega", "2", "--omega-from-cone")
+    assert code == 2 and "--omega" in err
+    code, _, err = run_cli("identify", trials_dir / "trials.csv", "--cone",
+                           repo_root / CONE, "--observation", "cubic")
+    assert code == 2
+
+
+def test_synth_trials_cli_is_reproducible(tmp_path, run_cli, repo_root, monkeypatch):
+    # a tiny design through the command itself: same seed, same bytes
+    import valvectl.synth.trials as st
+
+    tiny = dataclasses.replace(PRESETS["sample"], fractions=(0.6, 1.4), n_frames=30,
+                               size_px=64, r0_px=18.0, tube_radius_px=29.0)
+    monkeypatch.setitem(st.PRESETS, "sample", tiny)
+    a, b = tmp_path / "a", tmp_path / "b"
+    for d in (a, b):
+        code, _, err = run_cli("synth", "trials", "--out", d, "--seed", "4", "--cone",
+                               repo_root / CONE)
+        assert code == 0, err
+    assert (a / "SHA256SUMS").read_text() == (b / "SHA256SUMS").read_text()
+    head = (a / "trials.csv").read_text().splitlines()[0]
+    assert head == "video,Q_mL_s,t0_s"
+    truth = json.loads((a / "truth.json").read_text())
+    assert len(truth["trials"]) == 2 and math.isclose(truth["parameters"]["omega"], 3.0)
+    assert np.all(np.diff(truth["frame_t_s"]) > 0)
