@@ -44,6 +44,7 @@ sample-data: $(STAMP)
 	$(VALVECTL) synth logs --out sample_data/logs --seed 0 --rate 25
 	$(VALVECTL) synth video --out sample_data/video --seed 1
 	$(VALVECTL) synth waits --out sample_data/waits --seed 2
+	$(VALVECTL) synth trials --out sample_data/trials --seed 3 --preset sample
 
 clean:
 	rm -rf build figures

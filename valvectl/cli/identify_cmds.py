@@ -130,7 +130,8 @@ _SYNTH_HELP = (
     "Synthetic identification trials with known truth: videos whose orifice contracts "
     "uniformly by h = r_o x(omega (t - t0)) from one run of Eq. 3 with OU flow noise "
     "(imaging effects of synth video), a trial table trials.csv (video, Q_mL_s, t0_s) for "
-    "identify, truth.json (parameters, U0*, x(t) per frame, closure frames) and SHA256SUMS. "
+    "identify, truth.json (parameters, U0*, x(t) per frame, closure frames), README.md and "
+    "SHA256SUMS. "
     "The same seed gives identical files (valvectl.synth.trials).\n\n"
     "Example: valvectl synth trials --out sample_data/trials --seed 3"
 )
@@ -153,7 +154,14 @@ def synth_trials(
     from valvectl.config import load_cone
     from valvectl.io.atomic import write_text_atomic
     from valvectl.io.images import write_avi_mjpg
-    from valvectl.synth.trials import PRESETS, draw, render, table_csv, truth_json
+    from valvectl.synth.trials import (
+        PRESETS,
+        draw,
+        readme_text,
+        render,
+        table_csv,
+        truth_json,
+    )
 
     design = PRESETS[preset.value]
     if sigma is not None:
@@ -171,6 +179,7 @@ def synth_trials(
             advance(1)
     write_text_atomic(out / "trials.csv", table_csv(drawn.trials))
     write_text_atomic(out / "truth.json", truth_json(drawn, str(cone), seed))
+    write_text_atomic(out / "README.md", readme_text(drawn, seed, preset.value))
     import hashlib
 
     sums = [f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}"

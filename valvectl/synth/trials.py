@@ -198,3 +198,34 @@ def truth_json(drawn: DrawnTrials, cone_file: str, seed: int) -> str:
                              "rest area (-1: never)",
         }}
     return json.dumps(_finite(doc), indent=1, sort_keys=True, allow_nan=False) + "\n"
+
+
+def readme_text(drawn: DrawnTrials, seed: int, preset: str) -> str:
+    """``README.md`` of the folder."""
+    d = drawn.design
+    rows = "\n".join(
+        f"| `{t.name}.avi` | {t.flow_mL_s:.2f} | {t.U0:.4f} | {t.fraction:.3f} | "
+        f"{'%.3f' % t.closure_frame_t_s if t.closure_frame >= 0 else 'open'} |"
+        for t in drawn.trials)
+    return f"""# Synthetic identification trials (`valvectl identify`)
+
+Regenerate (byte-identical): `valvectl synth trials --out DIR --seed {seed} --preset
+{preset}` (`make sample-data`). Generator: `valvectl/synth/trials.py`; docs/identify.md
+has the worked example.
+
+**Not a measurement.** Each trial is one run of Eq. 3 from rest at the flow start
+t0 = {d.t0_s:g} s (OU flow noise sigma = {d.sigma:g}, tau_c = {d.tau_c_s:g} s), rendered
+as an orifice contracting uniformly by h = r_o x ({d.size_px} x {d.size_px} px, r0 =
+{d.r0_px:g} px, {d.n_frames} frames at {d.fps:g} frames/s, 8-bit MJPG). Truth: omega =
+{d.omega:g} /s (the cone formula gives 2.664 /s for configs/cone_alpha10.toml), zeta =
+{d.zeta:g}, lambda = {d.lam:g}, abar = {d.abar:g} (geometry: 0.709); U0* =
+{drawn.u0_star:.6f}, Q* = {drawn.q_star_mL_s:.4f} mL/s with the cone's r_b and L.
+
+Files: `trialNN_qQQQpQQ.avi`, `trials.csv` (the trial table: video, Q_mL_s, t0_s),
+`truth.json` (parameters, U0*, per trial U0, x at every frame, closure frame and time),
+`SHA256SUMS`.
+
+| video | Q (mL/s) | U0 | U0/U0* | closed at (s from t0) |
+|---|---|---|---|---|
+{rows}
+"""
