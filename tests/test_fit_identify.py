@@ -85,7 +85,7 @@ def test_model_curve_matches_solve_ivp_and_its_closure_time():
             x, y = s
             return [y, (u0 - 2 * z) * y + x * x / lam - (1 - u0 * u0) * x + u0 * u0 * a]
 
-        def hit(tau, s):
+        def hit(tau, s, cap=cap):
             return s[0] - cap
         hit.terminal = True
         sol = solve_ivp(f, (0, om * 20.0), [0, 0], method="DOP853", rtol=1e-10, atol=1e-12,

@@ -13,12 +13,12 @@ from valvectl.cli._common import emit_json, info, reporter, synth_app, warn
 from valvectl.errors import ConfigError
 
 
-class Observation(str, enum.Enum):
+class Observation(enum.StrEnum):
     sqrt = "sqrt"
     linear = "linear"
 
 
-class Preset(str, enum.Enum):
+class Preset(enum.StrEnum):
     sample = "sample"
     bench = "bench"
 

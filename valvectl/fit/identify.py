@@ -637,7 +637,7 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
                        "model and its noise produce")
     params = Params(abar=theta[3], zeta=theta[1], lam=theta[2])
     per = []
-    for i, (tr, (m, tcm)) in enumerate(zip(trials, curves, strict=True)):
+    for i, (tr, (_m, tcm)) in enumerate(zip(trials, curves, strict=True)):
         u0 = tr.q / theta[0]
         xm, _ = equilibria(np.array([u0]), params)
         rz = _z(rms[i], rms_b[good, i])
@@ -721,4 +721,5 @@ def si_route(trials: list[TrialData], omega: float, abar: float) -> SIRoute:
 
 __all__ = ["TrialData", "FitOptions", "IdentifyResult", "TrialResult", "SIRoute",
            "identify", "si_route", "model_x", "noisy_paths", "x_from_area", "x_from_dS",
-           "x_cap", "observe_true_x", "theta_u0_star", "fast_u0_star", "OBSERVATIONS", "PARAM_NAMES"]
+           "x_cap", "observe_true_x", "theta_u0_star", "fast_u0_star", "OBSERVATIONS",
+           "PARAM_NAMES"]

@@ -205,7 +205,7 @@ def readme_text(drawn: DrawnTrials, seed: int, preset: str) -> str:
     d = drawn.design
     rows = "\n".join(
         f"| `{t.name}.avi` | {t.flow_mL_s:.2f} | {t.U0:.4f} | {t.fraction:.3f} | "
-        f"{'%.3f' % t.closure_frame_t_s if t.closure_frame >= 0 else 'open'} |"
+        f"{f'{t.closure_frame_t_s:.3f}' if t.closure_frame >= 0 else 'open'} |"
         for t in drawn.trials)
     return f"""# Synthetic identification trials (`valvectl identify`)
 
