@@ -50,7 +50,7 @@ def test_identify_end_to_end_json_and_h5(trials_dir, run_cli, repo_root, tmp_pat
     out = tmp_path / "ident.h5"
     code, stdout, stderr = run_cli("identify", trials_dir / "trials.csv", "--cone",
                                    repo_root / CONE, "--json", "--bootstrap", "20",
-                                   "--out", out)
+                                   "--out", out, "--plot", tmp_path / "ident.png")
     assert code == 0, stderr
     d = json.loads(stdout)
     for k in ("omega", "omega_lo", "omega_hi", "zeta", "zeta_lo", "zeta_hi", "lam",
@@ -58,6 +58,7 @@ def test_identify_end_to_end_json_and_h5(trials_dir, run_cli, repo_root, tmp_pat
               "U0_star_hi", "Q_star_mL_s", "per_trial", "observation", "method"):
         assert k in d, k
     assert d["observation"] == "sqrt" and not d["misfit"]
+    assert (tmp_path / "ident.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     p = truth["parameters"]
     # 5 short trials (110 frames), 2 % flow noise: a coarse check (the accuracy
     # requirement is tested on simulator data, tests/test_fit_identify.py)

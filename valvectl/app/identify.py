@@ -88,6 +88,33 @@ class IdentifyOutcome:
     timing_s: dict = field(default_factory=dict)
     input_paths: list[str] = field(default_factory=list)
 
+    def fit_data(self) -> list:
+        """The :class:`~valvectl.fit.identify.TrialData` that were fitted (frames from t0)."""
+        from valvectl.fit.identify import TrialData
+
+        out = []
+        for i in self.inputs:
+            k = i.t_video >= i.t0_s
+            tc = i.t_close_video - i.t0_s
+            out.append(TrialData(i.name, (i.t_video - i.t0_s)[k], i.x_video[k], i.q,
+                                 tc if np.isfinite(tc) else float("nan")))
+        return out
+
+    def plot_data(self) -> dict:
+        """What :func:`valvectl.plotting.identify.identification_figure` draws (the same
+        keys as :func:`valvectl.io.identify_h5.read_identify`)."""
+        from valvectl.fit.identify import PARAM_NAMES
+
+        d = self.to_json()
+        d["trials_data"] = []
+        for td, xm in zip(self.fit_data(), self.fit.curves, strict=True):
+            ok = np.isfinite(np.asarray(td.x, float)) & (np.asarray(td.t) >= 0)
+            d["trials_data"].append({"name": td.name, "t": np.asarray(td.t)[ok],
+                                     "x": np.asarray(td.x)[ok], "x_model": xm})
+        d["bootstrap"] = {k: self.fit.boot[:, j] for j, k in
+                          enumerate((*PARAM_NAMES, "U0_star"))}
+        return d
+
     def to_json(self) -> dict:
         f = self.fit
         d: dict = {}

@@ -45,6 +45,8 @@ def identify(
                              "per-trial data and model curves, bootstrap replicates)."),
     json_out: bool = typer.Option(False, "--json", help="Print the results as one JSON "
                                   "object on stdout."),
+    plot: Path = typer.Option(None, "--plot", help="Identification figure (PNG): measured "
+                              "x(t) with the model, residuals, levels vs x-(U0), bootstrap."),
     observation: Observation = typer.Option(Observation.sqrt, "--observation",
                                             help="x from the area: sqrt (x = 1 - "
                                             "sqrt(S/S_ref), uniform contraction) or linear "
@@ -87,14 +89,24 @@ def identify(
     if out is not None:
         import dataclasses
 
-        from valvectl.fit.identify import TrialData
         from valvectl.io.identify_h5 import write_identify
         from valvectl.provenance import Provenance
 
-        fit_data = [TrialData(i.name, (i.t_video - i.t0_s)[i.t_video >= i.t0_s],
-                              i.x_video[i.t_video >= i.t0_s], i.q) for i in res.inputs]
         write_identify(out, res, Provenance.build(dataclasses.asdict(cfg), res.input_paths),
-                       fit_data=fit_data)
+                       fit_data=res.fit_data())
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        from valvectl.io.identify_h5 import write_figure
+        from valvectl.plotting.identify import identification_figure
+
+        fig = plt.figure(figsize=(14, 6.5), layout="constrained")
+        identification_figure(fig, res.plot_data())
+        write_figure(plot, fig)
+        plt.close(fig)
     _print(res)
     if json_out:
         emit_json(res.to_json())

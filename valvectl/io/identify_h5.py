@@ -88,6 +88,14 @@ def write_identify(path: str | os.PathLike, outcome, provenance, *, fit_data) ->
             put(b, k, f_.boot[:, j], units=_UNITS.get(k, "1")).dims[0].attach_scale(run)
 
 
+def write_figure(path: str | os.PathLike, fig, *, dpi: int = 110) -> None:
+    """A matplotlib figure as PNG, atomically."""
+    from valvectl.io.atomic import atomic_path
+
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+
+
 def h5_str():
     import h5py
 
