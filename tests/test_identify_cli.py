@@ -182,3 +182,55 @@ def test_synth_trials_cli_is_reproducible(tmp_path, run_cli, repo_root, monkeypa
     truth = json.loads((a / "truth.json").read_text())
     assert len(truth["trials"]) == 2 and math.isclose(truth["parameters"]["omega"], 3.0)
     assert np.all(np.diff(truth["frame_t_s"]) > 0)
+
+
+def _ingest_like(path, t, q):
+    """A minimal ingest output (/sensors/t, /sensors/Q with units)."""
+    with h5py.File(path, "w") as f:
+        f.create_dataset("sensors/t", data=t).attrs["units"] = "s"
+        f.create_dataset("sensors/Q", data=q).attrs["units"] = "mL/s"
+
+
+def test_flows_from_sensors_with_and_without_t0(trials_dir, run_cli, repo_root, tmp_path):
+    # each trial's flow from an ingest file on the camera's clock: Q = 0 before the
+    # flow start, then the trial's flow with 2 % white meter noise. With t0_s given the
+    # mean after t0 is used; with t0_s empty the start is found in Q (first sample above
+    # half the final mean: within one sensor sample, 0.01 s, of the true t0)
+    rows = (trials_dir / "trials.csv").read_text().splitlines()
+    rng = np.random.default_rng(0)
+    with_t0, without = [rows[0].replace("Q_mL_s", "sensors")], ["video,sensors,t0_s"]
+    for j, r in enumerate(rows[1:]):
+        video, q, t0 = r.split(",")
+        ts = np.arange(0, 12.0, 0.01)
+        qs = np.where(ts >= float(t0), float(q), 0.0) * (1 + 0.02 * rng.standard_normal(ts.size))
+        _ingest_like(tmp_path / f"s{j}.h5", ts, qs)
+        with_t0.append(f"{trials_dir / video},s{j}.h5,{t0}")
+        without.append(f"{trials_dir / video},s{j}.h5,")
+    (tmp_path / "a.csv").write_text("\n".join(with_t0) + "\n")
+    (tmp_path / "b.csv").write_text("\n".join(without) + "\n")
+    code, so, err = run_cli("identify", tmp_path / "a.csv", "--cone", repo_root / CONE,
+                            "--json", "--bootstrap", "0")
+    assert code == 0, err
+    a = json.loads(so)
+    truth = json.loads((trials_dir / "truth.json").read_text())
+    for p, tt in zip(a["per_trial"], truth["trials"], strict=True):
+        # mean of 1150 samples with 2 % noise: 0.06 % s.e.
+        assert p["Q_mL_s"] == pytest.approx(tt["flow_mL_s"], rel=3e-3)
+    assert a["sigma"] == pytest.approx(0.02, rel=0.1)   # the meter's relative RMS
+    assert not a["sigma_estimated"]
+    code, so, err = run_cli("identify", tmp_path / "b.csv", "--cone", repo_root / CONE,
+                            "--json", "--bootstrap", "0")
+    assert code == 0, err
+    b = json.loads(so)
+    for p, q in zip(b["per_trial"], a["per_trial"], strict=True):
+        assert p["closed"] == q["closed"]
+        if p["closed"]:
+            assert p["t_close_s"] == pytest.approx(q["t_close_s"], abs=0.011)
+
+
+def test_sensors_without_flow_is_a_data_error(trials_dir, run_cli, repo_root, tmp_path):
+    video = (trials_dir / "trials.csv").read_text().splitlines()[1].split(",")[0]
+    _ingest_like(tmp_path / "s.h5", np.arange(0, 5, 0.01), np.zeros(500))
+    (tmp_path / "t.csv").write_text(f"video,sensors,t0_s\n{trials_dir / video},s.h5,\n")
+    code, _, err = run_cli("identify", tmp_path / "t.csv", "--cone", repo_root / CONE)
+    assert code == 1 and "line 2" in err and "s.h5" in err and "flow start" in err
