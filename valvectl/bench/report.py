@@ -251,7 +251,9 @@ def build(results: dict, *, command: str, date: str, load: tuple[float, float],
                        ("video_decode", "Video decoding against bare OpenCV "
                                         "(valvectl/bench/video_decode.py)"),
                        ("video_analyze", "Video analysis throughput "
-                                         "(valvectl/bench/video_analyze.py)")):
+                                         "(valvectl/bench/video_analyze.py)"),
+                       ("identify", "Identification: `identify` on 7 trials x 500 frames "
+                                    "(valvectl/bench/identify.py)")):
         body, reason = results.get(key, (None, "not run"))
         lines += section_other(title, body, reason)
     return "\n".join(lines).rstrip() + "\n"

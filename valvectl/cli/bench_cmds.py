@@ -14,7 +14,7 @@ import typer
 from valvectl.cli._common import STATE, emit_json, info, warn
 from valvectl.errors import ConfigError
 
-SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video")
+SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video", "identify")
 MAX_IMG_BYTES = 200_000
 
 
@@ -81,6 +81,12 @@ def _video_analyze() -> str:
         return va.markdown(res)
     except TypeError:
         return va.markdown(res, "valvectl bench (valvectl.bench.video_analyze.run())")
+
+
+def _identify() -> str:
+    from valvectl.bench import identify as ib
+
+    return ib.markdown(ib.run())
 
 
 def strong_slopes(runs: list[dict]) -> dict[str, float]:
@@ -181,7 +187,8 @@ def bench(
     skip = "not measured in --quick mode" if quick else None
     for key, name, fn in (("sim_extra", "sim", _sim_extra), ("ingest", "ingest", _ingest),
                           ("video_decode", "video", _video_decode),
-                          ("video_analyze", "video", _video_analyze)):
+                          ("video_analyze", "video", _video_analyze),
+                          ("identify", "identify", _identify)):
         if name not in sections:
             results[key] = (None, "section not selected (--only)")
         elif skip:
