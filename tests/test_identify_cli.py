@@ -129,7 +129,6 @@ def test_fixing_parameters(trials_dir, run_cli, repo_root):
     ("video,t0_s\na.avi,0\n", 2, ["Q_mL_s", "sensors"]),
     ("video,Q_mL_s,t0_s\nmissing.avi,3,0.5\n", 1, ["line 2", "missing.avi"]),
     ("video,Q_mL_s,t0_s\na.avi,abc,0.5\n", 1, ["line 2", "Q_mL_s", "abc"]),
-    ("video,Q_mL_s,t0_s\na.avi,3,\n", 1, ["line 2", "t0_s"]),
     ("video,Q_mL_s,t0_s\na.avi,-3,0\n", 1, ["line 2", "> 0"]),
     ("", 1, ["empty"]),
 ])
@@ -142,6 +141,15 @@ def test_bad_trial_tables(tmp_path, run_cli, repo_root, table, code_expected, wo
     assert str(p) in err
     for w in words:
         assert w in err, (w, err)
+
+
+def test_empty_t0_needs_a_trigger(trials_dir, run_cli, repo_root, tmp_path):
+    # an AVI has no pre-trigger frames and the row has no sensors: nothing gives t0
+    video = (trials_dir / "trials.csv").read_text().splitlines()[1].split(",")[0]
+    p = tmp_path / "t.csv"
+    p.write_text(f"video,Q_mL_s,t0_s\n{trials_dir / video},3,\n")
+    code, so, err = run_cli("identify", p, "--cone", repo_root / CONE)
+    assert code == 1 and "line 2" in err and "t0_s" in err and video in err
 
 
 def test_unreadable_video_names_row_and_file(tmp_path, run_cli, repo_root):

@@ -216,6 +216,11 @@ def _load_trial(row, table: Path, cfg: IdentifyConfig, flow_scale: float) -> Tri
         Q = float(row.q_mL_s)
     t = np.asarray(t, float)
     area = np.asarray(area, float)
+    if t0 is None:
+        if not np.nanmin(t) < 0:
+            raise DataError(f"{where}: t0_s is empty and neither a sensors file nor the "
+                            f"video {row.video} (no pre-trigger frames) gives the flow start")
+        t0 = 0.0   # the camera trigger (frame 0 at t = 0, pre-trigger frames before it)
     if not (t.min() <= t0 < t.max()):
         raise DataError(f"{where}: video {row.video}: t0_s = {t0:g} s is outside the "
                         f"video ({t.min():g} .. {t.max():g} s)")

@@ -8,9 +8,11 @@ Columns (header row; unknown columns are refused):
 - ``Q_mL_s``: the mean flow (mL/s, > 0: impinging), or
 - ``sensors``: an ingest HDF5 (``/sensors/t``, ``/sensors/Q``): the mean flow after the
   flow start;
-- ``t0_s``: the video time (s) at which the flow starts. May be empty when the row has
-  ``sensors`` whose clock is the camera's (ingest with a trigger column): the flow start
-  is then where Q first exceeds half its final mean.
+- ``t0_s``: the video time (s) at which the flow starts. May be empty where a file
+  carries a trigger: with ``sensors`` on the camera's clock (ingest with a trigger
+  column) the flow start is where Q first exceeds half its final mean; else a video
+  with pre-trigger frames (negative times, e.g. Phantom .cine) starts the flow at its
+  trigger, t = 0. Otherwise an empty t0_s is an error naming the row.
 """
 
 from __future__ import annotations
@@ -102,9 +104,6 @@ def read_trial_table(path: str | os.PathLike) -> list[TrialRow]:
             raise DataError(f"Q_mL_s = {q:g}: expected > 0 (impinging flow)", path=p,
                             where=f"line {line}")
         t0 = _num(cell.get("t0_s", ""), "t0_s", p, line)
-        if t0 is None and not s:
-            raise DataError("t0_s is empty: only a sensors file (camera-triggered clock) "
-                            "can give the flow start", path=p, where=f"line {line}")
         out.append(TrialRow(line=line, video=(base / v), q_mL_s=q,
                             sensors=(base / s) if s else None, t0_s=t0))
     if not out:
