@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+import os
 from pathlib import Path
 
 import h5py
@@ -242,3 +243,23 @@ def test_sensors_without_flow_is_a_data_error(trials_dir, run_cli, repo_root, tm
     (tmp_path / "t.csv").write_text(f"video,sensors,t0_s\n{trials_dir / video},s.h5,\n")
     code, _, err = run_cli("identify", tmp_path / "t.csv", "--cone", repo_root / CONE)
     assert code == 1 and "line 2" in err and "s.h5" in err and "flow start" in err
+
+
+def test_sample_data_trials_is_what_the_generator_makes():
+    # sample_data/trials (make sample-data: seed 3, preset sample): the committed truth
+    # is the generator's (a generator change must regenerate the sample), the table
+    # names every video, and the files match SHA256SUMS
+    import hashlib
+
+    from valvectl.config import load_cone
+    from valvectl.synth.trials import draw, table_csv, truth_json
+
+    d = ROOT / "sample_data" / "trials"
+    c = load_cone(ROOT / CONE)
+    drawn = draw(PRESETS["sample"], c.geometry.r_b_mm, c.geometry.length_mm, seed=3)
+    assert (d / "trials.csv").read_text() == table_csv(drawn.trials)
+    assert json.loads((d / "truth.json").read_text()) == json.loads(truth_json(drawn, CONE, 3))
+    for line in (d / "SHA256SUMS").read_text().splitlines():
+        digest, name = line.split()
+        assert hashlib.sha256((d / name).read_bytes()).hexdigest() == digest, name
+    assert sum((d / n).stat().st_size for n in os.listdir(d)) < 1_000_000
