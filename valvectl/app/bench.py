@@ -16,7 +16,8 @@ from pathlib import Path
 from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 
-SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video", "pulse")
+SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video", "pulse",
+            "identify")
 #: plots larger than this are linked from ``out``, not copied beside BENCHMARKS.md
 MAX_IMG_BYTES = 200_000
 
@@ -117,6 +118,12 @@ def _pulse() -> str:  # issue 15: the 20 x 20 pulse-scan map
     return pulse_md(pulse_map())
 
 
+def _identify() -> str:  # issue 14: identify on 7 trials x 500 frames
+    from valvectl.bench import identify as ib
+
+    return ib.markdown(ib.run())
+
+
 def _ingest() -> str:
     from valvectl.bench import ingest as ib
 
@@ -194,7 +201,7 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
     for key, name, fn in (("sim_extra", "sim", _sim_extra), ("ingest", "ingest", _ingest),
                           ("video_decode", "video", _video_decode),
                           ("video_analyze", "video", _video_analyze),
-                          ("pulse", "pulse", _pulse)):
+                          ("pulse", "pulse", _pulse), ("identify", "identify", _identify)):
         if name not in sections:
             results[key] = (None, "section not selected (--only)")
         elif skip:

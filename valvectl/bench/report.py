@@ -250,7 +250,9 @@ def build(results: dict, *, command: str, date: str, load: tuple[float, float],
                                         "(valvectl/bench/video_decode.py)"),
                        ("video_analyze", "Video analysis throughput "
                                          "(valvectl/bench/video_analyze.py)"),
-                       ("pulse", "Pulse-scan: a 20 x 20 (A, Omega) map (valvectl/bench/pulse.py)")):
+                       ("pulse", "Pulse-scan: a 20 x 20 (A, Omega) map (valvectl/bench/pulse.py)"),
+                       ("identify", "Identification: `identify` on 7 trials x 500 frames "
+                                    "(valvectl/bench/identify.py)")):
         body, reason = results.get(key, (None, "not run"))
         lines += section_other(title, body, reason)
     return "\n".join(lines).rstrip() + "\n"
