@@ -33,6 +33,10 @@ if TYPE_CHECKING:
 
 PathLike = str | os.PathLike
 POLARITIES = ("auto", "bright", "dark")
+#: accepted ``--fps`` (frames/s, inclusive): a time-lapse frame per 1000 s to a 1 GHz camera
+FPS_RANGE = (1e-3, 1e9)
+#: accepted ``--mm-per-px`` (inclusive): 1 nm to 1 m per pixel (areas stay finite)
+MM_PER_PX_RANGE = (1e-6, 1e3)
 INFO_KEYS = ("n_frames", "width", "height", "bit_depth", "fps_nominal", "fps_measured",
              "first_frame_number", "format")
 
@@ -61,14 +65,15 @@ def parse_frames(text: str | None, *, option: str = "--frames"
 class AnalyzeOptions:
     """The options of ``analyze-video`` (validated on construction).
 
-    mm_per_px : scale (mm per pixel) or None (areas in px^2, unless ``tube_scale``)
+    mm_per_px : scale (mm per pixel, in MM_PER_PX_RANGE) or None (areas in px^2, unless
+                ``tube_scale``)
     roi : ``"auto"`` or ``"X,Y,W,H"`` (px) around the orifice
     frames : ``"A:B[:STEP]"`` (0-based positions) or None (all)
     polarity : ``"auto"``, ``"bright"`` (orifice brighter than the shell) or ``"dark"``
     reference : reference frame position (None: the first analysed)
     tube_scale : scale from the tube's inner diameter (25.4 mm)
     band_px : edge band half-width (px) of the sub-pixel coverage, 1..20
-    fps : frame rate to use instead of the file's (None: the file's)
+    fps : frame rate (frames/s, in FPS_RANGE) to use instead of the file's (None: the file's)
     closed_frac : closed when S < closed_frac S_ref, 0 < f < 1
     """
 
@@ -89,14 +94,16 @@ class AnalyzeOptions:
                               "or dark")
         object.__setattr__(self, "polarity", pol)
         mm = self.mm_per_px
-        if mm is not None and not (mm > 0 and math.isfinite(mm)):
-            raise ConfigError(f"option --mm-per-px = {mm}: expected a positive number")
+        if mm is not None and not MM_PER_PX_RANGE[0] <= mm <= MM_PER_PX_RANGE[1]:
+            raise ConfigError(f"option --mm-per-px = {mm}: expected a scale in "
+                              f"{MM_PER_PX_RANGE[0]:g}..{MM_PER_PX_RANGE[1]:g} mm per pixel")
         if mm is not None and self.tube_scale:
             raise ConfigError("give either --mm-per-px or --tube-scale, not both")
         if not 1 <= self.band_px <= 20:
             raise ConfigError(f"option --band-px = {self.band_px}: expected 1..20")
-        if self.fps is not None and not (self.fps > 0 and math.isfinite(self.fps)):
-            raise ConfigError(f"option --fps = {self.fps}: expected a positive number")
+        if self.fps is not None and not FPS_RANGE[0] <= self.fps <= FPS_RANGE[1]:
+            raise ConfigError(f"option --fps = {self.fps}: expected a frame rate in "
+                              f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} frames/s")
         if not 0 < self.closed_frac < 1:
             raise ConfigError(f"option --closed-frac = {self.closed_frac}: expected "
                               "0 < f < 1")
@@ -230,14 +237,15 @@ def analyze_video_to_file(path: PathLike, out: PathLike, *, overlay: PathLike | 
     from valvectl.io.atomic import refuse_overwriting
     from valvectl.io.video_h5 import write_video
     from valvectl.provenance import Provenance
+    from valvectl.video.sources import refuse_output_into
 
     opts = _options(options, kw)
     out = Path(out)
     if out.is_dir():
         raise ConfigError("--out is a folder, expected an HDF5 file path", path=out)
-    refuse_overwriting(out, [path])
+    refuse_output_into(path, out)
     if overlay is not None:
-        refuse_overwriting(overlay, [path], option="--overlay")
+        refuse_output_into(path, overlay, option="--overlay")
         refuse_overwriting(overlay, [out], option="--overlay (the --out file)")
         if Path(overlay).is_dir():
             raise ConfigError("--overlay is a folder, expected a PNG file path", path=overlay)
@@ -376,9 +384,10 @@ def extract(path: PathLike, out: PathLike, *, frames: str | None = None,
     (``/frames``, ``/frame_number``, ``/position``, ``/t``; atomic)."""
     from valvectl.io.video_h5 import FrameIndex, write_frames
     from valvectl.provenance import Provenance
-    from valvectl.video.sources import open_source
+    from valvectl.video.sources import open_source, refuse_output_into
 
     a, b, step = parse_frames(frames)
+    refuse_output_into(path, out)
     with open_source(path) as src:
         start, stop, step, n_total = _selection(src, a, b, step, frames)
         total = len(range(start, stop, step)) if n_total is not None else 0

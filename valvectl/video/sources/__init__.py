@@ -3,6 +3,6 @@
 ``open_source(path)`` picks the reader from the file (see :mod:`.base`).
 """
 
-from valvectl.video.sources.base import ArraySource, FrameSource, open_source
+from valvectl.video.sources.base import ArraySource, FrameSource, open_source, refuse_output_into
 
-__all__ = ["ArraySource", "FrameSource", "open_source"]
+__all__ = ["ArraySource", "FrameSource", "open_source", "refuse_output_into"]

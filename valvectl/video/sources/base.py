@@ -212,6 +212,25 @@ def register_folder_reader(factory) -> None:
     _FOLDER_READER[:] = [factory]
 
 
+def refuse_output_into(video: str | Path, out: str | Path, *, option: str = "--out") -> None:
+    """Raise ``ConfigError`` if writing ``out`` would change what reading ``video`` gives:
+    ``out`` is the video itself (:func:`valvectl.io.atomic.refuse_overwriting`), or, for
+    an image folder, one of the files its reader opens or a new file it would read as a
+    frame (``fr/img_0003.png``, ``fr/extra.png``; ``fr/result.h5`` is not read)."""
+    from valvectl.errors import ConfigError
+    from valvectl.io.atomic import refuse_overwriting
+    from valvectl.video.sources import _load_readers  # noqa: F401  (registers readers)
+
+    refuse_overwriting(out, [video], option=option)
+    p = Path(video)
+    if p.is_dir() and _FOLDER_READER:
+        check = getattr(_FOLDER_READER[0], "output_collision", None)
+        why = check(p, out) if check is not None else None
+        if why:
+            raise ConfigError(f"{option} would change the input: {why}; choose another "
+                              "output path (or a name without an image suffix)", path=out)
+
+
 def open_source(path: str | Path) -> FrameSource:
     """Open any supported video: AVI/MP4/MKV, TIFF stack, image folder, Phantom .cine."""
     from valvectl.video.sources import _load_readers  # noqa: F401  (registers readers)

@@ -35,6 +35,47 @@ def natural_key(name: str) -> tuple:
                  for k, t in enumerate(parts))
 
 
+def is_frame_name(name: str) -> bool:
+    """True if the folder reader reads a file of this name as a frame (not hidden, an
+    image suffix)."""
+    return not name.startswith(".") and os.path.splitext(name)[1].lower() in IMAGE_SUFFIXES
+
+
+def output_collision(folder: str | os.PathLike, out: str | os.PathLike) -> str | None:
+    """Why writing ``out`` would change the frames of the image folder ``folder``: it is
+    one of its frame files (however spelled: same inode, symlinks followed) or it would
+    become a new frame (an image name directly inside the folder). None: it would not."""
+    folder, out = Path(folder), Path(out)
+    try:
+        root = folder.resolve()
+        targets = [out.parent.resolve() / out.name, out.resolve()]
+    except (OSError, RuntimeError):
+        return None
+    for t in targets:
+        if t.parent == root and is_frame_name(t.name):
+            if t.exists():
+                return f"{t.name} is a frame of the input folder {folder}"
+            return f"{t.name} would become a frame of the input folder {folder}"
+    try:
+        ids = {(st.st_dev, st.st_ino) for st in (os.stat(out), os.lstat(out))}
+    except OSError:
+        return None  # does not exist: only the names above could collide
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return None
+    for e in entries:
+        if not is_frame_name(e.name):
+            continue
+        try:
+            st = e.stat()
+        except OSError:
+            continue
+        if (st.st_dev, st.st_ino) in ids:
+            return f"it is the frame {e.name} of the input folder {folder} (same file)"
+    return None
+
+
 def _grey(img: np.ndarray) -> np.ndarray:
     import cv2
 
@@ -55,9 +96,7 @@ class FolderSource(FrameSource):
             entries = [e for e in os.scandir(p) if e.is_file() and not e.name.startswith(".")]
         except OSError as exc:
             raise DataError(f"cannot list the folder ({exc.strerror})", path=p) from None
-        files = sorted((e.name for e in entries
-                        if os.path.splitext(e.name)[1].lower() in IMAGE_SUFFIXES),
-                       key=natural_key)
+        files = sorted((e.name for e in entries if is_frame_name(e.name)), key=natural_key)
         if not files:
             other = len(entries)
             raise DataError("no image files in the folder (expected numbered "
@@ -88,6 +127,9 @@ class FolderSource(FrameSource):
                             f"first image ({self._files[0].name}) is "
                             f"{self.width}x{self.height} {self.dtype}", path=f)
         return img
+
+    #: the reader's own collision rule (:func:`valvectl.video.sources.base.refuse_output_into`)
+    output_collision = staticmethod(output_collision)
 
     def file_names(self) -> list[str]:
         """The image files, in frame order."""
