@@ -121,3 +121,117 @@ def test_extreme_but_valid_fps_gives_the_right_closure_time(tmp_path):
         s = res.summary()
         assert s["closure_frame"] is not None
         assert s["closure_time_s"] == pytest.approx(s["closure_frame"] / fps, rel=1e-12)
+
+
+# ------------------------------------------------------------------ items 3 and 7: full disk
+_LIMITED = textwrap.dedent("""
+    import resource, signal, sys
+    limit = int(sys.argv[1])
+    signal.signal(signal.SIGXFSZ, signal.SIG_IGN)   # a write past the limit: EFBIG
+    resource.setrlimit(resource.RLIMIT_FSIZE, (limit, limit))
+    from valvectl.cli.app import main
+    main(sys.argv[2:])
+""")
+
+
+def _run_with_file_size_limit(limit: int, *args, cwd: Path) -> subprocess.CompletedProcess:
+    """The CLI in a subprocess that may write no file beyond ``limit`` bytes: the write
+    that crosses it fails with EFBIG, as on a full disk (no tmpfs needed)."""
+    return subprocess.run([sys.executable, "-c", _LIMITED, str(limit), *map(str, args)],
+                          cwd=cwd, capture_output=True, text=True, timeout=300)
+
+
+def _no_crash_one_line(p: subprocess.CompletedProcess) -> None:
+    assert p.returncode == 1, (p.returncode, p.stderr[-2000:])   # not 135/139 (a signal)
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("valvectl: error: "), p.stderr[-2000:]
+    assert "could not write" in lines[0] and "internal error" not in lines[0]
+
+
+def _leftovers(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if ".tmp" in p.name)
+
+
+def test_synth_video_on_a_full_disk_leaves_no_truncated_video(tmp_path):
+    """Item 3: the AVI writer's failures are caught (the finished temporary is read back:
+    header and stored frames must be all the frames), so a full disk gives exit 1 and a
+    one-line message, and no truncated AVI at its final name (before: a 100 kB AVI with 26
+    of 120 frames, written without a word)."""
+    out = tmp_path / "sv"
+    p = _run_with_file_size_limit(100_000, "synth", "video", "--out", out, "--kind",
+                                  "closure", "--n-frames", "120", "--format", "avi",
+                                  cwd=tmp_path)
+    _no_crash_one_line(p)
+    assert "closure_bright.avi" in p.stderr and "of 120 frames" in p.stderr
+    assert not (out / "closure_bright.avi").exists()
+    assert _leftovers(out) == [] and not (out / "SHA256SUMS").exists()
+
+
+def test_write_avi_counts_the_frames_that_reached_the_file(tmp_path, monkeypatch, frames):
+    """Item 3, in process: a writer that stops storing frames midway (as OpenCV does on a
+    full disk, silently) is detected and the earlier file at the path is kept."""
+    import cv2
+
+    from valvectl.errors import DataError
+    from valvectl.io.images import count_video_frames, write_avi_mjpg
+
+    path = tmp_path / "v.avi"
+    write_avi_mjpg(path, frames, 25.0)
+    before = path.read_bytes()
+    assert count_video_frames(path) == (len(frames), len(frames))
+    real = cv2.VideoWriter
+
+    class Failing:          # stores the first 3 frames only
+        def __init__(self, *a, **k):
+            self._w, self._n = real(*a, **k), 0
+
+        def __getattr__(self, name):
+            return getattr(self._w, name)
+
+        def write(self, f):
+            self._n += 1
+            if self._n <= 3:
+                self._w.write(f)
+
+    monkeypatch.setattr(cv2, "VideoWriter", Failing)
+    with pytest.raises(DataError, match=f"holds 3 of {len(frames)} frames"):
+        write_avi_mjpg(path, frames[::-1].copy(), 25.0)
+    assert path.read_bytes() == before and _leftovers(tmp_path) == []
+
+
+def test_video_info_still_flags_a_truncated_avi(run_cli, tmp_path, frames):
+    """Item 3: a video cut short after it was written (a copy interrupted, a full disk
+    elsewhere) is still flagged by video-info: fewer frames than the header declares."""
+    from valvectl.io.images import write_avi_mjpg
+
+    path = tmp_path / "v.avi"
+    write_avi_mjpg(path, frames, 25.0)
+    data = path.read_bytes()
+    cut = tmp_path / "cut.avi"
+    cut.write_bytes(data[: len(data) // 2])
+    code, out, err = run_cli("video-info", cut, "--json")
+    assert code == 0, err
+    import json
+
+    assert 0 < json.loads(out)["n_frames"] < len(frames)
+    assert f"of the {len(frames)} frames the container declares" in err
+
+
+@pytest.mark.parametrize(("cmd", "limit"), [
+    ("extract", 1_000), ("extract", 100_000), ("analyze-video", 2_000),
+    ("analyze-video", 11_000),
+])
+def test_full_disk_while_writing_hdf5_is_one_line_and_exit_1(tmp_path, frames, cmd, limit):
+    """Item 7: ``extract`` / ``analyze-video`` on a full disk print one line and exit 1
+    (before: the message, then a segfault or bus error when h5py freed the file, exit
+    139/135; at some sizes an internal RuntimeError from the flush); no output, no
+    temporary, an earlier output unchanged."""
+    from valvectl.io.images import write_avi_mjpg
+
+    v = tmp_path / "v.avi"
+    write_avi_mjpg(v, np.concatenate([frames] * 5), 500.0)
+    out = tmp_path / "o.h5"
+    out.write_bytes(b"earlier")
+    p = _run_with_file_size_limit(limit, cmd, v, "--out", out, cwd=tmp_path)
+    _no_crash_one_line(p)
+    assert out.read_bytes() == b"earlier" and _leftovers(tmp_path) == []

@@ -57,7 +57,8 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
             tmp_path.unlink()
         if isinstance(exc, OSError) and exc.errno in _STORAGE_ERRNOS:
             # the machine's storage, not the user's data: one line, the earlier output kept
-            raise DataError(f"could not write the output ({exc.strerror}); nothing was "
+            why = os.strerror(exc.errno)   # h5py's strerror is many lines
+            raise DataError(f"could not write the output ({why}); nothing was "
                             "written and an earlier file at this path is unchanged",
                             path=path) from exc
         raise

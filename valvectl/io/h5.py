@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -37,12 +38,68 @@ def h5_output(path: str | os.PathLike, provenance: Provenance, *,
     one of the provenance's inputs."""
     refuse_overwriting(path, [i["path"] for i in provenance.inputs])
     with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
+        f = _create(tmp)
+        try:
             for k, v in provenance.attrs().items():
                 f.attrs[k] = v
             if root_attrs:
                 set_attrs(f, root_attrs)
             yield f
+            f.flush()   # a full disk fails here, while the file can still be discarded
+        except BaseException as exc:
+            _discard(f)
+            code = _storage_errno(exc)
+            if code is not None and not (isinstance(exc, OSError) and exc.errno == code):
+                # HDF5 reports some failed writes as RuntimeError: one line, exit 1
+                raise OSError(code, os.strerror(code)) from exc
+            raise
+        f.close()
+
+
+def _storage_errno(exc: BaseException) -> int | None:
+    """The errno of a failed HDF5 write (h5py puts it in the message: ``errno = 28``)."""
+    if isinstance(exc, OSError) and exc.errno:
+        return exc.errno
+    if isinstance(exc, RuntimeError):
+        m = re.search(r"errno = (\d+)", str(exc))
+        if m:
+            return int(m[1])
+    return None
+
+
+def _create(path: Path) -> h5py.File:
+    """``h5py.File(path, "w")`` without HDF5's data-sieve buffer, so that a failed write
+    of a small dataset (disk full) raises in the ``create_dataset`` that wrote it, not
+    later when the dataset object is freed (an error h5py can only print, after which
+    the library state is broken and the interpreter crashes)."""
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_libver_bounds(h5py.h5f.LIBVER_EARLIEST, h5py.h5f.LIBVER_LATEST)  # h5py's
+    fapl.set_sieve_buf_size(0)
+    return h5py.File(h5py.h5f.create(os.fsencode(path), h5py.h5f.ACC_TRUNC, fapl=fapl))
+
+
+def _discard(f: h5py.File) -> None:
+    """Close a file being written that will be thrown away, without writing to it.
+
+    After a failed write (disk full, file-size limit) HDF5 cannot close the file: every
+    close retries the flush, fails, and leaves the library with half-closed objects that
+    crash the interpreter when they are freed (issue 16 item 7: exit 139 after the error
+    message). The file's descriptor is pointed at the null device first, so the last
+    flush succeeds (into nothing) and the close is clean; the temporary is then removed
+    by :func:`~valvectl.io.atomic.atomic_path`.
+    """
+    if not f.id.valid:
+        return
+    with contextlib.suppress(Exception):
+        fd = f.id.get_vfd_handle()
+        if isinstance(fd, int) and fd >= 0:
+            null = os.open(os.devnull, os.O_RDWR)
+            try:
+                os.dup2(null, fd)
+            finally:
+                os.close(null)
+    with contextlib.suppress(Exception):
+        f.close()
 
 
 def put(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,

@@ -6,7 +6,9 @@ Only this layer touches files; the arrays come from the pure core
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +39,12 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
 
 def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,
                    quality: int = 95) -> None:
-    """Grey uint8 frames (n, h, w) -> Motion-JPEG AVI, atomically."""
+    """Grey uint8 frames (n, h, w) -> Motion-JPEG AVI, atomically.
+
+    OpenCV's writer reports no failed write (a full disk gives a silently truncated
+    file), so the finished temporary is read back before it is renamed into place: its
+    header must declare ``n`` frames and ``n`` frames must decode, else ``DataError``
+    and nothing is written (issue 16 item 3)."""
     import cv2
 
     frames = np.asarray(frames)
@@ -46,7 +53,7 @@ def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,
     if not 0 < fps <= AVI_MAX_FPS:
         raise ValueError(f"AVI frame rate must be in (0, {AVI_MAX_FPS:g}] frames/s")
     n, h, w = frames.shape
-    with atomic_path(path) as tmp:
+    with atomic_path(path) as tmp, _opencv_silent():
         vw = cv2.VideoWriter(str(tmp), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*"MJPG"),
                              float(fps), (w, h), isColor=False)
         if not vw.isOpened():
@@ -57,6 +64,49 @@ def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,
                 vw.write(np.ascontiguousarray(f))
         finally:
             vw.release()
+        declared, decoded = count_video_frames(tmp)
+        if declared != n or decoded != n:
+            raise DataError(f"could not write the video: the file holds {decoded} of {n} "
+                            f"frames (header: {declared}); is the disk full? Nothing was "
+                            "written and an earlier file at this path is unchanged",
+                            path=path)
+
+
+def count_video_frames(path: str | os.PathLike) -> tuple[int, int]:
+    """``(frames the container declares, complete frames stored)`` of a video file (the
+    stored frames are counted as packets, without decoding)."""
+    import cv2
+
+    with _opencv_silent():
+        cap = cv2.VideoCapture(str(path), cv2.CAP_FFMPEG)
+        try:
+            if not cap.isOpened():
+                return 0, 0
+            declared = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
+            cap.set(cv2.CAP_PROP_FORMAT, -1)   # raw packets: nothing is decoded
+            stored = 0
+            while cap.grab():
+                stored += 1
+            return declared, stored
+        finally:
+            cap.release()
+
+
+@contextlib.contextmanager
+def _opencv_silent() -> Iterator[None]:
+    """No OpenCV log lines (a failed write logs one per frame; the caller reports)."""
+    import cv2
+
+    log = getattr(getattr(cv2, "utils", None), "logging", None)
+    if log is None:  # pragma: no cover - very old OpenCV
+        yield
+        return
+    old = log.getLogLevel()
+    log.setLogLevel(log.LOG_LEVEL_SILENT)
+    try:
+        yield
+    finally:
+        log.setLogLevel(old)
 
 
 def write_tiff_stack(path: str | os.PathLike, frames: np.ndarray, *,
