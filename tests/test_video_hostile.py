@@ -235,3 +235,67 @@ def test_full_disk_while_writing_hdf5_is_one_line_and_exit_1(tmp_path, frames, c
     p = _run_with_file_size_limit(limit, cmd, v, "--out", out, cwd=tmp_path)
     _no_crash_one_line(p)
     assert out.read_bytes() == b"earlier" and _leftovers(tmp_path) == []
+
+
+# ------------------------------------------------------------------ item 8: read-only folder
+_WITHOUT_DAC = textwrap.dedent("""
+    import ctypes, os, sys
+    if os.geteuid() == 0:   # root ignores permission bits: drop the two capabilities
+        libc = ctypes.CDLL(None, use_errno=True)
+        class Hdr(ctypes.Structure):
+            _fields_ = [("version", ctypes.c_uint32), ("pid", ctypes.c_int)]
+        class Data(ctypes.Structure):
+            _fields_ = [("eff", ctypes.c_uint32), ("prm", ctypes.c_uint32),
+                        ("inh", ctypes.c_uint32)]
+        hdr, data = Hdr(0x20080522, 0), (Data * 2)()
+        keep = ~((1 << 1) | (1 << 2)) & 0xFFFFFFFF   # CAP_DAC_OVERRIDE, CAP_DAC_READ_SEARCH
+        if libc.capget(ctypes.byref(hdr), data) != 0:
+            sys.exit(77)
+        data[0].eff &= keep
+        data[0].prm &= keep
+        if libc.capset(ctypes.byref(hdr), data) != 0:
+            sys.exit(77)
+    from valvectl.cli.app import main
+    main(sys.argv[1:])
+""")
+
+
+@pytest.fixture
+def read_only(tmp_path):
+    d = tmp_path / "ro"
+    d.mkdir()
+    d.chmod(0o555)
+    yield d
+    d.chmod(0o755)
+
+
+@pytest.mark.parametrize("args", [
+    ("synth", "video", "--out", "{ro}/sv", "--kind", "closure", "--n-frames", "3"),
+    ("synth", "video", "--out", "{ro}", "--kind", "closure", "--n-frames", "3"),
+    ("synth", "waits", "--out", "{ro}/w", "--cone-a10", "{root}/configs/cone_alpha10.toml",
+     "--cone-a20", "{root}/configs/cone_alpha20_fig4c.toml"),
+    ("analyze-video", "{v}", "--out-dir", "{ro}/b", "--workers", "1"),
+    ("analyze-video", "{v}", "--out-dir", "{ro}", "--workers", "2"),
+])
+def test_read_only_output_folder_is_one_line_naming_it(tmp_path, read_only, frames, args):
+    """Item 8 (video part): a read-only output folder (really read-only: as root the
+    subprocess drops CAP_DAC_OVERRIDE, so the permission bits hold) is refused before any
+    work: one line naming the folder and the option, exit 2 (before: internal
+    PermissionError from synth video / --out-dir DIR/new, and one failure per file with
+    exit 1 for an existing read-only --out-dir)."""
+    from valvectl.io.images import write_avi_mjpg
+
+    v = tmp_path / "v.avi"
+    write_avi_mjpg(v, frames, 500.0)
+    argv = [a.format(ro=read_only, root=ROOT, v=v) for a in args]
+    p = subprocess.run([sys.executable, "-c", _WITHOUT_DAC, *argv], cwd=tmp_path,
+                       capture_output=True, text=True, timeout=300)
+    if p.returncode == 77:
+        pytest.skip("cannot drop CAP_DAC_OVERRIDE here")
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2, p.stderr
+    assert len(lines) == 1 and "internal error" not in p.stderr, p.stderr
+    folder = argv[argv.index("--out-dir" if "--out-dir" in argv else "--out") + 1]
+    assert lines[0].startswith(f"valvectl: error: {folder}: --out"), lines[0]
+    assert "output folder (Permission denied)" in lines[0]
+    assert list(read_only.iterdir()) == []

@@ -289,6 +289,7 @@ def analyze_videos(videos: Sequence[PathLike], out_dir: PathLike, *,
     each) on local processes (``workers``) or Dask (``scheduler``); with ``resume`` an
     existing output of the same configuration and input is skipped. A file that fails
     does not stop the others (see :class:`BatchResult`)."""
+    from valvectl.io.atomic import output_folder
     from valvectl.scale.batch_video import BatchJob, run_batch
     from valvectl.scale.executors import resolve_scheduler
 
@@ -304,6 +305,7 @@ def analyze_videos(videos: Sequence[PathLike], out_dir: PathLike, *,
     if missing:
         raise ConfigError(f"not found: {', '.join(missing[:5])}")
     sched = resolve_scheduler(scheduler)
+    output_folder(out_dir, option="--out-dir")
 
     def report(r: dict[str, Any]) -> None:
         if r["status"] == "start":
@@ -449,7 +451,7 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
     import json
     from dataclasses import replace
 
-    from valvectl.io.atomic import write_text_atomic
+    from valvectl.io.atomic import output_folder, write_text_atomic
     from valvectl.io.checksums import write_sha256sums
     from valvectl.io.images import write_avi_mjpg, write_tiff_stack
     from valvectl.synth.video import KINDS, render, sample_scenes, scene_dict
@@ -468,7 +470,7 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
     scenes = {k: v for k, v in sample_scenes(seed).items() if kind in ("all", v.kind)}
     if n_frames is not None:
         scenes = {k: replace(v, n_frames=n_frames) for k, v in scenes.items()}
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     written: list[str] = []
     with reporter.progress(len(scenes), "synth video") as advance:
         for name, sc in scenes.items():
@@ -509,7 +511,7 @@ def synth_waits(out: PathLike, *, seed: int = 2,
     """The synthetic waiting-time experiment (:mod:`valvectl.synth.waits`): one closure
     video per trial, ``trials.csv``, ``truth.json``, ``README.md``, ``SHA256SUMS``."""
     from valvectl.config import load_cone
-    from valvectl.io.atomic import write_text_atomic
+    from valvectl.io.atomic import output_folder, write_text_atomic
     from valvectl.io.checksums import write_sha256sums
     from valvectl.io.images import write_avi_mjpg
     from valvectl.sim.model import Params
@@ -532,7 +534,7 @@ def synth_waits(out: PathLike, *, seed: int = 2,
     drawn = sw.draw(des, cones, us, seed)
     omega = {c.name: c.omega_per_s for c in cones}
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     written: list[str] = []
     with reporter.progress(len(drawn.trials), "synth waits") as advance:
         for tr in drawn.trials:

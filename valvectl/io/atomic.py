@@ -116,6 +116,30 @@ def refuse_overwriting(path: str | os.PathLike, inputs, *, option: str = "--out"
                               "output path", path=path)
 
 
+def output_folder(path: str | os.PathLike, *, option: str = "--out") -> Path:
+    """Create the output folder ``path`` (and its parents) if needed and check that files
+    can be created in it (by creating and removing one: permission bits, ACLs, read-only
+    mounts and root's capabilities all count); ``ConfigError`` naming the folder if not,
+    before any work is done."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{option} exists and is not a folder", path=p)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{option}: cannot create the output folder "
+                          f"({exc.strerror or exc})", path=p) from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".valvectl-write-test.", dir=p)
+    except OSError as exc:
+        raise ConfigError(f"{option}: cannot write into the output folder "
+                          f"({exc.strerror or exc})", path=p) from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+    return p
+
+
 def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)

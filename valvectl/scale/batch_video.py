@@ -139,6 +139,7 @@ def run_batch(videos: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
     """Analyse ``videos`` into ``out_dir`` (created if needed); results in input order.
     ``on_result`` gets ``{"status": "start", "where", "n"}`` first, then each result as
     it arrives."""
+    from valvectl.io.atomic import output_folder
     from valvectl.scale.executors import cpu_count, open_executor
 
     if not videos:
@@ -146,7 +147,7 @@ def run_batch(videos: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
     if scheduler is not None:  # Dask workers have their own working folder
         videos = [str(Path(v).resolve()) for v in videos]
     items = plan_outputs(videos, out_dir)
-    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    output_folder(out_dir, option="--out-dir")
     n = len(items) if workers is None else workers
     n = max(1, min(n, len(items), cpu_count() if workers is None else n))
     results: list[dict[str, Any] | None] = [None] * len(items)
