@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import hashlib
 import os
-import shutil
 import subprocess
 import sys
 import textwrap
@@ -299,3 +298,82 @@ def test_read_only_output_folder_is_one_line_naming_it(tmp_path, read_only, fram
     assert lines[0].startswith(f"valvectl: error: {folder}: --out"), lines[0]
     assert "output folder (Permission denied)" in lines[0]
     assert list(read_only.iterdir()) == []
+
+
+# ------------------------------------------------------------------ item 16: orphans
+def _children(pid: int) -> set[int]:
+    """Live (not zombie) processes whose parent is ``pid`` (from /proc)."""
+    out = set()
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+        except OSError:
+            continue
+        fields = stat.rsplit(")", 1)[1].split()
+        if int(fields[1]) == pid and fields[0] != "Z":
+            out.add(int(d.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc (Linux)")
+def test_sigkill_of_a_batch_leaves_no_worker_processes(tmp_path):
+    """Item 16: SIGKILL of ``analyze-video --workers 2`` (a real process, killed while its
+    workers run) takes the workers with it (before: they finished the queued files and
+    then waited forever, 5 of 5 trials). Each worker watches its parent
+    (valvectl.scale.orphans); the test allows 30 s on a loaded machine, not a timing
+    claim."""
+    import signal
+    import time
+
+    from valvectl.io.images import write_avi_mjpg
+
+    clip = render(VideoScene(kind="closure", n_frames=150, fps=500.0, seed=5,
+                             tube_radius_px=140.0)).frames
+    videos = []
+    for i in range(4):
+        v = tmp_path / f"c{i}.avi"
+        write_avi_mjpg(v, clip, 500.0)
+        videos.append(v)
+    p = subprocess.Popen([sys.executable, "-m", "valvectl.cli.app", "analyze-video",
+                          *videos, "--out-dir", tmp_path / "out", "--workers", "2"],
+                         cwd=tmp_path, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        workers: set[int] = set()
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and p.poll() is None:
+            workers = {c for c in _children(p.pid)
+                       if b"spawn_main" in Path(f"/proc/{c}/cmdline").read_bytes()}
+            if len(workers) == 2:
+                break
+            time.sleep(0.1)
+        assert len(workers) == 2, "the batch did not start its two workers"
+        helpers = _children(p.pid)      # the workers and multiprocessing's tracker
+        time.sleep(1.0)                 # inside their first files
+        p.send_signal(signal.SIGKILL)
+        p.wait(timeout=30)
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and any(_alive(c) for c in helpers):
+            time.sleep(0.1)
+        left = [c for c in helpers if _alive(c)]
+        assert left == [], f"processes left running after the parent's SIGKILL: {left}"
+    finally:   # whatever happened, end the processes this test started
+        if p.poll() is None:
+            p.kill()
+        for c in helpers if "helpers" in locals() else ():
+            if _alive(c):
+                os.kill(c, signal.SIGKILL)
+        p.wait(timeout=30)
+        p.stderr.close()
+    out = tmp_path / "out"
+    if out.is_dir():    # finished files are complete; no temporaries outlive the workers
+        assert [q.name for q in out.iterdir() if ".tmp" in q.name] == []

@@ -86,6 +86,9 @@ def local_executor(workers: int | None = None) -> Callable:
 
 
 def _init_worker(nthreads: int | None) -> None:  # pragma: no cover - runs in children
+    from valvectl.scale.orphans import die_with_parent
+
+    die_with_parent()   # a SIGKILLed parent leaves no workers behind
     if nthreads is not None:
         os.environ["NUMBA_NUM_THREADS"] = str(nthreads)
 
