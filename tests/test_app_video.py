@@ -183,17 +183,21 @@ def test_batch_option_errors_before_any_output(clip, tmp_path):
 
 def test_synth_waits_reproduces_the_sample_data(tmp_path, monkeypatch):
     """The committed sample_data/waits is this function's output for seed 2, byte for
-    byte (its SHA256SUMS; truth.json records the cone files as given: run from the
-    repository with the default, relative cone paths)."""
+    byte (its SHA256SUMS; truth.json records the default cones as configs/...), run from a
+    folder outside the repository: the default cone files are packaged (issue 16 item 18;
+    before, the relative default configs/cone_alpha10.toml was not found there)."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
     sums = root / "sample_data" / "waits" / "SHA256SUMS"
     if not sums.is_file():
         pytest.skip("sample_data/waits is absent")
-    monkeypatch.chdir(root)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
     col = Collecting()
-    res = app.synth_waits(tmp_path, seed=2, reporter=col.reporter)
+    res = app.synth_waits(tmp_path / "w", seed=2, reporter=col.reporter)
+    tmp_path = tmp_path / "w"
     assert (tmp_path / "SHA256SUMS").read_text() == sums.read_text()
     assert res.n_items == len(list(tmp_path.glob("*.avi"))) and not col.warnings
 

@@ -377,3 +377,48 @@ def test_sigkill_of_a_batch_leaves_no_worker_processes(tmp_path):
     out = tmp_path / "out"
     if out.is_dir():    # finished files are complete; no temporaries outlive the workers
         assert [q.name for q in out.iterdir() if ".tmp" in q.name] == []
+
+
+# ------------------------------------------------------------------ item 18: synth waits
+def test_packaged_default_cones_are_the_repository_files():
+    """Item 18: ``synth waits``'s default cones are packaged copies of configs/ files
+    (so it runs from any folder and from a wheel); they must stay identical."""
+    from valvectl.app.video import WAITS_DEFAULT_CONES
+    from valvectl.data import packaged
+
+    for rel in WAITS_DEFAULT_CONES.values():
+        assert packaged("cones/" + Path(rel).name).read_bytes() == (ROOT / rel).read_bytes()
+
+
+def test_synth_waits_names_a_missing_cone_file(run_cli, tmp_path):
+    """Item 18: an explicit cone file that does not exist is one line naming it, exit 2."""
+    code, _, err = run_cli("synth", "waits", "--out", tmp_path / "w", "--cone-a10",
+                           tmp_path / "nope.toml")
+    assert code == 2 and "nope.toml" in err and "internal error" not in err, err
+    assert not (tmp_path / "w").exists()
+
+
+@pytest.mark.slow
+def test_synth_waits_from_an_installed_wheel(tmp_path):
+    """Item 18: built as a wheel and installed (outside the repository, the editable
+    install shadowed), ``synth waits`` with its defaults reproduces the sample data. Needs
+    pip to fetch the build backend (skipped offline)."""
+    sums = ROOT / "sample_data" / "waits" / "SHA256SUMS"
+    if not sums.is_file():
+        pytest.skip("sample_data/waits is absent")
+    whl = tmp_path / "whl"
+    b = subprocess.run([sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", whl,
+                        ROOT], capture_output=True, text=True, timeout=600)
+    if b.returncode != 0:
+        pytest.skip(f"cannot build the wheel here: {b.stderr.strip()[-300:]}")
+    site = tmp_path / "site"
+    subprocess.run([sys.executable, "-m", "pip", "install", "--no-deps", "-q", "--target",
+                    site, *whl.glob("*.whl")], check=True, timeout=600)
+    env = {**os.environ, "PYTHONPATH": str(site)}
+    code = ("import sys, valvectl; assert valvectl.__file__.startswith(sys.argv[1]), "
+            "valvectl.__file__; from valvectl.cli.app import main; main(sys.argv[2:])")
+    p = subprocess.run([sys.executable, "-c", code, str(site), "synth", "waits", "--out",
+                        tmp_path / "w", "--seed", "2"], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    assert (tmp_path / "w" / "SHA256SUMS").read_text() == sums.read_text()

@@ -504,13 +504,33 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
     return SynthResult(str(out), written, len(scenes))
 
 
-def synth_waits(out: PathLike, *, seed: int = 2,
-                cone_a10: PathLike = "configs/cone_alpha10.toml",
-                cone_a20: PathLike = "configs/cone_alpha20_fig4c.toml",
+#: the default cone files of ``synth waits``: packaged copies of these repository files
+#: (valvectl/data/cones; truth.json records these names, as when run in the repository)
+WAITS_DEFAULT_CONES = {"a10": "configs/cone_alpha10.toml",
+                       "a20": "configs/cone_alpha20_fig4c.toml"}
+
+
+def _load_waits_cone(name: str, path: PathLike | None):
+    """``(cone, name recorded in truth.json)``: a given file, or the packaged default."""
+    from valvectl.config import load_cone
+
+    if path is not None:
+        return load_cone(path), str(path)
+    from valvectl.data import as_file, packaged
+
+    rel = WAITS_DEFAULT_CONES[name]
+    with as_file(packaged("cones/" + Path(rel).name)) as p:
+        return load_cone(p), rel
+
+
+def synth_waits(out: PathLike, *, seed: int = 2, cone_a10: PathLike | None = None,
+                cone_a20: PathLike | None = None,
                 reporter: Reporter = SILENT) -> SynthResult:
     """The synthetic waiting-time experiment (:mod:`valvectl.synth.waits`): one closure
-    video per trial, ``trials.csv``, ``truth.json``, ``README.md``, ``SHA256SUMS``."""
-    from valvectl.config import load_cone
+    video per trial, ``trials.csv``, ``truth.json``, ``README.md``, ``SHA256SUMS``.
+
+    ``cone_a10``, ``cone_a20``: cone files; None (default): the packaged copies of
+    :data:`WAITS_DEFAULT_CONES`, so it runs from any folder and from an installed wheel."""
     from valvectl.io.atomic import output_folder, write_text_atomic
     from valvectl.io.checksums import write_sha256sums
     from valvectl.io.images import write_avi_mjpg
@@ -524,12 +544,12 @@ def synth_waits(out: PathLike, *, seed: int = 2,
     des = sw.WaitsDesign()
     cones, files = [], {}
     for name, path in (("a10", cone_a10), ("a20", cone_a20)):
-        c = load_cone(path)
+        c, recorded = _load_waits_cone(name, path)
         cp = from_cone(c)
         cones.append(sw.WaitsCone(name, cp.omega_per_s, cp.velocity_scale_mm_s,
                                   c.geometry.r_b_mm, c.geometry.alpha_deg,
                                   sw.DEFAULT_DISTANCES[name]))
-        files[name] = str(path)
+        files[name] = recorded
     us = u0_star(Params(abar=des.abar, zeta=des.zeta, lam=des.lam), x_div=des.x_div)
     drawn = sw.draw(des, cones, us, seed)
     omega = {c.name: c.omega_per_s for c in cones}

@@ -67,10 +67,13 @@ def synth_waits(
     out: Path = typer.Option(..., "--out", help="Output folder."),
     seed: int = typer.Option(2, "--seed", min=0, max=2**40 - 1,
                              help="Random seed (model noise and rendering)."),
-    cone_a10: Path = typer.Option(Path("configs/cone_alpha10.toml"), "--cone-a10",
-                                  help="Cone file of the first cone (omega ~ 2.66 /s)."),
-    cone_a20: Path = typer.Option(Path("configs/cone_alpha20_fig4c.toml"), "--cone-a20",
-                                  help="Cone file of the second cone (omega ~ 6.45 /s)."),
+    cone_a10: Path = typer.Option(None, "--cone-a10",
+                                  help="Cone file of the first cone (omega ~ 2.66 /s; "
+                                  "default: the packaged copy of configs/cone_alpha10.toml)."),
+    cone_a20: Path = typer.Option(None, "--cone-a20",
+                                  help="Cone file of the second cone (omega ~ 6.45 /s; "
+                                  "default: the packaged copy of "
+                                  "configs/cone_alpha20_fig4c.toml)."),
 ) -> None:
     from valvectl.app.video import synth_waits as run
 
