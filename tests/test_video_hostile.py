@@ -422,3 +422,20 @@ def test_synth_waits_from_an_installed_wheel(tmp_path):
                        capture_output=True, text=True, timeout=600)
     assert p.returncode == 0, p.stderr
     assert (tmp_path / "w" / "SHA256SUMS").read_text() == sums.read_text()
+
+
+@pytest.mark.parametrize("finterval", [1e-12, 1e6])
+def test_an_absurd_frame_rate_in_the_file_is_refused_unless_fps_is_given(run_cli, tmp_path,
+                                                                         frames, finterval):
+    """Item 12, the file's side: a TIFF whose ImageJ metadata declare 1e12 or 1e-6
+    frames/s is refused naming the file and --fps (exit 1, before: closure times of
+    picoseconds or weeks); with --fps the same file is analysed."""
+    import tifffile
+
+    tif = tmp_path / "v.tif"
+    tifffile.imwrite(tif, frames, imagej=True, metadata={"finterval": finterval})
+    out = tmp_path / "o.h5"
+    code, _, err = run_cli("analyze-video", tif, "--out", out)
+    assert code == 1 and str(tif) in err and "--fps" in err and not out.exists(), err
+    code, _, err = run_cli("analyze-video", tif, "--out", out, "--fps", "500")
+    assert code == 0 and out.exists(), err

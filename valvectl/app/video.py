@@ -166,6 +166,12 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
     from valvectl.video.analyze import analyze
 
     a, b, step = parse_frames(options.frames)
+    rate = float(src.fps_nominal)
+    if options.fps is None and math.isfinite(rate) and rate > 0 and \
+            not FPS_RANGE[0] <= rate <= FPS_RANGE[1]:
+        raise DataError(f"the file declares {rate:g} frames/s, outside "
+                        f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g}: give the real rate with --fps",
+                        path=src.path)
     n_known = src.n_frames_if_known
     total = None if n_known is None else len(range(*slice(a, b, step).indices(n_known)))
     with reporter.progress(total, "analyze-video") as advance:
