@@ -439,3 +439,26 @@ def test_an_absurd_frame_rate_in_the_file_is_refused_unless_fps_is_given(run_cli
     assert code == 1 and str(tif) in err and "--fps" in err and not out.exists(), err
     code, _, err = run_cli("analyze-video", tif, "--out", out, "--fps", "500")
     assert code == 0 and out.exists(), err
+
+
+@pytest.mark.parametrize("how", ["symlink", "hardlink", "dotdot"])
+def test_an_output_that_is_the_video_however_spelled_is_refused(run_cli, tmp_path, frames,
+                                                                how):
+    """Item 1, single files: the output is compared with the video by inode, so a symlink,
+    a hard link or a ``..`` spelling of the input is refused too."""
+    from valvectl.io.images import write_avi_mjpg
+
+    v = tmp_path / "v.avi"
+    write_avi_mjpg(v, frames, 500.0)
+    before = v.read_bytes()
+    (tmp_path / "sub").mkdir()
+    out = {"symlink": tmp_path / "l.avi", "hardlink": tmp_path / "h.avi",
+           "dotdot": tmp_path / "sub" / ".." / "v.avi"}[how]
+    if how == "symlink":
+        out.symlink_to(v)
+    elif how == "hardlink":
+        os.link(v, out)
+    for cmd in ("extract", "analyze-video"):
+        code, _, err = run_cli(cmd, v, "--out", out)
+        assert code == 2 and "would overwrite the input" in err, err
+    assert v.read_bytes() == before
