@@ -24,7 +24,7 @@ import h5py
 import numpy as np
 
 from valvectl.errors import DataError
-from valvectl.io.atomic import atomic_path, refuse_overwriting
+from valvectl.io.atomic import _STORAGE_ERRNOS, atomic_path, refuse_overwriting
 from valvectl.provenance import Provenance, to_json
 
 
@@ -49,7 +49,7 @@ def h5_output(path: str | os.PathLike, provenance: Provenance, *,
         except BaseException as exc:
             _discard(f)
             code = _storage_errno(exc)
-            if code is not None and not (isinstance(exc, OSError) and exc.errno == code):
+            if code in _STORAGE_ERRNOS and not isinstance(exc, OSError):
                 # HDF5 reports some failed writes as RuntimeError: one line, exit 1
                 raise OSError(code, os.strerror(code)) from exc
             raise
@@ -91,6 +91,8 @@ def _discard(f: h5py.File) -> None:
     if not f.id.valid:
         return
     with contextlib.suppress(Exception):
+        if os.name != "posix":   # the handle is a file descriptor only there
+            raise OSError
         fd = f.id.get_vfd_handle()
         if isinstance(fd, int) and fd >= 0:
             null = os.open(os.devnull, os.O_RDWR)
