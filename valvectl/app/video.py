@@ -556,11 +556,11 @@ def synth_waits(out: PathLike, *, seed: int = 2, cone_a10: PathLike | None = Non
                                   c.geometry.r_b_mm, c.geometry.alpha_deg,
                                   sw.DEFAULT_DISTANCES[name]))
         files[name] = recorded
+    out = Path(out)
+    output_folder(out)   # before the work: a read-only folder is refused at once
     us = u0_star(Params(abar=des.abar, zeta=des.zeta, lam=des.lam), x_div=des.x_div)
     drawn = sw.draw(des, cones, us, seed)
     omega = {c.name: c.omega_per_s for c in cones}
-    out = Path(out)
-    output_folder(out)
     written: list[str] = []
     with reporter.progress(len(drawn.trials), "synth waits") as advance:
         for tr in drawn.trials:
