@@ -462,3 +462,29 @@ def test_an_output_that_is_the_video_however_spelled_is_refused(run_cli, tmp_pat
         code, _, err = run_cli(cmd, v, "--out", out)
         assert code == 2 and "would overwrite the input" in err, err
     assert v.read_bytes() == before
+
+
+@pytest.mark.parametrize("cmd", [("video-info",), ("extract", "--out", "{tmp}/o.h5"),
+                                 ("analyze-video", "--out", "{tmp}/o.h5")])
+def test_a_fifo_named_like_a_video_is_refused_not_waited_on(run_cli, tmp_path, cmd):
+    """Found while probing: a named pipe called ``x.avi`` / ``x.cine`` blocked every video
+    command forever (OpenCV and the .cine reader wait for data); now exit 1 at once."""
+    fifo = tmp_path / "x.cine"
+    os.mkfifo(fifo)
+    argv = [cmd[0], fifo, *(a.format(tmp=tmp_path) for a in cmd[1:])]
+    code, _, err = run_cli(*argv)
+    assert code == 1 and "not a regular file" in err and str(fifo) in err, err
+    assert not (tmp_path / "o.h5").exists()
+
+
+def test_an_output_path_in_a_symlink_loop_is_a_clear_error(run_cli, tmp_path, frames):
+    """Found while probing: ``--out`` naming a symlink loop was an internal RuntimeError."""
+    from valvectl.io.images import write_avi_mjpg
+
+    v = tmp_path / "v.avi"
+    write_avi_mjpg(v, frames, 500.0)
+    (tmp_path / "a.h5").symlink_to(tmp_path / "b.h5")
+    (tmp_path / "b.h5").symlink_to(tmp_path / "a.h5")
+    for cmd in ("extract", "analyze-video"):
+        code, _, err = run_cli(cmd, v, "--out", tmp_path / "a.h5")
+        assert code == 2 and "--out" in err and "internal error" not in err, err

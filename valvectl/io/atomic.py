@@ -107,10 +107,17 @@ def refuse_overwriting(path: str | os.PathLike, inputs, *, option: str = "--out"
     """Raise ``ConfigError`` if ``path`` is one of ``inputs`` (the same file, however
     spelled: resolved paths, or the same inode when both exist)."""
     out = Path(path)
+    try:
+        out.resolve()
+    except (OSError, RuntimeError) as exc:   # a symlink loop
+        raise ConfigError(f"{option}: cannot use this output path ({exc})", path=path) from None
     for inp in inputs:
         p = Path(inp)
-        same = (os.path.samefile(out, p) if out.exists() and p.exists()
-                else out.resolve() == p.resolve())
+        try:
+            same = (os.path.samefile(out, p) if out.exists() and p.exists()
+                    else out.resolve() == p.resolve())
+        except (OSError, RuntimeError):
+            continue   # an input that cannot be resolved cannot be this output
         if same:
             raise ConfigError(f"{option} would overwrite the input {inp}; choose another "
                               "output path", path=path)

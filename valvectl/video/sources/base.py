@@ -238,6 +238,9 @@ def open_source(path: str | Path) -> FrameSource:
     p = Path(path)
     if not p.exists():
         raise DataError("video not found", path=p)
+    if not p.is_dir() and not p.is_file():   # a FIFO or a device would block or never end
+        raise DataError("not a regular file (a pipe or device?): expected a video file or "
+                        "an image folder", path=p)
     if p.is_dir():
         if not _FOLDER_READER:
             raise DataError("image-folder reader not available", path=p)
