@@ -57,7 +57,8 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
             tmp_path.unlink()
         if isinstance(exc, OSError) and exc.errno in _STORAGE_ERRNOS:
             # the machine's storage, not the user's data: one line, the earlier output kept
-            raise DataError(f"could not write the output ({exc.strerror}); nothing was "
+            why = os.strerror(exc.errno)   # h5py's strerror is many lines
+            raise DataError(f"could not write the output ({why}); nothing was "
                             "written and an earlier file at this path is unchanged",
                             path=path) from exc
         raise
@@ -106,13 +107,44 @@ def refuse_overwriting(path: str | os.PathLike, inputs, *, option: str = "--out"
     """Raise ``ConfigError`` if ``path`` is one of ``inputs`` (the same file, however
     spelled: resolved paths, or the same inode when both exist)."""
     out = Path(path)
+    try:
+        out.resolve()
+    except (OSError, RuntimeError) as exc:   # a symlink loop
+        raise ConfigError(f"{option}: cannot use this output path ({exc})", path=path) from None
     for inp in inputs:
         p = Path(inp)
-        same = (os.path.samefile(out, p) if out.exists() and p.exists()
-                else out.resolve() == p.resolve())
+        try:
+            same = (os.path.samefile(out, p) if out.exists() and p.exists()
+                    else out.resolve() == p.resolve())
+        except (OSError, RuntimeError):
+            continue   # an input that cannot be resolved cannot be this output
         if same:
             raise ConfigError(f"{option} would overwrite the input {inp}; choose another "
                               "output path", path=path)
+
+
+def output_folder(path: str | os.PathLike, *, option: str = "--out") -> Path:
+    """Create the output folder ``path`` (and its parents) if needed and check that files
+    can be created in it (by creating and removing one: permission bits, ACLs, read-only
+    mounts and root's capabilities all count); ``ConfigError`` naming the folder if not,
+    before any work is done."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{option} exists and is not a folder", path=p)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{option}: cannot create the output folder "
+                          f"({exc.strerror or exc})", path=p) from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".valvectl-write-test.", dir=p)
+    except OSError as exc:
+        raise ConfigError(f"{option}: cannot write into the output folder "
+                          f"({exc.strerror or exc})", path=p) from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+    return p
 
 
 def _umask() -> int:
