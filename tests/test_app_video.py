@@ -110,7 +110,10 @@ def test_write_and_read_video_round_trip(clip, tmp_path):
     assert v.root["config"] == res.options.config(avi) and v.root["step"] == "test"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with h5py.File(out) as f:
-        assert all("units" in f["video"][k].attrs for k in f["video"])
+        ds = []
+        f["video"].visititems(lambda _n, o: ds.append(o) if isinstance(o, h5py.Dataset)
+                              else None)
+        assert len(ds) >= 10 and all("units" in d.attrs for d in ds)   # events/ too
 
 
 def test_outputs_are_refused_before_any_work(clip, tmp_path):

@@ -82,7 +82,10 @@ def test_ingest_warns_through_the_reporter_and_round_trips(spikes_h5):
         assert f.attrs["step"] == "sensors" and f.attrs["k"] == 3  # root_attrs
         assert f.attrs["n_rejected"] == r.result.n_rejected
         assert "valvectl_version" in f.attrs
-        assert all("units" in f["sensors"][k].attrs for k in f["sensors"])
+        ds = []
+        f["sensors"].visititems(lambda _n, o: ds.append(o) if isinstance(o, h5py.Dataset)
+                                else None)
+        assert len(ds) >= 11 and all("units" in d.attrs for d in ds)   # log/ tables too
     assert r.summary()["n_segments"] == 3
 
 

@@ -53,7 +53,7 @@ def _compare(h5, truth_csv, *, seg_relative=False):
                           "seg": g["segment"][:]})
         t = g["t"][:]
         n_rej = int(f.attrs["n_rejected"])
-        rej = g["rejected"][:]
+        rej = g["log/rejected"][:]
     assert np.all(np.diff(t) > 0)
     j = tr.merge(m, on="line_number", how="left", indicator=True)
     lost = j[j["_merge"] != "both"]
@@ -87,7 +87,7 @@ def test_ingest_recovers_truth(run_cli, synth_dir, tmp_path, kind):
     with h5py.File(out) as f:
         assert f["sensors"].attrs["n_wraps"] == 1  # the generator wraps micros() once
         assert np.isclose(f["sensors"].attrs["trigger_times"][0], 0.0)
-        segs = f["sensors/segments"][:]
+        segs = f["sensors/log/segments"][:]
         assert len(segs) == 1 + len(meta["resets_t_s"])
         if kind == "spikes":
             assert [s.decode() if isinstance(s, bytes) else s

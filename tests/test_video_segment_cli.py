@@ -41,7 +41,7 @@ def test_analyze_video_writes_contract_layout(avi, run_cli, tmp_path):
         assert np.isclose(g.attrs["fps"], SCENE.fps, rtol=1e-6)
         np.testing.assert_allclose(g["t"][:], np.arange(SCENE.n_frames) / SCENE.fps)
         np.testing.assert_allclose(g["dS_over_S"][:], g["dS"][:] / g.attrs["S_ref"])
-        assert g["closure_t"].shape[0] >= 1
+        assert g["events/closure_t"].shape[0] >= 1
         for k in ("valvectl_version", "command", "created_utc", "inputs", "config"):
             assert k in f.attrs
         assert json.loads(f.attrs["inputs"])[0]["sha256"]

@@ -108,6 +108,10 @@ def set_flag_masks(ds: h5py.Dataset, bits: Mapping[int, str]) -> h5py.Dataset:
     return ds
 
 
+#: the attributes :func:`set_nxdata` writes (readers of a group's parameters skip them)
+NX_ATTRS = ("NX_class", "signal", "axes")
+
+
 def set_nxdata(group: h5py.Group, signal: str, axes: Sequence[str]) -> None:
     """NeXus NXdata attributes, so HDF5 viewers (h5web, silx) plot ``signal`` against
     ``axes`` with one click."""

@@ -4,14 +4,20 @@ takes ``root_attrs`` (written beside the provenance in the same atomic write).
 
 Layouts (units in every dataset's ``units`` attribute; docs/sensors.md):
 
-- ``/sensors``: ``t`` (s), ``p`` (Pa), ``Q`` (mL/s), ``clipped``, ``clipped_p``,
-  ``clipped_Q``, ``segment``, ``source_file``, ``source_line`` per sample; tables
-  ``rejected`` and ``segments``; attributes (zeros, sync, gaps, ``trigger_times``, ...);
-  root attribute ``n_rejected``.
-- ``/pq``: ``t``, ``p``, ``Q``, ``branch`` (index into attribute ``branch_names``),
-  ``p_bar``, ``Q_bar`` (with a Seide pressure); tables ``fits`` and ``jumps``;
+- ``/sensors``: coordinate ``t`` (s; a dimension scale) and, on it, ``p`` (Pa), ``Q``
+  (mL/s), ``clipped``, ``clipped_p``, ``clipped_Q``, ``segment``, ``source_file``,
+  ``source_line``; tables ``log/rejected`` and ``log/segments`` (before issue 12:
+  ``rejected`` and ``segments`` in ``/sensors``); attributes (zeros, sync, gaps,
+  ``trigger_times``, ...); root attribute ``n_rejected``.
+- ``/pq``: coordinate ``t`` and, on it, ``p``, ``Q``, ``branch`` (index into attribute
+  ``branch_names``; CF flags), ``p_bar``, ``Q_bar`` (with a Seide pressure); tables
+  ``tables/fits`` and ``tables/jumps`` (before: ``fits``, ``jumps`` in ``/pq``);
   attributes with the scalars and ``results`` (the ``fit-c --json`` object).
 - ``/measured``: tables ``runs`` and ``spikes``; attributes (``U0_star``, scales).
+
+Every group of per-sample datasets opens with
+``xarray.open_dataset(path, group=G, engine="h5netcdf")`` with its coordinate, and its
+``.to_dataframe()`` has one row per sample (docs/api.md). Readers accept both layouts.
 """
 
 from __future__ import annotations
@@ -24,7 +30,18 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from valvectl.errors import DataError
-from valvectl.io.h5 import h5_output, open_h5, put, put_table, read_json_attr, set_attrs
+from valvectl.io.h5 import (
+    attach_dims,
+    h5_output,
+    open_h5,
+    put,
+    put_coord,
+    put_table,
+    read_json_attr,
+    set_attrs,
+    set_flags,
+    set_nxdata,
+)
 
 if TYPE_CHECKING:
     from valvectl.fit.contraction import PQFit
@@ -49,19 +66,31 @@ def write_sensors(path: str | os.PathLike, res: IngestResult, provenance: Proven
     lzf (gzip costs ~2 s on a one-hour 1 kHz record)."""
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group("sensors")
-        put(g, "t", res.t, units="s")
-        put(g, "p", res.p, units="Pa")
-        put(g, "Q", res.Q, units="mL/s")
-        put(g, "clipped", res.clipped, units="1", compress="lzf",
-            description="sample at 0 or full scale of the ADC on p or Q: not usable as data")
-        put(g, "clipped_p", res.clipped_p, units="1", compress="lzf")
-        put(g, "clipped_Q", res.clipped_Q, units="1", compress="lzf")
-        put(g, "segment", res.segment.astype(np.int32), units="1", compress="lzf")
-        put(g, "source_file", res.source_file.astype(np.int32), units="1", compress="lzf",
-            description="index into the files attribute")
-        put(g, "source_line", res.source_line, units="1", compress="lzf")
+        put_coord(g, "t", res.t, units="s", long_name="time")
+        per_sample = [
+            put(g, "p", res.p, units="Pa", long_name="pressure"),
+            put(g, "Q", res.Q, units="mL/s", long_name="flow rate"),
+            put(g, "clipped", res.clipped, units="1", compress="lzf",
+                long_name="clipped (p or Q at 0 or full scale of the ADC)",
+                description="sample at 0 or full scale of the ADC on p or Q: not usable as "
+                            "data"),
+            put(g, "clipped_p", res.clipped_p, units="1", compress="lzf",
+                long_name="p clipped"),
+            put(g, "clipped_Q", res.clipped_Q, units="1", compress="lzf",
+                long_name="Q clipped"),
+            put(g, "segment", res.segment.astype(np.int32), units="1", compress="lzf",
+                long_name="segment (a board reset starts a new one)"),
+            put(g, "source_file", res.source_file.astype(np.int32), units="1",
+                compress="lzf", long_name="source file",
+                description="index into the files attribute"),
+            put(g, "source_line", res.source_line, units="1", compress="lzf",
+                long_name="line number in the source file")]
+        for ds in per_sample:
+            attach_dims(ds, "t")
+        set_nxdata(g, "p", ["t"])
+        log = g.create_group("log")   # side tables: rows are lines/segments, not samples
         rj = res.rejected
-        put_table(g, "rejected", {
+        put_table(log, "rejected", {
             "file": np.asarray(rj["file"], dtype=object),
             "line_number": np.asarray(rj["line_number"], dtype=np.int64),
             # HDF5 strings cannot hold NUL: written as the 4 characters \x00
@@ -70,7 +99,7 @@ def write_sensors(path: str | os.PathLike, res: IngestResult, provenance: Proven
             "reason": np.asarray(rj["reason"], dtype=object)},
             units={"file": "1", "line_number": "1", "text": "1", "reason": "1"})
         seg = res.segments
-        put_table(g, "segments", {
+        put_table(log, "segments", {
             "segment": np.asarray([s["segment"] for s in seg], dtype=np.int64),
             "kind": np.asarray([s["kind"] for s in seg], dtype=object),
             "file": np.asarray([s["file"] for s in seg], dtype=object),
@@ -156,17 +185,29 @@ def write_pq(path: str | os.PathLike, fit: PQFit, provenance: Provenance, *,
     br, fits = fit.branches, fit.fits
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         gq = f.create_group("pq")
-        put(gq, "t", fit.t, units="s", compress=True)
-        put(gq, "p", fit.p, units="Pa", compress=True)
-        put(gq, "Q", fit.Q, units="mL/s", compress=True)
-        put(gq, "branch", br.label.astype(np.int16), units="1", compress=True,
-            description="index into attribute branch_names; -1 = rest/clipped")
+        put_coord(gq, "t", fit.t, units="s", compress=True, long_name="time")
+        per_sample = [
+            put(gq, "p", fit.p, units="Pa", compress=True, long_name="pressure"),
+            put(gq, "Q", fit.Q, units="mL/s", compress=True, long_name="flow rate")]
+        bds = put(gq, "branch", br.label.astype(np.int16), units="1", compress=True,
+                  long_name="flow branch",
+                  description="index into attribute branch_names; -1 = rest/clipped")
+        set_flags(bds, {-1: "rest_or_clipped",
+                        **{i: str(n).replace(" ", "_") for i, n in enumerate(br.names)}})
+        per_sample.append(bds)
         if fit.p_bar is not None:
-            put(gq, "p_bar", fit.p_bar, units="1", compress=True)
-            put(gq, "Q_bar", fit.Q_bar, units="1", compress=True,
-                description="Q sqrt(rho/p_s)/(sqrt(2) C S) with each branch's C S")
+            per_sample += [
+                put(gq, "p_bar", fit.p_bar, units="1", compress=True,
+                    long_name="p / p_s"),
+                put(gq, "Q_bar", fit.Q_bar, units="1", compress=True,
+                    long_name="scaled flow rate",
+                    description="Q sqrt(rho/p_s)/(sqrt(2) C S) with each branch's C S")]
+        for ds in per_sample:
+            attach_dims(ds, "t")
+        set_nxdata(gq, "p", ["t"])
+        tables = gq.create_group("tables")   # per-branch fits and per-event jumps
         names = list(fits)
-        put_table(gq, "fits", {
+        put_table(tables, "fits", {
             "branch": np.asarray(names, dtype=object),
             **{k: np.asarray([getattr(fits[n], k) for n in names], dtype=float)
                for k in ("C", "C_lo", "C_hi", "CS_mm2", "CS_lo_mm2", "CS_hi_mm2",
@@ -174,7 +215,7 @@ def write_pq(path: str | os.PathLike, fit: PQFit, provenance: Provenance, *,
             "n": np.asarray([fits[n].n for n in names], dtype=np.int64)},
             units=_FIT_UNITS)
         js = br.jumps
-        put_table(gq, "jumps", {
+        put_table(tables, "jumps", {
             "t": np.asarray([j["t"] for j in js], dtype=float),
             "from": np.asarray([j["from"] for j in js], dtype=object),
             "to": np.asarray([j["to"] for j in js], dtype=object),
@@ -213,17 +254,22 @@ def _table(ds) -> dict[str, np.ndarray]:
 
 def read_pq(path: str | os.PathLike) -> PQRecord:
     """Read ``/pq`` of a ``fit-c`` output (``DataError`` naming the file if unusable)."""
-    need = ["pq/t", "pq/p", "pq/Q", "pq/branch", "pq/fits", "pq/jumps"]
+    need = ["pq/t", "pq/p", "pq/Q", "pq/branch"]
     f = open_h5(path, require=need, what="valvectl fit-c output")
     try:
         with f:
             g = f["pq"]
+            tables = g["tables"] if "tables" in g else g   # before issue 12: in /pq
+            if "fits" not in tables or "jumps" not in tables:
+                raise DataError("not a valvectl fit-c output: missing /pq/tables/fits or "
+                                "/pq/tables/jumps", path=path)
             has_bar = "p_bar" in g and "Q_bar" in g
             return PQRecord(t=g["t"][()], p=g["p"][()], Q=g["Q"][()], branch=g["branch"][()],
                             branch_names=list(read_json_attr(g, "branch_names", [])),
                             p_bar=g["p_bar"][()] if has_bar else None,
                             Q_bar=g["Q_bar"][()] if has_bar else None,
-                            fits=_table(g["fits"]), jumps=_table(g["jumps"]),
+                            fits=_table(tables["fits"]),
+                            jumps=_table(tables["jumps"]),
                             results=read_json_attr(g, "results", {}))
     except _H5_ERRORS as exc:
         raise _damaged(exc, "/pq data", path) from None

@@ -16,7 +16,16 @@ from typing import Any
 import numpy as np
 
 from valvectl.errors import DataError
-from valvectl.io.h5 import h5_output, open_h5, put, set_attrs
+from valvectl.io.h5 import (
+    NX_ATTRS,
+    attach_dims,
+    h5_output,
+    open_h5,
+    put,
+    put_coord,
+    set_attrs,
+    set_nxdata,
+)
 from valvectl.provenance import Provenance
 
 #: h5py/libhdf5 errors that damaged internals raise from deep inside a read
@@ -34,6 +43,10 @@ class SimData:
     attrs: dict[str, Any] = field(default_factory=dict)  # all parameters (t_max, ...)
     u0_mm_s: np.ndarray | None = None  # (nU,) with a cone
     t_units: str = "1"                 # of t_wait, t_laminar ("1": tau; measured: "s")
+    #: x(tau) of the first runs per U0 (``simulate --save-paths K``): (nU, K, n_tau) on
+    #: the grid ``paths_tau``; written as the subgroup ``/sim/paths``
+    paths: np.ndarray | None = None
+    paths_tau: np.ndarray | None = None
 
     @property
     def t_max(self) -> float | None:
@@ -43,19 +56,41 @@ class SimData:
 
 def write_sim(path: str | os.PathLike, sim: SimData, provenance: Provenance, *,
               root_attrs: Mapping[str, Any] | None = None) -> None:
-    """``/sim/U0``, ``/sim/t_wait`` (gzip), ``/sim/t_laminar``, ``/sim/u0_mm_s`` (with a
-    cone) and ``sim.attrs`` as attributes of ``/sim``."""
+    """Coordinates ``/sim/U0`` and ``/sim/run`` (0-based run index), ``/sim/t_wait``
+    (U0, run; gzip), ``/sim/t_laminar`` and ``/sim/u0_mm_s`` (with a cone) on U0, and
+    ``sim.attrs`` as attributes of ``/sim``; with ``sim.paths`` the subgroup
+    ``/sim/paths``: ``x`` on coordinates ``U0``, ``run`` (the first K) and ``tau``."""
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group("sim")
-        put(g, "U0", sim.U0, units="1")
-        put(g, "t_wait", sim.t_wait, units=sim.t_units, compress=True,
-            description="first tau with x >= x_div; inf = censored at t_max")
+        put_coord(g, "U0", sim.U0, units="1", long_name="mean flow U0 (dimensionless)")
+        put_coord(g, "run", np.arange(sim.t_wait.shape[1], dtype=np.int64), units="1",
+                  long_name="run (0-based index within the U0)")
+        attach_dims(put(g, "t_wait", sim.t_wait, units=sim.t_units, compress=True,
+                        long_name="waiting time",
+                        description="first tau with x >= x_div; inf = censored at t_max"),
+                    "U0", "run")
         if sim.t_laminar is not None:
-            put(g, "t_laminar", sim.t_laminar, units=sim.t_units,
-                description="noise-free waiting time per U0 (tau; inf = none by t_max)")
+            attach_dims(put(g, "t_laminar", sim.t_laminar, units=sim.t_units,
+                            long_name="noise-free waiting time",
+                            description="noise-free waiting time per U0 (tau; inf = none "
+                                        "by t_max)"), "U0")
         if sim.u0_mm_s is not None:
-            put(g, "u0_mm_s", sim.u0_mm_s, units="mm/s")
+            attach_dims(put(g, "u0_mm_s", sim.u0_mm_s, units="mm/s",
+                            long_name="mean flow velocity"), "U0")
         set_attrs(g, sim.attrs)
+        set_nxdata(g, "t_wait", ["U0", "run"])
+        if sim.paths is not None:
+            gp = g.create_group("paths")
+            put_coord(gp, "U0", sim.U0, units="1", long_name="mean flow U0 (dimensionless)")
+            put_coord(gp, "run", np.arange(sim.paths.shape[1], dtype=np.int64), units="1",
+                      long_name="run (0-based index within the U0; the first K)")
+            put_coord(gp, "tau", sim.paths_tau, units="1", long_name="time tau = omega t")
+            attach_dims(put(gp, "x", sim.paths, units="1", compress=True,
+                            long_name="displacement x",
+                            description="x(tau) of the run, sampled on tau; NaN after the "
+                                        "run stopped (diverged at x >= x_div)"),
+                        "U0", "run", "tau")
+            set_nxdata(gp, "x", ["U0", "run", "tau"])
 
 
 def read_sim(path: str | os.PathLike) -> SimData:
@@ -101,7 +136,7 @@ def _read_sim_checked(path: Path) -> SimData:
         except OSError as exc:
             raise DataError(f"cannot read /sim data ({exc})", path=path) from None
         attrs = {k: (v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v)
-                 for k, v in f["sim"].attrs.items()}
+                 for k, v in f["sim"].attrs.items() if k not in NX_ATTRS}
         t_units = dsT.attrs.get("units", "tau")
         if isinstance(t_units, bytes):
             t_units = t_units.decode()
@@ -114,6 +149,10 @@ def _read_sim_checked(path: Path) -> SimData:
                                 path=path)
             tl = np.asarray(ds[()], dtype=float)
         u_mm = np.asarray(f["sim/u0_mm_s"][()], float) if "sim/u0_mm_s" in f else None
+        paths = paths_tau = None
+        if "sim/paths/x" in f and "sim/paths/tau" in f:
+            paths = np.asarray(f["sim/paths/x"][()], float)
+            paths_tau = np.asarray(f["sim/paths/tau"][()], float)
     if not np.all(np.isfinite(U0)) or np.any(U0 < 0):
         raise DataError("/sim/U0 must be finite and >= 0", path=path)
     if np.any(np.isnan(tw)):
@@ -135,7 +174,7 @@ def _read_sim_checked(path: Path) -> SimData:
         raise DataError("/sim has censored runs (inf) but no t_max attribute", path=path)
     if t_max is not None and fin.any() and tw[fin].max() > t_max * (1 + 1e-9):
         raise DataError(f"/sim/t_wait has times > t_max = {t_max:g}", path=path)
-    return SimData(U0, tw, tl, attrs, u_mm, str(t_units))
+    return SimData(U0, tw, tl, attrs, u_mm, str(t_units), paths, paths_tau)
 
 
 # ------------------------------------------------------------------------- /spike
@@ -161,21 +200,37 @@ class SpikeData:
 
 def write_spike(path: str | os.PathLike, spike: SpikeData, provenance: Provenance, *,
                 root_attrs: Mapping[str, Any] | None = None) -> None:
+    """Coordinate ``/spike/U0`` with ``delta_c`` on it; with a ``--grid``, coordinate
+    ``delta_grid`` and ``t_wait`` (delta_grid, U0); a figure step's map in the subgroup
+    ``/spike/map`` (its own grid: coordinates ``map_delta_over_u0_star``,
+    ``map_u0_over_star``, ``map_t_wait`` on them; before issue 12 in ``/spike``)."""
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group("spike")
-        put(g, "U0", spike.U0, units="1")
-        put(g, "delta_c", spike.delta_c, units="1",
-            description="critical Delta/U0; 0: diverges without spike; inf: > d_max")
+        put_coord(g, "U0", spike.U0, units="1", long_name="mean flow U0 (dimensionless)")
+        attach_dims(put(g, "delta_c", spike.delta_c, units="1",
+                        long_name="critical spike amplitude Delta/U0",
+                        description="critical Delta/U0; 0: diverges without spike; inf: "
+                                    "> d_max"), "U0")
         if spike.t_wait is not None:
-            put(g, "delta_grid", spike.delta_grid, units="1")
-            put(g, "t_wait", spike.t_wait, units="1",
-                description="(n_delta, nU) waiting time, inf = converged")
-        if spike.map_t_wait is not None:
-            put(g, "map_u0_over_star", spike.map_u0_over_star, units="1")
-            put(g, "map_delta_over_u0_star", spike.map_delta_over_u0_star, units="1")
-            put(g, "map_t_wait", spike.map_t_wait, units="1",
-                description="(n_delta, nU) waiting time after the spike; inf = converged")
+            put_coord(g, "delta_grid", spike.delta_grid, units="1",
+                      long_name="spike amplitude Delta/U0")
+            attach_dims(put(g, "t_wait", spike.t_wait, units="1", long_name="waiting time",
+                            description="(n_delta, nU) waiting time, inf = converged"),
+                        "delta_grid", "U0")
         set_attrs(g, spike.attrs)
+        set_nxdata(g, "delta_c", ["U0"])
+        if spike.map_t_wait is not None:
+            gm = g.create_group("map")
+            put_coord(gm, "map_u0_over_star", spike.map_u0_over_star, units="1",
+                      long_name="U0 / U0*")
+            put_coord(gm, "map_delta_over_u0_star", spike.map_delta_over_u0_star, units="1",
+                      long_name="Delta / U0*")
+            attach_dims(put(gm, "map_t_wait", spike.map_t_wait, units="1",
+                            long_name="waiting time after the spike",
+                            description="(n_delta, nU) waiting time after the spike; inf = "
+                                        "converged"),
+                        "map_delta_over_u0_star", "map_u0_over_star")
+            set_nxdata(gm, "map_t_wait", ["map_delta_over_u0_star", "map_u0_over_star"])
 
 
 def read_spike(path: str | os.PathLike) -> SpikeData:
@@ -184,14 +239,16 @@ def read_spike(path: str | os.PathLike) -> SpikeData:
         with open_h5(path, require=["spike/U0", "spike/delta_c"],
                      what="valvectl spike-scan output") as f:
             g = f["spike"]
+            gm = g["map"] if "map" in g else g   # before issue 12: the map in /spike
 
             def opt(name):
-                return np.asarray(g[name][()], float) if name in g else None
+                src = gm if name.startswith("map_") else g
+                return np.asarray(src[name][()], float) if name in src else None
 
             return SpikeData(
                 np.asarray(g["U0"][()], float), np.asarray(g["delta_c"][()], float),
                 {k: (v.item() if hasattr(v, "item") and np.ndim(v) == 0 else v)
-                 for k, v in g.attrs.items()},
+                 for k, v in g.attrs.items() if k not in NX_ATTRS},
                 opt("delta_grid"), opt("t_wait"), opt("map_u0_over_star"),
                 opt("map_delta_over_u0_star"), opt("map_t_wait"))
     except DataError:

@@ -1,6 +1,14 @@
 """The two video HDF5 products: ``analyze-video``'s ``/video`` and ``extract``'s
 ``/frames`` (a writer and a reader each; the layouts are the contract's, docs/video-analysis.md).
 
+Labelled layout (issue 12): ``/video/frame`` (0-based position in the file) is the
+dimension of every per-frame dataset, ``/video/t`` a coordinate on it (CF
+``coordinates`` attribute; ``xarray.open_dataset(path, group="video",
+engine="h5netcdf")`` shows both); the closure events are in ``/video/events`` (coordinate
+``event``; ``closure_t``, ``closure_frame``, before issue 12 in ``/video``). Extract's
+root has a dimension ``frame`` (the same positions as ``/position``) with ``y``, ``x``
+(pixel row and column) for ``/frames``.
+
 Writers are atomic (:func:`valvectl.io.h5.h5_output`) and take ``root_attrs=`` for extra
 root attributes in the same write (a figure step's scene provenance).
 """
@@ -45,7 +53,15 @@ def write_video(path: str | os.PathLike, res, provenance: Provenance, *,
 
 
 def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> None:
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import (
+        attach_dims,
+        h5_output,
+        put,
+        put_coord,
+        set_attrs,
+        set_flags,
+        set_nxdata,
+    )
     from valvectl.provenance import to_json
 
     k2 = (mm_per_px or 1.0) ** 2
@@ -53,17 +69,32 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
     cl = res.closure
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group("video")
-        put(g, "frame", res.frame, units="1")
-        put(g, "t", res.t, units="s")
-        put(g, "area", res.area_px2 * k2, units=au)
-        put(g, "dS", res.dS_px2 * k2, units=au)
-        put(g, "dS_over_S", res.dS_over_S, units="1",
-            description="dS / S_ref (S_ref: area in the reference frame)")
-        put(g, "status", res.status, units="1", codes=to_json(STATUS_CODES))
-        put(g, "n_components", res.n_components, units="1",
-            description="separate openings (leak channels) detected")
-        put(g, "closure_t", np.asarray(cl.events_t, float), units="s")
-        put(g, "closure_frame", np.asarray(cl.events_frame, np.int64), units="1")
+        put_coord(g, "frame", res.frame, units="1",
+                  long_name="frame (0-based position in the file)")
+        per_frame = [
+            put(g, "t", res.t, units="s", long_name="time"),
+            put(g, "area", res.area_px2 * k2, units=au, long_name="orifice area S"),
+            put(g, "dS", res.dS_px2 * k2, units=au, long_name="area change dS"),
+            put(g, "dS_over_S", res.dS_over_S, units="1", long_name="dS / S_ref",
+                description="dS / S_ref (S_ref: area in the reference frame)"),
+            set_flags(put(g, "status", res.status, units="1", long_name="frame status",
+                          codes=to_json(STATUS_CODES)),
+                      {int(k): v for k, v in STATUS_CODES.items()}),
+            put(g, "n_components", res.n_components, units="1",
+                long_name="number of openings",
+                description="separate openings (leak channels) detected")]
+        for ds in per_frame:
+            attach_dims(ds, "frame")
+            if ds.name.rsplit("/", 1)[-1] != "t":
+                ds.attrs["coordinates"] = "t"   # CF: t is a coordinate on frame
+        set_nxdata(g, "area", ["frame"])
+        ev = g.create_group("events")   # one row per closure event (often none)
+        put_coord(ev, "event", np.arange(len(cl.events_t), dtype=np.int64), units="1",
+                  long_name="closure event")
+        attach_dims(put(ev, "closure_t", np.asarray(cl.events_t, float), units="s",
+                        long_name="closure time"), "event")
+        attach_dims(put(ev, "closure_frame", np.asarray(cl.events_frame, np.int64),
+                        units="1", long_name="closure frame"), "event")
         x, y, w, h = res.setup.roi
         attrs = {
             "reference_frame": int(res.setup.reference_frame),
@@ -122,7 +153,11 @@ def read_video(path: str | os.PathLike) -> VideoProduct:
                  what="analyze-video output") as f:
         try:
             g = f["video"]
-            arrays = {k: g[k][()] if k in g else np.zeros(0) for k in _VIDEO_ARRAYS}
+            ev = g["events"] if "events" in g else g   # before issue 12: in /video
+            arrays = {}
+            for k in _VIDEO_ARRAYS:
+                src = ev if k.startswith("closure_") else g
+                arrays[k] = src[k][()] if k in src else np.zeros(0)
             attrs = {k: v.tolist() if isinstance(v, np.ndarray) else v
                      for k, v in decode_attrs(g.attrs).items()}   # roi: a list
             return VideoProduct(**arrays, attrs=attrs, root=decode_attrs(f.attrs))
@@ -155,7 +190,7 @@ def write_frames(path: str | os.PathLike, provenance: Provenance,
     root attributes (it may raise, e.g. for an empty selection: nothing is written).
     Returns the positions written.
     """
-    from valvectl.io.h5 import h5_output, put, set_attrs
+    from valvectl.io.h5 import attach_dims, h5_output, put, put_coord, set_attrs, set_nxdata
 
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         ds = f.create_dataset("frames", shape=(0, height, width), maxshape=(None, height, width),
@@ -165,6 +200,7 @@ def write_frames(path: str | os.PathLike, provenance: Provenance,
         ds.attrs["description"] = ("pixel values exactly as stored (after unpacking), "
                                    "rows top-down")
         ds.attrs["bit_depth"] = int(bit_depth)
+        ds.attrs["long_name"] = "pixel value"
         got: list[int] = []
         buf: list[np.ndarray] = []
 
@@ -183,11 +219,25 @@ def write_frames(path: str | os.PathLike, provenance: Provenance,
         flush()
         idx = np.asarray(got, dtype=np.int64)
         ix = index(idx)
-        put(f, "frame_number", ix.frame_number, units="1",
-            description="camera frame number (negative: before the trigger)")
-        put(f, "position", idx, units="1", description="0-based position in the file")
-        put(f, "t", ix.t, units="s", source=ix.t_source, zero=ix.t_zero)
+        put_coord(f, "frame", idx, units="1",
+                  long_name="frame (0-based position in the file)")
+        put_coord(f, "y", np.arange(height, dtype=np.int64), units="px",
+                  long_name="pixel row (top-down)")
+        put_coord(f, "x", np.arange(width, dtype=np.int64), units="px",
+                  long_name="pixel column")
+        attach_dims(ds, "frame", "y", "x")
+        per_frame = [
+            put(f, "frame_number", ix.frame_number, units="1", long_name="camera frame number",
+                description="camera frame number (negative: before the trigger)"),
+            put(f, "position", idx, units="1", long_name="position in the file",
+                description="0-based position in the file"),
+            put(f, "t", ix.t, units="s", long_name="time", source=ix.t_source,
+                zero=ix.t_zero)]
+        for d in per_frame:
+            attach_dims(d, "frame")
+        ds.attrs["coordinates"] = "t frame_number"
         set_attrs(f, ix.attrs)
+        set_nxdata(f, "frames", ["frame", "y", "x"])
     return idx
 
 
