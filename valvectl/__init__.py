@@ -1,5 +1,15 @@
 """valvectl — soft-valve experiment pipeline and stochastic-oscillator simulator.
 
+Python API (docs/api.md), imported on first use so that ``import valvectl`` stays light:
+
+- ``valvectl.load(path)``: any output as labelled data (xarray Datasets per group with
+  ``pip install valvectl[xarray]``, else pandas DataFrames);
+- ``valvectl.ingest(paths, rig=...)``, ``valvectl.fit_c(sensors, cone=...)``,
+  ``valvectl.analyze_video(path, mm_per_px=...)``, ``valvectl.simulate(u0=..., ...)``,
+  ``valvectl.fit_wait(sim)``: one function per stage, returning a
+  :class:`valvectl.api.Result` (``.to_xarray()``, ``.to_dataframe()``);
+- ``valvectl.open_source(path)``: a video as a sequence of frames.
+
 Layers (see docs/architecture.md):
 
 - ``valvectl.io``       readers/writers: the only code that touches files.
@@ -8,6 +18,7 @@ Layers (see docs/architecture.md):
 - ``valvectl.sensors``  parsing/calibration/synchronisation of Arduino logs (pure).
 - ``valvectl.video``    frame sources and orifice segmentation.
 - ``valvectl.plotting`` functions that draw on a given matplotlib Axes.
+- ``valvectl.app``      the application layer (plain functions, result dataclasses).
 - ``valvectl.cli``      the thin Typer shell.
 """
 
@@ -18,4 +29,24 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-__all__ = ["__version__"]
+#: public name -> module that defines it (imported on first access)
+_LAZY = {"load": "valvectl.io.load", "ingest": "valvectl.api", "fit_c": "valvectl.api",
+         "analyze_video": "valvectl.api", "simulate": "valvectl.api",
+         "fit_wait": "valvectl.api", "Result": "valvectl.api",
+         "open_source": "valvectl.video.sources"}
+
+__all__ = ["__version__", *_LAZY]
+
+
+def __getattr__(name: str):
+    if name in _LAZY:
+        import importlib
+
+        value = getattr(importlib.import_module(_LAZY[name]), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'valvectl' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted([*globals(), *_LAZY])

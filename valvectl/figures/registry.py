@@ -52,9 +52,12 @@ class Artifacts:
             self._open[key] = open_h5(p)
         return self._open[key]
 
-    def get(self, scene: str, step: str, name: str) -> np.ndarray:
+    def get(self, scene: str, step: str, name: str, *, old: str | None = None) -> np.ndarray:
+        """Dataset ``name`` (``old``: where an artifact built before issue 12 has it)."""
         f = self.h5(scene, step)
         try:
+            if old is not None and name not in f and old in f:
+                name = old
             return f[name][()]
         except (KeyError, OSError, RuntimeError, TypeError) as exc:
             raise DataError(f"artifact has no readable /{name.lstrip('/')} ({exc}); rebuild "
@@ -72,8 +75,9 @@ class Artifacts:
                             f"with `make {self.path(scene, step)}`",
                             path=self.path(scene, step)) from None
 
-    def table(self, scene: str, step: str, name: str) -> dict[str, np.ndarray]:
-        arr = self.get(scene, step, name)
+    def table(self, scene: str, step: str, name: str, *, old: str | None = None
+              ) -> dict[str, np.ndarray]:
+        arr = self.get(scene, step, name, old=old)
         out = {}
         for c in arr.dtype.names or ():
             col = arr[c]
@@ -170,9 +174,9 @@ def _pq(art, scene):
     a = art.attrs(scene, "fit", "pq")
     names = a["branch_names"]
     fits = {r: {"CS_mm2": cs, "C": c} for r, cs, c in zip(
-        *(art.table(scene, "fit", "pq/fits")[k] for k in ("branch", "CS_mm2", "C")),
-        strict=True)}
-    jt = art.table(scene, "fit", "pq/jumps")
+        *(art.table(scene, "fit", "pq/tables/fits", old="pq/fits")[k]
+          for k in ("branch", "CS_mm2", "C")), strict=True)}
+    jt = art.table(scene, "fit", "pq/tables/jumps", old="pq/jumps")
     jumps = [dict(zip(jt, vals, strict=True)) for vals in zip(*jt.values(), strict=True)]
     f = art.h5(scene, "fit")
     d = {k: f[f"pq/{k}"][()] for k in ("t", "p", "Q", "branch", "p_bar", "Q_bar")
@@ -337,7 +341,9 @@ def draw_fig5(fig, art):
     ax = fig.subplots()
     a = art.attrs("spike_model", "scan", "spike")
     us = a["U0_star"]
-    g = lambda k: art.get("spike_model", "scan", f"spike/{k}")  # noqa: E731
+    def g(k):   # the map in /spike/map (before issue 12: in /spike)
+        where = f"spike/map/{k}" if k.startswith("map_") else f"spike/{k}"
+        return art.get("spike_model", "scan", where, old=f"spike/{k}")
     runs = art.table("spikes_measured", "spikes", "measured/runs")
     sp = art.table("spikes_measured", "spikes", "measured/spikes")
     us_m = art.attrs("spikes_measured", "spikes", "measured")["U0_star"]
