@@ -73,11 +73,34 @@ def test_the_keyed_folder_survives_numba_reloading_its_config(monkeypatch):
     import numba
     from numba.core import config
 
-    assert os.environ["NUMBA_CACHE_DIR"] == _numba_cache.CACHE_DIR
+    assert numba.config.CACHE_DIR == _numba_cache.CACHE_DIR
     monkeypatch.setenv("NUMBA_NUM_THREADS", str(numba.config.NUMBA_NUM_THREADS))
     monkeypatch.setenv("NUMBA_OPT", "3")
     config.reload_config()
     assert numba.config.CACHE_DIR == _numba_cache.CACHE_DIR
+    _numba_cache.configure()   # configuring twice does not stack the hook
+    monkeypatch.setenv("NUMBA_OPT", "2")
+    config.reload_config()
+    assert numba.config.CACHE_DIR == _numba_cache.CACHE_DIR
+
+
+def test_importing_the_kernels_leaves_the_environment_alone(tmp_path):
+    # numba.config.CACHE_DIR is keyed, os.environ is what it was (children get the
+    # folder explicitly: child_env, passed by the executors)
+    code = ("import os, json, numba\n"
+            "before = dict(os.environ)\n"
+            "import valvectl.sim.kernel, valvectl._numba_cache as c\n"
+            "print(json.dumps([dict(os.environ) == before, numba.config.CACHE_DIR,\n"
+            "                  c.child_env()]))\n")
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    env["XDG_CACHE_HOME"] = str(tmp_path)
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
+                       text=True, timeout=300, check=True)
+    import json
+
+    same, folder, child = json.loads(r.stdout)
+    keyed = str(tmp_path / "valvectl" / "numba" / f"valvectl-{_numba_cache.cache_key()}")
+    assert same and folder == keyed and child == {"NUMBA_CACHE_DIR": keyed}
 
 
 def test_a_child_process_keeps_the_same_keyed_folder(tmp_path):

@@ -14,6 +14,13 @@ a hash of :data:`SOURCES` and :data:`INLINED` (and the numba version) and ``BASE
 new folder and one recompilation (~10-20 s); old folders are left in place (a few MB
 each; delete them at will). If the folder cannot be created, numba falls back to its own
 locations (unkeyed: give a writable NUMBA_CACHE_DIR).
+
+The process environment is not changed: numba re-reads its ``NUMBA_*`` variables (and so
+resets ``CACHE_DIR``) whenever one of them changes, so the keyed folder is re-applied
+after each such reload (a hook on numba's reloader). Child processes that compile or
+load kernels get the folder explicitly: :func:`child_env` (the process pool and Dask
+LocalCluster workers of :mod:`valvectl.scale.executors`); a child without it computes
+the same folder itself from the same sources.
 """
 
 from __future__ import annotations
@@ -56,14 +63,36 @@ def cache_base() -> Path:
     return Path(xdg) / "valvectl" / "numba"
 
 
+def _keep_after_reloads(path: str) -> None:
+    """Re-apply ``CACHE_DIR = path`` whenever numba re-reads its environment."""
+    from numba.core import config
+
+    reloader = getattr(config, "_env_reloader", None)
+    if reloader is None or not hasattr(reloader, "process_environ"):  # pragma: no cover
+        return
+    orig = getattr(reloader.process_environ, "_valvectl_orig", reloader.process_environ)
+
+    def process_environ(environ):
+        orig(environ)
+        config.CACHE_DIR = path
+
+    process_environ._valvectl_orig = orig  # type: ignore[attr-defined]
+    reloader.process_environ = process_environ
+
+
 def configure() -> str:
-    """Set ``numba.config.CACHE_DIR`` (and ``NUMBA_CACHE_DIR``, which numba re-reads
-    whenever a ``NUMBA_*`` variable changes, and which child processes inherit) to the
-    keyed folder; return it."""
+    """Set ``numba.config.CACHE_DIR`` to the keyed folder (kept across numba's config
+    reloads; ``os.environ`` untouched); return it."""
     path = str(cache_base() / f"valvectl-{cache_key()}")
-    os.environ["NUMBA_CACHE_DIR"] = path
     numba.config.CACHE_DIR = path
+    _keep_after_reloads(path)
     return path
+
+
+def child_env() -> dict[str, str]:
+    """Environment variables for a child process that compiles or loads the cached
+    kernels: ``NUMBA_CACHE_DIR`` = the keyed folder (the child keeps it, unkeyed)."""
+    return {"NUMBA_CACHE_DIR": CACHE_DIR}
 
 
 CACHE_DIR = configure()

@@ -85,9 +85,20 @@ def local_executor(workers: int | None = None) -> Callable:
     return run
 
 
-def _init_worker(nthreads: int | None) -> None:  # pragma: no cover - runs in children
+def _init_worker(nthreads: int | None, env: dict[str, str] | None = None
+                 ) -> None:  # pragma: no cover - runs in children
+    os.environ.update(env or {})   # the child's own environment (the numba cache folder)
     if nthreads is not None:
         os.environ["NUMBA_NUM_THREADS"] = str(nthreads)
+
+
+def _numba_child_env() -> dict[str, str]:
+    """The keyed numba cache folder for child processes, when this process uses numba
+    (else the child computes it itself; importing numba here would cost ~0.5 s)."""
+    import sys
+
+    mod = sys.modules.get("valvectl._numba_cache")
+    return mod.child_env() if mod is not None else {}
 
 
 @contextlib.contextmanager
@@ -105,7 +116,8 @@ def process_executor(workers: int | None = None, *, nthreads: int | None = 1,
 
     n = cpu_count() if workers is None else int(workers)
     pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
-                               initializer=_init_worker, initargs=(nthreads,))
+                               initializer=_init_worker,
+                               initargs=(nthreads, _numba_child_env()))
 
     def run(func: Callable, job: Any, chunks: Sequence) -> Iterator:
         pending = {pool.submit(call_chunk, func, job, c, nthreads, serialize): c
@@ -159,8 +171,10 @@ def dask_client(address: str, *, workers: int | None = None,
         raise ConfigError(f"Dask is not installed; {_INSTALL_HINT}") from None
     if address == "local":
         n = cpu_count() if workers is None else int(workers)
+        kw = {"env": _numba_child_env()} if processes and _numba_child_env() else {}
         with LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
-                          dashboard_address=None) as cluster, Client(cluster) as client:
+                          dashboard_address=None, **kw) as cluster, \
+                Client(cluster) as client:
             yield client
         return
     try:

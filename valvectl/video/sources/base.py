@@ -4,11 +4,16 @@ A frame source is lazy and sequential: frames are decoded only when iterated,
 only those asked for (``start:stop:step`` over 0-based file positions).
 Frames come out as 2-D grey arrays (``uint8`` or ``uint16``), rows top-down as
 the camera saw them, values exactly as stored (after unpacking, no rescaling).
+
+A source is also a :class:`collections.abc.Sequence` of frames (like pims' ``Frames``):
+``len(src)``, ``src[i]`` (negative from the end), ``src[a:b:k]`` (an ``(n, height,
+width)`` array, read in one sequential pass), iteration, and ``src.frame_rate``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterator
+import operator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -154,6 +159,63 @@ class FrameSource:
             return frame
         raise IndexError(f"frame position {position} could not be decoded")
 
+    # -- the Sequence protocol --------------------------------------------------------
+    def __len__(self) -> int:
+        return int(self.n_frames)
+
+    def __bool__(self) -> bool:   # a source is truthy even before its frames are counted
+        return True
+
+    def __getitem__(self, key):
+        """``src[i]``: one frame (negative from the end); ``src[a:b:k]``: the frames of
+        that slice (any step, also negative) as one ``(n, height, width)`` array."""
+        if isinstance(key, slice):
+            idx = range(*key.indices(len(self)))
+            out = np.empty((len(idx), self.height, self.width), dtype=self.dtype)
+            if not idx:
+                return out
+            fwd = idx if idx.step > 0 else idx[::-1]
+            got = 0
+            for j, (_, frame) in enumerate(self._iter(fwd.start, fwd.stop, fwd.step)):
+                out[j] = frame
+                got += 1
+            if got != len(idx):
+                raise IndexError(f"{self.path}: only {got} of the {len(idx)} frames "
+                                 f"{key} could be decoded")
+            return out if idx.step > 0 else out[::-1]
+        try:
+            i = operator.index(key)
+        except TypeError:
+            raise TypeError(f"frame index must be an int or a slice, not "
+                            f"{type(key).__name__}") from None
+        return self.read(i)
+
+    def __iter__(self) -> Iterator[np.ndarray]:
+        for _, frame in self._iter(0, None, 1):
+            yield frame
+
+    def __contains__(self, value) -> bool:
+        return any(np.array_equal(value, f) for f in self)
+
+    def index(self, value, start: int = 0, stop: int | None = None) -> int:
+        for i, frame in self._iter(start, stop, 1):
+            if np.array_equal(value, frame):
+                return i
+        raise ValueError("frame not in the source")
+
+    def count(self, value) -> int:
+        return sum(1 for f in self if np.array_equal(value, f))
+
+    def __reversed__(self) -> Iterator[np.ndarray]:
+        for i in range(len(self) - 1, -1, -1):
+            yield self.read(i)
+
+    @property
+    def frame_rate(self) -> float:
+        """Frames per second (pims' name): from the per-frame timestamps where the file
+        has them, else the header's (:attr:`fps_measured`; NaN if unknown)."""
+        return self.fps_measured
+
     def info(self) -> dict:
         """The contract's ``video-info --json`` record."""
         return {
@@ -175,6 +237,9 @@ class FrameSource:
 
     def __exit__(self, *exc):
         self.close()
+
+
+Sequence.register(FrameSource)
 
 
 class ArraySource(FrameSource):
