@@ -63,6 +63,8 @@ class SimulateResult:
     u0_mm_s: np.ndarray | None = None
     cone: Any = None          # ConeParams with --cone
     out: Path | None = None
+    paths: np.ndarray | None = None       # (nU, K, n_tau) x(tau) with save_paths=K
+    paths_tau: np.ndarray | None = None   # (n_tau,) the step ends n dt
 
     @property
     def diverged(self) -> np.ndarray:
@@ -94,17 +96,30 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
              method: str = "rk4", workers: int | None = None, scheduler: str | None = None,
              chunk_runs: int = 2500, out: str | os.PathLike | None = None,
              checkpoint: bool = True, sim_attrs: Mapping[str, Any] | None = None,
-             root_attrs: Mapping[str, Any] | None = None,
-             reporter: Reporter = SILENT) -> SimulateResult:
+             root_attrs: Mapping[str, Any] | None = None, seed_by: str = "index",
+             save_paths: int = 0, reporter: Reporter = SILENT) -> SimulateResult:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3) from rest.
 
     ``u0`` (dimensionless) or ``u0_mm_s`` (with ``cone``: ``U0 = u/(omega L)``); ``abar``
     defaults to the cone's, else 0.67. With ``out``: written atomically
     (:func:`valvectl.io.sim_h5.write_sim`; ``sim_attrs`` added to /sim, ``root_attrs`` to
     the root), finished chunks kept in ``OUT.partial/`` meanwhile when ``checkpoint``.
+    ``seed_by``: ``index`` (each U0's noise keyed by its position in the sweep) or
+    ``value`` (keyed by the U0 value, U0 rounded to 12 significant digits: a sub-sweep
+    reproduces the runs of a larger grid exactly).
+    ``save_paths=K``: also x(tau) of runs 0..K-1 per U0 on the step ends tau = n dt
+    (``paths``, ``/sim/paths``; NaN after a run diverged).
     """
     from valvectl.scale.executors import resolve_scheduler
-    from valvectl.sim.ensemble import DEFAULT_DT, laminar_wait, simulate_ensemble, validate
+    from valvectl.sim.ensemble import (
+        DEFAULT_DT,
+        laminar_wait,
+        simulate_ensemble,
+        simulate_paths,
+        snap_values,
+        validate,
+        value_streams,
+    )
     from valvectl.sim.noise import DEFAULT_SPIKE_T, Noise
 
     if not (math.isfinite(t_max) and t_max > 0):
@@ -143,6 +158,18 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
                           f"(got --noise {nz.kind}; use --sigma)")
     if n_runs < 1:
         raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
+    if seed_by not in ("index", "value"):
+        raise ConfigError(f"option --seed-by = {seed_by!r}: expected index or value")
+    if seed_by == "value":   # 0.29 and linspace(0.27, 0.31, 5)[2] = 0.29 + 1 ulp: one U0
+        u0_arr = snap_values(u0_arr)
+    if not 0 <= save_paths <= n_runs:
+        raise ConfigError(f"option --save-paths = {save_paths}: expected 0..--n-runs "
+                          f"({n_runs})")
+    n_tau = int(math.ceil(t_max / dt_v - 1e-9)) + 1
+    if save_paths and u0_arr.size * save_paths * n_tau * 24 > 2e9:
+        raise ConfigError(f"option --save-paths = {save_paths}: {u0_arr.size} U0 x "
+                          f"{save_paths} paths x {n_tau} steps needs "
+                          f"{u0_arr.size * save_paths * n_tau * 24 / 1e9:.1f} GB (limit 2)")
     check_result_memory(u0_arr.size, n_runs)
     check_workers(workers)
     if chunk_runs < 1:
@@ -156,6 +183,10 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
               "seed": seed, "method": method, "workers": workers}
     if nz.kind == "quenched+ou":  # only there: the other kinds' checkpoint keys unchanged
         config["sigma_ou"] = nz.sigma_ou
+    if seed_by != "index":        # likewise: the default runs' keys and attributes unchanged
+        config["seed_by"] = seed_by
+    if save_paths:
+        config["save_paths"] = save_paths
     try:
         validate(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div, seed=seed,
                  method=method)
@@ -173,17 +204,26 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
                     out=out, checkpoint=checkpoint, workers=workers, scheduler=sched,
                     reporter=reporter, banner=banner) as sweep, \
             reporter.progress(u0_arr.size * n_runs, "simulate") as advance:
+        streams = None if seed_by == "index" else value_streams(u0_arr)
         tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div,
                                seed=seed, method=method, workers=workers, progress=advance,
-                               chunk_runs=chunk_runs, executor=sweep.executor)
+                               chunk_runs=chunk_runs, executor=sweep.executor,
+                               streams=streams)
     t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method)
     res = SimulateResult(u0_arr, tw, t_lam, config, u_mm, cp,
                          None if out is None else Path(out))
+    if save_paths:
+        rec = [simulate_paths(float(u), save_paths, p, nz, t_max=t_max, dt=dt_v,
+                              x_div=x_div, seed=seed, method=method,
+                              iu=i if streams is None else int(streams[i]))
+               for i, u in enumerate(u0_arr)]
+        res.paths, res.paths_tau = np.stack([r["x"] for r in rec]), rec[0]["t"]
     if out is not None:
         from valvectl.io.sim_h5 import SimData, write_sim
         from valvectl.provenance import Provenance
 
-        data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})}, u_mm)
+        data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})}, u_mm,
+                       paths=res.paths, paths_tau=res.paths_tau)
         write_sim(out, data, Provenance.build(config, [cone] if cone is not None else []),
                   root_attrs=root_attrs)
         sweep.done()

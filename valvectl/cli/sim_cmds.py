@@ -27,6 +27,11 @@ class NoiseKind(enum.StrEnum):
     quenched_ou = "quenched+ou"
 
 
+class SeedBy(enum.StrEnum):
+    index = "index"
+    value = "value"
+
+
 class Method(enum.StrEnum):
     euler = "euler"
     heun = "heun"
@@ -132,6 +137,13 @@ def simulate(
                                     help="Keep finished chunks in OUT.partial/ so a "
                                          "rerun after an interruption resumes."),
     method: Method = typer.Option(Method.rk4, "--method", help="Integrator."),
+    seed_by: SeedBy = typer.Option(SeedBy.index, "--seed-by", help="Key of each U0's "
+                                   "noise: index (its position in the sweep) or value (the "
+                                   "U0 value, to 12 digits: a sub-sweep reproduces the runs "
+                                   "of a larger grid)."),
+    save_paths: int = typer.Option(0, "--save-paths", min=0, help="Also write x(tau) of "
+                                   "the first K runs per U0 as /sim/paths/x (U0, run, tau; "
+                                   "tau = the steps n dt; NaN after divergence)."),
 ) -> None:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3), from rest.
 
@@ -150,7 +162,7 @@ def simulate(
               spike_width=spike_width, t_max=_parse_tau(t_max, option="--t-max"), dt=dt,
               x_div=x_div, seed=seed, method=method.value, workers=workers,
               scheduler=scheduler, chunk_runs=chunk_runs, out=out, checkpoint=checkpoint,
-              reporter=reporter())
+              seed_by=seed_by.value, save_paths=save_paths, reporter=reporter())
     for u, fr, med, tl in zip(res.U0, res.diverged, res.median, res.t_laminar, strict=True):
         info(f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
              f"t_laminar {tl:.4g}")

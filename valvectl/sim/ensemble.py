@@ -2,8 +2,11 @@
 
 The ensemble is split into independent *chunks* ``(U0 index, block of runs)``; an
 *executor* runs a picklable function on each chunk and yields the results in any order.
-Each trajectory's noise depends only on ``(seed, U0 index, run index)``, so the result
-is bit-identical for any chunking, executor or number of workers. A later Dask /
+Each trajectory's noise depends only on ``(seed, U0 stream, run index)``, so the result
+is bit-identical for any chunking, executor or number of workers. The U0 stream is the
+U0's index in the sweep (the default), or, with ``streams=value_streams(u0)``, a key of
+the U0 *value*: then a sub-sweep reproduces the runs of a larger grid
+(``simulate --seed-by value``). A later Dask /
 checkpointing layer can plan the same chunks, run :func:`run_chunk` where it likes and
 assemble with :func:`assemble`.
 
@@ -60,6 +63,11 @@ class EnsembleJob:
     x_div: float
     seed: int
     method: str
+    #: per U0, the stream id of its runs' noise (None: the U0 index)
+    streams: tuple[int, ...] | None = None
+
+    def stream(self, iu: int) -> int:
+        return iu if self.streams is None else int(self.streams[iu])
 
     @property
     def n_steps(self) -> int:
@@ -89,7 +97,7 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
     nz = job.noise
     sigma, sigma_q = nz.kernel_amplitudes()
     return run_chunk_lanes(
-        float(job.u0[chunk.iu]), chunk.iu, chunk.r0, chunk.r1, job.seed, nz.code,
+        float(job.u0[chunk.iu]), job.stream(chunk.iu), chunk.r0, chunk.r1, job.seed, nz.code,
         METHOD_CODE[job.method], sigma, nz.tau_c, nz.spike_amp, nz.spike_t,
         nz.spike_width, job.params.abar, job.params.zeta, job.params.lam, job.dt,
         job.n_steps, job.t_max, job.x_div, LANES, block, sigma_q)
@@ -121,6 +129,31 @@ def numba_threads(workers: int | None):
         yield
     finally:
         numba.set_num_threads(old)
+
+
+#: significant digits of U0 that the value keying uses (sweeps' grids differ in the last
+#: bits: ``linspace(0.27, 0.31, 5)[2]`` is 0.29 + 1 ulp)
+VALUE_DIGITS = 12
+
+
+def snap_values(u0: np.ndarray) -> np.ndarray:
+    """U0 rounded to :data:`VALUE_DIGITS` significant digits (``--seed-by value`` runs
+    these, so that 0.29 and ``linspace(0.27, 0.31, 5)[2]`` are the same runs)."""
+    return np.array([float(f"{float(v):.{VALUE_DIGITS}g}")
+                     for v in np.atleast_1d(np.asarray(u0, dtype=float))])
+
+
+def value_streams(u0: np.ndarray) -> np.ndarray:
+    """Stream ids keyed by the U0 values (``simulate --seed-by value``): the first 63
+    bits of SHA-256 of ``U0`` written with :data:`VALUE_DIGITS` significant digits, so
+    U0 = 0.29 has the same runs in any sweep that contains it."""
+    import hashlib
+
+    out = []
+    for v in snap_values(u0):
+        text = repr(float(v))
+        out.append(int.from_bytes(hashlib.sha256(text.encode()).digest()[:8], "big") >> 1)
+    return np.asarray(out, dtype=np.int64)
 
 
 def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max: float,
@@ -156,7 +189,7 @@ def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise,
                       workers: int | None = None, chunk_runs: int = 5000,
                       executor: Executor | None = None,
                       progress: Callable[[int], None] | None = None,
-                      return_steps: bool = False):
+                      return_steps: bool = False, streams: Sequence[int] | None = None):
     """Waiting times of an ensemble started from rest.
 
     Parameters
@@ -184,6 +217,9 @@ def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise,
         Called with the number of runs finished after each chunk.
     return_steps : bool
         Also return the steps taken per run (benchmarks).
+    streams : sequence of int, optional
+        Per U0, the stream id of its runs' noise (default: the U0 index;
+        :func:`value_streams`: keyed by the U0 value).
 
     Returns
     -------
@@ -196,8 +232,11 @@ def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise,
     u0 = np.atleast_1d(np.asarray(u0, dtype=float))
     validate(u0, n_runs, params, noise, t_max=t_max, dt=dt, x_div=x_div, seed=seed,
              method=method)
+    if streams is not None and len(streams) != u0.size:
+        raise ValueError(f"streams: {len(streams)} ids for {u0.size} U0 values")
     job = EnsembleJob(tuple(float(v) for v in u0), params, noise, float(t_max), float(dt),
-                      float(x_div), int(seed), method)
+                      float(x_div), int(seed), method,
+                      None if streams is None else tuple(int(s) for s in streams))
     chunks = plan_chunks(u0.size, int(n_runs), int(chunk_runs))
     ex = executor or serial_executor
     t_wait = np.empty((u0.size, int(n_runs)))
@@ -234,7 +273,11 @@ def simulate_paths(u0: float, runs: Sequence[int] | int, params: Params, noise: 
     """x(tau), y(tau), U(tau) of a few trajectories (for plots).
 
     ``runs`` are run indices (or a count: ``range(runs)``) of U0 index ``iu``: the same
-    noise as those runs of :func:`simulate_ensemble` with this ``u0`` at index ``iu``.
+    noise as those runs of :func:`simulate_ensemble` with this ``u0`` at index ``iu``
+    (with ``streams``: give ``iu=streams[i]``, the stream id).
+
+    The grid: the integrator's step ends ``tau_n = n dt``, ``n = 0 .. ceil(t_max/dt)``
+    (the states the ensemble computes, not interpolated).
 
     Returns
     -------
@@ -273,4 +316,5 @@ def quenched_offsets(u0: float, runs: Sequence[int] | int, noise: Noise, *, seed
 
 __all__ = ["Chunk", "EnsembleJob", "plan_chunks", "run_chunk", "serial_executor",
            "simulate_ensemble", "simulate_paths", "laminar_wait", "assemble", "quenched_offsets",
+           "value_streams", "snap_values",
            "DEFAULT_DT", "DEFAULT_METHOD", "METHODS", "METHOD_ORDER"]
