@@ -32,8 +32,11 @@ def inputs(tmp_path):
 
 
 def _arrays(p: Path) -> dict:
+    out = {}
     with h5py.File(p) as f:
-        return {k: f["video"][k][:] for k in f["video"]}, f.attrs["config"]
+        f["video"].visititems(lambda k, o: out.__setitem__(k, o[:])
+                              if isinstance(o, h5py.Dataset) else None)
+        return out, f.attrs["config"]
 
 
 def test_safe_names_stay_in_the_folder(tmp_path):

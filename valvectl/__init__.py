@@ -29,11 +29,10 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.0.0+unknown"
 
-#: public name -> module that defines it (imported on first access)
-_LAZY = {"load": "valvectl.io.load", "ingest": "valvectl.api", "fit_c": "valvectl.api",
-         "analyze_video": "valvectl.api", "simulate": "valvectl.api",
-         "fit_wait": "valvectl.api", "Result": "valvectl.api",
-         "open_source": "valvectl.video.sources"}
+#: public name -> module of valvectl that defines it (imported on first access)
+_LAZY = {"load": "io.load", "ingest": "api", "fit_c": "api", "analyze_video": "api",
+         "simulate": "api", "fit_wait": "api", "Result": "api",
+         "open_source": "video.sources"}
 
 __all__ = ["__version__", *_LAZY]
 
@@ -42,7 +41,7 @@ def __getattr__(name: str):
     if name in _LAZY:
         import importlib
 
-        value = getattr(importlib.import_module(_LAZY[name]), name)
+        value = getattr(importlib.import_module(f"valvectl.{_LAZY[name]}"), name)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'valvectl' has no attribute {name!r}")

@@ -165,11 +165,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
     if not 0 <= save_paths <= n_runs:
         raise ConfigError(f"option --save-paths = {save_paths}: expected 0..--n-runs "
                           f"({n_runs})")
-    n_tau = int(math.ceil(t_max / dt_v - 1e-9)) + 1
-    if save_paths and u0_arr.size * save_paths * n_tau * 24 > 2e9:
-        raise ConfigError(f"option --save-paths = {save_paths}: {u0_arr.size} U0 x "
-                          f"{save_paths} paths x {n_tau} steps needs "
-                          f"{u0_arr.size * save_paths * n_tau * 24 / 1e9:.1f} GB (limit 2)")
+
     check_result_memory(u0_arr.size, n_runs)
     check_workers(workers)
     if chunk_runs < 1:
@@ -192,6 +188,11 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
                  method=method)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+    n_tau = int(math.ceil(t_max / dt_v - 1e-9)) + 1
+    if save_paths and u0_arr.size * save_paths * n_tau * 24 > 2e9:
+        raise ConfigError(f"option --save-paths = {save_paths}: {u0_arr.size} U0 x "
+                          f"{save_paths} paths x {n_tau} steps needs "
+                          f"{u0_arr.size * save_paths * n_tau * 24 / 1e9:.1f} GB (limit 2)")
     key_cfg = {k: v for k, v in config.items() if k != "workers"}
     key_cfg["chunk_runs"] = chunk_runs
     n_chunks = u0_arr.size * -(-n_runs // chunk_runs)

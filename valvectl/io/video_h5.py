@@ -95,6 +95,7 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
                         long_name="closure time"), "event")
         attach_dims(put(ev, "closure_frame", np.asarray(cl.events_frame, np.int64),
                         units="1", long_name="closure frame"), "event")
+        set_nxdata(ev, "closure_t", ["event"])
         x, y, w, h = res.setup.roi
         attrs = {
             "reference_frame": int(res.setup.reference_frame),
