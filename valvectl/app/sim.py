@@ -63,6 +63,8 @@ class SimulateResult:
     u0_mm_s: np.ndarray | None = None
     cone: Any = None          # ConeParams with --cone
     out: Path | None = None
+    paths: np.ndarray | None = None       # (nU, K, n_tau) x(tau) with save_paths=K
+    paths_tau: np.ndarray | None = None   # (n_tau,) the step ends n dt
 
     @property
     def diverged(self) -> np.ndarray:
@@ -95,7 +97,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
              chunk_runs: int = 2500, out: str | os.PathLike | None = None,
              checkpoint: bool = True, sim_attrs: Mapping[str, Any] | None = None,
              root_attrs: Mapping[str, Any] | None = None,
-             pulse: Any = None,
+             pulse: Any = None, seed_by: str = "index", save_paths: int = 0,
              reporter: Reporter = SILENT) -> SimulateResult:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3) from rest.
 
@@ -106,9 +108,22 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
     ``pulse``: a :class:`valvectl.app.pulse.PulseOptions` (issue 15: ``U = U0 (1 + P) +
     Xi``; a ``--pulse-file`` waveform's mean is U0 when neither ``u0`` nor ``u0_mm_s``
     is given); then ``/sim/closure_phase`` is written too.
+    ``seed_by``: ``index`` (each U0's noise keyed by its position in the sweep) or
+    ``value`` (keyed by the U0 value, U0 rounded to 12 significant digits: a sub-sweep
+    reproduces the runs of a larger grid exactly).
+    ``save_paths=K``: also x(tau) of runs 0..K-1 per U0 on the step ends tau = n dt
+    (``paths``, ``/sim/paths``; NaN after a run diverged).
     """
     from valvectl.scale.executors import resolve_scheduler
-    from valvectl.sim.ensemble import DEFAULT_DT, laminar_wait, simulate_ensemble, validate
+    from valvectl.sim.ensemble import (
+        DEFAULT_DT,
+        laminar_wait,
+        simulate_ensemble,
+        simulate_paths,
+        snap_values,
+        validate,
+        value_streams,
+    )
     from valvectl.sim.noise import DEFAULT_SPIKE_T, Noise
 
     if not (math.isfinite(t_max) and t_max > 0):
@@ -155,6 +170,14 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
                           f"(got --noise {nz.kind}; use --sigma)")
     if n_runs < 1:
         raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
+    if seed_by not in ("index", "value"):
+        raise ConfigError(f"option --seed-by = {seed_by!r}: expected index or value")
+    if seed_by == "value":   # 0.29 and linspace(0.27, 0.31, 5)[2] = 0.29 + 1 ulp: one U0
+        u0_arr = snap_values(u0_arr)
+    if not 0 <= save_paths <= n_runs:
+        raise ConfigError(f"option --save-paths = {save_paths}: expected 0..--n-runs "
+                          f"({n_runs})")
+
     check_result_memory(u0_arr.size, n_runs)
     check_workers(workers)
     if chunk_runs < 1:
@@ -170,11 +193,20 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
         config["sigma_ou"] = nz.sigma_ou
     if rp is not None:
         config.update(rp.attrs)
+    if seed_by != "index":        # likewise: the default runs' keys and attributes unchanged
+        config["seed_by"] = seed_by
+    if save_paths:
+        config["save_paths"] = save_paths
     try:
         validate(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div, seed=seed,
                  method=method, pulse=pl)
     except ValueError as exc:
         raise ConfigError(str(exc)) from None
+    n_tau = int(math.ceil(t_max / dt_v - 1e-9)) + 1
+    if save_paths and u0_arr.size * save_paths * n_tau * 24 > 2e9:
+        raise ConfigError(f"option --save-paths = {save_paths}: {u0_arr.size} U0 x "
+                          f"{save_paths} paths x {n_tau} steps needs "
+                          f"{u0_arr.size * save_paths * n_tau * 24 / 1e9:.1f} GB (limit 2)")
     key_cfg = {k: v for k, v in config.items() if k != "workers"}
     key_cfg["chunk_runs"] = chunk_runs
     n_chunks = u0_arr.size * -(-n_runs // chunk_runs)
@@ -187,18 +219,27 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
                     out=out, checkpoint=checkpoint, workers=workers, scheduler=sched,
                     reporter=reporter, banner=banner) as sweep, \
             reporter.progress(u0_arr.size * n_runs, "simulate") as advance:
+        streams = None if seed_by == "index" else value_streams(u0_arr)
         tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div,
                                seed=seed, method=method, workers=workers, progress=advance,
-                               chunk_runs=chunk_runs, executor=sweep.executor, pulse=pl)
+                               chunk_runs=chunk_runs, executor=sweep.executor, pulse=pl,
+                               streams=streams)
     t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method,
                          pulse=pl)
     res = SimulateResult(u0_arr, tw, t_lam, config, u_mm, cp,
                          None if out is None else Path(out))
+    if save_paths:
+        rec = [simulate_paths(float(u), save_paths, p, nz, t_max=t_max, dt=dt_v,
+                              x_div=x_div, seed=seed, method=method,
+                              iu=i if streams is None else int(streams[i]))
+               for i, u in enumerate(u0_arr)]
+        res.paths, res.paths_tau = np.stack([r["x"] for r in rec]), rec[0]["t"]
     if out is not None:
         from valvectl.io.sim_h5 import SimData, write_sim
         from valvectl.provenance import Provenance
 
-        data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})}, u_mm)
+        data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})}, u_mm,
+                       paths=res.paths, paths_tau=res.paths_tau)
         if pl is not None:
             from valvectl.sim.pulse import closure_phase
 

@@ -74,13 +74,17 @@ class Artifacts:
             raise DataError(f"artifact has no {what}; rebuild it "
                             f"({self._rebuild(scene, step)})", path=self.path(scene, step))
 
-    def get(self, scene: str, step: str, name: str) -> np.ndarray | None:
-        """Dataset ``name`` as an array (None when absent and ``missing_ok``)."""
+    def get(self, scene: str, step: str, name: str, *,
+            old: str | None = None) -> np.ndarray | None:
+        """Dataset ``name`` as an array (None when absent and ``missing_ok``; ``old``:
+        where an artifact written before the labelled layout has it)."""
         f = self.h5(scene, step)
         if f is None:
             return None
         what = f"/{name.lstrip('/')}"
         try:
+            if old is not None and name not in f and old in f:
+                name = old
             if name not in f:
                 return self._absent(scene, step, f"dataset {what}")
             return f[name][()]
@@ -102,9 +106,10 @@ class Artifacts:
         except _READ_ERRORS as exc:
             raise self._damaged(scene, step, f"group {group}", exc) from None
 
-    def table(self, scene: str, step: str, name: str) -> dict[str, np.ndarray] | None:
+    def table(self, scene: str, step: str, name: str, *,
+              old: str | None = None) -> dict[str, np.ndarray] | None:
         """A compound dataset as ``{column: array}`` (strings decoded)."""
-        arr = self.get(scene, step, name)
+        arr = self.get(scene, step, name, old=old)
         if arr is None:
             return None
         out = {}
