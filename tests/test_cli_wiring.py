@@ -14,11 +14,19 @@ def test_every_command_module_is_registered():
 
     from valvectl.cli.app import COMMAND_MODULES, app
 
+    from pathlib import Path
+
+    import valvectl.cli
+
     names = {m.__name__.rsplit(".", 1)[1] for m in COMMAND_MODULES}
-    assert names == {"sim_cmds", "fit_cmds", "sensor_cmds", "video_cmds", "analyze_cmds",
-                     "bench_cmds", "figures_cmds"}
+    on_disk = {p.stem for p in Path(valvectl.cli.__file__).parent.glob("*_cmds.py")}
+    # every command module is in the list, except the synth ones (added to `synth`)
+    assert names == {n for n in on_disk if not n.startswith("synth")}
+    assert {"sim_cmds", "fit_cmds", "sensor_cmds", "video_cmds", "analyze_cmds",
+            "bench_cmds", "figures_cmds", "pulse_cmds", "identify_cmds"} <= names
     cmds = set(typer.main.get_command(app).commands)
-    assert {"simulate", "ingest", "analyze-video", "bench", "figures", "synth"} <= cmds
+    assert {"simulate", "ingest", "analyze-video", "bench", "figures", "synth", "identify",
+            "pulse-scan"} <= cmds
 
 
 def test_an_import_error_in_a_command_module_is_not_skipped():
