@@ -6,7 +6,9 @@ the energy ``E = y^2/2 + V(x)``, ``V(x) = -(x^3/(3 lambda) - (1 - U^2) x^2/2 + U
 decreases along trajectories (``dE/dtau = (U - 2 zeta) y^2 <= 0``). ``V`` has its barrier
 (local maximum) at the saddle ``x_+``. Once ``E < V(x_+)``, a trajectory left of the
 saddle is trapped in the well of ``x_-`` forever and one right of it runs off to
-``+inf``. So we integrate from rest (``scipy.integrate.solve_ivp``, DOP853, rtol 1e-12)
+``+inf``. So we integrate from rest (DOP853 at rtol 1e-12, :func:`valvectl.sim.ode.dop853`:
+the method of ``scipy.integrate.solve_ivp(method="DOP853")`` in plain Python, without
+SciPy's ~0.4 s import)
 until ``E`` crosses ``V(x_+)`` (decide by the side) or ``x`` reaches ``x_div``. Near
 ``U0_star`` the run lingers by the saddle only ``~ log(1/|U0 - U0_star|)/mu_+``, so no
 arbitrary time-out decides the answer. ``U0_star`` is then found by bisection on
@@ -30,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from valvectl.sim.model import Params, accel, equilibria, potential, saddle_node_u0
+from valvectl.sim.ode import Event, dop853
 
 
 class UndecidedError(RuntimeError):
@@ -40,8 +43,6 @@ class UndecidedError(RuntimeError):
 def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
                        rtol: float = 1e-12, t_limit: float = 1e5) -> bool:
     """Does the noise-free trajectory from ``x = y = 0`` at flow ``u0`` diverge?"""
-    from scipy.integrate import solve_ivp
-
     p = params
     if u0 >= 2.0 * p.zeta:
         raise ValueError(f"U0 = {u0} >= 2 zeta: no damping, the energy criterion fails")
@@ -72,30 +73,27 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
 
     def f(t, s):
         x, y = s
-        return [y, accel(x, y, u0, two_zeta, inv_lam, a)]
+        return (y, accel(x, y, u0, two_zeta, inv_lam, a))
 
     def hit(t, s):
         return s[0] - x_div
-    hit.terminal = True
-    hit.direction = 1
 
     def below(t, s):
         return 0.5 * s[1] ** 2 + potential(s[0], u0, p) - barrier
-    below.terminal = True
-    below.direction = -1
 
     def inside(t, s):
         return trapped(s[0], s[1])
-    inside.terminal = True
-    inside.direction = 1
 
-    sol = solve_ivp(f, (0.0, t_limit), [0.0, 0.0], method="DOP853", rtol=rtol,
-                    atol=1e-14, events=(hit, below, inside))
-    if sol.t_events[0].size:
+    try:
+        res = dop853(f, 0.0, (0.0, 0.0), t_limit, rtol=rtol, atol=1e-14,
+                     events=(Event(hit, +1), Event(below, -1), Event(inside, +1)))
+    except RuntimeError as exc:  # the step fell below float spacing
+        raise UndecidedError(f"undecided at U0 = {u0}: {exc}") from None
+    if res.event == 0:
         return True
-    if sol.t_events[1].size:
-        return bool(sol.y_events[1][0][0] > xs)
-    if sol.t_events[2].size:
+    if res.event == 1:
+        return bool(res.y[0] > xs)
+    if res.event == 2:
         return False
     raise UndecidedError(f"undecided at U0 = {u0} after tau = {t_limit:g} (the run "
                          "from rest neither diverged nor fell below the saddle's energy)")
