@@ -11,11 +11,19 @@ Layers (see docs/architecture.md):
 - ``valvectl.cli``      the thin Typer shell.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("valvectl")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
-
 __all__ = ["__version__"]
+
+
+def __getattr__(name: str):
+    # ``__version__`` on first use: importlib.metadata costs ~20-70 ms at start-up
+    # (email, zipfile, ...), which every command would pay for one string.
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            v = version("valvectl")
+        except PackageNotFoundError:  # pragma: no cover - running from a source tree
+            v = "0.0.0+unknown"
+        globals()["__version__"] = v
+        return v
+    raise AttributeError(f"module 'valvectl' has no attribute {name!r}")

@@ -21,6 +21,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import sys
 from pathlib import Path
 
 import numba
@@ -66,4 +67,38 @@ def configure() -> str:
     return path
 
 
+class _HideScipyLinalg:
+    """A meta-path finder under which ``scipy.linalg`` cannot be imported."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy.linalg" or name.startswith("scipy.linalg."):
+            raise ImportError(f"{name} hidden while numba loads (valvectl._numba_cache)")
+        return None
+
+
+def load_numba_without_blas_probe() -> None:
+    """Import ``numba.np.arraymath`` (which numba's CPU target loads before the first
+    cached kernel runs) without its start-up probe for a BLAS.
+
+    That module calls ``ensure_blas()`` at import, i.e. ``import
+    scipy.linalg.cython_blas``, which loads all of scipy.linalg: ~0.2 s CPU on every
+    ``simulate``, for nothing (our kernels call no BLAS). With scipy.linalg hidden the
+    probe answers "no BLAS", which changes one thing: ``np.correlate``/``np.convolve`` in
+    jitted code take numba's plain loop instead of BLAS (no compiled code of ours uses
+    them). The linear-algebra functions (``np.dot``, ``np.linalg.*``) are untouched:
+    they import scipy.linalg themselves when a function using them is compiled (after
+    this, with nothing hidden). No-op if scipy.linalg or numba.np.arraymath is already
+    loaded (nothing to save).
+    """
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    hide = _HideScipyLinalg()
+    sys.meta_path.insert(0, hide)
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        sys.meta_path.remove(hide)
+
+
 CACHE_DIR = configure()
+load_numba_without_blas_probe()

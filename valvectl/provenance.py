@@ -12,7 +12,11 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from valvectl import __version__
+
+def _version() -> str:
+    import valvectl
+
+    return valvectl.__version__
 
 
 def sha256_file(path: str | os.PathLike, chunk: int = 1 << 20) -> str:
@@ -71,7 +75,7 @@ class Provenance:
     created_utc: str = field(
         default_factory=lambda: _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
     )
-    version: str = __version__
+    version: str = field(default_factory=_version)
 
     @classmethod
     def build(cls, config: Mapping[str, Any] | None = None,

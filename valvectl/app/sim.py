@@ -90,8 +90,9 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
              noise: str = "ou", sigma: float = 0.1, tau_c: float = 1.33,
              sigma_ou: float | None = None, spike_amp: float = 0.0, spike_t: float | None = None,
              spike_width: float = 1.33, t_max: float = DEFAULT_T_MAX,
-             dt: float | None = None, x_div: float = 1.0, seed: int = 0,
-             method: str = "rk4", workers: int | None = None, scheduler: str | None = None,
+             dt: float | str | None = None, x_div: float = 1.0, seed: int = 0,
+             method: str = "rk4", tol: float | None = None, workers: int | None = None,
+             scheduler: str | None = None,
              chunk_runs: int = 2500, out: str | os.PathLike | None = None,
              checkpoint: bool = True, sim_attrs: Mapping[str, Any] | None = None,
              root_attrs: Mapping[str, Any] | None = None,
@@ -102,6 +103,9 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
     defaults to the cone's, else 0.67. With ``out``: written atomically
     (:func:`valvectl.io.sim_h5.write_sim`; ``sim_attrs`` added to /sim, ``root_attrs`` to
     the root), finished chunks kept in ``OUT.partial/`` meanwhile when ``checkpoint``.
+    ``dt="auto"``: the largest step the step check and the error model accept for a
+    weak error (KS distance of the waiting-time distribution) <= ``tol``
+    (:mod:`valvectl.sim.autostep`); /sim attributes ``dt`` (the step used), ``dt_rule``.
     """
     from valvectl.scale.executors import resolve_scheduler
     from valvectl.sim.ensemble import DEFAULT_DT, laminar_wait, simulate_ensemble, validate
@@ -110,7 +114,12 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
     if not (math.isfinite(t_max) and t_max > 0):
         raise ConfigError(f"option --t-max = {t_max!r}: expected a positive number")
     check_out_path(out)
-    dt_v = DEFAULT_DT if dt is None else dt
+    auto = isinstance(dt, str)
+    if auto and dt != "auto":
+        raise ConfigError(f"option --dt = {dt!r}: expected a number or 'auto'")
+    if tol is not None and not auto:
+        raise ConfigError("option --tol: only used with --dt auto")
+    dt_v = DEFAULT_DT if dt is None or auto else dt
     spike_t_v = DEFAULT_SPIKE_T if spike_t is None else spike_t
     cp = None if cone is None else load_cone_params(cone)[1]
     if (u0 is None) == (u0_mm_s is None):
@@ -141,6 +150,20 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
     if sigma_ou is not None and nz.kind != "quenched+ou":
         raise ConfigError(f"option --sigma-ou: only used with --noise quenched+ou "
                           f"(got --noise {nz.kind}; use --sigma)")
+    dt_extra = {}
+    if auto:
+        from valvectl.sim.autostep import DEFAULT_TOL, choose_dt
+
+        tol_v = DEFAULT_TOL if tol is None else tol
+        try:
+            pick = choose_dt(method, u0_arr, p, nz, t_max=t_max, x_div=x_div, tol=tol_v,
+                             default_dt=DEFAULT_DT)
+        except ValueError as exc:
+            raise ConfigError(f"option {exc}" if str(exc).startswith("--") else
+                              f"option --dt auto: {exc}") from None
+        dt_v = pick.dt
+        dt_extra = {"dt_rule": pick.rule, "dt_tol": tol_v}
+        reporter.info(f"simulate: --dt auto -> dt = {dt_v:g} ({pick.rule})")
     if n_runs < 1:
         raise ConfigError(f"option --n-runs = {n_runs}: expected >= 1")
     check_result_memory(u0_arr.size, n_runs)
@@ -156,6 +179,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
               "seed": seed, "method": method, "workers": workers}
     if nz.kind == "quenched+ou":  # only there: the other kinds' checkpoint keys unchanged
         config["sigma_ou"] = nz.sigma_ou
+    config.update(dt_extra)  # --dt auto only (fixed-dt checkpoint keys unchanged)
     try:
         validate(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div, seed=seed,
                  method=method)

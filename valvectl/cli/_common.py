@@ -10,15 +10,21 @@ Conventions (contract):
 from __future__ import annotations
 
 import contextlib
+import os
 import sys
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
-import numpy as np
 import typer
 
 from valvectl.errors import ConfigError
-from valvectl.provenance import to_json
+
+if TYPE_CHECKING:
+    import numpy as np
+
+# numpy, rich and valvectl.provenance are imported where used: `valvectl --version`,
+# `--help` and the light commands start without them (tests/test_cli_startup.py)
 
 
 @dataclass
@@ -42,22 +48,32 @@ def _console():
     return Console(stderr=True, highlight=False, soft_wrap=True)
 
 
+def _color() -> bool:
+    """Colour on stderr: a terminal, and neither NO_COLOR nor TERM=dumb (as rich does)."""
+    return (sys.stderr.isatty() and not os.environ.get("NO_COLOR")
+            and os.environ.get("TERM") != "dumb")
+
+
 def info(msg: str) -> None:
-    """A human message on stderr (silent with --quiet); printed literally (a path with
-    ``[...]`` in it is not rich markup)."""
+    """A human message on stderr (silent with --quiet); printed literally (no markup,
+    no emoji codes; plain text, so a message costs no rich import)."""
     if not STATE.quiet:
-        _console().print(msg, markup=False)
+        sys.stderr.write(f"{msg}\n")
+        sys.stderr.flush()
 
 
 def warn(msg: str) -> None:
-    """A warning on stderr (shown even with --quiet); the message is printed literally."""
-    from rich.markup import escape
-
-    _console().print(f"[yellow]warning:[/yellow] {escape(msg)}")
+    """A warning on stderr (shown even with --quiet); the message is printed literally,
+    ``warning:`` in yellow on a colour terminal."""
+    label = "\x1b[33mwarning:\x1b[0m" if _color() else "warning:"
+    sys.stderr.write(f"{label} {msg}\n")
+    sys.stderr.flush()
 
 
 def emit_json(obj) -> None:
     """Print one JSON object on stdout (nothing else goes to stdout)."""
+    from valvectl.provenance import to_json
+
     sys.stdout.write(to_json(obj, indent=None) + "\n")
     sys.stdout.flush()
 
@@ -94,6 +110,8 @@ MAX_LIST_ITEMS = 1_000_000
 
 def parse_float_list(text: str, *, option: str) -> np.ndarray:
     """``"0.3,0.31"`` or ``"START:STOP:N"`` (N points, endpoints included)."""
+    import numpy as np
+
     text = text.strip()
     if not text:
         raise ConfigError(f"option {option} is empty: expected a comma list (0.3,0.31) or "

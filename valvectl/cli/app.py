@@ -12,7 +12,6 @@ try:  # Typer >= 0.22 vendors click as typer._click
 except ImportError:  # pragma: no cover - older Typer uses click itself
     from click import exceptions as _cx
 
-from valvectl import __version__
 from valvectl.cli._common import STATE, synth_app
 from valvectl.errors import ValvectlError
 
@@ -33,6 +32,8 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
+        from valvectl import __version__
+
         typer.echo(f"valvectl {__version__}")
         raise typer.Exit()
 

@@ -119,8 +119,12 @@ def simulate(
     spike_t: float = typer.Option(None, "--spike-t", help="Spike centre (tau) [16]."),
     spike_width: float = typer.Option(1.33, "--spike-width", help="Spike Sigma (tau)."),
     t_max: str = typer.Option("40pi", "--t-max", help=_T_MAX_HELP),
-    dt: float = typer.Option(None, "--dt", help="Step (tau) [0.05, from the "
-                                                "work-precision benchmark]."),
+    dt: str = typer.Option(None, "--dt", help="Step (tau) [0.05, from the "
+                           "work-precision benchmark], or 'auto': the largest step whose "
+                           "predicted weak error of the t_wait distribution (KS "
+                           "distance) is <= --tol and that the step check accepts."),
+    tol: float = typer.Option(None, "--tol", help="With --dt auto: the weak error allowed "
+                              "(KS distance of the t_wait distribution) [0.02]."),
     x_div: float = _x_div(),
     seed: int = typer.Option(0, "--seed", help="Random seed."),
     workers: int = _workers(),
@@ -147,14 +151,25 @@ def simulate(
                                                                     option="--u0-mm-s"),
               cone=cone, n_runs=n_runs, abar=abar, zeta=zeta, lam=lam, noise=noise.value,
               sigma=sigma, tau_c=tau_c, sigma_ou=sigma_ou, spike_amp=spike_amp, spike_t=spike_t,
-              spike_width=spike_width, t_max=_parse_tau(t_max, option="--t-max"), dt=dt,
-              x_div=x_div, seed=seed, method=method.value, workers=workers,
+              spike_width=spike_width, t_max=_parse_tau(t_max, option="--t-max"),
+              dt=_parse_dt(dt), tol=tol, x_div=x_div, seed=seed, method=method.value,
+              workers=workers,
               scheduler=scheduler, chunk_runs=chunk_runs, out=out, checkpoint=checkpoint,
               reporter=reporter())
     for u, fr, med, tl in zip(res.U0, res.diverged, res.median, res.t_laminar, strict=True):
         info(f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
              f"t_laminar {tl:.4g}")
     info(f"wrote {out}")
+
+
+def _parse_dt(text: str | None) -> float | str | None:
+    """``--dt``: a number, or ``auto``."""
+    if text is None or text.strip().lower() == "auto":
+        return None if text is None else "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"option --dt = {text!r}: expected a number (tau) or 'auto'") from None
 
 
 def threshold(

@@ -12,7 +12,7 @@ from pathlib import Path
 import typer
 
 from valvectl.cli._common import reporter
-from valvectl.synth.logs import KINDS
+from valvectl.synth import LOG_KINDS as KINDS
 
 # --------------------------------------------------------------------------- synth logs
 _SYNTH_LOGS_HELP = (

@@ -40,8 +40,9 @@ import numpy as np
 
 from valvectl.sensors.calibrate import value_to_counts
 from valvectl.sensors.rig import Rig
+from valvectl.synth import LOG_KINDS
 
-KINDS = ("rigid", "soft_ramp", "noisy_ramp", "spikes", "split")
+KINDS = LOG_KINDS
 RHO = 1000.0
 WRAP = 2**32
 

@@ -1,0 +1,249 @@
+"""Benchmark: start-up of every light command, whole-process, and the modules it loads.
+
+Run: ``python -m valvectl.bench.startup [--out docs/bench-startup.md] [--repeats 5]``
+(``valvectl bench`` includes it as the ``startup`` section).
+
+For each command (inputs made in a temporary folder: a small ingest for ``fit-c``, a
+10-run simulate for ``fit-wait``; ``video-info`` on the repository's sample video):
+
+- whole-process wall time and CPU time (user + sys of the child) of ``valvectl ...``,
+  best of ``repeats`` after one warm-up run (numba cache warm, files in the page cache);
+  CPU time is the figure to compare on a loaded machine (wall time there includes
+  waiting for a core);
+- ``python -X importtime``: the summed import time and the three top-level packages
+  with the largest self time;
+- which of the heavy modules (numba, scipy.linalg, dask, scipy, h5py, pandas, rich,
+  pydantic) the command loaded.
+
+Floors in the same run: ``python -c pass``, ``import numpy``, ``import typer``.
+Benchmarks are not tests: this writes numbers, it asserts nothing
+(tests/test_cli_startup.py asserts the modules).
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime as _dt
+import json
+import os
+import platform
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from collections import Counter
+from pathlib import Path
+
+#: modules a light command must not load (issue 17): the compiled kernels, dense
+#: linear algebra, the distributed executor
+FORBIDDEN = ("numba", "scipy.linalg", "dask")
+#: modules worth knowing about at start-up (reported, not forbidden)
+WATCHED = FORBIDDEN + ("scipy", "h5py", "pandas", "cv2", "rich", "pydantic",
+                       "importlib.metadata", "numpy", "matplotlib")
+
+#: a snippet run as ``python -c``: runs the CLI with argv, then writes the watched
+#: modules that are loaded to the file named by VALVECTL_MODULES_OUT
+_PROBE = (
+    "import json, os, sys\n"
+    "from valvectl.cli.app import main\n"
+    "try:\n"
+    "    main(sys.argv[1:])\n"
+    "except SystemExit:\n"
+    "    pass\n"
+    "finally:\n"
+    "    w = json.loads(os.environ['VALVECTL_WATCHED'])\n"
+    "    with open(os.environ['VALVECTL_MODULES_OUT'], 'w') as fh:\n"
+    "        json.dump(sorted(m for m in w if m in sys.modules), fh)\n"
+)
+
+
+def _exe() -> tuple[str, str]:
+    py = sys.executable
+    cli = str(Path(py).with_name("valvectl"))
+    return py, cli
+
+
+def _timed(cmd: list[str], env: dict, repeats: int) -> dict:
+    """Best wall and CPU time of ``repeats`` runs after one warm-up; exit code of the
+    last."""
+    walls, cpus = [], []
+    rc = None
+    for i in range(repeats + 1):
+        r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        t = time.perf_counter()
+        p = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
+                           env=env, check=False)
+        w = time.perf_counter() - t
+        r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+        rc = p.returncode
+        if i:  # the first run warms caches
+            walls.append(w)
+            cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+    return {"wall_s": min(walls), "wall_median_s": sorted(walls)[len(walls) // 2],
+            "cpu_s": min(cpus), "rc": rc}
+
+
+def parse_importtime(text: str) -> dict:
+    """Sum of the top-level cumulative import times and self time per top-level package
+    from ``python -X importtime`` stderr."""
+    total = 0
+    per: Counter = Counter()
+    for line in text.splitlines():
+        if not line.startswith("import time:") or "self [us]" in line:
+            continue
+        self_us, cum_us, name = line.split(":", 1)[1].split("|")
+        depth = len(name) - len(name.lstrip(" "))
+        if depth <= 1:
+            total += int(cum_us)
+        per[name.strip().split(".")[0]] += int(self_us)
+    return {"import_s": total / 1e6,
+            "top": [(k, v / 1e6) for k, v in per.most_common(3)]}
+
+
+def _modules(py: str, args: list[str], env: dict) -> list[str]:
+    with tempfile.NamedTemporaryFile("r", suffix=".json", delete=False) as fh:
+        out = fh.name
+    try:
+        e = dict(env, VALVECTL_MODULES_OUT=out, VALVECTL_WATCHED=json.dumps(WATCHED))
+        # -P: no current directory on sys.path (a source tree there would shadow the
+        # installed package)
+        subprocess.run([py, "-P", "-c", _PROBE, *args], stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, env=e, check=False)
+        return json.loads(Path(out).read_text() or "[]")
+    except (OSError, ValueError):
+        return ["?"]
+    finally:
+        os.unlink(out)
+
+
+def _importtime(py: str, args: list[str], env: dict) -> dict:
+    code = "import sys; from valvectl.cli.app import main; main(sys.argv[1:])"
+    p = subprocess.run([py, "-P", "-X", "importtime", "-c", code, *args],
+                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                       env=env, check=False)
+    return parse_importtime(p.stderr)
+
+
+def _sample_video() -> Path | None:
+    root = Path(__file__).resolve().parents[2] / "sample_data" / "video"
+    for name in ("closure_bright.avi", "closure_dark.tif"):
+        if (root / name).is_file():
+            return root / name
+    return None
+
+
+def commands(d: Path, env: dict) -> list[tuple[str, list[str]]]:
+    """The measured commands; makes their inputs in ``d``."""
+    py, cli = _exe()
+    repo = Path(__file__).resolve().parents[2]
+    cone = repo / "configs" / "cone_alpha10.toml"
+    rig = repo / "sample_data" / "logs" / "rig.toml"
+    log = repo / "sample_data" / "logs" / "soft_ramp.log"
+    sensors, sim = d / "sensors.h5", d / "sim.h5"
+    cmds: list[tuple[str, list[str]]] = [
+        ("--version", ["--version"]),
+        ("--help", ["--help"]),
+        ("threshold --json", ["threshold", "--json"]),
+        ("calibrate --ratio 0.461 --json", ["calibrate", "--ratio", "0.461", "--json"]),
+    ]
+    if cone.is_file():
+        cmds.append(("params CONE --json", ["params", str(cone), "--json"]))
+    if rig.is_file() and log.is_file() and cone.is_file():
+        subprocess.run([cli, "-q", "ingest", str(log), "--rig", str(rig), "--out",
+                        str(sensors)], env=env, check=True, capture_output=True)
+        cmds.append(("fit-c SENSORS --cone CONE --json",
+                     ["fit-c", str(sensors), "--cone", str(cone), "--json"]))
+    subprocess.run([cli, "-q", "simulate", "--u0", "0.29:0.32:4", "--n-runs", "100",
+                    "--out", str(sim)], env=env, check=True, capture_output=True)
+    cmds.append(("fit-wait SIM --json", ["fit-wait", str(sim), "--json"]))
+    vid = _sample_video()
+    if vid is not None:
+        cmds.append(("video-info VIDEO --json", ["video-info", str(vid), "--json"]))
+    if rig.is_file() and log.is_file():
+        cmds.append(("ingest LOG (1,261 lines)", ["-q", "ingest", str(log), "--rig",
+                                                  str(rig), "--out", str(d / "s2.h5")]))
+    cmds.append(("simulate --u0 0.3 --n-runs 10 (bounds the time to the first step)",
+                 ["-q", "simulate", "--u0", "0.3", "--n-runs", "10", "--out",
+                  str(d / "s10.h5")]))
+    return cmds
+
+
+def run(repeats: int = 5) -> dict:
+    py, cli = _exe()
+    env = dict(os.environ, MPLBACKEND="Agg")
+    load0 = os.getloadavg()
+    rows = []
+    floors = [("python -c pass", [py, "-c", "pass"]),
+              ("python -c 'import numpy'", [py, "-c", "import numpy"]),
+              ("python -c 'import typer'", [py, "-c", "import typer"])]
+    for name, cmd in floors:
+        rows.append({"command": name, "floor": True, **_timed(cmd, env, repeats)})
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, args in commands(Path(tmp), env):
+            r = {"command": f"valvectl {name}", "floor": False,
+                 **_timed([cli, *args], env, repeats)}
+            r.update(_importtime(py, args, env))
+            r["modules"] = _modules(py, args, env)
+            r["forbidden"] = [m for m in FORBIDDEN if m in r["modules"]]
+            rows.append(r)
+    return {"rows": rows, "repeats": repeats, "load_before": load0,
+            "load_after": os.getloadavg(),
+            "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+            "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} "
+                       f"logical cores, {platform.platform()}, Python "
+                       f"{platform.python_version()}"}
+
+
+def markdown(r: dict) -> str:
+    lb, la = r["load_before"], r["load_after"]
+    lines = [
+        "# Start-up of each command (whole process, warm)", "",
+        f"{r['date']}; {r['machine']}; load averages (1/5/15 min) before "
+        f"{lb[0]:.2f}/{lb[1]:.2f}/{lb[2]:.2f}, after {la[0]:.2f}/{la[1]:.2f}/{la[2]:.2f}. "
+        f"Best of {r['repeats']} runs after a warm-up. CPU = user + sys of the process: "
+        "on a loaded machine compare CPU (wall includes waiting for a core). Import = "
+        "the sum of `python -X importtime` (one run, includes the import time that "
+        "commands spend in imports done inside the command). Light commands must not "
+        "load " + ", ".join(FORBIDDEN) + " (tests/test_cli_startup.py).", "",
+        "| command | wall (s) | CPU (s) | import (s) | largest imports (self) | "
+        "heavy modules loaded |",
+        "|---|---:|---:|---:|---|---|",
+    ]
+    for x in r["rows"]:
+        if x["floor"]:
+            lines.append(f"| floor: `{x['command']}` | {x['wall_s']:.3f} | "
+                         f"{x['cpu_s']:.3f} | | | |")
+            continue
+        top = ", ".join(f"{k} {v:.3f}" for k, v in x["top"])
+        mods = ", ".join(f"**{m}**" if m in x["forbidden"] else m for m in x["modules"]
+                         if m not in ("numpy", "importlib.metadata"))
+        rc = "" if x["rc"] == 0 else f" (exit {x['rc']})"
+        lines.append(f"| `{x['command']}`{rc} | {x['wall_s']:.3f} | {x['cpu_s']:.3f} | "
+                     f"{x['import_s']:.3f} | {top} | {mods or '-'} |")
+    lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, help="write the Markdown here (default: stdout)")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--json", type=Path, help="also write the raw numbers here")
+    a = ap.parse_args(argv)
+    res = run(a.repeats)
+    md = markdown(res)
+    if a.json:
+        from valvectl.io.atomic import write_text_atomic
+
+        write_text_atomic(a.json, json.dumps(res, indent=1))
+    if a.out:
+        from valvectl.io.atomic import write_text_atomic
+
+        write_text_atomic(a.out, md)
+    else:
+        sys.stdout.write(md)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()
