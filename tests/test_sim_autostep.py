@@ -44,7 +44,6 @@ def test_dt_auto_meets_the_tolerance_on_the_paper_workload():
     assert pick.dt == pytest.approx(0.4)  # 8x the default: the observation
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("u0, sigma, tau_c, tol", [
     ((0.2, 0.25), 0.3, 0.5, 0.02),     # strong, fast noise: limited by the OU bias
     ((0.26, 0.28), 0.2, 3.0, 0.02),    # slow noise below U0*

@@ -129,7 +129,7 @@ def fit_branch(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, S_mm2: float,
         shifts every sample the same way, so it is a systematic error of C: its
         effect (refit with p + se, Q + se) is added in quadrature to the interval.
     """
-    from scipy import stats
+    from valvectl.numerics import norm_ppf, t_ppf
 
     p = np.asarray(p, float)
     Q = np.asarray(Q, float)
@@ -139,13 +139,13 @@ def fit_branch(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, S_mm2: float,
     x = math.sqrt(2.0) * S_mm2 * 1e-6 * np.sqrt(np.abs(p) / rho_kg_m3) * 1e6 * np.sign(Q)
     k, se, B = jackknife_slope(x, Q, n_blocks)
     dof = (B - 1) if B else max(n - 1, 1)
-    h = float(stats.t.ppf(0.5 + level / 2, dof)) * se
+    h = t_ppf(0.5 + level / 2, dof) * se
     zp, zq = zero_se
     if zp > 0 or zq > 0:
         xz = math.sqrt(2.0) * S_mm2 * np.sqrt((np.abs(p) + zp) / rho_kg_m3) * np.sign(Q)
         dk_p = _slope(xz, Q) - k
         dk_q = _slope(x, Q + zq * np.sign(Q)) - k
-        z = float(stats.norm.ppf(0.5 + level / 2))
+        z = norm_ppf(0.5 + level / 2)
         h = math.sqrt(h * h + (z * dk_p) ** 2 + (z * dk_q) ** 2)
     lo, hi = k - h, k + h
     if exact:

@@ -136,9 +136,9 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
     w = max(min_window, int(round(window_s / dt)))
     g = np.log(Q[pos] / np.sqrt(p[pos]))
     D = _rolling_median_steps(g, w)
-    from scipy.signal import find_peaks
+    from valvectl.numerics import find_peaks  # scipy.signal's selection, without SciPy
 
-    pk, _ = find_peaks(np.abs(D), height=jump_log, distance=w)
+    pk = find_peaks(np.abs(D), height=jump_log, distance=w)
     # merge jumps closer than merge_s into transitions [first, last]
     groups: list[list[int]] = []
     for k in pk:

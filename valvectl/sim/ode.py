@@ -28,6 +28,8 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from valvectl.numerics import brentq
+
 # ---------------------------------------------------------------- the DOP853 tableau
 _C = (0.0,
       0.526001519587677318785587544488e-01,
@@ -227,48 +229,6 @@ class _Dense:
         return tuple(a + b for a, b in zip(y, self.y_old, strict=True))
 
 
-def _brent(g: Callable[[float], float], a: float, b: float, xtol: float, rtol: float,
-           maxiter: int = 100) -> float:
-    """A root of ``g`` in ``[a, b]`` (a sign change, or a zero at an end) by Brent's
-    method (inverse quadratic interpolation / secant / bisection, as in SciPy's
-    ``brentq``)."""
-    fa, fb = g(a), g(b)
-    if fa == 0.0:
-        return a
-    if fb == 0.0:
-        return b
-    xpre, xcur, fpre, fcur = a, b, fa, fb
-    xblk = fblk = spre = scur = 0.0
-    for _ in range(maxiter):
-        if fpre != 0.0 and fcur != 0.0 and (fpre > 0.0) != (fcur > 0.0):
-            xblk, fblk = xpre, fpre
-            spre = scur = xcur - xpre
-        if abs(fblk) < abs(fcur):
-            xpre, xcur, xblk = xcur, xblk, xcur
-            fpre, fcur, fblk = fcur, fblk, fcur
-        delta = 0.5 * (xtol + rtol * abs(xcur))
-        sbis = 0.5 * (xblk - xcur)
-        if fcur == 0.0 or abs(sbis) < delta:
-            return xcur
-        if abs(spre) > delta and abs(fcur) < abs(fpre):
-            if xpre == xblk:  # secant
-                stry = -fcur * (xcur - xpre) / (fcur - fpre)
-            else:  # inverse quadratic interpolation
-                dpre = (fpre - fcur) / (xpre - xcur)
-                dblk = (fblk - fcur) / (xblk - xcur)
-                stry = -fcur * (fblk * dblk - fpre * dpre) / (dblk * dpre * (fblk - fpre))
-            if 2.0 * abs(stry) < min(abs(spre), 3.0 * abs(sbis) - delta):
-                spre, scur = scur, stry  # accept the interpolation
-            else:
-                spre, scur = sbis, sbis  # bisect
-        else:
-            spre, scur = sbis, sbis
-        xpre, fpre = xcur, fcur
-        xcur += scur if abs(scur) > delta else (delta if sbis > 0 else -delta)
-        fcur = g(xcur)
-    return xcur
-
-
 def dop853(f: Rhs, t0: float, y0: Sequence[float], t_bound: float, *, rtol: float = 1e-12,
            atol: float = 1e-14, events: Sequence[Event] = (),
            max_steps: int = 10_000_000) -> Result:
@@ -357,8 +317,8 @@ def dop853(f: Rhs, t0: float, y0: Sequence[float], t_bound: float, *, rtol: floa
                 roots = []
                 for i in active:
                     gi = events[i].g
-                    roots.append((_brent(lambda s, gi=gi, sol=sol: gi(s, sol(s)), t_old, t,
-                                         4 * _EPS, 4 * _EPS), i))
+                    roots.append((brentq(lambda s, gi=gi, sol=sol: gi(s, sol(s)), t_old, t,
+                                         xtol=4 * _EPS, rtol=4 * _EPS), i))
                 roots.sort()
                 for r, i in roots:
                     found.append((i, r, sol(r)))
