@@ -100,6 +100,10 @@ def section_work_precision(wp: dict, png: str | None) -> list[str]:
                   "measured): " + ", ".join(f"{x['method']} dt={x['dt']:g}"
                                             for x in wp["refused"]) + "."]
     lines += ["", f"**Verdict.** {verdict_text(wp['verdict'])}", ""]
+    if "auto" in wp:  # simulate --dt auto on this workload (valvectl/sim/autostep.py)
+        from valvectl.bench.work_precision import auto_text
+
+        lines += [auto_text(wp["auto"]), ""]
     lines += _default_note(wp)
     if "slopes" in wp:
         lines += ["Strong-error slopes (least squares of log RMS x against log dt; OU "
@@ -245,7 +249,9 @@ def build(results: dict, *, command: str, date: str, load: tuple[float, float],
         lines += section_throughput(results["throughput"])
     if "scaling" in results:
         lines += section_scaling(results["scaling"], scaling_png)
-    for key, title in (("sim_extra", "Simulator start-up and end to end (valvectl/bench/sim.py)"),
+    for key, title in (("startup", "Start-up per command and whole-process ingest "
+                                   "(valvectl/bench/startup.py)"),
+                       ("sim_extra", "Simulator start-up and end to end (valvectl/bench/sim.py)"),
                        ("ingest", "Sensor ingest against a plain pandas read "
                                   "(valvectl/bench/ingest.py)"),
                        ("video_decode", "Video decoding against bare OpenCV "

@@ -169,7 +169,7 @@ def commands(d: Path, env: dict) -> list[tuple[str, list[str]]]:
     return cmds
 
 
-def run(repeats: int = 5) -> dict:
+def run(repeats: int = 5, *, ingest_lines: float | None = 1e6) -> dict:
     py, cli = _exe()
     env = dict(os.environ, MPLBACKEND="Agg")
     load0 = os.getloadavg()
@@ -187,12 +187,68 @@ def run(repeats: int = 5) -> dict:
             r["modules"] = _modules(py, args, env)
             r["forbidden"] = [m for m in FORBIDDEN if m in r["modules"]]
             rows.append(r)
+    load1 = os.getloadavg()
+    ing = None if not ingest_lines else ingest_whole_process(ingest_lines, repeats=3)
     return {"rows": rows, "repeats": repeats, "load_before": load0,
-            "load_after": os.getloadavg(),
+            "load_after": load1, "ingest": ing,
             "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
             "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} "
                        f"logical cores, {platform.platform()}, Python "
                        f"{platform.python_version()}"}
+
+
+def ingest_whole_process(n_lines: float = 1e6, repeats: int = 3) -> dict:
+    """Whole-process ``valvectl ingest`` of a ~``n_lines`` messy log (the rigid-cone
+    scenario of valvectl/bench/ingest.py, damaged, seed 0) against a whole-process bare
+    ``pandas.read_csv`` of its clean lines (header + the lines ingest keeps), both in
+    this run; best of ``repeats`` after a warm-up."""
+    import numpy as np
+
+    from valvectl.app.sensors import default_rig
+    from valvectl.sensors.parse import parse_log
+    from valvectl.synth.logs import render_log, scenario
+
+    py, cli = _exe()
+    env = dict(os.environ, MPLBACKEND="Agg")
+    rig, rig_text = default_rig()
+    rng = np.random.default_rng(0)
+    # the scenario makes 1000 lines/s over 40 s x duration_scale
+    tr = scenario("rigid", rng, rate_hz=1000.0, duration_scale=n_lines / 40_000.0)
+    data, _ = render_log(tr, rig, rng)
+    load0 = os.getloadavg()
+    with tempfile.TemporaryDirectory() as d:
+        rig_path, log, clean = Path(d) / "rig.toml", Path(d) / "big.log", Path(d) / "clean.csv"
+        rig_path.write_text(rig_text)
+        log.write_bytes(data)
+        pl = parse_log(data, sep=",", expected=rig.columns_needed())
+        lines = data.split(b"\n")
+        keep = (pl.line_number - 1).tolist()
+        clean.write_bytes(b"t_us,p_raw,q_raw,trig\n" + b"\n".join(lines[i] for i in keep)
+                          + b"\n")
+        del lines
+        ing = _timed([cli, "-q", "ingest", str(log), "--rig", str(rig_path), "--out",
+                      str(Path(d) / "big.h5")], env, repeats)
+        pdr = _timed([py, "-P", "-c", f"import pandas as pd; pd.read_csv({str(clean)!r}, "
+                      "engine='c')"], env, repeats)
+    return {"n_lines": data.count(b"\n") + 1, "bytes": len(data), "n_kept": len(keep),
+            "ingest": ing, "pandas": pdr, "ratio_wall": ing["wall_s"] / pdr["wall_s"],
+            "ratio_cpu": ing["cpu_s"] / pdr["cpu_s"], "load_before": load0,
+            "load_after": os.getloadavg(), "repeats": repeats}
+
+
+def ingest_markdown(r: dict) -> str:
+    lb, la = r["load_before"], r["load_after"]
+    i, p = r["ingest"], r["pandas"]
+    return "\n".join([
+        "Whole-process `valvectl -q ingest` of a messy log of "
+        f"{r['n_lines']:,} lines ({r['bytes'] / 1e6:.1f} MB; {r['n_kept']:,} kept) against "
+        "a whole-process bare `pandas.read_csv` of its clean lines (a fresh `python -c`), "
+        f"in the same run, best of {r['repeats']}; load averages before "
+        f"{lb[0]:.2f}/{lb[1]:.2f}/{lb[2]:.2f}, after {la[0]:.2f}/{la[1]:.2f}/{la[2]:.2f}.", "",
+        "| | wall (s) | CPU (s) |", "|---|---:|---:|",
+        f"| `valvectl ingest` | {i['wall_s']:.3f} | {i['cpu_s']:.3f} |",
+        f"| bare pandas read of the clean lines | {p['wall_s']:.3f} | {p['cpu_s']:.3f} |",
+        f"| **ratio** | **{r['ratio_wall']:.2f}x** | **{r['ratio_cpu']:.2f}x** |", ""])
 
 
 def markdown(r: dict) -> str:
@@ -222,6 +278,8 @@ def markdown(r: dict) -> str:
         lines.append(f"| `{x['command']}`{rc} | {x['wall_s']:.3f} | {x['cpu_s']:.3f} | "
                      f"{x['import_s']:.3f} | {top} | {mods or '-'} |")
     lines.append("")
+    if r.get("ingest"):
+        lines += ["## Ingest, whole process", "", ingest_markdown(r["ingest"])]
     return "\n".join(lines)
 
 

@@ -280,6 +280,9 @@ def run(cfg: WPConfig | None = None, *, default_method: str | None = None,
     dd = float(DEFAULT_DT if default_dt is None else default_dt)
     cfg = (cfg or WPConfig()).resolved(dd)
     pairs, refused = accepted_pairs(cfg)  # a refused default: "not measured" in the verdict
+    pick = auto_pick(cfg)
+    if pick is not None and ("rk4", pick.dt) not in pairs:
+        pairs.append(("rk4", pick.dt))
     t0 = time.perf_counter()
     err = measure_errors(cfg, pairs)
     t_err = time.perf_counter() - t0
@@ -315,7 +318,56 @@ def run(cfg: WPConfig | None = None, *, default_method: str | None = None,
         r["pareto_at_floor"] = bool(g)
     return {"runs": runs, "metric": METRIC, "config": _cfg_dict(cfg), "floors": fl,
             "refused": [{"method": m, "dt": dt} for m, dt in refused],
-            "verdict": verdict(runs, fl), "seconds_errors": t_err}
+            "verdict": verdict(runs, fl), "seconds_errors": t_err,
+            "auto": auto_row(pick, runs, fl)}
+
+
+def auto_pick(cfg: WPConfig, tol: float | None = None):
+    """What ``simulate --dt auto`` (rk4, ``--tol`` default) chooses for this workload;
+    None if it refuses."""
+    from valvectl.sim import Noise, Params
+    from valvectl.sim.autostep import DEFAULT_TOL, choose_dt
+
+    try:
+        return choose_dt("rk4", cfg.u0, Params(), Noise("ou", cfg.sigma, tau_c=cfg.tau_c),
+                         t_max=cfg.t_max, x_div=cfg.x_div,
+                         tol=DEFAULT_TOL if tol is None else tol)
+    except ValueError:
+        return None
+
+
+def auto_row(pick, runs: list[dict], floors: dict) -> dict | None:
+    """The ``--dt auto`` row: its measured error and time against the default's."""
+    if pick is None:
+        return None
+    a = next((r for r in runs if r["method"] == "rk4" and math.isclose(r["dt"], pick.dt)),
+             None)
+    d = next((r for r in runs if r["default"]), None)
+    if a is None:
+        return None
+    out = {"dt": pick.dt, "rule": pick.rule, "predicted_error": pick.predicted_error,
+           "error": a["error"], "seconds": a["seconds"], "ks_floor": floors["ks_floor"]}
+    if d is not None:
+        out.update({"default_dt": d["dt"], "default_error": d["error"],
+                    "default_seconds": d["seconds"], "speedup": d["seconds"] / a["seconds"]})
+    return out
+
+
+def auto_text(a: dict | None) -> str:
+    """One sentence for BENCHMARKS.md."""
+    if not a:
+        return "`--dt auto`: not measured (refused for this workload)."
+    s = (f"`--dt auto` (rk4, --tol {a['rule'].rsplit('tol ', 1)[-1]}) chooses dt = "
+         f"{a['dt']:g} here (predicted KS error {a['predicted_error']:.2g}): measured KS "
+         f"{a['error']:.2g}, {a['seconds']:.3g} s")
+    if "speedup" in a:
+        s += (f", against the default dt = {a['default_dt']:g}: KS {a['default_error']:.2g}, "
+              f"{a['default_seconds']:.3g} s, so **{a['speedup']:.2g}x faster** with both "
+              f"errors below the Monte Carlo floor {a['ks_floor']:.2g} of a 5000-run "
+              "ensemble" if max(a["error"], a["default_error"]) <= a["ks_floor"] else
+              f", against the default dt = {a['default_dt']:g}: KS {a['default_error']:.2g}, "
+              f"{a['default_seconds']:.3g} s ({a['speedup']:.2g}x faster)")
+    return s + "."
 
 
 def _cfg_dict(cfg: WPConfig) -> dict:

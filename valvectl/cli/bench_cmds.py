@@ -14,7 +14,7 @@ import typer
 from valvectl.cli._common import STATE, emit_json, info, warn
 from valvectl.errors import ConfigError
 
-SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video")
+SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video", "startup")
 MAX_IMG_BYTES = 200_000
 
 
@@ -55,6 +55,12 @@ def _sim_extra() -> str:
     return sim_extra_md({"cold_warm": simb.cold_warm(),
                          "end_to_end": {k: simb.end_to_end(n_runs=5000, u0=u)
                                         for k, u in simb.E2E_WORKLOADS.items()}})
+
+
+def _startup() -> str:
+    from valvectl.bench import startup as sb
+
+    return sb.markdown(sb.run())
 
 
 def _ingest() -> str:
@@ -179,7 +185,8 @@ def bench(
         plt.close(fig)
         results["scaling"] = sc
     skip = "not measured in --quick mode" if quick else None
-    for key, name, fn in (("sim_extra", "sim", _sim_extra), ("ingest", "ingest", _ingest),
+    for key, name, fn in (("startup", "startup", _startup),
+                          ("sim_extra", "sim", _sim_extra), ("ingest", "ingest", _ingest),
                           ("video_decode", "video", _video_decode),
                           ("video_analyze", "video", _video_analyze)):
         if name not in sections:
