@@ -26,6 +26,8 @@ def brentq(g: Callable[[float], float], a: float, b: float, *, xtol: float = 2e-
         return a
     if fb == 0.0:
         return b
+    if (fa > 0.0) == (fb > 0.0):
+        raise ValueError("f(a) and f(b) must have different signs")
     xpre, xcur, fpre, fcur = a, b, fa, fb
     xblk = fblk = spre = scur = 0.0
     for _ in range(maxiter):

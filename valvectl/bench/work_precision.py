@@ -280,9 +280,7 @@ def run(cfg: WPConfig | None = None, *, default_method: str | None = None,
     dd = float(DEFAULT_DT if default_dt is None else default_dt)
     cfg = (cfg or WPConfig()).resolved(dd)
     pairs, refused = accepted_pairs(cfg)  # a refused default: "not measured" in the verdict
-    pick = auto_pick(cfg)
-    if pick is not None and ("rk4", pick.dt) not in pairs:
-        pairs.append(("rk4", pick.dt))
+    pick = auto_pick(cfg)  # reported when its dt is in the sweep (the default sweep has it)
     t0 = time.perf_counter()
     err = measure_errors(cfg, pairs)
     t_err = time.perf_counter() - t0
@@ -344,7 +342,8 @@ def auto_row(pick, runs: list[dict], floors: dict) -> dict | None:
              None)
     d = next((r for r in runs if r["default"]), None)
     if a is None:
-        return None
+        return {"dt": pick.dt, "rule": pick.rule, "predicted_error": pick.predicted_error,
+                "error": None}
     out = {"dt": pick.dt, "rule": pick.rule, "predicted_error": pick.predicted_error,
            "error": a["error"], "seconds": a["seconds"], "ks_floor": floors["ks_floor"]}
     if d is not None:
@@ -357,6 +356,8 @@ def auto_text(a: dict | None) -> str:
     """One sentence for BENCHMARKS.md."""
     if not a:
         return "`--dt auto`: not measured (refused for this workload)."
+    if a.get("error") is None:
+        return f"`--dt auto` chooses dt = {a['dt']:g} here: not in the sweep, not measured."
     s = (f"`--dt auto` (rk4, --tol {a['rule'].rsplit('tol ', 1)[-1]}) chooses dt = "
          f"{a['dt']:g} here (predicted KS error {a['predicted_error']:.2g}): measured KS "
          f"{a['error']:.2g}, {a['seconds']:.3g} s")

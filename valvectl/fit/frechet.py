@@ -159,7 +159,7 @@ class _Sample:
     # a^2 sum (z_T - z_i) < 0 since T >= t_i), that in a need not: argmax_a then
     # maximises the likelihood itself (bounded Brent on log a).
     def argmax_ls(self, a: float, guess: float) -> float:
-        from scipy.optimize import brentq
+        from valvectl.numerics import brentq
 
         def g(ls):
             return self.score(a, ls)[1]
@@ -176,7 +176,7 @@ class _Sample:
         return brentq(g, lo, hi, xtol=1e-12, rtol=1e-12)
 
     def argmax_a(self, ls: float, guess: float) -> float:
-        from scipy.optimize import brentq
+        from valvectl.numerics import brentq
 
         if self.ltr is not None:
             return self._argmax_a_direct(ls, guess)
@@ -410,8 +410,7 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
         NaN fields and a non-empty ``reason`` when the fit is not possible
         (all runs censored, too few observed, identical times, no convergence).
     """
-    from scipy.optimize import minimize
-    from scipy.stats import chi2, norm
+    from valvectl.numerics import norm_ppf
 
     if ci not in ("profile", "wald"):
         raise ValueError(f"ci must be 'profile' or 'wald', not {ci!r}")
@@ -453,6 +452,8 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
 
     la, ls, ok = _newton(smp, math.log(a0), ls0)
     if not ok:  # fallback: quasi-Newton, then exact coordinate-wise polish
+        from scipy.optimize import minimize
+
         def nll(v):
             a = math.exp(v[0])
             ll = smp.loglik(a, v[1])
@@ -489,14 +490,14 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
         cov = np.full((2, 2), np.nan)
     if not (np.all(np.isfinite(cov)) and cov[0, 0] > 0 and cov[1, 1] > 0):
         return _nan_fit(n, n_cens, "singular observed information", ci, level, lik)
-    z = float(norm.ppf(0.5 + level / 2))
+    z = norm_ppf(0.5 + level / 2)
     se_la, se_ls = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
 
     if ci == "wald":
         a_lo, a_hi = math.exp(la - z * se_la), math.exp(la + z * se_la)
         s_lo, s_hi = math.exp(ls - z * se_ls), math.exp(ls + z * se_ls)
     else:
-        thr = ll_hat - 0.5 * float(chi2.ppf(level, 1))
+        thr = ll_hat - 0.5 * z * z  # chi2.ppf(level, 1) = norm.ppf((1 + level)/2)^2
 
         def prof_la(v):
             return smp.loglik(math.exp(v), smp.argmax_ls(math.exp(v), ls)) - thr
@@ -545,7 +546,7 @@ def _profile_bounds(f, x_hat, se, bounds) -> tuple[float, float]:
     Steps out in multiples of the Wald standard error; an interval that does not close
     within ``bounds`` is reported open (the bound itself).
     """
-    from scipy.optimize import brentq
+    from valvectl.numerics import brentq
 
     out = []
     for sign in (-1.0, 1.0):
@@ -627,7 +628,8 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
         Use only ``d_min <= d <= d_max`` (besides ``d > 0``).
     """
     from scipy.optimize import curve_fit
-    from scipy.stats import norm
+
+    from valvectl.numerics import norm_ppf
 
     d = np.asarray(distance, float)
     a = np.asarray(a, float)
@@ -642,7 +644,7 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
         return PowerLawFit(*([nan] * 9), nan, m, nan, nan, nan, nan,
                            reason=f"need >= 4 U0 above U0* with a finite fit, have {m}")
     w = 1.0 / sig**2
-    z = float(norm.ppf(0.5 + level / 2))
+    z = norm_ppf(0.5 + level / 2)
 
     # p fixed to 3/2: linear in (a*, K)
     c15, cov15, chi15 = _wls_linear(d**1.5, a, w)
@@ -717,7 +719,7 @@ def fit_mode_shift_log(distance, shift, sigma, *, level: float = 0.95,
     ``sigma`` are the standard errors of the shifts (those of the modes: ``t_laminar`` is
     deterministic).
     """
-    from scipy.stats import norm
+    from valvectl.numerics import norm_ppf
 
     d = np.asarray(distance, float)
     y = np.asarray(shift, float)
@@ -734,7 +736,7 @@ def fit_mode_shift_log(distance, shift, sigma, *, level: float = 0.95,
     coef, cov, chi2 = _wls_linear(np.log(d[keep]), y[keep], w)
     chi2_red = chi2 / (m - 2)
     se = np.sqrt(np.diag(cov) * max(1.0, chi2_red))
-    z = float(norm.ppf(0.5 + level / 2))
+    z = norm_ppf(0.5 + level / 2)
     return LogShiftFit(float(coef[0]), float(coef[0] - z * se[0]), float(coef[0] + z * se[0]),
                        float(coef[1]), float(coef[1] - z * se[1]), float(coef[1] + z * se[1]),
                        float(chi2_red), m)
@@ -804,9 +806,9 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
             progress(1)
     dist = (U0 - U0_star) / U0_star
     a = np.array([f.a for f in fits])
-    from scipy.stats import norm
+    from valvectl.numerics import norm_ppf
 
-    z = float(norm.ppf(0.5 + level / 2))
+    z = norm_ppf(0.5 + level / 2)
     sig = np.array([(f.a_hi - f.a_lo) / (2 * z) for f in fits])
     pl = fit_plateau_powerlaw(dist, a, sig, level=level, d_range=d_range)
     tl = (np.full(U0.size, np.nan) if t_laminar is None
