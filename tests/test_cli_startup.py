@@ -88,6 +88,20 @@ def test_fit_c_loads_no_kernel_linalg_or_dask(inputs, tmp_path):
     assert not set(res["loaded"]) & set(FORBIDDEN), res["loaded"]
 
 
+def test_fit_wait_loads_no_kernel_linalg_or_dask(tmp_path):
+    from valvectl.cli.app import main
+
+    sim = tmp_path / "sim.h5"
+    try:  # a sweep with >= 4 U0 above U0* so that the plateau power law is fitted too
+        main(["-q", "simulate", "--u0", "0.296:0.34:8", "--n-runs", "300", "--out", str(sim)])
+    except SystemExit as exc:
+        assert exc.code in (0, None)
+    res = _run("fit-wait", sim, "--json", cwd=tmp_path)
+    assert res["code"] in (0, None), res["stderr"]
+    assert not set(res["loaded"]) & set(FORBIDDEN), res["loaded"]
+    assert "scipy" not in res["loaded"]
+
+
 @pytest.mark.parametrize("args", [("--version",), ("--help",)])
 def test_bare_cli_loads_no_numpy_and_no_rich_for_messages(args, tmp_path):
     res = _run(*args, cwd=tmp_path)

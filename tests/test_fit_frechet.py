@@ -303,3 +303,35 @@ def test_random_small_heavily_censored_samples_never_crash():
                 assert math.isnan(f.a)
             else:
                 assert f.a_lo <= f.a <= f.a_hi and f.s_lo <= f.s <= f.s_hi
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_plateau_powerlaw_matches_scipy_curve_fit(seed):
+    """The variable-projection fit (no SciPy) against curve_fit from the grid's best p
+    (what the fit used before): the same minimum and covariance."""
+    from scipy.optimize import curve_fit
+
+    from valvectl.fit.frechet import _wls_linear
+
+    rng = np.random.default_rng(seed)
+    d = np.sort(rng.uniform(0.01, 0.5, 9))
+    sig = rng.uniform(0.1, 0.4, d.size)
+    a = _synthetic_a(d, a_star=5.6, K=20.0, p=rng.uniform(0.8, 2.5)) + rng.normal(0, sig)
+    pl = fit_plateau_powerlaw(d, a, sig)
+    w = 1 / sig**2
+    grid = np.linspace(0.2, 5.0, 97)
+    p0 = float(grid[int(np.argmin([_wls_linear(d**p, a, w)[2] for p in grid]))])
+    c0 = _wls_linear(d**p0, a, w)[0]
+    popt, pcov = curve_fit(lambda x, s, k, p: s + k * x**p, d, a, p0=[c0[0], c0[1], p0],
+                           sigma=sig, absolute_sigma=True,
+                           bounds=([-np.inf, -np.inf, 0.01], [np.inf, np.inf, 20.0]),
+                           max_nfev=20000, xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    # both at the least-squares minimum: ~1e-7 (the flat direction of chi2 in p)
+    assert pl.p == pytest.approx(popt[2], rel=1e-6, abs=1e-7)
+    assert pl.a_star == pytest.approx(popt[0], rel=1e-6, abs=1e-6)
+    assert pl.K == pytest.approx(popt[1], rel=1e-6, abs=1e-6)
+    chi2_red = max(1.0, pl.chi2_red)
+    se = np.sqrt(np.diag(pcov) * chi2_red)
+    z = 1.959963984540054
+    assert (pl.a_star_hi - pl.a_star) == pytest.approx(z * se[0], rel=1e-5)
+    assert (pl.p_hi - pl.p) == pytest.approx(z * se[2], rel=1e-5)

@@ -612,6 +612,52 @@ def _wls_linear(x, y, w):
     return coef, cov, chi2
 
 
+def _powerlaw_lsq(d, a, sig, grid, chis, *, bounds):
+    """Weighted least squares of ``a = a* + K d^p`` by variable projection: for fixed
+    ``p`` the problem is linear in ``(a*, K)`` (:func:`_wls_linear`), so the fit is the
+    minimum of ``chi2(p)`` over ``p`` in ``bounds``, searched (golden section, to 1e-10)
+    between the neighbours of the best ``p`` of ``grid``; ``pcov`` is the inverse of
+    ``J^T J`` of the weighted residuals there (absolute sigma; a pseudo-inverse by SVD as
+    ``scipy.optimize.curve_fit`` computes it). Same minimum as curve_fit started at the
+    grid's best ``p``, without SciPy's import (tests/test_fit_frechet.py)."""
+    w = 1.0 / sig**2
+    i = int(np.argmin(chis))
+    if not np.isfinite(chis[i]):
+        raise ValueError("chi-square is not finite on the p grid")
+    lo = grid[i - 1] if i > 0 else bounds[0]
+    hi = grid[i + 1] if i + 1 < grid.size else bounds[1]
+
+    def chi2(p):
+        return _wls_linear(d**p, a, w)[2]
+
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = chi2(x1), chi2(x2)
+    for _ in range(200):
+        if hi - lo < 1e-10 * max(1.0, abs(lo)):
+            break
+        if f1 <= f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - g * (hi - lo)
+            f1 = chi2(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + g * (hi - lo)
+            f2 = chi2(x2)
+    cands = [(chi2(x), x) for x in (lo, 0.5 * (lo + hi), hi)] + [(chis[i], grid[i])]
+    p = min(cands)[1]
+    coef = _wls_linear(d**p, a, w)[0]
+    dp = d**p
+    J = np.column_stack([np.ones_like(d), dp, coef[1] * dp * np.log(d)]) / sig[:, None]
+    _, s, vt = np.linalg.svd(J, full_matrices=False)
+    keep = s > np.finfo(float).eps * max(J.shape) * s[0]
+    s, vt = s[keep], vt[:keep.sum()]
+    pcov = (vt.T / s**2) @ vt
+    if keep.sum() < 3:
+        pcov = np.full((3, 3), np.inf)
+    return np.array([coef[0], coef[1], p]), pcov
+
+
 def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
                          d_range: tuple[float, float] | None = None) -> PowerLawFit:
     """Fit ``a = a* + K d^p`` to per-U0 shapes.
@@ -627,8 +673,6 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
     d_range : (d_min, d_max), optional
         Use only ``d_min <= d <= d_max`` (besides ``d > 0``).
     """
-    from scipy.optimize import curve_fit
-
     from valvectl.numerics import norm_ppf
 
     d = np.asarray(distance, float)
@@ -654,18 +698,13 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
     # start: best p on a grid (linear in a*, K for each p)
     grid = np.linspace(0.2, 5.0, 97)
     chis = [_wls_linear(d**p, a, w)[2] for p in grid]
-    p0 = float(grid[int(np.argmin(chis))])
-    c0, _, _ = _wls_linear(d**p0, a, w)
 
     def model(x, a_star, K, p):
         return a_star + K * x**p
 
     try:
-        popt, pcov = curve_fit(model, d, a, p0=[c0[0], c0[1], p0], sigma=sig,
-                               absolute_sigma=True, bounds=([-np.inf, -np.inf, 0.01],
-                                                            [np.inf, np.inf, 20.0]),
-                               max_nfev=20000)
-    except (RuntimeError, ValueError) as exc:
+        popt, pcov = _powerlaw_lsq(d, a, sig, grid, np.asarray(chis), bounds=(0.01, 20.0))
+    except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         return PowerLawFit(*([nan] * 9), nan, m, float(c15[0]), float(c15[0] - z * se15),
                            float(c15[0] + z * se15), float(c15[1]),
                            reason=f"power-law fit failed: {exc}", d_min=float(d.min()),
