@@ -129,3 +129,20 @@ def test_numba_linear_algebra_still_works_after_the_hidden_probe():
                        timeout=300, env=dict(os.environ))
     assert p.returncode == 0, p.stderr
     assert float(p.stdout.strip()) == 5.0
+
+
+def test_startup_bench_parses_importtime_and_renders_its_table():
+    from valvectl.bench.startup import markdown, parse_importtime
+
+    text = ("import time: self [us] | cumulative | imported package\n"
+            "import time:       100 |        100 |   numpy.core\n"
+            "import time:       300 |        400 | numpy\n"
+            "import time:        50 |         50 | valvectl\n")
+    r = parse_importtime(text)
+    assert r["import_s"] == pytest.approx(450e-6)  # top level only: 400 + 50
+    assert r["top"][0] == ("numpy", pytest.approx(400e-6))
+    row = {"command": "valvectl threshold --json", "floor": False, "wall_s": 0.4,
+           "cpu_s": 0.3, "rc": 0, "modules": ["numpy", "numba"], "forbidden": ["numba"], **r}
+    md = markdown({"rows": [row], "repeats": 3, "load_before": (1, 2, 3),
+                   "load_after": (1, 2, 3), "date": "d", "machine": "m", "ingest": None})
+    assert "| `valvectl threshold --json` | 0.400 | 0.300 |" in md and "**numba**" in md
