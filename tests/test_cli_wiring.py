@@ -10,13 +10,12 @@ import sys
 
 
 def test_every_command_module_is_registered():
-    import typer
-
-    from valvectl.cli.app import COMMAND_MODULES, app
-
     from pathlib import Path
 
+    import typer
+
     import valvectl.cli
+    from valvectl.cli.app import COMMAND_MODULES, app
 
     names = {m.__name__.rsplit(".", 1)[1] for m in COMMAND_MODULES}
     on_disk = {p.stem for p in Path(valvectl.cli.__file__).parent.glob("*_cmds.py")}

@@ -28,13 +28,6 @@ tests/test_architecture.py):
 - ``valvectl.cli``      the thin Typer shell: parse, call, print.
 """
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("valvectl")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
-
 #: public name -> module of valvectl that defines it (imported on first access)
 _LAZY = {"load": "io.load", "ingest": "api", "fit_c": "api", "analyze_video": "api",
          "simulate": "api", "fit_wait": "api", "Result": "api",
@@ -44,6 +37,17 @@ __all__ = ["__version__", *_LAZY]
 
 
 def __getattr__(name: str):
+    # ``__version__`` on first use: importlib.metadata costs ~20-70 ms at start-up
+    # (email, zipfile, ...), which every command would pay for one string.
+    if name == "__version__":
+        from importlib.metadata import PackageNotFoundError, version
+
+        try:
+            v = version("valvectl")
+        except PackageNotFoundError:  # pragma: no cover - running from a source tree
+            v = "0.0.0+unknown"
+        globals()["__version__"] = v
+        return v
     if name in _LAZY:
         import importlib
 
@@ -54,4 +58,4 @@ def __getattr__(name: str):
 
 
 def __dir__():
-    return sorted([*globals(), *_LAZY])
+    return sorted([*globals(), *_LAZY, "__version__"])

@@ -12,7 +12,6 @@ try:  # Typer >= 0.22 vendors click as typer._click
 except ImportError:  # pragma: no cover - older Typer uses click itself
     from click import exceptions as _cx
 
-from valvectl import __version__
 from valvectl.cli import (
     analyze_cmds,
     bench_cmds,
@@ -46,6 +45,8 @@ app = typer.Typer(
 
 def _version(value: bool) -> None:
     if value:
+        from valvectl import __version__
+
         typer.echo(f"valvectl {__version__}")
         raise typer.Exit()
 
