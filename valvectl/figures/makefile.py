@@ -92,7 +92,7 @@ def rules(*, build: str = "build", figures: str = "figures",
             out = f"{build}/{name}/{s.name}.h5"
             from valvectl.figures.scenes import resolve, scene_files
 
-            inputs = [os.path.relpath(resolve(path, f)) for f in scene_files(sc)]
+            inputs = [os.path.relpath(resolve(path, f)) for f in scene_files(sc, path)]
             if s.name == "videos":
                 inputs = []
             up = [f"{build}/{name}/{u}.h5" for u in s.upstream if u in names]

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from valvectl.errors import ConfigError, DataError
+from valvectl.figures import identify_figure as _id  # issue 14
 from valvectl.figures import pulse_figure as _p6  # issue 15
 
 ONE_COL = 3.4
@@ -500,6 +501,14 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
             ("spikes_measured", "spikes")), (TWO_COL, 2.8), draw_figS_spikes),
     Figure("fig6_pulsatile", "Model prediction (issue 15): U0c/U0* vs pulse frequency, "
            "bpm axis; closure phase with noise.", _p6.NEEDS, _p6.SIZE_IN, _p6.draw_fig6),
+    Figure("fig4ab_identified", "Measured x(t) of each trial with the identified model on "
+           "top (issue 14).", _id.NEEDS_FIT, (ONE_COL, 2.8), _id.draw_fig4ab),
+    Figure("figS_identify", "Identification: residuals, bootstrap of each parameter with "
+           "the truth, settled levels vs the fitted x-(U0).", _id.NEEDS_FIT, (TWO_COL, 4.2),
+           _id.draw_figS_identify),
+    Figure("fig4c_identified", "omega t_wait vs d: band of the identified model and "
+           "measured noise, the trials' closure times.", _id.NEEDS_BAND, (ONE_COL, 2.8),
+           _id.draw_fig4c_identified),
 ]}
 
 

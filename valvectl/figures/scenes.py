@@ -469,13 +469,85 @@ class PulseScene(_Scene):
         return TWO_PI * self.periods
 
 
+# --- identification of the oscillator from trial videos (issue 14, docs/identify.md)
+@dataclasses.dataclass(frozen=True)
+class IdentifyFit:
+    """Options of ``valvectl identify`` (:class:`valvectl.app.identify.IdentifyConfig`);
+    ``sigma`` omitted: from the sensors, else estimated from the residuals."""
+
+    observation: Literal["sqrt", "linear"] = "sqrt"
+    sigma: float | None = None
+    tau_c_s: float = 0.5
+    n_boot: int = 60
+    seed: int = 0
+    closed_frac: float = 0.1
+
+    def _validate(self) -> None:
+        _positive(tau_c_s=self.tau_c_s)
+        if not 0 < self.closed_frac < 1:
+            raise ValueError(f"closed_frac must be in (0, 1) (got {self.closed_frac})")
+        if not 0 <= self.n_boot <= 10000:
+            raise ValueError(f"n_boot must be in 0..10000 (got {self.n_boot})")
+
+
+@dataclasses.dataclass(frozen=True)
+class IdentifiedBand:
+    """The waiting-time ensemble of the *identified* model (a Fig. 4c band predicted from
+    the identification): ``U0 = U0*_fit (1 + d)``, the fitted (abar, zeta, lambda), OU
+    noise of the fitted ``sigma`` and ``tau_c = omega_fit tau_c_s``."""
+
+    distances: tuple[float, ...] = (0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.5)
+    n_runs: int = 2000
+    seed: int = 0
+    periods: float = 20.0
+    dt: float = 0.05
+
+    def _validate(self) -> None:
+        _positive(n_runs=self.n_runs, periods=self.periods, dt=self.dt)
+        if not self.distances or min(self.distances) <= 0:
+            raise ValueError("distances must be a non-empty list of numbers > 0")
+
+    @property
+    def t_max(self) -> float:
+        return TWO_PI * self.periods
+
+
+@dataclasses.dataclass(frozen=True)
+class IdentifyScene(_Scene):
+    """``valvectl identify`` on a trial table with a cone file (step ``identify``) and the
+    waiting-time band of the identified model (step ``band``). ``truth`` (optional, a
+    generator's ``truth.json``) is for the figure and the report only; the fit never
+    reads it."""
+
+    kind: Literal["identify"]
+    table: str
+    cone: str
+    title: str = ""
+    truth: str = ""
+    synthetic: bool = False
+    fit: IdentifyFit = dataclasses.field(default_factory=IdentifyFit)
+    band: IdentifiedBand = dataclasses.field(default_factory=IdentifiedBand)
+
+    def input_files(self, path) -> list[str]:
+        """The videos (and sensors files) the trial table names, relative to the root."""
+        from valvectl.io.trial_table import read_trial_table
+
+        root = scene_root(path)
+        out = []
+        for r in read_trial_table(resolve(path, self.table)):
+            for f in (r.video, r.sensors):
+                if f is not None:
+                    out.append(os.path.relpath(Path(f).resolve(), root.resolve()))
+        return out
+
+
 KINDS = {"model": ModelScene, "waits": WaitsScene, "paths": PathsScene,
          "spike_model": SpikeModelScene, "spike_log": SpikeLogScene, "pq": PQScene,
          "video_set": VideoSetScene, "waits_experiment": WaitsExperimentScene,
-         "pulse": PulseScene}
+         "pulse": PulseScene, "identify": IdentifyScene}
 
 Scene = (ModelScene | WaitsScene | PathsScene | SpikeModelScene | SpikeLogScene | PQScene
-         | VideoSetScene | WaitsExperimentScene | PulseScene)
+         | VideoSetScene | WaitsExperimentScene | PulseScene | IdentifyScene)
 
 
 def scene_from_mapping(data, *, path: str | os.PathLike | None = None) -> Scene:
@@ -500,9 +572,10 @@ def load_scene(path: str | os.PathLike) -> Scene:
     return scene_from_mapping(load_toml(path), path=path)
 
 
-def scene_files(scene) -> list[str]:
+def scene_files(scene, path: str | os.PathLike | None = None) -> list[str]:
     """Input files a scene names (logs, rig, cone, ...), as written (relative to the
-    scene's root, :func:`resolve`)."""
+    scene's root, :func:`resolve`); with the scene's ``path``, also the files a trial
+    table names (identify scenes)."""
     out: list[str] = []
     if isinstance(scene, SpikeLogScene | PQScene):
         out.extend(scene.logs)
@@ -517,6 +590,10 @@ def scene_files(scene) -> list[str]:
         out.extend(t.video for t in scene.trial_list())
         if scene.truth:
             out.append(scene.truth)
+    if isinstance(scene, IdentifyScene):
+        out.extend([scene.table, scene.cone, scene.truth])
+        if path is not None:
+            out.extend(scene.input_files(path))
     return [f for f in out if f]
 
 

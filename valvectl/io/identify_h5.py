@@ -27,14 +27,16 @@ from valvectl.errors import DataError
 _UNITS = {"omega": "1/s", "zeta": "1", "lam": "1", "abar": "1"}
 
 
-def write_identify(path: str | os.PathLike, outcome, provenance, *, fit_data) -> None:
-    """``fit_data``: the :class:`valvectl.fit.identify.TrialData` list that was fitted."""
+def write_identify(path: str | os.PathLike, outcome, provenance, *, fit_data,
+                   root_attrs=None) -> None:
+    """``fit_data``: the :class:`valvectl.fit.identify.TrialData` list that was fitted;
+    ``root_attrs``: extra root attributes, in the same atomic write (a figure step's)."""
     from valvectl.fit.identify import PARAM_NAMES
     from valvectl.io.h5 import h5_output, put, set_attrs
 
     f_ = outcome.fit
     summary = outcome.to_json()
-    with h5_output(path, provenance) as f:
+    with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group("identify")
         set_attrs(g, {"summary": json.dumps(summary, allow_nan=False),
                       "observation": f_.observation, "method": f_.method})

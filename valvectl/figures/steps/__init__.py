@@ -76,6 +76,10 @@ STEPS: dict[tuple[str, str], StepSpec] = {(s.scene_kind, s.name): s for s in [
        doc="pulse-scan: U0c(A, Omega) of the noise-free model (issue 15, a prediction)"),
     _s("pulse", "phase", "pulse", "phase",
        doc="closure phase with noise near U0c at a heart rate (issue 15)"),
+    _s("identify", "identify", "identify", "identify",
+       doc="valvectl identify on the trial table: omega, zeta, lambda, abar, U0* (issue 14)"),
+    _s("identify", "band", "identify", "band", upstream=("identify",),
+       doc="waiting times of the identified model and measured noise (Fig. 4c prediction)"),
 ]}
 
 
