@@ -122,6 +122,9 @@ def band_points(art) -> tuple[dict, dict]:
     frame = float(np.median(np.diff(t0))) if t0 is not None and t0.size > 1 else 0.0
     pts = {"distance": u0 / us - 1.0, "omega_t_wait": w * tc, "omega": w, "U0_star": us,
            "omega_frame": w * frame}
+    if "trial_t_close_param_lo_s" in a:
+        pts["param_lo"] = w * np.asarray(a["trial_t_close_param_lo_s"], float)
+        pts["param_hi"] = w * np.asarray(a["trial_t_close_param_hi_s"], float)
     return model, pts
 
 
@@ -139,6 +142,11 @@ def draw_fig4c_identified(fig, art) -> None:
     ok = np.isfinite(pts["omega_t_wait"]) & (pts["distance"] > 0)
     ax.vlines(pts["distance"][ok], pts["omega_t_wait"][ok] - pts["omega_frame"],
               pts["omega_t_wait"][ok], color="k", lw=1.2, zorder=5)
+    if "param_lo" in pts:
+        m = ok & np.isfinite(pts["param_hi"])
+        x = pts["distance"][m] * 1.12
+        ax.vlines(x, pts["param_lo"][m], pts["param_hi"][m], color="tab:purple", lw=2.0,
+                  label="model, parameter uncertainty (bootstrap, 95 %)")
     ax.set_xlabel(r"$(U_0-U_0^*)/U_0^*$ (identified $U_0^*$ and $\omega$)")
     ax.set_ylabel(r"$\omega\, t_{wait}$")
     ax.set_yscale("log")

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from valvectl.io.artifacts import Artifacts
+from valvectl.report import identify_section as _ident  # issue 14
 
 #: artifacts the report reads (the Make rule for REPRODUCTION.md depends on them)
 NEEDS: tuple[tuple[str, str], ...] = (
@@ -25,6 +26,7 @@ NEEDS: tuple[tuple[str, str], ...] = (
     ("spikes_measured", "spikes"), ("waits", "sim"), ("waits_experiment", "closure"),
     ("waits_quenched", "sim"), ("waits_quenched", "fit"),
     ("pulsatile", "scan"), ("pulsatile", "phase"),   # report/pulse_section.py
+    *_ident.NEEDS,                                    # report/identify_section.py
 )
 
 
@@ -445,6 +447,7 @@ _SECTIONS: list[tuple[str, Callable[[Artifacts], list[Row]]]] = [
     ("Waiting-time statistics (SI Fréchet figure)", _rows_frechet),
     ("Measured waiting times (Fig. 4c)", _rows_experiment),
     ("Spikes (Fig. 5, SI spike figure)", _rows_spikes),
+    (_ident.TITLE, lambda b: _ident.rows(b)),
 ]
 
 

@@ -50,6 +50,7 @@ def band(scene, ctx) -> None:
 
     ident = read_identify(ctx.require("identify"))
     b = scene.band
+    par = _param_interval(ident, x_cap(ident["observation"], scene.fit.closed_frac), b)
     omega, sigma = float(ident["omega"]), float(ident["sigma"] or 0.0)
     tau_c = omega * float(ident["tau_c_s"])
     us = float(ident["U0_star"])
@@ -61,5 +62,30 @@ def band(scene, ctx) -> None:
              t_max=b.t_max, dt=b.dt, x_div=x_div, seed=b.seed, out=ctx.out,
              checkpoint=False,
              sim_attrs={"U0_star": us, "distance": d, "omega_per_s": omega,
-                        "tau_c_s": float(ident["tau_c_s"]), "identified": True},
+                        "tau_c_s": float(ident["tau_c_s"]), "identified": True, **par},
              root_attrs=scene_attrs(scene, ctx, "band"), reporter=ctx.reporter)
+
+
+def _param_interval(ident: dict, x_div: float, b) -> dict:
+    """The parameter uncertainty of each trial's closure time: the noise-free closure
+    time (s, from t0) of the trial's flow under every bootstrap replicate
+    (``U0_b = q/omega_b``, ``tau_b / omega_b``), its 2.5, 50 and 97.5 % quantiles
+    (``inf``: the replicate's model does not close). Attributes for /sim."""
+    from valvectl.sim.ensemble import laminar_wait
+    from valvectl.sim.model import Params
+
+    q = np.array([p["U0"] for p in ident["per_trial"]], float) * float(ident["omega"])
+    bs = ident["bootstrap"]
+    rows = []
+    for w, z, lam, ab in zip(bs["omega"], bs["zeta"], bs["lam"], bs["abar"], strict=True):
+        if not np.all(np.isfinite([w, z, lam, ab])):
+            continue
+        tau = laminar_wait(q / w, Params(abar=float(ab), zeta=float(z), lam=float(lam)),
+                           t_max=b.t_max, dt=b.dt, x_div=x_div)
+        rows.append(tau / w)
+    if not rows:
+        return {}
+    t = np.array(rows)
+    lo, med, hi = np.quantile(t, [0.025, 0.5, 0.975], axis=0, method="nearest")
+    return {"trial_t_close_param_lo_s": lo, "trial_t_close_param_med_s": med,
+            "trial_t_close_param_hi_s": hi, "trial_t_close_param_n": int(t.shape[0])}
