@@ -18,8 +18,9 @@ PAPER = {"fig1cf_orifice_time", "fig2_buckling_frames", "fig3a_pq_steady", "fig3
 
 
 def test_registry_is_exactly_the_fifteen_figures():
-    assert set(FIGURES) == PAPER | {"fig6_pulsatile"}  # + the model prediction (issue 15)
-    assert len(FIGURES) == 16
+    assert set(FIGURES) == PAPER | {"fig6_pulsatile"} | {  # + the model prediction (issue 15)
+        "fig4ab_identified", "figS_identify", "fig4ci_identified"}  # + identify (issue 14)
+    assert len(FIGURES) == 19
 
 
 def test_every_needed_artifact_has_a_producing_scene_step():

@@ -144,4 +144,4 @@ def test_list_json_names_the_fifteen_figures(run_cli):
     import json
 
     code, out, _ = run_cli("figures", "list", "--json")
-    assert code == 0 and len(json.loads(out)) == 16  # 15 of the paper + fig6 (issue 15)
+    assert code == 0 and len(json.loads(out)) == 19  # 15 of the paper + fig6 + 3 identify

@@ -5,7 +5,7 @@
   curves on top (the paper's fig4a_dS_video and fig4b_x_model stay as they are);
 - ``figS_identify``: residuals, the bootstrap distribution of each parameter with the
   truth of the synthetic trials marked, the settled levels against the fitted x-(U0);
-- ``fig4c_identified``: omega t_wait against d = (U0 - U0*)/U0* with the model band
+- ``fig4ci_identified``: omega t_wait against d = (U0 - U0*)/U0* with the model band
   computed from the *identified* parameters and the measured flow noise (step
   ``identify/band``), and the measured closure times of the trials on it.
 
@@ -19,8 +19,6 @@ from __future__ import annotations
 import numpy as np
 
 SCENE = "identify"
-NEEDS_FIT = ((SCENE, "identify"),)
-NEEDS_BAND = ((SCENE, "identify"), (SCENE, "band"))
 
 
 def identified(art) -> dict:
@@ -128,7 +126,7 @@ def band_points(art) -> tuple[dict, dict]:
     return model, pts
 
 
-def draw_fig4c_identified(fig, art) -> None:
+def draw_fig4ci_identified(fig, art) -> None:
     from valvectl.plotting.frechet import plot_fig4c_model
 
     model, pts = band_points(art)

@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 
 from valvectl.errors import ConfigError, DataError
-from valvectl.figures import identify_figure as _id  # issue 14
 from valvectl.figures import pulse_figure as _p6  # issue 15
 
 ONE_COL = 3.4
@@ -460,6 +459,26 @@ def draw_figS_spikes(fig, art):
     _label(ax2, "b")
 
 
+# issue 14: drawn in figures/identify_figure.py, imported here lazily so that its code is
+# a prerequisite of these three figures only
+def draw_fig4ab_id(fig, art):
+    from valvectl.figures.identify_figure import draw_fig4ab
+
+    draw_fig4ab(fig, art)
+
+
+def draw_figS_id(fig, art):
+    from valvectl.figures.identify_figure import draw_figS_identify
+
+    draw_figS_identify(fig, art)
+
+
+def draw_fig4ci_id(fig, art):
+    from valvectl.figures.identify_figure import draw_fig4ci_identified
+
+    draw_fig4ci_identified(fig, art)
+
+
 FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig1cf_orifice_time", "Orifice size vs time at several flow rates: soft cone "
            "and tethered cone.", (("video_soft", "analysis"), ("video_tethered", "analysis")),
@@ -502,13 +521,13 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig6_pulsatile", "Model prediction (issue 15): U0c/U0* vs pulse frequency, "
            "bpm axis; closure phase with noise.", _p6.NEEDS, _p6.SIZE_IN, _p6.draw_fig6),
     Figure("fig4ab_identified", "Measured x(t) of each trial with the identified model on "
-           "top (issue 14).", _id.NEEDS_FIT, (ONE_COL, 2.8), _id.draw_fig4ab),
+           "top (issue 14).", (("identify", "identify"),), (ONE_COL, 2.8), draw_fig4ab_id),
     Figure("figS_identify", "Identification: residuals, bootstrap of each parameter with "
-           "the truth, settled levels vs the fitted x-(U0).", _id.NEEDS_FIT, (TWO_COL, 4.2),
-           _id.draw_figS_identify),
-    Figure("fig4c_identified", "omega t_wait vs d: band of the identified model and "
-           "measured noise, the trials' closure times.", _id.NEEDS_BAND, (ONE_COL, 2.8),
-           _id.draw_fig4c_identified),
+           "the truth, settled levels vs the fitted x-(U0).", (("identify", "identify"),),
+           (TWO_COL, 4.2), draw_figS_id),
+    Figure("fig4ci_identified", "omega t_wait vs d: band of the identified model and "
+           "measured noise, the trials' closure times.",
+           (("identify", "identify"), ("identify", "band")), (ONE_COL, 2.8), draw_fig4ci_id),
 ]}
 
 

@@ -346,7 +346,11 @@ def noisy_paths(t: np.ndarray, q: float, theta, sigma: float, tau_c_s: float, n:
                 cap: float, seed: int, iu: int, dt: float = DEFAULT_DT) -> np.ndarray:
     """``n`` paths of the noisy model (OU flow noise ``sigma``, correlation ``tau_c_s``)
     from rest, sampled at ``t`` (s), clipped at ``cap``: shape ``(n, t.size)``."""
-    from valvectl.sim import Noise, Params, simulate_paths
+    # from the submodules, not the lazy package names: the figure pipeline's Make
+    # prerequisites follow imports (valvectl.figures.codedeps)
+    from valvectl.sim.ensemble import simulate_paths
+    from valvectl.sim.model import Params
+    from valvectl.sim.noise import Noise
 
     omega, zeta, lam, abar = (float(v) for v in theta)
     tau = omega * np.asarray(t, float)

@@ -2,7 +2,7 @@
 parameters against the truth of the synthetic trials (with their 95 % intervals and
 whether they cover it), omega identified against omega from the cone formula, the
 closure times against the truth's frames, and the trials' closure times against the
-waiting-time band of the identified model (fig4c_identified).
+waiting-time band of the identified model (fig4ci_identified).
 
 Reads ``build/identify/identify.h5`` and ``build/identify/band.h5`` only, through
 :class:`valvectl.io.artifacts.Artifacts`."""
@@ -107,7 +107,7 @@ def _row_band(b, s):
     from valvectl.report.reproduction import Row, _f, model_band
 
     r = Row("ident_fig4c_band", "closure times of the trials against the identified model's "
-            "prediction: 5–95 % flow-noise band, 95 % parameter interval (fig4c_identified)",
+            "prediction: 5–95 % flow-noise band, 95 % parameter interval (fig4ci_identified)",
             "— (a prediction test)",
             command="make build/identify/band.h5  (valvectl simulate with the identified "
             "ᾱ, ζ, λ, U0*, σ and τ_c = ω τ_c,s)",
