@@ -1,4 +1,5 @@
-"""The sixteen figures (fifteen reproduced, fig6_pulsatile a prediction): which build artifacts each reads, how it is composed.
+"""The nineteen figures (fifteen reproduced, fig6_pulsatile a prediction, three of the
+identification, issue 14): which build artifacts each reads, how it is composed.
 
 A figure's ``draw(fig, art)`` only reads HDF5 artifacts (``art``) and calls the plotting
 functions of :mod:`valvectl.plotting` (which take an ``Axes``); no figure computes

@@ -501,8 +501,9 @@ def render(rows: list[Row], *, facts: dict | None = None,
         "experiments. \"matches\" means within the stated relative tolerance of the paper's "
         "value; a mismatch is reported, not tuned away.",
         "",
-        "Figures: `figures/*.png` (sixteen: the paper's fifteen and fig6_pulsatile, a "
-        "prediction beyond the paper; see `docs/figures.md`).",
+        "Figures: `figures/*.png` (nineteen: the paper's fifteen, fig6_pulsatile, a "
+        "prediction beyond the paper, and the identification's fig4ab_identified, "
+        "figS_identify, fig4ci_identified; see `docs/figures.md`).",
         "",
     ]
     for title, fn in _SECTIONS:
