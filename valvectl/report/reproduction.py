@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from valvectl.io.artifacts import Artifacts
+from valvectl.report import identify_section as _ident  # issue 14
 
 #: artifacts the report reads (the Make rule for REPRODUCTION.md depends on them)
 NEEDS: tuple[tuple[str, str], ...] = (
@@ -25,6 +26,7 @@ NEEDS: tuple[tuple[str, str], ...] = (
     ("spikes_measured", "spikes"), ("waits", "sim"), ("waits_experiment", "closure"),
     ("waits_quenched", "sim"), ("waits_quenched", "fit"),
     ("pulsatile", "scan"), ("pulsatile", "phase"),   # report/pulse_section.py
+    *_ident.NEEDS,                                    # report/identify_section.py
 )
 
 
@@ -445,6 +447,7 @@ _SECTIONS: list[tuple[str, Callable[[Artifacts], list[Row]]]] = [
     ("Waiting-time statistics (SI Fréchet figure)", _rows_frechet),
     ("Measured waiting times (Fig. 4c)", _rows_experiment),
     ("Spikes (Fig. 5, SI spike figure)", _rows_spikes),
+    (_ident.TITLE, lambda b: _ident.rows(b)),
 ]
 
 
@@ -498,8 +501,9 @@ def render(rows: list[Row], *, facts: dict | None = None,
         "experiments. \"matches\" means within the stated relative tolerance of the paper's "
         "value; a mismatch is reported, not tuned away.",
         "",
-        "Figures: `figures/*.png` (sixteen: the paper's fifteen and fig6_pulsatile, a "
-        "prediction beyond the paper; see `docs/figures.md`).",
+        "Figures: `figures/*.png` (nineteen: the paper's fifteen, fig6_pulsatile, a "
+        "prediction beyond the paper, and the identification's fig4ab_identified, "
+        "figS_identify, fig4ci_identified; see `docs/figures.md`).",
         "",
     ]
     for title, fn in _SECTIONS:
