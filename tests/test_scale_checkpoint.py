@@ -49,7 +49,8 @@ def test_sigkill_mid_run_then_resume_equals_plain_and_dask(tmp_path, run_cli):
     proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL
     assert not out.exists()                                  # nothing at the output path
-    assert [p.name for p in tmp_path.iterdir()] == [part.name]  # no stray temporaries
+    # no stray temporaries (the dead run's output lock stays: the next run takes it over)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted([part.name, ".sweep.h5.lock"])
     n_done = len(list(part.glob("chunk-*.npz")))
     assert 1 <= n_done < 24
 

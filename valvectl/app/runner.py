@@ -5,7 +5,10 @@ Ctrl-C wrapper shared by ``simulate`` and ``spike-scan``, and the ``U0*`` lookup
 :func:`run_chunks` opens the executor (``--workers`` / ``--scheduler``), keeps finished
 chunks in ``OUT.partial/`` beside the output (:mod:`valvectl.scale.checkpoint`), reports
 what it resumed, and on Ctrl-C says how many chunks are kept before re-raising. The
-caller removes the checkpoint (:meth:`Sweep.done`) only after its output is written.
+caller writes its output and removes the checkpoint (:meth:`Sweep.done`) *inside* the
+``with`` block: :func:`run_chunks` holds the output lock
+(:func:`valvectl.io.lock.output_lock`) for the whole block, so a second run on the same
+``--out`` is refused naming the holder, and the lock of a killed run is taken over.
 """
 
 from __future__ import annotations
@@ -63,14 +66,34 @@ def check_result_memory(n_u0: int, n_runs: int, *, available: int | None = None,
             "here (split the sweep over several outputs)")
 
 
-def check_out_path(out: str | os.PathLike | None) -> None:
-    """ConfigError unless ``out`` (if given) is a file path in an existing folder."""
+def check_out_path(out: str | os.PathLike | None, *, option: str = "--out") -> None:
+    """ConfigError unless ``out`` (if given) is a file path in an existing, writable
+    folder (the output, its lock and its checkpoint go there)."""
     if out is None:
         return
     out = Path(out)
     if out.is_dir() or not out.resolve().parent.is_dir():
-        raise ConfigError("option --out: expected a file path in an existing folder",
+        raise ConfigError(f"option {option}: expected a file path in an existing folder",
                           path=out)
+    check_writable_folder(out.resolve().parent, option=option)
+
+
+def check_writable_folder(folder: str | os.PathLike, *, option: str = "--out") -> None:
+    """ConfigError naming ``folder`` unless a file can be created in it (tried for real:
+    permission bits say nothing for root, nor for read-only mounts or immutable
+    folders)."""
+    import tempfile
+
+    folder = Path(folder)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=".valvectl-write-test.", suffix=".tmp",
+                                   dir=folder)
+    except OSError as exc:
+        raise ConfigError(f"option {option}: cannot write in the folder {folder} "
+                          f"({exc.strerror or exc})", path=folder) from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
 
 
 def check_workers(workers: int | None) -> None:
@@ -94,33 +117,53 @@ class Sweep:
 
 
 @contextlib.contextmanager
+def held_output(out: str | os.PathLike | None, reporter: Reporter = SILENT
+                ) -> Iterator[None]:
+    """Hold the output lock of ``out`` (nothing when None) for the block."""
+    if out is None:
+        yield
+        return
+    from valvectl.io.lock import output_lock
+
+    with output_lock(out, warn=reporter.warn):
+        yield
+
+
+@contextlib.contextmanager
 def run_chunks(*, command: str, config: Mapping[str, Any], n_chunks: int, unit: str,
                out: str | os.PathLike | None, checkpoint: bool = True,
                workers: int | None = None, scheduler: str | None = None,
-               reporter: Reporter = SILENT, banner: Callable[[str], str] | None = None
-               ) -> Iterator[Sweep]:
+               reporter: Reporter = SILENT, banner: Callable[[str], str] | None = None,
+               chunk_shapes: Callable[[Any], Any] | None = None) -> Iterator[Sweep]:
     """Executor for ``workers`` / ``scheduler`` (already resolved), checkpointed in
-    ``OUT.partial/`` when ``out`` is given and ``checkpoint`` is on.
+    ``OUT.partial/`` when ``out`` is given and ``checkpoint`` is on; the lock of ``out``
+    is held for the whole block (write the output inside it).
 
     ``config`` keys the checkpoint (every option that changes a number); ``unit`` names a
-    chunk in messages ("chunk", "piece"); ``banner(where)`` is the first message. On
-    Ctrl-C the number of kept chunks is reported and the interrupt re-raised.
+    chunk in messages ("chunk", "piece"); ``banner(where)`` is the first message;
+    ``chunk_shapes(chunk)`` the shapes of a chunk's result arrays (a saved chunk of
+    other shapes is recomputed). On Ctrl-C the number of kept chunks is reported and the
+    interrupt re-raised.
     """
     from valvectl.scale.checkpoint import checkpointed, maybe_checkpoint
     from valvectl.scale.executors import open_executor
 
-    with open_executor(workers=workers, scheduler=scheduler) as (ex, where), \
-            maybe_checkpoint(out, command, config, checkpoint, warn=reporter.warn) as ckpt:
+    with held_output(out, reporter), \
+            maybe_checkpoint(out, command, config, checkpoint, warn=reporter.warn) as ckpt, \
+            open_executor(workers=workers, scheduler=scheduler) as (ex, where):
         if banner is not None:
             reporter.info(banner(where))
         if ckpt is not None:
             if ckpt.discarded:
                 reporter.info(f"checkpoint {ckpt.dir}: other parameters; removed, "
                               "starting fresh")
+            elif ckpt.keyless:
+                reporter.info(f"checkpoint {ckpt.dir}: left without its key by a killed "
+                              "run; removed, starting fresh")
             if ckpt.resumed:
                 reporter.info(f"checkpoint {ckpt.dir}: resuming ({ckpt.finished()} "
                               f"{unit}(s) finished)")
-            ex = checkpointed(ex, ckpt)
+            ex = checkpointed(ex, ckpt, shapes=chunk_shapes)
         try:
             yield Sweep(ex, where, ckpt)
         except KeyboardInterrupt:

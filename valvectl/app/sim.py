@@ -169,24 +169,31 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
         return (f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
                 f"noise={nz.kind}, t_max={t_max:.4g}; {n_chunks} chunk(s) on {where}")
 
+    def shapes(c):  # a chunk's (t_wait, steps)
+        return ((c.r1 - c.r0,), (c.r1 - c.r0,))
+
+    # the output lock is held by run_chunks until the output is written
     with run_chunks(command="simulate", config=key_cfg, n_chunks=n_chunks, unit="chunk",
                     out=out, checkpoint=checkpoint, workers=workers, scheduler=sched,
-                    reporter=reporter, banner=banner) as sweep, \
-            reporter.progress(u0_arr.size * n_runs, "simulate") as advance:
-        tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div,
-                               seed=seed, method=method, workers=workers, progress=advance,
-                               chunk_runs=chunk_runs, executor=sweep.executor)
-    t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method)
-    res = SimulateResult(u0_arr, tw, t_lam, config, u_mm, cp,
-                         None if out is None else Path(out))
-    if out is not None:
-        from valvectl.io.sim_h5 import SimData, write_sim
-        from valvectl.provenance import Provenance
+                    reporter=reporter, banner=banner, chunk_shapes=shapes) as sweep:
+        with reporter.progress(u0_arr.size * n_runs, "simulate") as advance:
+            tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v,
+                                   x_div=x_div, seed=seed, method=method, workers=workers,
+                                   progress=advance, chunk_runs=chunk_runs,
+                                   executor=sweep.executor)
+        t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method)
+        res = SimulateResult(u0_arr, tw, t_lam, config, u_mm, cp,
+                             None if out is None else Path(out))
+        if out is not None:
+            from valvectl.io.sim_h5 import SimData, write_sim
+            from valvectl.provenance import Provenance
 
-        data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})}, u_mm)
-        write_sim(out, data, Provenance.build(config, [cone] if cone is not None else []),
-                  root_attrs=root_attrs)
-        sweep.done()
+            data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})},
+                           u_mm)
+            write_sim(out, data,
+                      Provenance.build(config, [cone] if cone is not None else []),
+                      root_attrs=root_attrs)
+            sweep.done()
     return res
 
 
@@ -360,28 +367,35 @@ def spike_scan(*, u0: np.ndarray, abar: float = 0.67, zeta: float = 0.28,
     blocks = sp.plan_u0_blocks(u0_arr.size, chunk_u0)
     dc = np.full(u0_arr.size, np.nan)
     tw = None if deltas is None else np.full((deltas.size, u0_arr.size), np.nan)
+    def shapes(c):  # a piece's (delta_c,) or (delta_c, t_wait)
+        n = c.r1 - c.r0
+        return ((n,),) if deltas is None else ((n,), (deltas.size, n))
+
+    # the output lock is held by run_chunks until the output is written
     with run_chunks(command="spike-scan", config={**config, "chunk_u0": chunk_u0},
                     n_chunks=len(blocks), unit="piece", out=out, checkpoint=checkpoint,
                     workers=workers, scheduler=sched, reporter=reporter,
                     banner=lambda where: f"spike-scan: {u0_arr.size} U0 in {len(blocks)} "
-                                         f"piece(s) on {where}") as sweep, \
-            reporter.progress(u0_arr.size, "spike-scan") as advance:
-        for c, r in sweep.executor(sp.run_spike_block, job, blocks):
-            dc[c.r0:c.r1] = r[0]
-            if tw is not None:
-                tw[:, c.r0:c.r1] = r[1]
-            advance(c.r1 - c.r0)
-    res = SpikeScanResult(u0_arr, dc, config, deltas, tw, None if out is None else Path(out))
-    if out is not None:
-        from valvectl.io.sim_h5 import SpikeData, write_spike
-        from valvectl.provenance import Provenance
+                                         f"piece(s) on {where}",
+                    chunk_shapes=shapes) as sweep:
+        with reporter.progress(u0_arr.size, "spike-scan") as advance:
+            for c, r in sweep.executor(sp.run_spike_block, job, blocks):
+                dc[c.r0:c.r1] = r[0]
+                if tw is not None:
+                    tw[:, c.r0:c.r1] = r[1]
+                advance(c.r1 - c.r0)
+        res = SpikeScanResult(u0_arr, dc, config, deltas, tw,
+                              None if out is None else Path(out))
+        if out is not None:
+            from valvectl.io.sim_h5 import SpikeData, write_spike
+            from valvectl.provenance import Provenance
 
-        m = spike_map
-        data = SpikeData(u0_arr, dc, {**res.spike_attrs(), **(spike_attrs or {})}, deltas,
-                         tw, *((m.u0_over_star, m.delta_over_u0_star, m.t_wait)
-                               if m is not None else ()))
-        write_spike(out, data, Provenance.build(config), root_attrs=root_attrs)
-        sweep.done()
+            m = spike_map
+            data = SpikeData(u0_arr, dc, {**res.spike_attrs(), **(spike_attrs or {})},
+                             deltas, tw, *((m.u0_over_star, m.delta_over_u0_star, m.t_wait)
+                                           if m is not None else ()))
+            write_spike(out, data, Provenance.build(config), root_attrs=root_attrs)
+            sweep.done()
     return res
 
 

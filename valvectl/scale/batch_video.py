@@ -139,14 +139,25 @@ def run_batch(videos: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
     """Analyse ``videos`` into ``out_dir`` (created if needed); results in input order.
     ``on_result`` gets ``{"status": "start", "where", "n"}`` first, then each result as
     it arrives."""
-    from valvectl.scale.executors import cpu_count, open_executor
-
     if not videos:
         raise ConfigError("no VIDEO given")
     if scheduler is not None:  # Dask workers have their own working folder
         videos = [str(Path(v).resolve()) for v in videos]
     items = plan_outputs(videos, out_dir)
     Path(out_dir).mkdir(parents=True, exist_ok=True)
+    from valvectl.io.lock import output_lock
+
+    # one batch per --out-dir at a time: a second is refused naming the holder
+    with output_lock(Path(out_dir).resolve()):
+        return _run_items(items, job, workers=workers, scheduler=scheduler,
+                          on_result=on_result)
+
+
+def _run_items(items: list[VideoItem], job: BatchJob, *, workers: int | None,
+               scheduler: str | None,
+               on_result: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+    from valvectl.scale.executors import cpu_count, open_executor
+
     n = len(items) if workers is None else workers
     n = max(1, min(n, len(items), cpu_count() if workers is None else n))
     results: list[dict[str, Any] | None] = [None] * len(items)
