@@ -75,25 +75,9 @@ def check_out_path(out: str | os.PathLike | None, *, option: str = "--out") -> N
     if out.is_dir() or not out.resolve().parent.is_dir():
         raise ConfigError(f"option {option}: expected a file path in an existing folder",
                           path=out)
-    check_writable_folder(out.resolve().parent, option=option)
+    from valvectl.io.atomic import writable_folder
 
-
-def check_writable_folder(folder: str | os.PathLike, *, option: str = "--out") -> None:
-    """ConfigError naming ``folder`` unless a file can be created in it (tried for real:
-    permission bits say nothing for root, nor for read-only mounts or immutable
-    folders)."""
-    import tempfile
-
-    folder = Path(folder)
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=".valvectl-write-test.", suffix=".tmp",
-                                   dir=folder)
-    except OSError as exc:
-        raise ConfigError(f"option {option}: cannot write in the folder {folder} "
-                          f"({exc.strerror or exc})", path=folder) from None
-    os.close(fd)
-    with contextlib.suppress(OSError):
-        os.unlink(tmp)
+    writable_folder(out.resolve().parent, option=option, create=False)
 
 
 def check_workers(workers: int | None) -> None:

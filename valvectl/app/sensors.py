@@ -407,8 +407,10 @@ def synth_logs(out: PathLike, *, kinds: Sequence[str] | None = None, seed: int =
     # and files that did not exist before (files it replaced cannot be restored)
     created_dirs = [d for d in (out, *out.parents) if not d.exists()]
     new_files: list[Path] = []
+    from valvectl.io.atomic import writable_folder
+
     try:
-        out.mkdir(parents=True, exist_ok=True)
+        writable_folder(out)
         written = _synth_logs_write(out, kinds, rg, rig_text, seed, rate, duration_scale,
                                     clean, exact, new_files, reporter)
     except BaseException:

@@ -132,9 +132,10 @@ def bench(
 
     from valvectl.bench import report, scaling, throughput
     from valvectl.bench import work_precision as wpm
+    from valvectl.io.atomic import writable_folder
     from valvectl.plotting.bench import plot_scaling, work_precision_figure
 
-    out.mkdir(parents=True, exist_ok=True)
+    writable_folder(out)
     command = shlex.join(["valvectl", *sys.argv[1:]]) if sys.argv[0].endswith(
         "valvectl") else shlex.join(["valvectl", "bench", *(["--quick"] if quick else []),
                                      "--out", str(out),

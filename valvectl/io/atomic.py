@@ -102,6 +102,31 @@ def remove_stale_temporaries(path: Path, sfx: str) -> list[Path]:
     return removed
 
 
+def writable_folder(folder: str | os.PathLike, *, option: str = "--out",
+                    create: bool = True) -> Path:
+    """``folder`` (created with its parents when ``create``), or ``ConfigError`` naming
+    it and ``option`` when it cannot be created or a file cannot be made in it.
+
+    Tried for real (a temporary file made and removed): permission bits say nothing for
+    root, nor for a read-only mount or an immutable folder.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"option {option}: {folder} exists and is not a folder")
+    try:
+        if create:
+            folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".valvectl-write-test.", suffix=".tmp",
+                                   dir=folder)
+    except OSError as exc:
+        raise ConfigError(f"option {option}: cannot write in the folder {folder} "
+                          f"({exc.strerror or exc})") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
+    return folder
+
+
 def refuse_overwriting(path: str | os.PathLike, inputs, *, option: str = "--out") -> None:
     """Raise ``ConfigError`` if ``path`` is one of ``inputs`` (the same file, however
     spelled: resolved paths, or the same inode when both exist)."""
