@@ -23,26 +23,10 @@ from typing import Any
 
 from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
+from valvectl.io.memory import MEMORY_FRACTION, UNKNOWN_MEMORY, available_memory
 
-#: the result is held in memory (and copied while written): at most this part of it
-MEMORY_FRACTION = 0.5
-#: assumed when the available memory cannot be read
-UNKNOWN_MEMORY = 16 * 2**30
-
-
-def available_memory() -> int | None:
-    """Bytes of memory available now (Linux MemAvailable, else physical), or None."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    try:
-        return int(os.sysconf("SC_AVPHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return None
+__all__ = ["MEMORY_FRACTION", "UNKNOWN_MEMORY", "available_memory", "check_result_memory",
+           "check_out_path", "check_workers", "run_chunks", "Sweep", "lookup_u0_star"]
 
 
 def _gb(n: float) -> str:

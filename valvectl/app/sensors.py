@@ -141,6 +141,38 @@ class FitC:
         return res
 
 
+def read_record(sensors: PathLike):
+    """:func:`valvectl.io.sensors_h5.read_sensors`, then the checks every analysis of it
+    needs (``DataError`` naming the file): ``/sensors/t`` finite and strictly
+    increasing (a constant, NaN or reversed time axis gave a ZeroDivisionError, NaN
+    windows or a negative tau_c), the zeros' standard errors finite and >= 0 (a NaN one
+    narrowed fit-c's intervals)."""
+    from valvectl.io.sensors_h5 import read_sensors
+
+    rec = read_sensors(sensors)
+    t = rec.t
+    if not np.all(np.isfinite(t)):
+        raise DataError(f"/sensors/t has {int((~np.isfinite(t)).sum())} non-finite "
+                        "value(s); expected finite times (s)", path=sensors)
+    d = np.diff(t)
+    if not np.all(d > 0):
+        i = int(np.argmax(~(d > 0)))
+        raise DataError(f"/sensors/t is not strictly increasing (sample {i + 1}: "
+                        f"{float(t[i + 1])!r} s after {float(t[i])!r} s)", path=sensors)
+    for name, v in zip(("zero_p_se_Pa", "zero_Q_se_mL_s"), rec.zero_se, strict=True):
+        if not (math.isfinite(v) and v >= 0):
+            raise DataError(f"/sensors attribute {name} = {v!r}: expected a finite number "
+                            ">= 0", path=sensors)
+    return rec
+
+
+def _finite_in(name: str, values: np.ndarray, sensors: PathLike) -> None:
+    bad = int((~np.isfinite(values)).sum())
+    if bad:
+        raise DataError(f"/sensors/{name} has {bad} non-finite value(s) where it is used",
+                        path=sensors)
+
+
 def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
           seide_form: str = "as_written", area_mm2: float | None = None,
           window_s: float = 0.1, jump_log: float = 0.25, p_floor: float = 2.0,
@@ -151,7 +183,6 @@ def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
     from valvectl.config import load_cone
     from valvectl.fit.contraction import fit_pq
     from valvectl.fit.seide import SEIDE_FORMS, canonical_seide_form, seide_from_cone
-    from valvectl.io.sensors_h5 import read_sensors
     from valvectl.sensors.branches import segment_branches
 
     try:
@@ -160,17 +191,17 @@ def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
         raise ConfigError(f"option --seide-form = {seide_form!r}: expected one of "
                           f"{', '.join(SEIDE_FORMS)}") from None
     for name, v in (("--window-s", window_s), ("--jump-log", jump_log)):
-        if not v > 0:
-            raise ConfigError(f"option {name} = {v}: expected > 0")
+        if not (math.isfinite(v) and v > 0):
+            raise ConfigError(f"option {name} = {v}: expected a finite number > 0")
     for name, v in (("--p-floor", p_floor), ("--q-floor", q_floor)):
         if not (v >= 0 and math.isfinite(v)):
             raise ConfigError(f"option {name} = {v}: expected a finite number >= 0")
     if n_blocks < 3:
         raise ConfigError(f"option --n-blocks = {n_blocks}: expected >= 3")
-    if area_mm2 is not None and not area_mm2 > 0:
-        raise ConfigError(f"option --area-mm2 = {area_mm2}: expected > 0")
+    if area_mm2 is not None and not (math.isfinite(area_mm2) and area_mm2 > 0):
+        raise ConfigError(f"option --area-mm2 = {area_mm2}: expected a finite number > 0")
     cn = load_cone(cone)
-    rec = read_sensors(sensors)
+    rec = read_record(sensors)
     g = cn.geometry
     S = area_mm2 if area_mm2 is not None else math.pi * g.r_o_mm**2
     rho = cn.fluid.rho_kg_m3
@@ -222,7 +253,6 @@ def noise(sensors: PathLike, *, window: tuple[float, float], cone: PathLike | No
           detrend: bool = True, reporter: Reporter = SILENT) -> FlowNoise:
     """Flow-noise RMS and correlation time of ``/sensors/Q`` in ``window`` (s, on
     ``/sensors/t``); with a cone file also in the simulator's units (docs/sensors.md)."""
-    from valvectl.io.sensors_h5 import read_sensors
     from valvectl.sensors.noise import dimensionless, flow_noise
 
     a, b = (float(x) for x in window)
@@ -233,7 +263,7 @@ def noise(sensors: PathLike, *, window: tuple[float, float], cone: PathLike | No
         from valvectl.config import load_cone
 
         cn = load_cone(cone)
-    rec = read_sensors(sensors)
+    rec = read_record(sensors)
     t = rec.t
     sel = (t >= a) & (t <= b)
     if sel.sum() < 10:
@@ -243,6 +273,8 @@ def noise(sensors: PathLike, *, window: tuple[float, float], cone: PathLike | No
     if n_clip:
         reporter.warn(f"{n_clip} clipped samples in the window left out")
         sel &= ~rec.clipped
+    _finite_in("Q", rec.Q[sel], sensors)
+    _finite_in("p", rec.p[sel], sensors)
     st = flow_noise(t[sel], rec.Q[sel], detrend=detrend)
     st["window"] = [a, b]
     st["p_mean"] = float(rec.p[sel].mean())
@@ -288,7 +320,6 @@ def measured_spikes(sensors: PathLike, *, cone: PathLike | Cone, spike_sigma_s: 
     """:func:`valvectl.sensors.spikes.detect_spikes` on every run (clock segment) of an
     ``ingest`` output, clipped samples left out."""
     from valvectl.config import Cone, load_cone
-    from valvectl.io.sensors_h5 import read_sensors
     from valvectl.sensors.spikes import detect_spikes
     from valvectl.sim.params import from_cone
 
@@ -298,7 +329,7 @@ def measured_spikes(sensors: PathLike, *, cone: PathLike | Cone, spike_sigma_s: 
     if not 0 < collapse_drop < 1:
         raise ConfigError(f"collapse_drop = {collapse_drop}: expected 0 < collapse_drop < 1")
     cn = cone if isinstance(cone, Cone) else load_cone(cone)
-    rec = read_sensors(sensors)
+    rec = read_record(sensors)
     t, Q, seg = rec.t, rec.Q, rec.segment
     cp = from_cone(cn)
     area_mm2 = math.pi * cn.geometry.r_b_mm ** 2

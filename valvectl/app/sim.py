@@ -343,8 +343,19 @@ def spike_scan(*, u0: np.ndarray, abar: float = 0.67, zeta: float = 0.28,
     if not (math.isfinite(t_max) and t_max > 0):
         raise ConfigError(f"option --t-max = {t_max!r}: expected a positive number")
     st = DEFAULT_SPIKE_T if spike_t is None else spike_t
-    if spike_width <= 0 or np.any(u0_arr < 0):
-        raise ConfigError("options: --spike-width must be > 0 and --u0 >= 0")
+    # each option checked by name (NaN passes every "<= 0" test and gave delta_c = 0)
+    if not (u0_arr.size and np.all(np.isfinite(u0_arr)) and np.all(u0_arr >= 0)):
+        raise ConfigError("option --u0: expected finite numbers >= 0")
+    if not (math.isfinite(spike_width) and spike_width > 0):
+        raise ConfigError(f"option --spike-width = {spike_width!r}: expected a positive "
+                          "number")
+    if not (math.isfinite(st) and 0 <= st < t_max):
+        raise ConfigError(f"option --spike-t = {st!r}: expected 0 <= spike_t < --t-max = "
+                          f"{t_max:g} (a spike after the run cannot act)")
+    if not (math.isfinite(x_div) and x_div > p.lam):
+        raise ConfigError(f"option --x-div = {x_div!r}: expected a number above the saddle, "
+                          f"i.e. > --lambda = {p.lam:g} (the largest x+): a lower x_div is "
+                          "crossed inside the well, so every run would count as diverged")
     check_out_path(out)
     if chunk_u0 < 1:
         raise ConfigError(f"option --chunk-u0 = {chunk_u0}: expected >= 1")

@@ -171,7 +171,39 @@ def open_h5(path: str | os.PathLike, *, require: Sequence[str] = (),
     if missing:
         f.close()
         raise DataError(f"not a {what}: missing {', '.join('/' + m for m in missing)}", path=p)
+    try:
+        check_read_sizes(f, require, path=p)
+    except BaseException:
+        f.close()
+        raise
     return f
+
+
+def check_read_sizes(f: h5py.File | h5py.Group, names: Sequence[str], *,
+                     path: str | os.PathLike | None = None,
+                     limit_bytes: int | None = None) -> None:
+    """``DataError`` naming the dataset when one of ``names`` (datasets of ``f``; others
+    are skipped) declares more bytes than ``limit_bytes`` (default:
+    :func:`valvectl.io.memory.memory_budget`, half the available memory) -- checked
+    from the declared shape, before anything is read (a 64 kB file can declare a
+    10^11-element chunked dataset)."""
+    from valvectl.io.memory import memory_budget
+
+    limit = memory_budget() if limit_bytes is None else int(limit_bytes)
+    for name in names:
+        try:
+            ds = f[name]
+            if not isinstance(ds, h5py.Dataset) or ds.shape is None:
+                continue
+            n = int(np.prod(ds.shape, dtype=object))
+            need = n * int(ds.dtype.itemsize)
+        except (OSError, RuntimeError, KeyError, ValueError, TypeError):
+            continue  # damage: the reader says so
+        if need > limit:
+            raise DataError(f"/{name.lstrip('/')} declares {ds.shape} x {ds.dtype} = "
+                            f"{need / 1e9:.3g} GB, more than the {limit / 1e9:.3g} GB a read "
+                            "may take here (half the available memory); refusing to read "
+                            "it", path=path)
 
 
 def read_json_attr(obj: h5py.HLObject, key: str, default: Any = None) -> Any:

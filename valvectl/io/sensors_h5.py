@@ -116,6 +116,9 @@ def read_sensors(path: str | os.PathLike) -> SensorRecord:
     try:  # damaged files fail in h5py with OSError/RuntimeError/KeyError at any access
         with f:
             optional = [n for n in ("clipped", "segment") if f"sensors/{n}" in f]
+            from valvectl.io.h5 import check_read_sizes
+
+            check_read_sizes(f, [f"sensors/{n}" for n in optional], path=path)
             for name in ["t", "p", "Q", *optional]:
                 ds = f[f"sensors/{name}"]
                 if not isinstance(ds, h5py.Dataset) or ds.dtype.kind not in "fiub":

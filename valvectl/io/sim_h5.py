@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from valvectl.errors import DataError
-from valvectl.io.h5 import h5_output, open_h5, put, set_attrs
+from valvectl.io.h5 import check_read_sizes, h5_output, open_h5, put, set_attrs
 from valvectl.provenance import Provenance
 
 #: h5py/libhdf5 errors that damaged internals raise from deep inside a read
@@ -113,6 +113,7 @@ def _read_sim_checked(path: Path) -> SimData:
                 raise DataError(f"/sim/t_laminar must be numeric with shape {dsU.shape}",
                                 path=path)
             tl = np.asarray(ds[()], dtype=float)
+        check_read_sizes(f, ["sim/u0_mm_s"], path=path)  # optional: sized before read
         u_mm = np.asarray(f["sim/u0_mm_s"][()], float) if "sim/u0_mm_s" in f else None
     if not np.all(np.isfinite(U0)) or np.any(U0 < 0):
         raise DataError("/sim/U0 must be finite and >= 0", path=path)

@@ -7,7 +7,14 @@ region it explores, ``0 <= x <= x_div`` and ``|U| <= U_max``::
     rho = |U - 2 zeta| / 2 + sqrt((U - 2 zeta)^2 / 4 + |2 x/lambda - (1 - U^2)|)
 
 (eigenvalues of ``[[0, 1], [2x/lambda - (1 - U^2), U - 2 zeta]]``), maximised over the
-corners of that box. ``U_max = U0_max (1 + 3 sigma)`` for random noise (the 3-sigma
+corners of that box, and at least the forcing rate ``U_max sqrt(abar / x_div)``: the
+constant forcing ``U^2 abar`` is not in the Jacobian, yet it moves ``x`` from rest to
+``x_div`` in ``sqrt(2 x_div / (U^2 abar))``; ignoring it let a very large ``--abar`` run
+with steps far longer than the whole trajectory (t_wait 72x too long at ``abar = 1e8``,
+issue 16 item 11). Measured against solve_ivp (DOP853, rtol 1e-12; U0 = 0.3 and 0.9,
+abar = 1e3 .. 1e8, tests/test_hostile_options.py): at ``dt`` = 1 / that rate the noise-free
+waiting time is within 2e-4, at 3 / rate within 3 %, at 10 / rate off by up to 3x.
+``U_max = U0_max (1 + 3 sigma)`` for random noise (the 3-sigma
 excursions; rarer ones happen when the run is diverging anyway), ``U0_max (1 + Delta)``
 for a spike.
 
@@ -74,7 +81,15 @@ def spectral_bound(params: Params, u_max: float, x_div: float) -> float:
         for x in (0.0, x_div):
             k = abs(2.0 * x / params.lam - (1.0 - u * u))
             rho = max(rho, abs(g) / 2.0 + math.sqrt(g * g / 4.0 + k))
-    return rho
+    return max(rho, forcing_rate(params, u_max, x_div))
+
+
+def forcing_rate(params: Params, u_max: float, x_div: float) -> float:
+    """``U_max sqrt(abar / x_div)``: the inverse of the time the forcing ``U^2 abar``
+    takes to move ``x`` from rest to ``x_div`` (up to sqrt 2); inf if it overflows."""
+    with np.errstate(over="ignore"):
+        r = float(np.float64(u_max) * np.sqrt(np.float64(params.abar) / x_div))
+    return r if math.isfinite(r) else math.inf
 
 
 def well_eigenvalue(u0: float, params: Params) -> tuple[complex, float] | None:
@@ -186,7 +201,11 @@ def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float,
         raise ValueError(
             f"dt = {dt:g} is too large for method {method!r} here: with |U| up to "
             f"{u_max:.3g} and x_div = {x_div:g} the fastest rate is "
-            f"{spectral_bound(params, u_max, x_div):.3g} /tau, so dt must be <= {_down(lim)} "
+            f"{spectral_bound(params, u_max, x_div):.3g} /tau"
+            + (" (set by the forcing U^2 abar, which takes x from rest to x_div in "
+               "~1/rate)" if forcing_rate(params, u_max, x_div)
+               >= spectral_bound(params, u_max, x_div) else "")
+            + f", so dt must be <= {_down(lim)} "
             f"(dt * rate <= {DT_LIMIT[method]}); use a smaller --dt"
             + ("" if method == "rk4" else " or --method rk4"))
     if u0 is None or t_max is None:
