@@ -114,6 +114,9 @@ def report(
         raise ConfigError("option --build: no such build folder (run `make figures` or "
                           "`valvectl figures step ...` first, or point --build at it)",
                           path=build)
+    from valvectl.io.atomic import refuse_overwriting
+
+    refuse_overwriting(out, sorted(build.rglob("*.h5")))  # the artifacts it reads
     rows = collect(build)
     write_text_atomic(out, render(rows, facts=facts(build)))
     if json_out:
@@ -129,8 +132,14 @@ def makefile(
     out: Path = typer.Option(None, "--out", help="Write here (atomically) instead of stdout."),
 ) -> None:
     """Make rules for every step and figure (included by pipelines/figures.mk)."""
-    from valvectl.figures.makefile import rules
+    from valvectl.figures.makefile import rules, scene_steps
 
+    if out is not None:  # never over a file the rules are made from
+        from valvectl.figures.scenes import resolve, scene_files
+        from valvectl.io.atomic import refuse_overwriting
+
+        refuse_overwriting(out, [x for p, _, sc, _ in scene_steps(scenes)
+                                 for x in (p, *(resolve(p, f) for f in scene_files(sc)))])
     text = rules(build=build, figures=figures, scenes=scenes)
     if out is None:
         typer.echo(text, nl=False)

@@ -133,6 +133,7 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
     build = Path(build)
     out_p = Path(out) if out is not None else build / name / f"{step}.h5"
     ctx = StepContext(scene_path, name, build, out_p, reporter)
+    _refuse_overwriting_inputs(out_p, scene_path, scene, spec, ctx)
     fn: Callable = getattr(importlib.import_module(f"valvectl.figures.steps.{spec.module}"),
                            spec.func)
     # folders the output's atomic write will create (BUILD/, BUILD/SCENE/): a failed
@@ -149,6 +150,18 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
                 break
         raise
     return out_p
+
+
+def _refuse_overwriting_inputs(out: Path, scene_path: Path, scene, spec: StepSpec,
+                               ctx: StepContext) -> None:
+    """ConfigError (exit 2, naming the path) when ``--out`` is a file the step reads: its
+    scene, the files the scene names, or an upstream step's artifact."""
+    from valvectl.figures.scenes import resolve, scene_files
+    from valvectl.io.atomic import refuse_overwriting
+
+    inputs = [scene_path, *(resolve(scene_path, f) for f in scene_files(scene)),
+              *(ctx.artifact(u) for u in spec.upstream)]
+    refuse_overwriting(out, inputs)
 
 
 class _StderrAlias:
