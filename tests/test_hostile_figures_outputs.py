@@ -52,3 +52,76 @@ def test_report_out_on_a_build_artifact_is_refused(run_cli, tmp_path):
 def test_makefile_out_on_a_scene_is_refused(run_cli, scenes):
     _refused(run_cli, scenes / "waits.toml", "figures", "makefile", "--scenes", scenes,
              "--out", scenes / "waits.toml")
+
+
+# ------------------------------------------------- item 9: hostile artifacts and scenes
+@pytest.fixture(scope="module")
+def equilibria(tmp_path_factory):
+    import contextlib
+    import io
+
+    from valvectl.cli._common import STATE
+    from valvectl.cli.app import main
+
+    b = tmp_path_factory.mktemp("build")
+    with contextlib.redirect_stderr(io.StringIO()), pytest.raises(SystemExit) as exc:
+        main(["-q", "figures", "step", str(SCENES / "model.toml"), "equilibria", "--build",
+              str(b)])
+    STATE.quiet = False
+    assert exc.value.code in (0, None)
+    return b
+
+
+def _edited_build(src: Path, tmp_path: Path, edit) -> Path:
+    import h5py
+
+    b = tmp_path / "b"
+    shutil.copytree(src, b)
+    with h5py.File(b / "model" / "equilibria.h5", "r+") as f:
+        edit(f)
+    return b
+
+
+def _all_nan(f):
+    f["model/x_minus"][...] = float("nan")
+
+
+def _wrong_shape(f):
+    import numpy as np
+
+    del f["model/x_plus"]
+    f["model/x_plus"] = np.zeros((3, 4))
+
+
+@pytest.mark.parametrize("edit, needle", [(_all_nan, "/model/x_minus is all NaN"),
+                                          (_wrong_shape, "cannot draw it")],
+                         ids=["nan", "shape"])
+def test_figures_plot_on_a_damaged_artifact_is_one_line(run_cli, equilibria, tmp_path,
+                                                        edit, needle):
+    b = _edited_build(equilibria, tmp_path, edit)
+    code, _, err = run_cli("figures", "plot", "figS_saddle_node", "--build", b, "--out",
+                           tmp_path / "figs")
+    assert code == 1, err
+    assert needle in err and "equilibria.h5" in err and "internal error" not in err
+    assert not (tmp_path / "figs" / "figS_saddle_node.png").exists()
+    code, _, err = run_cli("figures", "plot", "figS_saddle_node", "--build", equilibria,
+                           "--out", tmp_path / "figs")  # the intact artifact still plots
+    assert code == 0, err
+
+
+def test_scene_laminar_n_1e11_is_refused_naming_the_scene(run_cli, tmp_path):
+    scene = tmp_path / "waits.toml"
+    scene.write_text((SCENES / "waits.toml").read_text().replace("\nn = 60", "\nn = "
+                                                                  "100000000000"))
+    assert "100000000000" in scene.read_text()
+    code, _, err = run_cli("figures", "step", scene, "laminar", "--build", tmp_path / "b")
+    assert code == 2 and str(scene) in err and "[laminar] n" in err, err
+
+
+def test_scene_value_refused_by_the_app_layer_names_the_scene(run_cli, tmp_path):
+    scene = tmp_path / "waits.toml"
+    scene.write_text((SCENES / "waits.toml").read_text().replace("\ndt = 0.05", "\ndt = 5.0"))
+    assert "dt = 5.0" in scene.read_text()
+    code, _, err = run_cli("figures", "step", scene, "sim", "--build", tmp_path / "b")
+    assert code == 2 and f"{scene}:step sim: dt = 5" in err, err
+    assert not (tmp_path / "b").exists()

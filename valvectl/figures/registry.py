@@ -55,11 +55,19 @@ class Artifacts:
     def get(self, scene: str, step: str, name: str) -> np.ndarray:
         f = self.h5(scene, step)
         try:
-            return f[name][()]
+            from valvectl.io.h5 import check_read_sizes
+
+            check_read_sizes(f, [name], path=self.path(scene, step))
+            arr = f[name][()]
         except (KeyError, OSError, RuntimeError, TypeError) as exc:
             raise DataError(f"artifact has no readable /{name.lstrip('/')} ({exc}); rebuild "
                             f"it with `make {self.path(scene, step)}`",
                             path=self.path(scene, step)) from None
+        if (isinstance(arr, np.ndarray) and arr.dtype.kind == "f" and arr.size
+                and np.all(np.isnan(arr))):  # a step never writes that: damage or a hand
+            raise DataError(f"artifact's /{name.lstrip('/')} is all NaN; rebuild it with "
+                            f"`make {self.path(scene, step)}`", path=self.path(scene, step))
+        return arr
 
     def attrs(self, scene: str, step: str, group: str = "/") -> dict:
         from valvectl.io.h5 import decode_attrs
@@ -589,7 +597,15 @@ def plot_figure(name: str, *, build: str | os.PathLike = "build",
         with plt.rc_context(style):
             fig = plt.figure(figsize=spec.size_in, layout="constrained")
             try:
-                spec.draw(fig, art)
+                try:
+                    spec.draw(fig, art)
+                except (ValueError, IndexError, TypeError, KeyError, ZeroDivisionError) as exc:
+                    # arrays of the wrong shape or kind (a damaged or hand-made artifact)
+                    files = ", ".join(str(art.path(sc, st)) for sc, st in spec.needs)
+                    msg = str(exc).splitlines()[0][:200] if str(exc) else ""
+                    raise DataError(f"figure {name}: cannot draw it from its artifacts "
+                                    f"({files}): {exc.__class__.__name__}: {msg}; rebuild "
+                                    "them (make)") from None
                 with atomic_path(path) as tmp:
                     fig.savefig(tmp, format="png", dpi=dpi)
             finally:

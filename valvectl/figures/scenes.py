@@ -132,6 +132,18 @@ class Laminar:
     d_max: float = 2.0
     n: int = 60
 
+    #: at most this many points (each a full noise-free run; 1e11 was a MemoryError)
+    N_MAX = 100_000
+
+    def _validate(self) -> None:
+        if not (math.isfinite(self.d_min) and math.isfinite(self.d_max)
+                and 0 < self.d_min < self.d_max):
+            raise ValueError(f"need 0 < d_min < d_max, finite (got d_min = {self.d_min}, "
+                             f"d_max = {self.d_max}; the grid is geometric)")
+        if not 2 <= self.n <= self.N_MAX:
+            raise ValueError(f"n = {self.n}: expected 2 <= n <= {self.N_MAX:,} (each point "
+                             "is a noise-free run)")
+
 
 @dataclasses.dataclass(frozen=True)
 class WaitsScene:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from valvectl.app.report import SILENT, Reporter
-from valvectl.errors import ConfigError
+from valvectl.errors import ConfigError, ValvectlError
 
 _SIM = ("valvectl/sim/*.py",)
 #: the sensor family (valvectl.app.sensors and the modules it uses for that step)
@@ -142,14 +142,23 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
     try:
         with _final_paths_on_stderr(out_p):
             fn(scene, ctx)
+    except ValvectlError as exc:
+        _remove_empty(created)
+        if exc.path is None:  # an option check of the app layer: the scene's value
+            exc.path, exc.where = str(scene_path), f"step {step}"
+        raise
     except BaseException:
-        for d in created:  # deepest first; stops at the first one still holding something
-            try:
-                d.rmdir()
-            except OSError:
-                break
+        _remove_empty(created)
         raise
     return out_p
+
+
+def _remove_empty(created: list[Path]) -> None:
+    for d in created:  # deepest first; stops at the first one still holding something
+        try:
+            d.rmdir()
+        except OSError:
+            break
 
 
 def _refuse_overwriting_inputs(out: Path, scene_path: Path, scene, spec: StepSpec,
