@@ -18,7 +18,7 @@ import numpy as np
 
 from valvectl.app.report import SILENT, Reporter
 from valvectl.app.runner import U0Star, lookup_u0_star, sim_params
-from valvectl.errors import ConfigError
+from valvectl.errors import ConfigError, DataError
 
 CI_METHODS = ("profile", "wald")
 
@@ -132,6 +132,13 @@ def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
                           f"{distance_range[1]:g}: DMIN >= DMAX")
     data = read_sim(sim)
     us = lookup_u0_star(u0_star, data.attrs, path=sim)
+    with np.errstate(over="ignore", invalid="ignore"):
+        dist = (data.U0 - us.value) / us.value
+    if not np.all(np.isfinite(dist)):
+        bad = float(data.U0[~np.isfinite(dist)][0])
+        raise DataError(f"/sim/U0 = {bad:g} with U0* = {us.value:g} ({us.source}): the "
+                        "distance (U0 - U0*)/U0* overflows float64; expected U0 and U0* "
+                        "of the model's range", path=sim)
     tl, tl_src = data.t_laminar, "/sim/t_laminar"
     if tl is None:
         tl, tl_src = laminar_from_simulator(data.U0, data.attrs)

@@ -7,12 +7,11 @@ Parse the options, call :mod:`valvectl.app.sensors`, write through
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, reporter, synth_app
+from valvectl.cli._common import emit_json, info, reporter, synth_app
 from valvectl.fit.seide import SeideForm
 
 _INGEST_HELP = (
@@ -38,7 +37,7 @@ def ingest(
     write_sensors(out, r.result, r.provenance())
     if json_out:
         emit_json({**r.summary(), "out": str(out)})
-    sys.stderr.write(f"ingest: {r.result.summary()} -> {out}\n")
+    info(f"ingest: {r.result.summary()} -> {out}")
 
 
 # --------------------------------------------------------------------------- fit-c
@@ -85,7 +84,8 @@ def fit_c(
     if json_out:
         emit_json(res)
         return
-    w, br = sys.stderr.write, r.fit.branches
+    lines: list[str] = []  # the table goes through info(): silent with -q
+    w, br = lines.append, r.fit.branches
     w(f"{'branch':<14}{'n':>7}{'C':>9}{'95% interval':>20}{'C S mm^2':>11}"
       f"{'EOA cm^2':>10}\n")
     for n, fb in r.fit.fits.items():
@@ -101,6 +101,7 @@ def fit_c(
         w(f"Seide p_s = {r.fit.p_s:.1f} Pa ({r.seide_form}; as_written "
           f"{v['as_written']:.0f}, annulus {v['annulus']:.0f}, "
           f"annulus_nu0 {v['annulus_nu0']:.0f})\n")
+    info("".join(lines).rstrip("\n"))
 
 
 # --------------------------------------------------------------------------- noise
@@ -136,7 +137,7 @@ def noise(
     if r.dimensionless:
         msg += (f"; U0 = {st['U0']:.4f}, tau_c = {st['tau_c']:.4f} (omega "
                 f"{st['omega']:.3f} /s)")
-    sys.stderr.write(msg + "\n")
+    info(msg)
 
 
 def register(app: typer.Typer) -> None:

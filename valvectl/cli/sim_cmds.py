@@ -178,8 +178,8 @@ def threshold(
     if json_out:
         emit_json({"U0_star": r.U0_star, "U0_saddle_node": r.U0_saddle_node})
     else:
-        typer.echo(f"U0_star        = {r.U0_star:.9f}", err=True)
-        typer.echo(f"U0_saddle_node = {r.U0_saddle_node:.9f}", err=True)
+        info(f"U0_star        = {r.U0_star:.9f}")
+        info(f"U0_saddle_node = {r.U0_saddle_node:.9f}")
 
 
 def calibrate(
@@ -204,9 +204,9 @@ def calibrate(
     if json_out:
         emit_json(r.as_dict())
     else:
-        typer.echo(f"lambda = {r.lam:.6g}", err=True)
-        typer.echo(f"zeta   = {r.zeta:.6g}", err=True)
-        typer.echo(f"x_-/x_+ at U0_star = {r.x_minus / r.x_plus:.4f}", err=True)
+        info(f"lambda = {r.lam:.6g}")
+        info(f"zeta   = {r.zeta:.6g}")
+        info(f"x_-/x_+ at U0_star = {r.x_minus / r.x_plus:.4f}")
 
 
 def spike_scan(
@@ -254,7 +254,7 @@ def spike_scan(
                                            for v in r.delta_c], "tol": tol})
     else:
         for u, d in zip(r.U0, r.delta_c, strict=True):
-            typer.echo(f"U0={u:.5g}  Delta_c/U0={d:.5g}", err=True)
+            info(f"U0={u:.5g}  Delta_c/U0={d:.5g}")
         if out is not None:
             info(f"wrote {out}")
 
@@ -289,4 +289,4 @@ def params(
                  f"omega L      = {cp.velocity_scale_mm_s:.5g} mm/s  (U = u / (omega L))",
                  f"p_s          = {cp.p_s_Pa:.5g} Pa  ({form}; f_s = "
                  f"{cp.f_s_N:.4g} N)"):
-        typer.echo(line, err=True)
+        info(line)
