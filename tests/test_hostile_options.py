@@ -197,3 +197,34 @@ def test_read_size_check_names_the_dataset_and_the_limit(tmp_path):
         check_read_sizes(f, ["a", "missing"], limit_bytes=8000)  # exactly fits
         with pytest.raises(DataError, match=r"/a declares \(1000,\)"):
             check_read_sizes(f, ["a"], path=p, limit_bytes=7999)
+
+
+# ------------------------------------- what the option fuzzer (test_fuzz_options) found
+@pytest.mark.parametrize("args, needle", [
+    (["threshold", "--lambda", "1e-320"], "--lambda"),
+    (["threshold", "--abar", "0"], "--abar"),
+    (["calibrate", "--abar", "1e-320"], "--abar"),
+    (["simulate", "--u0", "0.3", "--n-runs", "3", "--x-div", "nan", "--out", "{tmp}/s.h5"],
+     "--x-div"),
+    (["simulate", "--u0", "0.3", "--n-runs", "3", "--sigma", "-1", "--out", "{tmp}/s.h5"],
+     "--sigma"),
+    (["spike-scan", "--u0", "0.2", "--t-max", "1e308"], "--t-max"),
+    (["fit-c", "{sensors}", "--cone", str(CONE), "--area-mm2", "5e-324"], "--area-mm2"),
+    (["fit-c", "{sensors}", "--cone", str(CONE), "--jump-log", "5e-324"], "--jump-log"),
+    (["fit-c", "{sensors}", "--cone", str(CONE), "--window-s", "1e308"], "--window-s"),
+])
+def test_fuzzer_findings_are_refusals_naming_the_option(run_cli, sensors, tmp_path, args,
+                                                        needle):
+    code, out, err = run_cli(*[a.format(tmp=tmp_path, sensors=sensors) for a in args])
+    assert code == 2, err
+    assert needle in err and "internal error" not in err
+
+
+@pytest.mark.parametrize("args, needle", [
+    (["--level", "5e-324"], "--level"), (["--u0-star", "1e-300"], "is beyond"),
+])
+def test_fit_wait_fuzzer_findings(run_cli, tmp_path, args, needle):
+    sim = tmp_path / "w.h5"
+    assert run_cli("-q", "simulate", "--u0", "0.3,0.32", "--n-runs", "50", "--out", sim)[0] == 0
+    code, _, err = run_cli("fit-wait", sim, *args, "--json")
+    assert code in (1, 2) and needle in err and "internal error" not in err, err

@@ -47,6 +47,6 @@ def test_fit_wait_with_u0_1e308_is_refused_without_a_runtime_warning(run_cli, tm
     with h5py.File(sim, "r+") as f:
         f["sim/U0"][...] = np.array([1e308, 1.5e308])
     code, _, err = run_cli("fit-wait", sim, "--u0-star", "0.29")  # warnings are errors here
-    assert code == 1 and "overflows" in err and "/sim/U0" in err, err
+    assert code == 1 and "is beyond" in err and "/sim/U0" in err, err
     assert "RuntimeWarning" not in err and "internal error" not in err
 

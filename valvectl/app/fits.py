@@ -99,6 +99,12 @@ class FitWaitResult:
                 "mode_shift_log": self.mode_shift_log(), "likelihood": res.likelihood}
 
 
+#: largest |(U0 - U0*)/U0*| fitted (the plateau law's d^p overflows beyond ~1e100)
+MAX_DISTANCE = 1e6
+#: accepted --level (confidence level of the intervals)
+LEVEL_RANGE = (0.01, 0.999999)
+
+
 def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
              min_observed: int = 10, ci: str = "profile", level: float = 0.95,
              distance_range: tuple[float, float] | None = None,
@@ -121,8 +127,11 @@ def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
     if likelihood not in ("censored", "diverged", "truncated"):
         raise ConfigError(f"option --likelihood = {likelihood!r}: expected censored, "
                           "diverged or truncated")
-    if not 0 < level < 1:
-        raise ConfigError(f"option --level = {level}: expected a number in (0, 1)")
+    if not LEVEL_RANGE[0] <= level <= LEVEL_RANGE[1]:  # NaN fails too
+        raise ConfigError(f"option --level = {level}: expected a number in "
+                          f"[{LEVEL_RANGE[0]:g}, {LEVEL_RANGE[1]:g}] (the intervals' "
+                          "confidence level; outside it the profile bounds are not found "
+                          "in float64)")
     if min_observed < 2:
         raise ConfigError(f"option --min-observed = {min_observed}: expected >= 2")
     if u0_star is not None and not (math.isfinite(u0_star) and u0_star > 0):
@@ -134,11 +143,13 @@ def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
     us = lookup_u0_star(u0_star, data.attrs, path=sim)
     with np.errstate(over="ignore", invalid="ignore"):
         dist = (data.U0 - us.value) / us.value
-    if not np.all(np.isfinite(dist)):
-        bad = float(data.U0[~np.isfinite(dist)][0])
+    far = ~(np.abs(dist) <= MAX_DISTANCE)  # NaN and inf included
+    if np.any(far):
+        bad = float(data.U0[far][0])
         raise DataError(f"/sim/U0 = {bad:g} with U0* = {us.value:g} ({us.source}): the "
-                        "distance (U0 - U0*)/U0* overflows float64; expected U0 and U0* "
-                        "of the model's range", path=sim)
+                        f"distance (U0 - U0*)/U0* = {float(dist[far][0]):g} is beyond "
+                        f"+-{MAX_DISTANCE:g} (the a* + K d^p law overflows float64); "
+                        "expected U0 and U0* of the model's range", path=sim)
     tl, tl_src = data.t_laminar, "/sim/t_laminar"
     if tl is None:
         tl, tl_src = laminar_from_simulator(data.U0, data.attrs)

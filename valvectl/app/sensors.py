@@ -141,6 +141,10 @@ class FitC:
         return res
 
 
+#: accepted fit-c --jump-log
+JUMP_LOG_RANGE = (1e-3, 10.0)
+
+
 def read_record(sensors: PathLike):
     """:func:`valvectl.io.sensors_h5.read_sensors`, then the checks every analysis of it
     needs (``DataError`` naming the file): ``/sensors/t`` finite and strictly
@@ -193,6 +197,10 @@ def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
     for name, v in (("--window-s", window_s), ("--jump-log", jump_log)):
         if not (math.isfinite(v) and v > 0):
             raise ConfigError(f"option {name} = {v}: expected a finite number > 0")
+    if not JUMP_LOG_RANGE[0] <= jump_log <= JUMP_LOG_RANGE[1]:
+        raise ConfigError(f"option --jump-log = {jump_log:g}: expected "
+                          f"{JUMP_LOG_RANGE[0]:g} .. {JUMP_LOG_RANGE[1]:g} (a jump of the log "
+                          "conductance; 0.25 = 28 %)")
     for name, v in (("--p-floor", p_floor), ("--q-floor", q_floor)):
         if not (v >= 0 and math.isfinite(v)):
             raise ConfigError(f"option {name} = {v}: expected a finite number >= 0")
@@ -202,6 +210,10 @@ def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
         raise ConfigError(f"option --area-mm2 = {area_mm2}: expected a finite number > 0")
     cn = load_cone(cone)
     rec = read_record(sensors)
+    span = float(rec.t[-1] - rec.t[0])
+    if window_s > span:
+        raise ConfigError(f"option --window-s = {window_s:g}: longer than the record "
+                          f"({span:.4g} s of {sensors})")
     g = cn.geometry
     S = area_mm2 if area_mm2 is not None else math.pi * g.r_o_mm**2
     rho = cn.fluid.rho_kg_m3
@@ -209,9 +221,19 @@ def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
                           p_floor=p_floor, q_floor=q_floor, window_s=window_s,
                           jump_log=jump_log)
     variants = None if g.rigid else {f: seide_from_cone(cn, f) for f in SEIDE_FORMS}
-    fit = fit_pq(rec.t, rec.p, rec.Q, br, S_mm2=S, rho_kg_m3=rho, exact=exact,
-                 r_b_mm=g.r_b_mm, n_blocks=n_blocks, zero_se=rec.zero_se,
-                 p_s=None if variants is None else variants[form])
+    with np.errstate(all="ignore"):  # an extreme S overflows: checked just below
+        fit = fit_pq(rec.t, rec.p, rec.Q, br, S_mm2=S, rho_kg_m3=rho, exact=exact,
+                     r_b_mm=g.r_b_mm, n_blocks=n_blocks, zero_se=rec.zero_se,
+                     p_s=None if variants is None else variants[form])
+    bad = [n for n, fb in fit.fits.items()
+           if not all(math.isfinite(v) for v in (fb.C, fb.C_lo, fb.C_hi, fb.CS_mm2))]
+    if bad:
+        if area_mm2 is not None:
+            raise ConfigError(f"option --area-mm2 = {area_mm2:g}: C of branch(es) "
+                              f"{', '.join(bad)} is not a finite number (out of float64 "
+                              "range); expected an orifice area in mm^2")
+        raise DataError(f"C of branch(es) {', '.join(bad)} is not a finite number",
+                        path=sensors)
     for name, n in fit.skipped.items():
         reporter.warn(f"branch {name}: only {n} samples, not fitted")
     if not fit.fits:

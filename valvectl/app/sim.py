@@ -24,8 +24,37 @@ from valvectl.errors import ConfigError, DataError
 
 #: default duration (tau): 20 periods
 DEFAULT_T_MAX = 40 * math.pi
+#: at most this many steps per run (as simulate: valvectl.sim.ensemble.validate)
+MAX_STEPS = 5e7
 #: below this --tol U0_star ~ 0.3 cannot be resolved (float64, rtol 1e-12 trajectories)
 THRESHOLD_TOL_FLOOR = 1e-14
+
+
+#: the numerical core's parameter names -> the options that set them
+_OPTION_OF = {"u0": "--u0", "n_runs": "--n-runs", "t_max": "--t-max", "x_div": "--x-div",
+              "seed": "--seed", "dt": "--dt", "method": "--method", "sigma": "--sigma",
+              "tau_c": "--tau-c", "spike_amp": "--spike-amp", "spike_t": "--spike-t",
+              "spike_width": "--spike-width", "sigma_ou": "--sigma-ou", "noise": "--noise",
+              "abar": "--abar", "zeta": "--zeta", "lam": "--lambda", "lambda": "--lambda",
+              "tol": "--tol", "d_max": "--d-max"}
+
+
+def option_error(exc: Exception, fallback: str = "") -> ConfigError:
+    """ConfigError from a core ``ValueError`` whose message starts with a parameter name
+    (``x_div must be > 0``): ``option --x-div: x_div must be > 0``; else ``fallback``
+    (the options involved) in front."""
+    import re
+
+    msg = str(exc)
+    if msg.startswith("option"):
+        return ConfigError(msg)
+    m = re.match(r"(?:t_max / )?([a-z_]+)\b", msg)
+    if m and m.group(1) in _OPTION_OF:
+        opt = _OPTION_OF[m.group(1)]
+        if msg.startswith("t_max / dt"):
+            opt = "--t-max / --dt"
+        return ConfigError(f"option {opt}: {msg}")
+    return ConfigError(f"{fallback or 'options'}: {msg}")
 
 
 def model_params(abar: float, zeta: float, lam: float):
@@ -35,7 +64,7 @@ def model_params(abar: float, zeta: float, lam: float):
     try:
         return Params(abar=abar, zeta=zeta, lam=lam)
     except ValueError as exc:
-        raise ConfigError(f"option: {exc}") from None
+        raise option_error(exc, "options --abar/--zeta/--lambda") from None
 
 
 def load_cone_params(path: str | os.PathLike, seide_form: str = "as_written"):
@@ -134,7 +163,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
                    spike_t=spike_t_v, spike_width=spike_width,
                    sigma_ou=0.0 if sigma_ou is None else sigma_ou)
     except ValueError as exc:
-        raise ConfigError(f"option: {exc}") from None
+        raise option_error(exc, "noise options") from None
     if nz.kind == "quenched+ou" and sigma_ou is None:
         raise ConfigError("option --sigma-ou: required with --noise quenched+ou (the RMS "
                           "of the OU part relative to U0; --sigma is the per-run offset's)")
@@ -160,7 +189,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
         validate(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div, seed=seed,
                  method=method)
     except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+        raise option_error(exc) from None
     key_cfg = {k: v for k, v in config.items() if k != "workers"}
     key_cfg["chunk_runs"] = chunk_runs
     n_chunks = u0_arr.size * -(-n_runs // chunk_runs)
@@ -224,7 +253,8 @@ def threshold(*, abar: float = 0.67, zeta: float = 0.28, lam: float = 0.311,
     try:
         us = u0_star(p, tol=tol, x_div=x_div)
     except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+        raise option_error(exc, f"options --abar {abar:g}, --zeta {zeta:g}, --lambda "
+                                f"{lam:g}, --x-div {x_div:g}") from None
     except OverflowError:
         raise ConfigError(f"options --abar {abar:g}, --zeta {zeta:g}, --lambda {lam:g}, "
                           f"--x-div {x_div:g}: the potential overflows float64 (numbers "
@@ -269,11 +299,14 @@ def calibrate(*, ratio: float = 0.18, u0_star: float = 0.29, abar: float = 0.67,
     if not (math.isfinite(u0_star) and 0.0 < u0_star < 1.0):
         raise ConfigError(f"option --u0-star = {u0_star}: expected 0 < U0_star < 1 (the "
                           "saddle-node, above which no run converges, is below 1)")
-    if not (math.isfinite(abar) and abar > 0):
-        raise ConfigError(f"option --abar = {abar}: expected a positive number")
+    from valvectl.sim.model import PARAM_MIN
+
+    if not (math.isfinite(abar) and abar >= PARAM_MIN):
+        raise ConfigError(f"option --abar = {abar}: expected a number >= {PARAM_MIN:g}")
     if lam is not None:
-        if not (math.isfinite(lam) and lam > 0):
-            raise ConfigError(f"option --lambda = {lam}: expected a positive number")
+        if not (math.isfinite(lam) and lam >= PARAM_MIN):
+            raise ConfigError(f"option --lambda = {lam}: expected a number >= "
+                              f"{PARAM_MIN:g}")
         usn = saddle_node_u0(Params(abar=abar, zeta=1.0, lam=lam))
         if not u0_star < usn:
             raise ConfigError(
@@ -370,11 +403,16 @@ def spike_scan(*, u0: np.ndarray, abar: float = 0.67, zeta: float = 0.28,
     job = sp.SpikeScanJob(tuple(float(v) for v in u0_arr), p, float(st), float(spike_width),
                           float(t_max), float(dt), float(x_div), float(d_max), float(tol),
                           None if deltas is None else tuple(float(d) for d in deltas))
+    if not (math.isfinite(dt) and dt > 0):
+        raise ConfigError(f"option --dt = {dt!r}: expected a positive number")
+    if t_max / dt > MAX_STEPS:
+        raise ConfigError(f"options --t-max / --dt = {t_max / dt:.3g} steps per run: "
+                          f"expected at most {MAX_STEPS:.3g}")
     try:  # the checks critical_amplitude makes, before any pool starts
         sp.check_bisection(tol, d_max, names=("--tol", "--d-max"))
         check_dt("rk4", dt, p, float(np.max(u0_arr)) * (1 + d_max), x_div)
     except ValueError as exc:
-        raise ConfigError(f"option: {exc}") from None
+        raise option_error(exc) from None
     blocks = sp.plan_u0_blocks(u0_arr.size, chunk_u0)
     dc = np.full(u0_arr.size, np.nan)
     tw = None if deltas is None else np.full((deltas.size, u0_arr.size), np.nan)

@@ -23,6 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: smallest non-zero parameter accepted (float64 keeps 1/x, x/lambda finite above it)
+PARAM_MIN = 1e-150
+
 
 @dataclass(frozen=True)
 class Params:
@@ -54,6 +57,13 @@ class Params:
             raise ValueError(f"abar must be >= 0 (got {self.abar})")
         if self.zeta < 0:
             raise ValueError(f"zeta must be >= 0 (got {self.zeta})")
+        for k in ("abar", "zeta", "lam"):  # 1/lam, abar/lam, ... overflow on subnormals
+            v = getattr(self, k)
+            if 0 < abs(v) < PARAM_MIN:
+                raise ValueError(f"{'lambda' if k == 'lam' else k} = {v!r} is below "
+                                 f"{PARAM_MIN:g} (subnormal or nearly: 1/lambda, "
+                                 "abar/lambda overflow float64); expected "
+                                 f"{'' if k == 'lam' else '0 or '}>= {PARAM_MIN:g}")
 
 
 def accel(x, y, u, two_zeta, inv_lam, abar):
