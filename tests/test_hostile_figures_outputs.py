@@ -123,5 +123,5 @@ def test_scene_value_refused_by_the_app_layer_names_the_scene(run_cli, tmp_path)
     scene.write_text((SCENES / "waits.toml").read_text().replace("\ndt = 0.05", "\ndt = 5.0"))
     assert "dt = 5.0" in scene.read_text()
     code, _, err = run_cli("figures", "step", scene, "sim", "--build", tmp_path / "b")
-    assert code == 2 and f"{scene}:step sim: dt = 5" in err, err
+    assert code == 2 and f"{scene}:step sim: " in err and "dt = 5 is too large" in err, err
     assert not (tmp_path / "b").exists()

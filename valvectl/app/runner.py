@@ -116,9 +116,11 @@ def run_chunks(*, command: str, config: Mapping[str, Any], n_chunks: int, unit: 
     from valvectl.scale.checkpoint import checkpointed, maybe_checkpoint
     from valvectl.scale.executors import open_executor
 
+    # lock first; the executor before the checkpoint (an unreachable scheduler leaves
+    # no OUT.partial/ behind)
     with held_output(out, reporter), \
-            maybe_checkpoint(out, command, config, checkpoint, warn=reporter.warn) as ckpt, \
-            open_executor(workers=workers, scheduler=scheduler) as (ex, where):
+            open_executor(workers=workers, scheduler=scheduler) as (ex, where), \
+            maybe_checkpoint(out, command, config, checkpoint, warn=reporter.warn) as ckpt:
         if banner is not None:
             reporter.info(banner(where))
         if ckpt is not None:
