@@ -161,7 +161,10 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
 
     from valvectl.bench import report, scaling, throughput
     from valvectl.bench import work_precision as wpm
+    from valvectl.io.atomic import writable_folder
     from valvectl.plotting.bench import plot_scaling, work_precision_figure
+
+    writable_folder(cfg.out)
 
     out, sections, info = cfg.out, cfg.sections, reporter.info
     out.mkdir(parents=True, exist_ok=True)

@@ -24,8 +24,37 @@ from valvectl.errors import ConfigError, DataError
 
 #: default duration (tau): 20 periods
 DEFAULT_T_MAX = 40 * math.pi
+#: at most this many steps per run (as simulate: valvectl.sim.ensemble.validate)
+MAX_STEPS = 5e7
 #: below this --tol U0_star ~ 0.3 cannot be resolved (float64, rtol 1e-12 trajectories)
 THRESHOLD_TOL_FLOOR = 1e-14
+
+
+#: the numerical core's parameter names -> the options that set them
+_OPTION_OF = {"u0": "--u0", "n_runs": "--n-runs", "t_max": "--t-max", "x_div": "--x-div",
+              "seed": "--seed", "dt": "--dt", "method": "--method", "sigma": "--sigma",
+              "tau_c": "--tau-c", "spike_amp": "--spike-amp", "spike_t": "--spike-t",
+              "spike_width": "--spike-width", "sigma_ou": "--sigma-ou", "noise": "--noise",
+              "abar": "--abar", "zeta": "--zeta", "lam": "--lambda", "lambda": "--lambda",
+              "tol": "--tol", "d_max": "--d-max"}
+
+
+def option_error(exc: Exception, fallback: str = "") -> ConfigError:
+    """ConfigError from a core ``ValueError`` whose message starts with a parameter name
+    (``x_div must be > 0``): ``option --x-div: x_div must be > 0``; else ``fallback``
+    (the options involved) in front."""
+    import re
+
+    msg = str(exc)
+    if msg.startswith("option"):
+        return ConfigError(msg)
+    m = re.match(r"(?:t_max / )?([a-z_]+)\b", msg)
+    if m and m.group(1) in _OPTION_OF:
+        opt = _OPTION_OF[m.group(1)]
+        if msg.startswith("t_max / dt"):
+            opt = "--t-max / --dt"
+        return ConfigError(f"option {opt}: {msg}")
+    return ConfigError(f"{fallback or 'options'}: {msg}")
 
 
 def model_params(abar: float, zeta: float, lam: float):
@@ -35,7 +64,7 @@ def model_params(abar: float, zeta: float, lam: float):
     try:
         return Params(abar=abar, zeta=zeta, lam=lam)
     except ValueError as exc:
-        raise ConfigError(f"option: {exc}") from None
+        raise option_error(exc, "options --abar/--zeta/--lambda") from None
 
 
 def load_cone_params(path: str | os.PathLike, seide_form: str = "as_written"):
@@ -170,7 +199,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
                    spike_t=spike_t_v, spike_width=spike_width,
                    sigma_ou=0.0 if sigma_ou is None else sigma_ou)
     except ValueError as exc:
-        raise ConfigError(f"option: {exc}") from None
+        raise option_error(exc, "noise options") from None
     if nz.kind == "quenched+ou" and sigma_ou is None:
         raise ConfigError("option --sigma-ou: required with --noise quenched+ou (the RMS "
                           "of the OU part relative to U0; --sigma is the per-run offset's)")
@@ -225,7 +254,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
         validate(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div, seed=seed,
                  method=method, pulse=pl)
     except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+        raise option_error(exc) from None
     n_tau = int(math.ceil(t_max / dt_v - 1e-9)) + 1
     if save_paths and u0_arr.size * save_paths * n_tau * 24 > 2e9:
         raise ConfigError(f"option --save-paths = {save_paths}: {u0_arr.size} U0 x "
@@ -239,38 +268,43 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
         return (f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
                 f"noise={nz.kind}, t_max={t_max:.4g}; {n_chunks} chunk(s) on {where}")
 
+    def shapes(c):  # a chunk's (t_wait, steps)
+        return ((c.r1 - c.r0,), (c.r1 - c.r0,))
+
+    # the output lock is held by run_chunks until the output is written
     with run_chunks(command="simulate", config=key_cfg, n_chunks=n_chunks, unit="chunk",
                     out=out, checkpoint=checkpoint, workers=workers, scheduler=sched,
-                    reporter=reporter, banner=banner) as sweep, \
-            reporter.progress(u0_arr.size * n_runs, "simulate") as advance:
+                    reporter=reporter, banner=banner, chunk_shapes=shapes) as sweep:
         streams = None if seed_by == "index" else value_streams(u0_arr)
-        tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v, x_div=x_div,
-                               seed=seed, method=method, workers=workers, progress=advance,
-                               chunk_runs=chunk_runs, executor=sweep.executor, pulse=pl,
-                               streams=streams)
-    t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method,
-                         pulse=pl)
-    res = SimulateResult(u0_arr, tw, t_lam, config, u_mm, cp,
-                         None if out is None else Path(out))
-    if save_paths:
-        rec = [simulate_paths(float(u), save_paths, p, nz, t_max=t_max, dt=dt_v,
-                              x_div=x_div, seed=seed, method=method,
-                              iu=i if streams is None else int(streams[i]))
-               for i, u in enumerate(u0_arr)]
-        res.paths, res.paths_tau = np.stack([r["x"] for r in rec]), rec[0]["t"]
-    if out is not None:
-        from valvectl.io.sim_h5 import SimData, write_sim
-        from valvectl.provenance import Provenance
+        with reporter.progress(u0_arr.size * n_runs, "simulate") as advance:
+            tw = simulate_ensemble(u0_arr, n_runs, p, nz, t_max=t_max, dt=dt_v,
+                                   x_div=x_div, seed=seed, method=method, workers=workers,
+                                   progress=advance, chunk_runs=chunk_runs,
+                                   executor=sweep.executor, pulse=pl, streams=streams)
+        t_lam = laminar_wait(u0_arr, p, t_max=t_max, dt=dt_v, x_div=x_div, method=method,
+                             pulse=pl)
+        res = SimulateResult(u0_arr, tw, t_lam, config, u_mm, cp,
+                             None if out is None else Path(out))
+        if save_paths:
+            rec = [simulate_paths(float(u), save_paths, p, nz, t_max=t_max, dt=dt_v,
+                                  x_div=x_div, seed=seed, method=method,
+                                  iu=i if streams is None else int(streams[i]))
+                   for i, u in enumerate(u0_arr)]
+            res.paths, res.paths_tau = np.stack([r["x"] for r in rec]), rec[0]["t"]
+        if out is not None:  # written under the output lock, then the checkpoint removed
+            from valvectl.io.sim_h5 import SimData, write_sim
+            from valvectl.provenance import Provenance
 
-        data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})}, u_mm,
-                       paths=res.paths, paths_tau=res.paths_tau)
-        if pl is not None:
-            from valvectl.sim.pulse import closure_phase
+            data = SimData(u0_arr, tw, t_lam, {**res.sim_attrs(), **(sim_attrs or {})},
+                           u_mm, paths=res.paths, paths_tau=res.paths_tau)
+            if pl is not None:
+                from valvectl.sim.pulse import closure_phase
 
-            data.closure_phase = closure_phase(tw, pl)
-        inputs = [c for c in (cone, None if pulse is None else pulse.file) if c is not None]
-        write_sim(out, data, Provenance.build(config, inputs), root_attrs=root_attrs)
-        sweep.done()
+                data.closure_phase = closure_phase(tw, pl)
+            inputs = [c for c in (cone, None if pulse is None else pulse.file)
+                      if c is not None]
+            write_sim(out, data, Provenance.build(config, inputs), root_attrs=root_attrs)
+            sweep.done()
     return res
 
 
@@ -301,7 +335,8 @@ def threshold(*, abar: float = 0.67, zeta: float = 0.28, lam: float = 0.311,
     try:
         us = u0_star(p, tol=tol, x_div=x_div)
     except ValueError as exc:
-        raise ConfigError(str(exc)) from None
+        raise option_error(exc, f"options --abar {abar:g}, --zeta {zeta:g}, --lambda "
+                                f"{lam:g}, --x-div {x_div:g}") from None
     except OverflowError:
         raise ConfigError(f"options --abar {abar:g}, --zeta {zeta:g}, --lambda {lam:g}, "
                           f"--x-div {x_div:g}: the potential overflows float64 (numbers "
@@ -346,11 +381,14 @@ def calibrate(*, ratio: float = 0.18, u0_star: float = 0.29, abar: float = 0.67,
     if not (math.isfinite(u0_star) and 0.0 < u0_star < 1.0):
         raise ConfigError(f"option --u0-star = {u0_star}: expected 0 < U0_star < 1 (the "
                           "saddle-node, above which no run converges, is below 1)")
-    if not (math.isfinite(abar) and abar > 0):
-        raise ConfigError(f"option --abar = {abar}: expected a positive number")
+    from valvectl.sim.model import PARAM_MIN
+
+    if not (math.isfinite(abar) and abar >= PARAM_MIN):
+        raise ConfigError(f"option --abar = {abar}: expected a number >= {PARAM_MIN:g}")
     if lam is not None:
-        if not (math.isfinite(lam) and lam > 0):
-            raise ConfigError(f"option --lambda = {lam}: expected a positive number")
+        if not (math.isfinite(lam) and lam >= PARAM_MIN):
+            raise ConfigError(f"option --lambda = {lam}: expected a number >= "
+                              f"{PARAM_MIN:g}")
         usn = saddle_node_u0(Params(abar=abar, zeta=1.0, lam=lam))
         if not u0_star < usn:
             raise ConfigError(
@@ -420,8 +458,19 @@ def spike_scan(*, u0: np.ndarray, abar: float = 0.67, zeta: float = 0.28,
     if not (math.isfinite(t_max) and t_max > 0):
         raise ConfigError(f"option --t-max = {t_max!r}: expected a positive number")
     st = DEFAULT_SPIKE_T if spike_t is None else spike_t
-    if spike_width <= 0 or np.any(u0_arr < 0):
-        raise ConfigError("options: --spike-width must be > 0 and --u0 >= 0")
+    # each option checked by name (NaN passes every "<= 0" test and gave delta_c = 0)
+    if not (u0_arr.size and np.all(np.isfinite(u0_arr)) and np.all(u0_arr >= 0)):
+        raise ConfigError("option --u0: expected finite numbers >= 0")
+    if not (math.isfinite(spike_width) and spike_width > 0):
+        raise ConfigError(f"option --spike-width = {spike_width!r}: expected a positive "
+                          "number")
+    if not (math.isfinite(st) and 0 <= st < t_max):
+        raise ConfigError(f"option --spike-t = {st!r}: expected 0 <= spike_t < --t-max = "
+                          f"{t_max:g} (a spike after the run cannot act)")
+    if not (math.isfinite(x_div) and x_div > p.lam):
+        raise ConfigError(f"option --x-div = {x_div!r}: expected a number above the saddle, "
+                          f"i.e. > --lambda = {p.lam:g} (the largest x+): a lower x_div is "
+                          "crossed inside the well, so every run would count as diverged")
     check_out_path(out)
     if chunk_u0 < 1:
         raise ConfigError(f"option --chunk-u0 = {chunk_u0}: expected >= 1")
@@ -436,36 +485,48 @@ def spike_scan(*, u0: np.ndarray, abar: float = 0.67, zeta: float = 0.28,
     job = sp.SpikeScanJob(tuple(float(v) for v in u0_arr), p, float(st), float(spike_width),
                           float(t_max), float(dt), float(x_div), float(d_max), float(tol),
                           None if deltas is None else tuple(float(d) for d in deltas))
+    if not (math.isfinite(dt) and dt > 0):
+        raise ConfigError(f"option --dt = {dt!r}: expected a positive number")
+    if t_max / dt > MAX_STEPS:
+        raise ConfigError(f"options --t-max / --dt = {t_max / dt:.3g} steps per run: "
+                          f"expected at most {MAX_STEPS:.3g}")
     try:  # the checks critical_amplitude makes, before any pool starts
         sp.check_bisection(tol, d_max, names=("--tol", "--d-max"))
         check_dt("rk4", dt, p, float(np.max(u0_arr)) * (1 + d_max), x_div)
     except ValueError as exc:
-        raise ConfigError(f"option: {exc}") from None
+        raise option_error(exc) from None
     blocks = sp.plan_u0_blocks(u0_arr.size, chunk_u0)
     dc = np.full(u0_arr.size, np.nan)
     tw = None if deltas is None else np.full((deltas.size, u0_arr.size), np.nan)
+    def shapes(c):  # a piece's (delta_c,) or (delta_c, t_wait)
+        n = c.r1 - c.r0
+        return ((n,),) if deltas is None else ((n,), (deltas.size, n))
+
+    # the output lock is held by run_chunks until the output is written
     with run_chunks(command="spike-scan", config={**config, "chunk_u0": chunk_u0},
                     n_chunks=len(blocks), unit="piece", out=out, checkpoint=checkpoint,
                     workers=workers, scheduler=sched, reporter=reporter,
                     banner=lambda where: f"spike-scan: {u0_arr.size} U0 in {len(blocks)} "
-                                         f"piece(s) on {where}") as sweep, \
-            reporter.progress(u0_arr.size, "spike-scan") as advance:
-        for c, r in sweep.executor(sp.run_spike_block, job, blocks):
-            dc[c.r0:c.r1] = r[0]
-            if tw is not None:
-                tw[:, c.r0:c.r1] = r[1]
-            advance(c.r1 - c.r0)
-    res = SpikeScanResult(u0_arr, dc, config, deltas, tw, None if out is None else Path(out))
-    if out is not None:
-        from valvectl.io.sim_h5 import SpikeData, write_spike
-        from valvectl.provenance import Provenance
+                                         f"piece(s) on {where}",
+                    chunk_shapes=shapes) as sweep:
+        with reporter.progress(u0_arr.size, "spike-scan") as advance:
+            for c, r in sweep.executor(sp.run_spike_block, job, blocks):
+                dc[c.r0:c.r1] = r[0]
+                if tw is not None:
+                    tw[:, c.r0:c.r1] = r[1]
+                advance(c.r1 - c.r0)
+        res = SpikeScanResult(u0_arr, dc, config, deltas, tw,
+                              None if out is None else Path(out))
+        if out is not None:
+            from valvectl.io.sim_h5 import SpikeData, write_spike
+            from valvectl.provenance import Provenance
 
-        m = spike_map
-        data = SpikeData(u0_arr, dc, {**res.spike_attrs(), **(spike_attrs or {})}, deltas,
-                         tw, *((m.u0_over_star, m.delta_over_u0_star, m.t_wait)
-                               if m is not None else ()))
-        write_spike(out, data, Provenance.build(config), root_attrs=root_attrs)
-        sweep.done()
+            m = spike_map
+            data = SpikeData(u0_arr, dc, {**res.spike_attrs(), **(spike_attrs or {})},
+                             deltas, tw, *((m.u0_over_star, m.delta_over_u0_star, m.t_wait)
+                                           if m is not None else ()))
+            write_spike(out, data, Provenance.build(config), root_attrs=root_attrs)
+            sweep.done()
     return res
 
 

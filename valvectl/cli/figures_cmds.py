@@ -115,6 +115,9 @@ def report(
         raise ConfigError("option --build: no such build folder (run `make figures` or "
                           "`valvectl figures step ...` first, or point --build at it)",
                           path=build)
+    from valvectl.io.atomic import refuse_overwriting
+
+    refuse_overwriting(out, sorted(build.rglob("*.h5")))  # the artifacts it reads
     rows = collect(build)
     write_text_atomic(out, render(rows, facts=facts(build), build=build))
     if json_out:
@@ -135,8 +138,14 @@ def makefile(
 
     Example: valvectl figures makefile --build build --figures figures --out build/figures.mk
     """
-    from valvectl.figures.makefile import rules
+    from valvectl.figures.makefile import rules, scene_steps
 
+    if out is not None:  # never over a file the rules are made from
+        from valvectl.figures.scenes import resolve, scene_files
+        from valvectl.io.atomic import refuse_overwriting
+
+        refuse_overwriting(out, [x for p, _, sc, _ in scene_steps(scenes)
+                                 for x in (p, *(resolve(p, f) for f in scene_files(sc)))])
     text = rules(build=build, figures=figures, scenes=scenes,
                  rules_file=None if out is None else str(out))
     if out is None:

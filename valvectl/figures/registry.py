@@ -557,7 +557,15 @@ def plot_figure(name: str, *, build: str | os.PathLike = "build",
         with plt.rc_context(style):
             fig = plt.figure(figsize=spec.size_in, layout="constrained")
             try:
-                spec.draw(fig, art)
+                try:
+                    spec.draw(fig, art)
+                except (ValueError, IndexError, TypeError, KeyError, ZeroDivisionError) as exc:
+                    # arrays of the wrong shape or kind (a damaged or hand-made artifact)
+                    files = ", ".join(str(art.path(sc, st)) for sc, st in spec.needs)
+                    msg = str(exc).splitlines()[0][:200] if str(exc) else ""
+                    raise DataError(f"figure {name}: cannot draw it from its artifacts "
+                                    f"({files}): {exc.__class__.__name__}: {msg}; rebuild "
+                                    "them (make)") from None
                 with atomic_path(path) as tmp:
                     fig.savefig(tmp, format="png", dpi=dpi)
             finally:

@@ -87,9 +87,17 @@ class Artifacts:
                 name = old
             if name not in f:
                 return self._absent(scene, step, f"dataset {what}")
-            return f[name][()]
+            from valvectl.io.h5 import check_read_sizes
+
+            check_read_sizes(f, [name], path=self.path(scene, step))
+            arr = f[name][()]
         except _READ_ERRORS as exc:
             raise self._damaged(scene, step, what, exc) from None
+        if (isinstance(arr, np.ndarray) and arr.dtype.kind == "f" and arr.size
+                and np.all(np.isnan(arr))):  # a step never writes that: damage or a hand
+            raise DataError(f"artifact's {what} is all NaN; {self._rebuild(scene, step)}",
+                            path=self.path(scene, step))
+        return arr
 
     def attrs(self, scene: str, step: str, group: str = "/") -> dict | None:
         """Attributes of ``group`` as plain Python (JSON text decoded; None when absent

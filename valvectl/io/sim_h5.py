@@ -19,6 +19,7 @@ from valvectl.errors import DataError
 from valvectl.io.h5 import (
     NX_ATTRS,
     attach_dims,
+    check_read_sizes,
     h5_output,
     open_h5,
     put,
@@ -155,6 +156,7 @@ def _read_sim_checked(path: Path) -> SimData:
                 raise DataError(f"/sim/t_laminar must be numeric with shape {dsU.shape}",
                                 path=path)
             tl = np.asarray(ds[()], dtype=float)
+        check_read_sizes(f, ["sim/u0_mm_s"], path=path)  # optional: sized before read
         u_mm = np.asarray(f["sim/u0_mm_s"][()], float) if "sim/u0_mm_s" in f else None
         paths = paths_tau = None
         if "sim/paths/x" in f and "sim/paths/tau" in f:

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from valvectl.app.report import SILENT, Reporter
-from valvectl.errors import ConfigError
+from valvectl.errors import ConfigError, ValvectlError
 
 
 @dataclass(frozen=True)
@@ -134,17 +134,39 @@ def run_step(scene_path: str | os.PathLike, step: str, *, build: str | os.PathLi
     build = Path(build)
     out_p = Path(out) if out is not None else build / name / f"{step}.h5"
     ctx = StepContext(scene_path, name, build, out_p, reporter)
+    _refuse_overwriting_inputs(out_p, scene_path, scene, spec, ctx)
     fn: Callable = getattr(importlib.import_module(spec.module_name), spec.func)
     # folders the output's atomic write will create (BUILD/, BUILD/SCENE/): a failed
     # step must not leave them behind empty
     created = [d for d in (out_p.parent, *out_p.parent.parents) if not d.exists()]
     try:
         fn(scene, ctx)
+    except ValvectlError as exc:
+        _remove_empty(created)
+        if exc.path is None:  # an option check of the app layer: the scene's value
+            exc.path, exc.where = str(scene_path), f"step {step}"
+        raise
     except BaseException:
-        for d in created:  # deepest first; stops at the first one still holding something
-            try:
-                d.rmdir()
-            except OSError:
-                break
+        _remove_empty(created)
         raise
     return out_p
+
+
+def _remove_empty(created: list[Path]) -> None:
+    for d in created:  # deepest first; stops at the first one still holding something
+        try:
+            d.rmdir()
+        except OSError:
+            break
+
+
+def _refuse_overwriting_inputs(out: Path, scene_path: Path, scene, spec: StepSpec,
+                               ctx: StepContext) -> None:
+    """ConfigError (exit 2, naming the path) when ``--out`` is a file the step reads: its
+    scene, the files the scene names, or an upstream step's artifact."""
+    from valvectl.figures.scenes import resolve, scene_files
+    from valvectl.io.atomic import refuse_overwriting
+
+    inputs = [scene_path, *(resolve(scene_path, f) for f in scene_files(scene)),
+              *(ctx.artifact(u) for u in spec.upstream)]
+    refuse_overwriting(out, inputs)
