@@ -45,6 +45,24 @@ def test_lane_kernel_equals_the_one_trajectory_kernel():
     assert np.array_equal(tw, tw2[2]) and np.array_equal(st, st2[2])
 
 
+@pytest.mark.parametrize("lanes,block", [(1, 50), (7, 13), (32, 300), (64, 300)])
+@pytest.mark.parametrize("kind,n_steps", [(1, 2514), (1, 300), (0, 400), (2, 2514)])
+def test_lane_kernel_equals_the_one_trajectory_kernel_for_any_lanes(lanes, block, kind,
+                                                                     n_steps):
+    # the branch-free check pass + refill of finished lanes, the fused fast-normal pass
+    # and the lane drain at a block's end must not change any run: diverging, censored at
+    # n_steps mid-ensemble (300 / 400 steps), noise-free (kind 0) and white (kind 2)
+    from valvectl.sim.kernel import run_chunk_lanes
+
+    args = (0.29, 2, 5, 305, 4, kind, 2, 0.1, 1.33, 0.0, 16.0, 1.33, P.abar, P.zeta,
+            P.lam, 0.05, n_steps, TMAX, 1.0)
+    tw, st = run_chunk_scalar(*args)
+    tw2, st2 = run_chunk_lanes(*args, lanes, block)
+    assert np.array_equal(tw, tw2) and np.array_equal(st, st2)
+    if kind == 1:
+        assert np.isfinite(tw).any() and (np.isinf(tw).any() or n_steps == 2514)
+
+
 def test_same_result_for_any_workers_and_chunking():
     u0 = np.array([0.28, 0.3])
     kw = dict(t_max=TMAX, dt=0.05, seed=3)

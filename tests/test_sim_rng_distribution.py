@@ -286,10 +286,10 @@ def test_normals_pass_ks_against_scipy_norm_at_1e7_draws(drivers):
     z = np.concatenate([R.normals(0, 0, r, 1_000_000) for r in range(10)])
     res = stats.kstest(z, stats.norm.cdf)
     # KS statistic's scale at n = 1e7: 1.36 / sqrt(n) = 4.3e-4 is the 5 % critical value
-    assert res.pvalue > 1e-3, res  # measured: D = 1.5e-4, p = 0.96
+    assert res.pvalue > 1e-3, res  # measured: D = 3.0e-4, p = 0.34
     # the first normal of 1e6 distinct keys (the key hashing, across runs)
     res1 = stats.kstest(drivers[3](11, 1_000_000), stats.norm.cdf)
-    assert res1.pvalue > 1e-3, res1  # measured: p = 0.53
+    assert res1.pvalue > 1e-3, res1  # measured: p = 0.30
     # the lanes kernel's fast/slow split gives exactly these numbers
     bad, slow = drivers[1](0, 4, 250_000)
     assert bad == 0 and slow > 0.004 * 2e6

@@ -483,6 +483,7 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
     z2s = np.zeros(L)
     ok1 = np.ones(L, dtype=np.bool_)
     ok2 = np.ones(L, dtype=np.bool_)
+    fin = np.zeros(L, dtype=np.bool_)
     one = np.uint64(1)
     two = np.uint64(2)
     nxt = r0
@@ -499,12 +500,15 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
             # fast path of the normals for all lanes (vectorised), then patch misses
             if sub == 2:
                 # normals 2n, 2n + 1 = both halves of word n (ctr = 2n is even)
-                for l in range(L):
-                    z1s[l], ok1[l], z2s[l], ok2[l] = normal_pair_fast_weyl(weyls[l])
-                    weyls[l] += GAMMA
                 nbad = 0
                 for l in range(L):
-                    nbad += (not ok1[l]) + (not ok2[l])
+                    z1, o1, z2, o2 = normal_pair_fast_weyl(weyls[l])
+                    z1s[l] = z1
+                    z2s[l] = z2
+                    ok1[l] = o1
+                    ok2[l] = o2
+                    nbad += (not o1) + (not o2)
+                    weyls[l] += GAMMA
                 if nbad > 0:
                     for l in range(L):
                         if not (ok1[l] and ok2[l]):
@@ -562,18 +566,29 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
             for l in range(L):
                 x1s[l], y1s[l] = step(_EULER, xs[l], ys[l], uas[l], ums[l], ubs[l], dt,
                                       two_zeta, inv_lam, abar)
-        # (3) checks and refills
+        # (3) checks and refills: a branch-free pass (advance the lanes that go on,
+        # flag the finished ones), then the finished lanes only
+        ndone = 0
         for l in range(L):
-            r = run_of[l]
-            if r < 0:
-                continue
+            act = run_of[l] >= 0
             n = ns[l] + 1
             x1 = x1s[l]
-            if x1 < x_div and n < n_steps:
-                xs[l] = x1
-                ys[l] = y1s[l]
-                ns[l] = n
+            go = (x1 < x_div) & (n < n_steps)
+            upd = act & go
+            xs[l] = x1 if upd else xs[l]
+            ys[l] = y1s[l] if upd else ys[l]
+            ns[l] = n if upd else ns[l]
+            f = act & (not go)
+            fin[l] = f
+            ndone += f
+        if ndone == 0:
+            continue
+        for l in range(L):
+            if not fin[l]:
                 continue
+            r = run_of[l]
+            n = ns[l] + 1
+            x1 = x1s[l]
             if not (x1 < x_div):
                 t = (n - 1) * dt + dt * locate(xs[l], ys[l], x1, y1s[l], dt, x_div)
                 out[r - base] = t if t <= t_max else np.inf
