@@ -453,8 +453,10 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
 
     Structure of arrays, one step of all lanes at a time: (1) the noise of each lane
     (scalar: counter-based normals), (2) the integrator step over all lanes (a branch-free
-    loop that LLVM vectorises), (3) divergence / end checks; a finished lane is refilled
-    with the next run. The arithmetic of a run is exactly that of :func:`trajectory`
+    loop that LLVM vectorises), (3) divergence / end checks: a branch-free pass advances
+    the lanes that go on and flags the finished ones (~+16 % over a branchy loop,
+    docs/bench-sim.md), then only flagged lanes are visited and refilled with the next
+    run. The arithmetic of a run is exactly that of :func:`trajectory`
     (no fastmath, no FMA contraction), so results do not depend on the lane or block a
     run lands in. The single-trajectory loop is latency-bound; this is ~3x faster.
     """
