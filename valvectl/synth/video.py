@@ -68,6 +68,14 @@ class VideoScene:
     ss: int = 8                           # supersampling factor
     seed: int = 0
     theta0: float = field(default=0.3)    # orientation of the mode-3 lobes
+    # --- conditions of the robustness battery (defaults: the original image model) ---
+    glare_dist: float = 1.45              # glare spot centre, distance from the orifice
+    glare_angle: float = 2.2              # centre (r0 units) and direction (rad)
+    glare_size: float = 0.25              # glare spot Gaussian sigma (r0 units)
+    orifice_drift: float = 0.0            # relative change of the orifice (backlight)
+    shell_drift: float = 0.0              # and of the shell level over the recording
+    shell_texture: float = 0.0            # shell texture std (fraction of full scale)
+    texture_px: float = 3.0               # texture correlation length (px)
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -207,15 +215,20 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
     half = int(np.ceil(1.4 * sc.r0_px)) + 4
     x0, y0 = int(round(cx)) - half, int(round(cy)) - half
     box = 2 * half
-    if x0 < 0 or y0 < 0 or x0 + box > sc.width or y0 + box > sc.height:
-        raise ValueError("orifice (with 40% margin) must lie inside the frame")
+    # an orifice (with its 40% margin) partly outside the frame: rendered on a padded
+    # grid, the truth counts only the supersamples inside the frame
+    pad = max(0, -x0, -y0, x0 + box - sc.width, y0 + box - sc.height)
 
     H, W = sc.height, sc.width
     yy, xx = np.mgrid[0:H, 0:W].astype(np.float64)
     u, v = (xx - W / 2) / W, (yy - H / 2) / H
     light = (1 + sc.gradient * (0.8 * u + 0.6 * v)) * (1 - sc.vignette * 2 * (u * u + v * v))
     gx, gy = cx + 1.45 * sc.r0_px * np.cos(2.2), cy + 1.45 * sc.r0_px * np.sin(2.2)
-    glare = sc.glare * np.exp(-((xx - gx) ** 2 + (yy - gy) ** 2) / (2 * (0.25 * sc.r0_px) ** 2))
+    gd, ga = sc.glare_dist * sc.r0_px, sc.glare_angle
+    gx, gy = (cx + 1.45 * sc.r0_px * np.cos(2.2), cy + 1.45 * sc.r0_px * np.sin(2.2)) \
+        if (sc.glare_dist, ga) == (1.45, 2.2) else (cx + gd * np.cos(ga), cy + gd * np.sin(ga))
+    glare = sc.glare * np.exp(-((xx - gx) ** 2 + (yy - gy) ** 2)
+                              / (2 * (sc.glare_size * sc.r0_px) ** 2))
     if sc.polarity == "bright":
         lev_shell, lev_orif = sc.shell_level, sc.orifice_level
     else:
@@ -235,6 +248,15 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
     speed = rng.uniform(0.5, 2.0, sc.n_tracers) * sc.r0_px / (0.1 * sc.n_frames)
     tr_v = np.stack([np.cos(ang), np.sin(ang)], 1) * speed[:, None]
 
+    extra = sc.orifice_drift != 0 or sc.shell_drift != 0 or sc.shell_texture != 0
+    tex = 0.0
+    if sc.shell_texture:
+        # fixed shell texture (its own random stream: the other draws are unchanged)
+        trng = np.random.default_rng([sc.seed, 7])
+        tex = cv2.GaussianBlur(trng.standard_normal((H, W)), (0, 0), sc.texture_px)
+        tex *= sc.shell_texture / max(float(tex.std()), 1e-12)
+    ramp = np.arange(sc.n_frames) / max(sc.n_frames - 1, 1)
+
     frames = np.empty((sc.n_frames, H, W), dtype)
     area = np.zeros(sc.n_frames)
     area_poly = np.zeros(sc.n_frames)
@@ -248,16 +270,33 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
             pts = [np.round((((p - [x0, y0]) + 0.5) * ss - 0.5) * (1 << shift)).astype(np.int32)
                    for p in polys]
             cv2.fillPoly(can, pts, 1, lineType=cv2.LINE_8, shift=shift)
-        area[i] = can.sum(dtype=np.int64) / ss**2
         area_poly[i] = sum(_poly_area(p) for p in polys)
         if ref_mask is None:
             ref_mask = can.copy()
-        dS[i] = np.count_nonzero(can != ref_mask) / ss**2
+        if pad == 0:
+            area[i] = can.sum(dtype=np.int64) / ss**2
+            dS[i] = np.count_nonzero(can != ref_mask) / ss**2
+            c = np.zeros((H, W))
+            c[y0:y0 + box, x0:x0 + box] = can.reshape(box, ss, box, ss).sum((1, 3)) / ss**2
+        else:
+            cp = np.zeros((H + 2 * pad, W + 2 * pad))
+            xp = np.zeros_like(cp)
+            cp[y0 + pad:y0 + pad + box, x0 + pad:x0 + pad + box] = \
+                can.reshape(box, ss, box, ss).sum((1, 3), dtype=np.int64)
+            xp[y0 + pad:y0 + pad + box, x0 + pad:x0 + pad + box] = \
+                (can != ref_mask).reshape(box, ss, box, ss).sum((1, 3), dtype=np.int64)
+            c = cp[pad:pad + H, pad:pad + W] / ss**2
+            area[i] = cp[pad:pad + H, pad:pad + W].sum() / ss**2
+            dS[i] = xp[pad:pad + H, pad:pad + W].sum() / ss**2
         if area[i] == 0 and closure_frame is None:
             closure_frame = i
-        c = np.zeros((H, W))
-        c[y0:y0 + box, x0:x0 + box] = can.reshape(box, ss, box, ss).sum((1, 3)) / ss**2
-        img = light * fl[i] * (lev_shell + (lev_orif - lev_shell) * c) * wall + glare * (1 - c)
+        if extra:
+            ls = lev_shell * (1 + sc.shell_drift * ramp[i]) + tex
+            lo = lev_orif * (1 + sc.orifice_drift * ramp[i])
+            img = light * fl[i] * (ls * (1 - c) + lo * c) * wall + glare * (1 - c)
+        else:
+            img = light * fl[i] * (lev_shell + (lev_orif - lev_shell) * c) * wall \
+                + glare * (1 - c)
         if sc.n_tracers:
             pos = tr_p0 + tr_v * (i - sc.n_frames / 2)
             for px, py in pos:
