@@ -26,7 +26,10 @@ from valvectl.video.segment import (
     STATUS_UNREADABLE,
     LevelModel,
     Segmenter,
+    band_for_sigma,
     build_model,
+    cut_by_frame_edge,
+    edge_sigma,
 )
 
 STATUS_NAMES = {0: "ok", 1: "closed", 2: "unreadable"}
@@ -59,6 +62,8 @@ class VideoAnalysis:
     setup: AnalysisSetup
     fps: float
     closure: Closure = field(default_factory=Closure)
+    quality: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint8))
+    # (n,) uint8 bit flags, valvectl.video.segment.FLAG_* (valvectl.video.quality)
 
     @property
     def dS_over_S(self) -> np.ndarray:
@@ -133,13 +138,31 @@ def setup_from_frame(frame: np.ndarray, *, reference_frame: int, roi=None,
     user_roi = None if roi is None else roi_mod.clip_roi(roi, W, H)
     det = roi_mod.locate(frame, user_roi, polarity)
     if det is None:
+        if user_roi is not None:
+            ux, uy, uw, uh = user_roi
+            side = cut_by_frame_edge(frame[uy:uy + uh, ux:ux + uw], polarity)
+            where = "--roi's"
+        else:
+            side, where = cut_by_frame_edge(frame, polarity), "frame's"
+        if side is not None:
+            raise DataError(f"the orifice in the reference frame {reference_frame} is cut "
+                            f"by the {where} {side} edge: its area cannot be measured "
+                            "(record it whole, or give a --roi that contains it)")
         raise DataError(f"no orifice found in the reference frame {reference_frame} "
                         "(give --roi X,Y,W,H around it, --polarity, or another --reference)")
-    box = user_roi or roi_mod.auto_roi(det, W, H, band_px=band_px)
+    # edge band from the measured edge blur (at least band_px)
+    box0 = user_roi or roi_mod.auto_roi(det, W, H, band_px=band_px)
+    x, y, w, h = box0
+    sigma = edge_sigma(frame[y:y + h, x:x + w], np.ascontiguousarray(det.mask[y:y + h, x:x + w]),
+                       det.polarity)
+    band = band_for_sigma(sigma, band_px)
+    box = user_roi or roi_mod.auto_roi(det, W, H, band_px=band)
     x, y, w, h = box
     crop = frame[y:y + h, x:x + w]
     mask = np.ascontiguousarray(det.mask[y:y + h, x:x + w])
-    model = build_model(crop, mask, band_px=band_px, polarity=det.polarity)
+    model = build_model(crop, mask, band_px=band, polarity=det.polarity,
+                        frame_edges=(x == 0, y == 0, x + w == W, y + h == H),
+                        edge_sigma_px=sigma)
     res = Segmenter(model)(crop)
     if res.status != STATUS_OK or not res.area > 0:
         raise DataError(f"the reference frame {reference_frame} has no measurable orifice "
@@ -206,7 +229,7 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
     # the dS blur's half-width (its kernel is 2 ceil(2 sigma) + 1 wide): beyond it the
     # blurred difference is exactly 0
     pad = int(np.ceil(2.0 * DS_SMOOTH_PX))
-    frames, areas, dss, stats, ncs = [], [], [], [], []
+    frames, areas, dss, stats, ncs, quals = [], [], [], [], [], []
     reasons: Counter = Counter()
     kept: dict = {}
     stride, count = 1, 0
@@ -245,15 +268,17 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
                 box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
                 d = symmetric_difference(r.cov, cov_ref, bbox=box) if box[2] else 0.0
             a, st, reason, nc = r.area, r.status, r.reason, r.n_components
+            q = r.flags
         except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
             a, d, st, nc, reason = np.nan, np.nan, STATUS_UNREADABLE, 0, \
                 f"unreadable: {exc.__class__.__name__}"
-            r = None
+            r, q = None, 0
         frames.append(pos)
         areas.append(a)
         dss.append(d)
         stats.append(st)
         ncs.append(nc)
+        quals.append(q)
         reasons[reason] += 1
         if keep_n and count % stride == 0 and r is not None:
             kept[pos] = (np.array(fr), r.cov, r.mask)
@@ -287,7 +312,8 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
     dS = np.asarray(dss, float)
     res = VideoAnalysis(frame=frame, t=t, area_px2=area, dS_px2=dS,
                         status=np.asarray(stats, np.int8), n_components=np.asarray(ncs, np.int16),
-                        reasons=dict(reasons), setup=setup, fps=fps)
+                        reasons=dict(reasons), setup=setup, fps=fps,
+                        quality=np.asarray(quals, np.uint8))
     res.closure = detect_closure(t, frame, area, dS, setup.s_ref_px2, closed_frac=closed_frac)
     res.kept = kept  # type: ignore[attr-defined]
     res.decoding_stopped = stopped[0] if stopped else None  # type: ignore[attr-defined]

@@ -170,6 +170,33 @@ def detect_orifice(frame: np.ndarray, polarity: str = "auto") -> Detection | Non
                      r_eq=float(np.sqrt(m["m00"] / np.pi)))
 
 
+def cut_by_frame_edge(frame: np.ndarray, polarity: str = "auto") -> str | None:
+    """When no orifice is found: is there one cut by the frame's edge? Returns the side
+    ("left", "top", "right", "bottom") of a compact component (either polarity, or the
+    given one) that touches exactly one side and covers 0.05-25% of the frame, else None.
+    """
+    cv2 = _cv2()
+    g = cv2.GaussianBlur(frame.astype(np.float32), (0, 0), 1.5)
+    thr, eta = otsu(g)
+    if eta < 0.5:
+        return None
+    H, W = g.shape
+    best = None
+    for pol, binary in (("bright", g > thr), ("dark", g < thr)):
+        if polarity != "auto" and pol != polarity:
+            continue
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(binary.astype(np.uint8), 8)
+        for k in range(1, n):
+            x, y, w, h, a = stats[k]
+            if not 0.0005 * H * W <= a <= 0.25 * H * W:
+                continue
+            sides = [s for s, t in (("left", x == 0), ("top", y == 0),
+                                    ("right", x + w == W), ("bottom", y + h == H)) if t]
+            if len(sides) == 1 and (best is None or a > best[0]):
+                best = (a, sides[0])
+    return None if best is None else best[1]
+
+
 # --------------------------------------------------------------------------- model
 @dataclass
 class LevelModel:
@@ -184,14 +211,78 @@ class LevelModel:
     contrast: float            # typical |O - A| (grey levels)
     band_px: int
     polarity: str
+    shell_seen: np.ndarray | None = None   # uint8: shell pixels seen in the reference
+    core_ref: np.ndarray | None = None     # uint8: the reference orifice core (level gain)
+    shell_median: float = 0.0              # median shell level of the reference (glare flag)
+    edge_sigma_px: float = float("nan")    # measured edge blur (Gaussian sigma, px)
+    frame_edges: tuple[bool, bool, bool, bool] = (False, False, False, False)
+    # which ROI sides (left, top, right, bottom) are the frame's edges
 
     @property
     def shape(self):
         return self.shell_ref.shape
 
 
+def shell_map(f: np.ndarray, shell_px: np.ndarray, r_eq: float, fallback: float,
+              fine_sigma: float = 2.0) -> np.ndarray:
+    """Shell level keeping local structure: a fine normalised convolution (``fine_sigma``)
+    where shell pixels are near, blended into a coarse one (``max(4, r_eq / 2)``) that
+    extrapolates under the orifice. A glare spot or a texture on the visible shell is
+    kept (the coarse map alone smooths a 20 px glare peak away)."""
+    coarse = normconv(f, shell_px, max(4.0, 0.5 * r_eq), fallback)
+    cv2 = _cv2()
+    w = shell_px.astype(np.float32)
+    num = cv2.GaussianBlur(f * w, (0, 0), fine_sigma, borderType=cv2.BORDER_REPLICATE)
+    den = cv2.GaussianBlur(w, (0, 0), fine_sigma, borderType=cv2.BORDER_REPLICATE)
+    fine = np.divide(num, np.maximum(den, 1e-6))
+    a = np.clip(den / 0.05, 0.0, 1.0)
+    out = np.where(shell_px, f, a * fine + (1 - a) * coarse)
+    return out.astype(np.float32)
+
+
+def edge_sigma(frame_roi: np.ndarray, mask_roi: np.ndarray, polarity: str) -> float:
+    """Gaussian blur sigma (px) of the orifice edge in the reference frame.
+
+    Linear coverage ``c = (I - A)/(O - A)`` with local shell and orifice levels (normalised
+    convolutions of the pixels well outside / inside the edge); the 10-90% transition of
+    a Gaussian-blurred step is 2.56 sigma wide, so the pixels with 0.1 < c < 0.9 per unit
+    edge length give the width (minus the ~0.8 px that a sharp edge at random sub-pixel
+    positions shows)."""
+    cv2 = _cv2()
+    f = cv2.GaussianBlur(frame_roi.astype(np.float32), (0, 0), 0.6)
+    k = np.ones((15, 15), np.uint8)
+    dil = cv2.dilate(mask_roi, k).astype(bool)
+    ero = cv2.erode(mask_roi, k).astype(bool)
+    if ero.sum() < 20 or (~dil).sum() < 20:
+        return float("nan")
+    a = normconv(f, ~dil, 6.0, float(np.median(f[~dil])))
+    o = normconv(f, ero, 6.0, float(np.median(f[ero])))
+    d = o - a
+    ok = np.abs(d) > 1e-3 * max(float(np.abs(d).max()), 1e-9)
+    c = np.where(ok, (f - a) / np.where(ok, d, 1.0), 0.0)
+    ring = dil & ~ero
+    n = int(((c > 0.1) & (c < 0.9) & ring).sum())
+    cs, _ = cv2.findContours(mask_roi, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    per = sum(cv2.arcLength(cc, True) for cc in cs)
+    if per <= 0:
+        return float("nan")
+    w = n / per
+    # the 0.6 px pre-smoothing (noise) adds in quadrature
+    s2 = max(w * w - 0.64, 0.0) / 2.56 ** 2 - 0.36
+    return float(np.sqrt(max(s2, 0.0)))
+
+
+def band_for_sigma(sigma: float, band_px: int) -> int:
+    """Edge band half-width: at least ``band_px`` and 2.5 sigma of the measured blur
+    (+ 0.5 px)."""
+    if not np.isfinite(sigma):
+        return band_px
+    return int(max(band_px, np.ceil(2.5 * sigma + 0.5)))
+
+
 def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3,
-                polarity: str) -> LevelModel:
+                polarity: str, frame_edges=(False, False, False, False),
+                edge_sigma_px: float = float("nan")) -> LevelModel:
     """Level maps from the reference frame crop and its (filled) orifice mask."""
     cv2 = _cv2()
     f = frame_roi.astype(np.float32)
@@ -209,7 +300,13 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
     core = core & (c_in > 0.6) & (c_in < 1.4)
     if core.sum() < 5:
         core = ero if ero.any() else mask_roi.astype(bool)
-    shell_ref = normconv(f, shell_px, max(4.0, 0.5 * r_eq), m_s)
+    # shell pixels without tracers / specks (beyond the shell level, away from the orifice)
+    shell_ok = shell_px & (c_in > TRACER_LEVEL) & (c_in < 0.5 * DETECT_LEVEL + 0.1)
+    shell_ok = shell_ok & ~cv2.dilate((shell_px & ~shell_ok).astype(np.uint8),
+                                      np.ones((5, 5), np.uint8)).astype(bool)
+    if shell_ok.sum() < 0.5 * shell_px.sum():
+        shell_ok = shell_px
+    shell_ref = shell_map(f, shell_ok, r_eq, m_s)
     orif_ref = normconv(f, core, 8.0, m_o)
     contrast = orif_ref - shell_ref
     sgn = 1.0 if polarity == "bright" else -1.0
@@ -220,17 +317,44 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
     margin = int(round(ALLOWED_MARGIN_FRAC * r_eq + 4))
     allowed = cv2.dilate(mask_roi, cv2.getStructuringElement(
         cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))
-    always_shell = ~allowed.astype(bool) & ~dil
+    always_shell = ~allowed.astype(bool) & ~dil & shell_ok
     idx = np.flatnonzero(always_shell.ravel())
     if idx.size < 50:
         idx = np.flatnonzero(shell_px.ravel())
     if idx.size > 1500:
         idx = idx[:: idx.size // 1500]
     gain_ref = float(f.ravel()[idx].mean()) if idx.size else 1.0
+    core_u8 = (core & ero).astype(np.uint8)
     return LevelModel(shell_ref=shell_ref, orif_ref=orif_ref,
                       inv_contrast=(1.0 / contrast).astype(np.float32), allowed=allowed,
                       gain_idx=idx, gain_ref=gain_ref, contrast=abs(m_o - m_s),
-                      band_px=b, polarity=polarity)
+                      band_px=b, polarity=polarity, shell_seen=shell_ok.astype(np.uint8),
+                      core_ref=core_u8, shell_median=m_s, edge_sigma_px=edge_sigma_px,
+                      frame_edges=tuple(bool(e) for e in frame_edges))
+
+
+# per-frame quality flags (bits of FrameResult.flags; CF flag_masks in /video/quality)
+FLAG_FRAME_EDGE = 1      # the orifice touches the frame's edge (cut: area not reliable)
+FLAG_ROI_EDGE = 2        # the orifice touches the ROI's edge (it left the ROI)
+FLAG_SATURATED = 4       # saturated pixels in the edge band
+FLAG_GLARE = 8           # the shell beside the edge is much brighter / darker (glare)
+FLAG_LOW_CONTRAST = 16   # low orifice-shell contrast on part of the edge band
+FLAG_REJECTED = 32       # many separate components rejected (false detections)
+FLAG_LEVEL_EXTRAPOLATED = 64   # orifice level extrapolated > 2% (no orifice core, drift)
+FLAG_NAMES = {FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
+              FLAG_ROI_EDGE: "orifice_touches_roi_edge",
+              FLAG_SATURATED: "saturation_in_edge_band",
+              FLAG_GLARE: "glare_in_edge_band",
+              FLAG_LOW_CONTRAST: "low_edge_contrast",
+              FLAG_REJECTED: "many_rejected_components",
+              FLAG_LEVEL_EXTRAPOLATED: "orifice_level_extrapolated"}
+
+LEARN_RATE = 0.25        # update rate of the per-pixel shell level from shell pixels
+LEARN_MAX_C = 0.2        # only pixels this close to the shell level update it
+EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
+RATIO_FIT_N = 40         # frames with an orifice core whose level trend is extrapolated
+RATIO_FLAG = 0.02        # extrapolated orifice level this far from the last measured: flag
+REJECT_FLAG_N = 3        # rejected components in a frame that raise FLAG_REJECTED
 
 
 @dataclass
@@ -242,17 +366,29 @@ class FrameResult:
     cov: np.ndarray | None    # float32 coverage map (ROI) or None if unreadable
     mask: np.ndarray | None   # uint8 filled detection mask
     bbox: tuple[int, int, int, int] | None = None   # (x, y, w, h) holding all cov != 0
+    flags: int = 0            # FLAG_* bits
 
 
 class Segmenter:
-    """Per-frame coverage measurement with a fixed :class:`LevelModel`.
+    """Per-frame coverage measurement with a :class:`LevelModel` and a shell model that
+    follows the recording.
 
-    The fast path works on 0/1 uint8 masks with cv2 (morphology, contours, box
-    filters) and evaluates the linear coverage only on the band pixels; the local shell
-    level at a band pixel is the mean of the shell pixels (outside the band, not tracers
-    nor their 2 px blur halo) in a ``(2b+5)²`` box around it (two unnormalised box
-    filters; small, so that gradients and glare beside the edge bias it little: only
-    pixels with c near 0 need an accurate shell level, dc/dA = -(1 - c) / (O - A)).
+    Levels: the shell level is ``g_s * B`` with ``g_s`` the gain of the always-shell
+    pixels (flicker, exposure and shell drift) and ``B`` a per-pixel shell map that starts
+    from the reference (:func:`shell_map`: local structure such as glare and texture
+    kept) and is *learned* from every frame's shell pixels (outside the orifice's band,
+    not tracers, close to the current shell level), so a glare spot or texture that the
+    closing shell uncovers is known once seen; pixels not yet seen take the level of
+    their seen neighbours (normalised convolution, ``EXTRAP_SIGMA``). The orifice level
+    is ``g_o * O_ref``, ``g_o`` the gain of the orifice core (the backlight may drift
+    separately from the shell), held while the orifice has no core (a slit).
+
+    Per frame: detection ``c_rough > DETECT_LEVEL`` against these levels, holes filled,
+    separate components kept only when they overlap the previous orifice and reach the
+    orifice level somewhere (a glare or noise fragment does not); band = dilation minus
+    erosion by ``band_px``; local shell level at a band pixel
+    ``A = g_s (B + box mean of (I/g_s - B) over the shell pixels near it)``; linear
+    coverage ``(I - A)/(g_o O_ref - A)`` in the band.
     """
 
     def __init__(self, model: LevelModel):
@@ -261,55 +397,144 @@ class Segmenter:
         self.m = model
         b = model.band_px
         self.kb = np.ones((2 * b + 1, 2 * b + 1), np.uint8)
+        self.kl = np.ones((2 * b + 5, 2 * b + 5), np.uint8)   # learning exclusion: b + 2
         self.k1 = np.ones((3, 3), np.uint8)   # tracer halo (blur): 1 px
-        # tracers' blur halo, excluded from the shell level: 2 px (optical blur ~1 px and
-        # JPEG smoothing spread a particle ~2 sigma beyond its TRACER_LEVEL contour; left
-        # in, the halo pulls the shell level towards the particle's and biases the
-        # coverage of every band pixel whose box holds it: +0.5-1% on a 3 px slit)
+        # tracers' blur halo, excluded from the shell level: 2 px
         self.k2 = np.ones((5, 5), np.uint8)
         self.half = b + 2
         self.h, self.w = model.shape
         self.sgn = 1.0 if model.polarity == "bright" else -1.0
         self.cmp_in = cv2.CMP_GT if self.sgn > 0 else cv2.CMP_LT
         self.cmp_out = cv2.CMP_LT if self.sgn > 0 else cv2.CMP_GT
-        con = model.orif_ref - model.shell_ref
-        self.t_det = (model.shell_ref + DETECT_LEVEL * con).astype(np.float32)
-        self.t_tr = (model.shell_ref + TRACER_LEVEL * con).astype(np.float32)
         self.allowed = (model.allowed > 0).astype(np.uint8)
         self.gain_mask = np.zeros(model.shape, np.uint8)
         self.gain_mask.ravel()[model.gain_idx] = 1
-        self._dtype = None
-        self._a_map: bool | None = None            # cached local shell level / gain:
-        self._a1 = self._inv_d = None               # A and 1/(O - A) on the valid box
-        self._a_age, self._a_n = 0, 0
-        self._a_box = (0, 0, 0, 0)                 # (x0, y0, x1, y1) where _a_map is valid
-        self.prev_dil: np.ndarray | None = None    # dilated orifice of the previous frame
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
-        self.shell_flat = model.shell_ref.ravel()
-        self.orif_flat = model.orif_ref.ravel()
         self.floor = 0.25 * model.contrast
         self._zeros = np.zeros(model.shape, np.float32)
-        self._buf = np.empty(model.shape, np.float32)
         self.prev_cov: np.ndarray | None = None   # coverage of the previous measured frame
+        self.prev_dil: np.ndarray | None = None    # dilated orifice of the previous frame
+        # shell model (per unit shell gain) and where it was seen
+        self.B = model.shell_ref.copy()
+        self.seen = (model.shell_seen.copy() if model.shell_seen is not None
+                     else np.zeros(model.shape, np.uint8))
+        self.g_ratio = 1.0         # g_o / g_s, measured on the orifice core
+        self._n = 0                # frames seen
+        self._hist: list = []      # (frame count, ratio) of the last frames with a core
+        self._fit = None
+        self.ratio_extrapolated = 0.0   # |extrapolated - last measured ratio|
+        edges = model.frame_edges
+        self.edge_px = np.zeros(model.shape, np.uint8)
+        self.roi_px = np.zeros(model.shape, np.uint8)
+        self.roi_px[0, :] = self.roi_px[-1, :] = self.roi_px[:, 0] = self.roi_px[:, -1] = 1
+        if edges[0]:
+            self.edge_px[:, 0] = 1
+        if edges[1]:
+            self.edge_px[0, :] = 1
+        if edges[2]:
+            self.edge_px[:, -1] = 1
+        if edges[3]:
+            self.edge_px[-1, :] = 1
+        self.roi_px = cv2.subtract(self.roi_px, self.edge_px)
+
+    def _ratio(self) -> float:
+        """g_o / g_s for this frame: measured on the previous frame's core, or, while the
+        orifice has no core (a slit), the linear trend of the last measured ratios (the
+        backlight and the shell may drift apart; flicker moves both)."""
+        self.ratio_extrapolated = 0.0
+        if not self._hist or self._hist[-1][0] == self._n - 1:
+            return self.g_ratio
+        if self._fit is None:
+            if len(self._hist) >= 10:
+                n, r = np.asarray(self._hist, float).T
+                self._fit = np.polyfit(n - n[-1], r, 1)
+            else:
+                self._fit = (0.0, self.g_ratio)
+        slope, icpt = self._fit
+        ratio = float(icpt + slope * (self._n - self._hist[-1][0]))
+        self.ratio_extrapolated = abs(ratio - self.g_ratio) / max(abs(self.g_ratio), 1e-9)
+        return ratio
 
     def gain(self, f: np.ndarray) -> float:
         return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
 
-    def _drop_newcomers(self, filled: np.ndarray, ncomp: int) -> tuple[np.ndarray, int]:
-        """Separate openings must overlap the previous frame's (dilated) orifice: leak
-        channels pinch off the orifice, a particle that looks like the opening appears
-        from nowhere and is dropped."""
+    def _keep_components(self, filled: np.ndarray, ncomp: int, cr: np.ndarray
+                         ) -> tuple[np.ndarray, int, int]:
+        """Separate openings must overlap the previous frame's orifice (leak channels
+        pinch off the orifice; a particle that looks like the opening appears from
+        nowhere), or come within the band of it and reach 0.6 of the orifice level
+        somewhere (a fragment of glare or noise at the detection level beside the edge
+        does not: kept once, such a fragment sustained itself). The largest component
+        is always kept. Returns (mask, n kept,
+        n rejected)."""
         cv2 = self.cv2
-        n, lab = cv2.connectedComponents(filled, connectivity=8)
-        keep = np.unique(lab[self.prev_dil > 0])
-        keep = keep[keep > 0]
-        if keep.size == n - 1 or keep.size == 0:
-            return filled, ncomp
-        return np.isin(lab, keep).astype(np.uint8), int(keep.size)
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(filled, connectivity=8)
+        if n <= 2:
+            return filled, n - 1, 0
+        keep = np.zeros(n, bool)
+        near = np.zeros(n, bool)
+        if self.prev_dil is not None:
+            near[np.unique(lab[self.prev_dil > 0])] = True
+            keep[np.unique(lab[self.prev_mask > 0])] = True
+        peak = np.zeros(n)
+        np.maximum.at(peak, lab.ravel(), cr.ravel())
+        keep |= near & (peak >= 0.6)
+        keep[0] = False
+        big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        keep[big] = True
+        n_keep = int(keep.sum())
+        if n_keep == n - 1:
+            return filled, n_keep, 0
+        return keep[lab].astype(np.uint8), n_keep, n - 1 - n_keep
 
     def _unreadable(self, why: str) -> FrameResult:
         return FrameResult(np.nan, STATUS_UNREADABLE, f"unreadable: {why}", 0, None, None)
+
+    def _learn(self, cf: np.ndarray, g_s: float, filled: np.ndarray | None,
+               tracer_h: np.ndarray | None, A_lo: np.ndarray | None) -> None:
+        """Update the shell model B from this frame's shell pixels."""
+        cv2 = self.cv2
+        x = cv2.multiply(cf, 1.0 / g_s)
+        cr = cv2.multiply(cv2.subtract(x, self.B), self._inv_c)
+        if self.sgn < 0:
+            cr = cv2.multiply(cr, -1.0)
+        # close to the shell level (a faint slit tip or a tracer does not teach B)
+        ok = cv2.bitwise_and(cv2.compare(cr, LEARN_MAX_C, cv2.CMP_LT),
+                             cv2.compare(cr, -LEARN_MAX_C, cv2.CMP_GT))
+        ok = cv2.bitwise_and(ok, self.one)
+        if filled is not None:
+            ok = cv2.subtract(ok, cv2.dilate(filled, self.kl))
+        if tracer_h is not None:
+            ok = cv2.subtract(ok, tracer_h)
+        new = cv2.subtract(ok, self.seen)
+        upd = cv2.addWeighted(self.B, 1 - LEARN_RATE, x, LEARN_RATE, 0.0)
+        cv2.copyTo(upd, cv2.subtract(ok, new), self.B)
+        if cv2.countNonZero(new):
+            cv2.copyTo(x, new, self.B)
+            self.seen = cv2.bitwise_or(self.seen, new)
+            self._extrapolate()
+
+    def _extrapolate(self) -> None:
+        """Not-yet-seen pixels: the level of their seen neighbours."""
+        cv2 = self.cv2
+        unseen = cv2.subtract(self.one, self.seen)
+        if not cv2.countNonZero(unseen):
+            return
+        x, y, w, h = cv2.boundingRect(unseen)
+        p = int(np.ceil(3 * EXTRAP_SIGMA))
+        x0, y0 = max(x - p, 0), max(y - p, 0)
+        x1, y1 = min(x + w + p, self.w), min(y + h + p, self.h)
+        sub = (slice(y0, y1), slice(x0, x1))
+        wgt = self.seen[sub].astype(np.float32)
+        num = cv2.GaussianBlur(self.B[sub] * wgt, (0, 0), EXTRAP_SIGMA,
+                               borderType=cv2.BORDER_REPLICATE)
+        den = cv2.GaussianBlur(wgt, (0, 0), EXTRAP_SIGMA, borderType=cv2.BORDER_REPLICATE)
+        est = num / np.maximum(den, 1e-6)
+        # far from any seen pixel: the previous value (the reference extrapolation)
+        a = np.clip(den / 0.05, 0.0, 1.0)
+        blend = a * est + (1 - a) * self.B[sub]
+        cv2.copyTo(blend.astype(np.float32), unseen[sub], self.B[sub])
 
     def __call__(self, frame_roi: np.ndarray) -> FrameResult:
         cv2, m = self.cv2, self.m
@@ -318,45 +543,54 @@ class Segmenter:
         crop = np.ascontiguousarray(frame_roi)
         if crop.dtype not in (np.uint8, np.uint16):
             crop = np.clip(np.nan_to_num(crop), 0, 65535).astype(np.uint16)
-        if crop.dtype != self._dtype:
-            vmax = float(np.iinfo(crop.dtype).max)
-            self.t_det_i = np.clip(np.rint(self.t_det), 0, vmax).astype(crop.dtype)
-            self.t_tr_i = np.clip(np.rint(self.t_tr), 0, vmax).astype(crop.dtype)
-            self._dtype = crop.dtype
-        g = self.gain(crop)
-        if not np.isfinite(g) or g < 0.2 or g > 5.0:
+        vmax = float(np.iinfo(crop.dtype).max)
+        g_s = self.gain(crop)
+        if not np.isfinite(g_s) or g_s < 0.2 or g_s > 5.0:
             return self._unreadable("exposure far from the reference (blank frame?)")
         lo, hi, _, _ = cv2.minMaxLoc(crop)
-        if hi - lo < 0.2 * m.contrast * g:
+        if hi - lo < 0.5:
             return self._unreadable("featureless frame")
-        # flicker-normalised frame (rounded to the stored integer type: the detection
-        # masks do not need sub-level precision) against the fixed level maps
-        if crop.dtype == np.uint8:
-            # = LUT of the rounded ramp (same per-pixel rounding), without the table
-            fn = cv2.convertScaleAbs(crop, alpha=1.0 / g)
-        else:
-            fn = cv2.multiply(crop, 1.0 / g, dtype=-1)
-        mask = cv2.bitwise_and(cv2.compare(fn, self.t_det_i, self.cmp_in), self.allowed)
+        cf = crop.astype(np.float32)
+        if not hasattr(self, "_inv_c"):
+            self._inv_c = (1.0 / np.where(np.abs(m.orif_ref - m.shell_ref) > self.floor,
+                                          np.abs(m.orif_ref - m.shell_ref),
+                                          self.floor)).astype(np.float32)
+        # orifice level for the detection: the previous frame's gain ratio
+        self._n += 1
+        g_o = self._ratio() * g_s
+        A0 = cv2.multiply(self.B, g_s)                 # shell level (per pixel)
+        O = cv2.multiply(m.orif_ref, g_o)              # orifice level
+        D0 = cv2.subtract(O, A0)
+        # contrast floor (glare or drift can bring the shell to the orifice level)
+        fl = self.floor * g_s
+        low = cv2.compare(D0 if self.sgn > 0 else cv2.multiply(D0, -1.0), fl, cv2.CMP_LT)
+        D0 = cv2.max(D0, fl) if self.sgn > 0 else cv2.min(D0, -fl)
+        # rough coverage against the per-pixel levels
+        cr = cv2.divide(cv2.subtract(cf, A0), D0)
+        mask = cv2.bitwise_and(cv2.compare(cr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
         if cv2.countNonZero(mask) == 0:
             self.prev_cov = self._zeros
             self.prev_dil = None
+            self._learn(cf, g_s, None, None, None)
             return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
                                self._zeros, mask, (0, 0, 0, 0))
-        tracer = cv2.bitwise_and(cv2.compare(fn, self.t_tr_i, self.cmp_out), self.one)
+        tracer = cv2.compare(cr, TRACER_LEVEL, cv2.CMP_LT)
+        tracer = cv2.bitwise_and(tracer, self.one)
+        flags = 0
         filled, ncomp = fill_holes01(mask)
-        if ncomp > 1 and self.prev_dil is not None:
-            filled, ncomp = self._drop_newcomers(filled, ncomp)
+        n_rej = 0
+        if ncomp > 1:
+            filled, ncomp, n_rej = self._keep_components(filled, ncomp, cr)
         dil = cv2.dilate(filled, self.kb)
         near = cv2.bitwise_and(tracer, dil)
         cthr = None
+        tr_mask = None
         if cv2.countNonZero(near):
             # tracers / specks at the orifice (beyond the shell level): their pixels take
             # the previous frame's coverage (the tracer moves, the orifice barely does
-            # between frames; spatial in-painting for the first frame), so they neither
-            # punch bays into the mask nor hide part of a thin slit
+            # between frames; spatial in-painting for the first frame)
             tr_mask = cv2.dilate(near, self.k1)
-            cthr = cv2.addWeighted(crop, 1.0 / g, m.shell_ref, -1.0, 0.0, dtype=cv2.CV_32F)
-            cthr = cv2.multiply(cthr, m.inv_contrast, dst=cthr)
+            cthr = cr.copy()
             if self.prev_cov is not None:
                 cv2.copyTo(self.prev_cov, tr_mask, cthr)
             else:
@@ -364,77 +598,99 @@ class Segmenter:
             mask = cv2.bitwise_and(cv2.compare(cthr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
             tracer = cv2.bitwise_or(tracer, tr_mask)
             filled, ncomp = fill_holes01(mask)
-            if ncomp > 1 and self.prev_dil is not None:
-                filled, ncomp = self._drop_newcomers(filled, ncomp)
+            if ncomp > 1:
+                filled, ncomp, n_rej2 = self._keep_components(filled, ncomp, cthr)
+                n_rej = max(n_rej, n_rej2)
             dil = cv2.dilate(filled, self.kb)
+            if not cv2.countNonZero(filled):
+                self.prev_cov = self._zeros
+                self.prev_dil = None
+                return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
+                                   self._zeros, filled, (0, 0, 0, 0))
+        if n_rej >= REJECT_FLAG_N:
+            flags |= FLAG_REJECTED
+        if self.ratio_extrapolated > RATIO_FLAG:
+            flags |= FLAG_LEVEL_EXTRAPOLATED
         ero = cv2.erode(filled, self.kb)
         self.prev_dil = dil
-        n_fill = cv2.countNonZero(filled)
+        self.prev_mask = filled
+        # orifice-level gain from this frame's core (eroded by b + 2, tracers out): the
+        # backlight may drift apart from the shell; held while the core is small
+        core = cv2.erode(filled, self.kl)
+        if cv2.countNonZero(core) >= 50:
+            okc = cv2.bitwise_and(cv2.compare(cr, 0.6, cv2.CMP_GT),
+                                  cv2.compare(cr, 1.6, cv2.CMP_LT))
+            okc = cv2.bitwise_and(okc, core)
+            if cv2.countNonZero(okc) >= 30:
+                mo = cv2.mean(m.orif_ref, mask=okc)[0]
+                if mo:
+                    g_o = cv2.mean(cf, mask=okc)[0] / mo
+                    self.g_ratio = g_o / g_s
+                    self._hist.append((self._n, self.g_ratio))
+                    if len(self._hist) > RATIO_FIT_N:
+                        del self._hist[0]
+                    self._fit = None
+                    O = cv2.multiply(m.orif_ref, g_o)
         bbox = cv2.boundingRect(dil)     # holds every band pixel (and cov != 0)
         bx, by, bw, bh = bbox
-        ax0, ay0, ax1, ay1 = self._a_box
-        if (self._a_map is None or self._a_age >= A_REFRESH_FRAMES or cthr is not None
-                or abs(n_fill - self._a_n) > 0.02 * self._a_n + 10
-                or bx < ax0 or by < ay0 or bx + bw > ax1 or by + bh > ay1):
-            # local shell level map (per unit gain), refreshed when the orifice changed,
-            # when tracers are at the orifice, when the band leaves the box where the map
-            # is valid, or every A_REFRESH_FRAMES frames; the reference shell level where
-            # no shell pixel is near. Computed only on the dilated orifice's box grown by
-            # A_BOX_MARGIN (valid box) and by the filter half-width (inputs): inside the
-            # valid box the box sums are those of the whole crop
-            hw = self.half
-            vx0, vy0 = max(bx - A_BOX_MARGIN, 0), max(by - A_BOX_MARGIN, 0)
-            vx1 = min(bx + bw + A_BOX_MARGIN, self.w)
-            vy1 = min(by + bh + A_BOX_MARGIN, self.h)
-            cx0, cy0 = max(vx0 - hw, 0), max(vy0 - hw, 0)
-            cx1, cy1 = min(vx1 + hw, self.w), min(vy1 + hw, self.h)
-            sub = (slice(cy0, cy1), slice(cx0, cx1))
-            # the halo dilation on the inputs' box grown by its 2 px (exact at the edges)
-            ex0, ey0 = max(cx0 - 2, 0), max(cy0 - 2, 0)
-            tr_h = cv2.dilate(tracer[ey0:min(cy1 + 2, self.h), ex0:min(cx1 + 2, self.w)],
-                              self.k2)[cy0 - ey0:cy1 - ey0, cx0 - ex0:cx1 - ex0]
-            shellw = cv2.subtract(self.one[sub], cv2.bitwise_or(dil[sub], tr_h))
-            fw = cv2.multiply(crop[sub], shellw, dtype=cv2.CV_32F, scale=1.0 / g)
-            s1 = cv2.boxFilter(fw, -1, self.box, normalize=False,
-                               borderType=cv2.BORDER_CONSTANT)
-            s2 = cv2.boxFilter(shellw, cv2.CV_32F, self.box, normalize=False,
-                               borderType=cv2.BORDER_CONSTANT)
-            a_sub = cv2.divide(s1, cv2.max(s2, 1.0))
-            cv2.copyTo(m.shell_ref[sub], cv2.compare(s2, 2.0, cv2.CMP_LT), a_sub)
-            val = (slice(vy0, vy1), slice(vx0, vx1))
-            a1 = a_sub[vy0 - cy0:vy1 - cy0, vx0 - cx0:vx1 - cx0]
-            # per unit gain: c = (I - g A)/(g D) = (I/g - A)/D, D = O_ref - A clamped to
-            # the contrast floor; kept as A and 1/D on the valid box
-            d1 = cv2.subtract(m.orif_ref[val], a1)
-            if self.sgn > 0:
-                d1 = cv2.max(d1, self.floor, dst=d1)
-            else:
-                d1 = cv2.min(d1, -self.floor, dst=d1)
-            self._a1 = a1
-            self._inv_d = cv2.divide(1.0, d1, dst=d1)
-            self._a_map, self._a_age, self._a_n = True, 0, n_fill
-            self._a_box = (vx0, vy0, vx1, vy1)
+        # local shell level on the band's box: A = g_s (B + box mean of (I/g_s - B) over
+        # the shell pixels: outside the band, not tracers nor their 2 px halo)
+        hw = self.half
+        cx0, cy0 = max(bx - hw, 0), max(by - hw, 0)
+        cx1, cy1 = min(bx + bw + hw, self.w), min(by + bh + hw, self.h)
+        sub = (slice(cy0, cy1), slice(cx0, cx1))
+        ex0, ey0 = max(cx0 - 2, 0), max(cy0 - 2, 0)
+        tr_h = cv2.dilate(tracer[ey0:min(cy1 + 2, self.h), ex0:min(cx1 + 2, self.w)],
+                          self.k2)[cy0 - ey0:cy1 - ey0, cx0 - ex0:cx1 - ex0]
+        shellw = cv2.subtract(self.one[sub], cv2.bitwise_or(dil[sub], tr_h))
+        res = cv2.subtract(cv2.multiply(cf[sub], 1.0 / g_s), self.B[sub])
+        s1 = cv2.boxFilter(cv2.multiply(res, shellw, dtype=cv2.CV_32F), -1, self.box,
+                           normalize=False, borderType=cv2.BORDER_CONSTANT)
+        s2 = cv2.boxFilter(shellw, cv2.CV_32F, self.box, normalize=False,
+                           borderType=cv2.BORDER_CONSTANT)
+        off = cv2.divide(s1, cv2.max(s2, 1.0))
+        cv2.copyTo(self._zeros[sub], cv2.compare(s2, 2.0, cv2.CMP_LT), off)
+        a_sub = cv2.multiply(cv2.add(self.B[sub], off), g_s)
+        ib = (slice(by, by + bh), slice(bx, bx + bw))
+        iv = (slice(by - cy0, by - cy0 + bh), slice(bx - cx0, bx - cx0 + bw))
+        A = a_sub[iv]
+        d1 = cv2.subtract(O[ib], A)
+        if self.sgn > 0:
+            d1 = cv2.max(d1, fl)
         else:
-            self._a_age += 1
+            d1 = cv2.min(d1, -fl)
         band = cv2.subtract(dil, ero)
         cov = ero.astype(np.float32)
-        # linear coverage on the band, computed densely on the dilated orifice's box
-        # (which holds every band pixel, and lies inside the valid box of the maps)
-        ax0, ay0 = self._a_box[0], self._a_box[1]
-        ib = (slice(by, by + bh), slice(bx, bx + bw))
-        iv = (slice(by - ay0, by - ay0 + bh), slice(bx - ax0, bx - ax0 + bw))
-        c = cv2.addWeighted(crop[ib], 1.0 / g, self._a1[iv], -1.0, 0.0, dtype=cv2.CV_32F)
-        c = cv2.multiply(c, self._inv_d[iv], dst=c)
+        c = cv2.divide(cv2.subtract(cf[ib], A), d1)
         if cthr is not None:
             c = cv2.copyTo(cthr[ib], tr_mask[ib], c)
-        c = cv2.min(cv2.max(c, CLIP_LO, dst=c), CLIP_HI, dst=c)
+        c = cv2.min(cv2.max(c, CLIP_LO), CLIP_HI)
         cov_b = cov[ib]
         cv2.copyTo(c, band[ib], cov_b)           # in place: cov_b is a view of cov
-        # cov is 0 outside the box; numpy's sum, not cv2.sumElems: the latter's last bit
-        # depends on the array's address (runs would differ by 1e-16)
         area = float(cov_b.sum(dtype=np.float64))
+        # quality flags
+        band_b = band[ib]
+        nb = max(cv2.countNonZero(band_b), 1)
+        if cv2.countNonZero(cv2.bitwise_and(filled, self.edge_px)):
+            flags |= FLAG_FRAME_EDGE
+        if cv2.countNonZero(cv2.bitwise_and(filled, self.roi_px)):
+            flags |= FLAG_ROI_EDGE
+        crop_b = crop[ib]
+        sat = cv2.bitwise_or(cv2.compare(crop_b, vmax, cv2.CMP_GE),
+                             cv2.compare(crop_b, 0, cv2.CMP_LE))
+        if cv2.countNonZero(cv2.bitwise_and(sat, band_b)) > 0.02 * nb:
+            flags |= FLAG_SATURATED
+        glare = cv2.compare(cv2.multiply(cv2.subtract(A, m.shell_median * g_s), self.sgn),
+                            0.25 * m.contrast * g_s, cv2.CMP_GT)
+        if cv2.countNonZero(cv2.bitwise_and(glare, band_b)) > 0.05 * nb:
+            flags |= FLAG_GLARE
+        lowc = cv2.compare(cv2.multiply(d1, self.sgn), 0.5 * m.contrast * g_s, cv2.CMP_LT)
+        if cv2.countNonZero(cv2.bitwise_and(cv2.bitwise_or(lowc, low[ib]), band_b)) \
+                > 0.1 * nb:
+            flags |= FLAG_LOW_CONTRAST
         self.prev_cov = cov
-        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, bbox)
+        self._learn(cf, g_s, filled, cv2.dilate(tracer, self.k2), None)
+        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, bbox, flags)
 
 
 def fill_holes01(mask: np.ndarray) -> tuple[np.ndarray, int]:
