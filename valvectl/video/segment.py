@@ -350,7 +350,9 @@ FLAG_NAMES = {FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
               FLAG_LEVEL_EXTRAPOLATED: "orifice_level_extrapolated"}
 
 LEARN_RATE = 0.25        # update rate of the per-pixel shell level from shell pixels
-LEARN_MAX_C = 0.2        # only pixels this close to the shell level update it
+LEARN_MAX_C = 0.85       # only pixels below this rough coverage (not seeds) update it
+SEED_LEVEL = 0.85        # detection seeds: rough coverage above this ...
+RIDGE_LEVEL = 0.12       # ... or a thin ridge (top-hat) above this
 EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
 RATIO_FIT_N = 40         # frames with an orifice core whose level trend is extrapolated
 RATIO_FLAG = 0.02        # extrapolated orifice level this far from the last measured: flag
@@ -399,6 +401,13 @@ class Segmenter:
         self.kb = np.ones((2 * b + 1, 2 * b + 1), np.uint8)
         self.kl = np.ones((2 * b + 5, 2 * b + 5), np.uint8)   # learning exclusion: b + 2
         self.k1 = np.ones((3, 3), np.uint8)   # tracer halo (blur): 1 px
+        self.k5 = np.ones((5, 5), np.uint8)
+        sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
+        self.grow = int(np.ceil(2.0 * sig + 1.0))   # detection grows this far from seeds
+        rs = int(np.ceil(2.5 * sig + 2.0))          # learning stays this far from seeds
+        self.ks = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rs + 1, 2 * rs + 1))
+        self.kg = cv2.getStructuringElement(cv2.MORPH_ELLIPSE,
+                                            (2 * self.grow + 1, 2 * self.grow + 1))
         # tracers' blur halo, excluded from the shell level: 2 px
         self.k2 = np.ones((5, 5), np.uint8)
         self.half = b + 2
@@ -488,6 +497,40 @@ class Segmenter:
             return filled, n_keep, 0
         return keep[lab].astype(np.uint8), n_keep, n - 1 - n_keep
 
+    def _detect(self, cr: np.ndarray) -> np.ndarray:
+        """Detection mask with hysteresis: pixels above DETECT_LEVEL within
+        ``grow`` px of a seed; seeds = pixels above SEED_LEVEL, or on a thin ridge (white
+        top-hat of the lightly smoothed coverage over a 5 px opening > RIDGE_LEVEL: a
+        slit narrower than ~2 sigma of the blur, whose peak is below SEED_LEVEL). A broad
+        plateau at the detection level (glare on the shell that the reference did not
+        show) is neither: only its first ``grow`` px beside the orifice are kept, and
+        those get their coverage from the local shell level."""
+        cv2 = self.cv2
+        det = cv2.bitwise_and(cv2.compare(cr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
+        if not cv2.countNonZero(det):
+            return det
+        x, y, w, h = cv2.boundingRect(det)
+        p = self.grow + 3
+        x0, y0 = max(x - p, 0), max(y - p, 0)
+        x1, y1 = min(x + w + p, self.w), min(y + h + p, self.h)
+        sub = (slice(y0, y1), slice(x0, x1))
+        c = cr[sub]
+        seeds = cv2.compare(c, SEED_LEVEL, cv2.CMP_GT)
+        cs = cv2.GaussianBlur(c, (0, 0), 0.8)
+        th = cv2.subtract(cs, cv2.morphologyEx(cs, cv2.MORPH_OPEN, self.k5))
+        ridge = cv2.bitwise_and(cv2.compare(th, RIDGE_LEVEL, cv2.CMP_GT),
+                                cv2.compare(cs, 0.5 * DETECT_LEVEL, cv2.CMP_GT))
+        # the ridge's crest only (not its shoulders): near the local maximum of the top-hat
+        crest = cv2.compare(th, cv2.multiply(cv2.dilate(th, self.k1), 0.7), cv2.CMP_GE)
+        ridge = cv2.bitwise_and(ridge, crest)
+        seeds = cv2.bitwise_and(cv2.bitwise_or(seeds, ridge), det[sub])
+        near = cv2.dilate(seeds, self.kg)
+        out = np.zeros_like(det)
+        out[sub] = cv2.bitwise_and(det[sub], near)
+        self._seeds = np.zeros_like(det)
+        self._seeds[sub] = seeds
+        return out
+
     def _unreadable(self, why: str) -> FrameResult:
         return FrameResult(np.nan, STATUS_UNREADABLE, f"unreadable: {why}", 0, None, None)
 
@@ -501,10 +544,12 @@ class Segmenter:
             cr = cv2.multiply(cr, -1.0)
         # close to the shell level (a faint slit tip or a tracer does not teach B)
         ok = cv2.bitwise_and(cv2.compare(cr, LEARN_MAX_C, cv2.CMP_LT),
-                             cv2.compare(cr, -LEARN_MAX_C, cv2.CMP_GT))
+                             cv2.compare(cr, TRACER_LEVEL, cv2.CMP_GT))
         ok = cv2.bitwise_and(ok, self.one)
         if filled is not None:
-            ok = cv2.subtract(ok, cv2.dilate(filled, self.kl))
+            # outside the orifice proper (the seeds) by the edge blur's reach: a glare
+            # plateau that the detection grew into is learned, and leaves the mask
+            ok = cv2.subtract(ok, cv2.dilate(self._seeds, self.ks))
         if tracer_h is not None:
             ok = cv2.subtract(ok, tracer_h)
         new = cv2.subtract(ok, self.seen)
@@ -567,7 +612,7 @@ class Segmenter:
         D0 = cv2.max(D0, fl) if self.sgn > 0 else cv2.min(D0, -fl)
         # rough coverage against the per-pixel levels
         cr = cv2.divide(cv2.subtract(cf, A0), D0)
-        mask = cv2.bitwise_and(cv2.compare(cr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
+        mask = self._detect(cr)
         if cv2.countNonZero(mask) == 0:
             self.prev_cov = self._zeros
             self.prev_dil = None
@@ -595,7 +640,7 @@ class Segmenter:
                 cv2.copyTo(self.prev_cov, tr_mask, cthr)
             else:
                 cthr = cv2.inpaint(cthr, tr_mask, 3, cv2.INPAINT_TELEA)
-            mask = cv2.bitwise_and(cv2.compare(cthr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
+            mask = self._detect(cthr)
             tracer = cv2.bitwise_or(tracer, tr_mask)
             filled, ncomp = fill_holes01(mask)
             if ncomp > 1:
