@@ -125,6 +125,10 @@ def analyze_video(
         if getattr(res, "decoding_stopped", None):
             warn(f"{video}: decoding stopped after {res.frame.size} frames "
                  f"({res.decoding_stopped}); results cover those frames")
+        from valvectl.video.quality import warnings as quality_warnings
+
+        for msg in quality_warnings(res.frame, res.quality):
+            warn(f"{video}: {msg}")
         if not np.isfinite(res.fps):
             warn(f"{video}: no frame rate in the file: /video/t counts frames (1 frame = "
                  "1 s); give --fps")
@@ -188,6 +192,7 @@ def _summary(res, mm_per_px):
         "closure_frame": None if cl.frame_close < 0 else cl.frame_close,
         "buckling_onset_s": None if math.isnan(cl.t_onset) else cl.t_onset,
         "n_ok": n_st["ok"], "n_closed": n_st["closed"], "n_unreadable": n_st["unreadable"],
+        "n_flagged": int((res.quality != 0).sum()),
     }
 
 
@@ -209,7 +214,11 @@ def _write(out, video, res, mm_per_px, scale_from, locals_cfg):
         put(g, "dS_over_S", res.dS_over_S, units="1",
             description="dS / S_ref (S_ref: area in the reference frame)")
         put(g, "status", res.status, units="1",
-            codes=to_json({"0": "ok", "1": "closed (area 0)", "2": "unreadable (NaN)"}))
+            codes=to_json({"0": "ok", "1": "closed (area 0)", "2": "unreadable (NaN)"}),
+            flag_values=np.asarray([0, 1, 2], np.int8), flag_meanings="ok closed unreadable")
+        from valvectl.video.quality import cf_attrs
+
+        put(g, "quality", res.quality, units="1", **cf_attrs())
         put(g, "n_components", res.n_components, units="1",
             description="separate openings (leak channels) detected")
         put(g, "closure_t", np.asarray(cl.events_t, float), units="s")
@@ -231,6 +240,7 @@ def _write(out, video, res, mm_per_px, scale_from, locals_cfg):
             "n_ok": int((res.status == 0).sum()),
             "n_closed": int((res.status == 1).sum()),
             "n_unreadable": int((res.status == 2).sum()),
+            "n_flagged": int((res.quality != 0).sum()),
         }
         if mm_per_px:
             attrs["mm_per_px"] = float(mm_per_px)

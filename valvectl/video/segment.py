@@ -213,7 +213,8 @@ class LevelModel:
     polarity: str
     shell_seen: np.ndarray | None = None   # uint8: shell pixels seen in the reference
     core_ref: np.ndarray | None = None     # uint8: the reference orifice core (level gain)
-    shell_median: float = 0.0              # median shell level of the reference (glare flag)
+    shell_median: float = 0.0              # median shell level of the reference
+    shell_coarse: np.ndarray | None = None  # smooth shell level (glare flag)
     edge_sigma_px: float = float("nan")    # measured edge blur (Gaussian sigma, px)
     frame_edges: tuple[bool, bool, bool, bool] = (False, False, False, False)
     # which ROI sides (left, top, right, bottom) are the frame's edges
@@ -301,12 +302,16 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
     if core.sum() < 5:
         core = ero if ero.any() else mask_roi.astype(bool)
     # shell pixels without tracers / specks (beyond the shell level, away from the orifice)
-    shell_ok = shell_px & (c_in > TRACER_LEVEL) & (c_in < 0.5 * DETECT_LEVEL + 0.1)
+    shell_ok = shell_px & (c_in > TRACER_LEVEL)
     shell_ok = shell_ok & ~cv2.dilate((shell_px & ~shell_ok).astype(np.uint8),
                                       np.ones((5, 5), np.uint8)).astype(bool)
     if shell_ok.sum() < 0.5 * shell_px.sum():
         shell_ok = shell_px
     shell_ref = shell_map(f, shell_ok, r_eq, m_s)
+    # smooth shell level (the glare flag's reference): coarse, robust to bright spots
+    med = cv2.medianBlur(np.clip(f, 0, 65535).astype(np.uint16) if f.max() > 255
+                         else f.astype(np.uint8), 5).astype(np.float32)
+    shell_coarse = normconv(med, shell_ok, max(8.0, 0.5 * r_eq), m_s)
     orif_ref = normconv(f, core, 8.0, m_o)
     contrast = orif_ref - shell_ref
     sgn = 1.0 if polarity == "bright" else -1.0
@@ -329,7 +334,8 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
                       inv_contrast=(1.0 / contrast).astype(np.float32), allowed=allowed,
                       gain_idx=idx, gain_ref=gain_ref, contrast=abs(m_o - m_s),
                       band_px=b, polarity=polarity, shell_seen=shell_ok.astype(np.uint8),
-                      core_ref=core_u8, shell_median=m_s, edge_sigma_px=edge_sigma_px,
+                      core_ref=core_u8, shell_median=m_s, shell_coarse=shell_coarse,
+                      edge_sigma_px=edge_sigma_px,
                       frame_edges=tuple(bool(e) for e in frame_edges))
 
 
@@ -723,11 +729,17 @@ class Segmenter:
         crop_b = crop[ib]
         sat = cv2.bitwise_or(cv2.compare(crop_b, vmax, cv2.CMP_GE),
                              cv2.compare(crop_b, 0, cv2.CMP_LE))
-        if cv2.countNonZero(cv2.bitwise_and(sat, band_b)) > 0.02 * nb:
+        dil_b = dil[ib]
+        if cv2.countNonZero(cv2.bitwise_and(sat, dil_b)) > max(3, 0.002 * nb):
             flags |= FLAG_SATURATED
-        glare = cv2.compare(cv2.multiply(cv2.subtract(A, m.shell_median * g_s), self.sgn),
-                            0.25 * m.contrast * g_s, cv2.CMP_GT)
-        if cv2.countNonZero(cv2.bitwise_and(glare, band_b)) > 0.05 * nb:
+        # glare: the shell beside the edge far above its smooth level, or edge-band pixels
+        # beyond the orifice level (a specular spot taken for the orifice)
+        glare = cv2.compare(cv2.multiply(cv2.subtract(A, cv2.multiply(
+            m.shell_coarse[ib], g_s)), self.sgn), 0.25 * m.contrast * g_s, cv2.CMP_GT)
+        beyond = cv2.compare(cv2.multiply(cv2.subtract(cf[ib], O[ib]), self.sgn),
+                             0.25 * m.contrast * g_s, cv2.CMP_GT)
+        glare = cv2.bitwise_or(cv2.bitwise_and(glare, band_b), cv2.bitwise_and(beyond, dil_b))
+        if cv2.countNonZero(glare) > max(3, 0.01 * nb):
             flags |= FLAG_GLARE
         lowc = cv2.compare(cv2.multiply(d1, self.sgn), 0.5 * m.contrast * g_s, cv2.CMP_LT)
         if cv2.countNonZero(cv2.bitwise_and(cv2.bitwise_or(lowc, low[ib]), band_b)) \

@@ -1,0 +1,76 @@
+"""Per-frame quality flags of the orifice measurement: CF attributes and warnings.
+
+Each analysed frame gets a ``uint8`` of bit flags (``VideoAnalysis.quality``, written as
+``/video/quality``); 0 = nothing suspicious. The bits are set by
+:class:`valvectl.video.segment.Segmenter` (``FLAG_*`` there); :func:`warnings` turns them
+into one message per reason naming the frames, for the caller's ``Reporter.warn``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from valvectl.video.segment import (
+    FLAG_FRAME_EDGE,
+    FLAG_GLARE,
+    FLAG_LEVEL_EXTRAPOLATED,
+    FLAG_LOW_CONTRAST,
+    FLAG_NAMES,
+    FLAG_REJECTED,
+    FLAG_ROI_EDGE,
+    FLAG_SATURATED,
+)
+
+WHY = {
+    FLAG_FRAME_EDGE: "the orifice touches the frame's edge (cut: its area is too small)",
+    FLAG_ROI_EDGE: "the orifice touches the ROI's edge (it left the ROI: area cut)",
+    FLAG_SATURATED: "saturated pixels at the orifice (the coverage model needs unclipped "
+                    "grey levels)",
+    FLAG_GLARE: "glare at the orifice edge (shell far brighter than around it, or pixels "
+                "beyond the orifice level)",
+    FLAG_LOW_CONTRAST: "low orifice/shell contrast on part of the edge",
+    FLAG_REJECTED: "many separate bright/dark spots rejected near the orifice",
+    FLAG_LEVEL_EXTRAPOLATED: "orifice level extrapolated (a slit without core while the "
+                             "backlight and the shell drift apart)",
+}
+
+
+def cf_attrs() -> dict:
+    """CF attributes of ``/video/quality`` (bit flags: ``flag_masks``)."""
+    bits = sorted(FLAG_NAMES)
+    return {"flag_masks": np.asarray(bits, np.uint8),
+            "flag_meanings": " ".join(FLAG_NAMES[b] for b in bits),
+            "description": "per-frame quality bit flags (0 = none); "
+                           + "; ".join(f"{b}: {WHY[b]}" for b in bits)}
+
+
+def _ranges(frames: np.ndarray, limit: int = 6) -> str:
+    """'3-7, 10, 12-20, ...' of sorted frame numbers."""
+    out, start, prev = [], None, None
+    for f in frames.tolist():
+        if start is None:
+            start = prev = f
+        elif f == prev + 1:
+            prev = f
+        else:
+            out.append((start, prev))
+            start = prev = f
+    if start is not None:
+        out.append((start, prev))
+    txt = [f"{a}" if a == b else f"{a}-{b}" for a, b in out[:limit]]
+    if len(out) > limit:
+        txt.append(f"... ({len(out) - limit} more ranges)")
+    return ", ".join(txt)
+
+
+def warnings(frame: np.ndarray, quality: np.ndarray) -> list[str]:
+    """One message per flag that is set on any frame: the reason, how many frames, which."""
+    q = np.asarray(quality, np.uint8)
+    msgs = []
+    for b in sorted(FLAG_NAMES):
+        hit = (q & b) != 0
+        if hit.any():
+            msgs.append(f"{int(hit.sum())} of {q.size} frames flagged ({FLAG_NAMES[b]}): "
+                        f"{WHY[b]}; frames {_ranges(np.asarray(frame)[hit])} "
+                        "(/video/quality)")
+    return msgs
