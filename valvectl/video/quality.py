@@ -23,7 +23,8 @@ from valvectl.video.segment import (
 
 WHY = {
     FLAG_FRAME_EDGE: "the orifice touches the frame's edge (cut: its area is too small)",
-    FLAG_ROI_EDGE: "the orifice touches the ROI's edge (it left the ROI: area cut)",
+    FLAG_ROI_EDGE: "the orifice reaches the ROI's edge or the rim of the region it may "
+                   "grow into (it moved or grew out of it: area cut)",
     FLAG_SATURATED: "saturated pixels at the orifice (the coverage model needs unclipped "
                     "grey levels)",
     FLAG_GLARE: "glare at the orifice edge (shell far brighter than around it, or pixels "

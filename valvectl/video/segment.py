@@ -341,14 +341,15 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
 
 # per-frame quality flags (bits of FrameResult.flags; CF flag_masks in /video/quality)
 FLAG_FRAME_EDGE = 1      # the orifice touches the frame's edge (cut: area not reliable)
-FLAG_ROI_EDGE = 2        # the orifice touches the ROI's edge (it left the ROI)
+FLAG_ROI_EDGE = 2        # the orifice reaches the ROI's edge or the rim of the region
+#                          where it may be (it moved / grew out: area cut)
 FLAG_SATURATED = 4       # saturated pixels in the edge band
 FLAG_GLARE = 8           # the shell beside the edge is much brighter / darker (glare)
 FLAG_LOW_CONTRAST = 16   # low orifice-shell contrast on part of the edge band
 FLAG_REJECTED = 32       # many separate components rejected (false detections)
 FLAG_LEVEL_EXTRAPOLATED = 64   # orifice level extrapolated > 2% (no orifice core, drift)
 FLAG_NAMES = {FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
-              FLAG_ROI_EDGE: "orifice_touches_roi_edge",
+              FLAG_ROI_EDGE: "orifice_leaves_roi",
               FLAG_SATURATED: "saturation_in_edge_band",
               FLAG_GLARE: "glare_in_edge_band",
               FLAG_LOW_CONTRAST: "low_edge_contrast",
@@ -357,6 +358,7 @@ FLAG_NAMES = {FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
 
 LEARN_RATE = 0.25        # update rate of the per-pixel shell level from shell pixels
 LEARN_MAX_C = 0.85       # only pixels below this rough coverage (not seeds) update it
+LEARN_MIN_C = -0.08      # ... and above this (a faint tracer's edge does not teach B)
 SEED_LEVEL = 0.85        # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12       # ... or a thin ridge (top-hat) above this
 EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
@@ -452,6 +454,10 @@ class Segmenter:
         if edges[3]:
             self.edge_px[-1, :] = 1
         self.roi_px = cv2.subtract(self.roi_px, self.edge_px)
+        # the rim of the region where the orifice may be (the reference orifice grown by
+        # ALLOWED_MARGIN_FRAC): an orifice reaching it is cut there
+        rim = cv2.subtract(self.allowed, cv2.erode(self.allowed, np.ones((3, 3), np.uint8)))
+        self.roi_px = cv2.subtract(cv2.bitwise_or(self.roi_px, rim), self.edge_px)
 
     def _ratio(self) -> float:
         """g_o / g_s for this frame: measured on the previous frame's core, or, while the
@@ -550,7 +556,7 @@ class Segmenter:
             cr = cv2.multiply(cr, -1.0)
         # close to the shell level (a faint slit tip or a tracer does not teach B)
         ok = cv2.bitwise_and(cv2.compare(cr, LEARN_MAX_C, cv2.CMP_LT),
-                             cv2.compare(cr, TRACER_LEVEL, cv2.CMP_GT))
+                             cv2.compare(cr, LEARN_MIN_C, cv2.CMP_GT))
         ok = cv2.bitwise_and(ok, self.one)
         if filled is not None:
             # outside the orifice proper (the seeds) by the edge blur's reach: a glare
@@ -669,8 +675,10 @@ class Segmenter:
         # backlight may drift apart from the shell; held while the core is small
         core = cv2.erode(filled, self.kl)
         if cv2.countNonZero(core) >= 50:
-            okc = cv2.bitwise_and(cv2.compare(cr, 0.6, cv2.CMP_GT),
-                                  cv2.compare(cr, 1.6, cv2.CMP_LT))
+            okc = cv2.bitwise_and(cv2.compare(cr, 0.8, cv2.CMP_GT),
+                                  cv2.compare(cr, 1.25, cv2.CMP_LT))
+            # tracers and their blur halo out
+            okc = cv2.subtract(okc, cv2.dilate(cv2.compare(cr, 0.8, cv2.CMP_LT), self.k2))
             okc = cv2.bitwise_and(okc, core)
             if cv2.countNonZero(okc) >= 30:
                 mo = cv2.mean(m.orif_ref, mask=okc)[0]
