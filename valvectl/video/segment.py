@@ -237,7 +237,9 @@ def shell_map(f: np.ndarray, shell_px: np.ndarray, r_eq: float, fallback: float,
     den = cv2.GaussianBlur(w, (0, 0), fine_sigma, borderType=cv2.BORDER_REPLICATE)
     fine = np.divide(num, np.maximum(den, 1e-6))
     a = np.clip(den / 0.05, 0.0, 1.0)
-    out = np.where(shell_px, f, a * fine + (1 - a) * coarse)
+    w1 = cv2.GaussianBlur(w, (5, 5), 1.0)
+    f1 = cv2.GaussianBlur(f * w, (5, 5), 1.0) / np.maximum(w1, 1e-3)
+    out = np.where(shell_px, f1, a * fine + (1 - a) * coarse)
     return out.astype(np.float32)
 
 
@@ -357,12 +359,14 @@ FLAG_NAMES = {FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
               FLAG_LEVEL_EXTRAPOLATED: "orifice_level_extrapolated"}
 
 LEARN_RATE = 0.25        # update rate of the per-pixel shell level from shell pixels
-LEARN_MAX_C = 0.85       # only pixels below this rough coverage (not seeds) update it
-LEARN_MIN_C = -0.08      # ... and above this (a faint tracer's edge does not teach B)
+LEARN_MAX_C = 0.85       # only pixels below this smoothed coverage (not seeds), not
+#                          tracers (below TRACER_LEVEL) nor their 2 px halo update B
+GROW_LEVEL = 0.2         # detection: above this near a seed
 SEED_LEVEL = 0.85        # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12       # ... or a thin ridge (top-hat) above this
 EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
-RATIO_FIT_N = 40         # frames with an orifice core whose level trend is extrapolated
+RATIO_TREND = 0.03       # relative change of the ratio over the window that is a trend
+RATIO_FIT_N = 60         # frames with an orifice core whose level trend is extrapolated
 RATIO_FLAG = 0.02        # extrapolated orifice level this far from the last measured: flag
 REJECT_FLAG_N = 3        # rejected components in a frame that raise FLAG_REJECTED
 
@@ -409,7 +413,9 @@ class Segmenter:
         self.kb = np.ones((2 * b + 1, 2 * b + 1), np.uint8)
         self.kl = np.ones((2 * b + 5, 2 * b + 5), np.uint8)   # learning exclusion: b + 2
         self.k1 = np.ones((3, 3), np.uint8)   # tracer halo (blur): 1 px
-        self.k5 = np.ones((5, 5), np.uint8)
+        sig0 = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
+        kr = max(5, 2 * int(np.ceil(2.0 * sig0)) + 1)   # ridge top-hat: wider than a slit
+        self.kr = np.ones((kr, kr), np.uint8)
         sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         self.grow = int(np.ceil(2.0 * sig + 1.0))   # detection grows this far from seeds
         rs = int(np.ceil(2.5 * sig + 2.0))          # learning stays this far from seeds
@@ -440,6 +446,7 @@ class Segmenter:
         self._n = 0                # frames seen
         self._hist: list = []      # (frame count, ratio) of the last frames with a core
         self._fit = None
+        self._core0 = None         # core size in the first frame (the reference)
         self.ratio_extrapolated = 0.0   # |extrapolated - last measured ratio|
         edges = model.frame_edges
         self.edge_px = np.zeros(model.shape, np.uint8)
@@ -467,11 +474,16 @@ class Segmenter:
         if not self._hist or self._hist[-1][0] == self._n - 1:
             return self.g_ratio
         if self._fit is None:
+            self._fit = (0.0, self.g_ratio)
             if len(self._hist) >= 10:
                 n, r = np.asarray(self._hist, float).T
-                self._fit = np.polyfit(n - n[-1], r, 1)
-            else:
-                self._fit = (0.0, self.g_ratio)
+                fit = np.polyfit(n - n[-1], r, 1)
+                # a trend only when the ratio moved > RATIO_TREND over the window (no
+                # drift: hold the mean of the last 10, not a noise-driven slope)
+                if abs(fit[0] * (n[-1] - n[0])) > RATIO_TREND * abs(fit[1]):
+                    self._fit = fit
+                else:
+                    self._fit = (0.0, float(np.mean(r[-10:])))
         slope, icpt = self._fit
         ratio = float(icpt + slope * (self._n - self._hist[-1][0]))
         self.ratio_extrapolated = abs(ratio - self.g_ratio) / max(abs(self.g_ratio), 1e-9)
@@ -518,7 +530,7 @@ class Segmenter:
         show) is neither: only its first ``grow`` px beside the orifice are kept, and
         those get their coverage from the local shell level."""
         cv2 = self.cv2
-        det = cv2.bitwise_and(cv2.compare(cr, DETECT_LEVEL, cv2.CMP_GT), self.allowed)
+        det = cv2.bitwise_and(cv2.compare(cr, GROW_LEVEL, cv2.CMP_GT), self.allowed)
         if not cv2.countNonZero(det):
             return det
         x, y, w, h = cv2.boundingRect(det)
@@ -529,7 +541,7 @@ class Segmenter:
         c = cr[sub]
         seeds = cv2.compare(c, SEED_LEVEL, cv2.CMP_GT)
         cs = cv2.GaussianBlur(c, (0, 0), 0.8)
-        th = cv2.subtract(cs, cv2.morphologyEx(cs, cv2.MORPH_OPEN, self.k5))
+        th = cv2.subtract(cs, cv2.morphologyEx(cs, cv2.MORPH_OPEN, self.kr))
         ridge = cv2.bitwise_and(cv2.compare(th, RIDGE_LEVEL, cv2.CMP_GT),
                                 cv2.compare(cs, 0.5 * DETECT_LEVEL, cv2.CMP_GT))
         # the ridge's crest only (not its shoulders): near the local maximum of the top-hat
@@ -554,16 +566,27 @@ class Segmenter:
         cr = cv2.multiply(cv2.subtract(x, self.B), self._inv_c)
         if self.sgn < 0:
             cr = cv2.multiply(cr, -1.0)
-        # close to the shell level (a faint slit tip or a tracer does not teach B)
-        ok = cv2.bitwise_and(cv2.compare(cr, LEARN_MAX_C, cv2.CMP_LT),
-                             cv2.compare(cr, LEARN_MIN_C, cv2.CMP_GT))
-        ok = cv2.bitwise_and(ok, self.one)
+        # below the seed level, and not a tracer: the limits on the smoothed coverage
+        # (sigma 1 px), so that they do not truncate the sensor noise (a per-pixel
+        # threshold 1-2 noise sigmas below the shell level biased B upwards: -3 % on slit
+        # frames at 10 grey levels of noise)
+        crs = cv2.GaussianBlur(cr, (5, 5), 1.0)
+        ok = cv2.bitwise_and(cv2.compare(crs, LEARN_MAX_C, cv2.CMP_LT),
+                             cv2.compare(crs, TRACER_LEVEL, cv2.CMP_GT))
+        ok = cv2.subtract(cv2.bitwise_and(ok, self.one),
+                          cv2.dilate(cv2.bitwise_and(cv2.compare(crs, TRACER_LEVEL,
+                                                                 cv2.CMP_LE), self.one),
+                                     self.k2))
         if filled is not None:
             # outside the orifice proper (the seeds) by the edge blur's reach: a glare
             # plateau that the detection grew into is learned, and leaves the mask
             ok = cv2.subtract(ok, cv2.dilate(self._seeds, self.ks))
-        if tracer_h is not None:
-            ok = cv2.subtract(ok, tracer_h)
+        # this frame's shell level: normalised convolution (sigma 1 px) of the learnable
+        # pixels (sensor noise / 3.5 per pixel; structure finer than ~2 px is smoothed)
+        okf = ok.astype(np.float32)
+        den = cv2.GaussianBlur(okf, (5, 5), 1.0)
+        x = cv2.divide(cv2.GaussianBlur(cv2.multiply(x, okf), (5, 5), 1.0),
+                       cv2.max(den, 1e-3))
         new = cv2.subtract(ok, self.seen)
         upd = cv2.addWeighted(self.B, 1 - LEARN_RATE, x, LEARN_RATE, 0.0)
         cv2.copyTo(upd, cv2.subtract(ok, new), self.B)
@@ -674,7 +697,10 @@ class Segmenter:
         # orifice-level gain from this frame's core (eroded by b + 2, tracers out): the
         # backlight may drift apart from the shell; held while the core is small
         core = cv2.erode(filled, self.kl)
-        if cv2.countNonZero(core) >= 50:
+        n_core = cv2.countNonZero(core)
+        if self._core0 is None:
+            self._core0 = n_core
+        if n_core >= max(50, 0.25 * self._core0):
             okc = cv2.bitwise_and(cv2.compare(cr, 0.8, cv2.CMP_GT),
                                   cv2.compare(cr, 1.25, cv2.CMP_LT))
             # tracers and their blur halo out
