@@ -200,7 +200,7 @@ def worst_table(rows: list[dict]) -> dict[str, dict]:
         w = out.setdefault(r["condition"], {"n": 0, "refused": 0, "area_rms": 0.0,
                                             "area_max": 0.0, "ds_rms": 0.0,
                                             "closure_err": 0, "closure_missed": 0,
-                                            "flagged_min": 1.0})
+                                            "flagged_min": None})
         w["n"] += 1
         if r["refused"]:
             w["refused"] += 1
@@ -212,7 +212,8 @@ def worst_table(rows: list[dict]) -> dict[str, dict]:
         else:
             w["closure_err"] = max(w["closure_err"], abs(r["closure_err"]))
         if np.isfinite(r["flagged"]):
-            w["flagged_min"] = min(w["flagged_min"], r["flagged"])
+            w["flagged_min"] = r["flagged"] if w["flagged_min"] is None else \
+                min(w["flagged_min"], r["flagged"])
     return out
 
 
@@ -220,10 +221,11 @@ def format_table(worst: dict[str, dict]) -> str:
     lines = ["| condition | seeds | area RMS | area max | dS RMS / max dS | closure "
              "|frame err| | flagged (min) | refused |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
     for name, w in worst.items():
+        fl = "-" if w["flagged_min"] is None else f"{w['flagged_min']:.0%}"
         cl = f"{w['closure_err']}" + (f" ({w['closure_missed']} missed)"
                                       if w["closure_missed"] else "")
         lines.append(f"| {name} | {w['n']} | {w['area_rms']:.2%} | {w['area_max']:.2%} | "
-                     f"{w['ds_rms']:.2%} | {cl} | {w['flagged_min']:.0%} | {w['refused']} |")
+                     f"{w['ds_rms']:.2%} | {cl} | {fl} | {w['refused']} |")
     return "\n".join(lines)
 
 

@@ -364,6 +364,7 @@ LEARN_MAX_C = 0.85       # only pixels below this smoothed coverage (not seeds),
 GROW_LEVEL = 0.2         # detection: above this near a seed
 SEED_LEVEL = 0.85        # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12       # ... or a thin ridge (top-hat) above this
+EXTRAP_LINEAR = True     # first-order (plane) extrapolation of the shell level
 EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
 RATIO_TREND = 0.03       # relative change of the ratio over the window that is a trend
 RATIO_FIT_N = 60         # frames with an orifice core whose level trend is extrapolated
@@ -446,6 +447,7 @@ class Segmenter:
         self._n = 0                # frames seen
         self._hist: list = []      # (frame count, ratio) of the last frames with a core
         self._fit = None
+        self._nc_k = None
         self._core0 = None         # core size in the first frame (the reference)
         self.ratio_extrapolated = 0.0   # |extrapolated - last measured ratio|
         edges = model.frame_edges
@@ -595,6 +597,42 @@ class Segmenter:
             self.seen = cv2.bitwise_or(self.seen, new)
             self._extrapolate()
 
+    def _linear_nc(self, B, wgt, est0, den):
+        """First-order normalised convolution: the local plane through the seen pixels'
+        levels (Gaussian weights, EXTRAP_SIGMA), evaluated at each pixel: follows the
+        slope of a glare spot into the not-yet-seen pixels beside the orifice, where the
+        zero-order mean lags it. Clamped to +-0.5 contrast of the zero-order value; the
+        zero-order value where the plane is ill-conditioned."""
+        cv2 = self.cv2
+        k = self._nc_k
+        if k is None:
+            r = int(np.ceil(3 * EXTRAP_SIGMA))
+            u = np.arange(-r, r + 1, dtype=np.float32)
+            X, Y = np.meshgrid(u, u)
+            G = np.exp(-(X * X + Y * Y) / (2 * EXTRAP_SIGMA ** 2)).astype(np.float32)
+            k = self._nc_k = {n: (G * v).astype(np.float32) for n, v in
+                              (("1", 1.0), ("x", X), ("y", Y), ("xx", X * X),
+                               ("xy", X * Y), ("yy", Y * Y))}
+        bw = B * wgt
+
+        def f(img, n):
+            return cv2.filter2D(img, cv2.CV_32F, k[n], borderType=cv2.BORDER_CONSTANT)
+
+        s0, sx, sy = f(wgt, "1"), f(wgt, "x"), f(wgt, "y")
+        sxx, sxy, syy = f(wgt, "xx"), f(wgt, "xy"), f(wgt, "yy")
+        b0, bx, by = f(bw, "1"), f(bw, "x"), f(bw, "y")
+        m = np.stack([np.stack([s0, sx, sy], -1), np.stack([sx, sxx, sxy], -1),
+                      np.stack([sy, sxy, syy], -1)], -2).astype(np.float64)
+        rhs = np.stack([b0, bx, by], -1).astype(np.float64)
+        det = np.linalg.det(m)
+        good = (s0 > 0.05) & (np.abs(det) > 1e-6 * np.maximum(s0, 1e-9) ** 3 * EXTRAP_SIGMA ** 4)
+        out = est0.copy()
+        if good.any():
+            sol = np.linalg.solve(m[good], rhs[good][..., None])[..., 0, 0]
+            lim = 0.5 * self.m.contrast
+            out[good] = np.clip(sol, est0[good] - lim, est0[good] + lim)
+        return out
+
     def _extrapolate(self) -> None:
         """Not-yet-seen pixels: the level of their seen neighbours."""
         cv2 = self.cv2
@@ -611,6 +649,8 @@ class Segmenter:
                                borderType=cv2.BORDER_REPLICATE)
         den = cv2.GaussianBlur(wgt, (0, 0), EXTRAP_SIGMA, borderType=cv2.BORDER_REPLICATE)
         est = num / np.maximum(den, 1e-6)
+        if EXTRAP_LINEAR:
+            est = self._linear_nc(self.B[sub], wgt, est, den)
         # far from any seen pixel: the previous value (the reference extrapolation)
         a = np.clip(den / 0.05, 0.0, 1.0)
         blend = a * est + (1 - a) * self.B[sub]
