@@ -264,7 +264,14 @@ def edge_sigma(frame_roi: np.ndarray, mask_roi: np.ndarray, polarity: str) -> fl
     ok = np.abs(d) > 1e-3 * max(float(np.abs(d).max()), 1e-9)
     c = np.where(ok, (f - a) / np.where(ok, d, 1.0), 0.0)
     ring = dil & ~ero
-    n = int(((c > 0.1) & (c < 0.9) & ring).sum())
+    mid = (c > 0.1) & (c < 0.9)
+    n = int((mid & ring).sum())
+    # shell texture / noise also put pixels in (0.1, 0.9): subtract their rate measured
+    # on a shell ring beyond (applied to the outer half of the edge ring)
+    outer = cv2.dilate(mask_roi, np.ones((27, 27), np.uint8)).astype(bool) & ~dil
+    if outer.sum() >= 50:
+        half = ring & ~mask_roi.astype(bool)
+        n = max(n - int(round(float(mid[outer].mean()) * half.sum())), 0)
     cs, _ = cv2.findContours(mask_roi, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     per = sum(cv2.arcLength(cc, True) for cc in cs)
     if per <= 0:
@@ -369,6 +376,7 @@ EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbo
 RATIO_TREND = 0.03       # relative change of the ratio over the window that is a trend
 RATIO_FIT_N = 60         # frames with an orifice core whose level trend is extrapolated
 RATIO_FLAG = 0.02        # extrapolated orifice level this far from the last measured: flag
+KEEP_NEAR_PEAK = False   # also keep separate components near the orifice at its level
 REJECT_FLAG_N = 3        # rejected components in a frame that raise FLAG_REJECTED
 
 
@@ -514,7 +522,8 @@ class Segmenter:
             keep[np.unique(lab[self.prev_mask > 0])] = True
         peak = np.zeros(n)
         np.maximum.at(peak, lab.ravel(), cr.ravel())
-        keep |= near & (peak >= 0.6)
+        if KEEP_NEAR_PEAK:
+            keep |= near & (peak >= 0.6)
         keep[0] = False
         big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         keep[big] = True
@@ -727,6 +736,9 @@ class Segmenter:
                 self.prev_dil = None
                 return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
                                    self._zeros, filled, (0, 0, 0, 0))
+        # learning is kept away only from the seeds of the orifice as measured (a
+        # rejected spot of glare or texture is learned into B and fades)
+        self._seeds = cv2.bitwise_and(self._seeds, filled)
         if n_rej >= REJECT_FLAG_N:
             flags |= FLAG_REJECTED
         if self.ratio_extrapolated > RATIO_FLAG:
