@@ -365,6 +365,7 @@ FLAG_NAMES = {FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
               FLAG_REJECTED: "many_rejected_components",
               FLAG_LEVEL_EXTRAPOLATED: "orifice_level_extrapolated"}
 
+LEARN_EVERY = 4          # frames between shell-model updates (unless the area moves)
 LEARN_RATE = 0.25        # update rate of the per-pixel shell level from shell pixels
 LEARN_MAX_C = 0.85       # only pixels below this smoothed coverage (not seeds), not
 #                          tracers (below TRACER_LEVEL) nor their 2 px halo update B
@@ -372,6 +373,7 @@ GROW_LEVEL = 0.2         # detection: above this near a seed
 SEED_LEVEL = 0.85        # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12       # ... or a thin ridge (top-hat) above this
 EXTRAP_LINEAR = True     # first-order (plane) extrapolation of the shell level
+EXTRAP_MIN_NEW = 20      # newly seen pixels that trigger the extrapolation
 EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
 RATIO_TREND = 0.03       # relative change of the ratio over the window that is a trend
 RATIO_FIT_N = 60         # frames with an orifice core whose level trend is extrapolated
@@ -456,6 +458,8 @@ class Segmenter:
         self._hist: list = []      # (frame count, ratio) of the last frames with a core
         self._fit = None
         self._nc_k = None
+        self._learn_n, self._learn_area = -LEARN_EVERY, -1.0
+        self._new, self._n_new = None, 0   # newly seen pixels not yet extrapolated from
         self._core0 = None         # core size in the first frame (the reference)
         self.ratio_extrapolated = 0.0   # |extrapolated - last measured ratio|
         edges = model.frame_edges
@@ -601,55 +605,61 @@ class Segmenter:
         new = cv2.subtract(ok, self.seen)
         upd = cv2.addWeighted(self.B, 1 - LEARN_RATE, x, LEARN_RATE, 0.0)
         cv2.copyTo(upd, cv2.subtract(ok, new), self.B)
-        if cv2.countNonZero(new):
+        n_new = cv2.countNonZero(new)
+        if n_new:
             cv2.copyTo(x, new, self.B)
             self.seen = cv2.bitwise_or(self.seen, new)
-            self._extrapolate()
+            self._new = new if self._new is None else cv2.bitwise_or(self._new, new)
+            self._n_new += n_new
+            if self._n_new >= EXTRAP_MIN_NEW:
+                self._extrapolate()
 
     def _linear_nc(self, B, wgt, est0, den):
         """First-order normalised convolution: the local plane through the seen pixels'
         levels (Gaussian weights, EXTRAP_SIGMA), evaluated at each pixel: follows the
         slope of a glare spot into the not-yet-seen pixels beside the orifice, where the
         zero-order mean lags it. Clamped to +-0.5 contrast of the zero-order value; the
-        zero-order value where the plane is ill-conditioned."""
+        zero-order value where the plane is ill-conditioned. Separable filters, Cramer's
+        rule."""
         cv2 = self.cv2
-        k = self._nc_k
-        if k is None:
+        if self._nc_k is None:
             r = int(np.ceil(3 * EXTRAP_SIGMA))
             u = np.arange(-r, r + 1, dtype=np.float32)
-            X, Y = np.meshgrid(u, u)
-            G = np.exp(-(X * X + Y * Y) / (2 * EXTRAP_SIGMA ** 2)).astype(np.float32)
-            k = self._nc_k = {n: (G * v).astype(np.float32) for n, v in
-                              (("1", 1.0), ("x", X), ("y", Y), ("xx", X * X),
-                               ("xy", X * Y), ("yy", Y * Y))}
+            g = np.exp(-u * u / (2 * EXTRAP_SIGMA ** 2)).astype(np.float32)
+            self._nc_k = (g, (u * g).astype(np.float32), (u * u * g).astype(np.float32))
+        g, ug, uug = self._nc_k
         bw = B * wgt
 
-        def f(img, n):
-            return cv2.filter2D(img, cv2.CV_32F, k[n], borderType=cv2.BORDER_CONSTANT)
+        def f(img, kx, ky):
+            return cv2.sepFilter2D(img, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_CONSTANT)
 
-        s0, sx, sy = f(wgt, "1"), f(wgt, "x"), f(wgt, "y")
-        sxx, sxy, syy = f(wgt, "xx"), f(wgt, "xy"), f(wgt, "yy")
-        b0, bx, by = f(bw, "1"), f(bw, "x"), f(bw, "y")
-        m = np.stack([np.stack([s0, sx, sy], -1), np.stack([sx, sxx, sxy], -1),
-                      np.stack([sy, sxy, syy], -1)], -2).astype(np.float64)
-        rhs = np.stack([b0, bx, by], -1).astype(np.float64)
-        det = np.linalg.det(m)
-        good = (s0 > 0.05) & (np.abs(det) > 1e-6 * np.maximum(s0, 1e-9) ** 3 * EXTRAP_SIGMA ** 4)
-        out = est0.copy()
-        if good.any():
-            sol = np.linalg.solve(m[good], rhs[good][..., None])[..., 0, 0]
-            lim = 0.5 * self.m.contrast
-            out[good] = np.clip(sol, est0[good] - lim, est0[good] + lim)
-        return out
+        s0, sx, sy = f(wgt, g, g), f(wgt, ug, g), f(wgt, g, ug)
+        sxx, sxy, syy = f(wgt, uug, g), f(wgt, ug, ug), f(wgt, g, uug)
+        b0, bx, by = f(bw, g, g), f(bw, ug, g), f(bw, g, ug)
+        # Cramer's rule for [[s0 sx sy][sx sxx sxy][sy sxy syy]] (a, gx, gy) = (b0, bx, by)
+        c00 = sxx * syy - sxy * sxy
+        c01 = sxy * sy - sx * syy
+        c02 = sx * sxy - sxx * sy
+        det = s0 * c00 + sx * c01 + sy * c02
+        num = b0 * c00 + bx * c01 + by * c02
+        good = (s0 > 0.05) & (np.abs(det) > 1e-6 * np.maximum(s0, 1e-9) ** 3
+                              * EXTRAP_SIGMA ** 4)
+        sol = np.divide(num, det, out=est0.copy(), where=good)
+        lim = 0.5 * self.m.contrast
+        return np.clip(sol, est0 - lim, est0 + lim)
 
     def _extrapolate(self) -> None:
         """Not-yet-seen pixels: the level of their seen neighbours."""
         cv2 = self.cv2
         unseen = cv2.subtract(self.one, self.seen)
+        new, self._new, self._n_new = self._new, None, 0
         if not cv2.countNonZero(unseen):
             return
-        x, y, w, h = cv2.boundingRect(unseen)
+        # only the unseen pixels within reach of the newly seen ones change
         p = int(np.ceil(3 * EXTRAP_SIGMA))
+        x, y, w, h = cv2.boundingRect(new)
+        x, y = max(x - p, 0), max(y - p, 0)
+        w, h = min(w + 2 * p, self.w - x), min(h + 2 * p, self.h - y)
         x0, y0 = max(x - p, 0), max(y - p, 0)
         x1, y1 = min(x + w + p, self.w), min(y + h + p, self.h)
         sub = (slice(y0, y1), slice(x0, x1))
@@ -663,7 +673,9 @@ class Segmenter:
         # far from any seen pixel: the previous value (the reference extrapolation)
         a = np.clip(den / 0.05, 0.0, 1.0)
         blend = a * est + (1 - a) * self.B[sub]
-        cv2.copyTo(blend.astype(np.float32), unseen[sub], self.B[sub])
+        upd = np.zeros_like(unseen[sub])       # the inner box: its inputs are complete
+        upd[y - y0:y - y0 + h, x - x0:x - x0 + w] = unseen[y:y + h, x:x + w]
+        cv2.copyTo(blend.astype(np.float32), upd, self.B[sub])
 
     def __call__(self, frame_roi: np.ndarray) -> FrameResult:
         cv2, m = self.cv2, self.m
@@ -700,7 +712,9 @@ class Segmenter:
         if cv2.countNonZero(mask) == 0:
             self.prev_cov = self._zeros
             self.prev_dil = None
-            self._learn(cf, g_s, None, None, None)
+            if self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0:
+                self._learn(cf, g_s, None, None, None)
+                self._learn_n, self._learn_area = self._n, 0.0
             return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
                                self._zeros, mask, (0, 0, 0, 0))
         tracer = cv2.compare(cr, TRACER_LEVEL, cv2.CMP_LT)
@@ -832,7 +846,12 @@ class Segmenter:
                 > 0.1 * nb:
             flags |= FLAG_LOW_CONTRAST
         self.prev_cov = cov
-        self._learn(cf, g_s, filled, cv2.dilate(tracer, self.k2), None)
+        # the shell model is updated every LEARN_EVERY frames, and on every frame while
+        # the orifice changes fast (collapse: shell is uncovered every frame)
+        if (self._n - self._learn_n >= LEARN_EVERY
+                or abs(area - self._learn_area) > 0.03 * max(self._learn_area, 1.0)):
+            self._learn(cf, g_s, filled, None, None)
+            self._learn_n, self._learn_area = self._n, area
         return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, bbox, flags)
 
 
