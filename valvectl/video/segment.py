@@ -365,7 +365,7 @@ FLAG_NAMES = {FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
               FLAG_REJECTED: "many_rejected_components",
               FLAG_LEVEL_EXTRAPOLATED: "orifice_level_extrapolated"}
 
-LEARN_EVERY = 4          # frames between shell-model updates (unless the area moves)
+LEARN_EVERY = 1          # frames between shell-model updates (unless the area moves)
 LEARN_RATE = 0.25        # update rate of the per-pixel shell level from shell pixels
 LEARN_MAX_C = 0.85       # only pixels below this smoothed coverage (not seeds), not
 #                          tracers (below TRACER_LEVEL) nor their 2 px halo update B
@@ -373,7 +373,11 @@ GROW_LEVEL = 0.2         # detection: above this near a seed
 SEED_LEVEL = 0.85        # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12       # ... or a thin ridge (top-hat) above this
 EXTRAP_LINEAR = True     # first-order (plane) extrapolation of the shell level
-EXTRAP_MIN_NEW = 20      # newly seen pixels that trigger the extrapolation
+EXTRAP_ALL = True        # every extrapolation covers all unseen pixels (only near the
+#                          new ones: the unseen estimates go stale, +0.1 % RMS on the
+#                          slit frames of the bright MJPG test scene)
+EXTRAP_FULL_EVERY = 4    # shell-model updates between two extrapolations of all unseen
+EXTRAP_MIN_NEW = 1      # newly seen pixels that trigger the extrapolation
 EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
 RATIO_TREND = 0.03       # relative change of the ratio over the window that is a trend
 RATIO_FIT_N = 60         # frames with an orifice core whose level trend is extrapolated
@@ -460,6 +464,10 @@ class Segmenter:
         self._nc_k = None
         self._learn_n, self._learn_area = -LEARN_EVERY, -1.0
         self._new, self._n_new = None, 0   # newly seen pixels not yet extrapolated from
+        self._n_learn = 0
+        # the reference's edge band and interior: the plane through the seen shell
+        # (follows gradients and a glare spot's slope better than the blended maps)
+        self._extrapolate(everywhere=True)
         self._core0 = None         # core size in the first frame (the reference)
         self.ratio_extrapolated = 0.0   # |extrapolated - last measured ratio|
         edges = model.frame_edges
@@ -613,6 +621,12 @@ class Segmenter:
             self._n_new += n_new
             if self._n_new >= EXTRAP_MIN_NEW:
                 self._extrapolate()
+        # the seen levels move (learning): the unseen estimates follow, all of them every
+        # EXTRAP_FULL_EVERY updates (only near the new pixels, they went stale: +0.1 %
+        # RMS on the slit frames of the bright MJPG test scene)
+        self._n_learn += 1
+        if not EXTRAP_ALL and self._n_learn % EXTRAP_FULL_EVERY == 0:
+            self._extrapolate(everywhere=True)
 
     def _linear_nc(self, B, wgt, est0, den):
         """First-order normalised convolution: the local plane through the seen pixels'
@@ -630,8 +644,9 @@ class Segmenter:
         g, ug, uug = self._nc_k
         bw = B * wgt
 
-        def f(img, kx, ky):
-            return cv2.sepFilter2D(img, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_CONSTANT)
+        def f(img, kx, ky):   # float64: Cramer's rule cancels (float32 gave garbage)
+            return cv2.sepFilter2D(img, cv2.CV_64F, kx.astype(np.float64),
+                                   ky.astype(np.float64), borderType=cv2.BORDER_CONSTANT)
 
         s0, sx, sy = f(wgt, g, g), f(wgt, ug, g), f(wgt, g, ug)
         sxx, sxy, syy = f(wgt, uug, g), f(wgt, ug, ug), f(wgt, g, uug)
@@ -644,22 +659,25 @@ class Segmenter:
         num = b0 * c00 + bx * c01 + by * c02
         good = (s0 > 0.05) & (np.abs(det) > 1e-6 * np.maximum(s0, 1e-9) ** 3
                               * EXTRAP_SIGMA ** 4)
-        sol = np.divide(num, det, out=est0.copy(), where=good)
+        sol = np.divide(num, det, out=est0.astype(np.float64), where=good)
         lim = 0.5 * self.m.contrast
         return np.clip(sol, est0 - lim, est0 + lim)
 
-    def _extrapolate(self) -> None:
-        """Not-yet-seen pixels: the level of their seen neighbours."""
+    def _extrapolate(self, everywhere: bool = False) -> None:
+        """Not-yet-seen pixels: the level of their seen neighbours (all of them, or only
+        those within reach of the newly seen pixels)."""
         cv2 = self.cv2
         unseen = cv2.subtract(self.one, self.seen)
         new, self._new, self._n_new = self._new, None, 0
         if not cv2.countNonZero(unseen):
             return
-        # only the unseen pixels within reach of the newly seen ones change
         p = int(np.ceil(3 * EXTRAP_SIGMA))
-        x, y, w, h = cv2.boundingRect(new)
-        x, y = max(x - p, 0), max(y - p, 0)
-        w, h = min(w + 2 * p, self.w - x), min(h + 2 * p, self.h - y)
+        if everywhere or new is None or EXTRAP_ALL:
+            x, y, w, h = cv2.boundingRect(unseen)
+        else:
+            x, y, w, h = cv2.boundingRect(new)
+            x, y = max(x - p, 0), max(y - p, 0)
+            w, h = min(w + 2 * p, self.w - x), min(h + 2 * p, self.h - y)
         x0, y0 = max(x - p, 0), max(y - p, 0)
         x1, y1 = min(x + w + p, self.w), min(y + h + p, self.h)
         sub = (slice(y0, y1), slice(x0, x1))
