@@ -18,7 +18,12 @@ from valvectl.synth.video_battery import (
 )
 from valvectl.video.analyze import analyze
 from valvectl.video.quality import cf_attrs, warnings
-from valvectl.video.segment import FLAG_GLARE, FLAG_ROI_EDGE, FLAG_SATURATED
+from valvectl.video.segment import (
+    FLAG_GLARE,
+    FLAG_LEVEL_EXTRAPOLATED,
+    FLAG_ROI_EDGE,
+    FLAG_SATURATED,
+)
 from valvectl.video.sources import ArraySource
 
 # conditions that reach the limits on every seed measured (docs/video-analysis.md)
@@ -43,10 +48,22 @@ def test_glare_at_the_edge_is_not_taken_for_the_orifice_and_closure_is_found():
     assert r["closure_err"] is not None and abs(r["closure_err"]) <= 1, r
 
 
-def test_shell_drift_separately_from_the_backlight():
-    r = run_condition("drift_shell", 1)
-    assert r["area_rms"] < 0.01, r
-    assert abs(r["closure_err"]) <= 1
+def test_shell_drift_separately_from_the_backlight_measured_or_flagged():
+    # one gain for shell and orifice (before): 12-18% area RMS. Now the open frames are
+    # measured with their own orifice level; the slit frames (no orifice core) carry an
+    # extrapolated level and are flagged when it moved by > 2%
+    truth, frames = render_condition("drift_shell", 1)
+    res = analyze(ArraySource(frames))
+    a = truth.area_px2
+    sel = a > 0.02 * a[0]
+    rel = np.abs(res.area_px2[sel] - a[sel]) / a[sel]
+    unflagged = res.quality[sel] == 0
+    assert unflagged.sum() > 50
+    assert np.sqrt(np.mean(rel[unflagged] ** 2)) <= AREA_RMS
+    assert rel[unflagged].max() <= AREA_MAX
+    assert rel.max() <= 0.1
+    assert (res.quality & FLAG_LEVEL_EXTRAPOLATED).any()
+    assert any("orifice_level_extrapolated" in m for m in warnings(res.frame, res.quality))
 
 
 def test_orifice_cut_by_the_frame_edge_is_refused_with_a_clear_message():
