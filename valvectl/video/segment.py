@@ -246,40 +246,37 @@ def shell_map(f: np.ndarray, shell_px: np.ndarray, r_eq: float, fallback: float,
 def edge_sigma(frame_roi: np.ndarray, mask_roi: np.ndarray, polarity: str) -> float:
     """Gaussian blur sigma (px) of the orifice edge in the reference frame.
 
-    Linear coverage ``c = (I - A)/(O - A)`` with local shell and orifice levels (normalised
-    convolutions of the pixels well outside / inside the edge); the 10-90% transition of
-    a Gaussian-blurred step is 2.56 sigma wide, so the pixels with 0.1 < c < 0.9 per unit
-    edge length give the width (minus the ~0.8 px that a sharp edge at random sub-pixel
-    positions shows)."""
+    A Gaussian-blurred step of height ``dI`` has its steepest gradient ``dI /
+    (sqrt(2 pi) sigma)`` on the edge: along the mask's boundary, the local step (shell
+    and orifice levels: normalised convolutions of the pixels 3+ px outside / inside)
+    over the largest gradient magnitude within 1 px, median over the boundary (robust to
+    glare, texture and tracers on part of it); the 1 px pre-smoothing against noise and
+    the pixel's box (1/12 px²) come off in quadrature. (A count of the partly covered
+    pixels per unit edge length, used first, read 3 px on a 16 px orifice with a glare
+    spot beside it.)"""
     cv2 = _cv2()
-    f = cv2.GaussianBlur(frame_roi.astype(np.float32), (0, 0), 0.6)
-    k = np.ones((15, 15), np.uint8)
+    f = cv2.GaussianBlur(frame_roi.astype(np.float32), (0, 0), 1.0)
+    k = np.ones((7, 7), np.uint8)
     dil = cv2.dilate(mask_roi, k).astype(bool)
     ero = cv2.erode(mask_roi, k).astype(bool)
-    if ero.sum() < 20 or (~dil).sum() < 20:
+    if ero.sum() < 10 or (~dil).sum() < 20:
         return float("nan")
-    a = normconv(f, ~dil, 6.0, float(np.median(f[~dil])))
-    o = normconv(f, ero, 6.0, float(np.median(f[ero])))
-    d = o - a
-    ok = np.abs(d) > 1e-3 * max(float(np.abs(d).max()), 1e-9)
-    c = np.where(ok, (f - a) / np.where(ok, d, 1.0), 0.0)
-    ring = dil & ~ero
-    mid = (c > 0.1) & (c < 0.9)
-    n = int((mid & ring).sum())
-    # shell texture / noise also put pixels in (0.1, 0.9): subtract their rate measured
-    # on a shell ring beyond (applied to the outer half of the edge ring)
-    outer = cv2.dilate(mask_roi, np.ones((27, 27), np.uint8)).astype(bool) & ~dil
-    if outer.sum() >= 50:
-        half = ring & ~mask_roi.astype(bool)
-        n = max(n - int(round(float(mid[outer].mean()) * half.sum())), 0)
-    cs, _ = cv2.findContours(mask_roi, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
-    per = sum(cv2.arcLength(cc, True) for cc in cs)
-    if per <= 0:
+    a = normconv(f, ~dil, 4.0, float(np.median(f[~dil])))
+    o = normconv(f, ero, 4.0, float(np.median(f[ero])))
+    gy, gx = np.gradient(f)
+    gm = cv2.dilate(np.hypot(gx, gy).astype(np.float32), np.ones((3, 3), np.uint8))
+    edge = mask_roi.astype(bool) & ~cv2.erode(mask_roi, np.ones((3, 3), np.uint8)).astype(bool)
+    if edge.sum() < 10:
         return float("nan")
-    w = n / per
-    # the 0.6 px pre-smoothing (noise) adds in quadrature
-    s2 = max(w * w - 0.64, 0.0) / 2.56 ** 2 - 0.36
-    return float(np.sqrt(max(s2, 0.0)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        st = np.abs(o - a)[edge] / (np.sqrt(2 * np.pi) * gm[edge])
+    st = st[np.isfinite(st)]
+    if st.size < 10:
+        return float("nan")
+    s_tot = float(np.median(st))
+    # central differences spread the peak like a further ~1/3 px² (calibrated on the
+    # battery's renders: blur 0.7-2.6 px recovered within ~0.1 px)
+    return float(np.sqrt(max(s_tot ** 2 - 1.0 - 1.0 / 12.0 - 1.0 / 3.0, 0.0)))
 
 
 def band_for_sigma(sigma: float, band_px: int) -> int:
