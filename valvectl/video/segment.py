@@ -370,6 +370,7 @@ GROW_LEVEL = 0.2         # detection: above this near a seed
 SEED_LEVEL = 0.85        # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12       # ... or a thin ridge (top-hat) above this
 EXTRAP_LINEAR = True     # first-order (plane) extrapolation of the shell level
+EXTRAP_HALF = True       # extrapolate on a 2x coarser grid (4x fewer pixels)
 EXTRAP_ALL = True        # every extrapolation covers all unseen pixels (only near the
 #                          new ones: the unseen estimates go stale, +0.1 % RMS on the
 #                          slit frames of the bright MJPG test scene)
@@ -625,7 +626,7 @@ class Segmenter:
         if not EXTRAP_ALL and self._n_learn % EXTRAP_FULL_EVERY == 0:
             self._extrapolate(everywhere=True)
 
-    def _linear_nc(self, B, wgt, est0, den):
+    def _linear_nc(self, B, wgt, est0, den, sig=None):
         """First-order normalised convolution: the local plane through the seen pixels'
         levels (Gaussian weights, EXTRAP_SIGMA), evaluated at each pixel: follows the
         slope of a glare spot into the not-yet-seen pixels beside the orifice, where the
@@ -633,17 +634,18 @@ class Segmenter:
         zero-order value where the plane is ill-conditioned. Separable filters, Cramer's
         rule."""
         cv2 = self.cv2
-        if self._nc_k is None:
-            r = int(np.ceil(3 * EXTRAP_SIGMA))
+        sig = EXTRAP_SIGMA if sig is None else sig
+        if self._nc_k is None or self._nc_k[0] != sig:
+            r = int(np.ceil(3 * sig))
             u = np.arange(-r, r + 1, dtype=np.float32)
-            g = np.exp(-u * u / (2 * EXTRAP_SIGMA ** 2)).astype(np.float32)
-            self._nc_k = (g, (u * g).astype(np.float32), (u * u * g).astype(np.float32))
-        g, ug, uug = self._nc_k
+            g = np.exp(-u * u / (2 * sig ** 2)).astype(np.float32)
+            self._nc_k = (sig, g, (u * g).astype(np.float32), (u * u * g).astype(np.float32))
+        _, g, ug, uug = self._nc_k
         bw = B * wgt
 
-        def f(img, kx, ky):   # float64: Cramer's rule cancels (float32 gave garbage)
-            return cv2.sepFilter2D(img, cv2.CV_64F, kx.astype(np.float64),
-                                   ky.astype(np.float64), borderType=cv2.BORDER_CONSTANT)
+        def f(img, kx, ky):   # float32 sums, Cramer's rule in float64 (it cancels)
+            return cv2.sepFilter2D(img, cv2.CV_32F, kx, ky,
+                                   borderType=cv2.BORDER_CONSTANT).astype(np.float64)
 
         s0, sx, sy = f(wgt, g, g), f(wgt, ug, g), f(wgt, g, ug)
         sxx, sxy, syy = f(wgt, uug, g), f(wgt, ug, ug), f(wgt, g, uug)
@@ -654,8 +656,7 @@ class Segmenter:
         c02 = sx * sxy - sxx * sy
         det = s0 * c00 + sx * c01 + sy * c02
         num = b0 * c00 + bx * c01 + by * c02
-        good = (s0 > 0.05) & (np.abs(det) > 1e-6 * np.maximum(s0, 1e-9) ** 3
-                              * EXTRAP_SIGMA ** 4)
+        good = (s0 > 0.05) & (np.abs(det) > 1e-6 * np.maximum(s0, 1e-9) ** 3 * sig ** 4)
         sol = np.divide(num, det, out=est0.astype(np.float64), where=good)
         lim = 0.5 * self.m.contrast
         return np.clip(sol, est0 - lim, est0 + lim)
@@ -679,12 +680,27 @@ class Segmenter:
         x1, y1 = min(x + w + p, self.w), min(y + h + p, self.h)
         sub = (slice(y0, y1), slice(x0, x1))
         wgt = self.seen[sub].astype(np.float32)
-        num = cv2.GaussianBlur(self.B[sub] * wgt, (0, 0), EXTRAP_SIGMA,
-                               borderType=cv2.BORDER_REPLICATE)
-        den = cv2.GaussianBlur(wgt, (0, 0), EXTRAP_SIGMA, borderType=cv2.BORDER_REPLICATE)
+        Bs = self.B[sub]
+        hh, ww = wgt.shape
+        half = EXTRAP_HALF and hh >= 16 and ww >= 16
+        if half:
+            # on a 2x coarser grid (the shell level is smooth on the 3 px scale of the
+            # extrapolation; 4x fewer pixels), weights and weighted levels box-averaged
+            sz = ((ww + 1) // 2, (hh + 1) // 2)
+            wgt_c = cv2.resize(wgt, sz, interpolation=cv2.INTER_AREA)
+            bw_c = cv2.resize(Bs * wgt, sz, interpolation=cv2.INTER_AREA)
+            B_c = bw_c / np.maximum(wgt_c, 1e-6)
+            sig = EXTRAP_SIGMA / 2
+        else:
+            wgt_c, B_c, sig = wgt, Bs, EXTRAP_SIGMA
+        num = cv2.GaussianBlur(B_c * wgt_c, (0, 0), sig, borderType=cv2.BORDER_REPLICATE)
+        den = cv2.GaussianBlur(wgt_c, (0, 0), sig, borderType=cv2.BORDER_REPLICATE)
         est = num / np.maximum(den, 1e-6)
         if EXTRAP_LINEAR:
-            est = self._linear_nc(self.B[sub], wgt, est, den)
+            est = self._linear_nc(B_c, wgt_c, est, den, sig).astype(np.float32)
+        if half:
+            est = cv2.resize(est.astype(np.float32), (ww, hh), interpolation=cv2.INTER_LINEAR)
+            den = cv2.resize(den.astype(np.float32), (ww, hh), interpolation=cv2.INTER_LINEAR)
         # far from any seen pixel: the previous value (the reference extrapolation)
         a = np.clip(den / 0.05, 0.0, 1.0)
         blend = a * est + (1 - a) * self.B[sub]
