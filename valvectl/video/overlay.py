@@ -91,6 +91,9 @@ def overlay_sheet(result, *, columns: int = 4) -> np.ndarray:
         lab = f"#{pos}"
         if i is not None and np.isfinite(result.area_px2[i]):
             lab += f" S/S0={result.area_px2[i] / s_ref:.3f} dS/S0={result.dS_px2[i] / s_ref:.3f}"
+        q = getattr(result, "quality", None)
+        if i is not None and q is not None and i < len(q) and q[i]:
+            lab += f" FLAG {int(q[i])}"   # /video/quality bits (docs/video-analysis.md)
         tiles.append(annotate(crop, cov, result.setup.cov_ref, label=lab, scale=scale,
                               levels=levels))
     return contact_sheet(tiles, columns=columns)
