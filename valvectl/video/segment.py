@@ -377,7 +377,7 @@ EXTRAP_ALL = True        # every extrapolation covers all unseen pixels (only ne
 EXTRAP_FULL_EVERY = 4    # shell-model updates between two extrapolations of all unseen
 EXTRAP_MIN_NEW = 1      # newly seen pixels that trigger the extrapolation
 EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
-RATIO_TREND = 0.03       # relative change of the ratio over the window that is a trend
+RATIO_TREND = 0.01       # relative change of the ratio over the window that is a trend
 RATIO_FIT_N = 60         # frames with an orifice core whose level trend is extrapolated
 RATIO_FLAG = 0.02        # extrapolated orifice level this far from the last measured: flag
 KEEP_NEAR_PEAK = False   # also keep separate components near the orifice at its level
@@ -459,6 +459,7 @@ class Segmenter:
         self._n = 0                # frames seen
         self._hist: list = []      # (frame count, ratio) of the last frames with a core
         self._fit = None
+        self._trend = None
         self._nc_k = None
         self._learn_n, self._learn_area = -LEARN_EVERY, -1.0
         self._new, self._n_new = None, 0   # newly seen pixels not yet extrapolated from
@@ -495,9 +496,11 @@ class Segmenter:
             return self.g_ratio
         if self._fit is None:
             self._fit = (0.0, self.g_ratio)
+            self._trend = None
             if len(self._hist) >= 10:
                 n, r = np.asarray(self._hist, float).T
                 fit = np.polyfit(n - n[-1], r, 1)
+                self._trend = fit
                 # a trend only when the ratio moved > RATIO_TREND over the window (no
                 # drift: hold the mean of the last 10, not a noise-driven slope)
                 if abs(fit[0] * (n[-1] - n[0])) > RATIO_TREND * abs(fit[1]):
@@ -505,8 +508,14 @@ class Segmenter:
                 else:
                     self._fit = (0.0, float(np.mean(r[-10:])))
         slope, icpt = self._fit
-        ratio = float(icpt + slope * (self._n - self._hist[-1][0]))
-        self.ratio_extrapolated = abs(ratio - self.g_ratio) / max(abs(self.g_ratio), 1e-9)
+        gap = self._n - self._hist[-1][0]
+        ratio = float(icpt + slope * gap)
+        # flagged when the level used may be off by > RATIO_FLAG: extrapolated that far,
+        # or held while the (sub-threshold) trend would have moved it that far
+        dev = abs(ratio - self.g_ratio)
+        if self._trend is not None:
+            dev = max(dev, abs(float(self._trend[1] + self._trend[0] * gap) - ratio))
+        self.ratio_extrapolated = dev / max(abs(self.g_ratio), 1e-9)
         return ratio
 
     def gain(self, f: np.ndarray) -> float:
