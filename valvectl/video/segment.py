@@ -215,6 +215,7 @@ class LevelModel:
     core_ref: np.ndarray | None = None     # uint8: the reference orifice core (level gain)
     shell_median: float = 0.0              # median shell level of the reference
     shell_coarse: np.ndarray | None = None  # smooth shell level (glare flag)
+    gain_ref_vals: np.ndarray | None = None  # reference values of the gain pixels
     edge_sigma_px: float = float("nan")    # measured edge blur (Gaussian sigma, px)
     frame_edges: tuple[bool, bool, bool, bool] = (False, False, False, False)
     # which ROI sides (left, top, right, bottom) are the frame's edges
@@ -341,6 +342,7 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
                       gain_idx=idx, gain_ref=gain_ref, contrast=abs(m_o - m_s),
                       band_px=b, polarity=polarity, shell_seen=shell_ok.astype(np.uint8),
                       core_ref=core_u8, shell_median=m_s, shell_coarse=shell_coarse,
+                      gain_ref_vals=f.ravel()[idx].astype(np.float32),
                       edge_sigma_px=edge_sigma_px,
                       frame_edges=tuple(bool(e) for e in frame_edges))
 
@@ -377,6 +379,8 @@ EXTRAP_ALL = True        # every extrapolation covers all unseen pixels (only ne
 EXTRAP_FULL_EVERY = 4    # shell-model updates between two extrapolations of all unseen
 EXTRAP_MIN_NEW = 1      # newly seen pixels that trigger the extrapolation
 EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
+RATIO_T = 5.0            # ... and whose slope is this many standard errors (tracers in
+#                          the core scatter the ratio: no noise-driven trend)
 RATIO_TREND = 0.01       # relative change of the ratio over the window that is a trend
 RATIO_FIT_N = 60         # frames with an orifice core whose level trend is extrapolated
 RATIO_FLAG = 0.02        # extrapolated orifice level this far from the last measured: flag
@@ -445,6 +449,9 @@ class Segmenter:
         self.allowed = (model.allowed > 0).astype(np.uint8)
         self.gain_mask = np.zeros(model.shape, np.uint8)
         self.gain_mask.ravel()[model.gain_idx] = 1
+        self._gain_refv = None
+        if model.gain_ref_vals is not None and model.gain_ref_vals.size == model.gain_idx.size:
+            self._gain_refv = np.maximum(model.gain_ref_vals.astype(np.float32), 1e-3)
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
         self.floor = 0.25 * model.contrast
@@ -501,9 +508,15 @@ class Segmenter:
                 n, r = np.asarray(self._hist, float).T
                 fit = np.polyfit(n - n[-1], r, 1)
                 self._trend = fit
-                # a trend only when the ratio moved > RATIO_TREND over the window (no
-                # drift: hold the mean of the last 10, not a noise-driven slope)
-                if abs(fit[0] * (n[-1] - n[0])) > RATIO_TREND * abs(fit[1]):
+                # a trend only when the ratio moved > RATIO_TREND over the window and the
+                # slope is significant (no drift: hold the mean of the last 10, not a
+                # noise-driven slope)
+                x = n - n[-1]
+                res = r - (fit[1] + fit[0] * x)
+                se = np.sqrt(np.sum(res ** 2) / max(len(r) - 2, 1)
+                             / max(np.sum((x - x.mean()) ** 2), 1e-12))
+                if (abs(fit[0] * (n[-1] - n[0])) > RATIO_TREND * abs(fit[1])
+                        and abs(fit[0]) > RATIO_T * se):
                     self._fit = fit
                 else:
                     self._fit = (0.0, float(np.mean(r[-10:])))
@@ -519,7 +532,19 @@ class Segmenter:
         return ratio
 
     def gain(self, f: np.ndarray) -> float:
-        return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
+        """Shell gain: the always-shell pixels against the reference, those within 5 %
+        of the median ratio only (tracers crossing them moved the plain mean by 1-2 %
+        with 35 tracers, and the orifice/shell ratio with it)."""
+        refv = self._gain_refv
+        if refv is None:
+            return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
+        v = f.ravel()[self.m.gain_idx].astype(np.float32)
+        q = v / refv
+        med = float(np.median(q))
+        keep = np.abs(q - med) < 0.05 * max(abs(med), 1e-6)
+        if keep.sum() < 0.5 * q.size:
+            return float(v.sum() / refv.sum())
+        return float(v[keep].sum() / refv[keep].sum())
 
     def _keep_components(self, filled: np.ndarray, ncomp: int, cr: np.ndarray
                          ) -> tuple[np.ndarray, int, int]:
