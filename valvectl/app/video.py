@@ -156,6 +156,7 @@ class VideoResult:
             "buckling_onset_s": None if math.isnan(cl.t_onset) else cl.t_onset,
             "n_ok": int((res.status == 0).sum()), "n_closed": int((res.status == 1).sum()),
             "n_unreadable": int((res.status == 2).sum()),
+            "n_flagged": int((res.quality != 0).sum()),
         }
 
 
@@ -206,6 +207,10 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
     n_bad = int((res.status == 2).sum())
     if n_bad:
         reporter.warn(f"{src.path}: {n_bad} unreadable frame(s) (NaN in /video/area)")
+    from valvectl.video.quality import warnings as quality_warnings
+
+    for msg in quality_warnings(res.frame, res.quality):  # issue 13: unreliable frames
+        reporter.warn(f"{src.path}: {msg}")
     return VideoResult(video=str(src.path), analysis=res, options=options, mm_per_px=mm,
                        scale_from=scale_from)
 

@@ -51,8 +51,9 @@ def analyze_video(
                                   help="Reference frame position (default: first analysed)."),
     tube_scale: bool = typer.Option(False, "--tube-scale",
                                     help="Scale from the tube's inner diameter (25.4 mm)."),
-    band_px: int = typer.Option(3, "--band-px", min=1, max=20, help="Edge band half-width "
-                                "(px) for the sub-pixel coverage; >= 3 x the blur sigma."),
+    band_px: int = typer.Option(3, "--band-px", min=1, max=20, help="Minimum edge band half-"
+                                "width (px) for the sub-pixel coverage; widened to 2.5 "
+                                "sigma + 0.5 px of the edge blur measured on the reference."),
     fps: float = typer.Option(None, "--fps", help="Frame rate to use when the file has "
                               "none (TIFF stacks, image folders) or a wrong one."),
     closed_frac: float = typer.Option(0.1, "--closed-frac",

@@ -83,6 +83,11 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
             put(g, "n_components", res.n_components, units="1",
                 long_name="number of openings",
                 description="separate openings (leak channels) detected")]
+        if res.quality.size == res.frame.size:  # issue 13: per-frame quality bit flags
+            from valvectl.video.quality import cf_attrs
+
+            per_frame.append(put(g, "quality", res.quality, units="1",
+                                 long_name="frame quality flags", **cf_attrs()))
         for ds in per_frame:
             attach_dims(ds, "frame")
             if ds.name.rsplit("/", 1)[-1] != "t":
@@ -113,6 +118,7 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
             "n_ok": int((res.status == 0).sum()),
             "n_closed": int((res.status == 1).sum()),
             "n_unreadable": int((res.status == 2).sum()),
+            "n_flagged": int((res.quality != 0).sum()),
         }
         if mm_per_px:
             attrs["mm_per_px"] = float(mm_per_px)
