@@ -67,3 +67,12 @@ def configure() -> str:
 
 
 CACHE_DIR = configure()
+
+#: the note the commands print before a first (cold-cache) compilation
+COMPILING_NOTE = "compiling kernels (once, ~10-20 s; cached in {dir})"
+
+
+def is_cold(module: str = "kernel") -> bool:
+    """True when no compiled function of ``sim/<module>.py`` is in the keyed cache folder
+    yet (the next call compiles for ~10-20 s)."""
+    return not any(Path(CACHE_DIR).glob(f"*/{module}.*.nbi"))

@@ -54,6 +54,30 @@ def laminar_from_simulator(U0: np.ndarray, attrs: Mapping[str, Any]
     return tl, "computed with valvectl.sim.laminar_wait"
 
 
+_LIK_TEXT = {"censored": "right-censored",
+             "diverged": "dropped; the diverged runs fitted as a complete sample",
+             "truncated": "dropped; the diverged runs fitted conditioned on t < t_max"}
+
+
+def _fmt(x, spec=".4g") -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "-"
+    return format(x, spec)
+
+
+def parse_distance_range(text: str | None) -> tuple[float, float] | None:
+    """``--distance-range DMIN:DMAX`` (either may be empty) -> (lo, hi)."""
+    if text is None:
+        return None
+    try:
+        lo_s, hi_s = text.split(":")
+        return (float(lo_s) if lo_s.strip() else -math.inf,
+                float(hi_s) if hi_s.strip() else math.inf)
+    except ValueError:
+        raise ConfigError(f"option --distance-range = {text!r}: expected DMIN:DMAX (either "
+                          "may be empty)") from None
+
+
 @dataclass
 class FitWaitResult:
     """The fits (:class:`valvectl.fit.frechet.WaitFitResult`), the ``U0*`` used, where
@@ -78,6 +102,46 @@ class FitWaitResult:
         d = {k: (_num(v) if isinstance(v, float) else v) for k, v in ml.as_dict().items()}
         d["reason"] = d["reason"] or None
         return d
+
+    def as_table(self) -> str:
+        """The human table of ``valvectl fit-wait``: one row per U0, the power law, the
+        mode shift, the likelihood and the U0* used."""
+        res, t_units = self.fit, self.t_units
+        t_units = "tau" if t_units in ("1", "") else t_units  # simulator times: tau = omega t
+        head = (f"{'U0':>8} {'distance':>9} {'n':>6} {'n_cens':>6}  {'a [lo, hi]':<24} "
+                f"{'s [lo, hi] (' + t_units + ')':<28} {'mode':>8} {'t_laminar':>9} "
+                f"{'KS':>6}")
+        lines = [head]
+        for i, f in enumerate(res.fits):
+            a = f"{_fmt(f.a)} [{_fmt(f.a_lo)}, {_fmt(f.a_hi)}]"
+            s = f"{_fmt(f.s)} [{_fmt(f.s_lo)}, {_fmt(f.s_hi)}]"
+            line = (f"{res.U0[i]:>8.5g} {res.distance[i]:>9.4g} {f.n:>6d} "
+                    f"{f.n_censored:>6d}  {a:<24} {s:<28} {_fmt(f.mode):>8} "
+                    f"{_fmt(res.t_laminar[i]):>9} {_fmt(f.ks, '.3f'):>6}")
+            if f.reason:
+                line += f"  ({f.reason})"
+            lines.append(line)
+        pl = res.powerlaw
+        if pl.reason:
+            lines.append(f"a* / p: not fitted ({pl.reason})")
+        else:
+            lines.append(
+                f"a* = {pl.a_star:.4g} [{pl.a_star_lo:.4g}, {pl.a_star_hi:.4g}]   "
+                f"p = {pl.p:.3g} [{pl.p_lo:.3g}, {pl.p_hi:.3g}]   K = {pl.K:.4g}   "
+                f"chi2/dof = {pl.chi2_red:.3g}   (n = {pl.n_points} U0 above U0*)")
+        if math.isfinite(pl.a_star_p15):
+            lines.append(f"with p fixed to 3/2: a* = {pl.a_star_p15:.4g} "
+                         f"[{pl.a_star_p15_lo:.4g}, {pl.a_star_p15_hi:.4g}]")
+        ml = res.mode_log
+        if ml is not None and not ml.reason:
+            lines.append(f"mode - t_laminar = c0 + c1 ln d: c1 = {ml.c1:.4g} "
+                         f"[{ml.c1_lo:.4g}, {ml.c1_hi:.4g}] per e-fold of d, c0 = "
+                         f"{ml.c0:.4g}, chi2/dof = {ml.chi2_red:.3g} (n = {ml.n_points})")
+        lines.append(f"likelihood: {res.likelihood} (runs not diverged by t_max: "
+                     + _LIK_TEXT[res.likelihood] + ")")
+        lines.append(f"U0* = {res.U0_star:.6g} ({self.u0_star.source}); intervals: "
+                     f"{res.ci_method}, level {res.level:g}; paper: a* ~ 5.6, p = 3/2")
+        return "\n".join(lines)
 
     def as_json(self) -> dict[str, Any]:
         """The ``--json`` object: ``per_u0`` rows, the power law, U0* and sources."""

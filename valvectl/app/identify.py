@@ -88,6 +88,62 @@ class IdentifyOutcome:
     timing_s: dict = field(default_factory=dict)
     input_paths: list[str] = field(default_factory=list)
 
+    def summary_lines(self) -> list[str]:
+        """The human summary of ``valvectl identify``: parameters with their intervals,
+        U0_star and Q_star, one line per trial, the SI's route."""
+        f, lines = self.fit, []
+        for k, lab in (("omega", "omega (1/s)"), ("zeta", "zeta"), ("lam", "lambda"),
+                       ("abar", "abar")):
+            tag = " (fixed)" if k in f.fixed else f"  [{f.lo[k]:.4g}, {f.hi[k]:.4g}]"
+            lines.append(f"{lab:12s} {f.theta[k]:.4g}{tag}")
+        lines.append(f"{'U0_star':12s} {f.u0_star:.4g}  [{f.u0_star_lo:.4g}, "
+                     f"{f.u0_star_hi:.4g}]   Q_star = {self.q_star_mL_s:.4g} mL/s  "
+                     f"[{self.q_star_lo:.4g}, {self.q_star_hi:.4g}]")
+        lines.append(f"omega from the cone formula: {self.cone['omega_formula']:.4g} /s; "
+                     f"abar from the geometry: {self.cone['abar_geometry']:.4g}; flow noise "
+                     f"sigma = {f.sigma:.3g}{' (estimated)' if f.sigma_estimated else ''}")
+        for i, tr in zip(self.inputs, f.trials, strict=True):
+            tc = (f"closes {tr.t_close_s:.3f} s (model {tr.t_close_model_s:.3f})"
+                  if tr.closed else
+                  f"open, x_final {tr.x_final:.4f} (model x- {tr.x_minus_model:.4f})")
+            lines.append(f"  {Path(i.video).name}: U0 = {tr.U0:.4f}, {tc}, rms "
+                         f"{tr.rms:.4f}{'  MISFIT' if tr.misfit else ''}")
+        s = self.si
+        if s.error:
+            lines.append(f"SI route: {s.error}")
+        else:
+            lines.append(f"SI route ({s.trial}): hump {s.hump:.4f} / level {s.level:.4f} = "
+                         f"R {s.ratio:.3f}, U0_star {s.u0_star:.4f} -> lambda {s.lam:.4g}, "
+                         f"zeta {s.zeta:.4g}")
+        return lines
+
+    def write(self, cfg: IdentifyConfig, out: Path | None = None,
+              plot: Path | None = None) -> None:
+        """Write the HDF5 (``out``: parameters, intervals, per-trial data, bootstrap) and
+        the identification figure (``plot``, PNG), each atomically."""
+        if out is not None:
+            import dataclasses
+
+            from valvectl.io.identify_h5 import write_identify
+            from valvectl.provenance import Provenance
+
+            write_identify(out, self, Provenance.build(dataclasses.asdict(cfg),
+                                                       self.input_paths),
+                           fit_data=self.fit_data())
+        if plot is not None:
+            import matplotlib
+
+            matplotlib.use("Agg")
+            import matplotlib.pyplot as plt
+
+            from valvectl.io.identify_h5 import write_figure
+            from valvectl.plotting.identify import identification_figure
+
+            fig = plt.figure(figsize=(14, 6.5), layout="constrained")
+            identification_figure(fig, self.plot_data())
+            write_figure(plot, fig)
+            plt.close(fig)
+
     def fit_data(self) -> list:
         """The :class:`~valvectl.fit.identify.TrialData` that were fitted (frames from t0)."""
         from valvectl.fit.identify import TrialData
@@ -318,3 +374,50 @@ def run_identify(table: str | Path, cone_path: str | Path, cfg: IdentifyConfig =
         flow_scale=flow_scale, q_star_mL_s=qs,
         q_star_lo=res.omega_u0_star_lo / flow_scale, q_star_hi=res.omega_u0_star_hi / flow_scale,
         timing_s=timing, input_paths=paths)
+
+
+# ------------------------------------------------------------------ synth trials
+@dataclass(frozen=True)
+class SynthTrials:
+    out: Path
+    n_trials: int
+    u0_star: float
+    q_star_mL_s: float
+
+
+def synth_trials(out: str | Path, *, seed: int = 3, preset: str = "sample",
+                 cone: str | Path = "configs/cone_alpha10.toml", sigma: float | None = None,
+                 reporter: Reporter = SILENT) -> SynthTrials:
+    """Synthetic identification trials with known truth (:mod:`valvectl.synth.trials`):
+    one MJPG AVI per trial, trials.csv, truth.json, README.md and SHA256SUMS in ``out``;
+    the same seed gives identical files."""
+    import dataclasses
+    import hashlib
+
+    from valvectl.config import load_cone
+    from valvectl.io.atomic import write_text_atomic
+    from valvectl.io.images import write_avi_mjpg
+    from valvectl.synth.trials import PRESETS, draw, readme_text, render, table_csv, truth_json
+
+    if preset not in PRESETS:
+        raise ConfigError(f"option --preset = {preset!r}: expected {' or '.join(PRESETS)}")
+    design = PRESETS[preset]
+    if sigma is not None:
+        design = dataclasses.replace(design, sigma=sigma)
+    c = load_cone(cone)
+    drawn = draw(design, c.geometry.r_b_mm, c.geometry.length_mm, seed)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with reporter.progress(len(drawn.trials), "synth trials") as advance:
+        for tr, x in zip(drawn.trials, drawn.x_true, strict=True):
+            r = render(tr, x, design)
+            write_avi_mjpg(out / f"{tr.name}.avi", r.frames, design.fps,
+                           quality=design.jpeg_quality)
+            advance(1)
+    write_text_atomic(out / "trials.csv", table_csv(drawn.trials))
+    write_text_atomic(out / "truth.json", truth_json(drawn, str(cone), seed))
+    write_text_atomic(out / "README.md", readme_text(drawn, seed, preset))
+    sums = [f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}"
+            for p in sorted(out.iterdir()) if p.is_file() and p.name != "SHA256SUMS"]
+    write_text_atomic(out / "SHA256SUMS", "\n".join(sums) + "\n")
+    return SynthTrials(out, len(drawn.trials), drawn.u0_star, drawn.q_star_mL_s)

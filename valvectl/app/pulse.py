@@ -70,6 +70,19 @@ class PulseScanResult:
                             else None})
         return out
 
+    def as_table(self) -> str:
+        """The human table of ``valvectl pulse-scan``."""
+        lines = [f"U0_star = {self.u0_star:.7f}   U0_saddle_node = {self.u0_saddle_node:.7f}",
+                 f"{'A':>7} {'Omega':>9} {'U0_c':>11} {'U0_c/U0*':>9}  monotone"]
+        for pt in self.points():
+            u = pt["U0_c"]
+            us = f"{u:11.7f}" if u is not None else f"{'inf':>11}"
+            r = f"{u / self.u0_star:9.5f}" if u is not None and math.isfinite(self.u0_star) \
+                else f"{'-':>9}"
+            lines.append(f"{pt['amp']:7.4g} {pt['omega']:9.4g} {us} {r}  "
+                         f"{'yes' if pt['monotone'] else 'NO'}")
+        return "\n".join(lines)
+
     def to_json(self) -> dict[str, Any]:
         return {"points": self.points(), "U0_star": self.u0_star,
                 "U0_saddle_node": self.u0_saddle_node, "phase": self.config.get("phase"),

@@ -191,8 +191,27 @@ def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
            "q_floor": q_floor, "n_blocks": n_blocks}
     return FitC(fit, form, variants, cfg, (Path(sensors), Path(cone)))
 
+    def as_table(self) -> str:
+        """The human table of ``valvectl fit-c``: C per branch, buckling, breakdown, p_s."""
+        br = self.fit.branches
+        lines = [f"{'branch':<14}{'n':>7}{'C':>9}{'95% interval':>20}{'C S mm^2':>11}"
+                 f"{'EOA cm^2':>10}"]
+        for n, fb in self.fit.fits.items():
+            lines.append(f"{n:<14}{fb.n:>7}{fb.C:>9.4f}   [{fb.C_lo:.4f}, {fb.C_hi:.4f}]"
+                         f"{fb.CS_mm2:>11.2f}{fb.EOA_cm2:>10.3f}")
+        if br.p_star is not None:
+            lines.append(f"buckling at t = {br.t_star:.3f} s: p* = {br.p_star:.1f} Pa, "
+                         f"Q* = {br.Q_star:.2f} mL/s (spike {br.p_spike:.1f} Pa)")
+        if br.p_break is not None:
+            lines.append(f"breakdown at t = {br.t_break:.3f} s: p_break = {br.p_break:.1f} Pa")
+        if self.p_s_variants is not None:
+            v = self.p_s_variants
+            lines.append(f"Seide p_s = {self.fit.p_s:.1f} Pa ({self.seide_form}; as_written "
+                         f"{v['as_written']:.0f}, annulus {v['annulus']:.0f}, "
+                         f"annulus_nu0 {v['annulus_nu0']:.0f})")
+        return "\n".join(lines)
 
-# ---------------------------------------------------------------------------- noise
+
 @dataclass(frozen=True)
 class FlowNoise:
     """``noise`` in one window: ``stats`` is the ``noise --json`` object (NaN as None)."""
@@ -201,6 +220,17 @@ class FlowNoise:
     window: tuple[float, float]
     n_clipped: int          # clipped samples in the window, left out
     dimensionless: bool     # stats hold the simulator's units (a cone was given)
+
+    def as_text(self) -> str:
+        """The human line of ``valvectl noise``."""
+        st, (a, b) = self.stats, self.window
+        msg = (f"window {a}:{b} s, {st['n']} samples: Q = {st['Q_mean']:.3f} mL/s, "
+               f"RMS {st['Q_std']:.3f} mL/s (sigma_rel {st['sigma_rel']:.4f}), "
+               f"tau_c {st['tau_c_s']:.4f} s (1/e: {st['tau_1e_s']})")
+        if self.dimensionless:
+            msg += (f"; U0 = {st['U0']:.4f}, tau_c = {st['tau_c']:.4f} (omega "
+                    f"{st['omega']:.3f} /s)")
+        return msg
 
 
 def parse_window(text: str) -> tuple[float, float]:

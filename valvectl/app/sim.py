@@ -51,6 +51,18 @@ def load_cone_params(path: str | os.PathLike, seide_form: str = "as_written"):
 
 
 # ----------------------------------------------------------------------- simulate
+#: the t_wait quantiles of :meth:`SimulateResult.summary` (``simulate --json``)
+SUMMARY_QUANTILES = (0.05, 0.25, 0.75, 0.95)
+
+
+def compile_note(reporter: Reporter) -> None:
+    """Say so before the first, cold-cache compilation of the kernels (~10-20 s)."""
+    from valvectl import _numba_cache
+
+    if _numba_cache.is_cold("kernel"):
+        reporter.info(_numba_cache.COMPILING_NOTE.format(dir=_numba_cache.CACHE_DIR))
+
+
 @dataclass
 class SimulateResult:
     """An ensemble: ``t_wait`` (nU, n_runs; tau, inf = censored), the noise-free
@@ -74,6 +86,26 @@ class SimulateResult:
         """Median waiting time per U0 (inf unless more than half diverged)."""
         return np.array([np.median(t) if f > 0.5 else np.inf
                          for t, f in zip(self.t_wait, self.diverged, strict=True)])
+
+    def summary(self) -> dict[str, Any]:
+        """The ``simulate --json`` object: per U0 the fraction of runs diverged by t_max,
+        the median (as :attr:`median`) and the 5/25/75/95 % quantiles of t_wait over all
+        runs (a censored run counts as t_wait = inf; a quantile not reached by t_max is
+        None) and the noise-free t_laminar (tau)."""
+        def fin(v) -> float | None:
+            return float(v) if np.isfinite(v) else None
+
+        rows = []
+        for u, t, f, med, tl in zip(self.U0, self.t_wait, self.diverged, self.median,
+                                    self.t_laminar, strict=True):
+            q = np.quantile(t, SUMMARY_QUANTILES, method="inverted_cdf")
+            rows.append({"U0": float(u), "diverged": float(f), "t_wait_median": fin(med),
+                         **{f"t_wait_q{round(100 * p):02d}": fin(v)
+                            for p, v in zip(SUMMARY_QUANTILES, q, strict=True)},
+                         "t_laminar": fin(tl)})
+        return {"per_U0": rows, "n_runs": int(self.t_wait.shape[1]),
+                "t_max": self.config.get("t_max"), "out": None if self.out is None
+                else str(self.out)}
 
     def sim_attrs(self) -> dict[str, Any]:
         """The /sim group attributes: every parameter (not the arrays, not --workers)."""
@@ -183,6 +215,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
         return (f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
                 f"noise={nz.kind}, t_max={t_max:.4g}; {n_chunks} chunk(s) on {where}")
 
+    compile_note(reporter)
     with run_chunks(command="simulate", config=key_cfg, n_chunks=n_chunks, unit="chunk",
                     out=out, checkpoint=checkpoint, workers=workers, scheduler=sched,
                     reporter=reporter, banner=banner) as sweep, \
@@ -414,6 +447,15 @@ class ConeResult:
 
     def as_dict(self) -> dict[str, Any]:
         return {**self.params.to_dict(), "seide_readings": self.seide_readings}
+
+    def as_table(self) -> str:
+        """The human summary of ``valvectl params``."""
+        cp = self.params
+        return "\n".join((
+            f"omega        = {cp.omega_per_s:.5g} /s  (1/omega = {cp.time_scale_s:.4g} s)",
+            f"abar         = {cp.abar:.5g}   (alpha L / r_o, alpha in rad)",
+            f"omega L      = {cp.velocity_scale_mm_s:.5g} mm/s  (U = u / (omega L))",
+            f"p_s          = {cp.p_s_Pa:.5g} Pa  ({cp.p_s_form}; f_s = {cp.f_s_N:.4g} N)"))
 
 
 def cone_params(cone: str | os.PathLike, *, seide_form: str = "as_written") -> ConeResult:

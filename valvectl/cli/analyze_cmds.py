@@ -1,4 +1,5 @@
-"""``valvectl analyze-video``: parse, call :mod:`valvectl.app.video`, print."""
+"""``valvectl analyze-video``: parse, call :mod:`valvectl.app.video`, print. Option help:
+the ``Options:`` block of the docstring."""
 
 from __future__ import annotations
 
@@ -7,21 +8,8 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, reporter
+from valvectl.cli._common import A, O, emit_json, info, register, reporter, values
 from valvectl.errors import ConfigError, DataError
-
-_HELP = (
-    "Segment the valve orifice in every analysed frame: area S(t) (sub-pixel), dS(t) "
-    "(area of the symmetric difference with the reference frame: the paper's red + blue "
-    "regions), dS/S_ref, closure time(s), per-frame status. Output /video/frame, /video/t "
-    "(s), /video/area (mm^2, or px^2 without a scale), /video/dS, /video/dS_over_S, "
-    "/video/status; attributes reference_frame, fps, mm_per_px, roi.\n\n"
-    "Example: valvectl analyze-video run3.avi --out run3_video.h5 --mm-per-px 0.085 "
-    "--overlay run3_qa.png\n\n"
-    "Many files: valvectl analyze-video day3/*.cine --out-dir build/day3 --workers 4 "
-    "(one NAME.h5 per input, in parallel; a rerun skips finished files; "
-    "valvectl.scale.batch_video, docs/scale.md)"
-)
 
 
 class Polarity(StrEnum):
@@ -30,40 +18,62 @@ class Polarity(StrEnum):
     dark = "dark"
 
 
+def register_all(app: typer.Typer) -> None:
+    register(app, analyze_video)
+
+
 def analyze_video(
-    videos: list[Path] = typer.Argument(..., help="Video (.avi .mp4 .mkv .tif .cine) or "
-                                        "image folder; several with --out-dir."),
-    out: Path = typer.Option(None, "--out", help="Output HDF5 file (one VIDEO)."),
-    out_dir: Path = typer.Option(None, "--out-dir", help="Batch: one NAME.h5 per VIDEO "
-                                 "in this folder (names from the inputs, sanitised)."),
-    workers: int = typer.Option(None, "--workers", min=1, help="Batch: parallel files "
-                                "(default: one process per core)."),
-    scheduler: str = typer.Option(None, "--scheduler", help="Batch: Dask scheduler "
-                                  "address or 'local' (needs the dask extra)."),
-    mm_per_px: float = typer.Option(None, "--mm-per-px", help="Scale, mm per pixel."),
-    roi: str = typer.Option("auto", "--roi", help="auto, or X,Y,W,H (px) around the orifice."),
-    frames: str = typer.Option(None, "--frames", help="A:B[:STEP] (0-based positions)."),
-    polarity: Polarity = typer.Option(Polarity.auto, "--polarity", case_sensitive=False,
-                                      help="Orifice brighter (bright) or darker (dark) "
-                                      "than the shell, or auto."),
-    overlay: Path = typer.Option(None, "--overlay", help="QA contact sheet PNG to write."),
-    reference: int = typer.Option(None, "--reference", min=0,
-                                  help="Reference frame position (default: first analysed)."),
-    tube_scale: bool = typer.Option(False, "--tube-scale",
-                                    help="Scale from the tube's inner diameter (25.4 mm)."),
-    band_px: int = typer.Option(3, "--band-px", min=1, max=20, help="Edge band half-width "
-                                "(px) for the sub-pixel coverage; >= 3 x the blur sigma."),
-    fps: float = typer.Option(None, "--fps", help="Frame rate to use when the file has "
-                              "none (TIFF stacks, image folders) or a wrong one."),
-    closed_frac: float = typer.Option(0.1, "--closed-frac",
-                                      help="Closed when S < this fraction of S_ref."),
-    as_json: bool = typer.Option(False, "--json", help="Print the scalar results as JSON."),
+    videos: list[Path] = A(...),
+    out: Path = O(None, "--out", help="Output HDF5 file (one VIDEO)."),
+    out_dir: Path = O(None, "--out-dir"),
+    workers: int = O(None, "--workers", min=1),
+    scheduler: str = O(None, "--scheduler"),
+    mm_per_px: float = O(None, "--mm-per-px", help="Scale, mm per pixel."),
+    roi: str = O("auto", "--roi", help="auto, or X,Y,W,H (px) around the orifice."),
+    frames: str = O(None, "--frames"),
+    polarity: Polarity = O(Polarity.auto, "--polarity", case_sensitive=False),
+    overlay: Path = O(None, "--overlay", help="QA contact sheet PNG to write."),
+    reference: int = O(None, "--reference", min=0),
+    tube_scale: bool = O(False, "--tube-scale"),
+    band_px: int = O(3, "--band-px", min=1, max=20),
+    fps: float = O(None, "--fps"),
+    closed_frac: float = O(0.1, "--closed-frac"),
+    as_json: bool = O(False, "--json", help="Print the scalar results as JSON."),
 ) -> None:
+    """Segment the valve orifice in every analysed frame: area S(t) (sub-pixel), dS(t)
+    (area of the symmetric difference with the reference frame: the paper's red + blue
+    regions), dS/S_ref, closure time(s), per-frame status. Output /video/frame, /video/t
+    (s), /video/area (mm^2, or px^2 without a scale), /video/dS, /video/dS_over_S,
+    /video/status; attributes reference_frame, fps, mm_per_px, roi.
+
+    Example: valvectl analyze-video run3.avi --out run3_video.h5 --mm-per-px 0.085
+    --overlay run3_qa.png
+
+    Many files: valvectl analyze-video day3/*.cine --out-dir build/day3 --workers 4 (one
+    NAME.h5 per input, in parallel; a rerun skips finished files; valvectl.scale.batch_video,
+    docs/scale.md)
+
+    Options:
+      VIDEOS: Video (.avi .mp4 .mkv .tif .cine) or image folder; several with --out-dir.
+      --out-dir: Batch: one NAME.h5 per VIDEO in this folder (names from the inputs,
+        sanitised).
+      --workers: Batch: parallel files (default: one process per core).
+      --scheduler: Batch: Dask scheduler address or 'local' (needs the dask extra).
+      --frames: A:B[:STEP]: a Python slice of 0-based frame positions (B excluded; STEP =
+        every STEP-th frame), not a linspace like --u0 START:STOP:N.
+      --polarity: Orifice brighter (bright) or darker (dark) than the shell, or auto.
+      --reference: Reference frame position (default: first analysed).
+      --tube-scale: Scale from the tube's inner diameter (25.4 mm).
+      --band-px: Edge band half-width (px) for the sub-pixel coverage; >= 3 x the blur
+        sigma.
+      --fps: Frame rate to use when the file has none (TIFF stacks, image folders) or a
+        wrong one.
+      --closed-frac: Closed when S < this fraction of S_ref.
+    """
+    opts = values(locals(), "videos", "out", "out_dir", "workers", "scheduler", "overlay",
+                  "as_json")
     from valvectl.app import video as app
 
-    opts = dict(mm_per_px=mm_per_px, roi=roi, frames=frames, polarity=polarity.value,
-                reference=reference, tube_scale=tube_scale, band_px=band_px, fps=fps,
-                closed_frac=closed_frac)
     if out_dir is not None or len(videos) != 1:
         if out_dir is None:
             raise ConfigError("several VIDEOs need --out-dir DIR (one NAME.h5 each)")
@@ -99,7 +109,3 @@ def analyze_video(
         info(f"  closure at t = {summary['closure_time_s']:.6g} s "
              f"(frame {summary['closure_frame']})")
     info(f"wrote {out}")
-
-
-def register(app: typer.Typer) -> None:
-    app.command("analyze-video", help=_HELP)(analyze_video)

@@ -18,12 +18,9 @@ from valvectl.cli import (
     bench_cmds,
     figures_cmds,
     fit_cmds,
-    identify_cmds,
-    pulse_cmds,
     sensor_cmds,
     sim_cmds,
     synth_cmds,
-    synth_video_cmds,
     video_cmds,
 )
 from valvectl.cli._common import STATE, synth_app
@@ -39,7 +36,7 @@ app = typer.Typer(
     ),
     no_args_is_help=True,
     pretty_exceptions_enable=False,
-    add_completion=False,
+    rich_markup_mode=None,  # help printed as written: A:B:N, valvectl[dask]
     context_settings={"help_option_names": ["-h", "--help"]},
 )
 
@@ -61,16 +58,15 @@ def _global(
     STATE.debug = debug
 
 
-# The command modules, each with ``register(app)`` adding its commands. Imported
+# The command modules, each with ``register_all(app)`` adding its commands. Imported
 # explicitly: an import error is a bug and fails loudly. Their imports are light (heavy
 # numerics are imported inside the commands, so `valvectl --help` stays fast).
 COMMAND_MODULES = (sim_cmds, fit_cmds, sensor_cmds, video_cmds, analyze_cmds, bench_cmds,
-                   figures_cmds, pulse_cmds, identify_cmds)
+                   figures_cmds)
 
 for _m in COMMAND_MODULES:
-    _m.register(app)
-synth_cmds.register(synth_app)
-synth_video_cmds.register(app)
+    _m.register_all(app)
+synth_cmds.register_all(synth_app)
 # ``valvectl synth ...``: the one place the synth sub-app is added
 app.add_typer(synth_app, name="synth")
 

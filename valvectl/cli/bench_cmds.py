@@ -11,20 +11,16 @@ from pathlib import Path
 import typer
 
 from valvectl.app.bench import SECTIONS
-from valvectl.cli._common import STATE, emit_json, info, reporter
+from valvectl.cli._common import STATE, O, emit_json, info, register, reporter
 
 
 def bench(
-    out: Path = typer.Option(..., "--out", help="Folder for work_precision.json/.png and "
-                             "the other sections' JSON/PNG."),
-    quick: bool = typer.Option(False, "--quick", help="Small workloads (under a minute); "
-                               "skips the slow sim start-up, ingest and video sections."),
-    markdown: Path = typer.Option(None, "--markdown", help="Also write this BENCHMARKS.md "
-                                  "(plots copied to docs/img/ beside it when < 200 kB)."),
-    only: str = typer.Option(None, "--only", help="Comma list of sections: "
-                             + ",".join(SECTIONS) + " [all]."),
-    json_out: bool = typer.Option(False, "--json", help="Print the work-precision verdict "
-                                  "and headline numbers as one JSON object on stdout."),
+    out: Path = O(..., "--out"),
+    quick: bool = O(False, "--quick"),
+    markdown: Path = O(None, "--markdown"),
+    only: str = O(None, "--only", help="Comma list of sections: " + ",".join(SECTIONS)
+                  + " [all]."),
+    json_out: bool = O(False, "--json"),
 ) -> None:
     """Benchmarks: work-precision of the integrators (error against run time, default
     marked, Pareto check), throughput against numpy / pure Python / solve_ivp and the
@@ -32,6 +28,15 @@ def bench(
 
     Example: ``valvectl bench --quick --out build/bench`` (about a minute), or
     ``make bench`` = ``valvectl bench --out build/bench --markdown BENCHMARKS.md``.
+
+    Options:
+      --out: Folder for work_precision.json/.png and the other sections' JSON/PNG.
+      --quick: Small workloads (under a minute); skips the slow sim start-up, ingest and
+        video sections.
+      --markdown: Also write this BENCHMARKS.md (plots copied to docs/img/ beside it when
+        < 200 kB).
+      --json: Print the work-precision verdict and headline numbers as one JSON object on
+        stdout.
     """
     from valvectl.app.bench import BenchConfig, parse_sections, run
 
@@ -53,5 +58,5 @@ def bench(
         emit_json(res.summary())
 
 
-def register(app: typer.Typer) -> None:
-    app.command("bench")(bench)
+def register_all(app: typer.Typer) -> None:
+    register(app, bench)

@@ -5,6 +5,7 @@
     valvectl figures plot fig4c_waiting_times --build build --out figures
     valvectl figures report --build build --out REPRODUCTION.md
     valvectl figures makefile --build build --figures figures   # rules for make
+    valvectl plot build/waits/sim.h5 --out sim.png               # quick look at one output
 
 Thin shell over :mod:`valvectl.figures` and :mod:`valvectl.report`.
 """
@@ -15,21 +16,16 @@ from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, reporter
+from valvectl.cli._common import A, O, command, emit_json, info, new_app, reporter
 from valvectl.errors import ConfigError
 
-figures_app = typer.Typer(
-    help="Reproduce the paper's figures: scenes (configs/scenes/*.toml) -> build steps "
-         "(one HDF5 each under build/) -> PNGs in figures/, and REPRODUCTION.md. "
-         "`make figures` drives it incrementally.",
-    no_args_is_help=True,
-)
+figures_app = new_app("Reproduce the paper's figures: scenes (configs/scenes/*.toml) -> build "
+                      "steps (one HDF5 each under build/) -> PNGs in figures/, and "
+                      "REPRODUCTION.md. `make figures` drives it incrementally.")
 
 
-@figures_app.command("list")
-def list_figures(
-    json_out: bool = typer.Option(False, "--json", help="Print one JSON object."),
-) -> None:
+@command(figures_app, "list")
+def list_figures(json_out: bool = O(False, "--json", help="Print one JSON object.")) -> None:
     """The sixteen figures, the artifacts each needs, and the scene steps.
 
     Example: valvectl figures list
@@ -44,12 +40,12 @@ def list_figures(
         typer.echo(f"{f.name:22s} {', '.join(f'{s}/{t}' for s, t in f.needs) or '-'}")
 
 
-@figures_app.command("step")
+@command(figures_app, "step")
 def step(
-    scene: Path = typer.Argument(..., help="Scene TOML (configs/scenes/NAME.toml)."),
-    name: str = typer.Argument(..., help="Step of the scene (see `figures steps`)."),
-    build: Path = typer.Option(Path("build"), "--build", help="Build folder."),
-    out: Path = typer.Option(None, "--out", help="Output HDF5 [BUILD/SCENE/STEP.h5]."),
+    scene: Path = A(..., help="Scene TOML (configs/scenes/NAME.toml)."),
+    name: str = A(..., help="Step of the scene (see `figures steps`)."),
+    build: Path = O(Path("build"), "--build", help="Build folder."),
+    out: Path = O(None, "--out", help="Output HDF5 [BUILD/SCENE/STEP.h5]."),
 ) -> None:
     """Run one build step of a scene: writes one HDF5 atomically.
 
@@ -64,10 +60,8 @@ def step(
     info(f"figures step {scene.stem}/{name}: wrote {p} ({time.perf_counter() - t0:.1f} s)")
 
 
-@figures_app.command("steps")
-def steps(
-    scene: Path = typer.Argument(..., help="Scene TOML."),
-) -> None:
+@command(figures_app, "steps")
+def steps(scene: Path = A(..., help="Scene TOML.")) -> None:
     """The steps a scene has (its kind decides) and what each does."""
     from valvectl.figures.scenes import load_scene
     from valvectl.figures.steps import steps_for
@@ -77,31 +71,33 @@ def steps(
         typer.echo(f"{s.name:12s} {s.doc}")
 
 
-@figures_app.command("plot")
+@command(figures_app, "plot")
 def plot(
-    names: list[str] = typer.Argument(..., help="Figure names (or 'all')."),
-    build: Path = typer.Option(Path("build"), "--build", help="Build folder (artifacts)."),
-    out: Path = typer.Option(Path("figures"), "--out", help="Output folder for NAME.png."),
-    dpi: int = typer.Option(200, "--dpi", min=10, max=2400,
-                            help="Resolution of the PNG (dots per inch)."),
+    names: list[str] = A(..., help="Figure names (or 'all')."),
+    build: Path = O(Path("build"), "--build"),
+    out: Path = O(Path("figures"), "--out", help="Output folder for NAME.png (.pdf, .svg)."),
+    dpi: int = O(200, "--dpi", min=10, max=2400),
+    formats: str = O("png", "--format", help="Comma list of png, pdf, svg."),
 ) -> None:
-    """Plot figures from the build artifacts (no computation): OUT/NAME.png, atomic.
+    """Plot figures from the build artifacts (no computation): OUT/NAME.png (and .pdf,
+    .svg with --format), atomic.
 
     Example: valvectl figures plot fig4c_waiting_times --build build --out figures
+    --format png,pdf
     """
     from valvectl.figures.registry import FIGURES, plot_figure
 
-    todo = list(FIGURES) if names == ["all"] else names
-    for n in todo:
-        p = plot_figure(n, build=build, out=out, dpi=dpi)
-        info(f"figures plot: wrote {p}")
+    fmts = tuple(f.strip().lower() for f in formats.split(",") if f.strip())
+    for n in list(FIGURES) if names == ["all"] else names:
+        p = plot_figure(n, build=build, out=out, dpi=dpi, formats=fmts)
+        info(f"figures plot: wrote {', '.join(str(p.with_suffix('.' + f)) for f in fmts)}")
 
 
-@figures_app.command("report")
+@command(figures_app, "report")
 def report(
-    build: Path = typer.Option(Path("build"), "--build", help="Build folder (artifacts)."),
-    out: Path = typer.Option(Path("REPRODUCTION.md"), "--out", help="Markdown file."),
-    json_out: bool = typer.Option(False, "--json", help="Also print the values as JSON."),
+    build: Path = O(Path("build"), "--build"),
+    out: Path = O(Path("REPRODUCTION.md"), "--out", help="Markdown file."),
+    json_out: bool = O(False, "--json", help="Also print the values as JSON."),
 ) -> None:
     """REPRODUCTION.md: each number the paper states, the value we get (read from the
     build artifacts), the command that gets it, and where and why they differ.
@@ -122,18 +118,20 @@ def report(
     info(f"figures report: wrote {out} ({len(rows)} numbers)")
 
 
-@figures_app.command("makefile")
+@command(figures_app, "makefile")
 def makefile(
-    build: str = typer.Option("build", "--build", help="Build folder the rules write to."),
-    figures: str = typer.Option("figures", "--figures", help="Folder of the PNGs."),
-    scenes: str = typer.Option("configs/scenes", "--scenes",
-                               help="Folder of the scene files (*.toml)."),
-    out: Path = typer.Option(None, "--out", help="Write here (atomically) instead of stdout; "
-                             "the rules then also regenerate this file when code changes."),
+    build: str = O("build", "--build", help="Build folder the rules write to."),
+    figures: str = O("figures", "--figures", help="Folder of the PNGs."),
+    scenes: str = O("configs/scenes", "--scenes", help="Folder of the scene files (*.toml)."),
+    out: Path = O(None, "--out"),
 ) -> None:
     """Make rules for every step and figure (included by pipelines/figures.mk).
 
     Example: valvectl figures makefile --build build --figures figures --out build/figures.mk
+
+    Options:
+      --out: Write here (atomically) instead of stdout; the rules then also regenerate
+        this file when code changes.
     """
     from valvectl.figures.makefile import rules
 
@@ -147,5 +145,22 @@ def makefile(
         write_text_atomic(out, text)
 
 
-def register(app: typer.Typer) -> None:
+def quicklook(
+    file: Path = A(..., metavar="FILE.h5", help="Any valvectl output HDF5."),
+    out: Path = O(None, "--out", help="PNG to write [FILE.png beside the input]."),
+    dpi: int = O(110, "--dpi", min=10, max=2400),
+) -> None:
+    """A quick look at any output file: the p-Q loop (/pq, /sensors), S(t) and dS(t)
+    (/video), the waiting-time histograms (/sim), Delta_c(U0) and the map (/spike), U0_c
+    (/pulse); one row of panels per group it holds.
+
+    Example: valvectl plot build/sim.h5 --out sim.png
+    """
+    from valvectl.app.quicklook import quicklook as run
+
+    info(f"plot: wrote {run(file, out, dpi=dpi)}")
+
+
+def register_all(app: typer.Typer) -> None:
     app.add_typer(figures_app, name="figures")
+    command(app, "plot")(quicklook)

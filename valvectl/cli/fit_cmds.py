@@ -1,27 +1,19 @@
-"""``valvectl fit-wait``: Fréchet fits of simulated (or measured) waiting times.
+"""CLI: ``fit-wait`` (Fréchet fits of waiting times) and ``identify`` (the oscillator's
+parameters from trial videos and flows).
 
-Parse the options, call :func:`valvectl.app.fits.fit_wait`, print a table (stderr) /
-JSON (stdout).
+Parse the options, call :mod:`valvectl.app.fits` / :mod:`valvectl.app.identify`, print a
+table (stderr) / JSON (stdout). Option help: the ``Options:`` block of each docstring.
 """
 
 from __future__ import annotations
 
 import enum
-import math
 from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, reporter
+from valvectl.cli._common import A, O, emit_json, info, register, reporter, values, warn
 from valvectl.errors import ConfigError
-
-_HELP = (
-    "Fréchet (inverse-Weibull, loc 0) maximum-likelihood fit of the waiting times per U0, "
-    "right-censored runs (t_wait = inf, i.e. no divergence before t_max) included; 95% "
-    "intervals; the plateau a* and exponent p of (a - a*) = K [(U0-U0*)/U0*]^p; the mode "
-    "s (a/(1+a))^(1/a) against the noise-free waiting time t_laminar.\n\n"
-    "Example: valvectl fit-wait w.h5 --json --out fits.h5"
-)
 
 
 class CI(enum.StrEnum):
@@ -37,94 +29,49 @@ class Likelihood(enum.StrEnum):
     truncated = "truncated"
 
 
-_LIK_TEXT = {"censored": "right-censored",
-             "diverged": "dropped; the diverged runs fitted as a complete sample",
-             "truncated": "dropped; the diverged runs fitted conditioned on t < t_max"}
+class Observation(enum.StrEnum):
+    sqrt = "sqrt"
+    linear = "linear"
 
 
-def _distance_range(text: str | None) -> tuple[float, float] | None:
-    if text is None:
-        return None
-    try:
-        lo_s, hi_s = text.split(":")
-        return (float(lo_s) if lo_s.strip() else -math.inf,
-                float(hi_s) if hi_s.strip() else math.inf)
-    except ValueError:
-        raise ConfigError(f"option --distance-range = {text!r}: expected DMIN:DMAX (either "
-                          "may be empty)") from None
-
-
-def _fmt(x, spec=".4g"):
-    if x is None or (isinstance(x, float) and math.isnan(x)):
-        return "-"
-    return format(x, spec)
-
-
-def _table(r) -> str:
-    res, t_units = r.fit, r.t_units
-    t_units = "tau" if t_units in ("1", "") else t_units  # simulator times: tau = omega t
-    head = (f"{'U0':>8} {'distance':>9} {'n':>6} {'n_cens':>6}  {'a [lo, hi]':<24} "
-            f"{'s [lo, hi] (' + t_units + ')':<28} {'mode':>8} {'t_laminar':>9} {'KS':>6}")
-    lines = [head]
-    for i, f in enumerate(res.fits):
-        a = f"{_fmt(f.a)} [{_fmt(f.a_lo)}, {_fmt(f.a_hi)}]"
-        s = f"{_fmt(f.s)} [{_fmt(f.s_lo)}, {_fmt(f.s_hi)}]"
-        line = (f"{res.U0[i]:>8.5g} {res.distance[i]:>9.4g} {f.n:>6d} {f.n_censored:>6d}  "
-                f"{a:<24} {s:<28} {_fmt(f.mode):>8} {_fmt(res.t_laminar[i]):>9} "
-                f"{_fmt(f.ks, '.3f'):>6}")
-        if f.reason:
-            line += f"  ({f.reason})"
-        lines.append(line)
-    pl = res.powerlaw
-    if pl.reason:
-        lines.append(f"a* / p: not fitted ({pl.reason})")
-    else:
-        lines.append(
-            f"a* = {pl.a_star:.4g} [{pl.a_star_lo:.4g}, {pl.a_star_hi:.4g}]   "
-            f"p = {pl.p:.3g} [{pl.p_lo:.3g}, {pl.p_hi:.3g}]   K = {pl.K:.4g}   "
-            f"chi2/dof = {pl.chi2_red:.3g}   (n = {pl.n_points} U0 above U0*)")
-    if math.isfinite(pl.a_star_p15):
-        lines.append(f"with p fixed to 3/2: a* = {pl.a_star_p15:.4g} "
-                     f"[{pl.a_star_p15_lo:.4g}, {pl.a_star_p15_hi:.4g}]")
-    ml = res.mode_log
-    if ml is not None and not ml.reason:
-        lines.append(f"mode - t_laminar = c0 + c1 ln d: c1 = {ml.c1:.4g} [{ml.c1_lo:.4g}, "
-                     f"{ml.c1_hi:.4g}] per e-fold of d, c0 = {ml.c0:.4g}, "
-                     f"chi2/dof = {ml.chi2_red:.3g} (n = {ml.n_points})")
-    lines.append(f"likelihood: {res.likelihood} (runs not diverged by t_max: "
-                 + _LIK_TEXT[res.likelihood] + ")")
-    lines.append(f"U0* = {res.U0_star:.6g} ({r.u0_star.source}); "
-                 f"intervals: {res.ci_method}, level {res.level:g}; paper: a* ~ 5.6, p = 3/2")
-    return "\n".join(lines)
+def register_all(app: typer.Typer) -> None:
+    register(app, fit_wait, identify)
 
 
 def fit_wait(
-    sim: Path = typer.Argument(..., metavar="SIM.h5",
-                               help="HDF5 file written by `valvectl simulate` (/sim)."),
-    json_out: bool = typer.Option(False, "--json", help="Print the results as one JSON "
-                                  "object on stdout."),
-    out: Path | None = typer.Option(None, "--out", help="Write /fit/... to this HDF5 file."),
-    u0_star: float | None = typer.Option(
-        None, "--u0-star", help="Threshold U0* (default: /sim attribute U0_star, else "
-        "computed by the simulator's threshold function)."),
-    min_observed: int = typer.Option(10, "--min-observed", min=2, help="Fewer uncensored "
-                                     "runs than this at a U0 -> no fit there (NaN)."),
-    ci: CI = typer.Option(CI.profile, "--ci", help="Interval method: profile (profile "
-                          "likelihood) or wald (observed information on log a, log s)."),
-    level: float = typer.Option(0.95, "--level", help="Confidence level of the intervals."),
-    distance_range: str | None = typer.Option(
-        None, "--distance-range", help="DMIN:DMAX: use only these (U0-U0*)/U0* for the "
-        "a*/p power law (every U0 is still fitted). Default: all U0 above U0*."),
-    likelihood: Likelihood = typer.Option(
-        Likelihood.censored, "--likelihood", help="How runs that did not diverge by t_max "
-        "enter: censored (default), diverged (dropped: the diverged runs as a complete "
-        "sample, the SI's apparent choice) or truncated (dropped: the law conditioned on "
-        "t < t_max)."),
-    diverged_only: bool = typer.Option(False, "--diverged-only",
-                                       help="Same as --likelihood diverged."),
+    sim: Path = A(..., metavar="SIM.h5"),
+    json_out: bool = O(False, "--json"),
+    out: Path | None = O(None, "--out", help="Write /fit/... to this HDF5 file."),
+    u0_star: float | None = O(None, "--u0-star"),
+    min_observed: int = O(10, "--min-observed", min=2),
+    ci: CI = O(CI.profile, "--ci"),
+    level: float = O(0.95, "--level", help="Confidence level of the intervals."),
+    distance_range: str | None = O(None, "--distance-range"),
+    likelihood: Likelihood = O(Likelihood.censored, "--likelihood"),
+    diverged_only: bool = O(False, "--diverged-only", help="Same as --likelihood diverged."),
 ) -> None:
-    """Fréchet fit of waiting times with right-censored runs (see --help text above)."""
+    """Fréchet (inverse-Weibull, loc 0) maximum-likelihood fit of the waiting times per U0,
+    right-censored runs (t_wait = inf, i.e. no divergence before t_max) included; 95%
+    intervals; the plateau a* and exponent p of (a - a*) = K [(U0-U0*)/U0*]^p; the mode
+    s (a/(1+a))^(1/a) against the noise-free waiting time t_laminar.
+
+    Example: valvectl fit-wait w.h5 --json --out fits.h5
+
+    Options:
+      SIM.h5: HDF5 file written by `valvectl simulate` (/sim).
+      --u0-star: Threshold U0* (default: /sim attribute U0_star, else computed by the
+        simulator's threshold function).
+      --min-observed: Fewer uncensored runs than this at a U0 -> no fit there (NaN).
+      --ci: Interval method: profile (profile likelihood) or wald (observed information on
+        log a, log s).
+      --distance-range: DMIN:DMAX: use only these (U0-U0*)/U0* for the a*/p power law
+        (every U0 is still fitted). Default: all U0 above U0*.
+      --likelihood: How runs that did not diverge by t_max enter: censored (default),
+        diverged (dropped: the diverged runs as a complete sample, the SI's apparent
+        choice) or truncated (dropped: the law conditioned on t < t_max).
+    """
     from valvectl.app.fits import fit_wait as run
+    from valvectl.app.fits import parse_distance_range
 
     lik = likelihood.value
     if diverged_only:
@@ -132,14 +79,72 @@ def fit_wait(
             raise ConfigError(f"option --diverged-only contradicts --likelihood {lik}")
         lik = "diverged"
     r = run(sim, u0_star=u0_star, min_observed=min_observed, ci=ci.value, level=level,
-            distance_range=_distance_range(distance_range), likelihood=lik, out=out,
+            distance_range=parse_distance_range(distance_range), likelihood=lik, out=out,
             reporter=reporter())
-    info(_table(r))  # info prints literally
+    info(r.as_table())
     if out is not None:
         info(f"wrote {out}")
     if json_out:
         emit_json(r.as_json())
 
 
-def register(app: typer.Typer) -> None:
-    app.command("fit-wait", help=_HELP)(fit_wait)
+def identify(
+    trials: Path = A(..., help="Trial table (CSV: video, Q_mL_s|sensors, t0_s)."),
+    cone: Path = O(..., "--cone"),
+    out: Path = O(None, "--out"),
+    json_out: bool = O(False, "--json"),
+    plot: Path = O(None, "--plot"),
+    observation: Observation = O(Observation.sqrt, "--observation"),
+    omega: float = O(None, "--omega", help="Fix omega (1/s) instead of fitting."),
+    omega_from_cone: bool = O(False, "--omega-from-cone"),
+    zeta: float = O(None, "--zeta", help="Fix zeta."),
+    lam: float = O(None, "--lambda", help="Fix lambda."),
+    abar: float = O(None, "--abar", help="Fix abar."),
+    abar_from_geometry: bool = O(False, "--abar-from-geometry"),
+    sigma: float = O(None, "--sigma", min=0.0, max=0.99),
+    tau_c_s: float = O(0.5, "--tau-c-s", min=1e-6),
+    bootstrap: int = O(60, "--bootstrap", min=0, max=10000),
+    interval_scale: float = O(1.5, "--interval-scale", min=1.0, max=5.0),
+    seed: int = O(0, "--seed", min=0, help="Seed of the bootstrap's noise."),
+) -> None:
+    """Identify the oscillator (main text, Eq. 3) from trial videos and flows: fit the
+    model started at rest at each trial's flow start to all trials' x(t) jointly, omega
+    (1/s), zeta, lambda, abar with 95% intervals (parametric bootstrap that re-simulates
+    the noisy model), U0_star and the threshold flow Q_star (mL/s), and per trial U0,
+    closure, x_final, RMS residual and a misfit flag; beside it the SI's own route
+    (hump/level ratio -> calibrate). TRIALS.csv columns: video (a video or an
+    analyze-video HDF5, relative to the table), Q_mL_s or sensors (ingest HDF5), t0_s.
+    docs/identify.md.
+
+    Example: valvectl identify sample_data/trials/trials.csv --cone
+    configs/cone_alpha10.toml --json
+
+    Options:
+      --cone: Cone file (TOML): r_b, L for U0 = Q/(pi r_b^2)/(omega L); start values of
+        omega and abar.
+      --out: Output HDF5 (parameters, intervals, per-trial data and model curves, bootstrap
+        replicates).
+      --plot: Identification figure (PNG): measured x(t) with the model, residuals, levels
+        vs x-(U0), bootstrap.
+      --observation: x from the area: sqrt (x = 1 - sqrt(S/S_ref), uniform contraction) or
+        linear (x = dS/(2 S_ref), the paper's dS ~ 2 pi r_o h).
+      --omega-from-cone: Fix omega to the cone file's formula value.
+      --abar-from-geometry: Fix abar = alpha L / r_o of the cone.
+      --sigma: OU flow noise (RMS/U0) for the weights and the bootstrap (default: from the
+        sensors, else estimated from the residuals).
+      --tau-c-s: OU correlation time of the flow noise (s).
+      --bootstrap: Bootstrap replicates (0: no intervals).
+      --interval-scale: Widen the bootstrap half-widths (the raw bootstrap under-covers:
+        docs/identify.md).
+    """
+    kw = values(locals(), "trials", "cone", "out", "json_out", "plot", "bootstrap")
+    from valvectl.app.identify import IdentifyConfig, run_identify
+
+    cfg = IdentifyConfig(**kw, n_boot=bootstrap)
+    res = run_identify(trials, cone, cfg, reporter())
+    res.write(cfg, out=out, plot=plot)
+    info("\n".join(res.summary_lines()))
+    if res.fit.misfit:
+        warn("the model does not describe these data (misfit): do not use these numbers")
+    if json_out:
+        emit_json(res.to_json())

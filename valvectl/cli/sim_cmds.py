@@ -1,20 +1,20 @@
-"""CLI: ``simulate``, ``threshold``, ``calibrate``, ``spike-scan``, ``params``.
+"""CLI: ``simulate``, ``threshold``, ``calibrate``, ``spike-scan``, ``params``,
+``pulse-scan``.
 
-Parse the options, call :mod:`valvectl.app.sim`, print a short summary (stderr) or
-``--json`` (stdout).
+Parse the options, call :mod:`valvectl.app.sim` / :mod:`valvectl.app.pulse`, print a
+short summary (stderr) or ``--json`` (stdout). Option help: the ``Options:`` block of
+each docstring (:func:`valvectl.cli._common.command`).
 """
 
 from __future__ import annotations
 
 import enum
-import math
-import re
 from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import emit_json, info, parse_float_list, reporter
-from valvectl.errors import ConfigError
+from valvectl.app.options import parse_float_list, parse_optional_list, parse_tau, parse_window
+from valvectl.cli._common import A, O, emit_json, info, register, reporter, values
 from valvectl.fit.seide import SeideForm
 
 
@@ -33,129 +33,43 @@ class Method(enum.StrEnum):
     rk4 = "rk4"
 
 
-_T_MAX_HELP = "Duration in tau (a number, or e.g. '40pi'). Default 40pi = 20 periods."
-_WORKERS_HELP = ("Local worker threads (default: all cores); with --scheduler local: LocalCluster "
-                 "worker processes. Results do not depend on it.")
-_SCHEDULER_HELP = ("Run the chunks on Dask: a scheduler address (tcp://host:8786), "
-                   "'local' (a LocalCluster of processes here) or 'local-threads'; default "
-                   "$DASK_SCHEDULER_ADDRESS, else local threads ('none' forces them). Needs "
-                   "valvectl[dask]. Results do not depend on it.")
-_JSON_HELP = "Print the results as one JSON object on stdout."
-
-
-def _abar(default: float | None, extra: str = ""):
-    return typer.Option(default, "--abar", help=f"alpha L / r_o (alpha in rad){extra}.")
-
-
-def _zeta():
-    return typer.Option(0.28, "--zeta", help="Damping ratio zeta.")
-
-
-def _lam():
-    return typer.Option(0.311, "--lambda", help="Nonlinearity scale lambda = ell / r_o.")
-
-
-def _x_div():
-    return typer.Option(1.0, "--x-div", help="Divergence threshold on x.")
-
-
-def _json():
-    return typer.Option(False, "--json", help=_JSON_HELP)
-
-
-def _workers():
-    return typer.Option(None, "--workers", min=1, help=_WORKERS_HELP)
-
-
-def _scheduler():
-    return typer.Option(None, "--scheduler", help=_SCHEDULER_HELP)
-
-
-def _parse_tau(text: str, *, option: str) -> float:
-    """``"125.6"``, ``"40pi"``, ``"40*pi"``, ``"pi"`` -> float."""
-    t = text.strip().lower().replace(" ", "")
-    m = re.fullmatch(r"([0-9.eE+-]*)\*?(pi)?", t)
-    try:
-        if m and m.group(2):
-            v = (float(m.group(1)) if m.group(1) else 1.0) * math.pi
-        else:
-            v = float(t)
-    except ValueError:
-        raise ConfigError(f"option {option} = {text!r}: expected a number or e.g. 40pi") \
-            from None
-    if not (math.isfinite(v) and v > 0):
-        raise ConfigError(f"option {option} = {text!r}: expected a positive number")
-    return v
-
-
-def _window(text: str) -> tuple[float, float]:
-    try:
-        t0, t1 = (float(v) for v in text.split(":"))
-    except ValueError:
-        raise ConfigError(f"option --pulse-window = {text!r}: expected T0:T1 (seconds)") \
-            from None
-    return t0, t1
-
-
-def register(app: typer.Typer) -> None:
-    app.command("simulate")(simulate)
-    app.command("threshold")(threshold)
-    app.command("calibrate")(calibrate)
-    app.command("spike-scan")(spike_scan)
-    app.command("params")(params)
+def register_all(app: typer.Typer) -> None:
+    register(app, simulate, threshold, calibrate, spike_scan, params, pulse_scan)
 
 
 def simulate(
-    out: Path = typer.Option(..., "--out", help="Output HDF5 (written atomically)."),
-    u0: str = typer.Option(None, "--u0", help="U0 values: comma list or START:STOP:N."),
-    u0_mm_s: str = typer.Option(None, "--u0-mm-s",
-                                help="Mean flow velocities in mm/s (needs --cone): "
-                                     "U0 = u/(omega L)."),
-    cone: Path = typer.Option(None, "--cone", help="Cone TOML (dimensional bridge)."),
-    n_runs: int = typer.Option(5000, "--n-runs", min=1, help="Runs per U0."),
-    abar: float = _abar(None, " [0.67; with --cone: the cone's]"),
-    zeta: float = _zeta(),
-    lam: float = _lam(),
-    noise: NoiseKind = typer.Option(NoiseKind.ou, "--noise", help="Flow noise Xi: quenched "
-                                    "= one offset N(0, (sigma U0)^2) per run, held; "
-                                    "quenched+ou = that plus OU of RMS --sigma-ou."),
-    sigma: float = typer.Option(0.1, "--sigma", help="RMS of Xi relative to U0 (quenched: "
-                                "of the per-run offset)."),
-    tau_c: float = typer.Option(1.33, "--tau-c", help="OU correlation time (tau)."),
-    sigma_ou: float = typer.Option(None, "--sigma-ou", help="quenched+ou: RMS of the OU "
-                                   "part relative to U0 (required there)."),
-    spike_amp: float = typer.Option(0.0, "--spike-amp", help="Spike Delta/U0."),
-    spike_t: float = typer.Option(None, "--spike-t", help="Spike centre (tau) [16]."),
-    spike_width: float = typer.Option(1.33, "--spike-width", help="Spike Sigma (tau)."),
-    t_max: str = typer.Option("40pi", "--t-max", help=_T_MAX_HELP),
-    dt: float = typer.Option(None, "--dt", help="Step (tau) [0.05, from the "
-                                                "work-precision benchmark]."),
-    x_div: float = _x_div(),
-    seed: int = typer.Option(0, "--seed", help="Random seed."),
-    workers: int = _workers(),
-    scheduler: str = _scheduler(),
-    chunk_runs: int = typer.Option(2500, "--chunk-runs", min=1, help="Runs per chunk (the unit "
-                                   "of work, progress and checkpoints); results do not "
-                                   "depend on it."),
-    checkpoint: bool = typer.Option(True, "--checkpoint/--no-checkpoint",
-                                    help="Keep finished chunks in OUT.partial/ so a "
-                                         "rerun after an interruption resumes."),
-    method: Method = typer.Option(Method.rk4, "--method", help="Integrator."),
-    pulse_amp: float = typer.Option(None, "--pulse-amp", min=0.0, help="Pulsatile flow: "
-                                    "U = U0 (1 + A sin(Omega tau + phase)) + Xi; A >= 0."),
-    pulse_omega: float = typer.Option(None, "--pulse-omega",
-                                      help="Pulse angular frequency Omega (tau units)."),
-    pulse_bpm: float = typer.Option(None, "--pulse-bpm", help="Pulse rate in beats per "
-                                    "minute (needs --cone): Omega = 2 pi bpm/60/omega."),
-    pulse_phase: float = typer.Option(0.0, "--pulse-phase",
-                                      help="Phase of the cycle at tau = 0 (rad)."),
-    pulse_file: Path = typer.Option(None, "--pulse-file", help="CSV (t_s, Q_mL_s) of one "
-                                    "period of a measured inflow, repeated; needs --cone; "
-                                    "its mean is U0 unless --u0/--u0-mm-s are given."),
-    pulse_harmonics: int = typer.Option(10, "--pulse-harmonics", min=1, max=1000,
-                                        help="Fourier terms fitted to --pulse-file."),
-    pulse_window: str = typer.Option(None, "--pulse-window", help="T0:T1 (s): the period "
-                                     "taken from an ingest HDF5 --pulse-file (/sensors/Q)."),
+    out: Path = O(..., "--out"),
+    u0: str = O(None, "--u0"),
+    u0_mm_s: str = O(None, "--u0-mm-s"),
+    cone: Path = O(None, "--cone"),
+    n_runs: int = O(5000, "--n-runs", min=1),
+    abar: float = O(None, "--abar"),
+    zeta: float = O(0.28, "--zeta"),
+    lam: float = O(0.311, "--lambda"),
+    noise: NoiseKind = O(NoiseKind.ou, "--noise"),
+    sigma: float = O(0.1, "--sigma"),
+    tau_c: float = O(1.33, "--tau-c"),
+    sigma_ou: float = O(None, "--sigma-ou"),
+    spike_amp: float = O(0.0, "--spike-amp"),
+    spike_t: float = O(None, "--spike-t"),
+    spike_width: float = O(1.33, "--spike-width"),
+    t_max: str = O("40pi", "--t-max"),
+    dt: float = O(None, "--dt"),
+    x_div: float = O(1.0, "--x-div"),
+    seed: int = O(0, "--seed"),
+    workers: int = O(None, "--workers", min=1),
+    scheduler: str = O(None, "--scheduler"),
+    chunk_runs: int = O(2500, "--chunk-runs", min=1),
+    checkpoint: bool = O(True, "--checkpoint/--no-checkpoint"),
+    method: Method = O(Method.rk4, "--method"),
+    pulse_amp: float = O(None, "--pulse-amp", min=0.0),
+    pulse_omega: float = O(None, "--pulse-omega"),
+    pulse_bpm: float = O(None, "--pulse-bpm"),
+    pulse_phase: float = O(0.0, "--pulse-phase"),
+    pulse_file: Path = O(None, "--pulse-file"),
+    pulse_harmonics: int = O(10, "--pulse-harmonics", min=1, max=1000),
+    pulse_window: str = O(None, "--pulse-window"),
+    json_out: bool = O(False, "--json"),
 ) -> None:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3), from rest.
 
@@ -163,34 +77,66 @@ def simulate(
     /sim/t_laminar (noise-free waiting time per U0) and all parameters as /sim attributes.
 
     Example: valvectl simulate --u0 0.29:0.33:5 --n-runs 5000 --out build/sim.h5
+
+    Options:
+      --out: Output HDF5 (written atomically).
+      --u0: U0 values: comma list (0.3,0.31) or START:STOP:N (a linspace: N values,
+        both ends included).
+      --u0-mm-s: Mean flow velocities in mm/s (needs --cone): U0 = u/(omega L).
+      --cone: Cone TOML (dimensional bridge).
+      --abar: alpha L / r_o (alpha in rad) [0.67; with --cone: the cone's].
+      --n-runs: Runs per U0.
+      --noise: Flow noise Xi: quenched = one offset N(0, (sigma U0)^2) per run, held;
+        quenched+ou = that plus OU of RMS --sigma-ou.
+      --sigma: RMS of Xi relative to U0 (quenched: of the per-run offset).
+      --tau-c: OU correlation time (tau).
+      --sigma-ou: quenched+ou: RMS of the OU part relative to U0 (required there).
+      --spike-amp: Spike Delta/U0.
+      --spike-t: Spike centre (tau) [16].
+      --spike-width: Spike Sigma (tau).
+      --dt: Step (tau) [0.05, from the work-precision benchmark].
+      --seed: Random seed.
+      --chunk-runs: Runs per chunk (the unit of work, progress and checkpoints); results
+        do not depend on it.
+      --method: Integrator.
+      --pulse-amp: Pulsatile flow: U = U0 (1 + A sin(Omega tau + phase)) + Xi; A >= 0.
+      --pulse-omega: Pulse angular frequency Omega (tau units).
+      --pulse-bpm: Pulse rate in beats per minute (needs --cone): Omega = 2 pi bpm/60/omega.
+      --pulse-phase: Phase of the cycle at tau = 0 (rad).
+      --pulse-file: CSV (t_s, Q_mL_s) of one period of a measured inflow, repeated; needs
+        --cone; its mean is U0 unless --u0/--u0-mm-s are given.
+      --pulse-harmonics: Fourier terms fitted to --pulse-file.
+      --pulse-window: T0:T1 (s): the period taken from an ingest HDF5 --pulse-file
+        (/sensors/Q).
+      --checkpoint: Keep finished chunks in OUT.partial/ so a rerun after an interruption
+        resumes.
+      --json: Print per U0 the fraction diverged, median and 5/25/75/95 % quantiles of
+        t_wait (null: not reached by t_max) and t_laminar as one JSON object on stdout.
     """
+    kw = values(locals(), "json_out")
     from valvectl.app.pulse import PulseOptions
     from valvectl.app.sim import simulate as run
 
-    pulse = PulseOptions(pulse_amp, pulse_omega, pulse_bpm, pulse_phase, pulse_file,
-                         pulse_harmonics, None if pulse_window is None else _window(pulse_window))
-    res = run(u0=None if u0 is None else parse_float_list(u0, option="--u0"),
-              u0_mm_s=None if u0_mm_s is None else parse_float_list(u0_mm_s,
-                                                                    option="--u0-mm-s"),
-              cone=cone, n_runs=n_runs, abar=abar, zeta=zeta, lam=lam, noise=noise.value,
-              sigma=sigma, tau_c=tau_c, sigma_ou=sigma_ou, spike_amp=spike_amp, spike_t=spike_t,
-              spike_width=spike_width, t_max=_parse_tau(t_max, option="--t-max"), dt=dt,
-              x_div=x_div, seed=seed, method=method.value, workers=workers,
-              scheduler=scheduler, chunk_runs=chunk_runs, out=out, checkpoint=checkpoint,
-              pulse=pulse, reporter=reporter())
+    kw.update(pulse_window=parse_window(pulse_window), t_max=parse_tau(t_max),
+              u0=parse_optional_list(u0, option="--u0"),
+              u0_mm_s=parse_optional_list(u0_mm_s, option="--u0-mm-s"))
+    pulse = PulseOptions(**{k: kw.pop(f"pulse_{k}") for k in PulseOptions.__dataclass_fields__})
+    res = run(**kw, pulse=pulse, reporter=reporter())
     for u, fr, med, tl in zip(res.U0, res.diverged, res.median, res.t_laminar, strict=True):
         info(f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
              f"t_laminar {tl:.4g}")
     info(f"wrote {out}")
+    if json_out:
+        emit_json(res.summary())
 
 
 def threshold(
-    abar: float = _abar(0.67),
-    zeta: float = _zeta(),
-    lam: float = _lam(),
-    x_div: float = _x_div(),
-    tol: float = typer.Option(1e-9, "--tol", help="Bisection bracket width on U0."),
-    json_out: bool = _json(),
+    abar: float = O(0.67, "--abar"),
+    zeta: float = O(0.28, "--zeta"),
+    lam: float = O(0.311, "--lambda"),
+    x_div: float = O(1.0, "--x-div"),
+    tol: float = O(1e-9, "--tol", help="Bisection bracket width on U0."),
+    json_out: bool = O(False, "--json"),
 ) -> None:
     """Noise-free thresholds U0_star and U0_saddle_node.
 
@@ -205,18 +151,15 @@ def threshold(
     if json_out:
         emit_json({"U0_star": r.U0_star, "U0_saddle_node": r.U0_saddle_node})
     else:
-        typer.echo(f"U0_star        = {r.U0_star:.9f}", err=True)
-        typer.echo(f"U0_saddle_node = {r.U0_saddle_node:.9f}", err=True)
+        info(f"U0_star        = {r.U0_star:.9f}\nU0_saddle_node = {r.U0_saddle_node:.9f}")
 
 
 def calibrate(
-    ratio: float = typer.Option(0.18, "--ratio", help="Measured hump/final ratio (the "
-                                "SI's R; R and 1/R give the same lambda)."),
-    u0_star: float = typer.Option(0.29, "--u0-star", help="Measured threshold U0_star."),
-    abar: float = _abar(0.67),
-    lam: float = typer.Option(None, "--lambda",
-                              help="Skip step 1 and use this lambda (e.g. 0.311)."),
-    json_out: bool = _json(),
+    ratio: float = O(0.18, "--ratio"),
+    u0_star: float = O(0.29, "--u0-star", help="Measured threshold U0_star."),
+    abar: float = O(0.67, "--abar"),
+    lam: float = O(None, "--lambda", help="Skip step 1 and use this lambda (e.g. 0.311)."),
+    json_out: bool = O(False, "--json"),
 ) -> None:
     """The SI's calibration of lambda and zeta from a ratio R and U0_star.
 
@@ -224,6 +167,9 @@ def calibrate(
     numbers do not agree (docs/model.md).
 
     Example: valvectl calibrate --ratio 0.18 --u0-star 0.29 --abar 0.67 --json
+
+    Options:
+      --ratio: Measured hump/final ratio (the SI's R; R and 1/R give the same lambda).
     """
     from valvectl.app.sim import calibrate as run
 
@@ -231,89 +177,135 @@ def calibrate(
     if json_out:
         emit_json(r.as_dict())
     else:
-        typer.echo(f"lambda = {r.lam:.6g}", err=True)
-        typer.echo(f"zeta   = {r.zeta:.6g}", err=True)
-        typer.echo(f"x_-/x_+ at U0_star = {r.x_minus / r.x_plus:.4f}", err=True)
+        info(f"lambda = {r.lam:.6g}\nzeta   = {r.zeta:.6g}\n"
+             f"x_-/x_+ at U0_star = {r.x_minus / r.x_plus:.4f}")
 
 
 def spike_scan(
-    u0: str = typer.Option("0.1:0.29:20", "--u0", help="U0 values (list or A:B:N)."),
-    abar: float = _abar(0.67),
-    zeta: float = _zeta(),
-    lam: float = _lam(),
-    spike_t: float = typer.Option(None, "--spike-t", help="Spike centre (tau) [16]."),
-    spike_width: float = typer.Option(1.33, "--spike-width", help="Sigma (tau)."),
-    t_max: str = typer.Option("40pi", "--t-max", help=_T_MAX_HELP),
-    dt: float = typer.Option(0.02, "--dt", help="rk4 step (tau)."),
-    x_div: float = _x_div(),
-    d_max: float = typer.Option(5.0, "--d-max", help="Upper bracket of Delta/U0."),
-    tol: float = typer.Option(1e-4, "--tol", help="Bisection tolerance on Delta/U0."),
-    grid: str = typer.Option(None, "--grid", help="Also evaluate a Delta/U0 grid "
-                                                  "(list or A:B:N) for the dotted map."),
-    out: Path = typer.Option(None, "--out", help="Write /spike/... to this HDF5."),
-    workers: int = _workers(),
-    scheduler: str = _scheduler(),
-    chunk_u0: int = typer.Option(8, "--chunk-u0", min=1, help="U0 values per piece of work "
-                                 "(parallel inside a piece); results do not depend on it."),
-    checkpoint: bool = typer.Option(True, "--checkpoint/--no-checkpoint",
-                                    help="With --out: keep finished pieces in OUT.partial/ "
-                                         "so a rerun resumes."),
-    json_out: bool = _json(),
+    u0: str = O("0.1:0.29:20", "--u0"),
+    abar: float = O(0.67, "--abar"),
+    zeta: float = O(0.28, "--zeta"),
+    lam: float = O(0.311, "--lambda"),
+    spike_t: float = O(None, "--spike-t", help="Spike centre (tau) [16]."),
+    spike_width: float = O(1.33, "--spike-width", help="Sigma (tau)."),
+    t_max: str = O("40pi", "--t-max"),
+    dt: float = O(0.02, "--dt", help="rk4 step (tau)."),
+    x_div: float = O(1.0, "--x-div"),
+    d_max: float = O(5.0, "--d-max", help="Upper bracket of Delta/U0."),
+    tol: float = O(1e-4, "--tol", help="Bisection tolerance on Delta/U0."),
+    grid: str = O(None, "--grid"),
+    out: Path = O(None, "--out", help="Write /spike/... to this HDF5."),
+    workers: int = O(None, "--workers", min=1),
+    scheduler: str = O(None, "--scheduler"),
+    chunk_u0: int = O(8, "--chunk-u0", min=1),
+    checkpoint: bool = O(True, "--checkpoint/--no-checkpoint"),
+    json_out: bool = O(False, "--json"),
 ) -> None:
     """Critical spike amplitude Delta_c(U0)/U0 (bisection per U0).
 
     Converge below, diverge above; optional (U0, Delta) grid for the dotted map.
 
     Example: valvectl spike-scan --u0 0.2:0.29:10 --json
+
+    Options:
+      --u0: U0 values: comma list or START:STOP:N (a linspace: N values, both ends
+        included).
+      --grid: Also evaluate a Delta/U0 grid (comma list or START:STOP:N linspace) for the
+        dotted map.
+      --chunk-u0: U0 values per piece of work (parallel inside a piece); results do not
+        depend on it.
     """
+    kw = values(locals(), "json_out")
     import numpy as np
 
     from valvectl.app.sim import spike_scan as run
 
-    r = run(u0=parse_float_list(u0, option="--u0"), abar=abar, zeta=zeta, lam=lam,
-            spike_t=spike_t, spike_width=spike_width,
-            t_max=_parse_tau(t_max, option="--t-max"), dt=dt, x_div=x_div, d_max=d_max,
-            tol=tol, grid=parse_float_list(grid, option="--grid") if grid else None,
-            out=out, workers=workers, scheduler=scheduler, chunk_u0=chunk_u0,
-            checkpoint=checkpoint, reporter=reporter())
+    kw.update(u0=parse_float_list(u0, option="--u0"), t_max=parse_tau(t_max),
+              grid=parse_optional_list(grid, option="--grid"))
+    r = run(**kw, reporter=reporter())
     if json_out:
         emit_json({"U0": r.U0, "delta_c": [float(v) if np.isfinite(v) else None
                                            for v in r.delta_c], "tol": tol})
     else:
-        for u, d in zip(r.U0, r.delta_c, strict=True):
-            typer.echo(f"U0={u:.5g}  Delta_c/U0={d:.5g}", err=True)
+        info("\n".join(f"U0={u:.5g}  Delta_c/U0={d:.5g}"
+                       for u, d in zip(r.U0, r.delta_c, strict=True)))
         if out is not None:
             info(f"wrote {out}")
 
 
 def params(
-    cone: Path = typer.Argument(..., help="Cone TOML file."),
-    seide_form: SeideForm = typer.Option(SeideForm.as_written, "--seide-form",
-                                         help="Reading of the SI's Seide formula: "
-                                              "as_written f_s/(r_b^2 - r_o^2), annulus "
-                                              "f_s/(pi (r_b^2 - r_o^2)), annulus_nu0 "
-                                              "(without 1 - nu^2); docs/sensors.md."),
-    seide_area: SeideForm = typer.Option(None, "--seide-area", hidden=True,
-                                         help="Deprecated name of --seide-form."),
-    json_out: bool = _json(),
+    cone: Path = A(..., help="Cone TOML file."),
+    seide_form: SeideForm = O(SeideForm.as_written, "--seide-form"),
+    seide_area: SeideForm = O(None, "--seide-area", hidden=True,
+                              help="Deprecated name of --seide-form."),
+    json_out: bool = O(False, "--json"),
 ) -> None:
     """Dimensional bridge of a cone: omega, abar, omega L and the Seide pressure.
 
     abar = alpha L/r_o, U = u/(omega L), p_s = f_s / area (--seide-form).
 
     Example: valvectl params configs/cone_alpha20.toml --json
+
+    Options:
+      --seide-form: Reading of the SI's Seide formula: as_written f_s/(r_b^2 - r_o^2),
+        annulus f_s/(pi (r_b^2 - r_o^2)), annulus_nu0 (without 1 - nu^2); docs/sensors.md.
     """
     from valvectl.app.sim import cone_params
 
-    form = (seide_area or seide_form).value
-    r = cone_params(cone, seide_form=form)
-    cp = r.params
-    if json_out:
-        emit_json(r.as_dict())
-        return
-    for line in (f"omega        = {cp.omega_per_s:.5g} /s  (1/omega = {cp.time_scale_s:.4g} s)",
-                 f"abar         = {cp.abar:.5g}   (alpha L / r_o, alpha in rad)",
-                 f"omega L      = {cp.velocity_scale_mm_s:.5g} mm/s  (U = u / (omega L))",
-                 f"p_s          = {cp.p_s_Pa:.5g} Pa  ({form}; f_s = "
-                 f"{cp.f_s_N:.4g} N)"):
-        typer.echo(line, err=True)
+    r = cone_params(cone, seide_form=(seide_area or seide_form).value)
+    emit_json(r.as_dict()) if json_out else info(r.as_table())
+
+
+def pulse_scan(
+    amp: str = O(..., "--amp"),
+    omega: str = O(..., "--omega"),
+    phase: float = O(0.0, "--phase", help="Phase of the drive at tau = 0 (rad)."),
+    abar: float = O(0.67, "--abar", help="alpha L / r_o."),
+    zeta: float = O(0.28, "--zeta", help="Damping ratio."),
+    lam: float = O(0.311, "--lambda", help="Nonlinearity scale ell/r_o."),
+    t_max: str = O("40pi", "--t-max"),
+    dt: float = O(None, "--dt", help="rk4 step (tau); default min(0.02, 0.5/Omega_max)."),
+    x_div: float = O(1.0, "--x-div", help="Closure threshold on x."),
+    tol: float = O(1e-6, "--tol", help="Relative tolerance of the bisection on U0."),
+    scan: int = O(48, "--scan", min=2, max=100_000),
+    u0_max: float = O(None, "--u0-max"),
+    out: Path = O(None, "--out", help="Write /pulse/... to this HDF5 (atomic)."),
+    workers: int = O(None, "--workers", min=1),
+    scheduler: str = O(None, "--scheduler"),
+    chunk_points: int = O(20, "--chunk-points", min=1),
+    checkpoint: bool = O(True, "--checkpoint/--no-checkpoint"),
+    json_out: bool = O(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Critical mean flow U0_c(A, Omega) of the noise-free oscillator under a pulsatile flow.
+
+    U0_c: the smallest U0 whose run from rest reaches x_div by t_max (scan, then
+    bisection of the first crossing); 'monotone' is false where larger U0 on the scan
+    fail to close. docs/pulsatile.md.
+
+    Example: valvectl pulse-scan --amp 0.1,0.2,0.4 --omega 0.25:4:16 --json
+
+    Options:
+      --amp: Relative pulse amplitudes A (comma list or START:STOP:N linspace),
+        0 <= A < 1: U = U0 (1 + A sin(Omega tau + phase)).
+      --omega: Pulse angular frequencies Omega in tau units (comma list or START:STOP:N
+        linspace), > 0.
+      --scan: Scan points on (0, u0_max] before the bisection (the resolution at which a
+        non-monotone closing set is seen).
+      --u0-max: Top of the scan; default U0_sn/(1 - A) (every run closes above it).
+      --chunk-points: (A, Omega) points per piece of work (progress, checkpoints).
+      --workers: Local worker threads (default: all cores); results do not depend on it.
+      --scheduler: Dask scheduler address, 'local' or 'local-threads' (needs
+        valvectl[dask]); results do not depend on it.
+    """
+    kw = values(locals(), "scan", "out", "workers", "scheduler", "checkpoint", "json_out")
+    from valvectl.app.pulse import PulseScanConfig
+    from valvectl.app.pulse import pulse_scan as _scan
+    from valvectl.scale.executors import resolve_scheduler
+
+    kw.update(amp=tuple(parse_float_list(amp, option="--amp").tolist()), n_scan=scan,
+              omega=tuple(parse_float_list(omega, option="--omega").tolist()),
+              t_max=parse_tau(t_max))
+    res = _scan(PulseScanConfig(**kw), out=out, workers=workers,
+                scheduler=resolve_scheduler(scheduler), checkpoint=checkpoint,
+                reporter=reporter())
+    emit_json(res.to_json()) if json_out else info(res.as_table())

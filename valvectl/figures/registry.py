@@ -503,9 +503,15 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
 ]}
 
 
+#: the file formats ``figures plot --format`` writes (matplotlib backends of Agg)
+FORMATS = ("png", "pdf", "svg")
+
+
 def plot_figure(name: str, *, build: str | os.PathLike = "build",
-                out: str | os.PathLike = "figures", dpi: int = 200) -> Path:
-    """Draw figure ``name`` from the artifacts in ``build``; write ``out/NAME.png``."""
+                out: str | os.PathLike = "figures", dpi: int = 200,
+                formats: tuple[str, ...] = ("png",)) -> Path:
+    """Draw figure ``name`` from the artifacts in ``build``; write ``out/NAME.<fmt>`` for
+    each of ``formats`` (:data:`FORMATS`; each atomically) and return the first path."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -516,9 +522,13 @@ def plot_figure(name: str, *, build: str | os.PathLike = "build",
 
     if name not in FIGURES:
         raise ConfigError(f"unknown figure {name!r} (valvectl figures list)")
+    bad = [f for f in formats if f not in FORMATS] or ([] if formats else ["(none)"])
+    if bad:
+        raise ConfigError(f"option --format: {', '.join(bad)}: expected a comma list of "
+                          f"{', '.join(FORMATS)}")
     spec = FIGURES[name]
     art = Artifacts(build)
-    path = Path(out) / f"{name}.png"
+    paths = [Path(out) / f"{name}.{f}" for f in formats]
     style = {"font.size": 8, "axes.labelsize": 8, "axes.titlesize": 8, "legend.fontsize": 7,
              "xtick.labelsize": 7, "ytick.labelsize": 7, "figure.dpi": dpi,
              "savefig.dpi": dpi, "axes.spines.top": False, "axes.spines.right": False}
@@ -527,10 +537,11 @@ def plot_figure(name: str, *, build: str | os.PathLike = "build",
             fig = plt.figure(figsize=spec.size_in, layout="constrained")
             try:
                 spec.draw(fig, art)
-                with atomic_path(path) as tmp:
-                    fig.savefig(tmp, format="png", dpi=dpi)
+                for path, fmt in zip(paths, formats, strict=True):
+                    with atomic_path(path) as tmp:
+                        fig.savefig(tmp, format=fmt, dpi=dpi)
             finally:
                 plt.close(fig)
     finally:
         art.close()
-    return path
+    return paths[0]
