@@ -107,6 +107,14 @@ class SimulateResult:
                 "t_max": self.config.get("t_max"), "out": None if self.out is None
                 else str(self.out)}
 
+    def as_table(self) -> str:
+        """The human summary of ``simulate``: one line per U0."""
+        return "\n".join(
+            f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
+            f"t_laminar {tl:.4g}"
+            for u, fr, med, tl in zip(self.U0, self.diverged, self.median, self.t_laminar,
+                                      strict=True))
+
     def sim_attrs(self) -> dict[str, Any]:
         """The /sim group attributes: every parameter (not the arrays, not --workers)."""
         attrs = {k: v for k, v in self.config.items() if k not in ("u0", "u0_mm_s", "workers")}
@@ -248,6 +256,12 @@ class ThresholdResult:
     U0_star: float
     U0_saddle_node: float
 
+    def as_dict(self) -> dict[str, float]:
+        return {"U0_star": self.U0_star, "U0_saddle_node": self.U0_saddle_node}
+
+    def as_table(self) -> str:
+        return f"U0_star        = {self.U0_star:.9f}\nU0_saddle_node = {self.U0_saddle_node:.9f}"
+
 
 def threshold(*, abar: float = 0.67, zeta: float = 0.28, lam: float = 0.311,
               x_div: float = 1.0, tol: float = 1e-9) -> ThresholdResult:
@@ -294,6 +308,10 @@ class CalibrateResult:
         return {"lambda": self.lam, "zeta": self.zeta, "ratio": self.ratio,
                 "U0_star": self.U0_star, "abar": self.abar, "x_minus": self.x_minus,
                 "x_plus": self.x_plus}
+
+    def as_table(self) -> str:
+        return (f"lambda = {self.lam:.6g}\nzeta   = {self.zeta:.6g}\n"
+                f"x_-/x_+ at U0_star = {self.x_minus / self.x_plus:.4f}")
 
 
 def calibrate(*, ratio: float = 0.18, u0_star: float = 0.29, abar: float = 0.67,
@@ -355,6 +373,16 @@ class SpikeScanResult:
 
     def spike_attrs(self) -> dict[str, Any]:
         return {k: v for k, v in self.config.items() if k not in ("u0", "grid")}
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``spike-scan --json`` object (inf above d_max as None)."""
+        return {"U0": self.U0, "tol": self.config["tol"],
+                "delta_c": [float(v) if np.isfinite(v) else None for v in self.delta_c]}
+
+    def as_table(self) -> str:
+        lines = [f"U0={u:.5g}  Delta_c/U0={d:.5g}"
+                 for u, d in zip(self.U0, self.delta_c, strict=True)]
+        return "\n".join(lines + ([] if self.out is None else [f"wrote {self.out}"]))
 
 
 @dataclass(frozen=True)

@@ -324,6 +324,13 @@ class VideoInfo:
     record: dict[str, Any]
     meta: dict[str, Any]
 
+    def as_text(self) -> str:
+        """The human listing of ``video-info``: the record, then the format's extras."""
+        lines = [str(self.path)]
+        lines += [f"  {k:<19} {v}" for k, v in self.record.items()]
+        lines += [f"  {k:<19} {v}" for k, v in self.meta.items() if v is not None]
+        return "\n".join(lines)
+
 
 def _num(x):
     return None if isinstance(x, float) and math.isnan(x) else x

@@ -151,6 +151,11 @@ def register(app: typer.Typer, *funcs: Callable, prefix: str = "") -> None:
         command(app, f.__name__.removeprefix(prefix).replace("_", "-"))(f)
 
 
+def choice(name: str, *vals: str) -> type[enum.StrEnum]:
+    """A fixed set of option values as an Enum (Typer shows and checks the choices)."""
+    return enum.StrEnum(name, {v: v for v in vals})
+
+
 def values(loc: dict[str, Any], *drop: str) -> dict[str, Any]:
     """A command's parameters (``locals()`` as its first statement) as keyword arguments
     of the application function of the same parameter names: Enum choices as their

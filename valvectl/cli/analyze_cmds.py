@@ -3,19 +3,14 @@ the ``Options:`` block of the docstring."""
 
 from __future__ import annotations
 
-from enum import StrEnum
 from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import A, O, emit_json, info, register, reporter, values
+from valvectl.cli._common import A, O, choice, emit_json, info, register, reporter, values
 from valvectl.errors import ConfigError, DataError
 
-
-class Polarity(StrEnum):
-    auto = "auto"
-    bright = "bright"
-    dark = "dark"
+Polarity = choice("Polarity", "auto", "bright", "dark")
 
 
 def register_all(app: typer.Typer) -> None:

@@ -7,31 +7,17 @@ table (stderr) / JSON (stdout). Option help: the ``Options:`` block of each docs
 
 from __future__ import annotations
 
-import enum
 from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import A, O, emit_json, info, register, reporter, values, warn
+from valvectl.cli._common import A, O, choice, emit_json, info, register, reporter, values, warn
 from valvectl.errors import ConfigError
 
-
-class CI(enum.StrEnum):
-    profile = "profile"
-    wald = "wald"
-
-
-class Likelihood(enum.StrEnum):
-    """How the runs that did not diverge by t_max enter the fit (docs/frechet.md)."""
-
-    censored = "censored"
-    diverged = "diverged"
-    truncated = "truncated"
-
-
-class Observation(enum.StrEnum):
-    sqrt = "sqrt"
-    linear = "linear"
+CI = choice("CI", "profile", "wald")
+#: how the runs that did not diverge by t_max enter the fit (docs/frechet.md)
+Likelihood = choice("Likelihood", "censored", "diverged", "truncated")
+Observation = choice("Observation", "sqrt", "linear")
 
 
 def register_all(app: typer.Typer) -> None:

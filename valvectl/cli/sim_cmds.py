@@ -8,29 +8,16 @@ each docstring (:func:`valvectl.cli._common.command`).
 
 from __future__ import annotations
 
-import enum
 from pathlib import Path
 
 import typer
 
 from valvectl.app.options import parse_float_list, parse_optional_list, parse_tau, parse_window
-from valvectl.cli._common import A, O, emit_json, info, register, reporter, values
+from valvectl.cli._common import A, O, choice, emit_json, info, register, reporter, values
 from valvectl.fit.seide import SeideForm
 
-
-class NoiseKind(enum.StrEnum):
-    none = "none"
-    ou = "ou"
-    white = "white"
-    spike = "spike"
-    quenched = "quenched"
-    quenched_ou = "quenched+ou"
-
-
-class Method(enum.StrEnum):
-    euler = "euler"
-    heun = "heun"
-    rk4 = "rk4"
+NoiseKind = choice("NoiseKind", "none", "ou", "white", "spike", "quenched", "quenched+ou")
+Method = choice("Method", "euler", "heun", "rk4")
 
 
 def register_all(app: typer.Typer) -> None:
@@ -122,10 +109,7 @@ def simulate(
               u0_mm_s=parse_optional_list(u0_mm_s, option="--u0-mm-s"))
     pulse = PulseOptions(**{k: kw.pop(f"pulse_{k}") for k in PulseOptions.__dataclass_fields__})
     res = run(**kw, pulse=pulse, reporter=reporter())
-    for u, fr, med, tl in zip(res.U0, res.diverged, res.median, res.t_laminar, strict=True):
-        info(f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
-             f"t_laminar {tl:.4g}")
-    info(f"wrote {out}")
+    info(f"{res.as_table()}\nwrote {out}")
     if json_out:
         emit_json(res.summary())
 
@@ -148,10 +132,7 @@ def threshold(
     from valvectl.app.sim import threshold as run
 
     r = run(abar=abar, zeta=zeta, lam=lam, x_div=x_div, tol=tol)
-    if json_out:
-        emit_json({"U0_star": r.U0_star, "U0_saddle_node": r.U0_saddle_node})
-    else:
-        info(f"U0_star        = {r.U0_star:.9f}\nU0_saddle_node = {r.U0_saddle_node:.9f}")
+    emit_json(r.as_dict()) if json_out else info(r.as_table())
 
 
 def calibrate(
@@ -174,11 +155,7 @@ def calibrate(
     from valvectl.app.sim import calibrate as run
 
     r = run(ratio=ratio, u0_star=u0_star, abar=abar, lam=lam)
-    if json_out:
-        emit_json(r.as_dict())
-    else:
-        info(f"lambda = {r.lam:.6g}\nzeta   = {r.zeta:.6g}\n"
-             f"x_-/x_+ at U0_star = {r.x_minus / r.x_plus:.4f}")
+    emit_json(r.as_dict()) if json_out else info(r.as_table())
 
 
 def spike_scan(
@@ -216,21 +193,12 @@ def spike_scan(
         depend on it.
     """
     kw = values(locals(), "json_out")
-    import numpy as np
-
     from valvectl.app.sim import spike_scan as run
 
     kw.update(u0=parse_float_list(u0, option="--u0"), t_max=parse_tau(t_max),
               grid=parse_optional_list(grid, option="--grid"))
     r = run(**kw, reporter=reporter())
-    if json_out:
-        emit_json({"U0": r.U0, "delta_c": [float(v) if np.isfinite(v) else None
-                                           for v in r.delta_c], "tol": tol})
-    else:
-        info("\n".join(f"U0={u:.5g}  Delta_c/U0={d:.5g}"
-                       for u, d in zip(r.U0, r.delta_c, strict=True)))
-        if out is not None:
-            info(f"wrote {out}")
+    emit_json(r.as_dict()) if json_out else info(r.as_table())
 
 
 def params(

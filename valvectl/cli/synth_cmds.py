@@ -8,39 +8,24 @@
 
 from __future__ import annotations
 
-import enum
 from pathlib import Path
 
 import typer
 
-from valvectl.cli._common import O, info, register, reporter
+from valvectl.cli._common import O, choice, info, register, reporter
 from valvectl.synth.logs import KINDS
 
 #: the scenarios of ``synth logs`` as a command-line choice
-LogKind = enum.StrEnum("LogKind", {k: k for k in KINDS})
+LogKind = choice("LogKind", *KINDS)
 
 
 _OUT, _SEED_MR = "Output folder.", "Random seed (model noise and rendering)."
 
 
-class VideoKind(enum.StrEnum):  # valvectl.synth.video.KINDS and "all"
-    all = "all"
-    oscillation = "oscillation"
-    closure = "closure"
-    everted = "everted"
-    leaks = "leaks"
-
-
-class Format(enum.StrEnum):
-    auto = "auto"
-    avi = "avi"
-    tiff = "tiff"
-    both = "both"
-
-
-class Preset(enum.StrEnum):
-    sample = "sample"
-    bench = "bench"
+#: valvectl.synth.video.KINDS and "all"
+VideoKind = choice("VideoKind", "all", "oscillation", "closure", "everted", "leaks")
+Format = choice("Format", "auto", "avi", "tiff", "both")
+Preset = choice("Preset", "sample", "bench")
 
 
 def register_all(synth_app: typer.Typer) -> None:

@@ -27,13 +27,7 @@ def video_info(
     from valvectl.app.video import video_info as run
 
     res = run(video, reporter=reporter())
-    if as_json:
-        emit_json(res.record)
-        return
-    lines = [str(video)]
-    lines += [f"  {k:<19} {v}" for k, v in res.record.items()]
-    lines += [f"  {k:<19} {v}" for k, v in res.meta.items() if v is not None]
-    info("\n".join(lines))
+    emit_json(res.record) if as_json else info(res.as_text())
 
 
 def extract(
