@@ -9,7 +9,7 @@ STAMP := $(VENV)/.installed
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba_cache
 export MPLBACKEND := Agg
 
-.PHONY: install test test-all test-packaging lint bench figures clean help sample-data
+.PHONY: install test test-all test-packaging test-lowest constraints lint bench figures clean help sample-data
 
 help:
 	@echo "make figures   set up and rebuild every paper figure from sample_data/ (incremental)"
@@ -18,14 +18,16 @@ help:
 	@echo "make test-packaging  build the wheel, install it in a fresh venv, run the commands"
 	@echo "make lint      ruff check and ruff format --check (as CI and pre-commit)"
 	@echo "make bench     benchmarks -> BENCHMARKS.md"
-	@echo "make install   create .venv with valvectl installed (editable, test extras)"
+	@echo "make install   create .venv with valvectl installed (editable, test and dev extras)"
+	@echo "make test-lowest  the fast tests in a venv with the lowest allowed typer (separate, not in .ci/run)"
+	@echo "make constraints  rewrite constraints.txt from .venv (the versions behind REPRODUCTION.md)"
 
 install: $(STAMP)
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --quiet --upgrade pip
-	$(VENV)/bin/pip install --quiet -e '.[test]'
+	$(VENV)/bin/pip install --quiet -e '.[test,dev]'
 	@touch $@
 
 test: $(STAMP)
@@ -37,6 +39,21 @@ test-all: $(STAMP)
 # the installed wheel (no checkout) runs the commands: slow (builds a wheel, compiles numba)
 test-packaging: $(STAMP)
 	$(PY) -m pytest -q -m slow tests/test_packaging.py
+
+# the lowest versions pyproject.toml allows for the CLI stack (typer; click as typer pulls
+# it), the rest as in constraints.txt; not part of .ci/run (a second venv: ~2 min + tests)
+LOWEST := typer==0.16.0
+test-lowest:
+	rm -rf .venv-lowest && $(PYTHON) -m venv .venv-lowest
+	.venv-lowest/bin/pip install --quiet --upgrade pip
+	grep -v -E '^(typer|click)==' constraints.txt > .venv-lowest/constraints.txt
+	.venv-lowest/bin/pip install --quiet -c .venv-lowest/constraints.txt -e '.[test]' '$(LOWEST)'
+	.venv-lowest/bin/python -m pytest -q tests/test_cli_*.py tests/test_*_cli.py
+
+# the exact versions of the environment the numbers in REPRODUCTION.md and BENCHMARKS.md
+# were made with (`pip install -c constraints.txt -e '.[test]'` reproduces it)
+constraints: $(STAMP)
+	$(VENV)/bin/pip freeze --exclude-editable | grep -v -E '^(-e |valvectl)' > constraints.txt
 
 # the same two checks as .pre-commit-config.yaml
 lint: $(STAMP)

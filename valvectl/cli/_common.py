@@ -22,6 +22,7 @@ from typing import Any
 import typer
 from typer.core import TyperCommand
 
+from valvectl.app.options import parse_float_list  # noqa: F401 - re-exported (tests, scenes)
 from valvectl.provenance import to_json
 
 O, A = typer.Option, typer.Argument  # noqa: E741 - short names keep signatures on one line
