@@ -25,13 +25,15 @@ _ORDER = ("pq", "sensors", "video", "sim", "spike", "pulse")
 
 def _pq(path, axes):
     from valvectl.io.sensors_h5 import read_pq
-    from valvectl.plotting.pq import plot_pq_branches
+    from valvectl.plotting.pq import plot_pq_branches, plot_pq_timeseries
 
     r = read_pq(path)
     res = r.results or {}
     plot_pq_branches(axes[0], r.p, r.Q, r.branch, r.branch_names, fits=res.get("branches"),
                      p_star=res.get("p_star"), Q_star=res.get("Q_star"))
     axes[0].set_title("/pq: p-Q loop per branch")
+    plot_pq_timeseries(axes[1], r.t, r.p, r.Q)
+    axes[1].set_title("/pq: p(t), Q(t)")
 
 
 def _sensors(path, axes):
@@ -66,6 +68,10 @@ def _sim(path, axes):
     s = read_sim(path)
     plot_wait_histograms(axes[0], s.t_wait, labels=[f"U0={u:.4g}" for u in s.U0])
     axes[0].set_title(f"/sim: waiting times ({s.t_wait.shape[1]} runs per U0)")
+    axes[0].legend(fontsize="small")
+    axes[1].plot(s.U0, np.isfinite(s.t_wait).mean(axis=1), "o-", ms=3)
+    axes[1].set(xlabel="U0", ylabel="fraction closed by t_max", ylim=(-0.03, 1.03),
+                title="/sim: fraction of runs diverged")
 
 
 def _spike(path, axes):
@@ -93,8 +99,8 @@ def _pulse(path, axes):
     axes[0].legend(fontsize="small")
 
 
-_PANELS: dict[str, tuple[int, Callable]] = {"pq": (1, _pq), "sensors": (2, _sensors),
-                                            "video": (2, _video), "sim": (1, _sim),
+_PANELS: dict[str, tuple[int, Callable]] = {"pq": (2, _pq), "sensors": (2, _sensors),
+                                            "video": (2, _video), "sim": (2, _sim),
                                             "spike": (2, _spike), "pulse": (1, _pulse)}
 
 

@@ -140,6 +140,26 @@ class FitC:
             res["p_star_bar"], res["Q_star_bar"] = f.p_star_bar, f.Q_star_bar
         return res
 
+    def as_table(self) -> str:
+        """The human table of ``valvectl fit-c``: C per branch, buckling, breakdown, p_s."""
+        br = self.fit.branches
+        lines = [f"{'branch':<14}{'n':>7}{'C':>9}{'95% interval':>20}{'C S mm^2':>11}"
+                 f"{'EOA cm^2':>10}"]
+        for n, fb in self.fit.fits.items():
+            lines.append(f"{n:<14}{fb.n:>7}{fb.C:>9.4f}   [{fb.C_lo:.4f}, {fb.C_hi:.4f}]"
+                         f"{fb.CS_mm2:>11.2f}{fb.EOA_cm2:>10.3f}")
+        if br.p_star is not None:
+            lines.append(f"buckling at t = {br.t_star:.3f} s: p* = {br.p_star:.1f} Pa, "
+                         f"Q* = {br.Q_star:.2f} mL/s (spike {br.p_spike:.1f} Pa)")
+        if br.p_break is not None:
+            lines.append(f"breakdown at t = {br.t_break:.3f} s: p_break = {br.p_break:.1f} Pa")
+        if self.p_s_variants is not None:
+            v = self.p_s_variants
+            lines.append(f"Seide p_s = {self.fit.p_s:.1f} Pa ({self.seide_form}; as_written "
+                         f"{v['as_written']:.0f}, annulus {v['annulus']:.0f}, "
+                         f"annulus_nu0 {v['annulus_nu0']:.0f})")
+        return "\n".join(lines)
+
 
 def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
           seide_form: str = "as_written", area_mm2: float | None = None,
@@ -190,26 +210,6 @@ def fit_c(sensors: PathLike, *, cone: PathLike, exact: bool = False,
            "window_s": window_s, "jump_log": jump_log, "p_floor": p_floor,
            "q_floor": q_floor, "n_blocks": n_blocks}
     return FitC(fit, form, variants, cfg, (Path(sensors), Path(cone)))
-
-    def as_table(self) -> str:
-        """The human table of ``valvectl fit-c``: C per branch, buckling, breakdown, p_s."""
-        br = self.fit.branches
-        lines = [f"{'branch':<14}{'n':>7}{'C':>9}{'95% interval':>20}{'C S mm^2':>11}"
-                 f"{'EOA cm^2':>10}"]
-        for n, fb in self.fit.fits.items():
-            lines.append(f"{n:<14}{fb.n:>7}{fb.C:>9.4f}   [{fb.C_lo:.4f}, {fb.C_hi:.4f}]"
-                         f"{fb.CS_mm2:>11.2f}{fb.EOA_cm2:>10.3f}")
-        if br.p_star is not None:
-            lines.append(f"buckling at t = {br.t_star:.3f} s: p* = {br.p_star:.1f} Pa, "
-                         f"Q* = {br.Q_star:.2f} mL/s (spike {br.p_spike:.1f} Pa)")
-        if br.p_break is not None:
-            lines.append(f"breakdown at t = {br.t_break:.3f} s: p_break = {br.p_break:.1f} Pa")
-        if self.p_s_variants is not None:
-            v = self.p_s_variants
-            lines.append(f"Seide p_s = {self.fit.p_s:.1f} Pa ({self.seide_form}; as_written "
-                         f"{v['as_written']:.0f}, annulus {v['annulus']:.0f}, "
-                         f"annulus_nu0 {v['annulus_nu0']:.0f})")
-        return "\n".join(lines)
 
 
 @dataclass(frozen=True)

@@ -159,7 +159,9 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
     from valvectl.video.analyze import analyze
 
     a, b, step = parse_frames(options.frames)
-    n_known = src.n_frames_if_known
+    # AVI/MP4/MKV: the container's frame count (not exact until decoded) gives the progress
+    # bar a total and an ETA
+    n_known = src.n_frames_if_known or int(src.meta.get("container_frame_count") or 0) or None
     total = None if n_known is None else len(range(*slice(a, b, step).indices(n_known)))
     with reporter.progress(total, "analyze-video") as advance:
         try:
@@ -248,7 +250,7 @@ def analyze_video_to_file(path: PathLike, out: PathLike, *, overlay: PathLike | 
         from valvectl.io.images import encode_png
         from valvectl.video.overlay import overlay_sheet
 
-        png = encode_png(overlay_sheet(r.analysis))
+        png = encode_png(overlay_sheet(r.analysis, mm_per_px=r.mm_per_px))
     write_video(out, r.analysis, Provenance.build(opts.config(path), [path]),
                 mm_per_px=r.mm_per_px, scale_from=r.scale_from, root_attrs=root_attrs,
                 overlay=overlay, overlay_png=png)

@@ -3,7 +3,9 @@
 Pure: returns an RGB uint8 image array (written by :func:`valvectl.io.images.write_png`).
 Red = opening gained against the reference frame, blue = opening lost (the paper's
 Fig. 2a colours); the yellow line is the measured outline (coverage 0.5), the white
-dotted line the reference outline.
+dotted line the reference outline. Each tile is labelled with its frame position and time
+(s), the sheet ends with a legend of these colours, and with a known scale (mm per pixel)
+every tile has a scale bar.
 """
 
 from __future__ import annotations
@@ -59,6 +61,43 @@ def annotate(crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
     return rgb
 
 
+def _text(img: np.ndarray, text: str, org: tuple[int, int], colour=(255, 255, 255)) -> None:
+    import cv2
+
+    cv2.putText(img, text, org, cv2.FONT_HERSHEY_SIMPLEX, 0.4, colour, 1, cv2.LINE_AA)
+
+
+def scale_bar(tile: np.ndarray, px_per_mm: float) -> None:
+    """Draw a bar of a round length (0.1 ... 50 mm, about a quarter of the tile) with its
+    length in mm at the tile's bottom right (in place; ``px_per_mm`` at the tile's size)."""
+    import cv2
+
+    h, w = tile.shape[:2]
+    mm = next((v for v in (50, 20, 10, 5, 2, 1, 0.5, 0.2, 0.1) if v * px_per_mm <= w / 3),
+              None)
+    if mm is None:
+        return
+    n = int(round(mm * px_per_mm))
+    x1, y = w - 6, h - 6
+    cv2.rectangle(tile, (x1 - n - 2, y - 16), (x1 + 2, y + 3), (0, 0, 0), -1)
+    cv2.line(tile, (x1 - n, y), (x1, y), (255, 255, 255), 2)
+    _text(tile, f"{mm:g} mm", (x1 - n, y - 5))
+
+
+def legend_strip(width: int) -> np.ndarray:
+    """The colour key of the sheet as an RGB strip ``width`` pixels wide."""
+    import cv2
+
+    items = (((230, 30, 30), "opening gained vs reference"), ((30, 60, 235), "opening lost"),
+             ((255, 230, 0), "measured outline"), ((255, 255, 255), "reference outline"))
+    strip = np.full((22 * len(items) + 6, max(width, 240), 3), 40, np.uint8)
+    for k, (colour, text) in enumerate(items):
+        y = 6 + 22 * k
+        cv2.rectangle(strip, (8, y + 2), (24, y + 14), colour, -1)
+        _text(strip, text, (32, y + 13))
+    return strip[:, :width] if width >= 240 else strip
+
+
 def contact_sheet(tiles: list[np.ndarray], *, columns: int = 4, pad: int = 4) -> np.ndarray:
     """Tile equally sized RGB images into a grid (RGB uint8)."""
     if not tiles:
@@ -74,8 +113,9 @@ def contact_sheet(tiles: list[np.ndarray], *, columns: int = 4, pad: int = 4) ->
     return sheet
 
 
-def overlay_sheet(result, *, columns: int = 4) -> np.ndarray:
-    """Contact sheet of the frames kept by :func:`valvectl.video.analyze.analyze`."""
+def overlay_sheet(result, *, columns: int = 4, mm_per_px: float | None = None) -> np.ndarray:
+    """Contact sheet of the frames kept by :func:`valvectl.video.analyze.analyze`, with
+    times in s, a legend and (``mm_per_px`` given) a scale bar on every tile."""
     kept = getattr(result, "kept", {}) or {}
     s_ref = result.setup.s_ref_px2
     index = {int(f): i for i, f in enumerate(result.frame)}
@@ -88,9 +128,12 @@ def overlay_sheet(result, *, columns: int = 4) -> np.ndarray:
     for pos in sorted(kept):
         crop, cov, _mask = kept[pos]
         i = index.get(pos)
-        lab = f"#{pos}"
+        lab = f"#{pos}" if i is None else f"#{pos} t={result.t[i]:.4f} s"
         if i is not None and np.isfinite(result.area_px2[i]):
             lab += f" S/S0={result.area_px2[i] / s_ref:.3f} dS/S0={result.dS_px2[i] / s_ref:.3f}"
-        tiles.append(annotate(crop, cov, result.setup.cov_ref, label=lab, scale=scale,
-                              levels=levels))
-    return contact_sheet(tiles, columns=columns)
+        tile = annotate(crop, cov, result.setup.cov_ref, label=lab, scale=scale, levels=levels)
+        if mm_per_px is not None and mm_per_px > 0:
+            scale_bar(tile, scale / mm_per_px)
+        tiles.append(tile)
+    sheet = contact_sheet(tiles, columns=columns)
+    return np.vstack([sheet, legend_strip(sheet.shape[1])]) if tiles else sheet
