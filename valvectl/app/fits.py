@@ -166,7 +166,7 @@ class FitWaitResult:
 def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
              min_observed: int = 10, ci: str = "profile", level: float = 0.95,
              distance_range: tuple[float, float] | None = None,
-             likelihood: str = "censored",
+             likelihood: str = "censored", diverged_only: bool = False,
              out: str | os.PathLike | None = None,
              root_attrs: Mapping[str, Any] | None = None,
              reporter: Reporter = SILENT) -> FitWaitResult:
@@ -176,9 +176,15 @@ def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
     power law over ``distance_range`` (default: every U0 above U0*). ``likelihood``:
     ``censored`` (runs not diverged by t_max right-censored), ``diverged`` (dropped: the
     diverged runs as a complete sample, the SI's apparent choice) or ``truncated``
-    (dropped: the law conditioned on t < t_max); docs/frechet.md."""
+    (dropped: the law conditioned on t < t_max); docs/frechet.md. ``diverged_only``:
+    ``likelihood="diverged"`` (the CLI's ``--diverged-only``)."""
     from valvectl.fit.frechet import fit_waiting_times
     from valvectl.io.sim_h5 import read_sim
+
+    if diverged_only:
+        if likelihood not in ("censored", "diverged"):
+            raise ConfigError(f"option --diverged-only contradicts --likelihood {likelihood}")
+        likelihood = "diverged"
 
     if ci not in CI_METHODS:
         raise ConfigError(f"option --ci = {ci!r}: expected profile or wald")

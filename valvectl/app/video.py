@@ -134,6 +134,18 @@ class VideoResult:
     def area_units(self) -> str:
         return "mm^2" if self.mm_per_px else "px^2"
 
+    def summary_lines(self) -> list[str]:
+        """The human summary of ``analyze-video``: frames, ROI, S_ref, the per-frame
+        status counts and the closure time."""
+        s, a = self.summary(), self.analysis
+        lines = [f"{self.video}: {s['n_frames']} frames, ROI {list(a.setup.roi)}, polarity "
+                 f"{a.setup.polarity}, S_ref = {s['S_ref']:.6g} {self.area_units}"]
+        lines += [f"  {v:6d}  {k}" for k, v in sorted(a.reasons.items())]
+        if s["closure_time_s"] is not None:
+            lines.append(f"  closure at t = {s['closure_time_s']:.6g} s "
+                         f"(frame {s['closure_frame']})")
+        return lines
+
     def summary(self) -> dict[str, Any]:
         """The scalar results (``analyze-video --json``)."""
         res = self.analysis

@@ -91,16 +91,5 @@ def analyze_video(
         raise ConfigError("give --out OUT.h5 (one VIDEO) or --out-dir DIR (batch)")
     res = app.analyze_video_to_file(videos[0], out, overlay=overlay, reporter=reporter(),
                                     **opts)
-    summary = res.summary()
-    if as_json:
-        emit_json(summary)
-        return
-    a = res.analysis
-    info(f"{videos[0]}: {summary['n_frames']} frames, ROI {list(a.setup.roi)}, polarity "
-         f"{a.setup.polarity}, S_ref = {summary['S_ref']:.6g} {res.area_units}")
-    for k, v in sorted(a.reasons.items()):
-        info(f"  {v:6d}  {k}")
-    if summary["closure_time_s"] is not None:
-        info(f"  closure at t = {summary['closure_time_s']:.6g} s "
-             f"(frame {summary['closure_frame']})")
-    info(f"wrote {out}")
+    emit_json(res.summary()) if as_json else info("\n".join([*res.summary_lines(),
+                                                               f"wrote {out}"]))

@@ -1,13 +1,6 @@
-"""CLI: ``valvectl figures ...`` — every reproduced paper figure as PNG (``make figures``).
-
-    valvectl figures list                                   # figures, their artifacts
-    valvectl figures step configs/scenes/waits.toml sim     # -> build/waits/sim.h5
-    valvectl figures plot fig4c_waiting_times --build build --out figures
-    valvectl figures report --build build --out REPRODUCTION.md
-    valvectl figures makefile --build build --figures figures   # rules for make
-    valvectl plot build/waits/sim.h5 --out sim.png               # quick look at one output
-
-Thin shell over :mod:`valvectl.figures` and :mod:`valvectl.report`.
+"""CLI: ``valvectl figures list|step|steps|plot|report|makefile`` (every reproduced paper
+figure; ``make figures``) and ``valvectl plot FILE.h5`` (a quick look at one output). Thin
+shell over :mod:`valvectl.figures`, :mod:`valvectl.report` and :mod:`valvectl.app.quicklook`.
 """
 
 from __future__ import annotations
@@ -17,7 +10,6 @@ from pathlib import Path
 import typer
 
 from valvectl.cli._common import A, O, command, emit_json, info, new_app, reporter
-from valvectl.errors import ConfigError
 
 figures_app = new_app("Reproduce the paper's figures: scenes (configs/scenes/*.toml) -> build "
                       "steps (one HDF5 each under build/) -> PNGs in figures/, and "
@@ -104,15 +96,9 @@ def report(
 
     Example: valvectl figures report --build build --out REPRODUCTION.md
     """
-    from valvectl.io.atomic import write_text_atomic
-    from valvectl.report.reproduction import collect, facts, render
+    from valvectl.report.reproduction import write_report
 
-    if not build.is_dir():
-        raise ConfigError("option --build: no such build folder (run `make figures` or "
-                          "`valvectl figures step ...` first, or point --build at it)",
-                          path=build)
-    rows = collect(build)
-    write_text_atomic(out, render(rows, facts=facts(build), build=build))
+    rows = write_report(build, out)
     if json_out:
         emit_json({r.key: r.ours for r in rows})
     info(f"figures report: wrote {out} ({len(rows)} numbers)")

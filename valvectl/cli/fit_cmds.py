@@ -12,7 +12,6 @@ from pathlib import Path
 import typer
 
 from valvectl.cli._common import A, O, choice, emit_json, info, register, reporter, values, warn
-from valvectl.errors import ConfigError
 
 CI = choice("CI", "profile", "wald")
 #: how the runs that did not diverge by t_max enter the fit (docs/frechet.md)
@@ -56,17 +55,12 @@ def fit_wait(
         diverged (dropped: the diverged runs as a complete sample, the SI's apparent
         choice) or truncated (dropped: the law conditioned on t < t_max).
     """
+    kw = values(locals(), "json_out")
     from valvectl.app.fits import fit_wait as run
     from valvectl.app.fits import parse_distance_range
 
-    lik = likelihood.value
-    if diverged_only:
-        if lik not in ("censored", "diverged"):
-            raise ConfigError(f"option --diverged-only contradicts --likelihood {lik}")
-        lik = "diverged"
-    r = run(sim, u0_star=u0_star, min_observed=min_observed, ci=ci.value, level=level,
-            distance_range=parse_distance_range(distance_range), likelihood=lik, out=out,
-            reporter=reporter())
+    kw["distance_range"] = parse_distance_range(distance_range)
+    r = run(**kw, reporter=reporter())
     info(r.as_table())
     if out is not None:
         info(f"wrote {out}")

@@ -13,6 +13,7 @@ import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -446,6 +447,21 @@ _SECTIONS: list[tuple[str, Callable[[Artifacts], list[Row]]]] = [
     ("Measured waiting times (Fig. 4c)", _rows_experiment),
     ("Spikes (Fig. 5, SI spike figure)", _rows_spikes),
 ]
+
+
+def write_report(build: str | os.PathLike, out: str | os.PathLike) -> list[Row]:
+    """``figures report``: collect the numbers from ``build``, write ``out`` (Markdown,
+    atomic), return the rows; ``ConfigError`` naming ``--build`` when it is no folder."""
+    from valvectl.errors import ConfigError
+    from valvectl.io.atomic import write_text_atomic
+
+    if not Path(build).is_dir():
+        raise ConfigError("option --build: no such build folder (run `make figures` or "
+                          "`valvectl figures step ...` first, or point --build at it)",
+                          path=build)
+    rows = collect(build)
+    write_text_atomic(out, render(rows, facts=facts(build), build=build))
+    return rows
 
 
 def collect(build: str | os.PathLike) -> list[Row]:
