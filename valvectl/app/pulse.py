@@ -187,6 +187,9 @@ def _scan(cfg: PulseScanConfig, *, workers: int | None, scheduler: str | None,
     mono = np.zeros(n, dtype=bool)
     brk = np.zeros(n, dtype=np.int64)
     key = _key_config(cfg, dt)
+    from valvectl.app.sim import compile_note
+
+    compile_note(reporter, "pulse")
     with open_executor(workers=workers, scheduler=scheduler) as (ex, where), \
             maybe_checkpoint(out, "pulse-scan", key, checkpoint) as ckpt:
         reporter.info(f"pulse-scan: {na} A x {nw} Omega = {n} points in {len(blocks)} "

@@ -55,11 +55,12 @@ def load_cone_params(path: str | os.PathLike, seide_form: str = "as_written"):
 SUMMARY_QUANTILES = (0.05, 0.25, 0.75, 0.95)
 
 
-def compile_note(reporter: Reporter) -> None:
-    """Say so before the first, cold-cache compilation of the kernels (~10-20 s)."""
+def compile_note(reporter: Reporter, module: str = "kernel") -> None:
+    """Say so before the first, cold-cache compilation of the kernels of ``sim/<module>.py``
+    (~10-20 s)."""
     from valvectl import _numba_cache
 
-    if _numba_cache.is_cold("kernel"):
+    if _numba_cache.is_cold(module):
         reporter.info(_numba_cache.COMPILING_NOTE.format(dir=_numba_cache.CACHE_DIR))
 
 
@@ -440,6 +441,7 @@ def spike_scan(*, u0: np.ndarray, abar: float = 0.67, zeta: float = 0.28,
     blocks = sp.plan_u0_blocks(u0_arr.size, chunk_u0)
     dc = np.full(u0_arr.size, np.nan)
     tw = None if deltas is None else np.full((deltas.size, u0_arr.size), np.nan)
+    compile_note(reporter)
     with run_chunks(command="spike-scan", config={**config, "chunk_u0": chunk_u0},
                     n_chunks=len(blocks), unit="piece", out=out, checkpoint=checkpoint,
                     workers=workers, scheduler=sched, reporter=reporter,
