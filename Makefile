@@ -40,14 +40,15 @@ test-all: $(STAMP)
 test-packaging: $(STAMP)
 	$(PY) -m pytest -q -m slow tests/test_packaging.py
 
-# the lowest versions pyproject.toml allows for the CLI stack (typer; click as typer pulls
-# it), the rest as in constraints.txt; not part of .ci/run (a second venv: ~2 min + tests)
-LOWEST := typer==0.16.0
+# the lowest typer pyproject.toml allows, with a click of its time (typer < 0.22 with click
+# 8.5 works but warns on import, an error under pytest's -W error), the rest as in
+# constraints.txt; the CLI tests. Not part of .ci/run (a second venv: ~3 min + 1 min tests)
+LOWEST := typer==0.16.0 click==8.2.1
 test-lowest:
 	rm -rf .venv-lowest && $(PYTHON) -m venv .venv-lowest
 	.venv-lowest/bin/pip install --quiet --upgrade pip
 	grep -v -E '^(typer|click)==' constraints.txt > .venv-lowest/constraints.txt
-	.venv-lowest/bin/pip install --quiet -c .venv-lowest/constraints.txt -e '.[test]' '$(LOWEST)'
+	.venv-lowest/bin/pip install --quiet -c .venv-lowest/constraints.txt -e '.[test]' $(LOWEST)
 	.venv-lowest/bin/python -m pytest -q tests/test_cli_*.py tests/test_*_cli.py
 
 # the exact versions of the environment the numbers in REPRODUCTION.md and BENCHMARKS.md
