@@ -110,7 +110,10 @@ def test_write_and_read_video_round_trip(clip, tmp_path):
     assert v.root["config"] == res.options.config(avi) and v.root["step"] == "test"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with h5py.File(out) as f:
-        assert all("units" in f["video"][k].attrs for k in f["video"])
+        ds = []
+        f["video"].visititems(lambda _n, o: ds.append(o) if isinstance(o, h5py.Dataset)
+                              else None)
+        assert len(ds) >= 10 and all("units" in d.attrs for d in ds)   # events/ too
 
 
 def test_outputs_are_refused_before_any_work(clip, tmp_path):
@@ -183,17 +186,21 @@ def test_batch_option_errors_before_any_output(clip, tmp_path):
 
 def test_synth_waits_reproduces_the_sample_data(tmp_path, monkeypatch):
     """The committed sample_data/waits is this function's output for seed 2, byte for
-    byte (its SHA256SUMS; truth.json records the cone files as given: run from the
-    repository with the default, relative cone paths)."""
+    byte (its SHA256SUMS; truth.json records the default cones as configs/...), run from a
+    folder outside the repository: the default cone files are packaged (issue 16 item 18;
+    before, the relative default configs/cone_alpha10.toml was not found there)."""
     from pathlib import Path
 
     root = Path(__file__).resolve().parents[1]
     sums = root / "sample_data" / "waits" / "SHA256SUMS"
     if not sums.is_file():
         pytest.skip("sample_data/waits is absent")
-    monkeypatch.chdir(root)
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
     col = Collecting()
-    res = app.synth_waits(tmp_path, seed=2, reporter=col.reporter)
+    res = app.synth_waits(tmp_path / "w", seed=2, reporter=col.reporter)
+    tmp_path = tmp_path / "w"
     assert (tmp_path / "SHA256SUMS").read_text() == sums.read_text()
     assert res.n_items == len(list(tmp_path.glob("*.avi"))) and not col.warnings
 

@@ -14,6 +14,13 @@ a hash of :data:`SOURCES` and :data:`INLINED` (and the numba version) and ``BASE
 new folder and one recompilation (~10-20 s); old folders are left in place (a few MB
 each; delete them at will). If the folder cannot be created, numba falls back to its own
 locations (unkeyed: give a writable NUMBA_CACHE_DIR).
+
+The process environment is not changed: numba re-reads its ``NUMBA_*`` variables (and so
+resets ``CACHE_DIR``) whenever one of them changes, so the keyed folder is re-applied
+after each such reload (a hook on numba's reloader). Child processes that compile or
+load kernels get the folder explicitly: :func:`child_env` (the process pool and Dask
+LocalCluster workers of :mod:`valvectl.scale.executors`); a child without it computes
+the same folder itself from the same sources.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import sys
 from pathlib import Path
 
 import numba
@@ -56,17 +64,73 @@ def cache_base() -> Path:
     return Path(xdg) / "valvectl" / "numba"
 
 
+def _keep_after_reloads(path: str) -> None:
+    """Re-apply ``CACHE_DIR = path`` whenever numba re-reads its environment."""
+    from numba.core import config
+
+    reloader = getattr(config, "_env_reloader", None)
+    if reloader is None or not hasattr(reloader, "process_environ"):  # pragma: no cover
+        return
+    orig = getattr(reloader.process_environ, "_valvectl_orig", reloader.process_environ)
+
+    def process_environ(environ):
+        orig(environ)
+        config.CACHE_DIR = path
+
+    process_environ._valvectl_orig = orig  # type: ignore[attr-defined]
+    reloader.process_environ = process_environ
+
+
 def configure() -> str:
-    """Set ``numba.config.CACHE_DIR`` (and ``NUMBA_CACHE_DIR``, which numba re-reads
-    whenever a ``NUMBA_*`` variable changes, and which child processes inherit) to the
-    keyed folder; return it."""
+    """Set ``numba.config.CACHE_DIR`` to the keyed folder (kept across numba's config
+    reloads; ``os.environ`` untouched); return it."""
     path = str(cache_base() / f"valvectl-{cache_key()}")
-    os.environ["NUMBA_CACHE_DIR"] = path
     numba.config.CACHE_DIR = path
+    _keep_after_reloads(path)
     return path
 
 
+def child_env() -> dict[str, str]:
+    """Environment variables for a child process that compiles or loads the cached
+    kernels: ``NUMBA_CACHE_DIR`` = the keyed folder (the child keeps it, unkeyed)."""
+    return {"NUMBA_CACHE_DIR": CACHE_DIR}
+
+
+class _HideScipyLinalg:
+    """A meta-path finder under which ``scipy.linalg`` cannot be imported."""
+
+    def find_spec(self, name, path=None, target=None):
+        if name == "scipy.linalg" or name.startswith("scipy.linalg."):
+            raise ImportError(f"{name} hidden while numba loads (valvectl._numba_cache)")
+        return None
+
+
+def load_numba_without_blas_probe() -> None:
+    """Import ``numba.np.arraymath`` (which numba's CPU target loads before the first
+    cached kernel runs) without its start-up probe for a BLAS.
+
+    That module calls ``ensure_blas()`` at import, i.e. ``import
+    scipy.linalg.cython_blas``, which loads all of scipy.linalg: ~0.2 s CPU on every
+    ``simulate``, for nothing (our kernels call no BLAS). With scipy.linalg hidden the
+    probe answers "no BLAS", which changes one thing: ``np.correlate``/``np.convolve`` in
+    jitted code take numba's plain loop instead of BLAS (no compiled code of ours uses
+    them). The linear-algebra functions (``np.dot``, ``np.linalg.*``) are untouched:
+    they import scipy.linalg themselves when a function using them is compiled (after
+    this, with nothing hidden). No-op if scipy.linalg or numba.np.arraymath is already
+    loaded (nothing to save).
+    """
+    if "numba.np.arraymath" in sys.modules or "scipy.linalg" in sys.modules:
+        return
+    hide = _HideScipyLinalg()
+    sys.meta_path.insert(0, hide)
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        sys.meta_path.remove(hide)
+
+
 CACHE_DIR = configure()
+load_numba_without_blas_probe()
 
 #: the note the commands print before a first (cold-cache) compilation
 COMPILING_NOTE = "compiling kernels (once, ~10-20 s; cached in {dir})"

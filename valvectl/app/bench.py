@@ -16,7 +16,8 @@ from pathlib import Path
 from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 
-SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video", "pulse",
+SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video", "startup",
+            "pulse",
             "identify")
 #: plots larger than this are linked from ``out``, not copied beside BENCHMARKS.md
 MAX_IMG_BYTES = 200_000
@@ -124,6 +125,12 @@ def _identify() -> str:  # issue 14: identify on 7 trials x 500 frames
     return ib.markdown(ib.run())
 
 
+def _startup() -> str:  # issue 17: start-up per command, whole-process ingest
+    from valvectl.bench import startup as sb
+
+    return sb.markdown(sb.run())
+
+
 def _ingest() -> str:
     from valvectl.bench import ingest as ib
 
@@ -154,7 +161,10 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
 
     from valvectl.bench import report, scaling, throughput
     from valvectl.bench import work_precision as wpm
+    from valvectl.io.atomic import writable_folder
     from valvectl.plotting.bench import plot_scaling, work_precision_figure
+
+    writable_folder(cfg.out)
 
     out, sections, info = cfg.out, cfg.sections, reporter.info
     out.mkdir(parents=True, exist_ok=True)
@@ -198,7 +208,8 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
         plt.close(fig)
         results["scaling"] = sc
     skip = "not measured in --quick mode" if cfg.quick else None
-    for key, name, fn in (("sim_extra", "sim", _sim_extra), ("ingest", "ingest", _ingest),
+    for key, name, fn in (("startup", "startup", _startup), ("sim_extra", "sim", _sim_extra),
+                          ("ingest", "ingest", _ingest),
                           ("video_decode", "video", _video_decode),
                           ("video_analyze", "video", _video_analyze),
                           ("pulse", "pulse", _pulse), ("identify", "identify", _identify)):

@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import math
 import re
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from valvectl.errors import ConfigError
+
+if TYPE_CHECKING:
+    import numpy as np
 
 #: a START:STOP:N list longer than this is a typo, not a sweep (N float64 in memory)
 MAX_LIST_ITEMS = 1_000_000
@@ -17,6 +19,8 @@ MAX_LIST_ITEMS = 1_000_000
 
 def parse_float_list(text: str, *, option: str) -> np.ndarray:
     """``"0.3,0.31"`` or ``"START:STOP:N"`` (a linspace: N points, endpoints included)."""
+    import numpy as np  # here: the CLI imports this module at start-up
+
     text = text.strip()
     if not text:
         raise ConfigError(f"option {option} is empty: expected a comma list (0.3,0.31) or "
@@ -78,3 +82,13 @@ def parse_window(text: str | None, *, option: str = "--pulse-window"):
     except ValueError:
         raise ConfigError(f"option {option} = {text!r}: expected T0:T1 (seconds)") from None
     return t0, t1
+
+
+def parse_dt(text: str | None) -> float | str | None:
+    """``--dt``: a number (tau), or ``auto``; None stays None."""
+    if text is None or text.strip().lower() == "auto":
+        return None if text is None else "auto"
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"option --dt = {text!r}: expected a number (tau) or 'auto'") from None

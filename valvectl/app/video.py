@@ -33,6 +33,10 @@ if TYPE_CHECKING:
 
 PathLike = str | os.PathLike
 POLARITIES = ("auto", "bright", "dark")
+#: accepted ``--fps`` (frames/s, inclusive): a time-lapse frame per 1000 s to a 1 GHz camera
+FPS_RANGE = (1e-3, 1e9)
+#: accepted ``--mm-per-px`` (inclusive): 1 nm to 1 m per pixel (areas stay finite)
+MM_PER_PX_RANGE = (1e-6, 1e3)
 INFO_KEYS = ("n_frames", "width", "height", "bit_depth", "fps_nominal", "fps_measured",
              "first_frame_number", "format")
 
@@ -61,14 +65,15 @@ def parse_frames(text: str | None, *, option: str = "--frames"
 class AnalyzeOptions:
     """The options of ``analyze-video`` (validated on construction).
 
-    mm_per_px : scale (mm per pixel) or None (areas in px^2, unless ``tube_scale``)
+    mm_per_px : scale (mm per pixel, in MM_PER_PX_RANGE) or None (areas in px^2, unless
+                ``tube_scale``)
     roi : ``"auto"`` or ``"X,Y,W,H"`` (px) around the orifice
     frames : ``"A:B[:STEP]"`` (0-based positions) or None (all)
     polarity : ``"auto"``, ``"bright"`` (orifice brighter than the shell) or ``"dark"``
     reference : reference frame position (None: the first analysed)
     tube_scale : scale from the tube's inner diameter (25.4 mm)
     band_px : edge band half-width (px) of the sub-pixel coverage, 1..20
-    fps : frame rate to use instead of the file's (None: the file's)
+    fps : frame rate (frames/s, in FPS_RANGE) to use instead of the file's (None: the file's)
     closed_frac : closed when S < closed_frac S_ref, 0 < f < 1
     """
 
@@ -89,14 +94,16 @@ class AnalyzeOptions:
                               "or dark")
         object.__setattr__(self, "polarity", pol)
         mm = self.mm_per_px
-        if mm is not None and not (mm > 0 and math.isfinite(mm)):
-            raise ConfigError(f"option --mm-per-px = {mm}: expected a positive number")
+        if mm is not None and not MM_PER_PX_RANGE[0] <= mm <= MM_PER_PX_RANGE[1]:
+            raise ConfigError(f"option --mm-per-px = {mm}: expected a scale in "
+                              f"{MM_PER_PX_RANGE[0]:g}..{MM_PER_PX_RANGE[1]:g} mm per pixel")
         if mm is not None and self.tube_scale:
             raise ConfigError("give either --mm-per-px or --tube-scale, not both")
         if not 1 <= self.band_px <= 20:
             raise ConfigError(f"option --band-px = {self.band_px}: expected 1..20")
-        if self.fps is not None and not (self.fps > 0 and math.isfinite(self.fps)):
-            raise ConfigError(f"option --fps = {self.fps}: expected a positive number")
+        if self.fps is not None and not FPS_RANGE[0] <= self.fps <= FPS_RANGE[1]:
+            raise ConfigError(f"option --fps = {self.fps}: expected a frame rate in "
+                              f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} frames/s")
         if not 0 < self.closed_frac < 1:
             raise ConfigError(f"option --closed-frac = {self.closed_frac}: expected "
                               "0 < f < 1")
@@ -171,6 +178,12 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
     from valvectl.video.analyze import analyze
 
     a, b, step = parse_frames(options.frames)
+    rate = float(src.fps_nominal)
+    if options.fps is None and math.isfinite(rate) and rate > 0 and \
+            not FPS_RANGE[0] <= rate <= FPS_RANGE[1]:
+        raise DataError(f"the file declares {rate:g} frames/s, outside "
+                        f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g}: give the real rate with --fps",
+                        path=src.path)
     # AVI/MP4/MKV: the container's frame count (not exact until decoded) gives the progress
     # bar a total and an ETA
     n_known = src.n_frames_if_known or int(src.meta.get("container_frame_count") or 0) or None
@@ -244,14 +257,15 @@ def analyze_video_to_file(path: PathLike, out: PathLike, *, overlay: PathLike | 
     from valvectl.io.atomic import refuse_overwriting
     from valvectl.io.video_h5 import write_video
     from valvectl.provenance import Provenance
+    from valvectl.video.sources import refuse_output_into
 
     opts = _options(options, kw)
     out = Path(out)
     if out.is_dir():
         raise ConfigError("--out is a folder, expected an HDF5 file path", path=out)
-    refuse_overwriting(out, [path])
+    refuse_output_into(path, out)
     if overlay is not None:
-        refuse_overwriting(overlay, [path], option="--overlay")
+        refuse_output_into(path, overlay, option="--overlay")
         refuse_overwriting(overlay, [out], option="--overlay (the --out file)")
         if Path(overlay).is_dir():
             raise ConfigError("--overlay is a folder, expected a PNG file path", path=overlay)
@@ -295,6 +309,7 @@ def analyze_videos(videos: Sequence[PathLike], out_dir: PathLike, *,
     each) on local processes (``workers``) or Dask (``scheduler``); with ``resume`` an
     existing output of the same configuration and input is skipped. A file that fails
     does not stop the others (see :class:`BatchResult`)."""
+    from valvectl.io.atomic import output_folder
     from valvectl.scale.batch_video import BatchJob, run_batch
     from valvectl.scale.executors import resolve_scheduler
 
@@ -310,6 +325,7 @@ def analyze_videos(videos: Sequence[PathLike], out_dir: PathLike, *,
     if missing:
         raise ConfigError(f"not found: {', '.join(missing[:5])}")
     sched = resolve_scheduler(scheduler)
+    output_folder(out_dir, option="--out-dir")
 
     def report(r: dict[str, Any]) -> None:
         if r["status"] == "start":
@@ -397,9 +413,10 @@ def extract(path: PathLike, out: PathLike, *, frames: str | None = None,
     (``/frames``, ``/frame_number``, ``/position``, ``/t``; atomic)."""
     from valvectl.io.video_h5 import FrameIndex, write_frames
     from valvectl.provenance import Provenance
-    from valvectl.video.sources import open_source
+    from valvectl.video.sources import open_source, refuse_output_into
 
     a, b, step = parse_frames(frames)
+    refuse_output_into(path, out)
     with open_source(path) as src:
         start, stop, step, n_total = _selection(src, a, b, step, frames)
         total = len(range(start, stop, step)) if n_total is not None else 0
@@ -461,7 +478,7 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
     import json
     from dataclasses import replace
 
-    from valvectl.io.atomic import write_text_atomic
+    from valvectl.io.atomic import output_folder, write_text_atomic
     from valvectl.io.checksums import write_sha256sums
     from valvectl.io.images import write_avi_mjpg, write_tiff_stack
     from valvectl.synth.video import KINDS, render, sample_scenes, scene_dict
@@ -480,7 +497,7 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
     scenes = {k: v for k, v in sample_scenes(seed).items() if kind in ("all", v.kind)}
     if n_frames is not None:
         scenes = {k: replace(v, n_frames=n_frames) for k, v in scenes.items()}
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     written: list[str] = []
     with reporter.progress(len(scenes), "synth video") as advance:
         for name, sc in scenes.items():
@@ -514,14 +531,34 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
     return SynthResult(str(out), written, len(scenes))
 
 
-def synth_waits(out: PathLike, *, seed: int = 2,
-                cone_a10: PathLike = "configs/cone_alpha10.toml",
-                cone_a20: PathLike = "configs/cone_alpha20_fig4c.toml",
+#: the default cone files of ``synth waits``: packaged copies of these repository files
+#: (valvectl/data/cones; truth.json records these names, as when run in the repository)
+WAITS_DEFAULT_CONES = {"a10": "configs/cone_alpha10.toml",
+                       "a20": "configs/cone_alpha20_fig4c.toml"}
+
+
+def _load_waits_cone(name: str, path: PathLike | None):
+    """``(cone, name recorded in truth.json)``: a given file, or the packaged default."""
+    from valvectl.config import load_cone
+
+    if path is not None:
+        return load_cone(path), str(path)
+    from valvectl.data import as_file, packaged
+
+    rel = WAITS_DEFAULT_CONES[name]
+    with as_file(packaged("cones/" + Path(rel).name)) as p:
+        return load_cone(p), rel
+
+
+def synth_waits(out: PathLike, *, seed: int = 2, cone_a10: PathLike | None = None,
+                cone_a20: PathLike | None = None,
                 reporter: Reporter = SILENT) -> SynthResult:
     """The synthetic waiting-time experiment (:mod:`valvectl.synth.waits`): one closure
-    video per trial, ``trials.csv``, ``truth.json``, ``README.md``, ``SHA256SUMS``."""
-    from valvectl.config import load_cone
-    from valvectl.io.atomic import write_text_atomic
+    video per trial, ``trials.csv``, ``truth.json``, ``README.md``, ``SHA256SUMS``.
+
+    ``cone_a10``, ``cone_a20``: cone files; None (default): the packaged copies of
+    :data:`WAITS_DEFAULT_CONES`, so it runs from any folder and from an installed wheel."""
+    from valvectl.io.atomic import output_folder, write_text_atomic
     from valvectl.io.checksums import write_sha256sums
     from valvectl.io.images import write_avi_mjpg
     from valvectl.sim.model import Params
@@ -534,17 +571,17 @@ def synth_waits(out: PathLike, *, seed: int = 2,
     des = sw.WaitsDesign()
     cones, files = [], {}
     for name, path in (("a10", cone_a10), ("a20", cone_a20)):
-        c = load_cone(path)
+        c, recorded = _load_waits_cone(name, path)
         cp = from_cone(c)
         cones.append(sw.WaitsCone(name, cp.omega_per_s, cp.velocity_scale_mm_s,
                                   c.geometry.r_b_mm, c.geometry.alpha_deg,
                                   sw.DEFAULT_DISTANCES[name]))
-        files[name] = str(path)
+        files[name] = recorded
+    out = Path(out)
+    output_folder(out)   # before the work: a read-only folder is refused at once
     us = u0_star(Params(abar=des.abar, zeta=des.zeta, lam=des.lam), x_div=des.x_div)
     drawn = sw.draw(des, cones, us, seed)
     omega = {c.name: c.omega_per_s for c in cones}
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     written: list[str] = []
     with reporter.progress(len(drawn.trials), "synth waits") as advance:
         for tr in drawn.trials:

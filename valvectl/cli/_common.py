@@ -13,6 +13,7 @@ import contextlib
 import enum
 import functools
 import inspect
+import os
 import re
 import sys
 from collections.abc import Callable, Iterator
@@ -23,7 +24,9 @@ import typer
 from typer.core import TyperCommand
 
 from valvectl.app.options import parse_float_list  # noqa: F401 - re-exported (tests, scenes)
-from valvectl.provenance import to_json
+
+# numpy, rich and valvectl.provenance are imported where used: `valvectl --version`,
+# `--help` and the light commands start without them (tests/test_cli_startup.py)
 
 O, A = typer.Option, typer.Argument  # noqa: E741 - short names keep signatures on one line
 
@@ -171,22 +174,32 @@ def _console():
     return Console(stderr=True, highlight=False, soft_wrap=True)
 
 
+def _color() -> bool:
+    """Colour on stderr: a terminal, and neither NO_COLOR nor TERM=dumb (as rich does)."""
+    return (sys.stderr.isatty() and not os.environ.get("NO_COLOR")
+            and os.environ.get("TERM") != "dumb")
+
+
 def info(msg: str) -> None:
-    """A human message on stderr (silent with --quiet); printed literally (a path with
-    ``[...]`` in it is not rich markup)."""
+    """A human message on stderr (silent with --quiet); printed literally (no markup,
+    no emoji codes; plain text, so a message costs no rich import)."""
     if not STATE.quiet:
-        _console().print(msg, markup=False)
+        sys.stderr.write(f"{msg}\n")
+        sys.stderr.flush()
 
 
 def warn(msg: str) -> None:
-    """A warning on stderr (shown even with --quiet); the message is printed literally."""
-    from rich.markup import escape
-
-    _console().print(f"[yellow]warning:[/yellow] {escape(msg)}")
+    """A warning on stderr (shown even with --quiet); the message is printed literally,
+    ``warning:`` in yellow on a colour terminal."""
+    label = "\x1b[33mwarning:\x1b[0m" if _color() else "warning:"
+    sys.stderr.write(f"{label} {msg}\n")
+    sys.stderr.flush()
 
 
 def emit_json(obj) -> None:
     """Print one JSON object on stdout (nothing else goes to stdout)."""
+    from valvectl.provenance import to_json
+
     sys.stdout.write(to_json(obj, indent=None) + "\n")
     sys.stdout.flush()
 

@@ -119,8 +119,14 @@ def makefile(
       --out: Write here (atomically) instead of stdout; the rules then also regenerate
         this file when code changes.
     """
-    from valvectl.figures.makefile import rules
+    from valvectl.figures.makefile import rules, scene_steps
 
+    if out is not None:  # never over a file the rules are made from
+        from valvectl.figures.scenes import resolve, scene_files
+        from valvectl.io.atomic import refuse_overwriting
+
+        refuse_overwriting(out, [x for p, _, sc, _ in scene_steps(scenes)
+                                 for x in (p, *(resolve(p, f) for f in scene_files(sc)))])
     text = rules(build=build, figures=figures, scenes=scenes,
                  rules_file=None if out is None else str(out))
     if out is None:

@@ -12,12 +12,19 @@ from pathlib import Path
 
 import typer
 
-from valvectl.app.options import parse_float_list, parse_optional_list, parse_tau, parse_window
+from valvectl.app.options import (
+    parse_dt,
+    parse_float_list,
+    parse_optional_list,
+    parse_tau,
+    parse_window,
+)
 from valvectl.cli._common import A, O, choice, emit_json, info, register, reporter, values
 from valvectl.fit.seide import SeideForm
 
 NoiseKind = choice("NoiseKind", "none", "ou", "white", "spike", "quenched", "quenched+ou")
 Method = choice("Method", "euler", "heun", "rk4")
+SeedBy = choice("SeedBy", "index", "value")
 
 
 def register_all(app: typer.Typer) -> None:
@@ -41,7 +48,8 @@ def simulate(
     spike_t: float = O(None, "--spike-t"),
     spike_width: float = O(1.33, "--spike-width"),
     t_max: str = O("40pi", "--t-max"),
-    dt: float = O(None, "--dt"),
+    dt: str = O(None, "--dt"),
+    tol: float = O(None, "--tol"),
     x_div: float = O(1.0, "--x-div"),
     seed: int = O(0, "--seed"),
     workers: int = O(None, "--workers", min=1),
@@ -56,6 +64,8 @@ def simulate(
     pulse_file: Path = O(None, "--pulse-file"),
     pulse_harmonics: int = O(10, "--pulse-harmonics", min=1, max=1000),
     pulse_window: str = O(None, "--pulse-window"),
+    seed_by: SeedBy = O(SeedBy.index, "--seed-by"),
+    save_paths: int = O(0, "--save-paths", min=0),
     json_out: bool = O(False, "--json"),
 ) -> None:
     """Ensemble of waiting times of the paper's oscillator (Eq. 3), from rest.
@@ -81,7 +91,11 @@ def simulate(
       --spike-amp: Spike Delta/U0.
       --spike-t: Spike centre (tau) [16].
       --spike-width: Spike Sigma (tau).
-      --dt: Step (tau) [0.05, from the work-precision benchmark].
+      --dt: Step (tau) [0.05, from the work-precision benchmark], or 'auto': the largest
+        step whose predicted weak error of the t_wait distribution (KS distance) is <= --tol
+        and that the step check accepts.
+      --tol: With --dt auto: the weak error allowed (KS distance of the t_wait
+        distribution) [0.02].
       --seed: Random seed.
       --chunk-runs: Runs per chunk (the unit of work, progress and checkpoints); results
         do not depend on it.
@@ -97,6 +111,10 @@ def simulate(
         (/sensors/Q).
       --checkpoint: Keep finished chunks in OUT.partial/ so a rerun after an interruption
         resumes.
+      --seed-by: Key of each U0's noise: index (its position in the sweep) or value (the U0
+        value, to 12 digits: a sub-sweep reproduces the runs of a larger grid).
+      --save-paths: Also write x(tau) of the first K runs per U0 as /sim/paths/x (U0, run,
+        tau; tau = the steps n dt; NaN after divergence).
       --json: Print per U0 the fraction diverged, median and 5/25/75/95 % quantiles of
         t_wait (null: not reached by t_max) and t_laminar as one JSON object on stdout.
     """
@@ -104,7 +122,7 @@ def simulate(
     from valvectl.app.pulse import PulseOptions
     from valvectl.app.sim import simulate as run
 
-    kw.update(pulse_window=parse_window(pulse_window), t_max=parse_tau(t_max),
+    kw.update(pulse_window=parse_window(pulse_window), t_max=parse_tau(t_max), dt=parse_dt(dt),
               u0=parse_optional_list(u0, option="--u0"),
               u0_mm_s=parse_optional_list(u0_mm_s, option="--u0-mm-s"))
     pulse = PulseOptions(**{k: kw.pop(f"pulse_{k}") for k in PulseOptions.__dataclass_fields__})

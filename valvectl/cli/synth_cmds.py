@@ -13,7 +13,7 @@ from pathlib import Path
 import typer
 
 from valvectl.cli._common import O, choice, info, register, reporter
-from valvectl.synth.logs import KINDS
+from valvectl.synth import LOG_KINDS as KINDS
 
 #: the scenarios of ``synth logs`` as a command-line choice
 LogKind = choice("LogKind", *KINDS)
@@ -93,8 +93,8 @@ def synth_video(
 def synth_waits(
     out: Path = O(..., "--out", help=_OUT),
     seed: int = O(2, "--seed", min=0, max=2**40 - 1, help=_SEED_MR),
-    cone_a10: Path = O(Path("configs/cone_alpha10.toml"), "--cone-a10"),
-    cone_a20: Path = O(Path("configs/cone_alpha20_fig4c.toml"), "--cone-a20"),
+    cone_a10: Path = O(None, "--cone-a10"),
+    cone_a20: Path = O(None, "--cone-a20"),
 ) -> None:
     """A synthetic waiting-time experiment (Fig. 4c's measured points): for two cones and a
     few flow rates each, every trial's waiting time is one run of the paper's noisy
@@ -107,8 +107,10 @@ def synth_waits(
     Example: valvectl synth waits --out sample_data/waits --seed 2
 
     Options:
-      --cone-a10: Cone file of the first cone (omega ~ 2.66 /s).
-      --cone-a20: Cone file of the second cone (omega ~ 6.45 /s).
+      --cone-a10: Cone file of the first cone (omega ~ 2.66 /s; default: the packaged copy
+        of configs/cone_alpha10.toml).
+      --cone-a20: Cone file of the second cone (omega ~ 6.45 /s; default: the packaged copy
+        of configs/cone_alpha20_fig4c.toml).
     """
     from valvectl.app.video import synth_waits as run
 

@@ -1,4 +1,5 @@
-"""The sixteen figures (fifteen reproduced, fig6_pulsatile a prediction): which build artifacts each reads, how it is composed.
+"""The nineteen figures (fifteen reproduced, fig6_pulsatile a prediction, three of the
+identification, issue 14): which build artifacts each reads, how it is composed.
 
 A figure's ``draw(fig, art)`` only reads HDF5 artifacts (``art``) and calls the plotting
 functions of :mod:`valvectl.plotting` (which take an ``Axes``); no figure computes
@@ -108,9 +109,9 @@ def _pq(art, scene):
     a = art.attrs(scene, "fit", "pq")
     names = a["branch_names"]
     fits = {r: {"CS_mm2": cs, "C": c} for r, cs, c in zip(
-        *(art.table(scene, "fit", "pq/fits")[k] for k in ("branch", "CS_mm2", "C")),
-        strict=True)}
-    jt = art.table(scene, "fit", "pq/jumps")
+        *(art.table(scene, "fit", "pq/tables/fits", old="pq/fits")[k]
+          for k in ("branch", "CS_mm2", "C")), strict=True)}
+    jt = art.table(scene, "fit", "pq/tables/jumps", old="pq/jumps")
     jumps = [dict(zip(jt, vals, strict=True)) for vals in zip(*jt.values(), strict=True)]
     f = art.h5(scene, "fit")
     d = {k: f[f"pq/{k}"][()] for k in ("t", "p", "Q", "branch", "p_bar", "Q_bar")
@@ -275,7 +276,9 @@ def draw_fig5(fig, art):
     ax = fig.subplots()
     a = art.attrs("spike_model", "scan", "spike")
     us = a["U0_star"]
-    g = lambda k: art.get("spike_model", "scan", f"spike/{k}")  # noqa: E731
+    def g(k):   # the map in /spike/map (before issue 12: in /spike)
+        where = f"spike/map/{k}" if k.startswith("map_") else f"spike/{k}"
+        return art.get("spike_model", "scan", where, old=f"spike/{k}")
     runs = art.table("spikes_measured", "spikes", "measured/runs")
     sp = art.table("spikes_measured", "spikes", "measured/spikes")
     us_m = art.attrs("spikes_measured", "spikes", "measured")["U0_star"]
@@ -459,6 +462,26 @@ def draw_figS_spikes(fig, art):
     _label(ax2, "b")
 
 
+# issue 14: drawn in figures/identify_figure.py, imported here lazily so that its code is
+# a prerequisite of these three figures only
+def draw_fig4ab_id(fig, art):
+    from valvectl.figures.identify_figure import draw_fig4ab
+
+    draw_fig4ab(fig, art)
+
+
+def draw_figS_id(fig, art):
+    from valvectl.figures.identify_figure import draw_figS_identify
+
+    draw_figS_identify(fig, art)
+
+
+def draw_fig4ci_id(fig, art):
+    from valvectl.figures.identify_figure import draw_fig4ci_identified
+
+    draw_fig4ci_identified(fig, art)
+
+
 FIGURES: dict[str, Figure] = {f.name: f for f in [
     Figure("fig1cf_orifice_time", "Orifice size vs time at several flow rates: soft cone "
            "and tethered cone.", (("video_soft", "analysis"), ("video_tethered", "analysis")),
@@ -500,6 +523,14 @@ FIGURES: dict[str, Figure] = {f.name: f for f in [
             ("spikes_measured", "spikes")), (TWO_COL, 2.8), draw_figS_spikes),
     Figure("fig6_pulsatile", "Model prediction (issue 15): U0c/U0* vs pulse frequency, "
            "bpm axis; closure phase with noise.", _p6.NEEDS, _p6.SIZE_IN, _p6.draw_fig6),
+    Figure("fig4ab_identified", "Measured x(t) of each trial with the identified model on "
+           "top (issue 14).", (("identify", "identify"),), (ONE_COL, 2.8), draw_fig4ab_id),
+    Figure("figS_identify", "Identification: residuals, bootstrap of each parameter with "
+           "the truth, settled levels vs the fitted x-(U0).", (("identify", "identify"),),
+           (TWO_COL, 4.2), draw_figS_id),
+    Figure("fig4ci_identified", "omega t_wait vs d: band of the identified model and "
+           "measured noise, the trials' closure times.",
+           (("identify", "identify"), ("identify", "band")), (ONE_COL, 2.8), draw_fig4ci_id),
 ]}
 
 
@@ -536,7 +567,15 @@ def plot_figure(name: str, *, build: str | os.PathLike = "build",
         with plt.rc_context(style):
             fig = plt.figure(figsize=spec.size_in, layout="constrained")
             try:
-                spec.draw(fig, art)
+                try:
+                    spec.draw(fig, art)
+                except (ValueError, IndexError, TypeError, KeyError, ZeroDivisionError) as exc:
+                    # arrays of the wrong shape or kind (a damaged or hand-made artifact)
+                    files = ", ".join(str(art.path(sc, st)) for sc, st in spec.needs)
+                    msg = str(exc).splitlines()[0][:200] if str(exc) else ""
+                    raise DataError(f"figure {name}: cannot draw it from its artifacts "
+                                    f"({files}): {exc.__class__.__name__}: {msg}; rebuild "
+                                    "them (make)") from None
                 for path, fmt in zip(paths, formats, strict=True):
                     with atomic_path(path) as tmp:
                         fig.savefig(tmp, format=fmt, dpi=dpi)

@@ -159,7 +159,7 @@ class _Sample:
     # a^2 sum (z_T - z_i) < 0 since T >= t_i), that in a need not: argmax_a then
     # maximises the likelihood itself (bounded Brent on log a).
     def argmax_ls(self, a: float, guess: float) -> float:
-        from scipy.optimize import brentq
+        from valvectl.numerics import brentq
 
         def g(ls):
             return self.score(a, ls)[1]
@@ -176,7 +176,7 @@ class _Sample:
         return brentq(g, lo, hi, xtol=1e-12, rtol=1e-12)
 
     def argmax_a(self, ls: float, guess: float) -> float:
-        from scipy.optimize import brentq
+        from valvectl.numerics import brentq
 
         if self.ltr is not None:
             return self._argmax_a_direct(ls, guess)
@@ -410,8 +410,7 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
         NaN fields and a non-empty ``reason`` when the fit is not possible
         (all runs censored, too few observed, identical times, no convergence).
     """
-    from scipy.optimize import minimize
-    from scipy.stats import chi2, norm
+    from valvectl.numerics import norm_ppf
 
     if ci not in ("profile", "wald"):
         raise ValueError(f"ci must be 'profile' or 'wald', not {ci!r}")
@@ -453,6 +452,8 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
 
     la, ls, ok = _newton(smp, math.log(a0), ls0)
     if not ok:  # fallback: quasi-Newton, then exact coordinate-wise polish
+        from scipy.optimize import minimize
+
         def nll(v):
             a = math.exp(v[0])
             ll = smp.loglik(a, v[1])
@@ -489,14 +490,14 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
         cov = np.full((2, 2), np.nan)
     if not (np.all(np.isfinite(cov)) and cov[0, 0] > 0 and cov[1, 1] > 0):
         return _nan_fit(n, n_cens, "singular observed information", ci, level, lik)
-    z = float(norm.ppf(0.5 + level / 2))
+    z = norm_ppf(0.5 + level / 2)
     se_la, se_ls = math.sqrt(cov[0, 0]), math.sqrt(cov[1, 1])
 
     if ci == "wald":
         a_lo, a_hi = math.exp(la - z * se_la), math.exp(la + z * se_la)
         s_lo, s_hi = math.exp(ls - z * se_ls), math.exp(ls + z * se_ls)
     else:
-        thr = ll_hat - 0.5 * float(chi2.ppf(level, 1))
+        thr = ll_hat - 0.5 * z * z  # chi2.ppf(level, 1) = norm.ppf((1 + level)/2)^2
 
         def prof_la(v):
             return smp.loglik(math.exp(v), smp.argmax_ls(math.exp(v), ls)) - thr
@@ -545,7 +546,7 @@ def _profile_bounds(f, x_hat, se, bounds) -> tuple[float, float]:
     Steps out in multiples of the Wald standard error; an interval that does not close
     within ``bounds`` is reported open (the bound itself).
     """
-    from scipy.optimize import brentq
+    from valvectl.numerics import brentq
 
     out = []
     for sign in (-1.0, 1.0):
@@ -611,6 +612,52 @@ def _wls_linear(x, y, w):
     return coef, cov, chi2
 
 
+def _powerlaw_lsq(d, a, sig, grid, chis, *, bounds):
+    """Weighted least squares of ``a = a* + K d^p`` by variable projection: for fixed
+    ``p`` the problem is linear in ``(a*, K)`` (:func:`_wls_linear`), so the fit is the
+    minimum of ``chi2(p)`` over ``p`` in ``bounds``, searched (golden section, to 1e-10)
+    between the neighbours of the best ``p`` of ``grid``; ``pcov`` is the inverse of
+    ``J^T J`` of the weighted residuals there (absolute sigma; a pseudo-inverse by SVD as
+    ``scipy.optimize.curve_fit`` computes it). Same minimum as curve_fit started at the
+    grid's best ``p``, without SciPy's import (tests/test_fit_frechet.py)."""
+    w = 1.0 / sig**2
+    i = int(np.argmin(chis))
+    if not np.isfinite(chis[i]):
+        raise ValueError("chi-square is not finite on the p grid")
+    lo = grid[i - 1] if i > 0 else bounds[0]
+    hi = grid[i + 1] if i + 1 < grid.size else bounds[1]
+
+    def chi2(p):
+        return _wls_linear(d**p, a, w)[2]
+
+    g = (math.sqrt(5.0) - 1.0) / 2.0
+    x1, x2 = hi - g * (hi - lo), lo + g * (hi - lo)
+    f1, f2 = chi2(x1), chi2(x2)
+    for _ in range(200):
+        if hi - lo < 1e-10 * max(1.0, abs(lo)):
+            break
+        if f1 <= f2:
+            hi, x2, f2 = x2, x1, f1
+            x1 = hi - g * (hi - lo)
+            f1 = chi2(x1)
+        else:
+            lo, x1, f1 = x1, x2, f2
+            x2 = lo + g * (hi - lo)
+            f2 = chi2(x2)
+    cands = [(chi2(x), x) for x in (lo, 0.5 * (lo + hi), hi)] + [(chis[i], grid[i])]
+    p = min(cands)[1]
+    coef = _wls_linear(d**p, a, w)[0]
+    dp = d**p
+    J = np.column_stack([np.ones_like(d), dp, coef[1] * dp * np.log(d)]) / sig[:, None]
+    _, s, vt = np.linalg.svd(J, full_matrices=False)
+    keep = s > np.finfo(float).eps * max(J.shape) * s[0]
+    s, vt = s[keep], vt[:keep.sum()]
+    pcov = (vt.T / s**2) @ vt
+    if keep.sum() < 3:
+        pcov = np.full((3, 3), np.inf)
+    return np.array([coef[0], coef[1], p]), pcov
+
+
 def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
                          d_range: tuple[float, float] | None = None) -> PowerLawFit:
     """Fit ``a = a* + K d^p`` to per-U0 shapes.
@@ -626,8 +673,7 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
     d_range : (d_min, d_max), optional
         Use only ``d_min <= d <= d_max`` (besides ``d > 0``).
     """
-    from scipy.optimize import curve_fit
-    from scipy.stats import norm
+    from valvectl.numerics import norm_ppf
 
     d = np.asarray(distance, float)
     a = np.asarray(a, float)
@@ -642,7 +688,7 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
         return PowerLawFit(*([nan] * 9), nan, m, nan, nan, nan, nan,
                            reason=f"need >= 4 U0 above U0* with a finite fit, have {m}")
     w = 1.0 / sig**2
-    z = float(norm.ppf(0.5 + level / 2))
+    z = norm_ppf(0.5 + level / 2)
 
     # p fixed to 3/2: linear in (a*, K)
     c15, cov15, chi15 = _wls_linear(d**1.5, a, w)
@@ -652,18 +698,13 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
     # start: best p on a grid (linear in a*, K for each p)
     grid = np.linspace(0.2, 5.0, 97)
     chis = [_wls_linear(d**p, a, w)[2] for p in grid]
-    p0 = float(grid[int(np.argmin(chis))])
-    c0, _, _ = _wls_linear(d**p0, a, w)
 
     def model(x, a_star, K, p):
         return a_star + K * x**p
 
     try:
-        popt, pcov = curve_fit(model, d, a, p0=[c0[0], c0[1], p0], sigma=sig,
-                               absolute_sigma=True, bounds=([-np.inf, -np.inf, 0.01],
-                                                            [np.inf, np.inf, 20.0]),
-                               max_nfev=20000)
-    except (RuntimeError, ValueError) as exc:
+        popt, pcov = _powerlaw_lsq(d, a, sig, grid, np.asarray(chis), bounds=(0.01, 20.0))
+    except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
         return PowerLawFit(*([nan] * 9), nan, m, float(c15[0]), float(c15[0] - z * se15),
                            float(c15[0] + z * se15), float(c15[1]),
                            reason=f"power-law fit failed: {exc}", d_min=float(d.min()),
@@ -717,7 +758,7 @@ def fit_mode_shift_log(distance, shift, sigma, *, level: float = 0.95,
     ``sigma`` are the standard errors of the shifts (those of the modes: ``t_laminar`` is
     deterministic).
     """
-    from scipy.stats import norm
+    from valvectl.numerics import norm_ppf
 
     d = np.asarray(distance, float)
     y = np.asarray(shift, float)
@@ -734,7 +775,7 @@ def fit_mode_shift_log(distance, shift, sigma, *, level: float = 0.95,
     coef, cov, chi2 = _wls_linear(np.log(d[keep]), y[keep], w)
     chi2_red = chi2 / (m - 2)
     se = np.sqrt(np.diag(cov) * max(1.0, chi2_red))
-    z = float(norm.ppf(0.5 + level / 2))
+    z = norm_ppf(0.5 + level / 2)
     return LogShiftFit(float(coef[0]), float(coef[0] - z * se[0]), float(coef[0] + z * se[0]),
                        float(coef[1]), float(coef[1] - z * se[1]), float(coef[1] + z * se[1]),
                        float(chi2_red), m)
@@ -804,9 +845,9 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
             progress(1)
     dist = (U0 - U0_star) / U0_star
     a = np.array([f.a for f in fits])
-    from scipy.stats import norm
+    from valvectl.numerics import norm_ppf
 
-    z = float(norm.ppf(0.5 + level / 2))
+    z = norm_ppf(0.5 + level / 2)
     sig = np.array([(f.a_hi - f.a_lo) / (2 * z) for f in fits])
     pl = fit_plateau_powerlaw(dist, a, sig, level=level, d_range=d_range)
     tl = (np.full(U0.size, np.nan) if t_laminar is None

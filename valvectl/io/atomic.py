@@ -57,7 +57,8 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
             tmp_path.unlink()
         if isinstance(exc, OSError) and exc.errno in _STORAGE_ERRNOS:
             # the machine's storage, not the user's data: one line, the earlier output kept
-            raise DataError(f"could not write the output ({exc.strerror}); nothing was "
+            why = os.strerror(exc.errno)   # h5py's strerror is many lines
+            raise DataError(f"could not write the output ({why}); nothing was "
                             "written and an earlier file at this path is unchanged",
                             path=path) from exc
         raise
@@ -102,17 +103,73 @@ def remove_stale_temporaries(path: Path, sfx: str) -> list[Path]:
     return removed
 
 
+def writable_folder(folder: str | os.PathLike, *, option: str = "--out",
+                    create: bool = True) -> Path:
+    """``folder`` (created with its parents when ``create``), or ``ConfigError`` naming
+    it and ``option`` when it cannot be created or a file cannot be made in it.
+
+    Tried for real (a temporary file made and removed): permission bits say nothing for
+    root, nor for a read-only mount or an immutable folder.
+    """
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise ConfigError(f"option {option}: {folder} exists and is not a folder")
+    try:
+        if create:
+            folder.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".valvectl-write-test.", suffix=".tmp",
+                                   dir=folder)
+    except OSError as exc:
+        raise ConfigError(f"option {option}: cannot write in the folder {folder} "
+                          f"({exc.strerror or exc})") from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(tmp)
+    return folder
+
+
 def refuse_overwriting(path: str | os.PathLike, inputs, *, option: str = "--out") -> None:
     """Raise ``ConfigError`` if ``path`` is one of ``inputs`` (the same file, however
     spelled: resolved paths, or the same inode when both exist)."""
     out = Path(path)
+    try:
+        out.resolve()
+    except (OSError, RuntimeError) as exc:   # a symlink loop
+        raise ConfigError(f"{option}: cannot use this output path ({exc})", path=path) from None
     for inp in inputs:
         p = Path(inp)
-        same = (os.path.samefile(out, p) if out.exists() and p.exists()
-                else out.resolve() == p.resolve())
+        try:
+            same = (os.path.samefile(out, p) if out.exists() and p.exists()
+                    else out.resolve() == p.resolve())
+        except (OSError, RuntimeError):
+            continue   # an input that cannot be resolved cannot be this output
         if same:
             raise ConfigError(f"{option} would overwrite the input {inp}; choose another "
                               "output path", path=path)
+
+
+def output_folder(path: str | os.PathLike, *, option: str = "--out") -> Path:
+    """Create the output folder ``path`` (and its parents) if needed and check that files
+    can be created in it (by creating and removing one: permission bits, ACLs, read-only
+    mounts and root's capabilities all count); ``ConfigError`` naming the folder if not,
+    before any work is done."""
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise ConfigError(f"{option} exists and is not a folder", path=p)
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{option}: cannot create the output folder "
+                          f"({exc.strerror or exc})", path=p) from None
+    try:
+        fd, probe = tempfile.mkstemp(prefix=".valvectl-write-test.", dir=p)
+    except OSError as exc:
+        raise ConfigError(f"{option}: cannot write into the output folder "
+                          f"({exc.strerror or exc})", path=p) from None
+    os.close(fd)
+    with contextlib.suppress(OSError):
+        os.unlink(probe)
+    return p
 
 
 def _umask() -> int:

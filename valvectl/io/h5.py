@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -23,7 +24,7 @@ import h5py
 import numpy as np
 
 from valvectl.errors import DataError
-from valvectl.io.atomic import atomic_path, refuse_overwriting
+from valvectl.io.atomic import _STORAGE_ERRNOS, atomic_path, refuse_overwriting
 from valvectl.provenance import Provenance, to_json
 
 
@@ -37,12 +38,70 @@ def h5_output(path: str | os.PathLike, provenance: Provenance, *,
     one of the provenance's inputs."""
     refuse_overwriting(path, [i["path"] for i in provenance.inputs])
     with atomic_path(path) as tmp:
-        with h5py.File(tmp, "w") as f:
+        f = _create(tmp)
+        try:
             for k, v in provenance.attrs().items():
                 f.attrs[k] = v
             if root_attrs:
                 set_attrs(f, root_attrs)
             yield f
+            f.flush()   # a full disk fails here, while the file can still be discarded
+        except BaseException as exc:
+            _discard(f)
+            code = _storage_errno(exc)
+            if code in _STORAGE_ERRNOS and not isinstance(exc, OSError):
+                # HDF5 reports some failed writes as RuntimeError: one line, exit 1
+                raise OSError(code, os.strerror(code)) from exc
+            raise
+        f.close()
+
+
+def _storage_errno(exc: BaseException) -> int | None:
+    """The errno of a failed HDF5 write (h5py puts it in the message: ``errno = 28``)."""
+    if isinstance(exc, OSError) and exc.errno:
+        return exc.errno
+    if isinstance(exc, RuntimeError):
+        m = re.search(r"errno = (\d+)", str(exc))
+        if m:
+            return int(m[1])
+    return None
+
+
+def _create(path: Path) -> h5py.File:
+    """``h5py.File(path, "w")`` without HDF5's data-sieve buffer, so that a failed write
+    of a small dataset (disk full) raises in the ``create_dataset`` that wrote it, not
+    later when the dataset object is freed (an error h5py can only print, after which
+    the library state is broken and the interpreter crashes)."""
+    fapl = h5py.h5p.create(h5py.h5p.FILE_ACCESS)
+    fapl.set_libver_bounds(h5py.h5f.LIBVER_EARLIEST, h5py.h5f.LIBVER_LATEST)  # h5py's
+    fapl.set_sieve_buf_size(0)
+    return h5py.File(h5py.h5f.create(os.fsencode(path), h5py.h5f.ACC_TRUNC, fapl=fapl))
+
+
+def _discard(f: h5py.File) -> None:
+    """Close a file being written that will be thrown away, without writing to it.
+
+    After a failed write (disk full, file-size limit) HDF5 cannot close the file: every
+    close retries the flush, fails, and leaves the library with half-closed objects that
+    crash the interpreter when they are freed (issue 16 item 7: exit 139 after the error
+    message). The file's descriptor is pointed at the null device first, so the last
+    flush succeeds (into nothing) and the close is clean; the temporary is then removed
+    by :func:`~valvectl.io.atomic.atomic_path`.
+    """
+    if not f.id.valid:
+        return
+    with contextlib.suppress(Exception):
+        if os.name != "posix":   # the handle is a file descriptor only there
+            raise OSError
+        fd = f.id.get_vfd_handle()
+        if isinstance(fd, int) and fd >= 0:
+            null = os.open(os.devnull, os.O_RDWR)
+            try:
+                os.dup2(null, fd)
+            finally:
+                os.close(null)
+    with contextlib.suppress(Exception):
+        f.close()
 
 
 def put(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,
@@ -108,6 +167,10 @@ def set_flag_masks(ds: h5py.Dataset, bits: Mapping[int, str]) -> h5py.Dataset:
     return ds
 
 
+#: the attributes :func:`set_nxdata` writes (readers of a group's parameters skip them)
+NX_ATTRS = ("NX_class", "signal", "axes")
+
+
 def set_nxdata(group: h5py.Group, signal: str, axes: Sequence[str]) -> None:
     """NeXus NXdata attributes, so HDF5 viewers (h5web, silx) plot ``signal`` against
     ``axes`` with one click."""
@@ -171,7 +234,39 @@ def open_h5(path: str | os.PathLike, *, require: Sequence[str] = (),
     if missing:
         f.close()
         raise DataError(f"not a {what}: missing {', '.join('/' + m for m in missing)}", path=p)
+    try:
+        check_read_sizes(f, require, path=p)
+    except BaseException:
+        f.close()
+        raise
     return f
+
+
+def check_read_sizes(f: h5py.File | h5py.Group, names: Sequence[str], *,
+                     path: str | os.PathLike | None = None,
+                     limit_bytes: int | None = None) -> None:
+    """``DataError`` naming the dataset when one of ``names`` (datasets of ``f``; others
+    are skipped) declares more bytes than ``limit_bytes`` (default:
+    :func:`valvectl.io.memory.memory_budget`, half the available memory) -- checked
+    from the declared shape, before anything is read (a 64 kB file can declare a
+    10^11-element chunked dataset)."""
+    from valvectl.io.memory import memory_budget
+
+    limit = memory_budget() if limit_bytes is None else int(limit_bytes)
+    for name in names:
+        try:
+            ds = f[name]
+            if not isinstance(ds, h5py.Dataset) or ds.shape is None:
+                continue
+            n = int(np.prod(ds.shape, dtype=object))
+            need = n * int(ds.dtype.itemsize)
+        except (OSError, RuntimeError, KeyError, ValueError, TypeError):
+            continue  # damage: the reader says so
+        if need > limit:
+            raise DataError(f"/{name.lstrip('/')} declares {ds.shape} x {ds.dtype} = "
+                            f"{need / 1e9:.3g} GB, more than the {limit / 1e9:.3g} GB a read "
+                            "may take here (half the available memory); refusing to read "
+                            "it", path=path)
 
 
 def read_json_attr(obj: h5py.HLObject, key: str, default: Any = None) -> Any:

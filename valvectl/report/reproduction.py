@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from valvectl.io.artifacts import Artifacts
+from valvectl.report import identify_section as _ident  # issue 14
 
 #: artifacts the report reads (the Make rule for REPRODUCTION.md depends on them)
 NEEDS: tuple[tuple[str, str], ...] = (
@@ -26,6 +27,7 @@ NEEDS: tuple[tuple[str, str], ...] = (
     ("spikes_measured", "spikes"), ("waits", "sim"), ("waits_experiment", "closure"),
     ("waits_quenched", "sim"), ("waits_quenched", "fit"),
     ("pulsatile", "scan"), ("pulsatile", "phase"),   # report/pulse_section.py
+    *_ident.NEEDS,                                    # report/identify_section.py
 )
 
 
@@ -446,6 +448,7 @@ _SECTIONS: list[tuple[str, Callable[[Artifacts], list[Row]]]] = [
     ("Waiting-time statistics (SI Fréchet figure)", _rows_frechet),
     ("Measured waiting times (Fig. 4c)", _rows_experiment),
     ("Spikes (Fig. 5, SI spike figure)", _rows_spikes),
+    (_ident.TITLE, lambda b: _ident.rows(b)),
 ]
 
 
@@ -453,12 +456,13 @@ def write_report(build: str | os.PathLike, out: str | os.PathLike) -> list[Row]:
     """``figures report``: collect the numbers from ``build``, write ``out`` (Markdown,
     atomic), return the rows; ``ConfigError`` naming ``--build`` when it is no folder."""
     from valvectl.errors import ConfigError
-    from valvectl.io.atomic import write_text_atomic
+    from valvectl.io.atomic import refuse_overwriting, write_text_atomic
 
     if not Path(build).is_dir():
         raise ConfigError("option --build: no such build folder (run `make figures` or "
                           "`valvectl figures step ...` first, or point --build at it)",
                           path=build)
+    refuse_overwriting(out, sorted(Path(build).rglob("*.h5")))  # the artifacts it reads
     rows = collect(build)
     write_text_atomic(out, render(rows, facts=facts(build), build=build))
     return rows
@@ -514,8 +518,9 @@ def render(rows: list[Row], *, facts: dict | None = None,
         "experiments. \"matches\" means within the stated relative tolerance of the paper's "
         "value; a mismatch is reported, not tuned away.",
         "",
-        "Figures: `figures/*.png` (sixteen: the paper's fifteen and fig6_pulsatile, a "
-        "prediction beyond the paper; see `docs/figures.md`).",
+        "Figures: `figures/*.png` (nineteen: the paper's fifteen, fig6_pulsatile, a "
+        "prediction beyond the paper, and the identification's fig4ab_identified, "
+        "figS_identify, fig4ci_identified; see `docs/figures.md`).",
         "",
     ]
     for title, fn in _SECTIONS:
