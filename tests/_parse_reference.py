@@ -390,6 +390,7 @@ def _looks_complete(buf: bytes, starts, cends, good, sep: str) -> bool:
     prev = good[-201:-1]
     def widths(i):
         return [len(f.strip()) for f in buf[starts[i]:cends[i]].split(sep.encode())]
-    w_last = widths(last)
-    w_prev = np.array([widths(i) for i in prev])
-    return bool(np.all(np.asarray(w_last) >= w_prev.min(axis=0)))
+    w_last, w_all = widths(last), [widths(i) for i in prev]
+    k = min(len(w_last), *map(len, w_all))  # a trailing separator adds an empty field
+    w_prev = np.array([w[:k] for w in w_all])
+    return bool(np.all(np.asarray(w_last[:k]) >= w_prev.min(axis=0)))

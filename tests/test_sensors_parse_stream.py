@@ -117,3 +117,14 @@ def test_memory_does_not_grow_with_the_log(tmp_path):
     # the bound parse_stream's docstring states: ~12 x (block + longest line)
     bound = 12 * (P.BLOCK_BYTES + P.MAX_LINE_BYTES)
     assert big < bound and small < bound, (small, big, bound)
+
+
+@pytest.mark.parametrize("block", [1, 7, 1 << 20])
+def test_unterminated_last_line_with_a_trailing_separator(block):
+    # was a ValueError (field widths of 4 vs 3 fields) in the truncated-last-line check
+    buf = HEADER + b"\n0,0,0\n7,8,9,"
+    got = P.parse_log(buf, sep=",", expected=COLS, block_bytes=block)
+    np.testing.assert_array_equal(got.values, [[0, 0, 0], [7, 8, 9]])
+    short = P.parse_log(HEADER + b"\n10,10,10\n7,8,9,", sep=",", expected=COLS,
+                        block_bytes=block)
+    assert "truncated last line (no line end)" in short.rejected.reason

@@ -558,6 +558,7 @@ def _looks_complete(last: bytes, prev: list[bytes], sep: str) -> bool:
     """Field widths of the last good line >= the shortest in the previous 200 lines."""
     def widths(line):
         return [len(f.strip()) for f in line.split(sep.encode())]
-    w_last = widths(last)
-    w_prev = np.array([widths(x) for x in prev])
-    return bool(np.all(np.asarray(w_last) >= w_prev.min(axis=0)))
+    w_last, w_all = widths(last), [widths(x) for x in prev]
+    k = min(len(w_last), *map(len, w_all))  # a trailing separator adds an empty field
+    w_prev = np.array([w[:k] for w in w_all])
+    return bool(np.all(np.asarray(w_last[:k]) >= w_prev.min(axis=0)))
