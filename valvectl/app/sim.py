@@ -80,6 +80,19 @@ def load_cone_params(path: str | os.PathLike, seide_form: str = "as_written"):
 
 
 # ----------------------------------------------------------------------- simulate
+#: the t_wait quantiles of :meth:`SimulateResult.summary` (``simulate --json``)
+SUMMARY_QUANTILES = (0.05, 0.25, 0.75, 0.95)
+
+
+def compile_note(reporter: Reporter, module: str = "kernel") -> None:
+    """Say so before the first, cold-cache compilation of the kernels of ``sim/<module>.py``
+    (~10-20 s)."""
+    from valvectl import _numba_cache
+
+    if _numba_cache.is_cold(module):
+        reporter.info(_numba_cache.COMPILING_NOTE.format(dir=_numba_cache.CACHE_DIR))
+
+
 @dataclass
 class SimulateResult:
     """An ensemble: ``t_wait`` (nU, n_runs; tau, inf = censored), the noise-free
@@ -105,6 +118,34 @@ class SimulateResult:
         """Median waiting time per U0 (inf unless more than half diverged)."""
         return np.array([np.median(t) if f > 0.5 else np.inf
                          for t, f in zip(self.t_wait, self.diverged, strict=True)])
+
+    def summary(self) -> dict[str, Any]:
+        """The ``simulate --json`` object: per U0 the fraction of runs diverged by t_max,
+        the median (as :attr:`median`) and the 5/25/75/95 % quantiles of t_wait over all
+        runs (a censored run counts as t_wait = inf; a quantile not reached by t_max is
+        None) and the noise-free t_laminar (tau)."""
+        def fin(v) -> float | None:
+            return float(v) if np.isfinite(v) else None
+
+        rows = []
+        for u, t, f, med, tl in zip(self.U0, self.t_wait, self.diverged, self.median,
+                                    self.t_laminar, strict=True):
+            q = np.quantile(t, SUMMARY_QUANTILES, method="inverted_cdf")
+            rows.append({"U0": float(u), "diverged": float(f), "t_wait_median": fin(med),
+                         **{f"t_wait_q{round(100 * p):02d}": fin(v)
+                            for p, v in zip(SUMMARY_QUANTILES, q, strict=True)},
+                         "t_laminar": fin(tl)})
+        return {"per_U0": rows, "n_runs": int(self.t_wait.shape[1]),
+                "t_max": self.config.get("t_max"), "out": None if self.out is None
+                else str(self.out)}
+
+    def as_table(self) -> str:
+        """The human summary of ``simulate``: one line per U0."""
+        return "\n".join(
+            f"  U0={u:.5g}  diverged {100 * fr:5.1f}%  median t_wait {med:.4g}  "
+            f"t_laminar {tl:.4g}"
+            for u, fr, med, tl in zip(self.U0, self.diverged, self.median, self.t_laminar,
+                                      strict=True))
 
     def sim_attrs(self) -> dict[str, Any]:
         """The /sim group attributes: every parameter (not the arrays, not --workers)."""
@@ -268,6 +309,7 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
         return (f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
                 f"noise={nz.kind}, t_max={t_max:.4g}; {n_chunks} chunk(s) on {where}")
 
+    compile_note(reporter)
     def shapes(c):  # a chunk's (t_wait, steps)
         return ((c.r1 - c.r0,), (c.r1 - c.r0,))
 
@@ -313,6 +355,12 @@ def simulate(*, u0: np.ndarray | None = None, u0_mm_s: np.ndarray | None = None,
 class ThresholdResult:
     U0_star: float
     U0_saddle_node: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {"U0_star": self.U0_star, "U0_saddle_node": self.U0_saddle_node}
+
+    def as_table(self) -> str:
+        return f"U0_star        = {self.U0_star:.9f}\nU0_saddle_node = {self.U0_saddle_node:.9f}"
 
 
 def threshold(*, abar: float = 0.67, zeta: float = 0.28, lam: float = 0.311,
@@ -361,6 +409,10 @@ class CalibrateResult:
         return {"lambda": self.lam, "zeta": self.zeta, "ratio": self.ratio,
                 "U0_star": self.U0_star, "abar": self.abar, "x_minus": self.x_minus,
                 "x_plus": self.x_plus}
+
+    def as_table(self) -> str:
+        return (f"lambda = {self.lam:.6g}\nzeta   = {self.zeta:.6g}\n"
+                f"x_-/x_+ at U0_star = {self.x_minus / self.x_plus:.4f}")
 
 
 def calibrate(*, ratio: float = 0.18, u0_star: float = 0.29, abar: float = 0.67,
@@ -425,6 +477,16 @@ class SpikeScanResult:
 
     def spike_attrs(self) -> dict[str, Any]:
         return {k: v for k, v in self.config.items() if k not in ("u0", "grid")}
+
+    def as_dict(self) -> dict[str, Any]:
+        """The ``spike-scan --json`` object (inf above d_max as None)."""
+        return {"U0": self.U0, "tol": self.config["tol"],
+                "delta_c": [float(v) if np.isfinite(v) else None for v in self.delta_c]}
+
+    def as_table(self) -> str:
+        lines = [f"U0={u:.5g}  Delta_c/U0={d:.5g}"
+                 for u, d in zip(self.U0, self.delta_c, strict=True)]
+        return "\n".join(lines + ([] if self.out is None else [f"wrote {self.out}"]))
 
 
 @dataclass(frozen=True)
@@ -498,6 +560,7 @@ def spike_scan(*, u0: np.ndarray, abar: float = 0.67, zeta: float = 0.28,
     blocks = sp.plan_u0_blocks(u0_arr.size, chunk_u0)
     dc = np.full(u0_arr.size, np.nan)
     tw = None if deltas is None else np.full((deltas.size, u0_arr.size), np.nan)
+    compile_note(reporter)
     def shapes(c):  # a piece's (delta_c,) or (delta_c, t_wait)
         n = c.r1 - c.r0
         return ((n,),) if deltas is None else ((n,), (deltas.size, n))
@@ -540,6 +603,15 @@ class ConeResult:
 
     def as_dict(self) -> dict[str, Any]:
         return {**self.params.to_dict(), "seide_readings": self.seide_readings}
+
+    def as_table(self) -> str:
+        """The human summary of ``valvectl params``."""
+        cp = self.params
+        return "\n".join((
+            f"omega        = {cp.omega_per_s:.5g} /s  (1/omega = {cp.time_scale_s:.4g} s)",
+            f"abar         = {cp.abar:.5g}   (alpha L / r_o, alpha in rad)",
+            f"omega L      = {cp.velocity_scale_mm_s:.5g} mm/s  (U = u / (omega L))",
+            f"p_s          = {cp.p_s_Pa:.5g} Pa  ({cp.p_s_form}; f_s = {cp.f_s_N:.4g} N)"))
 
 
 def cone_params(cone: str | os.PathLike, *, seide_form: str = "as_written") -> ConeResult:

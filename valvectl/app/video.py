@@ -141,6 +141,18 @@ class VideoResult:
     def area_units(self) -> str:
         return "mm^2" if self.mm_per_px else "px^2"
 
+    def summary_lines(self) -> list[str]:
+        """The human summary of ``analyze-video``: frames, ROI, S_ref, the per-frame
+        status counts and the closure time."""
+        s, a = self.summary(), self.analysis
+        lines = [f"{self.video}: {s['n_frames']} frames, ROI {list(a.setup.roi)}, polarity "
+                 f"{a.setup.polarity}, S_ref = {s['S_ref']:.6g} {self.area_units}"]
+        lines += [f"  {v:6d}  {k}" for k, v in sorted(a.reasons.items())]
+        if s["closure_time_s"] is not None:
+            lines.append(f"  closure at t = {s['closure_time_s']:.6g} s "
+                         f"(frame {s['closure_frame']})")
+        return lines
+
     def summary(self) -> dict[str, Any]:
         """The scalar results (``analyze-video --json``)."""
         res = self.analysis
@@ -173,7 +185,9 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
         raise DataError(f"the file declares {rate:g} frames/s, outside "
                         f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g}: give the real rate with --fps",
                         path=src.path)
-    n_known = src.n_frames_if_known
+    # AVI/MP4/MKV: the container's frame count (not exact until decoded) gives the progress
+    # bar a total and an ETA
+    n_known = src.n_frames_if_known or int(src.meta.get("container_frame_count") or 0) or None
     total = None if n_known is None else len(range(*slice(a, b, step).indices(n_known)))
     with reporter.progress(total, "analyze-video") as advance:
         try:
@@ -267,7 +281,7 @@ def analyze_video_to_file(path: PathLike, out: PathLike, *, overlay: PathLike | 
         from valvectl.io.images import encode_png
         from valvectl.video.overlay import overlay_sheet
 
-        png = encode_png(overlay_sheet(r.analysis))
+        png = encode_png(overlay_sheet(r.analysis, mm_per_px=r.mm_per_px))
     write_video(out, r.analysis, Provenance.build(opts.config(path), [path]),
                 mm_per_px=r.mm_per_px, scale_from=r.scale_from, root_attrs=root_attrs,
                 overlay=overlay, overlay_png=png)
@@ -344,6 +358,13 @@ class VideoInfo:
     path: str
     record: dict[str, Any]
     meta: dict[str, Any]
+
+    def as_text(self) -> str:
+        """The human listing of ``video-info``: the record, then the format's extras."""
+        lines = [str(self.path)]
+        lines += [f"  {k:<19} {v}" for k, v in self.record.items()]
+        lines += [f"  {k:<19} {v}" for k, v in self.meta.items() if v is not None]
+        return "\n".join(lines)
 
 
 def _num(x):

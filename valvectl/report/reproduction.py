@@ -13,6 +13,7 @@ import math
 import os
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import numpy as np
 
@@ -449,6 +450,22 @@ _SECTIONS: list[tuple[str, Callable[[Artifacts], list[Row]]]] = [
     ("Spikes (Fig. 5, SI spike figure)", _rows_spikes),
     (_ident.TITLE, lambda b: _ident.rows(b)),
 ]
+
+
+def write_report(build: str | os.PathLike, out: str | os.PathLike) -> list[Row]:
+    """``figures report``: collect the numbers from ``build``, write ``out`` (Markdown,
+    atomic), return the rows; ``ConfigError`` naming ``--build`` when it is no folder."""
+    from valvectl.errors import ConfigError
+    from valvectl.io.atomic import refuse_overwriting, write_text_atomic
+
+    if not Path(build).is_dir():
+        raise ConfigError("option --build: no such build folder (run `make figures` or "
+                          "`valvectl figures step ...` first, or point --build at it)",
+                          path=build)
+    refuse_overwriting(out, sorted(Path(build).rglob("*.h5")))  # the artifacts it reads
+    rows = collect(build)
+    write_text_atomic(out, render(rows, facts=facts(build), build=build))
+    return rows
 
 
 def collect(build: str | os.PathLike) -> list[Row]:
