@@ -125,9 +125,9 @@ def _header_names(line: bytes, sep: str, expected: list[str]) -> list[str] | Non
     Junk before the header on the same line (bytes outside printable ASCII, or text
     glued to the first name) is skipped: the header starts at the first expected name.
     """
+
     def ok(names):
-        return (names and all(e in names for e in expected)
-                and len(set(names)) == len(names))
+        return names and all(e in names for e in expected) and len(set(names)) == len(names)
 
     names = _split_header(line, sep)
     if ok(names):
@@ -136,7 +136,7 @@ def _header_names(line: bytes, sep: str, expected: list[str]) -> list[str] | Non
     bad = [k for k, ch in enumerate(text) if not (" " <= ch <= "~" or ch == "\t")]
     cands = []
     if bad:
-        cands.append(text[bad[-1] + 1:])
+        cands.append(text[bad[-1] + 1 :])
     for e in expected:
         k = text.find(e)
         if k > 0:
@@ -148,8 +148,9 @@ def _header_names(line: bytes, sep: str, expected: list[str]) -> list[str] | Non
     return None
 
 
-def parse_log(buf: bytes, *, sep: str, expected: list[str],
-              columns: list[str] | None = None) -> ParsedLog:
+def parse_log(
+    buf: bytes, *, sep: str, expected: list[str], columns: list[str] | None = None
+) -> ParsedLog:
     """Parse one log.
 
     Parameters
@@ -203,7 +204,7 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     blank = lengths == 0
     cand = np.flatnonzero((n_sep == 0) & (n_oth == 0) & (n_bad == 0) & (lengths > 0))
     for i in cand.tolist():
-        if not buf[starts[i]:cends[i]].strip():
+        if not buf[starts[i] : cends[i]].strip():
             blank[i] = True
     reject(blank, REASONS[1])
 
@@ -215,7 +216,7 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     # delivers garbage right before the header, on the same line)
     cand_h = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank)[:10000]
     for i in cand_h.tolist():
-        names = _header_names(buf[starts[i]:cends[i]], sep, expected)
+        names = _header_names(buf[starts[i] : cends[i]], sep, expected)
         if names is not None:
             header_idx, cols = int(i), names
             break
@@ -227,7 +228,8 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
                 found = f"; first text line: {first!r}"
             raise LogFormatError(
                 f"no header line naming the columns {', '.join(expected)} "
-                f"(delimiter {sep!r}){found}")
+                f"(delimiter {sep!r}){found}"
+            )
         cols = list(columns)
     ncol = len(cols)
     if header_idx >= 0:
@@ -237,9 +239,13 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
         rejected_mask[header_idx] = True
         key = hdr_names[0].encode("latin-1")
         all_text = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank)
-        rep = [i for i in all_text.tolist() if i != header_idx
-               and key in buf[starts[i]:cends[i]]
-               and _header_names(buf[starts[i]:cends[i]], sep, expected) == hdr_names]
+        rep = [
+            i
+            for i in all_text.tolist()
+            if i != header_idx
+            and key in buf[starts[i] : cends[i]]
+            and _header_names(buf[starts[i] : cends[i]], sep, expected) == hdr_names
+        ]
         for i in rep:  # a repeated header with junk before it is still a header
             reasons.pop(i, None)
             rejected_mask[i] = False
@@ -259,7 +265,8 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     good = np.flatnonzero(~rejected_mask)
     if good.size:
         values, empty, bad_rows, nonfinite = _numeric_block(
-            buf, arr, starts, cends, rejected_mask, good, ncol, sep, trailing)
+            buf, arr, starts, cends, rejected_mask, good, ncol, sep, trailing
+        )
         reject_idx(good[empty], REASONS[6])
         reject_idx(good[bad_rows & ~empty], REASONS[7])
         reject_idx(good[nonfinite & ~empty & ~bad_rows], REASONS[8])
@@ -277,8 +284,14 @@ def parse_log(buf: bytes, *, sep: str, expected: list[str],
     for i in sorted(reasons):
         rej.add(i + 1, _text(buf, int(starts[i]), int(cends[i])), reasons[i])
     spans = np.stack([starts[good], cends[good]], axis=1).astype(np.int64)
-    return ParsedLog(columns=cols, values=values, line_number=good.astype(np.int64) + 1,
-                     rejected=rej, n_lines=int(n_lines), spans=spans)
+    return ParsedLog(
+        columns=cols,
+        values=values,
+        line_number=good.astype(np.int64) + 1,
+        rejected=rej,
+        n_lines=int(n_lines),
+        spans=spans,
+    )
 
 
 def _tables(sepb: int) -> tuple[bytes, bytes]:
@@ -298,8 +311,9 @@ def _tables(sepb: int) -> tuple[bytes, bytes]:
     return bytes(cls), bytes(sep)
 
 
-def _class_counts(buf: bytes, starts: np.ndarray, cends: np.ndarray, sepb: int
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _class_counts(
+    buf: bytes, starts: np.ndarray, cends: np.ndarray, sepb: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per line: number of delimiters, whether it has other text, whether bad bytes.
 
     Character classes by ``bytes.translate`` (C speed), then one ``reduceat`` per
@@ -330,9 +344,17 @@ def _class_counts(buf: bytes, starts: np.ndarray, cends: np.ndarray, sepb: int
     return n_sep, n_oth, n_bad
 
 
-def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,
-                   rejected_mask: np.ndarray, good: np.ndarray, ncol: int, sep: str,
-                   trailing: np.ndarray):
+def _numeric_block(
+    buf: bytes,
+    arr: np.ndarray,
+    starts: np.ndarray,
+    cends: np.ndarray,
+    rejected_mask: np.ndarray,
+    good: np.ndarray,
+    ncol: int,
+    sep: str,
+    trailing: np.ndarray,
+):
     """Parse the candidate lines in one pandas call.
 
     The rejected lines are blanked out in a copy of the buffer (first byte ``#``,
@@ -359,11 +381,22 @@ def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nd
     tr = good[trailing[good]]
     if tr.size:
         b2[cends[tr] - 1] = 32
-    df = pd.read_csv(io.BytesIO(b2.tobytes()), sep=sep, header=None,
-                     names=list(range(ncol)), engine="c", quoting=3, comment="#",
-                     skip_blank_lines=True, na_filter=True, keep_default_na=False,
-                     na_values=[""], skipinitialspace=True,
-                     encoding="ascii", low_memory=False)
+    df = pd.read_csv(
+        io.BytesIO(b2.tobytes()),
+        sep=sep,
+        header=None,
+        names=list(range(ncol)),
+        engine="c",
+        quoting=3,
+        comment="#",
+        skip_blank_lines=True,
+        na_filter=True,
+        keep_default_na=False,
+        na_values=[""],
+        skipinitialspace=True,
+        encoding="ascii",
+        low_memory=False,
+    )
     del b2
     n = good.size
     if len(df) != n:  # pragma: no cover - the checks above guarantee one row per line
@@ -388,8 +421,10 @@ def _looks_complete(buf: bytes, starts, cends, good, sep: str) -> bool:
     """Field widths of the last good line >= the shortest in the previous 200 lines."""
     last = good[-1]
     prev = good[-201:-1]
+
     def widths(i):
-        return [len(f.strip()) for f in buf[starts[i]:cends[i]].split(sep.encode())]
+        return [len(f.strip()) for f in buf[starts[i] : cends[i]].split(sep.encode())]
+
     w_last, w_all = widths(last), [widths(i) for i in prev]
     k = min(len(w_last), *map(len, w_all))  # a trailing separator adds an empty field
     w_prev = np.array([w[:k] for w in w_all])

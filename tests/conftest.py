@@ -21,7 +21,7 @@ def shared_dir() -> Path:
 
 
 @pytest.fixture
-def run_cli(tmp_path):
+def invoke_cli(tmp_path):
     """Run the CLI in-process; returns (exit_code, stdout, stderr)."""
     from valvectl.cli._common import STATE
 

@@ -15,17 +15,20 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_import_valvectl_is_light_and_exports_lazily():
-    code = ("import json, os, sys\n"
-            "before = dict(os.environ)\n"
-            "import valvectl\n"
-            "light = [m for m in ('numpy', 'h5py', 'numba', 'xarray', 'pandas')\n"
-            "         if m in sys.modules]\n"
-            "from valvectl.io.load import load\n"
-            "ok = valvectl.load is load and 'simulate' in dir(valvectl)\n"
-            "import valvectl.sim.kernel\n"
-            "print(json.dumps([light, ok, dict(os.environ) == before]))\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       timeout=300, check=True)
+    code = (
+        "import json, os, sys\n"
+        "before = dict(os.environ)\n"
+        "import valvectl\n"
+        "light = [m for m in ('numpy', 'h5py', 'numba', 'xarray', 'pandas')\n"
+        "         if m in sys.modules]\n"
+        "from valvectl.io.load import load\n"
+        "ok = valvectl.load is load and 'simulate' in dir(valvectl)\n"
+        "import valvectl.sim.kernel\n"
+        "print(json.dumps([light, ok, dict(os.environ) == before]))\n"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, check=True
+    )
     light, ok, env_same = json.loads(r.stdout)
     assert light == [] and ok and env_same
     import valvectl
@@ -42,10 +45,10 @@ def test_stage_results_are_labelled_with_and_without_xarray(tmp_path):
     df = r.to_dataframe()
     assert df.index.name == "t" and len(df) == r.summary()["n_samples"]
     np.testing.assert_array_equal(df["p"].to_numpy(), r.result.result.p)
-    assert r.out is None                      # a temporary file, deleted
+    assert r.out is None  # a temporary file, deleted
     s = valvectl.simulate(u0=0.3, n_runs=5, t_max=20.0, out=tmp_path / "s.h5")
     assert s.out == tmp_path / "s.h5" and s.out.is_file()
-    assert s.t_wait.shape == (1, 5)           # the app result's attributes
+    assert s.t_wait.shape == (1, 5)  # the app result's attributes
     pytest.importorskip("xarray")
     pytest.importorskip("h5netcdf")
     ds = s.to_xarray()

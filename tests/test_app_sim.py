@@ -36,8 +36,9 @@ def test_accel_is_minus_the_potentials_slope_plus_damping():
     xm, xp = equilibria(np.array([u]), P)
     for xe in (xm[0], xp[0]):
         assert abs(accel(xe, 0.0, u, 2 * P.zeta, 1 / P.lam, P.abar)) < 1e-14
-    assert potential(xp[0], u, P) > max(potential(xp[0] + 1e-3, u, P),
-                                        potential(xp[0] - 1e-3, u, P))
+    assert potential(xp[0], u, P) > max(
+        potential(xp[0] + 1e-3, u, P), potential(xp[0] - 1e-3, u, P)
+    )
 
 
 def test_phase_portrait_rk4_is_the_kernels_step_and_4th_order():
@@ -76,9 +77,17 @@ def test_simulate_returns_the_ensemble_and_writes_it_with_extra_attributes(tmp_p
     u0 = np.array([0.28, 0.31])
     c = Collecting()
     out = tmp_path / "s.h5"
-    res = simulate(u0=u0, n_runs=300, t_max=60.0, seed=5, chunk_runs=100, out=out,
-                   sim_attrs={"U0_star": 0.29}, root_attrs={"step": "sim"},
-                   reporter=c.reporter)
+    res = simulate(
+        u0=u0,
+        n_runs=300,
+        t_max=60.0,
+        seed=5,
+        chunk_runs=100,
+        out=out,
+        sim_attrs={"U0_star": 0.29},
+        root_attrs={"step": "sim"},
+        reporter=c.reporter,
+    )
     ref = simulate_ensemble(u0, 300, P, Noise(), t_max=60.0, seed=5)
     np.testing.assert_array_equal(res.t_wait, ref)
     assert any("6 chunk(s)" in m for m in c.infos)
@@ -93,15 +102,18 @@ def test_simulate_returns_the_ensemble_and_writes_it_with_extra_attributes(tmp_p
     assert res.diverged[1] == np.isfinite(ref[1]).mean()
 
 
-@pytest.mark.parametrize("kw, option", [
-    ({"u0": np.array([0.3]), "n_runs": 0}, "--n-runs"),
-    ({"u0": np.array([0.3]), "chunk_runs": 0}, "--chunk-runs"),
-    ({"u0": np.array([0.3]), "workers": 0}, "--workers"),
-    ({"u0": np.array([0.3]), "t_max": -1.0}, "--t-max"),
-    ({}, "--u0"),
-    ({"u0_mm_s": np.array([10.0])}, "--u0-mm-s"),
-    ({"u0": np.array([0.3]), "n_runs": 10**15}, "--n-runs"),  # memory
-])
+@pytest.mark.parametrize(
+    "kw, option",
+    [
+        ({"u0": np.array([0.3]), "n_runs": 0}, "--n-runs"),
+        ({"u0": np.array([0.3]), "chunk_runs": 0}, "--chunk-runs"),
+        ({"u0": np.array([0.3]), "workers": 0}, "--workers"),
+        ({"u0": np.array([0.3]), "t_max": -1.0}, "--t-max"),
+        ({}, "--u0"),
+        ({"u0_mm_s": np.array([10.0])}, "--u0-mm-s"),
+        ({"u0": np.array([0.3]), "n_runs": 10**15}, "--n-runs"),  # memory
+    ],
+)
 def test_simulate_bad_options_are_config_errors_naming_them(kw, option, tmp_path):
     from valvectl.app.sim import simulate
 
@@ -117,8 +129,14 @@ def test_interrupted_sweep_reports_the_kept_chunks(tmp_path, monkeypatch, interr
     interrupt_after(ens, "run_chunk", 2)
     c = Collecting()
     with pytest.raises(KeyboardInterrupt):
-        simulate(u0=np.array([0.3]), n_runs=400, chunk_runs=100, t_max=30.0,
-                 out=tmp_path / "o.h5", reporter=c.reporter)
+        simulate(
+            u0=np.array([0.3]),
+            n_runs=400,
+            chunk_runs=100,
+            t_max=30.0,
+            out=tmp_path / "o.h5",
+            reporter=c.reporter,
+        )
     assert any("2 of 4 chunks kept" in m for m in c.infos), c.infos
     assert not (tmp_path / "o.h5").exists()
 
@@ -163,10 +181,17 @@ def test_spike_scan_matches_the_core_and_roundtrips(tmp_path):
     u0 = np.array([0.2, 0.25, 0.27])
     out = tmp_path / "s.h5"
     m = SpikeMap(np.array([0.5]), np.array([0.1, 0.2]), np.array([[1.0], [np.inf]]))
-    r = spike_scan(u0=u0, t_max=40.0, tol=1e-3, chunk_u0=2, grid=np.array([0.0, 2.0]),
-                   out=out, spike_attrs={"U0_star": 0.29}, spike_map=m)
-    np.testing.assert_array_equal(r.delta_c, critical_amplitude(u0, P, t_max=40.0,
-                                                                 tol=1e-3))
+    r = spike_scan(
+        u0=u0,
+        t_max=40.0,
+        tol=1e-3,
+        chunk_u0=2,
+        grid=np.array([0.0, 2.0]),
+        out=out,
+        spike_attrs={"U0_star": 0.29},
+        spike_map=m,
+    )
+    np.testing.assert_array_equal(r.delta_c, critical_amplitude(u0, P, t_max=40.0, tol=1e-3))
     back = read_spike(out)
     np.testing.assert_array_equal(back.delta_c, r.delta_c)
     np.testing.assert_array_equal(back.t_wait, r.t_wait)
@@ -183,8 +208,11 @@ def test_cone_params_seide_readings():
     a = cone_params(ROOT / "configs" / "cone_alpha20.toml")
     b = cone_params(ROOT / "configs" / "cone_alpha20.toml", seide_form="annulus")
     assert a.params.p_s_Pa == pytest.approx(math.pi * b.params.p_s_Pa)
-    assert {r["area"] for r in a.as_dict()["seide_readings"]} == {"as_written", "annulus",
-                                                                  "annulus_nu0"}
+    assert {r["area"] for r in a.as_dict()["seide_readings"]} == {
+        "as_written",
+        "annulus",
+        "annulus_nu0",
+    }
     with pytest.raises(ConfigError, match="--seide-form"):
         cone_params(ROOT / "configs" / "cone_alpha20.toml", seide_form="disc")
 
@@ -241,8 +269,7 @@ def test_waits_steps_write_one_file_each_with_the_scene_attributes(tmp_path):
     from valvectl.provenance import sha256_file
 
     scene = tmp_path / "w.toml"
-    scene.write_text('kind = "waits"\ndistances = [0.05, 0.2]\nn_runs = 200\n'
-                     'periods = 8.0\n')
+    scene.write_text('kind = "waits"\ndistances = [0.05, 0.2]\nn_runs = 200\nperiods = 8.0\n')
     sim = run_step(scene, "sim", build=tmp_path / "build")
     fit = run_step(scene, "fit", build=tmp_path / "build")
     assert sorted(p.name for p in sim.parent.iterdir()) == ["fit.h5", "sim.h5"]
@@ -269,15 +296,18 @@ def test_every_option_of_the_model_commands_has_help():
         assert not missing, (name, missing)
 
 
-@pytest.mark.parametrize("args, option", [
-    (["simulate", "--u0", "0.3", "--noise", "pink", "--out", "o.h5"], "--noise"),
-    (["simulate", "--u0", "0.3", "--method", "rk5", "--out", "o.h5"], "--method"),
-    (["simulate", "--u0", "0.3", "--n-runs", "0", "--out", "o.h5"], "--n-runs"),
-    (["spike-scan", "--chunk-u0", "0"], "--chunk-u0"),
-    (["params", "configs/cone_alpha20.toml", "--seide-area", "disc"], "--seide-area"),
-])
-def test_choices_and_ranges_are_checked_by_the_parser(run_cli, args, option):
-    code, out, err = run_cli(*args)
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        (["simulate", "--u0", "0.3", "--noise", "pink", "--out", "o.h5"], "--noise"),
+        (["simulate", "--u0", "0.3", "--method", "rk5", "--out", "o.h5"], "--method"),
+        (["simulate", "--u0", "0.3", "--n-runs", "0", "--out", "o.h5"], "--n-runs"),
+        (["spike-scan", "--chunk-u0", "0"], "--chunk-u0"),
+        (["params", "configs/cone_alpha20.toml", "--seide-area", "disc"], "--seide-area"),
+    ],
+)
+def test_choices_and_ranges_are_checked_by_the_parser(invoke_cli, args, option):
+    code, out, err = invoke_cli(*args)
     assert code == 2 and option in err and out == "", err
 
 
@@ -286,8 +316,15 @@ def test_t_laminar_is_recomputed_from_the_files_parameters_or_explained():
     from valvectl.sim import laminar_wait
 
     u0 = np.array([0.3, 0.32])
-    attrs = {"abar": 0.67, "zeta": 0.28, "lambda": 0.311, "t_max": 60.0, "dt": 0.05,
-             "x_div": 1.0, "method": "rk4"}
+    attrs = {
+        "abar": 0.67,
+        "zeta": 0.28,
+        "lambda": 0.311,
+        "t_max": 60.0,
+        "dt": 0.05,
+        "x_div": 1.0,
+        "method": "rk4",
+    }
     tl, src = laminar_from_simulator(u0, attrs)
     np.testing.assert_array_equal(tl, laminar_wait(u0, P, t_max=60.0))
     assert "laminar_wait" in src

@@ -27,7 +27,7 @@ def clip(tmp_path_factory):
     d = tmp_path_factory.mktemp("appvideo")
     avi, tif = d / "clip.avi", d / "clip.tif"
     write_avi_mjpg(avi, r.frames, SCENE.fps)
-    write_tiff_stack(tif, r.frames)   # no frame rate in the file
+    write_tiff_stack(tif, r.frames)  # no frame rate in the file
     return r, avi, tif
 
 
@@ -46,7 +46,7 @@ def test_analyze_video_measures_the_rendered_area(clip):
     # the truth's closure by the same definition (S < 0.1 S_ref for 3 frames): the
     # measured first closed frame is that frame or its neighbour (slit frames: +-1 px)
     low = r.area_px2 < 0.1 * r.area_px2[0]
-    first = next(i for i in range(low.size - 2) if low[i:i + 3].all())
+    first = next(i for i in range(low.size - 2) if low[i : i + 3].all())
     assert abs(s["closure_frame"] - first) <= 1
     assert res.options.config(avi)["video"] == str(avi)
 
@@ -60,14 +60,22 @@ def test_tube_scale_and_option_scale(clip):
     assert res.scale_from == "option" and res.mm_per_px == 0.1
 
 
-@pytest.mark.parametrize("kw,option", [
-    ({"polarity": "grey"}, "--polarity"), ({"mm_per_px": -1.0}, "--mm-per-px"),
-    ({"mm_per_px": float("nan")}, "--mm-per-px"), ({"band_px": 0}, "--band-px"),
-    ({"fps": 0.0}, "--fps"), ({"closed_frac": 1.0}, "--closed-frac"),
-    ({"reference": -2}, "--reference"), ({"roi": "1,2,3"}, "--roi"),
-    ({"frames": "a:b"}, "--frames"), ({"frames": "0:9:0"}, "--frames"),
-    ({"mm_per_px": 0.1, "tube_scale": True}, "--tube-scale"),
-])
+@pytest.mark.parametrize(
+    "kw,option",
+    [
+        ({"polarity": "grey"}, "--polarity"),
+        ({"mm_per_px": -1.0}, "--mm-per-px"),
+        ({"mm_per_px": float("nan")}, "--mm-per-px"),
+        ({"band_px": 0}, "--band-px"),
+        ({"fps": 0.0}, "--fps"),
+        ({"closed_frac": 1.0}, "--closed-frac"),
+        ({"reference": -2}, "--reference"),
+        ({"roi": "1,2,3"}, "--roi"),
+        ({"frames": "a:b"}, "--frames"),
+        ({"frames": "0:9:0"}, "--frames"),
+        ({"mm_per_px": 0.1, "tube_scale": True}, "--tube-scale"),
+    ],
+)
 def test_options_are_validated_once_naming_the_option(kw, option):
     with pytest.raises(ConfigError, match=option):
         app.AnalyzeOptions(**kw)
@@ -84,7 +92,7 @@ def test_warnings_go_to_the_reporter_not_stderr(clip, capsys):
     assert not np.isfinite(res.analysis.fps)
     assert any("no frame rate" in w for w in col.warnings)
     np.testing.assert_array_equal(res.analysis.t, np.arange(4.0))  # frames as seconds
-    app.analyze_video(tif, frames="0:4")   # SILENT default
+    app.analyze_video(tif, frames="0:4")  # SILENT default
     assert capsys.readouterr() == ("", "")
 
 
@@ -99,11 +107,12 @@ def test_no_orifice_is_a_data_error_naming_the_file(tmp_path):
 def test_write_and_read_video_round_trip(clip, tmp_path):
     _, avi, _ = clip
     out, png = tmp_path / "o.h5", tmp_path / "qa.png"
-    res = app.analyze_video_to_file(avi, out, overlay=png, mm_per_px=0.05,
-                                    root_attrs={"step": "test"})
+    res = app.analyze_video_to_file(
+        avi, out, overlay=png, mm_per_px=0.05, root_attrs={"step": "test"}
+    )
     v = read_video(out)
     np.testing.assert_array_equal(v.frame, res.analysis.frame)
-    np.testing.assert_array_equal(v.area, res.analysis.area_px2 * 0.05 ** 2)
+    np.testing.assert_array_equal(v.area, res.analysis.area_px2 * 0.05**2)
     np.testing.assert_array_equal(v.dS_over_S, res.analysis.dS_over_S)
     assert v.area_units == "mm^2" and v.attrs["mm_per_px"] == 0.05
     assert v.attrs["roi"] == list(res.analysis.setup.roi)
@@ -111,9 +120,8 @@ def test_write_and_read_video_round_trip(clip, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with h5py.File(out) as f:
         ds = []
-        f["video"].visititems(lambda _n, o: ds.append(o) if isinstance(o, h5py.Dataset)
-                              else None)
-        assert len(ds) >= 10 and all("units" in d.attrs for d in ds)   # events/ too
+        f["video"].visititems(lambda _n, o: ds.append(o) if isinstance(o, h5py.Dataset) else None)
+        assert len(ds) >= 10 and all("units" in d.attrs for d in ds)  # events/ too
 
 
 def test_outputs_are_refused_before_any_work(clip, tmp_path):
@@ -143,7 +151,7 @@ def test_extract_round_trip_is_exact(clip, tmp_path):
     np.testing.assert_array_equal(fr.frames, r.frames[3:30:4])
     np.testing.assert_array_equal(fr.position, np.arange(3, 30, 4))
     assert res.n_frames == 7 and fr.attrs["n_frames_in_file"] == SCENE.n_frames
-    assert np.isnan(fr.t).all()   # a TIFF without a rate: t unknown
+    assert np.isnan(fr.t).all()  # a TIFF without a rate: t unknown
     with pytest.raises(ConfigError, match="selects no frames"):
         app.extract(tif, tmp_path / "g.h5", frames="50:60")
     assert not (tmp_path / "g.h5").exists()
@@ -163,12 +171,14 @@ def test_batch_uses_one_config_and_skips_finished_files(clip, tmp_path):
     _, avi, _ = clip
     out = tmp_path / "out"
     col = Collecting()
-    b = app.analyze_videos([avi], out, workers=1, tube_scale=True, frames="0:6",
-                           reporter=col.reporter)
+    b = app.analyze_videos(
+        [avi], out, workers=1, tube_scale=True, frames="0:6", reporter=col.reporter
+    )
     assert b.summary()["n_done"] == 1 and b.files[0]["mm_per_px"] > 0
     with h5py.File(out / "clip.h5") as f:
         assert json.loads(f.attrs["config"]) == app.AnalyzeOptions(
-            tube_scale=True, frames="0:6").config(str(avi))
+            tube_scale=True, frames="0:6"
+        ).config(str(avi))
     b = app.analyze_videos([avi], out, workers=1, tube_scale=True, frames="0:6")
     assert b.count("skipped") == 1
     assert any("1 file(s)" in m for m in col.infos)
@@ -206,8 +216,12 @@ def test_synth_waits_reproduces_the_sample_data(tmp_path, monkeypatch):
 
 
 def test_synth_options_name_the_option(tmp_path):
-    for kw, option in (({"kind": "x"}, "--kind"), ({"fmt": "gif"}, "--format"),
-                       ({"n_frames": 1}, "--n-frames"), ({"seed": -1}, "--seed")):
+    for kw, option in (
+        ({"kind": "x"}, "--kind"),
+        ({"fmt": "gif"}, "--format"),
+        ({"n_frames": 1}, "--n-frames"),
+        ({"seed": -1}, "--seed"),
+    ):
         with pytest.raises(ConfigError, match=option):
             app.synth_videos(tmp_path / "v", **kw)
     with pytest.raises(ConfigError, match="--seed"):

@@ -33,14 +33,19 @@ def imports(path: Path, root: Path = ROOT) -> set[str]:
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 parts = pkg.split(".")
-                base = ".".join(parts[:len(parts) - node.level + 1]
-                                + ([node.module] if node.module else []))
+                base = ".".join(
+                    parts[: len(parts) - node.level + 1] + ([node.module] if node.module else [])
+                )
             else:
                 base = node.module or ""
             out.add(base)
             out.update(f"{base}.{a.name}" for a in node.names)
-        elif (isinstance(node, ast.Call) and getattr(node.func, "attr", None) == "import_module"
-              and node.args and isinstance(node.args[0], ast.Constant)):
+        elif (
+            isinstance(node, ast.Call)
+            and getattr(node.func, "attr", None) == "import_module"
+            and node.args
+            and isinstance(node.args[0], ast.Constant)
+        ):
             out.add(str(node.args[0].value))
     return out
 
@@ -66,12 +71,18 @@ def test_the_parser_sees_every_kind_of_import(tmp_path):
     d = tmp_path / "valvectl" / "x"
     d.mkdir(parents=True)
     f = d / "m.py"
-    f.write_text("import valvectl.cli.app\nfrom valvectl.cli import _common\n"
-                 "def g():\n    from ..cli._common import warn\n"
-                 "    import importlib\n    importlib.import_module('valvectl.cli.sim_cmds')\n")
+    f.write_text(
+        "import valvectl.cli.app\nfrom valvectl.cli import _common\n"
+        "def g():\n    from ..cli._common import warn\n"
+        "    import importlib\n    importlib.import_module('valvectl.cli.sim_cmds')\n"
+    )
     got = imports(f, tmp_path)
-    assert {"valvectl.cli.app", "valvectl.cli", "valvectl.cli._common",
-            "valvectl.cli.sim_cmds"} <= got
+    assert {
+        "valvectl.cli.app",
+        "valvectl.cli",
+        "valvectl.cli._common",
+        "valvectl.cli.sim_cmds",
+    } <= got
 
 
 def test_no_module_outside_cli_imports_the_cli():
@@ -102,7 +113,7 @@ def _recipe(makefile: str, target: str) -> list[str]:
     lines = makefile.splitlines()
     i = next(k for k, x in enumerate(lines) if x.startswith(f"{target}:"))
     out = []
-    for x in lines[i + 1:]:
+    for x in lines[i + 1 :]:
         if not x.startswith("\t"):
             break
         out.append(x.strip())
@@ -113,10 +124,13 @@ def test_lint_runs_ruff_check_and_format_check_in_make_ci_and_pre_commit():
     lint = _recipe((ROOT / "Makefile").read_text(), "lint")
     assert any("ruff check" in x for x in lint)
     assert any("ruff format --check" in x for x in lint)
-    ci = [x.strip() for x in (ROOT / ".ci" / "run").read_text().splitlines()
-          if x.strip().startswith("make ")]
+    ci = [
+        x.strip()
+        for x in (ROOT / ".ci" / "run").read_text().splitlines()
+        if x.strip().startswith("make ")
+    ]
     assert ci[0] == "make lint" and "make test" in ci[1:]
-    assert "make test-packaging" in ci           # the installed-wheel test (slow)
+    assert "make test-packaging" in ci  # the installed-wheel test (slow)
     pc = (ROOT / ".pre-commit-config.yaml").read_text()
     assert "ruff check" in pc and "ruff format --check" in pc
     py = (ROOT / "pyproject.toml").read_text()

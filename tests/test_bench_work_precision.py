@@ -14,8 +14,11 @@ from valvectl.bench import work_precision as wpm
 # euler starts at 0.025: the step check refuses 0.05 at U0 = 0.2-0.25 as inaccurate
 # (stepcheck.accuracy_error); the reference (rk4) is then 0.05/64, 4x below euler's
 # smallest step (rk4's strong error with OU noise is ~6x smaller than euler's at equal dt)
-SWEEPS = {"rk4": (0.4, 0.2, 0.1, 0.05), "heun": (0.1, 0.05, 0.025, 0.0125),
-          "euler": (0.025, 0.0125, 0.00625, 0.003125)}
+SWEEPS = {
+    "rk4": (0.4, 0.2, 0.1, 0.05),
+    "heun": (0.1, 0.05, 0.025, 0.0125),
+    "euler": (0.025, 0.0125, 0.00625, 0.003125),
+}
 DT_REF = 0.05 / 64
 
 
@@ -24,8 +27,9 @@ def _slope(dts, errs) -> float:
 
 
 def _strong(sigma: float, n_paths: int, u0: float) -> dict[str, tuple[list, list]]:
-    cfg = wpm.WPConfig(u0=(u0,), sigma=sigma, n_paths=n_paths, t_max=12.0, sweeps=SWEEPS,
-                       dt_ref=DT_REF)
+    cfg = wpm.WPConfig(
+        u0=(u0,), sigma=sigma, n_paths=n_paths, t_max=12.0, sweeps=SWEEPS, dt_ref=DT_REF
+    )
     pairs, refused = wpm.accepted_pairs(cfg)
     assert not refused
     res = wpm.measure_errors(cfg, pairs)["pairs"]
@@ -60,9 +64,12 @@ def test_ou_strong_error_falls_at_order_one(method):
 
 
 def _tiny_cfg(**kw) -> wpm.WPConfig:
-    base = dict(n_paths=300, timing_runs=20, timing_repeats=1,
-                sweeps={"rk4": (0.4, 0.1, 0.05, 0.0125), "heun": (0.1, 0.025),
-                        "euler": (0.025, 0.00625)})
+    base = dict(
+        n_paths=300,
+        timing_runs=20,
+        timing_repeats=1,
+        sweeps={"rk4": (0.4, 0.1, 0.05, 0.0125), "heun": (0.1, 0.025), "euler": (0.025, 0.00625)},
+    )
     base.update(kw)
     return wpm.WPConfig(**base)
 
@@ -97,8 +104,7 @@ def test_weak_error_falls_with_dt_for_every_method(tiny_result):
     # the coupled KS distance at the largest dt of each sweep exceeds the one at the
     # smallest (measured: rk4 0.030 -> 0.010, heun 0.017 -> 0.010, euler 0.030 -> 0.013)
     for m in ("rk4", "heun", "euler"):
-        rs = sorted((r for r in tiny_result["runs"] if r["method"] == m),
-                    key=lambda r: r["dt"])
+        rs = sorted((r for r in tiny_result["runs"] if r["method"] == m), key=lambda r: r["dt"])
         assert rs[-1]["error"] > rs[0]["error"], m
         assert rs[-1]["strong_x"] > rs[0]["strong_x"], m
 
@@ -133,12 +139,28 @@ def test_ks_distance_matches_scipy_and_counts_censored_runs():
     assert wpm.ks_distance(c, np.ones(100)) == pytest.approx(0.3)
 
 
-def test_bench_cli_writes_json_and_png(run_cli, tmp_path, monkeypatch):
-    monkeypatch.setattr(wpm.WPConfig, "quick", classmethod(lambda cls: _tiny_cfg(
-        n_paths=100, sweeps={"rk4": (0.1, 0.05), "heun": (0.05,), "euler": (0.025,)})))
+def test_bench_cli_writes_json_and_png(invoke_cli, tmp_path, monkeypatch):
+    monkeypatch.setattr(
+        wpm.WPConfig,
+        "quick",
+        classmethod(
+            lambda cls: _tiny_cfg(
+                n_paths=100, sweeps={"rk4": (0.1, 0.05), "heun": (0.05,), "euler": (0.025,)}
+            )
+        ),
+    )
     md = tmp_path / "BENCHMARKS.md"
-    code, out, err = run_cli("bench", "--quick", "--only", "work_precision", "--out",
-                             tmp_path / "b", "--json", "--markdown", md)
+    code, out, err = invoke_cli(
+        "bench",
+        "--quick",
+        "--only",
+        "work_precision",
+        "--out",
+        tmp_path / "b",
+        "--json",
+        "--markdown",
+        md,
+    )
     assert code == 0, err
     summary = json.loads(out)
     assert "work_precision" in summary
@@ -147,8 +169,15 @@ def test_bench_cli_writes_json_and_png(run_cli, tmp_path, monkeypatch):
     png = (tmp_path / "b" / "work_precision.png").read_bytes()
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
     text = md.read_text()
-    for needle in ("## Work-precision", "- date: ", "- command: `valvectl", "- machine: ",
-                   "**Verdict.**", "](docs/img/bench-work-precision.png)", "not measured"):
+    for needle in (
+        "## Work-precision",
+        "- date: ",
+        "- command: `valvectl",
+        "- machine: ",
+        "**Verdict.**",
+        "](docs/img/bench-work-precision.png)",
+        "not measured",
+    ):
         assert needle in text, needle
     img = tmp_path / "docs" / "img" / "bench-work-precision.png"
     assert img.read_bytes() == png and len(png) < 200_000
@@ -164,8 +193,8 @@ def test_ceiling_follows_the_stated_formula():
     assert "no FMA" in c["assumptions"]
 
 
-def test_bench_cli_rejects_an_unknown_section(run_cli, tmp_path):
-    code, _, err = run_cli("bench", "--only", "nope", "--out", tmp_path / "b")
+def test_bench_cli_rejects_an_unknown_section(invoke_cli, tmp_path):
+    code, _, err = invoke_cli("bench", "--only", "nope", "--out", tmp_path / "b")
     assert code == 2 and "--only" in err
     assert not (tmp_path / "b").exists()
 

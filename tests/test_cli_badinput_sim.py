@@ -21,39 +21,39 @@ def _no_internal_error(err: str) -> None:
 
 
 # ------------------------------------------------------------------ 1. absurd numbers
-def test_spike_scan_tol_below_float_resolution_is_refused(run_cli, tmp_path):
+def test_spike_scan_tol_below_float_resolution_is_refused(invoke_cli, tmp_path):
     out = tmp_path / "s.h5"
     t0 = time.perf_counter()
-    code, stdout, err = run_cli("spike-scan", "--u0", "0.2", "--tol", "1e-20",
-                                "--workers", "1", "--out", out)
+    code, stdout, err = invoke_cli(
+        "spike-scan", "--u0", "0.2", "--tol", "1e-20", "--workers", "1", "--out", out
+    )
     # refused before any computation: well under a second of work (5 s: a loaded machine)
     assert time.perf_counter() - t0 < 5
     assert code == 2 and "--tol" in err and "1e-20" in err, err
     assert stdout == "" and not out.exists() and not checkpoint_dir(out).exists()
-    code, _, err = run_cli("spike-scan", "--u0", "0.2", "--d-max", "inf")
+    code, _, err = invoke_cli("spike-scan", "--u0", "0.2", "--d-max", "inf")
     assert code == 2 and "--d-max" in err, err
 
 
-def test_threshold_tol_below_float_resolution_is_refused(run_cli):
-    code, stdout, err = run_cli("threshold", "--tol", "1e-20")
+def test_threshold_tol_below_float_resolution_is_refused(invoke_cli):
+    code, stdout, err = invoke_cli("threshold", "--tol", "1e-20")
     assert code == 2 and "--tol" in err and stdout == "", err
 
 
-def test_threshold_numbers_out_of_float_range(run_cli):
-    code, stdout, err = run_cli("threshold", "--lambda", "1e300", "--json")
+def test_threshold_numbers_out_of_float_range(invoke_cli):
+    code, stdout, err = invoke_cli("threshold", "--lambda", "1e300", "--json")
     _no_internal_error(err)
     # refused before any overflow: x_div = 1 lies inside a well whose saddle is ~1e300
     assert code == 2 and "--lambda" in err and stdout == "", err
-    code, stdout, err = run_cli("threshold", "--lambda", "1e300", "--x-div", "1e301",
-                                "--json")
+    code, stdout, err = invoke_cli("threshold", "--lambda", "1e300", "--x-div", "1e301", "--json")
     _no_internal_error(err)
     assert code == 2 and "--lambda" in err and "overflow" in err and stdout == "", err
 
 
 @pytest.mark.parametrize("zeta", [1.0, 3.0, 10.0, 100.0])
-def test_threshold_strong_damping_is_fast_and_equals_the_saddle_node(run_cli, zeta):
+def test_threshold_strong_damping_is_fast_and_equals_the_saddle_node(invoke_cli, zeta):
     t0 = time.perf_counter()
-    code, stdout, err = run_cli("threshold", "--zeta", str(zeta), "--json")
+    code, stdout, err = invoke_cli("threshold", "--zeta", str(zeta), "--json")
     # was 8 s at zeta = 1 and minutes above; now each run is decided at tau = 0
     # (10 s: generous for a loaded CI machine and the scipy import)
     assert time.perf_counter() - t0 < 10
@@ -77,11 +77,9 @@ def test_trapped_decision_agrees_with_a_long_integration():
 
         def f(t, s, u=u, p=p):
             x, y = s
-            return [y, (u - 2 * p.zeta) * y + x * x / p.lam - (1 - u * u) * x
-                    + u * u * p.abar]
+            return [y, (u - 2 * p.zeta) * y + x * x / p.lam - (1 - u * u) * x + u * u * p.abar]
 
-        sol = solve_ivp(f, (0, 4000), [0.0, 0.0], method="LSODA", rtol=1e-10,
-                        atol=1e-12)
+        sol = solve_ivp(f, (0, 4000), [0.0, 0.0], method="LSODA", rtol=1e-10, atol=1e-12)
         # the slow rate near the node is ~ (x_+ - x_-)/(lambda c) ~ 5e-3..1e-2 /tau:
         # after 4000 tau within 1e-4 of x_-, and x never passed it
         assert sol.y[0, -1] == pytest.approx(xm, abs=1e-4)
@@ -102,20 +100,22 @@ def test_moderate_damping_unchanged_by_the_trapping_test():
     assert u0_star(Params(), tol=1e-9) == pytest.approx(0.2935993496, abs=2e-9)
 
 
-def test_simulate_refuses_a_result_larger_than_memory(run_cli, tmp_path):
+def test_simulate_refuses_a_result_larger_than_memory(invoke_cli, tmp_path):
     out = tmp_path / "OUT.h5"
     t0 = time.perf_counter()
-    code, stdout, err = run_cli("simulate", "--u0", "0.3", "--n-runs", "1000000000000",
-                                "--t-max", "1", "--out", out)
+    code, stdout, err = invoke_cli(
+        "simulate", "--u0", "0.3", "--n-runs", "1000000000000", "--t-max", "1", "--out", out
+    )
     assert time.perf_counter() - t0 < 10
     assert code == 2 and "--n-runs" in err and "memory" in err and "GB" in err, err
     assert not out.exists() and not checkpoint_dir(out).exists()
 
 
-def test_spike_scan_grid_larger_than_memory_is_refused(run_cli, tmp_path):
+def test_spike_scan_grid_larger_than_memory_is_refused(invoke_cli, tmp_path):
     out = tmp_path / "s.h5"
-    code, _, err = run_cli("spike-scan", "--u0", "0.1:0.2:1000000", "--grid",
-                           "0:1:1000000", "--out", out)  # 8 TB of t_wait
+    code, _, err = invoke_cli(
+        "spike-scan", "--u0", "0.1:0.2:1000000", "--grid", "0:1:1000000", "--out", out
+    )  # 8 TB of t_wait
     assert code == 2 and "--grid" in err and "memory" in err, err
     assert not out.exists() and not checkpoint_dir(out).exists()
 
@@ -130,63 +130,77 @@ def test_result_memory_check_uses_the_available_memory():
 
 
 # ---------------------------------------------------------- 2. damaged checkpoint chunk
-def test_corrupt_checkpoint_chunk_is_reported_and_recomputed(run_cli, tmp_path,
-                                                             monkeypatch, interrupt_after):
+def test_corrupt_checkpoint_chunk_is_reported_and_recomputed(
+    invoke_cli, tmp_path, monkeypatch, interrupt_after
+):
     import valvectl.sim.ensemble as ens
 
-    args = ["simulate", "--u0", "0.28,0.3", "--n-runs", "200", "--chunk-runs", "100",
-            "--t-max", "30", "--seed", "3"]
+    args = [
+        "simulate",
+        "--u0",
+        "0.28,0.3",
+        "--n-runs",
+        "200",
+        "--chunk-runs",
+        "100",
+        "--t-max",
+        "30",
+        "--seed",
+        "3",
+    ]
     out = tmp_path / "OUT.h5"
     real = interrupt_after(ens, "run_chunk", 2)
-    assert run_cli(*args, "--out", out)[0] == 130
+    assert invoke_cli(*args, "--out", out)[0] == 130
     monkeypatch.setattr(ens, "run_chunk", real)
     chunks = sorted(checkpoint_dir(out).glob("chunk-*.npz"))
     assert len(chunks) == 2
     bad = chunks[0]
     bad.write_bytes(bad.read_bytes()[: bad.stat().st_size // 2])  # truncated
-    code, _, err = run_cli(*args, "--out", out)
+    code, _, err = invoke_cli(*args, "--out", out)
     _no_internal_error(err)
     assert code == 0, err
     assert "warning" in err and bad.name in err and "recomputing" in err, err
     assert "reused 1 of 4 chunks" in err, err
     ref = tmp_path / "ref.h5"
-    assert run_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
+    assert invoke_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
     with h5py.File(out) as a, h5py.File(ref) as b:
         np.testing.assert_array_equal(a["sim/t_wait"][:], b["sim/t_wait"][:])
     assert not checkpoint_dir(out).exists()
 
 
 # ------------------------------------------------------------------------- 3. calibrate
-@pytest.mark.parametrize("args, option", [
-    (["--ratio", "0.18", "--u0-star", "5"], "--u0-star"),
-    (["--ratio", "0.18", "--u0-star", "0"], "--u0-star"),
-    (["--ratio", "0.18", "--u0-star", "0", "--json"], "--u0-star"),
-    (["--ratio", "1"], "--ratio"),
-    (["--ratio", "0"], "--ratio"),
-    (["--ratio", "nan"], "--ratio"),
-    (["--abar", "0"], "--abar"),
-    (["--lambda", "-1"], "--lambda"),
-    (["--lambda", "0.311", "--u0-star", "0.31"], "--u0-star"),  # past its saddle-node
-    (["--u0-star", "1e-300"], "--u0-star"),  # lambda from the ratio underflows to 0
-    (["--lambda", "1e300"], "--abar"),  # the potential overflows float64
-])
-def test_calibrate_bad_options_exit_2_naming_the_option(run_cli, args, option):
-    code, stdout, err = run_cli("calibrate", *args)
+@pytest.mark.parametrize(
+    "args, option",
+    [
+        (["--ratio", "0.18", "--u0-star", "5"], "--u0-star"),
+        (["--ratio", "0.18", "--u0-star", "0"], "--u0-star"),
+        (["--ratio", "0.18", "--u0-star", "0", "--json"], "--u0-star"),
+        (["--ratio", "1"], "--ratio"),
+        (["--ratio", "0"], "--ratio"),
+        (["--ratio", "nan"], "--ratio"),
+        (["--abar", "0"], "--abar"),
+        (["--lambda", "-1"], "--lambda"),
+        (["--lambda", "0.311", "--u0-star", "0.31"], "--u0-star"),  # past its saddle-node
+        (["--u0-star", "1e-300"], "--u0-star"),  # lambda from the ratio underflows to 0
+        (["--lambda", "1e300"], "--abar"),  # the potential overflows float64
+    ],
+)
+def test_calibrate_bad_options_exit_2_naming_the_option(invoke_cli, args, option):
+    code, stdout, err = invoke_cli("calibrate", *args)
     _no_internal_error(err)
     assert code == 2 and option in err and stdout == "", err
 
 
-def test_calibrate_impossible_exits_1_with_the_reason(run_cli):
-    code, stdout, err = run_cli("calibrate", "--ratio", "0.18", "--u0-star", "0.29",
-                                "--json")
+def test_calibrate_impossible_exits_1_with_the_reason(invoke_cli):
+    code, stdout, err = invoke_cli("calibrate", "--ratio", "0.18", "--u0-star", "0.29", "--json")
     _no_internal_error(err)
     # R = 0.18 gives lambda = 0.519596, and no zeta reaches U0_star = 0.29 (docs/model.md)
     assert code == 1 and "no zeta" in err and "lambda = 0.519596" in err, err
     assert stdout == ""  # no JSON with an "error" field
 
 
-def test_calibrate_possible_still_works(run_cli):
-    code, stdout, err = run_cli("calibrate", "--lambda", "0.311", "--json")
+def test_calibrate_possible_still_works(invoke_cli):
+    code, stdout, err = invoke_cli("calibrate", "--lambda", "0.311", "--json")
     assert code == 0, err
     res = json.loads(stdout)
     assert res["zeta"] == pytest.approx(0.2505, abs=1e-3) and "error" not in res
@@ -194,9 +208,9 @@ def test_calibrate_possible_still_works(run_cli):
 
 # --------------------------------------------------------------------- 5. empty list item
 @pytest.mark.parametrize("text", ["0.3,,0.4", "0.3,", ",0.3", "", " , "])
-def test_empty_item_in_a_float_list_is_refused(run_cli, tmp_path, text):
+def test_empty_item_in_a_float_list_is_refused(invoke_cli, tmp_path, text):
     out = tmp_path / "o.h5"
-    code, _, err = run_cli("simulate", "--u0", text, "--n-runs", "10", "--out", out)
+    code, _, err = invoke_cli("simulate", "--u0", text, "--n-runs", "10", "--out", out)
     assert code == 2 and "--u0" in err, err
     assert not out.exists() and not checkpoint_dir(out).exists()
 
@@ -212,11 +226,11 @@ def test_parse_float_list_rules():
         parse_float_list("0:1:100000000000", option="--u0")  # 800 GB of U0
 
 
-def test_threshold_refuses_an_x_div_inside_the_well(run_cli):
+def test_threshold_refuses_an_x_div_inside_the_well(invoke_cli):
     # the threshold's exact criteria decide on which side of the saddle x+ a run ends;
     # x_div <= lambda (>= every x+) would be crossed inside the well: refused (a review
     # found threshold --x-div 0.05 printing 0.2787 while the kernel diverges at 0.8 U0*)
-    code, _, err = run_cli("threshold", "--x-div", "0.1")
+    code, _, err = invoke_cli("threshold", "--x-div", "0.1")
     assert code == 2 and "--x-div = 0.1" in err and "above the" in err
-    code, _, err = run_cli("threshold", "--x-div", "0.32", "--json")
+    code, _, err = invoke_cli("threshold", "--x-div", "0.32", "--json")
     assert code == 0, err

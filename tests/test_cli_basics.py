@@ -9,27 +9,29 @@ from valvectl.io.h5 import h5_output, open_h5, put
 from valvectl.provenance import Provenance
 
 
-def test_help_lists_commands(run_cli):
-    code, out, err = run_cli("--help")
+def test_help_lists_commands(invoke_cli):
+    code, out, err = invoke_cli("--help")
     assert code == 0
     assert "synth" in out
 
 
-def test_version(run_cli):
-    code, out, _ = run_cli("--version")
+def test_version(invoke_cli):
+    code, out, _ = invoke_cli("--version")
     assert code == 0 and out.startswith("valvectl ")
 
 
-def test_unknown_option_is_usage_error(run_cli):
-    code, _, err = run_cli("--no-such-flag")
+def test_unknown_option_is_usage_error(invoke_cli):
+    code, _, err = invoke_cli("--no-such-flag")
     assert code == 2
     assert "Traceback" not in err
 
 
 def test_cone_unknown_key_names_file_and_key(tmp_path):
     p = tmp_path / "cone.toml"
-    p.write_text("[geometry]\nr_o_mm=6.65\nr_b_mm=12.7\nalpha_deg=20\nlength_mm=27\n"
-                 "thickness_mm=0.3\ncolour='red'\n[material]\nE_Pa=267000.0\n")
+    p.write_text(
+        "[geometry]\nr_o_mm=6.65\nr_b_mm=12.7\nalpha_deg=20\nlength_mm=27\n"
+        "thickness_mm=0.3\ncolour='red'\n[material]\nE_Pa=267000.0\n"
+    )
     try:
         load_cone(p)
     except ConfigError as exc:
@@ -42,8 +44,10 @@ def test_cone_unknown_key_names_file_and_key(tmp_path):
 
 def test_cone_wrong_type_rejected(tmp_path):
     p = tmp_path / "cone.toml"
-    p.write_text("[geometry]\nr_o_mm='big'\nr_b_mm=12.7\nalpha_deg=20\nlength_mm=27\n"
-                 "thickness_mm=0.3\n[material]\nE_Pa=267000.0\n")
+    p.write_text(
+        "[geometry]\nr_o_mm='big'\nr_b_mm=12.7\nalpha_deg=20\nlength_mm=27\n"
+        "thickness_mm=0.3\n[material]\nE_Pa=267000.0\n"
+    )
     try:
         load_cone(p)
     except ConfigError as exc:
@@ -96,7 +100,7 @@ def test_atomic_output_has_umask_permissions(tmp_path):
     assert (tmp_path / "a.txt").stat().st_mode & 0o777 == 0o644
 
 
-def test_messages_with_brackets_print_literally(run_cli, tmp_path):
+def test_messages_with_brackets_print_literally(invoke_cli, tmp_path):
     # info/warn go through rich; a path like "a[b]" must not be read as markup
     import shutil
     from pathlib import Path
@@ -105,6 +109,6 @@ def test_messages_with_brackets_print_literally(run_cli, tmp_path):
     d.mkdir()
     v = d / "v[2].avi"
     shutil.copy(Path(__file__).resolve().parents[1] / "sample_data/video/leaks.avi", v)
-    code, _, err = run_cli("analyze-video", v, "--frames", "0:3", "--out", d / "o[i].h5")
+    code, _, err = invoke_cli("analyze-video", v, "--frames", "0:3", "--out", d / "o[i].h5")
     assert code == 0, err
     assert f"wrote {d / 'o[i].h5'}" in err

@@ -35,11 +35,17 @@ WATCH = FORBIDDEN + ("numpy", "scipy", "rich", "importlib.metadata", "h5py")
 
 def _run(*args: str, cwd: Path) -> dict:
     env = dict(os.environ, MPLBACKEND="Agg")
-    p = subprocess.run([sys.executable, "-P", "-c", PROBE % (WATCH,), *map(str, args)],
-                       capture_output=True, text=True, env=env, cwd=cwd, timeout=300)
+    p = subprocess.run(
+        [sys.executable, "-P", "-c", PROBE % (WATCH,), *map(str, args)],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=cwd,
+        timeout=300,
+    )
     last = [ln for ln in p.stderr.splitlines() if ln.startswith("MODULES ")]
     assert last, p.stderr
-    res = json.loads(last[-1][len("MODULES "):])
+    res = json.loads(last[-1][len("MODULES ") :])
     res["stderr"] = p.stderr
     return res
 
@@ -60,12 +66,10 @@ def inputs(tmp_path_factory):
 
 LIGHT = {
     "threshold": ("threshold", "--json"),
-    "threshold-args": ("threshold", "--abar", "1.34", "--zeta", "0.3", "--lambda", "0.5",
-                       "--json"),
+    "threshold-args": ("threshold", "--abar", "1.34", "--zeta", "0.3", "--lambda", "0.5", "--json"),
     "calibrate": ("calibrate", "--ratio", "0.461", "--json"),
     "params": ("params", ROOT / "configs" / "cone_alpha10.toml", "--json"),
-    "video-info": ("video-info", ROOT / "sample_data" / "video" / "closure_bright.avi",
-                   "--json"),
+    "video-info": ("video-info", ROOT / "sample_data" / "video" / "closure_bright.avi", "--json"),
     "help": ("--help",),
     "version": ("--version",),
     "simulate-help": ("simulate", "--help"),
@@ -82,8 +86,14 @@ def test_light_commands_load_no_kernel_linalg_or_dask(name, tmp_path):
 
 
 def test_fit_c_loads_no_kernel_linalg_or_dask(inputs, tmp_path):
-    res = _run("fit-c", inputs / "sensors.h5", "--cone", ROOT / "configs" / "cone_alpha10.toml",
-               "--json", cwd=tmp_path)
+    res = _run(
+        "fit-c",
+        inputs / "sensors.h5",
+        "--cone",
+        ROOT / "configs" / "cone_alpha10.toml",
+        "--json",
+        cwd=tmp_path,
+    )
     assert res["code"] in (0, None), res["stderr"]
     assert not set(res["loaded"]) & set(FORBIDDEN), res["loaded"]
 
@@ -111,8 +121,9 @@ def test_bare_cli_loads_no_numpy_and_no_rich_for_messages(args, tmp_path):
 
 
 def test_simulate_loads_the_kernel_without_scipy_linalg(tmp_path):
-    res = _run("-q", "simulate", "--u0", "0.3", "--n-runs", "5", "--out", tmp_path / "s.h5",
-               cwd=tmp_path)
+    res = _run(
+        "-q", "simulate", "--u0", "0.3", "--n-runs", "5", "--out", tmp_path / "s.h5", cwd=tmp_path
+    )
     assert res["code"] in (0, None), res["stderr"]
     assert "numba" in res["loaded"]
     assert "scipy.linalg" not in res["loaded"], res["loaded"]
@@ -120,13 +131,20 @@ def test_simulate_loads_the_kernel_without_scipy_linalg(tmp_path):
 
 def test_numba_linear_algebra_still_works_after_the_hidden_probe():
     """The BLAS probe skipped at load does not disable np.dot in jitted code."""
-    code = ("import valvectl._numba_cache, numpy as np\n"
-            "from numba import njit\n"
-            "f = njit(lambda a, b: np.dot(a, b))\n"
-            "a = np.arange(3.0)\n"
-            "print(f(a, a))\n")
-    p = subprocess.run([sys.executable, "-P", "-c", code], capture_output=True, text=True,
-                       timeout=300, env=dict(os.environ))
+    code = (
+        "import valvectl._numba_cache, numpy as np\n"
+        "from numba import njit\n"
+        "f = njit(lambda a, b: np.dot(a, b))\n"
+        "a = np.arange(3.0)\n"
+        "print(f(a, a))\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-P", "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=dict(os.environ),
+    )
     assert p.returncode == 0, p.stderr
     assert float(p.stdout.strip()) == 5.0
 
@@ -134,15 +152,34 @@ def test_numba_linear_algebra_still_works_after_the_hidden_probe():
 def test_startup_bench_parses_importtime_and_renders_its_table():
     from valvectl.bench.startup import markdown, parse_importtime
 
-    text = ("import time: self [us] | cumulative | imported package\n"
-            "import time:       100 |        100 |   numpy.core\n"
-            "import time:       300 |        400 | numpy\n"
-            "import time:        50 |         50 | valvectl\n")
+    text = (
+        "import time: self [us] | cumulative | imported package\n"
+        "import time:       100 |        100 |   numpy.core\n"
+        "import time:       300 |        400 | numpy\n"
+        "import time:        50 |         50 | valvectl\n"
+    )
     r = parse_importtime(text)
     assert r["import_s"] == pytest.approx(450e-6)  # top level only: 400 + 50
     assert r["top"][0] == ("numpy", pytest.approx(400e-6))
-    row = {"command": "valvectl threshold --json", "floor": False, "wall_s": 0.4,
-           "cpu_s": 0.3, "rc": 0, "modules": ["numpy", "numba"], "forbidden": ["numba"], **r}
-    md = markdown({"rows": [row], "repeats": 3, "load_before": (1, 2, 3),
-                   "load_after": (1, 2, 3), "date": "d", "machine": "m", "ingest": None})
+    row = {
+        "command": "valvectl threshold --json",
+        "floor": False,
+        "wall_s": 0.4,
+        "cpu_s": 0.3,
+        "rc": 0,
+        "modules": ["numpy", "numba"],
+        "forbidden": ["numba"],
+        **r,
+    }
+    md = markdown(
+        {
+            "rows": [row],
+            "repeats": 3,
+            "load_before": (1, 2, 3),
+            "load_after": (1, 2, 3),
+            "date": "d",
+            "machine": "m",
+            "ingest": None,
+        }
+    )
     assert "| `valvectl threshold --json` | 0.400 | 0.300 |" in md and "**numba**" in md

@@ -22,19 +22,32 @@ def test_every_command_module_is_registered():
     # every command module is in the list, except the synth ones (added to `synth`)
     assert names == {n for n in on_disk if not n.startswith("synth")}
     # pulse-scan lives in sim_cmds, identify in fit_cmds, all of synth in synth_cmds
-    assert {"sim_cmds", "fit_cmds", "sensor_cmds", "video_cmds", "analyze_cmds",
-            "bench_cmds", "figures_cmds"} <= names
+    assert {
+        "sim_cmds",
+        "fit_cmds",
+        "sensor_cmds",
+        "video_cmds",
+        "analyze_cmds",
+        "bench_cmds",
+        "figures_cmds",
+    } <= names
     cmds = set(typer.main.get_command(app).commands)
-    assert {"simulate", "ingest", "analyze-video", "bench", "figures", "synth", "identify",
-            "pulse-scan"} <= cmds
+    assert {
+        "simulate",
+        "ingest",
+        "analyze-video",
+        "bench",
+        "figures",
+        "synth",
+        "identify",
+        "pulse-scan",
+    } <= cmds
 
 
 def test_an_import_error_in_a_command_module_is_not_skipped():
     # a command module that cannot be imported (here: blocked) stops the CLI loudly
-    code = ("import sys; sys.modules['valvectl.cli.video_cmds'] = None\n"
-            "import valvectl.cli.app\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       timeout=120)
+    code = "import sys; sys.modules['valvectl.cli.video_cmds'] = None\nimport valvectl.cli.app\n"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode != 0
     assert "Traceback" in r.stderr and "video_cmds" in r.stderr  # ModuleNotFoundError
 
@@ -59,4 +72,4 @@ def test_bench_video_analyze_section_calls_markdown_once(monkeypatch):
 
     monkeypatch.setattr(va, "markdown", broken)
     text, reason = bench_app._other("video_analyze", bench_app._video_analyze)
-    assert text is None and "TypeError: a real bug" in reason   # reported, not retried
+    assert text is None and "TypeError: a real bug" in reason  # reported, not retried

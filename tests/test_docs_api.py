@@ -22,9 +22,16 @@ def _blocks() -> list[str]:
 
 def test_the_page_has_an_example_per_stage():
     code = "\n".join(_blocks())
-    for call in ("valvectl.ingest(", "valvectl.fit_c(", "valvectl.analyze_video(",
-                 "valvectl.simulate(", "valvectl.fit_wait(", "valvectl.load(",
-                 "valvectl.open_source(", ".plot"):
+    for call in (
+        "valvectl.ingest(",
+        "valvectl.fit_c(",
+        "valvectl.analyze_video(",
+        "valvectl.simulate(",
+        "valvectl.fit_wait(",
+        "valvectl.load(",
+        "valvectl.open_source(",
+        ".plot",
+    ):
         assert call in code, call
 
 

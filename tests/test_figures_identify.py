@@ -38,9 +38,14 @@ def _run_step(scene: Path, step: str, build: Path, cwd: Path) -> set[Path]:
     from valvectl.figures.codedeps import module_file
 
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    r = subprocess.run([sys.executable, "-c", _RUN.format(scene=str(scene), step=step,
-                                                          build=str(build))],
-                       cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
+    r = subprocess.run(
+        [sys.executable, "-c", _RUN.format(scene=str(scene), step=step, build=str(build))],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert r.returncode == 0, r.stderr
     mods = json.loads(r.stdout.strip().splitlines()[-1])
     return {module_file(m) for m in mods} - {None}
@@ -51,10 +56,12 @@ def built(tmp_path_factory):
     """build/identify/{identify,band}.h5 from the committed trials with a small bootstrap
     (B = 16) and band (300 runs at 4 distances); scene root: the repository."""
     d = tmp_path_factory.mktemp("ident")
-    text = SCENE.read_text().replace('root = "../.."', f'root = {json.dumps(str(ROOT))}')
+    text = SCENE.read_text().replace('root = "../.."', f"root = {json.dumps(str(ROOT))}")
     text = text.replace("n_boot = 60", "n_boot = 16").replace("n_runs = 2000", "n_runs = 300")
-    text = text.replace("distances = [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.5]",
-                        "distances = [0.02, 0.1, 0.4, 1.0]")
+    text = text.replace(
+        "distances = [0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.5]",
+        "distances = [0.02, 0.1, 0.4, 1.0]",
+    )
     scene = d / "identify.toml"
     scene.write_text(text)
     build = d / "build"
@@ -69,8 +76,11 @@ def test_committed_scene_names_the_table_cone_truth_and_every_video():
         assert resolve(SCENE, f).is_file(), f
     videos = sorted(f for f in files if f.endswith(".avi"))
     assert videos == sorted(f"sample_data/trials/{t['name']}.avi" for t in TRUTH["trials"])
-    assert {"sample_data/trials/trials.csv", "configs/cone_alpha10.toml",
-            "sample_data/trials/truth.json"} <= set(scene_files(sc))
+    assert {
+        "sample_data/trials/trials.csv",
+        "configs/cone_alpha10.toml",
+        "sample_data/trials/truth.json",
+    } <= set(scene_files(sc))
 
 
 def test_steps_load_only_their_prerequisites(built):
@@ -122,9 +132,8 @@ def test_band_step_is_the_identified_model_with_the_measured_noise(built):
     np.testing.assert_allclose(u0, ident["U0_star"] * (1 + d), rtol=1e-12)
     assert a["sigma"] == pytest.approx(ident["sigma"], rel=1e-12)
     assert a["tau_c"] == pytest.approx(ident["omega"] * 0.5, rel=1e-12)
-    assert a["zeta"] == pytest.approx(ident["zeta"]) and a["abar"] == pytest.approx(
-        ident["abar"])
-    assert a["x_div"] == pytest.approx(1 - math.sqrt(0.1))   # S = 0.1 S_ref
+    assert a["zeta"] == pytest.approx(ident["zeta"]) and a["abar"] == pytest.approx(ident["abar"])
+    assert a["x_div"] == pytest.approx(1 - math.sqrt(0.1))  # S = 0.1 S_ref
     assert tw.shape == (4, 300)
     # waiting times fall with the distance (medians, every run past U0* diverges)
     med = np.median(tw, axis=1)
@@ -137,7 +146,7 @@ def test_band_step_is_the_identified_model_with_the_measured_noise(built):
     for i in closing:
         assert lo[i] <= me[i] <= hi[i] < np.inf
         assert abs(me[i] - TRUTH["trials"][i]["t_close_s"]) <= 0.2
-    assert np.all(np.isinf(hi[:2]))     # 0.5 and 0.75 U0*: no replicate closes
+    assert np.all(np.isinf(hi[:2]))  # 0.5 and 0.75 U0*: no replicate closes
 
 
 def test_report_rows_are_read_from_the_built_artifact(built):
@@ -148,8 +157,13 @@ def test_report_rows_are_read_from_the_built_artifact(built):
     rows = {r.key: r for r in collect(built["build"])}
     ident = read_identify(built["build"] / "identify" / "identify.h5")
     par = TRUTH["parameters"]
-    for k, t in (("omega", par["omega"]), ("zeta", par["zeta"]), ("lam", par["lam"]),
-                 ("abar", par["abar"]), ("U0_star", TRUTH["U0_star"])):
+    for k, t in (
+        ("omega", par["omega"]),
+        ("zeta", par["zeta"]),
+        ("lam", par["lam"]),
+        ("abar", par["abar"]),
+        ("U0_star", TRUTH["U0_star"]),
+    ):
         r = rows[f"ident_{k}"]
         assert r.ours == ident[k] and r.paper_value == pytest.approx(t)
         cov = ident[f"{k}_lo"] <= t <= ident[f"{k}_hi"]
@@ -160,7 +174,7 @@ def test_report_rows_are_read_from_the_built_artifact(built):
     wf = from_cone(load_cone(ROOT / "configs" / "cone_alpha10.toml")).omega_per_s
     r = rows["ident_omega_formula"]
     assert r.paper_value == pytest.approx(wf, rel=1e-9) and r.ours == ident["omega"]
-    assert r.status.startswith("differs")            # truth 3.0 /s vs formula 2.664 /s
+    assert r.status.startswith("differs")  # truth 3.0 /s vs formula 2.664 /s
     assert rows["ident_t_close"].verdict == "within 2 frames"
     b = rows["ident_fig4c_band"]
     assert b.ours is not None and 0 <= b.ours <= 1 and "closing trials" in b.ours_text
@@ -180,7 +194,7 @@ def test_identification_figures_render_from_the_artifacts(built, name):
     out = plot_figure(name, build=built["build"], out=built["dir"] / "figs", dpi=50)
     img = matplotlib.image.imread(out)
     assert img.ndim == 3 and img.shape[0] > 50 and img.shape[1] > 50
-    assert img[..., :3].std() > 0.05            # not a blank canvas
+    assert img[..., :3].std() > 0.05  # not a blank canvas
 
 
 def test_fig4ci_points_are_the_trials_closures_on_the_identified_axes(built):
@@ -192,12 +206,10 @@ def test_fig4ci_points_are_the_trials_closures_on_the_identified_axes(built):
     with Artifacts(built["build"]) as art:
         model, pts = band_points(art)
     w, us = ident["omega"], ident["U0_star"]
-    for p, d, t in zip(ident["per_trial"], pts["distance"], pts["omega_t_wait"],
-                       strict=True):
+    for p, d, t in zip(ident["per_trial"], pts["distance"], pts["omega_t_wait"], strict=True):
         assert d == pytest.approx(p["U0"] / us - 1)
-        assert (np.isnan(t) if p["t_close_s"] is None else t == pytest.approx(
-            w * p["t_close_s"]))
-    assert pts["omega_frame"] == pytest.approx(w * 0.1, rel=1e-6)   # 10 frames/s
+        assert np.isnan(t) if p["t_close_s"] is None else t == pytest.approx(w * p["t_close_s"])
+    assert pts["omega_frame"] == pytest.approx(w * 0.1, rel=1e-6)  # 10 frames/s
 
 
 def test_figure_aliases_are_unique_and_the_new_ones_exist():
@@ -223,7 +235,7 @@ def test_make_rules_for_the_identify_scene(tmp_path, monkeypatch):
     png = next(s for s in text.splitlines() if s.startswith("figures/fig4ab_identified.png:"))
     assert "valvectl/figures/identify_figure.py" in png
     other = next(s for s in text.splitlines() if s.startswith("figures/fig4b_x_model.png:"))
-    assert "identify_figure.py" not in other        # restyling it replots its own figures
+    assert "identify_figure.py" not in other  # restyling it replots its own figures
 
 
 def test_truth_reader_errors_name_the_file(tmp_path):

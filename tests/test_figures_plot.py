@@ -34,8 +34,7 @@ def test_saddle_node_figure_from_a_real_tiny_model_step(tmp_path):
     scene = tmp_path / "model.toml"
     scene.write_text('kind = "model"\n[saddle_node]\nn = 41\n')
     run_step(scene, "equilibria", build=tmp_path / "build")
-    out = plot_figure("figS_saddle_node", build=tmp_path / "build", out=tmp_path / "f",
-                      dpi=DPI)
+    out = plot_figure("figS_saddle_node", build=tmp_path / "build", out=tmp_path / "f", dpi=DPI)
     _check_png(out, "figS_saddle_node")
 
 
@@ -72,7 +71,7 @@ def test_detect_spikes_recovers_known_spikes_and_the_collapse():
     Q = np.where(t < 2, q0 * t / 2, q0)
     amps, times = [0.08, 0.16, 0.24], [8.0, 16.0, 24.0]
     for a, tc in zip(amps, times, strict=True):
-        Q = Q + a * q0 * np.exp(-(t - tc) ** 2 / (2 * sig ** 2))
+        Q = Q + a * q0 * np.exp(-((t - tc) ** 2) / (2 * sig**2))
     Q = np.where(t > 24.3, 0.8, Q) + rng.normal(0, 0.15, t.size)
     r = detect_spikes(t, Q, spike_sigma_s=sig)
     assert r["collapsed"] and abs(r["t_collapse"] - 24.3) < 0.1
@@ -93,16 +92,29 @@ def test_spike_map_equals_the_simulators_spike_ensemble(tmp_path):
     from valvectl.sim.spike import diverge_map
 
     p = tmp_path / "s.toml"
-    p.write_text('kind = "spike_model"\nu0_over_star = [0.8]\ndelta_grid = [0.5]\n'
-                 'periods = 6.0\n')
+    p.write_text('kind = "spike_model"\nu0_over_star = [0.8]\ndelta_grid = [0.5]\nperiods = 6.0\n')
     sc = load_scene(p)
     us = 0.2936
     u0 = np.array([0.6, 0.8, 0.9]) * us
     d = np.array([0.3, 0.5, 0.7]) * us
     a = spike_map(u0, d, sc)
-    b = np.array([[diverge_map(np.array([u]), np.array([dd / u]), sc.model.params(),
-                               spike_t=sc.spike.t, spike_width=sc.spike.width,
-                               t_max=sc.t_max, dt=sc.dt, x_div=1.0)[0, 0] for u in u0]
-                  for dd in d])
+    b = np.array(
+        [
+            [
+                diverge_map(
+                    np.array([u]),
+                    np.array([dd / u]),
+                    sc.model.params(),
+                    spike_t=sc.spike.t,
+                    spike_width=sc.spike.width,
+                    t_max=sc.t_max,
+                    dt=sc.dt,
+                    x_div=1.0,
+                )[0, 0]
+                for u in u0
+            ]
+            for dd in d
+        ]
+    )
     np.testing.assert_allclose(a, b, rtol=1e-12)
     assert np.isfinite(a).any() and not np.isfinite(a).all()

@@ -32,8 +32,9 @@ def test_the_quenched_scene_says_its_reading_and_the_ou_scene_keeps_its_own():
 
 def test_quenched_ou_scene_needs_its_second_amplitude():
     base = {"kind": "waits", "distances": [0.01, 0.1]}
-    sc = scene_from_mapping({**base, "noise": {"kind": "quenched+ou", "sigma": 0.1,
-                                               "sigma_ou": 0.02}})
+    sc = scene_from_mapping(
+        {**base, "noise": {"kind": "quenched+ou", "sigma": 0.1, "sigma_ou": 0.02}}
+    )
     kw = _noise_kwargs(sc.noise)
     assert kw["sigma_ou"] == 0.02 and kw["tau_c"] == 1.33 and kw["noise"] == "quenched+ou"
     with pytest.raises(ConfigError):
@@ -48,10 +49,18 @@ def test_report_has_both_readings(tmp_path):
         p.parent.mkdir(parents=True)
         with h5py.File(p, "w") as f:
             g = f.create_group("fit")
-            for k, v in {"a_star": a_star, "a_star_lo": a_star - 0.1,
-                         "a_star_hi": a_star + 0.1, "p": 1.4, "p_lo": 1.2, "p_hi": 1.6,
-                         "chi2_red": 0.5, "a_star_p15": a_star, "a_star_p15_lo": a_star,
-                         "a_star_p15_hi": a_star}.items():
+            for k, v in {
+                "a_star": a_star,
+                "a_star_lo": a_star - 0.1,
+                "a_star_hi": a_star + 0.1,
+                "p": 1.4,
+                "p_lo": 1.2,
+                "p_hi": 1.6,
+                "chi2_red": 0.5,
+                "a_star_p15": a_star,
+                "a_star_p15_lo": a_star,
+                "a_star_p15_hi": a_star,
+            }.items():
                 g.attrs[k] = v
     rows = {r.key: r for r in collect(tmp_path)}
     assert rows["a_star"].ours == 1.8 and rows["a_star"].status.startswith("differs")

@@ -11,21 +11,40 @@ from valvectl.figures.registry import FIGURES
 
 ROOT = Path(__file__).resolve().parents[1]
 
-PAPER = {"fig1cf_orifice_time", "fig2_buckling_frames", "fig3a_pq_steady", "fig3b_pq_noise",
-         "fig3c_pq_rescaled", "fig4a_dS_video", "fig4b_x_model", "fig4c_waiting_times",
-         "fig5_spike_phase", "figS_C_rigid", "figS_saddle_node", "figS_phase_portrait",
-         "figS_xt_noise", "figS_frechet", "figS_spikes"}
+PAPER = {
+    "fig1cf_orifice_time",
+    "fig2_buckling_frames",
+    "fig3a_pq_steady",
+    "fig3b_pq_noise",
+    "fig3c_pq_rescaled",
+    "fig4a_dS_video",
+    "fig4b_x_model",
+    "fig4c_waiting_times",
+    "fig5_spike_phase",
+    "figS_C_rigid",
+    "figS_saddle_node",
+    "figS_phase_portrait",
+    "figS_xt_noise",
+    "figS_frechet",
+    "figS_spikes",
+}
 
 
 def test_registry_is_exactly_the_fifteen_figures():
     assert set(FIGURES) == PAPER | {"fig6_pulsatile"} | {  # + the model prediction (issue 15)
-        "fig4ab_identified", "figS_identify", "fig4ci_identified"}  # + identify (issue 14)
+        "fig4ab_identified",
+        "figS_identify",
+        "fig4ci_identified",
+    }  # + identify (issue 14)
     assert len(FIGURES) == 19
 
 
 def test_every_needed_artifact_has_a_producing_scene_step():
-    have = {(name, s.name) for _, name, _, specs in
-            scene_steps(str(ROOT / "configs" / "scenes")) for s in specs}
+    have = {
+        (name, s.name)
+        for _, name, _, specs in scene_steps(str(ROOT / "configs" / "scenes"))
+        for s in specs
+    }
     for f in FIGURES.values():
         for need in f.needs:
             assert need in have, f"{f.name} needs {need}"
@@ -63,12 +82,23 @@ def test_step_rules_depend_on_the_code_they_use_and_figures_on_plotting_only():
     assert "*" not in rules_only and "$(wildcard" not in rules_only
     lam = _rule(text, "build/waits/laminar.h5").split()
     assert "valvectl/sim/kernel.py" in lam and "valvectl/figures/steps/waits.py" in lam
-    assert not any(p.startswith(("valvectl/plotting", "valvectl/sensors", "valvectl/video",
-                                 "valvectl/cli", "valvectl/fit")) for p in lam)
+    assert not any(
+        p.startswith(
+            (
+                "valvectl/plotting",
+                "valvectl/sensors",
+                "valvectl/video",
+                "valvectl/cli",
+                "valvectl/fit",
+            )
+        )
+        for p in lam
+    )
     ing = _rule(text, "build/pq_soft/sensors.h5").split()
     assert "sample_data/logs/soft_ramp.log" in ing
-    assert not any(p.startswith(("valvectl/sim", "valvectl/video", "valvectl/plotting"))
-                   for p in ing)
+    assert not any(
+        p.startswith(("valvectl/sim", "valvectl/video", "valvectl/plotting")) for p in ing
+    )
     fit = _rule(text, "build/waits/fit.h5")
     assert "build/waits/sim.h5" in fit
     png = _rule(text, "figures/fig4c_waiting_times.png").split()
@@ -91,9 +121,14 @@ def test_rules_file_is_regenerated_when_code_it_was_computed_from_changes():
     finally:
         os.chdir(cwd)
     deps = _rule(text, "build/figures.mk").split()
-    for f in ("valvectl/figures/makefile.py", "valvectl/figures/codedeps.py",
-              "valvectl/figures/registry.py", "valvectl/figures/steps/waits.py",
-              "valvectl/sim/kernel.py", "valvectl/report/reproduction.py"):
+    for f in (
+        "valvectl/figures/makefile.py",
+        "valvectl/figures/codedeps.py",
+        "valvectl/figures/registry.py",
+        "valvectl/figures/steps/waits.py",
+        "valvectl/sim/kernel.py",
+        "valvectl/report/reproduction.py",
+    ):
         assert f in deps
     assert "build/figures.mk:" not in rules()
     # a removed source file does not stop make: it has an empty rule (make -MP style)

@@ -30,13 +30,18 @@ def _write(tmp_path, text, name="s.toml"):
     return p
 
 
-@pytest.mark.parametrize("text, key", [
-    ('kind = "waits"\ndistances = [0.1]\nn_run = 5\n', "n_run"),
-    ('kind = "waits"\ndistances = [0.1]\n[model]\nlambda = 0.3\n', "model.lambda"),
-    ('kind = "pq"\nlogs = ["a"]\nrig = "r"\ncone = "c"\nseide = "x"\n', "seide"),
-    ('kind = "video_set"\n[[runs]]\nname = "a"\nvideo = "v.avi"\nflow_mL_s = 1.0\n'
-     'fps = 3\n', "runs[0].fps"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ('kind = "waits"\ndistances = [0.1]\nn_run = 5\n', "n_run"),
+        ('kind = "waits"\ndistances = [0.1]\n[model]\nlambda = 0.3\n', "model.lambda"),
+        ('kind = "pq"\nlogs = ["a"]\nrig = "r"\ncone = "c"\nseide = "x"\n', "seide"),
+        (
+            'kind = "video_set"\n[[runs]]\nname = "a"\nvideo = "v.avi"\nflow_mL_s = 1.0\nfps = 3\n',
+            "runs[0].fps",
+        ),
+    ],
+)
 def test_unknown_key_is_a_config_error_naming_file_and_key(tmp_path, text, key):
     p = _write(tmp_path, text)
     with pytest.raises(ConfigError) as ei:
@@ -52,8 +57,7 @@ def test_wrong_type_and_unknown_kind_are_config_errors(tmp_path):
     with pytest.raises(ConfigError, match="kind"):
         load_scene(_write(tmp_path, 'kind = "movie"\n'))
     with pytest.raises(ConfigError, match="exactly one of video"):
-        load_scene(_write(tmp_path, 'kind = "video_set"\n[[runs]]\nname = "a"\n'
-                                    'flow_mL_s = 1.0\n'))
+        load_scene(_write(tmp_path, 'kind = "video_set"\n[[runs]]\nname = "a"\nflow_mL_s = 1.0\n'))
 
 
 def test_scene_objects_are_frozen():
@@ -70,8 +74,7 @@ def test_relative_paths_are_anchored_at_the_scenes_root():
     assert resolve(p, "/abs/x.log") == Path("/abs/x.log")
 
 
-def test_without_root_paths_are_relative_to_the_scene_file_and_no_checkout_is_assumed(
-        tmp_path):
+def test_without_root_paths_are_relative_to_the_scene_file_and_no_checkout_is_assumed(tmp_path):
     # no pyproject.toml is looked for: a scene anywhere works the same
     (tmp_path / "pyproject.toml").write_text("")
     d = tmp_path / "a" / "b"
@@ -89,17 +92,18 @@ def test_without_root_paths_are_relative_to_the_scene_file_and_no_checkout_is_as
         resolve(p, "x.log")
 
 
-def test_step_with_a_bad_scene_exits_2_and_writes_nothing(tmp_path, run_cli):
+def test_step_with_a_bad_scene_exits_2_and_writes_nothing(tmp_path, invoke_cli):
     p = _write(tmp_path, 'kind = "model"\ncolour = "red"\n')
-    code, out, err = run_cli("figures", "step", p, "equilibria", "--build", tmp_path / "b")
+    code, out, err = invoke_cli("figures", "step", p, "equilibria", "--build", tmp_path / "b")
     assert code == 2
     assert "colour" in err and str(p) in err
     assert not (tmp_path / "b").exists()
 
 
-def test_unknown_step_is_a_config_error(tmp_path, run_cli):
-    code, _, err = run_cli("figures", "step", ROOT / "configs/scenes/model.toml", "nope",
-                           "--build", tmp_path)
+def test_unknown_step_is_a_config_error(tmp_path, invoke_cli):
+    code, _, err = invoke_cli(
+        "figures", "step", ROOT / "configs/scenes/model.toml", "nope", "--build", tmp_path
+    )
     assert code == 2 and "equilibria" in err
 
 
@@ -140,8 +144,8 @@ def test_direct_step_output_carries_the_same_scene_attributes(tmp_path):
         assert "valvectl_version" in f.attrs and "inputs" in f.attrs
 
 
-def test_list_json_names_the_fifteen_figures(run_cli):
+def test_list_json_names_the_fifteen_figures(invoke_cli):
     import json
 
-    code, out, _ = run_cli("figures", "list", "--json")
+    code, out, _ = invoke_cli("figures", "list", "--json")
     assert code == 0 and len(json.loads(out)) == 19  # 15 of the paper + fig6 + 3 identify

@@ -25,13 +25,22 @@ def _cones(distances=None):
     from valvectl.synth.waits import DEFAULT_DISTANCES, WaitsCone
 
     out = []
-    for name, f in (("a10", "configs/cone_alpha10.toml"),
-                    ("a20", "configs/cone_alpha20_fig4c.toml")):
+    for name, f in (
+        ("a10", "configs/cone_alpha10.toml"),
+        ("a20", "configs/cone_alpha20_fig4c.toml"),
+    ):
         c = load_cone(ROOT / f)
         cp = from_cone(c)
-        out.append(WaitsCone(name, cp.omega_per_s, cp.velocity_scale_mm_s, c.geometry.r_b_mm,
-                             c.geometry.alpha_deg,
-                             (distances or DEFAULT_DISTANCES)[name]))
+        out.append(
+            WaitsCone(
+                name,
+                cp.omega_per_s,
+                cp.velocity_scale_mm_s,
+                c.geometry.r_b_mm,
+                c.geometry.alpha_deg,
+                (distances or DEFAULT_DISTANCES)[name],
+            )
+        )
     return out
 
 
@@ -68,10 +77,13 @@ def test_generator_uses_the_waits_scenes_model():
 
     w = load_scene(ROOT / "configs" / "scenes" / "waits.toml")
     d = WaitsDesign()
-    assert (d.abar, d.zeta, d.lam, d.x_div) == (w.model.abar, w.model.zeta, w.model.lam,
-                                                w.model.x_div)
-    assert (d.sigma, d.tau_c, d.dt, d.periods) == (w.noise.sigma, w.noise.tau_c, w.dt,
-                                                   w.periods)
+    assert (d.abar, d.zeta, d.lam, d.x_div) == (
+        w.model.abar,
+        w.model.zeta,
+        w.model.lam,
+        w.model.x_div,
+    )
+    assert (d.sigma, d.tau_c, d.dt, d.periods) == (w.noise.sigma, w.noise.tau_c, w.dt, w.periods)
 
 
 def test_generator_is_deterministic_and_seeded():
@@ -111,7 +123,7 @@ def test_fresh_draw_measured_within_one_frame(tmp_path):
         r = render_trial(t, dr.paths[t.name], des, om[t.cone])
         s = r.area_px2 / r.area_px2[0]
         if t.closure_frame >= 0:
-            assert s[:t.closure_frame].min() > 0.2 and s[t.closure_frame:].max() < 0.07
+            assert s[: t.closure_frame].min() > 0.2 and s[t.closure_frame :].max() < 0.07
         p = tmp_path / f"{t.name}.avi"
         write_avi_mjpg(p, r.frames, t.fps)
         with open_source(p) as src:
@@ -123,7 +135,7 @@ def test_fresh_draw_measured_within_one_frame(tmp_path):
         err_frames = (res.closure.t_close - t.t_wait_s) * t.fps
         assert 0 <= err_frames < 1, (t.name, err_frames)
         assert res.closure.frame_close == t.closure_frame
-        assert t.closure_frame >= des.min_frames   # >= 30 frames: resolved to <= 3.3 %
+        assert t.closure_frame >= des.min_frames  # >= 30 frames: resolved to <= 3.3 %
     assert n_closed >= 4
 
 
@@ -143,21 +155,30 @@ def test_step_matches_the_generators_truth(step_out):
         # within one frame, and never early (see test_fresh_draw_measured_within_one_frame)
         err = (t_close[closed] - tw[closed]) * fps[closed]
         assert np.all((err >= 0) & (err < 1)), err
-        assert np.all(np.isnan(t_close[~closed]))           # never closed: NaN, not 0
+        assert np.all(np.isnan(t_close[~closed]))  # never closed: NaN, not 0
         # d and U0 from the flow through the cone file = the generator's (same formula,
         # same rounded Q: equal to rounding, 1e-12)
-        np.testing.assert_allclose(g["distance"][()], truth["distance"][idx], rtol=0,
-                                   atol=1e-12)
+        np.testing.assert_allclose(g["distance"][()], truth["distance"][idx], rtol=0, atol=1e-12)
         np.testing.assert_allclose(g["U0"][()], truth["U0"][idx], rtol=1e-12)
-        np.testing.assert_allclose(g["omega_t_wait"][closed],
-                                   g["omega"][closed] * t_close[closed], rtol=1e-12)
+        np.testing.assert_allclose(
+            g["omega_t_wait"][closed], g["omega"][closed] * t_close[closed], rtol=1e-12
+        )
         np.testing.assert_allclose(f["truth/t_close_error_frames"][closed], err, atol=1e-9)
 
 
 def test_step_datasets_and_units(step_out):
-    want = {"distance": "1", "omega_t_wait": "1", "t_close": "s", "U0": "1",
-            "flow_mL_s": "mL/s", "omega": "1/s", "fps": "1/s", "cone_index": "1",
-            "frame_close": "1", "n_frames": "1"}
+    want = {
+        "distance": "1",
+        "omega_t_wait": "1",
+        "t_close": "s",
+        "U0": "1",
+        "flow_mL_s": "mL/s",
+        "omega": "1/s",
+        "fps": "1/s",
+        "cone_index": "1",
+        "frame_close": "1",
+        "n_frames": "1",
+    }
     with h5py.File(step_out) as f:
         g = f["experiment"]
         for k, u in want.items():
@@ -167,7 +188,7 @@ def test_step_datasets_and_units(step_out):
             assert "units" in f["truth"][k].attrs
         import json
 
-        assert json.loads(f.attrs["config"])["step"] == "closure"   # provenance
+        assert json.loads(f.attrs["config"])["step"] == "closure"  # provenance
         assert g.attrs["U0_star"] == pytest.approx(0.2936, abs=1e-4)
         assert g.attrs["synthetic"]
         # two cones, both in the figure

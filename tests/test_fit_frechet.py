@@ -49,11 +49,13 @@ def test_density_matches_scipy_invweibull():
     # from t = 3 up: below, scipy's logpdf underflows to -inf (ours stays finite)
     t = np.geomspace(3.0, 100, 200)
     # identical formula up to rounding: 1e-12 is ~1e3 ulps of log-densities of size ~10
-    np.testing.assert_allclose(frechet_logpdf(t, 3.2, 7.0),
-                               invweibull(c=3.2, scale=7.0).logpdf(t), rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        frechet_logpdf(t, 3.2, 7.0), invweibull(c=3.2, scale=7.0).logpdf(t), rtol=1e-12, atol=1e-12
+    )
     assert np.all(np.isfinite(frechet_logpdf(np.geomspace(0.5, 3, 20), 3.2, 7.0)))
-    np.testing.assert_allclose(frechet_logsf(t, 3.2, 7.0),
-                               invweibull(c=3.2, scale=7.0).logsf(t), rtol=1e-10, atol=1e-13)
+    np.testing.assert_allclose(
+        frechet_logsf(t, 3.2, 7.0), invweibull(c=3.2, scale=7.0).logsf(t), rtol=1e-10, atol=1e-13
+    )
 
 
 def test_density_integrates_to_one_but_papers_printed_formula_does_not():
@@ -85,8 +87,7 @@ def test_uncensored_fit_is_the_mle_scipy_finds():
     ll_scipy = invweibull(c=c, scale=sc).logpdf(t).sum()
     # ours is at least as high as scipy's optimum (tiny slack for rounding)
     assert fit.loglik >= ll_scipy - 1e-8
-    assert fit.loglik == pytest.approx(invweibull(c=fit.a, scale=fit.s).logpdf(t).sum(),
-                                       abs=1e-8)
+    assert fit.loglik == pytest.approx(invweibull(c=fit.a, scale=fit.s).logpdf(t).sum(), abs=1e-8)
     assert fit.a == pytest.approx(c, rel=1e-3) and fit.s == pytest.approx(sc, rel=1e-4)
     assert fit.n_censored == 0
 
@@ -185,10 +186,13 @@ def test_none_censored_needs_no_t_max():
     assert fit_frechet(t).ok
 
 
-@pytest.mark.parametrize("bad, msg", [
-    (np.array([1.0, np.nan, 2.0]), "NaN"),
-    (np.array([1.0, -1.0, 2.0]), "> 0"),
-])
+@pytest.mark.parametrize(
+    "bad, msg",
+    [
+        (np.array([1.0, np.nan, 2.0]), "NaN"),
+        (np.array([1.0, -1.0, 2.0]), "> 0"),
+    ],
+)
 def test_invalid_times_raise(bad, msg):
     with pytest.raises(ValueError, match=msg):
         fit_frechet(bad)
@@ -243,13 +247,18 @@ def test_fit_waiting_times_ensemble_recovers_the_law():
     a_true = _synthetic_a(d)
     s_true = 30.0 / (1 + 5 * d)
     t_max = 40 * math.pi
-    tw = np.array([invweibull(c=a, scale=s).rvs(size=3000, random_state=rng)
-                   for a, s in zip(a_true, s_true, strict=True)])
+    tw = np.array(
+        [
+            invweibull(c=a, scale=s).rvs(size=3000, random_state=rng)
+            for a, s in zip(a_true, s_true, strict=True)
+        ]
+    )
     tw[tw > 0.98 * s_true[:, None] * 1.1] = np.inf  # censor the top ~15-25% per row
     tw[tw > t_max] = np.inf
     t_cut = np.minimum(0.98 * s_true * 1.1, t_max)[:, None]
-    res = fit_waiting_times(u_star * (1 + d), tw, t_max=t_cut, U0_star=u_star,
-                            t_laminar=s_true * 0.9, ci="wald")
+    res = fit_waiting_times(
+        u_star * (1 + d), tw, t_max=t_cut, U0_star=u_star, t_laminar=s_true * 0.9, ci="wald"
+    )
     assert np.all(res.column("n_censored") > 0)
     np.testing.assert_allclose(res.distance, d, rtol=1e-12)
     se = (res.column("a_hi") - res.column("a_lo")) / (2 * 1.96)
@@ -322,10 +331,19 @@ def test_plateau_powerlaw_matches_scipy_curve_fit(seed):
     grid = np.linspace(0.2, 5.0, 97)
     p0 = float(grid[int(np.argmin([_wls_linear(d**p, a, w)[2] for p in grid]))])
     c0 = _wls_linear(d**p0, a, w)[0]
-    popt, pcov = curve_fit(lambda x, s, k, p: s + k * x**p, d, a, p0=[c0[0], c0[1], p0],
-                           sigma=sig, absolute_sigma=True,
-                           bounds=([-np.inf, -np.inf, 0.01], [np.inf, np.inf, 20.0]),
-                           max_nfev=20000, xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    popt, pcov = curve_fit(
+        lambda x, s, k, p: s + k * x**p,
+        d,
+        a,
+        p0=[c0[0], c0[1], p0],
+        sigma=sig,
+        absolute_sigma=True,
+        bounds=([-np.inf, -np.inf, 0.01], [np.inf, np.inf, 20.0]),
+        max_nfev=20000,
+        xtol=1e-14,
+        ftol=1e-14,
+        gtol=1e-14,
+    )
     # both at the least-squares minimum: ~1e-7 (the flat direction of chi2 in p)
     assert pl.p == pytest.approx(popt[2], rel=1e-6, abs=1e-7)
     assert pl.a_star == pytest.approx(popt[0], rel=1e-6, abs=1e-6)

@@ -119,8 +119,7 @@ def test_fit_waiting_times_passes_the_likelihood_on():
     rng = np.random.default_rng(2)
     tw = np.vstack([_frechet(800, rng), _frechet(800, rng, a=8.0, s=6.0)])
     tw[0, :300] = np.inf
-    res = fit_waiting_times([0.3, 0.31], tw, t_max=100.0, U0_star=0.29,
-                            likelihood="diverged")
+    res = fit_waiting_times([0.3, 0.31], tw, t_max=100.0, U0_star=0.29, likelihood="diverged")
     assert res.likelihood == "diverged"
     assert all(f.likelihood == "diverged" for f in res.fits)
     assert res.fits[0].n_censored == 300 and res.fits[0].a_lo <= A <= res.fits[0].a_hi
@@ -137,18 +136,21 @@ def _write_sim(path, tw, t_max=40 * math.pi):
         g.attrs["U0_star"] = 0.3
 
 
-def test_cli_fit_wait_diverged_only_and_truncated(run_cli, tmp_path):
+def test_cli_fit_wait_diverged_only_and_truncated(invoke_cli, tmp_path):
     rng = np.random.default_rng(4)
     tw = np.vstack([_frechet(1500, rng) for _ in range(5)])
     tw[:, :700] = np.inf  # half never diverge
     sim = tmp_path / "sim.h5"
     _write_sim(sim, tw)
     res = {}
-    for args in ([], ["--diverged-only"], ["--likelihood", "truncated"],
-                 ["--likelihood", "diverged", "--diverged-only"]):
+    for args in (
+        [],
+        ["--diverged-only"],
+        ["--likelihood", "truncated"],
+        ["--likelihood", "diverged", "--diverged-only"],
+    ):
         out = tmp_path / f"fit{len(res)}.h5"
-        code, stdout, err = run_cli("--quiet", "fit-wait", sim, "--json", "--out", out,
-                                    *args)
+        code, stdout, err = invoke_cli("--quiet", "fit-wait", sim, "--json", "--out", out, *args)
         assert code == 0, err
         js = json.loads(stdout)
         res[tuple(args)] = js
@@ -161,7 +163,7 @@ def test_cli_fit_wait_diverged_only_and_truncated(run_cli, tmp_path):
     a_div = np.array([r["a"] for r in res[("--diverged-only",)]["per_u0"]])
     a_cen = np.array([r["a"] for r in res[()]["per_u0"]])
     assert np.all(np.abs(a_div - A) < 0.6) and np.all(a_cen < 1.5)
-    code, _, err = run_cli("fit-wait", sim, "--diverged-only", "--likelihood", "truncated")
+    code, _, err = invoke_cli("fit-wait", sim, "--diverged-only", "--likelihood", "truncated")
     assert code == 2 and "--diverged-only" in err
-    code, _, err = run_cli("fit-wait", sim, "--likelihood", "complete")
+    code, _, err = invoke_cli("fit-wait", sim, "--likelihood", "complete")
     assert code == 2

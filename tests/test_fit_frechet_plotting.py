@@ -20,13 +20,18 @@ def _result():
     rng = np.random.default_rng(0)
     d = np.array([-0.02, 0.02, 0.05, 0.1, 0.2, 0.4])  # one point below threshold
     a, s = 5.6 + 20 * np.abs(d) ** 1.5, 30 / (1 + 5 * np.abs(d))
-    tw = np.array([invweibull(c=ai, scale=si).rvs(size=400, random_state=rng)
-                   for ai, si in zip(a, s, strict=True)])
+    tw = np.array(
+        [
+            invweibull(c=ai, scale=si).rvs(size=400, random_state=rng)
+            for ai, si in zip(a, s, strict=True)
+        ]
+    )
     t_max = 33.0
     tw[tw > t_max] = np.inf
     tw[0, :300] = np.inf  # mostly censored row: its median is not defined
-    res = fit_waiting_times(0.3 * (1 + d), tw, t_max=t_max, U0_star=0.3,
-                            t_laminar=0.9 * s, ci="wald")
+    res = fit_waiting_times(
+        0.3 * (1 + d), tw, t_max=t_max, U0_star=0.3, t_laminar=0.9 * s, ci="wald"
+    )
     return res, tw, t_max
 
 
@@ -71,8 +76,14 @@ def test_fig4c_model_with_laminar_and_experiments():
     fig, ax = plt.subplots()
     try:
         lam = (res.distance, np.where(res.distance > 0.3, math.inf, res.t_laminar))
-        exp = [{"distance": [0.03, 0.1], "omega_t_wait": [20.0, 12.0], "label": "cone 1",
-                "color": "tab:red"}]
+        exp = [
+            {
+                "distance": [0.03, 0.1],
+                "omega_t_wait": [20.0, 12.0],
+                "label": "cone 1",
+                "color": "tab:red",
+            }
+        ]
         assert pf.plot_fig4c_model(ax, res.distance, tw, laminar=lam, experiments=exp) is ax
         labels = [line.get_label() for line in ax.lines]
         assert "no noise" in labels and "cone 1" in labels and "median" in labels

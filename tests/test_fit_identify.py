@@ -87,9 +87,18 @@ def test_model_curve_matches_solve_ivp_and_its_closure_time():
 
         def hit(tau, s, cap=cap):
             return s[0] - cap
+
         hit.terminal = True
-        sol = solve_ivp(f, (0, om * 20.0), [0, 0], method="DOP853", rtol=1e-10, atol=1e-12,
-                        dense_output=True, events=hit)
+        sol = solve_ivp(
+            f,
+            (0, om * 20.0),
+            [0, 0],
+            method="DOP853",
+            rtol=1e-10,
+            atol=1e-12,
+            dense_output=True,
+            events=hit,
+        )
         tau = om * t
         ref = np.where(tau <= sol.t[-1], sol.sol(np.minimum(tau, sol.t[-1]))[0], cap)
         assert np.max(np.abs(xm - np.minimum(ref, cap))) < 2e-5
@@ -102,8 +111,8 @@ def test_model_curve_matches_solve_ivp_and_its_closure_time():
 def test_observation_models_on_a_uniform_contraction():
     x = np.array([0.0, 0.05, 0.1, 0.2, 0.5])
     s_ref = 1234.5
-    area = s_ref * (1 - x) ** 2           # a disc shrunk by h = r_o x
-    dS = s_ref - area                     # symmetric difference with the rest disc
+    area = s_ref * (1 - x) ** 2  # a disc shrunk by h = r_o x
+    dS = s_ref - area  # symmetric difference with the rest disc
     assert x_from_area(area, s_ref) == pytest.approx(x, abs=1e-12)
     # the paper's dS ~ 2 pi r_o h reads x - x^2/2: 2.5 % low at 0.05, 10 % at 0.2
     lin = x_from_dS(dS, s_ref)
@@ -127,7 +136,7 @@ def test_noise_free_trials_recover_the_truth():
     closed = [t.closed for t in res.trials]
     assert closed == [False] * 3 + [True] * 4
     for t, d in zip(res.trials, tr, strict=True):
-        if t.closed:   # the model's closure inside the frame the data say it closed in
+        if t.closed:  # the model's closure inside the frame the data say it closed in
             assert d.t_close - 1 / FPS <= t.t_close_model_s <= d.t_close + 1e-9
 
 
@@ -144,7 +153,7 @@ def test_one_percent_flow_noise_within_the_requirement(seed):
     for k in ("zeta", "lam", "abar"):
         assert abs(e[k]) < 0.10, e
     assert abs(e["U0_star"]) < 0.03, e
-    assert 0.005 < res.sigma < 0.02      # the estimated flow noise, truth 0.01
+    assert 0.005 < res.sigma < 0.02  # the estimated flow noise, truth 0.01
 
 
 def test_weights_remove_most_of_the_naive_bias_near_threshold():
@@ -182,7 +191,7 @@ def test_wrong_observation_model_is_flagged():
 def test_wrong_cone_radius_is_flagged_when_abar_comes_from_the_geometry():
     # r_b 10 % too large: every flow becomes U0 / 1.21. With abar fixed (as by
     # --abar-from-geometry) no (omega, zeta, lambda) fits all trials: z ~ 25
-    tr = make_trials(np.linspace(0.5, 1.6, 7), 0.01, seed=5, q_scale=1 / 1.1 ** 2)
+    tr = make_trials(np.linspace(0.5, 1.6, 7), 0.01, seed=5, q_scale=1 / 1.1**2)
     res = identify(tr, FitOptions(sigma=0.01, n_boot=20, fixed={"abar": TRUTH[3]}))
     assert res.misfit, (res.chi2_z, rel_err(res))
 
@@ -192,7 +201,7 @@ def test_wrong_cone_radius_with_abar_free_moves_abar_not_q_star():
     # large, U0 / 1.56) is absorbed by abar (~ x 2.5) and U0* (in the wrong units), not
     # flagged (z ~ 2.3); the threshold *flow* omega U0* / k (k the same wrong
     # calibration) stays right: Q* is what these data pin down
-    k = 1 / 1.25 ** 2
+    k = 1 / 1.25**2
     tr = make_trials(np.linspace(0.5, 1.6, 7), 0.01, seed=5, q_scale=k)
     res = identify(tr, FitOptions(sigma=0.01, n_boot=0))
     assert res.theta["abar"] > 2 * TRUTH[3]
@@ -210,8 +219,8 @@ def test_right_model_is_not_flagged():
 def test_si_route_brackets_the_threshold_and_calibrates():
     tr = make_trials([0.5, 0.8, 0.97, 1.03, 1.3], 0.0, seed=6)
     s = si_route(tr, TRUTH[0], TRUTH[3])
-    assert s.trial == "t2"                        # the open trial nearest the threshold
-    assert s.u0_star == pytest.approx(U0S, rel=0.03)   # midpoint of 0.97 and 1.03 U0*
+    assert s.trial == "t2"  # the open trial nearest the threshold
+    assert s.u0_star == pytest.approx(U0S, rel=0.03)  # midpoint of 0.97 and 1.03 U0*
     assert s.ratio > 1 and s.hump > s.level > 0
     assert not s.error and s.lam > 0 and s.zeta > 0
     # no bracket (every trial open): an error, no numbers

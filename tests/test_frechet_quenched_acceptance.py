@@ -27,11 +27,13 @@ P = Params()
 def _fit(seed, likelihood="diverged", d_range=(0.0, 0.5)):
     us = u0_star(P, x_div=10.0)
     u0 = us * (1 + D)
-    tw = simulate_ensemble(u0, 5000, P, Noise("quenched", 0.1), t_max=TMAX, dt=0.05,
-                           x_div=10.0, seed=seed)
+    tw = simulate_ensemble(
+        u0, 5000, P, Noise("quenched", 0.1), t_max=TMAX, dt=0.05, x_div=10.0, seed=seed
+    )
     tl = laminar_wait(u0, P, t_max=TMAX, dt=0.05, x_div=10.0)
-    return fit_waiting_times(u0, tw, t_max=TMAX, U0_star=us, t_laminar=tl,
-                             likelihood=likelihood, d_range=d_range)
+    return fit_waiting_times(
+        u0, tw, t_max=TMAX, U0_star=us, t_laminar=tl, likelihood=likelihood, d_range=d_range
+    )
 
 
 @pytest.mark.parametrize("seed", [0, 1])
@@ -69,16 +71,39 @@ def test_censored_fit_of_the_same_runs_cannot_be_the_sis():
     np.testing.assert_allclose(tru.column("a"), div.column("a"), rtol=1e-4)
 
 
-def test_quenched_acceptance_through_the_commands(run_cli, tmp_path):
+def test_quenched_acceptance_through_the_commands(invoke_cli, tmp_path):
     # the same through `simulate` and `fit-wait` (the command lines)
     us = u0_star(P, x_div=10.0)
     u0 = ",".join(f"{us * (1 + d):.10f}" for d in D)
     sim = tmp_path / "q.h5"
-    code, _, err = run_cli("--quiet", "simulate", "--noise", "quenched", "--sigma", "0.1",
-                           "--x-div", "10", "--u0", u0, "--n-runs", "5000", "--out", sim)
+    code, _, err = invoke_cli(
+        "--quiet",
+        "simulate",
+        "--noise",
+        "quenched",
+        "--sigma",
+        "0.1",
+        "--x-div",
+        "10",
+        "--u0",
+        u0,
+        "--n-runs",
+        "5000",
+        "--out",
+        sim,
+    )
     assert code == 0, err
-    code, out, err = run_cli("--quiet", "fit-wait", sim, "--diverged-only", "--u0-star",
-                             f"{us:.12g}", "--distance-range", "0:0.5", "--json")
+    code, out, err = invoke_cli(
+        "--quiet",
+        "fit-wait",
+        sim,
+        "--diverged-only",
+        "--u0-star",
+        f"{us:.12g}",
+        "--distance-range",
+        "0:0.5",
+        "--json",
+    )
     assert code == 0, err
     js = json.loads(out)
     assert js["likelihood"] == "diverged"

@@ -21,9 +21,13 @@ from hypothesis import strategies as st
 ROOT = Path(__file__).resolve().parents[1]
 CONE = ROOT / "configs" / "cone_rigid.toml"
 RIG = ROOT / "configs" / "rig.toml"
-FUZZ = settings(max_examples=25, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow,
-                                       HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=25,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 
 
 @pytest.fixture(scope="module")
@@ -34,11 +38,25 @@ def good(tmp_path_factory):
     d = tmp_path_factory.mktemp("good")
     log = d / "a.log"
     n = 400
-    log.write_text("t_us,p_raw,q_raw,trig\n" + "".join(
-        f"{1000 * i},{800 + (i * 3) % 400},{2048 + (i * 5) % 600},0\n" for i in range(n)))
-    for argv in (["-q", "simulate", "--u0", "0.3,0.31", "--n-runs", "40", "--t-max", "30",
-                  "--out", str(d / "sim.h5")],
-                 ["-q", "ingest", str(log), "--rig", str(RIG), "--out", str(d / "sens.h5")]):
+    log.write_text(
+        "t_us,p_raw,q_raw,trig\n"
+        + "".join(f"{1000 * i},{800 + (i * 3) % 400},{2048 + (i * 5) % 600},0\n" for i in range(n))
+    )
+    for argv in (
+        [
+            "-q",
+            "simulate",
+            "--u0",
+            "0.3,0.31",
+            "--n-runs",
+            "40",
+            "--t-max",
+            "30",
+            "--out",
+            str(d / "sim.h5"),
+        ],
+        ["-q", "ingest", str(log), "--rig", str(RIG), "--out", str(d / "sens.h5")],
+    ):
         try:
             main(argv)
         except SystemExit as exc:
@@ -62,22 +80,25 @@ def _assert_clear_error(code, so, se, out: Path):
 
 @FUZZ
 @given(kind=st.sampled_from(["sim", "sens"]), frac=st.floats(0.0, 0.999))
-def test_truncated_outputs(run_cli, good, kind, frac):
+def test_truncated_outputs(invoke_cli, good, kind, frac):
     """A file cut anywhere (a copy that died mid-transfer)."""
     with tempfile.TemporaryDirectory(prefix="fuzz-") as d:
         p, out = Path(d) / "in.h5", Path(d) / "out.h5"
-        p.write_bytes(good[kind][:int(frac * len(good[kind]))])
-        _assert_clear_error(*run_cli(*_cmd(kind, p, out)), out)
+        p.write_bytes(good[kind][: int(frac * len(good[kind]))])
+        _assert_clear_error(*invoke_cli(*_cmd(kind, p, out)), out)
 
 
 @FUZZ
-@given(kind=st.sampled_from(["sim", "sens"]), data=st.binary(max_size=4096),
-       hdf5_signature=st.booleans())
-def test_random_bytes_as_h5(run_cli, kind, data, hdf5_signature):
+@given(
+    kind=st.sampled_from(["sim", "sens"]),
+    data=st.binary(max_size=4096),
+    hdf5_signature=st.booleans(),
+)
+def test_random_bytes_as_h5(invoke_cli, kind, data, hdf5_signature):
     with tempfile.TemporaryDirectory(prefix="fuzz-") as d:
         p, out = Path(d) / "in.h5", Path(d) / "out.h5"
         p.write_bytes((b"\x89HDF\r\n\x1a\n" if hdf5_signature else b"") + data)
-        _assert_clear_error(*run_cli(*_cmd(kind, p, out)), out)
+        _assert_clear_error(*invoke_cli(*_cmd(kind, p, out)), out)
 
 
 def _foreign(path: Path, case: str) -> str:
@@ -127,27 +148,38 @@ def _foreign(path: Path, case: str) -> str:
     raise AssertionError(case)
 
 
-@pytest.mark.parametrize("case", [
-    "other_tool", "sensors_given_to_fit_wait", "sim_given_to_fit_c", "t_wait_strings",
-    "t_wait_wrong_shape", "sim_is_a_group_of_groups", "sensors_lengths_differ",
-    "sensors_Q_text", "sensors_bad_attribute", "sensors_is_a_dataset"])
-def test_foreign_hdf5(run_cli, tmp_path, case):
+@pytest.mark.parametrize(
+    "case",
+    [
+        "other_tool",
+        "sensors_given_to_fit_wait",
+        "sim_given_to_fit_c",
+        "t_wait_strings",
+        "t_wait_wrong_shape",
+        "sim_is_a_group_of_groups",
+        "sensors_lengths_differ",
+        "sensors_Q_text",
+        "sensors_bad_attribute",
+        "sensors_is_a_dataset",
+    ],
+)
+def test_foreign_hdf5(invoke_cli, tmp_path, case):
     p, out = tmp_path / "in.h5", tmp_path / "out.h5"
     kind = _foreign(p, case)
     before = p.read_bytes()
-    _assert_clear_error(*run_cli(*_cmd(kind, p, out)), out)
+    _assert_clear_error(*invoke_cli(*_cmd(kind, p, out)), out)
     assert p.read_bytes() == before  # inputs never modified
 
 
 @pytest.mark.parametrize("what", ["folder", "empty", "text"])
-def test_not_a_file(run_cli, tmp_path, what):
+def test_not_a_file(invoke_cli, tmp_path, what):
     p, out = tmp_path / "in.h5", tmp_path / "out.h5"
     if what == "folder":
         p.mkdir()
     else:
         p.write_bytes(b"" if what == "empty" else b"U0,t_wait\n0.3,1\n")
     for kind in ("sim", "sens"):
-        _assert_clear_error(*run_cli(*_cmd(kind, p, out)), out)
+        _assert_clear_error(*invoke_cli(*_cmd(kind, p, out)), out)
 
 
 # ----------------------------------------------------------------------- figures
@@ -160,27 +192,28 @@ def _build_with(tmp_path: Path, content: bytes) -> Path:
 
 
 @pytest.mark.parametrize("content", [b"", b"\x89HDF\r\n\x1a\n\x00\x00junk", b"hello"])
-def test_figures_plot_corrupt_artifact(run_cli, tmp_path, content):
+def test_figures_plot_corrupt_artifact(invoke_cli, tmp_path, content):
     build = _build_with(tmp_path, content)
-    code, so, se = run_cli("figures", "plot", "fig4c_waiting_times", "--build", build,
-                           "--out", tmp_path / "figs")
+    code, so, se = invoke_cli(
+        "figures", "plot", "fig4c_waiting_times", "--build", build, "--out", tmp_path / "figs"
+    )
     assert code == 1 and "Traceback" not in se and "internal error" not in se, se
     assert "waits" in se
     assert not list((tmp_path / "figs").glob("*.png"))
 
 
-def test_figures_plot_foreign_artifact(run_cli, tmp_path):
+def test_figures_plot_foreign_artifact(invoke_cli, tmp_path):
     p = tmp_path / "x.h5"
     with h5py.File(p, "w") as f:
         f["data"] = np.arange(3.0)
     build = _build_with(tmp_path, p.read_bytes())
-    code, so, se = run_cli("figures", "plot", "fig4c_waiting_times", "--build", build,
-                           "--out", tmp_path / "figs")
+    code, so, se = invoke_cli(
+        "figures", "plot", "fig4c_waiting_times", "--build", build, "--out", tmp_path / "figs"
+    )
     assert code == 1 and "internal error" not in se, se
 
 
-def test_figures_report_corrupt_artifact(run_cli, tmp_path):
+def test_figures_report_corrupt_artifact(invoke_cli, tmp_path):
     build = _build_with(tmp_path, b"junk")
-    code, so, se = run_cli("figures", "report", "--build", build, "--out",
-                           tmp_path / "R.md")
+    code, so, se = invoke_cli("figures", "report", "--build", build, "--out", tmp_path / "R.md")
     assert code == 1 and "internal error" not in se, se

@@ -25,12 +25,17 @@ ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "configs" / "rig.toml"
 
 HEADER = b"t_us,p_raw,q_raw,trig"
-GOOD_LINES = [f"{1000 * i},{800 + (7 * i) % 50},{2048 + i % 9},{int(i > 5)}".encode()
-              for i in range(60)]
+GOOD_LINES = [
+    f"{1000 * i},{800 + (7 * i) % 50},{2048 + i % 9},{int(i > 5)}".encode() for i in range(60)
+]
 
-FUZZ = settings(max_examples=40, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow,
-                                       HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=40,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 
 junk_line = st.binary(max_size=40).map(lambda b: b.replace(b"\n", b"").replace(b"\r", b""))
 text_line = st.text(alphabet="abcxyz ,;\t#-_.", max_size=30).map(str.encode)
@@ -55,12 +60,12 @@ def _check_outcome(code: int, out: str, err: str, out_path: Path, allowed=(0, 1,
 
 @FUZZ
 @given(data=st.binary(max_size=800), with_header=st.booleans())
-def test_random_bytes_as_log(run_cli, data, with_header):
+def test_random_bytes_as_log(invoke_cli, data, with_header):
     with tempfile.TemporaryDirectory(prefix="fuzz-") as d:
         log, out = Path(d) / "a.log", Path(d) / "o.h5"
         log.write_bytes((HEADER + b"\n" if with_header else b"") + data)
         before = _sha(log)
-        code, so, se = run_cli("ingest", log, "--rig", RIG, "--out", out)
+        code, so, se = invoke_cli("ingest", log, "--rig", RIG, "--out", out)
         _check_outcome(code, so, se, out, allowed=(0, 1))
         assert _sha(log) == before
 
@@ -77,10 +82,13 @@ _mutation = st.one_of(
 
 
 @FUZZ
-@given(muts=st.lists(st.tuples(st.integers(1, len(GOOD_LINES)), _mutation), max_size=8),
-       prefix=junk_line, crlf=st.lists(st.integers(0, len(GOOD_LINES)), max_size=10),
-       cut_tail=st.integers(0, 6))
-def test_mutated_good_log_keeps_every_untouched_line(run_cli, muts, prefix, crlf, cut_tail):
+@given(
+    muts=st.lists(st.tuples(st.integers(1, len(GOOD_LINES)), _mutation), max_size=8),
+    prefix=junk_line,
+    crlf=st.lists(st.integers(0, len(GOOD_LINES)), max_size=10),
+    cut_tail=st.integers(0, 6),
+)
+def test_mutated_good_log_keeps_every_untouched_line(invoke_cli, muts, prefix, crlf, cut_tail):
     # (bytes, original index or None); index 0 is the header
     lines: list[tuple[bytes, int | None]] = [(HEADER, None)]
     lines += [(ln, i) for i, ln in enumerate(GOOD_LINES)]
@@ -95,19 +103,24 @@ def test_mutated_good_log_keeps_every_untouched_line(run_cli, muts, prefix, crlf
     damaged_last = None
     if cut_tail:  # the recording stopped mid-line: the last line is cut (no line end)
         last, idx = lines[-1]
-        lines[-1] = (last[:max(0, len(last) - cut_tail)], None)
+        lines[-1] = (last[: max(0, len(last) - cut_tail)], None)
         damaged_last = idx
     eols = [b"\r\n" if i in crlf else b"\n" for i in range(len(lines))]
-    buf = b"".join(ln + (eol if k < len(lines) - 1 or not cut_tail else b"")
-                   for k, ((ln, _), eol) in enumerate(zip(lines, eols, strict=True)))
+    buf = b"".join(
+        ln + (eol if k < len(lines) - 1 or not cut_tail else b"")
+        for k, ((ln, _), eol) in enumerate(zip(lines, eols, strict=True))
+    )
     # physical line number of each untouched good line
     n_prefix = 1 if prefix else 0
-    want = {n_prefix + k + 1 for k, (_, idx) in enumerate(lines)
-            if idx is not None and idx != damaged_last}
+    want = {
+        n_prefix + k + 1
+        for k, (_, idx) in enumerate(lines)
+        if idx is not None and idx != damaged_last
+    }
     with tempfile.TemporaryDirectory(prefix="fuzz-") as d:
         log, out = Path(d) / "a.log", Path(d) / "o.h5"
         log.write_bytes(buf)
-        code, so, se = run_cli("ingest", log, "--rig", RIG, "--out", out)
+        code, so, se = invoke_cli("ingest", log, "--rig", RIG, "--out", out)
         _check_outcome(code, so, se, out, allowed=(0,))
         with h5py.File(out) as f:
             kept = set(f["sensors/source_line"][:].tolist())
@@ -153,30 +166,42 @@ def _base_rig() -> dict:
     import tomllib
 
     raw = tomllib.loads(RIG.read_text())
-    doc = {"log": raw["log"], "channels.pressure": raw["channels"]["pressure"],
-           "channels.flow": raw["channels"]["flow"]}
+    doc = {
+        "log": raw["log"],
+        "channels.pressure": raw["channels"]["pressure"],
+        "channels.flow": raw["channels"]["flow"],
+    }
     if "trigger" in raw:
         doc["trigger"] = raw["trigger"]
     return doc
 
 
-_value = st.one_of(st.integers(-2**40, 2**40), st.floats(allow_nan=True, allow_infinity=True),
-                   st.text(st.characters(blacklist_categories=("Cs",)), max_size=8),
-                   st.booleans(), st.lists(st.integers(-3, 3), max_size=3),
-                   st.just({}), st.sampled_from(["us", "ms", "s", "baseline", ",", ";", "tab",
-                                                  "t_us", "p_raw", "q_raw", "trig", "kPa"]))
+_value = st.one_of(
+    st.integers(-(2**40), 2**40),
+    st.floats(allow_nan=True, allow_infinity=True),
+    st.text(st.characters(blacklist_categories=("Cs",)), max_size=8),
+    st.booleans(),
+    st.lists(st.integers(-3, 3), max_size=3),
+    st.just({}),
+    st.sampled_from(
+        ["us", "ms", "s", "baseline", ",", ";", "tab", "t_us", "p_raw", "q_raw", "trig", "kPa"]
+    ),
+)
 _rig_mutation = st.one_of(
     st.tuples(st.just("set"), st.integers(0, 30), _value),
     st.tuples(st.just("delete"), st.integers(0, 30), st.none()),
-    st.tuples(st.just("add"), st.integers(0, 30),
-              st.text(st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=6)),
+    st.tuples(
+        st.just("add"),
+        st.integers(0, 30),
+        st.text(st.characters(blacklist_categories=("Cs",)), min_size=1, max_size=6),
+    ),
     st.tuples(st.just("drop_section"), st.integers(0, 3), st.none()),
 )
 
 
 @FUZZ
 @given(muts=st.lists(_rig_mutation, min_size=1, max_size=4))
-def test_random_rig_files(run_cli, muts):
+def test_random_rig_files(invoke_cli, muts):
     doc = _base_rig()
     for op, i, arg in muts:
         sections = list(doc)
@@ -198,32 +223,37 @@ def test_random_rig_files(run_cli, muts):
         rig.write_text(_toml(doc))
         log.write_bytes(b"\n".join([HEADER, *GOOD_LINES]) + b"\n")
         before = (_sha(rig), _sha(log))
-        code, so, se = run_cli("ingest", log, "--rig", rig, "--out", out)
+        code, so, se = invoke_cli("ingest", log, "--rig", rig, "--out", out)
         _check_outcome(code, so, se, out)
         assert (_sha(rig), _sha(log)) == before
 
 
 @FUZZ
-@given(data=st.one_of(st.binary(max_size=300),
-                      st.text(alphabet="[]=\"'.,#\n abclogchanels0123", max_size=200)
-                      .map(str.encode)))
-def test_random_bytes_as_rig(run_cli, data):
+@given(
+    data=st.one_of(
+        st.binary(max_size=300),
+        st.text(alphabet="[]=\"'.,#\n abclogchanels0123", max_size=200).map(str.encode),
+    )
+)
+def test_random_bytes_as_rig(invoke_cli, data):
     with tempfile.TemporaryDirectory(prefix="fuzz-") as d:
         rig, log, out = Path(d) / "rig.toml", Path(d) / "a.log", Path(d) / "o.h5"
         rig.write_bytes(data)
         log.write_bytes(b"\n".join([HEADER, *GOOD_LINES]) + b"\n")
-        code, so, se = run_cli("ingest", log, "--rig", rig, "--out", out)
+        code, so, se = invoke_cli("ingest", log, "--rig", rig, "--out", out)
         _check_outcome(code, so, se, out, allowed=(2,))
         assert str(rig) in se
 
 
-_NUMERIC = [("log", "time_wrap")] + [(f"channels.{c}", k) for c in ("pressure", "flow")
-                                     for k in ("adc_bits", "vref", "gain", "sensitivity",
-                                               "offset_v", "zero", "baseline_s")]
+_NUMERIC = [("log", "time_wrap")] + [
+    (f"channels.{c}", k)
+    for c in ("pressure", "flow")
+    for k in ("adc_bits", "vref", "gain", "sensitivity", "offset_v", "zero", "baseline_s")
+]
 
 
 @pytest.mark.parametrize("section,key", _NUMERIC)
-def test_degenerate_rig_numbers(run_cli, tmp_path, section, key):
+def test_degenerate_rig_numbers(invoke_cli, tmp_path, section, key):
     """Every number of the rig at 0, negative, NaN, inf and huge: a clean outcome."""
     log = tmp_path / "a.log"
     log.write_bytes(b"\n".join([HEADER, *GOOD_LINES]) + b"\n")
@@ -232,7 +262,7 @@ def test_degenerate_rig_numbers(run_cli, tmp_path, section, key):
         doc[section][key] = value
         rig, out = tmp_path / "rig.toml", tmp_path / "o.h5"
         rig.write_text(_toml(doc))
-        code, so, se = run_cli("ingest", log, "--rig", rig, "--out", out)
+        code, so, se = invoke_cli("ingest", log, "--rig", rig, "--out", out)
         _check_outcome(code, so, se, out)
         if code == 0:
             with h5py.File(out) as f:  # a success must not produce garbage silently

@@ -26,14 +26,47 @@ ROOT = Path(__file__).resolve().parents[1]
 CONE = ROOT / "configs" / "cone_alpha10.toml"
 LOGS = ROOT / "sample_data" / "logs"
 
-FUZZ = settings(max_examples=200, deadline=None, derandomize=True, database=None,
-                suppress_health_check=[HealthCheck.too_slow,
-                                       HealthCheck.function_scoped_fixture])
+FUZZ = settings(
+    max_examples=200,
+    deadline=None,
+    derandomize=True,
+    database=None,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
+)
 
-HOSTILE_FLOATS = ["nan", "-nan", "inf", "-inf", "0", "-0", "-1", "5e-324", "1e-320",
-                  "1e-300", "1e308", "1.7e308", "1e16", "2", "0.5", "0.3", "1", "x", ""]
-HOSTILE_INTS = ["-1", "0", "1", "3", "2", "9223372036854775807", "9223372036854775808",
-                "1e3", "nan", "x"]
+HOSTILE_FLOATS = [
+    "nan",
+    "-nan",
+    "inf",
+    "-inf",
+    "0",
+    "-0",
+    "-1",
+    "5e-324",
+    "1e-320",
+    "1e-300",
+    "1e308",
+    "1.7e308",
+    "1e16",
+    "2",
+    "0.5",
+    "0.3",
+    "1",
+    "x",
+    "",
+]
+HOSTILE_INTS = [
+    "-1",
+    "0",
+    "1",
+    "3",
+    "2",
+    "9223372036854775807",
+    "9223372036854775808",
+    "1e3",
+    "nan",
+    "x",
+]
 
 
 def _floats(*ordinary: str):
@@ -44,47 +77,113 @@ def _ints(*ordinary: str):
     return st.sampled_from(HOSTILE_INTS + list(ordinary))
 
 
-MODEL = {"--abar": _floats("0.67", "1e3"), "--zeta": _floats("0.28"),
-         "--lambda": _floats("0.311"), "--x-div": _floats("1.0", "0.5", "10")}
+MODEL = {
+    "--abar": _floats("0.67", "1e3"),
+    "--zeta": _floats("0.28"),
+    "--lambda": _floats("0.311"),
+    "--x-div": _floats("1.0", "0.5", "10"),
+}
 
 #: command -> (fixed arguments, {option: strategy of values}); fixed arguments keep each
 #: run small (a fuzzed option may replace one of them: the last one given wins)
 COMMANDS = {
     "threshold": ([], {**MODEL, "--tol": _floats("1e-9", "1e-6")}),
-    "calibrate": ([], {"--ratio": _floats("0.18", "5.5"), "--u0-star": _floats("0.29"),
-                       "--abar": _floats("0.67"), "--lambda": _floats("0.311")}),
-    "simulate": (["--u0", "0.3", "--n-runs", "4", "--t-max", "20", "--out", "{tmp}/s.h5"],
-                 {**MODEL, "--u0": _floats("0.3,0.31", "0:0.3:3"),
-                  "--n-runs": _ints("4"), "--chunk-runs": _ints("2"),
-                  "--sigma": _floats("0.1"), "--tau-c": _floats("1.33"),
-                  "--spike-amp": _floats("0.3"), "--spike-t": _floats("5"),
-                  "--spike-width": _floats("1.33"), "--t-max": _floats("20"),
-                  "--dt": _floats("0.05", "0.01"), "--seed": _ints("7"),
-                  "--noise": st.sampled_from(["ou", "spike", "none", "quenched", "bogus"]),
-                  "--method": st.sampled_from(["rk4", "heun", "euler", "x"]),
-                  "--workers": _ints("1")}),
-    "spike-scan": (["--u0", "0.2,0.25", "--t-max", "30", "--tol", "1e-2", "--json"],
-                   {**MODEL, "--u0": _floats("0.2"), "--spike-t": _floats("5", "16"),
-                    "--spike-width": _floats("1.33"), "--t-max": _floats("30"),
-                    "--dt": _floats("0.02"), "--d-max": _floats("5"),
-                    "--tol": _floats("1e-2"), "--chunk-u0": _ints("1")}),
-    "fit-wait": (["{sim}", "--json"],
-                 {"--u0-star": _floats("0.29"), "--level": _floats("0.95", "0.5"),
-                  "--min-observed": _ints("5"), "--distance-range": st.sampled_from(
-                      ["0:1", "1:0", "nan:1", "0:inf", "-inf:inf", "x", "0.01:0.1"])}),
-    "fit-c": (["{sensors}", "--cone", str(CONE), "--json"],
-              {"--area-mm2": _floats("100"), "--window-s": _floats("0.1"),
-               "--jump-log": _floats("0.25"), "--p-floor": _floats("2"),
-               "--q-floor": _floats("0.3"), "--n-blocks": _ints("20")}),
-    "noise": (["{sensors}", "--window", "1:30", "--json"],
-              {"--window": st.sampled_from(["1:30", "30:1", "nan:1", "0:inf", "-inf:inf",
-                                            "1e308:1.7e308", "x", "1:1", "0:1e-300",
-                                            "5:40"])}),
-    "synth logs": (["--kind", "rigid", "--out", "{tmp}/logs"],
-                   {"--rate": _floats("50", "5"), "--duration-scale": _floats("0.2", "1"),
-                    "--seed": _ints("3")}),
-    "params": ([str(CONE), "--json"], {"--seide-form": st.sampled_from(
-        ["as_written", "annulus", "annulus_nu0", "bogus"])}),
+    "calibrate": (
+        [],
+        {
+            "--ratio": _floats("0.18", "5.5"),
+            "--u0-star": _floats("0.29"),
+            "--abar": _floats("0.67"),
+            "--lambda": _floats("0.311"),
+        },
+    ),
+    "simulate": (
+        ["--u0", "0.3", "--n-runs", "4", "--t-max", "20", "--out", "{tmp}/s.h5"],
+        {
+            **MODEL,
+            "--u0": _floats("0.3,0.31", "0:0.3:3"),
+            "--n-runs": _ints("4"),
+            "--chunk-runs": _ints("2"),
+            "--sigma": _floats("0.1"),
+            "--tau-c": _floats("1.33"),
+            "--spike-amp": _floats("0.3"),
+            "--spike-t": _floats("5"),
+            "--spike-width": _floats("1.33"),
+            "--t-max": _floats("20"),
+            "--dt": _floats("0.05", "0.01"),
+            "--seed": _ints("7"),
+            "--noise": st.sampled_from(["ou", "spike", "none", "quenched", "bogus"]),
+            "--method": st.sampled_from(["rk4", "heun", "euler", "x"]),
+            "--workers": _ints("1"),
+        },
+    ),
+    "spike-scan": (
+        ["--u0", "0.2,0.25", "--t-max", "30", "--tol", "1e-2", "--json"],
+        {
+            **MODEL,
+            "--u0": _floats("0.2"),
+            "--spike-t": _floats("5", "16"),
+            "--spike-width": _floats("1.33"),
+            "--t-max": _floats("30"),
+            "--dt": _floats("0.02"),
+            "--d-max": _floats("5"),
+            "--tol": _floats("1e-2"),
+            "--chunk-u0": _ints("1"),
+        },
+    ),
+    "fit-wait": (
+        ["{sim}", "--json"],
+        {
+            "--u0-star": _floats("0.29"),
+            "--level": _floats("0.95", "0.5"),
+            "--min-observed": _ints("5"),
+            "--distance-range": st.sampled_from(
+                ["0:1", "1:0", "nan:1", "0:inf", "-inf:inf", "x", "0.01:0.1"]
+            ),
+        },
+    ),
+    "fit-c": (
+        ["{sensors}", "--cone", str(CONE), "--json"],
+        {
+            "--area-mm2": _floats("100"),
+            "--window-s": _floats("0.1"),
+            "--jump-log": _floats("0.25"),
+            "--p-floor": _floats("2"),
+            "--q-floor": _floats("0.3"),
+            "--n-blocks": _ints("20"),
+        },
+    ),
+    "noise": (
+        ["{sensors}", "--window", "1:30", "--json"],
+        {
+            "--window": st.sampled_from(
+                [
+                    "1:30",
+                    "30:1",
+                    "nan:1",
+                    "0:inf",
+                    "-inf:inf",
+                    "1e308:1.7e308",
+                    "x",
+                    "1:1",
+                    "0:1e-300",
+                    "5:40",
+                ]
+            )
+        },
+    ),
+    "synth logs": (
+        ["--kind", "rigid", "--out", "{tmp}/logs"],
+        {
+            "--rate": _floats("50", "5"),
+            "--duration-scale": _floats("0.2", "1"),
+            "--seed": _ints("3"),
+        },
+    ),
+    "params": (
+        [str(CONE), "--json"],
+        {"--seide-form": st.sampled_from(["as_written", "annulus", "annulus_nu0", "bogus"])},
+    ),
 }
 
 
@@ -100,10 +199,27 @@ def files(tmp_path_factory):
     if not (LOGS / "soft_ramp.log").is_file():
         pytest.skip("sample_data/logs is absent")
     d = tmp_path_factory.mktemp("fuzz")
-    for argv in (["-q", "simulate", "--u0", "0.3,0.31,0.32,0.33,0.35", "--n-runs", "60",
-                  "--out", str(d / "sim.h5")],
-                 ["-q", "ingest", str(LOGS / "soft_ramp.log"), "--rig",
-                  str(LOGS / "rig.toml"), "--out", str(d / "sensors.h5")]):
+    for argv in (
+        [
+            "-q",
+            "simulate",
+            "--u0",
+            "0.3,0.31,0.32,0.33,0.35",
+            "--n-runs",
+            "60",
+            "--out",
+            str(d / "sim.h5"),
+        ],
+        [
+            "-q",
+            "ingest",
+            str(LOGS / "soft_ramp.log"),
+            "--rig",
+            str(LOGS / "rig.toml"),
+            "--out",
+            str(d / "sensors.h5"),
+        ],
+    ):
         with contextlib.redirect_stderr(io.StringIO()), pytest.raises(SystemExit) as exc:
             main(argv)
         STATE.quiet = False
@@ -142,19 +258,20 @@ def _check(code: int, out: str, err: str, argv: list[str]) -> None:
 
 
 @pytest.mark.parametrize("command", sorted(COMMANDS))
-def test_fuzz_command_options(run_cli, files, tmp_path, command):
+def test_fuzz_command_options(invoke_cli, files, tmp_path, command):
     fixed, options = COMMANDS[command]
     names = sorted(options)
 
     @FUZZ
     @given(data=st.data())
     def run(data):
-        chosen = data.draw(st.lists(st.sampled_from(names), min_size=1, max_size=3,
-                                    unique=True), label="options")
+        chosen = data.draw(
+            st.lists(st.sampled_from(names), min_size=1, max_size=3, unique=True), label="options"
+        )
         argv = [*command.split(), *(a.format(tmp=tmp_path, **files) for a in fixed)]
         for opt in chosen:
             argv += [opt, data.draw(options[opt], label=opt)]
-        code, out, err = run_cli(*argv)
+        code, out, err = invoke_cli(*argv)
         _check(code, out, err, argv)
 
     run()

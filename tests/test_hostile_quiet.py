@@ -27,26 +27,32 @@ def sensors(tmp_path_factory):
     return out
 
 
-@pytest.mark.parametrize("args", [
-    ["threshold"], ["params", str(CONE)], ["spike-scan", "--u0", "0.2,0.25"],
-    ["fit-c", "{sensors}", "--cone", str(CONE)], ["noise", "{sensors}", "--window", "1:30"],
-    ["calibrate", "--lambda", "0.311"],
-    ["ingest", str(LOGS / "rigid.log"), "--rig", str(LOGS / "rig.toml"), "--out", "{tmp}/i.h5"],
-], ids=["threshold", "params", "spike-scan", "fit-c", "noise", "calibrate", "ingest"])
-def test_quiet_silences_the_tables(run_cli, sensors, tmp_path, args):
+@pytest.mark.parametrize(
+    "args",
+    [
+        ["threshold"],
+        ["params", str(CONE)],
+        ["spike-scan", "--u0", "0.2,0.25"],
+        ["fit-c", "{sensors}", "--cone", str(CONE)],
+        ["noise", "{sensors}", "--window", "1:30"],
+        ["calibrate", "--lambda", "0.311"],
+        ["ingest", str(LOGS / "rigid.log"), "--rig", str(LOGS / "rig.toml"), "--out", "{tmp}/i.h5"],
+    ],
+    ids=["threshold", "params", "spike-scan", "fit-c", "noise", "calibrate", "ingest"],
+)
+def test_quiet_silences_the_tables(invoke_cli, sensors, tmp_path, args):
     args = [a.format(sensors=sensors, tmp=tmp_path) for a in args]
-    code, out, err = run_cli(*args)
+    code, out, err = invoke_cli(*args)
     assert code == 0 and err.strip(), err  # a table without -q ...
-    code, out, err = run_cli("-q", *args)
+    code, out, err = invoke_cli("-q", *args)
     assert code == 0 and err == "" and out == "", err  # ... nothing with it
 
 
-def test_fit_wait_with_u0_1e308_is_refused_without_a_runtime_warning(run_cli, tmp_path):
+def test_fit_wait_with_u0_1e308_is_refused_without_a_runtime_warning(invoke_cli, tmp_path):
     sim = tmp_path / "w.h5"
-    assert run_cli("-q", "simulate", "--u0", "0.3,0.32", "--n-runs", "50", "--out", sim)[0] == 0
+    assert invoke_cli("-q", "simulate", "--u0", "0.3,0.32", "--n-runs", "50", "--out", sim)[0] == 0
     with h5py.File(sim, "r+") as f:
         f["sim/U0"][...] = np.array([1e308, 1.5e308])
-    code, _, err = run_cli("fit-wait", sim, "--u0-star", "0.29")  # warnings are errors here
+    code, _, err = invoke_cli("fit-wait", sim, "--u0-star", "0.29")  # warnings are errors here
     assert code == 1 and "is beyond" in err and "/sim/U0" in err, err
     assert "RuntimeWarning" not in err and "internal error" not in err
-

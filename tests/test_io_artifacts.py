@@ -34,9 +34,9 @@ def test_values_attributes_and_tables(build):
         assert art.attrs("sc", "st", "g") == {"a": 1.5, "j": {"k": [1, 2]}, "s": "text"}
         t = art.table("sc", "st", "tab")
         assert list(t["n"]) == [1, 2] and list(t["name"]) == ["one", "two"]
-        assert art.h5("sc", "st") is art.h5("sc", "st")   # opened once
+        assert art.h5("sc", "st") is art.h5("sc", "st")  # opened once
         f = art.h5("sc", "st")
-    assert not f.id.valid                                # closed at the end of the block
+    assert not f.id.valid  # closed at the end of the block
 
 
 def test_missing_is_an_error_for_figures_and_none_for_the_report(build):
@@ -58,7 +58,6 @@ def test_missing_is_an_error_for_figures_and_none_for_the_report(build):
 
 @pytest.mark.parametrize("missing_ok", [False, True])
 def test_a_damaged_artifact_is_a_data_error_naming_it(build, missing_ok):
-    with Artifacts(build, missing_ok=missing_ok) as art, \
-            pytest.raises(DataError) as ei:
+    with Artifacts(build, missing_ok=missing_ok) as art, pytest.raises(DataError) as ei:
         art.get("sc", "bad", "g/x")
     assert "bad.h5" in ei.value.format()

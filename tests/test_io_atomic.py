@@ -21,15 +21,17 @@ with atomic_path(sys.argv[1]) as tmp:
 
 
 def _temps(folder, name):
-    return sorted(p for p in folder.iterdir() if p.name.startswith(f".{name}.")
-                  and ".tmp" in p.name)
+    return sorted(
+        p for p in folder.iterdir() if p.name.startswith(f".{name}.") and ".tmp" in p.name
+    )
 
 
 def test_sigkilled_writer_leaves_a_temporary_that_the_next_write_removes(tmp_path):
     out = tmp_path / "r.h5"
     out.write_bytes(b"old result")
-    proc = subprocess.Popen([sys.executable, "-c", WRITER, str(out)],
-                            stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [sys.executable, "-c", WRITER, str(out)], stdout=subprocess.PIPE, text=True
+    )
     tmp = proc.stdout.readline().strip()  # the writer is inside atomic_path now
     proc.send_signal(signal.SIGKILL)
     proc.wait(timeout=30)

@@ -58,7 +58,7 @@ def test_sensors_has_t_and_one_row_per_sample(sensors_h5):
     np.testing.assert_array_equal(ds["p"].values, res.p)
     assert ds["Q"].attrs["units"] == "mL/s" and ds["p"].attrs["long_name"] == "pressure"
     df = ds.to_dataframe()
-    assert len(df) == res.t.size                       # was 22,724 rows for 988 samples
+    assert len(df) == res.t.size  # was 22,724 rows for 988 samples
     np.testing.assert_array_equal(df["Q"].to_numpy(), res.Q)
     with h5py.File(out) as f:
         assert "rejected" not in f["sensors"] and "segments" not in f["sensors"]
@@ -112,8 +112,7 @@ def test_pq_reader_reads_the_old_layout_too(sensors_h5, tmp_path):
     old = read_pq(out)
     for k in new.fits:
         np.testing.assert_array_equal(old.fits[k], new.fits[k])
-    assert {k: list(v) for k, v in old.jumps.items()} == \
-        {k: list(v) for k, v in new.jumps.items()}
+    assert {k: list(v) for k, v in old.jumps.items()} == {k: list(v) for k, v in new.jumps.items()}
 
 
 def test_video_frame_dimension_t_coordinate_status_flags_events(tmp_path):
@@ -125,21 +124,21 @@ def test_video_frame_dimension_t_coordinate_status_flags_events(tmp_path):
     a = r.analysis
     ds = _open(out, "video")
     assert list(ds.dims) == ["frame"] and ds.sizes["frame"] == a.frame.size
-    assert set(ds.coords) == {"frame", "t"}            # t: a coordinate on frame
+    assert set(ds.coords) == {"frame", "t"}  # t: a coordinate on frame
     np.testing.assert_array_equal(ds["t"].values, a.t)
     np.testing.assert_array_equal(ds["frame"].values, a.frame)
-    np.testing.assert_array_equal(ds["area"].values, a.area_px2 * 0.05 ** 2)
+    np.testing.assert_array_equal(ds["area"].values, a.area_px2 * 0.05**2)
     st = ds["status"]
     assert list(st.attrs["flag_values"]) == [0, 1, 2]
     assert st.attrs["flag_meanings"].split() == ["ok", "closed_(area_0)", "unreadable_(NaN)"]
     df = ds.to_dataframe()
-    assert len(df) == a.frame.size                     # was 0 rows (closure_frame)
+    assert len(df) == a.frame.size  # was 0 rows (closure_frame)
     ev = _open(out, "video/events")
     assert list(ev.dims) == ["event"] and ev.sizes["event"] == len(a.closure.events_t) >= 1
     np.testing.assert_array_equal(ev["closure_frame"].values, a.closure.events_frame)
     back = read_video(out)
     np.testing.assert_array_equal(back.closure_t, a.closure.events_t)
-    with h5py.File(out, "r+") as f:      # the old layout (events in /video) reads too
+    with h5py.File(out, "r+") as f:  # the old layout (events in /video) reads too
         f.move("video/events/closure_t", "video/closure_t")
         f.move("video/events/closure_frame", "video/closure_frame")
         del f["video/events"]
@@ -163,7 +162,7 @@ def test_extract_frames_on_frame_y_x(tmp_path):
         h, w = src.height, src.width
     np.testing.assert_array_equal(ds["frames"].values, raw)
     assert ds["t"].dims == ("frame",) and "t" in ds["frames"].coords
-    assert len(ds.to_dataframe()) == 4 * h * w        # one row per pixel sample
+    assert len(ds.to_dataframe()) == 4 * h * w  # one row per pixel sample
     assert len(ds[["t", "frame_number"]].to_dataframe()) == 4
     np.testing.assert_array_equal(read_frames(out).position, [2, 5, 8, 11])
 
@@ -172,8 +171,9 @@ def test_sim_has_u0_run_and_paths(tmp_path):
     from valvectl.app.sim import simulate
 
     out = tmp_path / "s.h5"
-    r = simulate(u0=np.array([0.29, 0.31]), n_runs=16, t_max=30.0, out=out,
-                 checkpoint=False, save_paths=3)
+    r = simulate(
+        u0=np.array([0.29, 0.31]), n_runs=16, t_max=30.0, out=out, checkpoint=False, save_paths=3
+    )
     ds = _open(out, "sim")
     assert dict(ds.sizes) == {"U0": 2, "run": 16}
     np.testing.assert_array_equal(ds["U0"].values, [0.29, 0.31])
@@ -208,10 +208,20 @@ def test_spike_has_u0_delta_grid_and_the_map_in_a_subgroup(tmp_path):
     from valvectl.io.sim_h5 import read_spike
 
     out = tmp_path / "sp.h5"
-    m = SpikeMap(np.array([0.8, 0.9, 1.0]), np.array([0.0, 0.5]),
-                 np.array([[np.inf, 10.0, 9.0], [20.0, 8.0, 7.0]]))
-    r = spike_scan(u0=np.array([0.26, 0.28]), grid=np.array([0.0, 1.0, 2.0]), t_max=30.0,
-                   tol=1e-2, out=out, checkpoint=False, spike_map=m)
+    m = SpikeMap(
+        np.array([0.8, 0.9, 1.0]),
+        np.array([0.0, 0.5]),
+        np.array([[np.inf, 10.0, 9.0], [20.0, 8.0, 7.0]]),
+    )
+    r = spike_scan(
+        u0=np.array([0.26, 0.28]),
+        grid=np.array([0.0, 1.0, 2.0]),
+        t_max=30.0,
+        tol=1e-2,
+        out=out,
+        checkpoint=False,
+        spike_map=m,
+    )
     ds = _open(out, "spike")
     assert dict(ds.sizes) == {"U0": 2, "delta_grid": 3}
     assert ds["t_wait"].dims == ("delta_grid", "U0") and ds["delta_c"].dims == ("U0",)

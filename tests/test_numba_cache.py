@@ -17,8 +17,11 @@ PKG = Path(_numba_cache.__file__).resolve().parent
 
 
 def test_every_cached_numba_module_is_a_keyed_source_and_imports_the_keying():
-    cached = {p.relative_to(PKG).as_posix() for p in PKG.rglob("*.py")
-              if re.search(r"njit\([^)]*cache\s*=\s*True", p.read_text())}
+    cached = {
+        p.relative_to(PKG).as_posix()
+        for p in PKG.rglob("*.py")
+        if re.search(r"njit\([^)]*cache\s*=\s*True", p.read_text())
+    }
     assert cached == set(_numba_cache.SOURCES) - set(_numba_cache.INLINED)
     for rel in cached:
         assert "import valvectl._numba_cache" in (PKG / rel).read_text(), rel
@@ -26,9 +29,11 @@ def test_every_cached_numba_module_is_a_keyed_source_and_imports_the_keying():
     for rel in _numba_cache.INLINED:
         mod = "valvectl." + rel.removesuffix(".py").replace("/", ".")
         pkg, name = mod.rsplit(".", 1)
-        assert any(f"from {mod} import" in (PKG / c).read_text()
-                   or f"from {pkg} import {name}" in (PKG / c).read_text()
-                   for c in cached), rel
+        assert any(
+            f"from {mod} import" in (PKG / c).read_text()
+            or f"from {pkg} import {name}" in (PKG / c).read_text()
+            for c in cached
+        ), rel
 
 
 def test_the_key_changes_with_any_source(tmp_path, monkeypatch):
@@ -53,13 +58,21 @@ def test_the_key_changes_with_any_source(tmp_path, monkeypatch):
 
 def test_compiled_code_lands_in_the_keyed_folder(tmp_path):
     # a small cached function (the 10-bit unpacker) compiled in a fresh process
-    code = ("import numpy as np, numba\n"
-            "from valvectl.video.sources import _unpack_nb as u\n"
-            "print(numba.config.CACHE_DIR)\n"
-            "u.unpack_10bit(np.zeros(10, np.uint8))\n")
+    code = (
+        "import numpy as np, numba\n"
+        "from valvectl.video.sources import _unpack_nb as u\n"
+        "print(numba.config.CACHE_DIR)\n"
+        "u.unpack_10bit(np.zeros(10, np.uint8))\n"
+    )
     env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path))
-    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                       text=True, timeout=300, check=True)
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     folder = Path(r.stdout.strip())
     assert folder == tmp_path / f"valvectl-{_numba_cache.cache_key()}"
     assert list(folder.rglob("*unpack_10bit*.nbi")), sorted(tmp_path.rglob("*"))
@@ -78,7 +91,7 @@ def test_the_keyed_folder_survives_numba_reloading_its_config(monkeypatch):
     monkeypatch.setenv("NUMBA_OPT", "3")
     config.reload_config()
     assert numba.config.CACHE_DIR == _numba_cache.CACHE_DIR
-    _numba_cache.configure()   # configuring twice does not stack the hook
+    _numba_cache.configure()  # configuring twice does not stack the hook
     monkeypatch.setenv("NUMBA_OPT", "2")
     config.reload_config()
     assert numba.config.CACHE_DIR == _numba_cache.CACHE_DIR
@@ -87,15 +100,23 @@ def test_the_keyed_folder_survives_numba_reloading_its_config(monkeypatch):
 def test_importing_the_kernels_leaves_the_environment_alone(tmp_path):
     # numba.config.CACHE_DIR is keyed, os.environ is what it was (children get the
     # folder explicitly: child_env, passed by the executors)
-    code = ("import os, json, numba\n"
-            "before = dict(os.environ)\n"
-            "import valvectl.sim.kernel, valvectl._numba_cache as c\n"
-            "print(json.dumps([dict(os.environ) == before, numba.config.CACHE_DIR,\n"
-            "                  c.child_env()]))\n")
+    code = (
+        "import os, json, numba\n"
+        "before = dict(os.environ)\n"
+        "import valvectl.sim.kernel, valvectl._numba_cache as c\n"
+        "print(json.dumps([dict(os.environ) == before, numba.config.CACHE_DIR,\n"
+        "                  c.child_env()]))\n"
+    )
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
     env["XDG_CACHE_HOME"] = str(tmp_path)
-    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True,
-                       text=True, timeout=300, check=True)
+    r = subprocess.run(
+        [sys.executable, "-c", code],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=True,
+    )
     import json
 
     same, folder, child = json.loads(r.stdout)
@@ -106,7 +127,12 @@ def test_importing_the_kernels_leaves_the_environment_alone(tmp_path):
 def test_a_child_process_keeps_the_same_keyed_folder(tmp_path):
     keyed = tmp_path / f"valvectl-{_numba_cache.cache_key()}"
     env = dict(os.environ, NUMBA_CACHE_DIR=str(keyed))  # what a child inherits
-    r = subprocess.run([sys.executable, "-c", "import valvectl._numba_cache as c; "
-                        "print(c.CACHE_DIR)"], env=env, capture_output=True, text=True,
-                       timeout=120, check=True)
+    r = subprocess.run(
+        [sys.executable, "-c", "import valvectl._numba_cache as c; print(c.CACHE_DIR)"],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=120,
+        check=True,
+    )
     assert Path(r.stdout.strip()) == keyed  # not keyed twice

@@ -28,8 +28,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def _run(cmd, *, cwd, env, check=True, timeout=600):
-    r = subprocess.run([str(c) for c in cmd], cwd=cwd, env=env, capture_output=True,
-                       text=True, timeout=timeout)
+    r = subprocess.run(
+        [str(c) for c in cmd], cwd=cwd, env=env, capture_output=True, text=True, timeout=timeout
+    )
     if check:
         assert r.returncode == 0, f"{cmd}: exit {r.returncode}\n{r.stdout}\n{r.stderr}"
     return r
@@ -40,42 +41,74 @@ def inst(tmp_path_factory):
     """``(bin_dir, work_dir, env)`` of a fresh venv with the wheel installed."""
     d = tmp_path_factory.mktemp("pkg")
     src = d / "src"
-    shutil.copytree(ROOT / "valvectl", src / "valvectl",
-                    ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    shutil.copytree(
+        ROOT / "valvectl", src / "valvectl", ignore=shutil.ignore_patterns("__pycache__", "*.pyc")
+    )
     for f in ("pyproject.toml", "README.md"):
         shutil.copy2(ROOT / f, src / f)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME")}
-    _run([sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", d / "dist",
-          src], cwd=d, env=env)
+    _run(
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--quiet", "-w", d / "dist", src],
+        cwd=d,
+        env=env,
+    )
     (wheel,) = (d / "dist").glob("valvectl-*.whl")
     venv = d / "venv"
     _run([sys.executable, "-m", "venv", "--without-pip", venv], cwd=d, env=env)
     py = venv / "bin" / "python"
-    purelib = _run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                   cwd=d, env=env).stdout.strip()
+    purelib = _run(
+        [py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"], cwd=d, env=env
+    ).stdout.strip()
     # the dependencies (numpy, numba, h5py, ...) from this environment; a path line of a
     # .pth is only put on sys.path (its own .pth files, e.g. the editable install of the
     # checkout, are not run), after the venv's own site-packages
-    Path(purelib, "_deps_from_test_env.pth").write_text(
-        "\n".join(site.getsitepackages()) + "\n")
-    _run([sys.executable, "-m", "pip", "--python", py, "install", "--no-deps", "--no-index",
-          "--quiet", wheel], cwd=d, env=env)
+    Path(purelib, "_deps_from_test_env.pth").write_text("\n".join(site.getsitepackages()) + "\n")
+    _run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "--python",
+            py,
+            "install",
+            "--no-deps",
+            "--no-index",
+            "--quiet",
+            wheel,
+        ],
+        cwd=d,
+        env=env,
+    )
     work = d / "work"
     work.mkdir()
-    env = {**env, "NUMBA_CACHE_DIR": str(d / "numba_cache"), "MPLBACKEND": "Agg",
-           "PATH": f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}"}
+    env = {
+        **env,
+        "NUMBA_CACHE_DIR": str(d / "numba_cache"),
+        "MPLBACKEND": "Agg",
+        "PATH": f"{venv / 'bin'}{os.pathsep}{env.get('PATH', '')}",
+    }
     return venv / "bin", work, env
 
 
 def test_the_installed_package_is_the_wheel_not_the_checkout(inst):
     bindir, work, env = inst
-    r = _run([bindir / "python", "-c", "import sys, valvectl; print(valvectl.__file__); "
-              "print(valvectl.__version__); print(sys.path)"], cwd=work, env=env)
+    r = _run(
+        [
+            bindir / "python",
+            "-c",
+            "import sys, valvectl; print(valvectl.__file__); "
+            "print(valvectl.__version__); print(sys.path)",
+        ],
+        cwd=work,
+        env=env,
+    )
     path, version, _ = r.stdout.splitlines()
     assert Path(path).is_relative_to(bindir.parent), path
     assert version == "0.1.0"
-    assert _run([bindir / "valvectl", "--version"], cwd=work, env=env).stdout.strip() == \
-        "valvectl 0.1.0"
+    assert (
+        _run([bindir / "valvectl", "--version"], cwd=work, env=env).stdout.strip()
+        == "valvectl 0.1.0"
+    )
 
 
 _WALK = """
@@ -105,10 +138,30 @@ def test_help_of_every_command(inst):
     bindir, work, env = inst
     r = _run([bindir / "python", "-c", _WALK], cwd=work, env=env)
     codes = json.loads(r.stdout.strip().splitlines()[-1])
-    for cmd in ("", "simulate", "threshold", "calibrate", "spike-scan", "params", "fit-wait",
-                "ingest", "fit-c", "noise", "video-info", "extract", "analyze-video",
-                "bench", "figures", "figures step", "figures plot", "figures makefile",
-                "synth", "synth logs", "synth video", "synth waits"):
+    for cmd in (
+        "",
+        "simulate",
+        "threshold",
+        "calibrate",
+        "spike-scan",
+        "params",
+        "fit-wait",
+        "ingest",
+        "fit-c",
+        "noise",
+        "video-info",
+        "extract",
+        "analyze-video",
+        "bench",
+        "figures",
+        "figures step",
+        "figures plot",
+        "figures makefile",
+        "synth",
+        "synth logs",
+        "synth video",
+        "synth waits",
+    ):
         assert cmd in codes, cmd
     assert all(c == 0 for c in codes.values()), codes
     assert "Usage: valvectl simulate" in r.stdout
@@ -120,21 +173,26 @@ def test_numerical_commands(inst, tmp_path):
     bindir, work, env = inst
     vc = bindir / "valvectl"
     thr = json.loads(_run([vc, "threshold", "--json"], cwd=work, env=env).stdout)
-    c = np.sqrt(0.67 / 0.311)                      # closed form of the saddle-node
+    c = np.sqrt(0.67 / 0.311)  # closed form of the saddle-node
     assert thr["U0_saddle_node"] == pytest.approx(np.sqrt(c * c + 1) - c, rel=1e-9)
     assert 0.29 < thr["U0_star"] < thr["U0_saddle_node"]
     out = tmp_path / "sim.h5"
-    _run([vc, "-q", "simulate", "--u0", "0.15,0.4", "--n-runs", "16", "--t-max", "30",
-          "--out", out], cwd=work, env=env)
+    _run(
+        [vc, "-q", "simulate", "--u0", "0.15,0.4", "--n-runs", "16", "--t-max", "30", "--out", out],
+        cwd=work,
+        env=env,
+    )
     with h5py.File(out) as f:
         tw = f["sim/t_wait"][()]
         assert tw.shape == (2, 16) and f["sim/t_wait"].attrs["units"]
-    assert np.all(np.isinf(tw[0]))                 # far below U0*: nothing diverges
-    assert np.all(np.isfinite(tw[1]))              # above the saddle-node: all diverge
+    assert np.all(np.isinf(tw[0]))  # far below U0*: nothing diverges
+    assert np.all(np.isfinite(tw[1]))  # above the saddle-node: all diverge
     cone = tmp_path / "cone.toml"
-    cone.write_text("[geometry]\nr_o_mm = 6.65\nr_b_mm = 12.7\nalpha_deg = 20.0\n"
-                    "length_mm = 27.0\nthickness_mm = 0.3\nmode_n = 3\n"
-                    "[material]\nE_Pa = 267000.0\nnu = 0.5\n[fluid]\nrho_kg_m3 = 1000.0\n")
+    cone.write_text(
+        "[geometry]\nr_o_mm = 6.65\nr_b_mm = 12.7\nalpha_deg = 20.0\n"
+        "length_mm = 27.0\nthickness_mm = 0.3\nmode_n = 3\n"
+        "[material]\nE_Pa = 267000.0\nnu = 0.5\n[fluid]\nrho_kg_m3 = 1000.0\n"
+    )
     par = json.loads(_run([vc, "params", cone, "--json"], cwd=work, env=env).stdout)
     assert par["abar"] == pytest.approx(np.deg2rad(20.0) * 27.0 / 6.65, rel=1e-9)
 
@@ -145,12 +203,31 @@ def test_synth_logs_then_ingest(inst, tmp_path):
     bindir, work, env = inst
     vc = bindir / "valvectl"
     logs = tmp_path / "logs"
-    _run([vc, "-q", "synth", "logs", "--out", logs, "--kind", "rigid", "--rate", "25",
-          "--duration-scale", "0.2"], cwd=work, env=env)
+    _run(
+        [
+            vc,
+            "-q",
+            "synth",
+            "logs",
+            "--out",
+            logs,
+            "--kind",
+            "rigid",
+            "--rate",
+            "25",
+            "--duration-scale",
+            "0.2",
+        ],
+        cwd=work,
+        env=env,
+    )
     assert (logs / "rigid.log").is_file() and (logs / "rig.toml").is_file()
     out = tmp_path / "sensors.h5"
-    _run([vc, "-q", "ingest", logs / "rigid.log", "--rig", logs / "rig.toml", "--out", out],
-         cwd=work, env=env)
+    _run(
+        [vc, "-q", "ingest", logs / "rigid.log", "--rig", logs / "rig.toml", "--out", out],
+        cwd=work,
+        env=env,
+    )
     with h5py.File(out) as f:
         assert f["sensors/t"].size > 10 and f["sensors/p"].attrs["units"] == "Pa"
 
@@ -174,7 +251,7 @@ def test_video_info_and_extract_on_a_video_made_here(inst, tmp_path):
     with h5py.File(out) as f:
         frames = f["frames"][()]
     assert frames.shape == (3, 48, 64)
-    assert np.allclose(frames.mean(axis=(1, 2)), [40, 60, 80], atol=3)   # MJPG is lossy
+    assert np.allclose(frames.mean(axis=(1, 2)), [40, 60, 80], atol=3)  # MJPG is lossy
 
 
 def test_figures_without_a_checkout(inst, tmp_path):
@@ -184,18 +261,38 @@ def test_figures_without_a_checkout(inst, tmp_path):
     vc = bindir / "valvectl"
     scenes = tmp_path / "scenes"
     scenes.mkdir()
-    (scenes / "model.toml").write_text('kind = "model"\n[saddle_node]\nn = 41\n'
-                                       '[phase]\ngrid = 21\nt_max = 20.0\n')
+    (scenes / "model.toml").write_text(
+        'kind = "model"\n[saddle_node]\nn = 41\n[phase]\ngrid = 21\nt_max = 20.0\n'
+    )
     build, figs = tmp_path / "build", tmp_path / "figs"
-    _run([vc, "-q", "figures", "step", scenes / "model.toml", "equilibria", "--build", build],
-         cwd=work, env=env)
-    _run([vc, "-q", "figures", "plot", "figS_saddle_node", "--build", build, "--out", figs,
-          "--dpi", "40"], cwd=work, env=env)
+    _run(
+        [vc, "-q", "figures", "step", scenes / "model.toml", "equilibria", "--build", build],
+        cwd=work,
+        env=env,
+    )
+    _run(
+        [
+            vc,
+            "-q",
+            "figures",
+            "plot",
+            "figS_saddle_node",
+            "--build",
+            build,
+            "--out",
+            figs,
+            "--dpi",
+            "40",
+        ],
+        cwd=work,
+        env=env,
+    )
     assert (figs / "figS_saddle_node.png").stat().st_size > 1000
     listing = json.loads(_run([vc, "figures", "list", "--json"], cwd=work, env=env).stdout)
     assert len(listing) == 15
-    mk = _run([vc, "figures", "makefile", "--scenes", scenes, "--build", build],
-              cwd=work, env=env).stdout
+    mk = _run(
+        [vc, "figures", "makefile", "--scenes", scenes, "--build", build], cwd=work, env=env
+    ).stdout
     rule = next(x for x in mk.splitlines() if x.startswith(f"{build}/model/equilibria.h5:"))
     code = [p for p in rule.split() if p.endswith(".py")]
     assert code and all(Path(p).is_relative_to(bindir.parent) for p in code), rule

@@ -20,8 +20,19 @@ from valvectl.sim.ensemble import Chunk
 
 VALVECTL = [sys.executable, "-c", "from valvectl.cli.app import main; main()"]
 # ~24 chunks of ~0.05-0.1 s on 2 cores: long enough to kill after the first one
-SIM = ["simulate", "--u0", "0.2,0.26", "--n-runs", "12000", "--chunk-runs", "1000",
-       "--t-max", "80", "--seed", "5"]
+SIM = [
+    "simulate",
+    "--u0",
+    "0.2,0.26",
+    "--n-runs",
+    "12000",
+    "--chunk-runs",
+    "1000",
+    "--t-max",
+    "80",
+    "--seed",
+    "5",
+]
 
 
 def _tw(path: Path) -> np.ndarray:
@@ -30,15 +41,19 @@ def _tw(path: Path) -> np.ndarray:
 
 
 def _cli(*args, **kw) -> subprocess.CompletedProcess:
-    return subprocess.run([*VALVECTL, *map(str, args)], capture_output=True, text=True,
-                          timeout=120, **kw)
+    return subprocess.run(
+        [*VALVECTL, *map(str, args)], capture_output=True, text=True, timeout=120, **kw
+    )
 
 
-def test_sigkill_mid_run_then_resume_equals_plain_and_dask(tmp_path, run_cli):
+def test_sigkill_mid_run_then_resume_equals_plain_and_dask(tmp_path, invoke_cli):
     out = tmp_path / "sweep.h5"
     part = checkpoint_dir(out)
-    proc = subprocess.Popen([*VALVECTL, "-q", *SIM, "--out", str(out)],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    proc = subprocess.Popen(
+        [*VALVECTL, "-q", *SIM, "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
     t0 = time.monotonic()
     while not (part.is_dir() and any(part.glob("chunk-*.npz"))):
         assert proc.poll() is None, proc.stderr.read().decode()
@@ -48,21 +63,21 @@ def test_sigkill_mid_run_then_resume_equals_plain_and_dask(tmp_path, run_cli):
     proc.wait()
     proc.stderr.close()
     assert proc.returncode == -signal.SIGKILL
-    assert not out.exists()                                  # nothing at the output path
+    assert not out.exists()  # nothing at the output path
     # no stray temporaries (the dead run's output lock stays: the next run takes it over)
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted([part.name, ".sweep.h5.lock"])
     n_done = len(list(part.glob("chunk-*.npz")))
     assert 1 <= n_done < 24
 
-    code, _, err = run_cli(*SIM, "--out", out)               # the same command again
+    code, _, err = invoke_cli(*SIM, "--out", out)  # the same command again
     assert code == 0, err
     assert f"reused {n_done} of 24 chunks" in err.replace("\n", " ")
-    assert not part.exists()                                 # removed after the output
+    assert not part.exists()  # removed after the output
     resumed = _tw(out)
 
     plain = tmp_path / "plain.h5"
-    assert run_cli(*SIM, "--no-checkpoint", "--workers", "1", "--out", plain)[0] == 0
-    np.testing.assert_array_equal(resumed, _tw(plain))       # exact, not approximate
+    assert invoke_cli(*SIM, "--no-checkpoint", "--workers", "1", "--out", plain)[0] == 0
+    np.testing.assert_array_equal(resumed, _tw(plain))  # exact, not approximate
 
     pytest.importorskip("distributed")
     dask_out = tmp_path / "dask.h5"
@@ -71,14 +86,18 @@ def test_sigkill_mid_run_then_resume_equals_plain_and_dask(tmp_path, run_cli):
     np.testing.assert_array_equal(resumed, _tw(dask_out))
 
 
-def test_real_sigint_while_the_kernel_runs(tmp_path, run_cli):
+def test_real_sigint_while_the_kernel_runs(tmp_path, invoke_cli):
     """Ctrl-C lands inside compiled code (numba reports it as a SystemError): still a
     clean interrupt, exit 130, the checkpoint kept, and the rerun resumes."""
     out = tmp_path / "sweep.h5"
     part = checkpoint_dir(out)
-    proc = subprocess.Popen([*VALVECTL, *SIM, "--out", str(out)], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        [*VALVECTL, *SIM, "--out", str(out)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     t0 = time.monotonic()
     while not (part.is_dir() and any(part.glob("chunk-*.npz"))):
         assert proc.poll() is None, proc.stderr.read()
@@ -89,54 +108,66 @@ def test_real_sigint_while_the_kernel_runs(tmp_path, run_cli):
     assert proc.returncode == 130, err
     assert "internal error" not in err and "chunks kept in" in err
     assert not out.exists()
-    code, _, err = run_cli(*SIM, "--out", out)
+    code, _, err = invoke_cli(*SIM, "--out", out)
     assert code == 0 and "reused" in err
 
 
-def test_ctrl_c_keeps_finished_chunks_and_resume_matches(run_cli, tmp_path, monkeypatch,
-                                                         interrupt_after):
+def test_ctrl_c_keeps_finished_chunks_and_resume_matches(
+    invoke_cli, tmp_path, monkeypatch, interrupt_after
+):
     import valvectl.sim.ensemble as ens
 
-    args = ["simulate", "--u0", "0.28,0.3", "--n-runs", "400", "--chunk-runs", "100",
-            "--t-max", "40", "--seed", "2"]
+    args = [
+        "simulate",
+        "--u0",
+        "0.28,0.3",
+        "--n-runs",
+        "400",
+        "--chunk-runs",
+        "100",
+        "--t-max",
+        "40",
+        "--seed",
+        "2",
+    ]
     out = tmp_path / "o.h5"
     real = interrupt_after(ens, "run_chunk", 3)
-    code, _, err = run_cli(*args, "--out", out)
+    code, _, err = invoke_cli(*args, "--out", out)
     assert code == 130 and "3 of 8 chunks kept" in err
     assert not out.exists()
     assert len(list(checkpoint_dir(out).glob("chunk-*.npz"))) == 3
     monkeypatch.setattr(ens, "run_chunk", real)
-    code, _, err = run_cli(*args, "--out", out)
+    code, _, err = invoke_cli(*args, "--out", out)
     assert code == 0 and "reused 3 of 8 chunks" in err
     ref = tmp_path / "ref.h5"
-    assert run_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
+    assert invoke_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
     np.testing.assert_array_equal(_tw(out), _tw(ref))
 
 
-def test_changed_parameter_discards_the_old_checkpoint(run_cli, tmp_path, monkeypatch,
-                                                       interrupt_after):
+def test_changed_parameter_discards_the_old_checkpoint(
+    invoke_cli, tmp_path, monkeypatch, interrupt_after
+):
     import valvectl.sim.ensemble as ens
 
-    args = ["simulate", "--u0", "0.29", "--n-runs", "200", "--chunk-runs", "100",
-            "--t-max", "30"]
+    args = ["simulate", "--u0", "0.29", "--n-runs", "200", "--chunk-runs", "100", "--t-max", "30"]
     out = tmp_path / "o.h5"
     real = interrupt_after(ens, "run_chunk")
-    assert run_cli(*args, "--seed", "1", "--out", out)[0] == 130
+    assert invoke_cli(*args, "--seed", "1", "--out", out)[0] == 130
     monkeypatch.setattr(ens, "run_chunk", real)
-    code, _, err = run_cli(*args, "--seed", "2", "--out", out)  # another seed
+    code, _, err = invoke_cli(*args, "--seed", "2", "--out", out)  # another seed
     assert code == 0
     assert "removed, starting fresh" in err and "reused" not in err
     ref = tmp_path / "ref.h5"
-    assert run_cli(*args, "--seed", "2", "--no-checkpoint", "--out", ref)[0] == 0
+    assert invoke_cli(*args, "--seed", "2", "--no-checkpoint", "--out", ref)[0] == 0
     np.testing.assert_array_equal(_tw(out), _tw(ref))
 
 
-def test_foreign_folder_at_checkpoint_path_is_refused(run_cli, tmp_path):
+def test_foreign_folder_at_checkpoint_path_is_refused(invoke_cli, tmp_path):
     out = tmp_path / "o.h5"
     part = checkpoint_dir(out)
     part.mkdir()
     (part / "thesis.tex").write_text("precious")
-    code, _, err = run_cli("simulate", "--u0", "0.29", "--n-runs", "10", "--out", out)
+    code, _, err = invoke_cli("simulate", "--u0", "0.29", "--n-runs", "10", "--out", out)
     assert code == 2 and "not a valvectl checkpoint" in err
     assert (part / "thesis.tex").read_text() == "precious"
     assert not out.exists()
@@ -175,20 +206,31 @@ def test_checkpoint_path_that_is_a_file_is_refused(tmp_path):
         ChunkCheckpoint(out, "simulate", {}).open()
 
 
-def test_spike_scan_resumes(run_cli, tmp_path, monkeypatch, interrupt_after):
+def test_spike_scan_resumes(invoke_cli, tmp_path, monkeypatch, interrupt_after):
     import valvectl.sim.spike as spike
 
-    args = ["spike-scan", "--u0", "0.2:0.28:5", "--chunk-u0", "2", "--tol", "1e-3",
-            "--t-max", "40", "--grid", "0,1"]
+    args = [
+        "spike-scan",
+        "--u0",
+        "0.2:0.28:5",
+        "--chunk-u0",
+        "2",
+        "--tol",
+        "1e-3",
+        "--t-max",
+        "40",
+        "--grid",
+        "0,1",
+    ]
     out = tmp_path / "s.h5"
     real = interrupt_after(spike, "run_spike_block")
-    assert run_cli(*args, "--out", out)[0] == 130
+    assert invoke_cli(*args, "--out", out)[0] == 130
     assert not out.exists()
     monkeypatch.setattr(spike, "run_spike_block", real)
-    code, _, err = run_cli(*args, "--out", out)
+    code, _, err = invoke_cli(*args, "--out", out)
     assert code == 0 and "reused 1 of 3 pieces" in err
     ref = tmp_path / "r.h5"
-    assert run_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
+    assert invoke_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
     with h5py.File(out) as a, h5py.File(ref) as b:
         for k in ("delta_c", "t_wait"):
             np.testing.assert_array_equal(a[f"spike/{k}"][:], b[f"spike/{k}"][:])

@@ -18,8 +18,16 @@ KW = dict(t_max=30.0, dt=0.05, seed=3)
 
 
 def _ens(executor=None, chunk_runs=97, workers=None):
-    return simulate_ensemble(U0, 300, Params(), Noise("ou", 0.1, 1.33), executor=executor,
-                             chunk_runs=chunk_runs, workers=workers, **KW)
+    return simulate_ensemble(
+        U0,
+        300,
+        Params(),
+        Noise("ou", 0.1, 1.33),
+        executor=executor,
+        chunk_runs=chunk_runs,
+        workers=workers,
+        **KW,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -64,11 +72,9 @@ def test_spike_blocks_equal_one_call():
     dc = np.full(u0.size, np.nan)
     tw = np.full((3, u0.size), np.nan)
     for c, (d, t) in local_executor(1)(run_spike_block, job, plan_u0_blocks(u0.size, 3)):
-        dc[c.r0:c.r1], tw[:, c.r0:c.r1] = d, t
-    np.testing.assert_array_equal(dc, critical_amplitude(u0, Params(), t_max=40.0,
-                                                         tol=1e-3))
-    np.testing.assert_array_equal(tw, diverge_map(u0, np.array(deltas), Params(),
-                                                  t_max=40.0))
+        dc[c.r0 : c.r1], tw[:, c.r0 : c.r1] = d, t
+    np.testing.assert_array_equal(dc, critical_amplitude(u0, Params(), t_max=40.0, tol=1e-3))
+    np.testing.assert_array_equal(tw, diverge_map(u0, np.array(deltas), Params(), t_max=40.0))
 
 
 def test_scheduler_resolution(monkeypatch):
@@ -95,7 +101,7 @@ def test_scheduler_without_dask_is_a_config_error(monkeypatch):
         resolve_scheduler("local")
 
 
-def test_cli_scheduler_without_dask_exit_2(run_cli, tmp_path, monkeypatch):
+def test_cli_scheduler_without_dask_exit_2(invoke_cli, tmp_path, monkeypatch):
     real_import = builtins.__import__
 
     def no_dask(name, *a, **k):
@@ -105,18 +111,28 @@ def test_cli_scheduler_without_dask_exit_2(run_cli, tmp_path, monkeypatch):
 
     monkeypatch.setattr(builtins, "__import__", no_dask)
     out = tmp_path / "o.h5"
-    code, _, err = run_cli("simulate", "--u0", "0.29", "--n-runs", "10", "--scheduler",
-                           "local", "--out", out)
+    code, _, err = invoke_cli(
+        "simulate", "--u0", "0.29", "--n-runs", "10", "--scheduler", "local", "--out", out
+    )
     assert code == 2 and "valvectl[dask]" in err and "Traceback" not in err
     assert not out.exists()
 
 
-def test_cli_unreachable_scheduler_exit_2(run_cli, tmp_path, monkeypatch):
+def test_cli_unreachable_scheduler_exit_2(invoke_cli, tmp_path, monkeypatch):
     pytest.importorskip("distributed")
     monkeypatch.setattr("valvectl.scale.executors.CONNECT_TIMEOUT", "1s")  # test speed
     out = tmp_path / "o.h5"
-    code, _, err = run_cli("simulate", "--u0", "0.29", "--n-runs", "10", "--scheduler",
-                           "tcp://127.0.0.1:1", "--out", out)
+    code, _, err = invoke_cli(
+        "simulate",
+        "--u0",
+        "0.29",
+        "--n-runs",
+        "10",
+        "--scheduler",
+        "tcp://127.0.0.1:1",
+        "--out",
+        out,
+    )
     assert code == 2 and "cannot connect" in err
     assert not out.exists()
     assert not (tmp_path / "o.h5.partial").exists()

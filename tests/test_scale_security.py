@@ -15,7 +15,8 @@ PKG = Path(__file__).resolve().parents[1] / "valvectl"
 
 FORBIDDEN = {
     "pickle / cloudpickle / dill / marshal / shelve": re.compile(
-        r"^\s*(import|from)\s+(c?pickle|cloudpickle|dill|marshal|shelve)\b"),
+        r"^\s*(import|from)\s+(c?pickle|cloudpickle|dill|marshal|shelve)\b"
+    ),
     "eval(": re.compile(r"(?<![\w.])eval\s*\("),
     "exec(": re.compile(r"(?<![\w.])exec\s*\("),
     "yaml": re.compile(r"\byaml\.(load|unsafe_load|full_load)\s*\("),

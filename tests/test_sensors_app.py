@@ -56,10 +56,14 @@ def test_synth_logs_without_rig_writes_the_packaged_rig(tmp_path):
     from valvectl.io.texts import read_package_text
 
     c = Collecting()
-    r = synth_logs(tmp_path / "s", kinds=["rigid"], rate=5, duration_scale=0.1,
-                   reporter=c.reporter)
-    assert r.files == ["rig.toml", "rigid.log", "rigid.truth.csv.gz", "rigid.truth.json",
-                       "SHA256SUMS"]
+    r = synth_logs(tmp_path / "s", kinds=["rigid"], rate=5, duration_scale=0.1, reporter=c.reporter)
+    assert r.files == [
+        "rig.toml",
+        "rigid.log",
+        "rigid.truth.csv.gz",
+        "rigid.truth.json",
+        "SHA256SUMS",
+    ]
     assert (tmp_path / "s" / "rig.toml").read_text() == read_package_text("rig.toml")
     assert len(c.infos) == 1 and "rigid.log" in c.infos[0]
 
@@ -83,9 +87,8 @@ def test_ingest_warns_through_the_reporter_and_round_trips(spikes_h5):
         assert f.attrs["n_rejected"] == r.result.n_rejected
         assert "valvectl_version" in f.attrs
         ds = []
-        f["sensors"].visititems(lambda _n, o: ds.append(o) if isinstance(o, h5py.Dataset)
-                                else None)
-        assert len(ds) >= 11 and all("units" in d.attrs for d in ds)   # log/ tables too
+        f["sensors"].visititems(lambda _n, o: ds.append(o) if isinstance(o, h5py.Dataset) else None)
+        assert len(ds) >= 11 and all("units" in d.attrs for d in ds)  # log/ tables too
     assert r.summary()["n_segments"] == 3
 
 
@@ -101,11 +104,18 @@ def test_ingest_refuses_before_reading(tmp_path):
 
 
 # -------------------------------------------------------------------------- fit-c
-@pytest.mark.parametrize("kw, option", [
-    ({"seide_form": "bogus"}, "--seide-form"), ({"window_s": 0.0}, "--window-s"),
-    ({"jump_log": float("nan")}, "--jump-log"), ({"p_floor": -1.0}, "--p-floor"),
-    ({"q_floor": float("inf")}, "--q-floor"), ({"n_blocks": 2}, "--n-blocks"),
-    ({"area_mm2": 0.0}, "--area-mm2")])
+@pytest.mark.parametrize(
+    "kw, option",
+    [
+        ({"seide_form": "bogus"}, "--seide-form"),
+        ({"window_s": 0.0}, "--window-s"),
+        ({"jump_log": float("nan")}, "--jump-log"),
+        ({"p_floor": -1.0}, "--p-floor"),
+        ({"q_floor": float("inf")}, "--q-floor"),
+        ({"n_blocks": 2}, "--n-blocks"),
+        ({"area_mm2": 0.0}, "--area-mm2"),
+    ],
+)
 def test_fit_c_validates_options_before_reading(tmp_path, kw, option):
     from valvectl.app.sensors import fit_c
 
@@ -135,8 +145,9 @@ def test_fit_c_round_trip_and_rescaling(spikes_h5, tmp_path):
         np.testing.assert_allclose(f.Q_bar[m], q, rtol=1e-13)
     assert np.isnan(f.CS_mm2[lab < 0]).all()
     out = tmp_path / "fit.h5"
-    write_pq(out, f, r.provenance(), p_s_form=r.seide_form, results=r.results,
-             root_attrs={"step": "fit"})
+    write_pq(
+        out, f, r.provenance(), p_s_form=r.seide_form, results=r.results, root_attrs={"step": "fit"}
+    )
     back = read_pq(out)
     np.testing.assert_array_equal(back.p_bar, f.p_bar)
     np.testing.assert_array_equal(back.branch, lab)
@@ -160,8 +171,11 @@ def test_readers_name_a_foreign_file(tmp_path):
     bad = tmp_path / "x.h5"
     with h5py.File(bad, "w") as f:
         f["sensors/t"] = np.arange(5.0)
-    for read, what in ((read_sensors, "/sensors/p"), (read_pq, "/pq/t"),
-                       (read_measured_spikes, "/measured/runs")):
+    for read, what in (
+        (read_sensors, "/sensors/p"),
+        (read_pq, "/pq/t"),
+        (read_measured_spikes, "/measured/runs"),
+    ):
         with pytest.raises(DataError, match=what):
             read(bad)
 
@@ -179,8 +193,8 @@ def test_noise_window_parsing_and_validation(spikes_h5, tmp_path):
     r = noise(spikes_h5[0], window=(5.0, 20.0), cone=CONE)
     assert r.dimensionless and r.stats["n"] > 100
     assert r.stats["U0"] == pytest.approx(
-        r.stats["Q_mean"] * 1e-6 / (math.pi * 0.0127**2) / (r.stats["omega"] * 0.027),
-        rel=1e-12)
+        r.stats["Q_mean"] * 1e-6 / (math.pi * 0.0127**2) / (r.stats["omega"] * 0.027), rel=1e-12
+    )
 
 
 # ------------------------------------------------------------------ measured spikes
@@ -191,8 +205,14 @@ def test_measured_spikes_round_trip(spikes_h5, tmp_path):
 
     m = measured_spikes(spikes_h5[0], cone=CONE)
     out = tmp_path / "m.h5"
-    write_measured_spikes(out, m.runs, m.spikes, m.attrs(0.29),
-                          Provenance.build({}, [spikes_h5[0]]), root_attrs={"step": "spikes"})
+    write_measured_spikes(
+        out,
+        m.runs,
+        m.spikes,
+        m.attrs(0.29),
+        Provenance.build({}, [spikes_h5[0]]),
+        root_attrs={"step": "spikes"},
+    )
     runs, spikes, attrs = read_measured_spikes(out)
     np.testing.assert_array_equal(runs["U0"], m.runs["U0"])
     np.testing.assert_array_equal(spikes["delta"], m.spikes["delta"])
@@ -215,8 +235,11 @@ def test_one_seide_formula_for_fit_c_and_params():
     annulus = math.pi * ((g.r_b_mm * 1e-3) ** 2 - (g.r_o_mm * 1e-3) ** 2)
     fs = 4 * math.pi * math.sqrt(E * e * E * e**3 / (12 * (1 - nu**2))) * math.cos(al) ** 2
     fs0 = 4 * math.pi * math.sqrt(E * e * E * e**3 / 12) * math.cos(al) ** 2
-    hand = {"as_written": fs / (annulus / math.pi), "annulus": fs / annulus,
-            "annulus_nu0": fs0 / annulus}
+    hand = {
+        "as_written": fs / (annulus / math.pi),
+        "annulus": fs / annulus,
+        "annulus_nu0": fs0 / annulus,
+    }
     for form in SEIDE_FORMS:
         assert seide_from_cone(c, form) == pytest.approx(hand[form], rel=1e-12)
         assert from_cone(c, seide_form=form).p_s_Pa == seide_from_cone(c, form)
@@ -230,12 +253,13 @@ def test_one_seide_formula_for_fit_c_and_params():
 
 # ------------------------------------------------------------------------- layers
 def test_sensor_users_do_not_import_the_cli():
-    code = ("import sys\n"
-            "import valvectl.app.sensors, valvectl.io.sensors_h5, valvectl.bench.ingest\n"
-            "import valvectl.figures.steps.sensors\n"
-            "from valvectl.app.sensors import default_rig; default_rig()\n"
-            "bad = [m for m in sys.modules if m.startswith('valvectl.cli')]\n"
-            "assert not bad, bad\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       timeout=120)
+    code = (
+        "import sys\n"
+        "import valvectl.app.sensors, valvectl.io.sensors_h5, valvectl.bench.ingest\n"
+        "import valvectl.figures.steps.sensors\n"
+        "from valvectl.app.sensors import default_rig; default_rig()\n"
+        "bad = [m for m in sys.modules if m.startswith('valvectl.cli')]\n"
+        "assert not bad, bad\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

@@ -29,29 +29,39 @@ def sensors(tmp_path_factory):
         except SystemExit as exc:
             assert exc.code in (0, None)
 
-    run("synth", "logs", "--out", d, "--seed", "11", "--kind", "rigid", "--kind",
-        "soft_ramp", "--kind", "noisy_ramp")
-    run("synth", "logs", "--out", d / "exact", "--seed", "11", "--kind", "rigid",
-        "--exact-form")
+    run(
+        "synth",
+        "logs",
+        "--out",
+        d,
+        "--seed",
+        "11",
+        "--kind",
+        "rigid",
+        "--kind",
+        "soft_ramp",
+        "--kind",
+        "noisy_ramp",
+    )
+    run("synth", "logs", "--out", d / "exact", "--seed", "11", "--kind", "rigid", "--exact-form")
     out = {}
     for k in ("rigid", "soft_ramp", "noisy_ramp"):
         run("ingest", d / f"{k}.log", "--rig", d / "rig.toml", "--out", d / f"{k}.h5")
         out[k] = (d / f"{k}.h5", json.loads((d / f"{k}.truth.json").read_text()))
-    run("ingest", d / "exact" / "rigid.log", "--rig", d / "rig.toml", "--out",
-        d / "exact.h5")
+    run("ingest", d / "exact" / "rigid.log", "--rig", d / "rig.toml", "--out", d / "exact.h5")
     out["exact"] = (d / "exact.h5", None)
     return out
 
 
-def _fitc(run_cli, h5, cone, *extra):
-    code, out, err = run_cli("fit-c", h5, "--cone", cone, "--json", *extra)
+def _fitc(invoke_cli, h5, cone, *extra):
+    code, out, err = invoke_cli("fit-c", h5, "--cone", cone, "--json", *extra)
     assert code == 0, err
     return json.loads(out)
 
 
-def test_rigid_cone_C_within_0p01_and_covered(run_cli, sensors):
+def test_rigid_cone_C_within_0p01_and_covered(invoke_cli, sensors):
     h5, truth = sensors["rigid"]
-    r = _fitc(run_cli, h5, CONE_RIGID)
+    r = _fitc(invoke_cli, h5, CONE_RIGID)
     assert set(r["branches"]) == {"forward", "impinging"}
     for name, c in (("impinging", 0.61), ("forward", 0.74)):
         b = r["branches"][name]
@@ -84,23 +94,24 @@ def test_interval_coverage_over_seeds():
     assert hits >= 34, f"coverage {hits}/{n}"
 
 
-def test_exact_form_option(run_cli, sensors):
+def test_exact_form_option(invoke_cli, sensors):
     h5, _ = sensors["exact"]
-    r = _fitc(run_cli, h5, CONE_RIGID, "--exact-form")
+    r = _fitc(invoke_cli, h5, CONE_RIGID, "--exact-form")
     b = r["branches"]["impinging"]
     assert abs(b["C"] - 0.61) < 0.01 and b["C_lo"] <= 0.61 <= b["C_hi"]
     # the Eq.-1 fit of the same data reads a larger C: 0.61 / sqrt(1 - 0.61^2 a)
-    r1 = _fitc(run_cli, h5, CONE_RIGID)
+    r1 = _fitc(invoke_cli, h5, CONE_RIGID)
     a = (6.65 / 12.7) ** 4
     assert r1["branches"]["impinging"]["C"] == pytest.approx(
-        0.61 / math.sqrt(1 - 0.61**2 * a), abs=0.005)
+        0.61 / math.sqrt(1 - 0.61**2 * a), abs=0.005
+    )
 
 
-def test_soft_ramp_buckling_and_eversion(run_cli, sensors, tmp_path):
+def test_soft_ramp_buckling_and_eversion(invoke_cli, sensors, tmp_path):
     h5, truth = sensors["soft_ramp"]
     info = truth["info"]
     out = tmp_path / "fit.h5"
-    r = _fitc(run_cli, h5, CONE, "--out", out)
+    r = _fitc(invoke_cli, h5, CONE, "--out", out)
     assert {"forward", "impinging", "everted"} <= set(r["branches"])
     assert not any(b.startswith("coaptation") for b in r["branches"])
     # (p*, Q*): medians over 0.2 s before the jump, truth the same over its own window;
@@ -128,10 +139,10 @@ def test_soft_ramp_buckling_and_eversion(run_cli, sensors, tmp_path):
             np.testing.assert_allclose(np.abs(qb[big]), np.sqrt(np.abs(pb[big])), rtol=0.1)
 
 
-def test_noisy_ramp_coaptation_subbranches_breakdown(run_cli, sensors):
+def test_noisy_ramp_coaptation_subbranches_breakdown(invoke_cli, sensors):
     h5, truth = sensors["noisy_ramp"]
     info = truth["info"]
-    r = _fitc(run_cli, h5, CONE)
+    r = _fitc(invoke_cli, h5, CONE)
     for name, cs in info["CS_coaptation_mm2"].items():
         b = r["branches"][name]
         assert b["C_is_apparent"]
@@ -142,8 +153,12 @@ def test_noisy_ramp_coaptation_subbranches_breakdown(run_cli, sensors):
     # early buckling: an order of magnitude below the steady transition
     assert r["p_star_bar"] < 0.1
     kinds = [(j["from"], j["to"]) for j in r["jumps"]]
-    assert kinds == [("impinging", "coaptation"), ("coaptation", "coaptation_2"),
-                     ("coaptation_2", "coaptation_3"), ("coaptation_3", "everted")]
+    assert kinds == [
+        ("impinging", "coaptation"),
+        ("coaptation", "coaptation_2"),
+        ("coaptation_2", "coaptation_3"),
+        ("coaptation_3", "everted"),
+    ]
 
 
 def test_seide_readings_and_omega():
@@ -173,9 +188,9 @@ def test_noise_recovers_ou_rms_and_correlation_time():
     assert s["tau_1e_s"] == pytest.approx(0.08, rel=0.1)
 
 
-def test_noise_cli_dimensionless(run_cli, sensors):
+def test_noise_cli_dimensionless(invoke_cli, sensors):
     h5, _ = sensors["rigid"]
-    code, out, err = run_cli("noise", h5, "--window", "-1:0.4", "--cone", CONE, "--json")
+    code, out, err = invoke_cli("noise", h5, "--window", "-1:0.4", "--cone", CONE, "--json")
     assert code == 0, err
     r = json.loads(out)
     u0 = r["Q_mean"] * 1e-6 / (math.pi * 0.0127**2)
@@ -183,18 +198,18 @@ def test_noise_cli_dimensionless(run_cli, sensors):
     assert r["tau_c"] == pytest.approx(r["omega"] * r["tau_c_s"], rel=1e-9)
 
 
-def test_fit_errors(run_cli, sensors, tmp_path):
+def test_fit_errors(invoke_cli, sensors, tmp_path):
     h5, _ = sensors["rigid"]
-    code, _, err = run_cli("fit-c", h5, "--cone", CONE, "--seide-form", "bogus")
+    code, _, err = invoke_cli("fit-c", h5, "--cone", CONE, "--seide-form", "bogus")
     assert code == 2 and "--seide-form" in err and "Traceback" not in err
     bad = tmp_path / "x.h5"
     with h5py.File(bad, "w") as f:
         f["foo"] = 1
-    code, _, err = run_cli("fit-c", bad, "--cone", CONE)
+    code, _, err = invoke_cli("fit-c", bad, "--cone", CONE)
     assert code == 1 and "/sensors/t" in err
-    code, _, err = run_cli("noise", h5, "--window", "5")
+    code, _, err = invoke_cli("noise", h5, "--window", "5")
     assert code == 2 and "--window" in err
-    code, _, err = run_cli("noise", h5, "--window", "1000:1001")
+    code, _, err = invoke_cli("noise", h5, "--window", "1000:1001")
     assert code == 1 and "samples" in err
 
 
@@ -204,10 +219,17 @@ def test_measured_spikes_recover_sequences(tmp_path):
     from valvectl.app.sensors import measured_spikes
     from valvectl.cli.app import main
 
-    for args in (["synth", "logs", "--out", str(tmp_path), "--seed", "2", "--kind",
-                  "spikes"],
-                 ["ingest", str(tmp_path / "spikes.log"), "--rig",
-                  str(tmp_path / "rig.toml"), "--out", str(tmp_path / "s.h5")]):
+    for args in (
+        ["synth", "logs", "--out", str(tmp_path), "--seed", "2", "--kind", "spikes"],
+        [
+            "ingest",
+            str(tmp_path / "spikes.log"),
+            "--rig",
+            str(tmp_path / "rig.toml"),
+            "--out",
+            str(tmp_path / "s.h5"),
+        ],
+    ):
         try:
             main(["-q", *args])
         except SystemExit as exc:
@@ -237,7 +259,7 @@ def test_measured_spikes_recover_sequences(tmp_path):
     assert m.runs["U0"][0] == pytest.approx(u0, rel=1e-12)
 
 
-def test_sample_data_checksums_and_buckling_point(run_cli, tmp_path):
+def test_sample_data_checksums_and_buckling_point(invoke_cli, tmp_path):
     """The committed sample logs (25 Hz) match their checksums and their truth."""
     import hashlib
 
@@ -246,11 +268,10 @@ def test_sample_data_checksums_and_buckling_point(run_cli, tmp_path):
         digest, name = line.split()
         assert hashlib.sha256((d / name).read_bytes()).hexdigest() == digest, name
     out = tmp_path / "soft.h5"
-    code, _, err = run_cli("ingest", d / "soft_ramp.log", "--rig", d / "rig.toml",
-                           "--out", out)
+    code, _, err = invoke_cli("ingest", d / "soft_ramp.log", "--rig", d / "rig.toml", "--out", out)
     assert code == 0, err
     info = json.loads((d / "soft_ramp.truth.json").read_text())["info"]
-    r = _fitc(run_cli, out, CONE)
+    r = _fitc(invoke_cli, out, CONE)
     # 25 Hz: the 0.2 s windows hold 5 samples; 3% covers a one-sample shift on the ramp
     assert r["p_star"] == pytest.approx(info["p_star"], rel=0.03)
     assert r["Q_star"] == pytest.approx(info["Q_star"], rel=0.03)

@@ -27,16 +27,29 @@ def synth_dir(tmp_path_factory):
     for rig in ("rig.toml", "rig_tab.toml", "rig_semicolon.toml"):
         sub = d / rig.replace(".toml", "")
         try:
-            main(["-q", "synth", "logs", "--out", str(sub), "--seed", "3", "--rig",
-                  str(ROOT / "configs" / rig), "--duration-scale", "0.5"]
-                 + ([] if rig == "rig.toml" else ["--kind", "rigid"]))
+            main(
+                [
+                    "-q",
+                    "synth",
+                    "logs",
+                    "--out",
+                    str(sub),
+                    "--seed",
+                    "3",
+                    "--rig",
+                    str(ROOT / "configs" / rig),
+                    "--duration-scale",
+                    "0.5",
+                ]
+                + ([] if rig == "rig.toml" else ["--kind", "rigid"])
+            )
         except SystemExit as exc:
             assert exc.code in (0, None)
     return d
 
 
-def _ingest(run_cli, logs, rig, out):
-    code, stdout, err = run_cli("ingest", *logs, "--rig", rig, "--out", out)
+def _ingest(invoke_cli, logs, rig, out):
+    code, stdout, err = invoke_cli("ingest", *logs, "--rig", rig, "--out", out)
     assert code == 0, err
     assert "Traceback" not in err
     return err
@@ -48,9 +61,16 @@ def _compare(h5, truth_csv, *, seg_relative=False):
         g = f["sensors"]
         for k, u in (("t", "s"), ("p", "Pa"), ("Q", "mL/s")):
             assert g[k].attrs["units"] == u
-        m = pd.DataFrame({"line_number": g["source_line"][:], "t": g["t"][:],
-                          "p": g["p"][:], "Q": g["Q"][:], "clip": g["clipped"][:],
-                          "seg": g["segment"][:]})
+        m = pd.DataFrame(
+            {
+                "line_number": g["source_line"][:],
+                "t": g["t"][:],
+                "p": g["p"][:],
+                "Q": g["Q"][:],
+                "clip": g["clipped"][:],
+                "seg": g["segment"][:],
+            }
+        )
         t = g["t"][:]
         n_rej = int(f.attrs["n_rejected"])
         rej = g["log/rejected"][:]
@@ -75,10 +95,10 @@ def _compare(h5, truth_csv, *, seg_relative=False):
 
 
 @pytest.mark.parametrize("kind", ["rigid", "soft_ramp", "noisy_ramp", "spikes"])
-def test_ingest_recovers_truth(run_cli, synth_dir, tmp_path, kind):
+def test_ingest_recovers_truth(invoke_cli, synth_dir, tmp_path, kind):
     d = synth_dir / "rig"
     out = tmp_path / "s.h5"
-    err = _ingest(run_cli, [d / f"{kind}.log"], d / "rig.toml", out)
+    err = _ingest(invoke_cli, [d / f"{kind}.log"], d / "rig.toml", out)
     assert "ingest:" in err and "rejected" in err  # the one-line summary
     tr, n_rej, rej = _compare(out, d / f"{kind}.truth.csv.gz")
     meta = json.loads((d / f"{kind}.truth.json").read_text())
@@ -90,22 +110,24 @@ def test_ingest_recovers_truth(run_cli, synth_dir, tmp_path, kind):
         segs = f["sensors/log/segments"][:]
         assert len(segs) == 1 + len(meta["resets_t_s"])
         if kind == "spikes":
-            assert [s.decode() if isinstance(s, bytes) else s
-                    for s in segs["kind"][1:]] == ["board reset", "board reset"]
+            assert [s.decode() if isinstance(s, bytes) else s for s in segs["kind"][1:]] == [
+                "board reset",
+                "board reset",
+            ]
 
 
 @pytest.mark.parametrize("rig", ["rig_tab", "rig_semicolon"])
-def test_ingest_other_delimiters(run_cli, synth_dir, tmp_path, rig):
+def test_ingest_other_delimiters(invoke_cli, synth_dir, tmp_path, rig):
     d = synth_dir / rig
     out = tmp_path / "s.h5"
-    _ingest(run_cli, [d / "rigid.log"], d / "rig.toml", out)
+    _ingest(invoke_cli, [d / "rigid.log"], d / "rig.toml", out)
     _compare(out, d / "rigid.truth.csv.gz")
 
 
-def test_ingest_split_files_aligned_on_one_clock(run_cli, synth_dir, tmp_path):
+def test_ingest_split_files_aligned_on_one_clock(invoke_cli, synth_dir, tmp_path):
     d = synth_dir / "rig"
     out = tmp_path / "s.h5"
-    _ingest(run_cli, [d / "split_pressure.log", d / "split_flow.log"], d / "rig.toml", out)
+    _ingest(invoke_cli, [d / "split_pressure.log", d / "split_flow.log"], d / "rig.toml", out)
     tp = pd.read_csv(d / "split_pressure.truth.csv.gz")
     tq = pd.read_csv(d / "split_flow.truth.csv.gz")
     with h5py.File(out) as f:
@@ -121,7 +143,7 @@ def test_ingest_split_files_aligned_on_one_clock(run_cli, synth_dir, tmp_path):
     assert np.abs(qi - tq.Q_mL_s).max() < Q_TOL + 0.1  # + flow change over 3 us jitter
 
 
-def test_board_reset_time_restarts_and_is_reported(run_cli, tmp_path):
+def test_board_reset_time_restarts_and_is_reported(invoke_cli, tmp_path):
     rows = [f"{1_000_000 + 1000 * i},{2000 + i},2048" for i in range(50)]
     rows += ["t_us,p_raw,q_raw"] + [f"{5000 + 1000 * i},{3000 + i},2048" for i in range(50)]
     log = tmp_path / "r.log"
@@ -129,7 +151,7 @@ def test_board_reset_time_restarts_and_is_reported(run_cli, tmp_path):
     rig = tmp_path / "rig.toml"
     rig.write_text(RIG.read_text().split("[trigger]")[0])
     out = tmp_path / "o.h5"
-    code, _, err = run_cli("ingest", log, "--rig", rig, "--out", out)
+    code, _, err = invoke_cli("ingest", log, "--rig", rig, "--out", out)
     assert code == 0
     assert "board reset" in err
     with h5py.File(out) as f:
@@ -174,24 +196,29 @@ def _log(tmp_path, data: bytes, name="a.log"):
 
 
 GOOD = b"t_us,p_raw,q_raw,trig\n" + b"".join(
-    f"{1000 * i},{800 + i},2048,{int(i > 5)}\n".encode() for i in range(100))
+    f"{1000 * i},{800 + i},2048,{int(i > 5)}\n".encode() for i in range(100)
+)
 
 
-@pytest.mark.parametrize("case,code,needle", [
-    ("binary", 1, "binary"),
-    ("empty", 1, "empty"),
-    ("wrong_columns", 1, "t_us"),
-    ("missing_file", 1, "not found"),
-    ("rig_unknown_key", 2, "channels.flow.colour"),
-    ("rig_unknown_unit", 2, "log.time_unit"),
-    ("rig_unknown_channel_unit", 2, "channels.pressure.unit"),
-])
-def test_unusable_input_clear_error_no_output(run_cli, tmp_path, case, code, needle):
+@pytest.mark.parametrize(
+    "case,code,needle",
+    [
+        ("binary", 1, "binary"),
+        ("empty", 1, "empty"),
+        ("wrong_columns", 1, "t_us"),
+        ("missing_file", 1, "not found"),
+        ("rig_unknown_key", 2, "channels.flow.colour"),
+        ("rig_unknown_unit", 2, "log.time_unit"),
+        ("rig_unknown_channel_unit", 2, "channels.pressure.unit"),
+    ],
+)
+def test_unusable_input_clear_error_no_output(invoke_cli, tmp_path, case, code, needle):
     rig = _rig(tmp_path)
     log = _log(tmp_path, GOOD)
     if case == "binary":
-        log = _log(tmp_path, bytes(np.random.default_rng(0).integers(0, 256, 5000)
-                                   .astype(np.uint8)))
+        log = _log(
+            tmp_path, bytes(np.random.default_rng(0).integers(0, 256, 5000).astype(np.uint8))
+        )
     elif case == "empty":
         log = _log(tmp_path, b"")
     elif case == "wrong_columns":
@@ -199,16 +226,17 @@ def test_unusable_input_clear_error_no_output(run_cli, tmp_path, case, code, nee
     elif case == "missing_file":
         log = tmp_path / "nope.log"
     elif case == "rig_unknown_key":
-        rig = _rig(tmp_path, RIG.read_text().replace("offset_v = 1.65",
-                                                     "offset_v = 1.65\ncolour = 1"))
+        rig = _rig(
+            tmp_path, RIG.read_text().replace("offset_v = 1.65", "offset_v = 1.65\ncolour = 1")
+        )
     elif case == "rig_unknown_unit":
-        rig = _rig(tmp_path, RIG.read_text().replace('time_unit = "us"',
-                                                     'time_unit = "minutes"'))
+        rig = _rig(tmp_path, RIG.read_text().replace('time_unit = "us"', 'time_unit = "minutes"'))
     elif case == "rig_unknown_channel_unit":
-        rig = _rig(tmp_path, RIG.read_text().replace("baseline_s = 1.0",
-                                                     'baseline_s = 1.0\nunit = "bar"'))
+        rig = _rig(
+            tmp_path, RIG.read_text().replace("baseline_s = 1.0", 'baseline_s = 1.0\nunit = "bar"')
+        )
     out = tmp_path / "out.h5"
-    rc, stdout, err = run_cli("ingest", log, "--rig", rig, "--out", out)
+    rc, stdout, err = invoke_cli("ingest", log, "--rig", rig, "--out", out)
     assert rc == code, err
     assert "Traceback" not in err
     assert needle in err
@@ -220,10 +248,10 @@ def test_unusable_input_clear_error_no_output(run_cli, tmp_path, case, code, nee
     assert stdout == ""
 
 
-def test_existing_output_untouched_on_error(run_cli, tmp_path):
+def test_existing_output_untouched_on_error(invoke_cli, tmp_path):
     out = tmp_path / "out.h5"
     out.write_bytes(b"old")
-    rc, _, _ = run_cli("ingest", _log(tmp_path, b""), "--rig", _rig(tmp_path), "--out", out)
+    rc, _, _ = invoke_cli("ingest", _log(tmp_path, b""), "--rig", _rig(tmp_path), "--out", out)
     assert rc == 1 and out.read_bytes() == b"old"
 
 
@@ -248,7 +276,7 @@ def test_random_bytes_never_traceback(tmp_path):
         assert res.t.size + res.n_rejected >= 1
 
 
-CONTRACT_RIG = '''[log]
+CONTRACT_RIG = """[log]
 time_column = "t_us"        # column holding the sample clock
 time_unit = "us"            # us | ms | s
 time_wrap = 4294967296      # counter modulus (omit when the clock does not wrap)
@@ -274,10 +302,10 @@ zero = 0.0
 
 [trigger]                   # optional: camera trigger TTL recorded by the Arduino
 column = "trig"             # rising edge = camera frame 0
-'''
+"""
 
 
-def test_contract_rig_example_and_calibration_formula(run_cli, tmp_path):
+def test_contract_rig_example_and_calibration_formula(invoke_cli, tmp_path):
     """The contract's rig text verbatim; values follow its calibration formula exactly."""
     rig = _rig(tmp_path, CONTRACT_RIG)
     n = 3000
@@ -289,7 +317,7 @@ def test_contract_rig_example_and_calibration_formula(run_cli, tmp_path):
     body = "\n".join(f"{a},{b},{c},{d}" for a, b, c, d in zip(t_us, pc, qc, trig, strict=True))
     log = _log(tmp_path, ("t_us,p_raw,q_raw,trig\r\n" + body.replace("\n", "\r\n")).encode())
     out = tmp_path / "o.h5"
-    rc, _, err = run_cli("ingest", log, "--rig", rig, "--out", out)
+    rc, _, err = invoke_cli("ingest", log, "--rig", rig, "--out", out)
     assert rc == 0, err
     with h5py.File(out) as f:
         g = f["sensors"]
@@ -314,13 +342,17 @@ def test_fuzz_ingest_keeps_every_truth_line(tmp_path_factory):
     from valvectl.synth.logs import make_kind
 
     rig = load_rig(RIG)
-    (_, data, tab, _), = make_kind("rigid", rig, 5, rate_hz=20.0, duration_scale=0.5)
+    ((_, data, tab, _),) = make_kind("rigid", rig, 5, rate_hz=20.0, duration_scale=0.5)
     lines = data.split(b"\r\n")
     truth_lines = set(tab["line_number"])
     junk = st.binary(max_size=30).map(lambda b: b.replace(b"\n", b"").replace(b"\r", b""))
 
-    @settings(max_examples=25, deadline=None, derandomize=True,
-              suppress_health_check=[HealthCheck.too_slow])
+    @settings(
+        max_examples=25,
+        deadline=None,
+        derandomize=True,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
     @given(ins=st.lists(st.tuples(st.integers(3, len(lines)), junk), max_size=6))
     def check(ins):
         out = [(ln, i + 1) for i, ln in enumerate(lines)]

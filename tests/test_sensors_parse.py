@@ -65,8 +65,11 @@ def test_text_before_header_and_partial_first_line():
     lines, rows = _clean(10)
     data = b"\xf0\x9f garbage\r\n52,1999\r\nhello world\r\n" + "\r\n".join(lines).encode()
     pl = parse_log(data + b"\r\n", sep=",", expected=COLS)
-    assert pl.rejected.reason[:3] == ["binary or non-ASCII bytes", "wrong number of fields",
-                                      "text before the header"]
+    assert pl.rejected.reason[:3] == [
+        "binary or non-ASCII bytes",
+        "wrong number of fields",
+        "text before the header",
+    ]
     np.testing.assert_array_equal(pl.values, rows)
 
 
@@ -87,18 +90,19 @@ def test_missing_header_is_a_format_error_naming_columns():
 
 def test_headerless_log_with_rig_columns():
     lines, rows = _clean(10)
-    pl = parse_log(("\n".join(lines[1:]) + "\n").encode(), sep=",", expected=COLS,
-                   columns=COLS)
+    pl = parse_log(("\n".join(lines[1:]) + "\n").encode(), sep=",", expected=COLS, columns=COLS)
     np.testing.assert_array_equal(pl.values, rows)
 
 
 # ------------------------------------------------------------------ fuzz (small, fast)
 junk_line = st.binary(min_size=0, max_size=40).map(
-    lambda b: b.replace(b"\n", b"").replace(b"\r", b""))
+    lambda b: b.replace(b"\n", b"").replace(b"\r", b"")
+)
 
 
-@settings(max_examples=60, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
+@settings(
+    max_examples=60, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
 @given(data=st.data())
 def test_fuzz_mutations_never_raise_and_never_lose_a_good_line(data):
     lines, rows = _clean(40)
@@ -136,8 +140,10 @@ def test_fuzz_mutations_never_raise_and_never_lose_a_good_line(data):
 
 
 def test_junk_glued_to_header_trailing_delimiters_and_averaged_counts():
-    data = (b"\xff\xfe\x00t_us,p_raw,q_raw,\r\n100,2,3,\r\n200,3,4,\r\n"
-            b"\xf0t_us,p_raw,q_raw,\r\n300,4.5,5,\r\n400,5,\r\n")
+    data = (
+        b"\xff\xfe\x00t_us,p_raw,q_raw,\r\n100,2,3,\r\n200,3,4,\r\n"
+        b"\xf0t_us,p_raw,q_raw,\r\n300,4.5,5,\r\n400,5,\r\n"
+    )
     pl = parse_log(data, sep=",", expected=COLS)
     assert pl.columns == COLS
     np.testing.assert_array_equal(pl.values, [[100, 2, 3], [200, 3, 4], [300, 4.5, 5]])

@@ -20,11 +20,31 @@ COLS = ["t_us", "p_raw", "q_raw"]
 HEADER = b"t_us,p_raw,q_raw"
 
 _line = st.one_of(
-    st.builds(lambda a, b, c: f"{a},{b},{c}".encode(), st.integers(0, 10**7),
-              st.integers(0, 4095), st.integers(0, 4095)),
-    st.sampled_from([HEADER, b"", b"   ", b"1,2", b"1,2,3,4", b"1,,3", b"1,x,3",
-                     b"1,1e999,3", b"\xff\x00junk", b"boot ok", b"7,8,9,", b"1,2\r,3",
-                     b"\xf0" + HEADER, b"t_us;p_raw", b"1.5e3,-2.25,+7"]),
+    st.builds(
+        lambda a, b, c: f"{a},{b},{c}".encode(),
+        st.integers(0, 10**7),
+        st.integers(0, 4095),
+        st.integers(0, 4095),
+    ),
+    st.sampled_from(
+        [
+            HEADER,
+            b"",
+            b"   ",
+            b"1,2",
+            b"1,2,3,4",
+            b"1,,3",
+            b"1,x,3",
+            b"1,1e999,3",
+            b"\xff\x00junk",
+            b"boot ok",
+            b"7,8,9,",
+            b"1,2\r,3",
+            b"\xf0" + HEADER,
+            b"t_us;p_raw",
+            b"1.5e3,-2.25,+7",
+        ]
+    ),
     st.binary(max_size=12),
 )
 
@@ -40,13 +60,17 @@ def _same(a, b):
     assert a.rejected.text == b.rejected.text
 
 
-@settings(max_examples=300, deadline=None, derandomize=True,
-          suppress_health_check=[HealthCheck.too_slow])
-@given(pre=st.lists(_line, max_size=4), body=st.lists(_line, max_size=40),
-       eol=st.sampled_from([b"\n", b"\r\n"]), terminated=st.booleans(),
-       block=st.integers(1, 64))
-def test_same_result_as_the_whole_file_parser_for_any_block_size(pre, body, eol,
-                                                                  terminated, block):
+@settings(
+    max_examples=300, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow]
+)
+@given(
+    pre=st.lists(_line, max_size=4),
+    body=st.lists(_line, max_size=40),
+    eol=st.sampled_from([b"\n", b"\r\n"]),
+    terminated=st.booleans(),
+    block=st.integers(1, 64),
+)
+def test_same_result_as_the_whole_file_parser_for_any_block_size(pre, body, eol, terminated, block):
     buf = eol.join([*pre, HEADER, *body]) + (eol if terminated else b"")
     try:
         want = reference_parse(buf, sep=",", expected=COLS)
@@ -67,8 +91,7 @@ def test_synthetic_rig_log_identical_to_the_whole_file_parser():
     data, _ = render_log(scenario("rigid", rng, rate_hz=1000.0, duration_scale=2.0), rig, rng)
     want = reference_parse(data, sep=",", expected=rig.columns_needed())
     for block in (997, 65536, None):
-        _same(P.parse_log(data, sep=",", expected=rig.columns_needed(), block_bytes=block),
-              want)
+        _same(P.parse_log(data, sep=",", expected=rig.columns_needed(), block_bytes=block), want)
 
 
 def test_a_line_too_long_is_rejected_with_its_number_and_not_held(monkeypatch):
@@ -112,8 +135,8 @@ def test_memory_does_not_grow_with_the_log(tmp_path):
         result = pl.values.nbytes + pl.line_number.nbytes + pl.spans.nbytes
         return peak - 2 * result
 
-    small = working_set(250_000)     # 5 MB log
-    big = working_set(1_000_000)     # 20 MB log
+    small = working_set(250_000)  # 5 MB log
+    big = working_set(1_000_000)  # 20 MB log
     # the bound parse_stream's docstring states: ~12 x (block + longest line)
     bound = 12 * (P.BLOCK_BYTES + P.MAX_LINE_BYTES)
     assert big < bound and small < bound, (small, big, bound)
@@ -125,6 +148,5 @@ def test_unterminated_last_line_with_a_trailing_separator(block):
     buf = HEADER + b"\n0,0,0\n7,8,9,"
     got = P.parse_log(buf, sep=",", expected=COLS, block_bytes=block)
     np.testing.assert_array_equal(got.values, [[0, 0, 0], [7, 8, 9]])
-    short = P.parse_log(HEADER + b"\n10,10,10\n7,8,9,", sep=",", expected=COLS,
-                        block_bytes=block)
+    short = P.parse_log(HEADER + b"\n10,10,10\n7,8,9,", sep=",", expected=COLS, block_bytes=block)
     assert "truncated last line (no line end)" in short.rejected.reason

@@ -22,8 +22,14 @@ def _coupled_error(u0, sigma, tau_c, dt, n_paths):
     paths (the work-precision benchmark's measurement), and its standard error."""
     from valvectl.bench.work_precision import WPConfig, measure_errors
 
-    cfg = WPConfig(u0=tuple(u0), sigma=sigma, tau_c=tau_c, n_paths=n_paths, dt_ref=0.0125,
-                   sweeps={"rk4": (dt,)})
+    cfg = WPConfig(
+        u0=tuple(u0),
+        sigma=sigma,
+        tau_c=tau_c,
+        n_paths=n_paths,
+        dt_ref=0.0125,
+        sweeps={"rk4": (dt,)},
+    )
     e = measure_errors(cfg, [("rk4", dt)])["pairs"][("rk4", dt)]["error"]
     return e, math.sqrt(max(e, 1.0 / n_paths) / n_paths)
 
@@ -44,18 +50,22 @@ def test_dt_auto_meets_the_tolerance_on_the_paper_workload():
     assert pick.dt == pytest.approx(0.4)  # 8x the default: the issue's observation
 
 
-@pytest.mark.parametrize("u0, sigma, tau_c, tol", [
-    ((0.2, 0.25), 0.3, 0.5, 0.02),     # strong, fast noise: limited by the OU bias
-    ((0.26, 0.28), 0.2, 3.0, 0.02),    # slow noise below U0*
-    ((0.29, 0.31), 0.1, 1.33, 0.01),   # a tighter tolerance
-    ((0.31, 0.33, 0.36), 0.05, 1.33, 0.02),  # above the threshold
-])
+@pytest.mark.parametrize(
+    "u0, sigma, tau_c, tol",
+    [
+        ((0.2, 0.25), 0.3, 0.5, 0.02),  # strong, fast noise: limited by the OU bias
+        ((0.26, 0.28), 0.2, 3.0, 0.02),  # slow noise below U0*
+        ((0.29, 0.31), 0.1, 1.33, 0.01),  # a tighter tolerance
+        ((0.31, 0.33, 0.36), 0.05, 1.33, 0.02),  # above the threshold
+    ],
+)
 def test_dt_auto_meets_the_tolerance_on_a_grid(u0, sigma, tau_c, tol):
     _check(u0, sigma, tau_c, tol, n_paths=2000)
 
 
-@pytest.mark.parametrize("p", [Params(), Params(abar=0.67, zeta=0.3, lam=0.4),
-                               Params(abar=1.34, zeta=0.35, lam=0.5)])
+@pytest.mark.parametrize(
+    "p", [Params(), Params(abar=0.67, zeta=0.3, lam=0.4), Params(abar=1.34, zeta=0.35, lam=0.5)]
+)
 def test_dt_auto_quenched_and_noise_free_against_a_fine_step(p):
     from valvectl.bench.work_precision import ks_distance
     from valvectl.sim import simulate_ensemble
@@ -84,12 +94,10 @@ def test_dt_auto_quenched_and_noise_free_against_a_fine_step(p):
 def test_the_chosen_step_is_accepted_by_the_step_check_and_is_the_largest():
     p, nz, u0 = Params(), Noise("ou", 0.1, tau_c=1.33), np.array([0.29, 0.3, 0.31])
     pick = choose_dt("rk4", u0, p, nz, t_max=T_MAX, x_div=1.0, tol=0.02)
-    check_dt("rk4", pick.dt, p, 0.31 * nz.u_max_factor(), 1.0, tau_c=1.33, u0=u0,
-             t_max=T_MAX)
+    check_dt("rk4", pick.dt, p, 0.31 * nz.u_max_factor(), 1.0, tau_c=1.33, u0=u0, t_max=T_MAX)
     nxt = 2 * pick.dt
     try:
-        check_dt("rk4", nxt, p, 0.31 * nz.u_max_factor(), 1.0, tau_c=1.33, u0=u0,
-                 t_max=T_MAX)
+        check_dt("rk4", nxt, p, 0.31 * nz.u_max_factor(), 1.0, tau_c=1.33, u0=u0, t_max=T_MAX)
     except ValueError:
         pass  # refused by the step check
     else:
@@ -108,32 +116,48 @@ def test_dt_auto_refuses_what_it_cannot_model():
         choose_dt("rk4", u0, p, Noise("ou", 0.1), t_max=T_MAX, x_div=1.0, tol=float("nan"))
 
 
-def test_cli_dt_auto_writes_dt_and_dt_rule(run_cli, tmp_path):
+def test_cli_dt_auto_writes_dt_and_dt_rule(invoke_cli, tmp_path):
     from valvectl.io.sim_h5 import read_sim
 
     out = tmp_path / "auto.h5"
-    code, _, err = run_cli("simulate", "--u0", "0.29,0.31", "--n-runs", "50", "--dt", "auto",
-                           "--tol", "0.02", "--out", out)
+    code, _, err = invoke_cli(
+        "simulate",
+        "--u0",
+        "0.29,0.31",
+        "--n-runs",
+        "50",
+        "--dt",
+        "auto",
+        "--tol",
+        "0.02",
+        "--out",
+        out,
+    )
     assert code == 0, err
     attrs = read_sim(out).attrs
     assert attrs["dt"] == pytest.approx(0.4)
     assert str(attrs["dt_rule"]).startswith("auto:") and attrs["dt_tol"] == 0.02
     # without --dt auto: the default and no rule (checkpoint keys of fixed-dt runs as
     # before)
-    code, _, err = run_cli("simulate", "--u0", "0.3", "--n-runs", "5", "--out", tmp_path / "f.h5")
+    code, _, err = invoke_cli(
+        "simulate", "--u0", "0.3", "--n-runs", "5", "--out", tmp_path / "f.h5"
+    )
     assert code == 0, err
     a2 = read_sim(tmp_path / "f.h5").attrs
     assert a2["dt"] == 0.05 and "dt_rule" not in a2
 
 
-@pytest.mark.parametrize("args, msg", [
-    (("--dt", "fast"), "expected a number"),
-    (("--dt", "0.05", "--tol", "0.1"), "only used with --dt auto"),
-    (("--dt", "auto", "--noise", "white"), "white"),
-    (("--dt", "auto", "--tol", "1e-9"), "--tol"),
-])
-def test_cli_dt_auto_bad_options(run_cli, tmp_path, args, msg):
+@pytest.mark.parametrize(
+    "args, msg",
+    [
+        (("--dt", "fast"), "expected a number"),
+        (("--dt", "0.05", "--tol", "0.1"), "only used with --dt auto"),
+        (("--dt", "auto", "--noise", "white"), "white"),
+        (("--dt", "auto", "--tol", "1e-9"), "--tol"),
+    ],
+)
+def test_cli_dt_auto_bad_options(invoke_cli, tmp_path, args, msg):
     out = tmp_path / "x.h5"
-    code, _, err = run_cli("simulate", "--u0", "0.3", "--n-runs", "5", *args, "--out", out)
+    code, _, err = invoke_cli("simulate", "--u0", "0.3", "--n-runs", "5", *args, "--out", out)
     assert code == 2 and msg in err and "Traceback" not in err, err
     assert not out.exists()

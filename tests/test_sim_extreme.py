@@ -24,10 +24,10 @@ def test_saddle_node_matches_60_digit_arithmetic(abar):
     assert got == pytest.approx(want, rel=1e-13)
 
 
-def test_threshold_cli_huge_abar_is_not_zero(run_cli):
+def test_threshold_cli_huge_abar_is_not_zero(invoke_cli):
     import json
 
-    code, out, _ = run_cli("threshold", "--abar", "1e16", "--json")
+    code, out, _ = invoke_cli("threshold", "--abar", "1e16", "--json")
     assert code == 0
     res = json.loads(out)
     want = _exact(1e16, 0.311)

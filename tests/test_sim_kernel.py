@@ -28,34 +28,80 @@ NOISES = [Noise(), Noise("white", 0.3), Noise("spike", 0.0, spike_amp=0.4), Nois
 def test_compiled_kernel_equals_the_python_twin(method, dt, noise):
     u0 = np.array([0.2, 0.29, 0.31])
     tw = simulate_ensemble(u0, 4, P, noise, t_max=TMAX, dt=dt, method=method, seed=11)
-    tw_ref = np.array([[reference.waiting_time(u, iu, r, P, noise, t_max=TMAX, dt=dt,
-                                               seed=11, method=method) for r in range(4)]
-                       for iu, u in enumerate(u0)])
+    tw_ref = np.array(
+        [
+            [
+                reference.waiting_time(
+                    u, iu, r, P, noise, t_max=TMAX, dt=dt, seed=11, method=method
+                )
+                for r in range(4)
+            ]
+            for iu, u in enumerate(u0)
+        ]
+    )
     # same operations in the same order, no fastmath: bit-identical
     assert np.array_equal(tw, tw_ref)
 
 
 def test_lane_kernel_equals_the_one_trajectory_kernel():
     # the interleaved (vectorised) kernel must not change any result
-    args = (0.29, 2, 0, 700, 4, 1, 2, 0.1, 1.33, 0.0, 16.0, 1.33, P.abar, P.zeta, P.lam,
-            0.05, 2514, TMAX, 1.0)
+    args = (
+        0.29,
+        2,
+        0,
+        700,
+        4,
+        1,
+        2,
+        0.1,
+        1.33,
+        0.0,
+        16.0,
+        1.33,
+        P.abar,
+        P.zeta,
+        P.lam,
+        0.05,
+        2514,
+        TMAX,
+        1.0,
+    )
     tw, st = run_chunk_scalar(*args)
-    tw2, st2 = simulate_ensemble(np.array([0.1, 0.2, 0.29]), 700, P, Noise(), t_max=TMAX,
-                                 dt=0.05, seed=4, return_steps=True)
+    tw2, st2 = simulate_ensemble(
+        np.array([0.1, 0.2, 0.29]), 700, P, Noise(), t_max=TMAX, dt=0.05, seed=4, return_steps=True
+    )
     assert np.array_equal(tw, tw2[2]) and np.array_equal(st, st2[2])
 
 
 @pytest.mark.parametrize("lanes,block", [(1, 50), (7, 13), (32, 300), (64, 300)])
 @pytest.mark.parametrize("kind,n_steps", [(1, 2514), (1, 300), (0, 400), (2, 2514)])
-def test_lane_kernel_equals_the_one_trajectory_kernel_for_any_lanes(lanes, block, kind,
-                                                                     n_steps):
+def test_lane_kernel_equals_the_one_trajectory_kernel_for_any_lanes(lanes, block, kind, n_steps):
     # the branch-free check pass + refill of finished lanes, the fused fast-normal pass
     # and the lane drain at a block's end must not change any run: diverging, censored at
     # n_steps mid-ensemble (300 / 400 steps), noise-free (kind 0) and white (kind 2)
     from valvectl.sim.kernel import run_chunk_lanes
 
-    args = (0.29, 2, 5, 305, 4, kind, 2, 0.1, 1.33, 0.0, 16.0, 1.33, P.abar, P.zeta,
-            P.lam, 0.05, n_steps, TMAX, 1.0)
+    args = (
+        0.29,
+        2,
+        5,
+        305,
+        4,
+        kind,
+        2,
+        0.1,
+        1.33,
+        0.0,
+        16.0,
+        1.33,
+        P.abar,
+        P.zeta,
+        P.lam,
+        0.05,
+        n_steps,
+        TMAX,
+        1.0,
+    )
     tw, st = run_chunk_scalar(*args)
     tw2, st2 = run_chunk_lanes(*args, lanes, block)
     assert np.array_equal(tw, tw2) and np.array_equal(st, st2)
@@ -72,13 +118,14 @@ def test_same_result_for_any_workers_and_chunking():
     def reversed_executor(func, job, chunks):
         yield from serial_executor(func, job, list(chunks)[::-1])
 
-    c = simulate_ensemble(u0, 600, P, Noise(), workers=2, chunk_runs=100,
-                          executor=reversed_executor, **kw)
+    c = simulate_ensemble(
+        u0, 600, P, Noise(), workers=2, chunk_runs=100, executor=reversed_executor, **kw
+    )
     assert np.array_equal(a, b) and np.array_equal(a, c)
     # a chunk computed alone (as a Dask task would) gives the same numbers
     job = EnsembleJob(tuple(u0), P, Noise(), TMAX, 0.05, 1.0, 3, "rk4")
     ch = plan_chunks(2, 600, 250)[4]
-    assert np.array_equal(run_chunk(job, ch)[0], a[ch.iu, ch.r0:ch.r1])
+    assert np.array_equal(run_chunk(job, ch)[0], a[ch.iu, ch.r0 : ch.r1])
     # and a different seed gives different numbers
     d = simulate_ensemble(u0, 600, P, Noise(), t_max=TMAX, dt=0.05, seed=4)
     assert not np.array_equal(a, d)
@@ -88,10 +135,44 @@ def test_rk4_and_heun_at_half_step_see_the_same_ou_path():
     # documented alignment: sub-step k uses normal k, for every method
     from valvectl.sim.kernel import record_paths
 
-    x, y, u = record_paths(0.25, np.array([0, 1]), 0, 9, 1, 2, 0.2, 1.33, 0.0, 16.0, 1.33,
-                           P.abar, P.zeta, P.lam, 0.1, 50, 1.0)
-    x2, y2, u2 = record_paths(0.25, np.array([0, 1]), 0, 9, 1, 1, 0.2, 1.33, 0.0, 16.0,
-                              1.33, P.abar, P.zeta, P.lam, 0.05, 100, 1.0)
+    x, y, u = record_paths(
+        0.25,
+        np.array([0, 1]),
+        0,
+        9,
+        1,
+        2,
+        0.2,
+        1.33,
+        0.0,
+        16.0,
+        1.33,
+        P.abar,
+        P.zeta,
+        P.lam,
+        0.1,
+        50,
+        1.0,
+    )
+    x2, y2, u2 = record_paths(
+        0.25,
+        np.array([0, 1]),
+        0,
+        9,
+        1,
+        1,
+        0.2,
+        1.33,
+        0.0,
+        16.0,
+        1.33,
+        P.abar,
+        P.zeta,
+        P.lam,
+        0.05,
+        100,
+        1.0,
+    )
     assert np.allclose(u[:, :-1], u2[:, :-1:2], rtol=0, atol=1e-15)
 
 
@@ -109,19 +190,24 @@ def _strong_errors(method, sigma, dts, u0=0.15, T=20.0, m=40):
     err = np.zeros(len(dts))
     for r in range(m):
         xi = ou_path(7, 0, r, sigma * u0, 1.33, hf, nf)
-        xr, yr = integrate_given_noise(u0, xi, code, P.abar, P.zeta, P.lam, d_ref,
-                                       int(round(T / d_ref)))
+        xr, yr = integrate_given_noise(
+            u0, xi, code, P.abar, P.zeta, P.lam, d_ref, int(round(T / d_ref))
+        )
         for i, dt in enumerate(dts):
             stride = int(round(dt / sub / hf))
-            xs, ys = integrate_given_noise(u0, xi[::stride], code, P.abar, P.zeta, P.lam,
-                                           dt, int(round(T / dt)))
+            xs, ys = integrate_given_noise(
+                u0, xi[::stride], code, P.abar, P.zeta, P.lam, dt, int(round(T / dt))
+            )
             err[i] += (xs[-1] - xr[-1]) ** 2 + (ys[-1] - yr[-1]) ** 2
     err = np.sqrt(err / m)
     return np.polyfit(np.log(dts), np.log(err), 1)[0]
 
 
-DTS = {"euler": [0.04, 0.02, 0.01, 0.005], "heun": [0.1, 0.05, 0.025, 0.0125],
-       "rk4": [0.4, 0.2, 0.1, 0.05]}
+DTS = {
+    "euler": [0.04, 0.02, 0.01, 0.005],
+    "heun": [0.1, 0.05, 0.025, 0.0125],
+    "rk4": [0.4, 0.2, 0.1, 0.05],
+}
 
 
 @pytest.mark.parametrize("method", ["euler", "heun", "rk4"])
@@ -148,14 +234,13 @@ def _solve_ivp_wait(u0, x_div=1.0, t_max=TMAX):
 
     def f(t, s):
         x, y = s
-        return [y, (u0 - 2 * P.zeta) * y + x * x / P.lam - (1 - u0 * u0) * x
-                + u0 * u0 * P.abar]
+        return [y, (u0 - 2 * P.zeta) * y + x * x / P.lam - (1 - u0 * u0) * x + u0 * u0 * P.abar]
 
     def ev(t, s):
         return s[0] - x_div
+
     ev.terminal, ev.direction = True, 1
-    sol = solve_ivp(f, (0, t_max), [0.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-15,
-                    events=ev)
+    sol = solve_ivp(f, (0, t_max), [0.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-15, events=ev)
     return sol.t_events[0][0] if sol.t_events[0].size else np.inf
 
 

@@ -16,16 +16,16 @@ from valvectl.sim.ode import Event, Result, dop853
 
 def _damped(omega0: float, gamma: float):
     """x'' + 2 gamma x' + omega0^2 x = 0, x(0) = 1, x'(0) = 0: closed form."""
-    wd = math.sqrt(omega0 ** 2 - gamma ** 2)
+    wd = math.sqrt(omega0**2 - gamma**2)
 
     def exact(t):
         e = math.exp(-gamma * t)
         x = e * (math.cos(wd * t) + gamma / wd * math.sin(wd * t))
-        v = -e * (omega0 ** 2 / wd) * math.sin(wd * t)
+        v = -e * (omega0**2 / wd) * math.sin(wd * t)
         return x, v
 
     def f(t, s):
-        return (s[1], -2.0 * gamma * s[1] - omega0 ** 2 * s[0])
+        return (s[1], -2.0 * gamma * s[1] - omega0**2 * s[0])
 
     return f, exact, wd
 
@@ -47,14 +47,18 @@ def test_events_are_located_on_the_dense_output_with_direction_and_terminal():
     # non-terminal; v(0) = 0 counts, as in solve_ivp) and stop at the first up-crossing
     # of x through 0.5 (terminal)
     t_turn = [k * math.pi / wd for k in range(0, 6)]
-    res = dop853(f, 0.0, (1.0, 0.0), 100.0,
-                 events=(Event(lambda t, s: s[1], 0, terminal=False),
-                         Event(lambda t, s: s[0] - 0.5, +1)))
+    res = dop853(
+        f,
+        0.0,
+        (1.0, 0.0),
+        100.0,
+        events=(Event(lambda t, s: s[1], 0, terminal=False), Event(lambda t, s: s[0] - 0.5, +1)),
+    )
     turns = [t for i, t, _ in res.events if i == 0]
     assert res.event == 1
     assert 0 < len(turns) <= len(t_turn)
     # the dense output is 7th order: event times to ~1e-11
-    np.testing.assert_allclose(turns, t_turn[:len(turns)], atol=1e-10)
+    np.testing.assert_allclose(turns, t_turn[: len(turns)], atol=1e-10)
     x_at, _ = exact(res.t)
     assert x_at == pytest.approx(0.5, abs=1e-10) and res.y[0] == pytest.approx(0.5, abs=1e-10)
     # the up-crossing of 0.5 is after the first minimum (x = -exp(-gamma pi/wd) < 0.5)
@@ -68,16 +72,24 @@ def _scipy_dop853(f, t0, y0, t_bound, *, rtol, atol, events=()):
 
     fns = []
     for ev in events:
+
         def g(t, s, _g=ev.g):
             return _g(t, (float(s[0]), float(s[1])))
+
         g.terminal, g.direction = ev.terminal, ev.direction
         fns.append(g)
-    sol = solve_ivp(lambda t, s: list(f(t, (float(s[0]), float(s[1])))), (t0, t_bound),
-                    list(y0), method="DOP853", rtol=rtol, atol=atol, events=fns)
+    sol = solve_ivp(
+        lambda t, s: list(f(t, (float(s[0]), float(s[1])))),
+        (t0, t_bound),
+        list(y0),
+        method="DOP853",
+        rtol=rtol,
+        atol=atol,
+        events=fns,
+    )
     hits = [(sol.t_events[i][0], i) for i in range(len(fns)) if sol.t_events[i].size]
     if not hits:
-        return Result(None, float(sol.t[-1]), tuple(sol.y[:, -1]), sol.nfev,
-                      sol.t.size - 1, ())
+        return Result(None, float(sol.t[-1]), tuple(sol.y[:, -1]), sol.nfev, sol.t.size - 1, ())
     t, i = min(hits)
     y = tuple(float(v) for v in sol.y_events[i][0])
     return Result(i, float(t), y, sol.nfev, sol.t.size - 1, ())

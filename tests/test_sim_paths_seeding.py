@@ -19,7 +19,7 @@ def _sim(u0, **kw):
 
 
 def test_seed_by_value_a_sub_sweep_reproduces_the_larger_grid():
-    grid = np.linspace(0.27, 0.31, 5)            # grid[2] is 0.29 to within an ulp
+    grid = np.linspace(0.27, 0.31, 5)  # grid[2] is 0.29 to within an ulp
     big = _sim(grid, seed_by="value")
     alone = _sim([0.29], seed_by="value")
     np.testing.assert_array_equal(alone.t_wait[0], big.t_wait[2])
@@ -30,7 +30,7 @@ def test_seed_by_value_a_sub_sweep_reproduces_the_larger_grid():
     # by index (the default) the sweep position decides: U0 = 0.29 alone is another draw
     idx = _sim(grid)
     assert not np.array_equal(_sim([0.29]).t_wait[0], idx.t_wait[2])
-    assert np.isfinite(big.t_wait[2]).sum() >= 5   # the comparison is not all-censored
+    assert np.isfinite(big.t_wait[2]).sum() >= 5  # the comparison is not all-censored
 
 
 def test_distinct_values_get_distinct_streams():
@@ -38,7 +38,7 @@ def test_distinct_values_get_distinct_streams():
 
     s = value_streams(np.linspace(0.2, 0.4, 201))
     assert len(set(s.tolist())) == 201 and (s >= 0).all()
-    assert value_streams([0.1 + 0.2])[0] == value_streams([0.3])[0]   # 12 digits
+    assert value_streams([0.1 + 0.2])[0] == value_streams([0.3])[0]  # 12 digits
 
 
 @pytest.mark.parametrize("seed_by", ["index", "value"])
@@ -61,7 +61,7 @@ def test_saved_paths_are_the_runs_of_the_ensemble(seed_by):
             else:
                 assert bad.size == 0 and np.all(path < 1.0)
     assert n_div >= 3
-    assert np.all(x[:, :, 0] == 0.0)     # from rest
+    assert np.all(x[:, :, 0] == 0.0)  # from rest
 
 
 def test_save_paths_is_validated():
@@ -71,15 +71,29 @@ def test_save_paths_is_validated():
         _sim([0.3], seed_by="hash")
 
 
-def test_cli_writes_sim_paths_and_the_seeding(run_cli, tmp_path):
+def test_cli_writes_sim_paths_and_the_seeding(invoke_cli, tmp_path):
     out = tmp_path / "s.h5"
-    code, _, err = run_cli("simulate", "--u0", "0.29,0.3", "--n-runs", "8", "--t-max", "20",
-                           "--seed-by", "value", "--save-paths", "2", "--out", out)
+    code, _, err = invoke_cli(
+        "simulate",
+        "--u0",
+        "0.29,0.3",
+        "--n-runs",
+        "8",
+        "--t-max",
+        "20",
+        "--seed-by",
+        "value",
+        "--save-paths",
+        "2",
+        "--out",
+        out,
+    )
     assert code == 0, err
     with h5py.File(out) as f:
         assert f["sim/paths/x"].shape[:2] == (2, 2)
         assert f["sim/paths/tau"].attrs["units"] == "1"
         assert f["sim"].attrs["seed_by"] == "value" and f["sim"].attrs["save_paths"] == 2
-    code, _, err = run_cli("simulate", "--u0", "0.3", "--n-runs", "4", "--seed-by", "x",
-                           "--out", tmp_path / "t.h5")
+    code, _, err = invoke_cli(
+        "simulate", "--u0", "0.3", "--n-runs", "4", "--seed-by", "x", "--out", tmp_path / "t.h5"
+    )
     assert code == 2 and "--seed-by" in err

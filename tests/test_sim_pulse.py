@@ -29,10 +29,12 @@ def ref_closes(u0, amp, omega, phase=0.0, *, t_max=TMAX, x_div=1.0, p=P):
 
     def hit(t, s):
         return s[0] - x_div
+
     hit.terminal = True
     hit.direction = 1
-    sol = solve_ivp(f, (0.0, t_max), [0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-13,
-                    events=hit)
+    sol = solve_ivp(
+        f, (0.0, t_max), [0.0, 0.0], method="DOP853", rtol=1e-11, atol=1e-13, events=hit
+    )
     return sol.t_events[0].size > 0
 
 
@@ -51,11 +53,9 @@ def ref_critical(amp, omega, phase=0.0, *, n_scan=pulse.DEFAULT_SCAN, t_max=TMAX
     """The same definition (first crossing of the same scan grid), all by solve_ivp."""
     u_max = pulse.default_u_max(amp, P)
     grid = u_max * np.arange(1, n_scan + 1) / n_scan
-    first = next(j for j, u in enumerate(grid)
-                 if ref_closes(u, amp, omega, phase, t_max=t_max))
+    first = next(j for j, u in enumerate(grid) if ref_closes(u, amp, omega, phase, t_max=t_max))
     lo = grid[first - 1] if first else 0.0
-    return ref_bisect(lo, grid[first],
-                      lambda u: ref_closes(u, amp, omega, phase, t_max=t_max))
+    return ref_bisect(lo, grid[first], lambda u: ref_closes(u, amp, omega, phase, t_max=t_max))
 
 
 # ------------------------------------------------------------ agreement, A = 0
@@ -76,8 +76,7 @@ def test_agrees_with_the_solve_ivp_reference_fast_subset(amp, omega):
     # reference bisection on the kernel's scan bracket (the full reference scan: slow test)
     grid_step = pulse.default_u_max(amp, P) / pulse.DEFAULT_SCAN
     j = math.ceil(u[0] / grid_step - 1e-9)
-    ref = ref_bisect((j - 1) * grid_step, j * grid_step,
-                     lambda v: ref_closes(v, amp, omega))
+    ref = ref_bisect((j - 1) * grid_step, j * grid_step, lambda v: ref_closes(v, amp, omega))
     assert abs(u[0] - ref) <= 1e-6 * ref, (u[0], ref)  # target 1e-3; measured ~1e-9
     assert mono[0]
 
@@ -119,13 +118,15 @@ def test_schemes_keep_their_orders_with_the_drive(method, code, order):
 
     def f(t, s):
         u = u0 * (1.0 + amp * math.sin(omega * t + phase))
-        return [s[1], (u - 2 * P.zeta) * s[1] + s[0] ** 2 / P.lam - (1 - u * u) * s[0]
-                + u * u * P.abar]
+        return [
+            s[1],
+            (u - 2 * P.zeta) * s[1] + s[0] ** 2 / P.lam - (1 - u * u) * s[0] + u * u * P.abar,
+        ]
 
-    ref = solve_ivp(f, (0, t_end), [0.0, 0.0], method="DOP853", rtol=1e-13,
-                    atol=1e-14).y[:, -1]
-    dts = {"euler": (0.01, 0.005, 0.0025), "heun": (0.04, 0.02, 0.01),
-           "rk4": (0.1, 0.05, 0.025)}[method]
+    ref = solve_ivp(f, (0, t_end), [0.0, 0.0], method="DOP853", rtol=1e-13, atol=1e-14).y[:, -1]
+    dts = {"euler": (0.01, 0.005, 0.0025), "heun": (0.04, 0.02, 0.01), "rk4": (0.1, 0.05, 0.025)}[
+        method
+    ]
     errs = []
     for dt in dts:
         n = round(t_end / dt)
@@ -160,21 +161,24 @@ def _averaged_closes(u0, amp, v0):
     ul, wsq = pulse.averaged_params(u0, amp)
 
     def f(t, s):
-        return [s[1], (ul - 2 * P.zeta) * s[1] + s[0] ** 2 / P.lam - (1 - wsq) * s[0]
-                + wsq * P.abar]
+        return [
+            s[1],
+            (ul - 2 * P.zeta) * s[1] + s[0] ** 2 / P.lam - (1 - wsq) * s[0] + wsq * P.abar,
+        ]
 
     def hit(t, s):
         return s[0] - 1.0
+
     hit.terminal = True
     hit.direction = 1
-    sol = solve_ivp(f, (0, TMAX), [0.0, v0], method="DOP853", rtol=1e-11, atol=1e-13,
-                    events=hit)
+    sol = solve_ivp(f, (0, TMAX), [0.0, v0], method="DOP853", rtol=1e-11, atol=1e-13, events=hit)
     return sol.t_events[0].size > 0
 
 
 def averaged_threshold(amp, omega=None, phase=0.0):
     def kick(u):
         return 0.0 if omega is None else pulse.fast_kick(u, amp, omega, phase, P)
+
     return ref_bisect(0.25, 0.31, lambda u: _averaged_closes(u, amp, kick(u)), tol=1e-10)
 
 
@@ -200,7 +204,7 @@ def test_averaging_coefficients():
     t = np.linspace(0, 2 * math.pi, 100001)[:-1]
     uu = 0.3 * (1 + 0.4 * np.sin(t + 0.3))
     assert u == pytest.approx(uu.mean(), rel=1e-12)
-    assert wsq == pytest.approx((uu ** 2).mean(), rel=1e-12)
+    assert wsq == pytest.approx((uu**2).mean(), rel=1e-12)
 
 
 # ------------------------------------------------------------------ non-monotone sets
@@ -208,12 +212,29 @@ def test_non_monotone_closing_set_is_reported_and_real():
     amp, omega, phase = 0.35, 0.925, math.pi / 2
     um = pulse.default_u_max(amp, P)
     u0c, mono, brk = pulse.critical_points(
-        np.array([amp]), np.array([omega]), phase, np.array([um]), pulse.DEFAULT_SCAN,
-        1e-8, P.abar, P.zeta, P.lam, 0.02, round(TMAX / 0.02), TMAX, 1.0)
+        np.array([amp]),
+        np.array([omega]),
+        phase,
+        np.array([um]),
+        pulse.DEFAULT_SCAN,
+        1e-8,
+        P.abar,
+        P.zeta,
+        P.lam,
+        0.02,
+        round(TMAX / 0.02),
+        TMAX,
+        1.0,
+    )
     assert not mono[0] and brk[0] >= 1
     grid = um * np.arange(1, pulse.DEFAULT_SCAN + 1) / pulse.DEFAULT_SCAN
-    closes = [pulse.pulse_wait(g, amp, omega, phase, 2, P.abar, P.zeta, P.lam, 0.02,
-                               round(TMAX / 0.02), TMAX, 1.0) < np.inf for g in grid]
+    closes = [
+        pulse.pulse_wait(
+            g, amp, omega, phase, 2, P.abar, P.zeta, P.lam, 0.02, round(TMAX / 0.02), TMAX, 1.0
+        )
+        < np.inf
+        for g in grid
+    ]
     first = closes.index(True)
     gap = [g for g, c in zip(grid[first:], closes[first:], strict=True) if not c]
     # the reference agrees that a larger U0 of the scan stays open, and on the crossing

@@ -11,14 +11,14 @@ import numpy as np
 import pytest
 
 
-def test_json_and_hdf5(run_cli, tmp_path):
+def test_json_and_hdf5(invoke_cli, tmp_path):
     out = tmp_path / "scan.h5"
-    code, stdout, err = run_cli("-q", "pulse-scan", "--amp", "0,0.2", "--omega", "1,4",
-                                "--json", "--out", out)
+    code, stdout, err = invoke_cli(
+        "-q", "pulse-scan", "--amp", "0,0.2", "--omega", "1,4", "--json", "--out", out
+    )
     assert code == 0, err
     d = json.loads(stdout)
-    assert [(p["amp"], p["omega"]) for p in d["points"]] == [(0, 1), (0, 4), (0.2, 1),
-                                                             (0.2, 4)]
+    assert [(p["amp"], p["omega"]) for p in d["points"]] == [(0, 1), (0, 4), (0.2, 1), (0.2, 4)]
     assert all(p["monotone"] is True for p in d["points"])
     assert d["U0_star"] == pytest.approx(0.2935993, abs=1e-7)
     assert d["points"][0]["U0_c"] == pytest.approx(d["U0_star"], rel=2e-6)
@@ -37,28 +37,32 @@ def test_json_and_hdf5(run_cli, tmp_path):
     assert r.u0_c.shape == (2, 2) and r.monotone.all()
 
 
-@pytest.mark.parametrize("args,msg", [
-    (["--amp", "1.0", "--omega", "1"], "--amp = 1"),
-    (["--amp", "-0.1", "--omega", "1"], "--amp = -0.1"),
-    (["--amp", "0.2", "--omega", "0"], "--omega = 0"),
-    (["--amp", "0.2", "--omega", "1", "--tol", "0"], "--tol"),
-    (["--amp", "0.2", "--omega", "40", "--dt", "0.02"], "too large for the pulsatile drive"),
-    (["--amp", "0.2", "--omega", "4", "--dt", "0.2"], "dt <= 0.125"),
-    (["--amp", "0.2", "--omega", "1", "--x-div", "0.2"], "--x-div"),
-    (["--amp", "0.2", "--omega", "1", "--t-max", "-3"], "--t-max"),
-    (["--amp", "x", "--omega", "1"], "--amp"),
-])
-def test_bad_options_exit_2_and_write_nothing(run_cli, tmp_path, args, msg):
+@pytest.mark.parametrize(
+    "args,msg",
+    [
+        (["--amp", "1.0", "--omega", "1"], "--amp = 1"),
+        (["--amp", "-0.1", "--omega", "1"], "--amp = -0.1"),
+        (["--amp", "0.2", "--omega", "0"], "--omega = 0"),
+        (["--amp", "0.2", "--omega", "1", "--tol", "0"], "--tol"),
+        (["--amp", "0.2", "--omega", "40", "--dt", "0.02"], "too large for the pulsatile drive"),
+        (["--amp", "0.2", "--omega", "4", "--dt", "0.2"], "dt <= 0.125"),
+        (["--amp", "0.2", "--omega", "1", "--x-div", "0.2"], "--x-div"),
+        (["--amp", "0.2", "--omega", "1", "--t-max", "-3"], "--t-max"),
+        (["--amp", "x", "--omega", "1"], "--amp"),
+    ],
+)
+def test_bad_options_exit_2_and_write_nothing(invoke_cli, tmp_path, args, msg):
     out = tmp_path / "scan.h5"
-    code, stdout, err = run_cli("pulse-scan", *args, "--out", out)
+    code, stdout, err = invoke_cli("pulse-scan", *args, "--out", out)
     assert code == 2 and msg in err, err
     assert not out.exists() and not (tmp_path / "scan.h5.partial").exists()
     assert "Traceback" not in err
 
 
-def test_out_in_a_missing_folder(run_cli, tmp_path):
-    code, _, err = run_cli("pulse-scan", "--amp", "0.2", "--omega", "1", "--out",
-                           tmp_path / "no" / "s.h5")
+def test_out_in_a_missing_folder(invoke_cli, tmp_path):
+    code, _, err = invoke_cli(
+        "pulse-scan", "--amp", "0.2", "--omega", "1", "--out", tmp_path / "no" / "s.h5"
+    )
     assert code == 2 and "--out" in err
 
 
@@ -77,8 +81,9 @@ def test_checkpoint_resumes(tmp_path):
 
     cfg = ap.PulseScanConfig(amp=(0.1, 0.3), omega=(0.5, 2.0), chunk_points=1)
     out = tmp_path / "s.h5"
-    first, ck = ap._scan(cfg, workers=None, scheduler=None, out=out, checkpoint=True,
-                         reporter=Collecting().reporter)
+    first, ck = ap._scan(
+        cfg, workers=None, scheduler=None, out=out, checkpoint=True, reporter=Collecting().reporter
+    )
     assert ck.saved == 4 and (tmp_path / "s.h5.partial").is_dir()  # as if killed now
     c = Collecting()
     res = ap.pulse_scan(cfg, out=out, reporter=c.reporter)
@@ -92,8 +97,9 @@ def test_non_monotone_is_warned():
     from valvectl.app.report import Collecting
 
     c = Collecting()
-    r = pulse_scan(PulseScanConfig(amp=(0.35,), omega=(0.925,), phase=math.pi / 2),
-                   reporter=c.reporter)
+    r = pulse_scan(
+        PulseScanConfig(amp=(0.35,), omega=(0.925,), phase=math.pi / 2), reporter=c.reporter
+    )
     assert not r.monotone[0, 0] and r.points()[0]["monotone"] is False
     assert any("non-monotone" in w for w in c.warnings)
 

@@ -65,8 +65,7 @@ def test_the_flow_is_constant_within_a_run_and_is_u0_plus_its_offset():
     pq = simulate_paths(0.3, runs, P, QOU, t_max=TMAX, dt=0.05, seed=3, iu=1)
     po = simulate_paths(0.3, runs, P, Noise("ou", 0.05), t_max=TMAX, dt=0.05, seed=3, iu=1)
     n = min(np.isfinite(pq["u"][0]).sum(), np.isfinite(po["u"][0]).sum())
-    np.testing.assert_allclose(pq["u"][0, :n] - (0.3 + xi[0]), po["u"][0, :n] - 0.3,
-                               atol=1e-14)
+    np.testing.assert_allclose(pq["u"][0, :n] - (0.3 + xi[0]), po["u"][0, :n] - 0.3, atol=1e-14)
     assert np.ptp(pq["u"][0, :n]) > 0.01  # it does vary
 
 
@@ -88,20 +87,22 @@ def test_quenched_waiting_times_agree_with_solve_ivp_at_each_runs_flow():
     def wait(u, x_div):
         def f(t, s):
             x, y = s
-            return [y, (u - 2 * P.zeta) * y + x * x / P.lam - (1 - u * u) * x
-                    + u * u * P.abar]
+            return [y, (u - 2 * P.zeta) * y + x * x / P.lam - (1 - u * u) * x + u * u * P.abar]
 
         def ev(t, s):
             return s[0] - x_div
+
         ev.terminal, ev.direction = True, 1
-        sol = solve_ivp(f, (0, TMAX), [0.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14,
-                        events=ev)
+        sol = solve_ivp(
+            f, (0, TMAX), [0.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14, events=ev
+        )
         return sol.t_events[0][0] if sol.t_events[0].size else np.inf
 
     u0 = 0.3
     for x_div in (1.0, 10.0):
-        tw = simulate_ensemble(np.array([u0]), 20, P, QUENCHED, t_max=TMAX, dt=0.002,
-                               seed=9, x_div=x_div)[0]
+        tw = simulate_ensemble(
+            np.array([u0]), 20, P, QUENCHED, t_max=TMAX, dt=0.002, seed=9, x_div=x_div
+        )[0]
         flows = u0 + quenched_offsets(u0, 20, QUENCHED, seed=9)
         ref = np.array([wait(u, x_div) for u in flows])
         assert np.array_equal(np.isinf(tw), np.isinf(ref)) and np.isfinite(ref).sum() >= 8
@@ -110,15 +111,25 @@ def test_quenched_waiting_times_agree_with_solve_ivp_at_each_runs_flow():
 
 
 @pytest.mark.parametrize("method,dt", [("rk4", 0.05), ("heun", 0.05), ("euler", 0.01)])
-@pytest.mark.parametrize("noise", [QUENCHED, QOU, Noise("quenched", 0.0),
-                                   Noise("quenched+ou", 0.1, sigma_ou=0.0)],
-                         ids=["quenched", "quenched+ou", "quenched0", "quenched+ou0"])
+@pytest.mark.parametrize(
+    "noise",
+    [QUENCHED, QOU, Noise("quenched", 0.0), Noise("quenched+ou", 0.1, sigma_ou=0.0)],
+    ids=["quenched", "quenched+ou", "quenched0", "quenched+ou0"],
+)
 def test_compiled_kernel_equals_the_python_twin(method, dt, noise):
     u0 = np.array([0.2, 0.29, 0.31])
     tw = simulate_ensemble(u0, 4, P, noise, t_max=TMAX, dt=dt, method=method, seed=11)
-    tw_ref = np.array([[reference.waiting_time(u, iu, r, P, noise, t_max=TMAX, dt=dt,
-                                               seed=11, method=method) for r in range(4)]
-                       for iu, u in enumerate(u0)])
+    tw_ref = np.array(
+        [
+            [
+                reference.waiting_time(
+                    u, iu, r, P, noise, t_max=TMAX, dt=dt, seed=11, method=method
+                )
+                for r in range(4)
+            ]
+            for iu, u in enumerate(u0)
+        ]
+    )
     assert np.array_equal(tw, tw_ref)
 
 
@@ -129,7 +140,8 @@ def test_zero_amplitudes_reduce_to_the_other_kinds_exactly():
     assert np.array_equal(simulate_ensemble(u0, 200, P, Noise("quenched", 0.0), **kw), none)
     ou = simulate_ensemble(u0, 200, P, Noise("ou", 0.05), **kw)
     assert np.array_equal(
-        simulate_ensemble(u0, 200, P, Noise("quenched+ou", 0.0, sigma_ou=0.05), **kw), ou)
+        simulate_ensemble(u0, 200, P, Noise("quenched+ou", 0.0, sigma_ou=0.05), **kw), ou
+    )
 
 
 @pytest.mark.parametrize("noise", [QUENCHED, QOU], ids=["quenched", "quenched+ou"])
@@ -146,14 +158,34 @@ def test_same_result_for_any_workers_and_chunking(noise):
     def reversed_executor(func, job, chunks):
         yield from serial_executor(func, job, list(chunks)[::-1])
 
-    c = simulate_ensemble(u0, 500, P, noise, workers=2, chunk_runs=100,
-                          executor=reversed_executor, **kw)
+    c = simulate_ensemble(
+        u0, 500, P, noise, workers=2, chunk_runs=100, executor=reversed_executor, **kw
+    )
     assert np.array_equal(a, b) and np.array_equal(a, c)
     # the one-trajectory kernel agrees with the lane kernel
     sigma, sigma_q = noise.kernel_amplitudes()
-    tw, _ = run_chunk_scalar(0.31, 1, 0, 500, 3, noise.code, METHOD_CODE["rk4"], sigma,
-                             noise.tau_c, 0.0, 16.0, 1.33, P.abar, P.zeta, P.lam, 0.05,
-                             2514, TMAX, 1.0, sigma_q)
+    tw, _ = run_chunk_scalar(
+        0.31,
+        1,
+        0,
+        500,
+        3,
+        noise.code,
+        METHOD_CODE["rk4"],
+        sigma,
+        noise.tau_c,
+        0.0,
+        16.0,
+        1.33,
+        P.abar,
+        P.zeta,
+        P.lam,
+        0.05,
+        2514,
+        TMAX,
+        1.0,
+        sigma_q,
+    )
     assert np.array_equal(tw, a[1])
 
 
@@ -165,8 +197,7 @@ def test_diverged_fraction_is_the_probability_of_a_flow_above_threshold():
     u_star = 0.2935993
     for d in (0.0, 0.05, 0.1):
         u0 = u_star * (1 + d)
-        tw = simulate_ensemble(np.array([u0]), 4000, P, QUENCHED, t_max=TMAX, dt=0.05,
-                               seed=4)[0]
+        tw = simulate_ensemble(np.array([u0]), 4000, P, QUENCHED, t_max=TMAX, dt=0.05, seed=4)[0]
         p = norm.cdf(d / (0.1 * (1 + d)))
         frac = np.isfinite(tw).mean()
         assert frac <= p + 4 * math.sqrt(p * (1 - p) / 4000)
@@ -187,38 +218,83 @@ def test_step_check_covers_every_runs_flow():
         validate(u, 10, P, Noise("quenched", 0.3), **kw)
     # quenched+ou also needs dt <= tau_c / 2 (its OU part)
     with pytest.raises(ValueError, match="tau_c"):
-        validate(u, 10, P, Noise("quenched+ou", 0.1, tau_c=0.05, sigma_ou=0.05),
-                 t_max=TMAX, dt=0.05, x_div=1.0, seed=0, method="rk4")
-    validate(u, 10, P, Noise("quenched", 0.1, tau_c=0.05), t_max=TMAX, dt=0.05, x_div=1.0,
-             seed=0, method="rk4")  # no OU part: tau_c irrelevant
+        validate(
+            u,
+            10,
+            P,
+            Noise("quenched+ou", 0.1, tau_c=0.05, sigma_ou=0.05),
+            t_max=TMAX,
+            dt=0.05,
+            x_div=1.0,
+            seed=0,
+            method="rk4",
+        )
+    validate(
+        u,
+        10,
+        P,
+        Noise("quenched", 0.1, tau_c=0.05),
+        t_max=TMAX,
+        dt=0.05,
+        x_div=1.0,
+        seed=0,
+        method="rk4",
+    )  # no OU part: tau_c irrelevant
 
 
-def test_cli_simulate_quenched(run_cli, tmp_path):
+def test_cli_simulate_quenched(invoke_cli, tmp_path):
     import h5py
 
     out = tmp_path / "q.h5"
-    code, _, err = run_cli("--quiet", "simulate", "--u0", "0.3", "--n-runs", "200",
-                           "--noise", "quenched", "--sigma", "0.1", "--x-div", "10",
-                           "--seed", "1", "--out", out)
+    code, _, err = invoke_cli(
+        "--quiet",
+        "simulate",
+        "--u0",
+        "0.3",
+        "--n-runs",
+        "200",
+        "--noise",
+        "quenched",
+        "--sigma",
+        "0.1",
+        "--x-div",
+        "10",
+        "--seed",
+        "1",
+        "--out",
+        out,
+    )
     assert code == 0, err
     with h5py.File(out) as f:
         g = f["sim"]
         assert g.attrs["noise"] == "quenched" and g.attrs["x_div"] == 10.0
         tw = g["t_wait"][0]
         assert "sigma_ou" not in g.attrs
-    ref = simulate_ensemble(np.array([0.3]), 200, P, QUENCHED, t_max=TMAX, dt=0.05,
-                            x_div=10.0, seed=1)[0]
+    ref = simulate_ensemble(
+        np.array([0.3]), 200, P, QUENCHED, t_max=TMAX, dt=0.05, x_div=10.0, seed=1
+    )[0]
     assert np.array_equal(tw, ref)
     out2 = tmp_path / "qou.h5"
-    code, _, err = run_cli("--quiet", "simulate", "--u0", "0.3", "--n-runs", "50",
-                           "--noise", "quenched+ou", "--sigma-ou", "0.05", "--out", out2)
+    code, _, err = invoke_cli(
+        "--quiet",
+        "simulate",
+        "--u0",
+        "0.3",
+        "--n-runs",
+        "50",
+        "--noise",
+        "quenched+ou",
+        "--sigma-ou",
+        "0.05",
+        "--out",
+        out2,
+    )
     assert code == 0, err
     with h5py.File(out2) as f:
         assert f["sim"].attrs["sigma_ou"] == 0.05
     for args in (["--noise", "quenched+ou"], ["--noise", "ou", "--sigma-ou", "0.1"]):
         bad = tmp_path / "bad.h5"
-        code, _, err = run_cli("simulate", "--u0", "0.3", "--n-runs", "10", *args,
-                               "--out", bad)
+        code, _, err = invoke_cli("simulate", "--u0", "0.3", "--n-runs", "10", *args, "--out", bad)
         assert code == 2 and "--sigma-ou" in err and not bad.exists()
 
 

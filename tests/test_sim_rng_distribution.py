@@ -30,7 +30,7 @@ def _u_grid_positive() -> np.ndarray:
     """The positive half of the ziggurat's signed uniforms, as ``rng._zig_half`` makes
     them: ``u = 2 (m + 1/2) 2**-22 - 1`` for the 22-bit ``m`` (exact in float64)."""
     m = np.arange(1 << 21, 1 << 22, dtype=np.float64)
-    return 2.0 * ((m + 0.5) * 2.0 ** -22) - 1.0
+    return 2.0 * ((m + 0.5) * 2.0**-22) - 1.0
 
 
 def exact_tail_masses(cs) -> dict:
@@ -80,7 +80,7 @@ def test_uniform_grid_is_the_generators():
         u, i = R._zig_half(np.uint64(h))
         m = int(h) >> 10
         assert i == int(h) & 0x3FF
-        assert u == 2.0 * ((m + 0.5) * 2.0 ** -22) - 1.0
+        assert u == 2.0 * ((m + 0.5) * 2.0**-22) - 1.0
 
 
 def test_exact_tail_masses_of_the_22_bit_ziggurat_match_the_normal():
@@ -108,7 +108,7 @@ def test_largest_normal_is_bounded_by_the_53_bit_tail_uniforms():
     assert 12.6 < z_max < 12.7
     assert 2 * norm.sf(z_max) < 1e-35
     # the smallest uniform the tail can use
-    assert R._unit(np.uint64(0)) == 2.0 ** -54
+    assert R._unit(np.uint64(0)) == 2.0**-54
 
 
 # --- Monte Carlo tests on the kernel's streams (slow) ---------------------------------
@@ -259,8 +259,7 @@ def _drivers():
             rho[p] = (sxy[p] / m[p] - sx[p] / m[p] * sy[p] / m[p]) / math.sqrt(vx * vy)
             wx = axx[p] / m[p] - (ax[p] / m[p]) ** 2
             wy = ayy[p] / m[p] - (ay[p] / m[p]) ** 2
-            rho_abs[p] = ((axy[p] / m[p] - ax[p] / m[p] * ay[p] / m[p])
-                          / math.sqrt(wx * wy))
+            rho_abs[p] = (axy[p] / m[p] - ax[p] / m[p] * ay[p] / m[p]) / math.sqrt(wx * wy)
         return rho, rho_abs, m
 
     @njit

@@ -29,7 +29,7 @@ def test_normals_have_the_standard_normal_moments():
     # 4th moment sqrt(96/n) = 7e-3; 5 sigma bounds
     assert abs(z.mean()) < 5 * 7.1e-4
     assert abs(z.var() - 1) < 5 * 1.0e-3
-    assert abs((z ** 4).mean() - 3) < 5 * 6.9e-3
+    assert abs((z**4).mean() - 3) < 5 * 6.9e-3
     # tail probability P(|z| > 3) = 2.70e-3, binomial s.e. 3.7e-5
     assert abs(np.mean(np.abs(z) > 3) - 2.6998e-3) < 5 * 3.7e-5
 
@@ -53,12 +53,12 @@ def test_ou_stationary_variance_and_autocorrelation_do_not_depend_on_dt(h):
     # stationary from the start: the variance at t = 0 and at t = T is sd^2
     # (4000 samples: relative s.e. of a variance sqrt(2/4000) = 2.2 %; 5 sigma)
     for col in (0, n // 2, n):
-        assert paths[:, col].var() == pytest.approx(sd ** 2, rel=0.11)
+        assert paths[:, col].var() == pytest.approx(sd**2, rel=0.11)
     # autocorrelation at lags ~ tau_c/2, tau_c, 2 tau_c equals exp(-lag/tau_c)
     # (estimator pooled over 4000 x ~n pairs; s.e. < 0.01; tolerance 0.03)
     for lag_tau in (0.6, 1.4, 2.6):
         k = max(1, int(round(lag_tau / h)))
         lag = k * h
         a, b = paths[:, :-k].ravel(), paths[:, k:].ravel()
-        rho = np.mean(a * b) / sd ** 2
+        rho = np.mean(a * b) / sd**2
         assert rho == pytest.approx(np.exp(-lag / tau_c), abs=0.03)

@@ -48,8 +48,7 @@ def test_too_large_dt_is_refused_with_the_limit_in_the_message():
     with pytest.raises(ValueError, match=r"dt = 0.5 is too large .* dt must be <="):
         simulate_ensemble(np.array([0.3]), 4, P, Noise(), t_max=TMAX, dt=0.5)
     with pytest.raises(ValueError, match="--method rk4"):
-        simulate_ensemble(np.array([0.3]), 4, P, Noise(), t_max=TMAX, dt=0.1,
-                          method="euler")
+        simulate_ensemble(np.array([0.3]), 4, P, Noise(), t_max=TMAX, dt=0.1, method="euler")
 
 
 def test_accepted_coarse_steps_still_give_accurate_noise_free_times():

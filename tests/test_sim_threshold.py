@@ -30,8 +30,9 @@ def test_equilibria_solve_the_noise_free_equation():
     assert classify(xm[10], u[10], P).startswith("stable")
 
 
-@pytest.mark.parametrize("p", [Params(), Params(abar=1.34, zeta=0.3, lam=0.5),
-                               Params(abar=0.2, zeta=0.1, lam=2.0)])
+@pytest.mark.parametrize(
+    "p", [Params(), Params(abar=1.34, zeta=0.3, lam=0.5), Params(abar=0.2, zeta=0.1, lam=2.0)]
+)
 def test_saddle_node_closed_form_matches_numerical_root(p):
     from scipy.optimize import brentq
 
@@ -53,18 +54,20 @@ def _turning_point_u0_star(p: Params) -> float:
 
         def f(t, s):
             x, y = s
-            return [y, (u - 2 * p.zeta) * y + x * x / p.lam - (1 - u * u) * x
-                    + u * u * p.abar]
+            return [y, (u - 2 * p.zeta) * y + x * x / p.lam - (1 - u * u) * x + u * u * p.abar]
 
         def turn(t, s):
             return s[1] if t > 0 else 1.0
+
         turn.terminal, turn.direction = True, -1
 
         def cross(t, s):
             return s[0] - xs
+
         cross.terminal, cross.direction = True, 1
-        sol = solve_ivp(f, (0, 1e4), [0.0, 0.0], method="DOP853", rtol=1e-12,
-                        atol=1e-14, events=(turn, cross))
+        sol = solve_ivp(
+            f, (0, 1e4), [0.0, 0.0], method="DOP853", rtol=1e-12, atol=1e-14, events=(turn, cross)
+        )
         if sol.t_events[1].size:
             return sol.y_events[1][0][1]
         return sol.y_events[0][0][0] - xs
@@ -82,8 +85,9 @@ def test_u0_star_agrees_with_an_independent_turning_point_criterion():
 
 def test_u0_star_matches_the_kernel_at_fine_dt():
     us = u0_star(P, tol=1e-9)
-    tw = simulate_ensemble(np.array([us - 2e-5, us + 2e-5]), 1, P, Noise.none(),
-                           t_max=400.0, dt=0.01)[:, 0]
+    tw = simulate_ensemble(
+        np.array([us - 2e-5, us + 2e-5]), 1, P, Noise.none(), t_max=400.0, dt=0.01
+    )[:, 0]
     assert np.isinf(tw[0]) and np.isfinite(tw[1])
 
 

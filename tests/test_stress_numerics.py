@@ -34,11 +34,19 @@ METHODS = ("rk4", "heun", "euler")
 P = Params()
 U0_GRID = (0.0, 0.1, 0.29, 0.5, 1.0, 3.0)
 DT_GRID = (1e-4, 0.01, 0.05, 0.2, 0.5)
-PARAMS = {"paper": P, "zeta~0": Params(zeta=1e-6), "lambda~0": Params(lam=1e-3),
-          "both~0": Params(zeta=1e-6, lam=1e-3)}
-NOISES = {"none": Noise.none(), "ou s=0.3 tc=1e-3": Noise("ou", 0.3, 1e-3),
-          "ou s=1 tc=1.33": Noise("ou", 1.0, 1.33), "ou s=0.3 tc=1e2": Noise("ou", 0.3, 1e2),
-          "white s=0.3": Noise("white", 0.3)}
+PARAMS = {
+    "paper": P,
+    "zeta~0": Params(zeta=1e-6),
+    "lambda~0": Params(lam=1e-3),
+    "both~0": Params(zeta=1e-6, lam=1e-3),
+}
+NOISES = {
+    "none": Noise.none(),
+    "ou s=0.3 tc=1e-3": Noise("ou", 0.3, 1e-3),
+    "ou s=1 tc=1.33": Noise("ou", 1.0, 1.33),
+    "ou s=0.3 tc=1e2": Noise("ou", 0.3, 1e2),
+    "white s=0.3": Noise("white", 0.3),
+}
 
 
 def _t_max(dt: float) -> float:
@@ -49,14 +57,31 @@ def _t_max(dt: float) -> float:
 def _run_or_refuse(u0, n, params, noise, *, dt, method, t_max):
     """Waiting times, or None if refused; a refusal must say what to do."""
     try:
-        validate(np.atleast_1d(np.asarray(u0, float)), n, params, noise, t_max=t_max,
-                 dt=dt, x_div=1.0, seed=0, method=method)
+        validate(
+            np.atleast_1d(np.asarray(u0, float)),
+            n,
+            params,
+            noise,
+            t_max=t_max,
+            dt=dt,
+            x_div=1.0,
+            seed=0,
+            method=method,
+        )
     except ValueError as exc:
         msg = str(exc)
         assert "too large" in msg and "dt must be <=" in msg and "--dt" in msg, msg
         return None
-    return simulate_ensemble(np.atleast_1d(np.asarray(u0, float)), n, params, noise,
-                             t_max=t_max, dt=dt, method=method, workers=1)
+    return simulate_ensemble(
+        np.atleast_1d(np.asarray(u0, float)),
+        n,
+        params,
+        noise,
+        t_max=t_max,
+        dt=dt,
+        method=method,
+        workers=1,
+    )
 
 
 @pytest.mark.parametrize("pname", list(PARAMS))
@@ -97,12 +122,14 @@ def test_accepted_steps_agree_with_a_finer_step_without_noise(method, pname):
     u0 = np.array([0.1, 0.29, 0.3, 0.5, 1.0, 3.0])
     for dt in DT_GRID[1:]:
         for u in u0:
-            tw = _run_or_refuse(u, 1, params, Noise.none(), dt=dt, method=method,
-                                t_max=40 * math.pi)
+            tw = _run_or_refuse(
+                u, 1, params, Noise.none(), dt=dt, method=method, t_max=40 * math.pi
+            )
             if tw is None:
                 continue
-            ref = laminar_wait(np.array([u]), params, t_max=40 * math.pi,
-                               dt=min(dt / 8, 0.005), method="rk4")[0]
+            ref = laminar_wait(
+                np.array([u]), params, t_max=40 * math.pi, dt=min(dt / 8, 0.005), method="rk4"
+            )[0]
             t = tw[0, 0]
             if math.isfinite(ref) and math.isfinite(t):
                 assert abs(t - ref) <= 0.03 * ref + dt, (u, dt, t, ref)
@@ -124,24 +151,36 @@ def test_nearly_undamped_oscillation_accepts_only_accurate_steps(method):
     n_acc, n_ref_acc = 0, 0
     for dt in np.geomspace(2.5e-4, 0.3, 16):
         try:
-            validate(np.array([0.1]), 1, params, Noise.none(), t_max=t_max, dt=float(dt),
-                     x_div=1.0, seed=0, method=method)
+            validate(
+                np.array([0.1]),
+                1,
+                params,
+                Noise.none(),
+                t_max=t_max,
+                dt=float(dt),
+                x_div=1.0,
+                seed=0,
+                method=method,
+            )
         except ValueError as exc:
             if "spurious growth" in str(exc):
                 n_ref_acc += 1
                 assert dt <= max_dt(method, params, 0.1, 1.0)  # stable, but inaccurate
             continue
         n_acc += 1
-        t = laminar_wait(np.array([0.1]), params, t_max=t_max, dt=float(dt),
-                         method=method)[0]
+        t = laminar_wait(np.array([0.1]), params, t_max=t_max, dt=float(dt), method=method)[0]
         assert abs(t - ref) <= 0.03 * ref + dt, (dt, t, ref)
     assert n_acc >= 2 and n_ref_acc >= 1, (n_acc, n_ref_acc)
 
 
-@pytest.mark.parametrize(("method", "leading"), [
-    ("euler", lambda w, h: w**2 * h / 2),
-    ("heun", lambda w, h: w**4 * h**3 / 8),
-    ("rk4", lambda w, h: w**6 * h**5 / 144)])
+@pytest.mark.parametrize(
+    ("method", "leading"),
+    [
+        ("euler", lambda w, h: w**2 * h / 2),
+        ("heun", lambda w, h: w**4 * h**3 / 8),
+        ("rk4", lambda w, h: w**6 * h**5 / 144),
+    ],
+)
 def test_spurious_growth_rate_matches_the_closed_form_leading_term(method, leading):
     # zeta = U0/2: the linearised oscillation in the well is undamped (Re mu = 0), so
     # accuracy_error / t_max is the scheme's spurious rate |ln|R(i w h)|| / h, whose
@@ -160,17 +199,43 @@ def test_spurious_growth_rate_matches_the_closed_form_leading_term(method, leadi
         assert rate == pytest.approx(leading(w, h), rel=0.01), (h, rate)
 
 
-def test_accuracy_refusal_reaches_the_cli_with_the_limit(run_cli, tmp_path):
+def test_accuracy_refusal_reaches_the_cli_with_the_limit(invoke_cli, tmp_path):
     out = tmp_path / "s.h5"
-    code, stdout, err = run_cli("simulate", "--u0", "0.1", "--n-runs", "2", "--zeta", "0",
-                                "--method", "euler", "--dt", "0.01", "--out", out)
+    code, stdout, err = invoke_cli(
+        "simulate",
+        "--u0",
+        "0.1",
+        "--n-runs",
+        "2",
+        "--zeta",
+        "0",
+        "--method",
+        "euler",
+        "--dt",
+        "0.01",
+        "--out",
+        out,
+    )
     assert code == 2 and not out.exists() and stdout == ""
     assert "spurious growth" in err and "dt must be <=" in err and "Traceback" not in err
     # the suggested limit is accepted
     lim = float(err.split("dt must be <= ")[1].split(";")[0])
     assert 1e-3 < lim < 0.01
-    code, _, err = run_cli("simulate", "--u0", "0.1", "--n-runs", "2", "--zeta", "0",
-                           "--method", "euler", "--dt", f"{lim:.3g}", "--out", out)
+    code, _, err = invoke_cli(
+        "simulate",
+        "--u0",
+        "0.1",
+        "--n-runs",
+        "2",
+        "--zeta",
+        "0",
+        "--method",
+        "euler",
+        "--dt",
+        f"{lim:.3g}",
+        "--out",
+        out,
+    )
     assert code == 0, err
     assert out.exists()
 
@@ -187,21 +252,24 @@ def test_unstable_steps_are_never_reported_as_divergence(method, pname):
     for u in (0.0, 0.5 * u_star, 0.9 * u_star):
         assert laminar_wait(np.array([u]), params, t_max=200.0, dt=0.002)[0] == np.inf
         for dt in np.geomspace(1e-3, 0.5, 12):
-            tw = _run_or_refuse(u, 1, params, Noise.none(), dt=float(dt), method=method,
-                                t_max=200.0)
+            tw = _run_or_refuse(
+                u, 1, params, Noise.none(), dt=float(dt), method=method, t_max=200.0
+            )
             if tw is not None:
                 assert tw[0, 0] == np.inf, (u, dt, tw)
 
 
-def test_refusal_reaches_the_cli_as_exit_2_without_output(run_cli, tmp_path):
+def test_refusal_reaches_the_cli_as_exit_2_without_output(invoke_cli, tmp_path):
     out = tmp_path / "s.h5"
-    code, stdout, err = run_cli("simulate", "--u0", "0.3", "--n-runs", "4", "--dt", "0.5",
-                                "--out", out)
+    code, stdout, err = invoke_cli(
+        "simulate", "--u0", "0.3", "--n-runs", "4", "--dt", "0.5", "--out", out
+    )
     assert code == 2
     assert "too large" in err and "--dt" in err and "Traceback" not in err
     assert stdout == "" and not out.exists()
-    code, _, err = run_cli("simulate", "--u0", "0.3", "--n-runs", "4", "--lambda", "0",
-                           "--out", out)
+    code, _, err = invoke_cli(
+        "simulate", "--u0", "0.3", "--n-runs", "4", "--lambda", "0", "--out", out
+    )
     assert code == 2 and "lambda" in err and not out.exists()
 
 
@@ -228,8 +296,7 @@ def test_short_correlation_time_is_refused_or_accurate_at_the_default_dt():
     nz = Noise("ou", 0.3, 1e-3)
     u = np.array([0.28])
     try:
-        validate(u, 400, P, nz, t_max=40 * math.pi, dt=0.05, x_div=1.0, seed=0,
-                 method="rk4")
+        validate(u, 400, P, nz, t_max=40 * math.pi, dt=0.05, x_div=1.0, seed=0, method="rk4")
     except ValueError:
         return  # refused: fine
     a = simulate_ensemble(u, 400, P, nz, t_max=40 * math.pi, dt=0.05)[0]
@@ -262,8 +329,7 @@ U_STAR = u0_star(P, tol=1e-12)
 
 
 @settings(max_examples=40, deadline=None)
-@given(a=st.floats(0.0, 3.0), b=st.floats(0.0, 3.0),
-       method=st.sampled_from(METHODS))
+@given(a=st.floats(0.0, 3.0), b=st.floats(0.0, 3.0), method=st.sampled_from(METHODS))
 def test_noise_free_waiting_time_decreases_with_u0(a, b, method):
     lo, hi = min(a, b), max(a, b)
     dt = {"rk4": 0.01, "heun": 0.005, "euler": 0.002}[method]
@@ -298,28 +364,42 @@ def test_waiting_time_converges_as_dt_halves(u, method):
     # successive halvings of dt change the waiting time by less and less (a blow-up or
     # a scheme artefact would not converge); differences measured <= 1e-2 at the
     # coarsest pair
-    dts = {"rk4": (0.04, 0.02, 0.01), "heun": (0.01, 0.005, 0.0025),
-           "euler": (0.002, 0.001, 0.0005)}[method]
+    dts = {
+        "rk4": (0.04, 0.02, 0.01),
+        "heun": (0.01, 0.005, 0.0025),
+        "euler": (0.002, 0.001, 0.0005),
+    }[method]
     lim = max_dt(method, P, u, 1.0)
     dts = tuple(d for d in dts if d <= lim)
     if len(dts) < 3:
         return
-    t = [laminar_wait(np.array([u]), P, t_max=40 * math.pi, dt=d, method=method)[0]
-         for d in dts]
+    t = [laminar_wait(np.array([u]), P, t_max=40 * math.pi, dt=d, method=method)[0] for d in dts]
     assert all(math.isfinite(x) for x in t)
     d1, d2 = abs(t[0] - t[1]), abs(t[1] - t[2])
     assert d2 <= d1 + 1e-9 or d2 < 1e-9
 
 
-@pytest.mark.parametrize(("u0", "params"), [
-    (4.0, Params(zeta=2.0)),          # second branch of equilibria (x+- < 0): escapes at once
-    (0.1, Params(abar=0.0, zeta=0.0)),  # abar = 0: the start is a fixed point, nothing moves
-])
+@pytest.mark.parametrize(
+    ("u0", "params"),
+    [
+        (4.0, Params(zeta=2.0)),  # second branch of equilibria (x+- < 0): escapes at once
+        (0.1, Params(abar=0.0, zeta=0.0)),  # abar = 0: the start is a fixed point, nothing moves
+    ],
+)
 def test_accuracy_check_only_where_there_is_an_oscillating_well(u0, params):
     # (a review found both refused as 'inaccurate' for euler at dt = 0.005 / 0.01)
     from valvectl.sim.stepcheck import well_eigenvalue
 
     assert well_eigenvalue(u0, params) is None
     dt = 0.005 if u0 > 1 else 0.01
-    validate(np.array([u0]), 1, params, Noise.none(), t_max=40 * math.pi, dt=dt,
-             x_div=1.0, seed=0, method="euler")
+    validate(
+        np.array([u0]),
+        1,
+        params,
+        Noise.none(),
+        t_max=40 * math.pi,
+        dt=dt,
+        x_div=1.0,
+        seed=0,
+        method="euler",
+    )

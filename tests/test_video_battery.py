@@ -112,7 +112,7 @@ def test_score_counts_nan_as_full_error_and_cf_attrs_are_consistent():
     assert s["area_max"] == 1.0 and s["closure_err"] is None
     at = cf_attrs()
     assert len(at["flag_meanings"].split()) == at["flag_masks"].size
-    assert np.all(at["flag_masks"] & (at["flag_masks"] - 1) == 0)   # one bit each
+    assert np.all(at["flag_masks"] & (at["flag_masks"] - 1) == 0)  # one bit each
 
 
 @pytest.mark.slow

@@ -48,5 +48,5 @@ def test_avi_progress_bar_has_the_frame_count_as_total():
 
     avi = Path(__file__).resolve().parents[1] / "sample_data/video/closure_bright.avi"
     r = analyze_video(avi, reporter=Reporter(progress=progress))
-    (total, desc, done), = [s for s in seen if s[1] == "analyze-video"]
+    ((total, desc, done),) = [s for s in seen if s[1] == "analyze-video"]
     assert total is not None and total == done == len(r.analysis.frame)

@@ -20,16 +20,29 @@ AREA_RMS, AREA_MAX, DS_RMS = 0.005, 0.03, 0.02
 
 # Harsh but realistic: tilted + vignetted backlight, glare near the orifice, 4% LED
 # flicker, blur, sensor noise, 8 tracers crossing the orifice.
-HARSH = VideoScene(n_frames=160, fps=1000.0, gradient=0.3, vignette=0.2, glare=0.12,
-                   flicker=0.05, noise=2.0, blur_px=1.0, n_tracers=8, seed=101)
+HARSH = VideoScene(
+    n_frames=160,
+    fps=1000.0,
+    gradient=0.3,
+    vignette=0.2,
+    glare=0.12,
+    flicker=0.05,
+    noise=2.0,
+    blur_px=1.0,
+    n_tracers=8,
+    seed=101,
+)
 
 
 def errors(truth, res):
     a_t, d_t = truth.area_px2, truth.dS_px2
     sel = a_t > 0.02 * a_t[0]
     rel = (res.area_px2[sel] - a_t[sel]) / a_t[sel]
-    return (float(np.sqrt(np.mean(rel ** 2))), float(np.abs(rel).max()),
-            float(np.sqrt(np.mean((res.dS_px2 - d_t) ** 2)) / d_t.max()))
+    return (
+        float(np.sqrt(np.mean(rel**2))),
+        float(np.abs(rel).max()),
+        float(np.sqrt(np.mean((res.dS_px2 - d_t) ** 2)) / d_t.max()),
+    )
 
 
 def check(truth, res):
@@ -65,8 +78,16 @@ def test_bright_orifice_mjpg_avi_closing_to_slit(bright_avi):
 def test_dark_orifice_16bit_tiff_stack(tmp_path):
     from valvectl.io.images import write_tiff_stack
 
-    sc = replace(HARSH, kind="closure", polarity="dark", bit_depth=16, noise=300.0,
-                 seed=103, slit_width_px=2.5, theta0=1.1)
+    sc = replace(
+        HARSH,
+        kind="closure",
+        polarity="dark",
+        bit_depth=16,
+        noise=300.0,
+        seed=103,
+        slit_width_px=2.5,
+        theta0=1.1,
+    )
     r = render(sc)
     p = tmp_path / "dark.tif"
     write_tiff_stack(p, r.frames)
@@ -110,10 +131,11 @@ def test_binary_mask_area_would_fail_the_tolerance():
     x, y, w, h = res.setup.roi
     naive = []
     for f in r.frames:
-        c = f[y:y + h, x:x + w]
+        c = f[y : y + h, x : x + w]
         thr = 0.5 * (np.percentile(c, 99) + np.percentile(c, 20))
-        cs, _ = cv2.findContours((c > thr).astype(np.uint8), cv2.RETR_EXTERNAL,
-                                 cv2.CHAIN_APPROX_NONE)
+        cs, _ = cv2.findContours(
+            (c > thr).astype(np.uint8), cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE
+        )
         naive.append(sum(cv2.contourArea(k) for k in cs))
     bad = replace(res, area_px2=np.asarray(naive, float))
     n_rms, n_max, _ = errors(r, bad)

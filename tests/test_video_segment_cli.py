@@ -24,16 +24,22 @@ def avi(tmp_path_factory):
     return r, p
 
 
-def test_analyze_video_writes_contract_layout(avi, run_cli, tmp_path):
+def test_analyze_video_writes_contract_layout(avi, invoke_cli, tmp_path):
     r, p = avi
     out, png = tmp_path / "o.h5", tmp_path / "qa.png"
-    code, stdout, err = run_cli("analyze-video", p, "--out", out, "--overlay", png, "--json")
+    code, stdout, err = invoke_cli("analyze-video", p, "--out", out, "--overlay", png, "--json")
     assert code == 0, err
     summary = json.loads(stdout)
     with h5py.File(out) as f:
         g = f["video"]
-        for name, unit in (("frame", "1"), ("t", "s"), ("area", "px^2"), ("dS", "px^2"),
-                           ("dS_over_S", "1"), ("status", "1")):
+        for name, unit in (
+            ("frame", "1"),
+            ("t", "s"),
+            ("area", "px^2"),
+            ("dS", "px^2"),
+            ("dS_over_S", "1"),
+            ("status", "1"),
+        ):
             assert g[name].attrs["units"] == unit
             assert g[name].shape == (SCENE.n_frames,)
         assert g.attrs["reference_frame"] == 0 and "mm_per_px" not in g.attrs
@@ -49,16 +55,26 @@ def test_analyze_video_writes_contract_layout(avi, run_cli, tmp_path):
     assert summary["closure_time_s"] is not None and summary["n_unreadable"] == 0
 
 
-def test_scale_options(avi, run_cli, tmp_path):
+def test_scale_options(avi, invoke_cli, tmp_path):
     r, p = avi
-    code, stdout, _ = run_cli("analyze-video", p, "--out", tmp_path / "a.h5", "--json",
-                              "--mm-per-px", "0.1", "--frames", "0:10")
+    code, stdout, _ = invoke_cli(
+        "analyze-video",
+        p,
+        "--out",
+        tmp_path / "a.h5",
+        "--json",
+        "--mm-per-px",
+        "0.1",
+        "--frames",
+        "0:10",
+    )
     assert code == 0
     s = json.loads(stdout)
     assert s["area_units"] == "mm^2" and s["n_frames"] == 10
     assert abs(s["S_ref"] / 0.01 - r.area_px2[0]) / r.area_px2[0] < 0.005
-    code, stdout, _ = run_cli("analyze-video", p, "--out", tmp_path / "b.h5", "--json",
-                              "--tube-scale", "--frames", "0:5")
+    code, stdout, _ = invoke_cli(
+        "analyze-video", p, "--out", tmp_path / "b.h5", "--json", "--tube-scale", "--frames", "0:5"
+    )
     assert code == 0
     # tube radius to ~0.3 px of 140 px: scale within 0.3%
     assert abs(json.loads(stdout)["mm_per_px"] / SCENE.mm_per_px - 1) < 0.003
@@ -67,35 +83,51 @@ def test_scale_options(avi, run_cli, tmp_path):
         assert f["video"].attrs["scale_from"].startswith("tube")
 
 
-@pytest.mark.parametrize("args", [("--polarity", "grey"), ("--roi", "1,2,3"),
-                                  ("--mm-per-px", "-1"), ("--frames", "a:b"),
-                                  ("--mm-per-px", "0.1", "--tube-scale")])
-def test_bad_options_exit_2_without_output(avi, run_cli, tmp_path, args):
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("--polarity", "grey"),
+        ("--roi", "1,2,3"),
+        ("--mm-per-px", "-1"),
+        ("--frames", "a:b"),
+        ("--mm-per-px", "0.1", "--tube-scale"),
+    ],
+)
+def test_bad_options_exit_2_without_output(avi, invoke_cli, tmp_path, args):
     _, p = avi
     out = tmp_path / "x.h5"
-    code, _, err = run_cli("analyze-video", p, "--out", out, *args)
+    code, _, err = invoke_cli("analyze-video", p, "--out", out, *args)
     assert code == 2 and "Traceback" not in err and not out.exists()
 
 
-def test_missing_or_unusable_video_exit_1(run_cli, tmp_path):
-    code, _, err = run_cli("analyze-video", tmp_path / "none.avi", "--out", tmp_path / "o.h5")
+def test_missing_or_unusable_video_exit_1(invoke_cli, tmp_path):
+    code, _, err = invoke_cli("analyze-video", tmp_path / "none.avi", "--out", tmp_path / "o.h5")
     assert code == 1 and "Traceback" not in err
     from valvectl.io.images import write_tiff_stack
 
     write_tiff_stack(tmp_path / "flat.tif", np.full((3, 40, 40), 90, np.uint8))
-    code, _, err = run_cli("analyze-video", tmp_path / "flat.tif", "--out", tmp_path / "o.h5")
+    code, _, err = invoke_cli("analyze-video", tmp_path / "flat.tif", "--out", tmp_path / "o.h5")
     assert code == 1 and "no orifice" in err and not (tmp_path / "o.h5").exists()
 
 
-def test_synth_video_is_deterministic_and_truth_matches(run_cli, tmp_path):
+def test_synth_video_is_deterministic_and_truth_matches(invoke_cli, tmp_path):
     for d in ("a", "b"):
-        code, _, err = run_cli("synth", "video", "--out", tmp_path / d, "--seed", "5",
-                               "--kind", "oscillation", "--n-frames", "6")
+        code, _, err = invoke_cli(
+            "synth",
+            "video",
+            "--out",
+            tmp_path / d,
+            "--seed",
+            "5",
+            "--kind",
+            "oscillation",
+            "--n-frames",
+            "6",
+        )
         assert code == 0, err
     sums = [(tmp_path / d / "SHA256SUMS").read_text() for d in ("a", "b")]
     assert sums[0] == sums[1] and "oscillation_q04.avi" in sums[0]
-    truth = np.loadtxt(tmp_path / "a" / "oscillation_q04.truth.csv", delimiter=",",
-                       skiprows=1)
+    truth = np.loadtxt(tmp_path / "a" / "oscillation_q04.truth.csv", delimiter=",", skiprows=1)
     assert truth.shape == (6, 5) and truth[0, 3] == 0
     # rendered-shape truth vs the analytic polygon: fillPoly's boundary convention only
     assert np.allclose(truth[:, 2], truth[:, 4], rtol=0.005)

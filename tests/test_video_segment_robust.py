@@ -25,9 +25,9 @@ def closing():
 
 def test_blank_and_shell_only_frames_are_nan_and_zero_with_reasons(closing):
     fr = closing.frames.copy()
-    fr[10] = 0                       # dropped (black) frame: unreadable
-    fr[11] = fr[-1]                  # all shell: closed
-    fr[12] = 128                     # featureless grey: unreadable
+    fr[10] = 0  # dropped (black) frame: unreadable
+    fr[11] = fr[-1]  # all shell: closed
+    fr[12] = 128  # featureless grey: unreadable
     res = analyze(ArraySource(fr))
     assert np.isnan(res.area_px2[10]) and res.status[10] == STATUS_UNREADABLE
     assert np.isnan(res.area_px2[12]) and res.status[12] == STATUS_UNREADABLE
@@ -109,8 +109,7 @@ def test_particle_looking_like_the_opening_beside_it_is_not_counted():
     separate component that never overlapped the orifice: dropped, not a leak channel."""
     import cv2
 
-    sc = replace(SCENE, kind="oscillation", polarity="dark", n_frames=40, n_tracers=0,
-                 seed=202)
+    sc = replace(SCENE, kind="oscillation", polarity="dark", n_frames=40, n_tracers=0, seed=202)
     r = render(sc)
     fr = r.frames.copy()
     cx, cy = sc.centre_px

@@ -58,13 +58,15 @@ def test_packed_bit_order_known_values():
     assert pack_12bit(np.array([0xABC, 0x123])) == bytes([0xAB, 0xC1, 0x23])
     for engine in ("numpy", "numba"):
         np.testing.assert_array_equal(
-            unpack_12bit(np.frombuffer(b"\xab\xc1\x23", np.uint8), engine), [0xABC, 0x123])
+            unpack_12bit(np.frombuffer(b"\xab\xc1\x23", np.uint8), engine), [0xABC, 0x123]
+        )
     # 10 bit: 0x3FF 0x000 0x155 0x2AA -> 1111111111 0000000000 0101010101 1010101010
     raw = bytes([0b11111111, 0b11000000, 0b00000101, 0b01010110, 0b10101010])
     assert pack_10bit(np.array([0x3FF, 0, 0x155, 0x2AA])) == raw
     for engine in ("numpy", "numba"):
-        np.testing.assert_array_equal(unpack_10bit(np.frombuffer(raw, np.uint8), engine),
-                                      [0x3FF, 0, 0x155, 0x2AA])
+        np.testing.assert_array_equal(
+            unpack_10bit(np.frombuffer(raw, np.uint8), engine), [0x3FF, 0, 0x155, 0x2AA]
+        )
 
 
 @pytest.mark.parametrize("engine", ["numpy", "numba"])
@@ -121,12 +123,15 @@ def test_written_cine_agrees_with_pims(tmp_path, kind):
     ref.close()
 
 
-@pytest.mark.parametrize("kw,vmax,packed", [
-    (dict(bits=16, real_bpp=12, bi_bit_count=12), 4095, 0),
-    (dict(bits=16, real_bpp=14, bi_bit_count=14), 16383, 0),
-    (dict(packed=10, bi_compression=0, bi_bit_count=10), 1023, 10),  # packed, told by size
-    (dict(packed=12, bi_compression=0, bi_bit_count=16), 4095, 12),
-])
+@pytest.mark.parametrize(
+    "kw,vmax,packed",
+    [
+        (dict(bits=16, real_bpp=12, bi_bit_count=12), 4095, 0),
+        (dict(bits=16, real_bpp=14, bi_bit_count=14), 16383, 0),
+        (dict(packed=10, bi_compression=0, bi_bit_count=10), 1023, 10),  # packed, told by size
+        (dict(packed=12, bi_compression=0, bi_bit_count=16), 4095, 12),
+    ],
+)
 def test_container_inferred_from_image_size(tmp_path, kw, vmax, packed):
     frames = _frames(3, 8, 12, vmax, seed=9)
     p = write_cine(tmp_path / "b.cine", frames, **kw)
@@ -142,8 +147,14 @@ def test_timestamps_from_time_block_not_nominal_rate(tmp_path):
     trigger = 1.6e9 + 0.25
     # true rate 9000/s with jitter; header says 90000 (decimation)
     times = (first + np.arange(n)) / 9000.0 + rng.uniform(-2e-6, 2e-6, n)
-    p = write_cine(tmp_path / "t.cine", _frames(n, 8, 8, 4095), first_image_no=first,
-                   frame_rate=90000, times=times, trigger_time=trigger)
+    p = write_cine(
+        tmp_path / "t.cine",
+        _frames(n, 8, 8, 4095),
+        first_image_no=first,
+        frame_rate=90000,
+        times=times,
+        trigger_time=trigger,
+    )
     with open_source(p) as src:
         t = src.timestamps()
         # exact up to the writer's rounding to 32.32 fixed point (2**-32 s = 2.3e-10 s)
@@ -157,9 +168,15 @@ def test_timestamps_from_time_block_not_nominal_rate(tmp_path):
 
 
 def test_unset_trigger_time_extrapolates_frame_zero(tmp_path):
-    p = write_cine(tmp_path / "z.cine", _frames(6, 8, 8, 255, dtype=np.uint8), bits=8,
-                   first_image_no=-3, frame_rate=1000, times=np.arange(-3, 3) / 800.0,
-                   trigger_time=1.6e9)
+    p = write_cine(
+        tmp_path / "z.cine",
+        _frames(6, 8, 8, 255, dtype=np.uint8),
+        bits=8,
+        first_image_no=-3,
+        frame_rate=1000,
+        times=np.arange(-3, 3) / 800.0,
+        trigger_time=1.6e9,
+    )
     data = bytearray(p.read_bytes())
     data[36:44] = bytes(8)  # TriggerTime = 0 (unset)
     p.write_bytes(bytes(data))
@@ -169,8 +186,14 @@ def test_unset_trigger_time_extrapolates_frame_zero(tmp_path):
 
 
 def test_old_time_block_1001(tmp_path):
-    p = write_cine(tmp_path / "o.cine", _frames(4, 8, 8, 255, dtype=np.uint8), bits=8,
-                   time_tag=1001, times=np.arange(4) / 500.0, frame_rate=1000)
+    p = write_cine(
+        tmp_path / "o.cine",
+        _frames(4, 8, 8, 255, dtype=np.uint8),
+        bits=8,
+        time_tag=1001,
+        times=np.arange(4) / 500.0,
+        frame_rate=1000,
+    )
     with open_source(p) as src:
         assert src.meta["timestamps_from"] == 1001
         np.testing.assert_allclose(src.timestamps(), np.arange(4) / 500.0, atol=2.4e-10)
@@ -178,8 +201,15 @@ def test_old_time_block_1001(tmp_path):
 
 
 def test_no_time_block_uses_nominal_rate(tmp_path):
-    p = write_cine(tmp_path / "n.cine", _frames(5, 8, 8, 255, dtype=np.uint8), bits=8,
-                   time_tag=None, exposure=None, first_image_no=-2, frame_rate=2000)
+    p = write_cine(
+        tmp_path / "n.cine",
+        _frames(5, 8, 8, 255, dtype=np.uint8),
+        bits=8,
+        time_tag=None,
+        exposure=None,
+        first_image_no=-2,
+        frame_rate=2000,
+    )
     with open_source(p) as src:
         np.testing.assert_allclose(src.timestamps(), np.arange(-2, 3) / 2000.0)
         assert src.fps_measured == pytest.approx(2000.0)
@@ -188,8 +218,16 @@ def test_no_time_block_uses_nominal_rate(tmp_path):
 def test_legacy_short_setup_and_annotation(tmp_path):
     frames = _frames(3, 10, 12, 65535)
     # setup of 700 bytes: no 32-bit FrameRate, no RealBPP; 24 bytes of per-image annotation
-    p = write_cine(tmp_path / "l.cine", frames, bits=16, setup_length=700, frame_rate=4000,
-                   annotation=b"A" * 24, time_tag=None, exposure=None)
+    p = write_cine(
+        tmp_path / "l.cine",
+        frames,
+        bits=16,
+        setup_length=700,
+        frame_rate=4000,
+        annotation=b"A" * 24,
+        time_tag=None,
+        exposure=None,
+    )
     with open_source(p) as src:
         assert src.fps_nominal == 4000.0 and src.bit_depth == 16
         assert src.meta["annotation_size"] == 32
@@ -255,8 +293,9 @@ def test_colour_raw_cine_decoded_to_grey(tmp_path, phase, height):
     R, G, B = 2000, 1000, 400
     tile = np.array([[G, B], [R, G]]) if phase == 0 else np.array([[R, G], [G, B]])
     mosaic = np.tile(tile, (4, 5))[:height, :10].astype(np.uint16)
-    p = write_cine(tmp_path / "c.cine", np.stack([mosaic] * 2), bits=16, real_bpp=12,
-                   cfa=3, compression=2)
+    p = write_cine(
+        tmp_path / "c.cine", np.stack([mosaic] * 2), bits=16, real_bpp=12, cfa=3, compression=2
+    )
     with open_source(p) as src:
         assert src.meta["colour_converted_to_grey"] and src.meta["cfa"] == 3
         for _, fr in src.iter_frames():

@@ -16,7 +16,7 @@ from valvectl.video.sources import open_source
 @pytest.fixture
 def stack(tmp_path) -> Path:
     p = tmp_path / "s.tif"
-    frames = (np.arange(20 * 32 * 32, dtype=np.uint32).reshape(20, 32, 32) % 65521)
+    frames = np.arange(20 * 32 * 32, dtype=np.uint32).reshape(20, 32, 32) % 65521
     write_tiff_stack(p, frames.astype(np.uint16))
     return p
 
@@ -38,25 +38,25 @@ def test_truncated_stack_is_refused_naming_the_file(stack, tmp_path, keep, capfd
     assert "invalid page offset" not in capfd.readouterr().err  # no tifffile log noise
 
 
-def test_truncated_stack_exits_1_in_the_cli(stack, tmp_path, run_cli):
+def test_truncated_stack_exits_1_in_the_cli(stack, tmp_path, invoke_cli):
     cut = tmp_path / "cut.tif"
     cut.write_bytes(stack.read_bytes()[:30000])
-    code, _, err = run_cli("video-info", cut)
+    code, _, err = invoke_cli("video-info", cut)
     assert code == 1 and str(cut) in err and "declared" in err
 
 
-def test_truncated_avi_warns_that_frames_are_missing(tmp_path, run_cli):
+def test_truncated_avi_warns_that_frames_are_missing(tmp_path, invoke_cli):
     # the container declares 200 frames; a file cut in half decodes ~96: every command
     # that reads to the end says so (it used to process the rest silently, exit 0)
     src = Path(__file__).resolve().parents[1] / "sample_data" / "video" / "leaks.avi"
     cut = tmp_path / "half.avi"
     cut.write_bytes(src.read_bytes()[:300000])
-    code, _, err = run_cli("video-info", cut)
+    code, _, err = invoke_cli("video-info", cut)
     assert code == 0 and "of the 200 frames the container declares" in err
-    code, _, err = run_cli("analyze-video", cut, "--out", tmp_path / "a.h5")
+    code, _, err = invoke_cli("analyze-video", cut, "--out", tmp_path / "a.h5")
     assert code == 0 and "of the 200 frames the container declares" in err
-    code, _, err = run_cli("extract", cut, "--out", tmp_path / "e.h5")
+    code, _, err = invoke_cli("extract", cut, "--out", tmp_path / "e.h5")
     assert code == 0 and "of the 200 frames the container declares" in err
     # the intact file: no such warning
-    code, _, err = run_cli("video-info", src)
+    code, _, err = invoke_cli("video-info", src)
     assert code == 0 and "declares" not in err

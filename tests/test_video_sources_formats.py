@@ -23,14 +23,25 @@ def _stack(n=9, h=24, w=40, dtype=np.uint16, vmax=4095, seed=0):
 def _smooth(n=40, h=64, w=80, seed=0):
     """Smooth grey frames (lossy codecs keep them within a few levels)."""
     yy, xx = np.mgrid[0:h, 0:w]
-    return np.array([(110 + 80 * np.sin(xx / 9.0 + k / 4.0) * np.cos(yy / 13.0)).astype(np.uint8)
-                     for k in range(n)])
+    return np.array(
+        [
+            (110 + 80 * np.sin(xx / 9.0 + k / 4.0) * np.cos(yy / 13.0)).astype(np.uint8)
+            for k in range(n)
+        ]
+    )
 
 
 # -- TIFF -------------------------------------------------------------------------------
-@pytest.mark.parametrize("kw", [{}, {"compression": "zlib"}, {"byteorder": ">"},
-                                {"imagej": True, "metadata": {"finterval": 0.002}}],
-                         ids=["contiguous", "zlib", "big-endian", "imagej"])
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {},
+        {"compression": "zlib"},
+        {"byteorder": ">"},
+        {"imagej": True, "metadata": {"finterval": 0.002}},
+    ],
+    ids=["contiguous", "zlib", "big-endian", "imagej"],
+)
 @pytest.mark.parametrize("dtype,vmax", [(np.uint8, 255), (np.uint16, 65535)])
 def test_tiff_stack_exact(tmp_path, kw, dtype, vmax):
     a = _stack(dtype=dtype, vmax=vmax)
@@ -74,12 +85,18 @@ def test_tiff_bad_input(tmp_path):
 # -- folders ----------------------------------------------------------------------------
 def test_natural_sort():
     names = ["f10.png", "f9.png", "f1.png", "F2.png", "f100.png"]
-    assert sorted(names, key=natural_key) == ["f1.png", "F2.png", "f9.png", "f10.png",
-                                              "f100.png"]
+    assert sorted(names, key=natural_key) == ["f1.png", "F2.png", "f9.png", "f10.png", "f100.png"]
 
 
-@pytest.mark.parametrize("ext,dtype,vmax", [(".png", np.uint8, 255), (".png", np.uint16, 65535),
-                                            (".tif", np.uint16, 4095), (".bmp", np.uint8, 255)])
+@pytest.mark.parametrize(
+    "ext,dtype,vmax",
+    [
+        (".png", np.uint8, 255),
+        (".png", np.uint16, 65535),
+        (".tif", np.uint16, 4095),
+        (".bmp", np.uint8, 255),
+    ],
+)
 def test_folder_of_numbered_images(tmp_path, ext, dtype, vmax):
     a = _stack(n=12, dtype=dtype, vmax=vmax, seed=2)
     for i in range(12):  # written out of order, unpadded numbers: natural sort needed
@@ -121,13 +138,13 @@ def test_folder_errors(tmp_path):
 
 
 # -- OpenCV containers -------------------------------------------------------------------
-@pytest.mark.parametrize("fourcc,ext,tol", [("MJPG", ".avi", 3.0), ("mp4v", ".mp4", 3.0),
-                                            ("FFV1", ".mkv", 0.0)])
+@pytest.mark.parametrize(
+    "fourcc,ext,tol", [("MJPG", ".avi", 3.0), ("mp4v", ".mp4", 3.0), ("FFV1", ".mkv", 0.0)]
+)
 def test_video_container_frames(tmp_path, fourcc, ext, tol):
     g = _smooth()
     p = tmp_path / f"v{ext}"
-    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*fourcc), 250.0, (80, 64),
-                         isColor=False)
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*fourcc), 250.0, (80, 64), isColor=False)
     if not vw.isOpened():
         pytest.skip(f"OpenCV cannot write {fourcc}")
     for fr in g:
@@ -160,8 +177,9 @@ def test_video_container_frames(tmp_path, fourcc, ext, tol):
 
 
 def _write_video(p, frames, fourcc):
-    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*fourcc), 250.0,
-                         frames.shape[:0:-1], isColor=False)
+    vw = cv2.VideoWriter(
+        str(p), cv2.VideoWriter_fourcc(*fourcc), 250.0, frames.shape[:0:-1], isColor=False
+    )
     if not vw.isOpened():
         pytest.skip(f"OpenCV cannot write {fourcc}")
     for fr in frames:
@@ -181,13 +199,15 @@ def _bgr_grey(p):
     return np.array(out)
 
 
-@pytest.mark.parametrize("fourcc,ext,jpeg", [("MJPG", ".avi", True), ("mp4v", ".mp4", False),
-                                             ("FFV1", ".mkv", False)])
+@pytest.mark.parametrize(
+    "fourcc,ext,jpeg", [("MJPG", ".avi", True), ("mp4v", ".mp4", False), ("FFV1", ".mkv", False)]
+)
 def test_mjpg_decoded_to_grey_from_packets_others_fall_back(tmp_path, fourcc, ext, jpeg):
     # noisy content: the JPEG coefficients are far from smooth, so IDCT rounding shows
     rng = np.random.default_rng(3)
-    g = np.clip(_smooth(n=30).astype(float) + rng.normal(0, 6, (30, 64, 80)), 0,
-                255).astype(np.uint8)
+    g = np.clip(_smooth(n=30).astype(float) + rng.normal(0, 6, (30, 64, 80)), 0, 255).astype(
+        np.uint8
+    )
     p = tmp_path / f"n{ext}"
     _write_video(p, g, fourcc)
     ref = _bgr_grey(p)
@@ -202,7 +222,7 @@ def test_mjpg_decoded_to_grey_from_packets_others_fall_back(tmp_path, fourcc, ex
         # colour-conversion error (those are >= ~10 levels)
         assert d.max() <= 1 and (d > 0).mean() < 0.05
     else:
-        assert d.max() <= 2   # the luma path (chroma rounding of the BGR path only)
+        assert d.max() <= 2  # the luma path (chroma rounding of the BGR path only)
 
 
 def test_mjpg_packet_libjpeg_cannot_decode_falls_back_to_ffmpeg(tmp_path, monkeypatch):
@@ -215,7 +235,7 @@ def test_mjpg_packet_libjpeg_cannot_decode_falls_back_to_ffmpeg(tmp_path, monkey
         want = [f for _, f in src.iter_frames()]
         real, calls = ocv._imdecode_grey, [0]
 
-        def flaky(pkt):   # the 6th packet does not decode
+        def flaky(pkt):  # the 6th packet does not decode
             calls[0] += 1
             return None if calls[0] == 6 else real(pkt)
 
@@ -257,7 +277,7 @@ def test_mjpg_packet_read_failing_mid_stream_falls_back_to_ffmpeg(tmp_path, monk
     assert [i for i, _ in got] == list(range(12))
     np.testing.assert_array_equal(np.array([f for _, f in got[:3]]), np.array(want[:3]))
     assert np.abs(np.array([f for _, f in got[3:]], int) - np.array(want[3:])).max() <= 1
-    sel = list(src.iter_frames(1, None, 4))   # skipped frames: packets only
+    sel = list(src.iter_frames(1, None, 4))  # skipped frames: packets only
     assert [i for i, _ in sel] == [1, 5, 9]
 
 
@@ -295,7 +315,7 @@ def test_array_source_roi_and_read():
     a = _stack(n=5)
     src = ArraySource(a, fps=100.0)
     np.testing.assert_array_equal(src.read(2), a[2])
-    (i, f), = list(src.iter_frames(4, None, roi=(30, 20, 50, 50)))  # clipped to the frame
+    ((i, f),) = list(src.iter_frames(4, None, roi=(30, 20, 50, 50)))  # clipped to the frame
     assert i == 4 and f.shape == (4, 10)
     np.testing.assert_array_equal(f, a[4, 20:, 30:])
     assert src.fps_measured == 100.0
@@ -308,8 +328,7 @@ def test_container_frame_count_is_not_trusted(tmp_path):
     import struct
 
     p = tmp_path / "c.avi"
-    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 100.0, (32, 32),
-                         isColor=False)
+    vw = cv2.VideoWriter(str(p), cv2.VideoWriter_fourcc(*"MJPG"), 100.0, (32, 32), isColor=False)
     for k in range(23):
         vw.write(np.full((32, 32), 10 * k, np.uint8))
     vw.release()

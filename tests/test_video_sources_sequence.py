@@ -17,9 +17,18 @@ ROOT = Path(__file__).resolve().parents[1]
 TIF = ROOT / "sample_data" / "video" / "closure_dark.tif"
 AVI = ROOT / "sample_data" / "video" / "closure_bright.avi"
 
-SLICES = [slice(None), slice(2, 9), slice(1, None, 3), slice(-5, None), slice(None, -3, 2),
-          slice(None, None, -1), slice(8, 2, -2), slice(-1, -6, -1), slice(5, 5),
-          slice(100, 200)]
+SLICES = [
+    slice(None),
+    slice(2, 9),
+    slice(1, None, 3),
+    slice(-5, None),
+    slice(None, -3, 2),
+    slice(None, None, -1),
+    slice(8, 2, -2),
+    slice(-1, -6, -1),
+    slice(5, 5),
+    slice(100, 200),
+]
 
 
 def _check(src, raw, fps):
@@ -41,7 +50,8 @@ def _check(src, raw, fps):
         src[1.5]
     assert src.frame_rate == pytest.approx(fps, nan_ok=True)
     assert raw[3] in src and src.index(raw[3]) in np.flatnonzero(
-        [np.array_equal(raw[3], f) for f in raw])
+        [np.array_equal(raw[3], f) for f in raw]
+    )
 
 
 def test_array_source_is_a_sequence():
@@ -55,7 +65,7 @@ def test_tiff_stack_against_tifffile():
 
     raw = tifffile.imread(TIF)
     with open_source(TIF) as src:
-        _check(src, raw, src.fps_measured)   # this stack has no rate: NaN
+        _check(src, raw, src.fps_measured)  # this stack has no rate: NaN
 
 
 def test_image_folder_against_the_files(tmp_path):
@@ -73,6 +83,6 @@ def test_image_folder_against_the_files(tmp_path):
 def test_video_container_indexing_matches_sequential_decoding():
     with open_source(AVI) as src:
         raw = np.stack([f for _, f in src.iter_frames()])
-    with open_source(AVI) as src:   # a fresh source: len() counts, indexing decodes
+    with open_source(AVI) as src:  # a fresh source: len() counts, indexing decodes
         assert src.frame_rate == pytest.approx(1000.0)
         _check(src, raw, 1000.0)

@@ -29,9 +29,16 @@ tests/test_architecture.py):
 """
 
 #: public name -> module of valvectl that defines it (imported on first access)
-_LAZY = {"load": "io.load", "ingest": "api", "fit_c": "api", "analyze_video": "api",
-         "simulate": "api", "fit_wait": "api", "Result": "api",
-         "open_source": "video.sources"}
+_LAZY = {
+    "load": "io.load",
+    "ingest": "api",
+    "fit_c": "api",
+    "analyze_video": "api",
+    "simulate": "api",
+    "fit_wait": "api",
+    "Result": "api",
+    "open_source": "video.sources",
+}
 
 __all__ = ["__version__", *_LAZY]
 

@@ -38,8 +38,8 @@ class Result:
     application layer's result (``result``; its attributes are reachable here too)."""
 
     result: Any
-    data: Any                 # valvectl.io.load.Output
-    group: str                # the main group
+    data: Any  # valvectl.io.load.Output
+    group: str  # the main group
     out: Path | None = None
 
     def __getattr__(self, name: str) -> Any:
@@ -58,8 +58,9 @@ class Result:
 
         g = self.data[group or self.group]
         if not hasattr(g, "data_vars") and not _have_xarray():
-            raise ImportError("to_xarray() needs xarray and h5netcdf: "
-                              "pip install 'valvectl[xarray]'")
+            raise ImportError(
+                "to_xarray() needs xarray and h5netcdf: pip install 'valvectl[xarray]'"
+            )
         return g
 
     def to_dataframe(self, group: str | None = None):
@@ -89,8 +90,14 @@ def _result(res: Any, path: Path, group: str, out: PathLike | None, engine: str)
 
 
 # --------------------------------------------------------------------------- stages
-def ingest(paths: PathLike | Sequence[PathLike], *, rig: PathLike,
-           out: PathLike | None = None, engine: str = "auto", **kw: Any) -> Result:
+def ingest(
+    paths: PathLike | Sequence[PathLike],
+    *,
+    rig: PathLike,
+    out: PathLike | None = None,
+    engine: str = "auto",
+    **kw: Any,
+) -> Result:
     """Ingest Arduino log file(s) of one recording with the rig file ``rig``
     (:func:`valvectl.app.sensors.ingest`; ``kw``: its options, e.g. ``reporter``).
 
@@ -106,8 +113,14 @@ def ingest(paths: PathLike | Sequence[PathLike], *, rig: PathLike,
         return _result(r, p, "sensors", out, engine)
 
 
-def fit_c(sensors: PathLike, *, cone: PathLike, out: PathLike | None = None,
-          engine: str = "auto", **kw: Any) -> Result:
+def fit_c(
+    sensors: PathLike,
+    *,
+    cone: PathLike,
+    out: PathLike | None = None,
+    engine: str = "auto",
+    **kw: Any,
+) -> Result:
     """Contraction coefficient per p-Q branch of an ``ingest`` output
     (:func:`valvectl.app.sensors.fit_c`; ``kw``: ``exact``, ``seide_form``, ...).
 
@@ -122,8 +135,14 @@ def fit_c(sensors: PathLike, *, cone: PathLike, out: PathLike | None = None,
         return _result(r, p, "pq", out, engine)
 
 
-def analyze_video(path: PathLike, *, mm_per_px: float | None = None,
-                  out: PathLike | None = None, engine: str = "auto", **kw: Any) -> Result:
+def analyze_video(
+    path: PathLike,
+    *,
+    mm_per_px: float | None = None,
+    out: PathLike | None = None,
+    engine: str = "auto",
+    **kw: Any,
+) -> Result:
     """Orifice area S(t) of a video (:func:`valvectl.app.video.analyze_video`; ``kw``:
     ``roi``, ``frames``, ``polarity``, ``fps``, ...). Areas in mm^2 with ``mm_per_px``,
     else px^2.
@@ -137,8 +156,14 @@ def analyze_video(path: PathLike, *, mm_per_px: float | None = None,
         return _result(r, p, "video", out, engine)
 
 
-def simulate(*, u0: Any = None, n_runs: int = 5000, out: PathLike | None = None,
-             engine: str = "auto", **kw: Any) -> Result:
+def simulate(
+    *,
+    u0: Any = None,
+    n_runs: int = 5000,
+    out: PathLike | None = None,
+    engine: str = "auto",
+    **kw: Any,
+) -> Result:
     """Waiting times of the oscillator per U0 (:func:`valvectl.app.sim.simulate`;
     ``kw``: ``sigma``, ``t_max``, ``seed``, ``seed_by``, ``save_paths``, ``cone`` with
     ``u0_mm_s``, ...).
@@ -156,8 +181,9 @@ def simulate(*, u0: Any = None, n_runs: int = 5000, out: PathLike | None = None,
         return _result(r, p, "sim", out, engine)
 
 
-def fit_wait(sim: PathLike | Result, *, out: PathLike | None = None, engine: str = "auto",
-             **kw: Any) -> Result:
+def fit_wait(
+    sim: PathLike | Result, *, out: PathLike | None = None, engine: str = "auto", **kw: Any
+) -> Result:
     """Fréchet fit per U0 of a ``simulate`` output and the plateau power law
     (:func:`valvectl.app.fits.fit_wait`; ``kw``: ``u0_star``, ``ci``, ``likelihood``,
     ...). ``sim``: a file or a :func:`simulate` Result that has ``out``.
@@ -168,8 +194,9 @@ def fit_wait(sim: PathLike | Result, *, out: PathLike | None = None, engine: str
 
     if isinstance(sim, Result):
         if sim.out is None:
-            raise ValueError("fit_wait: the simulate Result has no file: give "
-                             "simulate(..., out=PATH)")
+            raise ValueError(
+                "fit_wait: the simulate Result has no file: give simulate(..., out=PATH)"
+            )
         sim = sim.out
     with _target(out, "fit.h5") as p:
         r = _fit_wait(sim, out=p, **kw)

@@ -94,13 +94,13 @@ def _describe(tp: Any) -> str:
         return "omitted"
     if origin in (tuple, list):  # TOML's word for [a, b, ...]
         args = [a for a in typing.get_args(tp) if a is not Ellipsis]
-        return "an array" + (f" of {_describe(args[0])}" if args and args[0] is not Any
-                             else "")
+        return "an array" + (f" of {_describe(args[0])}" if args and args[0] is not Any else "")
     return getattr(tp, "__name__", str(tp))
 
 
-def from_mapping(cls: type[T], data: Any, *, path: str | os.PathLike | None = None,
-                 section: str = "") -> T:
+def from_mapping(
+    cls: type[T], data: Any, *, path: str | os.PathLike | None = None, section: str = ""
+) -> T:
     """Build dataclass ``cls`` from ``data``; nested dataclass fields recurse.
 
     Each dataclass may define ``_validate(self) -> None`` raising ``ValueError``
@@ -114,8 +114,7 @@ def from_mapping(cls: type[T], data: Any, *, path: str | os.PathLike | None = No
     unknown = sorted(set(data) - set(fields))
     if unknown:
         key = f"{section}.{unknown[0]}" if section else unknown[0]
-        raise ConfigError(
-            f"unknown key '{key}' (allowed: {', '.join(sorted(fields))})", path=path)
+        raise ConfigError(f"unknown key '{key}' (allowed: {', '.join(sorted(fields))})", path=path)
     kwargs: dict[str, Any] = {}
     for name, f in fields.items():
         key = f"{section}.{name}" if section else name
@@ -130,8 +129,7 @@ def from_mapping(cls: type[T], data: Any, *, path: str | os.PathLike | None = No
             continue
         ok, coerced = _type_ok(value, tp)
         if not ok:
-            raise ConfigError(
-                f"key '{key}' = {value!r}: expected {_describe(tp)}", path=path)
+            raise ConfigError(f"key '{key}' = {value!r}: expected {_describe(tp)}", path=path)
         kwargs[name] = coerced
     obj = cls(**kwargs)
     validate = getattr(obj, "_validate", None)

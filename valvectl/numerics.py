@@ -16,8 +16,15 @@ from statistics import NormalDist
 import numpy as np
 
 
-def brentq(g: Callable[[float], float], a: float, b: float, *, xtol: float = 2e-12,
-           rtol: float = 8.881784197001252e-16, maxiter: int = 100) -> float:
+def brentq(
+    g: Callable[[float], float],
+    a: float,
+    b: float,
+    *,
+    xtol: float = 2e-12,
+    rtol: float = 8.881784197001252e-16,
+    maxiter: int = 100,
+) -> float:
     """A root of ``g`` in ``[a, b]`` (a sign change, or a zero at an end) by Brent's
     method (inverse quadratic interpolation / secant / bisection, as in SciPy's
     ``brentq``)."""
@@ -99,8 +106,9 @@ def betainc(a: float, b: float, x: float) -> float:
         return 0.0
     if x >= 1.0:
         return 1.0
-    lbt = (math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x)
-           + b * math.log1p(-x))
+    lbt = (
+        math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
+    )
     if x < (a + 1.0) / (a + b + 2.0):
         return math.exp(lbt) * _betacf(a, b, x) / a
     return 1.0 - math.exp(lbt) * _betacf(b, a, 1.0 - x) / b
@@ -130,8 +138,9 @@ def t_ppf(q: float, dof: float) -> float:
     return brentq(lambda t: t_sf(t, dof) - p, 0.0, hi, xtol=1e-300, rtol=4e-16)
 
 
-def find_peaks(x: np.ndarray, *, height: float | None = None,
-               distance: float | None = None) -> np.ndarray:
+def find_peaks(
+    x: np.ndarray, *, height: float | None = None, distance: float | None = None
+) -> np.ndarray:
     """Indices of the local maxima of ``x`` as ``scipy.signal.find_peaks(x,
     height=height, distance=distance)[0]`` finds them: a flat peak (plateau) counts once,
     at its middle (the left one of two middles); then peaks lower than ``height`` are

@@ -78,8 +78,9 @@ class Provenance:
     version: str = field(default_factory=_version)
 
     @classmethod
-    def build(cls, config: Mapping[str, Any] | None = None,
-              inputs: Iterable[str | os.PathLike] = ()) -> Provenance:
+    def build(
+        cls, config: Mapping[str, Any] | None = None, inputs: Iterable[str | os.PathLike] = ()
+    ) -> Provenance:
         return cls(
             config=dict(config or {}),
             inputs=[{"path": os.fspath(p), "sha256": sha256_file(p)} for p in inputs],

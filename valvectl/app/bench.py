@@ -16,9 +16,17 @@ from pathlib import Path
 from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 
-SECTIONS = ("work_precision", "throughput", "scaling", "sim", "ingest", "video", "startup",
-            "pulse",
-            "identify")
+SECTIONS = (
+    "work_precision",
+    "throughput",
+    "scaling",
+    "sim",
+    "ingest",
+    "video",
+    "startup",
+    "pulse",
+    "identify",
+)
 #: plots larger than this are linked from ``out``, not copied beside BENCHMARKS.md
 MAX_IMG_BYTES = 200_000
 
@@ -29,21 +37,25 @@ def parse_sections(only: str | None) -> tuple[str, ...]:
         return SECTIONS
     sections = tuple(s.strip() for s in only.split(","))
     if not any(sections):
-        raise ConfigError(f"option --only = {only!r}: no section given; expected a comma "
-                          f"list of {', '.join(SECTIONS)}")
+        raise ConfigError(
+            f"option --only = {only!r}: no section given; expected a comma "
+            f"list of {', '.join(SECTIONS)}"
+        )
     bad = [s if s else "''" for s in sections if s not in SECTIONS]
     if bad:
-        raise ConfigError(f"option --only: unknown section(s) {', '.join(bad)}; expected "
-                          f"some of {', '.join(SECTIONS)}")
+        raise ConfigError(
+            f"option --only: unknown section(s) {', '.join(bad)}; expected "
+            f"some of {', '.join(SECTIONS)}"
+        )
     return sections
 
 
 @dataclass(frozen=True)
 class BenchConfig:
-    out: Path                       # folder for the JSON and PNG files
-    quick: bool = False             # small workloads; skips sim start-up, ingest, video
+    out: Path  # folder for the JSON and PNG files
+    quick: bool = False  # small workloads; skips sim start-up, ingest, video
     sections: tuple[str, ...] = SECTIONS
-    markdown: Path | None = None    # also write this BENCHMARKS.md
+    markdown: Path | None = None  # also write this BENCHMARKS.md
     command: str = "valvectl bench"  # as printed in BENCHMARKS.md
 
 
@@ -62,8 +74,7 @@ class BenchResult:
             out["work_precision"] = r["work_precision"]["verdict"]
             out["strong_slopes"] = r["work_precision"]["slopes"]
         if "throughput" in r:
-            out["throughput"] = {row["name"]: row["steps_per_s"]
-                                 for row in r["throughput"]["rows"]}
+            out["throughput"] = {row["name"]: row["steps_per_s"] for row in r["throughput"]["rows"]}
             out["ceiling_steps_per_s"] = r["throughput"]["ceiling"]["steps_per_s"]
         return out
 
@@ -76,8 +87,9 @@ def strong_slopes(runs: list[dict]) -> dict[str, float]:
     for m in sorted({r["method"] for r in runs}):
         rs = [r for r in runs if r["method"] == m and r["strong_x"] > 0]
         if len(rs) >= 2:
-            out[m] = float(np.polyfit(np.log([r["dt"] for r in rs]),
-                                      np.log([r["strong_x"] for r in rs]), 1)[0])
+            out[m] = float(
+                np.polyfit(np.log([r["dt"] for r in rs]), np.log([r["strong_x"] for r in rs]), 1)[0]
+            )
     return out
 
 
@@ -108,9 +120,14 @@ def _sim_extra() -> str:
     from valvectl.bench import sim as simb
     from valvectl.bench.report import sim_extra_md
 
-    return sim_extra_md({"cold_warm": simb.cold_warm(),
-                         "end_to_end": {k: simb.end_to_end(n_runs=5000, u0=u)
-                                        for k, u in simb.E2E_WORKLOADS.items()}})
+    return sim_extra_md(
+        {
+            "cold_warm": simb.cold_warm(),
+            "end_to_end": {
+                k: simb.end_to_end(n_runs=5000, u0=u) for k, u in simb.E2E_WORKLOADS.items()
+            },
+        }
+    )
 
 
 def _pulse() -> str:  # issue 15: the 20 x 20 pulse-scan map
@@ -200,19 +217,28 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
         fig, axs = plt.subplots(1, 3, figsize=(12, 3.6), constrained_layout=True)
         plot_scaling(axs[0], sc["n_runs"]["n"], sc["n_runs"]["seconds"], xlabel="n_runs")
         plot_scaling(axs[1], sc["n_u0"]["k"], sc["n_u0"]["seconds"], xlabel="number of U0")
-        plot_scaling(axs[2], sc["workers"]["workers"], sc["workers"]["seconds"],
-                     xlabel="workers (threads)", linear_ref=False)
+        plot_scaling(
+            axs[2],
+            sc["workers"]["workers"],
+            sc["workers"]["seconds"],
+            xlabel="workers (threads)",
+            linear_ref=False,
+        )
         axs[2].set_xticks(sc["workers"]["workers"], [str(w) for w in sc["workers"]["workers"]])
         pngs["scaling"] = out / "scaling.png"
         _save_png(fig, pngs["scaling"])
         plt.close(fig)
         results["scaling"] = sc
     skip = "not measured in --quick mode" if cfg.quick else None
-    for key, name, fn in (("startup", "startup", _startup), ("sim_extra", "sim", _sim_extra),
-                          ("ingest", "ingest", _ingest),
-                          ("video_decode", "video", _video_decode),
-                          ("video_analyze", "video", _video_analyze),
-                          ("pulse", "pulse", _pulse), ("identify", "identify", _identify)):
+    for key, name, fn in (
+        ("startup", "startup", _startup),
+        ("sim_extra", "sim", _sim_extra),
+        ("ingest", "ingest", _ingest),
+        ("video_decode", "video", _video_decode),
+        ("video_analyze", "video", _video_analyze),
+        ("pulse", "pulse", _pulse),
+        ("identify", "identify", _identify),
+    ):
         if name not in sections:
             results[key] = (None, "section not selected (--only)")
         elif skip:
@@ -237,9 +263,14 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
                 links[k] = os.path.relpath(p, base)
                 reporter.warn(f"{p} is larger than 200 kB: linked from {out}, not copied")
         results["machine"] = report.machine()
-        text = report.build(results, command=cfg.command, date=date,
-                            load=(load0, os.getloadavg()[0]), wp_png=links.get("wp"),
-                            scaling_png=links.get("scaling"))
+        text = report.build(
+            results,
+            command=cfg.command,
+            date=date,
+            load=(load0, os.getloadavg()[0]),
+            wp_png=links.get("wp"),
+            scaling_png=links.get("scaling"),
+        )
         write_text_atomic(cfg.markdown, text)
         info(f"bench: wrote {cfg.markdown}")
     return BenchResult(results, time.perf_counter() - t_start, cfg.markdown, pngs)

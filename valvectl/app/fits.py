@@ -31,8 +31,9 @@ def _num(x):
     return None if math.isnan(x) else x
 
 
-def laminar_from_simulator(U0: np.ndarray, attrs: Mapping[str, Any]
-                           ) -> tuple[np.ndarray | None, str]:
+def laminar_from_simulator(
+    U0: np.ndarray, attrs: Mapping[str, Any]
+) -> tuple[np.ndarray | None, str]:
     """Noise-free waiting times from :func:`valvectl.sim.laminar_wait` with the file's
     t_max, dt, x_div and method, or ``(None, reason)``."""
     params, why = sim_params(attrs)
@@ -44,8 +45,7 @@ def laminar_from_simulator(U0: np.ndarray, attrs: Mapping[str, Any]
 
     m = attrs.get("method")
     try:
-        kw: dict[str, Any] = {k: float(attrs[k]) for k in ("t_max", "dt", "x_div")
-                              if k in attrs}
+        kw: dict[str, Any] = {k: float(attrs[k]) for k in ("t_max", "dt", "x_div") if k in attrs}
         if isinstance(m, str | bytes):
             kw["method"] = m.decode() if isinstance(m, bytes) else m
         tl = np.asarray(laminar_wait(U0, params, **kw), dtype=float)
@@ -54,9 +54,11 @@ def laminar_from_simulator(U0: np.ndarray, attrs: Mapping[str, Any]
     return tl, "computed with valvectl.sim.laminar_wait"
 
 
-_LIK_TEXT = {"censored": "right-censored",
-             "diverged": "dropped; the diverged runs fitted as a complete sample",
-             "truncated": "dropped; the diverged runs fitted conditioned on t < t_max"}
+_LIK_TEXT = {
+    "censored": "right-censored",
+    "diverged": "dropped; the diverged runs fitted as a complete sample",
+    "truncated": "dropped; the diverged runs fitted conditioned on t < t_max",
+}
 
 
 def _fmt(x, spec=".4g") -> str:
@@ -71,11 +73,14 @@ def parse_distance_range(text: str | None) -> tuple[float, float] | None:
         return None
     try:
         lo_s, hi_s = text.split(":")
-        return (float(lo_s) if lo_s.strip() else -math.inf,
-                float(hi_s) if hi_s.strip() else math.inf)
+        return (
+            float(lo_s) if lo_s.strip() else -math.inf,
+            float(hi_s) if hi_s.strip() else math.inf,
+        )
     except ValueError:
-        raise ConfigError(f"option --distance-range = {text!r}: expected DMIN:DMAX (either "
-                          "may be empty)") from None
+        raise ConfigError(
+            f"option --distance-range = {text!r}: expected DMIN:DMAX (either may be empty)"
+        ) from None
 
 
 @dataclass
@@ -108,16 +113,20 @@ class FitWaitResult:
         mode shift, the likelihood and the U0* used."""
         res, t_units = self.fit, self.t_units
         t_units = "tau" if t_units in ("1", "") else t_units  # simulator times: tau = omega t
-        head = (f"{'U0':>8} {'distance':>9} {'n':>6} {'n_cens':>6}  {'a [lo, hi]':<24} "
-                f"{'s [lo, hi] (' + t_units + ')':<28} {'mode':>8} {'t_laminar':>9} "
-                f"{'KS':>6}")
+        head = (
+            f"{'U0':>8} {'distance':>9} {'n':>6} {'n_cens':>6}  {'a [lo, hi]':<24} "
+            f"{'s [lo, hi] (' + t_units + ')':<28} {'mode':>8} {'t_laminar':>9} "
+            f"{'KS':>6}"
+        )
         lines = [head]
         for i, f in enumerate(res.fits):
             a = f"{_fmt(f.a)} [{_fmt(f.a_lo)}, {_fmt(f.a_hi)}]"
             s = f"{_fmt(f.s)} [{_fmt(f.s_lo)}, {_fmt(f.s_hi)}]"
-            line = (f"{res.U0[i]:>8.5g} {res.distance[i]:>9.4g} {f.n:>6d} "
-                    f"{f.n_censored:>6d}  {a:<24} {s:<28} {_fmt(f.mode):>8} "
-                    f"{_fmt(res.t_laminar[i]):>9} {_fmt(f.ks, '.3f'):>6}")
+            line = (
+                f"{res.U0[i]:>8.5g} {res.distance[i]:>9.4g} {f.n:>6d} "
+                f"{f.n_censored:>6d}  {a:<24} {s:<28} {_fmt(f.mode):>8} "
+                f"{_fmt(res.t_laminar[i]):>9} {_fmt(f.ks, '.3f'):>6}"
+            )
             if f.reason:
                 line += f"  ({f.reason})"
             lines.append(line)
@@ -128,19 +137,29 @@ class FitWaitResult:
             lines.append(
                 f"a* = {pl.a_star:.4g} [{pl.a_star_lo:.4g}, {pl.a_star_hi:.4g}]   "
                 f"p = {pl.p:.3g} [{pl.p_lo:.3g}, {pl.p_hi:.3g}]   K = {pl.K:.4g}   "
-                f"chi2/dof = {pl.chi2_red:.3g}   (n = {pl.n_points} U0 above U0*)")
+                f"chi2/dof = {pl.chi2_red:.3g}   (n = {pl.n_points} U0 above U0*)"
+            )
         if math.isfinite(pl.a_star_p15):
-            lines.append(f"with p fixed to 3/2: a* = {pl.a_star_p15:.4g} "
-                         f"[{pl.a_star_p15_lo:.4g}, {pl.a_star_p15_hi:.4g}]")
+            lines.append(
+                f"with p fixed to 3/2: a* = {pl.a_star_p15:.4g} "
+                f"[{pl.a_star_p15_lo:.4g}, {pl.a_star_p15_hi:.4g}]"
+            )
         ml = res.mode_log
         if ml is not None and not ml.reason:
-            lines.append(f"mode - t_laminar = c0 + c1 ln d: c1 = {ml.c1:.4g} "
-                         f"[{ml.c1_lo:.4g}, {ml.c1_hi:.4g}] per e-fold of d, c0 = "
-                         f"{ml.c0:.4g}, chi2/dof = {ml.chi2_red:.3g} (n = {ml.n_points})")
-        lines.append(f"likelihood: {res.likelihood} (runs not diverged by t_max: "
-                     + _LIK_TEXT[res.likelihood] + ")")
-        lines.append(f"U0* = {res.U0_star:.6g} ({self.u0_star.source}); intervals: "
-                     f"{res.ci_method}, level {res.level:g}; paper: a* ~ 5.6, p = 3/2")
+            lines.append(
+                f"mode - t_laminar = c0 + c1 ln d: c1 = {ml.c1:.4g} "
+                f"[{ml.c1_lo:.4g}, {ml.c1_hi:.4g}] per e-fold of d, c0 = "
+                f"{ml.c0:.4g}, chi2/dof = {ml.chi2_red:.3g} (n = {ml.n_points})"
+            )
+        lines.append(
+            f"likelihood: {res.likelihood} (runs not diverged by t_max: "
+            + _LIK_TEXT[res.likelihood]
+            + ")"
+        )
+        lines.append(
+            f"U0* = {res.U0_star:.6g} ({self.u0_star.source}); intervals: "
+            f"{res.ci_method}, level {res.level:g}; paper: a* ~ 5.6, p = 3/2"
+        )
         return "\n".join(lines)
 
     def as_json(self) -> dict[str, Any]:
@@ -149,18 +168,27 @@ class FitWaitResult:
         per = []
         for i, f in enumerate(res.fits):
             d = {"U0": float(res.U0[i]), "distance": float(res.distance[i])}
-            for k in ("a", "a_lo", "a_hi", "s", "s_lo", "s_hi", "mode", "mode_lo",
-                      "mode_hi", "ks"):
+            for k in ("a", "a_lo", "a_hi", "s", "s_lo", "s_hi", "mode", "mode_lo", "mode_hi", "ks"):
                 d[k] = _num(getattr(f, k))
-            d.update(n=f.n, n_censored=f.n_censored, t_laminar=_num(res.t_laminar[i]),
-                     reason=f.reason or None)
+            d.update(
+                n=f.n,
+                n_censored=f.n_censored,
+                t_laminar=_num(res.t_laminar[i]),
+                reason=f.reason or None,
+            )
             per.append(d)
-        return {"per_u0": per, **{k: _num(v) if isinstance(v, float) else v
-                                  for k, v in self.summary().items()},
-                "U0_star": self.u0_star.value, "U0_star_source": self.u0_star.source,
-                "t_laminar_source": self.t_laminar_source, "ci_method": res.ci_method,
-                "level": res.level, "powerlaw_reason": res.powerlaw.reason or None,
-                "mode_shift_log": self.mode_shift_log(), "likelihood": res.likelihood}
+        return {
+            "per_u0": per,
+            **{k: _num(v) if isinstance(v, float) else v for k, v in self.summary().items()},
+            "U0_star": self.u0_star.value,
+            "U0_star_source": self.u0_star.source,
+            "t_laminar_source": self.t_laminar_source,
+            "ci_method": res.ci_method,
+            "level": res.level,
+            "powerlaw_reason": res.powerlaw.reason or None,
+            "mode_shift_log": self.mode_shift_log(),
+            "likelihood": res.likelihood,
+        }
 
 
 #: largest |(U0 - U0*)/U0*| fitted (the plateau law's d^p overflows beyond ~1e100)
@@ -169,13 +197,20 @@ MAX_DISTANCE = 1e6
 LEVEL_RANGE = (0.01, 0.999999)
 
 
-def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
-             min_observed: int = 10, ci: str = "profile", level: float = 0.95,
-             distance_range: tuple[float, float] | None = None,
-             likelihood: str = "censored", diverged_only: bool = False,
-             out: str | os.PathLike | None = None,
-             root_attrs: Mapping[str, Any] | None = None,
-             reporter: Reporter = SILENT) -> FitWaitResult:
+def fit_wait(
+    sim: str | os.PathLike,
+    *,
+    u0_star: float | None = None,
+    min_observed: int = 10,
+    ci: str = "profile",
+    level: float = 0.95,
+    distance_range: tuple[float, float] | None = None,
+    likelihood: str = "censored",
+    diverged_only: bool = False,
+    out: str | os.PathLike | None = None,
+    root_attrs: Mapping[str, Any] | None = None,
+    reporter: Reporter = SILENT,
+) -> FitWaitResult:
     """Fréchet (inverse-Weibull, loc 0) maximum-likelihood fit per U0 of the waiting
     times in ``sim`` (a ``/sim`` file), censored runs included; ``U0*`` from
     ``u0_star``, the file's ``U0_star`` attribute or the simulator's threshold; the
@@ -195,20 +230,24 @@ def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
     if ci not in CI_METHODS:
         raise ConfigError(f"option --ci = {ci!r}: expected profile or wald")
     if likelihood not in ("censored", "diverged", "truncated"):
-        raise ConfigError(f"option --likelihood = {likelihood!r}: expected censored, "
-                          "diverged or truncated")
+        raise ConfigError(
+            f"option --likelihood = {likelihood!r}: expected censored, diverged or truncated"
+        )
     if not LEVEL_RANGE[0] <= level <= LEVEL_RANGE[1]:  # NaN fails too
-        raise ConfigError(f"option --level = {level}: expected a number in "
-                          f"[{LEVEL_RANGE[0]:g}, {LEVEL_RANGE[1]:g}] (the intervals' "
-                          "confidence level; outside it the profile bounds are not found "
-                          "in float64)")
+        raise ConfigError(
+            f"option --level = {level}: expected a number in "
+            f"[{LEVEL_RANGE[0]:g}, {LEVEL_RANGE[1]:g}] (the intervals' "
+            "confidence level; outside it the profile bounds are not found "
+            "in float64)"
+        )
     if min_observed < 2:
         raise ConfigError(f"option --min-observed = {min_observed}: expected >= 2")
     if u0_star is not None and not (math.isfinite(u0_star) and u0_star > 0):
         raise ConfigError(f"option --u0-star = {u0_star}: expected a number > 0")
     if distance_range is not None and not distance_range[0] < distance_range[1]:
-        raise ConfigError(f"option --distance-range = {distance_range[0]:g}:"
-                          f"{distance_range[1]:g}: DMIN >= DMAX")
+        raise ConfigError(
+            f"option --distance-range = {distance_range[0]:g}:{distance_range[1]:g}: DMIN >= DMAX"
+        )
     data = read_sim(sim)
     us = lookup_u0_star(u0_star, data.attrs, path=sim)
     with np.errstate(over="ignore", invalid="ignore"):
@@ -216,10 +255,13 @@ def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
     far = ~(np.abs(dist) <= MAX_DISTANCE)  # NaN and inf included
     if np.any(far):
         bad = float(data.U0[far][0])
-        raise DataError(f"/sim/U0 = {bad:g} with U0* = {us.value:g} ({us.source}): the "
-                        f"distance (U0 - U0*)/U0* = {float(dist[far][0]):g} is beyond "
-                        f"+-{MAX_DISTANCE:g} (the a* + K d^p law overflows float64); "
-                        "expected U0 and U0* of the model's range", path=sim)
+        raise DataError(
+            f"/sim/U0 = {bad:g} with U0* = {us.value:g} ({us.source}): the "
+            f"distance (U0 - U0*)/U0* = {float(dist[far][0]):g} is beyond "
+            f"+-{MAX_DISTANCE:g} (the a* + K d^p law overflows float64); "
+            "expected U0 and U0* of the model's range",
+            path=sim,
+        )
     tl, tl_src = data.t_laminar, "/sim/t_laminar"
     if tl is None:
         tl, tl_src = laminar_from_simulator(data.U0, data.attrs)
@@ -227,22 +269,46 @@ def fit_wait(sim: str | os.PathLike, *, u0_star: float | None = None,
             reporter.warn(f"t_laminar {tl_src}: the mode shift cannot be computed")
     t_max = data.t_max
     with reporter.progress(data.U0.size, "fitting Fréchet per U0") as advance:
-        res = fit_waiting_times(data.U0, data.t_wait,
-                                t_max=t_max if t_max is not None else np.inf,
-                                U0_star=us.value, t_laminar=tl, level=level, ci=ci,
-                                min_observed=min_observed, d_range=distance_range,
-                                progress=advance, likelihood=likelihood)
+        res = fit_waiting_times(
+            data.U0,
+            data.t_wait,
+            t_max=t_max if t_max is not None else np.inf,
+            U0_star=us.value,
+            t_laminar=tl,
+            level=level,
+            ci=ci,
+            min_observed=min_observed,
+            d_range=distance_range,
+            progress=advance,
+            likelihood=likelihood,
+        )
     res.extras.update(U0_star_source=us.source, t_laminar_source=tl_src)
-    config = {"command": "fit-wait", "sim": str(sim), "u0_star": us.value,
-              "u0_star_source": us.source, "min_observed": min_observed, "ci": ci,
-              "level": level, "distance_range": distance_range, "likelihood": likelihood}
-    result = FitWaitResult(res, us, tl_src, data.t_units, config,
-                           None if out is None else Path(out))
+    config = {
+        "command": "fit-wait",
+        "sim": str(sim),
+        "u0_star": us.value,
+        "u0_star_source": us.source,
+        "min_observed": min_observed,
+        "ci": ci,
+        "level": level,
+        "distance_range": distance_range,
+        "likelihood": likelihood,
+    }
+    result = FitWaitResult(
+        res, us, tl_src, data.t_units, config, None if out is None else Path(out)
+    )
     if out is not None:
         from valvectl.io.fit_h5 import write_fit_wait
         from valvectl.provenance import Provenance
 
-        write_fit_wait(out, res, Provenance.build(config, [sim]), t_units=data.t_units,
-                       u0_star_source=us.source, t_laminar_source=tl_src,
-                       mode_shift_log=result.mode_shift_log(), root_attrs=root_attrs)
+        write_fit_wait(
+            out,
+            res,
+            Provenance.build(config, [sim]),
+            t_units=data.t_units,
+            u0_star_source=us.source,
+            t_laminar_source=tl_src,
+            mode_shift_log=result.mode_shift_log(),
+            root_attrs=root_attrs,
+        )
     return result

@@ -23,14 +23,14 @@ from valvectl.errors import ConfigError, DataError
 
 @dataclass(frozen=True)
 class IdentifyConfig:
-    observation: str = "sqrt"          # sqrt | linear
-    omega: float | None = None         # fix omega (1/s)
-    omega_from_cone: bool = False      # fix omega to the cone formula's
+    observation: str = "sqrt"  # sqrt | linear
+    omega: float | None = None  # fix omega (1/s)
+    omega_from_cone: bool = False  # fix omega to the cone formula's
     zeta: float | None = None
     lam: float | None = None
     abar: float | None = None
-    abar_from_geometry: bool = False   # fix abar = alpha L / r_o
-    sigma: float | None = None         # OU flow noise / U0 (None: sensors or residuals)
+    abar_from_geometry: bool = False  # fix abar = alpha L / r_o
+    sigma: float | None = None  # OU flow noise / U0 (None: sensors or residuals)
     tau_c_s: float = 0.5
     n_boot: int = 60
     seed: int = 0
@@ -41,10 +41,15 @@ class IdentifyConfig:
         from valvectl.fit.identify import OBSERVATIONS
 
         if self.observation not in OBSERVATIONS:
-            raise ConfigError(f"option --observation = {self.observation!r}: expected "
-                              f"{' or '.join(OBSERVATIONS)}")
-        for opt, v in (("--omega", self.omega), ("--zeta", self.zeta),
-                       ("--lambda", self.lam), ("--abar", self.abar)):
+            raise ConfigError(
+                f"option --observation = {self.observation!r}: expected {' or '.join(OBSERVATIONS)}"
+            )
+        for opt, v in (
+            ("--omega", self.omega),
+            ("--zeta", self.zeta),
+            ("--lambda", self.lam),
+            ("--abar", self.abar),
+        ):
             if v is not None and not (math.isfinite(v) and v > 0):
                 raise ConfigError(f"option {opt} = {v}: expected a positive number")
         if self.omega is not None and self.omega_from_cone:
@@ -68,20 +73,20 @@ class TrialInput:
     line: int
     Q_mL_s: float
     t0_s: float
-    q: float                 # Q / (pi r_b^2 L), 1/s
-    t_video: np.ndarray      # s, video clock
-    x_video: np.ndarray      # observed x at every analysed frame
-    t_close_video: float     # s, video clock (NaN: open)
-    sigma_Q: float           # relative RMS of Q after t0 (sensors), NaN otherwise
+    q: float  # Q / (pi r_b^2 L), 1/s
+    t_video: np.ndarray  # s, video clock
+    x_video: np.ndarray  # observed x at every analysed frame
+    t_close_video: float  # s, video clock (NaN: open)
+    sigma_Q: float  # relative RMS of Q after t0 (sensors), NaN otherwise
 
 
 @dataclass
 class IdentifyOutcome:
-    fit: object                        # valvectl.fit.identify.IdentifyResult
-    si: object                         # valvectl.fit.identify.SIRoute
+    fit: object  # valvectl.fit.identify.IdentifyResult
+    si: object  # valvectl.fit.identify.SIRoute
     inputs: list[TrialInput]
-    cone: dict                         # omega_formula, abar_geometry, r_b_mm, length_mm
-    flow_scale: float                  # q = flow_scale * Q (Q in mL/s)
+    cone: dict  # omega_formula, abar_geometry, r_b_mm, length_mm
+    flow_scale: float  # q = flow_scale * Q (Q in mL/s)
     q_star_mL_s: float
     q_star_lo: float
     q_star_hi: float
@@ -92,33 +97,46 @@ class IdentifyOutcome:
         """The human summary of ``valvectl identify``: parameters with their intervals,
         U0_star and Q_star, one line per trial, the SI's route."""
         f, lines = self.fit, []
-        for k, lab in (("omega", "omega (1/s)"), ("zeta", "zeta"), ("lam", "lambda"),
-                       ("abar", "abar")):
+        for k, lab in (
+            ("omega", "omega (1/s)"),
+            ("zeta", "zeta"),
+            ("lam", "lambda"),
+            ("abar", "abar"),
+        ):
             tag = " (fixed)" if k in f.fixed else f"  [{f.lo[k]:.4g}, {f.hi[k]:.4g}]"
             lines.append(f"{lab:12s} {f.theta[k]:.4g}{tag}")
-        lines.append(f"{'U0_star':12s} {f.u0_star:.4g}  [{f.u0_star_lo:.4g}, "
-                     f"{f.u0_star_hi:.4g}]   Q_star = {self.q_star_mL_s:.4g} mL/s  "
-                     f"[{self.q_star_lo:.4g}, {self.q_star_hi:.4g}]")
-        lines.append(f"omega from the cone formula: {self.cone['omega_formula']:.4g} /s; "
-                     f"abar from the geometry: {self.cone['abar_geometry']:.4g}; flow noise "
-                     f"sigma = {f.sigma:.3g}{' (estimated)' if f.sigma_estimated else ''}")
+        lines.append(
+            f"{'U0_star':12s} {f.u0_star:.4g}  [{f.u0_star_lo:.4g}, "
+            f"{f.u0_star_hi:.4g}]   Q_star = {self.q_star_mL_s:.4g} mL/s  "
+            f"[{self.q_star_lo:.4g}, {self.q_star_hi:.4g}]"
+        )
+        lines.append(
+            f"omega from the cone formula: {self.cone['omega_formula']:.4g} /s; "
+            f"abar from the geometry: {self.cone['abar_geometry']:.4g}; flow noise "
+            f"sigma = {f.sigma:.3g}{' (estimated)' if f.sigma_estimated else ''}"
+        )
         for i, tr in zip(self.inputs, f.trials, strict=True):
-            tc = (f"closes {tr.t_close_s:.3f} s (model {tr.t_close_model_s:.3f})"
-                  if tr.closed else
-                  f"open, x_final {tr.x_final:.4f} (model x- {tr.x_minus_model:.4f})")
-            lines.append(f"  {Path(i.video).name}: U0 = {tr.U0:.4f}, {tc}, rms "
-                         f"{tr.rms:.4f}{'  MISFIT' if tr.misfit else ''}")
+            tc = (
+                f"closes {tr.t_close_s:.3f} s (model {tr.t_close_model_s:.3f})"
+                if tr.closed
+                else f"open, x_final {tr.x_final:.4f} (model x- {tr.x_minus_model:.4f})"
+            )
+            lines.append(
+                f"  {Path(i.video).name}: U0 = {tr.U0:.4f}, {tc}, rms "
+                f"{tr.rms:.4f}{'  MISFIT' if tr.misfit else ''}"
+            )
         s = self.si
         if s.error:
             lines.append(f"SI route: {s.error}")
         else:
-            lines.append(f"SI route ({s.trial}): hump {s.hump:.4f} / level {s.level:.4f} = "
-                         f"R {s.ratio:.3f}, U0_star {s.u0_star:.4f} -> lambda {s.lam:.4g}, "
-                         f"zeta {s.zeta:.4g}")
+            lines.append(
+                f"SI route ({s.trial}): hump {s.hump:.4f} / level {s.level:.4f} = "
+                f"R {s.ratio:.3f}, U0_star {s.u0_star:.4f} -> lambda {s.lam:.4g}, "
+                f"zeta {s.zeta:.4g}"
+            )
         return lines
 
-    def write(self, cfg: IdentifyConfig, out: Path | None = None,
-              plot: Path | None = None) -> None:
+    def write(self, cfg: IdentifyConfig, out: Path | None = None, plot: Path | None = None) -> None:
         """Write the HDF5 (``out``: parameters, intervals, per-trial data, bootstrap) and
         the identification figure (``plot``, PNG), each atomically."""
         if out is not None:
@@ -127,9 +145,12 @@ class IdentifyOutcome:
             from valvectl.io.identify_h5 import write_identify
             from valvectl.provenance import Provenance
 
-            write_identify(out, self, Provenance.build(dataclasses.asdict(cfg),
-                                                       self.input_paths),
-                           fit_data=self.fit_data())
+            write_identify(
+                out,
+                self,
+                Provenance.build(dataclasses.asdict(cfg), self.input_paths),
+                fit_data=self.fit_data(),
+            )
         if plot is not None:
             import matplotlib
 
@@ -152,8 +173,15 @@ class IdentifyOutcome:
         for i in self.inputs:
             k = i.t_video >= i.t0_s
             tc = i.t_close_video - i.t0_s
-            out.append(TrialData(i.name, (i.t_video - i.t0_s)[k], i.x_video[k], i.q,
-                                 tc if np.isfinite(tc) else float("nan")))
+            out.append(
+                TrialData(
+                    i.name,
+                    (i.t_video - i.t0_s)[k],
+                    i.x_video[k],
+                    i.q,
+                    tc if np.isfinite(tc) else float("nan"),
+                )
+            )
         return out
 
     def plot_data(self) -> dict:
@@ -165,10 +193,15 @@ class IdentifyOutcome:
         d["trials_data"] = []
         for td, xm in zip(self.fit_data(), self.fit.curves, strict=True):
             ok = np.isfinite(np.asarray(td.x, float)) & (np.asarray(td.t) >= 0)
-            d["trials_data"].append({"name": td.name, "t": np.asarray(td.t)[ok],
-                                     "x": np.asarray(td.x)[ok], "x_model": xm})
-        d["bootstrap"] = {k: self.fit.boot[:, j] for j, k in
-                          enumerate((*PARAM_NAMES, "U0_star"))}
+            d["trials_data"].append(
+                {
+                    "name": td.name,
+                    "t": np.asarray(td.t)[ok],
+                    "x": np.asarray(td.x)[ok],
+                    "x_model": xm,
+                }
+            )
+        d["bootstrap"] = {k: self.fit.boot[:, j] for j, k in enumerate((*PARAM_NAMES, "U0_star"))}
         return d
 
     def to_json(self) -> dict:
@@ -177,28 +210,61 @@ class IdentifyOutcome:
         for k in ("omega", "zeta", "lam", "abar"):
             d[k], d[f"{k}_lo"], d[f"{k}_hi"] = f.theta[k], f.lo[k], f.hi[k]
             d[f"{k}_fixed"] = k in f.fixed
-        d.update({
-            "U0_star": f.u0_star, "U0_star_lo": f.u0_star_lo, "U0_star_hi": f.u0_star_hi,
-            "Q_star_mL_s": self.q_star_mL_s, "Q_star_lo": self.q_star_lo,
-            "Q_star_hi": self.q_star_hi,
-            "per_trial": [
-                {"video": i.video, "U0": tr.U0, "Q_mL_s": i.Q_mL_s, "closed": tr.closed,
-                 "t_close_s": tr.t_close_s, "t_close_model_s": tr.t_close_model_s,
-                 "x_final": tr.x_final, "x_minus_model": tr.x_minus_model,
-                 "rms": tr.rms, "misfit": tr.misfit}
-                for i, tr in zip(self.inputs, f.trials, strict=True)],
-            "observation": f.observation, "method": f.method,
-            "misfit": f.misfit, "misfit_reasons": f.misfit_reasons,
-            "bias": f.bias, "naive": f.theta_naive,
-            "sigma": f.sigma, "sigma_estimated": f.sigma_estimated, "sigma_m": f.sigma_m,
-            "tau_c_s": f.tau_c_s, "n_boot": f.n_boot, "n_boot_ok": f.n_boot_ok,
-            "omega_formula": self.cone["omega_formula"],
-            "abar_geometry": self.cone["abar_geometry"],
-            "si_route": {k: getattr(self.si, k) for k in (
-                "trial", "hump", "level", "ratio", "u0_star", "abar", "omega", "lam",
-                "zeta", "error")},
-            "timing_s": self.timing_s,
-        })
+        d.update(
+            {
+                "U0_star": f.u0_star,
+                "U0_star_lo": f.u0_star_lo,
+                "U0_star_hi": f.u0_star_hi,
+                "Q_star_mL_s": self.q_star_mL_s,
+                "Q_star_lo": self.q_star_lo,
+                "Q_star_hi": self.q_star_hi,
+                "per_trial": [
+                    {
+                        "video": i.video,
+                        "U0": tr.U0,
+                        "Q_mL_s": i.Q_mL_s,
+                        "closed": tr.closed,
+                        "t_close_s": tr.t_close_s,
+                        "t_close_model_s": tr.t_close_model_s,
+                        "x_final": tr.x_final,
+                        "x_minus_model": tr.x_minus_model,
+                        "rms": tr.rms,
+                        "misfit": tr.misfit,
+                    }
+                    for i, tr in zip(self.inputs, f.trials, strict=True)
+                ],
+                "observation": f.observation,
+                "method": f.method,
+                "misfit": f.misfit,
+                "misfit_reasons": f.misfit_reasons,
+                "bias": f.bias,
+                "naive": f.theta_naive,
+                "sigma": f.sigma,
+                "sigma_estimated": f.sigma_estimated,
+                "sigma_m": f.sigma_m,
+                "tau_c_s": f.tau_c_s,
+                "n_boot": f.n_boot,
+                "n_boot_ok": f.n_boot_ok,
+                "omega_formula": self.cone["omega_formula"],
+                "abar_geometry": self.cone["abar_geometry"],
+                "si_route": {
+                    k: getattr(self.si, k)
+                    for k in (
+                        "trial",
+                        "hump",
+                        "level",
+                        "ratio",
+                        "u0_star",
+                        "abar",
+                        "omega",
+                        "lam",
+                        "zeta",
+                        "error",
+                    )
+                },
+                "timing_s": self.timing_s,
+            }
+        )
         return _json_clean(d)
 
 
@@ -251,8 +317,9 @@ def _load_trial(row, table: Path, cfg: IdentifyConfig, flow_scale: float) -> Tri
     except DataError as exc:
         raise DataError(f"{where}: video {row.video}: {exc}") from None
     except (OSError, ValueError, RuntimeError) as exc:
-        raise DataError(f"{where}: video {row.video}: cannot be read "
-                        f"({exc.__class__.__name__}: {exc})") from None
+        raise DataError(
+            f"{where}: video {row.video}: cannot be read ({exc.__class__.__name__}: {exc})"
+        ) from None
     sig_q = float("nan")
     t0 = row.t0_s
     if row.sensors is not None:
@@ -264,8 +331,7 @@ def _load_trial(row, table: Path, cfg: IdentifyConfig, flow_scale: float) -> Tri
             raise DataError(f"{where}: sensors {row.sensors}: {exc}") from None
         after = qs[ts >= t0]
         if after.size < 2 or not np.nanmean(after) > 0:
-            raise DataError(f"{where}: sensors {row.sensors}: no positive flow after "
-                            f"t0 = {t0:g} s")
+            raise DataError(f"{where}: sensors {row.sensors}: no positive flow after t0 = {t0:g} s")
         Q = float(np.nanmean(after))
         sig_q = float(np.nanstd(after) / Q)
     else:
@@ -274,12 +340,16 @@ def _load_trial(row, table: Path, cfg: IdentifyConfig, flow_scale: float) -> Tri
     area = np.asarray(area, float)
     if t0 is None:
         if not np.nanmin(t) < 0:
-            raise DataError(f"{where}: t0_s is empty and neither a sensors file nor the "
-                            f"video {row.video} (no pre-trigger frames) gives the flow start")
-        t0 = 0.0   # the camera trigger (frame 0 at t = 0, pre-trigger frames before it)
+            raise DataError(
+                f"{where}: t0_s is empty and neither a sensors file nor the "
+                f"video {row.video} (no pre-trigger frames) gives the flow start"
+            )
+        t0 = 0.0  # the camera trigger (frame 0 at t = 0, pre-trigger frames before it)
     if not (t.min() <= t0 < t.max()):
-        raise DataError(f"{where}: video {row.video}: t0_s = {t0:g} s is outside the "
-                        f"video ({t.min():g} .. {t.max():g} s)")
+        raise DataError(
+            f"{where}: video {row.video}: t0_s = {t0:g} s is outside the "
+            f"video ({t.min():g} .. {t.max():g} s)"
+        )
     pre = np.isfinite(area) & (t < t0)
     s_ref = float(np.median(area[pre])) if pre.any() else float(s_ref0)
     if not s_ref > 0:
@@ -288,13 +358,26 @@ def _load_trial(row, table: Path, cfg: IdentifyConfig, flow_scale: float) -> Tri
         x = x_from_area(area, s_ref)
     else:
         x = x_from_dS(dS, s_ref)
-    return TrialInput(name=row.video.stem, video=str(row.video), line=row.line, Q_mL_s=Q,
-                      t0_s=float(t0), q=flow_scale * Q, t_video=t, x_video=x,
-                      t_close_video=float(t_close), sigma_Q=sig_q)
+    return TrialInput(
+        name=row.video.stem,
+        video=str(row.video),
+        line=row.line,
+        Q_mL_s=Q,
+        t0_s=float(t0),
+        q=flow_scale * Q,
+        t_video=t,
+        x_video=x,
+        t_close_video=float(t_close),
+        sigma_Q=sig_q,
+    )
 
 
-def run_identify(table: str | Path, cone_path: str | Path, cfg: IdentifyConfig = IdentifyConfig(),
-                 reporter: Reporter = SILENT) -> IdentifyOutcome:
+def run_identify(
+    table: str | Path,
+    cone_path: str | Path,
+    cfg: IdentifyConfig = IdentifyConfig(),
+    reporter: Reporter = SILENT,
+) -> IdentifyOutcome:
     from valvectl.config import load_cone
     from valvectl.fit.identify import FitOptions, TrialData, identify, si_route
     from valvectl.io.trial_table import read_trial_table
@@ -306,7 +389,7 @@ def run_identify(table: str | Path, cone_path: str | Path, cfg: IdentifyConfig =
     cone = load_cone(cone_path)
     cp = from_cone(cone)
     g = cone.geometry
-    flow_scale = 1e3 / (math.pi * g.r_b_mm ** 2 * g.length_mm)
+    flow_scale = 1e3 / (math.pi * g.r_b_mm**2 * g.length_mm)
     timing: dict = {}
     t_a = time.perf_counter()
     inputs = []
@@ -321,10 +404,11 @@ def run_identify(table: str | Path, cone_path: str | Path, cfg: IdentifyConfig =
         keep = rel >= 0
         tc = i.t_close_video - i.t0_s if np.isfinite(i.t_close_video) else float("nan")
         if np.isfinite(tc) and tc < 0:
-            raise DataError(f"{table}:line {i.line}: video {i.video} closes before the flow "
-                            f"starts (closure at {i.t_close_video:g} s, t0 = {i.t0_s:g} s)")
-        trials.append(TrialData(name=i.name, t=rel[keep], x=i.x_video[keep], q=i.q,
-                                t_close=tc))
+            raise DataError(
+                f"{table}:line {i.line}: video {i.video} closes before the flow "
+                f"starts (closure at {i.t_close_video:g} s, t0 = {i.t0_s:g} s)"
+            )
+        trials.append(TrialData(name=i.name, t=rel[keep], x=i.x_video[keep], q=i.q, t_close=tc))
     fixed = {}
     if cfg.omega is not None:
         fixed["omega"] = cfg.omega
@@ -342,12 +426,21 @@ def run_identify(table: str | Path, cone_path: str | Path, cfg: IdentifyConfig =
     sig_q = np.array([i.sigma_Q for i in inputs])
     if sigma is None and np.all(np.isfinite(sig_q)):
         sigma = float(np.mean(sig_q))
-        reporter.info(f"flow noise from the sensors: sigma = {sigma:.4f} (relative RMS of Q "
-                      "after the flow start)")
-    opts = FitOptions(observation=cfg.observation, closed_frac=cfg.closed_frac, fixed=fixed,
-                      start={"omega": cp.omega_per_s, "abar": cp.abar}, sigma=sigma,
-                      tau_c_s=cfg.tau_c_s, n_boot=cfg.n_boot, seed=cfg.seed,
-                      interval_scale=cfg.interval_scale)
+        reporter.info(
+            f"flow noise from the sensors: sigma = {sigma:.4f} (relative RMS of Q "
+            "after the flow start)"
+        )
+    opts = FitOptions(
+        observation=cfg.observation,
+        closed_frac=cfg.closed_frac,
+        fixed=fixed,
+        start={"omega": cp.omega_per_s, "abar": cp.abar},
+        sigma=sigma,
+        tau_c_s=cfg.tau_c_s,
+        n_boot=cfg.n_boot,
+        seed=cfg.seed,
+        interval_scale=cfg.interval_scale,
+    )
     t_f = time.perf_counter()
     with reporter.progress(cfg.n_boot + 1, "fit + bootstrap") as advance:
         try:
@@ -365,15 +458,28 @@ def run_identify(table: str | Path, cone_path: str | Path, cfg: IdentifyConfig =
     if si.error:
         reporter.warn(f"SI route: {si.error}")
     qs = res.omega_u0_star / flow_scale
-    paths = [str(table), str(cone_path)] + [i.video for i in inputs] + \
-        [str(r.sensors) for r in rows if r.sensors is not None]
+    paths = (
+        [str(table), str(cone_path)]
+        + [i.video for i in inputs]
+        + [str(r.sensors) for r in rows if r.sensors is not None]
+    )
     return IdentifyOutcome(
-        fit=res, si=si, inputs=inputs,
-        cone={"omega_formula": cp.omega_per_s, "abar_geometry": cp.abar,
-              "r_b_mm": g.r_b_mm, "length_mm": g.length_mm},
-        flow_scale=flow_scale, q_star_mL_s=qs,
-        q_star_lo=res.omega_u0_star_lo / flow_scale, q_star_hi=res.omega_u0_star_hi / flow_scale,
-        timing_s=timing, input_paths=paths)
+        fit=res,
+        si=si,
+        inputs=inputs,
+        cone={
+            "omega_formula": cp.omega_per_s,
+            "abar_geometry": cp.abar,
+            "r_b_mm": g.r_b_mm,
+            "length_mm": g.length_mm,
+        },
+        flow_scale=flow_scale,
+        q_star_mL_s=qs,
+        q_star_lo=res.omega_u0_star_lo / flow_scale,
+        q_star_hi=res.omega_u0_star_hi / flow_scale,
+        timing_s=timing,
+        input_paths=paths,
+    )
 
 
 # ------------------------------------------------------------------ synth trials
@@ -385,9 +491,15 @@ class SynthTrials:
     q_star_mL_s: float
 
 
-def synth_trials(out: str | Path, *, seed: int = 3, preset: str = "sample",
-                 cone: str | Path = "configs/cone_alpha10.toml", sigma: float | None = None,
-                 reporter: Reporter = SILENT) -> SynthTrials:
+def synth_trials(
+    out: str | Path,
+    *,
+    seed: int = 3,
+    preset: str = "sample",
+    cone: str | Path = "configs/cone_alpha10.toml",
+    sigma: float | None = None,
+    reporter: Reporter = SILENT,
+) -> SynthTrials:
     """Synthetic identification trials with known truth (:mod:`valvectl.synth.trials`):
     one MJPG AVI per trial, trials.csv, truth.json, README.md and SHA256SUMS in ``out``;
     the same seed gives identical files."""
@@ -411,13 +523,17 @@ def synth_trials(out: str | Path, *, seed: int = 3, preset: str = "sample",
     with reporter.progress(len(drawn.trials), "synth trials") as advance:
         for tr, x in zip(drawn.trials, drawn.x_true, strict=True):
             r = render(tr, x, design)
-            write_avi_mjpg(out / f"{tr.name}.avi", r.frames, design.fps,
-                           quality=design.jpeg_quality)
+            write_avi_mjpg(
+                out / f"{tr.name}.avi", r.frames, design.fps, quality=design.jpeg_quality
+            )
             advance(1)
     write_text_atomic(out / "trials.csv", table_csv(drawn.trials))
     write_text_atomic(out / "truth.json", truth_json(drawn, str(cone), seed))
     write_text_atomic(out / "README.md", readme_text(drawn, seed, preset))
-    sums = [f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}"
-            for p in sorted(out.iterdir()) if p.is_file() and p.name != "SHA256SUMS"]
+    sums = [
+        f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}"
+        for p in sorted(out.iterdir())
+        if p.is_file() and p.name != "SHA256SUMS"
+    ]
     write_text_atomic(out / "SHA256SUMS", "\n".join(sums) + "\n")
     return SynthTrials(out, len(drawn.trials), drawn.u0_star, drawn.q_star_mL_s)

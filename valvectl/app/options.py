@@ -23,8 +23,9 @@ def parse_float_list(text: str, *, option: str) -> np.ndarray:
 
     text = text.strip()
     if not text:
-        raise ConfigError(f"option {option} is empty: expected a comma list (0.3,0.31) or "
-                          "START:STOP:N")
+        raise ConfigError(
+            f"option {option} is empty: expected a comma list (0.3,0.31) or START:STOP:N"
+        )
     try:
         if ":" in text:
             parts = text.split(":")
@@ -34,14 +35,18 @@ def parse_float_list(text: str, *, option: str) -> np.ndarray:
             if n < 1:
                 raise ValueError
             if n > MAX_LIST_ITEMS:
-                raise ConfigError(f"option {option} = {text!r}: N = {n} points; expected "
-                                  f"at most {MAX_LIST_ITEMS:,}")
+                raise ConfigError(
+                    f"option {option} = {text!r}: N = {n} points; expected "
+                    f"at most {MAX_LIST_ITEMS:,}"
+                )
             vals = np.linspace(a, b, n)
         else:
             items = text.split(",")
             if not all(x.strip() for x in items):
-                raise ConfigError(f"option {option} = {text!r}: empty item in the comma "
-                                  "list (expected e.g. 0.3,0.31)")
+                raise ConfigError(
+                    f"option {option} = {text!r}: empty item in the comma "
+                    "list (expected e.g. 0.3,0.31)"
+                )
             vals = np.array([float(x) for x in items], dtype=float)
     except ValueError:
         raise ConfigError(
@@ -66,8 +71,7 @@ def parse_tau(text: str, *, option: str = "--t-max") -> float:
         else:
             v = float(t)
     except ValueError:
-        raise ConfigError(f"option {option} = {text!r}: expected a number or e.g. 40pi") \
-            from None
+        raise ConfigError(f"option {option} = {text!r}: expected a number or e.g. 40pi") from None
     if not (math.isfinite(v) and v > 0):
         raise ConfigError(f"option {option} = {text!r}: expected a positive number")
     return v

@@ -29,8 +29,16 @@ def _pq(path, axes):
 
     r = read_pq(path)
     res = r.results or {}
-    plot_pq_branches(axes[0], r.p, r.Q, r.branch, r.branch_names, fits=res.get("branches"),
-                     p_star=res.get("p_star"), Q_star=res.get("Q_star"))
+    plot_pq_branches(
+        axes[0],
+        r.p,
+        r.Q,
+        r.branch,
+        r.branch_names,
+        fits=res.get("branches"),
+        p_star=res.get("p_star"),
+        Q_star=res.get("Q_star"),
+    )
     axes[0].set_title("/pq: p-Q loop per branch")
     plot_pq_timeseries(axes[1], r.t, r.p, r.Q)
     axes[1].set_title("/pq: p(t), Q(t)")
@@ -70,8 +78,12 @@ def _sim(path, axes):
     axes[0].set_title(f"/sim: waiting times ({s.t_wait.shape[1]} runs per U0)")
     axes[0].legend(fontsize="small")
     axes[1].plot(s.U0, np.isfinite(s.t_wait).mean(axis=1), "o-", ms=3)
-    axes[1].set(xlabel="U0", ylabel="fraction closed by t_max", ylim=(-0.03, 1.03),
-                title="/sim: fraction of runs diverged")
+    axes[1].set(
+        xlabel="U0",
+        ylabel="fraction closed by t_max",
+        ylim=(-0.03, 1.03),
+        title="/sim: fraction of runs diverged",
+    )
 
 
 def _spike(path, axes):
@@ -99,9 +111,14 @@ def _pulse(path, axes):
     axes[0].legend(fontsize="small")
 
 
-_PANELS: dict[str, tuple[int, Callable]] = {"pq": (2, _pq), "sensors": (2, _sensors),
-                                            "video": (2, _video), "sim": (2, _sim),
-                                            "spike": (2, _spike), "pulse": (1, _pulse)}
+_PANELS: dict[str, tuple[int, Callable]] = {
+    "pq": (2, _pq),
+    "sensors": (2, _sensors),
+    "video": (2, _video),
+    "sim": (2, _sim),
+    "spike": (2, _spike),
+    "pulse": (1, _pulse),
+}
 
 
 def groups_of(path: str | os.PathLike) -> list[str]:
@@ -115,8 +132,9 @@ def groups_of(path: str | os.PathLike) -> list[str]:
     return have
 
 
-def quicklook(path: str | os.PathLike, out: str | os.PathLike | None = None, *,
-              dpi: int = 110) -> Path:
+def quicklook(
+    path: str | os.PathLike, out: str | os.PathLike | None = None, *, dpi: int = 110
+) -> Path:
     """Draw every product of ``path`` (a row of panels each) into ``out`` (PNG, atomic;
     default ``FILE.png`` beside the input); ``DataError`` when it holds none."""
     import matplotlib
@@ -129,11 +147,11 @@ def quicklook(path: str | os.PathLike, out: str | os.PathLike | None = None, *,
     path = Path(path)
     have = groups_of(path)
     if not have:
-        raise DataError(f"no plottable group (expected one of /{', /'.join(_ORDER)})",
-                        path=path)
+        raise DataError(f"no plottable group (expected one of /{', /'.join(_ORDER)})", path=path)
     out = path.with_suffix(".png") if out is None else Path(out)
-    fig, axes = plt.subplots(len(have), 2, figsize=(10, 3.6 * len(have)), squeeze=False,
-                             layout="constrained")
+    fig, axes = plt.subplots(
+        len(have), 2, figsize=(10, 3.6 * len(have)), squeeze=False, layout="constrained"
+    )
     try:
         for row, g in zip(axes, have, strict=True):
             n, draw = _PANELS[g]

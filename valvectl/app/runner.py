@@ -25,16 +25,26 @@ from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError
 from valvectl.io.memory import MEMORY_FRACTION, UNKNOWN_MEMORY, available_memory
 
-__all__ = ["MEMORY_FRACTION", "UNKNOWN_MEMORY", "available_memory", "check_result_memory",
-           "check_out_path", "check_workers", "run_chunks", "Sweep", "lookup_u0_star"]
+__all__ = [
+    "MEMORY_FRACTION",
+    "UNKNOWN_MEMORY",
+    "available_memory",
+    "check_result_memory",
+    "check_out_path",
+    "check_workers",
+    "run_chunks",
+    "Sweep",
+    "lookup_u0_star",
+]
 
 
 def _gb(n: float) -> str:
     return f"{n / 1e9:.3g} GB"
 
 
-def check_result_memory(n_u0: int, n_runs: int, *, available: int | None = None,
-                        option: str = "--n-runs") -> None:
+def check_result_memory(
+    n_u0: int, n_runs: int, *, available: int | None = None, option: str = "--n-runs"
+) -> None:
     """ConfigError unless the (nU x n_runs) float64 result fits in MEMORY_FRACTION of
     the available memory (the run would otherwise fill OUT.partial/ for hours and then
     fail, or take the machine down)."""
@@ -47,7 +57,8 @@ def check_result_memory(n_u0: int, n_runs: int, *, available: int | None = None,
             f"option {option}: {n_runs} x {n_u0} U0: the result (float64) needs "
             f"{_gb(need)}, more than {MEMORY_FRACTION:g} x the {_gb(avail)} of memory "
             f"available; at most {int(MEMORY_FRACTION * avail / (8 * n_u0)):,} per U0 "
-            "here (split the sweep over several outputs)")
+            "here (split the sweep over several outputs)"
+        )
 
 
 def check_out_path(out: str | os.PathLike | None, *, option: str = "--out") -> None:
@@ -57,8 +68,7 @@ def check_out_path(out: str | os.PathLike | None, *, option: str = "--out") -> N
         return
     out = Path(out)
     if out.is_dir() or not out.resolve().parent.is_dir():
-        raise ConfigError(f"option {option}: expected a file path in an existing folder",
-                          path=out)
+        raise ConfigError(f"option {option}: expected a file path in an existing folder", path=out)
     from valvectl.io.atomic import writable_folder
 
     writable_folder(out.resolve().parent, option=option, create=False)
@@ -85,8 +95,7 @@ class Sweep:
 
 
 @contextlib.contextmanager
-def held_output(out: str | os.PathLike | None, reporter: Reporter = SILENT
-                ) -> Iterator[None]:
+def held_output(out: str | os.PathLike | None, reporter: Reporter = SILENT) -> Iterator[None]:
     """Hold the output lock of ``out`` (nothing when None) for the block."""
     if out is None:
         yield
@@ -98,11 +107,20 @@ def held_output(out: str | os.PathLike | None, reporter: Reporter = SILENT
 
 
 @contextlib.contextmanager
-def run_chunks(*, command: str, config: Mapping[str, Any], n_chunks: int, unit: str,
-               out: str | os.PathLike | None, checkpoint: bool = True,
-               workers: int | None = None, scheduler: str | None = None,
-               reporter: Reporter = SILENT, banner: Callable[[str], str] | None = None,
-               chunk_shapes: Callable[[Any], Any] | None = None) -> Iterator[Sweep]:
+def run_chunks(
+    *,
+    command: str,
+    config: Mapping[str, Any],
+    n_chunks: int,
+    unit: str,
+    out: str | os.PathLike | None,
+    checkpoint: bool = True,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    reporter: Reporter = SILENT,
+    banner: Callable[[str], str] | None = None,
+    chunk_shapes: Callable[[Any], Any] | None = None,
+) -> Iterator[Sweep]:
     """Executor for ``workers`` / ``scheduler`` (already resolved), checkpointed in
     ``OUT.partial/`` when ``out`` is given and ``checkpoint`` is on; the lock of ``out``
     is held for the whole block (write the output inside it).
@@ -118,32 +136,39 @@ def run_chunks(*, command: str, config: Mapping[str, Any], n_chunks: int, unit: 
 
     # lock first; the executor before the checkpoint (an unreachable scheduler leaves
     # no OUT.partial/ behind)
-    with held_output(out, reporter), \
-            open_executor(workers=workers, scheduler=scheduler) as (ex, where), \
-            maybe_checkpoint(out, command, config, checkpoint, warn=reporter.warn) as ckpt:
+    with (
+        held_output(out, reporter),
+        open_executor(workers=workers, scheduler=scheduler) as (ex, where),
+        maybe_checkpoint(out, command, config, checkpoint, warn=reporter.warn) as ckpt,
+    ):
         if banner is not None:
             reporter.info(banner(where))
         if ckpt is not None:
             if ckpt.discarded:
-                reporter.info(f"checkpoint {ckpt.dir}: other parameters; removed, "
-                              "starting fresh")
+                reporter.info(f"checkpoint {ckpt.dir}: other parameters; removed, starting fresh")
             elif ckpt.keyless:
-                reporter.info(f"checkpoint {ckpt.dir}: left without its key by a killed "
-                              "run; removed, starting fresh")
+                reporter.info(
+                    f"checkpoint {ckpt.dir}: left without its key by a killed "
+                    "run; removed, starting fresh"
+                )
             if ckpt.resumed:
-                reporter.info(f"checkpoint {ckpt.dir}: resuming ({ckpt.finished()} "
-                              f"{unit}(s) finished)")
+                reporter.info(
+                    f"checkpoint {ckpt.dir}: resuming ({ckpt.finished()} {unit}(s) finished)"
+                )
             ex = checkpointed(ex, ckpt, shapes=chunk_shapes)
         try:
             yield Sweep(ex, where, ckpt)
         except KeyboardInterrupt:
             if ckpt is not None and ckpt.finished():
-                reporter.info(f"interrupted: {ckpt.finished()} of {n_chunks} {unit}s kept "
-                              f"in {ckpt.dir}; rerun the same command to resume")
+                reporter.info(
+                    f"interrupted: {ckpt.finished()} of {n_chunks} {unit}s kept "
+                    f"in {ckpt.dir}; rerun the same command to resume"
+                )
             raise
         if ckpt is not None and (ckpt.reused or ckpt.resumed):
-            reporter.info(f"resumed: reused {ckpt.reused} of {n_chunks} {unit}s from the "
-                          "checkpoint")
+            reporter.info(
+                f"resumed: reused {ckpt.reused} of {n_chunks} {unit}s from the checkpoint"
+            )
 
 
 # ------------------------------------------------------------------- U0* lookup
@@ -155,8 +180,9 @@ class U0Star:
     source: str
 
 
-def lookup_u0_star(option: float | None, sim_attrs: Mapping[str, Any], *,
-                   path: str | os.PathLike | None = None) -> U0Star:
+def lookup_u0_star(
+    option: float | None, sim_attrs: Mapping[str, Any], *, path: str | os.PathLike | None = None
+) -> U0Star:
     """``U0*``: ``--u0-star`` if given, else the ``/sim`` attribute ``U0_star``, else
     computed by :func:`valvectl.sim.threshold.u0_star` from the file's abar, zeta, lambda
     and x_div. ``DataError`` for an unusable attribute, ``ConfigError`` when unknown."""
@@ -172,8 +198,11 @@ def lookup_u0_star(option: float | None, sim_attrs: Mapping[str, Any], *,
         except (TypeError, ValueError):
             v = math.nan
         if not (math.isfinite(v) and v > 0):
-            raise DataError(f"/sim attribute U0_star = {sim_attrs['U0_star']!r} is not a "
-                            "number > 0 (give --u0-star to override)", path=path)
+            raise DataError(
+                f"/sim attribute U0_star = {sim_attrs['U0_star']!r} is not a "
+                "number > 0 (give --u0-star to override)",
+                path=path,
+            )
         return U0Star(v, "/sim attribute U0_star")
     from valvectl.sim.threshold import UndecidedError, u0_star
 
@@ -184,8 +213,9 @@ def lookup_u0_star(option: float | None, sim_attrs: Mapping[str, Any], *,
         x_div = float(sim_attrs.get("x_div", 1.0))
         v = u0_star(params, x_div=x_div)
     except (TypeError, ValueError, OverflowError, UndecidedError) as exc:
-        raise ConfigError(f"U0* unknown (valvectl.sim.threshold.u0_star failed: {exc}): "
-                          "give --u0-star") from None
+        raise ConfigError(
+            f"U0* unknown (valvectl.sim.threshold.u0_star failed: {exc}): give --u0-star"
+        ) from None
     return U0Star(v, "valvectl.sim.threshold.u0_star")
 
 
@@ -203,4 +233,3 @@ def sim_params(attrs: Mapping[str, Any]):
         return Params(abar=vals["abar"], zeta=vals["zeta"], lam=vals["lambda"]), ""
     except ValueError as exc:
         return None, f"cannot build the simulator parameters ({exc})"
-

@@ -37,12 +37,21 @@ POLARITIES = ("auto", "bright", "dark")
 FPS_RANGE = (1e-3, 1e9)
 #: accepted ``--mm-per-px`` (inclusive): 1 nm to 1 m per pixel (areas stay finite)
 MM_PER_PX_RANGE = (1e-6, 1e3)
-INFO_KEYS = ("n_frames", "width", "height", "bit_depth", "fps_nominal", "fps_measured",
-             "first_frame_number", "format")
+INFO_KEYS = (
+    "n_frames",
+    "width",
+    "height",
+    "bit_depth",
+    "fps_nominal",
+    "fps_measured",
+    "first_frame_number",
+    "format",
+)
 
 
-def parse_frames(text: str | None, *, option: str = "--frames"
-                 ) -> tuple[int | None, int | None, int]:
+def parse_frames(
+    text: str | None, *, option: str = "--frames"
+) -> tuple[int | None, int | None, int]:
     """``A:B[:STEP]`` with A, B optional (python slice semantics, STEP >= 1); None: all."""
     if text is None:
         return None, None, 1
@@ -90,26 +99,31 @@ class AnalyzeOptions:
     def __post_init__(self) -> None:
         pol = str(self.polarity).strip().lower()
         if pol not in POLARITIES:
-            raise ConfigError(f"option --polarity = {self.polarity!r}: expected auto, bright "
-                              "or dark")
+            raise ConfigError(
+                f"option --polarity = {self.polarity!r}: expected auto, bright or dark"
+            )
         object.__setattr__(self, "polarity", pol)
         mm = self.mm_per_px
         if mm is not None and not MM_PER_PX_RANGE[0] <= mm <= MM_PER_PX_RANGE[1]:
-            raise ConfigError(f"option --mm-per-px = {mm}: expected a scale in "
-                              f"{MM_PER_PX_RANGE[0]:g}..{MM_PER_PX_RANGE[1]:g} mm per pixel")
+            raise ConfigError(
+                f"option --mm-per-px = {mm}: expected a scale in "
+                f"{MM_PER_PX_RANGE[0]:g}..{MM_PER_PX_RANGE[1]:g} mm per pixel"
+            )
         if mm is not None and self.tube_scale:
             raise ConfigError("give either --mm-per-px or --tube-scale, not both")
         if not 1 <= self.band_px <= 20:
             raise ConfigError(f"option --band-px = {self.band_px}: expected 1..20")
         if self.fps is not None and not FPS_RANGE[0] <= self.fps <= FPS_RANGE[1]:
-            raise ConfigError(f"option --fps = {self.fps}: expected a frame rate in "
-                              f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} frames/s")
+            raise ConfigError(
+                f"option --fps = {self.fps}: expected a frame rate in "
+                f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g} frames/s"
+            )
         if not 0 < self.closed_frac < 1:
-            raise ConfigError(f"option --closed-frac = {self.closed_frac}: expected "
-                              "0 < f < 1")
+            raise ConfigError(f"option --closed-frac = {self.closed_frac}: expected 0 < f < 1")
         if self.reference is not None and self.reference < 0:
-            raise ConfigError(f"option --reference = {self.reference}: expected a frame "
-                              "position >= 0")
+            raise ConfigError(
+                f"option --reference = {self.reference}: expected a frame position >= 0"
+            )
         self.roi_box()
         parse_frames(self.frames)
 
@@ -121,10 +135,18 @@ class AnalyzeOptions:
     def config(self, video: PathLike) -> dict[str, Any]:
         """The ``config`` provenance attribute of an ``analyze-video`` output (the batch
         compares it to decide that an existing output is this very job)."""
-        return {"video": str(video), "mm_per_px": self.mm_per_px, "roi": self.roi,
-                "frames": self.frames, "polarity": self.polarity,
-                "reference": self.reference, "tube_scale": self.tube_scale,
-                "band_px": self.band_px, "closed_frac": self.closed_frac, "fps": self.fps}
+        return {
+            "video": str(video),
+            "mm_per_px": self.mm_per_px,
+            "roi": self.roi,
+            "frames": self.frames,
+            "polarity": self.polarity,
+            "reference": self.reference,
+            "tube_scale": self.tube_scale,
+            "band_px": self.band_px,
+            "closed_frac": self.closed_frac,
+            "fps": self.fps,
+        }
 
 
 @dataclass(frozen=True)
@@ -134,8 +156,8 @@ class VideoResult:
     video: str
     analysis: VideoAnalysis
     options: AnalyzeOptions
-    mm_per_px: float | None       # from the option or the tube; None: px^2
-    scale_from: str | None        # "option", "tube inner diameter 25.4 mm" or None
+    mm_per_px: float | None  # from the option or the tube; None: px^2
+    scale_from: str | None  # "option", "tube inner diameter 25.4 mm" or None
 
     @property
     def area_units(self) -> str:
@@ -145,12 +167,15 @@ class VideoResult:
         """The human summary of ``analyze-video``: frames, ROI, S_ref, the per-frame
         status counts and the closure time."""
         s, a = self.summary(), self.analysis
-        lines = [f"{self.video}: {s['n_frames']} frames, ROI {list(a.setup.roi)}, polarity "
-                 f"{a.setup.polarity}, S_ref = {s['S_ref']:.6g} {self.area_units}"]
+        lines = [
+            f"{self.video}: {s['n_frames']} frames, ROI {list(a.setup.roi)}, polarity "
+            f"{a.setup.polarity}, S_ref = {s['S_ref']:.6g} {self.area_units}"
+        ]
         lines += [f"  {v:6d}  {k}" for k, v in sorted(a.reasons.items())]
         if s["closure_time_s"] is not None:
-            lines.append(f"  closure at t = {s['closure_time_s']:.6g} s "
-                         f"(frame {s['closure_frame']})")
+            lines.append(
+                f"  closure at t = {s['closure_time_s']:.6g} s (frame {s['closure_frame']})"
+            )
         return lines
 
     def summary(self) -> dict[str, Any]:
@@ -159,42 +184,63 @@ class VideoResult:
         k2 = (self.mm_per_px or 1.0) ** 2
         cl = res.closure
         return {
-            "n_frames": int(res.frame.size), "S_ref": res.setup.s_ref_px2 * k2,
-            "area_units": self.area_units, "mm_per_px": self.mm_per_px,
-            "reference_frame": res.setup.reference_frame, "roi": list(res.setup.roi),
+            "n_frames": int(res.frame.size),
+            "S_ref": res.setup.s_ref_px2 * k2,
+            "area_units": self.area_units,
+            "mm_per_px": self.mm_per_px,
+            "reference_frame": res.setup.reference_frame,
+            "roi": list(res.setup.roi),
             "polarity": res.setup.polarity,
             "closure_time_s": None if math.isnan(cl.t_close) else cl.t_close,
             "closure_frame": None if cl.frame_close < 0 else cl.frame_close,
             "buckling_onset_s": None if math.isnan(cl.t_onset) else cl.t_onset,
-            "n_ok": int((res.status == 0).sum()), "n_closed": int((res.status == 1).sum()),
+            "n_ok": int((res.status == 0).sum()),
+            "n_closed": int((res.status == 1).sum()),
             "n_unreadable": int((res.status == 2).sum()),
             "n_flagged": int((res.quality != 0).sum()),
         }
 
 
-def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
-                   reporter: Reporter = SILENT) -> VideoResult:
+def analyze_source(
+    src, options: AnalyzeOptions, *, keep_n: int = 0, reporter: Reporter = SILENT
+) -> VideoResult:
     """Analyse an open :class:`~valvectl.video.sources.FrameSource` (the source stays
     open: a caller may read more frames from it, e.g. stills)."""
     from valvectl.video.analyze import analyze
 
     a, b, step = parse_frames(options.frames)
     rate = float(src.fps_nominal)
-    if options.fps is None and math.isfinite(rate) and rate > 0 and \
-            not FPS_RANGE[0] <= rate <= FPS_RANGE[1]:
-        raise DataError(f"the file declares {rate:g} frames/s, outside "
-                        f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g}: give the real rate with --fps",
-                        path=src.path)
+    if (
+        options.fps is None
+        and math.isfinite(rate)
+        and rate > 0
+        and not FPS_RANGE[0] <= rate <= FPS_RANGE[1]
+    ):
+        raise DataError(
+            f"the file declares {rate:g} frames/s, outside "
+            f"{FPS_RANGE[0]:g}..{FPS_RANGE[1]:g}: give the real rate with --fps",
+            path=src.path,
+        )
     # AVI/MP4/MKV: the container's frame count (not exact until decoded) gives the progress
     # bar a total and an ETA
     n_known = src.n_frames_if_known or int(src.meta.get("container_frame_count") or 0) or None
     total = None if n_known is None else len(range(*slice(a, b, step).indices(n_known)))
     with reporter.progress(total, "analyze-video") as advance:
         try:
-            res = analyze(src, start=a, stop=b, step=step, roi=options.roi_box(),
-                          polarity=options.polarity, reference=options.reference,
-                          band_px=options.band_px, closed_frac=options.closed_frac,
-                          on_frame=advance, keep_n=keep_n, fps=options.fps)
+            res = analyze(
+                src,
+                start=a,
+                stop=b,
+                step=step,
+                roi=options.roi_box(),
+                polarity=options.polarity,
+                reference=options.reference,
+                band_px=options.band_px,
+                closed_frac=options.closed_frac,
+                on_frame=advance,
+                keep_n=keep_n,
+                fps=options.fps,
+            )
         except DataError as exc:
             if exc.path is None:  # name the file
                 exc.path = str(src.path)
@@ -203,11 +249,15 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
     if short:
         reporter.warn(short + "; results cover the decoded frames")
     if res.decoding_stopped:
-        reporter.warn(f"{src.path}: decoding stopped after {res.frame.size} frames "
-                      f"({res.decoding_stopped}); results cover those frames")
+        reporter.warn(
+            f"{src.path}: decoding stopped after {res.frame.size} frames "
+            f"({res.decoding_stopped}); results cover those frames"
+        )
     if not np.isfinite(res.fps):
-        reporter.warn(f"{src.path}: no frame rate in the file: /video/t counts frames "
-                      "(1 frame = 1 s); give --fps")
+        reporter.warn(
+            f"{src.path}: no frame rate in the file: /video/t counts frames "
+            "(1 frame = 1 s); give --fps"
+        )
     mm, scale_from = options.mm_per_px, ("option" if options.mm_per_px is not None else None)
     if options.tube_scale:
         from valvectl.video.roi import tube_scale_mm_per_px
@@ -215,8 +265,10 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
         ref = src.read(res.setup.reference_frame)
         mm = tube_scale_mm_per_px(ref, res.setup.centre, 1.3 * res.setup.r_eq_px)
         if mm is None:
-            raise DataError("--tube-scale: no tube wall found around the orifice "
-                            "(give --mm-per-px)", path=src.path)
+            raise DataError(
+                "--tube-scale: no tube wall found around the orifice (give --mm-per-px)",
+                path=src.path,
+            )
         scale_from = "tube inner diameter 25.4 mm"
     n_bad = int((res.status == 2).sum())
     if n_bad:
@@ -225,8 +277,9 @@ def analyze_source(src, options: AnalyzeOptions, *, keep_n: int = 0,
 
     for msg in quality_warnings(res.frame, res.quality):  # issue 13: unreliable frames
         reporter.warn(f"{src.path}: {msg}")
-    return VideoResult(video=str(src.path), analysis=res, options=options, mm_per_px=mm,
-                       scale_from=scale_from)
+    return VideoResult(
+        video=str(src.path), analysis=res, options=options, mm_per_px=mm, scale_from=scale_from
+    )
 
 
 def _options(options: AnalyzeOptions | None, kw: Mapping[str, Any]) -> AnalyzeOptions:
@@ -237,8 +290,14 @@ def _options(options: AnalyzeOptions | None, kw: Mapping[str, Any]) -> AnalyzeOp
     return options
 
 
-def analyze_video(path: PathLike, *, options: AnalyzeOptions | None = None, keep_n: int = 0,
-                  reporter: Reporter = SILENT, **kw: Any) -> VideoResult:
+def analyze_video(
+    path: PathLike,
+    *,
+    options: AnalyzeOptions | None = None,
+    keep_n: int = 0,
+    reporter: Reporter = SILENT,
+    **kw: Any,
+) -> VideoResult:
     """Segment the orifice in every analysed frame of the video at ``path``.
 
     Options: an :class:`AnalyzeOptions`, or its fields as keywords (``mm_per_px``,
@@ -253,10 +312,16 @@ def analyze_video(path: PathLike, *, options: AnalyzeOptions | None = None, keep
         return analyze_source(src, opts, keep_n=keep_n, reporter=reporter)
 
 
-def analyze_video_to_file(path: PathLike, out: PathLike, *, overlay: PathLike | None = None,
-                          options: AnalyzeOptions | None = None,
-                          root_attrs: Mapping[str, Any] | None = None,
-                          reporter: Reporter = SILENT, **kw: Any) -> VideoResult:
+def analyze_video_to_file(
+    path: PathLike,
+    out: PathLike,
+    *,
+    overlay: PathLike | None = None,
+    options: AnalyzeOptions | None = None,
+    root_attrs: Mapping[str, Any] | None = None,
+    reporter: Reporter = SILENT,
+    **kw: Any,
+) -> VideoResult:
     """:func:`analyze_video`, written to ``out`` (``/video``, atomic) and, with
     ``overlay``, a QA contact sheet PNG (both or neither)."""
     from valvectl.io.atomic import refuse_overwriting
@@ -274,17 +339,25 @@ def analyze_video_to_file(path: PathLike, out: PathLike, *, overlay: PathLike | 
         refuse_overwriting(overlay, [out], option="--overlay (the --out file)")
         if Path(overlay).is_dir():
             raise ConfigError("--overlay is a folder, expected a PNG file path", path=overlay)
-    r = analyze_video(path, options=opts, keep_n=12 if overlay is not None else 0,
-                      reporter=reporter)
+    r = analyze_video(
+        path, options=opts, keep_n=12 if overlay is not None else 0, reporter=reporter
+    )
     png = None
     if overlay is not None:
         from valvectl.io.images import encode_png
         from valvectl.video.overlay import overlay_sheet
 
         png = encode_png(overlay_sheet(r.analysis, mm_per_px=r.mm_per_px))
-    write_video(out, r.analysis, Provenance.build(opts.config(path), [path]),
-                mm_per_px=r.mm_per_px, scale_from=r.scale_from, root_attrs=root_attrs,
-                overlay=overlay, overlay_png=png)
+    write_video(
+        out,
+        r.analysis,
+        Provenance.build(opts.config(path), [path]),
+        mm_per_px=r.mm_per_px,
+        scale_from=r.scale_from,
+        root_attrs=root_attrs,
+        overlay=overlay,
+        overlay_png=png,
+    )
     return r
 
 
@@ -301,15 +374,26 @@ class BatchResult:
         return sum(r["status"] == status for r in self.files)
 
     def summary(self) -> dict[str, Any]:
-        return {"n_files": len(self.files), "n_done": self.count("done"),
-                "n_skipped": self.count("skipped"), "n_failed": self.count("failed"),
-                "files": self.files}
+        return {
+            "n_files": len(self.files),
+            "n_done": self.count("done"),
+            "n_skipped": self.count("skipped"),
+            "n_failed": self.count("failed"),
+            "files": self.files,
+        }
 
 
-def analyze_videos(videos: Sequence[PathLike], out_dir: PathLike, *,
-                   workers: int | None = None, scheduler: str | None = None,
-                   resume: bool = True, options: AnalyzeOptions | None = None,
-                   reporter: Reporter = SILENT, **kw: Any) -> BatchResult:
+def analyze_videos(
+    videos: Sequence[PathLike],
+    out_dir: PathLike,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    resume: bool = True,
+    options: AnalyzeOptions | None = None,
+    reporter: Reporter = SILENT,
+    **kw: Any,
+) -> BatchResult:
     """Analyse many videos into ``out_dir/NAME.h5`` (one :func:`analyze_video_to_file`
     each) on local processes (``workers``) or Dask (``scheduler``); with ``resume`` an
     existing output of the same configuration and input is skipped. A file that fails
@@ -341,12 +425,16 @@ def analyze_videos(videos: Sequence[PathLike], out_dir: PathLike, *,
         if r["status"] == "failed":
             reporter.warn(f"{r['video']}: {r['error']}")
         else:
-            extra = (f"{r.get('n_frames')} frames" if r["status"] == "done"
-                     else "identical output exists, skipped")
+            extra = (
+                f"{r.get('n_frames')} frames"
+                if r["status"] == "done"
+                else "identical output exists, skipped"
+            )
             reporter.info(f"  {r['video']} -> {r['out']}: {extra}")
 
-    files = run_batch(videos, out_dir, BatchJob(opts, resume), workers=workers,
-                      scheduler=sched, on_result=report)
+    files = run_batch(
+        videos, out_dir, BatchJob(opts, resume), workers=workers, scheduler=sched, on_result=report
+    )
     return BatchResult(str(out_dir), files)
 
 
@@ -405,15 +493,19 @@ def _selection(src, a, b, step, text):
         n = src.n_frames
         start, stop, step = slice(a, b, step).indices(n)
         if len(range(start, stop, step)) == 0:
-            raise ConfigError(f"option --frames = {text!r} selects no frames "
-                              f"(the video has {n})")
+            raise ConfigError(f"option --frames = {text!r} selects no frames (the video has {n})")
         return start, stop, step, n
     return a or 0, b, step, None
 
 
-def extract(path: PathLike, out: PathLike, *, frames: str | None = None,
-            root_attrs: Mapping[str, Any] | None = None,
-            reporter: Reporter = SILENT) -> ExtractResult:
+def extract(
+    path: PathLike,
+    out: PathLike,
+    *,
+    frames: str | None = None,
+    root_attrs: Mapping[str, Any] | None = None,
+    reporter: Reporter = SILENT,
+) -> ExtractResult:
     """Write the decoded frames ``frames`` (``A:B[:STEP]``) exactly as stored to ``out``
     (``/frames``, ``/frame_number``, ``/position``, ``/t``; atomic)."""
     from valvectl.io.video_h5 import FrameIndex, write_frames
@@ -425,13 +517,15 @@ def extract(path: PathLike, out: PathLike, *, frames: str | None = None,
     with open_source(path) as src:
         start, stop, step, n_total = _selection(src, a, b, step, frames)
         total = len(range(start, stop, step)) if n_total is not None else 0
-        prov = Provenance.build({"video": str(path), "frames": frames, "format": src.format},
-                                [path])
+        prov = Provenance.build(
+            {"video": str(path), "frames": frames, "format": src.format}, [path]
+        )
 
         def index(idx: np.ndarray) -> FrameIndex:
             if idx.size == 0:
-                raise ConfigError(f"option --frames = {frames!r} selects no frames "
-                                  f"(the video has {src.n_frames})")
+                raise ConfigError(
+                    f"option --frames = {frames!r} selects no frames (the video has {src.n_frames})"
+                )
             if src.has_timestamps:
                 t = np.asarray(src.timestamps(), dtype=float)[idx]
                 t_from = "per-frame timestamps in the file"
@@ -444,22 +538,36 @@ def extract(path: PathLike, out: PathLike, *, frames: str | None = None,
             attrs = {k: v for k, v in src.info().items() if k != "n_frames"}
             known = src.n_frames_if_known
             attrs["n_frames_in_file"] = -1 if known is None else int(known)
-            return FrameIndex(src.first_frame_number + idx, t, t_from,
-                              "trigger (frame number 0)" if src.format == "cine"
-                              else "frame number 0", attrs)
+            return FrameIndex(
+                src.first_frame_number + idx,
+                t,
+                t_from,
+                "trigger (frame number 0)" if src.format == "cine" else "frame number 0",
+                attrs,
+            )
 
         with reporter.progress(total, "extract") as advance:
+
             def counted():
                 for item in src.iter_frames(start, stop, step):
                     yield item
                     advance(1)
 
-            idx = write_frames(out, prov, counted(), height=src.height, width=src.width,
-                               dtype=src.dtype, bit_depth=src.bit_depth, index=index,
-                               root_attrs=root_attrs)
+            idx = write_frames(
+                out,
+                prov,
+                counted(),
+                height=src.height,
+                width=src.width,
+                dtype=src.dtype,
+                bit_depth=src.bit_depth,
+                index=index,
+                root_attrs=root_attrs,
+            )
         short = src.shortfall()
-        res = ExtractResult(str(out), int(idx.size), src.width, src.height,
-                            np.dtype(src.dtype).name)
+        res = ExtractResult(
+            str(out), int(idx.size), src.width, src.height, np.dtype(src.dtype).name
+        )
     if short:
         reporter.warn(short + "; extracted what was decoded")
     return res
@@ -470,14 +578,21 @@ def extract(path: PathLike, out: PathLike, *, frames: str | None = None,
 class SynthResult:
     out: str
     files: list[str]
-    n_items: int        # videos (synth video) or trials (synth waits)
+    n_items: int  # videos (synth video) or trials (synth waits)
 
 
 SYNTH_FORMATS = ("auto", "avi", "tiff", "both")
 
 
-def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = "auto",
-                 n_frames: int | None = None, reporter: Reporter = SILENT) -> SynthResult:
+def synth_videos(
+    out: PathLike,
+    *,
+    seed: int = 0,
+    kind: str = "all",
+    fmt: str = "auto",
+    n_frames: int | None = None,
+    reporter: Reporter = SILENT,
+) -> SynthResult:
     """Render the sample videos (:func:`valvectl.synth.video.sample_scenes`) with their
     truth: ``NAME.avi|.tif``, ``NAME.truth.csv``, ``NAME.scene.json``, ``SHA256SUMS``."""
     import json
@@ -507,8 +622,12 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
     with reporter.progress(len(scenes), "synth video") as advance:
         for name, sc in scenes.items():
             r = render(sc)
-            want = {"auto": ["avi"] if sc.bit_depth == 8 else ["tiff"], "avi": ["avi"],
-                    "tiff": ["tiff"], "both": ["avi", "tiff"]}[fmt]
+            want = {
+                "auto": ["avi"] if sc.bit_depth == 8 else ["tiff"],
+                "avi": ["avi"],
+                "tiff": ["tiff"],
+                "both": ["avi", "tiff"],
+            }[fmt]
             if sc.bit_depth > 8 and "avi" in want:
                 want = [w for w in want if w != "avi"] or ["tiff"]
             for w in want:
@@ -520,16 +639,31 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
                 written.append(str(p))
             tab = r.truth_table()
             lines = ["frame,t_s,area_px2,dS_px2,area_polygon_px2"]
-            lines += [f"{int(i)},{t:.9g},{a:.6f},{d:.6f},{ap:.6f}" for i, t, a, d, ap in
-                      zip(tab["frame"], tab["t_s"], tab["area_px2"], tab["dS_px2"],
-                          tab["area_polygon_px2"], strict=True)]
+            lines += [
+                f"{int(i)},{t:.9g},{a:.6f},{d:.6f},{ap:.6f}"
+                for i, t, a, d, ap in zip(
+                    tab["frame"],
+                    tab["t_s"],
+                    tab["area_px2"],
+                    tab["dS_px2"],
+                    tab["area_polygon_px2"],
+                    strict=True,
+                )
+            ]
             write_text_atomic(out / f"{name}.truth.csv", "\n".join(lines) + "\n")
-            meta = {"scene": scene_dict(sc), "mm_per_px": sc.mm_per_px,
-                    "closure_frame": r.closure_frame, "S0_px2": float(r.area_px2[0]),
-                    "truth": "area/dS of the rendered (supersampled) shape, px^2; dS vs "
-                             "frame 0"}
-            write_text_atomic(out / f"{name}.scene.json", json.dumps(
-                meta, indent=1, sort_keys=True, default=lambda o: None if o is np.nan else o))
+            meta = {
+                "scene": scene_dict(sc),
+                "mm_per_px": sc.mm_per_px,
+                "closure_frame": r.closure_frame,
+                "S0_px2": float(r.area_px2[0]),
+                "truth": "area/dS of the rendered (supersampled) shape, px^2; dS vs frame 0",
+            }
+            write_text_atomic(
+                out / f"{name}.scene.json",
+                json.dumps(
+                    meta, indent=1, sort_keys=True, default=lambda o: None if o is np.nan else o
+                ),
+            )
             written += [str(out / f"{name}.truth.csv"), str(out / f"{name}.scene.json")]
             advance(1)
     write_sha256sums(out)
@@ -538,8 +672,7 @@ def synth_videos(out: PathLike, *, seed: int = 0, kind: str = "all", fmt: str = 
 
 #: the default cone files of ``synth waits``: packaged copies of these repository files
 #: (valvectl/data/cones; truth.json records these names, as when run in the repository)
-WAITS_DEFAULT_CONES = {"a10": "configs/cone_alpha10.toml",
-                       "a20": "configs/cone_alpha20_fig4c.toml"}
+WAITS_DEFAULT_CONES = {"a10": "configs/cone_alpha10.toml", "a20": "configs/cone_alpha20_fig4c.toml"}
 
 
 def _load_waits_cone(name: str, path: PathLike | None):
@@ -555,9 +688,14 @@ def _load_waits_cone(name: str, path: PathLike | None):
         return load_cone(p), rel
 
 
-def synth_waits(out: PathLike, *, seed: int = 2, cone_a10: PathLike | None = None,
-                cone_a20: PathLike | None = None,
-                reporter: Reporter = SILENT) -> SynthResult:
+def synth_waits(
+    out: PathLike,
+    *,
+    seed: int = 2,
+    cone_a10: PathLike | None = None,
+    cone_a20: PathLike | None = None,
+    reporter: Reporter = SILENT,
+) -> SynthResult:
     """The synthetic waiting-time experiment (:mod:`valvectl.synth.waits`): one closure
     video per trial, ``trials.csv``, ``truth.json``, ``README.md``, ``SHA256SUMS``.
 
@@ -578,12 +716,19 @@ def synth_waits(out: PathLike, *, seed: int = 2, cone_a10: PathLike | None = Non
     for name, path in (("a10", cone_a10), ("a20", cone_a20)):
         c, recorded = _load_waits_cone(name, path)
         cp = from_cone(c)
-        cones.append(sw.WaitsCone(name, cp.omega_per_s, cp.velocity_scale_mm_s,
-                                  c.geometry.r_b_mm, c.geometry.alpha_deg,
-                                  sw.DEFAULT_DISTANCES[name]))
+        cones.append(
+            sw.WaitsCone(
+                name,
+                cp.omega_per_s,
+                cp.velocity_scale_mm_s,
+                c.geometry.r_b_mm,
+                c.geometry.alpha_deg,
+                sw.DEFAULT_DISTANCES[name],
+            )
+        )
         files[name] = recorded
     out = Path(out)
-    output_folder(out)   # before the work: a read-only folder is refused at once
+    output_folder(out)  # before the work: a read-only folder is refused at once
     us = u0_star(Params(abar=des.abar, zeta=des.zeta, lam=des.lam), x_div=des.x_div)
     drawn = sw.draw(des, cones, us, seed)
     omega = {c.name: c.omega_per_s for c in cones}
@@ -594,9 +739,11 @@ def synth_waits(out: PathLike, *, seed: int = 2, cone_a10: PathLike | None = Non
             write_avi_mjpg(out / f"{tr.name}.avi", r.frames, tr.fps)
             written.append(str(out / f"{tr.name}.avi"))
             advance(1)
-    for name, text in (("trials.csv", sw.trials_csv(drawn.trials)),
-                       ("truth.json", sw.truth_json(drawn, des, cones, files, seed)),
-                       ("README.md", sw.readme_text(drawn.trials, cones, seed))):
+    for name, text in (
+        ("trials.csv", sw.trials_csv(drawn.trials)),
+        ("truth.json", sw.truth_json(drawn, des, cones, files, seed)),
+        ("README.md", sw.readme_text(drawn.trials, cones, seed)),
+    ):
         write_text_atomic(out / name, text)
         written.append(str(out / name))
     write_sha256sums(out)

@@ -60,8 +60,26 @@ def run_given_noise(u0, xi, method, abar, zeta, lam, dt, n_steps, t_max, x_div, 
 
 
 @njit(cache=False, parallel=True)
-def coupled_runs(u0, seed, iu, n_paths, sd, tau_c, h_fine, n_fine, methods, strides, dts,
-                 n_steps, k_strong, abar, zeta, lam, t_max, x_div):
+def coupled_runs(
+    u0,
+    seed,
+    iu,
+    n_paths,
+    sd,
+    tau_c,
+    h_fine,
+    n_fine,
+    methods,
+    strides,
+    dts,
+    n_steps,
+    k_strong,
+    abar,
+    zeta,
+    lam,
+    t_max,
+    x_div,
+):
     """Waiting times and strong-time states of ``n_paths`` OU paths for several
     ``(method, dt)`` pairs (column ``j``: ``methods[j]``, ``dts[j]``, the fine path
     subsampled by ``strides[j]``).
@@ -76,9 +94,19 @@ def coupled_runs(u0, seed, iu, n_paths, sd, tau_c, h_fine, n_fine, methods, stri
     for r in prange(n_paths):
         xi = ou_path(seed, iu, r, sd, tau_c, h_fine, n_fine)
         for j in range(m):
-            tw[r, j], xs[r, j] = run_given_noise(u0, xi[::strides[j]], methods[j], abar,
-                                                 zeta, lam, dts[j], n_steps[j], t_max,
-                                                 x_div, k_strong[j])
+            tw[r, j], xs[r, j] = run_given_noise(
+                u0,
+                xi[:: strides[j]],
+                methods[j],
+                abar,
+                zeta,
+                lam,
+                dts[j],
+                n_steps[j],
+                t_max,
+                x_div,
+                k_strong[j],
+            )
     return tw, xs
 
 

@@ -11,10 +11,20 @@ import math
 import numpy as np
 
 
-def numpy_ensemble(u0: float, n_runs: int, *, abar: float = 0.67, zeta: float = 0.28,
-                   lam: float = 0.311, sigma: float = 0.1, tau_c: float = 1.33,
-                   t_max: float = 40 * math.pi, dt: float = 0.05, x_div: float = 1.0,
-                   seed: int = 0) -> tuple[np.ndarray, int]:
+def numpy_ensemble(
+    u0: float,
+    n_runs: int,
+    *,
+    abar: float = 0.67,
+    zeta: float = 0.28,
+    lam: float = 0.311,
+    sigma: float = 0.1,
+    tau_c: float = 1.33,
+    t_max: float = 40 * math.pi,
+    dt: float = 0.05,
+    x_div: float = 1.0,
+    seed: int = 0,
+) -> tuple[np.ndarray, int]:
     """Waiting times (tau, inf = censored) of ``n_runs`` runs and the useful steps taken.
 
     Returns
@@ -70,8 +80,12 @@ def _locate(x0, y0, x1, y1, h, x_div):
     for _ in range(50):
         s = 0.5 * (lo + hi)
         s2, s3 = s * s, s * s * s
-        hv = ((2 * s3 - 3 * s2 + 1) * x0 + (s3 - 2 * s2 + s) * h * y0
-              + (-2 * s3 + 3 * s2) * x1 + (s3 - s2) * h * y1)
+        hv = (
+            (2 * s3 - 3 * s2 + 1) * x0
+            + (s3 - 2 * s2 + s) * h * y0
+            + (-2 * s3 + 3 * s2) * x1
+            + (s3 - s2) * h * y1
+        )
         up = hv >= x_div
         hi = np.where(up, s, hi)
         lo = np.where(up, lo, s)

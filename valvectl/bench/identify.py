@@ -24,8 +24,11 @@ def run(seed: int = 5, cone: str | Path | None = None) -> dict:
     from valvectl.io.images import write_avi_mjpg
     from valvectl.synth.trials import PRESETS, draw, render, table_csv
 
-    cone = Path(cone) if cone else Path(__file__).resolve().parents[2] / "configs" / \
-        "cone_alpha10.toml"
+    cone = (
+        Path(cone)
+        if cone
+        else Path(__file__).resolve().parents[2] / "configs" / "cone_alpha10.toml"
+    )
     design = PRESETS["bench"]
     c = load_cone(cone)
     drawn = draw(design, c.geometry.r_b_mm, c.geometry.length_mm, seed)
@@ -40,18 +43,38 @@ def run(seed: int = 5, cone: str | Path | None = None) -> dict:
         wall, cpu = time.perf_counter() - w0, _cpu() - c0
         load1 = os.getloadavg()[0]
     f = res.fit
-    truth = {"omega": design.omega, "zeta": design.zeta, "lam": design.lam,
-             "abar": design.abar, "U0_star": drawn.u0_star, "Q_star": drawn.q_star_mL_s}
+    truth = {
+        "omega": design.omega,
+        "zeta": design.zeta,
+        "lam": design.lam,
+        "abar": design.abar,
+        "U0_star": drawn.u0_star,
+        "Q_star": drawn.q_star_mL_s,
+    }
     est = dict(f.theta, U0_star=f.u0_star, Q_star=res.q_star_mL_s)
     lo = dict(f.lo, U0_star=f.u0_star_lo, Q_star=res.q_star_lo)
     hi = dict(f.hi, U0_star=f.u0_star_hi, Q_star=res.q_star_hi)
-    closes = [(t.t_close_s, s.closure_frame_t_s) for t, s in zip(f.trials, drawn.trials,
-                                                                  strict=True) if t.closed]
-    return {"n_trials": len(drawn.trials), "n_frames": design.n_frames,
-            "size_px": design.size_px, "n_boot": f.n_boot, "wall_s": wall, "cpu_s": cpu,
-            "split_wall_s": res.timing_s, "load": (load0, load1), "truth": truth,
-            "estimate": est, "lo": lo, "hi": hi, "misfit": f.misfit,
-            "closure_errors_frames": [abs(a - b) * design.fps for a, b in closes]}
+    closes = [
+        (t.t_close_s, s.closure_frame_t_s)
+        for t, s in zip(f.trials, drawn.trials, strict=True)
+        if t.closed
+    ]
+    return {
+        "n_trials": len(drawn.trials),
+        "n_frames": design.n_frames,
+        "size_px": design.size_px,
+        "n_boot": f.n_boot,
+        "wall_s": wall,
+        "cpu_s": cpu,
+        "split_wall_s": res.timing_s,
+        "load": (load0, load1),
+        "truth": truth,
+        "estimate": est,
+        "lo": lo,
+        "hi": hi,
+        "misfit": f.misfit,
+        "closure_errors_frames": [abs(a - b) * design.fps for a, b in closes],
+    }
 
 
 def markdown(r: dict) -> str:
@@ -61,17 +84,26 @@ def markdown(r: dict) -> str:
         f"({r['size_px']} x {r['size_px']} px, `synth trials --preset bench`), "
         f"{r['n_boot']} bootstrap replicates: **{r['wall_s']:.1f} s wall, "
         f"{r['cpu_s']:.1f} s CPU** (load average {r['load'][0]:.1f} / {r['load'][1]:.1f} "
-        "before / after).", "",
-        "| phase | wall (s) |", "|---|---|",
+        "before / after).",
+        "",
+        "| phase | wall (s) |",
+        "|---|---|",
         f"| video analysis (analyze-video's code path) | {s['analysis']:.2f} |",
         f"| fit (3 starts, flow-noise weights) + bootstrap refits | {s['fit']:.2f} |",
-        f"| SI route (calibrate) | {s['si_route']:.2f} |", "",
-        "| parameter | truth | identified | 95 % interval |", "|---|---|---|---|",
+        f"| SI route (calibrate) | {s['si_route']:.2f} |",
+        "",
+        "| parameter | truth | identified | 95 % interval |",
+        "|---|---|---|---|",
     ]
     for k in ("omega", "zeta", "lam", "abar", "U0_star", "Q_star"):
-        lines.append(f"| {k} | {r['truth'][k]:.4g} | {r['estimate'][k]:.4g} | "
-                     f"[{r['lo'][k]:.4g}, {r['hi'][k]:.4g}] |")
+        lines.append(
+            f"| {k} | {r['truth'][k]:.4g} | {r['estimate'][k]:.4g} | "
+            f"[{r['lo'][k]:.4g}, {r['hi'][k]:.4g}] |"
+        )
     ce = r["closure_errors_frames"]
-    lines += ["", f"Misfit flagged: {r['misfit']}; closure times against the truth's "
-              f"closure frames: max {max(ce) if ce else 0:.2f} frames."]
+    lines += [
+        "",
+        f"Misfit flagged: {r['misfit']}; closure times against the truth's "
+        f"closure frames: max {max(ce) if ce else 0:.2f} frames.",
+    ]
     return "\n".join(lines) + "\n"

@@ -52,8 +52,12 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
     tr = scenario("rigid", rng, rate_hz=1000.0, duration_scale=hours * 3600.0 / 40.0)
     data, tab = render_log(tr, rig, rng)
     t_gen = time.perf_counter() - t0
-    res: dict = {"n_lines": data.count(b"\n") + 1, "bytes": len(data),
-                 "n_well_formed": len(tab["line_number"]), "generate_s": t_gen}
+    res: dict = {
+        "n_lines": data.count(b"\n") + 1,
+        "bytes": len(data),
+        "n_well_formed": len(tab["line_number"]),
+        "generate_s": t_gen,
+    }
     with tempfile.TemporaryDirectory() as d:
         rig_path = Path(d) / "rig.toml"
         rig_path.write_text(rig_text)
@@ -64,8 +68,14 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
         for _ in range(repeats):
             a = time.perf_counter()
             # told where the header is (line 3, after the junk), as a user would
-            df = pd.read_csv(log, skiprows=2, on_bad_lines="skip", engine="c",
-                             encoding="latin-1", low_memory=False)
+            df = pd.read_csv(
+                log,
+                skiprows=2,
+                on_bad_lines="skip",
+                engine="c",
+                encoding="latin-1",
+                low_memory=False,
+            )
             for c in df.columns:
                 pd.to_numeric(df[c], errors="coerce")
             times["pandas_read_csv"].append(time.perf_counter() - a)
@@ -83,8 +93,9 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
             clean = Path(d) / "clean.log"
             lines = buf.split(b"\n")
             keep_idx = (pl.line_number - 1).tolist()
-            clean.write_bytes(b"t_us,p_raw,q_raw,trig\n"
-                              + b"\n".join(lines[i] for i in keep_idx) + b"\n")
+            clean.write_bytes(
+                b"t_us,p_raw,q_raw,trig\n" + b"\n".join(lines[i] for i in keep_idx) + b"\n"
+            )
             a = time.perf_counter()
             pd.read_csv(clean, engine="c")
             times["pandas_clean"].append(time.perf_counter() - a)
@@ -101,34 +112,36 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
 
 def markdown(r: dict) -> str:
     b = r["seconds_best"]
-    return "\n".join([
-        "# Benchmark: `valvectl ingest` of a one-hour 1 kHz log",
-        "",
-        f"- date: {r['date_utc']}",
-        f"- machine: {r['machine']}, Python {r['python']}",
-        "- command: `.venv/bin/python -m valvectl.bench.ingest --out docs/bench-ingest.md`",
-        f"- input: synthetic rigid-cone log (seed 0, all damage kinds), {r['n_lines']:,} "
-        f"lines, {r['bytes'] / 1e6:.1f} MB, {r['n_well_formed']:,} well-formed data lines "
-        f"(generated in {r['generate_s']:.1f} s)",
-        "",
-        "| step | best of 3 (s) |",
-        "|---|---|",
-        f"| plain `pandas.read_csv` (C engine, header row given, bad lines skipped, "
-        f"mixed columns coerced; no checks, no calibration) "
-        f"| {b['pandas_read_csv']:.2f} |",
-        f"| plain `pandas.read_csv` of a clean copy (kept lines only: the floor) "
-        f"| {b['pandas_clean']:.2f} |",
-        f"| `parse_log` (vectorised checks + pandas C parser) | {b['parse_log']:.2f} |",
-        f"| whole `valvectl ingest` in-process (parse, clock, calibration, HDF5) "
-        f"| {b['ingest_whole']:.2f} |",
-        "",
-        f"`parse_log` kept {r['kept_by_parse_log']:,} rows (before clock checks); "
-        f"pandas returned {r['rows_pandas']:,} rows, silently keeping damaged lines as "
-        "NaN rows or dropping them without saying which.",
-        f"Load average during the run: {r['load']}.",
-        "Target (issue 3): under 10 s for the whole ingest.",
-        "",
-    ])
+    return "\n".join(
+        [
+            "# Benchmark: `valvectl ingest` of a one-hour 1 kHz log",
+            "",
+            f"- date: {r['date_utc']}",
+            f"- machine: {r['machine']}, Python {r['python']}",
+            "- command: `.venv/bin/python -m valvectl.bench.ingest --out docs/bench-ingest.md`",
+            f"- input: synthetic rigid-cone log (seed 0, all damage kinds), {r['n_lines']:,} "
+            f"lines, {r['bytes'] / 1e6:.1f} MB, {r['n_well_formed']:,} well-formed data lines "
+            f"(generated in {r['generate_s']:.1f} s)",
+            "",
+            "| step | best of 3 (s) |",
+            "|---|---|",
+            f"| plain `pandas.read_csv` (C engine, header row given, bad lines skipped, "
+            f"mixed columns coerced; no checks, no calibration) "
+            f"| {b['pandas_read_csv']:.2f} |",
+            f"| plain `pandas.read_csv` of a clean copy (kept lines only: the floor) "
+            f"| {b['pandas_clean']:.2f} |",
+            f"| `parse_log` (vectorised checks + pandas C parser) | {b['parse_log']:.2f} |",
+            f"| whole `valvectl ingest` in-process (parse, clock, calibration, HDF5) "
+            f"| {b['ingest_whole']:.2f} |",
+            "",
+            f"`parse_log` kept {r['kept_by_parse_log']:,} rows (before clock checks); "
+            f"pandas returned {r['rows_pandas']:,} rows, silently keeping damaged lines as "
+            "NaN rows or dropping them without saying which.",
+            f"Load average during the run: {r['load']}.",
+            "Target (issue 3): under 10 s for the whole ingest.",
+            "",
+        ]
+    )
 
 
 def main() -> None:

@@ -22,17 +22,28 @@ def pulse_map(n_amp: int = 20, n_omega: int = 20, repeat: int = 2) -> dict:
         t = time.perf_counter()
         res = pulse_scan(PulseScanConfig(amp=amps, omega=omegas))
         best = min(best, time.perf_counter() - t)
-    return {"points": n_amp * n_omega, "seconds": best, "dt": res.dt,
-            "n_scan": res.config["n_scan"], "tol": res.config["tol"],
-            "non_monotone": int(np.sum(~res.monotone)), "load": os.getloadavg()[0]}
+    return {
+        "points": n_amp * n_omega,
+        "seconds": best,
+        "dt": res.dt,
+        "n_scan": res.config["n_scan"],
+        "tol": res.config["tol"],
+        "non_monotone": int(np.sum(~res.monotone)),
+        "load": os.getloadavg()[0],
+    }
 
 
 def pulse_md(r: dict) -> str:
-    return "\n".join([
-        "`valvectl pulse-scan --amp 0.02:0.4:20 --omega 0.25:4:20` (the app call; "
-        f"rk4 dt = {r['dt']:g}, {r['n_scan']} scan points + bisection to tol "
-        f"{r['tol']:g} per point; best of 2, cache warm).", "",
-        "| points | seconds | seconds per point | non-monotone | load (1 min) |",
-        "|---:|---:|---:|---:|---:|",
-        f"| {r['points']} | {r['seconds']:.3g} | {r['seconds'] / r['points']:.3g} | "
-        f"{r['non_monotone']} | {r['load']:.2f} |", ""])
+    return "\n".join(
+        [
+            "`valvectl pulse-scan --amp 0.02:0.4:20 --omega 0.25:4:20` (the app call; "
+            f"rk4 dt = {r['dt']:g}, {r['n_scan']} scan points + bisection to tol "
+            f"{r['tol']:g} per point; best of 2, cache warm).",
+            "",
+            "| points | seconds | seconds per point | non-monotone | load (1 min) |",
+            "|---:|---:|---:|---:|---:|",
+            f"| {r['points']} | {r['seconds']:.3g} | {r['seconds'] / r['points']:.3g} | "
+            f"{r['non_monotone']} | {r['load']:.2f} |",
+            "",
+        ]
+    )

@@ -18,15 +18,26 @@ import subprocess
 
 def machine() -> dict:
     """CPU (lscpu), cores, OS, Python and the numeric libraries' versions."""
-    info: dict = {"platform": platform.platform(), "python": platform.python_version(),
-                  "cores": os.cpu_count()}
+    info: dict = {
+        "platform": platform.platform(),
+        "python": platform.python_version(),
+        "cores": os.cpu_count(),
+    }
     try:
         out = subprocess.run(["lscpu"], capture_output=True, text=True, timeout=10).stdout
         for line in out.splitlines():
             k, _, v = line.partition(":")
             k, v = k.strip(), v.strip()
-            if k in ("Model name", "CPU(s)", "Thread(s) per core", "Core(s) per socket",
-                     "L2 cache", "L3 cache", "Hypervisor vendor", "CPU max MHz"):
+            if k in (
+                "Model name",
+                "CPU(s)",
+                "Thread(s) per core",
+                "Core(s) per socket",
+                "L2 cache",
+                "L3 cache",
+                "Hypervisor vendor",
+                "CPU max MHz",
+            ):
                 info[k] = v
     except (OSError, subprocess.SubprocessError):
         pass
@@ -40,8 +51,9 @@ def machine() -> dict:
     import numpy
     import scipy
 
-    info["versions"] = (f"numpy {numpy.__version__}, scipy {scipy.__version__}, "
-                        f"numba {numba.__version__}")
+    info["versions"] = (
+        f"numpy {numpy.__version__}, scipy {scipy.__version__}, numba {numba.__version__}"
+    )
     return info
 
 
@@ -60,8 +72,7 @@ def _g(v, fmt=".3g"):
 
 def _demote(md: str, levels: int = 2) -> str:
     """Push Markdown headings down ``levels`` levels (to embed another page)."""
-    return re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + levels) + " ", md,
-                  flags=re.M)
+    return re.sub(r"^(#+) ", lambda m: "#" * (len(m.group(1)) + levels) + " ", md, flags=re.M)
 
 
 def section_work_precision(wp: dict, png: str | None) -> list[str]:
@@ -69,21 +80,26 @@ def section_work_precision(wp: dict, png: str | None) -> list[str]:
 
     cfg, fl = wp["config"], wp["floors"]
     lines = [
-        "## Work-precision (error against run time)", "",
+        "## Work-precision (error against run time)",
+        "",
         f"OU noise sigma = {cfg['sigma']:g}, tau_c = {cfg['tau_c']:g}, U0 = {cfg['u0']}, "
         f"t_max = {cfg['t_max']:.4g}, {cfg['n_paths']} coupled noise paths per U0, "
         f"reference rk4 at dt = {cfg['dt_ref']:g} on the same paths (OU drawn on the grid "
         f"{fl['h_fine']:g} with its exact transition and subsampled); run time = "
         f"`simulate_ensemble` for {len(cfg['u0'])} x {cfg['timing_runs']} runs (best of "
-        f"{cfg['timing_repeats']}).", "",
-        f"**Metric** (`work_precision.json`): {wp['metric']}", "",
+        f"{cfg['timing_repeats']}).",
+        "",
+        f"**Metric** (`work_precision.json`): {wp['metric']}",
+        "",
         f"Monte Carlo floors for a {cfg['n_ensemble']}-run ensemble: KS "
         f"{fl['ks_floor']:.3g} (95 %, measured from two independent halves of the "
         f"reference: {fl['ks_floor_measured']:.3g}); relative mean "
         f"{fl['mean_floor']:.3g}. Reference divergence fraction per U0: "
         + ", ".join(f"{v:.3f}" for v in fl["fraction_diverged_ref"])
         + "; mean t_wait (censored at t_max): "
-        + ", ".join(f"{v:.3g}" for v in fl["mean_t_wait_ref"]) + ".", "",
+        + ", ".join(f"{v:.3g}" for v in fl["mean_t_wait_ref"])
+        + ".",
+        "",
         "| method | dt | KS (error) | rel. mean err | strong RMS x(t_s) | strong mean "
         "abs t_wait | seconds | useful steps/s | Pareto | within noise | default |",
         "|---|---:|---:|---:|---:|---:|---:|---:|:-:|:-:|:-:|",
@@ -94,11 +110,14 @@ def section_work_precision(wp: dict, png: str | None) -> list[str]:
             f"{r['strong_x']:.3g} | {r['strong_t']:.3g} | {r['seconds']:.3g} | "
             f"{r['steps_per_s']:.3g} | {'yes' if r['pareto'] else ''} | "
             f"{'yes' if r['pareto_within_noise'] else ''} | "
-            f"{'**default**' if r['default'] else ''} |")
+            f"{'**default**' if r['default'] else ''} |"
+        )
     if wp["refused"]:
-        lines += ["", "Refused by the simulator's step check for this workload (not "
-                  "measured): " + ", ".join(f"{x['method']} dt={x['dt']:g}"
-                                            for x in wp["refused"]) + "."]
+        lines += [
+            "",
+            "Refused by the simulator's step check for this workload (not "
+            "measured): " + ", ".join(f"{x['method']} dt={x['dt']:g}" for x in wp["refused"]) + ".",
+        ]
     lines += ["", f"**Verdict.** {verdict_text(wp['verdict'])}", ""]
     if "auto" in wp:  # simulate --dt auto on this workload (valvectl/sim/autostep.py)
         from valvectl.bench.work_precision import auto_text
@@ -106,9 +125,13 @@ def section_work_precision(wp: dict, png: str | None) -> list[str]:
         lines += [auto_text(wp["auto"]), ""]
     lines += _default_note(wp)
     if "slopes" in wp:
-        lines += ["Strong-error slopes (least squares of log RMS x against log dt; OU "
-                  "noise makes every scheme strong order 1): "
-                  + ", ".join(f"{m} {s:.2f}" for m, s in wp["slopes"].items()) + ".", ""]
+        lines += [
+            "Strong-error slopes (least squares of log RMS x against log dt; OU "
+            "noise makes every scheme strong order 1): "
+            + ", ".join(f"{m} {s:.2f}" for m, s in wp["slopes"].items())
+            + ".",
+            "",
+        ]
     if png:
         lines += [f"![work-precision]({png})", ""]
     return lines
@@ -121,49 +144,60 @@ def _default_note(wp: dict) -> list[str]:
     from valvectl.sim.stepcheck import max_dt
 
     cfg = wp["config"]
-    here = max_dt(DEFAULT_METHOD, Params(), max(cfg["u0"]) * (1 + 3 * cfg["sigma"]),
-                  cfg["x_div"])
+    here = max_dt(DEFAULT_METHOD, Params(), max(cfg["u0"]) * (1 + 3 * cfg["sigma"]), cfg["x_div"])
     corner = max_dt(DEFAULT_METHOD, Params(), 3.0 * (1 + 3 * 1.0), cfg["x_div"])
-    return [f"Context: the simulator's step check accepts {DEFAULT_METHOD} up to dt = "
-            f"{here:.3g} for this workload but only up to {corner:.3g} at the contract's "
-            f"corner (U0 = 3, sigma = 1); the default dt = {DEFAULT_DT:g} is accepted "
-            "everywhere in that range. Where a larger dt is accepted and the table shows "
-            "it below the floor, it would be as good for these statistics and cheaper.", ""]
+    return [
+        f"Context: the simulator's step check accepts {DEFAULT_METHOD} up to dt = "
+        f"{here:.3g} for this workload but only up to {corner:.3g} at the contract's "
+        f"corner (U0 = 3, sigma = 1); the default dt = {DEFAULT_DT:g} is accepted "
+        "everywhere in that range. Where a larger dt is accepted and the table shows "
+        "it below the floor, it would be as good for these statistics and cheaper.",
+        "",
+    ]
 
 
 def section_throughput(tp: dict) -> list[str]:
     c = tp["ceiling"]
     lines = [
-        "## Throughput (useful trajectory-steps per second)", "",
+        "## Throughput (useful trajectory-steps per second)",
+        "",
         f"rk4 + OU at dt = {tp['dt']:g}, U0 = {tp['u0']}, sigma = {tp['sigma']:g}, "
         f"tau_c = {tp['tau_c']:g}, t_max = {tp['t_max']:.4g}, {tp['threads']} threads. "
         "Useful steps = sum over runs of the steps until divergence (or all steps when "
         "censored); every contender runs the same model on the same workload in this "
-        "run. solve_ivp's steps are counted as t_wait / dt (the same useful work).", "",
+        "run. solve_ivp's steps are counted as t_wait / dt (the same useful work).",
+        "",
         "| implementation | runs | useful steps | seconds | steps/s | simulate_ensemble "
         "is x faster |",
         "|---|---:|---:|---:|---:|---:|",
     ]
     for r in tp["rows"]:
-        lines.append(f"| {r['name']} | {r['runs']} | {r['useful_steps']:,} | "
-                     f"{r['seconds']:.3g} | {r['steps_per_s']:.3g} | {r['ratio']:.3g} |")
+        lines.append(
+            f"| {r['name']} | {r['runs']} | {r['useful_steps']:,} | "
+            f"{r['seconds']:.3g} | {r['steps_per_s']:.3g} | {r['ratio']:.3g} |"
+        )
     lines += [
-        "", f"**Ceiling.** {c['steps_per_s']:.3g} steps/s ({c['steps_per_s_flops_only']:.3g} "
+        "",
+        f"**Ceiling.** {c['steps_per_s']:.3g} steps/s ({c['steps_per_s_flops_only']:.3g} "
         f"counting only the {c['flops_per_step']} flops of a step, without the "
         f"{c['int_ops_per_step']} integer ops of the two normals). Assumptions: "
         f"{c['assumptions']}. `simulate_ensemble` reaches "
         f"{100 * tp['fraction_of_ceiling']:.2g} % of it. The flop count of one rk4 + OU "
         "step: 4 evaluations of the acceleration x 12 = 48, 3 stage states x 2 x 2 = 12, "
-        "the combination 14, the exact OU update 9, the divergence check 1 (84).", ""]
+        "the combination 14, the exact OU update 9, the divergence check 1 (84).",
+        "",
+    ]
     return lines
 
 
 def section_scaling(sc: dict, png: str | None) -> list[str]:
     n, k, w = sc["n_runs"], sc["n_u0"], sc["workers"]
     lines = [
-        "## Scaling", "",
+        "## Scaling",
+        "",
         "Run time of `simulate_ensemble` (rk4 + OU, default dt), best of the repeats. "
-        "Exponent = slope of log time against log size (1 = linear).", "",
+        "Exponent = slope of log time against log size (1 = linear).",
+        "",
         f"- against n_runs (U0 = {n['u0']}): exponent {n['exponent']:.2f}; "
         + ", ".join(f"{a}: {b:.3g} s" for a, b in zip(n["n"], n["seconds"], strict=True)),
         f"- against the number of U0 values ({k['n_runs']} runs each, all U0 = {k['u0']} so "
@@ -174,9 +208,12 @@ def section_scaling(sc: dict, png: str | None) -> list[str]:
         f"runs: {sc['sweep']['seconds']:.3g} s",
         f"- against workers ({len(w['u0'])} U0 x {w['n_runs']} runs, "
         f"{w['useful_steps']:,} useful steps, {w['cores']} cores): "
-        + ", ".join(f"{a} worker(s): {b:.3g} s (speed-up {s:.2f})"
-                    for a, b, s in zip(w["workers"], w["seconds"], w["speedup"], strict=True)),
-        ""]
+        + ", ".join(
+            f"{a} worker(s): {b:.3g} s (speed-up {s:.2f})"
+            for a, b, s in zip(w["workers"], w["seconds"], w["speedup"], strict=True)
+        ),
+        "",
+    ]
     if png:
         lines += [f"![scaling]({png})", ""]
     return lines
@@ -194,40 +231,63 @@ def sim_extra_md(extra: dict) -> str:
     if cw:
         lines += [
             "Whole-process `valvectl simulate --u0 0.3 --n-runs 10` (fresh numba cache "
-            "= cold, then warm):", "",
+            "= cold, then warm):",
+            "",
             "| cold (compiles) | warm | warm again | import to first result (warm) |",
             "|---:|---:|---:|---:|",
             f"| {cw['cold_seconds']:.3g} s | {cw['warm_seconds']:.3g} s | "
             f"{cw['warm2_seconds']:.3g} s | {cw['warm_import_to_first_result_seconds']:.3g} s |",
-            ""]
+            "",
+        ]
     ee = extra.get("end_to_end")
     if ee:
-        names = {"sweep": "a sweep across the threshold", "paper_figS":
-                 "the paper's Fig. S ensemble, U0 = U0* (1 + d) at its 11 distances"}
-        lines += ["End to end: whole-process `valvectl simulate` (warm cache, best of "
-                  f"{len(next(iter(ee.values()))['cli_seconds_all'])}) against a fresh "
-                  "process running the NumPy ensemble (bench/baselines.py) on the same "
-                  "workload, rk4 + OU at dt = 0.05, t_max = 40 pi:", "",
-                  "| workload | U0 values x runs | valvectl simulate | NumPy ensemble | "
-                  "ratio | load (1 min) |", "|---|---|---:|---:|---:|---:|"]
+        names = {
+            "sweep": "a sweep across the threshold",
+            "paper_figS": "the paper's Fig. S ensemble, U0 = U0* (1 + d) at its 11 distances",
+        }
+        lines += [
+            "End to end: whole-process `valvectl simulate` (warm cache, best of "
+            f"{len(next(iter(ee.values()))['cli_seconds_all'])}) against a fresh "
+            "process running the NumPy ensemble (bench/baselines.py) on the same "
+            "workload, rk4 + OU at dt = 0.05, t_max = 40 pi:",
+            "",
+            "| workload | U0 values x runs | valvectl simulate | NumPy ensemble | "
+            "ratio | load (1 min) |",
+            "|---|---|---:|---:|---:|---:|",
+        ]
         for k, r in ee.items():
-            lines.append(f"| {names.get(k, k)} | {len(r['u0'])} x {r['n_runs']} | "
-                         f"{r['cli_seconds']:.3g} s | {r['numpy_process_seconds']:.3g} s | "
-                         f"**{r['ratio']:.3g}x** | {r['loadavg_1min']:.2f} |")
-        lines += ["", "`simulate` pays a fixed ~1-1.5 s before its first step (interpreter, "
-                  "numpy, numba, loading the cached kernels; table above), so its ratio to "
-                  "the NumPy ensemble grows with the workload.", ""]
+            lines.append(
+                f"| {names.get(k, k)} | {len(r['u0'])} x {r['n_runs']} | "
+                f"{r['cli_seconds']:.3g} s | {r['numpy_process_seconds']:.3g} s | "
+                f"**{r['ratio']:.3g}x** | {r['loadavg_1min']:.2f} |"
+            )
+        lines += [
+            "",
+            "`simulate` pays a fixed ~1-1.5 s before its first step (interpreter, "
+            "numpy, numba, loading the cached kernels; table above), so its ratio to "
+            "the NumPy ensemble grows with the workload.",
+            "",
+        ]
     return "\n".join(lines) if lines else ""
 
 
-def build(results: dict, *, command: str, date: str, load: tuple[float, float],
-          wp_png: str | None = None, scaling_png: str | None = None) -> str:
+def build(
+    results: dict,
+    *,
+    command: str,
+    date: str,
+    load: tuple[float, float],
+    wp_png: str | None = None,
+    scaling_png: str | None = None,
+) -> str:
     """The whole BENCHMARKS.md text."""
     m = results.get("machine") or machine()
     lines = [
-        "# valvectl benchmarks", "",
+        "# valvectl benchmarks",
+        "",
         "Generated by `valvectl bench` (`make bench`); do not edit by hand. Benchmarks are "
-        "not tests: nothing here is asserted in the test suite.", "",
+        "not tests: nothing here is asserted in the test suite.",
+        "",
         f"- date: {date}",
         f"- command: `{command}`",
         f"- machine: {m.get('Model name', '?')}, {m.get('CPU(s)', m.get('cores'))} CPUs "
@@ -247,18 +307,18 @@ def build(results: dict, *, command: str, date: str, load: tuple[float, float],
         lines += section_throughput(results["throughput"])
     if "scaling" in results:
         lines += section_scaling(results["scaling"], scaling_png)
-    for key, title in (("startup", "Start-up per command and whole-process ingest "
-                                   "(valvectl/bench/startup.py)"),
-                       ("sim_extra", "Simulator start-up and end to end (valvectl/bench/sim.py)"),
-                       ("ingest", "Sensor ingest against a plain pandas read "
-                                  "(valvectl/bench/ingest.py)"),
-                       ("video_decode", "Video decoding against bare OpenCV "
-                                        "(valvectl/bench/video_decode.py)"),
-                       ("video_analyze", "Video analysis throughput "
-                                         "(valvectl/bench/video_analyze.py)"),
-                       ("pulse", "Pulse-scan: a 20 x 20 (A, Omega) map (valvectl/bench/pulse.py)"),
-                       ("identify", "Identification: `identify` on 7 trials x 500 frames "
-                                    "(valvectl/bench/identify.py)")):
+    for key, title in (
+        ("startup", "Start-up per command and whole-process ingest (valvectl/bench/startup.py)"),
+        ("sim_extra", "Simulator start-up and end to end (valvectl/bench/sim.py)"),
+        ("ingest", "Sensor ingest against a plain pandas read (valvectl/bench/ingest.py)"),
+        ("video_decode", "Video decoding against bare OpenCV (valvectl/bench/video_decode.py)"),
+        ("video_analyze", "Video analysis throughput (valvectl/bench/video_analyze.py)"),
+        ("pulse", "Pulse-scan: a 20 x 20 (A, Omega) map (valvectl/bench/pulse.py)"),
+        (
+            "identify",
+            "Identification: `identify` on 7 trials x 500 frames (valvectl/bench/identify.py)",
+        ),
+    ):
         body, reason = results.get(key, (None, "not run"))
         lines += section_other(title, body, reason)
     return "\n".join(lines).rstrip() + "\n"

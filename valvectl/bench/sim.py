@@ -21,12 +21,23 @@ import time
 
 import numpy as np
 
-WORKLOAD = {"u0": [0.28, 0.29, 0.3, 0.31], "n_runs": 5000, "t_max": 40 * math.pi,
-            "dt": 0.05, "sigma": 0.1, "tau_c": 1.33}
+WORKLOAD = {
+    "u0": [0.28, 0.29, 0.3, 0.31],
+    "n_runs": 5000,
+    "t_max": 40 * math.pi,
+    "dt": 0.05,
+    "sigma": 0.1,
+    "tau_c": 1.33,
+}
 
 
-def throughput(n_runs: int = 5000, u0=(0.28, 0.29, 0.3, 0.31), dt: float = 0.05,
-               repeats: int = 3, numpy_runs: int | None = None) -> dict:
+def throughput(
+    n_runs: int = 5000,
+    u0=(0.28, 0.29, 0.3, 0.31),
+    dt: float = 0.05,
+    repeats: int = 3,
+    numpy_runs: int | None = None,
+) -> dict:
     """Useful trajectory-steps/s of ``simulate_ensemble`` (rk4 + OU), of the
     one-trajectory-per-thread kernel, and of the NumPy baseline, on the same workload."""
     import numba
@@ -53,14 +64,52 @@ def throughput(n_runs: int = 5000, u0=(0.28, 0.29, 0.3, 0.31), dt: float = 0.05,
             simulate_ensemble(u0, n_runs, p, nz, t_max=tmax, dt=dt)
             cpu1 = min(cpu1, time.process_time() - c0)
     n_steps = int(math.ceil(tmax / dt - 1e-9))
-    scalar_chunk(0.3, 0, 0, 4, 0, 1, 2, 0.1, 1.33, 0.0, 16.0, 1.33, p.abar, p.zeta, p.lam,
-                 dt, n_steps, tmax, 1.0)
+    scalar_chunk(
+        0.3,
+        0,
+        0,
+        4,
+        0,
+        1,
+        2,
+        0.1,
+        1.33,
+        0.0,
+        16.0,
+        1.33,
+        p.abar,
+        p.zeta,
+        p.lam,
+        dt,
+        n_steps,
+        tmax,
+        1.0,
+    )
     sbest = np.inf
     for _ in range(repeats):
         t0 = time.perf_counter()
         for iu, u in enumerate(u0):
-            scalar_chunk(float(u), iu, 0, n_runs, 0, 1, 2, 0.1, 1.33, 0.0, 16.0, 1.33,
-                         p.abar, p.zeta, p.lam, dt, n_steps, tmax, 1.0)
+            scalar_chunk(
+                float(u),
+                iu,
+                0,
+                n_runs,
+                0,
+                1,
+                2,
+                0.1,
+                1.33,
+                0.0,
+                16.0,
+                1.33,
+                p.abar,
+                p.zeta,
+                p.lam,
+                dt,
+                n_steps,
+                tmax,
+                1.0,
+            )
         sbest = min(sbest, time.perf_counter() - t0)
     nr = numpy_runs or n_runs
     t0 = time.perf_counter()
@@ -71,34 +120,57 @@ def throughput(n_runs: int = 5000, u0=(0.28, 0.29, 0.3, 0.31), dt: float = 0.05,
     tn = time.perf_counter() - t0
     kern = steps / best
     nump = nsteps / tn
-    return {"threads": numba.get_num_threads(), "n_runs": n_runs, "u0": u0.tolist(),
-            "dt": dt, "useful_steps": steps, "kernel_seconds": best,
-            "kernel_steps_per_s": kern, "scalar_kernel_seconds": sbest,
-            "scalar_kernel_steps_per_s": steps / sbest,
-            "numpy_runs": nr, "numpy_seconds": tn, "numpy_steps_per_s": nump,
-            "ratio_vs_numpy": kern / nump, "ratio_lanes_vs_scalar": sbest / best,
-            "one_thread_cpu_seconds": cpu1, "one_thread_steps_per_cpu_s": steps / cpu1,
-            "loadavg_1min": os.getloadavg()[0]}
+    return {
+        "threads": numba.get_num_threads(),
+        "n_runs": n_runs,
+        "u0": u0.tolist(),
+        "dt": dt,
+        "useful_steps": steps,
+        "kernel_seconds": best,
+        "kernel_steps_per_s": kern,
+        "scalar_kernel_seconds": sbest,
+        "scalar_kernel_steps_per_s": steps / sbest,
+        "numpy_runs": nr,
+        "numpy_seconds": tn,
+        "numpy_steps_per_s": nump,
+        "ratio_vs_numpy": kern / nump,
+        "ratio_lanes_vs_scalar": sbest / best,
+        "one_thread_cpu_seconds": cpu1,
+        "one_thread_steps_per_cpu_s": steps / cpu1,
+        "loadavg_1min": os.getloadavg()[0],
+    }
 
 
 #: end-to-end workloads: a sweep across the threshold, and the paper's Fig. S ensemble
 #: (11 distances d, U0 = U0* (1 + d), 5000 runs each, the waits scene's distances)
 E2E_WORKLOADS = {
     "sweep": "0.27,0.28,0.29,0.3,0.31,0.32,0.33,0.34",
-    "paper_figS": ",".join(f"{0.2935993495953 * (1 + d):.6f}" for d in
-                           (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.5)),
+    "paper_figS": ",".join(
+        f"{0.2935993495953 * (1 + d):.6f}"
+        for d in (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1, 0.2, 0.4, 0.8, 1.5)
+    ),
 }
 
 
-def end_to_end(n_runs: int = 5000, u0: str = E2E_WORKLOADS["sweep"], *,
-               repeats: int = 3) -> dict:
+def end_to_end(n_runs: int = 5000, u0: str = E2E_WORKLOADS["sweep"], *, repeats: int = 3) -> dict:
     """Whole-process ``valvectl simulate`` wall time (warm cache, best of ``repeats``)
     vs the NumPy ensemble in a fresh process (once: it is the slow side, and other
     jobs only ever slow it down, which favours the baseline), same workload."""
     with tempfile.TemporaryDirectory() as d:
         out = os.path.join(d, "s.h5")
-        cmd = [sys.executable, "-m", "valvectl.cli.app", "--quiet", "simulate", "--u0", u0,
-               "--n-runs", str(n_runs), "--out", out]
+        cmd = [
+            sys.executable,
+            "-m",
+            "valvectl.cli.app",
+            "--quiet",
+            "simulate",
+            "--u0",
+            u0,
+            "--n-runs",
+            str(n_runs),
+            "--out",
+            out,
+        ]
         subprocess.run(cmd, check=True, capture_output=True)  # warm the cache
         times = []
         for _ in range(repeats):
@@ -106,15 +178,22 @@ def end_to_end(n_runs: int = 5000, u0: str = E2E_WORKLOADS["sweep"], *,
             subprocess.run(cmd, check=True, capture_output=True)
             times.append(time.perf_counter() - t0)
     t_cli = min(times)
-    code = ("import math; from valvectl.bench.baselines import numpy_ensemble\n"
-            f"for u in [{u0}]: numpy_ensemble(u, {n_runs})\n")
+    code = (
+        "import math; from valvectl.bench.baselines import numpy_ensemble\n"
+        f"for u in [{u0}]: numpy_ensemble(u, {n_runs})\n"
+    )
     t0 = time.perf_counter()
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True)
     t_np = time.perf_counter() - t0
-    return {"u0": [float(v) for v in u0.split(",")], "n_runs": n_runs,
-            "cli_seconds": t_cli, "cli_seconds_all": times,
-            "numpy_process_seconds": t_np, "ratio": t_np / t_cli,
-            "loadavg_1min": os.getloadavg()[0]}
+    return {
+        "u0": [float(v) for v in u0.split(",")],
+        "n_runs": n_runs,
+        "cli_seconds": t_cli,
+        "cli_seconds_all": times,
+        "numpy_process_seconds": t_np,
+        "ratio": t_np / t_cli,
+        "loadavg_1min": os.getloadavg()[0],
+    }
 
 
 def cold_warm() -> dict:
@@ -124,18 +203,32 @@ def cold_warm() -> dict:
     with tempfile.TemporaryDirectory() as d:
         env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(d, "cache"))
         out = os.path.join(d, "s.h5")
-        cmd = [sys.executable, "-m", "valvectl.cli.app", "--quiet", "simulate", "--u0",
-               "0.3", "--n-runs", "10", "--out", out]
+        cmd = [
+            sys.executable,
+            "-m",
+            "valvectl.cli.app",
+            "--quiet",
+            "simulate",
+            "--u0",
+            "0.3",
+            "--n-runs",
+            "10",
+            "--out",
+            out,
+        ]
         for label in ("cold", "warm", "warm2"):
             t0 = time.perf_counter()
             subprocess.run(cmd, check=True, capture_output=True, env=env)
             res[f"{label}_seconds"] = time.perf_counter() - t0
-        probe = ("import time; t=time.perf_counter(); import numpy as np; "
-                 "from valvectl.sim import simulate_ensemble, Params, Noise; "
-                 "simulate_ensemble(np.array([0.3]), 1, Params(), Noise(), t_max=1.0); "
-                 "print(time.perf_counter()-t)")
-        r = subprocess.run([sys.executable, "-c", probe], check=True, capture_output=True,
-                           env=env, text=True)
+        probe = (
+            "import time; t=time.perf_counter(); import numpy as np; "
+            "from valvectl.sim import simulate_ensemble, Params, Noise; "
+            "simulate_ensemble(np.array([0.3]), 1, Params(), Noise(), t_max=1.0); "
+            "print(time.perf_counter()-t)"
+        )
+        r = subprocess.run(
+            [sys.executable, "-c", probe], check=True, capture_output=True, env=env, text=True
+        )
         res["warm_import_to_first_result_seconds"] = float(r.stdout.strip())
     return res
 

@@ -39,8 +39,17 @@ from pathlib import Path
 #: linear algebra, the distributed executor
 FORBIDDEN = ("numba", "scipy.linalg", "dask")
 #: modules worth knowing about at start-up (reported, not forbidden)
-WATCHED = FORBIDDEN + ("scipy", "h5py", "pandas", "cv2", "rich", "pydantic",
-                       "importlib.metadata", "numpy", "matplotlib")
+WATCHED = FORBIDDEN + (
+    "scipy",
+    "h5py",
+    "pandas",
+    "cv2",
+    "rich",
+    "pydantic",
+    "importlib.metadata",
+    "numpy",
+    "matplotlib",
+)
 
 #: a snippet run as ``python -c``: runs the CLI with argv, then writes the watched
 #: modules that are loaded to the file named by VALVECTL_MODULES_OUT
@@ -72,16 +81,21 @@ def _timed(cmd: list[str], env: dict, repeats: int) -> dict:
     for i in range(repeats + 1):
         r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
         t = time.perf_counter()
-        p = subprocess.run(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE,
-                           env=env, check=False)
+        p = subprocess.run(
+            cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=env, check=False
+        )
         w = time.perf_counter() - t
         r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
         rc = p.returncode
         if i:  # the first run warms caches
             walls.append(w)
             cpus.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
-    return {"wall_s": min(walls), "wall_median_s": sorted(walls)[len(walls) // 2],
-            "cpu_s": min(cpus), "rc": rc}
+    return {
+        "wall_s": min(walls),
+        "wall_median_s": sorted(walls)[len(walls) // 2],
+        "cpu_s": min(cpus),
+        "rc": rc,
+    }
 
 
 def parse_importtime(text: str) -> dict:
@@ -97,8 +111,7 @@ def parse_importtime(text: str) -> dict:
         if depth <= 1:
             total += int(cum_us)
         per[name.strip().split(".")[0]] += int(self_us)
-    return {"import_s": total / 1e6,
-            "top": [(k, v / 1e6) for k, v in per.most_common(3)]}
+    return {"import_s": total / 1e6, "top": [(k, v / 1e6) for k, v in per.most_common(3)]}
 
 
 def _modules(py: str, args: list[str], env: dict) -> list[str]:
@@ -108,8 +121,13 @@ def _modules(py: str, args: list[str], env: dict) -> list[str]:
         e = dict(env, VALVECTL_MODULES_OUT=out, VALVECTL_WATCHED=json.dumps(WATCHED))
         # -P: no current directory on sys.path (a source tree there would shadow the
         # installed package)
-        subprocess.run([py, "-P", "-c", _PROBE, *args], stdout=subprocess.DEVNULL,
-                       stderr=subprocess.DEVNULL, env=e, check=False)
+        subprocess.run(
+            [py, "-P", "-c", _PROBE, *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=e,
+            check=False,
+        )
         return json.loads(Path(out).read_text() or "[]")
     except (OSError, ValueError):
         return ["?"]
@@ -119,9 +137,14 @@ def _modules(py: str, args: list[str], env: dict) -> list[str]:
 
 def _importtime(py: str, args: list[str], env: dict) -> dict:
     code = "import sys; from valvectl.cli.app import main; main(sys.argv[1:])"
-    p = subprocess.run([py, "-P", "-X", "importtime", "-c", code, *args],
-                       stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
-                       env=env, check=False)
+    p = subprocess.run(
+        [py, "-P", "-X", "importtime", "-c", code, *args],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        check=False,
+    )
     return parse_importtime(p.stderr)
 
 
@@ -150,22 +173,41 @@ def commands(d: Path, env: dict) -> list[tuple[str, list[str]]]:
     if cone.is_file():
         cmds.append(("params CONE --json", ["params", str(cone), "--json"]))
     if rig.is_file() and log.is_file() and cone.is_file():
-        subprocess.run([cli, "-q", "ingest", str(log), "--rig", str(rig), "--out",
-                        str(sensors)], env=env, check=True, capture_output=True)
-        cmds.append(("fit-c SENSORS --cone CONE --json",
-                     ["fit-c", str(sensors), "--cone", str(cone), "--json"]))
-    subprocess.run([cli, "-q", "simulate", "--u0", "0.29:0.32:4", "--n-runs", "100",
-                    "--out", str(sim)], env=env, check=True, capture_output=True)
+        subprocess.run(
+            [cli, "-q", "ingest", str(log), "--rig", str(rig), "--out", str(sensors)],
+            env=env,
+            check=True,
+            capture_output=True,
+        )
+        cmds.append(
+            (
+                "fit-c SENSORS --cone CONE --json",
+                ["fit-c", str(sensors), "--cone", str(cone), "--json"],
+            )
+        )
+    subprocess.run(
+        [cli, "-q", "simulate", "--u0", "0.29:0.32:4", "--n-runs", "100", "--out", str(sim)],
+        env=env,
+        check=True,
+        capture_output=True,
+    )
     cmds.append(("fit-wait SIM --json", ["fit-wait", str(sim), "--json"]))
     vid = _sample_video()
     if vid is not None:
         cmds.append(("video-info VIDEO --json", ["video-info", str(vid), "--json"]))
     if rig.is_file() and log.is_file():
-        cmds.append(("ingest LOG (1,261 lines)", ["-q", "ingest", str(log), "--rig",
-                                                  str(rig), "--out", str(d / "s2.h5")]))
-    cmds.append(("simulate --u0 0.3 --n-runs 10 (bounds the time to the first step)",
-                 ["-q", "simulate", "--u0", "0.3", "--n-runs", "10", "--out",
-                  str(d / "s10.h5")]))
+        cmds.append(
+            (
+                "ingest LOG (1,261 lines)",
+                ["-q", "ingest", str(log), "--rig", str(rig), "--out", str(d / "s2.h5")],
+            )
+        )
+    cmds.append(
+        (
+            "simulate --u0 0.3 --n-runs 10 (bounds the time to the first step)",
+            ["-q", "simulate", "--u0", "0.3", "--n-runs", "10", "--out", str(d / "s10.h5")],
+        )
+    )
     return cmds
 
 
@@ -174,27 +216,37 @@ def run(repeats: int = 5, *, ingest_lines: float | None = 1e6) -> dict:
     env = dict(os.environ, MPLBACKEND="Agg")
     load0 = os.getloadavg()
     rows = []
-    floors = [("python -c pass", [py, "-c", "pass"]),
-              ("python -c 'import numpy'", [py, "-c", "import numpy"]),
-              ("python -c 'import typer'", [py, "-c", "import typer"])]
+    floors = [
+        ("python -c pass", [py, "-c", "pass"]),
+        ("python -c 'import numpy'", [py, "-c", "import numpy"]),
+        ("python -c 'import typer'", [py, "-c", "import typer"]),
+    ]
     for name, cmd in floors:
         rows.append({"command": name, "floor": True, **_timed(cmd, env, repeats)})
     with tempfile.TemporaryDirectory() as tmp:
         for name, args in commands(Path(tmp), env):
-            r = {"command": f"valvectl {name}", "floor": False,
-                 **_timed([cli, *args], env, repeats)}
+            r = {
+                "command": f"valvectl {name}",
+                "floor": False,
+                **_timed([cli, *args], env, repeats),
+            }
             r.update(_importtime(py, args, env))
             r["modules"] = _modules(py, args, env)
             r["forbidden"] = [m for m in FORBIDDEN if m in r["modules"]]
             rows.append(r)
     load1 = os.getloadavg()
     ing = None if not ingest_lines else ingest_whole_process(ingest_lines, repeats=3)
-    return {"rows": rows, "repeats": repeats, "load_before": load0,
-            "load_after": load1, "ingest": ing,
-            "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
-            "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} "
-                       f"logical cores, {platform.platform()}, Python "
-                       f"{platform.python_version()}"}
+    return {
+        "rows": rows,
+        "repeats": repeats,
+        "load_before": load0,
+        "load_after": load1,
+        "ingest": ing,
+        "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} "
+        f"logical cores, {platform.platform()}, Python "
+        f"{platform.python_version()}",
+    }
 
 
 def ingest_whole_process(n_lines: float = 1e6, repeats: int = 3) -> dict:
@@ -223,60 +275,96 @@ def ingest_whole_process(n_lines: float = 1e6, repeats: int = 3) -> dict:
         pl = parse_log(data, sep=",", expected=rig.columns_needed())
         lines = data.split(b"\n")
         keep = (pl.line_number - 1).tolist()
-        clean.write_bytes(b"t_us,p_raw,q_raw,trig\n" + b"\n".join(lines[i] for i in keep)
-                          + b"\n")
+        clean.write_bytes(b"t_us,p_raw,q_raw,trig\n" + b"\n".join(lines[i] for i in keep) + b"\n")
         del lines
-        ing = _timed([cli, "-q", "ingest", str(log), "--rig", str(rig_path), "--out",
-                      str(Path(d) / "big.h5")], env, repeats)
-        pdr = _timed([py, "-P", "-c", f"import pandas as pd; pd.read_csv({str(clean)!r}, "
-                      "engine='c')"], env, repeats)
-    return {"n_lines": data.count(b"\n") + 1, "bytes": len(data), "n_kept": len(keep),
-            "ingest": ing, "pandas": pdr, "ratio_wall": ing["wall_s"] / pdr["wall_s"],
-            "ratio_cpu": ing["cpu_s"] / pdr["cpu_s"], "load_before": load0,
-            "load_after": os.getloadavg(), "repeats": repeats}
+        ing = _timed(
+            [
+                cli,
+                "-q",
+                "ingest",
+                str(log),
+                "--rig",
+                str(rig_path),
+                "--out",
+                str(Path(d) / "big.h5"),
+            ],
+            env,
+            repeats,
+        )
+        pdr = _timed(
+            [py, "-P", "-c", f"import pandas as pd; pd.read_csv({str(clean)!r}, engine='c')"],
+            env,
+            repeats,
+        )
+    return {
+        "n_lines": data.count(b"\n") + 1,
+        "bytes": len(data),
+        "n_kept": len(keep),
+        "ingest": ing,
+        "pandas": pdr,
+        "ratio_wall": ing["wall_s"] / pdr["wall_s"],
+        "ratio_cpu": ing["cpu_s"] / pdr["cpu_s"],
+        "load_before": load0,
+        "load_after": os.getloadavg(),
+        "repeats": repeats,
+    }
 
 
 def ingest_markdown(r: dict) -> str:
     lb, la = r["load_before"], r["load_after"]
     i, p = r["ingest"], r["pandas"]
-    return "\n".join([
-        "Whole-process `valvectl -q ingest` of a messy log of "
-        f"{r['n_lines']:,} lines ({r['bytes'] / 1e6:.1f} MB; {r['n_kept']:,} kept) against "
-        "a whole-process bare `pandas.read_csv` of its clean lines (a fresh `python -c`), "
-        f"in the same run, best of {r['repeats']}; load averages before "
-        f"{lb[0]:.2f}/{lb[1]:.2f}/{lb[2]:.2f}, after {la[0]:.2f}/{la[1]:.2f}/{la[2]:.2f}.", "",
-        "| | wall (s) | CPU (s) |", "|---|---:|---:|",
-        f"| `valvectl ingest` | {i['wall_s']:.3f} | {i['cpu_s']:.3f} |",
-        f"| bare pandas read of the clean lines | {p['wall_s']:.3f} | {p['cpu_s']:.3f} |",
-        f"| **ratio** | **{r['ratio_wall']:.2f}x** | **{r['ratio_cpu']:.2f}x** |", ""])
+    return "\n".join(
+        [
+            "Whole-process `valvectl -q ingest` of a messy log of "
+            f"{r['n_lines']:,} lines ({r['bytes'] / 1e6:.1f} MB; {r['n_kept']:,} kept) against "
+            "a whole-process bare `pandas.read_csv` of its clean lines (a fresh `python -c`), "
+            f"in the same run, best of {r['repeats']}; load averages before "
+            f"{lb[0]:.2f}/{lb[1]:.2f}/{lb[2]:.2f}, after {la[0]:.2f}/{la[1]:.2f}/{la[2]:.2f}.",
+            "",
+            "| | wall (s) | CPU (s) |",
+            "|---|---:|---:|",
+            f"| `valvectl ingest` | {i['wall_s']:.3f} | {i['cpu_s']:.3f} |",
+            f"| bare pandas read of the clean lines | {p['wall_s']:.3f} | {p['cpu_s']:.3f} |",
+            f"| **ratio** | **{r['ratio_wall']:.2f}x** | **{r['ratio_cpu']:.2f}x** |",
+            "",
+        ]
+    )
 
 
 def markdown(r: dict) -> str:
     lb, la = r["load_before"], r["load_after"]
     lines = [
-        "# Start-up of each command (whole process, warm)", "",
+        "# Start-up of each command (whole process, warm)",
+        "",
         f"{r['date']}; {r['machine']}; load averages (1/5/15 min) before "
         f"{lb[0]:.2f}/{lb[1]:.2f}/{lb[2]:.2f}, after {la[0]:.2f}/{la[1]:.2f}/{la[2]:.2f}. "
         f"Best of {r['repeats']} runs after a warm-up. CPU = user + sys of the process: "
         "on a loaded machine compare CPU (wall includes waiting for a core). Import = "
         "the sum of `python -X importtime` (one run, includes the import time that "
         "commands spend in imports done inside the command). Light commands must not "
-        "load " + ", ".join(FORBIDDEN) + " (tests/test_cli_startup.py).", "",
+        "load " + ", ".join(FORBIDDEN) + " (tests/test_cli_startup.py).",
+        "",
         "| command | wall (s) | CPU (s) | import (s) | largest imports (self) | "
         "heavy modules loaded |",
         "|---|---:|---:|---:|---|---|",
     ]
     for x in r["rows"]:
         if x["floor"]:
-            lines.append(f"| floor: `{x['command']}` | {x['wall_s']:.3f} | "
-                         f"{x['cpu_s']:.3f} | | | |")
+            lines.append(
+                f"| floor: `{x['command']}` | {x['wall_s']:.3f} | {x['cpu_s']:.3f} | | | |"
+            )
             continue
         top = ", ".join(f"{k} {v:.3f}" for k, v in x["top"])
-        mods = ", ".join(f"**{m}**" if m in x["forbidden"] else m for m in x["modules"]
-                         if m not in ("numpy", "importlib.metadata"))
+        mods = ", ".join(
+            f"**{m}**" if m in x["forbidden"] else m
+            for m in x["modules"]
+            if m not in ("numpy", "importlib.metadata")
+        )
         rc = "" if x["rc"] == 0 else f" (exit {x['rc']})"
-        lines.append(f"| `{x['command']}`{rc} | {x['wall_s']:.3f} | {x['cpu_s']:.3f} | "
-                     f"{x['import_s']:.3f} | {top} | {mods or '-'} |")
+        lines.append(
+            f"| `{x['command']}`{rc} | {x['wall_s']:.3f} | {x['cpu_s']:.3f} | "
+            f"{x['import_s']:.3f} | {top} | {mods or '-'} |"
+        )
     lines.append("")
     if r.get("ingest"):
         lines += ["## Ingest, whole process", "", ingest_markdown(r["ingest"])]

@@ -45,8 +45,12 @@ INT_OPS_PER_RK4_STEP = 21
 
 def cpu_info() -> dict:
     """Model, logical cores, clock (GHz) and SIMD width from /proc/cpuinfo / lscpu."""
-    info = {"model": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-            "ghz": float("nan"), "flags": ""}
+    info = {
+        "model": platform.processor() or platform.machine(),
+        "cores": os.cpu_count(),
+        "ghz": float("nan"),
+        "flags": "",
+    }
     try:
         with open("/proc/cpuinfo") as fh:
             for line in fh:
@@ -61,8 +65,7 @@ def cpu_info() -> dict:
     except OSError:
         pass
     flags = set(info.pop("flags").split())
-    info["simd"] = ("avx512f" if "avx512f" in flags else "avx2" if "avx2" in flags
-                    else "sse2")
+    info["simd"] = "avx512f" if "avx512f" in flags else "avx2" if "avx2" in flags else "sse2"
     info["fma"] = "fma" in flags
     return info
 
@@ -81,15 +84,22 @@ def ceiling(cpu: dict | None = None, *, threads: int | None = None) -> dict:
     lanes = {"avx512f": 8, "avx2": 4, "sse2": 2}[cpu["simd"]]
     cores = threads or cpu["cores"]
     ops_per_s = cores * cpu["ghz"] * 1e9 * lanes * 2
-    return {"steps_per_s": ops_per_s / (FLOPS_PER_RK4_STEP + INT_OPS_PER_RK4_STEP),
-            "steps_per_s_flops_only": ops_per_s / FLOPS_PER_RK4_STEP,
-            "flops_per_step": FLOPS_PER_RK4_STEP, "int_ops_per_step": INT_OPS_PER_RK4_STEP,
-            "cores": cores, "ghz": cpu["ghz"], "simd_lanes_f64": lanes,
-            "vector_ports": 2,
-            "assumptions": ("all ops double-precision SIMD at full width "
-                            f"({lanes} lanes, {cpu['simd']}), 2 vector ports/core, 1 op per "
-                            "port per cycle, no FMA (kernel does not contract), "
-                            f"{cpu['ghz']:.2f} GHz on {cores} cores, no memory stalls")}
+    return {
+        "steps_per_s": ops_per_s / (FLOPS_PER_RK4_STEP + INT_OPS_PER_RK4_STEP),
+        "steps_per_s_flops_only": ops_per_s / FLOPS_PER_RK4_STEP,
+        "flops_per_step": FLOPS_PER_RK4_STEP,
+        "int_ops_per_step": INT_OPS_PER_RK4_STEP,
+        "cores": cores,
+        "ghz": cpu["ghz"],
+        "simd_lanes_f64": lanes,
+        "vector_ports": 2,
+        "assumptions": (
+            "all ops double-precision SIMD at full width "
+            f"({lanes} lanes, {cpu['simd']}), 2 vector ports/core, 1 op per "
+            "port per cycle, no FMA (kernel does not contract), "
+            f"{cpu['ghz']:.2f} GHz on {cores} cores, no memory stalls"
+        ),
+    }
 
 
 def _ou_grid(rng, n: int, sd: float, tau_c: float, h: float) -> np.ndarray:
@@ -103,8 +113,17 @@ def _ou_grid(rng, n: int, sd: float, tau_c: float, h: float) -> np.ndarray:
     return xi
 
 
-def solve_ivp_waits(u0: float, n_runs: int, *, dt: float, t_max: float, sigma: float,
-                    tau_c: float, seed: int = 0, rtol: float = 1e-6) -> tuple[np.ndarray, int]:
+def solve_ivp_waits(
+    u0: float,
+    n_runs: int,
+    *,
+    dt: float,
+    t_max: float,
+    sigma: float,
+    tau_c: float,
+    seed: int = 0,
+    rtol: float = 1e-6,
+) -> tuple[np.ndarray, int]:
     """Waiting times of ``n_runs`` OU-driven runs with ``solve_ivp`` (RK45), one per call.
 
     Returns ``(t_wait, useful_steps)`` with ``useful_steps = sum(ceil(t_wait / dt))``.
@@ -132,18 +151,28 @@ def solve_ivp_waits(u0: float, n_runs: int, *, dt: float, t_max: float, sigma: f
 
         def hit(t, s):
             return s[0] - 1.0
+
         hit.terminal = True
         hit.direction = 1
-        sol = solve_ivp(f, (0.0, t_max), (0.0, 0.0), method="RK45", rtol=rtol, atol=1e-9,
-                        events=hit, max_step=0.5)
+        sol = solve_ivp(
+            f,
+            (0.0, t_max),
+            (0.0, 0.0),
+            method="RK45",
+            rtol=rtol,
+            atol=1e-9,
+            events=hit,
+            max_step=0.5,
+        )
         t = float(sol.t_events[0][0]) if sol.t_events[0].size else math.inf
         out[r] = t
         steps += int(math.ceil(min(t, t_max) / dt - 1e-9))
     return out, steps
 
 
-def python_waits(u0s, n_runs: int, *, dt: float, t_max: float, sigma: float,
-                 tau_c: float) -> tuple[np.ndarray, int]:
+def python_waits(
+    u0s, n_runs: int, *, dt: float, t_max: float, sigma: float, tau_c: float
+) -> tuple[np.ndarray, int]:
     """The plain-Python twin on ``n_runs`` trajectories per U0."""
     from valvectl.sim import Noise, Params
     from valvectl.sim.reference import waiting_time
@@ -159,8 +188,15 @@ def python_waits(u0s, n_runs: int, *, dt: float, t_max: float, sigma: float,
     return np.array(out), steps
 
 
-def run(*, quick: bool = False, u0=(0.28, 0.29, 0.3, 0.31), dt: float | None = None,
-        sigma: float = 0.1, tau_c: float = 1.33, repeats: int | None = None) -> dict:
+def run(
+    *,
+    quick: bool = False,
+    u0=(0.28, 0.29, 0.3, 0.31),
+    dt: float | None = None,
+    sigma: float = 0.1,
+    tau_c: float = 1.33,
+    repeats: int | None = None,
+) -> dict:
     """Measure every contender; returns rows ``{name, runs, useful_steps, seconds,
     steps_per_s, ratio}`` (``ratio`` = simulate_ensemble's steps/s over this row's)."""
     import numba
@@ -191,12 +227,32 @@ def run(*, quick: bool = False, u0=(0.28, 0.29, 0.3, 0.31), dt: float | None = N
         _, st = simulate_ensemble(u0, n_main, p, nz, t_max=t_max, dt=dt, return_steps=True)
         best = min(best, time.perf_counter() - t0)
         steps = int(st.sum())
-    rows.append({"name": "simulate_ensemble (numba, lanes, all threads)",
-                 "runs": u0.size * n_main, "useful_steps": steps, "seconds": best})
+    rows.append(
+        {
+            "name": "simulate_ensemble (numba, lanes, all threads)",
+            "runs": u0.size * n_main,
+            "useful_steps": steps,
+            "seconds": best,
+        }
+    )
 
     if not quick:  # (its compilation alone would take ~8 s of a cold --quick run)
-        args = (nz.code, 2, sigma, tau_c, 0.0, 16.0, 1.33, p.abar, p.zeta, p.lam, dt,
-                n_steps, t_max, 1.0)
+        args = (
+            nz.code,
+            2,
+            sigma,
+            tau_c,
+            0.0,
+            16.0,
+            1.33,
+            p.abar,
+            p.zeta,
+            p.lam,
+            dt,
+            n_steps,
+            t_max,
+            1.0,
+        )
         scalar_chunk(0.3, 0, 0, 4, 0, *args)
         best, steps = math.inf, 0
         for _ in range(repeats):
@@ -206,32 +262,55 @@ def run(*, quick: bool = False, u0=(0.28, 0.29, 0.3, 0.31), dt: float | None = N
                 st += int(scalar_chunk(float(u), iu, 0, n_main, 0, *args)[1].sum())
             best = min(best, time.perf_counter() - t0)
             steps = st
-        rows.append({"name": "numba one-trajectory kernel (run_chunk, all threads)",
-                     "runs": u0.size * n_main, "useful_steps": steps, "seconds": best})
+        rows.append(
+            {
+                "name": "numba one-trajectory kernel (run_chunk, all threads)",
+                "runs": u0.size * n_main,
+                "useful_steps": steps,
+                "seconds": best,
+            }
+        )
 
     t0 = time.perf_counter()
     st = 0
     for iu, u in enumerate(u0):
-        st += numpy_ensemble(float(u), n_np, sigma=sigma, tau_c=tau_c, dt=dt, t_max=t_max,
-                             seed=iu)[1]
-    rows.append({"name": "numpy vectorised ensemble (bench/baselines.py)",
-                 "runs": u0.size * n_np, "useful_steps": st,
-                 "seconds": time.perf_counter() - t0})
+        st += numpy_ensemble(float(u), n_np, sigma=sigma, tau_c=tau_c, dt=dt, t_max=t_max, seed=iu)[
+            1
+        ]
+    rows.append(
+        {
+            "name": "numpy vectorised ensemble (bench/baselines.py)",
+            "runs": u0.size * n_np,
+            "useful_steps": st,
+            "seconds": time.perf_counter() - t0,
+        }
+    )
 
     t0 = time.perf_counter()
     _, st = python_waits(u0, n_py, dt=dt, t_max=t_max, sigma=sigma, tau_c=tau_c)
-    rows.append({"name": "pure Python loop (sim/reference.py twin)",
-                 "runs": u0.size * n_py, "useful_steps": st,
-                 "seconds": time.perf_counter() - t0})
+    rows.append(
+        {
+            "name": "pure Python loop (sim/reference.py twin)",
+            "runs": u0.size * n_py,
+            "useful_steps": st,
+            "seconds": time.perf_counter() - t0,
+        }
+    )
 
     t0 = time.perf_counter()
     st = 0
     for iu, u in enumerate(ivp_u0):
-        st += solve_ivp_waits(float(u), n_ivp, dt=dt, t_max=t_max, sigma=sigma,
-                              tau_c=tau_c, seed=iu)[1]
-    rows.append({"name": "scipy solve_ivp RK45 per trajectory (rtol 1e-6)",
-                 "runs": len(ivp_u0) * n_ivp, "useful_steps": st,
-                 "seconds": time.perf_counter() - t0})
+        st += solve_ivp_waits(
+            float(u), n_ivp, dt=dt, t_max=t_max, sigma=sigma, tau_c=tau_c, seed=iu
+        )[1]
+    rows.append(
+        {
+            "name": "scipy solve_ivp RK45 per trajectory (rtol 1e-6)",
+            "runs": len(ivp_u0) * n_ivp,
+            "useful_steps": st,
+            "seconds": time.perf_counter() - t0,
+        }
+    )
 
     for r in rows:
         r["steps_per_s"] = r["useful_steps"] / r["seconds"]
@@ -240,7 +319,16 @@ def run(*, quick: bool = False, u0=(0.28, 0.29, 0.3, 0.31), dt: float | None = N
         r["ratio"] = main / r["steps_per_s"]
     cpu = cpu_info()
     ceil = ceiling(cpu, threads=numba.get_num_threads())
-    return {"rows": rows, "dt": dt, "u0": u0.tolist(), "sigma": sigma, "tau_c": tau_c,
-            "t_max": t_max, "threads": numba.get_num_threads(), "cpu": cpu,
-            "ceiling": ceil, "fraction_of_ceiling": main / ceil["steps_per_s"],
-            "fraction_of_flop_ceiling": main / ceil["steps_per_s_flops_only"]}
+    return {
+        "rows": rows,
+        "dt": dt,
+        "u0": u0.tolist(),
+        "sigma": sigma,
+        "tau_c": tau_c,
+        "t_max": t_max,
+        "threads": numba.get_num_threads(),
+        "cpu": cpu,
+        "ceiling": ceil,
+        "fraction_of_ceiling": main / ceil["steps_per_s"],
+        "fraction_of_flop_ceiling": main / ceil["steps_per_s_flops_only"],
+    }

@@ -87,29 +87,39 @@ def make_clips(work: Path, n: int, size: int) -> list[tuple[str, Path]]:
     clips: list[tuple[str, Path]] = []
     from valvectl.io.cine_writer import write_cine
 
-    for label, kw, data in (("cine 8-bit", dict(bits=8), g8),
-                            ("cine 16-bit (12 real)", dict(bits=16, real_bpp=12), g12),
-                            ("cine packed 10-bit", dict(packed=10), g12 >> 2),
-                            ("cine packed 12-bit", dict(packed=12), g12)):
+    for label, kw, data in (
+        ("cine 8-bit", dict(bits=8), g8),
+        ("cine 16-bit (12 real)", dict(bits=16, real_bpp=12), g12),
+        ("cine packed 10-bit", dict(packed=10), g12 >> 2),
+        ("cine packed 12-bit", dict(packed=12), g12),
+    ):
         p = work / f"{label.split()[1]}_{label.split()[-1].strip(')')}.cine"
         write_cine(p, data, **kw)
         clips.append((label, p))
-    for label, name, data, kw in (("tiff 8-bit", "s8.tif", g8, {}),
-                                  ("tiff 16-bit", "s16.tif", g12, {}),
-                                  ("tiff 8-bit zlib", "z8.tif", g8, {"compression": "zlib"})):
+    for label, name, data, kw in (
+        ("tiff 8-bit", "s8.tif", g8, {}),
+        ("tiff 16-bit", "s16.tif", g12, {}),
+        ("tiff 8-bit zlib", "z8.tif", g8, {"compression": "zlib"}),
+    ):
         tifffile.imwrite(work / name, data, photometric="minisblack", **kw)
         clips.append((label, work / name))
-    for label, ext, dtype_data in (("folder png 8-bit", ".png", g8),
-                                   ("folder tif 16-bit", ".tif", g12)):
+    for label, ext, dtype_data in (
+        ("folder png 8-bit", ".png", g8),
+        ("folder tif 16-bit", ".tif", g12),
+    ):
         d = work / f"folder{ext.strip('.')}{dtype_data.dtype.itemsize * 8}"
         d.mkdir()
         for k, fr in enumerate(dtype_data):
             cv2.imwrite(str(d / f"frame_{k}{ext}"), fr)
         clips.append((label, d))
-    for label, fourcc, name in (("avi MJPG", "MJPG", "v.avi"), ("mp4 mp4v", "mp4v", "v.mp4"),
-                                ("mkv FFV1", "FFV1", "v.mkv")):
-        vw = cv2.VideoWriter(str(work / name), cv2.VideoWriter_fourcc(*fourcc), 1000.0,
-                             (size, size), isColor=False)
+    for label, fourcc, name in (
+        ("avi MJPG", "MJPG", "v.avi"),
+        ("mp4 mp4v", "mp4v", "v.mp4"),
+        ("mkv FFV1", "FFV1", "v.mkv"),
+    ):
+        vw = cv2.VideoWriter(
+            str(work / name), cv2.VideoWriter_fourcc(*fourcc), 1000.0, (size, size), isColor=False
+        )
         if not vw.isOpened():
             continue
         for fr in g8:
@@ -129,18 +139,36 @@ def run(n: int = 600, size: int = 320, repeats: int = 3, work: Path | None = Non
         for label, path in clips:
             counted = _drain(path)
             sec = _time(lambda p=path: _drain(p), repeats)
-            rec = {"format": label, "frames": counted, "size": f"{size}x{size}",
-                   "seconds": sec, "fps": counted / sec, "reader": "valvectl"}
+            rec = {
+                "format": label,
+                "frames": counted,
+                "size": f"{size}x{size}",
+                "seconds": sec,
+                "fps": counted / sec,
+                "reader": "valvectl",
+            }
             records.append(rec)
             if label.startswith("cine") and "packed" not in label:
                 roi = (size // 4, size // 4, size // 2, size // 2)
                 sec = _time(lambda p=path, r=roi: _drain(p, r), repeats)
-                records.append({**rec, "format": f"{label}, roi {roi[2]}x{roi[3]}",
-                                "seconds": sec, "fps": counted / sec})
+                records.append(
+                    {
+                        **rec,
+                        "format": f"{label}, roi {roi[2]}x{roi[3]}",
+                        "seconds": sec,
+                        "fps": counted / sec,
+                    }
+                )
             if path.suffix in (".avi", ".mp4", ".mkv"):
                 sec = _time(lambda p=path: bare_opencv(p), repeats)
-                records.append({**rec, "reader": "bare OpenCV (read + BGR2GRAY)",
-                                "seconds": sec, "fps": counted / sec})
+                records.append(
+                    {
+                        **rec,
+                        "reader": "bare OpenCV (read + BGR2GRAY)",
+                        "seconds": sec,
+                        "fps": counted / sec,
+                    }
+                )
     del cv2
     return records
 
@@ -158,9 +186,11 @@ def machine() -> str:
     import cv2
     import tifffile
 
-    return (f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} "
-            f"{platform.release()}, Python {platform.python_version()}, numpy "
-            f"{np.__version__}, OpenCV {cv2.__version__}, tifffile {tifffile.__version__}")
+    return (
+        f"{cpu}, {os.cpu_count()} logical CPUs, {platform.system()} "
+        f"{platform.release()}, Python {platform.python_version()}, numpy "
+        f"{np.__version__}, OpenCV {cv2.__version__}, tifffile {tifffile.__version__}"
+    )
 
 
 def markdown(records: list[dict], command: str, load: tuple = (float("nan"),)) -> str:
@@ -170,9 +200,9 @@ def markdown(records: list[dict], command: str, load: tuple = (float("nan"),)) -
         "",
         "Frames per second of `open_source(...).iter_frames()` to the end of a synthetic",
         "clip, every frame materialised as the segmentation receives it; best of the",
-        "passes, warm page cache. \"bare OpenCV\" is the plain `cap.read()` +",
+        'passes, warm page cache. "bare OpenCV" is the plain `cap.read()` +',
         "`cvtColor(BGR2GRAY)` loop on the same file (the baseline of the issue's",
-        "\"at most 2x bare OpenCV decoding\"). Generated by `valvectl/bench/video_decode.py`.",
+        '"at most 2x bare OpenCV decoding"). Generated by `valvectl/bench/video_decode.py`.',
         "",
         f"- date: {now}",
         f"- machine: {machine()}",
@@ -185,8 +215,9 @@ def markdown(records: list[dict], command: str, load: tuple = (float("nan"),)) -
         "|---|---|---:|---|---:|",
     ]
     for r in records:
-        lines.append(f"| {r['format']} | {r['reader']} | {r['frames']} | {r['size']} | "
-                     f"{r['fps']:,.0f} |")
+        lines.append(
+            f"| {r['format']} | {r['reader']} | {r['frames']} | {r['size']} | {r['fps']:,.0f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -198,8 +229,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--size", type=int, default=320)
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args(argv)
-    command = shlex.join(["python", "-m", "valvectl.bench.video_decode",
-                          *(sys.argv[1:] if argv is None else argv)])
+    command = shlex.join(
+        ["python", "-m", "valvectl.bench.video_decode", *(sys.argv[1:] if argv is None else argv)]
+    )
     load = os.getloadavg()
     records = run(args.frames, args.size, args.repeats)
     text = markdown(records, command, load)

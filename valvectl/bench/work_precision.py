@@ -49,8 +49,11 @@ METHODS = ("rk4", "heun", "euler")
 #: of the fine noise step dt_ref / 2 = default / 64): with the default 0.05, rk4 0.4 ..
 #: 0.0125, heun 0.1 .. 0.00625, euler 0.05 .. 0.003125 (0.05 is refused as inaccurate at
 #: U0 = 0.29 by the step check and shows as refused) and the reference rk4 at 0.0015625
-SWEEP_FACTORS = {"rk4": (8, 4, 2, 1, 0.5, 0.25), "heun": (2, 1, 0.5, 0.25, 0.125),
-                 "euler": (1, 0.5, 0.25, 0.125, 0.0625)}
+SWEEP_FACTORS = {
+    "rk4": (8, 4, 2, 1, 0.5, 0.25),
+    "heun": (2, 1, 0.5, 0.25, 0.125),
+    "euler": (1, 0.5, 0.25, 0.125, 0.0625),
+}
 REF_FACTOR = 1 / 32
 
 
@@ -123,8 +126,9 @@ def pareto_front(seconds: np.ndarray, error: np.ndarray) -> np.ndarray:
     return on
 
 
-def robust_front(seconds: np.ndarray, error: np.ndarray, error_se: np.ndarray, *,
-                 time_tol: float = 0.1) -> np.ndarray:
+def robust_front(
+    seconds: np.ndarray, error: np.ndarray, error_se: np.ndarray, *, time_tol: float = 0.1
+) -> np.ndarray:
     """Pareto front that ignores wins within the measurement noise: another point
     dominates only if it is at least as good in one coordinate and *significantly*
     better in the other (faster by more than ``time_tol``, relative: run-to-run timing
@@ -136,8 +140,7 @@ def robust_front(seconds: np.ndarray, error: np.ndarray, error_se: np.ndarray, *
     on = np.ones(s.size, dtype=bool)
     for i in range(s.size):
         tol_e = 2.0 * np.hypot(se, se[i])
-        dom = (((s < (1 - time_tol) * s[i]) & (e <= e[i]))
-               | ((e < e[i] - tol_e) & (s <= s[i])))
+        dom = ((s < (1 - time_tol) * s[i]) & (e <= e[i])) | ((e < e[i] - tol_e) & (s <= s[i]))
         dom[i] = False
         on[i] = not dom.any()
     return on
@@ -155,8 +158,17 @@ def accepted_pairs(cfg: WPConfig, methods=METHODS) -> tuple[list[tuple[str, floa
     for m in methods:
         for dt in cfg.sweeps.get(m, ()):
             try:  # the simulator's own check, whatever it considers
-                validate(np.asarray(cfg.u0, dtype=float), 1, p, nz, t_max=cfg.t_max,
-                         dt=float(dt), x_div=cfg.x_div, seed=0, method=m)
+                validate(
+                    np.asarray(cfg.u0, dtype=float),
+                    1,
+                    p,
+                    nz,
+                    t_max=cfg.t_max,
+                    dt=float(dt),
+                    x_div=cfg.x_div,
+                    seed=0,
+                    method=m,
+                )
             except ValueError:
                 refused.append((m, float(dt)))
             else:
@@ -191,42 +203,66 @@ def measure_errors(cfg: WPConfig, pairs: list[tuple[str, float]]) -> dict:
     ks_half, mean_floor, frac_div, t_mean = [], [], [], []
     n = cfg.n_paths
     for iu, u in enumerate(cfg.u0):
-        tw, xs = coupled_runs(float(u), cfg.seed, iu, n, cfg.sigma * u, cfg.tau_c, h_fine,
-                              n_fine, codes, np.array(strides, dtype=np.int64),
-                              np.array(dts), n_steps, k_strong, p.abar, p.zeta, p.lam,
-                              cfg.t_max, cfg.x_div)
+        tw, xs = coupled_runs(
+            float(u),
+            cfg.seed,
+            iu,
+            n,
+            cfg.sigma * u,
+            cfg.tau_c,
+            h_fine,
+            n_fine,
+            codes,
+            np.array(strides, dtype=np.int64),
+            np.array(dts),
+            n_steps,
+            k_strong,
+            p.abar,
+            p.zeta,
+            p.lam,
+            cfg.t_max,
+            cfg.x_div,
+        )
         ref = tw[:, 0]
         rm_ref = np.minimum(ref, cfg.t_max)
         m_ref = float(rm_ref.mean())
         t_mean.append(m_ref)
         frac_div.append(float(np.isfinite(ref).mean()))
         h = n // 2
-        ks_half.append(ks_distance(ref[:h], ref[h:2 * h]) * math.sqrt(h / cfg.n_ensemble))
-        mean_floor.append(1.96 * math.sqrt(2.0) * float(rm_ref.std())
-                          / math.sqrt(cfg.n_ensemble) / m_ref)
+        ks_half.append(ks_distance(ref[:h], ref[h : 2 * h]) * math.sqrt(h / cfg.n_ensemble))
+        mean_floor.append(
+            1.96 * math.sqrt(2.0) * float(rm_ref.std()) / math.sqrt(cfg.n_ensemble) / m_ref
+        )
         for j, pr in enumerate(pairs, start=1):
             t = tw[:, j]
             r = res[pr]
             r["error"] = max(r["error"], ks_distance(t, ref))
-            r["mean_rel_err"] = max(r["mean_rel_err"],
-                                    abs(float(np.minimum(t, cfg.t_max).mean()) - m_ref) / m_ref)
+            r["mean_rel_err"] = max(
+                r["mean_rel_err"], abs(float(np.minimum(t, cfg.t_max).mean()) - m_ref) / m_ref
+            )
             ok = np.isfinite(xs[:, j]) & np.isfinite(xs[:, 0])
             if ok.any():
-                r["strong_x"] = max(r["strong_x"], float(np.sqrt(np.mean(
-                    (xs[ok, j] - xs[ok, 0]) ** 2))))
+                r["strong_x"] = max(
+                    r["strong_x"], float(np.sqrt(np.mean((xs[ok, j] - xs[ok, 0]) ** 2)))
+                )
             both = np.isfinite(t) & np.isfinite(ref)
             if both.any():
                 r["strong_t"] = max(r["strong_t"], float(np.mean(np.abs(t[both] - ref[both]))))
-    floors = {"ks_floor": 1.36 * math.sqrt(2.0 / cfg.n_ensemble),
-              "ks_floor_measured": float(max(ks_half)),
-              "mean_floor": float(min(mean_floor)),
-              "fraction_diverged_ref": frac_div, "mean_t_wait_ref": t_mean,
-              "h_fine": h_fine, "n_fine": int(n_fine)}
+    floors = {
+        "ks_floor": 1.36 * math.sqrt(2.0 / cfg.n_ensemble),
+        "ks_floor_measured": float(max(ks_half)),
+        "mean_floor": float(min(mean_floor)),
+        "fraction_diverged_ref": frac_div,
+        "mean_t_wait_ref": t_mean,
+        "h_fine": h_fine,
+        "n_fine": int(n_fine),
+    }
     return {"pairs": res, "floors": floors}
 
 
-def time_pairs(cfg: WPConfig, pairs: list[tuple[str, float]], *, workers: int | None = None
-               ) -> dict[tuple[str, float], dict]:
+def time_pairs(
+    cfg: WPConfig, pairs: list[tuple[str, float]], *, workers: int | None = None
+) -> dict[tuple[str, float], dict]:
     """Best-of wall time (s) and useful steps of ``simulate_ensemble`` per pair."""
     from valvectl.sim import Noise, Params, simulate_ensemble
 
@@ -238,9 +274,18 @@ def time_pairs(cfg: WPConfig, pairs: list[tuple[str, float]], *, workers: int | 
         best, steps = math.inf, 0
         for _ in range(cfg.timing_repeats):
             t0 = time.perf_counter()
-            _, st = simulate_ensemble(u0, cfg.timing_runs, p, nz, t_max=cfg.t_max, dt=dt,
-                                      method=m, x_div=cfg.x_div, workers=workers,
-                                      return_steps=True)
+            _, st = simulate_ensemble(
+                u0,
+                cfg.timing_runs,
+                p,
+                nz,
+                t_max=cfg.t_max,
+                dt=dt,
+                method=m,
+                x_div=cfg.x_div,
+                workers=workers,
+                return_steps=True,
+            )
             best = min(best, time.perf_counter() - t0)
             steps = int(st.sum())
         out[(m, dt)] = {"seconds": best, "useful_steps": steps}
@@ -263,9 +308,14 @@ METRIC = (
 )
 
 
-def run(cfg: WPConfig | None = None, *, default_method: str | None = None,
-        default_dt: float | None = None, workers: int | None = None,
-        progress=None) -> dict:
+def run(
+    cfg: WPConfig | None = None,
+    *,
+    default_method: str | None = None,
+    default_dt: float | None = None,
+    workers: int | None = None,
+    progress=None,
+) -> dict:
     """Measure the whole work-precision table.
 
     Returns
@@ -295,15 +345,26 @@ def run(cfg: WPConfig | None = None, *, default_method: str | None = None,
     for m, dt in pairs:
         e = err["pairs"][(m, dt)]
         tt = tim[(m, dt)]
-        runs.append({"method": m, "dt": dt, "error": e["error"], "seconds": tt["seconds"],
-                     "default": bool(m == dm and math.isclose(dt, dd)),
-                     "mean_rel_err": e["mean_rel_err"], "strong_x": e["strong_x"],
-                     "strong_t": e["strong_t"], "ks_floor": fl["ks_floor"],
-                     "ks_floor_measured": fl["ks_floor_measured"],
-                     "mean_floor": fl["mean_floor"], "useful_steps": tt["useful_steps"],
-                     "steps_per_s": tt["useful_steps"] / tt["seconds"],
-                     "error_se": math.sqrt(max(e["error"], 1.0 / cfg.n_paths) / cfg.n_paths),
-                     "n_paths": cfg.n_paths, "dt_ref": cfg.dt_ref})
+        runs.append(
+            {
+                "method": m,
+                "dt": dt,
+                "error": e["error"],
+                "seconds": tt["seconds"],
+                "default": bool(m == dm and math.isclose(dt, dd)),
+                "mean_rel_err": e["mean_rel_err"],
+                "strong_x": e["strong_x"],
+                "strong_t": e["strong_t"],
+                "ks_floor": fl["ks_floor"],
+                "ks_floor_measured": fl["ks_floor_measured"],
+                "mean_floor": fl["mean_floor"],
+                "useful_steps": tt["useful_steps"],
+                "steps_per_s": tt["useful_steps"] / tt["seconds"],
+                "error_se": math.sqrt(max(e["error"], 1.0 / cfg.n_paths) / cfg.n_paths),
+                "n_paths": cfg.n_paths,
+                "dt_ref": cfg.dt_ref,
+            }
+        )
     sec = np.array([r["seconds"] for r in runs])
     er = np.array([r["error"] for r in runs])
     front = pareto_front(sec, er)
@@ -314,10 +375,16 @@ def run(cfg: WPConfig | None = None, *, default_method: str | None = None,
         r["pareto"] = bool(f)
         r["pareto_within_noise"] = bool(h)
         r["pareto_at_floor"] = bool(g)
-    return {"runs": runs, "metric": METRIC, "config": _cfg_dict(cfg), "floors": fl,
-            "refused": [{"method": m, "dt": dt} for m, dt in refused],
-            "verdict": verdict(runs, fl), "seconds_errors": t_err,
-            "auto": auto_row(pick, runs, fl)}
+    return {
+        "runs": runs,
+        "metric": METRIC,
+        "config": _cfg_dict(cfg),
+        "floors": fl,
+        "refused": [{"method": m, "dt": dt} for m, dt in refused],
+        "verdict": verdict(runs, fl),
+        "seconds_errors": t_err,
+        "auto": auto_row(pick, runs, fl),
+    }
 
 
 def auto_pick(cfg: WPConfig, tol: float | None = None):
@@ -327,9 +394,15 @@ def auto_pick(cfg: WPConfig, tol: float | None = None):
     from valvectl.sim.autostep import DEFAULT_TOL, choose_dt
 
     try:
-        return choose_dt("rk4", cfg.u0, Params(), Noise("ou", cfg.sigma, tau_c=cfg.tau_c),
-                         t_max=cfg.t_max, x_div=cfg.x_div,
-                         tol=DEFAULT_TOL if tol is None else tol)
+        return choose_dt(
+            "rk4",
+            cfg.u0,
+            Params(),
+            Noise("ou", cfg.sigma, tau_c=cfg.tau_c),
+            t_max=cfg.t_max,
+            x_div=cfg.x_div,
+            tol=DEFAULT_TOL if tol is None else tol,
+        )
     except ValueError:
         return None
 
@@ -338,17 +411,32 @@ def auto_row(pick, runs: list[dict], floors: dict) -> dict | None:
     """The ``--dt auto`` row: its measured error and time against the default's."""
     if pick is None:
         return None
-    a = next((r for r in runs if r["method"] == "rk4" and math.isclose(r["dt"], pick.dt)),
-             None)
+    a = next((r for r in runs if r["method"] == "rk4" and math.isclose(r["dt"], pick.dt)), None)
     d = next((r for r in runs if r["default"]), None)
     if a is None:
-        return {"dt": pick.dt, "rule": pick.rule, "predicted_error": pick.predicted_error,
-                "error": None}
-    out = {"dt": pick.dt, "rule": pick.rule, "predicted_error": pick.predicted_error,
-           "error": a["error"], "seconds": a["seconds"], "ks_floor": floors["ks_floor"]}
+        return {
+            "dt": pick.dt,
+            "rule": pick.rule,
+            "predicted_error": pick.predicted_error,
+            "error": None,
+        }
+    out = {
+        "dt": pick.dt,
+        "rule": pick.rule,
+        "predicted_error": pick.predicted_error,
+        "error": a["error"],
+        "seconds": a["seconds"],
+        "ks_floor": floors["ks_floor"],
+    }
     if d is not None:
-        out.update({"default_dt": d["dt"], "default_error": d["error"],
-                    "default_seconds": d["seconds"], "speedup": d["seconds"] / a["seconds"]})
+        out.update(
+            {
+                "default_dt": d["dt"],
+                "default_error": d["error"],
+                "default_seconds": d["seconds"],
+                "speedup": d["seconds"] / a["seconds"],
+            }
+        )
     return out
 
 
@@ -358,16 +446,21 @@ def auto_text(a: dict | None) -> str:
         return "`--dt auto`: not measured (refused for this workload)."
     if a.get("error") is None:
         return f"`--dt auto` chooses dt = {a['dt']:g} here: not in the sweep, not measured."
-    s = (f"`--dt auto` (rk4, --tol {a['rule'].rsplit('tol ', 1)[-1]}) chooses dt = "
-         f"{a['dt']:g} here (predicted KS error {a['predicted_error']:.2g}): measured KS "
-         f"{a['error']:.2g}, {a['seconds']:.3g} s")
+    s = (
+        f"`--dt auto` (rk4, --tol {a['rule'].rsplit('tol ', 1)[-1]}) chooses dt = "
+        f"{a['dt']:g} here (predicted KS error {a['predicted_error']:.2g}): measured KS "
+        f"{a['error']:.2g}, {a['seconds']:.3g} s"
+    )
     if "speedup" in a:
-        s += (f", against the default dt = {a['default_dt']:g}: KS {a['default_error']:.2g}, "
-              f"{a['default_seconds']:.3g} s, so **{a['speedup']:.2g}x faster** with both "
-              f"errors below the Monte Carlo floor {a['ks_floor']:.2g} of a 5000-run "
-              "ensemble" if max(a["error"], a["default_error"]) <= a["ks_floor"] else
-              f", against the default dt = {a['default_dt']:g}: KS {a['default_error']:.2g}, "
-              f"{a['default_seconds']:.3g} s ({a['speedup']:.2g}x faster)")
+        s += (
+            f", against the default dt = {a['default_dt']:g}: KS {a['default_error']:.2g}, "
+            f"{a['default_seconds']:.3g} s, so **{a['speedup']:.2g}x faster** with both "
+            f"errors below the Monte Carlo floor {a['ks_floor']:.2g} of a 5000-run "
+            "ensemble"
+            if max(a["error"], a["default_error"]) <= a["ks_floor"]
+            else f", against the default dt = {a['default_dt']:g}: KS {a['default_error']:.2g}, "
+            f"{a['default_seconds']:.3g} s ({a['speedup']:.2g}x faster)"
+        )
     return s + "."
 
 
@@ -386,21 +479,35 @@ def verdict(runs: list[dict], floors: dict) -> dict:
     out: dict = {"default_measured": bool(d)}
     if d:
         r = d[0]
-        dominated_by = [f"{o['method']} dt={o['dt']:g}" for o in runs
-                        if o is not r and o["seconds"] <= r["seconds"]
-                        and o["error"] <= r["error"]
-                        and (o["seconds"] < r["seconds"] or o["error"] < r["error"])]
-        out.update({"method": r["method"], "dt": r["dt"], "error": r["error"],
-                    "seconds": r["seconds"], "on_pareto_front": r["pareto"],
-                    "on_pareto_front_within_noise": r["pareto_within_noise"],
-                    "on_pareto_front_at_floor": r["pareto_at_floor"],
-                    "dominated_by": dominated_by,
-                    "below_floor": r["error"] <= floors["ks_floor"],
-                    "error_over_floor": r["error"] / floors["ks_floor"]})
+        dominated_by = [
+            f"{o['method']} dt={o['dt']:g}"
+            for o in runs
+            if o is not r
+            and o["seconds"] <= r["seconds"]
+            and o["error"] <= r["error"]
+            and (o["seconds"] < r["seconds"] or o["error"] < r["error"])
+        ]
+        out.update(
+            {
+                "method": r["method"],
+                "dt": r["dt"],
+                "error": r["error"],
+                "seconds": r["seconds"],
+                "on_pareto_front": r["pareto"],
+                "on_pareto_front_within_noise": r["pareto_within_noise"],
+                "on_pareto_front_at_floor": r["pareto_at_floor"],
+                "dominated_by": dominated_by,
+                "below_floor": r["error"] <= floors["ks_floor"],
+                "error_over_floor": r["error"] / floors["ks_floor"],
+            }
+        )
     if cheapest is not None:
-        out["cheapest_below_floor"] = {"method": cheapest["method"], "dt": cheapest["dt"],
-                                       "error": cheapest["error"],
-                                       "seconds": cheapest["seconds"]}
+        out["cheapest_below_floor"] = {
+            "method": cheapest["method"],
+            "dt": cheapest["dt"],
+            "error": cheapest["error"],
+            "seconds": cheapest["seconds"],
+        }
     return out
 
 
@@ -408,20 +515,32 @@ def verdict_text(v: dict) -> str:
     """One human paragraph from :func:`verdict`."""
     if not v.get("default_measured"):
         return "The default (method, dt) was not measured (refused or not in the sweep)."
-    s = (f"Default {v['method']} dt={v['dt']:g}: KS error {v['error']:.2g} "
-         f"({v['error_over_floor']:.2g} x the 95% Monte Carlo floor of two 5000-run "
-         f"ensembles), {v['seconds']:.3g} s; ")
-    s += ("on the Pareto front" if v["on_pareto_front"]
-          else "NOT strictly on the Pareto front (dominated by "
-          + ", ".join(v["dominated_by"]) + ")")
-    s += "; " + ("on" if v["on_pareto_front_within_noise"] else "NOT on") + \
-        " the front within the measurement noise (2 s.e. in error, 10 % in time)"
-    s += "; " + ("on" if v["on_pareto_front_at_floor"] else "not on") + \
-        " the front when errors below the floor count as equal"
+    s = (
+        f"Default {v['method']} dt={v['dt']:g}: KS error {v['error']:.2g} "
+        f"({v['error_over_floor']:.2g} x the 95% Monte Carlo floor of two 5000-run "
+        f"ensembles), {v['seconds']:.3g} s; "
+    )
+    s += (
+        "on the Pareto front"
+        if v["on_pareto_front"]
+        else "NOT strictly on the Pareto front (dominated by " + ", ".join(v["dominated_by"]) + ")"
+    )
+    s += (
+        "; "
+        + ("on" if v["on_pareto_front_within_noise"] else "NOT on")
+        + " the front within the measurement noise (2 s.e. in error, 10 % in time)"
+    )
+    s += (
+        "; "
+        + ("on" if v["on_pareto_front_at_floor"] else "not on")
+        + " the front when errors below the floor count as equal"
+    )
     c = v.get("cheapest_below_floor")
     if c:
-        s += (f". Cheapest run below the floor: {c['method']} dt={c['dt']:g} "
-              f"(KS {c['error']:.2g}, {c['seconds']:.3g} s).")
+        s += (
+            f". Cheapest run below the floor: {c['method']} dt={c['dt']:g} "
+            f"(KS {c['error']:.2g}, {c['seconds']:.3g} s)."
+        )
     else:
         s += ". No run is below the floor."
     return s

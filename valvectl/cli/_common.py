@@ -43,13 +43,19 @@ STATE = State()
 def new_app(help: str) -> typer.Typer:
     """A Typer (sub-)app with the project's settings: help printed literally (no rich
     markup: ``A:B:N`` and ``valvectl[dask]`` stay as written), ``-h``/``--help``."""
-    return typer.Typer(help=help, no_args_is_help=True, rich_markup_mode=None,
-                       context_settings={"help_option_names": ["-h", "--help"]})
+    return typer.Typer(
+        help=help,
+        no_args_is_help=True,
+        rich_markup_mode=None,
+        context_settings={"help_option_names": ["-h", "--help"]},
+    )
 
 
 # Sub-application for ``valvectl synth ...`` (cli/synth_cmds.py registers the generators).
-synth_app = new_app("Generate synthetic data with exact ground truth (seeded): sensor logs, "
-                    "videos, waiting-time experiments, identification trials.")
+synth_app = new_app(
+    "Generate synthetic data with exact ground truth (seeded): sensor logs, "
+    "videos, waiting-time experiments, identification trials."
+)
 
 
 def _set_quiet(value: bool) -> None:
@@ -63,8 +69,16 @@ def _quiet_param():
     tiny = typer.Typer()
 
     @tiny.command()
-    def _q(quiet: bool = O(False, "-q", "--quiet", callback=_set_quiet, expose_value=False,
-                           help="No progress bars or messages (as `valvectl -q COMMAND`).")):
+    def _q(
+        quiet: bool = O(
+            False,
+            "-q",
+            "--quiet",
+            callback=_set_quiet,
+            expose_value=False,
+            help="No progress bars or messages (as `valvectl -q COMMAND`).",
+        ),
+    ):
         pass
 
     return typer.main.get_command(tiny).params[0]
@@ -164,8 +178,7 @@ def values(loc: dict[str, Any], *drop: str) -> dict[str, Any]:
     """A command's parameters (``locals()`` as its first statement) as keyword arguments
     of the application function of the same parameter names: Enum choices as their
     values, the names in ``drop`` left out."""
-    return {k: v.value if isinstance(v, enum.Enum) else v for k, v in loc.items()
-            if k not in drop}
+    return {k: v.value if isinstance(v, enum.Enum) else v for k, v in loc.items() if k not in drop}
 
 
 def _console():
@@ -176,8 +189,9 @@ def _console():
 
 def _color() -> bool:
     """Colour on stderr: a terminal, and neither NO_COLOR nor TERM=dumb (as rich does)."""
-    return (sys.stderr.isatty() and not os.environ.get("NO_COLOR")
-            and os.environ.get("TERM") != "dumb")
+    return (
+        sys.stderr.isatty() and not os.environ.get("NO_COLOR") and os.environ.get("TERM") != "dumb"
+    )
 
 
 def info(msg: str) -> None:
@@ -217,9 +231,15 @@ def progress(total: float | None, description: str) -> Iterator[Callable[[float]
         return
     from rich import progress as rp
 
-    with rp.Progress(rp.TextColumn("{task.description}"), rp.BarColumn(),
-                     rp.MofNCompleteColumn(), rp.TimeElapsedColumn(),
-                     rp.TimeRemainingColumn(), console=_console(), transient=True) as bar:
+    with rp.Progress(
+        rp.TextColumn("{task.description}"),
+        rp.BarColumn(),
+        rp.MofNCompleteColumn(),
+        rp.TimeElapsedColumn(),
+        rp.TimeRemainingColumn(),
+        console=_console(),
+        transient=True,
+    ) as bar:
         task = bar.add_task(description, total=total)
         yield lambda n=1: bar.advance(task, n)
 

@@ -65,8 +65,9 @@ def analyze_video(
         wrong one.
       --closed-frac: Closed when S < this fraction of S_ref.
     """
-    opts = values(locals(), "videos", "out", "out_dir", "workers", "scheduler", "overlay",
-                  "as_json")
+    opts = values(
+        locals(), "videos", "out", "out_dir", "workers", "scheduler", "overlay", "as_json"
+    )
     from valvectl.app import video as app
 
     if out_dir is not None or len(videos) != 1:
@@ -76,20 +77,22 @@ def analyze_video(
             raise ConfigError("give either --out (one VIDEO) or --out-dir (batch), not both")
         if overlay is not None:
             raise ConfigError("--overlay works with one VIDEO and --out")
-        batch = app.analyze_videos(videos, out_dir, workers=workers, scheduler=scheduler,
-                                   reporter=reporter(), **opts)
+        batch = app.analyze_videos(
+            videos, out_dir, workers=workers, scheduler=scheduler, reporter=reporter(), **opts
+        )
         s = batch.summary()
         if as_json:
             emit_json(s)
-        info(f"{s['n_done']} analysed, {s['n_skipped']} skipped, {s['n_failed']} failed; "
-             f"outputs in {out_dir}")
+        info(
+            f"{s['n_done']} analysed, {s['n_skipped']} skipped, {s['n_failed']} failed; "
+            f"outputs in {out_dir}"
+        )
         if s["n_failed"]:
-            raise DataError(f"{s['n_failed']} of {s['n_files']} file(s) failed (messages "
-                            "above)", path=out_dir)
+            raise DataError(
+                f"{s['n_failed']} of {s['n_files']} file(s) failed (messages above)", path=out_dir
+            )
         return
     if out is None:
         raise ConfigError("give --out OUT.h5 (one VIDEO) or --out-dir DIR (batch)")
-    res = app.analyze_video_to_file(videos[0], out, overlay=overlay, reporter=reporter(),
-                                    **opts)
-    emit_json(res.summary()) if as_json else info("\n".join([*res.summary_lines(),
-                                                               f"wrote {out}"]))
+    res = app.analyze_video_to_file(videos[0], out, overlay=overlay, reporter=reporter(), **opts)
+    emit_json(res.summary()) if as_json else info("\n".join([*res.summary_lines(), f"wrote {out}"]))

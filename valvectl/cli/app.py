@@ -52,8 +52,9 @@ def _version(value: bool) -> None:
 def _global(
     quiet: bool = typer.Option(False, "--quiet", "-q", help="No progress bars or messages."),
     debug: bool = typer.Option(False, "--debug", help="Show full tracebacks on errors."),
-    version: bool = typer.Option(False, "--version", callback=_version, is_eager=True,
-                                 help="Print the version and exit."),
+    version: bool = typer.Option(
+        False, "--version", callback=_version, is_eager=True, help="Print the version and exit."
+    ),
 ) -> None:
     STATE.quiet = quiet
     STATE.debug = debug
@@ -62,8 +63,15 @@ def _global(
 # The command modules, each with ``register_all(app)`` adding its commands. Imported
 # explicitly: an import error is a bug and fails loudly. Their imports are light (heavy
 # numerics are imported inside the commands, so `valvectl --help` stays fast).
-COMMAND_MODULES = (sim_cmds, fit_cmds, sensor_cmds, video_cmds, analyze_cmds, bench_cmds,
-                   figures_cmds)
+COMMAND_MODULES = (
+    sim_cmds,
+    fit_cmds,
+    sensor_cmds,
+    video_cmds,
+    analyze_cmds,
+    bench_cmds,
+    figures_cmds,
+)
 
 for _m in COMMAND_MODULES:
     _m.register_all(app)
@@ -111,7 +119,8 @@ def main(argv: list[str] | None = None) -> None:
         if STATE.debug:
             raise
         sys.stderr.write(
-            f"valvectl: internal error: {exc.__class__.__name__}: {exc} (rerun with --debug)\n")
+            f"valvectl: internal error: {exc.__class__.__name__}: {exc} (rerun with --debug)\n"
+        )
         sys.exit(1)
     code = code if isinstance(code, int) else 0
     if code == 130:  # Typer turns Ctrl-C inside a command into exit code 130

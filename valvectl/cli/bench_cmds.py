@@ -18,8 +18,7 @@ def bench(
     out: Path = O(..., "--out"),
     quick: bool = O(False, "--quick"),
     markdown: Path = O(None, "--markdown"),
-    only: str = O(None, "--only", help="Comma list of sections: " + ",".join(SECTIONS)
-                  + " [all]."),
+    only: str = O(None, "--only", help="Comma list of sections: " + ",".join(SECTIONS) + " [all]."),
     json_out: bool = O(False, "--json"),
 ) -> None:
     """Benchmarks: work-precision of the integrators (error against run time, default
@@ -41,12 +40,21 @@ def bench(
     from valvectl.app.bench import BenchConfig, parse_sections, run
 
     sections = parse_sections(only)
-    command = shlex.join(["valvectl", *sys.argv[1:]]) if sys.argv[0].endswith(
-        "valvectl") else shlex.join(["valvectl", "bench", *(["--quick"] if quick else []),
-                                     "--out", str(out),
-                                     *(["--markdown", str(markdown)] if markdown else [])])
-    cfg = BenchConfig(out=out, quick=quick, sections=sections, markdown=markdown,
-                      command=command)
+    command = (
+        shlex.join(["valvectl", *sys.argv[1:]])
+        if sys.argv[0].endswith("valvectl")
+        else shlex.join(
+            [
+                "valvectl",
+                "bench",
+                *(["--quick"] if quick else []),
+                "--out",
+                str(out),
+                *(["--markdown", str(markdown)] if markdown else []),
+            ]
+        )
+    )
+    cfg = BenchConfig(out=out, quick=quick, sections=sections, markdown=markdown, command=command)
     # some foreign benchmarks run valvectl commands in-process (changing --quiet)
     saved = (STATE.quiet, STATE.debug)
     try:

@@ -11,9 +11,11 @@ import typer
 
 from valvectl.cli._common import A, O, command, emit_json, info, new_app, reporter
 
-figures_app = new_app("Reproduce the paper's figures: scenes (configs/scenes/*.toml) -> build "
-                      "steps (one HDF5 each under build/) -> PNGs in figures/, and "
-                      "REPRODUCTION.md. `make figures` drives it incrementally.")
+figures_app = new_app(
+    "Reproduce the paper's figures: scenes (configs/scenes/*.toml) -> build "
+    "steps (one HDF5 each under build/) -> PNGs in figures/, and "
+    "REPRODUCTION.md. `make figures` drives it incrementally."
+)
 
 
 @command(figures_app, "list")
@@ -25,8 +27,12 @@ def list_figures(json_out: bool = O(False, "--json", help="Print one JSON object
     from valvectl.figures.registry import FIGURES
 
     if json_out:
-        emit_json({f.name: {"needs": [f"{s}/{t}" for s, t in f.needs],
-                            "caption": f.caption} for f in FIGURES.values()})
+        emit_json(
+            {
+                f.name: {"needs": [f"{s}/{t}" for s, t in f.needs], "caption": f.caption}
+                for f in FIGURES.values()
+            }
+        )
         return
     for f in FIGURES.values():
         typer.echo(f"{f.name:22s} {', '.join(f'{s}/{t}' for s, t in f.needs) or '-'}")
@@ -125,10 +131,17 @@ def makefile(
         from valvectl.figures.scenes import resolve, scene_files
         from valvectl.io.atomic import refuse_overwriting
 
-        refuse_overwriting(out, [x for p, _, sc, _ in scene_steps(scenes)
-                                 for x in (p, *(resolve(p, f) for f in scene_files(sc)))])
-    text = rules(build=build, figures=figures, scenes=scenes,
-                 rules_file=None if out is None else str(out))
+        refuse_overwriting(
+            out,
+            [
+                x
+                for p, _, sc, _ in scene_steps(scenes)
+                for x in (p, *(resolve(p, f) for f in scene_files(sc)))
+            ],
+        )
+    text = rules(
+        build=build, figures=figures, scenes=scenes, rules_file=None if out is None else str(out)
+    )
     if out is None:
         typer.echo(text, nl=False)
     else:

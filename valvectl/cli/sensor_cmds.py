@@ -103,6 +103,7 @@ def noise(
     from valvectl.app.sensors import noise as run
     from valvectl.app.sensors import parse_window
 
-    r = run(sensors, window=parse_window(window), cone=cone, detrend=not no_detrend,
-            reporter=reporter())
+    r = run(
+        sensors, window=parse_window(window), cone=cone, detrend=not no_detrend, reporter=reporter()
+    )
     emit_json(r.stats) if json_out else info(r.as_text())

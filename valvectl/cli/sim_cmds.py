@@ -122,9 +122,13 @@ def simulate(
     from valvectl.app.pulse import PulseOptions
     from valvectl.app.sim import simulate as run
 
-    kw.update(pulse_window=parse_window(pulse_window), t_max=parse_tau(t_max), dt=parse_dt(dt),
-              u0=parse_optional_list(u0, option="--u0"),
-              u0_mm_s=parse_optional_list(u0_mm_s, option="--u0-mm-s"))
+    kw.update(
+        pulse_window=parse_window(pulse_window),
+        t_max=parse_tau(t_max),
+        dt=parse_dt(dt),
+        u0=parse_optional_list(u0, option="--u0"),
+        u0_mm_s=parse_optional_list(u0_mm_s, option="--u0-mm-s"),
+    )
     pulse = PulseOptions(**{k: kw.pop(f"pulse_{k}") for k in PulseOptions.__dataclass_fields__})
     res = run(**kw, pulse=pulse, reporter=reporter())
     info(f"{res.as_table()}\nwrote {out}")
@@ -213,8 +217,11 @@ def spike_scan(
     kw = values(locals(), "json_out")
     from valvectl.app.sim import spike_scan as run
 
-    kw.update(u0=parse_float_list(u0, option="--u0"), t_max=parse_tau(t_max),
-              grid=parse_optional_list(grid, option="--grid"))
+    kw.update(
+        u0=parse_float_list(u0, option="--u0"),
+        t_max=parse_tau(t_max),
+        grid=parse_optional_list(grid, option="--grid"),
+    )
     r = run(**kw, reporter=reporter())
     emit_json(r.as_dict()) if json_out else info(r.as_table())
 
@@ -222,8 +229,9 @@ def spike_scan(
 def params(
     cone: Path = A(..., help="Cone TOML file."),
     seide_form: SeideForm = O(SeideForm.as_written, "--seide-form"),
-    seide_area: SeideForm = O(None, "--seide-area", hidden=True,
-                              help="Deprecated name of --seide-form."),
+    seide_area: SeideForm = O(
+        None, "--seide-area", hidden=True, help="Deprecated name of --seide-form."
+    ),
     json_out: bool = O(False, "--json"),
 ) -> None:
     """Dimensional bridge of a cone: omega, abar, omega L and the Seide pressure.
@@ -288,10 +296,18 @@ def pulse_scan(
     from valvectl.app.pulse import pulse_scan as _scan
     from valvectl.scale.executors import resolve_scheduler
 
-    kw.update(amp=tuple(parse_float_list(amp, option="--amp").tolist()), n_scan=scan,
-              omega=tuple(parse_float_list(omega, option="--omega").tolist()),
-              t_max=parse_tau(t_max))
-    res = _scan(PulseScanConfig(**kw), out=out, workers=workers,
-                scheduler=resolve_scheduler(scheduler), checkpoint=checkpoint,
-                reporter=reporter())
+    kw.update(
+        amp=tuple(parse_float_list(amp, option="--amp").tolist()),
+        n_scan=scan,
+        omega=tuple(parse_float_list(omega, option="--omega").tolist()),
+        t_max=parse_tau(t_max),
+    )
+    res = _scan(
+        PulseScanConfig(**kw),
+        out=out,
+        workers=workers,
+        scheduler=resolve_scheduler(scheduler),
+        checkpoint=checkpoint,
+        reporter=reporter(),
+    )
     emit_json(res.to_json()) if json_out else info(res.as_table())

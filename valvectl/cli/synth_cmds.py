@@ -58,8 +58,17 @@ def synth_logs(
     """
     from valvectl.app.sensors import synth_logs as run
 
-    run(out, kinds=[str(k) for k in kind or ()], seed=seed, rig=rig, rate=rate,
-        duration_scale=duration_scale, clean=clean, exact=exact, reporter=reporter())
+    run(
+        out,
+        kinds=[str(k) for k in kind or ()],
+        seed=seed,
+        rig=rig,
+        rate=rate,
+        duration_scale=duration_scale,
+        clean=clean,
+        exact=exact,
+        reporter=reporter(),
+    )
 
 
 def synth_video(
@@ -85,8 +94,9 @@ def synth_video(
     """
     from valvectl.app.video import synth_videos
 
-    r = synth_videos(out, seed=seed, kind=kind.value, fmt=fmt.value, n_frames=n_frames,
-                     reporter=reporter())
+    r = synth_videos(
+        out, seed=seed, kind=kind.value, fmt=fmt.value, n_frames=n_frames, reporter=reporter()
+    )
     info(f"wrote {len(r.files)} files to {out}")
 
 
@@ -142,5 +152,6 @@ def synth_trials(
     from valvectl.app.identify import synth_trials as run
 
     r = run(out, seed=seed, preset=preset.value, cone=cone, sigma=sigma, reporter=reporter())
-    info(f"wrote {r.n_trials} trials to {out} (U0* = {r.u0_star:.4f}, Q* = "
-         f"{r.q_star_mL_s:.3f} mL/s)")
+    info(
+        f"wrote {r.n_trials} trials to {out} (U0* = {r.u0_star:.4f}, Q* = {r.q_star_mL_s:.3f} mL/s)"
+    )

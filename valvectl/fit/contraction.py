@@ -82,8 +82,7 @@ def _tau_int(z: np.ndarray) -> float:
     return max(0.5, float(np.sum(R[:kz]) - 0.5))
 
 
-def jackknife_slope(x: np.ndarray, y: np.ndarray, n_blocks: int = 20
-                    ) -> tuple[float, float, int]:
+def jackknife_slope(x: np.ndarray, y: np.ndarray, n_blocks: int = 20) -> tuple[float, float, int]:
     """Slope through the origin and its block-jackknife standard error.
 
     Returns (slope, se, number of blocks used).
@@ -108,11 +107,20 @@ def jackknife_slope(x: np.ndarray, y: np.ndarray, n_blocks: int = 20
     return k, se, B
 
 
-def fit_branch(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, S_mm2: float,
-               rho_kg_m3: float = 1000.0, name: str = "", exact: bool = False,
-               r_b_mm: float | None = None, n_blocks: int = 20,
-               level: float = 0.95, zero_se: tuple[float, float] = (0.0, 0.0)
-               ) -> BranchFit:
+def fit_branch(
+    t: np.ndarray,
+    p: np.ndarray,
+    Q: np.ndarray,
+    *,
+    S_mm2: float,
+    rho_kg_m3: float = 1000.0,
+    name: str = "",
+    exact: bool = False,
+    r_b_mm: float | None = None,
+    n_blocks: int = 20,
+    level: float = 0.95,
+    zero_se: tuple[float, float] = (0.0, 0.0),
+) -> BranchFit:
     """Fit C (and C S) on one branch.
 
     Parameters
@@ -163,14 +171,32 @@ def fit_branch(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, S_mm2: float,
     dp_mmHg = float(np.mean(np.abs(p))) / MMHG_PA
     eoa = q_rms / (51.6 * math.sqrt(dp_mmHg)) if dp_mmHg > 0 else float("nan")
     t = np.asarray(t, float)
-    return BranchFit(name=name, n=int(n), C=C, C_lo=C_lo, C_hi=C_hi,
-                     CS_mm2=k * S_mm2, CS_lo_mm2=lo * S_mm2, CS_hi_mm2=hi * S_mm2,
-                     EOA_cm2=eoa, t_start=float(t[0]), t_end=float(t[-1]),
-                     p_min=float(np.min(p)), p_max=float(np.max(p)), exact_form=exact)
+    return BranchFit(
+        name=name,
+        n=int(n),
+        C=C,
+        C_lo=C_lo,
+        C_hi=C_hi,
+        CS_mm2=k * S_mm2,
+        CS_lo_mm2=lo * S_mm2,
+        CS_hi_mm2=hi * S_mm2,
+        EOA_cm2=eoa,
+        t_start=float(t[0]),
+        t_end=float(t[-1]),
+        p_min=float(np.min(p)),
+        p_max=float(np.max(p)),
+        exact_form=exact,
+    )
 
 
-def rescale(p: np.ndarray, Q: np.ndarray, *, p_s: float, CS_mm2: np.ndarray | float,
-            rho_kg_m3: float = 1000.0) -> tuple[np.ndarray, np.ndarray]:
+def rescale(
+    p: np.ndarray,
+    Q: np.ndarray,
+    *,
+    p_s: float,
+    CS_mm2: np.ndarray | float,
+    rho_kg_m3: float = 1000.0,
+) -> tuple[np.ndarray, np.ndarray]:
     """Fig. 3c: ``p_bar = p / p_s``, ``Q_bar = Q sqrt(rho/p_s) / (sqrt(2) C S)``.
 
     ``CS_mm2`` may be per sample (each branch's fitted C S).
@@ -214,10 +240,20 @@ class PQFit:
     Q_star_bar: float | None = None
 
 
-def fit_pq(t: np.ndarray, p: np.ndarray, Q: np.ndarray, branches: Branches, *, S_mm2: float,
-           rho_kg_m3: float = 1000.0, exact: bool = False, r_b_mm: float | None = None,
-           n_blocks: int = 20, zero_se: tuple[float, float] = (0.0, 0.0),
-           p_s: float | None = None) -> PQFit:
+def fit_pq(
+    t: np.ndarray,
+    p: np.ndarray,
+    Q: np.ndarray,
+    branches: Branches,
+    *,
+    S_mm2: float,
+    rho_kg_m3: float = 1000.0,
+    exact: bool = False,
+    r_b_mm: float | None = None,
+    n_blocks: int = 20,
+    zero_se: tuple[float, float] = (0.0, 0.0),
+    p_s: float | None = None,
+) -> PQFit:
     """Fit C (:func:`fit_branch`) on every branch of ``branches``
     (:func:`valvectl.sensors.branches.segment_branches` of the same samples) and, with
     ``p_s``, rescale the record (see :class:`PQFit`)."""
@@ -232,18 +268,43 @@ def fit_pq(t: np.ndarray, p: np.ndarray, Q: np.ndarray, branches: Branches, *, S
             if n:
                 skipped[name] = n
             continue
-        fits[name] = fit_branch(t[m], p[m], Q[m], S_mm2=S_mm2, rho_kg_m3=rho_kg_m3,
-                                name=name, exact=exact, r_b_mm=r_b_mm, n_blocks=n_blocks,
-                                zero_se=zero_se)
+        fits[name] = fit_branch(
+            t[m],
+            p[m],
+            Q[m],
+            S_mm2=S_mm2,
+            rho_kg_m3=rho_kg_m3,
+            name=name,
+            exact=exact,
+            r_b_mm=r_b_mm,
+            n_blocks=n_blocks,
+            zero_se=zero_se,
+        )
     cs = np.full(t.size, np.nan)
     for name, fb in fits.items():
         cs[branches.mask(name)] = fb.CS_mm2
-    res = PQFit(t=t, p=p, Q=Q, branches=branches, fits=fits, skipped=skipped, S_mm2=S_mm2,
-                rho_kg_m3=rho_kg_m3, exact_form=exact, CS_mm2=cs, p_s=p_s)
+    res = PQFit(
+        t=t,
+        p=p,
+        Q=Q,
+        branches=branches,
+        fits=fits,
+        skipped=skipped,
+        S_mm2=S_mm2,
+        rho_kg_m3=rho_kg_m3,
+        exact_form=exact,
+        CS_mm2=cs,
+        p_s=p_s,
+    )
     if p_s is not None and fits:
         res.p_bar, res.Q_bar = rescale(p, Q, p_s=p_s, CS_mm2=cs, rho_kg_m3=rho_kg_m3)
         if branches.p_star is not None and "impinging" in fits:
-            pb, qb = rescale(np.array([branches.p_star]), np.array([branches.Q_star]),
-                             p_s=p_s, CS_mm2=fits["impinging"].CS_mm2, rho_kg_m3=rho_kg_m3)
+            pb, qb = rescale(
+                np.array([branches.p_star]),
+                np.array([branches.Q_star]),
+                p_s=p_s,
+                CS_mm2=fits["impinging"].CS_mm2,
+                rho_kg_m3=rho_kg_m3,
+            )
             res.p_star_bar, res.Q_star_bar = float(pb[0]), float(qb[0])
     return res

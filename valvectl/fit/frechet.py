@@ -103,8 +103,7 @@ class _Sample:
     conditioned on ``t < T``).
     """
 
-    def __init__(self, t_obs: np.ndarray, t_cens: np.ndarray,
-                 t_trunc: np.ndarray | None = None):
+    def __init__(self, t_obs: np.ndarray, t_cens: np.ndarray, t_trunc: np.ndarray | None = None):
         self.lt = np.log(t_obs)
         self.lc = np.log(t_cens)
         self.n_obs = t_obs.size
@@ -205,8 +204,7 @@ class _Sample:
         lg = math.log(guess)
         lo, hi = max(lg - 1.0, _LA_BOUNDS[0]), min(lg + 1.0, _LA_BOUNDS[1])
         for _ in range(20):  # widen until the maximum is inside
-            r = minimize_scalar(nll, bounds=(lo, hi), method="bounded",
-                                options={"xatol": 1e-11})
+            r = minimize_scalar(nll, bounds=(lo, hi), method="bounded", options={"xatol": 1e-11})
             x = float(r.x)
             at_lo = x - lo < 1e-6 and lo > _LA_BOUNDS[0]
             at_hi = hi - x < 1e-6 and hi < _LA_BOUNDS[1]
@@ -257,7 +255,9 @@ class FrechetFit:
     level: float
     reason: str = ""
     cov_log: tuple[tuple[float, float], tuple[float, float]] = (
-        (math.nan, math.nan), (math.nan, math.nan))
+        (math.nan, math.nan),
+        (math.nan, math.nan),
+    )
     ks: float = math.nan
     likelihood: str = "censored"
 
@@ -270,15 +270,46 @@ class FrechetFit:
         return self.n - self.n_censored
 
     def as_dict(self) -> dict:
-        keys = ("a", "a_lo", "a_hi", "s", "s_lo", "s_hi", "mode", "mode_lo", "mode_hi",
-                "n", "n_censored", "loglik", "ks", "reason", "likelihood")
+        keys = (
+            "a",
+            "a_lo",
+            "a_hi",
+            "s",
+            "s_lo",
+            "s_hi",
+            "mode",
+            "mode_lo",
+            "mode_hi",
+            "n",
+            "n_censored",
+            "loglik",
+            "ks",
+            "reason",
+            "likelihood",
+        )
         return {k: getattr(self, k) for k in keys}
 
 
 def _nan_fit(n, n_cens, reason, ci_method, level, likelihood="censored") -> FrechetFit:
     nan = math.nan
-    return FrechetFit(nan, nan, nan, nan, nan, nan, nan, nan, nan, int(n), int(n_cens),
-                      nan, ci_method, level, reason, likelihood=likelihood)
+    return FrechetFit(
+        nan,
+        nan,
+        nan,
+        nan,
+        nan,
+        nan,
+        nan,
+        nan,
+        nan,
+        int(n),
+        int(n_cens),
+        nan,
+        ci_method,
+        level,
+        reason,
+        likelihood=likelihood,
+    )
 
 
 def _split(t, censored, t_max):
@@ -362,6 +393,7 @@ def _newton(smp: _Sample, la: float, ls: float, *, max_iter: int = 100):
 
 def _hessian_log(smp: _Sample, la: float, ls: float) -> np.ndarray:
     """Hessian of ll in (log a, log s), central differences of the analytic score."""
+
     def grad(v):
         a = math.exp(v[0])
         ga, gs = smp.score(a, v[1])
@@ -376,9 +408,16 @@ def _hessian_log(smp: _Sample, la: float, ls: float) -> np.ndarray:
     return 0.5 * (H + H.T)
 
 
-def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
-                ci: str = "profile", min_observed: int = 10,
-                likelihood: str = "censored") -> FrechetFit:
+def fit_frechet(
+    t,
+    *,
+    t_max=None,
+    censored=None,
+    level: float = 0.95,
+    ci: str = "profile",
+    min_observed: int = 10,
+    likelihood: str = "censored",
+) -> FrechetFit:
     """Maximum-likelihood Fréchet fit with right censoring (or of the diverged runs only).
 
     Parameters
@@ -417,8 +456,7 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
     if not 0 < level < 1:
         raise ValueError("level must be in (0, 1)")
     if likelihood not in LIKELIHOODS:
-        raise ValueError(f"likelihood must be one of {', '.join(LIKELIHOODS)}, not "
-                         f"{likelihood!r}")
+        raise ValueError(f"likelihood must be one of {', '.join(LIKELIHOODS)}, not {likelihood!r}")
     lik = likelihood
     obs, t_cens, t_obs_max = _split(t, censored, t_max)
     n_cens = t_cens.size
@@ -426,11 +464,16 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
     if n == 0:
         return _nan_fit(0, 0, "no runs", ci, level, lik)
     if obs.size == 0:
-        return _nan_fit(n, n_cens, "all runs censored (none diverged before t_max)", ci,
-                        level, lik)
+        return _nan_fit(n, n_cens, "all runs censored (none diverged before t_max)", ci, level, lik)
     if obs.size < max(int(min_observed), 2):
-        return _nan_fit(n, n_cens, f"only {obs.size} uncensored runs (< min_observed = "
-                        f"{max(int(min_observed), 2)})", ci, level, lik)
+        return _nan_fit(
+            n,
+            n_cens,
+            f"only {obs.size} uncensored runs (< min_observed = {max(int(min_observed), 2)})",
+            ci,
+            level,
+            lik,
+        )
     if float(np.ptp(np.log(obs))) < 1e-12:
         return _nan_fit(n, n_cens, "all uncensored times are identical", ci, level, lik)
 
@@ -462,9 +505,14 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
                 return 1e300, np.zeros(2)
             return -ll / n, -np.array([a * ga, gs]) / n
 
-        res = minimize(nll, np.array([math.log(a0), ls0]), jac=True, method="L-BFGS-B",
-                       bounds=[_LA_BOUNDS, (None, None)],
-                       options={"ftol": 1e-15, "gtol": 1e-10, "maxiter": 500})
+        res = minimize(
+            nll,
+            np.array([math.log(a0), ls0]),
+            jac=True,
+            method="L-BFGS-B",
+            bounds=[_LA_BOUNDS, (None, None)],
+            options={"ftol": 1e-15, "gtol": 1e-10, "maxiter": 500},
+        )
         la, ls = float(res.x[0]), float(res.x[1])
         # each 1-D conditional problem is concave: exact maximisation by bracketing
         for _ in range(200):
@@ -480,8 +528,7 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
     ll_hat = smp.loglik(a, ls)
     ga, gs = smp.score(a, ls)
     if not (math.isfinite(ll_hat) and abs(a * ga) + abs(gs) < 1e-5 * n):
-        return _nan_fit(n, n_cens, "maximum-likelihood fit did not converge", ci, level,
-                        lik)
+        return _nan_fit(n, n_cens, "maximum-likelihood fit did not converge", ci, level, lik)
 
     H = _hessian_log(smp, la, ls)
     try:
@@ -521,8 +568,9 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
         F = np.exp(-np.exp(-a * (np.log(srt) - ls)))
         i = np.arange(1, srt.size + 1)
         ks = float(max(np.max(i / n - F), np.max(F - (i - 1) / n)))
-    elif lik != "censored" and (t_trunc is None or (np.ptp(t_trunc) == 0
-                                                     and t_trunc.size == obs.size)):
+    elif lik != "censored" and (
+        t_trunc is None or (np.ptp(t_trunc) == 0 and t_trunc.size == obs.size)
+    ):
         # the diverged runs against the fitted law (truncated: conditioned on t < T)
         srt = np.sort(obs)
         F = np.exp(-np.exp(-a * (np.log(srt) - ls)))
@@ -532,11 +580,23 @@ def fit_frechet(t, *, t_max=None, censored=None, level: float = 0.95,
         m = srt.size
         ks = float(max(np.max(i / m - F), np.max(F - (i - 1) / m)))
     return FrechetFit(
-        a=a, s=math.exp(ls), a_lo=a_lo, a_hi=a_hi, s_lo=s_lo, s_hi=s_hi,
-        mode=math.exp(lm), mode_lo=math.exp(lm - z * se_lm), mode_hi=math.exp(lm + z * se_lm),
-        n=int(n), n_censored=int(n_cens), loglik=ll_hat, ci_method=ci, level=level,
+        a=a,
+        s=math.exp(ls),
+        a_lo=a_lo,
+        a_hi=a_hi,
+        s_lo=s_lo,
+        s_hi=s_hi,
+        mode=math.exp(lm),
+        mode_lo=math.exp(lm - z * se_lm),
+        mode_hi=math.exp(lm + z * se_lm),
+        n=int(n),
+        n_censored=int(n_cens),
+        loglik=ll_hat,
+        ci_method=ci,
+        level=level,
         cov_log=((float(cov[0, 0]), float(cov[0, 1])), (float(cov[1, 0]), float(cov[1, 1]))),
-        ks=ks, likelihood=lik,
+        ks=ks,
+        likelihood=lik,
     )
 
 
@@ -651,15 +711,16 @@ def _powerlaw_lsq(d, a, sig, grid, chis, *, bounds):
     J = np.column_stack([np.ones_like(d), dp, coef[1] * dp * np.log(d)]) / sig[:, None]
     _, s, vt = np.linalg.svd(J, full_matrices=False)
     keep = s > np.finfo(float).eps * max(J.shape) * s[0]
-    s, vt = s[keep], vt[:keep.sum()]
+    s, vt = s[keep], vt[: keep.sum()]
     pcov = (vt.T / s**2) @ vt
     if keep.sum() < 3:
         pcov = np.full((3, 3), np.inf)
     return np.array([coef[0], coef[1], p]), pcov
 
 
-def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
-                         d_range: tuple[float, float] | None = None) -> PowerLawFit:
+def fit_plateau_powerlaw(
+    distance, a, sigma, *, level: float = 0.95, d_range: tuple[float, float] | None = None
+) -> PowerLawFit:
     """Fit ``a = a* + K d^p`` to per-U0 shapes.
 
     Parameters
@@ -685,8 +746,16 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
     m = d.size
     nan = math.nan
     if m < 4:
-        return PowerLawFit(*([nan] * 9), nan, m, nan, nan, nan, nan,
-                           reason=f"need >= 4 U0 above U0* with a finite fit, have {m}")
+        return PowerLawFit(
+            *([nan] * 9),
+            nan,
+            m,
+            nan,
+            nan,
+            nan,
+            nan,
+            reason=f"need >= 4 U0 above U0* with a finite fit, have {m}",
+        )
     w = 1.0 / sig**2
     z = norm_ppf(0.5 + level / 2)
 
@@ -705,10 +774,18 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
     try:
         popt, pcov = _powerlaw_lsq(d, a, sig, grid, np.asarray(chis), bounds=(0.01, 20.0))
     except (RuntimeError, ValueError, np.linalg.LinAlgError) as exc:
-        return PowerLawFit(*([nan] * 9), nan, m, float(c15[0]), float(c15[0] - z * se15),
-                           float(c15[0] + z * se15), float(c15[1]),
-                           reason=f"power-law fit failed: {exc}", d_min=float(d.min()),
-                           d_max=float(d.max()))
+        return PowerLawFit(
+            *([nan] * 9),
+            nan,
+            m,
+            float(c15[0]),
+            float(c15[0] - z * se15),
+            float(c15[0] + z * se15),
+            float(c15[1]),
+            reason=f"power-law fit failed: {exc}",
+            d_min=float(d.min()),
+            d_max=float(d.max()),
+        )
     chi2 = float(np.sum(((a - model(d, *popt)) / sig) ** 2))
     dof = m - 3
     chi2_red = chi2 / dof if dof > 0 else nan
@@ -716,14 +793,24 @@ def fit_plateau_powerlaw(distance, a, sigma, *, level: float = 0.95,
     se = np.sqrt(np.clip(np.diag(pcov), 0, np.inf) * scale)
     reason = "" if np.all(np.isfinite(se)) else "covariance not finite (degenerate fit)"
     return PowerLawFit(
-        a_star=float(popt[0]), a_star_lo=float(popt[0] - z * se[0]),
+        a_star=float(popt[0]),
+        a_star_lo=float(popt[0] - z * se[0]),
         a_star_hi=float(popt[0] + z * se[0]),
-        K=float(popt[1]), K_lo=float(popt[1] - z * se[1]), K_hi=float(popt[1] + z * se[1]),
-        p=float(popt[2]), p_lo=float(popt[2] - z * se[2]), p_hi=float(popt[2] + z * se[2]),
-        chi2_red=chi2_red, n_points=m,
-        a_star_p15=float(c15[0]), a_star_p15_lo=float(c15[0] - z * se15),
-        a_star_p15_hi=float(c15[0] + z * se15), K_p15=float(c15[1]), reason=reason,
-        d_min=float(d.min()), d_max=float(d.max()),
+        K=float(popt[1]),
+        K_lo=float(popt[1] - z * se[1]),
+        K_hi=float(popt[1] + z * se[1]),
+        p=float(popt[2]),
+        p_lo=float(popt[2] - z * se[2]),
+        p_hi=float(popt[2] + z * se[2]),
+        chi2_red=chi2_red,
+        n_points=m,
+        a_star_p15=float(c15[0]),
+        a_star_p15_lo=float(c15[0] - z * se15),
+        a_star_p15_hi=float(c15[0] + z * se15),
+        K_p15=float(c15[1]),
+        reason=reason,
+        d_min=float(d.min()),
+        d_max=float(d.max()),
     )
 
 
@@ -751,8 +838,9 @@ class LogShiftFit:
         return dict(self.__dict__)
 
 
-def fit_mode_shift_log(distance, shift, sigma, *, level: float = 0.95,
-                       d_range: tuple[float, float] | None = None) -> LogShiftFit:
+def fit_mode_shift_log(
+    distance, shift, sigma, *, level: float = 0.95, d_range: tuple[float, float] | None = None
+) -> LogShiftFit:
     """Fit ``shift = c0 + c1 ln d`` on ``d > 0`` (optionally within ``d_range``).
 
     ``sigma`` are the standard errors of the shifts (those of the modes: ``t_laminar`` is
@@ -769,16 +857,32 @@ def fit_mode_shift_log(distance, shift, sigma, *, level: float = 0.95,
     m = int(keep.sum())
     if m < 3:
         nan = math.nan
-        return LogShiftFit(nan, nan, nan, nan, nan, nan, nan, m,
-                           reason=f"need >= 3 U0 above U0* with a mode and t_laminar, have {m}")
+        return LogShiftFit(
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            nan,
+            m,
+            reason=f"need >= 3 U0 above U0* with a mode and t_laminar, have {m}",
+        )
     w = 1.0 / sig[keep] ** 2
     coef, cov, chi2 = _wls_linear(np.log(d[keep]), y[keep], w)
     chi2_red = chi2 / (m - 2)
     se = np.sqrt(np.diag(cov) * max(1.0, chi2_red))
     z = norm_ppf(0.5 + level / 2)
-    return LogShiftFit(float(coef[0]), float(coef[0] - z * se[0]), float(coef[0] + z * se[0]),
-                       float(coef[1]), float(coef[1] - z * se[1]), float(coef[1] + z * se[1]),
-                       float(chi2_red), m)
+    return LogShiftFit(
+        float(coef[0]),
+        float(coef[0] - z * se[0]),
+        float(coef[0] + z * se[0]),
+        float(coef[1]),
+        float(coef[1] - z * se[1]),
+        float(coef[1] + z * se[1]),
+        float(chi2_red),
+        m,
+    )
 
 
 # ------------------------------------------------------------------ whole ensemble
@@ -807,10 +911,20 @@ class WaitFitResult:
         return self.column("mode") - self.t_laminar
 
 
-def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
-                      level: float = 0.95, ci: str = "profile", min_observed: int = 10,
-                      d_range: tuple[float, float] | None = None,
-                      progress=None, likelihood: str = "censored") -> WaitFitResult:
+def fit_waiting_times(
+    U0,
+    t_wait,
+    *,
+    t_max,
+    U0_star: float,
+    t_laminar=None,
+    level: float = 0.95,
+    ci: str = "profile",
+    min_observed: int = 10,
+    d_range: tuple[float, float] | None = None,
+    progress=None,
+    likelihood: str = "censored",
+) -> WaitFitResult:
     """Fréchet fit per U0 and the plateau power law across U0.
 
     Parameters
@@ -839,8 +953,16 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
     tm = np.broadcast_to(np.asarray(t_max, dtype=float), tw.shape)
     fits = []
     for i in range(U0.size):
-        fits.append(fit_frechet(tw[i], t_max=tm[i], level=level, ci=ci,
-                                min_observed=min_observed, likelihood=likelihood))
+        fits.append(
+            fit_frechet(
+                tw[i],
+                t_max=tm[i],
+                level=level,
+                ci=ci,
+                min_observed=min_observed,
+                likelihood=likelihood,
+            )
+        )
         if progress is not None:
             progress(1)
     dist = (U0 - U0_star) / U0_star
@@ -850,8 +972,11 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
     z = norm_ppf(0.5 + level / 2)
     sig = np.array([(f.a_hi - f.a_lo) / (2 * z) for f in fits])
     pl = fit_plateau_powerlaw(dist, a, sig, level=level, d_range=d_range)
-    tl = (np.full(U0.size, np.nan) if t_laminar is None
-          else np.asarray(t_laminar, dtype=float).ravel())
+    tl = (
+        np.full(U0.size, np.nan)
+        if t_laminar is None
+        else np.asarray(t_laminar, dtype=float).ravel()
+    )
     if tl.size != U0.size:
         raise ValueError(f"t_laminar has {tl.size} values for {U0.size} U0")
     mode = np.array([f.mode for f in fits])
@@ -859,6 +984,15 @@ def fit_waiting_times(U0, t_wait, *, t_max, U0_star: float, t_laminar=None,
     with np.errstate(invalid="ignore"):
         shift = mode - tl  # inf t_laminar -> -inf, dropped by the fit
     ml = fit_mode_shift_log(dist, shift, sig_m, level=level, d_range=d_range)
-    return WaitFitResult(U0=U0, U0_star=float(U0_star), distance=dist, fits=fits,
-                         t_laminar=tl, powerlaw=pl, level=level, ci_method=ci, mode_log=ml,
-                         likelihood=likelihood)
+    return WaitFitResult(
+        U0=U0,
+        U0_star=float(U0_star),
+        distance=dist,
+        fits=fits,
+        t_laminar=tl,
+        powerlaw=pl,
+        level=level,
+        ci_method=ci,
+        mode_log=ml,
+        likelihood=likelihood,
+    )

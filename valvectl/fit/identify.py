@@ -109,10 +109,10 @@ class TrialData:
 class FitOptions:
     observation: str = "sqrt"
     closed_frac: float = 0.1
-    fixed: dict = field(default_factory=dict)        # name -> value (not fitted)
-    start: dict = field(default_factory=dict)        # name -> initial value
-    sigma: float | None = None    # OU flow noise RMS / U0 (None: estimate from residuals)
-    tau_c_s: float = 0.5          # OU correlation time, s (main text: ~0.5 s)
+    fixed: dict = field(default_factory=dict)  # name -> value (not fitted)
+    start: dict = field(default_factory=dict)  # name -> initial value
+    sigma: float | None = None  # OU flow noise RMS / U0 (None: estimate from residuals)
+    tau_c_s: float = 0.5  # OU correlation time, s (main text: ~0.5 s)
     sigma_m: float | None = None  # measurement noise of x (None: from the data)
     sigma_m_floor: float = 0.0025  # least measurement error of x: the segmentation's
     #                                area error budget (~0.4-0.5 % RMS, docs/video) is
@@ -122,11 +122,11 @@ class FitOptions:
     seed: int = 0
     dt: float = DEFAULT_DT
     level: float = 0.95
-    misfit_z: float = 3.0         # misfit: z-score of log chi2 (or a trial's rms) above
-    misfit_ratio: float = 1.3     # this and chi2 (rms^2) above this x the bootstrap median
-    boot_full: bool = False       # refit each replicate with the whole procedure (5x
+    misfit_z: float = 3.0  # misfit: z-score of log chi2 (or a trial's rms) above
+    misfit_ratio: float = 1.3  # this and chi2 (rms^2) above this x the bootstrap median
+    boot_full: bool = False  # refit each replicate with the whole procedure (5x
     #                               slower; gave the same widths on the synthetic design)
-    interval_scale: float = 1.5   # widen the bootstrap half-widths (log scale): the raw
+    interval_scale: float = 1.5  # widen the bootstrap half-widths (log scale): the raw
     #                               bootstrap under-covers (docs/identify.md, coverage)
 
     @property
@@ -156,8 +156,9 @@ def _clip_path(xs: np.ndarray, cap: float) -> tuple[np.ndarray, int]:
     return xs, k
 
 
-def model_x(t: np.ndarray, q: float, theta, *, cap: float, dt: float = DEFAULT_DT
-            ) -> tuple[np.ndarray, float]:
+def model_x(
+    t: np.ndarray, q: float, theta, *, cap: float, dt: float = DEFAULT_DT
+) -> tuple[np.ndarray, float]:
     """Noise-free ``x`` from rest at times ``t`` (s), clipped at ``cap``, and the model's
     closure time (s; first crossing of ``cap``, linear in the step; NaN: none)."""
     from valvectl.sim.kernel import integrate_given_noise
@@ -185,7 +186,7 @@ def model_x(t: np.ndarray, q: float, theta, *, cap: float, dt: float = DEFAULT_D
         xi[k] = x_raw[k]
     else:
         yi[k] = 0.0
-    yi[k + 1:] = 0.0
+    yi[k + 1 :] = 0.0
     v = _hermite(tau, dt, xi, yi, cap)
     v[tau >= grid[k]] = cap
     return v, t_close
@@ -199,8 +200,12 @@ def _hermite(tau: np.ndarray, dt: float, xs: np.ndarray, ys: np.ndarray, cap: fl
     x0, x1, y0, y1 = xs[j], xs[j + 1], ys[j] * dt, ys[j + 1] * dt
     s2 = s * s
     s3 = s2 * s
-    v = (2 * s3 - 3 * s2 + 1) * x0 + (s3 - 2 * s2 + s) * y0 + (-2 * s3 + 3 * s2) * x1 \
+    v = (
+        (2 * s3 - 3 * s2 + 1) * x0
+        + (s3 - 2 * s2 + s) * y0
+        + (-2 * s3 + 3 * s2) * x1
         + (s3 - s2) * y1
+    )
     return np.minimum(v, cap)
 
 
@@ -214,8 +219,7 @@ def theta_u0_star(theta) -> float:
     return u0_star(Params(abar=float(abar), zeta=float(zeta), lam=float(lam)), tol=1e-7)
 
 
-def fast_u0_star(theta, *, tol: float = 1e-6, dt: float = 0.02,
-                 t_end: float = 150.0) -> float:
+def fast_u0_star(theta, *, tol: float = 1e-6, dt: float = 0.02, t_end: float = 150.0) -> float:
     """``U0_star`` for the bootstrap replicates (~100x faster than :func:`theta_u0_star`):
     the same bisection and the same exact decision (energy below the saddle's barrier on
     the well's side: trapped; ``x >= 1``: diverged), but each run is the compiled rk4
@@ -241,8 +245,8 @@ def fast_u0_star(theta, *, tol: float = 1e-6, dt: float = 0.02,
         if not np.all(xs < 1.0):
             return True
         x, y = float(xs[-1]), float(ys[-1])
-        e = 0.5 * y * y - (x ** 3 / (3 * lam) - (1 - u0 * u0) * x * x / 2 + u0 * u0 * abar * x)
-        barrier = -(xs_ ** 3 / (3 * lam) - (1 - u0 * u0) * xs_ ** 2 / 2 + u0 * u0 * abar * xs_)
+        e = 0.5 * y * y - (x**3 / (3 * lam) - (1 - u0 * u0) * x * x / 2 + u0 * u0 * abar * x)
+        barrier = -(xs_**3 / (3 * lam) - (1 - u0 * u0) * xs_**2 / 2 + u0 * u0 * abar * xs_)
         if e < barrier and x < xs_:
             return False
         return diverges_from_rest(u0, p)
@@ -279,10 +283,8 @@ class _Problem:
         self.free = [p for p in PARAM_NAMES if p not in opts.fixed]
         self.fixed = dict(opts.fixed)
         self.masks = [_valid(tr) for tr in trials]
-        self.obs = [_obs_clipped(tr, self.cap)[m] for tr, m in zip(trials, self.masks,
-                                                                   strict=True)]
-        self.ts = [np.asarray(tr.t, float)[m] for tr, m in zip(trials, self.masks,
-                                                                strict=True)]
+        self.obs = [_obs_clipped(tr, self.cap)[m] for tr, m in zip(trials, self.masks, strict=True)]
+        self.ts = [np.asarray(tr.t, float)[m] for tr, m in zip(trials, self.masks, strict=True)]
         self.w = weights if weights is not None else [np.ones(o.size) for o in self.obs]
 
     def theta(self, p):
@@ -291,8 +293,10 @@ class _Problem:
         return tuple(vals[k] for k in PARAM_NAMES)
 
     def curves(self, theta):
-        return [model_x(t, tr.q, theta, cap=self.cap, dt=self.opts.dt)
-                for t, tr in zip(self.ts, self.trials, strict=True)]
+        return [
+            model_x(t, tr.q, theta, cap=self.cap, dt=self.opts.dt)
+            for t, tr in zip(self.ts, self.trials, strict=True)
+        ]
 
     def residuals(self, p, obs=None):
         theta = self.theta(p)
@@ -313,15 +317,26 @@ def _solve(prob: _Problem, p0, obs=None, *, max_nfev=200):
     lo = np.array([_LOG_BOUNDS[k][0] for k in prob.free])
     hi = np.array([_LOG_BOUNDS[k][1] for k in prob.free])
     p0 = np.clip(np.asarray(p0, float), lo + 1e-9, hi - 1e-9)
-    sol = least_squares(prob.residuals, p0, args=(obs,) if obs is not None else (),
-                        bounds=(lo, hi), diff_step=1e-4, x_scale=1.0, max_nfev=max_nfev,
-                        method="trf")
+    sol = least_squares(
+        prob.residuals,
+        p0,
+        args=(obs,) if obs is not None else (),
+        bounds=(lo, hi),
+        diff_step=1e-4,
+        x_scale=1.0,
+        max_nfev=max_nfev,
+        method="trf",
+    )
     return sol.x, float(2.0 * sol.cost), bool(sol.status > 0)
 
 
 # log-space bounds (physical ranges wide enough for any cone of this family)
-_LOG_BOUNDS = {"omega": (math.log(1e-3), math.log(1e4)), "zeta": (math.log(1e-3), math.log(5.0)),
-               "lam": (math.log(1e-3), math.log(50.0)), "abar": (math.log(1e-4), math.log(50.0))}
+_LOG_BOUNDS = {
+    "omega": (math.log(1e-3), math.log(1e4)),
+    "zeta": (math.log(1e-3), math.log(5.0)),
+    "lam": (math.log(1e-3), math.log(50.0)),
+    "abar": (math.log(1e-4), math.log(50.0)),
+}
 
 
 def measurement_noise(trials) -> float:
@@ -342,8 +357,19 @@ def measurement_noise(trials) -> float:
     return max(1.4826 * float(np.median(np.abs(d - np.median(d)))) / math.sqrt(6.0), 1e-5)
 
 
-def noisy_paths(t: np.ndarray, q: float, theta, sigma: float, tau_c_s: float, n: int, *,
-                cap: float, seed: int, iu: int, dt: float = DEFAULT_DT) -> np.ndarray:
+def noisy_paths(
+    t: np.ndarray,
+    q: float,
+    theta,
+    sigma: float,
+    tau_c_s: float,
+    n: int,
+    *,
+    cap: float,
+    seed: int,
+    iu: int,
+    dt: float = DEFAULT_DT,
+) -> np.ndarray:
     """``n`` paths of the noisy model (OU flow noise ``sigma``, correlation ``tau_c_s``)
     from rest, sampled at ``t`` (s), clipped at ``cap``: shape ``(n, t.size)``."""
     # from the submodules, not the lazy package names: the figure pipeline's Make
@@ -355,11 +381,18 @@ def noisy_paths(t: np.ndarray, q: float, theta, sigma: float, tau_c_s: float, n:
     omega, zeta, lam, abar = (float(v) for v in theta)
     tau = omega * np.asarray(t, float)
     t_max = max(float(np.max(tau, initial=0.0)), dt) + dt
-    noise = Noise("ou", float(sigma), max(tau_c_s * omega, 1e-6)) if sigma > 0 else \
-        Noise.none()
-    pa = simulate_paths(q / omega, n, Params(abar=abar, zeta=zeta, lam=lam), noise,
-                        t_max=t_max, dt=dt, x_div=max(1.0, cap + 1e-9), seed=int(seed),
-                        iu=int(iu))
+    noise = Noise("ou", float(sigma), max(tau_c_s * omega, 1e-6)) if sigma > 0 else Noise.none()
+    pa = simulate_paths(
+        q / omega,
+        n,
+        Params(abar=abar, zeta=zeta, lam=lam),
+        noise,
+        t_max=t_max,
+        dt=dt,
+        x_div=max(1.0, cap + 1e-9),
+        seed=int(seed),
+        iu=int(iu),
+    )
     out = np.empty((n, tau.size))
     for j in range(n):
         xs, _ = _clip_path(np.where(np.isfinite(pa["x"][j]), pa["x"][j], np.inf), cap)
@@ -372,35 +405,35 @@ class TrialResult:
     name: str
     U0: float
     closed: bool
-    t_close_s: float              # measured (from t0), NaN if open
-    t_close_model_s: float        # the fitted noise-free model's, NaN if it stays open
-    x_final: float                # measured settled level (mean of the last 3 periods)
-    x_minus_model: float          # x_-(U0) of the fit (NaN past the saddle-node)
-    rms: float                    # RMS of x_obs - x_model (clipped, unweighted)
-    rms_z: float                  # its z-score against the bootstrap
+    t_close_s: float  # measured (from t0), NaN if open
+    t_close_model_s: float  # the fitted noise-free model's, NaN if it stays open
+    x_final: float  # measured settled level (mean of the last 3 periods)
+    x_minus_model: float  # x_-(U0) of the fit (NaN past the saddle-node)
+    rms: float  # RMS of x_obs - x_model (clipped, unweighted)
+    rms_z: float  # its z-score against the bootstrap
     misfit: bool
 
 
 @dataclass
 class IdentifyResult:
-    theta: dict                   # name -> estimate
+    theta: dict  # name -> estimate
     lo: dict
     hi: dict
-    bias: dict                    # bootstrap mean - estimate (what remains after weights)
+    bias: dict  # bootstrap mean - estimate (what remains after weights)
     fixed: tuple
     u0_star: float
     u0_star_lo: float
     u0_star_hi: float
-    omega_u0_star: float          # omega U0_star (1/s): Q_star = this * pi r_b^2 L
+    omega_u0_star: float  # omega U0_star (1/s): Q_star = this * pi r_b^2 L
     omega_u0_star_lo: float
     omega_u0_star_hi: float
     trials: list[TrialResult]
     chi2: float
     chi2_z: float
-    chi2_ratio: float             # chi2 / median of the bootstrap's chi2
+    chi2_ratio: float  # chi2 / median of the bootstrap's chi2
     misfit: bool
     misfit_reasons: list[str]
-    sigma: float                  # flow noise used (given or estimated)
+    sigma: float  # flow noise used (given or estimated)
     sigma_estimated: bool
     sigma_m: float
     tau_c_s: float
@@ -409,9 +442,9 @@ class IdentifyResult:
     n_boot: int
     n_boot_ok: int
     method: str
-    boot: np.ndarray              # (n_ok, 5): omega, zeta, lam, abar, U0_star
-    theta_naive: dict             # the unweighted deterministic fit (stage 1)
-    curves: list[np.ndarray]      # fitted model x at each trial's frame times
+    boot: np.ndarray  # (n_ok, 5): omega, zeta, lam, abar, U0_star
+    theta_naive: dict  # the unweighted deterministic fit (stage 1)
+    curves: list[np.ndarray]  # fitted model x at each trial's frame times
     weights: list[np.ndarray]
 
 
@@ -459,8 +492,16 @@ def _start_points(prob: _Problem, opts: FitOptions):
     return pts
 
 
-def estimate_sigma(prob: _Problem, theta, sigma_m: float, *, tau_c_s: float, seed: int,
-                   sigma_ref: float = 0.03, n: int = 16) -> float:
+def estimate_sigma(
+    prob: _Problem,
+    theta,
+    sigma_m: float,
+    *,
+    tau_c_s: float,
+    seed: int,
+    sigma_ref: float = 0.03,
+    n: int = 16,
+) -> float:
     """Moment estimate of the OU flow noise from the stage-1 residuals of the trials
     that neither the data, the model nor any of ``n`` simulated paths (at
     ``sigma_ref``) close: there the response of x to the noise is ~linear, so
@@ -469,15 +510,26 @@ def estimate_sigma(prob: _Problem, theta, sigma_m: float, *, tau_c_s: float, see
     estimate low by up to 2x.)"""
     num = den = 0.0
     curves = prob.curves(theta)
-    for i, (t, tr, o, (m, tcm)) in enumerate(zip(prob.ts, prob.trials, prob.obs, curves,
-                                                  strict=True)):
+    for i, (t, tr, o, (m, tcm)) in enumerate(
+        zip(prob.ts, prob.trials, prob.obs, curves, strict=True)
+    ):
         if tr.closed or np.isfinite(tcm):
             continue
-        paths = noisy_paths(t, tr.q, theta, sigma_ref, tau_c_s, n, cap=prob.cap,
-                            seed=seed + 7919, iu=i, dt=prob.opts.dt)
+        paths = noisy_paths(
+            t,
+            tr.q,
+            theta,
+            sigma_ref,
+            tau_c_s,
+            n,
+            cap=prob.cap,
+            seed=seed + 7919,
+            iu=i,
+            dt=prob.opts.dt,
+        )
         if np.any(paths >= prob.cap):
             continue
-        num += float(np.sum((o - m) ** 2)) - o.size * sigma_m ** 2
+        num += float(np.sum((o - m) ** 2)) - o.size * sigma_m**2
         den += float(np.sum(paths.var(axis=0)))
     if den <= 0:
         return 0.0
@@ -489,10 +541,20 @@ def _weights(prob: _Problem, theta, sigma, sigma_m, opts: FitOptions):
     for i, (t, tr) in enumerate(zip(prob.ts, prob.trials, strict=True)):
         var = np.zeros(t.size)
         if sigma > 0:
-            paths = noisy_paths(t, tr.q, theta, sigma, opts.tau_c_s, opts.n_weight_paths,
-                                cap=prob.cap, seed=opts.seed + 104729, iu=i, dt=opts.dt)
+            paths = noisy_paths(
+                t,
+                tr.q,
+                theta,
+                sigma,
+                opts.tau_c_s,
+                opts.n_weight_paths,
+                cap=prob.cap,
+                seed=opts.seed + 104729,
+                iu=i,
+                dt=opts.dt,
+            )
             var = paths.var(axis=0)
-        out.append(1.0 / np.sqrt(sigma_m ** 2 + var))
+        out.append(1.0 / np.sqrt(sigma_m**2 + var))
     return out
 
 
@@ -526,8 +588,9 @@ def _z(value: float, sample: np.ndarray) -> float:
     return (math.log(value) - float(s.mean())) / max(sd, 1e-12)
 
 
-def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
-             progress=None) -> IdentifyResult:
+def identify(
+    trials: list[TrialData], opts: FitOptions = FitOptions(), *, progress=None
+) -> IdentifyResult:
     """Fit Eq. 3 from rest to all trials jointly (see the module docstring)."""
     from valvectl.sim.model import Params, equilibria
 
@@ -549,8 +612,7 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
     if est:
         # the white frame-to-frame noise (not the floor) is what the residuals contain
         # besides the flow noise's response
-        sigma = estimate_sigma(prob0, theta1, sigma_m_raw, tau_c_s=opts.tau_c_s,
-                               seed=opts.seed)
+        sigma = estimate_sigma(prob0, theta1, sigma_m_raw, tau_c_s=opts.tau_c_s, seed=opts.seed)
     # stage 2: flow-noise weights, refit (twice: the weights at the refined estimate)
     prob, p2 = _weighted_stage(prob0, p1, sigma, sigma_m, opts)
     theta = prob.theta(p2)
@@ -558,8 +620,10 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
     r = prob.residuals(p2)
     chi2 = float(r @ r)
     curves = prob.curves(theta)
-    rms = [float(np.sqrt(np.mean((o - m) ** 2))) if o.size else float("nan")
-           for o, (m, _) in zip(prob.obs, curves, strict=True)]
+    rms = [
+        float(np.sqrt(np.mean((o - m) ** 2))) if o.size else float("nan")
+        for o, (m, _) in zip(prob.obs, curves, strict=True)
+    ]
     u0s = theta_u0_star(theta)
 
     # stage 3: parametric bootstrap
@@ -568,9 +632,21 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
     chi2_b = np.full(B, np.nan)
     rms_b = np.full((B, len(trials)), np.nan)
     if B > 0:
-        sims = [noisy_paths(t, tr.q, theta, sigma, opts.tau_c_s, B, cap=prob.cap,
-                            seed=opts.seed + 1, iu=i, dt=opts.dt)
-                for i, (t, tr) in enumerate(zip(prob.ts, prob.trials, strict=True))]
+        sims = [
+            noisy_paths(
+                t,
+                tr.q,
+                theta,
+                sigma,
+                opts.tau_c_s,
+                B,
+                cap=prob.cap,
+                seed=opts.seed + 1,
+                iu=i,
+                dt=opts.dt,
+            )
+            for i, (t, tr) in enumerate(zip(prob.ts, prob.trials, strict=True))
+        ]
         rng = np.random.default_rng(opts.seed + 2)
         for b in range(B):
             obs_b = []
@@ -578,7 +654,7 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
                 xb = s[b] + rng.normal(0.0, sigma_m, s.shape[1])
                 closed_at = np.flatnonzero(s[b] >= prob.cap)
                 if closed_at.size:
-                    xb[closed_at[0]:] = prob.cap
+                    xb[closed_at[0] :] = prob.cap
                 obs_b.append(np.minimum(xb, prob.cap))
             if opts.boot_full:
                 pr_b = _with_obs(prob0, obs_b, sigma_m)
@@ -601,8 +677,8 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
             k0 = 0
             for i, o in enumerate(obs_b):
                 w = wb[i]
-                seg = rb[k0:k0 + o.size] / w
-                rms_b[b, i] = float(np.sqrt(np.mean(seg ** 2))) if o.size else np.nan
+                seg = rb[k0 : k0 + o.size] / w
+                rms_b[b, i] = float(np.sqrt(np.mean(seg**2))) if o.size else np.nan
                 k0 += o.size
     good = np.all(np.isfinite(reps), axis=1)
     boot = reps[good]
@@ -636,9 +712,11 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
     chi2_ratio = chi2 / float(np.median(chi2_b[good])) if good.any() else float("nan")
     reasons = []
     if np.isfinite(chi2_z) and chi2_z > opts.misfit_z and chi2_ratio > opts.misfit_ratio:
-        reasons.append(f"chi2 = {chi2:.4g} is {chi2_ratio:.2f} x the bootstrap's median "
-                       f"({chi2_z:.1f} sd on a log scale): the data are not what the fitted "
-                       "model and its noise produce")
+        reasons.append(
+            f"chi2 = {chi2:.4g} is {chi2_ratio:.2f} x the bootstrap's median "
+            f"({chi2_z:.1f} sd on a log scale): the data are not what the fitted "
+            "model and its noise produce"
+        )
     params = Params(abar=theta[3], zeta=theta[1], lam=theta[2])
     per = []
     for i, (tr, (_m, tcm)) in enumerate(zip(trials, curves, strict=True)):
@@ -648,27 +726,57 @@ def identify(trials: list[TrialData], opts: FitOptions = FitOptions(), *,
         rr = (rms[i] / float(np.median(rms_b[good, i]))) ** 2 if good.any() else np.nan
         bad = bool(np.isfinite(rz) and rz > opts.misfit_z and rr > opts.misfit_ratio)
         if bad:
-            reasons.append(f"trial {tr.name}: rms {rms[i]:.3g} is {rz:.1f} sd above the "
-                           "bootstrap's")
-        per.append(TrialResult(
-            name=tr.name, U0=float(u0), closed=tr.closed,
-            t_close_s=float(tr.t_close), t_close_model_s=float(tcm),
-            x_final=_settled_level(tr, theta[0]), x_minus_model=float(xm[0]),
-            rms=rms[i], rms_z=rz, misfit=bad))
+            reasons.append(
+                f"trial {tr.name}: rms {rms[i]:.3g} is {rz:.1f} sd above the bootstrap's"
+            )
+        per.append(
+            TrialResult(
+                name=tr.name,
+                U0=float(u0),
+                closed=tr.closed,
+                t_close_s=float(tr.t_close),
+                t_close_model_s=float(tcm),
+                x_final=_settled_level(tr, theta[0]),
+                x_minus_model=float(xm[0]),
+                rms=rms[i],
+                rms_z=rz,
+                misfit=bad,
+            )
+        )
     if boot.shape[0] < max(5, B // 2) and B > 0:
         reasons.append(f"only {boot.shape[0]} of {B} bootstrap refits succeeded")
     return IdentifyResult(
-        theta=dict(zip(PARAM_NAMES, theta, strict=True)), lo=lo, hi=hi, bias=bias,
-        fixed=tuple(k for k in PARAM_NAMES if k in opts.fixed), u0_star=u0s,
-        u0_star_lo=us_lo, u0_star_hi=us_hi, omega_u0_star=wu_est, omega_u0_star_lo=wu_lo,
-        omega_u0_star_hi=wu_hi, trials=per, chi2=chi2, chi2_z=chi2_z,
+        theta=dict(zip(PARAM_NAMES, theta, strict=True)),
+        lo=lo,
+        hi=hi,
+        bias=bias,
+        fixed=tuple(k for k in PARAM_NAMES if k in opts.fixed),
+        u0_star=u0s,
+        u0_star_lo=us_lo,
+        u0_star_hi=us_hi,
+        omega_u0_star=wu_est,
+        omega_u0_star_lo=wu_lo,
+        omega_u0_star_hi=wu_hi,
+        trials=per,
+        chi2=chi2,
+        chi2_z=chi2_z,
         chi2_ratio=chi2_ratio,
-        misfit=bool(reasons), misfit_reasons=reasons, sigma=float(sigma),
-        sigma_estimated=est, sigma_m=sigma_m, tau_c_s=opts.tau_c_s,
-        observation=opts.observation, cap=prob.cap, n_boot=B, n_boot_ok=int(boot.shape[0]),
-        method="wls+bootstrap", boot=boot,
+        misfit=bool(reasons),
+        misfit_reasons=reasons,
+        sigma=float(sigma),
+        sigma_estimated=est,
+        sigma_m=sigma_m,
+        tau_c_s=opts.tau_c_s,
+        observation=opts.observation,
+        cap=prob.cap,
+        n_boot=B,
+        n_boot_ok=int(boot.shape[0]),
+        method="wls+bootstrap",
+        boot=boot,
         theta_naive=dict(zip(PARAM_NAMES, theta1, strict=True)),
-        curves=[m for m, _ in curves], weights=prob.w)
+        curves=[m for m, _ in curves],
+        weights=prob.w,
+    )
 
 
 # ----------------------------------------------------------- the SI's own procedure
@@ -678,10 +786,10 @@ class SIRoute:
     the threshold, the threshold bracketed by the open and closed trials."""
 
     trial: str
-    hump: float          # x_+,exp: the maximum of x over the first 1.5 periods after t0
-    level: float         # x_-,exp: mean of x over the last 3 periods
-    ratio: float         # hump / level (fed to calibrate as R; min(R, 1/R) is used)
-    u0_star: float       # midpoint of the largest open and the smallest closed U0
+    hump: float  # x_+,exp: the maximum of x over the first 1.5 periods after t0
+    level: float  # x_-,exp: mean of x over the last 3 periods
+    ratio: float  # hump / level (fed to calibrate as R; min(R, 1/R) is used)
+    u0_star: float  # midpoint of the largest open and the smallest closed U0
     abar: float
     omega: float
     lam: float = float("nan")
@@ -697,8 +805,16 @@ def si_route(trials: list[TrialData], omega: float, abar: float) -> SIRoute:
     closed = np.array([tr.closed for tr in trials])
     nan = float("nan")
     if closed.all() or not closed.any():
-        return SIRoute("", nan, nan, nan, nan, abar, omega,
-                       error="needs open and closed trials to bracket the threshold")
+        return SIRoute(
+            "",
+            nan,
+            nan,
+            nan,
+            nan,
+            abar,
+            omega,
+            error="needs open and closed trials to bracket the threshold",
+        )
     i_open = int(np.flatnonzero(~closed)[np.argmax(u0[~closed])])
     u_closed = float(u0[closed].min())
     u_star = 0.5 * (float(u0[i_open]) + u_closed) if u_closed > u0[i_open] else nan
@@ -723,7 +839,22 @@ def si_route(trials: list[TrialData], omega: float, abar: float) -> SIRoute:
     return out
 
 
-__all__ = ["TrialData", "FitOptions", "IdentifyResult", "TrialResult", "SIRoute",
-           "identify", "si_route", "model_x", "noisy_paths", "x_from_area", "x_from_dS",
-           "x_cap", "observe_true_x", "theta_u0_star", "fast_u0_star", "OBSERVATIONS",
-           "PARAM_NAMES"]
+__all__ = [
+    "TrialData",
+    "FitOptions",
+    "IdentifyResult",
+    "TrialResult",
+    "SIRoute",
+    "identify",
+    "si_route",
+    "model_x",
+    "noisy_paths",
+    "x_from_area",
+    "x_from_dS",
+    "x_cap",
+    "observe_true_x",
+    "theta_u0_star",
+    "fast_u0_star",
+    "OBSERVATIONS",
+    "PARAM_NAMES",
+]

@@ -59,7 +59,7 @@ def canonical_seide_form(form: str) -> str:
 def seide_force(E_Pa: float, nu: float, e_m: float, alpha_rad: float) -> float:
     """``f_s = 4 pi sqrt(Y B) cos^2 alpha`` (N), ``Y = E e``, ``B = E e^3/(12(1-nu^2))``."""
     Y = E_Pa * e_m
-    B = E_Pa * e_m ** 3 / (12.0 * (1.0 - nu * nu))
+    B = E_Pa * e_m**3 / (12.0 * (1.0 - nu * nu))
     return 4.0 * math.pi * math.sqrt(Y * B) * math.cos(alpha_rad) ** 2
 
 
@@ -68,13 +68,21 @@ def form_nu(form: str, nu: float) -> float:
     return 0.0 if canonical_seide_form(form) == "annulus_nu0" else nu
 
 
-def seide_pressure(E_Pa: float, nu: float, e_m: float, alpha_rad: float, r_b_m: float,
-                   r_o_m: float, *, form: str = "as_written") -> float:
+def seide_pressure(
+    E_Pa: float,
+    nu: float,
+    e_m: float,
+    alpha_rad: float,
+    r_b_m: float,
+    r_o_m: float,
+    *,
+    form: str = "as_written",
+) -> float:
     """Seide buckling pressure ``p_s`` (Pa) in one of :data:`SEIDE_FORMS`:
     ``as_written`` ``f_s / (r_b^2 - r_o^2)``, ``annulus`` ``f_s / (pi (r_b^2 - r_o^2))``,
     ``annulus_nu0`` the annulus with nu = 0 in B."""
     form = canonical_seide_form(form)
-    a = r_b_m ** 2 - r_o_m ** 2
+    a = r_b_m**2 - r_o_m**2
     if form != "as_written":
         a *= math.pi
     return seide_force(E_Pa, form_nu(form, nu), e_m, alpha_rad) / a
@@ -83,14 +91,29 @@ def seide_pressure(E_Pa: float, nu: float, e_m: float, alpha_rad: float, r_b_m: 
 def seide_from_cone(cone, form: str = "as_written") -> float:
     """:func:`seide_pressure` of a :class:`valvectl.config.Cone` (Pa)."""
     g, m = cone.geometry, cone.material
-    return seide_pressure(m.E_Pa, m.nu, g.thickness_mm * 1e-3, math.radians(g.alpha_deg),
-                          g.r_b_mm * 1e-3, g.r_o_mm * 1e-3, form=form)
+    return seide_pressure(
+        m.E_Pa,
+        m.nu,
+        g.thickness_mm * 1e-3,
+        math.radians(g.alpha_deg),
+        g.r_b_mm * 1e-3,
+        g.r_o_mm * 1e-3,
+        form=form,
+    )
 
 
-def seide_readings(E_Pa: float, nu: float, e_m: float, r_b_m: float, r_o_m: float,
-                   alphas_deg=(10.0, 20.0)) -> list[dict]:
+def seide_readings(
+    E_Pa: float, nu: float, e_m: float, r_b_m: float, r_o_m: float, alphas_deg=(10.0, 20.0)
+) -> list[dict]:
     """``p_s`` for each form x alpha, to document the ambiguity (``area``: the key's
     name before ``form``, kept for old readers)."""
-    return [{"alpha_deg": a, "form": f, "area": f,
-             "p_s_Pa": seide_pressure(E_Pa, nu, e_m, math.radians(a), r_b_m, r_o_m, form=f)}
-            for a in alphas_deg for f in SEIDE_FORMS]
+    return [
+        {
+            "alpha_deg": a,
+            "form": f,
+            "area": f,
+            "p_s_Pa": seide_pressure(E_Pa, nu, e_m, math.radians(a), r_b_m, r_o_m, form=f),
+        }
+        for a in alphas_deg
+        for f in SEIDE_FORMS
+    ]

@@ -47,8 +47,10 @@ class Artifacts:
         return self.path(scene, step).is_file()
 
     def _rebuild(self, scene: str, step: str) -> str:
-        return (f"run `make {self.path(scene, step)}` or `valvectl figures step "
-                f"configs/scenes/{scene}.toml {step}`")
+        return (
+            f"run `make {self.path(scene, step)}` or `valvectl figures step "
+            f"configs/scenes/{scene}.toml {step}`"
+        )
 
     def h5(self, scene: str, step: str):
         """The open ``h5py.File`` (None when absent and ``missing_ok``)."""
@@ -66,16 +68,20 @@ class Artifacts:
 
     def _damaged(self, scene: str, step: str, what: str, exc: BaseException) -> DataError:
         msg = str(exc).splitlines()[0][:160] if str(exc) else exc.__class__.__name__
-        return DataError(f"damaged build artifact: {what} is not readable ({msg}); rebuild "
-                         f"it ({self._rebuild(scene, step)})", path=self.path(scene, step))
+        return DataError(
+            f"damaged build artifact: {what} is not readable ({msg}); rebuild "
+            f"it ({self._rebuild(scene, step)})",
+            path=self.path(scene, step),
+        )
 
     def _absent(self, scene: str, step: str, what: str) -> None:
         if not self.missing_ok:
-            raise DataError(f"artifact has no {what}; rebuild it "
-                            f"({self._rebuild(scene, step)})", path=self.path(scene, step))
+            raise DataError(
+                f"artifact has no {what}; rebuild it ({self._rebuild(scene, step)})",
+                path=self.path(scene, step),
+            )
 
-    def get(self, scene: str, step: str, name: str, *,
-            old: str | None = None) -> np.ndarray | None:
+    def get(self, scene: str, step: str, name: str, *, old: str | None = None) -> np.ndarray | None:
         """Dataset ``name`` as an array (None when absent and ``missing_ok``; ``old``:
         where an artifact written before the labelled layout has it)."""
         f = self.h5(scene, step)
@@ -93,10 +99,16 @@ class Artifacts:
             arr = f[name][()]
         except _READ_ERRORS as exc:
             raise self._damaged(scene, step, what, exc) from None
-        if (isinstance(arr, np.ndarray) and arr.dtype.kind == "f" and arr.size
-                and np.all(np.isnan(arr))):  # a step never writes that: damage or a hand
-            raise DataError(f"artifact's {what} is all NaN; {self._rebuild(scene, step)}",
-                            path=self.path(scene, step))
+        if (
+            isinstance(arr, np.ndarray)
+            and arr.dtype.kind == "f"
+            and arr.size
+            and np.all(np.isnan(arr))
+        ):  # a step never writes that: damage or a hand
+            raise DataError(
+                f"artifact's {what} is all NaN; {self._rebuild(scene, step)}",
+                path=self.path(scene, step),
+            )
         return arr
 
     def attrs(self, scene: str, step: str, group: str = "/") -> dict | None:
@@ -114,8 +126,9 @@ class Artifacts:
         except _READ_ERRORS as exc:
             raise self._damaged(scene, step, f"group {group}", exc) from None
 
-    def table(self, scene: str, step: str, name: str, *,
-              old: str | None = None) -> dict[str, np.ndarray] | None:
+    def table(
+        self, scene: str, step: str, name: str, *, old: str | None = None
+    ) -> dict[str, np.ndarray] | None:
         """A compound dataset as ``{column: array}`` (strings decoded)."""
         arr = self.get(scene, step, name, old=old)
         if arr is None:

@@ -32,17 +32,18 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
     """
     path = Path(path)
     if path.is_dir():
-        raise ConfigError("is a folder, not a file: cannot write the output there",
-                          path=path)
+        raise ConfigError("is a folder, not a file: cannot write the output there", path=path)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         sfx = path.suffix if suffix is None else suffix
         remove_stale_temporaries(path, sfx)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{_HOST}-{os.getpid()}.",
-                                   suffix=f".tmp{sfx}", dir=path.parent)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{path.name}.{_HOST}-{os.getpid()}.", suffix=f".tmp{sfx}", dir=path.parent
+        )
     except OSError as exc:
-        raise ConfigError(f"cannot write the output here ({exc.strerror or exc})",
-                          path=path) from exc
+        raise ConfigError(
+            f"cannot write the output here ({exc.strerror or exc})", path=path
+        ) from exc
     os.close(fd)
     tmp_path = Path(tmp)
     # mkstemp creates 0600; give the result the permissions a plain open() would.
@@ -57,10 +58,12 @@ def atomic_path(path: str | os.PathLike, *, suffix: str | None = None) -> Iterat
             tmp_path.unlink()
         if isinstance(exc, OSError) and exc.errno in _STORAGE_ERRNOS:
             # the machine's storage, not the user's data: one line, the earlier output kept
-            why = os.strerror(exc.errno)   # h5py's strerror is many lines
-            raise DataError(f"could not write the output ({why}); nothing was "
-                            "written and an earlier file at this path is unchanged",
-                            path=path) from exc
+            why = os.strerror(exc.errno)  # h5py's strerror is many lines
+            raise DataError(
+                f"could not write the output ({why}); nothing was "
+                "written and an earlier file at this path is unchanged",
+                path=path,
+            ) from exc
         raise
 
 
@@ -83,8 +86,10 @@ def _alive(pid: int) -> bool:
 
 def remove_stale_temporaries(path: Path, sfx: str) -> list[Path]:
     """Remove temporaries of ``path`` left by dead writers on this host; return them."""
-    pat = re.compile(rf"^\.{re.escape(path.name)}\.(?P<host>[A-Za-z0-9_]+)-(?P<pid>\d+)\."
-                     rf"[^/]+\.tmp{re.escape(sfx)}$")
+    pat = re.compile(
+        rf"^\.{re.escape(path.name)}\.(?P<host>[A-Za-z0-9_]+)-(?P<pid>\d+)\."
+        rf"[^/]+\.tmp{re.escape(sfx)}$"
+    )
     removed = []
     try:
         entries = list(path.parent.iterdir())
@@ -103,8 +108,9 @@ def remove_stale_temporaries(path: Path, sfx: str) -> list[Path]:
     return removed
 
 
-def writable_folder(folder: str | os.PathLike, *, option: str = "--out",
-                    create: bool = True) -> Path:
+def writable_folder(
+    folder: str | os.PathLike, *, option: str = "--out", create: bool = True
+) -> Path:
     """``folder`` (created with its parents when ``create``), or ``ConfigError`` naming
     it and ``option`` when it cannot be created or a file cannot be made in it.
 
@@ -117,11 +123,11 @@ def writable_folder(folder: str | os.PathLike, *, option: str = "--out",
     try:
         if create:
             folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=".valvectl-write-test.", suffix=".tmp",
-                                   dir=folder)
+        fd, tmp = tempfile.mkstemp(prefix=".valvectl-write-test.", suffix=".tmp", dir=folder)
     except OSError as exc:
-        raise ConfigError(f"option {option}: cannot write in the folder {folder} "
-                          f"({exc.strerror or exc})") from None
+        raise ConfigError(
+            f"option {option}: cannot write in the folder {folder} ({exc.strerror or exc})"
+        ) from None
     os.close(fd)
     with contextlib.suppress(OSError):
         os.unlink(tmp)
@@ -134,18 +140,22 @@ def refuse_overwriting(path: str | os.PathLike, inputs, *, option: str = "--out"
     out = Path(path)
     try:
         out.resolve()
-    except (OSError, RuntimeError) as exc:   # a symlink loop
+    except (OSError, RuntimeError) as exc:  # a symlink loop
         raise ConfigError(f"{option}: cannot use this output path ({exc})", path=path) from None
     for inp in inputs:
         p = Path(inp)
         try:
-            same = (os.path.samefile(out, p) if out.exists() and p.exists()
-                    else out.resolve() == p.resolve())
+            same = (
+                os.path.samefile(out, p)
+                if out.exists() and p.exists()
+                else out.resolve() == p.resolve()
+            )
         except (OSError, RuntimeError):
-            continue   # an input that cannot be resolved cannot be this output
+            continue  # an input that cannot be resolved cannot be this output
         if same:
-            raise ConfigError(f"{option} would overwrite the input {inp}; choose another "
-                              "output path", path=path)
+            raise ConfigError(
+                f"{option} would overwrite the input {inp}; choose another output path", path=path
+            )
 
 
 def output_folder(path: str | os.PathLike, *, option: str = "--out") -> Path:
@@ -159,13 +169,15 @@ def output_folder(path: str | os.PathLike, *, option: str = "--out") -> Path:
     try:
         p.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise ConfigError(f"{option}: cannot create the output folder "
-                          f"({exc.strerror or exc})", path=p) from None
+        raise ConfigError(
+            f"{option}: cannot create the output folder ({exc.strerror or exc})", path=p
+        ) from None
     try:
         fd, probe = tempfile.mkstemp(prefix=".valvectl-write-test.", dir=p)
     except OSError as exc:
-        raise ConfigError(f"{option}: cannot write into the output folder "
-                          f"({exc.strerror or exc})", path=p) from None
+        raise ConfigError(
+            f"{option}: cannot write into the output folder ({exc.strerror or exc})", path=p
+        ) from None
     os.close(fd)
     with contextlib.suppress(OSError):
         os.unlink(probe)

@@ -13,7 +13,10 @@ def write_sha256sums(folder: str | os.PathLike, name: str = "SHA256SUMS") -> Pat
     from valvectl.io.atomic import write_text_atomic
 
     folder = Path(folder)
-    sums = [f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}"
-            for p in sorted(folder.iterdir()) if p.is_file() and p.name != name]
+    sums = [
+        f"{hashlib.sha256(p.read_bytes()).hexdigest()}  {p.name}"
+        for p in sorted(folder.iterdir())
+        if p.is_file() and p.name != name
+    ]
     write_text_atomic(folder / name, "\n".join(sums) + "\n")
     return folder / name

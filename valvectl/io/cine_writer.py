@@ -40,13 +40,27 @@ def time64(seconds: float) -> int:
     return int(round(seconds * 2**32))
 
 
-def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp: int | None = None,
-               packed: int = 0, bottom_up: bool = True, first_image_no: int = 0,
-               frame_rate: int = 1000, times: np.ndarray | None = None,
-               trigger_time: float = 1.6e9, time_tag: int | None = 1002,
-               exposure: float | None = 1e-4, annotation: bytes = b"",
-               setup_length: int = SETUP_LENGTH, cfa: int = 0, compression: int = 0,
-               bi_compression: int | None = None, bi_bit_count: int | None = None) -> Path:
+def write_cine(
+    path: str | Path,
+    frames: np.ndarray,
+    *,
+    bits: int = 16,
+    real_bpp: int | None = None,
+    packed: int = 0,
+    bottom_up: bool = True,
+    first_image_no: int = 0,
+    frame_rate: int = 1000,
+    times: np.ndarray | None = None,
+    trigger_time: float = 1.6e9,
+    time_tag: int | None = 1002,
+    exposure: float | None = 1e-4,
+    annotation: bytes = b"",
+    setup_length: int = SETUP_LENGTH,
+    cfa: int = 0,
+    compression: int = 0,
+    bi_compression: int | None = None,
+    bi_bit_count: int | None = None,
+) -> Path:
     """Write a grey ``.cine``.
 
     frames : (n, h, w) uint8/uint16, rows top-down.
@@ -71,15 +85,15 @@ def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp
     if bi_bit_count is not None:  # some writers put the significant bits here
         bit_count = bi_bit_count
     setup = bytearray(setup_length)
-    struct.pack_into("<H", setup, 0, min(frame_rate, 65535))       # FrameRate16
+    struct.pack_into("<H", setup, 0, min(frame_rate, 65535))  # FrameRate16
     setup[140:142] = b"ST"
-    struct.pack_into("<H", setup, 142, setup_length)                # Length
+    struct.pack_into("<H", setup, 142, setup_length)  # Length
     if setup_length >= 772:
-        struct.pack_into("<I", setup, 768, frame_rate)              # FrameRate
+        struct.pack_into("<I", setup, 768, frame_rate)  # FrameRate
     if setup_length >= 804:
-        struct.pack_into("<I", setup, 800, 649)                     # SoftwareVersion
+        struct.pack_into("<I", setup, 800, 649)  # SoftwareVersion
     if setup_length >= 812:
-        struct.pack_into("<I", setup, 808, cfa)                     # CFA
+        struct.pack_into("<I", setup, 808, cfa)  # CFA
     if setup_length >= 900:
         struct.pack_into("<I", setup, 896, real_bpp or (packed or bits))  # RealBPP
 
@@ -89,8 +103,10 @@ def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp
         blocks.append((time_tag, np.array(t64, dtype="<u8").tobytes()))
     if exposure is not None:
         blocks.append((1003, np.full(n, int(exposure * 2**32), dtype="<u4").tobytes()))
-    tags = b"".join(struct.pack("<IHH", 8 + len(data), typ, int(k < len(blocks) - 1)) + data
-                    for k, (typ, data) in enumerate(blocks))
+    tags = b"".join(
+        struct.pack("<IHH", 8 + len(data), typ, int(k < len(blocks) - 1)) + data
+        for k, (typ, data) in enumerate(blocks)
+    )
 
     off_bih = 44
     off_setup = off_bih + 40
@@ -100,11 +116,24 @@ def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp
     per_image = ann_size + image_size
     offsets = first_image + per_image * np.arange(n, dtype=np.int64)
 
-    header = struct.pack("<2sHHHiIiIIIIQ", b"CI", 44, compression, 1, first_image_no, n,
-                         first_image_no, n, off_bih, off_setup, off_offsets,
-                         time64(trigger_time))
-    bih = struct.pack("<IiiHHIIiiII", 40, w, h if bottom_up else -h, 1, bit_count, bi_comp,
-                      image_size, 0, 0, 0, 0)
+    header = struct.pack(
+        "<2sHHHiIiIIIIQ",
+        b"CI",
+        44,
+        compression,
+        1,
+        first_image_no,
+        n,
+        first_image_no,
+        n,
+        off_bih,
+        off_setup,
+        off_offsets,
+        time64(trigger_time),
+    )
+    bih = struct.pack(
+        "<IiiHHIIiiII", 40, w, h if bottom_up else -h, 1, bit_count, bi_comp, image_size, 0, 0, 0, 0
+    )
     body = bytearray()
     for fr in frames:
         if packed:
@@ -114,6 +143,7 @@ def write_cine(path: str | Path, frames: np.ndarray, *, bits: int = 16, real_bpp
             data = rows.astype("<u2" if bits == 16 else np.uint8).tobytes()
         body += struct.pack("<I", ann_size) + annotation + struct.pack("<I", image_size) + data
     path = Path(path)
-    path.write_bytes(header + bih + bytes(setup) + tags + offsets.astype("<i8").tobytes()
-                     + bytes(body))
+    path.write_bytes(
+        header + bih + bytes(setup) + tags + offsets.astype("<i8").tobytes() + bytes(body)
+    )
     return path

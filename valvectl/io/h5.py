@@ -29,8 +29,9 @@ from valvectl.provenance import Provenance, to_json
 
 
 @contextlib.contextmanager
-def h5_output(path: str | os.PathLike, provenance: Provenance, *,
-              root_attrs: Mapping[str, Any] | None = None) -> Iterator[h5py.File]:
+def h5_output(
+    path: str | os.PathLike, provenance: Provenance, *, root_attrs: Mapping[str, Any] | None = None
+) -> Iterator[h5py.File]:
     """Open a new HDF5 file for writing, atomically moved to ``path`` on success.
 
     ``root_attrs`` are written beside the provenance in the same atomic write (a figure
@@ -45,7 +46,7 @@ def h5_output(path: str | os.PathLike, provenance: Provenance, *,
             if root_attrs:
                 set_attrs(f, root_attrs)
             yield f
-            f.flush()   # a full disk fails here, while the file can still be discarded
+            f.flush()  # a full disk fails here, while the file can still be discarded
         except BaseException as exc:
             _discard(f)
             code = _storage_errno(exc)
@@ -91,7 +92,7 @@ def _discard(f: h5py.File) -> None:
     if not f.id.valid:
         return
     with contextlib.suppress(Exception):
-        if os.name != "posix":   # the handle is a file descriptor only there
+        if os.name != "posix":  # the handle is a file descriptor only there
             raise OSError
         fd = f.id.get_vfd_handle()
         if isinstance(fd, int) and fd >= 0:
@@ -104,8 +105,15 @@ def _discard(f: h5py.File) -> None:
         f.close()
 
 
-def put(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,
-        compress: bool | str = False, **attrs: Any) -> h5py.Dataset:
+def put(
+    f: h5py.File | h5py.Group,
+    name: str,
+    data: Any,
+    *,
+    units: str,
+    compress: bool | str = False,
+    **attrs: Any,
+) -> h5py.Dataset:
     """Create dataset ``name`` with a mandatory ``units`` attribute.
 
     ``compress``: ``True`` or ``"gzip"`` (level 4, shuffled), ``"lzf"`` (shuffled; fast:
@@ -125,8 +133,15 @@ def put(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,
     return ds
 
 
-def put_coord(f: h5py.File | h5py.Group, name: str, data: Any, *, units: str,
-              long_name: str | None = None, **attrs: Any) -> h5py.Dataset:
+def put_coord(
+    f: h5py.File | h5py.Group,
+    name: str,
+    data: Any,
+    *,
+    units: str,
+    long_name: str | None = None,
+    **attrs: Any,
+) -> h5py.Dataset:
     """A 1-D coordinate: a dataset made a dimension scale named ``name``, so netCDF
     readers (xarray with h5netcdf) see a dimension ``name`` with these values."""
     ds = put(f, name, data, units=units, long_name=long_name, **attrs)
@@ -143,8 +158,10 @@ def attach_dims(ds: h5py.Dataset, *dims: str) -> h5py.Dataset:
     for axis, dim in enumerate(dims):
         scale = group[dim]
         if scale.shape != (ds.shape[axis],):
-            raise ValueError(f"{ds.name}: axis {axis} has {ds.shape[axis]} values, "
-                             f"coordinate {dim} has {scale.shape}")
+            raise ValueError(
+                f"{ds.name}: axis {axis} has {ds.shape[axis]} values, "
+                f"coordinate {dim} has {scale.shape}"
+            )
         ds.dims[axis].attach_scale(scale)
     return ds
 
@@ -179,8 +196,13 @@ def set_nxdata(group: h5py.Group, signal: str, axes: Sequence[str]) -> None:
     group.attrs["axes"] = np.array(list(axes), dtype=h5py.string_dtype("utf-8"))
 
 
-def put_table(f: h5py.File | h5py.Group, name: str, columns: Mapping[str, Sequence],
-              *, units: Mapping[str, str] | None = None) -> h5py.Dataset:
+def put_table(
+    f: h5py.File | h5py.Group,
+    name: str,
+    columns: Mapping[str, Sequence],
+    *,
+    units: Mapping[str, str] | None = None,
+) -> h5py.Dataset:
     """Write a compound (table) dataset; strings are stored as UTF-8 vlen."""
     names = list(columns)
     n = len(columns[names[0]]) if names else 0
@@ -213,8 +235,9 @@ def set_attrs(obj: h5py.HLObject, attrs: Mapping[str, Any]) -> None:
             obj.attrs[k] = v
 
 
-def open_h5(path: str | os.PathLike, *, require: Sequence[str] = (),
-            what: str = "valvectl output") -> h5py.File:
+def open_h5(
+    path: str | os.PathLike, *, require: Sequence[str] = (), what: str = "valvectl output"
+) -> h5py.File:
     """Open an HDF5 input read-only, with clear errors for missing/corrupt/foreign files."""
     p = Path(path)
     if not p.exists():
@@ -242,9 +265,13 @@ def open_h5(path: str | os.PathLike, *, require: Sequence[str] = (),
     return f
 
 
-def check_read_sizes(f: h5py.File | h5py.Group, names: Sequence[str], *,
-                     path: str | os.PathLike | None = None,
-                     limit_bytes: int | None = None) -> None:
+def check_read_sizes(
+    f: h5py.File | h5py.Group,
+    names: Sequence[str],
+    *,
+    path: str | os.PathLike | None = None,
+    limit_bytes: int | None = None,
+) -> None:
     """``DataError`` naming the dataset when one of ``names`` (datasets of ``f``; others
     are skipped) declares more bytes than ``limit_bytes`` (default:
     :func:`valvectl.io.memory.memory_budget`, half the available memory) -- checked
@@ -263,10 +290,13 @@ def check_read_sizes(f: h5py.File | h5py.Group, names: Sequence[str], *,
         except (OSError, RuntimeError, KeyError, ValueError, TypeError):
             continue  # damage: the reader says so
         if need > limit:
-            raise DataError(f"/{name.lstrip('/')} declares {ds.shape} x {ds.dtype} = "
-                            f"{need / 1e9:.3g} GB, more than the {limit / 1e9:.3g} GB a read "
-                            "may take here (half the available memory); refusing to read "
-                            "it", path=path)
+            raise DataError(
+                f"/{name.lstrip('/')} declares {ds.shape} x {ds.dtype} = "
+                f"{need / 1e9:.3g} GB, more than the {limit / 1e9:.3g} GB a read "
+                "may take here (half the available memory); refusing to read "
+                "it",
+                path=path,
+            )
 
 
 def read_json_attr(obj: h5py.HLObject, key: str, default: Any = None) -> Any:

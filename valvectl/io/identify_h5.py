@@ -27,8 +27,9 @@ from valvectl.errors import DataError
 _UNITS = {"omega": "1/s", "zeta": "1", "lam": "1", "abar": "1"}
 
 
-def write_identify(path: str | os.PathLike, outcome, provenance, *, fit_data,
-                   root_attrs=None) -> None:
+def write_identify(
+    path: str | os.PathLike, outcome, provenance, *, fit_data, root_attrs=None
+) -> None:
     """``fit_data``: the :class:`valvectl.fit.identify.TrialData` list that was fitted;
     ``root_attrs``: extra root attributes, in the same atomic write (a figure step's)."""
     from valvectl.fit.identify import PARAM_NAMES
@@ -38,18 +39,36 @@ def write_identify(path: str | os.PathLike, outcome, provenance, *, fit_data,
     summary = outcome.to_json()
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group("identify")
-        set_attrs(g, {"summary": json.dumps(summary, allow_nan=False),
-                      "observation": f_.observation, "method": f_.method})
+        set_attrs(
+            g,
+            {
+                "summary": json.dumps(summary, allow_nan=False),
+                "observation": f_.observation,
+                "method": f_.method,
+            },
+        )
         names = np.array(PARAM_NAMES, dtype=h5_str())
         p = put(g, "param", names, units="1")
         p.make_scale("param")
-        for key, vals in (("estimate", f_.theta), ("lo", f_.lo), ("hi", f_.hi),
-                          ("bias", f_.bias), ("naive", f_.theta_naive)):
-            d = put(g, key, np.array([vals[k] for k in PARAM_NAMES], float),
-                    units="see param_units")
+        for key, vals in (
+            ("estimate", f_.theta),
+            ("lo", f_.lo),
+            ("hi", f_.hi),
+            ("bias", f_.bias),
+            ("naive", f_.theta_naive),
+        ):
+            d = put(
+                g, key, np.array([vals[k] for k in PARAM_NAMES], float), units="see param_units"
+            )
             d.dims[0].attach_scale(p)
-        d = put(g, "fixed", np.array([k in f_.fixed for k in PARAM_NAMES], np.int8), units="1",
-                flag_values=np.array([0, 1], np.int8), flag_meanings="fitted fixed")
+        d = put(
+            g,
+            "fixed",
+            np.array([k in f_.fixed for k in PARAM_NAMES], np.int8),
+            units="1",
+            flag_values=np.array([0, 1], np.int8),
+            flag_meanings="fitted fixed",
+        )
         d.dims[0].attach_scale(p)
         set_attrs(g, {"param_units": json.dumps([_UNITS[k] for k in PARAM_NAMES])})
         n = len(f_.trials)
@@ -67,20 +86,30 @@ def write_identify(path: str | os.PathLike, outcome, provenance, *, fit_data,
         for k, (v, u) in cols.items():
             put(g, k, np.asarray(v, float), units=u).dims[0].attach_scale(tr)
         for k in ("closed", "misfit"):
-            put(g, k, np.array([getattr(t, k) for t in f_.trials], np.int8), units="1",
+            put(
+                g,
+                k,
+                np.array([getattr(t, k) for t in f_.trials], np.int8),
+                units="1",
                 flag_values=np.array([0, 1], np.int8),
-                flag_meanings=f"not_{k} {k}").dims[0].attach_scale(tr)
-        put(g, "video", np.array([i.video for i in outcome.inputs], dtype=h5_str()),
-            units="1").dims[0].attach_scale(tr)
+                flag_meanings=f"not_{k} {k}",
+            ).dims[0].attach_scale(tr)
+        put(
+            g, "video", np.array([i.video for i in outcome.inputs], dtype=h5_str()), units="1"
+        ).dims[0].attach_scale(tr)
         sub = g.create_group("trials")
         for j, (td, xm, w) in enumerate(zip(fit_data, f_.curves, f_.weights, strict=True)):
             h = sub.create_group(f"{j:03d}")
             ok = np.isfinite(np.asarray(td.x, float)) & (np.asarray(td.t) >= 0)
-            tt = put(h, "t", np.asarray(td.t, float)[ok], units="s",
-                     description="time from the flow start")
+            tt = put(
+                h,
+                "t",
+                np.asarray(td.t, float)[ok],
+                units="s",
+                description="time from the flow start",
+            )
             tt.make_scale("t")
-            for k, v in (("x", np.asarray(td.x, float)[ok]), ("x_model", xm),
-                         ("weight", w)):
+            for k, v in (("x", np.asarray(td.x, float)[ok]), ("x_model", xm), ("weight", w)):
                 put(h, k, v, units="1").dims[0].attach_scale(tt)
             set_attrs(h, {"name": td.name, "q_per_s": float(td.q)})
         b = g.create_group("bootstrap")
@@ -113,12 +142,18 @@ def read_identify(path: str | os.PathLike) -> dict:
             g = f["identify"]
             out = json.loads(g.attrs["summary"])
             out["trials_data"] = [
-                {"name": g["trials"][k].attrs["name"],
-                 **{n: np.asarray(g["trials"][k][n][()]) for n in ("t", "x", "x_model",
-                                                                   "weight")}}
-                for k in sorted(g["trials"])]
+                {
+                    "name": g["trials"][k].attrs["name"],
+                    **{
+                        n: np.asarray(g["trials"][k][n][()])
+                        for n in ("t", "x", "x_model", "weight")
+                    },
+                }
+                for k in sorted(g["trials"])
+            ]
             out["bootstrap"] = {k: np.asarray(v[()]) for k, v in g["bootstrap"].items()}
         except (OSError, KeyError, ValueError, TypeError) as exc:
-            raise DataError(f"damaged identify output ({exc.__class__.__name__})",
-                            path=path) from None
+            raise DataError(
+                f"damaged identify output ({exc.__class__.__name__})", path=path
+            ) from None
     return out

@@ -16,7 +16,7 @@ import numpy as np
 from valvectl.errors import DataError
 from valvectl.io.atomic import atomic_path, write_bytes_atomic
 
-AVI_MAX_FPS = 1000.0   # OpenCV's FFmpeg AVI muxer drops frames above 1000 frames/s
+AVI_MAX_FPS = 1000.0  # OpenCV's FFmpeg AVI muxer drops frames above 1000 frames/s
 
 
 def encode_png(image: np.ndarray) -> bytes:
@@ -37,8 +37,9 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
     write_bytes_atomic(path, encode_png(image))
 
 
-def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,
-                   quality: int = 95) -> None:
+def write_avi_mjpg(
+    path: str | os.PathLike, frames: np.ndarray, fps: float, quality: int = 95
+) -> None:
     """Grey uint8 frames (n, h, w) -> Motion-JPEG AVI, atomically.
 
     OpenCV's writer reports no failed write (a full disk gives a silently truncated
@@ -54,8 +55,14 @@ def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,
         raise ValueError(f"AVI frame rate must be in (0, {AVI_MAX_FPS:g}] frames/s")
     n, h, w = frames.shape
     with atomic_path(path) as tmp, _opencv_silent():
-        vw = cv2.VideoWriter(str(tmp), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*"MJPG"),
-                             float(fps), (w, h), isColor=False)
+        vw = cv2.VideoWriter(
+            str(tmp),
+            cv2.CAP_FFMPEG,
+            cv2.VideoWriter_fourcc(*"MJPG"),
+            float(fps),
+            (w, h),
+            isColor=False,
+        )
         if not vw.isOpened():
             raise DataError("OpenCV could not open an MJPG AVI writer", path=path)
         try:
@@ -66,10 +73,12 @@ def write_avi_mjpg(path: str | os.PathLike, frames: np.ndarray, fps: float,
             vw.release()
         declared, decoded = count_video_frames(tmp)
         if declared != n or decoded != n:
-            raise DataError(f"could not write the video: the file holds {decoded} of {n} "
-                            f"frames (header: {declared}); is the disk full? Nothing was "
-                            "written and an earlier file at this path is unchanged",
-                            path=path)
+            raise DataError(
+                f"could not write the video: the file holds {decoded} of {n} "
+                f"frames (header: {declared}); is the disk full? Nothing was "
+                "written and an earlier file at this path is unchanged",
+                path=path,
+            )
 
 
 def count_video_frames(path: str | os.PathLike) -> tuple[int, int]:
@@ -83,7 +92,7 @@ def count_video_frames(path: str | os.PathLike) -> tuple[int, int]:
             if not cap.isOpened():
                 return 0, 0
             declared = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
-            cap.set(cv2.CAP_PROP_FORMAT, -1)   # raw packets: nothing is decoded
+            cap.set(cv2.CAP_PROP_FORMAT, -1)  # raw packets: nothing is decoded
             stored = 0
             while cap.grab():
                 stored += 1
@@ -109,8 +118,9 @@ def _opencv_silent() -> Iterator[None]:
         log.setLogLevel(old)
 
 
-def write_tiff_stack(path: str | os.PathLike, frames: np.ndarray, *,
-                     compress: bool = False) -> None:
+def write_tiff_stack(
+    path: str | os.PathLike, frames: np.ndarray, *, compress: bool = False
+) -> None:
     """Grey uint8/uint16 frames (n, h, w) -> multi-page TIFF (zlib if ``compress``),
     atomically."""
     import tifffile

@@ -68,12 +68,17 @@ def _frame(g) -> Any:
     import pandas as pd
 
     scales = {n for n, d in g.items() if hasattr(d, "shape") and d.is_scale}
-    data = {n: d for n, d in g.items()
-            if hasattr(d, "shape") and d.dtype.names is None and n not in scales}
+    data = {
+        n: d
+        for n, d in g.items()
+        if hasattr(d, "shape") and d.dtype.names is None and n not in scales
+    }
     by_dims: dict[tuple, dict] = {}
     for n, d in data.items():
-        dims = tuple(d.dims[i][0].name.rsplit("/", 1)[-1] if len(d.dims[i]) else f"dim_{i}"
-                     for i in range(d.ndim))
+        dims = tuple(
+            d.dims[i][0].name.rsplit("/", 1)[-1] if len(d.dims[i]) else f"dim_{i}"
+            for i in range(d.ndim)
+        )
         by_dims.setdefault(dims, {})[n] = d[()]
     if not by_dims:
         return pd.DataFrame({n: g[n][()] for n in scales})
@@ -81,12 +86,16 @@ def _frame(g) -> Any:
     cols = by_dims[dims]
     shape = next(iter(cols.values())).shape
     if dims and all(d in g for d in dims):
-        index = pd.MultiIndex.from_product([g[d][()] for d in dims], names=list(dims)) \
-            if len(dims) > 1 else pd.Index(g[dims[0]][()], name=dims[0])
+        index = (
+            pd.MultiIndex.from_product([g[d][()] for d in dims], names=list(dims))
+            if len(dims) > 1
+            else pd.Index(g[dims[0]][()], name=dims[0])
+        )
     else:
         index = None
-    return pd.DataFrame({n: np.asarray(v).reshape(-1) for n, v in cols.items()
-                         if np.shape(v) == shape}, index=index)
+    return pd.DataFrame(
+        {n: np.asarray(v).reshape(-1) for n, v in cols.items() if np.shape(v) == shape}, index=index
+    )
 
 
 def load(path: str | os.PathLike, *, engine: str = "auto") -> Output:

@@ -39,23 +39,26 @@ def lock_path(out: str | os.PathLike) -> Path:
 
 
 def _holder() -> dict:
-    return {"pid": os.getpid(), "host": socket.gethostname(),
-            "command": shlex.join(["valvectl", *sys.argv[1:]]),
-            "started_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ")}
+    return {
+        "pid": os.getpid(),
+        "host": socket.gethostname(),
+        "command": shlex.join(["valvectl", *sys.argv[1:]]),
+        "started_utc": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%dT%H:%M:%SZ"),
+    }
 
 
 def _describe(text: str) -> str:
     try:
         h = json.loads(text)
-        return (f"pid {h['pid']} on {h['host']} since {h['started_utc']}: "
-                f"{h['command']}")
+        return f"pid {h['pid']} on {h['host']} since {h['started_utc']}: {h['command']}"
     except (ValueError, KeyError, TypeError):
         return "another valvectl run"
 
 
 @contextlib.contextmanager
-def output_lock(out: str | os.PathLike, *,
-                warn: Callable[[str], None] | None = None) -> Iterator[Path]:
+def output_lock(
+    out: str | os.PathLike, *, warn: Callable[[str], None] | None = None
+) -> Iterator[Path]:
     """Hold the lock of output ``out`` for the ``with`` block.
 
     Raises :class:`OutputLockedError` naming the holder when another run holds it.
@@ -68,8 +71,7 @@ def output_lock(out: str | os.PathLike, *,
             fd = os.open(lp, os.O_RDWR | os.O_CREAT, 0o644)
         except OSError as exc:  # unwritable folder: the write itself will say so
             if warn is not None:
-                warn(f"{lp}: cannot create the output lock ({exc.strerror}); "
-                     "running without it")
+                warn(f"{lp}: cannot create the output lock ({exc.strerror}); running without it")
             yield lp
             return
         try:
@@ -82,11 +84,15 @@ def output_lock(out: str | os.PathLike, *,
                     os.close(fd)
                 raise OutputLockedError(
                     f"another run is writing this output ({_describe(text)}); wait for "
-                    "it to finish, or choose another --out", path=out) from None
+                    "it to finish, or choose another --out",
+                    path=out,
+                ) from None
             os.close(fd)  # flock unsupported here (some network file systems)
             if warn is not None:
-                warn(f"{lp}: file locking unsupported ({exc.strerror}); running "
-                     "without the output lock")
+                warn(
+                    f"{lp}: file locking unsupported ({exc.strerror}); running "
+                    "without the output lock"
+                )
             yield lp
             return
         # the file may have been removed by the holder we waited on: lock the file

@@ -31,24 +31,58 @@ GROUP = "pulse"
 _REQUIRED = ("pulse/amp", "pulse/omega", "pulse/U0_c", "pulse/monotone")
 
 
-def write_pulse_scan(path: str | os.PathLike, provenance: Provenance, *, amp: np.ndarray,
-                     omega: np.ndarray, u0_c: np.ndarray, monotone: np.ndarray,
-                     n_breaks: np.ndarray, u0_star: float, attrs: dict[str, Any],
-                     root_attrs: dict[str, Any] | None = None) -> None:
+def write_pulse_scan(
+    path: str | os.PathLike,
+    provenance: Provenance,
+    *,
+    amp: np.ndarray,
+    omega: np.ndarray,
+    u0_c: np.ndarray,
+    monotone: np.ndarray,
+    n_breaks: np.ndarray,
+    u0_star: float,
+    attrs: dict[str, Any],
+    root_attrs: dict[str, Any] | None = None,
+) -> None:
     """Write the scan atomically (``h5_output``)."""
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group(GROUP)
-        put(g, "amp", np.asarray(amp, dtype=float), units="1",
-            description="relative pulse amplitude A: U = U0 (1 + A sin(Omega tau + phase))")
-        put(g, "omega", np.asarray(omega, dtype=float), units="1",
-            description="pulse angular frequency Omega in tau units (rad per tau)")
-        put(g, "U0_c", np.asarray(u0_c, dtype=float), units="1",
+        put(
+            g,
+            "amp",
+            np.asarray(amp, dtype=float),
+            units="1",
+            description="relative pulse amplitude A: U = U0 (1 + A sin(Omega tau + phase))",
+        )
+        put(
+            g,
+            "omega",
+            np.asarray(omega, dtype=float),
+            units="1",
+            description="pulse angular frequency Omega in tau units (rad per tau)",
+        )
+        put(
+            g,
+            "U0_c",
+            np.asarray(u0_c, dtype=float),
+            units="1",
             description="(nA, nOmega) critical mean flow: smallest U0 closing by t_max "
-                        "(first crossing of the scan); inf = none up to the scan's top")
-        put(g, "monotone", np.asarray(monotone, dtype=np.int8), units="1",
-            description="1: every scan point above the first closing one closes")
-        put(g, "n_breaks", np.asarray(n_breaks, dtype=np.int64), units="1",
-            description="open scan points above the first closing one")
+            "(first crossing of the scan); inf = none up to the scan's top",
+        )
+        put(
+            g,
+            "monotone",
+            np.asarray(monotone, dtype=np.int8),
+            units="1",
+            description="1: every scan point above the first closing one closes",
+        )
+        put(
+            g,
+            "n_breaks",
+            np.asarray(n_breaks, dtype=np.int64),
+            units="1",
+            description="open scan points above the first closing one",
+        )
         with np.errstate(invalid="ignore"):
             put(g, "U0_c_over_U0_star", np.asarray(u0_c, dtype=float) / u0_star, units="1")
         set_attrs(g, {"U0_star": float(u0_star), **attrs})
@@ -73,8 +107,10 @@ def read_pulse_scan(path: str | os.PathLike) -> PulseScanFile:
         mono = np.asarray(g["monotone"][...]).astype(bool)
         attrs = decode_attrs(g.attrs)
     if u0c.shape != (amp.size, omega.size) or mono.shape != u0c.shape:
-        raise DataError(f"/pulse/U0_c has shape {u0c.shape}, expected "
-                        f"({amp.size}, {omega.size}) (amp x omega)", path=path)
+        raise DataError(
+            f"/pulse/U0_c has shape {u0c.shape}, expected ({amp.size}, {omega.size}) (amp x omega)",
+            path=path,
+        )
     return PulseScanFile(amp, omega, u0c, mono, attrs)
 
 
@@ -85,13 +121,16 @@ def read_waveform_csv(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
     cols = read_csv_columns(path)
     for c in ("t_s", "Q_mL_s"):
         if c not in cols or cols[c].dtype.kind != "f":
-            raise DataError(f"expected a numeric column {c!r} (columns t_s, Q_mL_s: "
-                            "one period of the flow)", path=path)
+            raise DataError(
+                f"expected a numeric column {c!r} (columns t_s, Q_mL_s: one period of the flow)",
+                path=path,
+            )
     return cols["t_s"], cols["Q_mL_s"]
 
 
-def read_flow_window(path: str | os.PathLike, t0: float, t1: float
-                     ) -> tuple[np.ndarray, np.ndarray]:
+def read_flow_window(
+    path: str | os.PathLike, t0: float, t1: float
+) -> tuple[np.ndarray, np.ndarray]:
     """``(t_s, Q_mL_s)`` of an ingest HDF5 (``/sensors/t``, ``/sensors/Q``) with
     ``t0 <= t < t1`` (``DataError`` naming the file if unreadable or too few samples)."""
     with open_h5(path, require=("sensors/t", "sensors/Q"), what="valvectl ingest output") as f:
@@ -102,6 +141,8 @@ def read_flow_window(path: str | os.PathLike, t0: float, t1: float
             raise DataError(f"unreadable /sensors/t or /sensors/Q ({exc})", path=path) from None
     m = (t >= t0) & (t < t1) & np.isfinite(t) & np.isfinite(q)
     if int(m.sum()) < 4:
-        raise DataError(f"only {int(m.sum())} finite flow samples in the window "
-                        f"[{t0:g}, {t1:g}) s (need >= 4)", path=path)
+        raise DataError(
+            f"only {int(m.sum())} finite flow samples in the window [{t0:g}, {t1:g}) s (need >= 4)",
+            path=path,
+        )
     return t[m], q[m]

@@ -34,7 +34,7 @@ H5_SUFFIXES = (".h5", ".hdf5")
 
 @dataclass(frozen=True)
 class TrialRow:
-    line: int                 # 1-based line in the table
+    line: int  # 1-based line in the table
     video: Path
     q_mL_s: float | None
     sensors: Path | None
@@ -52,8 +52,9 @@ def _num(cell: str, col: str, path: Path, line: int) -> float | None:
     try:
         v = float(c)
     except ValueError:
-        raise DataError(f"column {col}: {c!r} is not a number", path=path,
-                        where=f"line {line}") from None
+        raise DataError(
+            f"column {col}: {c!r} is not a number", path=path, where=f"line {line}"
+        ) from None
     if not math.isfinite(v):
         raise DataError(f"column {col}: {c!r} must be finite", path=path, where=f"line {line}")
     return v
@@ -66,18 +67,19 @@ def read_trial_table(path: str | os.PathLike) -> list[TrialRow]:
     try:
         text = p.read_text(encoding="utf-8-sig")
     except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"cannot read the trial table ({exc.__class__.__name__})",
-                        path=p) from None
+        raise DataError(f"cannot read the trial table ({exc.__class__.__name__})", path=p) from None
     rows = list(csv.reader(io.StringIO(text)))
     rows = [(i + 1, r) for i, r in enumerate(rows) if r and any(c.strip() for c in r)]
     if not rows:
-        raise DataError("empty trial table (expected a header row: video,Q_mL_s,t0_s)",
-                        path=p)
+        raise DataError("empty trial table (expected a header row: video,Q_mL_s,t0_s)", path=p)
     head = [h.strip() for h in rows[0][1]]
     unknown = [h for h in head if h not in COLUMNS]
     if unknown:
-        raise ConfigError(f"unknown column(s) {', '.join(map(repr, unknown))} (allowed: "
-                          f"{', '.join(COLUMNS)})", path=p, where="line 1")
+        raise ConfigError(
+            f"unknown column(s) {', '.join(map(repr, unknown))} (allowed: {', '.join(COLUMNS)})",
+            path=p,
+            where="line 1",
+        )
     if len(set(head)) != len(head):
         raise ConfigError("repeated column in the header", path=p, where="line 1")
     if "video" not in head:
@@ -88,8 +90,9 @@ def read_trial_table(path: str | os.PathLike) -> list[TrialRow]:
     base = p.parent
     for line, r in rows[1:]:
         if len(r) != len(head):
-            raise DataError(f"{len(r)} cells, the header has {len(head)}", path=p,
-                            where=f"line {line}")
+            raise DataError(
+                f"{len(r)} cells, the header has {len(head)}", path=p, where=f"line {line}"
+            )
         cell = dict(zip(head, r, strict=True))
         v = cell["video"].strip()
         if not v:
@@ -101,11 +104,15 @@ def read_trial_table(path: str | os.PathLike) -> list[TrialRow]:
         if q is not None and s:
             raise DataError("give Q_mL_s or sensors, not both", path=p, where=f"line {line}")
         if q is not None and not q > 0:
-            raise DataError(f"Q_mL_s = {q:g}: expected > 0 (impinging flow)", path=p,
-                            where=f"line {line}")
+            raise DataError(
+                f"Q_mL_s = {q:g}: expected > 0 (impinging flow)", path=p, where=f"line {line}"
+            )
         t0 = _num(cell.get("t0_s", ""), "t0_s", p, line)
-        out.append(TrialRow(line=line, video=(base / v), q_mL_s=q,
-                            sensors=(base / s) if s else None, t0_s=t0))
+        out.append(
+            TrialRow(
+                line=line, video=(base / v), q_mL_s=q, sensors=(base / s) if s else None, t0_s=t0
+            )
+        )
     if not out:
         raise DataError("the trial table has no rows", path=p)
     return out
@@ -115,11 +122,11 @@ def read_trial_table(path: str | os.PathLike) -> list[TrialRow]:
 class VideoSeries:
     """What identify needs of an analysed video."""
 
-    t: np.ndarray            # s (video clock)
-    area: np.ndarray         # mm^2 or px^2 (NaN: unreadable)
+    t: np.ndarray  # s (video clock)
+    area: np.ndarray  # mm^2 or px^2 (NaN: unreadable)
     dS: np.ndarray
-    s_ref: float             # area of the reference frame
-    closure_t: np.ndarray    # s, every closure event (first = closure)
+    s_ref: float  # area of the reference frame
+    closure_t: np.ndarray  # s, every closure event (first = closure)
     fps: float
 
 
@@ -138,11 +145,13 @@ def read_video_h5(path: str | os.PathLike) -> VideoSeries:
             ct = np.asarray(g["closure_t"][()], float) if "closure_t" in g else np.zeros(0)
             fps = float(g.attrs.get("fps", np.nan))
         except (OSError, KeyError, ValueError, TypeError) as exc:
-            raise DataError(f"damaged analyze-video output ({exc.__class__.__name__})",
-                            path=path) from None
+            raise DataError(
+                f"damaged analyze-video output ({exc.__class__.__name__})", path=path
+            ) from None
     if not (t.shape == a.shape == d.shape) or t.ndim != 1 or t.size < 2:
-        raise DataError("/video/t, /video/area, /video/dS must be 1-D of the same length",
-                        path=path)
+        raise DataError(
+            "/video/t, /video/area, /video/dS must be 1-D of the same length", path=path
+        )
     if not s_ref > 0:
         ok = np.isfinite(a)
         s_ref = float(a[ok][0]) if ok.any() else float("nan")
@@ -158,8 +167,9 @@ def read_sensors_flow(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:
             t = np.asarray(f["sensors/t"][()], float)
             q = np.asarray(f["sensors/Q"][()], float)
         except (OSError, KeyError, ValueError, TypeError) as exc:
-            raise DataError(f"damaged ingest output ({exc.__class__.__name__})",
-                            path=path) from None
+            raise DataError(
+                f"damaged ingest output ({exc.__class__.__name__})", path=path
+            ) from None
     if t.shape != q.shape or t.ndim != 1 or t.size < 2:
         raise DataError("/sensors/t and /sensors/Q must be 1-D of the same length", path=path)
     return t, q

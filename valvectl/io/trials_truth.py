@@ -26,18 +26,23 @@ def read_trials_truth(path: str | os.PathLike) -> dict:
         out["Q_star_mL_s"] = float(d["Q_star_mL_s"])
         out["fps"] = float(d["design"]["fps"])
         out["trials"] = [
-            {"name": str(t["name"]), "U0": float(t["U0"]), "flow_mL_s": float(t["flow_mL_s"]),
-             "t_close_s": _num(t.get("t_close_s")),
-             "t_close_frame_s": _num(t.get("closure_frame_t_s"))}
-            for t in d["trials"]]
+            {
+                "name": str(t["name"]),
+                "U0": float(t["U0"]),
+                "flow_mL_s": float(t["flow_mL_s"]),
+                "t_close_s": _num(t.get("t_close_s")),
+                "t_close_frame_s": _num(t.get("closure_frame_t_s")),
+            }
+            for t in d["trials"]
+        ]
     except FileNotFoundError:
         raise DataError("trials truth file not found", path=p) from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise DataError(f"cannot read the trials truth ({exc.__class__.__name__})",
-                        path=p) from None
+        raise DataError(
+            f"cannot read the trials truth ({exc.__class__.__name__})", path=p
+        ) from None
     except (KeyError, TypeError, ValueError) as exc:
-        raise DataError(f"not a synth trials truth.json (missing or bad {exc})",
-                        path=p) from None
+        raise DataError(f"not a synth trials truth.json (missing or bad {exc})", path=p) from None
     return out
 
 

@@ -30,11 +30,17 @@ STATUS_CODES = {"0": "ok", "1": "closed (area 0)", "2": "unreadable (NaN)"}
 
 
 # ------------------------------------------------------------------ /video (analyze-video)
-def write_video(path: str | os.PathLike, res, provenance: Provenance, *,
-                mm_per_px: float | None, scale_from: str | None,
-                root_attrs: Mapping[str, Any] | None = None,
-                overlay: str | os.PathLike | None = None,
-                overlay_png: bytes | None = None) -> None:
+def write_video(
+    path: str | os.PathLike,
+    res,
+    provenance: Provenance,
+    *,
+    mm_per_px: float | None,
+    scale_from: str | None,
+    root_attrs: Mapping[str, Any] | None = None,
+    overlay: str | os.PathLike | None = None,
+    overlay_png: bytes | None = None,
+) -> None:
     """Write a :class:`valvectl.video.analyze.VideoAnalysis` as ``/video``.
 
     Areas are in mm^2 with ``mm_per_px`` (attribute ``mm_per_px`` and ``scale_from``),
@@ -69,37 +75,83 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
     cl = res.closure
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group("video")
-        put_coord(g, "frame", res.frame, units="1",
-                  long_name="frame (0-based position in the file)")
+        put_coord(
+            g, "frame", res.frame, units="1", long_name="frame (0-based position in the file)"
+        )
         per_frame = [
             put(g, "t", res.t, units="s", long_name="time"),
             put(g, "area", res.area_px2 * k2, units=au, long_name="orifice area S"),
             put(g, "dS", res.dS_px2 * k2, units=au, long_name="area change dS"),
-            put(g, "dS_over_S", res.dS_over_S, units="1", long_name="dS / S_ref",
-                description="dS / S_ref (S_ref: area in the reference frame)"),
-            set_flags(put(g, "status", res.status, units="1", long_name="frame status",
-                          codes=to_json(STATUS_CODES)),
-                      {int(k): v for k, v in STATUS_CODES.items()}),
-            put(g, "n_components", res.n_components, units="1",
+            put(
+                g,
+                "dS_over_S",
+                res.dS_over_S,
+                units="1",
+                long_name="dS / S_ref",
+                description="dS / S_ref (S_ref: area in the reference frame)",
+            ),
+            set_flags(
+                put(
+                    g,
+                    "status",
+                    res.status,
+                    units="1",
+                    long_name="frame status",
+                    codes=to_json(STATUS_CODES),
+                ),
+                {int(k): v for k, v in STATUS_CODES.items()},
+            ),
+            put(
+                g,
+                "n_components",
+                res.n_components,
+                units="1",
                 long_name="number of openings",
-                description="separate openings (leak channels) detected")]
+                description="separate openings (leak channels) detected",
+            ),
+        ]
         if res.quality.size == res.frame.size:  # issue 13: per-frame quality bit flags
             from valvectl.video.quality import cf_attrs
 
-            per_frame.append(put(g, "quality", res.quality, units="1",
-                                 long_name="frame quality flags", **cf_attrs()))
+            per_frame.append(
+                put(
+                    g,
+                    "quality",
+                    res.quality,
+                    units="1",
+                    long_name="frame quality flags",
+                    **cf_attrs(),
+                )
+            )
         for ds in per_frame:
             attach_dims(ds, "frame")
             if ds.name.rsplit("/", 1)[-1] != "t":
-                ds.attrs["coordinates"] = "t"   # CF: t is a coordinate on frame
+                ds.attrs["coordinates"] = "t"  # CF: t is a coordinate on frame
         set_nxdata(g, "area", ["frame"])
-        ev = g.create_group("events")   # one row per closure event (often none)
-        put_coord(ev, "event", np.arange(len(cl.events_t), dtype=np.int64), units="1",
-                  long_name="closure event")
-        attach_dims(put(ev, "closure_t", np.asarray(cl.events_t, float), units="s",
-                        long_name="closure time"), "event")
-        attach_dims(put(ev, "closure_frame", np.asarray(cl.events_frame, np.int64),
-                        units="1", long_name="closure frame"), "event")
+        ev = g.create_group("events")  # one row per closure event (often none)
+        put_coord(
+            ev,
+            "event",
+            np.arange(len(cl.events_t), dtype=np.int64),
+            units="1",
+            long_name="closure event",
+        )
+        attach_dims(
+            put(
+                ev, "closure_t", np.asarray(cl.events_t, float), units="s", long_name="closure time"
+            ),
+            "event",
+        )
+        attach_dims(
+            put(
+                ev,
+                "closure_frame",
+                np.asarray(cl.events_frame, np.int64),
+                units="1",
+                long_name="closure frame",
+            ),
+            "event",
+        )
         set_nxdata(ev, "closure_t", ["event"])
         x, y, w, h = res.setup.roi
         attrs = {
@@ -112,8 +164,10 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
             "closure_time_s": float(cl.t_close),
             "closure_frame_first": int(cl.frame_close),
             "buckling_onset_s": float(cl.t_onset),
-            "closure_definition": (f"S < {cl.closed_frac} S_ref for >= {cl.hold} analysed "
-                                   f"frames; onset: last dS/S_ref < {cl.onset_level} before"),
+            "closure_definition": (
+                f"S < {cl.closed_frac} S_ref for >= {cl.hold} analysed "
+                f"frames; onset: last dS/S_ref < {cl.onset_level} before"
+            ),
             "reasons": to_json(res.reasons),
             "n_ok": int((res.status == 0).sum()),
             "n_closed": int((res.status == 1).sum()),
@@ -131,24 +185,33 @@ class VideoProduct:
     """What :func:`read_video` returns: the ``/video`` arrays and attributes."""
 
     frame: np.ndarray
-    t: np.ndarray           # s
-    area: np.ndarray        # area_units
-    dS: np.ndarray          # area_units
-    dS_over_S: np.ndarray   # 1
-    status: np.ndarray      # 0 ok, 1 closed, 2 unreadable
+    t: np.ndarray  # s
+    area: np.ndarray  # area_units
+    dS: np.ndarray  # area_units
+    dS_over_S: np.ndarray  # 1
+    status: np.ndarray  # 0 ok, 1 closed, 2 unreadable
     n_components: np.ndarray
-    closure_t: np.ndarray   # s
+    closure_t: np.ndarray  # s
     closure_frame: np.ndarray
-    attrs: dict = field(default_factory=dict)      # /video attributes (decoded)
-    root: dict = field(default_factory=dict)       # provenance (decoded)
+    attrs: dict = field(default_factory=dict)  # /video attributes (decoded)
+    root: dict = field(default_factory=dict)  # provenance (decoded)
 
     @property
     def area_units(self) -> str:
         return str(self.attrs.get("area_units", "px^2"))
 
 
-_VIDEO_ARRAYS = ("frame", "t", "area", "dS", "dS_over_S", "status", "n_components",
-                 "closure_t", "closure_frame")
+_VIDEO_ARRAYS = (
+    "frame",
+    "t",
+    "area",
+    "dS",
+    "dS_over_S",
+    "status",
+    "n_components",
+    "closure_t",
+    "closure_frame",
+)
 
 
 def read_video(path: str | os.PathLike) -> VideoProduct:
@@ -156,21 +219,25 @@ def read_video(path: str | os.PathLike) -> VideoProduct:
     from valvectl.errors import DataError
     from valvectl.io.h5 import decode_attrs, open_h5
 
-    with open_h5(path, require=[f"video/{k}" for k in _VIDEO_ARRAYS[:6]],
-                 what="analyze-video output") as f:
+    with open_h5(
+        path, require=[f"video/{k}" for k in _VIDEO_ARRAYS[:6]], what="analyze-video output"
+    ) as f:
         try:
             g = f["video"]
-            ev = g["events"] if "events" in g else g   # before issue 12: in /video
+            ev = g["events"] if "events" in g else g  # before issue 12: in /video
             arrays = {}
             for k in _VIDEO_ARRAYS:
                 src = ev if k.startswith("closure_") else g
                 arrays[k] = src[k][()] if k in src else np.zeros(0)
-            attrs = {k: v.tolist() if isinstance(v, np.ndarray) else v
-                     for k, v in decode_attrs(g.attrs).items()}   # roi: a list
+            attrs = {
+                k: v.tolist() if isinstance(v, np.ndarray) else v
+                for k, v in decode_attrs(g.attrs).items()
+            }  # roi: a list
             return VideoProduct(**arrays, attrs=attrs, root=decode_attrs(f.attrs))
         except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
-            raise DataError(f"damaged analyze-video output ({exc.__class__.__name__})",
-                            path=Path(path)) from None
+            raise DataError(
+                f"damaged analyze-video output ({exc.__class__.__name__})", path=Path(path)
+            ) from None
 
 
 # ------------------------------------------------------------------ /frames (extract)
@@ -178,18 +245,26 @@ def read_video(path: str | os.PathLike) -> VideoProduct:
 class FrameIndex:
     """Per-frame index of an extract, known once the frames are decoded."""
 
-    frame_number: np.ndarray    # camera frame number (negative: before the trigger)
-    t: np.ndarray               # s
-    t_source: str               # where t comes from
-    t_zero: str                 # what t = 0 is
-    attrs: dict = field(default_factory=dict)   # extra root attributes (video-info record)
+    frame_number: np.ndarray  # camera frame number (negative: before the trigger)
+    t: np.ndarray  # s
+    t_source: str  # where t comes from
+    t_zero: str  # what t = 0 is
+    attrs: dict = field(default_factory=dict)  # extra root attributes (video-info record)
 
 
-def write_frames(path: str | os.PathLike, provenance: Provenance,
-                 frames: Iterable[tuple[int, np.ndarray]], *, height: int, width: int,
-                 dtype, bit_depth: int, index: Callable[[np.ndarray], FrameIndex],
-                 root_attrs: Mapping[str, Any] | None = None, block: int = 64
-                 ) -> np.ndarray:
+def write_frames(
+    path: str | os.PathLike,
+    provenance: Provenance,
+    frames: Iterable[tuple[int, np.ndarray]],
+    *,
+    height: int,
+    width: int,
+    dtype,
+    bit_depth: int,
+    index: Callable[[np.ndarray], FrameIndex],
+    root_attrs: Mapping[str, Any] | None = None,
+    block: int = 64,
+) -> np.ndarray:
     """Stream ``(position, frame)`` pairs into ``/frames`` (n, height, width), exactly as
     given (gzip 1 + shuffle, one frame per chunk), 64 at a time.
 
@@ -200,12 +275,18 @@ def write_frames(path: str | os.PathLike, provenance: Provenance,
     from valvectl.io.h5 import attach_dims, h5_output, put, put_coord, set_attrs, set_nxdata
 
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
-        ds = f.create_dataset("frames", shape=(0, height, width), maxshape=(None, height, width),
-                              dtype=dtype, chunks=(1, height, width), compression="gzip",
-                              compression_opts=1, shuffle=True)
+        ds = f.create_dataset(
+            "frames",
+            shape=(0, height, width),
+            maxshape=(None, height, width),
+            dtype=dtype,
+            chunks=(1, height, width),
+            compression="gzip",
+            compression_opts=1,
+            shuffle=True,
+        )
         ds.attrs["units"] = "1"
-        ds.attrs["description"] = ("pixel values exactly as stored (after unpacking), "
-                                   "rows top-down")
+        ds.attrs["description"] = "pixel values exactly as stored (after unpacking), rows top-down"
         ds.attrs["bit_depth"] = int(bit_depth)
         ds.attrs["long_name"] = "pixel value"
         got: list[int] = []
@@ -226,20 +307,31 @@ def write_frames(path: str | os.PathLike, provenance: Provenance,
         flush()
         idx = np.asarray(got, dtype=np.int64)
         ix = index(idx)
-        put_coord(f, "frame", idx, units="1",
-                  long_name="frame (0-based position in the file)")
-        put_coord(f, "y", np.arange(height, dtype=np.int64), units="px",
-                  long_name="pixel row (top-down)")
-        put_coord(f, "x", np.arange(width, dtype=np.int64), units="px",
-                  long_name="pixel column")
+        put_coord(f, "frame", idx, units="1", long_name="frame (0-based position in the file)")
+        put_coord(
+            f, "y", np.arange(height, dtype=np.int64), units="px", long_name="pixel row (top-down)"
+        )
+        put_coord(f, "x", np.arange(width, dtype=np.int64), units="px", long_name="pixel column")
         attach_dims(ds, "frame", "y", "x")
         per_frame = [
-            put(f, "frame_number", ix.frame_number, units="1", long_name="camera frame number",
-                description="camera frame number (negative: before the trigger)"),
-            put(f, "position", idx, units="1", long_name="position in the file",
-                description="0-based position in the file"),
-            put(f, "t", ix.t, units="s", long_name="time", source=ix.t_source,
-                zero=ix.t_zero)]
+            put(
+                f,
+                "frame_number",
+                ix.frame_number,
+                units="1",
+                long_name="camera frame number",
+                description="camera frame number (negative: before the trigger)",
+            ),
+            put(
+                f,
+                "position",
+                idx,
+                units="1",
+                long_name="position in the file",
+                description="0-based position in the file",
+            ),
+            put(f, "t", ix.t, units="s", long_name="time", source=ix.t_source, zero=ix.t_zero),
+        ]
         for d in per_frame:
             attach_dims(d, "frame")
         ds.attrs["coordinates"] = "t frame_number"
@@ -252,10 +344,10 @@ def write_frames(path: str | os.PathLike, provenance: Provenance,
 class FramesProduct:
     """What :func:`read_frames` returns."""
 
-    frames: np.ndarray          # (n, height, width) uint8 / uint16
+    frames: np.ndarray  # (n, height, width) uint8 / uint16
     frame_number: np.ndarray
     position: np.ndarray
-    t: np.ndarray               # s
+    t: np.ndarray  # s
     attrs: dict = field(default_factory=dict)
 
 
@@ -264,13 +356,18 @@ def read_frames(path: str | os.PathLike, *, select: slice = slice(None)) -> Fram
     from valvectl.errors import DataError
     from valvectl.io.h5 import decode_attrs, open_h5
 
-    with open_h5(path, require=["frames", "frame_number", "position", "t"],
-                 what="extract output") as f:
+    with open_h5(
+        path, require=["frames", "frame_number", "position", "t"], what="extract output"
+    ) as f:
         try:
-            return FramesProduct(frames=f["frames"][select],
-                                 frame_number=f["frame_number"][select],
-                                 position=f["position"][select], t=f["t"][select],
-                                 attrs=decode_attrs(f.attrs))
+            return FramesProduct(
+                frames=f["frames"][select],
+                frame_number=f["frame_number"][select],
+                position=f["position"][select],
+                t=f["t"][select],
+                attrs=decode_attrs(f.attrs),
+            )
         except (OSError, RuntimeError, KeyError, ValueError, TypeError) as exc:
-            raise DataError(f"damaged extract output ({exc.__class__.__name__})",
-                            path=Path(path)) from None
+            raise DataError(
+                f"damaged extract output ({exc.__class__.__name__})", path=Path(path)
+            ) from None

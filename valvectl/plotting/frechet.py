@@ -49,8 +49,18 @@ def _subsample(row, max_points, rng):
     return rng.choice(row, size=max_points, replace=False)
 
 
-def plot_wait_scatter(ax, distance, t_wait, *, t_max=None, max_points_per_u0=400,
-                      rng=0, logx=True, color="tab:green", show_median=True):
+def plot_wait_scatter(
+    ax,
+    distance,
+    t_wait,
+    *,
+    t_max=None,
+    max_points_per_u0=400,
+    rng=0,
+    logx=True,
+    color="tab:green",
+    show_median=True,
+):
     """Panel a: waiting times of every run (subsampled) against the distance.
 
     Parameters
@@ -73,11 +83,24 @@ def plot_wait_scatter(ax, distance, t_wait, *, t_max=None, max_points_per_u0=400
             continue
         row = tw[i]
         obs = _subsample(row[np.isfinite(row)], max_points_per_u0, rng)
-        ax.scatter(np.full(obs.size, d[i]), obs, s=4, alpha=0.3, color=color, lw=0,
-                   label="runs" if first else None)
+        ax.scatter(
+            np.full(obs.size, d[i]),
+            obs,
+            s=4,
+            alpha=0.3,
+            color=color,
+            lw=0,
+            label="runs" if first else None,
+        )
         if t_max is not None and not np.all(np.isfinite(row)):
-            ax.scatter([d[i]], [t_max], marker="^", facecolors="none", edgecolors=color,
-                       label="censored at $t_{max}$" if first else None)
+            ax.scatter(
+                [d[i]],
+                [t_max],
+                marker="^",
+                facecolors="none",
+                edgecolors=color,
+                label="censored at $t_{max}$" if first else None,
+            )
         first = False
         # inf sorts last, so the median is exact while fewer than half are censored
         med = float(np.median(row)) if row.size else np.nan
@@ -93,8 +116,17 @@ def plot_wait_scatter(ax, distance, t_wait, *, t_max=None, max_points_per_u0=400
     return ax
 
 
-def plot_wait_histograms(ax, t_wait, fits: Sequence | None = None, *, labels=None,
-                         bins=60, cmap="viridis", t_range=None, per_diverged=False):
+def plot_wait_histograms(
+    ax,
+    t_wait,
+    fits: Sequence | None = None,
+    *,
+    labels=None,
+    bins=60,
+    cmap="viridis",
+    t_range=None,
+    per_diverged=False,
+):
     """Panel b: histograms (steps) per U0 with the fitted Fréchet densities (curves).
 
     The histograms are normalised by the *total* number of runs, censored included, so
@@ -139,8 +171,9 @@ def plot_wait_histograms(ax, t_wait, fits: Sequence | None = None, *, labels=Non
     return ax
 
 
-def plot_shape_vs_distance(ax, distance, a, a_lo=None, a_hi=None, *, powerlaw=None,
-                           logx=True, color="k"):
+def plot_shape_vs_distance(
+    ax, distance, a, a_lo=None, a_hi=None, *, powerlaw=None, logx=True, color="k"
+):
     """Panel c: Fréchet shape ``a`` against the distance, with the power laws.
 
     ``powerlaw`` is a :class:`~valvectl.fit.frechet.PowerLawFit`: its free fit
@@ -151,20 +184,40 @@ def plot_shape_vs_distance(ax, distance, a, a_lo=None, a_hi=None, *, powerlaw=No
     keep = np.isfinite(a) & ((d > 0) if logx else np.isfinite(d))
     if a_lo is not None and a_hi is not None:
         lo, hi = np.asarray(a_lo, float), np.asarray(a_hi, float)
-        ax.errorbar(d[keep], a[keep], yerr=[a[keep] - lo[keep], hi[keep] - a[keep]],
-                    fmt="o", color=color, ms=4, capsize=2, label="fit (95% CI)")
+        ax.errorbar(
+            d[keep],
+            a[keep],
+            yerr=[a[keep] - lo[keep], hi[keep] - a[keep]],
+            fmt="o",
+            color=color,
+            ms=4,
+            capsize=2,
+            label="fit (95% CI)",
+        )
     else:
         ax.plot(d[keep], a[keep], "o", color=color, ms=4, label="fit")
     if powerlaw is not None and np.isfinite(powerlaw.d_min):
         # the laws only over the distances they were fitted to
         x = np.geomspace(powerlaw.d_min, powerlaw.d_max, 200)
         if np.isfinite(powerlaw.a_star):
-            ax.plot(x, powerlaw.a_star + powerlaw.K * x**powerlaw.p, "-", color="tab:red",
-                    lw=1, label=rf"$a^*+K d^{{p}}$, $a^*$={powerlaw.a_star:.2f}, "
-                                rf"$p$={powerlaw.p:.2f}")
+            ax.plot(
+                x,
+                powerlaw.a_star + powerlaw.K * x**powerlaw.p,
+                "-",
+                color="tab:red",
+                lw=1,
+                label=rf"$a^*+K d^{{p}}$, $a^*$={powerlaw.a_star:.2f}, "
+                rf"$p$={powerlaw.p:.2f}",
+            )
         if np.isfinite(powerlaw.a_star_p15):
-            ax.plot(x, powerlaw.a_star_p15 + powerlaw.K_p15 * x**1.5, "--", color="tab:blue",
-                    lw=1, label=rf"$p=3/2$, $a^*$={powerlaw.a_star_p15:.2f}")
+            ax.plot(
+                x,
+                powerlaw.a_star_p15 + powerlaw.K_p15 * x**1.5,
+                "--",
+                color="tab:blue",
+                lw=1,
+                label=rf"$p=3/2$, $a^*$={powerlaw.a_star_p15:.2f}",
+            )
             ax.axhline(powerlaw.a_star_p15, color="tab:blue", lw=0.5, ls=":")
     if logx:
         ax.set_xscale("log")
@@ -173,8 +226,9 @@ def plot_shape_vs_distance(ax, distance, a, a_lo=None, a_hi=None, *, powerlaw=No
     return ax
 
 
-def plot_mode_shift(ax, distance, mode, t_laminar, *, mode_lo=None, mode_hi=None,
-                    logx=True, color="k"):
+def plot_mode_shift(
+    ax, distance, mode, t_laminar, *, mode_lo=None, mode_hi=None, logx=True, color="k"
+):
     """Panel d: ``mode - t_laminar`` (tau) against the distance; a logarithmic shift is a
     straight line on the default log-x axis. U0 without ``t_laminar`` are skipped."""
     d = np.asarray(distance, float)
@@ -198,17 +252,38 @@ def plot_frechet_panels(axes, result, t_wait, *, t_max=None, rng=0):
     """All four SI panels from a ``WaitFitResult`` on ``axes`` (4 Axes: a, b, c, d)."""
     ax_a, ax_b, ax_c, ax_d = list(np.ravel(axes))
     plot_wait_scatter(ax_a, result.distance, t_wait, t_max=t_max, rng=rng)
-    plot_wait_histograms(ax_b, t_wait, result.fits,
-                         labels=[f"$U_0$={u:.4g}" for u in result.U0])
-    plot_shape_vs_distance(ax_c, result.distance, result.column("a"), result.column("a_lo"),
-                           result.column("a_hi"), powerlaw=result.powerlaw)
-    plot_mode_shift(ax_d, result.distance, result.column("mode"), result.t_laminar,
-                    mode_lo=result.column("mode_lo"), mode_hi=result.column("mode_hi"))
+    plot_wait_histograms(ax_b, t_wait, result.fits, labels=[f"$U_0$={u:.4g}" for u in result.U0])
+    plot_shape_vs_distance(
+        ax_c,
+        result.distance,
+        result.column("a"),
+        result.column("a_lo"),
+        result.column("a_hi"),
+        powerlaw=result.powerlaw,
+    )
+    plot_mode_shift(
+        ax_d,
+        result.distance,
+        result.column("mode"),
+        result.t_laminar,
+        mode_lo=result.column("mode_lo"),
+        mode_hi=result.column("mode_hi"),
+    )
     return axes
 
 
-def plot_fig4c_model(ax, distance, t_wait, *, laminar=None, experiments=None,
-                     max_points_per_u0=300, rng=0, logx=True, t_max=None):
+def plot_fig4c_model(
+    ax,
+    distance,
+    t_wait,
+    *,
+    laminar=None,
+    experiments=None,
+    max_points_per_u0=300,
+    rng=0,
+    logx=True,
+    t_max=None,
+):
     """Fig. 4c: ``omega t_wait`` against ``(U0 - U0*)/U0*``.
 
     Parameters
@@ -228,8 +303,16 @@ def plot_fig4c_model(ax, distance, t_wait, *, laminar=None, experiments=None,
     t_max : float, optional
         The model's t_max: censored model runs are drawn there as open triangles.
     """
-    plot_wait_scatter(ax, distance, t_wait, max_points_per_u0=max_points_per_u0, rng=rng,
-                      logx=logx, color="tab:green", t_max=t_max)
+    plot_wait_scatter(
+        ax,
+        distance,
+        t_wait,
+        max_points_per_u0=max_points_per_u0,
+        rng=rng,
+        logx=logx,
+        color="tab:green",
+        t_max=t_max,
+    )
     if laminar is not None:
         dl, tl = (np.asarray(v, float) for v in laminar)
         ok = np.isfinite(tl) & ((dl > 0) if logx else np.isfinite(dl))
@@ -239,15 +322,30 @@ def plot_fig4c_model(ax, distance, t_wait, *, laminar=None, experiments=None,
         de = np.asarray(ex["distance"], float)
         te = np.asarray(ex["omega_t_wait"], float)
         ok = np.isfinite(te) & ((de > 0) if logx else np.isfinite(de))
-        ax.plot(de[ok], te[ok], "o", color=ex.get("color", "tab:red"), ms=5,
-                mec="k", mew=0.5, label=ex.get("label"))
+        ax.plot(
+            de[ok],
+            te[ok],
+            "o",
+            color=ex.get("color", "tab:red"),
+            ms=5,
+            mec="k",
+            mew=0.5,
+            label=ex.get("label"),
+        )
         rec = ex.get("omega_t_record")
         if rec is not None:
             rec = np.broadcast_to(np.asarray(rec, float), te.shape)
             cen = ~np.isfinite(te) & np.isfinite(rec) & ((de > 0) if logx else np.isfinite(de))
             if cen.any():
-                ax.plot(de[cen], rec[cen], "^", mfc="none", mec=ex.get("color", "tab:red"),
-                        mew=1.2, ms=6, label=ex.get("censored_label",
-                                                    "not closed in the recording"))
+                ax.plot(
+                    de[cen],
+                    rec[cen],
+                    "^",
+                    mfc="none",
+                    mec=ex.get("color", "tab:red"),
+                    mew=1.2,
+                    ms=6,
+                    label=ex.get("censored_label", "not closed in the recording"),
+                )
     ax.set_ylabel(r"$\omega t_{wait}$")
     return ax

@@ -11,8 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["plot_trials", "plot_residuals", "plot_levels", "plot_bootstrap",
-           "identification_figure"]
+__all__ = [
+    "plot_trials",
+    "plot_residuals",
+    "plot_levels",
+    "plot_bootstrap",
+    "identification_figure",
+]
 
 
 def _colors(u0):
@@ -54,15 +59,17 @@ def plot_levels(ax, ident: dict):
     from valvectl.sim.model import Params, equilibria
 
     p = Params(abar=ident["abar"], zeta=ident["zeta"], lam=ident["lam"])
-    u = np.linspace(0.0, max(max(t["U0"] for t in ident["per_trial"]), ident["U0_star"]) * 1.05,
-                    300)
+    u = np.linspace(
+        0.0, max(max(t["U0"] for t in ident["per_trial"]), ident["U0_star"]) * 1.05, 300
+    )
     xm, xp = equilibria(u, p)
     ax.plot(u, xm, "-", color="C0", label="x- (fit)")
     ax.plot(u, xp, "--", color="C0", label="x+ (fit)")
     op = [t for t in ident["per_trial"] if not t["closed"] and t["x_final"] is not None]
     cl = [t for t in ident["per_trial"] if t["closed"]]
-    ax.plot([t["U0"] for t in op], [t["x_final"] for t in op], "o", color="C3",
-            label="measured level")
+    ax.plot(
+        [t["U0"] for t in op], [t["x_final"] for t in op], "o", color="C3", label="measured level"
+    )
     if cl:
         ax.plot([t["U0"] for t in cl], [0.0] * len(cl), "x", color="k", label="closed")
     lo, hi = ident.get("U0_star_lo"), ident.get("U0_star_hi")

@@ -14,8 +14,13 @@ import numpy as np
 
 #: branch colours after the paper (Fig. 3): forward magenta, impinging blue,
 #: everted cyan, coaptation red, secondary coaptation orange
-BRANCH_COLORS = {"forward": "#c2185b", "impinging": "#1f4fb4", "everted": "#00acc1",
-                 "coaptation": "#d32f2f", "transition": "#9e9e9e"}
+BRANCH_COLORS = {
+    "forward": "#c2185b",
+    "impinging": "#1f4fb4",
+    "everted": "#00acc1",
+    "coaptation": "#d32f2f",
+    "transition": "#9e9e9e",
+}
 SUB_COLOR = "#fb8c00"
 
 
@@ -32,11 +37,22 @@ def _eq1(p: np.ndarray, CS_mm2: float, rho: float) -> np.ndarray:
     return np.sign(p) * math.sqrt(2.0) * CS_mm2 * np.sqrt(np.abs(p) / rho)
 
 
-def plot_pq_branches(ax, p: np.ndarray, Q: np.ndarray, branch: np.ndarray,
-                     names: Sequence[str], *, fits: Mapping[str, Mapping] | None = None,
-                     rho_kg_m3: float = 1000.0, p_star: float | None = None,
-                     Q_star: float | None = None, star_marker: str = "o",
-                     jumps: Sequence[Mapping] = (), every: int = 1, ms: float = 3.0):
+def plot_pq_branches(
+    ax,
+    p: np.ndarray,
+    Q: np.ndarray,
+    branch: np.ndarray,
+    names: Sequence[str],
+    *,
+    fits: Mapping[str, Mapping] | None = None,
+    rho_kg_m3: float = 1000.0,
+    p_star: float | None = None,
+    Q_star: float | None = None,
+    star_marker: str = "o",
+    jumps: Sequence[Mapping] = (),
+    every: int = 1,
+    ms: float = 3.0,
+):
     """Fig. 3a / 3b: Q (mL/s) against p (Pa) per branch, with Eq. 1 per branch.
 
     Parameters
@@ -62,14 +78,31 @@ def plot_pq_branches(ax, p: np.ndarray, Q: np.ndarray, branch: np.ndarray,
         ax.plot(p[m], Q[m], ".", ms=ms, color=branch_color(name), label=name, alpha=0.6)
         if fits and name in fits:
             pp = np.linspace(np.min(p[m]), np.max(p[m]), 200)
-            ax.plot(pp, _eq1(pp, fits[name]["CS_mm2"], rho_kg_m3), "--",
-                    color="k" if not name.startswith("coaptation") else SUB_COLOR, lw=1)
+            ax.plot(
+                pp,
+                _eq1(pp, fits[name]["CS_mm2"], rho_kg_m3),
+                "--",
+                color="k" if not name.startswith("coaptation") else SUB_COLOR,
+                lw=1,
+            )
     for j in jumps:
-        ax.annotate("", xy=(j["p_after"], j["Q_after"]), xytext=(j["p_before"], j["Q_before"]),
-                    arrowprops={"arrowstyle": "->", "ls": "--", "color": "#1f4fb4"})
+        ax.annotate(
+            "",
+            xy=(j["p_after"], j["Q_after"]),
+            xytext=(j["p_before"], j["Q_before"]),
+            arrowprops={"arrowstyle": "->", "ls": "--", "color": "#1f4fb4"},
+        )
     if p_star is not None and Q_star is not None:
-        ax.plot([p_star], [Q_star], star_marker, mfc="none", mec="k" if star_marker == "o"
-                else "#d32f2f", ms=10, mew=1.5, label="(p*, Q*)")
+        ax.plot(
+            [p_star],
+            [Q_star],
+            star_marker,
+            mfc="none",
+            mec="k" if star_marker == "o" else "#d32f2f",
+            ms=10,
+            mew=1.5,
+            label="(p*, Q*)",
+        )
     ax.axhline(0, color="0.7", lw=0.5)
     ax.axvline(0, color="0.7", lw=0.5)
     ax.set_xlabel("p (Pa)")
@@ -78,8 +111,7 @@ def plot_pq_branches(ax, p: np.ndarray, Q: np.ndarray, branch: np.ndarray,
     return ax
 
 
-def plot_pq_timeseries(ax, t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
-                       every: int = 1):
+def plot_pq_timeseries(ax, t: np.ndarray, p: np.ndarray, Q: np.ndarray, *, every: int = 1):
     """Fig. 3a/b insets: p (green, left axis) and Q (magenta, right axis) against t (s).
 
     Returns the left axes; the right one is ``ax.right_ax``.
@@ -94,9 +126,16 @@ def plot_pq_timeseries(ax, t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
     return ax
 
 
-def plot_rescaled(ax, p_bar: np.ndarray, Q_bar: np.ndarray, branch: np.ndarray,
-                  names: Sequence[str], *, points: Sequence[tuple[float, float, str]] = (),
-                  every: int = 1):
+def plot_rescaled(
+    ax,
+    p_bar: np.ndarray,
+    Q_bar: np.ndarray,
+    branch: np.ndarray,
+    names: Sequence[str],
+    *,
+    points: Sequence[tuple[float, float, str]] = (),
+    every: int = 1,
+):
     """Fig. 3c: p_bar = p/p_s against Q_bar = Q sqrt(rho/p_s)/(sqrt(2) C S), with
     Q_bar = sqrt(p_bar); ``points`` = [(p_bar, Q_bar, marker), ...] for (p*, Q*) marks.
     Several records: call once per record on the same axes."""
@@ -111,16 +150,24 @@ def plot_rescaled(ax, p_bar: np.ndarray, Q_bar: np.ndarray, branch: np.ndarray,
     pp = np.linspace(-lim, lim, 400)
     ax.plot(pp, np.sign(pp) * np.sqrt(np.abs(pp)), "k-", lw=1, label=r"$\bar Q=\sqrt{\bar p}$")
     for pb, qb, mk in points:
-        ax.plot([pb], [qb], mk, mfc="none", mec="k" if mk == "o" else "#d32f2f", ms=10,
-                mew=1.5)
+        ax.plot([pb], [qb], mk, mfc="none", mec="k" if mk == "o" else "#d32f2f", ms=10, mew=1.5)
     ax.set_xlabel(r"$\bar p = p/p_s$")
     ax.set_ylabel(r"$\bar Q$")
     return ax
 
 
-def plot_c_rigid(ax_lin, ax_log, p: np.ndarray, Q: np.ndarray, branch: np.ndarray,
-                 names: Sequence[str], fits: Mapping[str, Mapping], *,
-                 rho_kg_m3: float = 1000.0, every: int = 1):
+def plot_c_rigid(
+    ax_lin,
+    ax_log,
+    p: np.ndarray,
+    Q: np.ndarray,
+    branch: np.ndarray,
+    names: Sequence[str],
+    fits: Mapping[str, Mapping],
+    *,
+    rho_kg_m3: float = 1000.0,
+    every: int = 1,
+):
     """SI Fig. C a(i) linear and a(ii) log-log |Q| vs |p| for a rigid cone with the fitted
     Eq. 1 lines (C = 0.74 forward in blue, C = 0.61 impinging in red, as in the SI)."""
     colors = {"forward": "#1f4fb4", "impinging": "#d32f2f"}
@@ -147,8 +194,9 @@ def plot_c_rigid(ax_lin, ax_log, p: np.ndarray, Q: np.ndarray, branch: np.ndarra
     return ax_lin, ax_log
 
 
-def plot_spike_sequences(ax, runs: Sequence[Mapping], *, r_b_mm: float = 12.7,
-                         offset_cm_s: float = 0.0):
+def plot_spike_sequences(
+    ax, runs: Sequence[Mapping], *, r_b_mm: float = 12.7, offset_cm_s: float = 0.0
+):
     """SI spike figure b: measured velocity u = Q / (pi r_b^2) (cm/s) against time for
     each base flow; ``runs`` = [{"t": s, "Q": mL/s, "label": str}, ...] (times relative
     to each run's start). The last spike of a run that collapsed the cone is marked."""

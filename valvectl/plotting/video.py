@@ -23,8 +23,9 @@ def flow_mappable(flows: Sequence[float], cmap: str = FLOW_CMAP):
     import matplotlib as mpl
 
     lo, hi = (min(flows), max(flows)) if len(flows) else (0.0, 1.0)
-    return mpl.cm.ScalarMappable(norm=mpl.colors.Normalize(vmin=lo, vmax=hi),
-                                 cmap=mpl.colormaps[cmap])
+    return mpl.cm.ScalarMappable(
+        norm=mpl.colors.Normalize(vmin=lo, vmax=hi), cmap=mpl.colormaps[cmap]
+    )
 
 
 def _colorbar(ax, sm, label: str = "Q (mL/s)"):
@@ -33,8 +34,16 @@ def _colorbar(ax, sm, label: str = "Q (mL/s)"):
     return cb
 
 
-def fig1cf(ax, runs: Sequence[tuple], *, relative: bool = True, area_units: str = "mm$^2$",
-           cmap: str = FLOW_CMAP, colorbar: bool = True, title: str | None = None):
+def fig1cf(
+    ax,
+    runs: Sequence[tuple],
+    *,
+    relative: bool = True,
+    area_units: str = "mm$^2$",
+    cmap: str = FLOW_CMAP,
+    colorbar: bool = True,
+    title: str | None = None,
+):
     """Orifice size S(t) for several flow rates, t in ms.
 
     ``runs``: ``(Q_mL_s, t_s, area)`` or ``(Q_mL_s, t_s, area, S_ref)`` per recording (area
@@ -59,8 +68,16 @@ def fig1cf(ax, runs: Sequence[tuple], *, relative: bool = True, area_units: str 
     return ax
 
 
-def fig2(ax, crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
-         title: str | None = None, mm_per_px: float | None = None, scale: int = 2):
+def fig2(
+    ax,
+    crop: np.ndarray,
+    cov: np.ndarray | None,
+    cov_ref: np.ndarray,
+    *,
+    title: str | None = None,
+    mm_per_px: float | None = None,
+    scale: int = 2,
+):
     """One frame (grey crop) with the red (gained) / blue (lost) regions against the
     reference coverage ``cov_ref``, the measured outline (coverage 0.5, yellow) and the
     reference outline (white dots): :func:`valvectl.video.overlay.annotate`, drawn at
@@ -82,14 +99,26 @@ def fig2_legend(fig):
     """The figure-level legend of Fig. 2 (what red, blue and the contour mean)."""
     from matplotlib.patches import Patch
 
-    return fig.legend(handles=[Patch(color="red", label="opened vs reference frame"),
-                               Patch(color="blue", label="closed vs reference frame"),
-                               Patch(color="gold", label="measured contour")],
-                      loc="outside lower center", ncol=3, fontsize="x-small", frameon=False)
+    return fig.legend(
+        handles=[
+            Patch(color="red", label="opened vs reference frame"),
+            Patch(color="blue", label="closed vs reference frame"),
+            Patch(color="gold", label="measured contour"),
+        ],
+        loc="outside lower center",
+        ncol=3,
+        fontsize="x-small",
+        frameon=False,
+    )
 
 
-def fig4a(ax, runs: Sequence[tuple[float, np.ndarray, np.ndarray]], *, cmap: str = FLOW_CMAP,
-          colorbar: bool = True):
+def fig4a(
+    ax,
+    runs: Sequence[tuple[float, np.ndarray, np.ndarray]],
+    *,
+    cmap: str = FLOW_CMAP,
+    colorbar: bool = True,
+):
     """Orifice deformation dS/S vs time (ms), one curve per flow rate (colour bar).
 
     ``runs``: ``(Q_mL_s, t_s, dS_over_S)`` per recording.

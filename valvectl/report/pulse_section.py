@@ -23,14 +23,19 @@ def _read(build: Path):
     try:
         with h5py.File(scan, "r") as f, h5py.File(phase, "r") as g:
             s = f["pulse"]
-            out = {"amp": s["amp"][...], "omega": s["omega"][...],
-                   "ratio": s["U0_c_over_U0_star"][...], "mono": s["monotone"][...],
-                   "U0_star": float(s.attrs["U0_star"]),
-                   "U0_sn": float(s.attrs["U0_saddle_node"]),
-                   "omega_per_s": float(s.attrs["omega_per_s"]),
-                   "bpm": g["sim/bpm"][...], "om_b": g["sim/pulse_omega"][...],
-                   "phase": g["sim/closure_phase"][...],
-                   "pulse_amp": float(g["sim"].attrs["pulse_amp"])}
+            out = {
+                "amp": s["amp"][...],
+                "omega": s["omega"][...],
+                "ratio": s["U0_c_over_U0_star"][...],
+                "mono": s["monotone"][...],
+                "U0_star": float(s.attrs["U0_star"]),
+                "U0_sn": float(s.attrs["U0_saddle_node"]),
+                "omega_per_s": float(s.attrs["omega_per_s"]),
+                "bpm": g["sim/bpm"][...],
+                "om_b": g["sim/pulse_omega"][...],
+                "phase": g["sim/closure_phase"][...],
+                "pulse_amp": float(g["sim"].attrs["pulse_amp"]),
+            }
     except (OSError, KeyError, RuntimeError, TypeError, ValueError):
         return None
     return out
@@ -38,37 +43,50 @@ def _read(build: Path):
 
 def section_lines(build: str | os.PathLike) -> list[str]:
     """Markdown lines of the section (a 'not built' line when the artifacts are absent)."""
-    lines = ["## Beyond the paper: pulsatile flow (fig6_pulsatile)", "",
-             "**A prediction of the model, not a result of the paper** (issue 15; derivations "
-             "and numbers in docs/pulsatile.md). The paper only names periodic forcing as "
-             "future work; nothing here is compared with a measurement.", ""]
+    lines = [
+        "## Beyond the paper: pulsatile flow (fig6_pulsatile)",
+        "",
+        "**A prediction of the model, not a result of the paper** (issue 15; derivations "
+        "and numbers in docs/pulsatile.md). The paper only names periodic forcing as "
+        "future work; nothing here is compared with a measurement.",
+        "",
+    ]
     d = _read(Path(build))
     if d is None:
         return lines + ["Not built: `make fig6` (build/pulsatile/scan.h5, phase.h5).", ""]
     w_s = d["omega_per_s"]
     heart = [60.0, 80.0]
-    lines += ["| A | U0c/U0* at the smallest Omega | quasi-static limit U0_sn/((1+A) U0*) | "
-              "at 60-80 bpm (alpha = 10° cone) | at the largest Omega |",
-              "|---|---|---|---|---|"]
+    lines += [
+        "| A | U0c/U0* at the smallest Omega | quasi-static limit U0_sn/((1+A) U0*) | "
+        "at 60-80 bpm (alpha = 10° cone) | at the largest Omega |",
+        "|---|---|---|---|---|",
+    ]
     for i, a in enumerate(d["amp"]):
         om_h = [2 * math.pi * b / 60.0 / w_s for b in heart]
         at_h = np.interp(om_h, d["omega"], d["ratio"][i])
         qs = d["U0_sn"] / (1 + a) / d["U0_star"]
-        lines.append(f"| {a:g} | {d['ratio'][i][0]:.3f} (Omega = {d['omega'][0]:.3g}) | "
-                     f"{qs:.3f} | {at_h[0]:.3f}-{at_h[1]:.3f} | {d['ratio'][i][-1]:.3f} "
-                     f"(Omega = {d['omega'][-1]:.3g}) |")
+        lines.append(
+            f"| {a:g} | {d['ratio'][i][0]:.3f} (Omega = {d['omega'][0]:.3g}) | "
+            f"{qs:.3f} | {at_h[0]:.3f}-{at_h[1]:.3f} | {d['ratio'][i][-1]:.3f} "
+            f"(Omega = {d['omega'][-1]:.3g}) |"
+        )
     lines += [""]
     for k, b in enumerate(d["bpm"]):
         ph = d["phase"][k]
         ok = np.isfinite(ph)
         if ok.any():
             z = np.mean(np.exp(1j * ph[ok]))
-            lines.append(f"- closure phase at {b:g} bpm (Omega = {d['om_b'][k]:.3g}), "
-                         f"A = {d['pulse_amp']:g}, 10 % OU noise: {100 * ok.mean():.0f} % "
-                         f"closed, mean resultant length {abs(z):.3f}, mean phase "
-                         f"{np.angle(z) % (2 * math.pi):.2f} rad")
+            lines.append(
+                f"- closure phase at {b:g} bpm (Omega = {d['om_b'][k]:.3g}), "
+                f"A = {d['pulse_amp']:g}, 10 % OU noise: {100 * ok.mean():.0f} % "
+                f"closed, mean resultant length {abs(z):.3f}, mean phase "
+                f"{np.angle(z) % (2 * math.pi):.2f} rad"
+            )
     nm = int(np.sum(~d["mono"].astype(bool)))
-    lines += [f"- non-monotone closing sets on the scan: {nm}", "",
-              "Test of the prediction: a pulsatile pump on the same rig (docs/pulsatile.md "
-              "section 6).", ""]
+    lines += [
+        f"- non-monotone closing sets on the scan: {nm}",
+        "",
+        "Test of the prediction: a pulsatile pump on the same rig (docs/pulsatile.md section 6).",
+        "",
+    ]
     return lines

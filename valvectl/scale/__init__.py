@@ -15,5 +15,12 @@ from valvectl.scale.executors import (
     resolve_scheduler,
 )
 
-__all__ = ["ChunkCheckpoint", "checkpointed", "config_key", "local_executor",
-           "open_executor", "process_executor", "resolve_scheduler"]
+__all__ = [
+    "ChunkCheckpoint",
+    "checkpointed",
+    "config_key",
+    "local_executor",
+    "open_executor",
+    "process_executor",
+    "resolve_scheduler",
+]

@@ -53,8 +53,9 @@ class VideoItem:
     out: str
 
 
-def plan_outputs(videos: Sequence[str | os.PathLike], out_dir: str | os.PathLike
-                 ) -> list[VideoItem]:
+def plan_outputs(
+    videos: Sequence[str | os.PathLike], out_dir: str | os.PathLike
+) -> list[VideoItem]:
     """Output path per input (``OUT_DIR/NAME.h5``), unique and inside ``out_dir``."""
     root = Path(out_dir).resolve()
     names = [safe_name(v) for v in videos]
@@ -119,27 +120,38 @@ def run_one(job: BatchJob, item: VideoItem) -> dict[str, Any]:
     from valvectl.provenance import to_json
 
     res: dict[str, Any] = {"video": item.video, "out": item.out}
-    if job.resume and _same_config(Path(item.out), to_json(job.options.config(item.video)),
-                                   item.video):
+    if job.resume and _same_config(
+        Path(item.out), to_json(job.options.config(item.video)), item.video
+    ):
         return {**res, "status": "skipped", "warnings": []}
     col = Collecting()
     try:
-        r = analyze_video_to_file(item.video, item.out, options=job.options,
-                                  reporter=col.reporter)
+        r = analyze_video_to_file(item.video, item.out, options=job.options, reporter=col.reporter)
     except ValvectlError as exc:
-        return {**res, "status": "failed", "error": exc.format(),
-                "exit_code": exc.exit_code, "warnings": col.warnings}
+        return {
+            **res,
+            "status": "failed",
+            "error": exc.format(),
+            "exit_code": exc.exit_code,
+            "warnings": col.warnings,
+        }
     return {**res, "status": "done", **r.summary(), "warnings": col.warnings}
 
 
-def run_batch(videos: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
-              job: BatchJob, *, workers: int | None, scheduler: str | None,
-              on_result: Callable[[dict[str, Any]], None] | None = None
-              ) -> list[dict[str, Any]]:
+def run_batch(
+    videos: Sequence[str | os.PathLike],
+    out_dir: str | os.PathLike,
+    job: BatchJob,
+    *,
+    workers: int | None,
+    scheduler: str | None,
+    on_result: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
     """Analyse ``videos`` into ``out_dir`` (created if needed); results in input order.
     ``on_result`` gets ``{"status": "start", "where", "n"}`` first, then each result as
     it arrives."""
     from valvectl.io.atomic import output_folder
+
     if not videos:
         raise ConfigError("no VIDEO given")
     if scheduler is not None:  # Dask workers have their own working folder
@@ -150,20 +162,26 @@ def run_batch(videos: Sequence[str | os.PathLike], out_dir: str | os.PathLike,
 
     # one batch per --out-dir at a time: a second is refused naming the holder
     with output_lock(Path(out_dir).resolve()):
-        return _run_items(items, job, workers=workers, scheduler=scheduler,
-                          on_result=on_result)
+        return _run_items(items, job, workers=workers, scheduler=scheduler, on_result=on_result)
 
 
-def _run_items(items: list[VideoItem], job: BatchJob, *, workers: int | None,
-               scheduler: str | None,
-               on_result: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+def _run_items(
+    items: list[VideoItem],
+    job: BatchJob,
+    *,
+    workers: int | None,
+    scheduler: str | None,
+    on_result: Callable[[dict[str, Any]], None] | None,
+) -> list[dict[str, Any]]:
     from valvectl.scale.executors import cpu_count, open_executor
 
     n = len(items) if workers is None else workers
     n = max(1, min(n, len(items), cpu_count() if workers is None else n))
     results: list[dict[str, Any] | None] = [None] * len(items)
-    with open_executor(workers=n, scheduler=scheduler, local="processes",
-                       numba_chunks=False) as (ex, where):
+    with open_executor(workers=n, scheduler=scheduler, local="processes", numba_chunks=False) as (
+        ex,
+        where,
+    ):
         if on_result is not None:
             on_result({"status": "start", "where": where, "n": len(items)})
         for item, r in ex(run_one, job, items):

@@ -80,19 +80,30 @@ class ChunkCheckpoint:
         Called with the message about a damaged chunk (default: a ``RuntimeWarning``).
     """
 
-    def __init__(self, out: str | os.PathLike, command: str, config: Mapping[str, Any],
-                 *, warn: Callable[[str], None] | None = None):
+    def __init__(
+        self,
+        out: str | os.PathLike,
+        command: str,
+        config: Mapping[str, Any],
+        *,
+        warn: Callable[[str], None] | None = None,
+    ):
         self.dir = checkpoint_dir(out)
         self._warn_fn = warn
         self.key = config_key(command, config)
-        self._meta = {_MAGIC: 1, "key": self.key, "command": command,
-                      "version": __version__, "config": json.loads(to_json(dict(config)))}
-        self.reused = 0      # chunks taken from the checkpoint
-        self.saved = 0       # chunks written by this run
+        self._meta = {
+            _MAGIC: 1,
+            "key": self.key,
+            "command": command,
+            "version": __version__,
+            "config": json.loads(to_json(dict(config))),
+        }
+        self.reused = 0  # chunks taken from the checkpoint
+        self.saved = 0  # chunks written by this run
         self.discarded = False  # an old checkpoint with another key was removed
-        self.resumed = False    # a checkpoint with this key was found (maybe empty)
-        self.keyless = False    # a keyless folder (a killed run's) was cleared
-        self.rejected = 0       # chunk files refused (other key, wrong shape, damaged)
+        self.resumed = False  # a checkpoint with this key was found (maybe empty)
+        self.keyless = False  # a keyless folder (a killed run's) was cleared
+        self.rejected = 0  # chunk files refused (other key, wrong shape, damaged)
 
     def _warn(self, msg: str) -> None:
         if self._warn_fn is not None:
@@ -115,20 +126,24 @@ class ChunkCheckpoint:
         # a folder killed before KEY.json was renamed in holds at most temporaries;
         # one killed while being removed (KEY.json gone first) holds chunk files too
         names = os.listdir(self.dir)
-        return all((n.startswith(".") and ".tmp" in n) or _CHUNK_RE.fullmatch(n)
-                   for n in names), None
+        return all(
+            (n.startswith(".") and ".tmp" in n) or _CHUNK_RE.fullmatch(n) for n in names
+        ), None
 
     def open(self) -> ChunkCheckpoint:
         """Create the folder, or keep it (same key) or clear it (other key)."""
         if self.dir.exists() and not self.dir.is_dir():
-            raise ConfigError("checkpoint path exists and is not a folder; remove it",
-                              path=self.dir)
+            raise ConfigError(
+                "checkpoint path exists and is not a folder; remove it", path=self.dir
+            )
         try:
             if self.dir.is_dir():
                 ours, key = self._is_ours()
                 if not ours:
-                    raise ConfigError("folder exists but is not a valvectl checkpoint; "
-                                      "remove or rename it", path=self.dir)
+                    raise ConfigError(
+                        "folder exists but is not a valvectl checkpoint; remove or rename it",
+                        path=self.dir,
+                    )
                 if key == self.key:
                     self.resumed = True
                     return self
@@ -137,9 +152,12 @@ class ChunkCheckpoint:
                 self.keyless = key is None and not self.discarded
             self.dir.mkdir()
         except OSError as exc:
-            raise ConfigError(f"cannot create the checkpoint folder here "
-                              f"({exc.strerror or exc}); choose a writable --out folder "
-                              "or give --no-checkpoint", path=self.dir) from None
+            raise ConfigError(
+                f"cannot create the checkpoint folder here "
+                f"({exc.strerror or exc}); choose a writable --out folder "
+                "or give --no-checkpoint",
+                path=self.dir,
+            ) from None
         write_text_atomic(self.dir / "KEY.json", json.dumps(self._meta, indent=1))
         return self
 
@@ -149,8 +167,7 @@ class ChunkCheckpoint:
             return
         ours, _ = self._is_ours()
         if not ours:
-            raise ConfigError("folder is not a valvectl checkpoint; not removing it",
-                              path=self.dir)
+            raise ConfigError("folder is not a valvectl checkpoint; not removing it", path=self.dir)
         shutil.rmtree(self.dir)
 
     # -- chunks -----------------------------------------------------------------
@@ -169,8 +186,9 @@ class ChunkCheckpoint:
         with contextlib.suppress(OSError):
             p.unlink()
 
-    def load(self, chunk, shapes: Sequence[tuple[int, ...]] | None = None
-             ) -> tuple[np.ndarray, ...] | None:
+    def load(
+        self, chunk, shapes: Sequence[tuple[int, ...]] | None = None
+    ) -> tuple[np.ndarray, ...] | None:
         """The saved result of ``chunk`` (tuple of arrays), or None (absent, unreadable,
         of another key or chunk, or -- when ``shapes`` is given -- not of those shapes;
         the file is then removed with a warning and the chunk recomputed)."""
@@ -184,21 +202,33 @@ class ChunkCheckpoint:
                 if n > _MAX_ARRAYS:
                     raise ValueError(f"declares {n} arrays")
                 key = str(z["key"][()]) if "key" in z.files else None
-                where = (tuple(int(v) for v in z["chunk"]) if "chunk" in z.files
-                         else None)
+                where = tuple(int(v) for v in z["chunk"]) if "chunk" in z.files else None
                 arrays = tuple(np.array(z[f"a{i}"]) for i in range(n))
-        except (zipfile.BadZipFile, zlib.error, ValueError, EOFError, KeyError,
-                TypeError, IndexError) as exc:  # damage; OS / memory errors propagate
+        except (
+            zipfile.BadZipFile,
+            zlib.error,
+            ValueError,
+            EOFError,
+            KeyError,
+            TypeError,
+            IndexError,
+        ) as exc:  # damage; OS / memory errors propagate
             # atomic writes cannot leave a partial chunk, but a disk or a user can:
             # say so, drop it and let the chunk be recomputed (never block the rerun)
             detail = str(exc).splitlines()[0][:120] if str(exc) else ""
-            self._reject(p, f"unreadable checkpoint chunk ({exc.__class__.__name__}"
-                            f"{': ' + detail if detail else ''})")
+            self._reject(
+                p,
+                f"unreadable checkpoint chunk ({exc.__class__.__name__}"
+                f"{': ' + detail if detail else ''})",
+            )
             return None
         if key != self.key:
-            self._reject(p, "checkpoint chunk of other parameters (its key is "
-                            f"{'missing' if key is None else key[:12] + '...'}, this "
-                            f"run's {self.key[:12]}...)")
+            self._reject(
+                p,
+                "checkpoint chunk of other parameters (its key is "
+                f"{'missing' if key is None else key[:12] + '...'}, this "
+                f"run's {self.key[:12]}...)",
+            )
             return None
         if where != _coords(chunk):
             self._reject(p, f"checkpoint chunk computed for another chunk ({where})")
@@ -207,8 +237,11 @@ class ChunkCheckpoint:
             got = tuple(a.shape for a in arrays)
             want = tuple(tuple(s) for s in shapes)
             if got != want or not all(np.issubdtype(a.dtype, np.number) for a in arrays):
-                self._reject(p, f"checkpoint chunk of the wrong shape or type (arrays "
-                                f"{got} {[str(a.dtype) for a in arrays]}, expected {want})")
+                self._reject(
+                    p,
+                    f"checkpoint chunk of the wrong shape or type (arrays "
+                    f"{got} {[str(a.dtype) for a in arrays]}, expected {want})",
+                )
                 return None
         return arrays
 
@@ -218,8 +251,13 @@ class ChunkCheckpoint:
         arrays = result if isinstance(result, tuple | list) else (result,)
         data = {f"a{i}": np.asarray(a) for i, a in enumerate(arrays)}
         with atomic_path(self._file(chunk)) as tmp, open(tmp, "wb") as fh:
-            np.savez(fh, n=np.int64(len(arrays)), key=np.str_(self.key),
-                     chunk=np.asarray(_coords(chunk), dtype=np.int64), **data)
+            np.savez(
+                fh,
+                n=np.int64(len(arrays)),
+                key=np.str_(self.key),
+                chunk=np.asarray(_coords(chunk), dtype=np.int64),
+                **data,
+            )
         self.saved += 1
 
 
@@ -227,10 +265,13 @@ def _coords(chunk) -> tuple[int, int, int]:
     return (int(chunk.iu), int(chunk.r0), int(chunk.r1))
 
 
-def checkpointed(executor: Callable, ckpt: ChunkCheckpoint, *,
-                 unpack_single: bool = False,
-                 shapes: Callable[[Any], Sequence[tuple[int, ...]]] | None = None
-                 ) -> Callable:
+def checkpointed(
+    executor: Callable,
+    ckpt: ChunkCheckpoint,
+    *,
+    unpack_single: bool = False,
+    shapes: Callable[[Any], Sequence[tuple[int, ...]]] | None = None,
+) -> Callable:
     """Wrap an executor: chunks found in ``ckpt`` are yielded from it (counted in
     ``ckpt.reused``), the others run on ``executor`` and are saved as they finish.
     ``shapes(chunk)``: the shapes of a chunk's result arrays (a saved chunk of other
@@ -253,9 +294,14 @@ def checkpointed(executor: Callable, ckpt: ChunkCheckpoint, *,
 
 
 @contextlib.contextmanager
-def maybe_checkpoint(out: str | os.PathLike | None, command: str, config: Mapping[str, Any],
-                     enabled: bool = True, *, warn: Callable[[str], None] | None = None
-                     ) -> Iterator[ChunkCheckpoint | None]:
+def maybe_checkpoint(
+    out: str | os.PathLike | None,
+    command: str,
+    config: Mapping[str, Any],
+    enabled: bool = True,
+    *,
+    warn: Callable[[str], None] | None = None,
+) -> Iterator[ChunkCheckpoint | None]:
     """``ChunkCheckpoint(...).open()`` or None (no output path / disabled)."""
     if out is None or not enabled:
         yield None

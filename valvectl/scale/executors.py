@@ -44,8 +44,9 @@ def cpu_count() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def call_chunk(func: Callable, job: Any, chunk: Any, nthreads: int | None,
-               serialize: bool = True) -> Any:
+def call_chunk(
+    func: Callable, job: Any, chunk: Any, nthreads: int | None, serialize: bool = True
+) -> Any:
     """Run ``func(job, chunk)`` with ``nthreads`` numba threads (None: all), one chunk
     at a time per process when ``serialize`` (see the module docstring)."""
     lock = _LOCK if serialize else contextlib.nullcontext()
@@ -85,12 +86,13 @@ def local_executor(workers: int | None = None) -> Callable:
     return run
 
 
-def _init_worker(nthreads: int | None, env: dict[str, str] | None = None
-                 ) -> None:  # pragma: no cover - runs in children
+def _init_worker(
+    nthreads: int | None, env: dict[str, str] | None = None
+) -> None:  # pragma: no cover - runs in children
     from valvectl.scale.orphans import die_with_parent
 
-    die_with_parent()   # a SIGKILLed parent leaves no workers behind
-    os.environ.update(env or {})   # the child's own environment (the numba cache folder)
+    die_with_parent()  # a SIGKILLed parent leaves no workers behind
+    os.environ.update(env or {})  # the child's own environment (the numba cache folder)
     if nthreads is not None:
         os.environ["NUMBA_NUM_THREADS"] = str(nthreads)
 
@@ -105,8 +107,9 @@ def _numba_child_env() -> dict[str, str]:
 
 
 @contextlib.contextmanager
-def process_executor(workers: int | None = None, *, nthreads: int | None = 1,
-                     serialize: bool = True) -> Iterator[Callable]:
+def process_executor(
+    workers: int | None = None, *, nthreads: int | None = 1, serialize: bool = True
+) -> Iterator[Callable]:
     """A pool of ``workers`` local processes (spawned; None: one per core), each running
     one chunk at a time on ``nthreads`` numba threads.
 
@@ -118,13 +121,15 @@ def process_executor(workers: int | None = None, *, nthreads: int | None = 1,
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     n = cpu_count() if workers is None else int(workers)
-    pool = ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn"),
-                               initializer=_init_worker,
-                               initargs=(nthreads, _numba_child_env()))
+    pool = ProcessPoolExecutor(
+        max_workers=n,
+        mp_context=mp.get_context("spawn"),
+        initializer=_init_worker,
+        initargs=(nthreads, _numba_child_env()),
+    )
 
     def run(func: Callable, job: Any, chunks: Sequence) -> Iterator:
-        pending = {pool.submit(call_chunk, func, job, c, nthreads, serialize): c
-                   for c in chunks}
+        pending = {pool.submit(call_chunk, func, job, c, nthreads, serialize): c for c in chunks}
         try:
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
@@ -156,16 +161,18 @@ def resolve_scheduler(option: str | None) -> str | None:
     try:
         import distributed  # noqa: F401
     except ImportError:
-        raise ConfigError(f"option {src} = {value!r}: Dask is not installed; "
-                          f"{_INSTALL_HINT}") from None
+        raise ConfigError(
+            f"option {src} = {value!r}: Dask is not installed; {_INSTALL_HINT}"
+        ) from None
     if value.lower() in ("local", "local-threads"):
         return value.lower()
     return value
 
 
 @contextlib.contextmanager
-def dask_client(address: str, *, workers: int | None = None,
-                processes: bool = True) -> Iterator[Any]:
+def dask_client(
+    address: str, *, workers: int | None = None, processes: bool = True
+) -> Iterator[Any]:
     """A ``distributed.Client``: ``"local"`` starts a LocalCluster of ``workers`` single-
     threaded workers (processes unless ``processes=False``), anything else connects."""
     try:
@@ -175,24 +182,28 @@ def dask_client(address: str, *, workers: int | None = None,
     if address == "local":
         n = cpu_count() if workers is None else int(workers)
         kw = {"env": _numba_child_env()} if processes and _numba_child_env() else {}
-        with LocalCluster(n_workers=n, threads_per_worker=1, processes=processes,
-                          dashboard_address=None, **kw) as cluster, \
-                Client(cluster) as client:
+        with (
+            LocalCluster(
+                n_workers=n, threads_per_worker=1, processes=processes, dashboard_address=None, **kw
+            ) as cluster,
+            Client(cluster) as client,
+        ):
             yield client
         return
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT)
     except (OSError, TimeoutError, ValueError) as exc:
-        raise ConfigError(f"option --scheduler = {address!r}: cannot connect to the Dask "
-                          f"scheduler ({exc.__class__.__name__}: {exc})") from None
+        raise ConfigError(
+            f"option --scheduler = {address!r}: cannot connect to the Dask "
+            f"scheduler ({exc.__class__.__name__}: {exc})"
+        ) from None
     try:
         yield client
     finally:
         client.close()
 
 
-def dask_executor(client: Any, *, nthreads: int | None = None,
-                  serialize: bool = True) -> Callable:
+def dask_executor(client: Any, *, nthreads: int | None = None, serialize: bool = True) -> Callable:
     """Chunks as Dask tasks on ``client``; results as they complete. Each task runs one
     chunk with ``nthreads`` numba threads (None: all of that worker's machine)."""
 
@@ -202,8 +213,15 @@ def dask_executor(client: Any, *, nthreads: int | None = None,
         chunks = list(chunks)
         if not chunks:
             return
-        futs = client.map(call_chunk, [func] * len(chunks), [job] * len(chunks), chunks,
-                          [nthreads] * len(chunks), [serialize] * len(chunks), pure=False)
+        futs = client.map(
+            call_chunk,
+            [func] * len(chunks),
+            [job] * len(chunks),
+            chunks,
+            [nthreads] * len(chunks),
+            [serialize] * len(chunks),
+            pure=False,
+        )
         which = {f.key: c for f, c in zip(futs, chunks, strict=True)}
         try:
             for f in as_completed(futs):
@@ -215,9 +233,14 @@ def dask_executor(client: Any, *, nthreads: int | None = None,
 
 
 @contextlib.contextmanager
-def open_executor(*, workers: int | None, scheduler: str | None,
-                  processes: bool = True, local: str = "threads", numba_chunks: bool = True
-                  ) -> Iterator[tuple[Callable, str]]:
+def open_executor(
+    *,
+    workers: int | None,
+    scheduler: str | None,
+    processes: bool = True,
+    local: str = "threads",
+    numba_chunks: bool = True,
+) -> Iterator[tuple[Callable, str]]:
     """The executor for ``--workers`` / ``--scheduler`` and a one-line description.
 
     ``scheduler``: None (local), ``"local"`` (LocalCluster of ``workers`` processes, or
@@ -236,8 +259,7 @@ def open_executor(*, workers: int | None, scheduler: str | None,
             if n == 1:
                 yield local_executor(1 if numba_chunks else None), "1 local process"
                 return
-            with process_executor(n, nthreads=1 if numba_chunks else None,
-                                  serialize=False) as ex:
+            with process_executor(n, nthreads=1 if numba_chunks else None, serialize=False) as ex:
                 yield ex, f"{n} local processes"
             return
         n = cpu_count() if workers is None else workers

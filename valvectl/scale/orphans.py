@@ -39,12 +39,13 @@ def die_with_parent(poll_s: float = POLL_S, grace_s: float = GRACE_S) -> None:
     _started = True
     import multiprocessing
 
-    mp_parent = multiprocessing.parent_process()   # set in spawned workers
+    mp_parent = multiprocessing.parent_process()  # set in spawned workers
     parent = os.getppid() if mp_parent is None else mp_parent.pid
-    if os.getppid() != parent:   # the parent died before this worker got here
+    if os.getppid() != parent:  # the parent died before this worker got here
         os._exit(EXIT_ORPHANED)
-    t = threading.Thread(target=_watch, args=(parent, poll_s, grace_s),
-                         name="valvectl-parent-watchdog", daemon=True)
+    t = threading.Thread(
+        target=_watch, args=(parent, poll_s, grace_s), name="valvectl-parent-watchdog", daemon=True
+    )
     t.start()
 
 

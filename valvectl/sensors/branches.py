@@ -46,8 +46,8 @@ import numpy as np
 
 @dataclass
 class Branches:
-    label: np.ndarray                       # (n,) int code, -1 = not on a branch
-    names: list[str]                        # code -> name
+    label: np.ndarray  # (n,) int code, -1 = not on a branch
+    names: list[str]  # code -> name
     jumps: list[dict] = field(default_factory=list)
     p_star: float | None = None
     Q_star: float | None = None
@@ -83,12 +83,22 @@ def _rolling_median_steps(g: np.ndarray, w: int) -> np.ndarray:
     return D
 
 
-def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
-                     valid: np.ndarray | None = None, rigid: bool = False,
-                     p_floor: float = 2.0, q_floor: float = 0.3,
-                     window_s: float = 0.1, min_window: int = 5, jump_log: float = 0.25,
-                     merge_s: float = 0.5, pre_s: float = 0.2,
-                     min_piece_s: float = 0.5) -> Branches:
+def segment_branches(
+    t: np.ndarray,
+    p: np.ndarray,
+    Q: np.ndarray,
+    *,
+    valid: np.ndarray | None = None,
+    rigid: bool = False,
+    p_floor: float = 2.0,
+    q_floor: float = 0.3,
+    window_s: float = 0.1,
+    min_window: int = 5,
+    jump_log: float = 0.25,
+    merge_s: float = 0.5,
+    pre_s: float = 0.2,
+    min_piece_s: float = 0.5,
+) -> Branches:
     """Label every sample with its branch (see the module docstring).
 
     Parameters
@@ -124,8 +134,7 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
     # the window median of g has noise ~1.25 sigma_g sqrt(2 / w); keep it below
     # jump_log / 4 (sigma_g = sigma_Q / Q + sigma_p / (2 p))
     k = 1.25 * math.sqrt(2.0 / w0) / (jump_log / 4.0)
-    pos = np.flatnonzero(valid & (Q > max(q_floor, k * sq))
-                         & (p > max(p_floor, 0.5 * k * sp)))
+    pos = np.flatnonzero(valid & (Q > max(q_floor, k * sq)) & (p > max(p_floor, 0.5 * k * sp)))
     br = Branches(label=label, names=names)
     if pos_all.size == 0:
         return br
@@ -146,6 +155,7 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
             groups[-1].append(int(k))
         else:
             groups.append([int(k)])
+
     # branch pieces between transitions (indices into pos); a jump must separate two
     # pieces lasting at least min_piece_s, else it is noise (drop the weakest first)
     def layout(groups):
@@ -163,8 +173,11 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
 
     while True:
         cuts, pieces = layout(groups)
-        bad = [k for k in range(len(groups))
-               if dur(*pieces[k]) < min_piece_s or dur(*pieces[k + 1]) < min_piece_s]
+        bad = [
+            k
+            for k in range(len(groups))
+            if dur(*pieces[k]) < min_piece_s or dur(*pieces[k + 1]) < min_piece_s
+        ]
         if not bad:
             break
         weakest = min(bad, key=lambda k: float(np.max(np.abs(D[groups[k]]))))
@@ -202,13 +215,17 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
         idx = idx[np.abs(g[idx] - lev) < jump_log / 2]
         pre = pos[idx]
         pre = pre[t[pre] >= t[pre[-1]] - pre_s] if pre.size else pre
-        trans = pos[a:b + 1]
-        jump = {"t": float(t[pos[gi[0]]]), "t_end": float(t[pos[gi[-1]]]),
-                "from": lab_piece[-1], "to": name,
-                "p_before": float(np.median(p[pre])) if pre.size else float("nan"),
-                "Q_before": float(np.median(Q[pre])) if pre.size else float("nan"),
-                "p_spike": float(np.max(p[trans])),
-                "conductance_ratio": float(np.exp(step))}
+        trans = pos[a : b + 1]
+        jump = {
+            "t": float(t[pos[gi[0]]]),
+            "t_end": float(t[pos[gi[-1]]]),
+            "from": lab_piece[-1],
+            "to": name,
+            "p_before": float(np.median(p[pre])) if pre.size else float("nan"),
+            "Q_before": float(np.median(Q[pre])) if pre.size else float("nan"),
+            "p_spike": float(np.max(p[trans])),
+            "conductance_ratio": float(np.exp(step)),
+        }
         idx = np.arange(gi[-1] + 1, pieces[j][1])
         if np.isfinite(levels[j]):
             idx = idx[np.abs(g[idx] - levels[j]) < jump_log / 2]
@@ -220,8 +237,11 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
         if lab_piece[-1] == "impinging" and br.p_star is None:
             br.p_star, br.Q_star, br.t_star = jump["p_before"], jump["Q_before"], jump["t"]
             br.p_spike = jump["p_spike"]
-        if lab_piece[-1].startswith("coaptation") and name.startswith("everted") \
-                and br.p_break is None:
+        if (
+            lab_piece[-1].startswith("coaptation")
+            and name.startswith("everted")
+            and br.p_break is None
+        ):
             br.p_break, br.Q_break, br.t_break = jump["p_before"], jump["Q_before"], jump["t"]
         lab_piece.append(name)
         cur = name
@@ -233,7 +253,7 @@ def segment_branches(t: np.ndarray, p: np.ndarray, Q: np.ndarray, *,
     for (a, b), name in zip(pieces, lab_piece, strict=True):
         label[pos[a:b]] = names.index(name)
     for a, b in cuts:
-        label[pos[a:b + 1]] = names.index("transition")
+        label[pos[a : b + 1]] = names.index("transition")
     # samples below the noise floors (but above p_floor, q_floor) join the branch of
     # the nearest detection sample in time, unless that is a transition
     extra = np.setdiff1d(pos_all, pos, assume_unique=True)

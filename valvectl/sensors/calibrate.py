@@ -29,8 +29,7 @@ def counts_to_value(counts: np.ndarray, ch: Channel, kind: str) -> np.ndarray:
     return (volts - ch.offset_v) / ch.gain / ch.sensitivity * unit_factor(ch, kind)
 
 
-def value_to_counts(value: np.ndarray, ch: Channel, kind: str, *, zero: float = 0.0
-                    ) -> np.ndarray:
+def value_to_counts(value: np.ndarray, ch: Channel, kind: str, *, zero: float = 0.0) -> np.ndarray:
     """Inverse of the calibration (for synthesis): real-valued counts, not rounded."""
     v = (np.asarray(value, dtype=np.float64) + zero) / unit_factor(ch, kind)
     volts = v * ch.sensitivity * ch.gain + ch.offset_v
@@ -42,8 +41,9 @@ def clipped(counts: np.ndarray, ch: Channel) -> np.ndarray:
     return (c <= 0) | (c >= ch.full_scale)
 
 
-def calibrate(counts: np.ndarray, t: np.ndarray, ch: Channel, kind: str
-              ) -> tuple[np.ndarray, np.ndarray, float, float]:
+def calibrate(
+    counts: np.ndarray, t: np.ndarray, ch: Channel, kind: str
+) -> tuple[np.ndarray, np.ndarray, float, float]:
     """Return (values, clipped mask, zero subtracted, standard error of that zero).
 
     ``t`` (s) is used for the baseline window: ``t < t[0] + baseline_s``. The

@@ -37,12 +37,12 @@ import numpy as np
 
 @dataclass
 class ClockResult:
-    keep: np.ndarray            # (n,) bool over input rows
-    segment: np.ndarray         # (n_kept,) int
-    t_raw_s: np.ndarray         # (n_kept,) unwrapped clock, s (continuous within a segment)
+    keep: np.ndarray  # (n,) bool over input rows
+    segment: np.ndarray  # (n_kept,) int
+    t_raw_s: np.ndarray  # (n_kept,) unwrapped clock, s (continuous within a segment)
     reject_rows: list[tuple[int, str]] = field(default_factory=list)  # (row, reason)
     boundaries: list[dict] = field(default_factory=list)  # one per segment
-    wraps: list[int] = field(default_factory=list)        # kept-row index after a wrap
+    wraps: list[int] = field(default_factory=list)  # kept-row index after a wrap
     gaps: list[tuple[int, float]] = field(default_factory=list)  # (kept index, seconds)
     median_step_s: float = 0.0
 
@@ -55,9 +55,14 @@ def _fwd(a: np.ndarray, b: np.ndarray, wrap: float | None) -> np.ndarray:
     return d
 
 
-def repair_clock(raw: np.ndarray, *, tick_s: float, wrap: int | None,
-                 values: np.ndarray | None = None,
-                 file_index: np.ndarray | None = None) -> ClockResult:
+def repair_clock(
+    raw: np.ndarray,
+    *,
+    tick_s: float,
+    wrap: int | None,
+    values: np.ndarray | None = None,
+    file_index: np.ndarray | None = None,
+) -> ClockResult:
     """Repair the sample clock.
 
     Parameters
@@ -109,8 +114,12 @@ def repair_clock(raw: np.ndarray, *, tick_s: float, wrap: int | None,
         # only samples whose step in or out is not a continuing one can be glitches
         sus = np.flatnonzero(~(ok1[:-1] & ok1[1:]))  # sample sus+1
         g = sus[cont(t[sus], t[sus + 2])] + 1
-        if t.size >= 3 and not cont(t[0:1], t[1:2])[0] and cont(t[1:2], t[2:3])[0] \
-                and _fwd(t[0:1], t[1:2], wr)[0] > 0:
+        if (
+            t.size >= 3
+            and not cont(t[0:1], t[1:2])[0]
+            and cont(t[1:2], t[2:3])[0]
+            and _fwd(t[0:1], t[1:2], wr)[0] > 0
+        ):
             g = np.concatenate(([0], g))
         for k in g:
             rejects.append((int(idx[k]), "timestamp out of sequence"))
@@ -121,8 +130,14 @@ def repair_clock(raw: np.ndarray, *, tick_s: float, wrap: int | None,
     m = t.size
     seg = np.zeros(m, dtype=np.int64)
     wraps_n = np.zeros(m, dtype=np.int64)
-    boundaries = [{"segment": 0, "first_row": int(idx[0]) if m else 0, "kind": "start",
-                   "raw_first": float(t[0]) if m else 0.0}]
+    boundaries = [
+        {
+            "segment": 0,
+            "first_row": int(idx[0]) if m else 0,
+            "kind": "start",
+            "raw_first": float(t[0]) if m else 0.0,
+        }
+    ]
     wraps: list[int] = []
     gaps: list[tuple[int, float]] = []
     if m > 1:
@@ -136,8 +151,14 @@ def repair_clock(raw: np.ndarray, *, tick_s: float, wrap: int | None,
             kind = "board reset" if t[k + 1] * tick_s < 60.0 else "clock jump back"
             if file_index is not None and file_index[idx[k + 1]] != file_index[idx[k]]:
                 kind = "new file"
-            boundaries.append({"segment": len(boundaries), "first_row": int(idx[k + 1]),
-                               "kind": kind, "raw_first": float(t[k + 1])})
+            boundaries.append(
+                {
+                    "segment": len(boundaries),
+                    "first_row": int(idx[k + 1]),
+                    "kind": kind,
+                    "raw_first": float(t[k + 1]),
+                }
+            )
         seg[1:] = np.cumsum(new_seg)
         # wraps counted within a segment
         wcum = np.concatenate(([0], np.cumsum(is_wrap)))
@@ -150,13 +171,21 @@ def repair_clock(raw: np.ndarray, *, tick_s: float, wrap: int | None,
         gaps = [(int(k + 1), float(d[k] * tick_s)) for k in np.flatnonzero(big)]
     unwrapped = t + (wraps_n * wr if wr is not None else 0.0)
     rejects.sort()
-    return ClockResult(keep=keep, segment=seg, t_raw_s=unwrapped * tick_s,
-                       reject_rows=rejects, boundaries=boundaries, wraps=wraps, gaps=gaps,
-                       median_step_s=med * tick_s)
+    return ClockResult(
+        keep=keep,
+        segment=seg,
+        t_raw_s=unwrapped * tick_s,
+        reject_rows=rejects,
+        boundaries=boundaries,
+        wraps=wraps,
+        gaps=gaps,
+        median_step_s=med * tick_s,
+    )
 
 
-def place_segments(segment: np.ndarray, t_raw_s: np.ndarray, median_step_s: float
-                   ) -> tuple[np.ndarray, np.ndarray]:
+def place_segments(
+    segment: np.ndarray, t_raw_s: np.ndarray, median_step_s: float
+) -> tuple[np.ndarray, np.ndarray]:
     """One time axis from per-segment clocks; returns (t, offset per segment).
 
     Segment 0 starts at 0; segment k starts ``max(raw_first_k, median_step)`` after

@@ -72,18 +72,31 @@ def flow_noise(t: np.ndarray, Q: np.ndarray, *, detrend: bool = True) -> dict:
         tau_1e = float(dt * (k - 1 + (r0 - math.exp(-1)) / (r0 - r1)))
     else:
         tau_1e = float("nan")
-    return {"n": int(n), "dt_s": dt, "t_start": float(t[0]), "t_end": float(t[-1]),
-            "Q_mean": mean, "Q_std": std,
-            "sigma_rel": std / abs(mean) if mean != 0 else float("inf"),
-            "tau_c_s": tau_int, "tau_1e_s": tau_1e, "trend_mL_s2": slope,
-            "detrended": bool(detrend)}
+    return {
+        "n": int(n),
+        "dt_s": dt,
+        "t_start": float(t[0]),
+        "t_end": float(t[-1]),
+        "Q_mean": mean,
+        "Q_std": std,
+        "sigma_rel": std / abs(mean) if mean != 0 else float("inf"),
+        "tau_c_s": tau_int,
+        "tau_1e_s": tau_1e,
+        "trend_mL_s2": slope,
+        "detrended": bool(detrend),
+    }
 
 
 def dimensionless(stats: dict, *, omega: float, r_b_mm: float, length_mm: float) -> dict:
     """Add the simulator's units: U0, tau_c (tau units), Sigma of a 0.5 s spike."""
     u0 = stats["Q_mean"] * 1e-6 / (math.pi * (r_b_mm * 1e-3) ** 2)  # m/s
     omL = omega * length_mm * 1e-3
-    return {"omega": omega, "u0_m_s": u0, "U0": u0 / omL,
-            "Xi_rms": stats["sigma_rel"] * abs(u0 / omL),
-            "tau_c": omega * stats["tau_c_s"], "tau_1e": omega * stats["tau_1e_s"],
-            "spike_width_tau_for_0p5s": omega * 0.5}
+    return {
+        "omega": omega,
+        "u0_m_s": u0,
+        "U0": u0 / omL,
+        "Xi_rms": stats["sigma_rel"] * abs(u0 / omL),
+        "tau_c": omega * stats["tau_c_s"],
+        "tau_1e": omega * stats["tau_1e_s"],
+        "spike_width_tau_for_0p5s": omega * 0.5,
+    }

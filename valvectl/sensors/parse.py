@@ -135,9 +135,9 @@ def _header_names(line: bytes, sep: str, expected: list[str]) -> list[str] | Non
     Junk before the header on the same line (bytes outside printable ASCII, or text
     glued to the first name) is skipped: the header starts at the first expected name.
     """
+
     def ok(names):
-        return (names and all(e in names for e in expected)
-                and len(set(names)) == len(names))
+        return names and all(e in names for e in expected) and len(set(names)) == len(names)
 
     names = _split_header(line, sep)
     if ok(names):
@@ -146,7 +146,7 @@ def _header_names(line: bytes, sep: str, expected: list[str]) -> list[str] | Non
     bad = [k for k, ch in enumerate(text) if not (" " <= ch <= "~" or ch == "\t")]
     cands = []
     if bad:
-        cands.append(text[bad[-1] + 1:])
+        cands.append(text[bad[-1] + 1 :])
     for e in expected:
         k = text.find(e)
         if k > 0:
@@ -158,17 +158,28 @@ def _header_names(line: bytes, sep: str, expected: list[str]) -> list[str] | Non
     return None
 
 
-def parse_log(buf: bytes, *, sep: str, expected: list[str],
-              columns: list[str] | None = None,
-              block_bytes: int | None = None) -> ParsedLog:
+def parse_log(
+    buf: bytes,
+    *,
+    sep: str,
+    expected: list[str],
+    columns: list[str] | None = None,
+    block_bytes: int | None = None,
+) -> ParsedLog:
     """Parse one log held in memory (:func:`parse_stream` on it)."""
-    return parse_stream(io.BytesIO(buf), sep=sep, expected=expected, columns=columns,
-                        block_bytes=block_bytes)
+    return parse_stream(
+        io.BytesIO(buf), sep=sep, expected=expected, columns=columns, block_bytes=block_bytes
+    )
 
 
-def parse_stream(fh: BinaryIO, *, sep: str, expected: list[str],
-                 columns: list[str] | None = None,
-                 block_bytes: int | None = None) -> ParsedLog:
+def parse_stream(
+    fh: BinaryIO,
+    *,
+    sep: str,
+    expected: list[str],
+    columns: list[str] | None = None,
+    block_bytes: int | None = None,
+) -> ParsedLog:
     """Parse one log from a seekable binary stream, block by block.
 
     Memory: the result (8 bytes per value, 8 per line number and 16 per kept line's
@@ -204,11 +215,11 @@ def parse_stream(fh: BinaryIO, *, sep: str, expected: list[str],
             found = f"; first text line: {first_text!r}" if first_text is not None else ""
             raise LogFormatError(
                 f"no header line naming the columns {', '.join(expected)} "
-                f"(delimiter {sep!r}){found}")
+                f"(delimiter {sep!r}){found}"
+            )
         cols = list(columns)
     fh.seek(start)
-    st = _State(cols=cols, header_idx=header_idx, sep=sep, sepb=sepb,
-                expected=list(expected))
+    st = _State(cols=cols, header_idx=header_idx, sep=sep, sepb=sepb, expected=list(expected))
     for kind, offset, data, final in _blocks(fh, bb):
         if kind == "long":
             st.rejected.add(st.n_lines + 1, _text(data, 0, len(data)), REASONS[10])
@@ -219,8 +230,14 @@ def parse_stream(fh: BinaryIO, *, sep: str, expected: list[str],
     values = np.concatenate(st.values) if st.values else np.empty((0, ncol))
     good = np.concatenate(st.lines) if st.lines else np.empty(0, np.int64)
     spans = np.concatenate(st.spans) if st.spans else np.empty((0, 2), np.int64)
-    return ParsedLog(columns=cols, values=values, line_number=good + 1,
-                     rejected=st.rejected, n_lines=st.n_lines, spans=spans)
+    return ParsedLog(
+        columns=cols,
+        values=values,
+        line_number=good + 1,
+        rejected=st.rejected,
+        n_lines=st.n_lines,
+        spans=spans,
+    )
 
 
 def _blocks(fh: BinaryIO, block_bytes: int) -> Iterator[tuple[str, int, bytes, bool]]:
@@ -229,7 +246,7 @@ def _blocks(fh: BinaryIO, block_bytes: int) -> Iterator[tuple[str, int, bytes, b
     line longer than :data:`MAX_LINE_BYTES` (its first bytes), skipped to its end.
     Offsets are from the stream position at the call."""
     base = fh.tell()
-    offset = 0        # stream offset of carry[0]
+    offset = 0  # stream offset of carry[0]
     carry = b""
     while True:
         chunk = fh.read(block_bytes)
@@ -240,13 +257,13 @@ def _blocks(fh: BinaryIO, block_bytes: int) -> Iterator[tuple[str, int, bytes, b
         data = carry + chunk if carry else chunk
         k = data.rfind(b"\n")
         if k >= 0:
-            yield "lines", offset, data[:k + 1], False
+            yield "lines", offset, data[: k + 1], False
             offset += k + 1
-            carry = data[k + 1:]
+            carry = data[k + 1 :]
         else:
             carry = data
         if len(carry) > MAX_LINE_BYTES:
-            head = carry[:4 * MAX_TEXT]
+            head = carry[: 4 * MAX_TEXT]
             pos = offset
             while True:  # skip to the end of the long line
                 chunk = fh.read(block_bytes)
@@ -256,7 +273,7 @@ def _blocks(fh: BinaryIO, block_bytes: int) -> Iterator[tuple[str, int, bytes, b
                 j = chunk.find(b"\n")
                 if j >= 0:
                     offset = fh.tell() - base - len(chunk) + j + 1
-                    carry = chunk[j + 1:]
+                    carry = chunk[j + 1 :]
                     yield "long", pos, head, False
                     break
 
@@ -288,7 +305,7 @@ def _blank(buf: bytes, starts, cends, lengths, n_sep, n_oth, n_bad) -> np.ndarra
     blank = lengths == 0
     cand = np.flatnonzero((n_sep == 0) & (n_oth == 0) & (n_bad == 0) & (lengths > 0))
     for i in cand.tolist():
-        if not buf[starts[i]:cends[i]].strip():
+        if not buf[starts[i] : cends[i]].strip():
             blank[i] = True
     return blank
 
@@ -298,21 +315,22 @@ class _State:
     """What :func:`parse_stream` carries from one block to the next."""
 
     cols: list[str]
-    header_idx: int          # 0-based line index of the header in the file, -1: none
+    header_idx: int  # 0-based line index of the header in the file, -1: none
     sep: str
     sepb: int
     expected: list[str]
-    n_lines: int = 0         # lines before the current block
-    n_good: int = 0          # kept lines before the current block
+    n_lines: int = 0  # lines before the current block
+    n_good: int = 0  # kept lines before the current block
     rejected: Rejected = field(default_factory=Rejected)
     values: list = field(default_factory=list)
     lines: list = field(default_factory=list)
     spans: list = field(default_factory=list)
-    tail: list = field(default_factory=list)   # text of the last 200 kept lines
+    tail: list = field(default_factory=list)  # text of the last 200 kept lines
 
 
-def _find_header(fh: BinaryIO, sep: str, sepb: int, expected: list[str],
-                 block_bytes: int) -> tuple[int, list[str] | None, str | None]:
+def _find_header(
+    fh: BinaryIO, sep: str, sepb: int, expected: list[str], block_bytes: int
+) -> tuple[int, list[str] | None, str | None]:
     """(0-based line index, names) of the header — the first of the first
     :data:`MAX_HEADER_CANDIDATES` text lines whose fields name every expected column —
     and the first text line (for the message when there is none: ``(-1, None, ...)``).
@@ -335,10 +353,10 @@ def _find_header(fh: BinaryIO, sep: str, sepb: int, expected: list[str],
             if tl.size:
                 first_text = _text(data, int(starts[tl[0]]), int(cends[tl[0]]))
         cand = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~long)
-        cand = cand[:MAX_HEADER_CANDIDATES - n_cand]
+        cand = cand[: MAX_HEADER_CANDIDATES - n_cand]
         n_cand += cand.size
         for i in cand.tolist():
-            names = _header_names(data[starts[i]:cends[i]], sep, expected)
+            names = _header_names(data[starts[i] : cends[i]], sep, expected)
             if names is not None:
                 return n_before + int(i), names, first_text
         n_before += starts.size
@@ -387,9 +405,13 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
             rejected_mask[h] = True
         key = st.cols[0].encode("latin-1")
         all_text = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank & ~long)
-        rep = [i for i in all_text.tolist() if i != h
-               and key in buf[starts[i]:cends[i]]
-               and _header_names(buf[starts[i]:cends[i]], sep, st.expected) == st.cols]
+        rep = [
+            i
+            for i in all_text.tolist()
+            if i != h
+            and key in buf[starts[i] : cends[i]]
+            and _header_names(buf[starts[i] : cends[i]], sep, st.expected) == st.cols
+        ]
         for i in rep:  # a repeated header with junk before it is still a header
             reasons.pop(i, None)
             rejected_mask[i] = False
@@ -408,7 +430,8 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
     good = np.flatnonzero(~rejected_mask)
     if good.size:
         values, empty, bad_rows, nonfinite = _numeric_block(
-            buf, arr, starts, cends, rejected_mask, good, ncol, sep, trailing)
+            buf, arr, starts, cends, rejected_mask, good, ncol, sep, trailing
+        )
         reject_idx(good[empty], REASONS[6])
         reject_idx(good[bad_rows & ~empty], REASONS[7])
         reject_idx(good[nonfinite & ~empty & ~bad_rows], REASONS[8])
@@ -418,9 +441,10 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
     else:
         values = np.empty((0, ncol))
     if truncated_check and good.size and good[-1] == last:
-        prev = st.tail + [buf[starts[i]:cends[i]] for i in good[-201:-1].tolist()]
+        prev = st.tail + [buf[starts[i] : cends[i]] for i in good[-201:-1].tolist()]
         if st.n_good + good.size == 1 or not _looks_complete(
-                buf[starts[last]:cends[last]], prev[-200:], sep):
+            buf[starts[last] : cends[last]], prev[-200:], sep
+        ):
             reject_idx(np.array([last]), REASONS[9])
             values, good = values[:-1], good[:-1]
 
@@ -432,7 +456,7 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
     st.n_lines += int(n_lines)
     st.n_good += int(good.size)
     if good.size:
-        st.tail = (st.tail + [buf[starts[i]:cends[i]] for i in good[-200:].tolist()])[-200:]
+        st.tail = (st.tail + [buf[starts[i] : cends[i]] for i in good[-200:].tolist()])[-200:]
 
 
 def _tables(sepb: int) -> tuple[bytes, bytes]:
@@ -452,8 +476,9 @@ def _tables(sepb: int) -> tuple[bytes, bytes]:
     return bytes(cls), bytes(sep)
 
 
-def _class_counts(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,
-                  sepb: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _class_counts(
+    buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray, sepb: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per line: number of delimiters, whether it has other text, whether bad bytes.
 
     Character classes by ``bytes.translate`` (C speed). The delimiter count by an int32
@@ -472,8 +497,9 @@ def _class_counts(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nda
     return n_sep, n_oth, n_bad
 
 
-def _text_classes(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,
-                  sepb: int) -> tuple[np.ndarray, np.ndarray]:
+def _text_classes(
+    buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray, sepb: int
+) -> tuple[np.ndarray, np.ndarray]:
     """Per line: other text (class 2, and no class 3), bad bytes (class 3 or a ``\r``
     inside the line)."""
     t_cls, _ = _tables(sepb)
@@ -497,9 +523,17 @@ def _text_classes(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nda
     return n_oth, n_bad
 
 
-def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray,
-                   rejected_mask: np.ndarray, good: np.ndarray, ncol: int, sep: str,
-                   trailing: np.ndarray):
+def _numeric_block(
+    buf: bytes,
+    arr: np.ndarray,
+    starts: np.ndarray,
+    cends: np.ndarray,
+    rejected_mask: np.ndarray,
+    good: np.ndarray,
+    ncol: int,
+    sep: str,
+    trailing: np.ndarray,
+):
     """Parse the candidate lines in one pandas call.
 
     The rejected lines are blanked out in a copy of the buffer (first byte ``#``,
@@ -530,10 +564,21 @@ def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nd
         # low_memory (the default: parsed in chunks, ~40 % faster here) warns when a
         # column is numbers in one chunk and text in another; handled below
         warnings.simplefilter("ignore", pd.errors.DtypeWarning)
-        df = pd.read_csv(io.BytesIO(b2.tobytes()), sep=sep, header=None,
-                         names=list(range(ncol)), engine="c", quoting=3, comment="#",
-                         skip_blank_lines=True, na_filter=True, keep_default_na=False,
-                         na_values=[""], skipinitialspace=True, encoding="ascii")
+        df = pd.read_csv(
+            io.BytesIO(b2.tobytes()),
+            sep=sep,
+            header=None,
+            names=list(range(ncol)),
+            engine="c",
+            quoting=3,
+            comment="#",
+            skip_blank_lines=True,
+            na_filter=True,
+            keep_default_na=False,
+            na_values=[""],
+            skipinitialspace=True,
+            encoding="ascii",
+        )
     del b2
     n = good.size
     if len(df) != n:  # pragma: no cover - the checks above guarantee one row per line
@@ -556,8 +601,10 @@ def _numeric_block(buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.nd
 
 def _looks_complete(last: bytes, prev: list[bytes], sep: str) -> bool:
     """Field widths of the last good line >= the shortest in the previous 200 lines."""
+
     def widths(line):
         return [len(f.strip()) for f in line.split(sep.encode())]
+
     w_last, w_all = widths(last), [widths(x) for x in prev]
     k = min(len(w_last), *map(len, w_all))  # a trailing separator adds an empty field
     w_prev = np.array([w[:k] for w in w_all])

@@ -24,14 +24,14 @@ from valvectl.sensors.sync import align
 
 @dataclass
 class IngestResult:
-    t: np.ndarray                 # s, strictly increasing
-    p: np.ndarray                 # Pa
-    Q: np.ndarray                 # mL/s
+    t: np.ndarray  # s, strictly increasing
+    p: np.ndarray  # Pa
+    Q: np.ndarray  # mL/s
     clipped_p: np.ndarray
     clipped_Q: np.ndarray
-    segment: np.ndarray           # segment number per sample
-    source_file: np.ndarray       # index into files, per sample (the grid stream's file)
-    source_line: np.ndarray       # line number per sample (grid stream)
+    segment: np.ndarray  # segment number per sample
+    source_file: np.ndarray  # index into files, per sample (the grid stream's file)
+    source_line: np.ndarray  # line number per sample (grid stream)
     rejected: dict[str, list] = field(default_factory=dict)  # file, line_number, text, reason
     files: list[str] = field(default_factory=list)
     segments: list[dict] = field(default_factory=list)
@@ -59,14 +59,19 @@ class IngestResult:
             reasons[r] = reasons.get(r, 0) + 1
         top = ", ".join(f"{v} {k}" for k, v in sorted(reasons.items(), key=lambda x: -x[1]))
         nseg = len(self.segments)
-        segtxt = "1 segment" if nseg == 1 else (
-            f"{nseg} segments ({', '.join(b['kind'] for b in self.segments[1:])})")
+        segtxt = (
+            "1 segment"
+            if nseg == 1
+            else (f"{nseg} segments ({', '.join(b['kind'] for b in self.segments[1:])})")
+        )
         trig = "" if self.trigger_times is None else f", {len(self.trigger_times)} trigger edge(s)"
         dur = self.t[-1] - self.t[0] if self.t.size else 0.0
-        return (f"{self.t.size} samples kept over {dur:.3f} s from {self.n_lines} lines in "
-                f"{len(self.files)} file(s); {self.n_rejected} rejected"
-                f"{' (' + top + ')' if top else ''}; {segtxt}, {self.wraps} clock wrap(s); "
-                f"{int(self.clipped.sum())} clipped{trig}")
+        return (
+            f"{self.t.size} samples kept over {dur:.3f} s from {self.n_lines} lines in "
+            f"{len(self.files)} file(s); {self.n_rejected} rejected"
+            f"{' (' + top + ')' if top else ''}; {segtxt}, {self.wraps} clock wrap(s); "
+            f"{int(self.clipped.sum())} clipped{trig}"
+        )
 
 
 @dataclass
@@ -79,8 +84,14 @@ class _Stream:
     spans: np.ndarray
 
     def take(self, sel: np.ndarray) -> _Stream:
-        return _Stream(self.files, self.cols, self.values[sel], self.file_idx[sel],
-                       self.line[sel], self.spans[sel])
+        return _Stream(
+            self.files,
+            self.cols,
+            self.values[sel],
+            self.file_idx[sel],
+            self.line[sel],
+            self.spans[sel],
+        )
 
 
 def _stream(src: bytes | BinaryIO) -> BinaryIO:
@@ -110,20 +121,26 @@ def _parse_all(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, rej: dict[st
             # a file needs the time column and at least one channel
             expected = [tcol]
         try:
-            pl = parse_stream(fh, sep=sep, expected=expected,
-                           columns=list(rig.log.columns) if rig.log.columns else None)
+            pl = parse_stream(
+                fh,
+                sep=sep,
+                expected=expected,
+                columns=list(rig.log.columns) if rig.log.columns else None,
+            )
         except LogFormatError as exc:
             want = ", ".join(rig.columns_needed())
-            raise DataError(f"{exc} (rig {rig.source or '?'} expects {want})",
-                            path=name) from None
+            raise DataError(f"{exc} (rig {rig.source or '?'} expects {want})", path=name) from None
         has = {c for c in (pc, qc, trig) if c is not None and c in pl.columns}
         if pc not in has and qc not in has:
             raise DataError(
                 f"header {','.join(pl.columns)} has neither the pressure column {pc!r} nor "
-                f"the flow column {qc!r} named in the rig", path=name)
+                f"the flow column {qc!r} named in the rig",
+                path=name,
+            )
         total += pl.n_lines
-        for ln, tx, rs in zip(pl.rejected.line_number, pl.rejected.text, pl.rejected.reason,
-                              strict=True):
+        for ln, tx, rs in zip(
+            pl.rejected.line_number, pl.rejected.text, pl.rejected.reason, strict=True
+        ):
             rej["file"].append(name)
             rej["line_number"].append(ln)
             rej["text"].append(tx)
@@ -172,8 +189,9 @@ def _rej_row(rej, files, st: _Stream, i: int, reason: str) -> None:
     rej["reason"].append(reason)
 
 
-def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
-                progress=None) -> IngestResult:
+def ingest_logs(
+    files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *, progress=None
+) -> IngestResult:
     """Parse, repair, calibrate and align one recording given as one or more logs.
 
     ``progress(n)``, if given, is called after each of the stages (parse, clock and
@@ -195,14 +213,17 @@ def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
     for fi, k in enumerate(kinds):
         groups.setdefault(k, []).append(fi)
     if "pq" in groups and ("p" in groups or "q" in groups):
-        raise DataError("some logs carry both pressure and flow, others only one; "
-                        "give either combined logs or separate pressure and flow logs",
-                        path=files[groups.get("p", groups.get("q"))[0]][0])
+        raise DataError(
+            "some logs carry both pressure and flow, others only one; "
+            "give either combined logs or separate pressure and flow logs",
+            path=files[groups.get("p", groups.get("q"))[0]][0],
+        )
     if "pq" not in groups and not ("p" in groups and "q" in groups):
         missing = "flow" if "p" in groups else "pressure"
         col = qc if missing == "flow" else pc
-        raise DataError(f"no log has the {missing} column {col!r} named in the rig",
-                        path=files[0][0])
+        raise DataError(
+            f"no log has the {missing} column {col!r} named in the rig", path=files[0][0]
+        )
     names_all = [tcol, pc, qc] + ([trig] if trig else [])
 
     def stream(idx: list[int]) -> _Stream:
@@ -220,16 +241,27 @@ def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
             fidx.append(np.full(pl.values.shape[0], i))
             lines.append(pl.line_number)
             spans.append(pl.spans)
-        return _Stream(idx, cols, np.concatenate(vals), np.concatenate(fidx),
-                       np.concatenate(lines), np.concatenate(spans))
+        return _Stream(
+            idx,
+            cols,
+            np.concatenate(vals),
+            np.concatenate(fidx),
+            np.concatenate(lines),
+            np.concatenate(spans),
+        )
 
     def clock(st: _Stream):
         st = _check_range(st, st.cols, rig, files, rej)
         if st.values.shape[0] == 0:
             raise DataError("no well-formed data line", path=files[st.files[0]][0])
         others = st.values[:, 1:]
-        cr = repair_clock(st.values[:, 0], tick_s=rig.log.seconds_per_tick,
-                          wrap=rig.log.time_wrap, values=others, file_index=st.file_idx)
+        cr = repair_clock(
+            st.values[:, 0],
+            tick_s=rig.log.seconds_per_tick,
+            wrap=rig.log.time_wrap,
+            values=others,
+            file_index=st.file_idx,
+        )
         for row, reason in cr.reject_rows:
             _rej_row(rej, files, st, row, reason)
         st2 = st if cr.keep.all() else st.take(cr.keep)
@@ -248,7 +280,8 @@ def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
                         f"column {rig.log.time_column!r} does not look like a sample clock "
                         f"({irregular:.0%} of steps irregular, {n_back} backward steps in "
                         f"{cr.segment.size} samples)",
-                        path=files[st.files[0]][0])
+                        path=files[st.files[0]][0],
+                    )
         for b in cr.boundaries:
             b["file"] = files[int(st.file_idx[b["first_row"]])][0]
             b["line_number"] = int(st.line[b["first_row"]])
@@ -265,38 +298,45 @@ def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
         trig_t = None
         if trig and trig in st.cols:
             trig_t = (t, st.values[:, st.cols.index(trig)])
-        grid, segs, wraps, gaps, sync = st, cr.boundaries, len(cr.wraps), cr.gaps, \
-            "single stream"
+        grid, segs, wraps, gaps, sync = st, cr.boundaries, len(cr.wraps), cr.gaps, "single stream"
     else:
         sp, crp = clock(stream(groups["p"]))
         sq, crq = clock(stream(groups["q"]))
         nsp, nsq = int(crp.segment.max()) + 1, int(crq.segment.max()) + 1
         if nsp != nsq:
-            raise DataError(f"pressure logs have {nsp} clock segment(s), flow logs {nsq}: "
-                            "cannot align them on one clock", path=files[sq.files[0]][0])
+            raise DataError(
+                f"pressure logs have {nsp} clock segment(s), flow logs {nsq}: "
+                "cannot align them on one clock",
+                path=files[sq.files[0]][0],
+            )
         # calibrate each stream on its own time axis (baseline window)
         tp_axis, _ = place_segments(crp.segment, crp.t_raw_s, crp.median_step_s)
         tq_axis, _ = place_segments(crq.segment, crq.t_raw_s, crq.median_step_s)
-        p_all, clip_p_all, zp, zp_se = calibrate(sp.values[:, sp.cols.index(pc)], tp_axis,
-                                          rig.channels.pressure, "pressure")
-        q_all, clip_q_all, zq, zq_se = calibrate(sq.values[:, sq.cols.index(qc)], tq_axis,
-                                          rig.channels.flow, "flow")
+        p_all, clip_p_all, zp, zp_se = calibrate(
+            sp.values[:, sp.cols.index(pc)], tp_axis, rig.channels.pressure, "pressure"
+        )
+        q_all, clip_q_all, zq, zq_se = calibrate(
+            sq.values[:, sq.cols.index(qc)], tq_axis, rig.channels.flow, "flow"
+        )
         if sp.values.shape[0] >= sq.values.shape[0]:
-            inside, Q, clip_q = align(crp.segment, crp.t_raw_s, crq.segment, crq.t_raw_s,
-                                      q_all, clip_q_all)
+            inside, Q, clip_q = align(
+                crp.segment, crp.t_raw_s, crq.segment, crq.t_raw_s, q_all, clip_q_all
+            )
             grid, cr, p, clip_p = sp, crp, p_all, clip_p_all
             sync = "flow interpolated onto pressure samples"
         else:
-            inside, p, clip_p = align(crq.segment, crq.t_raw_s, crp.segment, crp.t_raw_s,
-                                      p_all, clip_p_all)
+            inside, p, clip_p = align(
+                crq.segment, crq.t_raw_s, crp.segment, crp.t_raw_s, p_all, clip_p_all
+            )
             grid, cr, Q, clip_q = sq, crq, q_all, clip_q_all
             sync = "pressure interpolated onto flow samples"
         for i in np.flatnonzero(~inside):
             _rej_row(rej, files, grid, i, "outside the other channel's time span")
         sel = inside
         if not sel.any():
-            raise DataError("pressure and flow logs do not overlap in time",
-                            path=files[grid.files[0]][0])
+            raise DataError(
+                "pressure and flow logs do not overlap in time", path=files[grid.files[0]][0]
+            )
         seg = cr.segment[sel]
         traw = cr.t_raw_s[sel]
         t, offsets = place_segments(seg, traw, cr.median_step_s)
@@ -318,8 +358,9 @@ def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
     trigger_times = None
     if rig.trigger is not None:
         if trig_t is None:
-            raise DataError(f"no log has the trigger column {trig!r} named in the rig",
-                            path=files[0][0])
+            raise DataError(
+                f"no log has the trigger column {trig!r} named in the rig", path=files[0][0]
+            )
         tt, level = trig_t
         thr = rig.trigger.threshold
         if thr is None:
@@ -333,8 +374,9 @@ def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
     if trigger_times is not None:
         trigger_times = trigger_times - t0
     # sort rejected by file then line number
-    order = sorted(range(len(rej["line_number"])),
-                   key=lambda i: (rej["file"][i], rej["line_number"][i]))
+    order = sorted(
+        range(len(rej["line_number"])), key=lambda i: (rej["file"][i], rej["line_number"][i])
+    )
     rej = {k: [v[i] for i in order] for k, v in rej.items()}
     seg_info = []
     for b in segs:
@@ -342,17 +384,41 @@ def ingest_logs(files: list[tuple[str, bytes | BinaryIO]], rig: Rig, *,
         sel = np.flatnonzero(seg == k)
         if sel.size == 0:
             continue
-        seg_info.append({"segment": k, "kind": b["kind"], "file": b["file"],
-                         "first_line": b["line_number"], "first_index": int(sel[0]),
-                         "n": int(sel.size), "t_start": float(t[sel[0]]),
-                         "t_end": float(t[sel[-1]]), "raw_first": b["raw_first"]})
+        seg_info.append(
+            {
+                "segment": k,
+                "kind": b["kind"],
+                "file": b["file"],
+                "first_line": b["line_number"],
+                "first_index": int(sel[0]),
+                "n": int(sel.size),
+                "t_start": float(t[sel[0]]),
+                "t_end": float(t[sel[-1]]),
+                "raw_first": b["raw_first"],
+            }
+        )
     tick(1)
     if not np.all(np.diff(t) > 0):  # pragma: no cover - guaranteed by clock repair
         raise DataError("internal: time is not strictly increasing after repair")
-    return IngestResult(t=t, p=p, Q=Q, clipped_p=clip_p, clipped_Q=clip_q, segment=seg,
-                        source_file=grid.file_idx, source_line=grid.line, rejected=rej,
-                        files=[f for f, _ in files], segments=seg_info,
-                        trigger_times=trigger_times, zero_p=zp, zero_Q=zq,
-                        zero_p_se=zp_se, zero_Q_se=zq_se,
-                        n_lines=sum(pl.n_lines for pl in parsed), wraps=wraps, gaps=gaps,
-                        sync=sync)
+    return IngestResult(
+        t=t,
+        p=p,
+        Q=Q,
+        clipped_p=clip_p,
+        clipped_Q=clip_q,
+        segment=seg,
+        source_file=grid.file_idx,
+        source_line=grid.line,
+        rejected=rej,
+        files=[f for f, _ in files],
+        segments=seg_info,
+        trigger_times=trigger_times,
+        zero_p=zp,
+        zero_Q=zq,
+        zero_p_se=zp_se,
+        zero_Q_se=zq_se,
+        n_lines=sum(pl.n_lines for pl in parsed),
+        wraps=wraps,
+        gaps=gaps,
+        sync=sync,
+    )

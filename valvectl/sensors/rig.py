@@ -26,8 +26,14 @@ from valvectl.config import from_mapping, load_toml
 from valvectl.errors import ConfigError
 
 #: factor from the channel unit to the output unit (Pa, mL/s)
-PRESSURE_UNITS = {"Pa": 1.0, "kPa": 1000.0, "mbar": 100.0, "mmHg": 133.322387415,
-                  "psi": 6894.757293168, "cmH2O": 98.0665}
+PRESSURE_UNITS = {
+    "Pa": 1.0,
+    "kPa": 1000.0,
+    "mbar": 100.0,
+    "mmHg": 133.322387415,
+    "psi": 6894.757293168,
+    "cmH2O": 98.0665,
+}
 FLOW_UNITS = {"mL/s": 1.0, "mL/min": 1.0 / 60.0, "L/min": 1000.0 / 60.0, "L/s": 1000.0}
 TIME_UNITS = {"us": 1e-6, "ms": 1e-3, "s": 1.0}
 DELIMITERS = {",": ",", ";": ";", "\t": "\t", "tab": "\t", " ": " ", "space": " ", "|": "|"}
@@ -44,8 +50,8 @@ class LogFormat:
     def _validate(self) -> None:
         if self.delimiter not in DELIMITERS:
             raise ValueError(
-                f"delimiter {self.delimiter!r} not supported "
-                "(use ',' ';' '\\t' (or 'tab') ' ' '|')")
+                f"delimiter {self.delimiter!r} not supported (use ',' ';' '\\t' (or 'tab') ' ' '|')"
+            )
         if self.time_wrap is not None and self.time_wrap <= 0:
             raise ValueError(f"time_wrap must be > 0 (got {self.time_wrap})")
         if self.columns is not None:
@@ -85,8 +91,9 @@ class Channel:
             raise ValueError("sensitivity must not be 0")
         if self.baseline_s <= 0:
             raise ValueError(f"baseline_s must be > 0 (got {self.baseline_s})")
-        nums = {k: getattr(self, k) for k in ("vref", "gain", "sensitivity", "offset_v",
-                                              "baseline_s")}
+        nums = {
+            k: getattr(self, k) for k in ("vref", "gain", "sensitivity", "offset_v", "baseline_s")
+        }
         if not isinstance(self.zero, str):
             nums["zero"] = self.zero
         for k, v in nums.items():
@@ -96,8 +103,10 @@ class Channel:
         # pressure or flow comes close, and squares in the fits stay finite)
         span = max(abs(self.vref - self.offset_v), abs(self.offset_v))
         if not span / self.gain / abs(self.sensitivity) < 1e100:
-            raise ValueError("vref, offset_v, gain and sensitivity give a calibrated range "
-                             "beyond 1e100: check the units")
+            raise ValueError(
+                "vref, offset_v, gain and sensitivity give a calibrated range "
+                "beyond 1e100: check the units"
+            )
 
     @property
     def full_scale(self) -> int:
@@ -142,28 +151,34 @@ def rig_from_mapping(data: Any, *, path: str | os.PathLike | None = None) -> Rig
     data = dict(data)
     unknown = sorted(set(data) - {"log", "channels", "trigger"})
     if unknown:
-        raise ConfigError(f"unknown key '{unknown[0]}' (allowed: channels, log, trigger)",
-                          path=path)
+        raise ConfigError(
+            f"unknown key '{unknown[0]}' (allowed: channels, log, trigger)", path=path
+        )
     for req in ("log", "channels"):
         if req not in data:
             raise ConfigError(f"missing required table [{req}]", path=path)
     trig_raw = data.pop("trigger", None)
     lg = data["log"]
     if isinstance(lg, dict) and "time_unit" in lg and lg["time_unit"] not in TIME_UNITS:
-        raise ConfigError(f"unknown unit {lg['time_unit']!r} for key 'log.time_unit' "
-                          f"(allowed: {', '.join(TIME_UNITS)})", path=path)
+        raise ConfigError(
+            f"unknown unit {lg['time_unit']!r} for key 'log.time_unit' "
+            f"(allowed: {', '.join(TIME_UNITS)})",
+            path=path,
+        )
     log = from_mapping(LogFormat, data["log"], path=path, section="log")
     channels = from_mapping(Channels, data["channels"], path=path, section="channels")
-    for name, table, default in (("pressure", PRESSURE_UNITS, "Pa"),
-                                 ("flow", FLOW_UNITS, "mL/s")):
+    for name, table, default in (("pressure", PRESSURE_UNITS, "Pa"), ("flow", FLOW_UNITS, "mL/s")):
         ch = getattr(channels, name)
         if ch.unit == "":
             channels = dataclasses.replace(
-                channels, **{name: dataclasses.replace(ch, unit=default)})
+                channels, **{name: dataclasses.replace(ch, unit=default)}
+            )
         elif ch.unit not in table:
             raise ConfigError(
                 f"unknown unit '{ch.unit}' for key 'channels.{name}.unit' "
-                f"(allowed: {', '.join(table)})", path=path)
+                f"(allowed: {', '.join(table)})",
+                path=path,
+            )
     trigger = None
     if trig_raw is not None:
         trigger = from_mapping(Trigger, trig_raw, path=path, section="trigger")
@@ -176,8 +191,9 @@ def rig_from_mapping(data: Any, *, path: str | os.PathLike | None = None) -> Rig
         missing = [c for c in cols if c not in log.columns]
         if missing:
             raise ConfigError(f"key 'log.columns' lacks {', '.join(missing)}", path=path)
-    return Rig(log=log, channels=channels, trigger=trigger,
-               source="" if path is None else os.fspath(path))
+    return Rig(
+        log=log, channels=channels, trigger=trigger, source="" if path is None else os.fspath(path)
+    )
 
 
 def load_rig(path: str | os.PathLike) -> Rig:

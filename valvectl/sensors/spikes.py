@@ -22,9 +22,15 @@ from __future__ import annotations
 import numpy as np
 
 
-def detect_spikes(t: np.ndarray, Q: np.ndarray, *, spike_sigma_s: float = 0.5,
-                  min_rise: float = 0.04, collapse_drop: float = 0.5,
-                  min_sep_s: float = 2.0) -> dict:
+def detect_spikes(
+    t: np.ndarray,
+    Q: np.ndarray,
+    *,
+    spike_sigma_s: float = 0.5,
+    min_rise: float = 0.04,
+    collapse_drop: float = 0.5,
+    min_sep_s: float = 2.0,
+) -> dict:
     """Gaussian spikes injected on a steady base flow, and whether the cone collapsed.
 
     The amplitude is the least-squares amplitude of a Gaussian of the known width
@@ -57,14 +63,14 @@ def detect_spikes(t: np.ndarray, Q: np.ndarray, *, spike_sigma_s: float = 0.5,
     dt = float(np.median(np.diff(t)))
     half = max(2, int(round(3 * spike_sigma_s / dt)))
     k = np.arange(-half, half + 1) * dt
-    g = np.exp(-k * k / (2 * spike_sigma_s ** 2))
+    g = np.exp(-k * k / (2 * spike_sigma_s**2))
     sm = np.convolve(Q, np.ones(5) / 5, mode="same")
     low = np.flatnonzero((sm < (1.0 - collapse_drop) * q0) & (np.arange(t.size) > start))
     collapsed = bool(low.size)
     stop = int(low[0]) if collapsed else t.size
     a = np.full(t.size, -np.inf)
     for i in range(start + half, stop - half):
-        a[i] = float(np.dot(Q[i - half:i + half + 1] - q0, g) / np.dot(g, g))
+        a[i] = float(np.dot(Q[i - half : i + half + 1] - q0, g) / np.dot(g, g))
     peaks: list[int] = []
     for i in np.flatnonzero(a > min_rise * q0):
         lo, hi = max(0, i - half), min(t.size, i + half + 1)
@@ -89,6 +95,11 @@ def detect_spikes(t: np.ndarray, Q: np.ndarray, *, spike_sigma_s: float = 0.5,
                 peaks.append(i)
                 amps.append((sm[i] - q0) / q0)
     amp = np.asarray(amps, float)
-    return {"Q0": q0, "t_spike": t[peaks] if peaks else np.zeros(0), "amplitude": amp,
-            "collapsed": collapsed, "t_collapse": float(t[stop]) if collapsed else np.nan,
-            "last": len(peaks) - 1 if collapsed and peaks else -1}
+    return {
+        "Q0": q0,
+        "t_spike": t[peaks] if peaks else np.zeros(0),
+        "amplitude": amp,
+        "collapsed": collapsed,
+        "t_collapse": float(t[stop]) if collapsed else np.nan,
+        "last": len(peaks) - 1 if collapsed and peaks else -1,
+    }

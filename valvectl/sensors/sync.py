@@ -24,9 +24,14 @@ from __future__ import annotations
 import numpy as np
 
 
-def align(seg_a: np.ndarray, t_a: np.ndarray, seg_b: np.ndarray, t_b: np.ndarray,
-          y_b: np.ndarray, clip_b: np.ndarray
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def align(
+    seg_a: np.ndarray,
+    t_a: np.ndarray,
+    seg_b: np.ndarray,
+    t_b: np.ndarray,
+    y_b: np.ndarray,
+    clip_b: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Interpolate stream b onto the samples of stream a, segment by segment.
 
     Parameters

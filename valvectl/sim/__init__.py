@@ -9,9 +9,14 @@ from __future__ import annotations
 import importlib
 
 _WHERE = {
-    "DEFAULT_DT": "ensemble", "DEFAULT_METHOD": "ensemble", "laminar_wait": "ensemble",
-    "simulate_ensemble": "ensemble", "simulate_paths": "ensemble",
-    "Params": "model", "equilibria": "model", "saddle_node_u0": "model",
+    "DEFAULT_DT": "ensemble",
+    "DEFAULT_METHOD": "ensemble",
+    "laminar_wait": "ensemble",
+    "simulate_ensemble": "ensemble",
+    "simulate_paths": "ensemble",
+    "Params": "model",
+    "equilibria": "model",
+    "saddle_node_u0": "model",
     "Noise": "noise",
 }
 

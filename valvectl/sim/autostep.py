@@ -64,50 +64,78 @@ class AutoStep:
     rule: str  # the /sim attribute dt_rule
 
 
-def weak_error(method: str, dt: float, u0, params: Params, noise: Noise, *, t_max: float,
-               x_div: float) -> float:
+def weak_error(
+    method: str, dt: float, u0, params: Params, noise: Noise, *, t_max: float, x_div: float
+) -> float:
     """Predicted KS distance of the waiting-time distribution at ``dt`` from ``dt -> 0``
     (module docstring), worst over ``u0``."""
     spread = 3.0 * noise.sigma if noise.quenched else 0.0
     flows = accuracy_flows(np.asarray(u0, dtype=float), spread)
-    e_growth = max((accuracy_error(method, dt, float(u), params, t_max=t_max, x_div=x_div)
-                    for u in flows), default=0.0)
+    e_growth = max(
+        (accuracy_error(method, dt, float(u), params, t_max=t_max, x_div=x_div) for u in flows),
+        default=0.0,
+    )
     e_ou = OU_BIAS[method] * dt / noise.tau_c if noise.ou_sigma > 0 else 0.0
     return e_growth + e_ou
 
 
-def choose_dt(method: str, u0, params: Params, noise: Noise, *, t_max: float, x_div: float,
-              tol: float = DEFAULT_TOL, default_dt: float = 0.05) -> AutoStep:
+def choose_dt(
+    method: str,
+    u0,
+    params: Params,
+    noise: Noise,
+    *,
+    t_max: float,
+    x_div: float,
+    tol: float = DEFAULT_TOL,
+    default_dt: float = 0.05,
+) -> AutoStep:
     """The largest candidate step accepted by the step check and the error model.
 
     Raises ``ValueError`` (naming ``--tol`` or the noise) when no candidate is accepted
     or the noise kind is not supported.
     """
     if noise.kind not in SUPPORTED:
-        raise ValueError(f"--dt auto does not support --noise {noise.kind} (no error "
-                         f"model; supported: {', '.join(SUPPORTED)}); give --dt")
+        raise ValueError(
+            f"--dt auto does not support --noise {noise.kind} (no error "
+            f"model; supported: {', '.join(SUPPORTED)}); give --dt"
+        )
     if not (np.isfinite(tol) and 0 < tol < 1):
         raise ValueError(f"--tol = {tol!r}: expected a KS distance in (0, 1)")
     u0 = np.atleast_1d(np.asarray(u0, dtype=float))
     u_max = float(np.max(u0)) * noise.u_max_factor()
     ou = noise.ou_sigma > 0 and float(np.max(u0)) > 0
     for k in POWERS:
-        dt = default_dt * 2.0 ** k
+        dt = default_dt * 2.0**k
         if t_max / dt > 5e7:
             break
         if noise.kind == "spike" and dt > SPIKE_RESOLUTION * noise.spike_width:
             continue
         try:
-            check_dt(method, dt, params, u_max, x_div, tau_c=noise.tau_c if ou else None,
-                     u0=u0, t_max=t_max,
-                     u0_spread=3.0 * noise.sigma if noise.quenched else 0.0)
+            check_dt(
+                method,
+                dt,
+                params,
+                u_max,
+                x_div,
+                tau_c=noise.tau_c if ou else None,
+                u0=u0,
+                t_max=t_max,
+                u0_spread=3.0 * noise.sigma if noise.quenched else 0.0,
+            )
         except ValueError:
             continue
         err = weak_error(method, dt, u0, params, noise, t_max=t_max, x_div=x_div)
         if err <= tol:
-            return AutoStep(dt, err, f"auto: largest of {default_dt:g}*2^k accepted by "
-                                     f"the step check with predicted KS error {err:.2g} "
-                                     f"<= tol {tol:g}")
-    raise ValueError(f"--dt auto: no step down to {default_dt * 2.0 ** POWERS[-1]:g} "
-                     f"meets --tol {tol:g} here (predicted weak error); give a larger "
-                     "--tol or an explicit --dt")
+            return AutoStep(
+                dt,
+                err,
+                f"auto: largest of {default_dt:g}*2^k accepted by "
+                f"the step check with predicted KS error {err:.2g} "
+                f"<= tol {tol:g}",
+            )
+    raise ValueError(
+        f"--dt auto: no step down to {default_dt * 2.0 ** POWERS[-1]:g} "
+        f"meets --tol {tol:g} here (predicted weak error); give a larger "
+        "--tol or an explicit --dt"
+    )

@@ -104,24 +104,65 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
 
         pc, ps = job.pulse.arrays()
         return run_chunk_pulse(
-            float(job.u0[chunk.iu]), job.stream(chunk.iu), chunk.r0, chunk.r1, job.seed, nz.code,
-            METHOD_CODE[job.method], sigma, nz.tau_c, nz.spike_amp, nz.spike_t,
-            nz.spike_width, job.pulse.omega, job.pulse.phase, pc, ps, job.params.abar,
-            job.params.zeta, job.params.lam, job.dt, job.n_steps, job.t_max, job.x_div,
-            sigma_q)
+            float(job.u0[chunk.iu]),
+            job.stream(chunk.iu),
+            chunk.r0,
+            chunk.r1,
+            job.seed,
+            nz.code,
+            METHOD_CODE[job.method],
+            sigma,
+            nz.tau_c,
+            nz.spike_amp,
+            nz.spike_t,
+            nz.spike_width,
+            job.pulse.omega,
+            job.pulse.phase,
+            pc,
+            ps,
+            job.params.abar,
+            job.params.zeta,
+            job.params.lam,
+            job.dt,
+            job.n_steps,
+            job.t_max,
+            job.x_div,
+            sigma_q,
+        )
     return run_chunk_lanes(
-        float(job.u0[chunk.iu]), job.stream(chunk.iu), chunk.r0, chunk.r1, job.seed, nz.code,
-        METHOD_CODE[job.method], sigma, nz.tau_c, nz.spike_amp, nz.spike_t,
-        nz.spike_width, job.params.abar, job.params.zeta, job.params.lam, job.dt,
-        job.n_steps, job.t_max, job.x_div, LANES, block, sigma_q)
+        float(job.u0[chunk.iu]),
+        job.stream(chunk.iu),
+        chunk.r0,
+        chunk.r1,
+        job.seed,
+        nz.code,
+        METHOD_CODE[job.method],
+        sigma,
+        nz.tau_c,
+        nz.spike_amp,
+        nz.spike_t,
+        nz.spike_width,
+        job.params.abar,
+        job.params.zeta,
+        job.params.lam,
+        job.dt,
+        job.n_steps,
+        job.t_max,
+        job.x_div,
+        LANES,
+        block,
+        sigma_q,
+    )
 
 
-Executor = Callable[[Callable, EnsembleJob, Sequence[Chunk]],
-                    Iterable[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]]
+Executor = Callable[
+    [Callable, EnsembleJob, Sequence[Chunk]], Iterable[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]
+]
 
 
-def serial_executor(func: Callable, job: EnsembleJob, chunks: Sequence[Chunk]
-                    ) -> Iterator[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]:
+def serial_executor(
+    func: Callable, job: EnsembleJob, chunks: Sequence[Chunk]
+) -> Iterator[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]:
     """Run chunks one after the other in this process (the kernel itself is parallel
     over trajectories with numba threads)."""
     for c in chunks:
@@ -152,8 +193,9 @@ VALUE_DIGITS = 12
 def snap_values(u0: np.ndarray) -> np.ndarray:
     """U0 rounded to :data:`VALUE_DIGITS` significant digits (``--seed-by value`` runs
     these, so that 0.29 and ``linspace(0.27, 0.31, 5)[2]`` are the same runs)."""
-    return np.array([float(f"{float(v):.{VALUE_DIGITS}g}")
-                     for v in np.atleast_1d(np.asarray(u0, dtype=float))])
+    return np.array(
+        [float(f"{float(v):.{VALUE_DIGITS}g}") for v in np.atleast_1d(np.asarray(u0, dtype=float))]
+    )
 
 
 def value_streams(u0: np.ndarray) -> np.ndarray:
@@ -169,8 +211,19 @@ def value_streams(u0: np.ndarray) -> np.ndarray:
     return np.asarray(out, dtype=np.int64)
 
 
-def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max: float,
-             dt: float, x_div: float, seed: int, method: str, pulse: Any = None) -> None:
+def validate(
+    u0: np.ndarray,
+    n_runs: int,
+    params: Params,
+    noise: Noise,
+    *,
+    t_max: float,
+    dt: float,
+    x_div: float,
+    seed: int,
+    method: str,
+    pulse: Any = None,
+) -> None:
     """Raise ``ValueError`` (with the option's name) for unusable inputs."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {', '.join(METHODS)} (got {method!r})")
@@ -197,18 +250,38 @@ def validate(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *, t_max
         u_max += float(np.max(u0)) * (pulse.peak_factor() - 1.0)
         check_pulse_dt(method, dt, params, u_max, x_div, pulse.top_omega())
     ou = noise.ou_sigma > 0 and float(np.max(u0)) > 0
-    check_dt(method, dt, params, u_max, x_div, tau_c=noise.tau_c if ou else None,
-             u0=u0, t_max=t_max, u0_spread=3.0 * noise.sigma if noise.quenched else 0.0)
+    check_dt(
+        method,
+        dt,
+        params,
+        u_max,
+        x_div,
+        tau_c=noise.tau_c if ou else None,
+        u0=u0,
+        t_max=t_max,
+        u0_spread=3.0 * noise.sigma if noise.quenched else 0.0,
+    )
 
 
-def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise, *,
-                      t_max: float, dt: float = DEFAULT_DT, x_div: float = 1.0,
-                      seed: int = 0, method: str = DEFAULT_METHOD,
-                      workers: int | None = None, chunk_runs: int = 5000,
-                      executor: Executor | None = None,
-                      progress: Callable[[int], None] | None = None,
-                      return_steps: bool = False, pulse: Any = None,
-                      streams: Sequence[int] | None = None):
+def simulate_ensemble(
+    u0: np.ndarray,
+    n_runs: int,
+    params: Params,
+    noise: Noise,
+    *,
+    t_max: float,
+    dt: float = DEFAULT_DT,
+    x_div: float = 1.0,
+    seed: int = 0,
+    method: str = DEFAULT_METHOD,
+    workers: int | None = None,
+    chunk_runs: int = 5000,
+    executor: Executor | None = None,
+    progress: Callable[[int], None] | None = None,
+    return_steps: bool = False,
+    pulse: Any = None,
+    streams: Sequence[int] | None = None,
+):
     """Waiting times of an ensemble started from rest.
 
     Parameters
@@ -251,47 +324,94 @@ def simulate_ensemble(u0: np.ndarray, n_runs: int, params: Params, noise: Noise,
         Only with ``return_steps``.
     """
     u0 = np.atleast_1d(np.asarray(u0, dtype=float))
-    validate(u0, n_runs, params, noise, t_max=t_max, dt=dt, x_div=x_div, seed=seed,
-             method=method, pulse=pulse)
+    validate(
+        u0,
+        n_runs,
+        params,
+        noise,
+        t_max=t_max,
+        dt=dt,
+        x_div=x_div,
+        seed=seed,
+        method=method,
+        pulse=pulse,
+    )
     if streams is not None and len(streams) != u0.size:
         raise ValueError(f"streams: {len(streams)} ids for {u0.size} U0 values")
-    job = EnsembleJob(tuple(float(v) for v in u0), params, noise, float(t_max), float(dt),
-                      float(x_div), int(seed), method, pulse=pulse,
-                      streams=None if streams is None else tuple(int(s) for s in streams))
+    job = EnsembleJob(
+        tuple(float(v) for v in u0),
+        params,
+        noise,
+        float(t_max),
+        float(dt),
+        float(x_div),
+        int(seed),
+        method,
+        pulse=pulse,
+        streams=None if streams is None else tuple(int(s) for s in streams),
+    )
     chunks = plan_chunks(u0.size, int(n_runs), int(chunk_runs))
     ex = executor or serial_executor
     t_wait = np.empty((u0.size, int(n_runs)))
     steps = np.empty((u0.size, int(n_runs)), dtype=np.int64)
     with numba_threads(workers):
         for c, (tw, st) in ex(run_chunk, job, chunks):
-            t_wait[c.iu, c.r0:c.r1] = tw
-            steps[c.iu, c.r0:c.r1] = st
+            t_wait[c.iu, c.r0 : c.r1] = tw
+            steps[c.iu, c.r0 : c.r1] = st
             if progress is not None:
                 progress(c.r1 - c.r0)
     return (t_wait, steps) if return_steps else t_wait
 
 
-def assemble(n_u0: int, n_runs: int,
-             results: Iterable[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]) -> np.ndarray:
+def assemble(
+    n_u0: int, n_runs: int, results: Iterable[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]
+) -> np.ndarray:
     """Put chunk results (any order) into the ``(nU, n_runs)`` waiting-time array."""
     out = np.full((n_u0, n_runs), np.nan)
     for c, (tw, _) in results:
-        out[c.iu, c.r0:c.r1] = tw
+        out[c.iu, c.r0 : c.r1] = tw
     return out
 
 
-def laminar_wait(u0: np.ndarray, params: Params, *, t_max: float, dt: float = DEFAULT_DT,
-                 x_div: float = 1.0, method: str = DEFAULT_METHOD,
-                 pulse: Any = None) -> np.ndarray:
+def laminar_wait(
+    u0: np.ndarray,
+    params: Params,
+    *,
+    t_max: float,
+    dt: float = DEFAULT_DT,
+    x_div: float = 1.0,
+    method: str = DEFAULT_METHOD,
+    pulse: Any = None,
+) -> np.ndarray:
     """Noise-free waiting time per ``U0`` (tau; ``inf`` if no divergence by ``t_max``)."""
     u0 = np.atleast_1d(np.asarray(u0, dtype=float))
-    return simulate_ensemble(u0, 1, params, Noise.none(), t_max=t_max, dt=dt, x_div=x_div,
-                             method=method, chunk_runs=1, pulse=pulse)[:, 0]
+    return simulate_ensemble(
+        u0,
+        1,
+        params,
+        Noise.none(),
+        t_max=t_max,
+        dt=dt,
+        x_div=x_div,
+        method=method,
+        chunk_runs=1,
+        pulse=pulse,
+    )[:, 0]
 
 
-def simulate_paths(u0: float, runs: Sequence[int] | int, params: Params, noise: Noise, *,
-                   t_max: float, dt: float = DEFAULT_DT, x_div: float = 1.0, seed: int = 0,
-                   method: str = DEFAULT_METHOD, iu: int = 0) -> dict[str, np.ndarray]:
+def simulate_paths(
+    u0: float,
+    runs: Sequence[int] | int,
+    params: Params,
+    noise: Noise,
+    *,
+    t_max: float,
+    dt: float = DEFAULT_DT,
+    x_div: float = 1.0,
+    seed: int = 0,
+    method: str = DEFAULT_METHOD,
+    iu: int = 0,
+) -> dict[str, np.ndarray]:
     """x(tau), y(tau), U(tau) of a few trajectories (for plots).
 
     ``runs`` are run indices (or a count: ``range(runs)``) of U0 index ``iu``: the same
@@ -309,20 +429,46 @@ def simulate_paths(u0: float, runs: Sequence[int] | int, params: Params, noise: 
     from valvectl.sim.kernel import record_paths
 
     runs_arr = np.arange(runs) if isinstance(runs, int) else np.asarray(runs, dtype=np.int64)
-    validate(np.array([u0], dtype=float), 1, params, noise, t_max=t_max, dt=dt, x_div=x_div,
-             seed=seed, method=method)
+    validate(
+        np.array([u0], dtype=float),
+        1,
+        params,
+        noise,
+        t_max=t_max,
+        dt=dt,
+        x_div=x_div,
+        seed=seed,
+        method=method,
+    )
     n_steps = int(math.ceil(t_max / dt - 1e-9))
     nz = noise
     sigma, sigma_q = nz.kernel_amplitudes()
-    x, y, u = record_paths(float(u0), runs_arr.astype(np.int64), int(iu), int(seed),
-                           nz.code, METHOD_CODE[method], sigma, nz.tau_c, nz.spike_amp,
-                           nz.spike_t, nz.spike_width, params.abar, params.zeta,
-                           params.lam, float(dt), n_steps, float(x_div), sigma_q)
+    x, y, u = record_paths(
+        float(u0),
+        runs_arr.astype(np.int64),
+        int(iu),
+        int(seed),
+        nz.code,
+        METHOD_CODE[method],
+        sigma,
+        nz.tau_c,
+        nz.spike_amp,
+        nz.spike_t,
+        nz.spike_width,
+        params.abar,
+        params.zeta,
+        params.lam,
+        float(dt),
+        n_steps,
+        float(x_div),
+        sigma_q,
+    )
     return {"t": np.arange(n_steps + 1) * dt, "x": x, "y": y, "u": u}
 
 
-def quenched_offsets(u0: float, runs: Sequence[int] | int, noise: Noise, *, seed: int = 0,
-                     iu: int = 0) -> np.ndarray:
+def quenched_offsets(
+    u0: float, runs: Sequence[int] | int, noise: Noise, *, seed: int = 0, iu: int = 0
+) -> np.ndarray:
     """The per-run offsets ``Xi`` (absolute, same unit as ``U0``) that ``quenched`` /
     ``quenched+ou`` noise adds to ``U0`` for runs ``runs`` of U0 index ``iu``: run ``r``
     of :func:`simulate_ensemble` is the noise-free (``quenched``) run at ``U0 + Xi[r]``.
@@ -336,7 +482,21 @@ def quenched_offsets(u0: float, runs: Sequence[int] | int, noise: Noise, *, seed
     return _offsets(int(seed), int(iu), runs_arr.astype(np.int64), sigma_q * abs(float(u0)))
 
 
-__all__ = ["Chunk", "EnsembleJob", "plan_chunks", "run_chunk", "serial_executor",
-           "simulate_ensemble", "simulate_paths", "laminar_wait", "assemble", "quenched_offsets",
-           "value_streams", "snap_values",
-           "DEFAULT_DT", "DEFAULT_METHOD", "METHODS", "METHOD_ORDER"]
+__all__ = [
+    "Chunk",
+    "EnsembleJob",
+    "plan_chunks",
+    "run_chunk",
+    "serial_executor",
+    "simulate_ensemble",
+    "simulate_paths",
+    "laminar_wait",
+    "assemble",
+    "quenched_offsets",
+    "value_streams",
+    "snap_values",
+    "DEFAULT_DT",
+    "DEFAULT_METHOD",
+    "METHODS",
+    "METHOD_ORDER",
+]

@@ -79,6 +79,8 @@ def run_start(kind, random, u0, sd, sd_q, key):
     if (kind == _OU or kind == _QOU) and random:
         xi = sd * initial_normal(key)
     return ur, xi
+
+
 _EULER, _HEUN, _RK4 = 0, 1, 2
 
 
@@ -120,8 +122,10 @@ def step(method, x, y, ua, um, ub, h, two_zeta, inv_lam, abar):
         y4 = y + h * k3y
         k4x = y4
         k4y = accel(x4, y4, ub, two_zeta, inv_lam, abar)
-        return (x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
-                y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y))
+        return (
+            x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+            y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y),
+        )
     if method == _HEUN:
         k1y = accel(x, y, ua, two_zeta, inv_lam, abar)
         xp = x + h * y
@@ -137,8 +141,12 @@ def hermite(s, x0, y0, x1, y1, h):
     """Cubic Hermite interpolant of x on a step (``s`` in [0, 1], y = dx/dtau)."""
     s2 = s * s
     s3 = s2 * s
-    return ((2.0 * s3 - 3.0 * s2 + 1.0) * x0 + (s3 - 2.0 * s2 + s) * h * y0
-            + (-2.0 * s3 + 3.0 * s2) * x1 + (s3 - s2) * h * y1)
+    return (
+        (2.0 * s3 - 3.0 * s2 + 1.0) * x0
+        + (s3 - 2.0 * s2 + s) * h * y0
+        + (-2.0 * s3 + 3.0 * s2) * x1
+        + (s3 - s2) * h * y1
+    )
 
 
 @njit(cache=True)
@@ -168,8 +176,7 @@ def spike_value(t, amp, t0, width):
 
 
 @njit(cache=True, inline="always")
-def drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0, dt, spike_amp, spike_t,
-          spike_w):
+def drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0, dt, spike_amp, spike_t, spike_w):
     """Flow ``U`` at a step's start, middle and end, advancing the noise state.
 
     OU: exact transitions over ``dt / sub`` (rk4 samples the middle, ``sub = 2``);
@@ -216,8 +223,25 @@ def drive(kind, random, sub, u0, xi, key, ctr, a_s, b_s, sd, t0, dt, spike_amp, 
 
 
 @njit(cache=True)
-def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
-               abar, zeta, lam, dt, n_steps, t_max, x_div, sd_q=0.0):
+def trajectory(
+    u0,
+    key,
+    kind,
+    method,
+    sd,
+    tau_c,
+    spike_amp,
+    spike_t,
+    spike_w,
+    abar,
+    zeta,
+    lam,
+    dt,
+    n_steps,
+    t_max,
+    x_div,
+    sd_q=0.0,
+):
     """Waiting time of one trajectory from rest.
 
     Parameters
@@ -252,8 +276,9 @@ def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
     y = 0.0
     for n in range(n_steps):
         t0 = n * dt
-        ua, um, ub, xi, ctr = drive(kind, random, sub, ur, xi, key, ctr, a_s, b_s, sd, t0, dt,
-                                    spike_amp, spike_t, spike_w)
+        ua, um, ub, xi, ctr = drive(
+            kind, random, sub, ur, xi, key, ctr, a_s, b_s, sd, t0, dt, spike_amp, spike_t, spike_w
+        )
         x1, y1 = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
         if not (x1 < x_div):
             t = t0 + dt * locate(x, y, x1, y1, dt, x_div)
@@ -266,8 +291,28 @@ def trajectory(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
 
 
 @njit(cache=True, parallel=True)
-def run_chunk(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
-              spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, sigma_q=0.0):
+def run_chunk(
+    u0,
+    iu,
+    r0,
+    r1,
+    seed,
+    kind,
+    method,
+    sigma,
+    tau_c,
+    spike_amp,
+    spike_t,
+    spike_w,
+    abar,
+    zeta,
+    lam,
+    dt,
+    n_steps,
+    t_max,
+    x_div,
+    sigma_q=0.0,
+):
     """Runs ``r0 <= run < r1`` at one ``U0`` (index ``iu``), in parallel.
 
     ``sigma`` (the time-varying part), ``sigma_q`` (the quenched offset) and ``spike_amp``
@@ -286,9 +331,25 @@ def run_chunk(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike
     amp = spike_amp * u0
     for j in prange(n):
         key = stream_key(seed, iu, r0 + j)
-        out[j], steps[j] = trajectory(u0, key, kind, method, sd, tau_c, amp, spike_t,
-                                      spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div,
-                                      sd_q)
+        out[j], steps[j] = trajectory(
+            u0,
+            key,
+            kind,
+            method,
+            sd,
+            tau_c,
+            amp,
+            spike_t,
+            spike_w,
+            abar,
+            zeta,
+            lam,
+            dt,
+            n_steps,
+            t_max,
+            x_div,
+            sd_q,
+        )
     return out, steps
 
 
@@ -343,8 +404,26 @@ def ou_path(seed, iu, run, sd, tau_c, h, n):
 
 
 @njit(cache=True)
-def record_paths(u0, runs, iu, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
-                 spike_w, abar, zeta, lam, dt, n_steps, x_div, sigma_q=0.0):
+def record_paths(
+    u0,
+    runs,
+    iu,
+    seed,
+    kind,
+    method,
+    sigma,
+    tau_c,
+    spike_amp,
+    spike_t,
+    spike_w,
+    abar,
+    zeta,
+    lam,
+    dt,
+    n_steps,
+    x_div,
+    sigma_q=0.0,
+):
     """x, y and U at the step ends for a few trajectories (for plots).
 
     Uses the same noise streams as :func:`run_chunk` (trajectory ``(iu, run)``). After
@@ -376,8 +455,9 @@ def record_paths(u0, runs, iu, seed, kind, method, sigma, tau_c, spike_amp, spik
         ys[j, 0] = 0.0
         for n in range(n_steps):
             t0 = n * dt
-            ua, um, ub, xi, ctr = drive(kind, random, sub, ur, xi, key, ctr, a_s, b_s, sd, t0,
-                                        dt, amp, spike_t, spike_w)
+            ua, um, ub, xi, ctr = drive(
+                kind, random, sub, ur, xi, key, ctr, a_s, b_s, sd, t0, dt, amp, spike_t, spike_w
+            )
             us[j, n] = ua
             x, y = step(method, x, y, ua, um, ub, dt, two_zeta, inv_lam, abar)
             if not (x < x_div):
@@ -388,8 +468,7 @@ def record_paths(u0, runs, iu, seed, kind, method, sigma, tau_c, spike_amp, spik
 
 
 @njit(cache=True, parallel=True)
-def spike_critical(u0s, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div,
-                   d_hi, tol):
+def spike_critical(u0s, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, d_hi, tol):
     """Critical relative spike amplitude ``Delta_c(U0)`` by bisection, per U0 in parallel.
 
     A run "diverges" if ``x >= x_div`` before ``t_max``. ``Delta_c`` is bracketed in
@@ -402,13 +481,45 @@ def spike_critical(u0s, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x
     key = np.uint64(0)
     for i in prange(n):
         u0 = u0s[i]
-        t0, _ = trajectory(u0, key, _SPIKE, _RK4, 0.0, 1.0, 0.0, spike_t, spike_w,
-                           abar, zeta, lam, dt, n_steps, t_max, x_div)
+        t0, _ = trajectory(
+            u0,
+            key,
+            _SPIKE,
+            _RK4,
+            0.0,
+            1.0,
+            0.0,
+            spike_t,
+            spike_w,
+            abar,
+            zeta,
+            lam,
+            dt,
+            n_steps,
+            t_max,
+            x_div,
+        )
         if t0 < np.inf:
             out[i] = 0.0
             continue
-        th, _ = trajectory(u0, key, _SPIKE, _RK4, 0.0, 1.0, d_hi * u0, spike_t, spike_w,
-                           abar, zeta, lam, dt, n_steps, t_max, x_div)
+        th, _ = trajectory(
+            u0,
+            key,
+            _SPIKE,
+            _RK4,
+            0.0,
+            1.0,
+            d_hi * u0,
+            spike_t,
+            spike_w,
+            abar,
+            zeta,
+            lam,
+            dt,
+            n_steps,
+            t_max,
+            x_div,
+        )
         if th == np.inf:
             out[i] = np.inf
             continue
@@ -416,8 +527,24 @@ def spike_critical(u0s, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x
         hi = d_hi
         while hi - lo > tol:
             mid = 0.5 * (lo + hi)
-            tm, _ = trajectory(u0, key, _SPIKE, _RK4, 0.0, 1.0, mid * u0, spike_t,
-                               spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div)
+            tm, _ = trajectory(
+                u0,
+                key,
+                _SPIKE,
+                _RK4,
+                0.0,
+                1.0,
+                mid * u0,
+                spike_t,
+                spike_w,
+                abar,
+                zeta,
+                lam,
+                dt,
+                n_steps,
+                t_max,
+                x_div,
+            )
             if tm < np.inf:
                 hi = mid
             else:
@@ -427,8 +554,29 @@ def spike_critical(u0s, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x
 
 
 @njit(cache=True)
-def _new_run(run, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l,
-             weyls, u0, sd_q, u0s, uas, ums, ubs):
+def _new_run(
+    run,
+    seed,
+    iu,
+    kind,
+    random,
+    sd,
+    keys,
+    ctrs,
+    xis,
+    xs,
+    ys,
+    ns,
+    run_of,
+    l,
+    weyls,
+    u0,
+    sd_q,
+    u0s,
+    uas,
+    ums,
+    ubs,
+):
     key = stream_key(seed, iu, run)
     weyls[l] = key + GAMMA  # Weyl state of word 0
     ctr = np.uint64(0)
@@ -447,8 +595,32 @@ def _new_run(run, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_o
 
 
 @njit(cache=True)
-def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_c,
-           amp, spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, sd_q):
+def _lanes(
+    u0,
+    iu,
+    r0,
+    r1,
+    out,
+    steps,
+    base,
+    lanes,
+    seed,
+    kind,
+    method,
+    sd,
+    tau_c,
+    amp,
+    spike_t,
+    spike_w,
+    abar,
+    zeta,
+    lam,
+    dt,
+    n_steps,
+    t_max,
+    x_div,
+    sd_q,
+):
     """Runs ``r0 <= run < r1`` carried by ``lanes`` interleaved trajectories.
 
     Structure of arrays, one step of all lanes at a time: (1) the noise of each lane
@@ -492,8 +664,29 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
     active = 0
     for l in range(L):
         if nxt < r1:
-            _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns, run_of, l,
-                     weyls, u0, sd_q, u0s, uas, ums, ubs)
+            _new_run(
+                nxt,
+                seed,
+                iu,
+                kind,
+                random,
+                sd,
+                keys,
+                ctrs,
+                xis,
+                xs,
+                ys,
+                ns,
+                run_of,
+                l,
+                weyls,
+                u0,
+                sd_q,
+                u0s,
+                uas,
+                ums,
+                ubs,
+            )
             nxt += 1
             active += 1
     while active > 0:
@@ -558,16 +751,19 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
         # (2) the step, all lanes (vectorised)
         if method == _RK4:
             for l in range(L):
-                x1s[l], y1s[l] = step(_RK4, xs[l], ys[l], uas[l], ums[l], ubs[l], dt,
-                                      two_zeta, inv_lam, abar)
+                x1s[l], y1s[l] = step(
+                    _RK4, xs[l], ys[l], uas[l], ums[l], ubs[l], dt, two_zeta, inv_lam, abar
+                )
         elif method == _HEUN:
             for l in range(L):
-                x1s[l], y1s[l] = step(_HEUN, xs[l], ys[l], uas[l], ums[l], ubs[l], dt,
-                                      two_zeta, inv_lam, abar)
+                x1s[l], y1s[l] = step(
+                    _HEUN, xs[l], ys[l], uas[l], ums[l], ubs[l], dt, two_zeta, inv_lam, abar
+                )
         else:
             for l in range(L):
-                x1s[l], y1s[l] = step(_EULER, xs[l], ys[l], uas[l], ums[l], ubs[l], dt,
-                                      two_zeta, inv_lam, abar)
+                x1s[l], y1s[l] = step(
+                    _EULER, xs[l], ys[l], uas[l], ums[l], ubs[l], dt, two_zeta, inv_lam, abar
+                )
         # (3) checks and refills: a branch-free pass (advance the lanes that go on,
         # flag the finished ones), then the finished lanes only
         ndone = 0
@@ -598,8 +794,29 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
                 out[r - base] = np.inf
             steps[r - base] = n
             if nxt < r1:
-                _new_run(nxt, seed, iu, kind, random, sd, keys, ctrs, xis, xs, ys, ns,
-                         run_of, l, weyls, u0, sd_q, u0s, uas, ums, ubs)
+                _new_run(
+                    nxt,
+                    seed,
+                    iu,
+                    kind,
+                    random,
+                    sd,
+                    keys,
+                    ctrs,
+                    xis,
+                    xs,
+                    ys,
+                    ns,
+                    run_of,
+                    l,
+                    weyls,
+                    u0,
+                    sd_q,
+                    u0s,
+                    uas,
+                    ums,
+                    ubs,
+                )
                 nxt += 1
             else:
                 run_of[l] = -1
@@ -609,9 +826,30 @@ def _lanes(u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_
 
 
 @njit(cache=True, parallel=True)
-def run_chunk_lanes(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
-                    spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, lanes, block,
-                    sigma_q=0.0):
+def run_chunk_lanes(
+    u0,
+    iu,
+    r0,
+    r1,
+    seed,
+    kind,
+    method,
+    sigma,
+    tau_c,
+    spike_amp,
+    spike_t,
+    spike_w,
+    abar,
+    zeta,
+    lam,
+    dt,
+    n_steps,
+    t_max,
+    x_div,
+    lanes,
+    block,
+    sigma_q=0.0,
+):
     """Like :func:`run_chunk`, with ``lanes`` interleaved trajectories per block of
     ``block`` runs; blocks run in parallel. Bit-identical to :func:`run_chunk`."""
     n = r1 - r0
@@ -624,8 +862,32 @@ def run_chunk_lanes(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp,
     for b in prange(nb):
         a = r0 + b * block
         e = min(r1, a + block)
-        _lanes(u0, iu, a, e, out, steps, r0, lanes, seed, kind, method, sd, tau_c, amp,
-               spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, sd_q)
+        _lanes(
+            u0,
+            iu,
+            a,
+            e,
+            out,
+            steps,
+            r0,
+            lanes,
+            seed,
+            kind,
+            method,
+            sd,
+            tau_c,
+            amp,
+            spike_t,
+            spike_w,
+            abar,
+            zeta,
+            lam,
+            dt,
+            n_steps,
+            t_max,
+            x_div,
+            sd_q,
+        )
     return out, steps
 
 
@@ -684,9 +946,29 @@ def pulse_rel(t, omega, phase, pcos, psin):
 
 
 @njit(cache=True)
-def trajectory_pulse(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike_w,
-                     omega, phase, pcos, psin, abar, zeta, lam, dt, n_steps, t_max, x_div,
-                     sd_q=0.0):
+def trajectory_pulse(
+    u0,
+    key,
+    kind,
+    method,
+    sd,
+    tau_c,
+    spike_amp,
+    spike_t,
+    spike_w,
+    omega,
+    phase,
+    pcos,
+    psin,
+    abar,
+    zeta,
+    lam,
+    dt,
+    n_steps,
+    t_max,
+    x_div,
+    sd_q=0.0,
+):
     """:func:`trajectory` with the pulsatile mean flow (same noise stream per key; a
     quenched offset, RMS ``sd_q``, is added to the pulsing flow like the OU part)."""
     two_zeta = 2.0 * zeta
@@ -701,8 +983,9 @@ def trajectory_pulse(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike
     pa = u0 * (1.0 + pulse_rel(0.0, omega, phase, pcos, psin))
     for n in range(n_steps):
         t0 = n * dt
-        na, nm, nb, xi, ctr = drive(kind, random, sub, q, xi, key, ctr, a_s, b_s, sd, t0,
-                                    dt, spike_amp, spike_t, spike_w)
+        na, nm, nb, xi, ctr = drive(
+            kind, random, sub, q, xi, key, ctr, a_s, b_s, sd, t0, dt, spike_amp, spike_t, spike_w
+        )
         pm = u0 * (1.0 + pulse_rel(t0 + 0.5 * dt, omega, phase, pcos, psin))
         pb = u0 * (1.0 + pulse_rel((n + 1) * dt, omega, phase, pcos, psin))
         x1, y1 = step(method, x, y, pa + na, pm + nm, pb + nb, dt, two_zeta, inv_lam, abar)
@@ -718,9 +1001,32 @@ def trajectory_pulse(u0, key, kind, method, sd, tau_c, spike_amp, spike_t, spike
 
 
 @njit(cache=True, parallel=True)
-def run_chunk_pulse(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
-                    spike_w, omega, phase, pcos, psin, abar, zeta, lam, dt, n_steps, t_max,
-                    x_div, sigma_q=0.0):
+def run_chunk_pulse(
+    u0,
+    iu,
+    r0,
+    r1,
+    seed,
+    kind,
+    method,
+    sigma,
+    tau_c,
+    spike_amp,
+    spike_t,
+    spike_w,
+    omega,
+    phase,
+    pcos,
+    psin,
+    abar,
+    zeta,
+    lam,
+    dt,
+    n_steps,
+    t_max,
+    x_div,
+    sigma_q=0.0,
+):
     """:func:`run_chunk` with the pulsatile drive (runs in parallel; same streams)."""
     n = r1 - r0
     out = np.empty(n)
@@ -730,7 +1036,27 @@ def run_chunk_pulse(u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp,
     amp = spike_amp * u0
     for j in prange(n):
         key = stream_key(seed, iu, r0 + j)
-        out[j], steps[j] = trajectory_pulse(u0, key, kind, method, sd, tau_c, amp, spike_t,
-                                            spike_w, omega, phase, pcos, psin, abar, zeta,
-                                            lam, dt, n_steps, t_max, x_div, sd_q)
+        out[j], steps[j] = trajectory_pulse(
+            u0,
+            key,
+            kind,
+            method,
+            sd,
+            tau_c,
+            amp,
+            spike_t,
+            spike_w,
+            omega,
+            phase,
+            pcos,
+            psin,
+            abar,
+            zeta,
+            lam,
+            dt,
+            n_steps,
+            t_max,
+            x_div,
+            sd_q,
+        )
     return out, steps

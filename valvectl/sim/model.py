@@ -60,10 +60,12 @@ class Params:
         for k in ("abar", "zeta", "lam"):  # 1/lam, abar/lam, ... overflow on subnormals
             v = getattr(self, k)
             if 0 < abs(v) < PARAM_MIN:
-                raise ValueError(f"{'lambda' if k == 'lam' else k} = {v!r} is below "
-                                 f"{PARAM_MIN:g} (subnormal or nearly: 1/lambda, "
-                                 "abar/lambda overflow float64); expected "
-                                 f"{'' if k == 'lam' else '0 or '}>= {PARAM_MIN:g}")
+                raise ValueError(
+                    f"{'lambda' if k == 'lam' else k} = {v!r} is below "
+                    f"{PARAM_MIN:g} (subnormal or nearly: 1/lambda, "
+                    "abar/lambda overflow float64); expected "
+                    f"{'' if k == 'lam' else '0 or '}>= {PARAM_MIN:g}"
+                )
 
 
 def accel(x, y, u, two_zeta, inv_lam, abar):
@@ -83,7 +85,7 @@ def potential(x, u, params: Params):
     ``x'' = -V'(x) + (U - 2 zeta) x'``; its barrier (local maximum) is at the saddle
     ``x_+``. Floats or NumPy arrays."""
     p = params
-    return -(x ** 3 / (3.0 * p.lam) - (1.0 - u * u) * x * x / 2.0 + u * u * p.abar * x)
+    return -(x**3 / (3.0 * p.lam) - (1.0 - u * u) * x * x / 2.0 + u * u * p.abar * x)
 
 
 def discriminant(u0, params: Params):

@@ -30,22 +30,33 @@ from valvectl.fit.seide import (  # noqa: F401  (re-exported)
 SEIDE_AREAS = SEIDE_FORMS[:2]
 
 
-def omega(E_Pa: float, rho_kg_m3: float, e_m: float, n: int, r_o_m: float,
-          L_m: float) -> float:
+def omega(E_Pa: float, rho_kg_m3: float, e_m: float, n: int, r_o_m: float, L_m: float) -> float:
     """Characteristic frequency (1/s) of mode ``n`` (SI formula)."""
-    return (math.sqrt(E_Pa / rho_kg_m3) * e_m ** 1.5 * n * n
-            / ((2 * math.pi) ** 2 * r_o_m ** 2 * math.sqrt(L_m)))
+    return (
+        math.sqrt(E_Pa / rho_kg_m3)
+        * e_m**1.5
+        * n
+        * n
+        / ((2 * math.pi) ** 2 * r_o_m**2 * math.sqrt(L_m))
+    )
 
 
 def omega_from_cone(cone) -> float:
     """:func:`omega` of a :class:`valvectl.config.Cone` (1/s)."""
     g = cone.geometry
-    return omega(cone.material.E_Pa, cone.fluid.rho_kg_m3, g.thickness_mm * 1e-3, g.mode_n,
-                 g.r_o_mm * 1e-3, g.length_mm * 1e-3)
+    return omega(
+        cone.material.E_Pa,
+        cone.fluid.rho_kg_m3,
+        g.thickness_mm * 1e-3,
+        g.mode_n,
+        g.r_o_mm * 1e-3,
+        g.length_mm * 1e-3,
+    )
 
 
-def r_o_for_omega(omega_s: float, E_Pa: float, rho_kg_m3: float, e_m: float, n: int,
-                  L_m: float) -> float:
+def r_o_for_omega(
+    omega_s: float, E_Pa: float, rho_kg_m3: float, e_m: float, n: int, L_m: float
+) -> float:
     """Inverse of :func:`omega` for ``r_o`` (m)."""
     return math.sqrt(omega(E_Pa, rho_kg_m3, e_m, n, 1.0, L_m) / omega_s)
 
@@ -62,9 +73,9 @@ class ConeParams:
     omega_per_s: float
     abar: float
     velocity_scale_mm_s: float  # omega L: U = u / (omega L)
-    time_scale_s: float         # 1/omega: t = tau / omega
+    time_scale_s: float  # 1/omega: t = tau / omega
     p_s_Pa: float
-    p_s_form: str               # the Seide form of p_s_Pa and f_s_N
+    p_s_form: str  # the Seide form of p_s_Pa and f_s_N
     f_s_N: float
     alpha_rad: float
 
@@ -73,8 +84,7 @@ class ConeParams:
         return {**asdict(self), "p_s_area": self.p_s_form}
 
 
-def from_cone(cone, *, seide_form: str = "as_written",
-              seide_area: str | None = None) -> ConeParams:
+def from_cone(cone, *, seide_form: str = "as_written", seide_area: str | None = None) -> ConeParams:
     """Parameters of a :class:`valvectl.config.Cone`; ``seide_area`` is the deprecated
     name of ``seide_form``."""
     form = canonical_seide_form(seide_area if seide_area is not None else seide_form)
@@ -86,11 +96,15 @@ def from_cone(cone, *, seide_form: str = "as_written",
     al = math.radians(g.alpha_deg)
     w = omega(m.E_Pa, f.rho_kg_m3, e, g.mode_n, r_o, L)
     return ConeParams(
-        omega_per_s=w, abar=abar(al, L, r_o), velocity_scale_mm_s=w * L * 1e3,
+        omega_per_s=w,
+        abar=abar(al, L, r_o),
+        velocity_scale_mm_s=w * L * 1e3,
         time_scale_s=1.0 / w,
         p_s_Pa=seide_pressure(m.E_Pa, m.nu, e, al, r_b, r_o, form=form),
-        p_s_form=form, f_s_N=seide_force(m.E_Pa, form_nu(form, m.nu), e, al),
-        alpha_rad=al)
+        p_s_form=form,
+        f_s_N=seide_force(m.E_Pa, form_nu(form, m.nu), e, al),
+        alpha_rad=al,
+    )
 
 
 def u0_from_velocity(u_mm_s, cp: ConeParams):

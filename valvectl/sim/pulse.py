@@ -102,8 +102,9 @@ def pulse_path(u0, amp, omega, phase, method, abar, zeta, lam, dt, n_steps):
 
 
 @njit(cache=True)
-def _critical_one(amp, omega, phase, u_max, n_scan, tol, abar, zeta, lam, dt, n_steps,
-                  t_max, x_div):
+def _critical_one(
+    amp, omega, phase, u_max, n_scan, tol, abar, zeta, lam, dt, n_steps, t_max, x_div
+):
     """(U0c, monotone, n_breaks) for one (A, Omega): scan, then bisect the first crossing.
 
     ``n_breaks``: number of open grid points above the first closing one (0 = monotone).
@@ -113,8 +114,10 @@ def _critical_one(amp, omega, phase, u_max, n_scan, tol, abar, zeta, lam, dt, n_
     first = -1
     for j in range(1, n_scan + 1):
         u = u_max * j / n_scan
-        closes[j] = pulse_wait(u, amp, omega, phase, _RK4, abar, zeta, lam, dt, n_steps,
-                               t_max, x_div) < np.inf
+        closes[j] = (
+            pulse_wait(u, amp, omega, phase, _RK4, abar, zeta, lam, dt, n_steps, t_max, x_div)
+            < np.inf
+        )
         if closes[j] and first < 0:
             first = j
     if first < 0:
@@ -129,8 +132,10 @@ def _critical_one(amp, omega, phase, u_max, n_scan, tol, abar, zeta, lam, dt, n_
         mid = 0.5 * (lo + hi)
         if not (lo < mid < hi):
             break
-        if pulse_wait(mid, amp, omega, phase, _RK4, abar, zeta, lam, dt, n_steps, t_max,
-                      x_div) < np.inf:
+        if (
+            pulse_wait(mid, amp, omega, phase, _RK4, abar, zeta, lam, dt, n_steps, t_max, x_div)
+            < np.inf
+        ):
             hi = mid
         else:
             lo = mid
@@ -138,17 +143,30 @@ def _critical_one(amp, omega, phase, u_max, n_scan, tol, abar, zeta, lam, dt, n_
 
 
 @njit(cache=True, parallel=True)
-def critical_points(amps, omegas, phase, u_maxs, n_scan, tol, abar, zeta, lam, dt,
-                    n_steps, t_max, x_div):
+def critical_points(
+    amps, omegas, phase, u_maxs, n_scan, tol, abar, zeta, lam, dt, n_steps, t_max, x_div
+):
     """:func:`_critical_one` for each point ``(amps[i], omegas[i])``, in parallel."""
     n = amps.shape[0]
     u0c = np.empty(n)
     mono = np.empty(n, dtype=np.bool_)
     breaks = np.empty(n, dtype=np.int64)
     for i in prange(n):
-        u0c[i], mono[i], breaks[i] = _critical_one(amps[i], omegas[i], phase, u_maxs[i],
-                                                   n_scan, tol, abar, zeta, lam, dt,
-                                                   n_steps, t_max, x_div)
+        u0c[i], mono[i], breaks[i] = _critical_one(
+            amps[i],
+            omegas[i],
+            phase,
+            u_maxs[i],
+            n_scan,
+            tol,
+            abar,
+            zeta,
+            lam,
+            dt,
+            n_steps,
+            t_max,
+            x_div,
+        )
     return u0c, mono, breaks
 
 
@@ -163,8 +181,9 @@ def auto_dt(omega_max: float) -> float:
     return min(DEFAULT_DT, max_pulse_dt(omega_max))
 
 
-def check_pulse_dt(method: str, dt: float, params: Params, u_max: float, x_div: float,
-                   omega: float) -> None:
+def check_pulse_dt(
+    method: str, dt: float, params: Params, u_max: float, x_div: float, omega: float
+) -> None:
     """``ValueError`` if ``dt`` is too large: the scheme's own limits
     (:func:`valvectl.sim.stepcheck.check_dt` with ``|U| <= u_max``, the peak flow) and
     ``Omega dt <= OMEGA_DT_LIMIT``; the message gives the largest accepted step."""
@@ -179,7 +198,8 @@ def check_pulse_dt(method: str, dt: float, params: Params, u_max: float, x_div: 
             f"Omega = {omega:g}: "
             f"the scheme samples the drive at the step's ends and middle, so Omega dt must "
             f"be <= {OMEGA_DT_LIMIT:g} (~{2 * math.pi / OMEGA_DT_LIMIT:.0f} steps per "
-            f"period), i.e. dt <= {_down(both)}; use a smaller --dt")
+            f"period), i.e. dt <= {_down(both)}; use a smaller --dt"
+        )
 
 
 # ------------------------------------------------------------------------ pulse-scan
@@ -215,17 +235,36 @@ def run_pulse_block(job: PulseScanJob, chunk) -> tuple[np.ndarray, np.ndarray, n
     independent: any blocking gives the same numbers)."""
     sl = slice(chunk.r0, chunk.r1)
     u0c, mono, brk = critical_points(
-        np.asarray(job.amp[sl], dtype=float), np.asarray(job.omega[sl], dtype=float),
-        float(job.phase), np.asarray(job.u_max[sl], dtype=float), int(job.n_scan),
-        float(job.tol), job.params.abar, job.params.zeta, job.params.lam, float(job.dt),
-        job.n_steps, float(job.t_max), float(job.x_div))
+        np.asarray(job.amp[sl], dtype=float),
+        np.asarray(job.omega[sl], dtype=float),
+        float(job.phase),
+        np.asarray(job.u_max[sl], dtype=float),
+        int(job.n_scan),
+        float(job.tol),
+        job.params.abar,
+        job.params.zeta,
+        job.params.lam,
+        float(job.dt),
+        job.n_steps,
+        float(job.t_max),
+        float(job.x_div),
+    )
     return u0c, mono.astype(np.int8), brk
 
 
-def critical_mean_flow(amp, omega, params: Params, *, phase: float = 0.0,
-                       t_max: float = 40 * math.pi, dt: float | None = None,
-                       x_div: float = 1.0, tol: float = 1e-6, n_scan: int = DEFAULT_SCAN,
-                       u_max=None) -> tuple[np.ndarray, np.ndarray]:
+def critical_mean_flow(
+    amp,
+    omega,
+    params: Params,
+    *,
+    phase: float = 0.0,
+    t_max: float = 40 * math.pi,
+    dt: float | None = None,
+    x_div: float = 1.0,
+    tol: float = 1e-6,
+    n_scan: int = DEFAULT_SCAN,
+    u_max=None,
+) -> tuple[np.ndarray, np.ndarray]:
     """``U0c`` and ``monotone`` for each point ``(amp[i], omega[i])`` (broadcast).
 
     Accuracy: the bisection bracket is ``< tol * U0c``; the rk4 step error is far below
@@ -236,12 +275,25 @@ def critical_mean_flow(amp, omega, params: Params, *, phase: float = 0.0,
 
     a, w = np.broadcast_arrays(np.asarray(amp, dtype=float), np.asarray(omega, dtype=float))
     a, w = a.ravel(), w.ravel()
-    um = (np.array([default_u_max(float(v), params) for v in a]) if u_max is None
-          else np.broadcast_to(np.asarray(u_max, dtype=float), a.shape))
+    um = (
+        np.array([default_u_max(float(v), params) for v in a])
+        if u_max is None
+        else np.broadcast_to(np.asarray(u_max, dtype=float), a.shape)
+    )
     dt = auto_dt(float(w.max())) if dt is None else float(dt)
     check_pulse_dt("rk4", dt, params, float(np.max(um * (1 + a))), x_div, float(w.max()))
-    job = PulseScanJob(tuple(a), tuple(w), params, float(phase), float(t_max), float(dt),
-                       float(x_div), float(tol), int(n_scan), tuple(float(v) for v in um))
+    job = PulseScanJob(
+        tuple(a),
+        tuple(w),
+        params,
+        float(phase),
+        float(t_max),
+        float(dt),
+        float(x_div),
+        float(tol),
+        int(n_scan),
+        tuple(float(v) for v in um),
+    )
     u0c, mono, _ = run_pulse_block(job, Chunk(0, 0, a.size))
     return u0c, mono.astype(bool)
 
@@ -278,8 +330,13 @@ def fast_kick(u0: float, amp: float, omega: float, phase: float, params: Params)
     ``U^2 abar`` starts at ``xi'(0) = -(2 U0^2 A abar/Omega) cos(phi) - (U0^2 A^2 abar /
     (4 Omega)) sin(2 phi)`` so the slow part starts at ``X'(0) = -xi'(0)``
     (docs/pulsatile.md section 3)."""
-    return (u0 * u0 * params.abar * (2.0 * amp * math.cos(phase)
-                                     + 0.25 * amp * amp * math.sin(2.0 * phase)) / omega)
+    return (
+        u0
+        * u0
+        * params.abar
+        * (2.0 * amp * math.cos(phase) + 0.25 * amp * amp * math.sin(2.0 * phase))
+        / omega
+    )
 
 
 # ------------------------------------------------ the drive of simulate (with noise)
@@ -322,8 +379,10 @@ class Pulse:
 
     def top_omega(self) -> float:
         """Highest angular frequency present (``K Omega`` for the last nonzero k)."""
-        k = max((i + 1 for i, (c, s) in enumerate(zip(self.cos, self.sin, strict=True))
-                 if c or s), default=0)
+        k = max(
+            (i + 1 for i, (c, s) in enumerate(zip(self.cos, self.sin, strict=True)) if c or s),
+            default=0,
+        )
         return k * self.omega
 
     def relative(self, tau) -> np.ndarray:
@@ -338,8 +397,12 @@ class Pulse:
         return np.asarray(self.cos, dtype=float), np.asarray(self.sin, dtype=float)
 
     def to_attrs(self) -> dict:
-        return {"pulse_omega": self.omega, "pulse_phase": self.phase,
-                "pulse_cos": list(self.cos), "pulse_sin": list(self.sin)}
+        return {
+            "pulse_omega": self.omega,
+            "pulse_phase": self.phase,
+            "pulse_cos": list(self.cos),
+            "pulse_sin": list(self.sin),
+        }
 
 
 def closure_phase(t_wait: np.ndarray, pulse: Pulse) -> np.ndarray:
@@ -363,9 +426,16 @@ def waveform_period(t: np.ndarray, q: np.ndarray) -> tuple[float, np.ndarray, np
     return float(t[-1] + np.median(np.diff(t))), t, q
 
 
-def from_waveform(t_s: np.ndarray, q: np.ndarray, *, omega_per_s: float,
-                  q_to_u: float, n_harmonics: int = 10, phase: float = 0.0,
-                  period: float | None = None) -> tuple[float, Pulse, float]:
+def from_waveform(
+    t_s: np.ndarray,
+    q: np.ndarray,
+    *,
+    omega_per_s: float,
+    q_to_u: float,
+    n_harmonics: int = 10,
+    phase: float = 0.0,
+    period: float | None = None,
+) -> tuple[float, Pulse, float]:
     """Mean flow ``U0`` and the :class:`Pulse` of a measured period (least-squares
     Fourier fit, ``n_harmonics`` capped at (samples - 1)/2).
 
@@ -406,9 +476,17 @@ def from_waveform(t_s: np.ndarray, q: np.ndarray, *, omega_per_s: float,
     # lower the step the drive needs (the step check uses the highest harmonic present)
     amp_k = np.abs(rel[0::2]) + np.abs(rel[1::2])
     keep = int(np.max(np.flatnonzero(amp_k >= 1e-9), initial=0)) + 1
-    rel = rel[:2 * keep]
+    rel = rel[: 2 * keep]
     u0 = mean * q_to_u
     resid = float(np.sqrt(np.mean((m @ coef - qq) ** 2)) / mean)
     omega_tau = 2.0 * math.pi / (period * omega_per_s)
-    return u0, Pulse(omega_tau, float(phase), tuple(float(v) for v in rel[0::2]),
-                     tuple(float(v) for v in rel[1::2])), resid
+    return (
+        u0,
+        Pulse(
+            omega_tau,
+            float(phase),
+            tuple(float(v) for v in rel[0::2]),
+            tuple(float(v) for v in rel[1::2]),
+        ),
+        resid,
+    )

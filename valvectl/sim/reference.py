@@ -102,8 +102,10 @@ def step(method, x, y, ua, um, ub, h, two_zeta, inv_lam, abar):
         k3x, k3y = y3, accel(x3, y3, um, two_zeta, inv_lam, abar)
         x4, y4 = x + h * k3x, y + h * k3y
         k4x, k4y = y4, accel(x4, y4, ub, two_zeta, inv_lam, abar)
-        return (x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
-                y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y))
+        return (
+            x + (h / 6.0) * (k1x + 2.0 * k2x + 2.0 * k3x + k4x),
+            y + (h / 6.0) * (k1y + 2.0 * k2y + 2.0 * k3y + k4y),
+        )
     if method == "heun":
         k1y = accel(x, y, ua, two_zeta, inv_lam, abar)
         xp, yp = x + h * y, y + h * k1y
@@ -115,8 +117,12 @@ def step(method, x, y, ua, um, ub, h, two_zeta, inv_lam, abar):
 def _hermite(s, x0, y0, x1, y1, h):
     s2 = s * s
     s3 = s2 * s
-    return ((2.0 * s3 - 3.0 * s2 + 1.0) * x0 + (s3 - 2.0 * s2 + s) * h * y0
-            + (-2.0 * s3 + 3.0 * s2) * x1 + (s3 - s2) * h * y1)
+    return (
+        (2.0 * s3 - 3.0 * s2 + 1.0) * x0
+        + (s3 - 2.0 * s2 + s) * h * y0
+        + (-2.0 * s3 + 3.0 * s2) * x1
+        + (s3 - s2) * h * y1
+    )
 
 
 def _locate(x0, y0, x1, y1, h, x_div):
@@ -132,8 +138,7 @@ def _locate(x0, y0, x1, y1, h, x_div):
     return hi
 
 
-def waiting_time(u0, iu, run, params, noise, *, t_max, dt, x_div=1.0, seed=0,
-                 method="rk4"):
+def waiting_time(u0, iu, run, params, noise, *, t_max, dt, x_div=1.0, seed=0, method="rk4"):
     """Waiting time (tau, ``inf`` if censored) of trajectory ``(seed, iu, run)``."""
     two_zeta, inv_lam, abar = 2.0 * params.zeta, 1.0 / params.lam, params.abar
     n_steps = int(math.ceil(t_max / dt - 1e-9))

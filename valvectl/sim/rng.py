@@ -127,8 +127,7 @@ def normal_pair_fast(key, m):
     w = word(key, m)
     u0, i0 = _zig_half(w & _MASK32)
     u1, i1 = _zig_half(w >> _S32)
-    return (u0 * ZIG_X[i0], abs(u0) < ZIG_RATIO[i0],
-            u1 * ZIG_X[i1], abs(u1) < ZIG_RATIO[i1])
+    return (u0 * ZIG_X[i0], abs(u0) < ZIG_RATIO[i0], u1 * ZIG_X[i1], abs(u1) < ZIG_RATIO[i1])
 
 
 @njit(cache=True, inline="always")
@@ -138,8 +137,7 @@ def normal_pair_fast_weyl(weyl):
     w = mix64(weyl)
     u0, i0 = _zig_half(w & _MASK32)
     u1, i1 = _zig_half(w >> _S32)
-    return (u0 * ZIG_X[i0], abs(u0) < ZIG_RATIO[i0],
-            u1 * ZIG_X[i1], abs(u1) < ZIG_RATIO[i1])
+    return (u0 * ZIG_X[i0], abs(u0) < ZIG_RATIO[i0], u1 * ZIG_X[i1], abs(u1) < ZIG_RATIO[i1])
 
 
 @njit(cache=True)

@@ -31,15 +31,25 @@ def check_bisection(tol: float, d_max: float, *, names=("tol", "d_max")) -> None
         raise ValueError(f"{nd} = {d_max}: expected a finite number > 0")
     floor = TOL_FLOOR_REL * d_max
     if not (math.isfinite(tol) and tol >= floor):
-        raise ValueError(f"{nt} = {tol:g}: expected a finite number >= {floor:g} "
-                         f"({TOL_FLOOR_REL:g} x {nd}: a bisection on [0, {nd}] cannot "
-                         "resolve Delta/U0 finer than float64 rounding)")
+        raise ValueError(
+            f"{nt} = {tol:g}: expected a finite number >= {floor:g} "
+            f"({TOL_FLOOR_REL:g} x {nd}: a bisection on [0, {nd}] cannot "
+            "resolve Delta/U0 finer than float64 rounding)"
+        )
 
 
-def critical_amplitude(u0: np.ndarray, params: Params, *, spike_t: float = DEFAULT_SPIKE_T,
-                       spike_width: float = DEFAULT_SPIKE_WIDTH, t_max: float = 40 * math.pi,
-                       dt: float = 0.02, x_div: float = 1.0, d_max: float = 5.0,
-                       tol: float = 1e-4) -> np.ndarray:
+def critical_amplitude(
+    u0: np.ndarray,
+    params: Params,
+    *,
+    spike_t: float = DEFAULT_SPIKE_T,
+    spike_width: float = DEFAULT_SPIKE_WIDTH,
+    t_max: float = 40 * math.pi,
+    dt: float = 0.02,
+    x_div: float = 1.0,
+    d_max: float = 5.0,
+    tol: float = 1e-4,
+) -> np.ndarray:
     """``Delta_c / U0`` per ``U0`` (shape (nU,)).
 
     0 where the noise-free run already diverges; ``inf`` where even ``d_max`` does not
@@ -52,15 +62,33 @@ def critical_amplitude(u0: np.ndarray, params: Params, *, spike_t: float = DEFAU
     check_bisection(tol, d_max)
     check_dt("rk4", dt, params, float(np.max(u0)) * (1 + d_max), x_div)
     n_steps = int(math.ceil(t_max / dt - 1e-9))
-    return spike_critical(u0, float(spike_t), float(spike_width), params.abar, params.zeta,
-                          params.lam, float(dt), n_steps, float(t_max), float(x_div),
-                          float(d_max), float(tol))
+    return spike_critical(
+        u0,
+        float(spike_t),
+        float(spike_width),
+        params.abar,
+        params.zeta,
+        params.lam,
+        float(dt),
+        n_steps,
+        float(t_max),
+        float(x_div),
+        float(d_max),
+        float(tol),
+    )
 
 
-def diverge_map(u0: np.ndarray, deltas: np.ndarray, params: Params, *,
-                spike_t: float = DEFAULT_SPIKE_T, spike_width: float = DEFAULT_SPIKE_WIDTH,
-                t_max: float = 40 * math.pi, dt: float = 0.02, x_div: float = 1.0
-                ) -> np.ndarray:
+def diverge_map(
+    u0: np.ndarray,
+    deltas: np.ndarray,
+    params: Params,
+    *,
+    spike_t: float = DEFAULT_SPIKE_T,
+    spike_width: float = DEFAULT_SPIKE_WIDTH,
+    t_max: float = 40 * math.pi,
+    dt: float = 0.02,
+    x_div: float = 1.0,
+) -> np.ndarray:
     """Grid mode: waiting time (tau, ``inf`` = converged) for each ``(Delta, U0)``.
 
     Returns
@@ -72,10 +100,12 @@ def diverge_map(u0: np.ndarray, deltas: np.ndarray, params: Params, *,
     u0 = np.atleast_1d(np.asarray(u0, dtype=float))
     out = np.empty((len(deltas), u0.size))
     for i, d in enumerate(deltas):
-        nz = Noise(kind="spike", sigma=0.0, spike_amp=float(d), spike_t=spike_t,
-                   spike_width=spike_width)
-        out[i] = simulate_ensemble(u0, 1, params, nz, t_max=t_max, dt=dt, x_div=x_div,
-                                   method="rk4", chunk_runs=1)[:, 0]
+        nz = Noise(
+            kind="spike", sigma=0.0, spike_amp=float(d), spike_t=spike_t, spike_width=spike_width
+        )
+        out[i] = simulate_ensemble(
+            u0, 1, params, nz, t_max=t_max, dt=dt, x_div=x_div, method="rk4", chunk_runs=1
+        )[:, 0]
     return out
 
 
@@ -110,13 +140,28 @@ def run_spike_block(job: SpikeScanJob, chunk) -> tuple[np.ndarray, ...]:
     Every U0 is computed independently (the spike is deterministic: no random stream),
     so any blocking gives the same numbers as one call on all U0.
     """
-    u0 = np.asarray(job.u0[chunk.r0:chunk.r1], dtype=float)
-    dc = critical_amplitude(u0, job.params, spike_t=job.spike_t,
-                            spike_width=job.spike_width, t_max=job.t_max, dt=job.dt,
-                            x_div=job.x_div, d_max=job.d_max, tol=job.tol)
+    u0 = np.asarray(job.u0[chunk.r0 : chunk.r1], dtype=float)
+    dc = critical_amplitude(
+        u0,
+        job.params,
+        spike_t=job.spike_t,
+        spike_width=job.spike_width,
+        t_max=job.t_max,
+        dt=job.dt,
+        x_div=job.x_div,
+        d_max=job.d_max,
+        tol=job.tol,
+    )
     if job.deltas is None:
         return (dc,)
-    tw = diverge_map(u0, np.asarray(job.deltas, dtype=float), job.params,
-                     spike_t=job.spike_t, spike_width=job.spike_width, t_max=job.t_max,
-                     dt=job.dt, x_div=job.x_div)
+    tw = diverge_map(
+        u0,
+        np.asarray(job.deltas, dtype=float),
+        job.params,
+        spike_t=job.spike_t,
+        spike_width=job.spike_width,
+        t_max=job.t_max,
+        dt=job.dt,
+        x_div=job.x_div,
+    )
     return dc, tw

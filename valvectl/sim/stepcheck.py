@@ -69,8 +69,11 @@ OU_LIMIT = 0.5
 #: well, times the run's memory of it, must stay below ACC_LIMIT (relative)
 ACC_LIMIT = 0.05
 
-_STABILITY_POLY = {"euler": (1.0, 1.0), "heun": (1.0, 1.0, 0.5),
-                   "rk4": (1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0)}
+_STABILITY_POLY = {
+    "euler": (1.0, 1.0),
+    "heun": (1.0, 1.0, 0.5),
+    "rk4": (1.0, 1.0, 0.5, 1.0 / 6.0, 1.0 / 24.0),
+}
 
 
 def spectral_bound(params: Params, u_max: float, x_div: float) -> float:
@@ -100,17 +103,18 @@ def well_eigenvalue(u0: float, params: Params) -> tuple[complex, float] | None:
     from valvectl.sim.model import equilibria, saddle_node_u0
 
     if not 0 < u0 < saddle_node_u0(params):  # past it (and on the U0 > 1 branch of
-        return None                           # equilibria, x+- < 0) the run escapes
+        return None  # equilibria, x+- < 0) the run escapes
     xm = float(equilibria(np.array([u0]), params)[0][0])
-    if not (math.isfinite(xm) and xm > 0):    # abar = 0: the start is a fixed point
+    if not (math.isfinite(xm) and xm > 0):  # abar = 0: the start is a fixed point
         return None
     g = u0 - 2.0 * params.zeta
     k = 2.0 * xm / params.lam - (1.0 - u0 * u0)
     return g / 2.0 + cmath.sqrt(g * g / 4.0 + k), xm
 
 
-def accuracy_error(method: str, dt: float, u0: float, params: Params, *, t_max: float,
-                   x_div: float) -> float:
+def accuracy_error(
+    method: str, dt: float, u0: float, params: Params, *, t_max: float, x_div: float
+) -> float:
     """Relative amplitude error ``delta T`` the scheme's spurious growth rate
     accumulates over the run's memory (module docstring); 0 where there is no well."""
     w = well_eigenvalue(u0, params)
@@ -122,7 +126,7 @@ def accuracy_error(method: str, dt: float, u0: float, params: Params, *, t_max: 
     for c in reversed(_STABILITY_POLY[method]):
         r = r * z + c
     delta = abs(math.log(abs(r)) / dt - mu.real) if abs(r) > 0 else math.inf
-    if mu.real > 0:   # growing: the error accumulates until divergence, ~L e-folds
+    if mu.real > 0:  # growing: the error accumulates until divergence, ~L e-folds
         big_l = max(1.0, math.log(x_div / xm)) if xm > 0 else 1.0
         horizon = min(t_max, big_l / mu.real)
     elif mu.real < 0:  # decaying: the error at t weighs t exp(Re mu t), at most 1/|Re mu|
@@ -132,10 +136,12 @@ def accuracy_error(method: str, dt: float, u0: float, params: Params, *, t_max: 
     return delta * horizon
 
 
-def max_accurate_dt(method: str, u0: float, params: Params, *, t_max: float,
-                    x_div: float, hi: float) -> float:
+def max_accurate_dt(
+    method: str, u0: float, params: Params, *, t_max: float, x_div: float, hi: float
+) -> float:
     """Largest ``dt <= hi`` with ``accuracy_error <= ACC_LIMIT`` (bisection; the error
     grows with dt below the stability bound)."""
+
     def ok(h):
         return accuracy_error(method, h, u0, params, t_max=t_max, x_div=x_div) <= ACC_LIMIT
 
@@ -151,8 +157,9 @@ def max_accurate_dt(method: str, u0: float, params: Params, *, t_max: float,
     return lo
 
 
-def max_dt(method: str, params: Params, u_max: float, x_div: float, *,
-           tau_c: float | None = None) -> float:
+def max_dt(
+    method: str, params: Params, u_max: float, x_div: float, *, tau_c: float | None = None
+) -> float:
     """Largest accepted step for ``method`` (with ``tau_c``: also ``<= OU_LIMIT tau_c``)."""
     lim = DT_LIMIT[method] / spectral_bound(params, u_max, x_div)
     return lim if tau_c is None else min(lim, OU_LIMIT * tau_c)
@@ -178,9 +185,18 @@ def accuracy_flows(u0, u0_spread: float = 0.0) -> np.ndarray:
     return u
 
 
-def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float, *,
-             tau_c: float | None = None, u0=None, t_max: float | None = None,
-             u0_spread: float = 0.0) -> None:
+def check_dt(
+    method: str,
+    dt: float,
+    params: Params,
+    u_max: float,
+    x_div: float,
+    *,
+    tau_c: float | None = None,
+    u0=None,
+    t_max: float | None = None,
+    u0_spread: float = 0.0,
+) -> None:
     """Raise ``ValueError`` with an explanation if ``dt`` is too large for ``method``.
 
     ``tau_c``: the OU correlation time when the noise is OU (None otherwise).
@@ -195,23 +211,29 @@ def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float,
         raise ValueError(
             f"dt = {dt:g} is too large for OU noise with tau_c = {tau_c:g}: the scheme "
             f"samples the noise only at the step's ends/middle, so dt must be <= "
-            f"{_down(OU_LIMIT * tau_c)} (dt <= {OU_LIMIT} tau_c); use a smaller --dt")
+            f"{_down(OU_LIMIT * tau_c)} (dt <= {OU_LIMIT} tau_c); use a smaller --dt"
+        )
     lim = max_dt(method, params, u_max, x_div)
     if dt > lim:
         raise ValueError(
             f"dt = {dt:g} is too large for method {method!r} here: with |U| up to "
             f"{u_max:.3g} and x_div = {x_div:g} the fastest rate is "
             f"{spectral_bound(params, u_max, x_div):.3g} /tau"
-            + (" (set by the forcing U^2 abar, which takes x from rest to x_div in "
-               "~1/rate)" if forcing_rate(params, u_max, x_div)
-               >= spectral_bound(params, u_max, x_div) else "")
+            + (
+                " (set by the forcing U^2 abar, which takes x from rest to x_div in ~1/rate)"
+                if forcing_rate(params, u_max, x_div) >= spectral_bound(params, u_max, x_div)
+                else ""
+            )
             + f", so dt must be <= {_down(lim)} "
             f"(dt * rate <= {DT_LIMIT[method]}); use a smaller --dt"
-            + ("" if method == "rk4" else " or --method rk4"))
+            + ("" if method == "rk4" else " or --method rk4")
+        )
     if u0 is None or t_max is None:
         return
-    errs = [(accuracy_error(method, dt, float(u), params, t_max=t_max, x_div=x_div),
-             float(u)) for u in accuracy_flows(u0, u0_spread)]
+    errs = [
+        (accuracy_error(method, dt, float(u), params, t_max=t_max, x_div=x_div), float(u))
+        for u in accuracy_flows(u0, u0_spread)
+    ]
     err, u_bad = max(errs)
     if err > ACC_LIMIT:
         acc = max_accurate_dt(method, u_bad, params, t_max=t_max, x_div=x_div, hi=dt)
@@ -223,4 +245,5 @@ def check_dt(method: str, dt: float, params: Params, u_max: float, x_div: float,
             f"{abs(mu.real):.3g} /tau and the "
             f"scheme's spurious growth would shift that rate by {100 * err:.0f} % over the "
             f"run's memory (limit {100 * ACC_LIMIT:.0f} %), so dt must be <= {_down(acc)}; "
-            "use a smaller --dt" + ("" if method == "rk4" else " or --method rk4"))
+            "use a smaller --dt" + ("" if method == "rk4" else " or --method rk4")
+        )

@@ -40,8 +40,9 @@ class UndecidedError(RuntimeError):
     (a degenerate case: the run ends on the saddle itself)."""
 
 
-def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
-                       rtol: float = 1e-12, t_limit: float = 1e5) -> bool:
+def diverges_from_rest(
+    u0: float, params: Params, *, x_div: float = 1.0, rtol: float = 1e-12, t_limit: float = 1e5
+) -> bool:
     """Does the noise-free trajectory from ``x = y = 0`` at flow ``u0`` diverge?"""
     p = params
     if u0 >= 2.0 * p.zeta:
@@ -85,8 +86,15 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
         return trapped(s[0], s[1])
 
     try:
-        res = dop853(f, 0.0, (0.0, 0.0), t_limit, rtol=rtol, atol=1e-14,
-                     events=(Event(hit, +1), Event(below, -1), Event(inside, +1)))
+        res = dop853(
+            f,
+            0.0,
+            (0.0, 0.0),
+            t_limit,
+            rtol=rtol,
+            atol=1e-14,
+            events=(Event(hit, +1), Event(below, -1), Event(inside, +1)),
+        )
     except RuntimeError as exc:  # the step fell below float spacing
         raise UndecidedError(f"undecided at U0 = {u0}: {exc}") from None
     if res.event == 0:
@@ -95,8 +103,10 @@ def diverges_from_rest(u0: float, params: Params, *, x_div: float = 1.0,
         return bool(res.y[0] > xs)
     if res.event == 2:
         return False
-    raise UndecidedError(f"undecided at U0 = {u0} after tau = {t_limit:g} (the run "
-                         "from rest neither diverged nor fell below the saddle's energy)")
+    raise UndecidedError(
+        f"undecided at U0 = {u0} after tau = {t_limit:g} (the run "
+        "from rest neither diverged nor fell below the saddle's energy)"
+    )
 
 
 def u0_saddle_node(params: Params) -> float:
@@ -116,14 +126,16 @@ def u0_star(params: Params, *, tol: float = 1e-9, x_div: float = 1.0) -> float:
         # "reaches x_div" and "escapes the well" the same event
         raise ValueError(
             f"x_div = {x_div:g} must be above the saddle for the threshold (x_div > lambda "
-            f"= {params.lam:g}, the largest x+): a lower x_div is crossed inside the well")
+            f"= {params.lam:g}, the largest x+): a lower x_div is crossed inside the well"
+        )
     lo, hi = 0.0, u0_saddle_node(params)
     if hi >= 2.0 * params.zeta:
         hi = 2.0 * params.zeta * (1.0 - 1e-12)
         if not diverges_from_rest(hi, params, x_div=x_div):
             raise ValueError(
                 f"no U0_star below 2 zeta = {2 * params.zeta:g} (the energy criterion "
-                "needs positive damping 2 zeta - U0)")
+                "needs positive damping 2 zeta - U0)"
+            )
     if diverges_from_rest(lo, params, x_div=x_div):
         return 0.0
     while hi - lo > tol:
@@ -149,12 +161,11 @@ def lambda_from_ratio(ratio: float, u0_star_value: float, abar: float) -> float:
     if not ratio > 0:
         raise ValueError(f"ratio must be > 0 (got {ratio})")
     rho = min(ratio, 1.0 / ratio)
-    u2 = u0_star_value ** 2
+    u2 = u0_star_value**2
     return u2 * abar * (1.0 + rho) ** 2 / ((1.0 - u2) ** 2 * rho)
 
 
-def zeta_from_u0_star(u0_star_value: float, abar: float, lam: float, *,
-                      tol: float = 1e-9) -> float:
+def zeta_from_u0_star(u0_star_value: float, abar: float, lam: float, *, tol: float = 1e-9) -> float:
     """``zeta`` such that ``U0_star(abar, zeta, lambda)`` equals the measured value.
 
     Equivalent to the SI's "adjust zeta to put the initial condition onto the
@@ -165,7 +176,8 @@ def zeta_from_u0_star(u0_star_value: float, abar: float, lam: float, *,
     if not 0 < u0_star_value < usn:
         raise ValueError(
             f"U0_star = {u0_star_value} must lie in (0, U0_saddle_node = {usn:.6f}) for "
-            f"lambda = {lam}")
+            f"lambda = {lam}"
+        )
     lo, hi = 0.5 * u0_star_value * (1.0 + 1e-9), 5.0
 
     def div(z):
@@ -175,7 +187,8 @@ def zeta_from_u0_star(u0_star_value: float, abar: float, lam: float, *,
         raise ValueError(
             f"no zeta gives U0_star = {u0_star_value} with lambda = {lam:.6g}, abar = "
             f"{abar:g}: even with vanishing net damping (zeta -> U0/2) the run from rest "
-            "stays in the well of x_- (its energy never reaches the saddle's barrier)")
+            "stays in the well of x_- (its energy never reaches the saddle's barrier)"
+        )
     if div(hi):
         raise ValueError(f"U0_star = {u0_star_value}: the run diverges even at zeta = 5")
     while hi - lo > tol:
@@ -200,8 +213,9 @@ class Calibration:
     x_plus: float
 
 
-def calibrate(ratio: float, u0_star_value: float, abar: float, *,
-              lam: float | None = None) -> Calibration:
+def calibrate(
+    ratio: float, u0_star_value: float, abar: float, *, lam: float | None = None
+) -> Calibration:
     """The SI's procedure: ``lambda`` from the saddle-node ratio at ``U0_star``, then
     ``zeta`` from ``U0_star``. Pass ``lam`` to skip the first step (e.g. the SI's 0.311).
     """

@@ -49,12 +49,12 @@ WRAP = 2**32
 
 @dataclass
 class Truth:
-    t: np.ndarray              # s since the start of the record (real time)
-    p: np.ndarray              # Pa
-    Q: np.ndarray              # mL/s
-    branch: np.ndarray         # str labels
+    t: np.ndarray  # s since the start of the record (real time)
+    p: np.ndarray  # Pa
+    Q: np.ndarray  # mL/s
+    branch: np.ndarray  # str labels
     info: dict = field(default_factory=dict)
-    trigger_t: float | None = None     # s, camera start (rising edge)
+    trigger_t: float | None = None  # s, camera start (rising edge)
     resets: list[float] = field(default_factory=list)  # s: board resets (clock restarts)
 
 
@@ -93,18 +93,29 @@ def _finish(rng, t, P, K, branch, *, sigma, tau_c, R, p_noise, q_noise, dt):
     return p, Q
 
 
-def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
-             duration_scale: float = 1.0, r_o_mm: float = 6.65, C_imp: float = 0.61,
-             C_fwd: float = 0.74, exact: bool = False, r_b_mm: float = 12.7) -> Truth:
+def scenario(
+    kind: str,
+    rng: np.random.Generator,
+    *,
+    rate_hz: float = 50.0,
+    duration_scale: float = 1.0,
+    r_o_mm: float = 6.65,
+    C_imp: float = 0.61,
+    C_fwd: float = 0.74,
+    exact: bool = False,
+    r_b_mm: float = 12.7,
+) -> Truth:
     """Physical truth of one scenario (see module docstring)."""
     dt = 1.0 / rate_hz
     S0 = math.pi * r_o_mm**2
+
     # Eq. 1 by default; the SI's exact form divides K by sqrt(1 - C^2 (r_o/r_b)^4)
     def K_of(C, S):
         k = _K(C, S)
         if exact:
             k /= math.sqrt(1 - C**2 * (math.sqrt(S / math.pi) / r_b_mm) ** 4)
         return k
+
     R = 3.95  # Pa per mL/s: line resistance between controller and cone
     base = dict(sigma=0.02, tau_c=0.05, R=R, p_noise=0.3, q_noise=0.05, dt=dt)
     if kind in ("rigid", "split"):
@@ -123,7 +134,7 @@ def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
     if kind == "soft_ramp":
         T = 50.0 * duration_scale
         t = np.arange(0.0, T, dt)
-        t_f = 2.0 + 0.2 * (T - 2.0)           # forward sweep ends
+        t_f = 2.0 + 0.2 * (T - 2.0)  # forward sweep ends
         P = np.zeros_like(t)
         f = (t >= 2.0) & (t < t_f)
         P[f] = -160.0 * np.sin(np.pi * (t[f] - 2.0) / (t_f - 2.0))
@@ -142,7 +153,7 @@ def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
         imp = (t >= t_f) & (t < t_b)
         K[imp] = K_imp0 * (1 - shrink * np.clip(P[imp] / P_star, 0, 1) ** 2)
         spike = (t >= t_b) & (t < t_b + 0.15)
-        K[spike] = 0.25 * K_star                  # momentary closure: the spike in p
+        K[spike] = 0.25 * K_star  # momentary closure: the spike in p
         ev = t >= t_b + 0.15
         K[ev] = K_of(C_fwd, 1.1 * S0)
         br = np.full(t.size, "rest", dtype=object)
@@ -153,11 +164,18 @@ def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
         p, Q = _finish(rng, t, P, K, br, **base)
         i_b = int(np.flatnonzero(imp)[-1])
         pre = slice(max(i_b - int(0.2 * rate_hz), 0), i_b + 1)
-        info = {"C_impinging": C_imp, "C_forward": C_fwd, "C_everted": C_fwd,
-                "S_mm2": S0, "S_everted_mm2": 1.1 * S0, "t_buckle": float(t_b),
-                "p_star_nominal": p_star_true,
-                "p_star": float(np.median(p[pre])), "Q_star": float(np.median(Q[pre])),
-                "impinging_shrink": shrink}
+        info = {
+            "C_impinging": C_imp,
+            "C_forward": C_fwd,
+            "C_everted": C_fwd,
+            "S_mm2": S0,
+            "S_everted_mm2": 1.1 * S0,
+            "t_buckle": float(t_b),
+            "p_star_nominal": p_star_true,
+            "p_star": float(np.median(p[pre])),
+            "Q_star": float(np.median(Q[pre])),
+            "impinging_shrink": shrink,
+        }
         return Truth(t, p, Q, br, info, trigger_t=1.5)
     if kind == "noisy_ramp":
         T = 80.0 * duration_scale
@@ -167,7 +185,7 @@ def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
         K_imp = K_of(C_imp, S0)
         t_noise = 2.0 + 0.2 * (T - 2.0)
         noise_win = (t >= t_noise) & (t < t_noise + 2.0)
-        t_b = t_noise + 1.2                         # early buckling during the noise
+        t_b = t_noise + 1.2  # early buckling during the noise
         CS = C_imp * S0
         K = np.full_like(t, K_imp)
         coap = [(t_b, 0.10), (2.0 + 0.55 * (T - 2.0), 0.06), (2.0 + 0.72 * (T - 2.0), 0.035)]
@@ -195,13 +213,20 @@ def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
         pre = slice(max(i_b - int(0.2 * rate_hz), 0), i_b + 1)
         i_br = int(np.flatnonzero(t < t_break)[-1])
         pre_br = slice(max(i_br - int(0.2 * rate_hz), 0), i_br + 1)
-        info = {"C_impinging": C_imp, "C_everted": C_fwd, "S_mm2": S0,
-                "S_everted_mm2": 1.1 * S0, "t_noise": [float(t_noise), float(t_noise + 2)],
-                "t_buckle": float(t_b), "p_star": float(np.median(p[pre])),
-                "Q_star": float(np.median(Q[pre])),
-                "CS_coaptation_mm2": {names[j]: c[1] * CS for j, c in enumerate(coap)},
-                "t_subbranches": [float(c[0]) for c in coap[1:]], "t_break": float(t_break),
-                "p_break": float(np.median(p[pre_br]))}
+        info = {
+            "C_impinging": C_imp,
+            "C_everted": C_fwd,
+            "S_mm2": S0,
+            "S_everted_mm2": 1.1 * S0,
+            "t_noise": [float(t_noise), float(t_noise + 2)],
+            "t_buckle": float(t_b),
+            "p_star": float(np.median(p[pre])),
+            "Q_star": float(np.median(Q[pre])),
+            "CS_coaptation_mm2": {names[j]: c[1] * CS for j, c in enumerate(coap)},
+            "t_subbranches": [float(c[0]) for c in coap[1:]],
+            "t_break": float(t_break),
+            "p_break": float(np.median(p[pre_br])),
+        }
         return Truth(t, p, Q, br, info, trigger_t=1.5)
     if kind == "spikes":
         runs = []
@@ -236,10 +261,17 @@ def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
             p = (q / np.where(br == "coaptation", 0.1 * K_imp, K_imp)) ** 2
             p = p + rng.standard_normal(t.size) * 0.3
             q = q + rng.standard_normal(t.size) * 0.05
-            runs.append({"Q0_mL_s": Q0, "t_start": t_off, "t_end": t_off + float(t[-1]),
-                         "spike_times": (t_sp + t_off).tolist(),
-                         "spike_rel_amplitudes": amps_r.tolist(),
-                         "collapsed": bool(collapsed), "critical_rel_amplitude": crit})
+            runs.append(
+                {
+                    "Q0_mL_s": Q0,
+                    "t_start": t_off,
+                    "t_end": t_off + float(t[-1]),
+                    "spike_times": (t_sp + t_off).tolist(),
+                    "spike_rel_amplitudes": amps_r.tolist(),
+                    "collapsed": bool(collapsed),
+                    "critical_rel_amplitude": crit,
+                }
+            )
             ts.append(t + t_off)
             ps.append(p)
             qs.append(q)
@@ -247,10 +279,16 @@ def scenario(kind: str, rng: np.random.Generator, *, rate_hz: float = 50.0,
             t_off += float(t[-1]) + gap
             if r + 1 < len(Q0s):
                 resets.append(t_off - 1.0)  # reset 1 s before the next run starts
-        info = {"runs": runs, "C_impinging": C_imp, "S_mm2": S0,
-                "spike_sigma_s": 0.5}
-        return Truth(np.concatenate(ts), np.concatenate(ps), np.concatenate(qs),
-                     np.concatenate(brs), info, trigger_t=1.5, resets=resets)
+        info = {"runs": runs, "C_impinging": C_imp, "S_mm2": S0, "spike_sigma_s": 0.5}
+        return Truth(
+            np.concatenate(ts),
+            np.concatenate(ps),
+            np.concatenate(qs),
+            np.concatenate(brs),
+            info,
+            trigger_t=1.5,
+            resets=resets,
+        )
     raise ValueError(f"unknown scenario {kind!r} (one of {', '.join(KINDS)})")
 
 
@@ -267,18 +305,24 @@ class Damage:
     duplicates: int = 3
     truncated_last: bool = True
     crlf: bool = True
-    wrap_at_fraction: float | None = 0.4   # where in the record micros() wraps
-    clip_burst: bool = True                # a short pressure burst beyond full scale
+    wrap_at_fraction: float | None = 0.4  # where in the record micros() wraps
+    clip_burst: bool = True  # a short pressure burst beyond full scale
 
     @classmethod
     def none(cls) -> Damage:
         return cls(False, 0, 0, 0, 0, 0, 0, 0, False, False, None, False)
 
 
-def render_log(truth: Truth, rig: Rig, rng: np.random.Generator, *,
-               damage: Damage | None = None, channels: tuple[str, ...] = ("p", "q"),
-               select: np.ndarray | None = None, offsets: tuple[float, float] = (3.7, 0.0),
-               ) -> tuple[bytes, dict]:
+def render_log(
+    truth: Truth,
+    rig: Rig,
+    rng: np.random.Generator,
+    *,
+    damage: Damage | None = None,
+    channels: tuple[str, ...] = ("p", "q"),
+    select: np.ndarray | None = None,
+    offsets: tuple[float, float] = (3.7, 0.0),
+) -> tuple[bytes, dict]:
     """Bytes of a damaged log and its truth table.
 
     Parameters
@@ -336,8 +380,8 @@ def render_log(truth: Truth, rig: Rig, rng: np.random.Generator, *,
     if dmg.clip_burst and "p" in channels:
         i0 = int(0.8 * idx.size)
         w = max(3, int(0.02 * idx.size) // 10)
-        clip_burst[i0:i0 + w] = True
-        p_true[i0:i0 + w] += 2000.0  # a syringe knock beyond the transducer range
+        clip_burst[i0 : i0 + w] = True
+        p_true[i0 : i0 + w] += 2000.0  # a syringe knock beyond the transducer range
     cols = [rig.log.time_column]
     fields = [ticks.astype(np.int64)]
     clip = np.zeros(idx.size, dtype=bool)
@@ -364,7 +408,7 @@ def render_log(truth: Truth, rig: Rig, rng: np.random.Generator, *,
     if dmg.junk_start:
         junk = bytes(rng.integers(0, 256, 12).tolist()).replace(b"\n", b"").replace(b"\r", b"")
         lines.append((junk.decode("latin-1"), None))
-        part = body[0][len(body[0]) // 2:]
+        part = body[0][len(body[0]) // 2 :]
         if sep in part:
             part = part.split(sep, 1)[1]
         lines.append((part, None))
@@ -433,8 +477,15 @@ def render_log(truth: Truth, rig: Rig, rng: np.random.Generator, *,
     if not dmg.truncated_last:
         data += eol.encode()
     # truth table
-    tab = {"line_number": [], "t_s": [], "t_since_trigger_s": [], "segment": [],
-           "p_Pa": [], "Q_mL_s": [], "clipped": []}
+    tab = {
+        "line_number": [],
+        "t_s": [],
+        "t_since_trigger_s": [],
+        "segment": [],
+        "p_Pa": [],
+        "Q_mL_s": [],
+        "clipped": [],
+    }
     # time zero of the ingested record: the first sample at trigger level high
     # (logged by the file that carries the trigger: all truth samples)
     if truth.trigger_t is not None:
@@ -466,8 +517,9 @@ def truth_csv(tab: dict) -> str:
     cols = ["line_number", "t_s", "t_since_trigger_s", "segment", "p_Pa", "Q_mL_s", "clipped"]
     out = [",".join(cols)]
     for row in zip(*(tab[c] for c in cols), strict=True):
-        out.append(f"{row[0]},{row[1]:.6f},{row[2]:.6f},{row[3]},{row[4]:.4f},{row[5]:.4f},"
-                   f"{int(row[6])}")
+        out.append(
+            f"{row[0]},{row[1]:.6f},{row[2]:.6f},{row[3]},{row[4]:.4f},{row[5]:.4f},{int(row[6])}"
+        )
     return "\n".join(out) + "\n"
 
 
@@ -477,15 +529,21 @@ def truth_json(truth: Truth, extra: dict) -> str:
     return json.dumps(d, indent=1, sort_keys=True, default=float)
 
 
-def make_kind(kind: str, rig: Rig, seed: int, *, rate_hz: float = 50.0,
-              duration_scale: float = 1.0, damage: Damage | None = None,
-              exact: bool = False) -> list[tuple[str, bytes, dict]]:
+def make_kind(
+    kind: str,
+    rig: Rig,
+    seed: int,
+    *,
+    rate_hz: float = 50.0,
+    duration_scale: float = 1.0,
+    damage: Damage | None = None,
+    exact: bool = False,
+) -> list[tuple[str, bytes, dict]]:
     """All files of one scenario: ``[(file stem, log bytes, truth table), ...]``."""
     rng = np.random.default_rng([seed, KINDS.index(kind)])
     if kind == "split":
         # pressure at rate_hz, flow at rate_hz / 2.5, same board clock
-        tr = scenario("rigid", rng, rate_hz=rate_hz, duration_scale=duration_scale,
-                      exact=exact)
+        tr = scenario("rigid", rng, rate_hz=rate_hz, duration_scale=duration_scale, exact=exact)
         sel_q = np.zeros(tr.t.size, dtype=bool)
         sel_q[np.arange(0, tr.t.size, 5)] = True
         sel_q[np.arange(2, tr.t.size, 5)] = True  # 2 of 5 samples: 0.4 x rate

@@ -33,23 +33,23 @@ from valvectl.synth.video import _TH, Rendered, VideoScene, rasterise
 class TrialsDesign:
     """Truth, flows and camera of a synthetic identification experiment."""
 
-    omega: float = 3.0            # 1/s (the cone formula gives 2.664 for cone_alpha10)
+    omega: float = 3.0  # 1/s (the cone formula gives 2.664 for cone_alpha10)
     zeta: float = 0.28
     lam: float = 0.311
-    abar: float = 0.67            # (geometry of cone_alpha10: 0.709)
-    sigma: float = 0.02           # OU flow noise, RMS / U0
-    tau_c_s: float = 0.5          # OU correlation time, s
+    abar: float = 0.67  # (geometry of cone_alpha10: 0.709)
+    sigma: float = 0.02  # OU flow noise, RMS / U0
+    tau_c_s: float = 0.5  # OU correlation time, s
     fractions: tuple[float, ...] = (0.5, 0.7, 0.85, 0.95, 1.05, 1.25, 1.6)  # Q / Q*
     flow_step_mL_s: float = 0.01
     fps: float = 16.0
     n_frames: int = 500
-    rest_frames: int = 8          # frames before the flow start
+    rest_frames: int = 8  # frames before the flow start
     size_px: int = 240
     r0_px: float = 60.0
     tube_radius_px: float = 110.0
     supersample: int = 4
-    closed_frac: float = 0.1      # the analysis' closure level (S < closed_frac S_ref)
-    jpeg_quality: int = 95        # MJPG quality of the written AVI
+    closed_frac: float = 0.1  # the analysis' closure level (S < closed_frac S_ref)
+    jpeg_quality: int = 95  # MJPG quality of the written AVI
     measure_noise_px: float = 1.5  # sensor noise, grey levels
 
     @property
@@ -61,9 +61,16 @@ PRESETS = {
     # 7 trials x 500 frames, 240 x 240 (the benchmark of issue 14)
     "bench": TrialsDesign(),
     # small enough for git (sample_data/trials): 6 trials x 120 frames, 80 x 80
-    "sample": TrialsDesign(fractions=(0.5, 0.75, 0.92, 1.08, 1.3, 1.6), fps=10.0,
-                           n_frames=120, rest_frames=5, size_px=80, r0_px=25.0,
-                           tube_radius_px=38.0, jpeg_quality=75),
+    "sample": TrialsDesign(
+        fractions=(0.5, 0.75, 0.92, 1.08, 1.3, 1.6),
+        fps=10.0,
+        n_frames=120,
+        rest_frames=5,
+        size_px=80,
+        r0_px=25.0,
+        tube_radius_px=38.0,
+        jpeg_quality=75,
+    ),
 }
 
 
@@ -72,12 +79,12 @@ class SynthTrial:
     name: str
     flow_mL_s: float
     U0: float
-    fraction: float               # U0 / U0*
+    fraction: float  # U0 / U0*
     t0_s: float
-    tau_close: float              # model: first tau with x >= x_cap (inf: never)
-    t_close_s: float              # tau_close / omega (from t0), inf: never
-    closure_frame: int            # first frame with rendered area < closed_frac S_ref
-    closure_frame_t_s: float      # its time from t0 (NaN: never)
+    tau_close: float  # model: first tau with x >= x_cap (inf: never)
+    t_close_s: float  # tau_close / omega (from t0), inf: never
+    closure_frame: int  # first frame with rendered area < closed_frac S_ref
+    closure_frame_t_s: float  # its time from t0 (NaN: never)
     seed: int
 
     def to_dict(self) -> dict:
@@ -90,13 +97,13 @@ class DrawnTrials:
     u0_star: float
     q_star_mL_s: float
     trials: list[SynthTrial]
-    x_true: list[np.ndarray]      # per trial, per frame
-    t_s: np.ndarray               # frame times (s, video clock)
+    x_true: list[np.ndarray]  # per trial, per frame
+    t_s: np.ndarray  # frame times (s, video clock)
 
 
 def flow_scale(r_b_mm: float, length_mm: float) -> float:
     """``k`` with ``U0 = k Q / omega`` (Q in mL/s): ``1 / (pi r_b^2 L)`` in 1/(mL)."""
-    return 1e3 / (math.pi * r_b_mm ** 2 * length_mm)
+    return 1e3 / (math.pi * r_b_mm**2 * length_mm)
 
 
 def draw(design: TrialsDesign, r_b_mm: float, length_mm: float, seed: int) -> DrawnTrials:
@@ -116,24 +123,34 @@ def draw(design: TrialsDesign, r_b_mm: float, length_mm: float, seed: int) -> Dr
         u0 = k * q / design.omega
         tt = np.clip(t_rel, 0.0, None)
         # x itself (not clipped at the closure level): cap = 1 = the orifice radius
-        x = noisy_paths(tt, k * q, theta, design.sigma, design.tau_c_s, 1, cap=1.0,
-                        seed=seed, iu=i)[0]
+        x = noisy_paths(
+            tt, k * q, theta, design.sigma, design.tau_c_s, 1, cap=1.0, seed=seed, iu=i
+        )[0]
         x[t_rel < 0] = 0.0
         above = np.flatnonzero((x >= cap) & (t_rel >= 0))
         # the model's crossing of the closure level, on a fine grid (continuous time)
         tf = np.arange(0.0, float(t_rel[-1]) + 1e-9, 0.002)
-        xf = noisy_paths(tf, k * q, theta, design.sigma, design.tau_c_s, 1, cap=1.0,
-                         seed=seed, iu=i)[0]
+        xf = noisy_paths(
+            tf, k * q, theta, design.sigma, design.tau_c_s, 1, cap=1.0, seed=seed, iu=i
+        )[0]
         hit = np.flatnonzero(xf >= cap)
         tc = float(tf[hit[0]]) if hit.size else math.inf
         # frames: area = pi r0^2 (1 - x)^2 < closed_frac S_ref  <=>  x > cap
         cf = int(above[0]) if above.size else -1
-        trials.append(SynthTrial(
-            name=f"trial{i:02d}_q{q:06.2f}".replace(".", "p"), flow_mL_s=q, U0=u0,
-            fraction=u0 / us, t0_s=design.t0_s, tau_close=tc * design.omega,
-            t_close_s=tc, closure_frame=cf,
-            closure_frame_t_s=float(t_rel[cf]) if cf >= 0 else float("nan"),
-            seed=seed * 1000 + i))
+        trials.append(
+            SynthTrial(
+                name=f"trial{i:02d}_q{q:06.2f}".replace(".", "p"),
+                flow_mL_s=q,
+                U0=u0,
+                fraction=u0 / us,
+                t0_s=design.t0_s,
+                tau_close=tc * design.omega,
+                t_close_s=tc,
+                closure_frame=cf,
+                closure_frame_t_s=float(t_rel[cf]) if cf >= 0 else float("nan"),
+                seed=seed * 1000 + i,
+            )
+        )
         xs.append(x)
     return DrawnTrials(design, us, q_star, trials, xs, t)
 
@@ -143,11 +160,22 @@ def render(trial: SynthTrial, x: np.ndarray, design: TrialsDesign) -> Rendered:
     rng = np.random.default_rng(trial.seed)
     s = design.size_px
     c = s / 2 + 0.3
-    sc = VideoScene(kind="closure", n_frames=design.n_frames, fps=float(design.fps),
-                    width=s, height=s, centre_px=(c, c - 0.6), r0_px=design.r0_px,
-                    tube_radius_px=design.tube_radius_px, ss=design.supersample,
-                    seed=trial.seed, n_tracers=3, tracer_radius_px=max(1.0, design.r0_px / 30),
-                    blur_px=0.8, noise=design.measure_noise_px)
+    sc = VideoScene(
+        kind="closure",
+        n_frames=design.n_frames,
+        fps=float(design.fps),
+        width=s,
+        height=s,
+        centre_px=(c, c - 0.6),
+        r0_px=design.r0_px,
+        tube_radius_px=design.tube_radius_px,
+        ss=design.supersample,
+        seed=trial.seed,
+        n_tracers=3,
+        tracer_radius_px=max(1.0, design.r0_px / 30),
+        blur_px=0.8,
+        noise=design.measure_noise_px,
+    )
     cx, cy = sc.centre_px
     shapes = []
     for xi in x:
@@ -182,21 +210,31 @@ def truth_json(drawn: DrawnTrials, cone_file: str, seed: int) -> str:
 
     d = drawn.design
     doc = {
-        "seed": seed, "cone": cone_file,
-        "parameters": {"omega": d.omega, "zeta": d.zeta, "lam": d.lam, "abar": d.abar,
-                       "sigma": d.sigma, "tau_c_s": d.tau_c_s},
-        "U0_star": drawn.u0_star, "Q_star_mL_s": drawn.q_star_mL_s,
+        "seed": seed,
+        "cone": cone_file,
+        "parameters": {
+            "omega": d.omega,
+            "zeta": d.zeta,
+            "lam": d.lam,
+            "abar": d.abar,
+            "sigma": d.sigma,
+            "tau_c_s": d.tau_c_s,
+        },
+        "U0_star": drawn.u0_star,
+        "Q_star_mL_s": drawn.q_star_mL_s,
         "design": asdict(d),
-        "trials": [dict(t.to_dict(), x_true=[round(float(v), 7) for v in x])
-                   for t, x in zip(drawn.trials, drawn.x_true, strict=True)],
+        "trials": [
+            dict(t.to_dict(), x_true=[round(float(v), 7) for v in x])
+            for t, x in zip(drawn.trials, drawn.x_true, strict=True)
+        ],
         "frame_t_s": [round(float(v), 9) for v in drawn.t_s],
         "definitions": {
             "x_true": "h/r_o at each frame (0 before t0; 1 after divergence)",
-            "t_close_s": "model: first time from t0 with x >= 1 - sqrt(closed_frac) "
-                         "(null: never)",
+            "t_close_s": "model: first time from t0 with x >= 1 - sqrt(closed_frac) (null: never)",
             "closure_frame": "first frame whose orifice area is below closed_frac of the "
-                             "rest area (-1: never)",
-        }}
+            "rest area (-1: never)",
+        },
+    }
     return json.dumps(_finite(doc), indent=1, sort_keys=True, allow_nan=False) + "\n"
 
 
@@ -206,7 +244,8 @@ def readme_text(drawn: DrawnTrials, seed: int, preset: str) -> str:
     rows = "\n".join(
         f"| `{t.name}.avi` | {t.flow_mL_s:.2f} | {t.U0:.4f} | {t.fraction:.3f} | "
         f"{f'{t.closure_frame_t_s:.3f}' if t.closure_frame >= 0 else 'open'} |"
-        for t in drawn.trials)
+        for t in drawn.trials
+    )
     return f"""# Synthetic identification trials (`valvectl identify`)
 
 Regenerate (byte-identical): `valvectl synth trials --out DIR --seed {seed} --preset

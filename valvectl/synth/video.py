@@ -50,32 +50,32 @@ class VideoScene:
     height: int = 320
     r0_px: float = 60.0
     centre_px: tuple[float, float] = (160.3, 158.7)
-    polarity: str = "bright"              # orifice brighter ("bright") or darker than shell
+    polarity: str = "bright"  # orifice brighter ("bright") or darker than shell
     bit_depth: int = 8
-    shell_level: float = 0.35             # fraction of full scale
+    shell_level: float = 0.35  # fraction of full scale
     orifice_level: float = 0.85
-    gradient: float = 0.25                # backlight tilt, relative change across the frame
-    vignette: float = 0.15                # relative drop of the backlight at the corners
-    glare: float = 0.10                   # glare spot amplitude (fraction of full scale)
-    flicker: float = 0.04                 # relative LED flicker amplitude
-    noise: float = 1.5                    # sensor noise, grey levels (of the output depth)
-    blur_px: float = 0.9                  # optical blur, Gaussian sigma in pixels
-    n_tracers: int = 6                    # seeding particles crossing the frame
+    gradient: float = 0.25  # backlight tilt, relative change across the frame
+    vignette: float = 0.15  # relative drop of the backlight at the corners
+    glare: float = 0.10  # glare spot amplitude (fraction of full scale)
+    flicker: float = 0.04  # relative LED flicker amplitude
+    noise: float = 1.5  # sensor noise, grey levels (of the output depth)
+    blur_px: float = 0.9  # optical blur, Gaussian sigma in pixels
+    n_tracers: int = 6  # seeding particles crossing the frame
     tracer_radius_px: float = 2.0
-    flow_mL_s: float = 10.0               # sets the oscillation amplitude
-    slit_width_px: float = 3.0            # coaptation slit arm width
+    flow_mL_s: float = 10.0  # sets the oscillation amplitude
+    slit_width_px: float = 3.0  # coaptation slit arm width
     tube_radius_px: float | None = 140.0  # inner tube wall radius (None: not visible)
-    ss: int = 8                           # supersampling factor
+    ss: int = 8  # supersampling factor
     seed: int = 0
-    theta0: float = field(default=0.3)    # orientation of the mode-3 lobes
+    theta0: float = field(default=0.3)  # orientation of the mode-3 lobes
     # --- conditions of the robustness battery (defaults: the original image model) ---
-    glare_dist: float = 1.45              # glare spot centre, distance from the orifice
-    glare_angle: float = 2.2              # centre (r0 units) and direction (rad)
-    glare_size: float = 0.25              # glare spot Gaussian sigma (r0 units)
-    orifice_drift: float = 0.0            # relative change of the orifice (backlight)
-    shell_drift: float = 0.0              # and of the shell level over the recording
-    shell_texture: float = 0.0            # shell texture std (fraction of full scale)
-    texture_px: float = 3.0               # texture correlation length (px)
+    glare_dist: float = 1.45  # glare spot centre, distance from the orifice
+    glare_angle: float = 2.2  # centre (r0 units) and direction (rad)
+    glare_size: float = 0.25  # glare spot Gaussian sigma (r0 units)
+    orifice_drift: float = 0.0  # relative change of the orifice (backlight)
+    shell_drift: float = 0.0  # and of the shell level over the recording
+    shell_texture: float = 0.0  # shell texture std (fraction of full scale)
+    texture_px: float = 3.0  # texture correlation length (px)
 
     def __post_init__(self):
         if self.kind not in KINDS:
@@ -90,18 +90,22 @@ class VideoScene:
 
 @dataclass
 class Rendered:
-    frames: np.ndarray          # (n, height, width) uint8 | uint16
-    area_px2: np.ndarray        # (n,) exact area of the rendered orifice
-    dS_px2: np.ndarray          # (n,) exact symmetric-difference area vs frame 0
+    frames: np.ndarray  # (n, height, width) uint8 | uint16
+    area_px2: np.ndarray  # (n,) exact area of the rendered orifice
+    dS_px2: np.ndarray  # (n,) exact symmetric-difference area vs frame 0
     area_polygon_px2: np.ndarray
     t_s: np.ndarray
-    closure_frame: int | None   # first frame of complete closure (area 0), if any
+    closure_frame: int | None  # first frame of complete closure (area 0), if any
     scene: VideoScene
 
     def truth_table(self) -> dict[str, np.ndarray]:
-        return {"frame": np.arange(self.area_px2.size), "t_s": self.t_s,
-                "area_px2": self.area_px2, "dS_px2": self.dS_px2,
-                "area_polygon_px2": self.area_polygon_px2}
+        return {
+            "frame": np.arange(self.area_px2.size),
+            "t_s": self.t_s,
+            "area_px2": self.area_px2,
+            "dS_px2": self.dS_px2,
+            "area_polygon_px2": self.area_polygon_px2,
+        }
 
 
 # --------------------------------------------------------------------------- shapes
@@ -132,10 +136,10 @@ def _shapes(sc: VideoScene, rng: np.random.Generator):
     """Per frame: list of polygons (each (m, 2) float, px, pixel centres at integers)."""
     n = sc.n_frames
     t = np.arange(n) / sc.fps
-    omega = 2 * np.pi * 60.0                 # oscillation angular frequency, rad/s
+    omega = 2 * np.pi * 60.0  # oscillation angular frequency, rad/s
     r0 = sc.r0_px
     cx, cy = sc.centre_px
-    eps_q = 0.012 * sc.flow_mL_s / 10.0      # amplitude grows with the flow rate
+    eps_q = 0.012 * sc.flow_mL_s / 10.0  # amplitude grows with the flow rate
     phase_noise = np.cumsum(rng.normal(0, 0.02, n))
     out = []
     T = n / sc.fps
@@ -146,8 +150,12 @@ def _shapes(sc: VideoScene, rng: np.random.Generator):
         th = _TH
         polys = []
         if sc.kind == "oscillation" or (sc.kind == "everted" and ti < 0.5 * T):
-            r = r0 * (1 - contraction + eps * np.cos(3 * (th - sc.theta0))
-                      + 0.3 * eps * np.cos(2 * (th - 1.0)))
+            r = r0 * (
+                1
+                - contraction
+                + eps * np.cos(3 * (th - sc.theta0))
+                + 0.3 * eps * np.cos(2 * (th - 1.0))
+            )
             polys = [r]
         elif sc.kind == "everted":
             s = _smoothstep((ti - 0.5 * T) / (0.08 * T))
@@ -157,9 +165,14 @@ def _shapes(sc: VideoScene, rng: np.random.Generator):
         else:  # closure / leaks
             grow = np.exp(3.0 * ti / T) - 1.0
             eps_g = eps_q * grow * np.sin(omega * ti + phase_noise[i])
-            r_osc = r0 * (1 - contraction + eps_g * np.cos(3 * (th - sc.theta0))
-                          - 0.15 * _smoothstep((ti - 0.35 * T) / (0.1 * T))
-                          * np.clip(np.cos(th - sc.theta0 - np.pi / 3), 0, None) ** 4)
+            r_osc = r0 * (
+                1
+                - contraction
+                + eps_g * np.cos(3 * (th - sc.theta0))
+                - 0.15
+                * _smoothstep((ti - 0.35 * T) / (0.1 * T))
+                * np.clip(np.cos(th - sc.theta0 - np.pi / 3), 0, None) ** 4
+            )
             s = _smoothstep((ti - 0.45 * T) / (0.15 * T))
             half_w = 0.5 * sc.slit_width_px
             if sc.kind == "closure":
@@ -169,8 +182,11 @@ def _shapes(sc: VideoScene, rng: np.random.Generator):
             p = _smoothstep((ti - 0.62 * T) / (0.1 * T)) if sc.kind == "leaks" else 0.0
             if p <= 0:
                 r = (1 - s) * r_osc + s * r_y
-                polys = [np.stack([cx + r * np.cos(th), cy + r * np.sin(th)], 1)] \
-                    if r.max() > 0.05 else []
+                polys = (
+                    [np.stack([cx + r * np.cos(th), cy + r * np.sin(th)], 1)]
+                    if r.max() > 0.05
+                    else []
+                )
             else:
                 # pinch: the slit splits into three separate elliptic leak channels
                 u = np.linspace(0, 2 * np.pi, 256, endpoint=False)
@@ -178,10 +194,16 @@ def _shapes(sc: VideoScene, rng: np.random.Generator):
                     phi = sc.theta0 + np.pi / 3 + 2 * np.pi * k / 3
                     a = 0.3 * r0 * (1 - 0.4 * p) * (1 + 0.1 * k)
                     b = half_w * (1 - 0.3 * p)
-                    ex = 0.5 * r0 * np.cos(phi) + a * np.cos(u) * np.cos(phi) \
+                    ex = (
+                        0.5 * r0 * np.cos(phi)
+                        + a * np.cos(u) * np.cos(phi)
                         - b * np.sin(u) * np.sin(phi)
-                    ey = 0.5 * r0 * np.sin(phi) + a * np.cos(u) * np.sin(phi) \
+                    )
+                    ey = (
+                        0.5 * r0 * np.sin(phi)
+                        + a * np.cos(u) * np.sin(phi)
                         + b * np.sin(u) * np.cos(phi)
+                    )
                     polys.append(np.stack([cx + ex, cy + ey], 1))
             out.append(polys)
             continue
@@ -225,10 +247,14 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
     light = (1 + sc.gradient * (0.8 * u + 0.6 * v)) * (1 - sc.vignette * 2 * (u * u + v * v))
     gx, gy = cx + 1.45 * sc.r0_px * np.cos(2.2), cy + 1.45 * sc.r0_px * np.sin(2.2)
     gd, ga = sc.glare_dist * sc.r0_px, sc.glare_angle
-    gx, gy = (cx + 1.45 * sc.r0_px * np.cos(2.2), cy + 1.45 * sc.r0_px * np.sin(2.2)) \
-        if (sc.glare_dist, ga) == (1.45, 2.2) else (cx + gd * np.cos(ga), cy + gd * np.sin(ga))
-    glare = sc.glare * np.exp(-((xx - gx) ** 2 + (yy - gy) ** 2)
-                              / (2 * (sc.glare_size * sc.r0_px) ** 2))
+    gx, gy = (
+        (cx + 1.45 * sc.r0_px * np.cos(2.2), cy + 1.45 * sc.r0_px * np.sin(2.2))
+        if (sc.glare_dist, ga) == (1.45, 2.2)
+        else (cx + gd * np.cos(ga), cy + gd * np.sin(ga))
+    )
+    glare = sc.glare * np.exp(
+        -((xx - gx) ** 2 + (yy - gy) ** 2) / (2 * (sc.glare_size * sc.r0_px) ** 2)
+    )
     if sc.polarity == "bright":
         lev_shell, lev_orif = sc.shell_level, sc.orifice_level
     else:
@@ -239,7 +265,7 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
         rr = np.hypot(xx - cx, yy - cy)
         wall = 0.35 + 0.65 * np.clip(sc.tube_radius_px + 0.5 - rr, 0, 1)
     fl = 1 + sc.flicker * (0.7 * np.sin(2 * np.pi * 100 * t) + 0.3 * rng.standard_normal(t.size))
-    full = 2 ** sc.bit_depth - 1
+    full = 2**sc.bit_depth - 1
     dtype = np.uint8 if sc.bit_depth <= 8 else np.uint16
 
     # tracers: straight lines across the orifice region
@@ -267,8 +293,10 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
     for i, polys in enumerate(shapes):
         can[:] = 0
         if polys:
-            pts = [np.round((((p - [x0, y0]) + 0.5) * ss - 0.5) * (1 << shift)).astype(np.int32)
-                   for p in polys]
+            pts = [
+                np.round((((p - [x0, y0]) + 0.5) * ss - 0.5) * (1 << shift)).astype(np.int32)
+                for p in polys
+            ]
             cv2.fillPoly(can, pts, 1, lineType=cv2.LINE_8, shift=shift)
         area_poly[i] = sum(_poly_area(p) for p in polys)
         if ref_mask is None:
@@ -277,17 +305,19 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
             area[i] = can.sum(dtype=np.int64) / ss**2
             dS[i] = np.count_nonzero(can != ref_mask) / ss**2
             c = np.zeros((H, W))
-            c[y0:y0 + box, x0:x0 + box] = can.reshape(box, ss, box, ss).sum((1, 3)) / ss**2
+            c[y0 : y0 + box, x0 : x0 + box] = can.reshape(box, ss, box, ss).sum((1, 3)) / ss**2
         else:
             cp = np.zeros((H + 2 * pad, W + 2 * pad))
             xp = np.zeros_like(cp)
-            cp[y0 + pad:y0 + pad + box, x0 + pad:x0 + pad + box] = \
-                can.reshape(box, ss, box, ss).sum((1, 3), dtype=np.int64)
-            xp[y0 + pad:y0 + pad + box, x0 + pad:x0 + pad + box] = \
+            cp[y0 + pad : y0 + pad + box, x0 + pad : x0 + pad + box] = can.reshape(
+                box, ss, box, ss
+            ).sum((1, 3), dtype=np.int64)
+            xp[y0 + pad : y0 + pad + box, x0 + pad : x0 + pad + box] = (
                 (can != ref_mask).reshape(box, ss, box, ss).sum((1, 3), dtype=np.int64)
-            c = cp[pad:pad + H, pad:pad + W] / ss**2
-            area[i] = cp[pad:pad + H, pad:pad + W].sum() / ss**2
-            dS[i] = xp[pad:pad + H, pad:pad + W].sum() / ss**2
+            )
+            c = cp[pad : pad + H, pad : pad + W] / ss**2
+            area[i] = cp[pad : pad + H, pad : pad + W].sum() / ss**2
+            dS[i] = xp[pad : pad + H, pad : pad + W].sum() / ss**2
         if area[i] == 0 and closure_frame is None:
             closure_frame = i
         if extra:
@@ -295,8 +325,7 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
             lo = lev_orif * (1 + sc.orifice_drift * ramp[i])
             img = light * fl[i] * (ls * (1 - c) + lo * c) * wall + glare * (1 - c)
         else:
-            img = light * fl[i] * (lev_shell + (lev_orif - lev_shell) * c) * wall \
-                + glare * (1 - c)
+            img = light * fl[i] * (lev_shell + (lev_orif - lev_shell) * c) * wall + glare * (1 - c)
         if sc.n_tracers:
             pos = tr_p0 + tr_v * (i - sc.n_frames / 2)
             for px, py in pos:
@@ -317,8 +346,15 @@ def rasterise(sc: VideoScene, shapes, t: np.ndarray, rng: np.random.Generator) -
             img = cv2.GaussianBlur(img, (0, 0), sc.blur_px)
         img = img * full + rng.normal(0, sc.noise, img.shape)
         frames[i] = np.clip(np.rint(img), 0, full).astype(dtype)
-    return Rendered(frames=frames, area_px2=area, dS_px2=dS, area_polygon_px2=area_poly,
-                    t_s=t, closure_frame=closure_frame, scene=sc)
+    return Rendered(
+        frames=frames,
+        area_px2=area,
+        dS_px2=dS,
+        area_polygon_px2=area_poly,
+        t_s=t,
+        closure_frame=closure_frame,
+        scene=sc,
+    )
 
 
 def scene_dict(sc: VideoScene) -> dict:
@@ -328,18 +364,38 @@ def scene_dict(sc: VideoScene) -> dict:
 def sample_scenes(seed: int) -> dict[str, VideoScene]:
     """The scenes of ``valvectl synth video`` (names -> scenes), small enough for git
     (sample_data/video: ~3 MB in all)."""
-    base = VideoScene(n_frames=200, fps=1000.0, width=256, height=256, centre_px=(128.4, 127.6),
-                      r0_px=50.0, tube_radius_px=115.0, seed=seed)
+    base = VideoScene(
+        n_frames=200,
+        fps=1000.0,
+        width=256,
+        height=256,
+        centre_px=(128.4, 127.6),
+        r0_px=50.0,
+        tube_radius_px=115.0,
+        seed=seed,
+    )
     scenes = {}
     for j, q in enumerate((4.0, 8.0, 12.0)):
-        scenes[f"oscillation_q{int(q):02d}"] = replace(base, kind="oscillation", flow_mL_s=q,
-                                                       n_frames=120, seed=seed + j)
+        scenes[f"oscillation_q{int(q):02d}"] = replace(
+            base, kind="oscillation", flow_mL_s=q, n_frames=120, seed=seed + j
+        )
     scenes["closure_bright"] = replace(base, kind="closure", flow_mL_s=12.0, seed=seed + 10)
-    scenes["closure_dark"] = replace(base, kind="closure", polarity="dark", bit_depth=12,
-                                     noise=12.0, flow_mL_s=12.0, seed=seed + 11,
-                                     width=128, height=128, centre_px=(64.3, 63.8),
-                                     r0_px=30.0, tube_radius_px=60.0, n_frames=60,
-                                     slit_width_px=3.0)
+    scenes["closure_dark"] = replace(
+        base,
+        kind="closure",
+        polarity="dark",
+        bit_depth=12,
+        noise=12.0,
+        flow_mL_s=12.0,
+        seed=seed + 11,
+        width=128,
+        height=128,
+        centre_px=(64.3, 63.8),
+        r0_px=30.0,
+        tube_radius_px=60.0,
+        n_frames=60,
+        slit_width_px=3.0,
+    )
     scenes["everted"] = replace(base, kind="everted", n_frames=150, seed=seed + 12)
     scenes["leaks"] = replace(base, kind="leaks", seed=seed + 13, slit_width_px=4.0)
     return scenes

@@ -42,72 +42,127 @@ AREA_RMS, AREA_MAX, DS_RMS = 0.005, 0.03, 0.02
 @dataclass(frozen=True)
 class Condition:
     name: str
-    draw: Callable[[np.random.Generator], dict]   # scene overrides from the seed
-    size: int = 160                                # frame width = height (px)
-    r0: tuple[float, float] = (34.0, 40.0)         # orifice radius range (px)
-    codec: str = "lossless"                        # "lossless" | "mjpg" (quality drawn)
+    draw: Callable[[np.random.Generator], dict]  # scene overrides from the seed
+    size: int = 160  # frame width = height (px)
+    r0: tuple[float, float] = (34.0, 40.0)  # orifice radius range (px)
+    codec: str = "lossless"  # "lossless" | "mjpg" (quality drawn)
     quality: tuple[int, int] = (95, 95)
     note: str = ""
-    expect_flag: bool = False                      # the condition must be flagged
+    expect_flag: bool = False  # the condition must be flagged
 
 
 def _u(rng, a, b):
     return float(rng.uniform(a, b))
 
 
-CONDITIONS: dict[str, Condition] = {c.name: c for c in [
-    Condition("baseline", lambda g: {}),
-    Condition("glare_far", lambda g: {"glare": _u(g, 0.1, 0.3), "glare_dist": _u(g, 1.3, 1.8),
-                                      "glare_size": _u(g, 0.15, 0.35)},
-              note="glare 0.1-0.3 FS, sigma 0.15-0.35 r0, 1.3-1.8 r0 from the centre"),
-    Condition("glare_edge", lambda g: {"glare": _u(g, 0.1, 0.25), "glare_dist": _u(g, 0.9, 1.1),
-                                       "glare_size": _u(g, 0.15, 0.35)},
-              note="glare 0.1-0.25 FS at 0.9-1.1 r0 (on the edge)"),
-    Condition("glare_centre", lambda g: {"glare": _u(g, 0.1, 0.25), "glare_dist": _u(g, 0, 0.3),
-                                         "glare_size": _u(g, 0.15, 0.35)},
-              note="glare 0.1-0.25 FS under the orifice (appears as it closes)"),
-    Condition("glare_saturating", lambda g: {"glare": _u(g, 0.6, 0.9),
-                                             "glare_dist": _u(g, 0.9, 1.2),
-                                             "glare_size": _u(g, 0.15, 0.3)},
-              note="glare 0.6-0.9 FS at the edge: saturates (must be flagged)",
-              expect_flag=True),
-    Condition("drift_backlight", lambda g: {"orifice_drift": _u(g, -0.3, 0.3)},
-              note="orifice (backlight) level drifts by -30..+30% over the recording"),
-    Condition("drift_shell", lambda g: {"shell_drift": _u(g, -0.3, 0.3)},
-              note="shell level drifts by -30..+30%"),
-    Condition("drift_both", lambda g: {"orifice_drift": _u(g, -0.3, 0.3),
-                                       "shell_drift": _u(g, -0.3, 0.3)},
-              note="both, independently"),
-    Condition("vignette", lambda g: {"vignette": _u(g, 0.3, 0.5), "gradient": _u(g, 0.2, 0.4)},
-              note="vignetting 0.3-0.5, tilt 0.2-0.4"),
-    Condition("texture", lambda g: {"shell_texture": _u(g, 0.016, 0.047),
-                                    "texture_px": _u(g, 1.5, 6.0)},
-              note="shell texture std 4-12 grey levels (+-10-30 peak), correlation 1.5-6 px"),
-    Condition("texture_strong", lambda g: {"shell_texture": _u(g, 0.06, 0.12),
-                                           "texture_px": _u(g, 1.5, 6.0)},
-              note="shell texture std 15-30 grey levels (must be flagged)", expect_flag=True),
-    Condition("noise", lambda g: {"noise": _u(g, 1.0, 12.0)}, note="noise 1-12 grey levels"),
-    Condition("blur", lambda g: {"blur_px": _u(g, 0.5, 3.0)}, note="optical blur 0.5-3 px"),
-    Condition("tracers", lambda g: {"n_tracers": int(g.integers(0, 41)),
-                                    "tracer_radius_px": _u(g, 1.0, 3.0)},
-              note="0-40 tracers, radius 1-3 px"),
-    Condition("small", lambda g: {}, size=96, r0=(20.0, 26.0), note="r0 20-26 px"),
-    Condition("large", lambda g: {"slit_width_px": _u(g, 3.0, 6.0)}, size=560,
-              r0=(150.0, 195.0), note="r0 150-195 px (slow)"),
-    Condition("mjpg", lambda g: {}, codec="mjpg", quality=(50, 95), note="JPEG quality 50-95"),
-    Condition("dark16", lambda g: {"polarity": "dark", "bit_depth": 16,
-                                   "noise": _u(g, 100.0, 600.0)},
-              note="dark orifice, 16-bit, noise 100-600"),
-    Condition("outside", lambda g: {"_outside": _u(g, 0.15, 0.6)},
-              note="orifice 15-60% of r0 beyond the frame edge (must be flagged or refused)",
-              expect_flag=True),
-]}
+CONDITIONS: dict[str, Condition] = {
+    c.name: c
+    for c in [
+        Condition("baseline", lambda g: {}),
+        Condition(
+            "glare_far",
+            lambda g: {
+                "glare": _u(g, 0.1, 0.3),
+                "glare_dist": _u(g, 1.3, 1.8),
+                "glare_size": _u(g, 0.15, 0.35),
+            },
+            note="glare 0.1-0.3 FS, sigma 0.15-0.35 r0, 1.3-1.8 r0 from the centre",
+        ),
+        Condition(
+            "glare_edge",
+            lambda g: {
+                "glare": _u(g, 0.1, 0.25),
+                "glare_dist": _u(g, 0.9, 1.1),
+                "glare_size": _u(g, 0.15, 0.35),
+            },
+            note="glare 0.1-0.25 FS at 0.9-1.1 r0 (on the edge)",
+        ),
+        Condition(
+            "glare_centre",
+            lambda g: {
+                "glare": _u(g, 0.1, 0.25),
+                "glare_dist": _u(g, 0, 0.3),
+                "glare_size": _u(g, 0.15, 0.35),
+            },
+            note="glare 0.1-0.25 FS under the orifice (appears as it closes)",
+        ),
+        Condition(
+            "glare_saturating",
+            lambda g: {
+                "glare": _u(g, 0.6, 0.9),
+                "glare_dist": _u(g, 0.9, 1.2),
+                "glare_size": _u(g, 0.15, 0.3),
+            },
+            note="glare 0.6-0.9 FS at the edge: saturates (must be flagged)",
+            expect_flag=True,
+        ),
+        Condition(
+            "drift_backlight",
+            lambda g: {"orifice_drift": _u(g, -0.3, 0.3)},
+            note="orifice (backlight) level drifts by -30..+30% over the recording",
+        ),
+        Condition(
+            "drift_shell",
+            lambda g: {"shell_drift": _u(g, -0.3, 0.3)},
+            note="shell level drifts by -30..+30%",
+        ),
+        Condition(
+            "drift_both",
+            lambda g: {"orifice_drift": _u(g, -0.3, 0.3), "shell_drift": _u(g, -0.3, 0.3)},
+            note="both, independently",
+        ),
+        Condition(
+            "vignette",
+            lambda g: {"vignette": _u(g, 0.3, 0.5), "gradient": _u(g, 0.2, 0.4)},
+            note="vignetting 0.3-0.5, tilt 0.2-0.4",
+        ),
+        Condition(
+            "texture",
+            lambda g: {"shell_texture": _u(g, 0.016, 0.047), "texture_px": _u(g, 1.5, 6.0)},
+            note="shell texture std 4-12 grey levels (+-10-30 peak), correlation 1.5-6 px",
+        ),
+        Condition(
+            "texture_strong",
+            lambda g: {"shell_texture": _u(g, 0.06, 0.12), "texture_px": _u(g, 1.5, 6.0)},
+            note="shell texture std 15-30 grey levels (must be flagged)",
+            expect_flag=True,
+        ),
+        Condition("noise", lambda g: {"noise": _u(g, 1.0, 12.0)}, note="noise 1-12 grey levels"),
+        Condition("blur", lambda g: {"blur_px": _u(g, 0.5, 3.0)}, note="optical blur 0.5-3 px"),
+        Condition(
+            "tracers",
+            lambda g: {"n_tracers": int(g.integers(0, 41)), "tracer_radius_px": _u(g, 1.0, 3.0)},
+            note="0-40 tracers, radius 1-3 px",
+        ),
+        Condition("small", lambda g: {}, size=96, r0=(20.0, 26.0), note="r0 20-26 px"),
+        Condition(
+            "large",
+            lambda g: {"slit_width_px": _u(g, 3.0, 6.0)},
+            size=560,
+            r0=(150.0, 195.0),
+            note="r0 150-195 px (slow)",
+        ),
+        Condition("mjpg", lambda g: {}, codec="mjpg", quality=(50, 95), note="JPEG quality 50-95"),
+        Condition(
+            "dark16",
+            lambda g: {"polarity": "dark", "bit_depth": 16, "noise": _u(g, 100.0, 600.0)},
+            note="dark orifice, 16-bit, noise 100-600",
+        ),
+        Condition(
+            "outside",
+            lambda g: {"_outside": _u(g, 0.15, 0.6)},
+            note="orifice 15-60% of r0 beyond the frame edge (must be flagged or refused)",
+            expect_flag=True,
+        ),
+    ]
+}
 
 FAST_SUBSET = ("baseline", "glare_edge", "glare_centre", "drift_shell", "outside")
 
 
-def scene_for(cond: Condition | str, seed: int, *, n_frames: int = 120,
-              size: int | None = None) -> tuple[VideoScene, int | None]:
+def scene_for(
+    cond: Condition | str, seed: int, *, n_frames: int = 120, size: int | None = None
+) -> tuple[VideoScene, int | None]:
     """The scene of ``cond`` for ``seed`` (and the JPEG quality, None = lossless)."""
     if isinstance(cond, str):
         cond = CONDITIONS[cond]
@@ -118,18 +173,31 @@ def scene_for(cond: Condition | str, seed: int, *, n_frames: int = 120,
     cx = size / 2 + _u(rng, -0.5, 0.5) * max(size - 2 * (1.4 * r0 + 6), 0) * 0.5
     cy = size / 2 + _u(rng, -0.5, 0.5) * max(size - 2 * (1.4 * r0 + 6), 0) * 0.5
     out_frac = over.pop("_outside", None)
-    if out_frac is not None:   # the orifice's edge beyond the frame's left edge
+    if out_frac is not None:  # the orifice's edge beyond the frame's left edge
         cx = r0 * (1 - out_frac)
     base = VideoScene(
-        kind="closure", n_frames=n_frames, fps=1000.0, width=size, height=size,
-        r0_px=r0, centre_px=(cx, cy), tube_radius_px=None,
-        gradient=_u(rng, 0.1, 0.3), vignette=_u(rng, 0.05, 0.2), glare=0.0,
-        glare_angle=_u(rng, 0, 2 * math.pi), flicker=_u(rng, 0.0, 0.05),
-        noise=_u(rng, 1.0, 2.0), blur_px=_u(rng, 0.7, 1.2), n_tracers=0,
-        flow_mL_s=_u(rng, 8.0, 14.0), slit_width_px=_u(rng, 2.5, 4.0),
-        theta0=_u(rng, 0, 2 * math.pi), seed=int(seed))
-    q = int(rng.integers(cond.quality[0], cond.quality[1] + 1)) if cond.codec == "mjpg" \
-        else None
+        kind="closure",
+        n_frames=n_frames,
+        fps=1000.0,
+        width=size,
+        height=size,
+        r0_px=r0,
+        centre_px=(cx, cy),
+        tube_radius_px=None,
+        gradient=_u(rng, 0.1, 0.3),
+        vignette=_u(rng, 0.05, 0.2),
+        glare=0.0,
+        glare_angle=_u(rng, 0, 2 * math.pi),
+        flicker=_u(rng, 0.0, 0.05),
+        noise=_u(rng, 1.0, 2.0),
+        blur_px=_u(rng, 0.7, 1.2),
+        n_tracers=0,
+        flow_mL_s=_u(rng, 8.0, 14.0),
+        slit_width_px=_u(rng, 2.5, 4.0),
+        theta0=_u(rng, 0, 2 * math.pi),
+        seed=int(seed),
+    )
+    q = int(rng.integers(cond.quality[0], cond.quality[1] + 1)) if cond.codec == "mjpg" else None
     return replace(base, **over), q
 
 
@@ -152,26 +220,36 @@ def render_condition(cond: Condition | str, seed: int, **kw) -> tuple[Rendered, 
     return r, frames
 
 
-def score(truth: Rendered, area: np.ndarray, dS: np.ndarray, closure_frame: int = -1,
-          quality: np.ndarray | None = None) -> dict:
+def score(
+    truth: Rendered,
+    area: np.ndarray,
+    dS: np.ndarray,
+    closure_frame: int = -1,
+    quality: np.ndarray | None = None,
+) -> dict:
     """Errors of a measured ``area``/``dS`` (px², per frame) against the raster."""
     a_t, d_t = truth.area_px2, truth.dS_px2
     sel = a_t > 0.02 * a_t[0]
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = (area[sel] - a_t[sel]) / a_t[sel]
-    rel = np.where(np.isfinite(rel), rel, 1.0)      # a NaN area counts as a 100% error
+    rel = np.where(np.isfinite(rel), rel, 1.0)  # a NaN area counts as a 100% error
     ds = np.where(np.isfinite(dS), dS, 0.0) - d_t
     below = np.flatnonzero(a_t < 0.1 * a_t[0])
     true_close = int(below[0]) if below.size else -1
     cl_err = None if (true_close < 0 or closure_frame < 0) else closure_frame - true_close
-    return {"area_rms": float(np.sqrt(np.mean(rel ** 2))), "area_max": float(np.abs(rel).max()),
-            "ds_rms": float(np.sqrt(np.mean(ds ** 2)) / max(d_t.max(), 1e-9)),
-            "closure_err": cl_err, "true_close": true_close,
-            "flagged": float(np.mean(quality != 0)) if quality is not None else float("nan")}
+    return {
+        "area_rms": float(np.sqrt(np.mean(rel**2))),
+        "area_max": float(np.abs(rel).max()),
+        "ds_rms": float(np.sqrt(np.mean(ds**2)) / max(d_t.max(), 1e-9)),
+        "closure_err": cl_err,
+        "true_close": true_close,
+        "flagged": float(np.mean(quality != 0)) if quality is not None else float("nan"),
+    }
 
 
-def run_condition(cond: Condition | str, seed: int, *, analyze_kw: dict | None = None,
-                  **kw) -> dict:
+def run_condition(
+    cond: Condition | str, seed: int, *, analyze_kw: dict | None = None, **kw
+) -> dict:
     """Render, analyse (in memory) and score one condition with one seed.
 
     A refusal (``DataError``, e.g. an orifice cut by the frame edge) is scored as
@@ -186,8 +264,9 @@ def run_condition(cond: Condition | str, seed: int, *, analyze_kw: dict | None =
         res = analyze(ArraySource(frames, fps=truth.scene.fps), **(analyze_kw or {}))
     except DataError as exc:
         return {"condition": cond.name, "seed": seed, "refused": str(exc)}
-    out = score(truth, res.area_px2, res.dS_px2, res.closure.frame_close,
-                getattr(res, "quality", None))
+    out = score(
+        truth, res.area_px2, res.dS_px2, res.closure.frame_close, getattr(res, "quality", None)
+    )
     return {"condition": cond.name, "seed": seed, "refused": None, **out}
 
 
@@ -200,10 +279,19 @@ def worst_table(rows: list[dict]) -> dict[str, dict]:
     refusal counted)."""
     out: dict[str, dict] = {}
     for r in rows:
-        w = out.setdefault(r["condition"], {"n": 0, "refused": 0, "area_rms": 0.0,
-                                            "area_max": 0.0, "ds_rms": 0.0,
-                                            "closure_err": 0, "closure_missed": 0,
-                                            "flagged_min": None})
+        w = out.setdefault(
+            r["condition"],
+            {
+                "n": 0,
+                "refused": 0,
+                "area_rms": 0.0,
+                "area_max": 0.0,
+                "ds_rms": 0.0,
+                "closure_err": 0,
+                "closure_missed": 0,
+                "flagged_min": None,
+            },
+        )
         w["n"] += 1
         if r["refused"]:
             w["refused"] += 1
@@ -215,20 +303,27 @@ def worst_table(rows: list[dict]) -> dict[str, dict]:
         else:
             w["closure_err"] = max(w["closure_err"], abs(r["closure_err"]))
         if np.isfinite(r["flagged"]):
-            w["flagged_min"] = r["flagged"] if w["flagged_min"] is None else \
-                min(w["flagged_min"], r["flagged"])
+            w["flagged_min"] = (
+                r["flagged"] if w["flagged_min"] is None else min(w["flagged_min"], r["flagged"])
+            )
     return out
 
 
 def format_table(worst: dict[str, dict]) -> str:
-    lines = ["| condition | seeds | area RMS | area max | dS RMS / max dS | closure "
-             "|frame err| | flagged (min) | refused |", "|---|---:|---:|---:|---:|---:|---:|---:|"]
+    lines = [
+        "| condition | seeds | area RMS | area max | dS RMS / max dS | closure "
+        "|frame err| | flagged (min) | refused |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
     for name, w in worst.items():
         fl = "-" if w["flagged_min"] is None else f"{w['flagged_min']:.0%}"
-        cl = f"{w['closure_err']}" + (f" ({w['closure_missed']} missed)"
-                                      if w["closure_missed"] else "")
-        lines.append(f"| {name} | {w['n']} | {w['area_rms']:.2%} | {w['area_max']:.2%} | "
-                     f"{w['ds_rms']:.2%} | {cl} | {fl} | {w['refused']} |")
+        cl = f"{w['closure_err']}" + (
+            f" ({w['closure_missed']} missed)" if w["closure_missed"] else ""
+        )
+        lines.append(
+            f"| {name} | {w['n']} | {w['area_rms']:.2%} | {w['area_max']:.2%} | "
+            f"{w['ds_rms']:.2%} | {cl} | {fl} | {w['refused']} |"
+        )
     return "\n".join(lines)
 
 

@@ -40,8 +40,32 @@ import numpy as np
 from valvectl.synth.video import _TH, Rendered, VideoScene, _slit_r, _smoothstep, rasterise
 
 #: usual high-speed camera frame rates (frames/s)
-FPS_LADDER = (1, 2, 5, 10, 12, 15, 20, 25, 30, 40, 50, 60, 80, 100, 120, 150, 200, 250,
-              300, 400, 500, 600, 800, 1000)
+FPS_LADDER = (
+    1,
+    2,
+    5,
+    10,
+    12,
+    15,
+    20,
+    25,
+    30,
+    40,
+    50,
+    60,
+    80,
+    100,
+    120,
+    150,
+    200,
+    250,
+    300,
+    400,
+    500,
+    600,
+    800,
+    1000,
+)
 
 
 @dataclass(frozen=True)
@@ -49,12 +73,12 @@ class WaitsCone:
     """What the generator needs of one cone (from its cone file, see
     :func:`valvectl.app.video.synth_waits`)."""
 
-    name: str                      # e.g. "a10" (file names, scene keys)
+    name: str  # e.g. "a10" (file names, scene keys)
     omega_per_s: float
-    velocity_scale_mm_s: float     # omega L: U = u / (omega L)
-    r_b_mm: float                  # base (= tube) radius: u = Q / (pi r_b^2)
+    velocity_scale_mm_s: float  # omega L: U = u / (omega L)
+    r_b_mm: float  # base (= tube) radius: u = Q / (pi r_b^2)
     alpha_deg: float
-    distances: tuple[float, ...]   # nominal (U0 - U0*)/U0* of its flows
+    distances: tuple[float, ...]  # nominal (U0 - U0*)/U0* of its flows
 
 
 @dataclass(frozen=True)
@@ -68,11 +92,11 @@ class WaitsDesign:
     sigma: float = 0.1
     tau_c: float = 1.33
     dt: float = 0.05
-    periods: float = 20.0              # t_max = 2 pi periods (tau)
+    periods: float = 20.0  # t_max = 2 pi periods (tau)
     trials_per_flow: int = 2
-    flow_step_mL_s: float = 0.01       # the pump's setting resolution
-    min_frames: int = 30               # frames before the closure, at least
-    tail_frames: int = 6               # closed frames recorded after it (detector: 3)
+    flow_step_mL_s: float = 0.01  # the pump's setting resolution
+    min_frames: int = 30  # frames before the closure, at least
+    tail_frames: int = 6  # closed frames recorded after it (detector: 3)
     size_px: int = 64
     r0_px: float = 16.0
     tube_radius_px: float = 29.0
@@ -92,16 +116,16 @@ class Trial:
     cone: str
     flow_mL_s: float
     U0: float
-    distance: float                # (U0 - U0*)/U0* of the rounded flow
+    distance: float  # (U0 - U0*)/U0* of the rounded flow
     distance_nominal: float
-    iu: int                        # U0 index in the ensemble
-    run: int                       # run index at that U0 (its noise stream)
-    t_wait_tau: float              # inf: no divergence by t_max
+    iu: int  # U0 index in the ensemble
+    run: int  # run index at that U0 (its noise stream)
+    t_wait_tau: float  # inf: no divergence by t_max
     t_wait_s: float
     fps: int
     n_frames: int
-    closure_frame: int             # first frame drawn closed (-1: never)
-    seed: int                      # rendering seed
+    closure_frame: int  # first frame drawn closed (-1: never)
+    seed: int  # rendering seed
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -109,13 +133,13 @@ class Trial:
 
 def u0_from_flow(flow_mL_s, velocity_scale_mm_s: float, r_b_mm: float):
     """``U0 = Q / (pi r_b^2) / (omega L)`` (the experimentalist's route)."""
-    u_mm_s = np.asarray(flow_mL_s, float) * 1e3 / (math.pi * r_b_mm ** 2)
+    u_mm_s = np.asarray(flow_mL_s, float) * 1e3 / (math.pi * r_b_mm**2)
     return u_mm_s / velocity_scale_mm_s
 
 
 def flow_from_u0(u0, velocity_scale_mm_s: float, r_b_mm: float):
     """Inverse of :func:`u0_from_flow` (mL/s)."""
-    return np.asarray(u0, float) * velocity_scale_mm_s * math.pi * r_b_mm ** 2 * 1e-3
+    return np.asarray(u0, float) * velocity_scale_mm_s * math.pi * r_b_mm**2 * 1e-3
 
 
 def choose_fps(t_wait_s: float, min_frames: int, t_max_s: float) -> int:
@@ -132,7 +156,7 @@ class Drawn:
     """The plan and the model's draws (before rendering)."""
 
     trials: list[Trial]
-    u0: np.ndarray                 # (nU,) one per (cone, flow)
+    u0: np.ndarray  # (nU,) one per (cone, flow)
     u0_star: float
     paths: dict[str, tuple[np.ndarray, np.ndarray]] = field(default_factory=dict)
 
@@ -145,38 +169,66 @@ def draw(design: WaitsDesign, cones: list[WaitsCone], u0_star: float, seed: int)
     noise = Noise("ou", design.sigma, design.tau_c)
     flows, owner, d_nom = [], [], []
     for c in cones:
-        q = flow_from_u0(u0_star * (1.0 + np.asarray(c.distances, float)),
-                         c.velocity_scale_mm_s, c.r_b_mm)
+        q = flow_from_u0(
+            u0_star * (1.0 + np.asarray(c.distances, float)), c.velocity_scale_mm_s, c.r_b_mm
+        )
         q = np.round(q / design.flow_step_mL_s) * design.flow_step_mL_s
         flows.extend(float(round(v, 6)) for v in q)
         owner.extend([c] * q.size)
         d_nom.extend(float(v) for v in c.distances)
-    u0 = np.array([float(u0_from_flow(q, c.velocity_scale_mm_s, c.r_b_mm))
-                   for q, c in zip(flows, owner, strict=True)])
+    u0 = np.array(
+        [
+            float(u0_from_flow(q, c.velocity_scale_mm_s, c.r_b_mm))
+            for q, c in zip(flows, owner, strict=True)
+        ]
+    )
     n = design.trials_per_flow
-    tw = simulate_ensemble(u0, n, params, noise, t_max=design.t_max, dt=design.dt,
-                           x_div=design.x_div, seed=seed)
+    tw = simulate_ensemble(
+        u0, n, params, noise, t_max=design.t_max, dt=design.dt, x_div=design.x_div, seed=seed
+    )
     out = Drawn(trials=[], u0=u0, u0_star=u0_star)
     for iu, (q, c, dn) in enumerate(zip(flows, owner, d_nom, strict=True)):
-        pa = simulate_paths(float(u0[iu]), list(range(n)), params, noise, t_max=design.t_max,
-                            dt=design.dt, x_div=design.x_div, seed=seed, iu=iu)
+        pa = simulate_paths(
+            float(u0[iu]),
+            list(range(n)),
+            params,
+            noise,
+            t_max=design.t_max,
+            dt=design.dt,
+            x_div=design.x_div,
+            seed=seed,
+            iu=iu,
+        )
         for run in range(n):
             t_tau = float(tw[iu, run])
             t_s = t_tau / c.omega_per_s
             fps = choose_fps(t_s, design.min_frames, design.t_max / c.omega_per_s)
             if math.isfinite(t_s):
                 k = int(math.ceil(t_s * fps))
-                if k / fps < t_s:   # floating point: the first frame at or after t_wait
+                if k / fps < t_s:  # floating point: the first frame at or after t_wait
                     k += 1
                 n_frames, k_close = k + design.tail_frames, k
             else:
                 n_frames, k_close = int(math.floor(design.t_max / c.omega_per_s * fps)) + 1, -1
             name = f"{c.name}_q{q:06.2f}_r{run}".replace(".", "p")
-            out.trials.append(Trial(
-                name=name, cone=c.name, flow_mL_s=q, U0=float(u0[iu]),
-                distance=float(u0[iu] / u0_star - 1.0), distance_nominal=dn, iu=iu,
-                run=run, t_wait_tau=t_tau, t_wait_s=t_s, fps=fps, n_frames=n_frames,
-                closure_frame=k_close, seed=seed * 1000 + len(out.trials)))
+            out.trials.append(
+                Trial(
+                    name=name,
+                    cone=c.name,
+                    flow_mL_s=q,
+                    U0=float(u0[iu]),
+                    distance=float(u0[iu] / u0_star - 1.0),
+                    distance_nominal=dn,
+                    iu=iu,
+                    run=run,
+                    t_wait_tau=t_tau,
+                    t_wait_s=t_s,
+                    fps=fps,
+                    n_frames=n_frames,
+                    closure_frame=k_close,
+                    seed=seed * 1000 + len(out.trials),
+                )
+            )
             out.paths[name] = (pa["t"], pa["x"][run])
     return out
 
@@ -186,22 +238,36 @@ def orifice_radius(x: float, design: WaitsDesign, theta0: float) -> np.ndarray:
     xc = min(max(x, 0.0), design.x_div) / design.x_div
     buckle = _smoothstep((xc - 0.3) / 0.7)
     lobe = np.clip(np.cos(_TH - theta0 - np.pi / 3), 0, None) ** 4
-    return design.r0_px * ((1.0 - 0.5 * xc) * (1.0 + 0.25 * xc * np.cos(3 * (_TH - theta0)))
-                           - 0.12 * buckle * lobe)
+    return design.r0_px * (
+        (1.0 - 0.5 * xc) * (1.0 + 0.25 * xc * np.cos(3 * (_TH - theta0))) - 0.12 * buckle * lobe
+    )
 
 
-def render_trial(trial: Trial, path: tuple[np.ndarray, np.ndarray],
-                 design: WaitsDesign, omega_per_s: float) -> Rendered:
+def render_trial(
+    trial: Trial, path: tuple[np.ndarray, np.ndarray], design: WaitsDesign, omega_per_s: float
+) -> Rendered:
     """The trial's video: flow starts at frame 0, closes at ``trial.closure_frame``."""
     rng = np.random.default_rng(trial.seed)
     s = design.size_px
     c = s / 2 + 0.3
     theta0 = float(rng.uniform(0, 2 * np.pi / 3))
-    sc = VideoScene(kind="closure", n_frames=trial.n_frames, fps=float(trial.fps), width=s,
-                    height=s, centre_px=(c, c - 0.6), r0_px=design.r0_px,
-                    tube_radius_px=design.tube_radius_px, ss=design.supersample,
-                    seed=trial.seed, n_tracers=2, tracer_radius_px=1.0, blur_px=0.8,
-                    slit_width_px=2 * design.slit_half_width_px, theta0=theta0)
+    sc = VideoScene(
+        kind="closure",
+        n_frames=trial.n_frames,
+        fps=float(trial.fps),
+        width=s,
+        height=s,
+        centre_px=(c, c - 0.6),
+        r0_px=design.r0_px,
+        tube_radius_px=design.tube_radius_px,
+        ss=design.supersample,
+        seed=trial.seed,
+        n_tracers=2,
+        tracer_radius_px=1.0,
+        blur_px=0.8,
+        slit_width_px=2 * design.slit_half_width_px,
+        theta0=theta0,
+    )
     t = np.arange(trial.n_frames) / trial.fps
     tau_grid, x_path = path
     x_filled = np.where(np.isfinite(x_path), x_path, design.x_div)
@@ -210,8 +276,7 @@ def render_trial(trial: Trial, path: tuple[np.ndarray, np.ndarray],
     shapes = []
     for i in range(trial.n_frames):
         if 0 <= trial.closure_frame <= i:
-            r = _slit_r(_TH, theta0 + np.pi / 3, 0.9 * design.r0_px,
-                        design.slit_half_width_px)
+            r = _slit_r(_TH, theta0 + np.pi / 3, 0.9 * design.r0_px, design.slit_half_width_px)
         else:
             r = orifice_radius(float(x_t[i]), design, theta0)
         shapes.append([np.stack([cx + r * np.cos(_TH), cy + r * np.sin(_TH)], 1)])
@@ -221,9 +286,23 @@ def render_trial(trial: Trial, path: tuple[np.ndarray, np.ndarray],
 #: nominal distances of the two cones' flows (spread over 0.01..1, interleaved)
 DEFAULT_DISTANCES = {"a10": (0.01, 0.05, 0.2, 1.0), "a20": (0.02, 0.1, 0.4, 0.8)}
 
-TRIAL_COLUMNS = ("name", "video", "cone", "flow_mL_s", "U0", "distance", "distance_nominal",
-                 "t_wait_tau", "t_wait_s", "fps", "n_frames", "closure_frame", "iu", "run",
-                 "seed")
+TRIAL_COLUMNS = (
+    "name",
+    "video",
+    "cone",
+    "flow_mL_s",
+    "U0",
+    "distance",
+    "distance_nominal",
+    "t_wait_tau",
+    "t_wait_s",
+    "fps",
+    "n_frames",
+    "closure_frame",
+    "iu",
+    "run",
+    "seed",
+)
 
 
 def _cell(v) -> str:
@@ -251,23 +330,29 @@ def _finite_or_none(o):
     return o
 
 
-def truth_json(drawn: Drawn, design: WaitsDesign, cones: list[WaitsCone],
-               files: dict[str, str], seed: int) -> str:
+def truth_json(
+    drawn: Drawn, design: WaitsDesign, cones: list[WaitsCone], files: dict[str, str], seed: int
+) -> str:
     """``truth.json``: seed, design, cones, U0*, every trial (null: inf/NaN)."""
     import json
 
-    doc = {"seed": seed, "U0_star": drawn.u0_star, "design": asdict(design),
-           "cones": [dict(asdict(c), file=files.get(c.name, "")) for c in cones],
-           "trials": [t.to_dict() for t in drawn.trials],
-           "definitions": {
-               "U0": "Q / (pi r_b^2) / (omega L), Q = flow_mL_s",
-               "distance": "(U0 - U0_star)/U0_star of the rounded flow rate",
-               "t_wait_tau": "first tau with x >= x_div of run `run` at U0 index `iu` of "
-                             "valvectl.sim.simulate_ensemble(seed); null: no divergence by "
-                             "t_max (trials.csv: inf)",
-               "t_wait_s": "t_wait_tau / omega",
-               "closure_frame": "first frame drawn closed: first k with k / fps >= "
-                                "t_wait_s (-1: never)"}}
+    doc = {
+        "seed": seed,
+        "U0_star": drawn.u0_star,
+        "design": asdict(design),
+        "cones": [dict(asdict(c), file=files.get(c.name, "")) for c in cones],
+        "trials": [t.to_dict() for t in drawn.trials],
+        "definitions": {
+            "U0": "Q / (pi r_b^2) / (omega L), Q = flow_mL_s",
+            "distance": "(U0 - U0_star)/U0_star of the rounded flow rate",
+            "t_wait_tau": "first tau with x >= x_div of run `run` at U0 index `iu` of "
+            "valvectl.sim.simulate_ensemble(seed); null: no divergence by "
+            "t_max (trials.csv: inf)",
+            "t_wait_s": "t_wait_tau / omega",
+            "closure_frame": "first frame drawn closed: first k with k / fps >= "
+            "t_wait_s (-1: never)",
+        },
+    }
     return json.dumps(_finite_or_none(doc), indent=1, sort_keys=True, allow_nan=False) + "\n"
 
 
@@ -276,10 +361,15 @@ def readme_text(trials: list[Trial], cones: list[WaitsCone], seed: int) -> str:
     rows = "\n".join(
         f"| `{t.name}.avi` | {t.cone} | {t.flow_mL_s:.2f} | {t.distance:.4f} | "
         f"{_cell(round(t.t_wait_tau, 3)) if math.isfinite(t.t_wait_tau) else 'no closure'}"
-        f" | {t.fps} | {t.n_frames} |" for t in trials)
-    cl = "\n".join(f"- `{c.name}`: alpha = {c.alpha_deg:g} deg, omega = "
-                   f"{c.omega_per_s:.3f} /s, omega L = {c.velocity_scale_mm_s:.2f} mm/s, "
-                   f"r_b = {c.r_b_mm:g} mm" for c in cones)
+        f" | {t.fps} | {t.n_frames} |"
+        for t in trials
+    )
+    cl = "\n".join(
+        f"- `{c.name}`: alpha = {c.alpha_deg:g} deg, omega = "
+        f"{c.omega_per_s:.3f} /s, omega L = {c.velocity_scale_mm_s:.2f} mm/s, "
+        f"r_b = {c.r_b_mm:g} mm"
+        for c in cones
+    )
     return f"""# Synthetic waiting-time experiment (Fig. 4c, red and salmon markers)
 
 Regenerate (byte-identical): `valvectl synth waits --out sample_data/waits --seed {seed}`

@@ -52,19 +52,20 @@ class AnalysisSetup:
 
 @dataclass
 class VideoAnalysis:
-    frame: np.ndarray            # (n,) 0-based positions in the file
-    t: np.ndarray                # (n,) s
-    area_px2: np.ndarray         # (n,) NaN = unreadable
+    frame: np.ndarray  # (n,) 0-based positions in the file
+    t: np.ndarray  # (n,) s
+    area_px2: np.ndarray  # (n,) NaN = unreadable
     dS_px2: np.ndarray
-    status: np.ndarray           # (n,) int8: 0 ok, 1 closed, 2 unreadable
-    n_components: np.ndarray     # (n,) int16: separate openings (leak channels)
+    status: np.ndarray  # (n,) int8: 0 ok, 1 closed, 2 unreadable
+    n_components: np.ndarray  # (n,) int16: separate openings (leak channels)
     reasons: dict[str, int]
     setup: AnalysisSetup
     fps: float
     closure: Closure = field(default_factory=Closure)
     #: position -> (crop, coverage, mask) of about ``keep_n`` evenly spaced frames
     kept: dict[int, tuple[np.ndarray, np.ndarray | None, np.ndarray | None]] = field(
-        default_factory=dict, repr=False)
+        default_factory=dict, repr=False
+    )
     #: why decoding stopped before the end of the selection (truncated file), or None
     decoding_stopped: str | None = None
     #: (n,) uint8 bit flags per frame, valvectl.video.segment.FLAG_* (valvectl.video.quality)
@@ -75,8 +76,7 @@ class VideoAnalysis:
         return self.dS_px2 / self.setup.s_ref_px2
 
 
-def _prefetch(it: Iterator, depth: int = 8, batch: int = 16,
-              crop: list | None = None) -> Iterator:
+def _prefetch(it: Iterator, depth: int = 8, batch: int = 16, crop: list | None = None) -> Iterator:
     """Run an iterator of ``(position, frame)`` in a background thread.
 
     Items cross the queue in batches of ``batch``: one thread hand-off per batch, not per
@@ -102,7 +102,7 @@ def _prefetch(it: Iterator, depth: int = 8, batch: int = 16,
                 box, fr = crop[0], item[1]
                 if box is not None and fr.shape == box[1]:
                     x, y, w, h = box[0]
-                    item = (item[0], np.ascontiguousarray(fr[y:y + h, x:x + w]), True)
+                    item = (item[0], np.ascontiguousarray(fr[y : y + h, x : x + w]), True)
                 else:
                     item = (item[0], fr, False)
                 buf.append(item)
@@ -136,8 +136,9 @@ def _prefetch(it: Iterator, depth: int = 8, batch: int = 16,
         raise err[0]
 
 
-def setup_from_frame(frame: np.ndarray, *, reference_frame: int, roi=None,
-                     polarity: str = "auto", band_px: int = 3) -> AnalysisSetup:
+def setup_from_frame(
+    frame: np.ndarray, *, reference_frame: int, roi=None, polarity: str = "auto", band_px: int = 3
+) -> AnalysisSetup:
     """Detect the orifice in the reference frame and fix ROI, polarity and levels."""
     H, W = frame.shape
     user_roi = None if roi is None else roi_mod.clip_roi(roi, W, H)
@@ -145,45 +146,75 @@ def setup_from_frame(frame: np.ndarray, *, reference_frame: int, roi=None,
     if det is None:
         if user_roi is not None:
             ux, uy, uw, uh = user_roi
-            side = cut_by_frame_edge(frame[uy:uy + uh, ux:ux + uw], polarity)
+            side = cut_by_frame_edge(frame[uy : uy + uh, ux : ux + uw], polarity)
             where = "--roi's"
         else:
             side, where = cut_by_frame_edge(frame, polarity), "frame's"
         if side is not None:
-            raise DataError(f"the orifice in the reference frame {reference_frame} is cut "
-                            f"by the {where} {side} edge: its area cannot be measured "
-                            "(record it whole, or give a --roi that contains it)")
-        raise DataError(f"no orifice found in the reference frame {reference_frame} "
-                        "(give --roi X,Y,W,H around it, --polarity, or another --reference)")
+            raise DataError(
+                f"the orifice in the reference frame {reference_frame} is cut "
+                f"by the {where} {side} edge: its area cannot be measured "
+                "(record it whole, or give a --roi that contains it)"
+            )
+        raise DataError(
+            f"no orifice found in the reference frame {reference_frame} "
+            "(give --roi X,Y,W,H around it, --polarity, or another --reference)"
+        )
     # edge band from the measured edge blur (at least band_px)
     box0 = user_roi or roi_mod.auto_roi(det, W, H, band_px=band_px)
     x, y, w, h = box0
-    sigma = edge_sigma(frame[y:y + h, x:x + w], np.ascontiguousarray(det.mask[y:y + h, x:x + w]),
-                       det.polarity)
+    sigma = edge_sigma(
+        frame[y : y + h, x : x + w],
+        np.ascontiguousarray(det.mask[y : y + h, x : x + w]),
+        det.polarity,
+    )
     band = band_for_sigma(sigma, band_px)
     box = user_roi or roi_mod.auto_roi(det, W, H, band_px=band)
     x, y, w, h = box
-    crop = frame[y:y + h, x:x + w]
-    mask = np.ascontiguousarray(det.mask[y:y + h, x:x + w])
-    model = build_model(crop, mask, band_px=band, polarity=det.polarity,
-                        frame_edges=(x == 0, y == 0, x + w == W, y + h == H),
-                        edge_sigma_px=sigma)
+    crop = frame[y : y + h, x : x + w]
+    mask = np.ascontiguousarray(det.mask[y : y + h, x : x + w])
+    model = build_model(
+        crop,
+        mask,
+        band_px=band,
+        polarity=det.polarity,
+        frame_edges=(x == 0, y == 0, x + w == W, y + h == H),
+        edge_sigma_px=sigma,
+    )
     res = Segmenter(model)(crop)
     if res.status != STATUS_OK or not res.area > 0:
-        raise DataError(f"the reference frame {reference_frame} has no measurable orifice "
-                        f"({res.reason})")
-    return AnalysisSetup(roi=box, polarity=det.polarity, model=model,
-                         reference_frame=reference_frame, cov_ref=res.cov,
-                         s_ref_px2=res.area, centre=det.centre, r_eq_px=det.r_eq,
-                         ref_bbox=res.bbox)
+        raise DataError(
+            f"the reference frame {reference_frame} has no measurable orifice ({res.reason})"
+        )
+    return AnalysisSetup(
+        roi=box,
+        polarity=det.polarity,
+        model=model,
+        reference_frame=reference_frame,
+        cov_ref=res.cov,
+        s_ref_px2=res.area,
+        centre=det.centre,
+        r_eq_px=det.r_eq,
+        ref_bbox=res.bbox,
+    )
 
 
-def analyze(source, *, start: int | None = None, stop: int | None = None, step: int = 1,
-            roi=None, polarity: str = "auto", reference: int | None = None,
-            band_px: int = 3, closed_frac: float = 0.1,
-            on_frame: Callable[[int], None] | None = None,
-            keep_n: int = 0, prefetch: bool = True, fps: float | None = None
-            ) -> VideoAnalysis:
+def analyze(
+    source,
+    *,
+    start: int | None = None,
+    stop: int | None = None,
+    step: int = 1,
+    roi=None,
+    polarity: str = "auto",
+    reference: int | None = None,
+    band_px: int = 3,
+    closed_frac: float = 0.1,
+    on_frame: Callable[[int], None] | None = None,
+    keep_n: int = 0,
+    prefetch: bool = True,
+    fps: float | None = None,
+) -> VideoAnalysis:
     """Measure every analysed frame of ``source`` (a :class:`FrameSource`).
 
     Parameters
@@ -212,17 +243,17 @@ def analyze(source, *, start: int | None = None, stop: int | None = None, step: 
             ref_frame = source.read(ref_pos)
         except (IndexError, ValueError) as exc:
             raise DataError(f"--reference {ref_pos}: {exc}") from None
-    setup = setup_from_frame(ref_frame, reference_frame=ref_pos, roi=roi, polarity=polarity,
-                             band_px=band_px)
+    setup = setup_from_frame(
+        ref_frame, reference_frame=ref_pos, roi=roi, polarity=polarity, band_px=band_px
+    )
     seg = Segmenter(setup.model)
-    crop[0] = (setup.roi, ref_frame.shape)   # the reader thread crops from now on
+    crop[0] = (setup.roi, ref_frame.shape)  # the reader thread crops from now on
     import cv2
 
     n_threads = cv2.getNumThreads()
-    cv2.setNumThreads(1)   # small crops: OpenCV's worker threads cost more than they give
+    cv2.setNumThreads(1)  # small crops: OpenCV's worker threads cost more than they give
     try:
-        return _run(source, it, first, seg, setup, keep_n, on_frame, step, fps,
-                    closed_frac)
+        return _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac)
     finally:
         cv2.setNumThreads(n_threads)
 
@@ -246,8 +277,10 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
         except (DataError, OSError, ValueError, RuntimeError) as exc:
             # the reader failed mid-stream (truncated / corrupt file): keep what was
             # measured, say why the rest is missing
-            reasons[f"decoding stopped after frame {frames[-1] if frames else '-'}: "
-                    f"{exc.__class__.__name__}: {exc}"] += 0
+            reasons[
+                f"decoding stopped after frame {frames[-1] if frames else '-'}: "
+                f"{exc.__class__.__name__}: {exc}"
+            ] += 0
             stopped.append(str(exc))
 
     stopped: list[str] = []
@@ -257,14 +290,13 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
             if fr.ndim != 2:
                 raise ValueError("frame is not 2-D grey")
             if not cropped:
-                fr = fr[y:y + h, x:x + w]
+                fr = fr[y : y + h, x : x + w]
             r = seg(fr)
-            if pos == setup.reference_frame:   # measured once: S_ref, dS = 0 exactly
-                r = replace(r, area=setup.s_ref_px2, cov=cov_ref, status=STATUS_OK,
-                            reason="ok")
+            if pos == setup.reference_frame:  # measured once: S_ref, dS = 0 exactly
+                r = replace(r, area=setup.s_ref_px2, cov=cov_ref, status=STATUS_OK, reason="ok")
             if r.cov is None:
                 d = np.nan
-            elif r.status == STATUS_CLOSED:   # cov = 0: dS = sum |K * c_ref|, once
+            elif r.status == STATUS_CLOSED:  # cov = 0: dS = sum |K * c_ref|, once
                 if d_closed is None:
                     box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
                     d_closed = symmetric_difference(r.cov, cov_ref, bbox=box)
@@ -275,8 +307,13 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
             a, st, reason, nc = r.area, r.status, r.reason, r.n_components
             q = r.flags
         except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
-            a, d, st, nc, reason = np.nan, np.nan, STATUS_UNREADABLE, 0, \
-                f"unreadable: {exc.__class__.__name__}"
+            a, d, st, nc, reason = (
+                np.nan,
+                np.nan,
+                STATUS_UNREADABLE,
+                0,
+                f"unreadable: {exc.__class__.__name__}",
+            )
             r, q = None, 0
         frames.append(pos)
         areas.append(a)
@@ -298,8 +335,11 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
     t_all = None
     if fps_user is None and _cheap_timestamps(source):
         t_all = np.asarray(source.timestamps(), float)
-    fps = float(source.fps_nominal) if np.isfinite(source.fps_nominal) and \
-        source.fps_nominal > 0 else float("nan")
+    fps = (
+        float(source.fps_nominal)
+        if np.isfinite(source.fps_nominal) and source.fps_nominal > 0
+        else float("nan")
+    )
     if fps_user is not None:
         fps = float(fps_user)
     from valvectl.video.sources.base import FrameSource
@@ -315,14 +355,27 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
     area = np.asarray(areas, float)
     dS = np.asarray(dss, float)
     return VideoAnalysis(
-        frame=frame, t=t, area_px2=area, dS_px2=dS, status=np.asarray(stats, np.int8),
-        n_components=np.asarray(ncs, np.int16), reasons=dict(reasons), setup=setup, fps=fps,
+        frame=frame,
+        t=t,
+        area_px2=area,
+        dS_px2=dS,
+        status=np.asarray(stats, np.int8),
+        n_components=np.asarray(ncs, np.int16),
+        reasons=dict(reasons),
+        setup=setup,
+        fps=fps,
         quality=np.asarray(quals, np.uint8),
         closure=detect_closure(t, frame, area, dS, setup.s_ref_px2, closed_frac=closed_frac),
-        kept=kept, decoding_stopped=stopped[0] if stopped else None)
+        kept=kept,
+        decoding_stopped=stopped[0] if stopped else None,
+    )
 
 
 def _cheap_timestamps(source) -> bool:
     """Timestamps without a second decoding pass (known frame count)."""
     return source.n_frames_if_known is not None or source.format in (
-        "cine", "tiff", "folder", "array")
+        "cine",
+        "tiff",
+        "folder",
+        "array",
+    )

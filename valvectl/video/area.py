@@ -16,8 +16,9 @@ def coverage_area(cov: np.ndarray) -> float:
     return float(np.sum(cov, dtype=np.float64))
 
 
-def symmetric_difference(cov: np.ndarray, cov_ref: np.ndarray, *,
-                         smooth_px: float = DS_SMOOTH_PX, bbox=None) -> float:
+def symmetric_difference(
+    cov: np.ndarray, cov_ref: np.ndarray, *, smooth_px: float = DS_SMOOTH_PX, bbox=None
+) -> float:
     """dS = area of (this orifice XOR reference orifice), sub-pixel (px²).
 
     ``dS = sum |K * (c - c_ref)|`` with ``K`` a small Gaussian (``smooth_px``; 0 = none).
@@ -34,7 +35,7 @@ def symmetric_difference(cov: np.ndarray, cov_ref: np.ndarray, *,
 
     if bbox is not None:
         x, y, w, h = bbox
-        cov, cov_ref = cov[y:y + h, x:x + w], cov_ref[y:y + h, x:x + w]
+        cov, cov_ref = cov[y : y + h, x : x + w], cov_ref[y : y + h, x : x + w]
 
     d = cv2.subtract(cov, cov_ref, dtype=cv2.CV_32F)
     if smooth_px > 0:

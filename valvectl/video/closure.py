@@ -16,19 +16,27 @@ import numpy as np
 
 @dataclass
 class Closure:
-    t_close: float = float("nan")         # s, first closure (NaN: never closed)
+    t_close: float = float("nan")  # s, first closure (NaN: never closed)
     frame_close: int = -1
-    t_onset: float = float("nan")         # s, start of the divergence before t_close
-    events_t: list[float] = field(default_factory=list)      # every closure (re-openings)
+    t_onset: float = float("nan")  # s, start of the divergence before t_close
+    events_t: list[float] = field(default_factory=list)  # every closure (re-openings)
     events_frame: list[int] = field(default_factory=list)
     closed_frac: float = 0.1
     onset_level: float = 0.25
     hold: int = 3
 
 
-def detect_closure(t: np.ndarray, frame: np.ndarray, area: np.ndarray, dS: np.ndarray,
-                   s_ref: float, *, closed_frac: float = 0.1, onset_level: float = 0.25,
-                   hold: int = 3) -> Closure:
+def detect_closure(
+    t: np.ndarray,
+    frame: np.ndarray,
+    area: np.ndarray,
+    dS: np.ndarray,
+    s_ref: float,
+    *,
+    closed_frac: float = 0.1,
+    onset_level: float = 0.25,
+    hold: int = 3,
+) -> Closure:
     """Closure events from S(t) and dS(t) (unreadable frames, NaN, are skipped)."""
     out = Closure(closed_frac=closed_frac, onset_level=onset_level, hold=hold)
     ok = np.isfinite(area)

@@ -23,9 +23,15 @@ def _to_u8(crop: np.ndarray, levels: tuple[float, float] | None = None) -> np.nd
     return np.clip((a - lo) * (255.0 / (hi - lo)), 0, 255).astype(np.uint8)
 
 
-def annotate(crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
-             label: str = "", scale: int = 2,
-             levels: tuple[float, float] | None = None) -> np.ndarray:
+def annotate(
+    crop: np.ndarray,
+    cov: np.ndarray | None,
+    cov_ref: np.ndarray,
+    *,
+    label: str = "",
+    scale: int = 2,
+    levels: tuple[float, float] | None = None,
+) -> np.ndarray:
     """One tile: grey frame crop with red/blue dS regions, outline and a label (RGB).
     ``levels``: grey range mapped to 0..255 (default: this crop's 0.5-99.5 percentiles)."""
     import cv2
@@ -41,8 +47,12 @@ def annotate(crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
     rgb = np.clip(rgb, 0, 255).astype(np.uint8)
     if scale > 1:
         rgb = cv2.resize(rgb, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST)
-    big = lambda c: cv2.resize(c.astype(np.float32), (rgb.shape[1], rgb.shape[0]),  # noqa: E731
-                               interpolation=cv2.INTER_LINEAR)
+
+    def big(c):
+        return cv2.resize(
+            c.astype(np.float32), (rgb.shape[1], rgb.shape[0]), interpolation=cv2.INTER_LINEAR
+        )
+
     ref_m = (big(cov_ref) > 0.5).astype(np.uint8)
     cs, _ = cv2.findContours(ref_m, cv2.RETR_LIST, cv2.CHAIN_APPROX_NONE)
     for c in cs:
@@ -56,8 +66,9 @@ def annotate(crop: np.ndarray, cov: np.ndarray | None, cov_ref: np.ndarray, *,
     if label:
         (tw, th), _ = cv2.getTextSize(label, cv2.FONT_HERSHEY_SIMPLEX, 0.4, 1)
         cv2.rectangle(rgb, (0, 0), (tw + 8, th + 8), (0, 0, 0), -1)
-        cv2.putText(rgb, label, (4, th + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4,
-                    (255, 255, 255), 1, cv2.LINE_AA)
+        cv2.putText(
+            rgb, label, (4, th + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA
+        )
     return rgb
 
 
@@ -73,8 +84,7 @@ def scale_bar(tile: np.ndarray, px_per_mm: float) -> None:
     import cv2
 
     h, w = tile.shape[:2]
-    mm = next((v for v in (50, 20, 10, 5, 2, 1, 0.5, 0.2, 0.1) if v * px_per_mm <= w / 3),
-              None)
+    mm = next((v for v in (50, 20, 10, 5, 2, 1, 0.5, 0.2, 0.1) if v * px_per_mm <= w / 3), None)
     if mm is None:
         return
     n = int(round(mm * px_per_mm))
@@ -88,8 +98,12 @@ def legend_strip(width: int) -> np.ndarray:
     """The colour key of the sheet as an RGB strip ``width`` pixels wide."""
     import cv2
 
-    items = (((230, 30, 30), "opening gained vs reference"), ((30, 60, 235), "opening lost"),
-             ((255, 230, 0), "measured outline"), ((255, 255, 255), "reference outline"))
+    items = (
+        ((230, 30, 30), "opening gained vs reference"),
+        ((30, 60, 235), "opening lost"),
+        ((255, 230, 0), "measured outline"),
+        ((255, 255, 255), "reference outline"),
+    )
     strip = np.full((22 * len(items) + 6, max(width, 240), 3), 40, np.uint8)
     for k, (colour, text) in enumerate(items):
         y = 6 + 22 * k
@@ -109,7 +123,7 @@ def contact_sheet(tiles: list[np.ndarray], *, columns: int = 4, pad: int = 4) ->
     for k, t in enumerate(tiles):
         r, c = divmod(k, cols)
         y, x = pad + r * (h + pad), pad + c * (w + pad)
-        sheet[y:y + h, x:x + w] = t[:h, :w]
+        sheet[y : y + h, x : x + w] = t[:h, :w]
     return sheet
 
 
@@ -122,7 +136,7 @@ def overlay_sheet(result, *, columns: int = 4, mm_per_px: float | None = None) -
     tiles = []
     scale = 2 if result.setup.roi[2] < 200 else 1
     levels = None
-    if kept:   # one grey stretch for the whole sheet (from the first kept frame)
+    if kept:  # one grey stretch for the whole sheet (from the first kept frame)
         first = kept[min(kept)][0].astype(np.float32)
         levels = tuple(np.percentile(first, [0.5, 99.5]))
     for pos in sorted(kept):
@@ -133,7 +147,7 @@ def overlay_sheet(result, *, columns: int = 4, mm_per_px: float | None = None) -
             lab += f" S/S0={result.area_px2[i] / s_ref:.3f} dS/S0={result.dS_px2[i] / s_ref:.3f}"
         q = result.quality
         if i is not None and i < len(q) and q[i]:
-            lab += f" FLAG {int(q[i])}"   # /video/quality bits (docs/video-analysis.md)
+            lab += f" FLAG {int(q[i])}"  # /video/quality bits (docs/video-analysis.md)
         tile = annotate(crop, cov, result.setup.cov_ref, label=lab, scale=scale, levels=levels)
         if mm_per_px is not None and mm_per_px > 0:
             scale_bar(tile, scale / mm_per_px)

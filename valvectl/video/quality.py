@@ -24,25 +24,27 @@ from valvectl.video.segment import (
 WHY = {
     FLAG_FRAME_EDGE: "the orifice touches the frame's edge (cut: its area is too small)",
     FLAG_ROI_EDGE: "the orifice reaches the ROI's edge or the rim of the region it may "
-                   "grow into (it moved or grew out of it: area cut)",
+    "grow into (it moved or grew out of it: area cut)",
     FLAG_SATURATED: "saturated pixels at the orifice (the coverage model needs unclipped "
-                    "grey levels)",
+    "grey levels)",
     FLAG_GLARE: "glare at the orifice edge (shell far brighter than around it, or pixels "
-                "beyond the orifice level)",
+    "beyond the orifice level)",
     FLAG_LOW_CONTRAST: "low orifice/shell contrast on part of the edge",
     FLAG_REJECTED: "many separate bright/dark spots rejected near the orifice",
     FLAG_LEVEL_EXTRAPOLATED: "orifice level extrapolated (a slit without core while the "
-                             "backlight and the shell drift apart)",
+    "backlight and the shell drift apart)",
 }
 
 
 def cf_attrs() -> dict:
     """CF attributes of ``/video/quality`` (bit flags: ``flag_masks``)."""
     bits = sorted(FLAG_NAMES)
-    return {"flag_masks": np.asarray(bits, np.uint8),
-            "flag_meanings": " ".join(FLAG_NAMES[b] for b in bits),
-            "description": "per-frame quality bit flags (0 = none); "
-                           + "; ".join(f"{b}: {WHY[b]}" for b in bits)}
+    return {
+        "flag_masks": np.asarray(bits, np.uint8),
+        "flag_meanings": " ".join(FLAG_NAMES[b] for b in bits),
+        "description": "per-frame quality bit flags (0 = none); "
+        + "; ".join(f"{b}: {WHY[b]}" for b in bits),
+    }
 
 
 def _ranges(frames: np.ndarray, limit: int = 6) -> str:
@@ -71,7 +73,9 @@ def warnings(frame: np.ndarray, quality: np.ndarray) -> list[str]:
     for b in sorted(FLAG_NAMES):
         hit = (q & b) != 0
         if hit.any():
-            msgs.append(f"{int(hit.sum())} of {q.size} frames flagged ({FLAG_NAMES[b]}): "
-                        f"{WHY[b]}; frames {_ranges(np.asarray(frame)[hit])} "
-                        "(/video/quality)")
+            msgs.append(
+                f"{int(hit.sum())} of {q.size} frames flagged ({FLAG_NAMES[b]}): "
+                f"{WHY[b]}; frames {_ranges(np.asarray(frame)[hit])} "
+                "(/video/quality)"
+            )
     return msgs

@@ -22,8 +22,10 @@ def parse_roi(text: str | None) -> tuple[int, int, int, int] | None:
     except ValueError:
         vals = ()
     if len(vals) != 4 or vals[2] <= 0 or vals[3] <= 0 or vals[0] < 0 or vals[1] < 0:
-        raise ConfigError(f"option --roi = {text!r}: expected auto or X,Y,W,H "
-                          "(non-negative integers, W and H > 0)")
+        raise ConfigError(
+            f"option --roi = {text!r}: expected auto or X,Y,W,H "
+            "(non-negative integers, W and H > 0)"
+        )
     return vals  # type: ignore[return-value]
 
 
@@ -32,13 +34,13 @@ def clip_roi(roi, width: int, height: int) -> tuple[int, int, int, int]:
     x0, y0 = max(int(x), 0), max(int(y), 0)
     x1, y1 = min(int(x + w), width), min(int(y + h), height)
     if x1 - x0 < 8 or y1 - y0 < 8:
-        raise ConfigError(f"--roi {roi} leaves less than 8x8 pixels of the "
-                          f"{width}x{height} frame")
+        raise ConfigError(f"--roi {roi} leaves less than 8x8 pixels of the {width}x{height} frame")
     return x0, y0, x1 - x0, y1 - y0
 
 
-def auto_roi(det: Detection, width: int, height: int, *, band_px: int = 3
-             ) -> tuple[int, int, int, int]:
+def auto_roi(
+    det: Detection, width: int, height: int, *, band_px: int = 3
+) -> tuple[int, int, int, int]:
     """Bounding box of the detected orifice, grown by the margin in which it may grow
     (oscillation, eversion), the edge band and the shell-level box."""
     from valvectl.video.segment import ALLOWED_MARGIN_FRAC
@@ -55,13 +57,17 @@ def locate(frame: np.ndarray, roi=None, polarity: str = "auto") -> Detection | N
     if roi is None:
         return detect_orifice(frame, polarity)
     x, y, w, h = roi
-    det = detect_orifice(frame[y:y + h, x:x + w], polarity)
+    det = detect_orifice(frame[y : y + h, x : x + w], polarity)
     if det is None:
         return None
     full = np.zeros(frame.shape, np.uint8)
-    full[y:y + h, x:x + w] = det.mask
-    return Detection(mask=full, polarity=det.polarity,
-                     centre=(det.centre[0] + x, det.centre[1] + y), r_eq=det.r_eq)
+    full[y : y + h, x : x + w] = det.mask
+    return Detection(
+        mask=full,
+        polarity=det.polarity,
+        centre=(det.centre[0] + x, det.centre[1] + y),
+        r_eq=det.r_eq,
+    )
 
 
 def tube_radius_px(frame: np.ndarray, centre: tuple[float, float], r_min: float) -> float | None:
@@ -81,7 +87,7 @@ def tube_radius_px(frame: np.ndarray, centre: tuple[float, float], r_min: float)
     th = np.linspace(0, 2 * np.pi, 72, endpoint=False)
     mx = (cx + rs[None, :] * np.cos(th)[:, None]).astype(np.float32)
     my = (cy + rs[None, :] * np.sin(th)[:, None]).astype(np.float32)
-    prof = cv2.remap(f, mx, my, cv2.INTER_LINEAR)             # (72, n_r)
+    prof = cv2.remap(f, mx, my, cv2.INTER_LINEAR)  # (72, n_r)
     grad = np.abs(np.gradient(prof, axis=1))
     mean = grad.mean(0)
     valid = rs > r_min
@@ -91,7 +97,7 @@ def tube_radius_px(frame: np.ndarray, centre: tuple[float, float], r_min: float)
     # the step must stand out of the profile's noise
     if mean[k] < 5 * np.median(mean[valid]) or mean[k] <= 0:
         return None
-    win = (np.abs(rs - rs[k]) < 6)
+    win = np.abs(rs - rs[k]) < 6
     pts = []
     for j in range(th.size):
         gj = np.where(win, grad[j], 0)
@@ -106,7 +112,7 @@ def tube_radius_px(frame: np.ndarray, centre: tuple[float, float], r_min: float)
         return None
     p = np.asarray(pts)
     A = np.c_[2 * p, np.ones(len(p))]
-    sol, *_ = np.linalg.lstsq(A, (p ** 2).sum(1), rcond=None)
+    sol, *_ = np.linalg.lstsq(A, (p**2).sum(1), rcond=None)
     a, b, c = sol
     return float(np.sqrt(c + a * a + b * b))
 

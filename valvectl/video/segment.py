@@ -33,13 +33,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-DETECT_LEVEL = 0.3        # detection threshold on the rough coverage
-TRACER_LEVEL = -0.2      # pixels beyond the shell level by this much are tracers / specks
+DETECT_LEVEL = 0.3  # detection threshold on the rough coverage
+TRACER_LEVEL = -0.2  # pixels beyond the shell level by this much are tracers / specks
 CLIP_LO, CLIP_HI = -0.5, 1.5
 
-A_REFRESH_FRAMES = 8       # the local shell-level map is recomputed at least this often
-A_BOX_MARGIN = 4           # px: the map is valid this far beyond the dilated orifice's box
-ALLOWED_MARGIN_FRAC = 0.2   # the orifice may grow by this fraction of its radius (+4 px)
+A_REFRESH_FRAMES = 8  # the local shell-level map is recomputed at least this often
+A_BOX_MARGIN = 4  # px: the map is valid this far beyond the dilated orifice's box
+ALLOWED_MARGIN_FRAC = 0.2  # the orifice may grow by this fraction of its radius (+4 px)
 
 STATUS_OK, STATUS_CLOSED, STATUS_UNREADABLE = 0, 1, 2
 
@@ -51,8 +51,9 @@ def _cv2():
 
 
 # --------------------------------------------------------------------------- helpers
-def normconv(img: np.ndarray, weight: np.ndarray, sigma: float,
-             fallback: np.ndarray | float) -> np.ndarray:
+def normconv(
+    img: np.ndarray, weight: np.ndarray, sigma: float, fallback: np.ndarray | float
+) -> np.ndarray:
     """Gaussian normalised convolution: local weighted mean of ``img`` (float32)."""
     cv2 = _cv2()
     w = weight.astype(np.float32)
@@ -99,10 +100,10 @@ def otsu(values: np.ndarray) -> tuple[float, float]:
 # --------------------------------------------------------------------------- detection
 @dataclass
 class Detection:
-    mask: np.ndarray        # uint8 (frame-sized), filled orifice mask
-    polarity: str           # "bright" | "dark"
-    centre: tuple[float, float]   # (x, y) px
-    r_eq: float             # radius of the equal-area disc, px
+    mask: np.ndarray  # uint8 (frame-sized), filled orifice mask
+    polarity: str  # "bright" | "dark"
+    centre: tuple[float, float]  # (x, y) px
+    r_eq: float  # radius of the equal-area disc, px
 
 
 def _candidates(region: np.ndarray, inside: np.ndarray, thr: float):
@@ -166,8 +167,9 @@ def detect_orifice(frame: np.ndarray, polarity: str = "auto") -> Detection | Non
     pol, filled = best
     m = cv2.moments(filled, binaryImage=True)
     cx, cy = m["m10"] / m["m00"], m["m01"] / m["m00"]
-    return Detection(mask=filled, polarity=pol, centre=(cx, cy),
-                     r_eq=float(np.sqrt(m["m00"] / np.pi)))
+    return Detection(
+        mask=filled, polarity=pol, centre=(cx, cy), r_eq=float(np.sqrt(m["m00"] / np.pi))
+    )
 
 
 def cut_by_frame_edge(frame: np.ndarray, polarity: str = "auto") -> str | None:
@@ -190,8 +192,16 @@ def cut_by_frame_edge(frame: np.ndarray, polarity: str = "auto") -> str | None:
             x, y, w, h, a = stats[k]
             if not 0.0005 * H * W <= a <= 0.25 * H * W:
                 continue
-            sides = [s for s, t in (("left", x == 0), ("top", y == 0),
-                                    ("right", x + w == W), ("bottom", y + h == H)) if t]
+            sides = [
+                s
+                for s, t in (
+                    ("left", x == 0),
+                    ("top", y == 0),
+                    ("right", x + w == W),
+                    ("bottom", y + h == H),
+                )
+                if t
+            ]
             if len(sides) == 1 and (best is None or a > best[0]):
                 best = (a, sides[0])
     return None if best is None else best[1]
@@ -202,21 +212,21 @@ def cut_by_frame_edge(frame: np.ndarray, polarity: str = "auto") -> str | None:
 class LevelModel:
     """Reference levels on the ROI grid, built once from the reference frame."""
 
-    shell_ref: np.ndarray      # float32 (h, w): shell level (extrapolated under the orifice)
-    orif_ref: np.ndarray       # float32 (h, w): orifice level (extrapolated a bit outward)
-    inv_contrast: np.ndarray   # float32 1 / (orif_ref - shell_ref)
-    allowed: np.ndarray        # uint8 where the orifice may be
-    gain_idx: np.ndarray       # flat indices (ROI) of always-shell pixels
+    shell_ref: np.ndarray  # float32 (h, w): shell level (extrapolated under the orifice)
+    orif_ref: np.ndarray  # float32 (h, w): orifice level (extrapolated a bit outward)
+    inv_contrast: np.ndarray  # float32 1 / (orif_ref - shell_ref)
+    allowed: np.ndarray  # uint8 where the orifice may be
+    gain_idx: np.ndarray  # flat indices (ROI) of always-shell pixels
     gain_ref: float
-    contrast: float            # typical |O - A| (grey levels)
+    contrast: float  # typical |O - A| (grey levels)
     band_px: int
     polarity: str
-    shell_seen: np.ndarray | None = None   # uint8: shell pixels seen in the reference
-    core_ref: np.ndarray | None = None     # uint8: the reference orifice core (level gain)
-    shell_median: float = 0.0              # median shell level of the reference
+    shell_seen: np.ndarray | None = None  # uint8: shell pixels seen in the reference
+    core_ref: np.ndarray | None = None  # uint8: the reference orifice core (level gain)
+    shell_median: float = 0.0  # median shell level of the reference
     shell_coarse: np.ndarray | None = None  # smooth shell level (glare flag)
     gain_ref_vals: np.ndarray | None = None  # reference values of the gain pixels
-    edge_sigma_px: float = float("nan")    # measured edge blur (Gaussian sigma, px)
+    edge_sigma_px: float = float("nan")  # measured edge blur (Gaussian sigma, px)
     frame_edges: tuple[bool, bool, bool, bool] = (False, False, False, False)
     # which ROI sides (left, top, right, bottom) are the frame's edges
 
@@ -225,8 +235,9 @@ class LevelModel:
         return self.shell_ref.shape
 
 
-def shell_map(f: np.ndarray, shell_px: np.ndarray, r_eq: float, fallback: float,
-              fine_sigma: float = 2.0) -> np.ndarray:
+def shell_map(
+    f: np.ndarray, shell_px: np.ndarray, r_eq: float, fallback: float, fine_sigma: float = 2.0
+) -> np.ndarray:
     """Shell level keeping local structure: a fine normalised convolution (``fine_sigma``)
     where shell pixels are near, blended into a coarse one (``max(4, r_eq / 2)``) that
     extrapolates under the orifice. A glare spot or a texture on the visible shell is
@@ -277,7 +288,7 @@ def edge_sigma(frame_roi: np.ndarray, mask_roi: np.ndarray, polarity: str) -> fl
     s_tot = float(np.median(st))
     # central differences spread the peak like a further ~1/3 px² (calibrated on the
     # battery's renders: blur 0.7-2.6 px recovered within ~0.1 px)
-    return float(np.sqrt(max(s_tot ** 2 - 1.0 - 1.0 / 12.0 - 1.0 / 3.0, 0.0)))
+    return float(np.sqrt(max(s_tot**2 - 1.0 - 1.0 / 12.0 - 1.0 / 3.0, 0.0)))
 
 
 def band_for_sigma(sigma: float, band_px: int) -> int:
@@ -288,9 +299,15 @@ def band_for_sigma(sigma: float, band_px: int) -> int:
     return int(max(band_px, np.ceil(2.5 * sigma + 0.5)))
 
 
-def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3,
-                polarity: str, frame_edges=(False, False, False, False),
-                edge_sigma_px: float = float("nan")) -> LevelModel:
+def build_model(
+    frame_roi: np.ndarray,
+    mask_roi: np.ndarray,
+    *,
+    band_px: int = 3,
+    polarity: str,
+    frame_edges=(False, False, False, False),
+    edge_sigma_px: float = float("nan"),
+) -> LevelModel:
     """Level maps from the reference frame crop and its (filled) orifice mask."""
     cv2 = _cv2()
     f = frame_roi.astype(np.float32)
@@ -310,14 +327,16 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
         core = ero if ero.any() else mask_roi.astype(bool)
     # shell pixels without tracers / specks (beyond the shell level, away from the orifice)
     shell_ok = shell_px & (c_in > TRACER_LEVEL)
-    shell_ok = shell_ok & ~cv2.dilate((shell_px & ~shell_ok).astype(np.uint8),
-                                      np.ones((5, 5), np.uint8)).astype(bool)
+    shell_ok = shell_ok & ~cv2.dilate(
+        (shell_px & ~shell_ok).astype(np.uint8), np.ones((5, 5), np.uint8)
+    ).astype(bool)
     if shell_ok.sum() < 0.5 * shell_px.sum():
         shell_ok = shell_px
     shell_ref = shell_map(f, shell_ok, r_eq, m_s)
     # smooth shell level (the glare flag's reference): coarse, robust to bright spots
-    med = cv2.medianBlur(np.clip(f, 0, 65535).astype(np.uint16) if f.max() > 255
-                         else f.astype(np.uint8), 5).astype(np.float32)
+    med = cv2.medianBlur(
+        np.clip(f, 0, 65535).astype(np.uint16) if f.max() > 255 else f.astype(np.uint8), 5
+    ).astype(np.float32)
     shell_coarse = normconv(med, shell_ok, max(8.0, 0.5 * r_eq), m_s)
     orif_ref = normconv(f, core, 8.0, m_o)
     contrast = orif_ref - shell_ref
@@ -327,8 +346,9 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
     contrast = np.where(sgn * contrast < floor, sgn * floor, contrast).astype(np.float32)
     orif_ref = (shell_ref + contrast).astype(np.float32)
     margin = int(round(ALLOWED_MARGIN_FRAC * r_eq + 4))
-    allowed = cv2.dilate(mask_roi, cv2.getStructuringElement(
-        cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1)))
+    allowed = cv2.dilate(
+        mask_roi, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * margin + 1, 2 * margin + 1))
+    )
     always_shell = ~allowed.astype(bool) & ~dil & shell_ok
     idx = np.flatnonzero(always_shell.ravel())
     if idx.size < 50:
@@ -337,67 +357,79 @@ def build_model(frame_roi: np.ndarray, mask_roi: np.ndarray, *, band_px: int = 3
         idx = idx[:: idx.size // 1500]
     gain_ref = float(f.ravel()[idx].mean()) if idx.size else 1.0
     core_u8 = (core & ero).astype(np.uint8)
-    return LevelModel(shell_ref=shell_ref, orif_ref=orif_ref,
-                      inv_contrast=(1.0 / contrast).astype(np.float32), allowed=allowed,
-                      gain_idx=idx, gain_ref=gain_ref, contrast=abs(m_o - m_s),
-                      band_px=b, polarity=polarity, shell_seen=shell_ok.astype(np.uint8),
-                      core_ref=core_u8, shell_median=m_s, shell_coarse=shell_coarse,
-                      gain_ref_vals=f.ravel()[idx].astype(np.float32),
-                      edge_sigma_px=edge_sigma_px,
-                      frame_edges=tuple(bool(e) for e in frame_edges))
+    return LevelModel(
+        shell_ref=shell_ref,
+        orif_ref=orif_ref,
+        inv_contrast=(1.0 / contrast).astype(np.float32),
+        allowed=allowed,
+        gain_idx=idx,
+        gain_ref=gain_ref,
+        contrast=abs(m_o - m_s),
+        band_px=b,
+        polarity=polarity,
+        shell_seen=shell_ok.astype(np.uint8),
+        core_ref=core_u8,
+        shell_median=m_s,
+        shell_coarse=shell_coarse,
+        gain_ref_vals=f.ravel()[idx].astype(np.float32),
+        edge_sigma_px=edge_sigma_px,
+        frame_edges=tuple(bool(e) for e in frame_edges),
+    )
 
 
 # per-frame quality flags (bits of FrameResult.flags; CF flag_masks in /video/quality)
-FLAG_FRAME_EDGE = 1      # the orifice touches the frame's edge (cut: area not reliable)
-FLAG_ROI_EDGE = 2        # the orifice reaches the ROI's edge or the rim of the region
+FLAG_FRAME_EDGE = 1  # the orifice touches the frame's edge (cut: area not reliable)
+FLAG_ROI_EDGE = 2  # the orifice reaches the ROI's edge or the rim of the region
 #                          where it may be (it moved / grew out: area cut)
-FLAG_SATURATED = 4       # saturated pixels in the edge band
-FLAG_GLARE = 8           # the shell beside the edge is much brighter / darker (glare)
-FLAG_LOW_CONTRAST = 16   # low orifice-shell contrast on part of the edge band
-FLAG_REJECTED = 32       # many separate components rejected (false detections)
-FLAG_LEVEL_EXTRAPOLATED = 64   # orifice level extrapolated > 2% (no orifice core, drift)
-FLAG_NAMES = {FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
-              FLAG_ROI_EDGE: "orifice_leaves_roi",
-              FLAG_SATURATED: "saturation_in_edge_band",
-              FLAG_GLARE: "glare_in_edge_band",
-              FLAG_LOW_CONTRAST: "low_edge_contrast",
-              FLAG_REJECTED: "many_rejected_components",
-              FLAG_LEVEL_EXTRAPOLATED: "orifice_level_extrapolated"}
+FLAG_SATURATED = 4  # saturated pixels in the edge band
+FLAG_GLARE = 8  # the shell beside the edge is much brighter / darker (glare)
+FLAG_LOW_CONTRAST = 16  # low orifice-shell contrast on part of the edge band
+FLAG_REJECTED = 32  # many separate components rejected (false detections)
+FLAG_LEVEL_EXTRAPOLATED = 64  # orifice level extrapolated > 2% (no orifice core, drift)
+FLAG_NAMES = {
+    FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
+    FLAG_ROI_EDGE: "orifice_leaves_roi",
+    FLAG_SATURATED: "saturation_in_edge_band",
+    FLAG_GLARE: "glare_in_edge_band",
+    FLAG_LOW_CONTRAST: "low_edge_contrast",
+    FLAG_REJECTED: "many_rejected_components",
+    FLAG_LEVEL_EXTRAPOLATED: "orifice_level_extrapolated",
+}
 
-LEARN_EVERY = 1          # frames between shell-model updates (unless the area moves)
-LEARN_RATE = 0.25        # update rate of the per-pixel shell level from shell pixels
-LEARN_MAX_C = 0.85       # only pixels below this smoothed coverage (not seeds), not
+LEARN_EVERY = 1  # frames between shell-model updates (unless the area moves)
+LEARN_RATE = 0.25  # update rate of the per-pixel shell level from shell pixels
+LEARN_MAX_C = 0.85  # only pixels below this smoothed coverage (not seeds), not
 #                          tracers (below TRACER_LEVEL) nor their 2 px halo update B
-GROW_LEVEL = 0.2         # detection: above this near a seed
-SEED_LEVEL = 0.85        # detection seeds: rough coverage above this ...
-RIDGE_LEVEL = 0.12       # ... or a thin ridge (top-hat) above this
-EXTRAP_LINEAR = True     # first-order (plane) extrapolation of the shell level
-EXTRAP_HALF = True       # extrapolate on a 2x coarser grid (4x fewer pixels)
-EXTRAP_ALL = True        # every extrapolation covers all unseen pixels (only near the
+GROW_LEVEL = 0.2  # detection: above this near a seed
+SEED_LEVEL = 0.85  # detection seeds: rough coverage above this ...
+RIDGE_LEVEL = 0.12  # ... or a thin ridge (top-hat) above this
+EXTRAP_LINEAR = True  # first-order (plane) extrapolation of the shell level
+EXTRAP_HALF = True  # extrapolate on a 2x coarser grid (4x fewer pixels)
+EXTRAP_ALL = True  # every extrapolation covers all unseen pixels (only near the
 #                          new ones: the unseen estimates go stale, +0.1 % RMS on the
 #                          slit frames of the bright MJPG test scene)
-EXTRAP_FULL_EVERY = 4    # shell-model updates between two extrapolations of all unseen
-EXTRAP_MIN_NEW = 1      # newly seen pixels that trigger the extrapolation
-EXTRAP_SIGMA = 3.0       # px: not-yet-seen shell pixels take their seen neighbours' level
-RATIO_T = 5.0            # ... and whose slope is this many standard errors (tracers in
+EXTRAP_FULL_EVERY = 4  # shell-model updates between two extrapolations of all unseen
+EXTRAP_MIN_NEW = 1  # newly seen pixels that trigger the extrapolation
+EXTRAP_SIGMA = 3.0  # px: not-yet-seen shell pixels take their seen neighbours' level
+RATIO_T = 5.0  # ... and whose slope is this many standard errors (tracers in
 #                          the core scatter the ratio: no noise-driven trend)
-RATIO_TREND = 0.01       # relative change of the ratio over the window that is a trend
-RATIO_FIT_N = 60         # frames with an orifice core whose level trend is extrapolated
-RATIO_FLAG = 0.02        # extrapolated orifice level this far from the last measured: flag
-KEEP_NEAR_PEAK = False   # also keep separate components near the orifice at its level
-REJECT_FLAG_N = 3        # rejected components in a frame that raise FLAG_REJECTED
+RATIO_TREND = 0.01  # relative change of the ratio over the window that is a trend
+RATIO_FIT_N = 60  # frames with an orifice core whose level trend is extrapolated
+RATIO_FLAG = 0.02  # extrapolated orifice level this far from the last measured: flag
+KEEP_NEAR_PEAK = False  # also keep separate components near the orifice at its level
+REJECT_FLAG_N = 3  # rejected components in a frame that raise FLAG_REJECTED
 
 
 @dataclass
 class FrameResult:
-    area: float               # px² (NaN if unreadable)
+    area: float  # px² (NaN if unreadable)
     status: int
     reason: str
     n_components: int
-    cov: np.ndarray | None    # float32 coverage map (ROI) or None if unreadable
-    mask: np.ndarray | None   # uint8 filled detection mask
-    bbox: tuple[int, int, int, int] | None = None   # (x, y, w, h) holding all cov != 0
-    flags: int = 0            # FLAG_* bits
+    cov: np.ndarray | None  # float32 coverage map (ROI) or None if unreadable
+    mask: np.ndarray | None  # uint8 filled detection mask
+    bbox: tuple[int, int, int, int] | None = None  # (x, y, w, h) holding all cov != 0
+    flags: int = 0  # FLAG_* bits
 
 
 class Segmenter:
@@ -428,17 +460,18 @@ class Segmenter:
         self.m = model
         b = model.band_px
         self.kb = np.ones((2 * b + 1, 2 * b + 1), np.uint8)
-        self.kl = np.ones((2 * b + 5, 2 * b + 5), np.uint8)   # learning exclusion: b + 2
-        self.k1 = np.ones((3, 3), np.uint8)   # tracer halo (blur): 1 px
+        self.kl = np.ones((2 * b + 5, 2 * b + 5), np.uint8)  # learning exclusion: b + 2
+        self.k1 = np.ones((3, 3), np.uint8)  # tracer halo (blur): 1 px
         sig0 = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
-        kr = max(5, 2 * int(np.ceil(2.0 * sig0)) + 1)   # ridge top-hat: wider than a slit
+        kr = max(5, 2 * int(np.ceil(2.0 * sig0)) + 1)  # ridge top-hat: wider than a slit
         self.kr = np.ones((kr, kr), np.uint8)
         sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
-        self.grow = int(np.ceil(2.0 * sig + 1.0))   # detection grows this far from seeds
-        rs = int(np.ceil(2.5 * sig + 2.0))          # learning stays this far from seeds
+        self.grow = int(np.ceil(2.0 * sig + 1.0))  # detection grows this far from seeds
+        rs = int(np.ceil(2.5 * sig + 2.0))  # learning stays this far from seeds
         self.ks = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rs + 1, 2 * rs + 1))
-        self.kg = cv2.getStructuringElement(cv2.MORPH_ELLIPSE,
-                                            (2 * self.grow + 1, 2 * self.grow + 1))
+        self.kg = cv2.getStructuringElement(
+            cv2.MORPH_ELLIPSE, (2 * self.grow + 1, 2 * self.grow + 1)
+        )
         # tracers' blur halo, excluded from the shell level: 2 px
         self.k2 = np.ones((5, 5), np.uint8)
         self.half = b + 2
@@ -456,26 +489,29 @@ class Segmenter:
         self.box = (2 * self.half + 1, 2 * self.half + 1)
         self.floor = 0.25 * model.contrast
         self._zeros = np.zeros(model.shape, np.float32)
-        self.prev_cov: np.ndarray | None = None   # coverage of the previous measured frame
-        self.prev_dil: np.ndarray | None = None    # dilated orifice of the previous frame
+        self.prev_cov: np.ndarray | None = None  # coverage of the previous measured frame
+        self.prev_dil: np.ndarray | None = None  # dilated orifice of the previous frame
         # shell model (per unit shell gain) and where it was seen
         self.B = model.shell_ref.copy()
-        self.seen = (model.shell_seen.copy() if model.shell_seen is not None
-                     else np.zeros(model.shape, np.uint8))
-        self.g_ratio = 1.0         # g_o / g_s, measured on the orifice core
-        self._n = 0                # frames seen
-        self._hist: list = []      # (frame count, ratio) of the last frames with a core
+        self.seen = (
+            model.shell_seen.copy()
+            if model.shell_seen is not None
+            else np.zeros(model.shape, np.uint8)
+        )
+        self.g_ratio = 1.0  # g_o / g_s, measured on the orifice core
+        self._n = 0  # frames seen
+        self._hist: list = []  # (frame count, ratio) of the last frames with a core
         self._fit = None
         self._trend = None
         self._nc_k = None
         self._learn_n, self._learn_area = -LEARN_EVERY, -1.0
-        self._new, self._n_new = None, 0   # newly seen pixels not yet extrapolated from
+        self._new, self._n_new = None, 0  # newly seen pixels not yet extrapolated from
         self._n_learn = 0
         # the reference's edge band and interior: the plane through the seen shell
         # (follows gradients and a glare spot's slope better than the blended maps)
         self._extrapolate(everywhere=True)
-        self._core0 = None         # core size in the first frame (the reference)
-        self.ratio_extrapolated = 0.0   # |extrapolated - last measured ratio|
+        self._core0 = None  # core size in the first frame (the reference)
+        self.ratio_extrapolated = 0.0  # |extrapolated - last measured ratio|
         edges = model.frame_edges
         self.edge_px = np.zeros(model.shape, np.uint8)
         self.roi_px = np.zeros(model.shape, np.uint8)
@@ -513,10 +549,13 @@ class Segmenter:
                 # noise-driven slope)
                 x = n - n[-1]
                 res = r - (fit[1] + fit[0] * x)
-                se = np.sqrt(np.sum(res ** 2) / max(len(r) - 2, 1)
-                             / max(np.sum((x - x.mean()) ** 2), 1e-12))
-                if (abs(fit[0] * (n[-1] - n[0])) > RATIO_TREND * abs(fit[1])
-                        and abs(fit[0]) > RATIO_T * se):
+                se = np.sqrt(
+                    np.sum(res**2) / max(len(r) - 2, 1) / max(np.sum((x - x.mean()) ** 2), 1e-12)
+                )
+                if (
+                    abs(fit[0] * (n[-1] - n[0])) > RATIO_TREND * abs(fit[1])
+                    and abs(fit[0]) > RATIO_T * se
+                ):
                     self._fit = fit
                 else:
                     self._fit = (0.0, float(np.mean(r[-10:])))
@@ -546,8 +585,9 @@ class Segmenter:
             return float(v.sum() / refv.sum())
         return float(v[keep].sum() / refv[keep].sum())
 
-    def _keep_components(self, filled: np.ndarray, ncomp: int, cr: np.ndarray
-                         ) -> tuple[np.ndarray, int, int]:
+    def _keep_components(
+        self, filled: np.ndarray, ncomp: int, cr: np.ndarray
+    ) -> tuple[np.ndarray, int, int]:
         """Separate openings must overlap the previous frame's orifice (leak channels
         pinch off the orifice; a particle that looks like the opening appears from
         nowhere), or come within the band of it and reach 0.6 of the orifice level
@@ -597,8 +637,10 @@ class Segmenter:
         seeds = cv2.compare(c, SEED_LEVEL, cv2.CMP_GT)
         cs = cv2.GaussianBlur(c, (0, 0), 0.8)
         th = cv2.subtract(cs, cv2.morphologyEx(cs, cv2.MORPH_OPEN, self.kr))
-        ridge = cv2.bitwise_and(cv2.compare(th, RIDGE_LEVEL, cv2.CMP_GT),
-                                cv2.compare(cs, 0.5 * DETECT_LEVEL, cv2.CMP_GT))
+        ridge = cv2.bitwise_and(
+            cv2.compare(th, RIDGE_LEVEL, cv2.CMP_GT),
+            cv2.compare(cs, 0.5 * DETECT_LEVEL, cv2.CMP_GT),
+        )
         # the ridge's crest only (not its shoulders): near the local maximum of the top-hat
         crest = cv2.compare(th, cv2.multiply(cv2.dilate(th, self.k1), 0.7), cv2.CMP_GE)
         ridge = cv2.bitwise_and(ridge, crest)
@@ -613,8 +655,14 @@ class Segmenter:
     def _unreadable(self, why: str) -> FrameResult:
         return FrameResult(np.nan, STATUS_UNREADABLE, f"unreadable: {why}", 0, None, None)
 
-    def _learn(self, cf: np.ndarray, g_s: float, filled: np.ndarray | None,
-               tracer_h: np.ndarray | None, A_lo: np.ndarray | None) -> None:
+    def _learn(
+        self,
+        cf: np.ndarray,
+        g_s: float,
+        filled: np.ndarray | None,
+        tracer_h: np.ndarray | None,
+        A_lo: np.ndarray | None,
+    ) -> None:
         """Update the shell model B from this frame's shell pixels."""
         cv2 = self.cv2
         x = cv2.multiply(cf, 1.0 / g_s)
@@ -626,12 +674,15 @@ class Segmenter:
         # threshold 1-2 noise sigmas below the shell level biased B upwards: -3 % on slit
         # frames at 10 grey levels of noise)
         crs = cv2.GaussianBlur(cr, (5, 5), 1.0)
-        ok = cv2.bitwise_and(cv2.compare(crs, LEARN_MAX_C, cv2.CMP_LT),
-                             cv2.compare(crs, TRACER_LEVEL, cv2.CMP_GT))
-        ok = cv2.subtract(cv2.bitwise_and(ok, self.one),
-                          cv2.dilate(cv2.bitwise_and(cv2.compare(crs, TRACER_LEVEL,
-                                                                 cv2.CMP_LE), self.one),
-                                     self.k2))
+        ok = cv2.bitwise_and(
+            cv2.compare(crs, LEARN_MAX_C, cv2.CMP_LT), cv2.compare(crs, TRACER_LEVEL, cv2.CMP_GT)
+        )
+        ok = cv2.subtract(
+            cv2.bitwise_and(ok, self.one),
+            cv2.dilate(
+                cv2.bitwise_and(cv2.compare(crs, TRACER_LEVEL, cv2.CMP_LE), self.one), self.k2
+            ),
+        )
         if filled is not None:
             # outside the orifice proper (the seeds) by the edge blur's reach: a glare
             # plateau that the detection grew into is learned, and leaves the mask
@@ -640,8 +691,7 @@ class Segmenter:
         # pixels (sensor noise / 3.5 per pixel; structure finer than ~2 px is smoothed)
         okf = ok.astype(np.float32)
         den = cv2.GaussianBlur(okf, (5, 5), 1.0)
-        x = cv2.divide(cv2.GaussianBlur(cv2.multiply(x, okf), (5, 5), 1.0),
-                       cv2.max(den, 1e-3))
+        x = cv2.divide(cv2.GaussianBlur(cv2.multiply(x, okf), (5, 5), 1.0), cv2.max(den, 1e-3))
         new = cv2.subtract(ok, self.seen)
         upd = cv2.addWeighted(self.B, 1 - LEARN_RATE, x, LEARN_RATE, 0.0)
         cv2.copyTo(upd, cv2.subtract(ok, new), self.B)
@@ -672,14 +722,15 @@ class Segmenter:
         if self._nc_k is None or self._nc_k[0] != sig:
             r = int(np.ceil(3 * sig))
             u = np.arange(-r, r + 1, dtype=np.float32)
-            g = np.exp(-u * u / (2 * sig ** 2)).astype(np.float32)
+            g = np.exp(-u * u / (2 * sig**2)).astype(np.float32)
             self._nc_k = (sig, g, (u * g).astype(np.float32), (u * u * g).astype(np.float32))
         _, g, ug, uug = self._nc_k
         bw = B * wgt
 
-        def f(img, kx, ky):   # float32 sums, Cramer's rule in float64 (it cancels)
-            return cv2.sepFilter2D(img, cv2.CV_32F, kx, ky,
-                                   borderType=cv2.BORDER_CONSTANT).astype(np.float64)
+        def f(img, kx, ky):  # float32 sums, Cramer's rule in float64 (it cancels)
+            return cv2.sepFilter2D(img, cv2.CV_32F, kx, ky, borderType=cv2.BORDER_CONSTANT).astype(
+                np.float64
+            )
 
         s0, sx, sy = f(wgt, g, g), f(wgt, ug, g), f(wgt, g, ug)
         sxx, sxy, syy = f(wgt, uug, g), f(wgt, ug, ug), f(wgt, g, uug)
@@ -690,7 +741,7 @@ class Segmenter:
         c02 = sx * sxy - sxx * sy
         det = s0 * c00 + sx * c01 + sy * c02
         num = b0 * c00 + bx * c01 + by * c02
-        good = (s0 > 0.05) & (np.abs(det) > 1e-6 * np.maximum(s0, 1e-9) ** 3 * sig ** 4)
+        good = (s0 > 0.05) & (np.abs(det) > 1e-6 * np.maximum(s0, 1e-9) ** 3 * sig**4)
         sol = np.divide(num, det, out=est0.astype(np.float64), where=good)
         lim = 0.5 * self.m.contrast
         return np.clip(sol, est0 - lim, est0 + lim)
@@ -738,8 +789,8 @@ class Segmenter:
         # far from any seen pixel: the previous value (the reference extrapolation)
         a = np.clip(den / 0.05, 0.0, 1.0)
         blend = a * est + (1 - a) * self.B[sub]
-        upd = np.zeros_like(unseen[sub])       # the inner box: its inputs are complete
-        upd[y - y0:y - y0 + h, x - x0:x - x0 + w] = unseen[y:y + h, x:x + w]
+        upd = np.zeros_like(unseen[sub])  # the inner box: its inputs are complete
+        upd[y - y0 : y - y0 + h, x - x0 : x - x0 + w] = unseen[y : y + h, x : x + w]
         cv2.copyTo(blend.astype(np.float32), upd, self.B[sub])
 
     def __call__(self, frame_roi: np.ndarray) -> FrameResult:
@@ -758,14 +809,19 @@ class Segmenter:
             return self._unreadable("featureless frame")
         cf = crop.astype(np.float32)
         if not hasattr(self, "_inv_c"):
-            self._inv_c = (1.0 / np.where(np.abs(m.orif_ref - m.shell_ref) > self.floor,
-                                          np.abs(m.orif_ref - m.shell_ref),
-                                          self.floor)).astype(np.float32)
+            self._inv_c = (
+                1.0
+                / np.where(
+                    np.abs(m.orif_ref - m.shell_ref) > self.floor,
+                    np.abs(m.orif_ref - m.shell_ref),
+                    self.floor,
+                )
+            ).astype(np.float32)
         # orifice level for the detection: the previous frame's gain ratio
         self._n += 1
         g_o = self._ratio() * g_s
-        A0 = cv2.multiply(self.B, g_s)                 # shell level (per pixel)
-        O = cv2.multiply(m.orif_ref, g_o)              # orifice level
+        A0 = cv2.multiply(self.B, g_s)  # shell level (per pixel)
+        O = cv2.multiply(m.orif_ref, g_o)  # orifice level
         D0 = cv2.subtract(O, A0)
         # contrast floor (glare or drift can bring the shell to the orifice level)
         fl = self.floor * g_s
@@ -780,8 +836,9 @@ class Segmenter:
             if self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0:
                 self._learn(cf, g_s, None, None, None)
                 self._learn_n, self._learn_area = self._n, 0.0
-            return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
-                               self._zeros, mask, (0, 0, 0, 0))
+            return FrameResult(
+                0.0, STATUS_CLOSED, "closed: no orifice pixels", 0, self._zeros, mask, (0, 0, 0, 0)
+            )
         tracer = cv2.compare(cr, TRACER_LEVEL, cv2.CMP_LT)
         tracer = cv2.bitwise_and(tracer, self.one)
         flags = 0
@@ -813,8 +870,15 @@ class Segmenter:
             if not cv2.countNonZero(filled):
                 self.prev_cov = self._zeros
                 self.prev_dil = None
-                return FrameResult(0.0, STATUS_CLOSED, "closed: no orifice pixels", 0,
-                                   self._zeros, filled, (0, 0, 0, 0))
+                return FrameResult(
+                    0.0,
+                    STATUS_CLOSED,
+                    "closed: no orifice pixels",
+                    0,
+                    self._zeros,
+                    filled,
+                    (0, 0, 0, 0),
+                )
         # learning is kept away only from the seeds of the orifice as measured (a
         # rejected spot of glare or texture is learned into B and fades)
         self._seeds = cv2.bitwise_and(self._seeds, filled)
@@ -832,8 +896,9 @@ class Segmenter:
         if self._core0 is None:
             self._core0 = n_core
         if n_core >= max(50, 0.25 * self._core0):
-            okc = cv2.bitwise_and(cv2.compare(cr, 0.8, cv2.CMP_GT),
-                                  cv2.compare(cr, 1.25, cv2.CMP_LT))
+            okc = cv2.bitwise_and(
+                cv2.compare(cr, 0.8, cv2.CMP_GT), cv2.compare(cr, 1.25, cv2.CMP_LT)
+            )
             # tracers and their blur halo out
             okc = cv2.subtract(okc, cv2.dilate(cv2.compare(cr, 0.8, cv2.CMP_LT), self.k2))
             okc = cv2.bitwise_and(okc, core)
@@ -847,7 +912,7 @@ class Segmenter:
                         del self._hist[0]
                     self._fit = None
                     O = cv2.multiply(m.orif_ref, g_o)
-        bbox = cv2.boundingRect(dil)     # holds every band pixel (and cov != 0)
+        bbox = cv2.boundingRect(dil)  # holds every band pixel (and cov != 0)
         bx, by, bw, bh = bbox
         # local shell level on the band's box: A = g_s (B + box mean of (I/g_s - B) over
         # the shell pixels: outside the band, not tracers nor their 2 px halo)
@@ -856,14 +921,21 @@ class Segmenter:
         cx1, cy1 = min(bx + bw + hw, self.w), min(by + bh + hw, self.h)
         sub = (slice(cy0, cy1), slice(cx0, cx1))
         ex0, ey0 = max(cx0 - 2, 0), max(cy0 - 2, 0)
-        tr_h = cv2.dilate(tracer[ey0:min(cy1 + 2, self.h), ex0:min(cx1 + 2, self.w)],
-                          self.k2)[cy0 - ey0:cy1 - ey0, cx0 - ex0:cx1 - ex0]
+        tr_h = cv2.dilate(tracer[ey0 : min(cy1 + 2, self.h), ex0 : min(cx1 + 2, self.w)], self.k2)[
+            cy0 - ey0 : cy1 - ey0, cx0 - ex0 : cx1 - ex0
+        ]
         shellw = cv2.subtract(self.one[sub], cv2.bitwise_or(dil[sub], tr_h))
         res = cv2.subtract(cv2.multiply(cf[sub], 1.0 / g_s), self.B[sub])
-        s1 = cv2.boxFilter(cv2.multiply(res, shellw, dtype=cv2.CV_32F), -1, self.box,
-                           normalize=False, borderType=cv2.BORDER_CONSTANT)
-        s2 = cv2.boxFilter(shellw, cv2.CV_32F, self.box, normalize=False,
-                           borderType=cv2.BORDER_CONSTANT)
+        s1 = cv2.boxFilter(
+            cv2.multiply(res, shellw, dtype=cv2.CV_32F),
+            -1,
+            self.box,
+            normalize=False,
+            borderType=cv2.BORDER_CONSTANT,
+        )
+        s2 = cv2.boxFilter(
+            shellw, cv2.CV_32F, self.box, normalize=False, borderType=cv2.BORDER_CONSTANT
+        )
         off = cv2.divide(s1, cv2.max(s2, 1.0))
         cv2.copyTo(self._zeros[sub], cv2.compare(s2, 2.0, cv2.CMP_LT), off)
         a_sub = cv2.multiply(cv2.add(self.B[sub], off), g_s)
@@ -882,7 +954,7 @@ class Segmenter:
             c = cv2.copyTo(cthr[ib], tr_mask[ib], c)
         c = cv2.min(cv2.max(c, CLIP_LO), CLIP_HI)
         cov_b = cov[ib]
-        cv2.copyTo(c, band[ib], cov_b)           # in place: cov_b is a view of cov
+        cv2.copyTo(c, band[ib], cov_b)  # in place: cov_b is a view of cov
         area = float(cov_b.sum(dtype=np.float64))
         # quality flags
         band_b = band[ib]
@@ -892,29 +964,34 @@ class Segmenter:
         if cv2.countNonZero(cv2.bitwise_and(filled, self.roi_px)):
             flags |= FLAG_ROI_EDGE
         crop_b = crop[ib]
-        sat = cv2.bitwise_or(cv2.compare(crop_b, vmax, cv2.CMP_GE),
-                             cv2.compare(crop_b, 0, cv2.CMP_LE))
+        sat = cv2.bitwise_or(
+            cv2.compare(crop_b, vmax, cv2.CMP_GE), cv2.compare(crop_b, 0, cv2.CMP_LE)
+        )
         dil_b = dil[ib]
         if cv2.countNonZero(cv2.bitwise_and(sat, dil_b)) > max(3, 0.002 * nb):
             flags |= FLAG_SATURATED
         # glare: the shell beside the edge far above its smooth level, or edge-band pixels
         # beyond the orifice level (a specular spot taken for the orifice)
-        glare = cv2.compare(cv2.multiply(cv2.subtract(A, cv2.multiply(
-            m.shell_coarse[ib], g_s)), self.sgn), 0.25 * m.contrast * g_s, cv2.CMP_GT)
-        beyond = cv2.compare(cv2.multiply(cv2.subtract(cf[ib], O[ib]), self.sgn),
-                             0.25 * m.contrast * g_s, cv2.CMP_GT)
+        glare = cv2.compare(
+            cv2.multiply(cv2.subtract(A, cv2.multiply(m.shell_coarse[ib], g_s)), self.sgn),
+            0.25 * m.contrast * g_s,
+            cv2.CMP_GT,
+        )
+        beyond = cv2.compare(
+            cv2.multiply(cv2.subtract(cf[ib], O[ib]), self.sgn), 0.25 * m.contrast * g_s, cv2.CMP_GT
+        )
         glare = cv2.bitwise_or(cv2.bitwise_and(glare, band_b), cv2.bitwise_and(beyond, dil_b))
         if cv2.countNonZero(glare) > max(3, 0.01 * nb):
             flags |= FLAG_GLARE
         lowc = cv2.compare(cv2.multiply(d1, self.sgn), 0.5 * m.contrast * g_s, cv2.CMP_LT)
-        if cv2.countNonZero(cv2.bitwise_and(cv2.bitwise_or(lowc, low[ib]), band_b)) \
-                > 0.1 * nb:
+        if cv2.countNonZero(cv2.bitwise_and(cv2.bitwise_or(lowc, low[ib]), band_b)) > 0.1 * nb:
             flags |= FLAG_LOW_CONTRAST
         self.prev_cov = cov
         # the shell model is updated every LEARN_EVERY frames, and on every frame while
         # the orifice changes fast (collapse: shell is uncovered every frame)
-        if (self._n - self._learn_n >= LEARN_EVERY
-                or abs(area - self._learn_area) > 0.03 * max(self._learn_area, 1.0)):
+        if self._n - self._learn_n >= LEARN_EVERY or abs(area - self._learn_area) > 0.03 * max(
+            self._learn_area, 1.0
+        ):
             self._learn(cf, g_s, filled, None, None)
             self._learn_n, self._learn_area = self._n, area
         return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, bbox, flags)

@@ -64,8 +64,10 @@ class FrameSource:
         declared = int(self.meta.get("container_frame_count") or 0)
         n = self._n_frames
         if n is not None and 0 < n < declared:
-            return (f"{self.path}: decoded {n} of the {declared} frames the container "
-                    "declares (the file may be truncated or damaged)")
+            return (
+                f"{self.path}: decoded {n} of the {declared} frames the container "
+                "declares (the file may be truncated or damaged)"
+            )
         return None
 
     @property
@@ -106,9 +108,14 @@ class FrameSource:
         return self.first_frame_number + np.arange(self.n_frames)
 
     # -- frames -------------------------------------------------------------------
-    def iter_frames(self, start: int | None = None, stop: int | None = None,
-                    step: int = 1, *, roi: tuple[int, int, int, int] | None = None
-                    ) -> Iterator[tuple[int, np.ndarray]]:
+    def iter_frames(
+        self,
+        start: int | None = None,
+        stop: int | None = None,
+        step: int = 1,
+        *,
+        roi: tuple[int, int, int, int] | None = None,
+    ) -> Iterator[tuple[int, np.ndarray]]:
         """Yield ``(position, frame)`` for positions ``start:stop:step`` (0-based).
 
         ``roi=(x, y, w, h)`` (pixels, top-left origin, rows top-down) yields only that
@@ -138,12 +145,13 @@ class FrameSource:
             raise ValueError(f"roi {roi} does not overlap the {self.width}x{self.height} frame")
         return x0, y0, x1 - x0, y1 - y0
 
-    def _iter_roi(self, start: int, stop: int | None, step: int,
-                  roi: tuple[int, int, int, int]) -> Iterator[tuple[int, np.ndarray]]:
+    def _iter_roi(
+        self, start: int, stop: int | None, step: int, roi: tuple[int, int, int, int]
+    ) -> Iterator[tuple[int, np.ndarray]]:
         """Default: decode whole frames and crop (readers override to decode less)."""
         x, y, w, h = roi
         for i, frame in self._iter(start, stop, step):
-            yield i, np.ascontiguousarray(frame[y:y + h, x:x + w])
+            yield i, np.ascontiguousarray(frame[y : y + h, x : x + w])
 
     def read(self, position: int) -> np.ndarray:
         """One frame by 0-based position (negative counts from the end).
@@ -163,7 +171,7 @@ class FrameSource:
     def __len__(self) -> int:
         return int(self.n_frames)
 
-    def __bool__(self) -> bool:   # a source is truthy even before its frames are counted
+    def __bool__(self) -> bool:  # a source is truthy even before its frames are counted
         return True
 
     def __getitem__(self, key):
@@ -180,14 +188,16 @@ class FrameSource:
                 out[j] = frame
                 got += 1
             if got != len(idx):
-                raise IndexError(f"{self.path}: only {got} of the {len(idx)} frames "
-                                 f"{key} could be decoded")
+                raise IndexError(
+                    f"{self.path}: only {got} of the {len(idx)} frames {key} could be decoded"
+                )
             return out if idx.step > 0 else out[::-1]
         try:
             i = operator.index(key)
         except TypeError:
-            raise TypeError(f"frame index must be an int or a slice, not "
-                            f"{type(key).__name__}") from None
+            raise TypeError(
+                f"frame index must be an int or a slice, not {type(key).__name__}"
+            ) from None
         return self.read(i)
 
     def __iter__(self) -> Iterator[np.ndarray]:
@@ -245,17 +255,30 @@ Sequence.register(FrameSource)
 class ArraySource(FrameSource):
     """Frames held in memory (tests, synthetic scenes)."""
 
-    def __init__(self, frames: np.ndarray, *, fps: float = 1000.0, first_frame_number: int = 0,
-                 bit_depth: int | None = None, path: str = "<array>"):
+    def __init__(
+        self,
+        frames: np.ndarray,
+        *,
+        fps: float = 1000.0,
+        first_frame_number: int = 0,
+        bit_depth: int | None = None,
+        path: str = "<array>",
+    ):
         frames = np.asarray(frames)
         if frames.ndim != 3:
             raise ValueError("frames must be (n, height, width)")
         self._frames = frames
-        super().__init__(path=path, format="array", width=frames.shape[2],
-                         height=frames.shape[1],
-                         bit_depth=bit_depth or frames.dtype.itemsize * 8,
-                         dtype=frames.dtype, fps_nominal=float(fps),
-                         first_frame_number=first_frame_number, _n_frames=frames.shape[0])
+        super().__init__(
+            path=path,
+            format="array",
+            width=frames.shape[2],
+            height=frames.shape[1],
+            bit_depth=bit_depth or frames.dtype.itemsize * 8,
+            dtype=frames.dtype,
+            fps_nominal=float(fps),
+            first_frame_number=first_frame_number,
+            _n_frames=frames.shape[0],
+        )
 
     def _iter(self, start, stop, step):
         stop = self._frames.shape[0] if stop is None else min(stop, self._frames.shape[0])
@@ -292,8 +315,11 @@ def refuse_output_into(video: str | Path, out: str | Path, *, option: str = "--o
         check = getattr(_FOLDER_READER[0], "output_collision", None)
         why = check(p, out) if check is not None else None
         if why:
-            raise ConfigError(f"{option} would change the input: {why}; choose another "
-                              "output path (or a name without an image suffix)", path=out)
+            raise ConfigError(
+                f"{option} would change the input: {why}; choose another "
+                "output path (or a name without an image suffix)",
+                path=out,
+            )
 
 
 def open_source(path: str | Path) -> FrameSource:
@@ -303,9 +329,11 @@ def open_source(path: str | Path) -> FrameSource:
     p = Path(path)
     if not p.exists():
         raise DataError("video not found", path=p)
-    if not p.is_dir() and not p.is_file():   # a FIFO or a device would block or never end
-        raise DataError("not a regular file (a pipe or device?): expected a video file or "
-                        "an image folder", path=p)
+    if not p.is_dir() and not p.is_file():  # a FIFO or a device would block or never end
+        raise DataError(
+            "not a regular file (a pipe or device?): expected a video file or an image folder",
+            path=p,
+        )
     if p.is_dir():
         if not _FOLDER_READER:
             raise DataError("image-folder reader not available", path=p)
@@ -314,5 +342,7 @@ def open_source(path: str | Path) -> FrameSource:
     if factory is None:
         raise DataError(
             f"unsupported video format '{p.suffix}' (supported: "
-            f"{', '.join(sorted(_READERS)) or 'none'}, or a folder of images)", path=p)
+            f"{', '.join(sorted(_READERS)) or 'none'}, or a folder of images)",
+            path=p,
+        )
     return factory(p)

@@ -145,38 +145,61 @@ class CineSource(FrameSource):
             raise
         except (OSError, ValueError, struct.error) as exc:
             self.close()
-            raise DataError(f"unreadable .cine file ({exc.__class__.__name__}: {exc})",
-                            path=p) from None
+            raise DataError(
+                f"unreadable .cine file ({exc.__class__.__name__}: {exc})", path=p
+            ) from None
 
     # -- header parsing -------------------------------------------------------------
     def _u(self, fmt: str, off: int):
         return struct.unpack_from(fmt, self._mm, off)
 
     def _parse(self, p: Path, size: int) -> None:
-        (typ, header_size, compression, version, first_movie, total_count, first_no,
-         count, off_bih, off_setup, off_offsets, trigger) = self._u("<2sHHHiIiIIIIQ", 0)
+        (
+            typ,
+            header_size,
+            compression,
+            version,
+            first_movie,
+            total_count,
+            first_no,
+            count,
+            off_bih,
+            off_setup,
+            off_offsets,
+            trigger,
+        ) = self._u("<2sHHHiIiIIIIQ", 0)
         if typ != b"CI":
-            raise DataError(f"not a Phantom .cine file (starts with {typ!r}, expected b'CI')",
-                            path=p)
-        for name, off, need in (("OffImageHeader", off_bih, BITMAPINFO_SIZE),
-                                ("OffSetup", off_setup, 144),
-                                ("OffImageOffsets", off_offsets, 8 * count)):
+            raise DataError(
+                f"not a Phantom .cine file (starts with {typ!r}, expected b'CI')", path=p
+            )
+        for name, off, need in (
+            ("OffImageHeader", off_bih, BITMAPINFO_SIZE),
+            ("OffSetup", off_setup, 144),
+            ("OffImageOffsets", off_offsets, 8 * count),
+        ):
             if off < HEADER_SIZE or off + need > size:
-                raise DataError(f"corrupt .cine header: {name} = {off} outside the file "
-                                f"({size} bytes; truncated?)", path=p)
+                raise DataError(
+                    f"corrupt .cine header: {name} = {off} outside the file "
+                    f"({size} bytes; truncated?)",
+                    path=p,
+                )
         if count == 0:
             raise DataError("the .cine file holds no images (ImageCount = 0)", path=p)
 
-        (bi_size, width, height, planes, bit_count, bi_comp,
-         bi_image_size) = self._u("<IiiHHII", off_bih)
+        (bi_size, width, height, planes, bit_count, bi_comp, bi_image_size) = self._u(
+            "<IiiHHII", off_bih
+        )
         if width <= 0 or height == 0 or width > 1 << 16 or abs(height) > 1 << 16:
             raise DataError(f"corrupt .cine image header: {width}x{height} pixels", path=p)
 
         setup = self._read_setup(off_setup, size)
         cfa = int(setup.get("CFA", 0))
         if compression == 1:
-            raise DataError("JPEG-compressed .cine (Compression = 1) is not supported; "
-                            "save the cine uncompressed from PCC", path=p)
+            raise DataError(
+                "JPEG-compressed .cine (Compression = 1) is not supported; "
+                "save the cine uncompressed from PCC",
+                path=p,
+            )
         if bit_count in (24, 48):
             kind = "rgb"  # interpolated colour: converted to grey on decode
         elif cfa & 0xFF and (bit_count in _GREY_BITS or bi_comp in (BI_PACKED_10, BI_PACKED_12)):
@@ -186,60 +209,78 @@ class CineSource(FrameSource):
         elif bit_count in _GREY_BITS or bi_comp in (BI_PACKED_10, BI_PACKED_12):
             kind = "grey"
         else:
-            raise DataError(f"unsupported .cine pixel format (biBitCount = {bit_count}, "
-                            f"biCompression = {bi_comp})", path=p)
+            raise DataError(
+                f"unsupported .cine pixel format (biBitCount = {bit_count}, "
+                f"biCompression = {bi_comp})",
+                path=p,
+            )
 
         # every image needs >= 8 bytes of annotation and >= 1 byte per pixel: a header
         # declaring more images than the file can hold is refused before anything is
         # allocated (a sparse 8 KB file "holding" 1e9 images)
         min_image = 8 + width * abs(height)
         if count * min_image > size - HEADER_SIZE:
-            raise DataError(f"corrupt .cine header: ImageCount = {count:,} images of "
-                            f"{width}x{abs(height)} pixels need at least "
-                            f"{count * min_image:,} bytes, the file has {size:,}", path=p)
+            raise DataError(
+                f"corrupt .cine header: ImageCount = {count:,} images of "
+                f"{width}x{abs(height)} pixels need at least "
+                f"{count * min_image:,} bytes, the file has {size:,}",
+                path=p,
+            )
         self._offsets = np.frombuffer(self._mm, dtype="<i8", count=count, offset=off_offsets)
         self._data_off = np.empty(count, dtype=np.int64)
         image_size = None
         for k0 in range(0, count, _OFFSET_CHUNK):  # bounded temporaries per chunk
-            offs = self._offsets[k0:k0 + _OFFSET_CHUNK].astype(np.int64)
+            offs = self._offsets[k0 : k0 + _OFFSET_CHUNK].astype(np.int64)
             bad = (offs < HEADER_SIZE) | (offs + 8 > size)
             if np.any(bad):
                 k = int(np.argmax(bad))
-                raise DataError(f"corrupt or truncated .cine: image {k0 + k} offset "
-                                f"{int(offs[k])} is outside the file ({size} bytes)", path=p)
+                raise DataError(
+                    f"corrupt or truncated .cine: image {k0 + k} offset "
+                    f"{int(offs[k])} is outside the file ({size} bytes)",
+                    path=p,
+                )
             idx4 = offs[:, None] + np.arange(4)
             ann = self._buf[idx4].copy().view("<u4").ravel().astype(np.int64)
             bad = (ann < 8) | (offs + ann > size)
             if np.any(bad):
                 k = int(np.argmax(bad))
-                raise DataError(f"corrupt or truncated .cine: image {k0 + k} has annotation "
-                                f"size {int(ann[k])}", path=p)
+                raise DataError(
+                    f"corrupt or truncated .cine: image {k0 + k} has annotation size {int(ann[k])}",
+                    path=p,
+                )
             isz = self._buf[(offs + ann - 4)[:, None] + np.arange(4)].copy().view("<u4")
             isz = isz.ravel().astype(np.int64)
             ends = offs + ann + isz
             if np.any(ends > size):
                 k = int(np.argmax(ends > size))
-                raise DataError(f"truncated .cine: image {k0 + k} (of {count}) ends at byte "
-                                f"{int(ends[k])}, beyond the end of the file ({size} bytes)",
-                                path=p)
-            self._data_off[k0:k0 + offs.size] = offs + ann
+                raise DataError(
+                    f"truncated .cine: image {k0 + k} (of {count}) ends at byte "
+                    f"{int(ends[k])}, beyond the end of the file ({size} bytes)",
+                    path=p,
+                )
+            self._data_off[k0 : k0 + offs.size] = offs + ann
             if image_size is None:
                 image_size = int(isz[0])
             if np.any(isz != image_size):
-                raise DataError("corrupt .cine: images have different sizes "
-                                f"({min(int(isz.min()), image_size)}.."
-                                f"{max(int(isz.max()), image_size)} bytes)", path=p)
+                raise DataError(
+                    "corrupt .cine: images have different sizes "
+                    f"({min(int(isz.min()), image_size)}.."
+                    f"{max(int(isz.max()), image_size)} bytes)",
+                    path=p,
+                )
 
         h = abs(height)
         npix = width * h
         # container: from biCompression, else (as PCC and pims do) from the image size
         if kind == "rgb":
             packed, container = 0, 8 if bit_count == 24 else 16
-        elif bi_comp == BI_PACKED_10 or (bi_comp == BI_RGB and image_size * 8 == npix * 10
-                                         and bit_count != 8):
+        elif bi_comp == BI_PACKED_10 or (
+            bi_comp == BI_RGB and image_size * 8 == npix * 10 and bit_count != 8
+        ):
             packed, container = 10, 16
-        elif bi_comp == BI_PACKED_12 or (bi_comp == BI_RGB and image_size * 8 == npix * 12
-                                         and bit_count != 8):
+        elif bi_comp == BI_PACKED_12 or (
+            bi_comp == BI_RGB and image_size * 8 == npix * 12 and bit_count != 8
+        ):
             packed, container = 12, 16
         elif bi_comp == BI_RGB and bit_count in (8, 16):
             packed, container = 0, bit_count
@@ -252,16 +293,21 @@ class CineSource(FrameSource):
         channels = 3 if kind == "rgb" else 1
         if packed:
             if (npix * packed) % 8 or image_size < npix * packed // 8:
-                raise DataError(f"corrupt .cine: packed {packed}-bit image of {width}x{h} "
-                                f"needs {npix * packed // 8} bytes, ImageSize = {image_size}",
-                                path=p)
+                raise DataError(
+                    f"corrupt .cine: packed {packed}-bit image of {width}x{h} "
+                    f"needs {npix * packed // 8} bytes, ImageSize = {image_size}",
+                    path=p,
+                )
             stride = width * packed // 8
         else:
             row = width * channels * container // 8
             stride = image_size // h if image_size % h == 0 else row
             if stride < row or image_size < stride * h:
-                raise DataError(f"corrupt .cine: {width}x{h} {container}-bit image needs "
-                                f"{row * h} bytes, ImageSize = {image_size}", path=p)
+                raise DataError(
+                    f"corrupt .cine: {width}x{h} {container}-bit image needs "
+                    f"{row * h} bytes, ImageSize = {image_size}",
+                    path=p,
+                )
         self._packed = packed
         self._container = container
         self._channels = channels
@@ -281,26 +327,39 @@ class CineSource(FrameSource):
         self._trigger = int(trigger)
         self._first_movie = first_movie
         self._total_count = total_count
-        tags = self._read_tags(off_setup + setup.get("Length", 0), off_offsets, count,
-                               first_no - first_movie)
+        tags = self._read_tags(
+            off_setup + setup.get("Length", 0), off_offsets, count, first_no - first_movie
+        )
         self._time64 = tags.get("time")
         self.has_timestamps = self._time64 is not None
         self._exposure = tags.get("exposure")
-        super().__init__(path=str(p), format="cine", width=int(width), height=int(h),
-                         bit_depth=int(bit_depth),
-                         dtype=np.dtype(np.uint8 if container == 8 else np.uint16),
-                         fps_nominal=float(fps), first_frame_number=int(first_no),
-                         _n_frames=int(count))
+        super().__init__(
+            path=str(p),
+            format="cine",
+            width=int(width),
+            height=int(h),
+            bit_depth=int(bit_depth),
+            dtype=np.dtype(np.uint8 if container == 8 else np.uint16),
+            fps_nominal=float(fps),
+            first_frame_number=int(first_no),
+            _n_frames=int(count),
+        )
         self.meta = {
-            "header_version": int(version), "compression": int(compression),
-            "bi_bit_count": int(bit_count), "bi_compression": int(bi_comp),
-            "bi_height": int(height), "packed_bits": int(packed),
-            "rows_bottom_up": bool(self._bottom_up), "cfa": cfa,
+            "header_version": int(version),
+            "compression": int(compression),
+            "bi_bit_count": int(bit_count),
+            "bi_compression": int(bi_comp),
+            "bi_height": int(height),
+            "packed_bits": int(packed),
+            "rows_bottom_up": bool(self._bottom_up),
+            "cfa": cfa,
             "colour_converted_to_grey": kind in ("rgb", "cfa"),
             "setup_length": int(setup.get("Length", 0)),
             "software_version": setup.get("SoftwareVersion"),
-            "flip_v": setup.get("bFlipV"), "flip_h": setup.get("bFlipH"),
-            "total_image_count": int(total_count), "first_movie_image": int(first_movie),
+            "flip_v": setup.get("bFlipV"),
+            "flip_h": setup.get("bFlipH"),
+            "total_image_count": int(total_count),
+            "first_movie_image": int(first_movie),
             "timestamps_from": tags.get("time_tag"),
             "annotation_size": int(ann[0]),
         }
@@ -339,7 +398,7 @@ class CineSource(FrameSource):
                 if n_items == count:
                     out["time"], out["time_tag"] = items.copy(), TAG_TIME_TOTAL
                 elif n_items >= self._total_count and 0 <= k0 and k0 + count <= n_items:
-                    out["time"], out["time_tag"] = items[k0:k0 + count].copy(), TAG_TIME_TOTAL
+                    out["time"], out["time_tag"] = items[k0 : k0 + count].copy(), TAG_TIME_TOTAL
             elif typ == TAG_EXPOSURE and (block_size - 8) // 4 >= count:
                 out["exposure"] = np.frombuffer(self._mm, "<u4", count, pos + 8) / 2.0**32
             pos += block_size
@@ -377,10 +436,10 @@ class CineSource(FrameSource):
         h = self.height
         if self._packed:
             nbytes = self.width * h * self._packed // 8
-            buf = self._buf[o:o + nbytes]
+            buf = self._buf[o : o + nbytes]
             flat = unpack_10bit(buf) if self._packed == 10 else unpack_12bit(buf)
             return flat.reshape(h, self.width)
-        rows = self._buf[o:o + self._stride * h].reshape(h, self._stride)
+        rows = self._buf[o : o + self._stride * h].reshape(h, self._stride)
         row = self.width * self._channels * self._container // 8
         rows = rows[:, :row]
         if self._container == 16:
@@ -400,8 +459,9 @@ class CineSource(FrameSource):
             import cv2
 
             k = np.array([0.25, 0.5, 0.25])
-            return cv2.sepFilter2D(np.ascontiguousarray(a), -1, k, k,
-                                   borderType=cv2.BORDER_REFLECT_101)
+            return cv2.sepFilter2D(
+                np.ascontiguousarray(a), -1, k, k, borderType=cv2.BORDER_REFLECT_101
+            )
         if self._channels == 3:  # interpolated colour, stored BGR -> grey (luma)
             import cv2
 
@@ -422,7 +482,7 @@ class CineSource(FrameSource):
         n = self.n_frames
         stop = n if stop is None else min(stop, n)
         for i in range(start, stop, step):  # memory-mapped view: only the ROI rows are read
-            yield i, np.array(self._raw(i)[y:y + h, x:x + w], order="C")
+            yield i, np.array(self._raw(i)[y : y + h, x : x + w], order="C")
 
     def read(self, position: int) -> np.ndarray:
         n = self.n_frames

@@ -31,8 +31,7 @@ _DIGITS = re.compile(r"(\d+)")
 def natural_key(name: str) -> tuple:
     """Sort key: digit runs as integers, the rest case-folded (``a2`` < ``a10``)."""
     parts = _DIGITS.split(name)
-    return tuple((0, int(t), "") if k % 2 else (1, 0, t.casefold())
-                 for k, t in enumerate(parts))
+    return tuple((0, int(t), "") if k % 2 else (1, 0, t.casefold()) for k, t in enumerate(parts))
 
 
 def is_frame_name(name: str) -> bool:
@@ -99,16 +98,25 @@ class FolderSource(FrameSource):
         files = sorted((e.name for e in entries if is_frame_name(e.name)), key=natural_key)
         if not files:
             other = len(entries)
-            raise DataError("no image files in the folder (expected numbered "
-                            f"{'/'.join(s.lstrip('.') for s in IMAGE_SUFFIXES)} files"
-                            + (f"; found {other} other file(s))" if other else "; it is empty)"),
-                            path=p)
+            raise DataError(
+                "no image files in the folder (expected numbered "
+                f"{'/'.join(s.lstrip('.') for s in IMAGE_SUFFIXES)} files"
+                + (f"; found {other} other file(s))" if other else "; it is empty)"),
+                path=p,
+            )
         self._files = [p / f for f in files]
         first = self._load(0, check=False)
-        super().__init__(path=str(p), format="folder", width=int(first.shape[1]),
-                         height=int(first.shape[0]), bit_depth=first.dtype.itemsize * 8,
-                         dtype=first.dtype, fps_nominal=float("nan"), first_frame_number=0,
-                         _n_frames=len(self._files))
+        super().__init__(
+            path=str(p),
+            format="folder",
+            width=int(first.shape[1]),
+            height=int(first.shape[0]),
+            bit_depth=first.dtype.itemsize * 8,
+            dtype=first.dtype,
+            fps_nominal=float("nan"),
+            first_frame_number=0,
+            _n_frames=len(self._files),
+        )
         self.meta = {"first_file": files[0], "last_file": files[-1]}
 
     def _load(self, i: int, *, check: bool = True) -> np.ndarray:
@@ -119,13 +127,15 @@ class FolderSource(FrameSource):
         if img is None:
             raise DataError("not a readable image (OpenCV could not decode it)", path=f)
         if img.dtype not in (np.uint8, np.uint16):
-            raise DataError(f"unsupported pixel type {img.dtype} (expected 8- or 16-bit)",
-                            path=f)
+            raise DataError(f"unsupported pixel type {img.dtype} (expected 8- or 16-bit)", path=f)
         img = _grey(img)
         if check and (img.shape != (self.height, self.width) or img.dtype != self.dtype):
-            raise DataError(f"image is {img.shape[1]}x{img.shape[0]} {img.dtype}, but the "
-                            f"first image ({self._files[0].name}) is "
-                            f"{self.width}x{self.height} {self.dtype}", path=f)
+            raise DataError(
+                f"image is {img.shape[1]}x{img.shape[0]} {img.dtype}, but the "
+                f"first image ({self._files[0].name}) is "
+                f"{self.width}x{self.height} {self.dtype}",
+                path=f,
+            )
         return img
 
     #: the reader's own collision rule (:func:`valvectl.video.sources.base.refuse_output_into`)

@@ -77,8 +77,11 @@ class OpenCVSource(FrameSource):
             cap = cv2.VideoCapture(str(p), cv2.CAP_FFMPEG)
             try:
                 if not cap.isOpened():
-                    raise DataError("cannot open as a video (OpenCV/FFmpeg could not read "
-                                    "the container or codec)", path=p)
+                    raise DataError(
+                        "cannot open as a video (OpenCV/FFmpeg could not read "
+                        "the container or codec)",
+                        path=p,
+                    )
                 fps = float(cap.get(cv2.CAP_PROP_FPS) or float("nan"))
                 container_count = int(cap.get(cv2.CAP_PROP_FRAME_COUNT) or 0)
                 ok, bgr = cap.read()
@@ -104,7 +107,7 @@ class OpenCVSource(FrameSource):
                     if max_err <= 2:
                         self._mode, self._lut = "raw", lut
             first = raw if self._mode == "raw" else grey_ref
-            self._decode_mode = self._mode       # FFmpeg decoding: the fallback
+            self._decode_mode = self._mode  # FFmpeg decoding: the fallback
             jpg = self._probe_jpeg(p, first)
             if jpg is not None:
                 self._mode, first = "jpeg", jpg
@@ -112,14 +115,25 @@ class OpenCVSource(FrameSource):
             fps = float("nan")
         h, w = first.shape
         dtype = np.dtype(first.dtype)
-        super().__init__(path=str(p), format=p.suffix.lower().lstrip(".") or "video",
-                         width=int(w), height=int(h), bit_depth=dtype.itemsize * 8,
-                         dtype=dtype, fps_nominal=fps, first_frame_number=0)
-        self.meta = {"container_frame_count": container_count,
-                     "grey_from": {"jpeg": "JPEG luma (libjpeg, packets)",
-                                   "raw": "luma plane"}.get(self._mode, "BGR2GRAY"),
-                     "luma_range": ("limited->full" if self._lut is not None else "full")
-                     if self._mode == "raw" else None}
+        super().__init__(
+            path=str(p),
+            format=p.suffix.lower().lstrip(".") or "video",
+            width=int(w),
+            height=int(h),
+            bit_depth=dtype.itemsize * 8,
+            dtype=dtype,
+            fps_nominal=fps,
+            first_frame_number=0,
+        )
+        self.meta = {
+            "container_frame_count": container_count,
+            "grey_from": {"jpeg": "JPEG luma (libjpeg, packets)", "raw": "luma plane"}.get(
+                self._mode, "BGR2GRAY"
+            ),
+            "luma_range": ("limited->full" if self._lut is not None else "full")
+            if self._mode == "raw"
+            else None,
+        }
 
     def _probe_raw(self, p: Path) -> np.ndarray | None:
         cv2 = self._cv2
@@ -224,7 +238,7 @@ class OpenCVSource(FrameSource):
             n_index = self.meta["container_frame_count"]
             while stop is None or i < stop:
                 if i < start or (i - start) % step:  # skip: no conversion (no decoding
-                    ok = cap.grab()                   # at all for packets)
+                    ok = cap.grab()  # at all for packets)
                     fr = True
                 else:
                     if mode == "raw":  # OpenCV logs a note on raw retrieves until printed once
@@ -238,7 +252,7 @@ class OpenCVSource(FrameSource):
                             fr = None
                 if not ok or fr is None:
                     if mode != "jpeg" or (not ok and i >= n_index):
-                        break   # the end of the stream (or a frame FFmpeg cannot decode)
+                        break  # the end of the stream (or a frame FFmpeg cannot decode)
                     # a packet libjpeg cannot decode (or an empty one): FFmpeg from here on
                     mode = self._decode_mode
                     cap = ffmpeg_from(i)

@@ -46,8 +46,9 @@ class TiffSource(FrameSource):
         try:
             self._tif = tifffile.TiffFile(p)
         except Exception as exc:  # noqa: BLE001 - tifffile raises many types on bad files
-            raise DataError(f"not a readable TIFF file ({exc.__class__.__name__}: {exc})",
-                            path=p) from None
+            raise DataError(
+                f"not a readable TIFF file ({exc.__class__.__name__}: {exc})", path=p
+            ) from None
         finally:
             log.setLevel(level)
         try:
@@ -59,8 +60,7 @@ class TiffSource(FrameSource):
             raise
         except Exception as exc:  # noqa: BLE001
             self.close()
-            raise DataError(f"unreadable TIFF ({exc.__class__.__name__}: {exc})",
-                            path=p) from None
+            raise DataError(f"unreadable TIFF ({exc.__class__.__name__}: {exc})", path=p) from None
 
     def _check_sample_type(self, p: Path) -> None:
         """Refuse float/signed samples by name (tifffile may describe such a stack
@@ -70,9 +70,11 @@ class TiffSource(FrameSource):
         except (IndexError, TypeError, ValueError, AttributeError):
             return
         if dtype.kind != "u" or dtype.itemsize not in (1, 2):
-            raise DataError(f"unsupported TIFF sample type {dtype} (expected 8- or 16-bit "
-                            "unsigned grey; convert e.g. with numpy/tifffile to uint16)",
-                            path=p)
+            raise DataError(
+                f"unsupported TIFF sample type {dtype} (expected 8- or 16-bit "
+                "unsigned grey; convert e.g. with numpy/tifffile to uint16)",
+                path=p,
+            )
 
     def _check_complete(self, p: Path) -> None:
         """A stack that declares more frames (tifffile's shape metadata, ImageJ's
@@ -98,8 +100,11 @@ class TiffSource(FrameSource):
         finally:
             log.setLevel(level)
         if declared is not None and n_pages < declared:
-            raise DataError(f"truncated or damaged TIFF: {declared} frames declared, only "
-                            f"{n_pages} readable page(s)", path=p)
+            raise DataError(
+                f"truncated or damaged TIFF: {declared} frames declared, only "
+                f"{n_pages} readable page(s)",
+                path=p,
+            )
 
     def _setup(self, p: Path) -> None:
         tif = self._tif
@@ -109,8 +114,10 @@ class TiffSource(FrameSource):
         axes, shape = s.axes, tuple(s.shape)
         dtype = np.dtype(s.dtype)
         if dtype.kind != "u" or dtype.itemsize not in (1, 2):
-            raise DataError(f"unsupported TIFF sample type {dtype} (expected 8- or 16-bit "
-                            "unsigned grey)", path=p)
+            raise DataError(
+                f"unsupported TIFF sample type {dtype} (expected 8- or 16-bit unsigned grey)",
+                path=p,
+            )
         if axes.endswith("S") and shape[-1] in (3, 4):
             self._colour, h, w = "last", shape[-3], shape[-2]
             lead = shape[:-3]
@@ -151,12 +158,23 @@ class TiffSource(FrameSource):
         except (TypeError, ValueError, ZeroDivisionError):
             pass
         self._native = dtype.newbyteorder("=")
-        super().__init__(path=str(p), format="tiff", width=int(w), height=int(h),
-                         bit_depth=int(bits), dtype=self._native, fps_nominal=fps,
-                         first_frame_number=0, _n_frames=n)
-        self.meta = {"axes": axes, "shape": list(shape),
-                     "access": "memory map" if self._mm is not None else "per page",
-                     "colour_converted_to_grey": self._colour is not None}
+        super().__init__(
+            path=str(p),
+            format="tiff",
+            width=int(w),
+            height=int(h),
+            bit_depth=int(bits),
+            dtype=self._native,
+            fps_nominal=fps,
+            first_frame_number=0,
+            _n_frames=n,
+        )
+        self.meta = {
+            "axes": axes,
+            "shape": list(shape),
+            "access": "memory map" if self._mm is not None else "per page",
+            "colour_converted_to_grey": self._colour is not None,
+        }
 
     def _page(self, i: int) -> np.ndarray:
         if self._mm is not None:
@@ -167,8 +185,10 @@ class TiffSource(FrameSource):
         if self._colour is not None:
             a = _rgb_to_grey(a)
         if a.shape != (self.height, self.width):
-            raise DataError(f"TIFF page {i} has shape {a.shape}, expected "
-                            f"{(self.height, self.width)}", path=self.path)
+            raise DataError(
+                f"TIFF page {i} has shape {a.shape}, expected {(self.height, self.width)}",
+                path=self.path,
+            )
         return a
 
     def _iter(self, start: int, stop: int | None, step: int) -> Iterator[tuple[int, np.ndarray]]:
@@ -185,7 +205,7 @@ class TiffSource(FrameSource):
         n = self.n_frames
         stop = n if stop is None else min(stop, n)
         for i in range(start, stop, step):
-            yield i, np.array(self._mm[i, y:y + h, x:x + w], dtype=self._native, order="C")
+            yield i, np.array(self._mm[i, y : y + h, x : x + w], dtype=self._native, order="C")
 
     def read(self, position: int) -> np.ndarray:
         n = self.n_frames
