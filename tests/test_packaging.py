@@ -289,7 +289,9 @@ def test_figures_without_a_checkout(inst, tmp_path):
     )
     assert (figs / "figS_saddle_node.png").stat().st_size > 1000
     listing = json.loads(_run([vc, "figures", "list", "--json"], cwd=work, env=env).stdout)
-    assert len(listing) == 15
+    from valvectl.figures.registry import FIGURES
+
+    assert len(listing) == len(FIGURES) >= 15  # the paper's 15 and those beyond it
     mk = _run(
         [vc, "figures", "makefile", "--scenes", scenes, "--build", build], cwd=work, env=env
     ).stdout
