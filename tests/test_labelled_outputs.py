@@ -245,3 +245,20 @@ def test_load_gives_every_group(sensors_h5):
     assert len(o["sensors/log/rejected"]) == res.n_rejected
     p = load(out, engine="pandas")["sensors"]
     assert len(p) == res.t.size and p.index.name == "t"
+
+
+def test_pulse_has_amp_and_omega(tmp_path):
+    from valvectl.app.pulse import PulseScanConfig, pulse_scan
+    from valvectl.io.pulse_h5 import read_pulse_scan
+
+    out = tmp_path / "p.h5"
+    cfg = PulseScanConfig(amp=(0.0, 0.2), omega=(0.5, 1.0, 2.0), tol=1e-3, n_scan=8)
+    r = pulse_scan(cfg, out=out, checkpoint=False)
+    ds = _open(out, "pulse")
+    assert set(ds.dims) == {"amp", "omega"}
+    np.testing.assert_array_equal(ds["amp"].values, [0.0, 0.2])
+    np.testing.assert_array_equal(ds["omega"].values, [0.5, 1.0, 2.0])
+    assert ds["U0_c"].dims == ("amp", "omega") and len(ds.to_dataframe()) == 6
+    np.testing.assert_array_equal(ds["U0_c"].values, r.u0_c)
+    back = read_pulse_scan(out)  # the reader ignores the NXdata attributes
+    assert "NX_class" not in back.attrs and back.u0_c.shape == (2, 3)

@@ -24,7 +24,17 @@ from typing import Any
 import numpy as np
 
 from valvectl.errors import DataError
-from valvectl.io.h5 import decode_attrs, h5_output, open_h5, put, set_attrs
+from valvectl.io.h5 import (
+    NX_ATTRS,
+    attach_dims,
+    decode_attrs,
+    h5_output,
+    open_h5,
+    put,
+    put_coord,
+    set_attrs,
+    set_nxdata,
+)
 from valvectl.provenance import Provenance
 
 GROUP = "pulse"
@@ -47,44 +57,67 @@ def write_pulse_scan(
     """Write the scan atomically (``h5_output``)."""
     with h5_output(path, provenance, root_attrs=root_attrs) as f:
         g = f.create_group(GROUP)
-        put(
+        put_coord(
             g,
             "amp",
             np.asarray(amp, dtype=float),
             units="1",
+            long_name="relative pulse amplitude A",
             description="relative pulse amplitude A: U = U0 (1 + A sin(Omega tau + phase))",
         )
-        put(
+        put_coord(
             g,
             "omega",
             np.asarray(omega, dtype=float),
             units="1",
+            long_name="pulse angular frequency Omega",
             description="pulse angular frequency Omega in tau units (rad per tau)",
         )
-        put(
-            g,
-            "U0_c",
-            np.asarray(u0_c, dtype=float),
-            units="1",
-            description="(nA, nOmega) critical mean flow: smallest U0 closing by t_max "
-            "(first crossing of the scan); inf = none up to the scan's top",
+        grid = []  # (amp, omega) datasets: labelled on both coordinates
+        grid.append(
+            put(
+                g,
+                "U0_c",
+                np.asarray(u0_c, dtype=float),
+                units="1",
+                description="(nA, nOmega) critical mean flow: smallest U0 closing by t_max "
+                "(first crossing of the scan); inf = none up to the scan's top",
+                long_name="critical mean flow U0_c",
+            )
         )
-        put(
-            g,
-            "monotone",
-            np.asarray(monotone, dtype=np.int8),
-            units="1",
-            description="1: every scan point above the first closing one closes",
+        grid.append(
+            put(
+                g,
+                "monotone",
+                np.asarray(monotone, dtype=np.int8),
+                units="1",
+                description="1: every scan point above the first closing one closes",
+                long_name="closing set is one tail",
+            )
         )
-        put(
-            g,
-            "n_breaks",
-            np.asarray(n_breaks, dtype=np.int64),
-            units="1",
-            description="open scan points above the first closing one",
+        grid.append(
+            put(
+                g,
+                "n_breaks",
+                np.asarray(n_breaks, dtype=np.int64),
+                units="1",
+                description="open scan points above the first closing one",
+                long_name="open scan points above the first closing one",
+            )
         )
         with np.errstate(invalid="ignore"):
-            put(g, "U0_c_over_U0_star", np.asarray(u0_c, dtype=float) / u0_star, units="1")
+            grid.append(
+                put(
+                    g,
+                    "U0_c_over_U0_star",
+                    np.asarray(u0_c, dtype=float) / u0_star,
+                    units="1",
+                    long_name="U0_c / U0_star",
+                )
+            )
+        for ds in grid:
+            attach_dims(ds, "amp", "omega")
+        set_nxdata(g, "U0_c", ["amp", "omega"])
         set_attrs(g, {"U0_star": float(u0_star), **attrs})
 
 
@@ -105,7 +138,7 @@ def read_pulse_scan(path: str | os.PathLike) -> PulseScanFile:
         omega = np.asarray(g["omega"][...], dtype=float)
         u0c = np.asarray(g["U0_c"][...], dtype=float)
         mono = np.asarray(g["monotone"][...]).astype(bool)
-        attrs = decode_attrs(g.attrs)
+        attrs = {k: v for k, v in decode_attrs(g.attrs).items() if k not in NX_ATTRS}
     if u0c.shape != (amp.size, omega.size) or mono.shape != u0c.shape:
         raise DataError(
             f"/pulse/U0_c has shape {u0c.shape}, expected ({amp.size}, {omega.size}) (amp x omega)",
