@@ -1,4 +1,4 @@
-"""Fuzzing every (non-video) command's options (issue 16, "done when"): hostile and
+"""Fuzzing every command's options (issue 16, "done when"): hostile and
 ordinary values -- NaN, +-inf, 0, negatives, subnormals, 1e308, huge integers, text --
 one to three options at a time, in-process.
 
@@ -180,6 +180,34 @@ COMMANDS = {
             "--seed": _ints("3"),
         },
     ),
+    "pulse-scan": (
+        ["--amp", "0.1", "--omega", "1", "--t-max", "20", "--tol", "1e-2", "--json"],
+        {
+            **MODEL,
+            "--amp": _floats("0.1,0.2", "0:0.3:2"),
+            "--omega": _floats("0.5,2", "0.25:4:2"),
+            "--t-max": _floats("20"),
+            "--tol": _floats("1e-2", "1e-3"),
+            "--phase": _floats("1.5"),
+        },
+    ),
+    "analyze-video": (
+        ["{video}", "--out", "{tmp}/v.h5", "--json"],
+        {
+            "--mm-per-px": _floats("0.05"),
+            "--fps": _floats("1000", "30"),
+            "--band-px": _ints("3", "8"),
+            "--closed-frac": _floats("0.1"),
+            "--reference": _ints("0", "5"),
+            "--frames": st.sampled_from(["0:10", "5:", ":8:2", "10:0", "x", "0:0", "-3:", "::0"]),
+            "--roi": st.sampled_from(["auto", "0,0,10,10", "-1,0,5,5", "x", "0,0,0,0"]),
+            "--polarity": st.sampled_from(["auto", "bright", "dark", "sideways"]),
+        },
+    ),
+    "extract": (
+        ["{video}", "--out", "{tmp}/f.h5"],
+        {"--frames": st.sampled_from(["0:10", "5:", ":8:2", "10:0", "x", "0:0", "-3:", "::0"])},
+    ),
     "params": (
         [str(CONE), "--json"],
         {"--seide-form": st.sampled_from(["as_written", "annulus", "annulus_nu0", "bogus"])},
@@ -224,7 +252,24 @@ def files(tmp_path_factory):
             main(argv)
         STATE.quiet = False
         assert exc.value.code in (0, None), argv
-    return {"sim": d / "sim.h5", "sensors": d / "sensors.h5"}
+    with contextlib.redirect_stderr(io.StringIO()), pytest.raises(SystemExit) as exc:
+        main(
+            [
+                "-q",
+                "synth",
+                "video",
+                "--kind",
+                "oscillation",
+                "--n-frames",
+                "24",
+                "--out",
+                str(d / "video"),
+            ]
+        )
+    STATE.quiet = False
+    assert exc.value.code in (0, None)
+    video = sorted((d / "video").glob("*.avi"))[0]
+    return {"sim": d / "sim.h5", "sensors": d / "sensors.h5", "video": video}
 
 
 def _finite(obj) -> bool:
