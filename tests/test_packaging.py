@@ -299,3 +299,27 @@ def test_figures_without_a_checkout(inst, tmp_path):
     code = [p for p in rule.split() if p.endswith(".py")]
     assert code and all(Path(p).is_relative_to(bindir.parent) for p in code), rule
     assert any(p.endswith("valvectl/figures/steps/model.py") for p in code)
+
+
+def test_docs_api_examples_run_with_the_installed_wheel(inst, tmp_path):
+    """docs/api.md's blocks, in one script, by the wheel's interpreter, in a folder
+    outside the checkout holding only sample_data/ and configs/ (issue 12)."""
+    import re
+
+    bindir, _work, env = inst
+    probe = "import xarray, h5netcdf"
+    if _run([bindir / "python", "-c", probe], cwd=tmp_path, env=env, check=False).returncode:
+        pytest.skip("xarray/h5netcdf not installed beside the wheel")
+    root = Path(__file__).resolve().parents[1]
+    doc = (root / "docs" / "api.md").read_text()
+    blocks = re.findall(r"^```python\n(.*?)^```", doc, flags=re.S | re.M)
+    assert blocks
+    for d in ("sample_data", "configs"):
+        (tmp_path / d).symlink_to(root / d)
+    (tmp_path / "out").mkdir()
+    script = tmp_path / "api_walk.py"
+    script.write_text("\n\n".join(blocks))
+    r = _run([bindir / "python", script], cwd=tmp_path, env=env)
+    assert "mL/s" in r.stdout and "mm^2" in r.stdout
+    assert (tmp_path / "out" / "quicklook.png").stat().st_size > 5000
+    assert (tmp_path / "out" / "sim.h5").exists() and (tmp_path / "out" / "rigid.h5").exists()
