@@ -233,22 +233,25 @@ def ingest_logs(
         vals, fidx, lines, spans = [], [], [], []
         for i in idx:
             pl = parsed[i]
-            v = np.full((pl.values.shape[0], len(cols)), np.nan)
-            for j, c in enumerate(cols):
-                if c in pl.columns:
-                    v[:, j] = pl.column(c)
+            order = [pl.columns.index(c) if c in pl.columns else -1 for c in cols]
+            if order == list(range(pl.values.shape[1])):
+                v = pl.values  # the log's columns are the stream's: no copy (the common case)
+            elif min(order) >= 0:
+                v = pl.values[:, order]
+            else:
+                v = np.full((pl.values.shape[0], len(cols)), np.nan)
+                for j, o in enumerate(order):
+                    if o >= 0:
+                        v[:, j] = pl.values[:, o]
             vals.append(v)
             fidx.append(np.full(pl.values.shape[0], i))
             lines.append(pl.line_number)
             spans.append(pl.spans)
-        return _Stream(
-            idx,
-            cols,
-            np.concatenate(vals),
-            np.concatenate(fidx),
-            np.concatenate(lines),
-            np.concatenate(spans),
-        )
+
+        def joined(parts):  # one log: its arrays as they are (no concatenation copy)
+            return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+        return _Stream(idx, cols, joined(vals), joined(fidx), joined(lines), joined(spans))
 
     def clock(st: _Stream):
         st = _check_range(st, st.cols, rig, files, rej)
