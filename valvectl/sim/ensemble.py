@@ -99,42 +99,8 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
     block = max(4 * LANES, -(-n // threads))
     nz = job.noise
     sigma, sigma_q = nz.kernel_amplitudes()
-    if job.pulse is not None:  # issue 15: the separate pulsatile code path
-        from valvectl.sim.kernel import run_chunk_pulse
-
-        pc, ps = job.pulse.arrays()
-        return run_chunk_pulse(
-            float(job.u0[chunk.iu]),
-            job.stream(chunk.iu),
-            chunk.r0,
-            chunk.r1,
-            job.seed,
-            nz.code,
-            METHOD_CODE[job.method],
-            sigma,
-            nz.tau_c,
-            nz.spike_amp,
-            nz.spike_t,
-            nz.spike_width,
-            job.pulse.omega,
-            job.pulse.phase,
-            pc,
-            ps,
-            job.params.abar,
-            job.params.zeta,
-            job.params.lam,
-            job.dt,
-            job.n_steps,
-            job.t_max,
-            job.x_div,
-            sigma_q,
-        )
-    return run_chunk_lanes(
-        float(job.u0[chunk.iu]),
-        job.stream(chunk.iu),
-        chunk.r0,
-        chunk.r1,
-        job.seed,
+    p = job.params
+    noise = (
         nz.code,
         METHOD_CODE[job.method],
         sigma,
@@ -142,17 +108,17 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
         nz.spike_amp,
         nz.spike_t,
         nz.spike_width,
-        job.params.abar,
-        job.params.zeta,
-        job.params.lam,
-        job.dt,
-        job.n_steps,
-        job.t_max,
-        job.x_div,
-        LANES,
-        block,
-        sigma_q,
     )
+    model = (p.abar, p.zeta, p.lam, job.dt, job.n_steps, job.t_max, job.x_div)
+    runs = (float(job.u0[chunk.iu]), job.stream(chunk.iu), chunk.r0, chunk.r1, job.seed)
+    if job.pulse is not None:  # issue 15: the separate pulsatile code path
+        from valvectl.sim.kernel import run_chunk_pulse
+
+        pc, ps = job.pulse.arrays()
+        return run_chunk_pulse(
+            *runs, *noise, job.pulse.omega, job.pulse.phase, pc, ps, *model, sigma_q
+        )
+    return run_chunk_lanes(*runs, *noise, *model, LANES, block, sigma_q)
 
 
 Executor = Callable[
