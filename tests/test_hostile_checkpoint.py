@@ -13,33 +13,13 @@ import sys
 import time
 from pathlib import Path
 
-import h5py
 import numpy as np
+from _procs import SIM, VALVECTL, read_t_wait
 
 from valvectl.io.lock import lock_path
 from valvectl.scale.checkpoint import checkpoint_dir
 
-VALVECTL = [sys.executable, "-c", "from valvectl.cli.app import main; main()"]
-# ~24 chunks of ~0.05-0.1 s on 2 cores: long enough to act after the first one
-SIM = [
-    "simulate",
-    "--u0",
-    "0.2,0.26",
-    "--n-runs",
-    "12000",
-    "--chunk-runs",
-    "1000",
-    "--t-max",
-    "80",
-    "--seed",
-    "5",
-]
 SMALL = ["simulate", "--u0", "0.28,0.3", "--n-runs", "400", "--chunk-runs", "100", "--t-max", "40"]
-
-
-def _tw(path: Path) -> np.ndarray:
-    with h5py.File(path, "r") as f:
-        return f["sim/t_wait"][:]
 
 
 # the first writer: the real CLI in its own process, each chunk slowed to 0.5 s so that
@@ -106,7 +86,7 @@ def test_second_concurrent_run_is_refused_naming_the_holder_and_stale_lock_taken
     assert not lock_path(out).exists() and not checkpoint_dir(out).exists()
     plain = tmp_path / "plain.h5"
     assert invoke_cli(*SIM, "--no-checkpoint", "--out", plain)[0] == 0
-    np.testing.assert_array_equal(_tw(out), _tw(plain))
+    np.testing.assert_array_equal(read_t_wait(out), read_t_wait(plain))
 
 
 def _interrupted(invoke_cli, monkeypatch, interrupt_after, out, *args, n=2):
@@ -136,7 +116,7 @@ def test_chunk_of_another_seed_in_the_folder_is_recomputed(
     assert "reused 1 of 8 chunks" in err.replace("\n", " ")
     ref = tmp_path / "ref.h5"
     assert invoke_cli(*SMALL, "--seed", "2", "--no-checkpoint", "--out", ref)[0] == 0
-    np.testing.assert_array_equal(_tw(b), _tw(ref))
+    np.testing.assert_array_equal(read_t_wait(b), read_t_wait(ref))
 
 
 def test_keyless_partial_left_by_a_killed_run_does_not_block_the_rerun(
@@ -150,7 +130,7 @@ def test_keyless_partial_left_by_a_killed_run_does_not_block_the_rerun(
     assert "starting fresh" in err
     ref = tmp_path / "ref.h5"
     assert invoke_cli(*SMALL, "--seed", "3", "--no-checkpoint", "--out", ref)[0] == 0
-    np.testing.assert_array_equal(_tw(out), _tw(ref))
+    np.testing.assert_array_equal(read_t_wait(out), read_t_wait(ref))
     assert not checkpoint_dir(out).exists()
 
 
@@ -178,8 +158,8 @@ def test_crafted_chunks_of_the_wrong_shape_are_recomputed(
     assert err.count("wrong shape") == 2 and "reused 1 of 8 chunks" in err.replace("\n", " ")
     ref = tmp_path / "ref.h5"
     assert invoke_cli(*SMALL, "--seed", "4", "--no-checkpoint", "--out", ref)[0] == 0
-    np.testing.assert_array_equal(_tw(out), _tw(ref))
-    assert not np.any(_tw(out) == 7.0)
+    np.testing.assert_array_equal(read_t_wait(out), read_t_wait(ref))
+    assert not np.any(read_t_wait(out) == 7.0)
 
 
 _HOLD = """

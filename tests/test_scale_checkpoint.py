@@ -5,39 +5,17 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import sys
 import time
-from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
+from _procs import SIM, VALVECTL, read_t_wait
 
 from valvectl.errors import ConfigError
 from valvectl.scale.checkpoint import ChunkCheckpoint, checkpoint_dir, checkpointed
 from valvectl.scale.executors import local_executor
 from valvectl.sim.ensemble import Chunk
-
-VALVECTL = [sys.executable, "-c", "from valvectl.cli.app import main; main()"]
-# ~24 chunks of ~0.05-0.1 s on 2 cores: long enough to kill after the first one
-SIM = [
-    "simulate",
-    "--u0",
-    "0.2,0.26",
-    "--n-runs",
-    "12000",
-    "--chunk-runs",
-    "1000",
-    "--t-max",
-    "80",
-    "--seed",
-    "5",
-]
-
-
-def _tw(path: Path) -> np.ndarray:
-    with h5py.File(path, "r") as f:
-        return f["sim/t_wait"][:]
 
 
 def _cli(*args, **kw) -> subprocess.CompletedProcess:
@@ -73,17 +51,17 @@ def test_sigkill_mid_run_then_resume_equals_plain_and_dask(tmp_path, invoke_cli)
     assert code == 0, err
     assert f"reused {n_done} of 24 chunks" in err.replace("\n", " ")
     assert not part.exists()  # removed after the output
-    resumed = _tw(out)
+    resumed = read_t_wait(out)
 
     plain = tmp_path / "plain.h5"
     assert invoke_cli(*SIM, "--no-checkpoint", "--workers", "1", "--out", plain)[0] == 0
-    np.testing.assert_array_equal(resumed, _tw(plain))  # exact, not approximate
+    np.testing.assert_array_equal(resumed, read_t_wait(plain))  # exact, not approximate
 
     pytest.importorskip("distributed")
     dask_out = tmp_path / "dask.h5"
     r = _cli("-q", *SIM, "--scheduler", "local", "--workers", "2", "--out", dask_out)
     assert r.returncode == 0, r.stderr
-    np.testing.assert_array_equal(resumed, _tw(dask_out))
+    np.testing.assert_array_equal(resumed, read_t_wait(dask_out))
 
 
 def test_real_sigint_while_the_kernel_runs(tmp_path, invoke_cli):
@@ -141,7 +119,7 @@ def test_ctrl_c_keeps_finished_chunks_and_resume_matches(
     assert code == 0 and "reused 3 of 8 chunks" in err
     ref = tmp_path / "ref.h5"
     assert invoke_cli(*args, "--no-checkpoint", "--out", ref)[0] == 0
-    np.testing.assert_array_equal(_tw(out), _tw(ref))
+    np.testing.assert_array_equal(read_t_wait(out), read_t_wait(ref))
 
 
 def test_changed_parameter_discards_the_old_checkpoint(
@@ -159,7 +137,7 @@ def test_changed_parameter_discards_the_old_checkpoint(
     assert "removed, starting fresh" in err and "reused" not in err
     ref = tmp_path / "ref.h5"
     assert invoke_cli(*args, "--seed", "2", "--no-checkpoint", "--out", ref)[0] == 0
-    np.testing.assert_array_equal(_tw(out), _tw(ref))
+    np.testing.assert_array_equal(read_t_wait(out), read_t_wait(ref))
 
 
 def test_foreign_folder_at_checkpoint_path_is_refused(invoke_cli, tmp_path):
