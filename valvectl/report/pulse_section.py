@@ -11,33 +11,36 @@ from pathlib import Path
 import numpy as np
 
 #: artifacts this section reads (add to the report's NEEDS)
-NEEDS = (("pulsatile", "scan"), ("pulsatile", "phase"))
+SCENE = "pulsatile"
+NEEDS = ((SCENE, "scan"), (SCENE, "phase"))
 
 
 def _read(build: Path):
-    import h5py
+    """The two artifacts' numbers, through the report's one artifact reader (absent:
+    None; damaged: a DataError naming the file, as for every other section)."""
+    from valvectl.io.artifacts import Artifacts
 
-    scan, phase = build / "pulsatile" / "scan.h5", build / "pulsatile" / "phase.h5"
-    if not (scan.exists() and phase.exists()):
-        return None
-    try:
-        with h5py.File(scan, "r") as f, h5py.File(phase, "r") as g:
-            s = f["pulse"]
-            out = {
-                "amp": s["amp"][...],
-                "omega": s["omega"][...],
-                "ratio": s["U0_c_over_U0_star"][...],
-                "mono": s["monotone"][...],
-                "U0_star": float(s.attrs["U0_star"]),
-                "U0_sn": float(s.attrs["U0_saddle_node"]),
-                "omega_per_s": float(s.attrs["omega_per_s"]),
-                "bpm": g["sim/bpm"][...],
-                "om_b": g["sim/pulse_omega"][...],
-                "phase": g["sim/closure_phase"][...],
-                "pulse_amp": float(g["sim"].attrs["pulse_amp"]),
-            }
-    except (OSError, KeyError, RuntimeError, TypeError, ValueError):
-        return None
+    with Artifacts(build, missing_ok=True) as art:
+        if not all(art.exists(*need) for need in NEEDS):
+            return None
+        s = art.attrs(SCENE, "scan", "pulse")
+        g = art.attrs(SCENE, "phase", "sim")
+        out = {
+            "amp": art.get(SCENE, "scan", "pulse/amp"),
+            "omega": art.get(SCENE, "scan", "pulse/omega"),
+            "ratio": art.get(SCENE, "scan", "pulse/U0_c_over_U0_star"),
+            "mono": art.get(SCENE, "scan", "pulse/monotone"),
+            "bpm": art.get(SCENE, "phase", "sim/bpm"),
+            "om_b": art.get(SCENE, "phase", "sim/pulse_omega"),
+            "phase": art.get(SCENE, "phase", "sim/closure_phase"),
+        }
+        if s is None or g is None or any(v is None for v in out.values()):
+            return None
+        for k, src in (("U0_star", s), ("U0_sn", s), ("omega_per_s", s), ("pulse_amp", g)):
+            key = {"U0_sn": "U0_saddle_node"}.get(k, k)
+            if key not in src:
+                return None
+            out[k] = float(src[key])
     return out
 
 
