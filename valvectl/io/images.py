@@ -128,3 +128,43 @@ def write_tiff_stack(
     kw = {"compression": "zlib"} if compress else {}
     with atomic_path(Path(path)) as tmp:
         tifffile.imwrite(tmp, np.asarray(frames), photometric="minisblack", **kw)
+
+
+def write_avi_lossless(path: str | os.PathLike, frames: np.ndarray, fps: float) -> None:
+    """Grey uint8 frames (n, h, w) -> lossless FFV1 AVI (OpenCV's FFmpeg writer),
+    atomically; read back before it is renamed into place (frame count and the first
+    frame bit for bit), else ``DataError`` and nothing is written."""
+    import cv2
+
+    frames = np.asarray(frames)
+    if frames.dtype != np.uint8 or frames.ndim != 3:
+        raise ValueError("FFV1 AVI needs grey uint8 frames (n, h, w)")
+    if not 0 < fps <= AVI_MAX_FPS:
+        raise ValueError(f"AVI frame rate must be in (0, {AVI_MAX_FPS:g}] frames/s")
+    n, h, w = frames.shape
+    with atomic_path(path) as tmp, _opencv_silent():
+        vw = cv2.VideoWriter(
+            str(tmp), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*"FFV1"), float(fps), (w, h),
+            isColor=False,
+        )
+        if not vw.isOpened():
+            raise DataError("OpenCV could not open an FFV1 AVI writer", path=path)
+        try:
+            for f in frames:
+                vw.write(np.ascontiguousarray(f))
+        finally:
+            vw.release()
+        declared, stored = count_video_frames(tmp)
+        cap = cv2.VideoCapture(str(tmp), cv2.CAP_FFMPEG)
+        ok, first = cap.read()
+        cap.release()
+        if (
+            stored != n
+            or not ok
+            or not np.array_equal(first[..., 0] if first.ndim == 3 else first, frames[0])
+        ):
+            raise DataError(
+                f"could not write the lossless video: {stored} of {n} frames stored, or "
+                "the first frame does not read back; nothing was written",
+                path=path,
+            )

@@ -49,10 +49,18 @@ class Condition:
     quality: tuple[int, int] = (95, 95)
     note: str = ""
     expect_flag: bool = False  # the condition must be flagged
+    # --- second round (issue 13 item 1): the rest unchanged for the conditions above ---
+    n_frames: int | None = None  # frames (None: the caller's, default 120)
+    fmt: str = "memory"  # "memory" (ArraySource) or a real file read by the real reader:
+    # "avi_mjpg" | "avi_ffv1" | "tiff" | "cine" | "cine_packed12"
 
 
 def _u(rng, a, b):
     return float(rng.uniform(a, b))
+
+
+def _polarity(rng) -> dict:
+    return {"polarity": "dark" if rng.random() < 0.5 else "bright"}
 
 
 CONDITIONS: dict[str, Condition] = {
@@ -157,15 +165,124 @@ CONDITIONS: dict[str, Condition] = {
     ]
 }
 
+NEW_CONDITIONS: dict[str, Condition] = {
+    c.name: c
+    for c in [
+        Condition(
+            "motion_blur",
+            lambda g: {"exposure": _u(g, 0.5, 1.0), "n_frames": int(g.integers(40, 81))},
+            note="shutter open 50-100% of the frame interval (8 supersampled sub-frames "
+            "averaged; truth = their mean raster), 40-80 frames: the collapse takes "
+            "6-12 frames, its edge moves up to ~5 px per frame",
+        ),
+        Condition(
+            "shake",
+            lambda g: {"shake_px": _u(g, 0.5, 2.0)},
+            note="camera shake: whole-frame sub-pixel shift per frame, largest 0.5-2 px "
+            "(25-45 Hz vibration + jitter; truth shifted with it)",
+        ),
+        Condition(
+            "ellipse",
+            lambda g: {"aspect": _u(g, 1.1, 1.4), "aspect_angle": _u(g, 0, math.pi)},
+            note="elliptical rest shape, axis ratio 1.1-1.4, random orientation "
+            "(area-keeping stretch of the whole shape, slit included)",
+        ),
+        Condition(
+            "flicker_strong",
+            lambda g: {"flicker": _u(g, 0.08, 0.2)},
+            note="LED flicker 8-20% (100 Hz + random per frame; default scenes 0-5%)",
+        ),
+        Condition(
+            "bubbles",
+            lambda g: {"n_bubbles": int(g.integers(5, 31)), "bubble_radius_px": (2.0, 5.0)},
+            note="5-30 bubbles: bright or dark discs, radius 2-5 px, contrast 50-90%, "
+            "drifting 0.1-0.6 px/frame mostly upwards",
+        ),
+        Condition(
+            "tracers_big",
+            lambda g: {"n_tracers": int(g.integers(0, 41)), "tracer_radius_px": _u(g, 1.0, 5.0)},
+            note="0-40 tracers, radius 1-5 px",
+        ),
+        Condition("size_128", lambda g: {}, size=128, r0=(20.0, 40.0), note="r0 20-40 px, 128x128"),
+        Condition("size_256", lambda g: {}, size=256, r0=(40.0, 90.0), note="r0 40-90 px, 256x256"),
+        Condition(
+            "size_512",
+            lambda g: {"slit_width_px": _u(g, 3.0, 6.0)},
+            size=512,
+            r0=(80.0, 170.0),
+            n_frames=60,
+            note="r0 80-170 px, 512x512, 60 frames",
+        ),
+        Condition(
+            "size_1024",
+            lambda g: {"slit_width_px": _u(g, 3.0, 6.0), "ss": 4},
+            size=1024,
+            r0=(100.0, 200.0),
+            n_frames=40,
+            note="r0 100-200 px, 1024x1024, 40 frames (supersampling 4)",
+        ),
+        Condition(
+            "avi_mjpg",
+            lambda g: {"_quality": int(g.integers(30, 91))},
+            fmt="avi_mjpg",
+            note="Motion-JPEG AVI file, quality 30-90, read by the valvectl reader",
+        ),
+        Condition(
+            "avi_ffv1",
+            lambda g: {},
+            fmt="avi_ffv1",
+            note="lossless FFV1 AVI file (what OpenCV's FFmpeg writes here)",
+        ),
+        Condition(
+            "tiff16",
+            lambda g: {"bit_depth": 16, "noise": _u(g, 100.0, 500.0), **_polarity(g)},
+            fmt="tiff",
+            note="16-bit multi-page TIFF, noise 100-500, either polarity",
+        ),
+        Condition(
+            "tiff12",
+            lambda g: {"bit_depth": 12, "noise": _u(g, 8.0, 32.0), **_polarity(g)},
+            fmt="tiff",
+            note="12-bit values in a 16-bit TIFF, noise 8-32, either polarity",
+        ),
+        Condition(
+            "cine12",
+            lambda g: {"bit_depth": 12, "noise": _u(g, 8.0, 32.0), **_polarity(g)},
+            fmt="cine",
+            note="Phantom .cine, 12-bit in a 16-bit container (RealBPP 12), noise 8-32",
+        ),
+        Condition(
+            "cine12_packed",
+            lambda g: {"bit_depth": 12, "noise": _u(g, 8.0, 32.0), **_polarity(g)},
+            fmt="cine_packed12",
+            note="Phantom .cine, packed 12-bit pixels",
+        ),
+        Condition("cine8", lambda g: _polarity(g), fmt="cine", note="Phantom .cine, 8-bit"),
+        Condition(
+            "touching",
+            lambda g: {"_edge_gap": _u(g, -1.0, 1.5)},
+            note="the rest edge -1..+1.5 px from the frame's left edge (touching it; "
+            "must be flagged or refused where the area is cut)",
+            expect_flag=True,
+        ),
+    ]
+}
+CONDITIONS.update(NEW_CONDITIONS)
+
 FAST_SUBSET = ("baseline", "glare_edge", "glare_centre", "drift_shell", "outside")
 
 
 def scene_for(
-    cond: Condition | str, seed: int, *, n_frames: int = 120, size: int | None = None
+    cond: Condition | str, seed: int, *, n_frames: int | None = None, size: int | None = None
 ) -> tuple[VideoScene, int | None]:
-    """The scene of ``cond`` for ``seed`` (and the JPEG quality, None = lossless)."""
+    """The scene of ``cond`` for ``seed`` (and the JPEG quality, None = lossless).
+
+    ``n_frames``: None = the condition's (default 120); a condition that draws its own
+    frame count keeps it."""
     if isinstance(cond, str):
         cond = CONDITIONS[cond]
+    if n_frames is None:
+        n_frames = cond.n_frames or 120
     rng = np.random.default_rng([seed, 13])
     size = cond.size if size is None else size
     r0 = _u(rng, *cond.r0) * (size / cond.size if size != cond.size else 1.0)
@@ -175,6 +292,10 @@ def scene_for(
     out_frac = over.pop("_outside", None)
     if out_frac is not None:  # the orifice's edge beyond the frame's left edge
         cx = r0 * (1 - out_frac)
+    gap = over.pop("_edge_gap", None)
+    if gap is not None:  # the rest edge ``gap`` px inside the frame's left pixel edge
+        cx = r0 - 0.5 + gap
+    q_file = over.pop("_quality", None)
     base = VideoScene(
         kind="closure",
         n_frames=n_frames,
@@ -198,7 +319,7 @@ def scene_for(
         seed=int(seed),
     )
     q = int(rng.integers(cond.quality[0], cond.quality[1] + 1)) if cond.codec == "mjpg" else None
-    return replace(base, **over), q
+    return replace(base, **over), (q if q_file is None else q_file)
 
 
 def _jpeg(frames: np.ndarray, quality: int) -> np.ndarray:
@@ -214,10 +335,53 @@ def _jpeg(frames: np.ndarray, quality: int) -> np.ndarray:
 
 def render_condition(cond: Condition | str, seed: int, **kw) -> tuple[Rendered, np.ndarray]:
     """(rendered truth, frames as the analysis sees them: after the codec)."""
+    cond = CONDITIONS[cond] if isinstance(cond, str) else cond
     sc, q = scene_for(cond, seed, **kw)
     r = render(sc)
-    frames = r.frames if q is None else _jpeg(r.frames, q)
+    frames = r.frames if (q is None or cond.fmt != "memory") else _jpeg(r.frames, q)
     return r, frames
+
+
+FILE_SUFFIX = {
+    "avi_mjpg": ".avi",
+    "avi_ffv1": ".avi",
+    "tiff": ".tif",
+    "cine": ".cine",
+    "cine_packed12": ".cine",
+}
+
+
+def write_condition_file(
+    fmt: str, frames: np.ndarray, folder, *, fps: float, bit_depth: int, quality: int | None
+):
+    """Write the rendered ``frames`` as a real file of format ``fmt`` (through
+    :mod:`valvectl.io`) in ``folder``; returns its path."""
+    from pathlib import Path
+
+    path = Path(folder) / f"battery{FILE_SUFFIX[fmt]}"
+    if fmt == "avi_mjpg":
+        from valvectl.io.images import write_avi_mjpg
+
+        write_avi_mjpg(path, frames, fps, quality=95 if quality is None else quality)
+    elif fmt == "avi_ffv1":
+        from valvectl.io.images import write_avi_lossless
+
+        write_avi_lossless(path, frames, fps)
+    elif fmt == "tiff":
+        from valvectl.io.images import write_tiff_stack
+
+        write_tiff_stack(path, frames)
+    elif fmt in ("cine", "cine_packed12"):
+        from valvectl.io.cine_writer import write_cine
+
+        if fmt == "cine_packed12":
+            write_cine(path, frames, packed=12, frame_rate=int(fps))
+        else:
+            bits = 8 if frames.dtype == np.uint8 else 16
+            write_cine(path, frames, bits=bits, real_bpp=bit_depth, frame_rate=int(fps))
+    else:
+        raise ValueError(f"unknown battery file format {fmt!r}")
+    return path
 
 
 def score(
@@ -237,7 +401,7 @@ def score(
     below = np.flatnonzero(a_t < 0.1 * a_t[0])
     true_close = int(below[0]) if below.size else -1
     cl_err = None if (true_close < 0 or closure_frame < 0) else closure_frame - true_close
-    return {
+    out = {
         "area_rms": float(np.sqrt(np.mean(rel**2))),
         "area_max": float(np.abs(rel).max()),
         "ds_rms": float(np.sqrt(np.mean(ds**2)) / max(d_t.max(), 1e-9)),
@@ -245,29 +409,59 @@ def score(
         "true_close": true_close,
         "flagged": float(np.mean(quality != 0)) if quality is not None else float("nan"),
     }
+    if quality is not None:  # the frames a user would trust: no quality flag
+        ok = np.asarray(quality)[sel] == 0
+        r_ok = rel[ok]
+        out["n_unflagged"] = int(ok.sum())
+        out["area_rms_unflagged"] = float(np.sqrt(np.mean(r_ok**2))) if r_ok.size else 0.0
+        out["area_max_unflagged"] = float(np.abs(r_ok).max()) if r_ok.size else 0.0
+    return out
 
 
 def run_condition(
     cond: Condition | str, seed: int, *, analyze_kw: dict | None = None, **kw
 ) -> dict:
-    """Render, analyse (in memory) and score one condition with one seed.
+    """Render, analyse and score one condition with one seed.
 
-    A refusal (``DataError``, e.g. an orifice cut by the frame edge) is scored as
-    ``refused`` with the message."""
+    ``fmt == "memory"``: the frames go to :func:`valvectl.video.analyze.analyze` through
+    an ``ArraySource`` (after the in-memory JPEG round trip for ``codec="mjpg"``); any
+    other format is written as a real file to a temporary folder and analysed by
+    :func:`valvectl.app.video.analyze_video` (the real reader, the app's warnings).
+    ``warnings``: the quality warnings a user sees (``valvectl.video.quality.warnings``
+    / the app's Reporter). A refusal (``DataError``, e.g. an orifice cut by the frame
+    edge) is scored as ``refused`` with the message."""
     from valvectl.errors import DataError
-    from valvectl.video.analyze import analyze
-    from valvectl.video.sources import ArraySource
 
     cond = CONDITIONS[cond] if isinstance(cond, str) else cond
+    sc, q = scene_for(cond, seed, **kw)
     truth, frames = render_condition(cond, seed, **kw)
     try:
-        res = analyze(ArraySource(frames, fps=truth.scene.fps), **(analyze_kw or {}))
+        if cond.fmt == "memory":
+            from valvectl.video.analyze import analyze
+            from valvectl.video.quality import warnings
+            from valvectl.video.sources import ArraySource
+
+            res = analyze(ArraySource(frames, fps=truth.scene.fps), **(analyze_kw or {}))
+            msgs = warnings(res.frame, res.quality)
+        else:
+            import tempfile
+
+            from valvectl.app.report import Collecting
+            from valvectl.app.video import analyze_video
+
+            col = Collecting()
+            with tempfile.TemporaryDirectory(prefix="vbattery-") as d:
+                path = write_condition_file(
+                    cond.fmt, frames, d, fps=sc.fps, bit_depth=sc.bit_depth, quality=q
+                )
+                res = analyze_video(path, reporter=col.reporter, **(analyze_kw or {})).analysis
+            msgs = [m for m in col.warnings if "frames flagged" in m]
     except DataError as exc:
         return {"condition": cond.name, "seed": seed, "refused": str(exc)}
     out = score(
         truth, res.area_px2, res.dS_px2, res.closure.frame_close, getattr(res, "quality", None)
     )
-    return {"condition": cond.name, "seed": seed, "refused": None, **out}
+    return {"condition": cond.name, "seed": seed, "refused": None, **out, "warnings": len(msgs)}
 
 
 def battery(names: Iterable[str], seeds: Iterable[int], **kw) -> list[dict]:
