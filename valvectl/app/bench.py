@@ -26,6 +26,7 @@ SECTIONS = (
     "startup",
     "pulse",
     "identify",
+    "video_battery",
 )
 #: plots larger than this are linked from ``out``, not copied beside BENCHMARKS.md
 MAX_IMG_BYTES = 200_000
@@ -50,6 +51,22 @@ def parse_sections(only: str | None) -> tuple[str, ...]:
     return sections
 
 
+def parse_seeds(text: str | None) -> tuple[int, ...] | None:
+    """``--battery-seeds``: a comma list of non-negative integers (None: fresh seeds)."""
+    if text is None:
+        return None
+    try:
+        seeds = tuple(int(s) for s in text.split(","))
+    except ValueError:
+        seeds = ()
+    if not seeds or min(seeds) < 0:
+        raise ConfigError(
+            f"option --battery-seeds = {text!r}: expected a comma list of non-negative "
+            "integers, e.g. 701,702,703"
+        )
+    return seeds
+
+
 @dataclass(frozen=True)
 class BenchConfig:
     out: Path  # folder for the JSON and PNG files
@@ -57,6 +74,7 @@ class BenchConfig:
     sections: tuple[str, ...] = SECTIONS
     markdown: Path | None = None  # also write this BENCHMARKS.md
     command: str = "valvectl bench"  # as printed in BENCHMARKS.md
+    battery_seeds: tuple[int, ...] | None = None  # video_battery (None: 3 fresh seeds)
 
 
 @dataclass
@@ -167,6 +185,17 @@ def _video_analyze() -> str:
     return va.markdown(va.run(), "valvectl bench (valvectl.bench.video_analyze.run())")
 
 
+def _video_battery(seeds, info) -> str:  # issue 13: the randomised condition battery
+    from valvectl.bench import video_battery as vb
+
+    def progress(r: dict, dt: float) -> None:
+        what = "refused" if r["refused"] else f"area RMS {r['area_rms']:.2%}"
+        info(f"  {r['condition']} seed {r['seed']}: {what} ({dt:.1f} s)")
+
+    rec = vb.run(seeds, progress=progress)
+    return vb.markdown(rec, "valvectl bench (valvectl.bench.video_battery.run())")
+
+
 def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
     """Run the sections of ``cfg``; files under ``cfg.out`` (and ``cfg.markdown``)."""
     if cfg.out.exists() and not cfg.out.is_dir():
@@ -238,6 +267,7 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
         ("video_analyze", "video", _video_analyze),
         ("pulse", "pulse", _pulse),
         ("identify", "identify", _identify),
+        ("video_battery", "video_battery", lambda: _video_battery(cfg.battery_seeds, info)),
     ):
         if name not in sections:
             results[key] = (None, "section not selected (--only)")

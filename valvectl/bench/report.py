@@ -318,6 +318,7 @@ def build(
             "identify",
             "Identification: `identify` on 7 trials x 500 frames (valvectl/bench/identify.py)",
         ),
+        ("video_battery", "Video condition battery (valvectl/bench/video_battery.py)"),
     ):
         body, reason = results.get(key, (None, "not run"))
         lines += section_other(title, body, reason)

@@ -20,6 +20,11 @@ def bench(
     markdown: Path = O(None, "--markdown"),
     only: str = O(None, "--only", help="Comma list of sections: " + ",".join(SECTIONS) + " [all]."),
     json_out: bool = O(False, "--json"),
+    battery_seeds: str = O(
+        None,
+        "--battery-seeds",
+        help="Comma list of seeds for the video_battery section [3 fresh seeds].",
+    ),
 ) -> None:
     """Benchmarks: work-precision of the integrators (error against run time, default
     marked, Pareto check), throughput against numpy / pure Python / solve_ivp and the
@@ -36,10 +41,13 @@ def bench(
         < 200 kB).
       --json: Print the work-precision verdict and headline numbers as one JSON object on
         stdout.
+      --battery-seeds: Seeds of the video condition battery (video_battery section;
+        default: three fresh seeds from the clock, printed in the table).
     """
-    from valvectl.app.bench import BenchConfig, parse_sections, run
+    from valvectl.app.bench import BenchConfig, parse_sections, parse_seeds, run
 
     sections = parse_sections(only)
+    seeds = parse_seeds(battery_seeds)
     command = (
         shlex.join(["valvectl", *sys.argv[1:]])
         if sys.argv[0].endswith("valvectl")
@@ -54,7 +62,14 @@ def bench(
             ]
         )
     )
-    cfg = BenchConfig(out=out, quick=quick, sections=sections, markdown=markdown, command=command)
+    cfg = BenchConfig(
+        out=out,
+        quick=quick,
+        sections=sections,
+        markdown=markdown,
+        command=command,
+        battery_seeds=seeds,
+    )
     # some foreign benchmarks run valvectl commands in-process (changing --quiet)
     saved = (STATE.quiet, STATE.debug)
     try:

@@ -59,6 +59,12 @@ def _u(rng, a, b):
     return float(rng.uniform(a, b))
 
 
+def _flicker(f: float) -> dict:
+    """Flicker ``f`` with the exposure lowered so that its peaks do not clip."""
+    k = 1 + 1.3 * f
+    return {"flicker": f, "shell_level": 0.35 / k, "orifice_level": 0.85 / k}
+
+
 def _polarity(rng) -> dict:
     return {"polarity": "dark" if rng.random() < 0.5 else "bright"}
 
@@ -189,8 +195,16 @@ NEW_CONDITIONS: dict[str, Condition] = {
         ),
         Condition(
             "flicker_strong",
+            lambda g: _flicker(_u(g, 0.08, 0.2)),
+            note="LED flicker 8-20% (100 Hz + random per frame; default scenes 0-5%), "
+            "exposure with headroom for its peaks (levels / (1 + 1.3 x flicker))",
+        ),
+        Condition(
+            "flicker_clipping",
             lambda g: {"flicker": _u(g, 0.08, 0.2)},
-            note="LED flicker 8-20% (100 Hz + random per frame; default scenes 0-5%)",
+            note="LED flicker 8-20% at the default exposure: the peaks clip the bright "
+            "orifice (must be flagged)",
+            expect_flag=True,
         ),
         Condition(
             "bubbles",
@@ -470,7 +484,9 @@ def battery(names: Iterable[str], seeds: Iterable[int], **kw) -> list[dict]:
 
 def worst_table(rows: list[dict]) -> dict[str, dict]:
     """Per condition: the worst seed of each number (largest |closure error|; any
-    refusal counted)."""
+    refusal counted); ``honest``: seeds on which every frame with an error beyond the
+    limits is flagged or the recording refused (the unflagged frames within the area
+    limits, and a warning printed when any frame is flagged)."""
     out: dict[str, dict] = {}
     for r in rows:
         w = out.setdefault(
@@ -484,11 +500,17 @@ def worst_table(rows: list[dict]) -> dict[str, dict]:
                 "closure_err": 0,
                 "closure_missed": 0,
                 "flagged_min": None,
+                "flagged_max": None,
+                "area_rms_unflagged": 0.0,
+                "area_max_unflagged": 0.0,
+                "warned": 0,
+                "honest": 0,
             },
         )
         w["n"] += 1
         if r["refused"]:
             w["refused"] += 1
+            w["honest"] += 1
             continue
         for k in ("area_rms", "area_max", "ds_rms"):
             w[k] = max(w[k], r[k])
@@ -500,23 +522,77 @@ def worst_table(rows: list[dict]) -> dict[str, dict]:
             w["flagged_min"] = (
                 r["flagged"] if w["flagged_min"] is None else min(w["flagged_min"], r["flagged"])
             )
+            w["flagged_max"] = (
+                r["flagged"] if w["flagged_max"] is None else max(w["flagged_max"], r["flagged"])
+            )
+        for k in ("area_rms_unflagged", "area_max_unflagged"):
+            w[k] = max(w[k], r.get(k, r[k.replace("_unflagged", "")]))
+        warned = r.get("warnings", 0) > 0
+        w["warned"] += warned
+        ok_unflagged = (
+            r.get("area_rms_unflagged", r["area_rms"]) <= AREA_RMS
+            and r.get("area_max_unflagged", r["area_max"]) <= AREA_MAX
+        )
+        w["honest"] += ok_unflagged and (warned or not r["flagged"])
+    for w in out.values():
+        w["met"] = verdict(w)
     return out
+
+
+def within_limits(w: dict) -> bool:
+    """The issue's limits on all frames of every seed (and closure within 1 frame)."""
+    return (
+        w["refused"] == 0
+        and w["area_rms"] <= AREA_RMS
+        and w["area_max"] <= AREA_MAX
+        and w["ds_rms"] <= DS_RMS
+        and w["closure_err"] <= 1
+        and w["closure_missed"] == 0
+    )
+
+
+def verdict(w: dict) -> str:
+    """``"yes"``: within the limits; ``"refused"``: every seed refused; ``"flagged"``:
+    not within them, but every seed honest (refused, or the frames beyond the limits
+    flagged and warned); ``"no"``: wrong numbers on unflagged frames (silently wrong)."""
+    if within_limits(w):
+        return "yes"
+    if w["refused"] == w["n"]:
+        return "refused"
+    return "flagged" if w["honest"] == w["n"] else "no"
+
+
+def met(name: str, w: dict) -> bool:
+    """The issue's "done when" for this condition: within the limits, or (a condition
+    that must be flagged) flagged/refused and warned on every seed."""
+    v = w["met"] if "met" in w else verdict(w)
+    return v == "yes" or (CONDITIONS[name].expect_flag and v in ("flagged", "refused"))
 
 
 def format_table(worst: dict[str, dict]) -> str:
     lines = [
         "| condition | seeds | area RMS | area max | dS RMS / max dS | closure "
-        "|frame err| | flagged (min) | refused |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|",
+        "|frame err| | flagged (min) | refused | unflagged RMS / max | warned | verdict |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for name, w in worst.items():
         fl = "-" if w["flagged_min"] is None else f"{w['flagged_min']:.0%}"
+        if w.get("flagged_max") is not None and w["flagged_max"] != w["flagged_min"]:
+            fl += f" ({w['flagged_max']:.0%} max)"
         cl = f"{w['closure_err']}" + (
             f" ({w['closure_missed']} missed)" if w["closure_missed"] else ""
         )
+        if w["refused"] == w["n"]:
+            cl, unf = "-", "-"
+        else:
+            unf = f"{w['area_rms_unflagged']:.2%} / {w['area_max_unflagged']:.2%}"
+        v = w["met"]
+        if name in CONDITIONS and CONDITIONS[name].expect_flag:
+            v += " (must flag: met)" if met(name, w) else " (must flag: NOT met)"
         lines.append(
             f"| {name} | {w['n']} | {w['area_rms']:.2%} | {w['area_max']:.2%} | "
-            f"{w['ds_rms']:.2%} | {cl} | {fl} | {w['refused']} |"
+            f"{w['ds_rms']:.2%} | {cl} | {fl} | {w['refused']} | {unf} | "
+            f"{w['warned']}/{w['n'] - w['refused']} | {v} |"
         )
     return "\n".join(lines)
 
@@ -529,7 +605,7 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--conditions", default=",".join(CONDITIONS))
     ap.add_argument("--seeds", default="1,2,3")
-    ap.add_argument("--n-frames", type=int, default=120)
+    ap.add_argument("--n-frames", type=int, default=None, help="default: the condition's")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
