@@ -120,3 +120,238 @@ def test_score_counts_nan_as_full_error_and_cf_attrs_are_consistent():
 def test_condition_within_limits_more_seeds(name):
     w = worst_table([run_condition(name, s) for s in (201, 202, 203, 204)])[name]
     assert w["area_rms"] <= AREA_RMS and w["area_max"] <= AREA_MAX and w["ds_rms"] <= DS_RMS
+
+
+# --------------------------------------------------------------------------------------
+# second round of conditions (issue 13 item 1): the machinery against ground truth
+from dataclasses import replace  # noqa: E402
+
+from valvectl.synth import video as sv  # noqa: E402
+from valvectl.synth.video_battery import (  # noqa: E402
+    CONDITIONS,
+    scene_for,
+    verdict,
+    write_condition_file,
+)
+
+
+def _quiet(sc: sv.VideoScene, **kw) -> sv.VideoScene:
+    """No noise, blur, flicker or tracers: the image is the coverage model itself."""
+    return replace(sc, noise=0.0, blur_px=0.0, flicker=0.0, n_tracers=0, **kw)
+
+
+def test_motion_blur_frame_and_truth_are_the_means_of_their_sub_frames():
+    sc = _quiet(
+        sv.VideoScene(
+            n_frames=24, fps=1000.0, width=72, height=72, r0_px=18.0, centre_px=(36.2, 35.7),
+            tube_radius_px=None, seed=5,
+        ),
+        exposure=1.0,
+        exposure_subframes=4,
+    )
+    blurred = sv.render(sc)
+    k = sc.exposure_subframes
+    offsets = ((np.arange(k) + 0.5) / k - 0.5) * sc.exposure / sc.fps
+    subs = []
+    for j in range(k):  # each sub-frame rendered sharp through the one-raster path
+        rng = np.random.default_rng(sc.seed)
+        shapes, t = sv._shapes(sc, rng, offsets)
+        subs.append(sv.rasterise(replace(sc, exposure=0.0), [s[j] for s in shapes], t, rng))
+    mean_area = np.mean([s.area_px2 for s in subs], axis=0)
+    np.testing.assert_allclose(blurred.area_px2, mean_area, rtol=0, atol=1e-9)
+    # the mean raster's dS: not more than the mean of the sub-frames' dS
+    assert np.all(blurred.dS_px2 <= np.mean([s.dS_px2 for s in subs], axis=0) + 1e-9)
+    mean_img = np.mean([s.frames.astype(float) for s in subs], axis=0)
+    assert np.abs(blurred.frames - mean_img).max() <= 1.0  # rounding of each
+    # and it is blurred: during the collapse the sub-frames differ by many levels
+    spread = np.ptp([s.frames.astype(float) for s in subs], axis=0).max(axis=(1, 2))
+    assert spread.max() > 50
+
+
+def test_camera_shake_moves_the_whole_image_and_the_truth_with_it():
+    import cv2
+
+    base = _quiet(
+        sv.VideoScene(
+            kind="oscillation", n_frames=20, fps=1000.0, width=96, height=96, r0_px=22.0,
+            centre_px=(48.3, 47.6), tube_radius_px=None, glare=0.0, seed=3,
+        )
+    )
+    shaken = replace(base, shake_px=1.7)
+    d = sv.shake_offsets(shaken)
+    assert np.hypot(d[:, 0], d[:, 1]).max() == pytest.approx(1.7)
+    assert np.all(d[0] == 0)
+    r0, r1 = sv.render(base), sv.render(shaken)
+    # the raster area hardly depends on a sub-pixel shift; dS sees the shift
+    np.testing.assert_allclose(r1.area_px2, r0.area_px2, rtol=2e-3)
+    big = np.argmax(np.hypot(d[:, 0], d[:, 1]))
+    assert r1.dS_px2[big] > r0.dS_px2[big] + 1.0 * 2 * np.pi * 22.0 * 0.5
+    win = cv2.createHanningWindow((96, 96), cv2.CV_64F)
+    for i in (big, 7, 13):
+        (sx, sy), _ = cv2.phaseCorrelate(
+            r0.frames[i].astype(np.float64), r1.frames[i].astype(np.float64), win
+        )
+        assert (sx, sy) == pytest.approx(tuple(d[i]), abs=0.15), (i, d[i])
+
+
+def test_elliptical_rest_shape_keeps_the_area_and_has_the_drawn_axes():
+    sc = _quiet(
+        sv.VideoScene(
+            kind="oscillation", n_frames=2, fps=1000.0, width=128, height=128, r0_px=30.0,
+            centre_px=(64.2, 63.9), tube_radius_px=None, flow_mL_s=0.0, seed=1,
+        )
+    )
+    round_, ell = sv.render(sc), sv.render(replace(sc, aspect=1.35, aspect_angle=0.6))
+    # an area-keeping stretch: the same polygon area; the raster area as the round one's
+    # (both carry fillPoly's ~0.6-supersample boundary excess, ~0.45 % here)
+    assert ell.area_polygon_px2[0] == pytest.approx(round_.area_polygon_px2[0], rel=1e-9)
+    assert ell.area_px2[0] == pytest.approx(round_.area_px2[0], rel=1e-3)
+    assert ell.area_px2[0] == pytest.approx(ell.area_polygon_px2[0], rel=7e-3)
+    # second moments of the bright region: axis ratio sqrt(eig) = aspect, orientation
+    f = ell.frames[0].astype(float)
+    m = f > 0.5 * (f.min() + f.max())
+    yy, xx = np.nonzero(m)
+    cov = np.cov(np.stack([xx, yy]))
+    w, v = np.linalg.eigh(cov)
+    assert np.sqrt(w[1] / w[0]) == pytest.approx(1.35, rel=0.02)
+    ang = np.arctan2(v[1, 1], v[0, 1]) % np.pi
+    assert ang == pytest.approx(0.6, abs=0.03)
+
+
+def test_bubbles_change_the_pixels_not_the_truth():
+    sc = _quiet(
+        sv.VideoScene(
+            n_frames=12, fps=1000.0, width=96, height=96, r0_px=22.0, centre_px=(48.0, 48.0),
+            tube_radius_px=None, seed=2,
+        )
+    )
+    r0, r1 = sv.render(sc), sv.render(replace(sc, n_bubbles=12, bubble_radius_px=(2.0, 5.0)))
+    np.testing.assert_array_equal(r1.area_px2, r0.area_px2)
+    diff = np.abs(r1.frames.astype(int) - r0.frames.astype(int)) > 20
+    n = diff[0].sum()  # 12 discs of radius 2-5 px, partly overlapping or off the frame
+    assert 12 * np.pi * 2**2 * 0.3 < n < 12 * np.pi * 5.5**2
+    assert (r1.frames.astype(int) > r0.frames.astype(int) + 20).any()  # bright ones
+    assert (r1.frames.astype(int) < r0.frames.astype(int) - 20).any()  # dark ones
+
+
+def test_battery_effects_leave_the_existing_scenes_unchanged():
+    # defaults of the new fields reproduce the old image model: a new field set to its
+    # default gives the identical video
+    sc = sv.sample_scenes(0)["closure_dark"]
+    a = sv.render(sc)
+    b = sv.render(replace(sc, exposure=0.0, shake_px=0.0, aspect=1.0, n_bubbles=0))
+    np.testing.assert_array_equal(a.frames, b.frames)
+
+
+@pytest.mark.parametrize(
+    "fmt,name", [("tiff", "tiff12"), ("cine", "cine12"), ("cine_packed12", "cine12_packed"),
+                 ("cine", "cine8"), ("avi_ffv1", "avi_ffv1"), ("tiff", "tiff16")]
+)
+def test_lossless_files_read_back_the_rendered_frames(fmt, name, tmp_path):
+    from valvectl.video.sources import open_source
+
+    sc, q = scene_for(name, 1, n_frames=6)
+    frames = sv.render(sc).frames
+    path = write_condition_file(fmt, frames, tmp_path, fps=sc.fps, bit_depth=sc.bit_depth,
+                                quality=q)
+    with open_source(path) as src:
+        got = np.stack(list(src))
+        assert src.bit_depth == (sc.bit_depth if fmt.startswith("cine") else src.bit_depth)
+    assert got.dtype == frames.dtype
+    np.testing.assert_array_equal(got, frames)
+    if sc.bit_depth == 12:
+        assert frames.max() <= 4095 and frames.max() > 2000  # 12 bits in a 16-bit word
+
+
+def test_mjpg_avi_quality_is_applied(tmp_path):
+    from valvectl.video.sources import open_source
+
+    sc, _ = scene_for("avi_mjpg", 1, n_frames=4)
+    frames = sv.render(sc).frames
+    err, size = {}, {}
+    for q in (30, 90):
+        d = tmp_path / str(q)
+        d.mkdir()
+        p = write_condition_file("avi_mjpg", frames, d, fps=sc.fps, bit_depth=8, quality=q)
+        with open_source(p) as src:
+            got = np.stack(list(src)).astype(float)
+        err[q] = np.abs(got - frames).mean()
+        size[q] = p.stat().st_size
+    assert 0 < err[90] < err[30] < 4.0, err
+    assert size[90] > 1.3 * size[30], size
+
+
+def test_verdict_tells_honest_flags_from_silent_errors():
+    ok = {"n": 2, "refused": 0, "area_rms": 0.001, "area_max": 0.01, "ds_rms": 0.001,
+          "closure_err": 0, "closure_missed": 0, "honest": 2}
+    assert verdict(ok) == "yes"
+    assert verdict({**ok, "area_rms": 0.1, "honest": 2}) == "flagged"
+    assert verdict({**ok, "area_rms": 0.1, "honest": 1}) == "no"
+    assert verdict({**ok, "closure_err": 3}) == "flagged"
+    assert verdict({**ok, "refused": 2}) == "refused"
+
+
+def test_worst_table_honesty_needs_a_warning_and_clean_unflagged_frames():
+    base = {"condition": "x", "seed": 1, "refused": None, "area_rms": 0.2, "area_max": 0.5,
+            "ds_rms": 0.01, "closure_err": 0, "true_close": 50, "flagged": 0.3,
+            "area_rms_unflagged": 0.001, "area_max_unflagged": 0.01}
+    assert worst_table([{**base, "warnings": 1}])["x"]["met"] == "flagged"
+    assert worst_table([{**base, "warnings": 0}])["x"]["met"] == "no"  # no warning
+    assert worst_table([{**base, "warnings": 1, "area_max_unflagged": 0.2}])["x"]["met"] == "no"
+
+
+# accuracy on the new conditions that hold today (seed 1; worst of fresh seeds in
+# BENCHMARKS.md / docs/video-analysis.md)
+HOLDING_NEW = (
+    "motion_blur", "shake", "ellipse", "flicker_strong", "tracers_big", "size_128",
+    "avi_mjpg", "avi_ffv1", "tiff12", "tiff16", "cine12", "cine12_packed",
+    "cine8",
+)
+
+
+@pytest.mark.parametrize("name", HOLDING_NEW)
+def test_new_condition_within_limits(name):
+    r = run_condition(name, 1)
+    assert r["refused"] is None, r
+    assert r["area_rms"] <= AREA_RMS and r["area_max"] <= AREA_MAX, r
+    assert r["ds_rms"] <= DS_RMS, r
+    assert r["closure_err"] is not None and abs(r["closure_err"]) <= 1, r
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["size_256", "size_512", "size_1024"])
+def test_large_frames_within_limits(name):
+    r = run_condition(name, 1)
+    assert r["area_rms"] <= AREA_RMS and r["area_max"] <= AREA_MAX and r["ds_rms"] <= DS_RMS, r
+
+
+def test_clipping_flicker_is_flagged_and_warned_where_it_is_wrong():
+    r = run_condition("flicker_clipping", 1)
+    assert r["area_rms"] > AREA_RMS  # clipping does corrupt the measurement ...
+    assert r["warnings"] > 0  # ... and the user is told
+    assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_orifice_touching_the_frame_edge_is_refused_or_flagged(seed):
+    truth, frames = render_condition("touching", seed)
+    assert CONDITIONS["touching"].expect_flag
+    try:
+        res = analyze(ArraySource(frames))
+    except DataError as exc:
+        assert "edge" in str(exc)
+        return
+    a = truth.area_px2
+    sel = a > 0.02 * a[0]
+    rel = np.abs(res.area_px2[sel] - a[sel]) / a[sel]
+    assert np.all(rel[res.quality[sel] == 0] <= AREA_MAX)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 13 item 2: bright bubbles beside the slit are taken for orifice on "
+    "frames that carry no flag (docs/video-analysis.md 'Robustness battery')",
+)
+def test_bubbles_measured_or_flagged():
+    r = run_condition("bubbles", 1)
+    assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r

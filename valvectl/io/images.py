@@ -168,3 +168,44 @@ def write_avi_lossless(path: str | os.PathLike, frames: np.ndarray, fps: float) 
                 "the first frame does not read back; nothing was written",
                 path=path,
             )
+
+
+def write_avi_mjpg_quality(
+    path: str | os.PathLike, frames: np.ndarray, fps: float, quality: int
+) -> None:
+    """Grey uint8 frames (n, h, w) -> Motion-JPEG AVI at JPEG ``quality`` (1-100),
+    atomically, through OpenCV's own MJPEG muxer (``CAP_OPENCV_MJPEG``, colour JPEGs of
+    grey content: its grey mode writes undecodable frames here). The FFmpeg backend of
+    :func:`write_avi_mjpg` ignores ``VIDEOWRITER_PROP_QUALITY`` (every quality gives the
+    same file). Read back before it is renamed into place (frame count), else
+    ``DataError`` and nothing is written."""
+    import cv2
+
+    frames = np.asarray(frames)
+    if frames.dtype != np.uint8 or frames.ndim != 3:
+        raise ValueError("MJPG AVI needs grey uint8 frames (n, h, w)")
+    if not 0 < fps <= AVI_MAX_FPS:
+        raise ValueError(f"AVI frame rate must be in (0, {AVI_MAX_FPS:g}] frames/s")
+    if not 1 <= quality <= 100:
+        raise ValueError("JPEG quality must be in 1..100")
+    n, h, w = frames.shape
+    with atomic_path(path) as tmp, _opencv_silent():
+        vw = cv2.VideoWriter(
+            str(tmp), cv2.CAP_OPENCV_MJPEG, cv2.VideoWriter_fourcc(*"MJPG"), float(fps),
+            (w, h), isColor=True,
+        )
+        if not vw.isOpened():
+            raise DataError("OpenCV could not open its MJPG AVI writer", path=path)
+        try:
+            vw.set(cv2.VIDEOWRITER_PROP_QUALITY, float(quality))
+            for f in frames:
+                vw.write(cv2.cvtColor(np.ascontiguousarray(f), cv2.COLOR_GRAY2BGR))
+        finally:
+            vw.release()
+        declared, stored = count_video_frames(tmp)
+        if stored != n:
+            raise DataError(
+                f"could not write the video: {stored} of {n} frames stored; nothing was "
+                "written",
+                path=path,
+            )

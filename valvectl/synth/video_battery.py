@@ -239,7 +239,8 @@ NEW_CONDITIONS: dict[str, Condition] = {
             "avi_mjpg",
             lambda g: {"_quality": int(g.integers(30, 91))},
             fmt="avi_mjpg",
-            note="Motion-JPEG AVI file, quality 30-90, read by the valvectl reader",
+            note="Motion-JPEG AVI file (OpenCV's own muxer), quality 30-90, read by the "
+            "valvectl reader",
         ),
         Condition(
             "avi_ffv1",
@@ -374,9 +375,9 @@ def write_condition_file(
 
     path = Path(folder) / f"battery{FILE_SUFFIX[fmt]}"
     if fmt == "avi_mjpg":
-        from valvectl.io.images import write_avi_mjpg
+        from valvectl.io.images import write_avi_mjpg_quality
 
-        write_avi_mjpg(path, frames, fps, quality=95 if quality is None else quality)
+        write_avi_mjpg_quality(path, frames, fps, 95 if quality is None else quality)
     elif fmt == "avi_ffv1":
         from valvectl.io.images import write_avi_lossless
 
