@@ -355,3 +355,26 @@ def test_orifice_touching_the_frame_edge_is_refused_or_flagged(seed):
 def test_bubbles_measured_or_flagged():
     r = run_condition("bubbles", 1)
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
+
+
+def test_bench_section_table_and_splice_into_benchmarks_md():
+    from valvectl.bench import video_battery as vb
+
+    rec = vb.run([1], ["baseline", "touching"])
+    md = vb.markdown(rec, "python -m valvectl.bench.video_battery --seeds 1")
+    assert "| baseline | 1 |" in md and "| touching | 1 |" in md
+    assert "refused (must flag: met)" in md and "2 of 2 conditions meet" in md
+    page = "# valvectl benchmarks\n\n## A\n\na\n\n## " + vb.TITLE + "\n\nold\n\n## B\n\nb\n"
+    new = vb.splice(page, md)
+    assert "old" not in new and "## A\n\na" in new and new.rstrip().endswith("## B\n\nb")
+    assert new.count("## " + vb.TITLE) == 1 and "### Video condition battery" in new
+    again = vb.splice("# valvectl benchmarks\n", md)  # absent: appended
+    assert again.startswith("# valvectl benchmarks") and vb.TITLE in again
+
+
+def test_bench_battery_seeds_option_is_validated(invoke_cli, tmp_path):
+    code, _, err = invoke_cli(
+        "bench", "--only", "video_battery", "--battery-seeds", "1,x", "--out", tmp_path / "b"
+    )
+    assert code == 2 and "--battery-seeds" in err, err
+    assert not (tmp_path / "b").exists()

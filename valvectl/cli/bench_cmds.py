@@ -20,11 +20,7 @@ def bench(
     markdown: Path = O(None, "--markdown"),
     only: str = O(None, "--only", help="Comma list of sections: " + ",".join(SECTIONS) + " [all]."),
     json_out: bool = O(False, "--json"),
-    battery_seeds: str = O(
-        None,
-        "--battery-seeds",
-        help="Comma list of seeds for the video_battery section [3 fresh seeds].",
-    ),
+    battery_seeds: str = O(None, "--battery-seeds"),
 ) -> None:
     """Benchmarks: work-precision of the integrators (error against run time, default
     marked, Pareto check), throughput against numpy / pure Python / solve_ivp and the
