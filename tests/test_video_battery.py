@@ -300,11 +300,10 @@ def test_worst_table_honesty_needs_a_warning_and_clean_unflagged_frames():
     assert worst_table([{**base, "warnings": 1, "area_max_unflagged": 0.2}])["x"]["met"] == "no"
 
 
-# accuracy on the new conditions that hold today (seed 1; worst of fresh seeds in
-# BENCHMARKS.md / docs/video-analysis.md)
+# accuracy on the new conditions that hold today on fresh seeds (BENCHMARKS.md,
+# docs/video-analysis.md); tested on seed 1
 HOLDING_NEW = (
-    "motion_blur", "shake", "ellipse", "flicker_strong", "tracers_big", "size_128",
-    "avi_mjpg", "avi_ffv1", "tiff12", "tiff16", "cine12", "cine12_packed",
+    "shake", "ellipse", "flicker_strong", "size_128", "avi_mjpg", "avi_ffv1", "tiff12", "tiff16", "cine12", "cine12_packed",
     "cine8",
 )
 
@@ -323,6 +322,27 @@ def test_new_condition_within_limits(name):
 def test_large_frames_within_limits(name):
     r = run_condition(name, 1)
     assert r["area_rms"] <= AREA_RMS and r["area_max"] <= AREA_MAX and r["ds_rms"] <= DS_RMS, r
+
+
+def test_motion_blur_during_the_collapse_close_to_the_limits():
+    # seed 151577 (exposure 0.98 of the frame interval, collapse in ~9 frames) misses the
+    # issue's max by a hair: one mid-collapse frame (S = 0.26 S0) +3.0 %, unflagged; a
+    # regression guard at the current level, the limit on the mild seed
+    bad = run_condition("motion_blur", 151577)
+    assert bad["area_rms"] <= 0.008 and bad["area_max"] <= 0.04, bad
+    assert bad["closure_err"] is not None and abs(bad["closure_err"]) <= 1, bad
+    ok = run_condition("motion_blur", 1)
+    assert ok["area_rms"] <= AREA_RMS and ok["area_max"] <= AREA_MAX, ok
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="issue 13 item 2: 28 opaque tracers of radius 4.3 px (seed 151611) cut the "
+    "slit by up to 16 %, unflagged",
+)
+def test_big_tracers_measured_or_flagged():
+    r = run_condition("tracers_big", 151611)
+    assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
 
 
 def test_clipping_flicker_is_flagged_and_warned_where_it_is_wrong():
