@@ -398,3 +398,13 @@ def test_bench_battery_seeds_option_is_validated(invoke_cli, tmp_path):
     )
     assert code == 2 and "--battery-seeds" in err, err
     assert not (tmp_path / "b").exists()
+
+
+def test_scene_dict_omits_unset_battery_fields_and_round_trips():
+    sc = sv.sample_scenes(1)["closure_bright"]
+    d = sv.scene_dict(sc)
+    assert "exposure" not in d and "glare_dist" not in d  # sample scene.json bytes kept
+    assert sv.VideoScene(**d) == sc
+    sh, _ = scene_for("shake", 1)
+    d = sv.scene_dict(sh)
+    assert d["shake_px"] == sh.shake_px and sv.VideoScene(**d) == sh

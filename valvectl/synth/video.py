@@ -504,8 +504,33 @@ def rasterise(
     )
 
 
+#: the battery's fields (issue 13): written only when set, so that ``synth video``
+#: writes the same scene.json bytes as before they existed (sample_data/video/SHA256SUMS)
+_OPTIONAL = (
+    "glare_dist",
+    "glare_angle",
+    "glare_size",
+    "orifice_drift",
+    "shell_drift",
+    "shell_texture",
+    "texture_px",
+    "exposure",
+    "exposure_subframes",
+    "shake_px",
+    "aspect",
+    "aspect_angle",
+    "n_bubbles",
+    "bubble_radius_px",
+)
+
+
 def scene_dict(sc: VideoScene) -> dict:
-    return asdict(sc)
+    d = asdict(sc)
+    default = VideoScene()
+    for k in _OPTIONAL:
+        if d[k] == getattr(default, k):
+            del d[k]
+    return d
 
 
 def sample_scenes(seed: int) -> dict[str, VideoScene]:
