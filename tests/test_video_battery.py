@@ -303,8 +303,8 @@ def test_worst_table_honesty_needs_a_warning_and_clean_unflagged_frames():
 # accuracy on the new conditions that hold today on fresh seeds (BENCHMARKS.md,
 # docs/video-analysis.md); tested on seed 1
 HOLDING_NEW = (
-    "shake", "ellipse", "flicker_strong", "size_128", "avi_mjpg", "avi_ffv1", "tiff12", "tiff16", "cine12", "cine12_packed",
-    "cine8",
+    "shake", "ellipse", "flicker_strong", "size_128", "avi_mjpg", "avi_ffv1", "tiff12",
+    "tiff16", "cine12", "cine12_packed", "cine8",
 )
 
 
