@@ -282,7 +282,10 @@ NEW_CONDITIONS: dict[str, Condition] = {
         ),
     ]
 }
+FIRST_ROUND = tuple(CONDITIONS)  # the 19 conditions of the first round
 CONDITIONS.update(NEW_CONDITIONS)
+#: ``--conditions`` shortcuts
+GROUPS = {"first": FIRST_ROUND, "second": tuple(NEW_CONDITIONS), "all": tuple(CONDITIONS)}
 
 FAST_SUBSET = ("baseline", "glare_edge", "glare_centre", "drift_shell", "outside")
 
@@ -572,8 +575,8 @@ def met(name: str, w: dict) -> bool:
 
 def format_table(worst: dict[str, dict]) -> str:
     lines = [
-        "| condition | seeds | area RMS | area max | dS RMS / max dS | closure "
-        "|frame err| | flagged (min) | refused | unflagged RMS / max | warned | verdict |",
+        "| condition | seeds | area RMS | area max | dS RMS / max dS | closure frame "
+        "err (abs) | flagged (min) | refused | unflagged RMS / max | warned | verdict |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for name, w in worst.items():
@@ -604,14 +607,19 @@ def main(argv: list[str] | None = None) -> None:
     import sys
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--conditions", default=",".join(CONDITIONS))
+    ap.add_argument(
+        "--conditions",
+        default="all",
+        help="comma list of conditions, or first / second / all (the rounds of issue 13)",
+    )
     ap.add_argument("--seeds", default="1,2,3")
     ap.add_argument("--n-frames", type=int, default=None, help="default: the condition's")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     seeds = [int(s) for s in a.seeds.split(",")]
     rows = []
-    for name in a.conditions.split(","):
+    names = [n for g in a.conditions.split(",") for n in GROUPS.get(g, (g,))]
+    for name in names:
         for s in seeds:
             r = run_condition(name, s, n_frames=a.n_frames)
             rows.append(r)
