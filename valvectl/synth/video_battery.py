@@ -8,7 +8,14 @@ at the orifice edge or under the orifice; backlight and shell levels drifting se
 or together; vignetting; shell texture; sensor noise; optical blur; tracers; small and
 large orifices; MJPG at several qualities; a 16-bit dark orifice; an orifice partly
 outside the frame). The rest of the scene (centre, lobe orientation, flicker, the mild
-default backlight tilt and noise) is random too.
+default backlight tilt and noise) is random too. Second round (``NEW_CONDITIONS``; the
+first round's scenes and seeds unchanged): motion blur during the fast collapse (truth =
+the mean raster of the exposure's sub-frames), camera shake up to 2 px, elliptical rest
+shapes, strong LED flicker (with and without exposure headroom), bubbles, tracers up to
+5 px, a size sweep (r0 20-200 px in 128²-1,024² frames), and the file formats through
+real files and the real readers (MJPG AVI at quality 30-90, FFV1 AVI, 12/16-bit TIFF,
+``.cine`` 8-bit, 12-bit in 16 and packed 12-bit), and the orifice touching the frame
+edge.
 
 :func:`render_condition` gives the frames and the truth (the supersampled raster the
 frames were rendered from: area and dS per frame); :func:`run_condition` analyses the
@@ -19,10 +26,18 @@ frames with :func:`valvectl.video.analyze.analyze` and scores it (:func:`score`)
 - ``ds_rms``: RMS error of dS as a fraction of the maximum true dS;
 - ``closure_err``: detected minus true closure frame (first frame with S < 0.1 S0
   for the detector's 3 frames), ``None`` if one of them is missing;
-- ``flagged``: fraction of the frames with a quality flag.
+- ``flagged``: fraction of the frames with a quality flag;
+- ``area_rms_unflagged``, ``area_max_unflagged``: the same over the unflagged frames;
+  ``warnings``: how many quality warnings the user was shown.
+
+:func:`verdict`: ``yes`` (within the issue's limits), ``flagged`` / ``refused`` (not,
+but honest: the frames beyond the limits flagged and warned, or the recording refused),
+``no`` (wrong numbers on unflagged frames).
 
 :func:`battery` runs conditions x seeds and keeps, per condition, the worst seed of each
-number (:func:`worst_table`). ``python -m valvectl.synth.video_battery`` prints it.
+number (:func:`worst_table`). ``python -m valvectl.synth.video_battery`` prints it;
+``valvectl bench --only video_battery`` / :mod:`valvectl.bench.video_battery` is the
+benchmark section (BENCHMARKS.md).
 """
 
 from __future__ import annotations
