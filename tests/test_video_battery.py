@@ -408,3 +408,25 @@ def test_scene_dict_omits_unset_battery_fields_and_round_trips():
     sh, _ = scene_for("shake", 1)
     d = sv.scene_dict(sh)
     assert d["shake_px"] == sh.shake_px and sv.VideoScene(**d) == sh
+
+
+def test_bench_run_has_the_video_battery_section(monkeypatch, tmp_path):
+    import json
+
+    from valvectl.app import bench
+    from valvectl.bench import video_battery as vb
+
+    orig = vb.run
+    monkeypatch.setattr(
+        vb, "run", lambda seeds, progress=None: orig([3], ["baseline"], progress=progress)
+    )
+    assert "video_battery" in bench.SECTIONS
+    md = tmp_path / "BENCHMARKS.md"
+    res = bench.run(
+        bench.BenchConfig(out=tmp_path / "b", sections=("video_battery",), markdown=md)
+    )
+    body, reason = res.results["video_battery"]
+    assert reason is None and "| baseline | 1 |" in body
+    assert "## " + vb.TITLE in md.read_text()
+    rows = json.loads((tmp_path / "b" / "video_battery.json").read_text())["rows"]
+    assert [r["seed"] for r in rows] == [3] and rows[0]["area_rms"] < 0.02

@@ -185,7 +185,8 @@ def _video_analyze() -> str:
     return va.markdown(va.run(), "valvectl bench (valvectl.bench.video_analyze.run())")
 
 
-def _video_battery(seeds, info) -> str:  # issue 13: the randomised condition battery
+def _video_battery(seeds, info, out: Path) -> str:  # issue 13: the condition battery
+    """The battery's Markdown section; every run's scores in ``out/video_battery.json``."""
     from valvectl.bench import video_battery as vb
 
     def progress(r: dict, dt: float) -> None:
@@ -193,6 +194,7 @@ def _video_battery(seeds, info) -> str:  # issue 13: the randomised condition ba
         info(f"  {r['condition']} seed {r['seed']}: {what} ({dt:.1f} s)")
 
     rec = vb.run(seeds, progress=progress)
+    _write_json(out / "video_battery.json", rec)
     return vb.markdown(rec, "valvectl bench (valvectl.bench.video_battery.run())")
 
 
@@ -267,7 +269,11 @@ def run(cfg: BenchConfig, *, reporter: Reporter = SILENT) -> BenchResult:
         ("video_analyze", "video", _video_analyze),
         ("pulse", "pulse", _pulse),
         ("identify", "identify", _identify),
-        ("video_battery", "video_battery", lambda: _video_battery(cfg.battery_seeds, info)),
+        (
+            "video_battery",
+            "video_battery",
+            lambda: _video_battery(cfg.battery_seeds, info, out),
+        ),
     ):
         if name not in sections:
             results[key] = (None, "section not selected (--only)")
