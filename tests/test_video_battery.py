@@ -303,7 +303,7 @@ def test_worst_table_honesty_needs_a_warning_and_clean_unflagged_frames():
 # accuracy on the new conditions that hold today on fresh seeds (BENCHMARKS.md,
 # docs/video-analysis.md); tested on seed 1
 HOLDING_NEW = (
-    "shake", "ellipse", "flicker_strong", "size_128", "avi_mjpg", "avi_ffv1", "tiff12",
+    "shake", "ellipse", "flicker_strong", "size_128", "size_256", "avi_mjpg", "avi_ffv1", "tiff12",
     "tiff16", "cine12", "cine12_packed", "cine8",
 )
 
@@ -318,7 +318,7 @@ def test_new_condition_within_limits(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["size_256", "size_512", "size_1024"])
+@pytest.mark.parametrize("name", ["size_512", "size_1024"])
 def test_large_frames_within_limits(name):
     r = run_condition(name, 1)
     assert r["area_rms"] <= AREA_RMS and r["area_max"] <= AREA_MAX and r["ds_rms"] <= DS_RMS, r
