@@ -143,28 +143,94 @@ def test_noise_free_trials_recover_the_truth():
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_one_percent_flow_noise_within_the_requirement(seed):
     # 10 trials 0.5..1.6 U0*, OU flow noise 1 % (tau_c 0.5 s), noise level estimated
-    # from the residuals; the requirement's tolerances (omega 2 %, zeta/lambda/abar
-    # 10 %, U0* 3 %). At 2 % (5 %) noise the spread over 10 seeds is omega 1.5 % (2.9 %)
-    # sd, U0* 1.8 % (4.3 %) sd: docs/identify.md
+    # jointly (Kalman likelihood); the requirement's tolerances (omega 2 %,
+    # zeta/lambda/abar 10 %, U0* 3 %)
     tr = make_trials(np.linspace(0.5, 1.6, 10), 0.01, seed=seed)
+    res = identify(tr, FitOptions(sigma=None, n_boot=0, seed=seed))
+    assert res.method == "kalman"
+    e = rel_err(res)
+    assert abs(e["omega"]) < 0.02, e
+    for k in ("zeta", "lam", "abar"):
+        assert abs(e[k]) < 0.10, e
+    assert abs(e["U0_star"]) < 0.03, e
+    assert 0.007 < res.sigma < 0.014  # the estimated flow noise, truth 0.01
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_two_percent_flow_noise_within_the_requirement(seed):
+    # 7 trials, 2 % OU flow noise: over 20 seeds (0..19) the Kalman fit's largest
+    # errors were omega 1.2 %, zeta 4.9 %, U0* 1.2 % with 10 trials (docs/identify.md,
+    # section 3); the deterministic weighted fit (method wls) reached omega 3.6 %,
+    # U0* 4.8 %. Here 3 seeds with 7 trials against the requirement
+    tr = make_trials(np.linspace(0.5, 1.6, 7), 0.02, seed=seed)
     res = identify(tr, FitOptions(sigma=None, n_boot=0, seed=seed))
     e = rel_err(res)
     assert abs(e["omega"]) < 0.02, e
     for k in ("zeta", "lam", "abar"):
         assert abs(e[k]) < 0.10, e
     assert abs(e["U0_star"]) < 0.03, e
-    assert 0.005 < res.sigma < 0.02  # the estimated flow noise, truth 0.01
+    assert 0.014 < res.sigma < 0.028
+
+
+def test_kalman_likelihood_without_flow_noise_is_the_gaussian_residual_one():
+    # independent check of the filter: with sigma = 0 the state is the deterministic
+    # trajectory (no process noise), so the log-likelihood must be the white-noise
+    # Gaussian one of x_obs - model_x (rk4 kernel + Hermite interpolation, another code
+    # path), and every innovation is the plain residual / sqrt(r)
+    from valvectl.fit.kalman_kernel import loglik_all
+
+    tr = make_trials([0.6, 0.9], 0.0, seed=2)
+    r = SIGMA_M**2
+    arrays, ref = [], 0.0
+    for d in tr:
+        t = np.asarray(d.t)
+        n = t.size
+        # substeps fine enough that rk4 at dtau/nsub agrees with model_x's dt 0.05
+        nsub = np.full(n, 8, dtype=np.int64)
+        arrays.append((t, np.asarray(d.x), n, False, d.q, nsub))
+        m, _ = model_x(t, d.q, TRUTH, cap=1.0)
+        res = np.asarray(d.x) - m
+        ref += float(np.sum(-0.5 * (math.log(2 * math.pi * r) + res**2 / r)))
+    out = [(np.empty(a[0].size), np.empty(a[0].size)) for a in arrays]
+    ll = loglik_all(arrays, TRUTH, 0.0, 0.5, r, cap=x_cap("sqrt", 0.1), out=out)
+    assert ll == pytest.approx(ref, rel=1e-6)
+    m0, _ = model_x(np.asarray(tr[0].t), tr[0].q, TRUTH, cap=1.0)
+    assert out[0][0] == pytest.approx((np.asarray(tr[0].x) - m0) / SIGMA_M, abs=1e-3)
+
+
+def test_kalman_innovations_are_white_at_the_truth():
+    # the filter's claim: at the true parameters and noise, the standardised
+    # innovations of noisy open trials are ~N(0, 1) and uncorrelated (what makes the
+    # likelihood and its observed-information intervals valid). 5 % OU noise, 4 open
+    # trials x 500 frames: mean square within 0.9..1.1, |lag-1 correlation| < 0.08
+    # (a filter ignoring the flow noise gives a mean square of ~6 here)
+    from valvectl.fit.kalman_kernel import loglik_all
+
+    tr = make_trials([0.5, 0.6, 0.7, 0.8], 0.05, seed=8)
+    arrays = []
+    for d in tr:
+        t = np.asarray(d.t)
+        arrays.append((t, np.asarray(d.x), t.size, False, d.q, np.full(t.size, 4, np.int64)))
+    cap = x_cap("sqrt", 0.1)
+    for sg, lo, hi in ((0.05, 0.9, 1.1), (0.0, 3.0, np.inf)):
+        out = [(np.empty(a[0].size), np.empty(a[0].size)) for a in arrays]
+        loglik_all(arrays, TRUTH, sg, 0.5, SIGMA_M**2, cap=cap, out=out)
+        v = np.concatenate([o[0][1:] for o in out])
+        assert lo < float(np.mean(v * v)) < hi
+        if sg > 0:
+            lag1 = np.mean([np.corrcoef(o[0][1:-1], o[0][2:])[0, 1] for o in out])
+            assert abs(lag1) < 0.08
 
 
 def test_weights_remove_most_of_the_naive_bias_near_threshold():
-    # 5 % flow noise: the unweighted deterministic fit (stage 1) is pulled by the
+    # method wls. 5 % flow noise: the unweighted deterministic fit (stage 1) is pulled by the
     # trials that the noise closes or keeps open (10 seeds: abar +22 %, zeta +27 % on
     # average); the flow-noise weights bring the mean back within a few % (abar +0.1 %,
     # zeta +4 %). Here 3 seeds: the weighted errors are smaller than the naive ones
     naive, weighted = [], []
     for seed in range(3):
         tr = make_trials(np.linspace(0.5, 1.6, 10), 0.05, seed=seed)
-        res = identify(tr, FitOptions(sigma=0.05, n_boot=0, seed=seed))
+        res = identify(tr, FitOptions(sigma=0.05, n_boot=0, seed=seed, method="wls"))
         naive.append(abs(res.theta_naive["abar"] / TRUTH[3] - 1))
         weighted.append(abs(res.theta["abar"] / TRUTH[3] - 1))
     assert np.mean(weighted) < 0.5 * np.mean(naive), (naive, weighted)
@@ -231,15 +297,65 @@ def test_si_route_brackets_the_threshold_and_calibrates():
 # ----------------------------------------------------------------------- coverage
 @pytest.mark.slow
 def test_interval_coverage_over_seeds():
-    # 20 seeds (100..119; the interval scale 1.5 was chosen on seeds 0..19), 7 trials
-    # 0.5..1.6 U0*, 2 % OU flow noise (estimated), 40 bootstrap replicates; 95 %
-    # intervals: expected 19 of 20 per parameter; binomial(20, 0.95): P(X <= 16) = 1.6 %,
-    # so >= 17 is required of each parameter
+    # Kalman likelihood, intervals from the observed information, no empirical factor
+    # (interval scale 1.0). 20 seeds (100..119), 7 trials 0.5..1.6 U0*, 2 % OU flow
+    # noise (estimated jointly); 95 % intervals: expected 19 of 20 per parameter;
+    # binomial(20, 0.95): P(X <= 16) = 1.6 %, so >= 17 is required of each parameter.
+    # The Q* interval (omega U0*) too.
+    cover = np.zeros(6, int)
+    for seed in range(100, 120):
+        tr = make_trials(np.linspace(0.5, 1.6, 7), 0.02, seed=seed)
+        res = identify(tr, FitOptions(sigma=None, n_boot=0, seed=seed))
+        assert res.method == "kalman" and res.interval_scale_used == 1.0
+        for j, (k, v) in enumerate(zip(PARAM_NAMES, TRUTH, strict=True)):
+            cover[j] += res.lo[k] <= v <= res.hi[k]
+        cover[4] += res.u0_star_lo <= U0S <= res.u0_star_hi
+        cover[5] += res.omega_u0_star_lo <= TRUTH[0] * U0S <= res.omega_u0_star_hi
+    assert np.all(cover >= 17), cover
+
+
+@pytest.mark.slow
+def test_wls_interval_coverage_over_seeds():
+    # the alternative (method wls: bootstrap, empirical scale 1.5) on the same design,
+    # 20 seeds (100..119), 40 replicates: >= 17 of 20 each (as above)
     cover = np.zeros(5, int)
     for seed in range(100, 120):
         tr = make_trials(np.linspace(0.5, 1.6, 7), 0.02, seed=seed)
-        res = identify(tr, FitOptions(sigma=None, n_boot=40, seed=seed))
+        res = identify(tr, FitOptions(sigma=None, n_boot=40, seed=seed, method="wls"))
         for j, (k, v) in enumerate(zip(PARAM_NAMES, TRUTH, strict=True)):
             cover[j] += res.lo[k] <= v <= res.hi[k]
         cover[4] += res.u0_star_lo <= U0S <= res.u0_star_hi
     assert np.all(cover >= 17), cover
+
+
+# ------------------------------------------- consistency with the cone (negative control)
+def _geom_opts(**kw):
+    # the cone's independent knowledge: abar = alpha L / r_o and omega of the formula
+    # (here the truth), with the default tolerances (10 %, 15 %)
+    return FitOptions(abar_geometry=TRUTH[3], omega_formula=TRUTH[0], n_boot=0, **kw)
+
+
+@pytest.mark.parametrize("rb_err", [1.10, 1.25])
+def test_wrong_cone_radius_with_all_four_free_is_flagged_by_the_geometry(rb_err):
+    # r_b too large by 10 % / 25 %: every U0 divided by rb_err^2. With all four free
+    # the data cannot tell (abar absorbs it: +44 % / +140 %), but abar disagrees with
+    # the geometry's far beyond its interval and the 10 % tolerance: flagged, with the
+    # reason naming the cone radius
+    tr = make_trials(np.linspace(0.5, 1.6, 7), 0.02, seed=5, q_scale=1 / rb_err**2)
+    res = identify(tr, _geom_opts())
+    assert res.misfit
+    assert any("cone radius" in r for r in res.misfit_reasons), res.misfit_reasons
+    assert res.theta["abar"] > 1.3 * TRUTH[3]
+
+
+@pytest.mark.slow
+def test_right_cone_radius_is_not_flagged_over_seeds():
+    # false alarms of the whole misfit report (the data's own tests and the geometry /
+    # formula checks) on right-model data: 20 seeds (0..19), 7 trials, 2 % noise.
+    # Measured: 0 of 20 (docs/identify.md); at most 1 allowed
+    n_flag = 0
+    for seed in range(20):
+        tr = make_trials(np.linspace(0.5, 1.6, 7), 0.02, seed=seed)
+        res = identify(tr, _geom_opts(seed=seed))
+        n_flag += res.misfit
+    assert n_flag <= 1, n_flag

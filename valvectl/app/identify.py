@@ -35,7 +35,10 @@ class IdentifyConfig:
     n_boot: int = 60
     seed: int = 0
     closed_frac: float = 0.1
-    interval_scale: float = 1.5
+    interval_scale: float | None = None  # None: 1.0 for kalman, 1.5 for wls
+    method: str = "kalman"  # kalman | wls (docs/identify.md, section 3)
+    geometry_tol: float = 0.10  # consistency check: fitted abar vs alpha L / r_o
+    formula_tol: float = 0.15  # consistency check: fitted omega vs the cone formula
 
     def validate(self) -> None:
         from valvectl.fit.identify import OBSERVATIONS
@@ -60,6 +63,21 @@ class IdentifyConfig:
             raise ConfigError(f"option --sigma = {self.sigma}: expected 0 <= sigma < 1")
         if not (math.isfinite(self.tau_c_s) and self.tau_c_s > 0):
             raise ConfigError(f"option --tau-c-s = {self.tau_c_s}: expected > 0")
+        from valvectl.fit.identify import METHODS
+
+        if self.method not in METHODS:
+            raise ConfigError(
+                f"option --method = {self.method!r}: expected {' or '.join(METHODS)}"
+            )
+        if self.interval_scale is not None and not (
+            math.isfinite(self.interval_scale) and 1.0 <= self.interval_scale <= 5.0
+        ):
+            raise ConfigError(
+                f"option --interval-scale = {self.interval_scale}: expected 1..5"
+            )
+        for opt, v in (("--geometry-tol", self.geometry_tol), ("--formula-tol", self.formula_tol)):
+            if not (math.isfinite(v) and 0 <= v <= 10):
+                raise ConfigError(f"option {opt} = {v}: expected 0..10")
         if not 0 <= self.n_boot <= 10000:
             raise ConfigError(f"option --bootstrap = {self.n_boot}: expected 0..10000")
         if not 0 <= self.seed < 2**40:
@@ -245,6 +263,13 @@ class IdentifyOutcome:
                 "tau_c_s": f.tau_c_s,
                 "n_boot": f.n_boot,
                 "n_boot_ok": f.n_boot_ok,
+                "interval": (
+                    "observed information (Wald, log scale)"
+                    if f.method == "kalman"
+                    else "basic bootstrap (log scale)"
+                ),
+                "sigma_trials": f.sigma_trials,
+                "one_noise_p": f.one_noise_p,
                 "omega_formula": self.cone["omega_formula"],
                 "abar_geometry": self.cone["abar_geometry"],
                 "si_route": {
@@ -440,9 +465,15 @@ def run_identify(
         n_boot=cfg.n_boot,
         seed=cfg.seed,
         interval_scale=cfg.interval_scale,
+        method=cfg.method,
+        abar_geometry=cp.abar,
+        omega_formula=cp.omega_per_s,
+        geometry_tol=cfg.geometry_tol,
+        formula_tol=cfg.formula_tol,
     )
     t_f = time.perf_counter()
-    with reporter.progress(cfg.n_boot + 1, "fit + bootstrap") as advance:
+    n_ticks = cfg.n_boot + 1 if cfg.method == "wls" else 1
+    with reporter.progress(n_ticks, "fit + bootstrap" if cfg.method == "wls" else "fit") as advance:
         try:
             res = identify(trials, opts, progress=advance)
         except ValueError as exc:
@@ -452,7 +483,8 @@ def run_identify(
     si = si_route(trials, cp.omega_per_s, cp.abar)
     timing["si_route"] = time.perf_counter() - t_s
     if res.sigma_estimated:
-        reporter.info(f"flow noise estimated from the residuals: sigma = {res.sigma:.4f}")
+        how = "the likelihood" if res.method == "kalman" else "the residuals"
+        reporter.info(f"flow noise estimated from {how}: sigma = {res.sigma:.4f}")
     for r in res.misfit_reasons:
         reporter.warn(f"misfit: {r}")
     if si.error:

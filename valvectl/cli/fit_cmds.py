@@ -17,6 +17,7 @@ CI = choice("CI", "profile", "wald")
 #: how the runs that did not diverge by t_max enter the fit (docs/frechet.md)
 Likelihood = choice("Likelihood", "censored", "diverged", "truncated")
 Observation = choice("Observation", "sqrt", "linear")
+IdentifyMethod = choice("IdentifyMethod", "kalman", "wls")
 
 
 def register_all(app: typer.Typer) -> None:
@@ -83,14 +84,18 @@ def identify(
     abar_from_geometry: bool = O(False, "--abar-from-geometry"),
     sigma: float = O(None, "--sigma", min=0.0, max=0.99),
     tau_c_s: float = O(0.5, "--tau-c-s", min=1e-6),
+    method: IdentifyMethod = O(IdentifyMethod.kalman, "--method"),
     bootstrap: int = O(60, "--bootstrap", min=0, max=10000),
-    interval_scale: float = O(1.5, "--interval-scale", min=1.0, max=5.0),
+    interval_scale: float = O(None, "--interval-scale", min=1.0, max=5.0),
+    geometry_tol: float = O(0.10, "--geometry-tol", min=0.0, max=10.0),
+    formula_tol: float = O(0.15, "--formula-tol", min=0.0, max=10.0),
     seed: int = O(0, "--seed", min=0, help="Seed of the bootstrap's noise."),
 ) -> None:
     """Identify the oscillator (main text, Eq. 3) from trial videos and flows: fit the
     model started at rest at each trial's flow start to all trials' x(t) jointly, omega
-    (1/s), zeta, lambda, abar with 95% intervals (parametric bootstrap that re-simulates
-    the noisy model), U0_star and the threshold flow Q_star (mL/s), and per trial U0,
+    (1/s), zeta, lambda, abar with 95% intervals (default: maximum likelihood with an
+    extended Kalman filter over the OU flow noise, intervals from the observed
+    information; --method wls: weighted least squares + parametric bootstrap), U0_star and the threshold flow Q_star (mL/s), and per trial U0,
     closure, x_final, RMS residual and a misfit flag; beside it the SI's own route
     (hump/level ratio -> calibrate). TRIALS.csv columns: video (a video or an
     analyze-video HDF5, relative to the table), Q_mL_s or sensors (ingest HDF5), t0_s.
@@ -110,12 +115,18 @@ def identify(
         linear (x = dS/(2 S_ref), the paper's dS ~ 2 pi r_o h).
       --omega-from-cone: Fix omega to the cone file's formula value.
       --abar-from-geometry: Fix abar = alpha L / r_o of the cone.
-      --sigma: OU flow noise (RMS/U0) for the weights and the bootstrap (default: from the
-        sensors, else estimated from the residuals).
+      --sigma: OU flow noise (RMS/U0) (default: from the sensors, else estimated jointly
+        with the parameters (kalman) or from the residuals (wls)).
       --tau-c-s: OU correlation time of the flow noise (s).
-      --bootstrap: Bootstrap replicates (0: no intervals).
-      --interval-scale: Widen the bootstrap half-widths (the raw bootstrap under-covers:
-        docs/identify.md).
+      --method: kalman (prediction-error likelihood of the noisy model; default) or wls
+        (deterministic weighted least squares + parametric bootstrap).
+      --bootstrap: wls: bootstrap replicates (0: no intervals); kalman: draws from the
+        intervals' normal law for the figures (0: none).
+      --interval-scale: Widen the interval half-widths (default 1.0 for kalman, 1.5 for
+        wls, whose raw bootstrap under-covers: docs/identify.md).
+      --geometry-tol: Relative tolerance of abar = alpha L / r_o: a fitted abar whose
+        interval misses it by more is flagged (wrong r_b or flow calibration).
+      --formula-tol: Relative tolerance of the cone formula's omega for the same check.
     """
     kw = values(locals(), "trials", "cone", "out", "json_out", "plot", "bootstrap")
     from valvectl.app.identify import IdentifyConfig, run_identify

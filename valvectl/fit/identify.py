@@ -51,6 +51,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 OBSERVATIONS = ("sqrt", "linear")
+METHODS = ("kalman", "wls")
 PARAM_NAMES = ("omega", "zeta", "lam", "abar")
 DEFAULT_DT = 0.05
 
@@ -124,10 +125,25 @@ class FitOptions:
     level: float = 0.95
     misfit_z: float = 3.0  # misfit: z-score of log chi2 (or a trial's rms) above
     misfit_ratio: float = 1.3  # this and chi2 (rms^2) above this x the bootstrap median
+    misfit_p: float = 1e-3  # kalman: p-value of the one-noise test below which a misfit
+    #                         is flagged (docs/identify.md: right-model p over seeds)
     boot_full: bool = False  # refit each replicate with the whole procedure (5x
     #                               slower; gave the same widths on the synthetic design)
-    interval_scale: float = 1.5  # widen the bootstrap half-widths (log scale): the raw
-    #                               bootstrap under-covers (docs/identify.md, coverage)
+    interval_scale: float | None = None  # widen the half-widths (log scale); None: 1.0
+    #                               for "kalman", 1.5 for "wls" (its raw bootstrap
+    #                               under-covers: docs/identify.md, coverage)
+    method: str = "kalman"  # "kalman" (prediction-error likelihood) | "wls"
+    abar_geometry: float | None = None  # alpha L / r_o of the cone (consistency check)
+    omega_formula: float | None = None  # omega of the cone formula, 1/s (consistency)
+    geometry_tol: float = 0.10  # how well abar_geometry is known (relative)
+    formula_tol: float = 0.15  # how well the Seide-type formula's omega is known
+    kalman_h: float = 0.05  # largest rk4 substep of the filter (tau units)
+
+    @property
+    def scale(self) -> float:
+        if self.interval_scale is not None:
+            return float(self.interval_scale)
+        return 1.0 if self.method == "kalman" else 1.5
 
     @property
     def cap(self) -> float:
@@ -445,7 +461,13 @@ class IdentifyResult:
     boot: np.ndarray  # (n_ok, 5): omega, zeta, lam, abar, U0_star
     theta_naive: dict  # the unweighted deterministic fit (stage 1)
     curves: list[np.ndarray]  # fitted model x at each trial's frame times
-    weights: list[np.ndarray]
+    weights: list[np.ndarray]  # wls: the fit's weights; kalman: 1/sd of each innovation
+    cov_log: np.ndarray | None = None  # kalman: (4, 4) covariance of log theta
+    sigma_sd_log: float = float("nan")  # kalman: sd of log sigma (estimated sigma)
+    loglik: float = float("nan")  # kalman: the maximised log-likelihood
+    sigma_trials: list | None = None  # kalman: each trial's own ML flow noise (theta held)
+    one_noise_p: float = float("nan")  # kalman: p-value of "one sigma for all trials"
+    interval_scale_used: float = float("nan")
 
 
 def _with_obs(prob: _Problem, obs, sigma_m: float) -> _Problem:
@@ -588,16 +610,441 @@ def _z(value: float, sample: np.ndarray) -> float:
     return (math.log(value) - float(s.mean())) / max(sd, 1e-12)
 
 
+# ------------------------------------------------------------ the Kalman likelihood
+_LOG_SIGMA_BOUNDS = (math.log(1e-4), math.log(0.5))
+
+
+class _KalmanProblem:
+    """Prediction-error likelihood of all trials (:mod:`valvectl.fit.kalman_kernel`)
+    over the free log parameters and, when estimated, ``log sigma``."""
+
+    def __init__(self, prob: _Problem, opts: FitOptions, sigma_m: float, omega_ref: float,
+                 sigma: float | None):
+        self.prob = prob
+        self.opts = opts
+        self.r = sigma_m**2
+        self.sigma = sigma  # None: estimated (last coordinate of p)
+        self.free = list(prob.free)
+        self.arrays = []
+        for tr, t, o in zip(prob.trials, prob.ts, prob.obs, strict=True):
+            x = np.asarray(o, float)
+            if tr.closed:
+                n = int(np.sum(t < tr.t_close))
+                censor = n < t.size
+            else:
+                n, censor = t.size, False
+            dts = np.diff(np.concatenate(([0.0], t)))
+            # substeps fixed while fitting (a ceil() of omega dt would jump with omega)
+            nsub = np.maximum(1, np.ceil(dts * 1.3 * omega_ref / opts.kalman_h)).astype(np.int64)
+            self.arrays.append((t, x, n, censor, tr.q, nsub))
+
+    @property
+    def n_par(self) -> int:
+        return len(self.free) + (self.sigma is None)
+
+    def split(self, p):
+        th = self.prob.theta(p[: len(self.free)])
+        sg = math.exp(p[-1]) if self.sigma is None else float(self.sigma)
+        return th, sg
+
+    def loglik(self, p, out=None) -> float:
+        from valvectl.fit.kalman_kernel import loglik_all
+
+        th, sg = self.split(p)
+        return loglik_all(self.arrays, th, sg, self.opts.tau_c_s, self.r, cap=self.prob.cap,
+                          out=out)
+
+    def bounds(self):
+        b = [_LOG_BOUNDS[k] for k in self.free]
+        if self.sigma is None:
+            b.append(_LOG_SIGMA_BOUNDS)
+        return b
+
+    def innovations(self, p):
+        out = [(np.empty(a[0].size), np.empty(a[0].size)) for a in self.arrays]
+        ll = self.loglik(p, out)
+        return ll, out
+
+
+def _kalman_solve(kp: _KalmanProblem, p0):
+    """Maximise the likelihood: Nelder-Mead (robust to the rare divergence penalty),
+    then L-BFGS-B from its end (bounded, polishes)."""
+    from scipy.optimize import minimize
+
+    b = kp.bounds()
+    lo = np.array([x[0] for x in b])
+    hi = np.array([x[1] for x in b])
+    p0 = np.clip(np.asarray(p0, float), lo + 1e-6, hi - 1e-6)
+
+    def nll(p):
+        if np.any(p < lo) or np.any(p > hi):
+            return 1e12
+        return -kp.loglik(p)
+
+    if p0.size == 0:
+        return p0, -nll(p0)
+    sol = minimize(nll, p0, method="Nelder-Mead",
+                   options={"xatol": 1e-5, "fatol": 1e-4, "maxfev": 400 * p0.size,
+                            "adaptive": True})
+    sol2 = minimize(nll, sol.x, method="L-BFGS-B", bounds=list(zip(lo, hi, strict=True)),
+                    options={"eps": 1e-6, "maxiter": 200})
+    best = sol2 if sol2.fun <= sol.fun else sol
+    return np.asarray(best.x, float), -float(best.fun)
+
+
+def _hessian(f, p, h=1e-3):
+    n = p.size
+    H = np.zeros((n, n))
+    f0 = f(p)
+    for i in range(n):
+        ei = np.zeros(n)
+        ei[i] = h
+        H[i, i] = (f(p + ei) - 2 * f0 + f(p - ei)) / (h * h)
+        for j in range(i + 1, n):
+            ej = np.zeros(n)
+            ej[j] = h
+            H[i, j] = H[j, i] = (
+                f(p + ei + ej) - f(p + ei - ej) - f(p - ei + ej) + f(p - ei - ej)
+            ) / (4 * h * h)
+    return H
+
+
+def _scaled_hessian(f, p):
+    """Hessian of ``f`` at its minimum ``p`` in two passes: a small-step one (1e-4, right
+    for the stiff directions), then again in its own principal axes scaled so that a
+    unit step changes ``f`` by ~0.5 (steps 0.3 there): the (log) parameters are strongly
+    correlated (condition numbers ~1e4) and one step size cannot suit every direction."""
+    H0 = _hessian(f, p, 1e-4)
+    w, V = np.linalg.eigh(0.5 * (H0 + H0.T))
+    w = np.maximum(np.abs(w), 1e-6 * max(float(np.max(np.abs(w))), 1e-12))
+    T = V / np.sqrt(w)  # p = p_hat + T z
+
+    def g(z):
+        return f(p + T @ z)
+
+    Hz = _hessian(g, np.zeros(p.size), 0.3)
+    Ti = np.linalg.pinv(T)
+    return Ti.T @ Hz @ Ti
+
+
+def _log_u0_star_grad(theta, h=1e-3):
+    """d log U0_star / d log (omega, zeta, lam, abar) by central differences of
+    :func:`fast_u0_star` (bisection to 1e-9)."""
+    g = np.zeros(4)
+    for j in range(1, 4):
+        tp = list(theta)
+        tm = list(theta)
+        tp[j] *= math.exp(h)
+        tm[j] *= math.exp(-h)
+        g[j] = (math.log(fast_u0_star(tp, tol=1e-9)) - math.log(fast_u0_star(tm, tol=1e-9))) / (
+            2 * h
+        )
+    return g
+
+
+def _kalman_stage(prob: _Problem, p1, sigma0: float, sigma_m: float, opts: FitOptions):
+    """Maximum-likelihood fit with the Kalman likelihood from the stage-1 estimate;
+    covariance of the log parameters from the observed information."""
+    theta1 = prob.theta(p1)
+    kp = _KalmanProblem(prob, opts, sigma_m, theta1[0], opts.sigma)
+    start = list(p1)
+    if opts.sigma is None:
+        start.append(math.log(min(max(sigma0, 0.005), 0.3)))
+    p, ll = _kalman_solve(kp, np.array(start, float))
+    # observed information over the coordinates not at a bound (a flow noise driven to
+    # its lower bound, i.e. none, is held there)
+    b = kp.bounds()
+    inner = np.array(
+        [b[i][0] + 1e-2 < p[i] < b[i][1] - 1e-2 for i in range(p.size)], dtype=bool
+    )
+    cov = np.zeros((p.size, p.size))
+    notes = []
+    ii = np.flatnonzero(inner)
+    if ii.size:
+
+        def f(q):
+            full = p.copy()
+            full[ii] = q
+            return -kp.loglik(full)
+
+        H = _scaled_hessian(f, p[ii])
+        try:
+            w, V = np.linalg.eigh(H)
+            if not np.all(w > 0):
+                notes.append(
+                    "the likelihood is not locally quadratic at the estimate (a flat or "
+                    "negative curvature): the intervals are unreliable"
+                )
+                w = np.maximum(w, 1e-12 * max(float(np.max(np.abs(w))), 1.0))
+            cov[np.ix_(ii, ii)] = (V / w) @ V.T
+        except np.linalg.LinAlgError:
+            cov[np.ix_(ii, ii)] = np.nan
+            notes.append("the observed information could not be inverted: no intervals")
+    return kp, p, ll, cov, notes
+
+
+def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
+    from valvectl.sim.model import Params, equilibria
+
+    kp, p, ll, cov, notes = _kalman_stage(prob0, p1, sigma0, sigma_m, opts)
+    tick(1)
+    nf = len(kp.free)
+    theta, sigma = kp.split(p)
+    try:
+        u0s = theta_u0_star(theta)
+    except (ValueError, RuntimeError) as exc:
+        u0s = float("nan")
+        notes.append(f"no threshold at the estimate ({exc})")
+    # covariance of the four log parameters (fixed: zero)
+    C = np.zeros((4, 4))
+    idx = [PARAM_NAMES.index(k) for k in kp.free]
+    C[np.ix_(idx, idx)] = cov[:nf, :nf]
+    zq = _norm_ppf(0.5 + opts.level / 2.0) * opts.scale
+    lo, hi, bias = {}, {}, {}
+    for j, k in enumerate(PARAM_NAMES):
+        sd = min(math.sqrt(max(C[j, j], 0.0)), 50.0)
+        lo[k] = theta[j] * math.exp(-zq * sd)
+        hi[k] = theta[j] * math.exp(zq * sd)
+        bias[k] = 0.0 if k in opts.fixed else float("nan")
+    try:
+        g = _log_u0_star_grad(theta) if math.isfinite(u0s) else np.full(4, np.nan)
+    except (ValueError, RuntimeError):
+        g = np.full(4, np.nan)
+    sd_u = min(math.sqrt(max(float(g @ C @ g), 0.0)), 50.0)
+    gq = g.copy()
+    gq[0] += 1.0
+    sd_q = min(math.sqrt(max(float(gq @ C @ gq), 0.0)), 50.0)
+    wu_est = theta[0] * u0s
+    us_lo, us_hi = u0s * math.exp(-zq * sd_u), u0s * math.exp(zq * sd_u)
+    wu_lo, wu_hi = wu_est * math.exp(-zq * sd_q), wu_est * math.exp(zq * sd_q)
+    sd_sigma = math.sqrt(max(cov[-1, -1], 0.0)) if opts.sigma is None and cov.size else 0.0
+
+    # draws from the asymptotic normal law of the log parameters (figures; "boot")
+    B = int(opts.n_boot)
+    boot = np.zeros((0, 5))
+    if B > 0 and np.all(np.isfinite(C)):
+        rng = np.random.default_rng(opts.seed + 2)
+        L = np.linalg.cholesky(C[np.ix_(idx, idx)] + 1e-18 * np.eye(len(idx))) if idx else None
+        rows = []
+        for _ in range(B):
+            lt = np.log(np.array(theta, float))
+            if idx:
+                lt[idx] += L @ rng.standard_normal(len(idx))
+            th_b = tuple(float(v) for v in np.exp(lt))
+            try:
+                us = fast_u0_star(th_b)
+            except (ValueError, RuntimeError):
+                us = float("nan")
+            rows.append((*th_b, us))
+        boot = np.array(rows, float)
+        boot = boot[np.all(np.isfinite(boot), axis=1)]
+
+    # misfit: standardised innovations are iid N(0, 1) under the model
+    _, buf = kp.innovations(p)
+    # the misfit tallies leave out the last period before a measured closure: the escape
+    # over the saddle is where the linearised filter's innovation law is least accurate
+    # (false alarms on right-model data otherwise)
+    period = 2 * math.pi / theta[0]
+    inn = []
+    for tr, t, bb in zip(trials, kp.prob.ts, buf, strict=True):
+        v = bb[0].copy()
+        if tr.closed:
+            v[t > tr.t_close - period] = np.nan
+        inn.append(v)
+    allv = np.concatenate([v[np.isfinite(v)] for v in inn]) if inn else np.zeros(0)
+    n_in = max(allv.size, 1)
+    chi2 = float(allv @ allv)
+    chi2_ratio = chi2 / n_in
+    chi2_z = (chi2 - n_in) / math.sqrt(2.0 * n_in)
+    reasons = list(notes)
+    if chi2_z > opts.misfit_z and chi2_ratio > opts.misfit_ratio:
+        reasons.append(
+            f"the Kalman innovations' mean square is {chi2_ratio:.2f} ({chi2_z:.1f} sd above "
+            "1): the data are not what the fitted model and its noise produce"
+        )
+    # misfit 2: one flow noise for all trials. A model error is absorbed into the
+    # estimated sigma, but unevenly (the trials near the threshold need more "noise"
+    # than those far from it): the likelihood ratio of a per-trial sigma_i against the
+    # common one is ~chi2(n - 1) at the estimate under the model
+    het_lr, het_i, sig_i = _sigma_heterogeneity(kp, theta, sigma)
+    het_df = max(len(trials) - 1, 1)
+    het_p = _chi2_sf(het_lr, het_df)
+    if len(trials) > 1 and het_p < opts.misfit_p:
+        reasons.append(
+            f"the trials need different flow noises (per-trial sigma "
+            f"{', '.join(f'{v:.3g}' for v in sig_i)} against {sigma:.3g}; likelihood ratio "
+            f"{het_lr:.1f} on {het_df} degrees of freedom, p = {het_p:.1e}): the model does "
+            "not describe the trials with one noise"
+        )
+    curves = prob0.curves(theta)
+    params = Params(abar=theta[3], zeta=theta[1], lam=theta[2])
+    per = []
+    for i, (tr, o, (m, tcm)) in enumerate(zip(trials, prob0.obs, curves, strict=True)):
+        u0 = tr.q / theta[0]
+        xm, _ = equilibria(np.array([u0]), params)
+        v = inn[i][np.isfinite(inn[i])]
+        ni = max(v.size, 1)
+        ri = float(v @ v) / ni
+        rz = (float(v @ v) - ni) / math.sqrt(2.0 * ni)
+        bad = bool(rz > opts.misfit_z and ri > opts.misfit_ratio)
+        if bad:
+            reasons.append(
+                f"trial {tr.name}: innovations' mean square {ri:.2f} ({rz:.1f} sd above 1)"
+            )
+        if het_i[i] > _chi2_isf(opts.misfit_p / len(trials), 1) and het_p < opts.misfit_p:
+            bad = True
+        rms = float(np.sqrt(np.mean((o - m) ** 2))) if o.size else float("nan")
+        per.append(
+            TrialResult(
+                name=tr.name,
+                U0=float(u0),
+                closed=tr.closed,
+                t_close_s=float(tr.t_close),
+                t_close_model_s=float(tcm),
+                x_final=_settled_level(tr, theta[0]),
+                x_minus_model=float(xm[0]),
+                rms=rms,
+                rms_z=rz,
+                misfit=bad,
+            )
+        )
+    weights = [np.where(np.isfinite(b[1]), 1.0 / b[1], 0.0) for b in buf]
+    return IdentifyResult(
+        theta=dict(zip(PARAM_NAMES, theta, strict=True)),
+        lo=lo,
+        hi=hi,
+        bias=bias,
+        fixed=tuple(k for k in PARAM_NAMES if k in opts.fixed),
+        u0_star=u0s,
+        u0_star_lo=us_lo,
+        u0_star_hi=us_hi,
+        omega_u0_star=wu_est,
+        omega_u0_star_lo=wu_lo,
+        omega_u0_star_hi=wu_hi,
+        trials=per,
+        chi2=chi2,
+        chi2_z=chi2_z,
+        chi2_ratio=chi2_ratio,
+        misfit=bool(reasons),
+        misfit_reasons=reasons,
+        sigma=float(sigma),
+        sigma_estimated=opts.sigma is None,
+        sigma_m=sigma_m,
+        tau_c_s=opts.tau_c_s,
+        observation=opts.observation,
+        cap=prob0.cap,
+        n_boot=B,
+        n_boot_ok=int(boot.shape[0]),
+        method="kalman",
+        boot=boot,
+        theta_naive=dict(zip(PARAM_NAMES, theta1, strict=True)),
+        curves=[m for m, _ in curves],
+        weights=weights,
+        cov_log=C,
+        sigma_sd_log=sd_sigma,
+        loglik=ll,
+        sigma_trials=sig_i,
+        one_noise_p=het_p,
+        interval_scale_used=opts.scale,
+    )
+
+
+def _sigma_heterogeneity(kp: _KalmanProblem, theta, sigma: float):
+    """Likelihood ratio of a flow noise per trial against the common ``sigma`` (theta
+    held): ``(2 sum_i [max ll_i - ll_i(sigma)], per-trial terms, per-trial sigma_i)``."""
+    from scipy.optimize import minimize_scalar
+
+    from valvectl.fit.kalman_kernel import loglik_all
+
+    lo, hi = _LOG_SIGMA_BOUNDS
+    terms, sig = [], []
+    for a in kp.arrays:
+
+        def f(ls, a=a):
+            return -loglik_all([a], theta, math.exp(ls), kp.opts.tau_c_s, kp.r, cap=kp.prob.cap)
+
+        f0 = f(math.log(min(max(sigma, math.exp(lo)), math.exp(hi))))
+        o = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-3})
+        best = min(float(o.fun), f0)
+        terms.append(max(2.0 * (f0 - best), 0.0))
+        sig.append(math.exp(float(o.x)))
+    return float(sum(terms)), terms, sig
+
+
+def _chi2_sf(x: float, df: int) -> float:
+    from scipy.stats import chi2
+
+    return float(chi2.sf(x, df))
+
+
+def _chi2_isf(p: float, df: int) -> float:
+    from scipy.stats import chi2
+
+    return float(chi2.isf(p, df))
+
+
+def _norm_ppf(q: float) -> float:
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf(q)
+
+
 def identify(
     trials: list[TrialData], opts: FitOptions = FitOptions(), *, progress=None
 ) -> IdentifyResult:
-    """Fit Eq. 3 from rest to all trials jointly (see the module docstring)."""
+    """Fit Eq. 3 from rest to all trials jointly (see the module docstring), then check
+    the fitted abar and omega against the cone's geometry and formula (if given)."""
+    res = _identify_core(trials, opts, progress=progress)
+    extra = consistency_reasons(res, opts)
+    if extra:
+        res.misfit_reasons.extend(extra)
+        res.misfit = True
+    return res
+
+
+def consistency_reasons(res: IdentifyResult, opts: FitOptions) -> list[str]:
+    """Misfit reasons from independent knowledge: the fitted ``abar`` against ``alpha L
+    / r_o`` of the cone geometry, the fitted ``omega`` against the cone formula's. A
+    disagreement counts when the fitted 95 % interval misses the reference widened by
+    its own tolerance (``geometry_tol``, ``formula_tol``: how well the geometry / the
+    Seide-type formula are known). With all four parameters free a flow-scale error
+    (wrong cone radius r_b: every U0 times k) is absorbed by ``abar`` (~ x 1/k^2), not by
+    the residuals; this check is what catches it."""
+    out = []
+    checks = (
+        ("abar", opts.abar_geometry, opts.geometry_tol, "abar from the cone geometry",
+         "cone radius r_b or flow calibration wrong? (a flow-scale error k moves abar "
+         "by ~1/k^2)"),
+        ("omega", opts.omega_formula, opts.formula_tol, "omega from the cone formula",
+         "the cone's elastic data / r_o, the frame rate or the flow calibration wrong?"),
+    )
+    for k, ref, tol, what, hint in checks:
+        if ref is None or k in res.fixed or not (ref > 0):
+            continue
+        lo, hi = res.lo.get(k, float("nan")), res.hi.get(k, float("nan"))
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            lo = hi = res.theta[k]
+        r_lo, r_hi = ref / (1.0 + tol), ref * (1.0 + tol)
+        if hi < r_lo or lo > r_hi:
+            out.append(
+                f"{k} = {res.theta[k]:.4g} [{lo:.4g}, {hi:.4g}] disagrees with {what} "
+                f"{ref:.4g} (beyond its interval and the reference's {100 * tol:.0f} % "
+                f"tolerance): {hint}"
+            )
+    return out
+
+
+def _identify_core(
+    trials: list[TrialData], opts: FitOptions, *, progress=None
+) -> IdentifyResult:
     from valvectl.sim.model import Params, equilibria
 
     if not trials:
         raise ValueError("no trials")
     if opts.observation not in OBSERVATIONS:
         raise ValueError(f"observation must be one of {', '.join(OBSERVATIONS)}")
+    if opts.method not in METHODS:
+        raise ValueError(f"method must be one of {', '.join(METHODS)}")
     tick = progress or (lambda n=1: None)
     sigma_m_raw = measurement_noise(trials) if opts.sigma_m is None else float(opts.sigma_m)
     sigma_m = max(sigma_m_raw, opts.sigma_m_floor)
@@ -613,6 +1060,8 @@ def identify(
         # the white frame-to-frame noise (not the floor) is what the residuals contain
         # besides the flow noise's response
         sigma = estimate_sigma(prob0, theta1, sigma_m_raw, tau_c_s=opts.tau_c_s, seed=opts.seed)
+    if opts.method == "kalman":
+        return _identify_kalman(trials, opts, prob0, p1, theta1, sigma, sigma_m, tick)
     # stage 2: flow-noise weights, refit (twice: the weights at the refined estimate)
     prob, p2 = _weighted_stage(prob0, p1, sigma, sigma_m, opts)
     theta = prob.theta(p2)
@@ -689,7 +1138,7 @@ def identify(
         v = est_all[j]
         if boot.shape[0] < 5 or not v > 0:
             return float("nan"), float("nan")
-        return _basic_interval(v, boot[:, j], a, opts.interval_scale)
+        return _basic_interval(v, boot[:, j], a, opts.scale)
 
     lo, hi, bias = {}, {}, {}
     for j, k in enumerate(PARAM_NAMES):
@@ -703,7 +1152,7 @@ def identify(
     wu = boot[:, 0] * boot[:, 4] if boot.size else np.zeros(0)
     wu_est = theta[0] * u0s
     if wu.size >= 5:
-        wu_lo, wu_hi = _basic_interval(wu_est, wu, a, opts.interval_scale)
+        wu_lo, wu_hi = _basic_interval(wu_est, wu, a, opts.scale)
     else:
         wu_lo = wu_hi = float("nan")
 
@@ -771,7 +1220,8 @@ def identify(
         cap=prob.cap,
         n_boot=B,
         n_boot_ok=int(boot.shape[0]),
-        method="wls+bootstrap",
+        method="wls",
+        interval_scale_used=opts.scale,
         boot=boot,
         theta_naive=dict(zip(PARAM_NAMES, theta1, strict=True)),
         curves=[m for m, _ in curves],
