@@ -38,6 +38,7 @@ class IdentifyConfig:
     interval_scale: float | None = None  # None: 1.0 for kalman, 1.5 for wls
     method: str = "kalman"  # kalman | wls (docs/identify.md, section 3)
     geometry_tol: float = 0.10  # consistency check: fitted abar vs alpha L / r_o
+    gain_sd: float = 0.02  # the segmentation's x-gain uncertainty (kalman intervals)
     formula_tol: float = 0.15  # consistency check: fitted omega vs the cone formula
 
     def validate(self) -> None:
@@ -75,7 +76,11 @@ class IdentifyConfig:
             raise ConfigError(
                 f"option --interval-scale = {self.interval_scale}: expected 1..5"
             )
-        for opt, v in (("--geometry-tol", self.geometry_tol), ("--formula-tol", self.formula_tol)):
+        for opt, v in (
+            ("--geometry-tol", self.geometry_tol),
+            ("--formula-tol", self.formula_tol),
+            ("--gain-sd", self.gain_sd),
+        ):
             if not (math.isfinite(v) and 0 <= v <= 10):
                 raise ConfigError(f"option {opt} = {v}: expected 0..10")
         if not 0 <= self.n_boot <= 10000:
@@ -470,6 +475,7 @@ def run_identify(
         omega_formula=cp.omega_per_s,
         geometry_tol=cfg.geometry_tol,
         formula_tol=cfg.formula_tol,
+        gain_sd=cfg.gain_sd,
     )
     t_f = time.perf_counter()
     n_ticks = cfg.n_boot + 1 if cfg.method == "wls" else 1

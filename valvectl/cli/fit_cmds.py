@@ -89,6 +89,7 @@ def identify(
     interval_scale: float = O(None, "--interval-scale", min=1.0, max=5.0),
     geometry_tol: float = O(0.10, "--geometry-tol", min=0.0, max=10.0),
     formula_tol: float = O(0.15, "--formula-tol", min=0.0, max=10.0),
+    gain_sd: float = O(0.02, "--gain-sd", min=0.0, max=1.0),
     seed: int = O(0, "--seed", min=0, help="Seed of the bootstrap's noise."),
 ) -> None:
     """Identify the oscillator (main text, Eq. 3) from trial videos and flows: fit the
@@ -127,6 +128,9 @@ def identify(
       --geometry-tol: Relative tolerance of abar = alpha L / r_o: a fitted abar whose
         interval misses it by more is flagged (wrong r_b or flow calibration).
       --formula-tol: Relative tolerance of the cone formula's omega for the same check.
+      --gain-sd: kalman: relative uncertainty of the video's x gain (segmentation),
+        added to the lambda and abar intervals: x -> g x maps (lambda, abar) -> (g
+        lambda, g abar) exactly, so the data cannot measure it (docs/identify.md).
     """
     kw = values(locals(), "trials", "cone", "out", "json_out", "plot", "bootstrap")
     from valvectl.app.identify import IdentifyConfig, run_identify

@@ -138,6 +138,8 @@ class FitOptions:
     geometry_tol: float = 0.10  # how well abar_geometry is known (relative)
     formula_tol: float = 0.15  # how well the Seide-type formula's omega is known
     kalman_h: float = 0.05  # largest rk4 substep of the filter (tau units)
+    gain_sd: float = 0.0  # kalman: relative sd of the observation gain (x -> g x), added
+    #                       to the lambda and abar intervals (docs/identify.md, section 4)
 
     @property
     def scale(self) -> float:
@@ -799,6 +801,14 @@ def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
     C = np.zeros((4, 4))
     idx = [PARAM_NAMES.index(k) for k in kp.free]
     C[np.ix_(idx, idx)] = cov[:nf, :nf]
+    # the observation gain: x -> g x maps (lambda, abar) -> (g lambda, g abar) exactly
+    # (Eq. 3 is invariant; U0_star is not moved), so the data cannot see a gain error of
+    # the segmentation; its relative sd (gain_sd) widens lambda and abar along (1, 1)
+    if opts.gain_sd > 0:
+        v = np.array([0.0, 0.0, 1.0, 1.0])
+        v[[PARAM_NAMES.index(k) for k in opts.fixed if k in ("lam", "abar")]] = 0.0
+        if v[2] and v[3]:
+            C = C + opts.gain_sd**2 * np.outer(v, v)
     zq = _norm_ppf(0.5 + opts.level / 2.0) * opts.scale
     lo, hi, bias = {}, {}, {}
     for j, k in enumerate(PARAM_NAMES):
