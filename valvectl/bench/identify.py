@@ -1,7 +1,7 @@
 """Benchmark of ``valvectl identify`` on the issue's workload: 7 synthetic trials x 500
 frames, 240 x 240 px (``synth trials --preset bench``), default options (60 bootstrap
-replicates): wall and CPU time of the video analysis, the fit with its bootstrap and the
-SI route, and the identified parameters against the truth."""
+replicates; method kalman): wall and CPU time of the video analysis, the fit and the SI
+route, and the identified parameters against the truth."""
 
 from __future__ import annotations
 
@@ -64,6 +64,7 @@ def run(seed: int = 5, cone: str | Path | None = None) -> dict:
         "n_frames": design.n_frames,
         "size_px": design.size_px,
         "n_boot": f.n_boot,
+        "method": f.method,
         "wall_s": wall,
         "cpu_s": cpu,
         "split_wall_s": res.timing_s,
@@ -77,19 +78,28 @@ def run(seed: int = 5, cone: str | Path | None = None) -> dict:
     }
 
 
+def _fit_label(method: str, n_boot: int) -> str:
+    if method == "kalman":
+        return (
+            "deterministic start, Kalman-likelihood maximisation, observed information, "
+            f"one-noise test, {n_boot} draws for the figures"
+        )
+    return f"3 starts, flow-noise weights, {n_boot} bootstrap refits"
+
+
 def markdown(r: dict) -> str:
     s = r["split_wall_s"]
     lines = [
         f"`identify` on {r['n_trials']} synthetic trials x {r['n_frames']} frames "
         f"({r['size_px']} x {r['size_px']} px, `synth trials --preset bench`), "
-        f"{r['n_boot']} bootstrap replicates: **{r['wall_s']:.1f} s wall, "
+        f"method {r.get('method', 'kalman')}: **{r['wall_s']:.1f} s wall, "
         f"{r['cpu_s']:.1f} s CPU** (load average {r['load'][0]:.1f} / {r['load'][1]:.1f} "
         "before / after).",
         "",
         "| phase | wall (s) |",
         "|---|---|",
         f"| video analysis (analyze-video's code path) | {s['analysis']:.2f} |",
-        f"| fit (3 starts, flow-noise weights) + bootstrap refits | {s['fit']:.2f} |",
+        f"| fit ({_fit_label(r.get('method', 'kalman'), r['n_boot'])}) | {s['fit']:.2f} |",
         f"| SI route (calibrate) | {s['si_route']:.2f} |",
         "",
         "| parameter | truth | identified | 95 % interval |",

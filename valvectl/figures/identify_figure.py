@@ -95,7 +95,9 @@ def draw_figS_identify(fig, art) -> None:
         plot_bootstrap(ax, ident, k, None if tr is None else tr.get(k))
         ax.set_title(_PARAM_LABELS[k], fontsize="small")
         ax.tick_params(axis="x", labelsize=6)
-    note = ("bootstrap replicates (grey), estimate and 95 % interval (blue)"
+    what = ("draws from the intervals' normal law (grey; method kalman)"
+            if ident.get("method") == "kalman" else "bootstrap replicates (grey)")
+    note = (what + ", estimate and 95 % interval (blue)"
             + (", truth of the synthetic trials (red dashed)" if tr is not None else ""))
     bottom.suptitle(note, fontsize="x-small")
 
@@ -144,7 +146,7 @@ def draw_fig4ci_identified(fig, art) -> None:
         m = ok & np.isfinite(pts["param_hi"])
         x = pts["distance"][m] * 1.12
         ax.vlines(x, pts["param_lo"][m], pts["param_hi"][m], color="tab:purple", lw=2.0,
-                  label="model, parameter uncertainty (bootstrap, 95 %)")
+                  label="model, parameter uncertainty (95 %)")
     ax.set_xlabel(r"$(U_0-U_0^*)/U_0^*$ (identified $U_0^*$ and $\omega$)")
     ax.set_ylabel(r"$\omega\, t_{wait}$")
     ax.set_yscale("log")

@@ -55,11 +55,17 @@ def rows(b) -> list:
         out.append(r)
     if s and tr:
         out[0].note = (
-            f"{covered} of {len(TOL)} intervals cover the truth. Parametric "
-            f"bootstrap ({s.get('n_boot_ok')} of {s.get('n_boot')} replicates "
-            f"accepted; {s.get('method')}); observation model {s.get('observation')}; "
+            f"{covered} of {len(TOL)} intervals cover the truth. "
+            + (
+                "Kalman (prediction-error) likelihood, intervals from the observed "
+                "information (method kalman)"
+                if s.get("method") == "kalman"
+                else f"Parametric bootstrap ({s.get('n_boot_ok')} of {s.get('n_boot')} "
+                f"replicates accepted; {s.get('method')})"
+            )
+            + f"; observation model {s.get('observation')}; "
             f"flow noise σ = {_f(s.get('sigma'))}"
-            + (" (estimated from the residuals)" if s.get("sigma_estimated") else "")
+            + (" (estimated)" if s.get("sigma_estimated") else "")
             + f" (truth {_f(tr['sigma'])}). Tolerance: the issue's targets "
             "(ω 2 %, ζ, λ, ᾱ 10 %, U0* 3 %). One seed (sample_data/trials, "
             "`valvectl synth trials --seed 3 --preset sample`); coverage over "
@@ -180,7 +186,8 @@ def _row_band(b, s):
         f"noise σ = {_f(a.get('sigma'))} and τ_c = {_f(a.get('tau_c'))} (τ), divergence "
         f"at x = {_f(a.get('x_div'))} (the closure level S = 0.1 S_ref), interpolated "
         "in (log d, log t); parameter interval: the noise-free closure time of the "
-        "trial's flow under each bootstrap replicate (2.5–97.5 %). Not an independent "
+        "trial's flow under each bootstrap replicate (method kalman: each draw from the "
+        "intervals' normal law) (2.5–97.5 %). Not an independent "
         "test: the closure times are part of the fit's data. The SI's parameters and "
         "10 % noise (fig4c) are not used."
     )
