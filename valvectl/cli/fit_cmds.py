@@ -96,9 +96,10 @@ def identify(
     model started at rest at each trial's flow start to all trials' x(t) jointly, omega
     (1/s), zeta, lambda, abar with 95% intervals (default: maximum likelihood with an
     extended Kalman filter over the OU flow noise, intervals from the observed
-    information; --method wls: weighted least squares + parametric bootstrap), U0_star and the threshold flow Q_star (mL/s), and per trial U0,
-    closure, x_final, RMS residual and a misfit flag; beside it the SI's own route
-    (hump/level ratio -> calibrate). TRIALS.csv columns: video (a video or an
+    information; --method wls: weighted least squares + parametric bootstrap), U0_star
+    and the threshold flow Q_star (mL/s), and per trial U0, closure, x_final, RMS
+    residual and a misfit flag; beside it the SI's own route (hump/level ratio ->
+    calibrate). TRIALS.csv columns: video (a video or an
     analyze-video HDF5, relative to the table), Q_mL_s or sensors (ingest HDF5), t0_s.
     docs/identify.md.
 

@@ -168,7 +168,9 @@ def trial_loglik(
                 sd[k] = math.sqrt(s)
                 k_used += 1
             continue
-        ok = _propagate(m, P, tau[k] - t_prev, nsub[k], u0, su2, tc, two_zeta, inv_lam, abar, cap, W)
+        ok = _propagate(
+            m, P, tau[k] - t_prev, nsub[k], u0, su2, tc, two_zeta, inv_lam, abar, cap, W
+        )
         t_prev = tau[k]
         if not ok:
             absorbed = True
@@ -212,7 +214,9 @@ def trial_loglik(
                 P[i, j] = v2
                 P[j, i] = v2
     if censor and n_upd < tau.size and not absorbed:
-        ok = _propagate(m, P, tau[n_upd] - t_prev, nsub[n_upd], u0, su2, tc, two_zeta, inv_lam, abar, 2.0, W)
+        ok = _propagate(
+            m, P, tau[n_upd] - t_prev, nsub[n_upd], u0, su2, tc, two_zeta, inv_lam, abar, 2.0, W
+        )
         if ok:
             s = P[0, 0] + r
             z = (m[0] - cap) / math.sqrt(s)
