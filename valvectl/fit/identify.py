@@ -22,7 +22,23 @@ min(x_model, x_cap)`` at every frame from t0 on, so the closure time enters the 
 continuously (every frame between the measured and the model closure costs
 ``~(x_cap - x)^2``) and a closed frame is simply ``x = x_cap``.
 
-Fit (method ``"wls+bootstrap"``):
+Fit, method ``"kalman"`` (default):
+
+1. the deterministic least-squares fit below (stage 1) as the start;
+2. maximum likelihood of the prediction-error (extended Kalman filter) likelihood of the
+   noisy model (:mod:`valvectl.fit.kalman_kernel`: state ``(x, x', eta)``, ``eta`` the
+   OU flow noise; measurement noise ``sigma_m``), over the free log parameters and
+   ``log sigma`` (unless given); a closed trial's frames before its measured closure
+   update the filter, its first closed frame contributes ``log P(x >= cap)``;
+3. 95 % intervals: the observed information (Hessian of the log-likelihood in log
+   space, two-pass scaled finite differences), ``U0_star`` and ``omega U0_star`` by the
+   delta method; an optional observation-gain uncertainty (``gain_sd``) widens lambda
+   and abar along their exact degeneracy;
+4. misfit: the one-noise test (per-trial ML ``sigma_i`` against the common one,
+   likelihood ratio ~ chi2(n - 1)), the innovations' mean square, and the consistency
+   of abar / omega with the cone's geometry / formula (:func:`consistency_reasons`).
+
+Fit, method ``"wls"``:
 
 1. deterministic least squares (noise-free model from rest, the compiled rk4 kernel of
    :mod:`valvectl.sim.kernel`), parameters in log space, a few starts;
