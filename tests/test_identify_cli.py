@@ -235,6 +235,33 @@ def test_bad_options(trials_dir, invoke_cli, repo_root):
         "identify", trials_dir / "trials.csv", "--cone", repo_root / CONE, "--observation", "cubic"
     )
     assert code == 2
+    code, _, err = invoke_cli(
+        "identify", trials_dir / "trials.csv", "--cone", repo_root / CONE, "--method", "mcmc"
+    )
+    assert code == 2 and "--method" in err
+    code, _, err = invoke_cli(
+        "identify", trials_dir / "trials.csv", "--cone", repo_root / CONE, "--gain-sd", "-1"
+    )
+    assert code == 2 and "--gain-sd" in err
+
+
+def test_both_methods_on_the_same_videos(trials_dir, invoke_cli, repo_root):
+    # the default (kalman) and the earlier wls + bootstrap on the same files: both cover
+    # omega's truth coarsely; the JSON says which method and how the intervals were made
+    truth = json.loads((trials_dir / "truth.json").read_text())
+    out = {}
+    for m, extra in (("kalman", ["--bootstrap", "0"]), ("wls", ["--bootstrap", "8"])):
+        code, stdout, stderr = invoke_cli(
+            "identify", trials_dir / "trials.csv", "--cone", repo_root / CONE, "--json",
+            "--method", m, *extra,
+        )
+        assert code == 0, stderr
+        out[m] = json.loads(stdout)
+        assert out[m]["method"] == m
+        assert out[m]["omega"] == pytest.approx(truth["parameters"]["omega"], rel=0.05)
+    assert out["kalman"]["interval"].startswith("observed information")
+    assert out["kalman"]["one_noise_p"] > 1e-3 and len(out["kalman"]["sigma_trials"]) == 6
+    assert out["wls"]["interval"].startswith("basic bootstrap")
 
 
 def test_synth_trials_cli_is_reproducible(tmp_path, invoke_cli, repo_root, monkeypatch):
