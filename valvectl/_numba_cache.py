@@ -35,7 +35,13 @@ import numba
 
 #: every file whose numba functions are compiled with cache=True or inlined into them
 #: (tests/test_numba_cache.py checks that no other file in the package uses cache=True)
-SOURCES = ("sim/rng.py", "sim/kernel.py", "video/sources/_unpack_nb.py", "sim/pulse.py")
+SOURCES = (
+    "sim/rng.py",
+    "sim/kernel.py",
+    "video/sources/_unpack_nb.py",
+    "sim/pulse.py",
+    "fit/kalman_kernel.py",
+)
 #: plain-Python files whose functions the cached kernels compile and inline (no numba
 #: import there): sim/model.py (accel), sim/noise.py (ou_coefficients)
 INLINED = ("sim/model.py", "sim/noise.py")
