@@ -70,6 +70,26 @@ class Ingested:
         }
 
 
+@contextlib.contextmanager
+def _small_pages():
+    """NumPy asks the kernel for transparent huge pages on every array of >= 4 MB
+    (``madvise``); where the kernel's THP defrag policy is ``madvise`` (Debian's
+    default), a fault in such an array may stall in direct memory compaction. Ingest
+    writes each of its arrays once, in order (no TLB gain), and measured 0.6-1.7 s of
+    system time per 1M-line log with it against 0.2 s without (docs/bench-ingest.md):
+    off for the duration (NumPy's ``NUMPY_MADVISE_HUGEPAGE=0``, per call)."""
+    try:
+        from numpy._core.multiarray import _set_madvise_hugepage
+    except ImportError:  # pragma: no cover - NumPy < 2 or a future rename: unchanged
+        yield
+        return
+    prev = _set_madvise_hugepage(False)
+    try:
+        yield
+    finally:
+        _set_madvise_hugepage(prev)
+
+
 def ingest(logs: Sequence[PathLike], *, rig: PathLike, reporter: Reporter = SILENT) -> Ingested:
     """Parse, repair, calibrate and align the log file(s) of one recording (in order;
     or separate pressure and flow logs on one clock) with the rig file ``rig``."""
@@ -91,7 +111,11 @@ def ingest(logs: Sequence[PathLike], *, rig: PathLike, reporter: Reporter = SILE
             )
         seen[key] = lg
     rg = load_rig(rig)
-    with reporter.progress(5, "ingest") as advance, contextlib.ExitStack() as stack:
+    with (
+        reporter.progress(5, "ingest") as advance,
+        contextlib.ExitStack() as stack,
+        _small_pages(),
+    ):
         # streamed: the parser reads each log in blocks (memory independent of its size)
         files = [(os.fspath(p), stack.enter_context(open_log(p))) for p in paths]
         advance(1)

@@ -25,8 +25,14 @@ def unit_factor(ch: Channel, kind: str) -> float:
 
 def counts_to_value(counts: np.ndarray, ch: Channel, kind: str) -> np.ndarray:
     """Calibrated value before the zero is subtracted (Pa or mL/s)."""
-    volts = np.asarray(counts, dtype=np.float64) / ch.full_scale * ch.vref
-    return (volts - ch.offset_v) / ch.gain / ch.sensitivity * unit_factor(ch, kind)
+    # the formula's operations in its order, in place (one array, bit-identical)
+    v = np.asarray(counts, dtype=np.float64) / ch.full_scale
+    v *= ch.vref
+    v -= ch.offset_v
+    v /= ch.gain
+    v /= ch.sensitivity
+    v *= unit_factor(ch, kind)
+    return v
 
 
 def value_to_counts(value: np.ndarray, ch: Channel, kind: str, *, zero: float = 0.0) -> np.ndarray:
@@ -67,4 +73,5 @@ def calibrate(
             se = float(np.std(b, ddof=1) / np.sqrt(b.size / (2.0 * tau)))
     else:
         z = float(ch.zero) * unit_factor(ch, kind)
-    return v - z, clip, z, se
+    v -= z  # v is counts_to_value's own array
+    return v, clip, z, se

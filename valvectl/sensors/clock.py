@@ -193,6 +193,9 @@ def place_segments(
     """
     nseg = int(segment.max()) + 1 if segment.size else 0
     offsets = np.zeros(nseg)
+    if nseg == 1:  # one segment (the common case): no masks
+        offsets[0] = -t_raw_s[0]
+        return t_raw_s + offsets[0], offsets
     t = np.empty_like(t_raw_s)
     end = 0.0
     for k in range(nseg):

@@ -54,7 +54,7 @@ REASONS = (
 )
 
 #: bytes read per block (cut at the last line end in it)
-BLOCK_BYTES = 4 << 20
+BLOCK_BYTES = 1 << 20
 #: a line longer than this is rejected (``line too long``) without being kept in
 #: memory; a serial log's lines are < 200 bytes
 MAX_LINE_BYTES = 1 << 20
@@ -182,10 +182,13 @@ def parse_stream(
 ) -> ParsedLog:
     """Parse one log from a seekable binary stream, block by block.
 
-    Memory: the result (8 bytes per value, 8 per line number and 16 per kept line's
-    byte span: 56 bytes per kept line of 4 columns, ~2.4x a typical 23-byte line) plus
-    a working set of about 12 x (:data:`BLOCK_BYTES` + :data:`MAX_LINE_BYTES`) ~ 60 MB,
-    whatever the log's length.
+    Memory: the result, held (8 bytes per value, 8 per line number and 16 per kept
+    line's byte span: 56 bytes per kept line of 4 columns), written in place into
+    arrays that grow geometrically from an estimate made on the first block (no
+    per-block pieces, no concatenation at the end; the estimate's spare capacity is
+    address space, not resident memory), plus a working set of about
+    12 x :data:`BLOCK_BYTES` + 2 x :data:`MAX_LINE_BYTES` (~15 MB), whatever the log's
+    length. The file is read with ``readinto`` into one reused buffer.
 
     Parameters
     ----------
@@ -209,7 +212,10 @@ def parse_stream(
     bb = int(block_bytes or BLOCK_BYTES)
     sepb = ord(sep)
     start = fh.tell()
-    header_idx, cols, first_text = _find_header(fh, sep, sepb, expected, bb)
+    size = fh.seek(0, io.SEEK_END) - start
+    fh.seek(start)
+    reader = _BlockReader(fh, bb)
+    header_idx, cols, first_text = _find_header(reader, sep, sepb, expected)
     if cols is None:
         if columns is None:
             found = f"; first text line: {first_text!r}" if first_text is not None else ""
@@ -219,93 +225,201 @@ def parse_stream(
             )
         cols = list(columns)
     fh.seek(start)
-    st = _State(cols=cols, header_idx=header_idx, sep=sep, sepb=sepb, expected=list(expected))
-    for kind, offset, data, final in _blocks(fh, bb):
+    st = _State(
+        cols=cols,
+        header_idx=header_idx,
+        sep=sep,
+        sepb=sepb,
+        expected=list(expected),
+        rows=_Rows(len(cols), size),
+    )
+    for kind, offset, data, final in reader.blocks():
         if kind == "long":
             st.rejected.add(st.n_lines + 1, _text(data, 0, len(data)), REASONS[10])
             st.n_lines += 1
             continue
-        _parse_block(st, data, offset, final)
-    ncol = len(cols)
-    values = np.concatenate(st.values) if st.values else np.empty((0, ncol))
-    good = np.concatenate(st.lines) if st.lines else np.empty(0, np.int64)
-    spans = np.concatenate(st.spans) if st.spans else np.empty((0, 2), np.int64)
+        _parse_block(st, bytes(data), offset, final)
+    values, line_number, spans = st.rows.arrays()
     return ParsedLog(
         columns=cols,
         values=values,
-        line_number=good + 1,
+        line_number=line_number,
         rejected=st.rejected,
         n_lines=st.n_lines,
         spans=spans,
     )
 
 
-def _blocks(fh: BinaryIO, block_bytes: int) -> Iterator[tuple[str, int, bytes, bool]]:
-    """Blocks of whole lines: ``("lines", offset, data, final)`` (the last line of data
-    is unterminated only when ``final``), or ``("long", offset, head, False)`` for one
-    line longer than :data:`MAX_LINE_BYTES` (its first bytes), skipped to its end.
-    Offsets are from the stream position at the call."""
-    base = fh.tell()
-    offset = 0  # stream offset of carry[0]
-    carry = b""
-    while True:
-        chunk = fh.read(block_bytes)
-        if not chunk:
-            if carry:
-                yield "lines", offset, carry, True
+class _BlockReader:
+    """Blocks of whole lines of a stream, read with ``readinto`` into one reused buffer
+    of :data:`MAX_LINE_BYTES` + ``block_bytes`` bytes (the unterminated tail of a block
+    is moved to the front and the next read appended to it: no concatenation)."""
+
+    def __init__(self, fh: BinaryIO, block_bytes: int):
+        self.fh = fh
+        self.bb = int(block_bytes)
+        self.max_line = int(MAX_LINE_BYTES)
+        self.buf = bytearray(self.max_line + self.bb + 1)
+
+    def blocks(self) -> Iterator[tuple[str, int, memoryview | bytes, bool]]:
+        """``("lines", offset, data, final)`` (the last line of data is unterminated
+        only when ``final``; ``data`` is a view of the buffer, valid until the next
+        block), or ``("long", offset, head, False)`` for one line longer than
+        :data:`MAX_LINE_BYTES` (its first bytes), skipped to its end. Offsets are from
+        the stream position at the call."""
+        fh, bb, buf = self.fh, self.bb, self.buf
+        mv = memoryview(buf)
+        base = fh.tell()
+        offset = 0  # stream offset of buf[0]
+        nc = 0  # bytes carried at buf[:nc]: the start of an unterminated line
+        while True:
+            n = fh.readinto(mv[nc : nc + bb])
+            if not n:
+                if nc:
+                    yield "lines", offset, mv[:nc], True
+                return
+            end = nc + n
+            k = buf.rfind(b"\n", nc, end)  # the carried bytes hold no line end
+            if k >= 0:
+                yield "lines", offset, mv[: k + 1], False
+                nc = end - (k + 1)
+                buf[:nc] = bytes(mv[k + 1 : end])  # the carry (< one line)
+                offset += k + 1
+            else:
+                nc = end
+            if nc > self.max_line:
+                head = bytes(mv[: min(nc, 4 * MAX_TEXT)])
+                pos = offset
+                while True:  # skip to the end of the long line
+                    n = fh.readinto(mv[:bb])
+                    if not n:
+                        yield "long", pos, head, False
+                        return
+                    j = buf.find(b"\n", 0, n)
+                    if j >= 0:
+                        offset = fh.tell() - base - n + j + 1
+                        nc = n - (j + 1)
+                        buf[:nc] = bytes(mv[j + 1 : n])
+                        yield "long", pos, head, False
+                        break
+
+
+class _Rows:
+    """The kept rows, written in place: values (columns contiguous), 1-based line
+    numbers and byte spans, in arrays allocated once from an estimate (the kept rows
+    per byte of the first block with kept rows, times the stream's size, + 5 %) and
+    grown geometrically only when the estimate was short."""
+
+    def __init__(self, ncol: int, size: int):
+        self.ncol, self.size, self.n = ncol, max(int(size), 1), 0
+        self._alloc(0)
+
+    def _alloc(self, cap: int) -> None:
+        values = np.empty((cap, self.ncol), dtype=np.float64, order="F")
+        line = np.empty(cap, dtype=np.int64)
+        spans = np.empty((cap, 2), dtype=np.int64)
+        if self.n:
+            values[: self.n] = self.values[: self.n]
+            line[: self.n] = self.line[: self.n]
+            spans[: self.n] = self.spans[: self.n]
+        self.values, self.line, self.spans, self.cap = values, line, spans, cap
+
+    def append(self, values, line, start, end, consumed: int) -> None:
+        k = line.size
+        if not k:
             return
-        data = carry + chunk if carry else chunk
-        k = data.rfind(b"\n")
-        if k >= 0:
-            yield "lines", offset, data[: k + 1], False
-            offset += k + 1
-            carry = data[k + 1 :]
-        else:
-            carry = data
-        if len(carry) > MAX_LINE_BYTES:
-            head = carry[: 4 * MAX_TEXT]
-            pos = offset
-            while True:  # skip to the end of the long line
-                chunk = fh.read(block_bytes)
-                if not chunk:
-                    yield "long", pos, head, False
-                    return
-                j = chunk.find(b"\n")
-                if j >= 0:
-                    offset = fh.tell() - base - len(chunk) + j + 1
-                    carry = chunk[j + 1 :]
-                    yield "long", pos, head, False
-                    break
+        m = self.n + k
+        if m > self.cap:
+            est = int(m / max(consumed, 1) * self.size * 1.05) + 64
+            self._alloc(max(m, est, self.cap + self.cap // 2))
+        self.values[self.n : m] = values
+        self.line[self.n : m] = line
+        self.spans[self.n : m, 0] = start
+        self.spans[self.n : m, 1] = end
+        self.n = m
+
+    def arrays(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        n = self.n
+        return self.values[:n], self.line[:n], self.spans[:n]
 
 
-def _lines(arr: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """starts and ends (without the ``\\n``) of the lines of a block."""
+def _codes(sepb: int) -> bytes:
+    """``bytes.translate`` table: 0 numeric-ish or space, 1 line end, 2 the delimiter,
+    3 ``\\r``, 4 other printable ASCII (and tab), 5 any other byte (bad)."""
+    t = bytearray([5] * 256)
+    for b in range(32, 127):
+        t[b] = 4
+    t[9] = 4
+    for ch in b"0123456789+-.eE ":
+        t[ch] = 0
+    t[13] = 3
+    t[sepb] = 2
+    t[10] = 1
+    return bytes(t)
+
+
+@dataclass
+class _Lines:
+    """The lines of a block and their byte classes."""
+
+    arr: np.ndarray  # the block's bytes (uint8)
+    starts: np.ndarray
+    ends: np.ndarray  # without the ``\\n``
+    cends: np.ndarray  # without one ``\\r`` before the ``\\n`` either
+    lengths: np.ndarray  # cends - starts
+    n_sep: np.ndarray  # delimiters per line
+    oth: np.ndarray  # other text (class 4) and no bad byte
+    bad: np.ndarray  # a byte that is not printable ASCII, or a ``\\r`` inside the line
+
+
+def _classify(buf: bytes, sepb: int) -> _Lines:
+    """Split a block into lines and classify them: one ``translate`` to byte classes,
+    the line ends from ``flatnonzero``, delimiter counts from one int32 ``reduceat``
+    over the line starts (a block is < 2**31 bytes), and the flags from the positions
+    of the few bytes that are ``\\r``, text or bad (``searchsorted`` into the starts).
+    No per-byte integer arrays."""
+    arr = np.frombuffer(buf, dtype=np.uint8)
     nb = arr.size
-    nl_pos = np.flatnonzero(arr == 10)
-    starts = np.empty(nl_pos.size + 1, np.int64)
+    codes = np.frombuffer(buf.translate(_codes(sepb)), dtype=np.uint8)
+    nl = np.flatnonzero(codes == 1)
+    n = nl.size if (nb > 0 and arr[-1] == 10) else nl.size + 1
+    starts = np.empty(n, np.int64)
     starts[0] = 0
-    starts[1:] = nl_pos + 1
-    ends = np.empty(nl_pos.size + 1, np.int64)
-    ends[:-1] = nl_pos
-    ends[-1] = nb
-    if nb > 0 and arr[-1] == 10:  # the empty "line" after the final newline
-        starts, ends = starts[:-1], ends[:-1]
-    return starts, ends
-
-
-def _strip_cr(arr: np.ndarray, starts: np.ndarray, ends: np.ndarray):
-    """Line ends without one ``\\r`` before the ``\\n``, and the lengths."""
+    starts[1:] = nl[: n - 1] + 1
+    ends = np.empty(n, np.int64)
+    ends[: nl.size] = nl
+    if n > nl.size:
+        ends[-1] = nb
     has_cr = (ends > starts) & (arr[np.maximum(ends - 1, 0)] == 13)
     cends = ends - has_cr
-    return cends, cends - starts
+    # delimiters per line: a sum from each line's start to the next (the bytes between
+    # a line's end and the next start are line ends)
+    n_sep = np.zeros(n, dtype=np.int64)
+    if nb:
+        n_sep[:] = np.add.reduceat((codes == 2).view(np.int8), starts, dtype=np.int32)
+    bad = np.zeros(n, dtype=bool)
+    oth = np.zeros(n, dtype=bool)
+    odd = np.flatnonzero(codes >= 3)
+    if odd.size:
+        line_of = np.searchsorted(starts, odd, side="right") - 1
+        c = codes[odd]
+        bad[line_of[c == 5]] = True
+        cr = c == 3
+        if cr.any():
+            ln = line_of[cr]
+            inside = odd[cr] != ends[ln] - 1  # a CR right before the line end ends it
+            bad[ln[inside]] = True
+        oth[line_of[c == 4]] = True
+        oth &= ~bad
+    return _Lines(arr, starts, ends, cends, cends - starts, n_sep, oth, bad)
 
 
-def _blank(buf: bytes, starts, cends, lengths, n_sep, n_oth, n_bad) -> np.ndarray:
+def _blank(buf: bytes, ln: _Lines) -> np.ndarray:
     """Empty, or only spaces (spaces are class 0, so check the few candidates)."""
-    blank = lengths == 0
-    cand = np.flatnonzero((n_sep == 0) & (n_oth == 0) & (n_bad == 0) & (lengths > 0))
+    blank = ln.lengths == 0
+    cand = np.flatnonzero((ln.n_sep == 0) & ~ln.oth & ~ln.bad & (ln.lengths > 0))
     for i in cand.tolist():
-        if not buf[starts[i] : cends[i]].strip():
+        if not buf[ln.starts[i] : ln.cends[i]].strip():
             blank[i] = True
     return blank
 
@@ -319,17 +433,16 @@ class _State:
     sep: str
     sepb: int
     expected: list[str]
+    rows: _Rows
     n_lines: int = 0  # lines before the current block
     n_good: int = 0  # kept lines before the current block
+    consumed: int = 0  # bytes before the current block's end
     rejected: Rejected = field(default_factory=Rejected)
-    values: list = field(default_factory=list)
-    lines: list = field(default_factory=list)
-    spans: list = field(default_factory=list)
     tail: list = field(default_factory=list)  # text of the last 200 kept lines
 
 
 def _find_header(
-    fh: BinaryIO, sep: str, sepb: int, expected: list[str], block_bytes: int
+    reader: _BlockReader, sep: str, sepb: int, expected: list[str]
 ) -> tuple[int, list[str] | None, str | None]:
     """(0-based line index, names) of the header — the first of the first
     :data:`MAX_HEADER_CANDIDATES` text lines whose fields name every expected column —
@@ -338,42 +451,39 @@ def _find_header(
     n_before = 0
     n_cand = 0
     first_text = None
-    for kind, _offset, data, _final in _blocks(fh, block_bytes):
+    for kind, _offset, view, _final in reader.blocks():
         if kind == "long":
             n_before += 1
             continue
-        arr = np.frombuffer(data, dtype=np.uint8)
-        starts, ends = _lines(arr)
-        cends, lengths = _strip_cr(arr, starts, ends)
-        # a text line is never blank (blank: spaces only), so no delimiter counts here
-        n_oth, n_bad = _text_classes(data, arr, starts, cends, sepb)
-        long = lengths > MAX_LINE_BYTES
+        data = bytes(view)
+        ln = _classify(data, sepb)
+        # a text line is never blank (blank: spaces only)
+        long = ln.lengths > MAX_LINE_BYTES
         if first_text is None:
-            tl = np.flatnonzero((n_oth > 0) & ~long)
+            tl = np.flatnonzero(ln.oth & ~long)
             if tl.size:
-                first_text = _text(data, int(starts[tl[0]]), int(cends[tl[0]]))
-        cand = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~long)
+                first_text = _text(data, int(ln.starts[tl[0]]), int(ln.cends[tl[0]]))
+        cand = np.flatnonzero((ln.oth | ln.bad) & ~long)
         cand = cand[: MAX_HEADER_CANDIDATES - n_cand]
         n_cand += cand.size
         for i in cand.tolist():
-            names = _header_names(data[starts[i] : cends[i]], sep, expected)
+            names = _header_names(data[ln.starts[i] : ln.cends[i]], sep, expected)
             if names is not None:
                 return n_before + int(i), names, first_text
-        n_before += starts.size
+        n_before += ln.starts.size
         if n_cand >= MAX_HEADER_CANDIDATES:
             break
     return -1, None, first_text
 
 
 def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
-    """Check and parse the lines of one block; the results are appended to ``st``."""
+    """Check and parse the lines of one block; the kept rows go into ``st.rows``."""
     sep, sepb = st.sep, st.sepb
-    arr = np.frombuffer(buf, dtype=np.uint8)
-    starts, ends = _lines(arr)
+    ln = _classify(buf, sepb)
+    arr, starts, cends, lengths = ln.arr, ln.starts, ln.cends, ln.lengths
+    n_sep, oth, bad = ln.n_sep, ln.oth, ln.bad
     n_lines = starts.size
     l0 = st.n_lines
-    cends, lengths = _strip_cr(arr, starts, ends)
-    n_sep, n_oth, n_bad = _class_counts(buf, arr, starts, cends, sepb)
 
     rejected_mask = np.zeros(n_lines, dtype=bool)
     reasons: dict[int, str] = {}
@@ -390,12 +500,12 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
 
     long = lengths > MAX_LINE_BYTES
     reject(long, REASONS[10])
-    reject(n_bad > 0, REASONS[0])
-    blank = _blank(buf, starts, cends, lengths, n_sep, n_oth, n_bad)
+    reject(bad, REASONS[0])
+    blank = _blank(buf, ln)
     reject(blank, REASONS[1])
 
     # ---- the header (found by _find_header), its repetitions, text before it
-    text_lines = np.flatnonzero((n_oth > 0) & ~rejected_mask)
+    text_lines = np.flatnonzero(oth & ~rejected_mask)
     ncol = len(st.cols)
     if st.header_idx >= 0:
         h = st.header_idx - l0
@@ -404,7 +514,7 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
             reasons[h] = REASONS[2]
             rejected_mask[h] = True
         key = st.cols[0].encode("latin-1")
-        all_text = np.flatnonzero(((n_oth > 0) | (n_bad > 0)) & ~blank & ~long)
+        all_text = np.flatnonzero((oth | bad) & ~blank & ~long)
         rep = [
             i
             for i in all_text.tolist()
@@ -417,7 +527,7 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
             rejected_mask[i] = False
         reject_idx(np.asarray(rep, dtype=np.int64), REASONS[3])
         reject_idx(text_lines[text_lines < h], REASONS[4])
-    reject(n_oth > 0, REASONS[7])
+    reject(oth, REASONS[7])
     # a delimiter right before the line end (Serial.print(x); Serial.print(",") style
     # firmware) is not a field
     trailing = (lengths > 0) & (arr[np.maximum(cends - 1, 0)] == sepb)
@@ -435,9 +545,10 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
         reject_idx(good[empty], REASONS[6])
         reject_idx(good[bad_rows & ~empty], REASONS[7])
         reject_idx(good[nonfinite & ~empty & ~bad_rows], REASONS[8])
-        keep = ~(empty | bad_rows | nonfinite)
-        values = values[keep]
-        good = good[keep]
+        drop = empty | bad_rows | nonfinite
+        if drop.any():
+            values = values[~drop]
+            good = good[~drop]
     else:
         values = np.empty((0, ncol))
     if truncated_check and good.size and good[-1] == last:
@@ -450,77 +561,14 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
 
     for i in sorted(reasons):
         st.rejected.add(l0 + i + 1, _text(buf, int(starts[i]), int(cends[i])), reasons[i])
-    st.values.append(values)
-    st.lines.append(good.astype(np.int64) + l0)
-    st.spans.append(np.stack([starts[good], cends[good]], axis=1).astype(np.int64) + offset)
+    st.consumed += len(buf)
+    st.rows.append(
+        values, good + (l0 + 1), starts[good] + offset, cends[good] + offset, st.consumed
+    )
     st.n_lines += int(n_lines)
     st.n_good += int(good.size)
     if good.size:
         st.tail = (st.tail + [buf[starts[i] : cends[i]] for i in good[-200:].tolist()])[-200:]
-
-
-def _tables(sepb: int) -> tuple[bytes, bytes]:
-    """bytes.translate tables: character class (0 numeric-ish/space/line end, 2 other
-    printable incl. tab, 3 bad), and delimiter indicator (1 for the delimiter)."""
-    cls = bytearray([3] * 256)
-    for b in range(32, 127):
-        cls[b] = 2
-    cls[9] = 2
-    for ch in b"0123456789+-.eE ":
-        cls[ch] = 0
-    cls[10] = 0  # line ends: a line's reduction runs up to the next line's start
-    cls[13] = 0  # '\r': checked separately (bad unless it ends the line)
-    cls[sepb] = 0
-    sep = bytearray(256)
-    sep[sepb] = 1
-    return bytes(cls), bytes(sep)
-
-
-def _class_counts(
-    buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray, sepb: int
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per line: number of delimiters, whether it has other text, whether bad bytes.
-
-    Character classes by ``bytes.translate`` (C speed). The delimiter count by an int32
-    ``reduceat`` over the line starts (a block is < 2**31 bytes); the highest class
-    (3 = a byte that is not printable ASCII, 2 = text such as a header) from the
-    positions of the few bytes that are not numeric (``flatnonzero``, then
-    ``searchsorted`` into the line starts). No per-byte int64 arrays.
-    """
-    n = starts.size
-    # delimiters per line: a sum from each line's start to the next (the bytes between
-    # a line's end and the next start are line ends); int32 is exact below 2**31
-    n_sep = np.zeros(n, dtype=np.int64)
-    if n:
-        n_sep[:] = np.add.reduceat((arr == sepb).view(np.int8), starts, dtype=np.int32)
-    n_oth, n_bad = _text_classes(buf, arr, starts, cends, sepb)
-    return n_sep, n_oth, n_bad
-
-
-def _text_classes(
-    buf: bytes, arr: np.ndarray, starts: np.ndarray, cends: np.ndarray, sepb: int
-) -> tuple[np.ndarray, np.ndarray]:
-    """Per line: other text (class 2, and no class 3), bad bytes (class 3 or a ``\r``
-    inside the line)."""
-    t_cls, _ = _tables(sepb)
-    cls = np.frombuffer(buf.translate(t_cls), dtype=np.uint8)
-    n = starts.size
-    odd = np.flatnonzero(cls >= 2)
-    n_bad = np.zeros(n, dtype=np.int64)
-    n_oth = np.zeros(n, dtype=np.int64)
-    if odd.size:
-        line_of = np.searchsorted(starts, odd, side="right") - 1
-        is_bad = cls[odd] == 3
-        n_bad[line_of[is_bad]] = 1
-        n_oth[line_of[~is_bad]] = 1
-        n_oth[n_bad > 0] = 0
-    cr = np.flatnonzero(arr == 13)
-    if cr.size:
-        line_of = np.searchsorted(starts, cr, side="right") - 1
-        inside = (line_of >= 0) & (cr < cends[np.maximum(line_of, 0)])
-        n_bad[line_of[inside]] = 1
-        n_oth[line_of[inside]] = 0
-    return n_oth, n_bad
 
 
 def _numeric_block(

@@ -84,6 +84,7 @@ class _Stream:
     spans: np.ndarray
 
     def take(self, sel: np.ndarray) -> _Stream:
+        """The rows ``sel`` (a mask or indices), copied."""
         return _Stream(
             self.files,
             self.cols,
@@ -91,6 +92,27 @@ class _Stream:
             self.file_idx[sel],
             self.line[sel],
             self.spans[sel],
+        )
+
+    def compact(self, keep: np.ndarray) -> _Stream:
+        """The rows where the mask ``keep`` is true, moved to the front of this
+        stream's own arrays (column by column: one column-sized temporary at a time
+        instead of a second copy of the stream). The stream itself must not be used
+        afterwards: only where it is discarded (the clock stage)."""
+        m = int(np.count_nonzero(keep))
+        if m == keep.size:
+            return self
+        v = self.values
+        for j in range(v.shape[1]):
+            col = v[:, j]
+            col[:m] = col[keep]
+        for a in (self.file_idx, self.line):
+            a[:m] = a[keep]
+        for j in range(2):
+            col = self.spans[:, j]
+            col[:m] = col[keep]
+        return _Stream(
+            self.files, self.cols, v[:m], self.file_idx[:m], self.line[:m], self.spans[:m]
         )
 
 
@@ -171,7 +193,7 @@ def _check_range(st: _Stream, names: list[str], rig: Rig, files, rej) -> _Stream
         return st
     for i in np.flatnonzero(bad):
         _rej_row(rej, files, st, i, why[i])
-    return st.take(~bad)
+    return st.compact(~bad)
 
 
 def _rej_row(rej, files, st: _Stream, i: int, reason: str) -> None:
@@ -244,14 +266,18 @@ def ingest_logs(
                     if o >= 0:
                         v[:, j] = pl.values[:, o]
             vals.append(v)
-            fidx.append(np.full(pl.values.shape[0], i))
+            fidx.append(np.full(pl.values.shape[0], i, dtype=np.int32))
             lines.append(pl.line_number)
             spans.append(pl.spans)
 
         def joined(parts):  # one log: its arrays as they are (no concatenation copy)
             return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
-        return _Stream(idx, cols, joined(vals), joined(fidx), joined(lines), joined(spans))
+        out = _Stream(idx, cols, joined(vals), joined(fidx), joined(lines), joined(spans))
+        if len(idx) > 1:  # the logs' own arrays were copied: free them
+            for i in idx:
+                parsed[i].values = parsed[i].line_number = parsed[i].spans = None
+        return out
 
     def clock(st: _Stream):
         st = _check_range(st, st.cols, rig, files, rej)
@@ -267,7 +293,10 @@ def ingest_logs(
         )
         for row, reason in cr.reject_rows:
             _rej_row(rej, files, st, row, reason)
-        st2 = st if cr.keep.all() else st.take(cr.keep)
+        for b in cr.boundaries:  # first_row: a row of st before the compaction
+            b["file"] = files[int(st.file_idx[b["first_row"]])][0]
+            b["line_number"] = int(st.line[b["first_row"]])
+        st2 = st.compact(cr.keep)
         # a sample clock advances by roughly equal steps; random numbers do not
         if cr.segment.size > 20:
             same = cr.segment[1:] == cr.segment[:-1]
@@ -285,9 +314,6 @@ def ingest_logs(
                         f"{cr.segment.size} samples)",
                         path=files[st.files[0]][0],
                     )
-        for b in cr.boundaries:
-            b["file"] = files[int(st.file_idx[b["first_row"]])][0]
-            b["line_number"] = int(st.line[b["first_row"]])
         return st2, cr
 
     if "pq" in groups:
@@ -373,7 +399,7 @@ def ingest_logs(
         edges = np.flatnonzero(~high[:-1] & high[1:]) + 1
         trigger_times = tt[edges]
     t0 = trigger_times[0] if trigger_times is not None and trigger_times.size else t[0]
-    t = t - t0
+    t -= t0  # t is this function's own array (place_segments)
     if trigger_times is not None:
         trigger_times = trigger_times - t0
     # sort rejected by file then line number
