@@ -51,7 +51,9 @@ def _fwd(a: np.ndarray, b: np.ndarray, wrap: float | None) -> np.ndarray:
     """Forward step b - a, modulo the wrap (inputs lie in [0, wrap))."""
     d = b - a
     if wrap is not None:
-        d = np.where(d < 0, d + wrap, d)
+        neg = d < 0
+        if neg.any():
+            d[neg] += wrap
     return d
 
 
@@ -86,22 +88,30 @@ def repair_clock(
     if n == 0:
         return ClockResult(keep, np.zeros(0, int), np.zeros(0), rejects)
     wr = float(wrap) if wrap is not None else None
+    # Memory: a few arrays of n values at a time (temporaries freed as soon as used,
+    # differences adjusted in place), not one per step of the rules.
     # --- duplicates (equal to the previous row's clock), repeatedly for runs
-    d = np.diff(raw)
-    dup = np.concatenate(([False], d == 0))
+    dup = np.zeros(n, dtype=bool)
+    np.equal(raw[1:], raw[:-1], out=dup[1:])
     if dup.any():
-        # the kept original of each duplicate: the first row of the run
-        first_of_run = np.maximum.accumulate(np.where(~dup, np.arange(n), 0))
-        for i in np.flatnonzero(dup):
-            j = first_of_run[i]
-            same = values is not None and np.array_equal(values[i], values[j])
+        # the kept original of each duplicate: the first row of its run
+        first = 0
+        for i in np.flatnonzero(dup).tolist():
+            if not dup[i - 1]:
+                first = i - 1
+            same = values is not None and np.array_equal(values[i], values[first])
             rejects.append((int(i), "duplicate line" if same else "duplicate timestamp"))
         keep &= ~dup
-    idx = np.flatnonzero(keep)
-    t = raw[idx]
+        idx = np.flatnonzero(keep)
+        t = raw[idx]
+    else:
+        idx = np.arange(n)
+        t = raw
+    del dup
     steps = _fwd(t[:-1], t[1:], wr)
     pos = steps[steps > 0]
-    med = float(np.median(pos)) if pos.size else 1.0
+    med = float(np.median(pos, overwrite_input=True)) if pos.size else 1.0
+    del pos
     max_step = max(1.0 / tick_s, 1000.0 * med)
 
     def cont(a, b):
@@ -113,6 +123,7 @@ def repair_clock(
         ok1 = (steps > 0) & (steps <= max_step)
         # only samples whose step in or out is not a continuing one can be glitches
         sus = np.flatnonzero(~(ok1[:-1] & ok1[1:]))  # sample sus+1
+        del ok1
         g = sus[cont(t[sus], t[sus + 2])] + 1
         if (
             t.size >= 3
@@ -127,9 +138,9 @@ def repair_clock(
             keep[idx[g]] = False
             idx = np.flatnonzero(keep)
             t = raw[idx]
+    del steps
     m = t.size
     seg = np.zeros(m, dtype=np.int64)
-    wraps_n = np.zeros(m, dtype=np.int64)
     boundaries = [
         {
             "segment": 0,
@@ -140,6 +151,7 @@ def repair_clock(
     ]
     wraps: list[int] = []
     gaps: list[tuple[int, float]] = []
+    unwrapped = t
     if m > 1:
         d = t[1:] - t[:-1]
         back = d < 0
@@ -159,17 +171,21 @@ def repair_clock(
                     "raw_first": float(t[k + 1]),
                 }
             )
-        seg[1:] = np.cumsum(new_seg)
-        # wraps counted within a segment
-        wcum = np.concatenate(([0], np.cumsum(is_wrap)))
-        seg_start_w = np.zeros(seg.max() + 1, dtype=np.int64)
-        starts = np.concatenate(([0], np.flatnonzero(new_seg) + 1))
-        seg_start_w[:] = wcum[starts]
-        wraps_n = wcum - seg_start_w[seg]
-        wraps = [int(k + 1) for k in np.flatnonzero(is_wrap)]
+        np.cumsum(new_seg, out=seg[1:])
         big = (~back) & (d > max_step)
         gaps = [(int(k + 1), float(d[k] * tick_s)) for k in np.flatnonzero(big)]
-    unwrapped = t + (wraps_n * wr if wr is not None else 0.0)
+        del d, back, big
+        if is_wrap.any():
+            # wraps counted within a segment
+            wcum = np.concatenate(([0], np.cumsum(is_wrap)))
+            seg_start_w = np.zeros(seg.max() + 1, dtype=np.int64)
+            starts = np.concatenate(([0], np.flatnonzero(new_seg) + 1))
+            seg_start_w[:] = wcum[starts]
+            wraps_n = wcum - seg_start_w[seg]
+            del wcum
+            wraps = [int(k + 1) for k in np.flatnonzero(is_wrap)]
+            unwrapped = t + wraps_n * wr
+            del wraps_n
     rejects.sort()
     return ClockResult(
         keep=keep,

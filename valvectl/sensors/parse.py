@@ -324,7 +324,8 @@ class _Rows:
             spans[: self.n] = self.spans[: self.n]
         self.values, self.line, self.spans, self.cap = values, line, spans, cap
 
-    def append(self, values, line, start, end, consumed: int) -> None:
+    def append(self, cols, keep, line, start, end, consumed: int) -> None:
+        """Rows ``keep`` (a mask, or None: all) of the column arrays ``cols``."""
         k = line.size
         if not k:
             return
@@ -332,7 +333,8 @@ class _Rows:
         if m > self.cap:
             est = int(m / max(consumed, 1) * self.size * 1.05) + 64
             self._alloc(max(m, est, self.cap + self.cap // 2))
-        self.values[self.n : m] = values
+        for j, c in enumerate(cols):  # cast to float64 in the copy
+            self.values[self.n : m, j] = c if keep is None else c[keep]
         self.line[self.n : m] = line
         self.spans[self.n : m, 0] = start
         self.spans[self.n : m, 1] = end
@@ -376,11 +378,12 @@ def _classify(buf: bytes, sepb: int) -> _Lines:
     """Split a block into lines and classify them: one ``translate`` to byte classes,
     the line ends from ``flatnonzero``, delimiter counts from one int32 ``reduceat``
     over the line starts (a block is < 2**31 bytes), and the flags from the positions
-    of the few bytes that are ``\\r``, text or bad (``searchsorted`` into the starts).
+    of the few bytes that are text, bad or a ``\\r`` inside a line (``searchsorted``
+    into the starts).
     No per-byte integer arrays."""
     arr = np.frombuffer(buf, dtype=np.uint8)
     nb = arr.size
-    codes = np.frombuffer(buf.translate(_codes(sepb)), dtype=np.uint8)
+    codes = np.frombuffer(bytearray(buf).translate(_codes(sepb)), dtype=np.uint8)
     nl = np.flatnonzero(codes == 1)
     n = nl.size if (nb > 0 and arr[-1] == 10) else nl.size + 1
     starts = np.empty(n, np.int64)
@@ -392,6 +395,7 @@ def _classify(buf: bytes, sepb: int) -> _Lines:
         ends[-1] = nb
     has_cr = (ends > starts) & (arr[np.maximum(ends - 1, 0)] == 13)
     cends = ends - has_cr
+    codes[cends[has_cr]] = 0  # a CR right before the line end is part of the line end
     # delimiters per line: a sum from each line's start to the next (the bytes between
     # a line's end and the next start are line ends)
     n_sep = np.zeros(n, dtype=np.int64)
@@ -403,12 +407,7 @@ def _classify(buf: bytes, sepb: int) -> _Lines:
     if odd.size:
         line_of = np.searchsorted(starts, odd, side="right") - 1
         c = codes[odd]
-        bad[line_of[c == 5]] = True
-        cr = c == 3
-        if cr.any():
-            ln = line_of[cr]
-            inside = odd[cr] != ends[ln] - 1  # a CR right before the line end ends it
-            bad[ln[inside]] = True
+        bad[line_of[(c == 5) | (c == 3)]] = True  # a CR left is inside its line
         oth[line_of[c == 4]] = True
         oth &= ~bad
     return _Lines(arr, starts, ends, cends, cends - starts, n_sep, oth, bad)
@@ -537,33 +536,34 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
     last = n_lines - 1
     truncated_check = final and n_lines > 0 and not rejected_mask[last]
 
-    good = np.flatnonzero(~rejected_mask)
-    if good.size:
-        values, empty, bad_rows, nonfinite = _numeric_block(
-            buf, arr, starts, cends, rejected_mask, good, ncol, sep, trailing
+    cand = np.flatnonzero(~rejected_mask)  # lines for the number parser
+    good, cols, keep = cand, [], None  # keep: which of cand are kept (None: all)
+    if cand.size:
+        cols, empty, bad_rows, nonfinite = _numeric_block(
+            buf, arr, starts, cends, rejected_mask, cand, ncol, sep, trailing
         )
-        reject_idx(good[empty], REASONS[6])
-        reject_idx(good[bad_rows & ~empty], REASONS[7])
-        reject_idx(good[nonfinite & ~empty & ~bad_rows], REASONS[8])
+        reject_idx(cand[empty], REASONS[6])
+        reject_idx(cand[bad_rows & ~empty], REASONS[7])
+        reject_idx(cand[nonfinite & ~empty & ~bad_rows], REASONS[8])
         drop = empty | bad_rows | nonfinite
         if drop.any():
-            values = values[~drop]
-            good = good[~drop]
-    else:
-        values = np.empty((0, ncol))
+            keep = ~drop
+            good = cand[keep]
     if truncated_check and good.size and good[-1] == last:
         prev = st.tail + [buf[starts[i] : cends[i]] for i in good[-201:-1].tolist()]
         if st.n_good + good.size == 1 or not _looks_complete(
             buf[starts[last] : cends[last]], prev[-200:], sep
         ):
             reject_idx(np.array([last]), REASONS[9])
-            values, good = values[:-1], good[:-1]
+            keep = np.ones(cand.size, dtype=bool) if keep is None else keep
+            keep[-1] = False  # cand[-1] == good[-1] == last
+            good = good[:-1]
 
     for i in sorted(reasons):
         st.rejected.add(l0 + i + 1, _text(buf, int(starts[i]), int(cends[i])), reasons[i])
     st.consumed += len(buf)
     st.rows.append(
-        values, good + (l0 + 1), starts[good] + offset, cends[good] + offset, st.consumed
+        cols, keep, good + (l0 + 1), starts[good] + offset, cends[good] + offset, st.consumed
     )
     st.n_lines += int(n_lines)
     st.n_good += int(good.size)
@@ -588,7 +588,9 @@ def _numeric_block(
     the rest spaces) and pandas is told that ``#`` starts a comment, so it returns
     exactly one row per candidate line, in order. An empty field parses as NaN
     (``empty``); text pandas cannot read as a number makes the column ``object``
-    and those rows are ``bad``; ``inf`` from overflow is ``nonfinite``.
+    and those rows are ``bad``; ``inf`` from overflow is ``nonfinite``. Returns the
+    columns as pandas parsed them (integer columns uncast: the copy into the result
+    casts them), and the three masks over the candidates.
     """
     import pandas as pd
 
@@ -632,19 +634,27 @@ def _numeric_block(
     if len(df) != n:  # pragma: no cover - the checks above guarantee one row per line
         raise RuntimeError(f"internal: parsed {len(df)} rows from {n} candidate lines")
     bad = np.zeros(n, dtype=bool)
-    out = np.empty((n, ncol), dtype=np.float64)
+    nan = np.zeros(n, dtype=bool)
+    finite = np.ones(n, dtype=bool)
+    cols = []
     for j in range(ncol):
         col = df[j]
-        if col.dtype.kind in "if":
-            v = col.to_numpy(dtype=np.float64)
+        kind = col.dtype.kind
+        if kind in "iu":  # integers: never empty, always finite; cast when stored
+            v = col.to_numpy()
         else:
-            txt = col.astype(str).str.strip()
-            v = pd.to_numeric(txt, errors="coerce").to_numpy(dtype=np.float64)
-            bad |= np.isnan(v) & (txt != "").to_numpy() & col.notna().to_numpy()
-        out[:, j] = v
-    empty = np.isnan(out).any(axis=1) & ~bad
-    nonfinite = ~empty & ~bad & ~np.all(np.isfinite(out), axis=1)
-    return out, empty, bad, nonfinite
+            if kind == "f":
+                v = col.to_numpy(dtype=np.float64)
+            else:
+                txt = col.astype(str).str.strip()
+                v = pd.to_numeric(txt, errors="coerce").to_numpy(dtype=np.float64)
+                bad |= np.isnan(v) & (txt != "").to_numpy() & col.notna().to_numpy()
+            nan |= np.isnan(v)
+            finite &= np.isfinite(v)
+        cols.append(v)
+    empty = nan & ~bad
+    nonfinite = ~empty & ~bad & ~finite
+    return cols, empty, bad, nonfinite
 
 
 def _looks_complete(last: bytes, prev: list[bytes], sep: str) -> bool:

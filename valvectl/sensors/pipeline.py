@@ -274,9 +274,8 @@ def ingest_logs(
             return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
         out = _Stream(idx, cols, joined(vals), joined(fidx), joined(lines), joined(spans))
-        if len(idx) > 1:  # the logs' own arrays were copied: free them
-            for i in idx:
-                parsed[i].values = parsed[i].line_number = parsed[i].spans = None
+        for i in idx:  # the stream holds (or copied) them: the stream's stages free them
+            parsed[i].values = parsed[i].line_number = parsed[i].spans = None
         return out
 
     def clock(st: _Stream):
@@ -326,7 +325,12 @@ def ingest_logs(
         seg = cr.segment
         trig_t = None
         if trig and trig in st.cols:
-            trig_t = (t, st.values[:, st.cols.index(trig)])
+            trig_t = (t, st.values[:, st.cols.index(trig)].copy())
+        # from here on only the rows' sources are needed: the counts and byte spans
+        # are freed (memory: the output arrays plus file and line per row)
+        del cp, cq
+        st = _Stream(st.files, st.cols, np.empty((0, 0)), st.file_idx, st.line, np.empty((0, 2)))
+        cr.keep = cr.t_raw_s = None
         grid, segs, wraps, gaps, sync = st, cr.boundaries, len(cr.wraps), cr.gaps, "single stream"
     else:
         sp, crp = clock(stream(groups["p"]))
