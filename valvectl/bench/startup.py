@@ -235,7 +235,7 @@ def run(repeats: int = 5, *, ingest_lines: float | None = 1e6) -> dict:
             r["forbidden"] = [m for m in FORBIDDEN if m in r["modules"]]
             rows.append(r)
     load1 = os.getloadavg()
-    ing = None if not ingest_lines else ingest_whole_process(ingest_lines, repeats=3)
+    ing = None if not ingest_lines else ingest_whole_process(ingest_lines, repeats=5)
     return {
         "rows": rows,
         "repeats": repeats,
@@ -249,24 +249,134 @@ def run(repeats: int = 5, *, ingest_lines: float | None = 1e6) -> dict:
     }
 
 
-def ingest_whole_process(n_lines: float = 1e6, repeats: int = 3) -> dict:
+#: prepended to a child's ``python -c`` code: at exit, write the process's peak RSS
+#: (``VmHWM`` of /proc/self/status, kB) to the file named by VALVECTL_HWM_OUT. (The
+#: child's ``ru_maxrss`` would include the forked parent's memory from before ``exec``.)
+_HWM = (
+    "import atexit, os\n"
+    "def _hwm():\n"
+    "    try:\n"
+    "        kb = [ln.split()[1] for ln in open('/proc/self/status') if ln.startswith('VmHWM')]\n"
+    "        open(os.environ['VALVECTL_HWM_OUT'], 'w').write(kb[0] if kb else '')\n"
+    "    except OSError:\n"
+    "        pass\n"
+    "atexit.register(_hwm)\n"
+)
+
+
+def _child(code: str, args: list[str], env: dict) -> dict:
+    """``python -P -c code args`` in a child process: wall time, user and system CPU
+    (``os.wait4``), peak RSS (MB; None where /proc is missing)."""
+    py, _ = _exe()
+    with tempfile.NamedTemporaryFile("r", suffix=".hwm", delete=False) as fh:
+        hwm = fh.name
+    try:
+        e = dict(env, VALVECTL_HWM_OUT=hwm)
+        t = time.perf_counter()
+        p = subprocess.Popen(
+            [py, "-P", "-c", _HWM + code, *args],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+            env=e,
+        )
+        _, status, ru = os.wait4(p.pid, 0)
+        wall = time.perf_counter() - t
+        p.returncode = os.waitstatus_to_exitcode(status)
+        text = Path(hwm).read_text().strip()
+    finally:
+        os.unlink(hwm)
+    return {
+        "wall_s": wall,
+        "user_s": ru.ru_utime,
+        "sys_s": ru.ru_stime,
+        "cpu_s": ru.ru_utime + ru.ru_stime,
+        "maxrss_mb": int(text) / 1024 if text else None,
+        "rc": p.returncode,
+    }
+
+
+#: ``valvectl ARGS`` as the console script runs it
+_CLI = "import sys\nfrom valvectl.cli.app import main\nmain(sys.argv[1:])\n"
+
+
+def _best(runs: list[dict]) -> dict:
+    """Best wall and best CPU over the runs; user/sys/RSS of the best-CPU run."""
+    c = min(runs, key=lambda r: r["cpu_s"])
+    return {
+        "wall_s": min(r["wall_s"] for r in runs),
+        "cpu_s": c["cpu_s"],
+        "user_s": c["user_s"],
+        "sys_s": c["sys_s"],
+        "maxrss_mb": c["maxrss_mb"],
+        "cpu_all_s": [r["cpu_s"] for r in runs],
+        "rc": runs[-1]["rc"],
+    }
+
+
+#: run in a fresh interpreter: the stages of ``valvectl ingest`` (CPU s and page faults
+#: of each), as JSON on stdout
+_STAGES = """
+import json, resource, sys, time
+def mark():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return (r.ru_utime + r.ru_stime, r.ru_minflt)
+log, rig, out = sys.argv[1:4]
+m0 = mark()
+import valvectl.cli.app, numpy, pandas, h5py
+import valvectl.sensors.pipeline as pp
+from valvectl.app.sensors import ingest
+from valvectl.io.sensors_h5 import write_sensors
+m1 = mark()
+parse = [0.0, 0]
+orig = pp.parse_stream
+def timed(*a, **k):
+    s = mark()
+    r = orig(*a, **k)
+    e = mark()
+    parse[0] += e[0] - s[0]
+    parse[1] += e[1] - s[1]
+    return r
+pp.parse_stream = timed
+r = ingest([log], rig=rig)
+m2 = mark()
+write_sensors(out, r.result, r.provenance())
+m3 = mark()
+rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+print(json.dumps({
+    "imports": [m1[0] - m0[0], m1[1] - m0[1]],
+    "parse": parse,
+    "clock_calibration": [m2[0] - m1[0] - parse[0], m2[1] - m1[1] - parse[1]],
+    "provenance_hdf5": [m3[0] - m2[0], m3[1] - m2[1]],
+    "maxrss_mb": rss,
+}))
+"""
+
+
+def ingest_whole_process(n_lines: float = 1e6, repeats: int = 5) -> dict:
     """Whole-process ``valvectl ingest`` of a ~``n_lines`` messy log (the rigid-cone
     scenario of valvectl/bench/ingest.py, damaged, seed 0) against a whole-process bare
-    ``pandas.read_csv`` of its clean lines (header + the lines ingest keeps), both in
-    this run; best of ``repeats`` after a warm-up."""
+    ``pandas.read_csv`` of its clean lines (header + the lines ingest keeps), in the same
+    run (both ``python -P -c``, the ingest's code as the console script's): one warm-up
+    each, then ``repeats`` rounds alternating the two (best of each);
+    CPU user and sys, peak RSS; the ingest's stages in a fresh interpreter (best CPU
+    of 3); the peak RSS of ingests of a quarter and 3x the log (the memory's slope)."""
     import numpy as np
 
     from valvectl.app.sensors import default_rig
     from valvectl.sensors.parse import parse_log
     from valvectl.synth.logs import render_log, scenario
 
-    py, cli = _exe()
+    py, _ = _exe()
     env = dict(os.environ, MPLBACKEND="Agg")
     rig, rig_text = default_rig()
-    rng = np.random.default_rng(0)
-    # the scenario makes 1000 lines/s over 40 s x duration_scale
-    tr = scenario("rigid", rng, rate_hz=1000.0, duration_scale=n_lines / 40_000.0)
-    data, _ = render_log(tr, rig, rng)
+
+    def make(n):
+        rng = np.random.default_rng(0)
+        # the scenario makes 1000 lines/s over 40 s x duration_scale
+        tr = scenario("rigid", rng, rate_hz=1000.0, duration_scale=n / 40_000.0)
+        return render_log(tr, rig, rng)[0]
+
+    data = make(n_lines)
     load0 = os.getloadavg()
     with tempfile.TemporaryDirectory() as d:
         rig_path, log, clean = Path(d) / "rig.toml", Path(d) / "big.log", Path(d) / "clean.csv"
@@ -276,34 +386,54 @@ def ingest_whole_process(n_lines: float = 1e6, repeats: int = 3) -> dict:
         lines = data.split(b"\n")
         keep = (pl.line_number - 1).tolist()
         clean.write_bytes(b"t_us,p_raw,q_raw,trig\n" + b"\n".join(lines[i] for i in keep) + b"\n")
-        del lines
-        ing = _timed(
-            [
-                cli,
-                "-q",
-                "ingest",
-                str(log),
-                "--rig",
-                str(rig_path),
-                "--out",
-                str(Path(d) / "big.h5"),
-            ],
-            env,
-            repeats,
-        )
-        pdr = _timed(
-            [py, "-P", "-c", f"import pandas as pd; pd.read_csv({str(clean)!r}, engine='c')"],
-            env,
-            repeats,
-        )
+        del lines, pl
+        out = str(Path(d) / "big.h5")
+        ing_args = ["-q", "ingest", str(log), "--rig", str(rig_path), "--out", out]
+        pd_code = f"import pandas as pd\npd.read_csv({str(clean)!r}, engine='c')\n"
+        ing_runs, pd_runs = [], []
+        for i in range(repeats + 1):  # alternating; the first round warms caches
+            a, b = _child(_CLI, ing_args, env), _child(pd_code, [], env)
+            if i:
+                ing_runs.append(a)
+                pd_runs.append(b)
+        stages = []
+        for _ in range(3):
+            p = subprocess.run(
+                [py, "-P", "-c", _STAGES, str(log), str(rig_path), out],
+                capture_output=True,
+                text=True,
+                env=env,
+                check=True,
+            )
+            stages.append(json.loads(p.stdout.strip().splitlines()[-1]))
+        stage = min(stages, key=lambda x: sum(v[0] for k, v in x.items() if k != "maxrss_mb"))
+        rss = {}
+        for factor in (0.25, 3.0):
+            log2 = Path(d) / f"x{factor}.log"
+            d2 = make(n_lines * factor)
+            log2.write_bytes(d2)
+            n2 = d2.count(b"\n") + 1
+            del d2
+            a2 = ["-q", "ingest", str(log2), "--rig", str(rig_path), "--out", out]
+            rss[n2] = min(_child(_CLI, a2, env)["maxrss_mb"] for _ in range(2))
+            log2.unlink()
+    ing, pdr = _best(ing_runs), _best(pd_runs)
+    n_total = data.count(b"\n") + 1
+    rss[n_total] = ing["maxrss_mb"]
+    ns = sorted(rss)
+    slope = (rss[ns[-1]] - rss[ns[0]]) * 1024 * 1024 / (ns[-1] - ns[0])  # bytes per line
     return {
-        "n_lines": data.count(b"\n") + 1,
+        "n_lines": n_total,
         "bytes": len(data),
         "n_kept": len(keep),
         "ingest": ing,
         "pandas": pdr,
         "ratio_wall": ing["wall_s"] / pdr["wall_s"],
         "ratio_cpu": ing["cpu_s"] / pdr["cpu_s"],
+        "stages": stage,
+        "rss_by_lines": {str(k): rss[k] for k in ns},
+        "rss_bytes_per_line": slope,
+        "rss_intercept_mb": rss[ns[0]] - slope * ns[0] / 1024 / 1024,
         "load_before": load0,
         "load_after": os.getloadavg(),
         "repeats": repeats,
@@ -312,20 +442,49 @@ def ingest_whole_process(n_lines: float = 1e6, repeats: int = 3) -> dict:
 
 def ingest_markdown(r: dict) -> str:
     lb, la = r["load_before"], r["load_after"]
-    i, p = r["ingest"], r["pandas"]
+    i, p, st = r["ingest"], r["pandas"], r["stages"]
+    rss = ", ".join(f"{int(k):,} lines: {v:.0f} MB" for k, v in r["rss_by_lines"].items())
+    rows = [
+        ("imports (CLI, numpy, pandas, h5py, valvectl)", "imports"),
+        ("parse (checks + pandas C parser, in blocks)", "parse"),
+        ("clock repair, calibration, trigger", "clock_calibration"),
+        ("provenance (hash of the log) + HDF5 write", "provenance_hdf5"),
+    ]
     return "\n".join(
         [
-            "Whole-process `valvectl -q ingest` of a messy log of "
+            "Whole-process `valvectl -q ingest` (its console script's code run as "
+            "`python -P -c`) of a messy log of "
             f"{r['n_lines']:,} lines ({r['bytes'] / 1e6:.1f} MB; {r['n_kept']:,} kept) against "
             "a whole-process bare `pandas.read_csv` of its clean lines (a fresh `python -c`), "
-            f"in the same run, best of {r['repeats']}; load averages before "
-            f"{lb[0]:.2f}/{lb[1]:.2f}/{lb[2]:.2f}, after {la[0]:.2f}/{la[1]:.2f}/{la[2]:.2f}.",
+            f"in the same run, alternating, best of {r['repeats']} after a warm-up; load "
+            f"averages before {lb[0]:.2f}/{lb[1]:.2f}/{lb[2]:.2f}, after "
+            f"{la[0]:.2f}/{la[1]:.2f}/{la[2]:.2f}.",
             "",
-            "| | wall (s) | CPU (s) |",
+            "| | wall (s) | CPU (s) | user (s) | sys (s) | peak RSS (MB) |",
+            "|---|---:|---:|---:|---:|---:|",
+            f"| `valvectl ingest` | {i['wall_s']:.3f} | {i['cpu_s']:.3f} | {i['user_s']:.3f} "
+            f"| {i['sys_s']:.3f} | {i['maxrss_mb']:.0f} |",
+            f"| bare pandas read of the clean lines | {p['wall_s']:.3f} | {p['cpu_s']:.3f} "
+            f"| {p['user_s']:.3f} | {p['sys_s']:.3f} | {p['maxrss_mb']:.0f} |",
+            f"| **ratio** | **{r['ratio_wall']:.2f}x** | **{r['ratio_cpu']:.2f}x** | | | |",
+            "",
+            "CPU of every round (s): ingest "
+            + ", ".join(f"{x:.2f}" for x in i["cpu_all_s"])
+            + "; pandas "
+            + ", ".join(f"{x:.2f}" for x in p["cpu_all_s"])
+            + ".",
+            "",
+            "Where the ingest's time goes (a fresh interpreter running the same stages, best "
+            "of 3):",
+            "",
+            "| stage | CPU (s) | minor page faults |",
             "|---|---:|---:|",
-            f"| `valvectl ingest` | {i['wall_s']:.3f} | {i['cpu_s']:.3f} |",
-            f"| bare pandas read of the clean lines | {p['wall_s']:.3f} | {p['cpu_s']:.3f} |",
-            f"| **ratio** | **{r['ratio_wall']:.2f}x** | **{r['ratio_cpu']:.2f}x** |",
+            *[f"| {name} | {st[k][0]:.3f} | {st[k][1]:,} |" for name, k in rows],
+            "",
+            f"Memory: peak RSS {rss}: about {r['rss_intercept_mb']:.0f} MB (interpreter, "
+            f"libraries, 1 MB parse blocks) + {r['rss_bytes_per_line']:.0f} bytes per kept "
+            "line (the kept rows are held: the clock repair needs the whole time column; "
+            "docs/sensors.md).",
             "",
         ]
     )

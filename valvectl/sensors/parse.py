@@ -14,10 +14,11 @@ Everything else is rejected with one of the reasons in :data:`REASONS`. The head
 is the first line whose fields are exactly the expected column names (or the
 rig's ``columns``, for header-less logs); later copies are ``repeated header``.
 
-Implementation: the file is read in blocks of :data:`BLOCK_BYTES` (cut at line ends),
-so memory does not grow with the log's length (:func:`parse_stream` states the
-bound). In each block the checks are vectorised over the bytes with NumPy (line
-splitting, character classes, delimiter counts from the delimiters' positions); the
+Implementation: the file is read in blocks of :data:`BLOCK_BYTES` (cut at line ends;
+``readinto`` into one reused buffer), so the working memory does not grow with the
+log's length; the kept rows are written in place into arrays sized from the first
+block (:func:`parse_stream` states the bound). In each block the checks are vectorised
+over the bytes with NumPy (line splitting, byte classes, delimiter counts); the
 accepted lines of the block go in one call to pandas' C parser, and rows it cannot
 read as numbers are rejected afterwards. No Python loop runs per kept line
 (docs/bench-ingest.md). A line longer than :data:`MAX_LINE_BYTES` is rejected as
