@@ -48,6 +48,7 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
 
     rig, rig_text = default_rig()
     rng = np.random.default_rng(0)
+    load0 = os.getloadavg()
     t0 = time.perf_counter()
     tr = scenario("rigid", rng, rate_hz=1000.0, duration_scale=hours * 3600.0 / 40.0)
     data, tab = render_log(tr, rig, rng)
@@ -105,6 +106,7 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
     res["seconds_all"] = times
     res["machine"] = f"{_cpu()}, {os.cpu_count()} logical cores, {platform.platform()}"
     res["python"] = platform.python_version()
+    res["load_before"] = ", ".join(f"{x:.2f}" for x in load0)
     res["load"] = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     res["date_utc"] = _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC")
     return res
@@ -134,11 +136,19 @@ def markdown(r: dict) -> str:
             f"| whole `valvectl ingest` in-process (parse, clock, calibration, HDF5) "
             f"| {b['ingest_whole']:.2f} |",
             "",
+            f"Ratio to the floor (the clean pandas read), same run: `parse_log` "
+            f"**{b['parse_log'] / b['pandas_clean']:.2f}x**, whole ingest "
+            f"**{b['ingest_whole'] / b['pandas_clean']:.2f}x** (in-process, warm: no "
+            "interpreter or import time; the whole-process ratio is in BENCHMARKS.md, "
+            "\"Ingest, whole process\").",
+            "",
             f"`parse_log` kept {r['kept_by_parse_log']:,} rows (before clock checks); "
             f"pandas returned {r['rows_pandas']:,} rows, silently keeping damaged lines as "
             "NaN rows or dropping them without saying which.",
-            f"Load average during the run: {r['load']}.",
-            "Target (issue 3): under 10 s for the whole ingest.",
+            f"Load averages (1/5/15 min) before the run: {r.get('load_before', '?')}; "
+            f"after: {r['load']}.",
+            "Targets: under 10 s for the whole ingest (issue 3); whole-process <= 3x the "
+            "clean pandas read (issue 17).",
             "",
         ]
     )
