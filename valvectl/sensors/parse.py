@@ -32,6 +32,7 @@ fails this; documented in docs/sensors.md).
 
 from __future__ import annotations
 
+import functools
 import io
 import warnings
 from collections.abc import Iterator
@@ -55,7 +56,7 @@ REASONS = (
 )
 
 #: bytes read per block (cut at the last line end in it)
-BLOCK_BYTES = 1 << 20
+BLOCK_BYTES = 2 << 20
 #: a line longer than this is rejected (``line too long``) without being kept in
 #: memory; a serial log's lines are < 200 bytes
 MAX_LINE_BYTES = 1 << 20
@@ -188,7 +189,7 @@ def parse_stream(
     arrays that grow geometrically from an estimate made on the first block (no
     per-block pieces, no concatenation at the end; the estimate's spare capacity is
     address space, not resident memory), plus a working set of about
-    12 x :data:`BLOCK_BYTES` + 2 x :data:`MAX_LINE_BYTES` (~15 MB), whatever the log's
+    14 x :data:`BLOCK_BYTES` + 4 x :data:`MAX_LINE_BYTES` (~32 MB), whatever the log's
     length. The file is read with ``readinto`` into one reused buffer.
 
     Parameters
@@ -216,7 +217,9 @@ def parse_stream(
     size = fh.seek(0, io.SEEK_END) - start
     fh.seek(start)
     reader = _BlockReader(fh, bb)
-    header_idx, cols, first_text = _find_header(reader, sep, sepb, expected)
+    # per-block scratch, allocated once (a block is at most the reader's buffer)
+    flags = np.empty(len(reader.buf), dtype=bool)
+    header_idx, cols, first_text = _find_header(reader, sep, sepb, expected, flags)
     if cols is None:
         if columns is None:
             found = f"; first text line: {first_text!r}" if first_text is not None else ""
@@ -233,6 +236,8 @@ def parse_stream(
         sepb=sepb,
         expected=list(expected),
         rows=_Rows(len(cols), size),
+        flags=flags,
+        work=np.empty(len(reader.buf), dtype=np.uint8),
     )
     for kind, offset, data, final in reader.blocks():
         if kind == "long":
@@ -346,6 +351,7 @@ class _Rows:
         return self.values[:n], self.line[:n], self.spans[:n]
 
 
+@functools.cache
 def _codes(sepb: int) -> bytes:
     """``bytes.translate`` table: 0 numeric-ish or space, 1 line end, 2 the delimiter,
     3 ``\\r``, 4 other printable ASCII (and tab), 5 any other byte (bad)."""
@@ -375,17 +381,19 @@ class _Lines:
     bad: np.ndarray  # a byte that is not printable ASCII, or a ``\\r`` inside the line
 
 
-def _classify(buf: bytes, sepb: int) -> _Lines:
+def _classify(buf: bytes, sepb: int, flags: np.ndarray | None = None) -> _Lines:
     """Split a block into lines and classify them: one ``translate`` to byte classes,
     the line ends from ``flatnonzero``, delimiter counts from one int32 ``reduceat``
     over the line starts (a block is < 2**31 bytes), and the flags from the positions
-    of the few bytes that are text, bad or a ``\\r`` inside a line (``searchsorted``
-    into the starts).
-    No per-byte integer arrays."""
+    of the few bytes that are text or bad (``searchsorted`` into the starts); a ``\\r``
+    inside a line is looked for only when the block has more of them than line ends
+    with one. ``flags``: a reused boolean buffer of at least ``len(buf)`` for the
+    byte masks (no per-block allocation). No per-byte integer arrays."""
     arr = np.frombuffer(buf, dtype=np.uint8)
     nb = arr.size
-    codes = np.frombuffer(bytearray(buf).translate(_codes(sepb)), dtype=np.uint8)
-    nl = np.flatnonzero(codes == 1)
+    codes = np.frombuffer(buf.translate(_codes(sepb)), dtype=np.uint8)
+    f = flags[:nb] if flags is not None and flags.size >= nb else np.empty(nb, dtype=bool)
+    nl = np.flatnonzero(np.equal(codes, 1, out=f))
     n = nl.size if (nb > 0 and arr[-1] == 10) else nl.size + 1
     starts = np.empty(n, np.int64)
     starts[0] = 0
@@ -396,22 +404,27 @@ def _classify(buf: bytes, sepb: int) -> _Lines:
         ends[-1] = nb
     has_cr = (ends > starts) & (arr[np.maximum(ends - 1, 0)] == 13)
     cends = ends - has_cr
-    codes[cends[has_cr]] = 0  # a CR right before the line end is part of the line end
     # delimiters per line: a sum from each line's start to the next (the bytes between
     # a line's end and the next start are line ends)
     n_sep = np.zeros(n, dtype=np.int64)
     if nb:
-        n_sep[:] = np.add.reduceat((codes == 2).view(np.int8), starts, dtype=np.int32)
+        n_sep[:] = np.add.reduceat(
+            np.equal(codes, 2, out=f).view(np.int8), starts, dtype=np.int32
+        )
     bad = np.zeros(n, dtype=bool)
-    oth = np.zeros(n, dtype=bool)
-    odd = np.flatnonzero(codes >= 3)
+    text = np.zeros(n, dtype=bool)
+    odd = np.flatnonzero(np.greater_equal(codes, 4, out=f))
     if odd.size:
         line_of = np.searchsorted(starts, odd, side="right") - 1
         c = codes[odd]
-        bad[line_of[(c == 5) | (c == 3)]] = True  # a CR left is inside its line
-        oth[line_of[c == 4]] = True
-        oth &= ~bad
-    return _Lines(arr, starts, ends, cends, cends - starts, n_sep, oth, bad)
+        bad[line_of[c == 5]] = True
+        text[line_of[c == 4]] = True
+    if buf.count(b"\r") > int(np.count_nonzero(has_cr)):  # a CR inside some line
+        cr = np.flatnonzero(np.equal(codes, 3, out=f))
+        line_of = np.searchsorted(starts, cr, side="right") - 1
+        inside = cr < cends[line_of]  # not the CR of a CR LF line end
+        bad[line_of[inside]] = True
+    return _Lines(arr, starts, ends, cends, cends - starts, n_sep, text & ~bad, bad)
 
 
 def _blank(buf: bytes, ln: _Lines) -> np.ndarray:
@@ -434,6 +447,8 @@ class _State:
     sepb: int
     expected: list[str]
     rows: _Rows
+    flags: np.ndarray  # scratch: a byte mask of one block
+    work: np.ndarray  # scratch: the block with its rejected lines blanked (pandas' input)
     n_lines: int = 0  # lines before the current block
     n_good: int = 0  # kept lines before the current block
     consumed: int = 0  # bytes before the current block's end
@@ -442,7 +457,7 @@ class _State:
 
 
 def _find_header(
-    reader: _BlockReader, sep: str, sepb: int, expected: list[str]
+    reader: _BlockReader, sep: str, sepb: int, expected: list[str], flags: np.ndarray
 ) -> tuple[int, list[str] | None, str | None]:
     """(0-based line index, names) of the header — the first of the first
     :data:`MAX_HEADER_CANDIDATES` text lines whose fields name every expected column —
@@ -456,7 +471,7 @@ def _find_header(
             n_before += 1
             continue
         data = bytes(view)
-        ln = _classify(data, sepb)
+        ln = _classify(data, sepb, flags)
         # a text line is never blank (blank: spaces only)
         long = ln.lengths > MAX_LINE_BYTES
         if first_text is None:
@@ -479,7 +494,7 @@ def _find_header(
 def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
     """Check and parse the lines of one block; the kept rows go into ``st.rows``."""
     sep, sepb = st.sep, st.sepb
-    ln = _classify(buf, sepb)
+    ln = _classify(buf, sepb, st.flags)
     arr, starts, cends, lengths = ln.arr, ln.starts, ln.cends, ln.lengths
     n_sep, oth, bad = ln.n_sep, ln.oth, ln.bad
     n_lines = starts.size
@@ -541,7 +556,7 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
     good, cols, keep = cand, [], None  # keep: which of cand are kept (None: all)
     if cand.size:
         cols, empty, bad_rows, nonfinite = _numeric_block(
-            buf, arr, starts, cends, rejected_mask, cand, ncol, sep, trailing
+            buf, arr, starts, cends, rejected_mask, cand, ncol, sep, trailing, st.work
         )
         reject_idx(cand[empty], REASONS[6])
         reject_idx(cand[bad_rows & ~empty], REASONS[7])
@@ -572,6 +587,23 @@ def _parse_block(st: _State, buf: bytes, offset: int, final: bool) -> None:
         st.tail = (st.tail + [buf[starts[i] : cends[i]] for i in good[-200:].tolist()])[-200:]
 
 
+class _ViewReader:
+    """A read-only binary file over a buffer: pandas' C parser reads it in chunks
+    (``read(n)``), so the block is not copied whole into a ``BytesIO``."""
+
+    def __init__(self, view: memoryview):
+        self.view, self.pos = view, 0
+
+    def read(self, n: int = -1) -> bytes:
+        a = self.pos
+        b = len(self.view) if n is None or n < 0 else min(len(self.view), a + n)
+        self.pos = b
+        return self.view[a:b].tobytes()
+
+    def __iter__(self):  # pandas' file-like test; never iterated
+        return iter(())
+
+
 def _numeric_block(
     buf: bytes,
     arr: np.ndarray,
@@ -582,10 +614,13 @@ def _numeric_block(
     ncol: int,
     sep: str,
     trailing: np.ndarray,
+    work: np.ndarray | None = None,
 ):
     """Parse the candidate lines in one pandas call.
 
-    The rejected lines are blanked out in a copy of the buffer (first byte ``#``,
+    The rejected lines are blanked out in a copy of the buffer (``work``, a reused
+    uint8 buffer of at least ``len(buf)``, read by pandas through :class:`_ViewReader`:
+    no per-block allocation; first byte ``#``,
     the rest spaces) and pandas is told that ``#`` starts a comment, so it returns
     exactly one row per candidate line, in order. An empty field parses as NaN
     (``empty``); text pandas cannot read as a number makes the column ``object``
@@ -595,7 +630,9 @@ def _numeric_block(
     """
     import pandas as pd
 
-    b2 = arr.copy()
+    nb = arr.size
+    b2 = work[:nb] if work is not None and work.size >= nb else np.empty(nb, dtype=np.uint8)
+    b2[:] = arr
     rej = np.flatnonzero(rejected_mask)
     if rej.size:
         s, e = starts[rej], cends[rej]
@@ -616,7 +653,7 @@ def _numeric_block(
         # column is numbers in one chunk and text in another; handled below
         warnings.simplefilter("ignore", pd.errors.DtypeWarning)
         df = pd.read_csv(
-            io.BytesIO(b2.tobytes()),
+            _ViewReader(memoryview(b2)),
             sep=sep,
             header=None,
             names=list(range(ncol)),

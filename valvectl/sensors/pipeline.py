@@ -299,7 +299,9 @@ def ingest_logs(
         # a sample clock advances by roughly equal steps; random numbers do not
         if cr.segment.size > 20:
             same = cr.segment[1:] == cr.segment[:-1]
-            d = np.diff(cr.t_raw_s)[same]
+            d = np.diff(cr.t_raw_s)
+            if not same.all():
+                d = d[same]
             if d.size > 20:
                 med = float(np.median(d))
                 irregular = float(np.mean((d <= 0) | (d > 10 * med) | (d < 0.1 * med)))
@@ -414,8 +416,9 @@ def ingest_logs(
     seg_info = []
     for b in segs:
         k = b["segment"]
-        sel = np.flatnonzero(seg == k)
-        if sel.size == 0:
+        # seg is non-decreasing (segments follow one another): segment k is seg[lo:hi]
+        lo, hi = (int(np.searchsorted(seg, k, side=x)) for x in ("left", "right"))
+        if hi == lo:
             continue
         seg_info.append(
             {
@@ -423,15 +426,15 @@ def ingest_logs(
                 "kind": b["kind"],
                 "file": b["file"],
                 "first_line": b["line_number"],
-                "first_index": int(sel[0]),
-                "n": int(sel.size),
-                "t_start": float(t[sel[0]]),
-                "t_end": float(t[sel[-1]]),
+                "first_index": lo,
+                "n": hi - lo,
+                "t_start": float(t[lo]),
+                "t_end": float(t[hi - 1]),
                 "raw_first": b["raw_first"],
             }
         )
     tick(1)
-    if not np.all(np.diff(t) > 0):  # pragma: no cover - guaranteed by clock repair
+    if not np.all(t[1:] > t[:-1]):  # pragma: no cover - guaranteed by clock repair
         raise DataError("internal: time is not strictly increasing after repair")
     return IngestResult(
         t=t,
