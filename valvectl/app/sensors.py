@@ -75,9 +75,10 @@ def _small_pages():
     """NumPy asks the kernel for transparent huge pages on every array of >= 4 MB
     (``madvise``); where the kernel's THP defrag policy is ``madvise`` (Debian's
     default), a fault in such an array may stall in direct memory compaction. Ingest
-    writes each of its arrays once, in order (no TLB gain), and measured 0.6-1.7 s of
-    system time per 1M-line log with it against 0.2 s without (docs/bench-ingest.md):
-    off for the duration (NumPy's ``NUMPY_MADVISE_HUGEPAGE=0``, per call)."""
+    writes each of its arrays once, in order (no TLB gain); measured on a 1M-line log
+    on the shared 2-core machine: 0.1-1.7 s of system time from run to run with it,
+    0.16-0.28 s without (docs/sensors.md). Off for the duration of the call (what
+    NumPy's ``NUMPY_MADVISE_HUGEPAGE=0`` does for a whole process), then restored."""
     try:
         from numpy._core.multiarray import _set_madvise_hugepage
     except ImportError:  # pragma: no cover - NumPy < 2 or a future rename: unchanged
