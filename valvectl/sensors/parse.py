@@ -92,7 +92,9 @@ class ParsedLog:
     columns : list of str
         Column names (header order).
     values : ndarray, shape (n, n_columns), float64
-        Numeric rows of the well-formed data lines, in file order.
+        Numeric rows of the well-formed data lines, in file order (column-major: each
+        column is contiguous; a view of the first ``n`` rows of :func:`parse_stream`'s
+        arrays, as are ``line_number`` and ``spans``).
     line_number : ndarray, shape (n,), int64
         1-based line number of each row.
     rejected : Rejected
