@@ -71,7 +71,7 @@ class Ingested:
 
 
 @contextlib.contextmanager
-def _small_pages():
+def small_pages():
     """NumPy asks the kernel for transparent huge pages on every array of >= 4 MB
     (``madvise``); where the kernel's THP defrag policy is ``madvise`` (Debian's
     default), a fault in such an array may stall in direct memory compaction. Ingest
@@ -115,7 +115,7 @@ def ingest(logs: Sequence[PathLike], *, rig: PathLike, reporter: Reporter = SILE
     with (
         reporter.progress(5, "ingest") as advance,
         contextlib.ExitStack() as stack,
-        _small_pages(),
+        small_pages(),
     ):
         # streamed: the parser reads each log in blocks (memory independent of its size)
         files = [(os.fspath(p), stack.enter_context(open_log(p))) for p in paths]

@@ -7,7 +7,8 @@ temporary folder, then times, in the same process and run:
 1. ``pandas.read_csv`` of the same file (C engine, no checks: the floor any tolerant
    reader is compared with; it does not survive the damage, so it is run with
    ``on_bad_lines="skip"`` and mixed types coerced afterwards);
-2. :func:`valvectl.sensors.parse.parse_log` alone;
+2. :func:`valvectl.sensors.parse.parse_log` alone (with NumPy's huge pages off, as
+   ``ingest`` runs it: :func:`valvectl.app.sensors.small_pages`);
 3. the whole ingest as ``valvectl ingest`` runs it (:func:`valvectl.app.sensors.ingest`
    and :func:`valvectl.io.sensors_h5.write_sensors`: parse, clock, calibration, HDF5
    write), in-process, best of 3.
@@ -40,7 +41,7 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
     import numpy as np
     import pandas as pd
 
-    from valvectl.app.sensors import default_rig
+    from valvectl.app.sensors import default_rig, small_pages
     from valvectl.app.sensors import ingest as ingest_app
     from valvectl.io.sensors_h5 import write_sensors
     from valvectl.sensors.parse import parse_log
@@ -82,7 +83,8 @@ def run(hours: float = 1.0, repeats: int = 3) -> dict:
             times["pandas_read_csv"].append(time.perf_counter() - a)
             a = time.perf_counter()
             buf = log.read_bytes()
-            pl = parse_log(buf, sep=",", expected=rig.columns_needed())
+            with small_pages():  # as ingest runs it (no transparent huge pages)
+                pl = parse_log(buf, sep=",", expected=rig.columns_needed())
             times["parse_log"].append(time.perf_counter() - a)
             a = time.perf_counter()
             r = ingest_app([log], rig=rig_path)

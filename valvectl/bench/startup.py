@@ -363,7 +363,7 @@ def ingest_whole_process(n_lines: float = 1e6, repeats: int = 5) -> dict:
     import numpy as np
 
     from valvectl.app.sensors import default_rig
-    from valvectl.sensors.parse import parse_log
+    from valvectl.sensors.parse import BLOCK_BYTES, parse_log
     from valvectl.synth.logs import render_log, scenario
 
     py, _ = _exe()
@@ -434,6 +434,7 @@ def ingest_whole_process(n_lines: float = 1e6, repeats: int = 5) -> dict:
         "rss_by_lines": {str(k): rss[k] for k in ns},
         "rss_bytes_per_line": slope,
         "rss_intercept_mb": rss[ns[0]] - slope * ns[0] / 1024 / 1024,
+        "block_mb": BLOCK_BYTES / 2**20,
         "load_before": load0,
         "load_after": os.getloadavg(),
         "repeats": repeats,
@@ -482,7 +483,8 @@ def ingest_markdown(r: dict) -> str:
             *[f"| {name} | {st[k][0]:.3f} | {st[k][1]:,} |" for name, k in rows],
             "",
             f"Memory: peak RSS {rss}: about {r['rss_intercept_mb']:.0f} MB (interpreter, "
-            f"libraries, 1 MB parse blocks) + {r['rss_bytes_per_line']:.0f} bytes per kept "
+            f"libraries, {r.get('block_mb', 2):g} MB parse blocks) + "
+            f"{r['rss_bytes_per_line']:.0f} bytes per kept "
             "line (the kept rows are held: the clock repair needs the whole time column; "
             "docs/sensors.md).",
             "",
