@@ -142,7 +142,7 @@ def markdown(r: dict) -> str:
             f"**{b['parse_log'] / b['pandas_clean']:.2f}x**, whole ingest "
             f"**{b['ingest_whole'] / b['pandas_clean']:.2f}x** (in-process, warm: no "
             "interpreter or import time; the whole-process ratio is in BENCHMARKS.md, "
-            "\"Ingest, whole process\").",
+            '"Ingest, whole process").',
             "",
             f"`parse_log` kept {r['kept_by_parse_log']:,} rows (before clock checks); "
             f"pandas returned {r['rows_pandas']:,} rows, silently keeping damaged lines as "

@@ -410,9 +410,7 @@ def _classify(buf: bytes, sepb: int, flags: np.ndarray | None = None) -> _Lines:
     # a line's end and the next start are line ends)
     n_sep = np.zeros(n, dtype=np.int64)
     if nb:
-        n_sep[:] = np.add.reduceat(
-            np.equal(codes, 2, out=f).view(np.int8), starts, dtype=np.int32
-        )
+        n_sep[:] = np.add.reduceat(np.equal(codes, 2, out=f).view(np.int8), starts, dtype=np.int32)
     bad = np.zeros(n, dtype=bool)
     text = np.zeros(n, dtype=bool)
     odd = np.flatnonzero(np.greater_equal(codes, 4, out=f))
