@@ -88,3 +88,20 @@ def test_ingest_restores_numpys_huge_page_setting(tmp_path):
         assert _set_madvise_hugepage(True) is True
     finally:
         _set_madvise_hugepage(prev)
+
+
+def test_small_pages_nested_restores_at_the_outermost_exit():
+    pytest.importorskip("numpy._core.multiarray")
+    from numpy._core.multiarray import _set_madvise_hugepage
+
+    from valvectl.app.sensors import small_pages
+
+    prev = _set_madvise_hugepage(True)
+    try:
+        with small_pages():
+            with small_pages():
+                assert _set_madvise_hugepage(False) is False  # off inside
+            assert _set_madvise_hugepage(False) is False  # still off: outer one open
+        assert _set_madvise_hugepage(True) is True  # restored
+    finally:
+        _set_madvise_hugepage(prev)

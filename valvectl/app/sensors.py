@@ -14,6 +14,7 @@ from __future__ import annotations
 import contextlib
 import math
 import os
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -70,6 +71,11 @@ class Ingested:
         }
 
 
+#: small_pages' nesting depth and the setting it restores (guarded by the lock)
+_PAGES: dict = {"depth": 0, "prev": True}
+_PAGES_LOCK = threading.Lock()
+
+
 @contextlib.contextmanager
 def small_pages():
     """NumPy asks the kernel for transparent huge pages on every array of >= 4 MB
@@ -78,17 +84,24 @@ def small_pages():
     writes each of its arrays once, in order (no TLB gain); measured on a 1M-line log
     on the shared 2-core machine: 0.1-1.7 s of system time from run to run with it,
     0.16-0.28 s without (docs/sensors.md). Off for the duration of the call (what
-    NumPy's ``NUMPY_MADVISE_HUGEPAGE=0`` does for a whole process), then restored."""
+    NumPy's ``NUMPY_MADVISE_HUGEPAGE=0`` does for a whole process), then restored
+    (nested or concurrent calls: restored when the last one ends)."""
     try:
         from numpy._core.multiarray import _set_madvise_hugepage
     except ImportError:  # pragma: no cover - NumPy < 2 or a future rename: unchanged
         yield
         return
-    prev = _set_madvise_hugepage(False)
+    with _PAGES_LOCK:
+        if _PAGES["depth"] == 0:
+            _PAGES["prev"] = _set_madvise_hugepage(False)
+        _PAGES["depth"] += 1
     try:
         yield
     finally:
-        _set_madvise_hugepage(prev)
+        with _PAGES_LOCK:
+            _PAGES["depth"] -= 1
+            if _PAGES["depth"] == 0:
+                _set_madvise_hugepage(_PAGES["prev"])
 
 
 def ingest(logs: Sequence[PathLike], *, rig: PathLike, reporter: Reporter = SILENT) -> Ingested:
