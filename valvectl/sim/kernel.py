@@ -149,18 +149,58 @@ def hermite(s, x0, y0, x1, y1, h):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def hermite_slope(s, x0, y0, x1, y1, h):
+    """``d/ds`` of :func:`hermite`."""
+    s2 = s * s
+    return (
+        (6.0 * s2 - 6.0 * s) * x0
+        + (3.0 * s2 - 4.0 * s + 1.0) * h * y0
+        + (-6.0 * s2 + 6.0 * s) * x1
+        + (3.0 * s2 - 2.0 * s) * h * y1
+    )
+
+
+#: width of the final bracket of :func:`locate` (fraction of the step)
+LOCATE_EPS = 2.0**-50
+#: Newton iterations before :func:`locate` falls back to bisection
+LOCATE_NEWTON = 12
+
+
+@njit(cache=True, error_model="numpy")  # f / slope: 0 slope -> inf -> bisect
 def locate(x0, y0, x1, y1, h, x_div):
     """Fraction ``s`` of the step where the Hermite interpolant reaches ``x_div``.
 
-    Requires ``x0 < x_div <= x1``; bisection to 2**-50 of the step (robust even when the
-    cubic is not monotone: it returns a crossing inside the bracket).
+    Requires ``x0 < x_div <= x1``. Returns the upper end ``hi`` of a bracket
+    ``[lo, hi]`` of width <= 2**-50 with ``p(lo) < x_div <= p(hi)`` (``p`` the cubic),
+    so a crossing inside the step even when the cubic is not monotone. Safeguarded
+    Newton from the secant guess (steps leaving the bracket bisect it; once a step is
+    below 2**-50 the other side is probed at 2**-50 to close the bracket), ~5-6
+    evaluations instead of 50 bisections; after ``LOCATE_NEWTON`` iterations it
+    bisects to the end (pathological cubics only).
     """
     if not (math.isfinite(x1) and math.isfinite(y1)):
         return 1.0
     lo = 0.0
     hi = 1.0
-    for _ in range(50):
+    s = (x_div - x0) / (x1 - x0)
+    if not (lo < s < hi):
+        s = 0.5
+    for _ in range(LOCATE_NEWTON):
+        f = hermite(s, x0, y0, x1, y1, h) - x_div
+        if f >= 0.0:
+            hi = s
+        else:
+            lo = s
+        if hi - lo <= LOCATE_EPS:
+            return hi
+        sn = s - f / hermite_slope(s, x0, y0, x1, y1, h)
+        if abs(sn - s) < LOCATE_EPS:  # converged: probe the other side
+            sn = s - LOCATE_EPS if f >= 0.0 else s + LOCATE_EPS
+        if not (lo < sn < hi):  # outside the bracket (or NaN): bisect
+            sn = 0.5 * (lo + hi)
+        s = sn
+    while hi - lo > LOCATE_EPS:
         mid = 0.5 * (lo + hi)
         if hermite(mid, x0, y0, x1, y1, h) >= x_div:
             hi = mid

@@ -125,11 +125,46 @@ def _hermite(s, x0, y0, x1, y1, h):
     )
 
 
+def _slope(s, x0, y0, x1, y1, h):
+    s2 = s * s
+    return (
+        (6.0 * s2 - 6.0 * s) * x0
+        + (3.0 * s2 - 4.0 * s + 1.0) * h * y0
+        + (-6.0 * s2 + 6.0 * s) * x1
+        + (3.0 * s2 - 2.0 * s) * h * y1
+    )
+
+
+_EPS_S = 2.0**-50
+
+
 def _locate(x0, y0, x1, y1, h, x_div):
+    # safeguarded Newton with a closing probe, then bisection (as kernel.locate)
     if not (math.isfinite(x1) and math.isfinite(y1)):
         return 1.0
     lo, hi = 0.0, 1.0
-    for _ in range(50):
+    s = (x_div - x0) / (x1 - x0)
+    if not (lo < s < hi):
+        s = 0.5
+    for _ in range(12):
+        f = _hermite(s, x0, y0, x1, y1, h) - x_div
+        if f >= 0.0:
+            hi = s
+        else:
+            lo = s
+        if hi - lo <= _EPS_S:
+            return hi
+        d = _slope(s, x0, y0, x1, y1, h)
+        if d != 0.0:
+            sn = s - f / d
+        else:
+            sn = math.nan
+        if abs(sn - s) < _EPS_S:
+            sn = s - _EPS_S if f >= 0.0 else s + _EPS_S
+        if not (lo < sn < hi):
+            sn = 0.5 * (lo + hi)
+        s = sn
+    while hi - lo > _EPS_S:
         mid = 0.5 * (lo + hi)
         if _hermite(mid, x0, y0, x1, y1, h) >= x_div:
             hi = mid
