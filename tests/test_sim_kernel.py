@@ -297,3 +297,41 @@ def test_default_dt_statistics_match_a_fine_dt_ensemble():
     for i in range(u0.size):
         big = 1e6  # censored runs compared as one large value
         assert ks_2samp(np.minimum(a[i], big), np.minimum(b[i], big)).pvalue > 1e-3
+
+
+@pytest.mark.slow
+def test_256_and_512_bit_builds_give_bit_identical_ensembles(tmp_path):
+    # valvectl._numba_cache lets LLVM use 512-bit vectors on AVX-512 hosts; the width
+    # must not change a single number (no fastmath: lanes are vectorised, not sums).
+    # A child compiles with LLVM's default width (VALVECTL_VECTOR_BITS=256) in its own
+    # cache and must reproduce this process's ensemble bit for bit.
+    import os
+    import subprocess
+    import sys
+
+    from valvectl._numba_cache import cpu_features
+
+    u0 = np.array([0.29, 0.3, 0.31])
+    here = {}
+    for kind in ("ou", "white", "quenched+ou"):
+        nz = Noise(kind, 0.1, 1.33, sigma_ou=0.05) if kind == "quenched+ou" else Noise(kind, 0.1)
+        here[kind] = simulate_ensemble(u0, 300, Params(), nz, t_max=60.0)
+    code = (
+        "import sys, numpy as np, numba\n"
+        "from valvectl.sim import Noise, Params, simulate_ensemble\n"
+        "assert numba.config.CPU_FEATURES is None\n"
+        "u0 = np.array([0.29, 0.3, 0.31]); out = {}\n"
+        "for kind in ('ou', 'white', 'quenched+ou'):\n"
+        "    nz = Noise(kind, 0.1, 1.33, sigma_ou=0.05) if kind == 'quenched+ou' "
+        "else Noise(kind, 0.1)\n"
+        "    out[kind] = simulate_ensemble(u0, 300, Params(), nz, t_max=60.0)\n"
+        "np.savez(sys.argv[1], **out)\n"
+    )
+    env = dict(os.environ, VALVECTL_VECTOR_BITS="256", NUMBA_CACHE_DIR=str(tmp_path / "c"))
+    f = tmp_path / "w256.npz"
+    subprocess.run([sys.executable, "-c", code, str(f)], check=True, env=env)
+    there = np.load(f)
+    for kind, tw in here.items():
+        assert np.array_equal(tw, there[kind]), kind
+    # (on a host without AVX-512 both are the default width: the test still runs)
+    assert cpu_features() is None or cpu_features().endswith("-prefer-256-bit")

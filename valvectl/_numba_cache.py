@@ -35,7 +35,13 @@ import numba
 
 #: every file whose numba functions are compiled with cache=True or inlined into them
 #: (tests/test_numba_cache.py checks that no other file in the package uses cache=True)
-SOURCES = ("sim/rng.py", "sim/kernel.py", "video/sources/_unpack_nb.py", "sim/pulse.py")
+SOURCES = (
+    "sim/rng.py",
+    "sim/kernel.py",
+    "video/sources/_unpack_nb.py",
+    "sim/pulse.py",
+    "bench/straightforward.py",
+)
 #: plain-Python files whose functions the cached kernels compile and inline (no numba
 #: import there): sim/model.py (accel), sim/noise.py (ou_coefficients)
 INLINED = ("sim/model.py", "sim/noise.py")
@@ -64,8 +70,9 @@ def cache_base() -> Path:
     return Path(xdg) / "valvectl" / "numba"
 
 
-def _keep_after_reloads(path: str) -> None:
-    """Re-apply ``CACHE_DIR = path`` whenever numba re-reads its environment."""
+def _keep_after_reloads(path: str, features: str | None) -> None:
+    """Re-apply ``CACHE_DIR = path`` (and ``CPU_FEATURES``) whenever numba re-reads its
+    environment."""
     from numba.core import config
 
     reloader = getattr(config, "_env_reloader", None)
@@ -76,17 +83,52 @@ def _keep_after_reloads(path: str) -> None:
     def process_environ(environ):
         orig(environ)
         config.CACHE_DIR = path
+        if features is not None and config.CPU_FEATURES is None:
+            config.CPU_FEATURES = features
 
     process_environ._valvectl_orig = orig  # type: ignore[attr-defined]
     reloader.process_environ = process_environ
 
 
+#: ``VALVECTL_VECTOR_BITS=256`` keeps LLVM's default vector width (see cpu_features)
+VECTOR_BITS_ENV = "VALVECTL_VECTOR_BITS"
+
+
+def cpu_features() -> str | None:
+    """The CPU features numba compiles for: the host's, plus ``-prefer-256-bit`` on an
+    AVX-512 host (None: leave numba's default).
+
+    LLVM's tuning for this host class (``rocketlake``/``icelake``) prefers 256-bit
+    vectors even where 512-bit ones exist; the rk4 + OU lanes kernel is throughput-bound
+    and runs ~13-15 % faster per core with 512-bit vectors (docs/bench-sim.md). The width
+    changes no result: without fastmath LLVM vectorises across lanes only, each lane's
+    arithmetic is the same IEEE sequence (tests/test_sim_kernel.py compares the widths).
+    Left alone when the user sets ``NUMBA_CPU_NAME``/``NUMBA_CPU_FEATURES`` or
+    ``VALVECTL_VECTOR_BITS=256``. The cache index keys compiled code by these features,
+    so a change recompiles instead of loading the other width's code.
+    """
+    if os.environ.get("NUMBA_CPU_NAME") or os.environ.get("NUMBA_CPU_FEATURES"):
+        return None
+    if os.environ.get(VECTOR_BITS_ENV, "").strip() == "256":
+        return None
+    from numba.core.codegen import get_host_cpu_features
+
+    feats = get_host_cpu_features()
+    if "+avx512f" not in feats.split(","):
+        return None
+    return feats + ",-prefer-256-bit"
+
+
 def configure() -> str:
-    """Set ``numba.config.CACHE_DIR`` to the keyed folder (kept across numba's config
-    reloads; ``os.environ`` untouched); return it."""
+    """Set ``numba.config.CACHE_DIR`` to the keyed folder and ``CPU_FEATURES`` to
+    :func:`cpu_features` (kept across numba's config reloads; ``os.environ``
+    untouched); return the folder."""
     path = str(cache_base() / f"valvectl-{cache_key()}")
     numba.config.CACHE_DIR = path
-    _keep_after_reloads(path)
+    feats = cpu_features()
+    if feats is not None:
+        numba.config.CPU_FEATURES = feats
+    _keep_after_reloads(path, feats)
     return path
 
 
