@@ -196,6 +196,75 @@ def end_to_end(n_runs: int = 5000, u0: str = E2E_WORKLOADS["sweep"], *, repeats:
     }
 
 
+#: issue 17's end-to-end comparison workload: 4 U0 x 20,000 runs, rk4 + OU, dt 0.05
+SF_WORKLOAD = {"u0": "0.28,0.29,0.3,0.31", "n_runs": 20000}
+
+
+def straightforward_e2e(
+    n_runs: int = SF_WORKLOAD["n_runs"], u0: str = SF_WORKLOAD["u0"], *, repeats: int = 3
+) -> dict:
+    """Whole-process ``valvectl simulate`` against a whole process running the
+    independent straightforward numba kernel (:mod:`valvectl.bench.straightforward`,
+    imports numpy + numba, loads its cached kernel, runs, saves the waits with
+    ``np.save``) on the same workload, both warm (one untimed run each first), timed
+    alternately in the same run (best of ``repeats`` each); then both in-process (the
+    computation alone, after a warm-up call, best of ``repeats``)."""
+    from valvectl.bench import straightforward as sf
+    from valvectl.sim import Noise, Params, simulate_ensemble
+
+    loads = [os.getloadavg()[0]]
+    with tempfile.TemporaryDirectory() as d:
+        sim_cmd = [
+            sys.executable, "-m", "valvectl.cli.app", "--quiet", "simulate", "--u0", u0,
+            "--n-runs", str(n_runs), "--out", os.path.join(d, "s.h5"),
+        ]  # fmt: skip
+        sf_cmd = [
+            sys.executable, "-m", "valvectl.bench.straightforward", u0, str(n_runs),
+            os.path.join(d, "w.npy"),
+        ]  # fmt: skip
+        for cmd in (sim_cmd, sf_cmd):  # warm both caches
+            subprocess.run(cmd, check=True, capture_output=True)
+        t_sim, t_sf = [], []
+        for _ in range(repeats):
+            for cmd, acc in ((sim_cmd, t_sim), (sf_cmd, t_sf)):
+                t0 = time.perf_counter()
+                subprocess.run(cmd, check=True, capture_output=True)
+                acc.append(time.perf_counter() - t0)
+        loads.append(os.getloadavg()[0])
+    u = np.array([float(v) for v in u0.split(",")])
+    p, nz, tmax = Params(), Noise(), 40 * math.pi
+    simulate_ensemble(u[:1], 8, p, nz, t_max=tmax)
+    sf.run(u[:1], 8)
+    ip_sim, ip_sf, steps_sim, steps_sf = math.inf, math.inf, 0, 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _, st = simulate_ensemble(u, n_runs, p, nz, t_max=tmax, return_steps=True)
+        ip_sim = min(ip_sim, time.perf_counter() - t0)
+        steps_sim = int(st.sum())
+        t0 = time.perf_counter()
+        _, st = sf.run(u, n_runs)
+        ip_sf = min(ip_sf, time.perf_counter() - t0)
+        steps_sf = int(st.sum())
+    loads.append(os.getloadavg()[0])
+    return {
+        "u0": u.tolist(),
+        "n_runs": n_runs,
+        "cli_seconds": min(t_sim),
+        "cli_seconds_all": t_sim,
+        "straightforward_process_seconds": min(t_sf),
+        "straightforward_process_seconds_all": t_sf,
+        "ratio": min(t_sf) / min(t_sim),
+        "in_process_seconds": ip_sim,
+        "in_process_straightforward_seconds": ip_sf,
+        "in_process_ratio": ip_sf / ip_sim,
+        "useful_steps": steps_sim,
+        "useful_steps_straightforward": steps_sf,
+        "in_process_steps_per_s": steps_sim / ip_sim,
+        "in_process_straightforward_steps_per_s": steps_sf / ip_sf,
+        "loadavg_1min": loads,
+    }
+
+
 def cold_warm() -> dict:
     """Process wall time of a tiny ``simulate`` with an empty numba cache (cold: compiles)
     and again (warm: loads the cache), plus the import+cache-load part alone."""
@@ -239,7 +308,7 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--json", default=None)
-    ap.add_argument("--only", default="throughput,end_to_end,cold_warm")
+    ap.add_argument("--only", default="throughput,end_to_end,straightforward,cold_warm")
     a = ap.parse_args(argv)
     only = a.only.split(",")
     res = {}
@@ -249,6 +318,9 @@ def main(argv=None) -> None:
     if "end_to_end" in only:
         res["end_to_end"] = end_to_end(n_runs=1000 if a.quick else 5000)
         print(json.dumps(res["end_to_end"], indent=1), flush=True)
+    if "straightforward" in only:
+        res["straightforward"] = straightforward_e2e(n_runs=5000 if a.quick else 20000)
+        print(json.dumps(res["straightforward"], indent=1), flush=True)
     if "cold_warm" in only:
         res["cold_warm"] = cold_warm()
         print(json.dumps(res["cold_warm"], indent=1), flush=True)

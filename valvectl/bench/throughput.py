@@ -9,7 +9,10 @@ Contenders (rk4 + OU, default dt, the paper's parameters):
 
 - ``simulate_ensemble``: the production kernel (numba, lane-interleaved, all threads);
 - ``numba one-trajectory kernel``: :func:`valvectl.sim.kernel.run_chunk` (one loop per
-  trajectory, ``prange``; the straightforward compiled design);
+  trajectory, ``prange``; our streams and ziggurat, no lanes);
+- ``straightforward numba kernel``: :func:`valvectl.bench.straightforward.waits`, an
+  independent plain ``prange``-over-trajectories rk4 + OU kernel with numba's
+  ``np.random`` normals (what a competent scientist writes without tuning);
 - ``numpy``: :func:`valvectl.bench.baselines.numpy_ensemble` (all runs of a U0 advance
   together, one array operation per term);
 - ``pure Python``: :func:`valvectl.sim.reference.waiting_time` (the plain-Python twin) on
@@ -37,10 +40,14 @@ import numpy as np
 #: 2 x (3 add, 2 mul, 1 mul by h/6, 1 add) = 14; the exact OU update 2 x (mul, mul, add)
 #: + 3 adds of U0 = 9; the divergence check 1.  Total 84.
 FLOPS_PER_RK4_STEP = 84
-#: integer / table operations of the two ziggurat normals per step (one SplitMix64
-#: word: add, mul, 2 x (shift, xor, mul), shift, xor = 9; two halves: 2 x (shift, mask,
-#: convert, table load, compare, mul) = 12): they issue on the same vector ports.
-INT_OPS_PER_RK4_STEP = 21
+#: the other vector operations of the two ziggurat normals per step: one SplitMix64 word
+#: (Weyl add, 3 x (shift, xor), 2 x mul = 9) and per normal (select the half, shift,
+#: convert, + 1/2, x 2**-22, x 2, - 1, layer mask, abs, compare, u x X[i] = 11): 31. They
+#: issue on the same vector ports as the flops.
+INT_OPS_PER_RK4_STEP = 31
+#: table gathers per step (X[i] and ratio[i] for each of the two normals): each element
+#: of a gather is one load, on the load ports, not the vector ALU ports
+GATHER_LOADS_PER_RK4_STEP = 4
 
 
 def cpu_info() -> dict:
@@ -71,33 +78,48 @@ def cpu_info() -> dict:
 
 
 def ceiling(cpu: dict | None = None, *, threads: int | None = None) -> dict:
-    """Upper bound of rk4 + OU trajectory-steps/s on this CPU.
+    """Upper bound of rk4 + OU trajectory-steps/s on this CPU (an estimate, see below).
 
     Assumptions (written into the result): every operation is a double-precision vector
-    instruction at full SIMD width (8 lanes AVX-512, 4 AVX2, 2 SSE2), two vector
-    arithmetic ports per core, one instruction per port per cycle, no FMA (the kernel
-    does not contract), the clock of /proc/cpuinfo on every core, no memory stalls (the
-    state is a few registers per lane). The bound is ``cores x GHz x lanes x 2 /
-    (flops + int ops per step)``; a flop-only bound (ignoring the RNG) is given too.
+    instruction at full SIMD width (8 lanes AVX-512: the kernels are compiled with
+    512-bit vectors, valvectl._numba_cache; 4 AVX2, 2 SSE2), two vector ALU ports per
+    core (Sapphire Rapids-class server cores have two 512-bit FMA units), one instruction
+    per port per cycle, no FMA contraction although the CPU has FMA (the kernel keeps
+    mul and add separate so that results are bit-identical to the Python twin and across
+    machines with and without FMA), the nominal clock of /proc/cpuinfo on every core
+    (a KVM guest does not show its turbo clock: the noise-free step reaches ~14 vector
+    ops per nominal cycle, close to the 16 of this bound, so the real clock is at least
+    nominal), no memory stalls (the state is a few registers per lane), the ziggurat's
+    table gathers (4 loads per step) on 2 load ports in parallel with the arithmetic.
+    The bound is ``cores x GHz x lanes x 2 / (flops + int ops per step)``; a flop-only
+    bound (as if the normals were free) is given too.
     """
     cpu = cpu or cpu_info()
     lanes = {"avx512f": 8, "avx2": 4, "sse2": 2}[cpu["simd"]]
     cores = threads or cpu["cores"]
     ops_per_s = cores * cpu["ghz"] * 1e9 * lanes * 2
+    loads_per_s = cores * cpu["ghz"] * 1e9 * 2
+    alu = ops_per_s / (FLOPS_PER_RK4_STEP + INT_OPS_PER_RK4_STEP)
     return {
-        "steps_per_s": ops_per_s / (FLOPS_PER_RK4_STEP + INT_OPS_PER_RK4_STEP),
+        "steps_per_s": min(alu, loads_per_s / GATHER_LOADS_PER_RK4_STEP),
         "steps_per_s_flops_only": ops_per_s / FLOPS_PER_RK4_STEP,
         "flops_per_step": FLOPS_PER_RK4_STEP,
         "int_ops_per_step": INT_OPS_PER_RK4_STEP,
+        "gather_loads_per_step": GATHER_LOADS_PER_RK4_STEP,
         "cores": cores,
         "ghz": cpu["ghz"],
         "simd_lanes_f64": lanes,
         "vector_ports": 2,
+        "fma_in_cpu": cpu.get("fma", False),
         "assumptions": (
             "all ops double-precision SIMD at full width "
-            f"({lanes} lanes, {cpu['simd']}), 2 vector ports/core, 1 op per "
-            "port per cycle, no FMA (kernel does not contract), "
-            f"{cpu['ghz']:.2f} GHz on {cores} cores, no memory stalls"
+            f"({lanes} lanes, {cpu['simd']}; the kernels are built for 512-bit vectors), "
+            "2 vector ALU ports/core, 1 op per port per cycle, "
+            f"FMA {'present in the CPU but ' if cpu.get('fma') else ''}not used (no "
+            "contraction: bit-identical to the Python twin and across machines), "
+            f"{cpu['ghz']:.2f} GHz (nominal, /proc/cpuinfo) on {cores} cores, "
+            "no memory stalls, the 4 table-gather loads per step on 2 load ports "
+            "(not the bottleneck)"
         ),
     }
 
@@ -271,6 +293,24 @@ def run(
             }
         )
 
+    from valvectl.bench import straightforward as sf
+
+    sf.run(u0[:1], 8, sigma=sigma, tau_c=tau_c, dt=dt, t_max=t_max)  # load / compile
+    best, steps = math.inf, 0
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        _, st = sf.run(u0, n_main, sigma=sigma, tau_c=tau_c, dt=dt, t_max=t_max)
+        best = min(best, time.perf_counter() - t0)
+        steps = int(st.sum())
+    rows.append(
+        {
+            "name": "straightforward numba kernel (bench/straightforward.py, all threads)",
+            "runs": u0.size * n_main,
+            "useful_steps": steps,
+            "seconds": best,
+        }
+    )
+
     t0 = time.perf_counter()
     st = 0
     for iu, u in enumerate(u0):
@@ -319,6 +359,16 @@ def run(
         r["ratio"] = main / r["steps_per_s"]
     cpu = cpu_info()
     ceil = ceiling(cpu, threads=numba.get_num_threads())
+    # the per-core rate on CPU time (robust to other jobs: a loaded machine stretches
+    # wall time, not the CPU time a step needs), one thread, best of the repeats
+    from valvectl.sim.ensemble import numba_threads
+
+    cpu1 = math.inf
+    with numba_threads(1):
+        for _ in range(repeats):
+            c0 = time.process_time()
+            simulate_ensemble(u0, n_main, p, nz, t_max=t_max, dt=dt)
+            cpu1 = min(cpu1, time.process_time() - c0)
     return {
         "rows": rows,
         "dt": dt,
@@ -331,4 +381,7 @@ def run(
         "ceiling": ceil,
         "fraction_of_ceiling": main / ceil["steps_per_s"],
         "fraction_of_flop_ceiling": main / ceil["steps_per_s_flops_only"],
+        "one_thread_cpu_seconds": cpu1,
+        "one_thread_steps_per_cpu_s": rows[0]["useful_steps"] / cpu1,
+        "loadavg": list(os.getloadavg()),
     }
