@@ -190,7 +190,10 @@ def test_ceiling_follows_the_stated_formula():
     # 2 cores x 2 GHz x 4 lanes x 2 ports / ops per step
     assert c["steps_per_s"] == pytest.approx(32e9 / (FLOPS_PER_RK4_STEP + INT_OPS_PER_RK4_STEP))
     assert c["steps_per_s_flops_only"] == pytest.approx(32e9 / FLOPS_PER_RK4_STEP)
-    assert "no FMA" in c["assumptions"]
+    # the CPU's FMA is named and said to be unused (the kernel does not contract)
+    assert "FMA present in the CPU but not used" in c["assumptions"]
+    # the gathers' load-port bound is looser than the ALU bound here
+    assert c["gather_loads_per_step"] == 4
 
 
 def test_bench_cli_rejects_an_unknown_section(invoke_cli, tmp_path):

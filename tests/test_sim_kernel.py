@@ -73,7 +73,8 @@ def test_lane_kernel_equals_the_one_trajectory_kernel():
     assert np.array_equal(tw, tw2[2]) and np.array_equal(st, st2[2])
 
 
-@pytest.mark.parametrize("lanes,block", [(1, 50), (7, 13), (32, 300), (64, 300)])
+# (100 lanes: bit l mod 64 of the miss mask stands for lanes l, l + 64)
+@pytest.mark.parametrize("lanes,block", [(1, 50), (7, 13), (32, 300), (64, 300), (100, 300)])
 @pytest.mark.parametrize("kind,n_steps", [(1, 2514), (1, 300), (0, 400), (2, 2514)])
 def test_lane_kernel_equals_the_one_trajectory_kernel_for_any_lanes(lanes, block, kind, n_steps):
     # the branch-free check pass + refill of finished lanes, the fused fast-normal pass

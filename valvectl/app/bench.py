@@ -126,6 +126,7 @@ def _sim_extra() -> str:
             "end_to_end": {
                 k: simb.end_to_end(n_runs=5000, u0=u) for k, u in simb.E2E_WORKLOADS.items()
             },
+            "straightforward": simb.straightforward_e2e(),
         }
     )
 

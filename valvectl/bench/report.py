@@ -176,15 +176,34 @@ def section_throughput(tp: dict) -> list[str]:
             f"| {r['name']} | {r['runs']} | {r['useful_steps']:,} | "
             f"{r['seconds']:.3g} | {r['steps_per_s']:.3g} | {r['ratio']:.3g} |"
         )
+    lines += [""]
+    if "one_thread_steps_per_cpu_s" in tp:
+        la = tp.get("loadavg") or [float("nan")]
+        lines += [
+            f"Per core: {tp['one_thread_steps_per_cpu_s']:.3g} useful steps per CPU-second "
+            f"(`simulate_ensemble` on one thread, CPU time, best of the repeats: robust to "
+            f"the other jobs on the machine, which stretch wall time; load average "
+            f"{la[0]:.2f} at the end of the measurement). On {tp['threads']} idle cores "
+            f"that is up to {tp['threads'] * tp['one_thread_steps_per_cpu_s']:.3g} steps/s.",
+            "",
+        ]
     lines += [
-        "",
         f"**Ceiling.** {c['steps_per_s']:.3g} steps/s ({c['steps_per_s_flops_only']:.3g} "
-        f"counting only the {c['flops_per_step']} flops of a step, without the "
-        f"{c['int_ops_per_step']} integer ops of the two normals). Assumptions: "
+        f"counting only the {c['flops_per_step']} flops of a step, as if the normals were "
+        f"free; the two normals add {c['int_ops_per_step']} other vector ops and "
+        f"{c.get('gather_loads_per_step', 4)} table gathers). Assumptions: "
         f"{c['assumptions']}. `simulate_ensemble` reaches "
-        f"{100 * tp['fraction_of_ceiling']:.2g} % of it. The flop count of one rk4 + OU "
-        "step: 4 evaluations of the acceleration x 12 = 48, 3 stage states x 2 x 2 = 12, "
-        "the combination 14, the exact OU update 9, the divergence check 1 (84).",
+        f"{100 * tp['fraction_of_ceiling']:.2g} % of it"
+        + (
+            f" (per core on CPU time: "
+            f"{100 * tp['one_thread_steps_per_cpu_s'] * tp['threads'] / c['steps_per_s']:.2g}"
+            " %)"
+            if "one_thread_steps_per_cpu_s" in tp
+            else ""
+        )
+        + ". The flop count of one rk4 + OU step: 4 evaluations of the acceleration x 12 = "
+        "48, 3 stage states x 2 x 2 = 12, the combination 14, the exact OU update 9, the "
+        "divergence check 1 (84).",
         "",
     ]
     return lines
@@ -261,8 +280,38 @@ def sim_extra_md(extra: dict) -> str:
                 f"{r['cli_seconds']:.3g} s | {r['numpy_process_seconds']:.3g} s | "
                 f"**{r['ratio']:.3g}x** | {r['loadavg_1min']:.2f} |"
             )
+        lines += [""]
+    sf = extra.get("straightforward")
+    if sf:
+        la = sf["loadavg_1min"]
         lines += [
+            "Against an independent straightforward numba kernel of the same model "
+            "(bench/straightforward.py: `prange` over trajectories, rk4, exact OU with "
+            "numba's `np.random.standard_normal`, linear location of the crossing; cached "
+            "like ours), rk4 + OU at dt = 0.05, timed alternately in the same run, best of "
+            f"{len(sf['cli_seconds_all'])} each:",
             "",
+            "| workload | measured | valvectl | straightforward kernel | ratio | load (1 min) |",
+            "|---|---|---:|---:|---:|---:|",
+            f"| {len(sf['u0'])} U0 x {sf['n_runs']:,} | whole process (warm caches) | "
+            f"{sf['cli_seconds']:.3g} s | {sf['straightforward_process_seconds']:.3g} s | "
+            f"**{sf['ratio']:.3g}x** | {la[0]:.2f} -> {la[1]:.2f} |",
+            f"| {len(sf['u0'])} U0 x {sf['n_runs']:,} | in process (computation only: "
+            f"{sf['in_process_steps_per_s']:.3g} vs "
+            f"{sf['in_process_straightforward_steps_per_s']:.3g} useful steps/s) | "
+            f"{sf['in_process_seconds']:.3g} s | "
+            f"{sf['in_process_straightforward_seconds']:.3g} s | "
+            f"**{sf['in_process_ratio']:.3g}x** | {la[1]:.2f} -> {la[2]:.2f} |",
+            "",
+            "The whole-process `simulate` includes its start-up (interpreter, numpy, "
+            "numba, loading the cached kernels), the option checks, per-chunk checkpoints "
+            "(`OUT.partial/`, 2,500-run chunks) and the HDF5 output; the straightforward "
+            "process only imports numpy and numba, loads its one kernel and `np.save`s "
+            "the waits.",
+            "",
+        ]
+    if ee:
+        lines += [
             "`simulate` pays a fixed ~1-1.5 s before its first step (interpreter, "
             "numpy, numba, loading the cached kernels; table above), so its ratio to "
             "the NumPy ensemble grows with the workload.",

@@ -27,6 +27,7 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 import valvectl._numba_cache  # noqa: F401  (keyed cache folder; before any cache=True)
 from valvectl.sim import model as _model
@@ -735,22 +736,28 @@ def _lanes(
             # fast path of the normals for all lanes (vectorised), then patch misses
             if sub == 2:
                 # normals 2n, 2n + 1 = both halves of word n (ctr = 2n is even)
-                nbad = 0
+                # bit (l mod 64) of `bad` flags a miss of lane l (an OR reduction the
+                # loop vectorises); the patch visits only the flagged lanes (a scan of
+                # all lanes whenever one of the 64 normals missed, ~1 step in 4, cost
+                # ~10 % of the step)
+                bad = np.uint64(0)
                 for l in range(L):
                     z1, o1, z2, o2 = normal_pair_fast_weyl(weyls[l])
                     z1s[l] = z1
                     z2s[l] = z2
                     ok1[l] = o1
                     ok2[l] = o2
-                    nbad += (not o1) + (not o2)
+                    miss = np.uint64((not o1) | (not o2))
+                    bad |= miss << np.uint64(l & 63)
                     weyls[l] += GAMMA
-                if nbad > 0:
-                    for l in range(L):
-                        if not (ok1[l] and ok2[l]):
-                            if not ok1[l]:
-                                z1s[l] = normal_slow(keys[l], ctrs[l])
-                            if not ok2[l]:
-                                z2s[l] = normal_slow(keys[l], ctrs[l] + one)
+                while bad != 0:
+                    b = trailing_zeros(bad)
+                    bad &= bad - one
+                    for l in range(b, L, 64):
+                        if not ok1[l]:
+                            z1s[l] = normal_slow(keys[l], ctrs[l])
+                        if not ok2[l]:
+                            z2s[l] = normal_slow(keys[l], ctrs[l] + one)
             else:
                 for l in range(L):
                     z1s[l] = normal(keys[l], ctrs[l])
