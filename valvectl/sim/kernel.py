@@ -17,8 +17,13 @@ Noise sampling grid ("sub-grid"): rk4 needs ``Xi`` at ``t, t + h/2, t + h`` (sub
 is advanced exactly, one normal per sub-step, after one initial stationary draw. Hence
 rk4 at ``dt`` and heun/euler at ``dt/2`` see exactly the same OU path for the same seed.
 
-No floating-point ``fastmath``: it was not needed for speed (the loop is latency-bound)
-and it would let LLVM reorder sums, breaking agreement with the Python twin.
+No floating-point ``fastmath``, in particular no FMA contraction (an explicit choice,
+issue 17): contraction is ~15 % faster on the rk4 + OU lanes kernel, but a fused
+multiply-add rounds once where the Python twin rounds twice, so most waiting times would
+change in their last bits, the twin tests would need tolerances, and results would
+differ between machines with and without FMA. Without it every result is one fixed IEEE
+sequence: bit-identical for any workers, chunking, lane count, vector width (256/512-bit,
+:func:`valvectl._numba_cache.cpu_features`) and machine.
 """
 
 from __future__ import annotations
@@ -672,6 +677,8 @@ def _lanes(
     run. The arithmetic of a run is exactly that of :func:`trajectory`
     (no fastmath, no FMA contraction), so results do not depend on the lane or block a
     run lands in. The single-trajectory loop is latency-bound; this is ~3x faster.
+    Misses of the ziggurat's fast path (0.43 % of normals) are flagged in a bitmask
+    (bit ``l mod 64``) and only the flagged lanes are patched.
     """
     two_zeta = 2.0 * zeta
     inv_lam = 1.0 / lam
