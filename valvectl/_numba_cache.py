@@ -8,7 +8,8 @@ silently different numbers under a new version string.
 
 Every module that compiles with ``cache=True`` imports this module before its first
 decorator; it sets ``numba.config.CACHE_DIR`` to ``BASE/valvectl-<key>`` where ``key`` is
-a hash of :data:`SOURCES` and :data:`INLINED` (and the numba version) and ``BASE`` is
+a hash of :data:`SOURCES` and :data:`INLINED` (and the numba version and the vector
+width choice of :func:`cpu_features`) and ``BASE`` is
 ``NUMBA_CACHE_DIR`` when set (the Makefile sets ``.numba_cache``), else
 ``$XDG_CACHE_HOME/valvectl/numba`` (``~/.cache/valvectl/numba``). A changed source gives a
 new folder and one recompilation (~10-20 s); old folders are left in place (a few MB
@@ -54,6 +55,9 @@ def cache_key() -> str:
     for rel in SOURCES + INLINED:
         h.update(rel.encode())
         h.update((_PKG / rel).read_bytes())
+    # the vector width chosen below: a 256-bit run (VALVECTL_VECTOR_BITS=256) gets its
+    # own folder, so is_cold() tells the truth when the width changes
+    h.update((cpu_features() or "default").encode())
     return h.hexdigest()[:16]
 
 
@@ -104,8 +108,9 @@ def cpu_features() -> str | None:
     changes no result: without fastmath LLVM vectorises across lanes only, each lane's
     arithmetic is the same IEEE sequence (tests/test_sim_kernel.py compares the widths).
     Left alone when the user sets ``NUMBA_CPU_NAME``/``NUMBA_CPU_FEATURES`` or
-    ``VALVECTL_VECTOR_BITS=256``. The cache index keys compiled code by these features,
-    so a change recompiles instead of loading the other width's code.
+    ``VALVECTL_VECTOR_BITS=256``. The choice is part of the cache folder's key (and
+    numba's index keys compiled code by the features too), so a change recompiles
+    instead of loading the other width's code.
     """
     if os.environ.get("NUMBA_CPU_NAME") or os.environ.get("NUMBA_CPU_FEATURES"):
         return None
