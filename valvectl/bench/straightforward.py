@@ -86,8 +86,9 @@ def waits(u0s, n_runs, abar, zeta, lam, sigma, tau_c, dt, t_max, x_div):
 
 def run(u0s, n_runs: int, *, sigma=0.1, tau_c=1.33, dt=0.05, t_max=40 * math.pi, seed=0):
     seed_all(seed)
-    return waits(np.asarray(u0s, dtype=float), n_runs, 0.67, 0.28, 0.311, sigma, tau_c, dt,
-                 t_max, 1.0)
+    return waits(
+        np.asarray(u0s, dtype=float), n_runs, 0.67, 0.28, 0.311, sigma, tau_c, dt, t_max, 1.0
+    )
 
 
 if __name__ == "__main__":
