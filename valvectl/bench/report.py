@@ -312,9 +312,9 @@ def sim_extra_md(extra: dict) -> str:
         ]
     if ee:
         lines += [
-            "`simulate` pays a fixed ~1-1.5 s before its first step (interpreter, "
-            "numpy, numba, loading the cached kernels; table above), so its ratio to "
-            "the NumPy ensemble grows with the workload.",
+            "`simulate` pays a fixed start-up before its first step (interpreter, "
+            "numpy, numba and its first dispatch, loading the cached kernels: the "
+            "warm rows of the first table), so its ratios grow with the workload.",
             "",
         ]
     return "\n".join(lines) if lines else ""
