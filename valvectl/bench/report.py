@@ -252,10 +252,20 @@ def sim_extra_md(extra: dict) -> str:
             "Whole-process `valvectl simulate --u0 0.3 --n-runs 10` (fresh numba cache "
             "= cold, then warm):",
             "",
-            "| cold (compiles) | warm | warm again | import to first result (warm) |",
-            "|---:|---:|---:|---:|",
+            "| cold (compiles) | warm | warm again | import to first result (warm) | "
+            "spawn to first step (warm) |",
+            "|---:|---:|---:|---:|---:|",
             f"| {cw['cold_seconds']:.3g} s | {cw['warm_seconds']:.3g} s | "
-            f"{cw['warm2_seconds']:.3g} s | {cw['warm_import_to_first_result_seconds']:.3g} s |",
+            f"{cw['warm2_seconds']:.3g} s | {cw['warm_import_to_first_result_seconds']:.3g} s | "
+            + (
+                f"{cw['warm_spawn_to_first_chunk_seconds']:.3g} s (first chunk done "
+                f"{cw['warm_spawn_to_first_chunk_done_seconds']:.3g} s) |"
+                if "warm_spawn_to_first_chunk_seconds" in cw
+                else "not measured |"
+            ),
+            "",
+            "Spawn to first step: wall time from starting the process to the call of the "
+            "first chunk's kernel (and to its return; issue 17's target: <= 0.8 s warm).",
             "",
         ]
     ee = extra.get("end_to_end")

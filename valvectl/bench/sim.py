@@ -299,7 +299,60 @@ def cold_warm() -> dict:
             [sys.executable, "-c", probe], check=True, capture_output=True, env=env, text=True
         )
         res["warm_import_to_first_result_seconds"] = float(r.stdout.strip())
+        res.update(first_step(env))
     return res
+
+
+_FIRST_STEP_PROBE = """
+import sys, time
+t_spawn = float(sys.argv[1])
+import valvectl.sim.ensemble as E
+orig, seen = E.run_chunk, []
+def run_chunk(job, chunk):
+    if not seen:
+        seen.append(time.time())
+    r = orig(job, chunk)
+    if len(seen) == 1:
+        seen.append(time.time())
+    return r
+E.run_chunk = run_chunk
+sys.argv = ["valvectl", "--quiet", "simulate", "--u0", "0.3", "--n-runs", "10", "--out",
+            sys.argv[2]]
+from valvectl.cli.app import main
+try:
+    main()
+except SystemExit as e:
+    if e.code:
+        raise
+print(seen[0] - t_spawn, seen[1] - t_spawn)
+"""
+
+
+def first_step(env: dict | None = None, repeats: int = 3) -> dict:
+    """Wall time from spawning a warm ``valvectl simulate --u0 0.3 --n-runs 10`` to the
+    start and the end of its first chunk (wall clock of the parent at the spawn against
+    the child's at the kernel call; the first chunk's 10 runs take ~1 ms), best of
+    ``repeats``: when "the first step" happens. Importing ``valvectl.sim.ensemble``
+    before the CLI (to wrap ``run_chunk``) moves no work: the command imports it anyway."""
+    starts, ends = [], []
+    with tempfile.TemporaryDirectory() as d:
+        out = os.path.join(d, "s.h5")
+        for _ in range(repeats + 1):  # (the first run warms the cache)
+            t = time.time()
+            r = subprocess.run(
+                [sys.executable, "-c", _FIRST_STEP_PROBE, repr(t), out],
+                check=True,
+                capture_output=True,
+                text=True,
+                env=env,
+            )
+            a, b = (float(v) for v in r.stdout.split())
+            starts.append(a)
+            ends.append(b)
+    return {
+        "warm_spawn_to_first_chunk_seconds": min(starts[1:]),
+        "warm_spawn_to_first_chunk_done_seconds": min(ends[1:]),
+    }
 
 
 def main(argv=None) -> None:
