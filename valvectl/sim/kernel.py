@@ -744,9 +744,9 @@ def _lanes(
             if sub == 2:
                 # normals 2n, 2n + 1 = both halves of word n (ctr = 2n is even)
                 # bit (l mod 64) of `bad` flags a miss of lane l (an OR reduction the
-                # loop vectorises); the patch visits only the flagged lanes (a scan of
-                # all lanes whenever one of the 64 normals missed, ~1 step in 4, cost
-                # ~10 % of the step)
+                # loop vectorises); the patch visits only the flagged lanes (scanning
+                # all lanes whenever one of the 64 normals missed, ~1 step in 4, was
+                # ~4 % slower)
                 bad = np.uint64(0)
                 for l in range(L):
                     z1, o1, z2, o2 = normal_pair_fast_weyl(weyls[l])
