@@ -17,8 +17,13 @@ Noise sampling grid ("sub-grid"): rk4 needs ``Xi`` at ``t, t + h/2, t + h`` (sub
 is advanced exactly, one normal per sub-step, after one initial stationary draw. Hence
 rk4 at ``dt`` and heun/euler at ``dt/2`` see exactly the same OU path for the same seed.
 
-No floating-point ``fastmath``: it was not needed for speed (the loop is latency-bound)
-and it would let LLVM reorder sums, breaking agreement with the Python twin.
+No floating-point ``fastmath``, in particular no FMA contraction (an explicit choice,
+issue 17): contraction is ~15 % faster on the rk4 + OU lanes kernel, but a fused
+multiply-add rounds once where the Python twin rounds twice, so most waiting times would
+change in their last bits, the twin tests would need tolerances, and results would
+differ between machines with and without FMA. Without it every result is one fixed IEEE
+sequence: bit-identical for any workers, chunking, lane count, vector width (256/512-bit,
+:func:`valvectl._numba_cache.cpu_features`) and machine.
 """
 
 from __future__ import annotations
@@ -27,6 +32,7 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.cpython.unsafe.numbers import trailing_zeros
 
 import valvectl._numba_cache  # noqa: F401  (keyed cache folder; before any cache=True)
 from valvectl.sim import model as _model
@@ -149,18 +155,58 @@ def hermite(s, x0, y0, x1, y1, h):
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def hermite_slope(s, x0, y0, x1, y1, h):
+    """``d/ds`` of :func:`hermite`."""
+    s2 = s * s
+    return (
+        (6.0 * s2 - 6.0 * s) * x0
+        + (3.0 * s2 - 4.0 * s + 1.0) * h * y0
+        + (-6.0 * s2 + 6.0 * s) * x1
+        + (3.0 * s2 - 2.0 * s) * h * y1
+    )
+
+
+#: width of the final bracket of :func:`locate` (fraction of the step)
+LOCATE_EPS = 2.0**-50
+#: Newton iterations before :func:`locate` falls back to bisection
+LOCATE_NEWTON = 12
+
+
+@njit(cache=True, error_model="numpy")  # f / slope: 0 slope -> inf -> bisect
 def locate(x0, y0, x1, y1, h, x_div):
     """Fraction ``s`` of the step where the Hermite interpolant reaches ``x_div``.
 
-    Requires ``x0 < x_div <= x1``; bisection to 2**-50 of the step (robust even when the
-    cubic is not monotone: it returns a crossing inside the bracket).
+    Requires ``x0 < x_div <= x1``. Returns the upper end ``hi`` of a bracket
+    ``[lo, hi]`` of width <= 2**-50 with ``p(lo) < x_div <= p(hi)`` (``p`` the cubic),
+    so a crossing inside the step even when the cubic is not monotone. Safeguarded
+    Newton from the secant guess (steps leaving the bracket bisect it; once a step is
+    below 2**-50 the other side is probed at 2**-50 to close the bracket), ~5-6
+    evaluations instead of 50 bisections; after ``LOCATE_NEWTON`` iterations it
+    bisects to the end (pathological cubics only).
     """
     if not (math.isfinite(x1) and math.isfinite(y1)):
         return 1.0
     lo = 0.0
     hi = 1.0
-    for _ in range(50):
+    s = (x_div - x0) / (x1 - x0)
+    if not (lo < s < hi):
+        s = 0.5
+    for _ in range(LOCATE_NEWTON):
+        f = hermite(s, x0, y0, x1, y1, h) - x_div
+        if f >= 0.0:
+            hi = s
+        else:
+            lo = s
+        if hi - lo <= LOCATE_EPS:
+            return hi
+        sn = s - f / hermite_slope(s, x0, y0, x1, y1, h)
+        if abs(sn - s) < LOCATE_EPS:  # converged: probe the other side
+            sn = s - LOCATE_EPS if f >= 0.0 else s + LOCATE_EPS
+        if not (lo < sn < hi):  # outside the bracket (or NaN): bisect
+            sn = 0.5 * (lo + hi)
+        s = sn
+    while hi - lo > LOCATE_EPS:
         mid = 0.5 * (lo + hi)
         if hermite(mid, x0, y0, x1, y1, h) >= x_div:
             hi = mid
@@ -631,6 +677,8 @@ def _lanes(
     run. The arithmetic of a run is exactly that of :func:`trajectory`
     (no fastmath, no FMA contraction), so results do not depend on the lane or block a
     run lands in. The single-trajectory loop is latency-bound; this is ~3x faster.
+    Misses of the ziggurat's fast path (0.43 % of normals) are flagged in a bitmask
+    (bit ``l mod 64``) and only the flagged lanes are patched.
     """
     two_zeta = 2.0 * zeta
     inv_lam = 1.0 / lam
@@ -695,22 +743,28 @@ def _lanes(
             # fast path of the normals for all lanes (vectorised), then patch misses
             if sub == 2:
                 # normals 2n, 2n + 1 = both halves of word n (ctr = 2n is even)
-                nbad = 0
+                # bit (l mod 64) of `bad` flags a miss of lane l (an OR reduction the
+                # loop vectorises); the patch visits only the flagged lanes (scanning
+                # all lanes whenever one of the 64 normals missed, ~1 step in 4, was
+                # ~4 % slower)
+                bad = np.uint64(0)
                 for l in range(L):
                     z1, o1, z2, o2 = normal_pair_fast_weyl(weyls[l])
                     z1s[l] = z1
                     z2s[l] = z2
                     ok1[l] = o1
                     ok2[l] = o2
-                    nbad += (not o1) + (not o2)
+                    miss = np.uint64((not o1) | (not o2))
+                    bad |= miss << np.uint64(l & 63)
                     weyls[l] += GAMMA
-                if nbad > 0:
-                    for l in range(L):
-                        if not (ok1[l] and ok2[l]):
-                            if not ok1[l]:
-                                z1s[l] = normal_slow(keys[l], ctrs[l])
-                            if not ok2[l]:
-                                z2s[l] = normal_slow(keys[l], ctrs[l] + one)
+                while bad != 0:
+                    b = trailing_zeros(bad)
+                    bad &= bad - one
+                    for l in range(b, L, 64):
+                        if not ok1[l]:
+                            z1s[l] = normal_slow(keys[l], ctrs[l])
+                        if not ok2[l]:
+                            z2s[l] = normal_slow(keys[l], ctrs[l] + one)
             else:
                 for l in range(L):
                     z1s[l] = normal(keys[l], ctrs[l])
