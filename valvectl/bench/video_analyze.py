@@ -1,19 +1,22 @@
 """Speed of ``valvectl analyze-video`` against bare OpenCV decoding of the same file.
 
-A synthetic 320x320 MJPG AVI (closure scene with every nuisance: gradient, glare,
-flicker, noise, tracers; 200 rendered frames repeated to ``--frames``) is written to a
-scratch folder, then, in the same run and alternating, ``repeats`` times each:
+For each case (frame size, orifice radius) a synthetic MJPG AVI is written to a scratch
+folder: a closure scene (oscillation, buckling, collapse into a slit, closure) with every
+nuisance of the image model (backlight gradient, flicker, noise, tracers) and a glare
+spot at the orifice edge (0.2 of full scale at 1.0 r0, the battery's ``glare_edge``
+condition); 200 rendered frames repeated to the case's frame count. Then, in the same
+run and alternating, ``repeats`` times each:
 
 * bare OpenCV decoding: ``cap.read()`` + ``cvtColor(BGR2GRAY)`` to the end of the file,
-  timed in-process (no interpreter start-up: the strict baseline), and the same loop as
-  a whole ``python -c`` process;
+  timed in-process (no interpreter start-up: the strict baseline);
 * ``valvectl analyze-video FILE --out X.h5`` as a whole process (interpreter start-up,
   imports, hashing the input, HDF5 writing included).
 
 The best of the repeats is kept for each (other jobs on a shared machine only ever slow
-things down). Not a test: it writes the numbers (markdown) and prints them.
+things down); the load average is recorded before and after each case. Not a test: it
+writes the numbers (markdown) and prints them.
 
-Run: ``python -m valvectl.bench.video_analyze --out docs/bench-video-analysis.md``
+Run: ``python -m valvectl.bench.video_analyze [--quick] [--out FILE.md]``
 """
 
 from __future__ import annotations
@@ -31,16 +34,9 @@ from pathlib import Path
 
 import numpy as np
 
-BARE = """
-import sys, time, cv2
-cap = cv2.VideoCapture(sys.argv[1]); n = 0
-while True:
-    ok, f = cap.read()
-    if not ok:
-        break
-    g = cv2.cvtColor(f, cv2.COLOR_BGR2GRAY); n += 1
-print(n)
-"""
+# (frame size px, orifice radius px, frames)
+CASES = ((320, 60, 3000), (640, 60, 1500), (640, 150, 1500), (1024, 150, 800))
+QUICK_CASES = ((320, 60, 1500), (640, 150, 600), (1024, 150, 300))
 
 
 def bare_decode(path: Path) -> tuple[int, float]:
@@ -58,114 +54,133 @@ def _wall(cmd: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def make_video(path: Path, n_frames: int, seed: int = 7) -> None:
-    from dataclasses import replace
+def scene(size: int, r0: float, seed: int = 7):
+    """The benchmark scene: closure, glare spot at the orifice edge."""
+    from valvectl.synth.video import VideoScene
 
-    from valvectl.io.images import write_avi_mjpg
-    from valvectl.synth.video import VideoScene, render
-
-    sc = VideoScene(
+    c = size / 2
+    return VideoScene(
         kind="closure",
         n_frames=200,
         fps=1000.0,
+        width=size,
+        height=size,
+        r0_px=float(r0),
+        centre_px=(c + 0.3, c - 1.3),
         gradient=0.3,
-        glare=0.12,
+        glare=0.2,
+        glare_dist=1.0,
+        glare_size=0.25,
         flicker=0.05,
         noise=2.0,
         n_tracers=8,
+        tube_radius_px=min(2.33 * r0, 0.47 * size),
         seed=seed,
     )
-    base = render(replace(sc)).frames
+
+
+def make_video(path: Path, n_frames: int, size: int = 320, r0: float = 60.0) -> None:
+    from valvectl.io.images import write_avi_mjpg
+    from valvectl.synth.video import render
+
+    sc = scene(size, r0)
+    base = render(sc).frames
     reps = -(-n_frames // base.shape[0])
     write_avi_mjpg(path, np.concatenate([base] * reps)[:n_frames], sc.fps)
 
 
-def run(n_frames: int = 3000, repeats: int = 3) -> dict:
+def run_case(d: Path, size: int, r0: float, n_frames: int, repeats: int) -> dict:
     valvectl = [sys.executable, "-m", "valvectl.cli.app"]
-    with tempfile.TemporaryDirectory() as d:
-        vid = Path(d) / "bench.avi"
-        make_video(vid, n_frames)
-        load0 = os.getloadavg()[0]
-        bare, bare_proc, ana = [], [], []
-        for _ in range(repeats):
-            n, t = bare_decode(vid)
-            bare.append(t)
-            bare_proc.append(_wall([sys.executable, "-c", BARE, str(vid)]))
-            ana.append(
-                _wall(
-                    [*valvectl, "-q", "analyze-video", str(vid), "--out", str(Path(d) / "out.h5")]
-                )
-            )
-        load1 = os.getloadavg()[0]
-    import cv2
-
+    vid = d / f"bench_{size}_{int(r0)}.avi"
+    make_video(vid, n_frames, size, r0)
+    load0 = os.getloadavg()[0]
+    bare, ana = [], []
+    n = 0
+    for _ in range(repeats):
+        n, t = bare_decode(vid)
+        bare.append(t)
+        ana.append(
+            _wall([*valvectl, "-q", "analyze-video", str(vid), "--out", str(d / "out.h5")])
+        )
+    load1 = os.getloadavg()[0]
+    vid.unlink()
     rec = {
+        "size": size,
+        "r0": r0,
         "frames": n,
-        "size": "320x320",
         "bare_s": min(bare),
-        "bare_process_s": min(bare_proc),
         "analyze_process_s": min(ana),
         "load": (load0, load1),
+    }
+    rec["ratio"] = rec["analyze_process_s"] / rec["bare_s"]
+    return rec
+
+
+def run(cases=CASES, repeats: int = 3) -> dict:
+    import cv2
+
+    t0 = _dt.datetime.now(_dt.UTC)
+    with tempfile.TemporaryDirectory() as d:
+        recs = [run_case(Path(d), s, r, n, repeats) for s, r, n in cases]
+    return {
+        "cases": recs,
+        "repeats": repeats,
         "machine": f"{platform.processor() or platform.machine()}, {os.cpu_count()} logical "
         f"CPUs, {platform.system()} {platform.release()}, Python "
         f"{platform.python_version()}, numpy {np.__version__}, OpenCV "
         f"{cv2.__version__}",
-        "date": _dt.datetime.now(_dt.UTC).strftime("%Y-%m-%d %H:%M UTC"),
+        "date": t0.strftime("%Y-%m-%d %H:%M UTC"),
     }
-    rec["ratio"] = rec["analyze_process_s"] / rec["bare_s"]
-    rec["ratio_process"] = rec["analyze_process_s"] / rec["bare_process_s"]
-    return rec
 
 
 def markdown(rec: dict, command: str) -> str:
     rows = "\n".join(
-        f"| {what} | {rec[k]:.3f} | {rec['frames'] / rec[k]:,.0f} |"
-        for what, k in (
-            ("bare OpenCV decoding, in-process (`read` + `BGR2GRAY`)", "bare_s"),
-            ("bare OpenCV decoding, whole `python -c` process", "bare_process_s"),
-            ("`valvectl analyze-video` whole process", "analyze_process_s"),
-        )
+        f"| {c['size']}² | {c['r0']:g} | {c['frames']:,} | {c['bare_s']:.3f} "
+        f"({c['frames'] / c['bare_s']:,.0f}/s) | {c['analyze_process_s']:.3f} "
+        f"({c['frames'] / c['analyze_process_s']:,.0f}/s) | **{c['ratio']:.2f}** | "
+        f"{c['load'][0]:.2f} / {c['load'][1]:.2f} |"
+        for c in rec["cases"]
     )
     return f"""# analyze-video speed against bare OpenCV decoding
 
-Generated by `valvectl/bench/video_analyze.py` (best of the repeats, alternating, same
-run, same file: a {rec["size"]} MJPG AVI of {rec["frames"]} frames, synthetic closure
-scene with gradient, glare, flicker, noise and tracers).
+Generated by `valvectl/bench/video_analyze.py`: per case a synthetic MJPG AVI (closure
+scene: oscillation, collapse into a slit, closure; backlight gradient, flicker, noise,
+8 tracers and a glare spot of 0.2 full scale at the orifice edge; 200 rendered frames
+repeated), bare OpenCV decoding in-process against `valvectl analyze-video` as a whole
+process (start-up, imports, sha256, HDF5 included); best of {rec["repeats"]}, alternating,
+same run, same file.
 
 - date: {rec["date"]}
 - machine: {rec["machine"]}
-- load average before / after (1 min): {rec["load"][0]:.2f} / {rec["load"][1]:.2f}
-  (a shared 2-core machine: other jobs slow single numbers by up to ~2x; the ratio is
-  measured within one run)
 - command: `{command}`
+- load: the 1-minute load average before / after each case (a shared 2-core machine:
+  other jobs slow single numbers by up to ~2x; the ratio is measured within one case)
 
-| what | seconds | frames/s |
-|---|---:|---:|
+| frame | orifice r0 (px) | frames | bare decoding, s (frames/s) | analyze-video whole process, s (frames/s) | ratio | load |
+|---|---:|---:|---:|---:|---:|---|
 {rows}
-**Ratio analyze-video (whole process) / bare decoding (in-process): {rec["ratio"]:.2f}**
-(requirement: <= 2). Against the bare loop as a whole process: {rec["ratio_process"]:.2f}.
 
-Where the time goes (measured separately, CPU time per frame on this machine, 2026-12-14,
-docs/video-analysis.md "Speed"): the valvectl OpenCV reader ~0.20 ms (Motion-JPEG
-packets decoded straight to grey by libjpeg: no chroma, no colour conversion), the
-measurement ~0.35-0.45 ms in the measuring thread (~35 cv2 calls on a ~176x175 crop:
-hole filling 0.05 ms, shell-level map refresh 0.07 ms on average, dS blur 0.06 ms),
-process start-up + imports ~0.45 s (interpreter, numpy, typer: `valvectl --help` alone
-takes as long), open + reference setup + sha256 + HDF5 ~0.15 s. Decoding (and cropping
-to the ROI) runs in a background thread that hands frames over 16 at a time, so on two
-*free* cores the wall time approaches start-up + frames x measurement; when the other
-core is busy the two threads share one core and the wall time approaches the total CPU
-time.
+Requirement (issue 13): ratio <= 1.5 at 320², 640² and 1,024², r0 60-150 px, glare near
+the edge; aim <= 1.2.
 """
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--frames", type=int, default=3000)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--quick", action="store_true", help="fewer frames, 3 cases")
+    ap.add_argument(
+        "--case",
+        action="append",
+        default=None,
+        help="SIZE,R0,FRAMES (repeatable; replaces the default cases)",
+    )
     ap.add_argument("--out", type=Path, default=None, help="markdown file to write")
     a = ap.parse_args(argv)
-    rec = run(a.frames, a.repeats)
+    cases = QUICK_CASES if a.quick else CASES
+    if a.case:
+        cases = [tuple(int(v) for v in c.split(",")) for c in a.case]
+    rec = run(cases, a.repeats)
     cmd = shlex.join(["python", "-m", "valvectl.bench.video_analyze", *(argv or sys.argv[1:])])
     md = markdown(rec, cmd)
     if a.out:

@@ -418,6 +418,10 @@ RATIO_FIT_N = 60  # frames with an orifice core whose level trend is extrapolate
 RATIO_FLAG = 0.02  # extrapolated orifice level this far from the last measured: flag
 KEEP_NEAR_PEAK = False  # also keep separate components near the orifice at its level
 REJECT_FLAG_N = 3  # rejected components in a frame that raise FLAG_REJECTED
+WINDOW_MOVE_FRAC = 0.08  # motion margin of the measurement window (x the radius)
+WINDOW_FULL_EVERY = 1  # closed frames between two looks at the whole ROI (learning on
+#                          a window there: after a reopening the last slit frames of the
+#                          next closure were -14 % off on a repeated video)
 
 
 @dataclass
@@ -511,6 +515,20 @@ class Segmenter:
         # (follows gradients and a glare spot's slope better than the blended maps)
         self._extrapolate(everywhere=True)
         self._core0 = None  # core size in the first frame (the reference)
+        dc = np.abs(model.orif_ref - model.shell_ref)
+        self._inv_c = (1.0 / np.where(dc > self.floor, dc, self.floor)).astype(np.float32)
+        self._sinv_c = (self.sgn * self._inv_c).astype(np.float32)
+        # the measurement window: the previous orifice's box grown by the reach of the
+        # per-frame operations on it (A's box, the tracer halo, the detection's blur,
+        # opening and growth) and by a motion margin; a frame whose orifice comes closer
+        # to the window's edge is measured again on the whole ROI
+        self.wedge = max(2 * b + 6, self.grow + kr + 4)
+        r_al = np.sqrt(max(int(np.count_nonzero(model.allowed)), 1) / np.pi)
+        self.wmove = max(4, int(np.ceil(WINDOW_MOVE_FRAC * r_al)))
+        self._pbox = None  # box (x, y, w, h) of the previous frame's orifice
+        self._lbox = None  # ... of the last frame with an orifice
+        self._n_closed = 0  # consecutive closed frames
+        self.n_full = 0  # frames measured again on the whole ROI
         self.ratio_extrapolated = 0.0  # |extrapolated - last measured ratio|
         edges = model.frame_edges
         self.edge_px = np.zeros(model.shape, np.uint8)
@@ -579,34 +597,40 @@ class Segmenter:
             return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
         v = f.ravel()[self.m.gain_idx].astype(np.float32)
         q = v / refv
-        med = float(np.median(q))
+        # the median (as np.median: the mean of the two middle values), by a partition
+        k = q.size // 2
+        if q.size % 2:
+            med = float(np.partition(q, k)[k])
+        else:
+            med = float(np.mean(np.partition(q, (k - 1, k))[k - 1 : k + 1]))
         keep = np.abs(q - med) < 0.05 * max(abs(med), 1e-6)
         if keep.sum() < 0.5 * q.size:
             return float(v.sum() / refv.sum())
         return float(v[keep].sum() / refv[keep].sum())
 
     def _keep_components(
-        self, filled: np.ndarray, ncomp: int, cr: np.ndarray
+        self, filled: np.ndarray, ncomp: int, cr: np.ndarray, win: tuple
     ) -> tuple[np.ndarray, int, int]:
         """Separate openings must overlap the previous frame's orifice (leak channels
         pinch off the orifice; a particle that looks like the opening appears from
         nowhere), or come within the band of it and reach 0.6 of the orifice level
         somewhere (a fragment of glare or noise at the detection level beside the edge
         does not: kept once, such a fragment sustained itself). The largest component
-        is always kept. Returns (mask, n kept,
-        n rejected)."""
+        is always kept. Arrays on the window ``win`` (x0, y0, x1, y1) of the ROI.
+        Returns (mask, n kept, n rejected)."""
         cv2 = self.cv2
         n, lab, stats, _ = cv2.connectedComponentsWithStats(filled, connectivity=8)
         if n <= 2:
             return filled, n - 1, 0
         keep = np.zeros(n, bool)
-        near = np.zeros(n, bool)
-        if self.prev_dil is not None:
-            near[np.unique(lab[self.prev_dil > 0])] = True
-            keep[np.unique(lab[self.prev_mask > 0])] = True
-        peak = np.zeros(n)
-        np.maximum.at(peak, lab.ravel(), cr.ravel())
-        if KEEP_NEAR_PEAK:
+        x0, y0, x1, y1 = win
+        if self.prev_mask is not None:
+            keep[np.unique(lab[self.prev_mask[y0:y1, x0:x1] > 0])] = True
+        if KEEP_NEAR_PEAK and self.prev_dil is not None:
+            near = np.zeros(n, bool)
+            near[np.unique(lab[self.prev_dil[y0:y1, x0:x1] > 0])] = True
+            peak = np.zeros(n)
+            np.maximum.at(peak, lab.ravel(), cr.ravel())
             keep |= near & (peak >= 0.6)
         keep[0] = False
         big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
@@ -616,22 +640,25 @@ class Segmenter:
             return filled, n_keep, 0
         return keep[lab].astype(np.uint8), n_keep, n - 1 - n_keep
 
-    def _detect(self, cr: np.ndarray) -> np.ndarray:
+    def _detect(self, cr: np.ndarray, allowed: np.ndarray) -> np.ndarray:
         """Detection mask with hysteresis: pixels above DETECT_LEVEL within
         ``grow`` px of a seed; seeds = pixels above SEED_LEVEL, or on a thin ridge (white
         top-hat of the lightly smoothed coverage over a 5 px opening > RIDGE_LEVEL: a
         slit narrower than ~2 sigma of the blur, whose peak is below SEED_LEVEL). A broad
         plateau at the detection level (glare on the shell that the reference did not
         show) is neither: only its first ``grow`` px beside the orifice are kept, and
-        those get their coverage from the local shell level."""
+        those get their coverage from the local shell level. ``cr`` and ``allowed``: the
+        window's."""
         cv2 = self.cv2
-        det = cv2.bitwise_and(cv2.compare(cr, GROW_LEVEL, cv2.CMP_GT), self.allowed)
+        det = cv2.bitwise_and(cv2.compare(cr, GROW_LEVEL, cv2.CMP_GT), allowed)
+        self._seeds = np.zeros_like(det)
         if not cv2.countNonZero(det):
             return det
         x, y, w, h = cv2.boundingRect(det)
         p = self.grow + 3
+        hh, ww = det.shape
         x0, y0 = max(x - p, 0), max(y - p, 0)
-        x1, y1 = min(x + w + p, self.w), min(y + h + p, self.h)
+        x1, y1 = min(x + w + p, ww), min(y + h + p, hh)
         sub = (slice(y0, y1), slice(x0, x1))
         c = cr[sub]
         seeds = cv2.compare(c, SEED_LEVEL, cv2.CMP_GT)
@@ -648,27 +675,23 @@ class Segmenter:
         near = cv2.dilate(seeds, self.kg)
         out = np.zeros_like(det)
         out[sub] = cv2.bitwise_and(det[sub], near)
-        self._seeds = np.zeros_like(det)
         self._seeds[sub] = seeds
         return out
 
     def _unreadable(self, why: str) -> FrameResult:
         return FrameResult(np.nan, STATUS_UNREADABLE, f"unreadable: {why}", 0, None, None)
 
-    def _learn(
-        self,
-        cf: np.ndarray,
-        g_s: float,
-        filled: np.ndarray | None,
-        tracer_h: np.ndarray | None,
-        A_lo: np.ndarray | None,
-    ) -> None:
-        """Update the shell model B from this frame's shell pixels."""
+    def _learn(self, cf: np.ndarray, g_s: float, filled: np.ndarray | None, win: tuple) -> None:
+        """Update the shell model B from this frame's shell pixels in the window ``win``
+        (``cf``, ``filled``: the window's; B elsewhere is kept: it is used only near the
+        orifice, and the window holds everything within reach of it)."""
         cv2 = self.cv2
+        x0, y0, x1, y1 = win
+        wsl = (slice(y0, y1), slice(x0, x1))
+        Bw = self.B[wsl]
+        one = self.one[wsl]
         x = cv2.multiply(cf, 1.0 / g_s)
-        cr = cv2.multiply(cv2.subtract(x, self.B), self._inv_c)
-        if self.sgn < 0:
-            cr = cv2.multiply(cr, -1.0)
+        cr = cv2.multiply(cv2.subtract(x, Bw), self._sinv_c[wsl])
         # below the seed level, and not a tracer: the limits on the smoothed coverage
         # (sigma 1 px), so that they do not truncate the sensor noise (a per-pixel
         # threshold 1-2 noise sigmas below the shell level biased B upwards: -3 % on slit
@@ -678,10 +701,8 @@ class Segmenter:
             cv2.compare(crs, LEARN_MAX_C, cv2.CMP_LT), cv2.compare(crs, TRACER_LEVEL, cv2.CMP_GT)
         )
         ok = cv2.subtract(
-            cv2.bitwise_and(ok, self.one),
-            cv2.dilate(
-                cv2.bitwise_and(cv2.compare(crs, TRACER_LEVEL, cv2.CMP_LE), self.one), self.k2
-            ),
+            cv2.bitwise_and(ok, one),
+            cv2.dilate(cv2.bitwise_and(cv2.compare(crs, TRACER_LEVEL, cv2.CMP_LE), one), self.k2),
         )
         if filled is not None:
             # outside the orifice proper (the seeds) by the edge blur's reach: a glare
@@ -692,23 +713,18 @@ class Segmenter:
         okf = ok.astype(np.float32)
         den = cv2.GaussianBlur(okf, (5, 5), 1.0)
         x = cv2.divide(cv2.GaussianBlur(cv2.multiply(x, okf), (5, 5), 1.0), cv2.max(den, 1e-3))
-        new = cv2.subtract(ok, self.seen)
-        upd = cv2.addWeighted(self.B, 1 - LEARN_RATE, x, LEARN_RATE, 0.0)
-        cv2.copyTo(upd, cv2.subtract(ok, new), self.B)
+        seen = self.seen[wsl]
+        new = cv2.subtract(ok, seen)
+        upd = cv2.addWeighted(Bw, 1 - LEARN_RATE, x, LEARN_RATE, 0.0)
+        cv2.copyTo(upd, cv2.subtract(ok, new), Bw)  # in place: Bw is a view of B
         n_new = cv2.countNonZero(new)
         if n_new:
-            cv2.copyTo(x, new, self.B)
-            self.seen = cv2.bitwise_or(self.seen, new)
-            self._new = new if self._new is None else cv2.bitwise_or(self._new, new)
+            cv2.copyTo(x, new, Bw)
+            seen[...] = cv2.bitwise_or(seen, new)
             self._n_new += n_new
             if self._n_new >= EXTRAP_MIN_NEW:
                 self._extrapolate()
-        # the seen levels move (learning): the unseen estimates follow, all of them every
-        # EXTRAP_FULL_EVERY updates (only near the new pixels, they went stale: +0.1 %
-        # RMS on the slit frames of the bright MJPG test scene)
         self._n_learn += 1
-        if not EXTRAP_ALL and self._n_learn % EXTRAP_FULL_EVERY == 0:
-            self._extrapolate(everywhere=True)
 
     def _linear_nc(self, B, wgt, est0, den, sig=None):
         """First-order normalised convolution: the local plane through the seen pixels'
@@ -793,6 +809,33 @@ class Segmenter:
         upd[y - y0 : y - y0 + h, x - x0 : x - x0 + w] = unseen[y : y + h, x : x + w]
         cv2.copyTo(blend.astype(np.float32), upd, self.B[sub])
 
+    def _window(self) -> tuple[int, int, int, int]:
+        """The part of the ROI measured in this frame (x0, y0, x1, y1): the previous
+        orifice's box grown by the reach of the per-frame operations (``wedge``) and a
+        motion margin (``wmove``); the whole ROI for the first frame, and on every
+        WINDOW_FULL_EVERY-th frame of a closed stretch (an opening elsewhere)."""
+        box = self._pbox if self._pbox is not None else self._lbox
+        if box is None or (self._pbox is None and self._n_closed % WINDOW_FULL_EVERY == 0):
+            return (0, 0, self.w, self.h)
+        x, y, w, h = box
+        g = self.wedge + self.wmove
+        return (max(x - g, 0), max(y - g, 0), min(x + w + g, self.w), min(y + h + g, self.h))
+
+    def _inside(self, mask: np.ndarray, win: tuple) -> bool:
+        """Is the window's orifice ``wedge`` px inside the window's edges (where they are
+        not the ROI's)? Then everything measured about it is as on the whole ROI."""
+        x0, y0, x1, y1 = win
+        if (x0, y0, x1, y1) == (0, 0, self.w, self.h):
+            return True
+        x, y, w, h = self.cv2.boundingRect(mask)
+        e = self.wedge
+        return (
+            (x0 == 0 or x >= e)
+            and (y0 == 0 or y >= e)
+            and (x1 == self.w or x + w <= (x1 - x0) - e)
+            and (y1 == self.h or y + h <= (y1 - y0) - e)
+        )
+
     def __call__(self, frame_roi: np.ndarray) -> FrameResult:
         cv2, m = self.cv2, self.m
         if frame_roi.shape != m.shape:
@@ -800,28 +843,50 @@ class Segmenter:
         crop = np.ascontiguousarray(frame_roi)
         if crop.dtype not in (np.uint8, np.uint16):
             crop = np.clip(np.nan_to_num(crop), 0, 65535).astype(np.uint16)
-        vmax = float(np.iinfo(crop.dtype).max)
         g_s = self.gain(crop)
         if not np.isfinite(g_s) or g_s < 0.2 or g_s > 5.0:
             return self._unreadable("exposure far from the reference (blank frame?)")
         lo, hi, _, _ = cv2.minMaxLoc(crop)
         if hi - lo < 0.5:
             return self._unreadable("featureless frame")
-        cf = crop.astype(np.float32)
-        if not hasattr(self, "_inv_c"):
-            self._inv_c = (
-                1.0
-                / np.where(
-                    np.abs(m.orif_ref - m.shell_ref) > self.floor,
-                    np.abs(m.orif_ref - m.shell_ref),
-                    self.floor,
-                )
-            ).astype(np.float32)
         # orifice level for the detection: the previous frame's gain ratio
         self._n += 1
         g_o = self._ratio() * g_s
-        A0 = cv2.multiply(self.B, g_s)  # shell level (per pixel)
-        O = cv2.multiply(m.orif_ref, g_o)  # orifice level
+        win = self._window()
+        res = self._measure(crop, g_s, g_o, win)
+        if res is None:  # the orifice reached the window's edge: the whole ROI
+            self.n_full += 1
+            res = self._measure(crop, g_s, g_o, (0, 0, self.w, self.h))
+        return res
+
+    def _closed(self, cf: np.ndarray, g_s: float, win: tuple, learn: bool = True) -> FrameResult:
+        self.prev_cov = self._zeros
+        self.prev_dil = None
+        self._pbox = None
+        self._n_closed += 1
+        if learn and (self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0):
+            self._learn(cf, g_s, None, win)
+            self._learn_n, self._learn_area = self._n, 0.0
+        full = np.zeros(self.m.shape, np.uint8)
+        return FrameResult(
+            0.0, STATUS_CLOSED, "closed: no orifice pixels", 0, self._zeros, full, (0, 0, 0, 0)
+        )
+
+    def _measure(self, crop: np.ndarray, g_s: float, g_o: float, win: tuple):
+        """Measure the frame on the window ``win``; None when the orifice comes within
+        ``wedge`` of the window's edge (then the caller measures the whole ROI)."""
+        cv2, m = self.cv2, self.m
+        wx0, wy0, wx1, wy1 = win
+        wsl = (slice(wy0, wy1), slice(wx0, wx1))
+        hh, ww = wy1 - wy0, wx1 - wx0
+        vmax = float(np.iinfo(crop.dtype).max)
+        crop_w = crop[wsl]
+        cf = crop_w.astype(np.float32)
+        one = self.one[wsl]
+        orif_ref = m.orif_ref[wsl]
+        Bw = self.B[wsl]
+        A0 = cv2.multiply(Bw, g_s)  # shell level (per pixel)
+        O = cv2.multiply(orif_ref, g_o)  # orifice level
         D0 = cv2.subtract(O, A0)
         # contrast floor (glare or drift can bring the shell to the orifice level)
         fl = self.floor * g_s
@@ -829,23 +894,16 @@ class Segmenter:
         D0 = cv2.max(D0, fl) if self.sgn > 0 else cv2.min(D0, -fl)
         # rough coverage against the per-pixel levels
         cr = cv2.divide(cv2.subtract(cf, A0), D0)
-        mask = self._detect(cr)
+        mask = self._detect(cr, self.allowed[wsl])
         if cv2.countNonZero(mask) == 0:
-            self.prev_cov = self._zeros
-            self.prev_dil = None
-            if self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0:
-                self._learn(cf, g_s, None, None, None)
-                self._learn_n, self._learn_area = self._n, 0.0
-            return FrameResult(
-                0.0, STATUS_CLOSED, "closed: no orifice pixels", 0, self._zeros, mask, (0, 0, 0, 0)
-            )
+            return self._closed(cf, g_s, win)
         tracer = cv2.compare(cr, TRACER_LEVEL, cv2.CMP_LT)
-        tracer = cv2.bitwise_and(tracer, self.one)
+        tracer = cv2.bitwise_and(tracer, one)
         flags = 0
         filled, ncomp = fill_holes01(mask)
         n_rej = 0
         if ncomp > 1:
-            filled, ncomp, n_rej = self._keep_components(filled, ncomp, cr)
+            filled, ncomp, n_rej = self._keep_components(filled, ncomp, cr, win)
         dil = cv2.dilate(filled, self.kb)
         near = cv2.bitwise_and(tracer, dil)
         cthr = None
@@ -857,28 +915,20 @@ class Segmenter:
             tr_mask = cv2.dilate(near, self.k1)
             cthr = cr.copy()
             if self.prev_cov is not None:
-                cv2.copyTo(self.prev_cov, tr_mask, cthr)
+                cv2.copyTo(self.prev_cov[wsl], tr_mask, cthr)
             else:
                 cthr = cv2.inpaint(cthr, tr_mask, 3, cv2.INPAINT_TELEA)
-            mask = self._detect(cthr)
+            mask = self._detect(cthr, self.allowed[wsl])
             tracer = cv2.bitwise_or(tracer, tr_mask)
             filled, ncomp = fill_holes01(mask)
             if ncomp > 1:
-                filled, ncomp, n_rej2 = self._keep_components(filled, ncomp, cthr)
+                filled, ncomp, n_rej2 = self._keep_components(filled, ncomp, cthr, win)
                 n_rej = max(n_rej, n_rej2)
             dil = cv2.dilate(filled, self.kb)
             if not cv2.countNonZero(filled):
-                self.prev_cov = self._zeros
-                self.prev_dil = None
-                return FrameResult(
-                    0.0,
-                    STATUS_CLOSED,
-                    "closed: no orifice pixels",
-                    0,
-                    self._zeros,
-                    filled,
-                    (0, 0, 0, 0),
-                )
+                return self._closed(cf, g_s, win, learn=False)
+        if not self._inside(filled, win):
+            return None
         # learning is kept away only from the seeds of the orifice as measured (a
         # rejected spot of glare or texture is learned into B and fades)
         self._seeds = cv2.bitwise_and(self._seeds, filled)
@@ -887,8 +937,16 @@ class Segmenter:
         if self.ratio_extrapolated > RATIO_FLAG:
             flags |= FLAG_LEVEL_EXTRAPOLATED
         ero = cv2.erode(filled, self.kb)
-        self.prev_dil = dil
-        self.prev_mask = filled
+        full_mask = np.zeros(m.shape, np.uint8)
+        full_mask[wsl] = filled
+        self.prev_dil = None
+        if KEEP_NEAR_PEAK:
+            self.prev_dil = np.zeros(m.shape, np.uint8)
+            self.prev_dil[wsl] = dil
+        self.prev_mask = full_mask
+        px, py, pw, ph = cv2.boundingRect(filled)
+        self._pbox = self._lbox = (px + wx0, py + wy0, pw, ph)
+        self._n_closed = 0
         # orifice-level gain from this frame's core (eroded by b + 2, tracers out): the
         # backlight may drift apart from the shell; held while the core is small
         core = cv2.erode(filled, self.kl)
@@ -903,7 +961,7 @@ class Segmenter:
             okc = cv2.subtract(okc, cv2.dilate(cv2.compare(cr, 0.8, cv2.CMP_LT), self.k2))
             okc = cv2.bitwise_and(okc, core)
             if cv2.countNonZero(okc) >= 30:
-                mo = cv2.mean(m.orif_ref, mask=okc)[0]
+                mo = cv2.mean(orif_ref, mask=okc)[0]
                 if mo:
                     g_o = cv2.mean(cf, mask=okc)[0] / mo
                     self.g_ratio = g_o / g_s
@@ -911,21 +969,21 @@ class Segmenter:
                     if len(self._hist) > RATIO_FIT_N:
                         del self._hist[0]
                     self._fit = None
-                    O = cv2.multiply(m.orif_ref, g_o)
+                    O = cv2.multiply(orif_ref, g_o)
         bbox = cv2.boundingRect(dil)  # holds every band pixel (and cov != 0)
         bx, by, bw, bh = bbox
         # local shell level on the band's box: A = g_s (B + box mean of (I/g_s - B) over
         # the shell pixels: outside the band, not tracers nor their 2 px halo)
         hw = self.half
         cx0, cy0 = max(bx - hw, 0), max(by - hw, 0)
-        cx1, cy1 = min(bx + bw + hw, self.w), min(by + bh + hw, self.h)
+        cx1, cy1 = min(bx + bw + hw, ww), min(by + bh + hw, hh)
         sub = (slice(cy0, cy1), slice(cx0, cx1))
         ex0, ey0 = max(cx0 - 2, 0), max(cy0 - 2, 0)
-        tr_h = cv2.dilate(tracer[ey0 : min(cy1 + 2, self.h), ex0 : min(cx1 + 2, self.w)], self.k2)[
+        tr_h = cv2.dilate(tracer[ey0 : min(cy1 + 2, hh), ex0 : min(cx1 + 2, ww)], self.k2)[
             cy0 - ey0 : cy1 - ey0, cx0 - ex0 : cx1 - ex0
         ]
-        shellw = cv2.subtract(self.one[sub], cv2.bitwise_or(dil[sub], tr_h))
-        res = cv2.subtract(cv2.multiply(cf[sub], 1.0 / g_s), self.B[sub])
+        shellw = cv2.subtract(one[sub], cv2.bitwise_or(dil[sub], tr_h))
+        res = cv2.subtract(cv2.multiply(cf[sub], 1.0 / g_s), Bw[sub])
         s1 = cv2.boxFilter(
             cv2.multiply(res, shellw, dtype=cv2.CV_32F),
             -1,
@@ -937,8 +995,8 @@ class Segmenter:
             shellw, cv2.CV_32F, self.box, normalize=False, borderType=cv2.BORDER_CONSTANT
         )
         off = cv2.divide(s1, cv2.max(s2, 1.0))
-        cv2.copyTo(self._zeros[sub], cv2.compare(s2, 2.0, cv2.CMP_LT), off)
-        a_sub = cv2.multiply(cv2.add(self.B[sub], off), g_s)
+        cv2.copyTo(self._zeros[: cy1 - cy0, : cx1 - cx0], cv2.compare(s2, 2.0, cv2.CMP_LT), off)
+        a_sub = cv2.multiply(cv2.add(Bw[sub], off), g_s)
         ib = (slice(by, by + bh), slice(bx, bx + bw))
         iv = (slice(by - cy0, by - cy0 + bh), slice(bx - cx0, bx - cx0 + bw))
         A = a_sub[iv]
@@ -948,22 +1006,24 @@ class Segmenter:
         else:
             d1 = cv2.min(d1, -fl)
         band = cv2.subtract(dil, ero)
-        cov = ero.astype(np.float32)
+        cov = np.zeros(m.shape, np.float32)
+        covw = cov[wsl]
+        covw[...] = ero
         c = cv2.divide(cv2.subtract(cf[ib], A), d1)
         if cthr is not None:
             c = cv2.copyTo(cthr[ib], tr_mask[ib], c)
         c = cv2.min(cv2.max(c, CLIP_LO), CLIP_HI)
-        cov_b = cov[ib]
+        cov_b = covw[ib]
         cv2.copyTo(c, band[ib], cov_b)  # in place: cov_b is a view of cov
         area = float(cov_b.sum(dtype=np.float64))
         # quality flags
         band_b = band[ib]
         nb = max(cv2.countNonZero(band_b), 1)
-        if cv2.countNonZero(cv2.bitwise_and(filled, self.edge_px)):
+        if cv2.countNonZero(cv2.bitwise_and(filled, self.edge_px[wsl])):
             flags |= FLAG_FRAME_EDGE
-        if cv2.countNonZero(cv2.bitwise_and(filled, self.roi_px)):
+        if cv2.countNonZero(cv2.bitwise_and(filled, self.roi_px[wsl])):
             flags |= FLAG_ROI_EDGE
-        crop_b = crop[ib]
+        crop_b = crop_w[ib]
         sat = cv2.bitwise_or(
             cv2.compare(crop_b, vmax, cv2.CMP_GE), cv2.compare(crop_b, 0, cv2.CMP_LE)
         )
@@ -973,7 +1033,7 @@ class Segmenter:
         # glare: the shell beside the edge far above its smooth level, or edge-band pixels
         # beyond the orifice level (a specular spot taken for the orifice)
         glare = cv2.compare(
-            cv2.multiply(cv2.subtract(A, cv2.multiply(m.shell_coarse[ib], g_s)), self.sgn),
+            cv2.multiply(cv2.subtract(A, cv2.multiply(m.shell_coarse[wsl][ib], g_s)), self.sgn),
             0.25 * m.contrast * g_s,
             cv2.CMP_GT,
         )
@@ -992,9 +1052,10 @@ class Segmenter:
         if self._n - self._learn_n >= LEARN_EVERY or abs(area - self._learn_area) > 0.03 * max(
             self._learn_area, 1.0
         ):
-            self._learn(cf, g_s, filled, None, None)
+            self._learn(cf, g_s, filled, win)
             self._learn_n, self._learn_area = self._n, area
-        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, filled, bbox, flags)
+        bbox = (bx + wx0, by + wy0, bw, bh)
+        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, full_mask, bbox, flags)
 
 
 def fill_holes01(mask: np.ndarray) -> tuple[np.ndarray, int]:
