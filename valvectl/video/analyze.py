@@ -191,7 +191,7 @@ def setup_from_frame(
         polarity=det.polarity,
         model=model,
         reference_frame=reference_frame,
-        cov_ref=res.cov,
+        cov_ref=res.cov.copy(),
         s_ref_px2=res.area,
         centre=det.centre,
         r_eq_px=det.r_eq,
@@ -323,7 +323,12 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
         quals.append(q)
         reasons[reason] += 1
         if keep_n and count % stride == 0 and r is not None:
-            kept[pos] = (np.array(fr), r.cov, r.mask)
+            # copies: r.cov and r.mask are the segmenter's reused buffers
+            kept[pos] = (
+                np.array(fr),
+                None if r.cov is None else r.cov.copy(),
+                None if r.mask is None else r.mask.copy(),
+            )
             if len(kept) > 2 * keep_n:
                 stride *= 2
                 kept = {p: v for j, (p, v) in enumerate(sorted(kept.items())) if j % 2 == 0}

@@ -434,6 +434,8 @@ class FrameResult:
     mask: np.ndarray | None  # uint8 filled detection mask
     bbox: tuple[int, int, int, int] | None = None  # (x, y, w, h) holding all cov != 0
     flags: int = 0  # FLAG_* bits
+    # cov and mask are the Segmenter's buffers: valid until its next-but-one call (copy
+    # them to keep them; shared zero maps for closed frames: read-only)
 
 
 class Segmenter:
@@ -493,6 +495,9 @@ class Segmenter:
         self.box = (2 * self.half + 1, 2 * self.half + 1)
         self.floor = 0.25 * model.contrast
         self._zeros = np.zeros(model.shape, np.float32)
+        self._zmask = np.zeros(model.shape, np.uint8)
+        self._bufs = [[None, None, None], [None, None, None]]  # (cov, mask, window)
+        self._ibuf = 0
         self.prev_cov: np.ndarray | None = None  # coverage of the previous measured frame
         self.prev_dil: np.ndarray | None = None  # dilated orifice of the previous frame
         # shell model (per unit shell gain) and where it was seen
@@ -867,9 +872,9 @@ class Segmenter:
         if learn and (self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0):
             self._learn(cf, g_s, None, win)
             self._learn_n, self._learn_area = self._n, 0.0
-        full = np.zeros(self.m.shape, np.uint8)
         return FrameResult(
-            0.0, STATUS_CLOSED, "closed: no orifice pixels", 0, self._zeros, full, (0, 0, 0, 0)
+            0.0, STATUS_CLOSED, "closed: no orifice pixels", 0, self._zeros, self._zmask,
+            (0, 0, 0, 0),
         )
 
     def _measure(self, crop: np.ndarray, g_s: float, g_o: float, win: tuple):
@@ -937,7 +942,18 @@ class Segmenter:
         if self.ratio_extrapolated > RATIO_FLAG:
             flags |= FLAG_LEVEL_EXTRAPOLATED
         ero = cv2.erode(filled, self.kb)
-        full_mask = np.zeros(m.shape, np.uint8)
+        # the result's ROI-sized maps: two buffers used in turn (this frame's and the
+        # previous frame's, which the tracers read), zero outside the window written
+        buf = self._bufs[self._ibuf]
+        self._ibuf ^= 1
+        if buf[0] is None:
+            buf[0], buf[1] = np.zeros(m.shape, np.float32), np.zeros(m.shape, np.uint8)
+        else:
+            px0, py0, px1, py1 = buf[2]
+            buf[0][py0:py1, px0:px1] = 0.0
+            buf[1][py0:py1, px0:px1] = 0
+        buf[2] = win
+        cov, full_mask = buf[0], buf[1]
         full_mask[wsl] = filled
         self.prev_dil = None
         if KEEP_NEAR_PEAK:
@@ -972,8 +988,10 @@ class Segmenter:
                     O = cv2.multiply(orif_ref, g_o)
         bbox = cv2.boundingRect(dil)  # holds every band pixel (and cov != 0)
         bx, by, bw, bh = bbox
-        # local shell level on the band's box: A = g_s (B + box mean of (I/g_s - B) over
-        # the shell pixels: outside the band, not tracers nor their 2 px halo)
+        # local shell level at the band pixels: A = g_s (B + box mean of (I/g_s - B) over
+        # the shell pixels: outside the band, not tracers nor their 2 px halo); the box
+        # sums from integral images of the band's box, read at the band pixels only (the
+        # band is a ring: per-pixel work on it scales with the edge length)
         hw = self.half
         cx0, cy0 = max(bx - hw, 0), max(by - hw, 0)
         cx1, cy1 = min(bx + bw + hw, ww), min(by + bh + hw, hh)
@@ -984,67 +1002,62 @@ class Segmenter:
         ]
         shellw = cv2.subtract(one[sub], cv2.bitwise_or(dil[sub], tr_h))
         res = cv2.subtract(cv2.multiply(cf[sub], 1.0 / g_s), Bw[sub])
-        s1 = cv2.boxFilter(
-            cv2.multiply(res, shellw, dtype=cv2.CV_32F),
-            -1,
-            self.box,
-            normalize=False,
-            borderType=cv2.BORDER_CONSTANT,
-        )
-        s2 = cv2.boxFilter(
-            shellw, cv2.CV_32F, self.box, normalize=False, borderType=cv2.BORDER_CONSTANT
-        )
-        off = cv2.divide(s1, cv2.max(s2, 1.0))
-        cv2.copyTo(self._zeros[: cy1 - cy0, : cx1 - cx0], cv2.compare(s2, 2.0, cv2.CMP_LT), off)
-        a_sub = cv2.multiply(cv2.add(Bw[sub], off), g_s)
-        ib = (slice(by, by + bh), slice(bx, bx + bw))
-        iv = (slice(by - cy0, by - cy0 + bh), slice(bx - cx0, bx - cx0 + bw))
-        A = a_sub[iv]
-        d1 = cv2.subtract(O[ib], A)
-        if self.sgn > 0:
-            d1 = cv2.max(d1, fl)
-        else:
-            d1 = cv2.min(d1, -fl)
+        i1 = cv2.integral(cv2.multiply(res, shellw, dtype=cv2.CV_32F), sdepth=cv2.CV_64F)
+        i2 = cv2.integral(shellw, sdepth=cv2.CV_32S)
         band = cv2.subtract(dil, ero)
-        cov = np.zeros(m.shape, np.float32)
+        pts = cv2.findNonZero(band)  # x, y on the window
+        pts = np.zeros((0, 2), np.int32) if pts is None else pts.reshape(-1, 2)
+        xs, ys = pts[:, 0], pts[:, 1]
+        sw, sh = cx1 - cx0, cy1 - cy0
+        u, v = xs - cx0, ys - cy0
+        u0, u1 = np.maximum(u - hw, 0), np.minimum(u + hw + 1, sw)
+        v0, v1 = np.maximum(v - hw, 0), np.minimum(v + hw + 1, sh)
+        s1 = i1[v1, u1] - i1[v0, u1] - i1[v1, u0] + i1[v0, u0]
+        s2 = i2[v1, u1] - i2[v0, u1] - i2[v1, u0] + i2[v0, u0]
+        off = np.where(s2 < 2, 0.0, s1 / np.maximum(s2, 1)).astype(np.float32)
+        A = (Bw[ys, xs] + off) * np.float32(g_s)
+        Ob = O[ys, xs]
+        d1 = Ob - A
+        d1 = np.maximum(d1, np.float32(fl)) if self.sgn > 0 else np.minimum(d1, np.float32(-fl))
+        c = (cf[ys, xs] - A) / d1
+        if cthr is not None:
+            t_b = tr_mask[ys, xs] > 0
+            c[t_b] = cthr[ys, xs][t_b]
+        c = np.clip(c, np.float32(CLIP_LO), np.float32(CLIP_HI))
         covw = cov[wsl]
         covw[...] = ero
-        c = cv2.divide(cv2.subtract(cf[ib], A), d1)
-        if cthr is not None:
-            c = cv2.copyTo(cthr[ib], tr_mask[ib], c)
-        c = cv2.min(cv2.max(c, CLIP_LO), CLIP_HI)
-        cov_b = covw[ib]
-        cv2.copyTo(c, band[ib], cov_b)  # in place: cov_b is a view of cov
-        area = float(cov_b.sum(dtype=np.float64))
+        covw[ys, xs] = c
+        area = float(cv2.countNonZero(ero)) + float(c.sum(dtype=np.float64))
         # quality flags
-        band_b = band[ib]
-        nb = max(cv2.countNonZero(band_b), 1)
+        nb = max(xs.size, 1)
         if cv2.countNonZero(cv2.bitwise_and(filled, self.edge_px[wsl])):
             flags |= FLAG_FRAME_EDGE
         if cv2.countNonZero(cv2.bitwise_and(filled, self.roi_px[wsl])):
             flags |= FLAG_ROI_EDGE
+        ib = (slice(by, by + bh), slice(bx, bx + bw))
         crop_b = crop_w[ib]
-        sat = cv2.bitwise_or(
-            cv2.compare(crop_b, vmax, cv2.CMP_GE), cv2.compare(crop_b, 0, cv2.CMP_LE)
-        )
         dil_b = dil[ib]
-        if cv2.countNonZero(cv2.bitwise_and(sat, dil_b)) > max(3, 0.002 * nb):
-            flags |= FLAG_SATURATED
-        # glare: the shell beside the edge far above its smooth level, or edge-band pixels
+        mn, mx, _, _ = cv2.minMaxLoc(crop_b, mask=dil_b)
+        if mn <= 0 or mx >= vmax:
+            sat = cv2.bitwise_or(
+                cv2.compare(crop_b, vmax, cv2.CMP_GE), cv2.compare(crop_b, 0, cv2.CMP_LE)
+            )
+            if cv2.countNonZero(cv2.bitwise_and(sat, dil_b)) > max(3, 0.002 * nb):
+                flags |= FLAG_SATURATED
+        # glare: the shell beside the edge far above its smooth level, or orifice pixels
         # beyond the orifice level (a specular spot taken for the orifice)
-        glare = cv2.compare(
-            cv2.multiply(cv2.subtract(A, cv2.multiply(m.shell_coarse[wsl][ib], g_s)), self.sgn),
-            0.25 * m.contrast * g_s,
-            cv2.CMP_GT,
-        )
-        beyond = cv2.compare(
-            cv2.multiply(cv2.subtract(cf[ib], O[ib]), self.sgn), 0.25 * m.contrast * g_s, cv2.CMP_GT
-        )
-        glare = cv2.bitwise_or(cv2.bitwise_and(glare, band_b), cv2.bitwise_and(beyond, dil_b))
-        if cv2.countNonZero(glare) > max(3, 0.01 * nb):
+        tg = 0.25 * m.contrast * g_s
+        if self.sgn > 0:
+            beyond = cv2.compare(cv2.subtract(cf[ib], O[ib]), tg, cv2.CMP_GT)
+        else:
+            beyond = cv2.compare(cv2.subtract(cf[ib], O[ib]), -tg, cv2.CMP_LT)
+        n_glare = cv2.countNonZero(cv2.bitwise_and(beyond, dil_b))
+        glare_b = self.sgn * (A - m.shell_coarse[wsl][ys, xs] * np.float32(g_s)) > tg
+        n_glare += int(np.count_nonzero(glare_b & (beyond[ys - by, xs - bx] == 0)))
+        if n_glare > max(3, 0.01 * nb):
             flags |= FLAG_GLARE
-        lowc = cv2.compare(cv2.multiply(d1, self.sgn), 0.5 * m.contrast * g_s, cv2.CMP_LT)
-        if cv2.countNonZero(cv2.bitwise_and(cv2.bitwise_or(lowc, low[ib]), band_b)) > 0.1 * nb:
+        lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (low[ys, xs] > 0)
+        if np.count_nonzero(lowc) > 0.1 * nb:
             flags |= FLAG_LOW_CONTRAST
         self.prev_cov = cov
         # the shell model is updated every LEARN_EVERY frames, and on every frame while
