@@ -408,6 +408,7 @@ EXTRAP_HALF = True  # extrapolate on a 2x coarser grid (4x fewer pixels)
 EXTRAP_ALL = True  # every extrapolation covers all unseen pixels (only near the
 #                          new ones: the unseen estimates go stale, +0.1 % RMS on the
 #                          slit frames of the bright MJPG test scene)
+EXTRAP_WINDOW = False  # extrapolate only the unseen pixels in the measurement window
 EXTRAP_FULL_EVERY = 4  # shell-model updates between two extrapolations of all unseen
 EXTRAP_MIN_NEW = 1  # newly seen pixels that trigger the extrapolation
 EXTRAP_SIGMA = 3.0  # px: not-yet-seen shell pixels take their seen neighbours' level
@@ -500,6 +501,8 @@ class Segmenter:
         self._ibuf = 0
         self.prev_cov: np.ndarray | None = None  # coverage of the previous measured frame
         self.prev_dil: np.ndarray | None = None  # dilated orifice of the previous frame
+        self.prev_mask: np.ndarray | None = None  # the last measured orifice
+        self._prev_open = False  # the previous frame had an orifice
         # shell model (per unit shell gain) and where it was seen
         self.B = model.shell_ref.copy()
         self.seen = (
@@ -629,7 +632,7 @@ class Segmenter:
             return filled, n - 1, 0
         keep = np.zeros(n, bool)
         x0, y0, x1, y1 = win
-        if self.prev_mask is not None:
+        if self._prev_open:
             keep[np.unique(lab[self.prev_mask[y0:y1, x0:x1] > 0])] = True
         if KEEP_NEAR_PEAK and self.prev_dil is not None:
             near = np.zeros(n, bool)
@@ -720,7 +723,10 @@ class Segmenter:
         x = cv2.divide(cv2.GaussianBlur(cv2.multiply(x, okf), (5, 5), 1.0), cv2.max(den, 1e-3))
         seen = self.seen[wsl]
         new = cv2.subtract(ok, seen)
-        upd = cv2.addWeighted(Bw, 1 - LEARN_RATE, x, LEARN_RATE, 0.0)
+        # the rate of LEARN_RATE per frame over the frames since the last update
+        k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
+        rate = 1.0 - (1.0 - LEARN_RATE) ** k
+        upd = cv2.addWeighted(Bw, 1 - rate, x, rate, 0.0)
         cv2.copyTo(upd, cv2.subtract(ok, new), Bw)  # in place: Bw is a view of B
         n_new = cv2.countNonZero(new)
         if n_new:
@@ -728,7 +734,7 @@ class Segmenter:
             seen[...] = cv2.bitwise_or(seen, new)
             self._n_new += n_new
             if self._n_new >= EXTRAP_MIN_NEW:
-                self._extrapolate()
+                self._extrapolate(win=win if EXTRAP_WINDOW else None)
         self._n_learn += 1
 
     def _linear_nc(self, B, wgt, est0, den, sig=None):
@@ -767,16 +773,26 @@ class Segmenter:
         lim = 0.5 * self.m.contrast
         return np.clip(sol, est0 - lim, est0 + lim)
 
-    def _extrapolate(self, everywhere: bool = False) -> None:
-        """Not-yet-seen pixels: the level of their seen neighbours (all of them, or only
-        those within reach of the newly seen pixels)."""
+    def _extrapolate(self, everywhere: bool = False, win: tuple | None = None) -> None:
+        """Not-yet-seen pixels: the level of their seen neighbours (all of them, only
+        those within reach of the newly seen pixels, or those in the window ``win``)."""
         cv2 = self.cv2
         unseen = cv2.subtract(self.one, self.seen)
         new, self._new, self._n_new = self._new, None, 0
-        if not cv2.countNonZero(unseen):
+        if win is not None:
+            wx0, wy0, wx1, wy1 = win
+            uw = unseen[wy0:wy1, wx0:wx1]
+            if not cv2.countNonZero(uw):
+                return
+            x, y, w, h = cv2.boundingRect(uw)
+            x, y = x + wx0, y + wy0
+            everywhere = True
+        elif not cv2.countNonZero(unseen):
             return
         p = int(np.ceil(3 * EXTRAP_SIGMA))
-        if everywhere or new is None or EXTRAP_ALL:
+        if win is not None:
+            pass
+        elif everywhere or new is None or EXTRAP_ALL:
             x, y, w, h = cv2.boundingRect(unseen)
         else:
             x, y, w, h = cv2.boundingRect(new)
@@ -867,6 +883,7 @@ class Segmenter:
     def _closed(self, cf: np.ndarray, g_s: float, win: tuple, learn: bool = True) -> FrameResult:
         self.prev_cov = self._zeros
         self.prev_dil = None
+        self._prev_open = False
         self._pbox = None
         self._n_closed += 1
         if learn and (self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0):
@@ -892,18 +909,17 @@ class Segmenter:
         Bw = self.B[wsl]
         A0 = cv2.multiply(Bw, g_s)  # shell level (per pixel)
         O = cv2.multiply(orif_ref, g_o)  # orifice level
-        D0 = cv2.subtract(O, A0)
-        # contrast floor (glare or drift can bring the shell to the orifice level)
+        D0r = cv2.subtract(O, A0)
+        # contrast floor (glare or drift can bring the shell to the orifice level); the
+        # pixels below it are counted on the band only (low contrast flag)
         fl = self.floor * g_s
-        low = cv2.compare(D0 if self.sgn > 0 else cv2.multiply(D0, -1.0), fl, cv2.CMP_LT)
-        D0 = cv2.max(D0, fl) if self.sgn > 0 else cv2.min(D0, -fl)
+        D0 = cv2.max(D0r, fl) if self.sgn > 0 else cv2.min(D0r, -fl)
         # rough coverage against the per-pixel levels
         cr = cv2.divide(cv2.subtract(cf, A0), D0)
         mask = self._detect(cr, self.allowed[wsl])
         if cv2.countNonZero(mask) == 0:
             return self._closed(cf, g_s, win)
-        tracer = cv2.compare(cr, TRACER_LEVEL, cv2.CMP_LT)
-        tracer = cv2.bitwise_and(tracer, one)
+        tracer = cv2.compare(cr, TRACER_LEVEL, cv2.CMP_LT)  # 0/255 (every use masks it)
         flags = 0
         filled, ncomp = fill_holes01(mask)
         n_rej = 0
@@ -960,6 +976,7 @@ class Segmenter:
             self.prev_dil = np.zeros(m.shape, np.uint8)
             self.prev_dil[wsl] = dil
         self.prev_mask = full_mask
+        self._prev_open = True
         px, py, pw, ph = cv2.boundingRect(filled)
         self._pbox = self._lbox = (px + wx0, py + wy0, pw, ph)
         self._n_closed = 0
@@ -1056,7 +1073,7 @@ class Segmenter:
         n_glare += int(np.count_nonzero(glare_b & (beyond[ys - by, xs - bx] == 0)))
         if n_glare > max(3, 0.01 * nb):
             flags |= FLAG_GLARE
-        lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (low[ys, xs] > 0)
+        lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (self.sgn * D0r[ys, xs] < fl)
         if np.count_nonzero(lowc) > 0.1 * nb:
             flags |= FLAG_LOW_CONTRAST
         self.prev_cov = cov
