@@ -419,7 +419,9 @@ RATIO_FIT_N = 60  # frames with an orifice core whose level trend is extrapolate
 RATIO_FLAG = 0.02  # extrapolated orifice level this far from the last measured: flag
 KEEP_NEAR_PEAK = False  # also keep separate components near the orifice at its level
 REJECT_FLAG_N = 3  # rejected components in a frame that raise FLAG_REJECTED
-WINDOW_MOVE_FRAC = 0.08  # motion margin of the measurement window (x the radius)
+WINDOW = True  # measure on a window around the previous orifice (False: the whole ROI)
+WINDOW_MOVE_FRAC = 0.3  # motion margin of the measurement window (x the radius; 0.15:
+#                          texture_strong and tracers seed 2 of the battery changed)
 WINDOW_FULL_EVERY = 1  # closed frames between two looks at the whole ROI (learning on
 #                          a window there: after a reopening the last slit frames of the
 #                          next closure were -14 % off on a repeated video)
@@ -836,7 +838,8 @@ class Segmenter:
         motion margin (``wmove``); the whole ROI for the first frame, and on every
         WINDOW_FULL_EVERY-th frame of a closed stretch (an opening elsewhere)."""
         box = self._pbox if self._pbox is not None else self._lbox
-        if box is None or (self._pbox is None and self._n_closed % WINDOW_FULL_EVERY == 0):
+        closed_full = self._pbox is None and self._n_closed % WINDOW_FULL_EVERY == 0
+        if not WINDOW or box is None or closed_full:
             return (0, 0, self.w, self.h)
         x, y, w, h = box
         g = self.wedge + self.wmove
@@ -1025,25 +1028,29 @@ class Segmenter:
         pts = cv2.findNonZero(band)  # x, y on the window
         pts = np.zeros((0, 2), np.int32) if pts is None else pts.reshape(-1, 2)
         xs, ys = pts[:, 0], pts[:, 1]
+        # flat indices (1-D gathers: 2-D fancy indexing costs ~5x more)
+        iw = ys * ww + xs  # on the window's contiguous arrays
+        ig = (ys + wy0) * self.w + (xs + wx0)  # on the ROI's
         sw, sh = cx1 - cx0, cy1 - cy0
         u, v = xs - cx0, ys - cy0
         u0, u1 = np.maximum(u - hw, 0), np.minimum(u + hw + 1, sw)
-        v0, v1 = np.maximum(v - hw, 0), np.minimum(v + hw + 1, sh)
-        s1 = i1[v1, u1] - i1[v0, u1] - i1[v1, u0] + i1[v0, u0]
-        s2 = i2[v1, u1] - i2[v0, u1] - i2[v1, u0] + i2[v0, u0]
+        v0, v1 = (np.maximum(v - hw, 0) * (sw + 1), np.minimum(v + hw + 1, sh) * (sw + 1))
+        j11, j01, j10, j00 = v1 + u1, v0 + u1, v1 + u0, v0 + u0
+        i1, i2 = i1.ravel(), i2.ravel()
+        s1 = i1.take(j11) - i1.take(j01) - i1.take(j10) + i1.take(j00)
+        s2 = i2.take(j11) - i2.take(j01) - i2.take(j10) + i2.take(j00)
         off = np.where(s2 < 2, 0.0, s1 / np.maximum(s2, 1)).astype(np.float32)
-        A = (Bw[ys, xs] + off) * np.float32(g_s)
-        Ob = O[ys, xs]
-        d1 = Ob - A
+        A = (self.B.ravel().take(ig) + off) * np.float32(g_s)
+        d1 = O.ravel().take(iw) - A
         d1 = np.maximum(d1, np.float32(fl)) if self.sgn > 0 else np.minimum(d1, np.float32(-fl))
-        c = (cf[ys, xs] - A) / d1
+        c = (cf.ravel().take(iw) - A) / d1
         if cthr is not None:
-            t_b = tr_mask[ys, xs] > 0
-            c[t_b] = cthr[ys, xs][t_b]
+            t_b = tr_mask.ravel().take(iw) > 0
+            c[t_b] = cthr.ravel().take(iw)[t_b]
         c = np.clip(c, np.float32(CLIP_LO), np.float32(CLIP_HI))
         covw = cov[wsl]
         covw[...] = ero
-        covw[ys, xs] = c
+        cov.ravel().put(ig, c)
         area = float(cv2.countNonZero(ero)) + float(c.sum(dtype=np.float64))
         # quality flags
         nb = max(xs.size, 1)
@@ -1069,11 +1076,12 @@ class Segmenter:
         else:
             beyond = cv2.compare(cv2.subtract(cf[ib], O[ib]), -tg, cv2.CMP_LT)
         n_glare = cv2.countNonZero(cv2.bitwise_and(beyond, dil_b))
-        glare_b = self.sgn * (A - m.shell_coarse[wsl][ys, xs] * np.float32(g_s)) > tg
-        n_glare += int(np.count_nonzero(glare_b & (beyond[ys - by, xs - bx] == 0)))
+        glare_b = self.sgn * (A - m.shell_coarse.ravel().take(ig) * np.float32(g_s)) > tg
+        on_b = beyond.ravel().take((ys - by) * bw + (xs - bx))
+        n_glare += int(np.count_nonzero(glare_b & (on_b == 0)))
         if n_glare > max(3, 0.01 * nb):
             flags |= FLAG_GLARE
-        lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (self.sgn * D0r[ys, xs] < fl)
+        lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (self.sgn * D0r.ravel().take(iw) < fl)
         if np.count_nonzero(lowc) > 0.1 * nb:
             flags |= FLAG_LOW_CONTRAST
         self.prev_cov = cov
