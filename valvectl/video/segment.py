@@ -12,7 +12,9 @@ integral of ``I``, the *linear, unclipped* coverage ``c = (I - A) / (O - A)`` su
 a band around the edge gives the area without the half-pixel-per-boundary-pixel loss of
 a 0/1 mask (``cv2.contourArea``), and without the noise bias of clipping.
 
-Per frame (a handful of vectorised cv2/numpy operations on the ROI crop):
+Per frame (vectorised cv2/numpy operations on a window of the ROI crop around the
+previous orifice, see :meth:`Segmenter._window`; the edge band's levels and coverage on
+the list of its pixels):
 
 1. flicker gain ``g``: mean of a fixed set of always-shell pixels / its reference value;
 2. rough coverage with the reference level maps -> detection mask (``c > 0.3``, so thin
@@ -461,6 +463,12 @@ class Segmenter:
     erosion by ``band_px``; local shell level at a band pixel
     ``A = g_s (B + box mean of (I/g_s - B) over the shell pixels near it)``; linear
     coverage ``(I - A)/(g_o O_ref - A)`` in the band.
+
+    All of it on a window around the previous orifice (its box grown by the operations'
+    reach ``wedge`` and a motion margin ``wmove``), measured again on the whole ROI when
+    the orifice comes within ``wedge`` of a window edge inside the ROI; ``n_full`` counts
+    those frames. The result's ``cov`` and ``mask`` are reused buffers (see
+    :class:`FrameResult`).
     """
 
     def __init__(self, model: LevelModel):
