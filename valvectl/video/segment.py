@@ -31,6 +31,7 @@ the list of its pixels):
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor, wait
 from dataclasses import dataclass
 
 import numpy as np
@@ -421,6 +422,9 @@ RATIO_FIT_N = 60  # frames with an orifice core whose level trend is extrapolate
 RATIO_FLAG = 0.02  # extrapolated orifice level this far from the last measured: flag
 KEEP_NEAR_PEAK = False  # also keep separate components near the orifice at its level
 REJECT_FLAG_N = 3  # rejected components in a frame that raise FLAG_REJECTED
+LEARN_THREAD = True  # update the shell model in a worker thread beside the frame's rest
+LEARN_THREAD_MIN_PX = 60000  # ... on ROIs of at least this many pixels (at 176x175
+#                          no gain: the Python part of the calls holds the GIL)
 WINDOW = True  # measure on a window around the previous orifice (False: the whole ROI)
 WINDOW_MOVE_FRAC = 0.3  # motion margin of the measurement window (x the radius; 0.15:
 #                          texture_strong and tracers seed 2 of the battery changed)
@@ -547,6 +551,8 @@ class Segmenter:
         self._lbox = None  # ... of the last frame with an orifice
         self._n_closed = 0  # consecutive closed frames
         self.n_full = 0  # frames measured again on the whole ROI
+        self._executor = None  # the shell model's update thread (LEARN_THREAD)
+        self._fut = None
         self.ratio_extrapolated = 0.0  # |extrapolated - last measured ratio|
         edges = model.frame_edges
         self.edge_px = np.zeros(model.shape, np.uint8)
@@ -885,11 +891,21 @@ class Segmenter:
         self._n += 1
         g_o = self._ratio() * g_s
         win = self._window()
-        res = self._measure(crop, g_s, g_o, win)
-        if res is None:  # the orifice reached the window's edge: the whole ROI
-            self.n_full += 1
-            res = self._measure(crop, g_s, g_o, (0, 0, self.w, self.h))
+        try:
+            res = self._measure(crop, g_s, g_o, win)
+            if res is None:  # the orifice reached the window's edge: the whole ROI
+                self.n_full += 1
+                res = self._measure(crop, g_s, g_o, (0, 0, self.w, self.h))
+        finally:
+            if self._fut is not None:  # an exception in this frame: no update left running
+                wait([self._fut])
+                self._fut = None
         return res
+
+    def _pool(self):
+        if self._executor is None:
+            self._executor = ThreadPoolExecutor(1, thread_name_prefix="valvectl-learn")
+        return self._executor
 
     def _closed(self, cf: np.ndarray, g_s: float, win: tuple, learn: bool = True) -> FrameResult:
         self.prev_cov = self._zeros
@@ -964,6 +980,17 @@ class Segmenter:
         # learning is kept away only from the seeds of the orifice as measured (a
         # rejected spot of glare or texture is learned into B and fades)
         self._seeds = cv2.bitwise_and(self._seeds, filled)
+        # the shell model's update (every open frame with LEARN_EVERY = 1) runs in a
+        # worker thread beside the rest of this frame (cv2 releases the GIL): it writes a
+        # copy of B, the rest reads the frame's B (same arithmetic, same results)
+        B_old = self.B
+        if (
+            LEARN_THREAD
+            and self._n - self._learn_n >= LEARN_EVERY
+            and self.h * self.w >= LEARN_THREAD_MIN_PX
+        ):
+            self.B = B_old.copy()
+            self._fut = self._pool().submit(self._learn, cf, g_s, filled, win)
         if n_rej >= REJECT_FLAG_N:
             flags |= FLAG_REJECTED
         if self.ratio_extrapolated > RATIO_FLAG:
@@ -1048,7 +1075,7 @@ class Segmenter:
         s1 = i1.take(j11) - i1.take(j01) - i1.take(j10) + i1.take(j00)
         s2 = i2.take(j11) - i2.take(j01) - i2.take(j10) + i2.take(j00)
         off = np.where(s2 < 2, 0.0, s1 / np.maximum(s2, 1)).astype(np.float32)
-        A = (self.B.ravel().take(ig) + off) * np.float32(g_s)
+        A = (B_old.ravel().take(ig) + off) * np.float32(g_s)
         d1 = O.ravel().take(iw) - A
         d1 = np.maximum(d1, np.float32(fl)) if self.sgn > 0 else np.minimum(d1, np.float32(-fl))
         c = (cf.ravel().take(iw) - A) / d1
@@ -1095,9 +1122,13 @@ class Segmenter:
         self.prev_cov = cov
         # the shell model is updated every LEARN_EVERY frames, and on every frame while
         # the orifice changes fast (collapse: shell is uncovered every frame)
-        if self._n - self._learn_n >= LEARN_EVERY or abs(area - self._learn_area) > 0.03 * max(
-            self._learn_area, 1.0
-        ):
+        if self._fut is not None:
+            fut, self._fut = self._fut, None
+            fut.result()
+            self._learn_n, self._learn_area = self._n, area
+        elif self._n - self._learn_n >= LEARN_EVERY or abs(
+            area - self._learn_area
+        ) > 0.03 * max(self._learn_area, 1.0):
             self._learn(cf, g_s, filled, win)
             self._learn_n, self._learn_area = self._n, area
         bbox = (bx + wx0, by + wy0, bw, bh)
