@@ -705,7 +705,14 @@ class Segmenter:
     def _unreadable(self, why: str) -> FrameResult:
         return FrameResult(np.nan, STATUS_UNREADABLE, f"unreadable: {why}", 0, None, None)
 
-    def _learn(self, cf: np.ndarray, g_s: float, filled: np.ndarray | None, win: tuple) -> None:
+    def _learn(
+        self,
+        cf: np.ndarray,
+        g_s: float,
+        filled: np.ndarray | None,
+        win: tuple,
+        k: int | None = None,
+    ) -> None:
         """Update the shell model B from this frame's shell pixels in the window ``win``
         (``cf``, ``filled``: the window's; B elsewhere is kept: it is used only near the
         orifice, and the window holds everything within reach of it)."""
@@ -740,7 +747,8 @@ class Segmenter:
         seen = self.seen[wsl]
         new = cv2.subtract(ok, seen)
         # the rate of LEARN_RATE per frame over the frames since the last update
-        k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
+        if k is None:
+            k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
         rate = 1.0 - (1.0 - LEARN_RATE) ** k
         upd = cv2.addWeighted(Bw, 1 - rate, x, rate, 0.0)
         cv2.copyTo(upd, cv2.subtract(ok, new), Bw)  # in place: Bw is a view of B
@@ -892,15 +900,25 @@ class Segmenter:
         g_o = self._ratio() * g_s
         win = self._window()
         try:
+            self.sync()
             res = self._measure(crop, g_s, g_o, win)
             if res is None:  # the orifice reached the window's edge: the whole ROI
                 self.n_full += 1
                 res = self._measure(crop, g_s, g_o, (0, 0, self.w, self.h))
-        finally:
-            if self._fut is not None:  # an exception in this frame: no update left running
+        except BaseException:
+            if self._fut is not None:  # no update left running
                 wait([self._fut])
                 self._fut = None
+            raise
         return res
+
+    def sync(self) -> None:
+        """Wait for the shell model's update of the previous frame (it runs in a worker
+        thread beside the rest of that frame and the caller's work on its result, until
+        this frame needs the model); re-raises its exception."""
+        if self._fut is not None:
+            fut, self._fut = self._fut, None
+            fut.result()
 
     def _pool(self):
         if self._executor is None:
@@ -990,7 +1008,8 @@ class Segmenter:
             and self.h * self.w >= LEARN_THREAD_MIN_PX
         ):
             self.B = B_old.copy()
-            self._fut = self._pool().submit(self._learn, cf, g_s, filled, win)
+            k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
+            self._fut = self._pool().submit(self._learn, cf, g_s, filled, win, k)
         if n_rej >= REJECT_FLAG_N:
             flags |= FLAG_REJECTED
         if self.ratio_extrapolated > RATIO_FLAG:
@@ -1122,9 +1141,7 @@ class Segmenter:
         self.prev_cov = cov
         # the shell model is updated every LEARN_EVERY frames, and on every frame while
         # the orifice changes fast (collapse: shell is uncovered every frame)
-        if self._fut is not None:
-            fut, self._fut = self._fut, None
-            fut.result()
+        if self._fut is not None:  # joined when the next frame needs B (sync())
             self._learn_n, self._learn_area = self._n, area
         elif self._n - self._learn_n >= LEARN_EVERY or abs(
             area - self._learn_area
