@@ -143,8 +143,14 @@ def _quiet(sc: sv.VideoScene, **kw) -> sv.VideoScene:
 def test_motion_blur_frame_and_truth_are_the_means_of_their_sub_frames():
     sc = _quiet(
         sv.VideoScene(
-            n_frames=24, fps=1000.0, width=72, height=72, r0_px=18.0, centre_px=(36.2, 35.7),
-            tube_radius_px=None, seed=5,
+            n_frames=24,
+            fps=1000.0,
+            width=72,
+            height=72,
+            r0_px=18.0,
+            centre_px=(36.2, 35.7),
+            tube_radius_px=None,
+            seed=5,
         ),
         exposure=1.0,
         exposure_subframes=4,
@@ -173,8 +179,16 @@ def test_camera_shake_moves_the_whole_image_and_the_truth_with_it():
 
     base = _quiet(
         sv.VideoScene(
-            kind="oscillation", n_frames=20, fps=1000.0, width=96, height=96, r0_px=22.0,
-            centre_px=(48.3, 47.6), tube_radius_px=None, glare=0.0, seed=3,
+            kind="oscillation",
+            n_frames=20,
+            fps=1000.0,
+            width=96,
+            height=96,
+            r0_px=22.0,
+            centre_px=(48.3, 47.6),
+            tube_radius_px=None,
+            glare=0.0,
+            seed=3,
         )
     )
     shaken = replace(base, shake_px=1.7)
@@ -197,8 +211,16 @@ def test_camera_shake_moves_the_whole_image_and_the_truth_with_it():
 def test_elliptical_rest_shape_keeps_the_area_and_has_the_drawn_axes():
     sc = _quiet(
         sv.VideoScene(
-            kind="oscillation", n_frames=2, fps=1000.0, width=128, height=128, r0_px=30.0,
-            centre_px=(64.2, 63.9), tube_radius_px=None, flow_mL_s=0.0, seed=1,
+            kind="oscillation",
+            n_frames=2,
+            fps=1000.0,
+            width=128,
+            height=128,
+            r0_px=30.0,
+            centre_px=(64.2, 63.9),
+            tube_radius_px=None,
+            flow_mL_s=0.0,
+            seed=1,
         )
     )
     round_, ell = sv.render(sc), sv.render(replace(sc, aspect=1.35, aspect_angle=0.6))
@@ -221,8 +243,14 @@ def test_elliptical_rest_shape_keeps_the_area_and_has_the_drawn_axes():
 def test_bubbles_change_the_pixels_not_the_truth():
     sc = _quiet(
         sv.VideoScene(
-            n_frames=12, fps=1000.0, width=96, height=96, r0_px=22.0, centre_px=(48.0, 48.0),
-            tube_radius_px=None, seed=2,
+            n_frames=12,
+            fps=1000.0,
+            width=96,
+            height=96,
+            r0_px=22.0,
+            centre_px=(48.0, 48.0),
+            tube_radius_px=None,
+            seed=2,
         )
     )
     r0, r1 = sv.render(sc), sv.render(replace(sc, n_bubbles=12, bubble_radius_px=(2.0, 5.0)))
@@ -244,16 +272,24 @@ def test_battery_effects_leave_the_existing_scenes_unchanged():
 
 
 @pytest.mark.parametrize(
-    "fmt,name", [("tiff", "tiff12"), ("cine", "cine12"), ("cine_packed12", "cine12_packed"),
-                 ("cine", "cine8"), ("avi_ffv1", "avi_ffv1"), ("tiff", "tiff16")]
+    "fmt,name",
+    [
+        ("tiff", "tiff12"),
+        ("cine", "cine12"),
+        ("cine_packed12", "cine12_packed"),
+        ("cine", "cine8"),
+        ("avi_ffv1", "avi_ffv1"),
+        ("tiff", "tiff16"),
+    ],
 )
 def test_lossless_files_read_back_the_rendered_frames(fmt, name, tmp_path):
     from valvectl.video.sources import open_source
 
     sc, q = scene_for(name, 1, n_frames=6)
     frames = sv.render(sc).frames
-    path = write_condition_file(fmt, frames, tmp_path, fps=sc.fps, bit_depth=sc.bit_depth,
-                                quality=q)
+    path = write_condition_file(
+        fmt, frames, tmp_path, fps=sc.fps, bit_depth=sc.bit_depth, quality=q
+    )
     with open_source(path) as src:
         got = np.stack(list(src))
         assert src.bit_depth == (sc.bit_depth if fmt.startswith("cine") else src.bit_depth)
@@ -282,8 +318,16 @@ def test_mjpg_avi_quality_is_applied(tmp_path):
 
 
 def test_verdict_tells_honest_flags_from_silent_errors():
-    ok = {"n": 2, "refused": 0, "area_rms": 0.001, "area_max": 0.01, "ds_rms": 0.001,
-          "closure_err": 0, "closure_missed": 0, "honest": 2}
+    ok = {
+        "n": 2,
+        "refused": 0,
+        "area_rms": 0.001,
+        "area_max": 0.01,
+        "ds_rms": 0.001,
+        "closure_err": 0,
+        "closure_missed": 0,
+        "honest": 2,
+    }
     assert verdict(ok) == "yes"
     assert verdict({**ok, "area_rms": 0.1, "honest": 2}) == "flagged"
     assert verdict({**ok, "area_rms": 0.1, "honest": 1}) == "no"
@@ -292,9 +336,19 @@ def test_verdict_tells_honest_flags_from_silent_errors():
 
 
 def test_worst_table_honesty_needs_a_warning_and_clean_unflagged_frames():
-    base = {"condition": "x", "seed": 1, "refused": None, "area_rms": 0.2, "area_max": 0.5,
-            "ds_rms": 0.01, "closure_err": 0, "true_close": 50, "flagged": 0.3,
-            "area_rms_unflagged": 0.001, "area_max_unflagged": 0.01}
+    base = {
+        "condition": "x",
+        "seed": 1,
+        "refused": None,
+        "area_rms": 0.2,
+        "area_max": 0.5,
+        "ds_rms": 0.01,
+        "closure_err": 0,
+        "true_close": 50,
+        "flagged": 0.3,
+        "area_rms_unflagged": 0.001,
+        "area_max_unflagged": 0.01,
+    }
     assert worst_table([{**base, "warnings": 1}])["x"]["met"] == "flagged"
     assert worst_table([{**base, "warnings": 0}])["x"]["met"] == "no"  # no warning
     assert worst_table([{**base, "warnings": 1, "area_max_unflagged": 0.2}])["x"]["met"] == "no"
@@ -303,8 +357,18 @@ def test_worst_table_honesty_needs_a_warning_and_clean_unflagged_frames():
 # accuracy on the new conditions that hold today on fresh seeds (BENCHMARKS.md,
 # docs/video-analysis.md); tested on seed 1
 HOLDING_NEW = (
-    "shake", "ellipse", "flicker_strong", "size_128", "size_256", "avi_mjpg", "avi_ffv1", "tiff12",
-    "tiff16", "cine12", "cine12_packed", "cine8",
+    "shake",
+    "ellipse",
+    "flicker_strong",
+    "size_128",
+    "size_256",
+    "avi_mjpg",
+    "avi_ffv1",
+    "tiff12",
+    "tiff16",
+    "cine12",
+    "cine12_packed",
+    "cine8",
 )
 
 
@@ -422,9 +486,7 @@ def test_bench_run_has_the_video_battery_section(monkeypatch, tmp_path):
     )
     assert "video_battery" in bench.SECTIONS
     md = tmp_path / "BENCHMARKS.md"
-    res = bench.run(
-        bench.BenchConfig(out=tmp_path / "b", sections=("video_battery",), markdown=md)
-    )
+    res = bench.run(bench.BenchConfig(out=tmp_path / "b", sections=("video_battery",), markdown=md))
     body, reason = res.results["video_battery"]
     assert reason is None and "| baseline | 1 |" in body
     assert "## " + vb.TITLE in md.read_text()

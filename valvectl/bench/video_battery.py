@@ -131,9 +131,7 @@ Conditions that *must* be flagged (saturating glare, strong texture, clipping fl
 outside / touching the frame edge) meet the issue when flagged or refused.
 
 **{n_met} of {len(worst)} conditions meet the issue's "done when"**; honest but
-outside the limits: {", ".join(honest) or "none"}; silently wrong: {
-        ", ".join(silent) or "none"
-    }.
+outside the limits: {", ".join(honest) or "none"}; silently wrong: {", ".join(silent) or "none"}.
 
 {format_table(worst)}
 

@@ -144,7 +144,11 @@ def write_avi_lossless(path: str | os.PathLike, frames: np.ndarray, fps: float) 
     n, h, w = frames.shape
     with atomic_path(path) as tmp, _opencv_silent():
         vw = cv2.VideoWriter(
-            str(tmp), cv2.CAP_FFMPEG, cv2.VideoWriter_fourcc(*"FFV1"), float(fps), (w, h),
+            str(tmp),
+            cv2.CAP_FFMPEG,
+            cv2.VideoWriter_fourcc(*"FFV1"),
+            float(fps),
+            (w, h),
             isColor=False,
         )
         if not vw.isOpened():
@@ -191,8 +195,12 @@ def write_avi_mjpg_quality(
     n, h, w = frames.shape
     with atomic_path(path) as tmp, _opencv_silent():
         vw = cv2.VideoWriter(
-            str(tmp), cv2.CAP_OPENCV_MJPEG, cv2.VideoWriter_fourcc(*"MJPG"), float(fps),
-            (w, h), isColor=True,
+            str(tmp),
+            cv2.CAP_OPENCV_MJPEG,
+            cv2.VideoWriter_fourcc(*"MJPG"),
+            float(fps),
+            (w, h),
+            isColor=True,
         )
         if not vw.isOpened():
             raise DataError("OpenCV could not open its MJPG AVI writer", path=path)
@@ -205,7 +213,6 @@ def write_avi_mjpg_quality(
         declared, stored = count_video_frames(tmp)
         if stored != n:
             raise DataError(
-                f"could not write the video: {stored} of {n} frames stored; nothing was "
-                "written",
+                f"could not write the video: {stored} of {n} frames stored; nothing was written",
                 path=path,
             )

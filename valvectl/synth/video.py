@@ -459,9 +459,8 @@ def rasterise(
             lo = lev_orif * (1 + sc.orifice_drift * ramp[i])
             img = light_i * fl[i] * (ls * (1 - c) + lo * c) * wall_i + glare_i * (1 - c)
         else:
-            img = (
-                light_i * fl[i] * (lev_shell + (lev_orif - lev_shell) * c) * wall_i
-                + glare_i * (1 - c)
+            img = light_i * fl[i] * (lev_shell + (lev_orif - lev_shell) * c) * wall_i + glare_i * (
+                1 - c
             )
         if sc.n_tracers:
             pos = tr_p0 + tr_v * (i - sc.n_frames / 2) + [dx, dy]

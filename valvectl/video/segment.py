@@ -935,7 +935,12 @@ class Segmenter:
             self._learn(cf, g_s, None, win)
             self._learn_n, self._learn_area = self._n, 0.0
         return FrameResult(
-            0.0, STATUS_CLOSED, "closed: no orifice pixels", 0, self._zeros, self._zmask,
+            0.0,
+            STATUS_CLOSED,
+            "closed: no orifice pixels",
+            0,
+            self._zeros,
+            self._zmask,
             (0, 0, 0, 0),
         )
 
@@ -1143,9 +1148,9 @@ class Segmenter:
         # the orifice changes fast (collapse: shell is uncovered every frame)
         if self._fut is not None:  # joined when the next frame needs B (sync())
             self._learn_n, self._learn_area = self._n, area
-        elif self._n - self._learn_n >= LEARN_EVERY or abs(
-            area - self._learn_area
-        ) > 0.03 * max(self._learn_area, 1.0):
+        elif self._n - self._learn_n >= LEARN_EVERY or abs(area - self._learn_area) > 0.03 * max(
+            self._learn_area, 1.0
+        ):
             self._learn(cf, g_s, filled, win)
             self._learn_n, self._learn_area = self._n, area
         bbox = (bx + wx0, by + wy0, bw, bh)
