@@ -364,3 +364,33 @@ def test_right_cone_radius_is_not_flagged_over_seeds():
         res = identify(tr, _geom_opts(seed=seed))
         n_flag += res.misfit
     assert n_flag <= 1, n_flag
+
+
+def test_kalman_mean_has_the_flow_noise_drift_of_the_simulator():
+    # independent check of the filter's second-order mean (FitOptions.kalman_second_order):
+    # the noise enters Eq. 3 through U and U^2, so E[x] is not the trajectory of the mean
+    # flow; the filter's prediction (no updates) of the settled level must equal the mean
+    # of noisy simulator paths (valvectl.sim, another code path). 5 % OU noise, 2000
+    # paths, last 200 of 600 samples to tau = 60: measured at 0.85 U0* the first-order
+    # mean is 1.4 % low (-17 se), the second-order one within 1 se
+    from valvectl.fit.kalman_kernel import _propagate
+
+    om, z, lam, ab = TRUTH
+    u0, sg = 0.85 * U0S, 0.05
+    t = np.linspace(0, 60 / om, 601)[1:]
+    X = noisy_paths(t, u0 * om, TRUTH, sg, 0.5, 2000, cap=1.0, seed=7, iu=0)
+    mc = X[:, -200:].mean()
+    se = X[:, -200:].mean(1).std() / math.sqrt(X.shape[0])
+    pred = {}
+    for o2 in (False, True):
+        m, P, W = np.zeros(3), np.zeros((3, 3)), np.empty((3, 3))
+        su2 = (sg * u0) ** 2
+        P[2, 2] = su2
+        xs, tp = [], 0.0
+        for tk in om * t:
+            _propagate(m, P, tk - tp, 4, u0, su2, 0.5 * om, 2 * z, 1 / lam, ab, 2.0, W, o2)
+            tp = tk
+            xs.append(m[0])
+        pred[o2] = float(np.mean(xs[-200:]))
+    assert abs(pred[True] - mc) < 3 * se, (pred, mc, se)
+    assert pred[False] < mc - 8 * se  # the first-order filter misses the drift

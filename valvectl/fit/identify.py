@@ -154,6 +154,8 @@ class FitOptions:
     geometry_tol: float = 0.10  # how well abar_geometry is known (relative)
     formula_tol: float = 0.15  # how well the Seide-type formula's omega is known
     kalman_h: float = 0.05  # largest rk4 substep of the filter (tau units)
+    kalman_second_order: bool = True  # the filter's mean with the second-order (Jensen)
+    #                       drift term of the flow noise (docs/identify.md, section 3.1)
     gain_sd: float = 0.0  # kalman: relative sd of the observation gain (x -> g x), added
     #                       to the lambda and abar intervals (docs/identify.md, section 4)
 
@@ -670,7 +672,7 @@ class _KalmanProblem:
 
         th, sg = self.split(p)
         return loglik_all(self.arrays, th, sg, self.opts.tau_c_s, self.r, cap=self.prob.cap,
-                          out=out)
+                          out=out, order2=self.opts.kalman_second_order)
 
     def bounds(self):
         b = [_LOG_BOUNDS[k] for k in self.free]
@@ -987,7 +989,8 @@ def _sigma_heterogeneity(kp: _KalmanProblem, theta, sigma: float):
     for a in kp.arrays:
 
         def f(ls, a=a):
-            return -loglik_all([a], theta, math.exp(ls), kp.opts.tau_c_s, kp.r, cap=kp.prob.cap)
+            return -loglik_all([a], theta, math.exp(ls), kp.opts.tau_c_s, kp.r, cap=kp.prob.cap,
+                               order2=kp.opts.kalman_second_order)
 
         f0 = f(math.log(min(max(sigma, math.exp(lo)), math.exp(hi))))
         o = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-3})

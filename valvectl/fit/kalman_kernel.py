@@ -36,31 +36,32 @@ LOG2PI = math.log(2.0 * math.pi)
 
 
 @njit(cache=True, inline="always")
-def _rk4(x, y, e, h, u0, a_e, two_zeta, inv_lam, abar):
-    # e decays exactly over the step (mean of the OU): e(s) = e exp(-s/tau_c)
+def _rk4(x, y, e, h, u0, a_e, two_zeta, inv_lam, abar, c2):
+    # e decays exactly over the step (mean of the OU): e(s) = e exp(-s/tau_c);
+    # c2: the second-order (Jensen) term of the mean's drift, held over the step
     eh = e * math.sqrt(a_e)
     e1 = e * a_e
     k1x = y
-    k1y = accel(x, y, u0 + e, two_zeta, inv_lam, abar)
+    k1y = accel(x, y, u0 + e, two_zeta, inv_lam, abar) + c2
     x2 = x + 0.5 * h * k1x
     y2 = y + 0.5 * h * k1y
     k2x = y2
-    k2y = accel(x2, y2, u0 + eh, two_zeta, inv_lam, abar)
+    k2y = accel(x2, y2, u0 + eh, two_zeta, inv_lam, abar) + c2
     x3 = x + 0.5 * h * k2x
     y3 = y + 0.5 * h * k2y
     k3x = y3
-    k3y = accel(x3, y3, u0 + eh, two_zeta, inv_lam, abar)
+    k3y = accel(x3, y3, u0 + eh, two_zeta, inv_lam, abar) + c2
     x4 = x + h * k3x
     y4 = y + h * k3y
     k4x = y4
-    k4y = accel(x4, y4, u0 + e1, two_zeta, inv_lam, abar)
+    k4y = accel(x4, y4, u0 + e1, two_zeta, inv_lam, abar) + c2
     xn = x + h / 6.0 * (k1x + 2 * k2x + 2 * k3x + k4x)
     yn = y + h / 6.0 * (k1y + 2 * k2y + 2 * k3y + k4y)
     return xn, yn, e1
 
 
 @njit(cache=True)
-def _propagate(m, P, dtau, n, u0, su2, tau_c, two_zeta, inv_lam, abar, x_stop, W):
+def _propagate(m, P, dtau, n, u0, su2, tau_c, two_zeta, inv_lam, abar, x_stop, W, order2):
     """Advance mean ``m`` and covariance ``P`` (in place) by ``dtau``; returns False if
     the mean ran past ``x_stop`` (or went non-finite). ``W``: (3, 3) work array."""
     if dtau <= 0.0:
@@ -97,7 +98,13 @@ def _propagate(m, P, dtau, n, u0, su2, tau_c, two_zeta, inv_lam, abar, x_stop, W
         p10 = h * f10 + h2 * s10 + h3 * t10
         p11 = 1.0 + h * f11 + h2 * s11 + h3 * t11
         p12 = h * f12 + h2 * s12 + h3 * t12
-        xn, yn, en = _rk4(x, y, e, h, u0, a, two_zeta, inv_lam, abar)
+        # second-order filter: E[accel(s)] ~ accel(m) + tr(d2 accel P) / 2, with the
+        # only second derivatives of accel d2/dx2 = 2/lam, d2/de2 = 2 (x + abar),
+        # d2/dxde = 2 U, d2/dyde = 1 (the noise enters through U and U^2)
+        c2 = 0.0
+        if order2:
+            c2 = P[0, 0] * inv_lam + (x + abar) * P[2, 2] + 2.0 * u * P[0, 2] + P[1, 2]
+        xn, yn, en = _rk4(x, y, e, h, u0, a, two_zeta, inv_lam, abar, c2)
         m[0], m[1], m[2] = xn, yn, en
         # W = Phi P
         for j in range(3):
@@ -121,7 +128,8 @@ def _propagate(m, P, dtau, n, u0, su2, tau_c, two_zeta, inv_lam, abar, x_stop, W
 
 @njit(cache=True)
 def trial_loglik(
-    tau, x_obs, n_upd, censor, u0, sigma, tau_c, zeta, lam, abar, r, nsub, cap, innov, sd
+    tau, x_obs, n_upd, censor, u0, sigma, tau_c, zeta, lam, abar, r, nsub, cap, innov, sd,
+    order2,
 ):
     """Log-likelihood of one trial.
 
@@ -169,7 +177,8 @@ def trial_loglik(
                 k_used += 1
             continue
         ok = _propagate(
-            m, P, tau[k] - t_prev, nsub[k], u0, su2, tc, two_zeta, inv_lam, abar, cap, W
+            m, P, tau[k] - t_prev, nsub[k], u0, su2, tc, two_zeta, inv_lam, abar, cap, W,
+            order2,
         )
         t_prev = tau[k]
         if not ok:
@@ -215,7 +224,8 @@ def trial_loglik(
                 P[j, i] = v2
     if censor and n_upd < tau.size and not absorbed:
         ok = _propagate(
-            m, P, tau[n_upd] - t_prev, nsub[n_upd], u0, su2, tc, two_zeta, inv_lam, abar, 2.0, W
+            m, P, tau[n_upd] - t_prev, nsub[n_upd], u0, su2, tc, two_zeta, inv_lam, abar, 2.0, W,
+            order2,
         )
         if ok:
             s = P[0, 0] + r
@@ -225,7 +235,7 @@ def trial_loglik(
     return ll, k_used
 
 
-def loglik_all(arrays, theta, sigma, tau_c_s, r, *, cap, out=None):
+def loglik_all(arrays, theta, sigma, tau_c_s, r, *, cap, out=None, order2=True):
     """Sum of :func:`trial_loglik` over trials. ``arrays``: list of ``(t_s, x_obs,
     n_upd, censor, q, nsub)``; ``theta = (omega, zeta, lam, abar)``; ``tau_c_s`` in s;
     ``out``: optional list of ``(innov, sd)`` buffers per trial."""
@@ -252,6 +262,7 @@ def loglik_all(arrays, theta, sigma, tau_c_s, r, *, cap, out=None):
             float(cap),
             inn,
             sd,
+            bool(order2),
         )
         total += ll
     return total
