@@ -298,16 +298,16 @@ def test_si_route_brackets_the_threshold_and_calibrates():
 @pytest.mark.slow
 def test_interval_coverage_over_seeds():
     # Kalman likelihood, intervals from the observed information, no empirical factor
-    # (interval scale 1.0). 20 seeds (100..119), 7 trials 0.5..1.6 U0*, 2 % OU flow
-    # noise (estimated jointly); 95 % intervals: expected 19 of 20 per parameter;
-    # binomial(20, 0.95): P(X <= 16) = 1.6 %, so >= 17 is required of omega, zeta,
-    # abar, U0* and Q* (omega U0*). lambda's interval under-covers: 160 of 180 fits
-    # (89 %) over the designs of docs/identify.md section 3 (a profile-likelihood
-    # ratio gives the same count: the likelihood is quadratic, the shortfall is the
-    # extended filter's approximation); here 16 of 20 were measured and >= 15 is
-    # required (binomial(20, 0.89): P(X <= 14) = 1.8 %)
+    # (interval scale 1.0). 200 independent seeds (300..499), 7 trials 0.5..1.6 U0*, 2 %
+    # OU flow noise (estimated jointly); 95 % intervals: expected 190 of 200 per
+    # parameter; binomial(200, 0.95): P(X <= 182) = 1.2 %, so >= 183 is required of
+    # every one, lambda included. Measured (docs/identify.md, section 3.3): omega 188,
+    # zeta 188, lambda 187, abar 187, U0* 190 of 200. (The earlier 20-seed block 100..119
+    # gave lambda 16 of 20; the table's designs share their noise streams across noise
+    # levels, so their pooled counts are not independent: docs/identify.md)
     cover = np.zeros(6, int)
-    for seed in range(100, 120):
+    seeds = range(300, 500)
+    for seed in seeds:
         tr = make_trials(np.linspace(0.5, 1.6, 7), 0.02, seed=seed)
         res = identify(tr, FitOptions(sigma=None, n_boot=0, seed=seed))
         assert res.method == "kalman" and res.interval_scale_used == 1.0
@@ -315,8 +315,7 @@ def test_interval_coverage_over_seeds():
             cover[j] += res.lo[k] <= v <= res.hi[k]
         cover[4] += res.u0_star_lo <= U0S <= res.u0_star_hi
         cover[5] += res.omega_u0_star_lo <= TRUTH[0] * U0S <= res.omega_u0_star_hi
-    need = np.array([17, 17, 15, 17, 17, 17])
-    assert np.all(cover >= need), cover
+    assert np.all(cover >= 183), cover
 
 
 @pytest.mark.slow
