@@ -5,7 +5,9 @@ State ``s = (x, y, e)`` in tau units: ``x' = y``, ``y' = accel(x, y, U0 + e)`` (
 model's right-hand side, :func:`valvectl.sim.model.accel`, the one implementation of it),
 ``e`` the OU flow noise ``de = -e/tau_c dtau + sqrt(2/tau_c) s_u dW`` with stationary RMS
 ``s_u = sigma U0``, started from rest ``x = y = 0`` and ``e`` from its stationary law
-(as the simulator's OU). Between frames: fixed-step rk4 of the mean, the covariance
+(as the simulator's OU). Between frames: fixed-step rk4 of the mean, with the
+second-order drift term ``tr(d2 accel P) / 2`` (``order2``; the noise enters through
+``U`` and ``U^2``, so the mean is not the trajectory of the mean flow), the covariance
 through the step's linearisation ``Phi = exp(F h)`` (3rd-order series) plus the OU's
 exact transition variance. A frame updates with the measurement ``x_obs = x + N(0, r)``.
 
@@ -138,7 +140,8 @@ def trial_loglik(
     censor : the frame ``n_upd`` is the first closed one (``log P(x >= cap)``);
     nsub : (n,) int, rk4 substeps of the interval ending at each frame (fixed while
     fitting, so that the likelihood is smooth in omega);
-    innov, sd : (n,) outputs, the standardised innovations and their sd (NaN where none).
+    innov, sd : (n,) outputs, the standardised innovations and their sd (NaN where none);
+    order2 : the mean's second-order drift term (False: the plain extended filter).
 
     Returns (loglik, number of updates).
     """
