@@ -302,9 +302,9 @@ def test_interval_coverage_over_seeds():
     # OU flow noise (estimated jointly); 95 % intervals: expected 190 of 200 per
     # parameter; binomial(200, 0.95): P(X <= 182) = 1.2 %, so >= 183 is required of
     # every one, lambda included. Measured (docs/identify.md, section 3.3): omega 188,
-    # zeta 188, lambda 187, abar 187, U0* 190 of 200. (The earlier 20-seed block 100..119
-    # gave lambda 16 of 20; the table's designs share their noise streams across noise
-    # levels, so their pooled counts are not independent: docs/identify.md)
+    # zeta 188, lambda 187, abar 187, U0* 190, Q* 186 of 200. (The earlier 20-seed block
+    # 100..119 gave lambda 16 of 20, a 1.6 % draw; the table's designs share their noise
+    # streams across noise levels, so their pooled counts are not independent)
     cover = np.zeros(6, int)
     seeds = range(300, 500)
     for seed in seeds:
