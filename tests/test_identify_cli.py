@@ -252,8 +252,14 @@ def test_both_methods_on_the_same_videos(trials_dir, invoke_cli, repo_root):
     out = {}
     for m, extra in (("kalman", ["--bootstrap", "0"]), ("wls", ["--bootstrap", "8"])):
         code, stdout, stderr = invoke_cli(
-            "identify", trials_dir / "trials.csv", "--cone", repo_root / CONE, "--json",
-            "--method", m, *extra,
+            "identify",
+            trials_dir / "trials.csv",
+            "--cone",
+            repo_root / CONE,
+            "--json",
+            "--method",
+            m,
+            *extra,
         )
         assert code == 0, stderr
         out[m] = json.loads(stdout)

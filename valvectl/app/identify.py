@@ -67,15 +67,11 @@ class IdentifyConfig:
         from valvectl.fit.identify import METHODS
 
         if self.method not in METHODS:
-            raise ConfigError(
-                f"option --method = {self.method!r}: expected {' or '.join(METHODS)}"
-            )
+            raise ConfigError(f"option --method = {self.method!r}: expected {' or '.join(METHODS)}")
         if self.interval_scale is not None and not (
             math.isfinite(self.interval_scale) and 1.0 <= self.interval_scale <= 5.0
         ):
-            raise ConfigError(
-                f"option --interval-scale = {self.interval_scale}: expected 1..5"
-            )
+            raise ConfigError(f"option --interval-scale = {self.interval_scale}: expected 1..5")
         for opt, v in (
             ("--geometry-tol", self.geometry_tol),
             ("--formula-tol", self.formula_tol),

@@ -638,8 +638,14 @@ class _KalmanProblem:
     """Prediction-error likelihood of all trials (:mod:`valvectl.fit.kalman_kernel`)
     over the free log parameters and, when estimated, ``log sigma``."""
 
-    def __init__(self, prob: _Problem, opts: FitOptions, sigma_m: float, omega_ref: float,
-                 sigma: float | None):
+    def __init__(
+        self,
+        prob: _Problem,
+        opts: FitOptions,
+        sigma_m: float,
+        omega_ref: float,
+        sigma: float | None,
+    ):
         self.prob = prob
         self.opts = opts
         self.r = sigma_m**2
@@ -671,8 +677,16 @@ class _KalmanProblem:
         from valvectl.fit.kalman_kernel import loglik_all
 
         th, sg = self.split(p)
-        return loglik_all(self.arrays, th, sg, self.opts.tau_c_s, self.r, cap=self.prob.cap,
-                          out=out, order2=self.opts.kalman_second_order)
+        return loglik_all(
+            self.arrays,
+            th,
+            sg,
+            self.opts.tau_c_s,
+            self.r,
+            cap=self.prob.cap,
+            out=out,
+            order2=self.opts.kalman_second_order,
+        )
 
     def bounds(self):
         b = [_LOG_BOUNDS[k] for k in self.free]
@@ -703,11 +717,19 @@ def _kalman_solve(kp: _KalmanProblem, p0):
 
     if p0.size == 0:
         return p0, -nll(p0)
-    sol = minimize(nll, p0, method="Nelder-Mead",
-                   options={"xatol": 1e-5, "fatol": 1e-4, "maxfev": 400 * p0.size,
-                            "adaptive": True})
-    sol2 = minimize(nll, sol.x, method="L-BFGS-B", bounds=list(zip(lo, hi, strict=True)),
-                    options={"eps": 1e-6, "maxiter": 200})
+    sol = minimize(
+        nll,
+        p0,
+        method="Nelder-Mead",
+        options={"xatol": 1e-5, "fatol": 1e-4, "maxfev": 400 * p0.size, "adaptive": True},
+    )
+    sol2 = minimize(
+        nll,
+        sol.x,
+        method="L-BFGS-B",
+        bounds=list(zip(lo, hi, strict=True)),
+        options={"eps": 1e-6, "maxiter": 200},
+    )
     best = sol2 if sol2.fun <= sol.fun else sol
     return np.asarray(best.x, float), -float(best.fun)
 
@@ -774,9 +796,7 @@ def _kalman_stage(prob: _Problem, p1, sigma0: float, sigma_m: float, opts: FitOp
     # observed information over the coordinates not at a bound (a flow noise driven to
     # its lower bound, i.e. none, is held there)
     b = kp.bounds()
-    inner = np.array(
-        [b[i][0] + 1e-2 < p[i] < b[i][1] - 1e-2 for i in range(p.size)], dtype=bool
-    )
+    inner = np.array([b[i][0] + 1e-2 < p[i] < b[i][1] - 1e-2 for i in range(p.size)], dtype=bool)
     cov = np.zeros((p.size, p.size))
     notes = []
     ii = np.flatnonzero(inner)
@@ -989,8 +1009,15 @@ def _sigma_heterogeneity(kp: _KalmanProblem, theta, sigma: float):
     for a in kp.arrays:
 
         def f(ls, a=a):
-            return -loglik_all([a], theta, math.exp(ls), kp.opts.tau_c_s, kp.r, cap=kp.prob.cap,
-                               order2=kp.opts.kalman_second_order)
+            return -loglik_all(
+                [a],
+                theta,
+                math.exp(ls),
+                kp.opts.tau_c_s,
+                kp.r,
+                cap=kp.prob.cap,
+                order2=kp.opts.kalman_second_order,
+            )
 
         f0 = f(math.log(min(max(sigma, math.exp(lo)), math.exp(hi))))
         o = minimize_scalar(f, bounds=(lo, hi), method="bounded", options={"xatol": 1e-3})
@@ -1041,11 +1068,21 @@ def consistency_reasons(res: IdentifyResult, opts: FitOptions) -> list[str]:
     the residuals; this check is what catches it."""
     out = []
     checks = (
-        ("abar", opts.abar_geometry, opts.geometry_tol, "abar from the cone geometry",
-         "cone radius r_b or flow calibration wrong? (a flow-scale error k moves abar "
-         "by ~1/k^2)"),
-        ("omega", opts.omega_formula, opts.formula_tol, "omega from the cone formula",
-         "the cone's elastic data / r_o, the frame rate or the flow calibration wrong?"),
+        (
+            "abar",
+            opts.abar_geometry,
+            opts.geometry_tol,
+            "abar from the cone geometry",
+            "cone radius r_b or flow calibration wrong? (a flow-scale error k moves abar "
+            "by ~1/k^2)",
+        ),
+        (
+            "omega",
+            opts.omega_formula,
+            opts.formula_tol,
+            "omega from the cone formula",
+            "the cone's elastic data / r_o, the frame rate or the flow calibration wrong?",
+        ),
     )
     for k, ref, tol, what, hint in checks:
         if ref is None or k in res.fixed or not (ref > 0):
@@ -1063,9 +1100,7 @@ def consistency_reasons(res: IdentifyResult, opts: FitOptions) -> list[str]:
     return out
 
 
-def _identify_core(
-    trials: list[TrialData], opts: FitOptions, *, progress=None
-) -> IdentifyResult:
+def _identify_core(trials: list[TrialData], opts: FitOptions, *, progress=None) -> IdentifyResult:
     from valvectl.sim.model import Params, equilibria
 
     if not trials:

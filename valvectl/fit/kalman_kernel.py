@@ -130,7 +130,21 @@ def _propagate(m, P, dtau, n, u0, su2, tau_c, two_zeta, inv_lam, abar, x_stop, W
 
 @njit(cache=True)
 def trial_loglik(
-    tau, x_obs, n_upd, censor, u0, sigma, tau_c, zeta, lam, abar, r, nsub, cap, innov, sd,
+    tau,
+    x_obs,
+    n_upd,
+    censor,
+    u0,
+    sigma,
+    tau_c,
+    zeta,
+    lam,
+    abar,
+    r,
+    nsub,
+    cap,
+    innov,
+    sd,
     order2,
 ):
     """Log-likelihood of one trial.
@@ -180,7 +194,18 @@ def trial_loglik(
                 k_used += 1
             continue
         ok = _propagate(
-            m, P, tau[k] - t_prev, nsub[k], u0, su2, tc, two_zeta, inv_lam, abar, cap, W,
+            m,
+            P,
+            tau[k] - t_prev,
+            nsub[k],
+            u0,
+            su2,
+            tc,
+            two_zeta,
+            inv_lam,
+            abar,
+            cap,
+            W,
             order2,
         )
         t_prev = tau[k]
@@ -227,7 +252,18 @@ def trial_loglik(
                 P[j, i] = v2
     if censor and n_upd < tau.size and not absorbed:
         ok = _propagate(
-            m, P, tau[n_upd] - t_prev, nsub[n_upd], u0, su2, tc, two_zeta, inv_lam, abar, 2.0, W,
+            m,
+            P,
+            tau[n_upd] - t_prev,
+            nsub[n_upd],
+            u0,
+            su2,
+            tc,
+            two_zeta,
+            inv_lam,
+            abar,
+            2.0,
+            W,
             order2,
         )
         if ok:
