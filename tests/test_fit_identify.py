@@ -393,3 +393,44 @@ def test_kalman_mean_has_the_flow_noise_drift_of_the_simulator():
         pred[o2] = float(np.mean(xs[-200:]))
     assert abs(pred[True] - mc) < 3 * se, (pred, mc, se)
     assert pred[False] < mc - 8 * se  # the first-order filter misses the drift
+
+
+# ------------------------------------------------------ designs the data cannot support
+def test_flat_data_give_no_intervals_instead_of_a_crash():
+    # a valve that never moves: the likelihood is flat in most directions; the curvature
+    # probe used to step thousands of log units and overflow (OverflowError)
+    t = np.arange(120) / FPS
+    tr = [
+        TrialData("a", t, np.zeros(t.size), 0.5, float("nan")),
+        TrialData("b", t, np.zeros(t.size), 0.9, float("nan")),
+    ]
+    res = identify(tr, FitOptions(method="kalman", n_boot=0))
+    assert res.misfit
+    assert any("only 2 trial(s)" in r for r in res.misfit_reasons), res.misfit_reasons
+    assert any(
+        "not locally quadratic" in r or "could not be computed" in r or "bound" in r
+        for r in res.misfit_reasons
+    ), res.misfit_reasons
+
+
+def test_parameter_run_to_its_bound_has_no_interval_and_says_so():
+    # one trial far below the threshold: zeta and lambda are not determined (they ran to
+    # their bounds); before, their intervals were (bound, bound, bound): "certain"
+    res = identify(make_trials([0.05], 0.0, seed=0), FitOptions(method="kalman", n_boot=0))
+    at_bound = [
+        k for k in ("zeta", "lam") if any(f"{k} ran to the bound" in r for r in res.misfit_reasons)
+    ]
+    assert at_bound, res.misfit_reasons
+    for k in at_bound:
+        assert math.isnan(res.lo[k]) and math.isnan(res.hi[k])
+    assert res.misfit
+
+
+@pytest.mark.parametrize("fractions", [[0.8], [1.5, 1.6], [0.5, 0.6, 0.7, 0.8]])
+def test_designs_that_do_not_bracket_the_threshold_are_reported(fractions):
+    res = identify(make_trials(fractions, 0.0, seed=1), FitOptions(method="kalman", n_boot=0))
+    assert res.misfit
+    if len(fractions) < 3:
+        assert any(f"only {len(fractions)} trial(s)" in r for r in res.misfit_reasons)
+    if math.isfinite(res.u0_star):
+        assert any("an extrapolation" in r for r in res.misfit_reasons), res.misfit_reasons

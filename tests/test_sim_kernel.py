@@ -312,6 +312,10 @@ def test_256_and_512_bit_builds_give_bit_identical_ensembles(tmp_path):
 
     from valvectl._numba_cache import cpu_features
 
+    if cpu_features() is None:  # no AVX-512 (or the user chose the CPU): one width only
+        pytest.skip("both builds would be LLVM's default width on this host")
+    if os.environ.get("NUMBA_CPU_NAME") or os.environ.get("NUMBA_CPU_FEATURES"):
+        pytest.skip("NUMBA_CPU_* set by the user: valvectl does not choose the width")
     u0 = np.array([0.29, 0.3, 0.31])
     here = {}
     for kind in ("ou", "white", "quenched+ou"):
@@ -334,5 +338,4 @@ def test_256_and_512_bit_builds_give_bit_identical_ensembles(tmp_path):
     there = np.load(f)
     for kind, tw in here.items():
         assert np.array_equal(tw, there[kind]), kind
-    # (on a host without AVX-512 both are the default width: the test still runs)
-    assert cpu_features() is None or cpu_features().endswith("-prefer-256-bit")
+    assert cpu_features().endswith("-prefer-256-bit")

@@ -292,7 +292,10 @@ def test_lossless_files_read_back_the_rendered_frames(fmt, name, tmp_path):
     )
     with open_source(path) as src:
         got = np.stack(list(src))
-        assert src.bit_depth == (sc.bit_depth if fmt.startswith("cine") else src.bit_depth)
+        # .cine declares the real depth (12 in a 16-bit word); the other containers
+        # give their word size
+        want = sc.bit_depth if fmt.startswith("cine") else 8 * frames.dtype.itemsize
+        assert src.bit_depth == want
     assert got.dtype == frames.dtype
     np.testing.assert_array_equal(got, frames)
     if sc.bit_depth == 12:

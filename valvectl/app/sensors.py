@@ -88,9 +88,12 @@ def small_pages():
     (nested or concurrent calls: restored when the last one ends)."""
     try:
         from numpy._core.multiarray import _set_madvise_hugepage
-    except ImportError:  # pragma: no cover - NumPy < 2 or a future rename: unchanged
-        yield
-        return
+    except ImportError:  # NumPy 1.x (>= 1.20) has it under numpy.core
+        try:
+            from numpy.core.multiarray import _set_madvise_hugepage
+        except ImportError:  # pragma: no cover - a future rename: unchanged
+            yield
+            return
     with _PAGES_LOCK:
         if _PAGES["depth"] == 0:
             _PAGES["prev"] = _set_madvise_hugepage(False)

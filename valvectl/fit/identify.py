@@ -760,6 +760,10 @@ def _scaled_hessian(f, p):
     w, V = np.linalg.eigh(0.5 * (H0 + H0.T))
     w = np.maximum(np.abs(w), 1e-6 * max(float(np.max(np.abs(w))), 1e-12))
     T = V / np.sqrt(w)  # p = p_hat + T z
+    # a flat direction (no curvature: data that do not see a parameter) would make the
+    # 0.3 probe a step of thousands in log units (exp overflows): cap each axis at 3
+    # (a probe of <= ~1.3 in log units); the back-transform below accounts for it
+    T = T * np.minimum(1.0, 3.0 / np.maximum(np.linalg.norm(T, axis=0), 1e-300))
 
     def g(z):
         return f(p + T @ z)
@@ -807,8 +811,10 @@ def _kalman_stage(prob: _Problem, p1, sigma0: float, sigma_m: float, opts: FitOp
             full[ii] = q
             return -kp.loglik(full)
 
-        H = _scaled_hessian(f, p[ii])
         try:
+            H = _scaled_hessian(f, p[ii])
+            if not np.all(np.isfinite(H)):
+                raise np.linalg.LinAlgError("non-finite curvature")
             w, V = np.linalg.eigh(H)
             if not np.all(w > 0):
                 notes.append(
@@ -817,10 +823,40 @@ def _kalman_stage(prob: _Problem, p1, sigma0: float, sigma_m: float, opts: FitOp
                 )
                 w = np.maximum(w, 1e-12 * max(float(np.max(np.abs(w))), 1.0))
             cov[np.ix_(ii, ii)] = (V / w) @ V.T
-        except np.linalg.LinAlgError:
+        except (np.linalg.LinAlgError, OverflowError, FloatingPointError, ValueError):
             cov[np.ix_(ii, ii)] = np.nan
-            notes.append("the observed information could not be inverted: no intervals")
+            notes.append("the observed information could not be computed: no intervals")
+    # a free parameter driven to its bound has no interval from the curvature: say so
+    for i, k in enumerate(kp.free):
+        if not inner[i]:
+            cov[i, :] = cov[:, i] = np.nan
+            notes.append(
+                f"{k} ran to the bound of its search range ({math.exp(p[i]):.4g}): the "
+                "data do not determine it, and its interval (and those that depend on it) "
+                "is not given"
+            )
     return kp, p, ll, cov, notes
+
+
+def _design_notes(trials, theta, u0s: float) -> list[str]:
+    """What the trial design cannot support: fewer than 3 trials (one noise level and
+    four parameters from one or two curves: the intervals are not to be trusted), or
+    trials that do not bracket the threshold (U0* is then an extrapolation)."""
+    out = []
+    if len(trials) < 3:
+        out.append(
+            f"only {len(trials)} trial(s): too few to identify four parameters and the "
+            "flow noise (use >= 5 trials spanning ~0.5-1.6 U0*)"
+        )
+    u0 = np.array([tr.q / theta[0] for tr in trials], float)
+    if math.isfinite(u0s) and u0.size and (np.all(u0 < u0s) or np.all(u0 > u0s)):
+        side = "below" if np.all(u0 < u0s) else "above"
+        out.append(
+            f"every trial is {side} the fitted threshold U0* = {u0s:.4g}: the threshold "
+            "and its interval are an extrapolation of the model (record trials on both "
+            "sides of it)"
+        )
+    return out
 
 
 def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
@@ -904,7 +940,7 @@ def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
     chi2 = float(allv @ allv)
     chi2_ratio = chi2 / n_in
     chi2_z = (chi2 - n_in) / math.sqrt(2.0 * n_in)
-    reasons = list(notes)
+    reasons = list(notes) + _design_notes(trials, theta, u0s)
     if chi2_z > opts.misfit_z and chi2_ratio > opts.misfit_ratio:
         reasons.append(
             f"the Kalman innovations' mean square is {chi2_ratio:.2f} ({chi2_z:.1f} sd above "
@@ -1223,7 +1259,7 @@ def _identify_core(trials: list[TrialData], opts: FitOptions, *, progress=None) 
     # misfit
     chi2_z = _z(chi2, chi2_b[good])
     chi2_ratio = chi2 / float(np.median(chi2_b[good])) if good.any() else float("nan")
-    reasons = []
+    reasons = _design_notes(trials, theta, u0s)
     if np.isfinite(chi2_z) and chi2_z > opts.misfit_z and chi2_ratio > opts.misfit_ratio:
         reasons.append(
             f"chi2 = {chi2:.4g} is {chi2_ratio:.2f} x the bootstrap's median "
