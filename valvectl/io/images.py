@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import contextlib
 import os
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
@@ -37,40 +37,59 @@ def write_png(path: str | os.PathLike, image: np.ndarray) -> None:
     write_bytes_atomic(path, encode_png(image))
 
 
-def write_avi_mjpg(
-    path: str | os.PathLike, frames: np.ndarray, fps: float, quality: int = 95
+def _write_avi(
+    path: str | os.PathLike,
+    frames: np.ndarray,
+    fps: float,
+    *,
+    codec: str,
+    backend: int,
+    colour: bool = False,
+    quality: float | None = None,
+    check: Callable[[Path, int], None],
 ) -> None:
-    """Grey uint8 frames (n, h, w) -> Motion-JPEG AVI, atomically.
-
-    OpenCV's writer reports no failed write (a full disk gives a silently truncated
-    file), so the finished temporary is read back before it is renamed into place: its
-    header must declare ``n`` frames and ``n`` frames must decode, else ``DataError``
-    and nothing is written (issue 16 item 3)."""
+    """The AVI writers' one body: grey uint8 frames (n, h, w) through an OpenCV
+    ``VideoWriter`` (``codec`` fourcc on ``backend``; ``colour``: frames written as BGR),
+    atomically. OpenCV reports no failed write (a full disk gives a silently truncated
+    file), so ``check(tmp, n)`` reads the finished temporary back and raises
+    ``DataError`` before it is renamed into place (then nothing is written)."""
     import cv2
 
     frames = np.asarray(frames)
     if frames.dtype != np.uint8 or frames.ndim != 3:
-        raise ValueError("MJPG AVI needs grey uint8 frames (n, h, w)")
+        raise ValueError(f"{codec} AVI needs grey uint8 frames (n, h, w)")
     if not 0 < fps <= AVI_MAX_FPS:
         raise ValueError(f"AVI frame rate must be in (0, {AVI_MAX_FPS:g}] frames/s")
     n, h, w = frames.shape
     with atomic_path(path) as tmp, _opencv_silent():
         vw = cv2.VideoWriter(
-            str(tmp),
-            cv2.CAP_FFMPEG,
-            cv2.VideoWriter_fourcc(*"MJPG"),
-            float(fps),
-            (w, h),
-            isColor=False,
+            str(tmp), backend, cv2.VideoWriter_fourcc(*codec), float(fps), (w, h), isColor=colour
         )
         if not vw.isOpened():
-            raise DataError("OpenCV could not open an MJPG AVI writer", path=path)
+            raise DataError(f"OpenCV could not open an {codec} AVI writer", path=path)
         try:
-            vw.set(cv2.VIDEOWRITER_PROP_QUALITY, quality)
+            if quality is not None:
+                vw.set(cv2.VIDEOWRITER_PROP_QUALITY, quality)
             for f in frames:
-                vw.write(np.ascontiguousarray(f))
+                f = np.ascontiguousarray(f)
+                vw.write(cv2.cvtColor(f, cv2.COLOR_GRAY2BGR) if colour else f)
         finally:
             vw.release()
+        check(Path(tmp), n)
+
+
+def write_avi_mjpg(
+    path: str | os.PathLike, frames: np.ndarray, fps: float, quality: int = 95
+) -> None:
+    """Grey uint8 frames (n, h, w) -> Motion-JPEG AVI (OpenCV's FFmpeg writer),
+    atomically. Read back before it is renamed into place: its header must declare
+    ``n`` frames and ``n`` frames must be stored, else ``DataError`` and nothing is
+    written (issue 16 item 3). (This backend ignores ``quality``: every quality gives
+    the same file; :func:`write_avi_mjpg_quality` honours it. Kept as it is because the
+    sample data's bytes depend on it.)"""
+    import cv2
+
+    def check(tmp, n):
         declared, decoded = count_video_frames(tmp)
         if declared != n or decoded != n:
             raise DataError(
@@ -79,6 +98,10 @@ def write_avi_mjpg(
                 "written and an earlier file at this path is unchanged",
                 path=path,
             )
+
+    _write_avi(
+        path, frames, fps, codec="MJPG", backend=cv2.CAP_FFMPEG, quality=quality, check=check
+    )
 
 
 def count_video_frames(path: str | os.PathLike) -> tuple[int, int]:
@@ -136,42 +159,25 @@ def write_avi_lossless(path: str | os.PathLike, frames: np.ndarray, fps: float) 
     frame bit for bit), else ``DataError`` and nothing is written."""
     import cv2
 
-    frames = np.asarray(frames)
-    if frames.dtype != np.uint8 or frames.ndim != 3:
-        raise ValueError("FFV1 AVI needs grey uint8 frames (n, h, w)")
-    if not 0 < fps <= AVI_MAX_FPS:
-        raise ValueError(f"AVI frame rate must be in (0, {AVI_MAX_FPS:g}] frames/s")
-    n, h, w = frames.shape
-    with atomic_path(path) as tmp, _opencv_silent():
-        vw = cv2.VideoWriter(
-            str(tmp),
-            cv2.CAP_FFMPEG,
-            cv2.VideoWriter_fourcc(*"FFV1"),
-            float(fps),
-            (w, h),
-            isColor=False,
-        )
-        if not vw.isOpened():
-            raise DataError("OpenCV could not open an FFV1 AVI writer", path=path)
-        try:
-            for f in frames:
-                vw.write(np.ascontiguousarray(f))
-        finally:
-            vw.release()
-        declared, stored = count_video_frames(tmp)
+    first_in = np.asarray(frames)[0] if len(frames) else None
+
+    def check(tmp, n):
+        _declared, stored = count_video_frames(tmp)
         cap = cv2.VideoCapture(str(tmp), cv2.CAP_FFMPEG)
         ok, first = cap.read()
         cap.release()
         if (
             stored != n
             or not ok
-            or not np.array_equal(first[..., 0] if first.ndim == 3 else first, frames[0])
+            or not np.array_equal(first[..., 0] if first.ndim == 3 else first, first_in)
         ):
             raise DataError(
                 f"could not write the lossless video: {stored} of {n} frames stored, or "
                 "the first frame does not read back; nothing was written",
                 path=path,
             )
+
+    _write_avi(path, frames, fps, codec="FFV1", backend=cv2.CAP_FFMPEG, check=check)
 
 
 def write_avi_mjpg_quality(
@@ -185,34 +191,24 @@ def write_avi_mjpg_quality(
     ``DataError`` and nothing is written."""
     import cv2
 
-    frames = np.asarray(frames)
-    if frames.dtype != np.uint8 or frames.ndim != 3:
-        raise ValueError("MJPG AVI needs grey uint8 frames (n, h, w)")
-    if not 0 < fps <= AVI_MAX_FPS:
-        raise ValueError(f"AVI frame rate must be in (0, {AVI_MAX_FPS:g}] frames/s")
     if not 1 <= quality <= 100:
         raise ValueError("JPEG quality must be in 1..100")
-    n, h, w = frames.shape
-    with atomic_path(path) as tmp, _opencv_silent():
-        vw = cv2.VideoWriter(
-            str(tmp),
-            cv2.CAP_OPENCV_MJPEG,
-            cv2.VideoWriter_fourcc(*"MJPG"),
-            float(fps),
-            (w, h),
-            isColor=True,
-        )
-        if not vw.isOpened():
-            raise DataError("OpenCV could not open its MJPG AVI writer", path=path)
-        try:
-            vw.set(cv2.VIDEOWRITER_PROP_QUALITY, float(quality))
-            for f in frames:
-                vw.write(cv2.cvtColor(np.ascontiguousarray(f), cv2.COLOR_GRAY2BGR))
-        finally:
-            vw.release()
-        declared, stored = count_video_frames(tmp)
+
+    def check(tmp, n):
+        _declared, stored = count_video_frames(tmp)
         if stored != n:
             raise DataError(
                 f"could not write the video: {stored} of {n} frames stored; nothing was written",
                 path=path,
             )
+
+    _write_avi(
+        path,
+        frames,
+        fps,
+        codec="MJPG",
+        backend=cv2.CAP_OPENCV_MJPEG,
+        colour=True,
+        quality=float(quality),
+        check=check,
+    )
