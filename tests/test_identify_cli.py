@@ -120,6 +120,11 @@ def test_identify_end_to_end_json_and_h5(trials_dir, invoke_cli, repo_root, tmp_
         f.visititems(units)
         assert f["identify/trials/000/t"].attrs["units"] == "s"
         assert f["identify/estimate"].shape == (4,)
+        # the Kalman method's per-trial flow noises and the one-noise test's p-value
+        sig = f["identify/sigma_trial"][()]
+        assert sig.shape == (len(d["per_trial"]),)
+        np.testing.assert_allclose(sig, d["sigma_trials"], rtol=1e-12)
+        assert f["identify"].attrs["one_noise_p"] == pytest.approx(d["one_noise_p"])
     from valvectl.io.identify_h5 import read_identify
 
     r = read_identify(out)

@@ -83,8 +83,20 @@ def write_identify(
             "x_minus_model": ([t.x_minus_model for t in f_.trials], "1"),
             "rms": ([t.rms for t in f_.trials], "1"),
         }
+        if f_.sigma_trials is not None and len(f_.sigma_trials) == n:
+            # kalman: each trial's own ML flow noise (relative RMS, parameters held), the
+            # per-trial side of the one-noise test (attribute one_noise_p)
+            cols["sigma_trial"] = (list(f_.sigma_trials), "1")
         for k, (v, u) in cols.items():
             put(g, k, np.asarray(v, float), units=u).dims[0].attach_scale(tr)
+        set_attrs(
+            g,
+            {
+                "one_noise_p": float(f_.one_noise_p),
+                "sigma": float(f_.sigma),
+                "sigma_estimated": bool(f_.sigma_estimated),
+            },
+        )
         for k in ("closed", "misfit"):
             put(
                 g,
