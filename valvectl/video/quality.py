@@ -16,6 +16,7 @@ from valvectl.video.segment import (
     FLAG_LEVEL_EXTRAPOLATED,
     FLAG_LOW_CONTRAST,
     FLAG_NAMES,
+    FLAG_OBJECT,
     FLAG_REJECTED,
     FLAG_ROI_EDGE,
     FLAG_SATURATED,
@@ -33,6 +34,8 @@ WHY = {
     FLAG_REJECTED: "many separate bright/dark spots rejected near the orifice",
     FLAG_LEVEL_EXTRAPOLATED: "orifice level extrapolated (a slit without core while the "
     "backlight and the shell drift apart)",
+    FLAG_OBJECT: "tracers or bubbles on the orifice edge (their pixels take the previous "
+    "frame's coverage: the area there is a guess)",
 }
 
 

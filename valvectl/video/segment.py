@@ -384,11 +384,12 @@ def build_model(
 FLAG_FRAME_EDGE = 1  # the orifice touches the frame's edge (cut: area not reliable)
 FLAG_ROI_EDGE = 2  # the orifice reaches the ROI's edge or the rim of the region
 #                          where it may be (it moved / grew out: area cut)
-FLAG_SATURATED = 4  # saturated pixels in the edge band
+FLAG_SATURATED = 4  # saturated pixels in the edge band or the shell that sets its level
 FLAG_GLARE = 8  # the shell beside the edge is much brighter / darker (glare)
 FLAG_LOW_CONTRAST = 16  # low orifice-shell contrast on part of the edge band
 FLAG_REJECTED = 32  # many separate components rejected (false detections)
 FLAG_LEVEL_EXTRAPOLATED = 64  # orifice level extrapolated > 2% (no orifice core, drift)
+FLAG_OBJECT = 128  # tracers / bubbles (beyond the shell level) in-painted on the edge band
 FLAG_NAMES = {
     FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
     FLAG_ROI_EDGE: "orifice_leaves_roi",
@@ -397,6 +398,7 @@ FLAG_NAMES = {
     FLAG_LOW_CONTRAST: "low_edge_contrast",
     FLAG_REJECTED: "many_rejected_components",
     FLAG_LEVEL_EXTRAPOLATED: "orifice_level_extrapolated",
+    FLAG_OBJECT: "object_on_edge",
 }
 
 LEARN_EVERY = 1  # frames between shell-model updates (unless the area moves)
@@ -422,6 +424,9 @@ RATIO_FIT_N = 60  # frames with an orifice core whose level trend is extrapolate
 RATIO_FLAG = 0.02  # extrapolated orifice level this far from the last measured: flag
 KEEP_NEAR_PEAK = False  # also keep separate components near the orifice at its level
 REJECT_FLAG_N = 3  # rejected components in a frame that raise FLAG_REJECTED
+OBJECT_FLAG_FRAC = 0.03  # in-painted object pixels on the band / area that raise
+#                          FLAG_OBJECT (their coverage is the previous frame's: the
+#                          error grew as ~0.1-0.2 x this fraction, battery tracers_big)
 LEARN_THREAD = True  # update the shell model in a worker thread beside the frame's rest
 LEARN_THREAD_MIN_PX = 60000  # ... on ROIs of at least this many pixels (at 176x175
 #                          no gain: the Python part of the calls holds the GIL)
@@ -979,11 +984,19 @@ class Segmenter:
         near = cv2.bitwise_and(tracer, dil)
         cthr = None
         tr_mask = None
+        n_obj = 0
         if cv2.countNonZero(near):
             # tracers / specks at the orifice (beyond the shell level): their pixels take
             # the previous frame's coverage (the tracer moves, the orifice barely does
             # between frames; spatial in-painting for the first frame)
             tr_mask = cv2.dilate(near, self.k1)
+            # objects (not single noise pixels): the tracer pixels that survive an
+            # opening by 3x3, with the in-painting's 1 px halo
+            obj = cv2.morphologyEx(near, cv2.MORPH_OPEN, self.k1)
+            if cv2.countNonZero(obj):
+                obj = cv2.dilate(obj, self.k1)
+            else:
+                obj = None
             cthr = cr.copy()
             if self.prev_cov is not None:
                 cv2.copyTo(self.prev_cov[wsl], tr_mask, cthr)
@@ -1106,6 +1119,8 @@ class Segmenter:
         if cthr is not None:
             t_b = tr_mask.ravel().take(iw) > 0
             c[t_b] = cthr.ravel().take(iw)[t_b]
+            if obj is not None:
+                n_obj = int(np.count_nonzero(obj.ravel().take(iw)))
         c = np.clip(c, np.float32(CLIP_LO), np.float32(CLIP_HI))
         covw = cov[wsl]
         covw[...] = ero
@@ -1120,12 +1135,17 @@ class Segmenter:
         ib = (slice(by, by + bh), slice(bx, bx + bw))
         crop_b = crop_w[ib]
         dil_b = dil[ib]
-        mn, mx, _, _ = cv2.minMaxLoc(crop_b, mask=dil_b)
+        # saturation in the band or among the shell pixels that set its local level A
+        # (within the box half-width of the band: a clipped glare spot beside the edge
+        # biases A without a clipped band pixel)
+        crop_s = crop_w[sub]
+        mn, mx, _, _ = cv2.minMaxLoc(crop_s)
         if mn <= 0 or mx >= vmax:
             sat = cv2.bitwise_or(
-                cv2.compare(crop_b, vmax, cv2.CMP_GE), cv2.compare(crop_b, 0, cv2.CMP_LE)
+                cv2.compare(crop_s, vmax, cv2.CMP_GE), cv2.compare(crop_s, 0, cv2.CMP_LE)
             )
-            if cv2.countNonZero(cv2.bitwise_and(sat, dil_b)) > max(3, 0.002 * nb):
+            reach = cv2.dilate(dil[sub], np.ones(self.box, np.uint8))
+            if cv2.countNonZero(cv2.bitwise_and(sat, reach)) > max(3, 0.002 * nb):
                 flags |= FLAG_SATURATED
         # glare: the shell beside the edge far above its smooth level, or orifice pixels
         # beyond the orifice level (a specular spot taken for the orifice)
@@ -1140,6 +1160,8 @@ class Segmenter:
         n_glare += int(np.count_nonzero(glare_b & (on_b == 0)))
         if n_glare > max(3, 0.01 * nb):
             flags |= FLAG_GLARE
+        if n_obj > OBJECT_FLAG_FRAC * max(area, 1.0):
+            flags |= FLAG_OBJECT
         lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (self.sgn * D0r.ravel().take(iw) < fl)
         if np.count_nonzero(lowc) > 0.1 * nb:
             flags |= FLAG_LOW_CONTRAST
