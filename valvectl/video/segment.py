@@ -1133,7 +1133,6 @@ class Segmenter:
         if cv2.countNonZero(cv2.bitwise_and(filled, self.roi_px[wsl])):
             flags |= FLAG_ROI_EDGE
         ib = (slice(by, by + bh), slice(bx, bx + bw))
-        crop_b = crop_w[ib]
         dil_b = dil[ib]
         # saturation in the band or among the shell pixels that set its local level A
         # (within the box half-width of the band: a clipped glare spot beside the edge
