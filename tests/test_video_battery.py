@@ -17,10 +17,11 @@ from valvectl.synth.video_battery import (
     worst_table,
 )
 from valvectl.video.analyze import analyze
-from valvectl.video.quality import cf_attrs, warnings
+from valvectl.video.quality import cf_attrs, warnings, with_reference_flags
 from valvectl.video.segment import (
     FLAG_GLARE,
     FLAG_LEVEL_EXTRAPOLATED,
+    FLAG_OBJECT,
     FLAG_ROI_EDGE,
     FLAG_SATURATED,
 )
@@ -113,6 +114,25 @@ def test_score_counts_nan_as_full_error_and_cf_attrs_are_consistent():
     at = cf_attrs()
     assert len(at["flag_meanings"].split()) == at["flag_masks"].size
     assert np.all(at["flag_masks"] & (at["flag_masks"] - 1) == 0)  # one bit each
+
+
+def test_reference_frame_takes_the_scene_flags_of_its_neighbour():
+    q = np.array([0, FLAG_GLARE | FLAG_OBJECT, 0, FLAG_SATURATED], np.uint8)
+    frame = np.array([10, 11, 12, 13])
+    out = with_reference_flags(frame, q, 10)
+    assert out.tolist() == [FLAG_GLARE, FLAG_GLARE | FLAG_OBJECT, 0, FLAG_SATURATED]
+    assert q[0] == 0  # the input is not modified
+    assert with_reference_flags(frame, q, 13).tolist() == q.tolist()  # the last: previous
+    assert with_reference_flags(frame, q, 99).tolist() == q.tolist()  # not analysed
+
+
+def test_saturating_glare_reference_frame_is_flagged():
+    # seed 151896: every frame but the reference (+3 % off) was flagged
+    truth, frames = render_condition("glare_saturating", 151896)
+    res = analyze(ArraySource(frames))
+    assert res.quality[0] & (FLAG_SATURATED | FLAG_GLARE)
+    a = truth.area_px2
+    assert abs(res.area_px2[0] - a[0]) / a[0] > 0.02  # it is off
 
 
 @pytest.mark.slow
@@ -399,13 +419,12 @@ def test_motion_blur_during_the_collapse_close_to_the_limits():
     assert ok["area_rms"] <= AREA_RMS and ok["area_max"] <= AREA_MAX, ok
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 13 item 2: 28 opaque tracers of radius 4.3 px (seed 151611) cut the "
-    "slit by up to 16 %, unflagged",
-)
 def test_big_tracers_measured_or_flagged():
+    # 28 opaque tracers of radius 4.3 px (seed 151611) cut the slit by up to 16 %: those
+    # frames carry FLAG_OBJECT (they did not before it), the rest is within the limits
     r = run_condition("tracers_big", 151611)
+    assert r["area_rms"] > AREA_RMS  # the tracers do corrupt the measurement ...
+    assert r["warnings"] > 0 and r["flagged"] > 0.1  # ... and the user is told
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
 
 
@@ -431,13 +450,23 @@ def test_orifice_touching_the_frame_edge_is_refused_or_flagged(seed):
     assert np.all(rel[res.quality[sel] == 0] <= AREA_MAX)
 
 
+def test_bubbles_on_the_slit_are_flagged():
+    # seed 1: bright bubbles beside the slit taken for orifice (+30-110 %), dark ones
+    # in-painted; before FLAG_OBJECT frames 93-102 carried no flag
+    r = run_condition("bubbles", 1)
+    assert r["area_max"] > 0.2  # the bubbles do corrupt the slit frames ...
+    assert r["warnings"] > 0  # ... and the user is told
+    assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 13 item 2: bright bubbles beside the slit are taken for orifice on "
-    "frames that carry no flag (docs/video-analysis.md 'Robustness battery')",
+    reason="issue 13: a bright bubble on the edge of the *open* orifice (seed 2, frames "
+    "0-16, the reference included) is taken for orifice, +1.3-2.8 %, unflagged (only "
+    "blobs on an orifice without core are flagged)",
 )
-def test_bubbles_measured_or_flagged():
-    r = run_condition("bubbles", 1)
+def test_bubbles_on_the_open_orifice_measured_or_flagged():
+    r = run_condition("bubbles", 2)
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
 
 

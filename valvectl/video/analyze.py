@@ -20,6 +20,7 @@ from valvectl.errors import DataError
 from valvectl.video import roi as roi_mod
 from valvectl.video.area import DS_SMOOTH_PX, symmetric_difference, union_box
 from valvectl.video.closure import Closure, detect_closure
+from valvectl.video.quality import with_reference_flags
 from valvectl.video.segment import (
     STATUS_CLOSED,
     STATUS_OK,
@@ -369,7 +370,7 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
         reasons=dict(reasons),
         setup=setup,
         fps=fps,
-        quality=np.asarray(quals, np.uint8),
+        quality=with_reference_flags(frame, np.asarray(quals, np.uint8), setup.reference_frame),
         closure=detect_closure(t, frame, area, dS, setup.s_ref_px2, closed_frac=closed_frac),
         kept=kept,
         decoding_stopped=stopped[0] if stopped else None,

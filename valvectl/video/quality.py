@@ -39,6 +39,30 @@ WHY = {
 }
 
 
+#: flags of the scene around the edge (not of the frame's own orifice): the reference frame
+#: takes them from its neighbour too (:func:`with_reference_flags`)
+SCENE_FLAGS = FLAG_SATURATED | FLAG_GLARE | FLAG_LOW_CONTRAST
+
+
+def with_reference_flags(frame: np.ndarray, quality: np.ndarray, reference_frame: int):
+    """``quality`` with the reference frame's :data:`SCENE_FLAGS` or-ed with those of the
+    next analysed frame (the previous one if it is the last).
+
+    The reference is measured with the initial shell model (a plane through the shell it
+    shows); the next frame is the first one measured with the shell learned from the
+    reference itself, which shows a glare spot or clipping beside the edge that the
+    initial model smooths over: the scene is the same one frame later (battery
+    ``glare_saturating``: the reference was the only unflagged frame, +3 % off)."""
+    q = np.array(quality, np.uint8)
+    hit = np.flatnonzero(np.asarray(frame) == reference_frame)
+    if q.size < 2 or not hit.size:
+        return q
+    i = int(hit[0])
+    j = i + 1 if i + 1 < q.size else i - 1
+    q[i] |= q[j] & SCENE_FLAGS
+    return q
+
+
 def cf_attrs() -> dict:
     """CF attributes of ``/video/quality`` (bit flags: ``flag_masks``)."""
     bits = sorted(FLAG_NAMES)

@@ -389,7 +389,7 @@ FLAG_GLARE = 8  # the shell beside the edge is much brighter / darker (glare)
 FLAG_LOW_CONTRAST = 16  # low orifice-shell contrast on part of the edge band
 FLAG_REJECTED = 32  # many separate components rejected (false detections)
 FLAG_LEVEL_EXTRAPOLATED = 64  # orifice level extrapolated > 2% (no orifice core, drift)
-FLAG_OBJECT = 128  # tracers / bubbles (beyond the shell level) in-painted on the edge band
+FLAG_OBJECT = 128  # tracers / bubbles on the edge band (in-painted, or a blob on a slit)
 FLAG_NAMES = {
     FLAG_FRAME_EDGE: "orifice_touches_frame_edge",
     FLAG_ROI_EDGE: "orifice_leaves_roi",
@@ -427,6 +427,9 @@ REJECT_FLAG_N = 3  # rejected components in a frame that raise FLAG_REJECTED
 OBJECT_FLAG_FRAC = 0.03  # in-painted object pixels on the band / area that raise
 #                          FLAG_OBJECT (their coverage is the previous frame's: the
 #                          error grew as ~0.1-0.2 x this fraction, battery tracers_big)
+WIDE_FLAG_RUN = 3  # consecutive frames with a blob wider than the band on an orifice
+#                          without core that raise FLAG_OBJECT (the battery's clean
+#                          closures pass through that width in 1-2 frames)
 LEARN_THREAD = True  # update the shell model in a worker thread beside the frame's rest
 LEARN_THREAD_MIN_PX = 60000  # ... on ROIs of at least this many pixels (at 176x175
 #                          no gain: the Python part of the calls holds the GIL)
@@ -556,6 +559,7 @@ class Segmenter:
         self._lbox = None  # ... of the last frame with an orifice
         self._n_closed = 0  # consecutive closed frames
         self.n_full = 0  # frames measured again on the whole ROI
+        self._wide_run = 0  # consecutive frames with a blob wider than the band, no core
         self._executor = None  # the shell model's update thread (LEARN_THREAD)
         self._fut = None
         self.ratio_extrapolated = 0.0  # |extrapolated - last measured ratio|
@@ -936,6 +940,7 @@ class Segmenter:
         self._prev_open = False
         self._pbox = None
         self._n_closed += 1
+        self._wide_run = 0
         if learn and (self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0):
             self._learn(cf, g_s, None, win)
             self._learn_n, self._learn_area = self._n, 0.0
@@ -1159,7 +1164,15 @@ class Segmenter:
         n_glare += int(np.count_nonzero(glare_b & (on_b == 0)))
         if n_glare > max(3, 0.01 * nb):
             flags |= FLAG_GLARE
-        if n_obj > OBJECT_FLAG_FRAC * max(area, 1.0):
+        # a blob wider than the band on an orifice without core (a bright bubble on a
+        # slit, taken for orifice): pieces survive the erosion by the band while the
+        # erosion by band + 2 is empty; a closing orifice passes through that width in
+        # a frame or two, a blob stays
+        if n_core == 0 and cv2.countNonZero(ero):
+            self._wide_run += 1
+        else:
+            self._wide_run = 0
+        if n_obj > OBJECT_FLAG_FRAC * max(area, 1.0) or self._wide_run >= WIDE_FLAG_RUN:
             flags |= FLAG_OBJECT
         lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (self.sgn * D0r.ravel().take(iw) < fl)
         if np.count_nonzero(lowc) > 0.1 * nb:
