@@ -1170,6 +1170,8 @@ class Segmenter:
         # a frame or two, a blob stays
         if n_core == 0 and cv2.countNonZero(ero):
             self._wide_run += 1
+        elif n_core == 0:  # a blob narrowing below the band's width for a frame
+            self._wide_run = max(self._wide_run - 1, 0)
         else:
             self._wide_run = 0
         if n_obj > OBJECT_FLAG_FRAC * max(area, 1.0) or self._wide_run >= WIDE_FLAG_RUN:
