@@ -256,6 +256,7 @@ def analyze(
     try:
         return _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac)
     finally:
+        seg.close()
         cv2.setNumThreads(n_threads)
 
 

@@ -31,7 +31,7 @@ the list of its pixels):
 
 from __future__ import annotations
 
-from concurrent.futures import ThreadPoolExecutor, wait
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -562,6 +562,7 @@ class Segmenter:
         self._wide_run = 0  # consecutive frames with a blob wider than the band, no core
         self._executor = None  # the shell model's update thread (LEARN_THREAD)
         self._fut = None
+        self._B_before = None  # B before the running update (restored if it fails)
         self.ratio_extrapolated = 0.0  # |extrapolated - last measured ratio|
         edges = model.frame_edges
         self.edge_px = np.zeros(model.shape, np.uint8)
@@ -915,9 +916,10 @@ class Segmenter:
                 self.n_full += 1
                 res = self._measure(crop, g_s, g_o, (0, 0, self.w, self.h))
         except BaseException:
-            if self._fut is not None:  # no update left running
-                wait([self._fut])
-                self._fut = None
+            try:  # no update left running (a failed one is discarded: B restored)
+                self.sync()
+            except BaseException:  # noqa: BLE001 - this frame's own error is raised
+                pass
             raise
         return res
 
@@ -927,7 +929,27 @@ class Segmenter:
         this frame needs the model); re-raises its exception."""
         if self._fut is not None:
             fut, self._fut = self._fut, None
-            fut.result()
+            try:
+                fut.result()
+            except BaseException:
+                # the update wrote a copy of B in place: discard the half-written copy,
+                # so the frames after this one are measured with the model as it was
+                self.B = self._B_before
+                raise
+            finally:
+                self._B_before = None
+
+    def close(self) -> None:
+        """Wait for a running shell-model update (its failure is not raised: no frame
+        was measured with it) and stop the update thread. The segmenter may still be
+        called afterwards (the thread is restarted when needed)."""
+        try:
+            self.sync()
+        except Exception:  # noqa: BLE001 - no measured frame depends on the last update
+            pass
+        if self._executor is not None:
+            self._executor.shutdown(wait=True)
+            self._executor = None
 
     def _pool(self):
         if self._executor is None:
@@ -1030,6 +1052,7 @@ class Segmenter:
             and self._n - self._learn_n >= LEARN_EVERY
             and self.h * self.w >= LEARN_THREAD_MIN_PX
         ):
+            self._B_before = B_old
             self.B = B_old.copy()
             k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
             self._fut = self._pool().submit(self._learn, cf, g_s, filled, win, k)
