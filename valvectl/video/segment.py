@@ -406,6 +406,8 @@ LEARN_MAX_C = 0.85  # only pixels below this smoothed coverage (not seeds), not
 GROW_LEVEL = 0.2  # detection: above this near a seed
 SEED_LEVEL = 0.85  # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12  # ... or a thin ridge (top-hat) above this
+RIDGE_IN_MASK = True  # ridge crests below GROW_LEVEL are in the mask (faint blurred arms)
+RIDGE_SIGMA = 1.9  # px: edge blur beyond which the ridge levels scale as 1 / sigma
 EXTRAP_LINEAR = True  # first-order (plane) extrapolation of the shell level
 EXTRAP_HALF = True  # extrapolate on a 2x coarser grid (4x fewer pixels)
 EXTRAP_ALL = True  # every extrapolation covers all unseen pixels (only near the
@@ -486,6 +488,11 @@ class Segmenter:
         sig0 = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         kr = max(5, 2 * int(np.ceil(2.0 * sig0)) + 1)  # ridge top-hat: wider than a slit
         self.kr = np.ones((kr, kr), np.uint8)
+        # ridge test under strong blur: a slit arm of width w has its blurred peak at
+        # ~w / (2.5 sigma): the levels scale down as 1 / sigma beyond RIDGE_SIGMA px
+        # (the smoothing grows with sigma / 2 against the sensor noise)
+        self.ridge_k = min(1.0, RIDGE_SIGMA / sig0) if RIDGE_IN_MASK else 1.0
+        self.ridge_s = max(0.8, 0.5 * sig0) if RIDGE_IN_MASK else 0.8
         sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         self.grow = int(np.ceil(2.0 * sig + 1.0))  # detection grows this far from seeds
         rs = int(np.ceil(2.5 * sig + 2.0))  # learning stays this far from seeds
@@ -678,7 +685,14 @@ class Segmenter:
         self._seeds = np.zeros_like(det)
         if not cv2.countNonZero(det):
             return det
-        x, y, w, h = cv2.boundingRect(det)
+        if self.ridge_k < 1.0:  # faint arms beyond the box of the detection level
+            x, y, w, h = cv2.boundingRect(
+                cv2.bitwise_and(
+                    cv2.compare(cr, 0.5 * DETECT_LEVEL * self.ridge_k, cv2.CMP_GT), allowed
+                )
+            )
+        else:
+            x, y, w, h = cv2.boundingRect(det)
         p = self.grow + 3
         hh, ww = det.shape
         x0, y0 = max(x - p, 0), max(y - p, 0)
@@ -686,19 +700,28 @@ class Segmenter:
         sub = (slice(y0, y1), slice(x0, x1))
         c = cr[sub]
         seeds = cv2.compare(c, SEED_LEVEL, cv2.CMP_GT)
-        cs = cv2.GaussianBlur(c, (0, 0), 0.8)
+        cs = cv2.GaussianBlur(c, (0, 0), self.ridge_s)
         th = cv2.subtract(cs, cv2.morphologyEx(cs, cv2.MORPH_OPEN, self.kr))
         ridge = cv2.bitwise_and(
-            cv2.compare(th, RIDGE_LEVEL, cv2.CMP_GT),
-            cv2.compare(cs, 0.5 * DETECT_LEVEL, cv2.CMP_GT),
+            cv2.compare(th, RIDGE_LEVEL * self.ridge_k, cv2.CMP_GT),
+            cv2.compare(cs, 0.5 * DETECT_LEVEL * self.ridge_k, cv2.CMP_GT),
         )
         # the ridge's crest only (not its shoulders): near the local maximum of the top-hat
         crest = cv2.compare(th, cv2.multiply(cv2.dilate(th, self.k1), 0.7), cv2.CMP_GE)
         ridge = cv2.bitwise_and(ridge, crest)
-        seeds = cv2.bitwise_and(cv2.bitwise_or(seeds, ridge), det[sub])
+        if RIDGE_IN_MASK:
+            # a crest below the detection level (an arm narrower than the blur: its
+            # peak coverage ~ width / (2.5 sigma) < GROW_LEVEL) is itself part of the
+            # mask, so that the band around it holds its blurred coverage
+            ridge = cv2.bitwise_and(ridge, allowed[sub])
+            seeds = cv2.bitwise_or(cv2.bitwise_and(seeds, det[sub]), ridge)
+        else:
+            seeds = cv2.bitwise_and(cv2.bitwise_or(seeds, ridge), det[sub])
         near = cv2.dilate(seeds, self.kg)
         out = np.zeros_like(det)
         out[sub] = cv2.bitwise_and(det[sub], near)
+        if RIDGE_IN_MASK:
+            out[sub] = cv2.bitwise_or(out[sub], seeds)
         self._seeds[sub] = seeds
         return out
 
