@@ -38,6 +38,7 @@ import numpy as np
 
 DETECT_LEVEL = 0.3  # detection threshold on the rough coverage
 TRACER_LEVEL = -0.2  # pixels beyond the shell level by this much are tracers / specks
+TRACER_NOISE_K = 4.5  # ... and by this many noise sigmas (per frame)
 CLIP_LO, CLIP_HI = -0.5, 1.5
 
 A_REFRESH_FRAMES = 8  # the local shell-level map is recomputed at least this often
@@ -232,6 +233,7 @@ class LevelModel:
     edge_sigma_px: float = float("nan")  # measured edge blur (Gaussian sigma, px)
     frame_edges: tuple[bool, bool, bool, bool] = (False, False, False, False)
     # which ROI sides (left, top, right, bottom) are the frame's edges
+    noise_grey: float = float("nan")  # sensor noise of the reference's shell (grey levels)
 
     @property
     def shape(self):
@@ -360,6 +362,10 @@ def build_model(
         idx = idx[:: idx.size // 1500]
     gain_ref = float(f.ravel()[idx].mean()) if idx.size else 1.0
     core_u8 = (core & ero).astype(np.uint8)
+    # sensor noise: MAD of the horizontal differences of neighbouring shell pixels / sqrt 2
+    pair = shell_ok[:, 1:] & shell_ok[:, :-1]
+    dx = np.abs(np.diff(f, axis=1))[pair]
+    noise = float(1.4826 * np.median(dx) / np.sqrt(2.0)) if dx.size >= 100 else float("nan")
     return LevelModel(
         shell_ref=shell_ref,
         orif_ref=orif_ref,
@@ -377,6 +383,7 @@ def build_model(
         gain_ref_vals=f.ravel()[idx].astype(np.float32),
         edge_sigma_px=edge_sigma_px,
         frame_edges=tuple(bool(e) for e in frame_edges),
+        noise_grey=noise,
     )
 
 
@@ -516,6 +523,13 @@ class Segmenter:
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
         self.floor = 0.25 * model.contrast
+        # per-frame tracer test: beyond the shell level by TRACER_LEVEL, and by
+        # TRACER_NOISE_K noise sigmas (at 11 grey levels of noise -0.2 took ~1 % of the
+        # shell pixels for tracers: their halos out of the shell level biased it)
+        nz = model.noise_grey / max(model.contrast, 1e-9)
+        self.tracer_lv = TRACER_LEVEL
+        if np.isfinite(nz):
+            self.tracer_lv = min(TRACER_LEVEL, -TRACER_NOISE_K * nz)
         self._zeros = np.zeros(model.shape, np.float32)
         self._zmask = np.zeros(model.shape, np.uint8)
         self._bufs = [[None, None, None], [None, None, None]]  # (cov, mask, window)
@@ -992,7 +1006,7 @@ class Segmenter:
         mask = self._detect(cr, self.allowed[wsl])
         if cv2.countNonZero(mask) == 0:
             return self._closed(cf, g_s, win)
-        tracer = cv2.compare(cr, TRACER_LEVEL, cv2.CMP_LT)  # 0/255 (every use masks it)
+        tracer = cv2.compare(cr, self.tracer_lv, cv2.CMP_LT)  # 0/255 (every use masks it)
         flags = 0
         filled, ncomp = fill_holes01(mask)
         n_rej = 0
