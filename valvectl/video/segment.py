@@ -410,6 +410,8 @@ LEARN_EVERY = 1  # frames between shell-model updates (unless the area moves)
 LEARN_RATE = 0.25  # update rate of the per-pixel shell level from shell pixels
 LEARN_MAX_C = 0.85  # only pixels below this smoothed coverage (not seeds), not
 #                          tracers (below TRACER_LEVEL) nor their 2 px halo update B
+LEARN_REACH_SIG = 2.5  # learning exclusion around the seeds: this x sigma ...
+LEARN_REACH_PX = 2.0  # ... + this (px)
 GROW_LEVEL = 0.2  # detection: above this near a seed
 SEED_LEVEL = 0.85  # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12  # ... or a thin ridge (top-hat) above this
@@ -502,7 +504,7 @@ class Segmenter:
         self.ridge_s = max(0.8, 0.5 * sig0) if RIDGE_IN_MASK else 0.8
         sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         self.grow = int(np.ceil(2.0 * sig + 1.0))  # detection grows this far from seeds
-        rs = int(np.ceil(2.5 * sig + 2.0))  # learning stays this far from seeds
+        rs = int(np.ceil(LEARN_REACH_SIG * sig + LEARN_REACH_PX))  # learning: this far from seeds
         self.ks = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rs + 1, 2 * rs + 1))
         self.kg = cv2.getStructuringElement(
             cv2.MORPH_ELLIPSE, (2 * self.grow + 1, 2 * self.grow + 1)
