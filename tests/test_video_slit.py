@@ -1,0 +1,31 @@
+"""The slit frames of a closing orifice under strong blur and noise (issue 13 item 2):
+against the rendered raster of the battery's scenes."""
+
+import numpy as np
+
+from valvectl.synth.video_battery import render_condition, run_condition
+from valvectl.video.analyze import setup_from_frame
+from valvectl.video.segment import Segmenter
+
+
+def test_faint_blurred_slit_arms_are_measured():
+    # blur seed 1: sigma 2.8 px; on the last slit frame (S = 2.5 % S0) the arms are
+    # ~1.3 px wide, their blurred peak ~0.15 of the contrast (below the 0.2 growth
+    # level): they were lost (-48 %) until the ridge crests joined the mask
+    r = run_condition("blur", 1)
+    assert r["area_max"] < 0.10, r
+    assert r["area_rms"] < 0.015, r
+
+
+def test_noise_measured_and_tracer_test_above_it():
+    truth, frames = render_condition("noise", 1)  # 11.1 grey levels of sensor noise
+    setup = setup_from_frame(frames[0], reference_frame=0)
+    assert abs(setup.model.noise_grey - truth.scene.noise) < 0.15 * truth.scene.noise
+    seg = Segmenter(setup.model)
+    # 4.5 noise sigmas beyond the shell level, not the fixed -0.2 (~1 % of the shell
+    # pixels at this noise, whose halos biased the local shell level)
+    assert np.isclose(seg.tracer_lv, -4.5 * setup.model.noise_grey / setup.model.contrast)
+    assert seg.tracer_lv < -0.3
+    low = render_condition("baseline", 1)[1]
+    seg0 = Segmenter(setup_from_frame(low[0], reference_frame=0).model)
+    assert seg0.tracer_lv == -0.2
