@@ -415,8 +415,9 @@ LEARN_REACH_PX = 2.0  # ... + this (px)
 GROW_LEVEL = 0.2  # detection: above this near a seed
 SEED_LEVEL = 0.85  # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12  # ... or a thin ridge (top-hat) above this
-RIDGE_IN_MASK = True  # ridge crests below GROW_LEVEL are in the mask (faint blurred arms)
-RIDGE_SIGMA = 1.9  # px: edge blur beyond which the ridge levels scale as 1 / sigma
+RIDGE_IN_MASK = True  # under strong blur (> RIDGE_SIGMA) ridge crests below GROW_LEVEL are
+#                          in the mask, the ridge levels scaled as 1 / sigma (faint arms)
+RIDGE_SIGMA = 1.9  # px
 EXTRAP_LINEAR = True  # first-order (plane) extrapolation of the shell level
 EXTRAP_HALF = True  # extrapolate on a 2x coarser grid (4x fewer pixels)
 EXTRAP_ALL = True  # every extrapolation covers all unseen pixels (only near the
@@ -501,7 +502,7 @@ class Segmenter:
         # ~w / (2.5 sigma): the levels scale down as 1 / sigma beyond RIDGE_SIGMA px
         # (the smoothing grows with sigma / 2 against the sensor noise)
         self.ridge_k = min(1.0, RIDGE_SIGMA / sig0) if RIDGE_IN_MASK else 1.0
-        self.ridge_s = max(0.8, 0.5 * sig0) if RIDGE_IN_MASK else 0.8
+        self.ridge_s = max(0.8, 0.5 * sig0) if self.ridge_k < 1.0 else 0.8
         sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         self.grow = int(np.ceil(2.0 * sig + 1.0))  # detection grows this far from seeds
         rs = int(np.ceil(LEARN_REACH_SIG * sig + LEARN_REACH_PX))  # learning: this far from seeds
@@ -725,7 +726,7 @@ class Segmenter:
         # the ridge's crest only (not its shoulders): near the local maximum of the top-hat
         crest = cv2.compare(th, cv2.multiply(cv2.dilate(th, self.k1), 0.7), cv2.CMP_GE)
         ridge = cv2.bitwise_and(ridge, crest)
-        if RIDGE_IN_MASK:
+        if self.ridge_k < 1.0:
             # a crest below the detection level (an arm narrower than the blur: its
             # peak coverage ~ width / (2.5 sigma) < GROW_LEVEL) is itself part of the
             # mask, so that the band around it holds its blurred coverage
@@ -736,7 +737,7 @@ class Segmenter:
         near = cv2.dilate(seeds, self.kg)
         out = np.zeros_like(det)
         out[sub] = cv2.bitwise_and(det[sub], near)
-        if RIDGE_IN_MASK:
+        if self.ridge_k < 1.0:
             out[sub] = cv2.bitwise_or(out[sub], seeds)
         self._seeds[sub] = seeds
         return out
