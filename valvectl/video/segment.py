@@ -39,6 +39,7 @@ import numpy as np
 DETECT_LEVEL = 0.3  # detection threshold on the rough coverage
 TRACER_LEVEL = -0.2  # pixels beyond the shell level by this much are tracers / specks
 TRACER_NOISE_K = 4.5  # ... and by this many noise sigmas (per frame)
+BOX_NOISE = True  # the shell-level box grows with the noise beyond that level
 CLIP_LO, CLIP_HI = -0.5, 1.5
 
 A_REFRESH_FRAMES = 8  # the local shell-level map is recomputed at least this often
@@ -533,6 +534,11 @@ class Segmenter:
         self.tracer_lv = TRACER_LEVEL
         if np.isfinite(nz):
             self.tracer_lv = min(TRACER_LEVEL, -TRACER_NOISE_K * nz)
+            # the shell-level box grows with the noise beyond that (its mean's noise
+            # held at that of ~5.7 grey levels on a 129 contrast), up to twice
+            k_box = min(2.0, max(1.0, TRACER_NOISE_K * nz / -TRACER_LEVEL)) if BOX_NOISE else 1.0
+            self.half = int(np.ceil(self.half * k_box))
+            self.box = (2 * self.half + 1, 2 * self.half + 1)
         self._zeros = np.zeros(model.shape, np.float32)
         self._zmask = np.zeros(model.shape, np.uint8)
         self._bufs = [[None, None, None], [None, None, None]]  # (cov, mask, window)
@@ -568,7 +574,7 @@ class Segmenter:
         # per-frame operations on it (A's box, the tracer halo, the detection's blur,
         # opening and growth) and by a motion margin; a frame whose orifice comes closer
         # to the window's edge is measured again on the whole ROI
-        self.wedge = max(2 * b + 6, self.grow + kr + 4)
+        self.wedge = max(2 * b + 6, self.grow + kr + 4, b + self.half + 4)
         r_al = np.sqrt(max(int(np.count_nonzero(model.allowed)), 1) / np.pi)
         self.wmove = max(4, int(np.ceil(WINDOW_MOVE_FRAC * r_al)))
         self._pbox = None  # box (x, y, w, h) of the previous frame's orifice
