@@ -26,6 +26,9 @@ def test_noise_measured_and_tracer_test_above_it():
     # pixels at this noise, whose halos biased the local shell level)
     assert np.isclose(seg.tracer_lv, -4.5 * setup.model.noise_grey / setup.model.contrast)
     assert seg.tracer_lv < -0.3
+    # and the box of the local shell level grows with it (up to 2x)
+    assert 2 * (seg.m.band_px + 2) >= seg.half >= 1.8 * (seg.m.band_px + 2)
     low = render_condition("baseline", 1)[1]
     seg0 = Segmenter(setup_from_frame(low[0], reference_frame=0).model)
     assert seg0.tracer_lv == -0.2
+    assert seg0.half == seg0.m.band_px + 2
