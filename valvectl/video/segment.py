@@ -38,6 +38,8 @@ import numpy as np
 
 DETECT_LEVEL = 0.3  # detection threshold on the rough coverage
 TRACER_LEVEL = -0.2  # pixels beyond the shell level by this much are tracers / specks
+TRACER_NOISE_K = 4.5  # ... and by this many noise sigmas (per frame)
+BOX_NOISE = True  # the shell-level box grows with the noise beyond that level
 CLIP_LO, CLIP_HI = -0.5, 1.5
 
 A_REFRESH_FRAMES = 8  # the local shell-level map is recomputed at least this often
@@ -232,6 +234,7 @@ class LevelModel:
     edge_sigma_px: float = float("nan")  # measured edge blur (Gaussian sigma, px)
     frame_edges: tuple[bool, bool, bool, bool] = (False, False, False, False)
     # which ROI sides (left, top, right, bottom) are the frame's edges
+    noise_grey: float = float("nan")  # sensor noise of the reference's shell (grey levels)
 
     @property
     def shape(self):
@@ -360,6 +363,10 @@ def build_model(
         idx = idx[:: idx.size // 1500]
     gain_ref = float(f.ravel()[idx].mean()) if idx.size else 1.0
     core_u8 = (core & ero).astype(np.uint8)
+    # sensor noise: MAD of the horizontal differences of neighbouring shell pixels / sqrt 2
+    pair = shell_ok[:, 1:] & shell_ok[:, :-1]
+    dx = np.abs(np.diff(f, axis=1))[pair]
+    noise = float(1.4826 * np.median(dx) / np.sqrt(2.0)) if dx.size >= 100 else float("nan")
     return LevelModel(
         shell_ref=shell_ref,
         orif_ref=orif_ref,
@@ -377,6 +384,7 @@ def build_model(
         gain_ref_vals=f.ravel()[idx].astype(np.float32),
         edge_sigma_px=edge_sigma_px,
         frame_edges=tuple(bool(e) for e in frame_edges),
+        noise_grey=noise,
     )
 
 
@@ -405,9 +413,14 @@ LEARN_EVERY = 1  # frames between shell-model updates (unless the area moves)
 LEARN_RATE = 0.25  # update rate of the per-pixel shell level from shell pixels
 LEARN_MAX_C = 0.85  # only pixels below this smoothed coverage (not seeds), not
 #                          tracers (below TRACER_LEVEL) nor their 2 px halo update B
+LEARN_REACH_SIG = 2.5  # learning exclusion around the seeds: this x sigma ...
+LEARN_REACH_PX = 2.0  # ... + this (px)
 GROW_LEVEL = 0.2  # detection: above this near a seed
 SEED_LEVEL = 0.85  # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12  # ... or a thin ridge (top-hat) above this
+RIDGE_IN_MASK = True  # under strong blur (> RIDGE_SIGMA) ridge crests below GROW_LEVEL are
+#                          in the mask, the ridge levels scaled as 1 / sigma (faint arms)
+RIDGE_SIGMA = 1.9  # px
 EXTRAP_LINEAR = True  # first-order (plane) extrapolation of the shell level
 EXTRAP_HALF = True  # extrapolate on a 2x coarser grid (4x fewer pixels)
 EXTRAP_ALL = True  # every extrapolation covers all unseen pixels (only near the
@@ -494,9 +507,14 @@ class Segmenter:
         sig0 = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         kr = max(5, 2 * int(np.ceil(2.0 * sig0)) + 1)  # ridge top-hat: wider than a slit
         self.kr = np.ones((kr, kr), np.uint8)
+        # ridge test under strong blur: a slit arm of width w has its blurred peak at
+        # ~w / (2.5 sigma): the levels scale down as 1 / sigma beyond RIDGE_SIGMA px
+        # (the smoothing grows with sigma / 2 against the sensor noise)
+        self.ridge_k = min(1.0, RIDGE_SIGMA / sig0) if RIDGE_IN_MASK else 1.0
+        self.ridge_s = max(0.8, 0.5 * sig0) if self.ridge_k < 1.0 else 0.8
         sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         self.grow = int(np.ceil(2.0 * sig + 1.0))  # detection grows this far from seeds
-        rs = int(np.ceil(2.5 * sig + 2.0))  # learning stays this far from seeds
+        rs = int(np.ceil(LEARN_REACH_SIG * sig + LEARN_REACH_PX))  # learning: this far from seeds
         self.ks = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rs + 1, 2 * rs + 1))
         self.kg = cv2.getStructuringElement(
             cv2.MORPH_ELLIPSE, (2 * self.grow + 1, 2 * self.grow + 1)
@@ -517,6 +535,18 @@ class Segmenter:
         self.one = np.ones(model.shape, np.uint8)
         self.box = (2 * self.half + 1, 2 * self.half + 1)
         self.floor = 0.25 * model.contrast
+        # per-frame tracer test: beyond the shell level by TRACER_LEVEL, and by
+        # TRACER_NOISE_K noise sigmas (at 11 grey levels of noise -0.2 took ~1 % of the
+        # shell pixels for tracers: their halos out of the shell level biased it)
+        nz = model.noise_grey / max(model.contrast, 1e-9)
+        self.tracer_lv = TRACER_LEVEL
+        if np.isfinite(nz):
+            self.tracer_lv = min(TRACER_LEVEL, -TRACER_NOISE_K * nz)
+            # the shell-level box grows with the noise beyond that (its mean's noise
+            # held at that of ~5.7 grey levels on a 129 contrast), up to twice
+            k_box = min(2.0, max(1.0, TRACER_NOISE_K * nz / -TRACER_LEVEL)) if BOX_NOISE else 1.0
+            self.half = int(np.ceil(self.half * k_box))
+            self.box = (2 * self.half + 1, 2 * self.half + 1)
         self._zeros = np.zeros(model.shape, np.float32)
         self._zmask = np.zeros(model.shape, np.uint8)
         self._bufs = [[None, None, None], [None, None, None]]  # (cov, mask, window)
@@ -552,7 +582,7 @@ class Segmenter:
         # per-frame operations on it (A's box, the tracer halo, the detection's blur,
         # opening and growth) and by a motion margin; a frame whose orifice comes closer
         # to the window's edge is measured again on the whole ROI
-        self.wedge = max(2 * b + 6, self.grow + kr + 4)
+        self.wedge = max(2 * b + 6, self.grow + kr + 4, b + self.half + 4)
         r_al = np.sqrt(max(int(np.count_nonzero(model.allowed)), 1) / np.pi)
         self.wmove = max(4, int(np.ceil(WINDOW_MOVE_FRAC * r_al)))
         self._pbox = None  # box (x, y, w, h) of the previous frame's orifice
@@ -688,7 +718,14 @@ class Segmenter:
         self._seeds = np.zeros_like(det)
         if not cv2.countNonZero(det):
             return det
-        x, y, w, h = cv2.boundingRect(det)
+        if self.ridge_k < 1.0:  # faint arms beyond the box of the detection level
+            x, y, w, h = cv2.boundingRect(
+                cv2.bitwise_and(
+                    cv2.compare(cr, 0.5 * DETECT_LEVEL * self.ridge_k, cv2.CMP_GT), allowed
+                )
+            )
+        else:
+            x, y, w, h = cv2.boundingRect(det)
         p = self.grow + 3
         hh, ww = det.shape
         x0, y0 = max(x - p, 0), max(y - p, 0)
@@ -696,19 +733,28 @@ class Segmenter:
         sub = (slice(y0, y1), slice(x0, x1))
         c = cr[sub]
         seeds = cv2.compare(c, SEED_LEVEL, cv2.CMP_GT)
-        cs = cv2.GaussianBlur(c, (0, 0), 0.8)
+        cs = cv2.GaussianBlur(c, (0, 0), self.ridge_s)
         th = cv2.subtract(cs, cv2.morphologyEx(cs, cv2.MORPH_OPEN, self.kr))
         ridge = cv2.bitwise_and(
-            cv2.compare(th, RIDGE_LEVEL, cv2.CMP_GT),
-            cv2.compare(cs, 0.5 * DETECT_LEVEL, cv2.CMP_GT),
+            cv2.compare(th, RIDGE_LEVEL * self.ridge_k, cv2.CMP_GT),
+            cv2.compare(cs, 0.5 * DETECT_LEVEL * self.ridge_k, cv2.CMP_GT),
         )
         # the ridge's crest only (not its shoulders): near the local maximum of the top-hat
         crest = cv2.compare(th, cv2.multiply(cv2.dilate(th, self.k1), 0.7), cv2.CMP_GE)
         ridge = cv2.bitwise_and(ridge, crest)
-        seeds = cv2.bitwise_and(cv2.bitwise_or(seeds, ridge), det[sub])
+        if self.ridge_k < 1.0:
+            # a crest below the detection level (an arm narrower than the blur: its
+            # peak coverage ~ width / (2.5 sigma) < GROW_LEVEL) is itself part of the
+            # mask, so that the band around it holds its blurred coverage
+            ridge = cv2.bitwise_and(ridge, allowed[sub])
+            seeds = cv2.bitwise_or(cv2.bitwise_and(seeds, det[sub]), ridge)
+        else:
+            seeds = cv2.bitwise_and(cv2.bitwise_or(seeds, ridge), det[sub])
         near = cv2.dilate(seeds, self.kg)
         out = np.zeros_like(det)
         out[sub] = cv2.bitwise_and(det[sub], near)
+        if self.ridge_k < 1.0:
+            out[sub] = cv2.bitwise_or(out[sub], seeds)
         self._seeds[sub] = seeds
         return out
 
@@ -1001,7 +1047,7 @@ class Segmenter:
         mask = self._detect(cr, self.allowed[wsl])
         if cv2.countNonZero(mask) == 0:
             return self._closed(cf, g_s, win)
-        tracer = cv2.compare(cr, TRACER_LEVEL, cv2.CMP_LT)  # 0/255 (every use masks it)
+        tracer = cv2.compare(cr, self.tracer_lv, cv2.CMP_LT)  # 0/255 (every use masks it)
         flags = 0
         filled, ncomp = fill_holes01(mask)
         n_rej = 0
