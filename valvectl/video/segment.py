@@ -421,21 +421,17 @@ RIDGE_LEVEL = 0.12  # ... or a thin ridge (top-hat) above this
 RIDGE_IN_MASK = True  # under strong blur (> RIDGE_SIGMA) ridge crests below GROW_LEVEL are
 #                          in the mask, the ridge levels scaled as 1 / sigma (faint arms)
 RIDGE_SIGMA = 1.9  # px
-EXTRAP_LINEAR = True  # first-order (plane) extrapolation of the shell level
-EXTRAP_HALF = True  # extrapolate on a 2x coarser grid (4x fewer pixels)
-EXTRAP_ALL = True  # every extrapolation covers all unseen pixels (only near the
-#                          new ones: the unseen estimates go stale, +0.1 % RMS on the
-#                          slit frames of the bright MJPG test scene)
-EXTRAP_WINDOW = False  # extrapolate only the unseen pixels in the measurement window
-EXTRAP_FULL_EVERY = 4  # shell-model updates between two extrapolations of all unseen
-EXTRAP_MIN_NEW = 1  # newly seen pixels that trigger the extrapolation
+# the shell level of unseen pixels: a first-order (plane) extrapolation
+# The extrapolation runs on a 2x coarser grid (4x fewer pixels) and always covers all
+# unseen pixels, whenever shell is newly seen (only near the new ones: the unseen
+# estimates go stale, +0.1 % RMS on the slit frames of the bright MJPG test scene; only
+# within the measurement window: see docs/video-analysis.md, tried and dropped).
 EXTRAP_SIGMA = 3.0  # px: not-yet-seen shell pixels take their seen neighbours' level
 RATIO_T = 5.0  # ... and whose slope is this many standard errors (tracers in
 #                          the core scatter the ratio: no noise-driven trend)
 RATIO_TREND = 0.01  # relative change of the ratio over the window that is a trend
 RATIO_FIT_N = 60  # frames with an orifice core whose level trend is extrapolated
 RATIO_FLAG = 0.02  # extrapolated orifice level this far from the last measured: flag
-KEEP_NEAR_PEAK = False  # also keep separate components near the orifice at its level
 REJECT_FLAG_N = 3  # rejected components in a frame that raise FLAG_REJECTED
 OBJECT_FLAG_FRAC = 0.03  # in-painted object pixels on the band / area that raise
 #                          FLAG_OBJECT (their coverage is the previous frame's: the
@@ -446,12 +442,10 @@ WIDE_FLAG_RUN = 3  # consecutive frames with a blob wider than the band on an or
 LEARN_THREAD = True  # update the shell model in a worker thread beside the frame's rest
 LEARN_THREAD_MIN_PX = 60000  # ... on ROIs of at least this many pixels (at 176x175
 #                          no gain: the Python part of the calls holds the GIL)
-WINDOW = True  # measure on a window around the previous orifice (False: the whole ROI)
 WINDOW_MOVE_FRAC = 0.3  # motion margin of the measurement window (x the radius; 0.15:
 #                          texture_strong and tracers seed 2 of the battery changed)
-WINDOW_FULL_EVERY = 1  # closed frames between two looks at the whole ROI (learning on
-#                          a window there: after a reopening the last slit frames of the
-#                          next closure were -14 % off on a repeated video)
+# closed frames are measured (and learned) on the whole ROI: learning on a window there
+# left the last slit frames of the next closure -14 % off on a repeated video
 
 
 @dataclass
@@ -552,7 +546,6 @@ class Segmenter:
         self._bufs = [[None, None, None], [None, None, None]]  # (cov, mask, window)
         self._ibuf = 0
         self.prev_cov: np.ndarray | None = None  # coverage of the previous measured frame
-        self.prev_dil: np.ndarray | None = None  # dilated orifice of the previous frame
         self.prev_mask: np.ndarray | None = None  # the last measured orifice
         self._prev_open = False  # the previous frame had an orifice
         # shell model (per unit shell gain) and where it was seen
@@ -569,11 +562,10 @@ class Segmenter:
         self._trend = None
         self._nc_k = None
         self._learn_n, self._learn_area = -LEARN_EVERY, -1.0
-        self._new, self._n_new = None, 0  # newly seen pixels not yet extrapolated from
         self._n_learn = 0
         # the reference's edge band and interior: the plane through the seen shell
         # (follows gradients and a glare spot's slope better than the blended maps)
-        self._extrapolate(everywhere=True)
+        self._extrapolate()
         self._core0 = None  # core size in the first frame (the reference)
         dc = np.abs(model.orif_ref - model.shell_ref)
         self._inv_c = (1.0 / np.where(dc > self.floor, dc, self.floor)).astype(np.float32)
@@ -586,8 +578,6 @@ class Segmenter:
         r_al = np.sqrt(max(int(np.count_nonzero(model.allowed)), 1) / np.pi)
         self.wmove = max(4, int(np.ceil(WINDOW_MOVE_FRAC * r_al)))
         self._pbox = None  # box (x, y, w, h) of the previous frame's orifice
-        self._lbox = None  # ... of the last frame with an orifice
-        self._n_closed = 0  # consecutive closed frames
         self.n_full = 0  # frames measured again on the whole ROI
         self._wide_run = 0  # consecutive frames with a blob wider than the band, no core
         self._executor = None  # the shell model's update thread (LEARN_THREAD)
@@ -672,15 +662,12 @@ class Segmenter:
             return float(v.sum() / refv.sum())
         return float(v[keep].sum() / refv[keep].sum())
 
-    def _keep_components(
-        self, filled: np.ndarray, ncomp: int, cr: np.ndarray, win: tuple
-    ) -> tuple[np.ndarray, int, int]:
-        """Separate openings must overlap the previous frame's orifice (leak channels
-        pinch off the orifice; a particle that looks like the opening appears from
-        nowhere), or come within the band of it and reach 0.6 of the orifice level
-        somewhere (a fragment of glare or noise at the detection level beside the edge
-        does not: kept once, such a fragment sustained itself). The largest component
-        is always kept. Arrays on the window ``win`` (x0, y0, x1, y1) of the ROI.
+    def _keep_components(self, filled: np.ndarray, win: tuple) -> tuple[np.ndarray, int, int]:
+        """Separate openings must overlap the previous frame's orifice (not its dilation:
+        leak channels pinch off the orifice; a particle that looks like the opening
+        appears from nowhere; a fragment of glare or noise at the detection level beside
+        the edge, once kept through a dilated overlap, sustained itself). The largest
+        component is always kept. Arrays on the window ``win`` (x0, y0, x1, y1) of the ROI.
         Returns (mask, n kept, n rejected)."""
         cv2 = self.cv2
         n, lab, stats, _ = cv2.connectedComponentsWithStats(filled, connectivity=8)
@@ -690,12 +677,6 @@ class Segmenter:
         x0, y0, x1, y1 = win
         if self._prev_open:
             keep[np.unique(lab[self.prev_mask[y0:y1, x0:x1] > 0])] = True
-        if KEEP_NEAR_PEAK and self.prev_dil is not None:
-            near = np.zeros(n, bool)
-            near[np.unique(lab[self.prev_dil[y0:y1, x0:x1] > 0])] = True
-            peak = np.zeros(n)
-            np.maximum.at(peak, lab.ravel(), cr.ravel())
-            keep |= near & (peak >= 0.6)
         keep[0] = False
         big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         keep[big] = True
@@ -812,9 +793,7 @@ class Segmenter:
         if n_new:
             cv2.copyTo(x, new, Bw)
             seen[...] = cv2.bitwise_or(seen, new)
-            self._n_new += n_new
-            if self._n_new >= EXTRAP_MIN_NEW:
-                self._extrapolate(win=win if EXTRAP_WINDOW else None)
+            self._extrapolate()
         self._n_learn += 1
 
     def _linear_nc(self, B, wgt, est0, den, sig=None):
@@ -853,38 +832,21 @@ class Segmenter:
         lim = 0.5 * self.m.contrast
         return np.clip(sol, est0 - lim, est0 + lim)
 
-    def _extrapolate(self, everywhere: bool = False, win: tuple | None = None) -> None:
-        """Not-yet-seen pixels: the level of their seen neighbours (all of them, only
-        those within reach of the newly seen pixels, or those in the window ``win``)."""
+    def _extrapolate(self) -> None:
+        """Not-yet-seen pixels: the level of their seen neighbours (all of them)."""
         cv2 = self.cv2
         unseen = cv2.subtract(self.one, self.seen)
-        new, self._new, self._n_new = self._new, None, 0
-        if win is not None:
-            wx0, wy0, wx1, wy1 = win
-            uw = unseen[wy0:wy1, wx0:wx1]
-            if not cv2.countNonZero(uw):
-                return
-            x, y, w, h = cv2.boundingRect(uw)
-            x, y = x + wx0, y + wy0
-            everywhere = True
-        elif not cv2.countNonZero(unseen):
+        if not cv2.countNonZero(unseen):
             return
         p = int(np.ceil(3 * EXTRAP_SIGMA))
-        if win is not None:
-            pass
-        elif everywhere or new is None or EXTRAP_ALL:
-            x, y, w, h = cv2.boundingRect(unseen)
-        else:
-            x, y, w, h = cv2.boundingRect(new)
-            x, y = max(x - p, 0), max(y - p, 0)
-            w, h = min(w + 2 * p, self.w - x), min(h + 2 * p, self.h - y)
+        x, y, w, h = cv2.boundingRect(unseen)
         x0, y0 = max(x - p, 0), max(y - p, 0)
         x1, y1 = min(x + w + p, self.w), min(y + h + p, self.h)
         sub = (slice(y0, y1), slice(x0, x1))
         wgt = self.seen[sub].astype(np.float32)
         Bs = self.B[sub]
         hh, ww = wgt.shape
-        half = EXTRAP_HALF and hh >= 16 and ww >= 16
+        half = hh >= 16 and ww >= 16
         if half:
             # on a 2x coarser grid (the shell level is smooth on the 3 px scale of the
             # extrapolation; 4x fewer pixels), weights and weighted levels box-averaged
@@ -898,8 +860,7 @@ class Segmenter:
         num = cv2.GaussianBlur(B_c * wgt_c, (0, 0), sig, borderType=cv2.BORDER_REPLICATE)
         den = cv2.GaussianBlur(wgt_c, (0, 0), sig, borderType=cv2.BORDER_REPLICATE)
         est = num / np.maximum(den, 1e-6)
-        if EXTRAP_LINEAR:
-            est = self._linear_nc(B_c, wgt_c, est, den, sig).astype(np.float32)
+        est = self._linear_nc(B_c, wgt_c, est, den, sig).astype(np.float32)
         if half:
             est = cv2.resize(est.astype(np.float32), (ww, hh), interpolation=cv2.INTER_LINEAR)
             den = cv2.resize(den.astype(np.float32), (ww, hh), interpolation=cv2.INTER_LINEAR)
@@ -913,11 +874,10 @@ class Segmenter:
     def _window(self) -> tuple[int, int, int, int]:
         """The part of the ROI measured in this frame (x0, y0, x1, y1): the previous
         orifice's box grown by the reach of the per-frame operations (``wedge``) and a
-        motion margin (``wmove``); the whole ROI for the first frame, and on every
-        WINDOW_FULL_EVERY-th frame of a closed stretch (an opening elsewhere)."""
-        box = self._pbox if self._pbox is not None else self._lbox
-        closed_full = self._pbox is None and self._n_closed % WINDOW_FULL_EVERY == 0
-        if not WINDOW or box is None or closed_full:
+        motion margin (``wmove``); the whole ROI for the first frame and on closed
+        frames (an opening elsewhere)."""
+        box = self._pbox
+        if box is None:
             return (0, 0, self.w, self.h)
         x, y, w, h = box
         g = self.wedge + self.wmove
@@ -1004,10 +964,8 @@ class Segmenter:
 
     def _closed(self, cf: np.ndarray, g_s: float, win: tuple, learn: bool = True) -> FrameResult:
         self.prev_cov = self._zeros
-        self.prev_dil = None
         self._prev_open = False
         self._pbox = None
-        self._n_closed += 1
         self._wide_run = 0
         if learn and (self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0):
             self._learn(cf, g_s, None, win)
@@ -1052,7 +1010,7 @@ class Segmenter:
         filled, ncomp = fill_holes01(mask)
         n_rej = 0
         if ncomp > 1:
-            filled, ncomp, n_rej = self._keep_components(filled, ncomp, cr, win)
+            filled, ncomp, n_rej = self._keep_components(filled, win)
         dil = cv2.dilate(filled, self.kb)
         near = cv2.bitwise_and(tracer, dil)
         cthr = None
@@ -1079,7 +1037,7 @@ class Segmenter:
             tracer = cv2.bitwise_or(tracer, tr_mask)
             filled, ncomp = fill_holes01(mask)
             if ncomp > 1:
-                filled, ncomp, n_rej2 = self._keep_components(filled, ncomp, cthr, win)
+                filled, ncomp, n_rej2 = self._keep_components(filled, win)
                 n_rej = max(n_rej, n_rej2)
             dil = cv2.dilate(filled, self.kb)
             if not cv2.countNonZero(filled):
@@ -1120,15 +1078,10 @@ class Segmenter:
         buf[2] = win
         cov, full_mask = buf[0], buf[1]
         full_mask[wsl] = filled
-        self.prev_dil = None
-        if KEEP_NEAR_PEAK:
-            self.prev_dil = np.zeros(m.shape, np.uint8)
-            self.prev_dil[wsl] = dil
         self.prev_mask = full_mask
         self._prev_open = True
         px, py, pw, ph = cv2.boundingRect(filled)
-        self._pbox = self._lbox = (px + wx0, py + wy0, pw, ph)
-        self._n_closed = 0
+        self._pbox = (px + wx0, py + wy0, pw, ph)
         # orifice-level gain from this frame's core (eroded by b + 2, tracers out): the
         # backlight may drift apart from the shell; held while the core is small
         core = cv2.erode(filled, self.kl)
