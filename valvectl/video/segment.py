@@ -39,7 +39,7 @@ import numpy as np
 DETECT_LEVEL = 0.3  # detection threshold on the rough coverage
 TRACER_LEVEL = -0.2  # pixels beyond the shell level by this much are tracers / specks
 TRACER_NOISE_K = 4.5  # ... and by this many noise sigmas (per frame)
-BOX_NOISE = True  # the shell-level box grows with the noise beyond that level
+# (the shell-level box grows with the noise beyond that level, up to 2x)
 CLIP_LO, CLIP_HI = -0.5, 1.5
 
 A_REFRESH_FRAMES = 8  # the local shell-level map is recomputed at least this often
@@ -418,9 +418,8 @@ LEARN_REACH_PX = 2.0  # ... + this (px)
 GROW_LEVEL = 0.2  # detection: above this near a seed
 SEED_LEVEL = 0.85  # detection seeds: rough coverage above this ...
 RIDGE_LEVEL = 0.12  # ... or a thin ridge (top-hat) above this
-RIDGE_IN_MASK = True  # under strong blur (> RIDGE_SIGMA) ridge crests below GROW_LEVEL are
-#                          in the mask, the ridge levels scaled as 1 / sigma (faint arms)
-RIDGE_SIGMA = 1.9  # px
+RIDGE_SIGMA = 1.9  # px: under stronger blur ridge crests below GROW_LEVEL are in the
+#                          mask, the ridge levels scaled as 1 / sigma (faint arms)
 # the shell level of unseen pixels: a first-order (plane) extrapolation
 # The extrapolation runs on a 2x coarser grid (4x fewer pixels) and always covers all
 # unseen pixels, whenever shell is newly seen (only near the new ones: the unseen
@@ -504,7 +503,7 @@ class Segmenter:
         # ridge test under strong blur: a slit arm of width w has its blurred peak at
         # ~w / (2.5 sigma): the levels scale down as 1 / sigma beyond RIDGE_SIGMA px
         # (the smoothing grows with sigma / 2 against the sensor noise)
-        self.ridge_k = min(1.0, RIDGE_SIGMA / sig0) if RIDGE_IN_MASK else 1.0
+        self.ridge_k = min(1.0, RIDGE_SIGMA / sig0)
         self.ridge_s = max(0.8, 0.5 * sig0) if self.ridge_k < 1.0 else 0.8
         sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         self.grow = int(np.ceil(2.0 * sig + 1.0))  # detection grows this far from seeds
@@ -538,7 +537,7 @@ class Segmenter:
             self.tracer_lv = min(TRACER_LEVEL, -TRACER_NOISE_K * nz)
             # the shell-level box grows with the noise beyond that (its mean's noise
             # held at that of ~5.7 grey levels on a 129 contrast), up to twice
-            k_box = min(2.0, max(1.0, TRACER_NOISE_K * nz / -TRACER_LEVEL)) if BOX_NOISE else 1.0
+            k_box = min(2.0, max(1.0, TRACER_NOISE_K * nz / -TRACER_LEVEL))
             self.half = int(np.ceil(self.half * k_box))
             self.box = (2 * self.half + 1, 2 * self.half + 1)
         self._zeros = np.zeros(model.shape, np.float32)
