@@ -331,9 +331,16 @@ def _rows_frechet(b: Artifacts) -> list[Row]:
             "docs/frechet.md reaches 5.6; the quenched reading (next rows) does. The "
             "SI's printed density has exp(+(t/s)^−a), which is not normalisable (typo)."
         )
+    return [*_plateau_rows("", "OU reading", a, cmd, note, art), *_rows_frechet_quenched(b)]
+
+
+def _plateau_rows(label: str, reading: str, a, cmd: str, note: str, art: list[str]):
+    """The two rows of a plateau power law ``a - a* ~ d^p``, ``a_star[_label]`` and
+    ``p_exp[_label]`` (``a``: the ``/fit`` attributes, empty when the product is missing)."""
+    suffix = f"_{label}" if label else ""
     r1 = Row(
-        "a_star",
-        "Fréchet shape plateau a* (OU reading)",
+        f"a_star{suffix}",
+        f"Fréchet shape plateau a* ({reading})",
         "≈ 5.6",
         paper_value=5.6,
         rel_tol=0.15,
@@ -341,14 +348,15 @@ def _rows_frechet(b: Artifacts) -> list[Row]:
         note=note,
         artifacts=art,
     )
+    which = f" ({label})" if label else ""
     r2 = Row(
-        "p_exp",
-        "exponent of (a − a*) ∝ d^p (OU reading)",
+        f"p_exp{suffix}",
+        f"exponent of (a − a*) ∝ d^p ({reading})",
         "3/2",
         paper_value=1.5,
         rel_tol=0.1,
         command=cmd,
-        note="See the a* row.",
+        note=f"See the a*{which} row.",
         artifacts=art,
     )
     if a:
@@ -359,7 +367,7 @@ def _rows_frechet(b: Artifacts) -> list[Row]:
         )
         r2.ours = a["p"]
         r2.ours_text = f"{_ci(a['p'], a['p_lo'], a['p_hi'])} (χ²/dof = {_f(a['chi2_red'])})"
-    return [r1, r2, *_rows_frechet_quenched(b)]
+    return [r1, r2]
 
 
 def _rows_frechet_quenched(b: Artifacts) -> list[Row]:
@@ -405,35 +413,7 @@ def _rows_frechet_quenched(b: Artifacts) -> list[Row]:
             "interval. Only the SI Fréchet numbers change with the reading; Fig. 4c's "
             "band and the spike figures keep the OU reading / no noise."
         )
-    r1 = Row(
-        "a_star_quenched",
-        "Fréchet shape plateau a* (quenched reading)",
-        "≈ 5.6",
-        paper_value=5.6,
-        rel_tol=0.15,
-        command=cmd,
-        note=note,
-        artifacts=art,
-    )
-    r2 = Row(
-        "p_exp_quenched",
-        "exponent of (a − a*) ∝ d^p (quenched reading)",
-        "3/2",
-        paper_value=1.5,
-        rel_tol=0.1,
-        command=cmd,
-        note="See the a* (quenched) row.",
-        artifacts=art,
-    )
-    if a:
-        r1.ours = a["a_star"]
-        r1.ours_text = (
-            f"{_ci(a['a_star'], a['a_star_lo'], a['a_star_hi'])}; with p = 3/2 "
-            f"fixed: {_ci(a['a_star_p15'], a['a_star_p15_lo'], a['a_star_p15_hi'])}"
-        )
-        r2.ours = a["p"]
-        r2.ours_text = f"{_ci(a['p'], a['p_lo'], a['p_hi'])} (χ²/dof = {_f(a['chi2_red'])})"
-    return [r1, r2]
+    return _plateau_rows("quenched", "quenched reading", a, cmd, note, art)
 
 
 def _rows_spikes(b: Artifacts) -> list[Row]:
