@@ -859,9 +859,49 @@ def _design_notes(trials, theta, u0s: float) -> list[str]:
     return out
 
 
-def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
+def _trial_result(tr: TrialData, theta, t_close_model, rms, rms_z, misfit) -> TrialResult:
+    """One trial's row of the result at the estimate ``theta`` (both methods)."""
     from valvectl.sim.model import Params, equilibria
 
+    u0 = tr.q / theta[0]
+    xm, _ = equilibria(np.array([u0]), Params(abar=theta[3], zeta=theta[1], lam=theta[2]))
+    return TrialResult(
+        name=tr.name,
+        U0=float(u0),
+        closed=tr.closed,
+        t_close_s=float(tr.t_close),
+        t_close_model_s=float(t_close_model),
+        x_final=_settled_level(tr, theta[0]),
+        x_minus_model=float(xm[0]),
+        rms=rms,
+        rms_z=rms_z,
+        misfit=misfit,
+    )
+
+
+def _result(opts: FitOptions, theta, theta1, curves, boot, reasons, **fields) -> IdentifyResult:
+    """The result: what both methods derive alike from the estimate ``theta``, the
+    stage-1 fit ``theta1``, the model ``curves``, the draws ``boot``, the misfit
+    ``reasons`` and the options; the rest (intervals, misfit tallies, ...) in ``fields``."""
+    return IdentifyResult(
+        theta=dict(zip(PARAM_NAMES, theta, strict=True)),
+        fixed=tuple(k for k in PARAM_NAMES if k in opts.fixed),
+        misfit=bool(reasons),
+        misfit_reasons=reasons,
+        sigma_estimated=opts.sigma is None,
+        tau_c_s=opts.tau_c_s,
+        observation=opts.observation,
+        n_boot=int(opts.n_boot),
+        n_boot_ok=int(boot.shape[0]),
+        boot=boot,
+        theta_naive=dict(zip(PARAM_NAMES, theta1, strict=True)),
+        curves=[m for m, _ in curves],
+        interval_scale_used=opts.scale,
+        **fields,
+    )
+
+
+def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
     kp, p, ll, cov, notes = _kalman_stage(prob0, p1, sigma0, sigma_m, opts)
     tick(1)
     nf = len(kp.free)
@@ -961,11 +1001,8 @@ def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
             "not describe the trials with one noise"
         )
     curves = prob0.curves(theta)
-    params = Params(abar=theta[3], zeta=theta[1], lam=theta[2])
     per = []
     for i, (tr, o, (m, tcm)) in enumerate(zip(trials, prob0.obs, curves, strict=True)):
-        u0 = tr.q / theta[0]
-        xm, _ = equilibria(np.array([u0]), params)
         v = inn[i][np.isfinite(inn[i])]
         ni = max(v.size, 1)
         ri = float(v @ v) / ni
@@ -978,27 +1015,18 @@ def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
         if het_i[i] > _chi2_isf(opts.misfit_p / len(trials), 1) and het_p < opts.misfit_p:
             bad = True
         rms = float(np.sqrt(np.mean((o - m) ** 2))) if o.size else float("nan")
-        per.append(
-            TrialResult(
-                name=tr.name,
-                U0=float(u0),
-                closed=tr.closed,
-                t_close_s=float(tr.t_close),
-                t_close_model_s=float(tcm),
-                x_final=_settled_level(tr, theta[0]),
-                x_minus_model=float(xm[0]),
-                rms=rms,
-                rms_z=rz,
-                misfit=bad,
-            )
-        )
+        per.append(_trial_result(tr, theta, tcm, rms, rz, bad))
     weights = [np.where(np.isfinite(b[1]), 1.0 / b[1], 0.0) for b in buf]
-    return IdentifyResult(
-        theta=dict(zip(PARAM_NAMES, theta, strict=True)),
+    return _result(
+        opts,
+        theta,
+        theta1,
+        curves,
+        boot,
+        reasons,
         lo=lo,
         hi=hi,
         bias=bias,
-        fixed=tuple(k for k in PARAM_NAMES if k in opts.fixed),
         u0_star=u0s,
         u0_star_lo=us_lo,
         u0_star_hi=us_hi,
@@ -1009,27 +1037,16 @@ def _identify_kalman(trials, opts, prob0, p1, theta1, sigma0, sigma_m, tick):
         chi2=chi2,
         chi2_z=chi2_z,
         chi2_ratio=chi2_ratio,
-        misfit=bool(reasons),
-        misfit_reasons=reasons,
         sigma=float(sigma),
-        sigma_estimated=opts.sigma is None,
         sigma_m=sigma_m,
-        tau_c_s=opts.tau_c_s,
-        observation=opts.observation,
         cap=prob0.cap,
-        n_boot=B,
-        n_boot_ok=int(boot.shape[0]),
         method="kalman",
-        boot=boot,
-        theta_naive=dict(zip(PARAM_NAMES, theta1, strict=True)),
-        curves=[m for m, _ in curves],
         weights=weights,
         cov_log=C,
         sigma_sd_log=sd_sigma,
         loglik=ll,
         sigma_trials=sig_i,
         one_noise_p=het_p,
-        interval_scale_used=opts.scale,
     )
 
 
@@ -1137,8 +1154,6 @@ def consistency_reasons(res: IdentifyResult, opts: FitOptions) -> list[str]:
 
 
 def _identify_core(trials: list[TrialData], opts: FitOptions, *, progress=None) -> IdentifyResult:
-    from valvectl.sim.model import Params, equilibria
-
     if not trials:
         raise ValueError("no trials")
     if opts.observation not in OBSERVATIONS:
@@ -1266,11 +1281,8 @@ def _identify_core(trials: list[TrialData], opts: FitOptions, *, progress=None) 
             f"({chi2_z:.1f} sd on a log scale): the data are not what the fitted "
             "model and its noise produce"
         )
-    params = Params(abar=theta[3], zeta=theta[1], lam=theta[2])
     per = []
     for i, (tr, (_m, tcm)) in enumerate(zip(trials, curves, strict=True)):
-        u0 = tr.q / theta[0]
-        xm, _ = equilibria(np.array([u0]), params)
         rz = _z(rms[i], rms_b[good, i])
         rr = (rms[i] / float(np.median(rms_b[good, i]))) ** 2 if good.any() else np.nan
         bad = bool(np.isfinite(rz) and rz > opts.misfit_z and rr > opts.misfit_ratio)
@@ -1278,28 +1290,19 @@ def _identify_core(trials: list[TrialData], opts: FitOptions, *, progress=None) 
             reasons.append(
                 f"trial {tr.name}: rms {rms[i]:.3g} is {rz:.1f} sd above the bootstrap's"
             )
-        per.append(
-            TrialResult(
-                name=tr.name,
-                U0=float(u0),
-                closed=tr.closed,
-                t_close_s=float(tr.t_close),
-                t_close_model_s=float(tcm),
-                x_final=_settled_level(tr, theta[0]),
-                x_minus_model=float(xm[0]),
-                rms=rms[i],
-                rms_z=rz,
-                misfit=bad,
-            )
-        )
+        per.append(_trial_result(tr, theta, tcm, rms[i], rz, bad))
     if boot.shape[0] < max(5, B // 2) and B > 0:
         reasons.append(f"only {boot.shape[0]} of {B} bootstrap refits succeeded")
-    return IdentifyResult(
-        theta=dict(zip(PARAM_NAMES, theta, strict=True)),
+    return _result(
+        opts,
+        theta,
+        theta1,
+        curves,
+        boot,
+        reasons,
         lo=lo,
         hi=hi,
         bias=bias,
-        fixed=tuple(k for k in PARAM_NAMES if k in opts.fixed),
         u0_star=u0s,
         u0_star_lo=us_lo,
         u0_star_hi=us_hi,
@@ -1310,21 +1313,10 @@ def _identify_core(trials: list[TrialData], opts: FitOptions, *, progress=None) 
         chi2=chi2,
         chi2_z=chi2_z,
         chi2_ratio=chi2_ratio,
-        misfit=bool(reasons),
-        misfit_reasons=reasons,
         sigma=float(sigma),
-        sigma_estimated=est,
         sigma_m=sigma_m,
-        tau_c_s=opts.tau_c_s,
-        observation=opts.observation,
         cap=prob.cap,
-        n_boot=B,
-        n_boot_ok=int(boot.shape[0]),
         method="wls",
-        interval_scale_used=opts.scale,
-        boot=boot,
-        theta_naive=dict(zip(PARAM_NAMES, theta1, strict=True)),
-        curves=[m for m, _ in curves],
         weights=prob.w,
     )
 
