@@ -66,3 +66,19 @@ def test_find_peaks_edges():
     np.testing.assert_array_equal(find_peaks(np.array([0, 1, 1, 0, 2, 2, 2, 3.0])), [1])
     with pytest.raises(ValueError):
         find_peaks(np.array([0, 1, 0, 1, 0.0]), distance=0.5)
+
+
+def test_bisect_brackets_a_closed_form_and_stops_at_float_resolution():
+    from valvectl.numerics import bisect
+
+    lo, hi = bisect(lambda x: x * x >= 2.0, 0.0, 2.0, tol=1e-12)
+    assert hi - lo <= 1e-12 and lo < math.sqrt(2.0) <= hi
+    # 10 halvings of [0, 2]: width 2 / 2**10 exactly, still bracketing
+    lo, hi = bisect(lambda x: x * x >= 2.0, 0.0, 2.0, max_iter=10)
+    assert hi - lo == 2.0 / 1024 and lo * lo < 2.0 <= hi * hi
+    # tol 0 (below the float resolution) ends at adjacent floats instead of looping
+    lo, hi = bisect(lambda x: x * x >= 2.0, 0.0, 2.0)
+    assert hi == np.nextafter(lo, np.inf) and lo * lo < 2.0 <= hi * hi
+    # decreasing predicates are bisected through their negation (as zeta_from_u0_star)
+    lo, hi = bisect(lambda x: not math.exp(-x) > 0.25, 0.0, 5.0, tol=1e-13)
+    assert lo <= math.log(4.0) <= hi and hi - lo <= 1e-13

@@ -1,6 +1,6 @@
-"""Small numerical routines in plain Python (no SciPy import): a bracketing root finder,
-the normal and Student-t quantiles, and scipy.signal.find_peaks' ``height``/``distance``
-selection.
+"""Small numerical routines in plain Python (no SciPy import): a bracketing root finder
+and a bisection, the normal and Student-t quantiles, and scipy.signal.find_peaks'
+``height``/``distance`` selection.
 
 They exist so that the light commands (``threshold``, ``calibrate``, ``fit-c``) start
 without SciPy (~0.4-0.8 s of imports that pull scipy.linalg); tests/test_numerics.py
@@ -65,6 +65,32 @@ def brentq(
         xcur += scur if abs(scur) > delta else (delta if sbis > 0 else -delta)
         fcur = g(xcur)
     return xcur
+
+
+def bisect(
+    pred: Callable[[float], bool],
+    lo: float,
+    hi: float,
+    *,
+    tol: float = 0.0,
+    max_iter: int | None = None,
+) -> tuple[float, float]:
+    """The bracket ``(lo, hi)`` of the point where ``pred`` turns true (false at ``lo``,
+    true at ``hi``, monotone between; neither end is evaluated), halved at its midpoint
+    while ``hi - lo > tol`` and at most ``max_iter`` times, and no further once the
+    midpoint is no longer strictly inside (the float resolution: a ``tol`` below it
+    ends there instead of looping)."""
+    n = 0
+    while hi - lo > tol and (max_iter is None or n < max_iter):
+        mid = 0.5 * (lo + hi)
+        if not lo < mid < hi:
+            break
+        if pred(mid):
+            hi = mid
+        else:
+            lo = mid
+        n += 1
+    return lo, hi
 
 
 def norm_ppf(q: float) -> float:

@@ -262,6 +262,7 @@ def fast_u0_star(theta, *, tol: float = 1e-6, dt: float = 0.02, t_end: float = 1
     kernel (:func:`valvectl.sim.kernel.integrate_given_noise`) over a fixed ``t_end``;
     a run still undecided at ``t_end`` (within ~1e-9 of the threshold) and ``U0 >= 2
     zeta`` (no energy decrease) fall back to the rigorous solver. Tested against it."""
+    from valvectl.numerics import bisect
     from valvectl.sim.kernel import integrate_given_noise
     from valvectl.sim.model import Params, equilibria, saddle_node_u0
     from valvectl.sim.threshold import diverges_from_rest, u0_star
@@ -287,13 +288,7 @@ def fast_u0_star(theta, *, tol: float = 1e-6, dt: float = 0.02, t_end: float = 1
             return False
         return diverges_from_rest(u0, p)
 
-    lo, hi = 0.0, usn
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if div(mid):
-            hi = mid
-        else:
-            lo = mid
+    lo, hi = bisect(div, 0.0, usn, tol=tol)
     return 0.5 * (lo + hi)
 
 

@@ -57,6 +57,7 @@ import math
 
 import numpy as np
 
+from valvectl.numerics import bisect
 from valvectl.sim.model import Params
 
 DT_LIMIT = {"rk4": 1.2, "heun": 0.5, "euler": 0.15}
@@ -147,13 +148,7 @@ def max_accurate_dt(
 
     if ok(hi):
         return hi
-    lo = 0.0
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if mid > 0 and ok(mid):
-            lo = mid
-        else:
-            hi = mid
+    lo, _ = bisect(lambda h: not (h > 0 and ok(h)), 0.0, hi, max_iter=60)
     return lo
 
 

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from valvectl.numerics import bisect
 from valvectl.sim.model import Params, accel, equilibria, potential, saddle_node_u0
 from valvectl.sim.ode import Event, dop853
 
@@ -138,14 +139,7 @@ def u0_star(params: Params, *, tol: float = 1e-9, x_div: float = 1.0) -> float:
             )
     if diverges_from_rest(lo, params, x_div=x_div):
         return 0.0
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if not lo < mid < hi:
-            break  # the bracket is down to float resolution: tol below it
-        if diverges_from_rest(mid, params, x_div=x_div):
-            hi = mid
-        else:
-            lo = mid
+    lo, hi = bisect(lambda u: diverges_from_rest(u, params, x_div=x_div), lo, hi, tol=tol)
     return 0.5 * (lo + hi)
 
 
@@ -191,14 +185,7 @@ def zeta_from_u0_star(u0_star_value: float, abar: float, lam: float, *, tol: flo
         )
     if div(hi):
         raise ValueError(f"U0_star = {u0_star_value}: the run diverges even at zeta = 5")
-    while hi - lo > tol:
-        mid = 0.5 * (lo + hi)
-        if not lo < mid < hi:
-            break  # float resolution
-        if div(mid):
-            lo = mid
-        else:
-            hi = mid
+    lo, hi = bisect(lambda z: not div(z), lo, hi, tol=tol)
     return 0.5 * (lo + hi)
 
 

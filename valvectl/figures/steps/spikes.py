@@ -67,6 +67,7 @@ def response(scene, ctx) -> None:
     """x(tau) after one spike of ``Delta = delta U0`` at ``spike.t`` for each U0, and the
     smallest U0 that diverges with that spike (bisection on U0)."""
     from valvectl.io.h5 import put, set_attrs
+    from valvectl.numerics import bisect
     from valvectl.sim.ensemble import simulate_paths
     from valvectl.sim.noise import Noise
     from valvectl.sim.spike import critical_amplitude
@@ -83,15 +84,12 @@ def response(scene, ctx) -> None:
         us_.append(tr["u"][0])
     # threshold with the spike: smallest U0 whose Delta_c/U0 <= delta (Delta_c decreases
     # with U0); bisection on U0 in [0.3 U0*, U0*]
-    lo, hi = 0.3 * us, us
-    for _ in range(40):
-        mid = 0.5 * (lo + hi)
-        dc = critical_amplitude(np.array([mid]), p, spike_t=sp.t, spike_width=sp.width,
+    def closes(u):
+        dc = critical_amplitude(np.array([u]), p, spike_t=sp.t, spike_width=sp.width,
                                 t_max=scene.t_max, dt=scene.dt, x_div=m.x_div, tol=1e-5)[0]
-        if dc <= r.delta:
-            hi = mid
-        else:
-            lo = mid
+        return dc <= r.delta
+
+    lo, hi = bisect(closes, 0.3 * us, us, max_iter=40)
     with step_output(scene, ctx, "response") as f:
         g = f.create_group("response")
         put(g, "t", tr["t"], units="1", description="tau")
