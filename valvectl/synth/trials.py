@@ -26,7 +26,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from valvectl.synth.video import _TH, Rendered, VideoScene, rasterise
+from valvectl.synth.video import Rendered, closure_scene, polar_polygon, rasterise
 
 
 @dataclass(frozen=True)
@@ -158,33 +158,23 @@ def draw(design: TrialsDesign, r_b_mm: float, length_mm: float, seed: int) -> Dr
 def render(trial: SynthTrial, x: np.ndarray, design: TrialsDesign) -> Rendered:
     """The trial's video (uniform contraction ``r0 (1 - x)``; closed once ``x >= 1``)."""
     rng = np.random.default_rng(trial.seed)
-    s = design.size_px
-    c = s / 2 + 0.3
-    sc = VideoScene(
-        kind="closure",
+    sc = closure_scene(
+        design.size_px,
         n_frames=design.n_frames,
         fps=float(design.fps),
-        width=s,
-        height=s,
-        centre_px=(c, c - 0.6),
         r0_px=design.r0_px,
         tube_radius_px=design.tube_radius_px,
         ss=design.supersample,
         seed=trial.seed,
         n_tracers=3,
         tracer_radius_px=max(1.0, design.r0_px / 30),
-        blur_px=0.8,
         noise=design.measure_noise_px,
     )
     cx, cy = sc.centre_px
     shapes = []
     for xi in x:
         r = design.r0_px * (1.0 - min(max(float(xi), 0.0), 1.0))
-        if r < 0.05:
-            shapes.append([])
-        else:
-            rr = np.full(_TH.shape, r)
-            shapes.append([np.stack([cx + rr * np.cos(_TH), cy + rr * np.sin(_TH)], 1)])
+        shapes.append([] if r < 0.05 else [polar_polygon(cx, cy, r)])
     return rasterise(sc, shapes, np.arange(design.n_frames) / design.fps, rng)
 
 

@@ -135,6 +135,28 @@ def _smoothstep(x):
     return x * x * (3 - 2 * x)
 
 
+def polar_polygon(cx: float, cy: float, r) -> np.ndarray:
+    """(2048, 2) polygon of the polar radius ``r`` (px; a number, or one per angle of
+    the module's angle grid) about ``(cx, cy)``."""
+    return np.stack([cx + r * np.cos(_TH), cy + r * np.sin(_TH)], 1)
+
+
+def closure_scene(size_px: int, **fields) -> VideoScene:
+    """A ``closure`` scene on a square ``size_px`` frame with the orifice centred off the
+    pixel grid, ``(size/2 + 0.3, size/2 - 0.3)``, optical blur 0.8 px (the trial videos
+    of the generated experiments, :mod:`valvectl.synth.trials` and
+    :mod:`valvectl.synth.waits`); ``fields``: the other :class:`VideoScene` fields."""
+    c = size_px / 2 + 0.3
+    return VideoScene(
+        kind="closure",
+        width=size_px,
+        height=size_px,
+        centre_px=(c, c - 0.6),
+        blur_px=0.8,
+        **fields,
+    )
+
+
 def _slit_r(theta, theta0, arm_len, half_w):
     """Polar radius of the union of three rectangles (arms) from the centre."""
     r = np.zeros_like(theta)
@@ -224,7 +246,7 @@ def _polys_round(sc: VideoScene, ti: float, phase: float) -> list:
             r = (1 - s) * r_osc + s * r_y
             if r.max() <= 0.05:
                 return []
-            return [np.stack([cx + r * np.cos(th), cy + r * np.sin(th)], 1)]
+            return [polar_polygon(cx, cy, r)]
         # pinch: the slit splits into three separate elliptic leak channels
         u = np.linspace(0, 2 * np.pi, 256, endpoint=False)
         for k in range(3):
@@ -235,7 +257,7 @@ def _polys_round(sc: VideoScene, ti: float, phase: float) -> list:
             ey = 0.5 * r0 * np.sin(phi) + a * np.cos(u) * np.sin(phi) + b * np.sin(u) * np.cos(phi)
             polys.append(np.stack([cx + ex, cy + ey], 1))
         return polys
-    return [np.stack([cx + r * np.cos(th), cy + r * np.sin(th)], 1) for r in polys]
+    return [polar_polygon(cx, cy, r) for r in polys]
 
 
 def _poly_area(p):

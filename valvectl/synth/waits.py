@@ -37,7 +37,15 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from valvectl.synth.video import _TH, Rendered, VideoScene, _slit_r, _smoothstep, rasterise
+from valvectl.synth.video import (
+    _TH,
+    Rendered,
+    _slit_r,
+    _smoothstep,
+    closure_scene,
+    polar_polygon,
+    rasterise,
+)
 
 #: usual high-speed camera frame rates (frames/s)
 FPS_LADDER = (
@@ -248,23 +256,17 @@ def render_trial(
 ) -> Rendered:
     """The trial's video: flow starts at frame 0, closes at ``trial.closure_frame``."""
     rng = np.random.default_rng(trial.seed)
-    s = design.size_px
-    c = s / 2 + 0.3
     theta0 = float(rng.uniform(0, 2 * np.pi / 3))
-    sc = VideoScene(
-        kind="closure",
+    sc = closure_scene(
+        design.size_px,
         n_frames=trial.n_frames,
         fps=float(trial.fps),
-        width=s,
-        height=s,
-        centre_px=(c, c - 0.6),
         r0_px=design.r0_px,
         tube_radius_px=design.tube_radius_px,
         ss=design.supersample,
         seed=trial.seed,
         n_tracers=2,
         tracer_radius_px=1.0,
-        blur_px=0.8,
         slit_width_px=2 * design.slit_half_width_px,
         theta0=theta0,
     )
@@ -279,7 +281,7 @@ def render_trial(
             r = _slit_r(_TH, theta0 + np.pi / 3, 0.9 * design.r0_px, design.slit_half_width_px)
         else:
             r = orifice_radius(float(x_t[i]), design, theta0)
-        shapes.append([np.stack([cx + r * np.cos(_TH), cy + r * np.sin(_TH)], 1)])
+        shapes.append([polar_polygon(cx, cy, r)])
     return rasterise(sc, shapes, t, rng)
 
 
