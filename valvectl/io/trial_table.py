@@ -17,8 +17,6 @@ Columns (header row; unknown columns are refused):
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import os
 from dataclasses import dataclass
@@ -27,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from valvectl.errors import ConfigError, DataError
+from valvectl.io.tables import read_csv_rows
 
 COLUMNS = ("video", "Q_mL_s", "sensors", "t0_s")
 H5_SUFFIXES = (".h5", ".hdf5")
@@ -62,13 +61,7 @@ def _num(cell: str, col: str, path: Path, line: int) -> float | None:
 
 def read_trial_table(path: str | os.PathLike) -> list[TrialRow]:
     p = Path(path)
-    if not p.is_file():
-        raise DataError("trial table not found", path=p)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise DataError(f"cannot read the trial table ({exc.__class__.__name__})", path=p) from None
-    rows = list(csv.reader(io.StringIO(text)))
+    rows = read_csv_rows(p, what="trial table")
     rows = [(i + 1, r) for i, r in enumerate(rows) if r and any(c.strip() for c in r)]
     if not rows:
         raise DataError("empty trial table (expected a header row: video,Q_mL_s,t0_s)", path=p)
