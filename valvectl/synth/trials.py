@@ -159,12 +159,9 @@ def render(trial: SynthTrial, x: np.ndarray, design: TrialsDesign) -> Rendered:
     """The trial's video (uniform contraction ``r0 (1 - x)``; closed once ``x >= 1``)."""
     rng = np.random.default_rng(trial.seed)
     sc = closure_scene(
-        design.size_px,
+        design,
         n_frames=design.n_frames,
         fps=float(design.fps),
-        r0_px=design.r0_px,
-        tube_radius_px=design.tube_radius_px,
-        ss=design.supersample,
         seed=trial.seed,
         n_tracers=3,
         tracer_radius_px=max(1.0, design.r0_px / 30),

@@ -141,17 +141,22 @@ def polar_polygon(cx: float, cy: float, r) -> np.ndarray:
     return np.stack([cx + r * np.cos(_TH), cy + r * np.sin(_TH)], 1)
 
 
-def closure_scene(size_px: int, **fields) -> VideoScene:
-    """A ``closure`` scene on a square ``size_px`` frame with the orifice centred off the
-    pixel grid, ``(size/2 + 0.3, size/2 - 0.3)``, optical blur 0.8 px (the trial videos
-    of the generated experiments, :mod:`valvectl.synth.trials` and
-    :mod:`valvectl.synth.waits`); ``fields``: the other :class:`VideoScene` fields."""
-    c = size_px / 2 + 0.3
+def closure_scene(design, **fields) -> VideoScene:
+    """A trial video of a generated experiment (:mod:`valvectl.synth.trials`,
+    :mod:`valvectl.synth.waits`): a ``closure`` scene with the ``design``'s camera and
+    cone (its ``size_px`` square frame, ``r0_px``, ``tube_radius_px``, ``supersample``),
+    the orifice centred off the pixel grid at ``(size/2 + 0.3, size/2 - 0.3)``, optical
+    blur 0.8 px; ``fields``: the trial's other :class:`VideoScene` fields."""
+    s = design.size_px
+    c = s / 2 + 0.3
     return VideoScene(
         kind="closure",
-        width=size_px,
-        height=size_px,
+        width=s,
+        height=s,
         centre_px=(c, c - 0.6),
+        r0_px=design.r0_px,
+        tube_radius_px=design.tube_radius_px,
+        ss=design.supersample,
         blur_px=0.8,
         **fields,
     )

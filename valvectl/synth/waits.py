@@ -258,12 +258,9 @@ def render_trial(
     rng = np.random.default_rng(trial.seed)
     theta0 = float(rng.uniform(0, 2 * np.pi / 3))
     sc = closure_scene(
-        design.size_px,
+        design,
         n_frames=trial.n_frames,
         fps=float(trial.fps),
-        r0_px=design.r0_px,
-        tube_radius_px=design.tube_radius_px,
-        ss=design.supersample,
         seed=trial.seed,
         n_tracers=2,
         tracer_radius_px=1.0,
