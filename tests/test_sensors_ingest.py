@@ -207,6 +207,7 @@ GOOD = b"t_us,p_raw,q_raw,trig\n" + b"".join(
         ("empty", 1, "empty"),
         ("wrong_columns", 1, "t_us"),
         ("missing_file", 1, "not found"),
+        ("folder", 1, "is a folder, expected a log file"),
         ("rig_unknown_key", 2, "channels.flow.colour"),
         ("rig_unknown_unit", 2, "log.time_unit"),
         ("rig_unknown_channel_unit", 2, "channels.pressure.unit"),
@@ -225,6 +226,9 @@ def test_unusable_input_clear_error_no_output(invoke_cli, tmp_path, case, code, 
         log = _log(tmp_path, GOOD.replace(b"t_us,p_raw", b"time,pressure"))
     elif case == "missing_file":
         log = tmp_path / "nope.log"
+    elif case == "folder":
+        log = tmp_path / "logs.d"
+        log.mkdir()
     elif case == "rig_unknown_key":
         rig = _rig(
             tmp_path, RIG.read_text().replace("offset_v = 1.65", "offset_v = 1.65\ncolour = 1")
