@@ -128,6 +128,17 @@ def _propagate(m, P, dtau, n, u0, su2, tau_c, two_zeta, inv_lam, abar, x_stop, W
     return True
 
 
+@njit(cache=True, inline="always")
+def _frame_term(xo, mean, s, innov, sd, k):
+    """Log-likelihood of the observation ``xo`` of frame ``k`` under the predicted
+    ``N(mean, s)`` (``s``: the state's variance plus the measurement's); its standardised
+    innovation and sd stored at ``innov[k]``, ``sd[k]``."""
+    v = xo - mean
+    innov[k] = v / math.sqrt(s)
+    sd[k] = math.sqrt(s)
+    return -0.5 * (LOG2PI + math.log(s) + v * v / s)
+
+
 @njit(cache=True)
 def trial_loglik(
     tau,
@@ -186,11 +197,7 @@ def trial_loglik(
             t_prev = tau[k]
             xo = x_obs[k]
             if math.isfinite(xo):
-                s = P[0, 0] + r
-                v = xo - cap
-                ll += -0.5 * (LOG2PI + math.log(s) + v * v / s)
-                innov[k] = v / math.sqrt(s)
-                sd[k] = math.sqrt(s)
+                ll += _frame_term(xo, cap, P[0, 0] + r, innov, sd, k)
                 k_used += 1
             continue
         ok = _propagate(
@@ -217,11 +224,7 @@ def trial_loglik(
                 P[0, 0] = 0.01
             xo = x_obs[k]
             if math.isfinite(xo):
-                s = P[0, 0] + r
-                v = xo - cap
-                ll += -0.5 * (LOG2PI + math.log(s) + v * v / s)
-                innov[k] = v / math.sqrt(s)
-                sd[k] = math.sqrt(s)
+                ll += _frame_term(xo, cap, P[0, 0] + r, innov, sd, k)
                 k_used += 1
             continue
         xo = x_obs[k]
@@ -229,9 +232,7 @@ def trial_loglik(
             continue
         s = P[0, 0] + r
         v = xo - m[0]
-        ll += -0.5 * (LOG2PI + math.log(s) + v * v / s)
-        innov[k] = v / math.sqrt(s)
-        sd[k] = math.sqrt(s)
+        ll += _frame_term(xo, m[0], s, innov, sd, k)
         k_used += 1
         K0 = P[0, 0] / s
         K1 = P[1, 0] / s
