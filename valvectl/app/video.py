@@ -27,6 +27,7 @@ import numpy as np
 
 from valvectl.app.report import SILENT, Reporter
 from valvectl.errors import ConfigError, DataError
+from valvectl.video.uncertainty import DEFAULT_MAX_AREA_SD
 
 if TYPE_CHECKING:
     from valvectl.video.analyze import VideoAnalysis
@@ -84,6 +85,8 @@ class AnalyzeOptions:
     band_px : edge band half-width (px) of the sub-pixel coverage, 1..20
     fps : frame rate (frames/s, in FPS_RANGE) to use instead of the file's (None: the file's)
     closed_frac : closed when S < closed_frac S_ref, 0 < f < 1
+    max_area_sd : flag frames whose predicted area uncertainty exceeds this percentage of
+                  their area (> 0; ``inf``: never; valvectl.video.uncertainty)
     """
 
     mm_per_px: float | None = None
@@ -95,6 +98,7 @@ class AnalyzeOptions:
     band_px: int = 3
     fps: float | None = None
     closed_frac: float = 0.1
+    max_area_sd: float = 100 * DEFAULT_MAX_AREA_SD
 
     def __post_init__(self) -> None:
         pol = str(self.polarity).strip().lower()
@@ -120,6 +124,11 @@ class AnalyzeOptions:
             )
         if not 0 < self.closed_frac < 1:
             raise ConfigError(f"option --closed-frac = {self.closed_frac}: expected 0 < f < 1")
+        if not self.max_area_sd > 0:  # NaN too
+            raise ConfigError(
+                f"option --max-area-sd = {self.max_area_sd}: expected a percentage > 0 "
+                "(inf: never flag)"
+            )
         if self.reference is not None and self.reference < 0:
             raise ConfigError(
                 f"option --reference = {self.reference}: expected a frame position >= 0"
@@ -146,6 +155,7 @@ class AnalyzeOptions:
             "band_px": self.band_px,
             "closed_frac": self.closed_frac,
             "fps": self.fps,
+            "max_area_sd": self.max_area_sd,
         }
 
 
@@ -240,6 +250,7 @@ def analyze_source(
                 on_frame=advance,
                 keep_n=keep_n,
                 fps=options.fps,
+                max_area_sd=options.max_area_sd / 100.0,
             )
         except DataError as exc:
             if exc.path is None:  # name the file

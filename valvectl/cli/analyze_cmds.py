@@ -33,13 +33,16 @@ def analyze_video(
     band_px: int = O(3, "--band-px", min=1, max=20),
     fps: float = O(None, "--fps"),
     closed_frac: float = O(0.1, "--closed-frac"),
+    # 1.0 = 100 * valvectl.video.uncertainty.DEFAULT_MAX_AREA_SD (numpy-free import here)
+    max_area_sd: float = O(1.0, "--max-area-sd", min=0.0),
     as_json: bool = O(False, "--json", help="Print the scalar results as JSON."),
 ) -> None:
     """Segment the valve orifice in every analysed frame: area S(t) (sub-pixel), dS(t)
     (area of the symmetric difference with the reference frame: the paper's red + blue
     regions), dS/S_ref, closure time(s), per-frame status. Output /video/frame, /video/t
-    (s), /video/area (mm^2, or px^2 without a scale), /video/dS, /video/dS_over_S,
-    /video/status; attributes reference_frame, fps, mm_per_px, roi.
+    (s), /video/area (mm^2, or px^2 without a scale), /video/area_sd (its predicted
+    standard uncertainty), /video/dS, /video/dS_over_S, /video/status, /video/quality
+    (bit flags); attributes reference_frame, fps, mm_per_px, roi.
 
     Example: valvectl analyze-video run3.avi --out run3_video.h5 --mm-per-px 0.085
     --overlay run3_qa.png
@@ -64,6 +67,9 @@ def analyze_video(
       --fps: Frame rate to use when the file has none (TIFF stacks, image folders) or a
         wrong one.
       --closed-frac: Closed when S < this fraction of S_ref.
+      --max-area-sd: Flag (area_uncertain, with a warning) the frames whose predicted
+        area uncertainty /video/area_sd exceeds this percentage of their area (noise,
+        shell texture, glare hidden under a slit; docs/video-analysis.md); inf: never.
     """
     opts = values(
         locals(), "videos", "out", "out_dir", "workers", "scheduler", "overlay", "as_json"

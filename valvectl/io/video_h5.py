@@ -27,6 +27,15 @@ from valvectl.provenance import Provenance
 
 #: /video/status codes
 STATUS_CODES = {"0": "ok", "1": "closed (area 0)", "2": "unreadable (NaN)"}
+#: the ``method`` attribute of /video/area_sd
+AREA_SD_METHOD = (
+    "first-order propagation through the linear coverage c = (I - A) / (O - A) of the "
+    "edge band: sensor noise of the band pixels, noise of the local shell level's box "
+    "mean, shell structure the shell model misses (learned: finer than its smoothing; "
+    "extrapolated under the orifice: measured by hiding a strip of the reference's shell, "
+    "with its correlation length), and the mean coverage on the band's outer rim beyond "
+    "the noise (valvectl.video.uncertainty, docs/video-analysis.md 'Area uncertainty')"
+)
 
 
 # ------------------------------------------------------------------ /video (analyze-video)
@@ -111,16 +120,32 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
             ),
         ]
         if res.quality.size == res.frame.size:  # issue 13: per-frame quality bit flags
-            from valvectl.video.quality import cf_attrs
+            from valvectl.video.quality import QUALITY_DTYPE, cf_attrs
 
             per_frame.append(
                 put(
                     g,
                     "quality",
-                    res.quality,
+                    np.asarray(res.quality).astype(QUALITY_DTYPE),
                     units="1",
                     long_name="frame quality flags",
                     **cf_attrs(),
+                )
+            )
+        sd = getattr(res, "area_sd_px2", None)
+        if sd is not None and np.asarray(sd).size == res.frame.size:
+            per_frame.append(
+                put(
+                    g,
+                    "area_sd",
+                    np.asarray(sd, float) * k2,
+                    units=au,
+                    long_name="standard uncertainty of the orifice area S",
+                    method=AREA_SD_METHOD,
+                    max_area_sd=float(getattr(res, "max_area_sd", float("nan"))),
+                    description="predicted 1-sigma uncertainty of /video/area from the "
+                    "frame's edge band (NaN: closed or unreadable); frames with "
+                    "area_sd > max_area_sd * area carry quality bit 256 (area_uncertain)",
                 )
             )
         for ds in per_frame:
@@ -193,6 +218,11 @@ class VideoProduct:
     n_components: np.ndarray
     closure_t: np.ndarray  # s
     closure_frame: np.ndarray
+    #: quality bit flags (uint16; uint8 in files written before the area uncertainty; all
+    #: 0 in files written before the flags)
+    quality: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint16))
+    #: standard uncertainty of ``area`` (area_units; NaN in files written before it)
+    area_sd: np.ndarray = field(default_factory=lambda: np.zeros(0))
     attrs: dict = field(default_factory=dict)  # /video attributes (decoded)
     root: dict = field(default_factory=dict)  # provenance (decoded)
 
@@ -229,6 +259,15 @@ def read_video(path: str | os.PathLike) -> VideoProduct:
             for k in _VIDEO_ARRAYS:
                 src = ev if k.startswith("closure_") else g
                 arrays[k] = src[k][()] if k in src else np.zeros(0)
+            n = arrays["frame"].size
+            arrays["quality"] = (
+                g["quality"][()].astype(np.uint16)
+                if "quality" in g
+                else np.zeros(n, np.uint16)
+            )
+            arrays["area_sd"] = (
+                g["area_sd"][()] if "area_sd" in g else np.full(n, np.nan)
+            )
             attrs = {
                 k: v.tolist() if isinstance(v, np.ndarray) else v
                 for k, v in decode_attrs(g.attrs).items()

@@ -28,7 +28,11 @@ frames with :func:`valvectl.video.analyze.analyze` and scores it (:func:`score`)
   for the detector's 3 frames), ``None`` if one of them is missing;
 - ``flagged``: fraction of the frames with a quality flag;
 - ``area_rms_unflagged``, ``area_max_unflagged``: the same over the unflagged frames;
-  ``warnings``: how many quality warnings the user was shown.
+  ``warnings``: how many quality warnings the user was shown;
+- ``z_rms``: RMS of the z-scores (area error / predicted ``area_sd``,
+  :mod:`valvectl.video.uncertainty`) over the frames with S > 2 % S0; ``z_rms_slit``:
+  over those with 2 % < S < 10 % S0 (slits, where the flag matters); ``flagged_sd``:
+  fraction of the frames flagged ``area_uncertain``.
 
 :func:`verdict`: ``yes`` (within the issue's limits), ``flagged`` / ``refused`` (not,
 but honest: the frames beyond the limits flagged and warned, or the recording refused),
@@ -423,6 +427,7 @@ def score(
     dS: np.ndarray,
     closure_frame: int = -1,
     quality: np.ndarray | None = None,
+    area_sd: np.ndarray | None = None,
 ) -> dict:
     """Errors of a measured ``area``/``dS`` (px², per frame) against the raster."""
     a_t, d_t = truth.area_px2, truth.dS_px2
@@ -448,6 +453,16 @@ def score(
         out["n_unflagged"] = int(ok.sum())
         out["area_rms_unflagged"] = float(np.sqrt(np.mean(r_ok**2))) if r_ok.size else 0.0
         out["area_max_unflagged"] = float(np.abs(r_ok).max()) if r_ok.size else 0.0
+        from valvectl.video.quality import FLAG_AREA_UNCERTAIN
+
+        out["flagged_sd"] = float(np.mean((np.asarray(quality) & FLAG_AREA_UNCERTAIN) != 0))
+    if area_sd is not None and np.asarray(area_sd).shape == area.shape:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            z = (area - a_t) / np.asarray(area_sd, float)
+        slit = sel & (a_t < 0.1 * a_t[0])
+        for key, m in (("z_rms", sel), ("z_rms_slit", slit)):
+            zz = z[m][np.isfinite(z[m])]
+            out[key] = float(np.sqrt(np.mean(zz**2))) if zz.size else float("nan")
     return out
 
 
@@ -492,7 +507,12 @@ def run_condition(
     except DataError as exc:
         return {"condition": cond.name, "seed": seed, "refused": str(exc)}
     out = score(
-        truth, res.area_px2, res.dS_px2, res.closure.frame_close, getattr(res, "quality", None)
+        truth,
+        res.area_px2,
+        res.dS_px2,
+        res.closure.frame_close,
+        getattr(res, "quality", None),
+        getattr(res, "area_sd_px2", None),
     )
     return {"condition": cond.name, "seed": seed, "refused": None, **out, "warnings": len(msgs)}
 
@@ -524,6 +544,9 @@ def worst_table(rows: list[dict]) -> dict[str, dict]:
                 "area_max_unflagged": 0.0,
                 "warned": 0,
                 "honest": 0,
+                "z_rms": float("nan"),
+                "z_rms_slit": float("nan"),
+                "flagged_sd_max": None,
             },
         )
         w["n"] += 1
@@ -546,6 +569,12 @@ def worst_table(rows: list[dict]) -> dict[str, dict]:
             )
         for k in ("area_rms_unflagged", "area_max_unflagged"):
             w[k] = max(w[k], r.get(k, r[k.replace("_unflagged", "")]))
+        for k in ("z_rms", "z_rms_slit"):  # the worst seed (NaN: no such frames)
+            v = r.get(k, float("nan"))
+            if np.isfinite(v) and not (np.isfinite(w[k]) and w[k] >= v):
+                w[k] = v
+        if r.get("flagged_sd") is not None:
+            w["flagged_sd_max"] = max(w["flagged_sd_max"] or 0.0, r["flagged_sd"])
         warned = r.get("warnings", 0) > 0
         w["warned"] += warned
         ok_unflagged = (
@@ -591,8 +620,9 @@ def met(name: str, w: dict) -> bool:
 def format_table(worst: dict[str, dict]) -> str:
     lines = [
         "| condition | seeds | area RMS | area max | dS RMS / max dS | closure frame "
-        "err (abs) | flagged (min) | refused | unflagged RMS / max | warned | verdict |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
+        "err (abs) | flagged (min) | area_uncertain (max) | z RMS (slit) | refused | "
+        "unflagged RMS / max | warned | verdict |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for name, w in worst.items():
         fl = "-" if w["flagged_min"] is None else f"{w['flagged_min']:.0%}"
@@ -605,12 +635,18 @@ def format_table(worst: dict[str, dict]) -> str:
             cl, unf = "-", "-"
         else:
             unf = f"{w['area_rms_unflagged']:.2%} / {w['area_max_unflagged']:.2%}"
+        fs = "-" if w.get("flagged_sd_max") is None else f"{w['flagged_sd_max']:.0%}"
+        zr = w.get("z_rms", float("nan"))
+        zs = w.get("z_rms_slit", float("nan"))
+        zt = "-" if not np.isfinite(zr) else f"{zr:.2g}" + (
+            f" ({zs:.2g})" if np.isfinite(zs) else ""
+        )
         v = w["met"]
         if name in CONDITIONS and CONDITIONS[name].expect_flag:
             v += " (must flag: met)" if met(name, w) else " (must flag: NOT met)"
         lines.append(
             f"| {name} | {w['n']} | {w['area_rms']:.2%} | {w['area_max']:.2%} | "
-            f"{w['ds_rms']:.2%} | {cl} | {fl} | {w['refused']} | {unf} | "
+            f"{w['ds_rms']:.2%} | {cl} | {fl} | {fs} | {zt} | {w['refused']} | {unf} | "
             f"{w['warned']}/{w['n'] - w['refused']} | {v} |"
         )
     return "\n".join(lines)

@@ -20,7 +20,7 @@ from valvectl.errors import DataError
 from valvectl.video import roi as roi_mod
 from valvectl.video.area import DS_SMOOTH_PX, symmetric_difference, union_box
 from valvectl.video.closure import Closure, detect_closure
-from valvectl.video.quality import with_reference_flags
+from valvectl.video.quality import flag_uncertain, with_reference_flags
 from valvectl.video.segment import (
     STATUS_CLOSED,
     STATUS_OK,
@@ -32,6 +32,7 @@ from valvectl.video.segment import (
     cut_by_frame_edge,
     edge_sigma,
 )
+from valvectl.video.uncertainty import DEFAULT_MAX_AREA_SD, SceneNoise, area_sd, scene_noise
 
 STATUS_NAMES = {0: "ok", 1: "closed", 2: "unreadable"}
 
@@ -49,6 +50,8 @@ class AnalysisSetup:
     centre: tuple[float, float]
     r_eq_px: float
     ref_bbox: tuple[int, int, int, int] | None = None
+    #: the reference frame's noise and shell structure (the area's uncertainty)
+    noise: SceneNoise | None = None
 
 
 @dataclass
@@ -70,7 +73,12 @@ class VideoAnalysis:
     #: why decoding stopped before the end of the selection (truncated file), or None
     decoding_stopped: str | None = None
     #: (n,) uint8 bit flags per frame, valvectl.video.segment.FLAG_* (valvectl.video.quality)
-    quality: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint8))
+    quality: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint16))
+    #: (n,) standard uncertainty of area_px2 (px^2; NaN: closed or unreadable),
+    #: valvectl.video.uncertainty
+    area_sd_px2: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    #: frames whose area_sd_px2 / area_px2 exceeds this are flagged (FLAG_AREA_UNCERTAIN)
+    max_area_sd: float = float("nan")
 
     @property
     def dS_over_S(self) -> np.ndarray:
@@ -182,7 +190,9 @@ def setup_from_frame(
         frame_edges=(x == 0, y == 0, x + w == W, y + h == H),
         edge_sigma_px=sigma,
     )
-    res = Segmenter(model)(crop)
+    seg0 = Segmenter(model)
+    res = seg0(crop)
+    seg0.close()
     if res.status != STATUS_OK or not res.area > 0:
         raise DataError(
             f"the reference frame {reference_frame} has no measurable orifice ({res.reason})"
@@ -197,6 +207,7 @@ def setup_from_frame(
         centre=det.centre,
         r_eq_px=det.r_eq,
         ref_bbox=res.bbox,
+        noise=scene_noise(crop, model),
     )
 
 
@@ -215,6 +226,7 @@ def analyze(
     keep_n: int = 0,
     prefetch: bool = True,
     fps: float | None = None,
+    max_area_sd: float = DEFAULT_MAX_AREA_SD,
 ) -> VideoAnalysis:
     """Measure every analysed frame of ``source`` (a :class:`FrameSource`).
 
@@ -227,6 +239,9 @@ def analyze(
     fps : frames per second to use instead of the file's timestamps / rate.
     keep_n : keep (crop, coverage, mask) of about ``keep_n`` evenly spaced frames in
         ``result.kept`` (a decimating reservoir: the frame count need not be known).
+    max_area_sd : frames whose predicted relative area uncertainty (``area_sd_px2 /
+        area_px2``, :mod:`valvectl.video.uncertainty`) exceeds this are flagged
+        (``FLAG_AREA_UNCERTAIN``); ``inf``: never.
     """
     start = 0 if start is None else start
     ref_pos = start if reference is None else reference
@@ -254,10 +269,13 @@ def analyze(
     n_threads = cv2.getNumThreads()
     cv2.setNumThreads(1)  # small crops: OpenCV's worker threads cost more than they give
     try:
-        return _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac)
+        res = _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac)
     finally:
         seg.close()
         cv2.setNumThreads(n_threads)
+    res.max_area_sd = float(max_area_sd)
+    res.quality = flag_uncertain(res.quality, res.area_px2, res.area_sd_px2, max_area_sd)
+    return res
 
 
 def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac):
@@ -267,7 +285,8 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
     # the dS blur's half-width (its kernel is 2 ceil(2 sigma) + 1 wide): beyond it the
     # blurred difference is exactly 0
     pad = int(np.ceil(2.0 * DS_SMOOTH_PX))
-    frames, areas, dss, stats, ncs, quals = [], [], [], [], [], []
+    frames, areas, dss, stats, ncs, quals, sds = [], [], [], [], [], [], []
+    shape = cov_ref.shape
     reasons: Counter = Counter()
     kept: dict = {}
     stride, count = 1, 0
@@ -308,6 +327,7 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
                 d = symmetric_difference(r.cov, cov_ref, bbox=box) if box[2] else 0.0
             a, st, reason, nc = r.area, r.status, r.reason, r.n_components
             q = r.flags
+            sd = area_sd(r.edge, setup.noise, shape, r.mask) if st == STATUS_OK else np.nan
         except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
             a, d, st, nc, reason = (
                 np.nan,
@@ -316,8 +336,9 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
                 0,
                 f"unreadable: {exc.__class__.__name__}",
             )
-            r, q = None, 0
+            r, q, sd = None, 0, np.nan
         frames.append(pos)
+        sds.append(sd)
         areas.append(a)
         dss.append(d)
         stats.append(st)
@@ -371,7 +392,8 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
         reasons=dict(reasons),
         setup=setup,
         fps=fps,
-        quality=with_reference_flags(frame, np.asarray(quals, np.uint8), setup.reference_frame),
+        quality=with_reference_flags(frame, np.asarray(quals, np.uint16), setup.reference_frame),
+        area_sd_px2=np.asarray(sds, float),
         closure=detect_closure(t, frame, area, dS, setup.s_ref_px2, closed_frac=closed_frac),
         kept=kept,
         decoding_stopped=stopped[0] if stopped else None,

@@ -1,9 +1,12 @@
 """Per-frame quality flags of the orifice measurement: CF attributes and warnings.
 
-Each analysed frame gets a ``uint8`` of bit flags (``VideoAnalysis.quality``, written as
-``/video/quality``); 0 = nothing suspicious. The bits are set by
-:class:`valvectl.video.segment.Segmenter` (``FLAG_*`` there); :func:`warnings` turns them
-into one message per reason naming the frames, for the caller's ``Reporter.warn``.
+Each analysed frame gets a ``uint16`` of bit flags (``VideoAnalysis.quality``, written as
+``/video/quality``); 0 = nothing suspicious. Bits 1-128 are set by
+:class:`valvectl.video.segment.Segmenter` (``FLAG_*`` there; ``uint8`` before the area
+uncertainty: the same values), bit 256 (:data:`FLAG_AREA_UNCERTAIN`) by
+:func:`flag_uncertain` from the predicted area uncertainty
+(:mod:`valvectl.video.uncertainty`); :func:`warnings` turns them into one message per
+reason naming the frames, for the caller's ``Reporter.warn``.
 """
 
 from __future__ import annotations
@@ -15,12 +18,19 @@ from valvectl.video.segment import (
     FLAG_GLARE,
     FLAG_LEVEL_EXTRAPOLATED,
     FLAG_LOW_CONTRAST,
-    FLAG_NAMES,
     FLAG_OBJECT,
     FLAG_REJECTED,
     FLAG_ROI_EDGE,
     FLAG_SATURATED,
 )
+from valvectl.video.segment import FLAG_NAMES as SEGMENT_FLAG_NAMES
+
+#: the predicted relative area uncertainty sd(S) / S exceeds ``--max-area-sd``
+FLAG_AREA_UNCERTAIN = 256
+#: every bit of /video/quality and its CF meaning
+FLAG_NAMES = {**SEGMENT_FLAG_NAMES, FLAG_AREA_UNCERTAIN: "area_uncertain"}
+#: dtype of /video/quality
+QUALITY_DTYPE = np.uint16
 
 WHY = {
     FLAG_FRAME_EDGE: "the orifice touches the frame's edge (cut: its area is too small)",
@@ -36,6 +46,9 @@ WHY = {
     "backlight and the shell drift apart)",
     FLAG_OBJECT: "tracers or bubbles on the orifice edge (their pixels take the previous "
     "frame's coverage: the area there is a guess)",
+    FLAG_AREA_UNCERTAIN: "predicted area uncertainty /video/area_sd above --max-area-sd "
+    "of the area (noise, shell texture or glare hidden under a slit, faint edge: the "
+    "error grows like edge length / area)",
 }
 
 
@@ -53,7 +66,7 @@ def with_reference_flags(frame: np.ndarray, quality: np.ndarray, reference_frame
     reference itself, which shows a glare spot or clipping beside the edge that the
     initial model smooths over: the scene is the same one frame later (battery
     ``glare_saturating``: the reference was the only unflagged frame, +3 % off)."""
-    q = np.array(quality, np.uint8)
+    q = np.array(quality, QUALITY_DTYPE)
     hit = np.flatnonzero(np.asarray(frame) == reference_frame)
     if q.size < 2 or not hit.size:
         return q
@@ -67,7 +80,7 @@ def cf_attrs() -> dict:
     """CF attributes of ``/video/quality`` (bit flags: ``flag_masks``)."""
     bits = sorted(FLAG_NAMES)
     return {
-        "flag_masks": np.asarray(bits, np.uint8),
+        "flag_masks": np.asarray(bits, QUALITY_DTYPE),
         "flag_meanings": " ".join(FLAG_NAMES[b] for b in bits),
         "description": "per-frame quality bit flags (0 = none); "
         + "; ".join(f"{b}: {WHY[b]}" for b in bits),
@@ -95,7 +108,7 @@ def _ranges(frames: np.ndarray, limit: int = 6) -> str:
 
 def warnings(frame: np.ndarray, quality: np.ndarray) -> list[str]:
     """One message per flag that is set on any frame: the reason, how many frames, which."""
-    q = np.asarray(quality, np.uint8)
+    q = np.asarray(quality).astype(QUALITY_DTYPE)
     msgs = []
     for b in sorted(FLAG_NAMES):
         hit = (q & b) != 0
@@ -106,3 +119,20 @@ def warnings(frame: np.ndarray, quality: np.ndarray) -> list[str]:
                 "(/video/quality)"
             )
     return msgs
+
+
+def flag_uncertain(
+    quality: np.ndarray, area: np.ndarray, area_sd: np.ndarray, max_rel: float
+) -> np.ndarray:
+    """``quality`` (as :data:`QUALITY_DTYPE`) with :data:`FLAG_AREA_UNCERTAIN` on the
+    frames with ``area_sd > max_rel * area`` (NaN sd: closed or unreadable frames, not
+    flagged; a positive sd on a zero area is)."""
+    q = np.asarray(quality).astype(QUALITY_DTYPE)
+    a = np.asarray(area, float)
+    sd = np.asarray(area_sd, float)
+    if sd.shape != q.shape or not np.isfinite(max_rel):
+        return q
+    with np.errstate(invalid="ignore"):
+        hit = np.isfinite(sd) & (sd > max_rel * np.abs(np.nan_to_num(a)))
+    q[hit] |= FLAG_AREA_UNCERTAIN
+    return q

@@ -448,6 +448,24 @@ WINDOW_MOVE_FRAC = 0.3  # motion margin of the measurement window (x the radius;
 
 
 @dataclass
+class EdgeStats:
+    """The edge band of one measured frame, for the area uncertainty
+    (:mod:`valvectl.video.uncertainty`): per band pixel its flat ROI index ``idx``, the
+    coverage ``c`` as summed (clipped to [CLIP_LO, CLIP_HI]), the level difference ``d`` =
+    O - A (signed, floored) it was divided by, the number ``n_shell`` of shell pixels in
+    its local shell level's box, and ``seen``: 1 where the shell model B there was
+    learned from a shell pixel seen before this frame, 0 where it is extrapolated;
+    ``half``: the box's half-width (px)."""
+
+    idx: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    n_shell: np.ndarray
+    seen: np.ndarray
+    half: int
+
+
+@dataclass
 class FrameResult:
     area: float  # px² (NaN if unreadable)
     status: int
@@ -457,6 +475,7 @@ class FrameResult:
     mask: np.ndarray | None  # uint8 filled detection mask
     bbox: tuple[int, int, int, int] | None = None  # (x, y, w, h) holding all cov != 0
     flags: int = 0  # FLAG_* bits
+    edge: EdgeStats | None = None  # the band's pixels (open frames; uncertainty.py)
     # cov and mask are the Segmenter's buffers: valid until its next-but-one call (copy
     # them to keep them; shared zero maps for closed frames: read-only)
 
@@ -1050,6 +1069,7 @@ class Segmenter:
         # worker thread beside the rest of this frame (cv2 releases the GIL): it writes a
         # copy of B, the rest reads the frame's B (same arithmetic, same results)
         B_old = self.B
+        seen_w = self.seen[wsl].copy()  # before this frame's learning (the area's sd)
         if (
             LEARN_THREAD
             and self._n - self._learn_n >= LEARN_EVERY
@@ -1211,7 +1231,8 @@ class Segmenter:
             self._learn(cf, g_s, filled, win)
             self._learn_n, self._learn_area = self._n, area
         bbox = (bx + wx0, by + wy0, bw, bh)
-        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, full_mask, bbox, flags)
+        edge = EdgeStats(ig, c, d1, s2, seen_w.ravel().take(iw), hw)
+        return FrameResult(area, STATUS_OK, "ok", ncomp, cov, full_mask, bbox, flags, edge)
 
 
 def fill_holes01(mask: np.ndarray) -> tuple[np.ndarray, int]:

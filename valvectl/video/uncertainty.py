@@ -1,0 +1,377 @@
+"""Per-frame standard uncertainty of the orifice area S (``/video/area_sd``).
+
+Pure numerics. The area is ``S = N_core + sum_i c_i`` over the edge band, with the linear
+coverage ``c_i = (I_i - A_i) / D_i``, ``D_i = O_i - A_i`` (valvectl.video.segment). Its
+error, to first order in the errors of the pixel value ``I_i`` and of the local shell
+level ``A_i``::
+
+    dS = sum_i [ dI_i - (1 - c_i) dA_i ] / D_i
+
+(the orifice level's error, ``-c_i dO / D_i``, is left to FLAG_LEVEL_EXTRAPOLATED). Three
+independent parts, each from what the recording itself shows (derivation and validation:
+docs/video-analysis.md "Area uncertainty"):
+
+1. sensor noise of the band pixels (white, ``sigma_A`` on the shell, ``sigma_O`` in the
+   orifice, measured on the reference frame)::
+
+       V_noise = sum_i [(1 - c_i) sigma_A^2 + c_i sigma_O^2] / D_i^2
+
+2. noise of the local shell level: ``A_i`` carries the box mean over the ``n_i`` shell
+   pixels of a ``L = 2 h + 1`` box (``h``: the segmenter's half-width), error
+   ``sigma_A / sqrt(n_i)``; two band pixels share the overlap of their boxes, the
+   product of the triangles ``(1 - |dx| / L)(1 - |dy| / L)``::
+
+       V_level = sum_ij m_i m_j T(x_i - x_j),   m_i = (1 - c_i) sigma_A / (|D_i| sqrt(n_i))
+
+3. structure of the shell that the shell model B does not hold: where B was learned
+   from a seen shell pixel, the structure finer than its 1 px smoothing (``sigma_s``,
+   white); where B is extrapolated (the shell hidden under the orifice since the
+   reference: the band of a slit), the extrapolation error ``sigma_u`` with a Gaussian
+   correlation of length ``l_c``::
+
+       V_struct = sigma_u^2 sum_ij a_i a_j exp(-r_ij^2 / 2 l_c^2) + sigma_s^2 sum_i b_i^2
+       a_i = (1 - c_i) u_i / |D_i|,  b_i = (1 - c_i)(1 - u_i) / |D_i|
+
+   with ``u_i`` = 1 where extrapolated. ``sigma_u`` and ``l_c`` are measured by the
+   segmenter's own extrapolation on the reference frame: a strip of seen shell around
+   the orifice (as wide as the shell a slit hides: the learning reach on both sides) is
+   hidden, extrapolated from the rest, and compared with the frame (noise variance
+   subtracted; ``l_c`` from the lag-1 autocorrelation of the residual).
+
+``sigma_S = sqrt(V_noise + V_level + V_struct)``. For a straight edge of length ``P`` and
+band half-width ``b`` this is ``~ P [2 b sigma^2 + b^2 sigma^2 / n + b^2 sigma_u^2
+sqrt(2 pi) l_c] / D^2``: a fixed area per unit edge length, so the relative uncertainty
+grows like ``P / S`` on slits, as the battery's errors do.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: default of ``analyze-video --max-area-sd``: frames whose predicted relative area
+#: uncertainty sd(S) / S exceeds 1 % are flagged. Issue 13's limits are 0.5 % RMS and 3 %
+#: max over a recording: an unflagged frame then errs by less than 3 % at 3 sigma, and
+#: the RMS over a recording, dominated by its open frames (sd ~0.1-0.3 %), stays below
+#: 0.5 % unless most frames sit near the threshold.
+DEFAULT_MAX_AREA_SD = 0.01
+#: the band's outer rim counts when its mean coverage is this many of its own standard
+#: deviations from 0 (a 3-sigma test: 0.3 % of the frames by chance)
+RIM_K = 3.0
+
+#: 1 - 2 k0 + sum k^2 of the 5x5 Gaussian (sigma 1 px) that smooths the shell model: the
+#: share of the pixel noise variance left in (frame - smoothed frame)
+_G1_NOISE = None
+
+
+def _g1_noise_share() -> float:
+    global _G1_NOISE
+    if _G1_NOISE is None:
+        import cv2
+
+        k = cv2.getGaussianKernel(5, 1.0).ravel()
+        k2 = np.outer(k, k)
+        _G1_NOISE = float(1.0 - 2.0 * k2[2, 2] + np.sum(k2**2))
+    return _G1_NOISE
+
+
+@dataclass(frozen=True)
+class SceneNoise:
+    """What the reference frame shows about the measurement's error sources (grey
+    levels, px)."""
+
+    sigma_shell: float  # sensor noise on the shell
+    sigma_orifice: float  # sensor noise in the orifice core
+    sigma_seen: float  # shell structure finer than the shell model's smoothing
+    sigma_extrap: float  # error of the shell model where it is extrapolated
+    corr_len: float  # correlation length (px) of that error
+    n_strip: int = 0  # pixels of the hidden strip it was measured on
+    sigma_orif_in: float = 0.0  # orifice level map's error inside the reference core
+    sigma_orif_ext: float = 0.0  # ... and beyond it (extrapolated into the band)
+    corr_len_orif: float = 1.0  # correlation length (px) of the orifice level's error
+    core: np.ndarray | None = None  # uint8 ROI map: the reference's core (O measured)
+
+    def as_attrs(self) -> dict:
+        return {
+            "sigma_shell_grey": self.sigma_shell,
+            "sigma_orifice_grey": self.sigma_orifice,
+            "sigma_seen_grey": self.sigma_seen,
+            "sigma_extrap_grey": self.sigma_extrap,
+            "corr_len_px": self.corr_len,
+            "sigma_orifice_level_in_grey": self.sigma_orif_in,
+            "sigma_orifice_level_ext_grey": self.sigma_orif_ext,
+            "corr_len_orifice_px": self.corr_len_orif,
+        }
+
+
+def pair_noise(f: np.ndarray, ok: np.ndarray) -> float:
+    """Sensor noise (grey levels): MAD of the differences of horizontal neighbours both in
+    ``ok``, / sqrt 2 (structure smoother than a pixel cancels); NaN below 100 pairs."""
+    pair = ok[:, 1:] & ok[:, :-1]
+    dx = np.abs(np.diff(np.asarray(f, np.float32), axis=1))[pair]
+    if dx.size < 100:
+        return float("nan")
+    return float(1.4826 * np.median(dx) / np.sqrt(2.0))
+
+
+def scene_noise(crop: np.ndarray, model, segmenter_cls=None) -> SceneNoise:
+    """Measure :class:`SceneNoise` on the reference frame's ROI ``crop`` with its
+    :class:`~valvectl.video.segment.LevelModel` (``shell_seen``, ``core_ref``,
+    ``shell_ref``, ``noise_grey``, ``edge_sigma_px``, ``band_px``)."""
+    import cv2
+
+    from valvectl.video import segment as sg
+
+    f = np.asarray(crop, np.float32)
+    seen = (
+        model.shell_seen.astype(bool)
+        if model.shell_seen is not None
+        else np.zeros(model.shape, bool)
+    )
+    sig_a = float(model.noise_grey)
+    if not np.isfinite(sig_a):
+        sig_a = pair_noise(f, seen)
+    if not np.isfinite(sig_a):
+        sig_a = 0.0
+    core = model.core_ref.astype(bool) if model.core_ref is not None else np.zeros_like(seen)
+    sig_o = pair_noise(f, core)
+    if not np.isfinite(sig_o):
+        sig_o = sig_a
+    # structure finer than B's smoothing: the seen shell's residual (frame - B), its noise
+    # share removed; on pixels whose 5x5 neighbourhood is all seen
+    inner = cv2.erode(seen.astype(np.uint8), np.ones((5, 5), np.uint8)).astype(bool)
+    sig_s = 0.0
+    if inner.sum() >= 50:
+        r = (f - model.shell_ref)[inner]
+        v = _robust_ms(r) - _g1_noise_share() * sig_a**2
+        sig_s = float(np.sqrt(max(v, 0.0)))
+    sig_u, lc, n_strip = _extrapolation_error(f, model, seen, sig_a, segmenter_cls or sg.Segmenter)
+    o_in, o_ex, lc_o = _orifice_level_error(f, model, sig_o)
+    return SceneNoise(
+        sig_a, sig_o, sig_s, sig_u, lc, n_strip, o_in, o_ex, lc_o, model.core_ref
+    )
+
+
+def _robust_ms(r: np.ndarray) -> float:
+    """Mean square of ``r`` without the values beyond 5 robust sigmas (a tracer, a
+    speck)."""
+    r = np.asarray(r, np.float64)
+    if r.size == 0:
+        return 0.0
+    s = 1.4826 * np.median(np.abs(r - np.median(r))) + 1e-9
+    keep = np.abs(r) <= 5.0 * max(s, np.sqrt(np.mean(r**2)) * 0.2)
+    return float(np.mean(r[keep] ** 2)) if keep.any() else float(np.mean(r**2))
+
+
+def _extrapolation_error(f, model, seen, sig_a, segmenter_cls):
+    """``(sigma_u, l_c, n)``: hide a strip of the seen shell around the reference orifice,
+    as wide as a slit's hidden band (the learning reach ``rs`` on both sides of a line:
+    ``2 rs + 1``), 3 px beyond the seen shell's inner edge; let the segmenter extrapolate
+    its shell model into it from the rest of the seen shell; compare with the frame."""
+    import cv2
+
+    sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
+    from valvectl.video.segment import LEARN_REACH_PX, LEARN_REACH_SIG
+
+    rs = int(np.ceil(LEARN_REACH_SIG * sig + LEARN_REACH_PX))
+    # distance of each seen pixel from the unseen region (the orifice and its band)
+    dist = cv2.distanceTransform(seen.astype(np.uint8), cv2.DIST_L2, 3)
+    strip = seen & (dist > 3.0) & (dist <= 3.0 + 2 * rs + 1)
+    n = int(strip.sum())
+    if n < 50:
+        return 0.0, 1.0, n
+    seg = segmenter_cls(model)
+    seg.B = model.shell_ref.copy()
+    seg.seen = (seen & ~strip).astype(np.uint8)
+    seg._extrapolate()
+    r_map = np.where(strip, f - seg.B, 0.0).astype(np.float64)
+    sig_u, lc = _lag_stats(r_map, strip, sig_a**2)
+    return sig_u, lc, n
+
+
+def _lag_stats(r_map: np.ndarray, ok: np.ndarray, noise_var: float) -> tuple[float, float]:
+    """``(sigma, l_c)`` of a residual map on ``ok``: its structure's standard deviation
+    and Gaussian correlation length, without its white noise.
+
+    The lag-1 and lag-2 autocovariances (horizontal and vertical pairs in ``ok``) hold no
+    white noise; for a correlation ``exp(-d^2 / 2 l^2)``: ``C2 / C1 = exp(-3 / 2 l^2)``,
+    ``sigma^2 = C1 exp(1 / 2 l^2)`` (capped by the mean square). No correlated
+    structure (``C1 <= 0``): the mean square less ``noise_var``, white (``l = 0.5``).
+    (A pixel-noise estimate from neighbour differences takes part of a texture: it is
+    not needed here.) The products are not centred: a mean offset counts, as a structure
+    of long correlation."""
+    r = r_map[ok]
+    ms = _robust_ms(r)
+    c1, c2 = _lag_cov(r_map, ok, 1), _lag_cov(r_map, ok, 2)
+    if c1 <= 0.0:
+        v = ms - noise_var
+        return (float(np.sqrt(v)), 0.5) if v > 0 else (0.0, 1.0)
+    if c2 <= 0.0:  # shorter than ~1 px
+        lc = 0.6
+    elif c2 >= c1:
+        lc = 12.0
+    else:
+        lc = float(np.sqrt(-3.0 / (2.0 * np.log(c2 / c1))))
+    lc = float(np.clip(lc, 0.5, 12.0))
+    v = min(c1 * np.exp(1.0 / (2.0 * lc**2)), ms)
+    return float(np.sqrt(max(v, 0.0))), lc
+
+
+def _orifice_level_error(f, model, sig_o):
+    """``(sigma_in, sigma_ext, l_c)`` of the orifice level map ``orif_ref`` (a normalised
+    convolution, sigma 8 px, of the reference's core, extrapolated into the band):
+    inside the core, the orifice's structure finer than the smoothing; beyond it, the
+    extrapolation's error, measured by hiding the core's outer ``2 b + 1`` px (the reach
+    from the core's edge to the band's outer edge) and extrapolating from the rest."""
+    import cv2
+
+    from valvectl.video.segment import normconv
+
+    if model.core_ref is None:
+        return 0.0, 0.0, 1.0
+    core = model.core_ref.astype(bool)
+    if core.sum() < 50:
+        return 0.0, 0.0, 1.0
+    r_in = np.where(core, f - model.orif_ref, 0.0).astype(np.float64)
+    s_in, _ = _lag_stats(r_in, core, sig_o**2)
+    dist = cv2.distanceTransform(core.astype(np.uint8), cv2.DIST_L2, 3)
+    strip = core & (dist <= 2 * model.band_px + 1)
+    rest = core & ~strip
+    if rest.sum() < 30 or strip.sum() < 50:
+        return s_in, s_in, 1.0
+    o_ext = normconv(f, rest, 8.0, float(np.median(f[rest])))
+    r_ex = np.where(strip, f - o_ext, 0.0).astype(np.float64)
+    s_ex, lc = _lag_stats(r_ex, strip, sig_o**2)
+    return s_in, s_ex, lc
+
+
+def _lag_cov(r_map: np.ndarray, ok: np.ndarray, k: int) -> float:
+    """Mean product of the values ``k`` px apart (horizontal and vertical pairs, both in
+    ``ok``)."""
+    ph = ok[:, k:] & ok[:, :-k]
+    pv = ok[k:, :] & ok[:-k, :]
+    prods = np.concatenate([(r_map[:, k:] * r_map[:, :-k])[ph], (r_map[k:, :] * r_map[:-k, :])[pv]])
+    return float(np.mean(prods)) if prods.size else 0.0
+
+
+def _gauss_kernel(lc: float) -> np.ndarray:
+    r = int(np.ceil(3.0 * lc))
+    u = np.arange(-r, r + 1, dtype=np.float64)
+    return np.exp(-(u**2) / (2.0 * lc**2)).astype(np.float32)
+
+
+def area_sd(
+    edge, noise: SceneNoise | None, shape: tuple[int, int], mask: np.ndarray | None = None
+) -> float:
+    """Standard uncertainty (px^2) of one frame's area from its band (``edge``: a
+    :class:`~valvectl.video.segment.EdgeStats`), the scene's :class:`SceneNoise` and, with
+    the frame's filled detection ``mask`` (ROI), the band's outer rim (:func:`rim_excess`);
+    NaN without a band (closed or unreadable frames) or without ``noise``."""
+    if edge is None or noise is None or edge.idx.size == 0:
+        return float("nan")
+    v = sum(variances(edge, noise, shape))
+    if mask is not None:
+        v += rim_excess(edge, noise, shape, mask)
+    return float(np.sqrt(max(v, 0.0)))
+
+
+def rim_excess(edge, noise: SceneNoise, shape: tuple[int, int], mask: np.ndarray) -> float:
+    """The shell-level error the frame shows on its band's outer rim (px^4).
+
+    On the rim (band pixels beside a shell pixel outside the band) the coverage is 0 up
+    to the noise: a shell level off by ``dA`` uniformly across the band reads ``m =
+    -dA / D`` there, and moves the area by ``W m``, ``W = sum_band (1 - c)``. Counted:
+    ``W^2 (m^2 - E m^2)`` where it exceeds what the noise and the modelled structure
+    give the rim's mean (``E m^2 = V(rim) / n_rim^2``, :func:`variances` on the rim),
+    and only with evidence: ``m^2 > RIM_K^2 E m^2`` (else a noise-driven excess would
+    raise the sd, and the flag, on a random ~1/3 of the frames)."""
+    import cv2
+
+    h, w = shape
+    ys, xs = np.divmod(np.asarray(edge.idx, np.int64), w)
+    x0, y0 = max(int(xs.min()) - 1, 0), max(int(ys.min()) - 1, 0)
+    x1, y1 = min(int(xs.max()) + 2, w), min(int(ys.max()) + 2, h)
+    band = np.zeros((y1 - y0, x1 - x0), np.uint8)
+    yy, xx = ys - y0, xs - x0
+    band[yy, xx] = 1
+    outside = ((band == 0) & (np.asarray(mask[y0:y1, x0:x1]) == 0)).astype(np.uint8)
+    k4 = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], np.uint8)
+    near_out = cv2.dilate(outside, k4)[yy, xx] > 0
+    n_rim = int(near_out.sum())
+    if n_rim < 10:
+        return 0.0
+    c = np.asarray(edge.c, np.float64)
+    m = float(np.mean(c[near_out]))
+    sub = type(edge)(
+        edge.idx[near_out],
+        np.zeros(n_rim),  # coverage 0 by construction: the weights of a shell pixel
+        edge.d[near_out],
+        edge.n_shell[near_out],
+        edge.seen[near_out],
+        edge.half,
+    )
+    e_m2 = sum(variances(sub, noise, shape)) / n_rim**2
+    if m * m <= RIM_K**2 * e_m2:  # no evidence beyond the modelled errors
+        return 0.0
+    W = float(np.sum(np.clip(1.0 - c, 0.0, 1.0)))
+    return W**2 * (m * m - e_m2)
+
+
+def variances(edge, noise: SceneNoise, shape: tuple[int, int]) -> tuple[float, float, float]:
+    """``(V_noise, V_level, V_struct)`` (px^4) of :func:`area_sd`."""
+    import cv2
+
+    h, w = shape
+    ys, xs = np.divmod(np.asarray(edge.idx, np.int64), w)
+    c = np.clip(np.asarray(edge.c, np.float64), 0.0, 1.0)
+    inv_d = 1.0 / np.maximum(np.abs(np.asarray(edge.d, np.float64)), 1e-9)
+    one_c = 1.0 - c
+    sa, so = noise.sigma_shell, noise.sigma_orifice
+    v_noise = float(np.sum((one_c * sa**2 + c * so**2) * inv_d**2))
+    L = 2 * int(edge.half) + 1
+    lc = max(float(noise.corr_len), 0.5)
+    lo = max(float(noise.corr_len_orif), 0.5)
+    pad = max(L, int(np.ceil(3.0 * lc)), int(np.ceil(3.0 * lo))) + 1
+    x0, y0 = int(xs.min()) - pad, int(ys.min()) - pad
+    mh, mw = int(ys.max()) - y0 + pad + 1, int(xs.max()) - x0 + pad + 1
+    yy, xx = (ys - y0).astype(np.intp), (xs - x0).astype(np.intp)
+
+    def scatter(vals):
+        m = np.zeros((mh, mw), np.float32)
+        m[yy, xx] = vals
+        return m
+
+    # 2. the local shell level's box mean
+    n = np.asarray(edge.n_shell, np.float64)
+    m_l = np.where(n >= 2, one_c * sa * inv_d / np.sqrt(np.maximum(n, 1.0)), 0.0)
+    v_level = 0.0
+    if np.any(m_l):
+        M = scatter(m_l)
+        k = np.ones(L, np.float32)
+        BB = cv2.sepFilter2D(M, cv2.CV_32F, k, k, borderType=cv2.BORDER_CONSTANT)
+        BB = cv2.sepFilter2D(BB, cv2.CV_32F, k, k, borderType=cv2.BORDER_CONSTANT)
+        v_level = float(np.sum(m_l * BB[yy, xx].astype(np.float64))) / L**2
+    # 3. shell structure: extrapolated (correlated) and seen (white)
+    u = 1.0 - np.clip(np.asarray(edge.seen, np.float64), 0.0, 1.0)
+    a = one_c * u * inv_d
+    b = one_c * (1.0 - u) * inv_d
+    v_struct = noise.sigma_seen**2 * float(np.sum(b**2))
+    if noise.sigma_extrap > 0 and np.any(a):
+        g = _gauss_kernel(lc)
+        A = cv2.sepFilter2D(scatter(a), cv2.CV_32F, g, g, borderType=cv2.BORDER_CONSTANT)
+        v_struct += noise.sigma_extrap**2 * float(np.sum(a * A[yy, xx].astype(np.float64)))
+    # 4. the orifice level: dc = -c dO / D; measured (core) or extrapolated (beyond it)
+    if noise.sigma_orif_ext > 0 or noise.sigma_orif_in > 0:
+        in_core = (
+            np.asarray(noise.core).ravel().take(edge.idx) > 0
+            if noise.core is not None
+            else np.zeros(c.size, bool)
+        )
+        so_i = np.where(in_core, noise.sigma_orif_in, noise.sigma_orif_ext)
+        ao = c * so_i * inv_d
+        if np.any(ao):
+            go = _gauss_kernel(lo)
+            Ao = cv2.sepFilter2D(scatter(ao), cv2.CV_32F, go, go, borderType=cv2.BORDER_CONSTANT)
+            v_struct += float(np.sum(ao * Ao[yy, xx].astype(np.float64)))
+    return v_noise, v_level, v_struct
