@@ -74,6 +74,8 @@ def test_tube_scale_and_option_scale(clip):
         ({"frames": "a:b"}, "--frames"),
         ({"frames": "0:9:0"}, "--frames"),
         ({"mm_per_px": 0.1, "tube_scale": True}, "--tube-scale"),
+        ({"max_area_sd": 0.0}, "--max-area-sd"),
+        ({"max_area_sd": float("nan")}, "--max-area-sd"),
     ],
 )
 def test_options_are_validated_once_naming_the_option(kw, option):
@@ -240,3 +242,48 @@ def test_decoding_benchmark_writes_cine_clips_from_the_package(tmp_path):
     with open_source(clips["cine 8-bit"]) as src:
         got = np.stack([f for _, f in src.iter_frames()])
     np.testing.assert_array_equal(got, _frames(4, 32, np.uint8))
+
+
+def test_area_sd_is_written_labelled_in_the_area_units_and_old_files_read(clip, tmp_path):
+    from valvectl.video.quality import FLAG_AREA_UNCERTAIN
+
+    _, avi, _ = clip
+    out = tmp_path / "sd.h5"
+    res = app.analyze_video_to_file(avi, out, mm_per_px=0.05, max_area_sd=0.5)
+    a = res.analysis
+    v = read_video(out)
+    np.testing.assert_allclose(v.area_sd, a.area_sd_px2 * 0.05**2)
+    ok = a.status == 0
+    assert np.all(np.isfinite(v.area_sd[ok])) and np.all(v.area_sd[ok] > 0)
+    assert np.all(np.isnan(v.area_sd[a.status == 1]))  # closed: no edge, no estimate
+    assert v.quality.dtype == np.uint16
+    np.testing.assert_array_equal(v.quality, a.quality)
+    rel = a.area_sd_px2 / a.area_px2
+    np.testing.assert_array_equal((v.quality & FLAG_AREA_UNCERTAIN) != 0, ok & (rel > 0.005))
+    assert res.options.config(avi)["max_area_sd"] == 0.5
+    with h5py.File(out) as f:
+        sd, q = f["video/area_sd"], f["video/quality"]
+        assert sd.attrs["units"] == f["video/area"].attrs["units"] == "mm^2"
+        assert "method" in sd.attrs and sd.attrs["long_name"]
+        assert sd.attrs["max_area_sd"] == 0.005
+        assert q.dtype == np.uint16 and 256 in q.attrs["flag_masks"].tolist()
+    xr = pytest.importorskip("xarray")
+    pytest.importorskip("h5netcdf")
+    with xr.open_dataset(out, group="video", engine="h5netcdf") as ds:
+        assert ds["area_sd"].dims == ("frame",) == ds["area"].dims
+        assert "t" in ds["area_sd"].coords
+    # a file written before the uncertainty: no area_sd, quality uint8; one before the
+    # flags: no quality either
+    with h5py.File(out, "r+") as f:
+        del f["video/area_sd"]
+        q8 = f["video/quality"][()].astype(np.uint8)
+        del f["video/quality"]
+        f["video/quality"] = q8
+    old = read_video(out)
+    assert np.all(np.isnan(old.area_sd)) and old.area_sd.size == old.frame.size
+    assert old.quality.dtype == np.uint16
+    with h5py.File(out, "r+") as f:
+        del f["video/quality"]
+    older = read_video(out)
+    assert older.quality.size == older.frame.size and not older.quality.any()
+

@@ -83,13 +83,17 @@ def texture_field(size, sigma, lc, seed):
     return (t / t.std() * sigma).astype(np.float64)
 
 
-def test_texture_hidden_under_the_orifice_is_in_the_predicted_sd():
-    # shell texture the reference frame hides under a slit: the area error it causes is
-    # a per-recording constant; over many textures its RMS is the predicted sd (factor 2)
+@pytest.mark.parametrize("lc", [2.0, 4.0])
+def test_texture_hidden_under_the_orifice_is_in_the_predicted_sd(lc):
+    # shell texture (8 grey levels, Gaussian correlation of length lc) that the reference
+    # frame hides under a slit: the area error it causes is a per-recording constant;
+    # over 12 textures the RMS of error / predicted sd is 1 within a factor 2 (measured
+    # 0.98 and 0.82; 12 grey levels: 1.8, the tracer test then takes the texture's
+    # darkest pixels, a bias the model does not hold)
     cov = coverage("slit")
     z, rel_sd = [], []
     for seed in range(12):
-        shell = SHELL + texture_field(cov.shape[0], 12.0, 2.0, seed)
+        shell = SHELL + texture_field(cov.shape[0], 8.0, lc, seed)
         fr = frames(cov, 4, 1.0, seed=seed, shell=shell)
         res = analyze(ArraySource(fr))
         err = res.area_px2[1:] - cov.sum()

@@ -455,7 +455,8 @@ class EdgeStats:
     O - A (signed, floored) it was divided by, the number ``n_shell`` of shell pixels in
     its local shell level's box, and ``seen``: 1 where the shell model B there was
     learned from a shell pixel seen before this frame, 0 where it is extrapolated;
-    ``half``: the box's half-width (px)."""
+    ``half``: the box's half-width (px); ``objects``: 1 on the band pixels of in-painted
+    objects (tracers, bubbles: their coverage is the previous frame's), or None."""
 
     idx: np.ndarray
     c: np.ndarray
@@ -463,6 +464,7 @@ class EdgeStats:
     n_shell: np.ndarray
     seen: np.ndarray
     half: int
+    objects: np.ndarray | None = None
 
 
 @dataclass
@@ -1033,7 +1035,7 @@ class Segmenter:
         near = cv2.bitwise_and(tracer, dil)
         cthr = None
         tr_mask = None
-        n_obj = 0
+        n_obj, o_b = 0, None
         if cv2.countNonZero(near):
             # tracers / specks at the orifice (beyond the shell level): their pixels take
             # the previous frame's coverage (the tracer moves, the orifice barely does
@@ -1166,7 +1168,8 @@ class Segmenter:
             t_b = tr_mask.ravel().take(iw) > 0
             c[t_b] = cthr.ravel().take(iw)[t_b]
             if obj is not None:
-                n_obj = int(np.count_nonzero(obj.ravel().take(iw)))
+                o_b = obj.ravel().take(iw)
+                n_obj = int(np.count_nonzero(o_b))
         c = np.clip(c, np.float32(CLIP_LO), np.float32(CLIP_HI))
         covw = cov[wsl]
         covw[...] = ero
@@ -1231,7 +1234,7 @@ class Segmenter:
             self._learn(cf, g_s, filled, win)
             self._learn_n, self._learn_area = self._n, area
         bbox = (bx + wx0, by + wy0, bw, bh)
-        edge = EdgeStats(ig, c, d1, s2, seen_w.ravel().take(iw), hw)
+        edge = EdgeStats(ig, c, d1, s2, seen_w.ravel().take(iw), hw, o_b)
         return FrameResult(area, STATUS_OK, "ok", ncomp, cov, full_mask, bbox, flags, edge)
 
 

@@ -201,9 +201,7 @@ def _lag_stats(r_map: np.ndarray, ok: np.ndarray, noise_var: float) -> tuple[flo
     (A pixel-noise estimate from neighbour differences takes part of a texture: it is
     not needed here.) The products are not centred: a mean offset counts, as a structure
     of long correlation."""
-    r = r_map[ok]
-    ms = _robust_ms(r)
-    c1, c2 = _lag_cov(r_map, ok, 1), _lag_cov(r_map, ok, 2)
+    ms, c1, c2 = _sector_stats(r_map, ok)
     if c1 <= 0.0:
         v = ms - noise_var
         return (float(np.sqrt(v)), 0.5) if v > 0 else (0.0, 1.0)
@@ -246,6 +244,33 @@ def _orifice_level_error(f, model, sig_o):
     return s_in, s_ex, lc
 
 
+SECTORS = 8  # angular sectors of a strip: its statistics are their medians
+
+
+def _sector_stats(r_map: np.ndarray, ok: np.ndarray) -> tuple[float, float, float]:
+    """``(mean square, C1, C2)`` of ``r_map`` on ``ok``: the medians over :data:`SECTORS`
+    angular sectors around the strip's centre (those with >= 30 pixels), so that one
+    localised spot (a glare spot on part of the ring) does not stand for the whole shell
+    while a texture (the same everywhere) gives its mean; the whole strip when fewer
+    than 3 sectors have enough pixels."""
+    yy, xx = np.nonzero(ok)
+    if yy.size == 0:
+        return 0.0, 0.0, 0.0
+    ang = np.arctan2(yy - yy.mean(), xx - xx.mean())
+    sec = np.minimum(((ang + np.pi) / (2 * np.pi) * SECTORS).astype(int), SECTORS - 1)
+    lab = np.full(ok.shape, -1, np.int16)
+    lab[yy, xx] = sec
+    stats = []
+    for k in range(SECTORS):
+        m = lab == k
+        if m.sum() >= 30:
+            stats.append((_robust_ms(r_map[m]), _lag_cov(r_map, m, 1), _lag_cov(r_map, m, 2)))
+    if len(stats) < 3:
+        return _robust_ms(r_map[ok]), _lag_cov(r_map, ok, 1), _lag_cov(r_map, ok, 2)
+    a = np.asarray(stats)
+    return tuple(float(v) for v in np.median(a, axis=0))
+
+
 def _lag_cov(r_map: np.ndarray, ok: np.ndarray, k: int) -> float:
     """Mean product of the values ``k`` px apart (horizontal and vertical pairs, both in
     ``ok``)."""
@@ -273,7 +298,29 @@ def area_sd(
     v = sum(variances(edge, noise, shape))
     if mask is not None:
         v += rim_excess(edge, noise, shape, mask)
+    v += objects_variance(edge, shape)
     return float(np.sqrt(max(v, 0.0)))
+
+
+def objects_variance(edge, shape: tuple[int, int]) -> float:
+    """In-painted objects on the band (px^4): their pixels take the previous frame's
+    coverage, a guess known only to lie in [0, 1] (standard deviation ``1 / sqrt 12``),
+    one guess per object (the pixels of one 8-connected object share it):
+    ``sum_k (n_k / sqrt 12)^2``."""
+    o = getattr(edge, "objects", None)
+    if o is None or not np.any(o):
+        return 0.0
+    import cv2
+
+    h, w = shape
+    sel = np.asarray(o) > 0
+    ys, xs = np.divmod(np.asarray(edge.idx, np.int64)[sel], w)
+    y0, x0 = int(ys.min()), int(xs.min())
+    m = np.zeros((int(ys.max()) - y0 + 1, int(xs.max()) - x0 + 1), np.uint8)
+    m[ys - y0, xs - x0] = 1
+    n, lab = cv2.connectedComponents(m, connectivity=8)
+    counts = np.bincount(lab[ys - y0, xs - x0], minlength=n)[1:]
+    return float(np.sum(counts.astype(np.float64) ** 2) / 12.0)
 
 
 def rim_excess(edge, noise: SceneNoise, shape: tuple[int, int], mask: np.ndarray) -> float:
