@@ -190,6 +190,8 @@ class VideoResult:
 
     def summary(self) -> dict[str, Any]:
         """The scalar results (``analyze-video --json``)."""
+        from valvectl.video.quality import FLAG_AREA_UNCERTAIN
+
         res = self.analysis
         k2 = (self.mm_per_px or 1.0) ** 2
         cl = res.closure
@@ -208,6 +210,7 @@ class VideoResult:
             "n_closed": int((res.status == 1).sum()),
             "n_unreadable": int((res.status == 2).sum()),
             "n_flagged": int((res.quality != 0).sum()),
+            "n_area_uncertain": int(((res.quality & FLAG_AREA_UNCERTAIN) != 0).sum()),
         }
 
 

@@ -78,6 +78,7 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
         set_nxdata,
     )
     from valvectl.provenance import to_json
+    from valvectl.video.quality import FLAG_AREA_UNCERTAIN
 
     k2 = (mm_per_px or 1.0) ** 2
     au = "mm^2" if mm_per_px else "px^2"
@@ -198,6 +199,7 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
             "n_closed": int((res.status == 1).sum()),
             "n_unreadable": int((res.status == 2).sum()),
             "n_flagged": int((res.quality != 0).sum()),
+            "n_area_uncertain": int(((np.asarray(res.quality) & FLAG_AREA_UNCERTAIN) != 0).sum()),
         }
         if mm_per_px:
             attrs["mm_per_px"] = float(mm_per_px)
