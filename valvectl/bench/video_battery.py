@@ -129,6 +129,11 @@ area limits and a quality warning was printed (`valvectl.video.quality.warnings`
 "refused": every seed refused with a message; "no": wrong numbers on unflagged frames.
 Conditions that *must* be flagged (saturating glare, strong texture, clipping flicker,
 outside / touching the frame edge) meet the issue when flagged or refused.
+"area_uncertain (max)": the largest fraction of frames (over the seeds) whose predicted
+area uncertainty `/video/area_sd` exceeds the default `--max-area-sd` 1 % (quality bit
+256, part of "flagged"); "z RMS (slit)": the worst seed's RMS of area error /
+`area_sd` over the frames with S > 2 % S0 (in brackets: 2-10 % S0, the slits); ~1 where
+the uncertainty model holds (docs/video-analysis.md "Area uncertainty").
 
 **{n_met} of {len(worst)} conditions meet the issue's "done when"**; honest but
 outside the limits: {", ".join(honest) or "none"}; silently wrong: {", ".join(silent) or "none"}.

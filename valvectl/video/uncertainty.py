@@ -280,12 +280,6 @@ def _lag_cov(r_map: np.ndarray, ok: np.ndarray, k: int) -> float:
     return float(np.mean(prods)) if prods.size else 0.0
 
 
-def _gauss_kernel(lc: float) -> np.ndarray:
-    r = int(np.ceil(3.0 * lc))
-    u = np.arange(-r, r + 1, dtype=np.float64)
-    return np.exp(-(u**2) / (2.0 * lc**2)).astype(np.float32)
-
-
 def area_sd(
     edge, noise: SceneNoise | None, shape: tuple[int, int], mask: np.ndarray | None = None
 ) -> float:
@@ -350,15 +344,27 @@ def rim_excess(edge, noise: SceneNoise, shape: tuple[int, int], mask: np.ndarray
         return 0.0
     c = np.asarray(edge.c, np.float64)
     m = float(np.mean(c[near_out]))
-    sub = type(edge)(
-        edge.idx[near_out],
-        np.zeros(n_rim),  # coverage 0 by construction: the weights of a shell pixel
-        edge.d[near_out],
-        edge.n_shell[near_out],
-        edge.seen[near_out],
-        edge.half,
+    # the pixel noise alone is a lower bound of E m^2: most frames end here
+    e_noise = noise.sigma_shell**2 * float(np.sum(np.asarray(edge.d, np.float64)[near_out] ** -2.0))
+    if m * m <= RIM_K**2 * e_noise / n_rim**2:
+        return 0.0
+    d_r = np.asarray(edge.d, np.float64)[near_out]
+    e_m2 = (
+        sum(
+            _variances(
+                ys[near_out],
+                xs[near_out],
+                np.zeros(n_rim),  # coverage 0 by construction: the weights of shell pixels
+                1.0 / np.maximum(np.abs(d_r), 1e-9),
+                np.asarray(edge.n_shell)[near_out],
+                np.asarray(edge.seen)[near_out],
+                edge.half,
+                noise,
+                None,
+            )
+        )
+        / n_rim**2
     )
-    e_m2 = sum(variances(sub, noise, shape)) / n_rim**2
     if m * m <= RIM_K**2 * e_m2:  # no evidence beyond the modelled errors
         return 0.0
     W = float(np.sum(np.clip(1.0 - c, 0.0, 1.0)))
@@ -367,58 +373,75 @@ def rim_excess(edge, noise: SceneNoise, shape: tuple[int, int], mask: np.ndarray
 
 def variances(edge, noise: SceneNoise, shape: tuple[int, int]) -> tuple[float, float, float]:
     """``(V_noise, V_level, V_struct)`` (px^4) of :func:`area_sd`."""
-    import cv2
-
-    h, w = shape
-    ys, xs = np.divmod(np.asarray(edge.idx, np.int64), w)
+    ys, xs = np.divmod(np.asarray(edge.idx, np.int64), shape[1])
     c = np.clip(np.asarray(edge.c, np.float64), 0.0, 1.0)
     inv_d = 1.0 / np.maximum(np.abs(np.asarray(edge.d, np.float64)), 1e-9)
+    in_core = (
+        np.asarray(noise.core).ravel().take(edge.idx) > 0 if noise.core is not None else None
+    )
+    return _variances(ys, xs, c, inv_d, edge.n_shell, edge.seen, edge.half, noise, in_core)
+
+
+def _variances(ys, xs, c, inv_d, n_shell, seen, half, noise, in_core):
+    """:func:`variances` on arrays: band pixel rows/columns, clipped coverage, 1 / |D|."""
+    import cv2
+
     one_c = 1.0 - c
     sa, so = noise.sigma_shell, noise.sigma_orifice
-    v_noise = float(np.sum((one_c * sa**2 + c * so**2) * inv_d**2))
-    L = 2 * int(edge.half) + 1
-    lc = max(float(noise.corr_len), 0.5)
-    lo = max(float(noise.corr_len_orif), 0.5)
-    pad = max(L, int(np.ceil(3.0 * lc)), int(np.ceil(3.0 * lo))) + 1
-    x0, y0 = int(xs.min()) - pad, int(ys.min()) - pad
-    mh, mw = int(ys.max()) - y0 + pad + 1, int(xs.max()) - x0 + pad + 1
-    yy, xx = (ys - y0).astype(np.intp), (xs - x0).astype(np.intp)
-
-    def scatter(vals):
-        m = np.zeros((mh, mw), np.float32)
-        m[yy, xx] = vals
-        return m
-
-    # 2. the local shell level's box mean
-    n = np.asarray(edge.n_shell, np.float64)
-    m_l = np.where(n >= 2, one_c * sa * inv_d / np.sqrt(np.maximum(n, 1.0)), 0.0)
+    inv_d2 = inv_d * inv_d
+    v_noise = float(sa * sa * np.dot(one_c, inv_d2) + so * so * np.dot(c, inv_d2))
+    # 2. the local shell level's box mean: box * box (unnormalised) / L^2
+    L = 2 * int(half) + 1
+    n = np.asarray(n_shell, np.float64)
+    m_l = np.where(n >= 2, one_c * inv_d * (sa / np.sqrt(np.maximum(n, 1.0))), 0.0)
     v_level = 0.0
-    if np.any(m_l):
-        M = scatter(m_l)
-        k = np.ones(L, np.float32)
-        BB = cv2.sepFilter2D(M, cv2.CV_32F, k, k, borderType=cv2.BORDER_CONSTANT)
-        BB = cv2.sepFilter2D(BB, cv2.CV_32F, k, k, borderType=cv2.BORDER_CONSTANT)
-        v_level = float(np.sum(m_l * BB[yy, xx].astype(np.float64))) / L**2
+    if sa > 0:
+        M, yy, xx = _scatter(m_l, ys, xs, L, 1)
+        box = (L, L)
+        BB = cv2.boxFilter(M, -1, box, normalize=False, borderType=cv2.BORDER_CONSTANT)
+        BB = cv2.boxFilter(BB, -1, box, normalize=False, borderType=cv2.BORDER_CONSTANT)
+        v_level = float(np.dot(m_l, BB[yy, xx])) / L**2
     # 3. shell structure: extrapolated (correlated) and seen (white)
-    u = 1.0 - np.clip(np.asarray(edge.seen, np.float64), 0.0, 1.0)
-    a = one_c * u * inv_d
-    b = one_c * (1.0 - u) * inv_d
-    v_struct = noise.sigma_seen**2 * float(np.sum(b**2))
-    if noise.sigma_extrap > 0 and np.any(a):
-        g = _gauss_kernel(lc)
-        A = cv2.sepFilter2D(scatter(a), cv2.CV_32F, g, g, borderType=cv2.BORDER_CONSTANT)
-        v_struct += noise.sigma_extrap**2 * float(np.sum(a * A[yy, xx].astype(np.float64)))
-    # 4. the orifice level: dc = -c dO / D; measured (core) or extrapolated (beyond it)
-    if noise.sigma_orif_ext > 0 or noise.sigma_orif_in > 0:
-        in_core = (
-            np.asarray(noise.core).ravel().take(edge.idx) > 0
-            if noise.core is not None
-            else np.zeros(c.size, bool)
+    seen_b = np.asarray(seen) > 0
+    w_c = one_c * inv_d
+    v_struct = noise.sigma_seen**2 * float(np.dot(w_c[seen_b], w_c[seen_b]))
+    if noise.sigma_extrap > 0 and not seen_b.all():
+        v_struct += noise.sigma_extrap**2 * _corr_sum(
+            np.where(seen_b, 0.0, w_c), ys, xs, noise.corr_len
         )
-        so_i = np.where(in_core, noise.sigma_orif_in, noise.sigma_orif_ext)
-        ao = c * so_i * inv_d
-        if np.any(ao):
-            go = _gauss_kernel(lo)
-            Ao = cv2.sepFilter2D(scatter(ao), cv2.CV_32F, go, go, borderType=cv2.BORDER_CONSTANT)
-            v_struct += float(np.sum(ao * Ao[yy, xx].astype(np.float64)))
+    # 4. the orifice level: dc = -c dO / D; measured (core) or extrapolated (beyond it)
+    if (noise.sigma_orif_ext > 0 or noise.sigma_orif_in > 0) and c.any():
+        if in_core is None:
+            so_i = noise.sigma_orif_ext
+        else:
+            so_i = np.where(in_core, noise.sigma_orif_in, noise.sigma_orif_ext)
+        v_struct += _corr_sum(c * so_i * inv_d, ys, xs, noise.corr_len_orif)
     return v_noise, v_level, v_struct
+
+
+def _scatter(vals, ys, xs, pad: int, cell: int):
+    """``vals`` summed into a map of ``cell`` x ``cell`` px cells around their box (with
+    ``pad`` cells of zeros); returns (map float32, cell rows, cell columns)."""
+    cy, cx = ys // cell, xs // cell
+    y0, x0 = int(cy.min()) - pad, int(cx.min()) - pad
+    yy, xx = (cy - y0).astype(np.intp), (cx - x0).astype(np.intp)
+    mh, mw = int(yy.max()) + pad + 1, int(xx.max()) + pad + 1
+    m = np.bincount(yy * mw + xx, weights=vals, minlength=mh * mw)
+    return m.reshape(mh, mw).astype(np.float32), yy, xx
+
+
+def _corr_sum(vals, ys, xs, lc: float) -> float:
+    """``sum_ij v_i v_j exp(-r_ij^2 / 2 lc^2)`` over the band pixels at (ys, xs): a
+    separable Gaussian filter of the scattered values; beyond lc = 2 px on cells of
+    ``floor(lc / 2)`` px (the values summed per cell: the pairs within a cell taken at
+    distance 0, an error ~ (cell / lc)^2 / 12 of the sum)."""
+    import cv2
+
+    lc = max(float(lc), 0.5)
+    cell = max(1, int(lc // 2))
+    r = int(np.ceil(3.0 * lc / cell))
+    M, yy, xx = _scatter(np.asarray(vals, np.float64), ys, xs, r + 1, cell)
+    u = np.arange(-r, r + 1, dtype=np.float64) * cell
+    g = np.exp(-(u**2) / (2.0 * lc**2)).astype(np.float32)
+    K = cv2.sepFilter2D(M, cv2.CV_32F, g, g, borderType=cv2.BORDER_CONSTANT)
+    return float(np.sum(M.astype(np.float64) * K))
