@@ -72,7 +72,8 @@ class VideoAnalysis:
     )
     #: why decoding stopped before the end of the selection (truncated file), or None
     decoding_stopped: str | None = None
-    #: (n,) uint8 bit flags per frame, valvectl.video.segment.FLAG_* (valvectl.video.quality)
+    #: (n,) uint16 bit flags per frame: valvectl.video.segment.FLAG_* (1-128) and
+    #: valvectl.video.quality.FLAG_AREA_UNCERTAIN (256)
     quality: np.ndarray = field(default_factory=lambda: np.zeros(0, np.uint16))
     #: (n,) standard uncertainty of area_px2 (px^2; NaN: closed or unreadable),
     #: valvectl.video.uncertainty
