@@ -118,6 +118,8 @@ def test_uncertain_frames_are_flagged_and_warned_and_the_threshold_is_the_users(
     assert np.all(res.quality[1:] & FLAG_AREA_UNCERTAIN)
     msgs = [m for m in warnings(res.frame, res.quality) if "area_uncertain" in m]
     assert len(msgs) == 1 and "frames 1-9" in msgs[0] and "/video/area_sd" in msgs[0]
+    named = warnings(res.frame, res.quality, res.max_area_sd)
+    assert any("--max-area-sd (1 %)" in m for m in named)
     loose = analyze(ArraySource(fr), max_area_sd=float(np.max(rel)) * 1.01)
     assert not np.any(loose.quality & FLAG_AREA_UNCERTAIN)
     never = analyze(ArraySource(fr), max_area_sd=float("inf"))
@@ -127,7 +129,8 @@ def test_uncertain_frames_are_flagged_and_warned_and_the_threshold_is_the_users(
 
 def test_flag_uncertain_keeps_the_other_bits_and_skips_closed_frames():
     q = np.array([0, 128, 1, 0], np.uint8)
-    out = flag_uncertain(q, np.array([100.0, 100.0, 0.0, 50.0]), np.array([2.0, 0.5, np.nan, 0.1]), 0.01)
+    area = np.array([100.0, 100.0, 0.0, 50.0])
+    out = flag_uncertain(q, area, np.array([2.0, 0.5, np.nan, 0.1]), 0.01)
     assert out.dtype == np.uint16
     assert out.tolist() == [256, 128, 1, 0]
     at = cf_attrs()
@@ -144,3 +147,18 @@ def test_cli_default_is_the_cores():
 
     default = inspect.signature(analyze_video).parameters["max_area_sd"].default.default
     assert default == 100 * DEFAULT_MAX_AREA_SD == AnalyzeOptions().max_area_sd
+
+
+def test_battery_scores_z_against_the_raster():
+    from valvectl.synth.video_battery import render_condition, score
+
+    truth, _ = render_condition("baseline", 1)
+    a = truth.area_px2
+    rng = np.random.default_rng(0)
+    sd = np.full(a.shape, 2.0)
+    noisy = a + rng.normal(0, 2.0, a.shape)
+    s = score(truth, noisy, truth.dS_px2, -1, np.zeros(a.size, np.uint16), sd)
+    assert 0.8 < s["z_rms"] < 1.2 and 0.6 < s["z_rms_slit"] < 1.5
+    assert s["flagged_sd"] == 0.0
+    s2 = score(truth, a + 6.0, truth.dS_px2, -1, None, sd)
+    assert abs(s2["z_rms"] - 3.0) < 1e-9

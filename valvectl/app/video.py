@@ -289,7 +289,8 @@ def analyze_source(
         reporter.warn(f"{src.path}: {n_bad} unreadable frame(s) (NaN in /video/area)")
     from valvectl.video.quality import warnings as quality_warnings
 
-    for msg in quality_warnings(res.frame, res.quality):  # issue 13: unreliable frames
+    # issue 13: unreliable frames
+    for msg in quality_warnings(res.frame, res.quality, options.max_area_sd / 100.0):
         reporter.warn(f"{src.path}: {msg}")
     return VideoResult(
         video=str(src.path), analysis=res, options=options, mm_per_px=mm, scale_from=scale_from

@@ -106,16 +106,22 @@ def _ranges(frames: np.ndarray, limit: int = 6) -> str:
     return ", ".join(txt)
 
 
-def warnings(frame: np.ndarray, quality: np.ndarray) -> list[str]:
-    """One message per flag that is set on any frame: the reason, how many frames, which."""
+def warnings(
+    frame: np.ndarray, quality: np.ndarray, max_area_sd: float | None = None
+) -> list[str]:
+    """One message per flag that is set on any frame: the reason, how many frames, which
+    (``max_area_sd``, a fraction: the threshold named in the area_uncertain message)."""
     q = np.asarray(quality).astype(QUALITY_DTYPE)
     msgs = []
     for b in sorted(FLAG_NAMES):
         hit = (q & b) != 0
         if hit.any():
+            why = WHY[b]
+            if b == FLAG_AREA_UNCERTAIN and max_area_sd is not None and np.isfinite(max_area_sd):
+                why = why.replace("--max-area-sd", f"--max-area-sd ({100 * max_area_sd:g} %)")
             msgs.append(
                 f"{int(hit.sum())} of {q.size} frames flagged ({FLAG_NAMES[b]}): "
-                f"{WHY[b]}; frames {_ranges(np.asarray(frame)[hit])} "
+                f"{why}; frames {_ranges(np.asarray(frame)[hit])} "
                 "(/video/quality)"
             )
     return msgs

@@ -148,9 +148,7 @@ def scene_noise(crop: np.ndarray, model, segmenter_cls=None) -> SceneNoise:
         sig_s = float(np.sqrt(max(v, 0.0)))
     sig_u, lc, n_strip = _extrapolation_error(f, model, seen, sig_a, segmenter_cls or sg.Segmenter)
     o_in, o_ex, lc_o = _orifice_level_error(f, model, sig_o)
-    return SceneNoise(
-        sig_a, sig_o, sig_s, sig_u, lc, n_strip, o_in, o_ex, lc_o, model.core_ref
-    )
+    return SceneNoise(sig_a, sig_o, sig_s, sig_u, lc, n_strip, o_in, o_ex, lc_o, model.core_ref)
 
 
 def _robust_ms(r: np.ndarray) -> float:
@@ -376,9 +374,7 @@ def variances(edge, noise: SceneNoise, shape: tuple[int, int]) -> tuple[float, f
     ys, xs = np.divmod(np.asarray(edge.idx, np.int64), shape[1])
     c = np.clip(np.asarray(edge.c, np.float64), 0.0, 1.0)
     inv_d = 1.0 / np.maximum(np.abs(np.asarray(edge.d, np.float64)), 1e-9)
-    in_core = (
-        np.asarray(noise.core).ravel().take(edge.idx) > 0 if noise.core is not None else None
-    )
+    in_core = np.asarray(noise.core).ravel().take(edge.idx) > 0 if noise.core is not None else None
     return _variances(ys, xs, c, inv_d, edge.n_shell, edge.seen, edge.half, noise, in_core)
 
 
