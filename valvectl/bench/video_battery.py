@@ -133,7 +133,7 @@ outside / touching the frame edge) meet the issue when flagged or refused.
 area uncertainty `/video/area_sd` exceeds the default `--max-area-sd` 1 % (quality bit
 256, part of "flagged"); "z RMS (slit)": the worst seed's RMS of area error /
 `area_sd` over the frames with S > 2 % S0 (in brackets: 2-10 % S0, the slits); ~1 where
-the uncertainty model holds (docs/video-analysis.md "Area uncertainty").
+the uncertainty model is right (docs/video-analysis.md "Area uncertainty").
 
 **{n_met} of {len(worst)} conditions meet the issue's "done when"**; honest but
 outside the limits: {", ".join(honest) or "none"}; silently wrong: {", ".join(silent) or "none"}.
