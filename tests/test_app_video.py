@@ -266,6 +266,7 @@ def test_area_sd_is_written_labelled_in_the_area_units_and_old_files_read(clip, 
         assert sd.attrs["units"] == f["video/area"].attrs["units"] == "mm^2"
         assert "method" in sd.attrs and sd.attrs["long_name"]
         assert sd.attrs["max_area_sd"] == 0.005
+        assert sd.attrs["sigma_shell_grey"] == a.setup.noise.sigma_shell > 0
         assert q.dtype == np.uint16 and 256 in q.attrs["flag_masks"].tolist()
     xr = pytest.importorskip("xarray")
     pytest.importorskip("h5netcdf")

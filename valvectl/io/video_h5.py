@@ -135,6 +135,7 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
             )
         sd = getattr(res, "area_sd_px2", None)
         if sd is not None and np.asarray(sd).size == res.frame.size:
+            nz = getattr(res.setup, "noise", None)  # what the reference frame showed
             per_frame.append(
                 put(
                     g,
@@ -147,6 +148,7 @@ def _write_video(path, res, provenance, mm_per_px, scale_from, root_attrs) -> No
                     description="predicted 1-sigma uncertainty of /video/area from the "
                     "frame's edge band (NaN: closed or unreadable); frames with "
                     "area_sd > max_area_sd * area carry quality bit 256 (area_uncertain)",
+                    **({} if nz is None else nz.as_attrs()),
                 )
             )
         for ds in per_frame:

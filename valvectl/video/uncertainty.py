@@ -1,47 +1,46 @@
 """Per-frame standard uncertainty of the orifice area S (``/video/area_sd``).
 
 Pure numerics. The area is ``S = N_core + sum_i c_i`` over the edge band, with the linear
-coverage ``c_i = (I_i - A_i) / D_i``, ``D_i = O_i - A_i`` (valvectl.video.segment). Its
-error, to first order in the errors of the pixel value ``I_i`` and of the local shell
-level ``A_i``::
+coverage ``c_i = (I_i - A_i) / D_i``, ``D_i = O_i - A_i`` (valvectl.video.segment). To
+first order in the errors of the pixel value ``I``, the shell level ``A`` and the orifice
+level ``O``::
 
-    dS = sum_i [ dI_i - (1 - c_i) dA_i ] / D_i
+    dS = sum_i [ dI_i - (1 - c_i) dA_i - c_i dO_i ] / D_i
 
-(the orifice level's error, ``-c_i dO / D_i``, is left to FLAG_LEVEL_EXTRAPOLATED). Three
-independent parts, each from what the recording itself shows (derivation and validation:
-docs/video-analysis.md "Area uncertainty"):
+Independent parts, each from what the recording itself shows (derivation and
+validation: docs/video-analysis.md "Area uncertainty"; nothing is fitted to the battery):
 
-1. sensor noise of the band pixels (white, ``sigma_A`` on the shell, ``sigma_O`` in the
+1. sensor noise of the band pixels (white; ``sigma_A`` on the shell, ``sigma_O`` in the
    orifice, measured on the reference frame)::
 
        V_noise = sum_i [(1 - c_i) sigma_A^2 + c_i sigma_O^2] / D_i^2
 
 2. noise of the local shell level: ``A_i`` carries the box mean over the ``n_i`` shell
-   pixels of a ``L = 2 h + 1`` box (``h``: the segmenter's half-width), error
-   ``sigma_A / sqrt(n_i)``; two band pixels share the overlap of their boxes, the
-   product of the triangles ``(1 - |dx| / L)(1 - |dy| / L)``::
+   pixels of a ``L = 2 h + 1`` box, error ``sigma_A / sqrt(n_i)``; two band pixels share
+   the overlap of their boxes, ``T = (1 - |dx| / L)(1 - |dy| / L)``::
 
-       V_level = sum_ij m_i m_j T(x_i - x_j),   m_i = (1 - c_i) sigma_A / (|D_i| sqrt(n_i))
+       V_level = sum_ij m_i m_j T_ij,   m_i = (1 - c_i) sigma_A / (|D_i| sqrt(n_i))
 
-3. structure of the shell that the shell model B does not hold: where B was learned
-   from a seen shell pixel, the structure finer than its 1 px smoothing (``sigma_s``,
-   white); where B is extrapolated (the shell hidden under the orifice since the
-   reference: the band of a slit), the extrapolation error ``sigma_u`` with a Gaussian
-   correlation of length ``l_c``::
+3. shell structure the shell model B does not hold: where B was learned from a seen
+   shell pixel, the structure finer than its 1 px smoothing (``sigma_s``, white); where
+   B is extrapolated (shell hidden under the orifice since the reference: the band of a
+   slit), the extrapolation error ``sigma_u`` with a Gaussian correlation of length
+   ``l_c``, measured by the segmenter's own extrapolation into a hidden strip of the
+   reference's shell (:func:`scene_noise`)::
 
-       V_struct = sigma_u^2 sum_ij a_i a_j exp(-r_ij^2 / 2 l_c^2) + sigma_s^2 sum_i b_i^2
-       a_i = (1 - c_i) u_i / |D_i|,  b_i = (1 - c_i)(1 - u_i) / |D_i|
+       V_u = sigma_u^2 sum_ij a_i a_j exp(-r_ij^2 / 2 l_c^2),   a_i = (1 - c_i) / |D_i|
 
-   with ``u_i`` = 1 where extrapolated. ``sigma_u`` and ``l_c`` are measured by the
-   segmenter's own extrapolation on the reference frame: a strip of seen shell around
-   the orifice (as wide as the shell a slit hides: the learning reach on both sides) is
-   hidden, extrapolated from the rest, and compared with the frame (noise variance
-   subtracted; ``l_c`` from the lag-1 autocorrelation of the residual).
+4. the orifice level map's error (inside the reference core / extrapolated beyond it,
+   measured the same way), weights ``c_i / |D_i|``;
+5. the band's outer rim, where c is 0 up to the noise: a mean beyond 3 sigma of the
+   modelled errors is evidence of a shell level off across the band
+   (:func:`rim_excess`);
+6. in-painted objects on the band (:func:`objects_variance`).
 
-``sigma_S = sqrt(V_noise + V_level + V_struct)``. For a straight edge of length ``P`` and
-band half-width ``b`` this is ``~ P [2 b sigma^2 + b^2 sigma^2 / n + b^2 sigma_u^2
-sqrt(2 pi) l_c] / D^2``: a fixed area per unit edge length, so the relative uncertainty
-grows like ``P / S`` on slits, as the battery's errors do.
+For a straight edge of length ``P`` and band half-width ``b`` the sum is ``~ P [2 b
+sigma^2 + b^2 sigma^2 / n + b^2 sigma_u^2 sqrt(2 pi) l_c + ...] / D^2``: a fixed area per
+unit edge length, so the relative uncertainty grows like ``P / S`` on slits, as the
+battery's errors do.
 """
 
 from __future__ import annotations
@@ -93,6 +92,8 @@ class SceneNoise:
     core: np.ndarray | None = None  # uint8 ROI map: the reference's core (O measured)
 
     def as_attrs(self) -> dict:
+        """The scalars, as attributes of ``/video/area_sd`` (grey levels of the file's
+        depth, px)."""
         return {
             "sigma_shell_grey": self.sigma_shell,
             "sigma_orifice_grey": self.sigma_orifice,
@@ -106,13 +107,22 @@ class SceneNoise:
 
 
 def pair_noise(f: np.ndarray, ok: np.ndarray) -> float:
-    """Sensor noise (grey levels): MAD of the differences of horizontal neighbours both in
-    ``ok``, / sqrt 2 (structure smoother than a pixel cancels); NaN below 100 pairs."""
+    """Sensor noise (grey levels): RMS of the differences of horizontal neighbours both in
+    ``ok``, / sqrt 2 (structure smoother than a pixel cancels), without the differences
+    beyond 5 RMS (an edge, a tracer); at least the rounding's 1 / sqrt 12 grey level; NaN
+    below 100 pairs. (Not the median absolute difference: on integer grey levels with
+    ~1 level of noise, MJPG above all, more than half the neighbours are equal and it
+    reads 0.)"""
     pair = ok[:, 1:] & ok[:, :-1]
-    dx = np.abs(np.diff(np.asarray(f, np.float32), axis=1))[pair]
+    dx = np.diff(np.asarray(f, np.float64), axis=1)[pair]
     if dx.size < 100:
         return float("nan")
-    return float(1.4826 * np.median(dx) / np.sqrt(2.0))
+    ms = float(np.mean(dx * dx))
+    for _ in range(2):
+        keep = dx * dx <= 25.0 * ms
+        if keep.any():
+            ms = float(np.mean(dx[keep] ** 2))
+    return float(np.sqrt(max(ms / 2.0, 1.0 / 12.0)))
 
 
 def scene_noise(crop: np.ndarray, model, segmenter_cls=None) -> SceneNoise:
@@ -129,11 +139,11 @@ def scene_noise(crop: np.ndarray, model, segmenter_cls=None) -> SceneNoise:
         if model.shell_seen is not None
         else np.zeros(model.shape, bool)
     )
-    sig_a = float(model.noise_grey)
+    # (the segmenter's own estimate, model.noise_grey, is a median absolute difference:
+    # 0 on quantised low-noise frames; see pair_noise)
+    sig_a = pair_noise(f, seen)
     if not np.isfinite(sig_a):
-        sig_a = pair_noise(f, seen)
-    if not np.isfinite(sig_a):
-        sig_a = 0.0
+        sig_a = float(model.noise_grey) if np.isfinite(model.noise_grey) else 0.0
     core = model.core_ref.astype(bool) if model.core_ref is not None else np.zeros_like(seen)
     sig_o = pair_noise(f, core)
     if not np.isfinite(sig_o):
