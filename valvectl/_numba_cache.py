@@ -28,27 +28,13 @@ from __future__ import annotations
 
 import hashlib
 import os
-import re
 import sys
 from pathlib import Path
 
 import numba
 
-#: every file whose numba functions are compiled with cache=True or inlined into them
-#: (tests/test_numba_cache.py checks that no other file in the package uses cache=True)
-SOURCES = (
-    "sim/rng.py",
-    "sim/kernel.py",
-    "video/sources/_unpack_nb.py",
-    "sim/pulse.py",
-    "fit/kalman_kernel.py",
-    "bench/straightforward.py",
-)
-#: plain-Python files whose functions the cached kernels compile and inline (no numba
-#: import there): sim/model.py (accel), sim/noise.py (ou_coefficients)
-INLINED = ("sim/model.py", "sim/noise.py")
-
-_PKG = Path(__file__).resolve().parent
+from valvectl._cache_dirs import INLINED, KEYED, SOURCES, cache_base  # noqa: F401
+from valvectl._cache_dirs import PKG as _PKG
 
 
 def cache_key() -> str:
@@ -62,17 +48,7 @@ def cache_key() -> str:
     return h.hexdigest()[:16]
 
 
-_KEYED = re.compile(r"valvectl-[0-9a-f]{16}")
-
-
-def cache_base() -> Path:
-    env = os.environ.get("NUMBA_CACHE_DIR")
-    if env:
-        p = Path(env)
-        # a child process inherits the keyed folder (set below): its parent is the base
-        return p.parent if _KEYED.fullmatch(p.name) else p
-    xdg = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(xdg) / "valvectl" / "numba"
+_KEYED = KEYED
 
 
 def _keep_after_reloads(path: str, features: str | None) -> None:

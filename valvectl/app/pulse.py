@@ -383,11 +383,11 @@ def resolve_pulse(
     ``Omega = 2 pi/(T omega)``; Fourier fit with ``--pulse-harmonics`` terms).
     ``cone_params``: :class:`valvectl.sim.params.ConeParams`; ``cone``: the cone config.
     """
-    from valvectl.sim.pulse import Pulse, from_waveform
-
     o = opts
     if o.amp is None and o.omega is None and o.bpm is None and o.file is None:
         return None
+    from valvectl.sim.pulse import Pulse, from_waveform  # (numba: only with a pulse)
+
     _finite("--pulse-phase", o.phase)
     if o.file is not None:
         if o.amp is not None or o.omega is not None or o.bpm is not None:

@@ -109,6 +109,22 @@ def compile_note(reporter: Reporter, module: str = "kernel") -> None:
         reporter.info(_numba_cache.COMPILING_NOTE.format(dir=_numba_cache.CACHE_DIR))
 
 
+def simulator_backend(pulse: Any, reporter: Reporter = SILENT) -> str:
+    """The kernel a sweep runs on here: ``"aot"`` (the ahead-of-time library,
+    :mod:`valvectl.sim.aot`; built first, with a note, if missing) or ``"numba"`` (the
+    njit kernels: the pulsatile drive, or no library to be had; the reason as a note)."""
+    if pulse is not None:
+        return "numba"
+    from valvectl.sim import aot
+
+    if aot.kernel(note=reporter.info) is not None:
+        return "aot"
+    why = aot.reason()
+    if why and not why.startswith(aot.BACKEND_ENV):
+        reporter.info(f"simulate: the njit kernels (no ahead-of-time kernel: {why})")
+    return "numba"
+
+
 @dataclass
 class SimulateResult:
     """An ensemble: ``t_wait`` (nU, n_runs; tau, inf = censored), the noise-free
@@ -123,6 +139,8 @@ class SimulateResult:
     out: Path | None = None
     paths: np.ndarray | None = None  # (nU, K, n_tau) x(tau) with save_paths=K
     paths_tau: np.ndarray | None = None  # (n_tau,) the step ends n dt
+    #: the kernel that ran: "aot" (valvectl.sim.aot) or "numba"
+    kernel_backend: str = "numba"
 
     @property
     def diverged(self) -> np.ndarray:
@@ -394,13 +412,16 @@ def simulate(
     key_cfg["chunk_runs"] = chunk_runs
     n_chunks = u0_arr.size * -(-n_runs // chunk_runs)
 
+    backend = simulator_backend(pl, reporter)
+    if backend != "aot" or save_paths:  # the njit kernels: numba's cache
+        compile_note(reporter)
+
     def banner(where: str) -> str:
         return (
             f"simulate: {u0_arr.size} U0 x {n_runs} runs, {method} dt={dt_v:g}, "
-            f"noise={nz.kind}, t_max={t_max:.4g}; {n_chunks} chunk(s) on {where}"
+            f"noise={nz.kind}, t_max={t_max:.4g}; {n_chunks} chunk(s) on {where}; "
+            f"kernel {backend}"
         )
-
-    compile_note(reporter)
 
     def shapes(c):  # a chunk's (t_wait, steps)
         return ((c.r1 - c.r0,), (c.r1 - c.r0,))
@@ -442,6 +463,7 @@ def simulate(
         res = SimulateResult(
             u0_arr, tw, t_lam, config, u_mm, cp, None if out is None else Path(out)
         )
+        res.kernel_backend = backend
         if save_paths:
             rec = [
                 simulate_paths(
@@ -477,7 +499,12 @@ def simulate(
 
                 data.closure_phase = closure_phase(tw, pl)
             inputs = [c for c in (cone, None if pulse is None else pulse.file) if c is not None]
-            write_sim(out, data, Provenance.build(config, inputs), root_attrs=root_attrs)
+            write_sim(
+                out,
+                data,
+                Provenance.build(config, inputs),
+                root_attrs={"kernel_backend": backend, **(root_attrs or {})},
+            )
             sweep.done()
     return res
 

@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import contextlib
 import math
+import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from valvectl.sim.kernel import METHOD_CODE, METHOD_ORDER, METHODS
+from valvectl.sim.methods import METHOD_CODE, METHOD_ORDER, METHODS
 from valvectl.sim.model import Params
 from valvectl.sim.noise import Noise
 from valvectl.sim.stepcheck import check_dt
@@ -87,13 +88,13 @@ def plan_chunks(n_u0: int, n_runs: int, chunk_runs: int = 5000) -> list[Chunk]:
 
 
 def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
-    """Run one chunk: waiting times (tau, ``inf`` = censored) and steps taken."""
-    import numba
+    """Run one chunk: waiting times (tau, ``inf`` = censored) and steps taken.
 
-    from valvectl.sim.kernel import run_chunk_lanes
-
+    Steady runs take the ahead-of-time kernel (:mod:`valvectl.sim.aot`, no numba import)
+    when it can be had, else the njit kernel; the pulsatile drive always the njit one.
+    Same numbers either way."""
     n = chunk.r1 - chunk.r0
-    threads = numba.get_num_threads()
+    threads = kernel_threads()
     # big blocks keep the 32 lanes busy (a block's tail drains lanes); one block per
     # thread and chunk is balanced since runs are i.i.d.
     block = max(4 * LANES, -(-n // threads))
@@ -111,14 +112,40 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
     )
     model = (p.abar, p.zeta, p.lam, job.dt, job.n_steps, job.t_max, job.x_div)
     runs = (float(job.u0[chunk.iu]), job.stream(chunk.iu), chunk.r0, chunk.r1, job.seed)
-    if job.pulse is not None:  # issue 15: the separate pulsatile code path
-        from valvectl.sim.kernel import run_chunk_pulse
+    if job.pulse is None:
+        from valvectl.sim import aot
 
-        pc, ps = job.pulse.arrays()
-        return run_chunk_pulse(
-            *runs, *noise, job.pulse.omega, job.pulse.phase, pc, ps, *model, sigma_q
-        )
-    return run_chunk_lanes(*runs, *noise, *model, LANES, block, sigma_q)
+        k = aot.kernel()
+        if k is not None:
+            return k.run_chunk_lanes(
+                *runs, *noise, *model, LANES, block, sigma_q, threads=threads
+            )
+    import numba
+
+    old = numba.get_num_threads()
+    numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        if job.pulse is not None:  # issue 15: the separate pulsatile code path
+            from valvectl.sim.kernel import run_chunk_pulse
+
+            pc, ps = job.pulse.arrays()
+            return run_chunk_pulse(
+                *runs, *noise, job.pulse.omega, job.pulse.phase, pc, ps, *model, sigma_q
+            )
+        from valvectl.sim.kernel import run_chunk_lanes
+
+        return run_chunk_lanes(*runs, *noise, *model, LANES, block, sigma_q)
+    finally:
+        numba.set_num_threads(old)
+
+
+def kernel_backend(job_pulse: Any = None) -> str:
+    """Which kernel :func:`run_chunk` runs here: ``"aot"`` or ``"numba"``."""
+    if job_pulse is not None:
+        return "numba"
+    from valvectl.sim import aot
+
+    return "aot" if aot.kernel() is not None else "numba"
 
 
 Executor = Callable[
@@ -135,20 +162,41 @@ def serial_executor(
         yield c, func(job, c)
 
 
+#: the kernel threads :func:`numba_threads` set (None: all)
+_THREADS: list[int | None] = [None]
+
+
+def kernel_threads() -> int:
+    """The threads a chunk runs on: those of the enclosing :func:`numba_threads`, else
+    numba's default (``NUMBA_NUM_THREADS``, else the usable cores)."""
+    from valvectl.sim.aot import default_threads
+
+    return _THREADS[0] or default_threads()
+
+
 @contextlib.contextmanager
 def numba_threads(workers: int | None):
-    """Temporarily use ``workers`` numba threads (None: all)."""
-    import numba
+    """Temporarily run kernels on ``workers`` threads (None: all): the ahead-of-time
+    kernel's Python threads and, if numba is loaded, numba's."""
+    from valvectl.sim.aot import default_threads
 
-    old = numba.get_num_threads()
-    n = numba.config.NUMBA_NUM_THREADS if workers is None else int(workers)
+    n_max = default_threads()
+    n = n_max if workers is None else int(workers)
     if n < 1:
         raise ValueError(f"workers must be >= 1 (got {workers})")
-    numba.set_num_threads(min(n, numba.config.NUMBA_NUM_THREADS))
+    old = _THREADS[0]
+    _THREADS[0] = min(n, n_max)
+    nb = sys.modules.get("numba")
+    old_nb = None
+    if nb is not None:
+        old_nb = nb.get_num_threads()
+        nb.set_num_threads(min(n, nb.config.NUMBA_NUM_THREADS))
     try:
         yield
     finally:
-        numba.set_num_threads(old)
+        _THREADS[0] = old
+        if old_nb is not None:
+            nb.set_num_threads(old_nb)
 
 
 #: significant digits of U0 that the value keying uses (sweeps' grids differ in the last
@@ -459,6 +507,8 @@ __all__ = [
     "laminar_wait",
     "assemble",
     "quenched_offsets",
+    "kernel_backend",
+    "kernel_threads",
     "value_streams",
     "snap_values",
     "DEFAULT_DT",

@@ -36,6 +36,7 @@ from numba.cpython.unsafe.numbers import trailing_zeros
 
 import valvectl._numba_cache  # noqa: F401  (keyed cache folder; before any cache=True)
 from valvectl.sim import model as _model
+from valvectl.sim.methods import METHOD_CODE, METHOD_ORDER, METHOD_ORDER_OU, METHODS  # noqa: F401
 from valvectl.sim.noise import ou_coefficients as _ou_coefficients_py
 from valvectl.sim.rng import (
     GAMMA,
@@ -46,14 +47,6 @@ from valvectl.sim.rng import (
     quenched_normal,
     stream_key,
 )
-
-METHODS = ("euler", "heun", "rk4")
-METHOD_CODE = {m: i for i, m in enumerate(METHODS)}
-#: global order of accuracy for smooth forcing (noise none / spike)
-METHOD_ORDER = {"euler": 1, "heun": 2, "rk4": 4}
-#: strong order with OU noise (the OU path is Hoelder-1/2: the quadrature of U over a
-#: step errs by O(h^1.5) with mean zero, so the global strong error is O(h) for all)
-METHOD_ORDER_OU = {"euler": 1, "heun": 1, "rk4": 1}
 
 _NONE, _OU, _WHITE, _SPIKE, _QUENCHED, _QOU = 0, 1, 2, 3, 4, 5
 
@@ -667,7 +660,59 @@ def _lanes(
     x_div,
     sd_q,
 ):
+    """Runs ``r0 <= run < r1`` carried by ``lanes`` interleaved trajectories: the
+    scratch arrays of :func:`lanes_body` allocated here (the ahead-of-time kernel,
+    :mod:`valvectl.sim.aot`, passes its own)."""
+    L = lanes
+    f = np.empty((N_SCRATCH_F, L))
+    u = np.empty((N_SCRATCH_U, L), dtype=np.uint64)
+    i = np.empty((N_SCRATCH_I, L), dtype=np.int64)
+    b = np.empty((N_SCRATCH_B, L), dtype=np.bool_)
+    lanes_body(
+        u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_c, amp,
+        spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, sd_q, f, u, i, b,
+    )
+
+
+#: rows of the scratch arrays of :func:`lanes_body` (float64, uint64, int64, bool)
+N_SCRATCH_F, N_SCRATCH_U, N_SCRATCH_I, N_SCRATCH_B = 11, 3, 2, 3
+
+
+@njit(cache=True)
+def lanes_body(
+    u0,
+    iu,
+    r0,
+    r1,
+    out,
+    steps,
+    base,
+    lanes,
+    seed,
+    kind,
+    method,
+    sd,
+    tau_c,
+    amp,
+    spike_t,
+    spike_w,
+    abar,
+    zeta,
+    lam,
+    dt,
+    n_steps,
+    t_max,
+    x_div,
+    sd_q,
+    f,
+    u,
+    i,
+    b,
+):
     """Runs ``r0 <= run < r1`` carried by ``lanes`` interleaved trajectories.
+
+    ``f``, ``u``, ``i``, ``b``: scratch (``N_SCRATCH_* x lanes``, float64, uint64, int64,
+    bool; any content: set here), so that this function allocates nothing.
 
     Structure of arrays, one step of all lanes at a time: (1) the noise of each lane
     (scalar: counter-based normals), (2) the integrator step over all lanes (a branch-free
@@ -687,25 +732,45 @@ def _lanes(
     random = is_random(kind, sd)
     ou = (kind == _OU or kind == _QOU) and random
     L = lanes
-    xs = np.zeros(L)
-    ys = np.zeros(L)
-    x1s = np.zeros(L)
-    y1s = np.zeros(L)
-    xis = np.zeros(L)
-    uas = np.full(L, u0)
-    ums = np.full(L, u0)
-    ubs = np.full(L, u0)
-    u0s = np.full(L, u0)  # per-lane flow: U0 plus the run's quenched offset
-    keys = np.zeros(L, dtype=np.uint64)
-    ctrs = np.zeros(L, dtype=np.uint64)
-    weyls = np.zeros(L, dtype=np.uint64)
-    ns = np.zeros(L, dtype=np.int64)
-    run_of = np.full(L, -1, dtype=np.int64)
-    z1s = np.zeros(L)
-    z2s = np.zeros(L)
-    ok1 = np.ones(L, dtype=np.bool_)
-    ok2 = np.ones(L, dtype=np.bool_)
-    fin = np.zeros(L, dtype=np.bool_)
+    xs = f[0]
+    ys = f[1]
+    x1s = f[2]
+    y1s = f[3]
+    xis = f[4]
+    uas = f[5]
+    ums = f[6]
+    ubs = f[7]
+    u0s = f[8]  # per-lane flow: U0 plus the run's quenched offset
+    z1s = f[9]
+    z2s = f[10]
+    keys = u[0]
+    ctrs = u[1]
+    weyls = u[2]
+    ns = i[0]
+    run_of = i[1]
+    ok1 = b[0]
+    ok2 = b[1]
+    fin = b[2]
+    for l in range(L):
+        xs[l] = 0.0
+        ys[l] = 0.0
+        x1s[l] = 0.0
+        y1s[l] = 0.0
+        xis[l] = 0.0
+        uas[l] = u0
+        ums[l] = u0
+        ubs[l] = u0
+        u0s[l] = u0
+        z1s[l] = 0.0
+        z2s[l] = 0.0
+        keys[l] = 0
+        ctrs[l] = 0
+        weyls[l] = 0
+        ns[l] = 0
+        run_of[l] = -1
+        ok1[l] = True
+        ok2[l] = True
+        fin[l] = False
     one = np.uint64(1)
     two = np.uint64(2)
     nxt = r0

@@ -1,0 +1,253 @@
+"""The ahead-of-time simulator kernel: the lanes kernel as a shared library, loaded with
+ctypes, so that a warm ``simulate`` never imports numba (~0.35-0.45 s of a ~1 s run:
+numba's import and its first cached call, which loads the typing registries).
+
+What it is. :mod:`valvectl.sim.aot_build` compiles, with numba's own code generator and
+the same CPU and features as the njit kernels, one C-ABI function that runs lane blocks
+``[g0, g1)`` of a chunk, each by :func:`valvectl.sim.kernel.lanes_body` (the body of the
+prange loop of :func:`valvectl.sim.kernel.run_chunk_lanes`, which calls the same
+function); the object code is linked by the system C compiler into
+``<cache>/valvectl-aot/lanes-<key>.so`` (``<cache>``: :func:`valvectl._cache_dirs.cache_base`,
+the numba cache base). :func:`run_chunk_lanes` here splits a chunk's blocks into one
+contiguous group per thread, as numba's prange does, and runs the groups on Python
+threads (ctypes releases the GIL). A run's numbers depend only on its stream, never on
+its block or thread, and the arithmetic is the same IEEE sequence (no fastmath, no FMA
+contraction), so results are bit-identical to the njit kernel (tests/test_sim_aot.py).
+
+The key: SHA-256 of the numba and llvmlite versions, the kernels' sources
+(:data:`valvectl._cache_dirs.SOURCES`, ``INLINED``, this module and the builder), the
+machine (``/proc/cpuinfo`` model name and flags, the architecture) and the variables that
+change what numba compiles (``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES``, ``NUMBA_OPT``,
+``VALVECTL_VECTOR_BITS``): anything that changes the code gives a new file. It is
+computed without numba (numba's version is read from its ``_version.py``).
+
+Built when: at the first use (``simulate`` says "compiling the simulator kernel
+(once)"; ~1 s when numba's cache is warm, ~10-20 s cold) or by ``make install``. Built
+under a temporary name and renamed, so concurrent first uses are safe.
+
+Fallback: no C compiler, a failed build or load (the reason is kept in
+``<key>.failed`` so later runs do not retry; delete it to retry), a non-Linux system,
+``VALVECTL_KERNEL=numba``, or an option without an AOT variant (``--pulse*``, the
+recorded paths of ``--save-paths``): the njit kernels, same numbers. Which one ran is the
+``kernel_backend`` attribute of ``simulate``'s output (``aot`` | ``numba``).
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import platform
+import re
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+
+from valvectl._cache_dirs import INLINED, PKG, SOURCES, cache_base
+
+#: ``VALVECTL_KERNEL=numba`` forces the njit kernels (``aot``/unset: the library when
+#: it can be had)
+BACKEND_ENV = "VALVECTL_KERNEL"
+#: the note before a build
+BUILD_NOTE = "compiling the simulator kernel (once; cached in {dir})"
+#: bump to rebuild every library (a change of the build itself)
+FORMAT = "1"
+#: rows of the scratch of valvectl.sim.kernel.lanes_body (checked by the tests)
+N_SCRATCH_F, N_SCRATCH_U, N_SCRATCH_I, N_SCRATCH_B = 11, 3, 2, 3
+
+_ENV_KEYS = ("NUMBA_CPU_NAME", "NUMBA_CPU_FEATURES", "NUMBA_OPT", "VALVECTL_VECTOR_BITS")
+
+
+def _dist_version(module: str) -> str:
+    """A package's version without importing it (its ``_version.py``, else metadata)."""
+    import importlib.util
+
+    try:
+        spec = importlib.util.find_spec(module)
+        if spec is not None and spec.origin:
+            text = (Path(spec.origin).parent / "_version.py").read_text()
+            m = re.search(r'"version":\s*"([^"]+)"', text)
+            if m:
+                return m.group(1)
+    except (OSError, ImportError, ValueError):
+        pass
+    try:
+        from importlib.metadata import version
+
+        return version(module)
+    except Exception:  # noqa: BLE001 - not installed: the key says so
+        return "?"
+
+
+def _machine() -> str:
+    """The CPU's identity as the kernel sees it: /proc/cpuinfo's model name and flags of
+    the first processor (Linux), and the architecture."""
+    text = ""
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if not line.strip():
+                    break  # the first processor only
+                k = line.split(":", 1)[0].strip()
+                if k in ("vendor_id", "model name", "flags", "Features", "CPU part"):
+                    text += line
+    except OSError:
+        pass
+    return platform.machine() + "\n" + text
+
+
+def key_info() -> dict:
+    """What the library is keyed by (also written to its ``.json``)."""
+    return {
+        "format": FORMAT,
+        "numba": _dist_version("numba"),
+        "llvmlite": _dist_version("llvmlite"),
+        "env": {k: os.environ[k] for k in _ENV_KEYS if os.environ.get(k)},
+    }
+
+
+def library_key() -> str:
+    h = hashlib.sha256(repr(sorted(key_info().items())).encode())
+    for rel in SOURCES + INLINED + ("sim/aot.py", "sim/aot_build.py"):
+        h.update(rel.encode())
+        h.update((PKG / rel).read_bytes())
+    h.update(_machine().encode())
+    return h.hexdigest()[:16]
+
+
+def library_path() -> Path:
+    return cache_base() / "valvectl-aot" / f"lanes-{library_key()}.so"
+
+
+def default_threads() -> int:
+    """numba's default thread count (``NUMBA_NUM_THREADS``, else the usable cores)."""
+    env = os.environ.get("NUMBA_NUM_THREADS", "").strip()
+    if env:
+        try:
+            return max(1, int(env))
+        except ValueError:
+            pass
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):  # pragma: no cover - non-Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class AotKernel:
+    """The loaded library."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        lib = ctypes.CDLL(str(path))
+        fn = lib.valvectl_lanes_blocks
+        d, i, p = ctypes.c_double, ctypes.c_int64, ctypes.c_void_p
+        fn.argtypes = [d, *[i] * 9, *[d] * 9, i, d, d, i, d, *[p] * 6]
+        fn.restype = ctypes.c_int64
+        self._fn = fn
+
+    def run_chunk_lanes(
+        self, u0, iu, r0, r1, seed, kind, method, sigma, tau_c, spike_amp, spike_t,
+        spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, lanes, block, sigma_q=0.0,
+        *, threads: int = 1,
+    ):  # fmt: skip
+        """As :func:`valvectl.sim.kernel.run_chunk_lanes` (same arguments, same numbers),
+        on ``threads`` Python threads: blocks split into contiguous groups, one per
+        thread."""
+        n = r1 - r0
+        out = np.empty(n)
+        steps = np.empty(n, dtype=np.int64)
+        lanes = int(lanes)
+        nb = (n + block - 1) // block
+        head = (float(u0), int(iu), int(r0), int(r1))
+        tail = (
+            int(block), int(seed), int(kind), int(method), float(sigma), float(tau_c),
+            float(spike_amp), float(spike_t), float(spike_w), float(abar), float(zeta),
+            float(lam), float(dt), int(n_steps), float(t_max), float(x_div), lanes,
+            float(sigma_q), out.ctypes.data, steps.ctypes.data,
+        )  # fmt: skip
+        nt = max(1, min(int(threads), nb))
+        bounds = [nb * k // nt for k in range(nt + 1)]
+        status = [0] * nt
+
+        def work(k: int) -> None:
+            f = np.empty((N_SCRATCH_F, lanes))
+            u = np.empty((N_SCRATCH_U, lanes), dtype=np.uint64)
+            i = np.empty((N_SCRATCH_I, lanes), dtype=np.int64)
+            b = np.empty((N_SCRATCH_B, lanes), dtype=np.bool_)
+            status[k] = self._fn(
+                *head, bounds[k], bounds[k + 1], *tail,
+                f.ctypes.data, u.ctypes.data, i.ctypes.data, b.ctypes.data,
+            )  # fmt: skip
+
+        ts = [threading.Thread(target=work, args=(k,), daemon=True) for k in range(1, nt)]
+        for t in ts:
+            t.start()
+        work(0)
+        for t in ts:
+            t.join()
+        if any(status):
+            raise RuntimeError(f"ahead-of-time kernel {self.path} failed (status {status})")
+        return out, steps
+
+
+_STATE: dict = {}
+
+
+def _failed_path(path: Path) -> Path:
+    return path.with_suffix(".failed")
+
+
+def kernel(note=None) -> AotKernel | None:
+    """The loaded library (built first if missing; ``note(msg)`` is told before a build),
+    or None when it cannot be had (:func:`reason` says why). Once per process."""
+    if "kernel" in _STATE:
+        return _STATE["kernel"]
+    k = None
+    try:
+        k = _load(note)
+    except Exception as exc:  # noqa: BLE001 - any failure: the njit kernels
+        _STATE["reason"] = f"{type(exc).__name__}: {exc}"
+    _STATE["kernel"] = k
+    return k
+
+
+def reason() -> str | None:
+    """Why :func:`kernel` gave None (None if it did not)."""
+    return _STATE.get("reason")
+
+
+def reset() -> None:
+    """Forget the loaded library (tests)."""
+    _STATE.clear()
+
+
+def _load(note) -> AotKernel | None:
+    if os.environ.get(BACKEND_ENV, "").strip().lower() == "numba":
+        _STATE["reason"] = f"{BACKEND_ENV}=numba"
+        return None
+    if not sys.platform.startswith("linux"):
+        _STATE["reason"] = f"no ahead-of-time kernel on {sys.platform}"
+        return None
+    path = library_path()
+    failed = _failed_path(path)
+    if failed.exists():
+        _STATE["reason"] = f"an earlier build failed ({failed}): {failed.read_text().strip()}"
+        return None
+    if not path.exists():
+        if note is not None:
+            note(BUILD_NOTE.format(dir=path.parent))
+        from valvectl.sim import aot_build
+
+        try:
+            aot_build.build(path, key_info())
+        except Exception as exc:  # noqa: BLE001 - remembered, then the njit kernels
+            msg = f"{type(exc).__name__}: {exc}"
+            try:
+                failed.write_text(msg + "\n")
+            except OSError:
+                pass
+            _STATE["reason"] = f"building {path} failed: {msg}"
+            return None
+    return AotKernel(path)
