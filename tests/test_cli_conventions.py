@@ -184,7 +184,12 @@ def test_simulate_json_per_u0_matches_the_written_ensemble(invoke_cli, tmp_path)
 
 
 def test_first_compile_note(invoke_cli, tmp_path, monkeypatch):
+    # the njit kernels' note (the ahead-of-time kernel's: tests/test_sim_aot.py)
     from valvectl import _numba_cache
+    from valvectl.sim import aot
+
+    aot.reset()
+    monkeypatch.setenv(aot.BACKEND_ENV, "numba")
 
     code, _, err = invoke_cli(
         "simulate", "--u0", "0.3", "--n-runs", "10", "--out", tmp_path / "a.h5"
@@ -200,6 +205,7 @@ def test_first_compile_note(invoke_cli, tmp_path, monkeypatch):
         "-q", "simulate", "--u0", "0.3", "--n-runs", "10", "--out", tmp_path / "c.h5"
     )
     assert code == 0 and err == ""
+    aot.reset()
 
 
 def _ink(png: Path) -> float:

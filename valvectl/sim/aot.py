@@ -25,8 +25,8 @@ Built when: at the first use (``simulate`` says "compiling the simulator kernel
 (once)"; ~1 s when numba's cache is warm, ~10-20 s cold) or by ``make install``. Built
 under a temporary name and renamed, so concurrent first uses are safe.
 
-Fallback: no C compiler, a failed build or load (the reason is kept in
-``<key>.failed`` so later runs do not retry; delete it to retry), a non-Linux system,
+Fallback: no C compiler, a failed build (the reason is kept in ``lanes-<key>.failed``
+so later runs do not recompile in vain; delete it to retry) or load, a non-Linux system,
 ``VALVECTL_KERNEL=numba``, or an option without an AOT variant (``--pulse*``, the
 recorded paths of ``--save-paths``): the njit kernels, same numbers. Which one ran is the
 ``kernel_backend`` attribute of ``simulate``'s output (``aot`` | ``numba``).
@@ -165,7 +165,7 @@ class AotKernel:
             int(block), int(seed), int(kind), int(method), float(sigma), float(tau_c),
             float(spike_amp), float(spike_t), float(spike_w), float(abar), float(zeta),
             float(lam), float(dt), int(n_steps), float(t_max), float(x_div), lanes,
-            float(sigma_q), out.ctypes.data, steps.ctypes.data,
+            float(sigma_q),
         )  # fmt: skip
         nt = max(1, min(int(threads), nb))
         bounds = [nb * k // nt for k in range(nt + 1)]
@@ -176,17 +176,27 @@ class AotKernel:
             u = np.empty((N_SCRATCH_U, lanes), dtype=np.uint64)
             i = np.empty((N_SCRATCH_I, lanes), dtype=np.int64)
             b = np.empty((N_SCRATCH_B, lanes), dtype=np.bool_)
+            # (the closure holds out and steps: alive while a thread writes them)
             status[k] = self._fn(
-                *head, bounds[k], bounds[k + 1], *tail,
+                *head, bounds[k], bounds[k + 1], *tail, out.ctypes.data, steps.ctypes.data,
                 f.ctypes.data, u.ctypes.data, i.ctypes.data, b.ctypes.data,
             )  # fmt: skip
 
         ts = [threading.Thread(target=work, args=(k,), daemon=True) for k in range(1, nt)]
         for t in ts:
             t.start()
-        work(0)
-        for t in ts:
-            t.join()
+        interrupted = False
+        try:
+            work(0)
+        finally:  # the other groups end within the chunk's time, also on Ctrl-C
+            for t in ts:
+                while t.is_alive():
+                    try:
+                        t.join()
+                    except KeyboardInterrupt:
+                        interrupted = True
+        if interrupted:
+            raise KeyboardInterrupt
         if any(status):
             raise RuntimeError(f"ahead-of-time kernel {self.path} failed (status {status})")
         return out, steps
@@ -240,11 +250,15 @@ def _load(note) -> AotKernel | None:
             note(BUILD_NOTE.format(dir=path.parent))
         from valvectl.sim import aot_build
 
+        if aot_build.compiler() is None:  # (not remembered: cheap to check again)
+            _STATE["reason"] = "no C compiler (cc, gcc or clang; or CC) on PATH"
+            return None
         try:
             aot_build.build(path, key_info())
         except Exception as exc:  # noqa: BLE001 - remembered, then the njit kernels
             msg = f"{type(exc).__name__}: {exc}"
             try:
+                failed.parent.mkdir(parents=True, exist_ok=True)
                 failed.write_text(msg + "\n")
             except OSError:
                 pass
