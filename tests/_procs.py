@@ -10,7 +10,14 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-VALVECTL = [sys.executable, "-c", "from valvectl.cli.app import main; main()"]
+# (chunks checkpointed from the first one: these tests kill a run after its first chunk
+# file appears; valvectl.scale.checkpoint.CHECKPOINT_AFTER_S holds them back 3 s)
+VALVECTL = [
+    sys.executable,
+    "-c",
+    "import os; os.environ['VALVECTL_CHECKPOINT_AFTER'] = '0'\n"
+    "from valvectl.cli.app import main; main()",
+]
 # ~24 chunks of ~0.05-0.1 s on 2 cores: long enough to act after the first one
 SIM = [
     "simulate",

@@ -120,10 +120,15 @@ def test_bare_cli_loads_no_numpy_and_no_rich_for_messages(args, tmp_path):
         assert "rich" not in res["loaded"]
 
 
-def test_simulate_loads_the_kernel_without_scipy_linalg(tmp_path):
-    res = _run(
-        "-q", "simulate", "--u0", "0.3", "--n-runs", "5", "--out", tmp_path / "s.h5", cwd=tmp_path
-    )
+def test_simulate_loads_the_kernel_without_scipy_linalg(tmp_path, monkeypatch):
+    # the ahead-of-time kernel: no numba at all (tests/test_sim_aot.py); the njit one
+    # (VALVECTL_KERNEL=numba): numba without scipy.linalg
+    args = ("-q", "simulate", "--u0", "0.3", "--n-runs", "5", "--out")
+    res = _run(*args, tmp_path / "a.h5", cwd=tmp_path)
+    assert res["code"] in (0, None), res["stderr"]
+    assert "numba" not in res["loaded"]
+    monkeypatch.setenv("VALVECTL_KERNEL", "numba")
+    res = _run(*args, tmp_path / "s.h5", cwd=tmp_path)
     assert res["code"] in (0, None), res["stderr"]
     assert "numba" in res["loaded"]
     assert "scipy.linalg" not in res["loaded"], res["loaded"]

@@ -151,7 +151,8 @@ def test_foreign_folder_at_checkpoint_path_is_refused(invoke_cli, tmp_path):
     assert not out.exists()
 
 
-def test_checkpoint_key_and_roundtrip(tmp_path):
+def test_checkpoint_key_and_roundtrip(tmp_path, monkeypatch):
+    monkeypatch.setenv("VALVECTL_CHECKPOINT_AFTER", "0")  # every chunk saved at once
     out = tmp_path / "x.h5"
     ck = ChunkCheckpoint(out, "simulate", {"seed": 0, "u0": [0.29]}).open()
     assert ChunkCheckpoint(out, "simulate", {"seed": 0, "u0": [0.29]}).key == ck.key
@@ -175,6 +176,51 @@ def test_checkpoint_key_and_roundtrip(tmp_path):
     np.testing.assert_array_equal(got[c][0], tw)
     ck.remove()
     assert not ck.dir.exists()
+
+
+def test_chunks_are_written_only_after_the_first_seconds_or_on_an_interrupt(
+    tmp_path, monkeypatch
+):
+    import valvectl.scale.checkpoint as cp
+
+    clock = [100.0]
+    monkeypatch.setattr(cp.time, "monotonic", lambda: clock[0])
+    monkeypatch.delenv(cp.CHECKPOINT_AFTER_ENV, raising=False)
+    chunks = [Chunk(0, 3 * k, 3 * k + 3) for k in range(4)]
+
+    def func(job, chunk):
+        clock[0] += 1.0  # each chunk takes a second
+        if job == "interrupt" and chunk.r0 == 6:
+            raise KeyboardInterrupt
+        return (np.full(3, float(chunk.r0)),)
+
+    def sweep(job, name):
+        ck = ChunkCheckpoint(tmp_path / name, "simulate", {}).open()
+        seen = []
+        try:
+            for _c, _ in checkpointed(local_executor(1), ck)(func, job, chunks):
+                seen.append(ck.finished())
+        except KeyboardInterrupt:
+            seen.append("interrupted")
+        return ck, seen
+
+    # nothing written during the first 3 s; at 3 s the held-back chunks, then each one
+    ck, seen = sweep(None, "a.h5")
+    assert seen == [0, 0, 3, 4] and ck.saved == 4
+    # a sweep shorter than that writes none
+    monkeypatch.setenv(cp.CHECKPOINT_AFTER_ENV, "10")
+    ck, seen = sweep(None, "b.h5")
+    assert seen == [0, 0, 0, 0] and ck.finished() == 0
+    # an interrupt writes the held-back chunks at once (and they resume)
+    ck, seen = sweep("interrupt", "c.h5")
+    assert seen == [0, 0, "interrupted"] and ck.finished() == 2
+    assert ck.load(chunks[1])[0].tolist() == [3.0] * 3
+    # the consumer stopping early (its own Ctrl-C) likewise
+    ck = ChunkCheckpoint(tmp_path / "d.h5", "simulate", {}).open()
+    it = checkpointed(local_executor(1), ck)(func, None, chunks)
+    next(it)
+    it.close()
+    assert ck.finished() == 1
 
 
 def test_checkpoint_path_that_is_a_file_is_refused(tmp_path):

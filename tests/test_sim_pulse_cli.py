@@ -75,7 +75,8 @@ def test_results_do_not_depend_on_workers_or_chunks():
     assert np.array_equal(a.u0_c, b.u0_c) and np.array_equal(a.monotone, b.monotone)
 
 
-def test_checkpoint_resumes(tmp_path):
+def test_checkpoint_resumes(tmp_path, monkeypatch):
+    monkeypatch.setenv("VALVECTL_CHECKPOINT_AFTER", "0")  # every piece saved at once
     from valvectl.app import pulse as ap
     from valvectl.app.report import Collecting
 

@@ -123,7 +123,8 @@ SHARED_HELP = parse_help_block("""
 --scheduler: Run the chunks on Dask: a scheduler address (tcp://host:8786), 'local' (a
   LocalCluster of processes here) or 'local-threads'; default $DASK_SCHEDULER_ADDRESS, else
   local threads ('none' forces them). Needs valvectl[dask]. Results do not depend on it.
---checkpoint: With --out: keep finished pieces in OUT.partial/ so a rerun resumes.
+--checkpoint: With --out: keep finished pieces in OUT.partial/ so a rerun resumes
+  (written once the run has taken 3 s, and at once on Ctrl-C).
 --cone: Cone TOML (geometry, material, fluid).
 --out: Output HDF5 (written atomically).
 --dpi: Resolution (dots per inch).

@@ -110,7 +110,8 @@ def simulate(
       --pulse-window: T0:T1 (s): the period taken from an ingest HDF5 --pulse-file
         (/sensors/Q).
       --checkpoint: Keep finished chunks in OUT.partial/ so a rerun after an interruption
-        resumes.
+        resumes (written once the run has taken 3 s, and at once on Ctrl-C: a shorter
+        run writes none).
       --seed-by: Key of each U0's noise: index (its position in the sweep) or value (the U0
         value, to 12 digits: a sub-sweep reproduces the runs of a larger grid).
       --save-paths: Also write x(tau) of the first K runs per U0 as /sim/paths/x (U0, run,

@@ -6,6 +6,9 @@ Layout: a sidecar folder ``OUT.h5.partial/`` beside the output, holding
 - one ``chunk-IU-R0-R1.npz`` per finished chunk (the chunk's result arrays, and the
   checkpoint key and chunk coordinates it was computed for), each written atomically
   (temporary file + rename), so a kill at any moment leaves only complete chunk files.
+  Chunk files are written once the sweep has run :data:`CHECKPOINT_AFTER_S` seconds
+  (3 s): the chunks finished before then are held in memory and written at that point,
+  or at once on an interrupt; a sweep shorter than that writes none.
 
 The key is the sha256 of the command name, the resolved configuration (every option
 that changes a number; not ``--workers`` or ``--scheduler``) and the valvectl version.
@@ -34,6 +37,7 @@ import json
 import os
 import re
 import shutil
+import time
 import zipfile
 import zlib
 from collections.abc import Callable, Iterator, Mapping, Sequence
@@ -265,6 +269,24 @@ def _coords(chunk) -> tuple[int, int, int]:
     return (int(chunk.iu), int(chunk.r0), int(chunk.r1))
 
 
+#: finished chunks are written to the checkpoint only once the sweep has run this long
+#: (s; ``VALVECTL_CHECKPOINT_AFTER`` overrides): a short sweep writes no chunk files (32
+#: of them were ~0.1 s of a 1 s ``simulate``). Chunks held back are written at once when
+#: the sweep is interrupted (Ctrl-C, an error); only a hard kill (SIGKILL, power loss)
+#: in the first seconds loses them, i.e. at most that much work.
+CHECKPOINT_AFTER_S = 3.0
+CHECKPOINT_AFTER_ENV = "VALVECTL_CHECKPOINT_AFTER"
+
+
+def checkpoint_after() -> float:
+    """:data:`CHECKPOINT_AFTER_S`, or the seconds in ``VALVECTL_CHECKPOINT_AFTER``."""
+    v = os.environ.get(CHECKPOINT_AFTER_ENV, "").strip()
+    try:
+        return max(0.0, float(v)) if v else CHECKPOINT_AFTER_S
+    except ValueError:
+        return CHECKPOINT_AFTER_S
+
+
 def checkpointed(
     executor: Callable,
     ckpt: ChunkCheckpoint,
@@ -273,7 +295,9 @@ def checkpointed(
     shapes: Callable[[Any], Sequence[tuple[int, ...]]] | None = None,
 ) -> Callable:
     """Wrap an executor: chunks found in ``ckpt`` are yielded from it (counted in
-    ``ckpt.reused``), the others run on ``executor`` and are saved as they finish.
+    ``ckpt.reused``), the others run on ``executor`` and are saved as they finish --
+    after the first :func:`checkpoint_after` seconds (those chunks are saved then, or
+    at once when the sweep is interrupted).
     ``shapes(chunk)``: the shapes of a chunk's result arrays (a saved chunk of other
     shapes is recomputed)."""
 
@@ -286,9 +310,27 @@ def checkpointed(
                 continue
             ckpt.reused += 1
             yield c, (r[0] if unpack_single and len(r) == 1 else r)
-        for c, r in executor(func, job, todo):
-            ckpt.save(c, r)
-            yield c, r
+        # the first CHECKPOINT_AFTER_S seconds' chunks are held back, then written
+        after = checkpoint_after()
+        t0 = time.monotonic()
+        pending: list | None = []
+        complete = False
+        try:
+            for c, r in executor(func, job, todo):
+                if pending is not None and time.monotonic() - t0 >= after:
+                    for pc, pr in pending:
+                        ckpt.save(pc, pr)
+                    pending = None
+                if pending is None:
+                    ckpt.save(c, r)
+                else:
+                    pending.append((c, r))
+                yield c, r
+            complete = True
+        finally:  # interrupted (Ctrl-C, an error, the consumer gone): keep what is done
+            if not complete and pending:
+                for pc, pr in pending:
+                    ckpt.save(pc, pr)
 
     return run
 

@@ -68,7 +68,8 @@ def _dist_version(module: str) -> str:
         spec = importlib.util.find_spec(module)
         if spec is not None and spec.origin:
             text = (Path(spec.origin).parent / "_version.py").read_text()
-            m = re.search(r'"version":\s*"([^"]+)"', text)
+            # numba: '"version": "0.68.1"' (JSON); llvmlite: "version_version = '0.50.0'"
+            m = re.search(r"""["']?version(?:_version)?["']?\s*[:=]\s*["']([^"']+)["']""", text)
             if m:
                 return m.group(1)
     except (OSError, ImportError, ValueError):
