@@ -306,6 +306,16 @@ def sim_extra_md(extra: dict) -> str:
             f"| {len(sf['u0'])} U0 x {sf['n_runs']:,} | whole process (warm caches) | "
             f"{sf['cli_seconds']:.3g} s | {sf['straightforward_process_seconds']:.3g} s | "
             f"**{sf['ratio']:.3g}x** | {la[0]:.2f} -> {la[1]:.2f} |",
+            *(
+                [
+                    f"| {len(sf['u0'])} U0 x {sf['n_runs']:,} | whole process, CPU time "
+                    f"(user + sys) | {sf['cli_cpu_seconds']:.3g} s | "
+                    f"{sf['straightforward_process_cpu_seconds']:.3g} s | "
+                    f"**{sf['cpu_ratio']:.3g}x** | {la[0]:.2f} -> {la[1]:.2f} |"
+                ]
+                if "cpu_ratio" in sf
+                else []
+            ),
             f"| {len(sf['u0'])} U0 x {sf['n_runs']:,} | in process (computation only: "
             f"{sf['in_process_steps_per_s']:.3g} vs "
             f"{sf['in_process_straightforward_steps_per_s']:.3g} useful steps/s) | "
@@ -314,8 +324,9 @@ def sim_extra_md(extra: dict) -> str:
             f"**{sf['in_process_ratio']:.3g}x** | {la[1]:.2f} -> {la[2]:.2f} |",
             "",
             "The whole-process `simulate` includes its start-up (interpreter, numpy, "
-            "numba, loading the cached kernels), the option checks, per-chunk checkpoints "
-            "(`OUT.partial/`, 2,500-run chunks) and the HDF5 output; the straightforward "
+            "Typer, the ahead-of-time kernel loaded with ctypes: no numba, "
+            "docs/bench-sim.md), the option checks, the checkpoint folder (chunk files "
+            "only after 3 s) and the HDF5 output; the straightforward "
             "process only imports numpy and numba, loads its one kernel and `np.save`s "
             "the waits.",
             "",

@@ -224,12 +224,19 @@ def straightforward_e2e(
         ]  # fmt: skip
         for cmd in (sim_cmd, sf_cmd):  # warm both caches
             subprocess.run(cmd, check=True, capture_output=True)
-        t_sim, t_sf = [], []
+        import resource
+
+        def cpu() -> float:
+            ru = resource.getrusage(resource.RUSAGE_CHILDREN)
+            return ru.ru_utime + ru.ru_stime
+
+        t_sim, t_sf, c_sim, c_sf = [], [], [], []
         for _ in range(repeats):
-            for cmd, acc in ((sim_cmd, t_sim), (sf_cmd, t_sf)):
-                t0 = time.perf_counter()
+            for cmd, acc, cacc in ((sim_cmd, t_sim, c_sim), (sf_cmd, t_sf, c_sf)):
+                t0, c0 = time.perf_counter(), cpu()
                 subprocess.run(cmd, check=True, capture_output=True)
                 acc.append(time.perf_counter() - t0)
+                cacc.append(cpu() - c0)
         loads.append(os.getloadavg()[0])
     u = np.array([float(v) for v in u0.split(",")])
     p, nz, tmax = Params(), Noise(), 40 * math.pi
@@ -254,6 +261,10 @@ def straightforward_e2e(
         "straightforward_process_seconds": min(t_sf),
         "straightforward_process_seconds_all": t_sf,
         "ratio": min(t_sf) / min(t_sim),
+        # CPU time (user + sys) of the processes: less inflated by other load than wall
+        "cli_cpu_seconds": min(c_sim),
+        "straightforward_process_cpu_seconds": min(c_sf),
+        "cpu_ratio": min(c_sf) / min(c_sim),
         "in_process_seconds": ip_sim,
         "in_process_straightforward_seconds": ip_sf,
         "in_process_ratio": ip_sf / ip_sim,

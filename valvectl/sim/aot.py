@@ -183,24 +183,62 @@ class AotKernel:
                 f.ctypes.data, u.ctypes.data, i.ctypes.data, b.ctypes.data,
             )  # fmt: skip
 
-        ts = [threading.Thread(target=work, args=(k,), daemon=True) for k in range(1, nt)]
-        for t in ts:
-            t.start()
+        done = _run_on_helpers(work, range(1, nt))
         interrupted = False
+        errors = []
         try:
             work(0)
         finally:  # the other groups end within the chunk's time, also on Ctrl-C
-            for t in ts:
-                while t.is_alive():
+            for _ in range(nt - 1):
+                while True:
                     try:
-                        t.join()
+                        err = done.get()
+                        break
                     except KeyboardInterrupt:
                         interrupted = True
+                if err is not None:
+                    errors.append(err)
         if interrupted:
             raise KeyboardInterrupt
+        if errors:
+            raise errors[0]
         if any(status):
             raise RuntimeError(f"ahead-of-time kernel {self.path} failed (status {status})")
         return out, steps
+
+
+#: helper threads (persistent: starting a thread per chunk cost ~1-5 ms), their queues
+_HELPERS: list = []
+_HELPERS_LOCK = threading.Lock()
+
+
+def _helper(q) -> None:
+    while True:
+        fn, k, done = q.get()
+        err = None
+        try:
+            fn(k)
+        except BaseException as exc:  # noqa: BLE001 - handed to the caller
+            err = exc
+        done.put(err)
+
+
+def _run_on_helpers(fn, ks):
+    """Run ``fn(k)`` for each ``k`` on its own helper thread; a queue that receives one
+    item per finished call (None, or the exception it raised)."""
+    import queue
+
+    done = queue.SimpleQueue()
+    ks = list(ks)
+    with _HELPERS_LOCK:
+        while len(_HELPERS) < len(ks):
+            q = queue.SimpleQueue()
+            threading.Thread(target=_helper, args=(q,), daemon=True).start()
+            _HELPERS.append(q)
+        qs = list(_HELPERS)
+    for q, k in zip(qs, ks, strict=False):
+        q.put((fn, k, done))
+    return done
 
 
 _STATE: dict = {}
