@@ -22,8 +22,10 @@ change what numba compiles (``NUMBA_CPU_NAME``, ``NUMBA_CPU_FEATURES``, ``NUMBA_
 computed without numba (numba's version is read from its ``_version.py``).
 
 Built when: at the first use (``simulate`` says "compiling the simulator kernel
-(once)"; ~1 s when numba's cache is warm, ~10-20 s cold) or by ``make install``. Built
-under a temporary name and renamed, so concurrent first uses are safe.
+(once)"; ~1-2 s when numba's cache is warm, ~10-20 s cold), or ahead by ``python -m
+valvectl.sim.aot``. Built in a temporary folder beside it and renamed into place, so
+concurrent first uses (test workers, figure steps) are safe: each builds, the last
+rename wins, every one loads a complete library.
 
 Fallback: no C compiler, a failed build (the reason is kept in ``lanes-<key>.failed``
 so later runs do not recompile in vain; delete it to retry) or load, a non-Linux system,
@@ -304,3 +306,17 @@ def _load(note) -> AotKernel | None:
             _STATE["reason"] = f"building {path} failed: {msg}"
             return None
     return AotKernel(path)
+
+
+def main() -> None:
+    """``python -m valvectl.sim.aot``: build the library if missing; print where it is
+    (or why there is none) as JSON. Exit 1 without one."""
+    import json
+
+    k = kernel(note=lambda m: print(m, file=sys.stderr))
+    print(json.dumps({"library": None if k is None else str(k.path), "reason": reason()}))
+    raise SystemExit(0 if k is not None else 1)
+
+
+if __name__ == "__main__":
+    main()

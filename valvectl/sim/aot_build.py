@@ -216,14 +216,18 @@ def build(target: Path, key_info: dict) -> dict:
     if cc is None:
         raise BuildError("no C compiler (cc, gcc or clang) on PATH")
     t0 = time.perf_counter()
-    library, inner = _compile()
-    obj = _object_code(library)
-    params = ", ".join(f"{c} {n}" for n, c, _ in ARGS)
-    names = ", ".join(n for n, _, _ in ARGS)
-    src = _C_ENTRY.format(params=params, names=names, inner=inner, entry=ENTRY)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-") as tmp:
+    try:  # a folder we cannot write: fail before compiling
+        target.parent.mkdir(parents=True, exist_ok=True)
+        tmpdir = tempfile.TemporaryDirectory(dir=target.parent, prefix=".build-")
+    except OSError as exc:
+        raise BuildError(f"cannot write {target.parent}: {exc.strerror or exc}") from None
+    with tmpdir as tmp:
         tmpd = Path(tmp)
+        library, inner = _compile()
+        obj = _object_code(library)
+        params = ", ".join(f"{c} {n}" for n, c, _ in ARGS)
+        names = ", ".join(n for n, _, _ in ARGS)
+        src = _C_ENTRY.format(params=params, names=names, inner=inner, entry=ENTRY)
         (tmpd / "kernel.o").write_bytes(obj)
         (tmpd / "entry.c").write_text(src)
         (tmpd / "exports.map").write_text(f"{{ global: {ENTRY}; local: *; }};\n")
