@@ -185,25 +185,23 @@ class AotKernel:
                 f.ctypes.data, u.ctypes.data, i.ctypes.data, b.ctypes.data,
             )  # fmt: skip
 
-        done = _run_on_helpers(work, range(1, nt))
+        tasks = _run_on_helpers(work, range(1, nt))
         interrupted = False
-        errors = []
         try:
             work(0)
         finally:  # the other groups end within the chunk's time, also on Ctrl-C
-            for _ in range(nt - 1):
-                while True:
+            for t in tasks:
+                # (an Event: waiting again after an interrupt loses nothing)
+                while not t.done.is_set():
                     try:
-                        err = done.get()
-                        break
+                        t.done.wait()
                     except KeyboardInterrupt:
                         interrupted = True
-                if err is not None:
-                    errors.append(err)
         if interrupted:
             raise KeyboardInterrupt
-        if errors:
-            raise errors[0]
+        for t in tasks:
+            if t.error is not None:
+                raise t.error
         if any(status):
             raise RuntimeError(f"ahead-of-time kernel {self.path} failed (status {status})")
         return out, steps
@@ -214,33 +212,40 @@ _HELPERS: list = []
 _HELPERS_LOCK = threading.Lock()
 
 
+class _Task:
+    """``fn(k)`` for a helper thread: ``done`` is set when it has run (``error``: what it
+    raised, else None)."""
+
+    def __init__(self, fn, k):
+        self.fn, self.k = fn, k
+        self.done = threading.Event()
+        self.error: BaseException | None = None
+
+
 def _helper(q) -> None:
     while True:
-        fn, k, done = q.get()
-        err = None
+        t = q.get()
         try:
-            fn(k)
+            t.fn(t.k)
         except BaseException as exc:  # noqa: BLE001 - handed to the caller
-            err = exc
-        done.put(err)
+            t.error = exc
+        t.done.set()
 
 
-def _run_on_helpers(fn, ks):
-    """Run ``fn(k)`` for each ``k`` on its own helper thread; a queue that receives one
-    item per finished call (None, or the exception it raised)."""
+def _run_on_helpers(fn, ks) -> list[_Task]:
+    """Start ``fn(k)`` for each ``k``, each on its own helper thread; the tasks."""
     import queue
 
-    done = queue.SimpleQueue()
-    ks = list(ks)
+    tasks = [_Task(fn, k) for k in ks]
     with _HELPERS_LOCK:
-        while len(_HELPERS) < len(ks):
+        while len(_HELPERS) < len(tasks):
             q = queue.SimpleQueue()
             threading.Thread(target=_helper, args=(q,), daemon=True).start()
             _HELPERS.append(q)
         qs = list(_HELPERS)
-    for q, k in zip(qs, ks, strict=False):
-        q.put((fn, k, done))
-    return done
+    for q, t in zip(qs, tasks, strict=False):
+        q.put(t)
+    return tasks
 
 
 _STATE: dict = {}
