@@ -178,9 +178,7 @@ def test_checkpoint_key_and_roundtrip(tmp_path, monkeypatch):
     assert not ck.dir.exists()
 
 
-def test_chunks_are_written_only_after_the_first_seconds_or_on_an_interrupt(
-    tmp_path, monkeypatch
-):
+def test_chunks_are_written_only_after_the_first_seconds_or_on_an_interrupt(tmp_path, monkeypatch):
     import valvectl.scale.checkpoint as cp
 
     clock = [100.0]

@@ -190,9 +190,7 @@ def test_first_use_builds_with_a_note_and_concurrent_builds_are_safe(tmp_path, i
     env.pop(aot.BACKEND_ENV, None)
     code = "from valvectl.sim import aot; k = aot.kernel(note=print); print(k.path)"
     procs = [
-        subprocess.Popen(
-            [sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True
-        )
+        subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True)
         for _ in range(2)
     ]
     outs = [p.communicate(timeout=600)[0] for p in procs]

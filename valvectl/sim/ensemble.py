@@ -117,9 +117,7 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
 
         k = aot.kernel()
         if k is not None:
-            return k.run_chunk_lanes(
-                *runs, *noise, *model, LANES, block, sigma_q, threads=threads
-            )
+            return k.run_chunk_lanes(*runs, *noise, *model, LANES, block, sigma_q, threads=threads)
     import numba
 
     old = numba.get_num_threads()

@@ -669,8 +669,34 @@ def _lanes(
     i = np.empty((N_SCRATCH_I, L), dtype=np.int64)
     b = np.empty((N_SCRATCH_B, L), dtype=np.bool_)
     lanes_body(
-        u0, iu, r0, r1, out, steps, base, lanes, seed, kind, method, sd, tau_c, amp,
-        spike_t, spike_w, abar, zeta, lam, dt, n_steps, t_max, x_div, sd_q, f, u, i, b,
+        u0,
+        iu,
+        r0,
+        r1,
+        out,
+        steps,
+        base,
+        lanes,
+        seed,
+        kind,
+        method,
+        sd,
+        tau_c,
+        amp,
+        spike_t,
+        spike_w,
+        abar,
+        zeta,
+        lam,
+        dt,
+        n_steps,
+        t_max,
+        x_div,
+        sd_q,
+        f,
+        u,
+        i,
+        b,
     )
 
 
