@@ -137,15 +137,6 @@ def run_chunk(job: EnsembleJob, chunk: Chunk) -> tuple[np.ndarray, np.ndarray]:
         numba.set_num_threads(old)
 
 
-def kernel_backend(job_pulse: Any = None) -> str:
-    """Which kernel :func:`run_chunk` runs here: ``"aot"`` or ``"numba"``."""
-    if job_pulse is not None:
-        return "numba"
-    from valvectl.sim import aot
-
-    return "aot" if aot.kernel() is not None else "numba"
-
-
 Executor = Callable[
     [Callable, EnsembleJob, Sequence[Chunk]], Iterable[tuple[Chunk, tuple[np.ndarray, np.ndarray]]]
 ]
@@ -505,7 +496,6 @@ __all__ = [
     "laminar_wait",
     "assemble",
     "quenched_offsets",
-    "kernel_backend",
     "kernel_threads",
     "value_streams",
     "snap_values",
