@@ -334,8 +334,9 @@ def sim_extra_md(extra: dict) -> str:
     if ee:
         lines += [
             "`simulate` pays a fixed start-up before its first step (interpreter, "
-            "numpy, numba and its first dispatch, loading the cached kernels: the "
-            "warm rows of the first table), so its ratios grow with the workload.",
+            "numpy, Typer, loading the ahead-of-time kernel; numba and its first "
+            "dispatch only where the njit kernels run: the warm rows of the first "
+            "table), so its ratios grow with the workload.",
             "",
         ]
     return "\n".join(lines) if lines else ""
