@@ -462,15 +462,23 @@ def test_bubbles_on_the_slit_are_flagged():
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 13: a bright bubble on the edge of the *open* orifice (seed 2, frames "
-    "0-16, the reference included) is taken for orifice, +1.3-2.8 %, unflagged (only "
-    "blobs on an orifice without core are flagged)",
-)
 def test_bubbles_on_the_open_orifice_measured_or_flagged():
+    # seed 2: bright bubbles merged with the edge of the *open* orifice (frames 0-16, the
+    # reference included: +1.3-2.8 %, unflagged until the bump rule), and one that
+    # drifted off the edge kept as a separate component for 25 frames
     r = run_condition("bubbles", 2)
+    assert r["area_max"] > 0.02 and r["warnings"] > 0, r  # the bubbles do corrupt frames
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
+
+
+def test_open_orifice_bump_rule_needs_the_bubbles():
+    # the same scene without its bubbles: no frame of the open orifice (before the
+    # collapse, true S > 90 % S0) is flagged, so the flag above is the bubbles'
+    sc, _ = scene_for("bubbles", 2)
+    r = sv.render(replace(sc, n_bubbles=0))
+    res = analyze(ArraySource(r.frames, fps=sc.fps))
+    open_ = r.area_px2 > 0.9 * r.area_px2[0]
+    assert open_.sum() > 40 and not res.quality[open_].any(), res.quality[open_]
 
 
 def test_bench_section_table_and_splice_into_benchmarks_md():

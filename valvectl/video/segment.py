@@ -438,6 +438,18 @@ OBJECT_FLAG_FRAC = 0.03  # in-painted object pixels on the band / area that rais
 WIDE_FLAG_RUN = 3  # consecutive frames with a blob wider than the band on an orifice
 #                          without core that raise FLAG_OBJECT (the battery's clean
 #                          closures pass through that width in 1-2 frames)
+OPEN_CORE_FRAC = 0.75  # an orifice whose core (filled mask eroded by band + 2) is at
+#                          least this fraction of the reference's is "open": one region
+#                          (separate components dropped) with a smooth outline (bumps
+#                          flagged); a valve pinches into separate channels, and grows
+#                          arms and corners, only while it collapses into a slit
+BUMP_RADIUS_PX = 6  # a bump of the open outline: what an opening by a disc of this
+#                          radius removes (a bubble or particle of radius <= ~5 px merged
+#                          with the edge); at most r_eq / 3
+BUMP_MIN_PX = 8  # ... in pieces of at least this many pixels (after a 3x3 opening:
+#                          not the staircase of the pixelated outline)
+BUMP_FLAG_FRAC = 0.0025  # ... and together more than this fraction of the orifice
+#                          (at least BUMP_MIN_PX + 2): FLAG_OBJECT
 LEARN_THREAD = True  # update the shell model in a worker thread beside the frame's rest
 LEARN_THREAD_MIN_PX = 60000  # ... on ROIs of at least this many pixels (at 176x175
 #                          no gain: the Python part of the calls holds the GIL)
@@ -566,6 +578,13 @@ class Segmenter:
         # (follows gradients and a glare spot's slope better than the blended maps)
         self._extrapolate()
         self._core0 = None  # core size in the first frame (the reference)
+        # bumps of the open outline (:meth:`_bumps`): the reference orifice's radius from
+        # the region where it may be (its mask grown by ALLOWED_MARGIN_FRAC r + 4 px)
+        r_ref = np.sqrt(max(int(np.count_nonzero(model.allowed)), 1) / np.pi)
+        r_ref = (r_ref - 4) / (1 + ALLOWED_MARGIN_FRAC)
+        rb = int(max(2, min(BUMP_RADIUS_PX, r_ref / 3)))
+        self.k_bump = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rb + 1, 2 * rb + 1))
+        self._rb = rb
         dc = np.abs(model.orif_ref - model.shell_ref)
         self._inv_c = (1.0 / np.where(dc > self.floor, dc, self.floor)).astype(np.float32)
         self._sinv_c = (self.sgn * self._inv_c).astype(np.float32)
@@ -683,6 +702,51 @@ class Segmenter:
         if n_keep == n - 1:
             return filled, n_keep, 0
         return keep[lab].astype(np.uint8), n_keep, n - 1 - n_keep
+
+    def _open_one_region(self, filled: np.ndarray, ncomp: int) -> tuple[np.ndarray, int]:
+        """An open orifice is one region: when the largest component's core (eroded by
+        band + 2) is at least OPEN_CORE_FRAC of the reference's, the other components
+        are dropped (a bubble or particle that was merged with the edge and drifted off
+        it overlaps the previous mask, and was kept by :meth:`_keep_components` frame
+        after frame; a valve pinches into separate channels only as a slit). The first
+        frame (the reference) is open by definition. Arrays on the window."""
+        cv2 = self.cv2
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(filled, connectivity=8)
+        if n <= 2:
+            return filled, n - 1
+        big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        main = (lab == big).astype(np.uint8)
+        if self._core0 is not None:
+            x, y, w, h = stats[big, :4]
+            p = self.kl.shape[0]
+            sub = (slice(max(y - p, 0), y + h + p), slice(max(x - p, 0), x + w + p))
+            if cv2.countNonZero(cv2.erode(main[sub], self.kl)) < OPEN_CORE_FRAC * self._core0:
+                return filled, ncomp
+        return main, 1
+
+    def _bumps(self, filled: np.ndarray, area: float) -> bool:
+        """Bumps on the outline of an open orifice: what an opening by a disc of radius
+        ``_rb`` (BUMP_RADIUS_PX, at most r / 3) removes from the mask, in pieces of at
+        least BUMP_MIN_PX after a 3x3 opening, more than BUMP_FLAG_FRAC of the area
+        together. A wide-open valve's outline is smooth on that scale (curvature radius
+        ~ r); a bubble or particle of the orifice's brightness merged with the edge
+        (seen on the shell it looks like orifice: no grey level tells it apart) is a
+        bump of its own radius. Those frames are flagged (FLAG_OBJECT), not corrected:
+        the edge under the object is not seen. ``filled``: the window's mask."""
+        cv2 = self.cv2
+        x, y, w, h = cv2.boundingRect(filled)
+        p = self._rb + 2
+        hh, ww = filled.shape
+        sub = (slice(max(y - p, 0), min(y + h + p, hh)), slice(max(x - p, 0), min(x + w + p, ww)))
+        f = filled[sub]
+        res = cv2.subtract(f, cv2.morphologyEx(f, cv2.MORPH_OPEN, self.k_bump))
+        res = cv2.morphologyEx(res, cv2.MORPH_OPEN, self.k1)
+        if cv2.countNonZero(res) < BUMP_MIN_PX:
+            return False
+        n, _, stats, _ = cv2.connectedComponentsWithStats(res, connectivity=8)
+        a = stats[1:, cv2.CC_STAT_AREA]
+        tot = int(a[a >= BUMP_MIN_PX].sum())
+        return tot >= max(BUMP_MIN_PX + 2, BUMP_FLAG_FRAC * area)
 
     def _detect(self, cr: np.ndarray, allowed: np.ndarray) -> np.ndarray:
         """Detection mask with hysteresis: pixels above DETECT_LEVEL within
@@ -1041,6 +1105,8 @@ class Segmenter:
             dil = cv2.dilate(filled, self.kb)
             if not cv2.countNonZero(filled):
                 return self._closed(cf, g_s, win, learn=False)
+        if ncomp > 1:
+            filled, ncomp = self._open_one_region(filled, ncomp)
         if not self._inside(filled, win):
             return None
         # learning is kept away only from the seeds of the orifice as measured (a
@@ -1196,6 +1262,8 @@ class Segmenter:
         else:
             self._wide_run = 0
         if n_obj > OBJECT_FLAG_FRAC * max(area, 1.0) or self._wide_run >= WIDE_FLAG_RUN:
+            flags |= FLAG_OBJECT
+        elif n_core >= OPEN_CORE_FRAC * self._core0 and self._bumps(filled, area):
             flags |= FLAG_OBJECT
         lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (self.sgn * D0r.ravel().take(iw) < fl)
         if np.count_nonzero(lowc) > 0.1 * nb:
