@@ -431,6 +431,17 @@ def test_big_tracers_measured_or_flagged():
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
 
 
+def test_slow_tracer_on_a_slit_tip_is_flagged():
+    # seed 157942: a tracer of radius ~5 px rests on a slit arm's tip for frames 67-77;
+    # in-painted with the previous frame's coverage (its own in-painting) the tip is
+    # eaten (-10 %) and the band's in-painted pixels, found without the tip, fell below
+    # the flag on frames 75 and 77 (10.3 % unflagged); the tracer over the orifice as
+    # last seen clear of tracers is counted now
+    r = run_condition("tracers_big", 157942)
+    assert r["area_max"] > 0.1 and r["warnings"] > 0, r
+    assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
+
+
 def test_clipping_flicker_is_flagged_and_warned_where_it_is_wrong():
     r = run_condition("flicker_clipping", 1)
     assert r["area_rms"] > AREA_RMS  # clipping does corrupt the measurement ...

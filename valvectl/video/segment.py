@@ -558,6 +558,10 @@ class Segmenter:
         self._ibuf = 0
         self.prev_cov: np.ndarray | None = None  # coverage of the previous measured frame
         self.prev_mask: np.ndarray | None = None  # the last measured orifice
+        # per pixel, the orifice mask of the last frame in which the pixel was clear of
+        # tracers (:meth:`_remember_mask`); _mem_win None: zero everywhere
+        self._mem_mask: np.ndarray | None = None
+        self._mem_win: tuple | None = None
         self._prev_open = False  # the previous frame had an orifice
         # shell model (per unit shell gain) and where it was seen
         self.B = model.shell_ref.copy()
@@ -702,6 +706,46 @@ class Segmenter:
         if n_keep == n - 1:
             return filled, n_keep, 0
         return keep[lab].astype(np.uint8), n_keep, n - 1 - n_keep
+
+    def _hidden(self, ero: np.ndarray, tracer: np.ndarray, win: tuple) -> int:
+        """Tracer pixels (opened by 3x3: objects, not noise) over the orifice as last
+        seen clear of tracers, outside this frame's core ``ero`` (where the coverage is
+        1 whatever crosses it): orifice edge hidden by a tracer, its coverage a guess.
+        Counted like the band's in-painted pixels (OBJECT_FLAG_FRAC), but from the
+        memory: a slow tracer resting on a slit arm's tip takes the previous frame's
+        coverage, its own in-painting, so the tip is eaten frame after frame (-10 %),
+        and the band's in-painted pixels, found from the first detection (without the
+        tip), were too few to flag it (battery tracers_big). Window arrays; 0 without
+        a memory."""
+        if self._mem_win is None:
+            return 0
+        cv2 = self.cv2
+        x0, y0, x1, y1 = win
+        obj = cv2.morphologyEx(cv2.compare(tracer, 0, cv2.CMP_NE), cv2.MORPH_OPEN, self.k1)
+        hid = cv2.bitwise_and(cv2.bitwise_and(obj, self._mem_mask[y0:y1, x0:x1]), 1 - ero)
+        return cv2.countNonZero(hid)
+
+    def _remember_mask(self, filled: np.ndarray, win: tuple, tracer: np.ndarray) -> None:
+        """Update the memory of the orifice mask (:meth:`_hidden`) with this frame's
+        ``filled`` (window ``win``) where the pixels are clear of ``tracer`` and its
+        2 px halo; outside the window the mask is 0, and so is the memory."""
+        cv2 = self.cv2
+        x0, y0, x1, y1 = win
+        wsl = (slice(y0, y1), slice(x0, x1))
+        if self._mem_mask is None:
+            self._mem_mask = np.zeros(self.m.shape, np.uint8)
+        if self._mem_win is None:
+            self._mem_mask[...] = 0
+            self._mem_mask[wsl] = filled
+        else:
+            if self._mem_win != win:  # zero the previous window's part outside this one
+                keep = self._mem_mask[wsl].copy()
+                px0, py0, px1, py1 = self._mem_win
+                self._mem_mask[py0:py1, px0:px1] = 0
+                self._mem_mask[wsl] = keep
+            clear = cv2.compare(cv2.dilate(tracer, self.k2), 0, cv2.CMP_EQ)
+            cv2.copyTo(filled, clear, self._mem_mask[wsl])
+        self._mem_win = win
 
     def _open_one_region(self, filled: np.ndarray, ncomp: int) -> tuple[np.ndarray, int]:
         """An open orifice is one region: when the largest component's core (eroded by
@@ -1027,6 +1071,7 @@ class Segmenter:
 
     def _closed(self, cf: np.ndarray, g_s: float, win: tuple, learn: bool = True) -> FrameResult:
         self.prev_cov = self._zeros
+        self._mem_win = None
         self._prev_open = False
         self._pbox = None
         self._wide_run = 0
@@ -1263,11 +1308,14 @@ class Segmenter:
             self._wide_run = 0
         if n_obj > OBJECT_FLAG_FRAC * max(area, 1.0) or self._wide_run >= WIDE_FLAG_RUN:
             flags |= FLAG_OBJECT
+        elif self._hidden(ero, tracer, win) > OBJECT_FLAG_FRAC * max(area, 1.0):
+            flags |= FLAG_OBJECT
         elif n_core >= OPEN_CORE_FRAC * self._core0 and self._bumps(filled, area):
             flags |= FLAG_OBJECT
         lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (self.sgn * D0r.ravel().take(iw) < fl)
         if np.count_nonzero(lowc) > 0.1 * nb:
             flags |= FLAG_LOW_CONTRAST
+        self._remember_mask(filled, win, tracer)
         self.prev_cov = cov
         # the shell model is updated every LEARN_EVERY frames, and on every frame while
         # the orifice changes fast (collapse: shell is uncovered every frame)
