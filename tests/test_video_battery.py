@@ -492,6 +492,24 @@ def test_open_orifice_bump_rule_needs_the_bubbles():
     assert open_.sum() > 40 and not res.quality[open_].any(), res.quality[open_]
 
 
+def test_bench_run_takes_the_condition_groups(monkeypatch):
+    # `python -m valvectl.bench.video_battery --conditions first` (as the synth module's)
+    from valvectl.bench import video_battery as vb
+    from valvectl.synth import video_battery as vbs
+
+    seen = []
+
+    def fake(name, seed, **kw):
+        seen.append(name)
+        return {"condition": name, "seed": seed, "refused": "stub"}
+
+    monkeypatch.setattr(vbs, "run_condition", fake)
+    rec = vb.run([1], ["first", "bubbles"])
+    assert seen == [*vbs.FIRST_ROUND, "bubbles"] and rec["conditions"] == seen
+    with pytest.raises(ValueError, match="nope"):
+        vb.run([1], ["nope"])
+
+
 def test_bench_section_table_and_splice_into_benchmarks_md():
     from valvectl.bench import video_battery as vb
 

@@ -45,11 +45,13 @@ def run(
     """Run the battery: every condition (default: all of them) x ``seeds`` (default:
     :func:`fresh_seeds`). ``progress(row, seconds)`` after each run."""
     from valvectl.bench.report import machine, now_utc
-    from valvectl.synth.video_battery import CONDITIONS, run_condition, worst_table
+    from valvectl.synth.video_battery import CONDITIONS, GROUPS, run_condition, worst_table
 
     fresh = not seeds
     seeds = list(seeds) if seeds else fresh_seeds()
-    names = list(conditions) if conditions else list(CONDITIONS)
+    # names or the groups of synth.video_battery (first / second / all)
+    names = [n for c in conditions for n in GROUPS.get(c, (c,))] if conditions else None
+    names = names or list(CONDITIONS)
     bad = [n for n in names if n not in CONDITIONS]
     if bad:
         raise ValueError(f"unknown condition(s) {', '.join(bad)}")
@@ -169,7 +171,11 @@ def main(argv: list[str] | None = None) -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", default=None, help="comma list (default: 3 fresh seeds)")
-    ap.add_argument("--conditions", default=None, help="comma list (default: all)")
+    ap.add_argument(
+        "--conditions",
+        default=None,
+        help="comma list of conditions or groups (first / second / all; default: all)",
+    )
     ap.add_argument("--n-frames", type=int, default=None)
     ap.add_argument("--markdown", type=Path, default=None, help="BENCHMARKS.md to update")
     ap.add_argument("--json", type=Path, default=None, help="also write the rows here")
