@@ -448,6 +448,11 @@ BUMP_RADIUS_PX = 6  # a bump of the open outline: what an opening by a disc of t
 #                          with the edge); at most r_eq / 3. Cut off the mask (the band
 #                          follows the smooth outline): open-frame area RMS of the
 #                          battery's bubbles 2.3 -> 1.8 % over 8 seeds
+BUMP_CORE_FRAC = 0.75  # bumps are looked for while the core is at least this fraction
+#                          of the reference's; a cut bump stays out of the shell learning
+#                          (cut pixels learned as shell cascaded to -0.7 % on the slit of
+#                          battery size_1024 seed 424201, r0 ~150 px: corners of the
+#                          collapse at S = 80 % S0 were cut)
 BUMP_MIN_PX = 8  # ... in pieces of at least this many pixels (after a 3x3 opening:
 #                          not the staircase of the pixelated outline)
 BUMP_FLAG_FRAC = 0.0025  # ... and together more than this fraction of the orifice
@@ -806,7 +811,7 @@ class Segmenter:
         flagged all the same: the edge under the bubble is a guess."""
         cv2 = self.cv2
         if self._core0 is not None and (
-            cv2.countNonZero(cv2.erode(filled, self.kl)) < OPEN_CORE_FRAC * self._core0
+            cv2.countNonZero(cv2.erode(filled, self.kl)) < BUMP_CORE_FRAC * self._core0
         ):
             return filled, 0
         bumps = self._bumps(filled)
@@ -1174,6 +1179,7 @@ class Segmenter:
                 return self._closed(cf, g_s, win, learn=False)
         if ncomp > 1:
             filled, ncomp = self._open_one_region(filled, ncomp)
+        uncut = filled
         filled, n_bump = self._cut_bumps(filled)
         if n_bump:
             dil = cv2.dilate(filled, self.kb)
@@ -1181,7 +1187,8 @@ class Segmenter:
             return None
         # learning is kept away only from the seeds of the orifice as measured (a
         # rejected spot of glare or texture is learned into B and fades)
-        self._seeds = cv2.bitwise_and(self._seeds, filled)
+        # (a bump cut off the mask stays out of the learning: it may be orifice)
+        self._seeds = cv2.bitwise_and(self._seeds, uncut)
         # the shell model's update (every open frame with LEARN_EVERY = 1) runs in a
         # worker thread beside the rest of this frame (cv2 releases the GIL): it writes a
         # copy of B, the rest reads the frame's B (same arithmetic, same results)
