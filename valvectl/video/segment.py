@@ -438,11 +438,13 @@ OBJECT_FLAG_FRAC = 0.03  # in-painted object pixels on the band / area that rais
 WIDE_FLAG_RUN = 3  # consecutive frames with a blob wider than the band on an orifice
 #                          without core that raise FLAG_OBJECT (the battery's clean
 #                          closures pass through that width in 1-2 frames)
-OPEN_CORE_FRAC = 0.75  # an orifice whose core (filled mask eroded by band + 2) is at
-#                          least this fraction of the reference's is "open": one region
-#                          (separate components dropped) with a smooth outline (bumps
-#                          flagged); a valve pinches into separate channels, and grows
-#                          arms and corners, only while it collapses into a slit
+OPEN_CORE_FRAC = 0.02  # an orifice with a core (filled mask eroded by band + 2) of at
+#                          least this fraction of the reference's and 50 px is one region:
+#                          separate components dropped (a valve pinches into separate
+#                          channels only as a slit, without core; a bubble left behind by
+#                          the collapsing edge at S = 33 % S0, core 18 % of the
+#                          reference's, was kept as a component through the slit: +37 %,
+#                          battery bubbles seed 424218)
 BUMP_RADIUS_PX = 6  # a bump of the open outline: what an opening by a disc of this
 #                          radius removes (a bubble or particle of radius <= ~5 px merged
 #                          with the edge); at most r_eq / 3. Cut off the mask (the band
@@ -453,8 +455,11 @@ BUMP_CORE_FRAC = 0.75  # bumps are looked for while the core is at least this fr
 #                          (cut pixels learned as shell cascaded to -0.7 % on the slit of
 #                          battery size_1024 seed 424201, r0 ~150 px: corners of the
 #                          collapse at S = 80 % S0 were cut)
-BUMP_MIN_PX = 8  # ... in pieces of at least this many pixels (after a 3x3 opening:
-#                          not the staircase of the pixelated outline)
+BUMP_MIN_PX = 10  # ... in pieces of at least this many pixels (not the staircase of
+#                          the pixelated outline: pieces of 1-3 px, 8 once on the clean
+#                          battery scenes; a 3x3 opening of the pieces, tried first, also
+#                          removed the thin outer cap of a bubble merged broadly with the
+#                          edge: +1.3 % unflagged, bubbles seed 424218)
 BUMP_FLAG_FRAC = 0.0025  # ... and together more than this fraction of the orifice
 #                          (at least BUMP_MIN_PX + 2): FLAG_OBJECT
 LEARN_THREAD = True  # update the shell model in a worker thread beside the frame's rest
@@ -755,11 +760,12 @@ class Segmenter:
         self._mem_win = win
 
     def _open_one_region(self, filled: np.ndarray, ncomp: int) -> tuple[np.ndarray, int]:
-        """An open orifice is one region: when the largest component's core (eroded by
-        band + 2) is at least OPEN_CORE_FRAC of the reference's, the other components
-        are dropped (a bubble or particle that was merged with the edge and drifted off
-        it overlaps the previous mask, and was kept by :meth:`_keep_components` frame
-        after frame; a valve pinches into separate channels only as a slit). The first
+        """An orifice with a core is one region: when the largest component's core
+        (eroded by band + 2) is at least OPEN_CORE_FRAC of the reference's (and 50 px),
+        the other components are dropped (a bubble or particle that was merged with the
+        edge and drifted off it, or that the collapsing edge left behind, overlaps the
+        previous mask, and was kept by :meth:`_keep_components` frame after frame; a
+        valve pinches into separate channels only as a slit, without core). The first
         frame (the reference) is open by definition. Arrays on the window."""
         cv2 = self.cv2
         n, lab, stats, _ = cv2.connectedComponentsWithStats(filled, connectivity=8)
@@ -771,15 +777,16 @@ class Segmenter:
             x, y, w, h = stats[big, :4]
             p = self.kl.shape[0]
             sub = (slice(max(y - p, 0), y + h + p), slice(max(x - p, 0), x + w + p))
-            if cv2.countNonZero(cv2.erode(main[sub], self.kl)) < OPEN_CORE_FRAC * self._core0:
+            n_core = cv2.countNonZero(cv2.erode(main[sub], self.kl))
+            if n_core < max(50, OPEN_CORE_FRAC * self._core0):
                 return filled, ncomp
         return main, 1
 
     def _bumps(self, filled: np.ndarray) -> np.ndarray | None:
         """Bumps on the outline of an open orifice: what an opening by a disc of radius
         ``_rb`` (BUMP_RADIUS_PX, at most r / 3) removes from the mask, in pieces of at
-        least BUMP_MIN_PX after a 3x3 opening (not the staircase of the pixelated
-        outline); None when there is none. A wide-open valve's outline is smooth on that
+        least BUMP_MIN_PX (not the staircase of the pixelated outline); None when there
+        is none. A wide-open valve's outline is smooth on that
         scale (curvature radius ~ r); a bubble or particle of the orifice's brightness
         merged with the edge (on the shell it looks like orifice: no grey level tells it
         apart) is a bump of its own radius. ``filled``: the window's mask."""
@@ -790,7 +797,6 @@ class Segmenter:
         sub = (slice(max(y - p, 0), min(y + h + p, hh)), slice(max(x - p, 0), min(x + w + p, ww)))
         f = filled[sub]
         res = cv2.subtract(f, cv2.morphologyEx(f, cv2.MORPH_OPEN, self.k_bump))
-        res = cv2.morphologyEx(res, cv2.MORPH_OPEN, self.k1)
         if cv2.countNonZero(res) < BUMP_MIN_PX:
             return None
         n, lab, stats, _ = cv2.connectedComponentsWithStats(res, connectivity=8)
@@ -803,7 +809,7 @@ class Segmenter:
         return out
 
     def _cut_bumps(self, filled: np.ndarray) -> tuple[np.ndarray, int]:
-        """On an open orifice (core >= OPEN_CORE_FRAC of the reference's), the bumps of
+        """On an open orifice (core >= BUMP_CORE_FRAC of the reference's), the bumps of
         its outline (:meth:`_bumps`) cut off the mask, so that the edge band follows
         the smooth outline and the bump's pixels beyond it count 0 (the part of a
         bubble over the orifice stays inside the outline). The first frame (the
@@ -1178,7 +1184,9 @@ class Segmenter:
             if not cv2.countNonZero(filled):
                 return self._closed(cf, g_s, win, learn=False)
         if ncomp > 1:
+            n_in = ncomp
             filled, ncomp = self._open_one_region(filled, ncomp)
+            n_rej += n_in - ncomp  # dropped: rejected components (FLAG_REJECTED)
         uncut = filled
         filled, n_bump = self._cut_bumps(filled)
         if n_bump:
