@@ -99,7 +99,14 @@ def test_saturating_glare_is_flagged_and_warned():
     truth, frames = render_condition("glare_saturating", 1)
     res = analyze(ArraySource(frames))
     q = res.quality
-    assert np.mean((q & (FLAG_SATURATED | FLAG_GLARE)) != 0) > 0.9
+    # the open and collapse frames by saturation / glare; the slit frames (65-105 on this
+    # seed) by many_rejected_components: the glare fragments are dropped as separate
+    # components while the orifice has a core, so they no longer join the slit
+    assert np.mean(q != 0) > 0.9
+    assert np.mean((q & (FLAG_SATURATED | FLAG_GLARE)) != 0) > 0.5
+    sel = truth.area_px2 > 0.02 * truth.area_px2[0]
+    bad = np.abs(res.area_px2 - truth.area_px2) > AREA_MAX * truth.area_px2
+    assert not np.any(bad & sel & (q == 0))
     msgs = warnings(res.frame, q)
     assert any("saturation_in_edge_band" in m or "glare_in_edge_band" in m for m in msgs)
     assert all("frames" in m for m in msgs)
