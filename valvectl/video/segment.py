@@ -449,7 +449,7 @@ BUMP_RADIUS_PX = 6  # a bump of the open outline: what an opening by a disc of t
 #                          radius removes (a bubble or particle of radius <= ~5 px merged
 #                          with the edge); at most r_eq / 3. Cut off the mask (the band
 #                          follows the smooth outline): open-frame area RMS of the
-#                          battery's bubbles 2.3 -> 1.8 % over 8 seeds
+#                          battery's bubbles 2.28 -> 1.67 % over 8 seeds
 BUMP_CORE_FRAC = 0.75  # bumps are looked for while the core is at least this fraction
 #                          of the reference's; a cut bump stays out of the shell learning
 #                          (cut pixels learned as shell cascaded to -0.7 % on the slit of
