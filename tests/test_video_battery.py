@@ -99,7 +99,14 @@ def test_saturating_glare_is_flagged_and_warned():
     truth, frames = render_condition("glare_saturating", 1)
     res = analyze(ArraySource(frames))
     q = res.quality
-    assert np.mean((q & (FLAG_SATURATED | FLAG_GLARE)) != 0) > 0.9
+    # the open and collapse frames by saturation / glare; the slit frames (65-105 on this
+    # seed) by many_rejected_components: the glare fragments are dropped as separate
+    # components while the orifice has a core, so they no longer join the slit
+    assert np.mean(q != 0) > 0.9
+    assert np.mean((q & (FLAG_SATURATED | FLAG_GLARE)) != 0) > 0.5
+    sel = truth.area_px2 > 0.02 * truth.area_px2[0]
+    bad = np.abs(res.area_px2 - truth.area_px2) > AREA_MAX * truth.area_px2
+    assert not np.any(bad & sel & (q == 0))
     msgs = warnings(res.frame, q)
     assert any("saturation_in_edge_band" in m or "glare_in_edge_band" in m for m in msgs)
     assert all("frames" in m for m in msgs)
@@ -431,6 +438,17 @@ def test_big_tracers_measured_or_flagged():
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
 
 
+def test_slow_tracer_on_a_slit_tip_is_flagged():
+    # seed 157942: a tracer of radius ~5 px rests on a slit arm's tip for frames 67-77;
+    # in-painted with the previous frame's coverage (its own in-painting) the tip is
+    # eaten (-10 %) and the band's in-painted pixels, found without the tip, fell below
+    # the flag on frames 75 and 77 (10.3 % unflagged); the tracer over the orifice as
+    # last seen clear of tracers is counted now
+    r = run_condition("tracers_big", 157942)
+    assert r["area_max"] > 0.1 and r["warnings"] > 0, r
+    assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
+
+
 def test_clipping_flicker_is_flagged_and_warned_where_it_is_wrong():
     r = run_condition("flicker_clipping", 1)
     assert r["area_rms"] > AREA_RMS  # clipping does corrupt the measurement ...
@@ -462,15 +480,41 @@ def test_bubbles_on_the_slit_are_flagged():
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="issue 13: a bright bubble on the edge of the *open* orifice (seed 2, frames "
-    "0-16, the reference included) is taken for orifice, +1.3-2.8 %, unflagged (only "
-    "blobs on an orifice without core are flagged)",
-)
 def test_bubbles_on_the_open_orifice_measured_or_flagged():
+    # seed 2: bright bubbles merged with the edge of the *open* orifice (frames 0-16, the
+    # reference included: +1.3-2.8 %, unflagged until the bump rule), and one that
+    # drifted off the edge kept as a separate component for 25 frames
     r = run_condition("bubbles", 2)
+    assert r["area_max"] > 0.02 and r["warnings"] > 0, r  # the bubbles do corrupt frames
     assert r["area_rms_unflagged"] <= AREA_RMS and r["area_max_unflagged"] <= AREA_MAX, r
+
+
+def test_open_orifice_bump_rule_needs_the_bubbles():
+    # the same scene without its bubbles: no frame of the open orifice (before the
+    # collapse, true S > 90 % S0) is flagged, so the flag above is the bubbles'
+    sc, _ = scene_for("bubbles", 2)
+    r = sv.render(replace(sc, n_bubbles=0))
+    res = analyze(ArraySource(r.frames, fps=sc.fps))
+    open_ = r.area_px2 > 0.9 * r.area_px2[0]
+    assert open_.sum() > 40 and not res.quality[open_].any(), res.quality[open_]
+
+
+def test_bench_run_takes_the_condition_groups(monkeypatch):
+    # `python -m valvectl.bench.video_battery --conditions first` (as the synth module's)
+    from valvectl.bench import video_battery as vb
+    from valvectl.synth import video_battery as vbs
+
+    seen = []
+
+    def fake(name, seed, **kw):
+        seen.append(name)
+        return {"condition": name, "seed": seed, "refused": "stub"}
+
+    monkeypatch.setattr(vbs, "run_condition", fake)
+    rec = vb.run([1], ["first", "bubbles"])
+    assert seen == [*vbs.FIRST_ROUND, "bubbles"] and rec["conditions"] == seen
+    with pytest.raises(ValueError, match="nope"):
+        vb.run([1], ["nope"])
 
 
 def test_bench_section_table_and_splice_into_benchmarks_md():

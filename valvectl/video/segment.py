@@ -438,6 +438,30 @@ OBJECT_FLAG_FRAC = 0.03  # in-painted object pixels on the band / area that rais
 WIDE_FLAG_RUN = 3  # consecutive frames with a blob wider than the band on an orifice
 #                          without core that raise FLAG_OBJECT (the battery's clean
 #                          closures pass through that width in 1-2 frames)
+OPEN_CORE_FRAC = 0.02  # an orifice with a core (filled mask eroded by band + 2) of at
+#                          least this fraction of the reference's and 50 px is one region:
+#                          separate components dropped (a valve pinches into separate
+#                          channels only as a slit, without core; a bubble left behind by
+#                          the collapsing edge at S = 33 % S0, core 18 % of the
+#                          reference's, was kept as a component through the slit: +37 %,
+#                          battery bubbles seed 424218)
+BUMP_RADIUS_PX = 6  # a bump of the open outline: what an opening by a disc of this
+#                          radius removes (a bubble or particle of radius <= ~5 px merged
+#                          with the edge); at most r_eq / 3. Cut off the mask (the band
+#                          follows the smooth outline): open-frame area RMS of the
+#                          battery's bubbles 2.28 -> 1.67 % over 8 seeds
+BUMP_CORE_FRAC = 0.75  # bumps are looked for while the core is at least this fraction
+#                          of the reference's; a cut bump stays out of the shell learning
+#                          (cut pixels learned as shell cascaded to -0.7 % on the slit of
+#                          battery size_1024 seed 424201, r0 ~150 px: corners of the
+#                          collapse at S = 80 % S0 were cut)
+BUMP_MIN_PX = 10  # ... in pieces of at least this many pixels (not the staircase of
+#                          the pixelated outline: pieces of 1-3 px, 8 once on the clean
+#                          battery scenes; a 3x3 opening of the pieces, tried first, also
+#                          removed the thin outer cap of a bubble merged broadly with the
+#                          edge: +1.3 % unflagged, bubbles seed 424218)
+BUMP_FLAG_FRAC = 0.0025  # ... and together more than this fraction of the orifice
+#                          (at least BUMP_MIN_PX + 2): FLAG_OBJECT
 LEARN_THREAD = True  # update the shell model in a worker thread beside the frame's rest
 LEARN_THREAD_MIN_PX = 60000  # ... on ROIs of at least this many pixels (at 176x175
 #                          no gain: the Python part of the calls holds the GIL)
@@ -567,6 +591,10 @@ class Segmenter:
         self._ibuf = 0
         self.prev_cov: np.ndarray | None = None  # coverage of the previous measured frame
         self.prev_mask: np.ndarray | None = None  # the last measured orifice
+        # per pixel, the orifice mask of the last frame in which the pixel was clear of
+        # tracers (:meth:`_remember_mask`); _mem_win None: zero everywhere
+        self._mem_mask: np.ndarray | None = None
+        self._mem_win: tuple | None = None
         self._prev_open = False  # the previous frame had an orifice
         # shell model (per unit shell gain) and where it was seen
         self.B = model.shell_ref.copy()
@@ -587,6 +615,13 @@ class Segmenter:
         # (follows gradients and a glare spot's slope better than the blended maps)
         self._extrapolate()
         self._core0 = None  # core size in the first frame (the reference)
+        # bumps of the open outline (:meth:`_bumps`): the reference orifice's radius from
+        # the region where it may be (its mask grown by ALLOWED_MARGIN_FRAC r + 4 px)
+        r_ref = np.sqrt(max(int(np.count_nonzero(model.allowed)), 1) / np.pi)
+        r_ref = (r_ref - 4) / (1 + ALLOWED_MARGIN_FRAC)
+        rb = int(max(2, min(BUMP_RADIUS_PX, r_ref / 3)))
+        self.k_bump = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rb + 1, 2 * rb + 1))
+        self._rb = rb
         dc = np.abs(model.orif_ref - model.shell_ref)
         self._inv_c = (1.0 / np.where(dc > self.floor, dc, self.floor)).astype(np.float32)
         self._sinv_c = (self.sgn * self._inv_c).astype(np.float32)
@@ -704,6 +739,112 @@ class Segmenter:
         if n_keep == n - 1:
             return filled, n_keep, 0
         return keep[lab].astype(np.uint8), n_keep, n - 1 - n_keep
+
+    def _hidden(self, ero: np.ndarray, tracer: np.ndarray, win: tuple) -> int:
+        """Tracer pixels (opened by 3x3: objects, not noise) over the orifice as last
+        seen clear of tracers, outside this frame's core ``ero`` (where the coverage is
+        1 whatever crosses it): orifice edge hidden by a tracer, its coverage a guess.
+        Counted like the band's in-painted pixels (OBJECT_FLAG_FRAC), but from the
+        memory: a slow tracer resting on a slit arm's tip takes the previous frame's
+        coverage, its own in-painting, so the tip is eaten frame after frame (-10 %),
+        and the band's in-painted pixels, found from the first detection (without the
+        tip), were too few to flag it (battery tracers_big). Window arrays; 0 without
+        a memory."""
+        if self._mem_win is None:
+            return 0
+        cv2 = self.cv2
+        x0, y0, x1, y1 = win
+        obj = cv2.morphologyEx(cv2.compare(tracer, 0, cv2.CMP_NE), cv2.MORPH_OPEN, self.k1)
+        hid = cv2.bitwise_and(cv2.bitwise_and(obj, self._mem_mask[y0:y1, x0:x1]), 1 - ero)
+        return cv2.countNonZero(hid)
+
+    def _remember_mask(self, filled: np.ndarray, win: tuple, tracer: np.ndarray) -> None:
+        """Update the memory of the orifice mask (:meth:`_hidden`) with this frame's
+        ``filled`` (window ``win``) where the pixels are clear of ``tracer`` and its
+        2 px halo; outside the window the mask is 0, and so is the memory."""
+        cv2 = self.cv2
+        x0, y0, x1, y1 = win
+        wsl = (slice(y0, y1), slice(x0, x1))
+        if self._mem_mask is None:
+            self._mem_mask = np.zeros(self.m.shape, np.uint8)
+        if self._mem_win is None:
+            self._mem_mask[...] = 0
+            self._mem_mask[wsl] = filled
+        else:
+            if self._mem_win != win:  # zero the previous window's part outside this one
+                keep = self._mem_mask[wsl].copy()
+                px0, py0, px1, py1 = self._mem_win
+                self._mem_mask[py0:py1, px0:px1] = 0
+                self._mem_mask[wsl] = keep
+            clear = cv2.compare(cv2.dilate(tracer, self.k2), 0, cv2.CMP_EQ)
+            cv2.copyTo(filled, clear, self._mem_mask[wsl])
+        self._mem_win = win
+
+    def _open_one_region(self, filled: np.ndarray, ncomp: int) -> tuple[np.ndarray, int]:
+        """An orifice with a core is one region: when the largest component's core
+        (eroded by band + 2) is at least OPEN_CORE_FRAC of the reference's (and 50 px),
+        the other components are dropped (a bubble or particle that was merged with the
+        edge and drifted off it, or that the collapsing edge left behind, overlaps the
+        previous mask, and was kept by :meth:`_keep_components` frame after frame; a
+        valve pinches into separate channels only as a slit, without core). The first
+        frame (the reference) is open by definition. Arrays on the window."""
+        cv2 = self.cv2
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(filled, connectivity=8)
+        if n <= 2:
+            return filled, n - 1
+        big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        main = (lab == big).astype(np.uint8)
+        if self._core0 is not None:
+            x, y, w, h = stats[big, :4]
+            p = self.kl.shape[0]
+            sub = (slice(max(y - p, 0), y + h + p), slice(max(x - p, 0), x + w + p))
+            n_core = cv2.countNonZero(cv2.erode(main[sub], self.kl))
+            if n_core < max(50, OPEN_CORE_FRAC * self._core0):
+                return filled, ncomp
+        return main, 1
+
+    def _bumps(self, filled: np.ndarray) -> np.ndarray | None:
+        """Bumps on the outline of an open orifice: what an opening by a disc of radius
+        ``_rb`` (BUMP_RADIUS_PX, at most r / 3) removes from the mask, in pieces of at
+        least BUMP_MIN_PX (not the staircase of the pixelated outline); None when there
+        is none. A wide-open valve's outline is smooth on that
+        scale (curvature radius ~ r); a bubble or particle of the orifice's brightness
+        merged with the edge (on the shell it looks like orifice: no grey level tells it
+        apart) is a bump of its own radius. ``filled``: the window's mask."""
+        cv2 = self.cv2
+        x, y, w, h = cv2.boundingRect(filled)
+        p = self._rb + 2
+        hh, ww = filled.shape
+        sub = (slice(max(y - p, 0), min(y + h + p, hh)), slice(max(x - p, 0), min(x + w + p, ww)))
+        f = filled[sub]
+        res = cv2.subtract(f, cv2.morphologyEx(f, cv2.MORPH_OPEN, self.k_bump))
+        if cv2.countNonZero(res) < BUMP_MIN_PX:
+            return None
+        n, lab, stats, _ = cv2.connectedComponentsWithStats(res, connectivity=8)
+        keep = stats[:, cv2.CC_STAT_AREA] >= BUMP_MIN_PX
+        keep[0] = False
+        if not keep.any():
+            return None
+        out = np.zeros_like(filled)
+        out[sub] = keep[lab].astype(np.uint8)
+        return out
+
+    def _cut_bumps(self, filled: np.ndarray) -> tuple[np.ndarray, int]:
+        """On an open orifice (core >= BUMP_CORE_FRAC of the reference's), the bumps of
+        its outline (:meth:`_bumps`) cut off the mask, so that the edge band follows
+        the smooth outline and the bump's pixels beyond it count 0 (the part of a
+        bubble over the orifice stays inside the outline). The first frame (the
+        reference) is open by definition. Returns (mask, bump pixels cut). The frame is
+        flagged all the same: the edge under the bubble is a guess."""
+        cv2 = self.cv2
+        if self._core0 is not None and (
+            cv2.countNonZero(cv2.erode(filled, self.kl)) < BUMP_CORE_FRAC * self._core0
+        ):
+            return filled, 0
+        bumps = self._bumps(filled)
+        if bumps is None:
+            return filled, 0
+        return cv2.subtract(filled, bumps), cv2.countNonZero(bumps)
 
     def _detect(self, cr: np.ndarray, allowed: np.ndarray) -> np.ndarray:
         """Detection mask with hysteresis: pixels above DETECT_LEVEL within
@@ -984,6 +1125,7 @@ class Segmenter:
 
     def _closed(self, cf: np.ndarray, g_s: float, win: tuple, learn: bool = True) -> FrameResult:
         self.prev_cov = self._zeros
+        self._mem_win = None
         self._prev_open = False
         self._pbox = None
         self._wide_run = 0
@@ -1062,11 +1204,20 @@ class Segmenter:
             dil = cv2.dilate(filled, self.kb)
             if not cv2.countNonZero(filled):
                 return self._closed(cf, g_s, win, learn=False)
+        if ncomp > 1:
+            n_in = ncomp
+            filled, ncomp = self._open_one_region(filled, ncomp)
+            n_rej += n_in - ncomp  # dropped: rejected components (FLAG_REJECTED)
+        uncut = filled
+        filled, n_bump = self._cut_bumps(filled)
+        if n_bump:
+            dil = cv2.dilate(filled, self.kb)
         if not self._inside(filled, win):
             return None
         # learning is kept away only from the seeds of the orifice as measured (a
         # rejected spot of glare or texture is learned into B and fades)
-        self._seeds = cv2.bitwise_and(self._seeds, filled)
+        # (a bump cut off the mask stays out of the learning: it may be orifice)
+        self._seeds = cv2.bitwise_and(self._seeds, uncut)
         # the shell model's update (every open frame with LEARN_EVERY = 1) runs in a
         # worker thread beside the rest of this frame (cv2 releases the GIL): it writes a
         # copy of B, the rest reads the frame's B (same arithmetic, same results)
@@ -1220,9 +1371,14 @@ class Segmenter:
             self._wide_run = 0
         if n_obj > OBJECT_FLAG_FRAC * max(area, 1.0) or self._wide_run >= WIDE_FLAG_RUN:
             flags |= FLAG_OBJECT
+        elif self._hidden(ero, tracer, win) > OBJECT_FLAG_FRAC * max(area, 1.0):
+            flags |= FLAG_OBJECT
+        elif n_bump >= max(BUMP_MIN_PX + 2, BUMP_FLAG_FRAC * area):
+            flags |= FLAG_OBJECT
         lowc = (self.sgn * d1 < 0.5 * m.contrast * g_s) | (self.sgn * D0r.ravel().take(iw) < fl)
         if np.count_nonzero(lowc) > 0.1 * nb:
             flags |= FLAG_LOW_CONTRAST
+        self._remember_mask(filled, win, tracer)
         self.prev_cov = cov
         # the shell model is updated every LEARN_EVERY frames, and on every frame while
         # the orifice changes fast (collapse: shell is uncovered every frame)
