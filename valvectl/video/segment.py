@@ -579,6 +579,8 @@ class Segmenter:
         self._pbox = None  # box (x, y, w, h) of the previous frame's orifice
         self.n_full = 0  # frames measured again on the whole ROI
         self._wide_run = 0  # consecutive frames with a blob wider than the band, no core
+        self._seeds = None  # detection seeds of the last frame (window), and their box
+        self._seeds_box = None
         self._executor = None  # the shell model's update thread (LEARN_THREAD)
         self._fut = None
         self._B_before = None  # B before the running update (restored if it fails)
@@ -696,6 +698,7 @@ class Segmenter:
         cv2 = self.cv2
         det = cv2.bitwise_and(cv2.compare(cr, GROW_LEVEL, cv2.CMP_GT), allowed)
         self._seeds = np.zeros_like(det)
+        self._seeds_box = None
         if not cv2.countNonZero(det):
             return det
         if self.ridge_k < 1.0:  # faint arms beyond the box of the detection level
@@ -736,6 +739,7 @@ class Segmenter:
         if self.ridge_k < 1.0:
             out[sub] = cv2.bitwise_or(out[sub], seeds)
         self._seeds[sub] = seeds
+        self._seeds_box = (x0, y0, x1, y1)  # the seeds are 0 outside it
         return out
 
     def _unreadable(self, why: str) -> FrameResult:
@@ -774,7 +778,7 @@ class Segmenter:
         if filled is not None:
             # outside the orifice proper (the seeds) by the edge blur's reach: a glare
             # plateau that the detection grew into is learned, and leaves the mask
-            ok = cv2.subtract(ok, cv2.dilate(self._seeds, self.ks))
+            self._subtract_seed_reach(ok)
         # this frame's shell level: normalised convolution (sigma 1 px) of the learnable
         # pixels (sensor noise / 3.5 per pixel; structure finer than ~2 px is smoothed)
         okf = ok.astype(np.float32)
@@ -794,6 +798,44 @@ class Segmenter:
             seen[...] = cv2.bitwise_or(seen, new)
             self._extrapolate()
         self._n_learn += 1
+
+    def _core_gain(self, cr, cf, orif_ref, core) -> float | None:
+        """Orifice-level gain from the core's pixels near the orifice level (not tracers
+        nor their 2 px blur halo), or None (fewer than 30 such pixels, or a zero level).
+        On the core's box (+ the halo's reach: exact, the mask is the core's)."""
+        cv2 = self.cv2
+        x, y, w, h = cv2.boundingRect(core)
+        hh, ww = core.shape
+        px0, py0, px1, py1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, ww), min(y + h + 2, hh)
+        c = (slice(y, y + h), slice(x, x + w))
+        crc = cr[c]
+        okc = cv2.bitwise_and(cv2.compare(crc, 0.8, cv2.CMP_GT), cv2.compare(crc, 1.25, cv2.CMP_LT))
+        # tracers and their blur halo out
+        halo = cv2.dilate(cv2.compare(cr[py0:py1, px0:px1], 0.8, cv2.CMP_LT), self.k2)
+        okc = cv2.subtract(okc, halo[y - py0 : y - py0 + h, x - px0 : x - px0 + w])
+        okc = cv2.bitwise_and(okc, core[c])
+        if cv2.countNonZero(okc) < 30:
+            return None
+        mo = cv2.mean(orif_ref[c], mask=okc)[0]
+        if not mo:
+            return None
+        return cv2.mean(cf[c], mask=okc)[0] / mo
+
+    def _subtract_seed_reach(self, ok: np.ndarray) -> None:
+        """``ok -= dilate(seeds, ks)`` in place (0/1 masks on the window), computed on the
+        seeds' box grown by the kernel's radius only: the dilation is 0 beyond it, and
+        inside it the same as on the whole window (the seeds are 0 outside their box;
+        the window's own edges are the box's where it is clipped)."""
+        box = self._seeds_box
+        if box is None:
+            return
+        cv2 = self.cv2
+        r = self.ks.shape[0] // 2
+        hh, ww = ok.shape
+        x0, y0, x1, y1 = box
+        x0, y0, x1, y1 = max(x0 - r, 0), max(y0 - r, 0), min(x1 + r, ww), min(y1 + r, hh)
+        sub = (slice(y0, y1), slice(x0, x1))
+        ok[sub] = cv2.subtract(ok[sub], cv2.dilate(self._seeds[sub], self.ks))
 
     def _linear_nc(self, B, wgt, est0, den, sig=None):
         """First-order normalised convolution: the local plane through the seen pixels'
@@ -1087,25 +1129,21 @@ class Segmenter:
         n_core = cv2.countNonZero(core)
         if self._core0 is None:
             self._core0 = n_core
+        g_o_core = None
         if n_core >= max(50, 0.25 * self._core0):
-            okc = cv2.bitwise_and(
-                cv2.compare(cr, 0.8, cv2.CMP_GT), cv2.compare(cr, 1.25, cv2.CMP_LT)
-            )
-            # tracers and their blur halo out
-            okc = cv2.subtract(okc, cv2.dilate(cv2.compare(cr, 0.8, cv2.CMP_LT), self.k2))
-            okc = cv2.bitwise_and(okc, core)
-            if cv2.countNonZero(okc) >= 30:
-                mo = cv2.mean(orif_ref, mask=okc)[0]
-                if mo:
-                    g_o = cv2.mean(cf, mask=okc)[0] / mo
-                    self.g_ratio = g_o / g_s
-                    self._hist.append((self._n, self.g_ratio))
-                    if len(self._hist) > RATIO_FIT_N:
-                        del self._hist[0]
-                    self._fit = None
-                    O = cv2.multiply(orif_ref, g_o)
+            g_o_core = self._core_gain(cr, cf, orif_ref, core)
+            if g_o_core is not None:
+                g_o = g_o_core
+                self.g_ratio = g_o / g_s
+                self._hist.append((self._n, self.g_ratio))
+                if len(self._hist) > RATIO_FIT_N:
+                    del self._hist[0]
+                self._fit = None
         bbox = cv2.boundingRect(dil)  # holds every band pixel (and cov != 0)
         bx, by, bw, bh = bbox
+        if g_o_core is not None:  # O is read on the band's box only from here on
+            ib = (slice(by, by + bh), slice(bx, bx + bw))
+            O[ib] = cv2.multiply(orif_ref[ib], g_o)
         # local shell level at the band pixels: A = g_s (B + box mean of (I/g_s - B) over
         # the shell pixels: outside the band, not tracers nor their 2 px halo); the box
         # sums from integral images of the band's box, read at the band pixels only (the
