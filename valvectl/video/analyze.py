@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import queue
 import threading
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -22,6 +23,7 @@ from valvectl.video.area import DS_SMOOTH_PX, symmetric_difference, union_box
 from valvectl.video.closure import Closure, detect_closure
 from valvectl.video.quality import with_reference_flags
 from valvectl.video.segment import (
+    LEARN_THREAD_MIN_PX,
     STATUS_CLOSED,
     STATUS_OK,
     STATUS_UNREADABLE,
@@ -288,6 +290,30 @@ def analyze(
         cv2.setNumThreads(n_threads)
 
 
+class _DSPool:
+    """dS (:func:`symmetric_difference`) of frames in one worker thread, in order."""
+
+    def __init__(self):
+        self._ex = ThreadPoolExecutor(1, thread_name_prefix="valvectl-ds")
+        self._pending: deque = deque()  # (index in the dS list, future)
+
+    def submit(self, i: int, cov: np.ndarray, cov_ref: np.ndarray, box) -> None:
+        self._pending.append((i, self._ex.submit(symmetric_difference, cov, cov_ref, bbox=box)))
+
+    def join(self, dss: list, keep: int, failed: Callable) -> None:
+        """Write the results into ``dss`` until at most ``keep`` are running;
+        ``failed(i, exc)`` for one that raised."""
+        while len(self._pending) > keep:
+            i, fut = self._pending.popleft()
+            try:
+                dss[i] = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the frame is counted unreadable
+                failed(i, exc)
+
+    def close(self) -> None:
+        self._ex.shutdown(wait=True)
+
+
 def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac):
     x, y, w, h = setup.roi
     cov_ref = setup.cov_ref
@@ -295,7 +321,7 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
     # the dS blur's half-width (its kernel is 2 ceil(2 sigma) + 1 wide): beyond it the
     # blurred difference is exactly 0
     pad = int(np.ceil(2.0 * DS_SMOOTH_PX))
-    frames, areas, dss, stats, ncs, quals = [], [], [], [], [], []
+    frames, areas, dss, stats, ncs, quals, why = [], [], [], [], [], [], []
     reasons: Counter = Counter()
     kept: dict = {}
     stride, count = 1, 0
@@ -315,56 +341,84 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
 
     stopped: list[str] = []
     d_closed = None
-    for pos, fr, cropped in frames_iter():
-        try:
-            if fr.ndim != 2:
-                raise ValueError("frame is not 2-D grey")
-            if not cropped:
-                fr = fr[y : y + h, x : x + w]
-            r = seg(fr)
-            if pos == setup.reference_frame:  # measured once: S_ref, dS = 0 exactly
-                r = replace(r, area=setup.s_ref_px2, cov=cov_ref, status=STATUS_OK, reason="ok")
-            if r.cov is None:
-                d = np.nan
-            elif r.status == STATUS_CLOSED:  # cov = 0: dS = sum |K * c_ref|, once
-                if d_closed is None:
+    # on large ROIs the open frames' dS runs in a worker thread (cv2 releases the GIL)
+    # beside the next frame's measurement; r.cov is the segmenter's buffer, valid until
+    # its next-but-one call, so frame j's dS is joined before frame j + 2 is measured
+    ds_pool = _DSPool() if w * h >= LEARN_THREAD_MIN_PX else None
+
+    def failed(i: int, exc: BaseException) -> None:  # frame i's dS failed: unreadable
+        reasons[why[i]] -= 1
+        why[i] = f"unreadable: {exc.__class__.__name__}"
+        reasons[why[i]] += 1
+        areas[i], dss[i], stats[i], ncs[i], quals[i] = np.nan, np.nan, STATUS_UNREADABLE, 0, 0
+
+    try:
+        for pos, fr, cropped in frames_iter():
+            if ds_pool is not None:
+                ds_pool.join(dss, 1, failed)
+            try:
+                if fr.ndim != 2:
+                    raise ValueError("frame is not 2-D grey")
+                if not cropped:
+                    fr = fr[y : y + h, x : x + w]
+                r = seg(fr)
+                if pos == setup.reference_frame:  # measured once: S_ref, dS = 0 exactly
+                    r = replace(
+                        r, area=setup.s_ref_px2, cov=cov_ref, status=STATUS_OK, reason="ok"
+                    )
+                if r.cov is None:
+                    d = np.nan
+                elif r.status == STATUS_CLOSED:  # cov = 0: dS = sum |K * c_ref|, once
+                    if d_closed is None:
+                        box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
+                        d_closed = symmetric_difference(r.cov, cov_ref, bbox=box)
+                    d = d_closed
+                else:
                     box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
-                    d_closed = symmetric_difference(r.cov, cov_ref, bbox=box)
-                d = d_closed
-            else:
-                box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
-                d = symmetric_difference(r.cov, cov_ref, bbox=box) if box[2] else 0.0
-            a, st, reason, nc = r.area, r.status, r.reason, r.n_components
-            q = r.flags
-        except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
-            a, d, st, nc, reason = (
-                np.nan,
-                np.nan,
-                STATUS_UNREADABLE,
-                0,
-                f"unreadable: {exc.__class__.__name__}",
-            )
-            r, q = None, 0
-        frames.append(pos)
-        areas.append(a)
-        dss.append(d)
-        stats.append(st)
-        ncs.append(nc)
-        quals.append(q)
-        reasons[reason] += 1
-        if keep_n and count % stride == 0 and r is not None:
-            # copies: r.cov and r.mask are the segmenter's reused buffers
-            kept[pos] = (
-                np.array(fr),
-                None if r.cov is None else r.cov.copy(),
-                None if r.mask is None else r.mask.copy(),
-            )
-            if len(kept) > 2 * keep_n:
-                stride *= 2
-                kept = {p: v for j, (p, v) in enumerate(sorted(kept.items())) if j % 2 == 0}
-        count += 1
-        if on_frame is not None:
-            on_frame(1)
+                    if not box[2]:
+                        d = 0.0
+                    elif ds_pool is not None:
+                        d = np.nan  # filled in by ds_pool.join
+                        ds_pool.submit(len(dss), r.cov, cov_ref, box)
+                    else:
+                        d = symmetric_difference(r.cov, cov_ref, bbox=box)
+                a, st, reason, nc = r.area, r.status, r.reason, r.n_components
+                q = r.flags
+            except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
+                a, d, st, nc, reason = (
+                    np.nan,
+                    np.nan,
+                    STATUS_UNREADABLE,
+                    0,
+                    f"unreadable: {exc.__class__.__name__}",
+                )
+                r, q = None, 0
+            frames.append(pos)
+            areas.append(a)
+            dss.append(d)
+            stats.append(st)
+            ncs.append(nc)
+            quals.append(q)
+            why.append(reason)
+            reasons[reason] += 1
+            if keep_n and count % stride == 0 and r is not None:
+                # copies: r.cov and r.mask are the segmenter's reused buffers
+                kept[pos] = (
+                    np.array(fr),
+                    None if r.cov is None else r.cov.copy(),
+                    None if r.mask is None else r.mask.copy(),
+                )
+                if len(kept) > 2 * keep_n:
+                    stride *= 2
+                    kept = {p: v for j, (p, v) in enumerate(sorted(kept.items())) if j % 2 == 0}
+            count += 1
+            if on_frame is not None:
+                on_frame(1)
+        if ds_pool is not None:
+            ds_pool.join(dss, 0, failed)
+    finally:
+        if ds_pool is not None:
+            ds_pool.close()
     frame = np.asarray(frames, np.int64)
     fps_user = fps
     t_all = None

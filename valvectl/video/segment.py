@@ -998,6 +998,19 @@ class Segmenter:
             self._executor.shutdown(wait=True)
             self._executor = None
 
+    def _submit_learn(self, cf: np.ndarray, g_s: float, filled, win: tuple) -> bool:
+        """Start the shell model's update of this frame in the worker thread (on ROIs of
+        at least LEARN_THREAD_MIN_PX): it writes a copy of B while the rest of the frame
+        reads the frame's B; joined by :meth:`sync` when the next frame needs it (same
+        arithmetic, same results). False (nothing started) on small ROIs."""
+        if not LEARN_THREAD or self.h * self.w < LEARN_THREAD_MIN_PX:
+            return False
+        self._B_before = self.B
+        self.B = self.B.copy()
+        k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
+        self._fut = self._pool().submit(self._learn, cf, g_s, filled, win, k)
+        return True
+
     def _pool(self):
         if self._executor is None:
             self._executor = ThreadPoolExecutor(1, thread_name_prefix="valvectl-learn")
@@ -1009,7 +1022,8 @@ class Segmenter:
         self._pbox = None
         self._wide_run = 0
         if learn and (self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0):
-            self._learn(cf, g_s, None, win)
+            if not self._submit_learn(cf, g_s, None, win):
+                self._learn(cf, g_s, None, win)
             self._learn_n, self._learn_area = self._n, 0.0
         return FrameResult(
             0.0,
@@ -1092,15 +1106,8 @@ class Segmenter:
         # worker thread beside the rest of this frame (cv2 releases the GIL): it writes a
         # copy of B, the rest reads the frame's B (same arithmetic, same results)
         B_old = self.B
-        if (
-            LEARN_THREAD
-            and self._n - self._learn_n >= LEARN_EVERY
-            and self.h * self.w >= LEARN_THREAD_MIN_PX
-        ):
-            self._B_before = B_old
-            self.B = B_old.copy()
-            k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
-            self._fut = self._pool().submit(self._learn, cf, g_s, filled, win, k)
+        if self._n - self._learn_n >= LEARN_EVERY:
+            self._submit_learn(cf, g_s, filled, win)
         if n_rej >= REJECT_FLAG_N:
             flags |= FLAG_REJECTED
         if self.ratio_extrapolated > RATIO_FLAG:
