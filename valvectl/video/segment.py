@@ -650,7 +650,7 @@ class Segmenter:
         refv = self._gain_refv
         if refv is None:
             return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
-        v = f.ravel()[self.m.gain_idx].astype(np.float32)
+        v = f.ravel().take(self.m.gain_idx).astype(np.float32)  # take: ~2x a fancy index
         q = v / refv
         # the median (as np.median: the mean of the two middle values), by a partition
         k = q.size // 2
@@ -659,7 +659,7 @@ class Segmenter:
         else:
             med = float(np.mean(np.partition(q, (k - 1, k))[k - 1 : k + 1]))
         keep = np.abs(q - med) < 0.05 * max(abs(med), 1e-6)
-        if keep.sum() < 0.5 * q.size:
+        if np.count_nonzero(keep) < 0.5 * q.size:
             return float(v.sum() / refv.sum())
         return float(v[keep].sum() / refv[keep].sum())
 
@@ -1042,7 +1042,7 @@ class Segmenter:
         wx0, wy0, wx1, wy1 = win
         wsl = (slice(wy0, wy1), slice(wx0, wx1))
         hh, ww = wy1 - wy0, wx1 - wx0
-        vmax = float(np.iinfo(crop.dtype).max)
+        vmax = 255.0 if crop.dtype == np.uint8 else 65535.0  # the crop is uint8 or uint16
         crop_w = crop[wsl]
         cf = crop_w.astype(np.float32)
         one = self.one[wsl]
