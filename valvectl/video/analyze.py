@@ -145,9 +145,10 @@ def keep_freed_memory() -> bool:
     Each of the ~100 cv2/numpy calls per frame returns a fresh ROI-sized temporary
     (0.6 MB as float32 at 391x391). With glibc's defaults such blocks are mmap'ed and
     returned to the kernel when freed, so every one is page-faulted and zeroed by the
-    kernel again: ~900 page faults per frame on the 391x391 ROI (1.2 M faults and 1.5 s
-    of system time over 1,200 frames, against 0.07 M and 0.2 s with this setting),
-    ~120 per frame at 176x175. Raising the mmap threshold to 32 MB (glibc's maximum on
+    kernel again: ~900 page faults per frame on the 391x391 ROI (the segmenter alone, no
+    learning thread: 1.2 M faults and 1.5 s of system time over 1,200 frames, against
+    0.07 M and 0.2 s with this setting), ~100 per frame at 176x175 (a whole 3,000-frame
+    run: 317 k -> 16 k faults). Raising the mmap threshold to 32 MB (glibc's maximum on
     64-bit) and the trim threshold to 256 MB keeps the blocks on the heap; the results
     are the same bits. A process-wide setting (it also stops glibc's dynamic threshold);
     a no-op outside glibc (``mallopt`` missing, or returning 0)."""
@@ -348,6 +349,8 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
 
     def failed(i: int, exc: BaseException) -> None:  # frame i's dS failed: unreadable
         reasons[why[i]] -= 1
+        if not reasons[why[i]]:
+            del reasons[why[i]]
         why[i] = f"unreadable: {exc.__class__.__name__}"
         reasons[why[i]] += 1
         areas[i], dss[i], stats[i], ncs[i], quals[i] = np.nan, np.nan, STATUS_UNREADABLE, 0, 0
