@@ -150,8 +150,10 @@ def keep_freed_memory() -> bool:
     0.07 M and 0.2 s with this setting), ~100 per frame at 176x175 (a whole 3,000-frame
     run: 317 k -> 16 k faults). Raising the mmap threshold to 32 MB (glibc's maximum on
     64-bit) and the trim threshold to 256 MB keeps the blocks on the heap; the results
-    are the same bits. A process-wide setting (it also stops glibc's dynamic threshold);
-    a no-op outside glibc (``mallopt`` missing, or returning 0)."""
+    are the same bits. A process-wide setting for the rest of the process (it also stops
+    glibc's dynamic threshold; up to 256 MB of freed heap then stays with the process
+    instead of going back to the system); a no-op outside glibc (``mallopt`` missing, or
+    returning 0)."""
     import sys
 
     if not sys.platform.startswith("linux"):
