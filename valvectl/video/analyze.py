@@ -10,8 +10,9 @@ from __future__ import annotations
 
 import queue
 import threading
-from collections import Counter
+from collections import Counter, deque
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -22,6 +23,7 @@ from valvectl.video.area import DS_SMOOTH_PX, symmetric_difference, union_box
 from valvectl.video.closure import Closure, detect_closure
 from valvectl.video.quality import flag_uncertain, with_reference_flags
 from valvectl.video.segment import (
+    LEARN_THREAD_MIN_PX,
     STATUS_CLOSED,
     STATUS_OK,
     STATUS_UNREADABLE,
@@ -146,6 +148,36 @@ def _prefetch(it: Iterator, depth: int = 8, batch: int = 16, crop: list | None =
         raise err[0]
 
 
+def keep_freed_memory() -> bool:
+    """glibc: keep freed large blocks in the process for reuse (returns whether it applied).
+
+    Each of the ~100 cv2/numpy calls per frame returns a fresh ROI-sized temporary
+    (0.6 MB as float32 at 391x391). With glibc's defaults such blocks are mmap'ed and
+    returned to the kernel when freed, so every one is page-faulted and zeroed by the
+    kernel again: ~900 page faults per frame on the 391x391 ROI (the segmenter alone, no
+    learning thread: 1.2 M faults and 1.5 s of system time over 1,200 frames, against
+    0.07 M and 0.2 s with this setting), ~100 per frame at 176x175 (a whole 3,000-frame
+    run: 317 k -> 16 k faults). Raising the mmap threshold to 32 MB (glibc's maximum on
+    64-bit) and the trim threshold to 256 MB keeps the blocks on the heap; the results
+    are the same bits. A process-wide setting for the rest of the process (it also stops
+    glibc's dynamic threshold; up to 256 MB of freed heap then stays with the process
+    instead of going back to the system); a no-op outside glibc (``mallopt`` missing, or
+    returning 0)."""
+    import sys
+
+    if not sys.platform.startswith("linux"):
+        return False
+    import ctypes
+
+    try:
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError):
+        return False
+    m_trim_threshold, m_mmap_threshold = -1, -3
+    ok = mallopt(m_mmap_threshold, 32 << 20)
+    return bool(ok and mallopt(m_trim_threshold, 256 << 20))
+
+
 def setup_from_frame(
     frame: np.ndarray, *, reference_frame: int, roi=None, polarity: str = "auto", band_px: int = 3
 ) -> AnalysisSetup:
@@ -245,6 +277,7 @@ def analyze(
         (``FLAG_AREA_UNCERTAIN``); ``inf``: never.
     """
     start = 0 if start is None else start
+    keep_freed_memory()
     ref_pos = start if reference is None else reference
     ref_frame = None
     it = source.iter_frames(start, stop, step)
@@ -279,6 +312,30 @@ def analyze(
     return res
 
 
+class _DSPool:
+    """dS (:func:`symmetric_difference`) of frames in one worker thread, in order."""
+
+    def __init__(self):
+        self._ex = ThreadPoolExecutor(1, thread_name_prefix="valvectl-ds")
+        self._pending: deque = deque()  # (index in the dS list, future)
+
+    def submit(self, i: int, cov: np.ndarray, cov_ref: np.ndarray, box) -> None:
+        self._pending.append((i, self._ex.submit(symmetric_difference, cov, cov_ref, bbox=box)))
+
+    def join(self, dss: list, keep: int, failed: Callable) -> None:
+        """Write the results into ``dss`` until at most ``keep`` are running;
+        ``failed(i, exc)`` for one that raised."""
+        while len(self._pending) > keep:
+            i, fut = self._pending.popleft()
+            try:
+                dss[i] = fut.result()
+            except Exception as exc:  # noqa: BLE001 - the frame is counted unreadable
+                failed(i, exc)
+
+    def close(self) -> None:
+        self._ex.shutdown(wait=True)
+
+
 def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac):
     x, y, w, h = setup.roi
     cov_ref = setup.cov_ref
@@ -286,7 +343,7 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
     # the dS blur's half-width (its kernel is 2 ceil(2 sigma) + 1 wide): beyond it the
     # blurred difference is exactly 0
     pad = int(np.ceil(2.0 * DS_SMOOTH_PX))
-    frames, areas, dss, stats, ncs, quals, sds = [], [], [], [], [], [], []
+    frames, areas, dss, stats, ncs, quals, why, sds = [], [], [], [], [], [], [], []
     shape = cov_ref.shape
     reasons: Counter = Counter()
     kept: dict = {}
@@ -307,58 +364,87 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
 
     stopped: list[str] = []
     d_closed = None
-    for pos, fr, cropped in frames_iter():
-        try:
-            if fr.ndim != 2:
-                raise ValueError("frame is not 2-D grey")
-            if not cropped:
-                fr = fr[y : y + h, x : x + w]
-            r = seg(fr)
-            if pos == setup.reference_frame:  # measured once: S_ref, dS = 0 exactly
-                r = replace(r, area=setup.s_ref_px2, cov=cov_ref, status=STATUS_OK, reason="ok")
-            if r.cov is None:
-                d = np.nan
-            elif r.status == STATUS_CLOSED:  # cov = 0: dS = sum |K * c_ref|, once
-                if d_closed is None:
+    # on large ROIs the open frames' dS runs in a worker thread (cv2 releases the GIL)
+    # beside the next frame's measurement; r.cov is the segmenter's buffer, valid until
+    # its next-but-one call, so frame j's dS is joined before frame j + 2 is measured
+    ds_pool = _DSPool() if w * h >= LEARN_THREAD_MIN_PX else None
+
+    def failed(i: int, exc: BaseException) -> None:  # frame i's dS failed: unreadable
+        reasons[why[i]] -= 1
+        if not reasons[why[i]]:
+            del reasons[why[i]]
+        why[i] = f"unreadable: {exc.__class__.__name__}"
+        reasons[why[i]] += 1
+        areas[i], dss[i], stats[i], ncs[i], quals[i] = np.nan, np.nan, STATUS_UNREADABLE, 0, 0
+        sds[i] = np.nan
+
+    try:
+        for pos, fr, cropped in frames_iter():
+            if ds_pool is not None:
+                ds_pool.join(dss, 1, failed)
+            try:
+                if fr.ndim != 2:
+                    raise ValueError("frame is not 2-D grey")
+                if not cropped:
+                    fr = fr[y : y + h, x : x + w]
+                r = seg(fr)
+                if pos == setup.reference_frame:  # measured once: S_ref, dS = 0 exactly
+                    r = replace(r, area=setup.s_ref_px2, cov=cov_ref, status=STATUS_OK, reason="ok")
+                if r.cov is None:
+                    d = np.nan
+                elif r.status == STATUS_CLOSED:  # cov = 0: dS = sum |K * c_ref|, once
+                    if d_closed is None:
+                        box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
+                        d_closed = symmetric_difference(r.cov, cov_ref, bbox=box)
+                    d = d_closed
+                else:
                     box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
-                    d_closed = symmetric_difference(r.cov, cov_ref, bbox=box)
-                d = d_closed
-            else:
-                box = union_box(r.bbox, ref_box, cov_ref.shape, pad)
-                d = symmetric_difference(r.cov, cov_ref, bbox=box) if box[2] else 0.0
-            a, st, reason, nc = r.area, r.status, r.reason, r.n_components
-            q = r.flags
-            sd = area_sd(r.edge, setup.noise, shape, r.mask) if st == STATUS_OK else np.nan
-        except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
-            a, d, st, nc, reason = (
-                np.nan,
-                np.nan,
-                STATUS_UNREADABLE,
-                0,
-                f"unreadable: {exc.__class__.__name__}",
-            )
-            r, q, sd = None, 0, np.nan
-        frames.append(pos)
-        sds.append(sd)
-        areas.append(a)
-        dss.append(d)
-        stats.append(st)
-        ncs.append(nc)
-        quals.append(q)
-        reasons[reason] += 1
-        if keep_n and count % stride == 0 and r is not None:
-            # copies: r.cov and r.mask are the segmenter's reused buffers
-            kept[pos] = (
-                np.array(fr),
-                None if r.cov is None else r.cov.copy(),
-                None if r.mask is None else r.mask.copy(),
-            )
-            if len(kept) > 2 * keep_n:
-                stride *= 2
-                kept = {p: v for j, (p, v) in enumerate(sorted(kept.items())) if j % 2 == 0}
-        count += 1
-        if on_frame is not None:
-            on_frame(1)
+                    if not box[2]:
+                        d = 0.0
+                    elif ds_pool is not None:
+                        d = np.nan  # filled in by ds_pool.join
+                        ds_pool.submit(len(dss), r.cov, cov_ref, box)
+                    else:
+                        d = symmetric_difference(r.cov, cov_ref, bbox=box)
+                a, st, reason, nc = r.area, r.status, r.reason, r.n_components
+                q = r.flags
+                sd = area_sd(r.edge, setup.noise, shape, r.mask) if st == STATUS_OK else np.nan
+            except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
+                a, d, st, nc, reason = (
+                    np.nan,
+                    np.nan,
+                    STATUS_UNREADABLE,
+                    0,
+                    f"unreadable: {exc.__class__.__name__}",
+                )
+                r, q, sd = None, 0, np.nan
+            frames.append(pos)
+            sds.append(sd)
+            areas.append(a)
+            dss.append(d)
+            stats.append(st)
+            ncs.append(nc)
+            quals.append(q)
+            why.append(reason)
+            reasons[reason] += 1
+            if keep_n and count % stride == 0 and r is not None:
+                # copies: r.cov and r.mask are the segmenter's reused buffers
+                kept[pos] = (
+                    np.array(fr),
+                    None if r.cov is None else r.cov.copy(),
+                    None if r.mask is None else r.mask.copy(),
+                )
+                if len(kept) > 2 * keep_n:
+                    stride *= 2
+                    kept = {p: v for j, (p, v) in enumerate(sorted(kept.items())) if j % 2 == 0}
+            count += 1
+            if on_frame is not None:
+                on_frame(1)
+        if ds_pool is not None:
+            ds_pool.join(dss, 0, failed)
+    finally:
+        if ds_pool is not None:
+            ds_pool.close()
     frame = np.asarray(frames, np.int64)
     fps_user = fps
     t_all = None

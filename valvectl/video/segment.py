@@ -635,6 +635,8 @@ class Segmenter:
         self._pbox = None  # box (x, y, w, h) of the previous frame's orifice
         self.n_full = 0  # frames measured again on the whole ROI
         self._wide_run = 0  # consecutive frames with a blob wider than the band, no core
+        self._seeds = None  # detection seeds of the last frame (window), and their box
+        self._seeds_box = None
         self._executor = None  # the shell model's update thread (LEARN_THREAD)
         self._fut = None
         self._B_before = None  # B before the running update (restored if it fails)
@@ -704,7 +706,7 @@ class Segmenter:
         refv = self._gain_refv
         if refv is None:
             return self.cv2.mean(f, mask=self.gain_mask)[0] / self.m.gain_ref
-        v = f.ravel()[self.m.gain_idx].astype(np.float32)
+        v = f.ravel().take(self.m.gain_idx).astype(np.float32)  # take: ~2x a fancy index
         q = v / refv
         # the median (as np.median: the mean of the two middle values), by a partition
         k = q.size // 2
@@ -713,7 +715,7 @@ class Segmenter:
         else:
             med = float(np.mean(np.partition(q, (k - 1, k))[k - 1 : k + 1]))
         keep = np.abs(q - med) < 0.05 * max(abs(med), 1e-6)
-        if keep.sum() < 0.5 * q.size:
+        if np.count_nonzero(keep) < 0.5 * q.size:
             return float(v.sum() / refv.sum())
         return float(v[keep].sum() / refv[keep].sum())
 
@@ -858,6 +860,7 @@ class Segmenter:
         cv2 = self.cv2
         det = cv2.bitwise_and(cv2.compare(cr, GROW_LEVEL, cv2.CMP_GT), allowed)
         self._seeds = np.zeros_like(det)
+        self._seeds_box = None
         if not cv2.countNonZero(det):
             return det
         if self.ridge_k < 1.0:  # faint arms beyond the box of the detection level
@@ -898,6 +901,7 @@ class Segmenter:
         if self.ridge_k < 1.0:
             out[sub] = cv2.bitwise_or(out[sub], seeds)
         self._seeds[sub] = seeds
+        self._seeds_box = (x0, y0, x1, y1)  # the seeds are 0 outside it
         return out
 
     def _unreadable(self, why: str) -> FrameResult:
@@ -936,7 +940,7 @@ class Segmenter:
         if filled is not None:
             # outside the orifice proper (the seeds) by the edge blur's reach: a glare
             # plateau that the detection grew into is learned, and leaves the mask
-            ok = cv2.subtract(ok, cv2.dilate(self._seeds, self.ks))
+            self._subtract_seed_reach(ok)
         # this frame's shell level: normalised convolution (sigma 1 px) of the learnable
         # pixels (sensor noise / 3.5 per pixel; structure finer than ~2 px is smoothed)
         okf = ok.astype(np.float32)
@@ -956,6 +960,44 @@ class Segmenter:
             seen[...] = cv2.bitwise_or(seen, new)
             self._extrapolate()
         self._n_learn += 1
+
+    def _core_gain(self, cr, cf, orif_ref, core) -> float | None:
+        """Orifice-level gain from the core's pixels near the orifice level (not tracers
+        nor their 2 px blur halo), or None (fewer than 30 such pixels, or a zero level).
+        On the core's box (+ the halo's reach: exact, the mask is the core's)."""
+        cv2 = self.cv2
+        x, y, w, h = cv2.boundingRect(core)
+        hh, ww = core.shape
+        px0, py0, px1, py1 = max(x - 2, 0), max(y - 2, 0), min(x + w + 2, ww), min(y + h + 2, hh)
+        c = (slice(y, y + h), slice(x, x + w))
+        crc = cr[c]
+        okc = cv2.bitwise_and(cv2.compare(crc, 0.8, cv2.CMP_GT), cv2.compare(crc, 1.25, cv2.CMP_LT))
+        # tracers and their blur halo out
+        halo = cv2.dilate(cv2.compare(cr[py0:py1, px0:px1], 0.8, cv2.CMP_LT), self.k2)
+        okc = cv2.subtract(okc, halo[y - py0 : y - py0 + h, x - px0 : x - px0 + w])
+        okc = cv2.bitwise_and(okc, core[c])
+        if cv2.countNonZero(okc) < 30:
+            return None
+        mo = cv2.mean(orif_ref[c], mask=okc)[0]
+        if not mo:
+            return None
+        return cv2.mean(cf[c], mask=okc)[0] / mo
+
+    def _subtract_seed_reach(self, ok: np.ndarray) -> None:
+        """``ok -= dilate(seeds, ks)`` in place (0/1 masks on the window), computed on the
+        seeds' box grown by the kernel's radius only: the dilation is 0 beyond it, and
+        inside it the same as on the whole window (the seeds are 0 outside their box;
+        the window's own edges are the box's where it is clipped)."""
+        box = self._seeds_box
+        if box is None:
+            return
+        cv2 = self.cv2
+        r = self.ks.shape[0] // 2
+        hh, ww = ok.shape
+        x0, y0, x1, y1 = box
+        x0, y0, x1, y1 = max(x0 - r, 0), max(y0 - r, 0), min(x1 + r, ww), min(y1 + r, hh)
+        sub = (slice(y0, y1), slice(x0, x1))
+        ok[sub] = cv2.subtract(ok[sub], cv2.dilate(self._seeds[sub], self.ks))
 
     def _linear_nc(self, B, wgt, est0, den, sig=None):
         """First-order normalised convolution: the local plane through the seen pixels'
@@ -1118,6 +1160,19 @@ class Segmenter:
             self._executor.shutdown(wait=True)
             self._executor = None
 
+    def _submit_learn(self, cf: np.ndarray, g_s: float, filled, win: tuple) -> bool:
+        """Start the shell model's update of this frame in the worker thread (on ROIs of
+        at least LEARN_THREAD_MIN_PX): it writes a copy of B while the rest of the frame
+        reads the frame's B; joined by :meth:`sync` when the next frame needs it (same
+        arithmetic, same results). False (nothing started) on small ROIs."""
+        if not LEARN_THREAD or self.h * self.w < LEARN_THREAD_MIN_PX:
+            return False
+        self._B_before = self.B
+        self.B = self.B.copy()
+        k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
+        self._fut = self._pool().submit(self._learn, cf, g_s, filled, win, k)
+        return True
+
     def _pool(self):
         if self._executor is None:
             self._executor = ThreadPoolExecutor(1, thread_name_prefix="valvectl-learn")
@@ -1130,7 +1185,8 @@ class Segmenter:
         self._pbox = None
         self._wide_run = 0
         if learn and (self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0):
-            self._learn(cf, g_s, None, win)
+            if not self._submit_learn(cf, g_s, None, win):
+                self._learn(cf, g_s, None, win)
             self._learn_n, self._learn_area = self._n, 0.0
         return FrameResult(
             0.0,
@@ -1149,7 +1205,7 @@ class Segmenter:
         wx0, wy0, wx1, wy1 = win
         wsl = (slice(wy0, wy1), slice(wx0, wx1))
         hh, ww = wy1 - wy0, wx1 - wx0
-        vmax = float(np.iinfo(crop.dtype).max)
+        vmax = 255.0 if crop.dtype == np.uint8 else 65535.0  # the crop is uint8 or uint16
         crop_w = crop[wsl]
         cf = crop_w.astype(np.float32)
         one = self.one[wsl]
@@ -1223,15 +1279,8 @@ class Segmenter:
         # copy of B, the rest reads the frame's B (same arithmetic, same results)
         B_old = self.B
         seen_w = self.seen[wsl].copy()  # before this frame's learning (the area's sd)
-        if (
-            LEARN_THREAD
-            and self._n - self._learn_n >= LEARN_EVERY
-            and self.h * self.w >= LEARN_THREAD_MIN_PX
-        ):
-            self._B_before = B_old
-            self.B = B_old.copy()
-            k = max(self._n - self._learn_n, 1) if self._learn_n >= 0 else 1
-            self._fut = self._pool().submit(self._learn, cf, g_s, filled, win, k)
+        if self._n - self._learn_n >= LEARN_EVERY:
+            self._submit_learn(cf, g_s, filled, win)
         if n_rej >= REJECT_FLAG_N:
             flags |= FLAG_REJECTED
         if self.ratio_extrapolated > RATIO_FLAG:
@@ -1260,25 +1309,21 @@ class Segmenter:
         n_core = cv2.countNonZero(core)
         if self._core0 is None:
             self._core0 = n_core
+        g_o_core = None
         if n_core >= max(50, 0.25 * self._core0):
-            okc = cv2.bitwise_and(
-                cv2.compare(cr, 0.8, cv2.CMP_GT), cv2.compare(cr, 1.25, cv2.CMP_LT)
-            )
-            # tracers and their blur halo out
-            okc = cv2.subtract(okc, cv2.dilate(cv2.compare(cr, 0.8, cv2.CMP_LT), self.k2))
-            okc = cv2.bitwise_and(okc, core)
-            if cv2.countNonZero(okc) >= 30:
-                mo = cv2.mean(orif_ref, mask=okc)[0]
-                if mo:
-                    g_o = cv2.mean(cf, mask=okc)[0] / mo
-                    self.g_ratio = g_o / g_s
-                    self._hist.append((self._n, self.g_ratio))
-                    if len(self._hist) > RATIO_FIT_N:
-                        del self._hist[0]
-                    self._fit = None
-                    O = cv2.multiply(orif_ref, g_o)
+            g_o_core = self._core_gain(cr, cf, orif_ref, core)
+            if g_o_core is not None:
+                g_o = g_o_core
+                self.g_ratio = g_o / g_s
+                self._hist.append((self._n, self.g_ratio))
+                if len(self._hist) > RATIO_FIT_N:
+                    del self._hist[0]
+                self._fit = None
         bbox = cv2.boundingRect(dil)  # holds every band pixel (and cov != 0)
         bx, by, bw, bh = bbox
+        if g_o_core is not None:  # O is read on the band's box only from here on
+            ib = (slice(by, by + bh), slice(bx, bx + bw))
+            O[ib] = cv2.multiply(orif_ref[ib], g_o)
         # local shell level at the band pixels: A = g_s (B + box mean of (I/g_s - B) over
         # the shell pixels: outside the band, not tracers nor their 2 px halo); the box
         # sums from integral images of the band's box, read at the band pixels only (the
