@@ -287,4 +287,3 @@ def test_area_sd_is_written_labelled_in_the_area_units_and_old_files_read(clip, 
         del f["video/quality"]
     older = read_video(out)
     assert older.quality.size == older.frame.size and not older.quality.any()
-

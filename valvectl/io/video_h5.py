@@ -265,13 +265,9 @@ def read_video(path: str | os.PathLike) -> VideoProduct:
                 arrays[k] = src[k][()] if k in src else np.zeros(0)
             n = arrays["frame"].size
             arrays["quality"] = (
-                g["quality"][()].astype(np.uint16)
-                if "quality" in g
-                else np.zeros(n, np.uint16)
+                g["quality"][()].astype(np.uint16) if "quality" in g else np.zeros(n, np.uint16)
             )
-            arrays["area_sd"] = (
-                g["area_sd"][()] if "area_sd" in g else np.full(n, np.nan)
-            )
+            arrays["area_sd"] = g["area_sd"][()] if "area_sd" in g else np.full(n, np.nan)
             attrs = {
                 k: v.tolist() if isinstance(v, np.ndarray) else v
                 for k, v in decode_attrs(g.attrs).items()

@@ -638,8 +638,10 @@ def format_table(worst: dict[str, dict]) -> str:
         fs = "-" if w.get("flagged_sd_max") is None else f"{w['flagged_sd_max']:.0%}"
         zr = w.get("z_rms", float("nan"))
         zs = w.get("z_rms_slit", float("nan"))
-        zt = "-" if not np.isfinite(zr) else f"{zr:.2g}" + (
-            f" ({zs:.2g})" if np.isfinite(zs) else ""
+        zt = (
+            "-"
+            if not np.isfinite(zr)
+            else f"{zr:.2g}" + (f" ({zs:.2g})" if np.isfinite(zs) else "")
         )
         v = w["met"]
         if name in CONDITIONS and CONDITIONS[name].expect_flag:

@@ -106,9 +106,7 @@ def _ranges(frames: np.ndarray, limit: int = 6) -> str:
     return ", ".join(txt)
 
 
-def warnings(
-    frame: np.ndarray, quality: np.ndarray, max_area_sd: float | None = None
-) -> list[str]:
+def warnings(frame: np.ndarray, quality: np.ndarray, max_area_sd: float | None = None) -> list[str]:
     """One message per flag that is set on any frame: the reason, how many frames, which
     (``max_area_sd``, a fraction: the threshold named in the area_uncertain message)."""
     q = np.asarray(quality).astype(QUALITY_DTYPE)
