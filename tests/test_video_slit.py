@@ -32,3 +32,34 @@ def test_noise_measured_and_tracer_test_above_it():
     seg0 = Segmenter(setup_from_frame(low[0], reference_frame=0).model)
     assert seg0.tracer_lv == -0.2
     assert seg0.half == seg0.m.band_px + 2
+
+
+def test_a_lone_slit_frame_is_measured_by_a_fresh_segmenter():
+    # a Segmenter without history (the figure step's stills: one frame each) on a slit
+    # frame: the open-outline bump rule (the first frame is open by definition) took the
+    # whole slit, thinner than its 6 px disc, for bumps and cut the mask to nothing
+    truth, frames = render_condition("baseline", 1)
+    setup = setup_from_frame(frames[0], reference_frame=0)
+    a = truth.area_px2
+    x, y, w, h = setup.roi
+    slit = np.flatnonzero((a > 0.03 * a[0]) & (a < 0.15 * a[0]))
+    assert slit.size
+    for j in slit[:: max(slit.size // 4, 1)]:
+        r = Segmenter(setup.model)(frames[j][y : y + h, x : x + w])
+        assert r.cov is not None and r.area > 0, (j, r.reason)
+        assert abs(r.area - a[j]) < 0.15 * a[j], (j, r.area, a[j])
+
+
+def test_a_reference_on_the_collapse_keeps_its_arms():
+    # the reference is the first analysed frame (--frames may start mid-closure): the
+    # open-outline rules (one region, bump cut) must not cut its thin arms (they took
+    # -1 to -11 % of S_ref at S = 54-16 % S0, and every dS/S with it)
+    from valvectl.video.analyze import analyze
+    from valvectl.video.sources import ArraySource
+
+    truth, frames = render_condition("baseline", 1)
+    rel = truth.area_px2 / truth.area_px2[0]
+    for f in (0.5, 0.3, 0.16):
+        k = int(np.argmin(np.abs(rel - f)))
+        res = analyze(ArraySource(frames[k:], fps=1000.0))
+        assert abs(res.area_px2[0] / truth.area_px2[k] - 1) < 0.01, (f, k, res.area_px2[0])

@@ -788,21 +788,25 @@ class Segmenter:
         the other components are dropped (a bubble or particle that was merged with the
         edge and drifted off it, or that the collapsing edge left behind, overlaps the
         previous mask, and was kept by :meth:`_keep_components` frame after frame; a
-        valve pinches into separate channels only as a slit, without core). The first
-        frame (the reference) is open by definition. Arrays on the window."""
+        valve pinches into separate channels only as a slit, without core). Not applied
+        without a reference core yet (the reference frame itself, or a lone frame): it
+        may be taken anywhere on the collapse (``--frames`` starting mid-closure), where
+        the cut took slit arms (-1 to -11 % on S_ref at S = 54-16 % S0). Arrays on the
+        window."""
         cv2 = self.cv2
+        if self._core0 is None:
+            return filled, ncomp
         n, lab, stats, _ = cv2.connectedComponentsWithStats(filled, connectivity=8)
         if n <= 2:
             return filled, n - 1
         big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
         main = (lab == big).astype(np.uint8)
-        if self._core0 is not None:
-            x, y, w, h = stats[big, :4]
-            p = self.kl.shape[0]
-            sub = (slice(max(y - p, 0), y + h + p), slice(max(x - p, 0), x + w + p))
-            n_core = cv2.countNonZero(cv2.erode(main[sub], self.kl))
-            if n_core < max(50, OPEN_CORE_FRAC * self._core0):
-                return filled, ncomp
+        x, y, w, h = stats[big, :4]
+        p = self.kl.shape[0]
+        sub = (slice(max(y - p, 0), y + h + p), slice(max(x - p, 0), x + w + p))
+        n_core = cv2.countNonZero(cv2.erode(main[sub], self.kl))
+        if n_core < max(50, OPEN_CORE_FRAC * self._core0):
+            return filled, ncomp
         return main, 1
 
     def _bumps(self, filled: np.ndarray) -> np.ndarray | None:
@@ -835,14 +839,15 @@ class Segmenter:
         """On an open orifice (core >= BUMP_CORE_FRAC of the reference's), the bumps of
         its outline (:meth:`_bumps`) cut off the mask, so that the edge band follows
         the smooth outline and the bump's pixels beyond it count 0 (the part of a
-        bubble over the orifice stays inside the outline). The first frame (the
-        reference) is open by definition. Returns (mask, bump pixels cut). The frame is
+        bubble over the orifice stays inside the outline). Not applied without a
+        reference core yet (the reference frame, a lone frame: see
+        :meth:`_open_one_region`). Returns (mask, bump pixels cut). The frame is
         flagged all the same: the edge under the bubble is a guess."""
         cv2 = self.cv2
-        if self._core0 is not None and (
+        if self._core0 is None or (
             cv2.countNonZero(cv2.erode(filled, self.kl)) < BUMP_CORE_FRAC * self._core0
         ):
-            return filled, 0
+            return filled, 0  # no reference core yet (see the docstring), or not open
         bumps = self._bumps(filled)
         if bumps is None:
             return filled, 0
