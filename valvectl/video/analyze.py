@@ -378,10 +378,15 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
         areas[i], dss[i], stats[i], ncs[i], quals[i] = np.nan, np.nan, STATUS_UNREADABLE, 0, 0
         sds[i] = np.nan
 
+    # the previous frame's dS job may stay running only when that frame submitted one:
+    # a frame that raised after the segmenter switched buffers submitted none, and the
+    # next frame switches back to the buffer an older job may still be reading
+    submitted = False
     try:
         for pos, fr, cropped in frames_iter():
             if ds_pool is not None:
-                ds_pool.join(dss, 1, failed)
+                ds_pool.join(dss, 1 if submitted else 0, failed)
+            submitted, job = False, None
             try:
                 if fr.ndim != 2:
                     raise ValueError("frame is not 2-D grey")
@@ -403,12 +408,15 @@ def _run(source, it, first, seg, setup, keep_n, on_frame, step, fps, closed_frac
                         d = 0.0
                     elif ds_pool is not None:
                         d = np.nan  # filled in by ds_pool.join
-                        ds_pool.submit(len(dss), r.cov, cov_ref, box)
+                        job = box  # submitted once the rest of the frame succeeded
                     else:
                         d = symmetric_difference(r.cov, cov_ref, bbox=box)
                 a, st, reason, nc = r.area, r.status, r.reason, r.n_components
                 q = r.flags
                 sd = area_sd(r.edge, setup.noise, shape, r.mask) if st == STATUS_OK else np.nan
+                if job is not None:  # last: an unreadable frame keeps its NaN dS
+                    ds_pool.submit(len(dss), r.cov, cov_ref, job)
+                    submitted = True
             except Exception as exc:  # noqa: BLE001 - a bad frame is counted, never a crash
                 a, d, st, nc, reason = (
                     np.nan,
