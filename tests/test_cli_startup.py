@@ -123,6 +123,11 @@ def test_bare_cli_loads_no_numpy_and_no_rich_for_messages(args, tmp_path):
 def test_simulate_loads_the_kernel_without_scipy_linalg(tmp_path, monkeypatch):
     # the ahead-of-time kernel: no numba at all (tests/test_sim_aot.py); the njit one
     # (VALVECTL_KERNEL=numba): numba without scipy.linalg
+    from valvectl.sim import aot
+
+    aot.reset()
+    if aot.kernel() is None:  # built here first if missing (a warm run is measured)
+        pytest.skip(f"no ahead-of-time kernel here: {aot.reason()}")
     args = ("-q", "simulate", "--u0", "0.3", "--n-runs", "5", "--out")
     res = _run(*args, tmp_path / "a.h5", cwd=tmp_path)
     assert res["code"] in (0, None), res["stderr"]

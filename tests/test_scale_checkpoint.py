@@ -257,3 +257,14 @@ def test_spike_scan_resumes(invoke_cli, tmp_path, monkeypatch, interrupt_after):
         for k in ("delta_c", "t_wait"):
             np.testing.assert_array_equal(a[f"spike/{k}"][:], b[f"spike/{k}"][:])
     assert not checkpoint_dir(out).exists()
+
+
+@pytest.mark.parametrize("value", ["abc", "nan", "-1", "inf"])
+def test_a_bad_checkpoint_after_variable_is_a_config_error(monkeypatch, value):
+    from valvectl.scale.checkpoint import CHECKPOINT_AFTER_ENV, checkpoint_after
+
+    monkeypatch.setenv(CHECKPOINT_AFTER_ENV, value)
+    with pytest.raises(ConfigError, match=CHECKPOINT_AFTER_ENV):
+        checkpoint_after()
+    monkeypatch.setenv(CHECKPOINT_AFTER_ENV, "0.5")
+    assert checkpoint_after() == 0.5

@@ -31,8 +31,12 @@ def numba_kernels(monkeypatch):
 
 
 def _aot():
+    from valvectl.sim import aot_build
+
     aot.reset()
     k = aot.kernel()
+    if k is None and aot_build.compiler() is None:
+        pytest.skip("no C compiler: the ahead-of-time kernel cannot be built here")
     assert k is not None, aot.reason()
     return k
 
@@ -213,3 +217,29 @@ def test_a_missing_library_is_built_at_first_use_with_the_note(tmp_path, monkeyp
     assert code == 0 and "compiling" not in err
     monkeypatch.undo()
     aot.reset()
+
+
+@pytest.mark.parametrize("value", ["fast", "numbaa", "1"])
+def test_a_bad_backend_variable_is_a_config_error(monkeypatch, value):
+    from valvectl.errors import ConfigError
+
+    monkeypatch.setenv(aot.BACKEND_ENV, value)
+    aot.reset()
+    try:
+        with pytest.raises(ConfigError, match="VALVECTL_KERNEL"):
+            aot.kernel()
+    finally:
+        aot.reset()
+
+
+def test_a_bad_backend_variable_exits_2_naming_it(invoke_cli, tmp_path, monkeypatch):
+    monkeypatch.setenv(aot.BACKEND_ENV, "fast")
+    aot.reset()
+    out = tmp_path / "s.h5"
+    try:
+        code, _, err = invoke_cli("simulate", "--u0", "0.5", "--n-runs", "4", "--out", out)
+    finally:
+        aot.reset()
+    assert code == 2, err
+    assert "VALVECTL_KERNEL" in err and "Traceback" not in err
+    assert not out.exists()

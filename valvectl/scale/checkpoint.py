@@ -34,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import hashlib
 import json
+import math
 import os
 import re
 import shutil
@@ -281,10 +282,20 @@ CHECKPOINT_AFTER_ENV = "VALVECTL_CHECKPOINT_AFTER"
 def checkpoint_after() -> float:
     """:data:`CHECKPOINT_AFTER_S`, or the seconds in ``VALVECTL_CHECKPOINT_AFTER``."""
     v = os.environ.get(CHECKPOINT_AFTER_ENV, "").strip()
-    try:
-        return max(0.0, float(v)) if v else CHECKPOINT_AFTER_S
-    except ValueError:
+    if not v:
         return CHECKPOINT_AFTER_S
+    try:
+        s = float(v)
+    except ValueError:
+        s = math.nan
+    if not (math.isfinite(s) and s >= 0):
+        from valvectl.errors import ConfigError
+
+        raise ConfigError(
+            f"environment variable {CHECKPOINT_AFTER_ENV}={v!r}: expected seconds >= 0 "
+            "(0: a chunk file for every chunk at once)"
+        )
+    return s
 
 
 def checkpointed(

@@ -41,6 +41,7 @@ import hashlib
 import os
 import platform
 import re
+import subprocess
 import sys
 import threading
 from pathlib import Path
@@ -48,6 +49,7 @@ from pathlib import Path
 import numpy as np
 
 from valvectl._cache_dirs import INLINED, PKG, SOURCES, cache_base
+from valvectl.errors import ConfigError
 
 #: ``VALVECTL_KERNEL=numba`` forces the njit kernels (``aot``/unset: the library when
 #: it can be had)
@@ -263,7 +265,9 @@ def kernel(note=None) -> AotKernel | None:
     k = None
     try:
         k = _load(note)
-    except Exception as exc:  # noqa: BLE001 - any failure: the njit kernels
+    except ConfigError:  # a bad VALVECTL_KERNEL: the user's to fix (exit 2)
+        raise
+    except Exception as exc:  # noqa: BLE001 - any other failure: the njit kernels
         _STATE["reason"] = f"{type(exc).__name__}: {exc}"
     _STATE["kernel"] = k
     return k
@@ -280,7 +284,13 @@ def reset() -> None:
 
 
 def _load(note) -> AotKernel | None:
-    if os.environ.get(BACKEND_ENV, "").strip().lower() == "numba":
+    backend = os.environ.get(BACKEND_ENV, "").strip().lower()
+    if backend not in ("", "aot", "numba"):
+        raise ConfigError(
+            f"environment variable {BACKEND_ENV}={os.environ[BACKEND_ENV]!r}: expected "
+            "'aot' or 'numba' (or unset)"
+        )
+    if backend == "numba":
         _STATE["reason"] = f"{BACKEND_ENV}=numba"
         return None
     if not sys.platform.startswith("linux"):
@@ -288,7 +298,7 @@ def _load(note) -> AotKernel | None:
         return None
     path = library_path()
     failed = _failed_path(path)
-    if failed.exists():
+    if not path.exists() and failed.exists():  # (another process may have built it since)
         _STATE["reason"] = f"an earlier build failed ({failed}): {failed.read_text().strip()}"
         return None
     if not path.exists():
@@ -301,6 +311,9 @@ def _load(note) -> AotKernel | None:
             return None
         try:
             aot_build.build(path, key_info())
+        except subprocess.TimeoutExpired as exc:  # a loaded machine: not remembered
+            _STATE["reason"] = f"building {path} timed out after {exc.timeout:.0f} s"
+            return None
         except Exception as exc:  # noqa: BLE001 - remembered, then the njit kernels
             msg = f"{type(exc).__name__}: {exc}"
             try:
