@@ -273,8 +273,9 @@ def _coords(chunk) -> tuple[int, int, int]:
 #: finished chunks are written to the checkpoint only once the sweep has run this long
 #: (s; ``VALVECTL_CHECKPOINT_AFTER`` overrides): a short sweep writes no chunk files (32
 #: of them were ~0.1 s of a 1 s ``simulate``). Chunks held back are written at once when
-#: the sweep is interrupted (Ctrl-C, an error); only a hard kill (SIGKILL, power loss)
-#: in the first seconds loses them, i.e. at most that much work.
+#: the sweep is interrupted (Ctrl-C, an error). They are written when the first chunk
+#: finishes after this time, so a hard kill (SIGKILL, power loss) before then loses
+#: them: this long plus the chunks running at that moment (docs/scale.md).
 CHECKPOINT_AFTER_S = 3.0
 CHECKPOINT_AFTER_ENV = "VALVECTL_CHECKPOINT_AFTER"
 
