@@ -41,9 +41,7 @@ def test_threads_give_the_same_numbers_as_none(frames, monkeypatch):
     assert np.all(np.isfinite(a.dS_px2)) and a.dS_px2.max() > 0
 
 
-def test_a_frame_failing_after_its_measurement_same_numbers_with_a_slow_worker(
-    frames, monkeypatch
-):
+def test_a_frame_failing_after_its_measurement_same_numbers_with_a_slow_worker(frames, monkeypatch):
     # a frame that raises after the segmenter switched its coverage buffers submits no
     # dS job: the next frame must wait for the older job still reading the buffer it
     # switches back to (a slow worker made frame 5's dS frame 7's), and the failed
