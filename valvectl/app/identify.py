@@ -310,9 +310,11 @@ def _json_clean(o):
 
 def _analyse_video(path: Path, closed_frac: float):
     """``(t, area, dS, s_ref, t_close)`` of a video with analyze-video's defaults."""
+    from valvectl.app.process import keep_freed_memory
     from valvectl.video.analyze import analyze
     from valvectl.video.sources import open_source
 
+    keep_freed_memory()
     with open_source(path) as src:
         res = analyze(src, closed_frac=closed_frac)
     return res.t, res.area_px2, res.dS_px2, res.setup.s_ref_px2, res.closure.t_close

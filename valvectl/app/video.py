@@ -238,6 +238,9 @@ def analyze_source(
     # bar a total and an ETA
     n_known = src.n_frames_if_known or int(src.meta.get("container_frame_count") or 0) or None
     total = None if n_known is None else len(range(*slice(a, b, step).indices(n_known)))
+    from valvectl.app.process import keep_freed_memory
+
+    keep_freed_memory()
     with reporter.progress(total, "analyze-video") as advance:
         try:
             res = analyze(
