@@ -194,8 +194,10 @@ def setup_from_frame(
         edge_sigma_px=sigma,
     )
     seg0 = Segmenter(model)
-    res = seg0(crop)
-    seg0.close()
+    try:
+        res = seg0(crop)
+    finally:
+        seg0.close()
     if res.status != STATUS_OK or not res.area > 0:
         raise DataError(
             f"the reference frame {reference_frame} has no measurable orifice ({res.reason})"
