@@ -112,6 +112,19 @@ def test_saturating_glare_is_flagged_and_warned():
     assert all("frames" in m for m in msgs)
 
 
+def test_glare_beside_a_slit_stays_flagged_through_the_slit_phase():
+    # seed 166004: a saturated glare spot 16-18 px from the slit; its halo biases the
+    # slit's shell level (-3 to -9 %) while the glare test, a threshold on that halo,
+    # flickered off on 3 slit frames: the scene flags now hold through the slit phase
+    truth, frames = render_condition("glare_saturating", 166004)
+    res = analyze(ArraySource(frames))
+    q = res.quality
+    sel = truth.area_px2 > 0.02 * truth.area_px2[0]
+    bad = np.abs(res.area_px2 - truth.area_px2) > 0.01 * truth.area_px2
+    assert not np.any(bad & sel & (q == 0)), np.flatnonzero(bad & sel & (q == 0))
+    assert np.any(bad & sel)  # the slit frames are off: the flags are needed
+
+
 def test_score_counts_nan_as_full_error_and_cf_attrs_are_consistent():
     truth, _ = render_condition("baseline", 1)
     a = truth.area_px2.copy()

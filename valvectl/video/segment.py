@@ -635,6 +635,7 @@ class Segmenter:
         self._pbox = None  # box (x, y, w, h) of the previous frame's orifice
         self.n_full = 0  # frames measured again on the whole ROI
         self._wide_run = 0  # consecutive frames with a blob wider than the band, no core
+        self._slit_scene = 0  # glare / saturation flags held through a slit phase
         self._seeds = None  # detection seeds of the last frame (window), and their box
         self._seeds_box = None
         self._executor = None  # the shell model's update thread (LEARN_THREAD)
@@ -1189,6 +1190,7 @@ class Segmenter:
         self._prev_open = False
         self._pbox = None
         self._wide_run = 0
+        self._slit_scene = 0
         if learn and (self._n - self._learn_n >= LEARN_EVERY or self._learn_area > 0):
             if not self._submit_learn(cf, g_s, None, win):
                 self._learn(cf, g_s, None, win)
@@ -1409,6 +1411,17 @@ class Segmenter:
         n_glare += int(np.count_nonzero(glare_b & (on_b == 0)))
         if n_glare > max(3, 0.01 * nb):
             flags |= FLAG_GLARE
+        # on a slit (no core) the scene beside it is static from frame to frame: glare or
+        # saturation found beside the slit holds until the orifice reopens or closes
+        # (the tests are thresholds on a halo that fades slowly with the distance to
+        # the edge: at 16-18 px from a saturated spot they flickered, while the slit's
+        # shell level stayed 3-9 % off; battery glare_saturating seed 166004)
+        scene = flags & (FLAG_GLARE | FLAG_SATURATED)
+        if n_core == 0:
+            flags |= self._slit_scene
+            self._slit_scene |= scene
+        else:
+            self._slit_scene = 0
         # a blob wider than the band on an orifice without core (a bright bubble on a
         # slit, taken for orifice): pieces survive the erosion by the band while the
         # erosion by band + 2 is empty; a closing orifice passes through that width in
