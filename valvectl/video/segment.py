@@ -552,7 +552,8 @@ class Segmenter:
         self.ridge_s = max(0.8, 0.5 * sig0) if self.ridge_k < 1.0 else 0.8
         sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
         self.grow = int(np.ceil(2.0 * sig + 1.0))  # detection grows this far from seeds
-        rs = int(np.ceil(LEARN_REACH_SIG * sig + LEARN_REACH_PX))  # learning: this far from seeds
+        # learning: this far from seeds (also the width a slit hides, video.uncertainty)
+        self.learn_reach = rs = int(np.ceil(LEARN_REACH_SIG * sig + LEARN_REACH_PX))
         self.ks = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * rs + 1, 2 * rs + 1))
         self.kg = cv2.getStructuringElement(
             cv2.MORPH_ELLIPSE, (2 * self.grow + 1, 2 * self.grow + 1)

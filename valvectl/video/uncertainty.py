@@ -179,17 +179,14 @@ def _extrapolation_error(f, model, seen, sig_a, segmenter_cls):
     its shell model into it from the rest of the seen shell; compare with the frame."""
     import cv2
 
-    sig = model.edge_sigma_px if np.isfinite(model.edge_sigma_px) else 1.0
-    from valvectl.video.segment import LEARN_REACH_PX, LEARN_REACH_SIG
-
-    rs = int(np.ceil(LEARN_REACH_SIG * sig + LEARN_REACH_PX))
+    seg = segmenter_cls(model)
+    rs = seg.learn_reach
     # distance of each seen pixel from the unseen region (the orifice and its band)
     dist = cv2.distanceTransform(seen.astype(np.uint8), cv2.DIST_L2, 3)
     strip = seen & (dist > 3.0) & (dist <= 3.0 + 2 * rs + 1)
     n = int(strip.sum())
     if n < 50:
         return 0.0, 1.0, n
-    seg = segmenter_cls(model)
     seg.B = model.shell_ref.copy()
     seg.seen = (seen & ~strip).astype(np.uint8)
     seg._extrapolate()
